@@ -1,0 +1,77 @@
+"""The ``fmil-drake`` command line: a thin layer over the package.
+
+Exit status: 0 success; 2 bad input (one line on stderr naming the file and the field or value
+at fault, no traceback); 1 any other failure.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import InputError
+
+EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    return _run(scenario, Path(args.out), args)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .scenario import default_scenario
+    return _run(default_scenario(), Path(args.out), args)
+
+
+def _run(scenario, out: Path, args: argparse.Namespace) -> int:
+    from .baseline import run_press_job
+    metrics = run_press_job(scenario, out)
+    if not args.quiet:
+        print(json.dumps(metrics, indent=2))
+        print(f"wrote {out}/metrics.json and {out}/contact_force.png")
+    return EXIT_OK
+
+
+def make_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fmil-drake",
+        description="Force-motion imitation learning on Drake: a UR5 learns to draw on a "
+                    "whiteboard with the right pen force from human demonstrations.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def common(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    run = sub.add_parser("run", help="run one scenario end to end",
+                         description="Simulate one scenario file end to end and write its "
+                                     "metrics and plots to --out.")
+    run.add_argument("scenario", help="scenario YAML file (see README, 'Scenario format')")
+    run.add_argument("--out", required=True, help="output directory (created if missing)")
+    common(run)
+    run.set_defaults(func=_cmd_run)
+
+    demo = sub.add_parser("demo", help="run the packaged default scenario",
+                          description="Run the packaged default scenario (the whiteboard "
+                                      "drawing) and write its results to --out.")
+    demo.add_argument("--out", default="runs/demo", help="output directory [runs/demo]")
+    common(demo)
+    demo.set_defaults(func=_cmd_demo)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = make_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as e:
+        print(f"fmil-drake: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        return EXIT_FAILURE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,194 @@
+"""Scenario files: YAML loaded into dataclasses, unknown keys rejected, values validated.
+
+The fields listed in ``shared/CONTRACT.md`` (demonstration, board, force, obstacles, d_min_m,
+seed) are the public interface; the other sections configure the simulation and the
+controllers and all have working defaults.  Units are SI everywhere.
+
+>>> from fmil_drake.scenario import load_scenario
+>>> s = load_scenario("my_scenario.yaml")          # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .errors import InputError
+from .paths import scenarios_dir
+from .typed_yaml import from_dict
+
+#: The paper's start configuration q(0) (Sec. 5.1), as printed.  Its joint sign convention and
+#: base placement are not published; in Universal Robots' DH convention (ours) no sign/offset
+#: mapping we tried puts it in front of a board at the paper's obstacle positions, so it is kept
+#: for reference only (docs/DESIGN.md, "Joint convention").
+PAPER_Q0 = [0.657, 1.195, 0.392, 0.768, 1.571, 0.0]
+#: Our default start: an elbow-up "ready" pose with the pen perpendicular to the default board,
+#: 0.10 m in front of its centre (solved once with fmil_drake.kinematics.solve_tip_ik).
+READY_Q0 = [1.254, -0.964, -2.391, 0.213, 0.317, 0.0]
+
+
+@dataclass
+class DemonstrationConfig:
+    #: A LASA handwriting shape name (e.g. GShape), or a path to a recorded demonstration (.npz).
+    shape: str = "GShape"
+    #: How many of the shape's human recordings to demonstrate.
+    n_demos: int = 3
+    #: Drawing time of one demonstration.
+    duration_s: float = 30.0
+
+
+@dataclass
+class BoardConfig:
+    #: Whiteboard surface centre in the robot base frame.
+    center: list[float] = field(default_factory=lambda: [0.45, 0.10, 0.45])
+    #: Outward normal of the writing surface (normalized on load).
+    normal: list[float] = field(default_factory=lambda: [-1.0, 0.0, 0.0])
+    #: The shape is scaled to this width on the board.
+    drawing_width_m: float = 0.20
+
+
+@dataclass
+class ForceConfig:
+    #: Desired pen pressing force during drawing.
+    goal_N: float = 10.0
+
+
+@dataclass
+class ObstacleConfig:
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    radius: float = 0.05
+
+
+@dataclass
+class RobotConfig:
+    #: Start configuration of the UR5 (rad).
+    q0: list[float] = field(default_factory=lambda: list(READY_Q0))
+
+
+@dataclass
+class SimulationConfig:
+    #: Discrete MultibodyPlant period (s); every discrete system runs at this period.
+    time_step: float = 1e-3
+    #: "point" or "hydroelastic_with_fallback" (see docs/DESIGN.md, "Contact model").
+    contact_model: str = "point"
+    #: Drake's discrete contact solver approximation: "sap", "lagged" or "similar".
+    discrete_contact_approximation: str = "sap"
+
+
+@dataclass
+class BaselinePressConfig:
+    """The baseline press of the foundation demo (Drake's JointStiffnessController)."""
+    #: Joint stiffness (N m / rad) of the six joints.
+    kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 300.0, 60.0, 60.0, 10.0])
+    #: Damping ratio of each joint's stiffness with respect to its diagonal inertia.
+    damping_ratio: float = 1.0
+    #: Time to move from q0 to the approach pose (s), then to the surface.
+    approach_time_s: float = 2.0
+    #: Stand-off of the approach pose from the board along its normal (m).
+    approach_standoff_m: float = 0.02
+    touch_time_s: float = 1.0
+    #: Force ramp duration and hold duration once touching (s).
+    ramp_time_s: float = 1.0
+    hold_time_s: float = 5.0
+
+
+@dataclass
+class Scenario:
+    demonstration: DemonstrationConfig = field(default_factory=DemonstrationConfig)
+    board: BoardConfig = field(default_factory=BoardConfig)
+    force: ForceConfig = field(default_factory=ForceConfig)
+    obstacles: list[ObstacleConfig] = field(default_factory=list)
+    #: Required clearance from every obstacle (m).
+    d_min_m: float = 0.06
+    seed: int = 0
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    baseline: BaselinePressConfig = field(default_factory=BaselinePressConfig)
+
+    @property
+    def board_normal(self) -> np.ndarray:
+        """Unit outward normal of the writing surface."""
+        n = np.asarray(self.board.normal, float)
+        return n / np.linalg.norm(n)
+
+
+def _vector(where: str, value: list[float], size: int) -> None:
+    if len(value) != size:
+        raise InputError(f"{where}: expected {size} numbers, got {len(value)}")
+
+
+def _positive(where: str, value: float) -> None:
+    if not value > 0:
+        raise InputError(f"{where}: must be positive, got {value!r}")
+
+
+def validate(s: Scenario) -> Scenario:
+    """Check values that types alone cannot; normalizes ``board.normal``. Returns ``s``."""
+    _vector("board.center", s.board.center, 3)
+    _vector("board.normal", s.board.normal, 3)
+    norm = math.sqrt(sum(x * x for x in s.board.normal))
+    if norm < 1e-9:
+        raise InputError("board.normal: must be a nonzero vector")
+    s.board.normal = [x / norm for x in s.board.normal]
+    _positive("board.drawing_width_m", s.board.drawing_width_m)
+    _positive("demonstration.duration_s", s.demonstration.duration_s)
+    if not 1 <= s.demonstration.n_demos <= 7:
+        raise InputError("demonstration.n_demos: LASA has 7 recordings per shape; "
+                         f"expected 1..7, got {s.demonstration.n_demos}")
+    if not s.force.goal_N >= 0:
+        raise InputError(f"force.goal_N: must be >= 0, got {s.force.goal_N!r}")
+    for i, ob in enumerate(s.obstacles):
+        _vector(f"obstacles[{i}].center", ob.center, 3)
+        _positive(f"obstacles[{i}].radius", ob.radius)
+    if not s.d_min_m >= 0:
+        raise InputError(f"d_min_m: must be >= 0, got {s.d_min_m!r}")
+    _vector("robot.q0", s.robot.q0, 6)
+    _positive("simulation.time_step", s.simulation.time_step)
+    if s.simulation.contact_model not in ("point", "hydroelastic_with_fallback"):
+        raise InputError("simulation.contact_model: expected 'point' or "
+                         f"'hydroelastic_with_fallback', got {s.simulation.contact_model!r}")
+    if s.simulation.discrete_contact_approximation not in ("sap", "lagged", "similar"):
+        raise InputError("simulation.discrete_contact_approximation: expected 'sap', 'lagged' "
+                         f"or 'similar', got {s.simulation.discrete_contact_approximation!r}")
+    _vector("baseline.kp", s.baseline.kp, 6)
+    for name in ("approach_time_s", "touch_time_s", "ramp_time_s", "hold_time_s"):
+        _positive(f"baseline.{name}", getattr(s.baseline, name))
+    return s
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario YAML file.
+
+    Raises :class:`~fmil_drake.errors.InputError` naming the file and the field at fault for a
+    missing file, malformed YAML, an unknown key, a value of the wrong type or out of range.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputError(f"{path}: scenario file not found") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read scenario file ({e.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise InputError(f"{path}: not valid YAML{at}") from None
+    try:
+        return validate(from_dict(Scenario, data))
+    except InputError as e:
+        raise InputError(f"{path}: {e}") from None
+
+
+def default_scenario() -> Scenario:
+    """The packaged default scenario (``fmil_drake/scenarios/default.yaml``)."""
+    return load_scenario(scenarios_dir() / "default.yaml")
+
+
+def scenario_from_dict(data: dict) -> Scenario:
+    """Build and validate a scenario from plain data (notebooks, tests)."""
+    return validate(from_dict(Scenario, data))

@@ -1,0 +1,195 @@
+"""The physical world: a UR5 with a pen on its flange, a whiteboard, optional obstacles.
+
+:func:`add_scene` adds a discrete (SAP) ``MultibodyPlant`` and its ``SceneGraph`` to a
+``DiagramBuilder`` from a :class:`~fmil_drake.scenario.Scenario` and returns a
+:class:`SceneHandles` with everything later stages need.  :func:`make_plant_model` builds the
+same robot alone (no board, no obstacles) as a *model* for controllers and observers, optionally
+with a mass error (robustness tests).
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.geometry import GeometryId, ProximityProperties, SceneGraph, Sphere
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import (AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig)
+from pydrake.multibody.tree import Frame, ModelInstanceIndex
+from pydrake.systems.framework import DiagramBuilder
+
+from .paths import MODELS_PACKAGE, model_url, models_dir
+from .scenario import Scenario
+
+UR5_URL = model_url("ur5/ur5.urdf")
+PEN_URL = model_url("pen/pen.sdf")
+BOARD_URL = model_url("whiteboard/whiteboard.sdf")
+#: Obstacle colour in visualizations.
+OBSTACLE_RGBA = np.array([0.9, 0.45, 0.1, 0.6])
+
+
+@dataclass
+class SceneHandles:
+    """What :func:`add_scene` created. Frames are plant frames; ``obstacles`` are geometry ids."""
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    ur5: ModelInstanceIndex
+    pen: ModelInstanceIndex
+    board: ModelInstanceIndex
+    base_frame: Frame
+    tool0: Frame
+    pen_tip: Frame
+    board_surface: Frame
+    #: Pose of the writing surface in the world (= robot base) frame; +z is its outward normal.
+    X_W_board: RigidTransform
+    obstacles: list[GeometryId] = field(default_factory=list)
+
+    @property
+    def board_normal(self) -> np.ndarray:
+        return self.X_W_board.rotation().col(2)
+
+    def robot_geometries(self) -> list[GeometryId]:
+        """Collision geometries of the arm and the pen (for obstacle distances)."""
+        ids = []
+        for instance in (self.ur5, self.pen):
+            for body_index in self.plant.GetBodyIndices(instance):
+                ids += self.plant.GetCollisionGeometriesForBody(self.plant.get_body(body_index))
+        return ids
+
+
+def board_pose(center, normal) -> RigidTransform:
+    """Pose of the board's ``surface`` frame: origin ``center``, +z along the outward ``normal``.
+
+    The in-plane axes are chosen so that, for a vertical board, surface +y points up (world +z)
+    and surface +x completes a right-handed frame; drawings are laid out in (x, y) of this frame.
+    """
+    z = np.asarray(normal, float)
+    z = z / np.linalg.norm(z)
+    up = np.array([0.0, 0.0, 1.0])
+    if abs(z @ up) > 0.99:          # a horizontal board: use world +x as "up" on it
+        up = np.array([1.0, 0.0, 0.0])
+    y = up - (up @ z) * z
+    y /= np.linalg.norm(y)
+    x = np.cross(y, z)
+    return RigidTransform(RotationMatrix(np.column_stack([x, y, z])), np.asarray(center, float))
+
+
+def make_parser(plant: MultibodyPlant) -> Parser:
+    """A ``Parser`` whose package map knows ``package://fmil_drake_models``."""
+    parser = Parser(plant)
+    parser.package_map().Add(MODELS_PACKAGE, str(models_dir()))
+    return parser
+
+
+def _plant_config(scenario: Scenario) -> MultibodyPlantConfig:
+    sim = scenario.simulation
+    return MultibodyPlantConfig(time_step=sim.time_step, contact_model=sim.contact_model,
+                                discrete_contact_approximation=sim.discrete_contact_approximation)
+
+
+def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = None
+               ) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
+    """UR5 welded to the world at its base, pen welded to its flange (tool0)."""
+    if ur5_urdf is None:
+        (ur5,) = parser.AddModels(url=UR5_URL)
+    else:
+        (ur5,) = parser.AddModelsFromString(ur5_urdf, "urdf")
+    (pen,) = parser.AddModels(url=PEN_URL)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", ur5))
+    plant.WeldFrames(plant.GetFrameByName("tool0", ur5), plant.GetFrameByName("pen", pen))
+    return ur5, pen
+
+
+def add_scene(builder: DiagramBuilder, scenario: Scenario) -> SceneHandles:
+    """Add plant + scene graph with UR5, pen, board and obstacles; finalize the plant."""
+    plant, scene_graph = AddMultibodyPlant(_plant_config(scenario), builder)
+    parser = make_parser(plant)
+    ur5, pen = _add_robot(plant, parser)
+    (board,) = parser.AddModels(url=BOARD_URL)
+    X_W_board = board_pose(scenario.board.center, scenario.board.normal)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("surface", board), X_W_board)
+
+    obstacles = []
+    for i, ob in enumerate(scenario.obstacles):
+        X = RigidTransform(np.asarray(ob.center, float))
+        sphere = Sphere(ob.radius)
+        # Anchored like the board, so the board and the obstacles never collide with each
+        # other (Drake filters anchored-anchored pairs); the arm does collide with them.
+        gid = plant.RegisterCollisionGeometry(plant.world_body(), X, sphere, f"obstacle_{i}",
+                                              ProximityProperties())
+        plant.RegisterVisualGeometry(plant.world_body(), X, sphere, f"obstacle_{i}_visual",
+                                     OBSTACLE_RGBA)
+        obstacles.append(gid)
+    plant.Finalize()
+    return SceneHandles(
+        plant=plant, scene_graph=scene_graph, ur5=ur5, pen=pen, board=board,
+        base_frame=plant.GetFrameByName("base_link", ur5),
+        tool0=plant.GetFrameByName("tool0", ur5),
+        pen_tip=plant.GetFrameByName("pen_tip", pen),
+        board_surface=plant.GetFrameByName("surface", board),
+        X_W_board=X_W_board, obstacles=obstacles)
+
+
+def make_plant_model(scenario: Scenario, mass_scale: float = 1.0) -> MultibodyPlant:
+    """The robot (UR5 + pen) alone, as a finalized model for controllers and observers.
+
+    Its generalized coordinates are the UR5's six joints, in the same order as in the scene's
+    plant.  ``mass_scale`` multiplies every arm link's mass and rotational inertia (centres of
+    mass kept), giving a model that differs from the simulated plant, for robustness tests.
+    """
+    plant = MultibodyPlant(time_step=scenario.simulation.time_step)
+    urdf = None
+    if mass_scale != 1.0:
+        urdf = _scale_urdf_masses((models_dir() / "ur5" / "ur5.urdf").read_text(), mass_scale)
+    _add_robot(plant, make_parser(plant), urdf)
+    plant.Finalize()
+    return plant
+
+
+def _scale_urdf_masses(urdf: str, scale: float) -> str:
+    """Multiply every ``<mass>`` and ``<inertia>`` value of a URDF text by ``scale``."""
+    def mass(m: re.Match) -> str:
+        return f'<mass value="{float(m.group(1)) * scale!r}"/>'
+
+    def inertia(m: re.Match) -> str:
+        return re.sub(r'="([^"]+)"', lambda v: f'="{float(v.group(1)) * scale!r}"', m.group(0))
+
+    urdf = re.sub(r'<mass value="([^"]+)"/>', mass, urdf)
+    return re.sub(r"<inertia [^>]*/>", inertia, urdf)
+
+
+def contact_stiffness(scene: SceneHandles) -> float:
+    """Effective normal stiffness (N/m) of the pen-tip-on-board point contact.
+
+    Drake combines the two geometries' ``point_contact_stiffness`` in series.
+    """
+    inspector = scene.scene_graph.model_inspector()
+    plant = scene.plant
+
+    def stiffness(body) -> float:
+        values = []
+        for gid in plant.GetCollisionGeometriesForBody(body):
+            props = inspector.GetProximityProperties(gid)
+            if props.HasProperty("material", "point_contact_stiffness"):
+                values.append(props.GetProperty("material", "point_contact_stiffness"))
+        return values[0]
+
+    k_pen = stiffness(scene.pen_tip.body())
+    k_board = stiffness(scene.board_surface.body())
+    return k_pen * k_board / (k_pen + k_board)
+
+
+def obstacle_distances(scene: SceneHandles, root_context) -> np.ndarray:
+    """Signed distance (m) from each obstacle to the nearest robot or pen geometry.
+
+    ``root_context`` is the diagram's context (or the scene graph's own).  Negative values mean
+    penetration.  Returns an empty array when the scenario has no obstacles.
+    """
+    if not scene.obstacles:
+        return np.zeros(0)
+    sg_context = scene.scene_graph.GetMyContextFromRoot(root_context)
+    query = scene.scene_graph.get_query_output_port().Eval(sg_context)
+    robot = scene.robot_geometries()
+    return np.array([min(query.ComputeSignedDistancePairClosestPoints(ob, g).distance
+                         for g in robot) for ob in scene.obstacles])

@@ -1,0 +1,35 @@
+"""System level: the baseline static press against the simulator's contact ground truth."""
+import numpy as np
+import pytest
+
+from fmil_drake.baseline import press_metrics, simulate_press
+
+
+@pytest.fixture(scope="module")
+def press():
+    from fmil_drake.scenario import default_scenario
+    return simulate_press(default_scenario())
+
+
+def test_contact_force_equals_commanded(press):
+    m = press_metrics(press)
+    assert m["contact_force_error_pct"] < 2.0, m
+
+
+def test_press_is_stable_for_five_seconds(press):
+    """Over the 5 s hold: never loses contact, no chatter, force ripple tiny."""
+    hold = press.t >= press.t[-1] - 5.0
+    assert press.truth[hold, 5].min() == 1.0          # in contact at every step
+    f = press.truth[hold, 3]
+    assert f.std() < 0.01 * press.commanded_force
+    # No chatter: step-to-step force changes stay small once the ramp is over.
+    assert np.abs(np.diff(f)).max() < 0.01
+
+
+def test_pen_does_not_penetrate_board(press):
+    assert press.truth[:, 4].max() < 2e-3
+
+
+def test_touches_after_the_approach(press):
+    m = press_metrics(press)
+    assert 0.0 < m["time_to_contact_s"] <= press.touch_time + 0.01
