@@ -2,10 +2,61 @@
 
 - :mod:`.phase`: canonical system (Eq. 12) and the normalized Gaussian basis (Eq. 13)
 - :mod:`.dmp`: motion DMP and force DMP sharing phase and tau (Eq. 11-15)
+- :mod:`.bls`: Broad Learning System with incremental enhancement nodes (Eq. 16-17)
+- :mod:`.augmented`: BLS-augmented forcing term, refined node by node (Eq. 18-25)
+- :mod:`.obstacles`: spheres, distances and the avoidance target (steering-angle coupling)
+- :mod:`.style`: SVD style model over several demonstrations (Eq. 26-31)
+- :mod:`.skill`: :class:`ForceMotionSkill` (learn, generate, save, load)
 """
 from __future__ import annotations
 
+from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep, refine_until
+from .bls import BLSConfig, BroadLearningSystem
 from .dmp import DMP, DMPConfig, ForceDMP, linear_rollout
+from .obstacles import (
+    ObstacleAvoidanceError,
+    Sphere,
+    SteeringConfig,
+    avoidance_target,
+    min_surface_distance,
+    surface_distances,
+)
 from .phase import CanonicalSystem, GaussianBasis
+from .skill import (
+    SKILL_FILE_VERSION,
+    Demonstration,
+    ForceMotionSkill,
+    GeneratedTrajectory,
+    SkillConfig,
+    SkillFileError,
+)
+from .style import StyleConfig, StyleModel
 
-__all__ = ["DMP", "DMPConfig", "ForceDMP", "linear_rollout", "CanonicalSystem", "GaussianBasis"]
+__all__ = [
+    "AugmentationConfig",
+    "AugmentedForcing",
+    "BLSConfig",
+    "BroadLearningSystem",
+    "CanonicalSystem",
+    "DMP",
+    "DMPConfig",
+    "Demonstration",
+    "ForceDMP",
+    "ForceMotionSkill",
+    "GaussianBasis",
+    "GeneratedTrajectory",
+    "ObstacleAvoidanceError",
+    "RefinementStep",
+    "SKILL_FILE_VERSION",
+    "SkillConfig",
+    "SkillFileError",
+    "Sphere",
+    "SteeringConfig",
+    "StyleConfig",
+    "StyleModel",
+    "avoidance_target",
+    "linear_rollout",
+    "min_surface_distance",
+    "refine_until",
+    "surface_distances",
+]

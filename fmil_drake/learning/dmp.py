@@ -78,9 +78,10 @@ def _validate_time(t: np.ndarray, name: str = "t") -> np.ndarray:
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.shape[0] < 2:
         raise ValueError(f"{name} must be a 1-D array with at least 2 samples, got shape {t.shape}")
-    if not np.all(np.isfinite(t)):
+    dt = t[1:] - t[:-1]
+    if not (np.isfinite(t[0]) and np.isfinite(t[-1])) or np.isnan(dt).any():
         raise ValueError(f"{name} contains non-finite values")
-    if not np.all(np.diff(t) > 0.0):
+    if not dt.min() > 0.0:
         raise ValueError(f"{name} must be strictly increasing")
     return t
 
@@ -430,9 +431,7 @@ class DMP:
         self.phase_velocity0 = np.asarray(phase_velocity0, dtype=float).reshape(self.n_dims)
         self.duration = float(duration)
         self.extent = np.asarray(extent, dtype=float).reshape(self.n_dims)
-        n_knots = self.config.table_per_basis * (self.n_basis - 1) + 1
-        knots = np.linspace(0.0, 1.0, n_knots)
-        self._table = ForcingTable(n_knots, self.forcing_exact(knots), self.forcing_exact)
+        self._table = None  # built on first use
 
     def forcing_exact(self, x: np.ndarray) -> np.ndarray:
         """Learned forcing term ``s(x) sum_j w_j psi_j(s(x))`` (Eq. 13), evaluated directly."""
@@ -443,13 +442,21 @@ class DMP:
     def forcing(self, x: np.ndarray) -> np.ndarray:
         """Learned forcing term at normalized times ``x`` (tabulated; see :class:`ForcingTable`)."""
         self._check_fitted()
-        assert self._table is not None
+        if self._table is None:
+            n_knots = self.config.table_per_basis * (self.n_basis - 1) + 1
+            knots = np.linspace(0.0, 1.0, n_knots)
+            self._table = ForcingTable(n_knots, self.forcing_exact(knots), self.forcing_exact)
         return self._table(np.asarray(x, dtype=float).reshape(-1))
 
-    def scaling(self, y0: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Per-coordinate factor applied to the forcing term for a new start/goal (see ``spatial_scaling``)."""
+    def scaling(
+        self, y0: np.ndarray, goal: np.ndarray, ref_y0: np.ndarray | None = None, ref_goal: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Per-coordinate factor applied to the forcing term for a new start/goal (see ``spatial_scaling``).
+
+        The reference start/goal default to the demonstration's.
+        """
         self._check_fitted()
-        old = self.goal - self.y0
+        old = (self.goal if ref_goal is None else ref_goal) - (self.y0 if ref_y0 is None else ref_y0)
         new = goal - y0
         if self.spatial_scaling == "none":
             return np.ones(self.n_dims)
