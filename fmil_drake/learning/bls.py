@@ -235,7 +235,7 @@ class BroadLearningSystem:
             S = H.T @ C
             S = 0.5 * (S + S.T)
             S[np.diag_indices_from(S)] += self._lam
-            Bt = cho_solve(cho_factor(S), C.T)
+            Bt = C.T / S[0, 0] if k == 1 else np.linalg.solve(S, C.T)
             P = np.vstack([P - D @ Bt, Bt])
             A = np.hstack([A, H])
         else:

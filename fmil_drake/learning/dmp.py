@@ -144,17 +144,17 @@ def linear_rollout(
             num_y = np.array(
                 [g1[0], g0[0] - p[1, 1] * g1[0] + p[0, 1] * g1[1], -p[1, 1] * g0[0] + p[0, 1] * g0[1]]
             )
-            num_v = np.array(
-                [g1[1], p[1, 0] * g1[0] + g0[1] - p[0, 0] * g1[1], p[1, 0] * g0[0] - p[0, 0] * g0[1]]
+            zi = np.stack(
+                [
+                    num_y[1] * u[1] - a1 * y[1] + num_y[2] * u[0] - a2 * y[0],
+                    num_y[2] * u[1] - a2 * y[1],
+                ]
             )
-            for num, out in ((num_y, y), (num_v, v)):
-                zi = np.stack(
-                    [
-                        num[1] * u[1] - a1 * out[1] + num[2] * u[0] - a2 * out[0],
-                        num[2] * u[1] - a2 * out[1],
-                    ]
-                )
-                out[2:] = lfilter(num, den, u[2:], axis=0, zi=zi)[0]
+            y[2:] = lfilter(num_y, den, u[2:], axis=0, zi=zi)[0]
+            # v from the position recursion y[k+1] = p00 y[k] + p01 v[k] + g0 u[k] + g1 u[k+1]
+            # (one filter pass instead of two; round-off ~ eps |y| / p01, far below the FOH error)
+            v[1:-1] = (y[2:] - p[0, 0] * y[1:-1] - g0[0] * u[1:-1] - g1[0] * u[2:]) / p[0, 1]
+            v[-1] = p[1, 0] * y[-2] + p[1, 1] * v[-2] + g0[1] * u[-2] + g1[1] * u[-1]
     else:
         for k in range(n - 1):
             p, g0, g1 = _foh_matrices(tau, alpha, beta, dts[k])

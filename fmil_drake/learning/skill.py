@@ -274,6 +274,7 @@ class ForceMotionSkill:
         n_knots = self.config.table_per_basis * (self.config.n_basis - 1) + 1
         knots = np.linspace(0.0, 1.0, n_knots)
         self._table = ForcingTable(n_knots, self._nominal_exact(knots), self._nominal_exact)
+        self.force.dmp.forcing(knots[:1])  # builds the force table now, not on the first generate()
         if self.style_model is not None:
             self._style_tables = self.style_model.components(knots)
         else:
