@@ -1,0 +1,359 @@
+"""Adaptive RBFNN joint controller (paper Sec. 3.2, Eq. 32-40) and its conventional variant.
+
+Both are Drake ``LeafSystem``s with the same ports and run at the plant period (1 ms):
+
+- inputs ``state`` (2n: q, v; the plant's state output), ``desired`` (3n: Q_d, Qd_d, Qdd_d;
+  e.g. ``TrajectorySource(JointTrajectory.as_piecewise_polynomial())``) and, when built with
+  ``with_feedforward=True``, ``feedforward`` (n, a torque added before saturation, e.g.
+  ``J^T F_d`` from a force layer; Drake input ports have no default value, hence the flag);
+- outputs ``torque`` (n, saturated to the effort limits) and ``weights`` (the network weights,
+  the discrete state, joint-major: ``weights[k * m + j]`` is node j's weight of joint k).
+
+The control law, as implemented (the paper's typeset equations are partly garbled; every
+reading below is documented in docs/DESIGN_control.md):
+
+- errors ``E = Q_d - q``, ``Ed = Qd_d - v`` (Eq. 32);
+- error transform, **tan-type barrier** (not the paper's Eq. 34 sin form, which is no barrier:
+  ``(iota^2 / 2 pi) E sin(pi E^2 / iota^2)`` returns to zero at ``|E| = iota`` and changes sign
+  beyond).  We use the gradient of the barrier Lyapunov function
+  ``V_b = (iota^2 / pi) tan(pi E^2 / (2 iota^2))``:
+  ``sigma = dV_b/dE = E / cos^2(pi E^2 / (2 iota^2))``, equal to E to first order (the
+  L'Hospital limit the paper alludes to) and unbounded as ``|E| -> iota``; in discrete time
+  ``|E|`` is clipped to ``barrier_clip * iota``;
+- virtual control ``V = Qd_d + P1 sigma`` (Eq. 33), filtered error ``r = V - v``;
+- torque ``tau = P2 r + W^T Phi(A) (+ feedforward)``, saturated (Eq. 35: the printed
+  ``tau = P2 V + W^T Phi`` has no velocity feedback and cannot be meant; ``P2 r`` is the
+  standard adaptive-NN form this paper builds on);
+- network: Gaussian nodes ``phi_j = exp(-|A_n - h_j|^2 / w^2)`` on the normalized input
+  ``A_n = (A - mid) / half``, ``A = (q, Qd_d, Qdd_d)`` (Eq. 38-39), centres placed by
+  farthest-point sampling of the *desired trajectory's* normalized input, one shared width
+  from the centres' spacing, plus an optional constant node (the paper's "global bias"
+  network); each joint k has its own weight vector ``W_k`` over the shared nodes;
+- weight law (Eq. 40) ``Wdot_k = L_k (phi r_k - delta_k W_k)`` with the **switching
+  delta-modification** ``delta_k = 0`` if ``|W_k| < W_bar_k`` else ``delta_bar_k`` (adaptive),
+  or ``delta_k = delta_bar_k`` always (conventional); discretized semi-implicitly in the leak,
+  ``W+ = (W + dt L phi r) / (1 + dt L delta)``, which is stable for any leak.
+
+No robot model is used: the network learns gravity, inertia and Coriolis terms online.
+
+Direct feedthrough: ``torque`` depends on this step's ``state``, ``desired`` and
+``feedforward`` inputs (an explicit 1-step delay would destabilize the light wrist joints at
+these gains).  The plant's state output has no feedthrough, so plant -> controller -> plant is
+not an algebraic loop; a ``feedforward`` source must not itself depend directly on ``torque``
+(e.g. an observer whose output comes from its discrete state is fine).
+
+Which step's signals the weight update uses: with Drake's default
+``MultibodyPlantConfig.use_sampled_output_ports = True``, a discrete plant's *state output*
+evaluated inside another system's discrete-update handler at t_k already reports the plant's
+*next* state x_{k+1} (measured in Drake 1.51), while the torque the plant applied at t_k was
+computed from x_k.  Updating the weights with (x_{k+1}, desired(t_k)) mixes two steps and
+biases r by about ``P1 Qd_d dt``: the network then learns a one-step lag (E ~ Qd_d dt, 2e-4 rad
+here).  The update therefore reuses phi and r of the *first* torque evaluation at the same
+context time (the one the plant applied), and computes them from its inputs only when the
+torque was not evaluated at that time (e.g. a unit test with fixed inputs).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+#: UR5 (CB3) joint effort limits (N m), from Universal Robots' published joint limits.
+UR5_EFFORT_LIMITS = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
+
+
+@dataclass
+class RBFNNConfig:
+    """Gains and network settings of the RBFNN controllers (SI units, one entry per joint).
+
+    The defaults are tuned for the UR5 + pen at 1 ms (docs/DESIGN_control.md, "Gains"):
+    ``p2_k = 0.4 M_kk / dt`` with the mass-matrix diagonal at the ready pose, keeping the
+    explicit discrete velocity loop ``p2 dt / M_kk`` far below its stability limit 2 (the light
+    wrist_3 link: M_66 ~ 1.3e-4 kg m^2), and ``p1 = 0.4 / (4 dt)`` for a critically damped
+    error loop.  :func:`inertia_scaled_p2` recomputes ``p2`` for another robot or pose.
+    """
+    #: Virtual-control gain P1 (1/s): V = Qd_d + P1 sigma(E).
+    p1: list[float] = field(default_factory=lambda: [100.0] * 6)
+    #: Filtered-error gain P2 (N m s/rad): tau = P2 r + W^T Phi.
+    p2: list[float] = field(default_factory=lambda: [170.0, 430.0, 230.0, 7.0, 1.75, 0.053])
+    #: Barrier half-width iota (rad): the transformed error diverges as |E| -> iota.
+    iota: list[float] = field(default_factory=lambda: [0.02] * 6)
+    #: In discrete time |E| is clipped to this fraction of iota.
+    barrier_clip: float = 0.99
+    #: Gaussian nodes (the constant node, if any, comes on top).
+    n_centres: int = 48
+    #: Node width = width_factor * median distance between neighbouring centres (normalized).
+    width_factor: float = 2.0
+    #: Smallest node width (normalized units), for trajectories that barely move.
+    min_width: float = 0.5
+    #: Add a constant node (the paper's "global bias" network).
+    bias_node: bool = True
+    #: Floors of the normalization half-ranges of q (rad), Qd_d (rad/s), Qdd_d (rad/s^2).
+    min_half_range: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.2])
+    #: Trajectory samples used to place the centres (subsampled evenly).
+    placement_samples: int = 4000
+    #: Adaptation bandwidth gamma (1/s): L_k = gamma * P2_k / max|Phi|^2, so that one step
+    #: changes the network torque by at most gamma dt times the proportional torque P2 r
+    #: (the P2-normalized form of "L dt |Phi|^2 < 1"; requires gamma dt < 1).
+    adaptation_bandwidth: float = 100.0
+    #: Leak rate L_k delta_bar_k (1/s) of the delta-modification when it is on.
+    leak_rate: float = 10.0
+    #: Switching thresholds W_bar_k on |W_k| (adaptive controller only), N m.
+    w_bar: list[float] = field(default_factory=lambda: list(UR5_EFFORT_LIMITS))
+    #: Output torque saturation (N m).
+    effort_limits: list[float] = field(default_factory=lambda: list(UR5_EFFORT_LIMITS))
+
+
+def inertia_scaled_p2(mass_matrix_diagonal, time_step: float, ratio: float = 0.4) -> np.ndarray:
+    """``P2_k = ratio * M_kk / dt``: velocity-loop gains a fixed fraction of the discrete
+    stability limit ``P2 dt / M_kk < 2`` of an explicit velocity feedback."""
+    return ratio * np.asarray(mass_matrix_diagonal, float) / time_step
+
+
+def barrier_transform(E: np.ndarray, iota: np.ndarray, clip: float = 0.99) -> np.ndarray:
+    """sigma = E / cos^2(pi E^2 / (2 iota^2)), |E| clipped to ``clip * iota``."""
+    bound = clip * iota
+    Ec = np.clip(E, -bound, bound)
+    c = np.cos(0.5 * np.pi * (Ec / iota) ** 2)
+    return Ec / (c * c)
+
+
+class RBFNetwork:
+    """Gaussian RBF nodes on a normalized input, placed from samples of that input.
+
+    ``phi(a) = [exp(-|(a - mid) / half - h_j|^2 / width^2)]_j`` (+ a constant 1 last when
+    ``bias``).  :meth:`from_samples` sets ``mid``/``half`` from the samples' range (half-ranges
+    floored by ``min_half``), centres ``h_j`` by farthest-point sampling of the normalized
+    samples (deterministic; stops early when the samples are exhausted), and the width from
+    the median nearest-neighbour distance of the centres.
+    """
+
+    def __init__(self, centres: np.ndarray, width: float, mid: np.ndarray, half: np.ndarray,
+                 bias: bool):
+        self.centres = np.ascontiguousarray(centres, float)   # (m, d), normalized units
+        self.width = float(width)
+        self.mid = np.asarray(mid, float)
+        self.inv_half = 1.0 / np.asarray(half, float)
+        self.bias = bool(bias)
+        self._inv_w2 = 1.0 / self.width ** 2
+        self._out = np.ones(self.num_nodes)
+        self._diff = np.empty_like(self.centres)
+        self._d2 = np.empty(len(self.centres))
+
+    @property
+    def num_nodes(self) -> int:
+        return len(self.centres) + int(self.bias)
+
+    @classmethod
+    def from_samples(cls, samples: np.ndarray, n_centres: int, width_factor: float,
+                     min_width: float, min_half: np.ndarray, bias: bool,
+                     max_samples: int = 4000) -> "RBFNetwork":
+        X = np.asarray(samples, float)
+        if len(X) > max_samples:
+            X = X[np.linspace(0, len(X) - 1, max_samples).astype(int)]
+        lo, hi = X.min(axis=0), X.max(axis=0)
+        mid = 0.5 * (lo + hi)
+        half = np.maximum(0.5 * (hi - lo), min_half)
+        Xn = (X - mid) / half
+        chosen = [0]
+        dist = np.linalg.norm(Xn - Xn[0], axis=1)
+        while len(chosen) < n_centres:
+            j = int(np.argmax(dist))
+            if dist[j] < 1e-9:
+                break
+            chosen.append(j)
+            dist = np.minimum(dist, np.linalg.norm(Xn - Xn[j], axis=1))
+        C = Xn[chosen]
+        if len(C) > 1:
+            D = np.linalg.norm(C[:, None] - C[None], axis=2)
+            np.fill_diagonal(D, np.inf)
+            width = max(width_factor * float(np.median(D.min(axis=1))), min_width)
+        else:
+            width = min_width
+        return cls(C, width, mid, half, bias)
+
+    def phi(self, a: np.ndarray) -> np.ndarray:
+        """Node activations at input ``a`` (d,). Returns an internal buffer: copy to keep."""
+        an = (a - self.mid) * self.inv_half
+        np.subtract(self.centres, an, out=self._diff)
+        np.multiply(self._diff, self._diff, out=self._diff)
+        self._diff.sum(axis=1, out=self._d2)
+        self._d2 *= -self._inv_w2
+        np.exp(self._d2, out=self._out[: len(self.centres)])
+        return self._out
+
+    def phi_batch(self, A: np.ndarray) -> np.ndarray:
+        """Activations (N, num_nodes) for inputs A (N, d)."""
+        An = (np.asarray(A, float) - self.mid) * self.inv_half
+        d2 = ((An[:, None, :] - self.centres[None]) ** 2).sum(axis=2)
+        out = np.exp(-d2 * self._inv_w2)
+        if self.bias:
+            out = np.hstack([out, np.ones((len(out), 1))])
+        return out
+
+
+class _RBFNNControllerBase(LeafSystem):
+    """Shared implementation; see the module docstring. ``barrier``/``switching`` select the
+    variant."""
+
+    _barrier = True
+    _switching = True
+
+    def __init__(self, desired_samples: np.ndarray, config: RBFNNConfig | None = None,
+                 time_step: float = 1e-3, with_feedforward: bool = False,
+                 initial_weights: np.ndarray | None = None):
+        super().__init__()
+        cfg = config or RBFNNConfig()
+        samples = np.asarray(desired_samples, float)
+        if samples.ndim != 2 or samples.shape[1] % 3:
+            raise ValueError("desired_samples: expected shape (T, 3n) rows [Q_d, Qd_d, Qdd_d]")
+        n = samples.shape[1] // 3
+        self._n = n
+        self._dt = float(time_step)
+        self.config = cfg
+
+        def per_joint(name):
+            v = np.asarray(getattr(cfg, name), float)
+            if v.shape != (n,):
+                raise ValueError(f"RBFNNConfig.{name}: expected {n} values, got {v.shape}")
+            return v
+
+        self._p1 = per_joint("p1")
+        self._p2 = per_joint("p2")
+        self._iota = per_joint("iota")
+        self._limit = per_joint("effort_limits")
+        self._w_bar = per_joint("w_bar")
+        if not 0.0 < cfg.adaptation_bandwidth * self._dt < 1.0:
+            raise ValueError("RBFNNConfig.adaptation_bandwidth: need 0 < gamma * dt < 1, got "
+                             f"{cfg.adaptation_bandwidth * self._dt:g}")
+        if not 0.0 < cfg.barrier_clip < 1.0:
+            raise ValueError("RBFNNConfig.barrier_clip: must be in (0, 1)")
+
+        # Network on A = (q, Qd_d, Qdd_d), placed from the desired trajectory (q ~ Q_d).
+        floors = np.repeat(np.asarray(cfg.min_half_range, float), n)
+        self.network = RBFNetwork.from_samples(
+            samples, cfg.n_centres, cfg.width_factor, cfg.min_width, floors, cfg.bias_node,
+            cfg.placement_samples)
+        m = self.network.num_nodes
+        self._m = m
+        phi_sq_max = float((self.network.phi_batch(samples[:: max(1, len(samples) // 2000)])
+                            ** 2).sum(axis=1).max())
+        #: Learning rates L_k and leak gains delta_bar_k of the paper's Eq. 40.
+        self.learning_rate = cfg.adaptation_bandwidth * self._p2 / phi_sq_max
+        self.delta_bar = cfg.leak_rate / self.learning_rate
+        self._dtL = self._dt * self.learning_rate
+        self._leak_div_on = 1.0 / (1.0 + self._dt * cfg.leak_rate)
+
+        self.state_input = self.DeclareVectorInputPort("state", 2 * n)
+        self.desired_input = self.DeclareVectorInputPort("desired", 3 * n)
+        self.feedforward_input = (self.DeclareVectorInputPort("feedforward", n)
+                                  if with_feedforward else None)
+        w0 = np.zeros(n * m) if initial_weights is None else np.asarray(initial_weights, float)
+        if w0.shape != (n * m,):
+            raise ValueError(f"initial_weights: expected {n * m} values")
+        self._w_index = self.DeclareDiscreteState(w0)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+        tickets = {self.input_port_ticket(self.state_input.get_index()),
+                   self.input_port_ticket(self.desired_input.get_index()),
+                   self.xd_ticket()}
+        if with_feedforward:
+            tickets.add(self.input_port_ticket(self.feedforward_input.get_index()))
+        self.torque_output = self.DeclareVectorOutputPort("torque", n, self._calc_torque,
+                                                          prerequisites_of_calc=tickets)
+        self.weights_output = self.DeclareStateOutputPort("weights", self._w_index)
+
+        # Hot-path buffers and the memo shared by the output and the update of one step.
+        self._a = np.empty(3 * n)
+        self._memo_x = np.full(2 * n, np.nan)
+        self._memo_d = np.full(3 * n, np.nan)
+        self._phi = np.zeros(m)
+        self._r = np.zeros(n)
+        self._step_t = np.nan
+        self._step_phi = np.zeros(m)
+        self._step_r = np.zeros(n)
+
+    # ------------------------------------------------------------------ law
+    @property
+    def num_nodes(self) -> int:
+        """Nodes per joint network (shared centres; the constant node included)."""
+        return self._m
+
+    def transformed_error(self, E: np.ndarray) -> np.ndarray:
+        if self._barrier:
+            return barrier_transform(E, self._iota, self.config.barrier_clip)
+        return E
+
+    def _signals(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """phi(A) and r for this context's inputs (memoized on the input values)."""
+        x = self.state_input.Eval(context)
+        d = self.desired_input.Eval(context)
+        if np.array_equal(x, self._memo_x) and np.array_equal(d, self._memo_d):
+            return self._phi, self._r
+        n = self._n
+        q = x[:n]
+        self._r[:] = d[n:2 * n] + self._p1 * self.transformed_error(d[:n] - q) - x[n:]
+        a = self._a
+        a[:n] = q
+        a[n:] = d[n:]
+        self._phi[:] = self.network.phi(a)
+        self._memo_x[:] = x
+        self._memo_d[:] = d
+        return self._phi, self._r
+
+    def _step_signals(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """The signals of the torque this step applied (see the class docstring)."""
+        if context.get_time() == self._step_t:
+            return self._step_phi, self._step_r
+        return self._signals(context)
+
+    def _weights(self, context: Context) -> np.ndarray:
+        """(n, m) view: row k is W_k."""
+        return context.get_discrete_state(self._w_index).get_value().reshape(self._n, self._m)
+
+    def _calc_torque(self, context: Context, out: BasicVector) -> None:
+        phi, r = self._signals(context)
+        t = context.get_time()
+        if t != self._step_t:          # the first torque of a new step: the one applied
+            self._step_t = t
+            self._step_phi[:] = phi
+            self._step_r[:] = r
+        tau = self._p2 * r + self._weights(context) @ phi
+        if self.feedforward_input is not None:
+            tau += self.feedforward_input.Eval(context)
+        np.clip(tau, -self._limit, self._limit, out=tau)
+        out.SetFromVector(tau)
+
+    def leak_active(self, W: np.ndarray) -> np.ndarray:
+        """Per joint: is the delta-modification on for weights W (n, m)?"""
+        if not self._switching:
+            return np.ones(self._n, bool)
+        return np.sqrt((W * W).sum(axis=1)) >= self._w_bar
+
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        phi, r = self._step_signals(context)
+        W = self._weights(context)
+        W_new = W + np.outer(self._dtL * r, phi)
+        on = self.leak_active(W)
+        if on.any():
+            W_new[on] *= self._leak_div_on
+        discrete_state.get_mutable_vector(self._w_index).SetFromVector(W_new.ravel())
+
+
+class AdaptiveRBFNNController(_RBFNNControllerBase):
+    """The paper's adaptive RBFNN controller: tan-type barrier error transform and switching
+    (discontinuous) delta-modification, leak on only while ``|W_k| >= W_bar_k``.
+
+    ``desired_samples`` (T, 3n): rows ``[Q_d, Qd_d, Qdd_d]`` of the trajectory to be tracked
+    (e.g. :meth:`fmil_drake.trajectory.JointTrajectory.samples`); they set the network's
+    normalization and centres.  ``time_step``: the update period (the plant's).
+    """
+    _barrier = True
+    _switching = True
+
+
+class ConventionalRBFNNController(_RBFNNControllerBase):
+    """Conventional RBFNN controller (paper Fig. 6d): linear error (``sigma = E``) and a fixed
+    delta-modification (leak always on).  Same ports, gains and network as the adaptive one."""
+    _barrier = False
+    _switching = False
