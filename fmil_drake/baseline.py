@@ -24,6 +24,7 @@ from pydrake.systems.primitives import Adder, LogVectorOutput, TrajectorySource,
 from pydrake.trajectories import PiecewisePolynomial
 
 from .kinematics import solve_tip_ik
+from .plots import plot_press
 from .scenario import Scenario
 from .scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
 from .systems.contact_truth import PenContactTruth
@@ -180,22 +181,5 @@ def run_press_job(scenario: Scenario, out_dir: Path) -> dict:
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     np.savez(out_dir / "press_log.npz", t=r.t, state=r.state, truth=r.truth,
              commanded=r.commanded)
-    plot_press(r, out_dir / "contact_force.png")
+    plot_press(r.t, r.commanded, r.truth[:, 3], out_dir / "contact_force.png")
     return metrics
-
-
-def plot_press(r: PressResult, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    ax.plot(r.t, r.commanded, "k--", label="commanded")
-    ax.plot(r.t, r.truth[:, 3], label="true contact normal force (simulator)")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("pen pressing force [N]")
-    ax.set_title("Baseline press: UR5 pen on the whiteboard")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)

@@ -6,6 +6,7 @@ at fault, no traceback); 1 any other failure.
 from __future__ import annotations
 
 import argparse
+import logging
 import json
 import sys
 from pathlib import Path
@@ -19,6 +20,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
     scenario = load_scenario(args.scenario)
     return _run(scenario, Path(args.out), args)
+
+
+def _cmd_demonstrate(args: argparse.Namespace) -> int:
+    from .pipeline import demonstrate_job
+    from .scenario import load_scenario
+    scenario = load_scenario(args.scenario)
+    metrics = demonstrate_job(scenario, Path(args.out))
+    if not args.quiet:
+        print(json.dumps(metrics, indent=2))
+        print(f"wrote the demonstrations (.npz) and force_estimation.png to {args.out}")
+    return EXIT_OK
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -53,6 +65,16 @@ def make_parser() -> argparse.ArgumentParser:
     common(run)
     run.set_defaults(func=_cmd_run)
 
+    dem = sub.add_parser("demonstrate", help="record the scenario's demonstrations",
+                         description="The teacher draws the scenario's LASA recordings on the "
+                                     "board; writes each demonstration (.npz: q, v, torque, "
+                                     "tip pose, sensorless force estimate, ground truth) and "
+                                     "force_estimation.png (paper Fig. 3).")
+    dem.add_argument("scenario", help="scenario YAML file")
+    dem.add_argument("--out", required=True, help="output directory (created if missing)")
+    common(dem)
+    dem.set_defaults(func=_cmd_demonstrate)
+
     demo = sub.add_parser("demo", help="run the packaged default scenario",
                           description="Run the packaged default scenario (the whiteboard "
                                       "drawing) and write its results to --out.")
@@ -64,6 +86,8 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="%(message)s")
     try:
         return args.func(args)
     except InputError as e:

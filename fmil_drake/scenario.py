@@ -18,6 +18,10 @@ import yaml
 
 from .errors import InputError
 from .paths import scenarios_dir
+from .systems.force_kalman_filter import KalmanConfig
+from .systems.momentum_observer import ObserverConfig
+from .systems.teacher import TeacherConfig
+from .teaching import ForceProfileConfig
 from .typed_yaml import from_dict
 
 #: The paper's start configuration q(0) (Sec. 5.1), as printed.  Its joint sign convention and
@@ -96,6 +100,13 @@ class BaselinePressConfig:
 
 
 @dataclass
+class SensorNoiseConfig:
+    """Gaussian noise on the joint measurements the observer sees (robustness studies)."""
+    q_std: float = 0.0
+    v_std: float = 0.0
+
+
+@dataclass
 class Scenario:
     demonstration: DemonstrationConfig = field(default_factory=DemonstrationConfig)
     board: BoardConfig = field(default_factory=BoardConfig)
@@ -107,6 +118,11 @@ class Scenario:
     robot: RobotConfig = field(default_factory=RobotConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     baseline: BaselinePressConfig = field(default_factory=BaselinePressConfig)
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
+    kalman: KalmanConfig = field(default_factory=KalmanConfig)
+    teacher: TeacherConfig = field(default_factory=TeacherConfig)
+    force_profile: ForceProfileConfig = field(default_factory=ForceProfileConfig)
+    sensor_noise: SensorNoiseConfig = field(default_factory=SensorNoiseConfig)
 
     @property
     def board_normal(self) -> np.ndarray:

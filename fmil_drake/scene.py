@@ -84,8 +84,11 @@ def make_parser(plant: MultibodyPlant) -> Parser:
 
 def _plant_config(scenario: Scenario) -> MultibodyPlantConfig:
     sim = scenario.simulation
+    # Sampled output ports (Drake's default, made explicit): the plant's net actuation and
+    # contact outputs report the step that just ended, which the momentum observer relies on.
     return MultibodyPlantConfig(time_step=sim.time_step, contact_model=sim.contact_model,
-                                discrete_contact_approximation=sim.discrete_contact_approximation)
+                                discrete_contact_approximation=sim.discrete_contact_approximation,
+                                use_sampled_output_ports=True)
 
 
 def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = None

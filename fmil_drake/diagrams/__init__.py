@@ -1,0 +1,1 @@
+"""Diagram builders: each returns the built ``Diagram`` with handles to its parts and loggers."""

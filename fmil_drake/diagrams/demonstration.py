@@ -1,0 +1,204 @@
+"""The demonstration phase (paper Sec. 2.1, Sec. 4 "demonstration and encoding", Fig. 3).
+
+``build_demonstration_diagram`` wires the scene's plant, the teacher (a compliant Cartesian
+impedance drawing one LASA recording on the board with a human-like pressing force), the
+momentum observer (optionally fed noisy q, v), the Kalman filter on the tip force, the
+simulator's contact ground truth, and loggers.  ``record_demonstration`` simulates it and turns
+the logs into a :class:`~fmil_drake.demonstrations.Demonstration`.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common import RandomGenerator, RandomDistribution
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, MatrixGain, RandomSource,
+                                        VectorLogSink)
+
+from .. import datasets
+from ..demonstrations import Demonstration
+from ..kinematics import solve_tip_ik
+from ..scenario import Scenario
+from ..scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from ..systems.contact_truth import TRUTH_FIELDS, PenContactTruth
+from ..systems.force_kalman_filter import ForceKalmanFilter
+from ..systems.momentum_observer import MomentumObserver
+from ..systems.teacher import CartesianImpedanceTeacher
+from ..teaching import TeachingPath, teaching_path
+
+
+@dataclass
+class DemonstrationDiagram:
+    diagram: Diagram
+    scene: SceneHandles
+    model: MultibodyPlant
+    path: TeachingPath
+    q_start: np.ndarray
+    teacher: CartesianImpedanceTeacher
+    observer: MomentumObserver
+    kalman: ForceKalmanFilter
+    logs: dict[str, VectorLogSink]
+    shape: str
+    recording: int
+
+
+def teacher_path(scenario: Scenario, scene: SceneHandles, recording: int) -> TeachingPath:
+    """The teacher's reference for LASA recording ``recording`` of the scenario's shape."""
+    rec = datasets.load_shape(scenario.demonstration.shape)[recording]
+    rng = np.random.default_rng([scenario.seed, recording])
+    return teaching_path(rec.t, rec.pos, scene.X_W_board.GetAsMatrix4(),
+                         scenario.board.drawing_width_m, scenario.demonstration.duration_s,
+                         scenario.simulation.time_step, scenario.force.goal_N,
+                         scenario.force_profile, rng)
+
+
+def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
+                                observer_model: MultibodyPlant | None = None
+                                ) -> DemonstrationDiagram:
+    """Plant + teacher + observer + Kalman filter + ground truth + loggers for one recording.
+
+    ``observer_model`` (default: an exact model of the robot) lets the observer run on a model
+    that differs from the simulated plant.  ``scenario.sensor_noise`` adds Gaussian noise to the
+    q, v the observer sees.
+    """
+    builder = DiagramBuilder()
+    scene = add_scene(builder, scenario)
+    plant = scene.plant
+    model = make_plant_model(scenario)
+    obs_model = observer_model if observer_model is not None else model
+    dt = scenario.simulation.time_step
+    path = teacher_path(scenario, scene, recording)
+    n = scene.board_normal
+    q_start = solve_tip_ik(model, model.GetFrameByName("pen_tip"), path.position[0], n,
+                           scenario.robot.q0)
+
+    teacher = builder.AddNamedSystem("teacher", CartesianImpedanceTeacher(
+        model, model.GetFrameByName("pen_tip"), n, path.t,
+        path.position + np.outer(path.lift, n), path.velocity, path.force, q_start, scenario.teacher, contact_stiffness(scene), dt))
+    state = plant.get_state_output_port(scene.ur5)
+    builder.Connect(state, teacher.state_input)
+    builder.Connect(teacher.torque_output, plant.get_actuation_input_port(scene.ur5))
+
+    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
+        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, dt))
+    measured_state = state
+    noise = scenario.sensor_noise
+    if noise.q_std > 0 or noise.v_std > 0:
+        nq = model.num_positions()
+        source = builder.AddNamedSystem("sensor_noise", RandomSource(
+            RandomDistribution.kGaussian, 2 * nq, dt))
+        scale = builder.AddNamedSystem("noise_scale", Gain(
+            np.concatenate([np.full(nq, noise.q_std), np.full(nq, noise.v_std)])))
+        noisy = builder.AddNamedSystem("measured_state", Adder(2, 2 * nq))
+        builder.Connect(source.get_output_port(), scale.get_input_port())
+        builder.Connect(state, noisy.get_input_port(0))
+        builder.Connect(scale.get_output_port(), noisy.get_input_port(1))
+        measured_state = noisy.get_output_port()
+    builder.Connect(measured_state, observer.state_input)
+    builder.Connect(plant.get_net_actuation_output_port(scene.ur5),
+                    observer.applied_torque_input)
+    kalman = builder.AddNamedSystem("force_kalman_filter",
+                                    ForceKalmanFilter(scenario.kalman, dt))
+    builder.Connect(observer.tip_force_output, kalman.measurement_input)
+
+    truth = builder.AddNamedSystem("contact_truth", PenContactTruth(
+        plant, scene.pen_tip.body().index(), scene.board_surface.body().index(), n))
+    builder.Connect(plant.get_contact_results_output_port(), truth.contact_results_input)
+    # The teacher's hand feels the pen's pressure (not the robot: nothing records this path).
+    felt = builder.AddNamedSystem("teacher_feel", MatrixGain(
+        np.eye(len(TRUTH_FIELDS))[[TRUTH_FIELDS.index("normal_force")]]))
+    builder.Connect(truth.truth_output, felt.get_input_port())
+    builder.Connect(felt.get_output_port(), teacher.felt_force_input)
+
+    logs = {
+        "state": LogVectorOutput(state, builder, dt),
+        "tau_applied": LogVectorOutput(plant.get_net_actuation_output_port(scene.ur5),
+                                       builder, dt),
+        "tau_ext_estimate": LogVectorOutput(observer.external_torque_output, builder, dt),
+        "tau_ext_true": LogVectorOutput(
+            plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
+        "force_estimate": LogVectorOutput(observer.tip_force_output, builder, dt),
+        "force_filtered": LogVectorOutput(kalman.force_output, builder, dt),
+        "truth": LogVectorOutput(truth.truth_output, builder, dt),
+        "force_command": LogVectorOutput(teacher.force_command_output, builder, dt),
+    }
+    for name, log in logs.items():
+        log.set_name(f"log_{name}")
+    diagram = builder.Build()
+    diagram.set_name("demonstration")
+    return DemonstrationDiagram(diagram, scene, model, path, q_start, teacher, observer, kalman,
+                                logs, scenario.demonstration.shape, recording)
+
+
+@dataclass
+class SimulationLogs:
+    """Logged signals (each (T, width)) on a common time grid, plus the timing."""
+    t: np.ndarray
+    data: dict[str, np.ndarray]
+    wall_time_s: float
+
+    @property
+    def realtime_factor(self) -> float:
+        return float(self.t[-1] - self.t[0]) / self.wall_time_s
+
+
+def simulate(dd: DemonstrationDiagram, scenario: Scenario,
+             end_time: float | None = None) -> SimulationLogs:
+    """Run the demonstration diagram from the start pose (at rest) to ``end_time``."""
+    sim = Simulator(dd.diagram)
+    context = sim.get_mutable_context()
+    dd.diagram.SetRandomContext(context, RandomGenerator(scenario.seed))
+    plant_ctx = dd.scene.plant.GetMyMutableContextFromRoot(context)
+    dd.scene.plant.SetPositions(plant_ctx, dd.scene.ur5, dd.q_start)
+    dd.scene.plant.SetVelocities(plant_ctx, dd.scene.ur5, np.zeros(len(dd.q_start)))
+    sim.Initialize()
+    t_end = float(dd.path.t[-1]) if end_time is None else end_time
+    start = time.perf_counter()
+    sim.AdvanceTo(t_end)
+    wall = time.perf_counter() - start
+    data, t = {}, None
+    for name, sink in dd.logs.items():
+        log = sink.FindLog(context)
+        t = log.sample_times()
+        data[name] = log.data().T.copy()
+    return SimulationLogs(t=t, data=data, wall_time_s=wall)
+
+
+def to_demonstration(dd: DemonstrationDiagram, logs: SimulationLogs) -> Demonstration:
+    """The recorded demonstration: measured signals, FK tip pose, estimates, ground truth."""
+    model, nq = dd.model, dd.model.num_positions()
+    ctx = model.CreateDefaultContext()
+    tip = model.GetFrameByName("pen_tip")
+    q = logs.data["state"][:, :nq]
+    positions = np.empty((len(q), 3))
+    axes = np.empty((len(q), 3))
+    for i, qi in enumerate(q):
+        model.SetPositions(ctx, qi)
+        X = model.CalcRelativeTransform(ctx, model.world_frame(), tip)
+        positions[i] = X.translation()
+        axes[i] = X.rotation().matrix()[:, 2]
+    n = dd.scene.board_normal
+    truth = logs.data["truth"]
+    filtered = logs.data["force_filtered"]
+    return Demonstration(
+        shape=dd.shape, recording=dd.recording, t=logs.t, q=q,
+        v=logs.data["state"][:, nq:], tau_applied=logs.data["tau_applied"],
+        tip_position=positions, tip_axis=axes, tau_ext_estimate=logs.data["tau_ext_estimate"],
+        force_estimate=logs.data["force_estimate"], force_filtered=filtered,
+        pressing_force=filtered @ n, force_command=logs.data["force_command"][:, 0],
+        true_force=truth[:, :3], true_pressing_force=truth[:, 3],
+        in_contact=truth[:, 5] > 0.5, board_center=np.asarray(dd.scene.X_W_board.translation()),
+        board_normal=np.asarray(n))
+
+
+def record_demonstration(scenario: Scenario, recording: int = 0,
+                         observer_model: MultibodyPlant | None = None
+                         ) -> tuple[Demonstration, SimulationLogs]:
+    """Build, simulate and record one demonstration (and return the raw logs too)."""
+    dd = build_demonstration_diagram(scenario, recording, observer_model)
+    logs = simulate(dd, scenario)
+    return to_demonstration(dd, logs), logs

@@ -1,0 +1,109 @@
+"""Kalman filter on the sensorless Cartesian tip force (paper Sec. 2.1, Eq. 10).
+
+The paper writes the filter output as F_e = H(t) lambda(t) with "Wiener filter coefficients"
+and a "virtual regressor" but gives neither a state model nor noise levels.  Our reading
+(docs/DESIGN.md, "Kalman filter"): each Cartesian axis is an independent **constant-rate**
+(white-jerk) model, state [F, Fdot]:
+
+    x_{k+1} = A x_k + w_k,   A = [[1, dt], [0, 1]],
+    w ~ N(0, q [[dt^3/3, dt^2/2], [dt^2/2, dt]]),      z_k = [1, 0] x_k + v_k,  v ~ N(0, R).
+
+So H = [1, 0] is the regressor and lambda = [F, Fdot] the coefficients.  A constant-rate model
+follows the ramps of a pressing force with zero steady-state lag, where a random-walk model lags
+by Fdot / (bandwidth).  The noise levels come from configuration; the gain is the steady-state
+Kalman gain (solved once at build time with scipy's discrete algebraic Riccati solver, and
+cross-checked against Drake's ``DiscreteTimeSteadyStateKalmanFilter`` in the tests), so a step
+costs two small matrix-vector products.  The filter's lag on a sinusoid is reported by
+:func:`filter_lag_s`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+
+@dataclass
+class KalmanConfig:
+    #: Measurement noise standard deviation of the observer's tip force (N).
+    measurement_std_N: float = 0.4
+    #: Spectral density of the force jerk (N^2 / s^5): how fast the true force may change.
+    jerk_psd: float = 1.0e3
+
+
+def constant_rate_model(dt: float, jerk_psd: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A, Q) of one axis of the white-jerk constant-rate model."""
+    A = np.array([[1.0, dt], [0.0, 1.0]])
+    Q = jerk_psd * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
+    return A, Q
+
+
+def steady_state_gain(dt: float, config: KalmanConfig) -> np.ndarray:
+    """Steady-state Kalman gain L (2,) of the predict-then-correct filter of one axis."""
+    A, Q = constant_rate_model(dt, config.jerk_psd)
+    H = np.array([[1.0, 0.0]])
+    R = np.array([[config.measurement_std_N ** 2]])
+    # Prior covariance P solves the filtering Riccati equation (dual of control).
+    P = scipy.linalg.solve_discrete_are(A.T, H.T, Q, R)
+    return (P @ H.T @ np.linalg.inv(H @ P @ H.T + R)).ravel()
+
+
+def filter_lag_s(dt: float, config: KalmanConfig, frequency_hz: float) -> float:
+    """Group delay (s) of the steady-state filter (force output) at ``frequency_hz``."""
+    A, _ = constant_rate_model(dt, config.jerk_psd)
+    L = steady_state_gain(dt, config).reshape(2, 1)
+    H = np.array([[1.0, 0.0]])
+    # x+ = (I - L H) A x + L z   ->   transfer function from z to F.
+    Af = (np.eye(2) - L @ H) @ A
+
+    def phase(w: float) -> float:
+        z = np.exp(1j * w * dt)
+        return np.angle((H @ np.linalg.solve(z * np.eye(2) - Af, L * z))[0, 0])
+
+    w = 2 * np.pi * frequency_hz
+    dw = 1e-3 * w
+    return -(phase(w + dw) - phase(w - dw)) / (2 * dw)
+
+
+class ForceKalmanFilter(LeafSystem):
+    """Steady-state Kalman filter of a 3-D force, one constant-rate model per axis.
+
+    Input ``measurement`` (3).  Outputs ``force`` (3, filtered) and ``force_rate`` (3).
+    The first measurement initializes the state (force = measurement, rate = 0).
+    """
+
+    def __init__(self, config: KalmanConfig, time_step: float, size: int = 3):
+        super().__init__()
+        self._dt = float(time_step)
+        self._A, _ = constant_rate_model(self._dt, config.jerk_psd)
+        self._L = steady_state_gain(self._dt, config)
+        self._m = size
+        self.measurement_input = self.DeclareVectorInputPort("measurement", size)
+        # State layout: forces (m), then rates (m).
+        self.DeclareDiscreteState(2 * size)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+        self.force_output = self.DeclareVectorOutputPort(
+            "force", size, self._calc_force, prerequisites_of_calc={self.xd_ticket()})
+        self.force_rate_output = self.DeclareVectorOutputPort(
+            "force_rate", size, self._calc_rate, prerequisites_of_calc={self.xd_ticket()})
+
+    def _initialize(self, context: Context, xd: DiscreteValues) -> None:
+        z = self.measurement_input.Eval(context)
+        xd.set_value(np.concatenate([z, np.zeros(self._m)]))
+
+    def _update(self, context: Context, xd: DiscreteValues) -> None:
+        x = context.get_discrete_state_vector().value()
+        m, dt, L = self._m, self._dt, self._L
+        f = x[:m] + dt * x[m:]          # predict (A = [[1, dt], [0, 1]])
+        rate = x[m:]
+        innovation = self.measurement_input.Eval(context) - f
+        xd.set_value(np.concatenate([f + L[0] * innovation, rate + L[1] * innovation]))
+
+    def _calc_force(self, context: Context, out: BasicVector) -> None:
+        out.SetFromVector(context.get_discrete_state_vector().value()[: self._m])
+
+    def _calc_rate(self, context: Context, out: BasicVector) -> None:
+        out.SetFromVector(context.get_discrete_state_vector().value()[self._m:])

@@ -1,0 +1,244 @@
+"""Generalized-momentum observer: external joint torque and Cartesian tip force, no sensor.
+
+Paper Sec. 2.1, Eq. (1)-(9).  With Drake's sign conventions the robot obeys
+
+    M(q) vdot + C(q, v) v = tau_g(q) + tau + tau_ext,       tau_g = -g(q)
+
+so the generalized momentum p = M(q) v evolves as pdot = tau + tau_g + C^T v + tau_ext
+(using Mdot = C + C^T).  The observer keeps
+
+    r = K (p - p(0) - integral(tau + tau_g + C^T v + r) dt)    =>   rdot = K (tau_ext - r),
+
+a first-order filter of the true external torque with time constant 1/k_i per joint
+(the paper's Eq. 9: r -> tau_ext as K grows).
+
+Computation choices (docs/DESIGN.md, "Momentum observer"):
+
+* **C^T v without a Coriolis matrix.**  Drake has no C(q, v) API; C^T v = Mdot v - C v where
+  ``CalcBiasTerm`` gives C v and Mdot = dM/dq . v is a central difference of ``CalcMassMatrix``
+  along v (step ``h`` along the unit direction; error ~1e-10 N m, checked against autodiff in
+  the tests).  The same two mass matrices give M(q) = (M+ + M-)/2 + O(h^2) for p.
+* **Discretization at the plant period.**  The applied torque is zero-order held by the
+  discrete plant, so its integral is exact: dt * tau_{k-1}.  The state-dependent part
+  tau_g + C^T v and the feedback r are integrated with the trapezoidal rule, and r_k appears on
+  both sides: it is solved for exactly, r_k = (I + K dt/2)^-1 K (...), which is
+  unconditionally stable (pole (1 - k dt/2)/(1 + k dt/2)) where explicit Euler needs
+  k dt < 2.  ``integration="euler"`` uses the left-point rule of Drake's own discrete step
+  instead (more faithful to the simulated plant, less to a continuous robot).
+* **Inputs.**  The plant state and the torque the plant *really* applied
+  (``get_net_actuation_output_port``: the discrete plant clamps to effort limits).  With
+  Drake's sampled output ports (``use_sampled_output_ports``, on in ``scene.add_scene``) that
+  port reports, at t_k, the torque applied during the step that *ended* at t_k: exactly the
+  zero-order-held torque of the interval the update integrates over.
+* **Model.**  Any robot-only plant with the same joints: pass a model with mass errors
+  (``scene.make_plant_model(scenario, mass_scale)``) for robustness studies.
+* **Tip force.**  F = (J J^T + mu^2 I)^-1 J tau_ext with J the pen-tip translational Jacobian
+  (the force the environment applies at the tip, world frame), damped least squares with
+  mu^2 = mu_max^2 (1 - (s_min / s_thr)^2) only where the smallest singular value s_min of J
+  falls below s_thr.
+
+Outputs are discrete state (no direct feedthrough): an observer -> controller -> plant loop
+has no algebraic loop.  The estimate at time t_k uses the state at t_{k-1}: one step of delay.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import Frame, JacobianWrtVariable
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+
+@dataclass
+class ObserverConfig:
+    #: Observer gains k_i (1/s), one per joint: time constant 1/k_i (6.7 ms; chosen by the
+    #: sweep in docs/RESULTS.md: faster follows the pressing force better, slower rejects
+    #: velocity noise better).
+    gains: list[float] = field(default_factory=lambda: [150.0] * 6)
+    #: "trapezoidal" or "euler" (see the module docstring).
+    integration: str = "trapezoidal"
+    #: Step (rad) of the central difference of M(q) along v.
+    mass_matrix_step: float = 1e-6
+    #: Damped least squares of the tip force: damping mu_max (m) below singular value s_thr (m).
+    max_damping: float = 0.02
+    singular_threshold: float = 0.05
+
+
+def ctv_and_momentum(model: MultibodyPlant, context: Context, q: np.ndarray, v: np.ndarray,
+                     step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(C^T v, M(q) v, C v) for the model at (q, v); ``context`` is scratch."""
+    speed = float(np.linalg.norm(v))
+    model.SetPositions(context, q)
+    if speed == 0.0:
+        M = model.CalcMassMatrix(context)
+        return np.zeros_like(v), M @ v, np.zeros_like(v)
+    d = v * (step / speed)
+    model.SetPositions(context, q + d)
+    M_plus = model.CalcMassMatrix(context)
+    model.SetPositions(context, q - d)
+    M_minus = model.CalcMassMatrix(context)
+    model.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+    Cv = model.CalcBiasTerm(context)
+    Mdot = (M_plus - M_minus) * (speed / (2.0 * step))
+    return Mdot @ v - Cv, 0.5 * (M_plus + M_minus) @ v, Cv
+
+
+def smallest_eigenvalue_sym3(A: np.ndarray) -> float:
+    """Smallest eigenvalue of a symmetric 3x3 matrix (closed form, no LAPACK call)."""
+    a, b, c = A[0, 0], A[1, 1], A[2, 2]
+    d, e, f = A[0, 1], A[1, 2], A[0, 2]
+    p1 = d * d + e * e + f * f
+    m = (a + b + c) / 3.0
+    if p1 == 0.0:
+        return min(a, b, c)
+    p = np.sqrt(((a - m) ** 2 + (b - m) ** 2 + (c - m) ** 2 + 2.0 * p1) / 6.0)
+    # det((A - m I) / p) / 2, clipped to [-1, 1] against round-off.
+    B00, B11, B22 = (a - m) / p, (b - m) / p, (c - m) / p
+    r = 0.5 * (B00 * (B11 * B22 - (e / p) ** 2) - (d / p) * ((d / p) * B22 - (e / p) * (f / p))
+               + (f / p) * ((d / p) * (e / p) - B11 * (f / p)))
+    phi = np.arccos(min(1.0, max(-1.0, r))) / 3.0
+    return m + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+
+
+_EYE3 = np.eye(3)
+
+
+def damped_tip_force(J: np.ndarray, tau: np.ndarray, max_damping: float,
+                     singular_threshold: float) -> np.ndarray:
+    """F with J^T F ~= tau: (J J^T + mu^2 I)^-1 J tau, mu > 0 only near singularities.
+
+    ``J`` is the 3 x n translational Jacobian; mu^2 = mu_max^2 (1 - (s_min / s_thr)^2) when the
+    smallest singular value s_min of J is below s_thr, else 0.
+    """
+    JJt = J @ J.T
+    s_min2 = max(smallest_eigenvalue_sym3(JJt), 0.0)
+    mu2 = 0.0
+    if s_min2 < singular_threshold ** 2:
+        mu2 = max_damping ** 2 * (1.0 - s_min2 / singular_threshold ** 2)
+    return np.linalg.solve(JJt + mu2 * _EYE3, J @ tau)
+
+
+class MomentumObserver(LeafSystem):
+    """External joint torque and pen-tip force from q, v and the applied torque.
+
+    Inputs: ``state`` ([q; v], 2n), ``applied_torque`` (n).
+    Outputs: ``external_torque`` (n, the estimate r), ``tip_force`` (3, world frame, force the
+    environment applies at ``tip_frame``).
+    ``model`` is a finalized robot-only plant (same joints as the simulated robot).
+    """
+
+    def __init__(self, model: MultibodyPlant, tip_frame: Frame, config: ObserverConfig,
+                 time_step: float):
+        super().__init__()
+        if config.integration not in ("trapezoidal", "euler"):
+            raise ValueError(f"ObserverConfig.integration: expected 'trapezoidal' or 'euler', "
+                             f"got {config.integration!r}")
+        n = model.num_velocities()
+        if len(config.gains) != n:
+            raise ValueError(f"ObserverConfig.gains: expected {n} gains, got "
+                             f"{len(config.gains)}")
+        self._model = model
+        self._ctx = model.CreateDefaultContext()
+        self._tip = tip_frame
+        self._world = model.world_frame()
+        self._n = n
+        self._dt = float(time_step)
+        self._K = np.asarray(config.gains, float)
+        self._cfg = config
+        self._trapezoid = config.integration == "trapezoidal"
+        # r_k = a * (K (p_k - rest) ), a = 1 / (1 + K dt / 2) (trapezoid) or 1 (Euler).
+        self._solve = 1.0 / (1.0 + self._K * self._dt / 2.0) if self._trapezoid else np.ones(n)
+        self._zero3 = np.zeros(3)
+        self.state_input = self.DeclareVectorInputPort("state", 2 * n)
+        self.applied_torque_input = self.DeclareVectorInputPort("applied_torque", n)
+        # Discrete state layout: r, I (integral incl. p(0)), u_prev, F_tip, and a flag that is
+        # 0 until the first periodic update has passed.
+        self._sl = {"r": slice(0, n), "I": slice(n, 2 * n), "u": slice(2 * n, 3 * n),
+                    "F": slice(3 * n, 3 * n + 3)}
+        self._size = 3 * n + 4
+        self._xd = self.DeclareDiscreteState(self._size)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        # Same period and offset as the discrete plant, so both update at the very same event
+        # times (a shifted offset drifts apart in floating point and breaks the lock-step).
+        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+        self.external_torque_output = self.DeclareVectorOutputPort(
+            "external_torque", n, self._calc_torque, prerequisites_of_calc={self.xd_ticket()})
+        self.tip_force_output = self.DeclareVectorOutputPort(
+            "tip_force", 3, self._calc_force, prerequisites_of_calc={self.xd_ticket()})
+
+    # --- events -------------------------------------------------------------------------
+    def _known_part(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """u = tau_g + C^T v and p = M v at x = [q; v]."""
+        q, v = x[: self._n], x[self._n:]
+        ctv, p, _ = ctv_and_momentum(self._model, self._ctx, q, v, self._cfg.mass_matrix_step)
+        # ctv_and_momentum leaves the scratch context at (q, v).
+        return self._model.CalcGravityGeneralizedForces(self._ctx) + ctv, p
+
+    def _initialize(self, context: Context, xd: DiscreteValues) -> None:
+        x = self.state_input.Eval(context)
+        u, p = self._known_part(x)
+        out = np.zeros(self._size)
+        out[self._sl["I"]] = p                    # p(0): the integral starts at the momentum
+        out[self._sl["u"]] = u
+        xd.set_value(out)
+
+    def _update(self, context: Context, xd: DiscreteValues) -> None:
+        s = self._sl
+        old = context.get_discrete_state_vector().value()
+        if old[-1] == 0.0:
+            # The update at t0 coincides with the initialization: the plant has not stepped.
+            new = old.copy()
+            new[-1] = 1.0
+            xd.set_value(new)
+            return
+        x = self.state_input.Eval(context)
+        u, p = self._known_part(x)
+        r_prev, I_prev, u_prev = old[s["r"]], old[s["I"]], old[s["u"]]
+        # Torque applied over the step that just ended (sampled output port).
+        tau_prev = self.applied_torque_input.Eval(context)
+        dt = self._dt
+        if self._trapezoid:
+            rest = I_prev + dt * tau_prev + 0.5 * dt * (u + u_prev + r_prev)
+            r = self._solve * self._K * (p - rest)
+            I = rest + 0.5 * dt * r
+        else:
+            I = I_prev + dt * (tau_prev + u_prev + r_prev)
+            r = self._K * (p - I)
+        J = self._model.CalcJacobianTranslationalVelocity(
+            self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world)
+        F = damped_tip_force(J, r, self._cfg.max_damping, self._cfg.singular_threshold)
+        xd.set_value(np.concatenate([r, I, u, F, (1.0,)]))
+
+    # --- outputs ------------------------------------------------------------------------
+    def _calc_torque(self, context: Context, out: BasicVector) -> None:
+        out.SetFromVector(context.get_discrete_state_vector().value()[self._sl["r"]])
+
+    def _calc_force(self, context: Context, out: BasicVector) -> None:
+        out.SetFromVector(context.get_discrete_state_vector().value()[self._sl["F"]])
+
+
+def tip_force_error_bound(J: np.ndarray, M: np.ndarray, tau_applied: np.ndarray,
+                          tau_ext: np.ndarray, tau_ext_rate: np.ndarray, mass_error: float,
+                          gain: float, v_std: float, n_sigma: float = 5.0) -> float:
+    """Bound (N) on the raw tip-force error of an observer whose model masses are off.
+
+    Derivation (docs/DESIGN.md, "Observer error bound"): if every mass and inertia of the
+    model is (1 + e) times the true one, the model's M, C and g are (1 + e) times the true ones
+    and the observer obeys rdot = K ((e) tau + (1 + e) tau_ext - r), so r - tau_ext tends to
+    e (tau + tau_ext), a first-order low-pass of it.  Adding the lag of the first-order filter
+    to a changing tau_ext (at most |tau_ext_rate| / k) and the velocity noise that enters r
+    directly through p = M v (r ~ k M n_v, n_v ~ N(0, v_std^2), kept to ``n_sigma`` standard
+    deviations), then mapping through the tip-force pseudo-inverse J^+ = (J J^T)^-1 J:
+
+        |F_err| <= |J^+ e (tau + tau_ext)| + |J^+|_2 |tau_ext_rate| / k
+                   + n_sigma k v_std |J^+ M|_2 sqrt(3).
+
+    ``J`` (3 x n) and ``M`` (n x n) at the current configuration; the torques at the current
+    sample.  (Noise on q enters through the gradient of gravity and is orders of magnitude
+    smaller at encoder-level noise; it is not included.)
+    """
+    Jp = np.linalg.solve(J @ J.T, J)
+    return float(np.linalg.norm(Jp @ (mass_error * (tau_applied + tau_ext)))
+                 + np.linalg.norm(Jp, 2) * np.linalg.norm(tau_ext_rate) / gain
+                 + n_sigma * gain * v_std * np.linalg.norm(Jp @ M, 2) * np.sqrt(3.0))

@@ -1,0 +1,155 @@
+"""The demonstrating teacher: a human guiding the pen through a compliant robot.
+
+A teleoperation stand-in for the paper's human demonstrations: the teacher's hand is a
+Cartesian impedance at the pen tip that follows the teacher's path on the board and presses
+with the teacher's force profile.  It knows nothing of the observer; what the demonstration
+records is whatever the robot really does under it.
+
+    F   = K (p_d - p) + D (pdot_d - pdot) - n f_d(t)                 (tip force, world)
+    T   = k_r (a x a_d) - D_r omega                                  (keep the pen on -n)
+    tau = -tau_g(q) + J_v^T F + J_w^T T + k_q (q_ref - q) - d_q v     (gravity-compensated)
+
+K and D are split into the board plane and its normal.  The path's normal component is placed
+at the expected equilibrium penetration ``f_d / k_contact`` so that, in steady state, the
+normal spring adds nothing and the pressing force is the teacher's f_d.
+
+A person feels how hard they press: input ``felt_force`` (the pressing force at the pen, which a
+human senses through the hand, not a robot sensor; the diagram feeds the simulator's contact
+force) drives an integral correction of the pushing force with rate ``force_feel_rate``, so the
+pressure follows the intended profile despite the arm's inertia, friction and joint damping.
+Nothing of this reaches the demonstration record except through what the robot measures.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import Frame, JacobianWrtVariable
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+
+@dataclass
+class TeacherConfig:
+    #: Cartesian stiffness (N/m) and damping (N s/m) in the board plane and along its normal.
+    tangential_stiffness: float = 4000.0
+    tangential_damping: float = 30.0
+    normal_stiffness: float = 400.0
+    normal_damping: float = 15.0
+    #: Pen-axis alignment stiffness (N m/rad) and angular damping (N m s/rad) across the pen
+    #: axis and about it (about it acts on the light wrist 3: keep it small, see DESIGN.md).
+    orientation_stiffness: float = 40.0
+    orientation_damping: float = 0.5
+    axial_damping: float = 0.05
+    #: Joint-space posture spring toward the start pose (N m/rad) and joint damping
+    #: (N m s/rad, per joint: explicit damping at 1 ms needs d dt / M_ii well below 2, and the
+    #: light wrist 3 has M_66 ~ 1.4e-4 kg m^2).
+    posture_stiffness: float = 2.0
+    #: Rate (1/s) of the teacher's integral correction of the pressing force by feel
+    #: (0 disables it: pure impedance).
+    force_feel_rate: float = 20.0
+    joint_damping: list[float] = field(default_factory=lambda: [1.0, 1.0, 0.5, 0.1, 0.1, 0.01])
+
+
+class CartesianImpedanceTeacher(LeafSystem):
+    """Tracks a sampled tip path with a pressing-force profile through a Cartesian impedance.
+
+    ``times`` (T,) uniform with step ``time_step``; ``position``/``velocity`` (T, 3) the tip
+    reference on the board (world frame); ``force`` (T,) the pressing force f_d >= 0 (N).  After
+    the last sample the reference holds.  Input ``state`` ([q; v]); output ``torque``.
+    """
+
+    def __init__(self, model: MultibodyPlant, tip_frame: Frame, board_normal, times, position,
+                 velocity, force, q_ref, config: TeacherConfig, contact_stiffness: float,
+                 time_step: float):
+        super().__init__()
+        n = np.asarray(board_normal, float)
+        self._n = n / np.linalg.norm(n)
+        self._neg_n = -self._n
+        P_n = np.outer(self._n, self._n)
+        P_t = np.eye(3) - P_n
+        c = config
+        self._K = c.tangential_stiffness * P_t + c.normal_stiffness * P_n
+        self._D = c.tangential_damping * P_t + c.normal_damping * P_n
+        self._force = np.asarray(force, float)
+        # Reference moved into the board by the expected penetration f_d / k_contact.
+        self._pos = np.asarray(position, float) - np.outer(self._force / contact_stiffness,
+                                                           self._n)
+        self._vel = np.asarray(velocity, float)
+        self._t0 = float(times[0])
+        self._dt = float(time_step)
+        self._last = len(times) - 1
+        self._model = model
+        self._ctx = model.CreateDefaultContext()
+        self._tip = tip_frame
+        self._world = model.world_frame()
+        self._nq = model.num_positions()
+        self._q_ref = np.asarray(q_ref, float)
+        self._cfg = c
+        self._zero3 = np.zeros(3)
+        self._joint_damping = np.asarray(c.joint_damping, float)
+        self._check_damping(q_ref, time_step)
+        self.state_input = self.DeclareVectorInputPort("state", 2 * self._nq)
+        self.felt_force_input = self.DeclareVectorInputPort("felt_force", 1)
+        # Discrete state: the integral correction of the pushing force (N).
+        self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update_feel)
+        self.torque_output = self.DeclareVectorOutputPort("torque", self._nq, self._calc)
+        self.force_command_output = self.DeclareVectorOutputPort(
+            "force_command", 1, self._calc_force_command)
+
+    def _check_damping(self, q: np.ndarray, dt: float) -> None:
+        """Refuse gains whose explicit discrete damping would be unstable at ``dt``."""
+        m, ctx, c = self._model, self._ctx, self._cfg
+        m.SetPositions(ctx, q)
+        J = m.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, self._tip, self._zero3,
+                                          self._world, self._world)
+        a = m.CalcRelativeTransform(ctx, self._world, self._tip).rotation().matrix()[:, 2]
+        D_rot = c.orientation_damping * (np.eye(3) - np.outer(a, a)) \
+            + c.axial_damping * np.outer(a, a)
+        D = J[3:].T @ self._D @ J[3:] + J[:3].T @ D_rot @ J[:3] + np.diag(self._joint_damping)
+        ratio = dt * np.diag(D) / np.diag(m.CalcMassMatrix(ctx))
+        if ratio.max() >= 1.0:
+            raise ValueError(f"TeacherConfig: damping too high for a {dt} s step on joint "
+                             f"{int(ratio.argmax()) + 1} (d dt / M_ii = {ratio.max():.2f} >= 1)")
+
+    def _index(self, t: float) -> int:
+        return min(max(int(round((t - self._t0) / self._dt)), 0), self._last)
+
+    def _update_feel(self, context: Context, xd) -> None:
+        k = self._index(context.get_time())
+        integral = context.get_discrete_state_vector().GetAtIndex(0)
+        error = self._force[k] - self.felt_force_input.Eval(context)[0]
+        if self._force[k] <= 0.0:
+            error = 0.0            # not pressing: nothing to correct (and no wind-up)
+        xd.set_value([integral + self._dt * self._cfg.force_feel_rate * error])
+
+    def _calc_force_command(self, context: Context, out: BasicVector) -> None:
+        out.SetAtIndex(0, self._force[self._index(context.get_time())])
+
+    def _calc(self, context: Context, out: BasicVector) -> None:
+        k = self._index(context.get_time())
+        x = self.state_input.Eval(context)
+        q, v = x[: self._nq], x[self._nq:]
+        m, ctx, c = self._model, self._ctx, self._cfg
+        m.SetPositions(ctx, q)
+        X = m.CalcRelativeTransform(ctx, self._world, self._tip)
+        J = m.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, self._tip, self._zero3,
+                                          self._world, self._world)
+        Jw, Jv = J[:3], J[3:]
+        pdot = Jv @ v
+        omega = Jw @ v
+        push = self._force[k] + context.get_discrete_state_vector().GetAtIndex(0)
+        F = self._K @ (self._pos[k] - X.translation()) + self._D @ (self._vel[k] - pdot) \
+            - self._n * push
+        axis = X.rotation().matrix()[:, 2]
+        w_axial = (omega @ axis) * axis
+        # axis x (-n), written out (np.cross costs more than the rest of this method).
+        m_ = self._neg_n
+        align = np.array([axis[1] * m_[2] - axis[2] * m_[1], axis[2] * m_[0] - axis[0] * m_[2],
+                          axis[0] * m_[1] - axis[1] * m_[0]])
+        T = c.orientation_stiffness * align \
+            - c.orientation_damping * (omega - w_axial) - c.axial_damping * w_axial
+        tau = -m.CalcGravityGeneralizedForces(ctx) + Jv.T @ F + Jw.T @ T \
+            + c.posture_stiffness * (self._q_ref - q) - self._joint_damping * v
+        out.SetFromVector(tau)

@@ -1,0 +1,93 @@
+"""What the teacher does: a LASA handwriting recording laid out on the board, and a human-like
+pressing-force profile.  Pure numpy/scipy (no Drake).
+
+Layout: the recording's bounding box is scaled (aspect kept) so its width is
+``board.drawing_width_m``, centred on the board centre, with the data set's x along the board's
+in-plane x axis and its y along the board's in-plane y (up on a vertical board).  Timing: the
+recording's own time is stretched to ``demonstration.duration_s`` (the human's speed profile is
+kept) and resampled at the plant period with a cubic spline (positions, velocities and
+accelerations consistent).
+
+Force: ramp in, a hold that varies slowly around ``force.goal_N``, ramp out - different for each
+recording (seeded by the scenario seed and the recording index).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+
+@dataclass
+class ForceProfileConfig:
+    #: Ramp-in and ramp-out durations as fractions of the drawing time.
+    ramp_in_fraction: float = 0.08
+    ramp_out_fraction: float = 0.08
+    #: Relative amplitude of the slow variation during the hold, and how many slow harmonics.
+    variation: float = 0.12
+    harmonics: int = 3
+    #: Relative spread of the hold level between recordings.
+    level_spread: float = 0.05
+    #: The teacher lifts the pen off the board (m, along the normal) over the last half of the
+    #: ramp-out, as a person does, instead of dragging it at zero force.
+    lift_off_m: float = 0.002
+
+
+@dataclass
+class TeachingPath:
+    t: np.ndarray          # (T,)
+    position: np.ndarray   # (T, 3) on the board surface, world frame
+    velocity: np.ndarray   # (T, 3)
+    acceleration: np.ndarray  # (T, 3)
+    force: np.ndarray      # (T,) pressing force (N)
+    lift: np.ndarray       # (T,) height of the reference above the board (m)
+
+
+def smoothstep(x: np.ndarray) -> np.ndarray:
+    """C1 ramp from 0 (x <= 0) to 1 (x >= 1)."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def force_profile(t: np.ndarray, goal: float, config: ForceProfileConfig,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Human-like pressing force over ``t`` (starts and ends at zero)."""
+    T = t[-1] - t[0]
+    tau = (t - t[0]) / T
+    ramp = smoothstep(tau / config.ramp_in_fraction) \
+        * smoothstep((1.0 - tau) / config.ramp_out_fraction)
+    level = 1.0 + config.level_spread * rng.uniform(-1.0, 1.0)
+    wobble = np.zeros_like(tau)
+    for h in range(1, config.harmonics + 1):
+        wobble += rng.normal() / h * np.sin(2 * np.pi * h * tau + rng.uniform(0, 2 * np.pi))
+    wobble *= config.variation / max(np.abs(wobble).max(), 1e-12)
+    return goal * level * ramp * (1.0 + wobble)
+
+
+def layout_on_board(pos2d: np.ndarray, X_W_board: np.ndarray, width: float) -> np.ndarray:
+    """Map 2-D recording points (N, 2) onto the board surface (N, 3), world frame.
+
+    ``X_W_board`` is the 4x4 pose of the board's surface frame (+z the outward normal).
+    """
+    lo, hi = pos2d.min(axis=0), pos2d.max(axis=0)
+    scale = width / max(hi[0] - lo[0], 1e-12)
+    local = (pos2d - 0.5 * (lo + hi)) * scale
+    R, c = X_W_board[:3, :3], X_W_board[:3, 3]
+    return c + local[:, :1] * R[:, 0] + local[:, 1:2] * R[:, 1]
+
+
+def teaching_path(rec_t: np.ndarray, rec_pos: np.ndarray, X_W_board: np.ndarray, width: float,
+                  duration: float, time_step: float, goal_force: float,
+                  config: ForceProfileConfig, rng: np.random.Generator) -> TeachingPath:
+    """The teacher's reference for one recording, sampled at ``time_step``."""
+    s = (rec_t - rec_t[0]) / (rec_t[-1] - rec_t[0]) * duration
+    keep = np.concatenate([[True], np.diff(s) > 0])
+    points = layout_on_board(rec_pos[keep], X_W_board, width)
+    spline = CubicSpline(s[keep], points, axis=0, bc_type="clamped")
+    t = np.arange(int(round(duration / time_step)) + 1) * time_step
+    half = 0.5 * config.ramp_out_fraction
+    lift = config.lift_off_m * smoothstep((t / duration - (1.0 - half)) / half)
+    return TeachingPath(t=t, position=spline(t), velocity=spline(t, 1),
+                        acceleration=spline(t, 2),
+                        force=force_profile(t, goal_force, config, rng), lift=lift)

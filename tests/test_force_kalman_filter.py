@@ -1,0 +1,62 @@
+"""Kalman filter on the tip force: gain vs Drake's, one update, ramp tracking, noise."""
+import numpy as np
+import pytest
+from pydrake.systems.estimators import DiscreteTimeSteadyStateKalmanFilter
+
+from fmil_drake.systems.force_kalman_filter import (ForceKalmanFilter, KalmanConfig,
+                                                    constant_rate_model, filter_lag_s,
+                                                    steady_state_gain)
+
+DT = 1e-3
+
+
+def test_gain_matches_drake_steady_state_kalman():
+    """Drake returns the predictor gain L_p = A L of x+ = A x + L_p (z - H x)."""
+    cfg = KalmanConfig(measurement_std_N=0.3, jerk_psd=500.0)
+    A, Q = constant_rate_model(DT, cfg.jerk_psd)
+    L_drake = DiscreteTimeSteadyStateKalmanFilter(A, np.array([[1.0, 0.0]]), Q,
+                                                  np.array([[cfg.measurement_std_N ** 2]]))
+    np.testing.assert_allclose(A @ steady_state_gain(DT, cfg), L_drake.ravel(), rtol=1e-9)
+
+
+def test_one_update():
+    cfg = KalmanConfig()
+    kf = ForceKalmanFilter(cfg, DT)
+    ctx = kf.CreateDefaultContext()
+    ctx.SetDiscreteState(np.array([1.0, 2.0, 3.0, 10.0, 0.0, -10.0]))
+    z = np.array([1.5, 2.0, 2.0])
+    kf.measurement_input.FixValue(ctx, z)
+    new = kf.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector().value()
+    L = steady_state_gain(DT, cfg)
+    pred = np.array([1.0, 2.0, 3.0]) + DT * np.array([10.0, 0.0, -10.0])
+    np.testing.assert_allclose(new[:3], pred + L[0] * (z - pred))
+    np.testing.assert_allclose(new[3:], np.array([10.0, 0.0, -10.0]) + L[1] * (z - pred))
+
+
+def simulate_filter(cfg, z):
+    L = steady_state_gain(DT, cfg)
+    x = np.array([z[0], 0.0])
+    out = []
+    for zk in z:
+        f = x[0] + DT * x[1]
+        innov = zk - f
+        x = np.array([f + L[0] * innov, x[1] + L[1] * innov])
+        out.append(x[0])
+    return np.array(out)
+
+
+def test_ramp_has_no_steady_state_lag_and_noise_is_reduced():
+    cfg = KalmanConfig()
+    t = np.arange(0, 3.0, DT)
+    ramp = 4.0 * t                                  # 4 N/s, a pressing ramp
+    out = simulate_filter(cfg, ramp)
+    assert np.abs(out[t > 1.0] - ramp[t > 1.0]).max() < 1e-6
+    rng = np.random.default_rng(0)
+    noise = rng.normal(0.0, cfg.measurement_std_N, len(t))
+    filtered = simulate_filter(cfg, 5.0 + noise)
+    assert np.std(filtered[t > 1.0] - 5.0) < 0.5 * cfg.measurement_std_N
+
+
+def test_lag_is_small_at_drawing_frequencies():
+    lag_1hz = filter_lag_s(DT, KalmanConfig(), 1.0)
+    assert 0.0 < lag_1hz < 0.01
