@@ -137,9 +137,12 @@ class RBFNetwork:
         self.inv_half = 1.0 / np.asarray(half, float)
         self.bias = bool(bias)
         self._inv_w2 = 1.0 / self.width ** 2
+        # |an - h|^2 / w^2 = |an|^2 / w^2 - (2 / w^2) h.an + |h|^2 / w^2: one mat-vec.
+        self._C2 = 2.0 * self._inv_w2 * self.centres
+        self._c0 = -self._inv_w2 * (self.centres ** 2).sum(axis=1)
         self._out = np.ones(self.num_nodes)
-        self._diff = np.empty_like(self.centres)
-        self._d2 = np.empty(len(self.centres))
+        self._an = np.empty(self.centres.shape[1])
+        self._ex = np.empty(len(self.centres))
 
     @property
     def num_nodes(self) -> int:
@@ -175,12 +178,15 @@ class RBFNetwork:
 
     def phi(self, a: np.ndarray) -> np.ndarray:
         """Node activations at input ``a`` (d,). Returns an internal buffer: copy to keep."""
-        an = (a - self.mid) * self.inv_half
-        np.subtract(self.centres, an, out=self._diff)
-        np.multiply(self._diff, self._diff, out=self._diff)
-        self._diff.sum(axis=1, out=self._d2)
-        self._d2 *= -self._inv_w2
-        np.exp(self._d2, out=self._out[: len(self.centres)])
+        an = self._an
+        np.subtract(a, self.mid, out=an)
+        an *= self.inv_half
+        ex = self._ex
+        np.dot(self._C2, an, out=ex)
+        ex += self._c0
+        ex -= self._inv_w2 * an.dot(an)
+        np.minimum(ex, 0.0, out=ex)        # round-off of the expansion at a centre
+        np.exp(ex, out=self._out[: len(ex)])
         return self._out
 
     def phi_batch(self, A: np.ndarray) -> np.ndarray:
@@ -254,6 +260,8 @@ class _RBFNNControllerBase(LeafSystem):
             raise ValueError(f"initial_weights: expected {n * m} values")
         self._w_index = self.DeclareDiscreteState(w0)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+        # The same step on demand (CalcForcedDiscreteVariableUpdate: tests, manual stepping).
+        self.DeclareForcedDiscreteUpdateEvent(self._update)
         tickets = {self.input_port_ticket(self.state_input.get_index()),
                    self.input_port_ticket(self.desired_input.get_index()),
                    self.xd_ticket()}
@@ -263,12 +271,16 @@ class _RBFNNControllerBase(LeafSystem):
                                                           prerequisites_of_calc=tickets)
         self.weights_output = self.DeclareStateOutputPort("weights", self._w_index)
 
-        # Hot-path buffers and the memo shared by the output and the update of one step.
+        # Hot-path buffers; the signals of each step's applied torque, kept for its update.
         self._a = np.empty(3 * n)
-        self._memo_x = np.full(2 * n, np.nan)
-        self._memo_d = np.full(3 * n, np.nan)
-        self._phi = np.zeros(m)
         self._r = np.zeros(n)
+        self._e = np.zeros(n)
+        self._c = np.zeros(n)
+        self._bound = cfg.barrier_clip * self._iota
+        self._barrier_k = 0.5 * np.pi / self._iota ** 2
+        self._w_bar_sq = self._w_bar ** 2
+        self._w_new = np.zeros((n, m))
+        self._w_new_flat = self._w_new.reshape(-1)      # a view
         self._step_t = np.nan
         self._step_phi = np.zeros(m)
         self._step_r = np.zeros(n)
@@ -285,24 +297,32 @@ class _RBFNNControllerBase(LeafSystem):
         return E
 
     def _signals(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        """phi(A) and r for this context's inputs (memoized on the input values)."""
+        """phi(A) and r for this context's inputs (internal buffers: copy to keep)."""
         x = self.state_input.Eval(context)
         d = self.desired_input.Eval(context)
-        if np.array_equal(x, self._memo_x) and np.array_equal(d, self._memo_d):
-            return self._phi, self._r
         n = self._n
-        q = x[:n]
-        self._r[:] = d[n:2 * n] + self._p1 * self.transformed_error(d[:n] - q) - x[n:]
+        e = self._e
+        np.subtract(d[:n], x[:n], out=e)                       # E = Q_d - q
+        if self._barrier:                                      # sigma(E), in place
+            np.minimum(e, self._bound, out=e)
+            np.maximum(e, -self._bound, out=e)
+            c = self._c
+            np.multiply(e, e, out=c)
+            c *= self._barrier_k                               # pi / (2 iota^2)
+            np.cos(c, out=c)
+            c *= c
+            e /= c
+        r = self._r
+        np.multiply(self._p1, e, out=r)
+        r += d[n:2 * n]
+        r -= x[n:]                                             # r = Qd_d + P1 sigma - v
         a = self._a
-        a[:n] = q
+        a[:n] = x[:n]
         a[n:] = d[n:]
-        self._phi[:] = self.network.phi(a)
-        self._memo_x[:] = x
-        self._memo_d[:] = d
-        return self._phi, self._r
+        return self.network.phi(a), r
 
     def _step_signals(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        """The signals of the torque this step applied (see the class docstring)."""
+        """The signals of the torque this step applied (see the module docstring)."""
         if context.get_time() == self._step_t:
             return self._step_phi, self._step_r
         return self._signals(context)
@@ -318,26 +338,30 @@ class _RBFNNControllerBase(LeafSystem):
             self._step_t = t
             self._step_phi[:] = phi
             self._step_r[:] = r
-        tau = self._p2 * r + self._weights(context) @ phi
+        tau = self._weights(context) @ phi
+        tau += self._p2 * r
         if self.feedforward_input is not None:
             tau += self.feedforward_input.Eval(context)
-        np.clip(tau, -self._limit, self._limit, out=tau)
+        np.minimum(tau, self._limit, out=tau)
+        np.maximum(tau, -self._limit, out=tau)
         out.SetFromVector(tau)
 
     def leak_active(self, W: np.ndarray) -> np.ndarray:
         """Per joint: is the delta-modification on for weights W (n, m)?"""
         if not self._switching:
             return np.ones(self._n, bool)
-        return np.sqrt((W * W).sum(axis=1)) >= self._w_bar
+        return np.einsum("ij,ij->i", W, W) >= self._w_bar_sq
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         phi, r = self._step_signals(context)
         W = self._weights(context)
-        W_new = W + np.outer(self._dtL * r, phi)
         on = self.leak_active(W)
+        W_new = self._w_new
+        np.multiply((self._dtL * r)[:, None], phi[None, :], out=W_new)     # outer product
+        W_new += W                     # W + dt L phi r, then the semi-implicit leak:
         if on.any():
             W_new[on] *= self._leak_div_on
-        discrete_state.get_mutable_vector(self._w_index).SetFromVector(W_new.ravel())
+        discrete_state.set_value(self._w_index, self._w_new_flat)
 
 
 class AdaptiveRBFNNController(_RBFNNControllerBase):

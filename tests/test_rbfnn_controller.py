@@ -1,0 +1,255 @@
+"""Adaptive and conventional RBFNN controllers (paper Sec. 3.2, Eq. 32-40)."""
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+
+from fmil_drake.systems.rbfnn_controller import (UR5_EFFORT_LIMITS, AdaptiveRBFNNController,
+                                                 ConventionalRBFNNController, RBFNetwork,
+                                                 RBFNNConfig, barrier_transform)
+from fmil_drake.tracking import free_space_circle, simulate_tracking
+
+DT = 1e-3
+
+
+@pytest.fixture(scope="module")
+def samples():
+    """A synthetic desired trajectory (T, 18): smooth, deterministic."""
+    rng = np.random.default_rng(0)
+    t = np.linspace(0.0, 4.0, 4001)
+    q0 = np.array([1.25, -0.96, -2.39, 0.21, 0.32, 0.0])
+    amp = rng.uniform(0.02, 0.1, 6)
+    w = 2 * np.pi / 2.0
+    q = q0 + amp * np.sin(w * t)[:, None]
+    qd = amp * w * np.cos(w * t)[:, None]
+    qdd = -amp * w ** 2 * np.sin(w * t)[:, None]
+    return np.hstack([q, qd, qdd])
+
+
+def make(cls, samples, **cfg):
+    c = cls(samples, RBFNNConfig(**cfg), DT)
+    ctx = c.CreateDefaultContext()
+    return c, ctx
+
+
+def fix(c, ctx, x, d):
+    c.state_input.FixValue(ctx, x)
+    c.desired_input.FixValue(ctx, d)
+
+
+def test_barrier_transform():
+    iota = np.full(6, 0.02)
+    E = np.array([1e-5, -1e-4, 0.005, -0.01, 0.015, 0.019])
+    sigma = barrier_transform(E, iota)
+    np.testing.assert_allclose(sigma, E / np.cos(np.pi * E ** 2 / (2 * iota ** 2)) ** 2)
+    # It is the gradient of the barrier V = (iota^2 / pi) tan(pi E^2 / (2 iota^2)).
+    V = lambda e: iota ** 2 / np.pi * np.tan(np.pi * e ** 2 / (2 * iota ** 2))  # noqa: E731
+    h = 1e-9
+    np.testing.assert_allclose(sigma, (V(E + h) - V(E - h)) / (2 * h), rtol=1e-5)
+    assert abs(sigma[0] / E[0] - 1) < 1e-9                # ~E for small errors
+    assert np.all(np.sign(sigma) == np.sign(E))           # never changes sign (unlike sin form)
+    assert np.all(np.diff(barrier_transform(np.linspace(0, 0.0197, 200), iota[:1])) > 0)
+    # Clipped at 0.99 iota: finite, large, odd.
+    big = barrier_transform(np.array([0.05, -1.0]), iota[:2])
+    edge = 0.99 * 0.02 / np.cos(np.pi * 0.99 ** 2 / 2) ** 2
+    np.testing.assert_allclose(big, [edge, -edge])
+
+
+def test_network_placement(samples):
+    net = RBFNetwork.from_samples(samples, 32, 2.0, 0.5, np.full(18, 0.05), True)
+    assert net.num_nodes == 33 and net.centres.shape == (32, 18)
+    assert np.abs(net.centres).max() <= 1.0 + 1e-12        # normalized to [-1, 1]
+    # A centre's own input activates it fully; the bias node is always 1.
+    a = net.mid + net.centres[5] / net.inv_half
+    phi = net.phi(a).copy()
+    assert phi[5] == pytest.approx(1.0) and phi[-1] == 1.0
+    np.testing.assert_allclose(phi, net.phi_batch(a[None])[0], atol=1e-12)
+    # Deterministic.
+    again = RBFNetwork.from_samples(samples, 32, 2.0, 0.5, np.full(18, 0.05), True)
+    np.testing.assert_array_equal(net.centres, again.centres)
+    # A constant trajectory: one centre, the minimum width, no division by zero.
+    still = RBFNetwork.from_samples(np.repeat(samples[:1], 10, 0), 32, 2.0, 0.5,
+                                    np.full(18, 0.05), False)
+    assert still.num_nodes == 1 and still.width == 0.5
+
+
+def test_ports_and_sizes(samples):
+    c, ctx = make(AdaptiveRBFNNController, samples, n_centres=16)
+    assert c.state_input.size() == 12 and c.desired_input.size() == 18
+    assert c.torque_output.size() == 6
+    assert c.weights_output.size() == 6 * c.num_nodes == 6 * 17
+    assert c.feedforward_input is None and c.num_input_ports() == 2
+    cf = AdaptiveRBFNNController(samples, RBFNNConfig(n_centres=16), DT, with_feedforward=True)
+    assert cf.get_input_port(2).get_name() == "feedforward"
+    # Direct feedthrough from state/desired to torque (documented), none to weights.
+    assert c.HasDirectFeedthrough(c.state_input.get_index(), c.torque_output.get_index())
+    assert not c.HasDirectFeedthrough(c.state_input.get_index(), c.weights_output.get_index())
+
+
+def test_torque_law_and_feedforward(samples):
+    cfg = dict(n_centres=16)
+    c = AdaptiveRBFNNController(samples, RBFNNConfig(**cfg), DT, with_feedforward=True)
+    ctx = c.CreateDefaultContext()
+    d = samples[700]
+    x = np.hstack([d[:6] - [1e-3, -2e-3, 5e-4, 0, 1e-4, -1e-4], d[6:12] + 0.01])
+    fix(c, ctx, x, d)
+    ff = np.array([0.5, -0.5, 1.0, 0.1, -0.1, 0.01])
+    c.feedforward_input.FixValue(ctx, ff)
+    rng = np.random.default_rng(3)
+    W = rng.normal(0, 0.1, (6, c.num_nodes))
+    ctx.SetDiscreteState(W.ravel())
+    cf = c.config
+    E = d[:6] - x[:6]
+    r = d[6:12] + np.asarray(cf.p1) * barrier_transform(E, np.asarray(cf.iota)) - x[6:]
+    phi = c.network.phi_batch(np.hstack([x[:6], d[6:]])[None])[0]
+    expected = np.asarray(cf.p2) * r + W @ phi + ff
+    np.testing.assert_allclose(c.torque_output.Eval(ctx), expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(c.weights_output.Eval(ctx), W.ravel())
+
+
+def test_torque_saturates_at_effort_limits(samples):
+    for cls in (AdaptiveRBFNNController, ConventionalRBFNNController):
+        c, ctx = make(cls, samples, n_centres=8)
+        d = samples[0]
+        sign = np.array([1, -1, 1, -1, 1, -1])
+        fix(c, ctx, np.hstack([d[:6] - 0.5 * sign, d[6:12] - 1e3 * sign]), d)
+        tau = c.torque_output.Eval(ctx)
+        np.testing.assert_allclose(tau, sign * np.asarray(UR5_EFFORT_LIMITS))
+
+
+def _one_update(c, ctx):
+    state = c.AllocateDiscreteVariables()
+    c.CalcForcedDiscreteVariableUpdate(ctx, state)
+    return state.get_vector(0).get_value().reshape(6, c.num_nodes)
+
+
+def test_weight_law_step(samples):
+    """W+ = (W + dt L phi r) / (1 + dt L delta), delta = 0 below the threshold."""
+    c, ctx = make(AdaptiveRBFNNController, samples, n_centres=16)
+    d = samples[1500]
+    x = np.hstack([d[:6] - 2e-4, d[6:12] - 1e-3])
+    fix(c, ctx, x, d)
+    W = np.random.default_rng(4).normal(0, 0.2, (6, c.num_nodes))
+    ctx.SetDiscreteState(W.ravel())
+    cf = c.config
+    r = (d[6:12] + np.asarray(cf.p1) * barrier_transform(d[:6] - x[:6], np.asarray(cf.iota))
+         - x[6:])
+    phi = c.network.phi_batch(np.hstack([x[:6], d[6:]])[None])[0]
+    phi_sq_max = (c.network.phi_batch(samples[::2]) ** 2).sum(axis=1).max()
+    L = cf.adaptation_bandwidth * np.asarray(cf.p2) / phi_sq_max
+    np.testing.assert_allclose(c.learning_rate, L, rtol=1e-3)
+    W_next = _one_update(c, ctx)
+    np.testing.assert_allclose(W_next, W + DT * c.learning_rate[:, None] * np.outer(r, phi),
+                               rtol=1e-12, atol=1e-15)
+    # The same law with the torque evaluated first (as in a simulation step).
+    c.torque_output.Eval(ctx)
+    np.testing.assert_allclose(_one_update(c, ctx), W_next, rtol=1e-12, atol=1e-15)
+    # The P2-normalized step bound: one step changes the network torque by at most
+    # gamma dt times the proportional torque.
+    assert np.all(np.abs(DT * c.learning_rate * (phi @ phi) * r)
+                  <= cf.adaptation_bandwidth * DT * np.abs(np.asarray(cf.p2) * r) + 1e-15)
+
+
+def test_switching_delta_modification(samples):
+    c, ctx = make(AdaptiveRBFNNController, samples, n_centres=16)
+    conv, conv_ctx = make(ConventionalRBFNNController, samples, n_centres=16)
+    d = samples[100]
+    x = np.hstack([d[:6], d[6:12]])        # zero error: r = 0, only the leak acts
+    fix(c, ctx, x, d)
+    fix(conv, conv_ctx, x, d)
+    w_bar = np.asarray(c.config.w_bar)
+    direction = np.random.default_rng(5).normal(size=(6, c.num_nodes))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    leak = 1.0 / (1.0 + DT * c.config.leak_rate)
+    np.testing.assert_allclose(c.learning_rate * c.delta_bar, c.config.leak_rate)
+    for scale, on in ((0.999, False), (1.001, True)):
+        W = scale * w_bar[:, None] * direction
+        ctx.SetDiscreteState(W.ravel())
+        conv_ctx.SetDiscreteState(W.ravel())
+        np.testing.assert_array_equal(c.leak_active(W), np.full(6, on))
+        np.testing.assert_allclose(_one_update(c, ctx), W * (leak if on else 1.0), rtol=1e-12)
+        # Conventional: the leak is always on.
+        np.testing.assert_allclose(_one_update(conv, conv_ctx), W * leak, rtol=1e-12)
+    # Mixed: only the joints above their threshold leak.
+    W = w_bar[:, None] * direction * np.array([0.5, 2, 0.5, 2, 0.5, 2])[:, None]
+    ctx.SetDiscreteState(W.ravel())
+    factor = np.where([False, True, False, True, False, True], leak, 1.0)[:, None]
+    np.testing.assert_allclose(_one_update(c, ctx), W * factor, rtol=1e-12)
+
+
+def test_conventional_uses_the_linear_error(samples):
+    c, ctx = make(ConventionalRBFNNController, samples, n_centres=8, effort_limits=[1e4] * 6)
+    d = samples[10]
+    E = np.full(6, 0.015)                       # 0.75 iota: the barrier would amplify it
+    fix(c, ctx, np.hstack([d[:6] - E, d[6:12]]), d)
+    np.testing.assert_allclose(c.torque_output.Eval(ctx),
+                               np.asarray(c.config.p2) * np.asarray(c.config.p1) * E)
+    a, actx = make(AdaptiveRBFNNController, samples, n_centres=8, effort_limits=[1e4] * 6)
+    fix(a, actx, np.hstack([d[:6] - E, d[6:12]]), d)
+    assert np.all(np.abs(a.torque_output.Eval(actx)) > 1.5 * np.abs(c.torque_output.Eval(ctx)))
+
+
+def test_config_validation(samples):
+    with pytest.raises(ValueError, match="gamma \\* dt < 1"):
+        AdaptiveRBFNNController(samples, RBFNNConfig(adaptation_bandwidth=2000.0), DT)
+    with pytest.raises(ValueError, match="RBFNNConfig.p1: expected 6 values"):
+        AdaptiveRBFNNController(samples, RBFNNConfig(p1=[1.0, 2.0]), DT)
+    with pytest.raises(ValueError, match="desired_samples"):
+        AdaptiveRBFNNController(samples[:, :10], None, DT)
+
+
+# ----------------------------------------------------------------------------- system level
+@pytest.fixture(scope="module")
+def tracking(request):
+    """Both controllers on the real scene, a 3 cm circle 2 cm in front of the board, 6 s."""
+    from fmil_drake.scenario import default_scenario
+    s = default_scenario()
+    traj = free_space_circle(s, standoff_m=0.02, radius_m=0.03, period_s=2.5, duration_s=6.0)
+    return {cls: simulate_tracking(s, traj, cls)
+            for cls in (AdaptiveRBFNNController, ConventionalRBFNNController)}
+
+
+def test_free_space_tracking_adaptive_beats_conventional(tracking):
+    adaptive = tracking[AdaptiveRBFNNController].max_error_after(1.0)
+    conventional = tracking[ConventionalRBFNNController].max_error_after(1.0)
+    print(f"max joint tracking error after 1 s: adaptive {adaptive:.3e} rad, "
+          f"conventional {conventional:.3e} rad")
+    assert adaptive < 5e-4                      # paper Fig. 6
+    assert adaptive < conventional
+
+
+def test_free_space_tracking_respects_effort_limits(tracking):
+    for r in tracking.values():
+        assert np.all(np.abs(r.torque) <= np.asarray(UR5_EFFORT_LIMITS) + 1e-9)
+        assert np.all(np.isfinite(r.weights))
+        # The network really carries the load (gravity is not in the controller).
+        assert np.abs(r.weights[-1]).max() > 0.1
+
+
+def test_free_space_tracking_is_deterministic(tracking):
+    from fmil_drake.scenario import default_scenario
+    s = default_scenario()
+    traj = free_space_circle(s, standoff_m=0.02, radius_m=0.03, period_s=2.5, duration_s=1.0)
+    a = simulate_tracking(s, traj)
+    b = simulate_tracking(s, traj)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.weights, b.weights)
+
+
+def test_builds_without_algebraic_loop():
+    """Controller between the plant's state and actuation: Build() succeeds."""
+    from fmil_drake.scenario import default_scenario
+    from fmil_drake.scene import add_scene
+    from pydrake.systems.primitives import ConstantVectorSource
+    s = default_scenario()
+    b = DiagramBuilder()
+    scene = add_scene(b, s)
+    samples = np.tile(np.hstack([s.robot.q0, np.zeros(12)]), (10, 1))
+    c = b.AddSystem(AdaptiveRBFNNController(samples, RBFNNConfig(n_centres=4), DT,
+                                            with_feedforward=True))
+    src = b.AddSystem(ConstantVectorSource(samples[0]))
+    ff = b.AddSystem(ConstantVectorSource(np.zeros(6)))
+    b.Connect(scene.plant.get_state_output_port(scene.ur5), c.state_input)
+    b.Connect(src.get_output_port(), c.desired_input)
+    b.Connect(ff.get_output_port(), c.feedforward_input)
+    b.Connect(c.torque_output, scene.plant.get_actuation_input_port(scene.ur5))
+    b.Build()
