@@ -50,7 +50,9 @@ computed from x_k.  Updating the weights with (x_{k+1}, desired(t_k)) mixes two 
 biases r by about ``P1 Qd_d dt``: the network then learns a one-step lag (E ~ Qd_d dt, 2e-4 rad
 here).  The update therefore reuses phi and r of the *first* torque evaluation at the same
 context time (the one the plant applied), and computes them from its inputs only when the
-torque was not evaluated at that time (e.g. a unit test with fixed inputs).
+torque was not evaluated at that time (e.g. a unit test with fixed inputs).  That memo lives
+in the system object: simulate one context of a controller at a time (several simulators
+stepped in lock-step over contexts of the *same* diagram are not supported).
 """
 from __future__ import annotations
 
