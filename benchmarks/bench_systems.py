@@ -55,7 +55,6 @@ def main() -> None:
     obs.state_input.FixValue(ctx, x)
     obs.applied_torque_input.FixValue(ctx, demo.tau_applied[k])
     state = np.zeros(ctx.get_discrete_state_vector().size())
-    state[-1] = 1.0
     ctx.SetDiscreteState(state)
     xd = obs.AllocateDiscreteVariables()
 

@@ -51,8 +51,8 @@ def test_smallest_eigenvalue_and_damped_force():
 def test_one_update_of_a_blocked_robot(scenario):
     """Torque applied but no motion: the observer attributes it to an external torque.
 
-    At rest (v = 0, p = 0) with tau = -tau_g + tau_x applied over the last step (what the
-    plant's sampled net-actuation port reports), the trapezoidal update gives
+    At rest (v = 0, p = 0) with tau = -tau_g + tau_x applied over the step (what the plant's
+    sampled net-actuation port reports inside an update), the trapezoidal update gives
     r_1 = -K dt tau_x / (1 + K dt / 2) exactly.
     """
     model = make_plant_model(scenario)
@@ -67,8 +67,7 @@ def test_one_update_of_a_blocked_robot(scenario):
     tau = -model.CalcGravityGeneralizedForces(mctx) + tau_x
     obs.state_input.FixValue(ctx, np.concatenate([q, np.zeros(6)]))
     obs.applied_torque_input.FixValue(ctx, tau)
-    init = np.zeros(22)          # r = 0, I = p(0) = 0 (at rest)
-    init[-1] = 1.0               # past the first (t0) update
+    init = np.zeros(21)          # r = 0, I = p(0) = 0 (at rest)
     init[12:18] = model.CalcGravityGeneralizedForces(mctx)    # u_prev = tau_g (v = 0)
     ctx.SetDiscreteState(init)
     new = obs.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector().value()

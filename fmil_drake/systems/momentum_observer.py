@@ -25,11 +25,15 @@ Computation choices (docs/DESIGN.md, "Momentum observer"):
   unconditionally stable (pole (1 - k dt/2)/(1 + k dt/2)) where explicit Euler needs
   k dt < 2.  ``integration="euler"`` uses the left-point rule of Drake's own discrete step
   instead (more faithful to the simulated plant, less to a continuous robot).
-* **Inputs.**  The plant state and the torque the plant *really* applied
+* **Inputs and timing.**  The plant state and the torque the plant *really* applied
   (``get_net_actuation_output_port``: the discrete plant clamps to effort limits).  With
-  Drake's sampled output ports (``use_sampled_output_ports``, on in ``scene.add_scene``) that
-  port reports, at t_k, the torque applied during the step that *ended* at t_k: exactly the
-  zero-order-held torque of the interval the update integrates over.
+  Drake's sampled output ports (``use_sampled_output_ports``, on in ``scene.add_scene``),
+  evaluated inside a discrete update at t_k these ports report the plant's step k -> k+1: the
+  state *after* it, x_{k+1}, and the torque applied *during* it, tau_k (measured in Drake 1.51;
+  at the initialization event the state is x_0).  So the initialization records p(0) from x_0
+  and every update, starting at t_0, integrates exactly the step whose end state it sees; the
+  observer runs at the plant's own period and offset (a shifted offset drifts apart in floating
+  point and breaks the lock-step).
 * **Model.**  Any robot-only plant with the same joints: pass a model with mass errors
   (``scene.make_plant_model(scenario, mass_scale)``) for robustness studies.
 * **Tip force.**  F = (J J^T + mu^2 I)^-1 J tau_ext with J the pen-tip translational Jacobian
@@ -38,7 +42,7 @@ Computation choices (docs/DESIGN.md, "Momentum observer"):
   falls below s_thr.
 
 Outputs are discrete state (no direct feedthrough): an observer -> controller -> plant loop
-has no algebraic loop.  The estimate at time t_k uses the state at t_{k-1}: one step of delay.
+has no algebraic loop.  The output at t_k is the estimate for the plant state at t_k.
 """
 from __future__ import annotations
 
@@ -152,15 +156,12 @@ class MomentumObserver(LeafSystem):
         self._zero3 = np.zeros(3)
         self.state_input = self.DeclareVectorInputPort("state", 2 * n)
         self.applied_torque_input = self.DeclareVectorInputPort("applied_torque", n)
-        # Discrete state layout: r, I (integral incl. p(0)), u_prev, F_tip, and a flag that is
-        # 0 until the first periodic update has passed.
+        # Discrete state layout: r, I (integral incl. p(0)), u_prev, F_tip.
         self._sl = {"r": slice(0, n), "I": slice(n, 2 * n), "u": slice(2 * n, 3 * n),
                     "F": slice(3 * n, 3 * n + 3)}
-        self._size = 3 * n + 4
+        self._size = 3 * n + 3
         self._xd = self.DeclareDiscreteState(self._size)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
-        # Same period and offset as the discrete plant, so both update at the very same event
-        # times (a shifted offset drifts apart in floating point and breaks the lock-step).
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         self.external_torque_output = self.DeclareVectorOutputPort(
             "external_torque", n, self._calc_torque, prerequisites_of_calc={self.xd_ticket()})
@@ -186,12 +187,6 @@ class MomentumObserver(LeafSystem):
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         s = self._sl
         old = context.get_discrete_state_vector().value()
-        if old[-1] == 0.0:
-            # The update at t0 coincides with the initialization: the plant has not stepped.
-            new = old.copy()
-            new[-1] = 1.0
-            xd.set_value(new)
-            return
         x = self.state_input.Eval(context)
         u, p = self._known_part(x)
         r_prev, I_prev, u_prev = old[s["r"]], old[s["I"]], old[s["u"]]
@@ -208,7 +203,7 @@ class MomentumObserver(LeafSystem):
         J = self._model.CalcJacobianTranslationalVelocity(
             self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world)
         F = damped_tip_force(J, r, self._cfg.max_damping, self._cfg.singular_threshold)
-        xd.set_value(np.concatenate([r, I, u, F, (1.0,)]))
+        xd.set_value(np.concatenate([r, I, u, F]))
 
     # --- outputs ------------------------------------------------------------------------
     def _calc_torque(self, context: Context, out: BasicVector) -> None:
