@@ -33,6 +33,7 @@ from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep, ref
 from .dmp import (
     DMP,
     DMPConfig,
+    bin_average,
     ForceDMP,
     ForcingTable,
     _validate_time,
@@ -230,9 +231,20 @@ class ForceMotionSkill:
             xb, tb, wb = regression_bins(x0, targets, cfg.n_basis, cfg.samples_per_basis)
             all_targets = tb[None]
         else:
-            m = min(cfg.samples_per_basis * cfg.n_basis, min(d.t.shape[0] for d in demos))
-            xb, wb = np.linspace(0.0, 1.0, m), None
-            all_targets = np.stack([np.column_stack([np.interp(xb, xk, tk[:, j]) for j in range(tk.shape[1])]) for xk, tk, _, _, _ in per_demo])
+            n_bins = cfg.samples_per_basis * cfg.n_basis
+            binned = [bin_average(xk, tk, n_bins) for xk, tk, _, _, _ in per_demo] \
+                if all(d.t.shape[0] > n_bins for d in demos) else []
+            if binned and all(b[0].shape[0] == n_bins for b in binned):
+                # Long recordings: average each over the same bins (a quadrature of the normal
+                # equations that also low-passes the targets' second derivatives; point
+                # sampling would alias measurement noise of the force into the late weights).
+                xb = np.mean([b[0] for b in binned], axis=0)
+                wb = np.mean([b[2] for b in binned], axis=0)
+                all_targets = np.stack([b[1] for b in binned])
+            else:
+                m = min(n_bins, min(d.t.shape[0] for d in demos))
+                xb, wb = np.linspace(0.0, 1.0, m), None
+                all_targets = np.stack([np.column_stack([np.interp(xb, xk, tk[:, j]) for j in range(tk.shape[1])]) for xk, tk, _, _, _ in per_demo])
             tb = all_targets.mean(axis=0)
         weights = fit_forcing_weights(self.motion.basis, xb, tb, wb, cfg.regularization)
         taus = np.array([p[2] for p in per_demo])
