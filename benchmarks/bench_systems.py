@@ -24,6 +24,7 @@ import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
 from fmil_drake.diagrams.demonstration import (build_demonstration_diagram,  # noqa: E402
                                                simulate, to_demonstration)
 from fmil_drake.scenario import default_scenario  # noqa: E402
+from fmil_drake.systems.force_kalman_filter import ForceKalmanFilter  # noqa: E402
 
 
 def best_us(fn, repeats: int, batches: int = 5) -> float:
@@ -54,23 +55,20 @@ def main() -> None:
     ctx = obs.CreateDefaultContext()
     obs.state_input.FixValue(ctx, x)
     obs.applied_torque_input.FixValue(ctx, demo.tau_applied[k])
-    state = np.zeros(ctx.get_discrete_state_vector().size())
-    ctx.SetDiscreteState(state)
     xd = obs.AllocateDiscreteVariables()
 
-    def observer_step():
+    def observer_step():          # its outputs are state output ports (C++)
         obs._update(ctx, xd)
-        obs._calc_torque(ctx, _BV6)
-        obs._calc_force(ctx, _BV3)
 
-    kf = dd.kalman
+    kf = ForceKalmanFilter(s.kalman, s.simulation.time_step)   # Drake LinearSystem (C++)
     kctx = kf.CreateDefaultContext()
     kf.measurement_input.FixValue(kctx, demo.force_estimate[k])
-    kxd = kf.AllocateDiscreteVariables()
+    ksub = kf.GetMutableSubsystemContext(kf.linear_system, kctx)
+    kxd = kf.linear_system.AllocateDiscreteVariables()
 
     def kalman_step():
-        kf._update(kctx, kxd)
-        kf._calc_force(kctx, _BV3)
+        kf.linear_system.CalcForcedDiscreteVariableUpdate(ksub, kxd)
+        kf.force_output.Eval(kctx)
 
     te = dd.teacher
     tctx = te.CreateDefaultContext()

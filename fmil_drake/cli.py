@@ -11,7 +11,8 @@ import json
 import sys
 from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, UnreachableError
+from .learning import SkillFileError
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -39,11 +40,22 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _run(scenario, out: Path, args: argparse.Namespace) -> int:
-    from .baseline import run_press_job
-    metrics = run_press_job(scenario, out)
+    from .pipeline import run
+    metrics = run(scenario, out)
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
-        print(f"wrote {out}/metrics.json and {out}/contact_force.png")
+        print(f"wrote {out}/metrics.json, the plots, the skill and the logs")
+    return EXIT_OK
+
+
+def _cmd_press(args: argparse.Namespace) -> int:
+    from .baseline import run_press_job
+    from .scenario import default_scenario, load_scenario
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    metrics = run_press_job(scenario, Path(args.out))
+    if not args.quiet:
+        print(json.dumps(metrics, indent=2))
+        print(f"wrote {args.out}/metrics.json and {args.out}/contact_force.png")
     return EXIT_OK
 
 
@@ -57,9 +69,12 @@ def make_parser() -> argparse.ArgumentParser:
     def common(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--quiet", action="store_true", help="print nothing but errors")
 
-    run = sub.add_parser("run", help="run one scenario end to end",
-                         description="Simulate one scenario file end to end and write its "
-                                     "metrics and plots to --out.")
+    run = sub.add_parser("run", help="demonstrate, learn and reproduce one scenario",
+                         description="Demonstrate (the teacher draws LASA recordings on the "
+                                     "board, the sensorless force is recorded), learn the "
+                                     "force-motion skill, reproduce it with the adaptive RBFNN "
+                                     "controller and force tracking, and write metrics.json, "
+                                     "the plots, the skill and the logs to --out.")
     run.add_argument("scenario", help="scenario YAML file (see README, 'Scenario format')")
     run.add_argument("--out", required=True, help="output directory (created if missing)")
     common(run)
@@ -74,6 +89,17 @@ def make_parser() -> argparse.ArgumentParser:
     dem.add_argument("--out", required=True, help="output directory (created if missing)")
     common(dem)
     dem.set_defaults(func=_cmd_demonstrate)
+
+    press = sub.add_parser("press", help="baseline: press the pen on the board",
+                           description="The position-control baseline: move from the start "
+                                       "pose to the board and press with force.goal_N under "
+                                       "Drake's JointStiffnessController plus a force "
+                                       "feed-forward; writes metrics.json and "
+                                       "contact_force.png.")
+    press.add_argument("scenario", nargs="?", help="scenario YAML file [the default]")
+    press.add_argument("--out", default="runs/press", help="output directory [runs/press]")
+    common(press)
+    press.set_defaults(func=_cmd_press)
 
     demo = sub.add_parser("demo", help="run the packaged default scenario",
                           description="Run the packaged default scenario (the whiteboard "
@@ -90,9 +116,12 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(message)s")
     try:
         return args.func(args)
-    except InputError as e:
+    except (InputError, SkillFileError) as e:
         print(f"fmil-drake: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except UnreachableError as e:
+        print(f"fmil-drake: error: {e}", file=sys.stderr)
+        return EXIT_FAILURE
     except KeyboardInterrupt:
         return EXIT_FAILURE
 

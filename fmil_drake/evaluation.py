@@ -18,3 +18,43 @@ def observer_force_rmse(demos: list[Demonstration]) -> float:
               for d in demos]
     e = np.concatenate(errors)
     return float(np.sqrt(np.mean(e ** 2))) if e.size else float("nan")
+
+
+def drawing_mask(t: np.ndarray, start: float, end: float) -> np.ndarray:
+    return (t >= start - 1e-9) & (t <= end + 1e-9)
+
+
+def trajectory_similarity(generated: np.ndarray, demos: list[Demonstration]) -> float:
+    """Paper Table 1: mean distance (m) of the generated tip path to the demonstrated one.
+
+    The demonstrated path is the mean of the demonstrations' tip paths, each resampled to the
+    generated path's number of samples in normalized time.
+    """
+    T = len(generated)
+    s = np.linspace(0.0, 1.0, T)
+    paths = []
+    for d in demos:
+        x = (d.t - d.t[0]) / (d.t[-1] - d.t[0])
+        paths.append(np.column_stack([np.interp(s, x, d.tip_position[:, j]) for j in range(3)]))
+    return float(np.linalg.norm(generated - np.mean(paths, axis=0), axis=1).mean())
+
+
+def reproduction_metrics(t: np.ndarray, drawing: np.ndarray, q: np.ndarray,
+                         q_reference: np.ndarray, tip: np.ndarray, path: np.ndarray,
+                         true_force: np.ndarray, in_contact: np.ndarray,
+                         desired_force: np.ndarray, torque: np.ndarray,
+                         effort_limits: np.ndarray, settle_s: float = 1.0) -> dict:
+    """The contract's reproduction metrics from logged, time-aligned arrays.
+
+    ``drawing`` masks the drawing phase; ``tip`` (T, 3) is the simulated pen tip (FK of q) and
+    ``path`` (T, 3) the generated path it should trace; forces are pressing forces (N).
+    """
+    e = true_force[drawing] - desired_force[drawing]
+    after = t >= t[0] + settle_s
+    return {
+        "tip_path_error_m": float(np.linalg.norm(tip[drawing] - path[drawing], axis=1).mean()),
+        "force_tracking_rmse_N": float(np.sqrt(np.mean(e ** 2))),
+        "contact_fraction": float(np.mean(in_contact[drawing])),
+        "joint_tracking_error_max_rad": float(np.abs(q_reference[after] - q[after]).max()),
+        "max_torque_ratio": float((np.abs(torque) / effort_limits).max()),
+    }

@@ -54,3 +54,100 @@ def plot_force_estimation(demos, path: Path) -> Path:
         err.grid(alpha=0.3)
     axes[0, 0].legend(loc="lower center", fontsize=8)
     return _save(fig, path)
+
+
+def _board_coords(points: np.ndarray, center, normal) -> np.ndarray:
+    """(N, 3) world points -> (N, 2) in-plane coordinates of the board frame (m)."""
+    from .scene import board_pose
+    R = board_pose(center, normal).rotation().matrix()
+    return (np.asarray(points) - np.asarray(center)) @ R[:, :2]
+
+
+def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
+    """The run's figures: force, tip path, joint tracking, obstacle distance."""
+    out_dir = Path(out_dir)
+    logs, rd = rep.logs, rep.diagram
+    t = logs.t
+    n = scenario.board_normal
+    c = np.asarray(scenario.board.center, float)
+    paths = []
+
+    # 1. Force: desired, true, estimated.
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    k = np.clip(np.round(t / rd.timeline.time_step).astype(int), 0, len(rd.path) - 1)
+    ax.plot(t, rd.generator.samples["force"][k], "k--", lw=1.2, label="desired (skill)")
+    ax.plot(t, logs.data["truth"][:, 3], color="tab:green", lw=1.0,
+            label="true contact force (simulator)")
+    ax.plot(t, logs.data["force_filtered"] @ n, color="tab:blue", lw=0.8, alpha=0.8,
+            label="sensorless estimate (observer + Kalman)")
+    ax.axvspan(rd.timeline.drawing_start, rd.timeline.drawing_end, color="0.93", zorder=0)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("pen pressing force [N]")
+    ax.set_title(f"Force tracking: RMSE {rep.metrics['force_tracking_rmse_N']:.3f} N over the "
+                 "drawing (shaded)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower center", fontsize=8)
+    paths.append(_save(fig, out_dir / "force.png"))
+
+    # 2. Tip path on the board: demonstrations, generated, simulated, obstacles.
+    fig, ax = plt.subplots(figsize=(6, 6))
+    for i, d in enumerate(demos):
+        xy = _board_coords(d.tip_position, c, n)
+        ax.plot(xy[:, 0], xy[:, 1], color="0.6", lw=0.8, label="demonstrations" if i == 0 else None)
+    gen = _board_coords(rd.generator.generated.position, c, n)
+    ax.plot(gen[:, 0], gen[:, 1], "k--", lw=1.2, label="generated (skill)")
+    sim = _board_coords(rep.tip[rep.drawing], c, n)
+    ax.plot(sim[:, 0], sim[:, 1], color="tab:red", lw=1.0, label="simulated pen tip")
+    for j, ob in enumerate(scenario.obstacles):
+        o = np.asarray(ob.center, float)
+        depth = abs((o - c) @ n)
+        if depth < ob.radius:           # the sphere's cut with the board plane
+            oc = _board_coords(o[None], c, n)[0]
+            rc = np.sqrt(ob.radius ** 2 - depth ** 2)
+            ax.add_patch(plt.Circle(oc, rc, color="tab:orange", alpha=0.35,
+                                    label="obstacle (cut by the board)" if j == 0 else None))
+            ax.add_patch(plt.Circle(oc, rc + scenario.d_min_m, fill=False, ls=":",
+                                    color="tab:orange", label="d_min" if j == 0 else None))
+    ax.set_aspect("equal")
+    ax.set_xlabel("board x [m]")
+    ax.set_ylabel("board y [m]")
+    ax.set_title(f"Tip path: error {rep.metrics['tip_path_error_m'] * 1e3:.2f} mm")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    paths.append(_save(fig, out_dir / "tip_path.png"))
+
+    # 3. Joint tracking errors.
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    err = rep.reference_q - logs.data["state"][:, :rep.reference_q.shape[1]]
+    for j in range(err.shape[1]):
+        ax.plot(t, err[:, j] * 1e3, lw=0.8, label=f"joint {j + 1}")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("tracking error [mrad]")
+    ax.set_title(f"Joint tracking ({scenario.reproduction.controller} RBFNN): max "
+                 f"{rep.metrics['joint_tracking_error_max_rad'] * 1e3:.3f} mrad after 1 s")
+    ax.grid(alpha=0.3)
+    ax.legend(ncol=6, fontsize=7, loc="upper right")
+    paths.append(_save(fig, out_dir / "joint_tracking.png"))
+
+    # 4. Obstacle distance over time and against the number of enhancement nodes (Fig. 4d).
+    if scenario.obstacles:
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+        a1.plot(rep.obstacle_t, rep.obstacle_distance * 1e3, color="tab:red")
+        a1.axhline(scenario.d_min_m * 1e3, color="k", ls=":", label="d_min")
+        a1.set_xlabel("time [s]")
+        a1.set_ylabel("robot/pen to obstacle [mm]")
+        a1.set_title("Smallest distance, simulated robot and pen")
+        a1.legend(fontsize=8)
+        a1.grid(alpha=0.3)
+        hist = rd.generator.generated.avoidance_history
+        if hist:
+            a2.plot([h.nodes for h in hist], [h.metric * 1e3 for h in hist], "o-")
+        a2.axhline((scenario.d_min_m + scenario.reproduction.clearance_margin_m) * 1e3,
+                   color="k", ls=":", label="required of the tip path")
+        a2.set_xlabel("BLS enhancement nodes")
+        a2.set_ylabel("tip path to obstacles [mm]")
+        a2.set_title("Refinement (paper Fig. 4d)")
+        a2.legend(fontsize=8)
+        a2.grid(alpha=0.3)
+        paths.append(_save(fig, out_dir / "obstacle_distance.png"))
+    return paths

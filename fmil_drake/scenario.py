@@ -19,8 +19,11 @@ import yaml
 from .errors import InputError
 from .paths import scenarios_dir
 from .systems.force_kalman_filter import KalmanConfig
+from .systems.force_layer import ForceLayerConfig
 from .systems.momentum_observer import ObserverConfig
+from .systems.rbfnn_controller import RBFNNConfig
 from .systems.teacher import TeacherConfig
+from .learning import SkillConfig
 from .teaching import ForceProfileConfig
 from .typed_yaml import from_dict
 
@@ -107,6 +110,33 @@ class SensorNoiseConfig:
 
 
 @dataclass
+class ReproductionConfig:
+    """How the learned skill is reproduced (defaults: the demonstrated drawing, same board)."""
+    #: "adaptive" (paper Sec. 3.2) or "conventional" RBFNN (Fig. 6d).
+    controller: str = "adaptive"
+    #: Force tracking from the sensorless estimate; false = plain position control (Fig. 10a).
+    force_control: bool = True
+    #: Drawing time (s); null: the demonstrations' duration.
+    duration_s: float | None = None
+    #: Pressing-force goal (N); null: force.goal_N.
+    force_goal_N: float | None = None
+    #: The drawing moved on the board (board-frame in-plane x, y; m) and scaled about the
+    #: board centre (paper Fig. 5).
+    shift_m: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    scale: float = 1.0
+    #: The real board sits this far off the assumed one along its normal (m, positive: nearer
+    #: the robot); paper Fig. 10, uncertain surface.
+    board_offset_m: float = 0.0
+    #: BLS refinement around the scenario's obstacles (false: the plain skill, for comparison).
+    obstacle_refinement: bool = True
+    #: Added to d_min_m for the pen-tip path: the pen holder (9 mm radius) and a margin.
+    clearance_margin_m: float = 0.015
+    #: Time over the start point before drawing (the pen finds the board), and after it.
+    approach_s: float = 1.5
+    retreat_s: float = 0.5
+
+
+@dataclass
 class Scenario:
     demonstration: DemonstrationConfig = field(default_factory=DemonstrationConfig)
     board: BoardConfig = field(default_factory=BoardConfig)
@@ -123,6 +153,12 @@ class Scenario:
     teacher: TeacherConfig = field(default_factory=TeacherConfig)
     force_profile: ForceProfileConfig = field(default_factory=ForceProfileConfig)
     sensor_noise: SensorNoiseConfig = field(default_factory=SensorNoiseConfig)
+    #: Learning settings (paper defaults: 200 basis functions, alpha 60, beta 15).  "uniform"
+    #: spatial scaling lets a moved and scaled drawing keep its shape (Fig. 5).
+    skill: SkillConfig = field(default_factory=lambda: SkillConfig(spatial_scaling="uniform"))
+    reproduction: ReproductionConfig = field(default_factory=ReproductionConfig)
+    force_layer: ForceLayerConfig = field(default_factory=ForceLayerConfig)
+    rbfnn: RBFNNConfig = field(default_factory=RBFNNConfig)
 
     @property
     def board_normal(self) -> np.ndarray:
@@ -170,6 +206,16 @@ def validate(s: Scenario) -> Scenario:
         raise InputError("simulation.discrete_contact_approximation: expected 'sap', 'lagged' "
                          f"or 'similar', got {s.simulation.discrete_contact_approximation!r}")
     _vector("baseline.kp", s.baseline.kp, 6)
+    rep = s.reproduction
+    if rep.controller not in ("adaptive", "conventional"):
+        raise InputError("reproduction.controller: expected 'adaptive' or 'conventional', got "
+                         f"{rep.controller!r}")
+    _vector("reproduction.shift_m", rep.shift_m, 2)
+    _positive("reproduction.scale", rep.scale)
+    if rep.duration_s is not None:
+        _positive("reproduction.duration_s", rep.duration_s)
+    if rep.force_goal_N is not None and not rep.force_goal_N >= 0:
+        raise InputError(f"reproduction.force_goal_N: must be >= 0, got {rep.force_goal_N!r}")
     for name in ("approach_time_s", "touch_time_s", "ramp_time_s", "hold_time_s"):
         _positive(f"baseline.{name}", getattr(s.baseline, name))
     return s

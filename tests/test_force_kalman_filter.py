@@ -20,13 +20,18 @@ def test_gain_matches_drake_steady_state_kalman():
 
 
 def test_one_update():
+    """The Drake system performs exactly one predict + correct step per period."""
     cfg = KalmanConfig()
     kf = ForceKalmanFilter(cfg, DT)
     ctx = kf.CreateDefaultContext()
-    ctx.SetDiscreteState(np.array([1.0, 2.0, 3.0, 10.0, 0.0, -10.0]))
+    sys_ = kf.linear_system
+    sub = sys_.GetMyMutableContextFromRoot(ctx)
+    sub.SetDiscreteState(np.array([1.0, 2.0, 3.0, 10.0, 0.0, -10.0]))
     z = np.array([1.5, 2.0, 2.0])
     kf.measurement_input.FixValue(ctx, z)
-    new = kf.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector().value()
+    np.testing.assert_allclose(kf.force_output.Eval(ctx), [1.0, 2.0, 3.0])
+    np.testing.assert_allclose(kf.force_rate_output.Eval(ctx), [10.0, 0.0, -10.0])
+    new = sys_.EvalUniquePeriodicDiscreteUpdate(sub).get_vector().value()
     L = steady_state_gain(DT, cfg)
     pred = np.array([1.0, 2.0, 3.0]) + DT * np.array([10.0, 0.0, -10.0])
     np.testing.assert_allclose(new[:3], pred + L[0] * (z - pred))
@@ -34,14 +39,17 @@ def test_one_update():
 
 
 def simulate_filter(cfg, z):
-    L = steady_state_gain(DT, cfg)
-    x = np.array([z[0], 0.0])
+    """Run the Drake system (1-D) over measurements z with a Simulator-free step loop."""
+    kf = ForceKalmanFilter(cfg, DT, size=1)
+    ctx = kf.CreateDefaultContext()
+    sub = kf.linear_system.GetMyMutableContextFromRoot(ctx)
+    sub.SetDiscreteState(np.array([z[0], 0.0]))
     out = []
     for zk in z:
-        f = x[0] + DT * x[1]
-        innov = zk - f
-        x = np.array([f + L[0] * innov, x[1] + L[1] * innov])
-        out.append(x[0])
+        kf.measurement_input.FixValue(ctx, [zk])
+        sub.SetDiscreteState(kf.linear_system.EvalUniquePeriodicDiscreteUpdate(sub)
+                             .get_vector().value())
+        out.append(kf.force_output.Eval(ctx)[0])
     return np.array(out)
 
 

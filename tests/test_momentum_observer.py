@@ -67,10 +67,10 @@ def test_one_update_of_a_blocked_robot(scenario):
     tau = -model.CalcGravityGeneralizedForces(mctx) + tau_x
     obs.state_input.FixValue(ctx, np.concatenate([q, np.zeros(6)]))
     obs.applied_torque_input.FixValue(ctx, tau)
-    init = np.zeros(21)          # r = 0, I = p(0) = 0 (at rest)
-    init[12:18] = model.CalcGravityGeneralizedForces(mctx)    # u_prev = tau_g (v = 0)
-    ctx.SetDiscreteState(init)
-    new = obs.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector().value()
+    # r = 0; internal = [I = p(0) = 0 (at rest), u_prev = tau_g (v = 0)]
+    ctx.SetDiscreteState(1, np.concatenate([np.zeros(6),
+                                            model.CalcGravityGeneralizedForces(mctx)]))
+    new = obs.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector(0).value()
     K = np.asarray(cfg.gains)
     expected = -K * dt * tau_x / (1 + K * dt / 2)
     np.testing.assert_allclose(new[:6], expected, rtol=1e-9, atol=1e-12)

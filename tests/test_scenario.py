@@ -17,7 +17,8 @@ def write(tmp_path, text):
 def test_default_scenario_loads(scenario):
     assert scenario.demonstration.shape == "GShape"
     assert scenario.force.goal_N == 10.0
-    assert scenario.obstacles == []
+    assert [o.center for o in scenario.obstacles] == [[0.45, 0.175, 0.6], [0.425, 0.275, 0.275]]
+    assert all(o.radius == 0.05 for o in scenario.obstacles) and scenario.d_min_m == 0.06
 
 
 def test_contract_example_loads(tmp_path):

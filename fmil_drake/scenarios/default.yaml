@@ -1,4 +1,6 @@
-# The default scenario: the paper's whiteboard drawing (see docs/DESIGN.md).
+# The default scenario: the paper's whiteboard drawing (Sec. 5.1) with its two obstacles.
+# The teacher draws 3 human recordings of the LASA "GShape" on the board, pressing about
+# 10 N; the robot learns the skill and draws it again around the obstacles.
 demonstration:
   shape: GShape
   n_demos: 3
@@ -9,6 +11,8 @@ board:
   drawing_width_m: 0.20
 force:
   goal_N: 10.0
-obstacles: []
+obstacles:
+  - {center: [0.45, 0.175, 0.6], radius: 0.05}
+  - {center: [0.425, 0.275, 0.275], radius: 0.05}
 d_min_m: 0.06
 seed: 0

@@ -29,6 +29,7 @@ class PenContactTruth(LeafSystem):
         self._pen = pen_body
         self._board = board_body
         self._normal = np.asarray(board_normal, float).copy()
+        self._out = np.zeros(len(TRUTH_FIELDS))
         self.contact_results_input = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
         self.truth_output = self.DeclareVectorOutputPort(
@@ -36,20 +37,28 @@ class PenContactTruth(LeafSystem):
 
     def _calc(self, context: Context, out: BasicVector) -> None:
         results = self.contact_results_input.Eval(context)
+        count = results.num_point_pair_contacts()
+        if count == 0:
+            out.SetZero()
+            return
         force = np.zeros(3)
         depth = 0.0
-        n = 0
-        for i in range(results.num_point_pair_contacts()):
+        touching = False
+        for i in range(count):
             info = results.point_pair_contact_info(i)
             a, b = info.bodyA_index(), info.bodyB_index()
             # contact_force() is the force on body B, applied at the contact point.
-            if (a, b) == (self._board, self._pen):
+            if a == self._board and b == self._pen:
                 force += info.contact_force()
-            elif (a, b) == (self._pen, self._board):
+            elif a == self._pen and b == self._board:
                 force -= info.contact_force()
             else:
                 continue
             depth = max(depth, info.point_pair().depth)
-            n += 1
-        out.SetFromVector(np.concatenate(
-            [force, [force @ self._normal, depth, 1.0 if n else 0.0]]))
+            touching = True
+        v = self._out
+        v[:3] = force
+        v[3] = force @ self._normal
+        v[4] = depth
+        v[5] = 1.0 if touching else 0.0
+        out.SetFromVector(v)

@@ -12,8 +12,8 @@ So H = [1, 0] is the regressor and lambda = [F, Fdot] the coefficients.  A const
 follows the ramps of a pressing force with zero steady-state lag, where a random-walk model lags
 by Fdot / (bandwidth).  The noise levels come from configuration; the gain is the steady-state
 Kalman gain (solved once at build time with scipy's discrete algebraic Riccati solver, and
-cross-checked against Drake's ``DiscreteTimeSteadyStateKalmanFilter`` in the tests), so a step
-costs two small matrix-vector products.  The filter's lag on a sinusoid is reported by
+cross-checked against Drake's ``DiscreteTimeSteadyStateKalmanFilter`` in the tests); the filter
+itself is then a Drake discrete ``LinearSystem``, a few microseconds per step in C++.  The filter's lag on a sinusoid is reported by
 :func:`filter_lag_s`.
 """
 from __future__ import annotations
@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, LinearSystem
 
 
 @dataclass
@@ -67,43 +68,42 @@ def filter_lag_s(dt: float, config: KalmanConfig, frequency_hz: float) -> float:
     return -(phase(w + dw) - phase(w - dw)) / (2 * dw)
 
 
-class ForceKalmanFilter(LeafSystem):
+def filter_matrices(dt: float, config: KalmanConfig, size: int = 3
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(A_f, B_f) of the steady-state filter x+ = A_f x + B_f z for ``size`` axes.
+
+    State layout [F (size), Fdot (size)]; predict with A, correct with the gain L:
+    x+ = (I - L H) A x + L z.
+    """
+    A1, _ = constant_rate_model(dt, config.jerk_psd)
+    L1 = steady_state_gain(dt, config).reshape(2, 1)
+    H1 = np.array([[1.0, 0.0]])
+    Af1 = (np.eye(2) - L1 @ H1) @ A1
+    I = np.eye(size)
+    return np.kron(Af1, I), np.kron(L1, I)
+
+
+class ForceKalmanFilter(Diagram):
     """Steady-state Kalman filter of a 3-D force, one constant-rate model per axis.
 
+    Built from Drake's own discrete ``LinearSystem`` (the steady-state filter is linear and
+    time-invariant, so it runs in C++: no Python per step) and a ``Demultiplexer``.
     Input ``measurement`` (3).  Outputs ``force`` (3, filtered) and ``force_rate`` (3).
-    The first measurement initializes the state (force = measurement, rate = 0).
+    The state starts at zero (no force), as the pen does in every diagram of this project.
     """
 
     def __init__(self, config: KalmanConfig, time_step: float, size: int = 3):
         super().__init__()
-        self._dt = float(time_step)
-        self._A, _ = constant_rate_model(self._dt, config.jerk_psd)
-        self._L = steady_state_gain(self._dt, config)
-        self._m = size
-        self.measurement_input = self.DeclareVectorInputPort("measurement", size)
-        # State layout: forces (m), then rates (m).
-        self.DeclareDiscreteState(2 * size)
-        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
-        self.force_output = self.DeclareVectorOutputPort(
-            "force", size, self._calc_force, prerequisites_of_calc={self.xd_ticket()})
-        self.force_rate_output = self.DeclareVectorOutputPort(
-            "force_rate", size, self._calc_rate, prerequisites_of_calc={self.xd_ticket()})
-
-    def _initialize(self, context: Context, xd: DiscreteValues) -> None:
-        z = self.measurement_input.Eval(context)
-        xd.set_value(np.concatenate([z, np.zeros(self._m)]))
-
-    def _update(self, context: Context, xd: DiscreteValues) -> None:
-        x = context.get_discrete_state_vector().value()
-        m, dt, L = self._m, self._dt, self._L
-        f = x[:m] + dt * x[m:]          # predict (A = [[1, dt], [0, 1]])
-        rate = x[m:]
-        innovation = self.measurement_input.Eval(context) - f
-        xd.set_value(np.concatenate([f + L[0] * innovation, rate + L[1] * innovation]))
-
-    def _calc_force(self, context: Context, out: BasicVector) -> None:
-        out.SetFromVector(context.get_discrete_state_vector().value()[: self._m])
-
-    def _calc_rate(self, context: Context, out: BasicVector) -> None:
-        out.SetFromVector(context.get_discrete_state_vector().value()[self._m:])
+        Af, Bf = filter_matrices(time_step, config, size)
+        builder = DiagramBuilder()
+        self.linear_system = builder.AddNamedSystem("kalman_linear_system", LinearSystem(
+            Af, Bf, np.eye(2 * size), np.zeros((2 * size, size)), time_step))
+        split = builder.AddNamedSystem("split", Demultiplexer([size, size]))
+        builder.Connect(self.linear_system.get_output_port(), split.get_input_port())
+        builder.ExportInput(self.linear_system.get_input_port(), "measurement")
+        builder.ExportOutput(split.get_output_port(0), "force")
+        builder.ExportOutput(split.get_output_port(1), "force_rate")
+        builder.BuildInto(self)
+        self.measurement_input = self.GetInputPort("measurement")
+        self.force_output = self.GetOutputPort("force")
+        self.force_rate_output = self.GetOutputPort("force_rate")

@@ -46,6 +46,7 @@ has no algebraic loop.  The output at t_k is the estimate for the plant state at
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,22 +71,28 @@ class ObserverConfig:
 
 
 def ctv_and_momentum(model: MultibodyPlant, context: Context, q: np.ndarray, v: np.ndarray,
-                     step: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(C^T v, M(q) v, C v) for the model at (q, v); ``context`` is scratch."""
-    speed = float(np.linalg.norm(v))
-    model.SetPositions(context, q)
+                     step: float, x: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(C^T v, M(q) v, C v) for the model at (q, v); ``context`` is scratch and is left at
+    (q, v).  ``x`` may pass [q; v] already stacked (saves a copy on the hot path)."""
+    speed = math.sqrt(float(v @ v))
+    if x is None:
+        x = np.concatenate([q, v])
     if speed == 0.0:
-        M = model.CalcMassMatrix(context)
-        return np.zeros_like(v), M @ v, np.zeros_like(v)
+        model.SetPositionsAndVelocities(context, x)
+        return np.zeros_like(v), model.CalcMassMatrix(context) @ v, np.zeros_like(v)
     d = v * (step / speed)
     model.SetPositions(context, q + d)
     M_plus = model.CalcMassMatrix(context)
     model.SetPositions(context, q - d)
     M_minus = model.CalcMassMatrix(context)
-    model.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+    model.SetPositionsAndVelocities(context, x)
     Cv = model.CalcBiasTerm(context)
-    Mdot = (M_plus - M_minus) * (speed / (2.0 * step))
-    return Mdot @ v - Cv, 0.5 * (M_plus + M_minus) @ v, Cv
+    ctv = (M_plus - M_minus) @ v
+    ctv *= speed / (2.0 * step)
+    ctv -= Cv
+    M_plus += M_minus
+    return ctv, (M_plus @ v) * 0.5, Cv
 
 
 def smallest_eigenvalue_sym3(A: np.ndarray) -> float:
@@ -96,16 +103,13 @@ def smallest_eigenvalue_sym3(A: np.ndarray) -> float:
     m = (a + b + c) / 3.0
     if p1 == 0.0:
         return min(a, b, c)
-    p = np.sqrt(((a - m) ** 2 + (b - m) ** 2 + (c - m) ** 2 + 2.0 * p1) / 6.0)
+    p = math.sqrt(((a - m) ** 2 + (b - m) ** 2 + (c - m) ** 2 + 2.0 * p1) / 6.0)
     # det((A - m I) / p) / 2, clipped to [-1, 1] against round-off.
     B00, B11, B22 = (a - m) / p, (b - m) / p, (c - m) / p
     r = 0.5 * (B00 * (B11 * B22 - (e / p) ** 2) - (d / p) * ((d / p) * B22 - (e / p) * (f / p))
                + (f / p) * ((d / p) * (e / p) - B11 * (f / p)))
-    phi = np.arccos(min(1.0, max(-1.0, r))) / 3.0
-    return m + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
-
-
-_EYE3 = np.eye(3)
+    phi = math.acos(min(1.0, max(-1.0, r))) / 3.0
+    return m + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
 
 
 def damped_tip_force(J: np.ndarray, tau: np.ndarray, max_damping: float,
@@ -113,14 +117,36 @@ def damped_tip_force(J: np.ndarray, tau: np.ndarray, max_damping: float,
     """F with J^T F ~= tau: (J J^T + mu^2 I)^-1 J tau, mu > 0 only near singularities.
 
     ``J`` is the 3 x n translational Jacobian; mu^2 = mu_max^2 (1 - (s_min / s_thr)^2) when the
-    smallest singular value s_min of J is below s_thr, else 0.
+    smallest singular value s_min of J is below s_thr, else 0.  The eigenvalue is computed only
+    when a cheap bound (lambda_min >= det / (trace / 2)^2) cannot rule the damping out, and the
+    3x3 solve uses the adjugate in plain floats (LAPACK calls cost more than the arithmetic at
+    this size).
     """
-    JJt = J @ J.T
-    s_min2 = max(smallest_eigenvalue_sym3(JJt), 0.0)
-    mu2 = 0.0
-    if s_min2 < singular_threshold ** 2:
-        mu2 = max_damping ** 2 * (1.0 - s_min2 / singular_threshold ** 2)
-    return np.linalg.solve(JJt + mu2 * _EYE3, J @ tau)
+    A = J @ J.T
+    b = J @ tau
+    a00, a01, a02 = float(A[0, 0]), float(A[0, 1]), float(A[0, 2])
+    a11, a12, a22 = float(A[1, 1]), float(A[1, 2]), float(A[2, 2])
+    thr2 = singular_threshold * singular_threshold
+    for attempt in range(2):
+        c00 = a11 * a22 - a12 * a12
+        c01 = a02 * a12 - a01 * a22
+        c02 = a01 * a12 - a02 * a11
+        det = a00 * c00 + a01 * c01 + a02 * c02
+        trace = a00 + a11 + a22
+        if attempt == 1 or det >= thr2 * 0.25 * trace * trace:
+            break
+        s_min2 = max(smallest_eigenvalue_sym3(A), 0.0)
+        if s_min2 >= thr2:
+            break
+        mu2 = max_damping * max_damping * (1.0 - s_min2 / thr2)
+        a00, a11, a22 = a00 + mu2, a11 + mu2, a22 + mu2
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([(c00 * b0 + c01 * b1 + c02 * b2) / det,
+                     (c01 * b0 + c11 * b1 + c12 * b2) / det,
+                     (c02 * b0 + c12 * b1 + c22 * b2) / det])
 
 
 class MomentumObserver(LeafSystem):
@@ -151,66 +177,77 @@ class MomentumObserver(LeafSystem):
         self._K = np.asarray(config.gains, float)
         self._cfg = config
         self._trapezoid = config.integration == "trapezoidal"
-        # r_k = a * (K (p_k - rest) ), a = 1 / (1 + K dt / 2) (trapezoid) or 1 (Euler).
-        self._solve = 1.0 / (1.0 + self._K * self._dt / 2.0) if self._trapezoid else np.ones(n)
+        # Trapezoid: r_k = gain (p_k - rest), gain = K / (1 + K dt / 2) (the implicit r_k).
+        self._gain = self._K / (1.0 + self._K * self._dt / 2.0)
+        self._internal = np.zeros(2 * n)          # update buffers (no allocation per step)
+        self._r = np.zeros(n)
         self._zero3 = np.zeros(3)
         self.state_input = self.DeclareVectorInputPort("state", 2 * n)
         self.applied_torque_input = self.DeclareVectorInputPort("applied_torque", n)
-        # Discrete state layout: r, I (integral incl. p(0)), u_prev, F_tip.
-        self._sl = {"r": slice(0, n), "I": slice(n, 2 * n), "u": slice(2 * n, 3 * n),
-                    "F": slice(3 * n, 3 * n + 3)}
-        self._size = 3 * n + 3
-        self._xd = self.DeclareDiscreteState(self._size)
+        # Three discrete state groups: r (the estimate), [I, u_prev] (I: the integral, starting
+        # at p(0); u_prev: last step's tau_g + C^T v), and the tip force.  The outputs are
+        # state output ports: served by Drake in C++, no Python call per evaluation.
+        self._r_group = self.DeclareDiscreteState(n)
+        self._internal_group = self.DeclareDiscreteState(2 * n)
+        self._force_group = self.DeclareDiscreteState(3)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
-        self.external_torque_output = self.DeclareVectorOutputPort(
-            "external_torque", n, self._calc_torque, prerequisites_of_calc={self.xd_ticket()})
-        self.tip_force_output = self.DeclareVectorOutputPort(
-            "tip_force", 3, self._calc_force, prerequisites_of_calc={self.xd_ticket()})
+        self.external_torque_output = self.DeclareStateOutputPort("external_torque",
+                                                                  self._r_group)
+        self.tip_force_output = self.DeclareStateOutputPort("tip_force", self._force_group)
 
     # --- events -------------------------------------------------------------------------
     def _known_part(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """u = tau_g + C^T v and p = M v at x = [q; v]."""
         q, v = x[: self._n], x[self._n:]
-        ctv, p, _ = ctv_and_momentum(self._model, self._ctx, q, v, self._cfg.mass_matrix_step)
+        ctv, p, _ = ctv_and_momentum(self._model, self._ctx, q, v, self._cfg.mass_matrix_step, x)
         # ctv_and_momentum leaves the scratch context at (q, v).
-        return self._model.CalcGravityGeneralizedForces(self._ctx) + ctv, p
+        ctv += self._model.CalcGravityGeneralizedForces(self._ctx)
+        return ctv, p
 
     def _initialize(self, context: Context, xd: DiscreteValues) -> None:
         x = self.state_input.Eval(context)
         u, p = self._known_part(x)
-        out = np.zeros(self._size)
-        out[self._sl["I"]] = p                    # p(0): the integral starts at the momentum
-        out[self._sl["u"]] = u
-        xd.set_value(out)
+        xd.get_mutable_vector(self._r_group).SetZero()
+        xd.get_mutable_vector(self._internal_group).SetFromVector(np.concatenate([p, u]))
+        xd.get_mutable_vector(self._force_group).SetZero()
 
     def _update(self, context: Context, xd: DiscreteValues) -> None:
-        s = self._sl
-        old = context.get_discrete_state_vector().value()
+        n = self._n
+        r_prev = context.get_discrete_state(self._r_group).value()
+        old = context.get_discrete_state(self._internal_group).value()
+        I_prev, u_prev = old[:n], old[n:]
         x = self.state_input.Eval(context)
         u, p = self._known_part(x)
-        r_prev, I_prev, u_prev = old[s["r"]], old[s["I"]], old[s["u"]]
-        # Torque applied over the step that just ended (sampled output port).
+        # Torque applied over the step whose end state x shows (sampled output port).
         tau_prev = self.applied_torque_input.Eval(context)
+        internal, r = self._internal, self._r
+        I = internal[:n]
         dt = self._dt
         if self._trapezoid:
-            rest = I_prev + dt * tau_prev + 0.5 * dt * (u + u_prev + r_prev)
-            r = self._solve * self._K * (p - rest)
-            I = rest + 0.5 * dt * r
+            # rest = I_prev + dt tau + dt/2 (u + u_prev + r_prev); r = gain (p - rest)
+            np.add(u_prev, r_prev, out=I)
+            I += u
+            I *= 0.5 * dt
+            I += I_prev
+            I += dt * tau_prev
+            np.subtract(p, I, out=r)
+            r *= self._gain
+            I += (0.5 * dt) * r
         else:
-            I = I_prev + dt * (tau_prev + u_prev + r_prev)
-            r = self._K * (p - I)
+            np.add(u_prev, r_prev, out=I)
+            I += tau_prev
+            I *= dt
+            I += I_prev
+            np.subtract(p, I, out=r)
+            r *= self._K
+        internal[n:] = u
         J = self._model.CalcJacobianTranslationalVelocity(
             self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world)
-        F = damped_tip_force(J, r, self._cfg.max_damping, self._cfg.singular_threshold)
-        xd.set_value(np.concatenate([r, I, u, F]))
-
-    # --- outputs ------------------------------------------------------------------------
-    def _calc_torque(self, context: Context, out: BasicVector) -> None:
-        out.SetFromVector(context.get_discrete_state_vector().value()[self._sl["r"]])
-
-    def _calc_force(self, context: Context, out: BasicVector) -> None:
-        out.SetFromVector(context.get_discrete_state_vector().value()[self._sl["F"]])
+        xd.get_mutable_vector(self._r_group).SetFromVector(r)
+        xd.get_mutable_vector(self._internal_group).SetFromVector(internal)
+        xd.get_mutable_vector(self._force_group).SetFromVector(
+            damped_tip_force(J, r, self._cfg.max_damping, self._cfg.singular_threshold))
 
 
 def tip_force_error_bound(J: np.ndarray, M: np.ndarray, tau_applied: np.ndarray,

@@ -352,7 +352,7 @@ class _RBFNNControllerBase(LeafSystem):
         """Per joint: is the delta-modification on for weights W (n, m)?"""
         if not self._switching:
             return np.ones(self._n, bool)
-        return np.einsum("ij,ij->i", W, W) >= self._w_bar_sq
+        return (W * W).sum(axis=1) >= self._w_bar_sq     # (einsum costs 10 us more here)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         phi, r = self._step_signals(context)

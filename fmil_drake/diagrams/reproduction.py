@@ -1,0 +1,227 @@
+"""The reproduction phase (paper Sec. 3.2 and 4, Figs. 5, 6, 7, 10).
+
+``build_reproduction_diagram(scenario, skill)`` wires: the scene's plant (with the *real* board,
+which may sit ``reproduction.board_offset_m`` off the board the skill assumes), the
+:class:`SkillGenerator` (the skill's drawing generated once, with BLS refinement around the
+scenario's obstacles), the desired joint trajectory (pen-tip path -> joints, computed at build
+time, as a ``TrajectorySource``), the :class:`ForceTrackingLayer` (normal offset from the
+sensorless force estimate), the adaptive or conventional RBFNN controller, the momentum
+observer and Kalman filter, the contact ground truth (evaluation only) and loggers.
+"""
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, TrajectorySource, VectorLogSink
+
+from ..learning import ForceMotionSkill
+from ..learning.obstacles import Sphere
+from ..scenario import Scenario
+from ..scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from ..systems.contact_truth import PenContactTruth
+from ..systems.force_kalman_filter import ForceKalmanFilter
+from ..systems.force_layer import ForceTrackingLayer, normal_offset_maps
+from ..systems.momentum_observer import MomentumObserver
+from ..systems.rbfnn_controller import AdaptiveRBFNNController, ConventionalRBFNNController
+from ..systems.skill_generator import SkillGenerator, Timeline
+from ..trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
+
+CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
+
+
+@dataclass
+class ReproductionDiagram:
+    diagram: Diagram
+    scene: SceneHandles
+    generator: SkillGenerator
+    joint_trajectory: JointTrajectory
+    layer: ForceTrackingLayer
+    controller: AdaptiveRBFNNController
+    observer: MomentumObserver
+    kalman: ForceKalmanFilter
+    logs: dict[str, VectorLogSink]
+    timeline: Timeline
+    q_initial: np.ndarray
+    generation_time_s: float
+    #: The drawing on the assumed board surface (T, 3), what the pen should trace.
+    path: np.ndarray = field(repr=False, default=None)
+
+
+def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Centre and unit normal of the board the skill assumes (the scenario's board)."""
+    return np.asarray(scenario.board.center, float), scenario.board_normal
+
+
+def real_board_scenario(scenario: Scenario) -> Scenario:
+    """The scenario with the board where it really is (``reproduction.board_offset_m`` along
+    the outward normal: positive = nearer the robot than the skill assumes)."""
+    real = copy.deepcopy(scenario)
+    off = scenario.reproduction.board_offset_m
+    real.board.center = list(np.asarray(scenario.board.center) + off * scenario.board_normal)
+    return real
+
+
+def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
+    """Start, goal, force goal and obstacles of the drawing, from the scenario.
+
+    ``reproduction.shift_m`` moves the drawing on the board (in-plane x, y of the board frame)
+    and ``reproduction.scale`` scales it about the board centre (paper Fig. 5).  The obstacle
+    clearance asked of the pen-tip path is ``d_min_m`` plus ``reproduction.clearance_margin_m``
+    (the pen holder is thicker than its tip).
+    """
+    from ..scene import board_pose
+    rep = scenario.reproduction
+    c, n = assumed_board(scenario)
+    R = board_pose(c, n).rotation().matrix()
+    shift = R[:, 0] * rep.shift_m[0] + R[:, 1] * rep.shift_m[1]
+    y0, g = skill.motion.y0, skill.motion.goal
+    kwargs: dict = {"force_goal": rep.force_goal_N if rep.force_goal_N is not None
+                    else scenario.force.goal_N}
+    if rep.scale != 1.0 or np.any(shift != 0.0):
+        kwargs["start"] = c + shift + rep.scale * (y0 - c)
+        kwargs["goal"] = c + shift + rep.scale * (g - c)
+    if scenario.obstacles and rep.obstacle_refinement:
+        kwargs["obstacles"] = [Sphere(np.asarray(o.center, float), o.radius)
+                               for o in scenario.obstacles]
+        kwargs["d_min"] = scenario.d_min_m + rep.clearance_margin_m
+        kwargs["plane_normal"] = n
+    return kwargs
+
+
+def _on_surface(samples: dict, c: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Project the generated path onto the assumed board surface (the learned path lies at the
+    demonstrations' contact compression; the force layer sets the depth)."""
+    P = np.eye(3) - np.outer(n, n)
+    p = samples["position"] - ((samples["position"] - c) @ n)[:, None] * n
+    return p, samples["velocity"] @ P, samples["acceleration"] @ P
+
+
+def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
+                               meshcat=None) -> ReproductionDiagram:
+    """Plant, skill generator, joint trajectory, force layer, controller, observer, filter,
+    ground truth and loggers for the scenario's reproduction of ``skill``."""
+    rep = scenario.reproduction
+    dt = scenario.simulation.time_step
+    c, n = assumed_board(scenario)
+    timeline = Timeline(rep.approach_s, scenario.demonstration.duration_s
+                        if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
+
+    builder = DiagramBuilder()
+    scene = add_scene(builder, real_board_scenario(scenario))
+    plant = scene.plant
+    model = make_plant_model(scenario)
+    tip = model.GetFrameByName("pen_tip")
+
+    start = time.perf_counter()
+    generator = builder.AddNamedSystem("skill_generator", SkillGenerator(
+        skill, timeline, **generation_kwargs(scenario, skill)))
+    generation_time = time.perf_counter() - start
+
+    samples = generator.samples
+    p, v, a = _on_surface(samples, c, n)
+    kin = ChainKinematics.from_plant(model, tip)
+    traj = tip_path_to_joint_trajectory(model, tip, samples["t"], p, v, a, n, scenario.robot.q0,
+                                        kinematics=kin)
+    g, h = normal_offset_maps(kin, traj.q, n)
+    source = builder.AddNamedSystem("joint_trajectory",
+                                    TrajectorySource(traj.as_piecewise_polynomial()))
+    layer_cfg = copy.deepcopy(scenario.force_layer)
+    if not rep.force_control:
+        layer_cfg.admittance_gain = 0.0
+        layer_cfg.search_speed = 0.0
+        layer_cfg.standoff_m = 0.0
+    layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
+        traj.t, g, h, n, contact_stiffness(scene), (timeline.drawing_start, timeline.drawing_end),
+        layer_cfg, dt))
+    controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
+        traj.samples(), scenario.rbfnn, dt, with_feedforward=True))
+    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
+        model, tip, scenario.observer, dt))
+    kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(scenario.kalman, dt))
+    truth = builder.AddNamedSystem("contact_truth", PenContactTruth(
+        plant, scene.pen_tip.body().index(), scene.board_surface.body().index(), n))
+
+    state = plant.get_state_output_port(scene.ur5)
+    applied = plant.get_net_actuation_output_port(scene.ur5)
+    builder.Connect(source.get_output_port(), layer.desired_state_input)
+    builder.Connect(generator.desired_force_output, layer.desired_force_input)
+    builder.Connect(kalman.force_output, layer.force_estimate_input)
+    builder.Connect(layer.reference_output, controller.desired_input)
+    builder.Connect(layer.feedforward_output, controller.feedforward_input)
+    builder.Connect(state, controller.state_input)
+    builder.Connect(controller.torque_output, plant.get_actuation_input_port(scene.ur5))
+    builder.Connect(state, observer.state_input)
+    builder.Connect(applied, observer.applied_torque_input)
+    builder.Connect(observer.tip_force_output, kalman.measurement_input)
+    builder.Connect(plant.get_contact_results_output_port(), truth.contact_results_input)
+
+    logs = {
+        "state": LogVectorOutput(state, builder, dt),
+        "reference": LogVectorOutput(layer.reference_output, builder, dt),
+        "tau_applied": LogVectorOutput(applied, builder, dt),
+        "force_filtered": LogVectorOutput(kalman.force_output, builder, dt),
+        "desired_force": LogVectorOutput(generator.desired_force_output, builder, dt),
+        "offset": LogVectorOutput(layer.offset_output, builder, dt),
+        "truth": LogVectorOutput(truth.truth_output, builder, dt),
+        # The network weights are large (n x nodes): logged at 10 Hz.
+        "weights": LogVectorOutput(controller.weights_output, builder, 0.1),
+    }
+    for name, sink in logs.items():
+        sink.set_name(f"log_{name}")
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer
+        MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat)
+    diagram = builder.Build()
+    diagram.set_name("reproduction")
+    q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
+    return ReproductionDiagram(diagram, scene, generator, traj, layer, controller, observer,
+                               kalman, logs, timeline, q_initial, generation_time, path=p)
+
+
+@dataclass
+class ReproductionLogs:
+    t: np.ndarray
+    data: dict[str, np.ndarray]
+    weights_t: np.ndarray
+    wall_time_s: float
+    sim_time_s: float
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s
+
+
+def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> ReproductionLogs:
+    """Simulate from rest at the start pose to the end of the timeline."""
+    sim = Simulator(rd.diagram)
+    root = sim.get_mutable_context()
+    plant_ctx = rd.scene.plant.GetMyMutableContextFromRoot(root)
+    rd.scene.plant.SetPositions(plant_ctx, rd.scene.ur5, rd.q_initial)
+    rd.scene.plant.SetVelocities(plant_ctx, rd.scene.ur5, np.zeros(len(rd.q_initial)))
+    sim.Initialize()
+    t_end = rd.timeline.total_s
+    start = time.perf_counter()
+    if progress is None:
+        sim.AdvanceTo(t_end)
+    else:
+        chunk = max(1.0, t_end / 20)
+        t = 0.0
+        while t < t_end - 1e-9:
+            t = min(t + chunk, t_end)
+            sim.AdvanceTo(t)
+            progress(t, t_end)
+    wall = time.perf_counter() - start
+    data = {}
+    for name, sink in rd.logs.items():
+        log = sink.FindLog(root)
+        data[name] = log.data().T.copy()
+        if name == "state":
+            t = log.sample_times()
+        if name == "weights":
+            wt = log.sample_times()
+    return ReproductionLogs(t=t, data=data, weights_t=wt, wall_time_s=wall, sim_time_s=t_end)

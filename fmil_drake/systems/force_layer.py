@@ -1,0 +1,177 @@
+"""Hybrid force-motion layer in front of the joint controller (paper Sec. 3.2, Fig. 10b).
+
+The adaptive RBFNN controller tracks joint positions very stiffly, so the pen's pressing force
+is set by *where* the joint reference puts the tip relative to the board.  This layer moves the
+joint reference along the board normal, by an offset delta (m, positive into the board), so
+that the **estimated** pressing force (momentum observer + Kalman filter: no force sensor, no
+ground truth in the loop) follows the skill's force profile; motion in the board plane and the
+pen orientation are untouched:
+
+    Q_ref = Q_d + g delta,      Qd_ref = Qd_d + g deltadot,      g = J^-1 [0; -n]
+
+with J the 6x6 pen-tip Jacobian along the desired trajectory (precomputed at build time: a
+pure translation of the tip along -n, no rotation).  The offset has a feed-forward and an
+admittance part,
+
+    delta = f_t / k_nominal + delta_i,
+    deltadot_i = clip(K_f (f_t - f_hat), -v_max, v_max),   raised to v_search while no contact,
+
+with f_t = max(f_d, f_touch) while drawing (a light touch keeps contact at the profile's ends),
+k_nominal the contact stiffness the skill assumes, and f_hat the estimate's normal component.
+While the estimate shows no contact the offset advances at ``search_speed``: the pen finds a
+board that is nearer or further than assumed (paper Fig. 10, uncertain surface); before the
+drawing starts it then holds the light touch f_touch.  After the
+drawing the pen retreats at the same speed.  The layer also outputs the feed-forward torque
+J_v^T (-n f_d) of the pressing force, so the network does not have to learn the contact load.
+
+Setting ``admittance_gain = 0`` and ``search_speed = 0`` gives plain position control of the
+skill's path (the Fig. 10a baseline).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+
+@dataclass
+class ForceLayerConfig:
+    #: Admittance gain K_f (m / (N s)): contact loop bandwidth K_f k_contact (~48 rad/s).
+    admittance_gain: float = 1.0e-3
+    #: Fastest offset change (m/s).
+    max_speed: float = 0.01
+    #: Offset speed while searching for the board (no contact estimated), and while retreating:
+    #: the observer needs a few ms to see the contact, so this sets the touch-down overshoot
+    #: (about k_contact * speed * 7 ms: 1.7 N at 5 mm/s).
+    search_speed: float = 0.005
+    #: Light touch kept while drawing where the profile is below it (N): a pen must touch the
+    #: board to draw, and below about 1 N stick-slip makes the contact chatter.
+    touch_force_N: float = 1.0
+    #: The estimate counts as contact above this (N).
+    contact_threshold_N: float = 0.3
+    #: Search only after the estimate has shown no contact for this long (s): a brief dip
+    #: (a bounce, the estimate's noise) must not start a search at full speed, which would
+    #: make a touch-and-bounce limit cycle at light forces.
+    search_delay_s: float = 0.05
+    #: Start (and end) this far above the assumed board surface (m).
+    standoff_m: float = 0.005
+    #: Bound of the admittance offset (m): how far the real board may be from the assumed one.
+    max_offset_m: float = 0.02
+
+
+class ForceTrackingLayer(LeafSystem):
+    """Moves the joint reference along the board normal to track the desired pressing force.
+
+    Inputs: ``desired_state`` (3n: Q_d, Qd_d, Qdd_d), ``desired_force`` (1), ``force_estimate``
+    (3, the filtered tip force on the pen, world frame).
+    Outputs: ``reference`` (3n, to the controller's ``desired``), ``feedforward`` (n, torque),
+    ``offset`` (2: delta and delta_i, m).  The reference depends on the discrete state, the
+    time and the inputs (direct feedthrough of ``desired_state`` and ``desired_force``, none of
+    ``force_estimate``, so the estimate -> layer -> controller -> plant loop is not algebraic).
+    ``times`` (T,) and per-sample ``g`` (T, n) = J^-1 [0; -n], ``h`` (T, n) = J_v^T (-n) are
+    precomputed along the desired trajectory; ``drawing`` = (start, end) times.
+    """
+
+    def __init__(self, times: np.ndarray, g: np.ndarray, h: np.ndarray, board_normal,
+                 k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
+                 time_step: float):
+        super().__init__()
+        n = g.shape[1]
+        self._n = n
+        self._g = np.ascontiguousarray(g, float)
+        self._h = np.ascontiguousarray(h, float)
+        self._t0 = float(times[0])
+        self._last = len(times) - 1
+        self._dt = float(time_step)
+        normal = np.asarray(board_normal, float)
+        self._normal = normal / np.linalg.norm(normal)
+        self._k = float(k_nominal)
+        self._draw0, self._draw1 = drawing
+        self._cfg = config
+        self._ref = np.zeros(3 * n)
+        self.desired_state_input = self.DeclareVectorInputPort("desired_state", 3 * n)
+        self.desired_force_input = self.DeclareVectorInputPort("desired_force", 1)
+        self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
+        # Discrete state: [delta_i, deltadot_i, time since the estimate last showed contact].
+        self.DeclareDiscreteState(np.array([-config.standoff_m, 0.0, np.inf]))
+        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+        self.reference_output = self.DeclareVectorOutputPort("reference", 3 * n,
+                                                             self._calc_reference)
+        self.feedforward_output = self.DeclareVectorOutputPort("feedforward", n,
+                                                               self._calc_feedforward)
+        self.offset_output = self.DeclareVectorOutputPort("offset", 2, self._calc_offset)
+
+    def _index(self, t: float) -> int:
+        return min(max(int(round((t - self._t0) / self._dt)), 0), self._last)
+
+    def _update(self, context: Context, xd: DiscreteValues) -> None:
+        c = self._cfg
+        t = context.get_time()
+        x = context.get_discrete_state_vector().value()
+        delta_i = x[0]
+        f_hat = float(self.force_estimate_input.Eval(context) @ self._normal)
+        no_contact_s = 0.0 if f_hat >= c.contact_threshold_N else x[2] + self._dt
+        if self._draw0 <= t <= self._draw1:
+            f_t = max(self.desired_force_input.Eval(context)[0], c.touch_force_N)
+        elif t < self._draw0:
+            f_t = c.touch_force_N   # approach: find the board, then hold a light touch
+        else:
+            f_t = None              # after the drawing: lift off and retreat
+        if f_t is None:
+            rate = -c.search_speed
+        else:
+            rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
+            if no_contact_s >= c.search_delay_s:
+                rate = max(rate, c.search_speed)          # no contact: search
+        new = min(max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m),
+                  c.max_offset_m)
+        if t > self._draw1:
+            new = max(new, -c.standoff_m)
+        xd.set_value([new, (new - delta_i) / self._dt, no_contact_s])
+
+    def _feedforward_delta(self, context: Context, t: float) -> tuple[float, float]:
+        """(f_d while drawing else 0, the feed-forward offset f_t / k_nominal of the target)."""
+        if self._draw0 <= t <= self._draw1:
+            f_d = self.desired_force_input.Eval(context)[0]
+            return f_d, max(f_d, self._cfg.touch_force_N) / self._k
+        if t < self._draw0:
+            return 0.0, self._cfg.touch_force_N / self._k      # the approach's light touch
+        return 0.0, 0.0
+
+    def _calc_reference(self, context: Context, out: BasicVector) -> None:
+        t = context.get_time()
+        k = self._index(t)
+        x = context.get_discrete_state_vector().value()
+        delta = self._feedforward_delta(context, t)[1] + x[0]
+        ref = self._ref
+        ref[:] = self.desired_state_input.Eval(context)
+        n = self._n
+        g = self._g[k]
+        ref[:n] += g * delta
+        ref[n:2 * n] += g * x[1]
+        out.SetFromVector(ref)
+
+    def _calc_feedforward(self, context: Context, out: BasicVector) -> None:
+        t = context.get_time()
+        out.SetFromVector(self._h[self._index(t)] * self._feedforward_delta(context, t)[0])
+
+    def _calc_offset(self, context: Context, out: BasicVector) -> None:
+        x = context.get_discrete_state_vector().value()
+        out.SetFromVector([self._feedforward_delta(context, context.get_time())[1] + x[0],
+                           x[0]])
+
+
+def normal_offset_maps(kinematics, q: np.ndarray, board_normal) -> tuple[np.ndarray, np.ndarray]:
+    """Per-sample g = J^-1 [0; -n] and h = J_v^T (-n) along joint samples ``q`` (T, n).
+
+    ``kinematics`` is a :class:`fmil_drake.trajectory.ChainKinematics` (vectorized Jacobian,
+    rows [w; v]).
+    """
+    n = np.asarray(board_normal, float)
+    n = n / np.linalg.norm(n)
+    J = kinematics.jacobian(q)                        # (T, 6, nq)
+    rhs = np.concatenate([np.zeros(3), -n])
+    g = np.linalg.solve(J, np.broadcast_to(rhs, (len(q), 6))[..., None])[..., 0]
+    h = J[:, 3:, :].transpose(0, 2, 1) @ (-n)
+    return g, h

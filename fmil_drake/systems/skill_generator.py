@@ -1,0 +1,100 @@
+"""Skill generator: a learned force-motion skill as a Drake source (paper Sec. 4, Fig. 1).
+
+Generation (the DMP rollouts, the BLS refinement around obstacles) happens once, when the
+system is built or when :meth:`SkillGenerator.regenerate` is called for a new goal, never per
+step: per step the system only looks up the sample of the current time.  The timeline has
+three parts: an approach (the pen held over the start point, no force), the drawing (the
+generated trajectory), and a retreat (the pen held at the end point, no force).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from ..learning import ForceMotionSkill, GeneratedTrajectory
+
+
+@dataclass
+class Timeline:
+    """Sample times of a reproduction: approach, drawing, retreat (s)."""
+    approach_s: float
+    drawing_s: float
+    retreat_s: float
+    time_step: float
+
+    @property
+    def total_s(self) -> float:
+        return self.approach_s + self.drawing_s + self.retreat_s
+
+    @property
+    def drawing_start(self) -> float:
+        return self.approach_s
+
+    @property
+    def drawing_end(self) -> float:
+        return self.approach_s + self.drawing_s
+
+    def times(self) -> np.ndarray:
+        return np.arange(int(round(self.total_s / self.time_step)) + 1) * self.time_step
+
+
+def pad_trajectory(g: GeneratedTrajectory, timeline: Timeline) -> dict[str, np.ndarray]:
+    """The generated drawing placed on the full timeline (held still before and after)."""
+    t = timeline.times()
+    k = np.clip(np.round((t - timeline.drawing_start) / timeline.time_step).astype(int), 0,
+                len(g.t) - 1)
+    drawing = (t >= timeline.drawing_start - 1e-12) & (t <= timeline.drawing_end + 1e-12)
+    still = ~drawing[:, None]
+    return {
+        "t": t,
+        "position": g.position[k],
+        "velocity": np.where(still, 0.0, g.velocity[k]),
+        "acceleration": np.where(still, 0.0, g.acceleration[k]),
+        "force": np.where(drawing, g.force[k], 0.0),
+        "drawing": drawing,
+    }
+
+
+class SkillGenerator(LeafSystem):
+    """Outputs the desired pen-tip motion and pressing force of a learned skill over time.
+
+    Outputs: ``tip_motion`` (9: position, velocity, acceleration, world frame) and
+    ``desired_force`` (1: pressing force, N).  ``generate_kwargs`` go to
+    :meth:`ForceMotionSkill.generate` (start, goal, force_goal, obstacles, d_min, ...).
+    """
+
+    def __init__(self, skill: ForceMotionSkill, timeline: Timeline, **generate_kwargs):
+        super().__init__()
+        self._skill = skill
+        self._timeline = timeline
+        self.regenerate(**generate_kwargs)
+        self.tip_motion_output = self.DeclareVectorOutputPort("tip_motion", 9, self._calc_motion)
+        self.desired_force_output = self.DeclareVectorOutputPort("desired_force", 1,
+                                                                 self._calc_force)
+
+    def regenerate(self, **generate_kwargs) -> GeneratedTrajectory:
+        """Generate the drawing again (e.g. for a new goal); call before simulating."""
+        tl = self._timeline
+        t = np.arange(int(round(tl.drawing_s / tl.time_step)) + 1) * tl.time_step
+        self.generated = self._skill.generate(t, dt=tl.time_step, **generate_kwargs)
+        self.samples = pad_trajectory(self.generated, tl)
+        self._motion = np.hstack([self.samples["position"], self.samples["velocity"],
+                                  self.samples["acceleration"]])
+        self._force = self.samples["force"].copy()
+        self._last = len(self._force) - 1
+        return self.generated
+
+    @property
+    def timeline(self) -> Timeline:
+        return self._timeline
+
+    def _index(self, t: float) -> int:
+        return min(max(int(round(t / self._timeline.time_step)), 0), self._last)
+
+    def _calc_motion(self, context: Context, out: BasicVector) -> None:
+        out.SetFromVector(self._motion[self._index(context.get_time())])
+
+    def _calc_force(self, context: Context, out: BasicVector) -> None:
+        out.SetAtIndex(0, self._force[self._index(context.get_time())])
