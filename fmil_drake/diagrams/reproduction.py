@@ -132,9 +132,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                     TrajectorySource(traj.as_piecewise_polynomial()))
     layer_cfg = copy.deepcopy(scenario.force_layer)
     if not rep.force_control:
-        layer_cfg.admittance_gain = 0.0
-        layer_cfg.search_speed = 0.0
-        layer_cfg.standoff_m = 0.0
+        layer_cfg.force_feedback = False
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
         traj.t, g, h, n, contact_stiffness(scene), (timeline.drawing_start, timeline.drawing_end),
         layer_cfg, dt))

@@ -24,8 +24,10 @@ drawing starts it then holds the light touch f_touch.  After the
 drawing the pen retreats at the same speed.  The layer also outputs the feed-forward torque
 J_v^T (-n f_d) of the pressing force, so the network does not have to learn the contact load.
 
-Setting ``admittance_gain = 0`` and ``search_speed = 0`` gives plain position control of the
-skill's path (the Fig. 10a baseline).
+``force_feedback = False`` gives plain position control of the skill's path (the Fig. 10a
+baseline): the same scripted approach from the standoff to the assumed surface at
+``search_speed``, then the path at the assumed surface plus the feed-forward compression, no
+reaction to the force.
 """
 from __future__ import annotations
 
@@ -37,6 +39,8 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 
 @dataclass
 class ForceLayerConfig:
+    #: React to the force estimate (false: plain position control of the path).
+    force_feedback: bool = True
     #: Admittance gain K_f (m / (N s)): contact loop bandwidth K_f k_contact (~48 rad/s).
     admittance_gain: float = 1.0e-3
     #: Fastest offset change (m/s).
@@ -120,6 +124,10 @@ class ForceTrackingLayer(LeafSystem):
             f_t = None              # after the drawing: lift off and retreat
         if f_t is None:
             rate = -c.search_speed
+        elif not c.force_feedback:
+            rate = c.search_speed if delta_i < 0.0 else 0.0     # scripted approach, then hold
+            if delta_i + self._dt * rate > 0.0:
+                rate = -delta_i / self._dt
         else:
             rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
             if no_contact_s >= c.search_delay_s:

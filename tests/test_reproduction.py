@@ -1,0 +1,139 @@
+"""System level: a learned skill reproduced on the whiteboard (paper Figs. 5, 6, 7, 10).
+
+The main test runs the whole default scenario (``pipeline.run``: 3 x 30 s demonstrations, the
+paper's obstacles).  The variants reuse one skill learned from two shorter demonstrations
+(the properties they check do not need 30 s drawings).
+"""
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from fmil_drake import pipeline
+from fmil_drake.scenario import default_scenario
+
+SHORT_S = 10.0
+
+
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("default_run")
+    metrics = pipeline.run(default_scenario(), out)
+    return metrics, out
+
+
+def test_default_scenario_tracks_force_and_path(default_run):
+    m, out = default_run
+    assert set(pipeline.METRIC_KEYS) <= set(m)
+    assert json.loads((out / "metrics.json").read_text()) == pytest.approx(m)
+    assert m["force_tracking_rmse_N"] < 0.5, m
+    assert m["contact_fraction"] >= 0.99, m
+    assert m["tip_path_error_m"] < 2e-3, m
+    assert m["joint_tracking_error_max_rad"] < 5e-4, m
+    assert m["min_obstacle_distance_m"] >= 0.06, m
+    assert m["max_torque_ratio"] <= 1.0, m
+    assert m["observer_force_rmse_N"] < 0.3, m
+    for name in ("skill.npz", "reproduction_log.npz", "force.png", "tip_path.png",
+                 "joint_tracking.png", "obstacle_distance.png", "force_estimation.png"):
+        assert (out / name).is_file(), name
+
+
+@pytest.fixture(scope="module")
+def short():
+    s = default_scenario()
+    s.demonstration.n_demos = 2
+    s.demonstration.duration_s = SHORT_S
+    demos = pipeline.demonstrate(s)
+    skill, _ = pipeline.learn(s, demos)
+    return s, skill
+
+
+def variant(short, obstacles=True, **changes):
+    s, skill = short
+    s = copy.deepcopy(s)
+    if not obstacles:
+        s.obstacles = []
+    for key, value in changes.items():
+        setattr(s.reproduction, key, value)
+    rep = pipeline.reproduce(s, skill)
+    assert rep.metrics["max_torque_ratio"] <= 1.0, rep.metrics
+    return rep
+
+
+def hold(rep, lo=0.2, hi=0.8):
+    """The middle of the drawing (away from the ramps)."""
+    tl = rep.diagram.timeline
+    t = rep.logs.t
+    return (t >= tl.drawing_start + lo * tl.drawing_s) & (t <= tl.drawing_start + hi * tl.drawing_s)
+
+
+@pytest.mark.parametrize("goal", [5.0, 15.0])
+def test_force_follows_a_new_force_goal(short, goal):
+    rep = variant(short, force_goal_N=goal)
+    m = rep.metrics
+    assert m["force_tracking_rmse_N"] < 0.5, m
+    true = rep.logs.data["truth"][hold(rep), 3]
+    assert abs(np.median(true) - goal) < 0.1 * goal
+
+
+def test_generalization_moved_and_scaled_drawing_keeps_shape_and_force(short):
+    """Paper Fig. 5: the drawing moved 4 cm on the board and scaled to 80 % (no obstacles, so
+    that only the generalization changes the path)."""
+    s, _ = short
+    base = variant(short, obstacles=False)
+    shift, k = np.array([0.04, -0.03]), 0.8
+    moved = variant(short, obstacles=False, shift_m=list(shift), scale=k)
+    from fmil_drake.scene import board_pose
+    c = np.asarray(s.board.center)
+    R = board_pose(c, s.board_normal).rotation().matrix()
+    offset = R[:, 0] * shift[0] + R[:, 1] * shift[1]
+    # The shape: the moved path, mapped back, is the original one.
+    back = (moved.tip[moved.drawing] - c - offset) / k + c
+    assert np.linalg.norm(back - base.tip[base.drawing], axis=1).mean() < 2e-3
+    assert np.linalg.norm(moved.tip[moved.drawing].mean(0)
+                          - base.tip[base.drawing].mean(0)) > 0.04     # and it really moved
+    # The force profile: the same desired profile, tracked as well.
+    np.testing.assert_allclose(moved.diagram.generator.samples["force"],
+                               base.diagram.generator.samples["force"], atol=1e-9)
+    assert moved.metrics["force_tracking_rmse_N"] < 0.5
+    assert moved.metrics["tip_path_error_m"] < 2e-3
+
+
+def test_obstacle_refinement_is_what_clears_the_obstacles(short):
+    s, _ = short
+    refined = variant(short)
+    plain = variant(short, obstacle_refinement=False)
+    assert refined.metrics["min_obstacle_distance_m"] >= s.d_min_m, refined.metrics
+    assert refined.metrics["enhancement_nodes"] >= 1
+    assert plain.metrics["min_obstacle_distance_m"] < s.d_min_m, plain.metrics
+
+
+def test_adaptive_beats_conventional_rbfnn(short):
+    adaptive = variant(short, controller="adaptive")
+    conventional = variant(short, controller="conventional")
+    a = adaptive.metrics["joint_tracking_error_max_rad"]
+    c = conventional.metrics["joint_tracking_error_max_rad"]
+    print(f"max joint tracking error after 1 s: adaptive {a:.2e} rad, conventional {c:.2e} rad")
+    assert a < c
+    assert a < 5e-4
+
+
+@pytest.mark.parametrize("offset", [+0.005, -0.005])
+def test_uncertain_surface(short, offset):
+    """Paper Fig. 10 (cleaning): the board 5 mm nearer (+) or further (-) than the skill
+    assumes.  Plain position control overshoots the force or loses contact; the sensorless
+    force tracking keeps the force within 1 N of the profile."""
+    ours = variant(short, board_offset_m=offset)
+    plain = variant(short, board_offset_m=offset, force_control=False)
+    h = hold(ours)
+    desired = ours.diagram.generator.samples["force"][
+        np.clip(np.round(ours.logs.t / ours.diagram.timeline.time_step).astype(int), 0,
+                len(ours.diagram.generator.samples["force"]) - 1)]
+    err = np.abs(ours.logs.data["truth"][:, 3] - desired)
+    assert err[h].max() < 1.0, err[h].max()
+    assert ours.metrics["contact_fraction"] > 0.95
+    if offset > 0:      # nearer: the position-controlled pen is pushed 5 mm into the board
+        assert plain.logs.data["truth"][h, 3].min() > 2 * ours.logs.data["truth"][h, 3].max()
+    else:               # further: it never reaches the board
+        assert plain.metrics["contact_fraction"] < 0.1
