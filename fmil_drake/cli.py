@@ -34,6 +34,15 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .diagrams.export import export_diagrams
+    paths = export_diagrams(args.out)
+    if not args.quiet:
+        for p in paths:
+            print(p)
+    return EXIT_OK
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .scenario import default_scenario
     return _run(default_scenario(), Path(args.out), args)
@@ -107,6 +116,14 @@ def make_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="runs/demo", help="output directory [runs/demo]")
     common(demo)
     demo.set_defaults(func=_cmd_demo)
+    export = sub.add_parser("export-diagrams", help="write the Graphviz graph of every diagram",
+                            description="Write <name>.dot (top level) and <name>_expanded.dot "
+                                        "(one level in) of the demonstration, reproduction and "
+                                        "baseline diagrams, and .svg renderings when Graphviz's "
+                                        "`dot` is installed.")
+    export.add_argument("--out", default="diagrams", help="output directory [diagrams]")
+    common(export)
+    export.set_defaults(func=_cmd_export)
     return p
 
 
