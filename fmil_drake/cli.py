@@ -27,7 +27,7 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     from .pipeline import demonstrate_job
     from .scenario import load_scenario
     scenario = load_scenario(args.scenario)
-    metrics = demonstrate_job(scenario, Path(args.out))
+    metrics = demonstrate_job(scenario, Path(args.out), Progress(not args.quiet))
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
         print(f"wrote the demonstrations (.npz) and force_estimation.png to {args.out}")
@@ -48,9 +48,24 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return _run(default_scenario(), Path(args.out), args)
 
 
+class Progress:
+    """Simulated time / total per phase on a terminal (one rewritten line on stderr); nothing
+    when stderr is not a terminal (CI logs) or with --quiet."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+
+    def __call__(self, phase: str, t: float, total: float) -> None:
+        if not self.enabled:
+            return
+        end = "\n" if t >= total - 1e-9 else ""
+        sys.stderr.write(f"\r  {phase}: {t:5.1f} / {total:.1f} s simulated{end}")
+        sys.stderr.flush()
+
+
 def _run(scenario, out: Path, args: argparse.Namespace) -> int:
     from .pipeline import run
-    metrics = run(scenario, out)
+    metrics = run(scenario, out, Progress(not args.quiet))
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
         print(f"wrote {out}/metrics.json, the plots, the skill and the logs")
@@ -77,6 +92,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     def common(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--quiet", action="store_true", help="print nothing but errors")
+        sp.add_argument("--verbose", action="store_true",
+                        help="also print debugging detail (Drake's own log included)")
 
     run = sub.add_parser("run", help="demonstrate, learn and reproduce one scenario",
                          description="Demonstrate (the teacher draws LASA recordings on the "
@@ -129,8 +146,11 @@ def make_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
-                        format="%(message)s")
+    level = (logging.WARNING if args.quiet else
+             logging.DEBUG if args.verbose else logging.INFO)
+    logging.basicConfig(level=level, format="%(message)s")
+    if not args.verbose:
+        logging.getLogger("drake").setLevel(logging.WARNING)   # Drake's own (C++) log
     try:
         return args.func(args)
     except (InputError, SkillFileError) as e:

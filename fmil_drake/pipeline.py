@@ -29,7 +29,15 @@ METRIC_KEYS = ("observer_force_rmse_N", "trajectory_similarity_m", "learning_tim
                "min_obstacle_distance_m", "max_torque_ratio", "realtime_factor")
 
 
-def demonstrate(scenario: Scenario, out_dir: Path | None = None) -> list[Demonstration]:
+def _phase(progress, label: str):
+    """A per-phase progress callback ``(t, total)`` from ``progress(label, t, total)``."""
+    if progress is None:
+        return None
+    return lambda t, total: progress(label, t, total)
+
+
+def demonstrate(scenario: Scenario, out_dir: Path | None = None,
+                progress=None) -> list[Demonstration]:
     """Record the scenario's demonstrations (or load the given ``.npz``); write them and Fig. 3.
 
     ``demonstration.shape`` is a LASA shape name (the teacher draws its first ``n_demos`` human
@@ -51,7 +59,8 @@ def demonstrate(scenario: Scenario, out_dir: Path | None = None) -> list[Demonst
             log.info("demonstration %d/%d: the teacher draws %s recording %d (%.0f s)",
                      i + 1, scenario.demonstration.n_demos, shape, i,
                      scenario.demonstration.duration_s)
-            d, logs = record_demonstration(scenario, i)
+            d, logs = record_demonstration(
+                scenario, i, progress=_phase(progress, f"demonstration {i + 1}"))
             log.info("  done, %.1fx real time", logs.realtime_factor)
             demos.append(d)
     if out_dir is not None:
@@ -63,9 +72,9 @@ def demonstrate(scenario: Scenario, out_dir: Path | None = None) -> list[Demonst
     return demos
 
 
-def demonstrate_job(scenario: Scenario, out_dir: Path) -> dict:
+def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None) -> dict:
     """``fmil-drake demonstrate``: record, save, plot, and write ``demonstration_metrics.json``."""
-    demos = demonstrate(scenario, out_dir)
+    demos = demonstrate(scenario, out_dir, progress)
     metrics = {"observer_force_rmse_N": observer_force_rmse(demos), "n_demos": len(demos)}
     (Path(out_dir) / "demonstration_metrics.json").write_text(json.dumps(metrics, indent=2)
                                                                + "\n")
@@ -117,7 +126,9 @@ def _obstacle_distances(scenario: Scenario, t: np.ndarray, q: np.ndarray, every:
 
 
 def reproduce(scenario: Scenario, skill, progress=None) -> Reproduction:
-    """Build and simulate the reproduction diagram; compute its metrics."""
+    """Build and simulate the reproduction diagram; compute its metrics.
+
+    ``progress(t, total)``, if given, is called as the simulation advances."""
     from .diagrams.reproduction import build_reproduction_diagram, simulate_reproduction
     from .scene import make_plant_model
     from .trajectory import ChainKinematics
@@ -153,19 +164,21 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
     """Demonstrate, learn, reproduce and evaluate one scenario; write everything to ``out_dir``.
 
     Writes ``metrics.json`` (every key of the contract, plus a few more), the demonstrations,
-    ``skill.npz``, ``reproduction_log.npz`` and the plots.  Returns the metrics.
+    ``skill.npz``, ``reproduction_log.npz``, the plots and ``report.md``.  Returns the metrics.
+    ``progress(phase, t, total)``, if given, reports the simulations' progress.
     """
     from .plots import plot_reproduction
+    from .report import write_report
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    demos = demonstrate(scenario, out_dir)
+    demos = demonstrate(scenario, out_dir, progress)
     log.info("learning the skill from %d demonstration(s)", len(demos))
     skill, learning_time = learn(scenario, demos)
     skill.save(out_dir / "skill.npz")
     log.info("reproducing (%s RBFNN controller, force control %s)",
              scenario.reproduction.controller,
              "on" if scenario.reproduction.force_control else "off")
-    rep = reproduce(scenario, skill, progress)
+    rep = reproduce(scenario, skill, _phase(progress, "reproduction"))
     m = rep.metrics
     g = rep.diagram.generator.generated
     metrics = {
@@ -189,6 +202,7 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
                         path=rep.diagram.path, obstacle_t=rep.obstacle_t,
                         obstacle_distance=rep.obstacle_distance)
     plot_reproduction(scenario, demos, rep, out_dir)
+    write_report(out_dir, metrics, f"fmil-drake run: {scenario.demonstration.shape}")
     return metrics
 
 

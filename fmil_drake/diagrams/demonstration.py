@@ -146,8 +146,21 @@ class SimulationLogs:
         return float(self.t[-1] - self.t[0]) / self.wall_time_s
 
 
+def advance(sim: Simulator, t_end: float, progress=None, chunks: int = 20) -> None:
+    """``sim.AdvanceTo(t_end)``, reporting ``progress(t, t_end)`` every ``t_end / chunks``."""
+    if progress is None:
+        sim.AdvanceTo(t_end)
+        return
+    t = sim.get_context().get_time()
+    step = max(t_end / chunks, 1e-3)
+    while t < t_end - 1e-9:
+        t = min(t + step, t_end)
+        sim.AdvanceTo(t)
+        progress(t, t_end)
+
+
 def simulate(dd: DemonstrationDiagram, scenario: Scenario,
-             end_time: float | None = None) -> SimulationLogs:
+             end_time: float | None = None, progress=None) -> SimulationLogs:
     """Run the demonstration diagram from the start pose (at rest) to ``end_time``."""
     sim = Simulator(dd.diagram)
     context = sim.get_mutable_context()
@@ -158,7 +171,7 @@ def simulate(dd: DemonstrationDiagram, scenario: Scenario,
     sim.Initialize()
     t_end = float(dd.path.t[-1]) if end_time is None else end_time
     start = time.perf_counter()
-    sim.AdvanceTo(t_end)
+    advance(sim, t_end, progress)
     wall = time.perf_counter() - start
     data, t = {}, None
     for name, sink in dd.logs.items():
@@ -196,9 +209,9 @@ def to_demonstration(dd: DemonstrationDiagram, logs: SimulationLogs) -> Demonstr
 
 
 def record_demonstration(scenario: Scenario, recording: int = 0,
-                         observer_model: MultibodyPlant | None = None
+                         observer_model: MultibodyPlant | None = None, progress=None
                          ) -> tuple[Demonstration, SimulationLogs]:
     """Build, simulate and record one demonstration (and return the raw logs too)."""
     dd = build_demonstration_diagram(scenario, recording, observer_model)
-    logs = simulate(dd, scenario)
+    logs = simulate(dd, scenario, progress=progress)
     return to_demonstration(dd, logs), logs

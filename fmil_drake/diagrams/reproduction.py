@@ -23,6 +23,7 @@ from ..learning import ForceMotionSkill
 from ..learning.obstacles import Sphere
 from ..scenario import Scenario
 from ..scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from .demonstration import advance
 from ..systems.contact_truth import PenContactTruth
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.force_layer import ForceTrackingLayer, normal_offset_maps
@@ -204,15 +205,7 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     sim.Initialize()
     t_end = rd.timeline.total_s
     start = time.perf_counter()
-    if progress is None:
-        sim.AdvanceTo(t_end)
-    else:
-        chunk = max(1.0, t_end / 20)
-        t = 0.0
-        while t < t_end - 1e-9:
-            t = min(t + chunk, t_end)
-            sim.AdvanceTo(t)
-            progress(t, t_end)
+    advance(sim, t_end, progress)
     wall = time.perf_counter() - start
     data = {}
     for name, sink in rd.logs.items():
