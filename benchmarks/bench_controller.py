@@ -1,4 +1,4 @@
-"""Per-step cost of the RBFNN controllers and the path-IK time (docs/DESIGN_control.md).
+"""Per-step cost of the RBFNN controllers and the path-IK time (docs/DESIGN.md).
 
     .venv/bin/python benchmarks/bench_controller.py [--duration 6]
 

@@ -5,7 +5,7 @@ acceleration (e.g. a DMP rollout at 1 kHz) into joint positions, velocities and 
 that are *consistent with each other* (Qd_d is the time derivative of Q_d along the path) and
 that keep the pen perpendicular to the board.
 
-How (docs/DESIGN_control.md, "Path IK"):
+How (docs/DESIGN.md, "Path IK"):
 
 1. **Drake's InverseKinematics once, at the start** (:func:`~fmil_drake.kinematics.solve_tip_ik`,
    regularized toward the caller's start guess): it picks the arm's posture (elbow/wrist branch)

@@ -19,7 +19,7 @@ and nodes are added until the reproduced trajectory meets a target.  Implemented
 
 The paper's normalization by ``Pi = sum psi + sum chi`` (Eq. 19-21) is not used: it makes every
 column depend on every node, which rules out the exact Greville increment (see
-docs/DESIGN_learning.md).  With a plane normal the compensation is projected into the plane.
+docs/DESIGN.md).  With a plane normal the compensation is projected into the plane.
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ published ``alpha = 60, beta = 15 = alpha / 4`` implies)::
 with the forcing term ``f(x) = k * s(x) * sum_j w_j psi_j(s(x))`` (Eq. 13; ``s`` the phase of
 Eq. 12, ``k`` an optional spatial scaling).  The forcing term is learned in absolute units (no
 division by ``g - y0``, which is zero or tiny for force profiles and for coordinates that barely
-move, see docs/DESIGN_learning.md), from the target of Eq. 14 written with the correct powers of
+move, see docs/DESIGN.md), from the target of Eq. 14 written with the correct powers of
 ``tau``::
 
     f*(x) = tau^2 y'' + alpha * tau * y' - alpha * beta * (g - y)

@@ -10,7 +10,7 @@ Both are Drake ``LeafSystem``s with the same ports and run at the plant period (
   the discrete state, joint-major: ``weights[k * m + j]`` is node j's weight of joint k).
 
 The control law, as implemented (the paper's typeset equations are partly garbled; every
-reading below is documented in docs/DESIGN_control.md):
+reading below is documented in docs/DESIGN.md):
 
 - errors ``E = Q_d - q``, ``Ed = Qd_d - v`` (Eq. 32);
 - error transform, **tan-type barrier** (not the paper's Eq. 34 sin form, which is no barrier:
@@ -69,7 +69,7 @@ UR5_EFFORT_LIMITS = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
 class RBFNNConfig:
     """Gains and network settings of the RBFNN controllers (SI units, one entry per joint).
 
-    The defaults are tuned for the UR5 + pen at 1 ms (docs/DESIGN_control.md, "Gains"):
+    The defaults are tuned for the UR5 + pen at 1 ms (docs/DESIGN.md, "Gains"):
     ``p2_k = 0.4 M_kk / dt`` with the mass-matrix diagonal at the ready pose, keeping the
     explicit discrete velocity loop ``p2 dt / M_kk`` far below its stability limit 2 (the light
     wrist_3 link: M_66 ~ 1.3e-4 kg m^2), and ``p1 = 0.4 / (4 dt)`` for a critically damped
