@@ -1,0 +1,82 @@
+"""Per-step cost of each LeafSystem of the reproduction diagram, inside the simulation.
+
+    .venv/bin/python benchmarks/bench_reproduction.py [--duration 10]
+
+Records short demonstrations, learns the skill, builds the default scenario's reproduction
+diagram, and times every Python callback (periodic updates and output calcs) over 5 simulated
+seconds of drawing, plus the whole step.  Nested calls are counted where they happen: the
+controller's torque includes evaluating the force layer's outputs, and the observer's update
+includes the plant's contact solve when it is the first to ask for the plant's next state
+(see docs/DESIGN.md, "Performance").
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
+
+from fmil_drake.systems import contact_truth, force_layer, momentum_observer  # noqa: E402
+from fmil_drake.systems import rbfnn_controller, skill_generator  # noqa: E402
+
+TIMED = [(momentum_observer.MomentumObserver, ["_update"]),
+         (rbfnn_controller._RBFNNControllerBase, ["_calc_torque", "_update"]),
+         (force_layer.ForceTrackingLayer, ["_update", "_calc_reference", "_calc_feedforward",
+                                           "_calc_offset"]),
+         (skill_generator.SkillGenerator, ["_calc_force"]),
+         (contact_truth.PenContactTruth, ["_calc"])]
+acc: dict[str, float] = collections.defaultdict(float)
+
+
+def wrap(cls, name):
+    f = getattr(cls, name)
+
+    def timed(self, *args):
+        t0 = time.perf_counter()
+        f(self, *args)
+        acc[f"{cls.__name__}.{name}"] += time.perf_counter() - t0
+    setattr(cls, name, timed)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--duration", type=float, default=10.0)
+    args = ap.parse_args()
+    for cls, names in TIMED:
+        for n in names:
+            wrap(cls, n)
+    from pydrake.systems.analysis import Simulator
+
+    from fmil_drake import pipeline
+    from fmil_drake.diagrams.reproduction import build_reproduction_diagram
+    from fmil_drake.scenario import default_scenario
+    s = default_scenario()
+    s.demonstration.n_demos, s.demonstration.duration_s = 2, args.duration
+    demos = pipeline.demonstrate(s)
+    skill, _ = pipeline.learn(s, demos)
+    rd = build_reproduction_diagram(s, skill)
+    sim = Simulator(rd.diagram)
+    root = sim.get_mutable_context()
+    rd.scene.plant.SetPositions(rd.scene.plant.GetMyMutableContextFromRoot(root), rd.scene.ur5,
+                                rd.q_initial)
+    sim.Initialize()
+    t0 = rd.timeline.drawing_start + 1.0
+    sim.AdvanceTo(t0)
+    acc.clear()
+    steps = 5000
+    start = time.perf_counter()
+    sim.AdvanceTo(t0 + steps * s.simulation.time_step)
+    per_step = (time.perf_counter() - start) / steps * 1e6
+    print(f"whole step: {per_step:.0f} us (real-time factor {1e3 / per_step:.2f})")
+    for k, v in sorted(acc.items(), key=lambda kv: -kv[1]):
+        print(f"  {k:40s} {v / steps * 1e6:6.1f} us per step")
+
+
+if __name__ == "__main__":
+    main()
