@@ -95,26 +95,24 @@ def make_parser() -> argparse.ArgumentParser:
         sp.add_argument("--verbose", action="store_true",
                         help="also print debugging detail (Drake's own log included)")
 
-    run = sub.add_parser("run", help="demonstrate, learn and reproduce one scenario",
-                         description="Demonstrate (the teacher draws LASA recordings on the "
-                                     "board, the sensorless force is recorded), learn the "
-                                     "force-motion skill, reproduce it with the adaptive RBFNN "
-                                     "controller and force tracking, and write metrics.json, "
-                                     "the plots, the skill and the logs to --out.")
-    run.add_argument("scenario", help="scenario YAML file (see README, 'Scenario format')")
-    run.add_argument("--out", required=True, help="output directory (created if missing)")
-    common(run)
-    run.set_defaults(func=_cmd_run)
+    def scenario_command(name: str, func, help_: str, description: str) -> None:
+        sp = sub.add_parser(name, help=help_, description=description)
+        sp.add_argument("scenario", help="scenario YAML file (see README, 'Scenario format')")
+        sp.add_argument("--out", required=True, help="output directory (created if missing)")
+        common(sp)
+        sp.set_defaults(func=func)
 
-    dem = sub.add_parser("demonstrate", help="record the scenario's demonstrations",
-                         description="The teacher draws the scenario's LASA recordings on the "
-                                     "board; writes each demonstration (.npz: q, v, torque, "
-                                     "tip pose, sensorless force estimate, ground truth) and "
-                                     "force_estimation.png (paper Fig. 3).")
-    dem.add_argument("scenario", help="scenario YAML file")
-    dem.add_argument("--out", required=True, help="output directory (created if missing)")
-    common(dem)
-    dem.set_defaults(func=_cmd_demonstrate)
+    scenario_command(
+        "run", _cmd_run, "demonstrate, learn and reproduce one scenario",
+        "Demonstrate (the teacher draws LASA recordings on the board, the sensorless force is "
+        "recorded), learn the force-motion skill, reproduce it with the adaptive RBFNN "
+        "controller and force tracking, and write metrics.json, report.md, the plots, the "
+        "skill and the logs to --out.")
+    scenario_command(
+        "demonstrate", _cmd_demonstrate, "record the scenario's demonstrations",
+        "The teacher draws the scenario's LASA recordings on the board; writes each "
+        "demonstration (.npz: q, v, torque, tip pose, sensorless force estimate, ground truth) "
+        "and force_estimation.png (paper Fig. 3).")
 
     press = sub.add_parser("press", help="baseline: press the pen on the board",
                            description="The position-control baseline: move from the start "
