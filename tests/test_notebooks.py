@@ -85,3 +85,33 @@ def test_notebook_runs_in_short_mode(name, kernel_dir, monkeypatch):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type == "error"]
     assert not errors, errors
+
+
+def test_notebook_helpers(monkeypatch, capsys):
+    """Short mode sizing and the text fallback of the diagram display (no Graphviz)."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, Gain
+
+    from fmil_drake import notebook
+
+    monkeypatch.setenv(notebook.SHORT_ENV, "1")
+    assert notebook.short_mode()
+    s = notebook.sized_scenario(n_demos=2)
+    assert (s.demonstration.duration_s, s.demonstration.n_demos) == (notebook.SHORT_DURATION_S, 2)
+    assert notebook.start_meshcat() is None
+    monkeypatch.setenv(notebook.SHORT_ENV, "0")
+    assert not notebook.short_mode()
+    assert notebook.sized_scenario().demonstration.duration_s == 30.0
+
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem("source", ConstantVectorSource([1.0]))
+    gain = builder.AddNamedSystem("gain", Gain(2.0, 1))
+    builder.Connect(source.get_output_port(), gain.get_input_port())
+    diagram = builder.Build()
+    diagram.set_name("tiny")
+    assert notebook.connections(diagram) == ["source.y0 -> gain.u0"]
+    monkeypatch.setattr(notebook.shutil, "which", lambda name: None)
+    assert notebook.render_svg(diagram) is None
+    notebook.show_diagram(diagram)
+    out = capsys.readouterr().out
+    assert "Graphviz 'dot' is not installed" in out and "source.y0 -> gain.u0" in out
