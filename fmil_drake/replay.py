@@ -44,11 +44,10 @@ class ReplayError(FmilError, RuntimeError):
 
 
 def meshcat_allowed() -> bool:
-    """Whether ``DRAKE_ALLOW_NETWORK`` lets Drake start Meshcat (unset: yes)."""
-    value = os.environ.get("DRAKE_ALLOW_NETWORK")
-    if value is None:
-        return True
-    return "meshcat" in value.split(":")
+    """Whether ``DRAKE_ALLOW_NETWORK`` lets Drake start Meshcat (unset or empty: yes; else a
+    ':'-separated list of allowed components, e.g. ``meshcat`` or ``lcm:meshcat``)."""
+    value = os.environ.get("DRAKE_ALLOW_NETWORK", "")
+    return not value or "meshcat" in value.split(":")
 
 
 def start_local_meshcat(port: int | None = None):
@@ -167,14 +166,14 @@ def ink_segments(t: np.ndarray, tip: np.ndarray, ink_mask: np.ndarray, board_cen
 
 
 def _default_camera(X_W_board) -> tuple[np.ndarray, np.ndarray]:
-    """Camera position and target: beside the arm, looking at the board and the arm."""
+    """Camera position and target: in front of the board, beside the arm (whose base is the
+    world origin), looking at the board and the arm."""
     c = X_W_board.translation()
-    n = X_W_board.rotation().col(2)
-    lateral = X_W_board.rotation().col(0)
-    base = np.zeros(3)
-    target = 0.6 * c + 0.4 * base + np.array([0.0, 0.0, 0.05])
-    span = max(np.linalg.norm(c - base), 0.3)
-    camera = target + span * (1.3 * n - 1.6 * lateral) + np.array([0.0, 0.0, 0.6 * span])
+    n = X_W_board.rotation().col(2)           # outward normal, towards the robot
+    lateral = X_W_board.rotation().col(0)     # in-plane; -x is the robot's left for the default
+    up = np.array([0.0, 0.0, 1.0])
+    target = 0.7 * c + 0.05 * up
+    camera = target + 0.7 * (c - target + 1.2 * n - 1.0 * lateral + 0.3 * up)
     return camera, target
 
 
@@ -264,6 +263,7 @@ def _record(meshcat, scenario, t, q, tip, ink_mask, fps, ink_segment_s, ink_widt
         normal = X_W_board.rotation().col(2)
         cam, target = camera if camera is not None else _default_camera(X_W_board)
         meshcat.SetCameraPose(np.asarray(cam, float), np.asarray(target, float))
+        meshcat.SetProperty("/Axes", "visible", False)
 
         times = frame_times(t, fps)
         qs = resample(t, q, times)
@@ -294,4 +294,4 @@ def _record(meshcat, scenario, t, q, tip, ink_mask, fps, ink_segment_s, ink_widt
         return meshcat.StaticHtml()
     finally:
         builder = scene = visualizer = diagram = context = None
-        plant_context = vis_context = None
+        plant_context = vis_context = meshcat = None  # noqa: F841
