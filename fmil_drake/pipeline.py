@@ -125,15 +125,16 @@ def _obstacle_distances(scenario: Scenario, t: np.ndarray, q: np.ndarray, every:
     return t[idx], out
 
 
-def reproduce(scenario: Scenario, skill, progress=None) -> Reproduction:
+def reproduce(scenario: Scenario, skill, progress=None, meshcat=None) -> Reproduction:
     """Build and simulate the reproduction diagram; compute its metrics.
 
-    ``progress(t, total)``, if given, is called as the simulation advances."""
+    ``progress(t, total)``, if given, is called as the simulation advances; ``meshcat`` (a
+    ``pydrake.geometry.Meshcat``) shows the simulation live."""
     from .diagrams.reproduction import build_reproduction_diagram, simulate_reproduction
     from .scene import make_plant_model
     from .trajectory import ChainKinematics
 
-    rd = build_reproduction_diagram(scenario, skill)
+    rd = build_reproduction_diagram(scenario, skill, meshcat)
     logs = simulate_reproduction(rd, progress)
     t = logs.t
     n = rd.joint_trajectory.num_joints
@@ -164,10 +165,13 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
     """Demonstrate, learn, reproduce and evaluate one scenario; write everything to ``out_dir``.
 
     Writes ``metrics.json`` (every key of the contract, plus a few more), the demonstrations,
-    ``skill.npz``, ``reproduction_log.npz``, the plots and ``report.md``.  Returns the metrics.
+    ``skill.npz``, ``reproduction_log.npz``, the plots, ``replay.html`` (a self-contained
+    Meshcat replay; skipped with a warning where Meshcat may not run) and ``report.md``.
+    Returns the metrics.
     ``progress(phase, t, total)``, if given, reports the simulations' progress.
     """
     from .plots import plot_reproduction
+    from .replay import ReplayError, write_replay
     from .report import write_report
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -202,6 +206,14 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
                         path=rep.diagram.path, obstacle_t=rep.obstacle_t,
                         obstacle_distance=rep.obstacle_distance)
     plot_reproduction(scenario, demos, rep, out_dir)
+    n = rep.diagram.joint_trajectory.num_joints
+    try:
+        # Ink only where the pen is drawing and really touches the board.
+        write_replay(scenario, rep.logs.t, rep.logs.data["state"][:, :n], rep.tip,
+                     rep.drawing & (rep.logs.data["truth"][:, 5] > 0.5),
+                     out_dir / "replay.html")
+    except ReplayError as e:        # e.g. DRAKE_ALLOW_NETWORK without "meshcat"
+        log.warning("no replay.html: %s", e)
     write_report(out_dir, metrics, f"fmil-drake run: {scenario.demonstration.shape}")
     return metrics
 

@@ -1,25 +1,31 @@
-"""Figures of a run, each answering one question, labelled with units (matplotlib, Agg)."""
+"""Figures of a run, each answering one question, labelled with units.
+
+Built with matplotlib's object API (``Figure``, no pyplot): writing files never touches the
+process's backend or pyplot's state, so notebooks keep their inline figures.
+"""
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+
+def _figure(*args, figsize, **kwargs):
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kwargs)
 
 
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 
 def plot_press(t, commanded, true_force, path: Path) -> Path:
     """Baseline press: commanded vs true contact force."""
-    fig, ax = plt.subplots(figsize=(8, 3.5))
+    fig, ax = _figure(figsize=(8, 3.5))
     ax.plot(t, commanded, "k--", label="commanded")
     ax.plot(t, true_force, label="true contact normal force (simulator)")
     ax.set_xlabel("time [s]")
@@ -33,8 +39,8 @@ def plot_press(t, commanded, true_force, path: Path) -> Path:
 def plot_force_estimation(demos, path: Path) -> Path:
     """Paper Fig. 3: true (simulator), observer estimate and Kalman-filtered pressing force,
     one panel per demonstration, with the estimate's error below."""
-    fig, axes = plt.subplots(2, len(demos), figsize=(5 * len(demos), 5.5), squeeze=False,
-                             sharex="col", gridspec_kw={"height_ratios": [3, 1]})
+    fig, axes = _figure(2, len(demos), figsize=(5 * len(demos), 5.5), squeeze=False,
+                        sharex="col", gridspec_kw={"height_ratios": [3, 1]})
     for k, d in enumerate(demos):
         ax, err = axes[0, k], axes[1, k]
         raw = d.force_estimate @ d.board_normal
@@ -73,7 +79,7 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
     paths = []
 
     # 1. Force: desired, true, estimated.
-    fig, ax = plt.subplots(figsize=(9, 3.8))
+    fig, ax = _figure(figsize=(9, 3.8))
     k = np.clip(np.round(t / rd.timeline.time_step).astype(int), 0, len(rd.path) - 1)
     ax.plot(t, rd.generator.samples["force"][k], "k--", lw=1.2, label="desired (skill)")
     ax.plot(t, logs.data["truth"][:, 3], color="tab:green", lw=1.0,
@@ -90,7 +96,7 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
     paths.append(_save(fig, out_dir / "force.png"))
 
     # 2. Tip path on the board: demonstrations, generated, simulated, obstacles.
-    fig, ax = plt.subplots(figsize=(6, 6))
+    fig, ax = _figure(figsize=(6, 6))
     for i, d in enumerate(demos):
         xy = _board_coords(d.tip_position, c, n)
         ax.plot(xy[:, 0], xy[:, 1], color="0.6", lw=0.8, label="demonstrations" if i == 0 else None)
@@ -104,9 +110,9 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
         if depth < ob.radius:           # the sphere's cut with the board plane
             oc = _board_coords(o[None], c, n)[0]
             rc = np.sqrt(ob.radius ** 2 - depth ** 2)
-            ax.add_patch(plt.Circle(oc, rc, color="tab:orange", alpha=0.35,
+            ax.add_patch(Circle(oc, rc, color="tab:orange", alpha=0.35,
                                     label="obstacle (cut by the board)" if j == 0 else None))
-            ax.add_patch(plt.Circle(oc, rc + scenario.d_min_m, fill=False, ls=":",
+            ax.add_patch(Circle(oc, rc + scenario.d_min_m, fill=False, ls=":",
                                     color="tab:orange", label="d_min" if j == 0 else None))
     ax.set_aspect("equal")
     ax.set_xlabel("board x [m]")
@@ -117,7 +123,7 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
     paths.append(_save(fig, out_dir / "tip_path.png"))
 
     # 3. Joint tracking errors.
-    fig, ax = plt.subplots(figsize=(9, 3.8))
+    fig, ax = _figure(figsize=(9, 3.8))
     err = rep.reference_q - logs.data["state"][:, :rep.reference_q.shape[1]]
     for j in range(err.shape[1]):
         ax.plot(t, err[:, j] * 1e3, lw=0.8, label=f"joint {j + 1}")
@@ -131,7 +137,7 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
 
     # 4. Obstacle distance over time and against the number of enhancement nodes (Fig. 4d).
     if scenario.obstacles:
-        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+        fig, (a1, a2) = _figure(1, 2, figsize=(10, 3.8))
         a1.plot(rep.obstacle_t, rep.obstacle_distance * 1e3, color="tab:red")
         a1.axhline(scenario.d_min_m * 1e3, color="k", ls=":", label="d_min")
         a1.set_xlabel("time [s]")

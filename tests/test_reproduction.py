@@ -19,7 +19,10 @@ SHORT_S = 10.0
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("default_run")
-    metrics = pipeline.run(default_scenario(), out)
+    with pytest.MonkeyPatch.context() as mp:
+        # Meshcat (the replay) is a network component; the package map stays offline.
+        mp.setenv("DRAKE_ALLOW_NETWORK", "meshcat")
+        metrics = pipeline.run(default_scenario(), out)
     return metrics, out
 
 
@@ -35,8 +38,11 @@ def test_default_scenario_tracks_force_and_path(default_run):
     assert m["max_torque_ratio"] <= 1.0, m
     assert m["observer_force_rmse_N"] < 0.3, m
     for name in ("skill.npz", "reproduction_log.npz", "force.png", "tip_path.png",
-                 "joint_tracking.png", "obstacle_distance.png", "force_estimation.png"):
+                 "joint_tracking.png", "obstacle_distance.png", "force_estimation.png",
+                 "replay.html", "report.md"):
         assert (out / name).is_file(), name
+    report = (out / "report.md").read_text()
+    assert "force_tracking_rmse_N" in report and "replay.html" in report
 
 
 @pytest.fixture(scope="module")
