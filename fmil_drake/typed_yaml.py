@@ -58,8 +58,14 @@ def convert(tp: Any, value: Any, where: str) -> Any:
     raise TypeError(f"unsupported schema type {tp!r} at {where}")
 
 
-def from_dict(cls: type, data: Any, where: str = "") -> Any:
-    """Build dataclass ``cls`` from a mapping; unknown keys are an error, missing ones default."""
+def from_dict(cls: type, data: Any, where: str = "", base: Any = None) -> Any:
+    """Build dataclass ``cls`` from a mapping; unknown keys are an error, missing ones default.
+
+    Missing keys take their value from ``base`` (an instance of ``cls``) when given, else the
+    class defaults.  A nested dataclass field whose parent declares a default factory starts
+    from that factory's value, so ``skill: {n_basis: 100}`` keeps the scenario's other skill
+    defaults rather than the bare class's.
+    """
     label = where or "top level"
     if data is None:
         data = {}
@@ -74,7 +80,16 @@ def from_dict(cls: type, data: Any, where: str = "") -> Any:
     for name, f in fields.items():
         sub = f"{where}.{name}" if where else name
         if name in data:
-            kwargs[name] = convert(hints[name], data[name], sub)
+            tp = hints[name]
+            if dataclasses.is_dataclass(tp) and data[name] is not None:
+                default = (getattr(base, name) if base is not None else
+                           f.default_factory() if f.default_factory is not dataclasses.MISSING
+                           else None)
+                kwargs[name] = from_dict(tp, data[name], sub, default)
+            else:
+                kwargs[name] = convert(tp, data[name], sub)
+        elif base is not None:
+            kwargs[name] = getattr(base, name)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise InputError(f"{sub}: required field is missing")
     return cls(**kwargs)

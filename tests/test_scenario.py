@@ -77,3 +77,13 @@ def test_cli_run_missing_file_exits_2(tmp_path):
                         "--out", str(tmp_path / "out")], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_partial_section_keeps_the_scenario_defaults(tmp_path):
+    """``skill: {n_basis: 100}`` overrides one field; the scenario's own skill defaults (e.g.
+    uniform spatial scaling, the avoidance settings) stay."""
+    s = load_scenario(write(tmp_path, "skill: {n_basis: 100, avoidance: {max_nodes: 20}}\n"))
+    default = load_scenario(write(tmp_path, "seed: 0\n"))
+    assert s.skill.n_basis == 100 and s.skill.avoidance.max_nodes == 20
+    assert s.skill.spatial_scaling == default.skill.spatial_scaling == "uniform"
+    assert s.skill.avoidance.n_features == default.skill.avoidance.n_features
