@@ -27,8 +27,7 @@ from fmil_drake.systems import rbfnn_controller, skill_generator  # noqa: E402
 
 TIMED = [(momentum_observer.MomentumObserver, ["_update"]),
          (rbfnn_controller._RBFNNControllerBase, ["_calc_torque", "_update"]),
-         (force_layer.ForceTrackingLayer, ["_update", "_calc_reference", "_calc_feedforward",
-                                           "_calc_offset"]),
+         (force_layer.ForceTrackingLayer, ["_update", "_calc_reference", "_calc_feedforward"]),
          (skill_generator.SkillGenerator, ["_calc_force"]),
          (contact_truth.PenContactTruth, ["_calc"])]
 acc: dict[str, float] = collections.defaultdict(float)

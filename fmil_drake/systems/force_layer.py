@@ -70,7 +70,7 @@ class ForceTrackingLayer(LeafSystem):
     Inputs: ``desired_state`` (3n: Q_d, Qd_d, Qdd_d), ``desired_force`` (1), ``force_estimate``
     (3, the filtered tip force on the pen, world frame).
     Outputs: ``reference`` (3n, to the controller's ``desired``), ``feedforward`` (n, torque),
-    ``offset`` (2: delta and delta_i, m).  The reference depends on the discrete state, the
+    ``offset`` (3: delta_i (m), its rate (m/s), time without contact (s)).  The reference depends on the discrete state, the
     time and the inputs (direct feedthrough of ``desired_state`` and ``desired_force``, none of
     ``force_estimate``, so the estimate -> layer -> controller -> plant loop is not algebraic).
     ``times`` (T,) and per-sample ``g`` (T, n) = J^-1 [0; -n], ``h`` (T, n) = J_v^T (-n) are
@@ -98,13 +98,16 @@ class ForceTrackingLayer(LeafSystem):
         self.desired_force_input = self.DeclareVectorInputPort("desired_force", 1)
         self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
         # Discrete state: [delta_i, deltadot_i, time since the estimate last showed contact].
-        self.DeclareDiscreteState(np.array([-config.standoff_m, 0.0, np.inf]))
+        self._state_index = self.DeclareDiscreteState(
+            np.array([-config.standoff_m, 0.0, np.inf]))
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         self.reference_output = self.DeclareVectorOutputPort("reference", 3 * n,
                                                              self._calc_reference)
         self.feedforward_output = self.DeclareVectorOutputPort("feedforward", n,
                                                                self._calc_feedforward)
-        self.offset_output = self.DeclareVectorOutputPort("offset", 2, self._calc_offset)
+        # The layer's state [delta_i, deltadot_i, time without contact]: a state output port,
+        # served by Drake without a Python call (delta = f_t / k_nominal + delta_i).
+        self.offset_output = self.DeclareStateOutputPort("offset", self._state_index)
 
     def _index(self, t: float) -> int:
         return min(max(int(round((t - self._t0) / self._dt)), 0), self._last)
@@ -163,11 +166,6 @@ class ForceTrackingLayer(LeafSystem):
     def _calc_feedforward(self, context: Context, out: BasicVector) -> None:
         t = context.get_time()
         out.SetFromVector(self._h[self._index(t)] * self._feedforward_delta(context, t)[0])
-
-    def _calc_offset(self, context: Context, out: BasicVector) -> None:
-        x = context.get_discrete_state_vector().value()
-        out.SetFromVector([self._feedforward_delta(context, context.get_time())[1] + x[0],
-                           x[0]])
 
 
 def normal_offset_maps(kinematics, q: np.ndarray, board_normal) -> tuple[np.ndarray, np.ndarray]:
