@@ -141,12 +141,10 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None) -> Reprodu
     q = logs.data["state"][:, :n]
     model = make_plant_model(scenario)
     _, tip = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip")).fk(q)
-    path = rd.path[np.clip(np.round(t / rd.timeline.time_step).astype(int), 0,
-                           len(rd.path) - 1)]
+    path = rd.path[rd.timeline.index(t)]
     drawing = drawing_mask(t, rd.timeline.drawing_start, rd.timeline.drawing_end)
     truth = logs.data["truth"]
-    desired_force = rd.generator.samples["force"][
-        np.clip(np.round(t / rd.timeline.time_step).astype(int), 0, len(rd.path) - 1)]
+    desired_force = rd.generator.sample("force", t)
     metrics = reproduction_metrics(
         t, drawing, q, logs.data["reference"][:, :n], tip, path, truth[:, 3], truth[:, 5] > 0.5,
         desired_force, logs.data["tau_applied"], np.asarray(scenario.rbfnn.effort_limits))
@@ -203,6 +201,7 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
     (out_dir / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=2) + "\n")
     np.savez_compressed(out_dir / "reproduction_log.npz", t=rep.logs.t, **rep.logs.data,
                         weights_t=rep.logs.weights_t, tip=rep.tip,
+                        desired_force=rep.diagram.generator.sample("force", rep.logs.t),
                         path=rep.diagram.path, obstacle_t=rep.obstacle_t,
                         obstacle_distance=rep.obstacle_distance)
     plot_reproduction(scenario, demos, rep, out_dir)

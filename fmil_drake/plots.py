@@ -80,8 +80,7 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
 
     # 1. Force: desired, true, estimated.
     fig, ax = _figure(figsize=(9, 3.8))
-    k = np.clip(np.round(t / rd.timeline.time_step).astype(int), 0, len(rd.path) - 1)
-    ax.plot(t, rd.generator.samples["force"][k], "k--", lw=1.2, label="desired (skill)")
+    ax.plot(t, rd.generator.sample("force", t), "k--", lw=1.2, label="desired (skill)")
     ax.plot(t, logs.data["truth"][:, 3], color="tab:green", lw=1.0,
             label="true contact force (simulator)")
     ax.plot(t, logs.data["force_filtered"] @ n, color="tab:blue", lw=0.8, alpha=0.8,

@@ -1,6 +1,5 @@
 """Kalman filter on the tip force: gain vs Drake's, one update, ramp tracking, noise."""
 import numpy as np
-import pytest
 from pydrake.systems.estimators import DiscreteTimeSteadyStateKalmanFilter
 
 from fmil_drake.systems.force_kalman_filter import (ForceKalmanFilter, KalmanConfig,

@@ -13,7 +13,6 @@ from fmil_drake.learning import (
     SKILL_FILE_VERSION,
     Demonstration,
     ForceMotionSkill,
-    SkillConfig,
     SkillFileError,
     Sphere,
 )

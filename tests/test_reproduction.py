@@ -133,9 +133,7 @@ def test_uncertain_surface(short, offset):
     ours = variant(short, board_offset_m=offset)
     plain = variant(short, board_offset_m=offset, force_control=False)
     h = hold(ours)
-    desired = ours.diagram.generator.samples["force"][
-        np.clip(np.round(ours.logs.t / ours.diagram.timeline.time_step).astype(int), 0,
-                len(ours.diagram.generator.samples["force"]) - 1)]
+    desired = ours.diagram.generator.sample("force", ours.logs.t)
     err = np.abs(ours.logs.data["truth"][:, 3] - desired)
     assert err[h].max() < 1.0, err[h].max()
     assert ours.metrics["contact_fraction"] > 0.95

@@ -164,7 +164,6 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         "reference": LogVectorOutput(layer.reference_output, builder, dt),
         "tau_applied": LogVectorOutput(applied, builder, dt),
         "force_filtered": LogVectorOutput(kalman.force_output, builder, dt),
-        "desired_force": LogVectorOutput(generator.desired_force_output, builder, dt),
         "offset": LogVectorOutput(layer.offset_output, builder, dt),
         "truth": LogVectorOutput(truth.truth_output, builder, dt),
         # The network weights are large (n x nodes): logged at 10 Hz.

@@ -39,6 +39,11 @@ class Timeline:
     def times(self) -> np.ndarray:
         return np.arange(int(round(self.total_s / self.time_step)) + 1) * self.time_step
 
+    def index(self, t: np.ndarray) -> np.ndarray:
+        """Sample index of times ``t`` on this timeline (clamped to its ends)."""
+        n = int(round(self.total_s / self.time_step))
+        return np.clip(np.round(np.asarray(t) / self.time_step).astype(int), 0, n)
+
 
 def pad_trajectory(g: GeneratedTrajectory, timeline: Timeline) -> dict[str, np.ndarray]:
     """The generated drawing placed on the full timeline (held still before and after)."""
@@ -89,6 +94,11 @@ class SkillGenerator(LeafSystem):
     @property
     def timeline(self) -> Timeline:
         return self._timeline
+
+    def sample(self, name: str, t: np.ndarray) -> np.ndarray:
+        """The generated ``samples[name]`` (position, velocity, acceleration, force, drawing)
+        at times ``t``, e.g. the desired force at a log's sample times."""
+        return self.samples[name][self._timeline.index(t)]
 
     def _index(self, t: float) -> int:
         return min(max(int(round(t / self._timeline.time_step)), 0), self._last)
