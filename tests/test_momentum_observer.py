@@ -14,7 +14,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from fmil_drake.kinematics import solve_tip_ik
 from fmil_drake.scene import add_scene, make_plant_model
 from fmil_drake.systems.momentum_observer import (MomentumObserver, ObserverConfig,
-                                                  ctv_and_momentum, damped_tip_force,
+                                                  coriolis_transpose_v, damped_tip_force,
                                                   smallest_eigenvalue_sym3)
 
 
@@ -29,12 +29,41 @@ def test_ctv_matches_autodiff_kinetic_energy_gradient(scenario):
         ad.SetPositions(ad_ctx, InitializeAutoDiff(q))
         ad.SetVelocities(ad_ctx, np.array([AutoDiffXd(x, np.zeros(6)) for x in v]))
         exact = ad.CalcKineticEnergy(ad_ctx).derivatives()
-        ctv, p, _ = ctv_and_momentum(model, model.CreateDefaultContext(), q, v, 1e-6)
+        ctv = coriolis_transpose_v(model, model.CreateDefaultContext(), q, v)
         np.testing.assert_allclose(ctv, exact, atol=1e-8)
-        ctx = model.CreateDefaultContext()
-        model.SetPositions(ctx, q)
-        np.testing.assert_allclose(p, model.CalcMassMatrix(ctx) @ v, atol=1e-10)
         assert np.abs(exact).max() > 0.01      # non-trivial velocity terms
+
+
+def test_mass_matrix_difference_integrates_ctv(scenario):
+    """The observer's step integral of C^T v: (M_k - M_{k-1}) (v_k + v_{k-1}) / 2 minus the
+    trapezoid of C v equals the integral of the exact C^T v along the step to O(dt^3)."""
+    model = make_plant_model(scenario)
+    ctx = model.CreateDefaultContext()
+    rng = np.random.default_rng(3)
+
+    def M(q):
+        model.SetPositions(ctx, q)
+        return model.CalcMassMatrix(ctx)
+
+    def Cv(q, v):
+        model.SetPositionsAndVelocities(ctx, np.concatenate([q, v]))
+        return model.CalcBiasTerm(ctx)
+
+    for dt in (1e-3, 5e-4):
+        q0, v0 = rng.uniform(-2, 2, 6), rng.uniform(-1.5, 1.5, 6)
+        a = rng.uniform(-5, 5, 6)                       # constant acceleration over the step
+        q1, v1 = q0 + dt * v0 + 0.5 * dt * dt * a, v0 + dt * a
+        approx = (M(q1) - M(q0)) @ (0.5 * (v0 + v1)) - 0.5 * dt * (Cv(q0, v0) + Cv(q1, v1))
+        s = np.linspace(0.0, dt, 41)                    # Simpson on the exact integrand
+        vals = np.array([coriolis_transpose_v(model, ctx, q0 + t * v0 + 0.5 * t * t * a,
+                                              v0 + t * a) for t in s])
+        w = np.ones(41)
+        w[1:-1:2], w[2:-1:2] = 4.0, 2.0
+        exact = (w[:, None] * vals).sum(axis=0) * (s[1] - s[0]) / 3.0
+        scale = np.abs(exact).max()
+        assert scale > 1e-4
+        # Local error O(dt^3): relative to the step integral it is O(dt^2).
+        assert np.abs(approx - exact).max() < 1e-3 * scale, (dt, approx - exact)
 
 
 def test_smallest_eigenvalue_and_damped_force():
@@ -67,9 +96,10 @@ def test_one_update_of_a_blocked_robot(scenario):
     tau = -model.CalcGravityGeneralizedForces(mctx) + tau_x
     obs.state_input.FixValue(ctx, np.concatenate([q, np.zeros(6)]))
     obs.applied_torque_input.FixValue(ctx, tau)
-    # r = 0; internal = [I = p(0) = 0 (at rest), u_prev = tau_g (v = 0)]
+    # r = 0; internal = [I = p(0) = 0 (at rest), u_prev = tau_g (v = 0), v_prev = 0, M_prev]
     ctx.SetDiscreteState(1, np.concatenate([np.zeros(6),
-                                            model.CalcGravityGeneralizedForces(mctx)]))
+                                            model.CalcGravityGeneralizedForces(mctx),
+                                            np.zeros(6), model.CalcMassMatrix(mctx).ravel()]))
     new = obs.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector(0).value()
     K = np.asarray(cfg.gains)
     expected = -K * dt * tau_x / (1 + K * dt / 2)

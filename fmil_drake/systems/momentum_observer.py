@@ -14,17 +14,26 @@ a first-order filter of the true external torque with time constant 1/k_i per jo
 
 Computation choices (docs/DESIGN.md, "Momentum observer"):
 
-* **C^T v without a Coriolis matrix.**  Drake has no C(q, v) API; C^T v = Mdot v - C v where
-  ``CalcBiasTerm`` gives C v and Mdot = dM/dq . v is a central difference of ``CalcMassMatrix``
-  along v (step ``h`` along the unit direction; error ~1e-10 N m, checked against autodiff in
-  the tests).  The same two mass matrices give M(q) = (M+ + M-)/2 + O(h^2) for p.
+* **C^T v without a Coriolis matrix.**  Drake has no C(q, v) API.  Over one step the
+  observer needs only the *integral* of C^T v = Mdot v - C v, and the Mdot part integrates to
+  a difference of the mass matrices at the step's two ends:
+
+      integral(Mdot v) dt  ~=  (M_k - M_{k-1}) (v_k + v_{k-1}) / 2        (error O(dt^3))
+
+  so each update costs one ``CalcMassMatrix`` (kept for the next step; it also gives
+  p_k = M_k v_k) plus ``CalcBiasTerm`` (C v) and ``CalcGravityGeneralizedForces``, all at
+  one set of positions.  (A central difference of M along v gives C^T v itself, at twice the
+  mass-matrix calls; :func:`coriolis_transpose_v` keeps it for checks.)
 * **Discretization at the plant period.**  The applied torque is zero-order held by the
-  discrete plant, so its integral is exact: dt * tau_{k-1}.  The state-dependent part
-  tau_g + C^T v and the feedback r are integrated with the trapezoidal rule, and r_k appears on
-  both sides: it is solved for exactly, r_k = (I + K dt/2)^-1 K (...), which is
-  unconditionally stable (pole (1 - k dt/2)/(1 + k dt/2)) where explicit Euler needs
-  k dt < 2.  ``integration="euler"`` uses the left-point rule of Drake's own discrete step
-  instead (more faithful to the simulated plant, less to a continuous robot).
+  discrete plant, so its integral is exact: dt * tau_{k-1}.  The rest is integrated with the
+  trapezoidal rule: the mass-matrix difference above with the mean velocity, (tau_g - C v)
+  and the feedback r at both ends.  r_k appears on both sides and is solved for exactly,
+  r_k = (I + K dt/2)^-1 K (...), which is unconditionally stable (pole
+  (1 - k dt/2)/(1 + k dt/2)) where explicit Euler needs k dt < 2.
+  ``integration="euler"`` follows Drake's own discrete step instead: (tau_g - C v) and r at
+  the step's start and the mass-matrix difference with the *end* velocity, which is the
+  semi-implicit Euler step of the simulated plant exactly (more faithful to this simulator,
+  less to a continuous robot).
 * **Inputs and timing.**  The plant state and the torque the plant *really* applied
   (``get_net_actuation_output_port``: the discrete plant clamps to effort limits).  With
   Drake's sampled output ports (``use_sampled_output_ports``, on in ``scene.add_scene``),
@@ -63,36 +72,30 @@ class ObserverConfig:
     gains: list[float] = field(default_factory=lambda: [150.0] * 6)
     #: "trapezoidal" or "euler" (see the module docstring).
     integration: str = "trapezoidal"
-    #: Step (rad) of the central difference of M(q) along v.
-    mass_matrix_step: float = 1e-6
     #: Damped least squares of the tip force: damping mu_max (m) below singular value s_thr (m).
     max_damping: float = 0.02
     singular_threshold: float = 0.05
 
 
-def ctv_and_momentum(model: MultibodyPlant, context: Context, q: np.ndarray, v: np.ndarray,
-                     step: float, x: np.ndarray | None = None
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(C^T v, M(q) v, C v) for the model at (q, v); ``context`` is scratch and is left at
-    (q, v).  ``x`` may pass [q; v] already stacked (saves a copy on the hot path)."""
+def coriolis_transpose_v(model: MultibodyPlant, context: Context, q: np.ndarray,
+                         v: np.ndarray, step: float = 1e-6) -> np.ndarray:
+    """C(q, v)^T v of ``model`` at (q, v): Mdot v - C v, with Mdot a central difference of
+    ``CalcMassMatrix`` along v (``step`` rad).  ``context`` is scratch, left at (q, v).
+
+    Not on the observer's hot path (it integrates Mdot v as a mass-matrix difference); kept
+    to check that discretization and for analysis."""
     speed = math.sqrt(float(v @ v))
-    if x is None:
-        x = np.concatenate([q, v])
+    model.SetPositionsAndVelocities(context, np.concatenate([q, v]))
     if speed == 0.0:
-        model.SetPositionsAndVelocities(context, x)
-        return np.zeros_like(v), model.CalcMassMatrix(context) @ v, np.zeros_like(v)
+        return np.zeros_like(v)
+    Cv = model.CalcBiasTerm(context)
     d = v * (step / speed)
     model.SetPositions(context, q + d)
     M_plus = model.CalcMassMatrix(context)
     model.SetPositions(context, q - d)
     M_minus = model.CalcMassMatrix(context)
-    model.SetPositionsAndVelocities(context, x)
-    Cv = model.CalcBiasTerm(context)
-    ctv = (M_plus - M_minus) @ v
-    ctv *= speed / (2.0 * step)
-    ctv -= Cv
-    M_plus += M_minus
-    return ctv, (M_plus @ v) * 0.5, Cv
+    model.SetPositionsAndVelocities(context, np.concatenate([q, v]))
+    return (M_plus - M_minus) @ v * (speed / (2.0 * step)) - Cv
 
 
 def smallest_eigenvalue_sym3(A: np.ndarray) -> float:
@@ -123,9 +126,8 @@ def damped_tip_force(J: np.ndarray, tau: np.ndarray, max_damping: float,
     this size).
     """
     A = J @ J.T
-    b = J @ tau
-    a00, a01, a02 = float(A[0, 0]), float(A[0, 1]), float(A[0, 2])
-    a11, a12, a22 = float(A[1, 1]), float(A[1, 2]), float(A[2, 2])
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A.tolist()    # plain floats, one call
+    b0, b1, b2 = (J @ tau).tolist()
     thr2 = singular_threshold * singular_threshold
     for attempt in range(2):
         c00 = a11 * a22 - a12 * a12
@@ -143,7 +145,6 @@ def damped_tip_force(J: np.ndarray, tau: np.ndarray, max_damping: float,
     c11 = a00 * a22 - a02 * a02
     c12 = a01 * a02 - a00 * a12
     c22 = a00 * a11 - a01 * a01
-    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
     return np.array([(c00 * b0 + c01 * b1 + c02 * b2) / det,
                      (c01 * b0 + c11 * b1 + c12 * b2) / det,
                      (c02 * b0 + c12 * b1 + c22 * b2) / det])
@@ -179,16 +180,19 @@ class MomentumObserver(LeafSystem):
         self._trapezoid = config.integration == "trapezoidal"
         # Trapezoid: r_k = gain (p_k - rest), gain = K / (1 + K dt / 2) (the implicit r_k).
         self._gain = self._K / (1.0 + self._K * self._dt / 2.0)
-        self._internal = np.zeros(2 * n)          # update buffers (no allocation per step)
+        self._internal = np.zeros(3 * n + n * n)   # update buffers (no allocation per step)
         self._r = np.zeros(n)
+        self._vsum = np.zeros(n)
         self._zero3 = np.zeros(3)
         self.state_input = self.DeclareVectorInputPort("state", 2 * n)
         self.applied_torque_input = self.DeclareVectorInputPort("applied_torque", n)
-        # Three discrete state groups: r (the estimate), [I, u_prev] (I: the integral, starting
-        # at p(0); u_prev: last step's tau_g + C^T v), and the tip force.  The outputs are
-        # state output ports: served by Drake in C++, no Python call per evaluation.
+        # Three discrete state groups: r (the estimate); the integrator's memory
+        # [I, u_prev, v_prev, M_prev] (I: the integral, starting at p(0); u = tau_g - C v, the
+        # velocity and the row-major mass matrix of the last step's end state); the tip force.
+        # The outputs are state output ports: served by Drake in C++, no Python call per
+        # evaluation.
         self._r_group = self.DeclareDiscreteState(n)
-        self._internal_group = self.DeclareDiscreteState(2 * n)
+        self._internal_group = self.DeclareDiscreteState(3 * n + n * n)
         self._force_group = self.DeclareDiscreteState(3)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
@@ -197,51 +201,68 @@ class MomentumObserver(LeafSystem):
         self.tip_force_output = self.DeclareStateOutputPort("tip_force", self._force_group)
 
     # --- events -------------------------------------------------------------------------
-    def _known_part(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """u = tau_g + C^T v and p = M v at x = [q; v]."""
-        q, v = x[: self._n], x[self._n:]
-        ctv, p, _ = ctv_and_momentum(self._model, self._ctx, q, v, self._cfg.mass_matrix_step, x)
-        # ctv_and_momentum leaves the scratch context at (q, v).
-        ctv += self._model.CalcGravityGeneralizedForces(self._ctx)
-        return ctv, p
+    def _dynamics(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """M(q) and u = tau_g(q) - C(q, v) v at x = [q; v] (the scratch context is left at x)."""
+        model, ctx = self._model, self._ctx
+        model.SetPositionsAndVelocities(ctx, x)
+        M = model.CalcMassMatrix(ctx)
+        u = model.CalcGravityGeneralizedForces(ctx)
+        u -= model.CalcBiasTerm(ctx)
+        return M, u
 
     def _initialize(self, context: Context, xd: DiscreteValues) -> None:
+        n = self._n
         x = self.state_input.Eval(context)
-        u, p = self._known_part(x)
+        M, u = self._dynamics(x)
+        v = x[n:]
         xd.get_mutable_vector(self._r_group).SetZero()
-        xd.get_mutable_vector(self._internal_group).SetFromVector(np.concatenate([p, u]))
+        xd.get_mutable_vector(self._internal_group).SetFromVector(
+            np.concatenate([M @ v, u, v, M.ravel()]))
         xd.get_mutable_vector(self._force_group).SetZero()
 
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         n = self._n
         r_prev = context.get_discrete_state(self._r_group).value()
         old = context.get_discrete_state(self._internal_group).value()
-        I_prev, u_prev = old[:n], old[n:]
+        I_prev, u_prev, v_prev = old[:n], old[n:2 * n], old[2 * n:3 * n]
+        M_prev = old[3 * n:].reshape(n, n)
+        # The state at the end of the step, and the torque applied over it (sampled ports).
         x = self.state_input.Eval(context)
-        u, p = self._known_part(x)
-        # Torque applied over the step whose end state x shows (sampled output port).
-        tau_prev = self.applied_torque_input.Eval(context)
+        tau = self.applied_torque_input.Eval(context)
+        v = x[n:]
+        M, u = self._dynamics(x)
         internal, r = self._internal, self._r
         I = internal[:n]
         dt = self._dt
+        dM = M - M_prev                    # integral of Mdot over the step
         if self._trapezoid:
-            # rest = I_prev + dt tau + dt/2 (u + u_prev + r_prev); r = gain (p - rest)
-            np.add(u_prev, r_prev, out=I)
-            I += u
+            # I = I_prev + dt tau + dt/2 (u + u_prev + r_prev) + dM (v + v_prev)/2
+            np.add(u, u_prev, out=I)
+            I += r_prev
             I *= 0.5 * dt
             I += I_prev
-            I += dt * tau_prev
-            np.subtract(p, I, out=r)
-            r *= self._gain
+            I += dt * tau
+            vsum = self._vsum
+            np.add(v, v_prev, out=vsum)
+            vsum *= 0.5
+            I += dM @ vsum
+            np.dot(M, v, out=r)            # p
+            r -= I
+            r *= self._gain                # r = gain (p - I), then I gets its dt/2 r
             I += (0.5 * dt) * r
         else:
+            # Drake's semi-implicit Euler step: I = I_prev + dt (tau + u_prev + r_prev) + dM v
             np.add(u_prev, r_prev, out=I)
-            I += tau_prev
+            I += tau
             I *= dt
             I += I_prev
-            np.subtract(p, I, out=r)
+            I += dM @ v
+            np.dot(M, v, out=r)
+            r -= I
             r *= self._K
-        internal[n:] = u
+        internal[n:2 * n] = u
+        internal[2 * n:3 * n] = v
+        internal[3 * n:] = M.ravel()
         J = self._model.CalcJacobianTranslationalVelocity(
             self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world)
         xd.get_mutable_vector(self._r_group).SetFromVector(r)
