@@ -34,7 +34,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import (Context, Diagram, DiagramBuilder, DiscreteValues,
+                                       LeafSystem)
+from pydrake.systems.primitives import Adder
 
 
 @dataclass
@@ -64,17 +66,22 @@ class ForceLayerConfig:
     max_offset_m: float = 0.02
 
 
-class ForceTrackingLayer(LeafSystem):
-    """Moves the joint reference along the board normal to track the desired pressing force.
+class NormalOffsetAdmittance(LeafSystem):
+    """The layer's law: the normal offset, and what it adds to the joint reference.
 
-    Inputs: ``desired_state`` (3n: Q_d, Qd_d, Qdd_d), ``desired_force`` (1), ``force_estimate``
-    (3, the filtered tip force on the pen, world frame).
-    Outputs: ``reference`` (3n, to the controller's ``desired``), ``feedforward`` (n, torque),
-    ``offset`` (3: delta_i (m), its rate (m/s), time without contact (s)).  The reference depends on the discrete state, the
-    time and the inputs (direct feedthrough of ``desired_state`` and ``desired_force``, none of
-    ``force_estimate``, so the estimate -> layer -> controller -> plant loop is not algebraic).
-    ``times`` (T,) and per-sample ``g`` (T, n) = J^-1 [0; -n], ``h`` (T, n) = J_v^T (-n) are
-    precomputed along the desired trajectory; ``drawing`` = (start, end) times.
+    Inputs: ``desired_force`` (1), ``force_estimate`` (3, the filtered tip force on the pen,
+    world frame).  Outputs, all state output ports (served by Drake, no Python call per
+    evaluation): ``correction`` (3n: ``[g delta; g deltadot_i; 0]``, to be added to the desired
+    joint state), ``feedforward`` (n: ``h f_d``, a torque) and ``offset`` (3: delta_i (m), its
+    rate (m/s), time without contact (s)).
+
+    Timing: the update at t_k computes delta_i for t_{k+1} and, with it, the correction and the
+    feed-forward *for t_{k+1}* (the maps ``g``, ``h`` are tables over the trajectory's sample
+    times), so that at t_{k+1} the outputs are ready without a calculation.  The feed-forward
+    parts use the desired force read at t_k: one step (1 ms) behind the profile, which moves
+    the feed-forward offset by at most f_d_rate dt / k_nominal (2e-7 m at 10 N/s).  The
+    admittance itself compares f_t(t_k) with the estimate at t_k, as before.  An
+    initialization event sets the outputs for the first step.
     """
 
     def __init__(self, times: np.ndarray, g: np.ndarray, h: np.ndarray, board_normal,
@@ -82,6 +89,9 @@ class ForceTrackingLayer(LeafSystem):
                  time_step: float):
         super().__init__()
         n = g.shape[1]
+        if g.shape != h.shape or len(times) != len(g):
+            raise ValueError("NormalOffsetAdmittance: times (T,), g (T, n) and h (T, n) must "
+                             "have matching lengths")
         self._n = n
         self._g = np.ascontiguousarray(g, float)
         self._h = np.ascontiguousarray(h, float)
@@ -93,34 +103,68 @@ class ForceTrackingLayer(LeafSystem):
         self._k = float(k_nominal)
         self._draw0, self._draw1 = drawing
         self._cfg = config
-        self._ref = np.zeros(3 * n)
-        self.desired_state_input = self.DeclareVectorInputPort("desired_state", 3 * n)
+        self._correction = np.zeros(3 * n)
         self.desired_force_input = self.DeclareVectorInputPort("desired_force", 1)
         self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
-        # Discrete state: [delta_i, deltadot_i, time since the estimate last showed contact].
-        self._state_index = self.DeclareDiscreteState(
-            np.array([-config.standoff_m, 0.0, np.inf]))
+        # Discrete state: [delta_i, deltadot_i, time since the estimate last showed contact],
+        # and the correction and feed-forward for the current step.
+        x0 = np.array([-config.standoff_m, 0.0, np.inf])
+        self._offset_group = self.DeclareDiscreteState(x0)
+        self._correction_group = self.DeclareDiscreteState(
+            self._correction_for(0, self._t0, x0[0], 0.0, 0.0))
+        self._feedforward_group = self.DeclareDiscreteState(n)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
-        self.reference_output = self.DeclareVectorOutputPort("reference", 3 * n,
-                                                             self._calc_reference)
-        self.feedforward_output = self.DeclareVectorOutputPort("feedforward", n,
-                                                               self._calc_feedforward)
-        # The layer's state [delta_i, deltadot_i, time without contact]: a state output port,
-        # served by Drake without a Python call (delta = f_t / k_nominal + delta_i).
-        self.offset_output = self.DeclareStateOutputPort("offset", self._state_index)
+        self.correction_output = self.DeclareStateOutputPort("correction",
+                                                             self._correction_group)
+        self.feedforward_output = self.DeclareStateOutputPort("feedforward",
+                                                              self._feedforward_group)
+        self.offset_output = self.DeclareStateOutputPort("offset", self._offset_group)
 
     def _index(self, t: float) -> int:
         return min(max(int(round((t - self._t0) / self._dt)), 0), self._last)
 
+    def _feedforward(self, t: float, f_d: float) -> tuple[float, float]:
+        """(the pressing force fed forward at ``t``: f_d while drawing else 0, the offset
+        f_t / k_nominal of the force target at ``t``)."""
+        if self._draw0 <= t <= self._draw1:
+            return f_d, max(f_d, self._cfg.touch_force_N) / self._k
+        if t < self._draw0:
+            return 0.0, self._cfg.touch_force_N / self._k      # the approach's light touch
+        return 0.0, 0.0
+
+    def _correction_for(self, k: int, t: float, delta_i: float, rate: float,
+                        f_d: float) -> np.ndarray:
+        n = self._n
+        c = self._correction
+        g = self._g[k]
+        np.multiply(g, self._feedforward(t, f_d)[1] + delta_i, out=c[:n])
+        np.multiply(g, rate, out=c[n:2 * n])
+        return c
+
+    def _write(self, xd: DiscreteValues, t: float, offset, f_d: float) -> None:
+        k = self._index(t)
+        xd.get_mutable_vector(self._offset_group).SetFromVector(offset)
+        xd.get_mutable_vector(self._correction_group).SetFromVector(
+            self._correction_for(k, t, offset[0], offset[1], f_d))
+        xd.get_mutable_vector(self._feedforward_group).SetFromVector(
+            self._h[k] * self._feedforward(t, f_d)[0])
+
+    def _initialize(self, context: Context, xd: DiscreteValues) -> None:
+        x = context.get_discrete_state(self._offset_group).value()
+        self._write(xd, context.get_time(), x.copy(),
+                    float(self.desired_force_input.Eval(context)[0]))
+
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         c = self._cfg
         t = context.get_time()
-        x = context.get_discrete_state_vector().value()
+        x = context.get_discrete_state(self._offset_group).value()
         delta_i = x[0]
+        f_d = float(self.desired_force_input.Eval(context)[0])
         f_hat = float(self.force_estimate_input.Eval(context) @ self._normal)
         no_contact_s = 0.0 if f_hat >= c.contact_threshold_N else x[2] + self._dt
         if self._draw0 <= t <= self._draw1:
-            f_t = max(self.desired_force_input.Eval(context)[0], c.touch_force_N)
+            f_t = max(f_d, c.touch_force_N)
         elif t < self._draw0:
             f_t = c.touch_force_N   # approach: find the board, then hold a light touch
         else:
@@ -139,33 +183,49 @@ class ForceTrackingLayer(LeafSystem):
                   c.max_offset_m)
         if t > self._draw1:
             new = max(new, -c.standoff_m)
-        xd.set_value([new, (new - delta_i) / self._dt, no_contact_s])
+        self._write(xd, t + self._dt, (new, (new - delta_i) / self._dt, no_contact_s), f_d)
 
-    def _feedforward_delta(self, context: Context, t: float) -> tuple[float, float]:
-        """(f_d while drawing else 0, the feed-forward offset f_t / k_nominal of the target)."""
-        if self._draw0 <= t <= self._draw1:
-            f_d = self.desired_force_input.Eval(context)[0]
-            return f_d, max(f_d, self._cfg.touch_force_N) / self._k
-        if t < self._draw0:
-            return 0.0, self._cfg.touch_force_N / self._k      # the approach's light touch
-        return 0.0, 0.0
 
-    def _calc_reference(self, context: Context, out: BasicVector) -> None:
-        t = context.get_time()
-        k = self._index(t)
-        x = context.get_discrete_state_vector().value()
-        delta = self._feedforward_delta(context, t)[1] + x[0]
-        ref = self._ref
-        ref[:] = self.desired_state_input.Eval(context)
-        n = self._n
-        g = self._g[k]
-        ref[:n] += g * delta
-        ref[n:2 * n] += g * x[1]
-        out.SetFromVector(ref)
+class ForceTrackingLayer(Diagram):
+    """Moves the joint reference along the board normal to track the desired pressing force.
 
-    def _calc_feedforward(self, context: Context, out: BasicVector) -> None:
-        t = context.get_time()
-        out.SetFromVector(self._h[self._index(t)] * self._feedforward_delta(context, t)[0])
+    Inputs: ``desired_state`` (3n: Q_d, Qd_d, Qdd_d), ``desired_force`` (1), ``force_estimate``
+    (3, the filtered tip force on the pen, world frame).
+    Outputs: ``reference`` (3n, to the controller's ``desired``), ``feedforward`` (n, torque),
+    ``offset`` (3: delta_i (m), its rate (m/s), time without contact (s)).
+    ``times`` (T,) and per-sample ``g`` (T, n) = J^-1 [0; -n], ``h`` (T, n) = J_v^T (-n) are
+    precomputed along the desired trajectory; ``drawing`` = (start, end) times.
+
+    A small Drake diagram: the law is :class:`NormalOffsetAdmittance` (Python, one update per
+    step, outputs served from its state) and ``reference = desired_state + correction`` is a
+    Drake ``Adder`` (C++), so per step no Python output calculation runs.  ``reference`` is
+    direct feedthrough of ``desired_state`` only; nothing depends directly on
+    ``force_estimate``, so the estimate -> layer -> controller -> plant loop is not algebraic.
+    """
+
+    def __init__(self, times: np.ndarray, g: np.ndarray, h: np.ndarray, board_normal,
+                 k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
+                 time_step: float):
+        super().__init__()
+        n = g.shape[1]
+        builder = DiagramBuilder()
+        self.admittance = builder.AddNamedSystem("admittance", NormalOffsetAdmittance(
+            times, g, h, board_normal, k_nominal, drawing, config, time_step))
+        total = builder.AddNamedSystem("reference_sum", Adder(2, 3 * n))
+        builder.Connect(self.admittance.correction_output, total.get_input_port(1))
+        builder.ExportInput(total.get_input_port(0), "desired_state")
+        builder.ExportInput(self.admittance.desired_force_input, "desired_force")
+        builder.ExportInput(self.admittance.force_estimate_input, "force_estimate")
+        builder.ExportOutput(total.get_output_port(), "reference")
+        builder.ExportOutput(self.admittance.feedforward_output, "feedforward")
+        builder.ExportOutput(self.admittance.offset_output, "offset")
+        builder.BuildInto(self)
+        self.desired_state_input = self.GetInputPort("desired_state")
+        self.desired_force_input = self.GetInputPort("desired_force")
+        self.force_estimate_input = self.GetInputPort("force_estimate")
+        self.reference_output = self.GetOutputPort("reference")
+        self.feedforward_output = self.GetOutputPort("feedforward")
+        self.offset_output = self.GetOutputPort("offset")
 
 
 def normal_offset_maps(kinematics, q: np.ndarray, board_normal) -> tuple[np.ndarray, np.ndarray]:

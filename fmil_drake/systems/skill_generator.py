@@ -2,7 +2,7 @@
 
 Generation (the DMP rollouts, the BLS refinement around obstacles) happens once, when the
 system is built or when :meth:`SkillGenerator.regenerate` is called for a new goal, never per
-step: per step the system only looks up the sample of the current time.  The timeline has
+step: per step Drake's ``TrajectorySource`` (C++) serves the sample of the current time.  The timeline has
 three parts: an approach (the pen held over the start point, no force), the drawing (the
 generated trajectory), and a retreat (the pen held at the end point, no force).
 """
@@ -11,7 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from ..learning import ForceMotionSkill, GeneratedTrajectory
 
@@ -62,33 +64,57 @@ def pad_trajectory(g: GeneratedTrajectory, timeline: Timeline) -> dict[str, np.n
     }
 
 
-class SkillGenerator(LeafSystem):
+class SkillGenerator(Diagram):
     """Outputs the desired pen-tip motion and pressing force of a learned skill over time.
 
     Outputs: ``tip_motion`` (9: position, velocity, acceleration, world frame) and
     ``desired_force`` (1: pressing force, N).  ``generate_kwargs`` go to
     :meth:`ForceMotionSkill.generate` (start, goal, force_goal, obstacles, d_min, ...).
+
+    Generation happens in Python, once; the generated samples are then served by two Drake
+    ``TrajectorySource``s (first-order holds through the samples, in C++), so no Python code
+    runs per step.  Between sample times the outputs interpolate linearly; at the timeline's
+    sample times (every step of the simulation) they are the samples exactly.
     """
 
     def __init__(self, skill: ForceMotionSkill, timeline: Timeline, **generate_kwargs):
         super().__init__()
         self._skill = skill
         self._timeline = timeline
-        self.regenerate(**generate_kwargs)
-        self.tip_motion_output = self.DeclareVectorOutputPort("tip_motion", 9, self._calc_motion)
-        self.desired_force_output = self.DeclareVectorOutputPort("desired_force", 1,
-                                                                 self._calc_force)
+        self._generate(**generate_kwargs)
+        builder = DiagramBuilder()
+        motion, force = self._trajectories()
+        self._motion_source = builder.AddNamedSystem("tip_motion_samples",
+                                                     TrajectorySource(motion))
+        self._force_source = builder.AddNamedSystem("force_samples", TrajectorySource(force))
+        builder.ExportOutput(self._motion_source.get_output_port(), "tip_motion")
+        builder.ExportOutput(self._force_source.get_output_port(), "desired_force")
+        builder.BuildInto(self)
+        self.tip_motion_output = self.GetOutputPort("tip_motion")
+        self.desired_force_output = self.GetOutputPort("desired_force")
 
-    def regenerate(self, **generate_kwargs) -> GeneratedTrajectory:
-        """Generate the drawing again (e.g. for a new goal); call before simulating."""
+    def _trajectories(self) -> tuple[PiecewisePolynomial, PiecewisePolynomial]:
+        t = self.samples["t"]
+        motion = np.hstack([self.samples["position"], self.samples["velocity"],
+                            self.samples["acceleration"]])
+        return (PiecewisePolynomial.FirstOrderHold(t, motion.T),
+                PiecewisePolynomial.FirstOrderHold(t, self.samples["force"][None, :]))
+
+    def _generate(self, **generate_kwargs) -> GeneratedTrajectory:
         tl = self._timeline
         t = np.arange(int(round(tl.drawing_s / tl.time_step)) + 1) * tl.time_step
         self.generated = self._skill.generate(t, dt=tl.time_step, **generate_kwargs)
         self.samples = pad_trajectory(self.generated, tl)
-        self._motion = np.hstack([self.samples["position"], self.samples["velocity"],
-                                  self.samples["acceleration"]])
-        self._force = self.samples["force"].copy()
-        self._last = len(self._force) - 1
+        return self.generated
+
+    def regenerate(self, **generate_kwargs) -> GeneratedTrajectory:
+        """Generate the drawing again (e.g. for a new goal); the sources then serve the new
+        samples to contexts created afterwards (Drake keeps an existing context's cached
+        outputs: regenerate before creating the simulator)."""
+        self._generate(**generate_kwargs)
+        motion, force = self._trajectories()
+        self._motion_source.UpdateTrajectory(motion)
+        self._force_source.UpdateTrajectory(force)
         return self.generated
 
     @property
@@ -99,12 +125,3 @@ class SkillGenerator(LeafSystem):
         """The generated ``samples[name]`` (position, velocity, acceleration, force, drawing)
         at times ``t``, e.g. the desired force at a log's sample times."""
         return self.samples[name][self._timeline.index(t)]
-
-    def _index(self, t: float) -> int:
-        return min(max(int(round(t / self._timeline.time_step)), 0), self._last)
-
-    def _calc_motion(self, context: Context, out: BasicVector) -> None:
-        out.SetFromVector(self._motion[self._index(context.get_time())])
-
-    def _calc_force(self, context: Context, out: BasicVector) -> None:
-        out.SetAtIndex(0, self._force[self._index(context.get_time())])

@@ -1,0 +1,141 @@
+"""Unit checks of the skill generator and the force-tracking layer (default contexts, one update)."""
+import numpy as np
+import pytest
+
+from fmil_drake.learning import ForceMotionSkill, SkillConfig
+from fmil_drake.systems.force_layer import ForceLayerConfig, ForceTrackingLayer
+from fmil_drake.systems.skill_generator import SkillGenerator, Timeline
+
+DT = 1e-3
+NORMAL = np.array([-1.0, 0.0, 0.0])
+
+
+# --- skill generator ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def skill():
+    t = np.linspace(0.0, 2.0, 2001)
+    path = np.column_stack([np.full_like(t, 0.45), 0.1 + 0.05 * np.sin(t), 0.45 + 0.03 * t])
+    force = 8.0 * np.clip(t / 0.5, 0.0, 1.0)
+    return ForceMotionSkill.learn([(t, path, force)], SkillConfig(reproduction_nodes=0))
+
+
+def test_generator_serves_its_samples_at_every_step(skill):
+    tl = Timeline(0.2, 2.0, 0.1, DT)
+    gen = SkillGenerator(skill, tl)
+    ctx = gen.CreateDefaultContext()
+    s = gen.samples
+    for k in (0, 150, 200, 1234, 2200, len(s["t"]) - 1):
+        ctx.SetTime(k * DT)
+        np.testing.assert_allclose(gen.desired_force_output.Eval(ctx), [s["force"][k]],
+                                   atol=1e-12)
+        np.testing.assert_allclose(gen.tip_motion_output.Eval(ctx),
+                                   np.concatenate([s["position"][k], s["velocity"][k],
+                                                   s["acceleration"][k]]), atol=1e-12)
+    ctx.SetTime(0.1)                    # approach: held still over the start, no force
+    assert gen.desired_force_output.Eval(ctx)[0] == 0.0
+    np.testing.assert_allclose(gen.tip_motion_output.Eval(ctx)[3:], 0.0)
+
+
+def test_generator_regenerates_for_a_new_force_goal(skill):
+    tl = Timeline(0.2, 2.0, 0.1, DT)
+    gen = SkillGenerator(skill, tl)
+    ctx = gen.CreateDefaultContext()
+    ctx.SetTime(0.2 + 1.5)
+    before = gen.desired_force_output.Eval(ctx)[0]
+    gen.regenerate(force_goal=4.0)          # before creating the simulation's context
+    fresh = gen.CreateDefaultContext()
+    fresh.SetTime(0.2 + 1.5)
+    after = gen.desired_force_output.Eval(fresh)[0]
+    assert before == pytest.approx(8.0, rel=0.02)
+    assert after == pytest.approx(4.0, rel=0.02)
+    np.testing.assert_allclose(gen.sample("force", [1.7]), [after])
+
+
+# --- force-tracking layer --------------------------------------------------------------------
+def make_layer(config=None, T=1000, n=6):
+    times = np.arange(T) * DT
+    rng = np.random.default_rng(0)
+    g = rng.normal(size=(T, n))
+    h = rng.normal(size=(T, n))
+    cfg = config or ForceLayerConfig()
+    layer = ForceTrackingLayer(times, g, h, NORMAL, 5.0e4, (0.2, 0.8), cfg, DT)
+    return layer, g, h, cfg
+
+
+def step(layer, t, offset, f_d, f_hat, desired=None):
+    """One update of the layer's law at time t from offset state ``offset``; returns the new
+    offset state, the correction and feed-forward for t + dt, and the reference at t + dt."""
+    ctx = layer.CreateDefaultContext()
+    ctx.SetTime(t)
+    n = layer.feedforward_output.size()
+    layer.desired_force_input.FixValue(ctx, [f_d])
+    layer.force_estimate_input.FixValue(ctx, f_hat * NORMAL)      # the board pushes along n
+    layer.desired_state_input.FixValue(ctx, np.zeros(3 * n) if desired is None else desired)
+    law = layer.admittance
+    sub = law.GetMyMutableContextFromRoot(ctx)
+    sub.SetDiscreteState(0, offset)
+    new = law.EvalUniquePeriodicDiscreteUpdate(sub)
+    sub.SetDiscreteState(new)
+    ctx.SetTime(t + DT)
+    return (new.get_vector(0).value().copy(), law.correction_output.Eval(sub),
+            layer.feedforward_output.Eval(ctx), layer.reference_output.Eval(ctx))
+
+
+def test_layer_admittance_step_while_drawing():
+    layer, g, h, cfg = make_layer()
+    t, f_d, f_hat, delta_i = 0.5, 10.0, 8.0, 1e-4
+    offset, corr, ff, ref = step(layer, t, [delta_i, 0.0, 0.0], f_d, f_hat)
+    rate = cfg.admittance_gain * (f_d - f_hat)
+    np.testing.assert_allclose(offset, [delta_i + DT * rate, rate, 0.0], rtol=1e-12)
+    k = 501                                       # the sample the outputs are ready for
+    delta = f_d / 5.0e4 + offset[0]
+    np.testing.assert_allclose(corr[:6], g[k] * delta, rtol=1e-12)
+    np.testing.assert_allclose(corr[6:12], g[k] * rate, rtol=1e-12)
+    np.testing.assert_allclose(corr[12:], 0.0)
+    np.testing.assert_allclose(ff, h[k] * f_d, rtol=1e-12)
+
+
+def test_layer_reference_is_desired_plus_correction():
+    layer, g, h, cfg = make_layer()
+    desired = np.arange(18.0)
+    _, corr, _, ref = step(layer, 0.5, [0.0, 0.0, 0.0], 10.0, 10.0, desired)
+    np.testing.assert_allclose(ref, desired + corr, rtol=1e-12)
+
+
+def test_layer_searches_when_the_estimate_shows_no_contact():
+    layer, g, h, cfg = make_layer()
+    # Contact lost just now: the admittance rate, clipped; no search yet (hysteresis).
+    offset, *_ = step(layer, 0.5, [0.0, 0.0, 0.0], 1.0, 0.0)
+    assert offset[1] == pytest.approx(min(cfg.admittance_gain * 1.0, cfg.max_speed))
+    assert offset[2] == pytest.approx(DT)
+    # No contact for longer than the search delay: advance at the search speed.
+    offset, *_ = step(layer, 0.5, [0.0, 0.0, cfg.search_delay_s], 1.0, 0.0)
+    assert offset[1] == pytest.approx(cfg.search_speed)
+
+
+def test_layer_retreats_after_the_drawing():
+    layer, g, h, cfg = make_layer()
+    offset, corr, ff, _ = step(layer, 0.9, [1e-4, 0.0, 0.0], 0.0, 10.0)
+    assert offset[1] == pytest.approx(-cfg.search_speed)
+    np.testing.assert_allclose(corr[:6], g[901] * offset[0], rtol=1e-12)   # no feed-forward
+    np.testing.assert_allclose(ff, 0.0)
+
+
+def test_layer_without_force_feedback_is_a_scripted_approach():
+    layer, g, h, cfg = make_layer(ForceLayerConfig(force_feedback=False))
+    offset, *_ = step(layer, 0.1, [-0.003, 0.0, 0.0], 0.0, 50.0)   # ignores the estimate
+    assert offset[1] == pytest.approx(cfg.search_speed)
+    offset, *_ = step(layer, 0.5, [-1e-6, 0.0, 0.0], 10.0, 50.0)    # stops at the surface
+    assert offset[0] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_layer_initialization_sets_the_first_outputs():
+    layer, g, h, cfg = make_layer()
+    ctx = layer.CreateDefaultContext()
+    layer.desired_force_input.FixValue(ctx, [0.0])
+    layer.force_estimate_input.FixValue(ctx, np.zeros(3))
+    layer.desired_state_input.FixValue(ctx, np.zeros(18))
+    # Before any event the default state already holds the t = 0 correction.
+    expected = g[0] * (cfg.touch_force_N / 5.0e4 - cfg.standoff_m)
+    np.testing.assert_allclose(layer.reference_output.Eval(ctx)[:6], expected, rtol=1e-12)
+    np.testing.assert_allclose(layer.feedforward_output.Eval(ctx), 0.0)
