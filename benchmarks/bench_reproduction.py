@@ -22,14 +22,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
 
-from fmil_drake.systems import contact_truth, force_layer, momentum_observer  # noqa: E402
-from fmil_drake.systems import rbfnn_controller, skill_generator  # noqa: E402
+from fmil_drake.systems import force_layer, momentum_observer, rbfnn_controller  # noqa: E402
 
 TIMED = [(momentum_observer.MomentumObserver, ["_update"]),
          (rbfnn_controller._RBFNNControllerBase, ["_calc_torque", "_update"]),
-         (force_layer.ForceTrackingLayer, ["_update", "_calc_reference", "_calc_feedforward"]),
-         (skill_generator.SkillGenerator, ["_calc_force"]),
-         (contact_truth.PenContactTruth, ["_calc"])]
+         (force_layer.NormalOffsetAdmittance, ["_update"])]
 acc: dict[str, float] = collections.defaultdict(float)
 
 

@@ -6,7 +6,10 @@ which may sit ``reproduction.board_offset_m`` off the board the skill assumes), 
 scenario's obstacles), the desired joint trajectory (pen-tip path -> joints, computed at build
 time, as a ``TrajectorySource``), the :class:`ForceTrackingLayer` (normal offset from the
 sensorless force estimate), the adaptive or conventional RBFNN controller, the momentum
-observer and Kalman filter, the contact ground truth (evaluation only) and loggers.
+observer and Kalman filter, and loggers.  The contact ground truth (evaluation only) is
+computed after the simulation from the logged generalized contact forces
+(:func:`~fmil_drake.systems.contact_truth.pen_contact_truth_from_log`), so no Python runs
+for it per step.
 """
 from __future__ import annotations
 
@@ -24,7 +27,7 @@ from ..learning.obstacles import Sphere
 from ..scenario import Scenario
 from ..scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
 from .demonstration import advance
-from ..systems.contact_truth import PenContactTruth
+from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.force_layer import ForceTrackingLayer, normal_offset_maps
 from ..systems.momentum_observer import MomentumObserver
@@ -51,6 +54,11 @@ class ReproductionDiagram:
     generation_time_s: float
     #: The drawing on the assumed board surface (T, 3), what the pen should trace.
     path: np.ndarray = field(repr=False, default=None)
+    #: Arm kinematics to the pen tip, the tip's sphere and the real board (centre, normal):
+    #: what the ground truth is computed from after the simulation.
+    kinematics: ChainKinematics = field(repr=False, default=None)
+    tip_sphere: PenTipSphere = field(repr=False, default=None)
+    real_board: tuple[np.ndarray, np.ndarray] = field(repr=False, default=None)
 
 
 def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -113,7 +121,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
 
     builder = DiagramBuilder()
-    scene = add_scene(builder, real_board_scenario(scenario))
+    real = real_board_scenario(scenario)
+    scene = add_scene(builder, real)
     plant = scene.plant
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("pen_tip")
@@ -142,8 +151,6 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         model, tip, scenario.observer, dt))
     kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(scenario.kalman, dt))
-    truth = builder.AddNamedSystem("contact_truth", PenContactTruth(
-        plant, scene.pen_tip.body().index(), scene.board_surface.body().index(), n))
 
     state = plant.get_state_output_port(scene.ur5)
     applied = plant.get_net_actuation_output_port(scene.ur5)
@@ -157,7 +164,6 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     builder.Connect(state, observer.state_input)
     builder.Connect(applied, observer.applied_torque_input)
     builder.Connect(observer.tip_force_output, kalman.measurement_input)
-    builder.Connect(plant.get_contact_results_output_port(), truth.contact_results_input)
 
     logs = {
         "state": LogVectorOutput(state, builder, dt),
@@ -165,7 +171,9 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         "tau_applied": LogVectorOutput(applied, builder, dt),
         "force_filtered": LogVectorOutput(kalman.force_output, builder, dt),
         "offset": LogVectorOutput(layer.offset_output, builder, dt),
-        "truth": LogVectorOutput(truth.truth_output, builder, dt),
+        # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
+        "contact_forces": LogVectorOutput(
+            plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
         # The network weights are large (n x nodes): logged at 10 Hz.
         "weights": LogVectorOutput(controller.weights_output, builder, 0.1),
     }
@@ -178,7 +186,12 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     diagram.set_name("reproduction")
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
     return ReproductionDiagram(diagram, scene, generator, traj, layer, controller, observer,
-                               kalman, logs, timeline, q_initial, generation_time, path=p)
+                               kalman, logs, timeline, q_initial, generation_time, path=p,
+                               kinematics=kin,
+                               tip_sphere=PenTipSphere.from_scene(plant, scene.scene_graph,
+                                                                  scene.pen_tip),
+                               real_board=(np.asarray(real.board.center, float),
+                                           real.board_normal))
 
 
 @dataclass
@@ -214,4 +227,8 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
             t = log.sample_times()
         if name == "weights":
             wt = log.sample_times()
+    n = len(rd.q_initial)
+    data["truth"] = pen_contact_truth_from_log(rd.kinematics, data["state"][:, :n],
+                                               data["contact_forces"], rd.tip_sphere,
+                                               *rd.real_board)
     return ReproductionLogs(t=t, data=data, weights_t=wt, wall_time_s=wall, sim_time_s=t_end)
