@@ -3,11 +3,12 @@
     .venv/bin/python benchmarks/bench_reproduction.py [--duration 10]
 
 Records short demonstrations, learns the skill, builds the default scenario's reproduction
-diagram, and times every Python callback (periodic updates and output calcs) over 5 simulated
-seconds of drawing, plus the whole step.  Nested calls are counted where they happen: the
-controller's torque includes evaluating the force layer's outputs, and the observer's update
-includes the plant's contact solve when it is the first to ask for the plant's next state
-(see docs/DESIGN.md, "Performance").
+diagram, and times every Python callback that runs per step (the observer's, the force
+layer's law and the controller's periodic updates and the controller's torque calc) over 5
+simulated seconds of drawing, plus the whole step.  Nested calls are counted where they
+happen: the controller's torque includes evaluating its inputs (the layer's C++ ``Adder`` and
+the joint trajectory).  Everything else in the diagram is C++.  See docs/DESIGN.md,
+"Performance", and benchmarks/bench_overhead.py for the floor under these numbers.
 """
 from __future__ import annotations
 

@@ -127,10 +127,9 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("pen_tip")
 
-    start = time.perf_counter()
     generator = builder.AddNamedSystem("skill_generator", SkillGenerator(
         skill, timeline, **generation_kwargs(scenario, skill)))
-    generation_time = time.perf_counter() - start
+    generation_time = generator.generation_time_s
 
     samples = generator.samples
     p, v, a = _on_surface(samples, c, n)

@@ -8,6 +8,7 @@ generated trajectory), and a retreat (the pen held at the end point, no force).
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,7 +104,11 @@ class SkillGenerator(Diagram):
     def _generate(self, **generate_kwargs) -> GeneratedTrajectory:
         tl = self._timeline
         t = np.arange(int(round(tl.drawing_s / tl.time_step)) + 1) * tl.time_step
+        start = time.perf_counter()
         self.generated = self._skill.generate(t, dt=tl.time_step, **generate_kwargs)
+        #: Wall time of the generation itself (rollouts and BLS refinement), without building
+        #: the sources that serve it.
+        self.generation_time_s = time.perf_counter() - start
         self.samples = pad_trajectory(self.generated, tl)
         return self.generated
 
