@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from .errors import InputError, UnreachableError
+from .errors import DrakeSetupError, InputError, UnreachableError
 from .learning import SkillFileError
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
@@ -154,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     except (InputError, SkillFileError) as e:
         print(f"fmil-drake: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except UnreachableError as e:
+    except (UnreachableError, DrakeSetupError) as e:
         print(f"fmil-drake: error: {e}", file=sys.stderr)
         return EXIT_FAILURE
     except KeyboardInterrupt:

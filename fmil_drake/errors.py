@@ -17,3 +17,7 @@ class InputError(FmilError, ValueError):
 
 class UnreachableError(FmilError):
     """A requested tip pose or path cannot be reached by the robot (names where it fails)."""
+
+
+class DrakeSetupError(FmilError):
+    """Drake itself cannot start as configured (its environment, not the user's files)."""

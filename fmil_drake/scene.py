@@ -8,6 +8,7 @@ with a mass error (robustness tests).
 """
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass, field
 
@@ -19,6 +20,7 @@ from pydrake.multibody.plant import (AddMultibodyPlant, MultibodyPlant, Multibod
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
+from .errors import DrakeSetupError
 from .paths import MODELS_PACKAGE, model_url, models_dir
 from .scenario import Scenario
 
@@ -76,8 +78,24 @@ def board_pose(center, normal) -> RigidTransform:
 
 
 def make_parser(plant: MultibodyPlant) -> Parser:
-    """A ``Parser`` whose package map knows ``package://fmil_drake_models``."""
-    parser = Parser(plant)
+    """A ``Parser`` whose package map knows ``package://fmil_drake_models``.
+
+    Raises :class:`~fmil_drake.errors.DrakeSetupError` with what to do when Drake refuses to
+    create a parser (Drake 1.51 registers its remote ``drake_models`` package in every parser,
+    and fails at once when ``DRAKE_ALLOW_NETWORK`` forbids package downloads and its cache has
+    no copy; this project never uses that package).
+    """
+    try:
+        parser = Parser(plant)
+    except RuntimeError as e:
+        if "DRAKE_ALLOW_NETWORK" not in str(e):
+            raise
+        raise DrakeSetupError(
+            "Drake cannot create a model parser: DRAKE_ALLOW_NETWORK="
+            f"{os.environ.get('DRAKE_ALLOW_NETWORK', '')!r} forbids its package downloads and "
+            "Drake 1.51 registers its remote 'drake_models' package in every parser.  "
+            "fmil-drake downloads nothing: unset DRAKE_ALLOW_NETWORK, or allow 'package_map' "
+            "in it (e.g. DRAKE_ALLOW_NETWORK=package_map:meshcat)") from e
     parser.package_map().Add(MODELS_PACKAGE, str(models_dir()))
     return parser
 

@@ -48,3 +48,18 @@ def test_obstacle_distance_to_robot_is_queryable(scenario):
     d = obstacle_distances(h, ctx)
     assert d.shape == (1,)
     assert d[0] == pytest.approx(0.10 - 0.05, abs=1e-6)
+
+
+def test_parser_blocked_by_drake_network_setting_gives_clear_error(tmp_path):
+    """DRAKE_ALLOW_NETWORK=none and no cached drake_models: one clear line, exit 1."""
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, DRAKE_ALLOW_NETWORK="none", XDG_CACHE_HOME=str(tmp_path / "cache"))
+    r = subprocess.run([sys.executable, "-m", "fmil_drake", "export-diagrams", "--out",
+                        str(tmp_path / "out")], env=env, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.startswith("fmil-drake: error:")]
+    assert len(lines) == 1 and "DRAKE_ALLOW_NETWORK" in lines[0], r.stderr
