@@ -111,7 +111,7 @@ class NormalOffsetAdmittance(LeafSystem):
         x0 = np.array([-config.standoff_m, 0.0, np.inf])
         self._offset_group = self.DeclareDiscreteState(x0)
         self._correction_group = self.DeclareDiscreteState(
-            self._correction_for(0, self._t0, x0[0], 0.0, 0.0))
+            self._outputs_for(0, self._t0, x0[0], 0.0, 0.0)[0])
         self._feedforward_group = self.DeclareDiscreteState(n)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
@@ -133,22 +133,23 @@ class NormalOffsetAdmittance(LeafSystem):
             return 0.0, self._cfg.touch_force_N / self._k      # the approach's light touch
         return 0.0, 0.0
 
-    def _correction_for(self, k: int, t: float, delta_i: float, rate: float,
-                        f_d: float) -> np.ndarray:
+    def _outputs_for(self, k: int, t: float, delta_i: float, rate: float,
+                     f_d: float) -> tuple[np.ndarray, np.ndarray]:
+        """(correction, feed-forward torque) for sample ``k`` at time ``t``."""
         n = self._n
         c = self._correction
         g = self._g[k]
-        np.multiply(g, self._feedforward(t, f_d)[1] + delta_i, out=c[:n])
+        pressing, delta_ff = self._feedforward(t, f_d)
+        np.multiply(g, delta_ff + delta_i, out=c[:n])
         np.multiply(g, rate, out=c[n:2 * n])
-        return c
+        return c, self._h[k] * pressing
 
     def _write(self, xd: DiscreteValues, t: float, offset, f_d: float) -> None:
-        k = self._index(t)
+        correction, feedforward = self._outputs_for(self._index(t), t, offset[0], offset[1],
+                                                    f_d)
         xd.get_mutable_vector(self._offset_group).SetFromVector(offset)
-        xd.get_mutable_vector(self._correction_group).SetFromVector(
-            self._correction_for(k, t, offset[0], offset[1], f_d))
-        xd.get_mutable_vector(self._feedforward_group).SetFromVector(
-            self._h[k] * self._feedforward(t, f_d)[0])
+        xd.get_mutable_vector(self._correction_group).SetFromVector(correction)
+        xd.get_mutable_vector(self._feedforward_group).SetFromVector(feedforward)
 
     def _initialize(self, context: Context, xd: DiscreteValues) -> None:
         x = context.get_discrete_state(self._offset_group).value()
