@@ -97,7 +97,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     def scenario_command(name: str, func, help_: str, description: str) -> None:
         sp = sub.add_parser(name, help=help_, description=description)
-        sp.add_argument("scenario", help="scenario YAML file (see README, 'Scenario format')")
+        sp.add_argument("scenario", help="scenario YAML file (see README, 'Scenario format'), "
+                        "or a packaged scenario's name (default)")
         sp.add_argument("--out", required=True, help="output directory (created if missing)")
         common(sp)
         sp.set_defaults(func=func)

@@ -224,14 +224,22 @@ def validate(s: Scenario) -> Scenario:
 def load_scenario(path: str | Path) -> Scenario:
     """Load and validate a scenario YAML file.
 
+    ``path`` may also name a packaged scenario (e.g. ``default``: the files in
+    ``fmil_drake/scenarios/``) when no such file exists.
+
     Raises :class:`~fmil_drake.errors.InputError` naming the file and the field at fault for a
     missing file, malformed YAML, an unknown key, a value of the wrong type or out of range.
     """
     path = Path(path)
+    packaged = scenarios_dir() / f"{path.name}.yaml"
+    if not path.exists() and path.parent == Path(".") and not path.suffix and packaged.is_file():
+        path = packaged
     try:
         text = path.read_text()
     except FileNotFoundError:
-        raise InputError(f"{path}: scenario file not found") from None
+        names = ", ".join(sorted(p.stem for p in scenarios_dir().glob("*.yaml")))
+        raise InputError(f"{path}: scenario file not found (packaged scenarios: {names})") \
+            from None
     except OSError as e:
         raise InputError(f"{path}: cannot read scenario file ({e.strerror})") from None
     try:

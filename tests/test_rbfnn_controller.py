@@ -253,3 +253,19 @@ def test_builds_without_algebraic_loop():
     b.Connect(ff.get_output_port(), c.feedforward_input)
     b.Connect(c.torque_output, scene.plant.get_actuation_input_port(scene.ur5))
     b.Build()
+
+
+def test_velocity_gains_beyond_the_tested_range_warn(scenario, caplog):
+    """The 1 ms default P2 at a 2 ms step: P2 dt / M_kk = 0.8, a warning that names the fix."""
+    import logging
+
+    from fmil_drake.diagrams.reproduction import check_velocity_gains
+    from fmil_drake.scene import make_plant_model
+    model = make_plant_model(scenario)
+    q = np.asarray(scenario.robot.q0)
+    with caplog.at_level(logging.WARNING, logger="fmil_drake.diagrams.reproduction"):
+        ratio = check_velocity_gains(model, q, scenario.rbfnn.p2, 1e-3)
+        assert ratio.max() == pytest.approx(0.4, abs=0.01) and not caplog.records
+        ratio = check_velocity_gains(model, q, scenario.rbfnn.p2, 2e-3)
+    assert ratio.max() == pytest.approx(0.8, abs=0.02)
+    assert len(caplog.records) == 1 and "rbfnn.p2" in caplog.records[0].getMessage()

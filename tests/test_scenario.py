@@ -5,7 +5,7 @@ import sys
 import pytest
 
 from fmil_drake.errors import InputError
-from fmil_drake.scenario import load_scenario
+from fmil_drake.scenario import default_scenario, load_scenario
 
 
 def write(tmp_path, text):
@@ -87,3 +87,11 @@ def test_partial_section_keeps_the_scenario_defaults(tmp_path):
     assert s.skill.n_basis == 100 and s.skill.avoidance.max_nodes == 20
     assert s.skill.spatial_scaling == default.skill.spatial_scaling == "uniform"
     assert s.skill.avoidance.n_features == default.skill.avoidance.n_features
+
+
+def test_packaged_scenario_by_name(tmp_path, monkeypatch):
+    from dataclasses import asdict
+    monkeypatch.chdir(tmp_path)                # no file called "default" here
+    assert asdict(load_scenario("default")) == asdict(default_scenario())
+    with pytest.raises(InputError, match=r"not found \(packaged scenarios: .*default"):
+        load_scenario("no_such_scenario")

@@ -14,6 +14,7 @@ for it per step.
 from __future__ import annotations
 
 import copy
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -36,6 +37,27 @@ from ..systems.skill_generator import SkillGenerator, Timeline
 from ..trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
 
 CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
+#: Largest ``P2_k dt / M_kk`` (the explicit velocity loop's fraction of its stability limit 2)
+#: the gains were tested near: 0.4 (the defaults, at 1 ms) and 0.6 (the 2 ms experiment,
+#: benchmarks/500hz_experiment.yaml).
+TESTED_P2_RATIO = 0.65
+
+log = logging.getLogger(__name__)
+
+
+def check_velocity_gains(model, q: np.ndarray, p2, time_step: float) -> np.ndarray:
+    """``P2_k dt / M_kk`` at ``q``; logs a warning above :data:`TESTED_P2_RATIO` (e.g. the
+    1 ms default gains with a longer ``simulation.time_step``: the light wrist oscillates)."""
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, q)
+    ratio = np.asarray(p2, float) * time_step / np.diag(model.CalcMassMatrix(ctx))
+    if ratio.max() > TESTED_P2_RATIO + 1e-9:
+        k = int(ratio.argmax())
+        log.warning("rbfnn.p2[%d] * time_step / M_kk = %.2f, above the tested %.1f (the "
+                    "explicit velocity loop is unstable at 2): scale rbfnn.p2 with the time "
+                    "step (benchmarks/500hz_experiment.yaml retunes them for 2 ms)",
+                    k, ratio[k], TESTED_P2_RATIO)
+    return ratio
 
 
 @dataclass
@@ -184,6 +206,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     diagram = builder.Build()
     diagram.set_name("reproduction")
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
+    check_velocity_gains(model, q_initial, scenario.rbfnn.p2, dt)
     return ReproductionDiagram(diagram, scene, generator, traj, layer, controller, observer,
                                kalman, logs, timeline, q_initial, generation_time, path=p,
                                kinematics=kin,
