@@ -7,8 +7,10 @@ The UR5 with the pen pressed 0.5 mm into the board (about 10 N) is held by Drake
 with do-nothing LeafSystems added that each declare a periodic discrete update, evaluate the
 plant's state input and write a state output port (what each stateful stage of the
 reproduction does at the least), and with as many Drake ``ZeroOrderHold``s (C++) for
-comparison.  Without contact (the pen 1 cm off the board) as a last row.  Best of
-``--repeats`` batches of ``--seconds`` simulated seconds, microseconds per step.
+comparison.  Without contact (the pen 1 cm off the board) as a further row, and the first
+row again with Drake's deprecated TAMSI solver (``--tamsi``; for comparison only, the project
+does not use it).  Best of ``--repeats`` batches of ``--seconds`` simulated seconds,
+microseconds per step.
 """
 from __future__ import annotations
 
@@ -22,12 +24,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
+import conftest  # noqa: E402  (offline Drake cache and hold_arm, as in the tests)
 
 from pydrake.systems.analysis import Simulator  # noqa: E402
-from pydrake.systems.controllers import JointStiffnessController  # noqa: E402
 from pydrake.systems.framework import DiagramBuilder, LeafSystem  # noqa: E402
-from pydrake.systems.primitives import ConstantVectorSource, ZeroOrderHold  # noqa: E402
+from pydrake.systems.primitives import ZeroOrderHold  # noqa: E402
+from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 
 from fmil_drake.kinematics import solve_tip_ik  # noqa: E402
 from fmil_drake.scenario import default_scenario  # noqa: E402
@@ -49,8 +51,10 @@ class DoNothing(LeafSystem):
         xd.set_value(self.state_input.Eval(context)[: self._n])
 
 
-def us_per_step(kind: str, count: int, depth: float, seconds: float, repeats: int) -> float:
+def us_per_step(kind: str, count: int, depth: float, seconds: float, repeats: int,
+                approximation: str = "sap") -> float:
     s = default_scenario()
+    s.simulation.discrete_contact_approximation = approximation
     dt = s.simulation.time_step
     builder = DiagramBuilder()
     scene = add_scene(builder, s)
@@ -58,17 +62,10 @@ def us_per_step(kind: str, count: int, depth: float, seconds: float, repeats: in
     tip = model.GetFrameByName("pen_tip")
     c, n = np.asarray(s.board.center, float), s.board_normal
     q = solve_tip_ik(model, tip, c - depth * n, n, s.robot.q0)
-    kp = np.asarray(s.baseline.kp, float)
-    ctx = model.CreateDefaultContext()
-    model.SetPositions(ctx, q)
-    kd = 1.4 * np.sqrt(kp * np.diag(model.CalcMassMatrix(ctx)))
-    ctrl = builder.AddSystem(JointStiffnessController(model, kp, kd))
-    setpoint = builder.AddSystem(ConstantVectorSource(np.concatenate([q, np.zeros(6)])))
+    conftest.hold_arm(builder, scene, model,
+                      PiecewisePolynomial.ZeroOrderHold([0.0, 1e3], np.column_stack([q, q])),
+                      s.baseline.kp, damping_ratio=0.7)
     state = scene.plant.get_state_output_port(scene.ur5)
-    builder.Connect(state, ctrl.get_input_port_estimated_state())
-    builder.Connect(setpoint.get_output_port(), ctrl.get_input_port_desired_state())
-    builder.Connect(ctrl.get_output_port_actuation(),
-                    scene.plant.get_actuation_input_port(scene.ur5))
     for _ in range(count):
         extra = builder.AddSystem(DoNothing(6, dt) if kind == "python" else ZeroOrderHold(dt, 12))
         builder.Connect(state, extra.get_input_port(0))
@@ -89,6 +86,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=0.5)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--tamsi", action="store_true", help="also time Drake's deprecated TAMSI")
     args = ap.parse_args()
     rows = [("C++ controller only, in contact", "cpp", 0, 5e-4),
             ("+ 1 ZeroOrderHold (C++)", "cpp", 1, 5e-4),
@@ -99,6 +97,9 @@ def main() -> None:
     for label, kind, count, depth in rows:
         us = us_per_step(kind, count, depth, args.seconds, args.repeats)
         print(f"{label:36s} {us:6.0f} us per step ({1e3 / us:4.1f}x real time)")
+    if args.tamsi:
+        us = us_per_step("cpp", 0, 5e-4, args.seconds, args.repeats, "tamsi")
+        print(f"{'same, TAMSI (deprecated)':36s} {us:6.0f} us per step ({1e3 / us:4.1f}x real time)")
 
 
 if __name__ == "__main__":

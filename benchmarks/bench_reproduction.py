@@ -8,7 +8,8 @@ layer's law and the controller's periodic updates and the controller's torque ca
 simulated seconds of drawing, plus the whole step.  Nested calls are counted where they
 happen: the controller's torque includes evaluating its inputs (the layer's C++ ``Adder`` and
 the joint trajectory).  Everything else in the diagram is C++.  See docs/DESIGN.md,
-"Performance", and benchmarks/bench_overhead.py for the floor under these numbers.
+"Performance", and benchmarks/bench_overhead.py for the floor under these numbers.  Last,
+the same callbacks are timed in a tight loop on the paused simulation's context (warm caches).
 """
 from __future__ import annotations
 
@@ -73,6 +74,37 @@ def main() -> None:
     print(f"whole step: {per_step:.0f} us (real-time factor {1e3 / per_step:.2f})")
     for k, v in sorted(acc.items(), key=lambda kv: -kv[1]):
         print(f"  {k:40s} {v / steps * 1e6:6.1f} us per step")
+    tight_loop(rd, root)
+
+
+def tight_loop(rd, root, repeats: int = 3000) -> None:
+    """The same callbacks again and again on the paused simulation's context (warm caches)."""
+    from pydrake.systems.framework import BasicVector
+    law = rd.layer.admittance
+    calls = {
+        "MomentumObserver._update": (rd.observer._update, rd.observer),
+        "NormalOffsetAdmittance._update": (law._update, law),
+        "_RBFNNControllerBase._update": (rd.controller._update, rd.controller),
+    }
+    print("tight loop on the paused context:")
+    for name, (fn, system) in calls.items():
+        ctx = system.GetMyContextFromRoot(root)
+        xd = system.AllocateDiscreteVariables()
+        print(f"  {name:40s} {best_us(lambda: fn(ctx, xd), repeats):6.1f} us per call")
+    ctx = rd.controller.GetMyContextFromRoot(root)
+    out = BasicVector(rd.controller.torque_output.size())
+    print(f"  {'_RBFNNControllerBase._calc_torque':40s} "
+          f"{best_us(lambda: rd.controller._calc_torque(ctx, out), repeats):6.1f} us per call")
+
+
+def best_us(fn, repeats: int, batches: int = 3) -> float:
+    best = float("inf")
+    for _ in range(batches):
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / repeats)
+    return best * 1e6
 
 
 if __name__ == "__main__":

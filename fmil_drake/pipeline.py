@@ -131,16 +131,13 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None) -> Reprodu
     ``progress(t, total)``, if given, is called as the simulation advances; ``meshcat`` (a
     ``pydrake.geometry.Meshcat``) shows the simulation live."""
     from .diagrams.reproduction import build_reproduction_diagram, simulate_reproduction
-    from .scene import make_plant_model
-    from .trajectory import ChainKinematics
 
     rd = build_reproduction_diagram(scenario, skill, meshcat)
     logs = simulate_reproduction(rd, progress)
     t = logs.t
     n = rd.joint_trajectory.num_joints
     q = logs.data["state"][:, :n]
-    model = make_plant_model(scenario)
-    _, tip = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip")).fk(q)
+    _, tip = rd.kinematics.fk(q)
     path = rd.path[rd.timeline.index(t)]
     drawing = drawing_mask(t, rd.timeline.drawing_start, rd.timeline.drawing_end)
     truth = logs.data["truth"]

@@ -44,3 +44,26 @@ from fmil_drake.scenario import default_scenario  # noqa: E402
 def scenario():
     """A fresh copy of the packaged default scenario."""
     return default_scenario()
+
+
+def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
+    """Hold the scene's arm on ``q_traj`` (joint positions over time) with Drake's
+    ``JointStiffnessController`` (C++): ``kd = 2 zeta sqrt(kp M_kk)`` at the trajectory's
+    start.  Used by tests and benchmarks that need the arm moved without the paper's
+    controller.  Returns the controller."""
+    import numpy as np
+    from pydrake.systems.controllers import JointStiffnessController
+    from pydrake.systems.primitives import TrajectorySource
+
+    kp = np.asarray(kp, float)
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, q_traj.value(q_traj.start_time()).ravel())
+    kd = 2.0 * damping_ratio * np.sqrt(kp * np.diag(model.CalcMassMatrix(ctx)))
+    ctrl = builder.AddSystem(JointStiffnessController(model, kp, kd))
+    src = builder.AddSystem(TrajectorySource(q_traj, output_derivative_order=1))
+    state = scene.plant.get_state_output_port(scene.ur5)
+    builder.Connect(state, ctrl.get_input_port_estimated_state())
+    builder.Connect(src.get_output_port(), ctrl.get_input_port_desired_state())
+    builder.Connect(ctrl.get_output_port_actuation(),
+                    scene.plant.get_actuation_input_port(scene.ur5))
+    return ctrl

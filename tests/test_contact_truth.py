@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.controllers import JointStiffnessController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
+from conftest import hold_arm
 from fmil_drake.kinematics import solve_tip_ik
 from fmil_drake.scenario import default_scenario
 from fmil_drake.scene import add_scene, make_plant_model
@@ -34,16 +34,8 @@ def sliding_press():
     knots = np.column_stack([q_up, q_in, q_in, q_slid, q_off])
     q_traj = PiecewisePolynomial.CubicShapePreserving([0.0, 0.3, 0.5, 1.1, 1.4], knots,
                                                       zero_end_point_derivatives=True)
-    kp = np.array(scenario.baseline.kp, float)
-    ctx = model.CreateDefaultContext()
-    model.SetPositions(ctx, q_in)
-    kd = 1.4 * np.sqrt(kp * np.diag(model.CalcMassMatrix(ctx)))
-    ctrl = builder.AddSystem(JointStiffnessController(model, kp, kd))
-    src = builder.AddSystem(TrajectorySource(q_traj, output_derivative_order=1))
+    hold_arm(builder, scene, model, q_traj, scenario.baseline.kp, damping_ratio=0.7)
     state = plant.get_state_output_port(scene.ur5)
-    builder.Connect(state, ctrl.get_input_port_estimated_state())
-    builder.Connect(src.get_output_port(), ctrl.get_input_port_desired_state())
-    builder.Connect(ctrl.get_output_port_actuation(), plant.get_actuation_input_port(scene.ur5))
     truth = builder.AddSystem(PenContactTruth(plant, scene.pen_tip.body().index(),
                                               scene.board_surface.body().index(), n))
     builder.Connect(plant.get_contact_results_output_port(), truth.contact_results_input)

@@ -6,11 +6,11 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.controllers import JointStiffnessController
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
+from conftest import hold_arm
 from fmil_drake.kinematics import solve_tip_ik
 from fmil_drake.scene import add_scene, make_plant_model
 from fmil_drake.systems.momentum_observer import (MomentumObserver, ObserverConfig,
@@ -131,16 +131,8 @@ def held_arm_diagram(scenario, q_traj, tip_force=None, t_on=0.0, observer_model=
     scene = add_scene(builder, scenario)
     plant = scene.plant
     model = make_plant_model(scenario)
-    kp = np.array([800.0, 800.0, 400.0, 60.0, 40.0, 10.0])
-    ctx = model.CreateDefaultContext()
-    model.SetPositions(ctx, q_traj.value(0).ravel())
-    kd = 2.0 * np.sqrt(kp * np.diag(model.CalcMassMatrix(ctx)))
-    ctrl = builder.AddSystem(JointStiffnessController(model, kp, kd))
-    src = builder.AddSystem(TrajectorySource(q_traj, output_derivative_order=1))
+    hold_arm(builder, scene, model, q_traj, [800.0, 800.0, 400.0, 60.0, 40.0, 10.0])
     state = plant.get_state_output_port(scene.ur5)
-    builder.Connect(state, ctrl.get_input_port_estimated_state())
-    builder.Connect(src.get_output_port(), ctrl.get_input_port_desired_state())
-    builder.Connect(ctrl.get_output_port_actuation(), plant.get_actuation_input_port(scene.ur5))
     om = observer_model or model
     obs = builder.AddSystem(MomentumObserver(om, om.GetFrameByName("pen_tip"),
                                              scenario.observer, scenario.simulation.time_step))

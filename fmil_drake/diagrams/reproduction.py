@@ -51,9 +51,9 @@ def check_velocity_gains(model, q: np.ndarray, p2, time_step: float) -> np.ndarr
     ctx = model.CreateDefaultContext()
     model.SetPositions(ctx, q)
     ratio = np.asarray(p2, float) * time_step / np.diag(model.CalcMassMatrix(ctx))
-    if ratio.max() > TESTED_P2_RATIO + 1e-9:
+    if ratio.max() > TESTED_P2_RATIO:
         k = int(ratio.argmax())
-        log.warning("rbfnn.p2[%d] * time_step / M_kk = %.2f, above the tested %.1f (the "
+        log.warning("rbfnn.p2[%d] * time_step / M_kk = %.2f, above the tested %.2f (the "
                     "explicit velocity loop is unstable at 2): scale rbfnn.p2 with the time "
                     "step (benchmarks/500hz_experiment.yaml retunes them for 2 ms)",
                     k, ratio[k], TESTED_P2_RATIO)
@@ -76,11 +76,10 @@ class ReproductionDiagram:
     generation_time_s: float
     #: The drawing on the assumed board surface (T, 3), what the pen should trace.
     path: np.ndarray = field(repr=False, default=None)
-    #: Arm kinematics to the pen tip, the tip's sphere and the real board (centre, normal):
-    #: what the ground truth is computed from after the simulation.
+    #: Arm kinematics to the pen tip and the tip's sphere: with the scene's (real) board, what
+    #: the tip path and the ground truth are computed from after the simulation.
     kinematics: ChainKinematics = field(repr=False, default=None)
     tip_sphere: PenTipSphere = field(repr=False, default=None)
-    real_board: tuple[np.ndarray, np.ndarray] = field(repr=False, default=None)
 
 
 def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -143,8 +142,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
 
     builder = DiagramBuilder()
-    real = real_board_scenario(scenario)
-    scene = add_scene(builder, real)
+    scene = add_scene(builder, real_board_scenario(scenario))
     plant = scene.plant
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("pen_tip")
@@ -211,9 +209,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                kalman, logs, timeline, q_initial, generation_time, path=p,
                                kinematics=kin,
                                tip_sphere=PenTipSphere.from_scene(plant, scene.scene_graph,
-                                                                  scene.pen_tip),
-                               real_board=(np.asarray(real.board.center, float),
-                                           real.board_normal))
+                                                                  scene.pen_tip))
 
 
 @dataclass
@@ -252,5 +248,6 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     n = len(rd.q_initial)
     data["truth"] = pen_contact_truth_from_log(rd.kinematics, data["state"][:, :n],
                                                data["contact_forces"], rd.tip_sphere,
-                                               *rd.real_board)
+                                               rd.scene.X_W_board.translation(),
+                                               rd.scene.board_normal)
     return ReproductionLogs(t=t, data=data, weights_t=wt, wall_time_s=wall, sim_time_s=t_end)

@@ -1,0 +1,59 @@
+"""Whole-step cost of the reproduction while drawing, for comparing two versions side by side.
+
+    .venv/bin/python benchmarks/bench_step.py [--source DIR] [--seconds 3]
+
+Loads ``fmil_drake`` from ``--source`` (a checkout of this repository; default: this one), the
+skill of ``make demo`` (``runs/demo/skill.npz``), builds the default scenario's reproduction
+diagram and simulates from the start to ``--seconds`` into the drawing; prints the
+microseconds per 1 ms step over those drawing seconds.  To compare with an earlier commit:
+
+    git worktree add /tmp/fmil-old 6fab6f7
+    for i in 1 2 3; do for src in /tmp/fmil-old .; do
+        .venv/bin/python benchmarks/bench_step.py --source $src; done; done
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--source", default=str(ROOT))
+    ap.add_argument("--seconds", type=float, default=3.0)
+    args = ap.parse_args()
+    source = Path(args.source).resolve()
+    sys.path.insert(0, str(source))
+    sys.path.insert(0, str(ROOT / "tests"))
+    os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+    import conftest  # noqa: F401  (offline Drake cache, as in the tests)
+    import fmil_drake
+    if not Path(fmil_drake.__file__).resolve().is_relative_to(source):
+        raise SystemExit(f"fmil_drake came from {fmil_drake.__file__}, not {source}")
+    from pydrake.systems.analysis import Simulator
+
+    from fmil_drake.diagrams.reproduction import build_reproduction_diagram
+    from fmil_drake.learning.skill import ForceMotionSkill
+    from fmil_drake.scenario import default_scenario
+
+    s = default_scenario()
+    rd = build_reproduction_diagram(s, ForceMotionSkill.load(ROOT / "runs" / "demo" / "skill.npz"))
+    sim = Simulator(rd.diagram)
+    root = sim.get_mutable_context()
+    rd.scene.plant.SetPositions(rd.scene.plant.GetMyMutableContextFromRoot(root), rd.scene.ur5,
+                                rd.q_initial)
+    sim.Initialize()
+    sim.AdvanceTo(rd.timeline.drawing_start)
+    start = time.perf_counter()
+    sim.AdvanceTo(rd.timeline.drawing_start + args.seconds)
+    us = (time.perf_counter() - start) / (args.seconds / s.simulation.time_step) * 1e6
+    print(f"{source.name}: {us:.0f} us per step while drawing ({1e3 / us:.2f}x real time)")
+
+
+if __name__ == "__main__":
+    main()
