@@ -80,6 +80,8 @@ def main() -> None:
 def tight_loop(rd, root, repeats: int = 3000) -> None:
     """The same callbacks again and again on the paused simulation's context (warm caches)."""
     from pydrake.systems.framework import BasicVector
+
+    from bench_systems import best_us       # (this folder is on the path of its scripts)
     law = rd.layer.admittance
     calls = {
         "MomentumObserver._update": (rd.observer._update, rd.observer),
@@ -95,16 +97,6 @@ def tight_loop(rd, root, repeats: int = 3000) -> None:
     out = BasicVector(rd.controller.torque_output.size())
     print(f"  {'_RBFNNControllerBase._calc_torque':40s} "
           f"{best_us(lambda: rd.controller._calc_torque(ctx, out), repeats):6.1f} us per call")
-
-
-def best_us(fn, repeats: int, batches: int = 3) -> float:
-    best = float("inf")
-    for _ in range(batches):
-        t0 = time.perf_counter()
-        for _ in range(repeats):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / repeats)
-    return best * 1e6
 
 
 if __name__ == "__main__":
