@@ -76,7 +76,12 @@ class Demonstration:
 
 
 def validate(d: Demonstration, source: str = "demonstration") -> None:
-    """Raise :class:`InputError` naming the field for NaN, wrong shapes, bad time, too short."""
+    """Raise :class:`InputError` naming the field for non-numeric data, NaN, wrong shapes, bad
+    time, too short."""
+    for name in ("t", "board_center", "board_normal", *_PER_SAMPLE):
+        a = np.asarray(getattr(d, name))
+        if a.dtype.kind not in "biuf":
+            raise InputError(f"{source}: field {name!r} must hold numbers, got {a.dtype} data")
     t = np.asarray(d.t)
     if t.ndim != 1:
         raise InputError(f"{source}: field 't' must be 1-D, got shape {t.shape}")
@@ -109,6 +114,7 @@ def save_demonstration(d: Demonstration, path: str | Path) -> Path:
     arrays = {f.name: np.asarray(getattr(d, f.name)) for f in fields(d)}
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
     try:
+        _ordinary_permissions(fd)
         with os.fdopen(fd, "wb") as fh:
             np.savez_compressed(fh, format_version=np.int64(FORMAT_VERSION), **arrays)
         os.replace(tmp, path)
@@ -118,29 +124,65 @@ def save_demonstration(d: Demonstration, path: str | Path) -> Path:
     return path
 
 
+#: How a zip archive (an ``.npz``) starts: a local file header, or the end record of an empty one.
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+
+
 def load_demonstration(path: str | Path) -> Demonstration:
-    """Read and validate a demonstration file; :class:`InputError` names what is wrong."""
+    """Read and validate a demonstration file written by :func:`save_demonstration`.
+
+    Accepted: an ``.npz`` archive of NumPy arrays (no pickled objects) with every field of the
+    format above and ``format_version`` 1.  Any problem is an :class:`InputError` whose message
+    starts with ``path``: a missing or unreadable file, a file that is not an ``.npz`` (zip)
+    archive, a damaged archive, a missing or malformed field, or contents that fail
+    :func:`validate`.
+    """
     path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            magic = fh.read(4)
+    except FileNotFoundError:
+        raise InputError(f"{path}: demonstration file not found") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a folder, not a demonstration file") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read demonstration file ({e.strerror})") from None
+    if magic not in _ZIP_MAGIC:
+        raise InputError(f"{path}: not an .npz file (a demonstration is written by "
+                         "`fmil-drake demonstrate`)")
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise InputError(f"{path}: demonstration file not found") from None
-    except Exception as e:  # zipfile / format errors
+    except Exception as e:  # zipfile / zlib / .npy format errors, pickled object arrays
         raise InputError(f"{path}: not a readable .npz demonstration file ({e})") from None
+    for name, value in data.items():
+        if not isinstance(value, np.ndarray):       # a zip member that is not a .npy array
+            raise InputError(f"{path}: field {name!r} is not a NumPy array")
     version = data.pop("format_version", None)
     if version is None:
         raise InputError(f"{path}: not a demonstration file (no format_version field)")
-    if version.shape != () or int(version) != FORMAT_VERSION:
-        raise InputError(f"{path}: unsupported demonstration format version {version.tolist()} "
+    if version.shape != () or version.dtype.kind not in "iu" or int(version) != FORMAT_VERSION:
+        raise InputError(f"{path}: unsupported demonstration format version {version.tolist()!r} "
                          f"(this fmil-drake reads version {FORMAT_VERSION})")
     names = [f.name for f in fields(Demonstration)]
     missing = [n for n in names if n not in data]
     if missing:
         raise InputError(f"{path}: missing field {missing[0]!r}")
+    if data["shape"].shape != () or data["shape"].dtype.kind != "U":
+        raise InputError(f"{path}: field 'shape' must be one string")
+    if data["recording"].shape != () or data["recording"].dtype.kind not in "iu":
+        raise InputError(f"{path}: field 'recording' must be one integer")
     data["shape"] = str(data["shape"])
     data["recording"] = int(data["recording"])
     try:
         return Demonstration(**{n: data[n] for n in names})
     except InputError as e:
         raise InputError(str(e).replace("demonstration:", f"{path}:", 1)) from None
+
+
+def _ordinary_permissions(fd: int) -> None:
+    """mkstemp creates 0600 files; give the written file the permissions of an ordinary one
+    (0666 less the umask)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)

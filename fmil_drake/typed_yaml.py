@@ -5,16 +5,111 @@ nor, for a non-numeric value, the key.  Users edit scenario files by hand, so th
 walks the dataclass schema itself and reports e.g. ``board.center[1]: expected a number, got
 'abc'`` or ``board: unknown key 'centre' (known: center, normal, drawing_width_m)``.
 Supported field types: dataclasses, float, int, bool, str, list[T], and ``T | None``.
+
+:func:`load_yaml` parses the text with :class:`StrictLoader`: PyYAML's safe loader, but numbers
+in exponent form without a dot (``6e-2``, ``1E3``) are floats as in YAML 1.2, and a key given
+twice in one mapping is an error rather than silently the last value.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 from typing import Any
 
+import yaml
+
 from .errors import InputError
+
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+#: Plain scalars read as floats: PyYAML's YAML 1.1 forms (``1.5``, ``1.``, ``.5``, ``1.5e+3``,
+#: ``1:30.5``, ``.inf``, ``.nan``) plus YAML 1.2's optional exponent sign, exponents without
+#: a dot (``6e-2``, ``1E3``) and a sign before a leading dot (``-.5``).  A plain integer
+#: (``3``) is never matched, so it stays an int.
+_FLOAT = re.compile(r"""^(?:
+     [-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
+    |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+    |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
+    |[-+]?\.(?:inf|Inf|INF)
+    |\.(?:nan|NaN|NAN)
+    )$""", re.X)
+
+
+class StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` with YAML 1.2-style floats (see ``_FLOAT``).
+
+    Everything else (bools such as ``yes``, nulls, ints, timestamps) resolves as in the safe
+    loader.  Use it through :func:`load_yaml`, which also rejects duplicate keys.
+    """
+
+
+StrictLoader.yaml_implicit_resolvers = {
+    first: [(tag, regexp) for tag, regexp in resolvers if tag != _FLOAT_TAG]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+StrictLoader.add_implicit_resolver(_FLOAT_TAG, _FLOAT, list("-+0123456789."))
+
+
+def load_yaml(text: str) -> Any:
+    """Parse one YAML document with :class:`StrictLoader`; ``None`` for an empty document.
+
+    Raises :class:`InputError` (without a file name: the caller adds it) for malformed YAML,
+    ``not valid YAML at line 3: <problem>``, and for a key repeated in a mapping at any depth,
+    ``line 5: duplicate key 'center' in board (first at line 3)``.
+    """
+    loader = None
+    try:
+        loader = StrictLoader(text)            # checks the characters already
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        _check_duplicate_keys(node, "", set())
+        return loader.construct_document(node)
+    except yaml.reader.ReaderError as e:
+        line = text.count("\n", 0, e.position) + 1
+        raise InputError(f"not valid YAML at line {line}: unacceptable character "
+                         f"#x{e.character:04x}") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(e, "problem", None)
+        raise InputError(f"not valid YAML{at}" + (f": {problem}" if problem else "")) \
+            from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+
+
+def _check_duplicate_keys(node: yaml.Node, where: str, seen: set[int]) -> None:
+    """Raise :class:`InputError` for a scalar key given twice in one mapping under ``node``.
+
+    ``where`` is the field path of ``node`` (``board``, ``obstacles[1]``; ``""`` at the top).
+    Keys are compared by resolved tag and text, so ``center`` and ``"center"`` are the same
+    key.  The keys a merge (``<<: *base``) brings in may be overridden, as YAML intends.
+    """
+    if id(node) in seen:           # an alias: already checked (and recursion stops here)
+        return
+    seen.add(id(node))
+    if isinstance(node, yaml.MappingNode):
+        first: dict[tuple[str, str], yaml.Node] = {}
+        for key, value in node.value:
+            sub = where
+            if isinstance(key, yaml.ScalarNode) and key.tag != _MERGE_TAG:
+                earlier = first.setdefault((key.tag, key.value), key)
+                if earlier is not key:
+                    parent = f"in {where}" if where else "at the top level"
+                    raise InputError(f"line {key.start_mark.line + 1}: duplicate key "
+                                     f"{key.value!r} {parent} (first at line "
+                                     f"{earlier.start_mark.line + 1})")
+                sub = f"{where}.{key.value}" if where else key.value
+            _check_duplicate_keys(value, sub, seen)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            _check_duplicate_keys(item, f"{where}[{i}]", seen)
 
 
 def _type_name(tp: Any) -> str:
@@ -64,7 +159,8 @@ def from_dict(cls: type, data: Any, where: str = "", base: Any = None) -> Any:
     Missing keys take their value from ``base`` (an instance of ``cls``) when given, else the
     class defaults.  A nested dataclass field whose parent declares a default factory starts
     from that factory's value, so ``skill: {n_basis: 100}`` keeps the scenario's other skill
-    defaults rather than the bare class's.
+    defaults rather than the bare class's.  An empty section (``skill:``, i.e. null) is the
+    same as ``{}``.
     """
     label = where or "top level"
     if data is None:
@@ -81,7 +177,7 @@ def from_dict(cls: type, data: Any, where: str = "", base: Any = None) -> Any:
         sub = f"{where}.{name}" if where else name
         if name in data:
             tp = hints[name]
-            if dataclasses.is_dataclass(tp) and data[name] is not None:
+            if dataclasses.is_dataclass(tp):
                 default = (getattr(base, name) if base is not None else
                            f.default_factory() if f.default_factory is not dataclasses.MISSING
                            else None)

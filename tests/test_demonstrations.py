@@ -1,5 +1,6 @@
 """Demonstration files: exact round trip, and clear errors for bad files."""
 import dataclasses
+import re
 
 import numpy as np
 import pytest
@@ -70,7 +71,57 @@ def test_wrong_version_missing_field_garbage_and_missing_file(tmp_path):
     with pytest.raises(InputError, match="missing field 'tip_axis'"):
         load_demonstration(tmp_path / "missing.npz")
     (tmp_path / "junk.npz").write_bytes(b"not a zip file")
-    with pytest.raises(InputError, match="not a readable"):
+    with pytest.raises(InputError, match="not an .npz file"):
         load_demonstration(tmp_path / "junk.npz")
     with pytest.raises(InputError, match="not found"):
         load_demonstration(tmp_path / "nope.npz")
+
+
+def test_text_file_renamed_npz_names_the_file(tmp_path):
+    path = tmp_path / "notes.npz"
+    path.write_text("q: [1, 2, 3]\n")
+    with pytest.raises(InputError) as e:
+        load_demonstration(path)
+    assert str(e.value) == (f"{path}: not an .npz file (a demonstration is written by "
+                            "`fmil-drake demonstrate`)")
+    assert "pickle" not in str(e.value)
+
+
+def test_npy_file_is_not_an_npz(tmp_path):
+    path = tmp_path / "array.npz"
+    with open(path, "wb") as fh:
+        np.save(fh, np.zeros(3))
+    with pytest.raises(InputError, match=f"^{re.escape(str(path))}: not an .npz file"):
+        load_demonstration(path)
+
+
+def test_damaged_archive_names_the_file(tmp_path):
+    good = save_demonstration(Demonstration(**fake()), tmp_path / "good.npz")
+    path = tmp_path / "truncated.npz"
+    path.write_bytes(good.read_bytes()[:300])
+    with pytest.raises(InputError,
+                       match=f"^{re.escape(str(path))}: not a readable .npz demonstration file"):
+        load_demonstration(path)
+
+
+def test_folder_is_not_a_demonstration(tmp_path):
+    path = tmp_path / "dir.npz"
+    path.mkdir()
+    with pytest.raises(InputError, match=f"^{re.escape(str(path))}: is a folder"):
+        load_demonstration(path)
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"q": np.full((200, 6), "x")}, "field 'q' must hold numbers"),
+    ({"recording": np.arange(3)}, "field 'recording' must be one integer"),
+    ({"shape": np.array(["a", "b"])}, "field 'shape' must be one string"),
+    ({"format_version": np.array("one")}, "unsupported demonstration format version 'one'"),
+])
+def test_malformed_fields_name_the_file_and_field(tmp_path, over, message):
+    arrays = {"format_version": np.int64(1)} | {k: np.asarray(v) for k, v in fake().items()}
+    arrays.update(over)
+    path = tmp_path / "bad.npz"
+    np.savez(path, **arrays)
+    with pytest.raises(InputError) as e:
+        load_demonstration(path)
+    assert str(e.value).startswith(f"{path}: ") and message in str(e.value)

@@ -1,11 +1,19 @@
 """Scenario loading: clear errors naming the field; the command line exits 2 on bad input."""
+import copy
+import dataclasses
+import datetime
+import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+import yaml
 
 from fmil_drake.errors import InputError
-from fmil_drake.scenario import default_scenario, load_scenario
+from fmil_drake.scenario import (EMPTY_SCENARIO, Scenario, default_scenario, load_scenario,
+                                 scenario_from_dict, scenario_label)
+from fmil_drake.typed_yaml import load_yaml, to_dict
 
 
 def write(tmp_path, text):
@@ -60,7 +68,8 @@ def test_missing_file(tmp_path):
         load_scenario(tmp_path / "nope.yaml")
 
 
-@pytest.mark.parametrize("text", ["board: {centre: [1, 2, 3]}", "force: {goal_N: ten}"])
+@pytest.mark.parametrize("text", ["board: {centre: [1, 2, 3]}", "force: {goal_N: ten}", "",
+                                  "seed: 0\nseed: 1\n"])
 def test_cli_run_bad_file_exits_2_with_one_line(tmp_path, text):
     path = write(tmp_path, text)
     r = subprocess.run([sys.executable, "-m", "fmil_drake", "run", str(path), "--out",
@@ -95,3 +104,199 @@ def test_packaged_scenario_by_name(tmp_path, monkeypatch):
     assert asdict(load_scenario("default")) == asdict(default_scenario())
     with pytest.raises(InputError, match=r"not found \(packaged scenarios: .*default"):
         load_scenario("no_such_scenario")
+
+
+# --- the file itself: encoding, YAML syntax, empty, top level ------------------------------
+
+def error_of(path):
+    """The message of the InputError ``load_scenario(path)`` raises; it starts with the file."""
+    with pytest.raises(InputError) as e:
+        load_scenario(path)
+    message = str(e.value)
+    assert message.startswith(f"{path}: "), message
+    assert "\n" not in message
+    return message
+
+
+def test_non_utf8_file_names_the_file_and_byte(tmp_path):
+    path = tmp_path / "latin1.yaml"
+    path.write_bytes("seed: 0\nforce: {goal_N: 10}  # 10 N \u00b1 1\n".encode("latin-1"))
+    assert error_of(path) == f"{path}: not a UTF-8 text file (byte 36, line 2)"
+
+
+def test_utf8_byte_order_mark_is_accepted(tmp_path):
+    path = tmp_path / "bom.yaml"
+    path.write_bytes(b"\xef\xbb\xbfseed: 4\n")
+    assert load_scenario(path).seed == 4
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("", EMPTY_SCENARIO),
+    ("# only a comment\n\n   # another\n", EMPTY_SCENARIO),
+    ("---\n", EMPTY_SCENARIO),
+    ("{}\n", EMPTY_SCENARIO),
+    ("- seed: 0\n- force: {goal_N: 3}\n",
+     "top level: expected a mapping of scenario fields (`name: value` lines), "
+     "got a list of 2 items"),
+    ("GShape\n", "top level: expected a mapping of scenario fields (`name: value` lines), "
+                 "got 'GShape'"),
+    ("42\n", "top level: expected a mapping of scenario fields"),
+    ("seed: 0\n---\nseed: 1\n", "not valid YAML at line 2: "),
+    ("seed: \x01\n", "not valid YAML at line 1: unacceptable character #x0001"),
+])
+def test_empty_or_non_mapping_file(tmp_path, text, expected):
+    path = write(tmp_path, text)
+    assert expected in error_of(path)
+
+
+def test_empty_file_message_points_at_the_packaged_default(tmp_path):
+    assert error_of(write(tmp_path, "")) == (
+        f"{tmp_path / 's.yaml'}: the scenario file is empty (give at least one field; "
+        "`fmil-drake run default` runs the packaged default scenario)")
+
+
+def test_empty_section_keeps_the_scenario_defaults(tmp_path):
+    """``skill:`` with nothing under it (YAML null) is the same as ``skill: {}``."""
+    s = load_scenario(write(tmp_path, "skill:\nboard:\n"))
+    assert s.skill.spatial_scaling == "uniform"
+    assert s.board.center == [0.45, 0.10, 0.45]
+
+
+# --- numbers -------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("text, value", [
+    ("6e-2", 0.06), ("1E3", 1000.0), (".5", 0.5), ("-1e-3", -0.001), ("-.5", -0.5),
+    ("+2.5e+1", 25.0), ("1.5e3", 1500.0), ("1.", 1.0), ("1_000.5", 1000.5), ("10", 10.0),
+])
+def test_yaml_1_2_floats_are_numbers(tmp_path, text, value):
+    s = load_scenario(write(tmp_path, f"reproduction: {{board_offset_m: {text}}}\n"))
+    assert s.reproduction.board_offset_m == value
+    assert isinstance(s.reproduction.board_offset_m, float)
+
+
+def test_float_resolver_leaves_other_scalars_alone():
+    data = load_yaml("a: 3\nb: 0x10\nc: 2001-12-14\nd: 1.2.3\ne: e3\nf: 1e\ng: '6e-2'\n"
+                     "h: .inf\ni: yes\n")
+    assert data["a"] == 3 and isinstance(data["a"], int)
+    assert data["b"] == 16
+    assert isinstance(data["c"], datetime.date)
+    assert data["d"] == "1.2.3" and data["e"] == "e3" and data["f"] == "1e"
+    assert data["g"] == "6e-2"                                # quoted: a string
+    assert data["h"] == math.inf and data["i"] is True
+
+
+def test_the_plain_safe_loader_is_unchanged():
+    assert yaml.safe_load("x: 6e-2") == {"x": "6e-2"}
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("force: {goal_N: yes}", "force.goal_N: expected a number, got True"),
+    ("force: {goal_N: true}", "force.goal_N: expected a number, got True"),
+    ("force: {goal_N: '10'}", "force.goal_N: expected a number, got '10'"),
+    ("force: {goal_N: \"6e-2\"}", "force.goal_N: expected a number, got '6e-2'"),
+    ("demonstration: {n_demos: 1e0}", "demonstration.n_demos: expected an integer, got 1.0"),
+    ("force: {goal_N: .inf}", "force.goal_N: expected a finite number, got inf"),
+])
+def test_bools_and_strings_are_not_numbers(tmp_path, text, expected):
+    path = write(tmp_path, text)
+    assert error_of(path) == f"{path}: {expected}"
+
+
+# --- duplicate keys ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("text, expected", [
+    ("board:\n  center: [0.45, 0.1, 0.45]\n  center: [0.5, 0.1, 0.45]\n",
+     "line 3: duplicate key 'center' in board (first at line 2)"),
+    ("seed: 0\nforce: {goal_N: 3}\nseed: 1\n",
+     "line 3: duplicate key 'seed' at the top level (first at line 1)"),
+    ("obstacles:\n  - {center: [0.4, 0.2, 0.5], radius: 0.05}\n"
+     "  - {center: [0.4, 0.2, 0.3], radius: 0.05, radius: 0.1}\n",
+     "line 3: duplicate key 'radius' in obstacles[1] (first at line 3)"),
+    ("skill:\n  avoidance: {max_nodes: 20, 'max_nodes': 30}\n",
+     "line 2: duplicate key 'max_nodes' in skill.avoidance (first at line 2)"),
+])
+def test_duplicate_keys_are_rejected(tmp_path, text, expected):
+    path = write(tmp_path, text)
+    assert error_of(path) == f"{path}: {expected}"
+
+
+def test_merge_keys_may_be_overridden():
+    data = load_yaml("base: &b {radius: 0.05, center: [0, 0, 0]}\n"
+                     "ob: {<<: *b, radius: 0.1}\nsame: *b\n")
+    assert data["ob"] == {"radius": 0.1, "center": [0, 0, 0]}
+
+
+# --- a recorded demonstration file as demonstration.shape ----------------------------------
+
+def test_relative_npz_shape_resolves_from_the_scenario_folder(tmp_path, monkeypatch):
+    folder = tmp_path / "scenarios"
+    (folder / "demos").mkdir(parents=True)
+    (folder / "demos" / "d.npz").write_bytes(b"")
+    scenario = folder / "s.yaml"
+    scenario.write_text("demonstration: {shape: demos/d.npz}\n")
+    monkeypatch.chdir(tmp_path)                         # not the scenario's folder
+    s = load_scenario("scenarios/s.yaml")
+    assert s.demonstration.shape == str((folder / "demos" / "d.npz").resolve())
+    assert Path(s.demonstration.shape).is_absolute()
+
+
+def test_absolute_npz_shape_and_n_demos_1_are_accepted(tmp_path):
+    demo = tmp_path / "d.npz"
+    demo.write_bytes(b"")
+    s = load_scenario(write(tmp_path, f"demonstration: {{shape: '{demo}', n_demos: 1}}\n"))
+    assert s.demonstration.shape == str(demo)
+
+
+def test_missing_npz_shape_names_scenario_field_and_resolved_path(tmp_path, monkeypatch):
+    (tmp_path / "sub").mkdir()
+    path = tmp_path / "sub" / "s.yaml"
+    path.write_text("demonstration: {shape: ../demos/nope.npz}\n")
+    monkeypatch.chdir(tmp_path / "sub")
+    assert error_of(Path("s.yaml")) == (
+        "s.yaml: demonstration.shape: demonstration file not found: "
+        f"{(tmp_path / 'demos' / 'nope.npz').resolve()}")
+
+
+@pytest.mark.parametrize("n_demos", [3, 9])
+def test_n_demos_with_npz_shape_is_rejected(tmp_path, n_demos):
+    (tmp_path / "d.npz").write_bytes(b"")
+    path = write(tmp_path, f"demonstration: {{shape: d.npz, n_demos: {n_demos}}}\n")
+    assert error_of(path) == (
+        f"{path}: demonstration.n_demos: a recorded demonstration file holds one "
+        "demonstration; remove n_demos (or set it to 1)")
+
+
+def test_scenario_from_dict_npz_shape_is_relative_to_the_working_directory(tmp_path,
+                                                                           monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(InputError, match="demonstration.shape: demonstration file not found"):
+        scenario_from_dict({"demonstration": {"shape": "d.npz"}})
+    (tmp_path / "d.npz").write_bytes(b"")
+    assert scenario_from_dict({"demonstration": {"shape": "d.npz"}}).demonstration.shape == \
+        "d.npz"
+    with pytest.raises(InputError, match="^demonstration.n_demos: a recorded demonstration"):
+        scenario_from_dict({"demonstration": {"shape": "d.npz", "n_demos": 2}})
+
+
+# --- where a scenario came from ------------------------------------------------------------
+
+def test_source_file_is_recorded_but_not_a_field(tmp_path):
+    path = write(tmp_path, "seed: 3\n")
+    s = load_scenario(path)
+    assert s.source_file == path and scenario_label(s) == str(path)
+    assert "source_file" not in to_dict(s)
+    assert "source_file" not in {f.name for f in dataclasses.fields(s)}
+    assert copy.deepcopy(s).source_file == path
+    assert scenario_label(copy.deepcopy(s)) == str(path)
+
+
+def test_packaged_scenario_records_its_file(scenario):
+    assert scenario.source_file.name == "default.yaml" and scenario.source_file.is_file()
+
+
+def test_scenarios_not_from_a_file_have_no_source(tmp_path):
+    assert not hasattr(scenario_from_dict({"seed": 1}), "source_file")
+    assert not hasattr(Scenario(), "source_file")
+    assert scenario_label(Scenario()) == scenario_label(scenario_from_dict({})) == "scenario"
+    path = write(tmp_path, "source_file: x.yaml\n")
+    assert "top level: unknown key 'source_file'" in error_of(path)
