@@ -24,19 +24,26 @@ def drawing_mask(t: np.ndarray, start: float, end: float) -> np.ndarray:
     return (t >= start - 1e-9) & (t <= end + 1e-9)
 
 
-def trajectory_similarity(generated: np.ndarray, demos: list[Demonstration]) -> float:
-    """Paper Table 1: mean distance (m) of the generated tip path to the demonstrated one.
+def _resampled_tip_path(d: Demonstration, T: int) -> np.ndarray:
+    """The demonstration's tip path (T, 3) at ``T`` samples evenly spaced in normalized time."""
+    s = np.linspace(0.0, 1.0, T)
+    x = (d.t - d.t[0]) / (d.t[-1] - d.t[0])
+    return np.column_stack([np.interp(s, x, d.tip_position[:, j]) for j in range(3)])
 
-    The demonstrated path is the mean of the demonstrations' tip paths, each resampled to the
-    generated path's number of samples in normalized time.
+
+def trajectory_similarity(generated: np.ndarray, demos: list[Demonstration]) -> float:
+    """Paper Table 1: the average distance (m) of the generated tip path to the demonstrations.
+
+    Each demonstration's tip path is resampled to the generated path's number of samples in
+    normalized time; the generated path's mean pointwise distance to that one demonstration is
+    computed, and these per-demonstration distances are averaged over the demonstrations.  (It
+    is not the distance to the averaged demonstration, which would hide the spread between
+    demonstrations; for a single demonstration the two coincide.)
     """
     T = len(generated)
-    s = np.linspace(0.0, 1.0, T)
-    paths = []
-    for d in demos:
-        x = (d.t - d.t[0]) / (d.t[-1] - d.t[0])
-        paths.append(np.column_stack([np.interp(s, x, d.tip_position[:, j]) for j in range(3)]))
-    return float(np.linalg.norm(generated - np.mean(paths, axis=0), axis=1).mean())
+    per_demo = [np.linalg.norm(generated - _resampled_tip_path(d, T), axis=1).mean()
+                for d in demos]
+    return float(np.mean(per_demo))
 
 
 def reproduction_metrics(t: np.ndarray, drawing: np.ndarray, q: np.ndarray,

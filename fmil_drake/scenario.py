@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from .errors import InputError
 from .paths import scenarios_dir
+from .scene_checks import ChecksConfig
 from .systems.force_kalman_filter import KalmanConfig
 from .systems.force_layer import ForceLayerConfig
 from .systems.momentum_observer import ObserverConfig
@@ -25,7 +25,7 @@ from .systems.rbfnn_controller import RBFNNConfig
 from .systems.teacher import TeacherConfig
 from .learning import SkillConfig
 from .teaching import ForceProfileConfig
-from .typed_yaml import from_dict
+from .typed_yaml import from_dict, load_yaml
 
 #: The paper's start configuration q(0) (Sec. 5.1), as printed.  Its joint sign convention and
 #: base placement are not published; in Universal Robots' DH convention (ours) no sign/offset
@@ -159,6 +159,8 @@ class Scenario:
     reproduction: ReproductionConfig = field(default_factory=ReproductionConfig)
     force_layer: ForceLayerConfig = field(default_factory=ForceLayerConfig)
     rbfnn: RBFNNConfig = field(default_factory=RBFNNConfig)
+    #: The limits every run is held to: scene checks before simulating, the verdict after.
+    checks: ChecksConfig = field(default_factory=ChecksConfig)
 
     @property
     def board_normal(self) -> np.ndarray:
@@ -221,21 +223,39 @@ def validate(s: Scenario) -> Scenario:
     return s
 
 
+#: The message for a scenario file without fields (``fmil-drake run`` would otherwise run the
+#: bare dataclass defaults, which are not the packaged default scenario: no obstacles).
+EMPTY_SCENARIO = ("the scenario file is empty (give at least one field; `fmil-drake run default` "
+                  "runs the packaged default scenario)")
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Load and validate a scenario YAML file.
 
     ``path`` may also name a packaged scenario (e.g. ``default``: the files in
     ``fmil_drake/scenarios/``) when no such file exists.
 
-    Raises :class:`~fmil_drake.errors.InputError` naming the file and the field at fault for a
-    missing file, malformed YAML, an unknown key, a value of the wrong type or out of range.
+    Accepted: UTF-8 text holding one YAML mapping with at least one field (see the dataclasses
+    above); fields left out take their defaults.  Numbers may be written as YAML 1.2 floats
+    (``6e-2``, ``1E3``, ``.5``); a bool or a quoted string is not a number.  A
+    ``demonstration.shape`` ending in ``.npz`` is a recorded demonstration file: a relative
+    path is read from the scenario file's folder (and stored as an absolute path), the file
+    must exist, and ``demonstration.n_demos`` may only be left out or set to 1.
+
+    The scenario returned has a plain attribute ``source_file``: the file read (not a field:
+    :func:`~fmil_drake.typed_yaml.to_dict` leaves it out); see :func:`scenario_label`.
+
+    Raises :class:`~fmil_drake.errors.InputError`, its message starting with the file path and
+    naming the field at fault, for a missing or unreadable file, text that is not UTF-8,
+    malformed YAML, a duplicate key, an empty file, a top level that is not a mapping, an
+    unknown key, a value of the wrong type or out of range, or a missing demonstration file.
     """
     path = Path(path)
     packaged = scenarios_dir() / f"{path.name}.yaml"
     if not path.exists() and path.parent == Path(".") and not path.suffix and packaged.is_file():
         path = packaged
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except FileNotFoundError:
         names = ", ".join(sorted(p.stem for p in scenarios_dir().glob("*.yaml")))
         raise InputError(f"{path}: scenario file not found (packaged scenarios: {names})") \
@@ -243,15 +263,68 @@ def load_scenario(path: str | Path) -> Scenario:
     except OSError as e:
         raise InputError(f"{path}: cannot read scenario file ({e.strerror})") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise InputError(f"{path}: not valid YAML{at}") from None
-    try:
-        return validate(from_dict(Scenario, data))
+        scenario = _parse_scenario_file(raw, path.parent)
     except InputError as e:
         raise InputError(f"{path}: {e}") from None
+    scenario.source_file = path
+    return scenario
+
+
+def _parse_scenario_file(raw: bytes, folder: Path) -> Scenario:
+    """The scenario in file contents ``raw``; relative demonstration files are read from
+    ``folder``.  Error messages name the field but not the file (the caller adds it)."""
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = raw.count(b"\n", 0, e.start) + 1
+        raise InputError(f"not a UTF-8 text file (byte {e.start}, line {line})") from None
+    data = load_yaml(text)
+    if data is None or data == {}:
+        raise InputError(EMPTY_SCENARIO)
+    if not isinstance(data, dict):
+        raise InputError("top level: expected a mapping of scenario fields (`name: value` "
+                         f"lines), got {_describe(data)}")
+    scenario = from_dict(Scenario, data)
+    _check_recorded_demonstration(scenario, data, folder)
+    return validate(scenario)
+
+
+def _describe(value: object) -> str:
+    """A short description of a YAML value for an error message."""
+    if isinstance(value, list):
+        return f"a list of {len(value)} items"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _check_recorded_demonstration(s: Scenario, data: dict, folder: Path | None) -> None:
+    """For a ``demonstration.shape`` ending in ``.npz`` (a recorded demonstration file):
+    reject an explicit ``n_demos`` other than 1 (``data`` is the scenario's plain data), make a
+    relative path absolute from ``folder`` (``None``: leave it relative to the working
+    directory) and check that the file exists."""
+    shape = s.demonstration.shape
+    if not shape.endswith(".npz"):
+        return
+    section = data.get("demonstration") or {}
+    if section.get("n_demos", 1) != 1:
+        raise InputError("demonstration.n_demos: a recorded demonstration file holds one "
+                         "demonstration; remove n_demos (or set it to 1)")
+    file = Path(shape)
+    if folder is not None and not file.is_absolute():
+        file = (folder / file).resolve()
+        s.demonstration.shape = str(file)
+    if not file.is_file():
+        problem = "is a folder, not a file" if file.exists() else "not found"
+        raise InputError(f"demonstration.shape: demonstration file {problem}: "
+                         f"{file.absolute()}")
+
+
+def scenario_label(s: Scenario) -> str:
+    """How error messages name scenario ``s``: the file :func:`load_scenario` read it from
+    (its ``source_file`` attribute), else ``"scenario"`` (built by :func:`scenario_from_dict`
+    or directly from the dataclasses)."""
+    source = getattr(s, "source_file", None)
+    return "scenario" if source is None else str(source)
 
 
 def default_scenario() -> Scenario:
@@ -260,5 +333,12 @@ def default_scenario() -> Scenario:
 
 
 def scenario_from_dict(data: dict) -> Scenario:
-    """Build and validate a scenario from plain data (notebooks, tests)."""
-    return validate(from_dict(Scenario, data))
+    """Build and validate a scenario from plain data (notebooks, tests).
+
+    Checked as :func:`load_scenario` checks a file's contents, except that an empty mapping
+    gives the dataclass defaults and a relative ``.npz`` demonstration path stays relative to
+    the working directory.  The scenario has no ``source_file`` attribute.
+    """
+    scenario = from_dict(Scenario, data)
+    _check_recorded_demonstration(scenario, data or {}, None)
+    return validate(scenario)

@@ -19,21 +19,62 @@ def skill():
     return ForceMotionSkill.learn([(t, path, force)], SkillConfig(reproduction_nodes=0))
 
 
-def test_generator_serves_its_samples_at_every_step(skill):
+def expected_outputs(g, tl, k):
+    """What the generator should serve at timeline sample ``k``, from the skill's own rollout
+    ``g`` over the drawing: held at the start (approach) or the end (retreat), still, no force."""
+    n_approach = int(round(tl.approach_s / tl.time_step))
+    n_drawing = int(round(tl.drawing_s / tl.time_step))
+    j = k - n_approach
+    if j < 0:
+        return np.concatenate([g.position[0], np.zeros(6)]), 0.0
+    if j > n_drawing:
+        return np.concatenate([g.position[-1], np.zeros(6)]), 0.0
+    return np.concatenate([g.position[j], g.velocity[j], g.acceleration[j]]), g.force[j]
+
+
+def drawing_rollout(skill, tl, **kwargs):
+    return skill.generate(np.linspace(0.0, tl.drawing_s, int(round(tl.drawing_s / DT)) + 1),
+                          **kwargs)
+
+
+def test_generator_serves_the_skill_rollout_at_every_step(skill):
     tl = Timeline(0.2, 2.0, 0.1, DT)
     gen = SkillGenerator(skill, tl)
+    g = drawing_rollout(skill, tl)              # independent of the generator
+    assert len(gen.samples["t"]) == 2301
     ctx = gen.CreateDefaultContext()
-    s = gen.samples
-    for k in (0, 150, 200, 1234, 2200, len(s["t"]) - 1):
+    for k in (0, 150, 199, 200, 201, 1234, 2199, 2200, 2201, 2300):
+        motion, force = expected_outputs(g, tl, k)
         ctx.SetTime(k * DT)
-        np.testing.assert_allclose(gen.desired_force_output.Eval(ctx), [s["force"][k]],
+        np.testing.assert_allclose(gen.desired_force_output.Eval(ctx), [force], rtol=0,
                                    atol=1e-12)
-        np.testing.assert_allclose(gen.tip_motion_output.Eval(ctx),
-                                   np.concatenate([s["position"][k], s["velocity"][k],
-                                                   s["acceleration"][k]]), atol=1e-12)
-    ctx.SetTime(0.1)                    # approach: held still over the start, no force
-    assert gen.desired_force_output.Eval(ctx)[0] == 0.0
-    np.testing.assert_allclose(gen.tip_motion_output.Eval(ctx)[3:], 0.0)
+        np.testing.assert_allclose(gen.tip_motion_output.Eval(ctx), motion, rtol=0, atol=1e-12)
+    # The drawing really moves and presses (the comparison above is not of constants).
+    assert np.linalg.norm(g.position[-1] - g.position[0]) > 0.05
+    assert g.force[1000] == pytest.approx(8.0, rel=0.02)
+    # Between two samples the sources interpolate linearly (first-order hold).
+    ctx.SetTime(1234.5 * DT)
+    a, b = expected_outputs(g, tl, 1234)[0], expected_outputs(g, tl, 1235)[0]
+    np.testing.assert_allclose(gen.tip_motion_output.Eval(ctx), 0.5 * (a + b), rtol=0, atol=1e-12)
+
+
+def test_generator_sample_is_the_rollout_at_the_nearest_step(skill):
+    """``sample(name, t)``: the sample at the step nearest each t, clamped to the timeline."""
+    tl = Timeline(0.2, 2.0, 0.1, DT)
+    gen = SkillGenerator(skill, tl)
+    g = drawing_rollout(skill, tl)
+    times = np.array([-0.5, 0.0, 0.1, 0.2, 0.2004, 0.9996, 1.7, 2.2, 2.25, 2.3, 7.0])
+    steps = [0, 0, 100, 200, 200, 1000, 1700, 2200, 2250, 2300, 2300]
+    pos = gen.sample("position", times)
+    force = gen.sample("force", times)
+    drawing = gen.sample("drawing", times)
+    for i, k in enumerate(steps):
+        motion, f = expected_outputs(g, tl, k)
+        np.testing.assert_allclose(pos[i], motion[:3], rtol=0, atol=1e-15)
+        assert force[i] == f
+        assert drawing[i] == (200 <= k <= 2200)
+    np.testing.assert_array_equal(gen.sample("velocity", [1.7])[0], g.velocity[1500])
+    np.testing.assert_array_equal(gen.sample("acceleration", [0.1])[0], np.zeros(3))
 
 
 def test_generator_regenerates_for_a_new_force_goal(skill):
@@ -48,7 +89,15 @@ def test_generator_regenerates_for_a_new_force_goal(skill):
     after = gen.desired_force_output.Eval(fresh)[0]
     assert before == pytest.approx(8.0, rel=0.02)
     assert after == pytest.approx(4.0, rel=0.02)
-    np.testing.assert_allclose(gen.sample("force", [1.7]), [after])
+    # Both equal the skill's own rollouts for those goals, at drawing time 1.5 s (step 1500).
+    assert before == pytest.approx(drawing_rollout(skill, tl).force[1500], abs=1e-12)
+    g4 = drawing_rollout(skill, tl, force_goal=4.0)
+    assert after == pytest.approx(g4.force[1500], abs=1e-12)
+    np.testing.assert_allclose(gen.sample("force", [1.7]), [g4.force[1500]], rtol=0, atol=1e-15)
+    # The motion is the one of the default goal: a new force goal leaves it unchanged.
+    np.testing.assert_allclose(gen.tip_motion_output.Eval(fresh),
+                               expected_outputs(drawing_rollout(skill, tl), tl, 1700)[0], rtol=0,
+                               atol=1e-12)
 
 
 # --- force-tracking layer --------------------------------------------------------------------
@@ -99,7 +148,11 @@ def test_layer_reference_is_desired_plus_correction():
     layer, g, h, cfg = make_layer()
     desired = np.arange(18.0)
     _, corr, _, ref = step(layer, 0.5, [0.0, 0.0, 0.0], 10.0, 10.0, desired)
-    np.testing.assert_allclose(ref, desired + corr, rtol=1e-12)
+    # f_d = f_hat and no offset: no admittance rate, the correction is the static deflection
+    # f_d / k_env along g at the sample the outputs are for (501), written out here.
+    expected = np.concatenate([g[501] * (10.0 / 5.0e4), np.zeros(12)])
+    np.testing.assert_allclose(corr, expected, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(ref, desired + expected, rtol=1e-12)
 
 
 def test_layer_searches_when_the_estimate_shows_no_contact():

@@ -48,6 +48,36 @@ def test_enhancement_nodes_learn_the_known_answer(data) -> None:
     assert err_100 < 0.1 * err_1
 
 
+def ridge_lstsq(A: np.ndarray, Y: np.ndarray, lam: float, w: np.ndarray | None = None) -> np.ndarray:
+    """argmin_W sum_i w_i |A_i W - Y_i|^2 + lam |W|^2 by numpy's lstsq on the stacked system
+    (minimum-norm solution for lam = 0), independent of the BLS's own solver."""
+    sw = np.ones((A.shape[0], 1)) if w is None else np.sqrt(w)[:, None]
+    n = A.shape[1]
+    M = np.vstack([sw * A, np.sqrt(lam) * np.eye(n)])
+    R = np.vstack([sw * Y, np.zeros((n, Y.shape[1]))])
+    return np.linalg.lstsq(M, R, rcond=None)[0]
+
+
+@pytest.mark.parametrize("reg, weighted", [(1e-6, False), (1e-6, True), (0.0, False)])
+def test_grown_weights_are_the_least_squares_solution(data, reg: float, weighted: bool) -> None:
+    """After Greville additions the output weights are the (ridge, weighted) least-squares
+    solution on the model's own [Z | H] (rank 23 of 40: linear features of 2-D inputs), solved
+    directly with numpy; for lam = 0 the minimum-norm one."""
+    X, Y, _, _ = data
+    w = np.linspace(0.5, 2.0, X.shape[0]) if weighted else None
+    cfg = BLSConfig(n_feature_groups=4, nodes_per_group=5, n_enhancement_nodes=1, regularization=reg, enhancement_scale=2.0)
+    bls = BroadLearningSystem(cfg, seed=7).fit(X, Y, w)
+    for k in (1, 3, 5, 10):
+        bls.add_enhancement_nodes(k)
+    A = bls.transform(X)
+    assert A.shape == (X.shape[0], 20 + 20)
+    W = ridge_lstsq(A, Y, reg * X.shape[0], w)
+    np.testing.assert_allclose(bls.weights, W, rtol=0, atol=1e-9 * np.abs(W).max())  # 5e-11 measured
+    sw = np.ones((X.shape[0], 1)) if w is None else np.sqrt(w)[:, None]
+    assert bls.training_residual() == pytest.approx(np.sqrt(np.mean((sw * (A @ W - Y)) ** 2)), rel=1e-9)
+    assert np.allclose(bls.predict(X), A @ W, rtol=0, atol=1e-7 * np.abs(Y).max())
+
+
 def test_greville_second_branch(data) -> None:
     """More columns than samples: every new column lies in range(A), so C = 0 (second branch)."""
     rng = np.random.default_rng(0)

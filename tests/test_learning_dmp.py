@@ -48,7 +48,7 @@ def test_dmp_converges_to_new_goal() -> None:
     assert np.linalg.norm(y[-1] - goal) < 1e-3 * rec.size
     assert np.linalg.norm(yd[-1]) < 1e-3 * rec.size / tau
     # and the start is kept
-    assert np.allclose(y[0], rec.pos[0])
+    assert np.allclose(y[0], rec.pos[0], rtol=0, atol=1e-12)
 
 
 def test_dmp_new_start_translates_shape() -> None:
@@ -137,13 +137,13 @@ def test_force_dmp_ramp_hold_ramp_and_new_goal() -> None:
     f15, fd15, _ = fdmp.rollout(t, force_goal=15.0)
     hold = (t > 3.0) & (t < 27.0)
     assert np.max(np.abs(f15[hold] - 15.0)) < 0.01 * 15.0
-    assert np.allclose(f15, 1.5 * f, atol=1e-9)
+    assert np.allclose(f15, 1.5 * f, rtol=0, atol=1e-9)
     assert abs(f15[0]) < 1e-6 and abs(f15[-1]) < 0.01 * 15.0
     # the same profile in half the time (shared tau): the force rate doubles
     th = np.linspace(0.0, 15.0, 15001)
     fh, fdh, _ = fdmp.rollout(th)
-    assert np.allclose(fh, f[::2], atol=1e-3)
-    assert np.allclose(fdh, 2.0 * fd[::2], atol=1e-2)
+    assert np.allclose(fh, f[::2], rtol=0, atol=1e-5)      # 3.9e-6 measured
+    assert np.allclose(fdh, 2.0 * fd[::2], rtol=0, atol=1e-4)   # 5.1e-5 measured
 
 
 def test_contact_level_and_zero_force_goal_error() -> None:

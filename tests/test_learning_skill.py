@@ -13,6 +13,7 @@ from fmil_drake.learning import (
     SKILL_FILE_VERSION,
     Demonstration,
     ForceMotionSkill,
+    SkillConfig,
     SkillFileError,
     Sphere,
 )
@@ -51,7 +52,24 @@ def test_reproduces_motion_and_force(skill) -> None:
     assert np.linalg.norm(out.position - pos, axis=1).mean() < 1e-4
     assert np.max(np.abs(out.force - force)) < 0.1
     assert out.enhancement_nodes == 15
-    assert skill.reproduction_history[-1].metric <= skill.reproduction_history[0].metric
+    assert [h.nodes for h in skill.reproduction_history] == [0, 15]
+
+
+def test_reproduction_refinement_cuts_the_residual() -> None:
+    """The BLS refinement (Eq. 18-25) of a DMP too coarse for the drawing (10 basis functions):
+    it cuts the forcing residual and the reproduction error by measured factors (4.8x and 12x
+    with 15 nodes; asserted with a 2x margin).  With the default 200 basis functions the DMP
+    already fits and the refinement changes the residual by only 2e-5, so it is checked here."""
+    t, pos, _ = drawing()
+    plain = ForceMotionSkill.learn([drawing()], SkillConfig(n_basis=10, reproduction_nodes=0))
+    refined = ForceMotionSkill.learn([drawing()], SkillConfig(n_basis=10, reproduction_nodes=15))
+    before, after = refined.reproduction_history
+    assert (before.nodes, after.nodes) == (0, 15) and refined.enhancement_nodes == 15
+    assert before.metric / after.metric > 2.4
+    e_plain = np.linalg.norm(plain.generate(t).position - pos, axis=1).mean()
+    e_refined = np.linalg.norm(refined.generate(t).position - pos, axis=1).mean()
+    assert e_plain > 5e-4                 # the coarse DMP alone misses the drawing (7.9e-4 m)
+    assert e_plain / e_refined > 6.0
 
 
 def test_generalizes_start_duration_and_force_goal(skill) -> None:
@@ -62,7 +80,7 @@ def test_generalizes_start_duration_and_force_goal(skill) -> None:
     assert np.linalg.norm(out.position[::2] - (pos + shift), axis=1).max() < 1e-3
     hold = (out.t > 5.0) & (out.t < 55.0)
     assert np.max(np.abs(out.force[hold] - 15.0)) < 0.15
-    assert np.allclose(out.phase, np.exp(-np.log(100.0) * out.t / 60.0))
+    assert np.allclose(out.phase, np.exp(-np.log(100.0) * out.t / 60.0), rtol=0, atol=1e-12)
 
 
 def test_demonstration_inputs_and_errors() -> None:

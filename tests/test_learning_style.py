@@ -33,7 +33,7 @@ def test_demonstrations_are_recovered(style_skill) -> None:
         out = skill.generate(t, style=s)
         size = 1e-3 * r.size
         assert np.linalg.norm(out.position - pos, axis=1).mean() < 0.01 * size
-        assert np.allclose(out.position[0], pos[0], atol=1e-9)
+        assert np.allclose(out.position[0], pos[0], rtol=0, atol=1e-9)
 
 
 def test_styles_differ_and_the_mean_style_is_not_a_demo(style_skill) -> None:
@@ -42,6 +42,16 @@ def test_styles_differ_and_the_mean_style_is_not_a_demo(style_skill) -> None:
     mean_out = skill.generate(t)
     size = 1e-3 * recs[0].size
     assert np.linalg.norm(mean_out.position - pos0, axis=1).mean() > 0.01 * size
+    # Each demonstration is drawn by its own style and by no other one: another demonstration's
+    # style misses it by >= 4.5% of its size (measured), its own by < 1e-5.
+    for i, ((ti, pos_i, _), r) in enumerate(zip(demos, recs)):
+        size_i = 1e-3 * r.size
+        for j, s in enumerate(skill.styles):
+            err = np.linalg.norm(skill.generate(ti, style=s).position - pos_i, axis=1).mean()
+            if i == j:
+                assert err < 1e-4 * size_i
+            else:
+                assert err > 0.02 * size_i
 
 
 def test_styles_interpolate_the_demonstrations(style_skill) -> None:
@@ -52,10 +62,11 @@ def test_styles_interpolate_the_demonstrations(style_skill) -> None:
     b = skill.generate(t, style=s1).position
     for w in (0.25, 0.5, 0.75):
         mix = skill.generate(t, style=(1 - w) * s0 + w * s1).position
-        assert np.allclose(mix, (1 - w) * a + w * b, atol=1e-9)
-        # in between: closer to the mix of the two than either demonstration is to the other
-        gap = np.linalg.norm(a - b, axis=1).mean()
-        assert np.linalg.norm(mix - a, axis=1).mean() == pytest.approx(w * gap, rel=1e-6)
+        assert np.allclose(mix, (1 - w) * a + w * b, rtol=0, atol=1e-9)
+    # ... and the two styles really draw differently (9% of the shape's size apart, measured),
+    # so the interpolation above is not between two copies of one path.
+    gap = np.linalg.norm(a - b, axis=1).mean()
+    assert gap > 0.04 * 1e-3 * recs[0].size
 
 
 def test_truncated_style_keeps_most_energy() -> None:
@@ -63,8 +74,12 @@ def test_truncated_style_keeps_most_energy() -> None:
     skill = ForceMotionSkill.learn(demos, SkillConfig(style=StyleConfig(energy=0.9), reproduction_nodes=0))
     sv = skill.style_model.singular_values
     r = skill.styles.shape[1]
-    assert 1 <= r < 5
-    assert np.sum(sv[:r] ** 2) / np.sum(sv**2) >= 0.9
+    energy = np.cumsum(sv**2) / np.sum(sv**2)
+    # Five deviations from their mean span at most four directions: the fifth value is zero.
+    assert sv.shape == (5,) and sv[4] < 1e-10 * sv[0] and sv[3] > 0.1 * sv[0]
+    # r is the smallest count reaching 90% (measured: 0.86 with two components, 0.95 with three).
+    assert r == 3 and skill.styles.shape == (5, 3)
+    assert energy[r - 2] < 0.9 <= energy[r - 1]
 
 
 def test_style_errors(style_skill) -> None:

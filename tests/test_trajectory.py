@@ -1,6 +1,4 @@
 """Pen-tip path -> joint trajectory (fmil_drake.trajectory)."""
-import time
-
 import numpy as np
 import pytest
 from pydrake.multibody.tree import JacobianWrtVariable
@@ -111,18 +109,54 @@ def test_closed_path_gives_closed_joint_path(model, tip, setup):
     np.testing.assert_allclose(traj.q[1000], traj.q[3000], atol=1e-9)
 
 
-def test_path_ik_is_fast(model, tip, setup):
+def test_long_path_is_exact_smooth_and_periodic(model, tip, setup):
+    """30 s at 1 kHz (30001 samples, five turns of a 6 s circle after a 1 s ramp): the plant's
+    own kinematics reproduce the path, the derivatives agree, and the joint path repeats with
+    the circle.  (Measured: tip position within 1e-10 m, pen-axis sine 1e-15, repeats 1e-10.)"""
     s, n, centre = setup
-    t, p, pd, pdd = circle_path(centre, n, 0.05, 6.0, 30.0)
+    period, ramp = 6.0, 1.0
+    t, p, pd, pdd = circle_path(centre, n, 0.05, period, 30.0, ramp_s=ramp)
     kin = ChainKinematics.from_plant(model, tip)
-    tip_path_to_joint_trajectory(model, tip, t[:100], p[:100], pd[:100], pdd[:100], n,
-                                 s.robot.q0, kinematics=kin)
-    start = time.perf_counter()
     traj = tip_path_to_joint_trajectory(model, tip, t, p, pd, pdd, n, s.robot.q0,
                                         kinematics=kin)
-    elapsed = time.perf_counter() - start
-    assert len(traj.t) == 30001
-    assert elapsed < 3.0, f"30 s at 1 kHz took {elapsed:.2f} s"   # ~0.4-0.6 s here
+    assert len(traj.t) == 30001 and traj.q.shape == traj.qd.shape == traj.qdd.shape == (30001, 6)
+    np.testing.assert_array_equal(traj.t, t)
+    # Forward kinematics of the Drake plant itself, on a spread of samples over all 30 s.
+    ctx = model.CreateDefaultContext()
+    world = model.world_frame()
+    for k in list(range(0, len(t), 997)) + [len(t) - 1]:
+        model.SetPositions(ctx, traj.q[k])
+        model.SetVelocities(ctx, traj.qd[k])
+        X = tip.CalcPoseInWorld(ctx)
+        np.testing.assert_allclose(X.translation(), p[k], rtol=0, atol=1e-8)
+        assert np.linalg.norm(np.cross(X.rotation().col(2), -n)) < 1e-8    # pen along -n
+        assert X.rotation().col(2) @ -n > 0.0                             # not reversed
+        V = tip.CalcSpatialVelocity(ctx, world, world)
+        np.testing.assert_allclose(V.translational(), pd[k], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(V.rotational(), 0.0, atol=1e-9)
+        a = model.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
+                                              world, world)
+        J = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
+                                              world, world)
+        np.testing.assert_allclose(J[3:] @ traj.qdd[k] + a.translational(), pdd[k], rtol=0,
+                                   atol=1e-8)
+    # Every sample, by the vectorized model (checked against the plant in another test).
+    R, pk = kin.fk(traj.q)
+    assert np.abs(pk - p).max() < 1e-8
+    assert np.linalg.norm(np.cross(R[:, :, 2], -n), axis=1).max() < 1e-8
+    # qd and qdd are the time derivatives of q and qd (central differences, O(dt^2)).
+    dt = t[1] - t[0]
+    np.testing.assert_allclose(np.gradient(traj.q, dt, axis=0)[1:-1], traj.qd[1:-1], rtol=0,
+                               atol=1e-6)
+    np.testing.assert_allclose(np.gradient(traj.qd, dt, axis=0)[1:-1], traj.qdd[1:-1],
+                               rtol=0, atol=1e-5)
+    # After the ramp the circle repeats every period: so do the joints, turn after turn.
+    k0, kp = int(round(ramp / dt)), int(round(period / dt))
+    for m in range(1, 5):
+        np.testing.assert_allclose(traj.q[k0 + m * kp], traj.q[k0], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(traj.qd[k0 + m * kp], traj.qd[k0], rtol=0, atol=1e-9)
+    # ... and the joints really move over a turn (the repeat above is not a standstill).
+    assert np.ptp(traj.q[k0:k0 + kp], axis=0).max() > 0.1
 
 
 def test_unreachable_path_names_time_and_position(model, tip, setup):
