@@ -172,14 +172,55 @@ def press_metrics(r: PressResult, settle_s: float = 1.0) -> dict:
     }
 
 
+def check_press(scenario: Scenario) -> None:
+    """The press's scene checks before simulating: its set-point path (start pose, approach,
+    press) against the surface and the obstacles, and the pressing torque at the press pose.
+    Raises :class:`~fmil_drake.scene_checks.SceneCheckError` (exit 2)."""
+    from .errors import UnreachableError
+    from .scenario import scenario_label
+    from .scene_checks import Finding, SceneCheckError, SceneProbe, check_path, torque_check
+    probe = SceneProbe(scenario)
+    model = make_plant_model(scenario)
+    label = scenario_label(scenario)
+    try:
+        q_traj, _, q_press = press_plan(scenario, probe.scene, model)
+    except UnreachableError as e:
+        raise SceneCheckError(label, [Finding("reachability", "board.center",
+                                              f"the press is out of the UR5's reach: {e}")])
+    t = np.arange(0.0, q_traj.end_time(), scenario.checks.path_stride_s)
+    q = np.array([q_traj.value(x).ravel() for x in t])
+    cfg = scenario.checks
+    findings = check_path(probe, t[:1], q[:1], what="at the start pose", d_min=0.0,
+                          surface_clearance=cfg.surface_clearance_m, stride_s=cfg.path_stride_s)
+    findings += check_path(probe, t, q, what="along the press", d_min=scenario.d_min_m,
+                           surface_clearance=cfg.surface_clearance_m,
+                           stride_s=cfg.path_stride_s)
+    names = [model.get_joint(j).name() for j in model.GetJointIndices()
+             if model.get_joint(j).num_positions() == 1]
+    zero = np.zeros((1, len(q_press)))
+    findings += torque_check(model, model.GetFrameByName("pen_tip"), t[-1:], q_press[None],
+                             zero, zero, scenario.force.goal_N * probe.scene.board_normal[None],
+                             model.GetEffortUpperLimits(), cfg.torque_fraction,
+                             what=f"pressing {scenario.force.goal_N:g} N at the press pose",
+                             field="force.goal_N", joint_names=names)
+    if findings:
+        raise SceneCheckError(label, findings)
+
+
 def run_press_job(scenario: Scenario, out_dir: Path) -> dict:
-    """Simulate the press, write ``metrics.json``, ``press_log.npz`` and ``contact_force.png``."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    r = simulate_press(scenario)
-    metrics = press_metrics(r)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    np.savez(out_dir / "press_log.npz", t=r.t, state=r.state, truth=r.truth,
-             commanded=r.commanded)
-    plot_press(r.t, r.commanded, r.truth[:, 3], out_dir / "contact_force.png")
+    """Check, simulate the press, write ``metrics.json``, ``press_log.npz`` and
+    ``contact_force.png`` into a :class:`~fmil_drake.run_folder.RunFolder`."""
+    from .run_folder import RunFolder
+    from .typed_yaml import to_dict
+    folder = RunFolder(out_dir)
+    check_press(scenario)
+    with folder as work:
+        r = simulate_press(scenario)
+        metrics = press_metrics(r)
+        metrics["status"], metrics["failures"] = "ok", []
+        np.savez(work / "press_log.npz", t=r.t, state=r.state, truth=r.truth,
+                 commanded=r.commanded)
+        (work / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        plot_press(r.t, r.commanded, r.truth[:, 3], work / "contact_force.png")
+        folder.commit("ok", to_dict(scenario))
     return metrics

@@ -1,7 +1,10 @@
 """The ``fmil-drake`` command line: a thin layer over the package.
 
-Exit status: 0 success; 2 bad input (one line on stderr naming the file and the field or value
-at fault, no traceback); 1 any other failure.
+Exit status (``shared/CONTRACT.md``): 0 the run's verdict is ok; 2 bad input or an infeasible
+scenario, found before simulating where it can be (one line on stderr naming the file and the
+field or value at fault, no traceback); 3 the run finished but its verdict failed
+(``status: failed``, the reasons in ``failures``); 130 interrupted; 1 any other failure (one
+line; ``--verbose`` adds the traceback).
 """
 from __future__ import annotations
 
@@ -9,12 +12,24 @@ import argparse
 import logging
 import json
 import sys
+import traceback
 from pathlib import Path
 
 from .errors import DrakeSetupError, InputError, UnreachableError
 from .learning import SkillFileError
 
-EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_VERDICT_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+
+def _verdict_exit(metrics: dict, out, report: str = "report.md") -> int:
+    """Exit status of a finished run from its verdict; a failed one says why on stderr."""
+    if metrics.get("status") == "ok":
+        return EXIT_OK
+    failures = metrics.get("failures") or []
+    print(f"fmil-drake: the run failed {len(failures)} check(s): "
+          + "; ".join(f"{f['check']}: {f['detail']}" for f in failures)
+          + f" (see {out}/{report})", file=sys.stderr)
+    return EXIT_VERDICT_FAILED
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -31,7 +46,7 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
         print(f"wrote the demonstrations (.npz) and force_estimation.png to {args.out}")
-    return EXIT_OK
+    return _verdict_exit(metrics, args.out, "demonstration_metrics.json")
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -68,8 +83,9 @@ def _run(scenario, out: Path, args: argparse.Namespace) -> int:
     metrics = run(scenario, out, Progress(not args.quiet))
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
-        print(f"wrote {out}/metrics.json, the plots, the skill and the logs")
-    return EXIT_OK
+        print(f"wrote {out}/metrics.json, the plots, the skill and the logs "
+              f"(status: {metrics['status']})")
+    return _verdict_exit(metrics, out)
 
 
 def _cmd_press(args: argparse.Namespace) -> int:
@@ -143,22 +159,42 @@ def make_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _configure_logging(quiet: bool, verbose: bool) -> None:
+    """The package's log on stderr; Drake's own (C++) log with ``--verbose`` (warnings
+    otherwise); other libraries' debug chatter (matplotlib's font search, PIL) off."""
+    import pydrake.common  # noqa: F401  (sets the "drake" logger's level on import: first)
+    level = logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    logging.getLogger("fmil_drake").setLevel(level)
+    # Drake's Python logger drives its C++ spdlog level too (pydrake keeps them in sync).
+    logging.getLogger("drake").setLevel(logging.DEBUG if verbose else logging.WARNING)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
-    level = (logging.WARNING if args.quiet else
-             logging.DEBUG if args.verbose else logging.INFO)
-    logging.basicConfig(level=level, format="%(message)s")
-    if not args.verbose:
-        logging.getLogger("drake").setLevel(logging.WARNING)   # Drake's own (C++) log
+    _configure_logging(args.quiet, args.verbose)
     try:
         return args.func(args)
     except (InputError, SkillFileError) as e:
         print(f"fmil-drake: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        out = getattr(args, "out", None)
+        where = (f"; {out} was left as it was" if out else "")
+        print(f"fmil-drake: interrupted{where}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as e:
+        what = f"{e.strerror or e}" + (f": {e.filename}" if e.filename else "")
+        print(f"fmil-drake: error: {what}", file=sys.stderr)
+        return EXIT_FAILURE
     except (UnreachableError, DrakeSetupError) as e:
         print(f"fmil-drake: error: {e}", file=sys.stderr)
         return EXIT_FAILURE
-    except KeyboardInterrupt:
+    except Exception as e:              # a bug or an unforeseen failure: one line
+        if args.verbose:
+            traceback.print_exc()
+        print(f"fmil-drake: error: {type(e).__name__}: {e}"
+              + ("" if args.verbose else " (--verbose shows the traceback)"), file=sys.stderr)
         return EXIT_FAILURE
 
 

@@ -9,7 +9,7 @@ import json
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +19,7 @@ from .errors import InputError
 from .evaluation import (drawing_mask, observer_force_rmse, reproduction_metrics,
                          trajectory_similarity)
 from .scenario import Scenario
+from .scene_checks import ContactEvent
 
 log = logging.getLogger("fmil_drake")
 
@@ -26,7 +27,8 @@ log = logging.getLogger("fmil_drake")
 METRIC_KEYS = ("observer_force_rmse_N", "trajectory_similarity_m", "learning_time_s",
                "generation_time_s", "enhancement_nodes", "tip_path_error_m",
                "force_tracking_rmse_N", "contact_fraction", "joint_tracking_error_max_rad",
-               "min_obstacle_distance_m", "max_torque_ratio", "realtime_factor")
+               "min_obstacle_distance_m", "max_torque_ratio", "realtime_factor",
+               "reproduction_force_estimate_rmse_N", "status", "failures")
 
 
 def _phase(progress, label: str):
@@ -36,6 +38,43 @@ def _phase(progress, label: str):
     return lambda t, total: progress(label, t, total)
 
 
+def record_demonstrations(scenario: Scenario, progress=None
+                          ) -> list[tuple[Demonstration, list[ContactEvent]]]:
+    """Record the scenario's demonstrations (or load the given ``.npz``) and watch their
+    contacts: each demonstration with the contacts other than tool tip - surface seen while it
+    was recorded (:func:`~fmil_drake.scene_checks.contact_events`)."""
+    from . import datasets
+    from .diagrams.demonstration import record_demonstration
+    from .scene import make_plant_model
+    from .scene_checks import SceneProbe, contact_events
+    from .trajectory import ChainKinematics
+
+    shape = scenario.demonstration.shape
+    probe = SceneProbe(scenario)
+    model = make_plant_model(scenario)
+    kin = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip"))
+    stride = scenario.checks.path_stride_s
+    if shape.endswith(".npz"):
+        d = load_demonstration(shape)
+        return [(d, contact_events(probe, d.t, d.q, stride_s=stride))]
+    if shape not in datasets.shape_names():
+        raise InputError(f"demonstration.shape: unknown LASA shape {shape!r} (known: "
+                         f"{', '.join(datasets.shape_names())}; or a .npz file)")
+    out = []
+    for i in range(scenario.demonstration.n_demos):
+        log.info("demonstration %d/%d: the teacher draws %s recording %d (%.0f s)",
+                 i + 1, scenario.demonstration.n_demos, shape, i,
+                 scenario.demonstration.duration_s)
+        d, logs = record_demonstration(
+            scenario, i, progress=_phase(progress, f"demonstration {i + 1}"))
+        log.info("  done, %.1fx real time", logs.realtime_factor)
+        events = contact_events(probe, d.t, d.q, logs.data["tau_ext_true"], kin, stride)
+        for e in events:
+            log.warning("demonstration %d: %s", i + 1, e.describe())
+        out.append((d, events))
+    return out
+
+
 def demonstrate(scenario: Scenario, out_dir: Path | None = None,
                 progress=None) -> list[Demonstration]:
     """Record the scenario's demonstrations (or load the given ``.npz``); write them and Fig. 3.
@@ -43,41 +82,50 @@ def demonstrate(scenario: Scenario, out_dir: Path | None = None,
     ``demonstration.shape`` is a LASA shape name (the teacher draws its first ``n_demos`` human
     recordings) or the path of a recorded demonstration file.
     """
-    from . import datasets
-    from .diagrams.demonstration import record_demonstration
-    from .plots import plot_force_estimation
-
-    shape = scenario.demonstration.shape
-    if shape.endswith(".npz"):
-        demos = [load_demonstration(shape)]
-    else:
-        if shape not in datasets.shape_names():
-            raise InputError(f"demonstration.shape: unknown LASA shape {shape!r} (known: "
-                             f"{', '.join(datasets.shape_names())}; or a .npz file)")
-        demos = []
-        for i in range(scenario.demonstration.n_demos):
-            log.info("demonstration %d/%d: the teacher draws %s recording %d (%.0f s)",
-                     i + 1, scenario.demonstration.n_demos, shape, i,
-                     scenario.demonstration.duration_s)
-            d, logs = record_demonstration(
-                scenario, i, progress=_phase(progress, f"demonstration {i + 1}"))
-            log.info("  done, %.1fx real time", logs.realtime_factor)
-            demos.append(d)
+    demos = [d for d, _ in record_demonstrations(scenario, progress)]
     if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for d in demos:
-            save_demonstration(d, out_dir / f"demo_{d.shape}_{d.recording}.npz")
-        plot_force_estimation(demos, out_dir / "force_estimation.png")
+        _write_demonstrations(demos, Path(out_dir))
     return demos
 
 
+def _write_demonstrations(demos: list[Demonstration], out_dir: Path, failures=None) -> None:
+    from .plots import plot_force_estimation
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for d in demos:
+        save_demonstration(d, out_dir / f"demo_{d.shape}_{d.recording}.npz")
+    plot_force_estimation(demos, out_dir / "force_estimation.png", failures)
+
+
+def check_demonstrations(scenario: Scenario, recorded) -> tuple[list[dict], list[dict]]:
+    """The demonstrations' verdict: ``(failures, contacts)`` over all of them."""
+    from .scene import make_plant_model
+    from .verdict import demonstration_failures
+    effort = make_plant_model(scenario).GetEffortUpperLimits()
+    failures, contacts = [], []
+    for i, (d, events) in enumerate(recorded):
+        failures += demonstration_failures(d, events, effort, scenario.checks, i)
+        contacts += [{"phase": f"demonstration {i + 1}", **e.as_dict()} for e in events]
+    return failures, contacts
+
+
 def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None) -> dict:
-    """``fmil-drake demonstrate``: record, save, plot, and write ``demonstration_metrics.json``."""
-    demos = demonstrate(scenario, out_dir, progress)
-    metrics = {"observer_force_rmse_N": observer_force_rmse(demos), "n_demos": len(demos)}
-    (Path(out_dir) / "demonstration_metrics.json").write_text(json.dumps(metrics, indent=2)
-                                                               + "\n")
+    """``fmil-drake demonstrate``: check, record, verdict, and write the demonstrations,
+    Fig. 3 and ``demonstration_metrics.json`` into a :class:`RunFolder`."""
+    from .preflight import check_scenario
+    from .run_folder import RunFolder
+    from .typed_yaml import to_dict
+    folder = RunFolder(out_dir)
+    check_scenario(scenario)
+    with folder as work:
+        recorded = record_demonstrations(scenario, progress)
+        demos = [d for d, _ in recorded]
+        failures, contacts = check_demonstrations(scenario, recorded)
+        _write_demonstrations(demos, work, failures)
+        metrics = {"observer_force_rmse_N": observer_force_rmse(demos),
+                   "n_demos": len(demos), "unintended_contacts": contacts,
+                   "status": "failed" if failures else "ok", "failures": failures}
+        _write_json(work / "demonstration_metrics.json", metrics)
+        folder.commit(metrics["status"], to_dict(scenario))
     return metrics
 
 
@@ -102,37 +150,59 @@ class Reproduction:
     obstacle_t: np.ndarray
     obstacle_distance: np.ndarray   # (K,) min signed distance robot/pen - obstacles over time
     metrics: dict
+    #: Contacts other than tool tip - surface during the run (the contact watch).
+    contacts: list = field(default_factory=list)
+    #: (T,) True while such a contact lasts: the sensorless estimate is contaminated.
+    contaminated: np.ndarray | None = None
 
 
-def _obstacle_distances(scenario: Scenario, t: np.ndarray, q: np.ndarray, every: int = 10):
-    """Signed distance from the robot and pen to the nearest obstacle along the run."""
-    if not scenario.obstacles:
-        return np.zeros(0), np.zeros(0)
-    from pydrake.systems.framework import DiagramBuilder
-
-    from .diagrams.reproduction import real_board_scenario
-    from .scene import add_scene, obstacle_distances
-    builder = DiagramBuilder()
-    scene = add_scene(builder, real_board_scenario(scenario))
-    diagram = builder.Build()
-    ctx = diagram.CreateDefaultContext()
-    plant_ctx = scene.plant.GetMyMutableContextFromRoot(ctx)
+def _obstacle_distances(probe, t: np.ndarray, q: np.ndarray, d_min: float, stride_s: float):
+    """Signed distance from the robot and pen to the nearest obstacle along the run: a series
+    every ``stride_s`` (for the plot), and the exact smallest value wherever it falls below
+    ``d_min`` (every sample checked there, :func:`~fmil_drake.scene_checks.sweep_path`)."""
+    from .scene import obstacle_distances
+    from .scene_checks import sweep_path
+    if not probe.scene.obstacles:
+        return np.zeros(0), np.zeros(0), None
+    every = max(1, int(round(stride_s / max(np.median(np.diff(t)), 1e-9))))
     idx = np.arange(0, len(t), every)
+    plant, ctx = probe.scene.plant, probe.context
+    plant_ctx = plant.GetMyMutableContextFromRoot(ctx)
     out = np.empty(len(idx))
     for j, i in enumerate(idx):
-        scene.plant.SetPositions(plant_ctx, scene.ur5, q[i])
-        out[j] = obstacle_distances(scene, ctx).min()
-    return t[idx], out
+        plant.SetPositions(plant_ctx, probe.scene.ur5, q[i])
+        out[j] = obstacle_distances(probe.scene, ctx).min()
+    close = sweep_path(probe, t, q, {"surface": -np.inf, "obstacles": d_min}, stride_s)
+    exact = min([a.distance for (_, target), a in close.items() if target != "surface"],
+                default=None)
+    return t[idx], out, exact
 
 
-def reproduce(scenario: Scenario, skill, progress=None, meshcat=None) -> Reproduction:
-    """Build and simulate the reproduction diagram; compute its metrics.
+def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
+              check: bool = True) -> Reproduction:
+    """Build and simulate the reproduction diagram; compute its metrics and verdict.
 
+    With ``check`` (the default) the planned joint path is checked before simulating
+    (:func:`~fmil_drake.preflight.check_reproduction_plan`: raises ``SceneCheckError``).
     ``progress(t, total)``, if given, is called as the simulation advances; ``meshcat`` (a
-    ``pydrake.geometry.Meshcat``) shows the simulation live."""
-    from .diagrams.reproduction import build_reproduction_diagram, simulate_reproduction
+    ``pydrake.geometry.Meshcat``) shows the simulation live.  ``metrics`` holds ``status``
+    and ``failures`` (:func:`~fmil_drake.verdict.reproduction_failures`)."""
+    from .diagrams.reproduction import (build_reproduction_diagram, real_board_scenario,
+                                        simulate_reproduction)
+    from .learning import ObstacleAvoidanceError
+    from .preflight import check_reproduction_plan
+    from .scenario import scenario_label
+    from .scene_checks import SceneCheckError, SceneProbe, contact_events
+    from .verdict import reproduction_failures
 
-    rd = build_reproduction_diagram(scenario, skill, meshcat)
+    try:
+        rd = build_reproduction_diagram(scenario, skill, meshcat)
+    except ObstacleAvoidanceError as e:
+        raise SceneCheckError(scenario_label(scenario), [_avoidance_finding(scenario, e)]) \
+            from None
+    probe = SceneProbe(real_board_scenario(scenario))
+    if check:
+        check_reproduction_plan(scenario, rd, probe)
     logs = simulate_reproduction(rd, progress)
     t = logs.t
     n = rd.joint_trajectory.num_joints
@@ -141,36 +211,125 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None) -> Reprodu
     path = rd.path[rd.timeline.index(t)]
     drawing = drawing_mask(t, rd.timeline.drawing_start, rd.timeline.drawing_end)
     truth = logs.data["truth"]
+    in_contact = truth[:, 5] > 0.5
     desired_force = rd.generator.sample("force", t)
+    effort = np.asarray(scenario.rbfnn.effort_limits)
+    q_ref = logs.data["reference"][:, :n]
     metrics = reproduction_metrics(
-        t, drawing, q, logs.data["reference"][:, :n], tip, path, truth[:, 3], truth[:, 5] > 0.5,
-        desired_force, logs.data["tau_applied"], np.asarray(scenario.rbfnn.effort_limits))
-    ot, od = _obstacle_distances(scenario, t, q)
-    metrics["min_obstacle_distance_m"] = float(od.min()) if od.size else None
+        t, drawing, q, q_ref, tip, path, truth[:, 3], in_contact,
+        desired_force, logs.data["tau_applied"], effort)
+    # In the board's plane: what was drawn (the offset along the normal is the force layer's
+    # doing on an uncertain surface; tip_path_error_m includes it).
+    P = np.eye(3) - np.outer(scenario.board_normal, scenario.board_normal)
+    in_plane = np.linalg.norm((tip - path) @ P, axis=1)
+    metrics["tip_path_in_plane_error_m"] = float(in_plane[drawing].mean())
+    cfg = scenario.checks
+    ot, od, exact = _obstacle_distances(probe, t, q, scenario.d_min_m, cfg.path_stride_s)
+    metrics["min_obstacle_distance_m"] = (None if not od.size else
+                                          float(min(od.min(), exact if exact is not None
+                                                    else np.inf)))
     metrics["realtime_factor"] = logs.realtime_factor
     metrics["generation_time_s"] = rd.generation_time_s
     g = rd.generator.generated
-    metrics["enhancement_nodes"] = int(g.enhancement_nodes)
+    metrics["enhancement_nodes"] = int(skill.enhancement_nodes)
+    metrics["avoidance_enhancement_nodes"] = int(g.enhancement_nodes)
     metrics["path_min_obstacle_distance_m"] = (None if g.min_obstacle_distance is None
                                                else float(g.min_obstacle_distance))
-    return Reproduction(rd, logs, tip, logs.data["reference"][:, :n], drawing, ot, od, metrics)
+    # The sensorless estimate where it closes the loop (the assumed normal, as the layer uses).
+    estimate = logs.data["force_filtered"] @ scenario.board_normal
+    on = drawing & in_contact
+    err = (estimate - truth[:, 3])[on]
+    metrics["reproduction_force_estimate_rmse_N"] = (float(np.sqrt(np.mean(err ** 2)))
+                                                     if err.size else None)
+    metrics["reproduction_force_estimate_max_error_N"] = (float(np.abs(err).max())
+                                                          if err.size else None)
+    events = contact_events(probe, t, q, logs.data["contact_forces"], rd.kinematics,
+                            cfg.path_stride_s)
+    contaminated = np.zeros(len(t), bool)
+    for e in events:
+        log.warning("reproduction: %s", e.describe())
+        contaminated[(t >= e.t_start) & (t <= e.t_end)] = True
+    after = t >= t[0] + 1.0
+    series = {"t": t, "drawing": drawing, "in_contact": in_contact,
+              "force_error": truth[:, 3] - desired_force, "torque": logs.data["tau_applied"],
+              "effort": effort,
+              "joint_error": np.where(after[:, None], q_ref - q, np.nan),
+              "tip_error": np.where(drawing, in_plane, np.nan),
+              "obstacle_t": ot, "obstacle_distance": od}
+    goal = (scenario.reproduction.force_goal_N if scenario.reproduction.force_goal_N
+            is not None else scenario.force.goal_N)
+    failures = reproduction_failures(metrics, series, events, cfg, scenario.d_min_m, goal)
+    metrics["status"] = "failed" if failures else "ok"
+    metrics["failures"] = failures
+    metrics["unintended_contacts"] = [{"phase": "reproduction", **e.as_dict()} for e in events]
+    return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated)
+
+
+def _avoidance_finding(scenario: Scenario, e: Exception):
+    """The refinement could not clear the obstacles: which d_min, which margin."""
+    from .scene_checks import Finding
+    margin = scenario.reproduction.clearance_margin_m
+    return Finding("obstacle_clearance", "obstacles",
+                   f"the skill's path cannot be refined clear of the obstacles ({e}); the "
+                   f"tool tip must keep d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
+                   f"reproduction.clearance_margin_m {margin * 1e3:.0f} mm")
+
+
+def _write_json(path: Path, data: dict) -> None:
+    path.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
 
 
 def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
-    """Demonstrate, learn, reproduce and evaluate one scenario; write everything to ``out_dir``.
+    """Check, demonstrate, learn, reproduce and evaluate one scenario; write it to ``out_dir``.
+
+    Order of work: ``out_dir`` is validated and the scenario checked before any simulation
+    (:func:`~fmil_drake.preflight.check_scenario`: ``SceneCheckError``, an ``InputError``);
+    the run is written into a temporary sibling folder that replaces ``out_dir`` only when
+    complete (:class:`~fmil_drake.run_folder.RunFolder`; ``run.json`` last).  Demonstrations
+    that fail their own checks stop the run before learning: ``metrics.json`` then holds the
+    demonstrations' measures with ``status: failed``.
 
     Writes ``metrics.json`` (every key of the contract, plus a few more), the demonstrations,
     ``skill.npz``, ``reproduction_log.npz``, the plots, ``replay.html`` (a self-contained
-    Meshcat replay; skipped with a warning where Meshcat may not run) and ``report.md``.
-    Returns the metrics.
+    Meshcat replay; skipped with a warning where Meshcat may not run), ``report.md`` and
+    ``run.json``.  Returns the metrics; ``metrics["status"]`` is the verdict.
     ``progress(phase, t, total)``, if given, reports the simulations' progress.
     """
+    from .preflight import check_scenario
+    from .run_folder import RunFolder
+    from .typed_yaml import to_dict
+    folder = RunFolder(out_dir)
+    check_scenario(scenario)
+    with folder as work:
+        metrics = _run_into(scenario, work, progress)
+        folder.commit(metrics["status"], to_dict(scenario))
+    return metrics
+
+
+def _run_into(scenario: Scenario, out_dir: Path, progress) -> dict:
     from .plots import plot_reproduction
     from .replay import ReplayError, write_replay
     from .report import write_report
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    demos = demonstrate(scenario, out_dir, progress)
+    title = f"fmil-drake run: {scenario.demonstration.shape}"
+    recorded = record_demonstrations(scenario, progress)
+    demos = [d for d, _ in recorded]
+    demo_failures, demo_contacts = check_demonstrations(scenario, recorded)
+    _write_demonstrations(demos, out_dir, demo_failures)
+    settings = {"d_min_m": scenario.d_min_m,
+                "force_goal_N": (scenario.reproduction.force_goal_N
+                                 if scenario.reproduction.force_goal_N is not None
+                                 else scenario.force.goal_N),
+                "controller": scenario.reproduction.controller}
+    if demo_failures:
+        for f in demo_failures:
+            log.error("demonstration check failed: %s", f["detail"])
+        metrics = {k: None for k in METRIC_KEYS} | {
+            "observer_force_rmse_N": observer_force_rmse(demos), "status": "failed",
+            "failures": demo_failures, "stage": "demonstration",
+            "unintended_contacts": demo_contacts} | settings
+        _write_json(out_dir / "metrics.json", metrics)
+        write_report(out_dir, metrics, title)
+        return metrics
     log.info("learning the skill from %d demonstration(s)", len(demos))
     skill, learning_time = learn(scenario, demos)
     skill.save(out_dir / "skill.npz")
@@ -187,20 +346,25 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
         **{k: m[k] for k in METRIC_KEYS if k in m},
     }
     metrics = {k: metrics[k] for k in METRIC_KEYS} | {
+        "reproduction_force_estimate_max_error_N": m["reproduction_force_estimate_max_error_N"],
+        "tip_path_in_plane_error_m": m["tip_path_in_plane_error_m"],
+        "avoidance_enhancement_nodes": m["avoidance_enhancement_nodes"],
         "path_min_obstacle_distance_m": m["path_min_obstacle_distance_m"],
-        "d_min_m": scenario.d_min_m,
-        "force_goal_N": (scenario.reproduction.force_goal_N
-                         if scenario.reproduction.force_goal_N is not None
-                         else scenario.force.goal_N),
-        "controller": scenario.reproduction.controller,
+        **settings,
         "simulated_s": float(rep.logs.sim_time_s),
+        "stage": "reproduction",
+        "unintended_contacts": demo_contacts + m["unintended_contacts"],
     }
-    (out_dir / "metrics.json").write_text(json.dumps(_jsonable(metrics), indent=2) + "\n")
+    for f in metrics["failures"]:
+        log.error("check failed: %s: %s", f["check"], f["detail"])
+    # The logs first: metrics.json never sits beside a missing or partial log.
     np.savez_compressed(out_dir / "reproduction_log.npz", t=rep.logs.t, **rep.logs.data,
                         weights_t=rep.logs.weights_t, tip=rep.tip,
                         desired_force=rep.diagram.generator.sample("force", rep.logs.t),
                         path=rep.diagram.path, obstacle_t=rep.obstacle_t,
-                        obstacle_distance=rep.obstacle_distance)
+                        obstacle_distance=rep.obstacle_distance,
+                        estimate_contaminated=rep.contaminated)
+    _write_json(out_dir / "metrics.json", metrics)
     plot_reproduction(scenario, demos, rep, out_dir)
     n = rep.diagram.joint_trajectory.num_joints
     try:
@@ -210,14 +374,19 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
                      out_dir / "replay.html")
     except ReplayError as e:        # e.g. DRAKE_ALLOW_NETWORK without "meshcat"
         log.warning("no replay.html: %s", e)
-    write_report(out_dir, metrics, f"fmil-drake run: {scenario.demonstration.shape}")
+    write_report(out_dir, metrics, title)
     return metrics
 
 
-def _jsonable(d: dict) -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, float) and not math.isfinite(v):
-            v = None
-        out[k] = v
-    return out
+def _jsonable(d):
+    if isinstance(d, dict):
+        return {k: _jsonable(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_jsonable(v) for v in d]
+    if isinstance(d, (np.floating, float)):
+        return float(d) if math.isfinite(d) else None
+    if isinstance(d, np.integer):
+        return int(d)
+    if isinstance(d, np.bool_):
+        return bool(d)
+    return d

@@ -23,6 +23,20 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def mark_failures(ax, failures, checks=None) -> None:
+    """Mark when each failed check happened (``t_s``, spanning to ``t_end_s`` if given): a red
+    line or band labelled with the check's name.  ``checks`` limits it to those names."""
+    for f in failures or []:
+        if f.get("t_s") is None or (checks is not None and f["check"] not in checks):
+            continue
+        t0, t1 = f["t_s"], f.get("t_end_s")
+        if t1 is not None and t1 > t0:
+            ax.axvspan(t0, t1, color="tab:red", alpha=0.15, zorder=0)
+        ax.axvline(t0, color="tab:red", lw=1.0, ls="--")
+        ax.annotate(f"failed: {f['check']}", (t0, 1.0), xycoords=("data", "axes fraction"),
+                    xytext=(3, -12), textcoords="offset points", color="tab:red", fontsize=8)
+
+
 def plot_press(t, commanded, true_force, path: Path) -> Path:
     """Baseline press: commanded vs true contact force."""
     fig, ax = _figure(figsize=(8, 3.5))
@@ -36,9 +50,10 @@ def plot_press(t, commanded, true_force, path: Path) -> Path:
     return _save(fig, path)
 
 
-def plot_force_estimation(demos, path: Path) -> Path:
+def plot_force_estimation(demos, path: Path, failures=None) -> Path:
     """Paper Fig. 3: true (simulator), observer estimate and Kalman-filtered pressing force,
-    one panel per demonstration, with the estimate's error below."""
+    one panel per demonstration, with the estimate's error below; each demonstration's failed
+    checks (``failures`` entries with ``demonstration`` = its 1-based index) marked."""
     fig, axes = _figure(2, len(demos), figsize=(5 * len(demos), 5.5), squeeze=False,
                         sharex="col", gridspec_kw={"height_ratios": [3, 1]})
     for k, d in enumerate(demos):
@@ -48,6 +63,7 @@ def plot_force_estimation(demos, path: Path) -> Path:
         ax.plot(d.t, raw, color="tab:orange", lw=0.8, alpha=0.8, label="momentum observer")
         ax.plot(d.t, d.pressing_force, color="tab:blue", lw=1.0, label="Kalman filtered")
         ax.set_title(f"{d.shape}, recording {d.recording}")
+        mark_failures(ax, [f for f in failures or [] if f.get("demonstration") == k + 1])
         ax.set_ylabel("pressing force [N]")
         ax.grid(alpha=0.3)
         c = np.asarray(d.in_contact, bool)
@@ -86,6 +102,9 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
     ax.plot(t, logs.data["force_filtered"] @ n, color="tab:blue", lw=0.8, alpha=0.8,
             label="sensorless estimate (observer + Kalman)")
     ax.axvspan(rd.timeline.drawing_start, rd.timeline.drawing_end, color="0.93", zorder=0)
+    failures = rep.metrics.get("failures")
+    mark_failures(ax, failures, ("force_tracking", "contact_lost", "unintended_contact",
+                                 "torque_saturation"))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("pen pressing force [N]")
     ax.set_title(f"Force tracking: RMSE {rep.metrics['force_tracking_rmse_N']:.3f} N over the "
@@ -126,6 +145,8 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
     err = rep.reference_q - logs.data["state"][:, :rep.reference_q.shape[1]]
     for j in range(err.shape[1]):
         ax.plot(t, err[:, j] * 1e3, lw=0.8, label=f"joint {j + 1}")
+    mark_failures(ax, failures, ("joint_tracking", "tip_path", "torque_saturation",
+                                 "unintended_contact"))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("tracking error [mrad]")
     ax.set_title(f"Joint tracking ({scenario.reproduction.controller} RBFNN): max "
@@ -139,6 +160,7 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
         fig, (a1, a2) = _figure(1, 2, figsize=(10, 3.8))
         a1.plot(rep.obstacle_t, rep.obstacle_distance * 1e3, color="tab:red")
         a1.axhline(scenario.d_min_m * 1e3, color="k", ls=":", label="d_min")
+        mark_failures(a1, failures, ("d_min", "unintended_contact"))
         a1.set_xlabel("time [s]")
         a1.set_ylabel("robot/pen to obstacle [mm]")
         a1.set_title("Smallest distance, simulated robot and pen")

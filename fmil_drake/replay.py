@@ -227,7 +227,7 @@ def write_replay(scenario: Scenario, t, q, tip, ink_mask, path_html, fps: float 
         gc.collect()
     path_html.parent.mkdir(parents=True, exist_ok=True)
     path_html.write_text(html, encoding="utf-8")
-    log.info("replay written to %s (%.1f MB)", path_html, len(html) / 1e6)
+    log.debug("replay written to %s (%.1f MB)", path_html, len(html) / 1e6)
     return path_html
 
 

@@ -12,7 +12,7 @@ METRIC_DOC = {
     "learning_time_s": ("s", "learning the skill from the recorded demonstrations"),
     "generation_time_s": ("s", "generating the reproduction (motion, force, obstacle "
                           "refinement)"),
-    "enhancement_nodes": ("", "BLS enhancement nodes of the obstacle refinement"),
+    "enhancement_nodes": ("", "BLS enhancement nodes in the final skill"),
     "tip_path_error_m": ("m", "simulated pen tip vs generated path, mean over the drawing"),
     "force_tracking_rmse_N": ("N", "true contact force vs desired profile, RMS over the "
                               "drawing"),
@@ -21,6 +21,9 @@ METRIC_DOC = {
     "min_obstacle_distance_m": ("m", "smallest robot/pen distance to any obstacle"),
     "max_torque_ratio": ("", "max |torque| / effort limit"),
     "realtime_factor": ("", "simulated seconds per wall second, reproduction"),
+    "reproduction_force_estimate_rmse_N": ("N", "sensorless estimate vs true contact force "
+                                           "during the reproduction, where it closes the "
+                                           "loop (RMS over the drawing's contact)"),
 }
 
 FIGURES = [
@@ -42,10 +45,36 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def verdict_lines(metrics: dict) -> list[str]:
+    """The report's opening: the verdict and, when failed, each failed check and when."""
+    status = metrics.get("status")
+    failures = metrics.get("failures") or []
+    if status == "ok":
+        lines = ["**Verdict: ok.** Every check passed (README, \"Checks and verdict\")."]
+    else:
+        stage = metrics.get("stage")
+        lines = [f"**Verdict: FAILED** ({len(failures)} check(s)"
+                 + (f", stopped at the {stage}" if stage == "demonstration" else "") + "):", ""]
+        for f in failures:
+            when = "" if f.get("t_s") is None else f" (t = {f['t_s']:.2f} s)"
+            lines.append(f"- `{f['check']}`{when}: {f['detail']} "
+                         f"[value {_fmt(f.get('value'))}, limit {_fmt(f.get('limit'))}]")
+    contacts = metrics.get("unintended_contacts") or []
+    if contacts:
+        lines += ["", "Unintended contacts (the force estimate is contaminated while they "
+                  "last):", ""]
+        for c in contacts:
+            force = "" if c.get("peak_force_N") is None else f", peak {c['peak_force_N']:.1f} N"
+            lines.append(f"- {c['phase']}: {c['robot']} - {c['target']}, t = "
+                         f"{c['t_start_s']:.3f}-{c['t_end_s']:.3f} s, "
+                         f"{c['max_depth_m'] * 1e3:.1f} mm deep{force}")
+    return lines + [""]
+
+
 def write_report(out_dir: str | Path, metrics: dict, title: str = "fmil-drake run") -> Path:
     """Write ``out_dir/report.md`` linking the figures and the replay that exist there."""
     out = Path(out_dir)
-    lines = [f"# {title}", ""]
+    lines = [f"# {title}", ""] + verdict_lines(metrics)
     if (out / "replay.html").is_file():
         lines += ["3-D replay of the reproduction (robot, pen, board, obstacles, ink trace): "
                   "[replay.html](replay.html), open it in a browser.", ""]
@@ -53,7 +82,8 @@ def write_report(out_dir: str | Path, metrics: dict, title: str = "fmil-drake ru
     for key, (unit, meaning) in METRIC_DOC.items():
         if key in metrics:
             lines.append(f"| `{key}` | {_fmt(metrics[key])} | {unit} | {meaning} |")
-    extra = [k for k in metrics if k not in METRIC_DOC]
+    extra = [k for k in metrics if k not in METRIC_DOC
+             and k not in ("status", "failures", "unintended_contacts")]
     if extra:
         lines += ["", "Run settings and extra measures: " + ", ".join(
             f"`{k}` = {_fmt(metrics[k])}" for k in extra), ""]

@@ -32,6 +32,11 @@ class ForceProfileConfig:
     #: The teacher lifts the pen off the board (m, along the normal) over the last half of the
     #: ramp-out, as a person does, instead of dragging it at zero force.
     lift_off_m: float = 0.002
+    #: The stroke starts and ends at rest: the recording's time is eased in and out over these
+    #: fractions of the drawing time (a C1 speed envelope; the human's speed profile is kept in
+    #: between).  Without it a short drawing ends with the recording's last speed stopped
+    #: within one sample (over 100 m/s^2 at the end of a 2 s drawing).
+    speed_ramp_fraction: float = 0.02
 
 
 @dataclass
@@ -77,6 +82,34 @@ def layout_on_board(pos2d: np.ndarray, X_W_board: np.ndarray, width: float) -> n
     return c + local[:, :1] * R[:, 0] + local[:, 1:2] * R[:, 1]
 
 
+def ease_time(t: np.ndarray, duration: float, ramp: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A time warp ``w(t)`` of [0, duration] onto itself that starts and ends at rest.
+
+    ``w' = c e(t)`` with ``e`` a smoothstep ramp from 0 to 1 over the first ``ramp`` fraction,
+    1 in between, and back to 0 over the last; ``c = 1 / (1 - ramp)`` so that ``w(duration) =
+    duration``.  Returns ``w, w', w''`` at ``t``."""
+    if ramp <= 0.0:
+        return t.copy(), np.ones_like(t), np.zeros_like(t)
+    r = ramp * duration
+    c = 1.0 / (1.0 - ramp)
+
+    def rising(x):          # integral, value and slope of the smoothstep ramp, x in [0, 1]
+        return r * (x ** 3 - 0.5 * x ** 4), x * x * (3 - 2 * x), 6 * x * (1 - x) / r
+
+    x_in = np.clip(t / r, 0.0, 1.0)
+    x_out = np.clip((duration - t) / r, 0.0, 1.0)
+    i_in, e_in, de_in = rising(x_in)
+    i_out, e_out, de_out = rising(x_out)
+    w = np.where(t < r, i_in, np.where(t > duration - r,
+                                       (duration - r) / 1.0 - 0.5 * r + (r * 0.5 - i_out),
+                                       0.5 * r + (t - r)))
+    w = c * w
+    e = np.where(t < r, e_in, np.where(t > duration - r, e_out, 1.0))
+    de = np.where(t < r, de_in, np.where(t > duration - r, -de_out, 0.0))
+    return w, c * e, c * de
+
+
 def teaching_path(rec_t: np.ndarray, rec_pos: np.ndarray, X_W_board: np.ndarray, width: float,
                   duration: float, time_step: float, goal_force: float,
                   config: ForceProfileConfig, rng: np.random.Generator) -> TeachingPath:
@@ -84,10 +117,13 @@ def teaching_path(rec_t: np.ndarray, rec_pos: np.ndarray, X_W_board: np.ndarray,
     s = (rec_t - rec_t[0]) / (rec_t[-1] - rec_t[0]) * duration
     keep = np.concatenate([[True], np.diff(s) > 0])
     points = layout_on_board(rec_pos[keep], X_W_board, width)
-    spline = CubicSpline(s[keep], points, axis=0, bc_type="clamped")
+    spline = CubicSpline(s[keep], points, axis=0, bc_type="natural")
     t = np.arange(int(round(duration / time_step)) + 1) * time_step
+    w, wd, wdd = ease_time(t, duration, config.speed_ramp_fraction)
+    w = np.clip(w, 0.0, duration)
+    d1 = spline(w, 1)
     half = 0.5 * config.ramp_out_fraction
     lift = config.lift_off_m * smoothstep((t / duration - (1.0 - half)) / half)
-    return TeachingPath(t=t, position=spline(t), velocity=spline(t, 1),
-                        acceleration=spline(t, 2),
+    return TeachingPath(t=t, position=spline(w), velocity=d1 * wd[:, None],
+                        acceleration=spline(w, 2) * (wd ** 2)[:, None] + d1 * wdd[:, None],
                         force=force_profile(t, goal_force, config, rng), lift=lift)

@@ -27,22 +27,31 @@ def default_run(tmp_path_factory):
 
 
 def test_default_scenario_tracks_force_and_path(default_run):
+    """The default scenario's verdict is ok, and its figures stay within about twice what
+    was measured (docs/RESULTS.md): force RMSE 0.14 N, contact 0.9989, tip 0.18 mm, joints
+    0.30 mrad, torque 0.13, observer 0.020 N, estimate in the loop 0.060 N, similarity 23 mm."""
     m, out = default_run
     assert set(pipeline.METRIC_KEYS) <= set(m)
-    assert json.loads((out / "metrics.json").read_text()) == pytest.approx(m)
-    assert m["force_tracking_rmse_N"] < 0.5, m
-    assert m["contact_fraction"] >= 0.99, m
-    assert m["tip_path_error_m"] < 2e-3, m
+    assert json.loads((out / "metrics.json").read_text()) == pipeline._jsonable(m)
+    assert (m["status"], m["failures"], m["unintended_contacts"]) == ("ok", [], []), m
+    assert m["force_tracking_rmse_N"] < 0.3, m
+    assert m["contact_fraction"] >= 0.997, m
+    assert m["tip_path_error_m"] < 4e-4, m
     assert m["joint_tracking_error_max_rad"] < 5e-4, m
     assert m["min_obstacle_distance_m"] >= 0.06, m
-    assert m["max_torque_ratio"] <= 1.0, m
-    assert m["observer_force_rmse_N"] < 0.3, m
+    assert m["max_torque_ratio"] < 0.26, m
+    assert m["observer_force_rmse_N"] < 0.04, m
+    assert m["reproduction_force_estimate_rmse_N"] < 0.12, m
+    assert 0.015 < m["trajectory_similarity_m"] < 0.046, m
     for name in ("skill.npz", "reproduction_log.npz", "force.png", "tip_path.png",
                  "joint_tracking.png", "obstacle_distance.png", "force_estimation.png",
-                 "replay.html", "report.md"):
+                 "replay.html", "report.md", "run.json"):
         assert (out / name).is_file(), name
     report = (out / "report.md").read_text()
     assert "force_tracking_rmse_N" in report and "replay.html" in report
+    assert report.splitlines()[2].startswith("**Verdict: ok.**")
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "ok" and "metrics.json" in record["files"]
 
 
 @pytest.fixture(scope="module")
@@ -55,16 +64,24 @@ def short():
     return s, skill
 
 
-def variant(short, obstacles=True, **changes):
+def variant(short, obstacles=True, check=True, ok=True, **changes):
+    """The short skill reproduced with ``reproduction`` fields changed; its verdict must be
+    ``ok`` unless ``ok=False``."""
     s, skill = short
     s = copy.deepcopy(s)
     if not obstacles:
         s.obstacles = []
     for key, value in changes.items():
         setattr(s.reproduction, key, value)
-    rep = pipeline.reproduce(s, skill)
+    rep = pipeline.reproduce(s, skill, check=check)
     assert rep.metrics["max_torque_ratio"] <= 1.0, rep.metrics
+    if ok:
+        assert rep.metrics["status"] == "ok", rep.metrics["failures"]
     return rep
+
+
+def failed_checks(rep):
+    return [f["check"] for f in rep.metrics["failures"]]
 
 
 def hold(rep, lo=0.2, hi=0.8):
@@ -107,12 +124,25 @@ def test_generalization_moved_and_scaled_drawing_keeps_shape_and_force(short):
 
 
 def test_obstacle_refinement_is_what_clears_the_obstacles(short):
+    """Refined: d_min kept, verdict ok, and the avoidance stopped at the first node count
+    that met the clearance.  Plain: the planned reproduction is refused before simulating
+    (exit 2, naming the body and the obstacle); simulated anyway, its verdict fails d_min."""
+    from fmil_drake.scene_checks import SceneCheckError
     s, _ = short
     refined = variant(short)
-    plain = variant(short, obstacle_refinement=False)
     assert refined.metrics["min_obstacle_distance_m"] >= s.d_min_m, refined.metrics
-    assert refined.metrics["enhancement_nodes"] >= 1
+    g = refined.diagram.generator.generated
+    required = s.d_min_m + s.reproduction.clearance_margin_m
+    met = [h.nodes for h in g.avoidance_history if h.metric >= required]
+    assert refined.metrics["avoidance_enhancement_nodes"] == met[0]
+    assert refined.metrics["enhancement_nodes"] == short[1].enhancement_nodes   # the skill's
+    with pytest.raises(SceneCheckError, match=r"obstacles\[0\]: pen holder comes within "
+                                              r"\d+\.\d mm of obstacles\[0\] along the planned "
+                                              r"reproduction at t = \d+\.\d\d s \(required 60 mm"):
+        variant(short, obstacle_refinement=False)
+    plain = variant(short, obstacle_refinement=False, check=False, ok=False)
     assert plain.metrics["min_obstacle_distance_m"] < s.d_min_m, plain.metrics
+    assert "d_min" in failed_checks(plain)
 
 
 def test_adaptive_beats_conventional_rbfnn(short):
@@ -131,12 +161,19 @@ def test_uncertain_surface(short, offset):
     assumes.  Plain position control overshoots the force or loses contact; the sensorless
     force tracking keeps the force within 1 N of the profile."""
     ours = variant(short, board_offset_m=offset)
-    plain = variant(short, board_offset_m=offset, force_control=False)
+    plain = variant(short, board_offset_m=offset, force_control=False, ok=False)
+    # Its verdict says so: pushed in, the force is far off and the arm saturates; short of
+    # the board, the contact is lost.
+    assert failed_checks(plain) == (["force_tracking", "torque_saturation"] if offset > 0 else
+                                    ["contact_lost", "force_tracking"]), plain.metrics["failures"]
     h = hold(ours)
     desired = ours.diagram.generator.sample("force", ours.logs.t)
     err = np.abs(ours.logs.data["truth"][:, 3] - desired)
     assert err[h].max() < 1.0, err[h].max()
     assert ours.metrics["contact_fraction"] > 0.95
+    # It draws the shape on the real board: in-plane on the path, the offset along the normal.
+    assert ours.metrics["tip_path_in_plane_error_m"] < 1e-3
+    assert ours.metrics["tip_path_error_m"] == pytest.approx(abs(offset), rel=0.1)
     if offset > 0:      # nearer: the position-controlled pen is pushed 5 mm into the board
         assert plain.logs.data["truth"][h, 3].min() > 2 * ours.logs.data["truth"][h, 3].max()
     else:               # further: it never reaches the board

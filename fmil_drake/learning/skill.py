@@ -483,6 +483,7 @@ class ForceMotionSkill:
         arrays = self._arrays()
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent if str(path.parent) else ".")
         try:
+            _ordinary_permissions(fd)
             with os.fdopen(fd, "wb") as fh:
                 np.savez(fh, **arrays)
                 fh.flush()
@@ -579,3 +580,11 @@ class ForceMotionSkill:
             skill.style_model = sm
         skill._build_tables()
         return skill
+
+
+def _ordinary_permissions(fd: int) -> None:
+    """mkstemp creates 0600 files; give the written file the permissions of an ordinary one
+    (0666 less the umask)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)

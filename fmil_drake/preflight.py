@@ -1,0 +1,197 @@
+"""Before any simulation: is the scenario physically possible?
+
+:func:`check_scenario` runs the scene checks (:mod:`fmil_drake.scene_checks`) on what the
+scenario plans before the demonstrations are simulated; :func:`check_reproduction_plan` on the
+reproduction's planned joint path once the skill is generated, before it is simulated.  Both
+raise :class:`~fmil_drake.scene_checks.SceneCheckError` (exit status 2) naming the scenario
+file, the field at fault, the body and the amount:
+
+* the start pose and every demonstration's planned path: nothing but the tool tip touches the
+  work surface, nothing of the robot or tool touches an obstacle (the teacher's path is the
+  human's: it must not hit anything; the robot's own motion, the reproduction, must keep
+  ``d_min_m``), the path is reachable within the joint position and velocity limits, and the
+  torque it needs (motion, gravity, the pressing force) is within the effort limits;
+* the drawing's start and goal lie outside every obstacle's clearance band (no path can start
+  or end clear of an obstacle that covers its ends);
+* the reproduction's planned joint path: the whole arm and the tool keep ``d_min_m`` from
+  every obstacle, only the tip touches the surface, the torque is feasible.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import UnreachableError
+from .scenario import Scenario, scenario_label
+from .scene_checks import (Finding, SceneCheckError, SceneProbe, check_path, torque_check)
+
+#: Sample interval (s) of the planned demonstration paths checked before simulating.
+PLAN_SAMPLE_S = 0.01
+
+
+def _joint_names(model) -> list[str]:
+    return [model.get_joint(j).name() for j in model.GetJointIndices()
+            if model.get_joint(j).num_positions() == 1]
+
+
+def _unreachable_field(message: str) -> str:
+    if "velocity" in message:
+        return "demonstration.duration_s"
+    return "board.center"
+
+
+def teacher_plans(scenario: Scenario):
+    """The teacher's reference path of each demonstration (``TeachingPath``), as the
+    demonstration diagram will draw it; an empty list for a recorded (.npz) demonstration."""
+    from . import datasets
+    from .scene import board_pose
+    from .teaching import teaching_path
+    shape = scenario.demonstration.shape
+    if shape.endswith(".npz"):
+        return []
+    X = board_pose(scenario.board.center, scenario.board_normal).GetAsMatrix4()
+    plans = []
+    for i in range(scenario.demonstration.n_demos):
+        rec = datasets.load_shape(shape)[i]
+        rng = np.random.default_rng([scenario.seed, i])
+        plans.append(teaching_path(rec.t, rec.pos, X, scenario.board.drawing_width_m,
+                                   scenario.demonstration.duration_s,
+                                   scenario.simulation.time_step, scenario.force.goal_N,
+                                   scenario.force_profile, rng))
+    return plans
+
+
+def planned_start_goal(scenario: Scenario, plans) -> tuple[np.ndarray, np.ndarray] | None:
+    """Where the reproduced drawing will start and end: the demonstrations' mean start and
+    goal (the skill's y0 and goal), moved and scaled as ``reproduction`` asks."""
+    from .scene import board_pose
+    if plans:
+        y0 = np.mean([p.position[0] for p in plans], axis=0)
+        g = np.mean([p.position[-1] for p in plans], axis=0)
+    else:
+        from .demonstrations import load_demonstration
+        d = load_demonstration(scenario.demonstration.shape)
+        y0, g = d.tip_position[0], d.tip_position[-1]
+    rep = scenario.reproduction
+    c = np.asarray(scenario.board.center, float)
+    R = board_pose(c, scenario.board_normal).rotation().matrix()
+    shift = R[:, 0] * rep.shift_m[0] + R[:, 1] * rep.shift_m[1]
+    return c + shift + rep.scale * (y0 - c), c + shift + rep.scale * (g - c)
+
+
+def _start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
+                         ) -> list[Finding]:
+    margin = scenario.reproduction.clearance_margin_m
+    need = scenario.d_min_m + margin
+    out = []
+    for i, ob in enumerate(scenario.obstacles):
+        for name, p in (("start", start), ("goal", goal)):
+            d = float(np.linalg.norm(p - np.asarray(ob.center)) - ob.radius)
+            if d < need:
+                where = "inside" if d < 0 else f"{d * 1e3:.0f} mm from"
+                out.append(Finding(
+                    "start_goal_clearance", f"obstacles[{i}]",
+                    f"the drawing's {name} {np.round(p, 3).tolist()} m is {where} the "
+                    f"obstacle's surface; the tool tip must keep d_min_m "
+                    f"{scenario.d_min_m * 1e3:.0f} mm + reproduction.clearance_margin_m "
+                    f"{margin * 1e3:.0f} mm (the tool's own radius and a margin) = "
+                    f"{need * 1e3:.0f} mm there, and the skill starts and ends on these "
+                    "points", d, need))
+    return out
+
+
+def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
+    """Every check that needs no simulation; raises :class:`SceneCheckError` listing all."""
+    from .kinematics import solve_tip_ik
+    from .scene import make_plant_model
+    from .trajectory import tip_path_to_joint_trajectory
+    label = scenario_label(scenario)
+    cfg = scenario.checks
+    probe = probe or SceneProbe(scenario)
+    model = make_plant_model(scenario)
+    tip = model.GetFrameByName("pen_tip")
+    n = scenario.board_normal
+    findings: list[Finding] = []
+    plans = teacher_plans(scenario)
+    names = _joint_names(model)
+    effort = model.GetEffortUpperLimits()
+    for i, plan in enumerate(plans):
+        k = max(1, int(round(PLAN_SAMPLE_S / scenario.simulation.time_step)))
+        t = plan.t[::k]
+        p = plan.position[::k] + np.outer(plan.lift[::k], n)
+        which = f"demonstration {i + 1}" if len(plans) > 1 else "the demonstration"
+        try:
+            q_start = solve_tip_ik(model, tip, p[0], n, scenario.robot.q0)
+            traj = tip_path_to_joint_trajectory(model, tip, t, p, plan.velocity[::k],
+                                                plan.acceleration[::k], n, q_start)
+        except UnreachableError as e:
+            fld = _unreachable_field(str(e))
+            what = (f"is too fast for the UR5's joints in {scenario.demonstration.duration_s:g} s"
+                    if fld == "demonstration.duration_s" else "is out of the UR5's reach")
+            findings.append(Finding("reachability", fld, f"{which}'s drawing {what}: {e}"))
+            continue
+        if i == 0:
+            findings += check_path(probe, t[:1], traj.q[:1], what="at the start pose",
+                                   d_min=0.0, surface_clearance=cfg.surface_clearance_m,
+                                   stride_s=cfg.path_stride_s)
+            if findings:
+                break
+        findings += check_path(probe, t, traj.q, what=f"along {which}'s path", d_min=0.0,
+                               surface_clearance=cfg.surface_clearance_m,
+                               stride_s=cfg.path_stride_s)
+        goals = [("force.goal_N", scenario.force.goal_N, plan.force[::k])]
+        rep_goal = scenario.reproduction.force_goal_N
+        if rep_goal is not None and rep_goal > scenario.force.goal_N:
+            scale = rep_goal / max(scenario.force.goal_N, 1e-9)
+            goals.append(("reproduction.force_goal_N", rep_goal,
+                          plan.force[::k] * scale if scenario.force.goal_N > 0 else
+                          np.full(len(t), rep_goal)))
+        for fld, goal, force in goals:
+            findings += torque_check(model, tip, t, traj.q, traj.qd, traj.qdd,
+                                     np.outer(force, n), effort, cfg.torque_fraction,
+                                     what=f"pressing {goal:g} N along {which}'s path",
+                                     field=fld, joint_names=names)
+        if findings:
+            break
+    if not findings and scenario.obstacles and scenario.reproduction.obstacle_refinement:
+        ends = planned_start_goal(scenario, plans)
+        findings += _start_goal_findings(scenario, *ends)
+    if findings:
+        raise SceneCheckError(label, _unique(findings))
+
+
+def _unique(findings: list[Finding]) -> list[Finding]:
+    """One finding per (check, field): the first (the worst, within each path)."""
+    seen, out = set(), []
+    for f in findings:
+        key = (f.check, f.field)
+        if key not in seen:
+            seen.add(key)
+            out.append(f)
+    return out
+
+
+def check_reproduction_plan(scenario: Scenario, rd, probe: SceneProbe | None = None) -> None:
+    """The reproduction's planned joint path (``rd``: a built ``ReproductionDiagram``):
+    whole-arm clearance ``d_min_m`` from every obstacle, only the tip on the surface, torque
+    within the limits.  Raises :class:`SceneCheckError`."""
+    cfg = scenario.checks
+    from .diagrams.reproduction import real_board_scenario
+    probe = probe or SceneProbe(real_board_scenario(scenario))
+    traj = rd.joint_trajectory
+    findings = check_path(probe, traj.t, traj.q, what="along the planned reproduction",
+                          d_min=scenario.d_min_m, surface_clearance=cfg.surface_clearance_m,
+                          stride_s=cfg.path_stride_s)
+    from .scene import make_plant_model
+    model = make_plant_model(scenario)
+    tip = model.GetFrameByName("pen_tip")
+    force = rd.generator.samples["force"]
+    goal = float(np.max(force)) if len(force) else 0.0
+    findings += torque_check(model, tip, traj.t[::10], traj.q[::10], traj.qd[::10],
+                             traj.qdd[::10], np.outer(force[::10], scenario.board_normal),
+                             model.GetEffortUpperLimits(), cfg.torque_fraction,
+                             what=f"pressing up to {goal:.1f} N along the planned reproduction",
+                             field="reproduction.force_goal_N"
+                             if scenario.reproduction.force_goal_N is not None
+                             else "force.goal_N", joint_names=_joint_names(model))
+    if findings:
+        raise SceneCheckError(scenario_label(scenario), _unique(findings))

@@ -1,0 +1,224 @@
+"""Run folders that never lie, and the command line's exit status for every way a run ends.
+
+* RunFolder: ``--out`` validated before any work; a run lands complete or not at all; a failed
+  or interrupted attempt leaves the earlier run untouched (its files go to ``DIR.incomplete``).
+* A subprocess run interrupted with SIGINT mid-reproduction: exit 130, one line, the earlier
+  folder intact, no ``metrics.json`` anywhere without its logs.
+* Reruns into a used folder never mix two runs; OS errors exit 1 with one line; a failed
+  verdict exits 3 (demonstrations: before learning).
+"""
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from fmil_drake.cli import main
+from fmil_drake.errors import InputError
+from fmil_drake.run_folder import RunFolder, _sha256
+
+SHORT = {"demonstration": {"shape": "GShape", "n_demos": 1, "duration_s": 4.0},
+         "obstacles": []}
+
+
+def scenario_file(tmp_path, name="s.yaml", **sections):
+    data = {**SHORT, **sections}
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def tree(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): _sha256(p) for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+# --- RunFolder --------------------------------------------------------------------------------
+def test_commit_lands_the_run_with_run_json_last(tmp_path):
+    out = tmp_path / "run"
+    folder = RunFolder(out)
+    with folder as work:
+        (work / "metrics.json").write_text("{}")
+        folder.commit("ok", {"seed": 0})
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "ok" and record["scenario"] == {"seed": 0}
+    assert record["files"]["metrics.json"] == {"bytes": 2, "sha256": _sha256(out / "metrics.json")}
+    assert record["versions"]["drake"] and record["versions"]["fmil-drake"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    assert oct(out.stat().st_mode & 0o777) != oct(0o700)       # an ordinary folder
+
+
+def test_a_failed_attempt_keeps_the_earlier_run_and_parks_its_files(tmp_path):
+    out = tmp_path / "run"
+    folder = RunFolder(out)
+    with folder as work:
+        (work / "a.txt").write_text("first")
+        folder.commit("ok")
+    before = tree(out)
+    with pytest.raises(RuntimeError):
+        with RunFolder(out) as work:
+            (work / "demo_0.npz").write_text("half")
+            raise RuntimeError("boom")
+    assert tree(out) == before
+    assert (tmp_path / "run.incomplete" / "demo_0.npz").read_text() == "half"
+    with pytest.raises(KeyboardInterrupt):       # an attempt that wrote nothing leaves nothing
+        with RunFolder(out):
+            raise KeyboardInterrupt
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "run.incomplete"]
+
+
+def test_a_rerun_replaces_the_whole_folder(tmp_path):
+    out = tmp_path / "run"
+    for files in (["demo_0.npz", "demo_1.npz"], ["demo_0.npz"]):
+        folder = RunFolder(out)
+        with folder as work:
+            for f in files:
+                (work / f).write_text(f)
+            folder.commit("ok")
+    assert sorted(p.name for p in out.iterdir()) == ["demo_0.npz", "run.json"]
+
+
+def test_out_is_validated_before_any_work(tmp_path, monkeypatch):
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.tex").write_text("x")
+    for bad, words in ((tmp_path / "file", "is a file, not a folder"),
+                       (tmp_path / "file" / "run", "is a file, not a folder"),
+                       (tmp_path / "mine", "not an fmil-drake run folder")):
+        with pytest.raises(InputError, match=words):
+            RunFolder(bad)
+    import tempfile
+
+    def refuse(**_):
+        raise PermissionError(errno.EACCES, "Permission denied")
+    monkeypatch.setattr(tempfile, "mkdtemp", refuse)
+    with pytest.raises(InputError, match=r"cannot write in .* \(Permission denied\)"):
+        RunFolder(tmp_path / "new")
+
+
+@pytest.mark.parametrize("command", ["run", "demonstrate"])
+def test_cli_out_problems_exit_2_with_one_line_before_simulating(tmp_path, capsys, command,
+                                                                  monkeypatch):
+    from fmil_drake import pipeline
+    monkeypatch.setattr(pipeline, "record_demonstrations",
+                        lambda *a, **k: pytest.fail("simulated before checking --out"))
+    s = scenario_file(tmp_path)
+    (tmp_path / "file").write_text("x")
+    for out in (tmp_path / "file", tmp_path / "file" / "sub"):
+        assert main([command, str(s), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"--out {out}" in err, err
+
+
+def test_os_errors_exit_1_with_one_line_and_keep_the_earlier_run(tmp_path, capsys, monkeypatch):
+    from fmil_drake import pipeline
+    out = tmp_path / "run"
+    folder = RunFolder(out)
+    with folder as work:
+        (work / "metrics.json").write_text('{"status": "ok"}')
+        folder.commit("ok")
+    before = tree(out)
+
+    def disk_full(*_, **__):
+        raise OSError(errno.ENOSPC, "No space left on device", str(out / "demo_0.npz"))
+    monkeypatch.setattr(pipeline, "record_demonstrations", disk_full)
+    assert main(["run", str(scenario_file(tmp_path)), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err == f"fmil-drake: error: No space left on device: {out / 'demo_0.npz'}\n"
+    assert tree(out) == before
+
+
+def test_unexpected_errors_exit_1_with_one_line(tmp_path, capsys, monkeypatch):
+    from fmil_drake import pipeline
+    monkeypatch.setattr(pipeline, "record_demonstrations",
+                        lambda *a, **k: (_ for _ in ()).throw(ValueError("bad thing")))
+    assert main(["run", str(scenario_file(tmp_path)), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "ValueError: bad thing" in err and "Traceback" not in err
+
+
+# --- real runs --------------------------------------------------------------------------------
+def test_rerun_with_fewer_demos_leaves_no_stale_files(tmp_path):
+    out = tmp_path / "demos"
+    for n in (2, 1):
+        s = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": n,
+                                                   "duration_s": 3.0})
+        assert main(["demonstrate", str(s), "--out", str(out), "--quiet"]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["demo_GShape_0.npz", "demonstration_metrics.json", "force_estimation.png",
+                     "run.json"]
+    record = json.loads((out / "run.json").read_text())
+    assert sorted(record["files"]) == names[:-1]
+    assert record["scenario"]["demonstration"]["n_demos"] == 1
+
+
+def test_demonstrations_that_fail_their_checks_stop_before_learning(tmp_path, capsys):
+    """Velocity noise of 0.02 rad/s makes the sensorless estimate 1.3 N RMS off: exit 3, the
+    run folder says why, and nothing is learned from it."""
+    s = scenario_file(tmp_path, sensor_noise={"q_std": 0.0, "v_std": 0.02})
+    out = tmp_path / "out"
+    assert main(["run", str(s), "--out", str(out), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "estimate_error: demonstration 1" in err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["status"] == "failed" and m["stage"] == "demonstration"
+    assert [f["check"] for f in m["failures"]] == ["estimate_error"]
+    assert m["failures"][0]["value"] > m["failures"][0]["limit"] == 1.0
+    assert not (out / "skill.npz").exists()
+    assert json.loads((out / "run.json").read_text())["status"] == "failed"
+    assert (out / "report.md").read_text().splitlines()[2].startswith("**Verdict: FAILED**")
+
+
+def test_a_failed_verdict_exits_3_and_the_report_opens_with_it(tmp_path, capsys):
+    """Position control alone on a board 5 mm further than the skill assumes (paper Fig. 10a)
+    never reaches it: contact lost, exit 3."""
+    s = scenario_file(tmp_path, reproduction={"force_control": False,
+                                              "board_offset_m": -0.005})
+    out = tmp_path / "out"
+    assert main(["run", str(s), "--out", str(out), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "contact_lost" in err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["status"] == "failed" and "contact_lost" in [f["check"] for f in m["failures"]]
+    lost = next(f for f in m["failures"] if f["check"] == "contact_lost")
+    assert lost["value"] < 0.1 and lost["t_s"] is not None
+    report = (out / "report.md").read_text().splitlines()
+    assert report[2].startswith("**Verdict: FAILED**") and "`contact_lost`" in report[4]
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "failed"
+    assert {"metrics.json", "reproduction_log.npz", "skill.npz", "force.png"} <= set(record["files"])
+
+
+def test_sigint_mid_reproduction_leaves_the_earlier_run_intact(tmp_path):
+    s = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": 1,
+                                               "duration_s": 8.0})
+    out = tmp_path / "out"
+    # The earlier run: a finished folder (run.json) of the same scenario's demonstrations.
+    assert main(["demonstrate", str(s), "--out", str(out), "--quiet"]) == 0
+    before = tree(out)
+    proc = subprocess.Popen([sys.executable, "-m", "fmil_drake", "run", str(s), "--out",
+                             str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    seen = []
+    deadline = time.monotonic() + 240
+    for line in proc.stderr:
+        seen.append(line)
+        if line.startswith("reproducing"):
+            break
+        assert time.monotonic() < deadline, seen
+    time.sleep(2.0)                                 # building is ~0.5 s: now it simulates
+    proc.send_signal(signal.SIGINT)
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=60) == 130, seen + [rest]
+    assert rest.strip().splitlines()[-1] == f"fmil-drake: interrupted; {out} was left as it was"
+    assert "Traceback" not in rest
+    assert tree(out) == before
+    parked = tmp_path / "out.incomplete"
+    assert (parked / "skill.npz").exists() and not (parked / "metrics.json").exists()
+    assert not list(tmp_path.glob(".out.*"))         # no partial folder left behind
