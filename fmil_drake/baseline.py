@@ -207,9 +207,35 @@ def check_press(scenario: Scenario) -> None:
         raise SceneCheckError(label, findings)
 
 
+def press_failures(scenario: Scenario, r: PressResult, metrics: dict) -> list[dict]:
+    """The press's verdict: no contact but the tool tip's (the contact watch), the force
+    reached within max(1 N, 10 %) of the command, contact held after the touch."""
+    from .scene_checks import SceneProbe, contact_events
+    from .verdict import contact_failures, failure
+    cfg = scenario.checks
+    n = r.state.shape[1] // 2
+    events = contact_events(SceneProbe(scenario), r.t, r.state[:, :n],
+                            stride_s=cfg.path_stride_s)
+    metrics["unintended_contacts"] = [{"phase": "press", **e.as_dict()} for e in events]
+    out = contact_failures(events, "press")
+    limit = max(cfg.force_rmse_floor_N, cfg.force_rmse_fraction * r.commanded_force)
+    err = abs(metrics["contact_force_N"] - r.commanded_force)
+    if not err <= limit:
+        out.append(failure("force_tracking", err, limit,
+                           f"the held contact force is {metrics['contact_force_N']:.2f} N, "
+                           f"commanded {r.commanded_force:g} N", r.t[-1]))
+    frac = metrics["contact_fraction_after_touch"]
+    if frac < cfg.min_contact_fraction:
+        out.append(failure("contact_lost", frac, cfg.min_contact_fraction,
+                           f"the tool touched the surface for only {frac * 100:.0f} % of the "
+                           "press after the touch", r.touch_time))
+    return out
+
+
 def run_press_job(scenario: Scenario, out_dir: Path) -> dict:
-    """Check, simulate the press, write ``metrics.json``, ``press_log.npz`` and
-    ``contact_force.png`` into a :class:`~fmil_drake.run_folder.RunFolder`."""
+    """Check, simulate the press and judge it; write ``metrics.json`` (with ``status`` and
+    ``failures``), ``press_log.npz`` and ``contact_force.png`` into a
+    :class:`~fmil_drake.run_folder.RunFolder`."""
     from .run_folder import RunFolder
     from .typed_yaml import to_dict
     folder = RunFolder(out_dir)
@@ -217,10 +243,12 @@ def run_press_job(scenario: Scenario, out_dir: Path) -> dict:
     with folder as work:
         r = simulate_press(scenario)
         metrics = press_metrics(r)
-        metrics["status"], metrics["failures"] = "ok", []
+        failures = press_failures(scenario, r, metrics)
+        metrics["status"] = "failed" if failures else "ok"
+        metrics["failures"] = failures
         np.savez(work / "press_log.npz", t=r.t, state=r.state, truth=r.truth,
                  commanded=r.commanded)
         (work / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         plot_press(r.t, r.commanded, r.truth[:, 3], work / "contact_force.png")
-        folder.commit("ok", to_dict(scenario))
+        folder.commit(metrics["status"], to_dict(scenario))
     return metrics

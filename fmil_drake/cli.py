@@ -96,7 +96,7 @@ def _cmd_press(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
         print(f"wrote {args.out}/metrics.json and {args.out}/contact_force.png")
-    return EXIT_OK
+    return _verdict_exit(metrics, args.out, "metrics.json")
 
 
 def make_parser() -> argparse.ArgumentParser:

@@ -137,7 +137,8 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
                 break
         findings += check_path(probe, t, traj.q, what=f"along {which}'s path", d_min=0.0,
                                surface_clearance=cfg.surface_clearance_m,
-                               stride_s=cfg.path_stride_s)
+                               stride_s=cfg.path_stride_s,
+                               contact_rule="the teacher's path may not touch an obstacle")
         goals = [("force.goal_N", scenario.force.goal_N, plan.force[::k])]
         rep_goal = scenario.reproduction.force_goal_N
         if rep_goal is not None and rep_goal > scenario.force.goal_N:

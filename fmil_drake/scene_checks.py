@@ -245,12 +245,14 @@ def sweep_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, watch: dict[str,
 def check_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, *, what: str,
                d_min: float, surface_clearance: float, stride_s: float,
                obstacle_field=lambda i: f"obstacles[{i}]", surface_field: str = "board.center",
-               margin_note: str = "") -> list[Finding]:
+               margin_note: str = "",
+               contact_rule: str = "nothing may touch an obstacle") -> list[Finding]:
     """The planned joint path ``(t, q)`` against the surface and the obstacles.
 
     ``what`` names the path in messages ("at the start pose", "along demonstration 1's
     path", ...); ``d_min`` is the clearance every robot/tool geometry must keep from the
-    obstacles (``margin_note`` explains any margin included in it)."""
+    obstacles (``margin_note`` explains any margin included in it; with ``d_min`` 0 the
+    message gives ``contact_rule`` instead)."""
     found = sweep_path(probe, t, q, {"surface": surface_clearance + 1e-9,
                                      "obstacles": d_min + 1e-9}, stride_s)
     out = []
@@ -267,9 +269,11 @@ def check_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, *, what: str,
             i = int(target[len("obstacles["):-1])
             amount = (f"goes {-a.distance * 1e3:.1f} mm into" if a.distance < 0 else
                       f"comes within {a.distance * 1e3:.1f} mm of")
+            rule = (f"required {d_min * 1e3:.0f} mm{margin_note}" if d_min > 0 else
+                    contact_rule)
             out.append(Finding("obstacle_clearance", obstacle_field(i),
-                               f"{robot} {amount} {target} {what}{when} (required "
-                               f"{d_min * 1e3:.0f} mm{margin_note})", a.distance, d_min, a.t))
+                               f"{robot} {amount} {target} {what}{when} ({rule})",
+                               a.distance, d_min, a.t))
     return out
 
 

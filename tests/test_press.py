@@ -33,3 +33,16 @@ def test_pen_does_not_penetrate_board(press):
 def test_touches_after_the_approach(press):
     m = press_metrics(press)
     assert 0.0 < m["time_to_contact_s"] <= press.touch_time + 0.01
+
+
+def test_press_verdict(press):
+    """Ok as simulated; a press that did not reach the commanded force fails force_tracking."""
+    import dataclasses
+    from fmil_drake.baseline import press_failures
+    from fmil_drake.scenario import default_scenario
+    s = default_scenario()
+    m = press_metrics(press)
+    assert press_failures(s, press, m) == [] and m["unintended_contacts"] == []
+    weak = dataclasses.replace(press, commanded_force=2 * press.commanded_force)
+    (f,) = press_failures(s, weak, press_metrics(weak))
+    assert f["check"] == "force_tracking" and f["limit"] == pytest.approx(2.0)

@@ -148,7 +148,7 @@ def test_rerun_with_fewer_demos_leaves_no_stale_files(tmp_path):
     out = tmp_path / "demos"
     for n in (2, 1):
         s = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": n,
-                                                   "duration_s": 3.0})
+                                                   "duration_s": 4.0})
         assert main(["demonstrate", str(s), "--out", str(out), "--quiet"]) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == ["demo_GShape_0.npz", "demonstration_metrics.json", "force_estimation.png",

@@ -34,10 +34,11 @@ def refusal(name: str) -> SceneCheckError:
     ("board_cuts_shoulder", "surface_contact", "board.center",
      ["cuts ur5 shoulder_link by 7.0 mm", "at the start pose"]),
     ("obstacle_beside_wrist", "obstacle_clearance", "obstacles[0]",
-     ["ur5 forearm_link goes 44.0 mm into obstacles[0]", "t = 2.69 s"]),
+     ["ur5 forearm_link goes 44.2 mm into obstacles[0]", "t = 2.70 s"]),
     ("obstacle_on_path", "obstacle_clearance", "obstacles[0]",
-     ["pen holder goes 25.0 mm into obstacles[0]", "t = 1.53 s"]),
-    ("force_300N", "torque", "force.goal_N", ["wrist_1_joint", "96 % of its 28 N m"]),
+     ["pen holder goes 25.0 mm into obstacles[0]", "t = 1.56 s",
+      "the teacher's path may not touch an obstacle"]),
+    ("force_300N", "torque", "force.goal_N", ["wrist_1_joint", "95 % of its 28 N m"]),
     ("start_in_obstacle_band", "start_goal_clearance", "obstacles[0]",
      ["start", "36 mm from", "d_min_m 60 mm", "reproduction.clearance_margin_m 15 mm"]),
 ])
@@ -139,8 +140,8 @@ def test_contact_watch_finds_the_arm_in_the_obstacle(wrist_case):
     bodies = {e.robot for e in events}
     assert {"ur5 forearm_link", "ur5 wrist_1_link", "ur5 wrist_2_link"} <= bodies
     fore = next(e for e in events if e.robot == "ur5 forearm_link")
-    assert fore.target == "obstacles[0]" and fore.t_start < 2.69 < fore.t_end
-    assert fore.max_depth_m == pytest.approx(0.044, abs=5e-4)
+    assert fore.target == "obstacles[0]" and fore.t_start < 2.70 < fore.t_end
+    assert fore.max_depth_m == pytest.approx(0.0442, abs=5e-4)
     # Without the obstacle nothing but the tip touches anything.
     clear = copy.deepcopy(s)
     clear.obstacles = []
@@ -185,3 +186,19 @@ def test_torque_check_passes_at_the_limit_and_fails_above(scenario):
     assert torque_check(*args, effort, 1.0, what="holding", field="f", joint_names=names) == []
     (f,) = torque_check(*args, effort * 0.01, 1.0, what="holding", field="f", joint_names=names)
     assert f.check == "torque" and f.value > 1.0 and f.limit == 1.0
+
+
+def test_contact_watch_sees_the_pen_hit_an_obstacle_in_a_simulated_demonstration():
+    """Simulated anyway (the pre-check would refuse it): the pen runs into the obstacle on the
+    teacher's path.  The watch names the bodies and the span, recovers a large force, and the
+    demonstration's verdict fails with unintended_contact."""
+    from fmil_drake import pipeline
+    s = load_scenario(CASES / "obstacle_on_path.yaml")
+    s.demonstration.duration_s = 3.0
+    ((demo, events),) = pipeline.record_demonstrations(s)
+    pen = [e for e in events if e.robot.startswith("pen") and e.target == "obstacles[0]"]
+    assert pen, events
+    assert pen[0].t_end - pen[0].t_start > 0.1 and pen[0].peak_force_N > 50.0
+    failures, contacts = pipeline.check_demonstrations(s, [(demo, events)])
+    assert "unintended_contact" in [f["check"] for f in failures]
+    assert contacts[0]["phase"] == "demonstration 1"

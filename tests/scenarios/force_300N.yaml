@@ -10,7 +10,8 @@
 # Run (before the checks): exit 0 in 10.9 s; force_tracking_rmse 38.5 N (true force up to 434 N),
 #   max_torque_ratio 1.0 (wrist_1 saturated in the reproduction; 0.92 in the demo),
 #   joint_tracking_error_max 0.175 rad, observer_force_rmse 2.29 N, min_obstacle_distance 0.0606 m.
-#   With the checks: exit 2, "needs 27 N m at wrist_1_joint at t = 4.82 s (96 % ...; at most 90 %)".
+#   With the checks: exit 2, "needs 27 N m at wrist_1_joint at t = 4.79 s (95 % ...; at most 90 %)"
+#   (95 %, not 96 %: the teacher's stroke is now eased in and out, docs/DESIGN.md).
 demonstration:
   shape: GShape
   n_demos: 1

@@ -15,7 +15,8 @@
 #   min_obstacle_distance -0.0021 m, joint_tracking_error_max 6.11 rad, tip_path_error 0.121 m,
 #   force_tracking_rmse 565 N (true force up to 22 kN), max_torque_ratio 1.0 on every joint.
 #   Simulated demo: forearm/wrist_1 pressed against the sphere (0.0 mm) around t = 2.3 s.
-#   With the checks: exit 2, "ur5 forearm_link goes 44.0 mm into obstacles[0] ... t = 2.69 s".
+#   With the checks: exit 2, "ur5 forearm_link goes 44.2 mm into obstacles[0] ... t = 2.70 s"
+#   (the teacher's stroke is now eased in and out: times and depths moved slightly).
 demonstration:
   shape: GShape
   n_demos: 1

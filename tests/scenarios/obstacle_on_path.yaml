@@ -12,7 +12,8 @@
 #   pen deflected up to 64 mm off the teacher's path, true force up to 361 N, contact 0.31,
 #   wrist_2 torque at 100 % of its limit.  (Same exit 1 with reproduction.duration_s 15 or
 #   obstacle_refinement false: the corrupted demo itself makes the skill too fast.)
-#   With the checks: exit 2, "pen holder goes 25.0 mm into obstacles[0] ... t = 1.53 s".
+#   With the checks: exit 2, "pen holder goes 25.0 mm into obstacles[0] ... t = 1.56 s"
+#   (the teacher's stroke is now eased in and out: times moved slightly).
 demonstration:
   shape: GShape
   n_demos: 1
