@@ -39,6 +39,16 @@ def tree(folder: Path) -> dict:
             if p.is_file()}
 
 
+def earlier_run(out: Path, files: dict) -> Path:
+    """A finished run folder at ``out`` holding ``files`` (name -> text)."""
+    folder = RunFolder(out)
+    with folder as work:
+        for name, text in files.items():
+            (work / name).write_text(text)
+        folder.commit("ok")
+    return out
+
+
 # --- RunFolder --------------------------------------------------------------------------------
 def test_commit_lands_the_run_with_run_json_last(tmp_path):
     out = tmp_path / "run"
@@ -55,11 +65,7 @@ def test_commit_lands_the_run_with_run_json_last(tmp_path):
 
 
 def test_a_failed_attempt_keeps_the_earlier_run_and_parks_its_files(tmp_path):
-    out = tmp_path / "run"
-    folder = RunFolder(out)
-    with folder as work:
-        (work / "a.txt").write_text("first")
-        folder.commit("ok")
+    out = earlier_run(tmp_path / "run", {"a.txt": "first"})
     before = tree(out)
     with pytest.raises(RuntimeError):
         with RunFolder(out) as work:
@@ -76,11 +82,7 @@ def test_a_failed_attempt_keeps_the_earlier_run_and_parks_its_files(tmp_path):
 def test_a_rerun_replaces_the_whole_folder(tmp_path):
     out = tmp_path / "run"
     for files in (["demo_0.npz", "demo_1.npz"], ["demo_0.npz"]):
-        folder = RunFolder(out)
-        with folder as work:
-            for f in files:
-                (work / f).write_text(f)
-            folder.commit("ok")
+        earlier_run(out, {f: f for f in files})
     assert sorted(p.name for p in out.iterdir()) == ["demo_0.npz", "run.json"]
 
 
@@ -118,11 +120,7 @@ def test_cli_out_problems_exit_2_with_one_line_before_simulating(tmp_path, capsy
 
 def test_os_errors_exit_1_with_one_line_and_keep_the_earlier_run(tmp_path, capsys, monkeypatch):
     from fmil_drake import pipeline
-    out = tmp_path / "run"
-    folder = RunFolder(out)
-    with folder as work:
-        (work / "metrics.json").write_text('{"status": "ok"}')
-        folder.commit("ok")
+    out = earlier_run(tmp_path / "run", {"metrics.json": '{"status": "ok"}'})
     before = tree(out)
 
     def disk_full(*_, **__):
