@@ -99,6 +99,22 @@ def _cmd_press(args: argparse.Namespace) -> int:
     return _verdict_exit(metrics, args.out, "metrics.json")
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .trials import load_sweep, run_sweep
+    sweep = load_sweep(args.sweep)
+    summary = run_sweep(sweep, Path(args.out), workers=args.workers, scheduler=args.scheduler,
+                        progress=not args.quiet)
+    if not args.quiet:
+        goal = summary["success_goal"]
+        met = "" if goal is None else (f"; goal {goal:.2f} "
+                                       f"{'met' if summary['goal_met'] else 'not met'}")
+        statuses = ", ".join(f"{n} {s}" for s, n in summary["by_status"].items() if n)
+        print(f"{sweep.name}: {summary['succeeded']} of {summary['trials']} trials succeeded "
+              f"(success rate {summary['success_rate']:.2f}{met}; {statuses})")
+        print(f"wrote {args.out}/results.csv, summary.json, report.md and the plots")
+    return EXIT_OK
+
+
 def make_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fmil-drake",
@@ -148,6 +164,23 @@ def make_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="runs/demo", help="output directory [runs/demo]")
     common(demo)
     demo.set_defaults(func=_cmd_demo)
+    sweep = sub.add_parser(
+        "sweep", help="many trials of one skill, on Dask",
+        description="Learn the sweep's skill once and reproduce it in every trial (varied "
+                    "fields, random obstacle layouts; README, 'Trials at scale'), one Dask task "
+                    "per trial; writes results.csv, summary.json, the plots and report.md to "
+                    "--out.  Rerunning into the same --out resumes.  Exit 0 when the sweep ran "
+                    "(whatever its success rate), 2 for a bad sweep file.")
+    sweep.add_argument("sweep", help="sweep YAML file, or a packaged sweep's name (fig7, "
+                       "surface, forces)")
+    sweep.add_argument("--out", required=True, help="output directory: new, empty, or an "
+                       "earlier run of the same sweep (resumed)")
+    sweep.add_argument("--workers", type=int, default=None,
+                       help="worker processes of the local Dask cluster [one per core]")
+    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="run on an existing Dask cluster (tcp://host:8786) instead")
+    common(sweep)
+    sweep.set_defaults(func=_cmd_sweep)
     export = sub.add_parser("export-diagrams", help="write the Graphviz graph of every diagram",
                             description="Write <name>.dot (top level) and <name>_expanded.dot "
                                         "(one level in) of the demonstration, reproduction and "

@@ -1,0 +1,391 @@
+"""Sweeps on Dask (issue 14): the sweep file, seeded sampling, random layouts, the runner.
+
+One 6-trial sweep of a tiny skill (one 5 s demonstration) is run once on a LocalCluster of 2
+workers through the command line; the other tests compare against it, resume it (copies of
+its folder) on a scheduler and two workers started here with ``dask scheduler`` and ``dask
+worker``, and call the task functions in-process (the serial run).
+"""
+from __future__ import annotations
+
+import copy
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from fmil_drake import cli
+from fmil_drake.preflight import check_scenario, planned_start_goal
+from fmil_drake.scenario import scenario_from_dict
+from fmil_drake.trials import load_sweep, random_layout, run_sweep
+from fmil_drake.trials import runner
+from fmil_drake.trials.layouts import LayoutSite
+from fmil_drake.trials.results import columns
+from fmil_drake.trials.sampling import learn_key, plan_trials
+from fmil_drake.trials.sweep_file import sweep_from_dict
+from fmil_drake.typed_yaml import to_dict
+
+TINY = {"demonstration.n_demos": 1, "demonstration.duration_s": 5.0, "obstacles": []}
+#: 2 x 3 grid: force control on / off x the drawing where it was, 20 mm up, 1 m off the board
+#: (out of reach: infeasible); the real board 3-5 mm nearer than assumed (position control
+#: presses far too hard: force_tracking).
+SWEEP = {
+    "base": "default", "seed": 5, "set": TINY,
+    "vary": {"reproduction.force_control": {"grid": [True, False]},
+             "reproduction.shift_m": {"grid": [[0.0, 0.0], [0.0, 0.02], [1.0, 0.0]]},
+             "reproduction.board_offset_m": {"uniform": [0.003, 0.005]}},
+}
+#: Columns that depend on the machine, not on the trial.
+NONDETERMINISTIC = set(runner.TIMING)
+
+
+def write_sweep(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def rows_of(out: Path) -> list[dict]:
+    import csv
+    with (out / "results.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+def deterministic(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in NONDETERMINISTIC} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    """The sweep run once: ``fmil-drake sweep SWEEP.yaml --out DIR --workers 2``."""
+    root = tmp_path_factory.mktemp("sweep")
+    file = write_sweep(root / "tiny.yaml", SWEEP)
+    out = root / "out"
+    start = time.perf_counter()
+    code = cli.main(["sweep", str(file), "--out", str(out), "--workers", "2", "--quiet"])
+    print(f"2-worker sweep: {time.perf_counter() - start:.1f} s")
+    assert code == 0
+    return file, out
+
+
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory):
+    """A Dask scheduler and two workers on 127.0.0.1, started as a user would on machines
+    (``dask scheduler`` / ``dask worker``); yields the scheduler's address."""
+    root = tmp_path_factory.mktemp("dask")
+    info = root / "scheduler.json"
+    dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+    procs = [subprocess.Popen(dask + ["--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                      "--scheduler-file", str(info)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(300):
+            if info.is_file() and info.read_text().strip():
+                break
+            time.sleep(0.1)
+        address = json.loads(info.read_text())["address"]
+        for _ in range(2):
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "distributed.cli.dask_worker", address, "--host",
+                 "127.0.0.1", "--nthreads", "1", "--no-dashboard"],
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+        with Client(address, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+# ---------------------------------------------------------------------------------------------
+# the sweep file
+# ---------------------------------------------------------------------------------------------
+BAD = [
+    ({"trails": 3}, "top level: unknown key 'trails'"),
+    ({"vary": {"board.centre": {"choice": [[0.45, 0.1, 0.45]]}}},
+     "vary.board.centre: unknown scenario field 'centre' in board"),
+    ({"vary": {"force.goal_N": {"choice": [5.0, "ten"]}}},
+     "vary.force.goal_N.choice[1]: expected a number, got 'ten'"),
+    ({"vary": {"force.goal_N": {"choice": [5.0, -1.0]}}},
+     "vary.force.goal_N.choice[1]: -1.0: force.goal_N: must be >= 0"),
+    ({"vary": {"force.goal_N": {"between": [1, 2]}}}, "vary.force.goal_N: expected one of"),
+    ({"vary": {"reproduction.force_control": {"uniform": [0, 1]}}},
+     "vary.reproduction.force_control: uniform needs a number field"),
+    ({"vary": {"reproduction.scale": {"uniform": [2.0, 1.0]}}},
+     "vary.reproduction.scale.uniform: low 2.0 is above high 1.0"),
+    ({"vary": {"reproduction": {"choice": [{}]}}}, "vary.reproduction: reproduction is a section"),
+    ({"vary": {"d_min_m": {"random": {}}}}, "vary.d_min_m: random layouts are for obstacles only"),
+    ({"vary": {"obstacles": {"random": {"count": [3, 1]}}}},
+     "vary.obstacles.random.count: expected [low, high]"),
+    ({"vary": {"obstacles": {"random": {"radius": [0.03, 0.06], "size": 2}}}},
+     "vary.obstacles.random: unknown key 'size'"),
+    ({"trials": 5, "vary": {"reproduction.scale": {"grid": [0.9, 1.0]}}},
+     "trials: 5 is not a multiple of the grid's 2 points"),
+    ({"trials": 0, "vary": {"reproduction.scale": {"choice": [1.0]}}},
+     "trials: expected at least 1"),
+    ({"vary": {"reproduction.scale": {"choice": [1.0]}}}, "trials: required"),
+    ({"base": "no_such_scenario", "trials": 1, "vary": {"seed": {"choice": [1]}}},
+     "base: no_such_scenario: scenario file not found"),
+    ({"trials": 2, "set": {"demonstration.n_demos": 9}, "vary": {"seed": {"choice": [1]}}},
+     "set: demonstration.n_demos: LASA has 7 recordings"),
+    ({"trials": 2}, "vary: give at least one field"),
+]
+
+
+@pytest.mark.parametrize("data, message", BAD, ids=[m.split(":")[0] for _, m in BAD])
+def test_bad_sweep_file_exits_2_naming_the_field(tmp_path, capsys, data, message):
+    file = write_sweep(tmp_path / "bad.yaml", data)
+    assert cli.main(["sweep", str(file), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"fmil-drake: error: {file}: "), err
+    assert message in err, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("text, message", [
+    ("trials: 2\ntrials: 3\n", "duplicate key 'trials'"),
+    ("", "the sweep file is empty"),
+    ("- 1\n", "top level: expected a mapping"),
+])
+def test_bad_sweep_text_exits_2(tmp_path, capsys, text, message):
+    file = tmp_path / "bad.yaml"
+    file.write_text(text)
+    assert cli.main(["sweep", str(file), "--out", str(tmp_path / "out")]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_bad_out_and_options_exit_2(tmp_path, capsys):
+    file = write_sweep(tmp_path / "s.yaml", SWEEP)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "notes.txt").write_text("mine")
+    assert cli.main(["sweep", str(file), "--out", str(tmp_path / "full")]) == 2
+    assert "is not a sweep folder" in capsys.readouterr().err
+    assert cli.main(["sweep", str(file), "--out", str(tmp_path / "o"), "--workers", "2",
+                     "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "--workers" in capsys.readouterr().err
+    # A different sweep into a folder that holds one: refused before any work.
+    runner.SweepFolder(tmp_path / "other", load_sweep(file))
+    changed = copy.deepcopy(SWEEP)
+    changed["seed"] = 6
+    assert cli.main(["sweep", str(write_sweep(tmp_path / "s2.yaml", changed)), "--out",
+                     str(tmp_path / "other")]) == 2
+    assert "holds a different sweep (seed differ)" in capsys.readouterr().err
+
+
+def test_packaged_sweeps_load():
+    fig7, surface, forces = (load_sweep(n) for n in ("fig7", "surface", "forces"))
+    assert (fig7.trials, fig7.success_goal, fig7.base_scenario.obstacles) == (20, 0.95, [])
+    assert [v.kind for v in fig7.vary] == ["random"]
+    assert surface.trials == 30 and surface.grid_size == 30
+    _, learn = plan_trials(surface)
+    assert len(learn) == 3                    # one skill per board tilt (board.normal)
+    plans, learn = plan_trials(forces)
+    assert len(learn) == 1                    # reproduction.force_goal_N: learned once
+    assert [p.values["reproduction.force_goal_N"] for p in plans] == \
+        [3.0, 5.0, 7.5, 10.0, 12.5, 15.0, 17.5, 20.0]
+
+
+# ---------------------------------------------------------------------------------------------
+# sampling
+# ---------------------------------------------------------------------------------------------
+def test_sampling_is_seeded_per_trial_and_field():
+    data = {"base": "default", "trials": 8, "seed": 1, "set": TINY,
+            "vary": {"reproduction.board_offset_m": {"uniform": [-0.01, 0.01]},
+                     "reproduction.shift_m": {"uniform": [[0.0, 0.0], [0.02, 0.01]]},
+                     "reproduction.force_goal_N": {"choice": [5.0, 10.0, 15.0]}}}
+    plans, learn = plan_trials(sweep_from_dict(data))
+    again, _ = plan_trials(sweep_from_dict(data))
+    assert [p.values for p in plans] == [p.values for p in again]
+    assert len(learn) == 1                    # reproduction fields only: one skill
+    offsets = [p.values["reproduction.board_offset_m"] for p in plans]
+    assert len(set(offsets)) == 8 and all(-0.01 <= x <= 0.01 for x in offsets)
+    assert all(0 <= p.values["reproduction.shift_m"][0] <= 0.02 for p in plans)
+    # One stream per field: adding a field leaves the others' values alone.
+    data["vary"]["reproduction.scale"] = {"choice": [0.9, 1.1]}
+    more, _ = plan_trials(sweep_from_dict(data))
+    assert [p.values["reproduction.board_offset_m"] for p in more] == offsets
+    for p in more:
+        s = scenario_from_dict(p.scenario)
+        assert s.reproduction.scale == p.values["reproduction.scale"]
+        assert s.reproduction.board_offset_m == p.values["reproduction.board_offset_m"]
+    # force.goal_N is the teacher's: one skill per distinct value.
+    data["vary"] = {"force.goal_N": {"choice": [5.0, 10.0]}}
+    plans, learn = plan_trials(sweep_from_dict(data))
+    assert len(learn) == 2 and {p.key for p in plans} == set(learn)
+    for key, scenario in learn.items():
+        assert learn_key(scenario) == key
+
+
+def test_grid_is_the_product_repeated():
+    data = {"base": "default", "trials": 8, "set": TINY,
+            "vary": {"reproduction.scale": {"grid": [0.9, 1.0]},
+                     "reproduction.force_control": {"grid": [True, False]},
+                     "reproduction.board_offset_m": {"uniform": [0.0, 0.001]}}}
+    plans, _ = plan_trials(sweep_from_dict(data))
+    points = [(p.values["reproduction.scale"], p.values["reproduction.force_control"])
+              for p in plans]
+    assert points == [(0.9, True), (0.9, False), (1.0, True), (1.0, False)] * 2
+    assert sweep_from_dict({k: v for k, v in data.items() if k != "trials"}).trials == 4
+
+
+# ---------------------------------------------------------------------------------------------
+# random layouts
+# ---------------------------------------------------------------------------------------------
+def test_random_layouts_follow_the_rules():
+    s = scenario_from_dict({"demonstration": {"n_demos": 1, "duration_s": 5.0}})
+    site = LayoutSite(s)
+    start, goal = planned_start_goal(s, site.plans)
+    need = s.d_min_m + s.reproduction.clearance_margin_m
+    counts = set()
+    for i in range(4):
+        layout = random_layout(s, np.random.default_rng([0, i]), site=site)
+        assert layout == random_layout(s, np.random.default_rng([0, i]), site=site)
+        assert 1 <= len(layout) <= 3
+        counts.add(len(layout))
+        for j, ob in enumerate(layout):
+            c = np.asarray(ob.center)
+            assert 0.03 <= ob.radius <= 0.06
+            for end in (start, goal):                               # off start and goal
+                assert np.linalg.norm(end - c) - ob.radius >= need
+            gap = np.min(np.linalg.norm(site.tip_path - c, axis=1)) - ob.radius
+            assert 0 < gap <= need                                  # near enough to matter
+            for other in layout[j + 1:]:                            # spaced
+                d = np.linalg.norm(c - np.asarray(other.center)) - ob.radius - other.radius
+                assert d >= s.d_min_m
+        s2 = copy.deepcopy(s)
+        s2.obstacles = layout
+        check_scenario(s2)                  # reachable; the teacher's paths touch nothing
+    assert len(counts) > 1
+    assert random_layout(s, np.random.default_rng([0, 0]), site=site) != \
+        random_layout(s, np.random.default_rng([0, 1]), site=site)
+
+
+# ---------------------------------------------------------------------------------------------
+# the runner
+# ---------------------------------------------------------------------------------------------
+def test_sweep_outputs(swept):
+    file, out = swept
+    rows = rows_of(out)
+    sweep = load_sweep(file)
+    assert list(rows[0]) == columns(sweep)
+    assert [int(r["trial"]) for r in rows] == list(range(6))
+    by = {(r["reproduction.force_control"], r["reproduction.shift_m"]): r for r in rows}
+    # Out of reach: infeasible, with the reason; never a stopped sweep.
+    for fc in ("true", "false"):
+        r = by[(fc, "[1.0,0.0]")]
+        assert r["status"] == "infeasible" and "unreachable" in r["reason"], r
+    # Position control on a board 3-5 mm nearer than assumed presses far too hard.
+    r = by[("false", "[0.0,0.0]")]
+    assert r["status"] == "failed" and "force_tracking" in r["failed_checks"].split("; "), r
+    assert "force_tracking: the contact force missed the desired profile" in r["reason"]
+    # The sensorless force control finds it.
+    assert by[("true", "[0.0,0.0]")]["status"] == "ok", by[("true", "[0.0,0.0]")]
+    summary = json.loads((out / "summary.json").read_text())
+    ok = sum(r["status"] == "ok" for r in rows)
+    assert (summary["trials"], summary["succeeded"]) == (6, ok)
+    assert summary["success_rate"] == pytest.approx(ok / 6)
+    assert summary["by_status"]["infeasible"] == 2
+    q = summary["metrics"]["force_tracking_rmse_N"]
+    assert q["n"] == 4 and q["min"] <= q["median"] <= q["max"]
+    for name in ("report.md", "heatmap.png", "by_reproduction_force_control.png",
+                 "by_reproduction_shift_m.png", "by_reproduction_board_offset_m.png",
+                 "skill.npz", "sweep.json"):
+        assert (out / name).is_file(), name
+    assert len(list((out / "trials").glob("trial_*.json"))) == 6
+    assert "success rate" in (out / "report.md").read_text()
+
+
+def test_two_workers_equal_the_serial_run(swept):
+    """The same trial tasks called one after another in this process (the serial run) give
+    the 2-worker sweep's rows, value for value."""
+    file, out = swept
+    sweep = load_sweep(file)
+    plans, learn = plan_trials(sweep)
+    env = runner.drake_env()
+    (key, scenario), = learn.items()
+    learned = runner.learn_skill(scenario, env)
+    assert learned["status"] == "ok"
+    assert learned["skill"] == (out / "skill.npz").read_bytes()
+    serial = [runner.run_trial(runner._task(sweep, p), learned, env) for p in plans]
+    from fmil_drake.trials.results import _cell, flat
+    expected = [{k: _cell(v) for k, v in flat(sweep, r).items()} for r in serial]
+    assert deterministic(rows_of(out)) == deterministic(expected)
+
+
+def test_resume_on_a_dask_scheduler_skips_finished_trials(swept, scheduler, tmp_path):
+    """A copy of the finished sweep with two trial files removed: rerun on the scheduler and
+    workers started here, only those two run; the rest and the skill are not touched."""
+    file, out = swept
+    copy_ = tmp_path / "resumed"
+    shutil.copytree(out, copy_)
+    before = rows_of(copy_)
+    for i in (1, 4):
+        (copy_ / "trials" / f"trial_{i:04d}.json").unlink()
+    kept = {p.name: p.stat().st_mtime_ns for p in (copy_ / "trials").iterdir()}
+    skills = {p.name: p.stat().st_mtime_ns for p in (copy_ / "skills").iterdir()}
+    ran = []
+    run_sweep(load_sweep(file), copy_, scheduler=scheduler,
+              progress=lambda done, total, row: ran.append(row["trial"]))
+    assert sorted(ran) == [1, 4]
+    assert {p.name: p.stat().st_mtime_ns for p in (copy_ / "trials").iterdir()
+            if p.name in kept} == kept
+    assert {p.name: p.stat().st_mtime_ns for p in (copy_ / "skills").iterdir()} == skills
+    assert deterministic(rows_of(copy_)) == deterministic(before)
+
+
+def test_interrupted_sweep_resumes(swept, scheduler, tmp_path):
+    """Ctrl-C after two trials: their files stay, no results are written; the rerun does the
+    other four only."""
+    file, out = swept
+    copy_ = tmp_path / "interrupted"
+    shutil.copytree(out, copy_, ignore=shutil.ignore_patterns("trial_*.json", "results.csv",
+                                                              "summary.json", "report.md"))
+
+    def interrupt(done, total, row):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(load_sweep(file), copy_, scheduler=scheduler, progress=interrupt)
+    finished = sorted(int(p.stem[-4:]) for p in (copy_ / "trials").glob("trial_*.json"))
+    assert len(finished) == 2 and not (copy_ / "results.csv").exists()
+    ran = []
+    run_sweep(load_sweep(file), copy_, scheduler=scheduler,
+              progress=lambda done, total, row: ran.append(row["trial"]))
+    assert sorted(ran + finished) == list(range(6))
+    assert deterministic(rows_of(copy_)) == deterministic(rows_of(out))
+
+
+def test_a_trial_that_raises_is_a_row(swept, monkeypatch):
+    file, out = swept
+    sweep = load_sweep(file)
+    plans, _ = plan_trials(sweep)
+    folder = runner.SweepFolder(out, sweep)
+    learned = folder.learned(plans[0].key)
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("the simulator fell over\nsecond line")
+
+    from fmil_drake import pipeline
+    monkeypatch.setattr(pipeline, "reproduce", boom)
+    row = runner.run_trial(runner._task(sweep, plans[0]), learned, {})
+    assert (row["status"], row["reason"]) == ("error", "RuntimeError: the simulator fell over")
+    assert "Traceback" in row["traceback"] and row["wall_time_s"] >= 0
+    failed = {"status": "failed", "reason": "demonstrations failed: estimate_error: ...",
+              "failures": [{"check": "estimate_error", "detail": "..."}]}
+    row = runner.run_trial(runner._task(sweep, plans[0]), failed, {})
+    assert (row["status"], row["stage"], row["failed_checks"]) == \
+        ("failed", "demonstration", "estimate_error")
