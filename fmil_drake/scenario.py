@@ -85,6 +85,20 @@ class SimulationConfig:
     discrete_contact_approximation: str = "sap"
 
 
+#: The control period when ``control.period_s`` is null: 2 ms, the 500 Hz of a UR e-Series
+#: controller (the CB3 runs at 125 Hz).  Issue 12's sensing profiles will set it per profile.
+DEFAULT_CONTROL_PERIOD_S = 0.002
+
+
+@dataclass
+class ControlConfig:
+    """The robot controller's rate (the plant's physics step is ``simulation.time_step``)."""
+    #: Period (s) of the observer, Kalman filter, force layer, controller and teacher: they
+    #: update once per period and their outputs are held in between.  A whole multiple of
+    #: ``simulation.time_step``; null: :data:`DEFAULT_CONTROL_PERIOD_S`.
+    period_s: float | None = None
+
+
 @dataclass
 class BaselinePressConfig:
     """The baseline press of the foundation demo (Drake's JointStiffnessController)."""
@@ -161,6 +175,13 @@ class Scenario:
     rbfnn: RBFNNConfig = field(default_factory=RBFNNConfig)
     #: The limits every run is held to: scene checks before simulating, the verdict after.
     checks: ChecksConfig = field(default_factory=ChecksConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+
+    @property
+    def control_period_s(self) -> float:
+        """The controller's period (``control.period_s``, or the default)."""
+        p = self.control.period_s
+        return DEFAULT_CONTROL_PERIOD_S if p is None else float(p)
 
     @property
     def board_normal(self) -> np.ndarray:
@@ -201,6 +222,12 @@ def validate(s: Scenario) -> Scenario:
         raise InputError(f"d_min_m: must be >= 0, got {s.d_min_m!r}")
     _vector("robot.q0", s.robot.q0, 6)
     _positive("simulation.time_step", s.simulation.time_step)
+    if s.control.period_s is not None:
+        _positive("control.period_s", s.control.period_s)
+    ratio = s.control_period_s / s.simulation.time_step
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise InputError(f"control.period_s: must be a whole multiple of simulation.time_step "
+                         f"({s.simulation.time_step:g} s), got {s.control_period_s:g} s")
     if s.simulation.contact_model not in ("point", "hydroelastic_with_fallback"):
         raise InputError("simulation.contact_model: expected 'point' or "
                          f"'hydroelastic_with_fallback', got {s.simulation.contact_model!r}")

@@ -56,12 +56,17 @@ class TrackingResult:
 def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
                       controller_cls=AdaptiveRBFNNController,
                       config: RBFNNConfig | None = None) -> TrackingResult:
-    """Simulate ``controller_cls`` tracking ``trajectory`` on the scene, from rest on it."""
+    """Simulate ``controller_cls`` tracking ``trajectory`` on the scene, from rest on it, at
+    the scenario's control period (gains derived from it where ``config`` leaves them null)."""
+    from .diagrams.reproduction import start_pose_gains
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
     plant = scene.plant
     dt = scenario.simulation.time_step
-    ctrl = builder.AddNamedSystem("rbfnn", controller_cls(trajectory.samples(), config, dt))
+    period = scenario.control_period_s
+    gains = start_pose_gains(make_plant_model(scenario), trajectory.q[0],
+                             config or scenario.rbfnn, period)
+    ctrl = builder.AddNamedSystem("rbfnn", controller_cls(trajectory.samples(), gains, period))
     source = builder.AddNamedSystem("desired",
                                     TrajectorySource(trajectory.as_piecewise_polynomial()))
     state = plant.get_state_output_port(scene.ur5)

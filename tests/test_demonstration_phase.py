@@ -42,7 +42,8 @@ def test_demonstrations_differ_and_follow_the_teacher(recorded, short_scenario):
     for d in (a, b):
         mid = (d.t > 0.3 * DURATION) & (d.t < 0.7 * DURATION)
         assert abs(np.median(d.true_pressing_force[mid]) - goal) < 0.3 * goal
-        assert d.force_command[0] == 0.0 and d.force_command[-1] == pytest.approx(0.0, abs=1e-9)
+        # (The command is held over the control period: at the end, the last period's value.)
+        assert d.force_command[0] == 0.0 and d.force_command[-1] == pytest.approx(0.0, abs=1e-3)
         # The tip stays on the board plane (within the contact compression).
         off = (d.tip_position - d.board_center) @ d.board_normal
         assert np.abs(off[contact_phase(d)]).max() < 2e-3

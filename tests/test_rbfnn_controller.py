@@ -3,12 +3,21 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
 
-from fmil_drake.systems.rbfnn_controller import (UR5_EFFORT_LIMITS, AdaptiveRBFNNController,
+from fmil_drake.errors import InputError
+from fmil_drake.systems.rbfnn_controller import (MAX_P2_RATIO, UR5_EFFORT_LIMITS,
+                                                 AdaptiveRBFNNController,
                                                  ConventionalRBFNNController, RBFNetwork,
-                                                 RBFNNConfig, barrier_transform)
+                                                 RBFNNConfig, barrier_transform, resolve_gains)
 from fmil_drake.tracking import free_space_circle, simulate_tracking
 
-DT = 1e-3
+DT = 2e-3
+#: The UR5 + pen's mass-matrix diagonal near the ready pose (kg m^2).
+M_DIAG = np.array([0.425, 1.075, 0.575, 0.0175, 0.0044, 1.3e-4])
+
+
+def config(**cfg) -> RBFNNConfig:
+    """Gains derived for DT and M_DIAG, the other fields as given."""
+    return resolve_gains(RBFNNConfig(**cfg), M_DIAG, DT)
 
 
 @pytest.fixture(scope="module")
@@ -26,9 +35,16 @@ def samples():
 
 
 def make(cls, samples, **cfg):
-    c = cls(samples, RBFNNConfig(**cfg), DT)
+    c = cls(samples, config(**cfg), DT)
     ctx = c.CreateDefaultContext()
     return c, ctx
+
+
+def torque_of(c, ctx):
+    """The torque the controller holds after one update from this context's inputs."""
+    state = c.AllocateDiscreteVariables()
+    c.CalcForcedDiscreteVariableUpdate(ctx, state)
+    return state.get_vector(1).get_value().copy()
 
 
 def fix(c, ctx, x, d):
@@ -78,16 +94,32 @@ def test_ports_and_sizes(samples):
     assert c.torque_output.size() == 6
     assert c.weights_output.size() == 6 * c.num_nodes == 6 * 17
     assert c.feedforward_input is None and c.num_input_ports() == 2
-    cf = AdaptiveRBFNNController(samples, RBFNNConfig(n_centres=16), DT, with_feedforward=True)
+    cf = AdaptiveRBFNNController(samples, config(n_centres=16), DT, with_feedforward=True)
     assert cf.get_input_port(2).get_name() == "feedforward"
-    # Direct feedthrough from state/desired to torque (documented), none to weights.
-    assert c.HasDirectFeedthrough(c.state_input.get_index(), c.torque_output.get_index())
-    assert not c.HasDirectFeedthrough(c.state_input.get_index(), c.weights_output.get_index())
+    # The torque is held over the period (a state): no direct feedthrough, no Python per step.
+    for out in (c.torque_output, c.weights_output):
+        assert not c.HasDirectFeedthrough(c.state_input.get_index(), out.get_index())
+
+
+def test_gains_derive_from_the_period_and_the_model():
+    for period in (1e-3, 2e-3, 8e-3):
+        g = resolve_gains(RBFNNConfig(), M_DIAG, period)
+        np.testing.assert_allclose(np.asarray(g.p2) * period / M_DIAG, 0.6)
+        np.testing.assert_allclose(np.asarray(g.p1) * period, 0.15)
+        assert g.adaptation_bandwidth == min(100.0, 0.4 / period)
+    # Given gains are kept, and the P2 T / M_kk bound is a rule, not a warning.
+    given = [170.0, 430.0, 230.0, 7.0, 1.75, 0.053]             # the old 1 ms gains
+    assert resolve_gains(RBFNNConfig(p2=given), M_DIAG, 1e-3).p2 == given
+    with pytest.raises(InputError, match=r"rbfnn\.p2\[5\]: P2 x control period / M_kk = 0\.82"):
+        resolve_gains(RBFNNConfig(p2=given), M_DIAG, 2e-3)
+    assert 0.6 <= MAX_P2_RATIO < 0.8
+    with pytest.raises(ValueError, match="resolve_gains"):
+        AdaptiveRBFNNController(np.zeros((10, 18)), RBFNNConfig(), DT)
 
 
 def test_torque_law_and_feedforward(samples):
     cfg = dict(n_centres=16)
-    c = AdaptiveRBFNNController(samples, RBFNNConfig(**cfg), DT, with_feedforward=True)
+    c = AdaptiveRBFNNController(samples, config(**cfg), DT, with_feedforward=True)
     ctx = c.CreateDefaultContext()
     d = samples[700]
     x = np.hstack([d[:6] - [1e-3, -2e-3, 5e-4, 0, 1e-4, -1e-4], d[6:12] + 0.01])
@@ -96,14 +128,17 @@ def test_torque_law_and_feedforward(samples):
     c.feedforward_input.FixValue(ctx, ff)
     rng = np.random.default_rng(3)
     W = rng.normal(0, 0.1, (6, c.num_nodes))
-    ctx.SetDiscreteState(W.ravel())
+    ctx.SetDiscreteState(0, W.ravel())
     cf = c.config
     E = d[:6] - x[:6]
     r = d[6:12] + np.asarray(cf.p1) * barrier_transform(E, np.asarray(cf.iota)) - x[6:]
     phi = c.network.phi_batch(np.hstack([x[:6], d[6:]])[None])[0]
     expected = np.asarray(cf.p2) * r + W @ phi + ff
-    np.testing.assert_allclose(c.torque_output.Eval(ctx), expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(torque_of(c, ctx), expected, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(c.weights_output.Eval(ctx), W.ravel())
+    # The output serves the held torque: what the last update computed, until the next.
+    ctx.SetDiscreteState(1, expected)
+    np.testing.assert_array_equal(c.torque_output.Eval(ctx), expected)
 
 
 def test_torque_saturates_at_effort_limits(samples):
@@ -112,8 +147,7 @@ def test_torque_saturates_at_effort_limits(samples):
         d = samples[0]
         sign = np.array([1, -1, 1, -1, 1, -1])
         fix(c, ctx, np.hstack([d[:6] - 0.5 * sign, d[6:12] - 1e3 * sign]), d)
-        tau = c.torque_output.Eval(ctx)
-        np.testing.assert_allclose(tau, sign * np.asarray(UR5_EFFORT_LIMITS))
+        np.testing.assert_allclose(torque_of(c, ctx), sign * np.asarray(UR5_EFFORT_LIMITS))
 
 
 def _one_update(c, ctx):
@@ -129,7 +163,7 @@ def test_weight_law_step(samples):
     x = np.hstack([d[:6] - 2e-4, d[6:12] - 1e-3])
     fix(c, ctx, x, d)
     W = np.random.default_rng(4).normal(0, 0.2, (6, c.num_nodes))
-    ctx.SetDiscreteState(W.ravel())
+    ctx.SetDiscreteState(0, W.ravel())
     cf = c.config
     r = (d[6:12] + np.asarray(cf.p1) * barrier_transform(d[:6] - x[:6], np.asarray(cf.iota))
          - x[6:])
@@ -140,9 +174,9 @@ def test_weight_law_step(samples):
     W_next = _one_update(c, ctx)
     np.testing.assert_allclose(W_next, W + DT * c.learning_rate[:, None] * np.outer(r, phi),
                                rtol=1e-12, atol=1e-15)
-    # The same law with the torque evaluated first (as in a simulation step).
-    c.torque_output.Eval(ctx)
-    np.testing.assert_allclose(_one_update(c, ctx), W_next, rtol=1e-12, atol=1e-15)
+    # The torque of the same update is computed from the same signals, with the old weights.
+    np.testing.assert_allclose(torque_of(c, ctx), np.asarray(cf.p2) * r + W @ phi,
+                               rtol=1e-12, atol=1e-12)
     # The P2-normalized step bound: one step changes the network torque by at most
     # gamma dt times the proportional torque.
     assert np.all(np.abs(DT * c.learning_rate * (phi @ phi) * r)
@@ -163,15 +197,15 @@ def test_switching_delta_modification(samples):
     np.testing.assert_allclose(c.learning_rate * c.delta_bar, c.config.leak_rate)
     for scale, on in ((0.999, False), (1.001, True)):
         W = scale * w_bar[:, None] * direction
-        ctx.SetDiscreteState(W.ravel())
-        conv_ctx.SetDiscreteState(W.ravel())
+        ctx.SetDiscreteState(0, W.ravel())
+        conv_ctx.SetDiscreteState(0, W.ravel())
         np.testing.assert_array_equal(c.leak_active(W), np.full(6, on))
         np.testing.assert_allclose(_one_update(c, ctx), W * (leak if on else 1.0), rtol=1e-12)
         # Conventional: the leak is always on.
         np.testing.assert_allclose(_one_update(conv, conv_ctx), W * leak, rtol=1e-12)
     # Mixed: only the joints above their threshold leak.
     W = w_bar[:, None] * direction * np.array([0.5, 2, 0.5, 2, 0.5, 2])[:, None]
-    ctx.SetDiscreteState(W.ravel())
+    ctx.SetDiscreteState(0, W.ravel())
     factor = np.where([False, True, False, True, False, True], leak, 1.0)[:, None]
     np.testing.assert_allclose(_one_update(c, ctx), W * factor, rtol=1e-12)
 
@@ -181,18 +215,18 @@ def test_conventional_uses_the_linear_error(samples):
     d = samples[10]
     E = np.full(6, 0.015)                       # 0.75 iota: the barrier would amplify it
     fix(c, ctx, np.hstack([d[:6] - E, d[6:12]]), d)
-    np.testing.assert_allclose(c.torque_output.Eval(ctx),
+    np.testing.assert_allclose(torque_of(c, ctx),
                                np.asarray(c.config.p2) * np.asarray(c.config.p1) * E)
     a, actx = make(AdaptiveRBFNNController, samples, n_centres=8, effort_limits=[1e4] * 6)
     fix(a, actx, np.hstack([d[:6] - E, d[6:12]]), d)
-    assert np.all(np.abs(a.torque_output.Eval(actx)) > 1.5 * np.abs(c.torque_output.Eval(ctx)))
+    assert np.all(np.abs(torque_of(a, actx)) > 1.5 * np.abs(torque_of(c, ctx)))
 
 
 def test_config_validation(samples):
     with pytest.raises(ValueError, match="gamma \\* dt < 1"):
-        AdaptiveRBFNNController(samples, RBFNNConfig(adaptation_bandwidth=2000.0), DT)
+        AdaptiveRBFNNController(samples, config(adaptation_bandwidth=2000.0), DT)
     with pytest.raises(ValueError, match="RBFNNConfig.p1: expected 6 values"):
-        AdaptiveRBFNNController(samples, RBFNNConfig(p1=[1.0, 2.0]), DT)
+        AdaptiveRBFNNController(samples, RBFNNConfig(p1=[1.0, 2.0], p2=[1.0] * 6), DT)
     with pytest.raises(ValueError, match="desired_samples"):
         AdaptiveRBFNNController(samples[:, :10], None, DT)
 
@@ -244,7 +278,7 @@ def test_builds_without_algebraic_loop():
     b = DiagramBuilder()
     scene = add_scene(b, s)
     samples = np.tile(np.hstack([s.robot.q0, np.zeros(12)]), (10, 1))
-    c = b.AddSystem(AdaptiveRBFNNController(samples, RBFNNConfig(n_centres=4), DT,
+    c = b.AddSystem(AdaptiveRBFNNController(samples, config(n_centres=4), DT,
                                             with_feedforward=True))
     src = b.AddSystem(ConstantVectorSource(samples[0]))
     ff = b.AddSystem(ConstantVectorSource(np.zeros(6)))
@@ -255,17 +289,24 @@ def test_builds_without_algebraic_loop():
     b.Build()
 
 
-def test_velocity_gains_beyond_the_tested_range_warn(scenario, caplog):
-    """The 1 ms default P2 at a 2 ms step: P2 dt / M_kk = 0.8, a warning that names the fix."""
-    import logging
-
-    from fmil_drake.diagrams.reproduction import check_velocity_gains
-    from fmil_drake.scene import make_plant_model
-    model = make_plant_model(scenario)
-    q = np.asarray(scenario.robot.q0)
-    with caplog.at_level(logging.WARNING, logger="fmil_drake.diagrams.reproduction"):
-        ratio = check_velocity_gains(model, q, scenario.rbfnn.p2, 1e-3)
-        assert ratio.max() == pytest.approx(0.4, abs=0.01) and not caplog.records
-        ratio = check_velocity_gains(model, q, scenario.rbfnn.p2, 2e-3)
-    assert ratio.max() == pytest.approx(0.8, abs=0.02)
-    assert len(caplog.records) == 1 and "rbfnn.p2" in caplog.records[0].getMessage()
+def test_two_contexts_of_one_controller_do_not_mix(samples):
+    """Everything a step needs lives in the Context: interleaving two contexts gives each the
+    same result as running it alone."""
+    c, _ = make(AdaptiveRBFNNController, samples, n_centres=8)
+    runs = []
+    for interleave in (False, True):
+        ctxs = [c.CreateDefaultContext() for _ in range(2)]
+        for k, ctx in enumerate(ctxs):
+            d = samples[200 + 300 * k]
+            fix(c, ctx, np.hstack([d[:6] - 1e-3 * (k + 1), d[6:12]]), d)
+        out = [[], []]
+        order = [(0, i) for i in range(5)] + [(1, i) for i in range(5)]
+        if interleave:
+            order = [(j, i) for i in range(5) for j in (0, 1)]
+        for j, _ in order:
+            state = c.AllocateDiscreteVariables()
+            c.CalcForcedDiscreteVariableUpdate(ctxs[j], state)
+            ctxs[j].SetDiscreteState(state)
+            out[j].append(c.torque_output.Eval(ctxs[j]).copy())
+        runs.append(out)
+    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))

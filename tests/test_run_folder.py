@@ -23,7 +23,9 @@ from fmil_drake.cli import main
 from fmil_drake.errors import InputError
 from fmil_drake.run_folder import RunFolder, _sha256
 
-SHORT = {"demonstration": {"shape": "GShape", "n_demos": 1, "duration_s": 4.0},
+#: Short but not too fast for the simulated teacher (a 4 s GShape is at the edge: its
+#: estimate error reaches the 1 N limit).
+SHORT = {"demonstration": {"shape": "GShape", "n_demos": 1, "duration_s": 6.0},
          "obstacles": []}
 
 
@@ -146,7 +148,7 @@ def test_rerun_with_fewer_demos_leaves_no_stale_files(tmp_path):
     out = tmp_path / "demos"
     for n in (2, 1):
         s = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": n,
-                                                   "duration_s": 4.0})
+                                                   "duration_s": 6.0})
         assert main(["demonstrate", str(s), "--out", str(out), "--quiet"]) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == ["demo_GShape_0.npz", "demonstration_metrics.json", "force_estimation.png",

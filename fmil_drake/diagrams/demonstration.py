@@ -56,6 +56,14 @@ def teacher_path(scenario: Scenario, scene: SceneHandles, recording: int) -> Tea
                          scenario.force_profile, rng)
 
 
+def teacher_period(scenario: Scenario) -> float:
+    """The simulated teacher's update period: the control period, capped at
+    ``teacher.max_period_s`` and kept a whole multiple of the plant step."""
+    dt = scenario.simulation.time_step
+    period = min(scenario.control_period_s, scenario.teacher.max_period_s)
+    return max(dt, dt * int(round(period / dt)))
+
+
 def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
                                 observer_model: MultibodyPlant | None = None
                                 ) -> DemonstrationDiagram:
@@ -71,6 +79,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     model = make_plant_model(scenario)
     obs_model = observer_model if observer_model is not None else model
     dt = scenario.simulation.time_step
+    period = scenario.control_period_s
     path = teacher_path(scenario, scene, recording)
     n = scene.board_normal
     q_start = solve_tip_ik(model, model.GetFrameByName("pen_tip"), path.position[0], n,
@@ -78,13 +87,14 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
 
     teacher = builder.AddNamedSystem("teacher", CartesianImpedanceTeacher(
         model, model.GetFrameByName("pen_tip"), n, path.t,
-        path.position + np.outer(path.lift, n), path.velocity, path.force, q_start, scenario.teacher, contact_stiffness(scene), dt))
+        path.position + np.outer(path.lift, n), path.velocity, path.force, q_start,
+        scenario.teacher, contact_stiffness(scene), teacher_period(scenario)))
     state = plant.get_state_output_port(scene.ur5)
     builder.Connect(state, teacher.state_input)
     builder.Connect(teacher.torque_output, plant.get_actuation_input_port(scene.ur5))
 
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, dt))
+        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period))
     measured_state = state
     noise = scenario.sensor_noise
     if noise.q_std > 0 or noise.v_std > 0:
@@ -102,7 +112,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     builder.Connect(plant.get_net_actuation_output_port(scene.ur5),
                     observer.applied_torque_input)
     kalman = builder.AddNamedSystem("force_kalman_filter",
-                                    ForceKalmanFilter(scenario.kalman, dt))
+                                    ForceKalmanFilter(scenario.kalman, period))
     builder.Connect(observer.tip_force_output, kalman.measurement_input)
 
     truth = builder.AddNamedSystem("contact_truth", PenContactTruth(
@@ -123,7 +133,6 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
         "force_estimate": LogVectorOutput(observer.tip_force_output, builder, dt),
         "force_filtered": LogVectorOutput(kalman.force_output, builder, dt),
-        "truth": LogVectorOutput(truth.truth_output, builder, dt),
         "force_command": LogVectorOutput(teacher.force_command_output, builder, dt),
     }
     for name, log in logs.items():
@@ -195,7 +204,15 @@ def to_demonstration(dd: DemonstrationDiagram, logs: SimulationLogs) -> Demonstr
         positions[i] = X.translation()
         axes[i] = X.rotation().matrix()[:, 2]
     n = dd.scene.board_normal
-    truth = logs.data["truth"]
+    # Ground truth from the logged generalized contact forces (no Python per step for it;
+    # equal to the per-step ContactResults reading, tests/test_contact_truth.py).
+    from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
+    from ..trajectory import ChainKinematics
+    kin = ChainKinematics.from_plant(model, tip)
+    sphere = PenTipSphere.from_scene(dd.scene.plant, dd.scene.scene_graph, dd.scene.pen_tip)
+    truth = pen_contact_truth_from_log(kin, q, logs.data["tau_ext_true"], sphere,
+                                       dd.scene.X_W_board.translation(), dd.scene.board_normal)
+    logs.data["truth"] = truth
     filtered = logs.data["force_filtered"]
     return Demonstration(
         shape=dd.shape, recording=dd.recording, t=logs.t, q=q,

@@ -32,32 +32,18 @@ from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.force_layer import ForceTrackingLayer, normal_offset_maps
 from ..systems.momentum_observer import MomentumObserver
-from ..systems.rbfnn_controller import AdaptiveRBFNNController, ConventionalRBFNNController
+from ..systems.rbfnn_controller import (AdaptiveRBFNNController, ConventionalRBFNNController,
+                                        resolve_gains)
 from ..systems.skill_generator import SkillGenerator, Timeline
 from ..trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
 
 CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
-#: Largest ``P2_k dt / M_kk`` (the explicit velocity loop's fraction of its stability limit 2)
-#: the gains were tested near: 0.4 (the defaults, at 1 ms) and 0.6 (the 2 ms experiment,
-#: benchmarks/500hz_experiment.yaml).
-TESTED_P2_RATIO = 0.65
-
-log = logging.getLogger(__name__)
-
-
-def check_velocity_gains(model, q: np.ndarray, p2, time_step: float) -> np.ndarray:
-    """``P2_k dt / M_kk`` at ``q``; logs a warning above :data:`TESTED_P2_RATIO` (e.g. the
-    1 ms default gains with a longer ``simulation.time_step``: the light wrist oscillates)."""
+def start_pose_gains(model, q: np.ndarray, config, period: float):
+    """The RBFNN gains for ``period`` (:func:`resolve_gains`) from the model's mass-matrix
+    diagonal at the start pose ``q``."""
     ctx = model.CreateDefaultContext()
     model.SetPositions(ctx, q)
-    ratio = np.asarray(p2, float) * time_step / np.diag(model.CalcMassMatrix(ctx))
-    if ratio.max() > TESTED_P2_RATIO:
-        k = int(ratio.argmax())
-        log.warning("rbfnn.p2[%d] * time_step / M_kk = %.2f, above the tested %.2f (the "
-                    "explicit velocity loop is unstable at 2): scale rbfnn.p2 with the time "
-                    "step (benchmarks/500hz_experiment.yaml retunes them for 2 ms)",
-                    k, ratio[k], TESTED_P2_RATIO)
-    return ratio
+    return resolve_gains(config, np.diag(model.CalcMassMatrix(ctx)), period)
 
 
 @dataclass
@@ -137,6 +123,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     ground truth and loggers for the scenario's reproduction of ``skill``."""
     rep = scenario.reproduction
     dt = scenario.simulation.time_step
+    period = scenario.control_period_s
     c, n = assumed_board(scenario)
     timeline = Timeline(rep.approach_s, scenario.demonstration.duration_s
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
@@ -164,12 +151,15 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         layer_cfg.force_feedback = False
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
         traj.t, g, h, n, contact_stiffness(scene), (timeline.drawing_start, timeline.drawing_end),
-        layer_cfg, dt))
+        layer_cfg, period))
+    q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
+    gains = start_pose_gains(model, q_initial, scenario.rbfnn, period)
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
-        traj.samples(), scenario.rbfnn, dt, with_feedforward=True))
+        traj.samples(), gains, period, with_feedforward=True))
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        model, tip, scenario.observer, dt))
-    kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(scenario.kalman, dt))
+        model, tip, scenario.observer, period))
+    kalman = builder.AddNamedSystem("force_kalman_filter",
+                                    ForceKalmanFilter(scenario.kalman, period))
 
     state = plant.get_state_output_port(scene.ur5)
     applied = plant.get_net_actuation_output_port(scene.ur5)
@@ -203,8 +193,6 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat)
     diagram = builder.Build()
     diagram.set_name("reproduction")
-    q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
-    check_velocity_gains(model, q_initial, scenario.rbfnn.p2, dt)
     return ReproductionDiagram(diagram, scene, generator, traj, layer, controller, observer,
                                kalman, logs, timeline, q_initial, generation_time, path=p,
                                kinematics=kin,

@@ -97,7 +97,9 @@ class NormalOffsetAdmittance(LeafSystem):
         self._h = np.ascontiguousarray(h, float)
         self._t0 = float(times[0])
         self._last = len(times) - 1
+        #: Update period (the controller's) and the tables' sample spacing (the plant's).
         self._dt = float(time_step)
+        self._grid = float(times[1] - times[0]) if len(times) > 1 else self._dt
         normal = np.asarray(board_normal, float)
         self._normal = normal / np.linalg.norm(normal)
         self._k = float(k_nominal)
@@ -122,7 +124,7 @@ class NormalOffsetAdmittance(LeafSystem):
         self.offset_output = self.DeclareStateOutputPort("offset", self._offset_group)
 
     def _index(self, t: float) -> int:
-        return min(max(int(round((t - self._t0) / self._dt)), 0), self._last)
+        return min(max(int(round((t - self._t0) / self._grid)), 0), self._last)
 
     def _feedforward(self, t: float, f_d: float) -> tuple[float, float]:
         """(the pressing force fed forward at ``t``: f_d while drawing else 0, the offset

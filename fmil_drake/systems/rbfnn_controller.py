@@ -1,6 +1,7 @@
 """Adaptive RBFNN joint controller (paper Sec. 3.2, Eq. 32-40) and its conventional variant.
 
-Both are Drake ``LeafSystem``s with the same ports and run at the plant period (1 ms):
+Both are Drake ``LeafSystem``s with the same ports and run at the robot controller's period
+``control.period_s`` (2 ms by default, 500 Hz as a UR e-Series; the plant steps at 1 ms):
 
 - inputs ``state`` (2n: q, v; the plant's state output), ``desired`` (3n: Q_d, Qd_d, Qdd_d;
   e.g. ``TrajectorySource(JointTrajectory.as_piecewise_polynomial())``) and, when built with
@@ -36,23 +37,13 @@ reading below is documented in docs/DESIGN.md):
 
 No robot model is used: the network learns gravity, inertia and Coriolis terms online.
 
-Direct feedthrough: ``torque`` depends on this step's ``state``, ``desired`` and
-``feedforward`` inputs (an explicit 1-step delay would destabilize the light wrist joints at
-these gains).  The plant's state output has no feedthrough, so plant -> controller -> plant is
-not an algebraic loop; a ``feedforward`` source must not itself depend directly on ``torque``
-(e.g. an observer whose output comes from its discrete state is fine).
-
-Which step's signals the weight update uses: with Drake's default
-``MultibodyPlantConfig.use_sampled_output_ports = True``, a discrete plant's *state output*
-evaluated inside another system's discrete-update handler at t_k already reports the plant's
-*next* state x_{k+1} (measured in Drake 1.51), while the torque the plant applied at t_k was
-computed from x_k.  Updating the weights with (x_{k+1}, desired(t_k)) mixes two steps and
-biases r by about ``P1 Qd_d dt``: the network then learns a one-step lag (E ~ Qd_d dt, 2e-4 rad
-here).  The update therefore reuses phi and r of the *first* torque evaluation at the same
-context time (the one the plant applied), and computes them from its inputs only when the
-torque was not evaluated at that time (e.g. a unit test with fixed inputs).  That memo lives
-in the system object: simulate one context of a controller at a time (several simulators
-stepped in lock-step over contexts of the *same* diagram are not supported).
+Timing, as a real controller: at each period t_k the update reads the measured state and the
+desired inputs, computes the torque from the current weights, and stores it as discrete state
+(zero-order held over the period: the ``torque`` output is that state, no Python runs per
+plant step); the weights then take their step with the same signals (phi, r) the torque was
+computed from.  All of it lives in the Context: two contexts of one controller, or an
+off-loop evaluation, never mix.  An initialization event computes the first torque from the
+initial state, so the arm is not dropped for one period at t = 0.
 """
 from __future__ import annotations
 
@@ -69,16 +60,20 @@ UR5_EFFORT_LIMITS = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
 class RBFNNConfig:
     """Gains and network settings of the RBFNN controllers (SI units, one entry per joint).
 
-    The defaults are tuned for the UR5 + pen at 1 ms (docs/DESIGN.md, "Gains"):
-    ``p2_k = 0.4 M_kk / dt`` with the mass-matrix diagonal at the ready pose, keeping the
-    explicit discrete velocity loop ``p2 dt / M_kk`` far below its stability limit 2 (the light
-    wrist_3 link: M_66 ~ 1.3e-4 kg m^2), and ``p1 = 0.4 / (4 dt)`` for a critically damped
-    error loop.  :func:`inertia_scaled_p2` recomputes ``p2`` for another robot or pose.
+    The gains derive from the control period T and the model (docs/DESIGN.md, "Gains"),
+    :func:`resolve_gains`: ``p2_k = p2_ratio M_kk / T`` with the mass-matrix diagonal at the
+    start pose, keeping the explicit discrete velocity loop ``p2 T / M_kk`` far below its
+    stability limit 2 (the light wrist_3 link: M_66 ~ 1.3e-4 kg m^2), and ``p1 = p1_ratio / T``
+    for a critically damped error loop.  Given explicitly, ``p2`` must keep ``p2 T / M_kk`` at
+    most :data:`MAX_P2_RATIO` (a rule, checked before simulating).
     """
-    #: Virtual-control gain P1 (1/s): V = Qd_d + P1 sigma(E).
-    p1: list[float] = field(default_factory=lambda: [100.0] * 6)
-    #: Filtered-error gain P2 (N m s/rad): tau = P2 r + W^T Phi.
-    p2: list[float] = field(default_factory=lambda: [170.0, 430.0, 230.0, 7.0, 1.75, 0.053])
+    #: Virtual-control gain P1 (1/s): V = Qd_d + P1 sigma(E); null: ``p1_ratio / T``.
+    p1: list[float] | None = None
+    #: Filtered-error gain P2 (N m s/rad): tau = P2 r + W^T Phi; null: ``p2_ratio M_kk / T``.
+    p2: list[float] | None = None
+    #: ``P1 T`` and ``P2 T / M_kk`` of the derived gains (T: the control period).
+    p1_ratio: float = 0.15
+    p2_ratio: float = 0.6
     #: Barrier half-width iota (rad): the transformed error diverges as |E| -> iota.
     iota: list[float] = field(default_factory=lambda: [0.02] * 6)
     #: In discrete time |E| is clipped to this fraction of iota.
@@ -99,6 +94,10 @@ class RBFNNConfig:
     #: changes the network torque by at most gamma dt times the proportional torque P2 r
     #: (the P2-normalized form of "L dt |Phi|^2 < 1"; requires gamma dt < 1).
     adaptation_bandwidth: float = 100.0
+    #: ... but at most this over the control period T (``gamma T``): at 125 Hz (8 ms) the
+    #: full 100/s (gamma T = 0.8) adds enough adaptive gain to the delayed loop to make the
+    #: wrist unstable; 0.4 was tested at 2 and 8 ms (:func:`resolve_gains` applies it).
+    max_adaptation_per_period: float = 0.4
     #: Leak rate L_k delta_bar_k (1/s) of the delta-modification when it is on.
     leak_rate: float = 10.0
     #: Switching thresholds W_bar_k on |W_k| (adaptive controller only), N m.
@@ -107,10 +106,45 @@ class RBFNNConfig:
     effort_limits: list[float] = field(default_factory=lambda: list(UR5_EFFORT_LIMITS))
 
 
+#: Largest ``P2_k T / M_kk`` accepted (the explicit velocity loop is unstable at 2): 0.4 is the
+#: default, 0.6 was tested at 2 ms, 0.8 made the light wrist oscillate there.
+MAX_P2_RATIO = 0.65
+
+
 def inertia_scaled_p2(mass_matrix_diagonal, time_step: float, ratio: float = 0.4) -> np.ndarray:
-    """``P2_k = ratio * M_kk / dt``: velocity-loop gains a fixed fraction of the discrete
-    stability limit ``P2 dt / M_kk < 2`` of an explicit velocity feedback."""
+    """``P2_k = ratio * M_kk / T``: velocity-loop gains a fixed fraction of the discrete
+    stability limit ``P2 T / M_kk < 2`` of an explicit velocity feedback."""
     return ratio * np.asarray(mass_matrix_diagonal, float) / time_step
+
+
+def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float) -> "RBFNNConfig":
+    """A copy of ``config`` with ``p1``/``p2`` derived where null, for the control ``period``
+    and the model's mass-matrix diagonal at the start pose, and the adaptation bandwidth
+    capped at ``max_adaptation_per_period / period``.  Raises
+    :class:`~fmil_drake.errors.InputError` naming ``rbfnn.p2`` when given gains break
+    ``P2_k T / M_kk <= MAX_P2_RATIO`` (or ``rbfnn.p1`` when ``P1 T >= 1``)."""
+    from dataclasses import replace
+
+    from ..errors import InputError
+    M = np.asarray(mass_matrix_diagonal, float)
+    n = len(M)
+    p1 = ([config.p1_ratio / period] * n if config.p1 is None else list(config.p1))
+    p2 = (list(inertia_scaled_p2(M, period, config.p2_ratio)) if config.p2 is None
+          else list(config.p2))
+    if len(p1) != n or len(p2) != n:
+        raise InputError(f"rbfnn.p1/p2: expected {n} values each")
+    ratio = np.asarray(p2) * period / M
+    if ratio.max() > MAX_P2_RATIO:
+        k = int(ratio.argmax())
+        raise InputError(f"rbfnn.p2[{k}]: P2 x control period / M_kk = {ratio[k]:.2f} at the "
+                         f"start pose, above {MAX_P2_RATIO} (the discrete velocity loop is "
+                         "unstable at 2): lower it, or leave rbfnn.p2 null to derive it from "
+                         f"the period ({period:g} s) and the model")
+    if max(p1) * period >= 1.0:
+        raise InputError(f"rbfnn.p1: P1 x control period = {max(p1) * period:.2f}, must be "
+                         "below 1 (leave it null to derive it)")
+    gamma = min(config.adaptation_bandwidth, config.max_adaptation_per_period / period)
+    return replace(config, p1=p1, p2=p2, adaptation_bandwidth=gamma)
 
 
 def barrier_transform(E: np.ndarray, iota: np.ndarray, clip: float = 0.99) -> np.ndarray:
@@ -221,6 +255,10 @@ class _RBFNNControllerBase(LeafSystem):
         self._dt = float(time_step)
         self.config = cfg
 
+        if cfg.p1 is None or cfg.p2 is None:
+            raise ValueError("RBFNNConfig: p1/p2 are null; derive them first with "
+                             "resolve_gains(config, mass_matrix_diagonal, period)")
+
         def per_joint(name):
             v = np.asarray(getattr(cfg, name), float)
             if v.shape != (n,):
@@ -261,19 +299,15 @@ class _RBFNNControllerBase(LeafSystem):
         if w0.shape != (n * m,):
             raise ValueError(f"initial_weights: expected {n * m} values")
         self._w_index = self.DeclareDiscreteState(w0)
+        self._tau_index = self.DeclareDiscreteState(n)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         # The same step on demand (CalcForcedDiscreteVariableUpdate: tests, manual stepping).
         self.DeclareForcedDiscreteUpdateEvent(self._update)
-        tickets = {self.input_port_ticket(self.state_input.get_index()),
-                   self.input_port_ticket(self.desired_input.get_index()),
-                   self.xd_ticket()}
-        if with_feedforward:
-            tickets.add(self.input_port_ticket(self.feedforward_input.get_index()))
-        self.torque_output = self.DeclareVectorOutputPort("torque", n, self._calc_torque,
-                                                          prerequisites_of_calc=tickets)
+        self.torque_output = self.DeclareStateOutputPort("torque", self._tau_index)
         self.weights_output = self.DeclareStateOutputPort("weights", self._w_index)
 
-        # Hot-path buffers; the signals of each step's applied torque, kept for its update.
+        # Hot-path buffers (scratch only: nothing here outlives one callback).
         self._a = np.empty(3 * n)
         self._r = np.zeros(n)
         self._e = np.zeros(n)
@@ -283,9 +317,6 @@ class _RBFNNControllerBase(LeafSystem):
         self._w_bar_sq = self._w_bar ** 2
         self._w_new = np.zeros((n, m))
         self._w_new_flat = self._w_new.reshape(-1)      # a view
-        self._step_t = np.nan
-        self._step_phi = np.zeros(m)
-        self._step_r = np.zeros(n)
 
     # ------------------------------------------------------------------ law
     @property
@@ -323,30 +354,23 @@ class _RBFNNControllerBase(LeafSystem):
         a[n:] = d[n:]
         return self.network.phi(a), r
 
-    def _step_signals(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        """The signals of the torque this step applied (see the module docstring)."""
-        if context.get_time() == self._step_t:
-            return self._step_phi, self._step_r
-        return self._signals(context)
-
     def _weights(self, context: Context) -> np.ndarray:
         """(n, m) view: row k is W_k."""
         return context.get_discrete_state(self._w_index).get_value().reshape(self._n, self._m)
 
-    def _calc_torque(self, context: Context, out: BasicVector) -> None:
-        phi, r = self._signals(context)
-        t = context.get_time()
-        if t != self._step_t:          # the first torque of a new step: the one applied
-            self._step_t = t
-            self._step_phi[:] = phi
-            self._step_r[:] = r
+    def torque(self, context: Context, phi: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """``P2 r + W^T phi (+ feedforward)`` with this context's weights, saturated."""
         tau = self._weights(context) @ phi
         tau += self._p2 * r
         if self.feedforward_input is not None:
             tau += self.feedforward_input.Eval(context)
         np.minimum(tau, self._limit, out=tau)
         np.maximum(tau, -self._limit, out=tau)
-        out.SetFromVector(tau)
+        return tau
+
+    def _initialize(self, context: Context, discrete_state: DiscreteValues) -> None:
+        phi, r = self._signals(context)
+        discrete_state.set_value(self._tau_index, self.torque(context, phi, r))
 
     def leak_active(self, W: np.ndarray) -> np.ndarray:
         """Per joint: is the delta-modification on for weights W (n, m)?"""
@@ -355,7 +379,8 @@ class _RBFNNControllerBase(LeafSystem):
         return (W * W).sum(axis=1) >= self._w_bar_sq     # (einsum costs 10 us more here)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        phi, r = self._step_signals(context)
+        phi, r = self._signals(context)
+        discrete_state.set_value(self._tau_index, self.torque(context, phi, r))
         W = self._weights(context)
         on = self.leak_active(W)
         W_new = self._w_new

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import Context, LeafSystem
 
 
 @dataclass
@@ -48,6 +48,10 @@ class TeacherConfig:
     #: Rate (1/s) of the teacher's integral correction of the pressing force by feel
     #: (0 disables it: pure impedance).
     force_feel_rate: float = 20.0
+    #: Update period (s) of the simulated teacher (a stand-in for the human hand): the
+    #: control period, but at most this (its explicit wrist damping needs a short period:
+    #: d T / M_66 < 1 with M_66 ~ 1.4e-4 kg m^2).
+    max_period_s: float = 0.002
     joint_damping: list[float] = field(default_factory=lambda: [1.0, 1.0, 0.5, 0.1, 0.1, 0.01])
 
 
@@ -77,7 +81,9 @@ class CartesianImpedanceTeacher(LeafSystem):
                                                            self._n)
         self._vel = np.asarray(velocity, float)
         self._t0 = float(times[0])
+        #: Update period (the controller's) and the reference's sample spacing.
         self._dt = float(time_step)
+        self._grid = float(times[1] - times[0]) if len(times) > 1 else self._dt
         self._last = len(times) - 1
         self._model = model
         self._ctx = model.CreateDefaultContext()
@@ -91,12 +97,16 @@ class CartesianImpedanceTeacher(LeafSystem):
         self._check_damping(q_ref, time_step)
         self.state_input = self.DeclareVectorInputPort("state", 2 * self._nq)
         self.felt_force_input = self.DeclareVectorInputPort("felt_force", 1)
-        # Discrete state: the integral correction of the pushing force (N).
-        self.DeclareDiscreteState(1)
-        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update_feel)
-        self.torque_output = self.DeclareVectorOutputPort("torque", self._nq, self._calc)
-        self.force_command_output = self.DeclareVectorOutputPort(
-            "force_command", 1, self._calc_force_command)
+        # Discrete state: the integral correction of the pushing force (N), the torque and the
+        # force command, both held over the period (state output ports: no Python per step).
+        self._feel_group = self.DeclareDiscreteState(1)
+        self._torque_group = self.DeclareDiscreteState(self._nq)
+        self._command_group = self.DeclareDiscreteState(1)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
+        self.torque_output = self.DeclareStateOutputPort("torque", self._torque_group)
+        self.force_command_output = self.DeclareStateOutputPort("force_command",
+                                                                self._command_group)
 
     def _check_damping(self, q: np.ndarray, dt: float) -> None:
         """Refuse gains whose explicit discrete damping would be unstable at ``dt``."""
@@ -114,21 +124,26 @@ class CartesianImpedanceTeacher(LeafSystem):
                              f"{int(ratio.argmax()) + 1} (d dt / M_ii = {ratio.max():.2f} >= 1)")
 
     def _index(self, t: float) -> int:
-        return min(max(int(round((t - self._t0) / self._dt)), 0), self._last)
+        return min(max(int(round((t - self._t0) / self._grid)), 0), self._last)
 
-    def _update_feel(self, context: Context, xd) -> None:
+    def _initialize(self, context: Context, xd) -> None:
         k = self._index(context.get_time())
-        integral = context.get_discrete_state_vector().GetAtIndex(0)
+        xd.set_value(self._torque_group, self._torque(context, k, 0.0))
+        xd.set_value(self._command_group, [self._force[k]])
+
+    def _update(self, context: Context, xd) -> None:
+        """At each period: the torque from the measured state (held until the next), then
+        the feel's integral correction of the pushing force."""
+        k = self._index(context.get_time())
+        integral = context.get_discrete_state(self._feel_group).GetAtIndex(0)
+        xd.set_value(self._torque_group, self._torque(context, k, integral))
+        xd.set_value(self._command_group, [self._force[k]])
         error = self._force[k] - self.felt_force_input.Eval(context)[0]
         if self._force[k] <= 0.0:
             error = 0.0            # not pressing: nothing to correct (and no wind-up)
-        xd.set_value([integral + self._dt * self._cfg.force_feel_rate * error])
+        xd.set_value(self._feel_group, [integral + self._dt * self._cfg.force_feel_rate * error])
 
-    def _calc_force_command(self, context: Context, out: BasicVector) -> None:
-        out.SetAtIndex(0, self._force[self._index(context.get_time())])
-
-    def _calc(self, context: Context, out: BasicVector) -> None:
-        k = self._index(context.get_time())
+    def _torque(self, context: Context, k: int, integral: float) -> np.ndarray:
         x = self.state_input.Eval(context)
         q, v = x[: self._nq], x[self._nq:]
         m, ctx, c = self._model, self._ctx, self._cfg
@@ -139,7 +154,7 @@ class CartesianImpedanceTeacher(LeafSystem):
         Jw, Jv = J[:3], J[3:]
         pdot = Jv @ v
         omega = Jw @ v
-        push = self._force[k] + context.get_discrete_state_vector().GetAtIndex(0)
+        push = self._force[k] + integral
         F = self._K @ (self._pos[k] - X.translation()) + self._D @ (self._vel[k] - pdot) \
             - self._n * push
         axis = X.rotation().matrix()[:, 2]
@@ -150,6 +165,5 @@ class CartesianImpedanceTeacher(LeafSystem):
                           axis[0] * m_[1] - axis[1] * m_[0]])
         T = c.orientation_stiffness * align \
             - c.orientation_damping * (omega - w_axial) - c.axial_damping * w_axial
-        tau = -m.CalcGravityGeneralizedForces(ctx) + Jv.T @ F + Jw.T @ T \
+        return -m.CalcGravityGeneralizedForces(ctx) + Jv.T @ F + Jw.T @ T \
             + c.posture_stiffness * (self._q_ref - q) - self._joint_damping * v
-        out.SetFromVector(tau)

@@ -1,0 +1,118 @@
+"""The speed figures of issue 13 in one run, for one or more versions side by side.
+
+    .venv/bin/python benchmarks/bench_speed.py [--source DIR ...] [--skip-demo]
+
+For each ``--source`` (a checkout of this repository; default: this one), in a fresh process
+that imports ``fmil_drake`` from it, on the packaged default scenario:
+
+* the per-step floor: the plant alone (the arm held pressing the board by Drake's C++
+  ``JointStiffnessController``), microseconds per 1 ms step;
+* the reproduction: the default skill (learned from the default demonstrations, or
+  ``runs/demo/skill.npz`` when it exists) reproduced end to end; its real-time factor and
+  microseconds per step, and their ratio to the floor (goal: at most 2);
+* generation: the skill's drawing with and without the obstacle refinement (best of 3);
+* the demo: ``fmil-drake demo`` wall time in a subprocess (unless ``--skip-demo``).
+
+To compare with an earlier commit: ``git worktree add /tmp/fmil-before REV`` and pass
+``--source /tmp/fmil-before --source .``.  This machine is shared and noisy: compare the
+columns of one run, not numbers from different runs.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def measure(skip_demo: bool) -> dict:
+    sys.path.insert(0, str(ROOT / "tests"))
+    os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
+    import conftest  # noqa: F401  (offline Drake cache, as in the tests)
+    import numpy as np
+
+    from fmil_drake import pipeline
+    from fmil_drake.diagrams.reproduction import generation_kwargs
+    from fmil_drake.learning import ForceMotionSkill
+    from fmil_drake.scenario import default_scenario
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_overhead import us_per_step
+
+    out: dict = {}
+    floor = us_per_step("python", 0, 0.0005, 1.0, 3)
+    out["floor_us_per_step"] = floor
+    s = default_scenario()
+    skill_file = Path("runs/demo/skill.npz")
+    if skill_file.is_file():
+        skill = ForceMotionSkill.load(skill_file)
+    else:
+        skill, _ = pipeline.learn(s, pipeline.demonstrate(s))
+    rep = pipeline.reproduce(s, skill)
+    rtf = rep.metrics["realtime_factor"]
+    out["realtime_factor"] = rtf
+    out["reproduction_us_per_step"] = 1e3 / rtf
+    out["ratio_to_floor"] = out["reproduction_us_per_step"] / floor
+    out["status"] = rep.metrics.get("status")
+    t = np.arange(int(round(s.demonstration.duration_s / s.simulation.time_step)) + 1) \
+        * s.simulation.time_step
+    kwargs = generation_kwargs(s, skill)
+    plain = {k: v for k, v in kwargs.items() if k not in ("obstacles", "d_min",
+                                                          "plane_normal")}
+    for name, kw in (("generation_refined_s", kwargs), ("generation_plain_s", plain)):
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            skill.generate(t, dt=s.simulation.time_step, **kw)
+            best = min(best, time.perf_counter() - t0)
+        out[name] = best
+    if not skip_demo:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "fmil_drake", "demo", "--out",
+                            str(Path(tmp) / "demo"), "--quiet"], check=False)
+            out["demo_wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--source", action="append", default=None)
+    ap.add_argument("--skip-demo", action="store_true")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.worker:
+        print(json.dumps(measure(args.skip_demo)))
+        return
+    sources = [Path(p).resolve() for p in (args.source or [str(ROOT)])]
+    results = {}
+    for src in sources:
+        env = {**os.environ, "PYTHONPATH": str(src)}
+        cmd = [sys.executable, __file__, "--worker"] + (["--skip-demo"] if args.skip_demo else [])
+        proc = subprocess.run(cmd, env=env, cwd=src, capture_output=True, text=True)
+        lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
+        if proc.returncode or not lines:
+            print(f"{src}: failed\n{proc.stderr[-2000:]}")
+            continue
+        results[str(src)] = json.loads(lines[-1])
+    keys = ["floor_us_per_step", "reproduction_us_per_step", "ratio_to_floor",
+            "realtime_factor", "status", "generation_refined_s", "generation_plain_s",
+            "demo_wall_s"]
+    print("| measure | " + " | ".join(results) + " |")
+    print("| --- |" + " --- |" * len(results))
+    for k in keys:
+        cells = []
+        for r in results.values():
+            v = r.get(k)
+            cells.append(f"{v:.4g}" if isinstance(v, float) else str(v))
+        print(f"| {k} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
