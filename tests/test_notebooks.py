@@ -24,7 +24,8 @@ from nbclient import NotebookClient
 
 NOTEBOOKS_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 EXPECTED = ["01_scene_and_observer.ipynb", "02_learning_force_motion_skills.ipynb",
-            "03_reproduction_and_force_tracking.ipynb", "04_generalization.ipynb"]
+            "03_reproduction_and_force_tracking.ipynb", "04_generalization.ipynb",
+            "05_trials.ipynb"]
 NOTEBOOKS = sorted(p.name for p in NOTEBOOKS_DIR.glob("*.ipynb"))
 
 CHECK_KERNEL = """\
@@ -36,7 +37,7 @@ assert os.environ.get("XDG_CACHE_HOME") == {cache!r}
 """
 
 
-def test_the_four_notebooks_exist():
+def test_the_notebooks_exist():
     assert NOTEBOOKS == EXPECTED
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -29,7 +28,6 @@ from fmil_drake.trials.layouts import LayoutSite
 from fmil_drake.trials.results import columns
 from fmil_drake.trials.sampling import learn_key, plan_trials
 from fmil_drake.trials.sweep_file import sweep_from_dict
-from fmil_drake.typed_yaml import to_dict
 
 TINY = {"demonstration.n_demos": 1, "demonstration.duration_s": 5.0, "obstacles": []}
 #: 2 x 3 grid: force control on / off x the drawing where it was, 20 mm up, 1 m off the board

@@ -22,6 +22,7 @@ Rerunning into the same folder skips finished trials and reuses learned skills.
 """
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import logging
@@ -244,9 +245,11 @@ class SweepFolder:
             except (ValueError, KeyError, OSError):
                 raise InputError(f"{opt} {out_}: sweep.json is unreadable; give a new "
                                  "folder") from None
-            if stored != resolved:
-                what = sorted(k for k in set(stored) | set(resolved)
-                              if stored.get(k) != resolved.get(k))
+            # What the trials are: not how the base was named or the sweep described.
+            what = sorted(k for k in set(stored) | set(resolved)
+                          if k not in ("base", "description")
+                          and stored.get(k) != resolved.get(k))
+            if what:
                 raise InputError(f"{opt} {out_}: holds a different sweep ({', '.join(what)} "
                                  "differ); give a new folder, or the same sweep to resume it")
         try:
@@ -338,7 +341,7 @@ class SweepProgress:
         self.callback = enabled if callable(enabled) else None
         self.enabled = bool(enabled) and self.callback is None
         self.tty = self.enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.t0 = time.perf_counter()
+        self.t0 = self.t_first = time.perf_counter()
         self.counts = dict.fromkeys(STATUSES, 0)
         self.next_tenth = 1
 
@@ -350,9 +353,14 @@ class SweepProgress:
             return
         if not self.enabled:
             return
-        elapsed = time.perf_counter() - self.t0
+        now = time.perf_counter()
+        elapsed = now - self.t0
         ran = self.done - self.start_done
-        eta = elapsed / ran * (self.total - self.done) if ran else float("nan")
+        if ran == 1:
+            self.t_first = now
+        # The pace since the first trial finished (before it: learning, the cluster's start).
+        eta = ((now - self.t_first) / (ran - 1) * (self.total - self.done) if ran > 1
+               else float("nan"))
         counts = ", ".join(f"{v} {k}" for k, v in self.counts.items() if v)
         line = (f"  sweep: {self.done}/{self.total} trials ({counts}), "
                 f"{_clock(elapsed)} elapsed, ETA {_clock(eta)}")
@@ -454,61 +462,85 @@ def run_sweep(sweep: Sweep | str | Path, out_dir: str | Path, workers: int | Non
     return summary
 
 
+def _connect(scheduler: str):
+    """A client of the Dask scheduler at ``scheduler``; one clear line when it is not there."""
+    from distributed import Client
+    try:
+        return Client(scheduler, timeout="30s")
+    except ValueError as e:
+        raise InputError(f"--scheduler {scheduler}: not a Dask scheduler address ({e}); give "
+                         "e.g. tcp://host:8786") from None
+    except (OSError, TimeoutError) as e:
+        raise OSError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") \
+            from None
+
+
 def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -> int:
     from distributed import Client, as_completed
     from ..typed_yaml import to_dict
     from .sampling import learn_key
     env = drake_env()
     base_key = learn_key(to_dict(sweep.base_scenario))
-    cluster = None
-    if scheduler:
-        client = Client(scheduler, timeout="30s")
-    else:
-        cluster = local_cluster(workers)
-        client = Client(cluster)
-    futures = {}
-    try:
-        n_workers = len(client.scheduler_info(n_workers=-1)["workers"]) \
-            if scheduler else (workers or default_workers())
-        bar.note(f"{len(pending)} trial(s) on {n_workers} Dask worker(s) at "
-                 f"{scheduler or cluster.scheduler_address}")
-        tag = uuid.uuid4().hex[:8]
-        learned = {}
-        for key in dict.fromkeys(p.key for p in pending):
-            cached = folder.learned(key)
-            if cached is not None:
-                learned[key] = client.scatter([cached], broadcast=False)[0]
-            else:
-                f = client.submit(learn_skill, learn[key], env, key=f"learn-{key}-{tag}",
-                                  pure=False)
-                futures[f] = ("learn", key)
-                learned[key] = f
-        for p in pending:
-            f = client.submit(run_trial, _task(sweep, p), learned[p.key], env,
-                              key=f"trial-{p.trial:04d}-{tag}", pure=False)
-            futures[f] = ("trial", p)
-        for f in as_completed(list(futures)):
-            what, item = futures[f]
-            if what == "learn":
-                try:
-                    folder.save_learned(item, f.result(), item == base_key)
-                except Exception as e:          # noqa: BLE001 (its trials say why)
-                    log.debug("learning %s failed: %s", item, e)
-                continue
-            try:
-                row = f.result()
-            except Exception as e:              # noqa: BLE001 (a worker died, a lost task)
-                row = _row(_task(sweep, item)) | {
-                    "status": "error", "reason": f"{type(e).__name__}: {_one_line(e)}",
-                    "failed_checks": "", "wall_time_s": None}
-            folder.save_trial(item, row)
-            rows[item.trial] = row
-            bar(row)
+    with contextlib.ExitStack() as stack:
+        # Dask's own chatter (cluster start, connections) would bury the progress line; its
+        # errors still show.  --verbose (the package's DEBUG level) keeps it.
+        quiet = logging.getLogger("distributed")
+        stack.callback(quiet.setLevel, quiet.level)
+        if not log.isEnabledFor(logging.DEBUG):
+            quiet.setLevel(logging.ERROR)
+        if scheduler:
+            client = stack.enter_context(_connect(scheduler))
+            n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+            address = scheduler
+        else:
+            cluster = stack.enter_context(local_cluster(workers))
+            client = stack.enter_context(Client(cluster))
+            n_workers, address = workers or default_workers(), cluster.scheduler_address
+        futures: dict = {}
+        try:
+            _submit_and_collect(client, sweep, folder, pending, learn, rows, bar, env,
+                                base_key, futures, n_workers, address, as_completed)
+        finally:
+            unfinished = [f for f in futures if not f.done()]
+            if unfinished:
+                client.cancel(unfinished)
         return n_workers
-    finally:
-        pending_futures = [f for f in futures if not f.done()]
-        if pending_futures:
-            client.cancel(pending_futures)
-        client.close()
-        if cluster is not None:
-            cluster.close()
+
+
+def _submit_and_collect(client, sweep, folder, pending, learn, rows, bar, env, base_key,
+                        futures, n_workers, address, as_completed) -> None:
+    """Submit a learning task per skill not learned yet and a task per trial (each depending
+    on its skill); save each result as it arrives."""
+    bar.note(f"{len(pending)} trial(s) on {n_workers} Dask worker(s) at {address}")
+    tag = uuid.uuid4().hex[:8]
+    learned = {}
+    for key in dict.fromkeys(p.key for p in pending):
+        cached = folder.learned(key)
+        if cached is not None:
+            learned[key] = client.scatter([cached], broadcast=False)[0]
+        else:
+            f = client.submit(learn_skill, learn[key], env, key=f"learn-{key}-{tag}",
+                              pure=False)
+            futures[f] = ("learn", key)
+            learned[key] = f
+    for p in pending:
+        f = client.submit(run_trial, _task(sweep, p), learned[p.key], env,
+                          key=f"trial-{p.trial:04d}-{tag}", pure=False)
+        futures[f] = ("trial", p)
+    for f in as_completed(list(futures)):
+        what, item = futures[f]
+        if what == "learn":
+            try:
+                folder.save_learned(item, f.result(), item == base_key)
+            except Exception as e:          # noqa: BLE001 (its trials say why)
+                log.debug("learning %s failed: %s", item, e)
+            continue
+        try:
+            row = f.result()
+        except Exception as e:              # noqa: BLE001 (a worker died, a lost task)
+            row = _row(_task(sweep, item)) | {
+                "status": "error", "reason": f"{type(e).__name__}: {_one_line(e)}",
+                "failed_checks": "", "wall_time_s": None}
+        folder.save_trial(item, row)
+        rows[item.trial] = row
+        bar(row)
