@@ -224,7 +224,8 @@ def test_conventional_uses_the_linear_error(samples):
 
 def test_config_validation(samples):
     with pytest.raises(ValueError, match="gamma \\* dt < 1"):
-        AdaptiveRBFNNController(samples, config(adaptation_bandwidth=2000.0), DT)
+        AdaptiveRBFNNController(samples, RBFNNConfig(adaptation_bandwidth=2000.0, p1=[1.0] * 6,
+                                                     p2=[1.0] * 6), DT)
     with pytest.raises(ValueError, match="RBFNNConfig.p1: expected 6 values"):
         AdaptiveRBFNNController(samples, RBFNNConfig(p1=[1.0, 2.0], p2=[1.0] * 6), DT)
     with pytest.raises(ValueError, match="desired_samples"):
