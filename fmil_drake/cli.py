@@ -42,7 +42,7 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     from .pipeline import demonstrate_job
     from .scenario import load_scenario
     scenario = load_scenario(args.scenario)
-    metrics = demonstrate_job(scenario, Path(args.out), Progress(not args.quiet))
+    metrics = demonstrate_job(scenario, Path(args.out), Progress(not args.quiet), args.workers)
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
         print(f"wrote the demonstrations (.npz) and force_estimation.png to {args.out}")
@@ -80,7 +80,7 @@ class Progress:
 
 def _run(scenario, out: Path, args: argparse.Namespace) -> int:
     from .pipeline import run
-    metrics = run(scenario, out, Progress(not args.quiet))
+    metrics = run(scenario, out, Progress(not args.quiet), args.workers)
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
         print(f"wrote {out}/metrics.json, the plots, the skill and the logs "
@@ -115,6 +115,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def make_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fmil-drake",
@@ -127,11 +137,18 @@ def make_parser() -> argparse.ArgumentParser:
         sp.add_argument("--verbose", action="store_true",
                         help="also print debugging detail (Drake's own log included)")
 
+    def workers_option(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                        help="processes simulating the demonstrations in parallel (a local "
+                             "Dask cluster) [one per core, at most one per demonstration; "
+                             "1: in this process]")
+
     def scenario_command(name: str, func, help_: str, description: str) -> None:
         sp = sub.add_parser(name, help=help_, description=description)
         sp.add_argument("scenario", help="scenario YAML file (see README, 'Scenario format'), "
                         "or a packaged scenario's name (default)")
         sp.add_argument("--out", required=True, help="output directory (created if missing)")
+        workers_option(sp)
         common(sp)
         sp.set_defaults(func=func)
 
@@ -162,6 +179,7 @@ def make_parser() -> argparse.ArgumentParser:
                           description="Run the packaged default scenario (the whiteboard "
                                       "drawing) and write its results to --out.")
     demo.add_argument("--out", default="runs/demo", help="output directory [runs/demo]")
+    workers_option(demo)
     common(demo)
     demo.set_defaults(func=_cmd_demo)
     sweep = sub.add_parser(

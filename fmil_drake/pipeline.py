@@ -38,51 +38,79 @@ def _phase(progress, label: str):
     return lambda t, total: progress(label, t, total)
 
 
-def record_demonstrations(scenario: Scenario, progress=None
-                          ) -> list[tuple[Demonstration, list[ContactEvent]]]:
-    """Record the scenario's demonstrations (or load the given ``.npz``) and watch their
-    contacts: each demonstration with the contacts other than tool tip - surface seen while it
-    was recorded (:func:`~fmil_drake.scene_checks.contact_events`)."""
-    from . import datasets
+def _record_one(task: tuple) -> tuple[Demonstration, list[ContactEvent]]:
+    """One demonstration and its contact watch (a Dask task of :func:`record_demonstrations`:
+    top level, plain data in and out)."""
     from .diagrams.demonstration import record_demonstration
     from .scene import make_plant_model
     from .scene_checks import SceneProbe, contact_events
     from .trajectory import ChainKinematics
-
-    shape = scenario.demonstration.shape
-    probe = SceneProbe(scenario)
+    scenario, i, progress = task
     model = make_plant_model(scenario)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip"))
-    stride = scenario.checks.path_stride_s
+    d, logs = record_demonstration(scenario, i, progress=progress)
+    log.info("demonstration %d: done, %.1fx real time", i + 1, logs.realtime_factor)
+    events = contact_events(SceneProbe(scenario), d.t, d.q, logs.data["tau_ext_true"], kin,
+                            scenario.checks.path_stride_s)
+    return d, events
+
+
+def _inside_dask_worker() -> bool:
+    """Whether this runs in a Dask worker (a sweep's task): no cluster of its own there."""
+    try:
+        from distributed import get_worker
+        get_worker()
+        return True
+    except (ImportError, ValueError):
+        return False
+
+
+def record_demonstrations(scenario: Scenario, progress=None, workers: int | None = None
+                          ) -> list[tuple[Demonstration, list[ContactEvent]]]:
+    """Record the scenario's demonstrations (or load the given ``.npz``) and watch their
+    contacts: each demonstration with the contacts other than tool tip - surface seen while it
+    was recorded (:func:`~fmil_drake.scene_checks.contact_events`).
+
+    Several demonstrations are simulated in parallel, one Dask task each
+    (:func:`fmil_drake.trials.executor.map_ordered`, a loopback LocalCluster), unless
+    ``workers`` is 1; each is deterministic in the scenario and its recording index, so the
+    result is the same for any number of workers (``tests/test_demonstrations_parallel.py``).
+    ``workers`` None: one per core, at most one per demonstration.
+    """
+    from . import datasets
+    from .scene_checks import SceneProbe, contact_events
+
+    shape = scenario.demonstration.shape
     if shape.endswith(".npz"):
         d = load_demonstration(shape)
-        return [(d, contact_events(probe, d.t, d.q, stride_s=stride))]
+        return [(d, contact_events(SceneProbe(scenario), d.t, d.q,
+                                   stride_s=scenario.checks.path_stride_s))]
     if shape not in datasets.shape_names():
         raise InputError(f"demonstration.shape: unknown LASA shape {shape!r} (known: "
                          f"{', '.join(datasets.shape_names())}; or a .npz file)")
-    out = []
-    for i in range(scenario.demonstration.n_demos):
-        log.info("demonstration %d/%d: the teacher draws %s recording %d (%.0f s)",
-                 i + 1, scenario.demonstration.n_demos, shape, i,
-                 scenario.demonstration.duration_s)
-        d, logs = record_demonstration(
-            scenario, i, progress=_phase(progress, f"demonstration {i + 1}"))
-        log.info("  done, %.1fx real time", logs.realtime_factor)
-        events = contact_events(probe, d.t, d.q, logs.data["tau_ext_true"], kin, stride)
+    n = scenario.demonstration.n_demos
+    log.info("%d demonstration(s): the teacher draws %s recording(s) 0-%d (%.0f s each)",
+             n, shape, n - 1, scenario.demonstration.duration_s)
+    if n == 1 or workers == 1 or _inside_dask_worker():
+        out = [_record_one((scenario, i, _phase(progress, f"demonstration {i + 1}")))
+               for i in range(n)]
+    else:
+        from .trials.executor import map_ordered
+        out = map_ordered(_record_one, [(scenario, i, None) for i in range(n)], workers)
+    for i, (_, events) in enumerate(out):
         for e in events:
             log.warning("demonstration %d: %s", i + 1, e.describe())
-        out.append((d, events))
     return out
 
 
 def demonstrate(scenario: Scenario, out_dir: Path | None = None,
-                progress=None) -> list[Demonstration]:
+                progress=None, workers: int | None = None) -> list[Demonstration]:
     """Record the scenario's demonstrations (or load the given ``.npz``); write them and Fig. 3.
 
     ``demonstration.shape`` is a LASA shape name (the teacher draws its first ``n_demos`` human
     recordings) or the path of a recorded demonstration file.
     """
-    demos = [d for d, _ in record_demonstrations(scenario, progress)]
+    demos = [d for d, _ in record_demonstrations(scenario, progress, workers)]
     if out_dir is not None:
         _write_demonstrations(demos, Path(out_dir))
     return demos
@@ -108,7 +136,8 @@ def check_demonstrations(scenario: Scenario, recorded) -> tuple[list[dict], list
     return failures, contacts
 
 
-def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None) -> dict:
+def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None,
+                    workers: int | None = None) -> dict:
     """``fmil-drake demonstrate``: check, record, verdict, and write the demonstrations,
     Fig. 3 and ``demonstration_metrics.json`` into a :class:`RunFolder`."""
     from .preflight import check_scenario
@@ -117,7 +146,7 @@ def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None) -> dict:
     folder = RunFolder(out_dir)
     check_scenario(scenario)
     with folder as work:
-        recorded = record_demonstrations(scenario, progress)
+        recorded = record_demonstrations(scenario, progress, workers)
         demos = [d for d, _ in recorded]
         failures, contacts = check_demonstrations(scenario, recorded)
         _write_demonstrations(demos, work, failures)
@@ -279,7 +308,8 @@ def _write_json(path: Path, data: dict) -> None:
     path.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
 
 
-def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
+def run(scenario: Scenario, out_dir: str | Path, progress=None,
+        workers: int | None = None) -> dict:
     """Check, demonstrate, learn, reproduce and evaluate one scenario; write it to ``out_dir``.
 
     Order of work: ``out_dir`` is validated and the scenario checked before any simulation
@@ -293,7 +323,8 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
     ``skill.npz``, ``reproduction_log.npz``, the plots, ``replay.html`` (a self-contained
     Meshcat replay; skipped with a warning where Meshcat may not run), ``report.md`` and
     ``run.json``.  Returns the metrics; ``metrics["status"]`` is the verdict.
-    ``progress(phase, t, total)``, if given, reports the simulations' progress.
+    ``progress(phase, t, total)``, if given, reports the simulations' progress; ``workers``:
+    processes for the demonstrations (:func:`record_demonstrations`).
     """
     from .preflight import check_scenario
     from .run_folder import RunFolder
@@ -301,17 +332,17 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None) -> dict:
     folder = RunFolder(out_dir)
     check_scenario(scenario)
     with folder as work:
-        metrics = _run_into(scenario, work, progress)
+        metrics = _run_into(scenario, work, progress, workers)
         folder.commit(metrics["status"], to_dict(scenario))
     return metrics
 
 
-def _run_into(scenario: Scenario, out_dir: Path, progress) -> dict:
+def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict:
     from .plots import plot_reproduction
     from .replay import ReplayError, write_replay
     from .report import write_report
     title = f"fmil-drake run: {scenario.demonstration.shape}"
-    recorded = record_demonstrations(scenario, progress)
+    recorded = record_demonstrations(scenario, progress, workers)
     demos = [d for d, _ in recorded]
     demo_failures, demo_contacts = check_demonstrations(scenario, recorded)
     _write_demonstrations(demos, out_dir, demo_failures)

@@ -178,8 +178,9 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         "state": LogVectorOutput(state, builder, dt),
         "reference": LogVectorOutput(layer.reference_output, builder, dt),
         "tau_applied": LogVectorOutput(applied, builder, dt),
-        "force_filtered": LogVectorOutput(kalman.force_output, builder, dt),
-        "offset": LogVectorOutput(layer.offset_output, builder, dt),
+        # The loop's own signals change once per control period: logged at it.
+        "force_filtered": LogVectorOutput(kalman.force_output, builder, period),
+        "offset": LogVectorOutput(layer.offset_output, builder, period),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
         "contact_forces": LogVectorOutput(
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
@@ -225,14 +226,16 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     start = time.perf_counter()
     advance(sim, t_end, progress)
     wall = time.perf_counter() - start
-    data = {}
+    data, times = {}, {}
     for name, sink in rd.logs.items():
         log = sink.FindLog(root)
         data[name] = log.data().T.copy()
-        if name == "state":
-            t = log.sample_times()
-        if name == "weights":
-            wt = log.sample_times()
+        times[name] = log.sample_times()
+    t, wt = times["state"], times.pop("weights")
+    for name, ts in times.items():      # signals logged at the control period: held values
+        if len(ts) != len(t):           # on the plant's time grid
+            k = np.clip(np.searchsorted(ts, t + 1e-9, side="right") - 1, 0, len(ts) - 1)
+            data[name] = data[name][k]
     n = len(rd.q_initial)
     data["truth"] = pen_contact_truth_from_log(rd.kinematics, data["state"][:, :n],
                                                data["contact_forces"], rd.tip_sphere,
