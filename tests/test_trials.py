@@ -324,20 +324,26 @@ def test_two_workers_equal_the_serial_run(swept):
 
 
 def test_resume_on_a_dask_scheduler_skips_finished_trials(swept, scheduler, tmp_path):
-    """A copy of the finished sweep with two trial files removed: rerun on the scheduler and
-    workers started here, only those two run; the rest and the skill are not touched."""
+    """A copy of the finished sweep with two trial files removed and one marked ``error``:
+    rerun on the scheduler and workers started here, only those three run; the rest and the
+    skill are not touched."""
     file, out = swept
     copy_ = tmp_path / "resumed"
     shutil.copytree(out, copy_)
     before = rows_of(copy_)
     for i in (1, 4):
         (copy_ / "trials" / f"trial_{i:04d}.json").unlink()
-    kept = {p.name: p.stat().st_mtime_ns for p in (copy_ / "trials").iterdir()}
+    errored = copy_ / "trials" / "trial_0002.json"         # an error is tried again
+    record = json.loads(errored.read_text())
+    record["row"]["status"] = "error"
+    errored.write_text(json.dumps(record))
+    kept = {p.name: p.stat().st_mtime_ns for p in (copy_ / "trials").iterdir()
+            if p != errored}
     skills = {p.name: p.stat().st_mtime_ns for p in (copy_ / "skills").iterdir()}
     ran = []
     run_sweep(load_sweep(file), copy_, scheduler=scheduler,
               progress=lambda done, total, row: ran.append(row["trial"]))
-    assert sorted(ran) == [1, 4]
+    assert sorted(ran) == [1, 2, 4]
     assert {p.name: p.stat().st_mtime_ns for p in (copy_ / "trials").iterdir()
             if p.name in kept} == kept
     assert {p.name: p.stat().st_mtime_ns for p in (copy_ / "skills").iterdir()} == skills

@@ -18,7 +18,8 @@ Every trial becomes a row: ``ok`` (its verdict passed), ``failed`` (its verdict,
 demonstrations, failed: the checks in ``failed_checks``), ``infeasible`` (the scene checks
 refused it before simulating, the drawing is out of reach, or no obstacle layout satisfies
 the rules) or ``error`` (anything else it raised, a worker that died).  None stops the sweep.
-Rerunning into the same folder skips finished trials and reuses learned skills.
+Rerunning into the same folder skips finished trials (``error`` ones are tried again) and
+reuses learned skills.
 """
 from __future__ import annotations
 
@@ -268,7 +269,8 @@ class SweepFolder:
         return self.out / "trials" / f"trial_{i:04d}.json"
 
     def finished(self, plans: list[TrialPlan]) -> dict[int, dict]:
-        """The rows of trials already finished (their plan unchanged)."""
+        """The rows of trials already finished (their plan unchanged).  A trial that ended in
+        ``error`` (it raised, or its worker died) is not finished: a rerun tries it again."""
         out = {}
         for p in plans:
             f = self.trial_file(p.trial)
@@ -277,7 +279,8 @@ class SweepFolder:
                     record = json.loads(f.read_text())
                 except ValueError:
                     continue
-                if record.get("plan") == json.loads(_json(_plan_record(p))):
+                if (record.get("plan") == json.loads(_json(_plan_record(p)))
+                        and record["row"].get("status") != "error"):
                     out[p.trial] = record["row"]
         return out
 
@@ -293,6 +296,8 @@ class SweepFolder:
             return None
         try:
             out = json.loads(record.read_text())
+            if out["status"] == "error":            # learn it again
+                return None
             if out["status"] == "ok":
                 out["skill"] = Path(f"{base}.skill.npz").read_bytes()
             with np.load(f"{base}.demos.npz") as z:
