@@ -3,11 +3,12 @@
     .venv/bin/python benchmarks/bench_reproduction.py [--duration 10]
 
 Records short demonstrations, learns the skill, builds the default scenario's reproduction
-diagram, and times every Python callback that runs per step (the observer's, the force
-layer's law and the controller's periodic updates and the controller's torque calc) over 5
-simulated seconds of drawing, plus the whole step.  Nested calls are counted where they
-happen: the controller's torque includes evaluating its inputs (the layer's C++ ``Adder`` and
-the joint trajectory).  Everything else in the diagram is C++.  See docs/DESIGN.md,
+diagram, and times every Python callback (the observer's, the force layer's law and the
+controller's periodic updates, once per control period) over 5 simulated seconds of drawing,
+plus the whole step; "per step" divides by the plant's 1 ms steps (at the default 2 ms period
+each update runs every other step).  Nested calls are counted where they happen: the
+controller's update includes evaluating its inputs (the layer's C++ ``Adder`` and the joint
+trajectory).  Everything else in the diagram is C++.  See docs/DESIGN.md,
 "Performance", and benchmarks/bench_overhead.py for the floor under these numbers.  Last,
 the same callbacks are timed in a tight loop on the paused simulation's context (warm caches).
 """
@@ -27,7 +28,7 @@ import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
 from fmil_drake.systems import force_layer, momentum_observer, rbfnn_controller  # noqa: E402
 
 TIMED = [(momentum_observer.MomentumObserver, ["_update"]),
-         (rbfnn_controller._RBFNNControllerBase, ["_calc_torque", "_update"]),
+         (rbfnn_controller._RBFNNControllerBase, ["_update"]),
          (force_layer.NormalOffsetAdmittance, ["_update"])]
 acc: dict[str, float] = collections.defaultdict(float)
 
@@ -79,8 +80,6 @@ def main() -> None:
 
 def tight_loop(rd, root, repeats: int = 3000) -> None:
     """The same callbacks again and again on the paused simulation's context (warm caches)."""
-    from pydrake.systems.framework import BasicVector
-
     from bench_systems import best_us       # (this folder is on the path of its scripts)
     law = rd.layer.admittance
     calls = {
@@ -93,10 +92,6 @@ def tight_loop(rd, root, repeats: int = 3000) -> None:
         ctx = system.GetMyContextFromRoot(root)
         xd = system.AllocateDiscreteVariables()
         print(f"  {name:40s} {best_us(lambda: fn(ctx, xd), repeats):6.1f} us per call")
-    ctx = rd.controller.GetMyContextFromRoot(root)
-    out = BasicVector(rd.controller.torque_output.size())
-    print(f"  {'_RBFNNControllerBase._calc_torque':40s} "
-          f"{best_us(lambda: rd.controller._calc_torque(ctx, out), repeats):6.1f} us per call")
 
 
 if __name__ == "__main__":

@@ -5,8 +5,11 @@
 For each ``--source`` (a checkout of this repository; default: this one), in a fresh process
 that imports ``fmil_drake`` from it, on the packaged default scenario:
 
-* the per-step floor: the plant alone (the arm held pressing the board by Drake's C++
-  ``JointStiffnessController``), microseconds per 1 ms step;
+* the per-step floors: the plant alone, the arm moved by Drake's C++
+  ``JointStiffnessController`` (no Python in the loop): held pressing the board still
+  (``floor_static``), and drawing the reproduction's own joint path pressed 0.5 mm into the
+  board (``floor_drawing``: the same contact work as the reproduction), microseconds per
+  1 ms step;
 * the reproduction: the default skill (learned from the default demonstrations, or
   ``runs/demo/skill.npz`` when it exists) reproduced end to end; its real-time factor and
   microseconds per step, and their ratio to the floor (goal: at most 2);
@@ -31,6 +34,35 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
+    """Microseconds per step of the plant alone drawing ``rd``'s joint path (pushed 0.5 mm
+    into the board along the normal), held by Drake's ``JointStiffnessController``."""
+    import conftest
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from fmil_drake.scene import add_scene, make_plant_model
+    from fmil_drake.systems.force_layer import normal_offset_maps
+    traj = rd.joint_trajectory
+    g, _ = normal_offset_maps(rd.kinematics, traj.q, scenario.board_normal)
+    q = traj.q + 0.0005 * g
+    builder = DiagramBuilder()
+    scene = add_scene(builder, scenario)
+    model = make_plant_model(scenario)
+    conftest.hold_arm(builder, scene, model, PiecewisePolynomial.FirstOrderHold(traj.t, q.T),
+                      scenario.baseline.kp, damping_ratio=0.7)
+    sim = Simulator(builder.Build())
+    root = sim.get_mutable_context()
+    scene.plant.SetPositions(scene.plant.GetMyMutableContextFromRoot(root), scene.ur5, q[0])
+    sim.Initialize()
+    t0 = rd.timeline.drawing_start
+    sim.AdvanceTo(t0)
+    start = time.perf_counter()
+    sim.AdvanceTo(t0 + seconds)
+    return (time.perf_counter() - start) / (seconds / scenario.simulation.time_step) * 1e6
+
+
 def measure(skip_demo: bool) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
@@ -47,7 +79,7 @@ def measure(skip_demo: bool) -> dict:
 
     out: dict = {}
     floor = us_per_step("python", 0, 0.0005, 1.0, 3)
-    out["floor_us_per_step"] = floor
+    out["floor_static_us_per_step"] = floor
     s = default_scenario()
     skill_file = Path("runs/demo/skill.npz")
     if skill_file.is_file():
@@ -58,7 +90,8 @@ def measure(skip_demo: bool) -> dict:
     rtf = rep.metrics["realtime_factor"]
     out["realtime_factor"] = rtf
     out["reproduction_us_per_step"] = 1e3 / rtf
-    out["ratio_to_floor"] = out["reproduction_us_per_step"] / floor
+    out["floor_drawing_us_per_step"] = drawing_floor(s, rep.diagram)
+    out["ratio_to_floor"] = out["reproduction_us_per_step"] / out["floor_drawing_us_per_step"]
     out["status"] = rep.metrics.get("status")
     t = np.arange(int(round(s.demonstration.duration_s / s.simulation.time_step)) + 1) \
         * s.simulation.time_step
@@ -101,7 +134,8 @@ def main() -> None:
             print(f"{src}: failed\n{proc.stderr[-2000:]}")
             continue
         results[str(src)] = json.loads(lines[-1])
-    keys = ["floor_us_per_step", "reproduction_us_per_step", "ratio_to_floor",
+    keys = ["floor_static_us_per_step", "floor_drawing_us_per_step",
+            "reproduction_us_per_step", "ratio_to_floor",
             "realtime_factor", "status", "generation_refined_s", "generation_plain_s",
             "demo_wall_s"]
     print("| measure | " + " | ".join(results) + " |")

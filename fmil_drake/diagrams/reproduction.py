@@ -14,7 +14,6 @@ for it per step.
 from __future__ import annotations
 
 import copy
-import logging
 import time
 from dataclasses import dataclass, field
 
@@ -176,9 +175,11 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
 
     logs = {
         "state": LogVectorOutput(state, builder, dt),
-        "reference": LogVectorOutput(layer.reference_output, builder, dt),
-        "tau_applied": LogVectorOutput(applied, builder, dt),
-        # The loop's own signals change once per control period: logged at it.
+        # The loop's own signals change once per control period: logged at it (held on the
+        # plant's grid after the run).  The reference is the joint trajectory (known) plus
+        # the layer's held correction, rebuilt after the run.
+        "correction": LogVectorOutput(layer.correction_output, builder, period),
+        "tau_applied": LogVectorOutput(applied, builder, period),
         "force_filtered": LogVectorOutput(kalman.force_output, builder, period),
         "offset": LogVectorOutput(layer.offset_output, builder, period),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
@@ -237,6 +238,9 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
             k = np.clip(np.searchsorted(ts, t + 1e-9, side="right") - 1, 0, len(ts) - 1)
             data[name] = data[name][k]
     n = len(rd.q_initial)
+    k = np.clip(np.round((t - rd.joint_trajectory.t[0]) / rd.timeline.time_step).astype(int),
+                0, len(rd.joint_trajectory.t) - 1)
+    data["reference"] = rd.joint_trajectory.samples()[k] + data.pop("correction")
     data["truth"] = pen_contact_truth_from_log(rd.kinematics, data["state"][:, :n],
                                                data["contact_forces"], rd.tip_sphere,
                                                rd.scene.X_W_board.translation(),

@@ -222,6 +222,7 @@ class ForceTrackingLayer(Diagram):
         builder.ExportOutput(total.get_output_port(), "reference")
         builder.ExportOutput(self.admittance.feedforward_output, "feedforward")
         builder.ExportOutput(self.admittance.offset_output, "offset")
+        builder.ExportOutput(self.admittance.correction_output, "correction")
         builder.BuildInto(self)
         self.desired_state_input = self.GetInputPort("desired_state")
         self.desired_force_input = self.GetInputPort("desired_force")
@@ -229,6 +230,8 @@ class ForceTrackingLayer(Diagram):
         self.reference_output = self.GetOutputPort("reference")
         self.feedforward_output = self.GetOutputPort("feedforward")
         self.offset_output = self.GetOutputPort("offset")
+        #: ``[g delta; g deltadot; 0]`` (3n), held over the period: reference - desired state.
+        self.correction_output = self.GetOutputPort("correction")
 
 
 def normal_offset_maps(kinematics, q: np.ndarray, board_normal) -> tuple[np.ndarray, np.ndarray]:
