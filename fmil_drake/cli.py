@@ -42,7 +42,8 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     from .pipeline import demonstrate_job
     from .scenario import load_scenario
     scenario = load_scenario(args.scenario)
-    metrics = demonstrate_job(scenario, Path(args.out), Progress(not args.quiet), args.workers)
+    metrics = demonstrate_job(scenario, Path(args.out), Progress(not args.quiet),
+                              _demo_workers(args))
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
         print(f"wrote the demonstrations (.npz) and force_estimation.png to {args.out}")
@@ -80,7 +81,7 @@ class Progress:
 
 def _run(scenario, out: Path, args: argparse.Namespace) -> int:
     from .pipeline import run
-    metrics = run(scenario, out, Progress(not args.quiet), args.workers)
+    metrics = run(scenario, out, Progress(not args.quiet), _demo_workers(args))
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
         print(f"wrote {out}/metrics.json, the plots, the skill and the logs "
@@ -113,6 +114,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
               f"(success rate {summary['success_rate']:.2f}{met}; {statuses})")
         print(f"wrote {args.out}/results.csv, summary.json, report.md and the plots")
     return EXIT_OK
+
+
+def _demo_workers(args: argparse.Namespace) -> int:
+    """Processes for the demonstrations: ``--workers``, else one per core."""
+    from .trials.runner import default_workers
+    return args.workers or default_workers()
 
 
 def _positive_int(text: str) -> int:

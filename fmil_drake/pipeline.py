@@ -71,11 +71,13 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
     contacts: each demonstration with the contacts other than tool tip - surface seen while it
     was recorded (:func:`~fmil_drake.scene_checks.contact_events`).
 
-    Several demonstrations are simulated in parallel, one Dask task each
-    (:func:`fmil_drake.trials.executor.map_ordered`, a loopback LocalCluster), unless
-    ``workers`` is 1; each is deterministic in the scenario and its recording index, so the
-    result is the same for any number of workers (``tests/test_demonstrations_parallel.py``).
-    ``workers`` None: one per core, at most one per demonstration.
+    With ``workers`` > 1 the demonstrations are simulated in parallel, one Dask task each
+    (:func:`fmil_drake.trials.executor.map_ordered`, a loopback LocalCluster of that many
+    processes, at most one per demonstration); each is deterministic in the scenario and its
+    recording index, so the result is the same for any number of workers
+    (``tests/test_demonstrations_parallel.py``).  The default (None or 1) runs them in this
+    process: worker processes re-import a calling script, which then needs the usual
+    ``if __name__ == "__main__":`` guard.  The command line runs them in parallel.
     """
     from . import datasets
     from .scene_checks import SceneProbe, contact_events
@@ -91,7 +93,7 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
     n = scenario.demonstration.n_demos
     log.info("%d demonstration(s): the teacher draws %s recording(s) 0-%d (%.0f s each)",
              n, shape, n - 1, scenario.demonstration.duration_s)
-    if n == 1 or workers == 1 or _inside_dask_worker():
+    if n == 1 or workers is None or workers <= 1 or _inside_dask_worker():
         out = [_record_one((scenario, i, _phase(progress, f"demonstration {i + 1}")))
                for i in range(n)]
     else:
@@ -305,7 +307,7 @@ def _avoidance_finding(scenario: Scenario, e: Exception):
 
 
 def _write_json(path: Path, data: dict) -> None:
-    path.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+    path.write_text(json.dumps(jsonable(data), indent=2) + "\n")
 
 
 def run(scenario: Scenario, out_dir: str | Path, progress=None,
@@ -409,11 +411,12 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
     return metrics
 
 
-def _jsonable(d):
+def jsonable(d):
+    """``d`` with numpy scalars as Python numbers and non-finite floats as None (JSON)."""
     if isinstance(d, dict):
-        return {k: _jsonable(v) for k, v in d.items()}
+        return {k: jsonable(v) for k, v in d.items()}
     if isinstance(d, (list, tuple)):
-        return [_jsonable(v) for v in d]
+        return [jsonable(v) for v in d]
     if isinstance(d, (np.floating, float)):
         return float(d) if math.isfinite(d) else None
     if isinstance(d, np.integer):

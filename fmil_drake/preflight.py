@@ -78,8 +78,10 @@ def planned_start_goal(scenario: Scenario, plans) -> tuple[np.ndarray, np.ndarra
     return c + shift + rep.scale * (y0 - c), c + shift + rep.scale * (g - c)
 
 
-def _start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
-                         ) -> list[Finding]:
+def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
+                        ) -> list[Finding]:
+    """The start/goal rule: each obstacle farther than ``d_min_m +
+    reproduction.clearance_margin_m`` from the drawing's start and goal (tip points)."""
     margin = scenario.reproduction.clearance_margin_m
     need = scenario.d_min_m + margin
     out = []
@@ -155,7 +157,7 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
             break
     if not findings and scenario.obstacles and scenario.reproduction.obstacle_refinement:
         ends = planned_start_goal(scenario, plans)
-        findings += _start_goal_findings(scenario, *ends)
+        findings += start_goal_findings(scenario, *ends)
     if findings:
         raise SceneCheckError(label, _unique(findings))
 

@@ -141,6 +141,10 @@ class ReproductionConfig:
     #: The real board sits this far off the assumed one along its normal (m, positive: nearer
     #: the robot); paper Fig. 10, uncertain surface.
     board_offset_m: float = 0.0
+    #: ... and tilted by this angle (deg) about the board's in-plane x axis through its
+    #: centre (horizontal on a wall board; positive tips its top toward the robot), also
+    #: unknown to the skill (paper Fig. 10).
+    board_tilt_deg: float = 0.0
     #: BLS refinement around the scenario's obstacles (false: the plain skill, for comparison).
     obstacle_refinement: bool = True
     #: Added to d_min_m for the pen-tip path: the pen holder (9 mm radius) and a margin.
@@ -240,6 +244,9 @@ def validate(s: Scenario) -> Scenario:
         raise InputError("reproduction.controller: expected 'adaptive' or 'conventional', got "
                          f"{rep.controller!r}")
     _vector("reproduction.shift_m", rep.shift_m, 2)
+    if not abs(rep.board_tilt_deg) <= 30.0:
+        raise InputError("reproduction.board_tilt_deg: expected at most 30 deg either way, got "
+                         f"{rep.board_tilt_deg!r}")
     _positive("reproduction.scale", rep.scale)
     if rep.duration_s is not None:
         _positive("reproduction.duration_s", rep.duration_s)

@@ -32,7 +32,7 @@ def test_default_scenario_tracks_force_and_path(default_run):
     0.30 mrad, torque 0.13, observer 0.020 N, estimate in the loop 0.060 N, similarity 23 mm."""
     m, out = default_run
     assert set(pipeline.METRIC_KEYS) <= set(m)
-    assert json.loads((out / "metrics.json").read_text()) == pipeline._jsonable(m)
+    assert json.loads((out / "metrics.json").read_text()) == pipeline.jsonable(m)
     assert (m["status"], m["failures"], m["unintended_contacts"]) == ("ok", [], []), m
     assert m["force_tracking_rmse_N"] < 0.3, m
     assert m["contact_fraction"] >= 0.997, m
@@ -197,3 +197,16 @@ def test_control_periods(short, period):
     steps = round(period / s.simulation.time_step)
     changed = np.flatnonzero(np.abs(np.diff(tau, axis=0)).max(axis=1) > 0)[1:]   # after t = 0
     assert len(changed) > 0.9 * len(tau) / steps and np.all(np.diff(changed) % steps == 0)
+
+
+def test_tilted_surface(short):
+    """Paper Fig. 10: the real board tilted about its horizontal axis, unknown to the skill.
+    At 1 deg the force layer follows it (verdict ok); at 4 deg (the drawing's top edge 7 mm
+    nearer) its admittance lags the depth changing along the path (2.8 N RMS, docs/RESULTS.md)
+    but still beats position control, which the tilt pushes in or lifts off."""
+    ours = variant(short, board_tilt_deg=1.0)
+    assert ours.metrics["tip_path_in_plane_error_m"] < 2e-3
+    steep = variant(short, board_tilt_deg=4.0, ok=False)
+    plain = variant(short, board_tilt_deg=4.0, force_control=False, ok=False)
+    assert "force_tracking" in failed_checks(plain)
+    assert steep.metrics["force_tracking_rmse_N"] < 0.5 * plain.metrics["force_tracking_rmse_N"]

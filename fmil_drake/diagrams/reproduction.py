@@ -74,10 +74,19 @@ def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
 
 def real_board_scenario(scenario: Scenario) -> Scenario:
     """The scenario with the board where it really is (``reproduction.board_offset_m`` along
-    the outward normal: positive = nearer the robot than the skill assumes)."""
+    the outward normal: positive = nearer the robot than the skill assumes; tilted by
+    ``reproduction.board_tilt_deg`` about its in-plane x axis through the centre)."""
+    from ..scene import board_pose
     real = copy.deepcopy(scenario)
     off = scenario.reproduction.board_offset_m
-    real.board.center = list(np.asarray(scenario.board.center) + off * scenario.board_normal)
+    real.board.center = [float(v) for v in np.asarray(scenario.board.center)
+                         + off * scenario.board_normal]
+    tilt = np.radians(scenario.reproduction.board_tilt_deg)
+    if tilt:
+        n = scenario.board_normal
+        x = board_pose(scenario.board.center, n).rotation().matrix()[:, 0]
+        # Rodrigues about the in-plane x axis (perpendicular to n).
+        real.board.normal = [float(v) for v in np.cos(tilt) * n + np.sin(tilt) * np.cross(x, n)]
     return real
 
 

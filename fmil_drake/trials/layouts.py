@@ -192,7 +192,7 @@ def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
     recomputing the teacher's paths between calls.  Deterministic for a given ``rng`` state;
     raises :class:`LayoutError` after ``max_tries`` rejected draws.
     """
-    from ..preflight import _start_goal_findings, planned_start_goal
+    from ..preflight import start_goal_findings, planned_start_goal
     site = site or LayoutSite(scenario)
     start, goal = planned_start_goal(scenario, site.plans)
     margin = scenario.reproduction.clearance_margin_m
@@ -230,7 +230,7 @@ def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
     layout = [ObstacleConfig(center=[float(x) for x in c], radius=float(r)) for c, r in placed]
     check = copy.deepcopy(scenario)
     check.obstacles = layout
-    assert not _start_goal_findings(check, start, goal)
+    assert not start_goal_findings(check, start, goal)
     return layout
 
 

@@ -96,7 +96,7 @@ def learn_skill(scenario_data: dict, env: dict) -> dict:
         out["observer_force_rmse_N"] = observer_force_rmse(demos)
         out["demos"] = [(np.asarray(d.t), np.asarray(d.tip_position)) for d in demos]
         if failures:
-            out.update(status="failed", failures=pipeline._jsonable(failures),
+            out.update(status="failed", failures=pipeline.jsonable(failures),
                        reason="demonstrations failed: " + "; ".join(
                            f"{f['check']}: {f['detail']}" for f in failures))
         else:
@@ -146,13 +146,13 @@ def _row(task: dict) -> dict:
 def _reproduce(task: dict, learned: dict) -> dict:
     from .. import pipeline
     from ..evaluation import trajectory_similarity
-    from ..preflight import _start_goal_findings, planned_start_goal, teacher_plans
+    from ..preflight import start_goal_findings, planned_start_goal, teacher_plans
     from ..scenario import scenario_from_dict
     from ..scene_checks import SceneCheckError
     scenario = scenario_from_dict(task["scenario"])
     scenario.source_file = f"trial {task['trial']}"
     if scenario.obstacles and scenario.reproduction.obstacle_refinement:
-        findings = _start_goal_findings(scenario, *planned_start_goal(
+        findings = start_goal_findings(scenario, *planned_start_goal(
             scenario, teacher_plans(scenario)))
         if findings:
             raise SceneCheckError(f"trial {task['trial']}", findings)
@@ -162,11 +162,11 @@ def _reproduce(task: dict, learned: dict) -> dict:
     metrics = {k: m.get(k) for k in METRICS if k in m}
     metrics["trajectory_similarity_m"] = trajectory_similarity(
         rep.diagram.generator.generated.position, demos)
-    failures = pipeline._jsonable(m["failures"])
+    failures = pipeline.jsonable(m["failures"])
     reason = "; ".join(f"{f['check']}: {f['detail']}" for f in failures)
     return {"status": m["status"], "failures": failures, "reason": reason,
-            "metrics": pipeline._jsonable(metrics),
-            "unintended_contacts": pipeline._jsonable(m["unintended_contacts"])}
+            "metrics": pipeline.jsonable(metrics),
+            "unintended_contacts": pipeline.jsonable(m["unintended_contacts"])}
 
 
 class _Path:
@@ -216,8 +216,8 @@ def write_atomic(path: Path, data: bytes | str) -> Path:
 
 
 def _json(data) -> str:
-    from ..pipeline import _jsonable
-    return json.dumps(_jsonable(data), indent=2) + "\n"
+    from ..pipeline import jsonable
+    return json.dumps(jsonable(data), indent=2) + "\n"
 
 
 class SweepFolder:
