@@ -25,7 +25,7 @@ from .systems.rbfnn_controller import RBFNNConfig
 from .systems.teacher import TeacherConfig
 from .learning import SkillConfig
 from .teaching import ForceProfileConfig
-from .typed_yaml import from_dict, load_yaml
+from .typed_yaml import from_dict, load_yaml, read_user_file
 
 #: The paper's start configuration q(0) (Sec. 5.1), as printed.  Its joint sign convention and
 #: base placement are not published; in Universal Robots' DH convention (ours) no sign/offset
@@ -284,18 +284,7 @@ def load_scenario(path: str | Path) -> Scenario:
     malformed YAML, a duplicate key, an empty file, a top level that is not a mapping, an
     unknown key, a value of the wrong type or out of range, or a missing demonstration file.
     """
-    path = Path(path)
-    packaged = scenarios_dir() / f"{path.name}.yaml"
-    if not path.exists() and path.parent == Path(".") and not path.suffix and packaged.is_file():
-        path = packaged
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        names = ", ".join(sorted(p.stem for p in scenarios_dir().glob("*.yaml")))
-        raise InputError(f"{path}: scenario file not found (packaged scenarios: {names})") \
-            from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot read scenario file ({e.strerror})") from None
+    path, raw = read_user_file(path, scenarios_dir(), "scenario")
     try:
         scenario = _parse_scenario_file(raw, path.parent)
     except InputError as e:

@@ -198,3 +198,25 @@ def to_dict(obj: Any) -> Any:
     if isinstance(obj, list):
         return [to_dict(v) for v in obj]
     return obj
+
+
+def read_user_file(path, packaged_dir, kind: str):
+    """``(path, bytes)`` of a user's YAML file, or of the packaged ``packaged_dir/NAME.yaml``
+    when ``path`` is a bare name with no such file here (``default``, ``fig7``).
+
+    ``kind`` names the file in messages ("scenario", "sweep"): a missing file lists the
+    packaged names; an unreadable one says why; both as :class:`InputError` naming the file.
+    """
+    from pathlib import Path
+    path, packaged_dir = Path(path), Path(packaged_dir)
+    packaged = packaged_dir / f"{path.name}.yaml"
+    if not path.exists() and path.parent == Path(".") and not path.suffix and packaged.is_file():
+        path = packaged
+    try:
+        return path, path.read_bytes()
+    except FileNotFoundError:
+        names = ", ".join(sorted(p.stem for p in packaged_dir.glob("*.yaml")))
+        raise InputError(f"{path}: {kind} file not found (packaged {kind}s: {names})") \
+            from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read {kind} file ({e.strerror})") from None

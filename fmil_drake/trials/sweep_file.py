@@ -40,7 +40,7 @@ from typing import Any
 
 from ..errors import InputError
 from ..scenario import Scenario, load_scenario, scenario_from_dict
-from ..typed_yaml import convert, from_dict, load_yaml, to_dict
+from ..typed_yaml import convert, from_dict, load_yaml, read_user_file, to_dict
 
 #: Top-level keys of a sweep file.
 KEYS = ("base", "trials", "seed", "set", "vary", "description", "success_goal")
@@ -129,17 +129,7 @@ def packaged_sweeps() -> list[str]:
 
 def load_sweep(path: str | Path) -> Sweep:
     """Load and check a sweep file, or a packaged sweep by name (``fig7``)."""
-    path = Path(path)
-    packaged = sweeps_dir() / f"{path.name}.yaml"
-    if not path.exists() and path.parent == Path(".") and not path.suffix and packaged.is_file():
-        path = packaged
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(f"{path}: sweep file not found (packaged sweeps: "
-                         f"{', '.join(packaged_sweeps())})") from None
-    except OSError as e:
-        raise InputError(f"{path}: cannot read sweep file ({e.strerror})") from None
+    path, raw = read_user_file(path, sweeps_dir(), "sweep")
     try:
         try:
             text = raw.decode("utf-8")
