@@ -189,7 +189,7 @@ def test_packaged_sweeps_load():
     assert [v.kind for v in fig7.vary] == ["random"]
     assert surface.trials == 30 and surface.grid_size == 30
     _, learn = plan_trials(surface)
-    assert len(learn) == 3                    # one skill per board tilt (board.normal)
+    assert len(learn) == 1                    # offset and tilt unknown to the skill: one
     plans, learn = plan_trials(forces)
     assert len(learn) == 1                    # reproduction.force_goal_N: learned once
     assert [p.values["reproduction.force_goal_N"] for p in plans] == \
