@@ -262,9 +262,12 @@ def check_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, *, what: str,
             verb = (f"cuts {robot} by {-a.distance * 1e3:.1f} mm" if a.distance < 0 else
                     f"comes {a.distance * 1e3:.1f} mm from {robot} (surface_clearance_m "
                     f"{surface_clearance * 1e3:.0f} mm)")
+            hint = ("" if robot.startswith("pen") else
+                    "; robot.q0 chooses the arm's posture: one that keeps the arm away from the "
+                    "surface, e.g. elbow up, may clear it")
             out.append(Finding("surface_contact", surface_field,
                                f"the work surface {verb} {what}{when} (only the tool tip may "
-                               "touch it)", a.distance, surface_clearance, a.t))
+                               f"touch it{hint})", a.distance, surface_clearance, a.t))
         elif target != "surface" and a.distance < d_min:
             i = int(target[len("obstacles["):-1])
             amount = (f"goes {-a.distance * 1e3:.1f} mm into" if a.distance < 0 else
