@@ -187,22 +187,22 @@ class Reproduction:
     contaminated: np.ndarray | None = None
 
 
+#: Distances beyond this (m) are not queried for the obstacle-distance plot (shown at it).
+OBSTACLE_PLOT_RANGE_M = 1.0
+
+
 def _obstacle_distances(probe, t: np.ndarray, q: np.ndarray, d_min: float, stride_s: float):
     """Signed distance from the robot and pen to the nearest obstacle along the run: a series
     every ``stride_s`` (for the plot), and the exact smallest value wherever it falls below
     ``d_min`` (every sample checked there, :func:`~fmil_drake.scene_checks.sweep_path`)."""
-    from .scene import obstacle_distances
     from .scene_checks import sweep_path
     if not probe.scene.obstacles:
         return np.zeros(0), np.zeros(0), None
     every = max(1, int(round(stride_s / max(np.median(np.diff(t)), 1e-9))))
     idx = np.arange(0, len(t), every)
-    plant, ctx = probe.scene.plant, probe.context
-    plant_ctx = plant.GetMyMutableContextFromRoot(ctx)
-    out = np.empty(len(idx))
-    for j, i in enumerate(idx):
-        plant.SetPositions(plant_ctx, probe.scene.ur5, q[i])
-        out[j] = obstacle_distances(probe.scene, ctx).min()
+    out = np.array([min((d for _, _, target, d in probe.pairs(q[i], OBSTACLE_PLOT_RANGE_M)
+                         if target != "surface"), default=OBSTACLE_PLOT_RANGE_M)
+                    for i in idx])
     close = sweep_path(probe, t, q, {"surface": -np.inf, "obstacles": d_min}, stride_s)
     exact = min([a.distance for (_, target), a in close.items() if target != "surface"],
                 default=None)
@@ -287,9 +287,8 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
               "joint_error": np.where(after[:, None], q_ref - q, np.nan),
               "tip_error": np.where(drawing, in_plane, np.nan),
               "obstacle_t": ot, "obstacle_distance": od}
-    goal = (scenario.reproduction.force_goal_N if scenario.reproduction.force_goal_N
-            is not None else scenario.force.goal_N)
-    failures = reproduction_failures(metrics, series, events, cfg, scenario.d_min_m, goal)
+    failures = reproduction_failures(metrics, series, events, cfg, scenario.d_min_m,
+                                     scenario.reproduction_force_goal_N)
     metrics["status"] = "failed" if failures else "ok"
     metrics["failures"] = failures
     metrics["unintended_contacts"] = [{"phase": "reproduction", **e.as_dict()} for e in events]
@@ -300,10 +299,14 @@ def _avoidance_finding(scenario: Scenario, e: Exception):
     """The refinement could not clear the obstacles: which d_min, which margin."""
     from .scene_checks import Finding
     margin = scenario.reproduction.clearance_margin_m
+    dist = getattr(e, "distance", None)
+    kept = (f"the BLS refinement kept the tool tip only {dist * 1e3:.1f} mm from them"
+            if dist is not None else str(e))
     return Finding("obstacle_clearance", "obstacles",
-                   f"the skill's path cannot be refined clear of the obstacles ({e}); the "
+                   f"the skill's path cannot be refined clear of the obstacles: {kept}; the "
                    f"tool tip must keep d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
-                   f"reproduction.clearance_margin_m {margin * 1e3:.0f} mm")
+                   f"reproduction.clearance_margin_m {margin * 1e3:.0f} mm", dist,
+                   scenario.d_min_m + margin)
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -349,9 +352,7 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
     demo_failures, demo_contacts = check_demonstrations(scenario, recorded)
     _write_demonstrations(demos, out_dir, demo_failures)
     settings = {"d_min_m": scenario.d_min_m,
-                "force_goal_N": (scenario.reproduction.force_goal_N
-                                 if scenario.reproduction.force_goal_N is not None
-                                 else scenario.force.goal_N),
+                "force_goal_N": scenario.reproduction_force_goal_N,
                 "controller": scenario.reproduction.controller}
     if demo_failures:
         for f in demo_failures:

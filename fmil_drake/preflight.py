@@ -42,22 +42,10 @@ def _unreachable_field(message: str) -> str:
 def teacher_plans(scenario: Scenario):
     """The teacher's reference path of each demonstration (``TeachingPath``), as the
     demonstration diagram will draw it; an empty list for a recorded (.npz) demonstration."""
-    from . import datasets
-    from .scene import board_pose
-    from .teaching import teaching_path
-    shape = scenario.demonstration.shape
-    if shape.endswith(".npz"):
+    from .diagrams.demonstration import teacher_path
+    if scenario.demonstration.shape.endswith(".npz"):
         return []
-    X = board_pose(scenario.board.center, scenario.board_normal).GetAsMatrix4()
-    plans = []
-    for i in range(scenario.demonstration.n_demos):
-        rec = datasets.load_shape(shape)[i]
-        rng = np.random.default_rng([scenario.seed, i])
-        plans.append(teaching_path(rec.t, rec.pos, X, scenario.board.drawing_width_m,
-                                   scenario.demonstration.duration_s,
-                                   scenario.simulation.time_step, scenario.force.goal_N,
-                                   scenario.force_profile, rng))
-    return plans
+    return [teacher_path(scenario, i) for i in range(scenario.demonstration.n_demos)]
 
 
 def planned_start_goal(scenario: Scenario, plans) -> tuple[np.ndarray, np.ndarray] | None:

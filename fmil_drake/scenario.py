@@ -182,6 +182,13 @@ class Scenario:
     control: ControlConfig = field(default_factory=ControlConfig)
 
     @property
+    def reproduction_force_goal_N(self) -> float:
+        """The reproduction's pressing-force goal: ``reproduction.force_goal_N``, or the
+        demonstrated ``force.goal_N``."""
+        goal = self.reproduction.force_goal_N
+        return self.force.goal_N if goal is None else float(goal)
+
+    @property
     def control_period_s(self) -> float:
         """The controller's period (``control.period_s``, or the default)."""
         p = self.control.period_s

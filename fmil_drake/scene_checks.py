@@ -163,22 +163,41 @@ class SceneProbe:
             return f"obstacles[{self.obstacle_index[gid]}]"
         return None
 
-    def pairs(self, q: np.ndarray, max_distance: float):
-        """``[(robot geometry, robot name, target name, signed distance)]`` of the pairs
-        within ``max_distance`` at joint positions ``q``."""
+    def _oriented(self, q: np.ndarray, max_distance: float):
+        """``(query, robot geometry, target name, SignedDistancePair, flipped)`` of the
+        robot/tool - surface and robot/tool - obstacle pairs within ``max_distance`` at joint
+        positions ``q``; ``flipped``: the robot geometry is the pair's B side."""
         self.scene.plant.SetPositions(self._plant_context, self.scene.ur5, q)
         query = self.scene.scene_graph.get_query_output_port().Eval(self._sg_context)
-        out = []
         for r in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
-            a, b = r.id_A, r.id_B
+            a, b, flipped = r.id_A, r.id_B, False
             if a not in self.names:
-                a, b = b, a
+                a, b, flipped = b, a, True
             if a not in self.names:
                 continue
             target = self.target_name(b)
             if target is None:          # robot - tool: one rigid chain
                 continue
-            out.append((a, self.names[a], target, float(r.distance)))
+            yield query, a, target, r, flipped
+
+    def pairs(self, q: np.ndarray, max_distance: float):
+        """``[(robot geometry, robot name, target name, signed distance)]`` of the pairs
+        within ``max_distance`` at joint positions ``q``."""
+        return [(a, self.names[a], target, float(r.distance))
+                for _, a, target, r, _ in self._oriented(q, max_distance)]
+
+    def penetrations(self, q: np.ndarray):
+        """``[(robot geometry, target name, witness point on the robot geometry, normal)]``
+        (world frame; the normal points from the target into the robot geometry: the
+        direction the target pushes it) of the penetrating pairs other than tool tip -
+        surface, at joint positions ``q``."""
+        out = []
+        for query, a, target, r, flipped in self._oriented(q, 0.0):
+            if a == self.tip and target == "surface":
+                continue
+            p_A, nrm = (r.p_BCb, -np.asarray(r.nhat_BA_W)) if flipped else \
+                (r.p_ACa, np.asarray(r.nhat_BA_W))
+            out.append((a, target, query.GetPoseInWorld(a).multiply(p_A), nrm))
         return out
 
 
@@ -407,7 +426,7 @@ def _peak_contact_force(probe: SceneProbe, kinematics, q, tau_contact, event) ->
     peak = 0.0
     for k in event.samples:
         kk = max(k - 1, 0)        # the contact sample at t_k was posed at q_{k-1}
-        closest = [(p, nrm) for g, target, p, nrm in _closest(probe, q[kk])
+        closest = [(p, nrm) for g, target, p, nrm in probe.penetrations(q[kk])
                    if g in gids and target == event.target]
         if not closest:
             continue
@@ -422,21 +441,3 @@ def _peak_contact_force(probe: SceneProbe, kinematics, q, tau_contact, event) ->
         F = np.linalg.lstsq(A, tau_contact[k], rcond=None)[0]
         peak = max(peak, abs(float(F[3])))
     return peak
-
-
-def _closest(probe: SceneProbe, q):
-    """``[(robot geometry, target name, witness point on the robot geometry, normal)]`` (world
-    frame; the normal points from the target into the robot geometry: the direction the
-    target pushes it) of the penetrating pairs other than tool tip - surface."""
-    probe.scene.plant.SetPositions(probe._plant_context, probe.scene.ur5, q)
-    query = probe.scene.scene_graph.get_query_output_port().Eval(probe._sg_context)
-    out = []
-    for r in query.ComputeSignedDistancePairwiseClosestPoints(0.0):
-        a, b, p_A, nrm = r.id_A, r.id_B, r.p_ACa, np.asarray(r.nhat_BA_W)
-        if a not in probe.names:
-            a, b, p_A, nrm = b, a, r.p_BCb, -nrm
-        target = probe.target_name(b) if a in probe.names else None
-        if target is None or (a == probe.tip and target == "surface"):
-            continue
-        out.append((a, target, query.GetPoseInWorld(a).multiply(p_A), nrm))
-    return out

@@ -29,9 +29,10 @@ def failure(check: str, value, limit, detail: str, t: float | None = None,
 
 
 def contact_failures(events: list[ContactEvent], where: str) -> list[dict]:
-    """One ``unintended_contact`` failure per contact other than tool tip - surface."""
-    return [failure("unintended_contact", e.peak_force_N if e.peak_force_N is not None
-                    else e.max_depth_m, 0.0, f"{where}: {e.describe()}; the force estimate "
+    """One ``unintended_contact`` failure per contact other than tool tip - surface; its
+    value is the peak force (N; None where no contact forces were logged)."""
+    return [failure("unintended_contact", e.peak_force_N, 0.0,
+                    f"{where}: {e.describe()}; the force estimate "
                     "is contaminated while it lasts", e.t_start, e.t_end) for e in events]
 
 

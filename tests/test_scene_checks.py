@@ -151,7 +151,7 @@ def test_contact_watch_finds_the_arm_in_the_obstacle(wrist_case):
 def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_case):
     """tau_c = J_tip^T F_tip + J_c^T n f with known forces: the watch recovers f."""
     from pydrake.multibody.tree import JacobianWrtVariable
-    from fmil_drake.scene_checks import _closest, _peak_contact_force
+    from fmil_drake.scene_checks import _peak_contact_force
     from fmil_drake.trajectory import ChainKinematics
     s, probe, traj = wrist_case
     events = contact_events(probe, traj.t, traj.q)
@@ -161,7 +161,7 @@ def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_ca
     model = make_plant_model(s)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip"))
     plant, ctx = probe.scene.plant, probe._plant_context
-    (gid, _, p_W, n_W), = [c for c in _closest(probe, traj.q[k - 1])
+    (gid, _, p_W, n_W), = [c for c in probe.penetrations(traj.q[k - 1])
                            if "forearm" in probe.names[c[0]]]
     body = plant.GetBodyFromFrameId(probe.scene.scene_graph.model_inspector().GetFrameId(gid))
     plant.SetPositions(ctx, probe.scene.ur5, traj.q[k - 1])

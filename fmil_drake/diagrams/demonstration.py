@@ -46,11 +46,14 @@ class DemonstrationDiagram:
     recording: int
 
 
-def teacher_path(scenario: Scenario, scene: SceneHandles, recording: int) -> TeachingPath:
-    """The teacher's reference for LASA recording ``recording`` of the scenario's shape."""
+def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
+    """The teacher's reference for LASA recording ``recording`` of the scenario's shape, on
+    the scenario's board (what the demonstration draws; the scene checks plan it too)."""
+    from ..scene import board_pose
     rec = datasets.load_shape(scenario.demonstration.shape)[recording]
     rng = np.random.default_rng([scenario.seed, recording])
-    return teaching_path(rec.t, rec.pos, scene.X_W_board.GetAsMatrix4(),
+    X_W_board = board_pose(scenario.board.center, scenario.board_normal)
+    return teaching_path(rec.t, rec.pos, X_W_board.GetAsMatrix4(),
                          scenario.board.drawing_width_m, scenario.demonstration.duration_s,
                          scenario.simulation.time_step, scenario.force.goal_N,
                          scenario.force_profile, rng)
@@ -80,7 +83,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     obs_model = observer_model if observer_model is not None else model
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
-    path = teacher_path(scenario, scene, recording)
+    path = teacher_path(scenario, recording)
     n = scene.board_normal
     q_start = solve_tip_ik(model, model.GetFrameByName("pen_tip"), path.position[0], n,
                            scenario.robot.q0)

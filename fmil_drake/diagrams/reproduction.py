@@ -104,8 +104,7 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
     R = board_pose(c, n).rotation().matrix()
     shift = R[:, 0] * rep.shift_m[0] + R[:, 1] * rep.shift_m[1]
     y0, g = skill.motion.y0, skill.motion.goal
-    kwargs: dict = {"force_goal": rep.force_goal_N if rep.force_goal_N is not None
-                    else scenario.force.goal_N}
+    kwargs: dict = {"force_goal": scenario.reproduction_force_goal_N}
     if rep.scale != 1.0 or np.any(shift != 0.0):
         kwargs["start"] = c + shift + rep.scale * (y0 - c)
         kwargs["goal"] = c + shift + rep.scale * (g - c)
@@ -247,9 +246,8 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
             k = np.clip(np.searchsorted(ts, t + 1e-9, side="right") - 1, 0, len(ts) - 1)
             data[name] = data[name][k]
     n = len(rd.q_initial)
-    k = np.clip(np.round((t - rd.joint_trajectory.t[0]) / rd.timeline.time_step).astype(int),
-                0, len(rd.joint_trajectory.t) - 1)
-    data["reference"] = rd.joint_trajectory.samples()[k] + data.pop("correction")
+    data["reference"] = (rd.joint_trajectory.samples()[rd.timeline.index(t)]
+                         + data.pop("correction"))
     data["truth"] = pen_contact_truth_from_log(rd.kinematics, data["state"][:, :n],
                                                data["contact_forces"], rd.tip_sphere,
                                                rd.scene.X_W_board.translation(),

@@ -441,9 +441,11 @@ class ForceMotionSkill:
         out.avoidance_history = result.history
         out.enhancement_nodes = int(nodes)  # type: ignore[call-overload]
         if not result.met and cfg.require_clearance:
-            raise ObstacleAvoidanceError(
+            err = ObstacleAvoidanceError(
                 f"{aug.n_nodes} enhancement nodes kept only {dist:.4f} m from the obstacles, d_min is {clearance} m"
             )
+            err.distance = float(dist)  # type: ignore[attr-defined]
+            raise err
 
     # ------------------------------------------------------------------------------------------
     # persistence
