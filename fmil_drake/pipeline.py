@@ -28,7 +28,8 @@ METRIC_KEYS = ("observer_force_rmse_N", "trajectory_similarity_m", "learning_tim
                "generation_time_s", "enhancement_nodes", "tip_path_error_m",
                "force_tracking_rmse_N", "contact_fraction", "joint_tracking_error_max_rad",
                "min_obstacle_distance_m", "max_torque_ratio", "realtime_factor",
-               "reproduction_force_estimate_rmse_N", "status", "failures")
+               "reproduction_force_estimate_rmse_N", "shape_preservation_m",
+               "clearance_by_nodes_m", "status", "failures")
 
 
 def _phase(progress, label: str):
@@ -50,8 +51,9 @@ def _record_one(task: tuple) -> tuple[Demonstration, list[ContactEvent]]:
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip"))
     d, logs = record_demonstration(scenario, i, progress=progress)
     log.info("demonstration %d: done, %.1fx real time", i + 1, logs.realtime_factor)
-    events = contact_events(SceneProbe(scenario), d.t, d.q, logs.data["tau_ext_true"], kin,
-                            scenario.checks.path_stride_s)
+    from .scenario import teaching_scenario
+    events = contact_events(SceneProbe(teaching_scenario(scenario)), d.t, d.q,
+                            logs.data["tau_ext_true"], kin, scenario.checks.path_stride_s)
     return d, events
 
 
@@ -232,6 +234,10 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
         raise SceneCheckError(scenario_label(scenario), [_avoidance_finding(scenario, e)]) \
             from None
     probe = SceneProbe(real_board_scenario(scenario))
+    g = rd.generator.generated
+    shape = shape_preservation(g, scenario)
+    if check and shape is not None and shape > scenario.checks.max_shape_deviation_m:
+        raise SceneCheckError(scenario_label(scenario), [_detour_finding(scenario, g, shape)])
     if check:
         check_reproduction_plan(scenario, rd, probe)
     logs = simulate_reproduction(rd, progress)
@@ -266,6 +272,9 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["avoidance_enhancement_nodes"] = int(g.enhancement_nodes)
     metrics["path_min_obstacle_distance_m"] = (None if g.min_obstacle_distance is None
                                                else float(g.min_obstacle_distance))
+    metrics["clearance_by_nodes_m"] = ([float(h.metric) for h in g.avoidance_history]
+                                       if g.avoidance_history else None)
+    metrics["shape_preservation_m"] = shape_preservation(g, scenario)
     # The sensorless estimate where it closes the loop (the assumed normal, as the layer uses).
     estimate = logs.data["force_filtered"] @ scenario.board_normal
     on = drawing & in_contact
@@ -295,18 +304,63 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated)
 
 
+def shape_preservation(g, scenario: Scenario) -> float | None:
+    """Mean distance (m) between the refined and the unrefined tip path over the samples
+    farther than d_min_m + 0.02 m from every obstacle's (envelope's) surface, on both paths
+    (None without obstacles or refinement)."""
+    if g.unrefined_position is None or not scenario.obstacles:
+        return None
+    from .learning.obstacles import Sphere, surface_distances
+    spheres = [Sphere(np.asarray(c, float), r) for c, r in (o.envelope() for o in scenario.obstacles)]
+    limit = scenario.d_min_m + SHAPE_BAND_M
+    far = ((surface_distances(g.unrefined_position, spheres) > limit).all(axis=1)
+           & (surface_distances(g.position, spheres) > limit).all(axis=1))
+    if not far.any():
+        return None
+    return float(np.linalg.norm(g.position - g.unrefined_position, axis=1)[far].mean())
+
+
+#: shape_preservation_m counts the samples farther than d_min_m + this from every obstacle.
+SHAPE_BAND_M = 0.02
+
+
+def _detour_finding(scenario: Scenario, g, shape: float):
+    """The detour that keeps d_min redraws the shape: which body needs it, and how much."""
+    from .scene_checks import Finding
+    w = g.unrefined_worst
+    return Finding(
+        "obstacle_clearance", f"obstacles[{w.obstacle}]",
+        f"keeping the {w.body} d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
+        f"reproduction.clearance_margin_m {scenario.reproduction.clearance_margin_m * 1e3:.0f} mm "
+        f"from obstacles[{w.obstacle}] (the learned path brings it to {w.distance * 1e3:.1f} mm "
+        f"at t = {g.unrefined_worst_t:.2f} s of the drawing) needs the drawing moved by "
+        f"{shape * 1e3:.1f} mm on average away from the obstacles (shape_preservation_m; "
+        f"checks.max_shape_deviation_m {scenario.checks.max_shape_deviation_m * 1e3:.0f} mm): "
+        "the shape would not be kept", shape, scenario.checks.max_shape_deviation_m,
+        g.unrefined_worst_t)
+
+
 def _avoidance_finding(scenario: Scenario, e: Exception):
     """The refinement could not clear the obstacles: which d_min, which margin."""
     from .scene_checks import Finding
     margin = scenario.reproduction.clearance_margin_m
     dist = getattr(e, "distance", None)
-    kept = (f"the BLS refinement kept the tool tip only {dist * 1e3:.1f} mm from them"
-            if dist is not None else str(e))
-    return Finding("obstacle_clearance", "obstacles",
+    body, ob, t = (getattr(e, k, None) for k in ("body", "obstacle", "t"))
+    end = getattr(e, "end", None)
+    if dist is not None and body is not None and end is not None:
+        kept = (f"at the drawing's {end} (where every path starts or ends) the {body} is "
+                f"{dist * 1e3:.1f} mm from obstacles[{ob}]")
+    elif dist is not None and body is not None:
+        kept = (f"with the BLS refinement the {body} still comes {dist * 1e3:.1f} mm from "
+                f"obstacles[{ob}] at t = {t:.2f} s of the drawing")
+    else:
+        kept = str(e)
+    fld = f"obstacles[{ob}]" if ob is not None else "obstacles"
+    return Finding("obstacle_clearance", fld,
                    f"the skill's path cannot be refined clear of the obstacles: {kept}; the "
-                   f"tool tip must keep d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
-                   f"reproduction.clearance_margin_m {margin * 1e3:.0f} mm", dist,
-                   scenario.d_min_m + margin)
+                   f"whole arm and tool must keep d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
+                   f"reproduction.clearance_margin_m {margin * 1e3:.0f} mm (measured on "
+                   "spherical envelopes of the obstacles)", dist, scenario.d_min_m + margin)
 
 
 def _write_json(path: Path, data: dict) -> None:

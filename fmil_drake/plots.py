@@ -120,18 +120,26 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
         ax.plot(xy[:, 0], xy[:, 1], color="0.6", lw=0.8, label="demonstrations" if i == 0 else None)
     gen = _board_coords(rd.generator.generated.position, c, n)
     ax.plot(gen[:, 0], gen[:, 1], "k--", lw=1.2, label="generated (skill)")
+    unrefined = rd.generator.generated.unrefined_position
+    if unrefined is not None:
+        raw = _board_coords(unrefined, c, n)
+        ax.plot(raw[:, 0], raw[:, 1], color="0.6", ls=":", lw=1.0, label="before the BLS nodes")
     sim = _board_coords(rep.tip[rep.drawing], c, n)
     ax.plot(sim[:, 0], sim[:, 1], color="tab:red", lw=1.0, label="simulated pen tip")
     for j, ob in enumerate(scenario.obstacles):
-        o = np.asarray(ob.center, float)
+        centre, radius = ob.envelope()
+        o = np.asarray(centre, float)
         depth = abs((o - c) @ n)
-        if depth < ob.radius:           # the sphere's cut with the board plane
-            oc = _board_coords(o[None], c, n)[0]
-            rc = np.sqrt(ob.radius ** 2 - depth ** 2)
+        oc = _board_coords(o[None], c, n)[0]
+        if depth < radius:           # the sphere's (envelope's) cut with the board plane
+            rc = np.sqrt(radius ** 2 - depth ** 2)
             ax.add_patch(Circle(oc, rc, color="tab:orange", alpha=0.35,
-                                    label="obstacle (cut by the board)" if j == 0 else None))
-            ax.add_patch(Circle(oc, rc + scenario.d_min_m, fill=False, ls=":",
-                                    color="tab:orange", label="d_min" if j == 0 else None))
+                                label=("obstacle (cut by the board)" if ob.kind == "sphere" else
+                                       f"{ob.kind}'s spherical envelope (cut)") if j == 0 else None))
+        reach = np.sqrt(max((radius + scenario.d_min_m) ** 2 - depth ** 2, 0.0))
+        if reach > 0:                # where the tip would come within d_min of the envelope
+            ax.add_patch(Circle(oc, reach, fill=False, ls=":", color="tab:orange",
+                                label="d_min (tip)" if j == 0 else None))
     ax.set_aspect("equal")
     ax.set_xlabel("board x [m]")
     ax.set_ylabel("board y [m]")
@@ -170,9 +178,10 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
         if hist:
             a2.plot([h.nodes for h in hist], [h.metric * 1e3 for h in hist], "o-")
         a2.axhline((scenario.d_min_m + scenario.reproduction.clearance_margin_m) * 1e3,
-                   color="k", ls=":", label="required of the tip path")
+                   color="k", ls=":", label="d_min_m + clearance_margin_m")
+        a2.axhline(scenario.d_min_m * 1e3, color="tab:red", ls=":", label="d_min_m")
         a2.set_xlabel("BLS enhancement nodes")
-        a2.set_ylabel("tip path to obstacles [mm]")
+        a2.set_ylabel("whole arm and tool to obstacles [mm]")
         a2.set_title("Refinement (paper Fig. 4d)")
         a2.legend(fontsize=8)
         a2.grid(alpha=0.3)

@@ -74,8 +74,9 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
     need = scenario.d_min_m + margin
     out = []
     for i, ob in enumerate(scenario.obstacles):
+        centre, radius = ob.envelope()
         for name, p in (("start", start), ("goal", goal)):
-            d = float(np.linalg.norm(p - np.asarray(ob.center)) - ob.radius)
+            d = float(np.linalg.norm(p - np.asarray(centre)) - radius)
             if d < need:
                 where = "inside" if d < 0 else f"{d * 1e3:.0f} mm from"
                 out.append(Finding(
@@ -94,14 +95,26 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     from .kinematics import solve_tip_ik
     from .scene import make_plant_model
     from .trajectory import tip_path_to_joint_trajectory
+    from .learning import ObstacleAvoidanceError
+    from .scenario import teaching_scenario
     label = scenario_label(scenario)
     cfg = scenario.checks
-    probe = probe or SceneProbe(scenario)
+    taught = teaching_scenario(scenario)
+    probe = probe if probe is not None and taught is scenario else SceneProbe(taught)
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("pen_tip")
     n = scenario.board_normal
     findings: list[Finding] = []
-    plans = teacher_plans(scenario)
+    try:
+        plans = teacher_plans(scenario)
+    except (ObstacleAvoidanceError, UnreachableError) as e:
+        ob = getattr(e, "obstacle", None)
+        raise SceneCheckError(label, [Finding(
+            "obstacle_clearance", f"obstacles[{ob}]" if ob is not None else "obstacles",
+            f"the teacher cannot steer the drawing around the obstacles "
+            f"(demonstration.obstacles: avoid; teacher.obstacle_clearance_m "
+            f"{scenario.teacher.obstacle_clearance_m * 1e3:.0f} mm): {e}; move the obstacles, or "
+            "set demonstration.obstacles: absent to teach without them")]) from None
     names = _joint_names(model)
     effort = model.GetEffortUpperLimits()
     for i, plan in enumerate(plans):

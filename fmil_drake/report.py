@@ -24,6 +24,10 @@ METRIC_DOC = {
     "reproduction_force_estimate_rmse_N": ("N", "sensorless estimate vs true contact force "
                                            "during the reproduction, where it closes the "
                                            "loop (RMS over the drawing's contact)"),
+    "shape_preservation_m": ("m", "refined vs unrefined tip path, mean over the samples "
+                             "farther than d_min + 20 mm from every obstacle (local detours)"),
+    "clearance_by_nodes_m": ("m", "whole-arm clearance after 0, 1, 2, ... BLS enhancement "
+                             "nodes (paper Fig. 4d)"),
 }
 
 FIGURES = [
@@ -42,6 +46,8 @@ def _fmt(v) -> str:
         return "n/a"
     if isinstance(v, float):
         return f"{v:.4g}"
+    if isinstance(v, list) and all(isinstance(x, float) for x in v):
+        return "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
     return str(v)
 
 

@@ -9,6 +9,7 @@ controllers and all have working defaults.  Units are SI everywhere.
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +46,9 @@ class DemonstrationConfig:
     n_demos: int = 3
     #: Drawing time of one demonstration.
     duration_s: float = 30.0
+    #: "avoid": the obstacles are there while teaching and the teacher steers the arm and tool
+    #: around them (paper Fig. 8b); "absent": they appear only for the reproduction.
+    obstacles: str = "avoid"
 
 
 @dataclass
@@ -64,9 +68,46 @@ class ForceConfig:
 
 
 @dataclass
-class ObstacleConfig:
+class BoxObstacleConfig:
+    """A box: centre (m), edge lengths (m) and roll-pitch-yaw (deg) in the robot base frame."""
     center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    radius: float = 0.05
+    size: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class CylinderObstacleConfig:
+    """A cylinder: centre (m), radius and length (m), axis direction (normalized on load)."""
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    radius: float = 0.03
+    length: float = 0.2
+    axis: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
+
+
+@dataclass
+class ObstacleConfig:
+    """One obstacle: a sphere (``center`` and ``radius``), or a ``box``, or a ``cylinder``.
+
+    Clearance is checked against the true shape (Drake's signed distances); the refinement
+    plans around its spherical envelope (:meth:`envelope`; paper Sec. 5.1, rule 4)."""
+    center: list[float] | None = None
+    radius: float | None = None
+    box: BoxObstacleConfig | None = None
+    cylinder: CylinderObstacleConfig | None = None
+
+    @property
+    def kind(self) -> str:
+        return "box" if self.box is not None else "cylinder" if self.cylinder is not None \
+            else "sphere"
+
+    def envelope(self) -> tuple[list[float], float]:
+        """Centre and radius of the smallest sphere about the shape's centre that holds it."""
+        if self.box is not None:
+            return list(self.box.center), 0.5 * math.sqrt(sum(x * x for x in self.box.size))
+        if self.cylinder is not None:
+            c = self.cylinder
+            return list(c.center), math.hypot(c.radius, 0.5 * c.length)
+        return list(self.center), float(self.radius)
 
 
 @dataclass
@@ -147,8 +188,9 @@ class ReproductionConfig:
     board_tilt_deg: float = 0.0
     #: BLS refinement around the scenario's obstacles (false: the plain skill, for comparison).
     obstacle_refinement: bool = True
-    #: Added to d_min_m for the pen-tip path: the pen holder (9 mm radius) and a margin.
-    clearance_margin_m: float = 0.015
+    #: The refinement clears the whole arm and tool by d_min_m plus this margin (what the
+    #: controller's tracking error may take off it); the checks then hold d_min_m itself.
+    clearance_margin_m: float = 0.005
     #: Time over the start point before drawing (the pen finds the board), and after it.
     approach_s: float = 1.5
     retreat_s: float = 0.5
@@ -211,6 +253,46 @@ def _positive(where: str, value: float) -> None:
         raise InputError(f"{where}: must be positive, got {value!r}")
 
 
+def teaching_scenario(s: "Scenario") -> "Scenario":
+    """The scene the demonstrations are taught in: without the obstacles when
+    ``demonstration.obstacles`` is "absent" (they appear only for the reproduction)."""
+    if s.demonstration.obstacles != "absent" or not s.obstacles:
+        return s
+    out = copy.copy(s)
+    out.obstacles = []
+    return out
+
+
+def _check_obstacle(where: str, ob: ObstacleConfig) -> None:
+    given = [k for k, v in (("center/radius", ob.center is not None or ob.radius is not None),
+                            ("box", ob.box is not None), ("cylinder", ob.cylinder is not None)) if v]
+    if len(given) != 1:
+        raise InputError(f"{where}: give exactly one shape: a sphere {{center, radius}}, "
+                         f"{{box: {{center, size, rpy_deg}}}} or {{cylinder: {{center, radius, "
+                         f"length, axis}}}}; got {' and '.join(given) or 'none'}")
+    if ob.box is not None:
+        _vector(f"{where}.box.center", ob.box.center, 3)
+        _vector(f"{where}.box.size", ob.box.size, 3)
+        for j, v in enumerate(ob.box.size):
+            _positive(f"{where}.box.size[{j}]", v)
+        _vector(f"{where}.box.rpy_deg", ob.box.rpy_deg, 3)
+    elif ob.cylinder is not None:
+        c = ob.cylinder
+        _vector(f"{where}.cylinder.center", c.center, 3)
+        _positive(f"{where}.cylinder.radius", c.radius)
+        _positive(f"{where}.cylinder.length", c.length)
+        _vector(f"{where}.cylinder.axis", c.axis, 3)
+        norm = math.sqrt(sum(x * x for x in c.axis))
+        if norm < 1e-9:
+            raise InputError(f"{where}.cylinder.axis: must be a nonzero vector")
+        c.axis = [x / norm for x in c.axis]
+    else:
+        if ob.center is None or ob.radius is None:
+            raise InputError(f"{where}: a sphere needs both center and radius")
+        _vector(f"{where}.center", ob.center, 3)
+        _positive(f"{where}.radius", ob.radius)
+
+
 def validate(s: Scenario) -> Scenario:
     """Check values that types alone cannot; normalizes ``board.normal``. Returns ``s``."""
     _vector("board.center", s.board.center, 3)
@@ -227,8 +309,11 @@ def validate(s: Scenario) -> Scenario:
     if not s.force.goal_N >= 0:
         raise InputError(f"force.goal_N: must be >= 0, got {s.force.goal_N!r}")
     for i, ob in enumerate(s.obstacles):
-        _vector(f"obstacles[{i}].center", ob.center, 3)
-        _positive(f"obstacles[{i}].radius", ob.radius)
+        _check_obstacle(f"obstacles[{i}]", ob)
+    if s.demonstration.obstacles not in ("avoid", "absent"):
+        raise InputError("demonstration.obstacles: expected 'avoid' (the teacher steers around "
+                         "the obstacles) or 'absent' (they appear only for the reproduction), "
+                         f"got {s.demonstration.obstacles!r}")
     if not s.d_min_m >= 0:
         raise InputError(f"d_min_m: must be >= 0, got {s.d_min_m!r}")
     _vector("robot.q0", s.robot.q0, 6)

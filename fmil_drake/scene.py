@@ -133,8 +133,7 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario) -> SceneHandles:
 
     obstacles = []
     for i, ob in enumerate(scenario.obstacles):
-        X = RigidTransform(np.asarray(ob.center, float))
-        sphere = Sphere(ob.radius)
+        X, sphere = obstacle_shape(ob)
         # Anchored like the board, so the board and the obstacles never collide with each
         # other (Drake filters anchored-anchored pairs); the arm does collide with them.
         gid = plant.RegisterCollisionGeometry(plant.world_body(), X, sphere, f"obstacle_{i}",
@@ -150,6 +149,21 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario) -> SceneHandles:
         pen_tip=plant.GetFrameByName("pen_tip", pen),
         board_surface=plant.GetFrameByName("surface", board),
         X_W_board=X_W_board, obstacles=obstacles)
+
+
+def obstacle_shape(ob) -> tuple[RigidTransform, object]:
+    """The pose in the world and the Drake shape of an ``ObstacleConfig`` (sphere, box or
+    cylinder)."""
+    from pydrake.geometry import Box, Cylinder
+    from pydrake.math import RollPitchYaw, RotationMatrix
+    if ob.box is not None:
+        rpy = RollPitchYaw(np.radians(np.asarray(ob.box.rpy_deg, float)))
+        return RigidTransform(rpy, np.asarray(ob.box.center, float)), Box(*ob.box.size)
+    if ob.cylinder is not None:
+        c = ob.cylinder
+        R = RotationMatrix.MakeFromOneVector(np.asarray(c.axis, float), 2)
+        return RigidTransform(R, np.asarray(c.center, float)), Cylinder(c.radius, c.length)
+    return RigidTransform(np.asarray(ob.center, float)), Sphere(ob.radius)
 
 
 def make_plant_model(scenario: Scenario, mass_scale: float = 1.0) -> MultibodyPlant:

@@ -60,6 +60,10 @@ class ChecksConfig:
     max_joint_error_rad: float = 0.01
     #: Tip path: largest mean distance of the tip to the generated path while drawing (m).
     max_tip_path_error_m: float = 0.005
+    #: Detour: largest ``shape_preservation_m``, the refined drawing's mean distance from the
+    #: unrefined one away from the obstacles (m): a detour that would redraw the shape is
+    #: refused before simulating (exit 2, naming the body that needs it).
+    max_shape_deviation_m: float = 0.01
     #: The demonstrations' sensorless estimate: largest RMSE against the truth over contact (N).
     max_estimate_rmse_N: float = 1.0
     #: A demonstration's contact: smallest share of the teacher's pressing phase in contact.

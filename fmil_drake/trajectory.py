@@ -179,6 +179,27 @@ class ChainKinematics:
         R_tip = (R.reshape(-1, 3) @ self.R_tip0).reshape(N, 3, 3)
         return R_tip, p_tip, z, o
 
+    def prefix_transforms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``exp(xi_1 q_1) ... exp(xi_k q_k)`` for k = 0..n: rotations (N, n+1, 3, 3) and
+        translations (N, n+1, 3).  A point fixed to the body that joints 1..k move, at world
+        position x0 when q = 0, is at ``R[:, k] x0 + p[:, k]``."""
+        q = np.atleast_2d(np.asarray(q, float))
+        N, n = q.shape
+        s, c1 = np.sin(q), 1.0 - np.cos(q)
+        Rs = np.empty((N, n + 1, 3, 3))
+        ps = np.empty((N, n + 1, 3))
+        R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
+        p = np.zeros((N, 3))
+        Rs[:, 0], ps[:, 0] = R, p
+        for i in range(n):
+            R2 = R.reshape(-1, 3)
+            o = R2.dot(self.points[i]).reshape(N, 3) + p
+            R = (R + s[:, i, None, None] * (R2 @ self._K[i]).reshape(N, 3, 3)
+                 + c1[:, i, None, None] * (R2 @ self._K2[i]).reshape(N, 3, 3))
+            p = o - R.reshape(-1, 3).dot(self.points[i]).reshape(N, 3)
+            Rs[:, i + 1], ps[:, i + 1] = R, p
+        return Rs, ps
+
     @staticmethod
     def _jacobian_from(p_tip, z, o) -> np.ndarray:
         N, n, _ = z.shape

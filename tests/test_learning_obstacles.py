@@ -1,11 +1,14 @@
-"""Obstacle avoidance by BLS compensation (paper Fig. 4): the paper's two spheres across a path."""
+"""Obstacle avoidance learned by BLS enhancement nodes (paper Fig. 4): the paper's two spheres
+across a path, the tool tip as a point (the whole arm: tests/test_avoidance.py)."""
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from fmil_drake.learning import ForceMotionSkill, ObstacleAvoidanceError, SkillConfig, Sphere
-from fmil_drake.learning.augmented import AugmentationConfig
+from fmil_drake.learning.detour import DetourConfig
 from fmil_drake.learning.obstacles import SteeringConfig, steering_coupling
 
 PAPER_SPHERES = [Sphere(np.array([0.45, 0.175, 0.6]), 0.05), Sphere(np.array([0.425, 0.275, 0.275]), 0.05)]
@@ -29,10 +32,18 @@ def clearance(points: np.ndarray) -> float:
     return min(float(np.min(np.linalg.norm(points - s.center, axis=1) - s.radius)) for s in PAPER_SPHERES)
 
 
+def cfg(**detour) -> SkillConfig:
+    return SkillConfig(reproduction_nodes=0, detour=DetourConfig(**detour))
+
+
+#: One target, no retries (a 12 mm target margin suits this wide detour: 105 mm off the line).
+ONE_TARGET = dict(margin_doublings=0, target_margin_m=0.012)
+
+
 @pytest.fixture(scope="module")
 def skill_and_result():
     t, path, force = crossing_demo()
-    skill = ForceMotionSkill.learn([(t, path, force)], SkillConfig(reproduction_nodes=0))
+    skill = ForceMotionSkill.learn([(t, path, force)], cfg(**ONE_TARGET))
     result = skill.generate(t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL)
     return t, path, skill, result
 
@@ -45,43 +56,58 @@ def test_demo_really_crosses_the_obstacles(skill_and_result) -> None:
 
 
 def test_enough_nodes_clear_d_min_everywhere(skill_and_result) -> None:
-    t, path, _, res = skill_and_result
+    """The history starts at 0 nodes (the unrefined path, through the spheres), nodes are
+    added one at a time, and the result clears d_min on every sample."""
+    t, path, skill, res = skill_and_result
     assert res.clearance_met is True
     assert clearance(res.position) >= D_MIN
-    assert res.min_obstacle_distance == pytest.approx(clearance(res.position))
-    # Nodes are added one at a time from the paper's one, and the first count that clears
-    # d_min is the one kept (measured: 11 nodes; the path is 0.064 m from the spheres).
+    # The refinement measures every 10th sample: within a fraction of a mm of all of them.
+    assert res.min_obstacle_distance == pytest.approx(clearance(res.position), abs=5e-4)
     nodes = [h.nodes for h in res.avoidance_history]
-    assert nodes == list(range(1, len(nodes) + 1))
-    assert res.enhancement_nodes == nodes[-1] > 1
-    assert all(h.metric < D_MIN for h in res.avoidance_history[:-1])
-    assert res.avoidance_history[-1].metric == pytest.approx(clearance(res.position), abs=1e-12)
+    assert nodes == list(range(len(nodes)))
+    assert res.avoidance_history[0].metric == pytest.approx(clearance(skill.generate(t).position), abs=5e-4)
+    assert res.avoidance_history[0].metric < 0.0
+    assert 1 <= res.enhancement_nodes <= nodes[-1]
 
 
-def test_one_node_fewer_does_not_clear_d_min(skill_and_result) -> None:
-    """The node count is needed: capped one below it, the refinement keeps less than d_min, and
-    what it returns is the best path it found, by the clearance computed here."""
-    t, path, _, res = skill_and_result
-    n = res.enhancement_nodes
-    cfg = SkillConfig(reproduction_nodes=0, require_clearance=False,
-                      avoidance=AugmentationConfig(n_features=5, enhancement_scale=8.0, max_nodes=n - 1))
-    short = ForceMotionSkill.learn([crossing_demo()], cfg).generate(t, obstacles=PAPER_SPHERES, d_min=D_MIN,
-                                                                     plane_normal=NORMAL)
-    assert short.clearance_met is False
-    assert clearance(short.position) < D_MIN
-    assert short.min_obstacle_distance == pytest.approx(clearance(short.position), abs=1e-12)
-    assert short.min_obstacle_distance == pytest.approx(max(h.metric for h in res.avoidance_history[:-1]), abs=1e-12)
-    assert [h.nodes for h in short.avoidance_history] == list(range(1, n))
+def test_the_nodes_do_the_avoidance(skill_and_result) -> None:
+    """Capped below the first node count that clears, the path does not clear d_min; with no
+    nodes at all it is the unrefined path, through the obstacles."""
+    t, path, skill, res = skill_and_result
+    first = next(h.nodes for h in res.avoidance_history if h.metric >= D_MIN)
+    for cap in (0, first - 1):
+        c = replace(cfg(**ONE_TARGET), require_clearance=False,
+                    avoidance=replace(SkillConfig().avoidance, max_nodes=cap))
+        short = ForceMotionSkill.learn([crossing_demo()], c).generate(
+            t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL)
+        assert short.clearance_met is False
+        assert clearance(short.position) < D_MIN
+        assert [h.nodes for h in short.avoidance_history] == list(range(cap + 1))
+    none = replace(cfg(), require_clearance=False, avoidance=replace(SkillConfig().avoidance, max_nodes=0))
+    plain = ForceMotionSkill.learn([crossing_demo()], none).generate(
+        t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL)
+    np.testing.assert_array_equal(plain.position, skill.generate(t).position)
 
 
 def test_distance_grows_with_nodes(skill_and_result) -> None:
     _, _, _, res = skill_and_result
     dist = np.array([h.metric for h in res.avoidance_history])
-    nodes = np.array([h.nodes for h in res.avoidance_history])
-    assert np.all(np.diff(nodes) == 1)
     assert dist[0] < D_MIN <= dist[-1]
-    assert dist[-1] > dist[0] + 0.01
-    assert np.mean(np.diff(dist) > 0) >= 0.6  # mostly increasing (paper Fig. 4d)
+    assert dist[-1] > dist[0] + 0.05
+    assert np.mean(np.diff(dist) > 0) >= 0.5  # rising on the whole (paper Fig. 4d)
+
+
+def test_detour_is_local(skill_and_result) -> None:
+    """Away from the spheres (farther than d_min + 20 mm from both, before and after) the
+    refined path stays on the unrefined one."""
+    t, _, skill, res = skill_and_result
+    plain = skill.generate(t).position
+    far = np.ones(len(t), bool)
+    for sph in PAPER_SPHERES:
+        for p in (plain, res.position):
+            far &= np.linalg.norm(p - sph.center, axis=1) - sph.radius > D_MIN + 0.02
+    assert far.mean() > 0.3
+    assert np.linalg.norm(res.position - plain, axis=1)[far].mean() < 0.002
 
 
 def test_start_goal_and_plane_kept(skill_and_result) -> None:
@@ -92,18 +118,28 @@ def test_start_goal_and_plane_kept(skill_and_result) -> None:
     assert np.max(np.abs(res.velocity[:, 0])) < 1e-9
 
 
+def test_steering_target_is_an_alternative_learned_by_nodes_too() -> None:
+    """The steering-angle coupling (beyond the paper) as the nodes' target: it clears too,
+    still from 0 nodes (unrefined) upward."""
+    t, path, force = crossing_demo()
+    skill = ForceMotionSkill.learn([(t, path, force)], cfg(target="steering"))
+    res = skill.generate(t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL)
+    assert res.clearance_met and clearance(res.position) >= D_MIN
+    assert res.avoidance_history[0].nodes == 0 and res.avoidance_history[0].metric < 0.0
+
+
 def test_too_few_nodes_is_a_clear_error() -> None:
     t, path, force = crossing_demo()
-    cfg = SkillConfig(reproduction_nodes=0, avoidance=AugmentationConfig(n_features=5, enhancement_scale=8.0, max_nodes=2))
-    skill = ForceMotionSkill.learn([(t, path, force)], cfg)
-    with pytest.raises(ObstacleAvoidanceError, match="enhancement nodes kept only"):
+    c = replace(cfg(), avoidance=replace(SkillConfig().avoidance, max_nodes=2))
+    skill = ForceMotionSkill.learn([(t, path, force)], c)
+    with pytest.raises(ObstacleAvoidanceError, match=r"2 enhancement nodes kept the tool tip only .* from obstacles\[\d\] at t = "):
         skill.generate(t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL)
 
 
 def test_goal_inside_obstacle_is_a_clear_error() -> None:
     t, path, force = crossing_demo()
     skill = ForceMotionSkill.learn([(t, path, force)], SkillConfig(reproduction_nodes=0))
-    with pytest.raises(ObstacleAvoidanceError, match="goal"):
+    with pytest.raises(ObstacleAvoidanceError, match="at the goal .* no refinement can clear it"):
         skill.generate(t, goal=PAPER_SPHERES[1].center, obstacles=PAPER_SPHERES, plane_normal=NORMAL)
 
 

@@ -22,7 +22,7 @@ from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, MatrixGain
 from .. import datasets
 from ..demonstrations import Demonstration
 from ..kinematics import solve_tip_ik
-from ..scenario import Scenario
+from ..scenario import Scenario, teaching_scenario
 from ..scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
 from ..systems.contact_truth import TRUTH_FIELDS, PenContactTruth
 from ..systems.force_kalman_filter import ForceKalmanFilter
@@ -53,10 +53,45 @@ def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
     rec = datasets.load_shape(scenario.demonstration.shape)[recording]
     rng = np.random.default_rng([scenario.seed, recording])
     X_W_board = board_pose(scenario.board.center, scenario.board_normal)
-    return teaching_path(rec.t, rec.pos, X_W_board.GetAsMatrix4(),
+    path = teaching_path(rec.t, rec.pos, X_W_board.GetAsMatrix4(),
                          scenario.board.drawing_width_m, scenario.demonstration.duration_s,
                          scenario.simulation.time_step, scenario.force.goal_N,
                          scenario.force_profile, rng)
+    taught = teaching_scenario(scenario)
+    if taught.obstacles:
+        path = steer_around_obstacles(path, taught)
+    return path
+
+
+#: The teacher's path is measured for obstacles every this many samples.
+STEER_STRIDE = 10
+
+
+def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPath:
+    """The teacher's path, bent around the obstacles where the arm or tool would come closer
+    than ``teacher.obstacle_clearance_m`` to one (paper Fig. 8b: the human steers around what
+    is there), in the board's plane; unchanged where it is clear.
+
+    The same local detour the avoidance refinement uses as its target
+    (:func:`~fmil_drake.learning.detour.detour_target`, whole arm:
+    :class:`~fmil_drake.arm_clearance.ArmClearance`).  Raises ``ObstacleAvoidanceError`` when no
+    detour clears them."""
+    from scipy.interpolate import CubicSpline
+    from ..arm_clearance import arm_clearance_for
+    from ..learning.detour import detour_target
+    model = arm_clearance_for(scenario)
+    k = np.unique(np.append(np.arange(0, len(path.t), STEER_STRIDE), len(path.t) - 1))
+    rows = path.position[k]
+    need = scenario.teacher.obstacle_clearance_m
+    if model.clearance(rows)[0].min() >= need:
+        return path
+    n = scenario.board_normal
+    moved = detour_target(rows, model, need, n)
+    disp = CubicSpline(path.t[k], moved - rows, axis=0)
+    return TeachingPath(t=path.t, position=path.position + disp(path.t),
+                        velocity=path.velocity + disp(path.t, 1),
+                        acceleration=path.acceleration + disp(path.t, 2),
+                        force=path.force, lift=path.lift)
 
 
 def teacher_period(scenario: Scenario) -> float:
@@ -77,7 +112,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     q, v the observer sees.
     """
     builder = DiagramBuilder()
-    scene = add_scene(builder, scenario)
+    scene = add_scene(builder, teaching_scenario(scenario))
     plant = scene.plant
     model = make_plant_model(scenario)
     obs_model = observer_model if observer_model is not None else model

@@ -94,9 +94,10 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
     """Start, goal, force goal and obstacles of the drawing, from the scenario.
 
     ``reproduction.shift_m`` moves the drawing on the board (in-plane x, y of the board frame)
-    and ``reproduction.scale`` scales it about the board centre (paper Fig. 5).  The obstacle
-    clearance asked of the pen-tip path is ``d_min_m`` plus ``reproduction.clearance_margin_m``
-    (the pen holder is thicker than its tip).
+    and ``reproduction.scale`` scales it about the board centre (paper Fig. 5).  With
+    obstacles the BLS refinement clears the whole arm and tool (:mod:`fmil_drake.arm_clearance`)
+    by ``d_min_m`` plus ``reproduction.clearance_margin_m`` (what tracking may lose of it),
+    planning around the obstacles' spherical envelopes.
     """
     from ..scene import board_pose
     rep = scenario.reproduction
@@ -109,10 +110,12 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
         kwargs["start"] = c + shift + rep.scale * (y0 - c)
         kwargs["goal"] = c + shift + rep.scale * (g - c)
     if scenario.obstacles and rep.obstacle_refinement:
-        kwargs["obstacles"] = [Sphere(np.asarray(o.center, float), o.radius)
-                               for o in scenario.obstacles]
+        from ..arm_clearance import arm_clearance_for
+        kwargs["obstacles"] = [Sphere(np.asarray(c, float), r)
+                               for c, r in (o.envelope() for o in scenario.obstacles)]
         kwargs["d_min"] = scenario.d_min_m + rep.clearance_margin_m
         kwargs["plane_normal"] = n
+        kwargs["clearance_model"] = arm_clearance_for(scenario)
     return kwargs
 
 

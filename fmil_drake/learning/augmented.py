@@ -48,6 +48,10 @@ class AugmentationConfig:
     enhancement_scale: float = 4.0  #: std of the enhancement pre-activation (sharpness of the nodes) [4]
     activation: str = "tanh"  #: enhancement activation zeta [tanh]
     seed: int = 0  #: seed of the random enhancement weights [0]
+    #: the feature nodes take part in the output (False: the enhancement nodes alone) [True]
+    include_features: bool = True
+    #: every node is 0 where all features are 0 (local features: local compensation) [False]
+    anchored: bool = False
 
 
 class AugmentedForcing:
@@ -59,18 +63,25 @@ class AugmentedForcing:
         n_dims: int,
         config: AugmentationConfig | None = None,
         plane_normal: np.ndarray | None = None,
+        features=None,
     ) -> None:
+        """``features``: an object with ``dense(x) -> (n, n_z)`` replacing the coarse normalized
+        Gaussians (e.g. :class:`~fmil_drake.learning.detour.LocalFeatures`)."""
         self.config = config or AugmentationConfig()
         self.canonical = canonical
         self.n_dims = int(n_dims)
         self.plane_normal = None if plane_normal is None else _unit(plane_normal)
-        self.features = GaussianBasis(self.config.n_features, canonical, self.config.feature_width)
+        self.features = features if features is not None else GaussianBasis(
+            self.config.n_features, canonical, self.config.feature_width)
         self.bls = BroadLearningSystem(
             BLSConfig(
                 n_enhancement_nodes=self.config.initial_nodes,
                 regularization=self.config.regularization,
                 enhancement_activation=self.config.activation,
                 enhancement_scale=self.config.enhancement_scale,
+                include_features=self.config.include_features,
+                anchored_enhancement=self.config.anchored,
+                standardize_features=not self.config.anchored,
             ),
             feature_map=self._feature_map,
             seed=self.config.seed,
@@ -93,6 +104,28 @@ class AugmentedForcing:
         self.bls.fit(x[:, None], target / s[:, None], sample_weight=w)
         return self
 
+    def fit_response(self, x: np.ndarray, response: Callable[[np.ndarray], np.ndarray],
+                     target: np.ndarray) -> "AugmentedForcing":
+        """Fit the compensation so that the *motion* it produces matches ``target``.
+
+        ``x`` (T,) are the normalized times of the whole rollout; ``response(F)`` maps
+        forcing columns F (T, m) to the motion they produce, sampled at the fit rows (M, m),
+        a linear map (the DMP's transformation system from rest); ``target`` (M, D) the
+        motion change wanted there (Eq. 25's objective weighted by the rollout).  Greville
+        increments stay exact: each new node's column goes through ``response`` too."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        s = self.canonical.phase(x)[:, None]
+        self.bls.fit(x[:, None], np.asarray(target, dtype=float), column_map=lambda A: response(s * A))
+        return self
+
+    def fitted_response(self) -> np.ndarray:
+        """After :meth:`fit_response`: the motion change (M, D) the compensation produces at
+        the fit rows (in the plane, with a plane normal)."""
+        out = self.bls._A @ self.bls.weights
+        if self.plane_normal is not None:
+            out = out - np.outer(out @ self.plane_normal, self.plane_normal)
+        return out
+
     def add_nodes(self, k: int | None = None) -> "AugmentedForcing":
         """Add enhancement nodes (Greville increment, Eq. 17); default ``config.nodes_per_step``."""
         self.bls.add_enhancement_nodes(self.config.nodes_per_step if k is None else k)
@@ -105,6 +138,30 @@ class AugmentedForcing:
         if self.plane_normal is not None:
             out -= np.outer(out @ self.plane_normal, self.plane_normal)
         return out
+
+    def frozen(self) -> Callable[[np.ndarray], np.ndarray]:
+        """The compensation as it is now (later nodes do not change it): ``x -> Delta C``."""
+        bls, n = self.bls, self.n_nodes
+        weights = bls.weights.copy()
+        normal = self.plane_normal
+
+        support = getattr(self.features, "support", None)
+        local = support is not None and self.config.anchored and not self.config.include_features
+
+        def compensation(x: np.ndarray) -> np.ndarray:
+            x = np.asarray(x, dtype=float).reshape(-1)
+            out = np.zeros((x.shape[0], self.n_dims))
+            rows = support(x) if local else slice(None)   # anchored local nodes: 0 elsewhere
+            xr = x[rows]
+            Z = bls._features(xr[:, None])
+            H = bls._enhancement(Z, 0, n)
+            A = np.hstack([Z, H]) if bls.config.include_features else H
+            out[rows] = self.canonical.phase(xr)[:, None] * (A @ weights)
+            if normal is not None:
+                out -= np.outer(out @ normal, normal)
+            return out
+
+        return compensation
 
     def state(self) -> dict[str, np.ndarray]:
         st = {f"bls_{k}": v for k, v in self.bls.state().items()}

@@ -61,6 +61,12 @@ class BLSConfig:
     enhancement_activation: str = "tanh"  #: xi [tanh]
     enhancement_scale: float = 1.0  #: std of the enhancement pre-activation on the training data
     include_features: bool = True  #: feature nodes take part in the output layer [True]
+    #: anchor every enhancement node at zero features: ``H_j(Z) = xi(pre_j(Z)) - xi(pre_j(0))``,
+    #: so nodes on local features vanish where all features do (local detours) [False]
+    anchored_enhancement: bool = False
+    #: standardize the features on the training data before the enhancement layer [True];
+    #: False for features already in [0, 1] that are 0 on most samples (local features)
+    standardize_features: bool = True
 
 
 class BroadLearningSystem:
@@ -128,8 +134,12 @@ class BroadLearningSystem:
         Zs = (Z - self.z_center) / self.z_scale
         W = self.enhancement_weights[:, start:stop]
         b = self.enhancement_bias[start:stop]
-        pre = (Zs @ W + b) * (self.config.enhancement_scale / np.sqrt(Z.shape[1] + 1.0))
-        return ACTIVATIONS[self.config.enhancement_activation](pre)
+        gain = self.config.enhancement_scale / np.sqrt(Z.shape[1] + 1.0)
+        act = ACTIVATIONS[self.config.enhancement_activation]
+        H = act((Zs @ W + b) * gain)
+        if self.config.anchored_enhancement:
+            H -= act(((-self.z_center / self.z_scale) @ W + b) * gain)[None, :]
+        return H
 
     def _grow_node_params(self, n_total: int) -> None:
         have = self.enhancement_weights.shape[1]
@@ -168,15 +178,21 @@ class BroadLearningSystem:
         if not self._fitted:
             raise RuntimeError("BroadLearningSystem is not fitted: call fit(X, Y) first")
 
-    def fit(self, X: np.ndarray, Y: np.ndarray, sample_weight: np.ndarray | None = None) -> "BroadLearningSystem":
+    def fit(self, X: np.ndarray, Y: np.ndarray, sample_weight: np.ndarray | None = None,
+            column_map: Callable[[np.ndarray], np.ndarray] | None = None) -> "BroadLearningSystem":
         """Fit the output weights for ``n_enhancement_nodes`` nodes (Eq. 16); scalers are frozen here.
 
-        ``sample_weight`` (n,) weights the squared error of each sample.
+        ``sample_weight`` (n,) weights the squared error of each sample.  ``column_map``, a
+        linear map applied to every column of ``A = [Z | H]`` (rows of X in, rows of Y out),
+        fits the weights to what a linear system makes of the output instead of the output
+        itself (e.g. the motion a forcing term produces); :meth:`predict` still gives the
+        output.  New nodes' columns go through the same map.
         """
         X = self._as_2d(X, "X")
         Y = self._as_2d(Y, "Y")
-        if X.shape[0] != Y.shape[0]:
+        if column_map is None and X.shape[0] != Y.shape[0]:
             raise ValueError(f"X has {X.shape[0]} samples but Y has {Y.shape[0]}")
+        self._column_map = column_map
         cfg = self.config
         self._y_was_1d = np.asarray(Y).ndim == 1
         if self.feature_map is None:
@@ -187,9 +203,12 @@ class BroadLearningSystem:
             n_f = cfg.n_feature_groups * cfg.nodes_per_group
             self.feature_weights = rng.standard_normal((X.shape[1] + 1, n_f)) / np.sqrt(X.shape[1] + 1.0)
         Z = self._features(X)
-        self.z_center = Z.mean(axis=0)
-        zs = Z.std(axis=0)
-        self.z_scale = np.where(zs > 0.0, zs, 1.0)
+        if cfg.standardize_features:
+            self.z_center = Z.mean(axis=0)
+            zs = Z.std(axis=0)
+            self.z_scale = np.where(zs > 0.0, zs, 1.0)
+        else:
+            self.z_center, self.z_scale = np.zeros(Z.shape[1]), np.ones(Z.shape[1])
         self.enhancement_weights = np.zeros((Z.shape[1], 0))
         self.enhancement_bias = np.zeros(0)
         self._grow_node_params(cfg.n_enhancement_nodes)
@@ -198,6 +217,10 @@ class BroadLearningSystem:
         A = np.hstack([Z, H]) if cfg.include_features else H
         if A.shape[1] == 0:
             raise ValueError("the BLS has no nodes: give features or at least one enhancement node")
+        if column_map is not None:
+            A = np.asarray(column_map(A), dtype=float)
+            if A.shape[0] != Y.shape[0]:
+                raise ValueError(f"column_map gives {A.shape[0]} rows but Y has {Y.shape[0]}")
         self._sqrt_w = None if sample_weight is None else np.sqrt(np.asarray(sample_weight, dtype=float)).reshape(-1, 1)
         self._Z = Z
         self._A = A if self._sqrt_w is None else A * self._sqrt_w
@@ -226,6 +249,8 @@ class BroadLearningSystem:
         start = self.n_enhancement_nodes
         self._grow_node_params(start + k)
         H = self._enhancement(self._Z, start, start + k)
+        if getattr(self, "_column_map", None) is not None:
+            H = np.asarray(self._column_map(H), dtype=float)
         if self._sqrt_w is not None:
             H = H * self._sqrt_w
         A, P, Y = self._A, self._pinv, self._Y

@@ -10,9 +10,11 @@ Learning (paper Sec. 2.2 and 3.1):
 4. with two or more demonstrations an SVD style model (Eq. 26-31) captures their variations.
 
 Generation is an open-loop evaluation: the forcing term is tabulated in normalized time and the
-exact linear rollout runs in ``lfilter``.  With obstacles, an avoiding target is computed once with
-a coupling term, a BLS compensation is fitted to it and enhancement nodes are added until the path
-keeps ``d_min`` from every sphere surface (the history is returned: paper Fig. 4d).
+exact linear rollout runs in ``lfilter``.  With obstacles, the path is refined by BLS
+enhancement nodes alone (:mod:`.detour`): a local detour target, its forcing compensation (Eq. 25),
+nodes added one at a time until the path keeps ``d_min`` (the whole arm's clearance with a
+clearance model from :mod:`fmil_drake.arm_clearance`; the tip's otherwise); the history after 0,
+1, 2, ... nodes is returned (paper Fig. 4d).
 
 The skill file is a versioned ``.npz`` (no pickles) written atomically.
 """
@@ -24,12 +26,13 @@ import os
 import tempfile
 import zipfile
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep, refine_until
+from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep
+from .detour import DetourConfig, PointClearance, detour_target, detour_windows, refine_with_nodes
 from .dmp import (
     DMP,
     DMPConfig,
@@ -48,7 +51,6 @@ from .obstacles import (
     SteeringConfig,
     as_spheres,
     avoidance_target,
-    min_surface_distance,
 )
 from .phase import normalized_time
 from .style import StyleConfig, StyleModel
@@ -90,7 +92,9 @@ class SkillConfig:
     spatial_scaling: str = "none"
     reproduction_nodes: int = 15  #: BLS enhancement nodes refining the reproduction (0: none)
     reproduction: AugmentationConfig = field(default_factory=lambda: AugmentationConfig(n_features=20, max_nodes=15))
-    avoidance: AugmentationConfig = field(default_factory=lambda: AugmentationConfig(n_features=5, enhancement_scale=8.0, max_nodes=60))
+    #: the enhancement nodes that learn the avoidance (features: :class:`DetourConfig`'s local ones)
+    avoidance: AugmentationConfig = field(default_factory=lambda: AugmentationConfig(enhancement_scale=2.0, regularization=1e-12, max_nodes=60))
+    detour: DetourConfig = field(default_factory=DetourConfig)
     steering: SteeringConfig = field(default_factory=SteeringConfig)
     style: StyleConfig = field(default_factory=StyleConfig)
     d_min: float = 0.06  #: required clearance from every obstacle surface (m)
@@ -121,6 +125,7 @@ class SkillConfig:
                 "reproduction": AugmentationConfig(**raw["reproduction"]),
                 "avoidance": AugmentationConfig(**raw["avoidance"]),
                 "steering": SteeringConfig(**raw["steering"]),
+                "detour": DetourConfig(**raw.get("detour", {})),
                 "style": StyleConfig(**raw["style"]),
             }
         )
@@ -149,7 +154,14 @@ class GeneratedTrajectory:
     enhancement_nodes: int = 0
     min_obstacle_distance: float | None = None
     clearance_met: bool | None = None
+    #: clearance (m) after 0, 1, 2, ... avoidance nodes (paper Fig. 4d)
     avoidance_history: list[RefinementStep] = field(default_factory=list)
+    #: the path before the avoidance refinement, and the avoiding target the nodes learned
+    unrefined_position: np.ndarray | None = None
+    detour_target: np.ndarray | None = None
+    #: where the unrefined path came closest (what the detour is for) and when (s)
+    unrefined_worst: object = None
+    unrefined_worst_t: float | None = None
 
 
 def _as_demo(demo: object, index: int) -> Demonstration:
@@ -335,12 +347,15 @@ class ForceMotionSkill:
         style: np.ndarray | None = None,
         plane_normal: np.ndarray | None = None,
         dt: float = DEFAULT_DT,
+        clearance_model=None,
     ) -> GeneratedTrajectory:
         """Generate motion and force over ``t`` (array) or a duration (float, sampled at ``dt``).
 
         ``start``/``goal`` default to the (style's) demonstrated ones; a start alone translates the
         whole drawing.  ``force_goal`` scales the pressing profile to that hold force.  ``obstacles``
-        (spheres) trigger the avoidance refinement; ``plane_normal`` keeps the avoidance in the
+        (spheres: the envelopes of the obstacles) trigger the avoidance refinement, measured by
+        ``clearance_model`` (a :class:`~fmil_drake.learning.detour.ClearanceModel`; default: the
+        tip as a point); ``plane_normal`` keeps the avoidance in the
         plane through the start with that normal.  ``style`` (r,) picks a style coefficient vector.
         """
         if t is None:
@@ -394,7 +409,8 @@ class ForceMotionSkill:
         out = GeneratedTrajectory(t, pos, vel, acc, force, force_rate, m.canonical.phase(x), self.enhancement_nodes)
         spheres = as_spheres(obstacles)
         if spheres:
-            self._avoid(out, spheres, d_min, plane_normal, x, f, y_start, yd0, y_goal, tau, style, k)
+            self._avoid(out, spheres, d_min, plane_normal, x, f, y_start, yd0, y_goal, tau, style, k,
+                        clearance_model)
         return out
 
     def _vec(self, v: object, name: str) -> np.ndarray:
@@ -403,7 +419,9 @@ class ForceMotionSkill:
             raise ValueError(f"{name} must be {self.n_dims} finite numbers, got {v!r}")
         return arr
 
-    def _avoid(self, out, spheres, d_min, plane_normal, x, f, y0, yd0, goal, tau, style, k) -> None:
+    def _avoid(self, out, spheres, d_min, plane_normal, x, f, y0, yd0, goal, tau, style, k,
+               clearance_model=None) -> None:
+        """Refine ``out`` clear of the obstacles with BLS enhancement nodes (module docstring)."""
         cfg = self.config
         if self.n_dims != 3:
             raise ValueError("obstacle avoidance needs a 3-D skill")
@@ -417,34 +435,70 @@ class ForceMotionSkill:
             if norm < 1e-12:
                 raise ValueError("plane_normal must be non-zero")
             normal = normal / norm
-        m = self.motion
-        target = avoidance_target(
-            lambda xx: self._forcing(xx, style, k), y0, yd0, goal, tau, m.alpha, m.beta, spheres, clearance, cfg.steering, normal
-        )
+        model = clearance_model if clearance_model is not None else PointClearance(spheres)
+        m, dcfg = self.motion, cfg.detour
+        idx = np.unique(np.append(np.arange(0, len(out.t), max(1, dcfg.check_stride)), len(out.t) - 1))
+        base = out.position.copy()
+
+        def rollout(comp):
+            return linear_rollout(out.t, f if comp is None else f + comp(x), y0, yd0, goal, tau, m.alpha, m.beta)
+
+        for name, row in (("start", 0), ("goal", -1)):   # fixed ends: no detour can move them
+            d_end = float(model.clearance(base[idx][[row]])[0][0])
+            if d_end < clearance:
+                w = model.worst(base[idx][[row]])
+                err = ObstacleAvoidanceError(
+                    f"at the {name} {np.round(base[idx][row], 4).tolist()} the {w.body} is only "
+                    f"{d_end:.4f} m from obstacles[{w.obstacle}] (required {clearance} m): the path "
+                    f"starts and ends there, no refinement can clear it")
+                err.distance, err.body, err.obstacle = d_end, w.body, w.obstacle  # type: ignore[attr-defined]
+                err.t, err.end = float(out.t[idx][row]), name  # type: ignore[attr-defined]
+                raise err
+
+        def response(F: np.ndarray) -> np.ndarray:   # forcing columns -> motion from rest, at idx
+            return linear_rollout(out.t, F, np.zeros(F.shape[1]), np.zeros(F.shape[1]),
+                                  np.zeros(F.shape[1]), tau, m.alpha, m.beta)[0][idx]
+
         acfg = AugmentationConfig(**{**asdict(cfg.avoidance), "seed": cfg.seed})
-        aug = AugmentedForcing(m.canonical, 3, acfg, plane_normal=normal).fit(target.x, target.coupling)
-        best: dict[str, object] = {}
-
-        def metric(a: AugmentedForcing) -> float:
-            p, v, acc = linear_rollout(out.t, f + a(x), y0, yd0, goal, tau, m.alpha, m.beta)
-            dist = min_surface_distance(p, spheres)
-            if not best or dist > best["dist"]:  # type: ignore[operator]
-                best.update(dist=dist, p=p, v=v, acc=acc, nodes=a.n_nodes)
-            best["last"] = (dist, p, v, acc, a.n_nodes)
-            return dist
-
-        result = refine_until(aug, metric, clearance)
-        dist, p, v, acc, nodes = best["last"] if result.met else (best["dist"], best["p"], best["v"], best["acc"], best["nodes"])  # type: ignore[misc]
-        out.position, out.velocity, out.acceleration = p, v, acc
+        for attempt in range(max(1, dcfg.margin_doublings + 1)):
+            # A target farther out when the nodes' fit of the last one fell short of it.
+            tcfg = replace(dcfg, target_margin_m=dcfg.target_margin_m * 2.0 ** attempt)
+            if dcfg.target == "detour":
+                new = detour_target(base[idx], model, clearance, normal, tcfg)
+                moved = np.linalg.norm(new - base[idx], axis=1) > dcfg.window_threshold_m
+                windows = detour_windows(x[idx], moved, dcfg.window_padding)
+            else:  # the steering-angle coupling of obstacles.py (the tip's alone), as the target
+                st = avoidance_target(lambda xx: self._forcing(xx, style, k), y0, yd0, goal, tau,
+                                      m.alpha, m.beta, spheres, clearance,
+                                      replace(cfg.steering, margin_m=tcfg.target_margin_m), normal)
+                new = np.column_stack([np.interp(x[idx], st.x, st.y[:, j]) for j in range(3)])
+                windows = detour_windows(st.x, np.linalg.norm(st.coupling, axis=1) > 1e-9,
+                                         dcfg.window_padding)
+            out.detour_target = new
+            result = refine_with_nodes(m.canonical, x, response, base[idx], new, windows,
+                                       lambda rows: float(model.clearance(rows)[0].min()),
+                                       clearance, acfg, tcfg, normal)
+            if result.met:
+                break
+        if result.compensation is not None:
+            out.position, out.velocity, out.acceleration = rollout(result.compensation)
+        out.unrefined_position = base
+        out.unrefined_worst = model.worst(base[idx])
+        out.unrefined_worst_t = float(out.t[idx][out.unrefined_worst.index])
+        dist = next(s.metric for s in result.history if s.nodes == result.nodes)
         out.min_obstacle_distance = float(dist)  # type: ignore[arg-type]
         out.clearance_met = result.met
         out.avoidance_history = result.history
-        out.enhancement_nodes = int(nodes)  # type: ignore[call-overload]
+        out.enhancement_nodes = int(result.nodes)  # type: ignore[call-overload]
         if not result.met and cfg.require_clearance:
+            w = model.worst(out.position[idx])
             err = ObstacleAvoidanceError(
-                f"{aug.n_nodes} enhancement nodes kept only {dist:.4f} m from the obstacles, d_min is {clearance} m"
-            )
-            err.distance = float(dist)  # type: ignore[attr-defined]
+                f"{result.history[-1].nodes} enhancement nodes kept the {w.body} only "
+                f"{w.distance:.4f} m from obstacles[{w.obstacle}] at t = {out.t[idx][w.index]:.2f} s; "
+                f"required {clearance} m")
+            err.distance = float(w.distance)  # type: ignore[attr-defined]
+            err.body, err.obstacle = w.body, w.obstacle  # type: ignore[attr-defined]
+            err.t = float(out.t[idx][w.index])  # type: ignore[attr-defined]
             raise err
 
     # ------------------------------------------------------------------------------------------

@@ -52,6 +52,9 @@ class TeacherConfig:
     #: control period, but at most this (its explicit wrist damping needs a short period:
     #: d T / M_66 < 1 with M_66 ~ 1.4e-4 kg m^2).
     max_period_s: float = 0.002
+    #: With obstacles present while teaching (``demonstration.obstacles: avoid``), the teacher
+    #: steers the tool's path so that the arm and tool keep at least this from them (m).
+    obstacle_clearance_m: float = 0.005
     joint_damping: list[float] = field(default_factory=lambda: [1.0, 1.0, 0.5, 0.1, 0.1, 0.01])
 
 

@@ -1,0 +1,335 @@
+"""Obstacle avoidance learned by BLS enhancement nodes (paper Sec. 3.1, Eq. 18-25, Fig. 4).
+
+The paper refines a skill by a compensation of its forcing term, ``f_new = f + Delta C`` (Eq. 23),
+fitted to the compensation a desired new trajectory ``x_new`` needs (Eq. 25)::
+
+    Delta C_D = tau^2 (x_new'' - x'') + alpha tau (x_new' - x') + alpha beta (x_new - x)
+
+and adds enhancement nodes one at a time until the reproduced motion clears the obstacles
+(Fig. 4d).  This module supplies the three parts:
+
+1. **The desired new trajectory** (:func:`detour_target`): the unrefined path, pushed where it
+   is too close, away from the obstacle (in the work plane for a drawing), by the clearance
+   deficit, the pushes smoothed along the path, repeated until the path clears
+   ``required + target_margin_m``.  Far from the obstacles the path is unchanged: the detour
+   is local.  What "too close" means is a :class:`ClearanceModel`: :class:`PointClearance`
+   (the tool tip as a point, spheres) here; the whole arm's (link sphere sets along the
+   joint path) in :mod:`fmil_drake.arm_clearance`.
+2. **Local features** (:class:`LocalFeatures`): the "retained subset of the Gaussian basis"
+   the enhancement nodes are computed from, here Gaussians in normalized time over the
+   detour's windows only ("the additional compensation targets mid-segment of the
+   trajectory").
+3. **Nodes only**: the compensation is ``s(x) H(x) Omega`` with *no* direct feature term
+   (``Omega_new = [Omega, Omega_U]`` keeps the original weights; only the enhancement
+   weights are new), and every node is anchored (``H_j = 0`` where all features are 0), so
+   with 0 nodes the skill is the unrefined one and each node added (Greville, Eq. 17)
+   changes the motion only near the obstacles.  :func:`refine_with_nodes` records the
+   clearance after 0, 1, 2, ... nodes (the product's Fig. 4d).
+
+numpy and scipy only.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep
+from .obstacles import ObstacleAvoidanceError, Sphere, surface_distances
+from .phase import CanonicalSystem
+
+__all__ = [
+    "DetourConfig",
+    "ClearanceModel",
+    "PointClearance",
+    "Worst",
+    "detour_target",
+    "compensation_target",
+    "LocalFeatures",
+    "detour_windows",
+    "refine_with_nodes",
+    "NodeRefinement",
+]
+
+
+@dataclass(frozen=True)
+class DetourConfig:
+    """How the avoiding target is made and learned (defaults in brackets)."""
+
+    #: the target clears ``required`` by this much more, so that the nodes' approximation of
+    #: it still clears ``required`` [0.01 m]
+    target_margin_m: float = 0.003
+    #: the pushes are smoothed along the path over about this arc length [0.01 m]
+    smoothing_m: float = 0.01
+    #: pushes are capped at this many times the deficit (a clearance that barely changes with
+    #: the tip's position falls back to the escape direction) [3]
+    max_push_gain: float = 3.0
+    #: when the nodes cannot reach the clearance, the target margin is doubled and the nodes
+    #: learn again, at most this many times [3]
+    margin_doublings: int = 3
+    #: finite-difference step of the clearance's gradient with respect to the tip [1e-4 m]
+    gradient_step_m: float = 1e-4
+    #: target iterations (push, smooth, measure) at most [60]
+    max_iterations: int = 60
+    #: the path is measured every this many samples of the generated trajectory [10]
+    check_stride: int = 10
+    #: feature Gaussians per unit of normalized time [40]; their width in spacings [1.5]
+    feature_density: float = 40.0
+    feature_width: float = 1.5
+    #: the windows extend this far (normalized time) beyond where the target moves the path
+    window_padding: float = 0.01
+    #: the target moves the path "here" where it moves it by more than this [1e-4 m]
+    window_threshold_m: float = 1e-4
+    #: nodes are added until the path clears *and* moves by at most this on average where the
+    #: target leaves it in place (the detour stays local) [0.001 m]
+    shape_tolerance_m: float = 0.001
+    #: target of the nodes: "detour" (Eq. 25 from the pushed path, whole arm) or "steering"
+    #: (the tip's steering-angle coupling of obstacles.py; an alternative, tip only)
+    target: str = "detour"
+
+    def __post_init__(self) -> None:
+        if self.target not in ("detour", "steering"):
+            raise ValueError(f"DetourConfig.target must be 'detour' or 'steering', got {self.target!r}")
+
+
+@dataclass(frozen=True)
+class Worst:
+    """Where a path comes closest: distance (m), sample index, what and which obstacle."""
+
+    distance: float
+    index: int
+    body: str
+    obstacle: int
+
+
+class ClearanceModel(Protocol):
+    """The clearance of a tool-tip path from the obstacles, sample by sample."""
+
+    def clearance(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``d`` (T,): smallest distance (m) of anything the model covers to any obstacle at
+        each sample of the tip path (T, 3); ``u`` (T, 3): the unit direction in which moving
+        the tip increases it most (away from that obstacle)."""
+        ...
+
+    def worst(self, path: np.ndarray) -> Worst:
+        """The closest approach along the path, named."""
+        ...
+
+
+class PointClearance:
+    """The tool tip as a point against spherical obstacles (envelopes)."""
+
+    def __init__(self, spheres: Sequence[Sphere]) -> None:
+        self.spheres = list(spheres)
+        self._c = np.stack([s.center for s in self.spheres]) if self.spheres else np.zeros((0, 3))
+
+    def _all(self, path: np.ndarray) -> np.ndarray:
+        return surface_distances(path, self.spheres)
+
+    def clearance(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        path = np.asarray(path, float).reshape(-1, 3)
+        d = self._all(path)
+        if d.shape[1] == 0:
+            return np.full(len(path), np.inf), np.zeros((len(path), 3))
+        j = np.argmin(d, axis=1)
+        u = path - self._c[j]
+        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
+        return d[np.arange(len(path)), j], u
+
+    def worst(self, path: np.ndarray) -> Worst:
+        d = self._all(np.asarray(path, float).reshape(-1, 3))
+        k, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        return Worst(float(d[k, j]), int(k), "tool tip", int(j))
+
+
+def _in_plane(u: np.ndarray, plane_normal: np.ndarray | None, max_gain: float) -> np.ndarray:
+    """Escape directions moved into the plane, scaled by 1 / |in-plane part| (capped): a push
+    of ``a`` along the result gains about ``a`` along ``u``."""
+    if plane_normal is None:
+        return u
+    v = u - np.outer(u @ plane_normal, plane_normal)
+    norm = np.linalg.norm(v, axis=1, keepdims=True)
+    unit = v / np.maximum(norm, 1e-12)
+    return unit / np.maximum(norm, 1.0 / max_gain)
+
+
+def _plane_axes(plane_normal: np.ndarray | None) -> np.ndarray:
+    """Two unit axes spanning the plane of ``plane_normal`` (all three without one)."""
+    if plane_normal is None:
+        return np.eye(3)
+    n = np.asarray(plane_normal, float) / np.linalg.norm(plane_normal)
+    a = np.eye(3)[int(np.argmin(np.abs(n)))]
+    e1 = np.cross(n, a)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(n, e1)])
+
+
+def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
+                  plane_normal: np.ndarray | None = None,
+                  config: DetourConfig | None = None) -> np.ndarray:
+    """The desired new path ``x_new`` (T, 3): ``path`` pushed clear of the obstacles.
+
+    Each iteration measures the clearance of every sample, pushes the samples closer than
+    ``required + target_margin_m`` along the clearance's gradient with respect to the tip (in
+    the plane of ``plane_normal``) by the step that makes up the deficit (Gauss-Newton),
+    spreads the pushes along the path over ``smoothing_m`` (the largest push within the
+    spread is kept, so short violations are not averaged away) and repeats.  Raises
+    :class:`ObstacleAvoidanceError` when ``max_iterations`` do not clear it (e.g. an obstacle
+    on each side of a gap narrower than the clearance).
+    """
+    cfg = config or DetourConfig()
+    y = np.array(path, dtype=float).reshape(-1, 3)
+    need = required + cfg.target_margin_m
+    seg = np.linalg.norm(np.diff(y, axis=0), axis=1)
+    per_sample = max(float(seg.mean()) if seg.size else 0.0, 1e-9)
+    sigma = max(cfg.smoothing_m / per_sample, 1.0)
+    axes = _plane_axes(plane_normal)
+    for _ in range(cfg.max_iterations):
+        d, u = model.clearance(y)
+        deficit = np.clip(need - d, 0.0, None)
+        if not np.any(deficit > 1e-6):
+            return y
+        # Gauss-Newton on each sample's clearance: its gradient with respect to the tip's
+        # in-plane position, by finite differences through the model (for the arm's links
+        # the tip's motion that clears them is not their own escape direction).
+        grad = np.zeros_like(y)
+        for e in axes:
+            grad += np.outer((model.clearance(y + cfg.gradient_step_m * e)[0] - d) / cfg.gradient_step_m, e)
+        g2 = np.einsum("ij,ij->i", grad, grad)
+        weak = g2 < (1.0 / cfg.max_push_gain) ** 2
+        step = np.where(weak[:, None], _in_plane(u, plane_normal, cfg.max_push_gain),
+                        grad / np.maximum(g2, 1e-12)[:, None]) * deficit[:, None]
+        mag = maximum_filter1d(np.linalg.norm(step, axis=1), size=int(2 * sigma) + 1, mode="nearest")
+        mag = gaussian_filter1d(mag, sigma, mode="nearest")
+        direction = gaussian_filter1d(step, 2.0 * sigma, axis=0, mode="nearest")
+        norm = np.linalg.norm(direction, axis=1, keepdims=True)
+        y += np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
+    w = model.worst(y)
+    err = ObstacleAvoidanceError(
+        f"no detour of the path keeps {need:.3f} m from the obstacles: after "
+        f"{cfg.max_iterations} pushes the {w.body} still comes {w.distance:.4f} m from "
+        f"obstacles[{w.obstacle}] (sample {w.index})")
+    err.distance, err.body, err.obstacle = w.distance, w.body, w.obstacle  # type: ignore[attr-defined]
+    raise err
+
+
+def compensation_target(t: np.ndarray, path: np.ndarray, new_path: np.ndarray, tau: float,
+                        alpha: float, beta: float) -> np.ndarray:
+    """Paper Eq. (25): the forcing compensation (T, D) that turns ``path`` into ``new_path``
+    (both sampled at times ``t``) for ``tau v' = alpha (beta (g - y) - v) + f``."""
+    t = np.asarray(t, float)
+    dy = np.asarray(new_path, float) - np.asarray(path, float)
+    dyd = np.gradient(dy, t, axis=0)
+    dydd = np.gradient(dyd, t, axis=0)
+    return tau * tau * dydd + alpha * tau * dyd + alpha * beta * dy
+
+
+def detour_windows(x: np.ndarray, moved: np.ndarray, padding: float) -> list[tuple[float, float]]:
+    """Intervals of normalized time where ``moved`` (bool, per sample of ``x``) holds, padded
+    and merged."""
+    out: list[tuple[float, float]] = []
+    idx = np.flatnonzero(moved)
+    if not idx.size:
+        return out
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    starts = np.concatenate([[idx[0]], idx[breaks + 1]])
+    ends = np.concatenate([idx[breaks], [idx[-1]]])
+    for a, b in zip(starts, ends):
+        lo, hi = max(0.0, x[a] - padding), min(1.0, x[b] + padding)
+        if out and lo <= out[-1][1]:
+            out[-1] = (out[-1][0], hi)
+        else:
+            out.append((lo, hi))
+    return out
+
+
+class LocalFeatures:
+    """Gaussians in normalized time over ``windows`` only (not normalized: 0 far from them).
+
+    ``density`` centres per unit of normalized time, each of standard deviation ``width``
+    spacings."""
+
+    def __init__(self, windows: Sequence[tuple[float, float]], density: float, width: float) -> None:
+        if not windows:
+            raise ValueError("LocalFeatures needs at least one window")
+        centres = [np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) * density)) + 1)) for lo, hi in windows]
+        self.centres = np.concatenate(centres)
+        self.sigma = width / float(density)
+        self.windows = [tuple(map(float, w)) for w in windows]
+
+    @property
+    def n_features(self) -> int:
+        return int(self.centres.shape[0])
+
+    #: beyond this many standard deviations from every centre a feature counts as 0
+    CUTOFF = 6.0
+
+    def dense(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float).reshape(-1)
+        return np.exp(-0.5 * ((x[:, None] - self.centres[None, :]) / self.sigma) ** 2)
+
+    def support(self, x: np.ndarray) -> np.ndarray:
+        """Where any feature is above exp(-CUTOFF^2 / 2) (bool per sample of ``x``)."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        near = np.zeros(x.shape[0], bool)
+        for lo, hi in self.windows:
+            near |= (x >= lo - self.CUTOFF * self.sigma) & (x <= hi + self.CUTOFF * self.sigma)
+        return near
+
+
+@dataclass
+class NodeRefinement:
+    """Result of :func:`refine_with_nodes`."""
+
+    history: list[RefinementStep]   #: clearance (m) after 0, 1, 2, ... nodes (Fig. 4d)
+    met: bool
+    nodes: int                      #: nodes of the returned compensation (best or first clear)
+    compensation: Callable[[np.ndarray], np.ndarray] | None
+    features: LocalFeatures | None
+
+
+def refine_with_nodes(canonical: CanonicalSystem, x: np.ndarray,
+                      response: Callable[[np.ndarray], np.ndarray], base_rows: np.ndarray,
+                      target_rows: np.ndarray, windows: Sequence[tuple[float, float]],
+                      clearance_of: Callable[[np.ndarray], float], required: float,
+                      augmentation: AugmentationConfig, config: DetourConfig,
+                      plane_normal: np.ndarray | None = None) -> NodeRefinement:
+    """Learn the detour with enhancement nodes on :class:`LocalFeatures` over ``windows``.
+
+    The compensation ``s(x) H(x) Omega`` is fitted so that the motion it produces
+    (``response``: forcing columns over the whole rollout's normalized times ``x`` -> motion
+    at the check rows) moves ``base_rows`` (M, D) to ``target_rows``; one node is added at a
+    time (Greville, Eq. 17) until ``clearance_of(path rows) >= required`` or
+    ``augmentation.max_nodes``.  The history starts at 0 nodes (the unrefined path).
+    Returns the history and the first compensation that clears (or the best one)."""
+    history = [RefinementStep(0, float(clearance_of(base_rows)))]
+    if history[0].metric >= required or augmentation.max_nodes < 1 or not windows:
+        return NodeRefinement(history, history[0].metric >= required, 0, None, None)
+    feats = LocalFeatures(windows, config.feature_density, config.feature_width)
+    acfg = AugmentationConfig(**{**augmentation.__dict__, "initial_nodes": 1, "nodes_per_step": 1,
+                                 "include_features": False, "anchored": True})
+    aug = AugmentedForcing(canonical, base_rows.shape[1], acfg, plane_normal=plane_normal, features=feats)
+    aug.fit_response(x, response, target_rows - base_rows)
+    unmoved = np.linalg.norm(target_rows - base_rows, axis=1) <= config.window_threshold_m
+    best_clear = None                      # (shape deviation, nodes, compensation)
+    best = (history[0].metric, 0, None)    # (clearance, nodes, compensation)
+    while True:
+        change = aug.fitted_response()
+        value = float(clearance_of(base_rows + change))
+        history.append(RefinementStep(aug.n_nodes, value))
+        if value >= required:
+            shape = float(np.linalg.norm(change[unmoved], axis=1).mean()) if unmoved.any() else 0.0
+            if best_clear is None or shape < best_clear[0]:
+                best_clear = (shape, aug.n_nodes, aug.frozen())
+            if shape <= config.shape_tolerance_m:
+                return NodeRefinement(history, True, aug.n_nodes, best_clear[2], feats)
+        elif value > best[0]:
+            best = (value, aug.n_nodes, aug.frozen())
+        if aug.n_nodes >= augmentation.max_nodes:
+            if best_clear is not None:
+                return NodeRefinement(history, True, best_clear[1], best_clear[2], feats)
+            return NodeRefinement(history, False, best[1], best[2], feats)
+        aug.add_nodes(1)

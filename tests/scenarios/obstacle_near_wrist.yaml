@@ -1,0 +1,19 @@
+# An obstacle beside the wrist's path, 185 mm from the pen tip's path: only whole-arm
+# clearance sees it.  Taught without it (demonstration.obstacles: absent: it appears for the
+# reproduction), so the learned path would drive the wrist 8 mm into it; the BLS nodes must
+# bend the drawing until the whole arm keeps d_min_m (tests/test_avoidance.py).
+demonstration:
+  shape: GShape
+  n_demos: 1
+  duration_s: 12.0
+  obstacles: absent
+board:
+  center: [0.45, 0.10, 0.45]
+  normal: [-1.0, 0.0, 0.0]
+  drawing_width_m: 0.20
+force:
+  goal_N: 10.0
+obstacles:
+  - {center: [0.30, 0.27, 0.22], radius: 0.04}
+d_min_m: 0.06
+seed: 0
