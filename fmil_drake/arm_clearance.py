@@ -100,11 +100,16 @@ class ArmClearance:
     def n_spheres(self) -> int:
         return len(self.radii)
 
-    def joint_path(self, path: np.ndarray) -> np.ndarray:
+    def joint_path(self, path: np.ndarray, warm_rows: np.ndarray | None = None) -> np.ndarray:
         """Joint positions (T, 6) putting the tip on ``path`` (T, 3) projected onto the
-        surface, warm-started from the previous call's solution."""
+        surface, warm-started from the previous call's solution (``warm_rows``: ``path`` is
+        those rows of it, moved a little; the stored solution is kept)."""
         n = self.normal
         p = path - ((path - self.board_centre) @ n)[:, None] * n
+        if warm_rows is not None and self._q is not None:
+            q, ok, _, _ = _newton(self.kin, self._q[warm_rows], self._R_d, p, self.ik)
+            if ok.all():
+                return q
         if self._q is not None and len(self._q) == len(p):
             q, ok, _, _ = _newton(self.kin, self._q, self._R_d, p, self.ik)
             if ok.all():
@@ -120,29 +125,38 @@ class ArmClearance:
         self._q = traj.q
         return traj.q
 
-    def _distances(self, path: np.ndarray):
-        q = self.joint_path(np.asarray(path, float).reshape(-1, 3))
+    def _distances(self, path: np.ndarray, warm_rows=None):
+        """Sphere centres (N, S, 3) and signed distances (N, S, O) sphere - obstacle."""
+        q = self.joint_path(np.asarray(path, float).reshape(-1, 3), warm_rows)
         R, p = self.kin.prefix_transforms(q)
-        C = np.empty((len(q), self.n_spheres, 3))
-        for k, rows in self._groups:          # spheres moved by the same joints: one product
-            C[:, rows] = np.matmul(self.centres0[rows][None], np.swapaxes(R[:, k], 1, 2)) + p[:, k, None]
-        diff = C[:, :, None, :] - self.obstacle_centres[None, None]
-        dist = np.linalg.norm(diff, axis=3)
-        d = dist - self.radii[None, :, None] - self.obstacle_radii[None, None, :]
-        return C, diff, dist, d
+        N = len(q)
+        C = np.empty((N, self.n_spheres, 3))
+        for k, rows in self._groups:          # spheres moved by the same joints: one GEMM
+            rotated = (R[:, k].reshape(N * 3, 3) @ self.centres0[rows].T).reshape(N, 3, len(rows))
+            C[:, rows] = np.swapaxes(rotated, 1, 2) + p[:, k, None]
+        O = self.obstacle_centres
+        sq = (np.einsum("nsi,nsi->ns", C, C)[:, :, None] - 2.0 * (C @ O.T)
+              + np.einsum("oi,oi->o", O, O)[None, None, :])
+        d = np.sqrt(np.maximum(sq, 0.0)) - self.radii[None, :, None] - self.obstacle_radii[None, None, :]
+        return C, d
 
-    def clearance(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        _, diff, dist, d = self._distances(path)
+    def _escape(self, C, d):
         N = d.shape[0]
         flat = d.reshape(N, -1)
         j = np.argmin(flat, axis=1)
         s, o = np.unravel_index(j, d.shape[1:])
         rows = np.arange(N)
-        u = diff[rows, s, o] / np.maximum(dist[rows, s, o], 1e-12)[:, None]
-        return flat[rows, j], u
+        u = C[rows, s] - self.obstacle_centres[o]
+        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
+        return flat[rows, j], u, s, o
+
+    def clearance(self, path: np.ndarray, warm_rows=None) -> tuple[np.ndarray, np.ndarray]:
+        C, d = self._distances(path, warm_rows)
+        dist, u, _, _ = self._escape(C, d)
+        return dist, u
 
     def worst(self, path: np.ndarray) -> Worst:
-        _, _, _, d = self._distances(path)
+        _, d = self._distances(path)
         k, s, o = np.unravel_index(int(np.argmin(d)), d.shape)
         return Worst(float(d[k, s, o]), int(k), self.names[s], int(o))
 

@@ -68,10 +68,15 @@ def planned_start_goal(scenario: Scenario, plans) -> tuple[np.ndarray, np.ndarra
 
 def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
                         ) -> list[Finding]:
-    """The start/goal rule: each obstacle farther than ``d_min_m +
-    reproduction.clearance_margin_m`` from the drawing's start and goal (tip points)."""
+    """The start/goal rule: the drawing's start and goal poses keep ``d_min_m +
+    reproduction.clearance_margin_m`` from every obstacle, with the tool tip and with the
+    whole arm (no detour can move the ends of the path).  Measured against the obstacles'
+    spherical envelopes, as the refinement plans (:mod:`fmil_drake.arm_clearance`)."""
+    from .arm_clearance import arm_clearance_for
     margin = scenario.reproduction.clearance_margin_m
     need = scenario.d_min_m + margin
+    rule = (f"d_min_m {scenario.d_min_m * 1e3:.0f} mm + reproduction.clearance_margin_m "
+            f"{margin * 1e3:.0f} mm = {need * 1e3:.0f} mm")
     out = []
     for i, ob in enumerate(scenario.obstacles):
         centre, radius = ob.envelope()
@@ -82,11 +87,23 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
                 out.append(Finding(
                     "start_goal_clearance", f"obstacles[{i}]",
                     f"the drawing's {name} {np.round(p, 3).tolist()} m is {where} the "
-                    f"obstacle's surface; the tool tip must keep d_min_m "
-                    f"{scenario.d_min_m * 1e3:.0f} mm + reproduction.clearance_margin_m "
-                    f"{margin * 1e3:.0f} mm (the tool's own radius and a margin) = "
-                    f"{need * 1e3:.0f} mm there, and the skill starts and ends on these "
-                    "points", d, need))
+                    f"obstacle's surface; the tool tip must keep {rule} there, and the skill "
+                    "starts and ends on these points", d, need))
+    if out:
+        return out
+    arm = arm_clearance_for(scenario)
+    for name, p in (("start", start), ("goal", goal)):
+        try:
+            w = arm.worst(np.asarray(p, float)[None])
+        except UnreachableError:
+            continue                 # reachability is the path checks' finding
+        if w.distance < need:
+            out.append(Finding(
+                "start_goal_clearance", f"obstacles[{w.obstacle}]",
+                f"at the drawing's {name} {np.round(p, 3).tolist()} m the {w.body} is "
+                f"{w.distance * 1e3:.1f} mm from obstacles[{w.obstacle}] (its spherical "
+                f"envelope); the whole arm and tool must keep {rule} there, and the skill "
+                "starts and ends on this pose", w.distance, need))
     return out
 
 
@@ -107,7 +124,7 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     findings: list[Finding] = []
     try:
         plans = teacher_plans(scenario)
-    except (ObstacleAvoidanceError, UnreachableError) as e:
+    except ObstacleAvoidanceError as e:
         ob = getattr(e, "obstacle", None)
         raise SceneCheckError(label, [Finding(
             "obstacle_clearance", f"obstacles[{ob}]" if ob is not None else "obstacles",

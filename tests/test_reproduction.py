@@ -54,6 +54,40 @@ def test_default_scenario_tracks_force_and_path(default_run):
     assert record["status"] == "ok" and "metrics.json" in record["files"]
 
 
+def test_default_obstacles_are_cleared_by_the_enhancement_nodes(default_run):
+    """Paper Fig. 4d from the default run: with 0 nodes the learned path brings the pen within
+    d_min of the paper's first sphere; nodes added one at a time raise the whole-arm
+    clearance (on the whole) until it holds d_min + the margin; away from the obstacles the
+    drawing keeps its shape; switched off (no nodes) the violation is back, and the planned
+    reproduction is refused."""
+    from fmil_drake.learning import ForceMotionSkill
+    from fmil_drake.scene_checks import SceneCheckError
+    m, out = default_run
+    s = default_scenario()
+    hist = m["clearance_by_nodes_m"]
+    need = s.d_min_m + s.reproduction.clearance_margin_m
+    assert hist[0] < s.d_min_m and hist[-1] >= need, hist
+    assert all(h < need for h in hist[:-1]) or m["avoidance_enhancement_nodes"] < len(hist) - 1
+    assert np.mean(np.diff(hist) > 0) >= 0.5 and max(hist) == pytest.approx(hist[-1], abs=0.005)
+    assert m["avoidance_enhancement_nodes"] == len(hist) - 1 >= 1
+    assert m["shape_preservation_m"] < 0.002, m
+    skill = ForceMotionSkill.load(out / "skill.npz")
+    off = copy.deepcopy(s)
+    skill.config = _no_nodes(skill.config)
+    from fmil_drake.diagrams.reproduction import generation_kwargs
+    g = skill.generate(skill.duration, **generation_kwargs(off, skill))
+    assert g.clearance_met is False and g.min_obstacle_distance < s.d_min_m
+    assert g.enhancement_nodes == 0
+    skill.config = _no_nodes(skill.config, require=True)
+    with pytest.raises(SceneCheckError, match=r"obstacles\[0\]: the skill's path cannot be refined"):
+        pipeline.reproduce(off, skill)
+
+
+def _no_nodes(config, require=False):
+    from dataclasses import replace
+    return replace(config, require_clearance=require, avoidance=replace(config.avoidance, max_nodes=0))
+
+
 @pytest.fixture(scope="module")
 def short():
     s = default_scenario()
@@ -146,8 +180,9 @@ def test_obstacle_refinement_is_what_clears_the_obstacles(short):
 
 
 def test_adaptive_beats_conventional_rbfnn(short):
-    adaptive = variant(short, controller="adaptive")
-    conventional = variant(short, controller="conventional")
+    # On the plain drawing: the comparison is of the controllers, not of the detour.
+    adaptive = variant(short, obstacles=False, controller="adaptive")
+    conventional = variant(short, obstacles=False, controller="conventional")
     a = adaptive.metrics["joint_tracking_error_max_rad"]
     c = conventional.metrics["joint_tracking_error_max_rad"]
     print(f"max joint tracking error after 1 s: adaptive {a:.2e} rad, conventional {c:.2e} rad")

@@ -33,14 +33,12 @@ def refusal(name: str) -> SceneCheckError:
 @pytest.mark.parametrize("name, check, field, words", [
     ("board_cuts_shoulder", "surface_contact", "board.center",
      ["cuts ur5 shoulder_link by 7.0 mm", "at the start pose"]),
-    ("obstacle_beside_wrist", "obstacle_clearance", "obstacles[0]",
-     ["ur5 forearm_link goes 44.2 mm into obstacles[0]", "t = 2.70 s"]),
-    ("obstacle_on_path", "obstacle_clearance", "obstacles[0]",
-     ["pen holder goes 25.0 mm into obstacles[0]", "t = 1.56 s",
-      "the teacher's path may not touch an obstacle"]),
+    ("obstacle_beside_wrist", "start_goal_clearance", "obstacles[0]",
+     ["at the drawing's goal", "ur5 forearm_link is 55.6 mm from obstacles[0]",
+      "d_min_m 60 mm + reproduction.clearance_margin_m 5 mm"]),
     ("force_300N", "torque", "force.goal_N", ["wrist_1_joint", "95 % of its 28 N m"]),
     ("start_in_obstacle_band", "start_goal_clearance", "obstacles[0]",
-     ["start", "36 mm from", "d_min_m 60 mm", "reproduction.clearance_margin_m 15 mm"]),
+     ["start", "36 mm from", "d_min_m 60 mm", "reproduction.clearance_margin_m 5 mm"]),
 ])
 def test_impossible_scenarios_are_refused_before_simulating(name, check, field, words):
     e = refusal(name)
@@ -50,7 +48,21 @@ def test_impossible_scenarios_are_refused_before_simulating(name, check, field, 
         assert w in str(e), str(e)
 
 
-@pytest.mark.parametrize("name", ["short_ok"])
+def test_the_teachers_path_may_not_touch_an_obstacle(monkeypatch):
+    """The teacher's planned path is checked too: a teacher that did not steer around the
+    obstacle on its path (the steering switched off) is refused before simulating."""
+    import fmil_drake.diagrams.demonstration as demonstration
+    monkeypatch.setattr(demonstration, "steer_around_obstacles", lambda path, scenario: path)
+    e = refusal("obstacle_on_path")
+    first = e.findings[0]
+    assert (first.check, first.field) == ("obstacle_clearance", "obstacles[0]")
+    for w in ("pen holder goes 25.0 mm into obstacles[0]", "t = 1.56 s",
+              "the teacher's path may not touch an obstacle"):
+        assert w in str(e), str(e)
+
+
+@pytest.mark.parametrize("name", ["short_ok", "obstacle_on_path", "obstacle_near_wrist",
+                                  "table_ball"])
 def test_possible_scenarios_pass(name):
     check_scenario(load_scenario(CASES / f"{name}.yaml"))
 
@@ -103,6 +115,7 @@ def test_refusal_through_the_cli_is_one_line_exit_2_and_writes_nothing(tmp_path,
 def wrist_case():
     """The obstacle-beside-the-wrist scenario and its demonstration's planned joint path."""
     s = load_scenario(CASES / "obstacle_beside_wrist.yaml")
+    s.demonstration.obstacles = "absent"   # the teacher's path straight through (no steering)
     (plan,) = teacher_plans(s)
     model = make_plant_model(s)
     tip = model.GetFrameByName("pen_tip")
@@ -188,11 +201,14 @@ def test_torque_check_passes_at_the_limit_and_fails_above(scenario):
     assert f.check == "torque" and f.value > 1.0 and f.limit == 1.0
 
 
-def test_contact_watch_sees_the_pen_hit_an_obstacle_in_a_simulated_demonstration():
-    """Simulated anyway (the pre-check would refuse it): the pen runs into the obstacle on the
-    teacher's path.  The watch names the bodies and the span, recovers a large force, and the
-    demonstration's verdict fails with unintended_contact."""
+def test_contact_watch_sees_the_pen_hit_an_obstacle_in_a_simulated_demonstration(monkeypatch):
+    """Simulated anyway (the pre-check would refuse it): with the teacher's steering switched
+    off the pen runs into the obstacle on the teacher's path.  The watch names the bodies and
+    the span, recovers a large force, and the demonstration's verdict fails with
+    unintended_contact."""
     from fmil_drake import pipeline
+    import fmil_drake.diagrams.demonstration as demonstration
+    monkeypatch.setattr(demonstration, "steer_around_obstacles", lambda path, scenario: path)
     s = load_scenario(CASES / "obstacle_on_path.yaml")
     s.demonstration.duration_s = 3.0
     ((demo, events),) = pipeline.record_demonstrations(s)

@@ -79,12 +79,16 @@ def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPa
     from scipy.interpolate import CubicSpline
     from ..arm_clearance import arm_clearance_for
     from ..learning.detour import detour_target
+    from ..errors import UnreachableError
     model = arm_clearance_for(scenario)
     k = np.unique(np.append(np.arange(0, len(path.t), STEER_STRIDE), len(path.t) - 1))
     rows = path.position[k]
     need = scenario.teacher.obstacle_clearance_m
-    if model.clearance(rows)[0].min() >= need:
-        return path
+    try:
+        if model.clearance(rows)[0].min() >= need:
+            return path
+    except UnreachableError:
+        return path          # out of reach: the scene checks say so (reachability)
     n = scenario.board_normal
     moved = detour_target(rows, model, need, n)
     disp = CubicSpline(path.t[k], moved - rows, axis=0)

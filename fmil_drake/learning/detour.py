@@ -62,23 +62,28 @@ class DetourConfig:
     #: the target clears ``required`` by this much more, so that the nodes' approximation of
     #: it still clears ``required`` [0.01 m]
     target_margin_m: float = 0.003
-    #: the pushes are smoothed along the path over about this arc length [0.01 m]
-    smoothing_m: float = 0.01
+    #: the pushes are smoothed along the path over about this arc length [0.02 m]
+    smoothing_m: float = 0.02
     #: pushes are capped at this many times the deficit (a clearance that barely changes with
     #: the tip's position falls back to the escape direction) [3]
     max_push_gain: float = 3.0
     #: when the nodes cannot reach the clearance, the target margin is doubled and the nodes
     #: learn again, at most this many times [3]
     margin_doublings: int = 3
+    #: each push makes up this fraction of the (spread) deficit: below 1 the pushes approach
+    #: the clearance from inside instead of overshooting where the spread lifts neighbours [0.7]
+    step_fraction: float = 0.7
     #: finite-difference step of the clearance's gradient with respect to the tip [1e-4 m]
     gradient_step_m: float = 1e-4
     #: target iterations (push, smooth, measure) at most [60]
     max_iterations: int = 60
-    #: the path is measured every this many samples of the generated trajectory [10]
-    check_stride: int = 10
+    #: the path is measured every this many samples of the generated trajectory [20]
+    check_stride: int = 20
     #: feature Gaussians per unit of normalized time [40]; their width in spacings [1.5]
     feature_density: float = 40.0
     feature_width: float = 1.5
+    #: ... and at least this many in each window (short or fast drawings: short windows) [24]
+    min_features_per_window: int = 24
     #: the windows extend this far (normalized time) beyond where the target moves the path
     window_padding: float = 0.01
     #: the target moves the path "here" where it moves it by more than this [1e-4 m]
@@ -86,6 +91,10 @@ class DetourConfig:
     #: nodes are added until the path clears *and* moves by at most this on average where the
     #: target leaves it in place (the detour stays local) [0.001 m]
     shape_tolerance_m: float = 0.001
+    #: stop adding nodes when this many in a row have not raised the best clearance by
+    #: ``patience_gain_m`` (the fit has stalled: more nodes of the same target will not clear)
+    patience_nodes: int = 15
+    patience_gain_m: float = 5e-4
     #: target of the nodes: "detour" (Eq. 25 from the pushed path, whole arm) or "steering"
     #: (the tip's steering-angle coupling of obstacles.py; an alternative, tip only)
     target: str = "detour"
@@ -108,10 +117,12 @@ class Worst:
 class ClearanceModel(Protocol):
     """The clearance of a tool-tip path from the obstacles, sample by sample."""
 
-    def clearance(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def clearance(self, path: np.ndarray, warm_rows: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
         """``d`` (T,): smallest distance (m) of anything the model covers to any obstacle at
         each sample of the tip path (T, 3); ``u`` (T, 3): the unit direction in which moving
-        the tip increases it most (away from that obstacle)."""
+        the tip increases it most (away from that obstacle).  ``warm_rows``: ``path`` is
+        these rows of the last full path, moved slightly (a model may reuse its work)."""
         ...
 
     def worst(self, path: np.ndarray) -> Worst:
@@ -129,7 +140,7 @@ class PointClearance:
     def _all(self, path: np.ndarray) -> np.ndarray:
         return surface_distances(path, self.spheres)
 
-    def clearance(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def clearance(self, path: np.ndarray, warm_rows=None) -> tuple[np.ndarray, np.ndarray]:
         path = np.asarray(path, float).reshape(-1, 3)
         d = self._all(path)
         if d.shape[1] == 0:
@@ -195,15 +206,19 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
         # Gauss-Newton on each sample's clearance: its gradient with respect to the tip's
         # in-plane position, by finite differences through the model (for the arm's links
         # the tip's motion that clears them is not their own escape direction).
+        # Only where the pushes act (the deficit's rows, spread as the pushes are).
+        rows = np.flatnonzero(maximum_filter1d((deficit > 0).astype(np.int8),
+                                               size=int(8 * sigma) + 1, mode="nearest") > 0)
         grad = np.zeros_like(y)
         for e in axes:
-            grad += np.outer((model.clearance(y + cfg.gradient_step_m * e)[0] - d) / cfg.gradient_step_m, e)
+            moved = model.clearance(y[rows] + cfg.gradient_step_m * e, warm_rows=rows)[0]
+            grad[rows] += np.outer((moved - d[rows]) / cfg.gradient_step_m, e)
         g2 = np.einsum("ij,ij->i", grad, grad)
         weak = g2 < (1.0 / cfg.max_push_gain) ** 2
         step = np.where(weak[:, None], _in_plane(u, plane_normal, cfg.max_push_gain),
                         grad / np.maximum(g2, 1e-12)[:, None]) * deficit[:, None]
         mag = maximum_filter1d(np.linalg.norm(step, axis=1), size=int(2 * sigma) + 1, mode="nearest")
-        mag = gaussian_filter1d(mag, sigma, mode="nearest")
+        mag = cfg.step_fraction * gaussian_filter1d(mag, sigma, mode="nearest")
         direction = gaussian_filter1d(step, 2.0 * sigma, axis=0, mode="nearest")
         norm = np.linalg.norm(direction, axis=1, keepdims=True)
         y += np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
@@ -252,9 +267,13 @@ class LocalFeatures:
     ``density`` centres per unit of normalized time, each of standard deviation ``width``
     spacings."""
 
-    def __init__(self, windows: Sequence[tuple[float, float]], density: float, width: float) -> None:
+    def __init__(self, windows: Sequence[tuple[float, float]], density: float, width: float,
+                 min_per_window: int = 2) -> None:
         if not windows:
             raise ValueError("LocalFeatures needs at least one window")
+        # The shortest window sets the spacing (at least min_per_window centres in each).
+        shortest = min(hi - lo for lo, hi in windows)
+        density = max(float(density), (min_per_window - 1) / max(shortest, 1e-9))
         centres = [np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) * density)) + 1)) for lo, hi in windows]
         self.centres = np.concatenate(centres)
         self.sigma = width / float(density)
@@ -308,7 +327,8 @@ def refine_with_nodes(canonical: CanonicalSystem, x: np.ndarray,
     history = [RefinementStep(0, float(clearance_of(base_rows)))]
     if history[0].metric >= required or augmentation.max_nodes < 1 or not windows:
         return NodeRefinement(history, history[0].metric >= required, 0, None, None)
-    feats = LocalFeatures(windows, config.feature_density, config.feature_width)
+    feats = LocalFeatures(windows, config.feature_density, config.feature_width,
+                          config.min_features_per_window)
     acfg = AugmentationConfig(**{**augmentation.__dict__, "initial_nodes": 1, "nodes_per_step": 1,
                                  "include_features": False, "anchored": True})
     aug = AugmentedForcing(canonical, base_rows.shape[1], acfg, plane_normal=plane_normal, features=feats)
@@ -316,6 +336,7 @@ def refine_with_nodes(canonical: CanonicalSystem, x: np.ndarray,
     unmoved = np.linalg.norm(target_rows - base_rows, axis=1) <= config.window_threshold_m
     best_clear = None                      # (shape deviation, nodes, compensation)
     best = (history[0].metric, 0, None)    # (clearance, nodes, compensation)
+    last_gain = 0                          # nodes at the last real gain of the best clearance
     while True:
         change = aug.fitted_response()
         value = float(clearance_of(base_rows + change))
@@ -327,8 +348,11 @@ def refine_with_nodes(canonical: CanonicalSystem, x: np.ndarray,
             if shape <= config.shape_tolerance_m:
                 return NodeRefinement(history, True, aug.n_nodes, best_clear[2], feats)
         elif value > best[0]:
+            if value > best[0] + config.patience_gain_m:
+                last_gain = aug.n_nodes
             best = (value, aug.n_nodes, aug.frozen())
-        if aug.n_nodes >= augmentation.max_nodes:
+        stalled = best_clear is None and aug.n_nodes - last_gain >= config.patience_nodes
+        if aug.n_nodes >= augmentation.max_nodes or stalled:
             if best_clear is not None:
                 return NodeRefinement(history, True, best_clear[1], best_clear[2], feats)
             return NodeRefinement(history, False, best[1], best[2], feats)

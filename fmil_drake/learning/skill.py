@@ -123,7 +123,10 @@ class SkillConfig:
             **{
                 **raw,
                 "reproduction": AugmentationConfig(**raw["reproduction"]),
-                "avoidance": AugmentationConfig(**raw["avoidance"]),
+                # Files written before the nodes learned the detours (no "detour" entry) hold
+                # the old avoidance features: generation uses today's defaults for both.
+                "avoidance": (AugmentationConfig(**raw["avoidance"]) if "detour" in raw
+                              else cls.__dataclass_fields__["avoidance"].default_factory()),
                 "steering": SteeringConfig(**raw["steering"]),
                 "detour": DetourConfig(**raw.get("detour", {})),
                 "style": StyleConfig(**raw["style"]),
@@ -445,7 +448,7 @@ class ForceMotionSkill:
 
         for name, row in (("start", 0), ("goal", -1)):   # fixed ends: no detour can move them
             d_end = float(model.clearance(base[idx][[row]])[0][0])
-            if d_end < clearance:
+            if d_end < clearance - 1e-6:
                 w = model.worst(base[idx][[row]])
                 err = ObstacleAvoidanceError(
                     f"at the {name} {np.round(base[idx][row], 4).tolist()} the {w.body} is only "

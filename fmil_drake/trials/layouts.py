@@ -210,28 +210,32 @@ def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
     placed: list[tuple[np.ndarray, float]] = []
     rejected = dict.fromkeys(RULES, 0)
     tries = since = 0
-    while len(placed) < n:
-        if tries >= max_tries:
-            why = ", ".join(f"{k} {v}" for k, v in rejected.items() if v)
-            raise LayoutError(f"vary.obstacles.random: no layout of {n} sphere(s) found in "
-                              f"{max_tries} draws (rejected by: {why}); widen radius or "
-                              "near_m, lower count or spacing_m, or raise max_tries")
-        if since >= PER_SPHERE_TRIES:       # the spheres placed so far leave no room: redraw
-            placed, since = [], 0
-        tries += 1
-        since += 1
-        c, r = _candidate(anchors, site, rng, radius, near)
-        rule = _broken_rule(site, c, r, placed, (start, goal), need, near, spacing)
-        if rule is None:
-            placed.append((c, r))
-            since = 0
-        else:
-            rejected[rule] += 1
-    layout = [ObstacleConfig(center=[float(x) for x in c], radius=float(r)) for c, r in placed]
-    check = copy.deepcopy(scenario)
-    check.obstacles = layout
-    assert not start_goal_findings(check, start, goal)
-    return layout
+    while True:
+        while len(placed) < n:
+            if tries >= max_tries:
+                why = ", ".join(f"{k} {v}" for k, v in rejected.items() if v)
+                raise LayoutError(f"vary.obstacles.random: no layout of {n} sphere(s) found in "
+                                  f"{max_tries} draws (rejected by: {why}); widen radius or "
+                                  "near_m, lower count or spacing_m, or raise max_tries")
+            if since >= PER_SPHERE_TRIES:       # the spheres placed so far leave no room: redraw
+                placed, since = [], 0
+            tries += 1
+            since += 1
+            c, r = _candidate(anchors, site, rng, radius, near)
+            rule = _broken_rule(site, c, r, placed, (start, goal), need, near, spacing)
+            if rule is None:
+                placed.append((c, r))
+                since = 0
+            else:
+                rejected[rule] += 1
+        layout = [ObstacleConfig(center=[float(x) for x in c], radius=float(r)) for c, r in placed]
+        check = copy.deepcopy(scenario)
+        check.obstacles = layout
+        # The whole arm at the start and goal poses too (no detour can move them).
+        if not start_goal_findings(check, start, goal):
+            return layout
+        rejected["start/goal"] += 1
+        placed, since = [], 0
 
 
 def _candidate(anchors, site: LayoutSite, rng, radius, near: float
