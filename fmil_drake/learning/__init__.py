@@ -4,7 +4,9 @@
 - :mod:`.dmp`: motion DMP and force DMP sharing phase and tau (Eq. 11-15)
 - :mod:`.bls`: Broad Learning System with incremental enhancement nodes (Eq. 16-17)
 - :mod:`.augmented`: BLS-augmented forcing term, refined node by node (Eq. 18-25)
-- :mod:`.obstacles`: spheres, distances and the avoidance target (steering-angle coupling)
+- :mod:`.detour`: obstacle avoidance learned by enhancement nodes (target, local features,
+  node-by-node refinement; paper Fig. 4)
+- :mod:`.obstacles`: spheres, distances and the steering-angle coupling (an alternative target)
 - :mod:`.style`: SVD style model over several demonstrations (Eq. 26-31)
 - :mod:`.skill`: :class:`ForceMotionSkill` (learn, generate, save, load)
 """
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep, refine_until
 from .bls import BLSConfig, BroadLearningSystem
+from .detour import DetourConfig, PointClearance
 from .dmp import DMP, DMPConfig, ForceDMP, linear_rollout
 from .obstacles import (
     ObstacleAvoidanceError,
@@ -41,11 +44,13 @@ __all__ = [
     "DMP",
     "DMPConfig",
     "Demonstration",
+    "DetourConfig",
     "ForceDMP",
     "ForceMotionSkill",
     "GaussianBasis",
     "GeneratedTrajectory",
     "ObstacleAvoidanceError",
+    "PointClearance",
     "RefinementStep",
     "SKILL_FILE_VERSION",
     "SkillConfig",

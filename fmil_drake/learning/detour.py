@@ -198,6 +198,8 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
     per_sample = max(float(seg.mean()) if seg.size else 0.0, 1e-9)
     sigma = max(cfg.smoothing_m / per_sample, 1.0)
     axes = _plane_axes(plane_normal)
+    if cfg.max_iterations < 1:
+        return y
     for _ in range(cfg.max_iterations):
         d, u = model.clearance(y)
         deficit = np.clip(need - d, 0.0, None)

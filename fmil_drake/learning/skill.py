@@ -463,6 +463,8 @@ class ForceMotionSkill:
                                   np.zeros(F.shape[1]), tau, m.alpha, m.beta)[0][idx]
 
         acfg = AugmentationConfig(**{**asdict(cfg.avoidance), "seed": cfg.seed})
+        if acfg.max_nodes < 1:      # the nodes switched off: the unrefined path, no target
+            dcfg = replace(dcfg, target="detour", max_iterations=0)
         for attempt in range(max(1, dcfg.margin_doublings + 1)):
             # A target farther out when the nodes' fit of the last one fell short of it.
             tcfg = replace(dcfg, target_margin_m=dcfg.target_margin_m * 2.0 ** attempt)
@@ -481,7 +483,7 @@ class ForceMotionSkill:
             result = refine_with_nodes(m.canonical, x, response, base[idx], new, windows,
                                        lambda rows: float(model.clearance(rows)[0].min()),
                                        clearance, acfg, tcfg, normal)
-            if result.met:
+            if result.met or acfg.max_nodes < 1:
                 break
         if result.compensation is not None:
             out.position, out.velocity, out.acceleration = rollout(result.compensation)
