@@ -462,6 +462,19 @@ class ForceMotionSkill:
             return linear_rollout(out.t, F, np.zeros(F.shape[1]), np.zeros(F.shape[1]),
                                   np.zeros(F.shape[1]), tau, m.alpha, m.beta)[0][idx]
 
+        d_base = model.clearance(base[idx])[0]
+
+        def clearance_of(rows: np.ndarray) -> float:
+            """The clearance of a candidate path: measured where it differs from the
+            unrefined one by more than 1 um (the nodes are local), the unrefined clearance
+            elsewhere (a clearance moves by at most what the path moves)."""
+            changed = np.flatnonzero(np.abs(rows - base[idx]).max(axis=1) > 1e-6)
+            if not changed.size:
+                return float(d_base.min())
+            d = d_base.copy()
+            d[changed] = model.clearance(rows[changed], warm_rows=changed)[0]
+            return float(d.min())
+
         acfg = AugmentationConfig(**{**asdict(cfg.avoidance), "seed": cfg.seed})
         if acfg.max_nodes < 1:      # the nodes switched off: the unrefined path, no target
             dcfg = replace(dcfg, target="detour", max_iterations=0)
@@ -481,8 +494,7 @@ class ForceMotionSkill:
                                          dcfg.window_padding)
             out.detour_target = new
             result = refine_with_nodes(m.canonical, x, response, base[idx], new, windows,
-                                       lambda rows: float(model.clearance(rows)[0].min()),
-                                       clearance, acfg, tcfg, normal)
+                                       clearance_of, clearance, acfg, tcfg, normal)
             if result.met or acfg.max_nodes < 1:
                 break
         if result.compensation is not None:

@@ -5,7 +5,7 @@
 demonstration:
   shape: GShape
   n_demos: 1
-  duration_s: 15.0
+  duration_s: 10.0
   obstacles: absent
 board:
   center: [0.45, 0.10, 0.05]
