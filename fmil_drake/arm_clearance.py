@@ -135,7 +135,9 @@ class ArmClearance:
             rotated = (R[:, k].reshape(N * 3, 3) @ self.centres0[rows].T).reshape(N, 3, len(rows))
             C[:, rows] = np.swapaxes(rotated, 1, 2) + p[:, k, None]
         O = self.obstacle_centres
-        sq = (np.einsum("nsi,nsi->ns", C, C)[:, :, None] - 2.0 * (C @ O.T)
+        S = self.n_spheres
+        sq = (np.einsum("nsi,nsi->ns", C, C)[:, :, None]
+              - 2.0 * (C.reshape(N * S, 3) @ O.T).reshape(N, S, len(O))
               + np.einsum("oi,oi->o", O, O)[None, None, :])
         d = np.sqrt(np.maximum(sq, 0.0)) - self.radii[None, :, None] - self.obstacle_radii[None, None, :]
         return C, d
@@ -154,6 +156,27 @@ class ArmClearance:
         C, d = self._distances(path, warm_rows)
         dist, u, _, _ = self._escape(C, d)
         return dist, u
+
+    def clearance_gradient(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``clearance`` and, per sample, the gradient (T, 3) of the clearance with respect to
+        the tip's position (the pen's orientation held), analytic: the closest sphere's
+        centre moves with ``J_s J^-1 [0; dp]`` (its point Jacobian through the joints that move
+        it, the tip Jacobian inverted for a pure translation of the tip)."""
+        path = np.asarray(path, float).reshape(-1, 3)
+        C, d = self._distances(path)
+        dist, u, s, _ = self._escape(C, d)
+        q = self._q if self._q is not None and len(self._q) == len(path) else self.joint_path(path)
+        _, p_tip, z, o = self.kin.geometry(q)
+        J = self.kin._jacobian_from(p_tip, z, o)                    # (N, 6, n), rows [w; v]
+        N, n = q.shape
+        E = np.zeros((6, 3))
+        E[3:] = np.eye(3)
+        X = np.linalg.solve(J, np.broadcast_to(E, (N, 6, 3)))       # joint motion per tip motion
+        Cs = C[np.arange(N), s]
+        Jp = np.cross(z, Cs[:, None, :] - o)                        # (N, n, 3) point Jacobian
+        Jp *= (np.arange(n)[None, :] < self.prefix[s][:, None])[:, :, None]
+        grad = np.einsum("na,nia,nib->nb", u, Jp, X)
+        return dist, u, grad
 
     def worst(self, path: np.ndarray) -> Worst:
         _, d = self._distances(path)

@@ -197,3 +197,20 @@ def test_random_layouts_keep_d_min_or_say_why(near_wrist):
         assert [f for f in found if f.check == "obstacle_clearance"] == [], found
         ok += 1
     assert ok >= 12, refused
+
+
+def test_the_clearance_gradient_is_the_derivative(scenario):
+    """The refinement's Gauss-Newton pushes use ArmClearance's analytic gradient of the
+    clearance with respect to the tip (in the surface's plane): it matches central
+    differences through the model's own joint-path solve."""
+    s = copy.deepcopy(scenario)
+    s.obstacles = [ObstacleConfig(center=[0.35, 0.05, 0.40], radius=0.05)]
+    arm = arm_clearance_for(s)
+    path = tip_line(s, 40)
+    d, u, g = arm.clearance_gradient(path)
+    h, rows = 1e-6, np.arange(len(path))
+    fd = np.column_stack([(arm.clearance(path + h * e, warm_rows=rows)[0]
+                           - arm.clearance(path - h * e, warm_rows=rows)[0]) / (2 * h) for e in np.eye(3)])
+    P = np.eye(3) - np.outer(s.board_normal, s.board_normal)
+    np.testing.assert_allclose(g @ P, fd @ P, atol=1e-6)
+    assert np.abs(fd @ P).max() > 0.3

@@ -150,6 +150,11 @@ class PointClearance:
         u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
         return d[np.arange(len(path)), j], u
 
+    def clearance_gradient(self, path: np.ndarray):
+        """``clearance`` and its gradient with respect to the point: the escape direction."""
+        d, u = self.clearance(path)
+        return d, u, u.copy()
+
     def worst(self, path: np.ndarray) -> Worst:
         d = self._all(np.asarray(path, float).reshape(-1, 3))
         k, j = np.unravel_index(int(np.argmin(d)), d.shape)
@@ -197,24 +202,32 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
     seg = np.linalg.norm(np.diff(y, axis=0), axis=1)
     per_sample = max(float(seg.mean()) if seg.size else 0.0, 1e-9)
     sigma = max(cfg.smoothing_m / per_sample, 1.0)
+    if plane_normal is not None:
+        plane_normal = np.asarray(plane_normal, float) / np.linalg.norm(plane_normal)
     axes = _plane_axes(plane_normal)
     if cfg.max_iterations < 1:
         return y
+    analytic = getattr(model, "clearance_gradient", None)
     for _ in range(cfg.max_iterations):
-        d, u = model.clearance(y)
+        if analytic is not None:
+            d, u, grad = analytic(y)
+        else:
+            d, u = model.clearance(y)
         deficit = np.clip(need - d, 0.0, None)
         if not np.any(deficit > 1e-6):
             return y
         # Gauss-Newton on each sample's clearance: its gradient with respect to the tip's
-        # in-plane position, by finite differences through the model (for the arm's links
-        # the tip's motion that clears them is not their own escape direction).
-        # Only where the pushes act (the deficit's rows, spread as the pushes are).
-        rows = np.flatnonzero(maximum_filter1d((deficit > 0).astype(np.int8),
-                                               size=int(8 * sigma) + 1, mode="nearest") > 0)
-        grad = np.zeros_like(y)
-        for e in axes:
-            moved = model.clearance(y[rows] + cfg.gradient_step_m * e, warm_rows=rows)[0]
-            grad[rows] += np.outer((moved - d[rows]) / cfg.gradient_step_m, e)
+        # position, in the plane (for the arm's links the tip's motion that clears them is not
+        # their own escape direction): the model's own (analytic) or finite differences.
+        if analytic is None:
+            rows = np.flatnonzero(maximum_filter1d((deficit > 0).astype(np.int8),
+                                                   size=int(8 * sigma) + 1, mode="nearest") > 0)
+            grad = np.zeros_like(y)
+            for e in axes:
+                moved = model.clearance(y[rows] + cfg.gradient_step_m * e, warm_rows=rows)[0]
+                grad[rows] += np.outer((moved - d[rows]) / cfg.gradient_step_m, e)
+        if plane_normal is not None:
+            grad = grad - np.outer(grad @ plane_normal, plane_normal)
         g2 = np.einsum("ij,ij->i", grad, grad)
         weak = g2 < (1.0 / cfg.max_push_gain) ** 2
         step = np.where(weak[:, None], _in_plane(u, plane_normal, cfg.max_push_gain),

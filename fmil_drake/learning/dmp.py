@@ -24,6 +24,8 @@ it is tabulated finely once after learning and linearly interpolated at rollout.
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 from typing import Literal
 
@@ -87,6 +89,20 @@ def _validate_time(t: np.ndarray, name: str = "t") -> np.ndarray:
 
 
 def _foh_matrices(tau: float, alpha: float, beta: float, h: float) -> tuple[np.ndarray, ...]:
+    """:func:`_foh_matrices_uncached`, memoized (read-only arrays: a refinement calls the rollout
+    once per enhancement node with the same step)."""
+    return _foh_cached(float(tau), float(alpha), float(beta), float(h))
+
+
+@functools.lru_cache(maxsize=256)
+def _foh_cached(tau: float, alpha: float, beta: float, h: float) -> tuple[np.ndarray, ...]:
+    out = _foh_matrices_uncached(tau, alpha, beta, h)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def _foh_matrices_uncached(tau: float, alpha: float, beta: float, h: float) -> tuple[np.ndarray, ...]:
     """Exact FOH discretization of ``[y, v]' = A [y, v] + B u`` over a step ``h``.
 
     ``A = [[0, 1/tau], [-alpha beta / tau, -alpha / tau]]``, ``B = [0, 1/tau]``, ``u = alpha beta g + f``.
