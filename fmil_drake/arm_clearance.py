@@ -7,8 +7,9 @@ every sample, the smallest distance between any robot link or tool geometry and 
 
 The geometry is the scene's own collision geometry, covered by sphere sets (each cylinder by
 spheres along its axis, spaced at most its radius apart, each of radius ``sqrt(r^2 + (s/2)^2)``
-so the set holds the cylinder), and the obstacles by their spherical envelopes (paper rule 4).
-Both cover the true shapes, so the distances are lower bounds of the true ones; the planned
+so the set holds the cylinder), and the obstacles by spheres too (paper rule 4).
+Both cover the true shapes (an obstacle by its sphere cover:
+:meth:`~fmil_drake.scenario.ObstacleConfig.cover`), so the distances are lower bounds of the true ones; the planned
 joint path is checked afterwards with Drake's exact signed distances
 (:func:`fmil_drake.preflight.check_reproduction_plan`).  Everything is vectorized over the
 samples (:meth:`~fmil_drake.trajectory.ChainKinematics.prefix_transforms`), so a 30 s path
@@ -55,7 +56,7 @@ class ArmClearance:
     guess of the start pose (``robot.q0``)."""
 
     def __init__(self, probe, model, envelopes, board, q_start, kinematics=None,
-                 ik: PathIKConfig | None = None) -> None:
+                 ik: PathIKConfig | None = None, owner=None) -> None:
         plant = probe.scene.plant
         inspector = probe.scene.scene_graph.model_inspector()
         ctx = plant.CreateDefaultContext()
@@ -86,6 +87,9 @@ class ArmClearance:
         self._groups = [(int(k), np.flatnonzero(self.prefix == k)) for k in np.unique(self.prefix)]
         self.obstacle_centres = np.array([np.asarray(c, float) for c, _ in envelopes]).reshape(-1, 3)
         self.obstacle_radii = np.array([float(r) for _, r in envelopes])
+        #: the obstacle (scenario index) each sphere of ``envelopes`` belongs to
+        self.owner = (np.arange(len(envelopes)) if owner is None
+                      else np.asarray(owner, dtype=int))
         self.model = model
         self.tip = model.GetFrameByName("pen_tip")
         self.kin = kinematics or ChainKinematics.from_plant(model, self.tip)
@@ -181,18 +185,20 @@ class ArmClearance:
     def worst(self, path: np.ndarray) -> Worst:
         _, d = self._distances(path)
         k, s, o = np.unravel_index(int(np.argmin(d)), d.shape)
-        return Worst(float(d[k, s, o]), int(k), self.names[s], int(o))
+        return Worst(float(d[k, s, o]), int(k), self.names[s], int(self.owner[o]))
 
 
 def arm_clearance_for(scenario, probe=None) -> ArmClearance:
     """The :class:`ArmClearance` of a scenario's robot, tool and obstacles (on the board the
     skill assumes)."""
+    from .scenario import obstacle_covers
     from .scene import make_plant_model
     from .scene_checks import SceneProbe
     probe = probe or SceneProbe(scenario)
-    return ArmClearance(probe, make_plant_model(scenario), [ob.envelope() for ob in scenario.obstacles],
+    spheres, owner = obstacle_covers(scenario.obstacles)
+    return ArmClearance(probe, make_plant_model(scenario), spheres,
                         (np.asarray(scenario.board.center, float), scenario.board_normal),
-                        scenario.robot.q0)
+                        scenario.robot.q0, owner=owner)
 
 
 __all__ = ["ArmClearance", "arm_clearance_for", "UnreachableError"]

@@ -275,6 +275,13 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["clearance_by_nodes_m"] = ([float(h.metric) for h in g.avoidance_history]
                                        if g.avoidance_history else None)
     metrics["shape_preservation_m"] = shape_preservation(g, scenario)
+    # The stricter measures: over the whole drawing, the obstacles' neighbourhood included
+    # (shape_preservation_m leaves out what lies near them: a detour that deletes a loop
+    # there reads small on it).
+    dev = (None if g.unrefined_position is None
+           else np.linalg.norm(g.position - g.unrefined_position, axis=1))
+    metrics["detour_deviation_mean_m"] = None if dev is None else float(dev.mean())
+    metrics["detour_deviation_max_m"] = None if dev is None else float(dev.max())
     # The sensorless estimate where it closes the loop (the assumed normal, as the layer uses).
     estimate = logs.data["force_filtered"] @ scenario.board_normal
     on = drawing & in_contact
@@ -311,7 +318,8 @@ def shape_preservation(g, scenario: Scenario) -> float | None:
     if g.unrefined_position is None or not scenario.obstacles:
         return None
     from .learning.obstacles import Sphere, surface_distances
-    spheres = [Sphere(np.asarray(c, float), r) for c, r in (o.envelope() for o in scenario.obstacles)]
+    from .scenario import obstacle_covers
+    spheres = [Sphere(np.asarray(c, float), r) for c, r in obstacle_covers(scenario.obstacles)[0]]
     limit = scenario.d_min_m + SHAPE_BAND_M
     far = ((surface_distances(g.unrefined_position, spheres) > limit).all(axis=1)
            & (surface_distances(g.position, spheres) > limit).all(axis=1))
@@ -360,7 +368,7 @@ def _avoidance_finding(scenario: Scenario, e: Exception):
                    f"the skill's path cannot be refined clear of the obstacles: {kept}; the "
                    f"whole arm and tool must keep d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
                    f"reproduction.clearance_margin_m {margin * 1e3:.0f} mm (measured on "
-                   "spherical envelopes of the obstacles)", dist, scenario.d_min_m + margin)
+                   "the obstacles' sphere covers)", dist, scenario.d_min_m + margin)
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -438,6 +446,8 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
         "tip_path_in_plane_error_m": m["tip_path_in_plane_error_m"],
         "avoidance_enhancement_nodes": m["avoidance_enhancement_nodes"],
         "path_min_obstacle_distance_m": m["path_min_obstacle_distance_m"],
+        "detour_deviation_mean_m": m["detour_deviation_mean_m"],
+        "detour_deviation_max_m": m["detour_deviation_max_m"],
         **settings,
         "simulated_s": float(rep.logs.sim_time_s),
         "stage": "reproduction",

@@ -136,6 +136,9 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
             ax.add_patch(Circle(oc, rc, color="tab:orange", alpha=0.35,
                                 label=("obstacle (cut by the board)" if ob.kind == "sphere" else
                                        f"{ob.kind}'s spherical envelope (cut)") if j == 0 else None))
+        else:                        # off the board: its outline seen along the normal
+            ax.add_patch(Circle(oc, radius, color="tab:orange", alpha=0.15, ls="--",
+                                label=f"obstacle {depth * 1e3:.0f} mm off the board (outline)"))
         reach = np.sqrt(max((radius + scenario.d_min_m) ** 2 - depth ** 2, 0.0))
         if reach > 0:                # where the tip would come within d_min of the envelope
             ax.add_patch(Circle(oc, reach, fill=False, ls=":", color="tab:orange",

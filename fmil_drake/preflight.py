@@ -71,7 +71,7 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
     """The start/goal rule: the drawing's start and goal poses keep ``d_min_m +
     reproduction.clearance_margin_m`` from every obstacle, with the tool tip and with the
     whole arm (no detour can move the ends of the path).  Measured against the obstacles'
-    spherical envelopes, as the refinement plans (:mod:`fmil_drake.arm_clearance`)."""
+    sphere covers, as the refinement plans (:mod:`fmil_drake.arm_clearance`)."""
     from .arm_clearance import arm_clearance_for
     margin = scenario.reproduction.clearance_margin_m
     need = scenario.d_min_m + margin
@@ -79,16 +79,18 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
             f"{margin * 1e3:.0f} mm = {need * 1e3:.0f} mm")
     out = []
     for i, ob in enumerate(scenario.obstacles):
-        centre, radius = ob.envelope()
+        cover = ob.cover()
+        what = "the obstacle's surface" if ob.kind == "sphere" else \
+            f"the {ob.kind}'s sphere cover (what the refinement plans around)"
         for name, p in (("start", start), ("goal", goal)):
-            d = float(np.linalg.norm(p - np.asarray(centre)) - radius)
+            d = min(float(np.linalg.norm(p - c) - r) for c, r in cover)
             if d < need:
                 where = "inside" if d < 0 else f"{d * 1e3:.0f} mm from"
                 out.append(Finding(
                     "start_goal_clearance", f"obstacles[{i}]",
-                    f"the drawing's {name} {np.round(p, 3).tolist()} m is {where} the "
-                    f"obstacle's surface; the tool tip must keep {rule} there, and the skill "
-                    "starts and ends on these points", d, need))
+                    f"the drawing's {name} {np.round(p, 3).tolist()} m is {where} {what}; the "
+                    f"tool tip must keep {rule} there, and the skill starts and ends on these "
+                    "points", d, need))
     if out:
         return out
     arm = arm_clearance_for(scenario)
@@ -101,8 +103,8 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
             out.append(Finding(
                 "start_goal_clearance", f"obstacles[{w.obstacle}]",
                 f"at the drawing's {name} {np.round(p, 3).tolist()} m the {w.body} is "
-                f"{w.distance * 1e3:.1f} mm from obstacles[{w.obstacle}] (its spherical "
-                f"envelope); the whole arm and tool must keep {rule} there, and the skill "
+                f"{w.distance * 1e3:.1f} mm from obstacles[{w.obstacle}] (its sphere "
+                f"cover); the whole arm and tool must keep {rule} there, and the skill "
                 "starts and ends on this pose", w.distance, need))
     return out
 

@@ -28,6 +28,9 @@ METRIC_DOC = {
                              "farther than d_min + 20 mm from every obstacle (local detours)"),
     "clearance_by_nodes_m": ("m", "whole-arm clearance after 0, 1, 2, ... BLS enhancement "
                              "nodes (paper Fig. 4d)"),
+    "detour_deviation_mean_m": ("m", "refined vs unrefined tip path, mean over the whole drawing "
+                                "(the stricter shape measure: near the obstacles included)"),
+    "detour_deviation_max_m": ("m", "refined vs unrefined tip path, largest distance"),
 }
 
 FIGURES = [

@@ -67,6 +67,21 @@ class ForceConfig:
     goal_N: float = 10.0
 
 
+#: A box's or cylinder's sphere cover has at most this many spheres along each side.
+COVER_SPLITS = 8
+
+
+def obstacle_covers(obstacles) -> tuple[list[tuple[np.ndarray, float]], np.ndarray]:
+    """Every obstacle's sphere cover (:meth:`ObstacleConfig.cover`) in one list, and the index
+    of the obstacle each sphere belongs to."""
+    spheres, owner = [], []
+    for i, ob in enumerate(obstacles):
+        cov = ob.cover()
+        spheres += cov
+        owner += [i] * len(cov)
+    return spheres, np.asarray(owner, dtype=int)
+
+
 @dataclass
 class BoxObstacleConfig:
     """A box: centre (m), edge lengths (m) and roll-pitch-yaw (deg) in the robot base frame."""
@@ -99,6 +114,35 @@ class ObstacleConfig:
     def kind(self) -> str:
         return "box" if self.box is not None else "cylinder" if self.cylinder is not None \
             else "sphere"
+
+    def cover(self) -> list[tuple[np.ndarray, float]]:
+        """Spheres (centre, radius) that together hold the shape: the sphere itself; a
+        cylinder's spheres along its axis; a box's grid of cells, each in its circumscribed
+        sphere.  Cells are about the shape's smallest size, but at most ``COVER_SPLITS`` per
+        side (a long thin shape is not one huge sphere, nor hundreds of small ones).  The
+        refinement plans around these (paper rule 4, spherical envelopes); the checks measure
+        the true shape."""
+        if self.box is not None:
+            size = np.asarray(self.box.size, float)
+            cell = max(float(size.min()), float(size.max()) / COVER_SPLITS)
+            n = np.maximum(1, np.ceil(size / cell - 1e-9)).astype(int)
+            step = size / n
+            from scipy.spatial.transform import Rotation
+            R = Rotation.from_euler("xyz", np.radians(self.box.rpy_deg)).as_matrix()
+            grid = np.stack(np.meshgrid(*[(np.arange(k) + 0.5) * h - 0.5 * e
+                                          for k, h, e in zip(n, step, size)], indexing="ij"), -1)
+            centres = np.asarray(self.box.center, float) + grid.reshape(-1, 3) @ R.T
+            r = 0.5 * float(np.linalg.norm(step))
+            return [(c, r) for c in centres]
+        if self.cylinder is not None:
+            c = self.cylinder
+            axis = np.asarray(c.axis, float) / np.linalg.norm(c.axis)
+            n = int(min(COVER_SPLITS, max(1, np.ceil(c.length / max(2.0 * c.radius, 1e-9)))))
+            step = c.length / n
+            r = float(np.hypot(c.radius, 0.5 * step))
+            return [(np.asarray(c.center, float) + ((k + 0.5) * step - 0.5 * c.length) * axis, r)
+                    for k in range(n)]
+        return [(np.asarray(self.center, float), float(self.radius))]
 
     def envelope(self) -> tuple[list[float], float]:
         """Centre and radius of the smallest sphere about the shape's centre that holds it."""

@@ -97,7 +97,7 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
     and ``reproduction.scale`` scales it about the board centre (paper Fig. 5).  With
     obstacles the BLS refinement clears the whole arm and tool (:mod:`fmil_drake.arm_clearance`)
     by ``d_min_m`` plus ``reproduction.clearance_margin_m`` (what tracking may lose of it),
-    planning around the obstacles' spherical envelopes.
+    planning around the obstacles' sphere covers.
     """
     from ..scene import board_pose
     rep = scenario.reproduction
@@ -111,8 +111,9 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
         kwargs["goal"] = c + shift + rep.scale * (g - c)
     if scenario.obstacles and rep.obstacle_refinement:
         from ..arm_clearance import arm_clearance_for
+        from ..scenario import obstacle_covers
         kwargs["obstacles"] = [Sphere(np.asarray(c, float), r)
-                               for c, r in (o.envelope() for o in scenario.obstacles)]
+                               for c, r in obstacle_covers(scenario.obstacles)[0]]
         kwargs["d_min"] = scenario.d_min_m + rep.clearance_margin_m
         kwargs["plane_normal"] = n
         kwargs["clearance_model"] = arm_clearance_for(scenario)

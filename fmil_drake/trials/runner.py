@@ -50,7 +50,8 @@ METRICS = ("force_tracking_rmse_N", "contact_fraction", "tip_path_error_m",
            "min_obstacle_distance_m", "path_min_obstacle_distance_m", "max_torque_ratio",
            "reproduction_force_estimate_rmse_N", "reproduction_force_estimate_max_error_N",
            "trajectory_similarity_m", "observer_force_rmse_N", "enhancement_nodes",
-           "avoidance_enhancement_nodes", "shape_preservation_m", "learning_time_s",
+           "avoidance_enhancement_nodes", "shape_preservation_m", "detour_deviation_mean_m",
+           "detour_deviation_max_m", "learning_time_s",
            "generation_time_s", "realtime_factor")
 #: Columns that measure the machine, not the trial (they differ between runs).
 TIMING = ("learning_time_s", "generation_time_s", "realtime_factor", "wall_time_s")
