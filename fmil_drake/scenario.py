@@ -18,6 +18,7 @@ import numpy as np
 from .errors import InputError
 from .paths import scenarios_dir
 from .scene_checks import ChecksConfig
+from .sensing import PROFILE_PERIOD_S, SensingConfig, SensingParameters, resolve
 from .systems.force_kalman_filter import KalmanConfig
 from .systems.force_layer import ForceLayerConfig
 from .systems.momentum_observer import ObserverConfig
@@ -85,9 +86,10 @@ class SimulationConfig:
     discrete_contact_approximation: str = "sap"
 
 
-#: The control period when ``control.period_s`` is null: 2 ms, the 500 Hz of a UR e-Series
-#: controller (the CB3 runs at 125 Hz).  Issue 12's sensing profiles will set it per profile.
-DEFAULT_CONTROL_PERIOD_S = 0.002
+#: The control period of the default ``sensing.profile`` (e-series): 2 ms, 500 Hz.  With
+#: ``control.period_s`` null the period is the profile's (:data:`~fmil_drake.sensing.PROFILE_PERIOD_S`:
+#: ideal 1 ms, e-series 2 ms, cb3 8 ms).
+DEFAULT_CONTROL_PERIOD_S = PROFILE_PERIOD_S["e-series"]
 
 
 @dataclass
@@ -95,7 +97,8 @@ class ControlConfig:
     """The robot controller's rate (the plant's physics step is ``simulation.time_step``)."""
     #: Period (s) of the observer, Kalman filter, force layer, controller and teacher: they
     #: update once per period and their outputs are held in between.  A whole multiple of
-    #: ``simulation.time_step``; null: :data:`DEFAULT_CONTROL_PERIOD_S`.
+    #: ``simulation.time_step``; null: the sensing profile's (ideal 0.001, e-series 0.002,
+    #: cb3 0.008).
     period_s: float | None = None
 
 
@@ -180,6 +183,8 @@ class Scenario:
     #: The limits every run is held to: scene checks before simulating, the verdict after.
     checks: ChecksConfig = field(default_factory=ChecksConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
+    #: The UR5 with a real controller's sensing (fmil_drake/sensing.py): ideal | e-series | cb3.
+    sensing: SensingConfig = field(default_factory=SensingConfig)
 
     @property
     def reproduction_force_goal_N(self) -> float:
@@ -190,9 +195,16 @@ class Scenario:
 
     @property
     def control_period_s(self) -> float:
-        """The controller's period (``control.period_s``, or the default)."""
+        """The controller's period (``control.period_s``, or the sensing profile's)."""
         p = self.control.period_s
-        return DEFAULT_CONTROL_PERIOD_S if p is None else float(p)
+        if p is None:
+            return PROFILE_PERIOD_S.get(self.sensing.profile, DEFAULT_CONTROL_PERIOD_S)
+        return float(p)
+
+    @property
+    def sensing_parameters(self) -> SensingParameters:
+        """The sensing profile with the scenario's overrides (:func:`~fmil_drake.sensing.resolve`)."""
+        return resolve(self.sensing)
 
     @property
     def board_normal(self) -> np.ndarray:
@@ -232,6 +244,7 @@ def validate(s: Scenario) -> Scenario:
     if not s.d_min_m >= 0:
         raise InputError(f"d_min_m: must be >= 0, got {s.d_min_m!r}")
     _vector("robot.q0", s.robot.q0, 6)
+    resolve(s.sensing)
     _positive("simulation.time_step", s.simulation.time_step)
     if s.control.period_s is not None:
         _positive("control.period_s", s.control.period_s)

@@ -122,11 +122,19 @@ def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = Non
     return ur5, pen
 
 
-def add_scene(builder: DiagramBuilder, scenario: Scenario) -> SceneHandles:
-    """Add plant + scene graph with UR5, pen, board and obstacles; finalize the plant."""
+def add_scene(builder: DiagramBuilder, scenario: Scenario,
+              joint_damping=None) -> SceneHandles:
+    """Add plant + scene graph with UR5, pen, board and obstacles; finalize the plant.
+
+    ``joint_damping`` (6 values, N m s/rad; default none): the joints' viscous friction, which
+    the discrete solver treats implicitly (``fmil_drake.sensing``)."""
     plant, scene_graph = AddMultibodyPlant(_plant_config(scenario), builder)
     parser = make_parser(plant)
     ur5, pen = _add_robot(plant, parser)
+    if joint_damping is not None:
+        joints = [j for j in plant.GetJointIndices(ur5) if plant.get_joint(j).num_velocities()]
+        for j, d in zip(joints, joint_damping, strict=True):
+            plant.get_mutable_joint(j).set_default_damping(float(d))
     (board,) = parser.AddModels(url=BOARD_URL)
     X_W_board = board_pose(scenario.board.center, scenario.board.normal)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("surface", board), X_W_board)

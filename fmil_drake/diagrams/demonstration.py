@@ -76,11 +76,15 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     that differs from the simulated plant.  ``scenario.sensor_noise`` adds Gaussian noise to the
     q, v the observer sees.
     """
+    from ..sensing import add_robot_sensing, joint_damping, observer_friction
+    from ..sensing import observer_model as sensing_observer_model
     builder = DiagramBuilder()
-    scene = add_scene(builder, scenario)
+    sensing = scenario.sensing_parameters
+    scene = add_scene(builder, scenario, joint_damping=joint_damping(sensing))
     plant = scene.plant
     model = make_plant_model(scenario)
-    obs_model = observer_model if observer_model is not None else model
+    obs_model = (observer_model if observer_model is not None
+                 else sensing_observer_model(scenario, sensing))
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
     path = teacher_path(scenario, recording)
@@ -96,9 +100,13 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     builder.Connect(state, teacher.state_input)
     builder.Connect(teacher.torque_output, plant.get_actuation_input_port(scene.ur5))
 
+    # What the robot measures (the sensing profile: friction in the plant, current-based
+    # torque, encoders, noise, latency; the exact signals under "ideal").
+    robot = add_robot_sensing(builder, scene, scenario, model)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period))
-    measured_state = state
+        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
+        friction=observer_friction(scenario, obs_model)))
+    measured_state = robot.measured_state
     noise = scenario.sensor_noise
     if noise.q_std > 0 or noise.v_std > 0:
         nq = model.num_positions()
@@ -108,12 +116,11 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
             np.concatenate([np.full(nq, noise.q_std), np.full(nq, noise.v_std)])))
         noisy = builder.AddNamedSystem("measured_state", Adder(2, 2 * nq))
         builder.Connect(source.get_output_port(), scale.get_input_port())
-        builder.Connect(state, noisy.get_input_port(0))
+        builder.Connect(measured_state, noisy.get_input_port(0))
         builder.Connect(scale.get_output_port(), noisy.get_input_port(1))
         measured_state = noisy.get_output_port()
     builder.Connect(measured_state, observer.state_input)
-    builder.Connect(plant.get_net_actuation_output_port(scene.ur5),
-                    observer.applied_torque_input)
+    builder.Connect(robot.measured_torque, observer.applied_torque_input)
     kalman = builder.AddNamedSystem("force_kalman_filter",
                                     ForceKalmanFilter(scenario.kalman, period))
     builder.Connect(observer.tip_force_output, kalman.measurement_input)
@@ -131,6 +138,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
         "state": LogVectorOutput(state, builder, dt),
         "tau_applied": LogVectorOutput(plant.get_net_actuation_output_port(scene.ur5),
                                        builder, dt),
+        "tau_measured": LogVectorOutput(robot.measured_torque, builder, dt),
         "tau_ext_estimate": LogVectorOutput(observer.external_torque_output, builder, dt),
         "tau_ext_true": LogVectorOutput(
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),

@@ -37,12 +37,12 @@ from ..systems.skill_generator import SkillGenerator, Timeline
 from ..trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
 
 CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
-def start_pose_gains(model, q: np.ndarray, config, period: float):
-    """The RBFNN gains for ``period`` (:func:`resolve_gains`) from the model's mass-matrix
-    diagonal at the start pose ``q``."""
+def start_pose_gains(model, q: np.ndarray, config, period: float, latency_cycles: int = 0):
+    """The RBFNN gains for ``period`` and the measurement latency (:func:`resolve_gains`)
+    from the model's mass-matrix diagonal at the start pose ``q``."""
     ctx = model.CreateDefaultContext()
     model.SetPositions(ctx, q)
-    return resolve_gains(config, np.diag(model.CalcMassMatrix(ctx)), period)
+    return resolve_gains(config, np.diag(model.CalcMassMatrix(ctx)), period, latency_cycles)
 
 
 @dataclass
@@ -135,8 +135,12 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     timeline = Timeline(rep.approach_s, scenario.demonstration.duration_s
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
 
+    from ..sensing import (add_robot_sensing, joint_damping, observer_friction,
+                           observer_model)
     builder = DiagramBuilder()
-    scene = add_scene(builder, real_board_scenario(scenario))
+    sensing = scenario.sensing_parameters
+    scene = add_scene(builder, real_board_scenario(scenario),
+                      joint_damping=joint_damping(sensing))
     plant = scene.plant
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("pen_tip")
@@ -160,11 +164,17 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         traj.t, g, h, n, contact_stiffness(scene), (timeline.drawing_start, timeline.drawing_end),
         layer_cfg, period))
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
-    gains = start_pose_gains(model, q_initial, scenario.rbfnn, period)
+    gains = start_pose_gains(model, q_initial, scenario.rbfnn, period,
+                             sensing.latency_cycles)
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
         traj.samples(), gains, period, with_feedforward=True))
+    # What the robot measures (friction in the plant, current-based torque, encoders, noise,
+    # latency: the sensing profile; the exact signals under "ideal").
+    robot = add_robot_sensing(builder, scene, scenario, model)
+    obs_model = observer_model(scenario, sensing)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        model, tip, scenario.observer, period))
+        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
+        friction=observer_friction(scenario, obs_model)))
     kalman = builder.AddNamedSystem("force_kalman_filter",
                                     ForceKalmanFilter(scenario.kalman, period))
 
@@ -175,10 +185,10 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     builder.Connect(kalman.force_output, layer.force_estimate_input)
     builder.Connect(layer.reference_output, controller.desired_input)
     builder.Connect(layer.feedforward_output, controller.feedforward_input)
-    builder.Connect(state, controller.state_input)
+    builder.Connect(robot.measured_state, controller.state_input)
     builder.Connect(controller.torque_output, plant.get_actuation_input_port(scene.ur5))
-    builder.Connect(state, observer.state_input)
-    builder.Connect(applied, observer.applied_torque_input)
+    builder.Connect(robot.measured_state, observer.state_input)
+    builder.Connect(robot.measured_torque, observer.applied_torque_input)
     builder.Connect(observer.tip_force_output, kalman.measurement_input)
 
     logs = {

@@ -160,8 +160,12 @@ class MomentumObserver(LeafSystem):
     """
 
     def __init__(self, model: MultibodyPlant, tip_frame: Frame, config: ObserverConfig,
-                 time_step: float):
+                 time_step: float, friction=None):
         super().__init__()
+        #: Joint friction compensation (a :class:`~fmil_drake.sensing.FrictionModel` or None):
+        #: its torque at the step's mean measured velocity is added to the measured motor
+        #: torque, so friction does not show up as external torque.
+        self.friction = friction
         if config.integration not in ("trapezoidal", "euler"):
             raise ValueError(f"ObserverConfig.integration: expected 'trapezoidal' or 'euler', "
                              f"got {config.integration!r}")
@@ -230,6 +234,8 @@ class MomentumObserver(LeafSystem):
         x = self.state_input.Eval(context)
         tau = self.applied_torque_input.Eval(context)
         v = x[n:]
+        if self.friction is not None:
+            tau = tau + self.friction.torque(0.5 * (v + v_prev))
         M, u = self._dynamics(x)
         internal, r = self._internal, self._r
         I = internal[:n]

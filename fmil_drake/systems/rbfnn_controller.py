@@ -117,9 +117,20 @@ def inertia_scaled_p2(mass_matrix_diagonal, time_step: float, ratio: float = 0.4
     return ratio * np.asarray(mass_matrix_diagonal, float) / time_step
 
 
-def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float) -> "RBFNNConfig":
-    """A copy of ``config`` with ``p1``/``p2`` derived where null, for the control ``period``
-    and the model's mass-matrix diagonal at the start pose, and the adaptation bandwidth
+def latency_gain_factor(latency_cycles: int) -> float:
+    """How much of the zero-latency velocity-loop gain a loop with ``d`` periods of measurement
+    latency keeps: x_{k+1} = x_k - a x_{k-d} is stable for a < 2 sin(pi / (2 (2 d + 1))), so
+    the ratio ``a_max(d) / a_max(0)`` (1 at d = 0, 0.5 at d = 1, 0.31 at d = 2)."""
+    d = int(latency_cycles)
+    return float(np.sin(np.pi / (2 * (2 * d + 1))))
+
+
+def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
+                  latency_cycles: int = 0) -> "RBFNNConfig":
+    """A copy of ``config`` with ``p1``/``p2`` derived where null, for the control ``period``,
+    the measurement latency (``latency_cycles`` periods: the derived ``p2`` and the limit on a
+    given one shrink by :func:`latency_gain_factor`, and so does the adaptation bandwidth) and
+    the model's mass-matrix diagonal at the start pose, and the adaptation bandwidth
     capped at ``max_adaptation_per_period / period``.  Raises
     :class:`~fmil_drake.errors.InputError` naming ``rbfnn.p2`` when given gains break
     ``P2_k T / M_kk <= MAX_P2_RATIO`` (or ``rbfnn.p1`` when ``P1 T >= 1``)."""
@@ -129,11 +140,12 @@ def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float) ->
     M = np.asarray(mass_matrix_diagonal, float)
     n = len(M)
     p1 = ([config.p1_ratio / period] * n if config.p1 is None else list(config.p1))
-    p2 = (list(inertia_scaled_p2(M, period, config.p2_ratio)) if config.p2 is None
+    delay = latency_gain_factor(latency_cycles)
+    p2 = (list(inertia_scaled_p2(M, period, config.p2_ratio * delay)) if config.p2 is None
           else list(config.p2))
     if len(p1) != n or len(p2) != n:
         raise InputError(f"rbfnn.p1/p2: expected {n} values each")
-    ratio = np.asarray(p2) * period / M
+    ratio = np.asarray(p2) * period / M / delay
     if ratio.max() > MAX_P2_RATIO:
         k = int(ratio.argmax())
         raise InputError(f"rbfnn.p2[{k}]: P2 x control period / M_kk = {ratio[k]:.2f} at the "
@@ -143,7 +155,8 @@ def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float) ->
     if max(p1) * period >= 1.0:
         raise InputError(f"rbfnn.p1: P1 x control period = {max(p1) * period:.2f}, must be "
                          "below 1 (leave it null to derive it)")
-    gamma = min(config.adaptation_bandwidth, config.max_adaptation_per_period / period)
+    gamma = min(config.adaptation_bandwidth,
+                config.max_adaptation_per_period * delay / period)
     return replace(config, p1=p1, p2=p2, adaptation_bandwidth=gamma)
 
 

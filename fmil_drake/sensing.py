@@ -1,0 +1,471 @@
+"""Sensing as a real UR5 has it (issue 12): joint friction, current-based torque, encoder
+quantization, noise, latency, the controller's rate and an inexact observer model.
+
+``sensing.profile`` picks one of three profiles; every field below can be overridden in the
+scenario (``sensing: {profile: e-series, latency_cycles: 3}``).  Figures and their sources
+(tags as in ``shared/NOTES.md``: [P] primary text read, [S] a third-party copy of a paper's
+values, [NF] not found: chosen here):
+
+* ``ideal``: today's best case, kept for the paper comparison: no friction, the torque the
+  plant applied, the exact state, no latency, an exact observer model, 1 kHz.
+* ``e-series`` (UR5e, 500 Hz) and ``cb3`` (UR5 CB3, 125 Hz) [P: UR RTDE guide]:
+
+  - **Joint friction** tau_f = -(Fv v + Coulomb/Stribeck(v) + F0), joint side (the motor current
+    does not see it).  Viscous Fv: UR5e [4.75, 10.73, 3.82, 2.95, 1.14, 1.88] N m s/rad [S:
+    Clochiatti et al., Robotica 42(7), 2024]; CB3 [NF]: the UR10e values [21.26, 20.22, 10.38,
+    3.58, 2.49, 3.03] [P: shamilmamedov/dynamic_calibration, UR10E_parameters.txt] scaled by the
+    UR5/UR10 effort-limit ratio [150/330, 150/330, 1, 28/56, 28/56, 28/56].  Coulomb Fc and offset
+    F0 [NF for the UR5]: the UR10e's [12.55, 13.27, 4.99, 2.00, 2.69, 2.30] N m and [0.20, -0.75,
+    0.20, 0.055, -0.010, 0.043] N m [P: same file] scaled by the same ratio, for both profiles.
+    Stribeck: friction at the end of the linear zone ``stribeck_ratio`` x Fc, reaching Fc at
+    ``stribeck_velocity_rad_s``; 0.73 and 0.12 rad/s from the one published UR wrist fit
+    sgn(v)(0.2954 - 0.0798 e^(-24.78|v|) + 0.2347|v|) A [P, weak: rocos-sia/UR_RTDE_Dynamics]
+    (0.2156 / 0.2954 = 0.73 at rest, within 5 % of Fc after 3/24.78 s).
+  - **Torque from currents**: torque constants 12.6 N m/A (base, shoulder, elbow) and
+    9.3 N m/A (wrists) [S: Kovincic 2019 / Raviola 2021 as quoted], used for both profiles (the
+    UR5e's are not published [NF]).  Current noise [NF]: 10 mA (e-series), 30 mA (CB3) standard
+    deviation, chosen so that the CB3's static tip-force noise through our observer is of the
+    order of the 3.6 N sigma of UR's built-in CB3 estimate [P: UR forum thread t/229] before
+    filtering; current quantization 1 mA [NF].
+  - **Encoders**: 1e-5 rad per count [NF: NOTES' defensible assumption]; joint-velocity noise
+    [NF] 5e-4 rad/s (e-series) and 1e-3 rad/s (CB3).
+  - **Latency**: measurements reach the observer and the controller ``latency_cycles`` control
+    periods late: 2 for both (UR10e round trip 2-3 cycles at 500 Hz [P:
+    Universal_Robots_Client_Library issue #86]; CB3 [NF], the same cycle count assumed).
+  - **Observer model errors** ("a few %", the issue): every link mass off by up to
+    ``mass_error`` (3 % e-series, 5 % CB3; seeded signs and sizes) and every centre of mass by up
+    to ``com_error_m`` (3 mm, 5 mm), [NF: chosen].
+  - **Friction compensation** of the observer: ``nominal`` (the catalogue model above, off by up
+    to ``friction_model_error``, 15 %, seeded: what a user has before identifying; no Stribeck
+    term), ``identified`` (``fmil-drake identify``'s fitted file, ``friction_model_file``) or
+    ``none``.
+
+Friction runs at every 1 ms physics step, so it is composed of Drake's C++ primitives (no
+Python per step): joint damping (implicit in the discrete solver) for the viscous part;
+``MatrixGain`` -> ``Saturation`` -> ``MatrixGain`` for a Coulomb term with a linear zone and
+a piecewise-linear Stribeck bump; ``ConstantVectorSource`` for the offsets; ``Adder`` into the
+plant's applied-generalized-force input.  The linear zone is at least
+``2 Fc dt / M_kk`` wide (explicit step stability: slope dt / M_kk <= 1/2; the light wrist 3
+gets a wide zone, i.e. almost viscous).  The sensor model (:func:`add_sensor_model`) is likewise
+``RandomSource``, ``Gain``, ``Adder``, a quantizing ``SymbolicVectorSystem`` and a
+``DiscreteTimeDelay``, all sampled at the control period.
+"""
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+PROFILES = ("ideal", "e-series", "cb3")
+#: Control period (s) of each profile: what ``control.period_s: null`` means.
+PROFILE_PERIOD_S = {"ideal": 0.001, "e-series": 0.002, "cb3": 0.008}
+COMPENSATIONS = ("nominal", "identified", "none")
+
+_UR5_UR10_RATIO = np.array([150 / 330, 150 / 330, 1.0, 0.5, 0.5, 0.5])
+_UR10E_FV = np.array([21.26, 20.22, 10.38, 3.58, 2.49, 3.03])
+_UR10E_FC = np.array([12.55, 13.27, 4.99, 2.00, 2.69, 2.30])
+_UR10E_F0 = np.array([0.20, -0.75, 0.20, 0.055, -0.010, 0.043])
+_UR5E_FV = [4.75, 10.73, 3.82, 2.95, 1.14, 1.88]
+_UR5_KT = [12.6, 12.6, 12.6, 9.3, 9.3, 9.3]
+
+
+def _r(x) -> list[float]:
+    return [round(float(v), 4) for v in x]
+
+
+@dataclass
+class SensingConfig:
+    """``sensing:`` section: a profile (``ideal``, ``e-series``, ``cb3``) and overrides; a field
+    left null takes the profile's value (module docstring for each value and its source)."""
+    profile: str = "e-series"
+    #: Joint friction, N m s/rad, N m, N m (6 each); Coulomb linear-zone half-width (rad/s).
+    viscous_friction: list[float] | None = None
+    coulomb_friction: list[float] | None = None
+    friction_offset: list[float] | None = None
+    coulomb_zone_rad_s: float | None = None
+    #: Stribeck: friction at the zone's end / Fc, and the speed where it reaches Fc (rad/s).
+    stribeck_ratio: float | None = None
+    stribeck_velocity_rad_s: float | None = None
+    #: Motor torque constants (N m/A), current noise std and quantization step (A).
+    torque_constant: list[float] | None = None
+    current_noise_A: float | None = None
+    current_resolution_A: float | None = None
+    #: Encoder step (rad) and joint-velocity noise std (rad/s).
+    encoder_resolution_rad: float | None = None
+    velocity_noise_rad_s: float | None = None
+    #: Measurement latency in control periods.
+    latency_cycles: int | None = None
+    #: Observer model: largest link-mass error (fraction) and centre-of-mass shift (m).
+    mass_error: float | None = None
+    com_error_m: float | None = None
+    #: Observer friction compensation: nominal | identified | none; the catalogue model's
+    #: largest error (fraction); the identified model's file (``fmil-drake identify``).
+    friction_compensation: str | None = None
+    friction_model_error: float | None = None
+    friction_model_file: str | None = None
+
+
+@dataclass
+class SensingParameters:
+    """A profile with every value resolved (what the diagrams build from)."""
+    profile: str
+    viscous_friction: list[float]
+    coulomb_friction: list[float]
+    friction_offset: list[float]
+    coulomb_zone_rad_s: float
+    stribeck_ratio: float
+    stribeck_velocity_rad_s: float
+    torque_constant: list[float]
+    current_noise_A: float
+    current_resolution_A: float
+    encoder_resolution_rad: float
+    velocity_noise_rad_s: float
+    latency_cycles: int
+    mass_error: float
+    com_error_m: float
+    friction_compensation: str
+    friction_model_error: float
+    friction_model_file: str | None
+
+    @property
+    def has_friction(self) -> bool:
+        return bool(np.any(self.viscous_friction) or np.any(self.coulomb_friction)
+                    or np.any(self.friction_offset))
+
+    @property
+    def has_sensor_model(self) -> bool:
+        """Whether measurements differ from the simulator's exact signals."""
+        return bool(self.current_noise_A or self.current_resolution_A
+                    or self.encoder_resolution_rad or self.velocity_noise_rad_s
+                    or self.latency_cycles)
+
+
+_ZERO6 = [0.0] * 6
+_IDEAL = SensingParameters(
+    profile="ideal", viscous_friction=_ZERO6, coulomb_friction=_ZERO6, friction_offset=_ZERO6,
+    coulomb_zone_rad_s=0.02, stribeck_ratio=1.0, stribeck_velocity_rad_s=0.12,
+    torque_constant=list(_UR5_KT), current_noise_A=0.0, current_resolution_A=0.0,
+    encoder_resolution_rad=0.0, velocity_noise_rad_s=0.0, latency_cycles=0, mass_error=0.0,
+    com_error_m=0.0, friction_compensation="none", friction_model_error=0.0,
+    friction_model_file=None)
+_E_SERIES = replace(
+    _IDEAL, profile="e-series", viscous_friction=list(_UR5E_FV),
+    coulomb_friction=_r(_UR10E_FC * _UR5_UR10_RATIO),
+    friction_offset=_r(_UR10E_F0 * _UR5_UR10_RATIO), stribeck_ratio=0.73,
+    current_noise_A=0.01, current_resolution_A=0.001, encoder_resolution_rad=1e-5,
+    velocity_noise_rad_s=5e-4, latency_cycles=2, mass_error=0.03, com_error_m=0.003,
+    friction_compensation="nominal", friction_model_error=0.15)
+_CB3 = replace(
+    _E_SERIES, profile="cb3", viscous_friction=_r(_UR10E_FV * _UR5_UR10_RATIO),
+    current_noise_A=0.03, velocity_noise_rad_s=1e-3, mass_error=0.05, com_error_m=0.005)
+_BASE = {"ideal": _IDEAL, "e-series": _E_SERIES, "cb3": _CB3}
+
+
+def resolve(config: SensingConfig) -> SensingParameters:
+    """The profile's parameters with the config's non-null fields on top.  Raises
+    :class:`InputError` naming ``sensing.<field>`` for a bad value."""
+    if config.profile not in PROFILES:
+        raise InputError(f"sensing.profile: expected one of {', '.join(PROFILES)}, got "
+                         f"{config.profile!r}")
+    base = _BASE[config.profile]
+    changes = {f.name: getattr(config, f.name) for f in fields(config)
+               if f.name != "profile" and getattr(config, f.name) is not None}
+    p = replace(base, **changes)
+    for name in ("viscous_friction", "coulomb_friction", "friction_offset", "torque_constant"):
+        if len(getattr(p, name)) != 6:
+            raise InputError(f"sensing.{name}: expected 6 numbers, got {len(getattr(p, name))}")
+    for name in ("viscous_friction", "coulomb_friction"):
+        if min(getattr(p, name)) < 0:
+            raise InputError(f"sensing.{name}: must be >= 0")
+    if min(p.torque_constant) <= 0:
+        raise InputError("sensing.torque_constant: must be positive")
+    for name in ("current_noise_A", "current_resolution_A", "encoder_resolution_rad",
+                 "velocity_noise_rad_s", "mass_error", "com_error_m", "friction_model_error",
+                 "latency_cycles"):
+        if getattr(p, name) < 0:
+            raise InputError(f"sensing.{name}: must be >= 0, got {getattr(p, name)!r}")
+    if not p.coulomb_zone_rad_s > 0:
+        raise InputError("sensing.coulomb_zone_rad_s: must be positive")
+    if not p.stribeck_velocity_rad_s > 0 or not p.stribeck_ratio > 0:
+        raise InputError("sensing.stribeck_ratio/stribeck_velocity_rad_s: must be positive")
+    if p.friction_compensation not in COMPENSATIONS:
+        raise InputError(f"sensing.friction_compensation: expected one of "
+                         f"{', '.join(COMPENSATIONS)}, got {p.friction_compensation!r}")
+    if p.friction_compensation == "identified" and not p.friction_model_file:
+        raise InputError("sensing.friction_model_file: friction_compensation 'identified' "
+                         "needs the file written by `fmil-drake identify`")
+    if p.friction_model_file and not Path(p.friction_model_file).is_file():
+        raise InputError(f"sensing.friction_model_file: not found: {p.friction_model_file}")
+    return p
+
+
+# ---------------------------------------------------------------------------- friction model
+@dataclass
+class FrictionModel:
+    """tau_f(v) = -(Fv v + a sat(v / va) + b sat(v / vb) + F0), per joint (N m).
+
+    ``a``, ``b``, ``va``, ``vb`` encode a Coulomb term with a linear zone of half-width ``va``
+    and a piecewise-linear Stribeck bump: |friction| rises linearly to ``ratio`` Fc at ``va``,
+    then linearly to Fc at ``vb`` (b = 0 without a Stribeck part)."""
+    viscous: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    va: np.ndarray
+    vb: np.ndarray
+    offset: np.ndarray
+
+    @classmethod
+    def from_terms(cls, viscous, coulomb, offset, zone, ratio=1.0, stribeck_velocity=None,
+                   min_zone=None) -> "FrictionModel":
+        Fc = np.asarray(coulomb, float)
+        va = np.full(len(Fc), float(zone))
+        if min_zone is not None:
+            va = np.maximum(va, min_zone)
+        vb = np.full(len(Fc), float(stribeck_velocity or 1.0)) if stribeck_velocity else va * 2
+        Fs = ratio * Fc
+        stribeck = (ratio != 1.0) & (vb > 1.5 * va)
+        # f(v >= vb) = a + b = Fc;  f(va) = a + b va / vb = Fs.
+        b = np.where(stribeck, (Fc - Fs) / np.maximum(1.0 - va / vb, 1e-9), 0.0)
+        a = Fc - b
+        return cls(np.asarray(viscous, float), a, b, va, np.where(stribeck, vb, 2 * va),
+                   np.asarray(offset, float))
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """The friction torque acting on the joints at velocities ``v`` (opposing motion)."""
+        v = np.asarray(v, float)
+        return -(self.viscous * v + self.a * np.clip(v / self.va, -1, 1)
+                 + self.b * np.clip(v / self.vb, -1, 1) + self.offset)
+
+    def to_dict(self) -> dict:
+        return {k: np.asarray(getattr(self, k)).tolist() for k in
+                ("viscous", "a", "b", "va", "vb", "offset")}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "FrictionModel":
+        return cls(**{k: np.asarray(d[k], float) for k in
+                      ("viscous", "a", "b", "va", "vb", "offset")})
+
+
+def stable_zone(coulomb, mass_matrix_diagonal, time_step: float) -> np.ndarray:
+    """Smallest linear-zone half-width per joint for the explicit 1 ms step: the zone's slope
+    Fc / va times dt / M_kk at most 1/2."""
+    return 2.0 * np.asarray(coulomb, float) * time_step / np.asarray(mass_matrix_diagonal)
+
+
+def simulated_friction(p: SensingParameters, mass_matrix_diagonal, time_step: float
+                       ) -> FrictionModel:
+    """The plant's true friction for profile ``p``."""
+    return FrictionModel.from_terms(
+        p.viscous_friction, p.coulomb_friction, p.friction_offset, p.coulomb_zone_rad_s,
+        p.stribeck_ratio, p.stribeck_velocity_rad_s,
+        stable_zone(p.coulomb_friction, mass_matrix_diagonal, time_step))
+
+
+def compensation_model(p: SensingParameters, seed: int, mass_matrix_diagonal,
+                       time_step: float) -> FrictionModel | None:
+    """The friction model the observer compensates with (never the simulated one exactly)."""
+    if p.friction_compensation == "none" or not p.has_friction:
+        return None
+    if p.friction_compensation == "identified":
+        return load_friction_model(p.friction_model_file)
+    rng = np.random.default_rng([seed, 12, 1])
+    e = p.friction_model_error
+    scale = lambda x: np.asarray(x) * (1.0 + rng.uniform(-e, e, len(x)))   # noqa: E731
+    zone = stable_zone(p.coulomb_friction, mass_matrix_diagonal, time_step)
+    return FrictionModel.from_terms(scale(p.viscous_friction), scale(p.coulomb_friction),
+                                    scale(p.friction_offset), p.coulomb_zone_rad_s, 1.0, None,
+                                    zone)
+
+
+def save_friction_model(model: FrictionModel, path: Path, extra: dict | None = None) -> None:
+    Path(path).write_text(json.dumps({"friction": model.to_dict(), **(extra or {})}, indent=2)
+                          + "\n")
+
+
+def load_friction_model(path) -> FrictionModel:
+    data = json.loads(Path(path).read_text())
+    return FrictionModel.from_dict(data["friction"])
+
+
+def add_joint_friction(builder, plant, model: FrictionModel, name: str = "joint_friction"):
+    """Coulomb/Stribeck + offset through Drake primitives into the plant's applied generalized
+    force input (the viscous part is joint damping, set in the scene before ``Finalize``).
+    Returns the Adder whose output is the friction torque (for logging)."""
+    from pydrake.systems.primitives import (Adder, ConstantVectorSource, MatrixGain,
+                                            Saturation)
+    n = plant.num_velocities()
+    nq = plant.num_positions()
+    S = np.zeros((2 * n, nq + n))
+    S[:n, nq:] = np.diag(1.0 / model.va)
+    S[n:, nq:] = np.diag(1.0 / model.vb)
+    scale = builder.AddNamedSystem(f"{name}_zone", MatrixGain(S))
+    sat = builder.AddNamedSystem(f"{name}_saturation",
+                                 Saturation(-np.ones(2 * n), np.ones(2 * n)))
+    mix = builder.AddNamedSystem(f"{name}_coulomb",
+                                 MatrixGain(-np.hstack([np.diag(model.a), np.diag(model.b)])))
+    offset = builder.AddNamedSystem(f"{name}_offset", ConstantVectorSource(-model.offset))
+    total = builder.AddNamedSystem(name, Adder(2, n))
+    builder.Connect(plant.get_state_output_port(), scale.get_input_port())
+    builder.Connect(scale.get_output_port(), sat.get_input_port())
+    builder.Connect(sat.get_output_port(), mix.get_input_port())
+    builder.Connect(mix.get_output_port(), total.get_input_port(0))
+    builder.Connect(offset.get_output_port(), total.get_input_port(1))
+    builder.Connect(total.get_output_port(), plant.get_applied_generalized_force_input_port())
+    return total
+
+
+# ---------------------------------------------------------------------------- observer model
+def perturbed_urdf(urdf: str, seed: int, mass_error: float, com_error_m: float) -> str:
+    """The UR5 URDF with every link's mass (and inertia) off by up to ``mass_error`` and its
+    centre of mass shifted by up to ``com_error_m`` per axis (seeded)."""
+    rng = np.random.default_rng([seed, 12, 2])
+
+    def inertial(m: re.Match) -> str:
+        block = m.group(0)
+        s = 1.0 + rng.uniform(-mass_error, mass_error)
+        d = rng.uniform(-com_error_m, com_error_m, 3)
+        block = re.sub(r'<mass value="([^"]+)"/>',
+                       lambda v: f'<mass value="{float(v.group(1)) * s!r}"/>', block)
+        block = re.sub(r"<inertia [^>]*/>", lambda v: re.sub(
+            r'="([^"]+)"', lambda w: f'="{float(w.group(1)) * s!r}"', v.group(0)), block)
+
+        def origin(o: re.Match) -> str:
+            xyz = np.array([float(x) for x in o.group(1).split()]) + d
+            return o.group(0).replace(o.group(1), " ".join(repr(float(x)) for x in xyz))
+        return re.sub(r'<origin xyz="([^"]+)"', origin, block, count=1)
+
+    return re.sub(r"<inertial>.*?</inertial>", inertial, urdf, flags=re.S)
+
+
+def observer_model(scenario, p: SensingParameters):
+    """The robot model the observer runs on: the exact one under ``ideal``, else a model with
+    the profile's mass and centre-of-mass errors (a second plant, never the simulated one)."""
+    from .paths import models_dir
+    from .scene import _add_robot, make_parser, make_plant_model
+    if not (p.mass_error or p.com_error_m):
+        return make_plant_model(scenario)
+    from pydrake.multibody.plant import MultibodyPlant
+    plant = MultibodyPlant(time_step=scenario.simulation.time_step)
+    urdf = perturbed_urdf((models_dir() / "ur5" / "ur5.urdf").read_text(), scenario.seed,
+                          p.mass_error, p.com_error_m)
+    _add_robot(plant, make_parser(plant), urdf)
+    plant.Finalize()
+    return plant
+
+
+# ---------------------------------------------------------------------------- sensor model
+def _quantizer(size: int, steps: np.ndarray):
+    """A feedthrough ``SymbolicVectorSystem``: y_i = step_i round(u_i / step_i) (C++)."""
+    from pydrake.symbolic import Expression, Variable, floor
+    from pydrake.systems.primitives import SymbolicVectorSystem
+    u = [Variable(f"u{i}") for i in range(size)]
+    y = [s * floor(ui / s + 0.5) if s > 0 else Expression(ui) for ui, s in zip(u, steps)]
+    return SymbolicVectorSystem(input=u, output=y)
+
+
+def add_sensor_model(builder, state_port, torque_port, p: SensingParameters, period: float,
+                     name: str = "sensor_model"):
+    """What the robot measures: returns ``(measured_state_port, measured_torque_port)``.
+
+    Torque: the motor torque (the plant's net actuation: friction acts on the joint side, so
+    it is not in it) as a current, plus noise, quantized, times the torque constant.  State:
+    encoder-quantized positions, noisy velocities.  Both sampled at the control ``period``
+    and delivered ``latency_cycles`` periods late (``DiscreteTimeDelay``).  Under ``ideal``
+    the exact ports are returned unchanged."""
+    if not p.has_sensor_model:
+        return state_port, torque_port
+    from pydrake.common import RandomDistribution
+    from pydrake.systems.primitives import (Adder, DiscreteTimeDelay, Demultiplexer, Gain,
+                                            MatrixGain, Multiplexer, RandomSource,
+                                            ZeroOrderHold)
+    n = torque_port.size()
+    kt = np.asarray(p.torque_constant, float)
+    mux = builder.AddNamedSystem(f"{name}_signals", Multiplexer([2 * n, n]))
+    builder.Connect(state_port, mux.get_input_port(0))
+    builder.Connect(torque_port, mux.get_input_port(1))
+    # Torque -> current (A): the signal vector [q; v; i].
+    to_current = builder.AddNamedSystem(f"{name}_to_current", MatrixGain(
+        np.diag(np.concatenate([np.ones(2 * n), 1.0 / kt]))))
+    builder.Connect(mux.get_output_port(), to_current.get_input_port())
+    signal = to_current.get_output_port()
+    std = np.concatenate([np.zeros(n), np.full(n, p.velocity_noise_rad_s),
+                          np.full(n, p.current_noise_A)])
+    if std.any():
+        noise = builder.AddNamedSystem(f"{name}_noise", RandomSource(
+            RandomDistribution.kGaussian, 3 * n, period))
+        scale = builder.AddNamedSystem(f"{name}_noise_std", Gain(std))
+        noisy = builder.AddNamedSystem(f"{name}_noisy", Adder(2, 3 * n))
+        builder.Connect(noise.get_output_port(), scale.get_input_port())
+        builder.Connect(signal, noisy.get_input_port(0))
+        builder.Connect(scale.get_output_port(), noisy.get_input_port(1))
+        signal = noisy.get_output_port()
+    steps = np.concatenate([np.full(n, p.encoder_resolution_rad), np.zeros(n),
+                            np.full(n, p.current_resolution_A)])
+    if steps.any():
+        quant = builder.AddNamedSystem(f"{name}_quantizer", _quantizer(3 * n, steps))
+        builder.Connect(signal, quant.get_input_port())
+        signal = quant.get_output_port()
+    if p.latency_cycles > 0:
+        delay = builder.AddNamedSystem(f"{name}_latency", DiscreteTimeDelay(
+            period, int(p.latency_cycles), 3 * n))
+    else:
+        delay = builder.AddNamedSystem(f"{name}_sample", ZeroOrderHold(period, 3 * n))
+    builder.Connect(signal, delay.get_input_port())
+    to_torque = builder.AddNamedSystem(f"{name}_to_torque", MatrixGain(
+        np.diag(np.concatenate([np.ones(2 * n), kt]))))
+    builder.Connect(delay.get_output_port(), to_torque.get_input_port())
+    split = builder.AddNamedSystem(f"{name}_measured", Demultiplexer([2 * n, n]))
+    builder.Connect(to_torque.get_output_port(), split.get_input_port())
+    return split.get_output_port(0), split.get_output_port(1)
+
+
+# ---------------------------------------------------------------------------- wiring
+@dataclass
+class RobotSensing:
+    """What :func:`add_robot_sensing` added: the measured signals and the friction system."""
+    params: SensingParameters
+    measured_state: object
+    measured_torque: object
+    friction: object = None
+    simulated_friction: FrictionModel | None = None
+
+
+def joint_damping(p: SensingParameters) -> list[float] | None:
+    """The scene's joint damping (the viscous friction), or None without friction."""
+    return list(p.viscous_friction) if p.has_friction else None
+
+
+def start_mass_diagonal(model, q) -> np.ndarray:
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, np.asarray(q, float))
+    return np.diag(model.CalcMassMatrix(ctx)).copy()
+
+
+def add_robot_sensing(builder, scene, scenario, model) -> RobotSensing:
+    """Friction into the scene's plant (whose joint damping :func:`joint_damping` set) and the
+    sensor model between the plant and the loop, for ``scenario``'s sensing profile.
+    ``model``: the exact robot model (its mass matrix at ``robot.q0`` sizes the Coulomb zone
+    the 1 ms step needs)."""
+    p = scenario.sensing_parameters
+    plant = scene.plant
+    friction = sim = None
+    if p.has_friction:
+        sim = simulated_friction(p, start_mass_diagonal(model, scenario.robot.q0),
+                                 scenario.simulation.time_step)
+        friction = add_joint_friction(builder, plant, sim)
+    state, torque = add_sensor_model(builder, plant.get_state_output_port(scene.ur5),
+                                     plant.get_net_actuation_output_port(scene.ur5), p,
+                                     scenario.control_period_s)
+    return RobotSensing(p, state, torque, friction, sim)
+
+
+def observer_friction(scenario, obs_model) -> FrictionModel | None:
+    """The observer's friction compensation for ``scenario`` (its own model sizes the zone)."""
+    p = scenario.sensing_parameters
+    return compensation_model(p, scenario.seed, start_mass_diagonal(obs_model, scenario.robot.q0),
+                              scenario.simulation.time_step)
