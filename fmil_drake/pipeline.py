@@ -153,6 +153,8 @@ def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None,
         failures, contacts = check_demonstrations(scenario, recorded)
         _write_demonstrations(demos, work, failures)
         metrics = {"observer_force_rmse_N": observer_force_rmse(demos),
+                   "sensing_profile": scenario.sensing.profile,
+                   "control_period_s": scenario.control_period_s,
                    "n_demos": len(demos), "unintended_contacts": contacts,
                    "status": "failed" if failures else "ok", "failures": failures}
         _write_json(work / "demonstration_metrics.json", metrics)
@@ -342,16 +344,39 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None,
     return metrics
 
 
+def with_identified_model(scenario: Scenario, out_dir: Path) -> Scenario:
+    """Where the observer's friction compensation is to be identified and no model file is
+    given: identify it first (``fmil-drake identify``'s excitation and fit), write it to
+    ``out_dir/friction_model.json`` and return a copy of the scenario that reads it (so that
+    parallel demonstrations need not identify again).  Otherwise ``scenario`` itself."""
+    import copy
+    from .sensing import identified_model
+    p = scenario.sensing_parameters
+    if p.friction_compensation != "identified" or not p.has_friction or p.friction_model_file:
+        return scenario
+    log.info("identifying the friction and payload model (free-space excitation, %.0f s)",
+             scenario.identification.duration_s)
+    data = identified_model(scenario)
+    path = Path(out_dir) / "friction_model.json"
+    _write_json(path, data)
+    s = copy.deepcopy(scenario)
+    s.sensing.friction_model_file = str(path)
+    return s
+
+
 def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict:
     from .plots import plot_reproduction
     from .replay import ReplayError, write_replay
     from .report import write_report
     title = f"fmil-drake run: {scenario.demonstration.shape}"
+    scenario = with_identified_model(scenario, out_dir)
     recorded = record_demonstrations(scenario, progress, workers)
     demos = [d for d, _ in recorded]
     demo_failures, demo_contacts = check_demonstrations(scenario, recorded)
     _write_demonstrations(demos, out_dir, demo_failures)
-    settings = {"d_min_m": scenario.d_min_m,
+    settings = {"sensing_profile": scenario.sensing.profile,
+                "control_period_s": scenario.control_period_s,
+                "d_min_m": scenario.d_min_m,
                 "force_goal_N": scenario.reproduction_force_goal_N,
                 "controller": scenario.reproduction.controller}
     if demo_failures:

@@ -18,6 +18,7 @@ import numpy as np
 from .errors import InputError
 from .paths import scenarios_dir
 from .scene_checks import ChecksConfig
+from .identification import IdentificationConfig
 from .sensing import PROFILE_PERIOD_S, SensingConfig, SensingParameters, resolve
 from .systems.force_kalman_filter import KalmanConfig
 from .systems.force_layer import ForceLayerConfig
@@ -185,6 +186,8 @@ class Scenario:
     control: ControlConfig = field(default_factory=ControlConfig)
     #: The UR5 with a real controller's sensing (fmil_drake/sensing.py): ideal | e-series | cb3.
     sensing: SensingConfig = field(default_factory=SensingConfig)
+    #: ``fmil-drake identify``'s excitation and fit (fmil_drake/identification.py).
+    identification: IdentificationConfig = field(default_factory=IdentificationConfig)
 
     @property
     def reproduction_force_goal_N(self) -> float:

@@ -30,15 +30,19 @@ values, [NF] not found: chosen here):
   - **Encoders**: 1e-5 rad per count [NF: NOTES' defensible assumption]; joint-velocity noise
     [NF] 5e-4 rad/s (e-series) and 1e-3 rad/s (CB3).
   - **Latency**: measurements reach the observer and the controller ``latency_cycles`` control
-    periods late: 2 for both (UR10e round trip 2-3 cycles at 500 Hz [P:
-    Universal_Robots_Client_Library issue #86]; CB3 [NF], the same cycle count assumed).
+    periods late (the sample taken at t_{k-1} is used at t_k), and the command is held for a
+    period: a round trip of 2 cycles, the low end of the UR10e's 2-3 cycles (4-6 ms) at 500 Hz
+    [P: Universal_Robots_Client_Library issue #86]; 1 for both (CB3 [NF]: the same cycle
+    count assumed).  The controller's gains shrink with it
+    (:func:`~fmil_drake.systems.rbfnn_controller.latency_gain_factor`).
   - **Observer model errors** ("a few %", the issue): every link mass off by up to
     ``mass_error`` (3 % e-series, 5 % CB3; seeded signs and sizes) and every centre of mass by up
     to ``com_error_m`` (3 mm, 5 mm), [NF: chosen].
-  - **Friction compensation** of the observer: ``nominal`` (the catalogue model above, off by up
-    to ``friction_model_error``, 15 %, seeded: what a user has before identifying; no Stribeck
-    term), ``identified`` (``fmil-drake identify``'s fitted file, ``friction_model_file``) or
-    ``none``.
+  - **Friction compensation** of the observer: ``identified`` (the default: the friction and
+    payload fit of ``fmil-drake identify``, read from ``friction_model_file``, or, with no file,
+    identified in this process first by the same excitation and fit, once per scenario),
+    ``nominal`` (the catalogue model above, off by up to ``friction_model_error``, 15 %,
+    seeded: what a user has before identifying; no Stribeck term) or ``none``.
 
 Friction runs at every 1 ms physics step, so it is composed of Drake's C++ primitives (no
 Python per step): joint damping (implicit in the discrete solver) for the viscous part;
@@ -98,7 +102,8 @@ class SensingConfig:
     #: Encoder step (rad) and joint-velocity noise std (rad/s).
     encoder_resolution_rad: float | None = None
     velocity_noise_rad_s: float | None = None
-    #: Measurement latency in control periods.
+    #: Measurement latency in control periods (at least 1 where measurements are modelled:
+    #: the sample itself).
     latency_cycles: int | None = None
     #: Observer model: largest link-mass error (fraction) and centre-of-mass shift (m).
     mass_error: float | None = None
@@ -108,6 +113,9 @@ class SensingConfig:
     friction_compensation: str | None = None
     friction_model_error: float | None = None
     friction_model_file: str | None = None
+    #: The reproduction zeroes the force estimate at this time (s) in free space, before the
+    #: pen reaches the board (0: never).
+    tare_s: float | None = None
 
 
 @dataclass
@@ -131,11 +139,19 @@ class SensingParameters:
     friction_compensation: str
     friction_model_error: float
     friction_model_file: str | None
+    tare_s: float
 
     @property
     def has_friction(self) -> bool:
         return bool(np.any(self.viscous_friction) or np.any(self.coulomb_friction)
                     or np.any(self.friction_offset))
+
+    @property
+    def loop_delay_cycles(self) -> int:
+        """The feedback delay the controller's gains must tolerate, in control periods: the
+        measurement latency, at least the one period of the sample itself (0 under ``ideal``:
+        the loop reads the plant's own state)."""
+        return max(int(self.latency_cycles), 1) if self.has_sensor_model else 0
 
     @property
     def has_sensor_model(self) -> bool:
@@ -152,14 +168,14 @@ _IDEAL = SensingParameters(
     torque_constant=list(_UR5_KT), current_noise_A=0.0, current_resolution_A=0.0,
     encoder_resolution_rad=0.0, velocity_noise_rad_s=0.0, latency_cycles=0, mass_error=0.0,
     com_error_m=0.0, friction_compensation="none", friction_model_error=0.0,
-    friction_model_file=None)
+    friction_model_file=None, tare_s=0.0)
 _E_SERIES = replace(
     _IDEAL, profile="e-series", viscous_friction=list(_UR5E_FV),
     coulomb_friction=_r(_UR10E_FC * _UR5_UR10_RATIO),
     friction_offset=_r(_UR10E_F0 * _UR5_UR10_RATIO), stribeck_ratio=0.73,
     current_noise_A=0.01, current_resolution_A=0.001, encoder_resolution_rad=1e-5,
-    velocity_noise_rad_s=5e-4, latency_cycles=2, mass_error=0.03, com_error_m=0.003,
-    friction_compensation="nominal", friction_model_error=0.15)
+    velocity_noise_rad_s=5e-4, latency_cycles=1, mass_error=0.03, com_error_m=0.003,
+    friction_compensation="identified", friction_model_error=0.15, tare_s=0.5)
 _CB3 = replace(
     _E_SERIES, profile="cb3", viscous_friction=_r(_UR10E_FV * _UR5_UR10_RATIO),
     current_noise_A=0.03, velocity_noise_rad_s=1e-3, mass_error=0.05, com_error_m=0.005)
@@ -186,7 +202,7 @@ def resolve(config: SensingConfig) -> SensingParameters:
         raise InputError("sensing.torque_constant: must be positive")
     for name in ("current_noise_A", "current_resolution_A", "encoder_resolution_rad",
                  "velocity_noise_rad_s", "mass_error", "com_error_m", "friction_model_error",
-                 "latency_cycles"):
+                 "latency_cycles", "tare_s"):
         if getattr(p, name) < 0:
             raise InputError(f"sensing.{name}: must be >= 0, got {getattr(p, name)!r}")
     if not p.coulomb_zone_rad_s > 0:
@@ -196,9 +212,6 @@ def resolve(config: SensingConfig) -> SensingParameters:
     if p.friction_compensation not in COMPENSATIONS:
         raise InputError(f"sensing.friction_compensation: expected one of "
                          f"{', '.join(COMPENSATIONS)}, got {p.friction_compensation!r}")
-    if p.friction_compensation == "identified" and not p.friction_model_file:
-        raise InputError("sensing.friction_model_file: friction_compensation 'identified' "
-                         "needs the file written by `fmil-drake identify`")
     if p.friction_model_file and not Path(p.friction_model_file).is_file():
         raise InputError(f"sensing.friction_model_file: not found: {p.friction_model_file}")
     return p
@@ -272,7 +285,8 @@ def compensation_model(p: SensingParameters, seed: int, mass_matrix_diagonal,
     if p.friction_compensation == "none" or not p.has_friction:
         return None
     if p.friction_compensation == "identified":
-        return load_friction_model(p.friction_model_file)
+        raise ValueError("compensation_model: the identified model comes from "
+                         "observer_friction (a file or an identification run)")
     rng = np.random.default_rng([seed, 12, 1])
     e = p.friction_model_error
     scale = lambda x: np.asarray(x) * (1.0 + rng.uniform(-e, e, len(x)))   # noqa: E731
@@ -342,17 +356,25 @@ def perturbed_urdf(urdf: str, seed: int, mass_error: float, com_error_m: float) 
     return re.sub(r"<inertial>.*?</inertial>", inertial, urdf, flags=re.S)
 
 
-def observer_model(scenario, p: SensingParameters):
+def observer_model(scenario, p: SensingParameters, corrected: bool = True):
     """The robot model the observer runs on: the exact one under ``ideal``, else a model with
-    the profile's mass and centre-of-mass errors (a second plant, never the simulated one)."""
+    the profile's mass and centre-of-mass errors (a second plant, never the simulated one),
+    and, with ``friction_compensation: identified`` (and ``corrected``), the identified link
+    mass and centre-of-mass corrections applied to it."""
     from .paths import models_dir
     from .scene import _add_robot, make_parser, make_plant_model
-    if not (p.mass_error or p.com_error_m):
+    links = None
+    if corrected and p.friction_compensation == "identified" and p.has_friction:
+        links = identified_model(scenario).get("links")
+    if not (p.mass_error or p.com_error_m or links):
         return make_plant_model(scenario)
     from pydrake.multibody.plant import MultibodyPlant
     plant = MultibodyPlant(time_step=scenario.simulation.time_step)
     urdf = perturbed_urdf((models_dir() / "ur5" / "ur5.urdf").read_text(), scenario.seed,
                           p.mass_error, p.com_error_m)
+    if links:
+        from .identification import corrected_urdf
+        urdf = corrected_urdf(urdf, links)
     _add_robot(plant, make_parser(plant), urdf)
     plant.Finalize()
     return plant
@@ -378,11 +400,10 @@ def add_sensor_model(builder, state_port, torque_port, p: SensingParameters, per
     and delivered ``latency_cycles`` periods late (``DiscreteTimeDelay``).  Under ``ideal``
     the exact ports are returned unchanged."""
     if not p.has_sensor_model:
-        return state_port, torque_port
+        return state_port, torque_port, None
     from pydrake.common import RandomDistribution
     from pydrake.systems.primitives import (Adder, DiscreteTimeDelay, Demultiplexer, Gain,
-                                            MatrixGain, Multiplexer, RandomSource,
-                                            ZeroOrderHold)
+                                            MatrixGain, Multiplexer, RandomSource)
     n = torque_port.size()
     kt = np.asarray(p.torque_constant, float)
     mux = builder.AddNamedSystem(f"{name}_signals", Multiplexer([2 * n, n]))
@@ -410,18 +431,17 @@ def add_sensor_model(builder, state_port, torque_port, p: SensingParameters, per
         quant = builder.AddNamedSystem(f"{name}_quantizer", _quantizer(3 * n, steps))
         builder.Connect(signal, quant.get_input_port())
         signal = quant.get_output_port()
-    if p.latency_cycles > 0:
-        delay = builder.AddNamedSystem(f"{name}_latency", DiscreteTimeDelay(
-            period, int(p.latency_cycles), 3 * n))
-    else:
-        delay = builder.AddNamedSystem(f"{name}_sample", ZeroOrderHold(period, 3 * n))
+    # Sampled at the control period and delivered latency_cycles periods later (at least
+    # one: the controller's update at t_k reads the sample taken at t_{k-1}).
+    delay = builder.AddNamedSystem(f"{name}_latency", DiscreteTimeDelay(
+        period, max(int(p.latency_cycles), 1), 3 * n))
     builder.Connect(signal, delay.get_input_port())
     to_torque = builder.AddNamedSystem(f"{name}_to_torque", MatrixGain(
         np.diag(np.concatenate([np.ones(2 * n), kt]))))
     builder.Connect(delay.get_output_port(), to_torque.get_input_port())
     split = builder.AddNamedSystem(f"{name}_measured", Demultiplexer([2 * n, n]))
     builder.Connect(to_torque.get_output_port(), split.get_input_port())
-    return split.get_output_port(0), split.get_output_port(1)
+    return split.get_output_port(0), split.get_output_port(1), delay
 
 
 # ---------------------------------------------------------------------------- wiring
@@ -433,6 +453,20 @@ class RobotSensing:
     measured_torque: object
     friction: object = None
     simulated_friction: FrictionModel | None = None
+    #: The sensor model's sampling system (``DiscreteTimeDelay`` or ``ZeroOrderHold``) or None.
+    sampler: object = None
+
+    def set_initial_measurements(self, diagram, root_context, x0, tau0) -> None:
+        """What the robot had measured before t = 0 (at rest at ``x0`` holding ``tau0``): the
+        sensor model's held samples start there, not at zero (a zero state would read as
+        q = 0 for the first periods and kick the controller)."""
+        if self.sampler is None:
+            return
+        kt = np.asarray(self.params.torque_constant, float)
+        sample = np.concatenate([np.asarray(x0, float), np.asarray(tau0, float) / kt])
+        ctx = self.sampler.GetMyMutableContextFromRoot(root_context)
+        size = ctx.get_discrete_state_vector().size()
+        ctx.SetDiscreteState(np.tile(sample, size // len(sample)))
 
 
 def joint_damping(p: SensingParameters) -> list[float] | None:
@@ -458,14 +492,47 @@ def add_robot_sensing(builder, scene, scenario, model) -> RobotSensing:
         sim = simulated_friction(p, start_mass_diagonal(model, scenario.robot.q0),
                                  scenario.simulation.time_step)
         friction = add_joint_friction(builder, plant, sim)
-    state, torque = add_sensor_model(builder, plant.get_state_output_port(scene.ur5),
-                                     plant.get_net_actuation_output_port(scene.ur5), p,
-                                     scenario.control_period_s)
-    return RobotSensing(p, state, torque, friction, sim)
+    state, torque, sampler = add_sensor_model(
+        builder, plant.get_state_output_port(scene.ur5),
+        plant.get_net_actuation_output_port(scene.ur5), p, scenario.control_period_s)
+    return RobotSensing(p, state, torque, friction, sim, sampler)
 
 
-def observer_friction(scenario, obs_model) -> FrictionModel | None:
-    """The observer's friction compensation for ``scenario`` (its own model sizes the zone)."""
+def holding_torque(model, q) -> np.ndarray:
+    """The motor torque that holds the arm at rest at ``q`` (gravity compensation)."""
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, np.asarray(q, float))
+    return -model.CalcGravityGeneralizedForces(ctx)
+
+
+def observer_friction(scenario, obs_model) -> dict:
+    """The observer's friction compensation for ``scenario``: keyword argument ``friction``
+    (a :class:`FrictionModel` or None; the nominal one's zone sized by the observer's own
+    model) of :class:`~fmil_drake.systems.momentum_observer.MomentumObserver`."""
     p = scenario.sensing_parameters
-    return compensation_model(p, scenario.seed, start_mass_diagonal(obs_model, scenario.robot.q0),
-                              scenario.simulation.time_step)
+    if p.friction_compensation == "identified" and p.has_friction:
+        return {"friction": FrictionModel.from_dict(identified_model(scenario)["friction"])}
+    return {"friction": compensation_model(p, scenario.seed,
+                                           start_mass_diagonal(obs_model, scenario.robot.q0),
+                                           scenario.simulation.time_step)}
+
+
+_IDENTIFIED: dict[str, dict] = {}
+
+
+def identified_model(scenario) -> dict:
+    """The identified friction/payload model's data: ``sensing.friction_model_file``, or (no
+    file) :func:`fmil_drake.identification.identify_model` run for this scenario, once per
+    process for a given robot, sensing, board and identification setting."""
+    p = scenario.sensing_parameters
+    if p.friction_model_file:
+        return json.loads(Path(p.friction_model_file).read_text())
+    from .identification import identify_model
+    from .typed_yaml import to_dict
+    key = json.dumps([to_dict(scenario.sensing), to_dict(scenario.identification),
+                      to_dict(scenario.robot), to_dict(scenario.board),
+                      to_dict(scenario.simulation), to_dict(scenario.observer),
+                      scenario.seed, scenario.control_period_s], sort_keys=True)
+    if key not in _IDENTIFIED:
+        _IDENTIFIED[key] = identify_model(scenario)
+    return _IDENTIFIED[key]

@@ -44,6 +44,8 @@ class DemonstrationDiagram:
     logs: dict[str, VectorLogSink]
     shape: str
     recording: int
+    #: The sensing profile's friction and sensor model (fmil_drake.sensing.RobotSensing).
+    robot: object = None
 
 
 def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
@@ -105,7 +107,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     robot = add_robot_sensing(builder, scene, scenario, model)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
-        friction=observer_friction(scenario, obs_model)))
+        **observer_friction(scenario, obs_model)))
     measured_state = robot.measured_state
     noise = scenario.sensor_noise
     if noise.q_std > 0 or noise.v_std > 0:
@@ -151,7 +153,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     diagram = builder.Build()
     diagram.set_name("demonstration")
     return DemonstrationDiagram(diagram, scene, model, path, q_start, teacher, observer, kalman,
-                                logs, scenario.demonstration.shape, recording)
+                                logs, scenario.demonstration.shape, recording, robot)
 
 
 @dataclass
@@ -188,6 +190,11 @@ def simulate(dd: DemonstrationDiagram, scenario: Scenario,
     plant_ctx = dd.scene.plant.GetMyMutableContextFromRoot(context)
     dd.scene.plant.SetPositions(plant_ctx, dd.scene.ur5, dd.q_start)
     dd.scene.plant.SetVelocities(plant_ctx, dd.scene.ur5, np.zeros(len(dd.q_start)))
+    from ..sensing import holding_torque
+    nv = len(dd.q_start)
+    dd.robot.set_initial_measurements(dd.diagram, context,
+                                      np.concatenate([dd.q_start, np.zeros(nv)]),
+                                      holding_torque(dd.model, dd.q_start))
     sim.Initialize()
     t_end = float(dd.path.t[-1]) if end_time is None else end_time
     start = time.perf_counter()

@@ -45,6 +45,25 @@ def start_pose_gains(model, q: np.ndarray, config, period: float, latency_cycles
     return resolve_gains(config, np.diag(model.CalcMassMatrix(ctx)), period, latency_cycles)
 
 
+def initial_weights(model, q: np.ndarray, gains, samples: np.ndarray, sensing):
+    """The network's starting weights: zero under ``ideal`` (the paper's controller learns
+    gravity from nothing); with a real controller's latency the arm must not drop while the
+    network learns (the fall drives the barrier's gain up and the delayed loop unstable), so
+    the constant node starts at the nominal model's gravity torque at the start pose, as a
+    UR controller's own gravity compensation would (None: zeros)."""
+    if not sensing.has_sensor_model or not gains.bias_node:
+        return None
+    from ..sensing import holding_torque
+    from ..systems.rbfnn_controller import RBFNetwork
+    n = len(q)
+    floors = np.repeat(np.asarray(gains.min_half_range, float), n)
+    m = RBFNetwork.from_samples(samples, gains.n_centres, gains.width_factor, gains.min_width,
+                                floors, True, gains.placement_samples).num_nodes
+    W = np.zeros((n, m))
+    W[:, -1] = holding_torque(model, q)
+    return W.reshape(-1)
+
+
 @dataclass
 class ReproductionDiagram:
     diagram: Diagram
@@ -65,6 +84,12 @@ class ReproductionDiagram:
     #: the tip path and the ground truth are computed from after the simulation.
     kinematics: ChainKinematics = field(repr=False, default=None)
     tip_sphere: PenTipSphere = field(repr=False, default=None)
+    #: The sensing profile's friction and sensor model (fmil_drake.sensing.RobotSensing), and
+    #: the robot model (its gravity holds the arm at t = 0).
+    robot: object = field(repr=False, default=None)
+    model: object = field(repr=False, default=None)
+    #: Seed of the sensor noise (``RandomSource``: the scenario's seed).
+    seed: int = 0
 
 
 def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -165,18 +190,20 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         layer_cfg, period))
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
     gains = start_pose_gains(model, q_initial, scenario.rbfnn, period,
-                             sensing.latency_cycles)
+                             sensing.loop_delay_cycles)
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
-        traj.samples(), gains, period, with_feedforward=True))
+        traj.samples(), gains, period, with_feedforward=True,
+        initial_weights=initial_weights(model, q_initial, gains, traj.samples(), sensing)))
     # What the robot measures (friction in the plant, current-based torque, encoders, noise,
     # latency: the sensing profile; the exact signals under "ideal").
     robot = add_robot_sensing(builder, scene, scenario, model)
     obs_model = observer_model(scenario, sensing)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
-        friction=observer_friction(scenario, obs_model)))
+        **observer_friction(scenario, obs_model)))
     kalman = builder.AddNamedSystem("force_kalman_filter",
-                                    ForceKalmanFilter(scenario.kalman, period))
+                                    ForceKalmanFilter(scenario.kalman, period,
+                                                      tare_s=sensing.tare_s))
 
     state = plant.get_state_output_port(scene.ur5)
     applied = plant.get_net_actuation_output_port(scene.ur5)
@@ -217,7 +244,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                kalman, logs, timeline, q_initial, generation_time, path=p,
                                kinematics=kin,
                                tip_sphere=PenTipSphere.from_scene(plant, scene.scene_graph,
-                                                                  scene.pen_tip))
+                                                                  scene.pen_tip),
+                               robot=robot, model=model, seed=scenario.seed)
 
 
 @dataclass
@@ -240,6 +268,16 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     plant_ctx = rd.scene.plant.GetMyMutableContextFromRoot(root)
     rd.scene.plant.SetPositions(plant_ctx, rd.scene.ur5, rd.q_initial)
     rd.scene.plant.SetVelocities(plant_ctx, rd.scene.ur5, np.zeros(len(rd.q_initial)))
+    if rd.robot is not None:
+        from pydrake.common import RandomGenerator
+        from ..sensing import holding_torque
+        rd.diagram.SetRandomContext(root, RandomGenerator(rd.seed))
+        rd.scene.plant.SetPositions(plant_ctx, rd.scene.ur5, rd.q_initial)
+        rd.scene.plant.SetVelocities(plant_ctx, rd.scene.ur5, np.zeros(len(rd.q_initial)))
+        nv = len(rd.q_initial)
+        rd.robot.set_initial_measurements(rd.diagram, root,
+                                          np.concatenate([rd.q_initial, np.zeros(nv)]),
+                                          holding_torque(rd.model, rd.q_initial))
     sim.Initialize()
     t_end = rd.timeline.total_s
     start = time.perf_counter()

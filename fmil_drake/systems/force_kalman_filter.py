@@ -92,7 +92,8 @@ class ForceKalmanFilter(Diagram):
     The state starts at zero (no force), as the pen does in every diagram of this project.
     """
 
-    def __init__(self, config: KalmanConfig, time_step: float, size: int = 3):
+    def __init__(self, config: KalmanConfig, time_step: float, size: int = 3,
+                 tare_s: float = 0.0):
         super().__init__()
         Af, Bf = filter_matrices(time_step, config, size)
         builder = DiagramBuilder()
@@ -101,9 +102,33 @@ class ForceKalmanFilter(Diagram):
         split = builder.AddNamedSystem("split", Demultiplexer([size, size]))
         builder.Connect(self.linear_system.get_output_port(), split.get_input_port())
         builder.ExportInput(self.linear_system.get_input_port(), "measurement")
-        builder.ExportOutput(split.get_output_port(0), "force")
+        force = split.get_output_port(0)
+        if tare_s > 0:
+            force = _add_tare(builder, force, size, time_step, tare_s)
+        builder.ExportOutput(force, "force")
         builder.ExportOutput(split.get_output_port(1), "force_rate")
         builder.BuildInto(self)
         self.measurement_input = self.GetInputPort("measurement")
         self.force_output = self.GetOutputPort("force")
         self.force_rate_output = self.GetOutputPort("force_rate")
+
+
+def _add_tare(builder, force, size: int, time_step: float, tare_s: float):
+    """Zero the estimate at ``tare_s`` (as a user zeroes a force sensor in free space, URScript's
+    ``zero_ftsensor()``): a first-order mean of the filtered force (time constant tare_s / 3,
+    a discrete ``LinearSystem``) sampled once at ``tare_s`` (a ``ZeroOrderHold`` whose only
+    sample falls there) and subtracted from then on.  Drake primitives only."""
+    from pydrake.systems.primitives import Adder, Gain, ZeroOrderHold
+    a = float(np.exp(-time_step / (tare_s / 3.0)))
+    mean = builder.AddNamedSystem("tare_mean", LinearSystem(
+        a * np.eye(size), (1.0 - a) * np.eye(size), np.eye(size), np.zeros((size, size)),
+        time_step))
+    hold = builder.AddNamedSystem("tare_sample", ZeroOrderHold(1.0e9, size, offset_sec=tare_s))
+    negate = builder.AddNamedSystem("tare_negate", Gain(-1.0, size))
+    total = builder.AddNamedSystem("tared_force", Adder(2, size))
+    builder.Connect(force, mean.get_input_port())
+    builder.Connect(mean.get_output_port(), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), negate.get_input_port())
+    builder.Connect(force, total.get_input_port(0))
+    builder.Connect(negate.get_output_port(), total.get_input_port(1))
+    return total.get_output_port()

@@ -118,11 +118,14 @@ def inertia_scaled_p2(mass_matrix_diagonal, time_step: float, ratio: float = 0.4
 
 
 def latency_gain_factor(latency_cycles: int) -> float:
-    """How much of the zero-latency velocity-loop gain a loop with ``d`` periods of measurement
-    latency keeps: x_{k+1} = x_k - a x_{k-d} is stable for a < 2 sin(pi / (2 (2 d + 1))), so
-    the ratio ``a_max(d) / a_max(0)`` (1 at d = 0, 0.5 at d = 1, 0.31 at d = 2)."""
-    d = int(latency_cycles)
-    return float(np.sin(np.pi / (2 * (2 * d + 1))))
+    """How much of the zero-latency gains a loop with ``d`` periods of measurement latency
+    keeps: ``1 / (2 d + 1)``.  The velocity loop crosses over near ``P2 / M = p2_ratio / T``;
+    its delay is d periods of measurement plus half a period of command hold, so its phase lag
+    there is ``p2_ratio (d + 1/2)``.  Keeping that at the zero-latency value (``p2_ratio / 2``,
+    tested stable at 1, 2 and 8 ms) divides the gains by ``2 d + 1``: 1/3 at the profiles'
+    one period (0.5, the scalar bound of x+ = x - a x_{k-1}, went unstable: the arm's inertia
+    coupling makes a wrist's effective inertia 1 / (M^-1)_kk up to 1.5x smaller than M_kk)."""
+    return 1.0 / (2 * int(latency_cycles) + 1)
 
 
 def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
@@ -139,8 +142,8 @@ def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
     from ..errors import InputError
     M = np.asarray(mass_matrix_diagonal, float)
     n = len(M)
-    p1 = ([config.p1_ratio / period] * n if config.p1 is None else list(config.p1))
     delay = latency_gain_factor(latency_cycles)
+    p1 = ([config.p1_ratio * delay / period] * n if config.p1 is None else list(config.p1))
     p2 = (list(inertia_scaled_p2(M, period, config.p2_ratio * delay)) if config.p2 is None
           else list(config.p2))
     if len(p1) != n or len(p2) != n:

@@ -1,0 +1,321 @@
+"""``fmil-drake identify``: the friction and payload model a user fits on the real robot.
+
+What a user with a real UR5 does before trusting a sensorless force estimate: move the arm in
+free space (no contact) through excitation trajectories, record what the robot measures (the
+sensing profile's currents-as-torque and encoders, :mod:`fmil_drake.sensing`), run the
+momentum observer on the nominal model *without* friction compensation, and fit its residual
+
+    r ~= -(Fv v + a sat(v / va) + b sat(v / vb) + F0) + Y_p(q) theta_p
+
+by linear least squares, per joint for the friction (viscous, Coulomb with a linear zone of
+half-width ``va``, a piecewise-linear Stribeck term reaching Coulomb at ``vb``, offset) and
+jointly for a payload correction theta_p = (m, m c) at the flange: the generalized gravity
+force of a point mass m at offset c from ``tool0``, Y_p theta_p = J_v^T m g + J_w^T ((R m c) x g),
+which absorbs the distal part of the model's mass and centre-of-mass errors.  ``va`` is the
+linear zone the 1 ms step needs (:func:`~fmil_drake.sensing.stable_zone` from the observer's
+model, at least ``sensing.coulomb_zone_rad_s``); ``vb`` is chosen per joint from
+``identification.stribeck_velocities_rad_s`` by the smallest residual.
+
+The arm is moved by the joint drives' own servo loop (Drake's ``JointStiffnessController``
+with gravity compensation, on the drives' encoders: a real UR's joint servo runs inside the
+drive at a higher rate than the controller's interface); the whiteboard is moved
+``board_clearance_m`` away, so nothing touches.  The fit is written as JSON
+(``friction_model.json``) for ``sensing.friction_compensation: identified``.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .sensing import FrictionModel, observer_model, stable_zone, start_mass_diagonal
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+@dataclass
+class IdentificationConfig:
+    """``identification:`` section (``fmil-drake identify``)."""
+    #: Excitation time (s); the first ``settle_s`` are not fitted.
+    duration_s: float = 20.0
+    settle_s: float = 1.0
+    #: Sum-of-sines excitation about the work pose (pen at the board centre): amplitude per joint (rad) and the frequencies
+    #: (Hz, each joint gets them phase-shifted).
+    amplitude_rad: list[float] = field(default_factory=lambda: [0.15, 0.15, 0.15, 0.2, 0.2, 0.3])
+    frequencies_hz: list[float] = field(default_factory=lambda: [0.11, 0.23, 0.41])
+    #: The joint servo's stiffness (N m/rad) and damping ratio.
+    kp: list[float] = field(default_factory=lambda: [800.0, 800.0, 600.0, 120.0, 60.0, 10.0])
+    damping_ratio: float = 1.0
+    #: The board is moved this far back along its normal while identifying (m).
+    board_clearance_m: float = 0.5
+    #: Candidate Stribeck speeds (rad/s); the best per joint is kept.
+    stribeck_velocities_rad_s: list[float] = field(
+        default_factory=lambda: [0.05, 0.08, 0.12, 0.2, 0.35])
+    #: Fit the links' mass and centre-of-mass corrections (the payload's among them: the pen
+    #: and whatever the flange carries are part of wrist_3_link's).
+    payload: bool = True
+
+
+@dataclass
+class Identified:
+    friction: FrictionModel
+    links: dict | None                # link name -> (dm, d(m c) in the link frame), or None
+    rms_residual: np.ndarray          # per joint, N m, after the fit
+    rms_before: np.ndarray            # per joint, N m, the residual's RMS before
+    t: np.ndarray = field(repr=False, default=None)
+    data: dict = field(repr=False, default=None)
+
+    def to_dict(self) -> dict:
+        return {"friction": self.friction.to_dict(),
+                "links": self.links,
+                "rms_residual_Nm": self.rms_residual.tolist(),
+                "rms_before_Nm": self.rms_before.tolist()}
+
+
+def work_pose(scenario) -> np.ndarray:
+    """The joint configuration with the pen tip at the board's centre, perpendicular to it
+    (where the task will be done): the excitation's centre."""
+    from .kinematics import solve_tip_ik
+    from .scene import make_plant_model
+    model = make_plant_model(scenario)
+    return solve_tip_ik(model, model.GetFrameByName("pen_tip"),
+                        np.asarray(scenario.board.center, float), scenario.board_normal,
+                        scenario.robot.q0)
+
+
+def excitation(scenario, config: IdentificationConfig, q0=None):
+    """(t, q, v) of the excitation about ``q0`` (default: :func:`work_pose`) sampled at the
+    plant step."""
+    dt = scenario.simulation.time_step
+    t = np.arange(0.0, config.duration_s + dt / 2, dt)
+    q0 = work_pose(scenario) if q0 is None else np.asarray(q0, float)
+    A = np.asarray(config.amplitude_rad, float)
+    f = np.asarray(config.frequencies_hz, float)
+    n = len(q0)
+    # A smooth start: the amplitude ramps in over the settle time.
+    ramp = np.clip(t / max(config.settle_s, dt), 0.0, 1.0) ** 2
+    dramp = np.where(t < config.settle_s, 2 * t / max(config.settle_s, dt) ** 2, 0.0)
+    q = np.tile(q0, (len(t), 1))
+    v = np.zeros_like(q)
+    for k in range(n):
+        phase = 2 * np.pi * (k + 1) / (n + 1) * np.arange(1, len(f) + 1)
+        s = sum(np.sin(2 * np.pi * fi * t + ph) - np.sin(ph) for fi, ph in zip(f, phase)) / len(f)
+        ds = sum(2 * np.pi * fi * np.cos(2 * np.pi * fi * t + ph) for fi, ph in zip(f, phase)) \
+            / len(f)
+        q[:, k] += A[k] * ramp * s
+        v[:, k] = A[k] * (ramp * ds + dramp * s)
+    return t, q, v
+
+
+def free_space_scenario(scenario, config: IdentificationConfig):
+    s = copy.deepcopy(scenario)
+    s.board.center = [float(c) for c in np.asarray(scenario.board.center)
+                      - config.board_clearance_m * scenario.board_normal]
+    s.obstacles = []
+    return s
+
+
+def record_excitation(scenario, config: IdentificationConfig):
+    """Simulate the excitation; returns (t, measured state, observer residual, exact state,
+    observer model), all at the control period."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.controllers import JointStiffnessController
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from .scene import add_scene, make_plant_model
+    from .sensing import add_robot_sensing, joint_damping
+    from .systems.momentum_observer import MomentumObserver
+
+    s = free_space_scenario(scenario, config)
+    centre = work_pose(scenario)     # on the real board's position, which is moved away
+    p = s.sensing_parameters
+    period = s.control_period_s
+    builder = DiagramBuilder()
+    scene = add_scene(builder, s, joint_damping=joint_damping(p))
+    model = make_plant_model(s)
+    t, q, v = excitation(s, config, centre)
+    traj = PiecewisePolynomial.CubicHermite(t, q.T, v.T)
+    kp = np.asarray(config.kp, float)
+    M = start_mass_diagonal(model, centre)
+    kd = 2.0 * config.damping_ratio * np.sqrt(kp * M)
+    servo = builder.AddNamedSystem("joint_servo", JointStiffnessController(model, kp, kd))
+    source = builder.AddNamedSystem("excitation", TrajectorySource(traj, 1))
+    state = scene.plant.get_state_output_port(scene.ur5)
+    builder.Connect(state, servo.get_input_port_estimated_state())
+    builder.Connect(source.get_output_port(), servo.get_input_port_desired_state())
+    builder.Connect(servo.get_output_port_actuation(),
+                    scene.plant.get_actuation_input_port(scene.ur5))
+    robot = add_robot_sensing(builder, scene, s, model)
+    obs_model = observer_model(s, p, corrected=False)    # what is being calibrated
+    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
+        obs_model, obs_model.GetFrameByName("pen_tip"), s.observer, period))
+    builder.Connect(robot.measured_state, observer.state_input)
+    builder.Connect(robot.measured_torque, observer.applied_torque_input)
+    logs = {"measured": LogVectorOutput(robot.measured_state, builder, period),
+            "residual": LogVectorOutput(observer.external_torque_output, builder, period),
+            "contact": LogVectorOutput(
+                scene.plant.get_generalized_contact_forces_output_port(scene.ur5), builder,
+                period)}
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    from pydrake.common import RandomGenerator
+    diagram.SetRandomContext(ctx, RandomGenerator(s.seed))
+    plant_ctx = scene.plant.GetMyMutableContextFromRoot(ctx)
+    scene.plant.SetPositions(plant_ctx, scene.ur5, q[0])
+    scene.plant.SetVelocities(plant_ctx, scene.ur5, np.zeros(len(q[0])))
+    sim.Initialize()
+    sim.AdvanceTo(float(t[-1]))
+    out = {k: sink.FindLog(ctx).data().T.copy() for k, sink in logs.items()}
+    ts = logs["measured"].FindLog(ctx).sample_times()
+    if np.abs(out["contact"]).max() > 1e-9:
+        raise RuntimeError("identification: the arm touched something during the excitation")
+    return ts, out, obs_model
+
+
+#: The arm's moving links, whose mass and centre of mass the fit corrects (wrist_3_link
+#: carries the pen and any payload).
+LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link",
+         "wrist_3_link")
+
+
+def gravity_regressor(model, q: np.ndarray) -> np.ndarray:
+    """Y(q) (T, n, 4 L): the generalized gravity force of a mass change dm and a first-moment
+    change d(m c) (link frame) of each link of :data:`LINKS`:
+    Y_b theta_b = J_v,b^T dm g + J_w,b^T ((R_WB d(m c)) x g), linear in theta_b."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+    ctx = model.CreateDefaultContext()
+    world = model.world_frame()
+    frames = [model.GetBodyByName(b).body_frame() for b in LINKS]
+    out = np.empty((len(q), model.num_velocities(), 4 * len(LINKS)))
+    for i, qi in enumerate(q):
+        model.SetPositions(ctx, qi)
+        for b, frame in enumerate(frames):
+            J = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame,
+                                                  np.zeros(3), world, world)
+            R = model.CalcRelativeRotationMatrix(ctx, world, frame).matrix()
+            out[i, :, 4 * b] = J[3:].T @ GRAVITY
+            for j in range(3):
+                out[i, :, 4 * b + 1 + j] = J[:3].T @ np.cross(R[:, j], GRAVITY)
+    return out
+
+
+def corrected_urdf(urdf: str, links: dict) -> str:
+    """The URDF with each link's identified (dm, d(m c)) applied: mass m + dm, centre of mass
+    (m c + d(m c)) / (m + dm) in the link frame (rotational inertia kept)."""
+    import re
+
+    def link(m: re.Match) -> str:
+        block = m.group(0)
+        name = m.group(1)
+        if name not in links:
+            return block
+        dm, *dmc = links[name]
+        mass = float(re.search(r'<mass value="([^"]+)"/>', block).group(1))
+        xyz = np.array([float(x) for x in re.search(
+            r'<inertial>\s*<origin xyz="([^"]+)"', block).group(1).split()])
+        new_mass = mass + dm
+        if new_mass <= 0.1 * mass:          # not identifiable this way: keep the link
+            return block
+        com = (mass * xyz + np.asarray(dmc)) / new_mass
+        block = re.sub(r'<mass value="[^"]+"/>', f'<mass value="{new_mass!r}"/>', block)
+        return re.sub(r'(<inertial>\s*<origin xyz=")[^"]+"',
+                      lambda o: o.group(1) + " ".join(repr(float(c)) for c in com) + '"',
+                      block)
+
+    return re.sub(r'<link name="([^"]+)">.*?</link>', link, urdf, flags=re.S)
+
+
+def _friction_columns(v: np.ndarray, va: float, vb: float | None) -> np.ndarray:
+    cols = [-v, -np.clip(v / va, -1, 1)]
+    if vb is not None:
+        cols.append(-np.clip(v / vb, -1, 1))
+    cols.append(-np.ones_like(v))
+    return np.column_stack(cols)
+
+
+def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identified:
+    """Least-squares friction (per joint) + payload (shared) fit of the observer residual."""
+    p = scenario.sensing_parameters
+    n = obs_model.num_velocities()
+    keep = t >= config.settle_s
+    q = data["measured"][keep, :n]
+    v = data["measured"][keep, n:]
+    r = data["residual"][keep]
+    va = np.maximum(p.coulomb_zone_rad_s, stable_zone(
+        np.maximum(p.coulomb_friction, 1.0), start_mass_diagonal(obs_model, scenario.robot.q0),
+        scenario.simulation.time_step))
+    Y = gravity_regressor(obs_model, q) if config.payload else None
+    T = len(q)
+
+    def solve(vbs):
+        blocks = [_friction_columns(v[:, k], va[k], vbs[k]) for k in range(n)]
+        widths = [b.shape[1] for b in blocks]
+        A = np.zeros((T * n, sum(widths) + (Y.shape[2] if Y is not None else 0)))
+        col = 0
+        for k, b in enumerate(blocks):
+            A[k::n, col:col + b.shape[1]] = b
+            col += b.shape[1]
+        if Y is not None:
+            A[:, col:] = Y.reshape(T * n, Y.shape[2])
+        x, *_ = np.linalg.lstsq(A, r.reshape(-1), rcond=1e-6)
+        res = (A @ x - r.reshape(-1)).reshape(T, n)
+        return x, widths, np.sqrt((res ** 2).mean(axis=0))
+
+    # Stribeck speed per joint: coordinate search over the candidates (others held).
+    vbs = [None] * n
+    x, widths, rms = solve(vbs)
+    for k in range(n):
+        best = (rms[k], vbs[k])
+        for cand in config.stribeck_velocities_rad_s:
+            if cand <= 1.5 * va[k]:
+                continue
+            trial = list(vbs)
+            trial[k] = cand
+            _, _, rms_t = solve(trial)
+            if rms_t[k] < best[0] - 1e-6:
+                best = (rms_t[k], cand)
+        vbs[k] = best[1]
+    x, widths, rms = solve(vbs)
+    Fv, a, b, F0, vb = (np.zeros(n) for _ in range(5))
+    col = 0
+    for k in range(n):
+        w = x[col:col + widths[k]]
+        col += widths[k]
+        Fv[k], a[k], F0[k] = w[0], w[1], w[-1]
+        if vbs[k] is not None:
+            b[k], vb[k] = w[2], vbs[k]
+        else:
+            vb[k] = 2 * va[k]
+    links = None
+    if Y is not None:
+        links = {name: x[col + 4 * i: col + 4 * i + 4].tolist() for i, name in enumerate(LINKS)}
+    return Identified(FrictionModel(Fv, a, b, va, vb, F0), links, rms,
+                      np.sqrt((r ** 2).mean(axis=0)), t, data)
+
+
+def identify_model(scenario, config: IdentificationConfig | None = None) -> dict:
+    """Run the excitation and the fit; returns the model file's data (plain JSON types)."""
+    config = config or scenario.identification
+    start = time.perf_counter()
+    t, data, obs_model = record_excitation(scenario, config)
+    result = fit(scenario, config, t, data, obs_model)
+    return {"sensing_profile": scenario.sensing.profile,
+            "control_period_s": scenario.control_period_s, **result.to_dict(),
+            "duration_s": config.duration_s, "wall_time_s": time.perf_counter() - start}
+
+
+def identify(scenario, out_dir: str | Path, config: IdentificationConfig | None = None) -> dict:
+    """``fmil-drake identify``: :func:`identify_model`, written to ``out_dir``'s
+    ``friction_model.json`` (for ``sensing.friction_model_file``); returns its data."""
+    summary = identify_model(scenario, config)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "friction_model.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
