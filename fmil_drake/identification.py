@@ -47,6 +47,10 @@ class IdentificationConfig:
     #: (Hz, each joint gets them phase-shifted).
     amplitude_rad: list[float] = field(default_factory=lambda: [0.15, 0.15, 0.15, 0.2, 0.2, 0.3])
     frequencies_hz: list[float] = field(default_factory=lambda: [0.11, 0.23, 0.41])
+    #: The excitation's centre traces this fraction of the drawing area, through this many
+    #: IK points (:func:`work_poses`).
+    work_area_fraction: float = 1.0
+    work_points: int = 25
     #: The joint servo's stiffness (N m/rad) and damping ratio.
     kp: list[float] = field(default_factory=lambda: [800.0, 800.0, 600.0, 120.0, 60.0, 10.0])
     damping_ratio: float = 1.0
@@ -55,6 +59,10 @@ class IdentificationConfig:
     #: Candidate Stribeck speeds (rad/s); the best per joint is kept.
     stribeck_velocities_rad_s: list[float] = field(
         default_factory=lambda: [0.05, 0.08, 0.12, 0.2, 0.35])
+    #: Fit a constant torque offset per joint too (off: near one pose a constant is hard to
+    #: tell from a gravity error, and the fit then trades one for the other, which does not
+    #: extrapolate over the task's poses; the links' corrections absorb the offsets instead).
+    fit_offset: bool = False
     #: Fit the links' mass and centre-of-mass corrections (the payload's among them: the pen
     #: and whatever the flange carries are part of wrist_3_link's).
     payload: bool = True
@@ -76,38 +84,57 @@ class Identified:
                 "rms_before_Nm": self.rms_before.tolist()}
 
 
-def work_pose(scenario) -> np.ndarray:
-    """The joint configuration with the pen tip at the board's centre, perpendicular to it
-    (where the task will be done): the excitation's centre."""
+def work_poses(scenario, config: "IdentificationConfig", t: np.ndarray) -> np.ndarray:
+    """The excitation's centre (T, n): the joint configuration with the pen tip on the board
+    (at its real position: it is moved away while identifying), perpendicular to it, tracing
+    a slow Lissajous figure over the drawing area (``board.drawing_width_m`` square), so that
+    the fit covers the poses the task will use; solved by IK at ``config.work_points``
+    points and interpolated (cubic)."""
+    from pydrake.trajectories import PiecewisePolynomial
+
     from .kinematics import solve_tip_ik
-    from .scene import make_plant_model
+    from .scene import board_pose, make_plant_model
     model = make_plant_model(scenario)
-    return solve_tip_ik(model, model.GetFrameByName("pen_tip"),
-                        np.asarray(scenario.board.center, float), scenario.board_normal,
-                        scenario.robot.q0)
+    tip = model.GetFrameByName("pen_tip")
+    c = np.asarray(scenario.board.center, float)
+    R = board_pose(c, scenario.board_normal).rotation().matrix()
+    half = 0.5 * scenario.board.drawing_width_m * config.work_area_fraction
+    D = float(t[-1]) if len(t) > 1 else 1.0
+    ts = np.linspace(0.0, D, config.work_points)
+    q = np.asarray(scenario.robot.q0, float)
+    knots = []
+    for tk in ts:
+        x = half * np.sin(2 * np.pi * tk / D)
+        y = half * np.sin(4 * np.pi * tk / D)
+        q = solve_tip_ik(model, tip, c + R[:, 0] * x + R[:, 1] * y, scenario.board_normal, q)
+        knots.append(q)
+    spline = PiecewisePolynomial.CubicShapePreserving(ts, np.array(knots).T, True)
+    return np.array([spline.value(tk).ravel() for tk in t])
 
 
-def excitation(scenario, config: IdentificationConfig, q0=None):
-    """(t, q, v) of the excitation about ``q0`` (default: :func:`work_pose`) sampled at the
-    plant step."""
+def excitation(scenario, config: IdentificationConfig, centre=None):
+    """(t, q, v) of the excitation sampled at the plant step: sum-of-sines about ``centre``
+    ((T, n) or (n,); default :func:`work_poses`)."""
     dt = scenario.simulation.time_step
     t = np.arange(0.0, config.duration_s + dt / 2, dt)
-    q0 = work_pose(scenario) if q0 is None else np.asarray(q0, float)
+    q0 = work_poses(scenario, config, t) if centre is None else np.asarray(centre, float)
+    q0 = np.broadcast_to(q0, (len(t), len(scenario.robot.q0)))
+    v0 = np.gradient(q0, dt, axis=0)
     A = np.asarray(config.amplitude_rad, float)
     f = np.asarray(config.frequencies_hz, float)
-    n = len(q0)
+    n = q0.shape[1]
     # A smooth start: the amplitude ramps in over the settle time.
     ramp = np.clip(t / max(config.settle_s, dt), 0.0, 1.0) ** 2
     dramp = np.where(t < config.settle_s, 2 * t / max(config.settle_s, dt) ** 2, 0.0)
-    q = np.tile(q0, (len(t), 1))
-    v = np.zeros_like(q)
+    q = np.array(q0, float)
+    v = np.array(v0, float)
     for k in range(n):
         phase = 2 * np.pi * (k + 1) / (n + 1) * np.arange(1, len(f) + 1)
         s = sum(np.sin(2 * np.pi * fi * t + ph) - np.sin(ph) for fi, ph in zip(f, phase)) / len(f)
         ds = sum(2 * np.pi * fi * np.cos(2 * np.pi * fi * t + ph) for fi, ph in zip(f, phase)) \
             / len(f)
         q[:, k] += A[k] * ramp * s
-        v[:, k] = A[k] * (ramp * ds + dramp * s)
+        v[:, k] += A[k] * (ramp * ds + dramp * s)
     return t, q, v
 
 
@@ -133,16 +160,16 @@ def record_excitation(scenario, config: IdentificationConfig):
     from .systems.momentum_observer import MomentumObserver
 
     s = free_space_scenario(scenario, config)
-    centre = work_pose(scenario)     # on the real board's position, which is moved away
     p = s.sensing_parameters
     period = s.control_period_s
     builder = DiagramBuilder()
     scene = add_scene(builder, s, joint_damping=joint_damping(p))
     model = make_plant_model(s)
-    t, q, v = excitation(s, config, centre)
+    t, q, v = excitation(s, config, work_poses(scenario, config, np.arange(
+        0.0, config.duration_s + s.simulation.time_step / 2, s.simulation.time_step)))
     traj = PiecewisePolynomial.CubicHermite(t, q.T, v.T)
     kp = np.asarray(config.kp, float)
-    M = start_mass_diagonal(model, centre)
+    M = start_mass_diagonal(model, q[0])
     kd = 2.0 * config.damping_ratio * np.sqrt(kp * M)
     servo = builder.AddNamedSystem("joint_servo", JointStiffnessController(model, kp, kd))
     source = builder.AddNamedSystem("excitation", TrajectorySource(traj, 1))
@@ -232,11 +259,13 @@ def corrected_urdf(urdf: str, links: dict) -> str:
     return re.sub(r'<link name="([^"]+)">.*?</link>', link, urdf, flags=re.S)
 
 
-def _friction_columns(v: np.ndarray, va: float, vb: float | None) -> np.ndarray:
+def _friction_columns(v: np.ndarray, va: float, vb: float | None,
+                      offset: bool) -> np.ndarray:
     cols = [-v, -np.clip(v / va, -1, 1)]
     if vb is not None:
         cols.append(-np.clip(v / vb, -1, 1))
-    cols.append(-np.ones_like(v))
+    if offset:
+        cols.append(-np.ones_like(v))
     return np.column_stack(cols)
 
 
@@ -255,7 +284,8 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
     T = len(q)
 
     def solve(vbs):
-        blocks = [_friction_columns(v[:, k], va[k], vbs[k]) for k in range(n)]
+        blocks = [_friction_columns(v[:, k], va[k], vbs[k], config.fit_offset)
+                  for k in range(n)]
         widths = [b.shape[1] for b in blocks]
         A = np.zeros((T * n, sum(widths) + (Y.shape[2] if Y is not None else 0)))
         col = 0
@@ -288,7 +318,9 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
     for k in range(n):
         w = x[col:col + widths[k]]
         col += widths[k]
-        Fv[k], a[k], F0[k] = w[0], w[1], w[-1]
+        Fv[k], a[k] = w[0], w[1]
+        if config.fit_offset:
+            F0[k] = w[-1]
         if vbs[k] is not None:
             b[k], vb[k] = w[2], vbs[k]
         else:

@@ -116,6 +116,10 @@ class SensingConfig:
     #: The reproduction zeroes the force estimate at this time (s) in free space, before the
     #: pen reaches the board (0: never).
     tare_s: float | None = None
+    #: The joint controller adds the compensation model's friction at the desired joint
+    #: velocities as a feed-forward torque (as a robot controller's own friction
+    #: compensation does).
+    friction_feedforward: bool | None = None
 
 
 @dataclass
@@ -140,6 +144,7 @@ class SensingParameters:
     friction_model_error: float
     friction_model_file: str | None
     tare_s: float
+    friction_feedforward: bool
 
     @property
     def has_friction(self) -> bool:
@@ -168,14 +173,15 @@ _IDEAL = SensingParameters(
     torque_constant=list(_UR5_KT), current_noise_A=0.0, current_resolution_A=0.0,
     encoder_resolution_rad=0.0, velocity_noise_rad_s=0.0, latency_cycles=0, mass_error=0.0,
     com_error_m=0.0, friction_compensation="none", friction_model_error=0.0,
-    friction_model_file=None, tare_s=0.0)
+    friction_model_file=None, tare_s=0.0, friction_feedforward=False)
 _E_SERIES = replace(
     _IDEAL, profile="e-series", viscous_friction=list(_UR5E_FV),
     coulomb_friction=_r(_UR10E_FC * _UR5_UR10_RATIO),
     friction_offset=_r(_UR10E_F0 * _UR5_UR10_RATIO), stribeck_ratio=0.73,
     current_noise_A=0.01, current_resolution_A=0.001, encoder_resolution_rad=1e-5,
     velocity_noise_rad_s=5e-4, latency_cycles=1, mass_error=0.03, com_error_m=0.003,
-    friction_compensation="identified", friction_model_error=0.15, tare_s=0.5)
+    friction_compensation="identified", friction_model_error=0.15, tare_s=0.5,
+    friction_feedforward=True)
 _CB3 = replace(
     _E_SERIES, profile="cb3", viscous_friction=_r(_UR10E_FV * _UR5_UR10_RATIO),
     current_noise_A=0.03, velocity_noise_rad_s=1e-3, mass_error=0.05, com_error_m=0.005)

@@ -37,12 +37,19 @@ from ..systems.skill_generator import SkillGenerator, Timeline
 from ..trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
 
 CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
-def start_pose_gains(model, q: np.ndarray, config, period: float, latency_cycles: int = 0):
+def start_pose_gains(model, q: np.ndarray, config, period: float, latency_cycles: int = 0,
+                     viscous_friction=None):
     """The RBFNN gains for ``period`` and the measurement latency (:func:`resolve_gains`)
-    from the model's mass-matrix diagonal at the start pose ``q``."""
+    from the model's mass-matrix diagonal at the start pose ``q``, plus ``period`` times the
+    joints' known viscous friction (N m s/rad, e.g. identified): over one period a joint with
+    viscous friction Fv responds to a torque like an inertia M_kk + T Fv (the damping is
+    implicit in the physics), which is what bounds the explicit velocity loop."""
     ctx = model.CreateDefaultContext()
     model.SetPositions(ctx, q)
-    return resolve_gains(config, np.diag(model.CalcMassMatrix(ctx)), period, latency_cycles)
+    inertia = np.diag(model.CalcMassMatrix(ctx)).copy()
+    if viscous_friction is not None:
+        inertia += period * np.maximum(np.asarray(viscous_friction, float), 0.0)
+    return resolve_gains(config, inertia, period, latency_cycles)
 
 
 def initial_weights(model, q: np.ndarray, gains, samples: np.ndarray, sensing):
@@ -141,6 +148,22 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
     return kwargs
 
 
+def _add_friction_feedforward(builder, feedforward, traj, friction):
+    """``feedforward`` plus the friction model's torque to overcome at the desired joint
+    velocities (known along the whole trajectory: a ``TrajectorySource``, C++ per step)."""
+    from pydrake.systems.primitives import Adder
+    from pydrake.trajectories import PiecewisePolynomial
+    n = traj.num_joints
+    qd = traj.samples()[:, n:2 * n]
+    table = -np.array([friction.torque(v) for v in qd])
+    source = builder.AddNamedSystem("friction_feedforward", TrajectorySource(
+        PiecewisePolynomial.FirstOrderHold(traj.t, table.T)))
+    total = builder.AddNamedSystem("feedforward_sum", Adder(2, n))
+    builder.Connect(feedforward, total.get_input_port(0))
+    builder.Connect(source.get_output_port(), total.get_input_port(1))
+    return total.get_output_port()
+
+
 def _on_surface(samples: dict, c: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, ...]:
     """Project the generated path onto the assumed board surface (the learned path lies at the
     demonstrations' contact compression; the force layer sets the depth)."""
@@ -189,8 +212,10 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         traj.t, g, h, n, contact_stiffness(scene), (timeline.drawing_start, timeline.drawing_end),
         layer_cfg, period))
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
+    compensation = observer_friction(scenario, model)["friction"]
     gains = start_pose_gains(model, q_initial, scenario.rbfnn, period,
-                             sensing.loop_delay_cycles)
+                             sensing.loop_delay_cycles,
+                             None if compensation is None else compensation.viscous)
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
         traj.samples(), gains, period, with_feedforward=True,
         initial_weights=initial_weights(model, q_initial, gains, traj.samples(), sensing)))
@@ -211,7 +236,10 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     builder.Connect(generator.desired_force_output, layer.desired_force_input)
     builder.Connect(kalman.force_output, layer.force_estimate_input)
     builder.Connect(layer.reference_output, controller.desired_input)
-    builder.Connect(layer.feedforward_output, controller.feedforward_input)
+    feedforward = layer.feedforward_output
+    if sensing.friction_feedforward and compensation is not None:
+        feedforward = _add_friction_feedforward(builder, feedforward, traj, compensation)
+    builder.Connect(feedforward, controller.feedforward_input)
     builder.Connect(robot.measured_state, controller.state_input)
     builder.Connect(controller.torque_output, plant.get_actuation_input_port(scene.ur5))
     builder.Connect(robot.measured_state, observer.state_input)
@@ -226,6 +254,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         "correction": LogVectorOutput(layer.correction_output, builder, period),
         "tau_applied": LogVectorOutput(applied, builder, period),
         "force_filtered": LogVectorOutput(kalman.force_output, builder, period),
+        "tau_ext_estimate": LogVectorOutput(observer.external_torque_output, builder, period),
+        "state_measured": LogVectorOutput(robot.measured_state, builder, period),
         "offset": LogVectorOutput(layer.offset_output, builder, period),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
         "contact_forces": LogVectorOutput(
