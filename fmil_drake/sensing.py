@@ -542,3 +542,46 @@ def identified_model(scenario) -> dict:
     if key not in _IDENTIFIED:
         _IDENTIFIED[key] = identify_model(scenario)
     return _IDENTIFIED[key]
+
+
+def observer_noise_std_N(model, q, p: SensingParameters, observer_gains, period: float) -> float:
+    """Standard deviation (N, per axis) of the observer's tip-force estimate from the profile's
+    measurement noise, at configuration ``q`` of ``model``.
+
+    Per joint, torque noise sigma_tau = Kt sqrt(sigma_i^2 + step_i^2 / 12) enters the residual
+    through its first-order filter, variance sigma_tau^2 (1 - a) / (1 + a) (a: the filter's
+    pole at the period), and velocity noise enters directly through p = M v, times the gain
+    k / (1 + k T / 2); both mapped to the tip by J^+ = (J J^T)^-1 J (encoder quantization
+    enters through gravity's gradient, orders of magnitude smaller: left out)."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, np.asarray(q, float))
+    k = np.asarray(observer_gains, float)
+    gain = k / (1.0 + k * period / 2.0)
+    a = (1.0 - k * period / 2.0) / (1.0 + k * period / 2.0)
+    kt = np.asarray(p.torque_constant, float)
+    tau_var = kt ** 2 * (p.current_noise_A ** 2 + p.current_resolution_A ** 2 / 12.0)
+    M = model.CalcMassMatrix(ctx)
+    cov = np.diag(tau_var * (1 - a) / (1 + a)) + (gain[:, None] * M) @ (
+        gain[:, None] * M).T * p.velocity_noise_rad_s ** 2
+    tip = model.GetFrameByName("pen_tip")
+    J = model.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
+                                                model.world_frame(), model.world_frame())
+    Jp = np.linalg.solve(J @ J.T, J)
+    return float(np.sqrt(np.trace(Jp @ cov @ Jp.T) / 3.0))
+
+
+def kalman_config(scenario, model, q):
+    """The Kalman filter's settings for ``scenario``: ``scenario.kalman`` as given under
+    ``ideal`` (or with ``derive_from_sensing`` false), else with the measurement noise derived
+    from the profile (:func:`observer_noise_std_N` at ``q``) and the observer's lag modelled
+    (the mean of its gains)."""
+    from dataclasses import replace as _replace
+    cfg = scenario.kalman
+    p = scenario.sensing_parameters
+    if not (cfg.derive_from_sensing and p.has_sensor_model):
+        return cfg
+    period = scenario.control_period_s
+    std = observer_noise_std_N(model, q, p, scenario.observer.gains, period)
+    return _replace(cfg, measurement_std_N=max(std, 1e-3),
+                    observer_lag_rate=float(np.mean(scenario.observer.gains)))

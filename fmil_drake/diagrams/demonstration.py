@@ -78,7 +78,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     that differs from the simulated plant.  ``scenario.sensor_noise`` adds Gaussian noise to the
     q, v the observer sees.
     """
-    from ..sensing import add_robot_sensing, joint_damping, observer_friction
+    from ..sensing import add_robot_sensing, joint_damping, kalman_config, observer_friction
     from ..sensing import observer_model as sensing_observer_model
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
@@ -123,8 +123,8 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
         measured_state = noisy.get_output_port()
     builder.Connect(measured_state, observer.state_input)
     builder.Connect(robot.measured_torque, observer.applied_torque_input)
-    kalman = builder.AddNamedSystem("force_kalman_filter",
-                                    ForceKalmanFilter(scenario.kalman, period))
+    kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(
+        kalman_config(scenario, obs_model, q_start), period))
     builder.Connect(observer.tip_force_output, kalman.measurement_input)
 
     truth = builder.AddNamedSystem("contact_truth", PenContactTruth(

@@ -183,8 +183,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     timeline = Timeline(rep.approach_s, scenario.demonstration.duration_s
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
 
-    from ..sensing import (add_robot_sensing, joint_damping, observer_friction,
-                           observer_model)
+    from ..sensing import (add_robot_sensing, joint_damping, kalman_config,
+                           observer_friction, observer_model)
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
     scene = add_scene(builder, real_board_scenario(scenario),
@@ -226,9 +226,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
         **observer_friction(scenario, obs_model)))
-    kalman = builder.AddNamedSystem("force_kalman_filter",
-                                    ForceKalmanFilter(scenario.kalman, period,
-                                                      tare_s=sensing.tare_s))
+    kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(
+        kalman_config(scenario, obs_model, q_initial), period, tare_s=sensing.tare_s))
 
     state = plant.get_state_output_port(scene.ur5)
     applied = plant.get_net_actuation_output_port(scene.ur5)

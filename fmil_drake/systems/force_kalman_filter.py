@@ -28,10 +28,21 @@ from pydrake.systems.primitives import Demultiplexer, LinearSystem
 
 @dataclass
 class KalmanConfig:
-    #: Measurement noise standard deviation of the observer's tip force (N).
+    #: Measurement noise standard deviation of the observer's tip force (N).  Under a real
+    #: sensing profile (``sensing.profile`` e-series or cb3) it is derived from the profile's
+    #: current and velocity noise instead (:func:`fmil_drake.sensing.kalman_config`), unless
+    #: ``derive_from_sensing`` is false.
     measurement_std_N: float = 0.4
     #: Spectral density of the force jerk (N^2 / s^5): how fast the true force may change.
     jerk_psd: float = 1.0e3
+    #: Under a real sensing profile: derive ``measurement_std_N`` and model the observer's
+    #: first-order lag (``observer_lag_rate``) from the profile and the observer.
+    derive_from_sensing: bool = True
+    #: The observer's rate k (1/s): the filter's measurement is then a first-order lag of the
+    #: force, z+ = a z + (1 - a) F with a = (1 - k T / 2) / (1 + k T / 2) (the observer's own
+    #: trapezoidal pole), so the filter undoes the lag instead of adding its own to it.  Null:
+    #: no lag model (the measurement is the force).
+    observer_lag_rate: float | None = None
 
 
 def constant_rate_model(dt: float, jerk_psd: float) -> tuple[np.ndarray, np.ndarray]:
@@ -41,10 +52,25 @@ def constant_rate_model(dt: float, jerk_psd: float) -> tuple[np.ndarray, np.ndar
     return A, Q
 
 
-def steady_state_gain(dt: float, config: KalmanConfig) -> np.ndarray:
-    """Steady-state Kalman gain L (2,) of the predict-then-correct filter of one axis."""
+def axis_model(dt: float, config: KalmanConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, Q, H) of one axis: [F, Fdot], or [F, Fdot, z] with the observer's lag."""
     A, Q = constant_rate_model(dt, config.jerk_psd)
-    H = np.array([[1.0, 0.0]])
+    if config.observer_lag_rate is None:
+        return A, Q, np.array([[1.0, 0.0]])
+    kT = config.observer_lag_rate * dt
+    a = (1.0 - kT / 2.0) / (1.0 + kT / 2.0)
+    A3 = np.zeros((3, 3))
+    A3[:2, :2] = A
+    A3[2, 0], A3[2, 2] = 1.0 - a, a
+    Q3 = np.zeros((3, 3))
+    Q3[:2, :2] = Q
+    Q3[2, 2] = 1e-9 * Q[0, 0]           # (the lag is exact; a floor for the Riccati solver)
+    return A3, Q3, np.array([[0.0, 0.0, 1.0]])
+
+
+def steady_state_gain(dt: float, config: KalmanConfig) -> np.ndarray:
+    """Steady-state Kalman gain L of the predict-then-correct filter of one axis."""
+    A, Q, H = axis_model(dt, config)
     R = np.array([[config.measurement_std_N ** 2]])
     # Prior covariance P solves the filtering Riccati equation (dual of control).
     P = scipy.linalg.solve_discrete_are(A.T, H.T, Q, R)
@@ -52,16 +78,18 @@ def steady_state_gain(dt: float, config: KalmanConfig) -> np.ndarray:
 
 
 def filter_lag_s(dt: float, config: KalmanConfig, frequency_hz: float) -> float:
-    """Group delay (s) of the steady-state filter (force output) at ``frequency_hz``."""
-    A, _ = constant_rate_model(dt, config.jerk_psd)
-    L = steady_state_gain(dt, config).reshape(2, 1)
-    H = np.array([[1.0, 0.0]])
-    # x+ = (I - L H) A x + L z   ->   transfer function from z to F.
-    Af = (np.eye(2) - L @ H) @ A
+    """Group delay (s) of the steady-state filter (force output) at ``frequency_hz``, from
+    its own input (the observer's output)."""
+    A, _, H = axis_model(dt, config)
+    L = steady_state_gain(dt, config).reshape(-1, 1)
+    m = len(A)
+    Af = (np.eye(m) - L @ H) @ A
+    e0 = np.zeros((1, m))
+    e0[0, 0] = 1.0
 
     def phase(w: float) -> float:
         z = np.exp(1j * w * dt)
-        return np.angle((H @ np.linalg.solve(z * np.eye(2) - Af, L * z))[0, 0])
+        return np.angle((e0 @ np.linalg.solve(z * np.eye(m) - Af, L * z))[0, 0])
 
     w = 2 * np.pi * frequency_hz
     dw = 1e-3 * w
@@ -72,13 +100,12 @@ def filter_matrices(dt: float, config: KalmanConfig, size: int = 3
                     ) -> tuple[np.ndarray, np.ndarray]:
     """(A_f, B_f) of the steady-state filter x+ = A_f x + B_f z for ``size`` axes.
 
-    State layout [F (size), Fdot (size)]; predict with A, correct with the gain L:
-    x+ = (I - L H) A x + L z.
+    State layout [F (size), Fdot (size)] (and [z (size)] with the lag model); predict with A,
+    correct with the gain L: x+ = (I - L H) A x + L z.
     """
-    A1, _ = constant_rate_model(dt, config.jerk_psd)
-    L1 = steady_state_gain(dt, config).reshape(2, 1)
-    H1 = np.array([[1.0, 0.0]])
-    Af1 = (np.eye(2) - L1 @ H1) @ A1
+    A1, _, H1 = axis_model(dt, config)
+    L1 = steady_state_gain(dt, config).reshape(-1, 1)
+    Af1 = (np.eye(len(A1)) - L1 @ H1) @ A1
     I = np.eye(size)
     return np.kron(Af1, I), np.kron(L1, I)
 
@@ -97,8 +124,9 @@ class ForceKalmanFilter(Diagram):
         super().__init__()
         Af, Bf = filter_matrices(time_step, config, size)
         builder = DiagramBuilder()
+        states = len(Af)
         self.linear_system = builder.AddNamedSystem("kalman_linear_system", LinearSystem(
-            Af, Bf, np.eye(2 * size), np.zeros((2 * size, size)), time_step))
+            Af, Bf, np.eye(states)[:2 * size], np.zeros((2 * size, size)), time_step))
         split = builder.AddNamedSystem("split", Demultiplexer([size, size]))
         builder.Connect(self.linear_system.get_output_port(), split.get_input_port())
         builder.ExportInput(self.linear_system.get_input_port(), "measurement")
