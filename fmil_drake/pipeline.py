@@ -262,6 +262,12 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
                                           float(min(od.min(), exact if exact is not None
                                                     else np.inf)))
     metrics["realtime_factor"] = logs.realtime_factor
+    # The switching delta-modification: how often each joint's leak switched on, and for
+    # what fraction of the controller's updates it was on.
+    leak = logs.data["leak"][-1]
+    updates = max(1.0, rep_updates(rd))
+    metrics["rbfnn_leak_switches"] = [int(x) for x in leak[:n]]
+    metrics["rbfnn_leak_on_fraction"] = [float(x) / updates for x in leak[n:2 * n]]
     metrics["generation_time_s"] = rd.generation_time_s
     g = rd.generator.generated
     metrics["enhancement_nodes"] = int(skill.enhancement_nodes)
@@ -295,6 +301,11 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["failures"] = failures
     metrics["unintended_contacts"] = [{"phase": "reproduction", **e.as_dict()} for e in events]
     return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated)
+
+
+def rep_updates(rd) -> float:
+    """The controller's updates in a reproduction (its period into the run's length)."""
+    return rd.timeline.total_s / rd.controller.period_s
 
 
 def _avoidance_finding(scenario: Scenario, e: Exception):
@@ -408,6 +419,8 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
         "reproduction_force_estimate_max_error_N": m["reproduction_force_estimate_max_error_N"],
         "tip_path_in_plane_error_m": m["tip_path_in_plane_error_m"],
         "avoidance_enhancement_nodes": m["avoidance_enhancement_nodes"],
+        "rbfnn_leak_switches": m["rbfnn_leak_switches"],
+        "rbfnn_leak_on_fraction": m["rbfnn_leak_on_fraction"],
         "path_min_obstacle_distance_m": m["path_min_obstacle_distance_m"],
         **settings,
         "simulated_s": float(rep.logs.sim_time_s),

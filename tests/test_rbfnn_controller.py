@@ -190,7 +190,7 @@ def test_switching_delta_modification(samples):
     x = np.hstack([d[:6], d[6:12]])        # zero error: r = 0, only the leak acts
     fix(c, ctx, x, d)
     fix(conv, conv_ctx, x, d)
-    w_bar = np.asarray(c.config.w_bar)
+    w_bar = c.w_bar
     direction = np.random.default_rng(5).normal(size=(6, c.num_nodes))
     direction /= np.linalg.norm(direction, axis=1, keepdims=True)
     leak = 1.0 / (1.0 + DT * c.config.leak_rate)

@@ -25,7 +25,7 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource, Vector
 from ..learning import ForceMotionSkill
 from ..learning.obstacles import Sphere
 from ..scenario import Scenario
-from ..scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from ..scene import SceneHandles, add_scene, make_plant_model
 from .demonstration import advance
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter
@@ -209,13 +209,17 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     if not rep.force_control:
         layer_cfg.force_feedback = False
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
-        traj.t, g, h, n, contact_stiffness(scene), (timeline.drawing_start, timeline.drawing_end),
+        traj.t, g, h, n, None, (timeline.drawing_start, timeline.drawing_end),
         layer_cfg, period))
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
     compensation = observer_friction(scenario, model)["friction"]
     gains = start_pose_gains(model, q_initial, scenario.rbfnn, period,
                              sensing.loop_delay_cycles,
                              None if compensation is None else compensation.viscous)
+    if gains.w_bar is None:
+        from dataclasses import replace
+        from ..systems.rbfnn_controller import ideal_weight_bound
+        gains = replace(gains, w_bar=ideal_weight_bound(model, traj.samples(), gains))
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
         traj.samples(), gains, period, with_feedforward=True,
         initial_weights=initial_weights(model, q_initial, gains, traj.samples(), sensing)))
@@ -261,6 +265,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
         # The network weights are large (n x nodes): logged at 10 Hz.
         "weights": LogVectorOutput(controller.weights_output, builder, 0.1),
+        "leak": LogVectorOutput(controller.leak_output, builder, 0.1),
     }
     for name, sink in logs.items():
         sink.set_name(f"log_{name}")
@@ -318,6 +323,7 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
         data[name] = log.data().T.copy()
         times[name] = log.sample_times()
     t, wt = times["state"], times.pop("weights")
+    times.pop("leak")
     for name, ts in times.items():      # signals logged at the control period: held values
         if len(ts) != len(t):           # on the plant's time grid
             k = np.clip(np.searchsorted(ts, t + 1e-9, side="right") - 1, 0, len(ts) - 1)

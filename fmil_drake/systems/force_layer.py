@@ -13,11 +13,12 @@ with J the 6x6 pen-tip Jacobian along the desired trajectory (precomputed at bui
 pure translation of the tip along -n, no rotation).  The offset has a feed-forward and an
 admittance part,
 
-    delta = f_t / k_nominal + delta_i,
+    delta = f_t / k + delta_i,
     deltadot_i = clip(K_f (f_t - f_hat), -v_max, v_max),   raised to v_search while no contact,
 
 with f_t = max(f_d, f_touch) while drawing (a light touch keeps contact at the profile's ends),
-k_nominal the contact stiffness the skill assumes, and f_hat the estimate's normal component.
+k the contact stiffness the layer assumes (``nominal_stiffness_N_per_m``, a prior guess:
+never the simulator's material), and f_hat the estimate's normal component.
 While the estimate shows no contact the offset advances at ``search_speed``: the pen finds a
 board that is nearer or further than assumed (paper Fig. 10, uncertain surface); before the
 drawing starts it then holds the light touch f_touch.  After the
@@ -64,6 +65,13 @@ class ForceLayerConfig:
     standoff_m: float = 0.005
     #: Bound of the admittance offset (m): how far the real board may be from the assumed one.
     max_offset_m: float = 0.02
+    #: Contact stiffness (N/m) of the feed-forward offset f_t / k: a prior guess, the order
+    #: of a pen on a whiteboard, never read from the simulator's material (the contact there
+    #: is 4.8e4 N/m).  The layer works without knowing it: a wrong k only scales the
+    #: feed-forward, and the admittance's integral removes the rest (docs/RESULTS.md,
+    #: "Sensing profiles": an online least-squares estimate from the loop's own data was
+    #: tried and made tracking worse).
+    nominal_stiffness_N_per_m: float = 2.0e4
 
 
 class NormalOffsetAdmittance(LeafSystem):
@@ -102,7 +110,9 @@ class NormalOffsetAdmittance(LeafSystem):
         self._grid = float(times[1] - times[0]) if len(times) > 1 else self._dt
         normal = np.asarray(board_normal, float)
         self._normal = normal / np.linalg.norm(normal)
-        self._k = float(k_nominal)
+        #: The stiffness the feed-forward assumes (N/m): ``k_nominal`` if given, else the
+        #: config's ``nominal_stiffness_N_per_m``.
+        self._k = float(config.nominal_stiffness_N_per_m if k_nominal is None else k_nominal)
         self._draw0, self._draw1 = drawing
         self._cfg = config
         self._correction = np.zeros(3 * n)
@@ -126,29 +136,32 @@ class NormalOffsetAdmittance(LeafSystem):
     def _index(self, t: float) -> int:
         return min(max(int(round((t - self._t0) / self._grid)), 0), self._last)
 
-    def _feedforward(self, t: float, f_d: float) -> tuple[float, float]:
+    def _feedforward(self, t: float, f_d: float, k: float) -> tuple[float, float]:
         """(the pressing force fed forward at ``t``: f_d while drawing else 0, the offset
-        f_t / k_nominal of the force target at ``t``)."""
+        f_t / k of the force target at ``t`` with stiffness ``k``)."""
         if self._draw0 <= t <= self._draw1:
-            return f_d, max(f_d, self._cfg.touch_force_N) / self._k
+            return f_d, max(f_d, self._cfg.touch_force_N) / k
         if t < self._draw0:
-            return 0.0, self._cfg.touch_force_N / self._k      # the approach's light touch
+            return 0.0, self._cfg.touch_force_N / k      # the approach's light touch
         return 0.0, 0.0
 
     def _outputs_for(self, k: int, t: float, delta_i: float, rate: float,
-                     f_d: float) -> tuple[np.ndarray, np.ndarray]:
+                     f_d: float, stiffness: float | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
         """(correction, feed-forward torque) for sample ``k`` at time ``t``."""
         n = self._n
         c = self._correction
         g = self._g[k]
-        pressing, delta_ff = self._feedforward(t, f_d)
+        pressing, delta_ff = self._feedforward(t, f_d, self._k if stiffness is None
+                                               else stiffness)
         np.multiply(g, delta_ff + delta_i, out=c[:n])
         np.multiply(g, rate, out=c[n:2 * n])
         return c, self._h[k] * pressing
 
-    def _write(self, xd: DiscreteValues, t: float, offset, f_d: float) -> None:
+    def _write(self, xd: DiscreteValues, t: float, offset, f_d: float,
+               stiffness: float | None = None) -> None:
         correction, feedforward = self._outputs_for(self._index(t), t, offset[0], offset[1],
-                                                    f_d)
+                                                    f_d, stiffness)
         xd.get_mutable_vector(self._offset_group).SetFromVector(offset)
         xd.get_mutable_vector(self._correction_group).SetFromVector(correction)
         xd.get_mutable_vector(self._feedforward_group).SetFromVector(feedforward)

@@ -100,8 +100,13 @@ class RBFNNConfig:
     max_adaptation_per_period: float = 0.4
     #: Leak rate L_k delta_bar_k (1/s) of the delta-modification when it is on.
     leak_rate: float = 10.0
-    #: Switching thresholds W_bar_k on |W_k| (adaptive controller only), N m.
-    w_bar: list[float] = field(default_factory=lambda: list(UR5_EFFORT_LIMITS))
+    #: Switching thresholds W_bar_k on |W_k| (adaptive controller only), N m.  Null: derived
+    #: for the trajectory (:func:`ideal_weight_bound`: ``w_bar_ratio`` times the norm of the
+    #: weights that reproduce the nominal model's inverse dynamics along it, the bound on
+    #: the ideal weights the switching delta-modification assumes); a controller built
+    #: with null thresholds falls back to the effort limits (which the weights never reach).
+    w_bar: list[float] | None = None
+    w_bar_ratio: float = 1.25
     #: Output torque saturation (N m).
     effort_limits: list[float] = field(default_factory=lambda: list(UR5_EFFORT_LIMITS))
 
@@ -161,6 +166,36 @@ def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
     gamma = min(config.adaptation_bandwidth,
                 config.max_adaptation_per_period * delay / period)
     return replace(config, p1=p1, p2=p2, adaptation_bandwidth=gamma)
+
+
+def ideal_weight_bound(model, desired_samples: np.ndarray, config: "RBFNNConfig",
+                       max_samples: int = 1000) -> list[float]:
+    """Switching thresholds W_bar_k: ``config.w_bar_ratio`` times the norm of the least-squares
+    weights with which this controller's network reproduces the nominal ``model``'s
+    free-space inverse dynamics tau = M Qdd_d + C Qd_d - tau_g along the desired trajectory
+    (rows [Q_d, Qd_d, Qdd_d]), a floor of ``w_bar_ratio`` N m x 1 % of the effort limit per
+    joint for joints that need almost nothing.  The switching delta-modification assumes
+    such a bound on the ideal weights: the leak stays off while the weights stay within it."""
+    X = np.asarray(desired_samples, float)
+    n = X.shape[1] // 3
+    if len(X) > max_samples:
+        X = X[np.linspace(0, len(X) - 1, max_samples).astype(int)]
+    floors = np.repeat(np.asarray(config.min_half_range, float), n)
+    full = np.asarray(desired_samples, float)
+    net = RBFNetwork.from_samples(full, config.n_centres, config.width_factor, config.min_width,
+                                  floors, config.bias_node, config.placement_samples)
+    ctx = model.CreateDefaultContext()
+    tau = np.empty((len(X), n))
+    from pydrake.multibody.tree import MultibodyForces
+    forces = MultibodyForces(model)
+    for i, row in enumerate(X):
+        model.SetPositionsAndVelocities(ctx, np.concatenate([row[:n], row[n:2 * n]]))
+        model.CalcForceElementsContribution(ctx, forces)
+        tau[i] = model.CalcInverseDynamics(ctx, row[2 * n:], forces)
+    Phi = net.phi_batch(X)              # the network's input (q, Qd_d, Qdd_d), q ~ Q_d
+    W, *_ = np.linalg.lstsq(Phi, tau, rcond=1e-6)
+    floor = 0.01 * np.asarray(config.effort_limits, float)
+    return list(config.w_bar_ratio * np.maximum(np.linalg.norm(W, axis=0), floor))
 
 
 def barrier_transform(E: np.ndarray, iota: np.ndarray, clip: float = 0.99) -> np.ndarray:
@@ -285,7 +320,8 @@ class _RBFNNControllerBase(LeafSystem):
         self._p2 = per_joint("p2")
         self._iota = per_joint("iota")
         self._limit = per_joint("effort_limits")
-        self._w_bar = per_joint("w_bar")
+        self._w_bar = (np.asarray(cfg.effort_limits, float) if cfg.w_bar is None
+                       else per_joint("w_bar"))
         if not 0.0 < cfg.adaptation_bandwidth * self._dt < 1.0:
             raise ValueError("RBFNNConfig.adaptation_bandwidth: need 0 < gamma * dt < 1, got "
                              f"{cfg.adaptation_bandwidth * self._dt:g}")
@@ -316,12 +352,16 @@ class _RBFNNControllerBase(LeafSystem):
             raise ValueError(f"initial_weights: expected {n * m} values")
         self._w_index = self.DeclareDiscreteState(w0)
         self._tau_index = self.DeclareDiscreteState(n)
+        # Per joint: how often the leak switched on, updates with it on, and whether it is on.
+        self._leak_index = self.DeclareDiscreteState(3 * n)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         # The same step on demand (CalcForcedDiscreteVariableUpdate: tests, manual stepping).
         self.DeclareForcedDiscreteUpdateEvent(self._update)
         self.torque_output = self.DeclareStateOutputPort("torque", self._tau_index)
         self.weights_output = self.DeclareStateOutputPort("weights", self._w_index)
+        #: [switches on (n), updates with the leak on (n), leak on now (n)].
+        self.leak_output = self.DeclareStateOutputPort("leak", self._leak_index)
 
         # Hot-path buffers (scratch only: nothing here outlives one callback).
         self._a = np.empty(3 * n)
@@ -335,6 +375,16 @@ class _RBFNNControllerBase(LeafSystem):
         self._w_new_flat = self._w_new.reshape(-1)      # a view
 
     # ------------------------------------------------------------------ law
+    @property
+    def w_bar(self) -> np.ndarray:
+        """The switching thresholds W_bar_k in use (N m)."""
+        return self._w_bar.copy()
+
+    @property
+    def period_s(self) -> float:
+        """The update period (s)."""
+        return self._dt
+
     @property
     def num_nodes(self) -> int:
         """Nodes per joint network (shared centres; the constant node included)."""
@@ -405,6 +455,14 @@ class _RBFNNControllerBase(LeafSystem):
         if on.any():
             W_new[on] *= self._leak_div_on
         discrete_state.set_value(self._w_index, self._w_new_flat)
+        leak = context.get_discrete_state(self._leak_index).get_value()
+        n = self._n
+        was = leak[2 * n:] > 0.5
+        new = leak.copy()
+        new[:n] += on & ~was
+        new[n:2 * n] += on
+        new[2 * n:] = on
+        discrete_state.set_value(self._leak_index, new)
 
 
 class AdaptiveRBFNNController(_RBFNNControllerBase):
