@@ -100,6 +100,25 @@ def _cmd_press(args: argparse.Namespace) -> int:
     return _verdict_exit(metrics, args.out, "metrics.json")
 
 
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from .identification import identify
+    from .scenario import default_scenario, load_scenario
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    p = scenario.sensing_parameters
+    if not p.has_friction:
+        from .errors import InputError
+        raise InputError(f"sensing.profile: {scenario.sensing.profile!r} simulates no joint "
+                         "friction: nothing to identify (use e-series or cb3)")
+    data = identify(scenario, Path(args.out))
+    if not args.quiet:
+        rms = ", ".join(f"{x:.3f}" for x in data["rms_residual_Nm"])
+        print(f"identified the friction and link-mass model ({scenario.sensing.profile}, "
+              f"{data['duration_s']:.0f} s excitation): residual RMS per joint {rms} N m")
+        print(f"wrote {Path(args.out) / 'friction_model.json'} (use it with "
+              "sensing.friction_model_file)")
+    return EXIT_OK
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from .trials import load_sweep, run_sweep
     sweep = load_sweep(args.sweep)
@@ -181,6 +200,20 @@ def make_parser() -> argparse.ArgumentParser:
     press.add_argument("--out", default="runs/press", help="output directory [runs/press]")
     common(press)
     press.set_defaults(func=_cmd_press)
+
+    ident = sub.add_parser(
+        "identify", help="fit the joint friction and link-mass model in free space",
+        description="What a user with a real robot does first: free-space excitation "
+                    "trajectories (the board moved away) under the scenario's sensing profile, "
+                    "then a least-squares fit of the joint friction (viscous, Coulomb, "
+                    "Stribeck) and the links' mass and centre-of-mass corrections from the "
+                    "measured currents through the momentum observer's residual; writes "
+                    "friction_model.json to --out, for sensing.friction_model_file.")
+    ident.add_argument("scenario", nargs="?", help="scenario YAML file or packaged name "
+                       "[the default]")
+    ident.add_argument("--out", required=True, help="output directory (created if missing)")
+    common(ident)
+    ident.set_defaults(func=_cmd_identify)
 
     demo = sub.add_parser("demo", help="run the packaged default scenario",
                           description="Run the packaged default scenario (the whiteboard "
