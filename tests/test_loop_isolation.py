@@ -81,3 +81,36 @@ def test_the_walk_would_see_a_truth_port(diagram):
     consumers = [i[0].get_name() for i, o in d.connection_map().items()
                  if (o[0].get_name(), int(o[1])) in truth]
     assert consumers == ["log_contact_forces"]
+
+
+def test_the_loop_measures_through_the_sensor_model(diagram):
+    """Under a real sensing profile (the default: e-series) the observer and the controller
+    read the state and the torque only through the sensor model (current-based torque,
+    encoders, noise, latency): no edge runs from the plant's state or actuation outputs into
+    the loop, and the sensor model's latency system sits on every path from the plant."""
+    d = diagram.diagram
+    plant = diagram.scene.plant
+    edges = {(i[0].get_name(), int(i[1])): (o[0].get_name(), int(o[1]))
+             for i, o in d.connection_map().items()}
+    sensor = {name for name in (s.get_name() for s in d.GetSystems())
+              if name.startswith("sensor_model")}
+    assert "sensor_model_latency" in sensor
+    for system in (diagram.observer, diagram.controller):
+        for (sys_in, k), src in edges.items():
+            if sys_in == system.get_name():
+                assert src[0] != plant.get_name(), (sys_in, k, src)
+    # Walking upstream from the observer's inputs, the plant is reached only behind the delay.
+    def sources(name, seen):
+        out = set()
+        for (sys_in, _), src in edges.items():
+            if sys_in == name and src[0] not in seen:
+                seen.add(src[0])
+                out.add(src[0])
+                if src[0] != "sensor_model_latency" and src[0] != plant.get_name():
+                    out |= sources(src[0], seen)
+        return out
+    reached = sources(diagram.observer.get_name(), set())
+    assert "sensor_model_latency" in reached
+    # The friction acts on the plant (its applied generalized force), from the primitives.
+    applied = int(plant.get_applied_generalized_force_input_port().get_index())
+    assert edges[(plant.get_name(), applied)][0] == "joint_friction"

@@ -1,0 +1,207 @@
+"""Sensing as a real UR5 has it (issue 12): profiles, joint friction from Drake primitives, the
+sensor model, the observer's inexact model and friction compensation, identification."""
+import copy
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from fmil_drake.errors import InputError
+from fmil_drake.scenario import default_scenario, scenario_from_dict
+from fmil_drake.scene import add_scene, make_plant_model
+from fmil_drake.sensing import (FrictionModel, add_robot_sensing, identified_model,
+                                joint_damping, observer_model, simulated_friction,
+                                start_mass_diagonal)
+from fmil_drake.systems.rbfnn_controller import latency_gain_factor, resolve_gains
+
+
+def test_profiles_set_the_rate_and_can_be_overridden():
+    assert default_scenario().sensing.profile == "e-series"
+    for profile, period in (("ideal", 0.001), ("e-series", 0.002), ("cb3", 0.008)):
+        s = scenario_from_dict({"sensing": {"profile": profile}})
+        assert s.control_period_s == period
+    s = scenario_from_dict({"sensing": {"profile": "cb3", "latency_cycles": 2},
+                            "control": {"period_s": 0.004}})
+    assert s.control_period_s == 0.004 and s.sensing_parameters.latency_cycles == 2
+    assert s.sensing_parameters.current_noise_A == 0.03          # the profile's, kept
+    ideal = scenario_from_dict({"sensing": {"profile": "ideal"}}).sensing_parameters
+    assert not ideal.has_friction and not ideal.has_sensor_model
+
+
+@pytest.mark.parametrize("data, field", [
+    ({"profile": "cb4"}, "sensing.profile"),
+    ({"coulomb_friction": [1.0] * 5}, "sensing.coulomb_friction"),
+    ({"current_noise_A": -0.1}, "sensing.current_noise_A"),
+    ({"friction_compensation": "exact"}, "sensing.friction_compensation"),
+    ({"colomb_friction": [1.0] * 6}, "colomb_friction"),
+])
+def test_bad_sensing_values_name_the_field(data, field):
+    with pytest.raises(InputError, match=field):
+        scenario_from_dict({"sensing": data})
+
+
+def friction_diagram(profile="e-series"):
+    s = default_scenario()
+    s.sensing.profile = profile
+    builder = DiagramBuilder()
+    scene = add_scene(builder, s, joint_damping=joint_damping(s.sensing_parameters))
+    model = make_plant_model(s)
+    robot = add_robot_sensing(builder, scene, s, model)
+    return s, scene, robot, builder.Build()
+
+
+def test_friction_is_drake_primitives_equal_to_the_model():
+    """The Coulomb/Stribeck/offset part through MatrixGain -> Saturation -> MatrixGain + a
+    constant equals FrictionModel.torque minus its viscous part (which is joint damping)."""
+    s, scene, robot, diagram = friction_diagram()
+    ctx = diagram.CreateDefaultContext()
+    plant_ctx = scene.plant.GetMyMutableContextFromRoot(ctx)
+    model = robot.simulated_friction
+    joints = [scene.plant.get_joint(j) for j in scene.plant.GetJointIndices(scene.ur5)
+              if scene.plant.get_joint(j).num_velocities()]
+    assert [j.default_damping() for j in joints] == s.sensing_parameters.viscous_friction
+    for v in (np.zeros(6), np.full(6, 0.01), np.array([0.3, -0.05, 0.1, -1.0, 0.002, 2.0])):
+        scene.plant.SetVelocities(plant_ctx, scene.ur5, v)
+        out = robot.friction.get_output_port().Eval(
+            robot.friction.GetMyContextFromRoot(ctx))
+        np.testing.assert_allclose(out, model.torque(v) + model.viscous * v, atol=1e-12)
+    # Stribeck: friction at the zone's end is 0.73 of Coulomb, reaching it at 0.12 rad/s.
+    Fc = np.asarray(s.sensing_parameters.coulomb_friction)
+    k = 1                                           # the shoulder: a narrow stable zone
+    np.testing.assert_allclose(-model.torque(np.eye(6)[k] * model.va[k])[k]
+                               - model.viscous[k] * model.va[k] - model.offset[k],
+                               0.73 * Fc[k], rtol=1e-9)
+    np.testing.assert_allclose(-model.torque(np.eye(6)[k] * 0.2)[k] - model.viscous[k] * 0.2
+                               - model.offset[k], Fc[k], rtol=1e-9)
+    # The zone is wide enough for the explicit 1 ms step on every joint.
+    M = start_mass_diagonal(make_plant_model(s), s.robot.q0)
+    assert np.all((model.a + model.b) / model.va * 1e-3 / M <= 0.5 + 1e-9)
+
+
+def test_sensor_model_quantizes_delays_and_is_seeded():
+    """Encoder steps, one control period of latency, currents quantized; the noise repeats
+    with the seed."""
+    from pydrake.common import RandomGenerator
+    s, scene, robot, _ = friction_diagram()
+    runs = []
+    for seed in (0, 0, 1):
+        s2 = copy.deepcopy(s)
+        builder = DiagramBuilder()
+        scene = add_scene(builder, s2, joint_damping=joint_damping(s2.sensing_parameters))
+        model = make_plant_model(s2)
+        robot = add_robot_sensing(builder, scene, s2, model)
+        from pydrake.systems.primitives import ConstantVectorSource
+        tau = builder.AddSystem(ConstantVectorSource(np.array([0.0, 20.0, 10.0, 1.0, 0.0, 0.0])))
+        builder.Connect(tau.get_output_port(), scene.plant.get_actuation_input_port(scene.ur5))
+        period = s2.control_period_s
+        true = LogVectorOutput(scene.plant.get_state_output_port(scene.ur5), builder,
+                               s2.simulation.time_step)
+        meas = LogVectorOutput(robot.measured_state, builder, period)
+        torque = LogVectorOutput(robot.measured_torque, builder, period)
+        diagram = builder.Build()
+        sim = Simulator(diagram)
+        ctx = sim.get_mutable_context()
+        diagram.SetRandomContext(ctx, RandomGenerator(seed))
+        scene.plant.SetPositions(scene.plant.GetMyMutableContextFromRoot(ctx), scene.ur5,
+                                 s2.robot.q0)
+        robot.set_initial_measurements(diagram, ctx, np.r_[s2.robot.q0, np.zeros(6)],
+                                       np.zeros(6))
+        sim.AdvanceTo(0.05)
+        runs.append([log.FindLog(ctx).data().T for log in (true, meas, torque)])
+    x, m, tq = runs[0]
+    res = s.sensing_parameters.encoder_resolution_rad
+    np.testing.assert_allclose(m[:, :6] / res, np.round(m[:, :6] / res), atol=1e-6)
+    # One period late: the measurement at t_k is the sample the delay took at t_{k-1}, i.e.
+    # the plant's state at the start of that step (logged at t_{k-1} - dt).
+    steps = round(s.control_period_s / s.simulation.time_step)
+    k = np.arange(2, len(m))
+    np.testing.assert_allclose(m[k, :6], x[steps * k - steps - 1, :6], atol=res)
+    kt = np.asarray(s.sensing_parameters.torque_constant)
+    current = tq[2:] / kt
+    step = s.sensing_parameters.current_resolution_A
+    np.testing.assert_allclose(current / step, np.round(current / step), atol=1e-6)
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])          # seeded
+    assert np.abs(runs[0][1] - runs[2][1]).max() > 0                # another seed differs
+
+
+def test_observer_model_is_not_the_simulated_robot():
+    s = default_scenario()
+    s.sensing.friction_compensation = "nominal"
+    exact, obs = make_plant_model(s), observer_model(s, s.sensing_parameters)
+    masses = [(exact.GetBodyByName(b).default_mass(), obs.GetBodyByName(b).default_mass())
+              for b in ("upper_arm_link", "forearm_link", "wrist_1_link")]
+    errors = [abs(o / e - 1.0) for e, o in masses]
+    assert all(0 < err <= 0.03 for err in errors), errors
+    s.sensing.profile = "ideal"
+    ideal = observer_model(s, s.sensing_parameters)
+    assert ideal.GetBodyByName("forearm_link").default_mass() == masses[1][0]
+
+
+def test_latency_shrinks_the_gains():
+    M = [0.4, 1.0, 0.5, 0.02, 0.005, 1e-4]
+    from fmil_drake.systems.rbfnn_controller import RBFNNConfig
+    g0, g1 = (resolve_gains(RBFNNConfig(), M, 0.002, d) for d in (0, 1))
+    assert latency_gain_factor(0) == 1.0 and latency_gain_factor(1) == pytest.approx(1 / 3)
+    np.testing.assert_allclose(np.asarray(g1.p2) / g0.p2, 1 / 3)
+    np.testing.assert_allclose(np.asarray(g1.p1) / g0.p1, 1 / 3)
+
+
+def test_kalman_lag_model_undoes_the_observers_lag():
+    """With the observer's first-order lag (1/k = 6.7 ms) in its model, the filter's output
+    leads its input (the observer's estimate), taking part of that lag back; without, it adds
+    its own lag on top (2 Hz, the e-series period and noise)."""
+    from dataclasses import replace
+
+    from fmil_drake.systems.force_kalman_filter import KalmanConfig, filter_lag_s
+    cfg = KalmanConfig(measurement_std_N=0.26)
+    lagged = replace(cfg, observer_lag_rate=150.0)
+    plain, lead = filter_lag_s(0.002, cfg, 2.0), filter_lag_s(0.002, lagged, 2.0)
+    print(f"filter delay at 2 Hz: {plain * 1e3:.1f} ms without the lag model, "
+          f"{lead * 1e3:.1f} ms with it")
+    assert plain > 2e-3 and lead < -1e-3, (plain, lead)
+
+
+@pytest.fixture(scope="module")
+def identified():
+    s = default_scenario()
+    return s, identified_model(s)
+
+
+def test_identification_recovers_the_friction(identified):
+    s, data = identified
+    fit = FrictionModel.from_dict(data["friction"])
+    true = simulated_friction(s.sensing_parameters,
+                              start_mass_diagonal(make_plant_model(s), s.robot.q0), 1e-3)
+    # Coulomb level (a + b) of the three big joints within 5 %, their viscous friction within
+    # 15 % (measured: 10 % on the base joint, which moves least).
+    np.testing.assert_allclose((fit.a + fit.b)[:3], (true.a + true.b)[:3], rtol=0.05)
+    np.testing.assert_allclose(fit.viscous[:3], true.viscous[:3], rtol=0.15)
+    assert max(data["rms_residual_Nm"]) < 0.25
+    assert min(data["rms_before_Nm"][:3]) > 3.0
+
+
+def record(profile, duration=8.0, **sensing):
+    from fmil_drake.diagrams.demonstration import record_demonstration
+    from fmil_drake.evaluation import observer_force_rmse
+    s = default_scenario()
+    s.sensing.profile = profile
+    s.demonstration.duration_s = duration
+    for k, v in sensing.items():
+        setattr(s.sensing, k, v)
+    d, _ = record_demonstration(s, 0)
+    return observer_force_rmse([d])
+
+
+def test_e_series_observer_within_half_a_newton():
+    assert record("e-series") <= 0.5
+
+
+def test_cb3_friction_compensation_is_what_brings_it_under_1_N():
+    """Under CB3 sensing the identified friction model keeps the sensorless estimate within
+    1 N; without compensation friction reads as several N of contact force."""
+    with_it = record("cb3")
+    without = record("cb3", friction_compensation="none")
+    print(f"cb3 observer RMSE: identified {with_it:.2f} N, none {without:.2f} N")
+    assert with_it <= 1.0 and without > 3.0
