@@ -339,8 +339,21 @@ def identify_model(scenario, config: IdentificationConfig | None = None) -> dict
     t, data, obs_model = record_excitation(scenario, config)
     result = fit(scenario, config, t, data, obs_model)
     return {"sensing_profile": scenario.sensing.profile,
-            "control_period_s": scenario.control_period_s, **result.to_dict(),
+            "control_period_s": scenario.control_period_s, **_rounded(result.to_dict()),
             "duration_s": config.duration_s, "wall_time_s": time.perf_counter() - start}
+
+
+def _rounded(data, digits: int = 8):
+    """``data`` with every float rounded to ``digits`` significant digits: the least-squares
+    solution differs in the last bits with the BLAS thread count, and a demonstration must be
+    the same in a worker process as in this one."""
+    if isinstance(data, dict):
+        return {k: _rounded(v, digits) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [_rounded(v, digits) for v in data]
+    if isinstance(data, float):
+        return float(f"{data:.{digits - 1}e}")
+    return data
 
 
 def identify(scenario, out_dir: str | Path, config: IdentificationConfig | None = None) -> dict:

@@ -265,7 +265,9 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     # The switching delta-modification: how often each joint's leak switched on, and for
     # what fraction of the controller's updates it was on.
     leak = logs.data["leak"][-1]
-    updates = max(1.0, rep_updates(rd))
+    # Updates counted by the last sample of the leak log (10 Hz, taken before that instant's
+    # own update): one per period.
+    updates = max(1, int(round(logs.weights_t[-1] / rd.controller.period_s)))
     metrics["rbfnn_leak_switches"] = [int(x) for x in leak[:n]]
     metrics["rbfnn_leak_on_fraction"] = [float(x) / updates for x in leak[n:2 * n]]
     metrics["generation_time_s"] = rd.generation_time_s
@@ -301,11 +303,6 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["failures"] = failures
     metrics["unintended_contacts"] = [{"phase": "reproduction", **e.as_dict()} for e in events]
     return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated)
-
-
-def rep_updates(rd) -> float:
-    """The controller's updates in a reproduction (its period into the run's length)."""
-    return rd.timeline.total_s / rd.controller.period_s
 
 
 def _avoidance_finding(scenario: Scenario, e: Exception):

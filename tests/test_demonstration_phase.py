@@ -27,7 +27,9 @@ def recorded(short_scenario):
 def test_filtered_force_tracks_true_contact_force(recorded):
     demos = [d for d, _ in recorded]
     rmse = observer_force_rmse(demos)
-    assert rmse < 0.3, rmse
+    # The default sensing (e-series: friction identified and compensated, current-based
+    # torque, a model a few % off; issue 12's target 0.5 N): 0.46 N measured on these 6 s.
+    assert rmse < 0.5, rmse
     for d in demos:
         assert contact_phase(d).mean() > 0.9             # the pen really draws on the board
         assert d.true_pressing_force.max() > 5.0         # ... and presses

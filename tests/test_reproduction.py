@@ -27,22 +27,29 @@ def default_run(tmp_path_factory):
 
 
 def test_default_scenario_tracks_force_and_path(default_run):
-    """The default scenario's verdict is ok, and its figures stay within about twice what
-    was measured (docs/RESULTS.md): force RMSE 0.14 N, contact 0.9989, tip 0.18 mm, joints
-    0.30 mrad, torque 0.13, observer 0.020 N, estimate in the loop 0.060 N, similarity 23 mm."""
+    """The default scenario (e-series sensing: friction, current-based torque, encoders,
+    noise, latency, an inexact observer model with identified friction) has verdict ok, and
+    its figures stay near what was measured (docs/RESULTS.md, "Sensing profiles"): force RMSE
+    0.44 N, contact 0.998, tip 0.23 mm, joints 2.8 mrad, torque 0.14, observer 0.27 N,
+    estimate in the loop 0.48 N, similarity 22 mm.  Issue 12's e-series targets are held
+    (observer and force <= 0.5 N, contact >= 0.99, tip <= 2 mm) except the joint error
+    (1e-3 rad asked: not met)."""
     m, out = default_run
     assert set(pipeline.METRIC_KEYS) <= set(m)
     assert json.loads((out / "metrics.json").read_text()) == pipeline.jsonable(m)
     assert (m["status"], m["failures"], m["unintended_contacts"]) == ("ok", [], []), m
-    assert m["force_tracking_rmse_N"] < 0.3, m
-    assert m["contact_fraction"] >= 0.997, m
-    assert m["tip_path_error_m"] < 4e-4, m
-    assert m["joint_tracking_error_max_rad"] < 5e-4, m
+    assert (m["sensing_profile"], m["control_period_s"]) == ("e-series", 0.002)
+    assert (out / "friction_model.json").is_file()
+    assert m["force_tracking_rmse_N"] <= 0.5, m
+    assert m["contact_fraction"] >= 0.99, m
+    assert m["tip_path_error_m"] < 5e-4, m
+    assert m["joint_tracking_error_max_rad"] < 4e-3, m
     assert m["min_obstacle_distance_m"] >= 0.06, m
-    assert m["max_torque_ratio"] < 0.26, m
-    assert m["observer_force_rmse_N"] < 0.04, m
-    assert m["reproduction_force_estimate_rmse_N"] < 0.12, m
+    assert m["max_torque_ratio"] < 0.2, m
+    assert m["observer_force_rmse_N"] <= 0.4, m
+    assert m["reproduction_force_estimate_rmse_N"] < 0.6, m
     assert 0.015 < m["trajectory_similarity_m"] < 0.046, m
+    assert sum(m["rbfnn_leak_switches"]) > 0, m
     for name in ("skill.npz", "reproduction_log.npz", "force.png", "tip_path.png",
                  "joint_tracking.png", "obstacle_distance.png", "force_estimation.png",
                  "replay.html", "report.md", "run.json"):
@@ -56,7 +63,11 @@ def test_default_scenario_tracks_force_and_path(default_run):
 
 @pytest.fixture(scope="module")
 def short():
+    """The paper's comparisons (Figs. 5, 6, 7, 10) under the best-case sensing (``ideal``) at
+    the 500 Hz rate; the real controllers' sensing: test_real_sensing_profiles."""
     s = default_scenario()
+    s.sensing.profile = "ideal"
+    s.control.period_s = 0.002
     s.demonstration.n_demos = 2
     s.demonstration.duration_s = SHORT_S
     demos = pipeline.demonstrate(s)
@@ -145,14 +156,24 @@ def test_obstacle_refinement_is_what_clears_the_obstacles(short):
     assert "d_min" in failed_checks(plain)
 
 
-def test_adaptive_beats_conventional_rbfnn(short):
+def test_adaptive_vs_conventional_rbfnn(short):
+    """Paper Fig. 6d, fairly (issue 12): with switching thresholds that do switch (derived from
+    the ideal weights' norm), the adaptive controller's leak is on only briefly, and it tracks
+    about as well as the conventional one at the default fixed leak (10/s) -- not clearly
+    better: the earlier "adaptive beats conventional" compared no leak with a fixed one.
+    The conventional's best leak from a sweep: docs/RESULTS.md (benchmarks/
+    compare_controllers.py)."""
     adaptive = variant(short, controller="adaptive")
     conventional = variant(short, controller="conventional")
     a = adaptive.metrics["joint_tracking_error_max_rad"]
     c = conventional.metrics["joint_tracking_error_max_rad"]
-    print(f"max joint tracking error after 1 s: adaptive {a:.2e} rad, conventional {c:.2e} rad")
-    assert a < c
-    assert a < 1e-3           # in contact, at the 2 ms control period (1 ms: 2.8e-4)
+    print(f"max joint tracking error after 1 s: adaptive {a:.2e} rad, conventional {c:.2e} rad; "
+          f"adaptive leak switches {adaptive.metrics['rbfnn_leak_switches']}")
+    assert sum(adaptive.metrics["rbfnn_leak_switches"]) > 0          # the thresholds switch
+    assert max(adaptive.metrics["rbfnn_leak_on_fraction"]) < 0.5
+    assert conventional.metrics["rbfnn_leak_on_fraction"] == [1.0] * 6
+    assert a < 1.05 * c
+    assert a < 1e-3           # in contact, at the 2 ms control period
 
 
 @pytest.mark.parametrize("offset", [+0.005, -0.005])
@@ -197,6 +218,38 @@ def test_control_periods(short, period):
     steps = round(period / s.simulation.time_step)
     changed = np.flatnonzero(np.abs(np.diff(tau, axis=0)).max(axis=1) > 0)[1:]   # after t = 0
     assert len(changed) > 0.9 * len(tau) / steps and np.all(np.diff(changed) % steps == 0)
+
+
+@pytest.mark.parametrize("profile", ["e-series", "cb3"])
+def test_real_sensing_profiles(short, profile):
+    """The short skill reproduced with a real UR controller's sensing (joint friction,
+    current-based torque, encoders, noise, one period of latency, an observer model a few %
+    off with identified friction): issue 12's targets where they are met (docs/RESULTS.md,
+    "Sensing profiles").  Not met: the e-series joint error (1e-3 rad asked, about 3e-3
+    measured) and the CB3 force tracking (1.0 N asked, about 1.3 N measured)."""
+    s, skill = short
+    s = copy.deepcopy(s)
+    s.sensing.profile = profile
+    s.control.period_s = None                      # the profile's rate
+    rep = pipeline.reproduce(s, skill)
+    m = rep.metrics
+    print(f"{profile}: force {m['force_tracking_rmse_N']:.2f} N, contact "
+          f"{m['contact_fraction']:.4f}, tip {m['tip_path_error_m'] * 1e3:.2f} mm, joint "
+          f"{m['joint_tracking_error_max_rad'] * 1e3:.2f} mrad, estimate "
+          f"{m['reproduction_force_estimate_rmse_N']:.2f} N, leak switches "
+          f"{m['rbfnn_leak_switches']}")
+    assert m["max_torque_ratio"] < 0.5, m
+    if profile == "e-series":
+        assert m["status"] == "ok", m["failures"]
+        assert m["force_tracking_rmse_N"] <= 0.5, m
+        assert m["contact_fraction"] >= 0.98, m      # 0.985 here (this skill), 0.998 default
+        assert m["tip_path_error_m"] <= 2e-3, m
+        assert m["joint_tracking_error_max_rad"] < 5e-3, m
+        assert m["reproduction_force_estimate_rmse_N"] <= 0.6, m
+    else:
+        assert m["tip_path_error_m"] <= 3e-3, m
+        assert m["contact_fraction"] >= 0.95, m
+        assert m["force_tracking_rmse_N"] < 1.6, m
 
 
 def test_tilted_surface(short):

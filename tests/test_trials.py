@@ -29,7 +29,10 @@ from fmil_drake.trials.results import columns
 from fmil_drake.trials.sampling import learn_key, plan_trials
 from fmil_drake.trials.sweep_file import sweep_from_dict
 
-TINY = {"demonstration.n_demos": 1, "demonstration.duration_s": 5.0, "obstacles": []}
+#: The sweep machinery is tested on the paper's best-case sensing (``ideal``); the real
+#: controllers' sensing is tested in test_sensing.py and test_reproduction.py.
+TINY = {"demonstration.n_demos": 1, "demonstration.duration_s": 5.0, "obstacles": [],
+        "sensing.profile": "ideal"}
 #: 2 x 3 grid: force control on / off x the drawing where it was, 20 mm up, 1 m off the board
 #: (out of reach: infeasible); the real board 3-5 mm nearer than assumed (position control
 #: presses far too hard: force_tracking).
