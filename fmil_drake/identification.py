@@ -5,22 +5,25 @@ free space (no contact) through excitation trajectories, record what the robot m
 sensing profile's currents-as-torque and encoders, :mod:`fmil_drake.sensing`), run the
 momentum observer on the nominal model *without* friction compensation, and fit its residual
 
-    r ~= -(Fv v + a sat(v / va) + b sat(v / vb) + F0) + Y_p(q) theta_p
+    r ~= -(Fv v + a sat(v / va) + b sat(v / vb)) + sum_links Y_b(q) theta_b
 
-by linear least squares, per joint for the friction (viscous, Coulomb with a linear zone of
-half-width ``va``, a piecewise-linear Stribeck term reaching Coulomb at ``vb``, offset) and
-jointly for a payload correction theta_p = (m, m c) at the flange: the generalized gravity
-force of a point mass m at offset c from ``tool0``, Y_p theta_p = J_v^T m g + J_w^T ((R m c) x g),
-which absorbs the distal part of the model's mass and centre-of-mass errors.  ``va`` is the
-linear zone the 1 ms step needs (:func:`~fmil_drake.sensing.stable_zone` from the observer's
-model, at least ``sensing.coulomb_zone_rad_s``); ``vb`` is chosen per joint from
-``identification.stribeck_velocities_rad_s`` by the smallest residual.
+by linear least squares: per joint the friction (viscous, Coulomb with a linear zone of
+half-width ``va``, a piecewise-linear Stribeck term reaching Coulomb at ``vb``), and for every
+link a mass and first-moment correction theta_b = (dm, d(m c)) through the generalized gravity
+force Y_b theta_b = J_v,b^T dm g + J_w,b^T ((R_WB d(m c)) x g) (the payload is wrist_3_link's
+part: the pen and whatever the flange carries).  ``va`` is the linear zone the 1 ms step needs
+(:func:`~fmil_drake.sensing.stable_zone` from the observer's model, at least
+``sensing.coulomb_zone_rad_s``); ``vb`` is chosen per joint from
+``identification.stribeck_velocities_rad_s`` by the smallest residual.  Constant per-joint
+offsets are not fitted by default (``fit_offset``): near one pose they trade against gravity.
 
 The arm is moved by the joint drives' own servo loop (Drake's ``JointStiffnessController``
 with gravity compensation, on the drives' encoders: a real UR's joint servo runs inside the
-drive at a higher rate than the controller's interface); the whiteboard is moved
-``board_clearance_m`` away, so nothing touches.  The fit is written as JSON
-(``friction_model.json``) for ``sensing.friction_compensation: identified``.
+drive at a higher rate than the controller's interface) about poses that trace the drawing
+area (:func:`work_poses`); the whiteboard is moved ``board_clearance_m`` away, so nothing
+touches (checked).  The fit is written as JSON (``friction_model.json``) for
+``sensing.friction_model_file``; the observer then compensates the friction and runs on the
+corrected model (:func:`fmil_drake.sensing.observer_model`).
 """
 from __future__ import annotations
 
@@ -43,7 +46,8 @@ class IdentificationConfig:
     #: Excitation time (s); the first ``settle_s`` are not fitted.
     duration_s: float = 20.0
     settle_s: float = 1.0
-    #: Sum-of-sines excitation about the work pose (pen at the board centre): amplitude per joint (rad) and the frequencies
+    #: Sum-of-sines excitation about the work poses (:func:`work_poses`): amplitude per joint
+    #: (rad) and the frequencies
     #: (Hz, each joint gets them phase-shifted).
     amplitude_rad: list[float] = field(default_factory=lambda: [0.15, 0.15, 0.15, 0.2, 0.2, 0.3])
     frequencies_hz: list[float] = field(default_factory=lambda: [0.11, 0.23, 0.41])
@@ -270,7 +274,7 @@ def _friction_columns(v: np.ndarray, va: float, vb: float | None,
 
 
 def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identified:
-    """Least-squares friction (per joint) + payload (shared) fit of the observer residual."""
+    """Least-squares friction (per joint) + link-correction (shared) fit of the residual."""
     p = scenario.sensing_parameters
     n = obs_model.num_velocities()
     keep = t >= config.settle_s

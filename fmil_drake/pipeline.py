@@ -148,7 +148,8 @@ def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None,
     folder = RunFolder(out_dir)
     check_scenario(scenario)
     with folder as work:
-        recorded = record_demonstrations(scenario, progress, workers)
+        recorded = record_demonstrations(with_identified_model(scenario, work), progress,
+                                         workers)
         demos = [d for d, _ in recorded]
         failures, contacts = check_demonstrations(scenario, recorded)
         _write_demonstrations(demos, work, failures)
