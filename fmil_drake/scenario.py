@@ -88,8 +88,8 @@ class SimulationConfig:
 
 
 #: The control period of the default ``sensing.profile`` (e-series): 2 ms, 500 Hz.  With
-#: ``control.period_s`` null the period is the profile's (:data:`~fmil_drake.sensing.PROFILE_PERIOD_S`:
-#: ideal 1 ms, e-series 2 ms, cb3 8 ms).
+#: ``control.period_s`` null the period is the profile's
+#: (:data:`~fmil_drake.sensing.PROFILE_PERIOD_S`: ideal 1 ms, e-series 2 ms, cb3 8 ms).
 DEFAULT_CONTROL_PERIOD_S = PROFILE_PERIOD_S["e-series"]
 
 
@@ -206,7 +206,8 @@ class Scenario:
 
     @property
     def sensing_parameters(self) -> SensingParameters:
-        """The sensing profile with the scenario's overrides (:func:`~fmil_drake.sensing.resolve`)."""
+        """The sensing profile with the scenario's overrides
+        (:func:`~fmil_drake.sensing.resolve`)."""
         return resolve(self.sensing)
 
     @property
