@@ -348,14 +348,17 @@ def identify_model(scenario, config: IdentificationConfig | None = None) -> dict
 
 
 def _rounded(data, digits: int = 8):
-    """``data`` with every float rounded to ``digits`` significant digits: the least-squares
-    solution differs in the last bits with the BLAS thread count, and a demonstration must be
-    the same in a worker process as in this one."""
+    """``data`` with every float rounded to ``digits`` significant digits and values below
+    1e-9 set to zero: the least-squares solution differs in the last bits with the BLAS
+    thread count (and unidentifiable parameters are pure round-off), and a demonstration must
+    be the same in a worker process as in this one."""
     if isinstance(data, dict):
         return {k: _rounded(v, digits) for k, v in data.items()}
     if isinstance(data, (list, tuple)):
         return [_rounded(v, digits) for v in data]
     if isinstance(data, float):
+        if abs(data) < 1e-9:            # an unidentifiable parameter's round-off: zero
+            return 0.0
         return float(f"{data:.{digits - 1}e}")
     return data
 
