@@ -45,7 +45,10 @@ def _record_one(task: tuple) -> tuple[Demonstration, list[ContactEvent]]:
     from .scene import make_plant_model
     from .scene_checks import SceneProbe, contact_events
     from .trajectory import ChainKinematics
-    scenario, i, progress = task
+    scenario, i, progress, *identified = task
+    if identified and identified[0] is not None:       # computed once by the caller
+        from .sensing import prime_identified_model
+        prime_identified_model(scenario, identified[0])
     model = make_plant_model(scenario)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip"))
     d, logs = record_demonstration(scenario, i, progress=progress)
@@ -97,8 +100,13 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
         out = [_record_one((scenario, i, _phase(progress, f"demonstration {i + 1}")))
                for i in range(n)]
     else:
+        from .sensing import identified_model
         from .trials.executor import map_ordered
-        out = map_ordered(_record_one, [(scenario, i, None) for i in range(n)], workers)
+        p = scenario.sensing_parameters
+        # The identified model (if the observer needs one) once here, not in every worker.
+        data = (identified_model(scenario) if p.friction_compensation == "identified"
+                and p.has_friction else None)
+        out = map_ordered(_record_one, [(scenario, i, None, data) for i in range(n)], workers)
     for i, (_, events) in enumerate(out):
         for e in events:
             log.warning("demonstration %d: %s", i + 1, e.describe())

@@ -534,14 +534,27 @@ def identified_model(scenario) -> dict:
     if p.friction_model_file:
         return json.loads(Path(p.friction_model_file).read_text())
     from .identification import identify_model
-    from .typed_yaml import to_dict
-    key = json.dumps([to_dict(scenario.sensing), to_dict(scenario.identification),
-                      to_dict(scenario.robot), to_dict(scenario.board),
-                      to_dict(scenario.simulation), to_dict(scenario.observer),
-                      scenario.seed, scenario.control_period_s], sort_keys=True)
+    key = _identification_key(scenario)
     if key not in _IDENTIFIED:
         _IDENTIFIED[key] = identify_model(scenario)
     return _IDENTIFIED[key]
+
+
+def _identification_key(scenario) -> str:
+    """What the identified model depends on (the robot, its sensing, the board's place, the
+    identification settings, the seed and the rate)."""
+    from .typed_yaml import to_dict
+    return json.dumps([to_dict(scenario.sensing), to_dict(scenario.identification),
+                       to_dict(scenario.robot), to_dict(scenario.board),
+                       to_dict(scenario.simulation), to_dict(scenario.observer),
+                       scenario.seed, scenario.control_period_s], sort_keys=True)
+
+
+def prime_identified_model(scenario, data: dict) -> None:
+    """Give this process the identified model another computed for ``scenario`` (a worker
+    process of the parallel demonstrations), so that it does not identify again."""
+    if not scenario.sensing_parameters.friction_model_file:
+        _IDENTIFIED.setdefault(_identification_key(scenario), data)
 
 
 def observer_noise_std_N(model, q, p: SensingParameters, observer_gains, period: float) -> float:

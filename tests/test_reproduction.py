@@ -22,7 +22,7 @@ def default_run(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         # Meshcat (the replay) is a network component; the package map stays offline.
         mp.setenv("DRAKE_ALLOW_NETWORK", "meshcat")
-        metrics = pipeline.run(default_scenario(), out)
+        metrics = pipeline.run(default_scenario(), out, workers=2)
     return metrics, out
 
 

@@ -152,7 +152,7 @@ def test_rerun_with_fewer_demos_leaves_no_stale_files(tmp_path):
         assert main(["demonstrate", str(s), "--out", str(out), "--quiet"]) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == ["demo_GShape_0.npz", "demonstration_metrics.json", "force_estimation.png",
-                     "run.json"]
+                     "friction_model.json", "run.json"]      # (the identified model: e-series)
     record = json.loads((out / "run.json").read_text())
     assert sorted(record["files"]) == names[:-1]
     assert record["scenario"]["demonstration"]["n_demos"] == 1

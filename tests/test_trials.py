@@ -29,10 +29,13 @@ from fmil_drake.trials.results import columns
 from fmil_drake.trials.sampling import learn_key, plan_trials
 from fmil_drake.trials.sweep_file import sweep_from_dict
 
-#: The sweep machinery is tested on the paper's best-case sensing (``ideal``); the real
-#: controllers' sensing is tested in test_sensing.py and test_reproduction.py.
+#: The sweep machinery is tested on the paper's best-case sensing (``ideal``) at the 500 Hz
+#: rate, with the force layer given the contact's stiffness (as a user who measured it would;
+#: with the default prior guess the nearer-board trial misses by 1.4-1.7 N: docs/RESULTS.md);
+#: the real controllers' sensing is tested in test_sensing.py and test_reproduction.py.
 TINY = {"demonstration.n_demos": 1, "demonstration.duration_s": 5.0, "obstacles": [],
-        "sensing.profile": "ideal"}
+        "sensing.profile": "ideal", "control.period_s": 0.002,
+        "force_layer.nominal_stiffness_N_per_m": 4.76e4}
 #: 2 x 3 grid: force control on / off x the drawing where it was, 20 mm up, 1 m off the board
 #: (out of reach: infeasible); the real board 3-5 mm nearer than assumed (position control
 #: presses far too hard: force_tracking).
