@@ -46,7 +46,10 @@ def _record_one(task: tuple) -> tuple[Demonstration, list[ContactEvent]]:
     from .scene import make_plant_model
     from .scene_checks import SceneProbe, contact_events
     from .trajectory import ChainKinematics
-    scenario, i, progress = task
+    scenario, i, progress, *identified = task
+    if identified and identified[0] is not None:       # computed once by the caller
+        from .sensing import prime_identified_model
+        prime_identified_model(scenario, identified[0])
     model = make_plant_model(scenario)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip"))
     d, logs = record_demonstration(scenario, i, progress=progress)
@@ -99,8 +102,13 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
         out = [_record_one((scenario, i, _phase(progress, f"demonstration {i + 1}")))
                for i in range(n)]
     else:
+        from .sensing import identified_model
         from .trials.executor import map_ordered
-        out = map_ordered(_record_one, [(scenario, i, None) for i in range(n)], workers)
+        p = scenario.sensing_parameters
+        # The identified model (if the observer needs one) once here, not in every worker.
+        data = (identified_model(scenario) if p.friction_compensation == "identified"
+                and p.has_friction else None)
+        out = map_ordered(_record_one, [(scenario, i, None, data) for i in range(n)], workers)
     for i, (_, events) in enumerate(out):
         for e in events:
             log.warning("demonstration %d: %s", i + 1, e.describe())
@@ -150,11 +158,14 @@ def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None,
     folder = RunFolder(out_dir)
     check_scenario(scenario)
     with folder as work:
-        recorded = record_demonstrations(scenario, progress, workers)
+        recorded = record_demonstrations(with_identified_model(scenario, work), progress,
+                                         workers)
         demos = [d for d, _ in recorded]
         failures, contacts = check_demonstrations(scenario, recorded)
         _write_demonstrations(demos, work, failures)
         metrics = {"observer_force_rmse_N": observer_force_rmse(demos),
+                   "sensing_profile": scenario.sensing.profile,
+                   "control_period_s": scenario.control_period_s,
                    "n_demos": len(demos), "unintended_contacts": contacts,
                    "status": "failed" if failures else "ok", "failures": failures}
         _write_json(work / "demonstration_metrics.json", metrics)
@@ -266,6 +277,14 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
                                           float(min(od.min(), exact if exact is not None
                                                     else np.inf)))
     metrics["realtime_factor"] = logs.realtime_factor
+    # The switching delta-modification: how often each joint's leak switched on, and for
+    # what fraction of the controller's updates it was on.
+    leak = logs.data["leak"][-1]
+    # Updates counted by the last sample of the leak log (10 Hz, taken before that instant's
+    # own update): one per period.
+    updates = max(1, int(round(logs.weights_t[-1] / rd.controller.period_s)))
+    metrics["rbfnn_leak_switches"] = [int(x) for x in leak[:n]]
+    metrics["rbfnn_leak_on_fraction"] = [float(x) / updates for x in leak[n:2 * n]]
     metrics["generation_time_s"] = rd.generation_time_s
     g = rd.generator.generated
     metrics["enhancement_nodes"] = int(skill.enhancement_nodes)
@@ -404,16 +423,39 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None,
     return metrics
 
 
+def with_identified_model(scenario: Scenario, out_dir: Path) -> Scenario:
+    """Where the observer's friction compensation is to be identified and no model file is
+    given: identify it first (``fmil-drake identify``'s excitation and fit), write it to
+    ``out_dir/friction_model.json`` and return a copy of the scenario that reads it (so that
+    parallel demonstrations need not identify again).  Otherwise ``scenario`` itself."""
+    import copy
+    from .sensing import identified_model
+    p = scenario.sensing_parameters
+    if p.friction_compensation != "identified" or not p.has_friction or p.friction_model_file:
+        return scenario
+    log.info("identifying the friction and payload model (free-space excitation, %.0f s)",
+             scenario.identification.duration_s)
+    data = identified_model(scenario)
+    path = Path(out_dir) / "friction_model.json"
+    _write_json(path, data)
+    s = copy.deepcopy(scenario)
+    s.sensing.friction_model_file = str(path)
+    return s
+
+
 def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict:
     from .plots import plot_reproduction
     from .replay import ReplayError, write_replay
     from .report import write_report
     title = f"fmil-drake run: {scenario.demonstration.shape}"
+    scenario = with_identified_model(scenario, out_dir)
     recorded = record_demonstrations(scenario, progress, workers)
     demos = [d for d, _ in recorded]
     demo_failures, demo_contacts = check_demonstrations(scenario, recorded)
     _write_demonstrations(demos, out_dir, demo_failures)
-    settings = {"d_min_m": scenario.d_min_m,
+    settings = {"sensing_profile": scenario.sensing.profile,
+                "control_period_s": scenario.control_period_s,
+                "d_min_m": scenario.d_min_m,
                 "force_goal_N": scenario.reproduction_force_goal_N,
                 "controller": scenario.reproduction.controller}
     if demo_failures:
@@ -445,6 +487,8 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
         "reproduction_force_estimate_max_error_N": m["reproduction_force_estimate_max_error_N"],
         "tip_path_in_plane_error_m": m["tip_path_in_plane_error_m"],
         "avoidance_enhancement_nodes": m["avoidance_enhancement_nodes"],
+        "rbfnn_leak_switches": m["rbfnn_leak_switches"],
+        "rbfnn_leak_on_fraction": m["rbfnn_leak_on_fraction"],
         "path_min_obstacle_distance_m": m["path_min_obstacle_distance_m"],
         "detour_deviation_mean_m": m["detour_deviation_mean_m"],
         "detour_deviation_max_m": m["detour_deviation_max_m"],

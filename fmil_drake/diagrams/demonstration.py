@@ -44,6 +44,8 @@ class DemonstrationDiagram:
     logs: dict[str, VectorLogSink]
     shape: str
     recording: int
+    #: The sensing profile's friction and sensor model (fmil_drake.sensing.RobotSensing).
+    robot: object = None
 
 
 def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
@@ -115,11 +117,15 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     that differs from the simulated plant.  ``scenario.sensor_noise`` adds Gaussian noise to the
     q, v the observer sees.
     """
+    from ..sensing import add_robot_sensing, joint_damping, kalman_config, observer_friction
+    from ..sensing import observer_model as sensing_observer_model
     builder = DiagramBuilder()
-    scene = add_scene(builder, teaching_scenario(scenario))
+    sensing = scenario.sensing_parameters
+    scene = add_scene(builder, teaching_scenario(scenario), joint_damping=joint_damping(sensing))
     plant = scene.plant
     model = make_plant_model(scenario)
-    obs_model = observer_model if observer_model is not None else model
+    obs_model = (observer_model if observer_model is not None
+                 else sensing_observer_model(scenario, sensing))
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
     path = teacher_path(scenario, recording)
@@ -135,9 +141,13 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     builder.Connect(state, teacher.state_input)
     builder.Connect(teacher.torque_output, plant.get_actuation_input_port(scene.ur5))
 
+    # What the robot measures (the sensing profile: friction in the plant, current-based
+    # torque, encoders, noise, latency; the exact signals under "ideal").
+    robot = add_robot_sensing(builder, scene, scenario, model)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period))
-    measured_state = state
+        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
+        **observer_friction(scenario, obs_model)))
+    measured_state = robot.measured_state
     noise = scenario.sensor_noise
     if noise.q_std > 0 or noise.v_std > 0:
         nq = model.num_positions()
@@ -147,14 +157,13 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
             np.concatenate([np.full(nq, noise.q_std), np.full(nq, noise.v_std)])))
         noisy = builder.AddNamedSystem("measured_state", Adder(2, 2 * nq))
         builder.Connect(source.get_output_port(), scale.get_input_port())
-        builder.Connect(state, noisy.get_input_port(0))
+        builder.Connect(measured_state, noisy.get_input_port(0))
         builder.Connect(scale.get_output_port(), noisy.get_input_port(1))
         measured_state = noisy.get_output_port()
     builder.Connect(measured_state, observer.state_input)
-    builder.Connect(plant.get_net_actuation_output_port(scene.ur5),
-                    observer.applied_torque_input)
-    kalman = builder.AddNamedSystem("force_kalman_filter",
-                                    ForceKalmanFilter(scenario.kalman, period))
+    builder.Connect(robot.measured_torque, observer.applied_torque_input)
+    kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(
+        kalman_config(scenario, obs_model, q_start), period))
     builder.Connect(observer.tip_force_output, kalman.measurement_input)
 
     truth = builder.AddNamedSystem("contact_truth", PenContactTruth(
@@ -170,6 +179,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
         "state": LogVectorOutput(state, builder, dt),
         "tau_applied": LogVectorOutput(plant.get_net_actuation_output_port(scene.ur5),
                                        builder, dt),
+        "tau_measured": LogVectorOutput(robot.measured_torque, builder, dt),
         "tau_ext_estimate": LogVectorOutput(observer.external_torque_output, builder, dt),
         "tau_ext_true": LogVectorOutput(
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
@@ -182,7 +192,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     diagram = builder.Build()
     diagram.set_name("demonstration")
     return DemonstrationDiagram(diagram, scene, model, path, q_start, teacher, observer, kalman,
-                                logs, scenario.demonstration.shape, recording)
+                                logs, scenario.demonstration.shape, recording, robot)
 
 
 @dataclass
@@ -219,6 +229,11 @@ def simulate(dd: DemonstrationDiagram, scenario: Scenario,
     plant_ctx = dd.scene.plant.GetMyMutableContextFromRoot(context)
     dd.scene.plant.SetPositions(plant_ctx, dd.scene.ur5, dd.q_start)
     dd.scene.plant.SetVelocities(plant_ctx, dd.scene.ur5, np.zeros(len(dd.q_start)))
+    from ..sensing import holding_torque
+    nv = len(dd.q_start)
+    dd.robot.set_initial_measurements(dd.diagram, context,
+                                      np.concatenate([dd.q_start, np.zeros(nv)]),
+                                      holding_torque(dd.model, dd.q_start))
     sim.Initialize()
     t_end = float(dd.path.t[-1]) if end_time is None else end_time
     start = time.perf_counter()

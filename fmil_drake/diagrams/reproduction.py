@@ -25,7 +25,7 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource, Vector
 from ..learning import ForceMotionSkill
 from ..learning.obstacles import Sphere
 from ..scenario import Scenario
-from ..scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from ..scene import SceneHandles, add_scene, make_plant_model
 from .demonstration import advance
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter
@@ -37,12 +37,38 @@ from ..systems.skill_generator import SkillGenerator, Timeline
 from ..trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
 
 CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
-def start_pose_gains(model, q: np.ndarray, config, period: float):
-    """The RBFNN gains for ``period`` (:func:`resolve_gains`) from the model's mass-matrix
-    diagonal at the start pose ``q``."""
+def start_pose_gains(model, q: np.ndarray, config, period: float, latency_cycles: int = 0,
+                     viscous_friction=None):
+    """The RBFNN gains for ``period`` and the measurement latency (:func:`resolve_gains`)
+    from the model's mass-matrix diagonal at the start pose ``q``, plus ``period`` times the
+    joints' known viscous friction (N m s/rad, e.g. identified): over one period a joint with
+    viscous friction Fv responds to a torque like an inertia M_kk + T Fv (the damping is
+    implicit in the physics), which is what bounds the explicit velocity loop."""
     ctx = model.CreateDefaultContext()
     model.SetPositions(ctx, q)
-    return resolve_gains(config, np.diag(model.CalcMassMatrix(ctx)), period)
+    inertia = np.diag(model.CalcMassMatrix(ctx)).copy()
+    if viscous_friction is not None:
+        inertia += period * np.maximum(np.asarray(viscous_friction, float), 0.0)
+    return resolve_gains(config, inertia, period, latency_cycles)
+
+
+def initial_weights(model, q: np.ndarray, gains, samples: np.ndarray, sensing):
+    """The network's starting weights: zero under ``ideal`` (the paper's controller learns
+    gravity from nothing); with a real controller's latency the arm must not drop while the
+    network learns (the fall drives the barrier's gain up and the delayed loop unstable), so
+    the constant node starts at the nominal model's gravity torque at the start pose, as a
+    UR controller's own gravity compensation would (None: zeros)."""
+    if not sensing.has_sensor_model or not gains.bias_node:
+        return None
+    from ..sensing import holding_torque
+    from ..systems.rbfnn_controller import RBFNetwork
+    n = len(q)
+    floors = np.repeat(np.asarray(gains.min_half_range, float), n)
+    m = RBFNetwork.from_samples(samples, gains.n_centres, gains.width_factor, gains.min_width,
+                                floors, True, gains.placement_samples).num_nodes
+    W = np.zeros((n, m))
+    W[:, -1] = holding_torque(model, q)
+    return W.reshape(-1)
 
 
 @dataclass
@@ -65,6 +91,12 @@ class ReproductionDiagram:
     #: the tip path and the ground truth are computed from after the simulation.
     kinematics: ChainKinematics = field(repr=False, default=None)
     tip_sphere: PenTipSphere = field(repr=False, default=None)
+    #: The sensing profile's friction and sensor model (fmil_drake.sensing.RobotSensing), and
+    #: the robot model (its gravity holds the arm at t = 0).
+    robot: object = field(repr=False, default=None)
+    model: object = field(repr=False, default=None)
+    #: Seed of the sensor noise (``RandomSource``: the scenario's seed).
+    seed: int = 0
 
 
 def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -120,6 +152,22 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
     return kwargs
 
 
+def _add_friction_feedforward(builder, feedforward, traj, friction):
+    """``feedforward`` plus the friction model's torque to overcome at the desired joint
+    velocities (known along the whole trajectory: a ``TrajectorySource``, C++ per step)."""
+    from pydrake.systems.primitives import Adder
+    from pydrake.trajectories import PiecewisePolynomial
+    n = traj.num_joints
+    qd = traj.samples()[:, n:2 * n]
+    table = -np.array([friction.torque(v) for v in qd])
+    source = builder.AddNamedSystem("friction_feedforward", TrajectorySource(
+        PiecewisePolynomial.FirstOrderHold(traj.t, table.T)))
+    total = builder.AddNamedSystem("feedforward_sum", Adder(2, n))
+    builder.Connect(feedforward, total.get_input_port(0))
+    builder.Connect(source.get_output_port(), total.get_input_port(1))
+    return total.get_output_port()
+
+
 def _on_surface(samples: dict, c: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, ...]:
     """Project the generated path onto the assumed board surface (the learned path lies at the
     demonstrations' contact compression; the force layer sets the depth)."""
@@ -139,8 +187,12 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     timeline = Timeline(rep.approach_s, scenario.demonstration.duration_s
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
 
+    from ..sensing import (add_robot_sensing, joint_damping, kalman_config,
+                           observer_friction, observer_model)
     builder = DiagramBuilder()
-    scene = add_scene(builder, real_board_scenario(scenario))
+    sensing = scenario.sensing_parameters
+    scene = add_scene(builder, real_board_scenario(scenario),
+                      joint_damping=joint_damping(sensing))
     plant = scene.plant
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("pen_tip")
@@ -161,16 +213,29 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     if not rep.force_control:
         layer_cfg.force_feedback = False
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
-        traj.t, g, h, n, contact_stiffness(scene), (timeline.drawing_start, timeline.drawing_end),
+        traj.t, g, h, n, None, (timeline.drawing_start, timeline.drawing_end),
         layer_cfg, period))
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
-    gains = start_pose_gains(model, q_initial, scenario.rbfnn, period)
+    compensation = observer_friction(scenario, model)["friction"]
+    gains = start_pose_gains(model, q_initial, scenario.rbfnn, period,
+                             sensing.loop_delay_cycles,
+                             None if compensation is None else compensation.viscous)
+    if gains.w_bar is None:
+        from dataclasses import replace
+        from ..systems.rbfnn_controller import ideal_weight_bound
+        gains = replace(gains, w_bar=ideal_weight_bound(model, traj.samples(), gains))
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
-        traj.samples(), gains, period, with_feedforward=True))
+        traj.samples(), gains, period, with_feedforward=True,
+        initial_weights=initial_weights(model, q_initial, gains, traj.samples(), sensing)))
+    # What the robot measures (friction in the plant, current-based torque, encoders, noise,
+    # latency: the sensing profile; the exact signals under "ideal").
+    robot = add_robot_sensing(builder, scene, scenario, model)
+    obs_model = observer_model(scenario, sensing)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        model, tip, scenario.observer, period))
-    kalman = builder.AddNamedSystem("force_kalman_filter",
-                                    ForceKalmanFilter(scenario.kalman, period))
+        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
+        **observer_friction(scenario, obs_model)))
+    kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(
+        kalman_config(scenario, obs_model, q_initial), period, tare_s=sensing.tare_s))
 
     state = plant.get_state_output_port(scene.ur5)
     applied = plant.get_net_actuation_output_port(scene.ur5)
@@ -178,11 +243,14 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     builder.Connect(generator.desired_force_output, layer.desired_force_input)
     builder.Connect(kalman.force_output, layer.force_estimate_input)
     builder.Connect(layer.reference_output, controller.desired_input)
-    builder.Connect(layer.feedforward_output, controller.feedforward_input)
-    builder.Connect(state, controller.state_input)
+    feedforward = layer.feedforward_output
+    if sensing.friction_feedforward and compensation is not None:
+        feedforward = _add_friction_feedforward(builder, feedforward, traj, compensation)
+    builder.Connect(feedforward, controller.feedforward_input)
+    builder.Connect(robot.measured_state, controller.state_input)
     builder.Connect(controller.torque_output, plant.get_actuation_input_port(scene.ur5))
-    builder.Connect(state, observer.state_input)
-    builder.Connect(applied, observer.applied_torque_input)
+    builder.Connect(robot.measured_state, observer.state_input)
+    builder.Connect(robot.measured_torque, observer.applied_torque_input)
     builder.Connect(observer.tip_force_output, kalman.measurement_input)
 
     logs = {
@@ -193,12 +261,15 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         "correction": LogVectorOutput(layer.correction_output, builder, period),
         "tau_applied": LogVectorOutput(applied, builder, period),
         "force_filtered": LogVectorOutput(kalman.force_output, builder, period),
+        "tau_ext_estimate": LogVectorOutput(observer.external_torque_output, builder, period),
+        "state_measured": LogVectorOutput(robot.measured_state, builder, period),
         "offset": LogVectorOutput(layer.offset_output, builder, period),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
         "contact_forces": LogVectorOutput(
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
         # The network weights are large (n x nodes): logged at 10 Hz.
         "weights": LogVectorOutput(controller.weights_output, builder, 0.1),
+        "leak": LogVectorOutput(controller.leak_output, builder, 0.1),
     }
     for name, sink in logs.items():
         sink.set_name(f"log_{name}")
@@ -211,7 +282,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                kalman, logs, timeline, q_initial, generation_time, path=p,
                                kinematics=kin,
                                tip_sphere=PenTipSphere.from_scene(plant, scene.scene_graph,
-                                                                  scene.pen_tip))
+                                                                  scene.pen_tip),
+                               robot=robot, model=model, seed=scenario.seed)
 
 
 @dataclass
@@ -234,6 +306,16 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     plant_ctx = rd.scene.plant.GetMyMutableContextFromRoot(root)
     rd.scene.plant.SetPositions(plant_ctx, rd.scene.ur5, rd.q_initial)
     rd.scene.plant.SetVelocities(plant_ctx, rd.scene.ur5, np.zeros(len(rd.q_initial)))
+    if rd.robot is not None:
+        from pydrake.common import RandomGenerator
+        from ..sensing import holding_torque
+        rd.diagram.SetRandomContext(root, RandomGenerator(rd.seed))
+        rd.scene.plant.SetPositions(plant_ctx, rd.scene.ur5, rd.q_initial)
+        rd.scene.plant.SetVelocities(plant_ctx, rd.scene.ur5, np.zeros(len(rd.q_initial)))
+        nv = len(rd.q_initial)
+        rd.robot.set_initial_measurements(rd.diagram, root,
+                                          np.concatenate([rd.q_initial, np.zeros(nv)]),
+                                          holding_torque(rd.model, rd.q_initial))
     sim.Initialize()
     t_end = rd.timeline.total_s
     start = time.perf_counter()
@@ -245,6 +327,7 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
         data[name] = log.data().T.copy()
         times[name] = log.sample_times()
     t, wt = times["state"], times.pop("weights")
+    times.pop("leak")
     for name, ts in times.items():      # signals logged at the control period: held values
         if len(ts) != len(t):           # on the plant's time grid
             k = np.clip(np.searchsorted(ts, t + 1e-9, side="right") - 1, 0, len(ts) - 1)
