@@ -57,6 +57,7 @@ gets a wide zone, i.e. almost viscous).  The sensor model (:func:`add_sensor_mod
 from __future__ import annotations
 
 import json
+import os
 import re
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -536,8 +537,36 @@ def identified_model(scenario) -> dict:
     from .identification import identify_model
     key = _identification_key(scenario)
     if key not in _IDENTIFIED:
-        _IDENTIFIED[key] = identify_model(scenario)
+        cached = _disk_cache(key)
+        data = json.loads(cached.read_text()) if cached and cached.is_file() else None
+        if data is None:
+            data = identify_model(scenario)
+            if cached is not None:
+                try:                       # shared by this machine's processes (workers,
+                    cached.parent.mkdir(parents=True, exist_ok=True)   # kernels, commands)
+                    tmp = cached.with_suffix(f".{os.getpid()}.tmp")
+                    tmp.write_text(json.dumps(data))
+                    os.replace(tmp, cached)
+                except OSError:
+                    pass
+        _IDENTIFIED[key] = data
     return _IDENTIFIED[key]
+
+
+def _disk_cache(key: str) -> Path | None:
+    """Where this machine keeps the identified model for ``key``: the user's cache folder
+    (``XDG_CACHE_HOME`` or ``~/.cache``)/fmil-drake/identified/, the file named by a hash of
+    the key and of the identification code (a code change identifies again); None when
+    ``FMIL_DRAKE_NO_CACHE`` is set."""
+    if os.environ.get("FMIL_DRAKE_NO_CACHE"):
+        return None
+    import hashlib
+    code = b"".join((Path(__file__).parent / name).read_bytes()
+                    for name in ("sensing.py", "identification.py",
+                                 "systems/momentum_observer.py"))
+    digest = hashlib.sha256(key.encode() + code).hexdigest()[:32]
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return root / "fmil-drake" / "identified" / f"{digest}.json"
 
 
 def _identification_key(scenario) -> str:
