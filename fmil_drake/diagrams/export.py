@@ -19,13 +19,14 @@ import numpy as np
 
 log = logging.getLogger("fmil_drake")
 
-_ID = re.compile(r"\b(_|cluster|s)(\d+)(?=diagram\b|subsystems\b|inputs\b|outputs\b|[\s:\[;{}]|$)")
+_ID = re.compile(r"\b(_|clusters|cluster|s)(\d+)(?=diagram\b|subsystems\b|inputs\b|outputs\b|in\b|out\b"
+                 r"|[\s:\[;{}]|$)")
 
 
 def normalize_ids(dot: str) -> str:
     """Renumber Drake's process-dependent system ids (``_143``, ``cluster143diagram``,
-    ``s2``) in order of first appearance, and sort each run of edge statements (Drake emits
-    them in an order that varies from process to process)."""
+    ``s2``, ``clusters327in``) in order of first appearance, and sort each run of edge
+    statements (Drake emits them in an order that varies from process to process)."""
     mapping: dict[str, str] = {}
 
     def sub(m: re.Match) -> str:
