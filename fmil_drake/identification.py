@@ -88,6 +88,24 @@ class Identified:
                 "rms_before_Nm": self.rms_before.tolist()}
 
 
+def _first_guess(scenario, model, tip, centre) -> np.ndarray:
+    """A posture guess for the board centre: ``robot.q0`` where the local IK solves from it,
+    else the first demonstration's start pose (the posture branch the task uses; a table-top
+    board's centre, for one, is not found from every ``q0`` that finds the drawing's start)."""
+    from .errors import UnreachableError
+    from .kinematics import solve_tip_ik
+    q0 = np.asarray(scenario.robot.q0, float)
+    try:
+        solve_tip_ik(model, tip, centre, scenario.board_normal, q0)
+        return q0
+    except UnreachableError:
+        if scenario.demonstration.shape.endswith(".npz"):
+            raise
+        from .diagrams.demonstration import teacher_path
+        start = teacher_path(scenario, 0).position[0]
+        return solve_tip_ik(model, tip, start, scenario.board_normal, q0)
+
+
 def work_poses(scenario, config: "IdentificationConfig", t: np.ndarray) -> np.ndarray:
     """The excitation's centre (T, n): the joint configuration with the pen tip on the board
     (at its real position: it is moved away while identifying), perpendicular to it, tracing
@@ -105,7 +123,7 @@ def work_poses(scenario, config: "IdentificationConfig", t: np.ndarray) -> np.nd
     half = 0.5 * scenario.board.drawing_width_m * config.work_area_fraction
     D = float(t[-1]) if len(t) > 1 else 1.0
     ts = np.linspace(0.0, D, config.work_points)
-    q = np.asarray(scenario.robot.q0, float)
+    q = _first_guess(scenario, model, tip, c)
     knots = []
     for tk in ts:
         x = half * np.sin(2 * np.pi * tk / D)
