@@ -131,6 +131,7 @@ def test_obstacles_present_while_teaching_are_never_touched(tmp_path):
     contact with it in the demonstration, which passes its own checks."""
     s = load_scenario(CASES / "obstacle_on_path.yaml")
     s.demonstration.duration_s = 15.0
+    s.sensing.profile, s.control.period_s = "ideal", 0.002   # the teacher is tested, not sensing
     ((demo, events),) = pipeline.record_demonstrations(s)
     assert [e for e in events if e.target.startswith("obstacles")] == []
     failures, _ = pipeline.check_demonstrations(s, [(demo, events)])

@@ -17,3 +17,9 @@ obstacles:
   - {center: [0.30, 0.27, 0.22], radius: 0.04}
 d_min_m: 0.06
 seed: 0
+# The avoidance is what this case tests: the ideal sensing at the 2 ms control period (a real
+# profile's identification and slower loop add nothing here; tests/test_sensing.py has them).
+sensing:
+  profile: ideal
+control:
+  period_s: 0.002

@@ -19,3 +19,9 @@ d_min_m: 0.06
 robot:
   q0: [0.2, -1.0, 1.5, -2.07, -1.57, 0.0]   # elbow up, the pen pointing down at the table
 seed: 0
+# The avoidance is what this case tests: the ideal sensing at the 2 ms control period (a real
+# profile's identification and slower loop add nothing here; tests/test_sensing.py has them).
+sensing:
+  profile: ideal
+control:
+  period_s: 0.002
