@@ -21,8 +21,10 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/fmil-drake demo --out runs/demo
 
+# Two pytest workers, each test file on one (module fixtures such as the default run are
+# built once): the suite takes about 5 min on 2 cores instead of about 8 serially.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info
