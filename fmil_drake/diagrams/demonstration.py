@@ -220,20 +220,25 @@ def advance(sim: Simulator, t_end: float, progress=None, chunks: int = 20) -> No
         progress(t, t_end)
 
 
+def start_at_rest(diagram, context, scene, q, robot=None, model=None, seed: int = 0) -> None:
+    """Seed the diagram's random sources, put the arm at rest at ``q`` and, with a sensing
+    ``robot``, start its measurements there (holding the arm against gravity)."""
+    diagram.SetRandomContext(context, RandomGenerator(seed))
+    plant_ctx = scene.plant.GetMyMutableContextFromRoot(context)
+    scene.plant.SetPositions(plant_ctx, scene.ur5, q)
+    scene.plant.SetVelocities(plant_ctx, scene.ur5, np.zeros(len(q)))
+    if robot is not None:
+        from ..sensing import holding_torque
+        robot.set_initial_measurements(diagram, context, np.concatenate([q, np.zeros(len(q))]),
+                                       holding_torque(model, q))
+
+
 def simulate(dd: DemonstrationDiagram, scenario: Scenario,
              end_time: float | None = None, progress=None) -> SimulationLogs:
     """Run the demonstration diagram from the start pose (at rest) to ``end_time``."""
     sim = Simulator(dd.diagram)
     context = sim.get_mutable_context()
-    dd.diagram.SetRandomContext(context, RandomGenerator(scenario.seed))
-    plant_ctx = dd.scene.plant.GetMyMutableContextFromRoot(context)
-    dd.scene.plant.SetPositions(plant_ctx, dd.scene.ur5, dd.q_start)
-    dd.scene.plant.SetVelocities(plant_ctx, dd.scene.ur5, np.zeros(len(dd.q_start)))
-    from ..sensing import holding_torque
-    nv = len(dd.q_start)
-    dd.robot.set_initial_measurements(dd.diagram, context,
-                                      np.concatenate([dd.q_start, np.zeros(nv)]),
-                                      holding_torque(dd.model, dd.q_start))
+    start_at_rest(dd.diagram, context, dd.scene, dd.q_start, dd.robot, dd.model, scenario.seed)
     sim.Initialize()
     t_end = float(dd.path.t[-1]) if end_time is None else end_time
     start = time.perf_counter()

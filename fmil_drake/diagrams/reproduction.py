@@ -26,7 +26,7 @@ from ..learning import ForceMotionSkill
 from ..learning.obstacles import Sphere
 from ..scenario import Scenario
 from ..scene import SceneHandles, add_scene, make_plant_model
-from .demonstration import advance
+from .demonstration import advance, start_at_rest
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.force_layer import ForceTrackingLayer, normal_offset_maps
@@ -303,19 +303,12 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     """Simulate from rest at the start pose to the end of the timeline."""
     sim = Simulator(rd.diagram)
     root = sim.get_mutable_context()
-    plant_ctx = rd.scene.plant.GetMyMutableContextFromRoot(root)
-    rd.scene.plant.SetPositions(plant_ctx, rd.scene.ur5, rd.q_initial)
-    rd.scene.plant.SetVelocities(plant_ctx, rd.scene.ur5, np.zeros(len(rd.q_initial)))
     if rd.robot is not None:
-        from pydrake.common import RandomGenerator
-        from ..sensing import holding_torque
-        rd.diagram.SetRandomContext(root, RandomGenerator(rd.seed))
+        start_at_rest(rd.diagram, root, rd.scene, rd.q_initial, rd.robot, rd.model, rd.seed)
+    else:       # the ideal sensing: no random sources to seed
+        plant_ctx = rd.scene.plant.GetMyMutableContextFromRoot(root)
         rd.scene.plant.SetPositions(plant_ctx, rd.scene.ur5, rd.q_initial)
         rd.scene.plant.SetVelocities(plant_ctx, rd.scene.ur5, np.zeros(len(rd.q_initial)))
-        nv = len(rd.q_initial)
-        rd.robot.set_initial_measurements(rd.diagram, root,
-                                          np.concatenate([rd.q_initial, np.zeros(nv)]),
-                                          holding_torque(rd.model, rd.q_initial))
     sim.Initialize()
     t_end = rd.timeline.total_s
     start = time.perf_counter()
