@@ -25,7 +25,6 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import Box, Capsule, Cylinder, Sphere
 
-from .errors import UnreachableError
 from .learning.detour import Worst
 from .trajectory import ChainKinematics, PathIKConfig, _newton, tip_path_to_joint_trajectory
 
@@ -201,4 +200,4 @@ def arm_clearance_for(scenario, probe=None) -> ArmClearance:
                         scenario.robot.q0, owner=owner)
 
 
-__all__ = ["ArmClearance", "arm_clearance_for", "UnreachableError"]
+__all__ = ["ArmClearance", "arm_clearance_for"]

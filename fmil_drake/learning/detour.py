@@ -6,7 +6,9 @@ fitted to the compensation a desired new trajectory ``x_new`` needs (Eq. 25)::
     Delta C_D = tau^2 (x_new'' - x'') + alpha tau (x_new' - x') + alpha beta (x_new - x)
 
 and adds enhancement nodes one at a time until the reproduced motion clears the obstacles
-(Fig. 4d).  This module supplies the three parts:
+(Fig. 4d).  Here the fit is of the motion that the compensation produces, ``x_new - x``
+(the DMP is linear, so ``Delta C_D`` and ``x_new - x`` are one linear map apart; fitting the
+motion leaves no tail after a detour: docs/DESIGN.md).  This module supplies the three parts:
 
 1. **The desired new trajectory** (:func:`detour_target`): the unrefined path, pushed where it
    is too close, away from the obstacle (in the work plane for a drawing), by the clearance
@@ -47,7 +49,6 @@ __all__ = [
     "PointClearance",
     "Worst",
     "detour_target",
-    "compensation_target",
     "LocalFeatures",
     "detour_windows",
     "refine_with_nodes",
@@ -244,17 +245,6 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
         f"obstacles[{w.obstacle}] (sample {w.index})")
     err.distance, err.body, err.obstacle = w.distance, w.body, w.obstacle  # type: ignore[attr-defined]
     raise err
-
-
-def compensation_target(t: np.ndarray, path: np.ndarray, new_path: np.ndarray, tau: float,
-                        alpha: float, beta: float) -> np.ndarray:
-    """Paper Eq. (25): the forcing compensation (T, D) that turns ``path`` into ``new_path``
-    (both sampled at times ``t``) for ``tau v' = alpha (beta (g - y) - v) + f``."""
-    t = np.asarray(t, float)
-    dy = np.asarray(new_path, float) - np.asarray(path, float)
-    dyd = np.gradient(dy, t, axis=0)
-    dydd = np.gradient(dyd, t, axis=0)
-    return tau * tau * dydd + alpha * tau * dyd + alpha * beta * dy
 
 
 def detour_windows(x: np.ndarray, moved: np.ndarray, padding: float) -> list[tuple[float, float]]:
