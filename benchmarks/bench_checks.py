@@ -34,7 +34,7 @@ def main() -> None:
     print(f"check_scenario (3 x 30 s teacher paths): {best(lambda: check_scenario(s)):.2f} s")
     plan = teacher_plans(s)[0]
     model = make_plant_model(s)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     traj = tip_path_to_joint_trajectory(model, tip, plan.t, plan.position, plan.velocity,
                                         plan.acceleration, s.board_normal, s.robot.q0)
     probe = SceneProbe(s)

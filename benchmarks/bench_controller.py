@@ -57,7 +57,7 @@ def timed(cls):
 
 def bench_path_ik(scenario) -> float:
     model = make_plant_model(scenario)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     n = scenario.board_normal
     centre = np.asarray(scenario.board.center) + 0.02 * n
     t, p, pd, pdd = circle_path(centre, n, 0.05, 6.0, 30.0)

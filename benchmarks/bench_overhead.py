@@ -59,7 +59,7 @@ def us_per_step(kind: str, count: int, depth: float, seconds: float, repeats: in
     builder = DiagramBuilder()
     scene = add_scene(builder, s)
     model = make_plant_model(s)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     c, n = np.asarray(s.board.center, float), s.board_normal
     q = solve_tip_ik(model, tip, c - depth * n, n, s.robot.q0)
     conftest.hold_arm(builder, scene, model,

@@ -90,7 +90,7 @@ class ArmClearance:
         self.owner = (np.arange(len(envelopes)) if owner is None
                       else np.asarray(owner, dtype=int))
         self.model = model
-        self.tip = model.GetFrameByName("pen_tip")
+        self.tip = model.GetFrameByName("tool_tip")
         self.kin = kinematics or ChainKinematics.from_plant(model, self.tip)
         self.board_centre = np.asarray(board[0], float)
         self.normal = np.asarray(board[1], float) / np.linalg.norm(board[1])

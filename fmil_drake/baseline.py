@@ -52,7 +52,7 @@ def press_plan(scenario: Scenario, scene: SceneHandles, model) -> tuple[Piecewis
     cfg = scenario.baseline
     n = scene.board_normal
     c = np.asarray(scenario.board.center, float)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     q0 = np.asarray(scenario.robot.q0, float)
     q_approach = solve_tip_ik(model, tip, c + cfg.approach_standoff_m * n, n, q0)
     depth = scenario.force.goal_N / contact_stiffness(scene)
@@ -90,7 +90,7 @@ def build_press_diagram(scenario: Scenario) -> PressDiagram:
                                       TrajectorySource(q_traj, output_derivative_order=1))
     force_cmd = builder.AddNamedSystem("pressing_force", TrajectorySource(force_traj))
     ff = builder.AddNamedSystem("force_feedforward",
-                                TipForceFeedforward(model, model.GetFrameByName("pen_tip"),
+                                TipForceFeedforward(model, model.GetFrameByName("tool_tip"),
                                                     scene.board_normal))
     total = builder.AddNamedSystem("torque_sum", Adder(2, model.num_actuators()))
     state = plant.get_state_output_port(scene.ur5)
@@ -198,7 +198,7 @@ def check_press(scenario: Scenario) -> None:
     names = [model.get_joint(j).name() for j in model.GetJointIndices()
              if model.get_joint(j).num_positions() == 1]
     zero = np.zeros((1, len(q_press)))
-    findings += torque_check(model, model.GetFrameByName("pen_tip"), t[-1:], q_press[None],
+    findings += torque_check(model, model.GetFrameByName("tool_tip"), t[-1:], q_press[None],
                              zero, zero, scenario.force.goal_N * probe.scene.board_normal[None],
                              model.GetEffortUpperLimits(), cfg.torque_fraction,
                              what=f"pressing {scenario.force.goal_N:g} N at the press pose",

@@ -117,7 +117,7 @@ def work_poses(scenario, config: "IdentificationConfig", t: np.ndarray) -> np.nd
     from .kinematics import solve_tip_ik
     from .scene import board_pose, make_plant_model
     model = make_plant_model(scenario)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     c = np.asarray(scenario.board.center, float)
     R = board_pose(c, scenario.board_normal).rotation().matrix()
     half = 0.5 * scenario.board.drawing_width_m * config.work_area_fraction
@@ -203,7 +203,7 @@ def record_excitation(scenario, config: IdentificationConfig):
     robot = add_robot_sensing(builder, scene, s, model)
     obs_model = observer_model(s, p, corrected=False)    # what is being calibrated
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("pen_tip"), s.observer, period))
+        obs_model, obs_model.GetFrameByName("tool_tip"), s.observer, period))
     builder.Connect(robot.measured_state, observer.state_input)
     builder.Connect(robot.measured_torque, observer.applied_torque_input)
     logs = {"measured": LogVectorOutput(robot.measured_state, builder, period),

@@ -51,7 +51,7 @@ def _record_one(task: tuple) -> tuple[Demonstration, list[ContactEvent]]:
         from .sensing import prime_identified_model
         prime_identified_model(scenario, identified[0])
     model = make_plant_model(scenario)
-    kin = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip"))
+    kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     d, logs = record_demonstration(scenario, i, progress=progress)
     log.info("demonstration %d: done, %.1fx real time", i + 1, logs.realtime_factor)
     from .scenario import teaching_scenario

@@ -121,7 +121,7 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     taught = teaching_scenario(scenario)
     probe = probe if probe is not None and taught is scenario else SceneProbe(taught)
     model = make_plant_model(scenario)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     n = scenario.board_normal
     findings: list[Finding] = []
     try:
@@ -206,7 +206,7 @@ def check_reproduction_plan(scenario: Scenario, rd, probe: SceneProbe | None = N
                           stride_s=cfg.path_stride_s)
     from .scene import make_plant_model
     model = make_plant_model(scenario)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     force = rd.generator.samples["force"]
     goal = float(np.max(force)) if len(force) else 0.0
     findings += torque_check(model, tip, traj.t[::10], traj.q[::10], traj.qd[::10],

@@ -118,7 +118,7 @@ def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = Non
         (ur5,) = parser.AddModelsFromString(ur5_urdf, "urdf")
     (pen,) = parser.AddModels(url=PEN_URL)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", ur5))
-    plant.WeldFrames(plant.GetFrameByName("tool0", ur5), plant.GetFrameByName("pen", pen))
+    plant.WeldFrames(plant.GetFrameByName("tool0", ur5), plant.GetFrameByName("tool", pen))
     return ur5, pen
 
 
@@ -154,7 +154,7 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario,
         plant=plant, scene_graph=scene_graph, ur5=ur5, pen=pen, board=board,
         base_frame=plant.GetFrameByName("base_link", ur5),
         tool0=plant.GetFrameByName("tool0", ur5),
-        pen_tip=plant.GetFrameByName("pen_tip", pen),
+        pen_tip=plant.GetFrameByName("tool_tip", pen),
         board_surface=plant.GetFrameByName("surface", board),
         X_W_board=X_W_board, obstacles=obstacles)
 

@@ -606,7 +606,7 @@ def observer_noise_std_N(model, q, p: SensingParameters, observer_gains, period:
     M = model.CalcMassMatrix(ctx)
     cov = np.diag(tau_var * (1 - a) / (1 + a)) + (gain[:, None] * M) @ (
         gain[:, None] * M).T * p.velocity_noise_rad_s ** 2
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     J = model.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
                                                 model.world_frame(), model.world_frame())
     Jp = np.linalg.solve(J @ J.T, J)

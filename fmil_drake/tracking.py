@@ -31,7 +31,7 @@ def free_space_circle(scenario: Scenario, standoff_m: float = 0.02, radius_m: fl
     dt = scenario.simulation.time_step
     t, p, pd, pdd = circle_path(centre, n, radius_m, period_s, duration_s, dt, ramp_s)
     model = make_plant_model(scenario)
-    return tip_path_to_joint_trajectory(model, model.GetFrameByName("pen_tip"), t, p, pd, pdd,
+    return tip_path_to_joint_trajectory(model, model.GetFrameByName("tool_tip"), t, p, pd, pdd,
                                         n, scenario.robot.q0)
 
 

@@ -65,7 +65,7 @@ def test_the_pens_own_rotation_moves_no_other_link(scenario):
         model.SetPositions(ctx, q + dq * np.eye(6)[5])
         poses[dq] = {b.name(): model.EvalBodyPoseInWorld(ctx, b) for b in
                      (model.get_body(i) for i in model.GetBodyIndices(model.GetModelInstanceByName("ur5")))}
-        tip = model.GetFrameByName("pen_tip").CalcPoseInWorld(ctx)
+        tip = model.GetFrameByName("tool_tip").CalcPoseInWorld(ctx)
         poses[dq]["tip"] = tip
     for name in poses[0.0]:
         moved = not np.allclose(poses[0.0][name].translation(), poses[1.0][name].translation(), atol=1e-12)
@@ -175,7 +175,7 @@ def test_random_layouts_keep_d_min_or_say_why(near_wrist):
     s, _, out = near_wrist
     skill = ForceMotionSkill.load(out / "skill.npz")
     model = make_plant_model(s)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     c, n = assumed_board(s)
     site = LayoutSite(s)
     rng = np.random.default_rng(0)

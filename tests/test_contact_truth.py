@@ -23,7 +23,7 @@ def sliding_press():
     scene = add_scene(builder, scenario)
     plant = scene.plant
     model = make_plant_model(scenario)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     c, n = np.asarray(scenario.board.center, float), scenario.board_normal
     side = np.cross(n, [0.0, 0.0, 1.0])
     side /= np.linalg.norm(side)

@@ -64,7 +64,7 @@ def test_robust_to_mass_error_and_measurement_noise(short_scenario):
         s.sensor_noise.q_std = s.sensor_noise.v_std = 0.0
     model = make_plant_model(s)
     ctx = model.CreateDefaultContext()
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     tau_ext = logs.data["tau_ext_true"]
     rate = np.gradient(tau_ext, d.t, axis=0)
     idx = np.nonzero(contact_phase(d))[0]

@@ -87,7 +87,7 @@ def test_one_update_of_a_blocked_robot(scenario):
     model = make_plant_model(scenario)
     dt = 1e-3
     cfg = ObserverConfig(gains=[50, 60, 70, 80, 90, 100])
-    obs = MomentumObserver(model, model.GetFrameByName("pen_tip"), cfg, dt)
+    obs = MomentumObserver(model, model.GetFrameByName("tool_tip"), cfg, dt)
     ctx = obs.CreateDefaultContext()
     q = np.asarray(scenario.robot.q0)
     mctx = model.CreateDefaultContext()
@@ -134,7 +134,7 @@ def held_arm_diagram(scenario, q_traj, tip_force=None, t_on=0.0, observer_model=
     hold_arm(builder, scene, model, q_traj, [800.0, 800.0, 400.0, 60.0, 40.0, 10.0])
     state = plant.get_state_output_port(scene.ur5)
     om = observer_model or model
-    obs = builder.AddSystem(MomentumObserver(om, om.GetFrameByName("pen_tip"),
+    obs = builder.AddSystem(MomentumObserver(om, om.GetFrameByName("tool_tip"),
                                              scenario.observer, scenario.simulation.time_step))
     builder.Connect(state, obs.state_input)
     builder.Connect(plant.get_net_actuation_output_port(scene.ur5), obs.applied_torque_input)
@@ -169,7 +169,7 @@ def run(sim, logs, t_end):
 def free_pose(scenario):
     model = make_plant_model(scenario)
     c, n = np.asarray(scenario.board.center), np.asarray(scenario.board.normal)
-    return solve_tip_ik(model, model.GetFrameByName("pen_tip"), c + 0.12 * n, n,
+    return solve_tip_ik(model, model.GetFrameByName("tool_tip"), c + 0.12 * n, n,
                         scenario.robot.q0)
 
 

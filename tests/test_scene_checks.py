@@ -118,7 +118,7 @@ def wrist_case():
     s.demonstration.obstacles = "absent"   # the teacher's path straight through (no steering)
     (plan,) = teacher_plans(s)
     model = make_plant_model(s)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     traj = tip_path_to_joint_trajectory(model, tip, plan.t, plan.position, plan.velocity,
                                         plan.acceleration, s.board_normal, s.robot.q0)
     return s, SceneProbe(s), traj
@@ -172,7 +172,7 @@ def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_ca
     e.samples = e.samples[len(e.samples) // 2:][:1]
     k = e.samples[0]
     model = make_plant_model(s)
-    kin = ChainKinematics.from_plant(model, model.GetFrameByName("pen_tip"))
+    kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     plant, ctx = probe.scene.plant, probe._plant_context
     (gid, _, p_W, n_W), = [c for c in probe.penetrations(traj.q[k - 1])
                            if "forearm" in probe.names[c[0]]]
@@ -190,7 +190,7 @@ def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_ca
 
 def test_torque_check_passes_at_the_limit_and_fails_above(scenario):
     model = make_plant_model(scenario)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     q = np.asarray(scenario.robot.q0)[None]
     zero = np.zeros((1, 6))
     names = [f"j{i}" for i in range(6)]

@@ -17,7 +17,7 @@ def model():
 
 @pytest.fixture(scope="module")
 def tip(model):
-    return model.GetFrameByName("pen_tip")
+    return model.GetFrameByName("tool_tip")
 
 
 @pytest.fixture(scope="module")

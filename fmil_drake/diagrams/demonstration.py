@@ -130,11 +130,11 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     period = scenario.control_period_s
     path = teacher_path(scenario, recording)
     n = scene.board_normal
-    q_start = solve_tip_ik(model, model.GetFrameByName("pen_tip"), path.position[0], n,
+    q_start = solve_tip_ik(model, model.GetFrameByName("tool_tip"), path.position[0], n,
                            scenario.robot.q0)
 
     teacher = builder.AddNamedSystem("teacher", CartesianImpedanceTeacher(
-        model, model.GetFrameByName("pen_tip"), n, path.t,
+        model, model.GetFrameByName("tool_tip"), n, path.t,
         path.position + np.outer(path.lift, n), path.velocity, path.force, q_start,
         scenario.teacher, contact_stiffness(scene), teacher_period(scenario)))
     state = plant.get_state_output_port(scene.ur5)
@@ -145,7 +145,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     # torque, encoders, noise, latency; the exact signals under "ideal").
     robot = add_robot_sensing(builder, scene, scenario, model)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
+        obs_model, obs_model.GetFrameByName("tool_tip"), scenario.observer, period,
         **observer_friction(scenario, obs_model)))
     measured_state = robot.measured_state
     noise = scenario.sensor_noise
@@ -256,7 +256,7 @@ def to_demonstration(dd: DemonstrationDiagram, logs: SimulationLogs) -> Demonstr
     """The recorded demonstration: measured signals, FK tip pose, estimates, ground truth."""
     model, nq = dd.model, dd.model.num_positions()
     ctx = model.CreateDefaultContext()
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     q = logs.data["state"][:, :nq]
     positions = np.empty((len(q), 3))
     axes = np.empty((len(q), 3))

@@ -195,7 +195,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                       joint_damping=joint_damping(sensing))
     plant = scene.plant
     model = make_plant_model(scenario)
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
 
     generator = builder.AddNamedSystem("skill_generator", SkillGenerator(
         skill, timeline, **generation_kwargs(scenario, skill)))
@@ -232,7 +232,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     robot = add_robot_sensing(builder, scene, scenario, model)
     obs_model = observer_model(scenario, sensing)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
+        obs_model, obs_model.GetFrameByName("tool_tip"), scenario.observer, period,
         **observer_friction(scenario, obs_model)))
     kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(
         kalman_config(scenario, obs_model, q_initial), period, tare_s=sensing.tare_s))

@@ -81,7 +81,7 @@ class LayoutSite:
                                         for p in plans])
         self.plans = plans
         model = make_plant_model(scenario)
-        tip = model.GetFrameByName("pen_tip")
+        tip = model.GetFrameByName("tool_tip")
         k = max(1, int(round(PLAN_SAMPLE_S / dt)))
         qs = []
         for plan in plans:
