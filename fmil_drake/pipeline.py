@@ -84,7 +84,6 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
     process: worker processes re-import a calling script, which then needs the usual
     ``if __name__ == "__main__":`` guard.  The command line runs them in parallel.
     """
-    from . import datasets
     from .scene_checks import SceneProbe, contact_events
 
     shape = scenario.demonstration.shape
@@ -92,12 +91,11 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
         d = load_demonstration(shape)
         return [(d, contact_events(SceneProbe(scenario), d.t, d.q,
                                    stride_s=scenario.checks.path_stride_s))]
-    if shape not in datasets.shape_names():
-        raise InputError(f"demonstration.shape: unknown LASA shape {shape!r} (known: "
-                         f"{', '.join(datasets.shape_names())}; or a .npz file)")
+    from .scenario import task_of
     n = scenario.demonstration.n_demos
-    log.info("%d demonstration(s): the teacher draws %s recording(s) 0-%d (%.0f s each)",
-             n, shape, n - 1, scenario.demonstration.duration_s)
+    log.info("%d demonstration(s) of the %s task: %s, recordings 0-%d (%.0f s each)",
+             n, scenario.task, task_of(scenario).demonstration_label(scenario), n - 1,
+             scenario.demonstration.duration_s)
     if n == 1 or workers is None or workers <= 1 or _inside_dask_worker():
         out = [_record_one((scenario, i, _phase(progress, f"demonstration {i + 1}")))
                for i in range(n)]
@@ -198,6 +196,8 @@ class Reproduction:
     contacts: list = field(default_factory=list)
     #: (T,) True while such a contact lasts: the sensorless estimate is contaminated.
     contaminated: np.ndarray | None = None
+    #: What the task's success measures were computed from (fmil_drake.tasks.TaskRun).
+    task_run: object = None
 
 
 #: Distances beyond this (m) are not queried for the obstacle-distance plot (shown at it).
@@ -235,8 +235,9 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
                                         simulate_reproduction)
     from .learning import ObstacleAvoidanceError
     from .preflight import check_reproduction_plan
-    from .scenario import scenario_label
+    from .scenario import scenario_label, task_of
     from .scene_checks import SceneCheckError, SceneProbe, contact_events
+    from .tasks import TaskRun
     from .verdict import reproduction_failures
 
     try:
@@ -324,10 +325,22 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
               "obstacle_t": ot, "obstacle_distance": od}
     failures = reproduction_failures(metrics, series, events, cfg, scenario.d_min_m,
                                      scenario.reproduction_force_goal_N)
+    # The task's own success measures and checks (fmil_drake.tasks).
+    task = task_of(scenario)
+    real = real_board_scenario(scenario)
+    run = TaskRun(scenario=scenario, t=t, active=drawing, tip=tip, path=path,
+                  normal_force=truth[:, 3], in_contact=in_contact, desired_force=desired_force,
+                  surface_center=np.asarray(real.board.center, float),
+                  surface_normal=real.board_normal)
+    task_measures = task.measures(run)
+    metrics.update(task_measures)
+    metrics["task_measures"] = sorted(task_measures)
+    failures += task.failures(run, task_measures)
     metrics["status"] = "failed" if failures else "ok"
     metrics["failures"] = failures
     metrics["unintended_contacts"] = [{"phase": "reproduction", **e.as_dict()} for e in events]
-    return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated)
+    return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated,
+                        run)
 
 
 def shape_preservation(g, scenario: Scenario) -> float | None:
@@ -447,7 +460,9 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
     from .plots import plot_reproduction
     from .replay import ReplayError, write_replay
     from .report import write_report
-    title = f"fmil-drake run: {scenario.demonstration.shape}"
+    from .scenario import task_of
+    title = (f"fmil-drake run: {scenario.task}, "
+             f"{task_of(scenario).demonstration_label(scenario)}")
     scenario = with_identified_model(scenario, out_dir)
     recorded = record_demonstrations(scenario, progress, workers)
     demos = [d for d, _ in recorded]
@@ -494,6 +509,8 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
         "detour_deviation_max_m": m["detour_deviation_max_m"],
         **settings,
         "simulated_s": float(rep.logs.sim_time_s),
+        "task": scenario.task,
+        **{k: m[k] for k in m["task_measures"]},
         "stage": "reproduction",
         "unintended_contacts": demo_contacts + m["unintended_contacts"],
     }
@@ -508,12 +525,14 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
                         estimate_contaminated=rep.contaminated)
     _write_json(out_dir / "metrics.json", metrics)
     plot_reproduction(scenario, demos, rep, out_dir)
+    task_of(scenario).plots(rep.task_run, {k: m[k] for k in m["task_measures"]}, out_dir)
     n = rep.diagram.joint_trajectory.num_joints
     try:
-        # Ink only where the pen is drawing and really touches the board.
-        write_replay(scenario, rep.logs.t, rep.logs.data["state"][:, :n], rep.tip,
-                     rep.drawing & (rep.logs.data["truth"][:, 5] > 0.5),
-                     out_dir / "replay.html")
+        # The task's trace: ink where the pen draws and really touches the board; the
+        # wiped area for cleaning.
+        mask, width = task_of(scenario).replay_trace(rep.task_run)
+        write_replay(scenario, rep.logs.t, rep.logs.data["state"][:, :n], rep.tip, mask,
+                     out_dir / "replay.html", ink_width_m=width)
     except ReplayError as e:        # e.g. DRAKE_ALLOW_NETWORK without "meshcat"
         log.warning("no replay.html: %s", e)
     write_report(out_dir, metrics, title)

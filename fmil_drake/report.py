@@ -31,6 +31,8 @@ METRIC_DOC = {
     "detour_deviation_mean_m": ("m", "refined vs unrefined tip path, mean over the whole drawing "
                                 "(the stricter shape measure: near the obstacles included)"),
     "detour_deviation_max_m": ("m", "refined vs unrefined tip path, largest distance"),
+    "coverage_fraction": ("-", "cleaning: share of the region the pad passed over pressing at "
+                          "least coverage_force_N"),
 }
 
 FIGURES = [
@@ -41,6 +43,7 @@ FIGURES = [
                               "the BLS refinement get there (paper Fig. 4d)?"),
     ("force_estimation.png", "How good is the sensorless force during the demonstrations "
                              "(paper Fig. 3)?"),
+    ("coverage.png", "Cleaning: which part of the region did the pad wipe, pressing?"),
 ]
 
 

@@ -28,7 +28,7 @@ from .systems.rbfnn_controller import RBFNNConfig
 from .systems.teacher import TeacherConfig
 from .learning import SkillConfig
 from .teaching import ForceProfileConfig
-from .typed_yaml import from_dict, load_yaml, read_user_file
+from .typed_yaml import NAMED_BY, SECTION_TYPE, from_dict, load_yaml, read_user_file
 
 #: The paper's start configuration q(0) (Sec. 5.1), as printed.  Its joint sign convention and
 #: base placement are not published; in Universal Robots' DH convention (ours) no sign/offset
@@ -244,6 +244,11 @@ class ReproductionConfig:
     retreat_s: float = 0.5
 
 
+def _task_config_type(name: str) -> type:
+    from .tasks.registry import task_config_type
+    return task_config_type(name)
+
+
 @dataclass
 class Scenario:
     demonstration: DemonstrationConfig = field(default_factory=DemonstrationConfig)
@@ -274,6 +279,13 @@ class Scenario:
     sensing: SensingConfig = field(default_factory=SensingConfig)
     #: ``fmil-drake identify``'s excitation and fit (fmil_drake/identification.py).
     identification: IdentificationConfig = field(default_factory=IdentificationConfig)
+    #: What the skill does (:mod:`fmil_drake.tasks`): drawing | cleaning | ...  The task's own
+    #: settings are in a section named after it (``cleaning: {pattern: zigzag}``).
+    task: str = "drawing"
+    #: That section (the task's ``Config``; None: its defaults).  Not a YAML key of its own:
+    #: it is read from and written to the section the ``task`` field names.
+    task_config: object = field(default=None, init=False, repr=False, compare=False,
+                                metadata={NAMED_BY: "task", SECTION_TYPE: _task_config_type})
 
     @property
     def reproduction_force_goal_N(self) -> float:
@@ -363,9 +375,9 @@ def validate(s: Scenario) -> Scenario:
     s.board.normal = [x / norm for x in s.board.normal]
     _positive("board.drawing_width_m", s.board.drawing_width_m)
     _positive("demonstration.duration_s", s.demonstration.duration_s)
-    if not 1 <= s.demonstration.n_demos <= 7:
-        raise InputError("demonstration.n_demos: LASA has 7 recordings per shape; "
-                         f"expected 1..7, got {s.demonstration.n_demos}")
+    if not s.demonstration.n_demos >= 1:
+        raise InputError("demonstration.n_demos: expected at least 1, got "
+                         f"{s.demonstration.n_demos}")
     if not s.force.goal_N >= 0:
         raise InputError(f"force.goal_N: must be >= 0, got {s.force.goal_N!r}")
     for i, ob in enumerate(s.obstacles):
@@ -407,7 +419,14 @@ def validate(s: Scenario) -> Scenario:
         raise InputError(f"reproduction.force_goal_N: must be >= 0, got {rep.force_goal_N!r}")
     for name in ("approach_time_s", "touch_time_s", "ramp_time_s", "hold_time_s"):
         _positive(f"baseline.{name}", getattr(s.baseline, name))
+    task_of(s).validate(s)
     return s
+
+
+def task_of(s: Scenario):
+    """The scenario's task (:func:`fmil_drake.tasks.get_task`)."""
+    from .tasks.registry import get_task
+    return get_task(s.task)
 
 
 #: The message for a scenario file without fields (``fmil-drake run`` would otherwise run the
@@ -460,9 +479,20 @@ def _parse_scenario_file(raw: bytes, folder: Path) -> Scenario:
     if not isinstance(data, dict):
         raise InputError("top level: expected a mapping of scenario fields (`name: value` "
                          f"lines), got {_describe(data)}")
+    _check_task_sections(data)
     scenario = from_dict(Scenario, data)
     _check_recorded_demonstration(scenario, data, folder)
     return validate(scenario)
+
+
+def _check_task_sections(data: dict) -> None:
+    """A section of another task than the one ``task`` names is a mistake worth naming."""
+    from .tasks.registry import task_names
+    task = data.get("task", "drawing")
+    for name in task_names():
+        if name in data and name != task:
+            raise InputError(f"{name}: settings of the {name!r} task, but the scenario's task "
+                             f"is {task!r} (add `task: {name}`, or remove the section)")
 
 
 def _describe(value: object) -> str:
@@ -515,6 +545,7 @@ def scenario_from_dict(data: dict) -> Scenario:
     gives the dataclass defaults and a relative ``.npz`` demonstration path stays relative to
     the working directory.  The scenario has no ``source_file`` attribute.
     """
+    _check_task_sections(data or {})
     scenario = from_dict(Scenario, data)
     _check_recorded_demonstration(scenario, data or {}, None)
     return validate(scenario)

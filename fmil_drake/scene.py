@@ -1,4 +1,4 @@
-"""The physical world: a UR5 with a pen on its flange, a whiteboard, optional obstacles.
+"""The physical world: a UR5 with its task's tool on its flange, a surface, optional obstacles.
 
 :func:`add_scene` adds a discrete (SAP) ``MultibodyPlant`` and its ``SceneGraph`` to a
 ``DiagramBuilder`` from a :class:`~fmil_drake.scenario.Scenario` and returns a
@@ -109,14 +109,21 @@ def _plant_config(scenario: Scenario) -> MultibodyPlantConfig:
                                 use_sampled_output_ports=True)
 
 
-def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = None
-               ) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
-    """UR5 welded to the world at its base, pen welded to its flange (tool0)."""
+def tool_url(scenario: Scenario) -> str:
+    """The scenario's tool model (its task's: the pen for drawing)."""
+    from .scenario import task_of
+    return task_of(scenario).tool_url
+
+
+def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = None,
+               tool: str = PEN_URL) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
+    """UR5 welded to the world at its base, the tool (model URL ``tool``: its link ``tool``)
+    welded to its flange (tool0)."""
     if ur5_urdf is None:
         (ur5,) = parser.AddModels(url=UR5_URL)
     else:
         (ur5,) = parser.AddModelsFromString(ur5_urdf, "urdf")
-    (pen,) = parser.AddModels(url=PEN_URL)
+    (pen,) = parser.AddModels(url=tool)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", ur5))
     plant.WeldFrames(plant.GetFrameByName("tool0", ur5), plant.GetFrameByName("tool", pen))
     return ur5, pen
@@ -130,7 +137,7 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario,
     the discrete solver treats implicitly (``fmil_drake.sensing``)."""
     plant, scene_graph = AddMultibodyPlant(_plant_config(scenario), builder)
     parser = make_parser(plant)
-    ur5, pen = _add_robot(plant, parser)
+    ur5, pen = _add_robot(plant, parser, tool=tool_url(scenario))
     if joint_damping is not None:
         joints = [j for j in plant.GetJointIndices(ur5) if plant.get_joint(j).num_velocities()]
         for j, d in zip(joints, joint_damping, strict=True):
@@ -149,6 +156,8 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario,
         plant.RegisterVisualGeometry(plant.world_body(), X, sphere, f"obstacle_{i}_visual",
                                      OBSTACLE_RGBA)
         obstacles.append(gid)
+    from .scenario import task_of
+    task_of(scenario).add_fixture(plant, parser, scenario)
     plant.Finalize()
     return SceneHandles(
         plant=plant, scene_graph=scene_graph, ur5=ur5, pen=pen, board=board,
@@ -185,7 +194,7 @@ def make_plant_model(scenario: Scenario, mass_scale: float = 1.0) -> MultibodyPl
     urdf = None
     if mass_scale != 1.0:
         urdf = _scale_urdf_masses((models_dir() / "ur5" / "ur5.urdf").read_text(), mass_scale)
-    _add_robot(plant, make_parser(plant), urdf)
+    _add_robot(plant, make_parser(plant), urdf, tool=tool_url(scenario))
     plant.Finalize()
     return plant
 

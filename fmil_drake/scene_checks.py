@@ -138,7 +138,8 @@ class SceneProbe:
             body = plant.GetBodyFromFrameId(inspector.GetFrameId(gid))
             model = plant.GetModelInstanceName(body.model_instance())
             geometry = inspector.GetName(gid).split("::")[-1]
-            self.names[gid] = (f"{model} {geometry}" if model == "pen"
+            # The tool's parts by geometry name ("pen holder"), the arm's by link.
+            self.names[gid] = (f"{model} {geometry}" if body.model_instance() == self.scene.pen
                                else f"{model} {body.name()}")
         self.tip = self._tip_geometry()
         self.surface = set(plant.GetCollisionGeometriesForBody(self.scene.board_surface.body()))
@@ -285,7 +286,7 @@ def check_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, *, what: str,
             verb = (f"cuts {robot} by {-a.distance * 1e3:.1f} mm" if a.distance < 0 else
                     f"comes {a.distance * 1e3:.1f} mm from {robot} (surface_clearance_m "
                     f"{surface_clearance * 1e3:.0f} mm)")
-            hint = ("" if robot.startswith("pen") else
+            hint = ("" if not robot.startswith("ur5 ") else
                     "; robot.q0 chooses the arm's posture: one that keeps the arm away from the "
                     "surface, e.g. elbow up, may clear it")
             out.append(Finding("surface_contact", surface_field,

@@ -369,7 +369,7 @@ def observer_model(scenario, p: SensingParameters, corrected: bool = True):
     and, with ``friction_compensation: identified`` (and ``corrected``), the identified link
     mass and centre-of-mass corrections applied to it."""
     from .paths import models_dir
-    from .scene import _add_robot, make_parser, make_plant_model
+    from .scene import _add_robot, make_parser, make_plant_model, tool_url
     links = None
     if corrected and p.friction_compensation == "identified" and p.has_friction:
         links = identified_model(scenario).get("links")
@@ -382,7 +382,7 @@ def observer_model(scenario, p: SensingParameters, corrected: bool = True):
     if links:
         from .identification import corrected_urdf
         urdf = corrected_urdf(urdf, links)
-    _add_robot(plant, make_parser(plant), urdf)
+    _add_robot(plant, make_parser(plant), urdf, tool=tool_url(scenario))
     plant.Finalize()
     return plant
 

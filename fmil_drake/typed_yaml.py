@@ -169,9 +169,11 @@ def from_dict(cls: type, data: Any, where: str = "", base: Any = None) -> Any:
         raise InputError(f"{label}: expected a mapping of {cls.__name__} fields, got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    unknown = [k for k in data if k not in fields]
+    sections = _named_sections(cls, data, fields, base, where)
+    unknown = [k for k in data if k not in fields and k not in sections]
     if unknown:
-        raise InputError(f"{label}: unknown key {unknown[0]!r} (known: {', '.join(fields)})")
+        known = ", ".join([*fields, *sections])
+        raise InputError(f"{label}: unknown key {unknown[0]!r} (known: {known})")
     kwargs = {}
     for name, f in fields.items():
         sub = f"{where}.{name}" if where else name
@@ -188,13 +190,54 @@ def from_dict(cls: type, data: Any, where: str = "", base: Any = None) -> Any:
             kwargs[name] = getattr(base, name)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise InputError(f"{sub}: required field is missing")
-    return cls(**kwargs)
+    obj = cls(**kwargs)
+    for key, (f, tp, section_base) in sections.items():
+        sub = f"{where}.{key}" if where else key
+        setattr(obj, f.name, from_dict(tp, data.get(key), sub, section_base))
+    return obj
+
+
+#: Metadata of a dataclass field (``init=False``) that holds a *named section*: its YAML key
+#: is the value of another field (``metadata={NAMED_BY: "task", SECTION_TYPE: fn}``, where
+#: ``fn(name)`` returns the section's dataclass or raises ``InputError``).  So a scenario's
+#: ``task: cleaning`` reads its settings from a section named ``cleaning``.
+NAMED_BY = "named_by"
+SECTION_TYPE = "section_type"
+
+
+def _named_sections(cls, data: dict, fields: dict, base, where: str) -> dict:
+    """``{yaml key: (field, section dataclass, base instance or None)}`` for ``cls``'s named
+    sections, as ``data`` names them."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        by = f.metadata.get(NAMED_BY)
+        if by is None:
+            continue
+        if by in data:
+            key = convert(str, data[by], f"{where}.{by}" if where else by)
+        elif base is not None:
+            key = getattr(base, by)
+        else:
+            key = fields[by].default
+        tp = f.metadata[SECTION_TYPE](key)
+        section_base = getattr(base, f.name, None) if base is not None and \
+            getattr(base, by) == key else None
+        out[key] = (f, tp, section_base)
+    return out
 
 
 def to_dict(obj: Any) -> Any:
-    """The inverse of :func:`from_dict`: plain data suitable for ``yaml.safe_dump``."""
+    """The inverse of :func:`from_dict`: plain data suitable for ``yaml.safe_dump`` (a named
+    section under the name its field gives)."""
     if dataclasses.is_dataclass(obj):
-        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+        out = {}
+        for f in dataclasses.fields(obj):
+            by = f.metadata.get(NAMED_BY)
+            if by is None:
+                out[f.name] = to_dict(getattr(obj, f.name))
+            elif getattr(obj, f.name) is not None:
+                out[getattr(obj, by)] = to_dict(getattr(obj, f.name))
+        return out
     if isinstance(obj, list):
         return [to_dict(v) for v in obj]
     return obj

@@ -19,7 +19,6 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, MatrixGain, RandomSource,
                                         VectorLogSink)
 
-from .. import datasets
 from ..demonstrations import Demonstration
 from ..kinematics import solve_tip_ik
 from ..scenario import Scenario, teaching_scenario
@@ -28,7 +27,7 @@ from ..systems.contact_truth import TRUTH_FIELDS, PenContactTruth
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.teacher import CartesianImpedanceTeacher
-from ..teaching import TeachingPath, teaching_path
+from ..teaching import TeachingPath
 
 
 @dataclass
@@ -49,16 +48,12 @@ class DemonstrationDiagram:
 
 
 def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
-    """The teacher's reference for LASA recording ``recording`` of the scenario's shape, on
-    the scenario's board (what the demonstration draws; the scene checks plan it too)."""
-    from ..scene import board_pose
-    rec = datasets.load_shape(scenario.demonstration.shape)[recording]
-    rng = np.random.default_rng([scenario.seed, recording])
-    X_W_board = board_pose(scenario.board.center, scenario.board_normal)
-    path = teaching_path(rec.t, rec.pos, X_W_board.GetAsMatrix4(),
-                         scenario.board.drawing_width_m, scenario.demonstration.duration_s,
-                         scenario.simulation.time_step, scenario.force.goal_N,
-                         scenario.force_profile, rng)
+    """The teacher's reference for recording ``recording`` of the scenario's task
+    (:meth:`fmil_drake.tasks.Task.teaching_path`: for drawing, a LASA recording of the
+    scenario's shape on the board), bent around the obstacles present while teaching (what
+    the demonstration does; the scene checks plan it too)."""
+    from ..scenario import task_of
+    path = task_of(scenario).teaching_path(scenario, recording)
     taught = teaching_scenario(scenario)
     if taught.obstacles:
         path = steer_around_obstacles(path, taught)
@@ -119,6 +114,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     """
     from ..sensing import add_robot_sensing, joint_damping, kalman_config, observer_friction
     from ..sensing import observer_model as sensing_observer_model
+    from ..scenario import task_of
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
     scene = add_scene(builder, teaching_scenario(scenario), joint_damping=joint_damping(sensing))
@@ -192,7 +188,8 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     diagram = builder.Build()
     diagram.set_name("demonstration")
     return DemonstrationDiagram(diagram, scene, model, path, q_start, teacher, observer, kalman,
-                                logs, scenario.demonstration.shape, recording, robot)
+                                logs, task_of(scenario).demonstration_label(scenario), recording,
+                                robot)
 
 
 @dataclass

@@ -1,0 +1,38 @@
+# Surface cleaning (paper Sec. 5.5, Fig. 10): a sponge wipes a 16 x 10 cm region of a table
+# top.  The teacher wipes it 3 times in zig-zag strokes, pressing about 10 N, each time with a
+# person's variability (row spacing, speed, pressure); the robot learns the stroke and its
+# pressing profile and wipes again on a surface 8 mm lower than assumed and tilted 4 deg,
+# neither of which the skill knows (the force layer finds the surface).
+task: cleaning
+cleaning:
+  pattern: zigzag
+  region_m: [0.16, 0.10]
+demonstration:
+  n_demos: 3
+  duration_s: 24.0
+board:
+  center: [0.55, 0.10, 0.0]
+  normal: [0.0, 0.0, 1.0]
+force:
+  goal_N: 10.0
+robot:
+  q0: [0.458, -1.61, -2.071, -1.031, 1.571, 0.0]   # elbow up, the sponge pointing down
+seed: 0
+reproduction:
+  board_offset_m: -0.008
+  board_tilt_deg: 4.0
+# The sponge is about 3 kN/m (models/sponge/sponge.sdf): the force layer's prior and its
+# admittance are set for it (contact-loop bandwidth admittance_gain x stiffness, about
+# 18 rad/s); the pen's (2e4 N/m, 1e-3) would make the soft pad's loop 16x slower.
+# The surface may be up to 10 mm off and 5 deg tilted: the pad starts 15 mm above the assumed
+# surface and searches at 20 mm/s (on the soft pad that touches down with about 0.4 N of
+# overshoot), and the offset may reach 30 mm.
+force_layer:
+  nominal_stiffness_N_per_m: 2500.0
+  admittance_gain: 0.006
+  standoff_m: 0.015
+  search_speed: 0.02
+  max_speed: 0.02
+  max_offset_m: 0.03
+sensing:
+  profile: e-series

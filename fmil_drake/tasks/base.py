@@ -1,0 +1,105 @@
+"""The task interface: what one task defines, and what its success measures see.
+
+A task is an instance of a :class:`Task` subclass, registered by name
+(:func:`~fmil_drake.tasks.registry.register_task`).  The shared pipeline asks it for:
+
+* ``Config``: the dataclass of its scenario section (a section named after the task, loaded as
+  strictly as the rest of the scenario), and :meth:`Task.validate` for what types cannot check;
+* ``tool_url`` and :meth:`Task.add_fixture`: the tool welded to the flange (a model whose link
+  is ``tool`` and whose contact point is the frame ``tool_tip``) and anything the task adds to
+  the world besides the surface (``board``) and the obstacles;
+* :meth:`Task.teaching_path`: what the simulated human teaches in recording ``i``, motion and
+  pressing force (:class:`~fmil_drake.teaching.TeachingPath`);
+* :meth:`Task.contact_direction`: the direction the force layer regulates;
+* :meth:`Task.measures`, :meth:`Task.failures`, :meth:`Task.plots`: its own success
+  measures (into ``metrics.json``), its verdict checks and its figures, from a
+  :class:`TaskRun`.
+
+Nothing else in the package asks which task runs.  ``docs/TASKS.md`` walks through a task.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..paths import model_url
+
+
+@dataclass
+class NoSettings:
+    """A task without settings of its own (its section, if given, must be empty)."""
+
+
+@dataclass
+class TaskRun:
+    """A finished reproduction, as a task's success measures see it (ground truth allowed:
+    these are evaluations, never in the control loop)."""
+    scenario: object
+    t: np.ndarray              # (T,) s
+    #: (T,) the skill's working phase (between the approach and the retreat).
+    active: np.ndarray
+    tip: np.ndarray            # (T, 3) simulated tool tip (FK of the joint positions)
+    path: np.ndarray           # (T, 3) the generated path the tip was to follow
+    normal_force: np.ndarray   # (T,) true contact force along the real surface's normal (N)
+    in_contact: np.ndarray     # (T,) the tool touches the surface
+    desired_force: np.ndarray  # (T,) the generated force profile (N)
+    #: The real surface (after reproduction.board_offset_m / board_tilt_deg): centre, normal.
+    surface_center: np.ndarray
+    surface_normal: np.ndarray
+
+
+class Task:
+    """Base class of a task; subclasses override what differs (see the module docstring)."""
+    #: The name scenarios give (``task: NAME``) and the name of its settings section.
+    name: str = ""
+    #: The task section's dataclass.
+    Config: type = NoSettings
+    #: The packaged scenario that shows the task (``fmil_drake/scenarios/NAME.yaml``).
+    default_scenario: str = ""
+    #: The tool model (its link ``tool``, its contact point the frame ``tool_tip``).
+    tool_url: str = model_url("pen/pen.sdf")
+
+    def settings(self, scenario):
+        """The scenario's settings for this task (its section, defaults filled in)."""
+        cfg = getattr(scenario, "task_config", None)
+        return self.Config() if cfg is None else cfg
+
+    def validate(self, scenario) -> None:
+        """Check the task's settings against the scenario; raise ``InputError``."""
+
+    def demonstration_label(self, scenario) -> str:
+        """What the demonstrations are called (``Demonstration.shape``, file names)."""
+        return self.name
+
+    def teaching_path(self, scenario, recording: int):
+        """The teacher's reference for recording ``recording`` at the plant period, on the
+        scenario's surface: a :class:`~fmil_drake.teaching.TeachingPath`."""
+        raise NotImplementedError(f"task {self.name!r} defines no teaching_path")
+
+    def add_fixture(self, plant, parser, scenario) -> None:
+        """Add what the task needs in the world besides the surface and the obstacles (before
+        the plant is finalized).  Nothing by default."""
+
+    def contact_direction(self, scenario) -> np.ndarray:
+        """Unit vector along which the force layer regulates the contact force: the assumed
+        surface's outward normal (the tool presses against it)."""
+        return scenario.board_normal
+
+    def measures(self, run: TaskRun) -> dict:
+        """The task's own success measures (added to ``metrics.json``)."""
+        return {}
+
+    def failures(self, run: TaskRun, measures: dict) -> list[dict]:
+        """Verdict checks of the task's measures: ``{check, value, limit, detail}`` each."""
+        return []
+
+    def replay_trace(self, run: TaskRun) -> tuple[np.ndarray, float]:
+        """Where the replay leaves a trace on the surface ((T,) mask) and how wide it is (m):
+        the ink, where the tool works and touches."""
+        return run.active & run.in_contact, 0.004
+
+    def plots(self, run: TaskRun, measures: dict, out_dir: Path) -> list[str]:
+        """Write the task's figures into ``out_dir``; return their file names."""
+        return []
