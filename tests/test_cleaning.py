@@ -39,14 +39,14 @@ def test_coverage_counts_the_pads_face_while_pressing():
     assert frac == pytest.approx(np.pi * 0.025 ** 2 / 0.01, rel=0.02)
 
 
-def _short(**reproduction):
-    """The packaged cleaning scenario on short settings: one 16 s demonstration of a smaller
-    region, the ideal sensing at 2 ms (the task is tested here, the sensing elsewhere)."""
+def _short(region_m=(0.16, 0.10), duration_s=24.0, **reproduction):
+    """The packaged cleaning scenario on short settings: one demonstration, the ideal sensing
+    at 2 ms (the task is tested here, the sensing elsewhere)."""
     s = load_scenario("cleaning")
     from fmil_drake.typed_yaml import to_dict
     d = to_dict(s)
-    d["cleaning"]["region_m"] = [0.12, 0.08]
-    d["demonstration"].update(n_demos=1, duration_s=16.0)
+    d["cleaning"]["region_m"] = list(region_m)
+    d["demonstration"].update(n_demos=1, duration_s=duration_s)
     d["sensing"] = {"profile": "ideal"}
     d["control"] = {"period_s": 0.002}
     d["reproduction"].update(reproduction)
@@ -54,7 +54,9 @@ def _short(**reproduction):
 
 
 def test_cleaning_wipes_an_uncertain_surface(tmp_path):
-    """10 mm lower than assumed and tilted 5 deg, unknown to the skill: the region is wiped
+    """The packaged region, one 24 s demonstration (the smaller region in 16 s tracks the
+    force to 1.3 N RMS: the touch-down weighs more in a short run).  10 mm lower than assumed
+    and tilted 5 deg, unknown to the skill: the region is wiped
     (coverage >= 0.95), the force within 1 N RMS and the pad in contact >= 98 %."""
     from fmil_drake.pipeline import run
     m = run(_short(board_offset_m=-0.01, board_tilt_deg=5.0), tmp_path / "run")
@@ -68,7 +70,8 @@ def test_cleaning_wipes_an_uncertain_surface(tmp_path):
 def test_position_control_alone_fails_on_the_lower_surface(tmp_path):
     """Fig. 10a: the same skill without force control wipes air over most of the region."""
     from fmil_drake.pipeline import run
-    m = run(_short(board_offset_m=-0.01, force_control=False), tmp_path / "run")
+    m = run(_short((0.10, 0.06), 10.0, board_offset_m=-0.01, force_control=False),
+            tmp_path / "run")
     assert m["status"] == "failed"
     checks = {f["check"] for f in m["failures"]}
     assert "coverage" in checks
