@@ -15,7 +15,6 @@ import shutil
 import subprocess
 from pathlib import Path
 
-import numpy as np
 
 log = logging.getLogger("fmil_drake")
 
@@ -49,33 +48,42 @@ def normalize_ids(dot: str) -> str:
 
 
 def _example_skill(scenario):
-    """A skill learned straight from the teacher's reference paths (no simulation): enough to
+    """A skill learned straight from the task's teacher reference (no simulation): enough to
     build the reproduction diagram, whose structure does not depend on the skill's values."""
-    from .. import datasets
     from ..learning import ForceMotionSkill
-    from ..scene import board_pose
-    from ..teaching import teaching_path
-    X = board_pose(scenario.board.center, scenario.board.normal).GetAsMatrix4()
-    rec = datasets.load_shape(scenario.demonstration.shape)[0]
-    p = teaching_path(rec.t, rec.pos, X, scenario.board.drawing_width_m, 2.0,
-                      scenario.simulation.time_step, scenario.force.goal_N,
-                      scenario.force_profile, np.random.default_rng(0))
+    from ..scenario import task_of
+    p = task_of(scenario).teaching_path(scenario, 0)
     return ForceMotionSkill.learn([(p.t, p.position, p.force)], scenario.skill)
 
 
 def diagrams(scenario=None) -> dict:
-    """The diagrams to export, by name, built on a short version of the default scenario."""
+    """The diagrams to export, by name, built on short versions of the packaged scenarios:
+    the default (drawing) and, per other task, its demonstration and reproduction
+    (``cleaning_demonstration``, ...; the same stages, the task's tool and fixture in the
+    plant)."""
     from ..baseline import build_press_diagram
-    from ..scenario import default_scenario
+    from ..scenario import default_scenario, load_scenario
     from .demonstration import build_demonstration_diagram
     from .reproduction import build_reproduction_diagram
     s = scenario or default_scenario()
     s.demonstration.duration_s = 2.0
-    return {
+    out = {
         "demonstration": build_demonstration_diagram(s, 0).diagram,
         "reproduction": build_reproduction_diagram(s, _example_skill(s)).diagram,
         "press_baseline": build_press_diagram(s).diagram,
     }
+    if scenario is None:
+        for task in TASK_SCENARIOS:
+            t = load_scenario(task)
+            t.demonstration.duration_s = 2.0
+            out[f"{task}_demonstration"] = build_demonstration_diagram(t, 0).diagram
+            out[f"{task}_reproduction"] = build_reproduction_diagram(
+                t, _example_skill(t)).diagram
+    return out
+
+
+#: The packaged task scenarios whose diagrams are exported besides the default's.
+TASK_SCENARIOS = ("cleaning",)
 
 
 def export_diagrams(out_dir: str | Path = "diagrams") -> list[Path]:
