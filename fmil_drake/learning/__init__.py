@@ -33,6 +33,7 @@ from .skill import (
     SkillConfig,
     SkillFileError,
 )
+from .rhythmic import RhythmicConfig, RhythmicDMP, RhythmicState
 from .style import StyleConfig, StyleModel
 
 __all__ = [
@@ -52,6 +53,9 @@ __all__ = [
     "ObstacleAvoidanceError",
     "PointClearance",
     "RefinementStep",
+    "RhythmicConfig",
+    "RhythmicDMP",
+    "RhythmicState",
     "SKILL_FILE_VERSION",
     "SkillConfig",
     "SkillFileError",
