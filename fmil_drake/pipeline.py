@@ -303,7 +303,7 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["detour_deviation_mean_m"] = None if dev is None else float(dev.mean())
     metrics["detour_deviation_max_m"] = None if dev is None else float(dev.max())
     # The sensorless estimate where it closes the loop (the assumed normal, as the layer uses).
-    estimate = logs.data["force_filtered"] @ scenario.board_normal
+    estimate = logs.data["force_filtered"] @ task_of(scenario).contact_direction(scenario)
     on = drawing & in_contact
     err = (estimate - truth[:, 3])[on]
     metrics["reproduction_force_estimate_rmse_N"] = (float(np.sqrt(np.mean(err ** 2)))
@@ -325,13 +325,15 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
               "obstacle_t": ot, "obstacle_distance": od}
     failures = reproduction_failures(metrics, series, events, cfg, scenario.d_min_m,
                                      scenario.reproduction_force_goal_N)
-    # The task's own success measures and checks (fmil_drake.tasks).
+    # The task's own success measures and checks (fmil_drake.tasks); the shared checks they
+    # replace are left out.
     task = task_of(scenario)
-    real = real_board_scenario(scenario)
+    failures = [f for f in failures if f["check"] not in task.replaced_checks]
+    surface_center, surface_normal = task.contact_surface(real_board_scenario(scenario))
     run = TaskRun(scenario=scenario, t=t, active=drawing, tip=tip, path=path,
                   normal_force=truth[:, 3], in_contact=in_contact, desired_force=desired_force,
-                  surface_center=np.asarray(real.board.center, float),
-                  surface_normal=real.board_normal)
+                  surface_center=np.asarray(surface_center, float),
+                  surface_normal=np.asarray(surface_normal, float))
     task_measures = task.measures(run)
     metrics.update(task_measures)
     metrics["task_measures"] = sorted(task_measures)

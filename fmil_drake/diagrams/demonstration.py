@@ -45,6 +45,9 @@ class DemonstrationDiagram:
     recording: int
     #: The sensing profile's friction and sensor model (fmil_drake.sensing.RobotSensing).
     robot: object = None
+    #: The contact plane (centre, outward normal) the ground truth measures the tip against
+    #: (:meth:`~fmil_drake.tasks.Task.contact_surface`; None: the scene's board).
+    contact_surface: tuple = None
 
 
 def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
@@ -189,7 +192,8 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     diagram.set_name("demonstration")
     return DemonstrationDiagram(diagram, scene, model, path, q_start, teacher, observer, kalman,
                                 logs, task_of(scenario).demonstration_label(scenario), recording,
-                                robot)
+                                robot, task_of(scenario).contact_surface(
+                                    teaching_scenario(scenario)))
 
 
 @dataclass
@@ -269,8 +273,10 @@ def to_demonstration(dd: DemonstrationDiagram, logs: SimulationLogs) -> Demonstr
     from ..trajectory import ChainKinematics
     kin = ChainKinematics.from_plant(model, tip)
     sphere = PenTipSphere.from_scene(dd.scene.plant, dd.scene.scene_graph, dd.scene.pen_tip)
+    centre, normal = (dd.contact_surface if dd.contact_surface is not None else
+                      (dd.scene.X_W_board.translation(), dd.scene.board_normal))
     truth = pen_contact_truth_from_log(kin, q, logs.data["tau_ext_true"], sphere,
-                                       dd.scene.X_W_board.translation(), dd.scene.board_normal)
+                                       centre, normal)
     logs.data["truth"] = truth
     filtered = logs.data["force_filtered"]
     return Demonstration(

@@ -97,6 +97,9 @@ class ReproductionDiagram:
     model: object = field(repr=False, default=None)
     #: Seed of the sensor noise (``RandomSource``: the scenario's seed).
     seed: int = 0
+    #: The real world's contact plane (centre, outward normal) the ground truth measures the
+    #: tip against (:meth:`~fmil_drake.tasks.Task.contact_surface`; None: the scene's board).
+    contact_surface: tuple = None
 
 
 def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -119,7 +122,8 @@ def real_board_scenario(scenario: Scenario) -> Scenario:
         x = board_pose(scenario.board.center, n).rotation().matrix()[:, 0]
         # Rodrigues about the in-plane x axis (perpendicular to n).
         real.board.normal = [float(v) for v in np.cos(tilt) * n + np.sin(tilt) * np.cross(x, n)]
-    return real
+    from ..scenario import task_of
+    return task_of(scenario).reproduction_world(real)
 
 
 def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
@@ -141,13 +145,17 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
     if rep.scale != 1.0 or np.any(shift != 0.0):
         kwargs["start"] = c + shift + rep.scale * (y0 - c)
         kwargs["goal"] = c + shift + rep.scale * (g - c)
+    from ..scenario import task_of
+    task = task_of(scenario)
+    kwargs.update(task.generation_targets(scenario, skill))
     if scenario.obstacles and rep.obstacle_refinement:
         from ..arm_clearance import arm_clearance_for
         from ..scenario import obstacle_covers
         kwargs["obstacles"] = [Sphere(np.asarray(c, float), r)
                                for c, r in obstacle_covers(scenario.obstacles)[0]]
         kwargs["d_min"] = scenario.d_min_m + rep.clearance_margin_m
-        kwargs["plane_normal"] = n
+        if task.path_on_surface:
+            kwargs["plane_normal"] = n
         kwargs["clearance_model"] = arm_clearance_for(scenario)
     return kwargs
 
@@ -183,7 +191,12 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     rep = scenario.reproduction
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
-    c, n = assumed_board(scenario)
+    from ..scenario import task_of
+    task = task_of(scenario)
+    c, _ = assumed_board(scenario)
+    #: The direction the force layer regulates (the assumed surface's normal by default); the
+    #: tool's axis is kept along -n.
+    n = np.asarray(task.contact_direction(scenario), float)
     timeline = Timeline(rep.approach_s, scenario.demonstration.duration_s
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
 
@@ -191,8 +204,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                            observer_friction, observer_model)
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
-    scene = add_scene(builder, real_board_scenario(scenario),
-                      joint_damping=joint_damping(sensing))
+    real = real_board_scenario(scenario)
+    scene = add_scene(builder, real, joint_damping=joint_damping(sensing))
     plant = scene.plant
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("tool_tip")
@@ -202,7 +215,10 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     generation_time = generator.generation_time_s
 
     samples = generator.samples
-    p, v, a = _on_surface(samples, c, n)
+    if task.path_on_surface:
+        p, v, a = _on_surface(samples, c, n)
+    else:       # a path in space (an approach, an insertion): as generated
+        p, v, a = samples["position"], samples["velocity"], samples["acceleration"]
     kin = ChainKinematics.from_plant(model, tip)
     traj = tip_path_to_joint_trajectory(model, tip, samples["t"], p, v, a, n, scenario.robot.q0,
                                         kinematics=kin)
@@ -283,7 +299,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                kinematics=kin,
                                tip_sphere=PenTipSphere.from_scene(plant, scene.scene_graph,
                                                                   scene.pen_tip),
-                               robot=robot, model=model, seed=scenario.seed)
+                               robot=robot, model=model, seed=scenario.seed,
+                               contact_surface=task.contact_surface(real))
 
 
 @dataclass
@@ -328,8 +345,9 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     n = len(rd.q_initial)
     data["reference"] = (rd.joint_trajectory.samples()[rd.timeline.index(t)]
                          + data.pop("correction"))
+    centre, normal = (rd.contact_surface if rd.contact_surface is not None else
+                      (rd.scene.X_W_board.translation(), rd.scene.board_normal))
     data["truth"] = pen_contact_truth_from_log(rd.kinematics, data["state"][:, :n],
                                                data["contact_forces"], rd.tip_sphere,
-                                               rd.scene.X_W_board.translation(),
-                                               rd.scene.board_normal)
+                                               centre, normal)
     return ReproductionLogs(t=t, data=data, weights_t=wt, wall_time_s=wall, sim_time_s=t_end)

@@ -21,7 +21,9 @@ k the contact stiffness the layer assumes (``nominal_stiffness_N_per_m``, a prio
 never the simulator's material), and f_hat the estimate's normal component.
 While the estimate shows no contact the offset advances at ``search_speed``: the pen finds a
 board that is nearer or further than assumed (paper Fig. 10, uncertain surface); before the
-drawing starts it then holds the light touch f_touch.  After the
+drawing starts it then holds the light touch f_touch.  Where the target asks for no contact
+(f_t below ``contact_threshold_N``, possible with ``touch_force_N`` 0: a plug moving to its
+socket) and the estimate shows none, the offset holds.  After the
 drawing the pen retreats at the same speed.  The layer also outputs the feed-forward torque
 J_v^T (-n f_d) of the pressing force, so the network does not have to learn the contact load.
 
@@ -191,6 +193,8 @@ class NormalOffsetAdmittance(LeafSystem):
             rate = c.search_speed if delta_i < 0.0 else 0.0     # scripted approach, then hold
             if delta_i + self._dt * rate > 0.0:
                 rate = -delta_i / self._dt
+        elif f_t < c.contact_threshold_N and f_hat < c.contact_threshold_N:
+            rate = 0.0      # no force wanted and none felt (motion in free space): hold
         else:
             rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
             if no_contact_s >= c.search_delay_s:

@@ -11,6 +11,13 @@ A task is an instance of a :class:`Task` subclass, registered by name
 * :meth:`Task.teaching_path`: what the simulated human teaches in recording ``i``, motion and
   pressing force (:class:`~fmil_drake.teaching.TeachingPath`);
 * :meth:`Task.contact_direction`: the direction the force layer regulates;
+* how the shared reproduction treats the task (defaults: a tool on a surface):
+  :attr:`Task.path_on_surface` (the generated path is projected on the assumed surface and
+  the obstacle detours stay in its plane), :meth:`Task.contact_surface` (the plane the
+  contact truth measures the tip against), :meth:`Task.reproduction_world` (what differs in
+  the reproduction's world besides the board), :meth:`Task.generation_targets` (where the
+  skill is told to go) and :attr:`Task.replaced_checks` (shared checks the task's own
+  measures replace);
 * :meth:`Task.measures`, :meth:`Task.failures`, :meth:`Task.plots`: its own success
   measures (into ``metrics.json``), its verdict checks and its figures, from a
   :class:`TaskRun`.
@@ -60,6 +67,13 @@ class Task:
     default_scenario: str = ""
     #: The tool model (its link ``tool``, its contact point the frame ``tool_tip``).
     tool_url: str = model_url("pen/pen.sdf")
+    #: The generated path lies on the assumed surface: it is projected onto it (the force
+    #: layer sets the depth) and the obstacle detours stay in its plane.  False: a path in
+    #: space (an approach, an insertion), used as generated.
+    path_on_surface: bool = True
+    #: Names of shared reproduction checks (``contact_lost``, ``force_tracking``, ...) that
+    #: the task's own measures replace (e.g. a plug touches only once it is in).
+    replaced_checks: tuple = ()
 
     def settings(self, scenario):
         """The scenario's settings for this task (its section, defaults filled in)."""
@@ -81,6 +95,25 @@ class Task:
     def add_fixture(self, plant, parser, scenario) -> None:
         """Add what the task needs in the world besides the surface and the obstacles (before
         the plant is finalized).  Nothing by default."""
+
+    def contact_surface(self, scenario) -> tuple[np.ndarray, np.ndarray]:
+        """Centre and outward unit normal of the plane that the contact truth measures the
+        tool tip against (penetration, in contact, the force along the normal): the board's
+        surface by default.  ``scenario`` is the world's (the teaching or the reproduction
+        one)."""
+        return np.asarray(scenario.board.center, float), scenario.board_normal
+
+    def reproduction_world(self, scenario):
+        """The scenario whose world the reproduction runs in, as far as the task differs
+        there (e.g. a fixture moved); called after the board's own offsets.  Unchanged by
+        default."""
+        return scenario
+
+    def generation_targets(self, scenario, skill) -> dict:
+        """Start and/or goal to generate the reproduction with (keys ``start``, ``goal``;
+        world frame), overriding the shared ``reproduction.shift_m``/``scale`` ones.  Empty by
+        default."""
+        return {}
 
     def contact_direction(self, scenario) -> np.ndarray:
         """Unit vector along which the force layer regulates the contact force: the assumed

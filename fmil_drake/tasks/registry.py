@@ -10,7 +10,7 @@ from ..errors import InputError
 
 _TASKS: dict = {}
 #: The built-in tasks' modules, imported on the first lookup.
-_BUILT_IN = ("drawing", "cleaning")
+_BUILT_IN = ("drawing", "cleaning", "plugging")
 
 
 def _load_built_in() -> None:

@@ -1,0 +1,43 @@
+# Power-plugging (paper Sec. 5.5, Figs. 8-9): a round plug held at the flange goes into a socket
+# on the wall panel (0.8 mm diametral clearance, 45 deg chamfer).  The teacher approaches from
+# in front of the socket and pushes the plug home with about 8 N, twice, each time a little
+# differently; the robot learns the approach and the push and plugs into the socket moved 5 cm
+# along the panel and rotated 10 deg (told, as the paper's camera would), past an obstacle that
+# was not there while teaching.
+task: plugging
+plugging:
+  socket_offset_m: [0.0, 0.0]
+  reproduction_socket_offset_m: [0.05, 0.0]
+  reproduction_socket_rotation_deg: 10.0
+demonstration:
+  n_demos: 2
+  duration_s: 8.0
+  obstacles: absent
+board:
+  center: [0.45, 0.10, 0.45]
+  normal: [-1.0, 0.0, 0.0]
+force:
+  goal_N: 8.0
+seed: 0
+# The teacher feels the board, not the socket (a fixture): its push is its impedance's.  Its
+# posture spring is weak: the approach moves the arm far from its start pose, where the
+# drawing's 2 N m/rad would push the plug sideways against the hole's wall and hold it back.
+# Along the axis the hand is stiffer and well damped (the drawing's 400 N/m, 15 N s/m ring at
+# about 0.2 damping ratio over the 15 cm approach, and the plug would hit the seat).
+teacher:
+  force_feel_rate: 0.0
+  posture_stiffness: 0.2
+  normal_stiffness: 1000.0
+  normal_damping: 60.0
+# No touch-down and no standoff: the plug moves in free space until the push; then the layer
+# searches along the socket's axis for the seat (at most 10 mm beyond the learned one) and
+# regulates the axial push.
+force_layer:
+  touch_force_N: 0.0
+  standoff_m: 0.0
+  max_offset_m: 0.01
+reproduction:
+  approach_s: 0.5
+  retreat_s: 0.5
+sensing:
+  profile: e-series
