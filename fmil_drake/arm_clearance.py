@@ -55,7 +55,7 @@ class ArmClearance:
     guess of the start pose (``robot.q0``)."""
 
     def __init__(self, probe, model, envelopes, board, q_start, kinematics=None,
-                 ik: PathIKConfig | None = None, owner=None) -> None:
+                 ik: PathIKConfig | None = None, owner=None, on_surface: bool = True) -> None:
         plant = probe.scene.plant
         inspector = probe.scene.scene_graph.model_inspector()
         ctx = plant.CreateDefaultContext()
@@ -95,6 +95,9 @@ class ArmClearance:
         self.board_centre = np.asarray(board[0], float)
         self.normal = np.asarray(board[1], float) / np.linalg.norm(board[1])
         self.q_start = np.asarray(q_start, float)
+        #: The tip path lies on the surface (projected onto it; the tool along -normal);
+        #: False: a path in space, used as given (the task's ``path_on_surface``).
+        self.on_surface = bool(on_surface)
         self.ik = ik or PathIKConfig()
         self._R_d: np.ndarray | None = None
         self._q: np.ndarray | None = None
@@ -108,7 +111,8 @@ class ArmClearance:
         surface, warm-started from the previous call's solution (``warm_rows``: ``path`` is
         those rows of it, moved a little; the stored solution is kept)."""
         n = self.normal
-        p = path - ((path - self.board_centre) @ n)[:, None] * n
+        p = (path - ((path - self.board_centre) @ n)[:, None] * n if self.on_surface
+             else np.asarray(path, float))
         if warm_rows is not None and self._q is not None:
             q, ok, _, _ = _newton(self.kin, self._q[warm_rows], self._R_d, p, self.ik)
             if ok.all():
@@ -195,9 +199,12 @@ def arm_clearance_for(scenario, probe=None) -> ArmClearance:
     from .scene_checks import SceneProbe
     probe = probe or SceneProbe(scenario)
     spheres, owner = obstacle_covers(scenario.obstacles)
+    from .scenario import task_of
+    task = task_of(scenario)
     return ArmClearance(probe, make_plant_model(scenario), spheres,
-                        (np.asarray(scenario.board.center, float), scenario.board_normal),
-                        scenario.robot.q0, owner=owner)
+                        (np.asarray(scenario.board.center, float),
+                         np.asarray(task.contact_direction(scenario), float)),
+                        scenario.robot.q0, owner=owner, on_surface=task.path_on_surface)
 
 
 __all__ = ["ArmClearance", "arm_clearance_for"]

@@ -18,6 +18,12 @@ board:
   normal: [-1.0, 0.0, 0.0]
 force:
   goal_N: 8.0
+# An obstacle that was not there while teaching (demonstration.obstacles: absent), beside the
+# approach: the BLS refinement bends the approach around it, keeping the whole arm and plug
+# d_min_m away.
+obstacles:
+  - {center: [0.34, 0.04, 0.535], radius: 0.015}
+d_min_m: 0.02
 seed: 0
 # The teacher feels the board, not the socket (a fixture): its push is its impedance's.  Its
 # posture spring is weak: the approach moves the arm far from its start pose, where the
@@ -29,12 +35,13 @@ teacher:
   posture_stiffness: 0.2
   normal_stiffness: 1000.0
   normal_damping: 60.0
-# No touch-down and no standoff: the plug moves in free space until the push; then the layer
-# searches along the socket's axis for the seat (at most 10 mm beyond the learned one) and
-# regulates the axial push.
+# No touch-down: the plug moves in free space (held 1 mm back along the socket's axis) until
+# the push; then the layer searches along the axis for the seat (at most 10 mm beyond the
+# learned one) and regulates the axial push; after the skill it backs off the 1 mm (the push
+# released, the plug stays in).
 force_layer:
   touch_force_N: 0.0
-  standoff_m: 0.0
+  standoff_m: 0.001
   max_offset_m: 0.01
 reproduction:
   approach_s: 0.5

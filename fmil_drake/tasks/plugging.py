@@ -79,7 +79,7 @@ class PluggingConfig:
 
     #: The teacher: the approach starts here relative to the socket's mouth (socket frame:
     #: in-plane x, y, out along the axis; m), each recording moved by up to this (m).
-    start_offset_m: list[float] = field(default_factory=lambda: [0.08, 0.05, 0.12])
+    start_offset_m: list[float] = field(default_factory=lambda: [0.06, 0.04, 0.10])
     start_jitter_m: float = 0.01
     #: The approach ends this far out on the socket's axis (m); from there straight in.
     pre_insertion_m: float = 0.025

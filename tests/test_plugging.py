@@ -1,0 +1,110 @@
+"""The power-plugging task (paper Figs. 8-9): the socket's geometry, the teacher's approach
+and push, the stall measure, and the skill plugging into a moved socket (and jamming when the
+socket is not where it is told)."""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from fmil_drake.paths import models_dir
+from fmil_drake.scenario import load_scenario, scenario_from_dict
+from fmil_drake.tasks.plugging import (PluggingConfig, insertion_progress, longest_stall,
+                                       socket_boxes, teaching_socket)
+
+
+def _box_distance(boxes, p):
+    best = np.inf
+    for R, c, size in boxes:
+        q = R.T @ (p - c)
+        d = np.abs(q) - 0.5 * size
+        best = min(best, np.linalg.norm(np.maximum(d, 0.0)) + min(d.max(), 0.0))
+    return best
+
+
+def test_the_socket_has_a_chamfered_hole_with_under_1_mm_clearance():
+    cfg = PluggingConfig()
+    sdf = (models_dir() / "plug" / "plug.sdf").read_text()
+    peg = re.search(r'<collision name="peg">.*?<radius>([0-9.]+)</radius>', sdf, re.S)
+    assert float(peg.group(1)) == cfg.peg_radius_m            # the config matches the model
+    assert 0 < 2 * (cfg.hole_radius_m - cfg.peg_radius_m) <= 0.001
+    boxes = socket_boxes(cfg)
+    # Inside the hole (below the chamfer) the axis is hole_radius_m from the walls, in any
+    # direction; at the mouth the chamfer widens it by chamfer_m.
+    for z in (-cfg.chamfer_m - 1e-4, -0.5 * cfg.hole_depth_m):
+        assert _box_distance(boxes, np.array([0.0, 0.0, z])) == pytest.approx(
+            cfg.hole_radius_m, abs=1e-6)
+    r = cfg.hole_radius_m + 0.5 * cfg.chamfer_m
+    assert _box_distance(boxes, np.array([r, 0.0, -1e-4])) > 0                 # the chamfer
+    assert _box_distance(boxes, np.array([r, 0.0, -cfg.chamfer_m - 1e-4])) < 0  # the wall
+    # The seat: the hole's bottom.
+    assert _box_distance(boxes, np.array([0.0, 0.0, -cfg.hole_depth_m + 1e-4])) == \
+        pytest.approx(1e-4, abs=1e-9)
+    # Beside the hole the face is solid.
+    assert _box_distance(boxes, np.array([0.012, 0.0, -1e-4])) < 0
+
+
+def _short(**plugging):
+    """The packaged plugging scenario on short settings: one 6 s demonstration, the ideal
+    sensing at 2 ms (the task is tested here, the sensing elsewhere), no obstacle."""
+    from fmil_drake.typed_yaml import to_dict
+    d = to_dict(load_scenario("plugging"))
+    d["demonstration"].update(n_demos=1, duration_s=6.0)
+    d["sensing"] = {"profile": "ideal"}
+    d["control"] = {"period_s": 0.002}
+    d["obstacles"] = []
+    d["plugging"].update(plugging)
+    return scenario_from_dict(d)
+
+
+def test_the_teacher_approaches_without_force_and_pushes_at_the_seat():
+    from fmil_drake.tasks import get_task
+    s = _short()
+    task = get_task("plugging")
+    cfg = task.settings(s)
+    p0, p1 = task.teaching_path(s, 0), task.teaching_path(s, 1)
+    assert not np.allclose(p0.position[0], p1.position[0])          # a person varies
+    assert np.array_equal(p0.position, task.teaching_path(s, 0).position)   # seeded
+    mouth, R = teaching_socket(s)
+    depth, radial = insertion_progress(cfg, mouth, R, p0.position)
+    pushing = p0.force > 0.1
+    assert np.all(p0.force[depth < cfg.hole_depth_m - 1e-4] < 1e-9)   # none before the seat
+    assert depth[pushing].min() == pytest.approx(cfg.hole_depth_m)
+    assert p0.force.max() == pytest.approx(s.force.goal_N, rel=cfg.push_jitter)
+    inside = depth > -cfg.pre_insertion_m + 1e-4                       # straight in
+    assert radial[inside].max() < 1e-6
+
+
+def test_longest_stall_counts_pushing_without_progress():
+    t = np.arange(0, 3.0, 0.001)
+    depth = np.where(t < 1.0, 0.01 * t, 0.01)               # advances, then stops
+    pushing = t > 0.5
+    # (from 0.9 s: the last millimetre of progress counts as none)
+    assert longest_stall(t, depth, pushing, 0.001) == pytest.approx(2.1, abs=0.02)
+    assert longest_stall(t, depth, np.zeros_like(pushing), 0.001) == 0.0
+
+
+def test_plugging_into_a_socket_moved_and_rotated(tmp_path):
+    """The socket 5 cm along the panel and 3 cm down, rotated -10 deg, told: the plug goes
+    home (>= 95 % of the depth) with a peak axial force within twice the learned push and no
+    jam."""
+    from fmil_drake.pipeline import run
+    m = run(_short(reproduction_socket_offset_m=[-0.05, -0.03],
+                   reproduction_socket_rotation_deg=-10.0), tmp_path / "run")
+    assert m["status"] == "ok", m["failures"]
+    assert m["insertion_depth_fraction"] >= 0.95
+    assert m["axial_force_ratio"] <= 2.0
+    assert m["longest_stall_s"] <= 1.0
+    assert (tmp_path / "run" / "insertion.png").is_file()
+
+
+def test_a_socket_not_where_the_skill_is_told_jams(tmp_path):
+    """The same skill, the socket really 3 mm off where it is told (beyond the chamfer): the
+    plug hits the socket's face, and the insertion measures fail."""
+    from fmil_drake.pipeline import run
+    m = run(_short(socket_position_error_m=[0.003, 0.0]), tmp_path / "run")
+    assert m["status"] == "failed"
+    checks = {f["check"] for f in m["failures"]}
+    assert "insertion_depth" in checks
+    assert m["insertion_depth_fraction"] < 0.95
