@@ -46,5 +46,10 @@ force_layer:
 reproduction:
   approach_s: 0.5
   retreat_s: 0.5
+# The ideal sensing at 2 ms: under the e-series profile's joint friction the simulated
+# teacher's impedance lags 4 cm behind its path and never seats the plug in 8 s (docs/RESULTS.md,
+# "Plugging (issue 15)": left open).
 sensing:
-  profile: e-series
+  profile: ideal
+control:
+  period_s: 0.002
