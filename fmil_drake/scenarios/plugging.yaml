@@ -22,7 +22,7 @@ force:
 # approach: the BLS refinement bends the approach around it, keeping the whole arm and plug
 # d_min_m away.
 obstacles:
-  - {center: [0.34, 0.04, 0.535], radius: 0.015}
+  - {center: [0.34, 0.04, 0.55], radius: 0.015}
 d_min_m: 0.02
 seed: 0
 # The teacher feels the board, not the socket (a fixture): its push is its impedance's.  Its
