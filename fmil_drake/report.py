@@ -31,8 +31,6 @@ METRIC_DOC = {
     "detour_deviation_mean_m": ("m", "refined vs unrefined tip path, mean over the whole drawing "
                                 "(the stricter shape measure: near the obstacles included)"),
     "detour_deviation_max_m": ("m", "refined vs unrefined tip path, largest distance"),
-    "coverage_fraction": ("-", "cleaning: share of the region the pad passed over pressing at "
-                          "least coverage_force_N"),
 }
 
 FIGURES = [
@@ -43,7 +41,6 @@ FIGURES = [
                               "the BLS refinement get there (paper Fig. 4d)?"),
     ("force_estimation.png", "How good is the sensorless force during the demonstrations "
                              "(paper Fig. 3)?"),
-    ("coverage.png", "Cleaning: which part of the region did the pad wipe, pressing?"),
 ]
 
 
@@ -91,15 +88,17 @@ def write_report(out_dir: str | Path, metrics: dict, title: str = "fmil-drake ru
         lines += ["3-D replay of the reproduction (robot, pen, board, obstacles, ink trace): "
                   "[replay.html](replay.html), open it in a browser.", ""]
     lines += ["| metric | value | unit | meaning |", "| --- | --- | --- | --- |"]
-    for key, (unit, meaning) in METRIC_DOC.items():
+    task = _task(metrics)
+    docs = METRIC_DOC | getattr(task, "measure_docs", {})
+    for key, (unit, meaning) in docs.items():
         if key in metrics:
             lines.append(f"| `{key}` | {_fmt(metrics[key])} | {unit} | {meaning} |")
-    extra = [k for k in metrics if k not in METRIC_DOC
+    extra = [k for k in metrics if k not in docs
              and k not in ("status", "failures", "unintended_contacts")]
     if extra:
         lines += ["", "Run settings and extra measures: " + ", ".join(
             f"`{k}` = {_fmt(metrics[k])}" for k in extra), ""]
-    for name, question in FIGURES:
+    for name, question in FIGURES + list(getattr(task, "figures", [])):
         if (out / name).is_file():
             lines += ["", f"## {question}", "", f"![{name}]({name})"]
     lines += ["", "Files: `metrics.json`, `skill.npz` (the learned skill), `demo_*.npz` (the "
@@ -107,3 +106,13 @@ def write_report(out_dir: str | Path, metrics: dict, title: str = "fmil-drake ru
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _task(metrics: dict):
+    """The run's task (its own measures and figures), or None when it is not registered."""
+    from .errors import InputError
+    from .tasks import get_task
+    try:
+        return get_task(metrics.get("task") or "drawing")
+    except InputError:
+        return None

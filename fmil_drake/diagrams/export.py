@@ -83,7 +83,7 @@ def diagrams(scenario=None) -> dict:
 
 
 #: The packaged task scenarios whose diagrams are exported besides the default's.
-TASK_SCENARIOS = ("cleaning",)
+TASK_SCENARIOS = ("cleaning", "plugging")
 
 
 def export_diagrams(out_dir: str | Path = "diagrams") -> list[Path]:

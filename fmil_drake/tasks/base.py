@@ -67,6 +67,10 @@ class Task:
     default_scenario: str = ""
     #: The tool model (its link ``tool``, its contact point the frame ``tool_tip``).
     tool_url: str = model_url("pen/pen.sdf")
+    #: The report's lines for the task's measures: ``{key: (unit, meaning)}``.
+    measure_docs: dict = {}
+    #: The report's sections for the task's figures: ``[(file name, question), ...]``.
+    figures: list = []
     #: The generated path lies on the assumed surface: it is projected onto it (the force
     #: layer sets the depth) and the obstacle detours stay in its plane.  False: a path in
     #: space (an approach, an insertion), used as generated.

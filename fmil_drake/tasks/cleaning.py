@@ -183,6 +183,9 @@ class CleaningTask(Task):
     Config = CleaningConfig
     default_scenario = "cleaning"
     tool_url = model_url("sponge/sponge.sdf")
+    measure_docs = {"coverage_fraction": ("-", "share of the region the pad passed over "
+                                          "pressing at least coverage_force_N")}
+    figures = [("coverage.png", "Which part of the region did the pad wipe, pressing?")]
 
     def validate(self, scenario) -> None:
         cfg = self.settings(scenario)

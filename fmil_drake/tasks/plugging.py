@@ -229,6 +229,13 @@ class PluggingTask(Task):
     Config = PluggingConfig
     default_scenario = "plugging"
     tool_url = model_url("plug/plug.sdf")
+    measure_docs = {
+        "insertion_depth_fraction": ("-", "how far the plug went in at the end, over the "
+                                     "hole's depth"),
+        "axial_force_ratio": ("-", "peak axial contact force over the learned push"),
+        "longest_stall_s": ("s", "longest time pushing short of seated without progress (a jam)"),
+    }
+    figures = [("insertion.png", "Did the plug go home, and how hard was it pushed?")]
     path_on_surface = False
     replaced_checks = ("contact_lost",)
 
