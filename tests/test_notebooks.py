@@ -25,7 +25,7 @@ from nbclient import NotebookClient
 NOTEBOOKS_DIR = Path(__file__).resolve().parents[1] / "notebooks"
 EXPECTED = ["01_scene_and_observer.ipynb", "02_learning_force_motion_skills.ipynb",
             "03_reproduction_and_force_tracking.ipynb", "04_generalization.ipynb",
-            "05_trials.ipynb", "06_cleaning.ipynb"]
+            "05_trials.ipynb", "06_cleaning.ipynb", "07_plugging.ipynb"]
 NOTEBOOKS = sorted(p.name for p in NOTEBOOKS_DIR.glob("*.ipynb"))
 
 CHECK_KERNEL = """\
