@@ -50,5 +50,7 @@ def test_wheel_ships_models(tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
     for f in ["fmil_drake_models/package.xml", "fmil_drake_models/ur5/ur5.urdf",
               "fmil_drake_models/pen/pen.sdf", "fmil_drake_models/whiteboard/whiteboard.sdf",
-              "fmil_drake/scenarios/default.yaml"]:
+              "fmil_drake_models/sponge/sponge.sdf", "fmil_drake_models/plug/plug.sdf",
+              "fmil_drake/scenarios/default.yaml", "fmil_drake/scenarios/cleaning.yaml",
+              "fmil_drake/scenarios/plugging.yaml"]:
         assert f in names, f

@@ -118,7 +118,7 @@ def test_replay_html_is_self_contained_with_robot_obstacles_ink_and_animation(
     cmds = commands(html)
     assert cmds, "no embedded scene"
     objects = b"".join(c for c in cmds if command_type(c) == b"set_object")
-    for name in (b"ur5/wrist_3_link", b"pen/pen/pen/tip", b"whiteboard/writing_surface",
+    for name in (b"ur5/wrist_3_link", b"pen/tool/pen/tip", b"whiteboard/writing_surface",
                  b"obstacle_0_visual", b"obstacle_1_visual"):
         assert name in objects, name
     n_ink = objects.count(INK_PATH.encode() + b"/")
