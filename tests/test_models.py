@@ -52,5 +52,5 @@ def test_wheel_ships_models(tmp_path):
               "fmil_drake_models/pen/pen.sdf", "fmil_drake_models/whiteboard/whiteboard.sdf",
               "fmil_drake_models/sponge/sponge.sdf", "fmil_drake_models/plug/plug.sdf",
               "fmil_drake/scenarios/default.yaml", "fmil_drake/scenarios/cleaning.yaml",
-              "fmil_drake/scenarios/plugging.yaml"]:
+              "fmil_drake/scenarios/plugging.yaml", "fmil_drake/tasks/cleaning.py"]:
         assert f in names, f
