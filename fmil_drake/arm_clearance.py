@@ -26,7 +26,10 @@ import numpy as np
 from pydrake.geometry import Box, Capsule, Cylinder, Sphere
 
 from .learning.detour import Worst
-from .trajectory import ChainKinematics, PathIKConfig, _newton, tip_path_to_joint_trajectory
+from .errors import UnreachableError
+from .kinematics import solve_tip_ik
+from .trajectory import (ChainKinematics, PathIKConfig, _rotation_error, pen_rotation,
+                         tip_path_to_joint_trajectory)
 
 
 def _cover(shape) -> tuple[np.ndarray, np.ndarray]:
@@ -97,42 +100,140 @@ class ArmClearance:
         self.q_start = np.asarray(q_start, float)
         self.ik = ik or PathIKConfig()
         self._R_d: np.ndarray | None = None
-        self._q: np.ndarray | None = None
+        self._cache: _Rows | None = None
 
     @property
     def n_spheres(self) -> int:
         return len(self.radii)
 
+    def _project(self, path: np.ndarray) -> np.ndarray:
+        n = self.normal
+        path = np.asarray(path, float).reshape(-1, 3)
+        return path - ((path - self.board_centre) @ n)[:, None] * n
+
     def joint_path(self, path: np.ndarray, warm_rows: np.ndarray | None = None) -> np.ndarray:
         """Joint positions (T, 6) putting the tip on ``path`` (T, 3) projected onto the
         surface, warm-started from the previous call's solution (``warm_rows``: ``path`` is
         those rows of it, moved a little; the stored solution is kept)."""
-        n = self.normal
-        p = path - ((path - self.board_centre) @ n)[:, None] * n
-        if warm_rows is not None and self._q is not None:
-            q, ok, _, _ = _newton(self.kin, self._q[warm_rows], self._R_d, p, self.ik)
-            if ok.all():
-                return q
-        if self._q is not None and len(self._q) == len(p):
-            q, ok, _, _ = _newton(self.kin, self._q, self._R_d, p, self.ik)
-            if ok.all():
-                self._q = q
-                return q
-        zeros = np.zeros_like(p)
-        # Knots by tip travel only (the times are nominal: no velocities are needed here).
-        times = np.arange(len(p), dtype=float) * 1e-9
-        traj = tip_path_to_joint_trajectory(self.model, self.tip, times, p, zeros, zeros, n,
-                                            self.q_start, kinematics=self.kin)
-        if self._R_d is None:
-            self._R_d = self.kin.fk(traj.q[:1])[0]
-        self._q = traj.q
-        return traj.q
+        return self._evaluate(path, warm_rows).q.copy()
 
-    def _distances(self, path: np.ndarray, warm_rows=None):
-        """Sphere centres (N, S, 3) and signed distances (N, S, O) sphere - obstacle."""
-        q = self.joint_path(np.asarray(path, float).reshape(-1, 3), warm_rows)
-        R, p = self.kin.prefix_transforms(q)
-        N = len(q)
+    # -- the cached per-sample kinematics --------------------------------------------------------
+    def _evaluate(self, path: np.ndarray, warm_rows: np.ndarray | None = None) -> "_Rows":
+        """Joint path, closest sphere and clearance of every sample of ``path``.
+
+        The last full path's results are kept (:class:`_Rows`): a path of the same length
+        (or ``warm_rows`` of it) is solved only where its samples moved, by Newton from the
+        stored joint positions (an unmoved sample would converge there in 0 iterations:
+        the results are the same); a new path is solved from scratch."""
+        p = self._project(path)
+        c = self._cache
+        if warm_rows is not None and c is not None:
+            rows = self._update(c.take(np.asarray(warm_rows)), p)
+            if rows is not None:
+                return rows
+        if c is not None and len(c.p) == len(p):
+            rows = self._update(c, p)
+            if rows is not None:
+                self._cache = rows
+                return rows
+        rows = self._from_scratch(p)
+        self._cache = rows
+        return rows
+
+    def _update(self, ref: "_Rows", p: np.ndarray) -> "_Rows | None":
+        moved = np.flatnonzero((p != ref.p).any(axis=1))
+        if not moved.size:
+            return ref
+        new = self._rows(p[moved], ref.q[moved], self._R_d)
+        if new is None:
+            return None
+        out = ref.copy()
+        out.put(moved, new)
+        return out
+
+    def _rows(self, p: np.ndarray, q_guess: np.ndarray, R_d) -> "_Rows | None":
+        """Newton (:func:`~fmil_drake.trajectory._newton`'s iteration, on the unconverged
+        samples only) and the sphere distances from its last forward kinematics."""
+        kin, cfg = self.kin, self.ik
+        q = np.array(q_guess, float)
+        N, n = q.shape
+        R_tip = np.empty((N, 3, 3))
+        p_tip = np.empty((N, 3))
+        z = np.empty((N, n, 3))
+        o = np.empty((N, n, 3))
+        Rs = np.empty((N, n + 1, 3, 3))
+        ps = np.empty((N, n + 1, 3))
+        active = np.arange(N)
+        for it in range(cfg.max_newton_iterations + 1):
+            g = kin.geometry(q[active], prefixes=True)
+            R_tip[active], p_tip[active], z[active], o[active], Rs[active], ps[active] = g
+            e = np.hstack([_rotation_error(R_d, g[0]), p[active] - g[1]])
+            converged = ((np.abs(e[:, 3:]).max(axis=1) < cfg.position_tolerance_m)
+                         & (np.abs(e[:, :3]).max(axis=1) < cfg.angle_tolerance_rad))
+            if converged.all():
+                break
+            if it == cfg.max_newton_iterations:
+                return None
+            left = ~converged
+            J = kin._jacobian_from(g[1][left], g[2][left], g[3][left])
+            dq = np.linalg.solve(J, e[left][..., None])[..., 0]
+            big = np.abs(dq).max(axis=1, initial=0.0)
+            dq *= np.minimum(1.0, cfg.max_newton_step_rad / np.maximum(big, 1e-300))[:, None]
+            active = active[left]
+            q[active] += dq
+        C, d = self._sphere_distances(Rs, ps)
+        dist, u, s, ob = self._escape(C, d)
+        return _Rows(p, q, dist, u, s, ob, C[np.arange(N), s], p_tip, z, o)
+
+    def _from_scratch(self, p: np.ndarray) -> "_Rows":
+        """A new path: the start by Drake's IK (posture branch and the pen's rotation about
+        its axis, as :func:`~fmil_drake.trajectory.tip_path_to_joint_trajectory` chooses
+        them), then every sample at once by Newton from the start posture.  Accepted when all
+        converge on a continuous joint path within the joint limits and away from
+        singularities (the samples at most ``knot_spacing_m`` apart); otherwise, or on any
+        failure, the sequential path IK of trajectory.py decides (and names the problem)."""
+        rows = None
+        cfg = self.ik
+        step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        if not step.size or step.max() <= cfg.knot_spacing_m:
+            try:
+                q0 = solve_tip_ik(self.model, self.tip, p[0], self.normal, self.q_start)
+            except UnreachableError:
+                q0 = None
+            if q0 is not None:
+                R_d = pen_rotation(self.kin.fk(q0[None])[0][0], self.normal)[None]
+                rows = self._rows(p, np.repeat(q0[None], len(p), axis=0), R_d)
+            if rows is not None:
+                lower = self.model.GetPositionLowerLimits()
+                upper = self.model.GetPositionUpperLimits()
+                stride = max(1, cfg.singularity_check_stride)
+                J = self.kin._jacobian_from(rows.p_tip[::stride], rows.z[::stride], rows.oa[::stride])
+                if (np.abs(np.diff(rows.q, axis=0)).max(initial=0.0) > self.MAX_JOINT_STEP_RAD
+                        or np.any(rows.q < lower) or np.any(rows.q > upper)
+                        or np.linalg.svd(J, compute_uv=False)[:, -1].min() < cfg.min_singular_value):
+                    rows = None
+        if rows is None:
+            zeros = np.zeros_like(p)
+            # Knots by tip travel only (the times are nominal: no velocities are needed here).
+            times = np.arange(len(p), dtype=float) * 1e-9
+            traj = tip_path_to_joint_trajectory(self.model, self.tip, times, p, zeros, zeros,
+                                                self.normal, self.q_start, kinematics=self.kin)
+            R_d = self.kin.fk(traj.q[:1])[0]
+            rows = self._rows(p, traj.q, R_d)
+            if rows is None:   # converged there already; for safety
+                raise UnreachableError("tip path: no converged joint solution")
+        if self._R_d is None:
+            self._R_d = self.kin.fk(rows.q[:1])[0]
+        return rows
+
+    #: the from-scratch joint path is accepted when no joint moves more than this between
+    #: two samples (a change of posture branch jumps by far more)
+    MAX_JOINT_STEP_RAD = 0.3
+
+    def _sphere_distances(self, R: np.ndarray, p: np.ndarray):
+        """Sphere centres (N, S, 3) and signed distances (N, S, O) sphere - obstacle from the
+        prefix transforms (N, n+1, 3, 3), (N, n+1, 3)."""
+        N = len(R)
         C = np.empty((N, self.n_spheres, 3))
         for k, rows in self._groups:          # spheres moved by the same joints: one GEMM
             rotated = (R[:, k].reshape(N * 3, 3) @ self.centres0[rows].T).reshape(N, 3, len(rows))
@@ -145,6 +246,11 @@ class ArmClearance:
         d = np.sqrt(np.maximum(sq, 0.0)) - self.radii[None, :, None] - self.obstacle_radii[None, None, :]
         return C, d
 
+    def _distances(self, path: np.ndarray, warm_rows=None):
+        """Sphere centres (N, S, 3) and signed distances (N, S, O) sphere - obstacle."""
+        q = self.joint_path(path, warm_rows)
+        return self._sphere_distances(*self.kin.prefix_transforms(q))
+
     def _escape(self, C, d):
         N = d.shape[0]
         flat = d.reshape(N, -1)
@@ -156,35 +262,57 @@ class ArmClearance:
         return flat[rows, j], u, s, o
 
     def clearance(self, path: np.ndarray, warm_rows=None) -> tuple[np.ndarray, np.ndarray]:
-        C, d = self._distances(path, warm_rows)
-        dist, u, _, _ = self._escape(C, d)
-        return dist, u
+        r = self._evaluate(path, warm_rows)
+        return r.d.copy(), r.u.copy()
 
-    def clearance_gradient(self, path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def clearance_gradient(self, path: np.ndarray, below: float | None = None
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``clearance`` and, per sample, the gradient (T, 3) of the clearance with respect to
         the tip's position (the pen's orientation held), analytic: the closest sphere's
         centre moves with ``J_s J^-1 [0; dp]`` (its point Jacobian through the joints that move
-        it, the tip Jacobian inverted for a pure translation of the tip)."""
-        path = np.asarray(path, float).reshape(-1, 3)
-        C, d = self._distances(path)
-        dist, u, s, _ = self._escape(C, d)
-        q = self._q if self._q is not None and len(self._q) == len(path) else self.joint_path(path)
-        _, p_tip, z, o = self.kin.geometry(q)
-        J = self.kin._jacobian_from(p_tip, z, o)                    # (N, 6, n), rows [w; v]
-        N, n = q.shape
-        E = np.zeros((6, 3))
-        E[3:] = np.eye(3)
-        X = np.linalg.solve(J, np.broadcast_to(E, (N, 6, 3)))       # joint motion per tip motion
-        Cs = C[np.arange(N), s]
-        Jp = np.cross(z, Cs[:, None, :] - o)                        # (N, n, 3) point Jacobian
-        Jp *= (np.arange(n)[None, :] < self.prefix[s][:, None])[:, :, None]
-        grad = np.einsum("na,nia,nib->nb", u, Jp, X)
-        return dist, u, grad
+        it, the tip Jacobian inverted for a pure translation of the tip).  ``below``: the
+        gradient only where the clearance is below it (0 elsewhere)."""
+        r = self._evaluate(path)
+        grad = np.zeros((len(r.d), 3))
+        rows = np.arange(len(r.d)) if below is None else np.flatnonzero(r.d < below)
+        if rows.size:
+            z, o = r.z[rows], r.oa[rows]
+            J = self.kin._jacobian_from(r.p_tip[rows], z, o)           # (N, 6, n), rows [w; v]
+            N, n = len(rows), z.shape[1]
+            E = np.zeros((6, 3))
+            E[3:] = np.eye(3)
+            X = np.linalg.solve(J, np.broadcast_to(E, (N, 6, 3)))      # joint motion per tip motion
+            Jp = np.cross(z, r.Cs[rows][:, None, :] - o)               # (N, n, 3) point Jacobian
+            Jp *= (np.arange(n)[None, :] < self.prefix[r.s[rows]][:, None])[:, :, None]
+            grad[rows] = np.einsum("na,nia,nib->nb", r.u[rows], Jp, X)
+        return r.d.copy(), r.u.copy(), grad
 
     def worst(self, path: np.ndarray) -> Worst:
-        _, d = self._distances(path)
-        k, s, o = np.unravel_index(int(np.argmin(d)), d.shape)
-        return Worst(float(d[k, s, o]), int(k), self.names[s], int(self.owner[o]))
+        r = self._evaluate(path)
+        k = int(np.argmin(r.d))
+        return Worst(float(r.d[k]), k, self.names[r.s[k]], int(self.owner[r.o[k]]))
+
+
+class _Rows:
+    """Per-sample results of :class:`ArmClearance` for one path: projected tip positions,
+    joint positions, clearance, escape direction, closest sphere and obstacle, that sphere's
+    centre, and the forward kinematics (tip position, joint axes and axis points)."""
+
+    FIELDS = ("p", "q", "d", "u", "s", "o", "Cs", "p_tip", "z", "oa")
+
+    def __init__(self, p, q, d, u, s, o, Cs, p_tip, z, oa) -> None:
+        self.p, self.q, self.d, self.u, self.s, self.o = p, q, d, u, s, o
+        self.Cs, self.p_tip, self.z, self.oa = Cs, p_tip, z, oa
+
+    def take(self, rows: np.ndarray) -> "_Rows":
+        return _Rows(*(getattr(self, f)[rows] for f in self.FIELDS))
+
+    def copy(self) -> "_Rows":
+        return _Rows(*(getattr(self, f).copy() for f in self.FIELDS))
+
+    def put(self, rows: np.ndarray, other: "_Rows") -> None:
+        for f in self.FIELDS:
+            getattr(self, f)[rows] = getattr(other, f)
 
 
 def arm_clearance_for(scenario, probe=None) -> ArmClearance:

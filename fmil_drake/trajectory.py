@@ -152,11 +152,12 @@ class ChainKinematics:
                                  "ending at the tip frame?)")
         return kin
 
-    def geometry(self, q: np.ndarray):
+    def geometry(self, q: np.ndarray, prefixes: bool = False):
         """Tip rotation (N, 3, 3) and position (N, 3), joint axes and axis points (N, n, 3).
 
         ``q`` is (N, n).  Written with (N*3, 3) x (3, 3) products against the constant screw
-        matrices (BLAS) rather than batched 3x3 products.
+        matrices (BLAS) rather than batched 3x3 products.  ``prefixes``: also return
+        :meth:`prefix_transforms`' rotations and translations, computed on the way.
         """
         q = np.atleast_2d(np.asarray(q, float))
         N, n = q.shape
@@ -165,6 +166,10 @@ class ChainKinematics:
         p = np.zeros((N, 3))
         z = np.empty((N, n, 3))
         o = np.empty((N, n, 3))
+        if prefixes:
+            Rs = np.empty((N, n + 1, 3, 3))
+            ps = np.empty((N, n + 1, 3))
+            Rs[:, 0], ps[:, 0] = R, p
         for i in range(n):
             # exp(xi_i q_i) = (R_i, (I - R_i) a_i) with R_i = I + sin K + (1 - cos) K^2; the
             # axis of joint i moves with the product (R, p) of the transforms of joints < i.
@@ -175,8 +180,12 @@ class ChainKinematics:
             R = (R + s[:, i, None, None] * (R2 @ self._K[i]).reshape(N, 3, 3)
                  + c1[:, i, None, None] * (R2 @ self._K2[i]).reshape(N, 3, 3))
             p = o[:, i] - R.reshape(-1, 3).dot(self.points[i]).reshape(N, 3)
+            if prefixes:
+                Rs[:, i + 1], ps[:, i + 1] = R, p
         p_tip = R.reshape(-1, 3).dot(self.p_tip0).reshape(N, 3) + p
         R_tip = (R.reshape(-1, 3) @ self.R_tip0).reshape(N, 3, 3)
+        if prefixes:
+            return R_tip, p_tip, z, o, Rs, ps
         return R_tip, p_tip, z, o
 
     def prefix_transforms(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

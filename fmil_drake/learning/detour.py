@@ -32,6 +32,7 @@ numpy and scipy only.
 """
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -151,8 +152,9 @@ class PointClearance:
         u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
         return d[np.arange(len(path)), j], u
 
-    def clearance_gradient(self, path: np.ndarray):
-        """``clearance`` and its gradient with respect to the point: the escape direction."""
+    def clearance_gradient(self, path: np.ndarray, below: float | None = None):
+        """``clearance`` and its gradient with respect to the point: the escape direction
+        (everywhere: it costs nothing more; ``below`` as in the whole arm's model)."""
         d, u = self.clearance(path)
         return d, u, u.copy()
 
@@ -209,9 +211,12 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
     if cfg.max_iterations < 1:
         return y
     analytic = getattr(model, "clearance_gradient", None)
+    # Only the samples short of ``need`` are pushed: a model that can skip the gradient
+    # elsewhere is told so (``below``; the pushes are the same).
+    partial = analytic is not None and "below" in inspect.signature(analytic).parameters
     for _ in range(cfg.max_iterations):
         if analytic is not None:
-            d, u, grad = analytic(y)
+            d, u, grad = analytic(y, below=need) if partial else analytic(y)
         else:
             d, u = model.clearance(y)
         deficit = np.clip(need - d, 0.0, None)

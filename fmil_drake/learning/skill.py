@@ -446,8 +446,11 @@ class ForceMotionSkill:
         def rollout(comp):
             return linear_rollout(out.t, f if comp is None else f + comp(x), y0, yd0, goal, tau, m.alpha, m.beta)
 
+        # The unrefined path's clearance, once (a model may keep its work for the moves).
+        d_base = model.clearance(base[idx])[0]
+        unrefined_worst = model.worst(base[idx])
         for name, row in (("start", 0), ("goal", -1)):   # fixed ends: no detour can move them
-            d_end = float(model.clearance(base[idx][[row]])[0][0])
+            d_end = float(d_base[row])
             if d_end < clearance - 1e-6:
                 w = model.worst(base[idx][[row]])
                 err = ObstacleAvoidanceError(
@@ -461,8 +464,6 @@ class ForceMotionSkill:
         def response(F: np.ndarray) -> np.ndarray:   # forcing columns -> motion from rest, at idx
             return linear_rollout(out.t, F, np.zeros(F.shape[1]), np.zeros(F.shape[1]),
                                   np.zeros(F.shape[1]), tau, m.alpha, m.beta)[0][idx]
-
-        d_base = model.clearance(base[idx])[0]
 
         def clearance_of(rows: np.ndarray) -> float:
             """The clearance of a candidate path: measured where it differs from the
@@ -500,7 +501,7 @@ class ForceMotionSkill:
         if result.compensation is not None:
             out.position, out.velocity, out.acceleration = rollout(result.compensation)
         out.unrefined_position = base
-        out.unrefined_worst = model.worst(base[idx])
+        out.unrefined_worst = unrefined_worst
         out.unrefined_worst_t = float(out.t[idx][out.unrefined_worst.index])
         dist = next(s.metric for s in result.history if s.nodes == result.nodes)
         out.min_obstacle_distance = float(dist)  # type: ignore[arg-type]
