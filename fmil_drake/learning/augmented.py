@@ -115,8 +115,28 @@ class AugmentedForcing:
         increments stay exact: each new node's column goes through ``response`` too."""
         x = np.asarray(x, dtype=float).reshape(-1)
         s = self.canonical.phase(x)[:, None]
+        if self._local():
+            # Anchored nodes on local features: the columns are computed where the features
+            # are (support) and 0 elsewhere, as the compensation (:meth:`frozen`) is; the
+            # ridge term stays that of all the rollout's samples.
+            rows = np.flatnonzero(self.features.support(x))
+            sr = s[rows]
+
+            def column_map(A: np.ndarray) -> np.ndarray:
+                F = np.zeros((x.shape[0], A.shape[1]))
+                F[rows] = sr * A
+                return response(F)
+
+            self.bls.fit(x[rows, None], np.asarray(target, dtype=float), column_map=column_map,
+                         ridge_samples=x.shape[0])
+            return self
         self.bls.fit(x[:, None], np.asarray(target, dtype=float), column_map=lambda A: response(s * A))
         return self
+
+    def _local(self) -> bool:
+        """Anchored enhancement nodes alone on features with a support: 0 away from it."""
+        return (getattr(self.features, "support", None) is not None and self.config.anchored
+                and not self.config.include_features)
 
     def fitted_response(self) -> np.ndarray:
         """After :meth:`fit_response`: the motion change (M, D) the compensation produces at
@@ -146,7 +166,7 @@ class AugmentedForcing:
         normal = self.plane_normal
 
         support = getattr(self.features, "support", None)
-        local = support is not None and self.config.anchored and not self.config.include_features
+        local = self._local()
 
         def compensation(x: np.ndarray) -> np.ndarray:
             x = np.asarray(x, dtype=float).reshape(-1)

@@ -179,14 +179,16 @@ class BroadLearningSystem:
             raise RuntimeError("BroadLearningSystem is not fitted: call fit(X, Y) first")
 
     def fit(self, X: np.ndarray, Y: np.ndarray, sample_weight: np.ndarray | None = None,
-            column_map: Callable[[np.ndarray], np.ndarray] | None = None) -> "BroadLearningSystem":
+            column_map: Callable[[np.ndarray], np.ndarray] | None = None,
+            ridge_samples: int | None = None) -> "BroadLearningSystem":
         """Fit the output weights for ``n_enhancement_nodes`` nodes (Eq. 16); scalers are frozen here.
 
         ``sample_weight`` (n,) weights the squared error of each sample.  ``column_map``, a
         linear map applied to every column of ``A = [Z | H]`` (rows of X in, rows of Y out),
         fits the weights to what a linear system makes of the output instead of the output
         itself (e.g. the motion a forcing term produces); :meth:`predict` still gives the
-        output.  New nodes' columns go through the same map.
+        output.  New nodes' columns go through the same map.  ``ridge_samples``: the sample
+        count of the ridge term (default: the rows of X).
         """
         X = self._as_2d(X, "X")
         Y = self._as_2d(Y, "Y")
@@ -225,7 +227,7 @@ class BroadLearningSystem:
         self._Z = Z
         self._A = A if self._sqrt_w is None else A * self._sqrt_w
         self._Y = Y if self._sqrt_w is None else Y * self._sqrt_w
-        self._lam = cfg.regularization * X.shape[0]
+        self._lam = cfg.regularization * (X.shape[0] if ridge_samples is None else ridge_samples)
         self._pinv = self._initial_pinv(self._A)
         self.weights = self._pinv @ self._Y
         self._fitted = True

@@ -462,8 +462,14 @@ class ForceMotionSkill:
                 raise err
 
         def response(F: np.ndarray) -> np.ndarray:   # forcing columns -> motion from rest, at idx
-            return linear_rollout(out.t, F, np.zeros(F.shape[1]), np.zeros(F.shape[1]),
-                                  np.zeros(F.shape[1]), tau, m.alpha, m.beta)[0][idx]
+            # At rest until the forcing starts (the columns are local): rolled out from there.
+            nz = np.flatnonzero(np.any(F != 0.0, axis=1))
+            first = max(0, min(int(nz[0]) if nz.size else len(out.t), len(out.t) - 3))
+            y = np.zeros((len(out.t), F.shape[1]))
+            y[first:] = linear_rollout(out.t[first:], F[first:], np.zeros(F.shape[1]),
+                                       np.zeros(F.shape[1]), np.zeros(F.shape[1]), tau,
+                                       m.alpha, m.beta)[0]
+            return y[idx]
 
         def clearance_of(rows: np.ndarray) -> float:
             """The clearance of a candidate path: measured where it differs from the
