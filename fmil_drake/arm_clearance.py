@@ -101,6 +101,7 @@ class ArmClearance:
         self.ik = ik or PathIKConfig()
         self._R_d: np.ndarray | None = None
         self._cache: _Rows | None = None
+        self._gain: float | None = None
 
     @property
     def n_spheres(self) -> int:
@@ -118,15 +119,36 @@ class ArmClearance:
         return self._evaluate(path, warm_rows).q.copy()
 
     # -- the cached per-sample kinematics --------------------------------------------------------
-    def _evaluate(self, path: np.ndarray, warm_rows: np.ndarray | None = None) -> "_Rows":
+    def _evaluate(self, path: np.ndarray, warm_rows: np.ndarray | None = None,
+                  below: float | None = None) -> "_Rows":
         """Joint path, closest sphere and clearance of every sample of ``path``.
 
         The last full path's results are kept (:class:`_Rows`): a path of the same length
         (or ``warm_rows`` of it) is solved only where its samples moved, by Newton from the
         stored joint positions (an unmoved sample would converge there in 0 iterations:
-        the results are the same); a new path is solved from scratch."""
+        the results are the same); a new path is solved from scratch.
+
+        ``below`` (a path of the stored length): a moved sample whose clearance is bound to
+        stay at or above ``below`` (:meth:`min_clearance`'s bound) is not solved; its
+        clearance is reported as that bound (the stored results stay those of where it was
+        solved)."""
         p = self._project(path)
         c = self._cache
+        if below is not None and c is not None and len(c.p) == len(p):
+            if self._gain is None:
+                self._gain = self._speed_gain(c)
+            bound = c.d - self._gain * np.linalg.norm(p - c.p, axis=1)
+            skip = np.flatnonzero((bound >= below) & (p != c.p).any(axis=1))
+            if skip.size:
+                q = p.copy()
+                q[skip] = c.p[skip]
+                rows = self._update(c, q)
+                if rows is not None:
+                    self._cache = rows
+                    out = rows.copy()
+                    out.p = p
+                    out.d[skip] = bound[skip]
+                    return out
         if warm_rows is not None and c is not None:
             rows = self._update(c.take(np.asarray(warm_rows)), p)
             if rows is not None:
@@ -224,6 +246,7 @@ class ArmClearance:
                 raise UnreachableError("tip path: no converged joint solution")
         if self._R_d is None:
             self._R_d = self.kin.fk(rows.q[:1])[0]
+        self._gain = None
         return rows
 
     #: the from-scratch joint path is accepted when no joint moves more than this between
@@ -271,8 +294,9 @@ class ArmClearance:
         the tip's position (the pen's orientation held), analytic: the closest sphere's
         centre moves with ``J_s J^-1 [0; dp]`` (its point Jacobian through the joints that move
         it, the tip Jacobian inverted for a pure translation of the tip).  ``below``: the
-        gradient only where the clearance is below it (0 elsewhere)."""
-        r = self._evaluate(path)
+        gradient only where the clearance is below it (0 elsewhere), and a clearance at or
+        above it may be a lower bound (not solved: :meth:`_evaluate`)."""
+        r = self._evaluate(path, below=below)
         grad = np.zeros((len(r.d), 3))
         rows = np.arange(len(r.d)) if below is None else np.flatnonzero(r.d < below)
         if rows.size:
@@ -286,6 +310,58 @@ class ArmClearance:
             Jp *= (np.arange(n)[None, :] < self.prefix[r.s[rows]][:, None])[:, :, None]
             grad[rows] = np.einsum("na,nia,nib->nb", r.u[rows], Jp, X)
         return r.d.copy(), r.u.copy(), grad
+
+    #: the bound on how fast a clearance changes with the tip (:meth:`min_clearance`) is this
+    #: many times the fastest sphere's speed per tip speed on the reference path
+    GAIN_SAFETY = 1.5
+
+    def min_clearance(self, path: np.ndarray, warm_rows: np.ndarray, above: float = np.inf
+                      ) -> float:
+        """``min(clearance(path, warm_rows)[0])``, or ``above`` when that is smaller, without
+        solving the samples that cannot be the closest: a sample of the stored path with
+        clearance ``d`` moved by ``dp`` has a clearance of at least ``d - L |dp|``, ``L`` the
+        fastest sphere's speed per tip speed on the stored path (Frobenius norm of
+        ``J_s J^-1 [0; I]``, every 10th sample) times :attr:`GAIN_SAFETY`.  The samples with
+        the lowest bounds are solved first, then every sample whose bound is below the
+        smallest clearance found."""
+        c = self._cache
+        rows = np.asarray(warm_rows)
+        if c is None or not rows.size:
+            d = self.clearance(path, warm_rows)[0]
+            return float(min(above, d.min(initial=np.inf)))
+        ref = c.take(rows)
+        p = self._project(path)
+        if self._gain is None:
+            self._gain = self._speed_gain(c)
+        bound = ref.d - self._gain * np.linalg.norm(p - ref.p, axis=1)
+        best = float(above)
+        done = np.zeros(len(rows), bool)
+        first = np.argsort(bound)[:max(16, len(rows) // 20)]
+        for pick in (first, None):
+            sel = np.flatnonzero(~done & (bound < best)) if pick is None else pick[bound[pick] < best]
+            if not sel.size:
+                continue
+            new = self._update(ref.take(sel), p[sel])
+            if new is None:                     # Newton failed there: the plain evaluation
+                d = self.clearance(path, warm_rows)[0]
+                return float(min(above, d.min()))
+            best = min(best, float(new.d.min()))
+            done[sel] = True
+        return best
+
+    def _speed_gain(self, r: "_Rows") -> float:
+        k = slice(None, None, 10)
+        z, o, q = r.z[k], r.oa[k], r.q[k]
+        N, n = q.shape
+        J = self.kin._jacobian_from(r.p_tip[k], z, o)
+        E = np.zeros((6, 3))
+        E[3:] = np.eye(3)
+        X = np.linalg.solve(J, np.broadcast_to(E, (N, 6, 3)))           # (N, n, 3)
+        C = self._sphere_distances(*self.kin.prefix_transforms(q))[0]    # (N, S, 3)
+        Jp = np.cross(z[:, None], C[:, :, None, :] - o[:, None])         # (N, S, n, 3)
+        Jp *= (np.arange(n)[None, :] < self.prefix[:, None])[None, :, :, None]
+        M = np.einsum("nsia,nib->nsab", Jp, X)
+        return self.GAIN_SAFETY * max(1.0, float(np.sqrt((M ** 2).sum(axis=(2, 3))).max()))
 
     def worst(self, path: np.ndarray) -> Worst:
         r = self._evaluate(path)

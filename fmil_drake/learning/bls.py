@@ -128,10 +128,13 @@ class BroadLearningSystem:
         Xa = np.hstack([Xs, np.ones((Xs.shape[0], 1))])
         return ACTIVATIONS[self.config.feature_activation](Xa @ self.feature_weights)
 
-    def _enhancement(self, Z: np.ndarray, start: int, stop: int) -> np.ndarray:
+    def _enhancement(self, Z: np.ndarray, start: int, stop: int, Zs: np.ndarray | None = None
+                     ) -> np.ndarray:
+        """``Zs``: ``Z`` standardized already (the training features', kept by :meth:`fit`)."""
         if stop <= start:
             return np.zeros((Z.shape[0], 0))
-        Zs = (Z - self.z_center) / self.z_scale
+        if Zs is None:
+            Zs = (Z - self.z_center) / self.z_scale
         W = self.enhancement_weights[:, start:stop]
         b = self.enhancement_bias[start:stop]
         gain = self.config.enhancement_scale / np.sqrt(Z.shape[1] + 1.0)
@@ -225,6 +228,7 @@ class BroadLearningSystem:
                 raise ValueError(f"column_map gives {A.shape[0]} rows but Y has {Y.shape[0]}")
         self._sqrt_w = None if sample_weight is None else np.sqrt(np.asarray(sample_weight, dtype=float)).reshape(-1, 1)
         self._Z = Z
+        self._Zs = None
         self._A = A if self._sqrt_w is None else A * self._sqrt_w
         self._Y = Y if self._sqrt_w is None else Y * self._sqrt_w
         self._lam = cfg.regularization * (X.shape[0] if ridge_samples is None else ridge_samples)
@@ -250,7 +254,9 @@ class BroadLearningSystem:
         k = int(k)
         start = self.n_enhancement_nodes
         self._grow_node_params(start + k)
-        H = self._enhancement(self._Z, start, start + k)
+        if getattr(self, "_Zs", None) is None:
+            self._Zs = (self._Z - self.z_center) / self.z_scale
+        H = self._enhancement(self._Z, start, start + k, self._Zs)
         if getattr(self, "_column_map", None) is not None:
             H = np.asarray(self._column_map(H), dtype=float)
         if self._sqrt_w is not None:

@@ -471,6 +471,8 @@ class ForceMotionSkill:
                                        m.alpha, m.beta)[0]
             return y[idx]
 
+        fast_min = getattr(model, "min_clearance", None)
+
         def clearance_of(rows: np.ndarray) -> float:
             """The clearance of a candidate path: measured where it differs from the
             unrefined one by more than 1 um (the nodes are local), the unrefined clearance
@@ -478,6 +480,11 @@ class ForceMotionSkill:
             changed = np.flatnonzero(np.abs(rows - base[idx]).max(axis=1) > 1e-6)
             if not changed.size:
                 return float(d_base.min())
+            if fast_min is not None:    # the model skips samples that cannot be the closest
+                rest = np.ones(len(d_base), bool)
+                rest[changed] = False
+                return float(fast_min(rows[changed], warm_rows=changed,
+                                      above=float(d_base[rest].min(initial=np.inf))))
             d = d_base.copy()
             d[changed] = model.clearance(rows[changed], warm_rows=changed)[0]
             return float(d.min())
