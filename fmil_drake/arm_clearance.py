@@ -314,6 +314,8 @@ class ArmClearance:
     #: the bound on how fast a clearance changes with the tip (:meth:`min_clearance`) is this
     #: many times the fastest sphere's speed per tip speed on the reference path
     GAIN_SAFETY = 1.5
+    #: ... measured on every this many samples of it
+    GAIN_STRIDE = 20
 
     def min_clearance(self, path: np.ndarray, warm_rows: np.ndarray, above: float = np.inf
                       ) -> float:
@@ -321,9 +323,9 @@ class ArmClearance:
         solving the samples that cannot be the closest: a sample of the stored path with
         clearance ``d`` moved by ``dp`` has a clearance of at least ``d - L |dp|``, ``L`` the
         fastest sphere's speed per tip speed on the stored path (Frobenius norm of
-        ``J_s J^-1 [0; I]``, every 10th sample) times :attr:`GAIN_SAFETY`.  The samples with
-        the lowest bounds are solved first, then every sample whose bound is below the
-        smallest clearance found."""
+        ``J_s J^-1 [0; I]``, every :attr:`GAIN_STRIDE`-th sample) times :attr:`GAIN_SAFETY`.
+        The samples with the lowest bounds are solved first, then every sample whose bound
+        is below the smallest clearance found."""
         c = self._cache
         rows = np.asarray(warm_rows)
         if c is None or not rows.size:
@@ -350,7 +352,7 @@ class ArmClearance:
         return best
 
     def _speed_gain(self, r: "_Rows") -> float:
-        k = slice(None, None, 10)
+        k = slice(None, None, self.GAIN_STRIDE)
         z, o, q = r.z[k], r.oa[k], r.q[k]
         N, n = q.shape
         J = self.kin._jacobian_from(r.p_tip[k], z, o)

@@ -210,6 +210,8 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
     axes = _plane_axes(plane_normal)
     if cfg.max_iterations < 1:
         return y
+    # how far (samples) the spread of a push reaches: the filters' radii (truncate 4)
+    reach = max(int(2 * sigma) // 2 + int(4.0 * sigma + 0.5), int(4.0 * 2.0 * sigma + 0.5)) + 1
     analytic = getattr(model, "clearance_gradient", None)
     # Only the samples short of ``need`` are pushed: a model that can skip the gradient
     # elsewhere is told so (``below``; the pushes are the same).
@@ -238,11 +240,16 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
         weak = g2 < (1.0 / cfg.max_push_gain) ** 2
         step = np.where(weak[:, None], _in_plane(u, plane_normal, cfg.max_push_gain),
                         grad / np.maximum(g2, 1e-12)[:, None]) * deficit[:, None]
-        mag = maximum_filter1d(np.linalg.norm(step, axis=1), size=int(2 * sigma) + 1, mode="nearest")
+        # The pushes are 0 farther than the filters reach from the samples short of the need:
+        # filtered over that span only (with the zeros around it: the same sums).
+        hot = np.flatnonzero(deficit > 0.0)
+        lo, hi = max(0, hot[0] - reach), min(len(y), hot[-1] + reach + 1)
+        part = step[lo:hi]
+        mag = maximum_filter1d(np.linalg.norm(part, axis=1), size=int(2 * sigma) + 1, mode="nearest")
         mag = cfg.step_fraction * gaussian_filter1d(mag, sigma, mode="nearest")
-        direction = gaussian_filter1d(step, 2.0 * sigma, axis=0, mode="nearest")
+        direction = gaussian_filter1d(part, 2.0 * sigma, axis=0, mode="nearest")
         norm = np.linalg.norm(direction, axis=1, keepdims=True)
-        y += np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
+        y[lo:hi] += np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
     w = model.worst(y)
     err = ObstacleAvoidanceError(
         f"no detour of the path keeps {need:.3f} m from the obstacles: after "
