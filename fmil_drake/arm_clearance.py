@@ -166,7 +166,15 @@ class ArmClearance:
         moved = np.flatnonzero((p != ref.p).any(axis=1))
         if not moved.size:
             return ref
-        new = self._rows(p[moved], ref.q[moved], self._R_d)
+        # Newton's start: the stored joints moved by the tip Jacobian's first-order step
+        # (converges to the same solution in fewer iterations)
+        J = self.kin._jacobian_from(ref.p_tip[moved], ref.z[moved], ref.oa[moved])
+        dp = np.zeros((len(moved), 6))
+        dp[:, 3:] = p[moved] - ref.p[moved]
+        dq = np.linalg.solve(J, dp[..., None])[..., 0]
+        big = np.abs(dq).max(axis=1, initial=0.0)
+        dq *= np.minimum(1.0, self.ik.max_newton_step_rad / np.maximum(big, 1e-300))[:, None]
+        new = self._rows(p[moved], ref.q[moved] + dq, self._R_d)
         if new is None:
             return None
         out = ref.copy()
@@ -210,7 +218,8 @@ class ArmClearance:
     def _from_scratch(self, p: np.ndarray) -> "_Rows":
         """A new path: the start by Drake's IK (posture branch and the pen's rotation about
         its axis, as :func:`~fmil_drake.trajectory.tip_path_to_joint_trajectory` chooses
-        them), then every sample at once by Newton from the start posture.  Accepted when all
+        them), then every 16th sample at once by Newton from the start posture, then every
+        sample from their interpolation.  Accepted when all
         converge on a continuous joint path within the joint limits and away from
         singularities (the samples at most ``knot_spacing_m`` apart); otherwise, or on any
         failure, the sequential path IK of trajectory.py decides (and names the problem)."""
@@ -224,7 +233,13 @@ class ArmClearance:
                 q0 = None
             if q0 is not None:
                 R_d = pen_rotation(self.kin.fk(q0[None])[0][0], self.normal)[None]
-                rows = self._rows(p, np.repeat(q0[None], len(p), axis=0), R_d)
+                # every 16th sample from the start posture, then all from their interpolation
+                k = np.unique(np.append(np.arange(0, len(p), 16), len(p) - 1))
+                coarse = self._rows(p[k], np.repeat(q0[None], len(k), axis=0), R_d)
+                if coarse is not None:
+                    guess = np.column_stack([np.interp(np.arange(len(p)), k, coarse.q[:, j])
+                                             for j in range(coarse.q.shape[1])])
+                    rows = self._rows(p, guess, R_d)
             if rows is not None:
                 lower = self.model.GetPositionLowerLimits()
                 upper = self.model.GetPositionUpperLimits()
