@@ -346,11 +346,10 @@ class ArmClearance:
         if c is None or not rows.size:
             d = self.clearance(path, warm_rows)[0]
             return float(min(above, d.min(initial=np.inf)))
-        ref = c.take(rows)
         p = self._project(path)
         if self._gain is None:
             self._gain = self._speed_gain(c)
-        bound = ref.d - self._gain * np.linalg.norm(p - ref.p, axis=1)
+        bound = c.d[rows] - self._gain * np.linalg.norm(p - c.p[rows], axis=1)
         best = float(above)
         done = np.zeros(len(rows), bool)
         first = np.argsort(bound)[:max(16, len(rows) // 20)]
@@ -358,7 +357,7 @@ class ArmClearance:
             sel = np.flatnonzero(~done & (bound < best)) if pick is None else pick[bound[pick] < best]
             if not sel.size:
                 continue
-            new = self._update(ref.take(sel), p[sel])
+            new = self._update(c.take(rows[sel]), p[sel])
             if new is None:                     # Newton failed there: the plain evaluation
                 d = self.clearance(path, warm_rows)[0]
                 return float(min(above, d.min()))

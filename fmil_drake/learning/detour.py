@@ -38,7 +38,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+from scipy.ndimage import maximum_filter1d
+from scipy.signal import fftconvolve
 
 from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep
 from .obstacles import ObstacleAvoidanceError, Sphere, surface_distances
@@ -186,6 +187,19 @@ def _plane_axes(plane_normal: np.ndarray | None) -> np.ndarray:
     return np.stack([e1, np.cross(n, e1)])
 
 
+def _smooth(a: np.ndarray, sigma: float) -> np.ndarray:
+    """``gaussian_filter1d(a, sigma, axis=0, mode="nearest")`` (the same kernel, truncated at
+    4 sigma) by FFT: the wide kernels of the pushes' spread cost O(n log n), not O(n r);
+    the sums differ from the direct ones by round-off (1e-16 relative)."""
+    r = int(4.0 * sigma + 0.5)
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    a2 = a.reshape(len(a), -1)
+    padded = np.concatenate([np.repeat(a2[:1], r, axis=0), a2, np.repeat(a2[-1:], r, axis=0)])
+    out = fftconvolve(padded, k[:, None], mode="valid", axes=0)
+    return out.reshape(a.shape)
+
+
 def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
                   plane_normal: np.ndarray | None = None,
                   config: DetourConfig | None = None) -> np.ndarray:
@@ -246,8 +260,8 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
         lo, hi = max(0, hot[0] - reach), min(len(y), hot[-1] + reach + 1)
         part = step[lo:hi]
         mag = maximum_filter1d(np.linalg.norm(part, axis=1), size=int(2 * sigma) + 1, mode="nearest")
-        mag = cfg.step_fraction * gaussian_filter1d(mag, sigma, mode="nearest")
-        direction = gaussian_filter1d(part, 2.0 * sigma, axis=0, mode="nearest")
+        mag = cfg.step_fraction * _smooth(mag, sigma)
+        direction = _smooth(part, 2.0 * sigma)
         norm = np.linalg.norm(direction, axis=1, keepdims=True)
         y[lo:hi] += np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
     w = model.worst(y)
