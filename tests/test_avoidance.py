@@ -215,3 +215,35 @@ def test_the_clearance_gradient_is_the_derivative(scenario):
     P = np.eye(3) - np.outer(s.board_normal, s.board_normal)
     np.testing.assert_allclose(g @ P, fd @ P, atol=1e-6)
     assert np.abs(fd @ P).max() > 0.3
+
+
+def test_cached_and_bounded_clearance_match_the_plain_evaluation(scenario):
+    """Issue 13's shortcuts change no result: the joint path from scratch (every sample at
+    once) is the sequential path IK's; a path moved in part, solved only where it moved, reads
+    as on a fresh model; the bounded minimum (min_clearance) and the gradient below a need are
+    those of the full evaluation."""
+    from fmil_drake.trajectory import tip_path_to_joint_trajectory
+    s = copy.deepcopy(scenario)
+    s.obstacles = [ObstacleConfig(center=[0.35, 0.05, 0.40], radius=0.05)]
+    arm = arm_clearance_for(s)
+    path = tip_line(s, 120)
+    d0, _ = arm.clearance(path)
+    p = arm._project(path)
+    zeros = np.zeros_like(p)
+    seq = tip_path_to_joint_trajectory(arm.model, arm.tip, np.arange(len(p)) * 1e-9, p, zeros,
+                                       zeros, arm.normal, arm.q_start, kinematics=arm.kin)
+    np.testing.assert_allclose(arm.joint_path(path), seq.q, atol=1e-8)
+    bump = 0.01 * np.exp(-0.5 * ((np.arange(len(path)) - 60) / 8.0) ** 2)
+    moved = path + np.outer(np.where(bump > 1e-9, bump, 0.0), [0.0, 1.0, 0.0])
+    fresh = arm_clearance_for(s).clearance(moved)[0]
+    rows = np.flatnonzero(np.abs(moved - path).max(axis=1) > 0)
+    assert 0 < len(rows) < len(path)
+    assert arm.min_clearance(moved[rows], warm_rows=rows) == pytest.approx(fresh[rows].min(), abs=1e-9)
+    need = float(np.percentile(d0, 30))
+    d_b, _, g_b = arm.clearance_gradient(moved, below=need)
+    d_full, _, g_full = arm_clearance_for(s).clearance_gradient(moved)
+    low = d_full < need
+    assert low.any() and np.all(d_b[~low] >= need - 1e-12)
+    np.testing.assert_allclose(d_b[low], d_full[low], atol=1e-9)
+    np.testing.assert_allclose(g_b[low], g_full[low], atol=1e-7)
+    np.testing.assert_allclose(arm.clearance(moved)[0], fresh, atol=1e-9)
