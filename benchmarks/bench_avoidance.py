@@ -55,19 +55,20 @@ def time_generation(scenario: str, skill_path: str, repeat: int, save: str | Non
     step = s.simulation.time_step
     duration = s.demonstration.duration_s if s.reproduction.duration_s is None else s.reproduction.duration_s
     t = np.arange(int(round(duration / step)) + 1) * step      # SkillGenerator's samples
-    refined, plain, g, refused = [], [], None, None
+    refined, plain, cpu, g, refused = [], [], [], None, None
     for _ in range(max(1, repeat)):
         kw = generation_kwargs(s, skill)                        # outside the timer, as there
-        start = time.perf_counter()
+        start, c0 = time.perf_counter(), time.process_time()
         try:
             g = skill.generate(t, dt=step, **kw)
         except Exception as exc:                                # a refusal is an outcome too
             refused = f"{type(exc).__name__}: {exc}"
         refined.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - c0)
         start = time.perf_counter()
         skill.generate(t, dt=step, **{k: v for k, v in kw.items() if k not in PLAIN_KEYS})
         plain.append(time.perf_counter() - start)
-    out = {"refined_s": refined, "plain_s": plain, "refused": refused}
+    out = {"refined_s": refined, "refined_cpu_s": cpu, "plain_s": plain, "refused": refused}
     if g is not None:
         out.update(clearance_by_nodes_m=[h.metric for h in g.avoidance_history],
                    nodes=g.enhancement_nodes, min_obstacle_distance=g.min_obstacle_distance,
@@ -93,17 +94,20 @@ def compare_generation(a) -> None:
                 raise SystemExit(f"{name}: {res.stderr[-2000:]}")
             runs[name].append(json.loads(res.stdout.strip().splitlines()[-1]))
     print(f"scenario {a.scenario}, skill {a.skill}: {a.rounds} round(s) x {a.repeat} generations "
-          f"per tree, trees alternating; wall times in ms (best / median)")
-    print("| tree | with refinement | without | nodes | clearance by nodes (mm) | "
+          f"per tree, trees alternating; wall times in ms (best / median; the process's CPU "
+          f"time beside, less sensitive to a shared machine's load)")
+    print("| tree | with refinement | (its CPU time) | without | nodes | clearance by nodes (mm) | "
           "shape_preservation_m (mm) |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, rs in runs.items():
         ref = np.concatenate([r["refined_s"] for r in rs]) * 1e3
+        cpu = np.concatenate([r["refined_cpu_s"] for r in rs]) * 1e3
         pl = np.concatenate([r["plain_s"] for r in rs]) * 1e3
         last = rs[-1]
         hist = [round(h * 1e3, 1) for h in last.get("clearance_by_nodes_m", [])]
         sp = last.get("shape_preservation_m")
-        print(f"| {name} | {ref.min():.1f} / {np.median(ref):.1f} | {pl.min():.2f} / "
+        print(f"| {name} | {ref.min():.1f} / {np.median(ref):.1f} | {cpu.min():.1f} / "
+              f"{np.median(cpu):.1f} | {pl.min():.2f} / "
               f"{np.median(pl):.2f} | {last.get('nodes')} | {hist} | "
               f"{'-' if sp is None else round(sp * 1e3, 3)} |" +
               (f" refused: {last['refused']}" if last["refused"] else ""))
