@@ -462,9 +462,10 @@ class ForceMotionSkill:
                 raise err
 
         def response(F: np.ndarray) -> np.ndarray:   # forcing columns -> motion from rest, at idx
-            # At rest until the forcing starts (the columns are local): rolled out from there.
+            # At rest until the forcing starts (the columns are local): rolled out from the
+            # sample before (the first-order hold reaches into the step before a sample).
             nz = np.flatnonzero(np.any(F != 0.0, axis=1))
-            first = max(0, min(int(nz[0]) if nz.size else len(out.t), len(out.t) - 3))
+            first = max(0, min(int(nz[0]) - 1 if nz.size else len(out.t), len(out.t) - 3))
             y = np.zeros((len(out.t), F.shape[1]))
             y[first:] = linear_rollout(out.t[first:], F[first:], np.zeros(F.shape[1]),
                                        np.zeros(F.shape[1]), np.zeros(F.shape[1]), tau,
