@@ -128,10 +128,13 @@ class BroadLearningSystem:
         Xa = np.hstack([Xs, np.ones((Xs.shape[0], 1))])
         return ACTIVATIONS[self.config.feature_activation](Xa @ self.feature_weights)
 
-    def _enhancement(self, Z: np.ndarray, start: int, stop: int) -> np.ndarray:
+    def _enhancement(self, Z: np.ndarray, start: int, stop: int, Zs: np.ndarray | None = None
+                     ) -> np.ndarray:
+        """``Zs``: ``Z`` standardized already (the training features', kept by :meth:`fit`)."""
         if stop <= start:
             return np.zeros((Z.shape[0], 0))
-        Zs = (Z - self.z_center) / self.z_scale
+        if Zs is None:
+            Zs = (Z - self.z_center) / self.z_scale
         W = self.enhancement_weights[:, start:stop]
         b = self.enhancement_bias[start:stop]
         gain = self.config.enhancement_scale / np.sqrt(Z.shape[1] + 1.0)
@@ -179,14 +182,16 @@ class BroadLearningSystem:
             raise RuntimeError("BroadLearningSystem is not fitted: call fit(X, Y) first")
 
     def fit(self, X: np.ndarray, Y: np.ndarray, sample_weight: np.ndarray | None = None,
-            column_map: Callable[[np.ndarray], np.ndarray] | None = None) -> "BroadLearningSystem":
+            column_map: Callable[[np.ndarray], np.ndarray] | None = None,
+            ridge_samples: int | None = None) -> "BroadLearningSystem":
         """Fit the output weights for ``n_enhancement_nodes`` nodes (Eq. 16); scalers are frozen here.
 
         ``sample_weight`` (n,) weights the squared error of each sample.  ``column_map``, a
         linear map applied to every column of ``A = [Z | H]`` (rows of X in, rows of Y out),
         fits the weights to what a linear system makes of the output instead of the output
         itself (e.g. the motion a forcing term produces); :meth:`predict` still gives the
-        output.  New nodes' columns go through the same map.
+        output.  New nodes' columns go through the same map.  ``ridge_samples``: the sample
+        count of the ridge term (default: the rows of X).
         """
         X = self._as_2d(X, "X")
         Y = self._as_2d(Y, "Y")
@@ -223,9 +228,10 @@ class BroadLearningSystem:
                 raise ValueError(f"column_map gives {A.shape[0]} rows but Y has {Y.shape[0]}")
         self._sqrt_w = None if sample_weight is None else np.sqrt(np.asarray(sample_weight, dtype=float)).reshape(-1, 1)
         self._Z = Z
+        self._Zs = None
         self._A = A if self._sqrt_w is None else A * self._sqrt_w
         self._Y = Y if self._sqrt_w is None else Y * self._sqrt_w
-        self._lam = cfg.regularization * X.shape[0]
+        self._lam = cfg.regularization * (X.shape[0] if ridge_samples is None else ridge_samples)
         self._pinv = self._initial_pinv(self._A)
         self.weights = self._pinv @ self._Y
         self._fitted = True
@@ -248,7 +254,9 @@ class BroadLearningSystem:
         k = int(k)
         start = self.n_enhancement_nodes
         self._grow_node_params(start + k)
-        H = self._enhancement(self._Z, start, start + k)
+        if getattr(self, "_Zs", None) is None:
+            self._Zs = (self._Z - self.z_center) / self.z_scale
+        H = self._enhancement(self._Z, start, start + k, self._Zs)
         if getattr(self, "_column_map", None) is not None:
             H = np.asarray(self._column_map(H), dtype=float)
         if self._sqrt_w is not None:

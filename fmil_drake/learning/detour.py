@@ -32,12 +32,14 @@ numpy and scipy only.
 """
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+from scipy.ndimage import maximum_filter1d
+from scipy.signal import fftconvolve
 
 from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep
 from .obstacles import ObstacleAvoidanceError, Sphere, surface_distances
@@ -151,8 +153,9 @@ class PointClearance:
         u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
         return d[np.arange(len(path)), j], u
 
-    def clearance_gradient(self, path: np.ndarray):
-        """``clearance`` and its gradient with respect to the point: the escape direction."""
+    def clearance_gradient(self, path: np.ndarray, below: float | None = None):
+        """``clearance`` and its gradient with respect to the point: the escape direction
+        (everywhere: it costs nothing more; ``below`` as in the whole arm's model)."""
         d, u = self.clearance(path)
         return d, u, u.copy()
 
@@ -184,6 +187,19 @@ def _plane_axes(plane_normal: np.ndarray | None) -> np.ndarray:
     return np.stack([e1, np.cross(n, e1)])
 
 
+def _smooth(a: np.ndarray, sigma: float) -> np.ndarray:
+    """``gaussian_filter1d(a, sigma, axis=0, mode="nearest")`` (the same kernel, truncated at
+    4 sigma) by FFT: the wide kernels of the pushes' spread cost O(n log n), not O(n r);
+    the sums differ from the direct ones by round-off (1e-16 relative)."""
+    r = int(4.0 * sigma + 0.5)
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    a2 = a.reshape(len(a), -1)
+    padded = np.concatenate([np.repeat(a2[:1], r, axis=0), a2, np.repeat(a2[-1:], r, axis=0)])
+    out = fftconvolve(padded, k[:, None], mode="valid", axes=0)
+    return out.reshape(a.shape)
+
+
 def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
                   plane_normal: np.ndarray | None = None,
                   config: DetourConfig | None = None) -> np.ndarray:
@@ -208,10 +224,15 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
     axes = _plane_axes(plane_normal)
     if cfg.max_iterations < 1:
         return y
+    # how far (samples) the spread of a push reaches: the filters' radii (truncate 4)
+    reach = max(int(2 * sigma) // 2 + int(4.0 * sigma + 0.5), int(4.0 * 2.0 * sigma + 0.5)) + 1
     analytic = getattr(model, "clearance_gradient", None)
+    # Only the samples short of ``need`` are pushed: a model that can skip the gradient
+    # elsewhere is told so (``below``; the pushes are the same).
+    partial = analytic is not None and "below" in inspect.signature(analytic).parameters
     for _ in range(cfg.max_iterations):
         if analytic is not None:
-            d, u, grad = analytic(y)
+            d, u, grad = analytic(y, below=need) if partial else analytic(y)
         else:
             d, u = model.clearance(y)
         deficit = np.clip(need - d, 0.0, None)
@@ -233,11 +254,16 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
         weak = g2 < (1.0 / cfg.max_push_gain) ** 2
         step = np.where(weak[:, None], _in_plane(u, plane_normal, cfg.max_push_gain),
                         grad / np.maximum(g2, 1e-12)[:, None]) * deficit[:, None]
-        mag = maximum_filter1d(np.linalg.norm(step, axis=1), size=int(2 * sigma) + 1, mode="nearest")
-        mag = cfg.step_fraction * gaussian_filter1d(mag, sigma, mode="nearest")
-        direction = gaussian_filter1d(step, 2.0 * sigma, axis=0, mode="nearest")
+        # The pushes are 0 farther than the filters reach from the samples short of the need:
+        # filtered over that span only (with the zeros around it: the same sums).
+        hot = np.flatnonzero(deficit > 0.0)
+        lo, hi = max(0, hot[0] - reach), min(len(y), hot[-1] + reach + 1)
+        part = step[lo:hi]
+        mag = maximum_filter1d(np.linalg.norm(part, axis=1), size=int(2 * sigma) + 1, mode="nearest")
+        mag = cfg.step_fraction * _smooth(mag, sigma)
+        direction = _smooth(part, 2.0 * sigma)
         norm = np.linalg.norm(direction, axis=1, keepdims=True)
-        y += np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
+        y[lo:hi] += np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
     w = model.worst(y)
     err = ObstacleAvoidanceError(
         f"no detour of the path keeps {need:.3f} m from the obstacles: after "

@@ -446,8 +446,11 @@ class ForceMotionSkill:
         def rollout(comp):
             return linear_rollout(out.t, f if comp is None else f + comp(x), y0, yd0, goal, tau, m.alpha, m.beta)
 
+        # The unrefined path's clearance, once (a model may keep its work for the moves).
+        d_base = model.clearance(base[idx])[0]
+        unrefined_worst = model.worst(base[idx])
         for name, row in (("start", 0), ("goal", -1)):   # fixed ends: no detour can move them
-            d_end = float(model.clearance(base[idx][[row]])[0][0])
+            d_end = float(d_base[row])
             if d_end < clearance - 1e-6:
                 w = model.worst(base[idx][[row]])
                 err = ObstacleAvoidanceError(
@@ -459,10 +462,17 @@ class ForceMotionSkill:
                 raise err
 
         def response(F: np.ndarray) -> np.ndarray:   # forcing columns -> motion from rest, at idx
-            return linear_rollout(out.t, F, np.zeros(F.shape[1]), np.zeros(F.shape[1]),
-                                  np.zeros(F.shape[1]), tau, m.alpha, m.beta)[0][idx]
+            # At rest until the forcing starts (the columns are local): rolled out from the
+            # sample before (the first-order hold reaches into the step before a sample).
+            nz = np.flatnonzero(np.any(F != 0.0, axis=1))
+            first = max(0, min(int(nz[0]) - 1 if nz.size else len(out.t), len(out.t) - 3))
+            y = np.zeros((len(out.t), F.shape[1]))
+            y[first:] = linear_rollout(out.t[first:], F[first:], np.zeros(F.shape[1]),
+                                       np.zeros(F.shape[1]), np.zeros(F.shape[1]), tau,
+                                       m.alpha, m.beta)[0]
+            return y[idx]
 
-        d_base = model.clearance(base[idx])[0]
+        fast_min = getattr(model, "min_clearance", None)
 
         def clearance_of(rows: np.ndarray) -> float:
             """The clearance of a candidate path: measured where it differs from the
@@ -471,6 +481,11 @@ class ForceMotionSkill:
             changed = np.flatnonzero(np.abs(rows - base[idx]).max(axis=1) > 1e-6)
             if not changed.size:
                 return float(d_base.min())
+            if fast_min is not None:    # the model skips samples that cannot be the closest
+                rest = np.ones(len(d_base), bool)
+                rest[changed] = False
+                return float(fast_min(rows[changed], warm_rows=changed,
+                                      above=float(d_base[rest].min(initial=np.inf))))
             d = d_base.copy()
             d[changed] = model.clearance(rows[changed], warm_rows=changed)[0]
             return float(d.min())
@@ -500,7 +515,7 @@ class ForceMotionSkill:
         if result.compensation is not None:
             out.position, out.velocity, out.acceleration = rollout(result.compensation)
         out.unrefined_position = base
-        out.unrefined_worst = model.worst(base[idx])
+        out.unrefined_worst = unrefined_worst
         out.unrefined_worst_t = float(out.t[idx][out.unrefined_worst.index])
         dist = next(s.metric for s in result.history if s.nodes == result.nodes)
         out.min_obstacle_distance = float(dist)  # type: ignore[arg-type]
