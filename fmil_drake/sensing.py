@@ -258,8 +258,22 @@ class FrictionModel:
     def torque(self, v: np.ndarray) -> np.ndarray:
         """The friction torque acting on the joints at velocities ``v`` (opposing motion)."""
         v = np.asarray(v, float)
-        return -(self.viscous * v + self.a * np.clip(v / self.va, -1, 1)
-                 + self.b * np.clip(v / self.vb, -1, 1) + self.offset)
+        # np.clip costs several times np.minimum + np.maximum on small arrays (the observer
+        # calls this every control period): the same numbers, in place.
+        za = v / self.va
+        np.minimum(za, 1.0, out=za)
+        np.maximum(za, -1.0, out=za)
+        zb = v / self.vb
+        np.minimum(zb, 1.0, out=zb)
+        np.maximum(zb, -1.0, out=zb)
+        out = self.viscous * v
+        za *= self.a
+        out += za
+        zb *= self.b
+        out += zb
+        out += self.offset
+        np.negative(out, out=out)
+        return out
 
     def to_dict(self) -> dict:
         return {k: np.asarray(getattr(self, k)).tolist() for k in

@@ -162,9 +162,9 @@ class NormalOffsetAdmittance(LeafSystem):
                stiffness: float | None = None) -> None:
         correction, feedforward = self._outputs_for(self._index(t), t, offset[0], offset[1],
                                                     f_d, stiffness)
-        xd.get_mutable_vector(self._offset_group).SetFromVector(offset)
-        xd.get_mutable_vector(self._correction_group).SetFromVector(correction)
-        xd.get_mutable_vector(self._feedforward_group).SetFromVector(feedforward)
+        xd.set_value(self._offset_group, offset)      # (one binding call per group)
+        xd.set_value(self._correction_group, correction)
+        xd.set_value(self._feedforward_group, feedforward)
 
     def _initialize(self, context: Context, xd: DiscreteValues) -> None:
         x = context.get_discrete_state(self._offset_group).value()

@@ -181,6 +181,8 @@ class MomentumObserver(LeafSystem):
         self._dt = float(time_step)
         self._K = np.asarray(config.gains, float)
         self._cfg = config
+        self._max_damping = float(config.max_damping)
+        self._singular_threshold = float(config.singular_threshold)
         self._trapezoid = config.integration == "trapezoidal"
         # Trapezoid: r_k = gain (p_k - rest), gain = K / (1 + K dt / 2) (the implicit r_k).
         self._gain = self._K / (1.0 + self._K * self._dt / 2.0)
@@ -226,8 +228,9 @@ class MomentumObserver(LeafSystem):
 
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         n = self._n
-        r_prev = context.get_discrete_state(self._r_group).value()
-        old = context.get_discrete_state(self._internal_group).value()
+        state = context.get_discrete_state()
+        r_prev = state.value(self._r_group)
+        old = state.value(self._internal_group)
         I_prev, u_prev, v_prev = old[:n], old[n:2 * n], old[2 * n:3 * n]
         M_prev = old[3 * n:].reshape(n, n)
         # The state at the end of the step, and the torque applied over it (sampled ports).
@@ -235,7 +238,9 @@ class MomentumObserver(LeafSystem):
         tau = self.applied_torque_input.Eval(context)
         v = x[n:]
         if self.friction is not None:
-            tau = tau + self.friction.torque(0.5 * (v + v_prev))
+            compensated = self.friction.torque(0.5 * (v + v_prev))
+            compensated += tau
+            tau = compensated
         M, u = self._dynamics(x)
         internal, r = self._internal, self._r
         I = internal[:n]
@@ -271,10 +276,11 @@ class MomentumObserver(LeafSystem):
         internal[3 * n:] = M.ravel()
         J = self._model.CalcJacobianTranslationalVelocity(
             self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world)
-        xd.get_mutable_vector(self._r_group).SetFromVector(r)
-        xd.get_mutable_vector(self._internal_group).SetFromVector(internal)
-        xd.get_mutable_vector(self._force_group).SetFromVector(
-            damped_tip_force(J, r, self._cfg.max_damping, self._cfg.singular_threshold))
+        # (set_value(group, vector): one binding call per group, the cheapest write.)
+        xd.set_value(self._r_group, r)
+        xd.set_value(self._internal_group, internal)
+        xd.set_value(self._force_group, damped_tip_force(J, r, self._max_damping,
+                                                         self._singular_threshold))
 
 
 def tip_force_error_bound(J: np.ndarray, M: np.ndarray, tau_applied: np.ndarray,

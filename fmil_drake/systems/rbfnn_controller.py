@@ -426,7 +426,11 @@ class _RBFNNControllerBase(LeafSystem):
 
     def torque(self, context: Context, phi: np.ndarray, r: np.ndarray) -> np.ndarray:
         """``P2 r + W^T phi (+ feedforward)`` with this context's weights, saturated."""
-        tau = self._weights(context) @ phi
+        return self._torque(context, self._weights(context), phi, r)
+
+    def _torque(self, context: Context, W: np.ndarray, phi: np.ndarray,
+                r: np.ndarray) -> np.ndarray:
+        tau = W @ phi
         tau += self._p2 * r
         if self.feedforward_input is not None:
             tau += self.feedforward_input.Eval(context)
@@ -446,8 +450,9 @@ class _RBFNNControllerBase(LeafSystem):
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         phi, r = self._signals(context)
-        discrete_state.set_value(self._tau_index, self.torque(context, phi, r))
-        W = self._weights(context)
+        state = context.get_discrete_state()            # (one read of each group)
+        W = state.value(self._w_index).reshape(self._n, self._m)
+        discrete_state.set_value(self._tau_index, self._torque(context, W, phi, r))
         on = self.leak_active(W)
         W_new = self._w_new
         np.multiply((self._dtL * r)[:, None], phi[None, :], out=W_new)     # outer product
@@ -455,14 +460,15 @@ class _RBFNNControllerBase(LeafSystem):
         if on.any():
             W_new[on] *= self._leak_div_on
         discrete_state.set_value(self._w_index, self._w_new_flat)
-        leak = context.get_discrete_state(self._leak_index).get_value()
+        leak = state.value(self._leak_index)
         n = self._n
         was = leak[2 * n:] > 0.5
-        new = leak.copy()
-        new[:n] += on & ~was
-        new[n:2 * n] += on
-        new[2 * n:] = on
-        discrete_state.set_value(self._leak_index, new)
+        if on.any() or was.any():       # (else the counters and flags stay as they are)
+            new = leak.copy()
+            new[:n] += on & ~was
+            new[n:2 * n] += on
+            new[2 * n:] = on
+            discrete_state.set_value(self._leak_index, new)
 
 
 class AdaptiveRBFNNController(_RBFNNControllerBase):
