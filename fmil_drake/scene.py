@@ -150,13 +150,27 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario,
                                      OBSTACLE_RGBA)
         obstacles.append(gid)
     plant.Finalize()
-    return SceneHandles(
+    handles = SceneHandles(
         plant=plant, scene_graph=scene_graph, ur5=ur5, pen=pen, board=board,
         base_frame=plant.GetFrameByName("base_link", ur5),
         tool0=plant.GetFrameByName("tool0", ur5),
         pen_tip=plant.GetFrameByName("pen_tip", pen),
         board_surface=plant.GetFrameByName("surface", board),
         X_W_board=X_W_board, obstacles=obstacles)
+    exclude_robot_self_collisions(handles)
+    return handles
+
+
+def exclude_robot_self_collisions(scene: SceneHandles) -> None:
+    """Filter the contact (and distance) queries between the arm's and the tool's own
+    geometries, so that each step's point-contact query considers only what can touch: the
+    robot and tool against the board and the obstacles.  (Drake already filters adjacent
+    links; the rest of the chain never reaches itself in these scenes, and the scene checks
+    treat it as one rigid chain, :mod:`fmil_drake.scene_checks`.)"""
+    from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+    robot = GeometrySet(scene.robot_geometries())
+    scene.scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(robot))
 
 
 def obstacle_shape(ob) -> tuple[RigidTransform, object]:
