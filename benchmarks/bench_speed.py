@@ -16,6 +16,10 @@ that imports ``fmil_drake`` from it, on the packaged default scenario:
 * generation: the skill's drawing with and without the obstacle refinement (best of 3);
 * the demo: ``fmil-drake demo`` wall time in a subprocess (unless ``--skip-demo``).
 
+Every per-step figure is wall time; the drawing floor and the reproduction are also given
+as the simulating thread's CPU time (``*_cpu_*``), which other processes on a loaded
+machine disturb less.
+
 To compare with an earlier commit: ``git worktree add /tmp/fmil-before REV`` and pass
 ``--source /tmp/fmil-before --source .``.  This machine is shared and noisy: compare the
 columns of one run, not numbers from different runs.
@@ -58,9 +62,11 @@ def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
     sim.Initialize()
     t0 = rd.timeline.drawing_start
     sim.AdvanceTo(t0)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.thread_time()
     sim.AdvanceTo(t0 + seconds)
-    return (time.perf_counter() - start) / (seconds / scenario.simulation.time_step) * 1e6
+    steps = seconds / scenario.simulation.time_step
+    return ((time.perf_counter() - start) / steps * 1e6,
+            (time.thread_time() - cpu) / steps * 1e6)
 
 
 def measure(skip_demo: bool) -> dict:
@@ -86,12 +92,27 @@ def measure(skip_demo: bool) -> dict:
         skill = ForceMotionSkill.load(skill_file)
     else:
         skill, _ = pipeline.learn(s, pipeline.demonstrate(s))
+    from fmil_drake.diagrams import reproduction as _reproduction
+    spans: list[float] = []
+    _advance = _reproduction.advance
+
+    def timed_advance(*args, **kwargs):         # the simulating thread's CPU time
+        cpu = time.thread_time()
+        _advance(*args, **kwargs)
+        spans.append(time.thread_time() - cpu)
+    _reproduction.advance = timed_advance
     rep = pipeline.reproduce(s, skill)
+    _reproduction.advance = _advance
     rtf = rep.metrics["realtime_factor"]
     out["realtime_factor"] = rtf
     out["reproduction_us_per_step"] = 1e3 / rtf
-    out["floor_drawing_us_per_step"] = drawing_floor(s, rep.diagram)
+    out["floor_drawing_us_per_step"], out["floor_drawing_cpu_us_per_step"] = \
+        drawing_floor(s, rep.diagram)
     out["ratio_to_floor"] = out["reproduction_us_per_step"] / out["floor_drawing_us_per_step"]
+    steps = rep.logs.sim_time_s / s.simulation.time_step
+    out["reproduction_cpu_us_per_step"] = sum(spans) / steps * 1e6
+    out["cpu_ratio_to_floor"] = (out["reproduction_cpu_us_per_step"]
+                                 / out["floor_drawing_cpu_us_per_step"])
     out["status"] = rep.metrics.get("status")
     t = np.arange(int(round(s.demonstration.duration_s / s.simulation.time_step)) + 1) \
         * s.simulation.time_step
@@ -136,6 +157,8 @@ def main() -> None:
         results[str(src)] = json.loads(lines[-1])
     keys = ["floor_static_us_per_step", "floor_drawing_us_per_step",
             "reproduction_us_per_step", "ratio_to_floor",
+            "floor_drawing_cpu_us_per_step", "reproduction_cpu_us_per_step",
+            "cpu_ratio_to_floor",
             "realtime_factor", "status", "generation_refined_s", "generation_plain_s",
             "demo_wall_s"]
     print("| measure | " + " | ".join(results) + " |")
