@@ -451,6 +451,19 @@ def add_sensor_model(builder, state_port, torque_port, p: SensingParameters, per
     return split.get_output_port(0), split.get_output_port(1), delay
 
 
+def measurement_age_s(p: SensingParameters, period: float) -> float:
+    """How long before a command starts to act the state the loop read for it was taken (s):
+    ``(loop_delay_cycles + 1) * period`` under a sensor model, 0 under ``ideal`` (the loop
+    reads the plant's own state).  Measured (tests/test_sensing.py): the update at t_k reads
+    the plant's state of t_k - 2 T (the sample taken at t_{k-1} is of the state one physics
+    step before it, which itself shows the torques up to one step before that), and its
+    command acts from t_k on: the 2-cycle round trip, the commands t_{k-2} and t_{k-1} in
+    between."""
+    if not p.has_sensor_model:
+        return 0.0
+    return (p.loop_delay_cycles + 1) * float(period)
+
+
 # ---------------------------------------------------------------------------- wiring
 @dataclass
 class RobotSensing:

@@ -311,3 +311,49 @@ def test_two_contexts_of_one_controller_do_not_mix(samples):
             out[j].append(c.torque_output.Eval(ctxs[j]).copy())
         runs.append(out)
     np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+def test_state_predictor_integrates_the_linear_model():
+    """The latency compensation's prediction: without friction a double integrator of the
+    desired acceleration plus the feedback torque over the inertia; with viscous friction the
+    exact solution of M udot = f - Fv u (checked against a fine Euler integration)."""
+    from fmil_drake.systems.rbfnn_controller import StatePredictor
+    M = np.diag([2.0, 0.5])
+    p = StatePredictor(0.004, 0.002, M)
+    assert p.segments == pytest.approx([0.002, 0.002])
+    q, v = np.array([0.1, -0.2]), np.array([0.3, 0.0])
+    f, vd, ad = np.array([1.0, -0.5]), np.array([0.3, 0.1]), np.array([2.0, 0.0])
+    hist = np.tile(np.concatenate([f, vd, ad]), (2, 1))
+    hist[1, 2:4] = vd + ad * 0.002                 # the next command's desired velocity
+    qp, vp = p.predict(q, v, hist)
+    acc = ad + f / np.diag(M)
+    np.testing.assert_allclose(vp, v + acc * 0.004, atol=1e-12)
+    np.testing.assert_allclose(qp, q + v * 0.004 + 0.5 * acc * 0.004 ** 2, atol=1e-12)
+    # Viscous friction, an age that is not a whole number of periods (the oldest segment).
+    Fv = np.array([4.0, 1.5])
+    p = StatePredictor(0.005, 0.002, M, Fv)
+    assert p.segments == pytest.approx([0.001, 0.002, 0.002])
+    hist = np.array([np.concatenate([f * k, vd, ad]) for k in (1.0, 0.5, -1.0)])
+    qp, vp = p.predict(q, v, hist)
+    qe, ve, h, Minv = q.copy(), v.copy(), 1e-7, np.linalg.inv(M)
+    for seg, row in zip(p.segments, hist):
+        fk, vdk, adk = row[:2], row[2:4], row[4:]
+        vd_t = vdk.copy()
+        for _ in range(int(round(seg / h))):
+            u = ve - vd_t
+            a = adk + Minv @ (fk - Fv * u)
+            qe += h * ve
+            ve += h * a
+            vd_t += h * adk
+    np.testing.assert_allclose(vp, ve, atol=1e-6)
+    np.testing.assert_allclose(qp, qe, atol=1e-9)
+
+
+def test_latency_compensation_keeps_the_zero_latency_gains():
+    """With the prediction on, the gains are those of the residual delay (none by default);
+    off, the full delay cuts them (:func:`latency_gain_factor`)."""
+    on = resolve_gains(RBFNNConfig(), M_DIAG, 0.002, 1)
+    off = resolve_gains(RBFNNConfig(latency_compensation=False), M_DIAG, 0.002, 1)
+    free = resolve_gains(RBFNNConfig(), M_DIAG, 0.002, 0)
+    np.testing.assert_allclose(on.p2, free.p2)
+    np.testing.assert_allclose(np.asarray(off.p2) / free.p2, 1 / 3)

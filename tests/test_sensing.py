@@ -205,3 +205,65 @@ def test_cb3_friction_compensation_is_what_brings_it_under_1_N():
     without = record("cb3", friction_compensation="none")
     print(f"cb3 observer RMSE: identified {with_it:.2f} N, none {without:.2f} N")
     assert with_it <= 1.0 and without > 3.0
+
+
+@pytest.mark.parametrize("profile", ["e-series", "cb3"])
+def test_the_loop_reads_the_state_of_two_periods_ago(profile):
+    """What the latency compensation predicts over (:func:`measurement_age_s`): the state a
+    controller update at t_k reads through the sensor model is the one the simulator shows
+    at t_k - 2 T + dt (dt: the physics step; the simulator shows the torque applied at a
+    step from the next step on), so the loop's round trip is 2 periods: the predictor spans
+    ``(loop_delay_cycles + 1) T`` (measured in closed loop too: over T + dt the compensated
+    full gains went unstable, over 2 T they do not)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+    from fmil_drake.diagrams.demonstration import start_at_rest
+    from fmil_drake.scene import add_scene
+    from fmil_drake.sensing import (add_robot_sensing, holding_torque, joint_damping,
+                                    measurement_age_s)
+    s = default_scenario()
+    s.sensing.profile = profile
+    s.obstacles = []
+    s.sensing.current_noise_A = s.sensing.velocity_noise_rad_s = 0.0
+    p, T, dt = s.sensing_parameters, s.control_period_s, s.simulation.time_step
+    assert measurement_age_s(p, T) == pytest.approx(2 * T)
+    builder = DiagramBuilder()
+    scene = add_scene(builder, s, joint_damping=joint_damping(p))
+    model = make_plant_model(s)
+    q0 = np.asarray(s.robot.q0)
+    tau0 = holding_torque(model, q0)
+
+    class Push(LeafSystem):          # holds the arm, then pushes the base joint from t_10
+        def __init__(self):
+            super().__init__()
+            self.x = self.DeclareVectorInputPort("x", 12)
+            self.tau = self.DeclareDiscreteState(tau0)
+            self.DeclareStateOutputPort("tau", self.tau)
+            self.DeclarePeriodicDiscreteUpdateEvent(T, 0.0, self.update)
+            self.read = {}
+
+        def update(self, context, xd):
+            k = round(context.get_time() / T)
+            self.read[k] = self.x.Eval(context)[6]
+            xd.set_value(self.tau, tau0 + (10.0 if k >= 10 else 0.0) * np.eye(6)[0])
+
+    push = builder.AddSystem(Push())
+    robot = add_robot_sensing(builder, scene, s, model)
+    builder.Connect(robot.measured_state, push.get_input_port(0))
+    builder.Connect(push.get_output_port(0), scene.plant.get_actuation_input_port(scene.ur5))
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    root = sim.get_mutable_context()
+    start_at_rest(diagram, root, scene, q0, robot, model, 0)
+    sim.Initialize()
+    plant_ctx = scene.plant.GetMyContextFromRoot(root)
+    shown = []
+    for i in range(round(18 * T / dt) + 1):
+        sim.AdvanceTo(i * dt)
+        shown.append(scene.plant.GetVelocities(plant_ctx, scene.ur5)[0])
+    shown = np.asarray(shown)
+    lag = round((2 * T - dt) / dt)
+    for k in range(13, 17):          # while the push is visible
+        assert push.read[k] == pytest.approx(shown[round(k * T / dt) - lag], abs=1e-12), k
+        assert abs(push.read[k] - shown[round(k * T / dt) - lag + 1]) > 1e-6, k

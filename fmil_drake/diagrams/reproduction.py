@@ -37,19 +37,31 @@ from ..systems.skill_generator import SkillGenerator, Timeline
 from ..trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
 
 CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
+def start_pose_mass_matrix(model, q: np.ndarray) -> np.ndarray:
+    """The model's mass matrix at ``q``."""
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, q)
+    return model.CalcMassMatrix(ctx)
+
+
+def start_pose_inertia(model, q: np.ndarray, period: float, viscous_friction=None) -> np.ndarray:
+    """Per joint, the inertia a torque meets over one control ``period`` at the start pose
+    ``q``: the model's mass-matrix diagonal plus ``period`` times the joints' known viscous
+    friction (N m s/rad, e.g. identified): over one period a joint with viscous friction Fv
+    responds to a torque like an inertia M_kk + T Fv (the damping is implicit in the
+    physics), which is what bounds the explicit velocity loop."""
+    inertia = np.diag(start_pose_mass_matrix(model, q)).copy()
+    if viscous_friction is not None:
+        inertia += period * np.maximum(np.asarray(viscous_friction, float), 0.0)
+    return inertia
+
+
 def start_pose_gains(model, q: np.ndarray, config, period: float, latency_cycles: int = 0,
                      viscous_friction=None):
     """The RBFNN gains for ``period`` and the measurement latency (:func:`resolve_gains`)
-    from the model's mass-matrix diagonal at the start pose ``q``, plus ``period`` times the
-    joints' known viscous friction (N m s/rad, e.g. identified): over one period a joint with
-    viscous friction Fv responds to a torque like an inertia M_kk + T Fv (the damping is
-    implicit in the physics), which is what bounds the explicit velocity loop."""
-    ctx = model.CreateDefaultContext()
-    model.SetPositions(ctx, q)
-    inertia = np.diag(model.CalcMassMatrix(ctx)).copy()
-    if viscous_friction is not None:
-        inertia += period * np.maximum(np.asarray(viscous_friction, float), 0.0)
-    return resolve_gains(config, inertia, period, latency_cycles)
+    from :func:`start_pose_inertia`."""
+    return resolve_gains(config, start_pose_inertia(model, q, period, viscous_friction),
+                         period, latency_cycles)
 
 
 def initial_weights(model, q: np.ndarray, gains, samples: np.ndarray, sensing):
@@ -188,7 +200,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
 
     from ..sensing import (add_robot_sensing, joint_damping, kalman_config,
-                           observer_friction, observer_model)
+                           measurement_age_s, observer_friction, observer_model)
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
     scene = add_scene(builder, real_board_scenario(scenario),
@@ -216,21 +228,25 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         traj.t, g, h, n, None, (timeline.drawing_start, timeline.drawing_end),
         layer_cfg, period))
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
-    compensation = observer_friction(scenario, model)["friction"]
-    gains = start_pose_gains(model, q_initial, scenario.rbfnn, period,
-                             sensing.loop_delay_cycles,
-                             None if compensation is None else compensation.viscous)
+    # The robot model the loop knows (the observer's: nominal, with the profile's model
+    # errors and the identified corrections; the exact one under "ideal").
+    obs_model = observer_model(scenario, sensing)
+    compensation = observer_friction(scenario, obs_model)["friction"]
+    viscous = None if compensation is None else compensation.viscous
+    gains = start_pose_gains(obs_model, q_initial, scenario.rbfnn, period,
+                             sensing.loop_delay_cycles, viscous)
     if gains.w_bar is None:
         from dataclasses import replace
         from ..systems.rbfnn_controller import ideal_weight_bound
-        gains = replace(gains, w_bar=ideal_weight_bound(model, traj.samples(), gains))
+        gains = replace(gains, w_bar=ideal_weight_bound(obs_model, traj.samples(), gains))
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
         traj.samples(), gains, period, with_feedforward=True,
-        initial_weights=initial_weights(model, q_initial, gains, traj.samples(), sensing)))
+        initial_weights=initial_weights(obs_model, q_initial, gains, traj.samples(), sensing),
+        measurement_age_s=measurement_age_s(sensing, period),
+        mass_matrix=start_pose_mass_matrix(obs_model, q_initial), viscous_friction=viscous))
     # What the robot measures (friction in the plant, current-based torque, encoders, noise,
     # latency: the sensing profile; the exact signals under "ideal").
     robot = add_robot_sensing(builder, scene, scenario, model)
-    obs_model = observer_model(scenario, sensing)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
         obs_model, obs_model.GetFrameByName("pen_tip"), scenario.observer, period,
         **observer_friction(scenario, obs_model)))

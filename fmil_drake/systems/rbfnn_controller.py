@@ -109,6 +109,16 @@ class RBFNNConfig:
     w_bar_ratio: float = 1.25
     #: Output torque saturation (N m).
     effort_limits: list[float] = field(default_factory=lambda: list(UR5_EFFORT_LIMITS))
+    #: Latency compensation (a Smith-predictor-like state prediction): with measurements
+    #: ``measurement_age_s`` old (the sensing profile's latency), the controller predicts the
+    #: measured state forward to now from the torques it has itself commanded since
+    #: (:class:`StatePredictor`), and the gains are those of the loop's *residual* delay
+    #: (:func:`latency_gain_factor` of ``compensated_delay_cycles``) instead of the full one.
+    latency_compensation: bool = True
+    #: The delay (control periods) the gains must still tolerate with the prediction on: what
+    #: the prediction's model leaves uncompensated (the coupling of the joints' inertia, the
+    #: network's error); 0 keeps the zero-latency gains.
+    compensated_delay_cycles: float = 0.0
 
 
 #: Largest ``P2_k T / M_kk`` accepted (the explicit velocity loop is unstable at 2): 0.4 is the
@@ -122,7 +132,7 @@ def inertia_scaled_p2(mass_matrix_diagonal, time_step: float, ratio: float = 0.4
     return ratio * np.asarray(mass_matrix_diagonal, float) / time_step
 
 
-def latency_gain_factor(latency_cycles: int) -> float:
+def latency_gain_factor(latency_cycles: float) -> float:
     """How much of the zero-latency gains a loop with ``d`` periods of measurement latency
     keeps: ``1 / (2 d + 1)``.  The velocity loop crosses over near ``P2 / M = p2_ratio / T``;
     its delay is d periods of measurement plus half a period of command hold, so its phase lag
@@ -130,7 +140,7 @@ def latency_gain_factor(latency_cycles: int) -> float:
     tested stable at 1, 2 and 8 ms) divides the gains by ``2 d + 1``: 1/3 at the profiles'
     one period (0.5, the scalar bound of x+ = x - a x_{k-1}, went unstable: the arm's inertia
     coupling makes a wrist's effective inertia 1 / (M^-1)_kk up to 1.5x smaller than M_kk)."""
-    return 1.0 / (2 * int(latency_cycles) + 1)
+    return 1.0 / (2 * float(latency_cycles) + 1)
 
 
 def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
@@ -147,6 +157,8 @@ def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
     from ..errors import InputError
     M = np.asarray(mass_matrix_diagonal, float)
     n = len(M)
+    if latency_cycles and config.latency_compensation:
+        latency_cycles = min(float(config.compensated_delay_cycles), float(latency_cycles))
     delay = latency_gain_factor(latency_cycles)
     p1 = ([config.p1_ratio * delay / period] * n if config.p1 is None else list(config.p1))
     p2 = (list(inertia_scaled_p2(M, period, config.p2_ratio * delay)) if config.p2 is None
@@ -286,6 +298,74 @@ class RBFNetwork:
         return out
 
 
+class StatePredictor:
+    """Latency compensation: the measured state predicted forward to now (a Smith predictor
+    on the arm's linear model about the desired motion).
+
+    A measurement ``age`` seconds old was taken before the last ``ceil(age / T)`` commands
+    (control period T) acted; the oldest of them only for what remains of ``age`` past the
+    others' whole periods.  Each command was meant to follow the desired acceleration; what it
+    added to that (its feedback part ``f``) moves the velocity deviation ``u = v - Qd_d`` as
+
+        M udot = f - Fv u          (M: the mass matrix at the start pose, Fv: the joints'
+                                     known viscous friction, which the arm's damping adds)
+
+    which over a segment of length s with ``f`` held is exact: ``u+ = Phi u + Gamma f``,
+    ``integral u = Psi u + Lambda f`` (one matrix exponential per segment length, at build
+    time); the desired part moves as ``Qd_d s + Qdd_d s^2 / 2`` from the command's own desired
+    velocity and acceleration.  The history of (f, Qd_d, Qdd_d) per command, oldest first, is
+    the controller's discrete state.  What the model misses (the mass matrix away from the
+    start pose, friction beyond the viscous part, the network's error) is the residual the
+    gains still see (``RBFNNConfig.compensated_delay_cycles``)."""
+
+    def __init__(self, age_s: float, period_s: float, mass_matrix, viscous_friction=None):
+        from scipy.linalg import expm
+        if not age_s > 0:
+            raise ValueError("StatePredictor: the measurement age must be positive")
+        M = np.atleast_2d(np.asarray(mass_matrix, float))
+        n = len(M)
+        Fv = (np.zeros(n) if viscous_friction is None
+              else np.maximum(np.asarray(viscous_friction, float), 0.0))
+        count = int(np.ceil(age_s / period_s - 1e-9))
+        oldest = age_s - (count - 1) * period_s
+        #: Segment lengths (s), oldest first; their sum is ``age_s``.
+        self.segments = [oldest] + [period_s] * (count - 1)
+        self.age_s = float(age_s)
+        self.n = n
+        Minv = np.linalg.inv(M)
+        A = -Minv * Fv[None, :]
+        Z = np.zeros((3 * n, 3 * n))
+        Z[:n, :n] = A
+        Z[:n, n:2 * n] = np.eye(n)
+        Z[n:2 * n, 2 * n:] = np.eye(n)
+        self._maps = []
+        for seg in sorted(set(self.segments)):
+            E = expm(Z * seg)
+            Phi, Psi, Psi2 = E[:n, :n], E[:n, n:2 * n], E[:n, 2 * n:]
+            self._maps.append((seg, Phi, Psi @ Minv, Psi, Psi2 @ Minv))
+        lookup = {m[0]: m[1:] for m in self._maps}
+        #: Per segment (oldest first): (Phi, Gamma, Psi, Lambda).
+        self.maps = [lookup[seg] for seg in self.segments]
+
+    @property
+    def count(self) -> int:
+        return len(self.segments)
+
+    def predict(self, q: np.ndarray, v: np.ndarray, history: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) now, from the measured ``q``, ``v`` and the (count, 3n) history rows
+        [f, Qd_d, Qdd_d] of the commands since, oldest first."""
+        n = self.n
+        q = np.array(q, float)
+        v = np.asarray(v, float)
+        for seg, (Phi, Gamma, Psi, Lam), row in zip(self.segments, self.maps, history):
+            f, vd, ad = row[:n], row[n:2 * n], row[2 * n:]
+            u = v - vd
+            q += vd * seg + ad * (0.5 * seg * seg) + Psi @ u + Lam @ f
+            v = vd + ad * seg + Phi @ u + Gamma @ f
+        return q, v
+
+
 class _RBFNNControllerBase(LeafSystem):
     """Shared implementation; see the module docstring. ``barrier``/``switching`` select the
     variant."""
@@ -295,7 +375,8 @@ class _RBFNNControllerBase(LeafSystem):
 
     def __init__(self, desired_samples: np.ndarray, config: RBFNNConfig | None = None,
                  time_step: float = 1e-3, with_feedforward: bool = False,
-                 initial_weights: np.ndarray | None = None):
+                 initial_weights: np.ndarray | None = None, measurement_age_s: float = 0.0,
+                 mass_matrix=None, viscous_friction=None):
         super().__init__()
         cfg = config or RBFNNConfig()
         samples = np.asarray(desired_samples, float)
@@ -354,6 +435,14 @@ class _RBFNNControllerBase(LeafSystem):
         self._tau_index = self.DeclareDiscreteState(n)
         # Per joint: how often the leak switched on, updates with it on, and whether it is on.
         self._leak_index = self.DeclareDiscreteState(3 * n)
+        #: Latency compensation (``measurement_age_s`` > 0, ``mass_matrix`` given and the
+        #: config's ``latency_compensation``); its history of commands is discrete state.
+        self.predictor = (StatePredictor(measurement_age_s, self._dt, mass_matrix,
+                                         viscous_friction)
+                          if cfg.latency_compensation and measurement_age_s > 0
+                          and mass_matrix is not None else None)
+        if self.predictor is not None:
+            self._pred_index = self.DeclareDiscreteState(self.predictor.count * 3 * n)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         # The same step on demand (CalcForcedDiscreteVariableUpdate: tests, manual stepping).
@@ -400,6 +489,10 @@ class _RBFNNControllerBase(LeafSystem):
         x = self.state_input.Eval(context)
         d = self.desired_input.Eval(context)
         n = self._n
+        if self.predictor is not None:                         # the state now, predicted
+            hist = context.get_discrete_state(self._pred_index).get_value()
+            qp, vp = self.predictor.predict(x[:n], x[n:], hist.reshape(-1, 3 * n))
+            x = np.concatenate([qp, vp])
         e = self._e
         np.subtract(d[:n], x[:n], out=e)                       # E = Q_d - q
         if self._barrier:                                      # sigma(E), in place
@@ -430,6 +523,8 @@ class _RBFNNControllerBase(LeafSystem):
         tau += self._p2 * r
         if self.feedforward_input is not None:
             tau += self.feedforward_input.Eval(context)
+        if self.predictor is not None:      # the feedback part, as the saturation leaves it
+            self._fb = self._p2 * r + (np.clip(tau, -self._limit, self._limit) - tau)
         np.minimum(tau, self._limit, out=tau)
         np.maximum(tau, -self._limit, out=tau)
         return tau
@@ -455,6 +550,15 @@ class _RBFNNControllerBase(LeafSystem):
         if on.any():
             W_new[on] *= self._leak_div_on
         discrete_state.set_value(self._w_index, self._w_new_flat)
+        if self.predictor is not None:      # this command joins the history
+            hist = context.get_discrete_state(self._pred_index).get_value()
+            d = self.desired_input.Eval(context)
+            n = self._n
+            new_hist = np.empty_like(hist)
+            new_hist[:-3 * n] = hist[3 * n:]
+            new_hist[-3 * n:-2 * n] = self._fb
+            new_hist[-2 * n:] = d[n:]
+            discrete_state.set_value(self._pred_index, new_hist)
         leak = context.get_discrete_state(self._leak_index).get_value()
         n = self._n
         was = leak[2 * n:] > 0.5
