@@ -70,6 +70,16 @@ class IdentificationConfig:
     #: Fit the links' mass and centre-of-mass corrections (the payload's among them: the pen
     #: and whatever the flange carries are part of wrist_3_link's).
     payload: bool = True
+    #: The press test (:func:`press_stiffness`): after the free-space fit, the joint servo
+    #: moves the pen tip at the board's centre along the normal from ``press_standoff_m``
+    #: above the assumed surface to ``press_depth_m`` into it and back, over
+    #: ``press_duration_s``; the contact stiffness is fitted to the observer's force
+    #: estimate above ``press_min_force_N`` against the measured tip depth.
+    press: bool = True
+    press_standoff_m: float = 0.002
+    press_depth_m: float = 0.0015
+    press_duration_s: float = 3.0
+    press_min_force_N: float = 2.0
 
 
 @dataclass
@@ -354,14 +364,139 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
                       np.sqrt((r ** 2).mean(axis=0)), t, data)
 
 
+def press_trajectory(scenario, config: IdentificationConfig, model):
+    """(t, q) of the press: the pen tip at the board's centre, perpendicular to it, moved along
+    the normal from the standoff into the board and back (IK at 21 depths, interpolated
+    linearly in time), held for a quarter of the time at the deepest."""
+    from .kinematics import solve_tip_ik
+    tip = model.GetFrameByName("pen_tip")
+    c = np.asarray(scenario.board.center, float)
+    n = scenario.board_normal
+    depths = np.linspace(-config.press_standoff_m, config.press_depth_m, 21)
+    q = _first_guess(scenario, model, tip, c + config.press_standoff_m * n)
+    knots = []
+    for d in depths:
+        q = solve_tip_ik(model, tip, c - d * n, n, q)
+        knots.append(q)
+    knots = np.array(knots)
+    D = config.press_duration_s
+    t_in = np.linspace(0.0, 0.375 * D, len(knots))
+    t = np.concatenate([t_in, [0.625 * D], 0.625 * D + t_in[1:]])
+    q = np.concatenate([knots, knots[-1:], knots[-2::-1]])
+    return t, q
+
+
+def record_press(scenario, config: IdentificationConfig, links: dict | None, friction):
+    """Simulate the press against the board where it stands; returns (t, measured tip depth
+    beyond the assumed surface (m, from the measured joints), the observer's normal force
+    estimate (N)), at the control period.  The observer runs on the model with the identified
+    link corrections ``links`` and compensates the identified ``friction``, as in the task."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.controllers import JointStiffnessController
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from .scene import add_scene, make_plant_model
+    from .sensing import add_robot_sensing, joint_damping
+    from .systems.momentum_observer import MomentumObserver
+    from .trajectory import ChainKinematics
+
+    s = copy.deepcopy(scenario)
+    s.obstacles = []
+    p = s.sensing_parameters
+    period = s.control_period_s
+    builder = DiagramBuilder()
+    scene = add_scene(builder, s, joint_damping=joint_damping(p))
+    model = make_plant_model(s)
+    t, q = press_trajectory(s, config, model)
+    traj = PiecewisePolynomial.FirstOrderHold(t, q.T)
+    kp = np.asarray(config.kp, float)
+    M = start_mass_diagonal(model, q[0])
+    kd = 2.0 * config.damping_ratio * np.sqrt(kp * M)
+    servo = builder.AddNamedSystem("joint_servo", JointStiffnessController(model, kp, kd))
+    source = builder.AddNamedSystem("press", TrajectorySource(traj, 1))
+    state = scene.plant.get_state_output_port(scene.ur5)
+    builder.Connect(state, servo.get_input_port_estimated_state())
+    builder.Connect(source.get_output_port(), servo.get_input_port_desired_state())
+    builder.Connect(servo.get_output_port_actuation(),
+                    scene.plant.get_actuation_input_port(scene.ur5))
+    robot = add_robot_sensing(builder, scene, s, model)
+    obs_model = _corrected_observer_model(s, p, links)
+    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
+        obs_model, obs_model.GetFrameByName("pen_tip"), s.observer, period, friction=friction))
+    builder.Connect(robot.measured_state, observer.state_input)
+    builder.Connect(robot.measured_torque, observer.applied_torque_input)
+    logs = {"measured": LogVectorOutput(robot.measured_state, builder, period),
+            "force": LogVectorOutput(observer.tip_force_output, builder, period)}
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    from pydrake.common import RandomGenerator
+    diagram.SetRandomContext(ctx, RandomGenerator(s.seed))
+    plant_ctx = scene.plant.GetMyMutableContextFromRoot(ctx)
+    scene.plant.SetPositions(plant_ctx, scene.ur5, q[0])
+    scene.plant.SetVelocities(plant_ctx, scene.ur5, np.zeros(len(q[0])))
+    sim.Initialize()
+    sim.AdvanceTo(float(t[-1]))
+    x = logs["measured"].FindLog(ctx).data().T
+    F = logs["force"].FindLog(ctx).data().T
+    ts = logs["measured"].FindLog(ctx).sample_times()
+    n = scenario.board_normal
+    kin = ChainKinematics.from_plant(obs_model, obs_model.GetFrameByName("pen_tip"))
+    _, tip = kin.fk(x[:, :model.num_positions()])
+    depth = -(tip - np.asarray(s.board.center, float)) @ n
+    return ts, depth, F @ n
+
+
+def _corrected_observer_model(scenario, p, links):
+    from .sensing import observer_model
+    if not links:
+        return observer_model(scenario, p, corrected=False)
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from .paths import models_dir
+    from .scene import _add_robot, make_parser
+    from .sensing import perturbed_urdf
+    plant = MultibodyPlant(time_step=scenario.simulation.time_step)
+    urdf = perturbed_urdf((models_dir() / "ur5" / "ur5.urdf").read_text(), scenario.seed,
+                          p.mass_error, p.com_error_m)
+    _add_robot(plant, make_parser(plant), corrected_urdf(urdf, links))
+    plant.Finalize()
+    return plant
+
+
+def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,
+                    friction) -> dict:
+    """The press test's least-squares fit ``F = k (d - d0)`` over the samples whose force
+    estimate is above ``press_min_force_N``: the contact stiffness k (N/m, pen and board in
+    series) and where the surface is (d0, m beyond the assumed one), with the fit's RMS (N)."""
+    t, d, F = record_press(scenario, config, links, friction)
+    on = F > config.press_min_force_N
+    if on.sum() < 10:
+        raise RuntimeError("identification: the press test found no contact (the board is "
+                           "further than identification.press_depth_m)")
+    A = np.column_stack([d[on], -np.ones(on.sum())])
+    (k, kd0), *_ = np.linalg.lstsq(A, F[on], rcond=None)
+    res = A @ np.array([k, kd0]) - F[on]
+    return {"stiffness_N_per_m": float(k), "surface_offset_m": float(kd0 / k),
+            "rms_N": float(np.sqrt(np.mean(res ** 2))), "samples": int(on.sum()),
+            "max_force_N": float(F.max())}
+
+
 def identify_model(scenario, config: IdentificationConfig | None = None) -> dict:
-    """Run the excitation and the fit; returns the model file's data (plain JSON types)."""
+    """Run the excitation and the fit, then the press test (``config.press``); returns the
+    model file's data (plain JSON types)."""
     config = config or scenario.identification
     start = time.perf_counter()
     t, data, obs_model = record_excitation(scenario, config)
     result = fit(scenario, config, t, data, obs_model)
+    out = _rounded(result.to_dict())
+    if config.press:
+        out["contact"] = _rounded(press_stiffness(
+            scenario, config, out["links"], FrictionModel.from_dict(out["friction"])))
     return {"sensing_profile": scenario.sensing.profile,
-            "control_period_s": scenario.control_period_s, **_rounded(result.to_dict()),
+            "control_period_s": scenario.control_period_s, **out,
             "duration_s": config.duration_s, "wall_time_s": time.perf_counter() - start}
 
 

@@ -287,6 +287,25 @@ def test_real_sensing_profiles(short, profile):
         assert m["force_tracking_rmse_N"] < 1.6, m
 
 
+def test_latency_compensation_is_what_brings_the_joint_error_down(short):
+    """Under e-series sensing (2-period round trip) the controller's state prediction lets it
+    keep the zero-latency gains; switched off, the gains are cut to a third and the wrists'
+    error comes back (docs/RESULTS.md, "Sensing profiles")."""
+    s, skill = short
+    s = copy.deepcopy(s)
+    s.sensing.profile = "e-series"
+    s.control.period_s = None
+    on = pipeline.reproduce(s, skill).metrics
+    s.rbfnn.latency_compensation = False
+    off = pipeline.reproduce(s, skill).metrics
+    print(f"joint error: {on['joint_tracking_error_max_rad'] * 1e3:.2f} mrad compensated, "
+          f"{off['joint_tracking_error_max_rad'] * 1e3:.2f} mrad without; force "
+          f"{on['force_tracking_rmse_N']:.2f} / {off['force_tracking_rmse_N']:.2f} N")
+    assert on["status"] == "ok", on["failures"]
+    assert on["joint_tracking_error_max_rad"] < 0.7 * off["joint_tracking_error_max_rad"]
+    assert on["tip_path_error_m"] < off["tip_path_error_m"]
+
+
 def test_tilted_surface(short):
     """Paper Fig. 10: the real board tilted about its horizontal axis, unknown to the skill.
     At 1 deg the force layer follows it (verdict ok); at 4 deg (the drawing's top edge 7 mm

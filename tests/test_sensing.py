@@ -182,6 +182,30 @@ def test_identification_recovers_the_friction(identified):
     assert min(data["rms_before_Nm"][:3]) > 3.0
 
 
+def test_press_test_measures_the_contact_stiffness(identified):
+    """``fmil-drake identify``'s press test (the pen pressed on the board by the joint servo,
+    the observer's force estimate against the measured tip depth) measures the contact
+    stiffness within 15 % of the simulator's (4.8e4 N/m; the prior guess is 2e4) and the
+    surface within 0.1 mm of where it is; the force layer then uses it."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from fmil_drake.diagrams.reproduction import contact_stiffness as layer_stiffness
+    from fmil_drake.scene import contact_stiffness
+    s, data = identified
+    press = data["contact"]
+    builder = DiagramBuilder()
+    true = contact_stiffness(add_scene(builder, s))
+    print(f"press test: k = {press['stiffness_N_per_m']:.4g} N/m (simulator {true:.4g}), "
+          f"surface {press['surface_offset_m'] * 1e3:+.3f} mm, fit RMS {press['rms_N']:.2f} N, "
+          f"up to {press['max_force_N']:.1f} N")
+    assert press["stiffness_N_per_m"] == pytest.approx(true, rel=0.15)
+    assert abs(press["surface_offset_m"]) < 1e-4
+    assert layer_stiffness(s, s.force_layer) == press["stiffness_N_per_m"]
+    s = copy.deepcopy(s)
+    s.force_layer.identified_stiffness = False
+    assert layer_stiffness(s, s.force_layer) is None
+
+
 def record(profile, duration=8.0, **sensing):
     from fmil_drake.diagrams.demonstration import record_demonstration
     from fmil_drake.evaluation import observer_force_rmse

@@ -164,6 +164,20 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
     return kwargs
 
 
+def contact_stiffness(scenario: Scenario, layer_cfg) -> float | None:
+    """The contact stiffness the force layer's feed-forward assumes: the press test's
+    (``fmil-drake identify``) where the sensing profile identifies its model and
+    ``force_layer.identified_stiffness`` is on, else None (the layer's prior,
+    ``force_layer.nominal_stiffness_N_per_m``).  Never the simulator's material."""
+    from ..sensing import identified_model
+    p = scenario.sensing_parameters
+    if not (layer_cfg.identified_stiffness and p.friction_compensation == "identified"
+            and p.has_friction):
+        return None
+    contact = identified_model(scenario).get("contact")
+    return None if not contact else float(contact["stiffness_N_per_m"])
+
+
 def _add_friction_feedforward(builder, feedforward, traj, friction):
     """``feedforward`` plus the friction model's torque to overcome at the desired joint
     velocities (known along the whole trajectory: a ``TrajectorySource``, C++ per step)."""
@@ -225,8 +239,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     if not rep.force_control:
         layer_cfg.force_feedback = False
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
-        traj.t, g, h, n, None, (timeline.drawing_start, timeline.drawing_end),
-        layer_cfg, period))
+        traj.t, g, h, n, contact_stiffness(scenario, layer_cfg),
+        (timeline.drawing_start, timeline.drawing_end), layer_cfg, period))
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
     # The robot model the loop knows (the observer's: nominal, with the profile's model
     # errors and the identified corrections; the exact one under "ideal").

@@ -72,6 +72,10 @@ class ForceLayerConfig:
     #: "Sensing profiles": an online least-squares estimate from the loop's own data was
     #: tried and made tracking worse).
     nominal_stiffness_N_per_m: float = 2.0e4
+    #: Use the contact stiffness measured by the press test of ``fmil-drake identify``
+    #: (the identified model's ``contact.stiffness_N_per_m``) instead of the prior, where the
+    #: sensing profile identifies its model (``sensing.friction_compensation: identified``).
+    identified_stiffness: bool = True
 
 
 class NormalOffsetAdmittance(LeafSystem):
