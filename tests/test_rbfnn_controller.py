@@ -352,7 +352,7 @@ def test_state_predictor_integrates_the_linear_model():
 def test_latency_compensation_keeps_the_zero_latency_gains():
     """With the prediction on, the gains are those of the residual delay (none by default);
     off, the full delay cuts them (:func:`latency_gain_factor`)."""
-    on = resolve_gains(RBFNNConfig(), M_DIAG, 0.002, 1)
+    on = resolve_gains(RBFNNConfig(latency_compensation=True), M_DIAG, 0.002, 1)
     off = resolve_gains(RBFNNConfig(latency_compensation=False), M_DIAG, 0.002, 1)
     free = resolve_gains(RBFNNConfig(), M_DIAG, 0.002, 0)
     np.testing.assert_allclose(on.p2, free.p2)

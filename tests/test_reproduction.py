@@ -288,16 +288,18 @@ def test_real_sensing_profiles(short, profile):
 
 
 def test_latency_compensation_is_what_brings_the_joint_error_down(short):
-    """Under e-series sensing (2-period round trip) the controller's state prediction lets it
-    keep the zero-latency gains; switched off, the gains are cut to a third and the wrists'
-    error comes back (docs/RESULTS.md, "Sensing profiles")."""
+    """Under e-series sensing (2-period round trip) the controller's state prediction
+    (``rbfnn.latency_compensation``, off by default: over the 30 s default drawing the start
+    pose's model is not enough) lets it keep the zero-latency gains; switched off, the gains
+    are cut to a third and the wrists' error comes back (docs/RESULTS.md, "Sensing
+    profiles")."""
     s, skill = short
     s = copy.deepcopy(s)
     s.sensing.profile = "e-series"
     s.control.period_s = None
-    on = pipeline.reproduce(s, skill).metrics
-    s.rbfnn.latency_compensation = False
     off = pipeline.reproduce(s, skill).metrics
+    s.rbfnn.latency_compensation = True
+    on = pipeline.reproduce(s, skill).metrics
     print(f"joint error: {on['joint_tracking_error_max_rad'] * 1e3:.2f} mrad compensated, "
           f"{off['joint_tracking_error_max_rad'] * 1e3:.2f} mrad without; force "
           f"{on['force_tracking_rmse_N']:.2f} / {off['force_tracking_rmse_N']:.2f} N")

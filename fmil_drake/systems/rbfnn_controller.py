@@ -44,6 +44,12 @@ plant step); the weights then take their step with the same signals (phi, r) the
 computed from.  All of it lives in the Context: two contexts of one controller, or an
 off-loop evaluation, never mix.  An initialization event computes the first torque from the
 initial state, so the arm is not dropped for one period at t = 0.
+
+Latency compensation (built with ``measurement_age_s`` > 0 and a ``mass_matrix``, and
+``latency_compensation`` on): a measured state that is ``measurement_age_s`` old is first
+predicted forward to the instant the new command starts to act, from the commands sent since
+(:class:`StatePredictor`, their history in the Context), and the control law above runs on
+the prediction; the gains are then those of the residual delay (``compensated_delay_cycles``).
 """
 from __future__ import annotations
 
@@ -114,7 +120,10 @@ class RBFNNConfig:
     #: measured state forward to now from the torques it has itself commanded since
     #: (:class:`StatePredictor`), and the gains are those of the loop's *residual* delay
     #: (:func:`latency_gain_factor` of ``compensated_delay_cycles``) instead of the full one.
-    latency_compensation: bool = True
+    #: Off by default: on the 10 s drawing it halves the joint error, but over the default
+    #: 30 s drawing the start pose's model is not enough (e-series: shoulder torque bursts
+    #: to 0.69 of its limit, force 1.5 N RMS; CB3 unstable; docs/RESULTS.md).
+    latency_compensation: bool = False
     #: The delay (control periods) the gains must still tolerate with the prediction on: what
     #: the prediction's model leaves uncompensated (the coupling of the joints' inertia, the
     #: network's error); 0 keeps the zero-latency gains.
