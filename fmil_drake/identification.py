@@ -80,6 +80,8 @@ class IdentificationConfig:
     press_depth_m: float = 0.0015
     press_duration_s: float = 3.0
     press_min_force_N: float = 2.0
+    #: Depth bins of the fit (the force estimate averaged per bin).
+    press_bins: int = 40
 
 
 @dataclass
@@ -468,20 +470,31 @@ def _corrected_observer_model(scenario, p, links):
 
 def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,
                     friction) -> dict:
-    """The press test's least-squares fit ``F = k (d - d0)`` over the samples whose force
-    estimate is above ``press_min_force_N``: the contact stiffness k (N/m, pen and board in
+    """The press test's least-squares fit ``F = k (d - d0)`` of the force estimate averaged
+    per depth bin (``press_bins``), over the bins whose mean is above ``press_min_force_N``: the contact stiffness k (N/m, pen and board in
     series) and where the surface is (d0, m beyond the assumed one), with the fit's RMS (N)."""
     t, d, F = record_press(scenario, config, links, friction)
-    on = F > config.press_min_force_N
-    if on.sum() < 10:
+    # The estimate's noise (about 1.3 N per sample under CB3) and its lag (the in-stroke
+    # reads low, the out-stroke high) average out in the mean force per depth bin of both
+    # strokes (bins of equal sample counts: the servo's compliance keeps most of the press
+    # within a few tenths of a mm); the fit is over the bins whose mean is above the
+    # threshold.
+    edges = np.quantile(d, np.linspace(0.0, 1.0, config.press_bins + 1))  # equal counts
+    which = np.clip(np.digitize(d, edges) - 1, 0, config.press_bins - 1)
+    count = np.bincount(which, minlength=config.press_bins)
+    full = count > 0
+    depth = np.bincount(which, d, config.press_bins)[full] / count[full]
+    force = np.bincount(which, F, config.press_bins)[full] / count[full]
+    on = force > config.press_min_force_N
+    if on.sum() < 3:
         raise RuntimeError("identification: the press test found no contact (the board is "
                            "further than identification.press_depth_m)")
-    A = np.column_stack([d[on], -np.ones(on.sum())])
-    (k, kd0), *_ = np.linalg.lstsq(A, F[on], rcond=None)
-    res = A @ np.array([k, kd0]) - F[on]
+    A = np.column_stack([depth[on], -np.ones(on.sum())])
+    (k, kd0), *_ = np.linalg.lstsq(A, force[on], rcond=None)
+    res = A @ np.array([k, kd0]) - force[on]
     return {"stiffness_N_per_m": float(k), "surface_offset_m": float(kd0 / k),
-            "rms_N": float(np.sqrt(np.mean(res ** 2))), "samples": int(on.sum()),
-            "max_force_N": float(F.max())}
+            "rms_N": float(np.sqrt(np.mean(res ** 2))), "bins": int(on.sum()),
+            "max_force_N": float(force.max())}
 
 
 def identify_model(scenario, config: IdentificationConfig | None = None) -> dict:
