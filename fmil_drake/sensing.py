@@ -34,7 +34,9 @@ values, [NF] not found: chosen here):
     period: a round trip of 2 cycles, the low end of the UR10e's 2-3 cycles (4-6 ms) at 500 Hz
     [P: Universal_Robots_Client_Library issue #86]; 1 for both (CB3 [NF]: the same cycle
     count assumed).  The controller's gains shrink with it
-    (:func:`~fmil_drake.systems.rbfnn_controller.latency_gain_factor`).
+    (:func:`~fmil_drake.systems.rbfnn_controller.latency_gain_factor`), unless it predicts
+    the measured state over the round trip (``rbfnn.latency_compensation``, optional:
+    :class:`~fmil_drake.systems.rbfnn_controller.StatePredictor`, :func:`measurement_age_s`).
   - **Observer model errors** ("a few %", the issue): every link mass off by up to
     ``mass_error`` (3 % e-series, 5 % CB3; seeded signs and sizes) and every centre of mass by up
     to ``com_error_m`` (3 mm, 5 mm), [NF: chosen].
@@ -463,6 +465,19 @@ def add_sensor_model(builder, state_port, torque_port, p: SensingParameters, per
     split = builder.AddNamedSystem(f"{name}_measured", Demultiplexer([2 * n, n]))
     builder.Connect(to_torque.get_output_port(), split.get_input_port())
     return split.get_output_port(0), split.get_output_port(1), delay
+
+
+def measurement_age_s(p: SensingParameters, period: float) -> float:
+    """How long before a command starts to act the state the loop read for it was taken (s):
+    ``(loop_delay_cycles + 1) * period`` under a sensor model, 0 under ``ideal`` (the loop
+    reads the plant's own state).  Measured (tests/test_sensing.py): the update at t_k reads
+    the plant's state of t_k - 2 T (the sample taken at t_{k-1} is of the state one physics
+    step before it, which itself shows the torques up to one step before that), and its
+    command acts from t_k on: the 2-cycle round trip, the commands t_{k-2} and t_{k-1} in
+    between."""
+    if not p.has_sensor_model:
+        return 0.0
+    return (p.loop_delay_cycles + 1) * float(period)
 
 
 # ---------------------------------------------------------------------------- wiring
