@@ -371,7 +371,7 @@ def press_trajectory(scenario, config: IdentificationConfig, model):
     the normal from the standoff into the board and back (IK at 21 depths, interpolated
     linearly in time), held for a quarter of the time at the deepest."""
     from .kinematics import solve_tip_ik
-    tip = model.GetFrameByName("pen_tip")
+    tip = model.GetFrameByName("tool_tip")
     c = np.asarray(scenario.board.center, float)
     n = scenario.board_normal
     depths = np.linspace(-config.press_standoff_m, config.press_depth_m, 21)
@@ -426,7 +426,7 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     robot = add_robot_sensing(builder, scene, s, model)
     obs_model = _corrected_observer_model(s, p, links)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("pen_tip"), s.observer, period, friction=friction))
+        obs_model, obs_model.GetFrameByName("tool_tip"), s.observer, period, friction=friction))
     builder.Connect(robot.measured_state, observer.state_input)
     builder.Connect(robot.measured_torque, observer.applied_torque_input)
     logs = {"measured": LogVectorOutput(robot.measured_state, builder, period),
@@ -445,7 +445,7 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     F = logs["force"].FindLog(ctx).data().T
     ts = logs["measured"].FindLog(ctx).sample_times()
     n = scenario.board_normal
-    kin = ChainKinematics.from_plant(obs_model, obs_model.GetFrameByName("pen_tip"))
+    kin = ChainKinematics.from_plant(obs_model, obs_model.GetFrameByName("tool_tip"))
     _, tip = kin.fk(x[:, :model.num_positions()])
     depth = -(tip - np.asarray(s.board.center, float)) @ n
     return ts, depth, F @ n

@@ -599,13 +599,15 @@ def _disk_cache(key: str) -> Path | None:
 
 
 def _identification_key(scenario) -> str:
-    """What the identified model depends on (the robot, its sensing, the board's place, the
-    identification settings, the seed and the rate)."""
+    """What the identified model depends on (the robot and its tool, its sensing, the
+    board's place, the identification settings, the seed and the rate)."""
+    from .scene import tool_url
     from .typed_yaml import to_dict
     return json.dumps([to_dict(scenario.sensing), to_dict(scenario.identification),
                        to_dict(scenario.robot), to_dict(scenario.board),
                        to_dict(scenario.simulation), to_dict(scenario.observer),
-                       scenario.seed, scenario.control_period_s], sort_keys=True)
+                       scenario.seed, scenario.control_period_s, tool_url(scenario)],
+                      sort_keys=True)
 
 
 def prime_identified_model(scenario, data: dict) -> None:
