@@ -36,3 +36,8 @@ force_layer:
   max_offset_m: 0.03
 sensing:
   profile: e-series
+# identify's press test is set for the pen's stiff tip (1.5 mm deep); on the soft sponge it
+# finds no contact: off here, so the force layer uses its prior above (left open: a press
+# depth for soft tools).
+identification:
+  press: false
