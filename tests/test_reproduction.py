@@ -30,8 +30,8 @@ def test_default_scenario_tracks_force_and_path(default_run):
     """The default scenario (e-series sensing: friction, current-based torque, encoders,
     noise, latency, an inexact observer model with identified friction) has verdict ok, and
     its figures stay near what was measured (docs/RESULTS.md, "Sensing profiles"): force RMSE
-    0.44 N, contact 0.998, tip 0.23 mm, joints 2.8 mrad, torque 0.14, observer 0.27 N,
-    estimate in the loop 0.48 N, similarity 22 mm.  Issue 12's e-series targets are held
+    0.39 N, contact 0.997, tip 0.22 mm, joints 2.9 mrad, torque 0.14, observer 0.27 N,
+    estimate in the loop 0.49 N, similarity 18 mm.  Issue 12's e-series targets are held
     (observer and force <= 0.5 N, contact >= 0.99, tip <= 2 mm) except the joint error
     (1e-3 rad asked: not met)."""
     m, out = default_run
