@@ -245,7 +245,8 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     except ObstacleAvoidanceError as e:
         raise SceneCheckError(scenario_label(scenario), [_avoidance_finding(scenario, e)]) \
             from None
-    probe = SceneProbe(real_board_scenario(scenario))
+    real = real_board_scenario(scenario)
+    probe = SceneProbe(real)
     g = rd.generator.generated
     shape = shape_preservation(g, scenario)
     if check and shape is not None and shape > scenario.checks.max_shape_deviation_m:
@@ -329,7 +330,7 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     # replace are left out.
     task = task_of(scenario)
     failures = [f for f in failures if f["check"] not in task.replaced_checks]
-    surface_center, surface_normal = task.contact_surface(real_board_scenario(scenario))
+    surface_center, surface_normal = task.contact_surface(real)
     run = TaskRun(scenario=scenario, t=t, active=drawing, tip=tip, path=path,
                   normal_force=truth[:, 3], in_contact=in_contact, desired_force=desired_force,
                   surface_center=np.asarray(surface_center, float),
