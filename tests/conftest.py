@@ -67,3 +67,20 @@ def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
     builder.Connect(ctrl.get_output_port_actuation(),
                     scene.plant.get_actuation_input_port(scene.ur5))
     return ctrl
+
+
+#: The heaviest test files, by their share of the suite's time (seconds, measured with
+#: ``pytest --durations=0`` on the shared 2-core machine; only their order matters).
+#: ``make test`` gives each file to one of two workers (``--dist loadfile``) in collection
+#: order; starting with the heaviest keeps one worker from being left with a long file at the
+#: end while the other idles.  A file not listed runs after these, in the usual order.
+HEAVY_FILES = {"test_reproduction.py": 440, "test_notebooks.py": 220, "test_avoidance.py": 200,
+               "test_trials.py": 135, "test_cleaning.py": 135, "test_run_folder.py": 110,
+               "test_diagrams.py": 60, "test_plugging.py": 58, "test_demonstration_phase.py": 48,
+               "test_demonstrations_parallel.py": 42, "test_scene_checks.py": 42,
+               "test_tasks.py": 35, "test_sensing.py": 29}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Heaviest files first (a stable sort: the tests of a file keep their order)."""
+    items.sort(key=lambda item: -HEAVY_FILES.get(item.path.name, 0))
