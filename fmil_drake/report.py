@@ -13,17 +13,17 @@ METRIC_DOC = {
     "generation_time_s": ("s", "generating the reproduction (motion, force, obstacle "
                           "refinement)"),
     "enhancement_nodes": ("", "BLS enhancement nodes in the final skill"),
-    "tip_path_error_m": ("m", "simulated pen tip vs generated path, mean over the drawing"),
+    "tip_path_error_m": ("m", "simulated tool tip vs generated path, mean over the skill"),
     "force_tracking_rmse_N": ("N", "true contact force vs desired profile, RMS over the "
-                              "drawing"),
-    "contact_fraction": ("", "share of the drawing with the pen on the board"),
+                              "skill's contact phase"),
+    "contact_fraction": ("", "share of the skill's contact phase with the tool on the surface"),
     "joint_tracking_error_max_rad": ("rad", "max joint tracking error after the first second"),
-    "min_obstacle_distance_m": ("m", "smallest robot/pen distance to any obstacle"),
+    "min_obstacle_distance_m": ("m", "smallest robot/tool distance to any obstacle"),
     "max_torque_ratio": ("", "max |torque| / effort limit"),
     "realtime_factor": ("", "simulated seconds per wall second, reproduction"),
     "reproduction_force_estimate_rmse_N": ("N", "sensorless estimate vs true contact force "
                                            "during the reproduction, where it closes the "
-                                           "loop (RMS over the drawing's contact)"),
+                                           "loop (RMS over the skill's contact)"),
     "shape_preservation_m": ("m", "refined vs unrefined tip path, mean over the samples "
                              "farther than d_min + 20 mm from every obstacle (local detours)"),
     "clearance_by_nodes_m": ("m", "whole-arm clearance after 0, 1, 2, ... BLS enhancement "
@@ -34,10 +34,10 @@ METRIC_DOC = {
 }
 
 FIGURES = [
-    ("force.png", "Does the pen press as the skill says?  Desired, true and estimated force."),
-    ("tip_path.png", "Does the pen draw the demonstrated shape, around the obstacles?"),
+    ("force.png", "Does the tool press as the skill says?  Desired, true and estimated force."),
+    ("tip_path.png", "Does the tool tip follow the demonstrated path, around the obstacles?"),
     ("joint_tracking.png", "How closely does the RBFNN controller track the joint reference?"),
-    ("obstacle_distance.png", "Do the robot and pen keep d_min from the obstacles, and how did "
+    ("obstacle_distance.png", "Do the robot and tool keep d_min from the obstacles, and how did "
                               "the BLS refinement get there (paper Fig. 4d)?"),
     ("force_estimation.png", "How good is the sensorless force during the demonstrations "
                              "(paper Fig. 3)?"),

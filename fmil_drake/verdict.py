@@ -103,7 +103,7 @@ def reproduction_failures(m: dict, series: dict, events: list[ContactEvent],
         lost = series["drawing"] & ~series["in_contact"]
         out.append(failure("contact_lost", frac, cfg.min_contact_fraction,
                            f"the tool touched the surface for only {frac * 100:.1f} % of the "
-                           "drawing", t[np.argmax(lost)] if lost.any() else None))
+                           "skill's contact phase", t[np.argmax(lost)] if lost.any() else None))
     limit = max(cfg.force_rmse_floor_N, cfg.force_rmse_fraction * force_goal)
     rmse = m["force_tracking_rmse_N"]
     if not rmse <= limit:
@@ -128,6 +128,6 @@ def reproduction_failures(m: dict, series: dict, events: list[ContactEvent],
         err = np.nan_to_num(series["tip_error"], nan=0.0)
         out.append(failure("tip_path", tip, cfg.max_tip_path_error_m,
                            f"the tool tip was {tip * 1e3:.1f} mm off the generated path on "
-                           "average while drawing (in the surface's plane)",
+                           "average over the skill (in the surface's plane)",
                            t[int(np.argmax(err))]))
     return out
