@@ -452,20 +452,10 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
 
 
 def _corrected_observer_model(scenario, p, links):
+    """The observer's model with the link corrections just identified (the scenario's tool on
+    the flange: the press test reads its tip)."""
     from .sensing import observer_model
-    if not links:
-        return observer_model(scenario, p, corrected=False)
-    from pydrake.multibody.plant import MultibodyPlant
-
-    from .paths import models_dir
-    from .scene import _add_robot, make_parser
-    from .sensing import perturbed_urdf
-    plant = MultibodyPlant(time_step=scenario.simulation.time_step)
-    urdf = perturbed_urdf((models_dir() / "ur5" / "ur5.urdf").read_text(), scenario.seed,
-                          p.mass_error, p.com_error_m)
-    _add_robot(plant, make_parser(plant), corrected_urdf(urdf, links))
-    plant.Finalize()
-    return plant
+    return observer_model(scenario, p, corrected=bool(links), links=links or None)
 
 
 def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,

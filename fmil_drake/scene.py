@@ -25,7 +25,6 @@ from .paths import MODELS_PACKAGE, model_url, models_dir
 from .scenario import Scenario
 
 UR5_URL = model_url("ur5/ur5.urdf")
-PEN_URL = model_url("pen/pen.sdf")
 BOARD_URL = model_url("whiteboard/whiteboard.sdf")
 #: Obstacle colour in visualizations.
 OBSTACLE_RGBA = np.array([0.9, 0.45, 0.1, 0.6])
@@ -115,8 +114,8 @@ def tool_url(scenario: Scenario) -> str:
     return task_of(scenario).tool_url
 
 
-def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = None,
-               tool: str = PEN_URL) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
+def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = None, *,
+               tool: str) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
     """UR5 welded to the world at its base, the tool (model URL ``tool``: its link ``tool``)
     welded to its flange (tool0)."""
     if ur5_urdf is None:

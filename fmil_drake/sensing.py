@@ -379,15 +379,18 @@ def perturbed_urdf(urdf: str, seed: int, mass_error: float, com_error_m: float) 
     return re.sub(r"<inertial>.*?</inertial>", inertial, urdf, flags=re.S)
 
 
-def observer_model(scenario, p: SensingParameters, corrected: bool = True):
+def observer_model(scenario, p: SensingParameters, corrected: bool = True,
+                   links: dict | None = None):
     """The robot model the observer runs on: the exact one under ``ideal``, else a model with
     the profile's mass and centre-of-mass errors (a second plant, never the simulated one),
     and, with ``friction_compensation: identified`` (and ``corrected``), the identified link
-    mass and centre-of-mass corrections applied to it."""
+    mass and centre-of-mass corrections applied to it (``links``: those corrections given
+    instead, as identification has them before it saves them).  The scenario's tool is
+    welded to the flange, as in the scene."""
     from .paths import models_dir
     from .scene import _add_robot, make_parser, make_plant_model, tool_url
-    links = None
-    if corrected and p.friction_compensation == "identified" and p.has_friction:
+    if links is None and corrected and p.friction_compensation == "identified" \
+            and p.has_friction:
         links = identified_model(scenario).get("links")
     if not (p.mass_error or p.com_error_m or links):
         return make_plant_model(scenario)

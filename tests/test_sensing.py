@@ -139,6 +139,25 @@ def test_observer_model_is_not_the_simulated_robot():
     assert ideal.GetBodyByName("forearm_link").default_mass() == masses[1][0]
 
 
+@pytest.mark.parametrize("task", ["drawing", "cleaning"])
+def test_the_corrected_observer_model_holds_the_scenarios_tool(task):
+    """With identified link corrections the observer's model still carries the task's tool
+    (the press test reads its tip: with the pen's on the sponge it was 40 mm off)."""
+    from fmil_drake.scenario import load_scenario
+    s = default_scenario() if task == "drawing" else load_scenario("cleaning")
+    links = {"forearm_link": [0.1, 0.0, 0.0, 0.01]}
+    exact = make_plant_model(s)
+    from fmil_drake.identification import _corrected_observer_model
+    obs = _corrected_observer_model(s, s.sensing_parameters, links)
+    assert obs.GetBodyByName("forearm_link").default_mass() == pytest.approx(
+        observer_model(s, s.sensing_parameters, corrected=False)
+        .GetBodyByName("forearm_link").default_mass() + 0.1)
+    ce, co = exact.CreateDefaultContext(), obs.CreateDefaultContext()
+    tip = [m.CalcRelativeTransform(c, m.world_frame(), m.GetFrameByName("tool_tip"))
+           .translation() for m, c in ((exact, ce), (obs, co))]
+    np.testing.assert_allclose(tip[0], tip[1], atol=1e-12)
+
+
 def test_latency_shrinks_the_gains():
     M = [0.4, 1.0, 0.5, 0.02, 0.005, 1e-4]
     from fmil_drake.systems.rbfnn_controller import RBFNNConfig
