@@ -36,8 +36,10 @@ force_layer:
   max_offset_m: 0.03
 sensing:
   profile: e-series
-# identify's press test is set for the pen's stiff tip (1.5 mm deep); on the soft sponge it
-# finds no contact: off here, so the force layer uses its prior above (left open: a press
-# depth for soft tools).
+# identify's press test, set for the soft sponge: from 5 mm above the assumed surface to 6 mm
+# into it (the joint servo's compliance stops the pad about 2 mm in, some 7 N); it measured
+# 2.9e3 N/m, the surface within 0.1 mm, and the force layer's feed-forward uses that
+# (the pen's 1.5 mm press never reaches the pad's contact).
 identification:
-  press: false
+  press_standoff_m: 0.005
+  press_depth_m: 0.006
