@@ -34,8 +34,20 @@ force_layer:
   search_speed: 0.02
   max_speed: 0.02
   max_offset_m: 0.03
+# The cleaning goals of issue 15 are the verdict's: the pad on the surface for at least 98 %
+# of the wiping (the drawing's 95 % otherwise) and the force within 1 N RMS at any pressing
+# force (no share of the goal: 1 N is the floor).
+checks:
+  min_contact_fraction: 0.98
+  force_rmse_fraction: 0.0
 sensing:
   profile: e-series
+# The controller predicts the 2-period-old measured state forward (latency compensation) and
+# keeps its latency-free gains: wiping drags the pad against the surface's friction (about
+# 0.45 x the pressing force), which the gains cut to a third let wrist 2 lag by 10-16 mrad on
+# a wall or at 25 N (the verdict's joint check fails); with it, 4-7 mrad (docs/RESULTS.md).
+rbfnn:
+  latency_compensation: true
 # identify's press test, set for the soft sponge: from 5 mm above the assumed surface to 6 mm
 # into it (the joint servo's compliance stops the pad about 2 mm in, some 7 N); it measured
 # 2.9e3 N/m, the surface within 0.1 mm, and the force layer's feed-forward uses that
