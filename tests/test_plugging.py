@@ -108,3 +108,19 @@ def test_a_socket_not_where_the_skill_is_told_jams(tmp_path):
     checks = {f["check"] for f in m["failures"]}
     assert "insertion_depth" in checks
     assert m["insertion_depth_fraction"] < 0.95
+
+
+def test_position_control_seats_the_plug_but_pushes_too_hard(tmp_path):
+    """The same skill under plain position control (``reproduction.force_control`` false, the
+    switch of the cleaning task's Fig. 10a): the learned path ends at the seat, so the plug goes
+    home, but nothing regulates the push: the peak axial force is over twice the learned push
+    (3.2 x on these settings, docs/RESULTS.md) and the verdict fails ``axial_force``."""
+    from fmil_drake.pipeline import run
+    s = _short()
+    s.reproduction.force_control = False
+    m = run(s, tmp_path / "run")
+    assert m["status"] == "failed"
+    checks = {f["check"] for f in m["failures"]}
+    assert "axial_force" in checks
+    assert m["axial_force_ratio"] > 2.0
+    assert m["insertion_depth_fraction"] >= 0.95
