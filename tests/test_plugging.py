@@ -124,3 +124,32 @@ def test_position_control_seats_the_plug_but_pushes_too_hard(tmp_path):
     assert "axial_force" in checks
     assert m["axial_force_ratio"] > 2.0
     assert m["insertion_depth_fraction"] >= 0.95
+
+
+def test_the_refinement_bends_the_approach_around_the_obstacle():
+    """The packaged obstacle (absent while teaching), on short settings: unrefined, the plug
+    body passes within d_min of it in the approach (the scene checks refuse the plan, naming
+    the plug body; simulated anyway, the verdict fails ``d_min``); the BLS enhancement nodes
+    bend the approach around it, d_min is kept and the plug still goes home.  One skill, three
+    reproductions: about 30 s."""
+    import copy
+    from fmil_drake import pipeline
+    from fmil_drake.scene_checks import SceneCheckError
+    s = _short()
+    s.obstacles = load_scenario("plugging").obstacles
+    skill, _ = pipeline.learn(s, pipeline.demonstrate(s))
+    m = pipeline.reproduce(s, skill).metrics
+    assert m["status"] == "ok", m["failures"]
+    assert m["avoidance_enhancement_nodes"] > 0
+    assert m["clearance_by_nodes_m"][0] < s.d_min_m          # what the nodes started from
+    assert m["min_obstacle_distance_m"] >= s.d_min_m
+    assert m["insertion_depth_fraction"] >= 0.95
+    off = copy.deepcopy(s)
+    off.reproduction.obstacle_refinement = False
+    with pytest.raises(SceneCheckError, match=r"obstacles\[0\]: plug body comes within "
+                                              r"\d+\.\d mm of obstacles\[0\] along the planned "
+                                              r"reproduction at t = \d+\.\d\d s \(required 20 mm"):
+        pipeline.reproduce(off, skill)
+    plain = pipeline.reproduce(off, skill, check=False).metrics
+    assert plain["min_obstacle_distance_m"] < s.d_min_m
+    assert "d_min" in {f["check"] for f in plain["failures"]}
