@@ -22,12 +22,22 @@ board:
   normal: [-1.0, 0.0, 0.0]
 force:
   goal_N: 8.0
-# An obstacle that was not there while teaching (demonstration.obstacles: absent), beside the
-# approach: the BLS refinement bends the approach around it, keeping the whole arm and plug
-# d_min_m away.
+# An obstacle that was not there while teaching (demonstration.obstacles: absent), a 10 mm ball
+# just outside the approach's sideways bow, 30 mm from the plug's nose path: unrefined, the plug
+# body passes within about 10 mm of it (under d_min_m) at t = 1.3 s; the seated pose keeps
+# 34 mm and the start 40 mm (both > d_min_m + reproduction.clearance_margin_m, which no detour
+# can change).  The BLS enhancement nodes bend the approach around it (docs/RESULTS.md,
+# "Plugging (issue 15)").
 obstacles:
-  - {center: [0.34, 0.04, 0.55], radius: 0.015}
+  - {center: [0.3035, -0.0368, 0.4836], radius: 0.01}
 d_min_m: 0.02
+# The detour stays local: the nodes are added until the refined path moves by at most 0.05 mm
+# on average where the detour's target leaves it in place (the default 1 mm lets the fit's
+# ripple reach the insertion, where the hole's clearance is 0.4 mm: the plug then hits the
+# hole's wall).
+skill:
+  detour:
+    shape_tolerance_m: 0.00005
 seed: 0
 # The teacher feels the board, not the socket (a fixture): its push is its impedance's.  Its
 # posture spring is weak: the approach moves the arm far from its start pose, where the
