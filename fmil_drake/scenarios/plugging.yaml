@@ -56,9 +56,10 @@ force_layer:
 reproduction:
   approach_s: 0.5
   retreat_s: 0.5
-# The ideal sensing at 2 ms: under the e-series profile's joint friction the simulated
-# teacher's impedance lags 4 cm behind its path and never seats the plug in 8 s (docs/RESULTS.md,
-# "Plugging (issue 15)": left open).
+# The ideal sensing at 2 ms: under the e-series profile's joint friction this teacher's
+# impedance lags 4 cm behind its path and never seats the plug.  tests/scenarios/
+# plugging_e_series.yaml has a stiffer teacher that does, and plugs in under e-series, but
+# fails force_tracking (1.45 N RMS, limit 1 N): docs/RESULTS.md, "Plugging (issue 15)".
 sensing:
   profile: ideal
 control:
