@@ -73,9 +73,7 @@ force_layer:
 reproduction:
   approach_s: 0.5
   retreat_s: 0.5
-# The ideal sensing at 2 ms: under the e-series profile's joint friction the simulated
-# teacher's impedance lags 4 cm behind its path and never seats the plug in 8 s (docs/RESULTS.md,
-# "Plugging (issue 15)": left open).
+# The e-series sensing (its 2 ms control period: control.period_s null).
 sensing:
   profile: e-series
 control:
