@@ -131,7 +131,8 @@ def test_the_refinement_bends_the_approach_around_the_obstacle():
     body passes within d_min of it in the approach (the scene checks refuse the plan, naming
     the plug body; simulated anyway, the verdict fails ``d_min``); the BLS enhancement nodes
     bend the approach around it, d_min is kept and the plug still goes home.  One skill, three
-    reproductions: about 30 s."""
+    reproductions (the refusal plans only): 17 s on this shared 2-core machine when quiet, 45 s
+    under a load of 5 -- about one other plugging test and a half, so not marked slow."""
     import copy
     from fmil_drake import pipeline
     from fmil_drake.scene_checks import SceneCheckError
