@@ -39,8 +39,8 @@ import numpy as np  # noqa: E402
 
 from fmil_drake.diagrams.reproduction import generation_kwargs  # noqa: E402
 from fmil_drake.learning import ForceMotionSkill  # noqa: E402
-from fmil_drake.pipeline import shape_preservation  # noqa: E402
-from fmil_drake.scenario import load_scenario  # noqa: E402
+from fmil_drake.run.pipeline import shape_preservation  # noqa: E402
+from fmil_drake.io.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAIN_KEYS = ("obstacles", "d_min", "plane_normal", "clearance_model")

@@ -158,7 +158,7 @@ def one_run(variant: str, seconds: float) -> None:
         patch()
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram, simulate_reproduction
     from fmil_drake.learning.skill import ForceMotionSkill
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.io.scenario import default_scenario
     s = default_scenario()
     skill = ForceMotionSkill.load(ROOT / "runs" / "demo" / "skill.npz")
     s.reproduction.duration_s = seconds

@@ -39,7 +39,7 @@ from scipy.interpolate import CubicSpline  # noqa: E402
 if __package__ in (None, ""):  # `python benchmarks/bench_learning.py`
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fmil_drake.datasets import load_shape, shape_names  # noqa: E402
+from fmil_drake.io.datasets import load_shape, shape_names  # noqa: E402
 from fmil_drake.learning import DMP, BLSConfig, BroadLearningSystem, ForceMotionSkill, SkillConfig  # noqa: E402
 
 N_BASIS = 200

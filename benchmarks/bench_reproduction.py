@@ -52,9 +52,9 @@ def main() -> None:
             wrap(cls, n)
     from pydrake.systems.analysis import Simulator
 
-    from fmil_drake import pipeline
+    from fmil_drake.run import pipeline
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.io.scenario import default_scenario
     s = default_scenario()
     s.demonstration.n_demos, s.demonstration.duration_s = 2, args.duration
     demos = pipeline.demonstrate(s)

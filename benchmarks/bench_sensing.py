@@ -30,9 +30,9 @@ def build(variant: str):
     from pydrake.systems.primitives import TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
-    from fmil_drake.scenario import default_scenario
-    from fmil_drake.scene import add_scene, make_plant_model
-    from fmil_drake.sensing import add_robot_sensing, joint_damping
+    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.world.scene import add_scene, make_plant_model
+    from fmil_drake.world.sensing import add_robot_sensing, joint_damping
 
     s = default_scenario()
     s.sensing.profile = "ideal" if variant == "plain" else "e-series"

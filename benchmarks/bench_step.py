@@ -39,7 +39,7 @@ def main() -> None:
 
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram
     from fmil_drake.learning.skill import ForceMotionSkill
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.io.scenario import default_scenario
 
     s = default_scenario()
     rd = build_reproduction_diagram(s, ForceMotionSkill.load(ROOT / "runs" / "demo" / "skill.npz"))

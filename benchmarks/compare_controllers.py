@@ -31,8 +31,8 @@ def main() -> None:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
-    from fmil_drake import pipeline
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.run import pipeline
+    from fmil_drake.io.scenario import default_scenario
 
     for profile in args.profiles:
         s = default_scenario()

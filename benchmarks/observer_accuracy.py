@@ -17,7 +17,7 @@ import conftest  # noqa: E402,F401
 from test_momentum_observer import free_pose, held_arm_diagram, run  # noqa: E402
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 
-from fmil_drake.scenario import default_scenario  # noqa: E402
+from fmil_drake.io.scenario import default_scenario  # noqa: E402
 
 s = default_scenario()
 q0 = free_pose(s)

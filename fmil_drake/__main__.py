@@ -1,6 +1,6 @@
 import sys
 
-from .cli import main
+from .app.cli import main
 
 if __name__ == "__main__":      # (Dask worker processes re-import the main module)
     sys.exit(main())

@@ -37,7 +37,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import pytest  # noqa: E402
 
-from fmil_drake.scenario import default_scenario  # noqa: E402
+from fmil_drake.io.scenario import default_scenario  # noqa: E402
 
 
 @pytest.fixture

@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmil_drake import pipeline
-from fmil_drake.arm_clearance import arm_clearance_for
-from fmil_drake.scenario import BoxObstacleConfig, CylinderObstacleConfig, ObstacleConfig, load_scenario
-from fmil_drake.scene_checks import SceneCheckError, SceneProbe
+from fmil_drake.run import pipeline
+from fmil_drake.world.arm_clearance import arm_clearance_for
+from fmil_drake.io.scenario import BoxObstacleConfig, CylinderObstacleConfig, ObstacleConfig, load_scenario
+from fmil_drake.world.scene_checks import SceneCheckError, SceneProbe
 
 CASES = Path(__file__).parent / "scenarios"
 
@@ -56,7 +56,7 @@ def test_the_pens_own_rotation_moves_no_other_link(scenario):
     """Why the refinement moves the tip path: the rotation about the pen axis (the task's one
     redundant direction) is wrist 3 alone for a tool coaxial with the flange, so it changes
     no other link's pose (docs/DESIGN.md, "Whole-arm avoidance")."""
-    from fmil_drake.scene import make_plant_model
+    from fmil_drake.world.scene import make_plant_model
     model = make_plant_model(scenario)
     ctx = model.CreateDefaultContext()
     q = np.asarray(scenario.robot.q0)
@@ -98,7 +98,7 @@ def test_an_obstacle_beside_the_wrist_is_cleared_by_the_arm(near_wrist):
 def test_an_obstacle_the_arm_cannot_clear_is_refused_naming_the_link():
     s = load_scenario(CASES / "obstacle_beside_wrist.yaml")
     with pytest.raises(SceneCheckError, match=r"goal .* the ur5 forearm_link is 55\.6 mm from obstacles\[0\]"):
-        from fmil_drake.preflight import check_scenario
+        from fmil_drake.run.preflight import check_scenario
         check_scenario(s)
 
 
@@ -136,7 +136,7 @@ def test_obstacles_present_while_teaching_are_never_touched(tmp_path):
     assert [e for e in events if e.target.startswith("obstacles")] == []
     failures, _ = pipeline.check_demonstrations(s, [(demo, events)])
     assert failures == [], failures
-    from fmil_drake.scene_checks import sweep_path
+    from fmil_drake.world.scene_checks import sweep_path
     close = sweep_path(SceneProbe(s), demo.t, demo.q, {"surface": -np.inf, "obstacles": 0.0})
     assert not close, close
 
@@ -146,7 +146,7 @@ def test_a_box_and_a_cylinder_are_cleared(near_wrist):
     distances to the true shapes keep d_min along the planned path."""
     s, _, out = near_wrist
     from fmil_drake.learning import ForceMotionSkill
-    from fmil_drake.preflight import check_reproduction_plan
+    from fmil_drake.run.preflight import check_reproduction_plan
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram
     skill = ForceMotionSkill.load(out / "skill.npz")
     shapes = copy.deepcopy(s)
@@ -168,9 +168,9 @@ def test_random_layouts_keep_d_min_or_say_why(near_wrist):
     along its joint path (every 10 ms), or is refused with a reason naming an obstacle."""
     from fmil_drake.diagrams.reproduction import _on_surface, assumed_board, generation_kwargs
     from fmil_drake.learning import ForceMotionSkill, ObstacleAvoidanceError
-    from fmil_drake.scene import make_plant_model
-    from fmil_drake.scene_checks import check_path
-    from fmil_drake.trajectory import tip_path_to_joint_trajectory
+    from fmil_drake.world.scene import make_plant_model
+    from fmil_drake.world.scene_checks import check_path
+    from fmil_drake.world.trajectory import tip_path_to_joint_trajectory
     from fmil_drake.trials.layouts import LayoutSite, random_layout
     s, _, out = near_wrist
     skill = ForceMotionSkill.load(out / "skill.npz")
@@ -222,7 +222,7 @@ def test_cached_and_bounded_clearance_match_the_plain_evaluation(scenario):
     once) is the sequential path IK's; a path moved in part, solved only where it moved, reads
     as on a fresh model; the bounded minimum (min_clearance) and the gradient below a need are
     those of the full evaluation."""
-    from fmil_drake.trajectory import tip_path_to_joint_trajectory
+    from fmil_drake.world.trajectory import tip_path_to_joint_trajectory
     s = copy.deepcopy(scenario)
     s.obstacles = [ObstacleConfig(center=[0.35, 0.05, 0.40], radius=0.05)]
     arm = arm_clearance_for(s)

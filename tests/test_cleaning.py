@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fmil_drake.scenario import load_scenario, scenario_from_dict
+from fmil_drake.io.scenario import load_scenario, scenario_from_dict
 from fmil_drake.tasks.cleaning import CleaningConfig, coverage, stroke_recording
 
 
@@ -43,7 +43,7 @@ def _short(region_m=(0.16, 0.10), duration_s=24.0, **reproduction):
     """The packaged cleaning scenario on short settings: one demonstration, the ideal sensing
     at 2 ms (the task is tested here, the sensing elsewhere)."""
     s = load_scenario("cleaning")
-    from fmil_drake.typed_yaml import to_dict
+    from fmil_drake.io.typed_yaml import to_dict
     d = to_dict(s)
     d["cleaning"]["region_m"] = list(region_m)
     d["demonstration"].update(n_demos=1, duration_s=duration_s)
@@ -58,7 +58,7 @@ def test_cleaning_wipes_an_uncertain_surface(tmp_path):
     force to 1.3 N RMS: the touch-down weighs more in a short run).  10 mm lower than assumed
     and tilted 5 deg, unknown to the skill: the region is wiped
     (coverage >= 0.95), the force within 1 N RMS and the pad in contact >= 98 %."""
-    from fmil_drake.pipeline import run
+    from fmil_drake.run.pipeline import run
     m = run(_short(board_offset_m=-0.01, board_tilt_deg=5.0), tmp_path / "run")
     assert m["status"] == "ok", m["failures"]
     assert m["coverage_fraction"] >= 0.95
@@ -69,7 +69,7 @@ def test_cleaning_wipes_an_uncertain_surface(tmp_path):
 
 def test_position_control_alone_fails_on_the_lower_surface(tmp_path):
     """Fig. 10a: the same skill without force control wipes air over most of the region."""
-    from fmil_drake.pipeline import run
+    from fmil_drake.run.pipeline import run
     m = run(_short((0.10, 0.06), 10.0, board_offset_m=-0.01, force_control=False),
             tmp_path / "run")
     assert m["status"] == "failed"

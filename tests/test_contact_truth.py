@@ -7,12 +7,12 @@ from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
 from conftest import hold_arm
-from fmil_drake.kinematics import solve_tip_ik
-from fmil_drake.scenario import default_scenario
-from fmil_drake.scene import add_scene, make_plant_model
+from fmil_drake.world.kinematics import solve_tip_ik
+from fmil_drake.io.scenario import default_scenario
+from fmil_drake.world.scene import add_scene, make_plant_model
 from fmil_drake.systems.contact_truth import (PenContactTruth, PenTipSphere,
                                               pen_contact_truth_from_log)
-from fmil_drake.trajectory import ChainKinematics
+from fmil_drake.world.trajectory import ChainKinematics
 
 
 @pytest.fixture(scope="module")

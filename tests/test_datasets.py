@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from fmil_drake.datasets import N_RECORDINGS, load_shape, shape_names
+from fmil_drake.io.datasets import N_RECORDINGS, load_shape, shape_names
 
 
 def test_thirty_shapes_with_seven_recordings() -> None:
@@ -32,6 +32,6 @@ def test_unknown_shape_is_a_clear_error() -> None:
 
 
 def test_import_prints_nothing() -> None:
-    code = "import fmil_drake.datasets as d; d.load_shape('Sshape')"
+    code = "import fmil_drake.io.datasets as d; d.load_shape('Sshape')"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout == ""

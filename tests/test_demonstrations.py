@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from fmil_drake.demonstrations import (Demonstration, load_demonstration,
+from fmil_drake.io.demonstrations import (Demonstration, load_demonstration,
                                        save_demonstration)
 from fmil_drake.errors import InputError
 

@@ -1,9 +1,9 @@
-"""Metrics from recorded data (fmil_drake.evaluation): the paper's Table 1 trajectory similarity."""
+"""Metrics from recorded data (fmil_drake.run.evaluation): the paper's Table 1 trajectory similarity."""
 import numpy as np
 import pytest
 
-from fmil_drake.demonstrations import Demonstration
-from fmil_drake.evaluation import trajectory_similarity
+from fmil_drake.io.demonstrations import Demonstration
+from fmil_drake.run.evaluation import trajectory_similarity
 
 
 def demo(t, tip):

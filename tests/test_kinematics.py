@@ -68,7 +68,7 @@ def test_zero_configuration_is_ur_stretched_pose():
 def test_pen_tip_is_on_tool_axis(scenario):
     from pydrake.systems.framework import DiagramBuilder
 
-    from fmil_drake.scene import add_scene
+    from fmil_drake.world.scene import add_scene
     h = add_scene(DiagramBuilder(), scenario)
     ctx = h.plant.CreateDefaultContext()
     X = h.plant.CalcRelativeTransform(ctx, h.tool0, h.pen_tip)

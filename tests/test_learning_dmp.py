@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fmil_drake.datasets import load_shape
+from fmil_drake.io.datasets import load_shape
 from fmil_drake.learning.dmp import DMP, ForceDMP, contact_level, linear_rollout
 from fmil_drake.learning.phase import CanonicalSystem, GaussianBasis
 

@@ -21,7 +21,7 @@ from fmil_drake.learning import (
 
 
 def board_demos(name: str, idx: list[int]):
-    from fmil_drake.datasets import load_shape
+    from fmil_drake.io.datasets import load_shape
 
     demos = []
     for i in idx:
@@ -169,7 +169,7 @@ def test_corrupted_and_inconsistent_files(tmp_path: Path, skill) -> None:
 
 
 def test_learning_never_imports_pydrake() -> None:
-    code = "import sys, fmil_drake.learning, fmil_drake.datasets; print('pydrake' in sys.modules)"
+    code = "import sys, fmil_drake.learning, fmil_drake.io.datasets; print('pydrake' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
     root = Path(__file__).resolve().parents[1] / "fmil_drake" / "learning"

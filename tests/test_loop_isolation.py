@@ -10,7 +10,7 @@ from pydrake.systems.primitives import VectorLogSink
 
 from fmil_drake.diagrams.reproduction import build_reproduction_diagram
 from fmil_drake.learning import ForceMotionSkill
-from fmil_drake.teaching import teaching_path
+from fmil_drake.world.teaching import teaching_path
 
 
 def _ground_truth_ports(plant):
@@ -25,8 +25,8 @@ def _ground_truth_ports(plant):
 
 @pytest.fixture(scope="module")
 def diagram():
-    from fmil_drake.scenario import default_scenario
-    from fmil_drake.preflight import teacher_plans
+    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.run.preflight import teacher_plans
     s = default_scenario()
     s.demonstration.duration_s = 4.0
     s.obstacles = []

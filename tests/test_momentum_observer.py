@@ -11,8 +11,8 @@ from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
 from conftest import hold_arm
-from fmil_drake.kinematics import solve_tip_ik
-from fmil_drake.scene import add_scene, make_plant_model
+from fmil_drake.world.kinematics import solve_tip_ik
+from fmil_drake.world.scene import add_scene, make_plant_model
 from fmil_drake.systems.momentum_observer import (MomentumObserver, ObserverConfig,
                                                   coriolis_transpose_v, damped_tip_force,
                                                   smallest_eigenvalue_sym3)

@@ -93,7 +93,7 @@ def test_notebook_helpers(monkeypatch, capsys):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, Gain
 
-    from fmil_drake import notebook
+    from fmil_drake.app import notebook
 
     monkeypatch.setenv(notebook.SHORT_ENV, "1")
     assert notebook.short_mode()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fmil_drake.paths import models_dir
-from fmil_drake.scenario import load_scenario, scenario_from_dict
+from fmil_drake.io.scenario import load_scenario, scenario_from_dict
 from fmil_drake.tasks.plugging import (PluggingConfig, insertion_progress, longest_stall,
                                        socket_boxes, teaching_socket)
 
@@ -48,7 +48,7 @@ def test_the_socket_has_a_chamfered_hole_with_under_1_mm_clearance():
 def _short(**plugging):
     """The packaged plugging scenario on short settings: one 6 s demonstration, the ideal
     sensing at 2 ms (the task is tested here, the sensing elsewhere), no obstacle."""
-    from fmil_drake.typed_yaml import to_dict
+    from fmil_drake.io.typed_yaml import to_dict
     d = to_dict(load_scenario("plugging"))
     d["demonstration"].update(n_demos=1, duration_s=6.0)
     d["sensing"] = {"profile": "ideal"}
@@ -89,7 +89,7 @@ def test_plugging_into_a_socket_moved_and_rotated(tmp_path):
     """The socket 5 cm along the panel and 3 cm down, rotated -10 deg, told: the plug goes
     home (>= 95 % of the depth) with a peak axial force within twice the learned push and no
     jam."""
-    from fmil_drake.pipeline import run
+    from fmil_drake.run.pipeline import run
     m = run(_short(reproduction_socket_offset_m=[-0.05, -0.03],
                    reproduction_socket_rotation_deg=-10.0), tmp_path / "run")
     assert m["status"] == "ok", m["failures"]
@@ -102,7 +102,7 @@ def test_plugging_into_a_socket_moved_and_rotated(tmp_path):
 def test_a_socket_not_where_the_skill_is_told_jams(tmp_path):
     """The same skill, the socket really 3 mm off where it is told (beyond the chamfer): the
     plug hits the socket's face, and the insertion measures fail."""
-    from fmil_drake.pipeline import run
+    from fmil_drake.run.pipeline import run
     m = run(_short(socket_position_error_m=[0.003, 0.0]), tmp_path / "run")
     assert m["status"] == "failed"
     checks = {f["check"] for f in m["failures"]}

@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-from fmil_drake.baseline import press_metrics, simulate_press
+from fmil_drake.diagrams.press import press_metrics, simulate_press
 
 
 @pytest.fixture(scope="module")
 def press():
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.io.scenario import default_scenario
     return simulate_press(default_scenario())
 
 
@@ -38,8 +38,8 @@ def test_touches_after_the_approach(press):
 def test_press_verdict(press):
     """Ok as simulated; a press that did not reach the commanded force fails force_tracking."""
     import dataclasses
-    from fmil_drake.baseline import press_failures
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.diagrams.press import press_failures
+    from fmil_drake.io.scenario import default_scenario
     s = default_scenario()
     m = press_metrics(press)
     assert press_failures(s, press, m) == [] and m["unintended_contacts"] == []

@@ -8,7 +8,7 @@ from fmil_drake.systems.rbfnn_controller import (MAX_P2_RATIO, UR5_EFFORT_LIMITS
                                                  AdaptiveRBFNNController,
                                                  ConventionalRBFNNController, RBFNetwork,
                                                  RBFNNConfig, barrier_transform, resolve_gains)
-from fmil_drake.tracking import free_space_circle, simulate_tracking
+from fmil_drake.diagrams.tracking import free_space_circle, simulate_tracking
 
 DT = 2e-3
 #: The UR5 + pen's mass-matrix diagonal near the ready pose (kg m^2).
@@ -236,7 +236,7 @@ def test_config_validation(samples):
 @pytest.fixture(scope="module")
 def tracking(request):
     """Both controllers on the real scene, a 3 cm circle 2 cm in front of the board, 6 s."""
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.io.scenario import default_scenario
     s = default_scenario()
     traj = free_space_circle(s, standoff_m=0.02, radius_m=0.03, period_s=2.5, duration_s=6.0)
     return {cls: simulate_tracking(s, traj, cls)
@@ -261,7 +261,7 @@ def test_free_space_tracking_respects_effort_limits(tracking):
 
 
 def test_free_space_tracking_is_deterministic(tracking):
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.io.scenario import default_scenario
     s = default_scenario()
     traj = free_space_circle(s, standoff_m=0.02, radius_m=0.03, period_s=2.5, duration_s=1.0)
     a = simulate_tracking(s, traj)
@@ -272,8 +272,8 @@ def test_free_space_tracking_is_deterministic(tracking):
 
 def test_builds_without_algebraic_loop():
     """Controller between the plant's state and actuation: Build() succeeds."""
-    from fmil_drake.scenario import default_scenario
-    from fmil_drake.scene import add_scene
+    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.world.scene import add_scene
     from pydrake.systems.primitives import ConstantVectorSource
     s = default_scenario()
     b = DiagramBuilder()

@@ -10,8 +10,8 @@ import json
 import numpy as np
 import pytest
 
-from fmil_drake import pipeline
-from fmil_drake.scenario import default_scenario
+from fmil_drake.run import pipeline
+from fmil_drake.io.scenario import default_scenario
 
 SHORT_S = 10.0
 
@@ -68,7 +68,7 @@ def test_default_obstacles_are_cleared_by_the_enhancement_nodes(default_run):
     drawing keeps its shape; switched off (no nodes) the violation is back, and the planned
     reproduction is refused."""
     from fmil_drake.learning import ForceMotionSkill
-    from fmil_drake.scene_checks import SceneCheckError
+    from fmil_drake.world.scene_checks import SceneCheckError
     m, out = default_run
     s = default_scenario()
     hist = m["clearance_by_nodes_m"]
@@ -152,7 +152,7 @@ def test_generalization_moved_and_scaled_drawing_keeps_shape_and_force(short):
     base = variant(short, obstacles=False)
     shift, k = np.array([0.04, -0.03]), 0.8
     moved = variant(short, obstacles=False, shift_m=list(shift), scale=k)
-    from fmil_drake.scene import board_pose
+    from fmil_drake.world.scene import board_pose
     c = np.asarray(s.board.center)
     R = board_pose(c, s.board_normal).rotation().matrix()
     offset = R[:, 0] * shift[0] + R[:, 1] * shift[1]
@@ -172,7 +172,7 @@ def test_obstacle_refinement_is_what_clears_the_obstacles(short):
     """Refined: d_min kept, verdict ok, and the avoidance stopped at the first node count
     that met the clearance.  Plain: the planned reproduction is refused before simulating
     (exit 2, naming the body and the obstacle); simulated anyway, its verdict fails d_min."""
-    from fmil_drake.scene_checks import SceneCheckError
+    from fmil_drake.world.scene_checks import SceneCheckError
     s, _ = short
     refined = variant(short)
     assert refined.metrics["min_obstacle_distance_m"] >= s.d_min_m, refined.metrics

@@ -19,9 +19,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fmil_drake.cli import main
+from fmil_drake.app.cli import main
 from fmil_drake.errors import InputError
-from fmil_drake.run_folder import RunFolder, _sha256
+from fmil_drake.io.run_folder import RunFolder, _sha256
 
 #: Short but not too fast for the simulated teacher (a 4 s GShape is at the edge: its
 #: estimate error reaches the 1 N limit).
@@ -109,7 +109,7 @@ def test_out_is_validated_before_any_work(tmp_path, monkeypatch):
 @pytest.mark.parametrize("command", ["run", "demonstrate"])
 def test_cli_out_problems_exit_2_with_one_line_before_simulating(tmp_path, capsys, command,
                                                                   monkeypatch):
-    from fmil_drake import pipeline
+    from fmil_drake.run import pipeline
     monkeypatch.setattr(pipeline, "record_demonstrations",
                         lambda *a, **k: pytest.fail("simulated before checking --out"))
     s = scenario_file(tmp_path)
@@ -121,7 +121,7 @@ def test_cli_out_problems_exit_2_with_one_line_before_simulating(tmp_path, capsy
 
 
 def test_os_errors_exit_1_with_one_line_and_keep_the_earlier_run(tmp_path, capsys, monkeypatch):
-    from fmil_drake import pipeline
+    from fmil_drake.run import pipeline
     out = earlier_run(tmp_path / "run", {"metrics.json": '{"status": "ok"}'})
     before = tree(out)
 
@@ -135,7 +135,7 @@ def test_os_errors_exit_1_with_one_line_and_keep_the_earlier_run(tmp_path, capsy
 
 
 def test_unexpected_errors_exit_1_with_one_line(tmp_path, capsys, monkeypatch):
-    from fmil_drake import pipeline
+    from fmil_drake.run import pipeline
     monkeypatch.setattr(pipeline, "record_demonstrations",
                         lambda *a, **k: (_ for _ in ()).throw(ValueError("bad thing")))
     assert main(["run", str(scenario_file(tmp_path)), "--out", str(tmp_path / "o")]) == 1

@@ -11,9 +11,9 @@ import pytest
 import yaml
 
 from fmil_drake.errors import InputError
-from fmil_drake.scenario import (EMPTY_SCENARIO, Scenario, default_scenario, load_scenario,
+from fmil_drake.io.scenario import (EMPTY_SCENARIO, Scenario, default_scenario, load_scenario,
                                  scenario_from_dict, scenario_label)
-from fmil_drake.typed_yaml import load_yaml, to_dict
+from fmil_drake.io.typed_yaml import load_yaml, to_dict
 
 
 def write(tmp_path, text):

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
 
-from fmil_drake.scenario import ObstacleConfig
-from fmil_drake.scene import add_scene, board_pose, contact_stiffness, obstacle_distances
+from fmil_drake.io.scenario import ObstacleConfig
+from fmil_drake.world.scene import add_scene, board_pose, contact_stiffness, obstacle_distances
 
 
 def test_scene_has_robot_pen_board(scenario):

@@ -1,4 +1,4 @@
-"""Scene checks before any simulation (fmil_drake.scene_checks, fmil_drake.preflight).
+"""Scene checks before any simulation (fmil_drake.world.scene_checks, fmil_drake.run.preflight).
 
 Each case file in tests/scenarios/ reproduces a reported failure (the file's comment has the
 measured geometry); each must be refused with one line naming the file, the field, the body and
@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmil_drake.preflight import check_scenario, teacher_plans
-from fmil_drake.scenario import load_scenario
-from fmil_drake.scene import make_plant_model
-from fmil_drake.scene_checks import (SceneCheckError, SceneProbe, contact_events, sweep_path,
+from fmil_drake.run.preflight import check_scenario, teacher_plans
+from fmil_drake.io.scenario import load_scenario
+from fmil_drake.world.scene import make_plant_model
+from fmil_drake.world.scene_checks import (SceneCheckError, SceneProbe, contact_events, sweep_path,
                                      torque_check)
-from fmil_drake.trajectory import tip_path_to_joint_trajectory
+from fmil_drake.world.trajectory import tip_path_to_joint_trajectory
 
 CASES = Path(__file__).parent / "scenarios"
 
@@ -102,7 +102,7 @@ def test_a_drawing_too_fast_for_the_joints_names_the_duration(scenario):
 
 
 def test_refusal_through_the_cli_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
-    from fmil_drake.cli import main
+    from fmil_drake.app.cli import main
     out = tmp_path / "out"
     assert main(["run", str(CASES / "board_cuts_shoulder.yaml"), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
@@ -164,8 +164,8 @@ def test_contact_watch_finds_the_arm_in_the_obstacle(wrist_case):
 def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_case):
     """tau_c = J_tip^T F_tip + J_c^T n f with known forces: the watch recovers f."""
     from pydrake.multibody.tree import JacobianWrtVariable
-    from fmil_drake.scene_checks import _peak_contact_force
-    from fmil_drake.trajectory import ChainKinematics
+    from fmil_drake.world.scene_checks import _peak_contact_force
+    from fmil_drake.world.trajectory import ChainKinematics
     s, probe, traj = wrist_case
     events = contact_events(probe, traj.t, traj.q)
     e = next(e for e in events if e.robot == "ur5 forearm_link")
@@ -206,7 +206,7 @@ def test_contact_watch_sees_the_pen_hit_an_obstacle_in_a_simulated_demonstration
     off the pen runs into the obstacle on the teacher's path.  The watch names the bodies and
     the span, recovers a large force, and the demonstration's verdict fails with
     unintended_contact."""
-    from fmil_drake import pipeline
+    from fmil_drake.run import pipeline
     import fmil_drake.diagrams.demonstration as demonstration
     monkeypatch.setattr(demonstration, "steer_around_obstacles", lambda path, scenario: path)
     s = load_scenario(CASES / "obstacle_on_path.yaml")

@@ -9,9 +9,9 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from fmil_drake.errors import InputError
-from fmil_drake.scenario import default_scenario, scenario_from_dict
-from fmil_drake.scene import add_scene, make_plant_model
-from fmil_drake.sensing import (FrictionModel, add_robot_sensing, identified_model,
+from fmil_drake.io.scenario import default_scenario, scenario_from_dict
+from fmil_drake.world.scene import add_scene, make_plant_model
+from fmil_drake.world.sensing import (FrictionModel, add_robot_sensing, identified_model,
                                 joint_damping, observer_model, simulated_friction,
                                 start_mass_diagonal)
 from fmil_drake.systems.rbfnn_controller import latency_gain_factor, resolve_gains
@@ -190,7 +190,7 @@ def test_press_test_measures_the_contact_stiffness(identified):
     from pydrake.systems.framework import DiagramBuilder
 
     from fmil_drake.diagrams.reproduction import contact_stiffness as layer_stiffness
-    from fmil_drake.scene import contact_stiffness
+    from fmil_drake.world.scene import contact_stiffness
     s, data = identified
     press = data["contact"]
     builder = DiagramBuilder()
@@ -208,7 +208,7 @@ def test_press_test_measures_the_contact_stiffness(identified):
 
 def record(profile, duration=8.0, **sensing):
     from fmil_drake.diagrams.demonstration import record_demonstration
-    from fmil_drake.evaluation import observer_force_rmse
+    from fmil_drake.run.evaluation import observer_force_rmse
     s = default_scenario()
     s.sensing.profile = profile
     s.demonstration.duration_s = duration
@@ -243,8 +243,8 @@ def test_the_loop_reads_the_state_of_two_periods_ago(profile):
     from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
     from fmil_drake.diagrams.demonstration import start_at_rest
-    from fmil_drake.scene import add_scene
-    from fmil_drake.sensing import (add_robot_sensing, holding_torque, joint_damping,
+    from fmil_drake.world.scene import add_scene
+    from fmil_drake.world.sensing import (add_robot_sensing, holding_torque, joint_damping,
                                     measurement_age_s)
     s = default_scenario()
     s.sensing.profile = profile

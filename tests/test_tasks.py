@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from fmil_drake.errors import InputError
-from fmil_drake.scenario import scenario_from_dict, task_of
+from fmil_drake.io.scenario import scenario_from_dict, task_of
 from fmil_drake.tasks import Task, get_task, register_task, task_names
-from fmil_drake.typed_yaml import to_dict
+from fmil_drake.io.typed_yaml import to_dict
 
 
 def test_built_in_tasks_and_their_sections():
@@ -61,8 +61,8 @@ class LineTask(Task):
     Config = LineConfig
 
     def teaching_path(self, scenario, recording):
-        from fmil_drake.scene import board_pose
-        from fmil_drake.teaching import teaching_path
+        from fmil_drake.world.scene import board_pose
+        from fmil_drake.world.teaching import teaching_path
         cfg = self.settings(scenario)
         u = np.linspace(0.0, 1.0, 200)
         pos = np.column_stack([cfg.length_m * (u - 0.5), np.zeros_like(u)])
@@ -72,7 +72,7 @@ class LineTask(Task):
                              scenario.force_profile, np.random.default_rng(recording))
 
     def measures(self, run):
-        from fmil_drake.scene import board_pose
+        from fmil_drake.world.scene import board_pose
         y_axis = board_pose(run.scenario.board.center,
                             run.scenario.board_normal).rotation().matrix()[:, 1]
         side = np.abs((run.tip - np.asarray(run.scenario.board.center)) @ y_axis)
@@ -89,7 +89,7 @@ class LineTask(Task):
 def test_a_user_task_plugs_in_end_to_end(tmp_path):
     """Registered from a test, with its own section, teacher and measure: the shared
     pipeline demonstrates, learns, reproduces and judges it (short settings)."""
-    from fmil_drake.pipeline import run
+    from fmil_drake.run.pipeline import run
     register_task(LineTask())
     assert get_task("straight_line").name == "straight_line"
     s = scenario_from_dict({

@@ -1,17 +1,17 @@
-"""Pen-tip path -> joint trajectory (fmil_drake.trajectory)."""
+"""Pen-tip path -> joint trajectory (fmil_drake.world.trajectory)."""
 import numpy as np
 import pytest
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from fmil_drake.errors import UnreachableError
-from fmil_drake.scene import make_plant_model
-from fmil_drake.trajectory import (ChainKinematics, JointTrajectory, PathIKConfig, _check_limits,
+from fmil_drake.world.scene import make_plant_model
+from fmil_drake.world.trajectory import (ChainKinematics, JointTrajectory, PathIKConfig, _check_limits,
                                    circle_path, tip_path_to_joint_trajectory)
 
 
 @pytest.fixture(scope="module")
 def model():
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.io.scenario import default_scenario
     return make_plant_model(default_scenario())
 
 
@@ -22,7 +22,7 @@ def tip(model):
 
 @pytest.fixture(scope="module")
 def setup(model, tip):
-    from fmil_drake.scenario import default_scenario
+    from fmil_drake.io.scenario import default_scenario
     s = default_scenario()
     n = s.board_normal
     centre = np.asarray(s.board.center) + 0.02 * n

@@ -19,9 +19,9 @@ import numpy as np
 import pytest
 import yaml
 
-from fmil_drake import cli
-from fmil_drake.preflight import check_scenario, planned_start_goal
-from fmil_drake.scenario import scenario_from_dict
+from fmil_drake.app import cli
+from fmil_drake.run.preflight import check_scenario, planned_start_goal
+from fmil_drake.io.scenario import scenario_from_dict
 from fmil_drake.trials import load_sweep, random_layout, run_sweep
 from fmil_drake.trials import runner
 from fmil_drake.trials.layouts import LayoutSite
@@ -389,7 +389,7 @@ def test_a_trial_that_raises_is_a_row(swept, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("the simulator fell over\nsecond line")
 
-    from fmil_drake import pipeline
+    from fmil_drake.run import pipeline
     monkeypatch.setattr(pipeline, "reproduce", boom)
     row = runner.run_trial(runner._task(sweep, plans[0]), learned, {})
     assert (row["status"], row["reason"]) == ("error", "RuntimeError: the simulator fell over")

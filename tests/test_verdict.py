@@ -1,12 +1,12 @@
-"""The verdict (fmil_drake.verdict): each check trips on a run that breaks it and passes on one
+"""The verdict (fmil_drake.run.verdict): each check trips on a run that breaks it and passes on one
 that does not.  Synthetic, time-aligned series here; the system tests in test_reproduction.py
 and test_run_folder.py check the verdict of real runs."""
 import numpy as np
 import pytest
 
-from fmil_drake.demonstrations import Demonstration
-from fmil_drake.scene_checks import ChecksConfig, ContactEvent
-from fmil_drake.verdict import demonstration_failures, reproduction_failures
+from fmil_drake.io.demonstrations import Demonstration
+from fmil_drake.world.scene_checks import ChecksConfig, ContactEvent
+from fmil_drake.run.verdict import demonstration_failures, reproduction_failures
 
 T = 2001
 EFFORT = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])

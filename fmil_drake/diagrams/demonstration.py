@@ -4,7 +4,7 @@
 impedance drawing one LASA recording on the board with a human-like pressing force), the
 momentum observer (optionally fed noisy q, v), the Kalman filter on the tip force, the
 simulator's contact ground truth, and loggers.  ``record_demonstration`` simulates it and turns
-the logs into a :class:`~fmil_drake.demonstrations.Demonstration`.
+the logs into a :class:`~fmil_drake.io.demonstrations.Demonstration`.
 """
 from __future__ import annotations
 
@@ -19,15 +19,15 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, MatrixGain, RandomSource,
                                         VectorLogSink)
 
-from ..demonstrations import Demonstration
-from ..kinematics import solve_tip_ik
-from ..scenario import Scenario, teaching_scenario
-from ..scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from ..io.demonstrations import Demonstration
+from ..world.kinematics import solve_tip_ik
+from ..io.scenario import Scenario, teaching_scenario
+from ..world.scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
 from ..systems.contact_truth import TRUTH_FIELDS, PenContactTruth
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.teacher import CartesianImpedanceTeacher
-from ..teaching import TeachingPath
+from ..world.teaching import TeachingPath
 
 
 @dataclass
@@ -43,7 +43,7 @@ class DemonstrationDiagram:
     logs: dict[str, VectorLogSink]
     shape: str
     recording: int
-    #: The sensing profile's friction and sensor model (fmil_drake.sensing.RobotSensing).
+    #: The sensing profile's friction and sensor model (fmil_drake.world.sensing.RobotSensing).
     robot: object = None
     #: The contact plane (centre, outward normal) the ground truth measures the tip against
     #: (:meth:`~fmil_drake.tasks.Task.contact_surface`; None: the scene's board).
@@ -55,7 +55,7 @@ def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
     (:meth:`fmil_drake.tasks.Task.teaching_path`: for drawing, a LASA recording of the
     scenario's shape on the board), bent around the obstacles present while teaching (what
     the demonstration does; the scene checks plan it too)."""
-    from ..scenario import task_of
+    from ..io.scenario import task_of
     path = task_of(scenario).teaching_path(scenario, recording)
     taught = teaching_scenario(scenario)
     if taught.obstacles:
@@ -74,10 +74,10 @@ def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPa
 
     The same local detour the avoidance refinement uses as its target
     (:func:`~fmil_drake.learning.detour.detour_target`, whole arm:
-    :class:`~fmil_drake.arm_clearance.ArmClearance`).  Raises ``ObstacleAvoidanceError`` when no
+    :class:`~fmil_drake.world.arm_clearance.ArmClearance`).  Raises ``ObstacleAvoidanceError`` when no
     detour clears them."""
     from scipy.interpolate import CubicSpline
-    from ..arm_clearance import arm_clearance_for
+    from ..world.arm_clearance import arm_clearance_for
     from ..learning.detour import detour_target
     from ..errors import UnreachableError
     model = arm_clearance_for(scenario)
@@ -115,9 +115,9 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     that differs from the simulated plant.  ``scenario.sensor_noise`` adds Gaussian noise to the
     q, v the observer sees.
     """
-    from ..sensing import add_robot_sensing, joint_damping, kalman_config, observer_friction
-    from ..sensing import observer_model as sensing_observer_model
-    from ..scenario import task_of
+    from ..world.sensing import add_robot_sensing, joint_damping, kalman_config, observer_friction
+    from ..world.sensing import observer_model as sensing_observer_model
+    from ..io.scenario import task_of
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
     scene = add_scene(builder, teaching_scenario(scenario), joint_damping=joint_damping(sensing))
@@ -229,7 +229,7 @@ def start_at_rest(diagram, context, scene, q, robot=None, model=None, seed: int 
     scene.plant.SetPositions(plant_ctx, scene.ur5, q)
     scene.plant.SetVelocities(plant_ctx, scene.ur5, np.zeros(len(q)))
     if robot is not None:
-        from ..sensing import holding_torque
+        from ..world.sensing import holding_torque
         robot.set_initial_measurements(diagram, context, np.concatenate([q, np.zeros(len(q))]),
                                        holding_torque(model, q))
 
@@ -270,7 +270,7 @@ def to_demonstration(dd: DemonstrationDiagram, logs: SimulationLogs) -> Demonstr
     # Ground truth from the logged generalized contact forces (no Python per step for it;
     # equal to the per-step ContactResults reading, tests/test_contact_truth.py).
     from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
-    from ..trajectory import ChainKinematics
+    from ..world.trajectory import ChainKinematics
     kin = ChainKinematics.from_plant(model, tip)
     sphere = PenTipSphere.from_scene(dd.scene.plant, dd.scene.scene_graph, dd.scene.pen_tip)
     centre, normal = (dd.contact_surface if dd.contact_surface is not None else

@@ -51,7 +51,7 @@ def _example_skill(scenario):
     """A skill learned straight from the task's teacher reference (no simulation): enough to
     build the reproduction diagram, whose structure does not depend on the skill's values."""
     from ..learning import ForceMotionSkill
-    from ..scenario import task_of
+    from ..io.scenario import task_of
     p = task_of(scenario).teaching_path(scenario, 0)
     return ForceMotionSkill.learn([(p.t, p.position, p.force)], scenario.skill)
 
@@ -61,8 +61,8 @@ def diagrams(scenario=None) -> dict:
     the default (drawing) and, per other task, its demonstration and reproduction
     (``cleaning_demonstration``, ...; the same stages, the task's tool and fixture in the
     plant)."""
-    from ..baseline import build_press_diagram
-    from ..scenario import default_scenario, load_scenario
+    from .press import build_press_diagram
+    from ..io.scenario import default_scenario, load_scenario
     from .demonstration import build_demonstration_diagram
     from .reproduction import build_reproduction_diagram
     s = scenario or default_scenario()

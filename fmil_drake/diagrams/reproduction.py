@@ -24,8 +24,8 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource, Vector
 
 from ..learning import ForceMotionSkill
 from ..learning.obstacles import Sphere
-from ..scenario import Scenario
-from ..scene import SceneHandles, add_scene, make_plant_model
+from ..io.scenario import Scenario
+from ..world.scene import SceneHandles, add_scene, make_plant_model
 from .demonstration import advance, start_at_rest
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter
@@ -34,7 +34,7 @@ from ..systems.momentum_observer import MomentumObserver
 from ..systems.rbfnn_controller import (AdaptiveRBFNNController, ConventionalRBFNNController,
                                         resolve_gains)
 from ..systems.skill_generator import SkillGenerator, Timeline
-from ..trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
+from ..world.trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
 
 CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
 def start_pose_mass_matrix(model, q: np.ndarray) -> np.ndarray:
@@ -72,7 +72,7 @@ def initial_weights(model, q: np.ndarray, gains, samples: np.ndarray, sensing):
     UR controller's own gravity compensation would (None: zeros)."""
     if not sensing.has_sensor_model or not gains.bias_node:
         return None
-    from ..sensing import holding_torque
+    from ..world.sensing import holding_torque
     from ..systems.rbfnn_controller import RBFNetwork
     n = len(q)
     floors = np.repeat(np.asarray(gains.min_half_range, float), n)
@@ -103,7 +103,7 @@ class ReproductionDiagram:
     #: the tip path and the ground truth are computed from after the simulation.
     kinematics: ChainKinematics = field(repr=False, default=None)
     tip_sphere: PenTipSphere = field(repr=False, default=None)
-    #: The sensing profile's friction and sensor model (fmil_drake.sensing.RobotSensing), and
+    #: The sensing profile's friction and sensor model (fmil_drake.world.sensing.RobotSensing), and
     #: the robot model (its gravity holds the arm at t = 0).
     robot: object = field(repr=False, default=None)
     model: object = field(repr=False, default=None)
@@ -123,7 +123,7 @@ def real_board_scenario(scenario: Scenario) -> Scenario:
     """The scenario with the board where it really is (``reproduction.board_offset_m`` along
     the outward normal: positive = nearer the robot than the skill assumes; tilted by
     ``reproduction.board_tilt_deg`` about its in-plane x axis through the centre)."""
-    from ..scene import board_pose
+    from ..world.scene import board_pose
     real = copy.deepcopy(scenario)
     off = scenario.reproduction.board_offset_m
     real.board.center = [float(v) for v in np.asarray(scenario.board.center)
@@ -134,7 +134,7 @@ def real_board_scenario(scenario: Scenario) -> Scenario:
         x = board_pose(scenario.board.center, n).rotation().matrix()[:, 0]
         # Rodrigues about the in-plane x axis (perpendicular to n).
         real.board.normal = [float(v) for v in np.cos(tilt) * n + np.sin(tilt) * np.cross(x, n)]
-    from ..scenario import task_of
+    from ..io.scenario import task_of
     return task_of(scenario).reproduction_world(real)
 
 
@@ -143,11 +143,11 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
 
     ``reproduction.shift_m`` moves the drawing on the board (in-plane x, y of the board frame)
     and ``reproduction.scale`` scales it about the board centre (paper Fig. 5).  With
-    obstacles the BLS refinement clears the whole arm and tool (:mod:`fmil_drake.arm_clearance`)
+    obstacles the BLS refinement clears the whole arm and tool (:mod:`fmil_drake.world.arm_clearance`)
     by ``d_min_m`` plus ``reproduction.clearance_margin_m`` (what tracking may lose of it),
     planning around the obstacles' sphere covers.
     """
-    from ..scene import board_pose
+    from ..world.scene import board_pose
     rep = scenario.reproduction
     c, n = assumed_board(scenario)
     R = board_pose(c, n).rotation().matrix()
@@ -157,12 +157,12 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
     if rep.scale != 1.0 or np.any(shift != 0.0):
         kwargs["start"] = c + shift + rep.scale * (y0 - c)
         kwargs["goal"] = c + shift + rep.scale * (g - c)
-    from ..scenario import task_of
+    from ..io.scenario import task_of
     task = task_of(scenario)
     kwargs.update(task.generation_targets(scenario, skill))
     if scenario.obstacles and rep.obstacle_refinement:
-        from ..arm_clearance import arm_clearance_for
-        from ..scenario import obstacle_covers
+        from ..world.arm_clearance import arm_clearance_for
+        from ..io.scenario import obstacle_covers
         kwargs["obstacles"] = [Sphere(np.asarray(c, float), r)
                                for c, r in obstacle_covers(scenario.obstacles)[0]]
         kwargs["d_min"] = scenario.d_min_m + rep.clearance_margin_m
@@ -177,7 +177,7 @@ def contact_stiffness(scenario: Scenario, layer_cfg) -> float | None:
     (``fmil-drake identify``) where the sensing profile identifies its model and
     ``force_layer.identified_stiffness`` is on, else None (the layer's prior,
     ``force_layer.nominal_stiffness_N_per_m``).  Never the simulator's material."""
-    from ..sensing import identified_model
+    from ..world.sensing import identified_model
     p = scenario.sensing_parameters
     if not (layer_cfg.identified_stiffness and p.friction_compensation == "identified"
             and p.has_friction):
@@ -217,7 +217,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     rep = scenario.reproduction
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
-    from ..scenario import task_of
+    from ..io.scenario import task_of
     task = task_of(scenario)
     c, _ = assumed_board(scenario)
     #: The direction the force layer regulates (the assumed surface's normal by default); the
@@ -226,7 +226,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     timeline = Timeline(rep.approach_s, scenario.demonstration.duration_s
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
 
-    from ..sensing import (add_robot_sensing, joint_damping, kalman_config,
+    from ..world.sensing import (add_robot_sensing, joint_damping, kalman_config,
                            measurement_age_s, observer_friction, observer_model)
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters

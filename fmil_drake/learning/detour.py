@@ -16,7 +16,7 @@ motion leaves no tail after a detour: docs/DESIGN.md).  This module supplies the
    ``required + target_margin_m``.  Far from the obstacles the path is unchanged: the detour
    is local.  What "too close" means is a :class:`ClearanceModel`: :class:`PointClearance`
    (the tool tip as a point, spheres) here; the whole arm's (link sphere sets along the
-   joint path) in :mod:`fmil_drake.arm_clearance`.
+   joint path) in :mod:`fmil_drake.world.arm_clearance`.
 2. **Local features** (:class:`LocalFeatures`): the "retained subset of the Gaussian basis"
    the enhancement nodes are computed from, here Gaussians in normalized time over the
    detour's windows only ("the additional compensation targets mid-segment of the

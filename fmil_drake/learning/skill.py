@@ -13,7 +13,7 @@ Generation is an open-loop evaluation: the forcing term is tabulated in normaliz
 exact linear rollout runs in ``lfilter``.  With obstacles, the path is refined by BLS
 enhancement nodes alone (:mod:`.detour`): a local detour target, its forcing compensation (Eq. 25),
 nodes added one at a time until the path keeps ``d_min`` (the whole arm's clearance with a
-clearance model from :mod:`fmil_drake.arm_clearance`; the tip's otherwise); the history after 0,
+clearance model from :mod:`fmil_drake.world.arm_clearance`; the tip's otherwise); the history after 0,
 1, 2, ... nodes is returned (paper Fig. 4d).
 
 The skill file is a versioned ``.npz`` (no pickles) written atomically.

@@ -16,7 +16,7 @@ obstacles:
   - {center: [0.425, 0.275, 0.275], radius: 0.05}
 d_min_m: 0.06
 seed: 0
-# A real controller's sensing (fmil_drake/sensing.py): joint friction, current-based torque,
+# A real controller's sensing (fmil_drake/world/sensing.py): joint friction, current-based torque,
 # encoders, noise, 2-cycle latency at 500 Hz, an observer model a few % off.
 sensing:
   profile: e-series

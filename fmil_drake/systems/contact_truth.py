@@ -109,7 +109,7 @@ def pen_contact_truth_from_log(kinematics, q: np.ndarray, tau_contact: np.ndarra
                                tip: PenTipSphere, board_center, board_normal) -> np.ndarray:
     """Pen-on-board ground truth (T, 6), fields :data:`TRUTH_FIELDS`, from logged samples.
 
-    ``kinematics``: a :class:`fmil_drake.trajectory.ChainKinematics` of the arm to the pen-tip
+    ``kinematics``: a :class:`fmil_drake.world.trajectory.ChainKinematics` of the arm to the pen-tip
     frame; ``q`` (T, n) joint positions and ``tau_contact`` (T, n) the plant's generalized
     contact forces of the arm, logged at the same times t_k, every plant step;
     ``board_center``/``board_normal``: the real board's surface (outward normal).  See the

@@ -30,7 +30,7 @@ from pydrake.systems.primitives import Demultiplexer, LinearSystem
 class KalmanConfig:
     #: Measurement noise standard deviation of the observer's tip force (N).  Under a real
     #: sensing profile (``sensing.profile`` e-series or cb3) it is derived from the profile's
-    #: current and velocity noise instead (:func:`fmil_drake.sensing.kalman_config`), unless
+    #: current and velocity noise instead (:func:`fmil_drake.world.sensing.kalman_config`), unless
     #: ``derive_from_sensing`` is false.
     measurement_std_N: float = 0.4
     #: Spectral density of the force jerk (N^2 / s^5): how fast the true force may change.

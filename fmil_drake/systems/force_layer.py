@@ -258,7 +258,7 @@ class ForceTrackingLayer(Diagram):
 def normal_offset_maps(kinematics, q: np.ndarray, board_normal) -> tuple[np.ndarray, np.ndarray]:
     """Per-sample g = J^-1 [0; -n] and h = J_v^T (-n) along joint samples ``q`` (T, n).
 
-    ``kinematics`` is a :class:`fmil_drake.trajectory.ChainKinematics` (vectorized Jacobian,
+    ``kinematics`` is a :class:`fmil_drake.world.trajectory.ChainKinematics` (vectorized Jacobian,
     rows [w; v]).
     """
     n = np.asarray(board_normal, float)

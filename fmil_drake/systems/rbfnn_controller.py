@@ -589,7 +589,7 @@ class AdaptiveRBFNNController(_RBFNNControllerBase):
     (discontinuous) delta-modification, leak on only while ``|W_k| >= W_bar_k``.
 
     ``desired_samples`` (T, 3n): rows ``[Q_d, Qd_d, Qdd_d]`` of the trajectory to be tracked
-    (e.g. :meth:`fmil_drake.trajectory.JointTrajectory.samples`); they set the network's
+    (e.g. :meth:`fmil_drake.world.trajectory.JointTrajectory.samples`); they set the network's
     normalization and centres.  ``time_step``: the update period (the plant's).
     """
     _barrier = True

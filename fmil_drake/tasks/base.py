@@ -9,7 +9,7 @@ A task is an instance of a :class:`Task` subclass, registered by name
   is ``tool`` and whose contact point is the frame ``tool_tip``) and anything the task adds to
   the world besides the surface (``board``) and the obstacles;
 * :meth:`Task.teaching_path`: what the simulated human teaches in recording ``i``, motion and
-  pressing force (:class:`~fmil_drake.teaching.TeachingPath`);
+  pressing force (:class:`~fmil_drake.world.teaching.TeachingPath`);
 * :meth:`Task.contact_direction`: the direction the force layer regulates;
 * how the shared reproduction treats the task (defaults: a tool on a surface):
   :attr:`Task.path_on_surface` (the generated path is projected on the assumed surface and
@@ -93,7 +93,7 @@ class Task:
 
     def teaching_path(self, scenario, recording: int):
         """The teacher's reference for recording ``recording`` at the plant period, on the
-        scenario's surface: a :class:`~fmil_drake.teaching.TeachingPath`."""
+        scenario's surface: a :class:`~fmil_drake.world.teaching.TeachingPath`."""
         raise NotImplementedError(f"task {self.name!r} defines no teaching_path")
 
     def add_fixture(self, plant, parser, scenario) -> None:

@@ -4,7 +4,7 @@ The teacher wipes the region in zig-zag (boustrophedon rows joined by round turn
 circular strokes (loops carried along such rows), with a person's variability, seeded by the
 scenario's seed and the recording: the spacing of the rows, the speed along the stroke
 (slower in the turns, a slow random modulation) and the pressing force
-(:func:`~fmil_drake.teaching.force_profile`).  The skill learns the stroke and its pressing
+(:func:`~fmil_drake.world.teaching.force_profile`).  The skill learns the stroke and its pressing
 profile like any other; it is reproduced on a surface that may sit ``reproduction.board_offset_m``
 off and ``reproduction.board_tilt_deg`` tilted, unknown to it (the force layer finds it).
 
@@ -154,7 +154,7 @@ def stroke_recording(cfg: CleaningConfig, rng: np.random.Generator
 
 def region_frame(scenario) -> tuple[np.ndarray, np.ndarray]:
     """Centre and in-plane axes (3, 2) of the region on the assumed surface."""
-    from ..scene import board_pose
+    from ..world.scene import board_pose
     X = board_pose(scenario.board.center, scenario.board_normal)
     return X.translation(), X.rotation().matrix()[:, :2]
 
@@ -218,8 +218,8 @@ class CleaningTask(Task):
         return f"cleaning_{self.settings(scenario).pattern}"
 
     def teaching_path(self, scenario, recording: int):
-        from ..scene import board_pose
-        from ..teaching import teaching_path
+        from ..world.scene import board_pose
+        from ..world.teaching import teaching_path
         cfg = self.settings(scenario)
         rng = np.random.default_rng([scenario.seed, recording, 17])
         t, p = stroke_recording(cfg, rng)

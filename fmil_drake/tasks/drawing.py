@@ -3,7 +3,7 @@
 The teacher draws the first ``demonstration.n_demos`` human recordings of
 ``demonstration.shape`` (a LASA shape name, or a recorded ``.npz`` demonstration), scaled to
 ``board.drawing_width_m`` on the board, pressing a human-like force about ``force.goal_N``
-(:mod:`fmil_drake.teaching`).  Its success measures are the shared ones (tip path, force,
+(:mod:`fmil_drake.world.teaching`).  Its success measures are the shared ones (tip path, force,
 contact, clearance); it has no settings section of its own.
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ class DrawingTask(Task):
     tool_url = model_url("pen/pen.sdf")
 
     def validate(self, scenario) -> None:
-        from .. import datasets
+        from ..io import datasets
         shape = scenario.demonstration.shape
         if shape.endswith(".npz"):
             return
@@ -40,9 +40,9 @@ class DrawingTask(Task):
     def teaching_path(self, scenario, recording: int):
         """LASA recording ``recording`` of the scenario's shape laid out on the board, with a
         human-like pressing force (seeded by the scenario's seed and the recording)."""
-        from .. import datasets
-        from ..scene import board_pose
-        from ..teaching import teaching_path
+        from ..io import datasets
+        from ..world.scene import board_pose
+        from ..world.teaching import teaching_path
         rec = datasets.load_shape(scenario.demonstration.shape)[recording]
         rng = np.random.default_rng([scenario.seed, recording])
         X_W_board = board_pose(scenario.board.center, scenario.board_normal)

@@ -115,7 +115,7 @@ def socket_frame(scenario, offset, rotation_deg) -> tuple[np.ndarray, np.ndarray
     """The socket's mouth centre (3,) and axes (3, 3: columns in-plane x, y and the outward
     axis) for a socket at ``offset`` (in-plane, m) and ``rotation_deg`` on the scenario's
     panel (its face ``socket_height_m`` proud of the panel)."""
-    from ..scene import board_pose
+    from ..world.scene import board_pose
     cfg = PLUGGING.settings(scenario)
     X = board_pose(scenario.board.center, scenario.board_normal)
     R_panel = X.rotation().matrix()
@@ -325,7 +325,7 @@ class PluggingTask(Task):
 
     # -- the teacher --------------------------------------------------------------------------
     def teaching_path(self, scenario, recording: int):
-        from ..teaching import TeachingPath
+        from ..world.teaching import TeachingPath
         cfg = self.settings(scenario)
         rng = np.random.default_rng([scenario.seed, recording, 23])
         mouth, R = teaching_socket(scenario)

@@ -23,7 +23,7 @@ def _load_built_in() -> None:
 def register_task(task) -> object:
     """Register ``task`` (a :class:`~fmil_drake.tasks.base.Task` instance) under
     ``task.name``; returns it.  A name may not be one of the scenario's own sections."""
-    from ..scenario import Scenario
+    from ..io.scenario import Scenario
     import dataclasses
     name = getattr(task, "name", "")
     if not name or not name.replace("_", "").isalnum():

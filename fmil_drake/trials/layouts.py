@@ -5,7 +5,7 @@ rejecting and redrawing each candidate until it satisfies every rule:
 
 1. **reachable, kinematically clear**: the sphere lies within the UR5's reach, and nothing of
    the arm or the pen touches it along any of the teacher's planned paths (the demonstrations
-   stay possible: :func:`fmil_drake.preflight.check_scenario` passes);
+   stay possible: :func:`fmil_drake.run.preflight.check_scenario` passes);
 2. **spaced**: the gap between two spheres' surfaces is at least ``spacing_m`` (default
    ``d_min_m``), so the arm keeps room to move between them;
 3. **randomized per trial**: the position, radius and count come from ``rng``;
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..scenario import ObstacleConfig, Scenario
+from ..io.scenario import ObstacleConfig, Scenario
 
 #: The UR5's reach from its shoulder axis (m), and the shoulder's height above the base.
 UR5_REACH_M = 0.85
@@ -62,11 +62,11 @@ class LayoutSite:
     trials that move or scale the drawing share it."""
 
     def __init__(self, scenario: Scenario):
-        from ..kinematics import solve_tip_ik
-        from ..preflight import PLAN_SAMPLE_S, teacher_plans
-        from ..scene import make_plant_model
-        from ..scene_checks import REACH_BOUND_M, SceneProbe
-        from ..trajectory import tip_path_to_joint_trajectory
+        from ..world.kinematics import solve_tip_ik
+        from ..run.preflight import PLAN_SAMPLE_S, teacher_plans
+        from ..world.scene import make_plant_model
+        from ..world.scene_checks import REACH_BOUND_M, SceneProbe
+        from ..world.trajectory import tip_path_to_joint_trajectory
         plans = teacher_plans(scenario)
         if not plans:
             raise InputError("vary.obstacles.random: needs a LASA shape's demonstrations (the "
@@ -74,7 +74,7 @@ class LayoutSite:
         self.scenario = scenario
         n = scenario.board_normal
         self.normal = n
-        from ..scene import board_pose
+        from ..world.scene import board_pose
         self.R_board = board_pose(scenario.board.center, n).rotation().matrix()
         dt = scenario.simulation.time_step
         self.tip_path = np.concatenate([p.position[::max(1, int(round(0.01 / dt)))]
@@ -192,7 +192,7 @@ def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
     recomputing the teacher's paths between calls.  Deterministic for a given ``rng`` state;
     raises :class:`LayoutError` after ``max_tries`` rejected draws.
     """
-    from ..preflight import start_goal_findings, planned_start_goal
+    from ..run.preflight import start_goal_findings, planned_start_goal
     site = site or LayoutSite(scenario)
     start, goal = planned_start_goal(scenario, site.plans)
     margin = scenario.reproduction.clearance_margin_m

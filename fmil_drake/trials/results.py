@@ -1,7 +1,7 @@
 """A sweep's results: ``results.csv``, ``summary.json``, plots and ``report.md``.
 
 Rebuilt from the trial rows at the end of every run (also a resumed one).  Plots use
-matplotlib's object API (no pyplot), like :mod:`fmil_drake.plots`.
+matplotlib's object API (no pyplot), like :mod:`fmil_drake.run.plots`.
 
 ``results.csv``: one row per trial: ``trial``, ``seed``, each varied field's value (lists and
 obstacle layouts as JSON; ``obstacles.count`` beside a layout), ``status``, ``failed_checks``

@@ -80,10 +80,10 @@ def learn_skill(scenario_data: dict, env: dict) -> dict:
     Returns ``{"status": "ok", "skill": <skill.npz bytes>, "demos": [(t, tip_position)],
     "observer_force_rmse_N", "learning_time_s", ...}``; ``status`` ``failed`` (the
     demonstrations' verdict, in ``failures``), ``infeasible`` or ``error`` with ``reason``."""
-    from .. import pipeline
-    from ..evaluation import observer_force_rmse
-    from ..preflight import check_scenario
-    from ..scenario import scenario_from_dict
+    from ..run import pipeline
+    from ..run.evaluation import observer_force_rmse
+    from ..run.preflight import check_scenario
+    from ..io.scenario import scenario_from_dict
     _worker_setup(env)
     start = time.perf_counter()
     out: dict = {"status": "ok", "failures": [], "reason": ""}
@@ -145,11 +145,11 @@ def _row(task: dict) -> dict:
 
 
 def _reproduce(task: dict, learned: dict) -> dict:
-    from .. import pipeline
-    from ..evaluation import trajectory_similarity
-    from ..preflight import start_goal_findings, planned_start_goal, teacher_plans
-    from ..scenario import scenario_from_dict
-    from ..scene_checks import SceneCheckError
+    from ..run import pipeline
+    from ..run.evaluation import trajectory_similarity
+    from ..run.preflight import start_goal_findings, planned_start_goal, teacher_plans
+    from ..io.scenario import scenario_from_dict
+    from ..world.scene_checks import SceneCheckError
     scenario = scenario_from_dict(task["scenario"])
     scenario.source_file = f"trial {task['trial']}"
     if scenario.obstacles and scenario.reproduction.obstacle_refinement:
@@ -217,7 +217,7 @@ def write_atomic(path: Path, data: bytes | str) -> Path:
 
 
 def _json(data) -> str:
-    from ..pipeline import jsonable
+    from ..run.pipeline import jsonable
     return json.dumps(jsonable(data), indent=2) + "\n"
 
 
@@ -260,7 +260,7 @@ class SweepFolder:
         except OSError as e:
             raise InputError(f"{opt} {out_}: cannot create the folder ({e.strerror})") from None
         if not marker.is_file():
-            from ..run_folder import _versions
+            from ..io.run_folder import _versions
             write_atomic(marker, _json({
                 "name": sweep.name, "source": str(sweep.source) if sweep.source else None,
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "versions": _versions(),
@@ -430,7 +430,7 @@ def run_sweep(sweep: Sweep | str | Path, out_dir: str | Path, workers: int | Non
     or an infeasible base scenario (before anything runs); ``KeyboardInterrupt`` leaves every
     finished trial in ``out_dir/trials/`` for the next run to skip.
     """
-    from ..preflight import check_scenario
+    from ..run.preflight import check_scenario
     from .results import write_results
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
@@ -483,7 +483,7 @@ def _connect(scheduler: str):
 
 def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -> int:
     from distributed import Client, as_completed
-    from ..typed_yaml import to_dict
+    from ..io.typed_yaml import to_dict
     from .sampling import learn_key
     env = drake_env()
     base_key = learn_key(to_dict(sweep.base_scenario))

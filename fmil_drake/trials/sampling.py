@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..scenario import scenario_from_dict
-from ..typed_yaml import to_dict
+from ..io.scenario import scenario_from_dict
+from ..io.typed_yaml import to_dict
 from .sweep_file import Sweep, apply_value, field_seed
 
 #: Top-level scenario fields that change the reproduction only (no relearning).
@@ -65,7 +65,7 @@ class TrialPlan:
     trial: int
     #: Each varied field's value, as applied (plain data: numbers, lists, obstacle dicts).
     values: dict
-    #: The trial's scenario as plain data (:func:`fmil_drake.scenario.scenario_from_dict`).
+    #: The trial's scenario as plain data (:func:`fmil_drake.io.scenario.scenario_from_dict`).
     scenario: dict
     #: Which skill it reproduces (:func:`learn_key`).
     key: str

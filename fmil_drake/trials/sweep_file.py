@@ -39,8 +39,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..scenario import Scenario, load_scenario, scenario_from_dict
-from ..typed_yaml import convert, from_dict, load_yaml, read_user_file, to_dict
+from ..io.scenario import Scenario, load_scenario, scenario_from_dict
+from ..io.typed_yaml import convert, from_dict, load_yaml, read_user_file, to_dict
 
 #: Top-level keys of a sweep file.
 KEYS = ("base", "trials", "seed", "set", "vary", "description", "success_goal")

@@ -23,12 +23,12 @@ from pydrake.systems.controllers import JointStiffnessController
 from pydrake.systems.primitives import Adder, LogVectorOutput, TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from .kinematics import solve_tip_ik
-from .plots import plot_press
-from .scenario import Scenario
-from .scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
-from .systems.contact_truth import PenContactTruth
-from .systems.tip_force_feedforward import TipForceFeedforward
+from ..world.kinematics import solve_tip_ik
+from ..run.plots import plot_press
+from ..io.scenario import Scenario
+from ..world.scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from ..systems.contact_truth import PenContactTruth
+from ..systems.tip_force_feedforward import TipForceFeedforward
 
 
 @dataclass
@@ -175,10 +175,10 @@ def press_metrics(r: PressResult, settle_s: float = 1.0) -> dict:
 def check_press(scenario: Scenario) -> None:
     """The press's scene checks before simulating: its set-point path (start pose, approach,
     press) against the surface and the obstacles, and the pressing torque at the press pose.
-    Raises :class:`~fmil_drake.scene_checks.SceneCheckError` (exit 2)."""
-    from .errors import UnreachableError
-    from .scenario import scenario_label
-    from .scene_checks import Finding, SceneCheckError, SceneProbe, check_path, torque_check
+    Raises :class:`~fmil_drake.world.scene_checks.SceneCheckError` (exit 2)."""
+    from ..errors import UnreachableError
+    from ..io.scenario import scenario_label
+    from ..world.scene_checks import Finding, SceneCheckError, SceneProbe, check_path, torque_check
     probe = SceneProbe(scenario)
     model = make_plant_model(scenario)
     label = scenario_label(scenario)
@@ -210,8 +210,8 @@ def check_press(scenario: Scenario) -> None:
 def press_failures(scenario: Scenario, r: PressResult, metrics: dict) -> list[dict]:
     """The press's verdict: no contact but the tool tip's (the contact watch), the force
     reached within max(1 N, 10 %) of the command, contact held after the touch."""
-    from .scene_checks import SceneProbe, contact_events
-    from .verdict import contact_failures, failure
+    from ..world.scene_checks import SceneProbe, contact_events
+    from ..run.verdict import contact_failures, failure
     cfg = scenario.checks
     n = r.state.shape[1] // 2
     events = contact_events(SceneProbe(scenario), r.t, r.state[:, :n],
@@ -235,9 +235,9 @@ def press_failures(scenario: Scenario, r: PressResult, metrics: dict) -> list[di
 def run_press_job(scenario: Scenario, out_dir: Path) -> dict:
     """Check, simulate the press and judge it; write ``metrics.json`` (with ``status`` and
     ``failures``), ``press_log.npz`` and ``contact_force.png`` into a
-    :class:`~fmil_drake.run_folder.RunFolder`."""
-    from .run_folder import RunFolder
-    from .typed_yaml import to_dict
+    :class:`~fmil_drake.io.run_folder.RunFolder`."""
+    from ..io.run_folder import RunFolder
+    from ..io.typed_yaml import to_dict
     folder = RunFolder(out_dir)
     check_press(scenario)
     with folder as work:

@@ -9,10 +9,10 @@ The geometry is the scene's own collision geometry, covered by sphere sets (each
 spheres along its axis, spaced at most its radius apart, each of radius ``sqrt(r^2 + (s/2)^2)``
 so the set holds the cylinder), and the obstacles by spheres too (paper rule 4).
 Both cover the true shapes (an obstacle by its sphere cover:
-:meth:`~fmil_drake.scenario.ObstacleConfig.cover`), so the distances are lower bounds of the true ones; the planned
+:meth:`~fmil_drake.io.scenario.ObstacleConfig.cover`), so the distances are lower bounds of the true ones; the planned
 joint path is checked afterwards with Drake's exact signed distances
-(:func:`fmil_drake.preflight.check_reproduction_plan`).  Everything is vectorized over the
-samples (:meth:`~fmil_drake.trajectory.ChainKinematics.prefix_transforms`), so a 30 s path
+(:func:`fmil_drake.run.preflight.check_reproduction_plan`).  Everything is vectorized over the
+samples (:meth:`~fmil_drake.world.trajectory.ChainKinematics.prefix_transforms`), so a 30 s path
 sampled every 10 ms is measured in milliseconds, once per enhancement node.
 
 The arm's redundancy for this task is the tool's rotation about its own axis.  For a tool
@@ -25,8 +25,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import Box, Capsule, Cylinder, Sphere
 
-from .learning.detour import Worst
-from .errors import UnreachableError
+from ..learning.detour import Worst
+from ..errors import UnreachableError
 from .kinematics import solve_tip_ik
 from .trajectory import (ChainKinematics, PathIKConfig, _rotation_error, pen_rotation,
                          tip_path_to_joint_trajectory)
@@ -51,9 +51,9 @@ def _cover(shape) -> tuple[np.ndarray, np.ndarray]:
 
 class ArmClearance:
     """The robot's and tool's clearance from the obstacles along a tool-tip path (module
-    docstring).  ``probe`` is a :class:`~fmil_drake.scene_checks.SceneProbe` of the scenario
+    docstring).  ``probe`` is a :class:`~fmil_drake.world.scene_checks.SceneProbe` of the scenario
     (its plant's collision geometry), ``model`` the robot model the joint path is solved on
-    (:func:`~fmil_drake.scene.make_plant_model`), ``envelopes`` [(centre, radius)] of the
+    (:func:`~fmil_drake.world.scene.make_plant_model`), ``envelopes`` [(centre, radius)] of the
     obstacles, ``board`` the work surface's (centre, unit normal), ``q_start`` the posture
     guess of the start pose (``robot.q0``)."""
 
@@ -189,7 +189,7 @@ class ArmClearance:
         return out
 
     def _rows(self, p: np.ndarray, q_guess: np.ndarray, R_d) -> "_Rows | None":
-        """Newton (:func:`~fmil_drake.trajectory._newton`'s iteration, on the unconverged
+        """Newton (:func:`~fmil_drake.world.trajectory._newton`'s iteration, on the unconverged
         samples only) and the sphere distances from its last forward kinematics."""
         kin, cfg = self.kin, self.ik
         q = np.array(q_guess, float)
@@ -224,7 +224,7 @@ class ArmClearance:
 
     def _from_scratch(self, p: np.ndarray) -> "_Rows":
         """A new path: the start by Drake's IK (posture branch and the pen's rotation about
-        its axis, as :func:`~fmil_drake.trajectory.tip_path_to_joint_trajectory` chooses
+        its axis, as :func:`~fmil_drake.world.trajectory.tip_path_to_joint_trajectory` chooses
         them), then every 16th sample at once by Newton from the start posture, then every
         sample from their interpolation.  Accepted when all
         converge on a continuous joint path within the joint limits and away from
@@ -417,12 +417,12 @@ class _Rows:
 def arm_clearance_for(scenario, probe=None) -> ArmClearance:
     """The :class:`ArmClearance` of a scenario's robot, tool and obstacles (on the board the
     skill assumes)."""
-    from .scenario import obstacle_covers
+    from ..io.scenario import obstacle_covers
     from .scene import make_plant_model
     from .scene_checks import SceneProbe
     probe = probe or SceneProbe(scenario)
     spheres, owner = obstacle_covers(scenario.obstacles)
-    from .scenario import task_of
+    from ..io.scenario import task_of
     task = task_of(scenario)
     return ArmClearance(probe, make_plant_model(scenario), spheres,
                         (np.asarray(scenario.board.center, float),

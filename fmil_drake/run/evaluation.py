@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .demonstrations import Demonstration
+from ..io.demonstrations import Demonstration
 
 
 def contact_phase(d: Demonstration) -> np.ndarray:

@@ -1,7 +1,7 @@
 """Free-space joint tracking with the RBFNN controllers (paper Fig. 6 a, c, d).
 
 :func:`free_space_circle` makes a smooth joint trajectory (a small circle drawn in the air in
-front of the board, pen perpendicular, through :func:`fmil_drake.trajectory.
+front of the board, pen perpendicular, through :func:`fmil_drake.world.trajectory.
 tip_path_to_joint_trajectory`), and :func:`simulate_tracking` runs one controller on the real
 scene (plant, board, obstacles) along it and returns the logs.  Used by the tests, the
 benchmark and the adaptive-vs-conventional comparison.
@@ -16,10 +16,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 
-from .scenario import Scenario
-from .scene import add_scene, make_plant_model
-from .systems.rbfnn_controller import AdaptiveRBFNNController, RBFNNConfig
-from .trajectory import JointTrajectory, circle_path, tip_path_to_joint_trajectory
+from ..io.scenario import Scenario
+from ..world.scene import add_scene, make_plant_model
+from ..systems.rbfnn_controller import AdaptiveRBFNNController, RBFNNConfig
+from ..world.trajectory import JointTrajectory, circle_path, tip_path_to_joint_trajectory
 
 
 def free_space_circle(scenario: Scenario, standoff_m: float = 0.02, radius_m: float = 0.03,
@@ -58,7 +58,7 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
                       config: RBFNNConfig | None = None) -> TrackingResult:
     """Simulate ``controller_cls`` tracking ``trajectory`` on the scene, from rest on it, at
     the scenario's control period (gains derived from it where ``config`` leaves them null)."""
-    from .diagrams.reproduction import start_pose_gains
+    from .reproduction import start_pose_gains
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
     plant = scene.plant

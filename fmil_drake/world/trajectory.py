@@ -7,7 +7,7 @@ that keep the pen perpendicular to the board.
 
 How (docs/DESIGN.md, "Path IK"):
 
-1. **Drake's InverseKinematics once, at the start** (:func:`~fmil_drake.kinematics.solve_tip_ik`,
+1. **Drake's InverseKinematics once, at the start** (:func:`~fmil_drake.world.kinematics.solve_tip_ik`,
    regularized toward the caller's start guess): it picks the arm's posture (elbow/wrist branch)
    and the pen's rotation about its own axis, the one free rotation of the 5-D task.
 2. **The pen's rotation about its axis is then held constant** along the path (the pen does not
@@ -34,7 +34,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, RevoluteJoint
 from pydrake.trajectories import PiecewisePolynomial
 
-from .errors import UnreachableError
+from ..errors import UnreachableError
 from .kinematics import solve_tip_ik
 
 
@@ -342,7 +342,7 @@ def tip_path_to_joint_trajectory(plant: MultibodyPlant, tip_frame: Frame, t, p, 
     ``t`` (T,), ``p``, ``pd``, ``pdd`` (T, 3): the tip path and its first two time derivatives
     in the world frame (``pd``/``pdd`` must be the derivatives of ``p``; the joint derivatives
     are computed from them exactly).  ``plant`` is a finalized plant whose positions are the
-    arm's joints (:func:`~fmil_drake.scene.make_plant_model` or the scene's plant);
+    arm's joints (:func:`~fmil_drake.world.scene.make_plant_model` or the scene's plant);
     ``q_start`` is the posture guess for the first sample (Drake IK regularized toward it
     chooses the branch and the pen's rotation about its axis, which is then kept).
     ``kinematics`` may pass a prebuilt :class:`ChainKinematics` of the same plant/frame.

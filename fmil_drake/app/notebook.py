@@ -4,7 +4,7 @@ Short mode (``FMIL_NOTEBOOK_SHORT=1``, set by ``tests/test_notebooks.py``) short
 demonstrations so that every notebook runs in seconds; without it the notebooks use the
 scenario's real settings (30 s drawings, 3 demonstrations).
 
->>> from fmil_drake.notebook import short_mode, sized_scenario
+>>> from fmil_drake.app.notebook import short_mode, sized_scenario
 >>> s = sized_scenario()          # the default scenario, shortened in short mode
 """
 from __future__ import annotations
@@ -13,7 +13,7 @@ import os
 import shutil
 import subprocess
 
-from .scenario import Scenario, default_scenario
+from ..io.scenario import Scenario, default_scenario
 
 #: The environment variable that switches the notebooks to short mode.
 SHORT_ENV = "FMIL_NOTEBOOK_SHORT"

@@ -30,7 +30,7 @@ import numpy as np
 from pydrake.geometry import GeometryId, Sphere
 from pydrake.systems.framework import DiagramBuilder
 
-from .errors import InputError
+from ..errors import InputError
 
 
 @dataclass
@@ -379,7 +379,7 @@ def contact_events(probe: SceneProbe, t: np.ndarray, q: np.ndarray,
 
     ``t`` (T,), ``q`` (T, n): the logged joint positions; ``tau_contact`` (T, n): the plant's
     generalized contact forces at the same samples (for the force; optional) and
-    ``kinematics`` the arm's :class:`~fmil_drake.trajectory.ChainKinematics` to the tip.
+    ``kinematics`` the arm's :class:`~fmil_drake.world.trajectory.ChainKinematics` to the tip.
     Contact is penetration of the two collision geometries (signed distance < 0), found at
     every sample by :func:`sweep_path`'s refined search.  A gap of one sample splits events.
     """

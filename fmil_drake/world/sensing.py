@@ -66,7 +66,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 PROFILES = ("ideal", "e-series", "cb3")
 #: Control period (s) of each profile: what ``control.period_s: null`` means.
@@ -384,7 +384,7 @@ def observer_model(scenario, p: SensingParameters, corrected: bool = True):
     the profile's mass and centre-of-mass errors (a second plant, never the simulated one),
     and, with ``friction_compensation: identified`` (and ``corrected``), the identified link
     mass and centre-of-mass corrections applied to it."""
-    from .paths import models_dir
+    from ..paths import models_dir
     from .scene import _add_robot, make_parser, make_plant_model, tool_url
     links = None
     if corrected and p.friction_compensation == "identified" and p.has_friction:
@@ -558,7 +558,7 @@ _IDENTIFIED: dict[str, dict] = {}
 
 def identified_model(scenario) -> dict:
     """The identified friction/payload model's data: ``sensing.friction_model_file``, or (no
-    file) :func:`fmil_drake.identification.identify_model` run for this scenario, once per
+    file) :func:`fmil_drake.world.identification.identify_model` run for this scenario, once per
     process for a given robot, sensing, board and identification setting."""
     p = scenario.sensing_parameters
     if p.friction_model_file:
@@ -590,8 +590,9 @@ def _disk_cache(key: str) -> Path | None:
     if os.environ.get("FMIL_DRAKE_NO_CACHE"):
         return None
     import hashlib
-    code = b"".join((Path(__file__).parent / name).read_bytes()
-                    for name in ("sensing.py", "identification.py",
+    package = Path(__file__).parent.parent
+    code = b"".join((package / name).read_bytes()
+                    for name in ("world/sensing.py", "world/identification.py",
                                  "systems/momentum_observer.py"))
     digest = hashlib.sha256(key.encode() + code).hexdigest()[:32]
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
@@ -602,7 +603,7 @@ def _identification_key(scenario) -> str:
     """What the identified model depends on (the robot and its tool, its sensing, the
     board's place, the identification settings, the seed and the rate)."""
     from .scene import tool_url
-    from .typed_yaml import to_dict
+    from ..io.typed_yaml import to_dict
     return json.dumps([to_dict(scenario.sensing), to_dict(scenario.identification),
                        to_dict(scenario.robot), to_dict(scenario.board),
                        to_dict(scenario.simulation), to_dict(scenario.observer),

@@ -1,7 +1,7 @@
 """The physical world: a UR5 with its task's tool on its flange, a surface, optional obstacles.
 
 :func:`add_scene` adds a discrete (SAP) ``MultibodyPlant`` and its ``SceneGraph`` to a
-``DiagramBuilder`` from a :class:`~fmil_drake.scenario.Scenario` and returns a
+``DiagramBuilder`` from a :class:`~fmil_drake.io.scenario.Scenario` and returns a
 :class:`SceneHandles` with everything later stages need.  :func:`make_plant_model` builds the
 same robot alone (no board, no obstacles) as a *model* for controllers and observers, optionally
 with a mass error (robustness tests).
@@ -20,9 +20,9 @@ from pydrake.multibody.plant import (AddMultibodyPlant, MultibodyPlant, Multibod
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
-from .errors import DrakeSetupError
-from .paths import MODELS_PACKAGE, model_url, models_dir
-from .scenario import Scenario
+from ..errors import DrakeSetupError
+from ..paths import MODELS_PACKAGE, model_url, models_dir
+from ..io.scenario import Scenario
 
 UR5_URL = model_url("ur5/ur5.urdf")
 PEN_URL = model_url("pen/pen.sdf")
@@ -111,7 +111,7 @@ def _plant_config(scenario: Scenario) -> MultibodyPlantConfig:
 
 def tool_url(scenario: Scenario) -> str:
     """The scenario's tool model (its task's: the pen for drawing)."""
-    from .scenario import task_of
+    from ..io.scenario import task_of
     return task_of(scenario).tool_url
 
 
@@ -134,7 +134,7 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario,
     """Add plant + scene graph with UR5, pen, board and obstacles; finalize the plant.
 
     ``joint_damping`` (6 values, N m s/rad; default none): the joints' viscous friction, which
-    the discrete solver treats implicitly (``fmil_drake.sensing``)."""
+    the discrete solver treats implicitly (``fmil_drake.world.sensing``)."""
     plant, scene_graph = AddMultibodyPlant(_plant_config(scenario), builder)
     parser = make_parser(plant)
     ur5, pen = _add_robot(plant, parser, tool=tool_url(scenario))
@@ -156,7 +156,7 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario,
         plant.RegisterVisualGeometry(plant.world_body(), X, sphere, f"obstacle_{i}_visual",
                                      OBSTACLE_RGBA)
         obstacles.append(gid)
-    from .scenario import task_of
+    from ..io.scenario import task_of
     task_of(scenario).add_fixture(plant, parser, scenario)
     plant.Finalize()
     handles = SceneHandles(
@@ -175,7 +175,7 @@ def exclude_robot_self_collisions(scene: SceneHandles) -> None:
     geometries, so that each step's point-contact query considers only what can touch: the
     robot and tool against the board and the obstacles.  (Drake already filters adjacent
     links; the rest of the chain never reaches itself in these scenes, and the scene checks
-    treat it as one rigid chain, :mod:`fmil_drake.scene_checks`.)"""
+    treat it as one rigid chain, :mod:`fmil_drake.world.scene_checks`.)"""
     from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
     robot = GeometrySet(scene.robot_geometries())
     scene.scene_graph.collision_filter_manager().Apply(

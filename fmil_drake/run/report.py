@@ -110,8 +110,8 @@ def write_report(out_dir: str | Path, metrics: dict, title: str = "fmil-drake ru
 
 def _task(metrics: dict):
     """The run's task (its own measures and figures), or None when it is not registered."""
-    from .errors import InputError
-    from .tasks import get_task
+    from ..errors import InputError
+    from ..tasks import get_task
     try:
         return get_task(metrics.get("task") or "drawing")
     except InputError:

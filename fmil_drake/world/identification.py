@@ -2,7 +2,7 @@
 
 What a user with a real UR5 does before trusting a sensorless force estimate: move the arm in
 free space (no contact) through excitation trajectories, record what the robot measures (the
-sensing profile's currents-as-torque and encoders, :mod:`fmil_drake.sensing`), run the
+sensing profile's currents-as-torque and encoders, :mod:`fmil_drake.world.sensing`), run the
 momentum observer on the nominal model *without* friction compensation, and fit its residual
 
     r ~= -(Fv v + a sat(v / va) + b sat(v / vb)) + sum_links Y_b(q) theta_b
@@ -12,7 +12,7 @@ half-width ``va``, a piecewise-linear Stribeck term reaching Coulomb at ``vb``),
 link a mass and first-moment correction theta_b = (dm, d(m c)) through the generalized gravity
 force Y_b theta_b = J_v,b^T dm g + J_w,b^T ((R_WB d(m c)) x g) (the payload is wrist_3_link's
 part: the pen and whatever the flange carries).  ``va`` is the linear zone the 1 ms step needs
-(:func:`~fmil_drake.sensing.stable_zone` from the observer's model, at least
+(:func:`~fmil_drake.world.sensing.stable_zone` from the observer's model, at least
 ``sensing.coulomb_zone_rad_s``); ``vb`` is chosen per joint from
 ``identification.stribeck_velocities_rad_s`` by the smallest residual.  Constant per-joint
 offsets are not fitted by default (``fit_offset``): near one pose they trade against gravity.
@@ -23,7 +23,7 @@ drive at a higher rate than the controller's interface) about poses that trace t
 area (:func:`work_poses`); the whiteboard is moved ``board_clearance_m`` away, so nothing
 touches (checked).  The fit is written as JSON (``friction_model.json``) for
 ``sensing.friction_model_file``; the observer then compensates the friction and runs on the
-corrected model (:func:`fmil_drake.sensing.observer_model`).
+corrected model (:func:`fmil_drake.world.sensing.observer_model`).
 """
 from __future__ import annotations
 
@@ -104,7 +104,7 @@ def _first_guess(scenario, model, tip, centre) -> np.ndarray:
     """A posture guess for the board centre: ``robot.q0`` where the local IK solves from it,
     else the first demonstration's start pose (the posture branch the task uses; a table-top
     board's centre, for one, is not found from every ``q0`` that finds the drawing's start)."""
-    from .errors import UnreachableError
+    from ..errors import UnreachableError
     from .kinematics import solve_tip_ik
     q0 = np.asarray(scenario.robot.q0, float)
     try:
@@ -113,7 +113,7 @@ def _first_guess(scenario, model, tip, centre) -> np.ndarray:
     except UnreachableError:
         if scenario.demonstration.shape.endswith(".npz"):
             raise
-        from .diagrams.demonstration import teacher_path
+        from ..diagrams.demonstration import teacher_path
         start = teacher_path(scenario, 0).position[0]
         return solve_tip_ik(model, tip, start, scenario.board_normal, q0)
 
@@ -191,7 +191,7 @@ def record_excitation(scenario, config: IdentificationConfig):
 
     from .scene import add_scene, make_plant_model
     from .sensing import add_robot_sensing, joint_damping
-    from .systems.momentum_observer import MomentumObserver
+    from ..systems.momentum_observer import MomentumObserver
 
     s = free_space_scenario(scenario, config)
     p = s.sensing_parameters
@@ -401,7 +401,7 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
 
     from .scene import add_scene, make_plant_model
     from .sensing import add_robot_sensing, joint_damping
-    from .systems.momentum_observer import MomentumObserver
+    from ..systems.momentum_observer import MomentumObserver
     from .trajectory import ChainKinematics
 
     s = copy.deepcopy(scenario)
@@ -457,7 +457,7 @@ def _corrected_observer_model(scenario, p, links):
         return observer_model(scenario, p, corrected=False)
     from pydrake.multibody.plant import MultibodyPlant
 
-    from .paths import models_dir
+    from ..paths import models_dir
     from .scene import _add_robot, make_parser
     from .sensing import perturbed_urdf
     plant = MultibodyPlant(time_step=scenario.simulation.time_step)

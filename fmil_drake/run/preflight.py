@@ -1,9 +1,9 @@
 """Before any simulation: is the scenario physically possible?
 
-:func:`check_scenario` runs the scene checks (:mod:`fmil_drake.scene_checks`) on what the
+:func:`check_scenario` runs the scene checks (:mod:`fmil_drake.world.scene_checks`) on what the
 scenario plans before the demonstrations are simulated; :func:`check_reproduction_plan` on the
 reproduction's planned joint path once the skill is generated, before it is simulated.  Both
-raise :class:`~fmil_drake.scene_checks.SceneCheckError` (exit status 2) naming the scenario
+raise :class:`~fmil_drake.world.scene_checks.SceneCheckError` (exit status 2) naming the scenario
 file, the field at fault, the body and the amount:
 
 * the start pose and every demonstration's planned path: nothing but the tool tip touches the
@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import UnreachableError
-from .scenario import Scenario, scenario_label
-from .scene_checks import (Finding, SceneCheckError, SceneProbe, check_path, torque_check)
+from ..errors import UnreachableError
+from ..io.scenario import Scenario, scenario_label
+from ..world.scene_checks import (Finding, SceneCheckError, SceneProbe, check_path, torque_check)
 
 #: Sample interval (s) of the planned demonstration paths checked before simulating.
 PLAN_SAMPLE_S = 0.01
@@ -42,7 +42,7 @@ def _unreachable_field(message: str) -> str:
 def teacher_plans(scenario: Scenario):
     """The teacher's reference path of each demonstration (``TeachingPath``), as the
     demonstration diagram will draw it; an empty list for a recorded (.npz) demonstration."""
-    from .diagrams.demonstration import teacher_path
+    from ..diagrams.demonstration import teacher_path
     if scenario.demonstration.shape.endswith(".npz"):
         return []
     return [teacher_path(scenario, i) for i in range(scenario.demonstration.n_demos)]
@@ -51,12 +51,12 @@ def teacher_plans(scenario: Scenario):
 def planned_start_goal(scenario: Scenario, plans) -> tuple[np.ndarray, np.ndarray] | None:
     """Where the reproduced drawing will start and end: the demonstrations' mean start and
     goal (the skill's y0 and goal), moved and scaled as ``reproduction`` asks."""
-    from .scene import board_pose
+    from ..world.scene import board_pose
     if plans:
         y0 = np.mean([p.position[0] for p in plans], axis=0)
         g = np.mean([p.position[-1] for p in plans], axis=0)
     else:
-        from .demonstrations import load_demonstration
+        from ..io.demonstrations import load_demonstration
         d = load_demonstration(scenario.demonstration.shape)
         y0, g = d.tip_position[0], d.tip_position[-1]
     rep = scenario.reproduction
@@ -71,8 +71,8 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
     """The start/goal rule: the drawing's start and goal poses keep ``d_min_m +
     reproduction.clearance_margin_m`` from every obstacle, with the tool tip and with the
     whole arm (no detour can move the ends of the path).  Measured against the obstacles'
-    sphere covers, as the refinement plans (:mod:`fmil_drake.arm_clearance`)."""
-    from .arm_clearance import arm_clearance_for
+    sphere covers, as the refinement plans (:mod:`fmil_drake.world.arm_clearance`)."""
+    from ..world.arm_clearance import arm_clearance_for
     margin = scenario.reproduction.clearance_margin_m
     need = scenario.d_min_m + margin
     rule = (f"d_min_m {scenario.d_min_m * 1e3:.0f} mm + reproduction.clearance_margin_m "
@@ -111,11 +111,11 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
 
 def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     """Every check that needs no simulation; raises :class:`SceneCheckError` listing all."""
-    from .kinematics import solve_tip_ik
-    from .scene import make_plant_model
-    from .trajectory import tip_path_to_joint_trajectory
-    from .learning import ObstacleAvoidanceError
-    from .scenario import teaching_scenario
+    from ..world.kinematics import solve_tip_ik
+    from ..world.scene import make_plant_model
+    from ..world.trajectory import tip_path_to_joint_trajectory
+    from ..learning import ObstacleAvoidanceError
+    from ..io.scenario import teaching_scenario
     label = scenario_label(scenario)
     cfg = scenario.checks
     taught = teaching_scenario(scenario)
@@ -198,13 +198,13 @@ def check_reproduction_plan(scenario: Scenario, rd, probe: SceneProbe | None = N
     whole-arm clearance ``d_min_m`` from every obstacle, only the tip on the surface, torque
     within the limits.  Raises :class:`SceneCheckError`."""
     cfg = scenario.checks
-    from .diagrams.reproduction import real_board_scenario
+    from ..diagrams.reproduction import real_board_scenario
     probe = probe or SceneProbe(real_board_scenario(scenario))
     traj = rd.joint_trajectory
     findings = check_path(probe, traj.t, traj.q, what="along the planned reproduction",
                           d_min=scenario.d_min_m, surface_clearance=cfg.surface_clearance_m,
                           stride_s=cfg.path_stride_s)
-    from .scene import make_plant_model
+    from ..world.scene import make_plant_model
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("tool_tip")
     force = rd.generator.samples["force"]

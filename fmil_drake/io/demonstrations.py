@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 FORMAT_VERSION = 1
 MIN_SAMPLES = 50

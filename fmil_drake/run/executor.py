@@ -15,7 +15,7 @@ from typing import Callable, Iterable
 
 
 def _call(func: Callable, item, env: dict):
-    from .runner import _worker_setup
+    from ..trials.runner import _worker_setup
     _worker_setup(env)
     return func(item)
 
@@ -31,7 +31,7 @@ def map_ordered(func: Callable, items: Iterable, workers: int | None = None,
     """
     from distributed import Client
 
-    from .runner import _connect, default_workers, drake_env, local_cluster
+    from ..trials.runner import _connect, default_workers, drake_env, local_cluster
     items = list(items)
     env = drake_env()
     with contextlib.ExitStack() as stack:

@@ -1,6 +1,6 @@
 """Visual replay: a self-contained Meshcat recording of a reproduction, viewable offline.
 
-:func:`write_replay` rebuilds the scene with Drake (:func:`fmil_drake.scene.add_scene` with the
+:func:`write_replay` rebuilds the scene with Drake (:func:`fmil_drake.world.scene.add_scene` with the
 *real* board, :func:`~fmil_drake.diagrams.reproduction.real_board_scenario`), attaches Drake's
 ``MeshcatVisualizer``, and *replays* the logged joint positions (it does not re-simulate): the
 1 kHz log is resampled to ``fps`` frames, each frame is published into a Meshcat recording, and
@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import FmilError
-from .scenario import Scenario
+from ..errors import FmilError
+from ..io.scenario import Scenario
 
 log = logging.getLogger(__name__)
 
@@ -236,8 +236,8 @@ def _record(meshcat, scenario, t, q, tip, ink_mask, fps, ink_segment_s, ink_widt
     from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba
     from pydrake.systems.framework import DiagramBuilder
 
-    from .diagrams.reproduction import real_board_scenario
-    from .scene import add_scene
+    from ..diagrams.reproduction import real_board_scenario
+    from ..world.scene import add_scene
 
     # Everything that holds a reference to the Meshcat server (the visualizer, the diagram
     # and its contexts) is dropped in `finally`, even when an exception, whose traceback

@@ -23,7 +23,7 @@ import time
 from importlib import metadata
 from pathlib import Path
 
-from .errors import InputError
+from ..errors import InputError
 
 #: Files a folder must hold to count as an earlier fmil-drake run (and be replaced).
 MARKERS = ("run.json",)

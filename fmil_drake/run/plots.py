@@ -80,7 +80,7 @@ def plot_force_estimation(demos, path: Path, failures=None) -> Path:
 
 def _board_coords(points: np.ndarray, center, normal) -> np.ndarray:
     """(N, 3) world points -> (N, 2) in-plane coordinates of the board frame (m)."""
-    from .scene import board_pose
+    from ..world.scene import board_pose
     R = board_pose(center, normal).rotation().matrix()
     return (np.asarray(points) - np.asarray(center)) @ R[:, :2]
 

@@ -15,8 +15,8 @@ import sys
 import traceback
 from pathlib import Path
 
-from .errors import DrakeSetupError, InputError, UnreachableError
-from .learning import SkillFileError
+from ..errors import DrakeSetupError, InputError, UnreachableError
+from ..learning import SkillFileError
 
 EXIT_OK, EXIT_FAILURE, EXIT_BAD_INPUT, EXIT_VERDICT_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
@@ -33,14 +33,14 @@ def _verdict_exit(metrics: dict, out, report: str = "report.md") -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .scenario import load_scenario
+    from ..io.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     return _run(scenario, Path(args.out), args)
 
 
 def _cmd_demonstrate(args: argparse.Namespace) -> int:
-    from .pipeline import demonstrate_job
-    from .scenario import load_scenario
+    from ..run.pipeline import demonstrate_job
+    from ..io.scenario import load_scenario
     scenario = load_scenario(args.scenario)
     metrics = demonstrate_job(scenario, Path(args.out), Progress(not args.quiet),
                               _demo_workers(args))
@@ -51,7 +51,7 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from .diagrams.export import export_diagrams
+    from ..diagrams.export import export_diagrams
     paths = export_diagrams(args.out)
     if not args.quiet:
         for p in paths:
@@ -60,7 +60,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from .scenario import default_scenario
+    from ..io.scenario import default_scenario
     return _run(default_scenario(), Path(args.out), args)
 
 
@@ -80,7 +80,7 @@ class Progress:
 
 
 def _run(scenario, out: Path, args: argparse.Namespace) -> int:
-    from .pipeline import run
+    from ..run.pipeline import run
     metrics = run(scenario, out, Progress(not args.quiet), _demo_workers(args))
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
@@ -90,8 +90,8 @@ def _run(scenario, out: Path, args: argparse.Namespace) -> int:
 
 
 def _cmd_press(args: argparse.Namespace) -> int:
-    from .baseline import run_press_job
-    from .scenario import default_scenario, load_scenario
+    from ..diagrams.press import run_press_job
+    from ..io.scenario import default_scenario, load_scenario
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     metrics = run_press_job(scenario, Path(args.out))
     if not args.quiet:
@@ -101,12 +101,12 @@ def _cmd_press(args: argparse.Namespace) -> int:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from .identification import identify
-    from .scenario import default_scenario, load_scenario
+    from ..world.identification import identify
+    from ..io.scenario import default_scenario, load_scenario
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     p = scenario.sensing_parameters
     if not p.has_friction:
-        from .errors import InputError
+        from ..errors import InputError
         raise InputError(f"sensing.profile: {scenario.sensing.profile!r} simulates no joint "
                          "friction: nothing to identify (use e-series or cb3)")
     data = identify(scenario, Path(args.out))
@@ -120,7 +120,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from .trials import load_sweep, run_sweep
+    from ..trials import load_sweep, run_sweep
     sweep = load_sweep(args.sweep)
     summary = run_sweep(sweep, Path(args.out), workers=args.workers, scheduler=args.scheduler,
                         progress=not args.quiet)
@@ -137,7 +137,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def _demo_workers(args: argparse.Namespace) -> int:
     """Processes for the demonstrations: ``--workers``, else one per core."""
-    from .trials.runner import default_workers
+    from ..trials.runner import default_workers
     return args.workers or default_workers()
 
 

@@ -11,7 +11,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame
 from pydrake.solvers import Solve
 
-from .errors import UnreachableError
+from ..errors import UnreachableError
 
 #: Default tolerances of a tip IK solve.
 POSITION_TOLERANCE_M = 1e-6
@@ -24,7 +24,7 @@ def solve_tip_ik(plant: MultibodyPlant, tip_frame: Frame, position, normal, q_gu
     """Joint positions placing ``tip_frame`` at ``position`` with its +z along ``-normal``.
 
     ``plant`` is a finalized plant whose only positions are the robot's joints (e.g.
-    :func:`fmil_drake.scene.make_plant_model`, or the scene's plant: the board is welded).
+    :func:`fmil_drake.world.scene.make_plant_model`, or the scene's plant: the board is welded).
     The solution stays within the joint limits and as close as possible to ``q_guess``.
     Raises :class:`UnreachableError` naming the pose when no solution is found.
     """

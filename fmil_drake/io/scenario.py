@@ -1,0 +1,551 @@
+"""Scenario files: YAML loaded into dataclasses, unknown keys rejected, values validated.
+
+The fields listed in ``shared/CONTRACT.md`` (demonstration, board, force, obstacles, d_min_m,
+seed) are the public interface; the other sections configure the simulation and the
+controllers and all have working defaults.  Units are SI everywhere.
+
+>>> from fmil_drake.io.scenario import load_scenario
+>>> s = load_scenario("my_scenario.yaml")          # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..paths import scenarios_dir
+from ..world.scene_checks import ChecksConfig
+from ..world.identification import IdentificationConfig
+from ..world.sensing import PROFILE_PERIOD_S, SensingConfig, SensingParameters, resolve
+from ..systems.force_kalman_filter import KalmanConfig
+from ..systems.force_layer import ForceLayerConfig
+from ..systems.momentum_observer import ObserverConfig
+from ..systems.rbfnn_controller import RBFNNConfig
+from ..systems.teacher import TeacherConfig
+from ..learning import SkillConfig
+from ..world.teaching import ForceProfileConfig
+from .typed_yaml import NAMED_BY, SECTION_TYPE, from_dict, load_yaml, read_user_file
+
+#: The paper's start configuration q(0) (Sec. 5.1), as printed.  Its joint sign convention and
+#: base placement are not published; in Universal Robots' DH convention (ours) no sign/offset
+#: mapping we tried puts it in front of a board at the paper's obstacle positions, so it is kept
+#: for reference only (docs/DESIGN.md, "Joint convention").
+PAPER_Q0 = [0.657, 1.195, 0.392, 0.768, 1.571, 0.0]
+#: Our default start: an elbow-up "ready" pose with the pen perpendicular to the default board,
+#: 0.10 m in front of its centre (solved once with fmil_drake.world.kinematics.solve_tip_ik).
+READY_Q0 = [1.254, -0.964, -2.391, 0.213, 0.317, 0.0]
+
+
+@dataclass
+class DemonstrationConfig:
+    #: A LASA handwriting shape name (e.g. GShape), or a path to a recorded demonstration (.npz).
+    shape: str = "GShape"
+    #: How many of the shape's human recordings to demonstrate.
+    n_demos: int = 3
+    #: Drawing time of one demonstration.
+    duration_s: float = 30.0
+    #: "avoid": the obstacles are there while teaching and the teacher steers the arm and tool
+    #: around them (paper Fig. 8b); "absent": they appear only for the reproduction.
+    obstacles: str = "avoid"
+
+
+@dataclass
+class BoardConfig:
+    #: Whiteboard surface centre in the robot base frame.
+    center: list[float] = field(default_factory=lambda: [0.45, 0.10, 0.45])
+    #: Outward normal of the writing surface (normalized on load).
+    normal: list[float] = field(default_factory=lambda: [-1.0, 0.0, 0.0])
+    #: The shape is scaled to this width on the board.
+    drawing_width_m: float = 0.20
+
+
+@dataclass
+class ForceConfig:
+    #: Desired pen pressing force during drawing.
+    goal_N: float = 10.0
+
+
+#: A box's or cylinder's sphere cover has at most this many spheres along each side.
+COVER_SPLITS = 8
+
+
+def obstacle_covers(obstacles) -> tuple[list[tuple[np.ndarray, float]], np.ndarray]:
+    """Every obstacle's sphere cover (:meth:`ObstacleConfig.cover`) in one list, and the index
+    of the obstacle each sphere belongs to."""
+    spheres, owner = [], []
+    for i, ob in enumerate(obstacles):
+        cov = ob.cover()
+        spheres += cov
+        owner += [i] * len(cov)
+    return spheres, np.asarray(owner, dtype=int)
+
+
+@dataclass
+class BoxObstacleConfig:
+    """A box: centre (m), edge lengths (m) and roll-pitch-yaw (deg) in the robot base frame."""
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    size: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
+    rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dataclass
+class CylinderObstacleConfig:
+    """A cylinder: centre (m), radius and length (m), axis direction (normalized on load)."""
+    center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    radius: float = 0.03
+    length: float = 0.2
+    axis: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
+
+
+@dataclass
+class ObstacleConfig:
+    """One obstacle: a sphere (``center`` and ``radius``), or a ``box``, or a ``cylinder``.
+
+    Clearance is checked against the true shape (Drake's signed distances); the refinement
+    plans around its spherical envelope (:meth:`envelope`; paper Sec. 5.1, rule 4)."""
+    center: list[float] | None = None
+    radius: float | None = None
+    box: BoxObstacleConfig | None = None
+    cylinder: CylinderObstacleConfig | None = None
+
+    @property
+    def kind(self) -> str:
+        return "box" if self.box is not None else "cylinder" if self.cylinder is not None \
+            else "sphere"
+
+    def cover(self) -> list[tuple[np.ndarray, float]]:
+        """Spheres (centre, radius) that together hold the shape: the sphere itself; a
+        cylinder's spheres along its axis; a box's grid of cells, each in its circumscribed
+        sphere.  Cells are about the shape's smallest size, but at most ``COVER_SPLITS`` per
+        side (a long thin shape is not one huge sphere, nor hundreds of small ones).  The
+        refinement plans around these (paper rule 4, spherical envelopes); the checks measure
+        the true shape."""
+        if self.box is not None:
+            size = np.asarray(self.box.size, float)
+            cell = max(float(size.min()), float(size.max()) / COVER_SPLITS)
+            n = np.maximum(1, np.ceil(size / cell - 1e-9)).astype(int)
+            step = size / n
+            from scipy.spatial.transform import Rotation
+            R = Rotation.from_euler("xyz", np.radians(self.box.rpy_deg)).as_matrix()
+            grid = np.stack(np.meshgrid(*[(np.arange(k) + 0.5) * h - 0.5 * e
+                                          for k, h, e in zip(n, step, size)], indexing="ij"), -1)
+            centres = np.asarray(self.box.center, float) + grid.reshape(-1, 3) @ R.T
+            r = 0.5 * float(np.linalg.norm(step))
+            return [(c, r) for c in centres]
+        if self.cylinder is not None:
+            c = self.cylinder
+            axis = np.asarray(c.axis, float) / np.linalg.norm(c.axis)
+            n = int(min(COVER_SPLITS, max(1, np.ceil(c.length / max(2.0 * c.radius, 1e-9)))))
+            step = c.length / n
+            r = float(np.hypot(c.radius, 0.5 * step))
+            return [(np.asarray(c.center, float) + ((k + 0.5) * step - 0.5 * c.length) * axis, r)
+                    for k in range(n)]
+        return [(np.asarray(self.center, float), float(self.radius))]
+
+    def envelope(self) -> tuple[list[float], float]:
+        """Centre and radius of the smallest sphere about the shape's centre that holds it."""
+        if self.box is not None:
+            return list(self.box.center), 0.5 * math.sqrt(sum(x * x for x in self.box.size))
+        if self.cylinder is not None:
+            c = self.cylinder
+            return list(c.center), math.hypot(c.radius, 0.5 * c.length)
+        return list(self.center), float(self.radius)
+
+
+@dataclass
+class RobotConfig:
+    #: Start configuration of the UR5 (rad).
+    q0: list[float] = field(default_factory=lambda: list(READY_Q0))
+
+
+@dataclass
+class SimulationConfig:
+    #: Discrete MultibodyPlant period (s); every discrete system runs at this period.
+    time_step: float = 1e-3
+    #: "point" or "hydroelastic_with_fallback" (see docs/DESIGN.md, "Contact model").
+    contact_model: str = "point"
+    #: Drake's discrete contact solver approximation: "sap", "lagged" or "similar".
+    discrete_contact_approximation: str = "sap"
+
+
+#: The control period of the default ``sensing.profile`` (e-series): 2 ms, 500 Hz.  With
+#: ``control.period_s`` null the period is the profile's
+#: (:data:`~fmil_drake.world.sensing.PROFILE_PERIOD_S`: ideal 1 ms, e-series 2 ms, cb3 8 ms).
+DEFAULT_CONTROL_PERIOD_S = PROFILE_PERIOD_S["e-series"]
+
+
+@dataclass
+class ControlConfig:
+    """The robot controller's rate (the plant's physics step is ``simulation.time_step``)."""
+    #: Period (s) of the observer, Kalman filter, force layer, controller and teacher: they
+    #: update once per period and their outputs are held in between.  A whole multiple of
+    #: ``simulation.time_step``; null: the sensing profile's (ideal 0.001, e-series 0.002,
+    #: cb3 0.008).
+    period_s: float | None = None
+
+
+@dataclass
+class BaselinePressConfig:
+    """The baseline press of the foundation demo (Drake's JointStiffnessController)."""
+    #: Joint stiffness (N m / rad) of the six joints.
+    kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 300.0, 60.0, 60.0, 10.0])
+    #: Damping ratio of each joint's stiffness with respect to its diagonal inertia.
+    damping_ratio: float = 1.0
+    #: Time to move from q0 to the approach pose (s), then to the surface.
+    approach_time_s: float = 2.0
+    #: Stand-off of the approach pose from the board along its normal (m).
+    approach_standoff_m: float = 0.02
+    touch_time_s: float = 1.0
+    #: Force ramp duration and hold duration once touching (s).
+    ramp_time_s: float = 1.0
+    hold_time_s: float = 5.0
+
+
+@dataclass
+class SensorNoiseConfig:
+    """Gaussian noise on the joint measurements the observer sees (robustness studies)."""
+    q_std: float = 0.0
+    v_std: float = 0.0
+
+
+@dataclass
+class ReproductionConfig:
+    """How the learned skill is reproduced (defaults: the demonstrated drawing, same board)."""
+    #: "adaptive" (paper Sec. 3.2) or "conventional" RBFNN (Fig. 6d).
+    controller: str = "adaptive"
+    #: Force tracking from the sensorless estimate; false = plain position control (Fig. 10a).
+    force_control: bool = True
+    #: Drawing time (s); null: the demonstrations' duration.
+    duration_s: float | None = None
+    #: Pressing-force goal (N); null: force.goal_N.
+    force_goal_N: float | None = None
+    #: The drawing moved on the board (board-frame in-plane x, y; m) and scaled about the
+    #: board centre (paper Fig. 5).
+    shift_m: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    scale: float = 1.0
+    #: The real board sits this far off the assumed one along its normal (m, positive: nearer
+    #: the robot); paper Fig. 10, uncertain surface.
+    board_offset_m: float = 0.0
+    #: ... and tilted by this angle (deg) about the board's in-plane x axis through its
+    #: centre (horizontal on a wall board; positive tips its top toward the robot), also
+    #: unknown to the skill (paper Fig. 10).
+    board_tilt_deg: float = 0.0
+    #: BLS refinement around the scenario's obstacles (false: the plain skill, for comparison).
+    obstacle_refinement: bool = True
+    #: The refinement clears the whole arm and tool by d_min_m plus this margin (what the
+    #: controller's tracking error may take off it); the checks then hold d_min_m itself.
+    clearance_margin_m: float = 0.005
+    #: Time over the start point before drawing (the pen finds the board), and after it.
+    approach_s: float = 1.5
+    retreat_s: float = 0.5
+
+
+def _task_config_type(name: str) -> type:
+    from ..tasks.registry import task_config_type
+    return task_config_type(name)
+
+
+@dataclass
+class Scenario:
+    demonstration: DemonstrationConfig = field(default_factory=DemonstrationConfig)
+    board: BoardConfig = field(default_factory=BoardConfig)
+    force: ForceConfig = field(default_factory=ForceConfig)
+    obstacles: list[ObstacleConfig] = field(default_factory=list)
+    #: Required clearance from every obstacle (m).
+    d_min_m: float = 0.06
+    seed: int = 0
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    baseline: BaselinePressConfig = field(default_factory=BaselinePressConfig)
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
+    kalman: KalmanConfig = field(default_factory=KalmanConfig)
+    teacher: TeacherConfig = field(default_factory=TeacherConfig)
+    force_profile: ForceProfileConfig = field(default_factory=ForceProfileConfig)
+    sensor_noise: SensorNoiseConfig = field(default_factory=SensorNoiseConfig)
+    #: Learning settings (paper defaults: 200 basis functions, alpha 60, beta 15).  "uniform"
+    #: spatial scaling lets a moved and scaled drawing keep its shape (Fig. 5).
+    skill: SkillConfig = field(default_factory=lambda: SkillConfig(spatial_scaling="uniform"))
+    reproduction: ReproductionConfig = field(default_factory=ReproductionConfig)
+    force_layer: ForceLayerConfig = field(default_factory=ForceLayerConfig)
+    rbfnn: RBFNNConfig = field(default_factory=RBFNNConfig)
+    #: The limits every run is held to: scene checks before simulating, the verdict after.
+    checks: ChecksConfig = field(default_factory=ChecksConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    #: The UR5 with a real controller's sensing (fmil_drake/world/sensing.py): ideal | e-series | cb3.
+    sensing: SensingConfig = field(default_factory=SensingConfig)
+    #: ``fmil-drake identify``'s excitation and fit (fmil_drake/world/identification.py).
+    identification: IdentificationConfig = field(default_factory=IdentificationConfig)
+    #: What the skill does (:mod:`fmil_drake.tasks`): drawing | cleaning | ...  The task's own
+    #: settings are in a section named after it (``cleaning: {pattern: zigzag}``).
+    task: str = "drawing"
+    #: That section (the task's ``Config``; None: its defaults).  Not a YAML key of its own:
+    #: it is read from and written to the section the ``task`` field names.
+    task_config: object = field(default=None, init=False, repr=False, compare=False,
+                                metadata={NAMED_BY: "task", SECTION_TYPE: _task_config_type})
+
+    @property
+    def reproduction_force_goal_N(self) -> float:
+        """The reproduction's pressing-force goal: ``reproduction.force_goal_N``, or the
+        demonstrated ``force.goal_N``."""
+        goal = self.reproduction.force_goal_N
+        return self.force.goal_N if goal is None else float(goal)
+
+    @property
+    def control_period_s(self) -> float:
+        """The controller's period (``control.period_s``, or the sensing profile's)."""
+        p = self.control.period_s
+        if p is None:
+            return PROFILE_PERIOD_S.get(self.sensing.profile, DEFAULT_CONTROL_PERIOD_S)
+        return float(p)
+
+    @property
+    def sensing_parameters(self) -> SensingParameters:
+        """The sensing profile with the scenario's overrides
+        (:func:`~fmil_drake.world.sensing.resolve`)."""
+        return resolve(self.sensing)
+
+    @property
+    def board_normal(self) -> np.ndarray:
+        """Unit outward normal of the writing surface."""
+        n = np.asarray(self.board.normal, float)
+        return n / np.linalg.norm(n)
+
+
+def _vector(where: str, value: list[float], size: int) -> None:
+    if len(value) != size:
+        raise InputError(f"{where}: expected {size} numbers, got {len(value)}")
+
+
+def _positive(where: str, value: float) -> None:
+    if not value > 0:
+        raise InputError(f"{where}: must be positive, got {value!r}")
+
+
+def teaching_scenario(s: "Scenario") -> "Scenario":
+    """The scene the demonstrations are taught in: without the obstacles when
+    ``demonstration.obstacles`` is "absent" (they appear only for the reproduction)."""
+    if s.demonstration.obstacles != "absent" or not s.obstacles:
+        return s
+    out = copy.copy(s)
+    out.obstacles = []
+    return out
+
+
+def _check_obstacle(where: str, ob: ObstacleConfig) -> None:
+    given = [k for k, v in (("center/radius", ob.center is not None or ob.radius is not None),
+                            ("box", ob.box is not None), ("cylinder", ob.cylinder is not None)) if v]
+    if len(given) != 1:
+        raise InputError(f"{where}: give exactly one shape: a sphere {{center, radius}}, "
+                         f"{{box: {{center, size, rpy_deg}}}} or {{cylinder: {{center, radius, "
+                         f"length, axis}}}}; got {' and '.join(given) or 'none'}")
+    if ob.box is not None:
+        _vector(f"{where}.box.center", ob.box.center, 3)
+        _vector(f"{where}.box.size", ob.box.size, 3)
+        for j, v in enumerate(ob.box.size):
+            _positive(f"{where}.box.size[{j}]", v)
+        _vector(f"{where}.box.rpy_deg", ob.box.rpy_deg, 3)
+    elif ob.cylinder is not None:
+        c = ob.cylinder
+        _vector(f"{where}.cylinder.center", c.center, 3)
+        _positive(f"{where}.cylinder.radius", c.radius)
+        _positive(f"{where}.cylinder.length", c.length)
+        _vector(f"{where}.cylinder.axis", c.axis, 3)
+        norm = math.sqrt(sum(x * x for x in c.axis))
+        if norm < 1e-9:
+            raise InputError(f"{where}.cylinder.axis: must be a nonzero vector")
+        c.axis = [x / norm for x in c.axis]
+    else:
+        if ob.center is None or ob.radius is None:
+            raise InputError(f"{where}: a sphere needs both center and radius")
+        _vector(f"{where}.center", ob.center, 3)
+        _positive(f"{where}.radius", ob.radius)
+
+
+def validate(s: Scenario) -> Scenario:
+    """Check values that types alone cannot; normalizes ``board.normal``. Returns ``s``."""
+    _vector("board.center", s.board.center, 3)
+    _vector("board.normal", s.board.normal, 3)
+    norm = math.sqrt(sum(x * x for x in s.board.normal))
+    if norm < 1e-9:
+        raise InputError("board.normal: must be a nonzero vector")
+    s.board.normal = [x / norm for x in s.board.normal]
+    _positive("board.drawing_width_m", s.board.drawing_width_m)
+    _positive("demonstration.duration_s", s.demonstration.duration_s)
+    if not s.demonstration.n_demos >= 1:
+        raise InputError("demonstration.n_demos: expected at least 1, got "
+                         f"{s.demonstration.n_demos}")
+    if not s.force.goal_N >= 0:
+        raise InputError(f"force.goal_N: must be >= 0, got {s.force.goal_N!r}")
+    for i, ob in enumerate(s.obstacles):
+        _check_obstacle(f"obstacles[{i}]", ob)
+    if s.demonstration.obstacles not in ("avoid", "absent"):
+        raise InputError("demonstration.obstacles: expected 'avoid' (the teacher steers around "
+                         "the obstacles) or 'absent' (they appear only for the reproduction), "
+                         f"got {s.demonstration.obstacles!r}")
+    if not s.d_min_m >= 0:
+        raise InputError(f"d_min_m: must be >= 0, got {s.d_min_m!r}")
+    _vector("robot.q0", s.robot.q0, 6)
+    resolve(s.sensing)
+    _positive("simulation.time_step", s.simulation.time_step)
+    if s.control.period_s is not None:
+        _positive("control.period_s", s.control.period_s)
+    ratio = s.control_period_s / s.simulation.time_step
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise InputError(f"control.period_s: must be a whole multiple of simulation.time_step "
+                         f"({s.simulation.time_step:g} s), got {s.control_period_s:g} s")
+    if s.simulation.contact_model not in ("point", "hydroelastic_with_fallback"):
+        raise InputError("simulation.contact_model: expected 'point' or "
+                         f"'hydroelastic_with_fallback', got {s.simulation.contact_model!r}")
+    if s.simulation.discrete_contact_approximation not in ("sap", "lagged", "similar"):
+        raise InputError("simulation.discrete_contact_approximation: expected 'sap', 'lagged' "
+                         f"or 'similar', got {s.simulation.discrete_contact_approximation!r}")
+    _vector("baseline.kp", s.baseline.kp, 6)
+    rep = s.reproduction
+    if rep.controller not in ("adaptive", "conventional"):
+        raise InputError("reproduction.controller: expected 'adaptive' or 'conventional', got "
+                         f"{rep.controller!r}")
+    _vector("reproduction.shift_m", rep.shift_m, 2)
+    if not abs(rep.board_tilt_deg) <= 30.0:
+        raise InputError("reproduction.board_tilt_deg: expected at most 30 deg either way, got "
+                         f"{rep.board_tilt_deg!r}")
+    _positive("reproduction.scale", rep.scale)
+    if rep.duration_s is not None:
+        _positive("reproduction.duration_s", rep.duration_s)
+    if rep.force_goal_N is not None and not rep.force_goal_N >= 0:
+        raise InputError(f"reproduction.force_goal_N: must be >= 0, got {rep.force_goal_N!r}")
+    for name in ("approach_time_s", "touch_time_s", "ramp_time_s", "hold_time_s"):
+        _positive(f"baseline.{name}", getattr(s.baseline, name))
+    task_of(s).validate(s)
+    return s
+
+
+def task_of(s: Scenario):
+    """The scenario's task (:func:`fmil_drake.tasks.get_task`)."""
+    from ..tasks.registry import get_task
+    return get_task(s.task)
+
+
+#: The message for a scenario file without fields (``fmil-drake run`` would otherwise run the
+#: bare dataclass defaults, which are not the packaged default scenario: no obstacles).
+EMPTY_SCENARIO = ("the scenario file is empty (give at least one field; `fmil-drake run default` "
+                  "runs the packaged default scenario)")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario YAML file.
+
+    ``path`` may also name a packaged scenario (e.g. ``default``: the files in
+    ``fmil_drake/scenarios/``) when no such file exists.
+
+    Accepted: UTF-8 text holding one YAML mapping with at least one field (see the dataclasses
+    above); fields left out take their defaults.  Numbers may be written as YAML 1.2 floats
+    (``6e-2``, ``1E3``, ``.5``); a bool or a quoted string is not a number.  A
+    ``demonstration.shape`` ending in ``.npz`` is a recorded demonstration file: a relative
+    path is read from the scenario file's folder (and stored as an absolute path), the file
+    must exist, and ``demonstration.n_demos`` may only be left out or set to 1.
+
+    The scenario returned has a plain attribute ``source_file``: the file read (not a field:
+    :func:`~fmil_drake.io.typed_yaml.to_dict` leaves it out); see :func:`scenario_label`.
+
+    Raises :class:`~fmil_drake.errors.InputError`, its message starting with the file path and
+    naming the field at fault, for a missing or unreadable file, text that is not UTF-8,
+    malformed YAML, a duplicate key, an empty file, a top level that is not a mapping, an
+    unknown key, a value of the wrong type or out of range, or a missing demonstration file.
+    """
+    path, raw = read_user_file(path, scenarios_dir(), "scenario")
+    try:
+        scenario = _parse_scenario_file(raw, path.parent)
+    except InputError as e:
+        raise InputError(f"{path}: {e}") from None
+    scenario.source_file = path
+    return scenario
+
+
+def _parse_scenario_file(raw: bytes, folder: Path) -> Scenario:
+    """The scenario in file contents ``raw``; relative demonstration files are read from
+    ``folder``.  Error messages name the field but not the file (the caller adds it)."""
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = raw.count(b"\n", 0, e.start) + 1
+        raise InputError(f"not a UTF-8 text file (byte {e.start}, line {line})") from None
+    data = load_yaml(text)
+    if data is None or data == {}:
+        raise InputError(EMPTY_SCENARIO)
+    if not isinstance(data, dict):
+        raise InputError("top level: expected a mapping of scenario fields (`name: value` "
+                         f"lines), got {_describe(data)}")
+    _check_task_sections(data)
+    scenario = from_dict(Scenario, data)
+    _check_recorded_demonstration(scenario, data, folder)
+    return validate(scenario)
+
+
+def _check_task_sections(data: dict) -> None:
+    """A section of another task than the one ``task`` names is a mistake worth naming."""
+    from ..tasks.registry import task_names
+    task = data.get("task", "drawing")
+    for name in task_names():
+        if name in data and name != task:
+            raise InputError(f"{name}: settings of the {name!r} task, but the scenario's task "
+                             f"is {task!r} (add `task: {name}`, or remove the section)")
+
+
+def _describe(value: object) -> str:
+    """A short description of a YAML value for an error message."""
+    if isinstance(value, list):
+        return f"a list of {len(value)} items"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _check_recorded_demonstration(s: Scenario, data: dict, folder: Path | None) -> None:
+    """For a ``demonstration.shape`` ending in ``.npz`` (a recorded demonstration file):
+    reject an explicit ``n_demos`` other than 1 (``data`` is the scenario's plain data), make a
+    relative path absolute from ``folder`` (``None``: leave it relative to the working
+    directory) and check that the file exists."""
+    shape = s.demonstration.shape
+    if not shape.endswith(".npz"):
+        return
+    section = data.get("demonstration") or {}
+    if section.get("n_demos", 1) != 1:
+        raise InputError("demonstration.n_demos: a recorded demonstration file holds one "
+                         "demonstration; remove n_demos (or set it to 1)")
+    file = Path(shape)
+    if folder is not None and not file.is_absolute():
+        file = (folder / file).resolve()
+        s.demonstration.shape = str(file)
+    if not file.is_file():
+        problem = "is a folder, not a file" if file.exists() else "not found"
+        raise InputError(f"demonstration.shape: demonstration file {problem}: "
+                         f"{file.absolute()}")
+
+
+def scenario_label(s: Scenario) -> str:
+    """How error messages name scenario ``s``: the file :func:`load_scenario` read it from
+    (its ``source_file`` attribute), else ``"scenario"`` (built by :func:`scenario_from_dict`
+    or directly from the dataclasses)."""
+    source = getattr(s, "source_file", None)
+    return "scenario" if source is None else str(source)
+
+
+def default_scenario() -> Scenario:
+    """The packaged default scenario (``fmil_drake/scenarios/default.yaml``)."""
+    return load_scenario(scenarios_dir() / "default.yaml")
+
+
+def scenario_from_dict(data: dict) -> Scenario:
+    """Build and validate a scenario from plain data (notebooks, tests).
+
+    Checked as :func:`load_scenario` checks a file's contents, except that an empty mapping
+    gives the dataclass defaults and a relative ``.npz`` demonstration path stays relative to
+    the working directory.  The scenario has no ``source_file`` attribute.
+    """
+    _check_task_sections(data or {})
+    scenario = from_dict(Scenario, data)
+    _check_recorded_demonstration(scenario, data or {}, None)
+    return validate(scenario)
