@@ -51,8 +51,8 @@ def test_impossible_scenarios_are_refused_before_simulating(name, check, field, 
 def test_the_teachers_path_may_not_touch_an_obstacle(monkeypatch):
     """The teacher's planned path is checked too: a teacher that did not steer around the
     obstacle on its path (the steering switched off) is refused before simulating."""
-    import fmil_drake.diagrams.demonstration as demonstration
-    monkeypatch.setattr(demonstration, "steer_around_obstacles", lambda path, scenario: path)
+    import fmil_drake.world.teacher_plan as teacher_plan
+    monkeypatch.setattr(teacher_plan, "steer_around_obstacles", lambda path, scenario: path)
     e = refusal("obstacle_on_path")
     first = e.findings[0]
     assert (first.check, first.field) == ("obstacle_clearance", "obstacles[0]")
@@ -207,8 +207,8 @@ def test_contact_watch_sees_the_pen_hit_an_obstacle_in_a_simulated_demonstration
     the span, recovers a large force, and the demonstration's verdict fails with
     unintended_contact."""
     from fmil_drake.run import pipeline
-    import fmil_drake.diagrams.demonstration as demonstration
-    monkeypatch.setattr(demonstration, "steer_around_obstacles", lambda path, scenario: path)
+    import fmil_drake.world.teacher_plan as teacher_plan
+    monkeypatch.setattr(teacher_plan, "steer_around_obstacles", lambda path, scenario: path)
     s = load_scenario(CASES / "obstacle_on_path.yaml")
     s.demonstration.duration_s = 3.0
     ((demo, events),) = pipeline.record_demonstrations(s)

@@ -11,9 +11,9 @@ from pydrake.systems.primitives import LogVectorOutput
 from fmil_drake.errors import InputError
 from fmil_drake.io.scenario import default_scenario, scenario_from_dict
 from fmil_drake.world.scene import add_scene, make_plant_model
-from fmil_drake.world.sensing import (FrictionModel, add_robot_sensing, identified_model,
-                                joint_damping, observer_model, simulated_friction,
-                                start_mass_diagonal)
+from fmil_drake.world.identification import identified_model, observer_model
+from fmil_drake.world.sensing import (FrictionModel, add_robot_sensing, joint_damping,
+                                      simulated_friction, start_mass_diagonal)
 from fmil_drake.systems.rbfnn_controller import latency_gain_factor, resolve_gains
 
 

@@ -27,6 +27,7 @@ from ..systems.contact_truth import TRUTH_FIELDS, PenContactTruth
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.teacher import CartesianImpedanceTeacher
+from ..world.teacher_plan import teacher_path
 from ..world.teaching import TeachingPath
 
 
@@ -50,54 +51,6 @@ class DemonstrationDiagram:
     contact_surface: tuple = None
 
 
-def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
-    """The teacher's reference for recording ``recording`` of the scenario's task
-    (:meth:`fmil_drake.tasks.Task.teaching_path`: for drawing, a LASA recording of the
-    scenario's shape on the board), bent around the obstacles present while teaching (what
-    the demonstration does; the scene checks plan it too)."""
-    from ..io.scenario import task_of
-    path = task_of(scenario).teaching_path(scenario, recording)
-    taught = teaching_scenario(scenario)
-    if taught.obstacles:
-        path = steer_around_obstacles(path, taught)
-    return path
-
-
-#: The teacher's path is measured for obstacles every this many samples.
-STEER_STRIDE = 10
-
-
-def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPath:
-    """The teacher's path, bent around the obstacles where the arm or tool would come closer
-    than ``teacher.obstacle_clearance_m`` to one (paper Fig. 8b: the human steers around what
-    is there), in the board's plane; unchanged where it is clear.
-
-    The same local detour the avoidance refinement uses as its target
-    (:func:`~fmil_drake.learning.detour.detour_target`, whole arm:
-    :class:`~fmil_drake.world.arm_clearance.ArmClearance`).  Raises ``ObstacleAvoidanceError`` when no
-    detour clears them."""
-    from scipy.interpolate import CubicSpline
-    from ..world.arm_clearance import arm_clearance_for
-    from ..learning.detour import detour_target
-    from ..errors import UnreachableError
-    model = arm_clearance_for(scenario)
-    k = np.unique(np.append(np.arange(0, len(path.t), STEER_STRIDE), len(path.t) - 1))
-    rows = path.position[k]
-    need = scenario.teacher.obstacle_clearance_m
-    try:
-        if model.clearance(rows)[0].min() >= need:
-            return path
-    except UnreachableError:
-        return path          # out of reach: the scene checks say so (reachability)
-    n = scenario.board_normal
-    moved = detour_target(rows, model, need, n)
-    disp = CubicSpline(path.t[k], moved - rows, axis=0)
-    return TeachingPath(t=path.t, position=path.position + disp(path.t),
-                        velocity=path.velocity + disp(path.t, 1),
-                        acceleration=path.acceleration + disp(path.t, 2),
-                        force=path.force, lift=path.lift)
-
-
 def teacher_period(scenario: Scenario) -> float:
     """The simulated teacher's update period: the control period, capped at
     ``teacher.max_period_s`` and kept a whole multiple of the plant step."""
@@ -115,8 +68,9 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     that differs from the simulated plant.  ``scenario.sensor_noise`` adds Gaussian noise to the
     q, v the observer sees.
     """
-    from ..world.sensing import add_robot_sensing, joint_damping, kalman_config, observer_friction
-    from ..world.sensing import observer_model as sensing_observer_model
+    from ..world.identification import observer_friction
+    from ..world.identification import observer_model as sensed_observer_model
+    from ..world.sensing import add_robot_sensing, joint_damping, kalman_config
     from ..io.scenario import task_of
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
@@ -124,7 +78,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     plant = scene.plant
     model = make_plant_model(scenario)
     obs_model = (observer_model if observer_model is not None
-                 else sensing_observer_model(scenario, sensing))
+                 else sensed_observer_model(scenario, sensing))
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
     path = teacher_path(scenario, recording)

@@ -177,7 +177,7 @@ def contact_stiffness(scenario: Scenario, layer_cfg) -> float | None:
     (``fmil-drake identify``) where the sensing profile identifies its model and
     ``force_layer.identified_stiffness`` is on, else None (the layer's prior,
     ``force_layer.nominal_stiffness_N_per_m``).  Never the simulator's material."""
-    from ..world.sensing import identified_model
+    from ..world.identification import identified_model
     p = scenario.sensing_parameters
     if not (layer_cfg.identified_stiffness and p.friction_compensation == "identified"
             and p.has_friction):
@@ -226,8 +226,9 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     timeline = Timeline(rep.approach_s, scenario.demonstration.duration_s
                         if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
 
+    from ..world.identification import observer_friction, observer_model
     from ..world.sensing import (add_robot_sensing, joint_damping, kalman_config,
-                           measurement_age_s, observer_friction, observer_model)
+                                 measurement_age_s)
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
     real = real_board_scenario(scenario)

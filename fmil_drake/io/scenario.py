@@ -18,16 +18,14 @@ import numpy as np
 
 from ..errors import InputError
 from ..paths import scenarios_dir
-from ..world.scene_checks import ChecksConfig
-from ..world.identification import IdentificationConfig
-from ..world.sensing import PROFILE_PERIOD_S, SensingConfig, SensingParameters, resolve
+from .settings import (PROFILE_PERIOD_S, ChecksConfig, ForceProfileConfig, IdentificationConfig,
+                       SensingConfig, SensingParameters, resolve)
 from ..systems.force_kalman_filter import KalmanConfig
 from ..systems.force_layer import ForceLayerConfig
 from ..systems.momentum_observer import ObserverConfig
 from ..systems.rbfnn_controller import RBFNNConfig
 from ..systems.teacher import TeacherConfig
 from ..learning import SkillConfig
-from ..world.teaching import ForceProfileConfig
 from .typed_yaml import NAMED_BY, SECTION_TYPE, from_dict, load_yaml, read_user_file
 
 #: The paper's start configuration q(0) (Sec. 5.1), as printed.  Its joint sign convention and

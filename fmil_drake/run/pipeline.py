@@ -48,7 +48,7 @@ def _record_one(task: tuple) -> tuple[Demonstration, list[ContactEvent]]:
     from ..world.trajectory import ChainKinematics
     scenario, i, progress, *identified = task
     if identified and identified[0] is not None:       # computed once by the caller
-        from ..world.sensing import prime_identified_model
+        from ..world.identification import prime_identified_model
         prime_identified_model(scenario, identified[0])
     model = make_plant_model(scenario)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
@@ -100,7 +100,7 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
         out = [_record_one((scenario, i, _phase(progress, f"demonstration {i + 1}")))
                for i in range(n)]
     else:
-        from ..world.sensing import identified_model
+        from ..world.identification import identified_model
         from .executor import map_ordered
         p = scenario.sensing_parameters
         # The identified model (if the observer needs one) once here, not in every worker.
@@ -445,7 +445,7 @@ def with_identified_model(scenario: Scenario, out_dir: Path) -> Scenario:
     ``out_dir/friction_model.json`` and return a copy of the scenario that reads it (so that
     parallel demonstrations need not identify again).  Otherwise ``scenario`` itself."""
     import copy
-    from ..world.sensing import identified_model
+    from ..world.identification import identified_model
     p = scenario.sensing_parameters
     if p.friction_compensation != "identified" or not p.has_friction or p.friction_model_file:
         return scenario

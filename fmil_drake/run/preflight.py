@@ -42,7 +42,7 @@ def _unreachable_field(message: str) -> str:
 def teacher_plans(scenario: Scenario):
     """The teacher's reference path of each demonstration (``TeachingPath``), as the
     demonstration diagram will draw it; an empty list for a recorded (.npz) demonstration."""
-    from ..diagrams.demonstration import teacher_path
+    from ..world.teacher_plan import teacher_path
     if scenario.demonstration.shape.endswith(".npz"):
         return []
     return [teacher_path(scenario, i) for i in range(scenario.demonstration.n_demos)]

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..world.scene_checks import ChecksConfig, ContactEvent
+from ..io.settings import ChecksConfig
+from ..world.scene_checks import ContactEvent
 
 
 def failure(check: str, value, limit, detail: str, t: float | None = None,

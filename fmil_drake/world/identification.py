@@ -23,65 +23,24 @@ drive at a higher rate than the controller's interface) about poses that trace t
 area (:func:`work_poses`); the whiteboard is moved ``board_clearance_m`` away, so nothing
 touches (checked).  The fit is written as JSON (``friction_model.json``) for
 ``sensing.friction_model_file``; the observer then compensates the friction and runs on the
-corrected model (:func:`fmil_drake.world.sensing.observer_model`).
+corrected model (:func:`observer_model`, below).
 """
 from __future__ import annotations
 
 import copy
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .sensing import FrictionModel, observer_model, stable_zone, start_mass_diagonal
+from ..io.settings import IdentificationConfig, SensingParameters  # noqa: F401 (re-exported)
+from .sensing import (FrictionModel, compensation_model, perturbed_urdf, stable_zone,
+                      start_mass_diagonal)
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
-
-
-@dataclass
-class IdentificationConfig:
-    """``identification:`` section (``fmil-drake identify``)."""
-    #: Excitation time (s); the first ``settle_s`` are not fitted.
-    duration_s: float = 20.0
-    settle_s: float = 1.0
-    #: Sum-of-sines excitation about the work poses (:func:`work_poses`): amplitude per joint
-    #: (rad) and the frequencies
-    #: (Hz, each joint gets them phase-shifted).
-    amplitude_rad: list[float] = field(default_factory=lambda: [0.15, 0.15, 0.15, 0.2, 0.2, 0.3])
-    frequencies_hz: list[float] = field(default_factory=lambda: [0.11, 0.23, 0.41])
-    #: The excitation's centre traces this fraction of the drawing area, through this many
-    #: IK points (:func:`work_poses`).
-    work_area_fraction: float = 1.0
-    work_points: int = 25
-    #: The joint servo's stiffness (N m/rad) and damping ratio.
-    kp: list[float] = field(default_factory=lambda: [800.0, 800.0, 600.0, 120.0, 60.0, 10.0])
-    damping_ratio: float = 1.0
-    #: The board is moved this far back along its normal while identifying (m).
-    board_clearance_m: float = 0.5
-    #: Candidate Stribeck speeds (rad/s); the best per joint is kept.
-    stribeck_velocities_rad_s: list[float] = field(
-        default_factory=lambda: [0.05, 0.08, 0.12, 0.2, 0.35])
-    #: Fit a constant torque offset per joint too (off: near one pose a constant is hard to
-    #: tell from a gravity error, and the fit then trades one for the other, which does not
-    #: extrapolate over the task's poses; the links' corrections absorb the offsets instead).
-    fit_offset: bool = False
-    #: Fit the links' mass and centre-of-mass corrections (the payload's among them: the pen
-    #: and whatever the flange carries are part of wrist_3_link's).
-    payload: bool = True
-    #: The press test (:func:`press_stiffness`): after the free-space fit, the joint servo
-    #: moves the pen tip at the board's centre along the normal from ``press_standoff_m``
-    #: above the assumed surface to ``press_depth_m`` into it and back, over
-    #: ``press_duration_s``; the contact stiffness is fitted to the observer's force
-    #: estimate above ``press_min_force_N`` against the measured tip depth.
-    press: bool = True
-    press_standoff_m: float = 0.002
-    press_depth_m: float = 0.0015
-    press_duration_s: float = 3.0
-    press_min_force_N: float = 2.0
-    #: Depth bins of the fit (the force estimate averaged per bin).
-    press_bins: int = 40
 
 
 @dataclass
@@ -113,7 +72,7 @@ def _first_guess(scenario, model, tip, centre) -> np.ndarray:
     except UnreachableError:
         if scenario.demonstration.shape.endswith(".npz"):
             raise
-        from ..diagrams.demonstration import teacher_path
+        from .teacher_plan import teacher_path
         start = teacher_path(scenario, 0).position[0]
         return solve_tip_ik(model, tip, start, scenario.board_normal, q0)
 
@@ -452,14 +411,12 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
 
 
 def _corrected_observer_model(scenario, p, links):
-    from .sensing import observer_model
     if not links:
         return observer_model(scenario, p, corrected=False)
     from pydrake.multibody.plant import MultibodyPlant
 
     from ..paths import models_dir
     from .scene import _add_robot, make_parser
-    from .sensing import perturbed_urdf
     plant = MultibodyPlant(time_step=scenario.simulation.time_step)
     urdf = perturbed_urdf((models_dir() / "ur5" / "ur5.urdf").read_text(), scenario.seed,
                           p.mass_error, p.com_error_m)
@@ -537,3 +494,108 @@ def identify(scenario, out_dir: str | Path, config: IdentificationConfig | None 
     out.mkdir(parents=True, exist_ok=True)
     (out / "friction_model.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+# ---------------------------------------------------------------------------------------------
+# the identified model, as the observer uses it (the diagrams' observer model and friction)
+# ---------------------------------------------------------------------------------------------
+def observer_model(scenario, p: SensingParameters, corrected: bool = True):
+    """The robot model the observer runs on: the exact one under ``ideal``, else a model with
+    the profile's mass and centre-of-mass errors (a second plant, never the simulated one),
+    and, with ``friction_compensation: identified`` (and ``corrected``), the identified link
+    mass and centre-of-mass corrections applied to it."""
+    from ..paths import models_dir
+    from .scene import _add_robot, make_parser, make_plant_model, tool_url
+    links = None
+    if corrected and p.friction_compensation == "identified" and p.has_friction:
+        links = identified_model(scenario).get("links")
+    if not (p.mass_error or p.com_error_m or links):
+        return make_plant_model(scenario)
+    from pydrake.multibody.plant import MultibodyPlant
+    plant = MultibodyPlant(time_step=scenario.simulation.time_step)
+    urdf = perturbed_urdf((models_dir() / "ur5" / "ur5.urdf").read_text(), scenario.seed,
+                          p.mass_error, p.com_error_m)
+    if links:
+        urdf = corrected_urdf(urdf, links)
+    _add_robot(plant, make_parser(plant), urdf, tool=tool_url(scenario))
+    plant.Finalize()
+    return plant
+
+
+# ---------------------------------------------------------------------------- sensor model
+
+
+def observer_friction(scenario, obs_model) -> dict:
+    """The observer's friction compensation for ``scenario``: keyword argument ``friction``
+    (a :class:`FrictionModel` or None; the nominal one's zone sized by the observer's own
+    model) of :class:`~fmil_drake.systems.momentum_observer.MomentumObserver`."""
+    p = scenario.sensing_parameters
+    if p.friction_compensation == "identified" and p.has_friction:
+        return {"friction": FrictionModel.from_dict(identified_model(scenario)["friction"])}
+    return {"friction": compensation_model(p, scenario.seed,
+                                           start_mass_diagonal(obs_model, scenario.robot.q0),
+                                           scenario.simulation.time_step)}
+
+
+_IDENTIFIED: dict[str, dict] = {}
+
+
+def identified_model(scenario) -> dict:
+    """The identified friction/payload model's data: ``sensing.friction_model_file``, or (no
+    file) :func:`fmil_drake.world.identification.identify_model` run for this scenario, once per
+    process for a given robot, sensing, board and identification setting."""
+    p = scenario.sensing_parameters
+    if p.friction_model_file:
+        return json.loads(Path(p.friction_model_file).read_text())
+    key = _identification_key(scenario)
+    if key not in _IDENTIFIED:
+        cached = _disk_cache(key)
+        data = json.loads(cached.read_text()) if cached and cached.is_file() else None
+        if data is None:
+            data = identify_model(scenario)
+            if cached is not None:
+                try:                       # shared by this machine's processes (workers,
+                    cached.parent.mkdir(parents=True, exist_ok=True)   # kernels, commands)
+                    tmp = cached.with_suffix(f".{os.getpid()}.tmp")
+                    tmp.write_text(json.dumps(data))
+                    os.replace(tmp, cached)
+                except OSError:
+                    pass
+        _IDENTIFIED[key] = data
+    return _IDENTIFIED[key]
+
+
+def _disk_cache(key: str) -> Path | None:
+    """Where this machine keeps the identified model for ``key``: the user's cache folder
+    (``XDG_CACHE_HOME`` or ``~/.cache``)/fmil-drake/identified/, the file named by a hash of
+    the key and of the identification code (a code change identifies again); None when
+    ``FMIL_DRAKE_NO_CACHE`` is set."""
+    if os.environ.get("FMIL_DRAKE_NO_CACHE"):
+        return None
+    import hashlib
+    package = Path(__file__).parent.parent
+    code = b"".join((package / name).read_bytes()
+                    for name in ("world/sensing.py", "world/identification.py",
+                                 "systems/momentum_observer.py"))
+    digest = hashlib.sha256(key.encode() + code).hexdigest()[:32]
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return root / "fmil-drake" / "identified" / f"{digest}.json"
+
+
+def _identification_key(scenario) -> str:
+    """What the identified model depends on (the robot and its tool, its sensing, the
+    board's place, the identification settings, the seed and the rate)."""
+    from .scene import tool_url
+    from ..io.typed_yaml import to_dict
+    return json.dumps([to_dict(scenario.sensing), to_dict(scenario.identification),
+                       to_dict(scenario.robot), to_dict(scenario.board),
+                       to_dict(scenario.simulation), to_dict(scenario.observer),
+                       scenario.seed, scenario.control_period_s, tool_url(scenario)],
+                      sort_keys=True)
+
+
+def prime_identified_model(scenario, data: dict) -> None:
+    """Give this process the identified model another computed for ``scenario`` (a worker
+    process of the parallel demonstrations), so that it does not identify again."""
+    if not scenario.sensing_parameters.friction_model_file:
+        _IDENTIFIED.setdefault(_identification_key(scenario), data)

@@ -31,43 +31,7 @@ from pydrake.geometry import GeometryId, Sphere
 from pydrake.systems.framework import DiagramBuilder
 
 from ..errors import InputError
-
-
-@dataclass
-class ChecksConfig:
-    """The limits every run is held to: scene checks before simulating, the verdict after.
-
-    Documented in README ("Checks and verdict").  Units are SI."""
-    #: Required gap (m) between the work surface and every robot or tool geometry other than
-    #: the tool tip, along the planned paths (0: they may not touch).
-    surface_clearance_m: float = 0.0
-    #: Largest share of a joint's effort limit the planned motion may need (inverse dynamics
-    #: with gravity and the pressing force); the rest is the controller's headroom.
-    torque_fraction: float = 0.9
-    #: Planned paths are checked at this interval (s), then at every sample near any contact.
-    path_stride_s: float = 0.01
-    # --- the verdict (after each simulation) ---
-    #: Contact lost: smallest share of the drawing phase with the tool on the surface.
-    min_contact_fraction: float = 0.95
-    #: Force tracking: largest RMSE, max(floor, fraction x goal).
-    force_rmse_floor_N: float = 1.0
-    force_rmse_fraction: float = 0.10
-    #: Torque saturation: a joint at >= ``saturation_ratio`` of its effort limit for more
-    #: than ``max_saturated_fraction`` of the steps.
-    saturation_ratio: float = 0.999
-    max_saturated_fraction: float = 0.01
-    #: Joint tracking: largest error after the first second (rad).
-    max_joint_error_rad: float = 0.01
-    #: Tip path: largest mean distance of the tip to the generated path while drawing (m).
-    max_tip_path_error_m: float = 0.005
-    #: Detour: largest ``shape_preservation_m``, the refined drawing's mean distance from the
-    #: unrefined one away from the obstacles (m): a detour that would redraw the shape is
-    #: refused before simulating (exit 2, naming the body that needs it).
-    max_shape_deviation_m: float = 0.01
-    #: The demonstrations' sensorless estimate: largest RMSE against the truth over contact (N).
-    max_estimate_rmse_N: float = 1.0
-    #: A demonstration's contact: smallest share of the teacher's pressing phase in contact.
-    min_demo_contact_fraction: float = 0.95
+from ..io.settings import ChecksConfig  # noqa: F401 (re-exported)
 
 
 @dataclass(frozen=True)

@@ -18,25 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-
-@dataclass
-class ForceProfileConfig:
-    #: Ramp-in and ramp-out durations as fractions of the drawing time.
-    ramp_in_fraction: float = 0.08
-    ramp_out_fraction: float = 0.08
-    #: Relative amplitude of the slow variation during the hold, and how many slow harmonics.
-    variation: float = 0.12
-    harmonics: int = 3
-    #: Relative spread of the hold level between recordings.
-    level_spread: float = 0.05
-    #: The teacher lifts the pen off the board (m, along the normal) over the last half of the
-    #: ramp-out, as a person does, instead of dragging it at zero force.
-    lift_off_m: float = 0.002
-    #: The stroke starts and ends at rest: the recording's time is eased in and out over these
-    #: fractions of the drawing time (a C1 speed envelope; the human's speed profile is kept in
-    #: between).  Without it a short drawing ends with the recording's last speed stopped
-    #: within one sample (over 100 m/s^2 at the end of a 2 s drawing).
-    speed_ramp_fraction: float = 0.02
+from ..io.settings import ForceProfileConfig  # noqa: F401 (re-exported)
 
 
 @dataclass
