@@ -38,7 +38,7 @@ def test_touches_after_the_approach(press):
 def test_press_verdict(press):
     """Ok as simulated; a press that did not reach the commanded force fails force_tracking."""
     import dataclasses
-    from fmil_drake.diagrams.press import press_failures
+    from fmil_drake.run.baseline import press_failures
     from fmil_drake.io.scenario import default_scenario
     s = default_scenario()
     m = press_metrics(press)

@@ -90,7 +90,7 @@ def _run(scenario, out: Path, args: argparse.Namespace) -> int:
 
 
 def _cmd_press(args: argparse.Namespace) -> int:
-    from ..diagrams.press import run_press_job
+    from ..run.baseline import run_press_job
     from ..io.scenario import default_scenario, load_scenario
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     metrics = run_press_job(scenario, Path(args.out))
@@ -137,7 +137,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 def _demo_workers(args: argparse.Namespace) -> int:
     """Processes for the demonstrations: ``--workers``, else one per core."""
-    from ..trials.runner import default_workers
+    from ..run.executor import default_workers
     return args.workers or default_workers()
 
 

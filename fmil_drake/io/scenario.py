@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +26,7 @@ from ..systems.momentum_observer import ObserverConfig
 from ..systems.rbfnn_controller import RBFNNConfig
 from ..systems.teacher import TeacherConfig
 from ..learning import SkillConfig
+from ..tasks.registry import get_task, reserve_names, task_config_type, task_names
 from .typed_yaml import NAMED_BY, SECTION_TYPE, from_dict, load_yaml, read_user_file
 
 #: The paper's start configuration q(0) (Sec. 5.1), as printed.  Its joint sign convention and
@@ -172,7 +173,7 @@ class SimulationConfig:
 
 #: The control period of the default ``sensing.profile`` (e-series): 2 ms, 500 Hz.  With
 #: ``control.period_s`` null the period is the profile's
-#: (:data:`~fmil_drake.world.sensing.PROFILE_PERIOD_S`: ideal 1 ms, e-series 2 ms, cb3 8 ms).
+#: (:data:`~fmil_drake.io.settings.PROFILE_PERIOD_S`: ideal 1 ms, e-series 2 ms, cb3 8 ms).
 DEFAULT_CONTROL_PERIOD_S = PROFILE_PERIOD_S["e-series"]
 
 
@@ -243,7 +244,6 @@ class ReproductionConfig:
 
 
 def _task_config_type(name: str) -> type:
-    from ..tasks.registry import task_config_type
     return task_config_type(name)
 
 
@@ -303,7 +303,7 @@ class Scenario:
     @property
     def sensing_parameters(self) -> SensingParameters:
         """The sensing profile with the scenario's overrides
-        (:func:`~fmil_drake.world.sensing.resolve`)."""
+        (:func:`~fmil_drake.io.settings.resolve`)."""
         return resolve(self.sensing)
 
     @property
@@ -311,6 +311,10 @@ class Scenario:
         """Unit outward normal of the writing surface."""
         n = np.asarray(self.board.normal, float)
         return n / np.linalg.norm(n)
+
+
+#: A task may not take the name of one of the scenario's own sections.
+reserve_names(f.name for f in fields(Scenario))
 
 
 def _vector(where: str, value: list[float], size: int) -> None:
@@ -423,7 +427,6 @@ def validate(s: Scenario) -> Scenario:
 
 def task_of(s: Scenario):
     """The scenario's task (:func:`fmil_drake.tasks.get_task`)."""
-    from ..tasks.registry import get_task
     return get_task(s.task)
 
 
@@ -485,7 +488,6 @@ def _parse_scenario_file(raw: bytes, folder: Path) -> Scenario:
 
 def _check_task_sections(data: dict) -> None:
     """A section of another task than the one ``task`` names is a mistake worth naming."""
-    from ..tasks.registry import task_names
     task = data.get("task", "drawing")
     for name in task_names():
         if name in data and name != task:

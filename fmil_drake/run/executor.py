@@ -1,22 +1,67 @@
 """Independent simulations in parallel on the trials' engine (``dask.distributed``).
 
 :func:`map_ordered` runs ``func(item)`` for each item as one Dask task, on the same
-loopback-only LocalCluster the sweeps use (:func:`~fmil_drake.trials.runner.local_cluster`)
-or on an existing scheduler, and returns the results in the items' order.  Each task must be
+loopback-only LocalCluster the sweeps use (:func:`local_cluster`) or on an existing scheduler
+(:func:`connect_scheduler`), and returns the results in the items' order.  Each task must be
 deterministic in its item alone (seeded), so the results do not depend on how many workers
 ran them.  Used for the demonstrations of one run (issue 13); the sweeps have their own
-runner (resumable, one row per trial).
+runner (resumable, one row per trial) on the same engine.  It sits below the pipeline and the
+trials, both of which use it.
 """
 from __future__ import annotations
 
 import contextlib
 import logging
+import os
 from typing import Callable, Iterable
+
+from ..errors import InputError
+
+
+def default_workers() -> int:
+    """Worker processes of the default LocalCluster: the cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:          # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def local_cluster(workers: int | None = None):
+    """The default engine: a LocalCluster of single-threaded worker processes whose scheduler
+    and dashboard listen on 127.0.0.1 only (nothing is reachable from other machines)."""
+    from distributed import LocalCluster
+    return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                        processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                        silence_logs=logging.ERROR)
+
+
+def drake_env() -> dict:
+    """The parent's Drake settings, given to every task (remote workers have their own env)."""
+    return {k: v for k, v in os.environ.items() if k.startswith("DRAKE_")}
+
+
+def worker_setup(env: dict) -> None:
+    """The parent's Drake settings (``DRAKE_*``) on the worker; the package's log quiet (every
+    finding is in the row)."""
+    os.environ.update(env)
+    logging.getLogger("fmil_drake").setLevel(logging.ERROR)
+
+
+def connect_scheduler(scheduler: str):
+    """A client of the Dask scheduler at ``scheduler``; one clear line when it is not there."""
+    from distributed import Client
+    try:
+        return Client(scheduler, timeout="30s")
+    except ValueError as e:
+        raise InputError(f"--scheduler {scheduler}: not a Dask scheduler address ({e}); give "
+                         "e.g. tcp://host:8786") from None
+    except (OSError, TimeoutError) as e:
+        raise OSError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") \
+            from None
 
 
 def _call(func: Callable, item, env: dict):
-    from ..trials.runner import _worker_setup
-    _worker_setup(env)
+    worker_setup(env)
     return func(item)
 
 
@@ -31,7 +76,6 @@ def map_ordered(func: Callable, items: Iterable, workers: int | None = None,
     """
     from distributed import Client
 
-    from ..trials.runner import _connect, default_workers, drake_env, local_cluster
     items = list(items)
     env = drake_env()
     with contextlib.ExitStack() as stack:
@@ -39,7 +83,7 @@ def map_ordered(func: Callable, items: Iterable, workers: int | None = None,
         stack.callback(quiet.setLevel, quiet.level)
         quiet.setLevel(logging.ERROR)
         if scheduler:
-            client = stack.enter_context(_connect(scheduler))
+            client = stack.enter_context(connect_scheduler(scheduler))
         else:
             n = max(1, min(workers or default_workers(), len(items)))
             client = stack.enter_context(Client(stack.enter_context(local_cluster(n))))

@@ -1,7 +1,7 @@
 """Did the run work?  The verdict on a demonstration and on a reproduction.
 
 Each check compares one measure with its limit from ``scenario.checks``
-(:class:`~fmil_drake.world.scene_checks.ChecksConfig`, documented in README, "Checks and verdict")
+(:class:`~fmil_drake.io.settings.ChecksConfig`, documented in README, "Checks and verdict")
 and, when it fails, gives a ``failures`` entry ``{check, value, limit, detail, t_s}``:
 ``t_s`` says when it happened (the first time, or the worst moment for an RMS measure), so
 the plots can mark it.  ``status`` is ``ok`` when nothing failed.

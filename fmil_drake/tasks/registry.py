@@ -3,12 +3,20 @@
 The built-in tasks register when first asked for; a user task registers with
 :func:`register_task` (``docs/TASKS.md``).  Scenario files name the task (``task: cleaning``)
 and give its settings in a section of that name.
+
+The registry is the plug-in point shared code asks for the task: it sits low (below
+:mod:`fmil_drake.io`, which asks it for a task's settings type) and imports nothing above it.
+It loads the built-in task modules by name (``importlib``), as an entry point would: the one
+way up the layers (docs/DESIGN.md, "Layout").  The scenario's own section names, which a task
+may not take, are given to it by the scenario module (:func:`reserve_names`).
 """
 from __future__ import annotations
 
 from ..errors import InputError
 
 _TASKS: dict = {}
+#: Names a task may not take: the scenario's own sections (:func:`reserve_names`).
+_RESERVED: set = set()
 #: The built-in tasks' modules, imported on the first lookup.
 _BUILT_IN = ("drawing", "cleaning", "plugging")
 
@@ -20,16 +28,26 @@ def _load_built_in() -> None:
             importlib.import_module(f"{__package__}.{name}")
 
 
+def reserve_names(names) -> None:
+    """Names no task may take (:mod:`fmil_drake.io.scenario` reserves its sections' when it is
+    imported); a task already registered under one is refused here."""
+    names = set(names)
+    taken = sorted(names & set(_TASKS))
+    if taken:
+        raise ValueError(f"register_task: {taken[0]!r} is a scenario section; choose another "
+                         "name")
+    _RESERVED.update(names)
+
+
 def register_task(task) -> object:
     """Register ``task`` (a :class:`~fmil_drake.tasks.base.Task` instance) under
     ``task.name``; returns it.  A name may not be one of the scenario's own sections."""
-    from ..io.scenario import Scenario
     import dataclasses
     name = getattr(task, "name", "")
     if not name or not name.replace("_", "").isalnum():
         raise ValueError(f"register_task: a task needs a name of letters, digits and _, got "
                          f"{name!r}")
-    if name in {f.name for f in dataclasses.fields(Scenario)}:
+    if name in _RESERVED:
         raise ValueError(f"register_task: {name!r} is a scenario section; choose another name")
     if not dataclasses.is_dataclass(task.Config):
         raise ValueError(f"register_task: {name}.Config must be a dataclass")

@@ -6,7 +6,7 @@ matplotlib's object API (no pyplot), like :mod:`fmil_drake.run.plots`.
 ``results.csv``: one row per trial: ``trial``, ``seed``, each varied field's value (lists and
 obstacle layouts as JSON; ``obstacles.count`` beside a layout), ``status``, ``failed_checks``
 (``;``-separated), ``reason`` (one line), ``stage``, ``skill`` (which learned skill),
-every metric of :data:`~fmil_drake.trials.runner.METRICS`, ``wall_time_s``.
+every metric of :data:`METRICS`, ``wall_time_s``.
 
 ``summary.json``: ``trials``, ``succeeded``, ``success_rate``, ``by_status``,
 ``failed_checks`` (trials per failed check), ``success_goal`` and ``goal_met``,
@@ -19,15 +19,61 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import re
+import tempfile
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
 
-from .runner import METRICS, STATUSES, _json, write_atomic
 from .sweep_file import Sweep
+
+
+#: Metric columns of ``results.csv`` (a trial's reproduction metrics, its skill's learning
+#: figures), in order; ``status`` and ``failures`` have columns of their own.
+METRICS = ("force_tracking_rmse_N", "contact_fraction", "tip_path_error_m",
+           "tip_path_in_plane_error_m", "joint_tracking_error_max_rad",
+           "min_obstacle_distance_m", "path_min_obstacle_distance_m", "max_torque_ratio",
+           "reproduction_force_estimate_rmse_N", "reproduction_force_estimate_max_error_N",
+           "trajectory_similarity_m", "observer_force_rmse_N", "enhancement_nodes",
+           "avoidance_enhancement_nodes", "shape_preservation_m", "detour_deviation_mean_m",
+           "detour_deviation_max_m", "learning_time_s",
+           "generation_time_s", "realtime_factor")
+#: Columns that measure the machine, not the trial (they differ between runs).
+TIMING = ("learning_time_s", "generation_time_s", "realtime_factor", "wall_time_s")
+#: Trial statuses.
+STATUSES = ("ok", "failed", "infeasible", "error")
+
+
+# ---------------------------------------------------------------------------------------------
+# writing the sweep folder's files (the runner writes the trials' with them too)
+# ---------------------------------------------------------------------------------------------
+def write_atomic(path: Path, data: bytes | str) -> Path:
+    """Write ``path`` through a temporary sibling and a rename: never half a file."""
+    path = Path(path)
+    raw = data.encode() if isinstance(data, str) else data
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(raw)
+            f.flush()
+            os.fsync(f.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _json(data) -> str:
+    from ..run.pipeline import jsonable
+    return json.dumps(jsonable(data), indent=2) + "\n"
+
 
 QUANTILES = {"q05": 0.05, "q25": 0.25, "median": 0.5, "q75": 0.75, "q95": 0.95}
 #: Bins of a ``uniform`` field in the plots and ``success_by``.

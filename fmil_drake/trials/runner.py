@@ -27,7 +27,6 @@ import contextlib
 import io
 import json
 import logging
-import os
 import sys
 import tempfile
 import time
@@ -38,37 +37,19 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, UnreachableError
+from ..run.executor import (connect_scheduler, default_workers, drake_env,  # noqa: F401
+                            local_cluster, worker_setup)
+from .results import METRICS, STATUSES, TIMING, _json, write_atomic  # noqa: F401 (TIMING)
 from .sampling import TrialPlan, plan_trials
 from .sweep_file import Sweep, load_sweep
 
 log = logging.getLogger("fmil_drake")
 
-#: Metric columns of ``results.csv`` (a trial's reproduction metrics, its skill's learning
-#: figures), in order; ``status`` and ``failures`` have columns of their own.
-METRICS = ("force_tracking_rmse_N", "contact_fraction", "tip_path_error_m",
-           "tip_path_in_plane_error_m", "joint_tracking_error_max_rad",
-           "min_obstacle_distance_m", "path_min_obstacle_distance_m", "max_torque_ratio",
-           "reproduction_force_estimate_rmse_N", "reproduction_force_estimate_max_error_N",
-           "trajectory_similarity_m", "observer_force_rmse_N", "enhancement_nodes",
-           "avoidance_enhancement_nodes", "shape_preservation_m", "detour_deviation_mean_m",
-           "detour_deviation_max_m", "learning_time_s",
-           "generation_time_s", "realtime_factor")
-#: Columns that measure the machine, not the trial (they differ between runs).
-TIMING = ("learning_time_s", "generation_time_s", "realtime_factor", "wall_time_s")
-#: Trial statuses.
-STATUSES = ("ok", "failed", "infeasible", "error")
 
 
 # ---------------------------------------------------------------------------------------------
 # the tasks (run on the workers: top level, plain data in and out)
 # ---------------------------------------------------------------------------------------------
-def _worker_setup(env: dict) -> None:
-    """The parent's Drake settings (``DRAKE_*``) on the worker; the package's log quiet (every
-    finding is in the row)."""
-    os.environ.update(env)
-    logging.getLogger("fmil_drake").setLevel(logging.ERROR)
-
-
 def _one_line(e: BaseException) -> str:
     text = str(e).strip().splitlines()
     return text[0] if text else type(e).__name__
@@ -84,7 +65,7 @@ def learn_skill(scenario_data: dict, env: dict) -> dict:
     from ..run.evaluation import observer_force_rmse
     from ..run.preflight import check_scenario
     from ..io.scenario import scenario_from_dict
-    _worker_setup(env)
+    worker_setup(env)
     start = time.perf_counter()
     out: dict = {"status": "ok", "failures": [], "reason": ""}
     try:
@@ -117,7 +98,7 @@ def run_trial(task: dict, learned: dict, env: dict) -> dict:
     """Dask task: one trial.  ``task``: ``{"trial", "seed", "values", "scenario", "key"}``
     (plain data, from a :class:`TrialPlan`); ``learned``: :func:`learn_skill`'s result.
     Returns the trial's row (plain data), whatever happens."""
-    _worker_setup(env)
+    worker_setup(env)
     start = time.perf_counter()
     row = _row(task)
     try:
@@ -196,31 +177,6 @@ def skill_from_bytes(data: bytes):
 # ---------------------------------------------------------------------------------------------
 # the sweep folder
 # ---------------------------------------------------------------------------------------------
-def write_atomic(path: Path, data: bytes | str) -> Path:
-    """Write ``path`` through a temporary sibling and a rename: never half a file."""
-    path = Path(path)
-    raw = data.encode() if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(raw)
-            f.flush()
-            os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def _json(data) -> str:
-    from ..run.pipeline import jsonable
-    return json.dumps(jsonable(data), indent=2) + "\n"
-
-
 class SweepFolder:
     """``DIR`` of a sweep: a new or empty folder, or an earlier run of the same sweep (its
     ``sweep.json`` holds the resolved sweep; anything else is refused, exit 2).
@@ -396,28 +352,6 @@ def _clock(s: float) -> str:
 # ---------------------------------------------------------------------------------------------
 # the sweep
 # ---------------------------------------------------------------------------------------------
-def default_workers() -> int:
-    """Worker processes of the default LocalCluster: the cores this process may use."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:          # not Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def local_cluster(workers: int | None = None):
-    """The default engine: a LocalCluster of single-threaded worker processes whose scheduler
-    and dashboard listen on 127.0.0.1 only (nothing is reachable from other machines)."""
-    from distributed import LocalCluster
-    return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                        processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                        silence_logs=logging.ERROR)
-
-
-def drake_env() -> dict:
-    """The parent's Drake settings, given to every task (remote workers have their own env)."""
-    return {k: v for k, v in os.environ.items() if k.startswith("DRAKE_")}
-
-
 def run_sweep(sweep: Sweep | str | Path, out_dir: str | Path, workers: int | None = None,
               scheduler: str | None = None, progress=True) -> dict:
     """Run (or resume) ``sweep`` into ``out_dir``; returns the summary (``summary.json``).
@@ -468,19 +402,6 @@ def run_sweep(sweep: Sweep | str | Path, out_dir: str | Path, workers: int | Non
     return summary
 
 
-def _connect(scheduler: str):
-    """A client of the Dask scheduler at ``scheduler``; one clear line when it is not there."""
-    from distributed import Client
-    try:
-        return Client(scheduler, timeout="30s")
-    except ValueError as e:
-        raise InputError(f"--scheduler {scheduler}: not a Dask scheduler address ({e}); give "
-                         "e.g. tcp://host:8786") from None
-    except (OSError, TimeoutError) as e:
-        raise OSError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") \
-            from None
-
-
 def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -> int:
     from distributed import Client, as_completed
     from ..io.typed_yaml import to_dict
@@ -495,7 +416,7 @@ def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -
         if not log.isEnabledFor(logging.DEBUG):
             quiet.setLevel(logging.ERROR)
         if scheduler:
-            client = stack.enter_context(_connect(scheduler))
+            client = stack.enter_context(connect_scheduler(scheduler))
             n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
             address = scheduler
         else:
