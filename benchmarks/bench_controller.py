@@ -29,7 +29,7 @@ from fmil_drake.systems.rbfnn_controller import (AdaptiveRBFNNController,  # noq
                                                  ConventionalRBFNNController)
 from fmil_drake.diagrams.tracking import free_space_circle, simulate_tracking  # noqa: E402
 from fmil_drake.world.trajectory import (ChainKinematics, circle_path,  # noqa: E402
-                                   tip_path_to_joint_trajectory)
+                                         tip_path_to_joint_trajectory)
 
 
 def timed(cls):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fmil_drake.io.demonstrations import (Demonstration, load_demonstration,
-                                       save_demonstration)
+                                          save_demonstration)
 from fmil_drake.errors import InputError
 
 

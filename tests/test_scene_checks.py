@@ -14,7 +14,7 @@ from fmil_drake.run.preflight import check_scenario, teacher_plans
 from fmil_drake.io.scenario import load_scenario
 from fmil_drake.world.scene import make_plant_model
 from fmil_drake.world.scene_checks import (SceneCheckError, SceneProbe, contact_events, sweep_path,
-                                     torque_check)
+                                           torque_check)
 from fmil_drake.world.trajectory import tip_path_to_joint_trajectory
 
 CASES = Path(__file__).parent / "scenarios"

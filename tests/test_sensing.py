@@ -245,7 +245,7 @@ def test_the_loop_reads_the_state_of_two_periods_ago(profile):
     from fmil_drake.diagrams.demonstration import start_at_rest
     from fmil_drake.world.scene import add_scene
     from fmil_drake.world.sensing import (add_robot_sensing, holding_torque, joint_damping,
-                                    measurement_age_s)
+                                          measurement_age_s)
     s = default_scenario()
     s.sensing.profile = profile
     s.obstacles = []

@@ -232,7 +232,7 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     ``pydrake.geometry.Meshcat``) shows the simulation live.  ``metrics`` holds ``status``
     and ``failures`` (:func:`~fmil_drake.run.verdict.reproduction_failures`)."""
     from ..diagrams.reproduction import (build_reproduction_diagram, real_board_scenario,
-                                        simulate_reproduction)
+                                         simulate_reproduction)
     from ..learning import ObstacleAvoidanceError
     from .preflight import check_reproduction_plan
     from ..io.scenario import scenario_label, task_of
