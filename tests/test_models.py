@@ -54,3 +54,10 @@ def test_wheel_ships_models(tmp_path):
               "fmil_drake/scenarios/default.yaml", "fmil_drake/scenarios/cleaning.yaml",
               "fmil_drake/scenarios/plugging.yaml", "fmil_drake/tasks/cleaning.py"]:
         assert f in names, f
+    # Every module of every subpackage (pyproject's package list names each one).
+    for src in sorted((ROOT / "fmil_drake").rglob("*.py")):
+        f = src.relative_to(ROOT).as_posix()
+        assert f in names, f
+    entry_points = next(n for n in names if n.endswith(".dist-info/entry_points.txt"))
+    assert "fmil-drake = fmil_drake.app.cli:main" in \
+        zipfile.ZipFile(wheel).read(entry_points).decode()
