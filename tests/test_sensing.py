@@ -9,11 +9,11 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from fmil_drake.errors import InputError
-from fmil_drake.scenario import default_scenario, scenario_from_dict
-from fmil_drake.scene import add_scene, make_plant_model
-from fmil_drake.sensing import (FrictionModel, add_robot_sensing, identified_model,
-                                joint_damping, observer_model, simulated_friction,
-                                start_mass_diagonal)
+from fmil_drake.io.scenario import default_scenario, scenario_from_dict
+from fmil_drake.world.scene import add_scene, make_plant_model
+from fmil_drake.world.identification import identified_model, observer_model
+from fmil_drake.world.sensing import (FrictionModel, add_robot_sensing, joint_damping,
+                                      simulated_friction, start_mass_diagonal)
 from fmil_drake.systems.rbfnn_controller import latency_gain_factor, resolve_gains
 
 
@@ -143,11 +143,11 @@ def test_observer_model_is_not_the_simulated_robot():
 def test_the_corrected_observer_model_holds_the_scenarios_tool(task):
     """With identified link corrections the observer's model still carries the task's tool
     (the press test reads its tip: with the pen's on the sponge it was 40 mm off)."""
-    from fmil_drake.scenario import load_scenario
+    from fmil_drake.io.scenario import load_scenario
     s = default_scenario() if task == "drawing" else load_scenario("cleaning")
     links = {"forearm_link": [0.1, 0.0, 0.0, 0.01]}
     exact = make_plant_model(s)
-    from fmil_drake.identification import _corrected_observer_model
+    from fmil_drake.world.identification import _corrected_observer_model
     obs = _corrected_observer_model(s, s.sensing_parameters, links)
     assert obs.GetBodyByName("forearm_link").default_mass() == pytest.approx(
         observer_model(s, s.sensing_parameters, corrected=False)
@@ -209,7 +209,7 @@ def test_press_test_measures_the_contact_stiffness(identified):
     from pydrake.systems.framework import DiagramBuilder
 
     from fmil_drake.diagrams.reproduction import contact_stiffness as layer_stiffness
-    from fmil_drake.scene import contact_stiffness
+    from fmil_drake.world.scene import contact_stiffness
     s, data = identified
     press = data["contact"]
     builder = DiagramBuilder()
@@ -227,7 +227,7 @@ def test_press_test_measures_the_contact_stiffness(identified):
 
 def record(profile, duration=8.0, **sensing):
     from fmil_drake.diagrams.demonstration import record_demonstration
-    from fmil_drake.evaluation import observer_force_rmse
+    from fmil_drake.run.evaluation import observer_force_rmse
     s = default_scenario()
     s.sensing.profile = profile
     s.demonstration.duration_s = duration
@@ -262,9 +262,9 @@ def test_the_loop_reads_the_state_of_two_periods_ago(profile):
     from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
     from fmil_drake.diagrams.demonstration import start_at_rest
-    from fmil_drake.scene import add_scene
-    from fmil_drake.sensing import (add_robot_sensing, holding_torque, joint_damping,
-                                    measurement_age_s)
+    from fmil_drake.world.scene import add_scene
+    from fmil_drake.world.sensing import (add_robot_sensing, holding_torque, joint_damping,
+                                          measurement_age_s)
     s = default_scenario()
     s.sensing.profile = profile
     s.obstacles = []

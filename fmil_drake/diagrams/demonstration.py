@@ -4,7 +4,7 @@
 impedance drawing one LASA recording on the board with a human-like pressing force), the
 momentum observer (optionally fed noisy q, v), the Kalman filter on the tip force, the
 simulator's contact ground truth, and loggers.  ``record_demonstration`` simulates it and turns
-the logs into a :class:`~fmil_drake.demonstrations.Demonstration`.
+the logs into a :class:`~fmil_drake.io.demonstrations.Demonstration`.
 """
 from __future__ import annotations
 
@@ -19,15 +19,16 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, MatrixGain, RandomSource,
                                         VectorLogSink)
 
-from ..demonstrations import Demonstration
-from ..kinematics import solve_tip_ik
-from ..scenario import Scenario, teaching_scenario
-from ..scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from ..io.demonstrations import Demonstration
+from ..world.kinematics import solve_tip_ik
+from ..io.scenario import Scenario, teaching_scenario
+from ..world.scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
 from ..systems.contact_truth import TRUTH_FIELDS, PenContactTruth
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.teacher import CartesianImpedanceTeacher
-from ..teaching import TeachingPath
+from ..world.teacher_plan import teacher_path
+from ..world.teaching import TeachingPath
 
 
 @dataclass
@@ -43,59 +44,11 @@ class DemonstrationDiagram:
     logs: dict[str, VectorLogSink]
     shape: str
     recording: int
-    #: The sensing profile's friction and sensor model (fmil_drake.sensing.RobotSensing).
+    #: The sensing profile's friction and sensor model (fmil_drake.world.sensing.RobotSensing).
     robot: object = None
     #: The contact plane (centre, outward normal) the ground truth measures the tip against
     #: (:meth:`~fmil_drake.tasks.Task.contact_surface`; None: the scene's board).
     contact_surface: tuple = None
-
-
-def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
-    """The teacher's reference for recording ``recording`` of the scenario's task
-    (:meth:`fmil_drake.tasks.Task.teaching_path`: for drawing, a LASA recording of the
-    scenario's shape on the board), bent around the obstacles present while teaching (what
-    the demonstration does; the scene checks plan it too)."""
-    from ..scenario import task_of
-    path = task_of(scenario).teaching_path(scenario, recording)
-    taught = teaching_scenario(scenario)
-    if taught.obstacles:
-        path = steer_around_obstacles(path, taught)
-    return path
-
-
-#: The teacher's path is measured for obstacles every this many samples.
-STEER_STRIDE = 10
-
-
-def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPath:
-    """The teacher's path, bent around the obstacles where the arm or tool would come closer
-    than ``teacher.obstacle_clearance_m`` to one (paper Fig. 8b: the human steers around what
-    is there), in the board's plane; unchanged where it is clear.
-
-    The same local detour the avoidance refinement uses as its target
-    (:func:`~fmil_drake.learning.detour.detour_target`, whole arm:
-    :class:`~fmil_drake.arm_clearance.ArmClearance`).  Raises ``ObstacleAvoidanceError`` when no
-    detour clears them."""
-    from scipy.interpolate import CubicSpline
-    from ..arm_clearance import arm_clearance_for
-    from ..learning.detour import detour_target
-    from ..errors import UnreachableError
-    model = arm_clearance_for(scenario)
-    k = np.unique(np.append(np.arange(0, len(path.t), STEER_STRIDE), len(path.t) - 1))
-    rows = path.position[k]
-    need = scenario.teacher.obstacle_clearance_m
-    try:
-        if model.clearance(rows)[0].min() >= need:
-            return path
-    except UnreachableError:
-        return path          # out of reach: the scene checks say so (reachability)
-    n = scenario.board_normal
-    moved = detour_target(rows, model, need, n)
-    disp = CubicSpline(path.t[k], moved - rows, axis=0)
-    return TeachingPath(t=path.t, position=path.position + disp(path.t),
-                        velocity=path.velocity + disp(path.t, 1),
-                        acceleration=path.acceleration + disp(path.t, 2),
-                        force=path.force, lift=path.lift)
 
 
 def teacher_period(scenario: Scenario) -> float:
@@ -115,16 +68,17 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     that differs from the simulated plant.  ``scenario.sensor_noise`` adds Gaussian noise to the
     q, v the observer sees.
     """
-    from ..sensing import add_robot_sensing, joint_damping, kalman_config, observer_friction
-    from ..sensing import observer_model as sensing_observer_model
-    from ..scenario import task_of
+    from ..world.identification import observer_friction
+    from ..world.identification import observer_model as sensed_observer_model
+    from ..world.sensing import add_robot_sensing, joint_damping, kalman_config
+    from ..io.scenario import task_of
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
     scene = add_scene(builder, teaching_scenario(scenario), joint_damping=joint_damping(sensing))
     plant = scene.plant
     model = make_plant_model(scenario)
     obs_model = (observer_model if observer_model is not None
-                 else sensing_observer_model(scenario, sensing))
+                 else sensed_observer_model(scenario, sensing))
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
     path = teacher_path(scenario, recording)
@@ -229,7 +183,7 @@ def start_at_rest(diagram, context, scene, q, robot=None, model=None, seed: int 
     scene.plant.SetPositions(plant_ctx, scene.ur5, q)
     scene.plant.SetVelocities(plant_ctx, scene.ur5, np.zeros(len(q)))
     if robot is not None:
-        from ..sensing import holding_torque
+        from ..world.sensing import holding_torque
         robot.set_initial_measurements(diagram, context, np.concatenate([q, np.zeros(len(q))]),
                                        holding_torque(model, q))
 
@@ -270,7 +224,7 @@ def to_demonstration(dd: DemonstrationDiagram, logs: SimulationLogs) -> Demonstr
     # Ground truth from the logged generalized contact forces (no Python per step for it;
     # equal to the per-step ContactResults reading, tests/test_contact_truth.py).
     from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
-    from ..trajectory import ChainKinematics
+    from ..world.trajectory import ChainKinematics
     kin = ChainKinematics.from_plant(model, tip)
     sphere = PenTipSphere.from_scene(dd.scene.plant, dd.scene.scene_graph, dd.scene.pen_tip)
     centre, normal = (dd.contact_surface if dd.contact_surface is not None else

@@ -1,0 +1,91 @@
+"""Independent simulations in parallel on the trials' engine (``dask.distributed``).
+
+:func:`map_ordered` runs ``func(item)`` for each item as one Dask task, on the same
+loopback-only LocalCluster the sweeps use (:func:`local_cluster`) or on an existing scheduler
+(:func:`connect_scheduler`), and returns the results in the items' order.  Each task must be
+deterministic in its item alone (seeded), so the results do not depend on how many workers
+ran them.  Used for the demonstrations of one run (issue 13); the sweeps have their own
+runner (resumable, one row per trial) on the same engine.  It sits below the pipeline and the
+trials, both of which use it.
+"""
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from typing import Callable, Iterable
+
+from ..errors import InputError
+
+
+def default_workers() -> int:
+    """Worker processes of the default LocalCluster: the cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:          # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def local_cluster(workers: int | None = None):
+    """The default engine: a LocalCluster of single-threaded worker processes whose scheduler
+    and dashboard listen on 127.0.0.1 only (nothing is reachable from other machines)."""
+    from distributed import LocalCluster
+    return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                        processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                        silence_logs=logging.ERROR)
+
+
+def drake_env() -> dict:
+    """The parent's Drake settings, given to every task (remote workers have their own env)."""
+    return {k: v for k, v in os.environ.items() if k.startswith("DRAKE_")}
+
+
+def worker_setup(env: dict) -> None:
+    """The parent's Drake settings (``DRAKE_*``) on the worker; the package's log quiet (every
+    finding is in the row)."""
+    os.environ.update(env)
+    logging.getLogger("fmil_drake").setLevel(logging.ERROR)
+
+
+def connect_scheduler(scheduler: str):
+    """A client of the Dask scheduler at ``scheduler``; one clear line when it is not there."""
+    from distributed import Client
+    try:
+        return Client(scheduler, timeout="30s")
+    except ValueError as e:
+        raise InputError(f"--scheduler {scheduler}: not a Dask scheduler address ({e}); give "
+                         "e.g. tcp://host:8786") from None
+    except (OSError, TimeoutError) as e:
+        raise OSError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") \
+            from None
+
+
+def _call(func: Callable, item, env: dict):
+    worker_setup(env)
+    return func(item)
+
+
+def map_ordered(func: Callable, items: Iterable, workers: int | None = None,
+                scheduler: str | None = None) -> list:
+    """``[func(item) for item in items]``, one Dask task each.
+
+    ``workers``: processes of the LocalCluster started for it (default: one per core, at
+    most one per item); ``scheduler``: the address of an existing Dask scheduler instead.
+    ``func`` must be importable (top level) and its items and results picklable.  An
+    exception in a task is raised here, as it would be serially.
+    """
+    from distributed import Client
+
+    items = list(items)
+    env = drake_env()
+    with contextlib.ExitStack() as stack:
+        quiet = logging.getLogger("distributed")
+        stack.callback(quiet.setLevel, quiet.level)
+        quiet.setLevel(logging.ERROR)
+        if scheduler:
+            client = stack.enter_context(connect_scheduler(scheduler))
+        else:
+            n = max(1, min(workers or default_workers(), len(items)))
+            client = stack.enter_context(Client(stack.enter_context(local_cluster(n))))
+        futures = [client.submit(_call, func, item, env, pure=False) for item in items]
+        return client.gather(futures)
