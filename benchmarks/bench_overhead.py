@@ -31,9 +31,13 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem  # noqa: E402
 from pydrake.systems.primitives import ZeroOrderHold  # noqa: E402
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 
-from fmil_drake.world.kinematics import solve_tip_ik  # noqa: E402
-from fmil_drake.io.scenario import default_scenario  # noqa: E402
-from fmil_drake.world.scene import add_scene, make_plant_model  # noqa: E402
+from fmil_drake.scenario import default_scenario  # noqa: E402
+try:
+    from fmil_drake.world.kinematics import solve_tip_ik  # noqa: E402
+    from fmil_drake.world.scene import add_scene, make_plant_model  # noqa: E402
+except ImportError:                 # a tree before the package regroup
+    from fmil_drake.kinematics import solve_tip_ik  # noqa: E402
+    from fmil_drake.scene import add_scene, make_plant_model  # noqa: E402
 
 
 class DoNothing(LeafSystem):

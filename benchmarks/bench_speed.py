@@ -46,7 +46,10 @@ def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.trajectories import PiecewisePolynomial
 
-    from fmil_drake.world.scene import add_scene, make_plant_model
+    try:
+        from fmil_drake.world.scene import add_scene, make_plant_model
+    except ImportError:             # a tree before the package regroup
+        from fmil_drake.scene import add_scene, make_plant_model
     from fmil_drake.systems.force_layer import normal_offset_maps
     traj = rd.joint_trajectory
     g, _ = normal_offset_maps(rd.kinematics, traj.q, scenario.board_normal)
@@ -75,10 +78,10 @@ def measure(skip_demo: bool) -> dict:
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
     import numpy as np
 
-    from fmil_drake.run import pipeline
+    from fmil_drake import pipeline             # the contract's names: every tree has them
     from fmil_drake.diagrams.reproduction import generation_kwargs
     from fmil_drake.learning import ForceMotionSkill
-    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.scenario import default_scenario
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_overhead import us_per_step

@@ -154,8 +154,10 @@ def _positive_int(text: str) -> int:
 def make_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fmil-drake",
-        description="Force-motion imitation learning on Drake: a UR5 learns to draw on a "
-                    "whiteboard with the right pen force from human demonstrations.")
+        description="Force-motion imitation learning on Drake: a UR5 learns a contact skill "
+                    "with its motion and its force from human demonstrations (drawing on a "
+                    "whiteboard, cleaning a surface, plugging into a socket: the scenario's "
+                    "task).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def common(sp: argparse.ArgumentParser) -> None:
