@@ -32,12 +32,12 @@ from pydrake.systems.primitives import ZeroOrderHold  # noqa: E402
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 
 from fmil_drake.scenario import default_scenario  # noqa: E402
-try:
+try:                                # a tree before the package regroup (first: the editable
+    from fmil_drake.kinematics import solve_tip_ik  # noqa: E402   install lends every tree
+    from fmil_drake.scene import add_scene, make_plant_model  # noqa: E402   the new modules)
+except ImportError:
     from fmil_drake.world.kinematics import solve_tip_ik  # noqa: E402
     from fmil_drake.world.scene import add_scene, make_plant_model  # noqa: E402
-except ImportError:                 # a tree before the package regroup
-    from fmil_drake.kinematics import solve_tip_ik  # noqa: E402
-    from fmil_drake.scene import add_scene, make_plant_model  # noqa: E402
 
 
 class DoNothing(LeafSystem):
@@ -63,7 +63,7 @@ def us_per_step(kind: str, count: int, depth: float, seconds: float, repeats: in
     builder = DiagramBuilder()
     scene = add_scene(builder, s)
     model = make_plant_model(s)
-    tip = model.GetFrameByName("tool_tip")
+    tip = model.GetFrameByName("tool_tip" if model.HasFrameNamed("tool_tip") else "pen_tip")
     c, n = np.asarray(s.board.center, float), s.board_normal
     q = solve_tip_ik(model, tip, c - depth * n, n, s.robot.q0)
     conftest.hold_arm(builder, scene, model,

@@ -46,10 +46,10 @@ def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.trajectories import PiecewisePolynomial
 
-    try:
+    try:                            # a tree before the package regroup (the editable
+        from fmil_drake.scene import add_scene, make_plant_model      # install would lend
+    except ImportError:                                                # it the new modules)
         from fmil_drake.world.scene import add_scene, make_plant_model
-    except ImportError:             # a tree before the package regroup
-        from fmil_drake.scene import add_scene, make_plant_model
     from fmil_drake.systems.force_layer import normal_offset_maps
     traj = rd.joint_trajectory
     g, _ = normal_offset_maps(rd.kinematics, traj.q, scenario.board_normal)
