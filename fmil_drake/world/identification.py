@@ -139,13 +139,44 @@ def free_space_scenario(scenario, config: IdentificationConfig):
     return s
 
 
+def _add_joint_servo(builder, scene, model, traj, q0, config: IdentificationConfig,
+                     name: str) -> None:
+    """The arm moved along ``traj`` (joint positions and velocities) by Drake's
+    ``JointStiffnessController``: ``config.kp`` and ``kd = 2 zeta sqrt(kp M_kk)`` at ``q0``."""
+    from pydrake.systems.controllers import JointStiffnessController
+    from pydrake.systems.primitives import TrajectorySource
+    kp = np.asarray(config.kp, float)
+    kd = 2.0 * config.damping_ratio * np.sqrt(kp * start_mass_diagonal(model, q0))
+    servo = builder.AddNamedSystem("joint_servo", JointStiffnessController(model, kp, kd))
+    source = builder.AddNamedSystem(name, TrajectorySource(traj, 1))
+    builder.Connect(scene.plant.get_state_output_port(scene.ur5),
+                    servo.get_input_port_estimated_state())
+    builder.Connect(source.get_output_port(), servo.get_input_port_desired_state())
+    builder.Connect(servo.get_output_port_actuation(),
+                    scene.plant.get_actuation_input_port(scene.ur5))
+
+
+def _simulate_from(diagram, scene, q0, seed: int, t_end: float):
+    """Simulate ``diagram`` from the arm at rest at ``q0`` (its random sources seeded) to
+    ``t_end``; returns the root context."""
+    from pydrake.common import RandomGenerator
+    from pydrake.systems.analysis import Simulator
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    diagram.SetRandomContext(ctx, RandomGenerator(seed))
+    plant_ctx = scene.plant.GetMyMutableContextFromRoot(ctx)
+    scene.plant.SetPositions(plant_ctx, scene.ur5, q0)
+    scene.plant.SetVelocities(plant_ctx, scene.ur5, np.zeros(len(q0)))
+    sim.Initialize()
+    sim.AdvanceTo(t_end)
+    return ctx
+
+
 def record_excitation(scenario, config: IdentificationConfig):
     """Simulate the excitation; returns (t, measured state, observer residual, exact state,
     observer model), all at the control period."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.controllers import JointStiffnessController
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+    from pydrake.systems.primitives import LogVectorOutput
     from pydrake.trajectories import PiecewisePolynomial
 
     from .scene import add_scene, make_plant_model
@@ -161,16 +192,7 @@ def record_excitation(scenario, config: IdentificationConfig):
     t, q, v = excitation(s, config, work_poses(scenario, config, np.arange(
         0.0, config.duration_s + s.simulation.time_step / 2, s.simulation.time_step)))
     traj = PiecewisePolynomial.CubicHermite(t, q.T, v.T)
-    kp = np.asarray(config.kp, float)
-    M = start_mass_diagonal(model, q[0])
-    kd = 2.0 * config.damping_ratio * np.sqrt(kp * M)
-    servo = builder.AddNamedSystem("joint_servo", JointStiffnessController(model, kp, kd))
-    source = builder.AddNamedSystem("excitation", TrajectorySource(traj, 1))
-    state = scene.plant.get_state_output_port(scene.ur5)
-    builder.Connect(state, servo.get_input_port_estimated_state())
-    builder.Connect(source.get_output_port(), servo.get_input_port_desired_state())
-    builder.Connect(servo.get_output_port_actuation(),
-                    scene.plant.get_actuation_input_port(scene.ur5))
+    _add_joint_servo(builder, scene, model, traj, q[0], config, "excitation")
     robot = add_robot_sensing(builder, scene, s, model)
     obs_model = observer_model(s, p, corrected=False)    # what is being calibrated
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
@@ -182,16 +204,7 @@ def record_excitation(scenario, config: IdentificationConfig):
             "contact": LogVectorOutput(
                 scene.plant.get_generalized_contact_forces_output_port(scene.ur5), builder,
                 period)}
-    diagram = builder.Build()
-    sim = Simulator(diagram)
-    ctx = sim.get_mutable_context()
-    from pydrake.common import RandomGenerator
-    diagram.SetRandomContext(ctx, RandomGenerator(s.seed))
-    plant_ctx = scene.plant.GetMyMutableContextFromRoot(ctx)
-    scene.plant.SetPositions(plant_ctx, scene.ur5, q[0])
-    scene.plant.SetVelocities(plant_ctx, scene.ur5, np.zeros(len(q[0])))
-    sim.Initialize()
-    sim.AdvanceTo(float(t[-1]))
+    ctx = _simulate_from(builder.Build(), scene, q[0], s.seed, float(t[-1]))
     out = {k: sink.FindLog(ctx).data().T.copy() for k, sink in logs.items()}
     ts = logs["measured"].FindLog(ctx).sample_times()
     if np.abs(out["contact"]).max() > 1e-9:
@@ -352,10 +365,8 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     beyond the assumed surface (m, from the measured joints), the observer's normal force
     estimate (N)), at the control period.  The observer runs on the model with the identified
     link corrections ``links`` and compensates the identified ``friction``, as in the task."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.controllers import JointStiffnessController
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+    from pydrake.systems.primitives import LogVectorOutput
     from pydrake.trajectories import PiecewisePolynomial
 
     from .scene import add_scene, make_plant_model
@@ -372,16 +383,7 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     model = make_plant_model(s)
     t, q = press_trajectory(s, config, model)
     traj = PiecewisePolynomial.FirstOrderHold(t, q.T)
-    kp = np.asarray(config.kp, float)
-    M = start_mass_diagonal(model, q[0])
-    kd = 2.0 * config.damping_ratio * np.sqrt(kp * M)
-    servo = builder.AddNamedSystem("joint_servo", JointStiffnessController(model, kp, kd))
-    source = builder.AddNamedSystem("press", TrajectorySource(traj, 1))
-    state = scene.plant.get_state_output_port(scene.ur5)
-    builder.Connect(state, servo.get_input_port_estimated_state())
-    builder.Connect(source.get_output_port(), servo.get_input_port_desired_state())
-    builder.Connect(servo.get_output_port_actuation(),
-                    scene.plant.get_actuation_input_port(scene.ur5))
+    _add_joint_servo(builder, scene, model, traj, q[0], config, "press")
     robot = add_robot_sensing(builder, scene, s, model)
     obs_model = _corrected_observer_model(s, p, links)
     observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
@@ -390,16 +392,7 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     builder.Connect(robot.measured_torque, observer.applied_torque_input)
     logs = {"measured": LogVectorOutput(robot.measured_state, builder, period),
             "force": LogVectorOutput(observer.tip_force_output, builder, period)}
-    diagram = builder.Build()
-    sim = Simulator(diagram)
-    ctx = sim.get_mutable_context()
-    from pydrake.common import RandomGenerator
-    diagram.SetRandomContext(ctx, RandomGenerator(s.seed))
-    plant_ctx = scene.plant.GetMyMutableContextFromRoot(ctx)
-    scene.plant.SetPositions(plant_ctx, scene.ur5, q[0])
-    scene.plant.SetVelocities(plant_ctx, scene.ur5, np.zeros(len(q[0])))
-    sim.Initialize()
-    sim.AdvanceTo(float(t[-1]))
+    ctx = _simulate_from(builder.Build(), scene, q[0], s.seed, float(t[-1]))
     x = logs["measured"].FindLog(ctx).data().T
     F = logs["force"].FindLog(ctx).data().T
     ts = logs["measured"].FindLog(ctx).sample_times()
