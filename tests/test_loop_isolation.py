@@ -10,7 +10,6 @@ from pydrake.systems.primitives import VectorLogSink
 
 from fmil_drake.diagrams.reproduction import build_reproduction_diagram
 from fmil_drake.learning import ForceMotionSkill
-from fmil_drake.world.teaching import teaching_path
 
 
 def _ground_truth_ports(plant):

@@ -25,7 +25,7 @@ from fmil_drake.io.scenario import scenario_from_dict
 from fmil_drake.trials import load_sweep, random_layout, run_sweep
 from fmil_drake.trials import runner
 from fmil_drake.trials.layouts import LayoutSite
-from fmil_drake.trials.results import columns
+from fmil_drake.trials.results import TIMING, columns
 from fmil_drake.trials.sampling import learn_key, plan_trials
 from fmil_drake.trials.sweep_file import sweep_from_dict
 
@@ -46,7 +46,7 @@ SWEEP = {
              "reproduction.board_offset_m": {"uniform": [0.003, 0.005]}},
 }
 #: Columns that depend on the machine, not on the trial.
-NONDETERMINISTIC = set(runner.TIMING)
+NONDETERMINISTIC = set(TIMING)
 
 
 def write_sweep(path: Path, data: dict) -> Path:

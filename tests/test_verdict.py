@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from fmil_drake.io.demonstrations import Demonstration
-from fmil_drake.world.scene_checks import ChecksConfig, ContactEvent
+from fmil_drake.io.settings import ChecksConfig
+from fmil_drake.world.scene_checks import ContactEvent
 from fmil_drake.run.verdict import demonstration_failures, reproduction_failures
 
 T = 2001

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 
 from ..io.demonstrations import Demonstration, load_demonstration, save_demonstration
-from ..errors import InputError
 from .evaluation import (drawing_mask, observer_force_rmse, reproduction_metrics,
                          trajectory_similarity)
 from ..io.scenario import Scenario

@@ -13,7 +13,7 @@ updates).  All state (phase, position, scaled velocity and the output) is in the
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from ..learning.rhythmic import RhythmicDMP, RhythmicState
 

@@ -39,7 +39,7 @@ import numpy as np
 from ..errors import InputError, UnreachableError
 from ..run.executor import (connect_scheduler, default_workers, drake_env,  # noqa: F401
                             local_cluster, worker_setup)
-from .results import METRICS, STATUSES, TIMING, _json, write_atomic  # noqa: F401 (TIMING)
+from .results import METRICS, STATUSES, _json, write_atomic
 from .sampling import TrialPlan, plan_trials
 from .sweep_file import Sweep, load_sweep
 

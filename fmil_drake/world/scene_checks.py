@@ -31,7 +31,6 @@ from pydrake.geometry import GeometryId, Sphere
 from pydrake.systems.framework import DiagramBuilder
 
 from ..errors import InputError
-from ..io.settings import ChecksConfig  # noqa: F401 (re-exported)
 
 
 @dataclass(frozen=True)

@@ -60,13 +60,12 @@ from __future__ import annotations
 
 import json
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..io.settings import (COMPENSATIONS, PROFILE_PERIOD_S, PROFILES,  # noqa: F401 (re-exported)
-                           SensingConfig, SensingParameters, resolve)
+from ..io.settings import SensingParameters
 
 # ---------------------------------------------------------------------------- friction model
 @dataclass
