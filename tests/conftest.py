@@ -69,16 +69,16 @@ def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
     return ctrl
 
 
-#: The heaviest test files, by their share of the suite's time (seconds, measured with
-#: ``pytest --durations=0`` on the shared 2-core machine; only their order matters).
-#: ``make test`` gives each file to one of two workers (``--dist loadfile``) in collection
-#: order; starting with the heaviest keeps one worker from being left with a long file at the
-#: end while the other idles.  A file not listed runs after these, in the usual order.
-HEAVY_FILES = {"test_reproduction.py": 440, "test_notebooks.py": 220, "test_avoidance.py": 200,
-               "test_trials.py": 135, "test_cleaning.py": 135, "test_run_folder.py": 110,
-               "test_diagrams.py": 60, "test_plugging.py": 58, "test_demonstration_phase.py": 48,
-               "test_demonstrations_parallel.py": 42, "test_scene_checks.py": 42,
-               "test_tasks.py": 35, "test_sensing.py": 29}
+#: The heaviest test files, by their share of the suite's time (seconds, summed test times of
+#: ``pytest -n 2 --dist loadfile --durations=0`` on 2 idle cores, 2026-12-17; only their order
+#: matters).  ``make test`` gives each file to one of two workers (``--dist loadfile``) in
+#: collection order; starting with the heaviest keeps one worker from being left with a long
+#: file at the end while the other idles.  A file not listed runs after these, in the usual order.
+HEAVY_FILES = {"test_reproduction.py": 390, "test_notebooks.py": 262, "test_trials.py": 165,
+               "test_avoidance.py": 83, "test_plugging.py": 62, "test_run_folder.py": 62,
+               "test_cleaning.py": 52, "test_scene_checks.py": 50, "test_diagrams.py": 33,
+               "test_sensing.py": 30, "test_demonstration_phase.py": 17, "test_tasks.py": 14,
+               "test_demonstrations_parallel.py": 11, "test_scenario.py": 11}
 
 
 def pytest_collection_modifyitems(config, items):
