@@ -76,3 +76,24 @@ def test_position_control_alone_fails_on_the_lower_surface(tmp_path):
     checks = {f["check"] for f in m["failures"]}
     assert "coverage" in checks
     assert m["coverage_fraction"] < 0.5
+
+
+def test_continuous_wiping_in_circles_with_a_rhythm(tmp_path):
+    """The circular pattern with the rhythm (skill.rhythm): the loop is learned once (the
+    teacher's 20 mm circles), and the reproduction wipes 1.25 times as long as the teacher at
+    the learned pace (more turns, not slower ones), in loops a quarter larger at 0.8 of the
+    pace from half-way (a change while it wipes), on the lower, tilted surface.  (A 12 s
+    demonstration is too short for the force goal: the touch-down weighs more.)"""
+    from fmil_drake.io.typed_yaml import to_dict
+    from fmil_drake.run.pipeline import run
+    d = to_dict(_short(board_offset_m=-0.01, board_tilt_deg=5.0))
+    d["cleaning"]["pattern"] = "circular"
+    d["skill"]["rhythm"] = {"enabled": True}
+    d["reproduction"].update(duration_s=30.0, rhythm={"changes": [
+        {"at_s": 15.0, "amplitude": 1.25, "frequency_scale": 0.8}]})
+    m = run(scenario_from_dict(d), tmp_path / "run")
+    assert m["status"] == "ok", m["failures"]
+    assert m["coverage_fraction"] >= 0.95
+    assert m["rhythm_loop_radius_m"] == pytest.approx(0.02, abs=0.002)
+    period = m["rhythm_period_s"]
+    assert m["rhythm_turns"] == pytest.approx(15.0 / period + 0.8 * 15.0 / period, abs=1.5)

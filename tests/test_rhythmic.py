@@ -72,3 +72,159 @@ def test_the_generator_changes_amplitude_while_it_runs(dmp):
     assert np.ptp(after) / np.ptp(before) == pytest.approx(0.5, rel=0.03)
     # The frequency and centre inputs, unconnected, keep the learned values.
     assert data[t > 5 * PERIOD, :2].mean(axis=0) == pytest.approx(dmp.centre, abs=1e-3)
+
+
+# --- The rhythm inside a force-motion skill: a loop carried along a slow stroke ------------
+
+LOOP_R = 0.02
+LOOP_PERIOD = 1.5
+DEMO_S = 12.0
+
+
+def _carried_loops(seed: int = 0, dt: float = 1e-3):
+    """A person's circular wipe: loops of 20 mm every ~1.5 s (the speed wobbling +-15 %)
+    carried along a slow stroke, faded in and out over the first and last loop; a pressing
+    force ramped in and out."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, DEMO_S, dt)
+    speed = 1.0 + 0.15 * np.sin(2 * np.pi * 1.3 * t / DEMO_S + rng.uniform(0, 2 * np.pi))
+    theta = np.cumsum(speed) * dt * 2 * np.pi / LOOP_PERIOD
+    carrier = np.column_stack([0.5 + 0.1 * t / DEMO_S, 0.1 + 0.02 * np.sin(np.pi * t / DEMO_S),
+                               np.zeros_like(t)])
+    fade = np.clip(np.minimum(t, DEMO_S - t) / LOOP_PERIOD, 0, 1)[:, None]
+    y = carrier + LOOP_R * fade * np.column_stack([np.cos(theta), np.sin(theta), 0 * t])
+    force = 10.0 * np.clip(np.minimum(t, DEMO_S - t), 0, 1)
+    return t, y, force, carrier, theta
+
+
+def _turns(g) -> float:
+    """Turns of the generated loop around its carrier."""
+    d = g.position - g.carrier
+    return float(np.ptp(np.unwrap(np.arctan2(d[:, 1], d[:, 0]))) / (2 * np.pi))
+
+
+@pytest.fixture(scope="module")
+def rhythm_skill():
+    from fmil_drake.learning import ForceMotionSkill, SkillConfig
+    from fmil_drake.learning.rhythmic import RhythmicConfig
+    demos = [_carried_loops(k)[:3] for k in range(2)]
+    return ForceMotionSkill.learn(demos, SkillConfig(rhythm=RhythmicConfig(enabled=True),
+                                                     spatial_scaling="uniform"))
+
+
+def test_a_demonstration_splits_into_carrier_and_loop():
+    from fmil_drake.learning.rhythmic import periodic_part
+    t, y, _, carrier, theta = _carried_loops()
+    part = periodic_part(t, y)
+    # The person's mean pace where the loop is in full swing.
+    true_period = 2 * np.pi / np.polyfit(t[part.steady], theta[part.steady], 1)[0]
+    assert part.period_s == pytest.approx(true_period, rel=0.01)
+    assert np.abs(part.carrier - carrier)[part.steady].max() < 0.004
+    r = np.linalg.norm(part.loop[part.steady], axis=1)
+    assert np.median(r) == pytest.approx(LOOP_R, abs=0.001)
+    with pytest.raises(ValueError, match="turns|period"):
+        periodic_part(t, carrier)                                 # no loop in it
+
+
+def test_the_skill_learns_the_loop_and_wipes_on(rhythm_skill):
+    sk = rhythm_skill
+    assert sk.rhythm.loop_radius == pytest.approx(LOOP_R, abs=0.0015)
+    paces = []
+    for k in range(2):                       # the demonstrations' own mean pace
+        t, _, _, _, theta = _carried_loops(k)
+        mid = (t > 2 * LOOP_PERIOD) & (t < DEMO_S - 2 * LOOP_PERIOD)
+        paces.append(2 * np.pi / np.polyfit(t[mid], theta[mid], 1)[0])
+    assert 2 * np.pi / sk.rhythm.omega == pytest.approx(np.mean(paces), rel=0.05)
+    g = sk.generate(DEMO_S, dt=1e-3)
+    demo_turns = DEMO_S / LOOP_PERIOD
+    assert _turns(g) == pytest.approx(demo_turns, abs=1.0)
+    # Faded in and out: the tool starts and ends where the stroke does.
+    assert np.linalg.norm(g.position[0] - g.carrier[0]) < 1e-9
+    assert np.linalg.norm(g.position[-1] - g.carrier[-1]) < 0.003
+    steady = (g.t > 3 * LOOP_PERIOD) & (g.t < DEMO_S - 3 * LOOP_PERIOD)
+    r = np.linalg.norm((g.position - g.carrier)[steady] - sk.rhythm.centre, axis=1)
+    assert np.median(r) == pytest.approx(LOOP_R, abs=0.0015)
+    # The velocity and acceleration are the motion's own.
+    assert np.abs(np.gradient(g.position, 1e-3, axis=0) - g.velocity)[5:-5].max() < 1e-3
+    # Wiping twice as long keeps the loop's pace: twice the turns.  Without the rhythm the
+    # same demonstrations give a discrete skill that stretches its loops instead.
+    long = sk.generate(2 * DEMO_S, dt=1e-3)
+    assert _turns(long) == pytest.approx(2 * demo_turns, abs=1.5)
+    from dataclasses import replace
+    from fmil_drake.learning import ForceMotionSkill
+    from fmil_drake.learning.rhythmic import RhythmicConfig
+    off = ForceMotionSkill.learn([_carried_loops(k)[:3] for k in range(2)],
+                                 replace(sk.config, rhythm=RhythmicConfig(enabled=False)))
+    assert off.rhythm is None
+    g_off = off.generate(2 * DEMO_S, dt=1e-3)
+    carrier = _carried_loops()[3]
+    d = g_off.position[:, :2] - np.array([np.interp(g_off.t / 2, np.arange(len(carrier)) * 1e-3,
+                                                     carrier[:, j]) for j in range(2)]).T
+    turns_off = np.ptp(np.unwrap(np.arctan2(d[:, 1], d[:, 0]))) / (2 * np.pi)
+    assert turns_off == pytest.approx(demo_turns, abs=1.0)
+
+
+def test_amplitude_and_frequency_change_while_it_wipes(rhythm_skill):
+    sk = rhythm_skill
+    t = np.arange(0.0, 2 * DEMO_S, 1e-3)
+    late = t >= DEMO_S
+    amp = np.where(late, 1.5, 1.0)
+    g = sk.generate(t, rhythm_amplitude=amp, rhythm_frequency_scale=np.where(late, 2.0, 1.0))
+    loop = g.position - g.carrier - sk.rhythm.centre
+    r = np.linalg.norm(loop, axis=1)
+    before = (t > 3 * LOOP_PERIOD) & (t < DEMO_S)
+    after = (t > DEMO_S + 2 * LOOP_PERIOD) & (t < 2 * DEMO_S - 2 * LOOP_PERIOD)
+    assert np.median(r[after]) / np.median(r[before]) == pytest.approx(1.5, rel=0.05)
+    phase = np.unwrap(np.arctan2(loop[:, 1], loop[:, 0]))
+    rate = [np.polyfit(t[m], phase[m], 1)[0] for m in (before, after)]
+    assert abs(rate[1] / rate[0]) == pytest.approx(2.0, rel=0.03)
+    with pytest.raises(ValueError, match="non-negative"):
+        sk.generate(t, rhythm_amplitude=-1.0)
+
+
+def test_a_skill_file_keeps_the_rhythm(rhythm_skill, tmp_path):
+    from fmil_drake.learning import ForceMotionSkill, SkillFileError
+    path = rhythm_skill.save(tmp_path / "skill.npz")
+    back = ForceMotionSkill.load(path)
+    a, b = rhythm_skill.generate(6.0), back.generate(6.0)
+    assert np.array_equal(a.position, b.position)
+    with np.load(path) as z:
+        data = {k: z[k] for k in z.files if k != "rhythm_weights"}
+    np.savez(tmp_path / "broken.npz", **data)
+    with pytest.raises(SkillFileError, match="rhythm_weights"):
+        ForceMotionSkill.load(tmp_path / "broken.npz")
+
+
+def test_the_generator_system_runs_the_skills_loop(rhythm_skill):
+    """The pipeline's loop (an offline rollout) is what the Drake system produces when it
+    runs with the same inputs: the same exact steps."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
+    from fmil_drake.systems.rhythmic_generator import RhythmicGenerator
+    dmp = rhythm_skill.rhythm
+    dt = 0.002
+    builder = DiagramBuilder()
+    gen = builder.AddSystem(RhythmicGenerator(dmp, dt))
+    log = LogVectorOutput(gen.desired_output, builder, dt)
+    sim = Simulator(builder.Build())
+    sim.AdvanceTo(3.0)
+    lg = log.FindLog(sim.get_context())
+    t = lg.sample_times()
+    y = lg.data().T[:, :3]
+    ref = dmp.rollout(t)
+    assert np.abs(y - ref).max() < 1e-9
+
+
+def test_a_modulation_needs_a_skill_with_a_rhythm():
+    from fmil_drake.errors import InputError
+    from fmil_drake.io.scenario import load_scenario, scenario_from_dict
+    from fmil_drake.io.typed_yaml import to_dict
+    d = to_dict(load_scenario("cleaning"))
+    d["reproduction"]["rhythm"] = {"amplitude": 1.2}
+    with pytest.raises(InputError, match="skill.rhythm.enabled"):
+        scenario_from_dict(d)
+    d["skill"]["rhythm"] = {"enabled": True}
+    d["reproduction"]["rhythm"] = {"changes": [{"at_s": 3.0}]}
+    with pytest.raises(InputError, match="changes nothing"):
+        scenario_from_dict(d)

@@ -138,7 +138,8 @@ def real_board_scenario(scenario: Scenario) -> Scenario:
     return task_of(scenario).reproduction_world(real)
 
 
-def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
+def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill,
+                      timeline: Timeline | None = None) -> dict:
     """Start, goal, force goal and obstacles of the drawing, from the scenario.
 
     ``reproduction.shift_m`` moves the drawing on the board (in-plane x, y of the board frame)
@@ -157,6 +158,10 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill) -> dict:
     if rep.scale != 1.0 or np.any(shift != 0.0):
         kwargs["start"] = c + shift + rep.scale * (y0 - c)
         kwargs["goal"] = c + shift + rep.scale * (g - c)
+    if getattr(skill, "rhythm", None) is not None and timeline is not None:
+        # The loop's amplitude and frequency over the working phase (run-time changes).
+        amp, freq = rep.rhythm.values(timeline.drawing_times())
+        kwargs["rhythm_amplitude"], kwargs["rhythm_frequency_scale"] = amp, freq
     from ..io.scenario import task_of
     task = task_of(scenario)
     kwargs.update(task.generation_targets(scenario, skill))
@@ -238,7 +243,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     tip = model.GetFrameByName("tool_tip")
 
     generator = builder.AddNamedSystem("skill_generator", SkillGenerator(
-        skill, timeline, **generation_kwargs(scenario, skill)))
+        skill, timeline, **generation_kwargs(scenario, skill, timeline)))
     generation_time = generator.generation_time_s
 
     samples = generator.samples

@@ -212,6 +212,41 @@ class SensorNoiseConfig:
 
 
 @dataclass
+class RhythmChange:
+    """From ``at_s`` into the skill's working phase on, the loop's new amplitude and/or
+    frequency (null: unchanged)."""
+    at_s: float = 0.0
+    amplitude: float | None = None
+    frequency_scale: float | None = None
+
+
+@dataclass
+class RhythmModulationConfig:
+    """The learned loop's size and frequency in the reproduction (a skill learned with
+    ``skill.rhythm.enabled``): relative to the demonstrated loop, changed while it runs by
+    ``changes`` (the rhythmic DMP follows a change smoothly, within about a period)."""
+    amplitude: float = 1.0
+    frequency_scale: float = 1.0
+    changes: list[RhythmChange] = field(default_factory=list)
+
+    @property
+    def is_default(self) -> bool:
+        return self.amplitude == 1.0 and self.frequency_scale == 1.0 and not self.changes
+
+    def values(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Amplitude and frequency scale (T,) at times ``t`` of the working phase."""
+        amp = np.full(len(t), float(self.amplitude))
+        freq = np.full(len(t), float(self.frequency_scale))
+        for c in sorted(self.changes, key=lambda c: c.at_s):
+            on = np.asarray(t) >= c.at_s
+            if c.amplitude is not None:
+                amp[on] = c.amplitude
+            if c.frequency_scale is not None:
+                freq[on] = c.frequency_scale
+        return amp, freq
+
+
+@dataclass
 class ReproductionConfig:
     """How the learned skill is reproduced (defaults: the demonstrated drawing, same board)."""
     #: "adaptive" (paper Sec. 3.2) or "conventional" RBFNN (Fig. 6d).
@@ -241,6 +276,8 @@ class ReproductionConfig:
     #: Time over the start point before drawing (the pen finds the board), and after it.
     approach_s: float = 1.5
     retreat_s: float = 0.5
+    #: The learned loop's amplitude and frequency (skills with ``skill.rhythm.enabled``).
+    rhythm: RhythmModulationConfig = field(default_factory=RhythmModulationConfig)
 
 
 def _task_config_type(name: str) -> type:
@@ -419,10 +456,44 @@ def validate(s: Scenario) -> Scenario:
         _positive("reproduction.duration_s", rep.duration_s)
     if rep.force_goal_N is not None and not rep.force_goal_N >= 0:
         raise InputError(f"reproduction.force_goal_N: must be >= 0, got {rep.force_goal_N!r}")
+    _check_rhythm(s)
     for name in ("approach_time_s", "touch_time_s", "ramp_time_s", "hold_time_s"):
         _positive(f"baseline.{name}", getattr(s.baseline, name))
     task_of(s).validate(s)
     return s
+
+
+def _check_rhythm(s: Scenario) -> None:
+    r, rc = s.reproduction.rhythm, s.skill.rhythm
+    if not r.is_default and not rc.enabled:
+        raise InputError("reproduction.rhythm: the skill has no loop to modulate (set "
+                         "skill.rhythm.enabled: true to learn one)")
+    if not r.amplitude >= 0:
+        raise InputError(f"reproduction.rhythm.amplitude: must be >= 0, got {r.amplitude!r}")
+    _positive("reproduction.rhythm.frequency_scale", r.frequency_scale)
+    for i, c in enumerate(r.changes):
+        where = f"reproduction.rhythm.changes[{i}]"
+        if not c.at_s >= 0:
+            raise InputError(f"{where}.at_s: must be >= 0 (s into the working phase), got "
+                             f"{c.at_s!r}")
+        if c.amplitude is None and c.frequency_scale is None:
+            raise InputError(f"{where}: changes nothing (give amplitude and/or "
+                             "frequency_scale)")
+        if c.amplitude is not None and not c.amplitude >= 0:
+            raise InputError(f"{where}.amplitude: must be >= 0, got {c.amplitude!r}")
+        if c.frequency_scale is not None:
+            _positive(f"{where}.frequency_scale", c.frequency_scale)
+    if rc.enabled:
+        for name in ("n_basis", "phase_bins"):
+            if not getattr(rc, name) >= 4:
+                raise InputError(f"skill.rhythm.{name}: expected at least 4, got "
+                                 f"{getattr(rc, name)!r}")
+        if not 0 < rc.min_period_s < rc.max_period_s:
+            raise InputError("skill.rhythm.min_period_s, max_period_s: expected "
+                             f"0 < min < max, got {rc.min_period_s!r}, {rc.max_period_s!r}")
+        if not rc.fade_periods >= 0:
+            raise InputError(f"skill.rhythm.fade_periods: must be >= 0, got "
+                             f"{rc.fade_periods!r}")
 
 
 def task_of(s: Scenario):

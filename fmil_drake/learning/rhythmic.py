@@ -30,11 +30,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RhythmicConfig", "RhythmicDMP", "RhythmicState"]
+from .dmp import linear_rollout
+
+__all__ = ["PeriodicPart", "RhythmicConfig", "RhythmicDMP", "RhythmicState",
+           "fade_envelope", "periodic_part", "shared_phases"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class RhythmicConfig:
+    """A rhythmic DMP's settings; as ``skill.rhythm`` of a scenario, also whether the skill
+    has one (:class:`~fmil_drake.learning.skill.ForceMotionSkill`: a discrete carrier plus a
+    learned loop)."""
+    #: The skill splits each demonstration into a slow carrier (the discrete DMPs, motion and
+    #: force) and a periodic loop around it (this rhythmic DMP): for wiping in circles.
+    enabled: bool = False
     #: Number of von Mises basis functions over one period.
     n_basis: int = 50
     #: The bases' concentration ``h = width * n_basis^2 / (2 pi)^2`` (larger: narrower; 2.5
@@ -42,8 +51,14 @@ class RhythmicConfig:
     width: float = 2.5
     alpha: float = 25.0
     beta: float = 6.25
-    #: Integration substeps per step (semi-implicit Euler on z, then y).
-    substeps: int = 4
+    #: Learning the loop from demonstrations: phase bins one period is averaged on, and the
+    #: range its period is searched in (s).
+    phase_bins: int = 200
+    min_period_s: float = 0.2
+    max_period_s: float = 10.0
+    #: The loop fades in over this many periods at the start of a generated motion and out
+    #: at its end (the tool starts and ends where the carrier does).
+    fade_periods: float = 1.0
 
 
 @dataclass
@@ -100,6 +115,33 @@ class RhythmicDMP:
         self._start = (float(phi[0]), y[0].copy(), yd[0] / self.omega)
         return self
 
+    def fit_cycles(self, phases: list[np.ndarray], loops: list[np.ndarray], period_s: float,
+                   bins: int | None = None) -> "RhythmicDMP":
+        """Learn from many cycles: ``loops[k]`` (T_k, n_dims) at the phases ``phases[k]``
+        (T_k,) rad (any number of turns, any speed): averaged per phase bin into one period
+        of ``period_s``, then :meth:`fit`.  Returns self."""
+        bins = int(bins or self.config.phase_bins)
+        k = np.concatenate([np.floor(np.mod(p, 2 * np.pi) / (2 * np.pi) * bins).astype(int)
+                            for p in phases]).clip(0, bins - 1)
+        y = np.concatenate([np.asarray(v, float).reshape(len(p), -1)
+                            for p, v in zip(phases, loops)])
+        count = np.bincount(k, minlength=bins).astype(float)
+        mean = np.column_stack([np.bincount(k, y[:, j], bins) for j in range(y.shape[1])])
+        have = count > 0
+        if have.sum() < 4:
+            raise ValueError("RhythmicDMP.fit_cycles: fewer than 4 phase bins hold samples")
+        mean[have] /= count[have, None]
+        if not have.all():      # a bin no sample fell in: periodic interpolation
+            c = np.arange(bins)
+            for j in range(y.shape[1]):
+                mean[~have, j] = np.interp(c[~have], c[have], mean[have, j], period=bins)
+        return self.fit(np.arange(bins) * float(period_s) / bins, mean)
+
+    def rest_state(self, centre: np.ndarray | None = None) -> RhythmicState:
+        """At rest at the centre, phase 0: where a loop faded in from amplitude 0 starts."""
+        g = self.centre if centre is None else np.asarray(centre, float)
+        return RhythmicState(0.0, g.copy(), np.zeros(self.n_dims))
+
     def start_state(self) -> RhythmicState:
         """The state at the start of the learned period (on the cycle: no transient)."""
         phi, y, z = self._start
@@ -108,20 +150,26 @@ class RhythmicDMP:
     def step(self, s: RhythmicState, dt: float, omega: float | None = None,
              amplitude: float = 1.0, centre: np.ndarray | None = None
              ) -> tuple[RhythmicState, np.ndarray, np.ndarray]:
-        """Advance ``s`` by ``dt`` with the given modulation (defaults: as learned); returns
-        the new state, the velocity ``y'`` and the acceleration ``y''`` at its end."""
-        c = self.config
+        """Advance ``s`` by ``dt`` with the given modulation (defaults: as learned), held over
+        the step; returns the new state, the velocity ``y'`` and the acceleration ``y''`` at
+        its end (the same exact step as :meth:`rollout_full`)."""
         om = self.omega if omega is None else float(omega)
         g = self.centre if centre is None else np.asarray(centre, float)
-        h = dt / c.substeps
-        phi, y, z = s.phase, s.y.copy(), s.z.copy()
-        for _ in range(c.substeps):
-            zd = om * (c.alpha * (c.beta * (g - y) - z) + amplitude * self.forcing(phi))
-            z = z + h * zd
-            y = y + h * om * z
-            phi = phi + h * om
-        zd = om * (c.alpha * (c.beta * (g - y) - z) + amplitude * self.forcing(phi))
-        return RhythmicState(float(np.mod(phi, 2.0 * np.pi)), y, z), om * z, om * zd
+        t = np.array([0.0, float(dt)])
+        y, yd, ydd = self._exact(t, np.array([s.phase, s.phase + om * dt]), om,
+                                 np.array([amplitude, amplitude], float), s.y, om * s.z, g)
+        return (RhythmicState(float(np.mod(s.phase + om * dt, 2.0 * np.pi)), y[1], yd[1] / om),
+                yd[1], ydd[1])
+
+    def _exact(self, t, phi, om, amplitude, y0, yd0, g, extra=None):
+        """The transformation system at constant frequency ``om`` over samples ``t``: exact
+        (``linear_rollout``, with ``tau = 1/om`` the periodic form is the discrete one), the
+        forcing ``amplitude * f(phi)`` (plus ``extra``) held first-order between samples."""
+        c = self.config
+        F = amplitude[:, None] * self.forcing(phi)
+        if extra is not None:
+            F = F + extra
+        return linear_rollout(t, F, y0, yd0, g, 1.0 / om, c.alpha, c.beta)
 
     def rollout(self, t: np.ndarray, omega=None, amplitude=1.0, centre=None,
                 state: RhythmicState | None = None) -> np.ndarray:
@@ -135,9 +183,200 @@ class RhythmicDMP:
         r = np.broadcast_to(np.asarray(amplitude, float), (T,))
         g = np.broadcast_to(self.centre if centre is None else np.asarray(centre, float),
                             (T, self.n_dims))
-        out = np.empty((T, self.n_dims))
-        out[0] = s.y
-        for k in range(1, T):
-            s, _, _ = self.step(s, t[k] - t[k - 1], om[k - 1], r[k - 1], g[k - 1])
-            out[k] = s.y
-        return out
+        return self.rollout_full(t, om, r, g, s)[0]
+
+    def rollout_full(self, t: np.ndarray, omega: np.ndarray, amplitude: np.ndarray,
+                     centre: np.ndarray, state: RhythmicState
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, velocities and accelerations (T, n_dims) at ``t`` from ``state`` with
+        per-sample modulation (frequency in rad/s, amplitude, centre (T, n_dims)).  Exact per
+        run of constant frequency (the amplitude and centre enter as held inputs, vectorized;
+        the phase integrates the frequency, trapezoidally)."""
+        c = self.config
+        t = np.asarray(t, float)
+        om = np.asarray(omega, float)
+        amp = np.asarray(amplitude, float)
+        g = np.asarray(centre, float)
+        if not np.all(om > 0.0):
+            raise ValueError("RhythmicDMP: the frequency must be positive")
+        phi = state.phase + np.concatenate([[0.0], np.cumsum(0.5 * (om[1:] + om[:-1])
+                                                             * np.diff(t))])
+        # A moving centre is the constant one plus its offset through alpha * beta.
+        extra = c.alpha * c.beta * (g - g[0])
+        cuts = np.concatenate([[0], np.flatnonzero(np.diff(om[:-1]) != 0.0) + 1,
+                               [len(t) - 1]])
+        pos = np.empty((len(t), self.n_dims))
+        vel, acc = np.empty_like(pos), np.empty_like(pos)
+        y0, yd0 = state.y.astype(float), om[0] * state.z.astype(float)
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            k = slice(a, b + 1)
+            y, yd, ydd = self._exact(t[k], phi[k], om[a], amp[k], y0, yd0, g[0], extra[k])
+            pos[k], vel[k], acc[k] = y, yd, ydd
+            y0, yd0 = y[-1], yd[-1]
+        return pos, vel, acc
+
+    @property
+    def loop_radius(self) -> float:
+        """The learned cycle's largest distance from its centre (amplitude 1), m."""
+        t = np.arange(256) * (2.0 * np.pi / self.omega) / 256
+        y = self.rollout(t, state=self.start_state())
+        return float(np.linalg.norm(y - self.centre, axis=1).max())
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """What a skill file keeps of the learned loop."""
+        phi, y, z = self._start
+        return {"weights": self.weights, "omega": np.array(self.omega),
+                "centre": self.centre, "start_phase": np.array(phi), "start_y": y,
+                "start_z": z}
+
+    @classmethod
+    def from_state_arrays(cls, data: dict, config: RhythmicConfig) -> "RhythmicDMP":
+        w = np.asarray(data["weights"], float)
+        dmp = cls(w.shape[1], config)
+        if w.shape[0] != config.n_basis:
+            raise ValueError(f"rhythm weights have {w.shape[0]} rows, the config "
+                             f"{config.n_basis} bases")
+        dmp.weights = w
+        dmp.omega = float(data["omega"])
+        dmp.centre = np.asarray(data["centre"], float)
+        dmp._start = (float(data["start_phase"]), np.asarray(data["start_y"], float),
+                      np.asarray(data["start_z"], float))
+        return dmp
+
+
+def fade_envelope(t: np.ndarray, fade_s: float) -> np.ndarray:
+    """(T,) 0 -> 1 over ``fade_s`` from ``t[0]`` and back to 0 over the last ``fade_s``
+    (raised cosines; shorter fades where the motion is shorter than two)."""
+    t = np.asarray(t, float)
+    u = t - t[0]
+    fade = min(float(fade_s), 0.5 * float(u[-1]))
+    if fade <= 0.0:
+        return np.ones_like(t)
+    edge = np.clip(np.minimum(u, u[-1] - u) / fade, 0.0, 1.0)
+    return 0.5 - 0.5 * np.cos(np.pi * edge)
+
+
+@dataclass
+class PeriodicPart:
+    """A demonstration split into a slow carrier and a loop around it
+    (:func:`periodic_part`)."""
+    period_s: float
+    carrier: np.ndarray      # (T, D)
+    loop: np.ndarray         # (T, D) position - carrier
+    phase: np.ndarray        # (T,) rad, unwrapped, increasing
+    steady: np.ndarray       # (T,) bool: in full swing (not fading in or out)
+
+
+def _period_by_autocorrelation(v: np.ndarray, dt: float, lo: float, hi: float) -> float:
+    """The lag (s) of the strongest autocorrelation peak of the velocities ``v`` (T, D)
+    between ``lo`` and ``hi`` seconds."""
+    v = v - v.mean(axis=0)
+    T = len(v)
+    n = 1 << int(np.ceil(np.log2(2 * T)))
+    F = np.fft.rfft(v, n, axis=0)
+    ac = np.fft.irfft((F * F.conj()).real, n, axis=0)[:T].sum(axis=1)
+    ac /= np.arange(T, 0, -1)                                        # unbiased
+    k0, k1 = max(1, int(lo / dt)), min(T - 1, int(hi / dt))
+    if k1 <= k0 + 2:
+        raise ValueError(f"a demonstration of {T * dt:.2f} s is too short to find a period "
+                         f"between {lo} and {hi} s")
+    # The first zero crossing of the autocorrelation, then its highest peak after it.
+    neg = np.flatnonzero(ac[k0:k1] < 0.0)
+    start = k0 + (int(neg[0]) if neg.size else 0)
+    return float((start + int(np.argmax(ac[start:k1]))) * dt)
+
+
+def _moving_average(y: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Mean of ``y`` (T, D) over samples ``i - half[i] .. i + half[i]`` (clipped)."""
+    T = len(y)
+    c = np.vstack([np.zeros((1, y.shape[1])), np.cumsum(y, axis=0)])
+    i = np.arange(T)
+    lo = np.clip(i - half, 0, T - 1)
+    hi = np.clip(i + half, 0, T - 1) + 1
+    return (c[hi] - c[lo]) / (hi - lo)[:, None]
+
+
+def _loop_frame(loops: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The loops' principal plane: centre, axes (2, D) scaled to unit spread, and whether
+    the loop is round (else flat: a stroke back and forth along the first axis)."""
+    y = np.concatenate(loops)
+    mean = y.mean(axis=0)
+    _, sv, vt = np.linalg.svd(y - mean, full_matrices=False)
+    spread = sv / np.sqrt(len(y))
+    round_ = len(sv) > 1 and sv[1] > 0.25 * sv[0]
+    axes = vt[:2] / np.maximum(spread[:2, None], 1e-12) if len(sv) > 1 else vt[:1] / spread[0]
+    return mean, axes, round_
+
+
+def _loop_phase(loop: np.ndarray, period_s: float, dt: float, frame=None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The loop's phase (T,) rad, unwrapped, and its normalized radius (T,): the angle in the
+    loop's principal plane (``frame``, :func:`_loop_frame`; default its own) where the loop
+    is round; on the position-velocity portrait of its main axis where it is flat (a stroke
+    back and forth).  Increasing, unless a shared frame says the loop turns the other way."""
+    mean, axes, round_ = frame if frame is not None else _loop_frame([loop])
+    u = (loop - mean) @ axes[0]
+    if round_:
+        w = (loop - mean) @ axes[1]
+    else:
+        w = -np.gradient(u, dt) * period_s / (2.0 * np.pi)
+    phase = np.unwrap(np.arctan2(w, u))
+    if frame is None and phase[-1] < phase[0]:
+        phase = -phase
+    return phase, np.hypot(u, w)
+
+
+def shared_phases(parts: list["PeriodicPart"], times: list[np.ndarray]) -> list[np.ndarray]:
+    """The phases of several demonstrations' loops in one frame (their common principal
+    plane), so that the same phase is the same place on the loop in each: what averaging
+    them needs (each :class:`PeriodicPart`'s own phase has its own origin)."""
+    mean, axes, round_ = _loop_frame([p.loop[p.steady] for p in parts])
+    out = []
+    for p, t in zip(parts, times):
+        dt = float(np.mean(np.diff(t)))
+        out.append(_loop_phase(p.loop, p.period_s, dt, (mean, axes, round_))[0])
+    turning = sum(np.sign(ph[-1] - ph[0]) for ph in out)
+    return [ph if turning >= 0 else -ph for ph in out]
+
+
+def periodic_part(t: np.ndarray, y: np.ndarray, config: RhythmicConfig | None = None
+                  ) -> PeriodicPart:
+    """Split a demonstration ``y`` (T, D) at uniform times ``t`` into a carrier (its mean
+    over one loop around each sample) and the loop.
+
+    The period is first the strongest autocorrelation of the velocities
+    (``min_period_s``..``max_period_s``); the carrier is then averaged over one turn of the
+    loop's own phase around each sample, twice (a person's loops are not all equally
+    fast).  ``steady``: the samples a turn and a half or more from either end with the loop
+    at least half its median size."""
+    c = config or RhythmicConfig()
+    t = np.asarray(t, float)
+    y = np.asarray(y, float).reshape(len(t), -1)
+    dt = float(np.mean(np.diff(t)))
+    period = _period_by_autocorrelation(np.gradient(y, dt, axis=0), dt, c.min_period_s,
+                                        min(c.max_period_s, 0.5 * (t[-1] - t[0])))
+    half = np.full(len(t), max(1, int(round(0.5 * period / dt))))
+    for _ in range(2):
+        carrier = _moving_average(y, half)
+        phase, radius = _loop_phase(y - carrier, period, dt)
+        # One turn around each sample, on the phase just found.
+        lo = np.searchsorted(phase, phase - np.pi)
+        hi = np.searchsorted(phase, phase + np.pi)
+        half = np.maximum(1, ((hi - lo) // 2)).astype(int)
+    carrier = _moving_average(y, half)
+    loop = y - carrier
+    phase, radius = _loop_phase(loop, period, dt)
+    turns = (phase[-1] - phase[0]) / (2.0 * np.pi)
+    if turns < 3:
+        raise ValueError(f"the demonstration holds {turns:.1f} turns of a loop; the rhythm "
+                         "needs at least 3 to learn one")
+    # Full swing: the carrier's average over a turn is biased where the loop grows or
+    # shrinks (a fade over a turn, half a turn either side of the sample).
+    steady = ((phase - phase[0] > 3 * np.pi) & (phase[-1] - phase > 3 * np.pi)
+              & (radius > 0.5 * np.median(radius)))
+    if steady.sum() < 4:
+        raise ValueError("the demonstration's loop is never in full swing")
+    # The period: the mean rate of the phase where the loop is in full swing (near its
+    # fading ends the angle of a small loop is noise).
+    rate = np.polyfit(t[steady], phase[steady], 1)[0]
+    return PeriodicPart(float(2.0 * np.pi / rate), carrier, loop, phase, steady)

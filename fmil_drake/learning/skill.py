@@ -9,6 +9,14 @@ Learning (paper Sec. 2.2 and 3.1):
    a time (Greville) up to ``reproduction_nodes``;
 4. with two or more demonstrations an SVD style model (Eq. 26-31) captures their variations.
 
+With ``config.rhythm.enabled`` (beyond the paper, for wiping in circles) each demonstration is
+first split into a slow carrier and a periodic loop around it
+(:func:`~fmil_drake.learning.rhythmic.periodic_part`): the steps above learn the carrier and
+the pressing force, and a rhythmic DMP (:class:`~fmil_drake.learning.rhythmic.RhythmicDMP`)
+learns one period of the loop from all the demonstrations' turns.  Generation adds the loop,
+faded in and out, to the generated carrier, with its amplitude and frequency given per sample
+(run-time modulation); the loop's centre is the carrier.
+
 Generation is an open-loop evaluation: the forcing term is tabulated in normalized time and the
 exact linear rollout runs in ``lfilter``.  With obstacles, the path is refined by BLS
 enhancement nodes alone (:mod:`.detour`): a local detour target, its forcing compensation (Eq. 25),
@@ -53,6 +61,7 @@ from .obstacles import (
     avoidance_target,
 )
 from .phase import normalized_time
+from .rhythmic import RhythmicConfig, RhythmicDMP, fade_envelope, periodic_part, shared_phases
 from .style import StyleConfig, StyleModel
 
 __all__ = [
@@ -97,6 +106,8 @@ class SkillConfig:
     detour: DetourConfig = field(default_factory=DetourConfig)
     steering: SteeringConfig = field(default_factory=SteeringConfig)
     style: StyleConfig = field(default_factory=StyleConfig)
+    #: A periodic loop around the discrete motion (wiping in circles); off by default.
+    rhythm: RhythmicConfig = field(default_factory=RhythmicConfig)
     d_min: float = 0.06  #: required clearance from every obstacle surface (m)
     require_clearance: bool = True  #: raise ObstacleAvoidanceError if max nodes do not reach d_min
     seed: int = 0
@@ -130,6 +141,8 @@ class SkillConfig:
                 "steering": SteeringConfig(**raw["steering"]),
                 "detour": DetourConfig(**raw.get("detour", {})),
                 "style": StyleConfig(**raw["style"]),
+                # Files written before the rhythm existed have none.
+                "rhythm": RhythmicConfig(**raw.get("rhythm", {})),
             }
         )
 
@@ -165,6 +178,8 @@ class GeneratedTrajectory:
     #: where the unrefined path came closest (what the detour is for) and when (s)
     unrefined_worst: object = None
     unrefined_worst_t: float | None = None
+    #: with a rhythm: the carrier (T, D) the loop was added to (``position`` is their sum)
+    carrier: np.ndarray | None = None
 
 
 def _as_demo(demo: object, index: int) -> Demonstration:
@@ -208,6 +223,8 @@ class ForceMotionSkill:
         self.n_demos = 0
         self._table: ForcingTable | None = None
         self._style_tables: np.ndarray | None = None
+        #: the periodic loop around the carrier (``config.rhythm.enabled``)
+        self.rhythm: RhythmicDMP | None = None
 
     # ------------------------------------------------------------------------------------------
     # learning
@@ -228,8 +245,26 @@ class ForceMotionSkill:
             if d.position.shape[1] != n_dims:
                 raise ValueError(f"demonstration {i}: position has {d.position.shape[1]} columns, expected {n_dims}")
         skill = cls(cfg, n_dims)
+        if cfg.rhythm.enabled:
+            items = skill._learn_rhythm(items)
         skill._learn(items)
         return skill
+
+    def _learn_rhythm(self, demos: list[Demonstration]) -> list[Demonstration]:
+        """Learn the loop from every demonstration's steady turns; return the carriers (with
+        the demonstrations' forces) for the discrete learning."""
+        rc = self.config.rhythm
+        parts = []
+        for i, d in enumerate(demos):
+            try:
+                parts.append(periodic_part(d.t, d.position, rc))
+            except ValueError as exc:
+                raise ValueError(f"demonstration {i}: {exc}") from None
+        period = float(np.mean([p.period_s for p in parts]))
+        phases = shared_phases(parts, [d.t for d in demos])
+        self.rhythm = RhythmicDMP(self.n_dims, rc).fit_cycles(
+            [ph[p.steady] for ph, p in zip(phases, parts)], [p.loop[p.steady] for p in parts], period)
+        return [Demonstration(d.t, p.carrier, d.force) for d, p in zip(demos, parts)]
 
     def _learn(self, demos: list[Demonstration]) -> None:
         cfg = self.config
@@ -351,6 +386,8 @@ class ForceMotionSkill:
         plane_normal: np.ndarray | None = None,
         dt: float = DEFAULT_DT,
         clearance_model=None,
+        rhythm_amplitude: np.ndarray | float = 1.0,
+        rhythm_frequency_scale: np.ndarray | float = 1.0,
     ) -> GeneratedTrajectory:
         """Generate motion and force over ``t`` (array) or a duration (float, sampled at ``dt``).
 
@@ -360,6 +397,8 @@ class ForceMotionSkill:
         ``clearance_model`` (a :class:`~fmil_drake.learning.detour.ClearanceModel`; default: the
         tip as a point); ``plane_normal`` keeps the avoidance in the
         plane through the start with that normal.  ``style`` (r,) picks a style coefficient vector.
+        With a rhythm, ``rhythm_amplitude`` and ``rhythm_frequency_scale`` (scalars, or one value
+        per sample of ``t``: changes while it runs) scale the learned loop's size and frequency.
         """
         if t is None:
             t = self.duration
@@ -410,11 +449,50 @@ class ForceMotionSkill:
             pos, vel, acc = linear_rollout(t, f, y_start, yd0, y_goal, tau, m.alpha, m.beta)
             force, force_rate, _ = self.force.rollout(t, force_goal=force_goal)
         out = GeneratedTrajectory(t, pos, vel, acc, force, force_rate, m.canonical.phase(x), self.enhancement_nodes)
+        amplitude, omega = self._rhythm_modulation(t, rhythm_amplitude, rhythm_frequency_scale)
         spheres = as_spheres(obstacles)
         if spheres:
+            if self.rhythm is not None and d_min is not None:
+                # The loop swings the tool this far around the carrier being refined.
+                d_min = d_min + float(np.max(amplitude)) * self.rhythm.loop_radius
             self._avoid(out, spheres, d_min, plane_normal, x, f, y_start, yd0, y_goal, tau, style, k,
                         clearance_model)
+        if self.rhythm is not None:
+            self._add_loop(out, amplitude, omega)
         return out
+
+    def _rhythm_modulation(self, t: np.ndarray, amplitude, frequency_scale
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-sample loop amplitude and frequency (rad/s), faded in and out."""
+        T = t.shape[0]
+
+        def per_sample(v, name):
+            a = np.broadcast_to(np.asarray(v, dtype=float), (T,))
+            if not (np.all(np.isfinite(a)) and np.all(a >= 0.0)):
+                raise ValueError(f"{name} must be finite and non-negative")
+            return a
+        amp = per_sample(amplitude, "rhythm_amplitude")
+        scale = per_sample(frequency_scale, "rhythm_frequency_scale")
+        if self.rhythm is None:
+            if np.any(amp != 1.0) or np.any(scale != 1.0):
+                raise ValueError("rhythm_amplitude and rhythm_frequency_scale need a skill "
+                                 "learned with a rhythm (config.rhythm.enabled)")
+            return amp, scale
+        fade = fade_envelope(t, self.config.rhythm.fade_periods * 2.0 * np.pi / self.rhythm.omega)
+        return amp * fade, scale * self.rhythm.omega
+
+    def _add_loop(self, out: GeneratedTrajectory, amplitude: np.ndarray, omega: np.ndarray) -> None:
+        """The loop around ``out``'s carrier, from rest at its centre (amplitude faded in)."""
+        assert self.rhythm is not None
+        r = self.rhythm
+        centre = np.broadcast_to(r.centre, out.position.shape)
+        p, v, a = r.rollout_full(out.t, omega, amplitude, centre, r.rest_state())
+        out.carrier = out.position.copy()
+        out.position = out.position + (p - r.centre)
+        out.velocity = out.velocity + v
+        out.acceleration = out.acceleration + a
+        if out.unrefined_position is not None:
+            out.unrefined_position = out.unrefined_position + (p - r.centre)
 
     def _vec(self, v: object, name: str) -> np.ndarray:
         arr = np.asarray(v, dtype=float).reshape(-1)
@@ -563,6 +641,8 @@ class ForceMotionSkill:
         if self.style_model is not None:
             sm = self.style_model
             arrays.update(style_weights=sm.component_weights, style_styles=sm.styles, style_extras=sm.extras_map)
+        if self.rhythm is not None:
+            arrays.update({f"rhythm_{k}": v for k, v in self.rhythm.state_arrays().items()})
         return arrays
 
     def save(self, path: str | os.PathLike[str]) -> Path:
@@ -666,6 +746,14 @@ class ForceMotionSkill:
             sm.styles = get("style_styles", (skill.n_demos, r))
             sm.extras_map = get("style_extras", (r, 3 * n))
             skill.style_model = sm
+        if config.rhythm.enabled:
+            rb = config.rhythm.n_basis
+            rhythm = {"weights": get("rhythm_weights", (rb, n)), "omega": get("rhythm_omega", ()),
+                      "centre": get("rhythm_centre", (n,)), "start_phase": get("rhythm_start_phase", ()),
+                      "start_y": get("rhythm_start_y", (n,)), "start_z": get("rhythm_start_z", (n,))}
+            if not float(rhythm["omega"]) > 0.0:
+                raise SkillFileError("field 'rhythm_omega' must be positive")
+            skill.rhythm = RhythmicDMP.from_state_arrays(rhythm, config.rhythm)
         skill._build_tables()
         return skill
 

@@ -295,6 +295,7 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["clearance_by_nodes_m"] = ([float(h.metric) for h in g.avoidance_history]
                                        if g.avoidance_history else None)
     metrics["shape_preservation_m"] = shape_preservation(g, scenario)
+    metrics.update(rhythm_measures(skill, g))
     # The stricter measures: over the whole drawing, the obstacles' neighbourhood included
     # (shape_preservation_m leaves out what lies near them: a detour that deletes a loop
     # there reads small on it).
@@ -343,6 +344,25 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["unintended_contacts"] = [{"phase": "reproduction", **e.as_dict()} for e in events]
     return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated,
                         run)
+
+
+def rhythm_measures(skill, g) -> dict:
+    """A skill with a rhythm (``skill.rhythm.enabled``): the learned loop's period and
+    radius, and the turns the generated motion makes around its carrier (None without)."""
+    r = getattr(skill, "rhythm", None)
+    if r is None or g.carrier is None:
+        return {k: None for k in RHYTHM_KEYS}
+    d = g.position - g.carrier - r.centre
+    # The loop's turns in its own plane (its two largest directions).
+    _, _, vt = np.linalg.svd(d - d.mean(axis=0), full_matrices=False)
+    angle = np.unwrap(np.arctan2(d @ vt[1], d @ vt[0]))
+    return {"rhythm_period_s": float(2.0 * np.pi / r.omega),
+            "rhythm_loop_radius_m": float(r.loop_radius),
+            "rhythm_turns": float(abs(angle[-1] - angle[0]) / (2.0 * np.pi))}
+
+
+#: The rhythm's measures in metrics.json (:func:`rhythm_measures`).
+RHYTHM_KEYS = ("rhythm_period_s", "rhythm_loop_radius_m", "rhythm_turns")
 
 
 def shape_preservation(g, scenario: Scenario) -> float | None:
@@ -509,6 +529,7 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
         "path_min_obstacle_distance_m": m["path_min_obstacle_distance_m"],
         "detour_deviation_mean_m": m["detour_deviation_mean_m"],
         "detour_deviation_max_m": m["detour_deviation_max_m"],
+        **{k: m[k] for k in RHYTHM_KEYS},
         **settings,
         "simulated_s": float(rep.logs.sim_time_s),
         "task": scenario.task,

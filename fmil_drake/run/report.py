@@ -31,6 +31,9 @@ METRIC_DOC = {
     "detour_deviation_mean_m": ("m", "refined vs unrefined tip path, mean over the whole drawing "
                                 "(the stricter shape measure: near the obstacles included)"),
     "detour_deviation_max_m": ("m", "refined vs unrefined tip path, largest distance"),
+    "rhythm_period_s": ("s", "the learned loop's period (skill.rhythm; at frequency scale 1)"),
+    "rhythm_loop_radius_m": ("m", "the learned loop's radius around the carrier (amplitude 1)"),
+    "rhythm_turns": ("", "turns of the loop in the generated motion"),
 }
 
 FIGURES = [

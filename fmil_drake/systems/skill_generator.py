@@ -39,6 +39,10 @@ class Timeline:
     def drawing_end(self) -> float:
         return self.approach_s + self.drawing_s
 
+    def drawing_times(self) -> np.ndarray:
+        """Sample times of the drawing (working phase) itself, from 0 (s)."""
+        return np.arange(int(round(self.drawing_s / self.time_step)) + 1) * self.time_step
+
     def times(self) -> np.ndarray:
         return np.arange(int(round(self.total_s / self.time_step)) + 1) * self.time_step
 
@@ -103,7 +107,7 @@ class SkillGenerator(Diagram):
 
     def _generate(self, **generate_kwargs) -> GeneratedTrajectory:
         tl = self._timeline
-        t = np.arange(int(round(tl.drawing_s / tl.time_step)) + 1) * tl.time_step
+        t = tl.drawing_times()
         start = time.perf_counter()
         self.generated = self._skill.generate(t, dt=tl.time_step, **generate_kwargs)
         #: Wall time of the generation itself (rollouts and BLS refinement), without building

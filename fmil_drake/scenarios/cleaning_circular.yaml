@@ -1,0 +1,67 @@
+# Continuous wiping in circles (beyond the paper, issue 15): the teacher wipes the packaged
+# region in loops carried along two rows (a person's pace and pressure, seeded).  The skill
+# learns the loop once, as a rhythmic DMP (skill.rhythm), and the slow stroke that carries it
+# and the pressing force as the discrete DMPs; the reproduction repeats the loop at its
+# learned pace around the generated stroke, on the same uncertain surface as `cleaning`.
+# The loop's size and pace may change while it wipes (reproduction.rhythm.changes): here
+# the robot wipes 1.5 times as long as the teacher (36 s: more turns, not slower ones) and,
+# from 18 s on, in loops a quarter larger at 0.8 of the pace.
+task: cleaning
+cleaning:
+  pattern: circular
+  region_m: [0.16, 0.10]
+demonstration:
+  n_demos: 3
+  duration_s: 24.0
+board:
+  center: [0.55, 0.10, 0.0]
+  normal: [0.0, 0.0, 1.0]
+force:
+  goal_N: 10.0
+robot:
+  q0: [0.458, -1.61, -2.071, -1.031, 1.571, 0.0]   # elbow up, the sponge pointing down
+seed: 0
+skill:
+  rhythm:
+    enabled: true
+reproduction:
+  board_offset_m: -0.008
+  board_tilt_deg: 4.0
+  duration_s: 36.0
+  rhythm:
+    changes:
+      - {at_s: 18.0, amplitude: 1.25, frequency_scale: 0.8}
+# The sponge is about 3 kN/m (models/sponge/sponge.sdf): the force layer's prior and its
+# admittance are set for it (contact-loop bandwidth admittance_gain x stiffness, about
+# 18 rad/s); the pen's (2e4 N/m, 1e-3) would make the soft pad's loop 16x slower.
+# The surface may be up to 10 mm off and 5 deg tilted: the pad starts 15 mm above the assumed
+# surface and searches at 20 mm/s (on the soft pad that touches down with about 0.4 N of
+# overshoot), and the offset may reach 30 mm.
+force_layer:
+  nominal_stiffness_N_per_m: 2500.0
+  admittance_gain: 0.006
+  standoff_m: 0.015
+  search_speed: 0.02
+  max_speed: 0.02
+  max_offset_m: 0.03
+# The cleaning goals of issue 15 are the verdict's: the pad on the surface for at least 98 %
+# of the wiping (the drawing's 95 % otherwise) and the force within 1 N RMS at any pressing
+# force (no share of the goal: 1 N is the floor).
+checks:
+  min_contact_fraction: 0.98
+  force_rmse_fraction: 0.0
+sensing:
+  profile: e-series
+# The controller predicts the 2-period-old measured state forward (latency compensation) and
+# keeps its latency-free gains: wiping drags the pad against the surface's friction (about
+# 0.45 x the pressing force), which the gains cut to a third let wrist 2 lag by 10-16 mrad on
+# a wall or at 25 N (the verdict's joint check fails); with it, 4-7 mrad (docs/RESULTS.md).
+rbfnn:
+  latency_compensation: true
+# identify's press test, set for the soft sponge: from 5 mm above the assumed surface to 6 mm
+# into it (the joint servo's compliance stops the pad about 2 mm in, some 7 N); it measured
+# 2.9e3 N/m, the surface within 0.1 mm, and the force layer's feed-forward uses that
+# (the pen's 1.5 mm press never reaches the pad's contact).
+identification:
+  press_standoff_m: 0.005
+  press_depth_m: 0.006
