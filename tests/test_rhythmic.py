@@ -228,3 +228,19 @@ def test_a_modulation_needs_a_skill_with_a_rhythm():
     d["reproduction"]["rhythm"] = {"changes": [{"at_s": 3.0}]}
     with pytest.raises(InputError, match="changes nothing"):
         scenario_from_dict(d)
+
+
+def test_the_refinement_clears_the_loop_not_just_its_carrier(rhythm_skill):
+    """An obstacle beside the stroke: the carrier is refined clear by d_min plus the loop's
+    swing, so that the tool, looping around it, keeps d_min."""
+    from fmil_drake.learning import Sphere
+    from fmil_drake.learning.obstacles import surface_distances
+    sk = rhythm_skill
+    plain = sk.generate(DEMO_S)
+    ball = [Sphere(plain.carrier[len(plain.t) // 2] + [0.0, 0.04, 0.0], 0.01)]
+    d_min = 0.02
+    assert surface_distances(plain.position, ball).min() < d_min
+    g = sk.generate(DEMO_S, obstacles=ball, d_min=d_min, plane_normal=np.array([0, 0, 1.0]))
+    assert g.enhancement_nodes > 0
+    assert surface_distances(g.position, ball).min() >= d_min - 1e-4
+    assert surface_distances(g.carrier, ball).min() >= d_min + 0.9 * sk.rhythm.loop_radius

@@ -182,13 +182,14 @@ def make_parser() -> argparse.ArgumentParser:
 
     scenario_command(
         "run", _cmd_run, "demonstrate, learn and reproduce one scenario",
-        "Demonstrate (the teacher draws LASA recordings on the board, the sensorless force is "
-        "recorded), learn the force-motion skill, reproduce it with the adaptive RBFNN "
+        "Demonstrate (the simulated teacher does the scenario's task: draws, wipes or plugs; "
+        "the sensorless force is recorded), learn the force-motion skill, reproduce it with the adaptive RBFNN "
         "controller and force tracking, and write metrics.json, report.md, the plots, the "
         "skill and the logs to --out.")
     scenario_command(
         "demonstrate", _cmd_demonstrate, "record the scenario's demonstrations",
-        "The teacher draws the scenario's LASA recordings on the board; writes each "
+        "The simulated teacher does the scenario's task (draws LASA recordings, wipes, "
+        "plugs); writes each "
         "demonstration (.npz: q, v, torque, tip pose, sensorless force estimate, ground truth) "
         "and force_estimation.png (paper Fig. 3).")
 
