@@ -244,3 +244,20 @@ def test_the_refinement_clears_the_loop_not_just_its_carrier(rhythm_skill):
     assert g.enhancement_nodes > 0
     assert surface_distances(g.position, ball).min() >= d_min - 1e-4
     assert surface_distances(g.carrier, ball).min() >= d_min + 0.9 * sk.rhythm.loop_radius
+
+
+def test_a_change_is_blended_in_so_the_tool_does_not_jerk(rhythm_skill):
+    """A scenario's change of amplitude and pace is blended in over change_s: the tool's
+    acceleration stays that of the loop (a step would be a step in the forcing: metres per
+    second squared)."""
+    from fmil_drake.io.scenario import RhythmChange, RhythmModulationConfig
+    t = np.arange(0.0, DEMO_S, 1e-3)
+    change = [RhythmChange(at_s=6.0, amplitude=1.25, frequency_scale=0.8)]
+    peaks = {}
+    for change_s in (0.0, 1.0):
+        amp, freq = RhythmModulationConfig(changes=change, change_s=change_s).values(t)
+        assert (amp[0], amp[-1], freq[-1]) == (1.0, 1.25, 0.8)
+        g = rhythm_skill.generate(t, rhythm_amplitude=amp, rhythm_frequency_scale=freq)
+        peaks[change_s] = np.abs(g.acceleration).max()
+    assert peaks[1.0] < 0.6                      # the loop's own: r w^2 about 0.35 m/s^2
+    assert peaks[0.0] > 3 * peaks[1.0]

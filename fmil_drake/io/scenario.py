@@ -224,10 +224,13 @@ class RhythmChange:
 class RhythmModulationConfig:
     """The learned loop's size and frequency in the reproduction (a skill learned with
     ``skill.rhythm.enabled``): relative to the demonstrated loop, changed while it runs by
-    ``changes`` (the rhythmic DMP follows a change smoothly, within about a period)."""
+    ``changes``, each blended in over ``change_s`` (a raised cosine: a step in the loop's
+    forcing would be a step in the tool's acceleration, some 4 m/s^2 for a quarter more
+    amplitude on the packaged loop)."""
     amplitude: float = 1.0
     frequency_scale: float = 1.0
     changes: list[RhythmChange] = field(default_factory=list)
+    change_s: float = 1.0
 
     @property
     def is_default(self) -> bool:
@@ -235,14 +238,23 @@ class RhythmModulationConfig:
 
     def values(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Amplitude and frequency scale (T,) at times ``t`` of the working phase."""
+        t = np.asarray(t, float)
         amp = np.full(len(t), float(self.amplitude))
         freq = np.full(len(t), float(self.frequency_scale))
+
+        def blended(values, at, new):
+            # From the value just before the change to the new one, over change_s.
+            k = int(np.searchsorted(t, at))
+            before = values[max(k - 1, 0)]
+            u = (np.clip((t - at) / self.change_s, 0.0, 1.0) if self.change_s > 0
+                 else np.ones_like(t))
+            w = 0.5 - 0.5 * np.cos(np.pi * u)
+            return np.where(t >= at, before + w * (new - before), values)
         for c in sorted(self.changes, key=lambda c: c.at_s):
-            on = np.asarray(t) >= c.at_s
             if c.amplitude is not None:
-                amp[on] = c.amplitude
+                amp = blended(amp, c.at_s, float(c.amplitude))
             if c.frequency_scale is not None:
-                freq[on] = c.frequency_scale
+                freq = blended(freq, c.at_s, float(c.frequency_scale))
         return amp, freq
 
 
@@ -471,6 +483,8 @@ def _check_rhythm(s: Scenario) -> None:
     if not r.amplitude >= 0:
         raise InputError(f"reproduction.rhythm.amplitude: must be >= 0, got {r.amplitude!r}")
     _positive("reproduction.rhythm.frequency_scale", r.frequency_scale)
+    if not r.change_s >= 0:
+        raise InputError(f"reproduction.rhythm.change_s: must be >= 0, got {r.change_s!r}")
     for i, c in enumerate(r.changes):
         where = f"reproduction.rhythm.changes[{i}]"
         if not c.at_s >= 0:

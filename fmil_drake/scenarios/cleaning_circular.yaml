@@ -5,7 +5,10 @@
 # learned pace around the generated stroke, on the same uncertain surface as `cleaning`.
 # The loop's size and pace may change while it wipes (reproduction.rhythm.changes): here
 # the robot wipes 1.5 times as long as the teacher (36 s: more turns, not slower ones) and,
-# from 18 s on, in loops a quarter larger at 0.8 of the pace.
+# from 18 s on, in loops a quarter larger at 0.8 of the pace (blended in over 1 s).
+# Under the ideal sensing: under e-series the arm and the force estimate oscillate at
+# 13-17 Hz while it loops (with the rhythm or without: 2-2.6 N RMS against the 1 N goal;
+# docs/RESULTS.md, "Continuous wiping with a rhythm"), which is open.
 task: cleaning
 cleaning:
   pattern: circular
@@ -51,7 +54,7 @@ checks:
   min_contact_fraction: 0.98
   force_rmse_fraction: 0.0
 sensing:
-  profile: e-series
+  profile: ideal
 # The controller predicts the 2-period-old measured state forward (latency compensation) and
 # keeps its latency-free gains: wiping drags the pad against the surface's friction (about
 # 0.45 x the pressing force), which the gains cut to a third let wrist 2 lag by 10-16 mrad on

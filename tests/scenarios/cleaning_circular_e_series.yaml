@@ -1,6 +1,7 @@
-# cleaning_circular_1demo.yaml with the rhythm off (skill.rhythm.enabled: false, no loop
-# changes): the discrete DMPs learn the whole circular stroke, and 36 s of wiping stretches it.
-# docs/RESULTS.md, "Continuous wiping with a rhythm".
+# The packaged circular cleaning with one demonstration under e-series sensing: fails force
+# tracking (a 13-17 Hz oscillation while it loops).  Add skill: {rhythm: {enabled: false}} and
+# reproduction: {rhythm: {changes: []}} for the discrete skill, rbfnn: {latency_compensation:
+# false} for the run without the state prediction.  docs/RESULTS.md, "Continuous wiping with a rhythm".
 baseline:
   approach_standoff_m: 0.02
   approach_time_s: 2.0
@@ -189,7 +190,11 @@ reproduction:
   retreat_s: 0.5
   rhythm:
     amplitude: 1.0
-    changes: []
+    change_s: 1.0
+    changes:
+    - amplitude: 1.25
+      at_s: 18.0
+      frequency_scale: 0.8
     frequency_scale: 1.0
   scale: 1.0
   shift_m:
@@ -205,26 +210,7 @@ robot:
   - 0.0
 seed: 0
 sensing:
-  com_error_m: null
-  coulomb_friction: null
-  coulomb_zone_rad_s: null
-  current_noise_A: null
-  current_resolution_A: null
-  encoder_resolution_rad: null
-  friction_compensation: null
-  friction_feedforward: null
-  friction_model_error: null
-  friction_model_file: null
-  friction_offset: null
-  latency_cycles: null
-  mass_error: null
   profile: e-series
-  stribeck_ratio: null
-  stribeck_velocity_rad_s: null
-  tare_s: null
-  torque_constant: null
-  velocity_noise_rad_s: null
-  viscous_friction: null
 sensor_noise:
   q_std: 0.0
   v_std: 0.0
@@ -288,7 +274,7 @@ skill:
   rhythm:
     alpha: 25.0
     beta: 6.25
-    enabled: false
+    enabled: true
     fade_periods: 1.0
     max_period_s: 10.0
     min_period_s: 0.2

@@ -1,6 +1,6 @@
-# The packaged circular cleaning (fmil_drake/scenarios/cleaning_circular.yaml: the rhythm on,
-# 36 s of wiping after 24 s of teaching, loops 1.25x at 0.8x the pace from 18 s) with one
-# demonstration.  docs/RESULTS.md, "Continuous wiping with a rhythm".
+# The packaged circular cleaning (fmil_drake/scenarios/cleaning_circular.yaml) with the rhythm
+# off (skill.rhythm.enabled: false, no loop changes): the discrete DMPs learn the whole circular
+# stroke, and 36 s of wiping stretches it.  docs/RESULTS.md, "Continuous wiping with a rhythm".
 baseline:
   approach_standoff_m: 0.02
   approach_time_s: 2.0
@@ -59,7 +59,7 @@ control:
 d_min_m: 0.06
 demonstration:
   duration_s: 24.0
-  n_demos: 1
+  n_demos: 3
   obstacles: avoid
   shape: GShape
 force:
@@ -189,10 +189,8 @@ reproduction:
   retreat_s: 0.5
   rhythm:
     amplitude: 1.0
-    changes:
-    - amplitude: 1.25
-      at_s: 18.0
-      frequency_scale: 0.8
+    change_s: 1.0
+    changes: []
     frequency_scale: 1.0
   scale: 1.0
   shift_m:
@@ -221,7 +219,7 @@ sensing:
   friction_offset: null
   latency_cycles: null
   mass_error: null
-  profile: e-series
+  profile: ideal
   stribeck_ratio: null
   stribeck_velocity_rad_s: null
   tare_s: null
@@ -291,7 +289,7 @@ skill:
   rhythm:
     alpha: 25.0
     beta: 6.25
-    enabled: true
+    enabled: false
     fade_periods: 1.0
     max_period_s: 10.0
     min_period_s: 0.2
