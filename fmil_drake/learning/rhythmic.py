@@ -155,21 +155,12 @@ class RhythmicDMP:
         its end (the same exact step as :meth:`rollout_full`)."""
         om = self.omega if omega is None else float(omega)
         g = self.centre if centre is None else np.asarray(centre, float)
-        t = np.array([0.0, float(dt)])
-        y, yd, ydd = self._exact(t, np.array([s.phase, s.phase + om * dt]), om,
-                                 np.array([amplitude, amplitude], float), s.y, om * s.z, g)
-        return (RhythmicState(float(np.mod(s.phase + om * dt, 2.0 * np.pi)), y[1], yd[1] / om),
-                yd[1], ydd[1])
-
-    def _exact(self, t, phi, om, amplitude, y0, yd0, g, extra=None):
-        """The transformation system at constant frequency ``om`` over samples ``t``: exact
-        (``linear_rollout``, with ``tau = 1/om`` the periodic form is the discrete one), the
-        forcing ``amplitude * f(phi)`` (plus ``extra``) held first-order between samples."""
         c = self.config
-        F = amplitude[:, None] * self.forcing(phi)
-        if extra is not None:
-            F = F + extra
-        return linear_rollout(t, F, y0, yd0, g, 1.0 / om, c.alpha, c.beta)
+        phi = np.array([s.phase, s.phase + om * dt])
+        y, yp, ypp = linear_rollout(phi, amplitude * self.forcing(phi), s.y, s.z, g, 1.0,
+                                    c.alpha, c.beta)
+        return (RhythmicState(float(np.mod(phi[1], 2.0 * np.pi)), y[1], yp[1]),
+                om * yp[1], om * om * ypp[1])
 
     def rollout(self, t: np.ndarray, omega=None, amplitude=1.0, centre=None,
                 state: RhythmicState | None = None) -> np.ndarray:
@@ -189,9 +180,14 @@ class RhythmicDMP:
                      centre: np.ndarray, state: RhythmicState
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions, velocities and accelerations (T, n_dims) at ``t`` from ``state`` with
-        per-sample modulation (frequency in rad/s, amplitude, centre (T, n_dims)).  Exact per
-        run of constant frequency (the amplitude and centre enter as held inputs, vectorized;
-        the phase integrates the frequency, trapezoidally)."""
+        per-sample modulation (frequency in rad/s, amplitude, centre (T, n_dims)).
+
+        In the phase ``phi`` (``dphi/dt = Omega``) the transformation system is time
+        invariant whatever the frequency does (``dy/dphi = z``, ``dz/dphi = alpha (beta (g -
+        y) - z) + r f(phi)``), so it is integrated exactly there (``linear_rollout``, the
+        amplitude and centre held first-order between samples) on a uniform phase grid as
+        fine as the finest time step's, and read back at the samples' phases.  At a constant
+        frequency that grid is the samples' own (no interpolation)."""
         c = self.config
         t = np.asarray(t, float)
         om = np.asarray(omega, float)
@@ -201,19 +197,30 @@ class RhythmicDMP:
             raise ValueError("RhythmicDMP: the frequency must be positive")
         phi = state.phase + np.concatenate([[0.0], np.cumsum(0.5 * (om[1:] + om[:-1])
                                                              * np.diff(t))])
+        constant = bool(np.all(om == om[0]))
+        if constant:
+            grid = phi
+        else:
+            step = float(np.min(np.diff(phi)))
+            grid = np.linspace(phi[0], phi[-1], max(len(t), int(np.ceil((phi[-1] - phi[0])
+                                                                       / step)) + 1))
+
+        def on_grid(v):
+            v = np.asarray(v, float)
+            if constant:
+                return v
+            return (np.interp(grid, phi, v) if v.ndim == 1 else
+                    np.column_stack([np.interp(grid, phi, v[:, j]) for j in range(v.shape[1])]))
         # A moving centre is the constant one plus its offset through alpha * beta.
-        extra = c.alpha * c.beta * (g - g[0])
-        cuts = np.concatenate([[0], np.flatnonzero(np.diff(om[:-1]) != 0.0) + 1,
-                               [len(t) - 1]])
-        pos = np.empty((len(t), self.n_dims))
-        vel, acc = np.empty_like(pos), np.empty_like(pos)
-        y0, yd0 = state.y.astype(float), om[0] * state.z.astype(float)
-        for a, b in zip(cuts[:-1], cuts[1:]):
-            k = slice(a, b + 1)
-            y, yd, ydd = self._exact(t[k], phi[k], om[a], amp[k], y0, yd0, g[0], extra[k])
-            pos[k], vel[k], acc[k] = y, yd, ydd
-            y0, yd0 = y[-1], yd[-1]
-        return pos, vel, acc
+        F = on_grid(amp)[:, None] * self.forcing(grid) + c.alpha * c.beta * on_grid(g - g[0])
+        y, yp, ypp = linear_rollout(grid, F, state.y.astype(float), state.z.astype(float),
+                                    g[0], 1.0, c.alpha, c.beta)
+        if not constant:
+            y, yp, ypp = (np.column_stack([np.interp(phi, grid, a[:, j])
+                                           for j in range(a.shape[1])]) for a in (y, yp, ypp))
+        # Back to time: y' = Omega dy/dphi, y'' = Omega^2 d2y/dphi2 + Omega' dy/dphi.
+        om_dot = np.gradient(om, t) if len(t) > 1 else np.zeros_like(om)
+        return y, om[:, None] * yp, (om ** 2)[:, None] * ypp + om_dot[:, None] * yp
 
     @property
     def loop_radius(self) -> float:
