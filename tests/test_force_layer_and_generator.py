@@ -168,10 +168,25 @@ def test_layer_searches_when_the_estimate_shows_no_contact():
 
 def test_layer_retreats_after_the_drawing():
     layer, g, h, cfg = make_layer()
-    offset, corr, ff, _ = step(layer, 0.9, [1e-4, 0.0, 0.0], 0.0, 10.0)
+    # Lift-off (the drawing ended at 0.8 s): the retreat's speed ramps up, never a step ...
+    offset, corr, ff, _ = step(layer, 0.8 + DT, [1e-4, 0.0, 0.0], 0.0, 10.0)
+    assert offset[1] == pytest.approx(-cfg.search_speed * DT / cfg.lift_time_s)
+    # ... and the force target's feed-forward depth fades out over lift_time_s.
+    t = 0.8 + 0.5 * cfg.lift_time_s
+    _, corr, _, _ = step(layer, t - DT, [1e-4, -cfg.search_speed, 0.0], 0.0, 10.0)
+    k = int(round(t / DT))
+    half = 0.5 * cfg.touch_force_N / 5.0e4
+    np.testing.assert_allclose(corr[:6], g[k] * (1e-4 - DT * cfg.search_speed + half),
+                               rtol=1e-9)
+    # After it: the search speed, no feed-forward.
+    offset, corr, ff, _ = step(layer, 0.9, [1e-4, -cfg.search_speed, 0.0], 0.0, 10.0)
     assert offset[1] == pytest.approx(-cfg.search_speed)
-    np.testing.assert_allclose(corr[:6], g[901] * offset[0], rtol=1e-12)   # no feed-forward
+    np.testing.assert_allclose(corr[:6], g[901] * offset[0], rtol=1e-12)
     np.testing.assert_allclose(ff, 0.0)
+    # lift_time_s 0: the old steps.
+    layer0, *_ = make_layer(ForceLayerConfig(lift_time_s=0.0))
+    offset, *_ = step(layer0, 0.8 + DT, [1e-4, 0.0, 0.0], 0.0, 10.0)
+    assert offset[1] == pytest.approx(-cfg.search_speed)
 
 
 def test_layer_without_force_feedback_is_a_scripted_approach():

@@ -65,6 +65,11 @@ class ForceLayerConfig:
     search_delay_s: float = 0.05
     #: Start (and end) this far above the assumed board surface (m).
     standoff_m: float = 0.005
+    #: After the drawing the tool lifts off over this time (s): the retreat's speed ramps up
+    #: to ``search_speed`` and the force target's feed-forward depth fades out (as steps,
+    #: the reference's velocity jumped by search_speed: a torque spike at the shoulder of
+    #: 0.93-1.0 of its limit when a sponge at 20 mm/s lifted off).
+    lift_time_s: float = 0.1
     #: Bound of the admittance offset (m): how far the real board may be from the assumed one.
     max_offset_m: float = 0.02
     #: Contact stiffness (N/m) of the feed-forward offset f_t / k: a prior guess, the order
@@ -149,7 +154,9 @@ class NormalOffsetAdmittance(LeafSystem):
             return f_d, max(f_d, self._cfg.touch_force_N) / k
         if t < self._draw0:
             return 0.0, self._cfg.touch_force_N / k      # the approach's light touch
-        return 0.0, 0.0
+        lift = self._cfg.lift_time_s                      # lifting off: the depth fades
+        fade = max(0.0, 1.0 - (t - self._draw1) / lift) if lift > 0 else 0.0
+        return 0.0, fade * self._cfg.touch_force_N / k
 
     def _outputs_for(self, k: int, t: float, delta_i: float, rate: float,
                      f_d: float, stiffness: float | None = None
@@ -191,8 +198,10 @@ class NormalOffsetAdmittance(LeafSystem):
             f_t = c.touch_force_N   # approach: find the board, then hold a light touch
         else:
             f_t = None              # after the drawing: lift off and retreat
-        if f_t is None:
-            rate = -c.search_speed
+        if f_t is None:         # lift off: the retreat's speed ramps up over lift_time_s
+            rate = (-c.search_speed if c.lift_time_s <= 0 else
+                    max(-c.search_speed, min(x[1], 0.0) - c.search_speed * self._dt
+                        / c.lift_time_s))
         elif not c.force_feedback:
             rate = c.search_speed if delta_i < 0.0 else 0.0     # scripted approach, then hold
             if delta_i + self._dt * rate > 0.0:
