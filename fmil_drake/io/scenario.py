@@ -497,6 +497,10 @@ def _check_rhythm(s: Scenario) -> None:
             raise InputError(f"{where}.amplitude: must be >= 0, got {c.amplitude!r}")
         if c.frequency_scale is not None:
             _positive(f"{where}.frequency_scale", c.frequency_scale)
+    if s.skill.time_alignment not in ("none", "progress"):
+        raise InputError("skill.time_alignment: expected 'none' (equal normalized time, the "
+                         "paper) or 'progress' (equal shares of each demonstration's path), "
+                         f"got {s.skill.time_alignment!r}")
     if rc.enabled:
         for name in ("n_basis", "phase_bins"):
             if not getattr(rc, name) >= 4:

@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .alignment import align_by_progress
 from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep
 from .detour import DetourConfig, PointClearance, detour_target, detour_windows, refine_with_nodes
 from .dmp import (
@@ -108,6 +109,9 @@ class SkillConfig:
     style: StyleConfig = field(default_factory=StyleConfig)
     #: A periodic loop around the discrete motion (wiping in circles); off by default.
     rhythm: RhythmicConfig = field(default_factory=RhythmicConfig)
+    #: Re-time the demonstrations before averaging them: "none" (the paper: equal normalized
+    #: time) or "progress" (equal shares of each one's path, :mod:`.alignment`).
+    time_alignment: str = "none"
     d_min: float = 0.06  #: required clearance from every obstacle surface (m)
     require_clearance: bool = True  #: raise ObstacleAvoidanceError if max nodes do not reach d_min
     seed: int = 0
@@ -247,6 +251,10 @@ class ForceMotionSkill:
         skill = cls(cfg, n_dims)
         if cfg.rhythm.enabled:
             items = skill._learn_rhythm(items)
+        if cfg.time_alignment == "progress":
+            items = [Demonstration(*d) for d in align_by_progress([(d.t, d.position, d.force) for d in items])]
+        elif cfg.time_alignment != "none":
+            raise ValueError(f"time_alignment: expected 'none' or 'progress', got {cfg.time_alignment!r}")
         skill._learn(items)
         return skill
 
