@@ -357,3 +357,112 @@ def test_latency_compensation_keeps_the_zero_latency_gains():
     free = resolve_gains(RBFNNConfig(), M_DIAG, 0.002, 0)
     np.testing.assert_allclose(on.p2, free.p2)
     np.testing.assert_allclose(np.asarray(off.p2) / free.p2, 1 / 3)
+
+
+def _euler_prediction(q, v, hist, segments, M, Fv=None, h=1e-7):
+    """The true state after the commands in ``hist`` under the mass matrix ``M``: a fine Euler
+    integration of M udot = f - Fv u about the desired motion (the predictor's model)."""
+    n = len(q)
+    Fv = np.zeros(n) if Fv is None else Fv
+    qe, ve, Minv = np.array(q, float), np.array(v, float), np.linalg.inv(M)
+    for seg, row in zip(segments, hist):
+        fk, vdk, adk = row[:n], row[n:2 * n], row[2 * n:]
+        vd_t = vdk.copy()
+        for _ in range(int(round(seg / h))):
+            a = adk + Minv @ (fk - Fv * (ve - vd_t))
+            qe += h * ve
+            ve += h * a
+            vd_t += h * adk
+    return qe, ve
+
+
+def test_scheduled_predictor_follows_the_mass_matrix_along_the_plan():
+    """Scheduled along a planned motion (one mass matrix per knot time), the prediction uses
+    the knot nearest to the middle of the predicted interval: where the arm's mass matrix has
+    moved away from the start pose's, it predicts the state the commands really produce,
+    which the start pose's fixed matrix misses (by the ratio of the inertias)."""
+    from fmil_drake.systems.rbfnn_controller import StatePredictor
+    Ma = np.array([[2.0, 0.3], [0.3, 0.5]])      # the start pose
+    Mb = np.array([[1.3, -0.2], [-0.2, 0.45]])   # the plan's pose from t = 1 s on
+    Fv = np.array([4.0, 1.5])
+    fixed = StatePredictor(0.004, 0.002, Ma, Fv)
+    sched = StatePredictor(0.004, 0.002, np.array([Ma, Ma, Mb, Mb]), Fv,
+                           knot_times=[0.0, 0.5, 1.0, 2.0])
+    assert sched.scheduled and not fixed.scheduled
+    # The knot nearest to t - age / 2.
+    assert ([sched.knot(t) for t in (0.0, 0.2, 0.6, 0.751, 0.753, 1.501, 1.503, 9.0)]
+            == [0, 0, 1, 1, 2, 2, 3, 3])
+    q, v = np.array([0.1, -0.2]), np.array([0.3, 0.0])
+    f, vd, ad = np.array([20.0, -5.0]), np.array([0.3, 0.1]), np.array([2.0, 0.0])
+    hist = np.array([np.concatenate([f * k, vd, ad]) for k in (1.0, -0.5)])
+    for t, M in ((0.3, Ma), (1.5, Mb)):
+        qe, ve = _euler_prediction(q, v, hist, sched.segments, M, Fv)
+        qs, vs = sched.predict(q, v, hist, t)
+        qf, vf = fixed.predict(q, v, hist, t)
+        np.testing.assert_allclose(vs, ve, atol=1e-6)
+        np.testing.assert_allclose(qs, qe, atol=1e-9)
+        if M is Ma:     # at the start pose both are the same model
+            np.testing.assert_allclose(vf, vs, atol=1e-12)
+        else:           # away from it the fixed matrix is off by far more than the tolerance
+            assert np.abs(vf - ve).max() > 100 * np.abs(vs - ve).max() > 0
+            assert np.abs(vf - ve).max() > 1e-3
+    with pytest.raises(ValueError):
+        StatePredictor(0.004, 0.002, np.array([Ma, Mb]), Fv, knot_times=[1.0, 0.0])
+    with pytest.raises(ValueError):
+        StatePredictor(0.004, 0.002, Ma, Fv, knot_times=[0.0])
+
+
+def test_controller_schedules_the_prediction_by_its_context_time(samples):
+    """The controller picks the knot from the Context's time (no state on the object): built
+    with a schedule that moves from one mass matrix to another at t = 1 s, its command at
+    t = 0.2 s is that of a controller built with the first matrix alone, at t = 1.5 s that
+    of one built with the second."""
+    n = 6
+    Ma = np.diag(M_DIAG)
+    Mb = np.diag(M_DIAG * np.array([0.7, 0.7, 0.9, 1.0, 1.0, 1.0]))
+    Mb[0, 1] = Mb[1, 0] = 0.05
+    cfg = config(latency_compensation=True)
+    kw = dict(measurement_age_s=2 * DT, viscous_friction=np.full(n, 0.5))
+
+    def build(M, times=None):
+        return AdaptiveRBFNNController(samples, cfg, DT, mass_matrix=M, mass_matrix_times=times,
+                                       **kw)
+
+    sched = build(np.array([Ma, Ma, Mb]), [0.0, 0.9, 1.1])
+    fixed = {"a": build(Ma), "b": build(Mb)}
+    x = np.concatenate([samples[100, :n] + 1e-3, samples[100, n:2 * n] - 2e-3])
+    d = samples[101]
+    hist = np.tile(np.concatenate([np.array([3.0, -4.0, 2.0, 0.2, 0.1, 0.01]), d[n:]]), 2)
+
+    def command(c, t):
+        ctx = c.CreateDefaultContext()
+        ctx.SetTime(t)
+        fix(c, ctx, x, d)
+        ctx.SetDiscreteState(3, hist)      # the predictor's history of commands
+        return torque_of(c, ctx)
+
+    for t, which in ((0.2, "a"), (1.5, "b")):
+        np.testing.assert_allclose(command(sched, t), command(fixed[which], t), atol=1e-12)
+    assert np.abs(command(fixed["a"], 1.5) - command(fixed["b"], 1.5)).max() > 1e-3
+
+
+def test_planned_mass_matrices_follow_the_plan():
+    """The schedule the reproduction builds: knots about the spacing apart from the first to
+    the last sample, each the model's mass matrix at the planned configuration; null spacing
+    gives the start pose's matrix alone."""
+    from fmil_drake.diagrams.reproduction import planned_mass_matrices, start_pose_mass_matrix
+    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.world.scene import make_plant_model
+    s = default_scenario()
+    model = make_plant_model(s)
+    t = np.linspace(0.0, 2.0, 2001)
+    q = np.asarray(s.robot.q0) + np.outer(np.sin(np.pi * t / 2.0), [0.3, -0.4, 0.5, 0.2, 0.3, 0.1])
+    times, M = planned_mass_matrices(model, t, q, 0.25)
+    assert times[0] == 0.0 and times[-1] == 2.0 and len(times) == 9
+    np.testing.assert_allclose(np.diff(times), 0.25, atol=1e-3)
+    for tk, Mk in zip(times, M):
+        np.testing.assert_allclose(Mk, start_pose_mass_matrix(model, q[np.searchsorted(t, tk)]))
+    assert np.abs(M[4] - M[0]).max() > 1e-2          # the motion changes the arm's inertia
+    none, M0 = planned_mass_matrices(model, t, q, None)
+    assert none is None
+    np.testing.assert_allclose(M0, M[0])

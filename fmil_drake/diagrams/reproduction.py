@@ -44,6 +44,26 @@ def start_pose_mass_matrix(model, q: np.ndarray) -> np.ndarray:
     return model.CalcMassMatrix(ctx)
 
 
+def planned_mass_matrices(model, t: np.ndarray, q: np.ndarray, spacing_s: float | None
+                          ) -> tuple[np.ndarray | None, np.ndarray]:
+    """The model's mass matrix scheduled along a planned joint trajectory (times ``t``,
+    configurations ``q`` (T, n)): knots about ``spacing_s`` apart (the first and the last
+    sample included), ``(knot_times (K,), mass_matrices (K, n, n))``.  ``spacing_s`` null or
+    not positive: ``(None, M(q[0]))``, the start pose's only."""
+    t = np.asarray(t, float)
+    q = np.asarray(q, float)
+    if spacing_s is None or not spacing_s > 0 or len(t) < 2:
+        return None, start_pose_mass_matrix(model, q[0])
+    count = max(int(np.ceil((t[-1] - t[0]) / spacing_s)), 1) + 1
+    idx = np.unique(np.searchsorted(t, np.linspace(t[0], t[-1], count)).clip(0, len(t) - 1))
+    ctx = model.CreateDefaultContext()
+    M = np.empty((len(idx), q.shape[1], q.shape[1]))
+    for i, k in enumerate(idx):
+        model.SetPositions(ctx, q[k])
+        M[i] = model.CalcMassMatrix(ctx)
+    return t[idx], M
+
+
 def start_pose_inertia(model, q: np.ndarray, period: float, viscous_friction=None) -> np.ndarray:
     """Per joint, the inertia a torque meets over one control ``period`` at the start pose
     ``q``: the model's mass-matrix diagonal plus ``period`` times the joints' known viscous
@@ -275,11 +295,19 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         from dataclasses import replace
         from ..systems.rbfnn_controller import ideal_weight_bound
         gains = replace(gains, w_bar=ideal_weight_bound(obs_model, traj.samples(), gains))
+    # The latency compensation's model: the mass matrix at the start pose, or scheduled
+    # along the planned joint trajectory (known before the run; the loop's model).
+    age = measurement_age_s(sensing, period)
+    if gains.latency_compensation and age > 0 and gains.predictor_knot_spacing_s:
+        knot_times, mass_matrix = planned_mass_matrices(
+            obs_model, traj.t, traj.q, gains.predictor_knot_spacing_s)
+    else:
+        knot_times, mass_matrix = None, start_pose_mass_matrix(obs_model, q_initial)
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
         traj.samples(), gains, period, with_feedforward=True,
         initial_weights=initial_weights(obs_model, q_initial, gains, traj.samples(), sensing),
-        measurement_age_s=measurement_age_s(sensing, period),
-        mass_matrix=start_pose_mass_matrix(obs_model, q_initial), viscous_friction=viscous))
+        measurement_age_s=age, mass_matrix=mass_matrix, viscous_friction=viscous,
+        mass_matrix_times=knot_times))
     # What the robot measures (friction in the plant, current-based torque, encoders, noise,
     # latency: the sensing profile; the exact signals under "ideal").
     robot = add_robot_sensing(builder, scene, scenario, model)

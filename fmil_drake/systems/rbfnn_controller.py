@@ -122,12 +122,21 @@ class RBFNNConfig:
     #: (:func:`latency_gain_factor` of ``compensated_delay_cycles``) instead of the full one.
     #: Off by default: on the 10 s drawing it halves the joint error, but over the default
     #: 30 s drawing the start pose's model is not enough (e-series: shoulder torque bursts
-    #: to 0.69 of its limit, force 1.5 N RMS; CB3 unstable; docs/RESULTS.md).
+    #: to 0.69 of its limit, force 1.5 N RMS; CB3 unstable; docs/RESULTS.md); with the mass
+    #: matrix scheduled (``predictor_knot_spacing_s``) the bursts go, the force loop then
+    #: needs a lower admittance.
     latency_compensation: bool = False
     #: The delay (control periods) the gains must still tolerate with the prediction on: what
     #: the prediction's model leaves uncompensated (the coupling of the joints' inertia, the
     #: network's error); 0 keeps the zero-latency gains.
     compensated_delay_cycles: float = 0.0
+    #: With the compensation on: spacing (s) of the knots at which the prediction's mass
+    #: matrix is scheduled along the planned joint trajectory (the loop's model at the planned
+    #: configuration, :class:`StatePredictor`); null: the start pose's mass matrix throughout.
+    #: Opt-in: on the default 30 s drawing it removes the shoulder's torque bursts of the
+    #: start pose's model (e-series; CB3 no longer goes unstable), on the packaged cleaning it
+    #: changes the joints little and adds 0.1 N to the force error (docs/RESULTS.md).
+    predictor_knot_spacing_s: float | None = None
 
 
 #: Largest ``P2_k T / M_kk`` accepted (the explicit velocity loop is unstable at 2): 0.4 is the
@@ -316,23 +325,40 @@ class StatePredictor:
     others' whole periods.  Each command was meant to follow the desired acceleration; what it
     added to that (its feedback part ``f``) moves the velocity deviation ``u = v - Qd_d`` as
 
-        M udot = f - Fv u          (M: the mass matrix at the start pose, Fv: the joints'
-                                     known viscous friction, which the arm's damping adds)
+        M udot = f - Fv u          (M: the model's mass matrix, Fv: the joints' known
+                                     viscous friction, which the arm's damping adds)
 
     which over a segment of length s with ``f`` held is exact: ``u+ = Phi u + Gamma f``,
     ``integral u = Psi u + Lambda f`` (one matrix exponential per segment length, at build
     time); the desired part moves as ``Qd_d s + Qdd_d s^2 / 2`` from the command's own desired
     velocity and acceleration.  The history of (f, Qd_d, Qdd_d) per command, oldest first, is
-    the controller's discrete state.  What the model misses (the mass matrix away from the
-    start pose, friction beyond the viscous part, the network's error) is the residual the
-    gains still see (``RBFNNConfig.compensated_delay_cycles``)."""
+    the controller's discrete state.
 
-    def __init__(self, age_s: float, period_s: float, mass_matrix, viscous_friction=None):
+    ``mass_matrix`` is one (n, n) matrix (e.g. the start pose's), or, with ``knot_times``
+    (K,), one per knot (K, n, n): the mass matrix *scheduled* along a planned motion (the
+    model's at the desired configuration of each knot time).  The maps of every knot are
+    computed here; a prediction at time t uses those of the knot nearest to the middle of the
+    predicted interval, ``t - age / 2`` (:meth:`knot`: a search on the knot times, nothing
+    kept between calls).  What the model still misses (the mass matrix between knots and off
+    the plan, friction beyond the viscous part, the network's error) is the residual the gains
+    still see (``RBFNNConfig.compensated_delay_cycles``)."""
+
+    def __init__(self, age_s: float, period_s: float, mass_matrix, viscous_friction=None,
+                 knot_times=None):
         from scipy.linalg import expm
         if not age_s > 0:
             raise ValueError("StatePredictor: the measurement age must be positive")
-        M = np.atleast_2d(np.asarray(mass_matrix, float))
-        n = len(M)
+        M = np.asarray(mass_matrix, float)
+        if knot_times is None:
+            M = np.atleast_2d(M)[None]
+            times = np.zeros(1)
+        else:
+            times = np.asarray(knot_times, float).reshape(-1)
+            if M.ndim != 3 or len(M) != len(times) or len(times) == 0:
+                raise ValueError("StatePredictor: knot_times (K,) needs mass matrices (K, n, n)")
+            if np.any(np.diff(times) <= 0):
+                raise ValueError("StatePredictor: knot_times must increase")
+        K, n = M.shape[0], M.shape[1]
         Fv = (np.zeros(n) if viscous_friction is None
               else np.maximum(np.asarray(viscous_friction, float), 0.0))
         count = int(np.ceil(age_s / period_s - 1e-9))
@@ -341,37 +367,51 @@ class StatePredictor:
         self.segments = [oldest] + [period_s] * (count - 1)
         self.age_s = float(age_s)
         self.n = n
-        Minv = np.linalg.inv(M)
-        A = -Minv * Fv[None, :]
-        Z = np.zeros((3 * n, 3 * n))
-        Z[:n, :n] = A
-        Z[:n, n:2 * n] = np.eye(n)
-        Z[n:2 * n, 2 * n:] = np.eye(n)
-        self._maps = []
+        #: The knots' times (s) and mass matrices (K = 1 without a schedule).
+        self.knot_times = times
+        self.mass_matrices = M.copy()
+        # A prediction at t uses the knot nearest to t - age / 2: the boundaries between
+        # neighbouring knots, shifted by the half age (searchsorted on them).
+        self._bounds = 0.5 * (times[1:] + times[:-1]) + 0.5 * self.age_s
+        Minv = np.linalg.inv(M)                                    # (K, n, n)
+        Z = np.zeros((K, 3 * n, 3 * n))
+        Z[:, :n, :n] = -Minv * Fv[None, None, :]
+        Z[:, :n, n:2 * n] = np.eye(n)
+        Z[:, n:2 * n, 2 * n:] = np.eye(n)
+        per_length = {}
         for seg in sorted(set(self.segments)):
-            E = expm(Z * seg)
-            Phi, Psi, Psi2 = E[:n, :n], E[:n, n:2 * n], E[:n, 2 * n:]
-            self._maps.append((seg, Phi, Psi @ Minv, Psi, Psi2 @ Minv))
-        lookup = {m[0]: m[1:] for m in self._maps}
-        #: Per segment (oldest first): (Phi, Gamma, Psi, Lambda).
-        self.maps = [lookup[seg] for seg in self.segments]
+            E = expm(Z * seg)                                      # all knots at once
+            Phi, Psi, Psi2 = E[:, :n, :n], E[:, :n, n:2 * n], E[:, :n, 2 * n:]
+            per_length[seg] = tuple(np.ascontiguousarray(a) for a in
+                                    (Phi, Psi @ Minv, Psi, Psi2 @ Minv))
+        #: Per segment (oldest first): (Phi, Gamma, Psi, Lambda), each (K, n, n).
+        self.maps = [per_length[seg] for seg in self.segments]
 
     @property
     def count(self) -> int:
         return len(self.segments)
 
-    def predict(self, q: np.ndarray, v: np.ndarray, history: np.ndarray
+    @property
+    def scheduled(self) -> bool:
+        return len(self.knot_times) > 1
+
+    def knot(self, t: float) -> int:
+        """The knot whose maps a prediction at time ``t`` uses (0 without a schedule)."""
+        return int(np.searchsorted(self._bounds, t, side="right")) if self.scheduled else 0
+
+    def predict(self, q: np.ndarray, v: np.ndarray, history: np.ndarray, t: float = 0.0
                 ) -> tuple[np.ndarray, np.ndarray]:
-        """(q, v) now, from the measured ``q``, ``v`` and the (count, 3n) history rows
-        [f, Qd_d, Qdd_d] of the commands since, oldest first."""
+        """(q, v) at time ``t``, from the measured ``q``, ``v`` (taken ``age_s`` before) and
+        the (count, 3n) history rows [f, Qd_d, Qdd_d] of the commands since, oldest first."""
         n = self.n
+        k = self.knot(t)
         q = np.array(q, float)
         v = np.asarray(v, float)
         for seg, (Phi, Gamma, Psi, Lam), row in zip(self.segments, self.maps, history):
             f, vd, ad = row[:n], row[n:2 * n], row[2 * n:]
             u = v - vd
-            q += vd * seg + ad * (0.5 * seg * seg) + Psi @ u + Lam @ f
-            v = vd + ad * seg + Phi @ u + Gamma @ f
+            q += vd * seg + ad * (0.5 * seg * seg) + Psi[k] @ u + Lam[k] @ f
+            v = vd + ad * seg + Phi[k] @ u + Gamma[k] @ f
         return q, v
 
 
@@ -385,7 +425,7 @@ class _RBFNNControllerBase(LeafSystem):
     def __init__(self, desired_samples: np.ndarray, config: RBFNNConfig | None = None,
                  time_step: float = 1e-3, with_feedforward: bool = False,
                  initial_weights: np.ndarray | None = None, measurement_age_s: float = 0.0,
-                 mass_matrix=None, viscous_friction=None):
+                 mass_matrix=None, viscous_friction=None, mass_matrix_times=None):
         super().__init__()
         cfg = config or RBFNNConfig()
         samples = np.asarray(desired_samples, float)
@@ -446,8 +486,10 @@ class _RBFNNControllerBase(LeafSystem):
         self._leak_index = self.DeclareDiscreteState(3 * n)
         #: Latency compensation (``measurement_age_s`` > 0, ``mass_matrix`` given and the
         #: config's ``latency_compensation``); its history of commands is discrete state.
+        #: ``mass_matrix``: one (n, n), or with ``mass_matrix_times`` (K,) a schedule (K, n, n)
+        #: along the planned motion (:class:`StatePredictor`).
         self.predictor = (StatePredictor(measurement_age_s, self._dt, mass_matrix,
-                                         viscous_friction)
+                                         viscous_friction, mass_matrix_times)
                           if cfg.latency_compensation and measurement_age_s > 0
                           and mass_matrix is not None else None)
         if self.predictor is not None:
@@ -500,7 +542,8 @@ class _RBFNNControllerBase(LeafSystem):
         n = self._n
         if self.predictor is not None:                         # the state now, predicted
             hist = context.get_discrete_state(self._pred_index).get_value()
-            qp, vp = self.predictor.predict(x[:n], x[n:], hist.reshape(-1, 3 * n))
+            qp, vp = self.predictor.predict(x[:n], x[n:], hist.reshape(-1, 3 * n),
+                                            context.get_time())
             x = np.concatenate([qp, vp])
         e = self._e
         np.subtract(d[:n], x[:n], out=e)                       # E = Q_d - q
