@@ -193,3 +193,17 @@ def test_frame_times_cover_the_log():
     ft = frame_times(t, 30.0)
     assert ft[0] == 0 and ft[-1] == 1.0 and np.allclose(np.diff(ft[:-1]), 1 / 30)
     assert len(frame_times(np.arange(0, 2.0001, 0.001), 10.0)) == 21
+
+
+def test_ink_segments_survive_a_last_edge_rounded_past_the_run():
+    """A stroke from t = 0.077 s to 0.227 s on the 1 ms grid: arange's last 50 ms edge is
+    0.22700000000000004, past the run's last time, which once cut past the end (IndexError in
+    the cleaning run at 4 N)."""
+    t = np.arange(1001) * 1e-3
+    tip = np.column_stack([np.zeros_like(t), t * 0.1, np.zeros_like(t)])
+    ink = (t >= 0.077 - 1e-9) & (t <= 0.227 + 1e-9)
+    segs = ink_segments(t, tip, ink, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], offset=0.0,
+                        segment_s=0.05, min_step=0.0)
+    assert segs[-1][0] == pytest.approx(0.227)
+    assert np.allclose(segs[-1][1][-1], tip[227])
+    assert sum(len(p) - 1 for _, p in segs) == 150          # every step drawn, once

@@ -156,7 +156,9 @@ def ink_segments(t: np.ndarray, tip: np.ndarray, ink_mask: np.ndarray, board_cen
         keep = _decimate(rp, min_step)
         rt, rp = rt[keep], rp[keep]
         edges = np.arange(rt[0], rt[-1], segment_s)[1:]
-        cuts = np.unique(np.concatenate([[0], np.searchsorted(rt, edges), [len(rt) - 1]]))
+        # (arange's last edge may round past rt[-1]: a cut past the end is the end)
+        inner = np.minimum(np.searchsorted(rt, edges), len(rt) - 1)
+        cuts = np.unique(np.concatenate([[0], inner, [len(rt) - 1]]))
         if len(cuts) == 1:                       # a single point: a dot
             out.append((float(rt[0]), rp[:1]))
             continue

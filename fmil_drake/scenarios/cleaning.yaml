@@ -23,13 +23,15 @@ reproduction:
   board_tilt_deg: 4.0
 # The sponge is about 3 kN/m (models/sponge/sponge.sdf): the force layer's prior and its
 # admittance are set for it (contact-loop bandwidth admittance_gain x stiffness, about
-# 18 rad/s); the pen's (2e4 N/m, 1e-3) would make the soft pad's loop 16x slower.
+# 12 rad/s); the pen's gain (1e-3) would give the soft pad a 3 rad/s loop, and 0.006
+# (18 rad/s) let the force and the sensorless estimate oscillate at 13-17 Hz under e-series
+# (docs/RESULTS.md, "Cleaning (issue 15)").
 # The surface may be up to 10 mm off and 5 deg tilted: the pad starts 15 mm above the assumed
 # surface and searches at 20 mm/s (on the soft pad that touches down with about 0.4 N of
 # overshoot), and the offset may reach 30 mm.
 force_layer:
   nominal_stiffness_N_per_m: 2500.0
-  admittance_gain: 0.006
+  admittance_gain: 0.004
   standoff_m: 0.015
   search_speed: 0.02
   max_speed: 0.02

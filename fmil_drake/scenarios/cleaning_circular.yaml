@@ -6,9 +6,6 @@
 # The loop's size and pace may change while it wipes (reproduction.rhythm.changes): here
 # the robot wipes 1.5 times as long as the teacher (36 s: more turns, not slower ones) and,
 # from 18 s on, in loops a quarter larger at 0.8 of the pace (blended in over 1 s).
-# Under the ideal sensing: under e-series the arm and the force estimate oscillate at
-# 13-17 Hz while it loops (with the rhythm or without: 2-2.6 N RMS against the 1 N goal;
-# docs/RESULTS.md, "Continuous wiping with a rhythm"), which is open.
 task: cleaning
 cleaning:
   pattern: circular
@@ -36,13 +33,15 @@ reproduction:
       - {at_s: 18.0, amplitude: 1.25, frequency_scale: 0.8}
 # The sponge is about 3 kN/m (models/sponge/sponge.sdf): the force layer's prior and its
 # admittance are set for it (contact-loop bandwidth admittance_gain x stiffness, about
-# 18 rad/s); the pen's (2e4 N/m, 1e-3) would make the soft pad's loop 16x slower.
+# 12 rad/s); the pen's gain (1e-3) would give the soft pad a 3 rad/s loop, and 0.006
+# (18 rad/s) let the force and the sensorless estimate oscillate at 13-17 Hz under e-series
+# (docs/RESULTS.md, "Cleaning (issue 15)").
 # The surface may be up to 10 mm off and 5 deg tilted: the pad starts 15 mm above the assumed
 # surface and searches at 20 mm/s (on the soft pad that touches down with about 0.4 N of
 # overshoot), and the offset may reach 30 mm.
 force_layer:
   nominal_stiffness_N_per_m: 2500.0
-  admittance_gain: 0.006
+  admittance_gain: 0.004
   standoff_m: 0.015
   search_speed: 0.02
   max_speed: 0.02
@@ -54,7 +53,7 @@ checks:
   min_contact_fraction: 0.98
   force_rmse_fraction: 0.0
 sensing:
-  profile: ideal
+  profile: e-series
 # The controller predicts the 2-period-old measured state forward (latency compensation) and
 # keeps its latency-free gains: wiping drags the pad against the surface's friction (about
 # 0.45 x the pressing force), which the gains cut to a third let wrist 2 lag by 10-16 mrad on

@@ -65,11 +65,6 @@ class ForceLayerConfig:
     search_delay_s: float = 0.05
     #: Start (and end) this far above the assumed board surface (m).
     standoff_m: float = 0.005
-    #: The offset's rate goes into the joint reference's velocity too (``g deltadot_i``).
-    #: That rate is the admittance's ``K_f (f_t - f_hat)``: a path from the estimate straight
-    #: to the controller's velocity gain, of loop gain about ``K_f`` times the arm's
-    #: Cartesian damping, which the sensing's delays can make oscillate.
-    velocity_feedforward: bool = True
     #: After the drawing the tool lifts off over this time (s): the retreat's speed ramps up
     #: to ``search_speed`` and the force target's feed-forward depth fades out (as steps,
     #: the reference's velocity jumped by search_speed: a torque spike at the shoulder of
@@ -173,7 +168,7 @@ class NormalOffsetAdmittance(LeafSystem):
         pressing, delta_ff = self._feedforward(t, f_d, self._k if stiffness is None
                                                else stiffness)
         np.multiply(g, delta_ff + delta_i, out=c[:n])
-        np.multiply(g, rate if self._cfg.velocity_feedforward else 0.0, out=c[n:2 * n])
+        np.multiply(g, rate, out=c[n:2 * n])
         return c, self._h[k] * pressing
 
     def _write(self, xd: DiscreteValues, t: float, offset, f_d: float,

@@ -65,10 +65,11 @@ demonstration:
 force:
   goal_N: 10.0
 force_layer:
-  admittance_gain: 0.006
+  admittance_gain: 0.004
   contact_threshold_N: 0.3
   force_feedback: true
   identified_stiffness: true
+  lift_time_s: 0.1
   max_offset_m: 0.03
   max_speed: 0.02
   nominal_stiffness_N_per_m: 2500.0
@@ -173,6 +174,7 @@ rbfnn:
   p2: null
   p2_ratio: 0.6
   placement_samples: 4000
+  predictor_knot_spacing_s: null
   w_bar: null
   w_bar_ratio: 1.25
   width_factor: 2.0
@@ -219,7 +221,7 @@ sensing:
   friction_offset: null
   latency_cycles: null
   mass_error: null
-  profile: ideal
+  profile: e-series
   stribeck_ratio: null
   stribeck_velocity_rad_s: null
   tare_s: null
@@ -315,6 +317,7 @@ skill:
     max_components: null
     regularization: 1.0e-09
   table_per_basis: 32
+  time_alignment: none
 task: cleaning
 teacher:
   axial_damping: 0.05

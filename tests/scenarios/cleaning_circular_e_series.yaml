@@ -1,5 +1,6 @@
-# The packaged circular cleaning with one demonstration under e-series sensing: fails force
-# tracking (a 13-17 Hz oscillation while it loops).  Add skill: {rhythm: {enabled: false}} and
+# The packaged circular cleaning with one demonstration and the force layer's admittance
+# 0.006 that the cleaning scenarios had before: fails force tracking under e-series (a
+# 13-17 Hz oscillation while it loops; 0.004, the packaged value, does not).  Add skill: {rhythm: {enabled: false}} and
 # reproduction: {rhythm: {changes: []}} for the discrete skill, rbfnn: {latency_compensation:
 # false} for the run without the state prediction.  docs/RESULTS.md, "Continuous wiping with a rhythm".
 baseline:

@@ -24,7 +24,7 @@ demonstration:
 force:
   goal_N: 10.0
 force_layer:
-  admittance_gain: 0.006
+  admittance_gain: 0.004
   max_offset_m: 0.03
   max_speed: 0.02
   nominal_stiffness_N_per_m: 2500.0
