@@ -18,6 +18,12 @@ force:
 robot:
   q0: [0.458, -1.61, -2.071, -1.031, 1.571, 0.0]   # elbow up, the sponge pointing down
 seed: 0
+# The demonstrations are re-timed onto their mean pace before the skill averages them
+# (equal normalized times are equal shares of each one's stroke): averaged at equal times,
+# the three jittered demonstrations cut one turn short (coverage 0.955 against 1.000,
+# docs/RESULTS.md).
+skill:
+  time_alignment: progress
 reproduction:
   board_offset_m: -0.008
   board_tilt_deg: 4.0
