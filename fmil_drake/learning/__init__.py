@@ -8,6 +8,9 @@
   node-by-node refinement; paper Fig. 4)
 - :mod:`.obstacles`: spheres, distances and the steering-angle coupling (an alternative target)
 - :mod:`.style`: SVD style model over several demonstrations (Eq. 26-31)
+- :mod:`.rhythmic`: rhythmic (periodic) DMPs and the split of a demonstration into a carrier
+  and a loop (beyond the paper: wiping in circles)
+- :mod:`.alignment`: demonstrations re-timed onto their mean progress before averaging
 - :mod:`.skill`: :class:`ForceMotionSkill` (learn, generate, save, load)
 """
 from __future__ import annotations
