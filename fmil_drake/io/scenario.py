@@ -468,14 +468,15 @@ def validate(s: Scenario) -> Scenario:
         _positive("reproduction.duration_s", rep.duration_s)
     if rep.force_goal_N is not None and not rep.force_goal_N >= 0:
         raise InputError(f"reproduction.force_goal_N: must be >= 0, got {rep.force_goal_N!r}")
-    _check_rhythm(s)
+    _check_skill(s)
     for name in ("approach_time_s", "touch_time_s", "ramp_time_s", "hold_time_s"):
         _positive(f"baseline.{name}", getattr(s.baseline, name))
     task_of(s).validate(s)
     return s
 
 
-def _check_rhythm(s: Scenario) -> None:
+def _check_skill(s: Scenario) -> None:
+    """``skill.rhythm``, ``skill.time_alignment`` and ``reproduction.rhythm``."""
     r, rc = s.reproduction.rhythm, s.skill.rhythm
     if not r.is_default and not rc.enabled:
         raise InputError("reproduction.rhythm: the skill has no loop to modulate (set "

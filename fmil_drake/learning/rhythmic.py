@@ -33,7 +33,7 @@ import numpy as np
 from .dmp import linear_rollout
 
 __all__ = ["PeriodicPart", "RhythmicConfig", "RhythmicDMP", "RhythmicState",
-           "fade_envelope", "periodic_part", "shared_phases"]
+           "fade_envelope", "loop_turns", "periodic_part", "shared_phases"]
 
 
 @dataclass(frozen=True)
@@ -331,6 +331,13 @@ def _loop_phase(loop: np.ndarray, period_s: float, dt: float, frame=None
     if frame is None and phase[-1] < phase[0]:
         phase = -phase
     return phase, np.hypot(u, w)
+
+
+def loop_turns(loop: np.ndarray, period_s: float, dt: float) -> float:
+    """How many turns a loop (T, D), sampled every ``dt``, makes about its centre (its own
+    phase, :func:`_loop_phase`)."""
+    phase, _ = _loop_phase(np.asarray(loop, float), period_s, dt)
+    return float(abs(phase[-1] - phase[0]) / (2.0 * np.pi))
 
 
 def shared_phases(parts: list["PeriodicPart"], times: list[np.ndarray]) -> list[np.ndarray]:

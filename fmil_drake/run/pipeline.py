@@ -352,13 +352,12 @@ def rhythm_measures(skill, g) -> dict:
     r = getattr(skill, "rhythm", None)
     if r is None or g.carrier is None:
         return {k: None for k in RHYTHM_KEYS}
-    d = g.position - g.carrier - r.centre
-    # The loop's turns in its own plane (its two largest directions).
-    _, _, vt = np.linalg.svd(d - d.mean(axis=0), full_matrices=False)
-    angle = np.unwrap(np.arctan2(d @ vt[1], d @ vt[0]))
-    return {"rhythm_period_s": float(2.0 * np.pi / r.omega),
+    from ..learning.rhythmic import loop_turns
+    period = 2.0 * np.pi / r.omega
+    return {"rhythm_period_s": float(period),
             "rhythm_loop_radius_m": float(r.loop_radius),
-            "rhythm_turns": float(abs(angle[-1] - angle[0]) / (2.0 * np.pi))}
+            "rhythm_turns": loop_turns(g.position - g.carrier, period,
+                                       float(g.t[1] - g.t[0]))}
 
 
 #: The rhythm's measures in metrics.json (:func:`rhythm_measures`).
