@@ -8,6 +8,8 @@ from fmil_drake.systems.skill_generator import SkillGenerator, Timeline
 
 DT = 1e-3
 NORMAL = np.array([-1.0, 0.0, 0.0])
+#: The pen's admittance gain (m / (N s)), the ideal profile's.
+ADMITTANCE = 1.0e-3
 
 
 # --- skill generator ---------------------------------------------------------------------------
@@ -106,7 +108,7 @@ def make_layer(config=None, T=1000, n=6):
     rng = np.random.default_rng(0)
     g = rng.normal(size=(T, n))
     h = rng.normal(size=(T, n))
-    cfg = config or ForceLayerConfig()
+    cfg = config or ForceLayerConfig(admittance_gain=ADMITTANCE)
     layer = ForceTrackingLayer(times, g, h, NORMAL, 5.0e4, (0.2, 0.8), cfg, DT)
     return layer, g, h, cfg
 
@@ -184,13 +186,13 @@ def test_layer_retreats_after_the_drawing():
     np.testing.assert_allclose(corr[:6], g[901] * offset[0], rtol=1e-12)
     np.testing.assert_allclose(ff, 0.0)
     # lift_time_s 0: the old steps.
-    layer0, *_ = make_layer(ForceLayerConfig(lift_time_s=0.0))
+    layer0, *_ = make_layer(ForceLayerConfig(admittance_gain=ADMITTANCE, lift_time_s=0.0))
     offset, *_ = step(layer0, 0.8 + DT, [1e-4, 0.0, 0.0], 0.0, 10.0)
     assert offset[1] == pytest.approx(-cfg.search_speed)
 
 
 def test_layer_without_force_feedback_is_a_scripted_approach():
-    layer, g, h, cfg = make_layer(ForceLayerConfig(force_feedback=False))
+    layer, g, h, cfg = make_layer(ForceLayerConfig(admittance_gain=ADMITTANCE, force_feedback=False))
     offset, *_ = step(layer, 0.1, [-0.003, 0.0, 0.0], 0.0, 50.0)   # ignores the estimate
     assert offset[1] == pytest.approx(cfg.search_speed)
     offset, *_ = step(layer, 0.5, [-1e-6, 0.0, 0.0], 10.0, 50.0)    # stops at the surface
@@ -207,3 +209,10 @@ def test_layer_initialization_sets_the_first_outputs():
     expected = g[0] * (cfg.touch_force_N / 5.0e4 - cfg.standoff_m)
     np.testing.assert_allclose(layer.reference_output.Eval(ctx)[:6], expected, rtol=1e-12)
     np.testing.assert_allclose(layer.feedforward_output.Eval(ctx), 0.0)
+
+
+def test_layer_refuses_an_unresolved_admittance():
+    """A scenario's null admittance is the sensing profile's; a layer built from the raw
+    config (not ``Scenario.force_layer_config``) says so instead of running without one."""
+    with pytest.raises(ValueError, match="force_layer_config"):
+        make_layer(ForceLayerConfig())

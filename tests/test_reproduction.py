@@ -30,10 +30,9 @@ def test_default_scenario_tracks_force_and_path(default_run):
     """The default scenario (e-series sensing: friction, current-based torque, encoders,
     noise, latency, an inexact observer model with identified friction) has verdict ok, and
     its figures stay near what was measured (docs/RESULTS.md, "Sensing profiles"): force RMSE
-    0.39 N, contact 0.997, tip 0.22 mm, joints 2.9 mrad, torque 0.14, observer 0.27 N,
-    estimate in the loop 0.49 N, similarity 18 mm.  Issue 12's e-series targets are held
-    (observer and force <= 0.5 N, contact >= 0.99, tip <= 2 mm) except the joint error
-    (1e-3 rad asked: not met)."""
+    0.38 N, contact 0.996, tip 0.20 mm, joints 0.86 mrad, torque 0.14, observer 0.27 N,
+    estimate in the loop 0.45 N, similarity 18 mm.  Issue 12's e-series targets are held
+    (observer and force <= 0.5 N, contact >= 0.99, tip <= 2 mm, joints <= 1e-3 rad)."""
     m, out = default_run
     assert set(pipeline.METRIC_KEYS) <= set(m)
     assert json.loads((out / "metrics.json").read_text()) == pipeline.jsonable(m)
@@ -43,7 +42,7 @@ def test_default_scenario_tracks_force_and_path(default_run):
     assert m["force_tracking_rmse_N"] <= 0.5, m
     assert m["contact_fraction"] >= 0.99, m
     assert m["tip_path_error_m"] < 5e-4, m
-    assert m["joint_tracking_error_max_rad"] < 4e-3, m
+    assert m["joint_tracking_error_max_rad"] <= 1e-3, m
     assert m["min_obstacle_distance_m"] >= 0.06, m
     assert m["max_torque_ratio"] < 0.2, m
     assert m["observer_force_rmse_N"] <= 0.4, m
@@ -289,14 +288,15 @@ def test_real_sensing_profiles(short, profile):
 
 def test_latency_compensation_is_what_brings_the_joint_error_down(short):
     """Under e-series sensing (2-period round trip) the controller's state prediction
-    (``rbfnn.latency_compensation``, off by default: over the 30 s default drawing the start
-    pose's model is not enough) lets it keep the zero-latency gains; switched off, the gains
-    are cut to a third and the wrists' error comes back (docs/RESULTS.md, "Sensing
-    profiles")."""
+    (``rbfnn.latency_compensation``, the e-series default) lets it keep the zero-latency
+    gains; switched off, the gains are cut to a third and the wrists' error comes back
+    (docs/RESULTS.md, "Sensing profiles")."""
     s, skill = short
     s = copy.deepcopy(s)
     s.sensing.profile = "e-series"
     s.control.period_s = None
+    assert s.rbfnn_config.latency_compensation       # the profile's default
+    s.rbfnn.latency_compensation = False
     off = pipeline.reproduce(s, skill).metrics
     s.rbfnn.latency_compensation = True
     on = pipeline.reproduce(s, skill).metrics

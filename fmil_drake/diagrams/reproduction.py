@@ -277,7 +277,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     g, h = normal_offset_maps(kin, traj.q, n)
     source = builder.AddNamedSystem("joint_trajectory",
                                     TrajectorySource(traj.as_piecewise_polynomial()))
-    layer_cfg = copy.deepcopy(scenario.force_layer)
+    layer_cfg = scenario.force_layer_config
     if not rep.force_control:
         layer_cfg.force_feedback = False
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
@@ -289,7 +289,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     obs_model = observer_model(scenario, sensing)
     compensation = observer_friction(scenario, obs_model)["friction"]
     viscous = None if compensation is None else compensation.viscous
-    gains = start_pose_gains(obs_model, q_initial, scenario.rbfnn, period,
+    gains = start_pose_gains(obs_model, q_initial, scenario.rbfnn_config, period,
                              sensing.loop_delay_cycles, viscous)
     if gains.w_bar is None:
         from dataclasses import replace

@@ -65,7 +65,7 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
     gains = start_pose_gains(make_plant_model(scenario), trajectory.q[0],
-                             config or scenario.rbfnn, period)
+                             config or scenario.rbfnn_config, period)
     ctrl = builder.AddNamedSystem("rbfnn", controller_cls(trajectory.samples(), gains, period))
     source = builder.AddNamedSystem("desired",
                                     TrajectorySource(trajectory.as_piecewise_polynomial()))

@@ -18,8 +18,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..paths import scenarios_dir
-from .settings import (PROFILE_PERIOD_S, ChecksConfig, ForceProfileConfig, IdentificationConfig,
-                       SensingConfig, SensingParameters, resolve)
+from .settings import (PROFILE_CONTROLLER, PROFILE_PERIOD_S, ChecksConfig, ForceProfileConfig,
+                       IdentificationConfig, SensingConfig, SensingParameters, resolve)
 from ..systems.force_kalman_filter import KalmanConfig
 from ..systems.force_layer import ForceLayerConfig
 from ..systems.momentum_observer import ObserverConfig
@@ -175,6 +175,19 @@ class SimulationConfig:
 #: ``control.period_s`` null the period is the profile's
 #: (:data:`~fmil_drake.io.settings.PROFILE_PERIOD_S`: ideal 1 ms, e-series 2 ms, cb3 8 ms).
 DEFAULT_CONTROL_PERIOD_S = PROFILE_PERIOD_S["e-series"]
+
+
+def _with_profile_defaults(config, profile: str):
+    """A copy of ``config`` with its null fields named in the profile's
+    :data:`PROFILE_CONTROLLER` entry set to the profile's values (an unknown profile: the
+    default one's; ``sensing.profile`` itself is checked by the scenario's validation)."""
+    import copy
+    table = PROFILE_CONTROLLER.get(profile, PROFILE_CONTROLLER[SensingConfig.profile])
+    out = copy.deepcopy(config)
+    for name, value in table.items():
+        if hasattr(out, name) and getattr(out, name) is None:
+            setattr(out, name, value)
+    return out
 
 
 @dataclass
@@ -348,6 +361,19 @@ class Scenario:
         if p is None:
             return PROFILE_PERIOD_S.get(self.sensing.profile, DEFAULT_CONTROL_PERIOD_S)
         return float(p)
+
+    @property
+    def rbfnn_config(self) -> RBFNNConfig:
+        """``rbfnn`` with the fields it leaves null that follow the sensing profile filled in
+        (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`): what the controller is built
+        from."""
+        return _with_profile_defaults(self.rbfnn, self.sensing.profile)
+
+    @property
+    def force_layer_config(self) -> ForceLayerConfig:
+        """``force_layer`` with the fields it leaves null that follow the sensing profile
+        filled in (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`)."""
+        return _with_profile_defaults(self.force_layer, self.sensing.profile)
 
     @property
     def sensing_parameters(self) -> SensingParameters:

@@ -22,6 +22,21 @@ PROFILES = ("ideal", "e-series", "cb3")
 #: Control period (s) of each profile: what ``control.period_s: null`` means.
 PROFILE_PERIOD_S = {"ideal": 0.001, "e-series": 0.002, "cb3": 0.008}
 COMPENSATIONS = ("nominal", "identified", "none")
+#: The controller's settings that follow the profile where the scenario leaves them null
+#: (``rbfnn.latency_compensation``, ``force_layer.admittance_gain``): measured on the default
+#: drawing (docs/RESULTS.md, "Sensing profiles" and "Latency compensation with a scheduled
+#: mass matrix").  ``ideal`` has no latency to compensate; its admittance is the paper
+#: reproduction's.  ``e-series``: the state prediction (its mass matrix scheduled along the
+#: plan) keeps the latency-free joint gains, which the gains cut to a third cannot (2.9 mrad
+#: against the 1e-3 rad asked); the stiffer arm then needs half the admittance (with 1e-3 the
+#: force and its estimate oscillate at about 10 Hz after the touch-down: 0.55 N RMS against
+#: 0.38 N).  ``cb3``: at 125 Hz the prediction over a period tracks the joints better but the
+#: force worse (1.66 N against 0.87 N on one skill), so it stays off.
+PROFILE_CONTROLLER = {
+    "ideal": {"latency_compensation": False, "admittance_gain": 1.0e-3},
+    "e-series": {"latency_compensation": True, "admittance_gain": 5.0e-4},
+    "cb3": {"latency_compensation": False, "admittance_gain": 1.0e-3},
+}
 
 _UR5_UR10_RATIO = np.array([150 / 330, 150 / 330, 1.0, 0.5, 0.5, 0.5])
 _UR10E_FV = np.array([21.26, 20.22, 10.38, 3.58, 2.49, 3.03])

@@ -46,8 +46,11 @@ from pydrake.systems.primitives import Adder
 class ForceLayerConfig:
     #: React to the force estimate (false: plain position control of the path).
     force_feedback: bool = True
-    #: Admittance gain K_f (m / (N s)): contact loop bandwidth K_f k_contact (~48 rad/s).
-    admittance_gain: float = 1.0e-3
+    #: Admittance gain K_f (m / (N s)): contact loop bandwidth K_f k_contact (48 rad/s for the
+    #: pen with 1e-3).  Null in a scenario: the sensing profile's
+    #: (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`: 1e-3, e-series 5e-4); a layer
+    #: built with null refuses (resolve it with ``Scenario.force_layer_config``).
+    admittance_gain: float | None = None
     #: Fastest offset change (m/s).
     max_speed: float = 0.01
     #: Offset speed while searching for the board (no contact estimated), and while retreating:
@@ -111,6 +114,10 @@ class NormalOffsetAdmittance(LeafSystem):
         if g.shape != h.shape or len(times) != len(g):
             raise ValueError("NormalOffsetAdmittance: times (T,), g (T, n) and h (T, n) must "
                              "have matching lengths")
+        if config.admittance_gain is None or not config.admittance_gain > 0:
+            raise ValueError("NormalOffsetAdmittance: config.admittance_gain must be a positive "
+                             f"number, got {config.admittance_gain!r} (a scenario's null is the "
+                             "sensing profile's: Scenario.force_layer_config resolves it)")
         self._n = n
         self._g = np.ascontiguousarray(g, float)
         self._h = np.ascontiguousarray(h, float)

@@ -120,12 +120,14 @@ class RBFNNConfig:
     #: measured state forward to now from the torques it has itself commanded since
     #: (:class:`StatePredictor`), and the gains are those of the loop's *residual* delay
     #: (:func:`latency_gain_factor` of ``compensated_delay_cycles``) instead of the full one.
-    #: Off by default: on the 10 s drawing it halves the joint error, but over the default
-    #: 30 s drawing the start pose's model is not enough (e-series: shoulder torque bursts
-    #: to 0.69 of its limit, force 1.5 N RMS; CB3 unstable; docs/RESULTS.md); with the mass
-    #: matrix scheduled (``predictor_knot_spacing_s``) the bursts go, the force loop then
-    #: needs a lower admittance.
-    latency_compensation: bool = False
+    #: Null in a scenario: the sensing profile's
+    #: (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`: on under e-series, off under cb3,
+    #: nothing to compensate under ideal); a controller built with null does not predict.
+    #: Over the default 30 s drawing the start pose's model is not enough (e-series: shoulder
+    #: torque bursts to 0.69 of its limit, force 1.5 N RMS; CB3 unstable; docs/RESULTS.md);
+    #: the mass matrix scheduled along the plan (``predictor_knot_spacing_s``) removes the
+    #: bursts, and the stiffer loop then needs a lower admittance.
+    latency_compensation: bool | None = None
     #: The delay (control periods) the gains must still tolerate with the prediction on: what
     #: the prediction's model leaves uncompensated (the coupling of the joints' inertia, the
     #: network's error); 0 keeps the zero-latency gains.
@@ -133,10 +135,9 @@ class RBFNNConfig:
     #: With the compensation on: spacing (s) of the knots at which the prediction's mass
     #: matrix is scheduled along the planned joint trajectory (the loop's model at the planned
     #: configuration, :class:`StatePredictor`); null: the start pose's mass matrix throughout.
-    #: Opt-in: on the default 30 s drawing it removes the shoulder's torque bursts of the
-    #: start pose's model (e-series; CB3 no longer goes unstable), on the packaged cleaning it
-    #: changes the joints little and adds 0.1 N to the force error (docs/RESULTS.md).
-    predictor_knot_spacing_s: float | None = None
+    #: On the default 30 s drawing it removes the shoulder's torque bursts of the start pose's
+    #: model (e-series; CB3 no longer goes unstable; docs/RESULTS.md).
+    predictor_knot_spacing_s: float | None = 0.1
 
 
 #: Largest ``P2_k T / M_kk`` accepted (the explicit velocity loop is unstable at 2): 0.4 is the
