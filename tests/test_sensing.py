@@ -30,6 +30,26 @@ def test_profiles_set_the_rate_and_can_be_overridden():
     assert not ideal.has_friction and not ideal.has_sensor_model
 
 
+def test_controller_settings_follow_the_profile_unless_the_scenario_sets_them():
+    """``rbfnn.latency_compensation`` and ``force_layer.admittance_gain`` left null take the
+    profile's (io/settings.PROFILE_CONTROLLER); a value in the scenario is kept, and the raw
+    sections stay null (what the run folder's scenario.yaml writes back)."""
+    expected = {"ideal": (False, 1.0e-3), "e-series": (True, 5.0e-4), "cb3": (False, 1.0e-3)}
+    for profile, (compensation, admittance) in expected.items():
+        s = scenario_from_dict({"sensing": {"profile": profile}})
+        assert s.rbfnn_config.latency_compensation is compensation
+        assert s.force_layer_config.admittance_gain == admittance
+        assert s.rbfnn.latency_compensation is None and s.force_layer.admittance_gain is None
+    s = scenario_from_dict({"sensing": {"profile": "e-series"},
+                            "rbfnn": {"latency_compensation": False},
+                            "force_layer": {"admittance_gain": 0.004}})
+    assert s.rbfnn_config.latency_compensation is False
+    assert s.force_layer_config.admittance_gain == 0.004
+    s = scenario_from_dict({"sensing": {"profile": "e-series"}})
+    s.sensing.profile = "cb3"                   # resolved when read, not when loaded
+    assert s.rbfnn_config.latency_compensation is False
+
+
 @pytest.mark.parametrize("data, field", [
     ({"profile": "cb4"}, "sensing.profile"),
     ({"coulomb_friction": [1.0] * 5}, "sensing.coulomb_friction"),
