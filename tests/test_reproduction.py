@@ -259,8 +259,9 @@ def test_real_sensing_profiles(short, profile):
     """The short skill reproduced with a real UR controller's sensing (joint friction,
     current-based torque, encoders, noise, one period of latency, an observer model a few %
     off with identified friction): issue 12's targets where they are met (docs/RESULTS.md,
-    "Sensing profiles").  Not met: the e-series joint error (1e-3 rad asked, about 3e-3
-    measured) and the CB3 force tracking (1.0 N asked, about 1.3 N measured)."""
+    "Sensing profiles").  On this 10 s skill the e-series joint error is 1.6 mrad (the
+    issue's 1e-3 rad is met by the full default run, test_default_scenario_tracks_force_and_path)
+    and the CB3 force tracking about 1.3 N (1.0 N asked: not met)."""
     s, skill = short
     s = copy.deepcopy(s)
     s.sensing.profile = profile
