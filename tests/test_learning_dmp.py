@@ -167,3 +167,48 @@ def test_dmp_input_errors() -> None:
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match="non-finite"):
         dmp.fit(t, bad)
+
+
+def test_first_order_hold_undoes_a_held_signal() -> None:
+    """A signal sampled every 8 plant steps and held (the CB3's 125 Hz estimate on the 1 kHz
+    grid) becomes the linear interpolation of its samples; a signal that changes at every
+    sample, and one that barely changes, are left alone."""
+    from fmil_drake.learning.dmp import first_order_hold, hold_stride
+    t = np.arange(0.0, 2.0, 1e-3)
+    smooth = 5.0 + np.sin(2 * np.pi * 0.7 * t)
+    held = smooth[(np.arange(len(t)) // 8) * 8]
+    assert hold_stride(held) == 8 and hold_stride(smooth) == 1
+    out = first_order_hold(held)
+    knots = np.arange(0, len(t), 8)
+    np.testing.assert_allclose(out[knots], smooth[knots], atol=1e-9)   # the samples themselves
+    inner = slice(0, knots[-1])
+    bound = (2 * np.pi * 0.7) ** 2 * 0.008 ** 2 / 8            # linear interpolation error
+    assert np.abs(out - smooth)[inner].max() < 1.01 * bound    # between them: linear
+    assert np.abs(held - smooth).max() > 1e-2
+    np.testing.assert_array_equal(first_order_hold(smooth), smooth)
+    step = np.r_[np.zeros(10), np.ones(10)]                   # one change: nothing to tell
+    np.testing.assert_array_equal(first_order_hold(step), step)
+    np.testing.assert_allclose(first_order_hold(np.column_stack([held, 2 * held])),
+                               np.column_stack([out, 2 * out]))
+
+
+def test_a_held_force_is_learned_as_its_samples_interpolated() -> None:
+    """Learned from a force held every 8 samples, the force DMP misses the profile by a
+    staircase's second differences (0.19 N at worst here); learned from its first-order
+    hold, as from the profile itself."""
+    from fmil_drake.learning import ForceMotionSkill, SkillConfig
+    from fmil_drake.learning.dmp import first_order_hold
+    T = 10.0
+    t = np.arange(0.0, T + 1e-9, 1e-3)
+    pos = np.column_stack([0.1 * np.sin(2 * np.pi * t / T), 0.05 * (1 - np.cos(2 * np.pi * t / T)),
+                           np.zeros_like(t)])
+    force = ramp_hold_ramp(t, 10.0, 1.0) * (1 + 0.1 * np.sin(2 * np.pi * 0.3 * t))
+    held = force[(np.arange(len(t)) // 8) * 8]
+    cfg = SkillConfig(reproduction_nodes=0)
+
+    def worst(f):
+        g = ForceMotionSkill.learn([(t, pos, f)], cfg).generate(T)
+        return np.abs(g.force - np.interp(g.t, t, force)).max()
+    exact, staircase, interpolated = worst(force), worst(held), worst(first_order_hold(held))
+    assert staircase > 0.1
+    assert interpolated < 0.2 * staircase and interpolated < 1.5 * exact + 1e-3

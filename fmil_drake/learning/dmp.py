@@ -43,6 +43,8 @@ __all__ = [
     "forcing_target",
     "bin_average",
     "derivative",
+    "hold_stride",
+    "first_order_hold",
     "fit_forcing_weights",
     "ForcingTable",
     "contact_level",
@@ -185,6 +187,40 @@ def linear_rollout(
 # ----------------------------------------------------------------------------------------------
 # Learning the forcing term
 # ----------------------------------------------------------------------------------------------
+
+
+def hold_stride(y: np.ndarray) -> int:
+    """How many samples a held signal keeps each value: the greatest common divisor of the
+    spacings between the samples where ``y`` (T,) or (T, D) changes.  1 for a signal that
+    changes at every sample, or that changes fewer than three times (nothing to tell)."""
+    y = np.asarray(y, dtype=float)
+    steps = np.diff(y, axis=0)
+    changed = steps != 0 if steps.ndim == 1 else (steps != 0).any(axis=1)
+    where = np.flatnonzero(changed)
+    if where.size < 3:
+        return 1
+    return int(np.gcd.reduce(np.diff(where)))
+
+
+def first_order_hold(y: np.ndarray) -> np.ndarray:
+    """A signal sampled every P samples and held in between (a staircase: a controller's
+    estimate updated at the control period and logged on the plant's finer grid) as the linear
+    interpolation of its samples, each at the start of its hold.
+
+    P is :func:`hold_stride`.  The mean of the P samples from each one on is exactly that
+    interpolation (a box of the hold's width on a zero-order hold is the triangle of a
+    first-order hold); the last hold is extended by its value.  Differentiated twice by finite
+    differences on the fine grid (:func:`forcing_target`), the staircase itself would be a
+    pair of spikes of size jump / h^2 at every step, which the regression's bins alias into
+    the forcing weights.  P = 1: ``y`` unchanged (a copy)."""
+    y = np.asarray(y, dtype=float)
+    P = hold_stride(y)
+    if P <= 1 or y.shape[0] < 2:
+        return y.copy()
+    flat = y.reshape(y.shape[0], -1)
+    padded = np.concatenate([flat, np.repeat(flat[-1:], P - 1, axis=0)])
+    c = np.concatenate([np.zeros((1, flat.shape[1])), np.cumsum(padded, axis=0)])
+    return ((c[P:] - c[:-P])[: y.shape[0]] / P).reshape(y.shape)
 
 
 def derivative(t: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -172,9 +172,17 @@ def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None,
 
 def learn(scenario: Scenario, demos: list[Demonstration]):
     """Learn the force-motion skill from the demonstrations' measured tip path and estimated
-    pressing force (never the ground truth).  Returns ``(skill, learning_time_s)``."""
+    pressing force (never the ground truth).  Returns ``(skill, learning_time_s)``.
+
+    The estimate is the Kalman filter's output at the control period, held on the plant's
+    grid (a staircase of 8 samples per value at the CB3's 125 Hz); it is learned as the linear
+    interpolation of its samples (:func:`~fmil_drake.learning.dmp.first_order_hold`: the
+    forcing target differentiates it twice, and the held steps' spikes made the learned CB3
+    force deviate from the demonstrations' mean by 3.3 N RMS, 1.2 N with the interpolation).
+    Under ``ideal`` (1 kHz, the plant's own rate) it is the estimate itself."""
     from ..learning import ForceMotionSkill
-    arrays = [(d.t, d.tip_position, d.pressing_force) for d in demos]
+    from ..learning.dmp import first_order_hold
+    arrays = [(d.t, d.tip_position, first_order_hold(d.pressing_force)) for d in demos]
     start = time.perf_counter()
     skill = ForceMotionSkill.learn(arrays, scenario.skill)
     return skill, time.perf_counter() - start
