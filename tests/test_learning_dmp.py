@@ -179,11 +179,12 @@ def test_first_order_hold_undoes_a_held_signal() -> None:
     held = smooth[(np.arange(len(t)) // 8) * 8]
     assert hold_stride(held) == 8 and hold_stride(smooth) == 1
     out = first_order_hold(held)
-    knots = np.arange(0, len(t), 8)
-    np.testing.assert_allclose(out[knots], smooth[knots], atol=1e-9)   # the samples themselves
-    inner = slice(0, knots[-1])
-    bound = (2 * np.pi * 0.7) ** 2 * 0.008 ** 2 / 8            # linear interpolation error
-    assert np.abs(out - smooth)[inner].max() < 1.01 * bound    # between them: linear
+    # Each held value at the middle of its hold (index 8 k + 4), linear in between.
+    knots = np.arange(4, len(t) - 8, 8)
+    np.testing.assert_allclose(out[knots], smooth[knots - 4], atol=1e-9)
+    linear = np.interp(np.arange(len(t)), knots, smooth[knots - 4])
+    np.testing.assert_allclose(out[knots[0]:knots[-1]], linear[knots[0]:knots[-1]], atol=1e-9)
+    assert np.all(out[:5] == held[0])                          # starts as flat as held
     assert np.abs(held - smooth).max() > 1e-2
     np.testing.assert_array_equal(first_order_hold(smooth), smooth)
     step = np.r_[np.zeros(10), np.ones(10)]                   # one change: nothing to tell
@@ -195,7 +196,7 @@ def test_first_order_hold_undoes_a_held_signal() -> None:
 def test_a_held_force_is_learned_as_its_samples_interpolated() -> None:
     """Learned from a force held every 8 samples, the force DMP misses the profile by a
     staircase's second differences (0.19 N at worst here); learned from its first-order
-    hold, as from the profile itself."""
+    hold, as from the profile itself half a hold (4 ms) later."""
     from fmil_drake.learning import ForceMotionSkill, SkillConfig
     from fmil_drake.learning.dmp import first_order_hold
     T = 10.0
@@ -206,9 +207,10 @@ def test_a_held_force_is_learned_as_its_samples_interpolated() -> None:
     held = force[(np.arange(len(t)) // 8) * 8]
     cfg = SkillConfig(reproduction_nodes=0)
 
-    def worst(f):
+    def worst(f, delay=0.0):
         g = ForceMotionSkill.learn([(t, pos, f)], cfg).generate(T)
-        return np.abs(g.force - np.interp(g.t, t, force)).max()
-    exact, staircase, interpolated = worst(force), worst(held), worst(first_order_hold(held))
+        return np.abs(g.force - np.interp(g.t - delay, t, force)).max()
+    exact, staircase = worst(force), worst(held)
+    interpolated = worst(first_order_hold(held), 0.004)
     assert staircase > 0.1
     assert interpolated < 0.2 * staircase and interpolated < 1.5 * exact + 1e-3

@@ -205,22 +205,25 @@ def hold_stride(y: np.ndarray) -> int:
 def first_order_hold(y: np.ndarray) -> np.ndarray:
     """A signal sampled every P samples and held in between (a staircase: a controller's
     estimate updated at the control period and logged on the plant's finer grid) as the linear
-    interpolation of its samples, each at the start of its hold.
+    interpolation of its held values, each at the middle of its hold.
 
-    P is :func:`hold_stride`.  The mean of the P samples from each one on is exactly that
-    interpolation (a box of the hold's width on a zero-order hold is the triangle of a
-    first-order hold); the last hold is extended by its value.  Differentiated twice by finite
-    differences on the fine grid (:func:`forcing_target`), the staircase itself would be a
-    pair of spikes of size jump / h^2 at every step, which the regression's bins alias into
-    the forcing weights.  P = 1: ``y`` unchanged (a copy)."""
+    P is :func:`hold_stride`.  The centred mean over P samples is exactly that interpolation (a
+    box of the hold's width on a zero-order hold is the triangle of a first-order hold); the
+    ends are extended by the first and last values, so the signal starts and ends as flat as
+    it was held (the DMP takes its initial velocity from the first samples' slope).
+    Differentiated twice by finite differences on the fine grid (:func:`forcing_target`), the
+    staircase itself would be a pair of spikes of size jump / h^2 at every step, which the
+    regression's bins alias into the forcing weights.  P = 1: ``y`` unchanged (a copy)."""
     y = np.asarray(y, dtype=float)
     P = hold_stride(y)
     if P <= 1 or y.shape[0] < 2:
         return y.copy()
     flat = y.reshape(y.shape[0], -1)
-    padded = np.concatenate([flat, np.repeat(flat[-1:], P - 1, axis=0)])
+    before, after = P // 2, P - 1 - P // 2
+    padded = np.concatenate([np.repeat(flat[:1], before, axis=0), flat,
+                             np.repeat(flat[-1:], after, axis=0)])
     c = np.concatenate([np.zeros((1, flat.shape[1])), np.cumsum(padded, axis=0)])
-    return ((c[P:] - c[:-P])[: y.shape[0]] / P).reshape(y.shape)
+    return ((c[P:] - c[:-P]) / P).reshape(y.shape)
 
 
 def derivative(t: np.ndarray, y: np.ndarray) -> np.ndarray:
