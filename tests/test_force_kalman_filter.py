@@ -1,5 +1,6 @@
 """Kalman filter on the tip force: gain vs Drake's, one update, ramp tracking, noise."""
 import numpy as np
+import pytest
 from pydrake.systems.estimators import DiscreteTimeSteadyStateKalmanFilter
 
 from fmil_drake.systems.force_kalman_filter import (ForceKalmanFilter, KalmanConfig,
@@ -67,3 +68,22 @@ def test_ramp_has_no_steady_state_lag_and_noise_is_reduced():
 def test_lag_is_small_at_drawing_frequencies():
     lag_1hz = filter_lag_s(DT, KalmanConfig(), 1.0)
     assert 0.0 < lag_1hz < 0.01
+
+
+def test_filtered_noise_std_is_the_filters_output_noise():
+    """The steady-state std of the filtered force under white measurement noise (Lyapunov)
+    matches a long simulation of the filter, with and without the observer-lag model (the
+    CB3's 125 Hz and derived 1.29 N among them)."""
+    from fmil_drake.systems.force_kalman_filter import filter_matrices, filtered_noise_std
+    rng = np.random.default_rng(3)
+    for dt, cfg in [(DT, KalmanConfig()),
+                    (0.008, KalmanConfig(measurement_std_N=1.29, observer_lag_rate=150.0))]:
+        Af, Bf = filter_matrices(dt, cfg, 1)
+        z = rng.normal(0.0, cfg.measurement_std_N, 100_000)
+        x, out = np.zeros(len(Af)), np.empty(len(z))
+        for k, zk in enumerate(z):
+            x = Af @ x + Bf[:, 0] * zk
+            out[k] = x[0]
+        expected = filtered_noise_std(dt, cfg)
+        assert 0.0 < expected < cfg.measurement_std_N
+        assert np.std(out[1000:]) == pytest.approx(expected, rel=0.03)

@@ -207,3 +207,26 @@ def test_layer_initialization_sets_the_first_outputs():
     expected = g[0] * (cfg.touch_force_N / 5.0e4 - cfg.standoff_m)
     np.testing.assert_allclose(layer.reference_output.Eval(ctx)[:6], expected, rtol=1e-12)
     np.testing.assert_allclose(layer.feedforward_output.Eval(ctx), 0.0)
+
+
+def test_contact_threshold_is_derived_from_the_estimates_noise():
+    """Null: three standard deviations of the free-space estimate, at least the floor (the
+    former fixed 0.3 N) and at most the light touch; a given threshold is kept."""
+    from fmil_drake.systems.force_layer import contact_threshold
+    cfg = ForceLayerConfig()
+    assert cfg.contact_threshold_N is None
+    assert contact_threshold(cfg, 0.0) == pytest.approx(cfg.min_contact_threshold_N)   # ideal
+    assert contact_threshold(cfg, 0.101) == pytest.approx(0.303)                        # e-series
+    assert contact_threshold(cfg, 0.2) == pytest.approx(0.6)
+    assert contact_threshold(cfg, 0.509) == pytest.approx(cfg.touch_force_N)            # cb3
+    plug = ForceLayerConfig(touch_force_N=0.0)       # no touch held: the floor still applies
+    assert contact_threshold(plug, 0.509) == pytest.approx(1.527)
+    assert contact_threshold(ForceLayerConfig(contact_threshold_N=3.0), 0.509) == 3.0
+    # The layer uses it: an estimate of 0.5 N counts as contact at 0.3 N, not at 1 N.
+    quiet, *_ = make_layer()
+    noisy = ForceTrackingLayer(np.arange(1000) * DT, np.ones((1000, 6)), np.ones((1000, 6)),
+                               NORMAL, 5.0e4, (0.2, 0.8), ForceLayerConfig(), DT, 0.509)
+    assert quiet.admittance.contact_threshold_N == pytest.approx(0.3)
+    assert noisy.admittance.contact_threshold_N == pytest.approx(1.0)
+    assert step(quiet, 0.5, [0.0, 0.0, 0.04], 1.0, 0.5)[0][2] == 0.0
+    assert step(noisy, 0.5, [0.0, 0.0, 0.04], 1.0, 0.5)[0][2] == pytest.approx(0.04 + DT)

@@ -28,7 +28,7 @@ from ..io.scenario import Scenario
 from ..world.scene import SceneHandles, add_scene, make_plant_model
 from .demonstration import advance, start_at_rest
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
-from ..systems.force_kalman_filter import ForceKalmanFilter
+from ..systems.force_kalman_filter import ForceKalmanFilter, filtered_noise_std
 from ..systems.force_layer import ForceTrackingLayer, normal_offset_maps
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.rbfnn_controller import (AdaptiveRBFNNController, ConventionalRBFNNController,
@@ -280,13 +280,17 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     layer_cfg = copy.deepcopy(scenario.force_layer)
     if not rep.force_control:
         layer_cfg.force_feedback = False
-    layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
-        traj.t, g, h, n, contact_stiffness(scenario, layer_cfg),
-        (timeline.drawing_start, timeline.drawing_end), layer_cfg, period))
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
     # The robot model the loop knows (the observer's: nominal, with the profile's model
     # errors and the identified corrections; the exact one under "ideal").
     obs_model = observer_model(scenario, sensing)
+    kalman_cfg = kalman_config(scenario, obs_model, q_initial)
+    # The estimate's noise in free space, which the layer's contact threshold must clear
+    # (none under "ideal": the observer reads the plant's exact signals).
+    noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
+    layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
+        traj.t, g, h, n, contact_stiffness(scenario, layer_cfg),
+        (timeline.drawing_start, timeline.drawing_end), layer_cfg, period, noise))
     compensation = observer_friction(scenario, obs_model)["friction"]
     viscous = None if compensation is None else compensation.viscous
     gains = start_pose_gains(obs_model, q_initial, scenario.rbfnn, period,
@@ -315,7 +319,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         obs_model, obs_model.GetFrameByName("tool_tip"), scenario.observer, period,
         **observer_friction(scenario, obs_model)))
     kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(
-        kalman_config(scenario, obs_model, q_initial), period, tare_s=sensing.tare_s))
+        kalman_cfg, period, tare_s=sensing.tare_s))
 
     state = plant.get_state_output_port(scene.ur5)
     applied = plant.get_net_actuation_output_port(scene.ur5)

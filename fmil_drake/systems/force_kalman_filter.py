@@ -77,6 +77,15 @@ def steady_state_gain(dt: float, config: KalmanConfig) -> np.ndarray:
     return (P @ H.T @ np.linalg.inv(H @ P @ H.T + R)).ravel()
 
 
+def filtered_noise_std(dt: float, config: KalmanConfig) -> float:
+    """Standard deviation (N, per axis) of the filtered force where the measurement is white
+    noise of ``config.measurement_std_N`` (the force itself constant): the steady state of
+    x+ = A_f x + B_f z, the discrete Lyapunov equation X = A_f X A_f^T + B_f R B_f^T."""
+    Af, Bf = filter_matrices(dt, config, 1)
+    X = scipy.linalg.solve_discrete_lyapunov(Af, config.measurement_std_N ** 2 * (Bf @ Bf.T))
+    return float(np.sqrt(X[0, 0]))
+
+
 def filter_lag_s(dt: float, config: KalmanConfig, frequency_hz: float) -> float:
     """Group delay (s) of the steady-state filter (force output) at ``frequency_hz``, from
     its own input (the observer's output)."""

@@ -57,8 +57,19 @@ class ForceLayerConfig:
     #: Light touch kept while drawing where the profile is below it (N): a pen must touch the
     #: board to draw, and below about 1 N stick-slip makes the contact chatter.
     touch_force_N: float = 1.0
-    #: The estimate counts as contact above this (N).
-    contact_threshold_N: float = 0.3
+    #: The estimate counts as contact above this (N).  Null: derived from the estimate's noise
+    #: (:func:`contact_threshold`): ``contact_noise_sigmas`` standard deviations of the filtered
+    #: estimate in free space, at least ``min_contact_threshold_N`` and at most
+    #: ``touch_force_N`` (where that is above the minimum).
+    contact_threshold_N: float | None = None
+    #: The derived threshold's floor (N): the fixed threshold it replaces, kept where the
+    #: estimate is quiet (``ideal``, 1 kHz e-series noise of 0.1 N).
+    min_contact_threshold_N: float = 0.3
+    #: The derived threshold in standard deviations of the free-space estimate: a noise sample
+    #: reads as contact with probability 0.13 % (one-sided Gaussian tail at 3 sigma), so the
+    #: search is not held back by noise (at 0.3 N, 0.6 sigma of the CB3's 0.5 N, 27 % of the
+    #: samples read as contact and the search took 0.8 s longer to touch the board).
+    contact_noise_sigmas: float = 3.0
     #: Search only after the estimate has shown no contact for this long (s): a brief dip
     #: (a bounce, the estimate's noise) must not start a search at full speed, which would
     #: make a touch-and-bounce limit cycle at light forces.
@@ -85,6 +96,22 @@ class ForceLayerConfig:
     identified_stiffness: bool = True
 
 
+def contact_threshold(config: ForceLayerConfig, estimate_noise_std_N: float = 0.0) -> float:
+    """The force (N) above which the layer takes the estimate for contact:
+    ``config.contact_threshold_N`` where given, else ``contact_noise_sigmas`` times the
+    estimate's free-space standard deviation ``estimate_noise_std_N``, at most the light touch
+    ``touch_force_N`` (a contact held at the touch force must read as contact, or the layer
+    searches on into the board) where that is above ``min_contact_threshold_N``, and at least
+    ``min_contact_threshold_N``."""
+    if config.contact_threshold_N is not None:
+        return float(config.contact_threshold_N)
+    floor = float(config.min_contact_threshold_N)
+    derived = config.contact_noise_sigmas * float(estimate_noise_std_N)
+    if config.touch_force_N > floor:
+        derived = min(derived, float(config.touch_force_N))
+    return max(floor, derived)
+
+
 class NormalOffsetAdmittance(LeafSystem):
     """The layer's law: the normal offset, and what it adds to the joint reference.
 
@@ -105,9 +132,11 @@ class NormalOffsetAdmittance(LeafSystem):
 
     def __init__(self, times: np.ndarray, g: np.ndarray, h: np.ndarray, board_normal,
                  k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
-                 time_step: float):
+                 time_step: float, estimate_noise_std_N: float = 0.0):
         super().__init__()
         n = g.shape[1]
+        #: The contact threshold in use (N, :func:`contact_threshold`).
+        self.contact_threshold_N = contact_threshold(config, estimate_noise_std_N)
         if g.shape != h.shape or len(times) != len(g):
             raise ValueError("NormalOffsetAdmittance: times (T,), g (T, n) and h (T, n) must "
                              "have matching lengths")
@@ -191,7 +220,8 @@ class NormalOffsetAdmittance(LeafSystem):
         delta_i = x[0]
         f_d = float(self.desired_force_input.Eval(context)[0])
         f_hat = float(self.force_estimate_input.Eval(context) @ self._normal)
-        no_contact_s = 0.0 if f_hat >= c.contact_threshold_N else x[2] + self._dt
+        threshold = self.contact_threshold_N
+        no_contact_s = 0.0 if f_hat >= threshold else x[2] + self._dt
         if self._draw0 <= t <= self._draw1:
             f_t = max(f_d, c.touch_force_N)
         elif t < self._draw0:
@@ -206,7 +236,7 @@ class NormalOffsetAdmittance(LeafSystem):
             rate = c.search_speed if delta_i < 0.0 else 0.0     # scripted approach, then hold
             if delta_i + self._dt * rate > 0.0:
                 rate = -delta_i / self._dt
-        elif f_t < c.contact_threshold_N and f_hat < c.contact_threshold_N:
+        elif f_t < threshold and f_hat < threshold:
             rate = 0.0      # no force wanted and none felt (motion in free space): hold
         else:
             rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
@@ -238,12 +268,13 @@ class ForceTrackingLayer(Diagram):
 
     def __init__(self, times: np.ndarray, g: np.ndarray, h: np.ndarray, board_normal,
                  k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
-                 time_step: float):
+                 time_step: float, estimate_noise_std_N: float = 0.0):
         super().__init__()
         n = g.shape[1]
         builder = DiagramBuilder()
         self.admittance = builder.AddNamedSystem("admittance", NormalOffsetAdmittance(
-            times, g, h, board_normal, k_nominal, drawing, config, time_step))
+            times, g, h, board_normal, k_nominal, drawing, config, time_step,
+            estimate_noise_std_N))
         total = builder.AddNamedSystem("reference_sum", Adder(2, 3 * n))
         builder.Connect(self.admittance.correction_output, total.get_input_port(1))
         builder.ExportInput(total.get_input_port(0), "desired_state")
