@@ -261,7 +261,9 @@ def test_real_sensing_profiles(short, profile):
     current-based torque, encoders, noise, one period of latency, an observer model a few %
     off with identified friction): issue 12's targets where they are met (docs/RESULTS.md,
     "Sensing profiles").  Not met: the e-series joint error (1e-3 rad asked, about 3e-3
-    measured) and the CB3 force tracking (1.0 N asked, about 1.3 N measured)."""
+    measured) and, with this short skill, the CB3 force tracking (1.0 N asked, 1.10 N
+    measured; 1.19 N and contact 0.973 before the held estimate was learned interpolated and
+    the contact threshold derived from the estimate's noise)."""
     s, skill = short
     s = copy.deepcopy(s)
     s.sensing.profile = profile
@@ -283,8 +285,8 @@ def test_real_sensing_profiles(short, profile):
         assert m["reproduction_force_estimate_rmse_N"] <= 0.6, m
     else:
         assert m["tip_path_error_m"] <= 3e-3, m
-        assert m["contact_fraction"] >= 0.95, m
-        assert m["force_tracking_rmse_N"] < 1.6, m
+        assert m["contact_fraction"] >= 0.99, m      # 0.996 here: the search is not stalled
+        assert m["force_tracking_rmse_N"] < 1.3, m
 
 
 def test_latency_compensation_is_what_brings_the_joint_error_down(short):
