@@ -63,12 +63,12 @@ class ForceLayerConfig:
     #: ``touch_force_N`` (where that is above the minimum).
     contact_threshold_N: float | None = None
     #: The derived threshold's floor (N): the fixed threshold it replaces, kept where the
-    #: estimate is quiet (``ideal``, 1 kHz e-series noise of 0.1 N).
+    #: estimate is quiet (``ideal``: no noise; the e-series' 0.10 N gives 0.30 N).
     min_contact_threshold_N: float = 0.3
     #: The derived threshold in standard deviations of the free-space estimate: a noise sample
     #: reads as contact with probability 0.13 % (one-sided Gaussian tail at 3 sigma), so the
     #: search is not held back by noise (at 0.3 N, 0.6 sigma of the CB3's 0.5 N, 27 % of the
-    #: samples read as contact and the search took 0.8 s longer to touch the board).
+    #: samples read as contact and the search touched the board 0.75 s later).
     contact_noise_sigmas: float = 3.0
     #: Search only after the estimate has shown no contact for this long (s): a brief dip
     #: (a bounce, the estimate's noise) must not start a search at full speed, which would
