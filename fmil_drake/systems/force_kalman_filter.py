@@ -152,14 +152,17 @@ class ForceKalmanFilter(Diagram):
 
 def _add_tare(builder, force, size: int, time_step: float, tare_s: float):
     """Zero the estimate at ``tare_s`` (as a user zeroes a force sensor in free space, URScript's
-    ``zero_ftsensor()``): a first-order mean of the filtered force (time constant tare_s / 3,
-    a discrete ``LinearSystem``) sampled once at ``tare_s`` (a ``ZeroOrderHold`` whose only
-    sample falls there) and subtracted from then on.  Drake primitives only."""
+    ``zero_ftsensor()``): the mean of the filtered force over the samples before ``tare_s``
+    (equal weights: a discrete ``LinearSystem`` accumulating u T / tare_s) sampled once at
+    ``tare_s`` (a ``ZeroOrderHold`` whose only sample falls there) and subtracted from then on.
+    Drake primitives only.  Equal weights are the least-variance mean of the window; the
+    first-order mean it replaces (time constant tare_s / 3) weighted the last 0.17 s, and
+    under CB3 (0.5 N of estimate noise) it read +0.74 and +0.80 N at rest (seeds 0 and 1)
+    where the untared estimate averaged 0.2-0.4 N."""
     from pydrake.systems.primitives import Adder, Gain, ZeroOrderHold
-    a = float(np.exp(-time_step / (tare_s / 3.0)))
     mean = builder.AddNamedSystem("tare_mean", LinearSystem(
-        a * np.eye(size), (1.0 - a) * np.eye(size), np.eye(size), np.zeros((size, size)),
-        time_step))
+        np.eye(size), (time_step / tare_s) * np.eye(size), np.eye(size),
+        np.zeros((size, size)), time_step))
     hold = builder.AddNamedSystem("tare_sample", ZeroOrderHold(1.0e9, size, offset_sec=tare_s))
     negate = builder.AddNamedSystem("tare_negate", Gain(-1.0, size))
     total = builder.AddNamedSystem("tared_force", Adder(2, size))
