@@ -157,8 +157,8 @@ def _add_tare(builder, force, size: int, time_step: float, tare_s: float):
     ``tare_s`` (a ``ZeroOrderHold`` whose only sample falls there) and subtracted from then on.
     Drake primitives only.  Equal weights are the least-variance mean of the window; the
     first-order mean it replaces (time constant tare_s / 3) weighted the last 0.17 s, and
-    under CB3 (0.5 N of estimate noise) it read +0.74 and +0.80 N at rest (seeds 0 and 1)
-    where the untared estimate averaged 0.2-0.4 N."""
+    under CB3 (0.5 N of estimate noise) it read +0.80 and +0.74 N (seeds 0 and 1)
+    where the untared estimate averaged 0.3 N over the search's first second."""
     from pydrake.systems.primitives import Adder, Gain, ZeroOrderHold
     mean = builder.AddNamedSystem("tare_mean", LinearSystem(
         np.eye(size), (time_step / tare_s) * np.eye(size), np.eye(size),
