@@ -77,6 +77,15 @@ def steady_state_gain(dt: float, config: KalmanConfig) -> np.ndarray:
     return (P @ H.T @ np.linalg.inv(H @ P @ H.T + R)).ravel()
 
 
+def filtered_noise_std(dt: float, config: KalmanConfig) -> float:
+    """Standard deviation (N, per axis) of the filtered force where the measurement is white
+    noise of ``config.measurement_std_N`` (the force itself constant): the steady state of
+    x+ = A_f x + B_f z, the discrete Lyapunov equation X = A_f X A_f^T + B_f R B_f^T."""
+    Af, Bf = filter_matrices(dt, config, 1)
+    X = scipy.linalg.solve_discrete_lyapunov(Af, config.measurement_std_N ** 2 * (Bf @ Bf.T))
+    return float(np.sqrt(X[0, 0]))
+
+
 def filter_lag_s(dt: float, config: KalmanConfig, frequency_hz: float) -> float:
     """Group delay (s) of the steady-state filter (force output) at ``frequency_hz``, from
     its own input (the observer's output)."""
@@ -143,14 +152,17 @@ class ForceKalmanFilter(Diagram):
 
 def _add_tare(builder, force, size: int, time_step: float, tare_s: float):
     """Zero the estimate at ``tare_s`` (as a user zeroes a force sensor in free space, URScript's
-    ``zero_ftsensor()``): a first-order mean of the filtered force (time constant tare_s / 3,
-    a discrete ``LinearSystem``) sampled once at ``tare_s`` (a ``ZeroOrderHold`` whose only
-    sample falls there) and subtracted from then on.  Drake primitives only."""
+    ``zero_ftsensor()``): the mean of the filtered force over the samples before ``tare_s``
+    (equal weights: a discrete ``LinearSystem`` accumulating u T / tare_s) sampled once at
+    ``tare_s`` (a ``ZeroOrderHold`` whose only sample falls there) and subtracted from then on.
+    Drake primitives only.  Equal weights are the least-variance mean of the window; the
+    first-order mean it replaces (time constant tare_s / 3) weighted the last 0.17 s, and
+    under CB3 (0.5 N of estimate noise) it read +0.80 and +0.74 N (seeds 0 and 1)
+    where the untared estimate averaged 0.3 N over the search's first second."""
     from pydrake.systems.primitives import Adder, Gain, ZeroOrderHold
-    a = float(np.exp(-time_step / (tare_s / 3.0)))
     mean = builder.AddNamedSystem("tare_mean", LinearSystem(
-        a * np.eye(size), (1.0 - a) * np.eye(size), np.eye(size), np.zeros((size, size)),
-        time_step))
+        np.eye(size), (time_step / tare_s) * np.eye(size), np.eye(size),
+        np.zeros((size, size)), time_step))
     hold = builder.AddNamedSystem("tare_sample", ZeroOrderHold(1.0e9, size, offset_sec=tare_s))
     negate = builder.AddNamedSystem("tare_negate", Gain(-1.0, size))
     total = builder.AddNamedSystem("tared_force", Adder(2, size))
