@@ -259,11 +259,10 @@ def test_real_sensing_profiles(short, profile):
     """The short skill reproduced with a real UR controller's sensing (joint friction,
     current-based torque, encoders, noise, one period of latency, an observer model a few %
     off with identified friction): issue 12's targets where they are met (docs/RESULTS.md,
-    "Sensing profiles").  On this 10 s skill the e-series joint error is 1.6 mrad (the
-    issue's 1e-3 rad is met by the full default run, test_default_scenario_tracks_force_and_path)
-    and the CB3 force tracking 1.10 N (1.0 N asked, met by the full default run; 1.19 N and
-    contact 0.973 before the held estimate was learned interpolated and the contact threshold
-    derived from the estimate's noise)."""
+    "Sensing profiles").  On this 10 s skill: e-series 0.43 N, contact 0.987, joints
+    0.83 mrad; CB3 1.00 N, contact 0.995, tip 2.0 mm (1.19 N and contact 0.973 before the
+    held estimate was learned interpolated and the contact threshold derived from the
+    estimate's noise; the full default run: 0.79 N, contact 1.000)."""
     s, skill = short
     s = copy.deepcopy(s)
     s.sensing.profile = profile
