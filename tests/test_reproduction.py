@@ -280,7 +280,7 @@ def test_real_sensing_profiles(short, profile):
         assert m["force_tracking_rmse_N"] <= 0.5, m
         assert m["contact_fraction"] >= 0.98, m      # 0.985 here (this skill), 0.998 default
         assert m["tip_path_error_m"] <= 2e-3, m
-        assert m["joint_tracking_error_max_rad"] < 5e-3, m
+        assert m["joint_tracking_error_max_rad"] <= 1e-3, m   # issue 12's target: 0.83 here
         assert m["reproduction_force_estimate_rmse_N"] <= 0.6, m
     else:
         assert m["tip_path_error_m"] <= 3e-3, m
