@@ -31,7 +31,8 @@ COMPENSATIONS = ("nominal", "identified", "none")
 #: against the 1e-3 rad asked); the stiffer arm then needs half the admittance (with 1e-3 the
 #: force and its estimate oscillate at about 10 Hz after the touch-down: 0.55 N RMS against
 #: 0.38 N).  ``cb3``: at 125 Hz the prediction over a period tracks the joints better but the
-#: force worse (1.66 N against 0.87 N on one skill), so it stays off.
+#: force worse (the default run's skill: 1.17 N with the admittance 5e-4, 1.68 N with 1e-3,
+#: against 0.79 N without), so it stays off.
 PROFILE_CONTROLLER = {
     "ideal": {"latency_compensation": False, "admittance_gain": 1.0e-3},
     "e-series": {"latency_compensation": True, "admittance_gain": 5.0e-4},
