@@ -177,15 +177,15 @@ class SimulationConfig:
 DEFAULT_CONTROL_PERIOD_S = PROFILE_PERIOD_S["e-series"]
 
 
-def _with_profile_defaults(config, profile: str):
-    """A copy of ``config`` with its null fields named in the profile's
-    :data:`PROFILE_CONTROLLER` entry set to the profile's values (an unknown profile: the
-    default one's; ``sensing.profile`` itself is checked by the scenario's validation)."""
+def _with_profile_defaults(config, profile: str, section: str):
+    """A copy of ``config`` (the scenario's ``section``) with its null fields that
+    :data:`PROFILE_CONTROLLER` names for the profile set to the profile's values (an unknown
+    profile: the default one's; ``sensing.profile`` itself is checked by the validation)."""
     import copy
-    table = PROFILE_CONTROLLER.get(profile, PROFILE_CONTROLLER[SensingConfig.profile])
+    table = PROFILE_CONTROLLER.get(profile, PROFILE_CONTROLLER[SensingConfig.profile])[section]
     out = copy.deepcopy(config)
     for name, value in table.items():
-        if hasattr(out, name) and getattr(out, name) is None:
+        if getattr(out, name) is None:
             setattr(out, name, value)
     return out
 
@@ -367,13 +367,13 @@ class Scenario:
         """``rbfnn`` with the fields it leaves null that follow the sensing profile filled in
         (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`): what the controller is built
         from."""
-        return _with_profile_defaults(self.rbfnn, self.sensing.profile)
+        return _with_profile_defaults(self.rbfnn, self.sensing.profile, "rbfnn")
 
     @property
     def force_layer_config(self) -> ForceLayerConfig:
         """``force_layer`` with the fields it leaves null that follow the sensing profile
         filled in (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`)."""
-        return _with_profile_defaults(self.force_layer, self.sensing.profile)
+        return _with_profile_defaults(self.force_layer, self.sensing.profile, "force_layer")
 
     @property
     def sensing_parameters(self) -> SensingParameters:

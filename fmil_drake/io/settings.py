@@ -34,9 +34,12 @@ COMPENSATIONS = ("nominal", "identified", "none")
 #: force worse (the default run's skill: 1.17 N with the admittance 5e-4, 1.68 N with 1e-3,
 #: against 0.79 N without), so it stays off.
 PROFILE_CONTROLLER = {
-    "ideal": {"latency_compensation": False, "admittance_gain": 1.0e-3},
-    "e-series": {"latency_compensation": True, "admittance_gain": 5.0e-4},
-    "cb3": {"latency_compensation": False, "admittance_gain": 1.0e-3},
+    "ideal": {"rbfnn": {"latency_compensation": False},
+              "force_layer": {"admittance_gain": 1.0e-3}},
+    "e-series": {"rbfnn": {"latency_compensation": True},
+                 "force_layer": {"admittance_gain": 5.0e-4}},
+    "cb3": {"rbfnn": {"latency_compensation": False},
+            "force_layer": {"admittance_gain": 1.0e-3}},
 }
 
 _UR5_UR10_RATIO = np.array([150 / 330, 150 / 330, 1.0, 0.5, 0.5, 0.5])
