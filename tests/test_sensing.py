@@ -221,6 +221,29 @@ def test_identification_recovers_the_friction(identified):
     assert min(data["rms_before_Nm"][:3]) > 3.0
 
 
+def test_press_test_skips_the_first_samples_and_refuses_a_fit_that_is_no_contact():
+    """On a table (tests/scenarios/table_ball.yaml under e-series) the press's first measured
+    samples precede the sensor model's first sample (the tip read 55 mm into the table) and
+    the observer starts with a transient of up to 42 N: fitted, they gave a stiffness of
+    -132 N/m, which the force layer's feed-forward turned into a pen held 76 mm above the
+    table (contact 1.9 %).  ``identification.press_settle_s`` leaves them out; a fit that still
+    does not grow with the depth is refused, naming the press test.  (Here without identified
+    corrections, so the stiffness itself is not the simulator's: the default board's test
+    below holds that.)"""
+    from dataclasses import replace
+    from pathlib import Path
+    from fmil_drake.io.scenario import load_scenario
+    from fmil_drake.world.identification import press_stiffness
+    s = load_scenario(Path(__file__).parent / "scenarios" / "table_ball.yaml")
+    s.sensing.profile = "e-series"
+    s.control.period_s = None
+    press = press_stiffness(s, s.identification, None, None)
+    assert press["stiffness_N_per_m"] > 5e3, press
+    assert abs(press["surface_offset_m"]) < 3e-4, press
+    with pytest.raises(RuntimeError, match="press test's fit"):
+        press_stiffness(s, replace(s.identification, press_settle_s=0.0), None, None)
+
+
 def test_press_test_measures_the_contact_stiffness(identified):
     """``fmil-drake identify``'s press test (the pen pressed on the board by the joint servo,
     the observer's force estimate against the measured tip depth) measures the contact

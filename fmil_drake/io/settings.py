@@ -236,6 +236,12 @@ class IdentificationConfig:
     press_depth_m: float = 0.0015
     press_duration_s: float = 3.0
     press_min_force_N: float = 2.0
+    #: The press test's first samples left out of the fit (s): the measured state's first
+    #: samples precede the sensor model's first sample (on the table of
+    #: tests/scenarios/table_ball.yaml under e-series they read the tip 55 mm into the surface),
+    #: and the observer's start transient (up to 42 N) decays within 40 ms; the pen reaches the
+    #: surface about 0.5 s into the press.
+    press_settle_s: float = 0.1
     #: Depth bins of the fit (the force estimate averaged per bin).
     press_bins: int = 40
 

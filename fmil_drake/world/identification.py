@@ -415,6 +415,8 @@ def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,
     per depth bin (``press_bins``), over the bins whose mean is above ``press_min_force_N``: the contact stiffness k (N/m, pen and board in
     series) and where the surface is (d0, m beyond the assumed one), with the fit's RMS (N)."""
     t, d, F = record_press(scenario, config, links, friction)
+    settled = t >= config.press_settle_s
+    t, d, F = t[settled], d[settled], F[settled]
     # The estimate's noise (about 1.3 N per sample under CB3) and its lag (the in-stroke
     # reads low, the out-stroke high) average out in the mean force per depth bin of both
     # strokes (bins of equal sample counts: the servo's compliance keeps most of the press
@@ -432,6 +434,11 @@ def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,
                            "further than identification.press_depth_m)")
     A = np.column_stack([depth[on], -np.ones(on.sum())])
     (k, kd0), *_ = np.linalg.lstsq(A, force[on], rcond=None)
+    if not k > 0:
+        raise RuntimeError(f"identification: the press test's fit gives a contact stiffness of "
+                           f"{k:.4g} N/m (the force estimate does not grow with the depth): "
+                           "no contact was measured; check identification.press_depth_m "
+                           "and press_standoff_m against where the board is")
     res = A @ np.array([k, kd0]) - force[on]
     return {"stiffness_N_per_m": float(k), "surface_offset_m": float(kd0 / k),
             "rms_N": float(np.sqrt(np.mean(res ** 2))), "bins": int(on.sum()),
