@@ -70,10 +70,26 @@ def start_pose_inertia(model, q: np.ndarray, period: float, viscous_friction=Non
     friction (N m s/rad, e.g. identified): over one period a joint with viscous friction Fv
     responds to a torque like an inertia M_kk + T Fv (the damping is implicit in the
     physics), which is what bounds the explicit velocity loop."""
-    inertia = np.diag(start_pose_mass_matrix(model, q)).copy()
+    return _period_inertia(np.diag(start_pose_mass_matrix(model, q)), period, viscous_friction)
+
+
+def _period_inertia(mass_diagonal, period: float, viscous_friction=None) -> np.ndarray:
+    inertia = np.array(mass_diagonal, float)
     if viscous_friction is not None:
         inertia += period * np.maximum(np.asarray(viscous_friction, float), 0.0)
     return inertia
+
+
+def plan_inertia(mass_matrices: np.ndarray, period: float, viscous_friction=None) -> np.ndarray:
+    """:func:`start_pose_inertia` at the lightest along a plan: per joint, the smallest
+    mass-matrix diagonal over ``mass_matrices`` (K, n, n) (:func:`planned_mass_matrices`'
+    knots) plus ``period`` times the viscous friction.  The latency-free gains of the
+    compensated controller sit near the velocity loop's stability limit, so they must hold
+    where the arm is lightest, not only where it starts: on a board tilted 25 deg the
+    shoulder's M_11 drops from 1.87 at the start to 1.15 along the drawing, and the start
+    pose's gains made it oscillate at its effort limit from 8.5 s."""
+    diagonals = np.diagonal(np.asarray(mass_matrices, float), axis1=1, axis2=2)
+    return _period_inertia(diagonals.min(axis=0), period, viscous_friction)
 
 
 def start_pose_gains(model, q: np.ndarray, config, period: float, latency_cycles: int = 0,
@@ -293,20 +309,23 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         (timeline.drawing_start, timeline.drawing_end), layer_cfg, period, noise))
     compensation = observer_friction(scenario, obs_model)["friction"]
     viscous = None if compensation is None else compensation.viscous
-    gains = start_pose_gains(obs_model, q_initial, scenario.rbfnn_config, period,
-                             sensing.loop_delay_cycles, viscous)
+    # The latency compensation's model: the mass matrix at the start pose, or scheduled
+    # along the planned joint trajectory (known before the run; the loop's model).  Scheduled,
+    # the gains hold at the lightest knot (plan_inertia).
+    rbfnn = scenario.rbfnn_config
+    age = measurement_age_s(sensing, period)
+    if rbfnn.latency_compensation and age > 0 and rbfnn.predictor_knot_spacing_s:
+        knot_times, mass_matrix = planned_mass_matrices(
+            obs_model, traj.t, traj.q, rbfnn.predictor_knot_spacing_s)
+        inertia = plan_inertia(mass_matrix, period, viscous)
+    else:
+        knot_times, mass_matrix = None, start_pose_mass_matrix(obs_model, q_initial)
+        inertia = start_pose_inertia(obs_model, q_initial, period, viscous)
+    gains = resolve_gains(rbfnn, inertia, period, sensing.loop_delay_cycles)
     if gains.w_bar is None:
         from dataclasses import replace
         from ..systems.rbfnn_controller import ideal_weight_bound
         gains = replace(gains, w_bar=ideal_weight_bound(obs_model, traj.samples(), gains))
-    # The latency compensation's model: the mass matrix at the start pose, or scheduled
-    # along the planned joint trajectory (known before the run; the loop's model).
-    age = measurement_age_s(sensing, period)
-    if gains.latency_compensation and age > 0 and gains.predictor_knot_spacing_s:
-        knot_times, mass_matrix = planned_mass_matrices(
-            obs_model, traj.t, traj.q, gains.predictor_knot_spacing_s)
-    else:
-        knot_times, mass_matrix = None, start_pose_mass_matrix(obs_model, q_initial)
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](
         traj.samples(), gains, period, with_feedforward=True,
         initial_weights=initial_weights(obs_model, q_initial, gains, traj.samples(), sensing),
