@@ -466,3 +466,33 @@ def test_planned_mass_matrices_follow_the_plan():
     none, M0 = planned_mass_matrices(model, t, q, None)
     assert none is None
     np.testing.assert_allclose(M0, M[0])
+
+
+def test_compensated_gains_hold_at_the_lightest_knot():
+    """With the schedule, the inertia the gains are derived from is each joint's smallest
+    mass-matrix diagonal over the knots plus T Fv (diagrams.reproduction.plan_inertia), so
+    P2 T / (M_kk + T Fv) stays at the derived ratio wherever the plan goes; at the start pose
+    alone the shoulder's ratio rises where the arm gets lighter (the tilted board's 1.87 ->
+    1.15)."""
+    from fmil_drake.diagrams.reproduction import plan_inertia, start_pose_inertia
+    M = np.stack([np.diag([2.0, 1.9, 0.5, 0.1, 0.1, 0.01]),
+                  np.diag([1.0, 1.2, 0.6, 0.1, 0.2, 0.01]),
+                  np.diag([1.5, 1.1, 0.4, 0.2, 0.1, 0.02])])
+    fv = np.array([4.0, 10.0, 4.0, 3.0, 1.0, 2.0])
+    np.testing.assert_allclose(plan_inertia(M, 0.002, fv),
+                               [1.0, 1.1, 0.4, 0.1, 0.1, 0.01] + 0.002 * fv)
+    np.testing.assert_allclose(plan_inertia(M, 0.002), [1.0, 1.1, 0.4, 0.1, 0.1, 0.01])
+    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.world.scene import make_plant_model
+    from fmil_drake.diagrams.reproduction import planned_mass_matrices
+    s = default_scenario()
+    model = make_plant_model(s)
+    t = np.linspace(0.0, 2.0, 2001)
+    q = np.asarray(s.robot.q0) + np.outer(np.sin(np.pi * t / 2.0), [0.3, -0.4, 0.5, 0.2, 0.3, 0.1])
+    _, Ms = planned_mass_matrices(model, t, q, 0.25)
+    lightest = plan_inertia(Ms, 0.002, fv)
+    assert np.all(lightest <= start_pose_inertia(model, q[0], 0.002, fv) + 1e-12)
+    assert np.any(lightest < start_pose_inertia(model, q[0], 0.002, fv) - 1e-3)
+    gains = resolve_gains(RBFNNConfig(latency_compensation=True), lightest, 0.002, 1)
+    ratio = np.asarray(gains.p2) * 0.002 / (np.diagonal(Ms, axis1=1, axis2=2) + 0.002 * fv)
+    assert ratio.max() <= RBFNNConfig().p2_ratio + 1e-9
