@@ -29,7 +29,8 @@ from ..world.scene import SceneHandles, add_scene, make_plant_model
 from .demonstration import advance, start_at_rest
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter, filtered_noise_std
-from ..systems.force_layer import ForceTrackingLayer, normal_offset_maps
+from ..systems.force_layer import (ForceTrackingLayer, contact_threshold, normal_offset_maps,
+                                   resolve_layer_config, surface_tables)
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.rbfnn_controller import (AdaptiveRBFNNController, ConventionalRBFNNController,
                                         resolve_gains)
@@ -148,6 +149,10 @@ class ReproductionDiagram:
     #: The real world's contact plane (centre, outward normal) the ground truth measures the
     #: tip against (:meth:`~fmil_drake.tasks.Task.contact_surface`; None: the scene's board).
     contact_surface: tuple = None
+    #: The force layer's protective limit (N) and the settings it was built with (derived
+    #: values filled in).
+    layer_force_limit_N: float | None = None
+    layer_config: object = field(repr=False, default=None)
 
 
 def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -158,18 +163,21 @@ def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
 def real_board_scenario(scenario: Scenario) -> Scenario:
     """The scenario with the board where it really is (``reproduction.board_offset_m`` along
     the outward normal: positive = nearer the robot than the skill assumes; tilted by
-    ``reproduction.board_tilt_deg`` about its in-plane x axis through the centre)."""
+    ``reproduction.board_tilt_deg`` about its in-plane x axis through the centre, then by
+    ``reproduction.board_tilt_y_deg`` about its in-plane y axis)."""
     from ..world.scene import board_pose
     real = copy.deepcopy(scenario)
     off = scenario.reproduction.board_offset_m
     real.board.center = [float(v) for v in np.asarray(scenario.board.center)
                          + off * scenario.board_normal]
-    tilt = np.radians(scenario.reproduction.board_tilt_deg)
-    if tilt:
-        n = scenario.board_normal
-        x = board_pose(scenario.board.center, n).rotation().matrix()[:, 0]
-        # Rodrigues about the in-plane x axis (perpendicular to n).
-        real.board.normal = [float(v) for v in np.cos(tilt) * n + np.sin(tilt) * np.cross(x, n)]
+    n = scenario.board_normal
+    R = board_pose(scenario.board.center, n).rotation().matrix()
+    for axis, deg in ((R[:, 0], scenario.reproduction.board_tilt_deg),
+                      (R[:, 1], scenario.reproduction.board_tilt_y_deg)):
+        tilt = np.radians(deg)
+        if tilt:        # Rodrigues about the in-plane axis (perpendicular to n)
+            n = np.cos(tilt) * n + np.sin(tilt) * np.cross(axis, n)
+    real.board.normal = [float(v) for v in n / np.linalg.norm(n)]
     from ..io.scenario import task_of
     return task_of(scenario).reproduction_world(real)
 
@@ -251,6 +259,43 @@ def _on_surface(samples: dict, c: np.ndarray, n: np.ndarray) -> tuple[np.ndarray
     return p, samples["velocity"] @ P, samples["acceleration"] @ P
 
 
+def layer_settings(scenario: Scenario, obs_model, task, centre: np.ndarray,
+                   normal: np.ndarray, start: np.ndarray):
+    """The force layer's settings with what it derives filled in (all but the offset's
+    bound, which needs the path), and what they were derived from:
+    ``(config, loop, contact threshold (N), Kalman config, stiffness (N/m))``."""
+    from ..systems.force_loop import ContactLoop
+    from ..world.sensing import kalman_config, measurement_age_s
+    sensing = scenario.sensing_parameters
+    period = scenario.control_period_s
+    cfg = scenario.force_layer_config
+    q0 = np.asarray(scenario.robot.q0, float)
+    kalman_cfg = kalman_config(scenario, obs_model, q0)
+    noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
+    threshold = contact_threshold(cfg, noise)
+    stiffness = contact_stiffness(scenario, cfg)
+    k = float(cfg.nominal_stiffness_N_per_m if stiffness is None else stiffness)
+    loop = ContactLoop(period, measurement_age_s(sensing, period), kalman_cfg,
+                       float(np.mean(scenario.observer.gains)))
+    d = np.asarray(start, float) - centre
+    lever = float(np.linalg.norm(d - (d @ normal) * normal)) if task.path_on_surface else 0.0
+    max_offset = cfg.max_offset_m
+    resolved = resolve_layer_config(cfg, loop, k, threshold,
+                                    scenario.reproduction_force_goal_N, lever, lever)
+    resolved.max_offset_m = max_offset         # (from the path: build_reproduction_diagram)
+    return resolved, loop, threshold, kalman_cfg, k
+
+
+def approach_time(cfg, loop, stiffness: float, tare_s: float) -> float:
+    """The approach's duration (s) when the scenario leaves it null: the tare (the tool
+    holds its standoff, in free space), the search from the standoff across the surface's
+    whole uncertainty at the start point at the search speed, and the touch-down's settling
+    (five time constants of the contact loop, at least ``search_delay_s``)."""
+    search = (2.0 * cfg.standoff_m - cfg.standoff_margin_m) / cfg.search_speed
+    settle = max(5.0 / (cfg.admittance_gain * stiffness), cfg.search_delay_s)
+    return float(tare_s + search + settle + cfg.search_delay_s)
+
+
 def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                meshcat=None) -> ReproductionDiagram:
     """Plant, skill generator, joint trajectory, force layer, controller, observer, filter,
@@ -264,8 +309,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     #: The direction the force layer regulates (the assumed surface's normal by default); the
     #: tool's axis is kept along -n.
     n = np.asarray(task.contact_direction(scenario), float)
-    timeline = Timeline(rep.approach_s, scenario.demonstration.duration_s
-                        if rep.duration_s is None else rep.duration_s, rep.retreat_s, dt)
+    drawing_s = (scenario.demonstration.duration_s if rep.duration_s is None
+                 else rep.duration_s)
 
     from ..world.identification import observer_friction, observer_model
     from ..world.sensing import (add_robot_sensing, joint_damping, kalman_config,
@@ -278,6 +323,17 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("tool_tip")
 
+    # The force layer's derived settings (force_loop), then the timeline: its approach
+    # covers the tare and the search across the surface's uncertainty.
+    obs_model = observer_model(scenario, sensing)
+    provisional = Timeline(1.0, drawing_s, rep.retreat_s, dt)
+    kwargs = generation_kwargs(scenario, skill, provisional)
+    start = np.asarray(kwargs.get("start", skill.motion.y0), float)
+    layer_cfg, loop, threshold, kalman_cfg, k_layer = layer_settings(
+        scenario, obs_model, task, c, n, start)
+    approach = (approach_time(layer_cfg, loop, k_layer, sensing.tare_s)
+                if rep.approach_s is None else rep.approach_s)
+    timeline = Timeline(approach, drawing_s, rep.retreat_s, dt)
     generator = builder.AddNamedSystem("skill_generator", SkillGenerator(
         skill, timeline, **generation_kwargs(scenario, skill, timeline)))
     generation_time = generator.generation_time_s
@@ -293,20 +349,25 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     g, h = normal_offset_maps(kin, traj.q, n)
     source = builder.AddNamedSystem("joint_trajectory",
                                     TrajectorySource(traj.as_piecewise_polynomial()))
-    layer_cfg = scenario.force_layer_config
+    if layer_cfg.max_offset_m is None:
+        from dataclasses import replace
+        from ..systems.force_loop import standoff
+        lever = float(np.linalg.norm((p - c) - np.outer((p - c) @ n, n), axis=1).max())
+        layer_cfg = replace(layer_cfg, max_offset_m=standoff(
+            layer_cfg.surface_offset_uncertainty_m, layer_cfg.surface_tilt_uncertainty_deg,
+            lever, layer_cfg.standoff_margin_m))
     if not rep.force_control:
         layer_cfg.force_feedback = False
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
-    # The robot model the loop knows (the observer's: nominal, with the profile's model
-    # errors and the identified corrections; the exact one under "ideal").
-    obs_model = observer_model(scenario, sensing)
-    kalman_cfg = kalman_config(scenario, obs_model, q_initial)
-    # The estimate's noise in free space, which the layer's contact threshold must clear
-    # (none under "ideal": the observer reads the plant's exact signals).
     noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
+    surface = (surface_tables(kin, traj.q, p, v, c, n, measurement_age_s(sensing, period))
+               if task.path_on_surface else None)
+    force_limit = (layer_cfg.protective_force_factor * float(np.max(samples["force"]))
+                   + layer_cfg.protective_force_margin_N)
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
-        traj.t, g, h, n, contact_stiffness(scenario, layer_cfg),
-        (timeline.drawing_start, timeline.drawing_end), layer_cfg, period, noise))
+        traj.t, g, h, n, k_layer, (timeline.drawing_start, timeline.drawing_end), layer_cfg,
+        period, noise, surface=surface, hold_until_s=sensing.tare_s,
+        force_limit_N=force_limit))
     compensation = observer_friction(scenario, obs_model)["friction"]
     viscous = None if compensation is None else compensation.viscous
     # The latency compensation's model: the mass matrix at the start pose, or scheduled
@@ -345,6 +406,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     builder.Connect(source.get_output_port(), layer.desired_state_input)
     builder.Connect(generator.desired_force_output, layer.desired_force_input)
     builder.Connect(kalman.force_output, layer.force_estimate_input)
+    builder.Connect(robot.measured_state, layer.measured_state_input)
     builder.Connect(layer.reference_output, controller.desired_input)
     feedforward = layer.feedforward_output
     if sensing.friction_feedforward and compensation is not None:
@@ -367,6 +429,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         "tau_ext_estimate": LogVectorOutput(observer.external_torque_output, builder, period),
         "state_measured": LogVectorOutput(robot.measured_state, builder, period),
         "offset": LogVectorOutput(layer.offset_output, builder, period),
+        "plane": LogVectorOutput(layer.plane_output, builder, period),
+        "protective": LogVectorOutput(layer.protective_output, builder, period),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
         "contact_forces": LogVectorOutput(
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
@@ -387,7 +451,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                tip_sphere=PenTipSphere.from_scene(plant, scene.scene_graph,
                                                                   scene.pen_tip),
                                robot=robot, model=model, seed=scenario.seed,
-                               contact_surface=task.contact_surface(real))
+                               contact_surface=task.contact_surface(real),
+                               layer_force_limit_N=force_limit, layer_config=layer_cfg)
 
 
 @dataclass

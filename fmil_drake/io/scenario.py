@@ -293,13 +293,18 @@ class ReproductionConfig:
     #: centre (horizontal on a wall board; positive tips its top toward the robot), also
     #: unknown to the skill (paper Fig. 10).
     board_tilt_deg: float = 0.0
+    #: ... and by this angle (deg) about the board's in-plane y axis through its centre.
+    board_tilt_y_deg: float = 0.0
     #: BLS refinement around the scenario's obstacles (false: the plain skill, for comparison).
     obstacle_refinement: bool = True
     #: The refinement clears the whole arm and tool by d_min_m plus this margin (what the
     #: controller's tracking error may take off it); the checks then hold d_min_m itself.
     clearance_margin_m: float = 0.005
     #: Time over the start point before drawing (the pen finds the board), and after it.
-    approach_s: float = 1.5
+    #: Null: derived (:func:`fmil_drake.diagrams.reproduction.approach_time`): the tare, the
+    #: search across the whole surface uncertainty at the derived search speed, and the
+    #: touch-down's settling.
+    approach_s: float | None = None
     retreat_s: float = 0.5
     #: The learned loop's amplitude and frequency (skills with ``skill.rhythm.enabled``).
     rhythm: RhythmModulationConfig = field(default_factory=RhythmModulationConfig)
@@ -486,9 +491,26 @@ def validate(s: Scenario) -> Scenario:
         raise InputError("reproduction.controller: expected 'adaptive' or 'conventional', got "
                          f"{rep.controller!r}")
     _vector("reproduction.shift_m", rep.shift_m, 2)
-    if not abs(rep.board_tilt_deg) <= 30.0:
-        raise InputError("reproduction.board_tilt_deg: expected at most 30 deg either way, got "
-                         f"{rep.board_tilt_deg!r}")
+    for name in ("board_tilt_deg", "board_tilt_y_deg"):
+        if not abs(getattr(rep, name)) <= 30.0:
+            raise InputError(f"reproduction.{name}: expected at most 30 deg either way, got "
+                             f"{getattr(rep, name)!r}")
+    if rep.approach_s is not None:
+        _positive("reproduction.approach_s", rep.approach_s)
+    fl = s.force_layer
+    for name in ("admittance_gain", "search_speed", "standoff_m", "max_offset_m",
+                 "touchdown_overshoot_N"):
+        value = getattr(fl, name)
+        if value is not None and not value >= 0:
+            raise InputError(f"force_layer.{name}: must be >= 0 (or null: derived), got "
+                             f"{value!r}")
+    for name in ("surface_offset_uncertainty_m", "surface_tilt_uncertainty_deg",
+                 "standoff_margin_m", "max_search_speed", "surface_noise_m",
+                 "protective_force_factor"):
+        _positive(f"force_layer.{name}", getattr(fl, name))
+    if not 0.0 < fl.phase_margin_deg < 90.0:
+        raise InputError(f"force_layer.phase_margin_deg: expected between 0 and 90, got "
+                         f"{fl.phase_margin_deg!r}")
     _positive("reproduction.scale", rep.scale)
     if rep.duration_s is not None:
         _positive("reproduction.duration_s", rep.duration_s)

@@ -23,23 +23,18 @@ PROFILES = ("ideal", "e-series", "cb3")
 PROFILE_PERIOD_S = {"ideal": 0.001, "e-series": 0.002, "cb3": 0.008}
 COMPENSATIONS = ("nominal", "identified", "none")
 #: The controller's settings that follow the profile where the scenario leaves them null
-#: (``rbfnn.latency_compensation``, ``force_layer.admittance_gain``): measured on the default
-#: drawing (docs/RESULTS.md, "Sensing profiles" and "Latency compensation with a scheduled
-#: mass matrix").  ``ideal`` has no latency to compensate; its admittance is the paper
-#: reproduction's.  ``e-series``: the state prediction (its mass matrix scheduled along the
-#: plan) keeps the latency-free joint gains, which the gains cut to a third cannot (2.9 mrad
-#: against the 1e-3 rad asked); the stiffer arm then needs half the admittance (with 1e-3 the
-#: force and its estimate oscillate at about 10 Hz after the touch-down: 0.55 N RMS against
-#: 0.38 N).  ``cb3``: at 125 Hz the prediction over a period tracks the joints better but the
-#: force worse (the default run's skill: 1.17 N with the admittance 5e-4, 1.68 N with 1e-3,
-#: against 0.79 N without), so it stays off.
+#: (``rbfnn.latency_compensation``): measured on the default drawing (docs/RESULTS.md,
+#: "Sensing profiles" and "Latency compensation with a scheduled mass matrix").  ``ideal`` has
+#: no latency to compensate.  ``e-series``: the state prediction (its mass matrix scheduled
+#: along the plan) keeps the latency-free joint gains, which the gains cut to a third cannot
+#: (2.9 mrad against the 1e-3 rad asked).  ``cb3``: at 125 Hz the prediction over a period
+#: tracks the joints better but the force worse, so it stays off.  The force layer's
+#: admittance is no longer a profile's value: it is derived from the contact loop
+#: (:mod:`fmil_drake.systems.force_loop`).
 PROFILE_CONTROLLER = {
-    "ideal": {"rbfnn": {"latency_compensation": False},
-              "force_layer": {"admittance_gain": 1.0e-3}},
-    "e-series": {"rbfnn": {"latency_compensation": True},
-                 "force_layer": {"admittance_gain": 5.0e-4}},
-    "cb3": {"rbfnn": {"latency_compensation": False},
-            "force_layer": {"admittance_gain": 1.0e-3}},
+    "ideal": {"rbfnn": {"latency_compensation": False}, "force_layer": {}},
+    "e-series": {"rbfnn": {"latency_compensation": True}, "force_layer": {}},
+    "cb3": {"rbfnn": {"latency_compensation": False}, "force_layer": {}},
 }
 
 _UR5_UR10_RATIO = np.array([150 / 330, 150 / 330, 1.0, 0.5, 0.5, 0.5])

@@ -334,6 +334,7 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
               "obstacle_t": ot, "obstacle_distance": od}
     failures = reproduction_failures(metrics, series, events, cfg, scenario.d_min_m,
                                      scenario.reproduction_force_goal_N)
+    failures += force_layer_measures(metrics, rd, logs, scenario, real, truth, t)
     # The task's own success measures and checks (fmil_drake.tasks); the shared checks they
     # replace are left out.
     task = task_of(scenario)
@@ -352,6 +353,68 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["unintended_contacts"] = [{"phase": "reproduction", **e.as_dict()} for e in events]
     return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated,
                         run)
+
+
+def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scenario,
+                         truth: np.ndarray, t: np.ndarray) -> list[dict]:
+    """The force layer's own measures into ``metrics`` (``max_contact_force_N``,
+    ``surface_estimate``, ``protective_stops``), and its failures: a protective stop, and a
+    tare taken while the tool touched the surface (the truth, evaluation only)."""
+    from .verdict import failure
+    from ..world.scene import board_pose
+    force = truth[:, 3]
+    metrics["max_contact_force_N"] = float(force.max()) if len(force) else 0.0
+    out = []
+    stop = logs.data["protective"][-1]
+    stops = []
+    if stop[0] > 0.5:
+        stops.append({"t_s": float(stop[1]), "force_N": float(stop[2])})
+        out.append(failure("protective_stop", float(stop[2]), rd.layer_force_limit_N,
+                           f"the force estimate reached {stop[2]:.1f} N, past the layer's "
+                           f"limit of {rd.layer_force_limit_N:.1f} N: it retracted", stop[1]))
+    metrics["protective_stops"] = stops
+    metrics["protective_stop_s"] = stops[0]["t_s"] if stops else None
+    # The surface the layer estimated, against the assumed and the real one (depth along the
+    # assumed normal n: the plane's offset is the depth at the assumed centre, positive
+    # nearer, as reproduction.board_offset_m; its tilt from its slopes).
+    c, n = np.asarray(scenario.board.center, float), scenario.board_normal
+    R = board_pose(c, n).rotation().matrix()
+    plane = logs.data["plane"][-1]
+    theta = plane[:3]
+    n_real = np.asarray(real.board.normal, float)
+    n_real = n_real / np.linalg.norm(n_real)
+    off_real = float((np.asarray(real.board.center, float) - c) @ n_real / (n @ n_real))
+    true = np.array([-off_real, (R[:, 0] @ n_real) / (n @ n_real),
+                     (R[:, 1] @ n_real) / (n @ n_real)])
+    used = rd.layer.admittance._surface is not None
+    err = None
+    if used:
+        uv = (rd.path - c) @ R[:, :2]
+        err = float(np.abs(np.c_[np.ones(len(uv)), uv] @ (theta - true)).max())
+    metrics["surface_estimate"] = {
+        "used": bool(used), "samples": int(plane[12]),
+        "offset_m": float(-theta[0]) if used else None,
+        "tilt_deg": float(np.degrees(np.arctan(np.hypot(theta[1], theta[2])))) if used
+        else None,
+        "slope_u": float(theta[1]) if used else None,
+        "slope_v": float(theta[2]) if used else None,
+        "assumed_offset_m": 0.0, "assumed_tilt_deg": 0.0,
+        "true_offset_m": off_real,
+        "true_tilt_deg": float(np.degrees(np.arccos(min(1.0, abs(n @ n_real))))),
+        "max_depth_error_m": err}
+    metrics["surface_offset_m"] = metrics["surface_estimate"]["offset_m"]
+    metrics["surface_tilt_deg"] = metrics["surface_estimate"]["tilt_deg"]
+    metrics["surface_estimate_error_m"] = err
+    tare = scenario.sensing_parameters.tare_s
+    if tare > 0:
+        before = (t <= tare) & (force > rd.layer.admittance.contact_threshold_N)
+        if before.any():
+            k = int(np.argmax(before))
+            out.append(failure("tare_in_contact", float(force[before].max()), 0.0,
+                               f"the tool touched the surface at {t[k]:.2f} s, before the "
+                               f"force estimate was tared at {tare:.2f} s: the tare took "
+                               "part of the contact force for its bias", t[k]))
+    return out
 
 
 def rhythm_measures(skill, g) -> dict:

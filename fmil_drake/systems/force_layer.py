@@ -46,17 +46,28 @@ from pydrake.systems.primitives import Adder
 class ForceLayerConfig:
     #: React to the force estimate (false: plain position control of the path).
     force_feedback: bool = True
-    #: Admittance gain K_f (m / (N s)): contact loop bandwidth K_f k_contact (48 rad/s for the
-    #: pen with 1e-3).  Null in a scenario: the sensing profile's
-    #: (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`: 1e-3, e-series 5e-4); a layer
-    #: built with null refuses (resolve it with ``Scenario.force_layer_config``).
+    #: Admittance gain K_f (m / (N s)).  Null (the default): derived from the contact loop
+    #: (:func:`~fmil_drake.systems.force_loop.admittance_gain`: the identified contact
+    #: stiffness, the measurement's age, the control period, the observer and the Kalman
+    #: filter) for ``phase_margin_deg`` of phase margin.  A layer built with null refuses
+    #: (resolve it with :func:`resolve_layer_config`).
     admittance_gain: float | None = None
-    #: Fastest offset change (m/s).
+    #: The derived admittance gain's phase margin (deg).
+    phase_margin_deg: float = 60.0
+    #: Fastest offset change of the admittance (m/s).
     max_speed: float = 0.01
-    #: Offset speed while searching for the board (no contact estimated), and while retreating:
-    #: the observer needs a few ms to see the contact, so this sets the touch-down overshoot
-    #: (about k_contact * speed * 7 ms: 1.7 N at 5 mm/s).
-    search_speed: float = 0.005
+    #: Offset speed while searching for the surface (no contact estimated), and while
+    #: retreating (m/s).  Null: derived (:func:`~fmil_drake.systems.force_loop.search_speed`):
+    #: the fastest whose touch-down overshoots the contact threshold by at most
+    #: ``touchdown_overshoot_N``, from the contact stiffness and how long the estimate takes to
+    #: show a contact; at most ``max_search_speed``.
+    search_speed: float | None = None
+    #: The touch-down's allowed overshoot (N).  Null: the force goal, at least
+    #: ``min_touchdown_overshoot_N``.
+    touchdown_overshoot_N: float | None = None
+    min_touchdown_overshoot_N: float = 5.0
+    #: The derived search speed's bound (m/s).
+    max_search_speed: float = 0.05
     #: Light touch kept while drawing where the profile is below it (N): a pen must touch the
     #: board to draw, and below about 1 N stick-slip makes the contact chatter.
     touch_force_N: float = 1.0
@@ -77,26 +88,48 @@ class ForceLayerConfig:
     #: (a bounce, the estimate's noise) must not start a search at full speed, which would
     #: make a touch-and-bounce limit cycle at light forces.
     search_delay_s: float = 0.05
-    #: Start (and end) this far above the assumed board surface (m).
-    standoff_m: float = 0.005
+    #: How far the real surface may be from the assumed one: along its normal (m), and
+    #: tilted (deg, about any in-plane axis through its centre).  The standoff, the offset's
+    #: bound and the surface estimate's prior follow from them.
+    surface_offset_uncertainty_m: float = 0.015
+    surface_tilt_uncertainty_deg: float = 5.0
+    #: Start (and end) this far above the assumed surface (m).  Null: derived
+    #: (:func:`~fmil_drake.systems.force_loop.standoff`): the uncertainty at the start point,
+    #: plus ``standoff_margin_m``, so that the estimate is tared in free space.
+    standoff_m: float | None = None
+    standoff_margin_m: float = 0.002
     #: After the drawing the tool lifts off over this time (s): the retreat's speed ramps up
     #: to ``search_speed`` and the force target's feed-forward depth fades out (as steps,
     #: the reference's velocity jumped by search_speed: a torque spike at the shoulder of
     #: 0.93-1.0 of its limit when a sponge at 20 mm/s lifted off).
     lift_time_s: float = 0.1
-    #: Bound of the admittance offset (m): how far the real board may be from the assumed one.
-    max_offset_m: float = 0.02
-    #: Contact stiffness (N/m) of the feed-forward offset f_t / k: a prior guess, the order
-    #: of a pen on a whiteboard, never read from the simulator's material (the contact there
-    #: is 4.8e4 N/m).  The layer works without knowing it: a wrong k only scales the
-    #: feed-forward, and the admittance's integral removes the rest (docs/RESULTS.md,
-    #: "Sensing profiles": an online least-squares estimate from the loop's own data was
-    #: tried and made tracking worse).
+    #: Bound of the admittance offset (m) from the assumed surface.  Null: derived from the
+    #: uncertainty over the whole path (the standoff's rule at the path's farthest point).
+    max_offset_m: float | None = None
+    #: Contact stiffness (N/m) of the feed-forward offset f_t / k where none was identified:
+    #: a prior guess, the order of a pen on a whiteboard, never read from the simulator's
+    #: material.
     nominal_stiffness_N_per_m: float = 2.0e4
     #: Use the contact stiffness measured by the press test of ``fmil-drake identify``
     #: (the identified model's ``contact.stiffness_N_per_m``) instead of the prior, where the
     #: sensing profile identifies its model (``sensing.friction_compensation: identified``).
     identified_stiffness: bool = True
+    #: The online surface estimate (:class:`SurfaceEstimate`): a plane fitted to where the
+    #: tool found the surface (its measured depth less the estimated force over the
+    #: stiffness), fed forward along the path so the admittance only trims.  Off: the
+    #: admittance alone follows the surface.
+    surface_estimate: bool = True
+    #: The plane's model: per-sample depth noise (m), and how fast the surface may drift
+    #: from a plane (random walk of the offset, m/sqrt(s), and of the slopes, 1/sqrt(s)).
+    surface_noise_m: float = 2.0e-4
+    surface_offset_drift: float = 1.0e-4
+    surface_slope_drift: float = 2.0e-3
+    #: Protective stop: past ``protective_force_factor`` x the profile's largest force plus
+    #: ``protective_force_margin_N`` (estimated, any direction) the layer retracts to the
+    #: standoff for the rest of the run, as a UR's force limit stops it.
+    protective_stop: bool = True
+    protective_force_factor: float = 2.0
+    protective_force_margin_N: float = 5.0
 
 
 def contact_threshold(config: ForceLayerConfig, estimate_noise_std_N: float = 0.0) -> float:
@@ -115,27 +148,59 @@ def contact_threshold(config: ForceLayerConfig, estimate_noise_std_N: float = 0.
     return max(floor, derived)
 
 
+@dataclass
+class SurfaceTables:
+    """What the surface estimate needs along the planned trajectory (all known before the
+    run: the plan, the robot's kinematics), per sample of the layer's time grid.
+
+    ``q`` (T, n): the desired joints (at the assumed surface); ``depth_row`` (T, n): the tip's
+    depth along -n per joint change, (-n)^T J_v, so that ``depth_row . g = 1`` (a change
+    ``g delta`` of the reference reads as ``delta``); ``uv`` (T, 2) and ``uv_rate`` (T, 2):
+    the tip's in-plane position (m, from the assumed surface's centre) and velocity.
+    ``measurement_age_s``: how old the measured state is when the layer reads it."""
+    q: np.ndarray
+    depth_row: np.ndarray
+    uv: np.ndarray
+    uv_rate: np.ndarray
+    measurement_age_s: float = 0.0
+
+
+def surface_prior_std(config: ForceLayerConfig) -> np.ndarray:
+    """The plane's prior standard deviations: offset (m), slopes along u and v."""
+    slope = np.tan(np.radians(config.surface_tilt_uncertainty_deg))
+    return np.array([config.surface_offset_uncertainty_m, slope, slope])
+
+
 class NormalOffsetAdmittance(LeafSystem):
     """The layer's law: the normal offset, and what it adds to the joint reference.
 
     Inputs: ``desired_force`` (1), ``force_estimate`` (3, the filtered tip force on the pen,
-    world frame).  Outputs, all state output ports (served by Drake, no Python call per
-    evaluation): ``correction`` (3n: ``[g delta; g deltadot_i; 0]``, to be added to the desired
-    joint state), ``feedforward`` (n: ``h f_d``, a torque) and ``offset`` (3: delta_i (m), its
-    rate (m/s), time without contact (s)).
+    world frame), ``measured_state`` (2n, the robot's measured joints; read only with the
+    surface estimate).  Outputs, all state output ports (served by Drake, no Python call per
+    evaluation): ``correction`` (3n: ``[g delta; g deltadot; 0]``, to be added to the desired
+    joint state), ``feedforward`` (n: ``h f_d``, a torque), ``offset`` (3: delta_i (m), its
+    rate (m/s), time without contact (s)), ``surface`` (4: the plane's offset (m, along -n,
+    positive: nearer than assumed), its slopes along u and v, the samples fitted) and
+    ``protective`` (3: stopped (0/1), the stop's time (s), the estimate then (N)).
+
+    The reference's depth is ``delta = plane(uv) + f_t / k + delta_i``: the surface estimate's
+    depth under the tool (:class:`SurfaceTables`), the force target's compression, and the
+    admittance's trim.  Each time the estimate changes, delta_i takes the change at the
+    current point back, so the reference never jumps: the estimate feeds forward how the
+    depth changes along the path, the admittance keeps the force.
 
     Timing: the update at t_k computes delta_i for t_{k+1} and, with it, the correction and the
     feed-forward *for t_{k+1}* (the maps ``g``, ``h`` are tables over the trajectory's sample
-    times), so that at t_{k+1} the outputs are ready without a calculation.  The feed-forward
-    parts use the desired force read at t_k: one step (1 ms) behind the profile, which moves
-    the feed-forward offset by at most f_d_rate dt / k_nominal (2e-7 m at 10 N/s).  The
-    admittance itself compares f_t(t_k) with the estimate at t_k, as before.  An
-    initialization event sets the outputs for the first step.
+    times), so that at t_{k+1} the outputs are ready without a calculation.  An
+    initialization event sets the outputs for the first step.  Before ``hold_until_s`` (the
+    estimate's tare) the tool holds its standoff, in free space.
     """
 
     def __init__(self, times: np.ndarray, g: np.ndarray, h: np.ndarray, board_normal,
                  k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
-                 time_step: float, estimate_noise_std_N: float = 0.0):
+                 time_step: float, estimate_noise_std_N: float = 0.0,
+                 surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
+                 force_limit_N: float | None = None):
         super().__init__()
         n = g.shape[1]
         #: The contact threshold in use (N, :func:`contact_threshold`).
@@ -143,10 +208,13 @@ class NormalOffsetAdmittance(LeafSystem):
         if g.shape != h.shape or len(times) != len(g):
             raise ValueError("NormalOffsetAdmittance: times (T,), g (T, n) and h (T, n) must "
                              "have matching lengths")
-        if config.admittance_gain is None or not config.admittance_gain > 0:
-            raise ValueError("NormalOffsetAdmittance: config.admittance_gain must be a positive "
-                             f"number, got {config.admittance_gain!r} (a scenario's null is the "
-                             "sensing profile's: Scenario.force_layer_config resolves it)")
+        for name in ("admittance_gain", "search_speed", "standoff_m", "max_offset_m"):
+            value = getattr(config, name)
+            if value is None or not value >= 0 or (name == "admittance_gain"
+                                                    and not value > 0):
+                raise ValueError(f"NormalOffsetAdmittance: config.{name} must be a positive "
+                                 f"number, got {value!r} (a scenario's null is derived: "
+                                 "resolve_layer_config resolves it)")
         self._n = n
         self._g = np.ascontiguousarray(g, float)
         self._h = np.ascontiguousarray(h, float)
@@ -162,16 +230,44 @@ class NormalOffsetAdmittance(LeafSystem):
         self._k = float(config.nominal_stiffness_N_per_m if k_nominal is None else k_nominal)
         self._draw0, self._draw1 = drawing
         self._cfg = config
+        self._hold_until = float(hold_until_s)
+        self._limit = (None if force_limit_N is None or not config.protective_stop
+                       else float(force_limit_N))
+        self._surface = surface if (surface is not None and config.surface_estimate) else None
+        if self._surface is not None:
+            su = self._surface
+            self._sq = np.ascontiguousarray(su.q, float)
+            self._srow = np.ascontiguousarray(su.depth_row, float)
+            self._uv = np.ascontiguousarray(np.c_[np.ones(len(su.uv)), su.uv], float)
+            self._uv_rate = np.ascontiguousarray(np.c_[np.zeros(len(su.uv)), su.uv_rate],
+                                                 float)
+            self._age = float(su.measurement_age_s)
+            # The plane stays within the stated uncertainty (twice the tilt's), and is fitted
+            # only where the contact is held (half the light touch at least).
+            self._theta_bound = np.array([config.max_offset_m, *(2.0 * surface_prior_std(
+                config)[1:])])
+            self._fit_force = max(self.contact_threshold_N, 0.5 * config.touch_force_N)
+            self._R = config.surface_noise_m ** 2
+            self._Q = self._dt * np.array([config.surface_offset_drift ** 2,
+                                           config.surface_slope_drift ** 2,
+                                           config.surface_slope_drift ** 2])
         self._correction = np.zeros(3 * n)
         self.desired_force_input = self.DeclareVectorInputPort("desired_force", 1)
         self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
+        self.measured_state_input = self.DeclareVectorInputPort("measured_state", 2 * n)
         # Discrete state: [delta_i, deltadot_i, time since the estimate last showed contact],
-        # and the correction and feed-forward for the current step.
+        # the correction and feed-forward for the current step, the plane [theta (3),
+        # covariance (9), samples], the time in contact, and the protective stop.
         x0 = np.array([-config.standoff_m, 0.0, np.inf])
+        plane0 = np.concatenate([np.zeros(3), np.diag(surface_prior_std(config) ** 2).ravel(),
+                                 [0.0]])
         self._offset_group = self.DeclareDiscreteState(x0)
         self._correction_group = self.DeclareDiscreteState(
-            self._outputs_for(0, self._t0, x0[0], 0.0, 0.0)[0])
+            self._outputs_for(0, self._t0, x0[0], 0.0, 0.0, plane0[:3])[0])
         self._feedforward_group = self.DeclareDiscreteState(n)
+        self._plane_group = self.DeclareDiscreteState(plane0)
+        self._contact_group = self.DeclareDiscreteState(1)
+        self._stop_group = self.DeclareDiscreteState(3)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         self.correction_output = self.DeclareStateOutputPort("correction",
@@ -179,6 +275,8 @@ class NormalOffsetAdmittance(LeafSystem):
         self.feedforward_output = self.DeclareStateOutputPort("feedforward",
                                                               self._feedforward_group)
         self.offset_output = self.DeclareStateOutputPort("offset", self._offset_group)
+        self.plane_output = self.DeclareStateOutputPort("plane", self._plane_group)
+        self.protective_output = self.DeclareStateOutputPort("protective", self._stop_group)
 
     def _index(self, t: float) -> int:
         return min(max(int(round((t - self._t0) / self._grid)), 0), self._last)
@@ -195,47 +293,100 @@ class NormalOffsetAdmittance(LeafSystem):
         return 0.0, fade * self._cfg.touch_force_N / k
 
     def _outputs_for(self, k: int, t: float, delta_i: float, rate: float,
-                     f_d: float, stiffness: float | None = None
+                     f_d: float, theta=None, stopped: bool = False
                      ) -> tuple[np.ndarray, np.ndarray]:
         """(correction, feed-forward torque) for sample ``k`` at time ``t``."""
         n = self._n
         c = self._correction
         g = self._g[k]
-        pressing, delta_ff = self._feedforward(t, f_d, self._k if stiffness is None
-                                               else stiffness)
+        pressing, delta_ff = self._feedforward(t, f_d, self._k)
+        if stopped:
+            pressing, delta_ff = 0.0, 0.0
+        if self._surface is not None and theta is not None:
+            delta_ff += self._uv[k] @ theta
+            rate += self._uv_rate[k] @ theta
         np.multiply(g, delta_ff + delta_i, out=c[:n])
         np.multiply(g, rate, out=c[n:2 * n])
         return c, self._h[k] * pressing
 
-    def _write(self, xd: DiscreteValues, t: float, offset, f_d: float,
-               stiffness: float | None = None) -> None:
+    def _write(self, xd: DiscreteValues, t: float, offset, f_d: float, theta=None,
+               stopped: bool = False) -> None:
         correction, feedforward = self._outputs_for(self._index(t), t, offset[0], offset[1],
-                                                    f_d, stiffness)
+                                                    f_d, theta, stopped)
         xd.set_value(self._offset_group, offset)      # (one binding call per group)
         xd.set_value(self._correction_group, correction)
         xd.set_value(self._feedforward_group, feedforward)
 
     def _initialize(self, context: Context, xd: DiscreteValues) -> None:
         x = context.get_discrete_state(self._offset_group).value()
+        plane = context.get_discrete_state(self._plane_group).value()
         self._write(xd, context.get_time(), x.copy(),
-                    float(self.desired_force_input.Eval(context)[0]))
+                    float(self.desired_force_input.Eval(context)[0]), plane[:3])
+
+    def _fit_plane(self, context: Context, t: float, f_hat: float,
+                   plane: np.ndarray) -> np.ndarray:
+        """One Kalman update of the plane from where the tool is now: the measured depth
+        (the planned joints' depth row times the measured joints' change, at the time the
+        measurement was taken) less the force's compression f_hat / k."""
+        k = self._index(t - self._age)
+        q = self.measured_state_input.Eval(context)[:self._n]
+        depth = self._srow[k] @ (q - self._sq[k]) - f_hat / self._k
+        phi = self._uv[k]
+        theta = plane[:3]
+        P = plane[3:12].reshape(3, 3) + np.diag(self._Q)
+        Pphi = P @ phi
+        gain = Pphi / (phi @ Pphi + self._R)
+        out = np.empty(13)
+        out[:3] = np.clip(theta + gain * (depth - phi @ theta), -self._theta_bound,
+                          self._theta_bound)
+        out[3:12] = (P - np.outer(gain, Pphi)).ravel()
+        out[12] = plane[12] + 1.0
+        return out
 
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         c = self._cfg
         t = context.get_time()
         x = context.get_discrete_state(self._offset_group).value()
+        plane = context.get_discrete_state(self._plane_group).value()
+        stop = context.get_discrete_state(self._stop_group).value()
+        in_contact_s = context.get_discrete_state(self._contact_group).value()[0]
         delta_i = x[0]
         f_d = float(self.desired_force_input.Eval(context)[0])
-        f_hat = float(self.force_estimate_input.Eval(context) @ self._normal)
+        force = self.force_estimate_input.Eval(context)
+        f_hat = float(force @ self._normal)
         threshold = self.contact_threshold_N
-        no_contact_s = 0.0 if f_hat >= threshold else x[2] + self._dt
+        touching = f_hat >= threshold
+        no_contact_s = 0.0 if touching else x[2] + self._dt
+        in_contact_s = in_contact_s + self._dt if touching else 0.0
+        stopped = stop[0] > 0.5
+        if (not stopped and self._limit is not None
+                and float(np.linalg.norm(force)) > self._limit):
+            stopped = True
+            stop = np.array([1.0, t, float(np.linalg.norm(force))])
+            xd.set_value(self._stop_group, stop)
+        theta = plane[:3]
+        k_next = self._index(t + self._dt)
+        if (self._surface is not None and not stopped and c.force_feedback
+                and t >= self._hold_until and in_contact_s >= c.search_delay_s
+                and f_hat >= self._fit_force and t <= self._draw1):
+            new_plane = self._fit_plane(context, t, f_hat, plane)
+            # The reference stays where it is at the next sample: delta_i takes back the
+            # estimate's change there.
+            delta_i -= self._uv[k_next] @ (new_plane[:3] - theta)
+            theta = new_plane[:3]
+            xd.set_value(self._plane_group, new_plane)
+        xd.set_value(self._contact_group, [in_contact_s])
         if self._draw0 <= t <= self._draw1:
             f_t = max(f_d, c.touch_force_N)
         elif t < self._draw0:
             f_t = c.touch_force_N   # approach: find the board, then hold a light touch
         else:
             f_t = None              # after the drawing: lift off and retreat
-        if f_t is None:         # lift off: the retreat's speed ramps up over lift_time_s
+        if stopped:
+            f_t = None
+        if t < self._hold_until and f_t is not None:
+            rate = 0.0              # hold the standoff in free space while the estimate tares
+        elif f_t is None:       # lift off: the retreat's speed ramps up over lift_time_s
             rate = (-c.search_speed if c.lift_time_s <= 0 else
                     max(-c.search_speed, min(x[1], 0.0) - c.search_speed * self._dt
                         / c.lift_time_s))
@@ -249,11 +400,14 @@ class NormalOffsetAdmittance(LeafSystem):
             rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
             if no_contact_s >= c.search_delay_s:
                 rate = max(rate, c.search_speed)          # no contact: search
-        new = min(max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m),
-                  c.max_offset_m)
-        if t > self._draw1:
+        # The bounds hold for the depth under the tool (the plane's there plus delta_i).
+        base = self._uv[k_next] @ theta if self._surface is not None else 0.0
+        new = min(max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m - base),
+                  c.max_offset_m - base)
+        if t > self._draw1 or stopped:
             new = max(new, -c.standoff_m)
-        self._write(xd, t + self._dt, (new, (new - delta_i) / self._dt, no_contact_s), f_d)
+        self._write(xd, t + self._dt, (new, (new - delta_i) / self._dt, no_contact_s), f_d,
+                    theta, stopped)
 
 
 class ForceTrackingLayer(Diagram):
@@ -275,26 +429,34 @@ class ForceTrackingLayer(Diagram):
 
     def __init__(self, times: np.ndarray, g: np.ndarray, h: np.ndarray, board_normal,
                  k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
-                 time_step: float, estimate_noise_std_N: float = 0.0):
+                 time_step: float, estimate_noise_std_N: float = 0.0,
+                 surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
+                 force_limit_N: float | None = None):
         super().__init__()
         n = g.shape[1]
         builder = DiagramBuilder()
         self.admittance = builder.AddNamedSystem("admittance", NormalOffsetAdmittance(
             times, g, h, board_normal, k_nominal, drawing, config, time_step,
-            estimate_noise_std_N))
+            estimate_noise_std_N, surface, hold_until_s, force_limit_N))
         total = builder.AddNamedSystem("reference_sum", Adder(2, 3 * n))
         builder.Connect(self.admittance.correction_output, total.get_input_port(1))
         builder.ExportInput(total.get_input_port(0), "desired_state")
         builder.ExportInput(self.admittance.desired_force_input, "desired_force")
         builder.ExportInput(self.admittance.force_estimate_input, "force_estimate")
+        builder.ExportInput(self.admittance.measured_state_input, "measured_state")
         builder.ExportOutput(total.get_output_port(), "reference")
         builder.ExportOutput(self.admittance.feedforward_output, "feedforward")
         builder.ExportOutput(self.admittance.offset_output, "offset")
         builder.ExportOutput(self.admittance.correction_output, "correction")
+        builder.ExportOutput(self.admittance.plane_output, "plane")
+        builder.ExportOutput(self.admittance.protective_output, "protective")
         builder.BuildInto(self)
         self.desired_state_input = self.GetInputPort("desired_state")
         self.desired_force_input = self.GetInputPort("desired_force")
         self.force_estimate_input = self.GetInputPort("force_estimate")
+        self.measured_state_input = self.GetInputPort("measured_state")
+        self.plane_output = self.GetOutputPort("plane")
+        self.protective_output = self.GetOutputPort("protective")
         self.reference_output = self.GetOutputPort("reference")
         self.feedforward_output = self.GetOutputPort("feedforward")
         self.offset_output = self.GetOutputPort("offset")
@@ -315,3 +477,53 @@ def normal_offset_maps(kinematics, q: np.ndarray, board_normal) -> tuple[np.ndar
     g = np.linalg.solve(J, np.broadcast_to(rhs, (len(q), 6))[..., None])[..., 0]
     h = J[:, 3:, :].transpose(0, 2, 1) @ (-n)
     return g, h
+
+
+def resolve_layer_config(config: ForceLayerConfig, loop, stiffness: float, threshold_N: float,
+                         force_goal_N: float, start_lever_m: float, max_lever_m: float
+                         ) -> ForceLayerConfig:
+    """``config`` with its derived fields filled in (those it leaves null): the admittance
+    gain, the search speed, the standoff and the offset's bound
+    (:mod:`fmil_drake.systems.force_loop`).  ``loop``: the
+    :class:`~fmil_drake.systems.force_loop.ContactLoop`; ``stiffness``: the contact stiffness
+    the layer assumes (N/m); ``threshold_N``: the contact threshold; ``start_lever_m`` and
+    ``max_lever_m``: the path's start point's and farthest point's distance from the assumed
+    surface's centre (m)."""
+    from dataclasses import replace
+    from . import force_loop
+    c = config
+    changes = {}
+    if c.admittance_gain is None:
+        changes["admittance_gain"] = force_loop.admittance_gain(loop, stiffness,
+                                                                c.phase_margin_deg)
+    if c.search_speed is None:
+        overshoot = (c.touchdown_overshoot_N if c.touchdown_overshoot_N is not None
+                     else max(float(force_goal_N), c.min_touchdown_overshoot_N))
+        changes["search_speed"] = force_loop.search_speed(loop, stiffness, threshold_N,
+                                                          overshoot, c.max_search_speed)
+    if c.standoff_m is None:
+        changes["standoff_m"] = force_loop.standoff(
+            c.surface_offset_uncertainty_m, c.surface_tilt_uncertainty_deg, start_lever_m,
+            c.standoff_margin_m)
+    if c.max_offset_m is None:
+        changes["max_offset_m"] = force_loop.standoff(
+            c.surface_offset_uncertainty_m, c.surface_tilt_uncertainty_deg, max_lever_m,
+            c.standoff_margin_m)
+    return replace(c, **changes)
+
+
+def surface_tables(kinematics, q: np.ndarray, path: np.ndarray, velocity: np.ndarray,
+                   centre, normal, measurement_age_s: float) -> SurfaceTables:
+    """:class:`SurfaceTables` along the planned joints ``q`` (T, n) and tip path ``path``,
+    ``velocity`` (T, 3) on the assumed surface (``centre``, outward ``normal``)."""
+    from ..world.scene import board_pose
+    n = np.asarray(normal, float)
+    n = n / np.linalg.norm(n)
+    R = board_pose(np.asarray(centre, float), n).rotation().matrix()
+    axes = R[:, :2]
+    J = kinematics.jacobian(q)
+    row = J[:, 3:, :].transpose(0, 2, 1) @ (-n)
+    uv = (np.asarray(path, float) - np.asarray(centre, float)) @ axes
+    return SurfaceTables(q=np.asarray(q, float), depth_row=row, uv=uv,
+                         uv_rate=np.asarray(velocity, float) @ axes,
+                         measurement_age_s=measurement_age_s)

@@ -39,7 +39,9 @@ METRICS = ("force_tracking_rmse_N", "contact_fraction", "tip_path_error_m",
            "reproduction_force_estimate_rmse_N", "reproduction_force_estimate_max_error_N",
            "trajectory_similarity_m", "observer_force_rmse_N", "enhancement_nodes",
            "avoidance_enhancement_nodes", "shape_preservation_m", "detour_deviation_mean_m",
-           "detour_deviation_max_m", "learning_time_s",
+           "detour_deviation_max_m", "max_contact_force_N", "surface_offset_m",
+           "surface_tilt_deg", "surface_estimate_error_m", "protective_stop_s",
+           "learning_time_s",
            "generation_time_s", "realtime_factor")
 #: Columns that measure the machine, not the trial (they differ between runs).
 TIMING = ("learning_time_s", "generation_time_s", "realtime_factor", "wall_time_s")
