@@ -103,12 +103,20 @@ def test_generator_regenerates_for_a_new_force_goal(skill):
 
 
 # --- force-tracking layer --------------------------------------------------------------------
+def resolved_config(**changes):
+    """A layer config with the fields a scenario derives (resolve_layer_config) set by hand."""
+    values = dict(admittance_gain=ADMITTANCE, search_speed=0.005, standoff_m=0.005,
+                  max_offset_m=0.02)
+    values.update(changes)
+    return ForceLayerConfig(**values)
+
+
 def make_layer(config=None, T=1000, n=6):
     times = np.arange(T) * DT
     rng = np.random.default_rng(0)
     g = rng.normal(size=(T, n))
     h = rng.normal(size=(T, n))
-    cfg = config or ForceLayerConfig(admittance_gain=ADMITTANCE)
+    cfg = config or resolved_config()
     layer = ForceTrackingLayer(times, g, h, NORMAL, 5.0e4, (0.2, 0.8), cfg, DT)
     return layer, g, h, cfg
 
@@ -186,13 +194,13 @@ def test_layer_retreats_after_the_drawing():
     np.testing.assert_allclose(corr[:6], g[901] * offset[0], rtol=1e-12)
     np.testing.assert_allclose(ff, 0.0)
     # lift_time_s 0: the old steps.
-    layer0, *_ = make_layer(ForceLayerConfig(admittance_gain=ADMITTANCE, lift_time_s=0.0))
+    layer0, *_ = make_layer(resolved_config(lift_time_s=0.0))
     offset, *_ = step(layer0, 0.8 + DT, [1e-4, 0.0, 0.0], 0.0, 10.0)
     assert offset[1] == pytest.approx(-cfg.search_speed)
 
 
 def test_layer_without_force_feedback_is_a_scripted_approach():
-    layer, g, h, cfg = make_layer(ForceLayerConfig(admittance_gain=ADMITTANCE, force_feedback=False))
+    layer, g, h, cfg = make_layer(resolved_config(force_feedback=False))
     offset, *_ = step(layer, 0.1, [-0.003, 0.0, 0.0], 0.0, 50.0)   # ignores the estimate
     assert offset[1] == pytest.approx(cfg.search_speed)
     offset, *_ = step(layer, 0.5, [-1e-6, 0.0, 0.0], 10.0, 50.0)    # stops at the surface
@@ -214,7 +222,7 @@ def test_layer_initialization_sets_the_first_outputs():
 def test_layer_refuses_an_unresolved_admittance():
     """A scenario's null admittance is the sensing profile's; a layer built from the raw
     config (not ``Scenario.force_layer_config``) says so instead of running without one."""
-    with pytest.raises(ValueError, match="force_layer_config"):
+    with pytest.raises(ValueError, match="resolve_layer_config"):
         make_layer(ForceLayerConfig())
 
 
@@ -234,9 +242,75 @@ def test_contact_threshold_is_derived_from_the_estimates_noise():
     # The layer uses it: an estimate of 0.5 N counts as contact at 0.3 N, not at 1 N.
     quiet, *_ = make_layer()
     noisy = ForceTrackingLayer(np.arange(1000) * DT, np.ones((1000, 6)), np.ones((1000, 6)),
-                               NORMAL, 5.0e4, (0.2, 0.8), ForceLayerConfig(admittance_gain=ADMITTANCE),
+                               NORMAL, 5.0e4, (0.2, 0.8), resolved_config(),
                                DT, 0.509)
     assert quiet.admittance.contact_threshold_N == pytest.approx(0.3)
     assert noisy.admittance.contact_threshold_N == pytest.approx(1.0)
     assert step(quiet, 0.5, [0.0, 0.0, 0.04], 1.0, 0.5)[0][2] == 0.0
     assert step(noisy, 0.5, [0.0, 0.0, 0.04], 1.0, 0.5)[0][2] == pytest.approx(0.04 + DT)
+
+
+def test_surface_estimate_finds_a_tilted_plane_and_never_jumps_the_reference():
+    """The layer's plane, fitted from the measured depth less the force's compression, finds
+    a surface 4 mm further than assumed and tilted (slope 0.05 along u) while the tool moves
+    over it; each update leaves the reference where it was (delta_i takes the change back),
+    so the depth under the tool only changes as the tool moves."""
+    from fmil_drake.systems.force_layer import SurfaceTables
+    T, n, k = 1000, 6, 5.0e4
+    times = np.arange(T) * DT
+    g = np.zeros((T, n))
+    g[:, 0] = 1.0                                  # joint 0 moves the tip along -n, 1:1
+    h = g.copy()
+    uv = np.c_[np.linspace(-0.05, 0.05, T), np.zeros(T)]
+    tables = SurfaceTables(q=np.zeros((T, n)), depth_row=g.copy(), uv=uv,
+                           uv_rate=np.c_[np.full(T, 0.1 / (T * DT)), np.zeros(T)])
+    cfg = resolved_config()
+    law = ForceTrackingLayer(times, g, h, NORMAL, k, (0.0, 0.95), cfg, DT,
+                             surface=tables).admittance
+    true = np.array([0.004, 0.05, 0.0])            # depth (m) = 0.004 + 0.05 u
+    ctx = law.CreateDefaultContext()
+    law.desired_force_input.FixValue(ctx, [5.0])
+    previous = None
+    for i in range(900):
+        t = i * DT
+        ctx.SetTime(t)
+        surface = np.r_[1.0, uv[i]] @ true
+        # The tool presses 5 N: it sits 5 N / k below the surface.
+        law.measured_state_input.FixValue(ctx, np.r_[surface + 5.0 / k, np.zeros(2 * n - 1)])
+        law.force_estimate_input.FixValue(ctx, 5.0 * NORMAL)
+        before = law.correction_output.Eval(ctx)[0]
+        new = law.EvalUniquePeriodicDiscreteUpdate(ctx)
+        ctx.SetDiscreteState(new)
+        if previous is not None and i > 100:
+            # The reference moves by the plane's slope times the tool's motion, at most.
+            assert abs(law.correction_output.Eval(ctx)[0] - before) < 5e-5
+        previous = before
+    plane = law.plane_output.Eval(ctx)
+    assert abs(plane[0] - true[0]) < 2e-4 and abs(plane[1] - true[1]) < 5e-3, plane[:3]
+    assert plane[12] > 800                         # samples fitted
+
+
+def test_protective_stop_retracts_past_the_limit():
+    """Past the force limit the layer latches a stop, with its time and force, and retracts
+    at the search speed to the standoff, whatever the force target."""
+    layer = ForceTrackingLayer(np.arange(1000) * DT, np.ones((1000, 6)), np.ones((1000, 6)),
+                               NORMAL, 5.0e4, (0.2, 0.8), resolved_config(), DT,
+                               force_limit_N=25.0)
+    law = layer.admittance
+    ctx = law.CreateDefaultContext()
+    ctx.SetTime(0.5)
+    law.desired_force_input.FixValue(ctx, [10.0])
+    law.force_estimate_input.FixValue(ctx, 20.0 * NORMAL)
+    ctx.SetDiscreteState(0, [1e-3, 0.0, 0.0])
+    new = law.EvalUniquePeriodicDiscreteUpdate(ctx)
+    assert new.get_vector(5).value()[0] == 0.0           # below the limit: no stop
+    law.force_estimate_input.FixValue(ctx, 30.0 * NORMAL)
+    new = law.EvalUniquePeriodicDiscreteUpdate(ctx)
+    np.testing.assert_allclose(new.get_vector(5).value(), [1.0, 0.5, 30.0])
+    assert new.get_vector(0).value()[1] < 0.0             # retracting
+    ctx.SetDiscreteState(new)
+    law.force_estimate_input.FixValue(ctx, 0.0 * NORMAL)  # retracted: no force, still stopped
+    for i in range(2000):
+        ctx.SetTime(0.5 + i * DT)
+        ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
+    assert ctx.get_discrete_state(0).value()[0] == pytest.approx(-resolved_config().standoff_m)

@@ -199,9 +199,22 @@ def check_reproduction_plan(scenario: Scenario, rd, probe: SceneProbe | None = N
     within the limits.  Raises :class:`SceneCheckError`."""
     cfg = scenario.checks
     from ..diagrams.reproduction import real_board_scenario
-    probe = probe or SceneProbe(real_board_scenario(scenario))
+    real = real_board_scenario(scenario)
+    probe = probe or SceneProbe(real)
     traj = rd.joint_trajectory
-    findings = check_path(probe, traj.t, traj.q, what="along the planned reproduction",
+    q = traj.q
+    from ..io.scenario import task_of
+    if task_of(scenario).path_on_surface and rd.path is not None:
+        # The force layer puts the tool on the real surface, wherever that is: the plan is
+        # checked there (the assumed surface's path moved along its normal onto the real one).
+        from ..systems.force_layer import normal_offset_maps
+        n = scenario.board_normal
+        n_real = np.asarray(real.board.normal, float)
+        n_real = n_real / np.linalg.norm(n_real)
+        depth = (rd.path - np.asarray(real.board.center, float)) @ n_real / (n @ n_real)
+        g, _ = normal_offset_maps(rd.kinematics, q, n)
+        q = q + g * depth[:, None]
+    findings = check_path(probe, traj.t, q, what="along the planned reproduction",
                           d_min=scenario.d_min_m, surface_clearance=cfg.surface_clearance_m,
                           stride_s=cfg.path_stride_s)
     from ..world.scene import make_plant_model

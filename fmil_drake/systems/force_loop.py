@@ -49,23 +49,31 @@ class ContactLoop:
         """Pure delay in periods: the measurement's age plus the layer's one period ahead."""
         return int(round(self.measurement_age_s / self.period_s)) + 1
 
-    def estimate_response(self, force: np.ndarray) -> np.ndarray:
-        """The estimate the layer reads, per period, for a true force sequence ``force``
-        (one sample per period): delay, observer pole, Kalman filter."""
+    def estimator(self):
+        """A stepper ``step(f) -> estimate``: each call is one period, ``f`` the true force
+        then, the result the estimate the layer reads then (delay, observer pole, Kalman
+        filter), with its state kept between calls."""
         T = self.period_s
         kT = self.observer_rate * T
         a = (1.0 - kT / 2.0) / (1.0 + kT / 2.0)
         Af, Bf = filter_matrices(T, self.kalman, 1)
-        d = self.delay_periods
-        x = np.zeros(len(Af))
-        z = 0.0
-        out = np.empty(len(force))
-        delayed = np.concatenate([np.zeros(d), np.asarray(force, float)])[:len(force)]
-        for i, f in enumerate(delayed):
-            z = a * z + (1.0 - a) * f
-            x = Af @ x + Bf[:, 0] * z
-            out[i] = x[0]
-        return out
+        b = Bf[:, 0]
+        pipe = [0.0] * self.delay_periods
+        state = {"x": np.zeros(len(Af)), "z": 0.0}
+
+        def step(f: float) -> float:
+            pipe.append(float(f))
+            delayed = pipe.pop(0)
+            state["z"] = a * state["z"] + (1.0 - a) * delayed
+            state["x"] = Af @ state["x"] + b * state["z"]
+            return float(state["x"][0])
+        return step
+
+    def estimate_response(self, force: np.ndarray) -> np.ndarray:
+        """The estimate the layer reads, per period, for a true force sequence ``force``
+        (one sample per period)."""
+        step = self.estimator()
+        return np.array([step(f) for f in np.asarray(force, float)])
 
     def open_loop(self, w: np.ndarray, gain: float, stiffness: float) -> np.ndarray:
         """L(e^{jwT}) for the admittance ``gain`` (m/(N s)) and contact ``stiffness``."""
