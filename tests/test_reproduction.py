@@ -311,13 +311,30 @@ def test_latency_compensation_is_what_brings_the_joint_error_down(short):
 
 
 def test_tilted_surface(short):
-    """Paper Fig. 10: the real board tilted about its horizontal axis, unknown to the skill.
-    At 1 deg the force layer follows it (verdict ok); at 4 deg (the drawing's top edge 7 mm
-    nearer) its admittance lags the depth changing along the path (2.8 N RMS, docs/RESULTS.md)
-    but still beats position control, which the tilt pushes in or lifts off."""
-    ours = variant(short, board_tilt_deg=1.0)
-    assert ours.metrics["tip_path_in_plane_error_m"] < 2e-3
-    steep = variant(short, board_tilt_deg=4.0, ok=False)
-    plain = variant(short, board_tilt_deg=4.0, force_control=False, ok=False)
-    assert "force_tracking" in failed_checks(plain)
-    assert steep.metrics["force_tracking_rmse_N"] < 0.5 * plain.metrics["force_tracking_rmse_N"]
+    """Paper Fig. 10: the real board 8 mm nearer and tilted 5 deg about its horizontal axis,
+    unknown to the skill.  The force layer's surface estimate finds it (its offset within
+    1 mm, its tilt within 0.5 deg) and feeds the depth forward along the path: verdict ok.
+    With the estimate switched off, the admittance alone lags the depth that changes along
+    the path and the force check fails; position control fails too."""
+    s, skill = short
+    s = copy.deepcopy(s)
+    # The touch-down derived from the stated uncertainty (the packaged surface sweep's).
+    s.force_layer.standoff_m = s.force_layer.search_speed = s.reproduction.approach_s = None
+    s.force_layer.surface_estimate = s.force_layer.derive_admittance = True
+    s.force_layer.protective_stop = True
+    short = (s, skill)
+    board = dict(obstacles=False, board_tilt_deg=5.0, board_offset_m=0.008)
+    ours = variant(short, **board)
+    se = ours.metrics["surface_estimate"]
+    assert se["used"] and abs(se["tilt_deg"] - 5.0) < 0.5, se
+    assert abs(se["offset_m"] - 0.008) < 1e-3, se
+    assert ours.metrics["max_contact_force_N"] < 3 * 10.0 + 10.0
+    blind = copy.deepcopy(s)
+    blind.force_layer.surface_estimate = False
+    plain = variant((blind, skill), ok=False, **board)
+    assert not plain.metrics["surface_estimate"]["used"]
+    assert "force_tracking" in failed_checks(plain), plain.metrics["failures"]
+    assert plain.metrics["force_tracking_rmse_N"] > 2 * ours.metrics["force_tracking_rmse_N"]
+    position = variant(short, ok=False, force_control=False, **board)
+    assert "force_tracking" in failed_checks(position) or "contact_lost" in failed_checks(
+        position)

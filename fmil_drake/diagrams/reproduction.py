@@ -269,6 +269,8 @@ def layer_settings(scenario: Scenario, obs_model, task, centre: np.ndarray,
     sensing = scenario.sensing_parameters
     period = scenario.control_period_s
     cfg = scenario.force_layer_config
+    if cfg.derive_admittance:
+        cfg.admittance_gain = scenario.force_layer.admittance_gain
     q0 = np.asarray(scenario.robot.q0, float)
     kalman_cfg = kalman_config(scenario, obs_model, q0)
     noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
@@ -360,7 +362,10 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         layer_cfg.force_feedback = False
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
     noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
-    surface = (surface_tables(kin, traj.q, p, v, c, n, measurement_age_s(sensing, period))
+    from ..world.scene import board_pose
+    surface = (surface_tables(kin, traj.q, p, v, c, n,
+                              board_pose(c, n).rotation().matrix()[:, :2],
+                              measurement_age_s(sensing, period))
                if task.path_on_surface else None)
     force_limit = (layer_cfg.protective_force_factor * float(np.max(samples["force"]))
                    + layer_cfg.protective_force_margin_N)

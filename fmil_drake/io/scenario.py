@@ -304,7 +304,7 @@ class ReproductionConfig:
     #: Null: derived (:func:`fmil_drake.diagrams.reproduction.approach_time`): the tare, the
     #: search across the whole surface uncertainty at the derived search speed, and the
     #: touch-down's settling.
-    approach_s: float | None = None
+    approach_s: float | None = 1.5
     retreat_s: float = 0.5
     #: The learned loop's amplitude and frequency (skills with ``skill.rhythm.enabled``).
     rhythm: RhythmModulationConfig = field(default_factory=RhythmModulationConfig)

@@ -29,12 +29,15 @@ COMPENSATIONS = ("nominal", "identified", "none")
 #: along the plan) keeps the latency-free joint gains, which the gains cut to a third cannot
 #: (2.9 mrad against the 1e-3 rad asked).  ``cb3``: at 125 Hz the prediction over a period
 #: tracks the joints better but the force worse, so it stays off.  The force layer's
-#: admittance is no longer a profile's value: it is derived from the contact loop
-#: (:mod:`fmil_drake.systems.force_loop`).
+#: admittance: 1e-3, e-series 5e-4, unless ``force_layer.derive_admittance`` derives it from
+#: the contact loop (:mod:`fmil_drake.systems.force_loop`).
 PROFILE_CONTROLLER = {
-    "ideal": {"rbfnn": {"latency_compensation": False}, "force_layer": {}},
-    "e-series": {"rbfnn": {"latency_compensation": True}, "force_layer": {}},
-    "cb3": {"rbfnn": {"latency_compensation": False}, "force_layer": {}},
+    "ideal": {"rbfnn": {"latency_compensation": False},
+              "force_layer": {"admittance_gain": 1.0e-3}},
+    "e-series": {"rbfnn": {"latency_compensation": True},
+                 "force_layer": {"admittance_gain": 5.0e-4}},
+    "cb3": {"rbfnn": {"latency_compensation": False},
+            "force_layer": {"admittance_gain": 1.0e-3}},
 }
 
 _UR5_UR10_RATIO = np.array([150 / 330, 150 / 330, 1.0, 0.5, 0.5, 0.5])
