@@ -371,7 +371,10 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                    + layer_cfg.protective_force_margin_N)
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
         traj.t, g, h, n, k_layer, (timeline.drawing_start, timeline.drawing_end), layer_cfg,
-        period, noise, surface=surface, hold_until_s=sensing.tare_s,
+        period, noise, surface=surface,
+        # A derived standoff holds in free space for the tare; the fixed 5 mm one searches at
+        # once (as before: held, it reached the board after the drawing started).
+        hold_until_s=sensing.tare_s if scenario.force_layer.standoff_m is None else 0.0,
         force_limit_N=force_limit))
     compensation = observer_friction(scenario, obs_model)["friction"]
     viscous = None if compensation is None else compensation.viscous
