@@ -264,7 +264,7 @@ def test_surface_estimate_finds_a_tilted_plane_and_never_jumps_the_reference():
     uv = np.c_[np.linspace(-0.05, 0.05, T), np.zeros(T)]
     tables = SurfaceTables(q=np.zeros((T, n)), depth_row=g.copy(), uv=uv,
                            uv_rate=np.c_[np.full(T, 0.1 / (T * DT)), np.zeros(T)])
-    cfg = resolved_config()
+    cfg = resolved_config(surface_estimate=True)
     law = ForceTrackingLayer(times, g, h, NORMAL, k, (0.0, 0.95), cfg, DT,
                              surface=tables).admittance
     true = np.array([0.004, 0.05, 0.0])            # depth (m) = 0.004 + 0.05 u
@@ -294,8 +294,8 @@ def test_protective_stop_retracts_past_the_limit():
     """Past the force limit the layer latches a stop, with its time and force, and retracts
     at the search speed to the standoff, whatever the force target."""
     layer = ForceTrackingLayer(np.arange(1000) * DT, np.ones((1000, 6)), np.ones((1000, 6)),
-                               NORMAL, 5.0e4, (0.2, 0.8), resolved_config(), DT,
-                               force_limit_N=25.0)
+                               NORMAL, 5.0e4, (0.2, 0.8), resolved_config(protective_stop=True),
+                               DT, force_limit_N=25.0)
     law = layer.admittance
     ctx = law.CreateDefaultContext()
     ctx.SetTime(0.5)

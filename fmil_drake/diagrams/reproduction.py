@@ -361,10 +361,12 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     if not rep.force_control:
         layer_cfg.force_feedback = False
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
+    # The filter's noise model at the start pose (the derivation above took it at robot.q0,
+    # before the standoff was known).
+    kalman_cfg = kalman_config(scenario, obs_model, q_initial)
     noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
     from ..world.scene import board_pose
-    surface = (surface_tables(kin, traj.q, p, v, c, n,
-                              board_pose(c, n).rotation().matrix()[:, :2],
+    surface = (surface_tables(h, traj.q, p, v, c, board_pose(c, n).rotation().matrix()[:, :2],
                               measurement_age_s(sensing, period))
                if task.path_on_surface else None)
     force_limit = (layer_cfg.protective_force_factor * float(np.max(samples["force"]))
@@ -437,8 +439,10 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         "tau_ext_estimate": LogVectorOutput(observer.external_torque_output, builder, period),
         "state_measured": LogVectorOutput(robot.measured_state, builder, period),
         "offset": LogVectorOutput(layer.offset_output, builder, period),
-        "plane": LogVectorOutput(layer.plane_output, builder, period),
-        "protective": LogVectorOutput(layer.protective_output, builder, period),
+        # The plane and the protective stop: the last sample is what the metrics read (the
+        # plane stops updating with the drawing, the stop is latched): 10 Hz.
+        "plane": LogVectorOutput(layer.plane_output, builder, 0.1),
+        "protective": LogVectorOutput(layer.protective_output, builder, 0.1),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
         "contact_forces": LogVectorOutput(
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),

@@ -386,7 +386,7 @@ def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scen
     off_real = float((np.asarray(real.board.center, float) - c) @ n_real / (n @ n_real))
     true = np.array([-off_real, (R[:, 0] @ n_real) / (n @ n_real),
                      (R[:, 1] @ n_real) / (n @ n_real)])
-    used = rd.layer.admittance._surface is not None and rd.layer_config.force_feedback
+    used = rd.layer.admittance.estimates_surface
     err = None
     if used:
         uv = (rd.path - c) @ R[:, :2]

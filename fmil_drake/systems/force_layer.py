@@ -252,6 +252,8 @@ class NormalOffsetAdmittance(LeafSystem):
         self._limit = (None if force_limit_N is None or not config.protective_stop
                        else float(force_limit_N))
         self._surface = surface if (surface is not None and config.surface_estimate) else None
+        #: Whether the layer fits and feeds forward the surface estimate.
+        self.estimates_surface = self._surface is not None and config.force_feedback
         if self._surface is not None:
             su = self._surface
             self._sq = np.ascontiguousarray(su.q, float)
@@ -266,10 +268,12 @@ class NormalOffsetAdmittance(LeafSystem):
                 config)[1:])])
             self._fit_force = max(self.contact_threshold_N, 0.5 * config.touch_force_N)
             self._R = config.surface_noise_m ** 2
-            self._Q = self._dt * np.array([config.surface_offset_drift ** 2,
-                                           config.surface_slope_drift ** 2,
-                                           config.surface_slope_drift ** 2])
+            self._Q = np.diag(self._dt * np.array([config.surface_offset_drift ** 2,
+                                                   config.surface_slope_drift ** 2,
+                                                   config.surface_slope_drift ** 2]))
         self._correction = np.zeros(3 * n)
+        self._offset = np.zeros(3)
+        self._contact = np.zeros(1)
         self.desired_force_input = self.DeclareVectorInputPort("desired_force", 1)
         self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
         self.measured_state_input = self.DeclareVectorInputPort("measured_state", 2 * n)
@@ -351,7 +355,7 @@ class NormalOffsetAdmittance(LeafSystem):
         depth = self._srow[k] @ (q - self._sq[k]) - f_hat / self._k
         phi = self._uv[k]
         theta = plane[:3]
-        P = plane[3:12].reshape(3, 3) + np.diag(self._Q)
+        P = plane[3:12].reshape(3, 3) + self._Q
         Pphi = P @ phi
         gain = Pphi / (phi @ Pphi + self._R)
         out = np.empty(13)
@@ -393,7 +397,8 @@ class NormalOffsetAdmittance(LeafSystem):
             delta_i -= self._uv[k_next] @ (new_plane[:3] - theta)
             theta = new_plane[:3]
             xd.set_value(self._plane_group, new_plane)
-        xd.set_value(self._contact_group, [in_contact_s])
+        self._contact[0] = in_contact_s
+        xd.set_value(self._contact_group, self._contact)
         if self._draw0 <= t <= self._draw1:
             f_t = max(f_d, c.touch_force_N)
         elif t < self._draw0:
@@ -424,7 +429,12 @@ class NormalOffsetAdmittance(LeafSystem):
                   c.max_offset_m - base)
         if t > self._draw1 or stopped:
             new = max(new, -c.standoff_m)
-        self._write(xd, t + self._dt, (new, (new - delta_i) / self._dt, no_contact_s), f_d,
+        # Arrays, not tuples, into the bindings: a tuple is converted element by element in
+        # Python, where a pending SIGINT turned into a TypeError instead of the
+        # KeyboardInterrupt the command line answers with exit 130.
+        offset = self._offset
+        offset[0], offset[1], offset[2] = new, (new - delta_i) / self._dt, no_contact_s
+        self._write(xd, t + self._dt, offset, f_d,
                     theta, stopped)
 
 
@@ -530,17 +540,13 @@ def resolve_layer_config(config: ForceLayerConfig, loop, stiffness: float, thres
     return replace(c, **changes)
 
 
-def surface_tables(kinematics, q: np.ndarray, path: np.ndarray, velocity: np.ndarray,
-                   centre, normal, axes, measurement_age_s: float) -> SurfaceTables:
+def surface_tables(h: np.ndarray, q: np.ndarray, path: np.ndarray, velocity: np.ndarray,
+                   centre, axes, measurement_age_s: float) -> SurfaceTables:
     """:class:`SurfaceTables` along the planned joints ``q`` (T, n) and tip path ``path``,
-    ``velocity`` (T, 3) on the assumed surface (``centre``, outward ``normal``, in-plane
-    ``axes`` (3, 2))."""
-    n = np.asarray(normal, float)
-    n = n / np.linalg.norm(n)
+    ``velocity`` (T, 3) on the assumed surface (``centre``, in-plane ``axes`` (3, 2)).
+    ``h`` (T, n) is :func:`normal_offset_maps`' J_v^T (-n), which is the depth row."""
     axes = np.asarray(axes, float)
-    J = kinematics.jacobian(q)
-    row = J[:, 3:, :].transpose(0, 2, 1) @ (-n)
     uv = (np.asarray(path, float) - np.asarray(centre, float)) @ axes
-    return SurfaceTables(q=np.asarray(q, float), depth_row=row, uv=uv,
+    return SurfaceTables(q=np.asarray(q, float), depth_row=np.asarray(h, float), uv=uv,
                          uv_rate=np.asarray(velocity, float) @ axes,
                          measurement_age_s=measurement_age_s)
