@@ -171,9 +171,22 @@ def test_layer_searches_when_the_estimate_shows_no_contact():
     offset, *_ = step(layer, 0.5, [0.0, 0.0, 0.0], 1.0, 0.0)
     assert offset[1] == pytest.approx(min(cfg.admittance_gain * 1.0, cfg.max_speed))
     assert offset[2] == pytest.approx(DT)
-    # No contact for longer than the search delay: advance at the search speed.
+    # No contact for longer than the search delay: advance at the search speed, ramped up
+    # over lift_time_s from rest ...
     offset, *_ = step(layer, 0.5, [0.0, 0.0, cfg.search_delay_s], 1.0, 0.0)
+    ramp = cfg.search_speed * DT / cfg.lift_time_s
+    assert offset[1] == pytest.approx(max(cfg.admittance_gain * 1.0, ramp))
+    assert offset[1] < cfg.search_speed
+    offset, *_ = step(layer, 0.5, [0.0, 0.5 * cfg.search_speed, cfg.search_delay_s], 1.0, 0.0)
+    assert offset[1] == pytest.approx(0.5 * cfg.search_speed + ramp)
+    # ... and held once there.
+    offset, *_ = step(layer, 0.5, [0.0, cfg.search_speed, cfg.search_delay_s], 1.0, 0.0)
     assert offset[1] == pytest.approx(cfg.search_speed)
+    # A search stops at the light touch, not at the threshold (false contacts in motion).
+    offset, *_ = step(layer, 0.5, [0.0, cfg.search_speed, cfg.search_delay_s], 1.0, 0.5)
+    assert offset[2] > cfg.search_delay_s and offset[1] == pytest.approx(cfg.search_speed)
+    offset, *_ = step(layer, 0.5, [0.0, cfg.search_speed, cfg.search_delay_s], 1.0, 1.0)
+    assert offset[2] == 0.0 and offset[1] < cfg.search_speed
 
 
 def test_layer_retreats_after_the_drawing():

@@ -30,7 +30,7 @@ from .demonstration import advance, start_at_rest
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter, filtered_noise_std
 from ..systems.force_layer import (ForceTrackingLayer, contact_threshold, normal_offset_maps,
-                                   resolve_layer_config, surface_tables)
+                                   resolve_layer_config, search_stop, surface_tables)
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.rbfnn_controller import (AdaptiveRBFNNController, ConventionalRBFNNController,
                                         resolve_gains)
@@ -282,7 +282,7 @@ def layer_settings(scenario: Scenario, obs_model, task, centre: np.ndarray,
     d = np.asarray(start, float) - centre
     lever = float(np.linalg.norm(d - (d @ normal) * normal)) if task.path_on_surface else 0.0
     max_offset = cfg.max_offset_m
-    resolved = resolve_layer_config(cfg, loop, k, threshold,
+    resolved = resolve_layer_config(cfg, loop, k, search_stop(cfg, threshold),
                                     scenario.reproduction_force_goal_N, lever, lever)
     resolved.max_offset_m = max_offset         # (from the path: build_reproduction_diagram)
     return resolved, loop, threshold, kalman_cfg, k

@@ -189,6 +189,12 @@ def surface_prior_std(config: ForceLayerConfig) -> np.ndarray:
     return np.array([config.surface_offset_uncertainty_m, slope, slope])
 
 
+def search_stop(config: ForceLayerConfig, threshold_N: float) -> float:
+    """The estimate (N) that ends a search for the surface: the light touch the approach
+    holds, at least the contact threshold ``threshold_N``."""
+    return max(float(threshold_N), float(config.touch_force_N))
+
+
 class NormalOffsetAdmittance(LeafSystem):
     """The layer's law: the normal offset, and what it adds to the joint reference.
 
@@ -223,6 +229,8 @@ class NormalOffsetAdmittance(LeafSystem):
         n = g.shape[1]
         #: The contact threshold in use (N, :func:`contact_threshold`).
         self.contact_threshold_N = contact_threshold(config, estimate_noise_std_N)
+        #: The estimate that ends a search (N): the light touch, at least the threshold.
+        self.search_stop_N = search_stop(config, self.contact_threshold_N)
         if g.shape != h.shape or len(times) != len(g):
             raise ValueError("NormalOffsetAdmittance: times (T,), g (T, n) and h (T, n) must "
                              "have matching lengths")
@@ -377,7 +385,13 @@ class NormalOffsetAdmittance(LeafSystem):
         force = self.force_estimate_input.Eval(context)
         f_hat = float(force @ self._normal)
         threshold = self.contact_threshold_N
-        touching = f_hat >= threshold
+        # A search in progress stops at the light touch, not at the threshold: while the tool
+        # moves in free space the estimate's model errors double its spread (e-series: 0.21 N
+        # against 0.10 N at rest, up to 0.65 N), and each false contact stopped the search
+        # dead (a step in the joints' reference velocity).  On a real touch the force passes
+        # from the threshold to the touch in about a millisecond.
+        searching = x[2] >= c.search_delay_s
+        touching = f_hat >= (self.search_stop_N if searching else threshold)
         no_contact_s = 0.0 if touching else x[2] + self._dt
         in_contact_s = in_contact_s + self._dt if touching else 0.0
         stopped = stop[0] > 0.5
@@ -422,7 +436,12 @@ class NormalOffsetAdmittance(LeafSystem):
         else:
             rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
             if no_contact_s >= c.search_delay_s:
-                rate = max(rate, c.search_speed)          # no contact: search
+                # No contact: search, the speed ramped up over lift_time_s (as the lift-off
+                # ramps down): a step to the search speed each time a false contact had
+                # stopped it was a step in the joints' reference velocity.
+                ramp = (c.search_speed if c.lift_time_s <= 0 else
+                        max(x[1], 0.0) + c.search_speed * self._dt / c.lift_time_s)
+                rate = max(rate, min(c.search_speed, ramp))
         # The bounds hold for the depth under the tool (the plane's there plus delta_i).
         base = self._uv[k_next] @ theta if self._surface is not None else 0.0
         new = min(max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m - base),
