@@ -172,9 +172,9 @@ def test_layer_searches_when_the_estimate_shows_no_contact():
     assert offset[1] == pytest.approx(min(cfg.admittance_gain * 1.0, cfg.max_speed))
     assert offset[2] == pytest.approx(DT)
     # No contact for longer than the search delay: advance at the search speed, ramped up
-    # over lift_time_s from rest ...
+    # from rest as the fastest search would over lift_time_s ...
     offset, *_ = step(layer, 0.5, [0.0, 0.0, cfg.search_delay_s], 1.0, 0.0)
-    ramp = cfg.search_speed * DT / cfg.lift_time_s
+    ramp = max(cfg.search_speed, cfg.max_search_speed) * DT / cfg.lift_time_s
     assert offset[1] == pytest.approx(max(cfg.admittance_gain * 1.0, ramp))
     assert offset[1] < cfg.search_speed
     offset, *_ = step(layer, 0.5, [0.0, 0.5 * cfg.search_speed, cfg.search_delay_s], 1.0, 0.0)

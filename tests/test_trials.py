@@ -196,6 +196,9 @@ def test_packaged_sweeps_load():
     assert surface.trials == 30 and surface.grid_size == 30
     _, learn = plan_trials(surface)
     assert len(learn) == 1                    # offset and tilt unknown to the skill: one
+    wide = load_sweep("surface_wide")
+    assert wide.trials == 30 and len(plan_trials(wide)[1]) == 1
+    assert wide.base_scenario.force_layer.standoff_m is None      # derived touch-down
     plans, learn = plan_trials(forces)
     assert len(learn) == 1                    # reproduction.force_goal_N: learned once
     assert [p.values["reproduction.force_goal_N"] for p in plans] == \

@@ -281,6 +281,8 @@ class NormalOffsetAdmittance(LeafSystem):
                                                    config.surface_slope_drift ** 2]))
         self._correction = np.zeros(3 * n)
         self._offset = np.zeros(3)
+        self._search_accel = (max(config.search_speed, config.max_search_speed)
+                              / config.lift_time_s if config.lift_time_s > 0 else np.inf)
         self._contact = np.zeros(1)
         self.desired_force_input = self.DeclareVectorInputPort("desired_force", 1)
         self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
@@ -436,11 +438,12 @@ class NormalOffsetAdmittance(LeafSystem):
         else:
             rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
             if no_contact_s >= c.search_delay_s:
-                # No contact: search, the speed ramped up over lift_time_s (as the lift-off
-                # ramps down): a step to the search speed each time a false contact had
-                # stopped it was a step in the joints' reference velocity.
+                # No contact: search, the speed ramped up at most as fast as the fastest
+                # search reaches its speed over lift_time_s (as the lift-off ramps down): a
+                # step to the search speed each time a false contact had stopped it was a
+                # step in the joints' reference velocity.
                 ramp = (c.search_speed if c.lift_time_s <= 0 else
-                        max(x[1], 0.0) + c.search_speed * self._dt / c.lift_time_s)
+                        max(x[1], 0.0) + self._search_accel * self._dt)
                 rate = max(rate, min(c.search_speed, ramp))
         # The bounds hold for the depth under the tool (the plane's there plus delta_i).
         base = self._uv[k_next] @ theta if self._surface is not None else 0.0
