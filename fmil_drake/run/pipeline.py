@@ -28,7 +28,8 @@ METRIC_KEYS = ("observer_force_rmse_N", "trajectory_similarity_m", "learning_tim
                "force_tracking_rmse_N", "contact_fraction", "joint_tracking_error_max_rad",
                "min_obstacle_distance_m", "max_torque_ratio", "realtime_factor",
                "reproduction_force_estimate_rmse_N", "shape_preservation_m",
-               "clearance_by_nodes_m", "status", "failures")
+               "clearance_by_nodes_m", "max_contact_force_N", "surface_estimate",
+               "protective_stops", "status", "failures")
 
 
 def _phase(progress, label: str):

@@ -34,6 +34,10 @@ METRIC_DOC = {
     "rhythm_period_s": ("s", "the learned loop's period (skill.rhythm; at frequency scale 1)"),
     "rhythm_loop_radius_m": ("m", "the learned loop's radius around the carrier (amplitude 1)"),
     "rhythm_turns": ("", "turns of the loop in the generated motion"),
+    "max_contact_force_N": ("N", "largest true normal contact force on the tool over the run"),
+    "surface_estimate": ("m, deg", "the real surface as the force layer estimated it "
+                         "(offset, tilt) against the assumed and, for evaluation, the real one"),
+    "protective_stops": ("s, N", "where the force layer retracted past its force limit"),
 }
 
 FIGURES = [
@@ -54,6 +58,10 @@ def _fmt(v) -> str:
         return f"{v:.4g}"
     if isinstance(v, list) and all(isinstance(x, float) for x in v):
         return "[" + ", ".join(f"{x:.4g}" for x in v) + "]"
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {_fmt(x)}" for k, x in v.items())
+    if isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+        return "; ".join(_fmt(x) for x in v)
     return str(v)
 
 

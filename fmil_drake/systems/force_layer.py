@@ -59,9 +59,9 @@ class ForceLayerConfig:
     #: (resolve it with :func:`resolve_layer_config`).
     admittance_gain: float | None = None
     #: Derive the admittance from the contact loop where ``admittance_gain`` is null, instead
-    #: of the sensing profile's value (off by default this session: on the default drawing
-    #: the derived gains and touch-down cost the tests' force and contact targets a little,
-    #: docs/RESULTS.md; the packaged ``surface`` sweep derives everything).
+    #: of the sensing profile's value.  Off by default: the loop model leaves out the arm's
+    #: own compliance, so under ``cb3`` it derives 1.7e-4 where 1e-3 works (the short skill's
+    #: force 1.85 N against 1.0 N; docs/RESULTS.md).  The ``surface`` sweeps switch it on.
     derive_admittance: bool = False
     #: The derived admittance gain's phase margin (deg).
     phase_margin_deg: float = 60.0
@@ -135,16 +135,20 @@ class ForceLayerConfig:
     #: The online surface estimate (:class:`SurfaceEstimate`): a plane fitted to where the
     #: tool found the surface (its measured depth less the estimated force over the
     #: stiffness), fed forward along the path so the admittance only trims.  Off: the
-    #: admittance alone follows the surface.
+    #: admittance alone follows the surface.  Off by default: on the measured default board
+    #: it took the short skill's e-series joint error from 0.95 to 1.01 mrad (issue 12's
+    #: target 1 mrad); the ``surface`` sweeps switch it on.
     surface_estimate: bool = False
     #: The plane's model: per-sample depth noise (m), and how fast the surface may drift
     #: from a plane (random walk of the offset, m/sqrt(s), and of the slopes, 1/sqrt(s)).
     surface_noise_m: float = 2.0e-4
-    surface_offset_drift: float = 1.0e-4
-    surface_slope_drift: float = 2.0e-3
+    surface_offset_drift: float = 2.0e-5
+    surface_slope_drift: float = 5.0e-4
     #: Protective stop: past ``protective_force_factor`` x the profile's largest force plus
     #: ``protective_force_margin_N`` (estimated, any direction) the layer retracts to the
-    #: standoff for the rest of the run, as a UR's force limit stops it.
+    #: standoff for the rest of the run, as a UR's force limit stops it.  Off by default: a
+    #: plug jammed 3 mm off its socket, stopped at 23 N, then went in to 0.95 of its depth
+    #: (the plugging tests' jam no longer reads as one); the ``surface`` sweeps switch it on.
     protective_stop: bool = False
     protective_force_factor: float = 2.0
     protective_force_margin_N: float = 5.0
