@@ -1,0 +1,101 @@
+"""What each force-layer mechanism of issue 23 costs or gains, side by side in one run.
+
+    .venv/bin/python benchmarks/bench_force_layer.py [--profile e-series] [--boards]
+
+The skill of the packaged ``surface`` sweep (one 10 s demonstration on the assumed board,
+no obstacles; learned here once) is reproduced on the assumed board with the force layer's
+mechanisms switched on one at a time, then all together (the sweep's settings), and, with
+``--boards``, all together on boards off and tilted (offset, tilt about x, tilt about y).
+Per row: the verdict, the force RMSE, the contact fraction, the largest joint error after
+the first second, the largest true contact force, the approach time and what the surface
+estimate found.
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import logging
+import warnings
+
+ALL = {"force_layer.standoff_m": None, "force_layer.search_speed": None,
+       "reproduction.approach_s": None, "force_layer.surface_estimate": True,
+       "force_layer.derive_admittance": True, "force_layer.protective_stop": True}
+ROWS = [
+    ("defaults", {}),
+    ("derived touch-down", {"force_layer.standoff_m": None, "force_layer.search_speed": None,
+                            "reproduction.approach_s": None}),
+    ("surface estimate", {"force_layer.surface_estimate": True}),
+    ("derived admittance", {"force_layer.derive_admittance": True}),
+    ("protective stop", {"force_layer.protective_stop": True}),
+    ("all (the sweep's)", ALL),
+]
+BOARDS = [(0.012, 0.0, 5.0), (-0.012, 0.0, -5.0), (0.010, 5.0, 0.0), (-0.010, 5.0, 0.0),
+          (0.012, -5.0, 5.0), (-0.012, 5.0, -5.0)]
+
+
+def _set(s, dotted: str, value) -> None:
+    obj = s
+    *parts, last = dotted.split(".")
+    for p in parts:
+        obj = getattr(obj, p)
+    setattr(obj, last, value)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--profile", default="e-series")
+    parser.add_argument("--boards", action="store_true")
+    args = parser.parse_args()
+    logging.disable(logging.WARNING)
+    warnings.filterwarnings("ignore")
+    import numpy as np
+    from fmil_drake.run import pipeline
+    from fmil_drake.trials.sweep_file import load_sweep
+
+    base = load_sweep("surface").base_scenario
+    for key in ALL:                       # the sweep's set: back to the defaults here
+        _set(base, key, _default(key))
+    base.sensing.profile = args.profile
+    base.control.period_s = None
+    skill, _ = pipeline.learn(base, pipeline.demonstrate(base))
+
+    def row(name: str, changes: dict, board=(0.0, 0.0, 0.0)) -> None:
+        s = copy.deepcopy(base)
+        for key, value in changes.items():
+            _set(s, key, value)
+        s.reproduction.board_offset_m, s.reproduction.board_tilt_deg, \
+            s.reproduction.board_tilt_y_deg = board
+        rep = pipeline.reproduce(s, skill)
+        m, d, t = rep.metrics, rep.logs.data, rep.logs.t
+        n = len(rep.diagram.q_initial)
+        err = np.abs(d["reference"][:, :n] - d["state"][:, :n]).max(axis=1)[t >= 1.0]
+        se = m["surface_estimate"]
+        found = (f"{se['offset_m'] * 1e3:+.1f} mm, {se['tilt_deg']:.2f} deg" if se["used"]
+                 else "-")
+        print(f"| {name} | {board[0] * 1e3:+.0f} mm, {board[1]:+.0f} / {board[2]:+.0f} deg | "
+              f"{m['status']} {','.join(f['check'] for f in m['failures'])} | "
+              f"{m['force_tracking_rmse_N']:.3f} | {m['contact_fraction']:.4f} | "
+              f"{err.max() * 1e3:.2f} | {m['max_contact_force_N']:.1f} | "
+              f"{rep.diagram.timeline.approach_s:.2f} | {found} |", flush=True)
+
+    print(f"profile {args.profile}\n")
+    print("| mechanisms | board (offset, tilt x / y) | verdict | force RMSE N | contact | "
+          "joint max mrad | max force N | approach s | surface found |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for name, changes in ROWS:
+        row(name, changes)
+    if args.boards:
+        for board in BOARDS:
+            row("all", ALL, board)
+
+
+def _default(key: str):
+    from fmil_drake.io.scenario import Scenario
+    obj = Scenario()
+    for p in key.split("."):
+        obj = getattr(obj, p)
+    return obj
+
+
+if __name__ == "__main__":
+    main()
