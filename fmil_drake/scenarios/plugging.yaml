@@ -51,10 +51,6 @@ teacher:
 # released, the plug stays in).
 force_layer:
   touch_force_N: 0.0
-  # The former default, kept: under ideal sensing no press test measures the plug's contact,
-  # and the search speed derived from the stiffness prior (2e4 N/m) pushed the plug in at
-  # 15 mm/s (28.8 N peak, 3.4 x the learned push).  Task defaults: issue 24.
-  search_speed: 0.005
   standoff_m: 0.001
   max_offset_m: 0.01
 reproduction:
