@@ -327,3 +327,48 @@ def test_protective_stop_retracts_past_the_limit():
         ctx.SetTime(0.5 + i * DT)
         ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
     assert ctx.get_discrete_state(0).value()[0] == pytest.approx(-resolved_config().standoff_m)
+
+
+def test_retare_lifts_zeroes_the_estimate_again_and_lands():
+    """With a re-tare: once the tool holds contact it lifts standoff_margin_m off the surface
+    it found (no step in the reference's speed), averages the estimate there for the tare's
+    time, takes that bias off from then on, and lands again."""
+    cfg = resolved_config(landing_speed=0.002)
+    layer = ForceTrackingLayer(np.arange(3000) * DT, np.ones((3000, 6)), np.ones((3000, 6)),
+                               NORMAL, 5.0e4, (2.5, 2.9), cfg, DT, retare_s=0.2)
+    law = layer.admittance
+    ctx = law.CreateDefaultContext()
+    law.desired_force_input.FixValue(ctx, [0.0])
+    surface = 0.0                                   # the real surface at delta = 0
+    phases, rates, deltas = [], [], []
+    for i in range(2400):
+        t = i * DT
+        ctx.SetTime(t)
+        delta = ctx.get_discrete_state(0).value()[0]
+        contact = 5.0e4 * max(delta - surface, 0.0)
+        # The estimate reads the contact plus a bias of 0.4 N the first tare missed.
+        law.force_estimate_input.FixValue(ctx, (contact + 0.4) * NORMAL)
+        ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
+        phases.append(law.tare_output.Eval(ctx)[0])
+        rates.append(ctx.get_discrete_state(0).value()[1])
+        deltas.append(ctx.get_discrete_state(0).value()[0])
+    tare = law.tare_output.Eval(ctx)
+    assert sorted(set(phases)) == [0.0, 1.0, 2.0, 3.0]
+    assert tare[1] == pytest.approx(0.4, abs=1e-9) and tare[6] == pytest.approx(0.4, abs=1e-9)
+    depth_found = tare[5]
+    assert depth_found > 0.0                        # the touch compresses the contact
+    # While lifting and taring the reference's speed changes per step by at most a few times
+    # the search's acceleration (the discrete stop; a step to the search speed would be a
+    # hundred), and it stops (taring) standoff_margin_m above the contact.
+    phases = np.array(phases)
+    lifting = (phases[1:] == 1.0) | (phases[1:] == 2.0)
+    assert lifting.sum() > 100
+    step_change = np.abs(np.diff(rates))[lifting]
+    assert step_change.max() <= 3.0 * cfg.max_search_speed / cfg.lift_time_s * DT
+    assert np.all(np.array(rates)[1:][phases[1:] == 2.0] == 0.0)
+    held = np.array(deltas)[phases == 2.0]
+    np.testing.assert_allclose(held, depth_found - cfg.touch_force_N / 5.0e4
+                               - cfg.standoff_margin_m, atol=1e-6)
+    # Back in contact at the end, holding the light touch on the corrected estimate.
+    delta = ctx.get_discrete_state(0).value()[0]
+    assert 5.0e4 * (delta - surface) == pytest.approx(cfg.touch_force_N, abs=0.2)

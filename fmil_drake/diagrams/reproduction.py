@@ -288,14 +288,21 @@ def layer_settings(scenario: Scenario, obs_model, task, centre: np.ndarray,
     return resolved, loop, threshold, kalman_cfg, k
 
 
-def approach_time(cfg, loop, stiffness: float, tare_s: float) -> float:
+def approach_time(cfg, loop, stiffness: float, tare_s: float, retare_s: float = 0.0) -> float:
     """The approach's duration (s) when the scenario leaves it null: the tare (the tool
     holds its standoff, in free space), the search from the standoff across the surface's
     whole uncertainty at the start point at the search speed, and the touch-down's settling
-    (five time constants of the contact loop, at least ``search_delay_s``)."""
+    (five time constants of the contact loop, at least ``search_delay_s``); with a re-tare
+    near the surface (``retare_s`` > 0), the lift, the tare again and the second landing."""
     search = (2.0 * cfg.standoff_m - cfg.standoff_margin_m) / cfg.search_speed
     settle = max(5.0 / (cfg.admittance_gain * stiffness), cfg.search_delay_s)
-    return float(tare_s + search + settle + cfg.search_delay_s)
+    total = tare_s + search + settle + cfg.search_delay_s
+    if retare_s > 0:
+        ramp = cfg.search_speed / max(cfg.search_speed, cfg.max_search_speed) * cfg.lift_time_s
+        land = cfg.landing_speed or cfg.search_speed
+        total += (retare_s + cfg.standoff_margin_m / cfg.search_speed + 2.0 * ramp
+                  + cfg.standoff_margin_m / land + settle + cfg.search_delay_s)
+    return float(total)
 
 
 def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
@@ -333,8 +340,13 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     start = np.asarray(kwargs.get("start", skill.motion.y0), float)
     layer_cfg, loop, threshold, kalman_cfg, k_layer = layer_settings(
         scenario, obs_model, task, c, n, start)
-    approach = (approach_time(layer_cfg, loop, k_layer, sensing.tare_s)
-                if rep.approach_s is None else rep.approach_s)
+    # A derived approach holds the standoff for the tare and re-tares near the surface; a
+    # fixed one searches at once.
+    derived = rep.approach_s is None
+    retare = (sensing.tare_s if derived and layer_cfg.retare_near_surface
+              and layer_cfg.force_feedback and rep.force_control else 0.0)
+    approach = (approach_time(layer_cfg, loop, k_layer, sensing.tare_s, retare)
+                if derived else rep.approach_s)
     timeline = Timeline(approach, drawing_s, rep.retreat_s, dt)
     generator = builder.AddNamedSystem("skill_generator", SkillGenerator(
         skill, timeline, **generation_kwargs(scenario, skill, timeline)))
@@ -373,11 +385,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                    + layer_cfg.protective_force_margin_N)
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
         traj.t, g, h, n, k_layer, (timeline.drawing_start, timeline.drawing_end), layer_cfg,
-        period, noise, surface=surface,
-        # A derived standoff holds in free space for the tare; the fixed 5 mm one searches at
-        # once (as before: held, it reached the board after the drawing started).
-        hold_until_s=sensing.tare_s if scenario.force_layer.standoff_m is None else 0.0,
-        force_limit_N=force_limit))
+        period, noise, surface=surface, hold_until_s=sensing.tare_s if derived else 0.0,
+        force_limit_N=force_limit, retare_s=retare))
     compensation = observer_friction(scenario, obs_model)["friction"]
     viscous = None if compensation is None else compensation.viscous
     # The latency compensation's model: the mass matrix at the start pose, or scheduled
@@ -443,6 +452,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         # plane stops updating with the drawing, the stop is latched): 10 Hz.
         "plane": LogVectorOutput(layer.plane_output, builder, 0.1),
         "protective": LogVectorOutput(layer.protective_output, builder, 0.1),
+        "tare": LogVectorOutput(layer.tare_output, builder, 0.1),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
         "contact_forces": LogVectorOutput(
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),

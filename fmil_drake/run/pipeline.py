@@ -313,7 +313,8 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["detour_deviation_mean_m"] = None if dev is None else float(dev.mean())
     metrics["detour_deviation_max_m"] = None if dev is None else float(dev.max())
     # The sensorless estimate where it closes the loop (the assumed normal, as the layer uses).
-    estimate = logs.data["force_filtered"] @ task_of(scenario).contact_direction(scenario)
+    estimate = (logs.data["force_filtered"] @ task_of(scenario).contact_direction(scenario)
+                - logs.data["tare"][:, 1])      # less the layer's re-tare (0 without one)
     on = drawing & in_contact
     err = (estimate - truth[:, 3])[on]
     metrics["reproduction_force_estimate_rmse_N"] = (float(np.sqrt(np.mean(err ** 2)))
@@ -402,7 +403,11 @@ def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scen
         "assumed_offset_m": 0.0, "assumed_tilt_deg": 0.0,
         "true_offset_m": off_real,
         "true_tilt_deg": float(np.degrees(np.arccos(min(1.0, abs(n @ n_real))))),
-        "max_depth_error_m": err}
+        "max_depth_error_m": err,
+        # The re-tare near the surface: how much the first tare's bias was off (N; a first
+        # tare taken in contact shows here), None where none was taken.
+        "retare_shift_N": (float(logs.data["tare"][-1, 6]) if logs.data["tare"][-1, 0] >= 3
+                           else None)}
     metrics["surface_offset_m"] = metrics["surface_estimate"]["offset_m"]
     metrics["surface_tilt_deg"] = metrics["surface_estimate"]["tilt_deg"]
     metrics["surface_estimate_error_m"] = err

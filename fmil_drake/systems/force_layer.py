@@ -75,6 +75,10 @@ class ForceLayerConfig:
     #: 5 mm/s: the derived 15 mm/s touched down hard enough to double the e-series joint
     #: error (2.0 against 0.8 mrad, docs/RESULTS.md).
     search_speed: float | None = 0.005
+    #: After the re-tare (``retare_near_surface``) the tool lands again at this speed (m/s)
+    #: over the last of its gap to the surface it found.  Null: derived as the search speed
+    #: is, with the light touch as the allowed overshoot.
+    landing_speed: float | None = None
     #: The touch-down's allowed overshoot (N).  Null: the force goal, at least
     #: ``min_touchdown_overshoot_N``.
     touchdown_overshoot_N: float | None = None
@@ -144,6 +148,13 @@ class ForceLayerConfig:
     surface_noise_m: float = 2.0e-4
     surface_offset_drift: float = 2.0e-5
     surface_slope_drift: float = 5.0e-4
+    #: With a derived approach (``reproduction.approach_s`` null): once the tool has found the
+    #: surface it lifts ``standoff_margin_m`` off it, zeroes the estimate again there for the
+    #: tare's time and lands again.  The first tare, a standoff away, reads the estimate's
+    #: pose-dependent bias where the tool is not drawing (e-series: -0.41 N at 28 mm against
+    #: -0.29 N at 5 mm on the sweep's skill); and a first tare taken in contact shows here as a
+    #: bias shift (reported: ``surface_estimate.retare_shift_N``) and is undone.
+    retare_near_surface: bool = True
     #: Protective stop: past ``protective_force_factor`` x the profile's largest force plus
     #: ``protective_force_margin_N`` (estimated, any direction) the layer retracts to the
     #: standoff for the rest of the run, as a UR's force limit stops it.  Off by default: a
@@ -228,7 +239,7 @@ class NormalOffsetAdmittance(LeafSystem):
                  k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
                  time_step: float, estimate_noise_std_N: float = 0.0,
                  surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
-                 force_limit_N: float | None = None):
+                 force_limit_N: float | None = None, retare_s: float = 0.0):
         super().__init__()
         n = g.shape[1]
         #: The contact threshold in use (N, :func:`contact_threshold`).
@@ -261,6 +272,7 @@ class NormalOffsetAdmittance(LeafSystem):
         self._draw0, self._draw1 = drawing
         self._cfg = config
         self._hold_until = float(hold_until_s)
+        self._retare_s = float(retare_s) if config.force_feedback else 0.0
         self._limit = (None if force_limit_N is None or not config.protective_stop
                        else float(force_limit_N))
         self._surface = surface if (surface is not None and config.surface_estimate) else None
@@ -287,6 +299,8 @@ class NormalOffsetAdmittance(LeafSystem):
         self._offset = np.zeros(3)
         self._search_accel = (max(config.search_speed, config.max_search_speed)
                               / config.lift_time_s if config.lift_time_s > 0 else np.inf)
+        self._landing_speed = (config.search_speed if config.landing_speed is None
+                               else min(config.landing_speed, config.search_speed))
         self._contact = np.zeros(1)
         self.desired_force_input = self.DeclareVectorInputPort("desired_force", 1)
         self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
@@ -304,6 +318,11 @@ class NormalOffsetAdmittance(LeafSystem):
         self._plane_group = self.DeclareDiscreteState(plane0)
         self._contact_group = self.DeclareDiscreteState(1)
         self._stop_group = self.DeclareDiscreteState(3)
+        # The re-tare: [phase (0 before the first contact, 1 lifting, 2 taring, 3 done), the
+        # bias taken off the estimate's normal component (N), its sum and count while taring,
+        # the phase's start (s), the depth where the surface was found (m), the shift (N)].
+        self._tare_group = self.DeclareDiscreteState(7)
+        self._tare = np.zeros(7)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         self.correction_output = self.DeclareStateOutputPort("correction",
@@ -313,6 +332,7 @@ class NormalOffsetAdmittance(LeafSystem):
         self.offset_output = self.DeclareStateOutputPort("offset", self._offset_group)
         self.plane_output = self.DeclareStateOutputPort("plane", self._plane_group)
         self.protective_output = self.DeclareStateOutputPort("protective", self._stop_group)
+        self.tare_output = self.DeclareStateOutputPort("tare", self._tare_group)
 
     def _index(self, t: float) -> int:
         return min(max(int(round((t - self._t0) / self._grid)), 0), self._last)
@@ -379,6 +399,38 @@ class NormalOffsetAdmittance(LeafSystem):
         out[12] = plane[12] + 1.0
         return out
 
+    def _retare(self, t: float, tare: np.ndarray, depth: float, in_contact_s: float,
+                f_hat: float, prev_rate: float, xd: DiscreteValues) -> float | None:
+        """The re-tare's phases: the offset rate it imposes, or None (the layer's own law).
+        ``depth``: the reference's depth under the tool now (m); ``prev_rate``: the offset's
+        rate over the last step (m/s)."""
+        c = self._cfg
+        out = self._tare
+        out[:] = tare
+        rate = None
+        if tare[0] == 0:
+            if in_contact_s >= c.search_delay_s:      # found: lift off
+                out[0], out[4], out[5] = 1.0, t, depth
+        if out[0] == 1:
+            # Lift to standoff_margin_m above the surface found, speeding up and slowing down
+            # at the search's acceleration (no step in the joints' reference velocity).
+            left = depth - (out[5] - c.touch_force_N / self._k - c.standoff_margin_m)
+            if left <= 2.0 * self._search_accel * self._dt ** 2:
+                out[0], out[2], out[3], out[4] = 2.0, 0.0, 0.0, t
+                rate = 0.0
+            else:
+                rate = max(prev_rate - self._search_accel * self._dt,
+                           -min(c.search_speed, np.sqrt(2.0 * self._search_accel * left)))
+        if out[0] == 2:
+            rate = 0.0
+            out[2] += f_hat
+            out[3] += 1.0
+            if t - out[4] >= self._retare_s:
+                shift = out[2] / out[3]
+                out[0], out[1], out[6] = 3.0, out[1] + shift, shift
+        xd.set_value(self._tare_group, out)
+        return rate
+
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         c = self._cfg
         t = context.get_time()
@@ -388,7 +440,9 @@ class NormalOffsetAdmittance(LeafSystem):
         in_contact_s = context.get_discrete_state(self._contact_group).value()[0]
         delta_i = x[0]
         f_d = float(self.desired_force_input.Eval(context)[0])
-        force = self.force_estimate_input.Eval(context)
+        tare = context.get_discrete_state(self._tare_group).value()
+        raw = self.force_estimate_input.Eval(context)
+        force = raw - tare[1] * self._normal
         f_hat = float(force @ self._normal)
         threshold = self.contact_threshold_N
         # A search in progress stops at the light touch, not at the threshold: while the tool
@@ -408,7 +462,9 @@ class NormalOffsetAdmittance(LeafSystem):
             xd.set_value(self._stop_group, stop)
         theta = plane[:3]
         k_next = self._index(t + self._dt)
+        phase = int(tare[0]) if self._retare_s > 0 else 3
         if (self._surface is not None and not stopped and c.force_feedback
+                and phase in (0, 3)
                 and t >= self._hold_until and in_contact_s >= c.search_delay_s
                 and f_hat >= self._fit_force and t <= self._draw1):
             new_plane = self._fit_plane(context, t, f_hat, plane)
@@ -427,7 +483,14 @@ class NormalOffsetAdmittance(LeafSystem):
             f_t = None              # after the drawing: lift off and retreat
         if stopped:
             f_t = None
-        if t < self._hold_until and f_t is not None:
+        retare = None
+        depth_now = delta_i + (self._uv[k_next] @ theta if self._surface is not None else 0.0)
+        if phase < 3 and not stopped and t < self._draw0:
+            retare = self._retare(t, tare, depth_now, in_contact_s, f_hat, x[1], xd)
+            phase = int(self._tare[0])
+        if retare is not None:
+            rate = retare
+        elif t < self._hold_until and f_t is not None:
             rate = 0.0              # hold the standoff in free space while the estimate tares
         elif f_t is None:       # lift off: the retreat's speed ramps up over lift_time_s
             rate = (-c.search_speed if c.lift_time_s <= 0 else
@@ -448,7 +511,14 @@ class NormalOffsetAdmittance(LeafSystem):
                 # step in the joints' reference velocity.
                 ramp = (c.search_speed if c.lift_time_s <= 0 else
                         max(x[1], 0.0) + self._search_accel * self._dt)
-                rate = max(rate, min(c.search_speed, ramp))
+                speed = c.search_speed
+                if self._retare_s > 0 and phase == 3 and t < self._draw0:
+                    # Landing again where the surface was found: down to the landing speed
+                    # over the last of the gap (the touch-down at search speed once is enough).
+                    gap = max(tare[5] - c.touch_force_N / self._k - depth_now, 0.0)
+                    speed = min(speed, self._landing_speed
+                                + np.sqrt(2.0 * self._search_accel * gap))
+                rate = max(rate, min(speed, ramp))
         # The bounds hold for the depth under the tool (the plane's there plus delta_i).
         base = self._uv[k_next] @ theta if self._surface is not None else 0.0
         new = min(max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m - base),
@@ -485,13 +555,13 @@ class ForceTrackingLayer(Diagram):
                  k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
                  time_step: float, estimate_noise_std_N: float = 0.0,
                  surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
-                 force_limit_N: float | None = None):
+                 force_limit_N: float | None = None, retare_s: float = 0.0):
         super().__init__()
         n = g.shape[1]
         builder = DiagramBuilder()
         self.admittance = builder.AddNamedSystem("admittance", NormalOffsetAdmittance(
             times, g, h, board_normal, k_nominal, drawing, config, time_step,
-            estimate_noise_std_N, surface, hold_until_s, force_limit_N))
+            estimate_noise_std_N, surface, hold_until_s, force_limit_N, retare_s))
         total = builder.AddNamedSystem("reference_sum", Adder(2, 3 * n))
         builder.Connect(self.admittance.correction_output, total.get_input_port(1))
         builder.ExportInput(total.get_input_port(0), "desired_state")
@@ -504,6 +574,7 @@ class ForceTrackingLayer(Diagram):
         builder.ExportOutput(self.admittance.correction_output, "correction")
         builder.ExportOutput(self.admittance.plane_output, "plane")
         builder.ExportOutput(self.admittance.protective_output, "protective")
+        builder.ExportOutput(self.admittance.tare_output, "tare")
         builder.BuildInto(self)
         self.desired_state_input = self.GetInputPort("desired_state")
         self.desired_force_input = self.GetInputPort("desired_force")
@@ -511,6 +582,8 @@ class ForceTrackingLayer(Diagram):
         self.measured_state_input = self.GetInputPort("measured_state")
         self.plane_output = self.GetOutputPort("plane")
         self.protective_output = self.GetOutputPort("protective")
+        #: The re-tare's state (NormalOffsetAdmittance): [phase, bias (N), ..., shift (N)].
+        self.tare_output = self.GetOutputPort("tare")
         self.reference_output = self.GetOutputPort("reference")
         self.feedforward_output = self.GetOutputPort("feedforward")
         self.offset_output = self.GetOutputPort("offset")
@@ -555,6 +628,9 @@ def resolve_layer_config(config: ForceLayerConfig, loop, stiffness: float, thres
                      else max(float(force_goal_N), c.min_touchdown_overshoot_N))
         changes["search_speed"] = force_loop.search_speed(loop, stiffness, threshold_N,
                                                           overshoot, c.max_search_speed)
+    if c.landing_speed is None:
+        changes["landing_speed"] = force_loop.search_speed(
+            loop, stiffness, threshold_N, max(c.touch_force_N, threshold_N), c.max_search_speed)
     if c.standoff_m is None:
         changes["standoff_m"] = force_loop.standoff(
             c.surface_offset_uncertainty_m, c.surface_tilt_uncertainty_deg, start_lever_m,
