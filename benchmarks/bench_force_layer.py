@@ -1,6 +1,6 @@
 """What each force-layer mechanism of issue 23 costs or gains, side by side in one run.
 
-    .venv/bin/python benchmarks/bench_force_layer.py [--profile e-series] [--boards]
+    .venv/bin/python benchmarks/bench_force_layer.py [--profile e-series] [--boards] [--goal N]
 
 The skill of the packaged ``surface`` sweep (one 10 s demonstration on the assumed board,
 no obstacles; learned here once) is reproduced on the assumed board with the force layer's
@@ -8,7 +8,8 @@ mechanisms switched on one at a time, then all together (the sweep's settings), 
 ``--boards``, all together on boards off and tilted (offset, tilt about x, tilt about y).
 Per row: the verdict, the force RMSE, the contact fraction, the largest joint error after
 the first second, the largest true contact force, the approach time and what the surface
-estimate found.
+estimate found.  ``--goal`` reproduces the skill at another force goal
+(``reproduction.force_goal_N``).
 """
 from __future__ import annotations
 
@@ -45,6 +46,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--profile", default="e-series")
     parser.add_argument("--boards", action="store_true")
+    parser.add_argument("--goal", type=float, default=None)
     args = parser.parse_args()
     logging.disable(logging.WARNING)
     warnings.filterwarnings("ignore")
@@ -58,6 +60,7 @@ def main() -> None:
     base.sensing.profile = args.profile
     base.control.period_s = None
     skill, _ = pipeline.learn(base, pipeline.demonstrate(base))
+    base.reproduction.force_goal_N = args.goal
 
     def row(name: str, changes: dict, board=(0.0, 0.0, 0.0)) -> None:
         s = copy.deepcopy(base)
@@ -78,7 +81,7 @@ def main() -> None:
               f"{err.max() * 1e3:.2f} | {m['max_contact_force_N']:.1f} | "
               f"{rep.diagram.timeline.approach_s:.2f} | {found} |", flush=True)
 
-    print(f"profile {args.profile}\n")
+    print(f"profile {args.profile}, force goal {args.goal or base.force.goal_N} N\n")
     print("| mechanisms | board (offset, tilt x / y) | verdict | force RMSE N | contact | "
           "joint max mrad | max force N | approach s | surface found |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
