@@ -135,13 +135,30 @@ def hold(rep, lo=0.2, hi=0.8):
     return (t >= tl.drawing_start + lo * tl.drawing_s) & (t <= tl.drawing_start + hi * tl.drawing_s)
 
 
-@pytest.mark.parametrize("goal", [5.0, 15.0])
+@pytest.mark.parametrize("goal", [2.0, 5.0, 15.0, 40.0])
 def test_force_follows_a_new_force_goal(short, goal):
+    """Issue 23: light (2 N) to heavy (40 N) goals on the skill taught at 10 N."""
     rep = variant(short, force_goal_N=goal)
     m = rep.metrics
-    assert m["force_tracking_rmse_N"] < 0.5, m
+    assert m["force_tracking_rmse_N"] < max(0.5, 0.03 * goal), m      # 3 %: the touch-down
+    assert m["contact_fraction"] >= 0.99, m
     true = rep.logs.data["truth"][hold(rep), 3]
     assert abs(np.median(true) - goal) < 0.1 * goal
+
+
+def test_a_light_force_keeps_contact_only_without_the_solvers_gliding(short):
+    """The 2 N drawing under Drake's ``sap`` approximation: the sliding pen glides on the
+    solver's own force (docs/DESIGN.md, "Contact model"), the plant's contact force drops to
+    zero for single steps and the run fails ``contact_lost``; the default ``lagged`` keeps
+    contact (test_force_follows_a_new_force_goal)."""
+    s, skill = short
+    s = copy.deepcopy(s)
+    s.simulation.discrete_contact_approximation = "sap"
+    s.reproduction.force_goal_N = 2.0
+    rep = pipeline.reproduce(s, skill)
+    assert "contact_lost" in failed_checks(rep), rep.metrics
+    on = rep.logs.data["truth"][hold(rep)]
+    assert np.mean(on[:, 3] <= 0.0) > 0.05       # whole steps with no contact force at all
 
 
 def test_generalization_moved_and_scaled_drawing_keeps_shape_and_force(short):

@@ -11,7 +11,7 @@ def test_scene_has_robot_pen_board(scenario):
     h = add_scene(DiagramBuilder(), scenario)
     assert h.plant.num_positions() == 6 and h.plant.num_actuators() == 6
     assert h.plant.time_step() == scenario.simulation.time_step
-    assert h.plant.get_discrete_contact_approximation().name == "kSap"
+    assert h.plant.get_discrete_contact_approximation().name == "kLagged"
     ctx = h.plant.CreateDefaultContext()
     X = h.plant.CalcRelativeTransform(ctx, h.plant.world_frame(), h.board_surface)
     np.testing.assert_allclose(X.translation(), scenario.board.center, atol=1e-12)

@@ -167,8 +167,11 @@ class SimulationConfig:
     time_step: float = 1e-3
     #: "point" or "hydroelastic_with_fallback" (see docs/DESIGN.md, "Contact model").
     contact_model: str = "point"
-    #: Drake's discrete contact solver approximation: "sap", "lagged" or "similar".
-    discrete_contact_approximation: str = "sap"
+    #: Drake's discrete contact solver approximation: "lagged" (Drake's recommended one, and
+    #: its default), "similar" or "sap".  "sap" and "similar" make a sliding contact glide
+    #: above the surface (Drake's DiscreteContactApproximation docs): the sliding pen then
+    #: floats, losing contact at light forces (docs/DESIGN.md, "Contact model").
+    discrete_contact_approximation: str = "lagged"
 
 
 #: The control period of the default ``sensing.profile`` (e-series): 2 ms, 500 Hz.  With
