@@ -3,9 +3,10 @@
     .venv/bin/python benchmarks/bench_force_layer.py [--profile e-series] [--boards] [--goal N]
 
 The skill of the packaged ``surface`` sweep (one 10 s demonstration on the assumed board,
-no obstacles; learned here once) is reproduced on the assumed board with the force layer's
-mechanisms switched on one at a time, then all together (the sweep's settings), and, with
-``--boards``, all together on boards off and tilted (offset, tilt about x, tilt about y).
+no obstacles; learned here once) is reproduced on the assumed board with the defaults, then
+with each mechanism switched off (or, the derived admittance, on) one at a time, then all of
+them off, and, with ``--boards``, with the defaults on boards off and tilted (offset, tilt
+about x, tilt about y).
 Per row: the verdict, the force RMSE, the contact fraction, the largest joint error after
 the first second, the largest true contact force, the approach time and what the surface
 estimate found.  ``--goal`` reproduces the skill at another force goal
@@ -18,17 +19,16 @@ import copy
 import logging
 import warnings
 
-ALL = {"force_layer.standoff_m": None, "force_layer.search_speed": None,
-       "reproduction.approach_s": None, "force_layer.surface_estimate": True,
-       "force_layer.derive_admittance": True, "force_layer.protective_stop": True}
+FIXED = {"force_layer.standoff_m": 0.005, "force_layer.search_speed": 0.005,
+         "reproduction.approach_s": 1.5}
 ROWS = [
     ("defaults", {}),
-    ("derived touch-down", {"force_layer.standoff_m": None, "force_layer.search_speed": None,
-                            "reproduction.approach_s": None}),
-    ("surface estimate", {"force_layer.surface_estimate": True}),
+    ("the former fixed touch-down (5 mm, 5 mm/s, 1.5 s)", FIXED),
+    ("no surface estimate", {"force_layer.surface_estimate": False}),
     ("derived admittance", {"force_layer.derive_admittance": True}),
-    ("protective stop", {"force_layer.protective_stop": True}),
-    ("all (the sweep's)", ALL),
+    ("no protective stop", {"force_layer.protective_stop": False}),
+    ("all off (the defaults before)", {**FIXED, "force_layer.surface_estimate": False,
+                                       "force_layer.protective_stop": False}),
 ]
 BOARDS = [(0.012, 0.0, 5.0), (-0.012, 0.0, -5.0), (0.010, 5.0, 0.0), (-0.010, 5.0, 0.0),
           (0.012, -5.0, 5.0), (-0.012, 5.0, -5.0)]
@@ -55,8 +55,6 @@ def main() -> None:
     from fmil_drake.trials.sweep_file import load_sweep
 
     base = load_sweep("surface").base_scenario
-    for key in ALL:                       # the sweep's set: back to the defaults here
-        _set(base, key, _default(key))
     base.sensing.profile = args.profile
     base.control.period_s = None
     skill, _ = pipeline.learn(base, pipeline.demonstrate(base))
@@ -89,15 +87,7 @@ def main() -> None:
         row(name, changes)
     if args.boards:
         for board in BOARDS:
-            row("all", ALL, board)
-
-
-def _default(key: str):
-    from fmil_drake.io.scenario import Scenario
-    obj = Scenario()
-    for p in key.split("."):
-        obj = getattr(obj, p)
-    return obj
+            row("defaults", {}, board)
 
 
 if __name__ == "__main__":

@@ -106,7 +106,7 @@ def test_generator_regenerates_for_a_new_force_goal(skill):
 def resolved_config(**changes):
     """A layer config with the fields a scenario derives (resolve_layer_config) set by hand."""
     values = dict(admittance_gain=ADMITTANCE, search_speed=0.005, standoff_m=0.005,
-                  max_offset_m=0.02)
+                  max_offset_m=0.02, lift_time_s=0.1)
     values.update(changes)
     return ForceLayerConfig(**values)
 
@@ -327,6 +327,48 @@ def test_protective_stop_retracts_past_the_limit():
         ctx.SetTime(0.5 + i * DT)
         ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
     assert ctx.get_discrete_state(0).value()[0] == pytest.approx(-resolved_config().standoff_m)
+
+
+def test_protective_stop_halts_the_plan_it_is_given():
+    """With the plan (the desired joint state on the layer's grid) a stop also holds the
+    reference where the plan was when it came: desired + correction stays at plan[stop] +
+    g[stop] delta, at rest, while the plan itself moves on."""
+    T, n = 3000, 6
+    rng = np.random.default_rng(1)
+    g = rng.normal(size=(T, n))
+    t_grid = np.arange(T) * DT
+    q = np.outer(t_grid, np.arange(1.0, n + 1.0))          # the plan moves on, qd = const
+    plan = np.hstack([q, np.tile(np.arange(1.0, n + 1.0), (T, 1)), np.zeros((T, n))])
+    layer = ForceTrackingLayer(t_grid, g, g, NORMAL, 5.0e4, (0.2, 0.8),
+                               resolved_config(protective_stop=True), DT, force_limit_N=25.0,
+                               plan=plan)
+    law = layer.admittance
+    ctx = law.CreateDefaultContext()
+    law.desired_force_input.FixValue(ctx, [10.0])
+    law.force_estimate_input.FixValue(ctx, 30.0 * NORMAL)
+    ctx.SetTime(0.5)
+    ctx.SetDiscreteState(0, [1e-3, 0.0, 0.0])
+    ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
+    law.force_estimate_input.FixValue(ctx, 0.0 * NORMAL)
+    for i in range(1, 1500):           # the retreat to the standoff at the search speed
+        ctx.SetTime(0.5 + i * DT)
+        ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
+    k = int(round(ctx.get_time() / DT)) + 1               # the sample the outputs are for
+    ks = 500
+    delta = ctx.get_discrete_state(0).value()[0]
+    reference = plan[k] + law.correction_output.Eval(ctx)
+    np.testing.assert_allclose(reference[:n], plan[ks, :n] + g[ks] * delta, atol=1e-12)
+    np.testing.assert_allclose(reference[n:], 0.0, atol=1e-12)   # at rest: the retreat is over
+    assert delta == pytest.approx(-resolved_config().standoff_m)
+    # Without the plan the stop only retracts: the reference follows the plan on.
+    free = ForceTrackingLayer(t_grid, g, g, NORMAL, 5.0e4, (0.2, 0.8),
+                              resolved_config(protective_stop=True), DT, force_limit_N=25.0)
+    c = free.admittance.CreateDefaultContext()
+    free.admittance.desired_force_input.FixValue(c, [10.0])
+    free.admittance.force_estimate_input.FixValue(c, 30.0 * NORMAL)
+    c.SetTime(0.5)
+    c.SetDiscreteState(free.admittance.EvalUniquePeriodicDiscreteUpdate(c))
+    np.testing.assert_allclose(free.admittance.correction_output.Eval(c)[2 * n:], 0.0)
 
 
 def test_retare_lifts_zeroes_the_estimate_again_and_lands():

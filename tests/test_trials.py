@@ -199,6 +199,7 @@ def test_packaged_sweeps_load():
     wide = load_sweep("surface_wide")
     assert wide.trials == 30 and len(plan_trials(wide)[1]) == 1
     assert wide.base_scenario.force_layer.standoff_m is None      # derived touch-down
+    assert wide.base_scenario.force_layer.surface_estimate
     plans, learn = plan_trials(forces)
     assert len(learn) == 1                    # reproduction.force_goal_N: learned once
     assert [p.values["reproduction.force_goal_N"] for p in plans] == \

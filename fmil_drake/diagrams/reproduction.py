@@ -386,7 +386,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
         traj.t, g, h, n, k_layer, (timeline.drawing_start, timeline.drawing_end), layer_cfg,
         period, noise, surface=surface, hold_until_s=sensing.tare_s if derived else 0.0,
-        force_limit_N=force_limit, retare_s=retare))
+        force_limit_N=force_limit, retare_s=retare, plan=traj.samples()))
     compensation = observer_friction(scenario, obs_model)["friction"]
     viscous = None if compensation is None else compensation.viscous
     # The latency compensation's model: the mass matrix at the start pose, or scheduled

@@ -306,8 +306,9 @@ class ReproductionConfig:
     #: Time over the start point before drawing (the pen finds the board), and after it.
     #: Null: derived (:func:`fmil_drake.diagrams.reproduction.approach_time`): the tare, the
     #: search across the whole surface uncertainty at the derived search speed, and the
-    #: touch-down's settling.
-    approach_s: float | None = 1.5
+    #: touch-down's settling, and the re-tare near the surface.  A number: the tool searches
+    #: from its standoff at once for that long (a short approach for a known surface).
+    approach_s: float | None = None
     retreat_s: float = 0.5
     #: The learned loop's amplitude and frequency (skills with ``skill.rhythm.enabled``).
     rhythm: RhythmModulationConfig = field(default_factory=RhythmModulationConfig)

@@ -11,16 +11,6 @@ set:
   obstacles: []
   demonstration.n_demos: 1
   demonstration.duration_s: 10.0
-  # The touch-down derived from the stated surface uncertainty (README, "Force control on an
-  # unknown surface"): a standoff that clears a board up to 15 mm and 5 deg off, the fastest
-  # search its touch-down allows, an approach that covers both.
-  force_layer.standoff_m: null
-  force_layer.search_speed: null
-  reproduction.approach_s: null
-  # ... the surface estimated online, the admittance derived, the protective stop.
-  force_layer.surface_estimate: true
-  force_layer.derive_admittance: true
-  force_layer.protective_stop: true
 vary:
   reproduction.board_offset_m: {grid: [-0.010, -0.005, 0.0, 0.005, 0.010]}
   reproduction.board_tilt_deg: {grid: [0.0, 2.5, 5.0]}

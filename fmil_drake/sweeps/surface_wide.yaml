@@ -11,12 +11,6 @@ set:
   obstacles: []
   demonstration.n_demos: 1
   demonstration.duration_s: 10.0
-  force_layer.standoff_m: null
-  force_layer.search_speed: null
-  reproduction.approach_s: null
-  force_layer.surface_estimate: true
-  force_layer.derive_admittance: true
-  force_layer.protective_stop: true
 vary:
   reproduction.board_offset_m: {grid: [-0.012, -0.006, 0.0, 0.006, 0.012]}
   reproduction.board_tilt_deg: {grid: [-5.0, 5.0]}

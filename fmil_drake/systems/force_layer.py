@@ -59,9 +59,11 @@ class ForceLayerConfig:
     #: (resolve it with :func:`resolve_layer_config`).
     admittance_gain: float | None = None
     #: Derive the admittance from the contact loop where ``admittance_gain`` is null, instead
-    #: of the sensing profile's value.  Off by default: the loop model leaves out the arm's
-    #: own compliance, so under ``cb3`` it derives 1.7e-4 where 1e-3 works (the short skill's
-    #: force 1.85 N against 1.0 N; docs/RESULTS.md).  The ``surface`` sweeps switch it on.
+    #: of the sensing profile's value (``PROFILE_CONTROLLER``).  Off by default: the loop
+    #: model leaves out the arm's own compliance, so under ``cb3`` it derives 1.7e-4 where
+    #: 1e-3 works (the short skill: contact 0.25 and 9 N RMS with the derived touch-down,
+    #: against contact 1.0 and 0.97 N; docs/RESULTS.md).  Under e-series the rule gives the
+    #: profile's value (4.9e-4 against 5e-4).
     derive_admittance: bool = False
     #: The derived admittance gain's phase margin (deg).
     phase_margin_deg: float = 60.0
@@ -71,10 +73,8 @@ class ForceLayerConfig:
     #: retreating (m/s).  Null: derived (:func:`~fmil_drake.systems.force_loop.search_speed`):
     #: the fastest whose touch-down overshoots the contact threshold by at most
     #: ``touchdown_overshoot_N``, from the contact stiffness and how long the estimate takes to
-    #: show a contact; at most ``max_search_speed``.  The default stays the former fixed
-    #: 5 mm/s: the derived 15 mm/s touched down hard enough to double the e-series joint
-    #: error (2.0 against 0.8 mrad, docs/RESULTS.md).
-    search_speed: float | None = 0.005
+    #: show a contact; at most ``max_search_speed``.
+    search_speed: float | None = None
     #: After the re-tare (``retare_near_surface``) the tool lands again at this speed (m/s)
     #: over the last of its gap to the surface it found.  Null: derived as the search speed
     #: is, with the light touch as the allowed overshoot.
@@ -86,8 +86,11 @@ class ForceLayerConfig:
     #: The derived search speed's bound (m/s): measured, not derived.  Under ``ideal`` (no
     #: press test: the stiffness is the prior 2e4 N/m, the pen's is 4.8e4) the derived 32 mm/s
     #: touched down at 34 N and the adaptive network's error stayed at 1.8 mrad for the rest
-    #: of the run (force 1.5 N RMS, against 0.86 N at 5 mm/s); e-series derives 15.7 mm/s.
-    max_search_speed: float = 0.015
+    #: of the run (force 1.5 N RMS, against 0.86 N at 5 mm/s); e-series derives 13 mm/s.
+    #: The search's stop at the first touch is a step in the joints' reference velocity: on
+    #: the default drawing 10 mm/s moved wrist 2 by 1.02 mrad there, 8 mm/s by 0.83 mrad
+    #: (issue 12's target 1 mrad; docs/RESULTS.md).
+    max_search_speed: float = 0.008
     #: Light touch kept while drawing where the profile is below it (N): a pen must touch the
     #: board to draw, and below about 1 N stick-slip makes the contact chatter.
     touch_force_N: float = 1.0
@@ -115,16 +118,16 @@ class ForceLayerConfig:
     surface_tilt_uncertainty_deg: float = 5.0
     #: Start (and end) this far above the assumed surface (m).  Null: derived
     #: (:func:`~fmil_drake.systems.force_loop.standoff`): the uncertainty at the start point,
-    #: plus ``standoff_margin_m``, so that the estimate is tared in free space (the packaged
-    #: ``surface`` sweep derives it; the default stays 5 mm with the 5 mm/s search: the
-    #: derived standoff's search would take 11 s).
-    standoff_m: float | None = 0.005
+    #: plus ``standoff_margin_m``, so that the estimate is tared in free space.
+    standoff_m: float | None = None
     standoff_margin_m: float = 0.002
     #: After the drawing the tool lifts off over this time (s): the retreat's speed ramps up
     #: to ``search_speed`` and the force target's feed-forward depth fades out (as steps,
     #: the reference's velocity jumped by search_speed: a torque spike at the shoulder of
-    #: 0.93-1.0 of its limit when a sponge at 20 mm/s lifted off).
-    lift_time_s: float = 0.1
+    #: 0.93-1.0 of its limit when a sponge at 20 mm/s lifted off).  A search's speed ramps up
+    #: at the same rate (the fastest search's speed over this time): over 0.1 s the ramp to
+    #: 13 mm/s moved wrist 2 by 1.1 mrad under e-series, over 0.3 s by 0.5 mrad.
+    lift_time_s: float = 0.3
     #: Bound of the admittance offset (m) from the assumed surface.  Null: derived from the
     #: uncertainty over the whole path (the standoff's rule at the path's farthest point).
     max_offset_m: float | None = None
@@ -139,10 +142,8 @@ class ForceLayerConfig:
     #: The online surface estimate (:class:`SurfaceEstimate`): a plane fitted to where the
     #: tool found the surface (its measured depth less the estimated force over the
     #: stiffness), fed forward along the path so the admittance only trims.  Off: the
-    #: admittance alone follows the surface.  Off by default: on the measured default board
-    #: it took the short skill's e-series joint error from 0.95 to 1.01 mrad (issue 12's
-    #: target 1 mrad); the ``surface`` sweeps switch it on.
-    surface_estimate: bool = False
+    #: admittance alone follows the surface.
+    surface_estimate: bool = True
     #: The plane's model: per-sample depth noise (m), and how fast the surface may drift
     #: from a plane (random walk of the offset, m/sqrt(s), and of the slopes, 1/sqrt(s)).
     surface_noise_m: float = 2.0e-4
@@ -156,11 +157,10 @@ class ForceLayerConfig:
     #: bias shift (reported: ``surface_estimate.retare_shift_N``) and is undone.
     retare_near_surface: bool = True
     #: Protective stop: past ``protective_force_factor`` x the profile's largest force plus
-    #: ``protective_force_margin_N`` (estimated, any direction) the layer retracts to the
-    #: standoff for the rest of the run, as a UR's force limit stops it.  Off by default: a
-    #: plug jammed 3 mm off its socket, stopped at 23 N, then went in to 0.95 of its depth
-    #: (the plugging tests' jam no longer reads as one); the ``surface`` sweeps switch it on.
-    protective_stop: bool = False
+    #: ``protective_force_margin_N`` (estimated, any direction) the layer halts the plan
+    #: where it is (given the plan: ``plan``), retracts to the standoff and holds there for
+    #: the rest of the run, as a UR's force limit stops it.
+    protective_stop: bool = True
     protective_force_factor: float = 2.0
     protective_force_margin_N: float = 5.0
 
@@ -239,7 +239,8 @@ class NormalOffsetAdmittance(LeafSystem):
                  k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
                  time_step: float, estimate_noise_std_N: float = 0.0,
                  surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
-                 force_limit_N: float | None = None, retare_s: float = 0.0):
+                 force_limit_N: float | None = None, retare_s: float = 0.0,
+                 plan: np.ndarray | None = None):
         super().__init__()
         n = g.shape[1]
         #: The contact threshold in use (N, :func:`contact_threshold`).
@@ -258,6 +259,12 @@ class NormalOffsetAdmittance(LeafSystem):
                                  "resolve_layer_config resolves it)")
         self._n = n
         self._g = np.ascontiguousarray(g, float)
+        if plan is not None and np.shape(plan) != (len(times), 3 * n):
+            raise ValueError("NormalOffsetAdmittance: plan must be (T, 3n) rows [q, qd, qdd]")
+        #: The desired joint state on the layer's grid: with it a protective stop halts the
+        #: plan too (the reference holds where the stop came), as a robot's protective stop
+        #: halts the motion; without it only the tool retracts.
+        self._plan = None if plan is None else np.ascontiguousarray(plan, float)
         self._h = np.ascontiguousarray(h, float)
         self._t0 = float(times[0])
         self._last = len(times) - 1
@@ -349,26 +356,35 @@ class NormalOffsetAdmittance(LeafSystem):
         return 0.0, fade * self._cfg.touch_force_N / k
 
     def _outputs_for(self, k: int, t: float, delta_i: float, rate: float,
-                     f_d: float, theta=None, stopped: bool = False
-                     ) -> tuple[np.ndarray, np.ndarray]:
-        """(correction, feed-forward torque) for sample ``k`` at time ``t``."""
+                     f_d: float, theta=None, stopped: bool = False,
+                     stop_t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(correction, feed-forward torque) for sample ``k`` at time ``t``; stopped (at
+        ``stop_t``) with a plan, the correction also holds the plan where it was then."""
         n = self._n
         c = self._correction
-        g = self._g[k]
         pressing, delta_ff = self._feedforward(t, f_d, self._k)
         if stopped:
             pressing, delta_ff = 0.0, 0.0
+        halt = stopped and self._plan is not None
+        at = self._index(stop_t) if halt else k
+        g = self._g[at]
         if self._surface is not None and theta is not None:
-            delta_ff += self._uv[k] @ theta
-            rate += self._uv_rate[k] @ theta
+            delta_ff += self._uv[at] @ theta
+            if not halt:
+                rate += self._uv_rate[k] @ theta
         np.multiply(g, delta_ff + delta_i, out=c[:n])
         np.multiply(g, rate, out=c[n:2 * n])
-        return c, self._h[k] * pressing
+        if halt:                # reference = plan[at] + g delta: undo the plan's progress
+            plan = self._plan
+            c[:n] += plan[at, :n] - plan[k, :n]
+            c[n:2 * n] -= plan[k, n:2 * n]
+            c[2 * n:] = -plan[k, 2 * n:]
+        return c, self._h[at] * pressing
 
     def _write(self, xd: DiscreteValues, t: float, offset, f_d: float, theta=None,
-               stopped: bool = False) -> None:
+               stopped: bool = False, stop_t: float = 0.0) -> None:
         correction, feedforward = self._outputs_for(self._index(t), t, offset[0], offset[1],
-                                                    f_d, theta, stopped)
+                                                    f_d, theta, stopped, stop_t)
         xd.set_value(self._offset_group, offset)      # (one binding call per group)
         xd.set_value(self._correction_group, correction)
         xd.set_value(self._feedforward_group, feedforward)
@@ -504,6 +520,12 @@ class NormalOffsetAdmittance(LeafSystem):
             rate = 0.0      # no force wanted and none felt (motion in free space): hold
         else:
             rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
+            if touching and phase == 0 and self._retare_s > 0 and t < self._draw0:
+                # The first touch only stops the search; the re-tare's lift follows at the
+                # search's acceleration.  The admittance's reversal on the estimate's
+                # touch-down overshoot (9 N estimated against 2.5 N true on the default
+                # board) stepped the joints' reference velocity by 14 mm/s.
+                rate = max(rate, 0.0)
             if no_contact_s >= c.search_delay_s:
                 # No contact: search, the speed ramped up at most as fast as the fastest
                 # search reaches its speed over lift_time_s (as the lift-off ramps down): a
@@ -530,8 +552,7 @@ class NormalOffsetAdmittance(LeafSystem):
         # KeyboardInterrupt the command line answers with exit 130.
         offset = self._offset
         offset[0], offset[1], offset[2] = new, (new - delta_i) / self._dt, no_contact_s
-        self._write(xd, t + self._dt, offset, f_d,
-                    theta, stopped)
+        self._write(xd, t + self._dt, offset, f_d, theta, stopped, float(stop[1]))
 
 
 class ForceTrackingLayer(Diagram):
@@ -555,13 +576,14 @@ class ForceTrackingLayer(Diagram):
                  k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
                  time_step: float, estimate_noise_std_N: float = 0.0,
                  surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
-                 force_limit_N: float | None = None, retare_s: float = 0.0):
+                 force_limit_N: float | None = None, retare_s: float = 0.0,
+                 plan: np.ndarray | None = None):
         super().__init__()
         n = g.shape[1]
         builder = DiagramBuilder()
         self.admittance = builder.AddNamedSystem("admittance", NormalOffsetAdmittance(
             times, g, h, board_normal, k_nominal, drawing, config, time_step,
-            estimate_noise_std_N, surface, hold_until_s, force_limit_N, retare_s))
+            estimate_noise_std_N, surface, hold_until_s, force_limit_N, retare_s, plan))
         total = builder.AddNamedSystem("reference_sum", Adder(2, 3 * n))
         builder.Connect(self.admittance.correction_output, total.get_input_port(1))
         builder.ExportInput(total.get_input_port(0), "desired_state")
