@@ -39,6 +39,24 @@ def test_coverage_counts_the_pads_face_while_pressing():
     assert frac == pytest.approx(np.pi * 0.025 ** 2 / 0.01, rel=0.02)
 
 
+def test_the_coverage_force_follows_the_goal_unless_given():
+    """A wiped cell needs half the force goal, at most 3 N, unless the scenario says: at a
+    4 N goal the taught profile is under 3 N for a fifth of the wiping (a person's pressure
+    varies about the goal), and a fixed 3 N failed that wipe (coverage 0.941 against 0.992
+    at 2 N; docs/RESULTS.md)."""
+    from fmil_drake.errors import InputError
+    from fmil_drake.tasks.cleaning import CleaningTask
+    task = CleaningTask()
+    for goal, expected in ((4.0, 2.0), (10.0, 3.0), (25.0, 3.0)):
+        s = scenario_from_dict({"task": "cleaning", "force": {"goal_N": goal}})
+        assert task.coverage_force(s) == pytest.approx(expected)
+    s = scenario_from_dict({"task": "cleaning", "force": {"goal_N": 4.0},
+                            "cleaning": {"coverage_force_N": 3.5}})
+    assert task.coverage_force(s) == 3.5
+    with pytest.raises(InputError, match="cleaning.coverage_force_fraction"):
+        scenario_from_dict({"task": "cleaning", "cleaning": {"coverage_force_fraction": 0.0}})
+
+
 def _short(region_m=(0.16, 0.10), duration_s=24.0, **reproduction):
     """The packaged cleaning scenario on short settings: one demonstration, the ideal sensing
     at 2 ms (the task is tested here, the sensing elsewhere)."""

@@ -47,7 +47,13 @@ class CleaningConfig:
     #: Slower in the turns: speed divided by 1 + this times curvature (1/m).
     turn_slowdown_m: float = 0.01
     #: A cell counts as wiped when the pad's face passes over it pressing at least this (N).
-    coverage_force_N: float = 3.0
+    #: Null: ``coverage_force_fraction`` of ``force.goal_N``, at most ``max_coverage_force_N``
+    #: (:meth:`CleaningTask.coverage_force`): a light wipe is asked for with a light goal,
+    #: and a person's pressure varies about it (at a 4 N goal the taught profile is under
+    #: 3 N for a fifth of the wiping; docs/RESULTS.md).
+    coverage_force_N: float | None = None
+    coverage_force_fraction: float = 0.5
+    max_coverage_force_N: float = 3.0
     #: Size of the cells the coverage is counted on (m).
     coverage_cell_m: float = 0.002
     #: The verdict: at least this share of the region wiped.
@@ -183,6 +189,7 @@ class CleaningTask(Task):
     Config = CleaningConfig
     default_scenario = "cleaning"
     tool_url = model_url("sponge/sponge.sdf")
+    extent_field = "cleaning.region_m"
     measure_docs = {"coverage_fraction": ("-", "share of the region the pad passed over "
                                           "pressing at least coverage_force_N")}
     figures = [("coverage.png", "Which part of the region did the pad wipe, pressing?")]
@@ -208,11 +215,29 @@ class CleaningTask(Task):
             raise InputError(f"cleaning.stroke_spacing_m: {cfg.stroke_spacing_m} m leaves "
                              f"stripes between the rows (the pad is {cfg.pad_diameter_m} m "
                              "across)")
+        if cfg.coverage_force_N is not None and not cfg.coverage_force_N >= 0:
+            raise InputError(f"cleaning.coverage_force_N: must be >= 0 (or null), got "
+                             f"{cfg.coverage_force_N!r}")
+        if not 0 < cfg.coverage_force_fraction <= 1:
+            raise InputError("cleaning.coverage_force_fraction: expected 0 < x <= 1, got "
+                             f"{cfg.coverage_force_fraction!r}")
+        if not cfg.max_coverage_force_N >= 0:
+            raise InputError("cleaning.max_coverage_force_N: must be >= 0, got "
+                             f"{cfg.max_coverage_force_N!r}")
         if not 0 <= cfg.min_coverage_fraction <= 1:
             raise InputError("cleaning.min_coverage_fraction: expected 0..1, got "
                              f"{cfg.min_coverage_fraction!r}")
         if not 0.0 <= cfg.spacing_jitter < 1.0 or not 0.0 <= cfg.speed_jitter < 1.0:
             raise InputError("cleaning.spacing_jitter, speed_jitter: expected 0 <= x < 1")
+
+    def coverage_force(self, scenario) -> float:
+        """The pressing force (N) a wiped cell needs: ``cleaning.coverage_force_N``, or where
+        null ``coverage_force_fraction`` of the force goal, at most ``max_coverage_force_N``."""
+        cfg = self.settings(scenario)
+        if cfg.coverage_force_N is not None:
+            return float(cfg.coverage_force_N)
+        return float(min(cfg.max_coverage_force_N,
+                         cfg.coverage_force_fraction * scenario.force.goal_N))
 
     def demonstration_label(self, scenario) -> str:
         return f"cleaning_{self.settings(scenario).pattern}"
@@ -237,9 +262,10 @@ class CleaningTask(Task):
     def measures(self, run: TaskRun) -> dict:
         cfg = self.settings(run.scenario)
         centre, axes = region_frame(run.scenario)
-        pressing = run.active & run.in_contact & (run.normal_force >= cfg.coverage_force_N)
+        force = self.coverage_force(run.scenario)
+        pressing = run.active & run.in_contact & (run.normal_force >= force)
         frac, _, _ = coverage(cfg, centre, axes, run.tip, pressing)
-        return {"coverage_fraction": frac, "coverage_force_N": cfg.coverage_force_N,
+        return {"coverage_fraction": frac, "coverage_force_N": force,
                 "region_m": list(cfg.region_m), "pattern": cfg.pattern}
 
     def failures(self, run: TaskRun, measures: dict) -> list[dict]:
@@ -250,14 +276,14 @@ class CleaningTask(Task):
         return [{"check": "coverage", "value": frac, "limit": cfg.min_coverage_fraction,
                  "detail": f"the pad wiped {100 * frac:.1f} % of the {cfg.region_m[0]:g} x "
                            f"{cfg.region_m[1]:g} m region pressing at least "
-                           f"{cfg.coverage_force_N:g} N (cleaning.min_coverage_fraction "
+                           f"{measures['coverage_force_N']:g} N (cleaning.min_coverage_fraction "
                            f"{100 * cfg.min_coverage_fraction:.0f} %)"}]
 
     def replay_trace(self, run: TaskRun) -> tuple[np.ndarray, float]:
         """The wiped area: the pad's face, where it presses at least coverage_force_N."""
         cfg = self.settings(run.scenario)
-        return (run.active & run.in_contact & (run.normal_force >= cfg.coverage_force_N),
-                cfg.pad_diameter_m)
+        return (run.active & run.in_contact
+                & (run.normal_force >= self.coverage_force(run.scenario)), cfg.pad_diameter_m)
 
     def plots(self, run: TaskRun, measures: dict, out_dir: Path) -> list[str]:
         import matplotlib
@@ -265,7 +291,8 @@ class CleaningTask(Task):
         import matplotlib.pyplot as plt
         cfg = self.settings(run.scenario)
         centre, axes = region_frame(run.scenario)
-        pressing = run.active & run.in_contact & (run.normal_force >= cfg.coverage_force_N)
+        force = self.coverage_force(run.scenario)
+        pressing = run.active & run.in_contact & (run.normal_force >= force)
         frac, cells, wiped = coverage(cfg, centre, axes, run.tip, pressing)
         c = cfg.coverage_cell_m
         nx = int(np.ceil(cfg.region_m[0] / c))
@@ -278,7 +305,7 @@ class CleaningTask(Task):
         ax.plot(uv[:, 0], uv[:, 1], lw=0.6, color="k", label="tool tip (reproduction)")
         ax.set_xlabel("surface x (m)")
         ax.set_ylabel("surface y (m)")
-        ax.set_title(f"Wiped while pressing >= {cfg.coverage_force_N:g} N: {100 * frac:.1f} % "
+        ax.set_title(f"Wiped while pressing >= {force:g} N: {100 * frac:.1f} % "
                      f"of the region")
         ax.legend(loc="upper right", fontsize=8)
         ax.set_aspect("equal")
