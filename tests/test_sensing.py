@@ -56,10 +56,18 @@ def test_controller_settings_follow_the_profile_unless_the_scenario_sets_them():
     ({"current_noise_A": -0.1}, "sensing.current_noise_A"),
     ({"friction_compensation": "exact"}, "sensing.friction_compensation"),
     ({"colomb_friction": [1.0] * 6}, "colomb_friction"),
+    ({"latency_cycles": 1000}, "sensing.latency_cycles: at most 2 control periods"),
 ])
 def test_bad_sensing_values_name_the_field(data, field):
     with pytest.raises(InputError, match=field):
         scenario_from_dict({"sensing": data})
+
+
+def test_a_control_period_beyond_the_tested_rates_is_refused_when_loaded():
+    """Issue 27: ``control.period_s: 0.1`` exited 1 from identify's press test."""
+    with pytest.raises(InputError, match=r"control\.period_s: at most 0\.008 s"):
+        scenario_from_dict({"control": {"period_s": 0.1}})
+    assert scenario_from_dict({"control": {"period_s": 0.008}}).control_period_s == 0.008
 
 
 def friction_diagram(profile="e-series"):

@@ -18,8 +18,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..paths import scenarios_dir
-from .settings import (PROFILE_CONTROLLER, PROFILE_PERIOD_S, ChecksConfig, ForceProfileConfig,
-                       IdentificationConfig, SensingConfig, SensingParameters, resolve)
+from .settings import (MAX_CONTROL_PERIOD_S, PROFILE_CONTROLLER, PROFILE_PERIOD_S, ChecksConfig,
+                       ForceProfileConfig, IdentificationConfig, SensingConfig,
+                       SensingParameters, resolve)
 from ..systems.force_kalman_filter import KalmanConfig
 from ..systems.force_layer import ForceLayerConfig
 from ..systems.momentum_observer import ObserverConfig
@@ -479,10 +480,20 @@ def validate(s: Scenario) -> Scenario:
     _positive("simulation.time_step", s.simulation.time_step)
     if s.control.period_s is not None:
         _positive("control.period_s", s.control.period_s)
+        if s.control.period_s > MAX_CONTROL_PERIOD_S + 1e-12:
+            raise InputError(f"control.period_s: at most {MAX_CONTROL_PERIOD_S:g} s (CB3's "
+                             f"125 Hz, the slowest rate the derived gains are tested at), got "
+                             f"{s.control.period_s:g} s")
     ratio = s.control_period_s / s.simulation.time_step
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise InputError(f"control.period_s: must be a whole multiple of simulation.time_step "
                          f"({s.simulation.time_step:g} s), got {s.control_period_s:g} s")
+    if s.sensing.friction_model_file:       # its schema, profile and rate, before simulating
+        from .model_file import read_model_file
+        try:
+            read_model_file(s.sensing.friction_model_file, s.sensing.profile)
+        except InputError as e:
+            raise InputError(f"sensing.friction_model_file: {e}") from None
     if s.simulation.contact_model not in ("point", "hydroelastic_with_fallback"):
         raise InputError("simulation.contact_model: expected 'point' or "
                          f"'hydroelastic_with_fallback', got {s.simulation.contact_model!r}")
@@ -625,7 +636,16 @@ def _parse_scenario_file(raw: bytes, folder: Path) -> Scenario:
     _check_task_sections(data)
     scenario = from_dict(Scenario, data)
     _check_recorded_demonstration(scenario, data, folder)
+    _resolve_model_file(scenario, folder)
     return validate(scenario)
+
+
+def _resolve_model_file(s: Scenario, folder: Path | None) -> None:
+    """A relative ``sensing.friction_model_file`` is read from the scenario file's
+    ``folder`` (stored as an absolute path), as a relative demonstration file is."""
+    name = s.sensing.friction_model_file
+    if name and folder is not None and not Path(name).is_absolute():
+        s.sensing.friction_model_file = str((folder / name).resolve())
 
 
 def _check_task_sections(data: dict) -> None:

@@ -136,6 +136,12 @@ class SensingParameters:
                     or self.latency_cycles)
 
 
+#: The largest measurement latency (control periods) and control period (s) accepted: the
+#: range the derived gains were tested in (the UR controllers: 1 period, 2-8 ms).  Beyond it
+#: the gains leave the loop too weak to press (identify's press test finds no contact).
+MAX_LATENCY_CYCLES = 2
+MAX_CONTROL_PERIOD_S = 0.008
+
 _ZERO6 = [0.0] * 6
 _IDEAL = SensingParameters(
     profile="ideal", viscous_friction=_ZERO6, coulomb_friction=_ZERO6, friction_offset=_ZERO6,
@@ -181,6 +187,10 @@ def resolve(config: SensingConfig) -> SensingParameters:
                  "latency_cycles", "tare_s"):
         if getattr(p, name) < 0:
             raise InputError(f"sensing.{name}: must be >= 0, got {getattr(p, name)!r}")
+    if p.latency_cycles > MAX_LATENCY_CYCLES:
+        raise InputError(f"sensing.latency_cycles: at most {MAX_LATENCY_CYCLES} control periods "
+                         f"(the controller's gains are derived for the delay and tested up to "
+                         f"it; the UR controllers have 1), got {p.latency_cycles}")
     if not p.coulomb_zone_rad_s > 0:
         raise InputError("sensing.coulomb_zone_rad_s: must be positive")
     if not p.stribeck_velocity_rad_s > 0 or not p.stribeck_ratio > 0:
