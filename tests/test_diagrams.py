@@ -50,3 +50,20 @@ def test_committed_svgs_are_current(regenerated):
         svg = dot.with_suffix(".svg")
         assert svg.is_file(), f"{svg.name} missing: run `fmil-drake export-diagrams`"
         assert svg.read_text() == (regenerated / svg.name).read_text(), f"{svg.name} is stale"
+
+
+def test_export_refuses_a_file_or_a_run_folder(tmp_path, capsys):
+    """Issue 27: ``export-diagrams --out`` a file exited 1, and into a run folder it wrote 26
+    files that its run.json does not list.  Both exit 2 with one line, before building."""
+    from fmil_drake.app.cli import main
+    (tmp_path / "file").write_text("x")
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text("{}")
+    for out, words in ((tmp_path / "file", "is a file, not a folder"),
+                       (tmp_path / "file" / "sub", "a parent is a file"),
+                       (run, "is an fmil-drake run or sweep folder (run.json)")):
+        assert main(["export-diagrams", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and words in err, err
+    assert sorted(p.name for p in run.iterdir()) == ["run.json"]

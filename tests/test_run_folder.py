@@ -120,6 +120,44 @@ def test_cli_out_problems_exit_2_with_one_line_before_simulating(tmp_path, capsy
         assert err.count("\n") == 1 and f"--out {out}" in err, err
 
 
+def test_identify_follows_the_run_folder_rules(tmp_path, capsys, monkeypatch):
+    """Issue 27: ``identify`` into a run folder exited 0 and overwrote its
+    friction_model.json (the folder's run.json then lied), wrote into any folder, and
+    ``--out`` a file failed only after the excitation.  Now each is refused before the
+    excitation (exit 2, one line); a new folder, or an earlier identify's, gets the model
+    with its own run.json."""
+    from fmil_drake.world import identification
+    calls = []
+    model = {"sensing_profile": "e-series", "rms_residual_Nm": [0.1] * 6, "duration_s": 1.0,
+             "friction": {k: [0.1] * 6 for k in ("viscous", "a", "b", "va", "vb", "offset")}}
+    monkeypatch.setattr(identification, "identify_model",
+                        lambda s, c=None: calls.append(1) or dict(model))
+    run = earlier_run(tmp_path / "run", {"friction_model.json": "{}"})
+    before = tree(run)
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "a.txt").write_text("mine")
+    for out, words in ((run, "holds the output of `fmil-drake run`"),
+                       (tmp_path / "notes", "not an fmil-drake run folder"),
+                       (tmp_path / "file", "is a file, not a folder")):
+        assert main(["identify", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and words in err, err
+    far = scenario_file(tmp_path, "far.yaml", board={"center": [1.5, 0.1, 0.45],
+                                                      "normal": [-1.0, 0.0, 0.0]})
+    assert main(["identify", str(far), "--out", str(tmp_path / "far")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "board.center: identify's press test is out of" in err, err
+    assert calls == [] and tree(run) == before and not (tmp_path / "far").exists()
+    out = tmp_path / "model"
+    for _ in range(2):                                  # new, then its own: replaced
+        assert main(["identify", "--out", str(out), "--quiet"]) == 0
+        record = json.loads((out / "run.json").read_text())
+        assert record["command"] == "identify" and "friction_model.json" in record["files"]
+    assert main(["run", str(scenario_file(tmp_path)), "--out", str(out)]) == 2
+    assert "holds the output of `fmil-drake identify`" in capsys.readouterr().err
+
+
 def test_os_errors_exit_1_with_one_line_and_keep_the_earlier_run(tmp_path, capsys, monkeypatch):
     from fmil_drake.run import pipeline
     out = earlier_run(tmp_path / "run", {"metrics.json": '{"status": "ok"}'})
@@ -222,3 +260,42 @@ def test_sigint_mid_reproduction_leaves_the_earlier_run_intact(tmp_path):
     parked = tmp_path / "out.incomplete"
     assert (parked / "skill.npz").exists() and not (parked / "metrics.json").exists()
     assert not list(tmp_path.glob(".out.*"))         # no partial folder left behind
+
+
+@pytest.mark.parametrize("command", ["sweep", "run"])
+def test_ctrl_c_on_the_local_cluster_is_one_line(tmp_path, command):
+    """Issue 27: Ctrl-C reaches the terminal's whole process group; every Dask worker and
+    nanny printed its traceback (a sweep 35 lines, a run's parallel demonstrations 77).  Now
+    exit 130 and the command's one line (after its progress lines), no traceback."""
+    if command == "sweep":
+        file = tmp_path / "s.yaml"
+        file.write_text(yaml.safe_dump({
+            "base": "default", "set": {"demonstration.n_demos": 1,
+                                       "demonstration.duration_s": 5.0, "obstacles": [],
+                                       "sensing.profile": "ideal", "control.period_s": 0.002},
+            "vary": {"reproduction.board_offset_m": {"grid": [0.0, 0.001, 0.002, 0.003]}}}))
+        args, ready = ["sweep", str(file), "--workers", "2"], "Dask worker(s)"
+    else:
+        file = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": 2,
+                                                      "duration_s": 10.0},
+                             sensing={"profile": "ideal"})
+        args, ready = ["run", str(file), "--workers", "2"], "demonstration(s) of the"
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "fmil_drake", *args, "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,           # a terminal's foreground job
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    seen = []
+    deadline = time.monotonic() + 240
+    for line in proc.stderr:
+        seen.append(line)
+        if ready in line:
+            break
+        assert time.monotonic() < deadline, seen
+    time.sleep(4.0)                                 # the workers are up and simulating
+    os.killpg(proc.pid, signal.SIGINT)              # Ctrl-C: the whole group
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=60) == 130, seen + [rest]
+    lines = rest.strip().splitlines()
+    assert lines[-1] == f"fmil-drake: interrupted; {out} was left as it was", rest
+    assert "Traceback" not in rest and len(lines) <= 2, rest

@@ -87,9 +87,22 @@ TASK_SCENARIOS = ("cleaning", "plugging")
 
 
 def export_diagrams(out_dir: str | Path = "diagrams") -> list[Path]:
-    """Write the ``.dot`` (and, with Graphviz installed, ``.svg``) files; returns the paths."""
+    """Write the ``.dot`` (and, with Graphviz installed, ``.svg``) files; returns the paths.
+    Refused (:class:`~fmil_drake.errors.InputError`, before building anything): an ``out_dir``
+    that is a file or under one, and a run or sweep folder (its ``run.json`` or
+    ``sweep.json`` would no longer describe it)."""
+    from ..errors import InputError
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file, not a folder")
+    for marker in ("run.json", "sweep.json"):
+        if (out / marker).is_file():
+            raise InputError(f"--out {out}: is an fmil-drake run or sweep folder ({marker}); "
+                             "give the diagrams a folder of their own")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise InputError(f"--out {out}: a parent is a file, not a folder") from None
     dot_binary = shutil.which("dot")
     if dot_binary is None:
         log.warning("Graphviz's `dot` is not installed (Debian: apt-get install graphviz): "

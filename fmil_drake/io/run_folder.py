@@ -61,9 +61,13 @@ class RunFolder:
     earlier run, a place that cannot be written.
     """
 
-    def __init__(self, out: str | Path, option: str = "--out"):
+    def __init__(self, out: str | Path, option: str = "--out", command: str = "run"):
+        """``command``: what writes the folder (``run``, ``demonstrate``, ``press``:
+        replaceable by one another; ``identify``: only by ``identify``), kept in
+        ``run.json``."""
         self.out = Path(out)
         self.option = option
+        self.command = command
         self.work: Path | None = None
         self.committed = False
         self.started = time.time()
@@ -90,6 +94,16 @@ class RunFolder:
             if entries and not any((out / m).is_file() for m in MARKERS):
                 raise InputError(f"{opt} {out}: the folder exists and is not an fmil-drake run "
                                  "folder (no run.json); give a new or empty folder")
+            if entries:
+                try:
+                    stored = json.loads((out / "run.json").read_text()).get("command", "run")
+                except (OSError, ValueError, AttributeError):
+                    raise InputError(f"{opt} {out}: run.json is unreadable; give a new "
+                                     "folder") from None
+                if (stored == "identify") != (self.command == "identify"):
+                    raise InputError(f"{opt} {out}: holds the output of `fmil-drake {stored}`, "
+                                     f"which `{self.command}` does not replace; give a new "
+                                     "or empty folder")
         try:                                    # can we write beside it?
             probe = tempfile.mkdtemp(prefix=f".{out.name}.probe-", dir=anc)
             os.rmdir(probe)
@@ -116,8 +130,8 @@ class RunFolder:
                                                         "sha256": _sha256(p)}
         record = {"status": status, "started": time.strftime(
             "%Y-%m-%dT%H:%M:%S%z", time.localtime(self.started)),
-            "wall_time_s": time.time() - self.started, "files": files,
-            "scenario": scenario, "versions": _versions(), **(extra or {})}
+            "wall_time_s": time.time() - self.started, "command": self.command,
+            "files": files, "scenario": scenario, "versions": _versions(), **(extra or {})}
         tmp = self.work / "run.json.tmp"
         with tmp.open("w") as f:
             json.dump(record, f, indent=2)

@@ -28,11 +28,24 @@ def default_workers() -> int:
 
 def local_cluster(workers: int | None = None):
     """The default engine: a LocalCluster of single-threaded worker processes whose scheduler
-    and dashboard listen on 127.0.0.1 only (nothing is reachable from other machines)."""
+    and dashboard listen on 127.0.0.1 only (nothing is reachable from other machines).
+
+    Its processes are started with SIGINT ignored (they inherit it): a Ctrl-C in the terminal
+    reaches the whole process group, and each worker and nanny printed its own traceback
+    (35 lines for a sweep).  The command itself takes the interrupt, closes the cluster (which
+    ends the workers) and says one line."""
+    import signal
+    import threading
     from distributed import LocalCluster
-    return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                        processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                        silence_logs=logging.ERROR)
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                            processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                            silence_logs=logging.ERROR)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
 
 
 def drake_env() -> dict:
@@ -88,4 +101,20 @@ def map_ordered(func: Callable, items: Iterable, workers: int | None = None,
             n = max(1, min(workers or default_workers(), len(items)))
             client = stack.enter_context(Client(stack.enter_context(local_cluster(n))))
         futures = [client.submit(_call, func, item, env, pure=False) for item in items]
-        return client.gather(futures)
+        try:
+            return client.gather(futures)
+        except KeyboardInterrupt:
+            # The interrupted gather leaves its own asyncio tasks failed with AllExit, which
+            # asyncio logs with a traceback each when they are collected: close the cluster
+            # and collect them with that log quiet (the command says one line).
+            noisy = logging.getLogger("asyncio")
+            level = noisy.level
+            noisy.setLevel(logging.CRITICAL)
+            try:
+                client.cancel(futures)
+                stack.close()
+                import gc
+                gc.collect()
+            finally:
+                noisy.setLevel(level)
+            raise

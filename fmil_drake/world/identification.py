@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 import os
 import time
 from dataclasses import dataclass, field
@@ -36,11 +37,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..io.settings import IdentificationConfig, SensingParameters  # noqa: F401 (re-exported)
 from .sensing import (FrictionModel, compensation_model, perturbed_urdf, stable_zone,
                       start_mass_diagonal)
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
+log = logging.getLogger("fmil_drake")
 
 
 @dataclass
@@ -477,13 +480,40 @@ def _rounded(data, digits: int = 8):
     return data
 
 
+def _check_press_reach(scenario) -> None:
+    """The press test presses at the board's centre: refuse (exit 2, naming
+    ``board.center``) before the excitation when the tool cannot reach it there."""
+    from ..errors import UnreachableError
+    from ..io.scenario import scenario_label
+    from .kinematics import solve_tip_ik
+    from .scene import make_plant_model
+    from .scene_checks import Finding, SceneCheckError
+    model = make_plant_model(scenario)
+    try:
+        solve_tip_ik(model, model.GetFrameByName("tool_tip"),
+                     np.asarray(scenario.board.center, float), scenario.board_normal,
+                     scenario.robot.q0)
+    except UnreachableError as e:
+        raise SceneCheckError(scenario_label(scenario), [Finding(
+            "reachability", "board.center",
+            f"identify's press test is out of the UR5's reach: {e}")]) from None
+
+
 def identify(scenario, out_dir: str | Path, config: IdentificationConfig | None = None) -> dict:
     """``fmil-drake identify``: :func:`identify_model`, written to ``out_dir``'s
-    ``friction_model.json`` (for ``sensing.friction_model_file``); returns its data."""
-    summary = identify_model(scenario, config)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "friction_model.json").write_text(json.dumps(summary, indent=2) + "\n")
+    ``friction_model.json`` (for ``sensing.friction_model_file``) with its ``run.json``;
+    returns its data.  ``out_dir`` follows the run folders' rules
+    (:class:`~fmil_drake.io.run_folder.RunFolder`, checked before the excitation): new,
+    empty, or an earlier ``identify``'s, replaced whole when complete."""
+    from ..io.run_folder import RunFolder
+    from ..io.typed_yaml import to_dict
+    folder = RunFolder(out_dir, command="identify")
+    if (config or scenario.identification).press:
+        _check_press_reach(scenario)
+    with folder as work:
+        summary = identify_model(scenario, config)
+        (work / "friction_model.json").write_text(json.dumps(summary, indent=2) + "\n")
+        folder.commit("ok", to_dict(scenario))
     return summary
 
 
@@ -538,13 +568,20 @@ def identified_model(scenario) -> dict:
     """The identified friction/payload model's data: ``sensing.friction_model_file``, or (no
     file) :func:`fmil_drake.world.identification.identify_model` run for this scenario, once per
     process for a given robot, sensing, board and identification setting."""
+    from ..io.model_file import read_model_file
     p = scenario.sensing_parameters
     if p.friction_model_file:
-        return json.loads(Path(p.friction_model_file).read_text())
+        return read_model_file(p.friction_model_file, scenario.sensing.profile)
     key = _identification_key(scenario)
     if key not in _IDENTIFIED:
         cached = _disk_cache(key)
-        data = json.loads(cached.read_text()) if cached and cached.is_file() else None
+        data = None
+        if cached is not None and cached.is_file():
+            try:
+                data = read_model_file(cached, scenario.sensing.profile)
+            except InputError as e:         # truncated, another schema: identify again
+                log.warning("the identification cache is unreadable (%s): identifying again",
+                            e)
         if data is None:
             data = identify_model(scenario)
             if cached is not None:
@@ -570,7 +607,7 @@ def _disk_cache(key: str) -> Path | None:
     package = Path(__file__).parent.parent
     code = b"".join((package / name).read_bytes()
                     for name in ("world/sensing.py", "world/identification.py",
-                                 "systems/momentum_observer.py"))
+                                 "systems/momentum_observer.py", "io/settings.py"))
     digest = hashlib.sha256(key.encode() + code).hexdigest()[:32]
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return root / "fmil-drake" / "identified" / f"{digest}.json"
