@@ -20,6 +20,7 @@ import pytest
 import yaml
 
 from fmil_drake.app import cli
+from fmil_drake.errors import InputError
 from fmil_drake.run.preflight import check_scenario, planned_start_goal
 from fmil_drake.io.scenario import scenario_from_dict
 from fmil_drake.trials import load_sweep, random_layout, run_sweep
@@ -145,6 +146,14 @@ BAD = [
     ({"trials": 2, "set": {"demonstration.n_demos": 9}, "vary": {"seed": {"choice": [1]}}},
      "set: demonstration.n_demos: LASA has 7 recordings"),
     ({"trials": 2}, "vary: give at least one field"),
+    ({"seed": -1, "trials": 2, "vary": {"seed": {"choice": [1]}}},
+     "seed: expected a whole number >= 0, got -1"),
+    ({"trials": 10 ** 6, "vary": {"seed": {"choice": [1]}}}, "trials: at most 10000"),
+    ({"vary": {"seed": {"grid": list(range(1000))},
+               "reproduction.scale": {"grid": [0.9 + 0.001 * i for i in range(1000)]}}},
+     "vary: the grid has 1000000 points"),
+    ({"trials": 2, "vary": {"obstacles": {"random": {"max_tries": 10 ** 9}}}},
+     "vary.obstacles.random.max_tries: expected 1 to 100000"),
 ]
 
 
@@ -187,6 +196,89 @@ def test_bad_out_and_options_exit_2(tmp_path, capsys):
     assert cli.main(["sweep", str(write_sweep(tmp_path / "s2.yaml", changed)), "--out",
                      str(tmp_path / "other")]) == 2
     assert "holds a different sweep (seed differ)" in capsys.readouterr().err
+
+
+def test_a_refused_start_leaves_no_folder_and_workers_are_capped(tmp_path, capsys, caplog):
+    """Issue 27: a sweep refused after its folder was accepted (its base out of reach, a
+    scheduler address that is none) left sweep.json, trials/ and skills/ behind, and the
+    corrected sweep was then refused as "a different sweep"; --workers beyond the cores
+    started that many processes."""
+    import logging
+    bad = copy.deepcopy(SWEEP)
+    bad["set"] = {**TINY, "board.center": [2.5, 0.1, 0.4]}      # no pen tip reaches it
+    file = write_sweep(tmp_path / "bad.yaml", bad)
+    out = tmp_path / "out"
+    with caplog.at_level(logging.WARNING, logger="fmil_drake"):
+        assert cli.main(["sweep", str(file), "--out", str(out), "--workers", "1000"]) == 2
+    assert f"error: {file}: base default: board.center" in capsys.readouterr().err
+    assert not out.exists()
+    assert any("--workers 1000: this machine has" in r.message for r in caplog.records)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    good = write_sweep(tmp_path / "good.yaml", SWEEP)
+    assert cli.main(["sweep", str(good), "--out", str(empty), "--scheduler", "nowhere"]) == 2
+    assert "--scheduler nowhere" in capsys.readouterr().err
+    assert empty.is_dir() and not any(empty.iterdir())           # as it was: empty
+    runner.SweepFolder(out, load_sweep(good))                   # the corrected one: accepted
+
+
+def test_a_resume_counts_the_whole_sweep_and_success_goal_may_change(tmp_path):
+    """Issue 27: after a resume the progress line counted this run's trials only, and a
+    changed success_goal (only reported) blocked the resume."""
+    import io
+    stream = io.StringIO()
+    bar = runner.SweepProgress(5, 2, True, stream=stream, statuses=["ok", "failed"])
+    bar({"status": "ok"})
+    assert "3/5 trials (2 ok, 1 failed)" in stream.getvalue()
+    file = write_sweep(tmp_path / "s.yaml", SWEEP)
+    runner.SweepFolder(tmp_path / "out", load_sweep(file))
+    goal = copy.deepcopy(SWEEP)
+    goal["success_goal"] = 0.5
+    runner.SweepFolder(tmp_path / "out", load_sweep(write_sweep(tmp_path / "g.yaml", goal)))
+
+
+def test_a_tasks_own_measure_is_in_every_output():
+    """Issue 27: cleaning's coverage_fraction was missing from results.csv, summary.json and
+    the report."""
+    from fmil_drake.trials.results import flat, summarize
+    sweep = sweep_from_dict({"base": "cleaning", "trials": 2,
+                             "vary": {"seed": {"choice": [1, 2]}}})
+    assert "coverage_fraction" in columns(sweep)
+    rows = [{"trial": i, "seed": i, "values": {"seed": i}, "status": "ok",
+             "metrics": {"coverage_fraction": c}} for i, c in ((0, 0.9), (1, 1.0))]
+    table = [flat(sweep, r) for r in rows]
+    assert [r["coverage_fraction"] for r in table] == [0.9, 1.0]
+    summary = summarize(sweep, table, {})
+    assert summary["metrics"]["coverage_fraction"]["median"] == pytest.approx(0.95)
+
+
+def test_task_fields_can_be_set_and_varied():
+    """Issue 27: ``cleaning.region_m`` in ``vary`` was an "unknown scenario field"."""
+    sweep = sweep_from_dict({"base": "cleaning", "set": {"cleaning.coverage_force_N": 2.5},
+                             "vary": {"cleaning.region_m": {"grid": [[0.12, 0.08],
+                                                                     [0.16, 0.10]]}}})
+    assert sweep.base_scenario.task_config.coverage_force_N == 2.5
+    plans, learn = plan_trials(sweep)
+    assert [p.values["cleaning.region_m"] for p in plans] == [[0.12, 0.08], [0.16, 0.10]]
+    assert len(learn) == 2                        # another region: another demonstration
+    with pytest.raises(InputError, match=r"vary\.cleaning\.region_m: a field of the 'cleaning' "
+                                         r"task, but the base's task is 'drawing'"):
+        sweep_from_dict({"base": "default",
+                         "vary": {"cleaning.region_m": {"grid": [[0.12, 0.08]]}}})
+
+
+def test_a_scheduler_without_workers_is_refused_in_time(tmp_path, monkeypatch):
+    """Issue 27: a scheduler with no workers made the sweep wait forever, silently; nothing
+    is left in --out for the corrected command."""
+    from distributed import LocalCluster
+    monkeypatch.setattr(runner, "WORKER_WAIT_S", 1.0)
+    file = write_sweep(tmp_path / "s.yaml", SWEEP)
+    with LocalCluster(n_workers=0, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        with pytest.raises(InputError, match="no Dask worker joined in 1 s"):
+            run_sweep(load_sweep(file), tmp_path / "out", scheduler=cluster.scheduler_address,
+                      progress=False)
+    assert not (tmp_path / "out").exists()
 
 
 def test_packaged_sweeps_load():

@@ -6,7 +6,8 @@ matplotlib's object API (no pyplot), like :mod:`fmil_drake.run.plots`.
 ``results.csv``: one row per trial: ``trial``, ``seed``, each varied field's value (lists and
 obstacle layouts as JSON; ``obstacles.count`` beside a layout), ``status``, ``failed_checks``
 (``;``-separated), ``reason`` (one line), ``stage``, ``skill`` (which learned skill),
-every metric of :data:`METRICS`, ``wall_time_s``.
+every metric of :data:`METRICS`, the task's own measures (:func:`task_measures`),
+``wall_time_s``.
 
 ``summary.json``: ``trials``, ``succeeded``, ``success_rate``, ``by_status``,
 ``failed_checks`` (trials per failed check), ``success_goal`` and ``goal_met``,
@@ -43,6 +44,18 @@ METRICS = ("force_tracking_rmse_N", "contact_fraction", "tip_path_error_m",
            "surface_tilt_deg", "surface_estimate_error_m", "protective_stop_s",
            "learning_time_s",
            "generation_time_s", "realtime_factor")
+def task_measures(sweep: Sweep) -> tuple[str, ...]:
+    """The sweep's task's own success measures (cleaning's ``coverage_fraction``, plugging's
+    insertion depth, ...): columns after :data:`METRICS`."""
+    from ..io.scenario import task_of
+    return tuple(getattr(task_of(sweep.base_scenario), "measure_docs", {}))
+
+
+def metric_columns(sweep: Sweep) -> list[str]:
+    """:data:`METRICS` and the task's measures, the metric columns of ``results.csv``."""
+    return list(METRICS) + [k for k in task_measures(sweep) if k not in METRICS]
+
+
 #: Columns that measure the machine, not the trial (they differ between runs).
 TIMING = ("learning_time_s", "generation_time_s", "realtime_factor", "wall_time_s")
 #: Trial statuses.
@@ -93,7 +106,7 @@ def value_columns(sweep: Sweep) -> list[str]:
 
 def columns(sweep: Sweep) -> list[str]:
     return (["trial", "seed"] + value_columns(sweep)
-            + ["status", "failed_checks", "reason", "stage", "skill"] + list(METRICS)
+            + ["status", "failed_checks", "reason", "stage", "skill"] + metric_columns(sweep)
             + ["wall_time_s"])
 
 
@@ -107,7 +120,7 @@ def flat(sweep: Sweep, row: dict) -> dict:
     for k in ("status", "failed_checks", "reason", "stage", "skill"):
         out[k] = row.get(k, "")
     metrics = row.get("metrics") or {}
-    for k in METRICS:
+    for k in metric_columns(sweep):
         out[k] = metrics.get(k)
     out["wall_time_s"] = row.get("wall_time_s")
     return out
@@ -194,9 +207,9 @@ def summarize(sweep: Sweep, table: list[dict], run: dict) -> dict:
     ok = sum(r["status"] == "ok" for r in table)
     checks = Counter(c for r in table for c in (r["failed_checks"] or "").split("; ") if c)
     metrics = {}
-    for k in list(METRICS) + ["wall_time_s"]:
-        x = np.array([r[k] for r in table if isinstance(r[k], (int, float))
-                      and r[k] is not None and np.isfinite(r[k])], float)
+    for k in metric_columns(sweep) + ["wall_time_s"]:
+        x = np.array([r.get(k) for r in table if isinstance(r.get(k), (int, float))
+                      and np.isfinite(r.get(k))], float)
         if not x.size:
             metrics[k] = {"n": 0}
             continue

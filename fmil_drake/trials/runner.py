@@ -44,6 +44,8 @@ from .sampling import TrialPlan, plan_trials
 from .sweep_file import Sweep, load_sweep
 
 log = logging.getLogger("fmil_drake")
+#: How long a sweep on an existing cluster waits for its first worker (s).
+WORKER_WAIT_S = 60.0
 
 
 
@@ -141,7 +143,9 @@ def _reproduce(task: dict, learned: dict) -> dict:
     rep = pipeline.reproduce(scenario, skill_from_bytes(learned["skill"]))
     m = rep.metrics
     demos = [_Path(t, p) for t, p in learned["demos"]]
-    metrics = {k: m.get(k) for k in METRICS if k in m}
+    from ..io.scenario import task_of
+    measures = tuple(METRICS) + tuple(getattr(task_of(scenario), "measure_docs", {}))
+    metrics = {k: m.get(k) for k in measures if k in m}
     metrics["trajectory_similarity_m"] = trajectory_similarity(
         rep.diagram.generator.generated.position, demos)
     failures = pipeline.jsonable(m["failures"])
@@ -203,9 +207,10 @@ class SweepFolder:
             except (ValueError, KeyError, OSError):
                 raise InputError(f"{opt} {out_}: sweep.json is unreadable; give a new "
                                  "folder") from None
-            # What the trials are: not how the base was named or the sweep described.
+            # What the trials are: not how the base was named, the sweep described or its
+            # success judged (success_goal is only reported).
             what = sorted(k for k in set(stored) | set(resolved)
-                          if k not in ("base", "description")
+                          if k not in ("base", "description", "success_goal")
                           and stored.get(k) != resolved.get(k))
             if what:
                 raise InputError(f"{opt} {out_}: holds a different sweep ({', '.join(what)} "
@@ -221,6 +226,25 @@ class SweepFolder:
                 "name": sweep.name, "source": str(sweep.source) if sweep.source else None,
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "versions": _versions(),
                 "sweep": resolved}))
+
+    def remove_if_unused(self, keep_folder: bool = False) -> None:
+        """Remove what this sweep created in a folder that was new or empty, when nothing
+        was kept in it yet (no trial, no skill): a refused or failed start (a bad base, a
+        scheduler that cannot be reached) leaves no folder that blocks the corrected sweep."""
+        out = self.out
+        kept = [f for sub in ("trials", "skills") if (out / sub).is_dir()
+                for f in (out / sub).iterdir()]
+        if kept:
+            return
+        for sub in ("trials", "skills"):
+            if (out / sub).is_dir():
+                (out / sub).rmdir()
+        (out / "sweep.json").unlink(missing_ok=True)
+        if not keep_folder:
+            try:
+                out.rmdir()
+            except OSError:
+                pass
 
     def trial_file(self, i: int) -> Path:
         return self.out / "trials" / f"trial_{i:04d}.json"
@@ -297,7 +321,9 @@ class SweepProgress:
     otherwise (logs), nothing when disabled.  A callable passed as ``progress`` to
     :func:`run_sweep` is called ``(done, total, row)`` instead."""
 
-    def __init__(self, total: int, done: int, enabled, stream=None):
+    def __init__(self, total: int, done: int, enabled, stream=None, statuses=()):
+        """``statuses``: those of the ``done`` trials a resumed sweep found finished (the
+        line counts the whole sweep's, not this run's alone)."""
         self.total, self.done, self.start_done = total, done, done
         self.stream = stream or sys.stderr
         self.callback = enabled if callable(enabled) else None
@@ -305,6 +331,8 @@ class SweepProgress:
         self.tty = self.enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
         self.t0 = self.t_first = time.perf_counter()
         self.counts = dict.fromkeys(STATUSES, 0)
+        for status in statuses:
+            self.counts[status] = self.counts.get(status, 0) + 1
         self.next_tenth = 1
 
     def __call__(self, row: dict) -> None:
@@ -364,8 +392,6 @@ def run_sweep(sweep: Sweep | str | Path, out_dir: str | Path, workers: int | Non
     or an infeasible base scenario (before anything runs); ``KeyboardInterrupt`` leaves every
     finished trial in ``out_dir/trials/`` for the next run to skip.
     """
-    from ..run.preflight import check_scenario
-    from .results import write_results
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
     if scheduler and workers:
@@ -373,15 +399,37 @@ def run_sweep(sweep: Sweep | str | Path, out_dir: str | Path, workers: int | Non
                          "own workers run the trials")
     if workers is not None and workers < 1:
         raise InputError(f"--workers: expected at least 1, got {workers}")
+    if workers is not None and workers > default_workers():
+        log.warning("--workers %d: this machine has %d cores; using %d", workers,
+                    default_workers(), default_workers())
+        workers = default_workers()
+    existed = Path(out_dir).exists()
+    fresh = not existed or (Path(out_dir).is_dir() and not any(Path(out_dir).iterdir()))
     folder = SweepFolder(out_dir, sweep)
+    try:
+        return _run_into(sweep, folder, workers, scheduler, progress)
+    except BaseException:
+        if fresh:
+            folder.remove_if_unused(keep_folder=existed)
+        raise
+
+
+def _run_into(sweep, folder: SweepFolder, workers, scheduler, progress) -> dict:
+    """:func:`run_sweep` once its folder is accepted: check the base, plan, run, write."""
+    from ..run.preflight import check_scenario
+    from .results import write_results
     started = time.perf_counter()
     base = sweep.base_scenario
-    base.source_file = getattr(base, "source_file", None) or "base"
+    # Refusals name the sweep file and its base (with the sweep's `set` on it), not the
+    # base's own file, which does not hold what is refused.
+    base.source_file = (f"{sweep.source}: base {sweep.base}" if sweep.source
+                        else getattr(base, "source_file", None) or "base")
     check_scenario(base)
     plans, learn = plan_trials(sweep)
     rows = folder.finished(plans)
     pending = [p for p in plans if p.trial not in rows]
-    bar = SweepProgress(len(plans), len(rows), progress)
+    bar = SweepProgress(len(plans), len(rows), progress,
+                        statuses=[r["status"] for r in rows.values()])
     if rows:
         bar.note(f"resuming: {len(rows)} of {len(plans)} trials already finished in "
                  f"{folder.out}")
@@ -417,6 +465,12 @@ def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -
             quiet.setLevel(logging.ERROR)
         if scheduler:
             client = stack.enter_context(connect_scheduler(scheduler))
+            try:                    # a cluster without workers would wait forever, silently
+                client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+            except TimeoutError:
+                raise InputError(f"--scheduler {scheduler}: no Dask worker joined in "
+                                 f"{WORKER_WAIT_S:g} s (start some with `dask worker "
+                                 f"{scheduler}`)") from None
             n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
             address = scheduler
         else:

@@ -44,6 +44,10 @@ from ..io.typed_yaml import convert, from_dict, load_yaml, read_user_file, to_di
 
 #: Top-level keys of a sweep file.
 KEYS = ("base", "trials", "seed", "set", "vary", "description", "success_goal")
+#: Bounds that keep a sweep's planning short: its trials (each a simulated reproduction),
+#: and a random layout's draws per trial (each a whole-arm clearance check).
+MAX_TRIALS = 10000
+MAX_LAYOUT_TRIES = 100000
 #: The ways a field may vary.
 KINDS = ("uniform", "choice", "grid", "random")
 
@@ -161,6 +165,8 @@ def sweep_from_dict(data: Any, folder: Path | None = None) -> Sweep:
                          f"{base!r}")
     base_scenario = _load_base(base, folder)
     seed = _integer("seed", data.get("seed", 0))
+    if seed < 0:        # numpy's generators take non-negative seeds only
+        raise InputError(f"seed: expected a whole number >= 0, got {seed}")
     description = data.get("description") or ""
     if not isinstance(description, str):
         raise InputError("description: expected a string")
@@ -174,9 +180,10 @@ def sweep_from_dict(data: Any, folder: Path | None = None) -> Sweep:
     if not isinstance(fixed, dict):
         raise InputError("set: expected a mapping of dotted scenario fields to values")
     base_data = to_dict(base_scenario)
+    task = base_data.get("task", "drawing")
     for name, value in fixed.items():
         where = f"set.{name}"
-        tp = field_type(name, where)
+        tp = field_type(name, where, task)
         value = _convert_value(tp, value, where)
         base_data = apply_value(base_data, name, value, where)
     base_scenario = _rebuild(base_data, "set")
@@ -211,6 +218,10 @@ def _integer(where: str, value: Any) -> int:
 
 def _trials(value: Any, sweep: Sweep) -> int:
     g = sweep.grid_size
+    if g > MAX_TRIALS:
+        names = " x ".join(f"vary.{v.field} ({len(v.values)})" for v in sweep.grid)
+        raise InputError(f"vary: the grid has {g} points ({names}), more than the {MAX_TRIALS} "
+                         "trials one sweep may run; split it into sweeps")
     if value is None:
         if not sweep.grid:
             raise InputError("trials: required (how many trials; with grid entries it "
@@ -219,6 +230,9 @@ def _trials(value: Any, sweep: Sweep) -> int:
     n = _integer("trials", value)
     if n < 1:
         raise InputError(f"trials: expected at least 1, got {n}")
+    if n > MAX_TRIALS:
+        raise InputError(f"trials: at most {MAX_TRIALS} in one sweep (each is a simulated "
+                         f"reproduction), got {n}; split it into sweeps")
     if sweep.grid and n % g:
         names = " x ".join(f"vary.{v.field} ({len(v.values)})" for v in sweep.grid)
         raise InputError(f"trials: {n} is not a multiple of the grid's {g} points ({names}); "
@@ -226,11 +240,19 @@ def _trials(value: Any, sweep: Sweep) -> int:
     return n
 
 
-def field_type(name: str, where: str) -> Any:
-    """The type of dotted scenario field ``name`` (``reproduction.board_offset_m``)."""
+def field_type(name: str, where: str, task: str = "drawing") -> Any:
+    """The type of dotted scenario field ``name`` (``reproduction.board_offset_m``), or of
+    a field of the base's ``task`` section (``cleaning.region_m``)."""
+    from ..tasks import get_task, task_names
     cls: Any = Scenario
     parts = name.split(".")
-    for k, part in enumerate(parts):
+    start = 0
+    if parts[0] in task_names() and len(parts) > 1:
+        if parts[0] != task:
+            raise InputError(f"{where}: a field of the {parts[0]!r} task, but the base's task "
+                             f"is {task!r}")
+        cls, start = get_task(task).Config, 1
+    for k, part in enumerate(parts[start:], start):
         if not dataclasses.is_dataclass(cls):
             raise InputError(f"{where}: {'.'.join(parts[:k])} is not a section (it has no "
                              f"field {part!r})")
@@ -278,7 +300,7 @@ def _optional(tp: Any) -> Any:
 
 def _vary_entry(name: str, spec: Any, base_data: dict) -> Vary:
     where = f"vary.{name}"
-    tp = field_type(name, where)
+    tp = field_type(name, where, base_data.get("task", "drawing"))
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in KINDS:
         got = list(spec) if isinstance(spec, dict) else spec
         raise InputError(f"{where}: expected one of {{uniform: [low, high]}}, {{choice: "
@@ -342,8 +364,9 @@ def _check_layout(layout: LayoutSpec, where: str) -> None:
         v = getattr(layout, name)
         if v is not None and v < 0:
             raise InputError(f"{where}.{name}: must be >= 0, got {v!r}")
-    if layout.max_tries < 1:
-        raise InputError(f"{where}.max_tries: expected at least 1, got {layout.max_tries}")
+    if not 1 <= layout.max_tries <= MAX_LAYOUT_TRIES:
+        raise InputError(f"{where}.max_tries: expected 1 to {MAX_LAYOUT_TRIES} (each draw is "
+                         f"a whole-arm clearance check), got {layout.max_tries}")
 
 
 def field_seed(name: str) -> int:
