@@ -94,6 +94,30 @@ def test_unreachable_board_names_the_field(scenario):
         check_scenario(s)
 
 
+def test_a_reproduction_moved_out_of_reach_is_refused_before_demonstrating(scenario):
+    """Issue 27: ``reproduction.shift_m: [0.8, 0]`` ran the demonstrations, then exited 1
+    from the reproduction's IK naming no field."""
+    s = copy.deepcopy(scenario)
+    s.reproduction.shift_m = [0.8, 0.0]
+    with pytest.raises(SceneCheckError, match=r"reproduction\.shift_m: the reproduced drawing "
+                                              r"\(moved \[0\.8, 0\.0\] m .* out of the UR5's reach"):
+        check_scenario(s)
+    s.reproduction.shift_m = [0.0, 0.0]
+    s.reproduction.scale = 6.0
+    with pytest.raises(SceneCheckError, match=r"reproduction\.scale: "):
+        check_scenario(s)
+
+
+def test_a_cleaning_region_beyond_reach_names_the_region():
+    """Issue 27: a 2 x 2 m region was refused as "board.center: ... out of reach", though the
+    centre is within reach."""
+    s = load_scenario("cleaning")
+    s.task_config.region_m = [2.0, 2.0]
+    with pytest.raises(SceneCheckError, match=r"cleaning\.region_m: demonstration 1's .* out of "
+                                              r"the UR5's reach"):
+        check_scenario(s)
+
+
 def test_a_drawing_too_fast_for_the_joints_names_the_duration(scenario):
     s = copy.deepcopy(scenario)
     s.demonstration.duration_s = 0.3

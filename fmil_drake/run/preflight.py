@@ -33,10 +33,20 @@ def _joint_names(model) -> list[str]:
             if model.get_joint(j).num_positions() == 1]
 
 
-def _unreachable_field(message: str) -> str:
+def _unreachable_field(message: str, scenario: Scenario, model, tip) -> str:
+    """The field an unreachable demonstration names: its duration (too fast), the board's
+    centre (out of reach itself), or the task's extent (the centre within reach, the path
+    around it not: a 2 x 2 m cleaning region)."""
+    from ..io.scenario import task_of
+    from ..world.kinematics import solve_tip_ik
     if "velocity" in message:
         return "demonstration.duration_s"
-    return "board.center"
+    try:
+        solve_tip_ik(model, tip, np.asarray(scenario.board.center, float),
+                     scenario.board_normal, scenario.robot.q0)
+    except UnreachableError:
+        return "board.center"
+    return task_of(scenario).extent_field
 
 
 def teacher_plans(scenario: Scenario):
@@ -146,7 +156,7 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
             traj = tip_path_to_joint_trajectory(model, tip, t, p, plan.velocity[::k],
                                                 plan.acceleration[::k], n, q_start)
         except UnreachableError as e:
-            fld = _unreachable_field(str(e))
+            fld = _unreachable_field(str(e), scenario, model, tip)
             what = (f"is too fast for the UR5's joints in {scenario.demonstration.duration_s:g} s"
                     if fld == "demonstration.duration_s" else "is out of the UR5's reach")
             findings.append(Finding("reachability", fld, f"{which}'s drawing {what}: {e}"))
@@ -175,11 +185,42 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
                                      field=fld, joint_names=names)
         if findings:
             break
+    if not findings and plans:
+        findings += _moved_drawing_findings(scenario, model, tip, plans[0])
     if not findings and scenario.obstacles and scenario.reproduction.obstacle_refinement:
         ends = planned_start_goal(scenario, plans)
         findings += start_goal_findings(scenario, *ends)
     if findings:
         raise SceneCheckError(label, _unique(findings))
+
+
+def _moved_drawing_findings(scenario: Scenario, model, tip, plan) -> list[Finding]:
+    """The reproduction moved (``reproduction.shift_m``) or scaled (``reproduction.scale``):
+    the first demonstration's path moved and scaled so must be within reach, before any
+    demonstration runs (the skill generalizes to that path; the exact plan is checked again
+    when it is built)."""
+    from ..world.kinematics import solve_tip_ik
+    from ..world.scene import board_pose
+    from ..world.trajectory import tip_path_to_joint_trajectory
+    rep = scenario.reproduction
+    if not any(rep.shift_m) and rep.scale == 1.0:
+        return []
+    n = scenario.board_normal
+    c = np.asarray(scenario.board.center, float)
+    R = board_pose(c, n).rotation().matrix()
+    shift = R[:, 0] * rep.shift_m[0] + R[:, 1] * rep.shift_m[1]
+    k = max(1, int(round(PLAN_SAMPLE_S / scenario.simulation.time_step)))
+    p = c + shift + rep.scale * (plan.position[::k] - c) + np.outer(plan.lift[::k], n)
+    try:
+        q_start = solve_tip_ik(model, tip, p[0], n, scenario.robot.q0)
+        tip_path_to_joint_trajectory(model, tip, plan.t[::k], p, rep.scale * plan.velocity[::k],
+                                     rep.scale * plan.acceleration[::k], n, q_start)
+    except UnreachableError as e:
+        fld = "reproduction.shift_m" if any(rep.shift_m) else "reproduction.scale"
+        return [Finding("reachability", fld,
+                        f"the reproduced drawing (moved {list(rep.shift_m)} m on the board, "
+                        f"scaled {rep.scale:g}) is out of the UR5's reach: {e}")]
+    return []
 
 
 def _unique(findings: list[Finding]) -> list[Finding]:

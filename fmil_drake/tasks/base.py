@@ -67,6 +67,9 @@ class Task:
     default_scenario: str = ""
     #: The tool model (its link ``tool``, its contact point the frame ``tool_tip``).
     tool_url: str = model_url("pen/pen.sdf")
+    #: The field that sizes the task's path on the surface: what an unreachable path is
+    #: refused naming when ``board.center`` itself is within reach.
+    extent_field: str = "board.drawing_width_m"
     #: The report's lines for the task's measures: ``{key: (unit, meaning)}``.
     measure_docs: dict = {}
     #: The report's sections for the task's figures: ``[(file name, question), ...]``.

@@ -229,6 +229,7 @@ class PluggingTask(Task):
     Config = PluggingConfig
     default_scenario = "plugging"
     tool_url = model_url("plug/plug.sdf")
+    extent_field = "plugging.socket_offset_m"
     measure_docs = {
         "insertion_depth_fraction": ("-", "how far the plug went in at the end, over the "
                                      "hole's depth"),
