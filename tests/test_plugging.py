@@ -154,3 +154,24 @@ def test_the_refinement_bends_the_approach_around_the_obstacle():
     plain = pipeline.reproduce(off, skill, check=False).metrics
     assert plain["min_obstacle_distance_m"] < s.d_min_m
     assert "d_min" in {f["check"] for f in plain["failures"]}
+
+
+def test_a_socket_moved_out_of_reach_is_refused_naming_the_field(tmp_path, capsys):
+    """Issue 27: the told socket 0.8 m along the panel: the generalized approach leaves the
+    workspace.  The seat's reach is checked before any demonstration; the skill's path, known
+    only once learned, is refused with exit 2 naming the field (it exited 1 naming none)."""
+    import yaml
+    from fmil_drake.app.cli import main
+    from fmil_drake.io.typed_yaml import to_dict
+    from fmil_drake.run.preflight import check_scenario
+    from fmil_drake.world.scene_checks import SceneCheckError
+    far = _short(reproduction_socket_offset_m=[1.5, 0.0])
+    with pytest.raises(SceneCheckError, match=r"plugging\.reproduction_socket_offset_m: the "
+                                              r"reproduction's goal is out of the UR5's reach"):
+        check_scenario(far)
+    file = tmp_path / "p.yaml"
+    file.write_text(yaml.safe_dump(to_dict(_short(reproduction_socket_offset_m=[0.8, 0.0]))))
+    assert main(["run", str(file), "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "plugging.reproduction_socket_offset_m: the reproduced " \
+        "skill's path is out of the UR5's reach" in err, err

@@ -46,3 +46,13 @@ def test_press_verdict(press):
     weak = dataclasses.replace(press, commanded_force=2 * press.commanded_force)
     (f,) = press_failures(s, weak, press_metrics(weak))
     assert f["check"] == "force_tracking" and f["limit"] == pytest.approx(2.0)
+
+
+def test_a_press_beyond_any_force_names_the_force(tmp_path, capsys):
+    """Issue 27: a 1e6 N press was refused as "board.center: ... out of reach"."""
+    from fmil_drake.app.cli import main
+    file = tmp_path / "s.yaml"
+    file.write_text("force:\n  goal_N: 1000000.0\n")
+    assert main(["press", str(file), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "force.goal_N: pressing 1e+06 N puts the press's" in err

@@ -32,11 +32,15 @@ from fmil_drake.trials.sweep_file import sweep_from_dict
 
 #: The sweep machinery is tested on the paper's best-case sensing (``ideal``) at the 500 Hz
 #: rate, with the force layer given the contact's stiffness (as a user who measured it would;
-#: with the default prior guess the nearer-board trial misses by 1.4-1.7 N: docs/RESULTS.md);
-#: the real controllers' sensing is tested in test_sensing.py and test_reproduction.py.
+#: with the default prior guess the nearer-board trial misses by 1.4-1.7 N: docs/RESULTS.md)
+#: and the board known to 6 mm and 1 deg (the grid moves it 3-5 mm; the approach's search
+#: covers that, 4 s instead of the default 15 mm and 5 deg's 11 s); the real controllers'
+#: sensing is tested in test_sensing.py and test_reproduction.py.
 TINY = {"demonstration.n_demos": 1, "demonstration.duration_s": 5.0, "obstacles": [],
         "sensing.profile": "ideal", "control.period_s": 0.002,
-        "force_layer.nominal_stiffness_N_per_m": 4.76e4}
+        "force_layer.nominal_stiffness_N_per_m": 4.76e4,
+        "force_layer.surface_offset_uncertainty_m": 0.006,
+        "force_layer.surface_tilt_uncertainty_deg": 1.0}
 #: 2 x 3 grid: force control on / off x the drawing where it was, 20 mm up, 1 m off the board
 #: (out of reach: infeasible); the real board 3-5 mm nearer than assumed (position control
 #: presses far too hard: force_tracking).
@@ -149,9 +153,9 @@ BAD = [
     ({"seed": -1, "trials": 2, "vary": {"seed": {"choice": [1]}}},
      "seed: expected a whole number >= 0, got -1"),
     ({"trials": 10 ** 6, "vary": {"seed": {"choice": [1]}}}, "trials: at most 10000"),
-    ({"vary": {"seed": {"grid": list(range(1000))},
-               "reproduction.scale": {"grid": [0.9 + 0.001 * i for i in range(1000)]}}},
-     "vary: the grid has 1000000 points"),
+    ({"vary": {"seed": {"grid": list(range(101))},
+               "reproduction.scale": {"grid": [0.9 + 0.001 * i for i in range(101)]}}},
+     "vary: the grid has 10201 points"),
     ({"trials": 2, "vary": {"obstacles": {"random": {"max_tries": 10 ** 9}}}},
      "vary.obstacles.random.max_tries: expected 1 to 100000"),
 ]
@@ -230,6 +234,12 @@ def test_a_resume_counts_the_whole_sweep_and_success_goal_may_change(tmp_path):
     bar = runner.SweepProgress(5, 2, True, stream=stream, statuses=["ok", "failed"])
     bar({"status": "ok"})
     assert "3/5 trials (2 ok, 1 failed)" in stream.getvalue()
+    plan = io.StringIO()
+    bar = runner.SweepProgress(3, 0, True, stream=plan)
+    bar.t0 -= 10.0                                     # planning has taken 10 s
+    bar.planning(1, 3)
+    bar.planning(3, 3)
+    assert "planning: 1/3 trials" in plan.getvalue() and "planning: 3/3" in plan.getvalue()
     file = write_sweep(tmp_path / "s.yaml", SWEEP)
     runner.SweepFolder(tmp_path / "out", load_sweep(file))
     goal = copy.deepcopy(SWEEP)

@@ -40,9 +40,12 @@ def local_cluster(workers: int | None = None):
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
+        # The workers' own log: critical only.  Its errors are the cluster's shutdown races
+        # (a heartbeat to a scheduler already closed, with a traceback); a task's failure
+        # reaches the caller as the task's exception, a dead worker as KilledWorker.
         return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
                             processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                            silence_logs=logging.ERROR)
+                            silence_logs=logging.CRITICAL)
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)

@@ -248,11 +248,17 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     from ..tasks import TaskRun
     from .verdict import reproduction_failures
 
+    from ..errors import UnreachableError
+    from ..world.scene_checks import Finding
     try:
         rd = build_reproduction_diagram(scenario, skill, meshcat)
     except ObstacleAvoidanceError as e:
         raise SceneCheckError(scenario_label(scenario), [_avoidance_finding(scenario, e)]) \
             from None
+    except UnreachableError as e:       # the generalized path leaves the workspace
+        raise SceneCheckError(scenario_label(scenario), [Finding(
+            "reachability", task_of(scenario).reproduction_field(scenario),
+            f"the reproduced skill's path is out of the UR5's reach: {e}")]) from None
     real = real_board_scenario(scenario)
     probe = SceneProbe(real)
     g = rd.generator.generated

@@ -187,6 +187,8 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
             break
     if not findings and plans:
         findings += _moved_drawing_findings(scenario, model, tip, plans[0])
+    if not findings:
+        findings += _goal_findings(scenario, model, tip)
     if not findings and scenario.obstacles and scenario.reproduction.obstacle_refinement:
         ends = planned_start_goal(scenario, plans)
         findings += start_goal_findings(scenario, *ends)
@@ -221,6 +223,22 @@ def _moved_drawing_findings(scenario: Scenario, model, tip, plan) -> list[Findin
                         f"the reproduced drawing (moved {list(rep.shift_m)} m on the board, "
                         f"scaled {rep.scale:g}) is out of the UR5's reach: {e}")]
     return []
+
+
+def _goal_findings(scenario: Scenario, model, tip) -> list[Finding]:
+    """The task's reproduction goals (:meth:`~fmil_drake.tasks.base.Task.reproduction_goals`,
+    a moved socket) within reach, before any demonstration."""
+    from ..io.scenario import task_of
+    from ..world.kinematics import solve_tip_ik
+    out = []
+    for fld, p, n in task_of(scenario).reproduction_goals(scenario):
+        try:
+            solve_tip_ik(model, tip, np.asarray(p, float), np.asarray(n, float),
+                         scenario.robot.q0)
+        except UnreachableError as e:
+            out.append(Finding("reachability", fld,
+                               f"the reproduction's goal is out of the UR5's reach: {e}"))
+    return out
 
 
 def _unique(findings: list[Finding]) -> list[Finding]:

@@ -82,6 +82,23 @@ class Task:
     #: the task's own measures replace (e.g. a plug touches only once it is in).
     replaced_checks: tuple = ()
 
+    def reproduction_goals(self, scenario) -> list:
+        """Where the reproduction is told to go that the demonstrations did not, checked for
+        reach before any demonstration: ``[(field, tip position, surface normal), ...]``
+        (a moved socket); the shared ``reproduction.shift_m`` / ``scale`` are checked for
+        every task."""
+        return []
+
+    def reproduction_field(self, scenario) -> str:
+        """The field a reproduction path out of reach is refused naming: what moved it from
+        where it was taught (``reproduction.shift_m``, ``scale``), else ``board.center``."""
+        rep = scenario.reproduction
+        if any(rep.shift_m):
+            return "reproduction.shift_m"
+        if rep.scale != 1.0:
+            return "reproduction.scale"
+        return "board.center"
+
     def settings(self, scenario):
         """The scenario's settings for this task (its section, defaults filled in)."""
         cfg = getattr(scenario, "task_config", None)

@@ -312,6 +312,19 @@ class PluggingTask(Task):
         mouth, R = teaching_socket(scenario)
         return mouth - cfg.hole_depth_m * R[:, 2], R[:, 2]
 
+    def reproduction_field(self, scenario) -> str:
+        cfg = self.settings(scenario)
+        if any(cfg.reproduction_socket_offset_m) or cfg.reproduction_socket_rotation_deg:
+            return "plugging.reproduction_socket_offset_m"
+        return super().reproduction_field(scenario)
+
+    def reproduction_goals(self, scenario) -> list:
+        """The told socket's seat, the plug along its axis."""
+        cfg = self.settings(scenario)
+        mouth, R = told_socket(scenario)
+        return [("plugging.reproduction_socket_offset_m", mouth - cfg.hole_depth_m * R[:, 2],
+                 R[:, 2])]
+
     def contact_direction(self, scenario) -> np.ndarray:
         """The insertion axis (outward): the reproduction's socket, as the skill is told."""
         return told_socket(scenario)[1][:, 2]

@@ -44,6 +44,8 @@ from .sampling import TrialPlan, plan_trials
 from .sweep_file import Sweep, load_sweep
 
 log = logging.getLogger("fmil_drake")
+#: While a sweep is planned, a progress line this often (s).
+PLANNING_LINE_S = 2.0
 #: How long a sweep on an existing cluster waits for its first worker (s).
 WORKER_WAIT_S = 60.0
 
@@ -363,6 +365,18 @@ class SweepProgress:
                 self.next_tenth += 1
             print(line, file=self.stream, flush=True)
 
+    def planning(self, planned: int, total: int) -> None:
+        """While the trials are planned (random layouts take a while): a line every
+        ``PLANNING_LINE_S`` once planning has taken that long."""
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        last = getattr(self, "_planned_line", self.t0)
+        if now - last >= PLANNING_LINE_S or (planned == total and last != self.t0):
+            self._planned_line = now
+            print(f"  planning: {planned}/{total} trials, {_clock(now - self.t0)} elapsed",
+                  file=self.stream, flush=True)
+
     def note(self, text: str) -> None:
         if self.enabled:
             print(("\n" if self.tty and self.done > self.start_done else "") + f"  {text}",
@@ -425,7 +439,8 @@ def _run_into(sweep, folder: SweepFolder, workers, scheduler, progress) -> dict:
     base.source_file = (f"{sweep.source}: base {sweep.base}" if sweep.source
                         else getattr(base, "source_file", None) or "base")
     check_scenario(base)
-    plans, learn = plan_trials(sweep)
+    bar = SweepProgress(sweep.trials, 0, progress)
+    plans, learn = plan_trials(sweep, bar.planning)
     rows = folder.finished(plans)
     pending = [p for p in plans if p.trial not in rows]
     bar = SweepProgress(len(plans), len(rows), progress,

@@ -77,9 +77,10 @@ def trial_rng(seed: int, trial: int, field: str) -> np.random.Generator:
     return np.random.default_rng([int(seed), int(trial), field_seed(field)])
 
 
-def plan_trials(sweep: Sweep) -> tuple[list[TrialPlan], dict[str, dict]]:
+def plan_trials(sweep: Sweep, progress=None) -> tuple[list[TrialPlan], dict[str, dict]]:
     """Every trial's values and scenario, and the scenario each distinct skill is learned
-    from (``{key: scenario data}``, the base's first when a trial uses it)."""
+    from (``{key: scenario data}``, the base's first when a trial uses it).
+    ``progress(planned, total)``, if given, is called after each trial's plan."""
     from .layouts import LayoutError, LayoutSite, random_layout
     base_data = to_dict(sweep.base_scenario)
     grid = sweep.grid
@@ -123,6 +124,8 @@ def plan_trials(sweep: Sweep) -> tuple[list[TrialPlan], dict[str, dict]]:
         key = learn_key(data)
         learn.setdefault(key, learn_scenario(data, base_data))
         plans.append(TrialPlan(i, values, data, key, problem))
+        if progress is not None:
+            progress(i + 1, sweep.trials)
     base_key = learn_key(base_data)
     if base_key in learn:
         learn = {base_key: learn[base_key]} | learn

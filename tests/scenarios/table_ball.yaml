@@ -25,3 +25,8 @@ sensing:
   profile: ideal
 control:
   period_s: 0.002
+# The table is where it is assumed (this case tests the detour, not the touch-down): a small
+# stated uncertainty keeps the approach's search short.
+force_layer:
+  surface_offset_uncertainty_m: 0.002
+  surface_tilt_uncertainty_deg: 0.5
