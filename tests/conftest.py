@@ -74,11 +74,11 @@ def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
 #: matters).  ``make test`` gives each file to one of two workers (``--dist loadfile``) in
 #: collection order; starting with the heaviest keeps one worker from being left with a long
 #: file at the end while the other idles.  A file not listed runs after these, in the usual order.
-HEAVY_FILES = {"test_reproduction.py": 390, "test_notebooks.py": 262, "test_trials.py": 165,
-               "test_avoidance.py": 83, "test_plugging.py": 62, "test_run_folder.py": 62,
-               "test_cleaning.py": 52, "test_scene_checks.py": 50, "test_diagrams.py": 33,
-               "test_sensing.py": 30, "test_demonstration_phase.py": 17, "test_tasks.py": 14,
-               "test_demonstrations_parallel.py": 11, "test_scenario.py": 11}
+HEAVY_FILES = {"test_reproduction.py": 342, "test_notebooks.py": 235, "test_trials.py": 111,
+               "test_cleaning.py": 74, "test_run_folder.py": 64, "test_avoidance.py": 57,
+               "test_plugging.py": 48, "test_scene_checks.py": 36, "test_sensing.py": 21,
+               "test_diagrams.py": 20, "test_tasks.py": 11, "test_demonstration_phase.py": 10,
+               "test_demonstrations_parallel.py": 10, "test_scenario.py": 8}
 
 
 def pytest_collection_modifyitems(config, items):
