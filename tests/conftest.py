@@ -70,7 +70,7 @@ def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
 
 
 #: The heaviest test files, by their share of the suite's time (seconds, summed test times of
-#: ``pytest -n 2 --dist loadfile --durations=0`` on 2 idle cores, 2026-12-17; only their order
+#: ``pytest -n 2 --dist loadfile --durations=0`` on 2 idle cores; only their order
 #: matters).  ``make test`` gives each file to one of two workers (``--dist loadfile``) in
 #: collection order; starting with the heaviest keeps one worker from being left with a long
 #: file at the end while the other idles.  A file not listed runs after these, in the usual order.
@@ -81,6 +81,17 @@ HEAVY_FILES = {"test_reproduction.py": 342, "test_notebooks.py": 235, "test_tria
                "test_demonstrations_parallel.py": 10, "test_scenario.py": 8}
 
 
+#: Files whose tests are marked ``slow`` (``make test-fast`` leaves them out): each builds
+#: simulated demonstrations, reproductions, sweeps or notebook kernels (at least 8 s of the
+#: suite per file above); their few fast checks go with them, the edit-test loop keeps the
+#: unit tests of the systems, the learning and the files.
+SLOW_FILES = {name for name, seconds in HEAVY_FILES.items() if seconds >= 10}
+
+
 def pytest_collection_modifyitems(config, items):
-    """Heaviest files first (a stable sort: the tests of a file keep their order)."""
+    """Heaviest files first (a stable sort: the tests of a file keep their order); the
+    heavy files' tests marked ``slow``."""
     items.sort(key=lambda item: -HEAVY_FILES.get(item.path.name, 0))
+    for item in items:
+        if item.path.name in SLOW_FILES:
+            item.add_marker(pytest.mark.slow)

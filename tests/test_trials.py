@@ -272,7 +272,7 @@ def test_task_fields_can_be_set_and_varied():
     assert [p.values["cleaning.region_m"] for p in plans] == [[0.12, 0.08], [0.16, 0.10]]
     assert len(learn) == 2                        # another region: another demonstration
     with pytest.raises(InputError, match=r"vary\.cleaning\.region_m: a field of the 'cleaning' "
-                                         r"task, but the base's task is 'drawing'"):
+                                         r"task, but the scenario's task is 'drawing'"):
         sweep_from_dict({"base": "default",
                          "vary": {"cleaning.region_m": {"grid": [[0.12, 0.08]]}}})
 

@@ -32,16 +32,23 @@ def _verdict_exit(metrics: dict, out, report: str = "report.md") -> int:
     return EXIT_VERDICT_FAILED
 
 
+def _scenario(args: argparse.Namespace, name: str | None = None):
+    """The command's scenario: its file (or packaged name, the default when none), with
+    ``--set FIELD=VALUE`` on top, checked as the file is."""
+    from ..io.dotted import override_scenario, parse_overrides
+    from ..io.scenario import default_scenario, load_scenario
+    name = name if name is not None else getattr(args, "scenario", None)
+    scenario = load_scenario(name) if name else default_scenario()
+    return override_scenario(scenario, parse_overrides(getattr(args, "set", None)))
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
-    from ..io.scenario import load_scenario
-    scenario = load_scenario(args.scenario)
-    return _run(scenario, Path(args.out), args)
+    return _run(_scenario(args), Path(args.out), args)
 
 
 def _cmd_demonstrate(args: argparse.Namespace) -> int:
     from ..run.pipeline import demonstrate_job
-    from ..io.scenario import load_scenario
-    scenario = load_scenario(args.scenario)
+    scenario = _scenario(args)
     metrics = demonstrate_job(scenario, Path(args.out), Progress(not args.quiet),
                               _demo_workers(args))
     if not args.quiet:
@@ -60,8 +67,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from ..io.scenario import default_scenario
-    return _run(default_scenario(), Path(args.out), args)
+    return _run(_scenario(args, ""), Path(args.out), args)
 
 
 class Progress:
@@ -91,8 +97,7 @@ def _run(scenario, out: Path, args: argparse.Namespace) -> int:
 
 def _cmd_press(args: argparse.Namespace) -> int:
     from ..run.baseline import run_press_job
-    from ..io.scenario import default_scenario, load_scenario
-    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    scenario = _scenario(args)
     metrics = run_press_job(scenario, Path(args.out))
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
@@ -102,8 +107,7 @@ def _cmd_press(args: argparse.Namespace) -> int:
 
 def _cmd_identify(args: argparse.Namespace) -> int:
     from ..world.identification import identify
-    from ..io.scenario import default_scenario, load_scenario
-    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    scenario = _scenario(args)
     p = scenario.sensing_parameters
     if not p.has_friction:
         from ..errors import InputError
@@ -120,8 +124,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from ..io.dotted import parse_overrides
     from ..trials import load_sweep, run_sweep
-    sweep = load_sweep(args.sweep)
+    sweep = load_sweep(args.sweep, parse_overrides(args.set))
     summary = run_sweep(sweep, Path(args.out), workers=args.workers, scheduler=args.scheduler,
                         progress=not args.quiet)
     if not args.quiet:
@@ -160,6 +165,11 @@ def make_parser() -> argparse.ArgumentParser:
                     "task).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    def set_option(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--set", action="append", default=None, metavar="FIELD=VALUE",
+                        help="set a dotted scenario field to a YAML value over the file "
+                             "(repeatable; checked like the file), e.g. --set force.goal_N=5")
+
     def common(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--quiet", action="store_true", help="print nothing but errors")
         sp.add_argument("--verbose", action="store_true",
@@ -177,6 +187,7 @@ def make_parser() -> argparse.ArgumentParser:
                         "or a packaged scenario's name (default)")
         sp.add_argument("--out", required=True, help="output directory (created if missing)")
         workers_option(sp)
+        set_option(sp)
         common(sp)
         sp.set_defaults(func=func)
 
@@ -201,6 +212,7 @@ def make_parser() -> argparse.ArgumentParser:
                                        "contact_force.png.")
     press.add_argument("scenario", nargs="?", help="scenario YAML file [the default]")
     press.add_argument("--out", default="runs/press", help="output directory [runs/press]")
+    set_option(press)
     common(press)
     press.set_defaults(func=_cmd_press)
 
@@ -215,6 +227,7 @@ def make_parser() -> argparse.ArgumentParser:
     ident.add_argument("scenario", nargs="?", help="scenario YAML file or packaged name "
                        "[the default]")
     ident.add_argument("--out", required=True, help="output directory (created if missing)")
+    set_option(ident)
     common(ident)
     ident.set_defaults(func=_cmd_identify)
 
@@ -223,6 +236,7 @@ def make_parser() -> argparse.ArgumentParser:
                                       "drawing) and write its results to --out.")
     demo.add_argument("--out", default="runs/demo", help="output directory [runs/demo]")
     workers_option(demo)
+    set_option(demo)
     common(demo)
     demo.set_defaults(func=_cmd_demo)
     sweep = sub.add_parser(
@@ -240,6 +254,9 @@ def make_parser() -> argparse.ArgumentParser:
                        help="worker processes of the local Dask cluster [one per core]")
     sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="run on an existing Dask cluster (tcp://host:8786) instead")
+    sweep.add_argument("--set", action="append", default=None, metavar="FIELD=VALUE",
+                       help="set a dotted scenario field of the base (over the sweep's own "
+                            "`set`; repeatable), e.g. --set sensing.profile=cb3")
     common(sweep)
     sweep.set_defaults(func=_cmd_sweep)
     export = sub.add_parser("export-diagrams", help="write the Graphviz graph of every diagram",

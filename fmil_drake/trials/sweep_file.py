@@ -40,6 +40,7 @@ from typing import Any
 
 from ..errors import InputError
 from ..io.scenario import Scenario, load_scenario, scenario_from_dict
+from ..io.dotted import apply_value, convert_value as _convert_value, field_type  # noqa: F401
 from ..io.typed_yaml import convert, from_dict, load_yaml, read_user_file, to_dict
 
 #: Top-level keys of a sweep file.
@@ -131,8 +132,9 @@ def packaged_sweeps() -> list[str]:
     return sorted(p.stem for p in sweeps_dir().glob("*.yaml"))
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Load and check a sweep file, or a packaged sweep by name (``fig7``)."""
+def load_sweep(path: str | Path, overrides: dict | None = None) -> Sweep:
+    """Load and check a sweep file, or a packaged sweep by name (``fig7``); ``overrides``
+    (``{dotted field: value}``, the command line's ``--set``) go over its ``set``."""
     path, raw = read_user_file(path, sweeps_dir(), "sweep")
     try:
         try:
@@ -140,6 +142,8 @@ def load_sweep(path: str | Path) -> Sweep:
         except UnicodeDecodeError as e:
             raise InputError(f"not a UTF-8 text file (byte {e.start})") from None
         data = load_yaml(text)
+        if overrides and isinstance(data, dict):
+            data = {**data, "set": {**(data.get("set") or {}), **overrides}}
         sweep = sweep_from_dict(data, path.parent)
     except InputError as e:
         raise InputError(f"{path}: {e}") from None
@@ -238,51 +242,6 @@ def _trials(value: Any, sweep: Sweep) -> int:
         raise InputError(f"trials: {n} is not a multiple of the grid's {g} points ({names}); "
                          "each grid point gets the same number of trials")
     return n
-
-
-def field_type(name: str, where: str, task: str = "drawing") -> Any:
-    """The type of dotted scenario field ``name`` (``reproduction.board_offset_m``), or of
-    a field of the base's ``task`` section (``cleaning.region_m``)."""
-    from ..tasks import get_task, task_names
-    cls: Any = Scenario
-    parts = name.split(".")
-    start = 0
-    if parts[0] in task_names() and len(parts) > 1:
-        if parts[0] != task:
-            raise InputError(f"{where}: a field of the {parts[0]!r} task, but the base's task "
-                             f"is {task!r}")
-        cls, start = get_task(task).Config, 1
-    for k, part in enumerate(parts[start:], start):
-        if not dataclasses.is_dataclass(cls):
-            raise InputError(f"{where}: {'.'.join(parts[:k])} is not a section (it has no "
-                             f"field {part!r})")
-        hints = typing.get_type_hints(cls)
-        known = [f.name for f in dataclasses.fields(cls)]
-        if part not in known:
-            at = f" in {'.'.join(parts[:k])}" if k else ""
-            raise InputError(f"{where}: unknown scenario field {part!r}{at} (known: "
-                             f"{', '.join(known)})")
-        cls = hints[part]
-    if dataclasses.is_dataclass(cls):
-        raise InputError(f"{where}: {name} is a section; vary one of its fields "
-                         f"({', '.join(f.name for f in dataclasses.fields(cls))})")
-    return cls
-
-
-def _convert_value(tp: Any, value: Any, where: str) -> Any:
-    """A value for a field of type ``tp`` as plain data (converted and checked)."""
-    return to_dict(convert(tp, value, where))
-
-
-def apply_value(data: dict, name: str, value: Any, where: str | None = None) -> dict:
-    """A copy of scenario data ``data`` with dotted field ``name`` set to ``value``."""
-    out = copy.deepcopy(data)
-    node = out
-    parts = name.split(".")
-    for part in parts[:-1]:
-        node = node.setdefault(part, {})
-    node[parts[-1]] = copy.deepcopy(value)
-    return out
 
 
 def _rebuild(data: dict, where: str) -> Scenario:
