@@ -202,7 +202,8 @@ def test_bad_out_and_options_exit_2(tmp_path, capsys):
     assert "holds a different sweep (seed differ)" in capsys.readouterr().err
 
 
-def test_a_refused_start_leaves_no_folder_and_workers_are_capped(tmp_path, capsys, caplog):
+def test_a_refused_start_leaves_no_folder_and_workers_are_capped(tmp_path, capsys, caplog,
+                                                                 monkeypatch):
     """Issue 27: a sweep refused after its folder was accepted (its base out of reach, a
     scheduler address that is none) left sweep.json, trials/ and skills/ behind, and the
     corrected sweep was then refused as "a different sweep"; --workers beyond the cores
@@ -223,6 +224,13 @@ def test_a_refused_start_leaves_no_folder_and_workers_are_capped(tmp_path, capsy
     assert cli.main(["sweep", str(good), "--out", str(empty), "--scheduler", "nowhere"]) == 2
     assert "--scheduler nowhere" in capsys.readouterr().err
     assert empty.is_dir() and not any(empty.iterdir())           # as it was: empty
+    from fmil_drake.run import executor
+    monkeypatch.setattr(executor, "CONNECT_TIMEOUT_S", 1.0)
+    # An address where no scheduler listens: exit 2, nothing left.
+    assert cli.main(["sweep", str(good), "--out", str(out), "--scheduler",
+                     "tcp://127.0.0.1:9"]) == 2
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
+    assert not out.exists()
     runner.SweepFolder(out, load_sweep(good))                   # the corrected one: accepted
 
 

@@ -63,16 +63,20 @@ def worker_setup(env: dict) -> None:
     logging.getLogger("fmil_drake").setLevel(logging.ERROR)
 
 
+#: How long a client tries to reach an existing Dask scheduler (s).
+CONNECT_TIMEOUT_S = 30.0
+
+
 def connect_scheduler(scheduler: str):
     """A client of the Dask scheduler at ``scheduler``; one clear line when it is not there."""
     from distributed import Client
     try:
-        return Client(scheduler, timeout="30s")
+        return Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
     except ValueError as e:
         raise InputError(f"--scheduler {scheduler}: not a Dask scheduler address ({e}); give "
                          "e.g. tcp://host:8786") from None
-    except (OSError, TimeoutError) as e:
-        raise OSError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") \
+    except (OSError, TimeoutError) as e:       # a wrong address: the user's to fix (exit 2)
+        raise InputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") \
             from None
 
 
