@@ -22,7 +22,7 @@ demo: $(STAMP)
 	$(BIN)/fmil-drake demo --out runs/demo
 
 # Two pytest workers, each test file on one (module fixtures such as the default run are
-# built once); the heaviest files start first (tests/conftest.py).  About 9.5 min on 2 idle cores.
+# built once); the heaviest files start first (tests/conftest.py).  About 9 min on 2 idle cores.
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
