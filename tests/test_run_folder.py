@@ -293,7 +293,13 @@ def test_ctrl_c_on_the_local_cluster_is_one_line(tmp_path, command):
             break
         assert time.monotonic() < deadline, seen
     time.sleep(4.0)                                 # the workers are up and simulating
-    os.killpg(proc.pid, signal.SIGINT)              # Ctrl-C: the whole group
+    for _ in range(6):          # Ctrl-C: the whole group; again if it came while the cluster
+        os.killpg(proc.pid, signal.SIGINT)          # started (ignored then, as a user sees)
+        try:
+            proc.wait(timeout=10)
+            break
+        except subprocess.TimeoutExpired:
+            pass
     rest = proc.stderr.read()
     assert proc.wait(timeout=60) == 130, seen + [rest]
     lines = rest.strip().splitlines()

@@ -33,7 +33,9 @@ def local_cluster(workers: int | None = None):
     Its processes are started with SIGINT ignored (they inherit it): a Ctrl-C in the terminal
     reaches the whole process group, and each worker and nanny printed its own traceback
     (35 lines for a sweep).  The command itself takes the interrupt, closes the cluster (which
-    ends the workers) and says one line."""
+    ends the workers) and says one line.  (Blocking SIGINT instead does not reach the
+    workers: they unblock it.)  A Ctrl-C during the second or two the cluster takes to start
+    is lost; the next one is taken."""
     import signal
     import threading
     from distributed import LocalCluster
