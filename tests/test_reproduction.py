@@ -133,9 +133,10 @@ def variant(short, obstacles=True, check=True, ok=True, **changes):
     for key, value in changes.items():
         setattr(s.reproduction, key, value)
     rep = pipeline.reproduce(s, skill, check=check)
-    assert rep.metrics["max_torque_ratio"] <= 1.0, rep.metrics
     if ok:
         assert rep.metrics["status"] == "ok", rep.metrics["failures"]
+        # The logged torque is the saturated one: at the limit (ratio 1) it saturated.
+        assert rep.metrics["max_torque_ratio"] < 1.0, rep.metrics
     return rep
 
 

@@ -417,7 +417,10 @@ def test_sweep_outputs(swept):
     assert summary["success_rate"] == pytest.approx(ok / 6)
     assert summary["by_status"]["infeasible"] == 2
     q = summary["metrics"]["force_tracking_rmse_N"]
-    assert q["n"] == 4 and q["min"] <= q["median"] <= q["max"]
+    x = [float(r["force_tracking_rmse_N"]) for r in rows if r["force_tracking_rmse_N"]]
+    assert q["n"] == 4 == len(x)
+    assert (q["min"], q["median"], q["max"]) == pytest.approx(
+        (min(x), float(np.median(x)), max(x)), rel=1e-9)
     for name in ("report.md", "heatmap.png", "by_reproduction_force_control.png",
                  "by_reproduction_shift_m.png", "by_reproduction_board_offset_m.png",
                  "skill.npz", "sweep.json"):
@@ -507,7 +510,7 @@ def test_a_trial_that_raises_is_a_row(swept, monkeypatch):
     monkeypatch.setattr(pipeline, "reproduce", boom)
     row = runner.run_trial(runner._task(sweep, plans[0]), learned, {})
     assert (row["status"], row["reason"]) == ("error", "RuntimeError: the simulator fell over")
-    assert "Traceback" in row["traceback"] and row["wall_time_s"] >= 0
+    assert "Traceback" in row["traceback"] and "the simulator fell over" in row["traceback"]
     failed = {"status": "failed", "reason": "demonstrations failed: estimate_error: ...",
               "failures": [{"check": "estimate_error", "detail": "..."}]}
     row = runner.run_trial(runner._task(sweep, plans[0]), failed, {})
