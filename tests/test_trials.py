@@ -245,6 +245,7 @@ def test_a_resume_counts_the_whole_sweep_and_success_goal_may_change(tmp_path):
     plan = io.StringIO()
     bar = runner.SweepProgress(3, 0, True, stream=plan)
     bar.t0 -= 10.0                                     # planning has taken 10 s
+    bar.planned_line = bar.t0
     bar.planning(1, 3)
     bar.planning(3, 3)
     assert "planning: 1/3 trials" in plan.getvalue() and "planning: 3/3" in plan.getvalue()

@@ -29,18 +29,14 @@ def check_press(scenario: Scenario) -> None:
     except UnreachableError as e:
         # The press's set-point lies goal / stiffness into the board: with the board's centre
         # itself within reach, it is the force that puts it out of reach (a 1e6 N press).
-        from ..world.kinematics import solve_tip_ik
+        from ..world.kinematics import tip_reachable
         field, why = "board.center", "the press is out of the UR5's reach"
-        try:
-            solve_tip_ik(model, model.GetFrameByName("tool_tip"),
-                         np.asarray(scenario.board.center, float), scenario.board_normal,
-                         scenario.robot.q0)
+        if tip_reachable(model, model.GetFrameByName("tool_tip"), scenario.board.center,
+                         scenario.board_normal, scenario.robot.q0):
             field = "force.goal_N"
             why = (f"pressing {scenario.force.goal_N:g} N puts the press's set-point out of "
                    "the UR5's reach (it lies the force over the contact stiffness into the "
                    "board)")
-        except UnreachableError:
-            pass
         raise SceneCheckError(label, [Finding("reachability", field, f"{why}: {e}")]) from None
     t = np.arange(0.0, q_traj.end_time(), scenario.checks.path_stride_s)
     q = np.array([q_traj.value(x).ravel() for x in t])

@@ -38,13 +38,11 @@ def _unreachable_field(message: str, scenario: Scenario, model, tip) -> str:
     centre (out of reach itself), or the task's extent (the centre within reach, the path
     around it not: a 2 x 2 m cleaning region)."""
     from ..io.scenario import task_of
-    from ..world.kinematics import solve_tip_ik
+    from ..world.kinematics import tip_reachable
     if "velocity" in message:
         return "demonstration.duration_s"
-    try:
-        solve_tip_ik(model, tip, np.asarray(scenario.board.center, float),
-                     scenario.board_normal, scenario.robot.q0)
-    except UnreachableError:
+    if not tip_reachable(model, tip, scenario.board.center, scenario.board_normal,
+                         scenario.robot.q0):
         return "board.center"
     return task_of(scenario).extent_field
 
@@ -61,7 +59,6 @@ def teacher_plans(scenario: Scenario):
 def planned_start_goal(scenario: Scenario, plans) -> tuple[np.ndarray, np.ndarray] | None:
     """Where the reproduced drawing will start and end: the demonstrations' mean start and
     goal (the skill's y0 and goal), moved and scaled as ``reproduction`` asks."""
-    from ..world.scene import board_pose
     if plans:
         y0 = np.mean([p.position[0] for p in plans], axis=0)
         g = np.mean([p.position[-1] for p in plans], axis=0)
@@ -69,11 +66,29 @@ def planned_start_goal(scenario: Scenario, plans) -> tuple[np.ndarray, np.ndarra
         from ..io.demonstrations import load_demonstration
         d = load_demonstration(scenario.demonstration.shape)
         y0, g = d.tip_position[0], d.tip_position[-1]
+    return tuple(_moved(scenario, np.array([y0, g])))
+
+
+def _moved(scenario: Scenario, points: np.ndarray) -> np.ndarray:
+    """Points (N, 3) on the board moved and scaled as ``reproduction`` asks (shift in the
+    board's plane, scale about its centre)."""
+    from ..world.scene import board_pose
     rep = scenario.reproduction
     c = np.asarray(scenario.board.center, float)
     R = board_pose(c, scenario.board_normal).rotation().matrix()
     shift = R[:, 0] * rep.shift_m[0] + R[:, 1] * rep.shift_m[1]
-    return c + shift + rep.scale * (y0 - c), c + shift + rep.scale * (g - c)
+    return c + shift + rep.scale * (np.asarray(points, float) - c)
+
+
+def _path_joints(scenario: Scenario, model, tip, t, p, v, a):
+    """The joint trajectory along tip path ``p`` (velocity ``v``, acceleration ``a``) with
+    the tool perpendicular to the board, from the IK pose nearest ``robot.q0`` at its start;
+    raises ``UnreachableError`` where it fails."""
+    from ..world.kinematics import solve_tip_ik
+    from ..world.trajectory import tip_path_to_joint_trajectory
+    n = scenario.board_normal
+    q_start = solve_tip_ik(model, tip, p[0], n, scenario.robot.q0)
+    return tip_path_to_joint_trajectory(model, tip, t, p, v, a, n, q_start)
 
 
 def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
@@ -121,9 +136,7 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
 
 def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     """Every check that needs no simulation; raises :class:`SceneCheckError` listing all."""
-    from ..world.kinematics import solve_tip_ik
     from ..world.scene import make_plant_model
-    from ..world.trajectory import tip_path_to_joint_trajectory
     from ..learning import ObstacleAvoidanceError
     from ..io.scenario import teaching_scenario
     label = scenario_label(scenario)
@@ -152,9 +165,8 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
         p = plan.position[::k] + np.outer(plan.lift[::k], n)
         which = f"demonstration {i + 1}" if len(plans) > 1 else "the demonstration"
         try:
-            q_start = solve_tip_ik(model, tip, p[0], n, scenario.robot.q0)
-            traj = tip_path_to_joint_trajectory(model, tip, t, p, plan.velocity[::k],
-                                                plan.acceleration[::k], n, q_start)
+            traj = _path_joints(scenario, model, tip, t, p, plan.velocity[::k],
+                                plan.acceleration[::k])
         except UnreachableError as e:
             fld = _unreachable_field(str(e), scenario, model, tip)
             what = (f"is too fast for the UR5's joints in {scenario.demonstration.duration_s:g} s"
@@ -201,22 +213,14 @@ def _moved_drawing_findings(scenario: Scenario, model, tip, plan) -> list[Findin
     the first demonstration's path moved and scaled so must be within reach, before any
     demonstration runs (the skill generalizes to that path; the exact plan is checked again
     when it is built)."""
-    from ..world.kinematics import solve_tip_ik
-    from ..world.scene import board_pose
-    from ..world.trajectory import tip_path_to_joint_trajectory
     rep = scenario.reproduction
     if not any(rep.shift_m) and rep.scale == 1.0:
         return []
-    n = scenario.board_normal
-    c = np.asarray(scenario.board.center, float)
-    R = board_pose(c, n).rotation().matrix()
-    shift = R[:, 0] * rep.shift_m[0] + R[:, 1] * rep.shift_m[1]
     k = max(1, int(round(PLAN_SAMPLE_S / scenario.simulation.time_step)))
-    p = c + shift + rep.scale * (plan.position[::k] - c) + np.outer(plan.lift[::k], n)
+    p = _moved(scenario, plan.position[::k]) + np.outer(plan.lift[::k], scenario.board_normal)
     try:
-        q_start = solve_tip_ik(model, tip, p[0], n, scenario.robot.q0)
-        tip_path_to_joint_trajectory(model, tip, plan.t[::k], p, rep.scale * plan.velocity[::k],
-                                     rep.scale * plan.acceleration[::k], n, q_start)
+        _path_joints(scenario, model, tip, plan.t[::k], p, rep.scale * plan.velocity[::k],
+                     rep.scale * plan.acceleration[::k])
     except UnreachableError as e:
         fld = "reproduction.shift_m" if any(rep.shift_m) else "reproduction.scale"
         return [Finding("reachability", fld,

@@ -125,8 +125,8 @@ class ForceLayerConfig:
     #: to ``search_speed`` and the force target's feed-forward depth fades out (as steps,
     #: the reference's velocity jumped by search_speed: a torque spike at the shoulder of
     #: 0.93-1.0 of its limit when a sponge at 20 mm/s lifted off).  A search's speed ramps up
-    #: at the same rate (the fastest search's speed over this time): over 0.1 s the ramp to
-    #: 13 mm/s moved wrist 2 by 1.1 mrad under e-series, over 0.3 s by 0.5 mrad.
+    #: at the same rate (the fastest search's speed over this time; docs/RESULTS.md, "The
+    #: touch-down").
     lift_time_s: float = 0.3
     #: Bound of the admittance offset (m) from the assumed surface.  Null: derived from the
     #: uncertainty over the whole path (the standoff's rule at the path's farthest point).
@@ -500,7 +500,10 @@ class NormalOffsetAdmittance(LeafSystem):
         if stopped:
             f_t = None
         retare = None
-        depth_now = delta_i + (self._uv[k_next] @ theta if self._surface is not None else 0.0)
+        # The plane's depth under the tool at the next sample (the bounds below hold for it
+        # plus delta_i), and the reference's depth there now.
+        base = self._uv[k_next] @ theta if self._surface is not None else 0.0
+        depth_now = delta_i + base
         if phase < 3 and not stopped and t < self._draw0:
             retare = self._retare(t, tare, depth_now, in_contact_s, f_hat, x[1], xd)
             phase = int(self._tare[0])
@@ -541,8 +544,6 @@ class NormalOffsetAdmittance(LeafSystem):
                     speed = min(speed, self._landing_speed
                                 + np.sqrt(2.0 * self._search_accel * gap))
                 rate = max(rate, min(speed, ramp))
-        # The bounds hold for the depth under the tool (the plane's there plus delta_i).
-        base = self._uv[k_next] @ theta if self._surface is not None else 0.0
         new = min(max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m - base),
                   c.max_offset_m - base)
         if t > self._draw1 or stopped:

@@ -336,6 +336,7 @@ class SweepProgress:
         for status in statuses:
             self.counts[status] = self.counts.get(status, 0) + 1
         self.next_tenth = 1
+        self.planned_line = self.t0         # when planning last printed a line
 
     def __call__(self, row: dict) -> None:
         self.done += 1
@@ -371,9 +372,9 @@ class SweepProgress:
         if not self.enabled:
             return
         now = time.perf_counter()
-        last = getattr(self, "_planned_line", self.t0)
+        last = self.planned_line
         if now - last >= PLANNING_LINE_S or (planned == total and last != self.t0):
-            self._planned_line = now
+            self.planned_line = now
             print(f"  planning: {planned}/{total} trials, {_clock(now - self.t0)} elapsed",
                   file=self.stream, flush=True)
 

@@ -483,20 +483,18 @@ def _rounded(data, digits: int = 8):
 def _check_press_reach(scenario) -> None:
     """The press test presses at the board's centre: refuse (exit 2, naming
     ``board.center``) before the excitation when the tool cannot reach it there."""
-    from ..errors import UnreachableError
     from ..io.scenario import scenario_label
-    from .kinematics import solve_tip_ik
+    from .kinematics import tip_reachable
     from .scene import make_plant_model
     from .scene_checks import Finding, SceneCheckError
     model = make_plant_model(scenario)
-    try:
-        solve_tip_ik(model, model.GetFrameByName("tool_tip"),
-                     np.asarray(scenario.board.center, float), scenario.board_normal,
-                     scenario.robot.q0)
-    except UnreachableError as e:
+    if not tip_reachable(model, model.GetFrameByName("tool_tip"), scenario.board.center,
+                         scenario.board_normal, scenario.robot.q0):
+        c = np.round(scenario.board.center, 3).tolist()
         raise SceneCheckError(scenario_label(scenario), [Finding(
             "reachability", "board.center",
-            f"identify's press test is out of the UR5's reach: {e}")]) from None
+            f"identify's press test is out of the UR5's reach: no pose puts the tool tip at "
+            f"{c} m perpendicular to the board")])
 
 
 def identify(scenario, out_dir: str | Path, config: IdentificationConfig | None = None) -> dict:

@@ -48,3 +48,13 @@ def solve_tip_ik(plant: MultibodyPlant, tip_frame: Frame, position, normal, q_gu
             f"perpendicular to a board with normal {np.round(normal, 3).tolist()} "
             f"({result.get_solver_id().name()}: {result.get_solution_result()})")
     return result.GetSolution(q)
+
+
+def tip_reachable(plant: MultibodyPlant, tip_frame: Frame, position, normal, q_guess) -> bool:
+    """Whether :func:`solve_tip_ik` finds a pose there: how a refusal tells the surface's
+    centre itself out of reach from only what was asked around it."""
+    try:
+        solve_tip_ik(plant, tip_frame, position, normal, q_guess)
+    except UnreachableError:
+        return False
+    return True
