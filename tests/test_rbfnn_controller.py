@@ -106,7 +106,15 @@ def test_gains_derive_from_the_period_and_the_model():
         g = resolve_gains(RBFNNConfig(), M_DIAG, period)
         np.testing.assert_allclose(np.asarray(g.p2) * period / M_DIAG, 0.6)
         np.testing.assert_allclose(np.asarray(g.p1) * period, 0.15)
-        assert g.adaptation_bandwidth == min(100.0, 0.4 / period)
+        # The adaptation (an integral on r) sits a quarter of the velocity loop's bandwidth
+        # P2 / M below it, and never above 100/s.
+        assert g.adaptation_bandwidth == pytest.approx(min(100.0, 0.25 * 0.6 / period))
+    # With latency the bandwidth follows the cut gains; given gains set it too.
+    g = resolve_gains(RBFNNConfig(), M_DIAG, 8e-3, latency_cycles=1)
+    assert g.adaptation_bandwidth == pytest.approx(0.25 * 0.6 / 3 / 8e-3)
+    p2 = list(0.3 * M_DIAG / 2e-3)
+    g = resolve_gains(RBFNNConfig(p2=p2), M_DIAG, 2e-3)
+    assert g.adaptation_bandwidth == pytest.approx(0.25 * 0.3 / 2e-3)
     # Given gains are kept, and the P2 T / M_kk bound is a rule, not a warning.
     given = [170.0, 430.0, 230.0, 7.0, 1.75, 0.053]             # the old 1 ms gains
     assert resolve_gains(RBFNNConfig(p2=given), M_DIAG, 1e-3).p2 == given

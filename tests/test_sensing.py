@@ -34,7 +34,7 @@ def test_controller_settings_follow_the_profile_unless_the_scenario_sets_them():
     """``rbfnn.latency_compensation`` and ``force_layer.admittance_gain`` left null take the
     profile's (io/settings.PROFILE_CONTROLLER); a value in the scenario is kept, and the raw
     sections stay null (what the run folder's scenario.yaml writes back)."""
-    expected = {"ideal": (False, 1.0e-3), "e-series": (True, 5.0e-4), "cb3": (False, 1.0e-3)}
+    expected = {"ideal": (False, 1.0e-3), "e-series": (True, 5.0e-4), "cb3": (True, 1.0e-3)}
     for profile, (compensation, admittance) in expected.items():
         s = scenario_from_dict({"sensing": {"profile": profile}})
         assert s.rbfnn_config.latency_compensation is compensation
@@ -46,7 +46,7 @@ def test_controller_settings_follow_the_profile_unless_the_scenario_sets_them():
     assert s.rbfnn_config.latency_compensation is False
     assert s.force_layer_config.admittance_gain == 0.004
     s = scenario_from_dict({"sensing": {"profile": "e-series"}})
-    s.sensing.profile = "cb3"                   # resolved when read, not when loaded
+    s.sensing.profile = "ideal"                 # resolved when read, not when loaded
     assert s.rbfnn_config.latency_compensation is False
 
 

@@ -27,8 +27,9 @@ COMPENSATIONS = ("nominal", "identified", "none")
 #: "Sensing profiles" and "Latency compensation with a scheduled mass matrix").  ``ideal`` has
 #: no latency to compensate.  ``e-series``: the state prediction (its mass matrix scheduled
 #: along the plan) keeps the latency-free joint gains, which the gains cut to a third cannot
-#: (2.9 mrad against the 1e-3 rad asked).  ``cb3``: at 125 Hz the prediction over a period
-#: tracks the joints better but the force worse, so it stays off.  The force layer's
+#: (2.9 mrad against the 1e-3 rad asked); so does ``cb3``'s, with the network's adaptation
+#: a quarter of the velocity loop's bandwidth (cut gains there failed the joints at 10 mrad,
+#: docs/RESULTS.md).  The force layer's
 #: admittance: 1e-3, e-series 5e-4, unless ``force_layer.derive_admittance`` derives it from
 #: the contact loop (:mod:`fmil_drake.systems.force_loop`).
 PROFILE_CONTROLLER = {
@@ -36,7 +37,7 @@ PROFILE_CONTROLLER = {
               "force_layer": {"admittance_gain": 1.0e-3}},
     "e-series": {"rbfnn": {"latency_compensation": True},
                  "force_layer": {"admittance_gain": 5.0e-4}},
-    "cb3": {"rbfnn": {"latency_compensation": False},
+    "cb3": {"rbfnn": {"latency_compensation": True},
             "force_layer": {"admittance_gain": 1.0e-3}},
 }
 

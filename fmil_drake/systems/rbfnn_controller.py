@@ -100,9 +100,12 @@ class RBFNNConfig:
     #: changes the network torque by at most gamma dt times the proportional torque P2 r
     #: (the P2-normalized form of "L dt |Phi|^2 < 1"; requires gamma dt < 1).
     adaptation_bandwidth: float = 100.0
-    #: ... but at most this over the control period T (``gamma T``): at 125 Hz (8 ms) the
-    #: full 100/s (gamma T = 0.8) adds enough adaptive gain to the delayed loop to make the
-    #: wrist unstable; 0.4 was tested at 2 and 8 ms (:func:`resolve_gains` applies it).
+    #: ... but at most this fraction of the velocity loop's bandwidth ``min_k P2_k / M_kk``
+    #: (:func:`resolve_gains` applies it): the adaptation acts as an integral on r, and an
+    #: integral near the loop's crossover takes its phase margin (docs/DESIGN.md, "Gains").
+    adaptation_loop_ratio: float = 0.25
+    #: ... and at most this over the control period T (``gamma T``, with the latency's gain
+    #: factor): a cap for given gains; the derived ones stay below it.
     max_adaptation_per_period: float = 0.4
     #: Leak rate L_k delta_bar_k (1/s) of the delta-modification when it is on.
     leak_rate: float = 10.0
@@ -121,12 +124,10 @@ class RBFNNConfig:
     #: (:class:`StatePredictor`), and the gains are those of the loop's *residual* delay
     #: (:func:`latency_gain_factor` of ``compensated_delay_cycles``) instead of the full one.
     #: Null in a scenario: the sensing profile's
-    #: (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`: on under e-series, off under cb3,
+    #: (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`: on under e-series and cb3,
     #: nothing to compensate under ideal); a controller built with null does not predict.
-    #: Over the default 30 s drawing the start pose's model is not enough (e-series: shoulder
-    #: torque bursts to 0.69 of its limit, force 1.5 N RMS; CB3 unstable; docs/RESULTS.md);
-    #: the mass matrix scheduled along the plan (``predictor_knot_spacing_s``) removes the
-    #: bursts, and the stiffer loop then needs a lower admittance.
+    #: The prediction's model is the mass matrix scheduled along the plan
+    #: (``predictor_knot_spacing_s``): the start pose's alone is not enough over a drawing.
     latency_compensation: bool | None = None
     #: The delay (control periods) the gains must still tolerate with the prediction on: what
     #: the prediction's model leaves uncompensated (the coupling of the joints' inertia, the
@@ -168,7 +169,8 @@ def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
     the measurement latency (``latency_cycles`` periods: the derived ``p2`` and the limit on a
     given one shrink by :func:`latency_gain_factor`, and so does the adaptation bandwidth) and
     the model's mass-matrix diagonal at the start pose, and the adaptation bandwidth
-    capped at ``max_adaptation_per_period / period``.  Raises
+    capped at ``adaptation_loop_ratio`` times the velocity loop's bandwidth
+    ``min_k P2_k / M_kk`` (and ``max_adaptation_per_period / period``).  Raises
     :class:`~fmil_drake.errors.InputError` naming ``rbfnn.p2`` when given gains break
     ``P2_k T / M_kk <= MAX_P2_RATIO`` (or ``rbfnn.p1`` when ``P1 T >= 1``)."""
     from dataclasses import replace
@@ -195,7 +197,8 @@ def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
         raise InputError(f"rbfnn.p1: P1 x control period = {max(p1) * period:.2f}, must be "
                          "below 1 (leave it null to derive it)")
     gamma = min(config.adaptation_bandwidth,
-                config.max_adaptation_per_period * delay / period)
+                config.max_adaptation_per_period * delay / period,
+                config.adaptation_loop_ratio * float(np.min(np.asarray(p2) / M)))
     return replace(config, p1=p1, p2=p2, adaptation_bandwidth=gamma)
 
 
