@@ -414,3 +414,71 @@ def test_retare_lifts_zeroes_the_estimate_again_and_lands():
     # Back in contact at the end, holding the light touch on the corrected estimate.
     delta = ctx.get_discrete_state(0).value()[0]
     assert 5.0e4 * (delta - surface) == pytest.approx(cfg.touch_force_N, abs=0.2)
+
+
+def _drag_layer(T=1000, **changes):
+    """A layer drawing from 0.2 to 0.8 s along +y at full speed except over 0.2-0.3 s, where
+    the plan is at half the speed below which mu is not updated."""
+    from fmil_drake.systems.force_layer import DragTables
+    times = np.arange(T) * DT
+    rng = np.random.default_rng(1)
+    direction = np.tile([0.0, 1.0, 0.0], (T, 1))
+    direction[200:300] *= 0.5
+    drag = DragTables(direction=direction, torque_map=rng.normal(size=(T, 6)))
+    h = rng.normal(size=(T, 6))
+    layer = ForceTrackingLayer(times, np.ones((T, 6)), h, NORMAL, 5.0e4, (0.2, 0.8),
+                               resolved_config(**changes), DT, drag=drag)
+    return layer, h, drag
+
+
+def _run_drag(layer, t0, steps, force):
+    law = layer.admittance
+    ctx = law.CreateDefaultContext()
+    law.desired_force_input.FixValue(ctx, [10.0])
+    law.force_estimate_input.FixValue(ctx, force)
+    ctx.SetDiscreteState(0, [1e-3, 0.0, 0.0])
+    ctx.SetDiscreteState(4, [1.0])                    # in contact for a second already
+    for i in range(steps):
+        ctx.SetTime(t0 + i * DT)
+        ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
+    return ctx
+
+
+def test_drag_feedforward_learns_the_friction_coefficient():
+    """While drawing in contact, mu is estimated from the force estimate's component against
+    the planned motion over its normal part, and the feed-forward pushes mu f_d along the
+    motion (J_v^T direction); not where the plan moves too slowly, not when switched off."""
+    force = 10.0 * NORMAL - 2.0 * np.array([0.0, 1.0, 0.0])          # mu = 0.2 on the pen
+    layer, h, drag = _drag_layer(drag_estimate_rate=50.0)
+    ctx = _run_drag(layer, 0.3, 400, force)
+    mu, updates = ctx.get_discrete_state(7).value()
+    assert mu == pytest.approx(0.2, rel=1e-6) and updates == 400
+    k = layer.admittance._index(ctx.get_time() + DT)
+    np.testing.assert_allclose(ctx.get_discrete_state(2).value(),
+                               h[k] * 10.0 + drag.torque_map[k] * 10.0 * mu, rtol=1e-9)
+    np.testing.assert_allclose(layer.admittance.drag_output.Eval(ctx), [mu, 400])
+    # The slow stretch: mu is not updated (the direction is not trusted there).
+    ctx = _run_drag(layer, 0.2, 100, force)
+    assert ctx.get_discrete_state(7).value()[1] == 0
+    # Off: no estimate, the feed-forward is the pressing force's alone.
+    layer, h, drag = _drag_layer(drag_estimate_rate=50.0, drag_compensation=False)
+    ctx = _run_drag(layer, 0.3, 400, force)
+    np.testing.assert_allclose(ctx.get_discrete_state(7).value(), [0.0, 0.0])
+    k = layer.admittance._index(ctx.get_time() + DT)
+    np.testing.assert_allclose(ctx.get_discrete_state(2).value(), h[k] * 10.0, rtol=1e-12)
+
+
+def test_drag_tables_follow_the_plan():
+    """drag_tables: the direction is the tip velocity's, faded in below the minimum speed, and
+    the torque map is J_v^T of it."""
+    from fmil_drake.systems.force_layer import drag_tables
+
+    class Kin:
+        def jacobian(self, q):
+            return np.broadcast_to(np.arange(36.0).reshape(6, 6), (len(q), 6, 6))
+
+    v = np.array([[0.0, 0.004, 0.0], [0.001, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    t = drag_tables(Kin(), np.zeros((3, 6)), v, 2e-3)
+    np.testing.assert_allclose(t.direction, [[0, 1, 0], [0.5, 0, 0], [0, 0, 0]])
+    J = np.arange(36.0).reshape(6, 6)
+    np.testing.assert_allclose(t.torque_map, t.direction @ J[3:, :])

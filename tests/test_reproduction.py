@@ -298,10 +298,9 @@ def test_real_sensing_profiles(measured, profile):
     (joint friction, current-based torque, encoders, noise, one period of latency, an
     observer model a few % off with identified friction): issue 12's targets where they are
     met (docs/RESULTS.md, "Sensing profiles").  On this 10 s skill under e-series: 0.41 N,
-    contact 1.000, joints 0.955 mrad, at wrist 2's first reversal 0.37 s into the drawing
-    (the longer the hold before the drawing, the larger; the default scenario, derived
-    approach and all, keeps issue 12's 1 mrad: test_default_scenario_tracks_force_and_path).
-    CB3: force under 1.3 N, contact 0.99, joints under the verdict's 10 mrad."""
+    contact 1.000, joints 0.85 mrad (the default scenario keeps issue 12's 1 mrad too:
+    test_default_scenario_tracks_force_and_path).  CB3: force under 1.3 N, contact 0.99,
+    joints under the verdict's 10 mrad."""
     s, skill = measured
     s = copy.deepcopy(s)
     s.sensing.profile = profile
@@ -319,16 +318,25 @@ def test_real_sensing_profiles(measured, profile):
         assert m["force_tracking_rmse_N"] <= 0.5, m
         assert m["contact_fraction"] >= 0.98, m      # 0.985 here (this skill), 0.998 default
         assert m["tip_path_error_m"] <= 2e-3, m
-        # Issue 12's 1 mrad target holds on the default scenario (its own test); this short
-        # skill reads 1.02 mrad with the adaptation at a quarter of the velocity loop's
-        # bandwidth (0.955 at the former 100/s, which under cb3 rang and failed the force).
-        assert m["joint_tracking_error_max_rad"] <= 1.1e-3, m
+        assert m["joint_tracking_error_max_rad"] <= 1e-3, m   # issue 12's target
         assert m["reproduction_force_estimate_rmse_N"] <= 0.6, m
     else:
         assert m["tip_path_error_m"] <= 3e-3, m
         assert m["contact_fraction"] >= 0.99, m      # 0.996 here: the search is not stalled
         assert m["force_tracking_rmse_N"] < 1.3, m
         assert m["joint_tracking_error_max_rad"] <= 10e-3, m   # 17 mrad with the cut gains
+        # The drag's feed-forward: mu found near the materials' 0.2 (the loop never reads
+        # them), and without it the tip's in-plane error grows (the drag is the soft CB3
+        # joints' largest disturbance while drawing).
+        drag = m["drag_estimate"]
+        assert drag["used"] and drag["true_friction_coefficient"] == pytest.approx(0.2)
+        assert drag["friction_coefficient"] == pytest.approx(0.2, abs=0.05), drag
+        s.force_layer.drag_compensation = False
+        off = pipeline.reproduce(s, skill).metrics
+        print(f"cb3 without the drag's feed-forward: tip {off['tip_path_in_plane_error_m']:.2e}"
+              f" m (with it {m['tip_path_in_plane_error_m']:.2e} m)")
+        assert off["drag_estimate"]["friction_coefficient"] is None
+        assert m["tip_path_in_plane_error_m"] < 0.7 * off["tip_path_in_plane_error_m"]
 
 
 def test_latency_compensation_is_what_brings_the_joint_error_down(measured):

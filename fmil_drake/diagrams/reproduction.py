@@ -29,8 +29,9 @@ from ..world.scene import SceneHandles, add_scene, make_plant_model
 from .demonstration import advance, start_at_rest
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter, filtered_noise_std
-from ..systems.force_layer import (ForceTrackingLayer, contact_threshold, normal_offset_maps,
-                                   resolve_layer_config, search_stop, surface_tables)
+from ..systems.force_layer import (ForceTrackingLayer, contact_threshold, drag_tables,
+                                   normal_offset_maps, resolve_layer_config, search_stop,
+                                   surface_tables)
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.rbfnn_controller import (AdaptiveRBFNNController, ConventionalRBFNNController,
                                         resolve_gains)
@@ -153,6 +154,8 @@ class ReproductionDiagram:
     #: values filled in).
     layer_force_limit_N: float | None = None
     layer_config: object = field(repr=False, default=None)
+    #: The materials' friction coefficient of the tool on the surface (evaluation only).
+    tool_friction: float | None = None
 
 
 def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -377,16 +380,19 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     # before the standoff was known).
     kalman_cfg = kalman_config(scenario, obs_model, q_initial)
     noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
-    from ..world.scene import board_pose
+    from ..world.scene import board_pose, contact_friction
     surface = (surface_tables(h, traj.q, p, v, c, board_pose(c, n).rotation().matrix()[:, :2],
                               measurement_age_s(sensing, period))
                if task.path_on_surface else None)
+    drag = (drag_tables(kin, traj.q, v, layer_cfg.drag_min_speed_m_s,
+                        measurement_age_s(sensing, period))
+            if task.path_on_surface and layer_cfg.drag_compensation else None)
     force_limit = (layer_cfg.protective_force_factor * float(np.max(samples["force"]))
                    + layer_cfg.protective_force_margin_N)
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
         traj.t, g, h, n, k_layer, (timeline.drawing_start, timeline.drawing_end), layer_cfg,
         period, noise, surface=surface, hold_until_s=sensing.tare_s if derived else 0.0,
-        force_limit_N=force_limit, retare_s=retare, plan=traj.samples()))
+        force_limit_N=force_limit, retare_s=retare, plan=traj.samples(), drag=drag))
     compensation = observer_friction(scenario, obs_model)["friction"]
     viscous = None if compensation is None else compensation.viscous
     # The latency compensation's model: the mass matrix at the start pose, or scheduled
@@ -453,6 +459,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         "plane": LogVectorOutput(layer.plane_output, builder, 0.1),
         "protective": LogVectorOutput(layer.protective_output, builder, 0.1),
         "tare": LogVectorOutput(layer.tare_output, builder, 0.1),
+        "drag": LogVectorOutput(layer.drag_output, builder, 0.1),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
         "contact_forces": LogVectorOutput(
             plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
@@ -474,7 +481,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                                                   scene.pen_tip),
                                robot=robot, model=model, seed=scenario.seed,
                                contact_surface=task.contact_surface(real),
-                               layer_force_limit_N=force_limit, layer_config=layer_cfg)
+                               layer_force_limit_N=force_limit, layer_config=layer_cfg,
+                               tool_friction=contact_friction(scene))
 
 
 @dataclass

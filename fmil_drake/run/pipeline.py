@@ -29,7 +29,7 @@ METRIC_KEYS = ("observer_force_rmse_N", "trajectory_similarity_m", "learning_tim
                "min_obstacle_distance_m", "max_torque_ratio", "realtime_factor",
                "reproduction_force_estimate_rmse_N", "shape_preservation_m",
                "clearance_by_nodes_m", "max_contact_force_N", "surface_estimate",
-               "protective_stops", "status", "failures")
+               "drag_estimate", "protective_stops", "status", "failures")
 
 
 def _phase(progress, label: str):
@@ -366,7 +366,7 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
 def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scenario,
                          truth: np.ndarray, t: np.ndarray) -> list[dict]:
     """The force layer's own measures into ``metrics`` (``max_contact_force_N``,
-    ``surface_estimate``, ``protective_stops``), and its failures: a protective stop, and a
+    ``surface_estimate``, ``drag_estimate``, ``protective_stops``), and its failures: a protective stop, and a
     tare taken while the tool touched the surface (the truth, evaluation only)."""
     from .verdict import failure
     from ..world.scene import board_pose
@@ -414,6 +414,14 @@ def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scen
         # tare taken in contact shows here), None where none was taken.
         "retare_shift_N": (float(logs.data["tare"][-1, 6]) if logs.data["tare"][-1, 0] >= 3
                            else None)}
+    # The drag's friction coefficient the layer estimated (against the materials', for
+    # evaluation only: the loop never reads it).
+    drag = logs.data["drag"][-1]
+    metrics["drag_estimate"] = {
+        "used": rd.layer.admittance._drag is not None,
+        "friction_coefficient": float(drag[0]) if drag[1] > 0 else None,
+        "updates": int(drag[1]),
+        "true_friction_coefficient": rd.tool_friction}
     metrics["surface_offset_m"] = metrics["surface_estimate"]["offset_m"]
     metrics["surface_tilt_deg"] = metrics["surface_estimate"]["tilt_deg"]
     metrics["surface_estimate_error_m"] = err

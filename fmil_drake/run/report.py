@@ -38,6 +38,9 @@ METRIC_DOC = {
     "surface_estimate": ("m, deg", "the real surface as the force layer estimated it "
                          "(offset, tilt) against the assumed and, for evaluation, the real one"),
     "protective_stops": ("s, N", "where the force layer retracted past its force limit"),
+    "drag_estimate": ("", "the tool's friction coefficient on the surface as the force layer "
+                      "estimated it for the drag's feed-forward and, for evaluation, the "
+                      "materials'"),
 }
 
 FIGURES = [

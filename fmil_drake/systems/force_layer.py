@@ -163,6 +163,19 @@ class ForceLayerConfig:
     protective_stop: bool = True
     protective_force_factor: float = 2.0
     protective_force_margin_N: float = 5.0
+    #: The tool's drag along the surface, fed forward (:class:`DragTables`): while drawing
+    #: the joints get the torque of ``mu f_d`` along the planned tip velocity, the friction
+    #: coefficient ``mu`` estimated online from the force estimate's component against the
+    #: motion over its normal component (nothing assumed of the materials).  Off: the joint
+    #: controller meets the drag as a disturbance (its network learns it, late).
+    drag_compensation: bool = True
+    #: Bandwidth (1/s) of mu's estimate (a first-order filter of the per-update ratio).
+    drag_estimate_rate: float = 0.5
+    #: Bounds of mu's estimate.
+    max_friction_coefficient: float = 1.0
+    #: Planned tip speed (m/s) from which the motion's direction is trusted: below it the
+    #: drag's feed-forward fades out with the speed and mu is not updated.
+    drag_min_speed_m_s: float = 2.0e-3
 
 
 def contact_threshold(config: ForceLayerConfig, estimate_noise_std_N: float = 0.0) -> float:
@@ -198,6 +211,33 @@ class SurfaceTables:
     measurement_age_s: float = 0.0
 
 
+@dataclass
+class DragTables:
+    """What the drag's feed-forward needs along the planned trajectory, per sample of the
+    layer's time grid: ``direction`` (T, 3) the planned tip velocity's unit direction scaled
+    by ``min(1, speed / min_speed)`` (0 where the plan stands still), ``torque_map`` (T, n)
+    the joint torque per newton pushed along it, ``J_v^T direction``.
+    ``measurement_age_s``: how old the force estimate's measurements are (the direction is
+    taken then when mu is updated)."""
+    direction: np.ndarray
+    torque_map: np.ndarray
+    measurement_age_s: float = 0.0
+
+
+def drag_tables(kinematics, q: np.ndarray, velocity: np.ndarray, min_speed_m_s: float,
+                measurement_age_s: float = 0.0) -> DragTables:
+    """:class:`DragTables` along joint samples ``q`` (T, n) with tip velocities ``velocity``
+    (T, 3) (``kinematics``: a :class:`fmil_drake.world.trajectory.ChainKinematics`)."""
+    v = np.asarray(velocity, float)
+    speed = np.linalg.norm(v, axis=1)
+    scale = np.minimum(speed / float(min_speed_m_s), 1.0) / np.maximum(speed, 1e-12)
+    direction = v * scale[:, None]
+    J = kinematics.jacobian(q)                        # (T, 6, nq), rows [w; v]
+    torque_map = np.einsum("tji,tj->ti", J[:, 3:, :], direction)
+    return DragTables(direction=direction, torque_map=torque_map,
+                      measurement_age_s=float(measurement_age_s))
+
+
 def surface_prior_std(config: ForceLayerConfig) -> np.ndarray:
     """The plane's prior standard deviations: offset (m), slopes along u and v."""
     slope = np.tan(np.radians(config.surface_tilt_uncertainty_deg))
@@ -217,7 +257,8 @@ class NormalOffsetAdmittance(LeafSystem):
     world frame), ``measured_state`` (2n, the robot's measured joints; read only with the
     surface estimate).  Outputs, all state output ports (served by Drake, no Python call per
     evaluation): ``correction`` (3n: ``[g delta; g deltadot; 0]``, to be added to the desired
-    joint state), ``feedforward`` (n: ``h f_d``, a torque), ``offset`` (3: delta_i (m), its
+    joint state), ``feedforward`` (n: ``h f_d``, a torque, plus the drag's
+    ``J_v^T (mu f_d direction)``), ``drag`` (2: mu, its updates), ``offset`` (3: delta_i (m), its
     rate (m/s), time without contact (s)), ``surface`` (4: the plane's offset (m, along -n,
     positive: nearer than assumed), its slopes along u and v, the samples fitted) and
     ``protective`` (3: stopped (0/1), the stop's time (s), the estimate then (N)).
@@ -240,7 +281,7 @@ class NormalOffsetAdmittance(LeafSystem):
                  time_step: float, estimate_noise_std_N: float = 0.0,
                  surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
                  force_limit_N: float | None = None, retare_s: float = 0.0,
-                 plan: np.ndarray | None = None):
+                 plan: np.ndarray | None = None, drag: DragTables | None = None):
         super().__init__()
         n = g.shape[1]
         #: The contact threshold in use (N, :func:`contact_threshold`).
@@ -302,6 +343,20 @@ class NormalOffsetAdmittance(LeafSystem):
             self._Q = np.diag(self._dt * np.array([config.surface_offset_drift ** 2,
                                                    config.surface_slope_drift ** 2,
                                                    config.surface_slope_drift ** 2]))
+        self._drag = (drag if drag is not None and config.drag_compensation
+                      and config.force_feedback else None)
+        if self._drag is not None:
+            if np.shape(self._drag.torque_map) != (len(times), n):
+                raise ValueError("NormalOffsetAdmittance: drag.torque_map must be (T, n)")
+            self._drag_map = np.ascontiguousarray(self._drag.torque_map, float)
+            self._drag_dir = np.ascontiguousarray(self._drag.direction, float)
+            # mu is updated only where the plan moves at full speed, while the contact holds.
+            self._drag_full = np.linalg.norm(self._drag_dir, axis=1) >= 1.0 - 1e-9
+            self._drag_age = float(self._drag.measurement_age_s)
+            self._drag_force = max(self.contact_threshold_N, 0.5 * config.touch_force_N)
+            self._drag_gain = float(time_step) * config.drag_estimate_rate
+            self._ff = np.zeros(n)
+        self._mu = np.zeros(2)
         self._correction = np.zeros(3 * n)
         self._offset = np.zeros(3)
         self._search_accel = (max(config.search_speed, config.max_search_speed)
@@ -330,6 +385,8 @@ class NormalOffsetAdmittance(LeafSystem):
         # the phase's start (s), the depth where the surface was found (m), the shift (N)].
         self._tare_group = self.DeclareDiscreteState(7)
         self._tare = np.zeros(7)
+        # The drag's friction coefficient: [mu, updates].
+        self._drag_group = self.DeclareDiscreteState(2)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         self.correction_output = self.DeclareStateOutputPort("correction",
@@ -340,6 +397,8 @@ class NormalOffsetAdmittance(LeafSystem):
         self.plane_output = self.DeclareStateOutputPort("plane", self._plane_group)
         self.protective_output = self.DeclareStateOutputPort("protective", self._stop_group)
         self.tare_output = self.DeclareStateOutputPort("tare", self._tare_group)
+        #: [mu (the drag's estimated friction coefficient), its updates].
+        self.drag_output = self.DeclareStateOutputPort("drag", self._drag_group)
 
     def _index(self, t: float) -> int:
         return min(max(int(round((t - self._t0) / self._grid)), 0), self._last)
@@ -357,9 +416,11 @@ class NormalOffsetAdmittance(LeafSystem):
 
     def _outputs_for(self, k: int, t: float, delta_i: float, rate: float,
                      f_d: float, theta=None, stopped: bool = False,
-                     stop_t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+                     stop_t: float = 0.0, mu: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """(correction, feed-forward torque) for sample ``k`` at time ``t``; stopped (at
-        ``stop_t``) with a plan, the correction also holds the plan where it was then."""
+        ``stop_t``) with a plan, the correction also holds the plan where it was then.  With
+        the drag's coefficient ``mu`` the feed-forward also pushes ``mu`` times the pressing
+        force along the planned motion."""
         n = self._n
         c = self._correction
         pressing, delta_ff = self._feedforward(t, f_d, self._k)
@@ -379,12 +440,17 @@ class NormalOffsetAdmittance(LeafSystem):
             c[:n] += plan[at, :n] - plan[k, :n]
             c[n:2 * n] -= plan[k, n:2 * n]
             c[2 * n:] = -plan[k, 2 * n:]
+        if self._drag is not None and pressing and mu:
+            ff = self._ff
+            np.multiply(self._drag_map[at], pressing * mu, out=ff)
+            ff += self._h[at] * pressing
+            return c, ff
         return c, self._h[at] * pressing
 
     def _write(self, xd: DiscreteValues, t: float, offset, f_d: float, theta=None,
-               stopped: bool = False, stop_t: float = 0.0) -> None:
+               stopped: bool = False, stop_t: float = 0.0, mu: float = 0.0) -> None:
         correction, feedforward = self._outputs_for(self._index(t), t, offset[0], offset[1],
-                                                    f_d, theta, stopped, stop_t)
+                                                    f_d, theta, stopped, stop_t, mu)
         xd.set_value(self._offset_group, offset)      # (one binding call per group)
         xd.set_value(self._correction_group, correction)
         xd.set_value(self._feedforward_group, feedforward)
@@ -491,6 +557,18 @@ class NormalOffsetAdmittance(LeafSystem):
             xd.set_value(self._plane_group, new_plane)
         self._contact[0] = in_contact_s
         xd.set_value(self._contact_group, self._contact)
+        drag = context.get_discrete_state(self._drag_group).value()
+        mu = float(drag[0])
+        if (self._drag is not None and not stopped and self._draw0 <= t <= self._draw1
+                and in_contact_s >= c.search_delay_s and f_hat >= self._drag_force):
+            k_then = self._index(t - self._drag_age)
+            if self._drag_full[k_then]:
+                # The drag on the tool opposes its motion: -mu f_n along the direction.
+                sample = -float(force @ self._drag_dir[k_then]) / f_hat
+                mu = min(max(mu + self._drag_gain * (sample - mu), 0.0),
+                         c.max_friction_coefficient)
+                self._mu[0], self._mu[1] = mu, drag[1] + 1.0
+                xd.set_value(self._drag_group, self._mu)
         if self._draw0 <= t <= self._draw1:
             f_t = max(f_d, c.touch_force_N)
         elif t < self._draw0:
@@ -553,7 +631,7 @@ class NormalOffsetAdmittance(LeafSystem):
         # KeyboardInterrupt the command line answers with exit 130.
         offset = self._offset
         offset[0], offset[1], offset[2] = new, (new - delta_i) / self._dt, no_contact_s
-        self._write(xd, t + self._dt, offset, f_d, theta, stopped, float(stop[1]))
+        self._write(xd, t + self._dt, offset, f_d, theta, stopped, float(stop[1]), mu)
 
 
 class ForceTrackingLayer(Diagram):
@@ -578,13 +656,13 @@ class ForceTrackingLayer(Diagram):
                  time_step: float, estimate_noise_std_N: float = 0.0,
                  surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
                  force_limit_N: float | None = None, retare_s: float = 0.0,
-                 plan: np.ndarray | None = None):
+                 plan: np.ndarray | None = None, drag: DragTables | None = None):
         super().__init__()
         n = g.shape[1]
         builder = DiagramBuilder()
         self.admittance = builder.AddNamedSystem("admittance", NormalOffsetAdmittance(
             times, g, h, board_normal, k_nominal, drawing, config, time_step,
-            estimate_noise_std_N, surface, hold_until_s, force_limit_N, retare_s, plan))
+            estimate_noise_std_N, surface, hold_until_s, force_limit_N, retare_s, plan, drag))
         total = builder.AddNamedSystem("reference_sum", Adder(2, 3 * n))
         builder.Connect(self.admittance.correction_output, total.get_input_port(1))
         builder.ExportInput(total.get_input_port(0), "desired_state")
@@ -598,6 +676,7 @@ class ForceTrackingLayer(Diagram):
         builder.ExportOutput(self.admittance.plane_output, "plane")
         builder.ExportOutput(self.admittance.protective_output, "protective")
         builder.ExportOutput(self.admittance.tare_output, "tare")
+        builder.ExportOutput(self.admittance.drag_output, "drag")
         builder.BuildInto(self)
         self.desired_state_input = self.GetInputPort("desired_state")
         self.desired_force_input = self.GetInputPort("desired_force")
@@ -607,6 +686,8 @@ class ForceTrackingLayer(Diagram):
         self.protective_output = self.GetOutputPort("protective")
         #: The re-tare's state (NormalOffsetAdmittance): [phase, bias (N), ..., shift (N)].
         self.tare_output = self.GetOutputPort("tare")
+        #: The drag's estimated friction coefficient and its updates (NormalOffsetAdmittance).
+        self.drag_output = self.GetOutputPort("drag")
         self.reference_output = self.GetOutputPort("reference")
         self.feedforward_output = self.GetOutputPort("feedforward")
         self.offset_output = self.GetOutputPort("offset")

@@ -224,25 +224,41 @@ def _scale_urdf_masses(urdf: str, scale: float) -> str:
     return re.sub(r"<inertia [^>]*/>", inertia, urdf)
 
 
+def _material(scene: SceneHandles, body, name: str):
+    """``body``'s contact geometry's ``material`` property ``name``, or None: the contact
+    geometry is the first collision geometry with a ``point_contact_stiffness`` (the pen's
+    tip, not its holder, which has Drake's default friction), else the first one."""
+    inspector = scene.scene_graph.model_inspector()
+    props = [inspector.GetProximityProperties(gid)
+             for gid in scene.plant.GetCollisionGeometriesForBody(body)]
+    props = [p for p in props if p is not None]
+    contact = [p for p in props if p.HasProperty("material", "point_contact_stiffness")]
+    for p in contact or props[:1]:
+        if p.HasProperty("material", name):
+            return p.GetProperty("material", name)
+    return None
+
+
 def contact_stiffness(scene: SceneHandles) -> float:
     """Effective normal stiffness (N/m) of the pen-tip-on-board point contact.
 
     Drake combines the two geometries' ``point_contact_stiffness`` in series.
     """
-    inspector = scene.scene_graph.model_inspector()
-    plant = scene.plant
-
-    def stiffness(body) -> float:
-        values = []
-        for gid in plant.GetCollisionGeometriesForBody(body):
-            props = inspector.GetProximityProperties(gid)
-            if props.HasProperty("material", "point_contact_stiffness"):
-                values.append(props.GetProperty("material", "point_contact_stiffness"))
-        return values[0]
-
-    k_pen = stiffness(scene.pen_tip.body())
-    k_board = stiffness(scene.board_surface.body())
+    k_pen = _material(scene, scene.pen_tip.body(), "point_contact_stiffness")
+    k_board = _material(scene, scene.board_surface.body(), "point_contact_stiffness")
     return k_pen * k_board / (k_pen + k_board)
+
+
+def contact_friction(scene: SceneHandles) -> float | None:
+    """The tool tip's dynamic friction coefficient on the surface, as Drake combines the two
+    geometries' (``2 mu1 mu2 / (mu1 + mu2)``); None where either has none.  For evaluation:
+    the loop estimates it (the force layer's drag)."""
+    a = _material(scene, scene.pen_tip.body(), "coulomb_friction")
+    b = _material(scene, scene.board_surface.body(), "coulomb_friction")
+    if a is None or b is None:
+        return None
+    m1, m2 = a.dynamic_friction(), b.dynamic_friction()
+    return float(2.0 * m1 * m2 / (m1 + m2)) if m1 + m2 > 0 else 0.0
 
 
 def obstacle_distances(scene: SceneHandles, root_context) -> np.ndarray:
