@@ -8,8 +8,8 @@ with each mechanism switched off (or, the derived admittance, on) one at a time,
 them off, and, with ``--boards``, with the defaults on boards off and tilted (offset, tilt
 about x, tilt about y).
 Per row: the verdict, the force RMSE, the contact fraction, the largest joint error after
-the first second, the largest true contact force, the approach time and what the surface
-estimate found.  ``--goal`` reproduces the skill at another force goal
+the first second, the tip's mean in-plane error, the largest true contact force, the
+approach time and what the surface estimate found.  ``--goal`` reproduces the skill at another force goal
 (``reproduction.force_goal_N``).
 """
 from __future__ import annotations
@@ -27,8 +27,10 @@ ROWS = [
     ("no surface estimate", {"force_layer.surface_estimate": False}),
     ("derived admittance", {"force_layer.derive_admittance": True}),
     ("no protective stop", {"force_layer.protective_stop": False}),
+    ("no drag feed-forward", {"force_layer.drag_compensation": False}),
     ("all off (the defaults before)", {**FIXED, "force_layer.surface_estimate": False,
-                                       "force_layer.protective_stop": False}),
+                                       "force_layer.protective_stop": False,
+                                       "force_layer.drag_compensation": False}),
 ]
 BOARDS = [(0.012, 0.0, 5.0), (-0.012, 0.0, -5.0), (0.010, 5.0, 0.0), (-0.010, 5.0, 0.0),
           (0.012, -5.0, 5.0), (-0.012, 5.0, -5.0)]
@@ -76,13 +78,14 @@ def main() -> None:
         print(f"| {name} | {board[0] * 1e3:+.0f} mm, {board[1]:+.0f} / {board[2]:+.0f} deg | "
               f"{m['status']} {','.join(f['check'] for f in m['failures'])} | "
               f"{m['force_tracking_rmse_N']:.3f} | {m['contact_fraction']:.4f} | "
-              f"{err.max() * 1e3:.2f} | {m['max_contact_force_N']:.1f} | "
+              f"{err.max() * 1e3:.2f} | {m['tip_path_in_plane_error_m'] * 1e3:.3f} | "
+              f"{m['max_contact_force_N']:.1f} | "
               f"{rep.diagram.timeline.approach_s:.2f} | {found} |", flush=True)
 
     print(f"profile {args.profile}, force goal {args.goal or base.force.goal_N} N\n")
     print("| mechanisms | board (offset, tilt x / y) | verdict | force RMSE N | contact | "
-          "joint max mrad | max force N | approach s | surface found |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "joint max mrad | tip in plane mm | max force N | approach s | surface found |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, changes in ROWS:
         row(name, changes)
     if args.boards:
