@@ -22,13 +22,14 @@ demo: $(STAMP)
 	$(BIN)/fmil-drake demo --out runs/demo
 
 # Two pytest workers, each test file on one (module fixtures such as the default run are
-# built once); the heaviest files start first (tests/conftest.py).  About 9 min on 2 idle cores.
+# built once) but the notebooks, one by one; the heaviest files start first, in this order
+# (tests/conftest.py).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup --no-loadscope-reorder
 
 # The edit-test loop: the tests not marked slow (tests/conftest.py, SLOW_FILES).
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not slow"
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup --no-loadscope-reorder -m "not slow"
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info

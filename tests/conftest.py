@@ -70,11 +70,12 @@ def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
 
 
 #: The heaviest test files, by their share of the suite's time (seconds, summed test times of
-#: ``pytest -n 2 --dist loadfile --durations=0`` on 2 idle cores; only their order
-#: matters).  ``make test`` gives each file to one of two workers (``--dist loadfile``) in
+#: ``pytest -n 2 --durations=0`` on 2 idle cores; only their order matters).  ``make test``
+#: gives each file (or each test of :data:`UNGROUPED_FILES`) to one of two workers in
 #: collection order; starting with the heaviest keeps one worker from being left with a long
 #: file at the end while the other idles.  A file not listed runs after these, in the usual order.
-HEAVY_FILES = {"test_reproduction.py": 342, "test_notebooks.py": 235, "test_trials.py": 111,
+HEAVY_FILES = {"test_reproduction.py": 270, "test_notebooks.py": 235, "test_trials.py": 111,
+               "test_default_scenario.py": 90,
                "test_cleaning.py": 74, "test_run_folder.py": 64, "test_avoidance.py": 57,
                "test_plugging.py": 48, "test_scene_checks.py": 36, "test_sensing.py": 21,
                "test_diagrams.py": 20, "test_tasks.py": 11, "test_demonstration_phase.py": 10,
@@ -88,10 +89,21 @@ HEAVY_FILES = {"test_reproduction.py": 342, "test_notebooks.py": 235, "test_tria
 SLOW_FILES = {name for name, seconds in HEAVY_FILES.items() if seconds >= 10}
 
 
+#: Files whose tests share nothing costly (no module fixture worth building twice): under
+#: ``make test`` (``--dist loadgroup``) their tests go to whichever worker is free, one by
+#: one; every other file's tests stay together on one worker (an ``xdist_group`` per file),
+#: its module fixtures built once.
+UNGROUPED_FILES = {"test_notebooks.py"}
+
+
+@pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Heaviest files first (a stable sort: the tests of a file keep their order); the
-    heavy files' tests marked ``slow``."""
+    """Heaviest files first (a stable sort: the tests of a file keep their order; ``make
+    test`` keeps this order, ``--no-loadscope-reorder``); the heavy files' tests marked
+    ``slow``; each file's tests one ``xdist_group`` but :data:`UNGROUPED_FILES`'."""
     items.sort(key=lambda item: -HEAVY_FILES.get(item.path.name, 0))
     for item in items:
         if item.path.name in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
+        if item.path.name not in UNGROUPED_FILES:
+            item.add_marker(pytest.mark.xdist_group(item.path.name))

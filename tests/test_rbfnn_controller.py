@@ -264,8 +264,34 @@ def test_free_space_tracking_respects_effort_limits(tracking):
     for r in tracking.values():
         assert np.all(np.abs(r.torque) <= np.asarray(UR5_EFFORT_LIMITS) + 1e-9)
         assert np.all(np.isfinite(r.weights))
-        # The network really carries the load (gravity is not in the controller).
-        assert np.abs(r.weights[-1]).max() > 0.1
+
+def test_free_space_tracking_the_network_carries_the_load(tracking):
+    """Gravity is not in the controller: over the last 2 s the adaptive network's own torque
+    (W^T phi) is the nominal model's holding torque on the loaded joints (more than 1 N m:
+    here shoulder lift 2 N m, elbow 15 N m) within 20 % (the circle's inertial torque is the
+    rest: 13 % and 2 % measured) and the feedback carries under 10 % of it (4 % and 1 %).
+    The conventional controller's fixed leak holds its weights short of that, so its feedback
+    carries more (20 % measured): the switching delta-modification's effect."""
+    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.world.scene import make_plant_model
+    from fmil_drake.world.sensing import holding_torque
+    model = make_plant_model(default_scenario())
+    shares = {}
+    for cls, r in tracking.items():
+        late = r.t >= r.t[-1] - 2.0
+        hold = np.array([holding_torque(model, q) for q in r.q[late][::50]])
+        loaded = np.abs(hold).mean(axis=0) > 1.0
+        assert loaded.sum() >= 2, hold.mean(axis=0)
+        hold = hold[:, loaded]
+        net = r.network_torque[late][::50][:, loaded]
+        feedback = (r.torque - r.network_torque)[late][::50][:, loaded]
+        scale = np.abs(hold).mean(axis=0)
+        err = np.abs(net - hold).mean(axis=0) / scale
+        shares[cls] = np.abs(feedback).mean(axis=0) / scale
+        print(f"{cls.__name__}: network vs holding torque {err}, feedback share {shares[cls]}")
+        if cls is AdaptiveRBFNNController:
+            assert np.all(err < 0.2) and np.all(shares[cls] < 0.1), (err, shares[cls])
+    assert np.all(shares[ConventionalRBFNNController] > 2 * shares[AdaptiveRBFNNController])
 
 
 def test_free_space_tracking_is_deterministic(tracking):

@@ -44,6 +44,10 @@ class TrackingResult:
     torque: np.ndarray      # (T, n) torque the plant applied
     weights: np.ndarray     # (T, n * m)
     wall_time_s: float
+    #: (T, n): what the network itself commanded, W_k^T phi(A) with the weights then.
+    network_torque: np.ndarray | None = None
+    #: The switching thresholds W_bar_k the controller ran with (N m).
+    w_bar: np.ndarray | None = None
 
     @property
     def error(self) -> np.ndarray:
@@ -57,15 +61,20 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
                       controller_cls=AdaptiveRBFNNController,
                       config: RBFNNConfig | None = None) -> TrackingResult:
     """Simulate ``controller_cls`` tracking ``trajectory`` on the scene, from rest on it, at
-    the scenario's control period (gains derived from it where ``config`` leaves them null)."""
+    the scenario's control period (gains derived from it where ``config`` leaves them null,
+    the switching thresholds W_bar too, as in a reproduction: ``ideal_weight_bound``)."""
+    from dataclasses import replace
     from .reproduction import start_pose_gains
+    from ..systems.rbfnn_controller import ideal_weight_bound
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
     plant = scene.plant
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
-    gains = start_pose_gains(make_plant_model(scenario), trajectory.q[0],
-                             config or scenario.rbfnn_config, period)
+    model = make_plant_model(scenario)
+    gains = start_pose_gains(model, trajectory.q[0], config or scenario.rbfnn_config, period)
+    if gains.w_bar is None:
+        gains = replace(gains, w_bar=ideal_weight_bound(model, trajectory.samples(), gains))
     ctrl = builder.AddNamedSystem("rbfnn", controller_cls(trajectory.samples(), gains, period))
     source = builder.AddNamedSystem("desired",
                                     TrajectorySource(trajectory.as_piecewise_polynomial()))
@@ -89,6 +98,9 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     wall = time.perf_counter() - start
     x, d, tau, w = (log.FindLog(root) for log in logs)
     n = trajectory.num_joints
-    return TrackingResult(t=x.sample_times(), q=x.data()[:n].T, v=x.data()[n:].T,
-                          q_desired=d.data()[:n].T, torque=tau.data().T, weights=w.data().T,
-                          wall_time_s=wall)
+    q, desired, weights = x.data()[:n].T, d.data().T, w.data().T
+    phi = ctrl.network.phi_batch(np.hstack([q, desired[:, n:]]))
+    network = np.einsum("tkm,tm->tk", weights.reshape(len(q), n, -1), phi)
+    return TrackingResult(t=x.sample_times(), q=q, v=x.data()[n:].T,
+                          q_desired=desired[:, :n], torque=tau.data().T, weights=weights,
+                          wall_time_s=wall, network_torque=network, w_bar=ctrl.w_bar)
