@@ -22,12 +22,20 @@ import pydrake
 
 
 def _offline_drake_cache() -> str:
+    """The private cache folder: made by the first process of a test run and inherited by
+    its pytest-xdist workers (their environment is the controller's), so the run's processes
+    share it, the identification cache in it too (each identification costs seconds); the
+    process that made it removes it at exit."""
+    inherited = os.environ.get("FMIL_TEST_OFFLINE_CACHE")
+    if inherited and Path(inherited).is_dir():
+        return inherited
     spec = Path(pydrake.__file__).parent / "share/drake/multibody/parsing/drake_models.json"
     params = json.loads(spec.read_text())
     strip = hashlib.sha256(params.get("strip_prefix", "").encode()).hexdigest()
     root = tempfile.mkdtemp(prefix="fmil-drake-offline-cache-")
     atexit.register(shutil.rmtree, root, ignore_errors=True)
     (Path(root) / "drake" / "package_map" / f"{params['sha256']}-{strip}").mkdir(parents=True)
+    os.environ["FMIL_TEST_OFFLINE_CACHE"] = root
     return root
 
 
