@@ -51,20 +51,27 @@ def test_reproduces_motion_and_force(skill) -> None:
     assert out.force.shape == out.force_rate.shape == out.phase.shape == (t.size,)
     assert np.linalg.norm(out.position - pos, axis=1).mean() < 1e-4
     assert np.max(np.abs(out.force - force)) < 0.1
-    assert out.enhancement_nodes == 15
-    assert [h.nodes for h in skill.reproduction_history] == [0, 15]
+    # The DMP (200 basis functions) already fits: the BLS's first step lowers the forcing
+    # residual by less than reproduction_min_gain, so no node is kept or counted.
+    assert out.enhancement_nodes == 0 and skill.reproduction is None
+    (r0, r1) = [h.metric for h in skill.reproduction_history]
+    assert r1 > (1.0 - skill.config.reproduction_min_gain) * r0
 
 
 def test_reproduction_refinement_cuts_the_residual() -> None:
     """The BLS refinement (Eq. 18-25) of a DMP too coarse for the drawing (10 basis functions):
-    it cuts the forcing residual and the reproduction error by measured factors (4.8x and 12x
-    with 15 nodes; asserted with a 2x margin).  With the default 200 basis functions the DMP
-    already fits and the refinement changes the residual by only 2e-5, so it is checked here."""
+    its first step (the 20 feature nodes and one enhancement node) cuts the forcing residual
+    and the reproduction error by measured factors (4.8x and 12x; asserted with a 2x margin).
+    The second enhancement node lowers the residual by 0.1 %, under reproduction_min_gain, so
+    the refinement stops there and counts one node.  With the default 200 basis functions
+    the DMP already fits and no node is kept (test above)."""
     t, pos, _ = drawing()
     plain = ForceMotionSkill.learn([drawing()], SkillConfig(n_basis=10, reproduction_nodes=0))
     refined = ForceMotionSkill.learn([drawing()], SkillConfig(n_basis=10, reproduction_nodes=15))
-    before, after = refined.reproduction_history
-    assert (before.nodes, after.nodes) == (0, 15) and refined.enhancement_nodes == 15
+    before, after, tried = refined.reproduction_history
+    assert (before.nodes, after.nodes, tried.nodes) == (0, 1, 2)
+    assert refined.enhancement_nodes == 1
+    assert tried.metric > (1.0 - refined.config.reproduction_min_gain) * after.metric
     assert before.metric / after.metric > 2.4
     e_plain = np.linalg.norm(plain.generate(t).position - pos, axis=1).mean()
     e_refined = np.linalg.norm(refined.generate(t).position - pos, axis=1).mean()
@@ -158,7 +165,6 @@ def test_corrupted_and_inconsistent_files(tmp_path: Path, skill) -> None:
         "shape": (dict(motion_weights=np.zeros((199, 3))), r"'motion_weights' has shape \(199, 3\), expected \(200, 3\)"),
         "nan": (dict(force_weights=np.full((200, 1), np.nan)), "'force_weights' contains non-finite"),
         "missing": (dict(motion_goal=None), "missing field 'motion_goal'"),
-        "bls": (dict(repro_bls_weights=np.zeros((3, 3))), "repro_bls_weights"),
         "config": (dict(config_json=np.array("{not json")), "inconsistent skill file"),
     }
     for name, (change, message) in cases.items():
@@ -166,6 +172,12 @@ def test_corrupted_and_inconsistent_files(tmp_path: Path, skill) -> None:
         _rewrite(good, bad, **change)
         with pytest.raises(SkillFileError, match=message):
             ForceMotionSkill.load(bad)
+    # A skill with a reproduction refinement (a coarse DMP keeps one node): its BLS arrays.
+    refined = ForceMotionSkill.learn([drawing()], SkillConfig(n_basis=10)).save(
+        tmp_path / "refined.npz")
+    _rewrite(refined, tmp_path / "bls.npz", repro_bls_weights=np.zeros((3, 3)))
+    with pytest.raises(SkillFileError, match="repro_bls_weights"):
+        ForceMotionSkill.load(tmp_path / "bls.npz")
 
 
 def test_learning_never_imports_pydrake() -> None:

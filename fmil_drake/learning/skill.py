@@ -100,7 +100,10 @@ class SkillConfig:
     samples_per_basis: int = 10
     table_per_basis: int = 32
     spatial_scaling: str = "none"
-    reproduction_nodes: int = 15  #: BLS enhancement nodes refining the reproduction (0: none)
+    reproduction_nodes: int = 15  #: at most this many BLS enhancement nodes refining the reproduction (0: none)
+    #: a refinement step (the first fit, then each node) is kept only if it lowers the forcing
+    #: residual's RMS by at least this fraction: nodes that change nothing are not counted
+    reproduction_min_gain: float = 1e-3
     reproduction: AugmentationConfig = field(default_factory=lambda: AugmentationConfig(n_features=20, max_nodes=15))
     #: the enhancement nodes that learn the avoidance (features: :class:`DetourConfig`'s local ones)
     avoidance: AugmentationConfig = field(default_factory=lambda: AugmentationConfig(enhancement_scale=2.0, regularization=1e-12, max_nodes=60))
@@ -327,11 +330,28 @@ class ForceMotionSkill:
             def rms(r: np.ndarray) -> float:
                 return float(np.sqrt(np.average((r**2).sum(1), weights=wb)))
 
-            self.reproduction_history = [RefinementStep(0, rms(residual))]
-            while aug.n_nodes < cfg.reproduction_nodes:
+            # Every step is recorded (the curve over nodes); a step that lowers the residual by
+            # less than reproduction_min_gain ends the refinement, and only the nodes before it
+            # are kept (none, and no refinement, when the first fit already changes nothing).
+            keep = 1.0 - cfg.reproduction_min_gain
+            prev = rms(residual)
+            history = [RefinementStep(0, prev)]
+            kept = 0
+            while aug.n_nodes <= cfg.reproduction_nodes:
+                r = rms(residual - aug(xb))
+                history.append(RefinementStep(aug.n_nodes, r))
+                if r > keep * prev:
+                    break
+                kept, prev = aug.n_nodes, r
+                if aug.n_nodes == cfg.reproduction_nodes:
+                    break
                 aug.add_nodes(min(rcfg.nodes_per_step, cfg.reproduction_nodes - aug.n_nodes))
-            self.reproduction = aug
-            self.reproduction_history.append(RefinementStep(aug.n_nodes, rms(residual - aug(xb))))
+            if kept and kept < aug.n_nodes:       # refit without the step that did nothing
+                aug = AugmentedForcing(self.motion.canonical, n, rcfg).fit(xb, residual, wb)
+                while aug.n_nodes < kept:
+                    aug.add_nodes(min(rcfg.nodes_per_step, kept - aug.n_nodes))
+            self.reproduction = aug if kept else None
+            self.reproduction_history = history
         # style model over several demonstrations (Eq. 26-31)
         self.style_model = None
         if len(demos) >= 2:

@@ -12,7 +12,8 @@ METRIC_DOC = {
     "learning_time_s": ("s", "learning the skill from the recorded demonstrations"),
     "generation_time_s": ("s", "generating the reproduction (motion, force, obstacle "
                           "refinement)"),
-    "enhancement_nodes": ("", "BLS enhancement nodes in the final skill"),
+    "enhancement_nodes": ("", "BLS enhancement nodes refining the reproduction, counted only "
+                          "where each lowered the forcing residual by skill.reproduction_min_gain"),
     "tip_path_error_m": ("m", "simulated tool tip vs generated path, mean over the skill"),
     "force_tracking_rmse_N": ("N", "true contact force vs desired profile, RMS over the "
                               "skill's contact phase"),
