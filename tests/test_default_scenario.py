@@ -17,9 +17,7 @@ def default_run(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         # Meshcat (the replay) is a network component; the package map stays offline.
         mp.setenv("DRAKE_ALLOW_NETWORK", "meshcat")
-        # One process: the suite's other worker has the second core (parallel demonstrations:
-        # test_demonstrations_parallel.py).
-        metrics = pipeline.run(default_scenario(), out, workers=1)
+        metrics = pipeline.run(default_scenario(), out, workers=2)
     return metrics, out
 
 
