@@ -69,7 +69,11 @@ def test_default_obstacles_are_cleared_by_the_enhancement_nodes(default_run):
     need = s.d_min_m + s.reproduction.clearance_margin_m
     assert hist[0] < s.d_min_m and hist[-1] >= need, hist
     assert all(h < need for h in hist[:-1]) or m["avoidance_enhancement_nodes"] < len(hist) - 1
-    assert np.mean(np.diff(hist) > 0) >= 0.5 and max(hist) == pytest.approx(hist[-1], abs=0.005)
+    # Rising: no node lowers the clearance by more than a tenth of the whole rise (measured:
+    # 0.2 mm of 55 mm), and the last is the best within 5 mm.
+    hist_a = np.asarray(hist)
+    assert np.diff(hist_a).min() > -0.1 * (hist_a.max() - hist_a[0]), hist
+    assert max(hist) == pytest.approx(hist[-1], abs=0.005)
     assert m["avoidance_enhancement_nodes"] == len(hist) - 1 >= 1
     assert m["shape_preservation_m"] < 0.002, m
     skill = ForceMotionSkill.load(out / "skill.npz")
