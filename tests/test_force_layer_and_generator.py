@@ -473,12 +473,8 @@ def test_drag_tables_follow_the_plan():
     the torque map is J_v^T of it."""
     from fmil_drake.systems.force_layer import drag_tables
 
-    class Kin:
-        def jacobian(self, q):
-            return np.broadcast_to(np.arange(36.0).reshape(6, 6), (len(q), 6, 6))
-
     v = np.array([[0.0, 0.004, 0.0], [0.001, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    t = drag_tables(Kin(), np.zeros((3, 6)), v, 2e-3)
+    t = drag_tables(np.broadcast_to(np.arange(36.0).reshape(6, 6), (3, 6, 6)), v, 2e-3)
     np.testing.assert_allclose(t.direction, [[0, 1, 0], [0.5, 0, 0], [0, 0, 0]])
     J = np.arange(36.0).reshape(6, 6)
     np.testing.assert_allclose(t.torque_map, t.direction @ J[3:, :])

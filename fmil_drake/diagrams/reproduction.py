@@ -363,7 +363,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     kin = ChainKinematics.from_plant(model, tip)
     traj = tip_path_to_joint_trajectory(model, tip, samples["t"], p, v, a, n, scenario.robot.q0,
                                         kinematics=kin)
-    g, h = normal_offset_maps(kin, traj.q, n)
+    jacobian = kin.jacobian(traj.q)           # (once: the normal maps and the drag's)
+    g, h = normal_offset_maps(kin, traj.q, n, jacobian=jacobian)
     source = builder.AddNamedSystem("joint_trajectory",
                                     TrajectorySource(traj.as_piecewise_polynomial()))
     if layer_cfg.max_offset_m is None:
@@ -384,7 +385,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     surface = (surface_tables(h, traj.q, p, v, c, board_pose(c, n).rotation().matrix()[:, :2],
                               measurement_age_s(sensing, period))
                if task.path_on_surface else None)
-    drag = (drag_tables(kin, traj.q, v, layer_cfg.drag_min_speed_m_s,
+    drag = (drag_tables(jacobian, v, layer_cfg.drag_min_speed_m_s,
                         measurement_age_s(sensing, period))
             if task.path_on_surface and layer_cfg.drag_compensation else None)
     force_limit = (layer_cfg.protective_force_factor * float(np.max(samples["force"]))

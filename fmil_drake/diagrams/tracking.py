@@ -46,8 +46,6 @@ class TrackingResult:
     wall_time_s: float
     #: (T, n): what the network itself commanded, W_k^T phi(A) with the weights then.
     network_torque: np.ndarray | None = None
-    #: The switching thresholds W_bar_k the controller ran with (N m).
-    w_bar: np.ndarray | None = None
 
     @property
     def error(self) -> np.ndarray:
@@ -103,4 +101,4 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     network = np.einsum("tkm,tm->tk", weights.reshape(len(q), n, -1), phi)
     return TrackingResult(t=x.sample_times(), q=q, v=x.data()[n:].T,
                           q_desired=desired[:, :n], torque=tau.data().T, weights=weights,
-                          wall_time_s=wall, network_torque=network, w_bar=ctrl.w_bar)
+                          wall_time_s=wall, network_torque=network)

@@ -28,8 +28,8 @@ COMPENSATIONS = ("nominal", "identified", "none")
 #: no latency to compensate.  ``e-series``: the state prediction (its mass matrix scheduled
 #: along the plan) keeps the latency-free joint gains, which the gains cut to a third cannot
 #: (2.9 mrad against the 1e-3 rad asked); so does ``cb3``'s, with the network's adaptation
-#: a quarter of the velocity loop's bandwidth (cut gains there failed the joints at 10 mrad,
-#: docs/RESULTS.md).  The force layer's
+#: a quarter of the velocity loop's bandwidth (the gains cut to a third there left the
+#: joints 16.9 mrad off, the verdict's limit 10 mrad; docs/RESULTS.md).  The force layer's
 #: admittance: 1e-3, e-series 5e-4, unless ``force_layer.derive_admittance`` derives it from
 #: the contact loop (:mod:`fmil_drake.systems.force_loop`).
 PROFILE_CONTROLLER = {

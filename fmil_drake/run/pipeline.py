@@ -418,7 +418,7 @@ def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scen
     # evaluation only: the loop never reads it).
     drag = logs.data["drag"][-1]
     metrics["drag_estimate"] = {
-        "used": rd.layer.admittance._drag is not None,
+        "used": rd.layer.admittance.estimates_drag,
         "friction_coefficient": float(drag[0]) if drag[1] > 0 else None,
         "updates": int(drag[1]),
         "true_friction_coefficient": rd.tool_friction}

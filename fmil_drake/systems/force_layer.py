@@ -224,15 +224,16 @@ class DragTables:
     measurement_age_s: float = 0.0
 
 
-def drag_tables(kinematics, q: np.ndarray, velocity: np.ndarray, min_speed_m_s: float,
+def drag_tables(jacobian: np.ndarray, velocity: np.ndarray, min_speed_m_s: float,
                 measurement_age_s: float = 0.0) -> DragTables:
-    """:class:`DragTables` along joint samples ``q`` (T, n) with tip velocities ``velocity``
-    (T, 3) (``kinematics``: a :class:`fmil_drake.world.trajectory.ChainKinematics`)."""
+    """:class:`DragTables` from the tip's Jacobians ``jacobian`` (T, 6, n; rows [w; v], as
+    :meth:`fmil_drake.world.trajectory.ChainKinematics.jacobian` gives them along the plan,
+    the ones :func:`normal_offset_maps` takes too) and tip velocities ``velocity`` (T, 3)."""
     v = np.asarray(velocity, float)
     speed = np.linalg.norm(v, axis=1)
     scale = np.minimum(speed / float(min_speed_m_s), 1.0) / np.maximum(speed, 1e-12)
     direction = v * scale[:, None]
-    J = kinematics.jacobian(q)                        # (T, 6, nq), rows [w; v]
+    J = np.asarray(jacobian, float)
     torque_map = np.einsum("tji,tj->ti", J[:, 3:, :], direction)
     return DragTables(direction=direction, torque_map=torque_map,
                       measurement_age_s=float(measurement_age_s))
@@ -345,6 +346,8 @@ class NormalOffsetAdmittance(LeafSystem):
                                                    config.surface_slope_drift ** 2]))
         self._drag = (drag if drag is not None and config.drag_compensation
                       and config.force_feedback else None)
+        #: Whether the layer estimates the tool's drag and feeds it forward.
+        self.estimates_drag = self._drag is not None
         if self._drag is not None:
             if np.shape(self._drag.torque_map) != (len(times), n):
                 raise ValueError("NormalOffsetAdmittance: drag.torque_map must be (T, n)")
@@ -557,8 +560,10 @@ class NormalOffsetAdmittance(LeafSystem):
             xd.set_value(self._plane_group, new_plane)
         self._contact[0] = in_contact_s
         xd.set_value(self._contact_group, self._contact)
-        drag = context.get_discrete_state(self._drag_group).value()
-        mu = float(drag[0])
+        mu = 0.0
+        if self._drag is not None:
+            drag = context.get_discrete_state(self._drag_group).value()
+            mu = float(drag[0])
         if (self._drag is not None and not stopped and self._draw0 <= t <= self._draw1
                 and in_contact_s >= c.search_delay_s and f_hat >= self._drag_force):
             k_then = self._index(t - self._drag_age)
@@ -695,7 +700,8 @@ class ForceTrackingLayer(Diagram):
         self.correction_output = self.GetOutputPort("correction")
 
 
-def normal_offset_maps(kinematics, q: np.ndarray, board_normal) -> tuple[np.ndarray, np.ndarray]:
+def normal_offset_maps(kinematics, q: np.ndarray, board_normal,
+                       jacobian: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per-sample g = J^-1 [0; -n] and h = J_v^T (-n) along joint samples ``q`` (T, n).
 
     ``kinematics`` is a :class:`fmil_drake.world.trajectory.ChainKinematics` (vectorized Jacobian,
@@ -703,7 +709,7 @@ def normal_offset_maps(kinematics, q: np.ndarray, board_normal) -> tuple[np.ndar
     """
     n = np.asarray(board_normal, float)
     n = n / np.linalg.norm(n)
-    J = kinematics.jacobian(q)                        # (T, 6, nq)
+    J = kinematics.jacobian(q) if jacobian is None else jacobian      # (T, 6, nq)
     rhs = np.concatenate([np.zeros(3), -n])
     g = np.linalg.solve(J, np.broadcast_to(rhs, (len(q), 6))[..., None])[..., 0]
     h = J[:, 3:, :].transpose(0, 2, 1) @ (-n)

@@ -251,14 +251,14 @@ def contact_stiffness(scene: SceneHandles) -> float:
 
 def contact_friction(scene: SceneHandles) -> float | None:
     """The tool tip's dynamic friction coefficient on the surface, as Drake combines the two
-    geometries' (``2 mu1 mu2 / (mu1 + mu2)``); None where either has none.  For evaluation:
-    the loop estimates it (the force layer's drag)."""
+    geometries' (Drake's ``CalcContactFrictionFromSurfaceProperties``); None where either
+    has none.  For evaluation: the loop estimates it (the force layer's drag)."""
+    from pydrake.multibody.plant import CalcContactFrictionFromSurfaceProperties
     a = _material(scene, scene.pen_tip.body(), "coulomb_friction")
     b = _material(scene, scene.board_surface.body(), "coulomb_friction")
     if a is None or b is None:
         return None
-    m1, m2 = a.dynamic_friction(), b.dynamic_friction()
-    return float(2.0 * m1 * m2 / (m1 + m2)) if m1 + m2 > 0 else 0.0
+    return float(CalcContactFrictionFromSurfaceProperties(a, b).dynamic_friction())
 
 
 def obstacle_distances(scene: SceneHandles, root_context) -> np.ndarray:
