@@ -530,3 +530,92 @@ def test_compensated_gains_hold_at_the_lightest_knot():
     gains = resolve_gains(RBFNNConfig(latency_compensation=True), lightest, 0.002, 1)
     ratio = np.asarray(gains.p2) * 0.002 / (np.diagonal(Ms, axis1=1, axis2=2) + 0.002 * fv)
     assert ratio.max() <= RBFNNConfig().p2_ratio + 1e-9
+
+
+# ------------------------------------------- the mechanisms where they act (issue 25, item 1)
+def _stress(name, duration_s):
+    """A condition of ``benchmarks/compare_controllers.py --conditions``, its event at 1 s."""
+    from fmil_drake.diagrams.tracking import stress_conditions
+    from fmil_drake.io.scenario import default_scenario
+    s = default_scenario()
+    _, circle, cond = stress_conditions(duration_s=duration_s, start_s=1.0)[name]
+    return s, free_space_circle(s, **circle), cond
+
+
+def test_barrier_keeps_the_error_inside_iota_when_a_payload_is_picked_up():
+    """The ``payload`` condition (0.25 kg picked up 5 cm off the tool axis, unknown to the
+    controller): the barrier keeps the wrist's error inside iota (0.90 iota measured) and
+    carries a large share of the adaptation (22 %); the same controller with the linear error
+    leaves the bound (1.72 iota).  Catches a barrier that is not applied, one that no longer
+    grows toward iota, or a payload that does not reach the plant."""
+    from fmil_drake.systems.rbfnn_controller import AdaptiveRBFNNWithoutBarrier
+    s, traj, cond = _stress("payload", 1.4)
+    on = simulate_tracking(s, traj, AdaptiveRBFNNController, conditions=cond)
+    off = simulate_tracking(s, traj, AdaptiveRBFNNWithoutBarrier, conditions=cond)
+    print(f"max |E| / iota: barrier {on.max_error_over_iota():.3f}, "
+          f"none {off.max_error_over_iota():.3f}; barrier share {on.barrier_share_after(1.0):.3f}")
+    assert on.max_error_over_iota() < 0.95
+    assert off.max_error_over_iota() > 1.3
+    assert on.barrier_share_after(1.0) > 0.05
+    assert off.barrier_share_after(1.0) == 0.0
+    # Before the payload the two are the same controller in effect (the error is small).
+    before = on.t < 1.0
+    assert np.abs(on.error[before] - off.error[before]).max() < 1e-5
+
+
+def test_switching_bounds_the_weights_under_a_disturbance_the_network_cannot_represent():
+    """The ``sine-torque`` condition (a 0.7 Hz joint torque, not a function of the network's
+    input): with the switching delta-modification the leak comes on (on 2 % of the updates,
+    11 % on the worst joint, measured) and holds every |W_k| near its threshold W_bar_k (1.01
+    measured); with the leak never on (infinite thresholds) the weights drift past it (wrist
+    2: 2.7 W_bar in 3 s) for the same error.  Catches a leak that never switches on, or one
+    that does not act when on."""
+    from dataclasses import replace
+    s, traj, cond = _stress("sine-torque", 4.0)
+    sw = simulate_tracking(s, traj, AdaptiveRBFNNController, conditions=cond)
+    never = simulate_tracking(s, traj, AdaptiveRBFNNController,
+                              replace(s.rbfnn_config, w_bar=[np.inf] * 6), conditions=cond)
+    w_sw = (sw.weight_norms.max(axis=0) / sw.w_bar).max()
+    w_never = (never.weight_norms.max(axis=0) / sw.w_bar).max()
+    mean, worst = sw.leak_on_fraction_after(1.0)
+    print(f"max |W| / W_bar: switching {w_sw:.2f}, leak never {w_never:.2f}; "
+          f"leak on {mean:.3f} (worst joint {worst:.3f})")
+    assert mean > 0.005 and worst > 0.05
+    assert never.leak_on_fraction_after(1.0) == (0.0, 0.0)
+    assert w_sw < 1.1
+    assert w_never > 2.0
+    # The switching does not buy the bound with accuracy here.
+    assert sw.max_error_after(1.0) < 1.05 * never.max_error_after(1.0)
+
+
+def test_computed_torque_baseline_tracks_on_the_exact_model():
+    """Drake's InverseDynamicsController in the harness (the benchmark's baseline) with the
+    RBFNN's bandwidth, on the exact model: the nominal circle within 5e-4 rad (0.24 mrad
+    measured, as the adaptive RBFNN).  Catches wrong gains or a wrong wiring of the desired
+    acceleration (the error then grows with the circle's acceleration)."""
+    from pydrake.systems.controllers import InverseDynamicsController
+    s, traj, _ = _stress("nominal", 2.2)
+    r = simulate_tracking(s, traj, InverseDynamicsController)
+    assert r.max_error_after(1.0) < 5e-4
+    assert r.adaptation is None and r.weights.shape[1] == 0
+
+
+def test_tracking_conditions_are_strict():
+    from fmil_drake.diagrams.tracking import TrackingConditions
+    with pytest.raises(InputError, match="payload_kg"):
+        TrackingConditions(payload_kg=-1.0)
+    with pytest.raises(InputError, match="payload_offset_m"):
+        TrackingConditions(payload_offset_m=[0.0, 0.1])
+    with pytest.raises(InputError, match="model_mass_scale"):
+        TrackingConditions(model_mass_scale=0.0)
+    with pytest.raises(InputError, match="disturbance_end_s"):
+        TrackingConditions(disturbance_torque=[1.0] * 6, disturbance_start_s=2.0,
+                           disturbance_end_s=1.0)
+    with pytest.raises(TypeError):
+        TrackingConditions(payload=1.0)                  # an unknown field
+    c = TrackingConditions(disturbance_torque=[1.0] * 6, disturbance_start_s=1.0,
+                           disturbance_end_s=2.0)
+    np.testing.assert_array_equal(c.disturbance(np.array([0.5, 1.0, 1.5, 2.0]), 6)[:, 0],
+                                  [0.0, 1.0, 1.0, 0.0])
+    with pytest.raises(InputError, match="disturbance_torque needs 6"):
+        TrackingConditions(disturbance_torque=[1.0]).disturbance(np.zeros(1), 6)

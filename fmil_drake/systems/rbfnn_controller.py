@@ -648,3 +648,16 @@ class ConventionalRBFNNController(_RBFNNControllerBase):
     delta-modification (leak always on).  Same ports, gains and network as the adaptive one."""
     _barrier = False
     _switching = False
+
+
+class AdaptiveRBFNNWithoutBarrier(AdaptiveRBFNNController):
+    """Ablation (benchmarks, tests): the adaptive controller with the linear error
+    (``sigma = E``), the switching delta-modification kept."""
+    _barrier = False
+
+
+class AdaptiveRBFNNWithoutSwitching(AdaptiveRBFNNController):
+    """Ablation (benchmarks, tests): the adaptive controller with its leak always on (a fixed
+    delta-modification), the barrier kept.  (The other way off, a leak never on, is the
+    adaptive controller with infinite thresholds ``w_bar``.)"""
+    _switching = False
