@@ -229,6 +229,48 @@ def test_identification_recovers_the_friction(identified):
     assert min(data["rms_before_Nm"][:3]) > 3.0
 
 
+def test_identification_recovers_a_friction_no_catalogue_holds():
+    """The plant's friction is not the catalogue's (viscous 1.4x, Coulomb 1.3x, a Stribeck
+    speed of 0.3 rad/s with ratio 0.6): the fit, from the excitation's data alone, recovers
+    the viscous and Coulomb levels, the Stribeck speed and the friction at the zone's edge
+    within 20 % on the four joints whose zones the excitation passes, and the friction curve
+    within 10 % of the Coulomb level on every joint over the speeds it covered.  It would
+    catch a fit that reads the catalogue's zone or Coulomb level (the former fit: viscous
+    2.7x on the base joint), a Stribeck speed picked from a list, or an excitation too slow
+    to pass the Stribeck speed.  The fit reads nothing of the plant's friction: given the
+    catalogue's scenario with the same data, it gives the same model."""
+    from fmil_drake.world.identification import fit, record_excitation
+    s = default_scenario()
+    base = s.sensing_parameters
+    s.sensing.viscous_friction = [1.4 * x for x in base.viscous_friction]
+    s.sensing.coulomb_friction = [1.3 * x for x in base.coulomb_friction]
+    s.sensing.stribeck_velocity_rad_s = 0.3
+    s.sensing.stribeck_ratio = 0.6
+    s.identification.duration_s = 8.0
+    t, data, obs = record_excitation(s, s.identification)
+    result = fit(s, s.identification, t, data, obs)
+    f = result.friction
+    true = simulated_friction(s.sensing_parameters,
+                              start_mass_diagonal(make_plant_model(s), s.robot.q0),
+                              s.simulation.time_step)
+    edge = lambda m: m.a + m.b * m.va / m.vb                       # noqa: E731
+    print("viscous", f.viscous / true.viscous, "coulomb", (f.a + f.b) / (true.a + true.b),
+          "stribeck", f.vb / true.vb)
+    big = slice(0, 4)
+    np.testing.assert_allclose(f.viscous[big], true.viscous[big], rtol=0.2)
+    np.testing.assert_allclose((f.a + f.b)[big], (true.a + true.b)[big], rtol=0.2)
+    np.testing.assert_allclose(f.vb[big], true.vb[big], rtol=0.2)
+    np.testing.assert_allclose(edge(f)[big], edge(true)[big], rtol=0.2)
+    v = np.linspace(-1.0, 1.0, 401)[:, None] * result.covered_speed
+    assert np.all(np.abs(f.torque(v) - true.torque(v)).max(axis=0)
+                  <= 0.1 * (true.a + true.b)), (f, true)
+    catalogue = default_scenario()
+    catalogue.identification.duration_s = 8.0
+    same = fit(catalogue, catalogue.identification, t, data, obs).friction
+    for k in ("viscous", "a", "b", "va", "vb"):
+        np.testing.assert_array_equal(getattr(same, k), getattr(f, k))
+
+
 def test_press_test_skips_the_first_samples_and_refuses_a_fit_that_is_no_contact():
     """On a table (tests/scenarios/table_ball.yaml under e-series) the press's first measured
     samples precede the sensor model's first sample (the tip read 55 mm into the table) and

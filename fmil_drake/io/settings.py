@@ -212,10 +212,11 @@ class IdentificationConfig:
     duration_s: float = 20.0
     settle_s: float = 1.0
     #: Sum-of-sines excitation about the work poses (:func:`work_poses`): amplitude per joint
-    #: (rad) and the frequencies
-    #: (Hz, each joint gets them phase-shifted).
+    #: (rad) and the frequencies (Hz, each joint gets them phase-shifted).  Fast enough for
+    #: the big joints to pass 0.35 rad/s a tenth of the time: the fit can only tell a
+    #: Stribeck speed from viscous friction below the speeds the data covers.
     amplitude_rad: list[float] = field(default_factory=lambda: [0.15, 0.15, 0.15, 0.2, 0.2, 0.3])
-    frequencies_hz: list[float] = field(default_factory=lambda: [0.11, 0.23, 0.41])
+    frequencies_hz: list[float] = field(default_factory=lambda: [0.22, 0.46, 0.82])
     #: The excitation's centre traces this fraction of the drawing area, through this many
     #: IK points (:func:`work_poses`).
     work_area_fraction: float = 1.0
@@ -225,9 +226,20 @@ class IdentificationConfig:
     damping_ratio: float = 1.0
     #: The board is moved this far back along its normal while identifying (m).
     board_clearance_m: float = 0.5
-    #: Candidate Stribeck speeds (rad/s); the best per joint is kept.
-    stribeck_velocities_rad_s: list[float] = field(
-        default_factory=lambda: [0.05, 0.08, 0.12, 0.2, 0.35])
+    #: The friction shape's fit (:func:`~fmil_drake.world.identification.fit`): the Coulomb
+    #: zone's first guess and largest half-width (rad/s); the quantile of |v| up to which a
+    #: Stribeck speed can be fitted (a speed the excitation never passed is viscous friction
+    #: to the data); the search's grid size per axis, local starts and tolerance (on the
+    #: logarithms); the relative residual gain a Stribeck term must bring to be kept; and
+    #: the rounds alternating the shapes and the link corrections.
+    zone_guess_rad_s: float = 0.02
+    zone_max_rad_s: float = 0.3
+    stribeck_coverage: float = 0.9
+    shape_grid: int = 16
+    shape_starts: int = 3
+    shape_tolerance: float = 2e-3
+    stribeck_min_gain: float = 1e-3
+    fit_rounds: int = 3
     #: Fit a constant torque offset per joint too (off: near one pose a constant is hard to
     #: tell from a gravity error, and the fit then trades one for the other, which does not
     #: extrapolate over the task's poses; the links' corrections absorb the offsets instead).

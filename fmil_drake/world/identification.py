@@ -7,14 +7,15 @@ momentum observer on the nominal model *without* friction compensation, and fit 
 
     r ~= -(Fv v + a sat(v / va) + b sat(v / vb)) + sum_links Y_b(q) theta_b
 
-by linear least squares: per joint the friction (viscous, Coulomb with a linear zone of
-half-width ``va``, a piecewise-linear Stribeck term reaching Coulomb at ``vb``), and for every
-link a mass and first-moment correction theta_b = (dm, d(m c)) through the generalized gravity
-force Y_b theta_b = J_v,b^T dm g + J_w,b^T ((R_WB d(m c)) x g) (the payload is wrist_3_link's
-part: the pen and whatever the flange carries).  ``va`` is the linear zone the 1 ms step needs
-(:func:`~fmil_drake.world.sensing.stable_zone` from the observer's model, at least
-``sensing.coulomb_zone_rad_s``); ``vb`` is chosen per joint from
-``identification.stribeck_velocities_rad_s`` by the smallest residual.  Constant per-joint
+per joint the friction (viscous, Coulomb with a linear zone of half-width ``va``, a
+piecewise-linear Stribeck term reaching Coulomb at ``vb``), and for every link a mass and
+first-moment correction theta_b = (dm, d(m c)) through the generalized gravity force
+Y_b theta_b = J_v,b^T dm g + J_w,b^T ((R_WB d(m c)) x g) (the payload is wrist_3_link's part:
+the pen and whatever the flange carries).  Everything comes from the data: the levels by
+linear least squares, each joint's ``va`` and ``vb`` by variable projection (continuous, no
+list of candidates), ``va`` at least the zone the observer's step needs
+(:func:`~fmil_drake.world.sensing.stable_zone` of the fitted Coulomb level on the observer's
+own model).  The simulated plant's friction is never read.  Constant per-joint
 offsets are not fitted by default (``fit_offset``): near one pose they trade against gravity.
 
 The arm is moved by the joint drives' own servo loop (Drake's ``JointStiffnessController``
@@ -54,12 +55,18 @@ class Identified:
     rms_before: np.ndarray            # per joint, N m, the residual's RMS before
     t: np.ndarray = field(repr=False, default=None)
     data: dict = field(repr=False, default=None)
+    #: Per joint, the speed the excitation covered (rad/s, the fit's ``stribeck_coverage``
+    #: quantile of |v|): the model is measured up to it.
+    covered_speed: np.ndarray | None = None
 
     def to_dict(self) -> dict:
-        return {"friction": self.friction.to_dict(),
-                "links": self.links,
-                "rms_residual_Nm": self.rms_residual.tolist(),
-                "rms_before_Nm": self.rms_before.tolist()}
+        out = {"friction": self.friction.to_dict(),
+               "links": self.links,
+               "rms_residual_Nm": self.rms_residual.tolist(),
+               "rms_before_Nm": self.rms_before.tolist()}
+        if self.covered_speed is not None:
+            out["covered_speed_rad_s"] = self.covered_speed.tolist()
+        return out
 
 
 def _first_guess(scenario, model, tip, centre) -> np.ndarray:
@@ -229,17 +236,21 @@ def gravity_regressor(model, q: np.ndarray) -> np.ndarray:
     ctx = model.CreateDefaultContext()
     world = model.world_frame()
     frames = [model.GetBodyByName(b).body_frame() for b in LINKS]
-    out = np.empty((len(q), model.num_velocities(), 4 * len(LINKS)))
+    n, L = model.num_velocities(), len(frames)
+    J = np.empty((len(q), L, 6, n))
+    R = np.empty((len(q), L, 3, 3))
     for i, qi in enumerate(q):
         model.SetPositions(ctx, qi)
         for b, frame in enumerate(frames):
-            J = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame,
-                                                  np.zeros(3), world, world)
-            R = model.CalcRelativeRotationMatrix(ctx, world, frame).matrix()
-            out[i, :, 4 * b] = J[3:].T @ GRAVITY
-            for j in range(3):
-                out[i, :, 4 * b + 1 + j] = J[:3].T @ np.cross(R[:, j], GRAVITY)
-    return out
+            J[i, b] = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame,
+                                                        np.zeros(3), world, world)
+            R[i, b] = model.CalcRelativeRotationMatrix(ctx, world, frame).matrix()
+    out = np.empty((len(q), n, L, 4))
+    out[..., 0] = np.einsum("tbkn,k->tnb", J[:, :, 3:], GRAVITY)
+    # (R_WB e_j) x g for each link axis j, then through the angular Jacobian.
+    torque_dir = np.cross(np.swapaxes(R, 2, 3), GRAVITY)          # (T, L, j, 3)
+    out[..., 1:] = np.einsum("tbkn,tbjk->tnbj", J[:, :, :3], torque_dir)
+    return out.reshape(len(q), n, 4 * L)
 
 
 def corrected_urdf(urdf: str, links: dict) -> str:
@@ -278,23 +289,111 @@ def _friction_columns(v: np.ndarray, va: float, vb: float | None,
     return np.column_stack(cols)
 
 
+def observer_lag_filter(gain: float, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """(b, a) of the momentum observer's response to an external torque: the first-order
+    lag ``r' = k (tau - r)`` discretized as the observer is (trapezoid, one control period).
+    The fit passes its model's columns through it, so that the residual's lag (a 6.7 ms time
+    constant at k = 150/s) is not read as a wider Coulomb zone."""
+    g = 0.5 * gain * period
+    return np.array([g, g]) / (1.0 + g), np.array([1.0, -(1.0 - g) / (1.0 + g)])
+
+
+def _lagged(columns: np.ndarray, lag) -> np.ndarray:
+    from scipy.signal import lfilter
+    return columns if lag is None else lfilter(lag[0], lag[1], columns, axis=0)
+
+
+class _ShapeCost:
+    """One joint's variable-projection cost: the residual's sum of squares after the best
+    viscous, Coulomb and Stribeck levels for a shape (va, vb), through the observer's lag."""
+
+    def __init__(self, v: np.ndarray, r: np.ndarray, lag):
+        self.v, self.r, self.lag = v, r, lag
+        self.viscous = _lagged(-v, lag)          # the one column that has no shape
+        self.rr = float(r @ r)
+
+    def _sat(self, speed: float) -> np.ndarray:
+        z = self.v / speed
+        np.minimum(z, 1.0, out=z)
+        np.maximum(z, -1.0, out=z)
+        return _lagged(-z, self.lag)
+
+    def __call__(self, va: float, vb: float | None) -> float:
+        cols = [self.viscous, self._sat(va)] + ([self._sat(vb)] if vb is not None else [])
+        A = np.column_stack(cols)
+        Ar = A.T @ self.r
+        try:
+            x = np.linalg.solve(A.T @ A, Ar)
+        except np.linalg.LinAlgError:
+            x = np.linalg.lstsq(A, self.r, rcond=None)[0]
+        return self.rr - float(x @ Ar)
+
+
+def _joint_shape(v: np.ndarray, r: np.ndarray, floor: float, config: IdentificationConfig,
+                 lag=None, start: tuple | None = None) -> tuple[float, float | None]:
+    """One joint's Coulomb zone half-width ``va`` and Stribeck speed ``vb`` (None: no
+    Stribeck term) fitted to its residual ``r`` (the links' part removed): a log grid (or,
+    given the previous round's ``start``, from there), then a bounded Nelder-Mead on
+    (log va, log(vb / va - 1.5)).  ``va`` is searched from ``floor`` (the step's stable zone)
+    to ``identification.zone_max_rad_s``; ``vb`` up to the speed the data covers
+    (``identification.stribeck_coverage`` quantile of |v|): a Stribeck speed the excitation
+    never passed cannot be told from viscous friction."""
+    from scipy.optimize import minimize
+    hi = float(config.zone_max_rad_s)
+    lo = min(max(floor, 1e-4), hi)
+    vb_hi = float(np.quantile(np.abs(v), config.stribeck_coverage))
+    if lo >= hi or vb_hi <= 1.5 * lo * 1.01:
+        return lo, None
+    shape_cost = _ShapeCost(v, r, lag)
+    cost = lambda z: shape_cost(float(np.exp(z[0])),                          # noqa: E731
+                                float(np.exp(z[0])) * (1.5 + float(np.exp(z[1]))))
+    bounds = [(np.log(lo), np.log(hi)), (np.log(1e-2), np.log(max(vb_hi / lo - 1.5, 2e-2)))]
+    clip = lambda z: tuple(float(np.clip(x, *b)) for x, b in zip(z, bounds))  # noqa: E731
+    if start is not None:
+        va0, vb0 = start
+        starts = [clip((np.log(va0), np.log(max((vb0 or 2 * va0) / va0 - 1.5, 1e-2))))]
+    else:
+        grid = [(a, b) for a in np.linspace(*bounds[0], config.shape_grid)
+                for b in np.linspace(*bounds[1], config.shape_grid)
+                if np.exp(a) * (1.5 + np.exp(b)) <= vb_hi] or [(bounds[0][0], bounds[1][0])]
+        costs = np.array([cost(z) for z in grid])
+        # The cost has a kink wherever a sample's speed crosses va or vb: the best few grid
+        # points each start a Nelder-Mead, and the best end wins.
+        starts = [grid[i] for i in np.argsort(costs)[:config.shape_starts]]
+    options = {"xatol": config.shape_tolerance, "fatol": 0.0, "maxiter": 400}
+    out = min((minimize(cost, z, method="Nelder-Mead", bounds=bounds, options=options)
+               for z in starts), key=lambda o: o.fun)
+    va = float(np.exp(out.x[0]))
+    vb = va * (1.5 + float(np.exp(out.x[1])))
+    plain = minimize(lambda z: shape_cost(float(np.exp(z[0])), None), [out.x[0]],
+                     method="Nelder-Mead", bounds=bounds[:1], options=options)
+    if plain.fun <= out.fun * (1.0 + config.stribeck_min_gain) or vb > vb_hi:
+        return float(np.exp(plain.x[0])), None
+    return va, vb
+
+
 def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identified:
-    """Least-squares friction (per joint) + link-correction (shared) fit of the residual."""
-    p = scenario.sensing_parameters
+    """The friction (per joint) and link-correction (shared) fit of the residual, from the
+    data alone: the linear levels by least squares, each joint's zone and Stribeck speed by
+    variable projection (:func:`_joint_shape`), alternated ``config.fit_rounds`` times with
+    the links' fit.  The only model it reads is the observer's own (its mass diagonal gives
+    the zone the step needs, :func:`~fmil_drake.world.sensing.stable_zone`)."""
     n = obs_model.num_velocities()
     keep = t >= config.settle_s
     q = data["measured"][keep, :n]
     v = data["measured"][keep, n:]
     r = data["residual"][keep]
-    va = np.maximum(p.coulomb_zone_rad_s, stable_zone(
-        np.maximum(p.coulomb_friction, 1.0), start_mass_diagonal(obs_model, scenario.robot.q0),
-        scenario.simulation.time_step))
+    mass = start_mass_diagonal(obs_model, scenario.robot.q0)
+    period = scenario.control_period_s
+    lags = [observer_lag_filter(k, period) for k in scenario.observer.gains]
     Y = gravity_regressor(obs_model, q) if config.payload else None
+    if Y is not None:
+        Y = np.stack([_lagged(Y[:, k], lags[k]) for k in range(n)], axis=1)
     T = len(q)
 
-    def solve(vbs):
-        blocks = [_friction_columns(v[:, k], va[k], vbs[k], config.fit_offset)
-                  for k in range(n)]
+    def solve(shapes):
+        blocks = [_lagged(_friction_columns(v[:, k], va, vb, config.fit_offset), lags[k])
+                  for k, (va, vb) in enumerate(shapes)]
         widths = [b.shape[1] for b in blocks]
         A = np.zeros((T * n, sum(widths) + (Y.shape[2] if Y is not None else 0)))
         col = 0
@@ -305,40 +404,34 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
             A[:, col:] = Y.reshape(T * n, Y.shape[2])
         x, *_ = np.linalg.lstsq(A, r.reshape(-1), rcond=1e-6)
         res = (A @ x - r.reshape(-1)).reshape(T, n)
-        return x, widths, np.sqrt((res ** 2).mean(axis=0))
+        per_joint = np.split(x[:col], np.cumsum(widths)[:-1])
+        return per_joint, x[col:], np.sqrt((res ** 2).mean(axis=0))
 
-    # Stribeck speed per joint: coordinate search over the candidates (others held).
-    vbs = [None] * n
-    x, widths, rms = solve(vbs)
-    for k in range(n):
-        best = (rms[k], vbs[k])
-        for cand in config.stribeck_velocities_rad_s:
-            if cand <= 1.5 * va[k]:
-                continue
-            trial = list(vbs)
-            trial[k] = cand
-            _, _, rms_t = solve(trial)
-            if rms_t[k] < best[0] - 1e-6:
-                best = (rms_t[k], cand)
-        vbs[k] = best[1]
-    x, widths, rms = solve(vbs)
-    Fv, a, b, F0, vb = (np.zeros(n) for _ in range(5))
-    col = 0
-    for k in range(n):
-        w = x[col:col + widths[k]]
-        col += widths[k]
-        Fv[k], a[k] = w[0], w[1]
+    shapes = [(float(config.zone_guess_rad_s), None)] * n
+    for round_ in range(config.fit_rounds):
+        per_joint, theta, _ = solve(shapes)
+        coulomb = np.array([abs(w[1] + (w[2] if vb is not None else 0.0))
+                            for w, (_, vb) in zip(per_joint, shapes)])
+        floor = stable_zone(coulomb, mass, scenario.simulation.time_step)
+        friction_part = r - (Y @ theta if Y is not None else 0.0)
+        shapes = [_joint_shape(v[:, k], friction_part[:, k], floor[k], config, lags[k],
+                               shapes[k] if round_ else None) for k in range(n)]
+    per_joint, theta, rms = solve(shapes)
+    Fv, a, b, F0, va, vb = (np.zeros(n) for _ in range(6))
+    for k, (w, (zone, stribeck)) in enumerate(zip(per_joint, shapes)):
+        Fv[k], a[k], va[k] = w[0], w[1], zone
         if config.fit_offset:
             F0[k] = w[-1]
-        if vbs[k] is not None:
-            b[k], vb[k] = w[2], vbs[k]
+        if stribeck is not None:
+            b[k], vb[k] = w[2], stribeck
         else:
-            vb[k] = 2 * va[k]
+            vb[k] = 2 * zone
     links = None
     if Y is not None:
-        links = {name: x[col + 4 * i: col + 4 * i + 4].tolist() for i, name in enumerate(LINKS)}
+        links = {name: theta[4 * i: 4 * i + 4].tolist() for i, name in enumerate(LINKS)}
     return Identified(FrictionModel(Fv, a, b, va, vb, F0), links, rms,
-                      np.sqrt((r ** 2).mean(axis=0)), t, data)
+                      np.sqrt((r ** 2).mean(axis=0)), t, data,
+                      np.quantile(np.abs(v), config.stribeck_coverage, axis=0))
 
 
 def press_trajectory(scenario, config: IdentificationConfig, model):

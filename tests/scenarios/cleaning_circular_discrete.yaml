@@ -116,12 +116,6 @@ identification:
   press_min_force_N: 2.0
   press_standoff_m: 0.005
   settle_s: 1.0
-  stribeck_velocities_rad_s:
-  - 0.05
-  - 0.08
-  - 0.12
-  - 0.2
-  - 0.35
   work_area_fraction: 1.0
   work_points: 25
 kalman:
