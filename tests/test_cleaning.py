@@ -6,12 +6,23 @@ import numpy as np
 import pytest
 
 from fmil_drake.io.scenario import load_scenario, scenario_from_dict
-from fmil_drake.tasks.cleaning import CleaningConfig, coverage, stroke_recording
+from fmil_drake.tasks.cleaning import CleaningConfig, disk_coverage, stroke_recording
+
+
+def _resolved(pattern="zigzag"):
+    """The packaged scenario's cleaning settings, derived values filled in."""
+    from fmil_drake.tasks.cleaning import CleaningTask
+    return CleaningTask().resolved(load_scenario(
+        "cleaning" if pattern == "zigzag" else "cleaning_circular"))
 
 
 @pytest.mark.parametrize("pattern", ["zigzag", "circular"])
 def test_the_strokes_cover_the_region_and_vary_like_a_person(pattern):
-    cfg = CleaningConfig(pattern=pattern)
+    """Seeded, varied between recordings, slower in the turns, and the band the sponge wipes
+    at the force goal (its predicted patch) covers the region along them.  Would catch a
+    stroke spacing wider than the patch, or curvatures read from resampling corners (they
+    once slowed half the recording to a crawl, which the last check refuses)."""
+    cfg = _resolved(pattern)
     t0, p0 = stroke_recording(cfg, np.random.default_rng([0, 0]))
     t0b, p0b = stroke_recording(cfg, np.random.default_rng([0, 0]))
     t1, p1 = stroke_recording(cfg, np.random.default_rng([0, 1]))
@@ -19,24 +30,131 @@ def test_the_strokes_cover_the_region_and_vary_like_a_person(pattern):
     assert not np.allclose(np.diff(t0), np.diff(np.interp(np.linspace(0, 1, len(t0)),
                                                           np.linspace(0, 1, len(t1)), t1)))
     w, h = cfg.region_m
-    assert np.all(np.abs(p0[:, 0]) <= 0.5 * w + 1e-9) and np.all(np.abs(p0[:, 1]) <= 0.5 * h)
-    pressing = np.ones(len(p0), bool)
-    frac, _, _ = coverage(cfg, np.zeros(3), np.eye(3)[:, :2],
-                          np.column_stack([p0, np.zeros(len(p0))]), pressing)
+    over = (1 - cfg.edge_inset_fraction) * 0.5 * cfg.wiping_width_m     # the band's overhang
+    assert np.all(np.abs(p0[:, 0]) <= 0.5 * w + over + 1e-9)
+    assert np.all(np.abs(p0[:, 1]) <= 0.5 * h + over + 1e-9)
+    frac, _, _ = disk_coverage(cfg, np.zeros(3), np.eye(3)[:, :2],
+                               np.column_stack([p0, np.zeros(len(p0))]),
+                               0.5 * cfg.wiping_width_m)
     assert frac >= 0.97
-    # Slower in the turns than on the straight parts.
     speed = np.linalg.norm(np.diff(p0, axis=0), axis=1) / np.diff(t0)
     assert np.percentile(speed, 10) < 0.8 * np.percentile(speed, 90)
+    assert np.percentile(speed, 5) > 0.25 * np.median(speed)        # no crawl
     if pattern == "zigzag":      # the rows' spacing differs between recordings
-        assert not np.allclose(np.sort(np.unique(p0[:, 1].round(4)))[:3],
-                               np.sort(np.unique(p1[:, 1].round(4)))[:3])
+        def rows(p):            # the most visited heights: the straight rows
+            y, count = np.unique(p[:, 1].round(4), return_counts=True)
+            return np.sort(y[np.argsort(count)[-5:]])
+        assert not np.allclose(rows(p0), rows(p1))
 
 
-def test_coverage_counts_the_pads_face_while_pressing():
-    cfg = CleaningConfig(region_m=[0.1, 0.1], pad_diameter_m=0.05, coverage_cell_m=0.001)
-    tip = np.array([[0.0, 0.0, 0.0], [0.03, 0.03, 0.0]])
-    frac, _, _ = coverage(cfg, np.zeros(3), np.eye(3)[:, :2], tip, np.array([True, False]))
-    assert frac == pytest.approx(np.pi * 0.025 ** 2 / 0.01, rel=0.02)
+def test_the_stroke_spacing_comes_from_the_predicted_patch():
+    """The wiping width is where the predicted patch presses at least the wiping pressure at
+    the force goal, and the spacing that width over 1 + jitter: a softer sponge (half the
+    modulus) or a harder press wipes wider rows.  Would catch a spacing that ignores the
+    sponge or the goal (a hand-set number)."""
+    from dataclasses import replace
+    from fmil_drake.tasks.cleaning import CleaningTask, SpongeContact
+    task = CleaningTask()
+    s = scenario_from_dict({"task": "cleaning"})
+    sponge = task.sponge(s)
+    cfg = task.resolved(s)
+    p_wipe = task.wiping_pressure(s)
+    assert p_wipe == pytest.approx(sponge.mean_pressure(task.coverage_force(s)))
+    assert cfg.wiping_width_m == pytest.approx(
+        2 * sponge.pressing_radius(s.force.goal_N, p_wipe))
+    assert cfg.stroke_spacing_m == pytest.approx(cfg.wiping_width_m / (1 + cfg.spacing_jitter))
+    soft = replace(sponge, modulus_Pa=0.5 * sponge.modulus_Pa)
+    assert 2 * soft.pressing_radius(10.0, soft.mean_pressure(3.0)) > cfg.wiping_width_m
+    harder = task.resolved(scenario_from_dict({"task": "cleaning", "force": {"goal_N": 20.0}}))
+    assert harder.stroke_spacing_m > cfg.stroke_spacing_m
+    assert isinstance(sponge, SpongeContact) and sponge.radius_m == pytest.approx(0.025)
+
+
+@pytest.fixture(scope="module")
+def pressed_sponge():
+    """The sponge model pressed 6 mm into the rigid board (welded; continuous plant under
+    hydroelastic contact), its contact results sampled by the task's probe for 0.1 s."""
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from fmil_drake.tasks.cleaning import CleaningTask, contact_patch_probe
+    from fmil_drake.world.scene import BOARD_URL, make_parser
+    task = CleaningTask()
+    scenario = scenario_from_dict({"task": "cleaning"})
+    depth = 0.006
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(
+        time_step=0.0, contact_model="hydroelastic_with_fallback"), builder)
+    parser = make_parser(plant)
+    (tool,) = parser.AddModels(url=task.tool_url)
+    (board,) = parser.AddModels(url=BOARD_URL)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("surface", board))
+    tip = plant.GetFrameByName("tool_tip", tool).GetFixedPoseInBodyFrame()
+    X_WT = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0.0, 0.0, -depth])
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("tool", tool),
+                     X_WT.multiply(tip.inverse()))
+    plant.Finalize()
+    tool_ids = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("tool", tool))
+    board_ids = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("board", board))
+    # Both welded to the world: allow their contact, which Drake filters between anchored
+    # bodies.
+    from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().AllowBetween(
+        GeometrySet(tool_ids), GeometrySet(board_ids)))
+    probe = builder.AddSystem(contact_patch_probe(tool_ids, board_ids, 0.02,
+                                                  task.wiping_pressure(scenario)))
+    builder.Connect(plant.get_contact_results_output_port(), probe.contact_results_input)
+    sim = Simulator(builder.Build())
+    sim.AdvanceTo(0.1)
+    return task, scenario, depth, probe.result()
+
+
+def test_the_simulated_patch_is_the_predicted_one(pressed_sponge):
+    """Drake's contact surface of the sponge pressed 6 mm deep against the sponge law the
+    teacher plans with (SpongeContact): the same force and patch area within 6 % (the 5 mm
+    mesh presses 5 % below the smooth sphere).  Would catch a sponge model without its
+    hydroelastic properties (a point contact: no patch at all), a board that is not rigid
+    hydroelastic, or a modulus the law does not read."""
+    task, scenario, depth, r = pressed_sponge
+    sponge = task.sponge(scenario)
+    assert len(r["t"]) >= 5 and np.all(r["patches"] == 1)
+    assert r["force_N"][-1] == pytest.approx(sponge.force(depth), rel=0.06)
+    d = sponge.depth(r["force_N"][-1])
+    assert r["area_m2"][-1] == pytest.approx(np.pi * (2 * 0.025 * d - d * d), rel=0.06)
+
+
+def test_coverage_counts_the_patch_faces_that_press(pressed_sponge):
+    """The coverage from the probe's pressing faces: pressed 6 mm deep at the region's
+    centre the wiped cells are the disk where the pressure is at least the wiping pressure
+    (the law's radius at the measured force, within a cell), not the whole patch and not the
+    50 mm face.  Would catch faces counted regardless of their pressure, a broken
+    triangulation or rasterization (holes), or the pad's face counted instead."""
+    from fmil_drake.tasks.cleaning import CleaningConfig, triangle_coverage
+    task, scenario, depth, r = pressed_sponge
+    sponge = task.sponge(scenario)
+    cfg = CleaningConfig(region_m=[0.06, 0.06], coverage_cell_m=0.001)
+    frac, cells, mask = triangle_coverage(cfg, np.zeros(3), np.eye(3)[:, :2], r["triangles"])
+    rho = sponge.pressing_radius(r["force_N"][-1], task.wiping_pressure(scenario))
+    patch = np.sqrt(r["area_m2"][-1] / np.pi)
+    assert rho < 0.9 * patch
+    wiped_radius = np.sqrt(frac * 0.06 ** 2 / np.pi)
+    assert wiped_radius == pytest.approx(rho, abs=0.0015)
+    inside = np.linalg.norm(cells, axis=1) < rho - 0.003
+    assert mask[inside].all()                         # no holes
+    assert not mask[np.linalg.norm(cells, axis=1) > patch + 0.001].any()
+
+
+def test_the_force_layer_prior_is_the_sponges_secant_stiffness():
+    """The packaged cleaning scenarios' force_layer.nominal_stiffness_N_per_m is derived, not
+    tuned: the sponge's F / d(F) at the force goal (the layer's depth is f / k).  Would catch
+    a prior left at the point contact's value after the sponge's modulus changed."""
+    from fmil_drake.tasks.cleaning import CleaningTask
+    for name in ("cleaning", "cleaning_circular"):
+        s = load_scenario(name)
+        k = CleaningTask().sponge(s).secant_stiffness(s.force.goal_N)
+        assert s.force_layer.nominal_stiffness_N_per_m == pytest.approx(k, rel=0.01)
+        assert s.simulation.contact_model == "hydroelastic_with_fallback"
 
 
 def test_the_coverage_force_follows_the_goal_unless_given():
@@ -74,12 +192,18 @@ def _short(region_m=(0.16, 0.10), duration_s=24.0, **reproduction):
 def test_cleaning_wipes_an_uncertain_surface(tmp_path):
     """The packaged region, one 24 s demonstration (the smaller region in 16 s tracks the
     force to 1.3 N RMS: the touch-down weighs more in a short run).  10 mm lower than assumed
-    and tilted 5 deg, unknown to the skill: the region is wiped
-    (coverage >= 0.95), the force within 1 N RMS and the pad in contact >= 98 %."""
+    and tilted 5 deg, unknown to the skill: the region is wiped, counted from the
+    hydroelastic contact surfaces the simulation computed (coverage >= 0.95, the patches'
+    mean area the sponge's near the goal), the force within 1 N RMS and the pad in contact
+    >= 98 %.  Would catch a coverage that counts an assumed face, a probe that samples no
+    patch, or strokes too far apart for the real patch."""
     from fmil_drake.run.pipeline import run
     m = run(_short(board_offset_m=-0.01, board_tilt_deg=5.0), tmp_path / "run")
     assert m["status"] == "ok", m["failures"]
+    assert m["coverage_footprint"] == "contact_surface"
     assert m["coverage_fraction"] >= 0.95
+    # The sampled patches are the sponge's at about the goal (the law: 8.5e-4 m^2 at 10 N).
+    assert 5e-4 < m["contact_patch_area_mean_m2"] < 1.1e-3
     assert m["force_tracking_rmse_N"] <= 1.0
     assert m["contact_fraction"] >= 0.98
     assert (tmp_path / "run" / "coverage.png").is_file()
@@ -107,6 +231,9 @@ def test_continuous_wiping_in_circles_with_a_rhythm(tmp_path):
     from fmil_drake.io.typed_yaml import to_dict
     from fmil_drake.run.pipeline import run
     d = to_dict(_short(board_offset_m=-0.008, board_tilt_deg=4.0))
+    # Point contact here (the coverage from the sphere's overlap): hydroelastic contact costs
+    # the run about 2.4 times as much; the wipe from contact surfaces is tested above.
+    d["simulation"]["contact_model"] = "point"
     d["cleaning"]["pattern"] = "circular"
     d["skill"]["rhythm"] = {"enabled": True}
     d["reproduction"].update(duration_s=30.0, rhythm={"changes": [

@@ -156,6 +156,9 @@ class ReproductionDiagram:
     layer_config: object = field(repr=False, default=None)
     #: The materials' friction coefficient of the tool on the surface (evaluation only).
     tool_friction: float | None = None
+    #: The task's contact probe (:meth:`~fmil_drake.tasks.Task.contact_probe`; evaluation
+    #: only), or None.
+    contact_probe: object = field(repr=False, default=None)
 
 
 def assumed_board(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -470,6 +473,12 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     }
     for name, sink in logs.items():
         sink.set_name(f"log_{name}")
+    # The task's own evaluation of the contact (e.g. the cleaning's contact patches).
+    contact_probe = task.contact_probe(real, scene)
+    if contact_probe is not None:
+        builder.AddNamedSystem("contact_probe", contact_probe)
+        builder.Connect(plant.get_contact_results_output_port(),
+                        contact_probe.contact_results_input)
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer
         MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat)
@@ -483,7 +492,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                robot=robot, model=model, seed=scenario.seed,
                                contact_surface=task.contact_surface(real),
                                layer_force_limit_N=force_limit, layer_config=layer_cfg,
-                               tool_friction=contact_friction(scene))
+                               tool_friction=contact_friction(scene),
+                               contact_probe=contact_probe)
 
 
 @dataclass
@@ -493,6 +503,8 @@ class ReproductionLogs:
     weights_t: np.ndarray
     wall_time_s: float
     sim_time_s: float
+    #: The task's contact probe's result (ReproductionDiagram.contact_probe), or None.
+    contact: object = None
 
     @property
     def realtime_factor(self) -> float:
@@ -533,4 +545,6 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     data["truth"] = pen_contact_truth_from_log(rd.kinematics, data["state"][:, :n],
                                                data["contact_forces"], rd.tip_sphere,
                                                centre, normal)
-    return ReproductionLogs(t=t, data=data, weights_t=wt, wall_time_s=wall, sim_time_s=t_end)
+    contact = None if rd.contact_probe is None else rd.contact_probe.result()
+    return ReproductionLogs(t=t, data=data, weights_t=wt, wall_time_s=wall, sim_time_s=t_end,
+                            contact=contact)

@@ -351,7 +351,7 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     run = TaskRun(scenario=scenario, t=t, active=drawing, tip=tip, path=path,
                   normal_force=truth[:, 3], in_contact=in_contact, desired_force=desired_force,
                   surface_center=np.asarray(surface_center, float),
-                  surface_normal=np.asarray(surface_normal, float))
+                  surface_normal=np.asarray(surface_normal, float), contact=logs.contact)
     task_measures = task.measures(run)
     metrics.update(task_measures)
     metrics["task_measures"] = sorted(task_measures)

@@ -10,6 +10,10 @@ task: cleaning
 cleaning:
   pattern: circular
   region_m: [0.16, 0.10]
+  # The loops run 0.3 of the wiped band's half-width from the edge (overhanging it a few mm at
+  # the rows' ends, as a person wipes over it): at 0.6 the circles leave the corners, 5 % of
+  # the region counted from the contact patches (docs/RESULTS.md).
+  edge_inset_fraction: 0.3
 demonstration:
   n_demos: 3
   duration_s: 24.0
@@ -31,16 +35,21 @@ reproduction:
   rhythm:
     changes:
       - {at_s: 18.0, amplitude: 1.25, frequency_scale: 0.8}
-# The sponge is about 3 kN/m (models/sponge/sponge.sdf): the force layer's prior and its
-# admittance are set for it (contact-loop bandwidth admittance_gain x stiffness, about
-# 12 rad/s); the pen's gain (1e-3) would give the soft pad a 3 rad/s loop, and 0.006
+# The sponge is a compliant hydroelastic sphere on the rigid table (models/sponge/sponge.sdf,
+# E = 100 kPa): its contact patches are what the coverage counts, and the teacher's stroke
+# spacing is derived from the patch it predicts (cleaning.stroke_spacing_m null: 24 mm at
+# 10 N).  Its force grows with the depth's square: 10 N at 6.2 mm, 2.9 kN/m tangent there.
+# The force layer's prior is the sponge's secant stiffness at the force goal, F / d(F) =
+# 10 N / 6.17 mm (the layer's depth is f / k; CleaningTask.sponge().secant_stiffness); the
+# admittance is set for the tangent one (contact-loop bandwidth admittance_gain x stiffness,
+# about 12 rad/s); the pen's gain (1e-3) would give the soft pad a 3 rad/s loop, and 0.006
 # (18 rad/s) let the force and the sensorless estimate oscillate at 13-17 Hz under e-series
 # (docs/RESULTS.md, "Cleaning (issue 15)").
 # The surface may be up to 10 mm off and 5 deg tilted: the pad starts 15 mm above the assumed
 # surface and searches at 20 mm/s (on the soft pad that touches down with about 0.4 N of
 # overshoot), and the offset may reach 30 mm.
 force_layer:
-  nominal_stiffness_N_per_m: 2500.0
+  nominal_stiffness_N_per_m: 1620.0
   admittance_gain: 0.004
   standoff_m: 0.015
   search_speed: 0.02
@@ -54,6 +63,10 @@ checks:
   force_rmse_fraction: 0.0
 sensing:
   profile: e-series
+# Hydroelastic contact: the sponge meets the table in a contact patch (the pen and the arm
+# keep point contact: they have no hydroelastic properties).
+simulation:
+  contact_model: hydroelastic_with_fallback
 # The controller predicts the 2-period-old measured state forward (latency compensation) and
 # keeps its latency-free gains: wiping drags the pad against the surface's friction (about
 # 0.45 x the pressing force), which the gains cut to a third let wrist 2 lag by 10-16 mrad on

@@ -36,7 +36,7 @@ class PenContactTruth(LeafSystem):
     Input ``contact_results`` (the plant's ``get_contact_results_output_port()``).
     Output ``truth`` = [F_W (3, on the pen, from the board), pressing force
     F_W . n (N, >= 0 when the pen presses: the board pushes the pen out along n), penetration depth (m), in-contact flag].
-    Contacts between other bodies are ignored.
+    Contacts between other bodies are ignored.  Point pairs and hydroelastic patches alike.
     """
 
     def __init__(self, plant: MultibodyPlant, pen_body: BodyIndex, board_body: BodyIndex,
@@ -46,6 +46,9 @@ class PenContactTruth(LeafSystem):
         self._board = board_body
         self._normal = np.asarray(board_normal, float).copy()
         self._out = np.zeros(len(TRUTH_FIELDS))
+        self._pen_geometries = set(plant.GetCollisionGeometriesForBody(plant.get_body(pen_body)))
+        self._board_geometries = set(plant.GetCollisionGeometriesForBody(
+            plant.get_body(board_body)))
         self.contact_results_input = self.DeclareAbstractInputPort(
             "contact_results", AbstractValue.Make(ContactResults()))
         self.truth_output = self.DeclareVectorOutputPort(
@@ -54,12 +57,28 @@ class PenContactTruth(LeafSystem):
     def _calc(self, context: Context, out: BasicVector) -> None:
         results = self.contact_results_input.Eval(context)
         count = results.num_point_pair_contacts()
-        if count == 0:
+        patches = results.num_hydroelastic_contacts()
+        if count == 0 and patches == 0:
             out.SetZero()
             return
         force = np.zeros(3)
         depth = 0.0
         touching = False
+        # Hydroelastic patches (a compliant tool, simulation.contact_model
+        # hydroelastic_with_fallback): F_Ac_W is the force on the body of the surface's
+        # geometry M.  They report no depth (the penetration field stays the point pairs').
+        for i in range(patches):
+            info = results.hydroelastic_contact_info(i)
+            s = info.contact_surface()
+            m, n = s.id_M(), s.id_N()
+            F = info.F_Ac_W().translational()
+            if m in self._pen_geometries and n in self._board_geometries:
+                force += F
+            elif m in self._board_geometries and n in self._pen_geometries:
+                force -= F
+            else:
+                continue
+            touching = True
         for i in range(count):
             info = results.point_pair_contact_info(i)
             a, b = info.bodyA_index(), info.bodyB_index()

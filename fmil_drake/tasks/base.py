@@ -55,6 +55,9 @@ class TaskRun:
     #: The real surface (after reproduction.board_offset_m / board_tilt_deg): centre, normal.
     surface_center: np.ndarray
     surface_normal: np.ndarray
+    #: What the task's :meth:`Task.contact_probe` recorded during the reproduction (None
+    #: without one).
+    contact: object = None
 
 
 class Task:
@@ -143,6 +146,13 @@ class Task:
         """Unit vector along which the force layer regulates the contact force: the assumed
         surface's outward normal (the tool presses against it)."""
         return scenario.board_normal
+
+    def contact_probe(self, scenario, scene):
+        """An evaluation system that reads the plant's contact results during the
+        reproduction (its input port ``contact_results_input``; its ``result()`` after the
+        run becomes :attr:`TaskRun.contact`), or None (default).  ``scenario`` is the real
+        world's.  Nothing in the control loop reads it."""
+        return None
 
     def measures(self, run: TaskRun) -> dict:
         """The task's own success measures (added to ``metrics.json``)."""

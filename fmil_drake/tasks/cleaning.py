@@ -8,13 +8,24 @@ scenario's seed and the recording: the spacing of the rows, the speed along the 
 profile like any other; it is reproduced on a surface that may sit ``reproduction.board_offset_m``
 off and ``reproduction.board_tilt_deg`` tilted, unknown to it (the force layer finds it).
 
-Success: ``coverage_fraction``, the share of the region that the pad's face passed over while
-pressing at least ``coverage_force_N`` (the truth, evaluated after the run), at least
-``min_coverage_fraction``; force and contact are the shared checks.
+Success: ``coverage_fraction``, the share of the region that the simulated contact wiped, at
+least ``min_coverage_fraction``; force and contact are the shared checks.  Under Drake's
+hydroelastic contact (the packaged scenarios) the sponge is a compliant sphere on the rigid
+table (models/sponge/sponge.sdf) and the coverage counts the contact surfaces the plant
+computed, sampled every ``contact_sample_period_s`` by :class:`ContactPatchProbe`: a cell is
+wiped where a patch face pressing at least the wiping pressure covers it
+(``coverage_footprint: contact_surface``).  Under point contact it counts the contact sphere's
+overlap with the surface where the force is at least ``coverage_force_N``
+(``sphere_overlap``).
+
+The teacher's stroke spacing comes from the same contact: :class:`SpongeContact` predicts the
+patch from the sponge's hydroelastic modulus and radius, and the band it wipes at the force
+goal (:meth:`CleaningTask.resolved`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -32,13 +43,26 @@ class CleaningConfig:
     #: The region to clean, centred on board.center: width along the surface's in-plane x,
     #: height along its in-plane y (m).
     region_m: list[float] = field(default_factory=lambda: [0.16, 0.10])
-    #: The sponge's wiping face, across (m): models/sponge/sponge.sdf's pad.
+    #: The sponge's face, across (m): models/sponge/sponge.sdf's pad, what the region must
+    #: be larger than.  What it wipes is its contact patch, not this face.
     pad_diameter_m: float = 0.05
-    #: How far the pad's centre stays inside the region's edge, as a fraction of the pad's
-    #: radius (below 1: the pad overhangs the edge, as a person wipes over it).
+    #: How far the pad's centre stays inside the region's edge, as a fraction of half the
+    #: wiping width (below 1: the band overhangs the edge, as a person wipes over it).
     edge_inset_fraction: float = 0.6
     #: Zig-zag: distance between neighbouring rows (m).  Circular: advance per loop (m).
-    stroke_spacing_m: float = 0.025
+    #: Null: the wiping width over 1 + ``spacing_jitter`` (the widest gap the jitter leaves
+    #: between two rows is the width: no stripes at the force goal).
+    stroke_spacing_m: float | None = None
+    #: The band the sponge wipes (m) pressing at the force goal: where its patch presses at
+    #: least the wiping pressure.  Null: predicted from the sponge's hydroelastic modulus and
+    #: radius (:class:`SpongeContact`, the tool model's).
+    wiping_width_m: float | None = None
+    #: A patch face wipes where it presses at least this (Pa).  Null: the patch's mean
+    #: pressure when the sponge presses with the coverage force (:meth:`CleaningTask.coverage_force`).
+    wiping_pressure_Pa: float | None = None
+    #: How often the contact surfaces are sampled for the coverage (s): the patch moves under
+    #: 2 mm between samples at the teacher's speeds.
+    contact_sample_period_s: float = 0.02
     #: Circular: the loops' radius (m).
     circle_radius_m: float = 0.02
     #: The person's variability (relative): row spacing per row, speed along the stroke.
@@ -58,6 +82,81 @@ class CleaningConfig:
     coverage_cell_m: float = 0.002
     #: The verdict: at least this share of the region wiped.
     min_coverage_fraction: float = 0.95
+
+
+@dataclass(frozen=True)
+class SpongeContact:
+    """The sponge's hydroelastic contact: a compliant sphere of radius R and modulus E on a
+    rigid plane.  Drake's pressure field of a compliant sphere is E (1 - r/R), r the distance
+    to its centre; pressed d deep (h = R - d the centre's height) the patch is a disk of
+    radius sqrt(R^2 - h^2), the pressure at rho from its centre E (1 - sqrt(h^2 + rho^2)/R),
+    and the force F(d) = 2 pi E (R^2/6 - h^2/2 + h^3/(3R)) (about pi E d^2 when shallow)."""
+    radius_m: float
+    modulus_Pa: float
+
+    @classmethod
+    def from_tool(cls, url: str) -> "SpongeContact":
+        """The tool model's compliant hydroelastic sphere (its ``hydroelastic_modulus``)."""
+        return _sponge_contact(url)
+
+    def force(self, depth: float) -> float:
+        R, h = self.radius_m, self.radius_m - float(np.clip(depth, 0.0, self.radius_m))
+        return 2.0 * np.pi * self.modulus_Pa * (R * R / 6 - h * h / 2 + h ** 3 / (3 * R))
+
+    def depth(self, force: float) -> float:
+        """The compression (m) that presses ``force`` (N)."""
+        from scipy.optimize import brentq
+        if force <= 0:
+            return 0.0
+        if force >= self.force(self.radius_m):
+            raise ValueError(f"SpongeContact: {force} N is past the sphere's whole depth")
+        return float(brentq(lambda d: self.force(d) - force, 0.0, self.radius_m,
+                            xtol=1e-12))
+
+    def patch_area(self, force: float) -> float:
+        d = self.depth(force)
+        return float(np.pi * (2 * self.radius_m * d - d * d))
+
+    def mean_pressure(self, force: float) -> float:
+        """F / patch area (Pa); 0 without force (the shallow limit E d / 2R)."""
+        return float(force / self.patch_area(force)) if force > 0 else 0.0
+
+    def secant_stiffness(self, force: float) -> float:
+        """F / d(F) (N/m): the linear spring that presses ``force`` at the same depth."""
+        return float(force / self.depth(force))
+
+    def tangent_stiffness(self, force: float) -> float:
+        """dF/dd at ``force`` (N/m): 2 pi E h d / R."""
+        d = self.depth(force)
+        return float(2 * np.pi * self.modulus_Pa * (self.radius_m - d) * d / self.radius_m)
+
+    def pressing_radius(self, force: float, pressure: float) -> float:
+        """Radius (m) of the part of the patch pressing at least ``pressure`` (Pa)."""
+        h = self.radius_m - self.depth(force)
+        r = self.radius_m * (1.0 - pressure / self.modulus_Pa)
+        return float(np.sqrt(max(r * r - h * h, 0.0)))
+
+
+@cache
+def _sponge_contact(url: str) -> SpongeContact:
+    from pydrake.geometry import SceneGraph, Sphere
+    from pydrake.multibody.plant import MultibodyPlant
+    from ..world.scene import make_parser
+    plant = MultibodyPlant(0.0)
+    scene_graph = SceneGraph()
+    plant.RegisterAsSourceForSceneGraph(scene_graph)
+    make_parser(plant).AddModels(url=url)
+    plant.Finalize()
+    inspector = scene_graph.model_inspector()
+    for gid in inspector.GetAllGeometryIds():
+        props = inspector.GetProximityProperties(gid)
+        shape = inspector.GetShape(gid)
+        if (props is not None and isinstance(shape, Sphere)
+                and props.HasProperty("hydroelastic", "hydroelastic_modulus")):
+            return SpongeContact(float(shape.radius()),
+                                 float(props.GetProperty("hydroelastic", "hydroelastic_modulus")))
+    raise InputError(f"{url}: no compliant hydroelastic sphere (drake:hydroelastic_modulus) "
+                     "to predict the sponge's contact patch from")
 
 
 def _rows(lo: float, hi: float, spacing: float, jitter: float, rng) -> np.ndarray:
@@ -81,8 +180,10 @@ def _boustrophedon(x_half: float, rows: np.ndarray, samples_per_m: float = 4000.
     for k, y in enumerate(rows):
         r_next = 0.5 * (rows[k + 1] - y) if k + 1 < len(rows) else 0.0
         r_prev = 0.5 * (y - rows[k - 1]) if k > 0 else 0.0
-        a = -direction * (x_half - r_prev) if k > 0 else -direction * (x_half + end_extra)
-        b = direction * (x_half - r_next) if k + 1 < len(rows) else \
+        # (The radii are signed: negative where the rows run downwards.)
+        a = -direction * (x_half - abs(r_prev)) if k > 0 else \
+            -direction * (x_half + end_extra)
+        b = direction * (x_half - abs(r_next)) if k + 1 < len(rows) else \
             direction * (x_half + end_extra)
         n = max(2, int(abs(b - a) * samples_per_m))
         pts.append(np.column_stack([np.linspace(a, b, n), np.full(n, y)]))
@@ -90,7 +191,7 @@ def _boustrophedon(x_half: float, rows: np.ndarray, samples_per_m: float = 4000.
             m = max(8, int(np.pi * r_next * samples_per_m))
             phi = np.linspace(-0.5 * np.pi, 0.5 * np.pi, m)[1:-1]
             cx, cy = b, y + r_next
-            pts.append(np.column_stack([cx + direction * r_next * np.cos(phi),
+            pts.append(np.column_stack([cx + direction * abs(r_next) * np.cos(phi),
                                         cy + r_next * np.sin(phi)]))
         direction = -direction
     return np.concatenate(pts)
@@ -109,14 +210,17 @@ def _resample(p: np.ndarray, ds: float) -> np.ndarray:
 def stroke_pattern(cfg: CleaningConfig, rng: np.random.Generator) -> np.ndarray:
     """The stroke (N, 2) in the region's frame (centred, metres), evenly sampled along it."""
     w, h = cfg.region_m
-    R = 0.5 * cfg.pad_diameter_m
+    if cfg.wiping_width_m is None or cfg.stroke_spacing_m is None:
+        raise ValueError("stroke_pattern: resolve the wiping width and the stroke spacing "
+                         "first (CleaningTask.resolved)")
+    R = 0.5 * cfg.wiping_width_m
     inset = cfg.edge_inset_fraction * R
     if cfg.pattern == "zigzag":
         rows = _rows(-0.5 * h + inset, 0.5 * h - inset, cfg.stroke_spacing_m,
                      cfg.spacing_jitter, rng)
         return _resample(_boustrophedon(0.5 * w - inset, rows[::-1]), 5e-4)
     # circular: loops of radius r whose centre runs along rows 2r + R apart (each row's
-    # loops wipe a band r + R either side of it).
+    # loops wipe a band r + R either side of it; R half the wiping width).
     r = cfg.circle_radius_m
     reach = r + inset
     rows = _rows(-0.5 * h + reach, 0.5 * h - reach, 2.0 * r + R, cfg.spacing_jitter, rng) \
@@ -129,7 +233,7 @@ def stroke_pattern(cfg: CleaningConfig, rng: np.random.Generator) -> np.ndarray:
     theta = 2.0 * np.pi * s / cfg.stroke_spacing_m
     loops = centre + r * np.column_stack([np.cos(theta), np.sin(theta)])
     # Start and end on the loop's circle: blend in the radius over the first and last loop.
-    blend = np.clip(np.minimum(s, s[-1] - s) / cfg.stroke_spacing_m, 0.0, 1.0)[:, None]
+    blend = np.clip(np.minimum(s, s[-1] - s) / (0.5 * cfg.stroke_spacing_m), 0.0, 1.0)[:, None]
     return _resample(centre + blend * (loops - centre), 5e-4)
 
 
@@ -141,12 +245,15 @@ def stroke_recording(cfg: CleaningConfig, rng: np.random.Generator
     slow random factor (``speed_jitter``); the times are normalized (the teacher stretches them
     to the demonstration's duration)."""
     p = stroke_pattern(cfg, rng)
-    d1 = np.gradient(p, axis=0)
-    d2 = np.gradient(d1, axis=0)
-    ds = np.maximum(np.linalg.norm(d1, axis=1), 1e-12)
-    kappa = np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / ds ** 3
-    kappa = np.convolve(kappa, np.ones(41) / 41, mode="same")
     s = _arc_length(p)
+    # The curvature averaged over +-10 mm of stroke: the heading's change over that arc (a
+    # pointwise second difference reads the resampling's corner cuts as curvatures of
+    # 1e3-1e5 /m, which slowed the strokes to a crawl for half the recording).
+    heading = np.unwrap(np.arctan2(*np.gradient(p, axis=0).T[::-1]))
+    half = max(1, int(round(0.01 / max(np.median(np.diff(s)), 1e-12))))
+    ahead = np.minimum(np.arange(len(p)) + half, len(p) - 1)
+    behind = np.maximum(np.arange(len(p)) - half, 0)
+    kappa = np.abs(heading[ahead] - heading[behind]) / np.maximum(s[ahead] - s[behind], 1e-12)
     u = s / max(s[-1], 1e-12)
     wobble = np.zeros_like(u)
     for k in range(1, 4):
@@ -165,23 +272,143 @@ def region_frame(scenario) -> tuple[np.ndarray, np.ndarray]:
     return X.translation(), X.rotation().matrix()[:, :2]
 
 
-def coverage(cfg: CleaningConfig, centre: np.ndarray, axes: np.ndarray, tip: np.ndarray,
-             pressing: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Share of the region's cells within the pad's radius of a tip sample where
-    ``pressing``; also the cells' centres (M, 2) and the wiped mask (M,).  Positions are
-    projected into the region's plane."""
-    from scipy.spatial import cKDTree
+def region_cells(cfg: CleaningConfig) -> tuple[np.ndarray, int]:
+    """Centres (M, 2) of the region's cells (row by row, x fastest) and the cells per row."""
     w, h = cfg.region_m
     c = cfg.coverage_cell_m
     xs = (np.arange(int(np.ceil(w / c))) + 0.5) * c - 0.5 * w
     ys = (np.arange(int(np.ceil(h / c))) + 0.5) * c - 0.5 * h
-    cells = np.stack(np.meshgrid(xs, ys, indexing="xy"), -1).reshape(-1, 2)
-    pts = (np.asarray(tip)[np.asarray(pressing, bool)] - centre) @ axes
-    if not len(pts):
-        return 0.0, cells, np.zeros(len(cells), bool)
-    d, _ = cKDTree(pts).query(cells, distance_upper_bound=cfg.pad_diameter_m)
-    wiped = d <= 0.5 * cfg.pad_diameter_m
+    return np.stack(np.meshgrid(xs, ys, indexing="xy"), -1).reshape(-1, 2), len(xs)
+
+
+def disk_coverage(cfg: CleaningConfig, centre: np.ndarray, axes: np.ndarray,
+                  points: np.ndarray, radii) -> tuple[float, np.ndarray, np.ndarray]:
+    """Share of the region's cells within ``radii`` (one, or one per point) of a point
+    (N, 3), projected into the region's plane; also the cells (M, 2) and the wiped mask."""
+    from scipy.spatial import cKDTree
+    cells, _ = region_cells(cfg)
+    wiped = np.zeros(len(cells), bool)
+    pts = (np.atleast_2d(np.asarray(points, float)) - centre) @ axes
+    r = np.broadcast_to(np.asarray(radii, float), (len(pts),))
+    keep = r > 0
+    if keep.any():
+        hits = cKDTree(cells).query_ball_point(pts[keep], r[keep])
+        idx = [np.asarray(h, int) for h in hits if len(h)]
+        if idx:
+            wiped[np.concatenate(idx)] = True
     return float(wiped.mean()), cells, wiped
+
+
+def triangle_coverage(cfg: CleaningConfig, centre: np.ndarray, axes: np.ndarray,
+                      triangles: np.ndarray, chunk: int = 20000
+                      ) -> tuple[float, np.ndarray, np.ndarray]:
+    """Share of the region's cells whose centre lies inside one of ``triangles`` (K, 3, 3),
+    projected into the region's plane (a patch's pressing faces: they tile it, so every cell
+    under the pressing part of a patch is counted once); also the cells and the mask."""
+    cells, nx = region_cells(cfg)
+    ny = len(cells) // nx
+    wiped = np.zeros((ny, nx), bool)
+    tri = (np.asarray(triangles, float).reshape(-1, 3, 3) - centre) @ axes     # (K, 3, 2)
+    if not len(tri):
+        return 0.0, cells, wiped.ravel()
+    c = cfg.coverage_cell_m
+    w, h = cfg.region_m
+    lo = np.floor((tri.min(axis=1) + [0.5 * w, 0.5 * h]) / c - 0.5).astype(int)
+    span = int((np.ceil((tri.max(axis=1) - tri.min(axis=1)) / c) + 2).max())
+    off = np.stack(np.meshgrid(np.arange(span), np.arange(span), indexing="xy"), -1
+                   ).reshape(-1, 2)
+    for s in range(0, len(tri), chunk):
+        T, L = tri[s:s + chunk], lo[s:s + chunk]
+        ij = L[:, None, :] + off[None]                                    # (k, S, 2)
+        q = (ij + 0.5) * c - [0.5 * w, 0.5 * h]
+        a, b, d = T[:, None, 0], T[:, None, 1], T[:, None, 2]
+
+        def side(u, v):
+            return (v[..., 0] - u[..., 0]) * (q[..., 1] - u[..., 1]) \
+                - (v[..., 1] - u[..., 1]) * (q[..., 0] - u[..., 0])
+        s1, s2, s3 = side(a, b), side(b, d), side(d, a)
+        inside = (((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0)))
+        inside &= (ij[..., 0] >= 0) & (ij[..., 0] < nx) & (ij[..., 1] >= 0) & (ij[..., 1] < ny)
+        wiped[ij[..., 1][inside], ij[..., 0][inside]] = True
+    wiped = wiped.ravel()
+    return float(wiped.mean()), cells, wiped
+
+
+def contact_patch_probe(tool_geometries, surface_geometries, period: float,
+                        pressure: float):
+    """A Drake system sampling the plant's hydroelastic contact surfaces between the tool and
+    the surface (geometry ids) every ``period`` s; evaluation only, nothing in the loop reads
+    it.  Input ``contact_results_input``; ``result()`` after the run, per sample: the time,
+    the number of patches, their total area (m^2) and force (N); and the faces that press at
+    least ``pressure`` (Pa, at their centroid) as triangles (a fan of each polygon), for
+    :func:`triangle_coverage`.  Python per sample, about one call per face and vertex: hence
+    a logging rate, not every plant step."""
+    return _probe_class()(tool_geometries, surface_geometries, period, pressure)
+
+
+@cache
+def _probe_class():
+    from pydrake.common.value import AbstractValue
+    from pydrake.multibody.plant import ContactResults
+    from pydrake.systems.framework import LeafSystem
+
+    class ContactPatchProbe(LeafSystem):
+        def __init__(self, tool_geometries, surface_geometries, period, pressure):
+            super().__init__()
+            self._tool = set(tool_geometries)
+            self._surface = set(surface_geometries)
+            self._pressure = float(pressure)
+            self.contact_results_input = self.DeclareAbstractInputPort(
+                "contact_results", AbstractValue.Make(ContactResults()))
+            self.DeclareInitializationPublishEvent(self._reset)
+            self.DeclarePeriodicPublishEvent(float(period), 0.0, self._sample)
+            self._reset(None)
+
+        def _reset(self, context):
+            self._t, self._n, self._area, self._force, self._tri, self._tri_t = \
+                [], [], [], [], [], []
+
+        def _sample(self, context):
+            results = self.contact_results_input.Eval(context)
+            n, area, force = 0, 0.0, 0.0
+            for i in range(results.num_hydroelastic_contacts()):
+                info = results.hydroelastic_contact_info(i)
+                s = info.contact_surface()
+                pair = {s.id_M(), s.id_N()}
+                if not (pair & self._tool and pair & self._surface):
+                    continue
+                n += 1
+                area += s.total_area()
+                force += float(np.linalg.norm(info.F_Ac_W().translational()))
+                mesh, field = ((s.tri_mesh_W(), s.tri_e_MN()) if s.is_triangle()
+                               else (s.poly_mesh_W(), s.poly_e_MN()))
+                verts = None
+                for f in range(s.num_faces()):
+                    if field.EvaluateCartesian(f, s.centroid(f)) < self._pressure:
+                        continue
+                    if verts is None:
+                        verts = np.array([mesh.vertex(v) for v in
+                                          range(mesh.num_vertices())])
+                    e = mesh.element(f)
+                    k = [e.vertex(j) for j in range(e.num_vertices())]
+                    for j in range(1, len(k) - 1):
+                        self._tri.append(verts[[k[0], k[j], k[j + 1]]])
+                        self._tri_t.append(len(self._t))
+            self._t.append(context.get_time())
+            self._n.append(n)
+            self._area.append(area)
+            self._force.append(force)
+
+        def result(self) -> dict:
+            return {"t": np.asarray(self._t), "patches": np.asarray(self._n),
+                    "area_m2": np.asarray(self._area),
+                    "force_N": np.asarray(self._force),
+                    "triangles": (np.asarray(self._tri) if self._tri
+                                  else np.zeros((0, 3, 3))),
+                    "triangle_sample": np.asarray(self._tri_t, int),
+                    "pressure_Pa": self._pressure}
+
+    return ContactPatchProbe
 
 
 class CleaningTask(Task):
@@ -190,8 +417,14 @@ class CleaningTask(Task):
     default_scenario = "cleaning"
     tool_url = model_url("sponge/sponge.sdf")
     extent_field = "cleaning.region_m"
-    measure_docs = {"coverage_fraction": ("-", "share of the region the pad passed over "
-                                          "pressing at least coverage_force_N")}
+    measure_docs = {
+        "coverage_fraction": ("-", "share of the region the simulated contact wiped (see "
+                              "coverage_footprint)"),
+        "coverage_footprint": ("-", "contact_surface: the hydroelastic patches' faces pressing "
+                               "at least wiping_pressure_Pa; sphere_overlap: the contact "
+                               "sphere's overlap with the surface (point contact)"),
+        "contact_patch_area_mean_m2": ("m^2", "the contact patch's mean area while wiping"),
+        "stroke_spacing_m": ("m", "the teacher's stroke spacing (derived from the patch)")}
     figures = [("coverage.png", "Which part of the region did the pad wipe, pressing?")]
 
     def validate(self, scenario) -> None:
@@ -203,18 +436,14 @@ class CleaningTask(Task):
             raise InputError(f"cleaning.region_m: expected [width, height], both positive, "
                              f"got {cfg.region_m!r}")
         for name in ("pad_diameter_m", "stroke_spacing_m", "circle_radius_m",
-                     "coverage_cell_m"):
-            if not getattr(cfg, name) > 0:
-                raise InputError(f"cleaning.{name}: must be positive, got "
-                                 f"{getattr(cfg, name)!r}")
-        inset = cfg.edge_inset_fraction * 0.5 * cfg.pad_diameter_m
-        if min(cfg.region_m) <= 2 * inset:
+                     "coverage_cell_m", "wiping_width_m", "wiping_pressure_Pa",
+                     "contact_sample_period_s"):
+            value = getattr(cfg, name)
+            if value is not None and not value > 0:
+                raise InputError(f"cleaning.{name}: must be positive, got {value!r}")
+        if min(cfg.region_m) <= cfg.pad_diameter_m:
             raise InputError(f"cleaning.region_m: {cfg.region_m} is not larger than the pad "
                              f"({cfg.pad_diameter_m} m across); wipe it in one press")
-        if cfg.pattern == "zigzag" and cfg.stroke_spacing_m > cfg.pad_diameter_m:
-            raise InputError(f"cleaning.stroke_spacing_m: {cfg.stroke_spacing_m} m leaves "
-                             f"stripes between the rows (the pad is {cfg.pad_diameter_m} m "
-                             "across)")
         if cfg.coverage_force_N is not None and not cfg.coverage_force_N >= 0:
             raise InputError(f"cleaning.coverage_force_N: must be >= 0 (or null), got "
                              f"{cfg.coverage_force_N!r}")
@@ -229,6 +458,11 @@ class CleaningTask(Task):
                              f"{cfg.min_coverage_fraction!r}")
         if not 0.0 <= cfg.spacing_jitter < 1.0 or not 0.0 <= cfg.speed_jitter < 1.0:
             raise InputError("cleaning.spacing_jitter, speed_jitter: expected 0 <= x < 1")
+        r = self.resolved(scenario)
+        if cfg.pattern == "zigzag" and r.stroke_spacing_m > r.wiping_width_m:
+            raise InputError(f"cleaning.stroke_spacing_m: {r.stroke_spacing_m} m leaves "
+                             f"stripes between the rows (the sponge wipes "
+                             f"{r.wiping_width_m:.4f} m across at the force goal)")
 
     def coverage_force(self, scenario) -> float:
         """The pressing force (N) a wiped cell needs: ``cleaning.coverage_force_N``, or where
@@ -239,13 +473,43 @@ class CleaningTask(Task):
         return float(min(cfg.max_coverage_force_N,
                          cfg.coverage_force_fraction * scenario.force.goal_N))
 
+    def sponge(self, scenario=None) -> SpongeContact:
+        """The tool's hydroelastic contact law (the model file's sphere and modulus)."""
+        return SpongeContact.from_tool(self.tool_url)
+
+    def wiping_pressure(self, scenario) -> float:
+        """The pressure (Pa) a patch face needs to wipe: ``cleaning.wiping_pressure_Pa``, or
+        the patch's mean pressure pressing with the coverage force."""
+        cfg = self.settings(scenario)
+        if cfg.wiping_pressure_Pa is not None:
+            return float(cfg.wiping_pressure_Pa)
+        return self.sponge(scenario).mean_pressure(self.coverage_force(scenario))
+
+    def resolved(self, scenario) -> CleaningConfig:
+        """The scenario's cleaning settings with the wiping width and the stroke spacing
+        derived where null: the band where the predicted patch presses at least the wiping
+        pressure at the force goal, and that width over 1 + ``spacing_jitter``."""
+        cfg = self.settings(scenario)
+        width = cfg.wiping_width_m
+        if width is None:
+            width = 2.0 * self.sponge(scenario).pressing_radius(
+                scenario.force.goal_N, self.wiping_pressure(scenario))
+            if not width > 0:
+                raise InputError(f"cleaning: at force.goal_N {scenario.force.goal_N} N the "
+                                 "sponge's patch presses nowhere at the wiping pressure "
+                                 f"({self.wiping_pressure(scenario):.0f} Pa); raise the goal "
+                                 "or lower cleaning.coverage_force_N")
+        spacing = (width / (1.0 + cfg.spacing_jitter) if cfg.stroke_spacing_m is None
+                   else cfg.stroke_spacing_m)
+        return replace(cfg, wiping_width_m=float(width), stroke_spacing_m=float(spacing))
+
     def demonstration_label(self, scenario) -> str:
         return f"cleaning_{self.settings(scenario).pattern}"
 
     def teaching_path(self, scenario, recording: int):
         from ..world.scene import board_pose
         from ..world.teaching import teaching_path
-        cfg = self.settings(scenario)
+        cfg = self.resolved(scenario)
         rng = np.random.default_rng([scenario.seed, recording, 17])
         t, p = stroke_recording(cfg, rng)
         X = board_pose(scenario.board.center, scenario.board_normal).GetAsMatrix4()
@@ -259,13 +523,58 @@ class CleaningTask(Task):
         path.position += X[:3, :2] @ shift
         return path
 
-    def measures(self, run: TaskRun) -> dict:
+    def contact_probe(self, scenario, scene):
+        """The contact patches' probe (:func:`contact_patch_probe`) under hydroelastic
+        contact; None under point contact (no patches to sample)."""
+        if scenario.simulation.contact_model == "point":
+            return None
+        plant = scene.plant
+        return contact_patch_probe(
+            plant.GetCollisionGeometriesForBody(scene.pen_tip.body()),
+            plant.GetCollisionGeometriesForBody(scene.board_surface.body()),
+            self.settings(scenario).contact_sample_period_s, self.wiping_pressure(scenario))
+
+    def wiped(self, run: TaskRun) -> dict:
+        """What the run wiped: ``{fraction, cells, mask, footprint, patch_area}``.
+
+        From the sampled contact surfaces where there are any (the faces pressing at least
+        the wiping pressure, in the working phase); else from the contact sphere's overlap
+        with the real surface where the true force is at least the coverage force."""
         cfg = self.settings(run.scenario)
         centre, axes = region_frame(run.scenario)
-        force = self.coverage_force(run.scenario)
-        pressing = run.active & run.in_contact & (run.normal_force >= force)
-        frac, _, _ = coverage(cfg, centre, axes, run.tip, pressing)
-        return {"coverage_fraction": frac, "coverage_force_N": force,
+        probe = run.contact
+        if probe is not None and len(probe["t"]) and probe["patches"].any():
+            k = np.clip(np.searchsorted(run.t, probe["t"] - 1e-9), 0, len(run.t) - 1)
+            working = run.active[k]
+            tri = probe["triangles"][working[probe["triangle_sample"]]]
+            frac, cells, mask = triangle_coverage(cfg, centre, axes, tri)
+            on = working & (probe["patches"] > 0)
+            area = float(probe["area_m2"][on].mean()) if on.any() else 0.0
+            return {"fraction": frac, "cells": cells, "mask": mask,
+                    "footprint": "contact_surface", "patch_area": area}
+        R = self.sponge(run.scenario).radius_m
+        n_assumed = np.asarray(run.scenario.board_normal, float)
+        sphere = run.tip + R * n_assumed            # the tool's axis is kept along -n
+        depth = R - (sphere - run.surface_center) @ run.surface_normal
+        pressing = (run.active & run.in_contact & (depth > 0)
+                    & (run.normal_force >= self.coverage_force(run.scenario)))
+        d = np.clip(depth[pressing], 0.0, R)
+        radii = np.sqrt(2 * R * d - d * d)
+        frac, cells, mask = disk_coverage(cfg, centre, axes, run.tip[pressing], radii)
+        area = float(np.mean(np.pi * radii ** 2)) if len(radii) else 0.0
+        return {"fraction": frac, "cells": cells, "mask": mask,
+                "footprint": "sphere_overlap", "patch_area": area}
+
+    def measures(self, run: TaskRun) -> dict:
+        cfg = self.resolved(run.scenario)
+        w = self.wiped(run)
+        return {"coverage_fraction": w["fraction"],
+                "coverage_force_N": self.coverage_force(run.scenario),
+                "coverage_footprint": w["footprint"],
+                "contact_patch_area_mean_m2": w["patch_area"],
+                "wiping_pressure_Pa": self.wiping_pressure(run.scenario),
+                "wiping_width_m": cfg.wiping_width_m,
+                "stroke_spacing_m": cfg.stroke_spacing_m,
                 "region_m": list(cfg.region_m), "pattern": cfg.pattern}
 
     def failures(self, run: TaskRun, measures: dict) -> list[dict]:
@@ -273,17 +582,21 @@ class CleaningTask(Task):
         frac = measures["coverage_fraction"]
         if frac >= cfg.min_coverage_fraction:
             return []
+        how = (f"its contact patches pressing at least {measures['wiping_pressure_Pa']:.0f} Pa"
+               if measures["coverage_footprint"] == "contact_surface" else
+               f"pressing at least {measures['coverage_force_N']:g} N")
         return [{"check": "coverage", "value": frac, "limit": cfg.min_coverage_fraction,
-                 "detail": f"the pad wiped {100 * frac:.1f} % of the {cfg.region_m[0]:g} x "
-                           f"{cfg.region_m[1]:g} m region pressing at least "
-                           f"{measures['coverage_force_N']:g} N (cleaning.min_coverage_fraction "
+                 "detail": f"the sponge wiped {100 * frac:.1f} % of the {cfg.region_m[0]:g} x "
+                           f"{cfg.region_m[1]:g} m region with {how} "
+                           f"(cleaning.min_coverage_fraction "
                            f"{100 * cfg.min_coverage_fraction:.0f} %)"}]
 
     def replay_trace(self, run: TaskRun) -> tuple[np.ndarray, float]:
-        """The wiped area: the pad's face, where it presses at least coverage_force_N."""
-        cfg = self.settings(run.scenario)
+        """The wiped band: where the sponge presses at least coverage_force_N, as wide as
+        the band it wipes at the force goal."""
         return (run.active & run.in_contact
-                & (run.normal_force >= self.coverage_force(run.scenario)), cfg.pad_diameter_m)
+                & (run.normal_force >= self.coverage_force(run.scenario)),
+                self.resolved(run.scenario).wiping_width_m)
 
     def plots(self, run: TaskRun, measures: dict, out_dir: Path) -> list[str]:
         import matplotlib
@@ -291,9 +604,8 @@ class CleaningTask(Task):
         import matplotlib.pyplot as plt
         cfg = self.settings(run.scenario)
         centre, axes = region_frame(run.scenario)
-        force = self.coverage_force(run.scenario)
-        pressing = run.active & run.in_contact & (run.normal_force >= force)
-        frac, cells, wiped = coverage(cfg, centre, axes, run.tip, pressing)
+        wipe = self.wiped(run)
+        frac, wiped = wipe["fraction"], wipe["mask"]
         c = cfg.coverage_cell_m
         nx = int(np.ceil(cfg.region_m[0] / c))
         img = wiped.reshape(-1, nx)
@@ -305,8 +617,10 @@ class CleaningTask(Task):
         ax.plot(uv[:, 0], uv[:, 1], lw=0.6, color="k", label="tool tip (reproduction)")
         ax.set_xlabel("surface x (m)")
         ax.set_ylabel("surface y (m)")
-        ax.set_title(f"Wiped while pressing >= {force:g} N: {100 * frac:.1f} % "
-                     f"of the region")
+        how = (f"patches >= {measures['wiping_pressure_Pa'] / 1e3:.1f} kPa"
+               if wipe["footprint"] == "contact_surface"
+               else f"sphere overlap, >= {measures['coverage_force_N']:g} N")
+        ax.set_title(f"Wiped ({how}): {100 * frac:.1f} % of the region")
         ax.legend(loc="upper right", fontsize=8)
         ax.set_aspect("equal")
         fig.tight_layout()
