@@ -18,8 +18,6 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import pydrake
-
 
 def _offline_drake_cache() -> str:
     """The private cache folder: made by the first process of a test run and inherited by
@@ -29,6 +27,7 @@ def _offline_drake_cache() -> str:
     inherited = os.environ.get("FMIL_TEST_OFFLINE_CACHE")
     if inherited and Path(inherited).is_dir():
         return inherited
+    import pydrake
     spec = Path(pydrake.__file__).parent / "share/drake/multibody/parsing/drake_models.json"
     params = json.loads(spec.read_text())
     strip = hashlib.sha256(params.get("strip_prefix", "").encode()).hexdigest()
@@ -39,6 +38,11 @@ def _offline_drake_cache() -> str:
     return root
 
 
+# One BLAS thread per process: the suite runs two workers on two cores, and a threaded BLAS
+# on small least-squares problems (the switching thresholds' fit, the identification) costs
+# far more in contention than it saves.  Set before numpy is first imported (by pydrake).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 os.environ["DRAKE_ALLOW_NETWORK"] = "none"
 os.environ["XDG_CACHE_HOME"] = _offline_drake_cache()
 os.environ.setdefault("MPLBACKEND", "Agg")

@@ -12,8 +12,24 @@ def press():
 
 
 def test_contact_force_equals_commanded(press):
+    """The set-point is placed with the press test's stiffness (what the robot measured),
+    not the simulator's material: the force is right because the measurement is."""
     m = press_metrics(press)
     assert m["contact_force_error_pct"] < 2.0, m
+
+
+def test_the_set_point_uses_what_the_robot_knows():
+    """With the layer's prior (2e4 N/m, 2.4x softer than the pen on the board) instead of the
+    press test's stiffness, the set-point goes too deep and the force is off by more than
+    10 % (measured: 13 %).  It would catch a baseline that reads the simulator's stiffness:
+    that one is right whatever the robot knows."""
+    from fmil_drake.diagrams.press import assumed_stiffness
+    from fmil_drake.io.scenario import default_scenario
+    s = default_scenario()
+    s.force_layer.identified_stiffness = False
+    assert assumed_stiffness(s) == s.force_layer.nominal_stiffness_N_per_m
+    m = press_metrics(simulate_press(s))
+    assert m["contact_force_error_pct"] > 10.0, m
 
 
 def test_press_is_stable_for_five_seconds(press):

@@ -251,7 +251,11 @@ def tracking(request):
             for cls in (AdaptiveRBFNNController, ConventionalRBFNNController)}
 
 
-def test_free_space_tracking_adaptive_beats_conventional(tracking):
+def test_free_space_tracking_adaptive_beats_conventional_at_the_default_leak(tracking):
+    """The paper's Fig. 6 comparison: the conventional controller at the default fixed leak
+    (``rbfnn.leak_rate``).  Against the conventional's best leak (a grid) it is a tie in free
+    space (benchmarks/compare_controllers.py --conditions, docs/RESULTS.md): this test says
+    only that the switching beats a leak that is always on at that rate."""
     adaptive = tracking[AdaptiveRBFNNController].max_error_after(1.0)
     conventional = tracking[ConventionalRBFNNController].max_error_after(1.0)
     print(f"max joint tracking error after 1 s: adaptive {adaptive:.3e} rad, "

@@ -4,9 +4,10 @@ A baseline built from Drake's own parts: ``JointStiffnessController`` (with grav
 compensation) tracks a joint trajectory from ``robot.q0`` to an approach pose and onto the board,
 and a tip-force feed-forward ``J^T F`` (:class:`TipForceFeedforward`) presses with the scenario's
 force.  The stiffness set-point on the board is placed at the expected equilibrium penetration
-``F / k_contact`` (series stiffness of pen tip and board, read from the scene's proximity
-properties), so in steady state the spring adds no force and the contact force equals the
-commanded one.  The paper's pipeline (observer, skill, RBFNN controller) replaces this in the
+``F / k`` with the contact stiffness the robot knows (:func:`assumed_stiffness`: the press
+test's, else the force layer's prior; never the simulator's material), so in steady state the
+spring adds no force and the contact force equals the commanded one as far as ``k`` is right:
+a wrong ``k`` shows as a force error, as it would on a real robot.  The paper's pipeline (observer, skill, RBFNN controller) replaces this in the
 reproduction diagram; this stays as the position-control baseline.  Its job (checks, verdict,
 run folder: ``fmil-drake press``) is :mod:`fmil_drake.run.baseline`.
 """
@@ -24,7 +25,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ..world.kinematics import solve_tip_ik
 from ..io.scenario import Scenario
-from ..world.scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from ..world.scene import SceneHandles, add_scene, make_plant_model
 from ..systems.contact_truth import PenContactTruth
 from ..systems.tip_force_feedforward import TipForceFeedforward
 
@@ -43,6 +44,16 @@ class PressDiagram:
     commanded_force: float
 
 
+def assumed_stiffness(scenario: Scenario) -> float:
+    """The contact stiffness (N/m) the baseline places its set-point with: the identified
+    model's press test where the sensing profile identifies one (as the force layer uses),
+    else the force layer's prior ``nominal_stiffness_N_per_m``."""
+    from .reproduction import contact_stiffness
+    cfg = scenario.force_layer_config
+    k = contact_stiffness(scenario, cfg)
+    return float(cfg.nominal_stiffness_N_per_m if k is None else k)
+
+
 def press_plan(scenario: Scenario, scene: SceneHandles, model) -> tuple[PiecewisePolynomial,
                                                                         PiecewisePolynomial,
                                                                         np.ndarray]:
@@ -53,7 +64,7 @@ def press_plan(scenario: Scenario, scene: SceneHandles, model) -> tuple[Piecewis
     tip = model.GetFrameByName("tool_tip")
     q0 = np.asarray(scenario.robot.q0, float)
     q_approach = solve_tip_ik(model, tip, c + cfg.approach_standoff_m * n, n, q0)
-    depth = scenario.force.goal_N / contact_stiffness(scene)
+    depth = scenario.force.goal_N / assumed_stiffness(scenario)
     q_press = solve_tip_ik(model, tip, c - depth * n, n, q_approach)
     t_a = cfg.approach_time_s
     t_t = t_a + cfg.touch_time_s
