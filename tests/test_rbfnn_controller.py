@@ -3,12 +3,18 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
 
-from fmil_drake.errors import InputError
-from fmil_drake.systems.rbfnn_controller import (MAX_P2_RATIO, UR5_EFFORT_LIMITS,
-                                                 AdaptiveRBFNNController,
-                                                 ConventionalRBFNNController, RBFNetwork,
-                                                 RBFNNConfig, barrier_transform, resolve_gains)
 from fmil_drake.diagrams.tracking import free_space_circle, simulate_tracking
+from fmil_drake.errors import InputError
+from fmil_drake.systems.rbfnn_controller import (
+    MAX_P2_RATIO,
+    UR5_EFFORT_LIMITS,
+    AdaptiveRBFNNController,
+    ConventionalRBFNNController,
+    RBFNetwork,
+    RBFNNConfig,
+    barrier_transform,
+    resolve_gains,
+)
 
 DT = 2e-3
 #: The UR5 + pen's mass-matrix diagonal near the ready pose (kg m^2).
@@ -310,9 +316,10 @@ def test_free_space_tracking_is_deterministic(tracking):
 
 def test_builds_without_algebraic_loop():
     """Controller between the plant's state and actuation: Build() succeeds."""
+    from pydrake.systems.primitives import ConstantVectorSource
+
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.world.scene import add_scene
-    from pydrake.systems.primitives import ConstantVectorSource
     s = default_scenario()
     b = DiagramBuilder()
     scene = add_scene(b, s)
@@ -520,9 +527,9 @@ def test_compensated_gains_hold_at_the_lightest_knot():
     np.testing.assert_allclose(plan_inertia(M, 0.002, fv),
                                [1.0, 1.1, 0.4, 0.1, 0.1, 0.01] + 0.002 * fv)
     np.testing.assert_allclose(plan_inertia(M, 0.002), [1.0, 1.1, 0.4, 0.1, 0.1, 0.01])
+    from fmil_drake.diagrams.reproduction import planned_mass_matrices
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.world.scene import make_plant_model
-    from fmil_drake.diagrams.reproduction import planned_mass_matrices
     s = default_scenario()
     model = make_plant_model(s)
     t = np.linspace(0.0, 2.0, 2001)
@@ -565,6 +572,25 @@ def test_barrier_keeps_the_error_inside_iota_when_a_payload_is_picked_up():
     # Before the payload the two are the same controller in effect (the error is small).
     before = on.t < 1.0
     assert np.abs(on.error[before] - off.error[before]).max() < 1e-5
+
+
+def test_barrier_slope_cap_keeps_a_payload_it_cannot_hold_stable():
+    """The ``payload-heavy`` condition (0.5 kg, 5 cm off the tool axis): no controller keeps
+    the wrist inside iota.  With the plain clip at 0.99 iota the barrier's slope reaches 2e5
+    and the 2 ms loop diverges (measured: 199 iota, 4 rad, within 0.6 s of the pick-up); with
+    the slope capped where the joint loop's omega_n T reaches ``barrier_max_loop_gain`` the
+    error stays bounded (1.2 iota measured; without the barrier 3.9 iota in the benchmark).
+    Catches a cap that is not applied, or one derived so high that it is no cap."""
+    from dataclasses import replace
+    s, traj, cond = _stress("payload-heavy", 1.6)
+    capped = simulate_tracking(s, traj, AdaptiveRBFNNController, conditions=cond)
+    clipped = simulate_tracking(s, traj, AdaptiveRBFNNController,
+                                replace(s.rbfnn_config, barrier_max_loop_gain=None),
+                                conditions=cond)
+    print(f"max |E| / iota: capped {capped.max_error_over_iota():.2f}, "
+          f"plain clip {clipped.max_error_over_iota():.2f}")
+    assert capped.max_error_over_iota() < 2.0
+    assert clipped.max_error_over_iota() > 10.0
 
 
 def test_switching_bounds_the_weights_under_a_disturbance_the_network_cannot_represent():

@@ -20,7 +20,9 @@ reading below is documented in docs/DESIGN.md):
   ``V_b = (iota^2 / pi) tan(pi E^2 / (2 iota^2))``:
   ``sigma = dV_b/dE = E / cos^2(pi E^2 / (2 iota^2))``, equal to E to first order (the
   L'Hospital limit the paper alludes to) and unbounded as ``|E| -> iota``; in discrete time
-  ``|E|`` is clipped to ``barrier_clip * iota``;
+  its slope is capped where the joint loop's natural frequency per period reaches
+  ``barrier_max_loop_gain`` (beyond that error sigma goes on linearly), else ``|E|`` is
+  clipped to ``barrier_clip * iota``;
 - virtual control ``V = Qd_d + P1 sigma`` (Eq. 33), filtered error ``r = V - v``;
 - torque ``tau = P2 r + W^T Phi(A) (+ feedforward)``, saturated (Eq. 35: the printed
   ``tau = P2 V + W^T Phi`` has no velocity feedback and cannot be meant; ``P2 r`` is the
@@ -84,6 +86,13 @@ class RBFNNConfig:
     iota: list[float] = field(default_factory=lambda: [0.02] * 6)
     #: In discrete time |E| is clipped to this fraction of iota.
     barrier_clip: float = 0.99
+    #: The barrier's steepest, as the joint loop's natural frequency times the period,
+    #: ``omega_n T = T sqrt(P2 P1 sigma' / M_kk)``: beyond the error where the slope sigma'
+    #: reaches it, sigma goes on linearly (a discrete loop whose gain grows without bound
+    #: near iota diverges once the error cannot be held inside it).  None: the plain clip.
+    barrier_max_loop_gain: float | None = 1.4
+    #: That slope per joint; null: derived by :func:`resolve_gains` from the above.
+    barrier_max_slope: list[float] | None = None
     #: Gaussian nodes (the constant node, if any, comes on top).
     n_centres: int = 48
     #: Node width = width_factor * median distance between neighbouring centres (normalized).
@@ -199,7 +208,12 @@ def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
     gamma = min(config.adaptation_bandwidth,
                 config.max_adaptation_per_period * delay / period,
                 config.adaptation_loop_ratio * float(np.min(np.asarray(p2) / M)))
-    return replace(config, p1=p1, p2=p2, adaptation_bandwidth=gamma)
+    max_slope = config.barrier_max_slope
+    if max_slope is None and config.barrier_max_loop_gain is not None:
+        max_slope = list(config.barrier_max_loop_gain ** 2 * M
+                         / (np.asarray(p2) * np.asarray(p1) * period ** 2))
+    return replace(config, p1=p1, p2=p2, adaptation_bandwidth=gamma,
+                   barrier_max_slope=max_slope)
 
 
 def ideal_weight_bound(model, desired_samples: np.ndarray, config: "RBFNNConfig",
@@ -232,12 +246,37 @@ def ideal_weight_bound(model, desired_samples: np.ndarray, config: "RBFNNConfig"
     return list(config.w_bar_ratio * np.maximum(np.linalg.norm(W, axis=0), floor))
 
 
-def barrier_transform(E: np.ndarray, iota: np.ndarray, clip: float = 0.99) -> np.ndarray:
-    """sigma = E / cos^2(pi E^2 / (2 iota^2)), |E| clipped to ``clip * iota``."""
-    bound = clip * iota
+def barrier_transform(E: np.ndarray, iota: np.ndarray, clip: float = 0.99,
+                      knee: np.ndarray | None = None) -> np.ndarray:
+    """sigma = E / cos^2(pi E^2 / (2 iota^2)), |E| clipped to ``clip * iota``; with ``knee``
+    (per joint, :func:`barrier_knee`), linear beyond it at its slope there."""
+    bound = clip * np.asarray(iota, float) if knee is None else np.asarray(knee, float)
     Ec = np.clip(E, -bound, bound)
     c = np.cos(0.5 * np.pi * (Ec / iota) ** 2)
-    return Ec / (c * c)
+    sigma = Ec / (c * c)
+    if knee is not None:
+        sigma = sigma + barrier_slope(bound, iota) * (E - Ec)
+    return sigma
+
+
+def barrier_slope(E: np.ndarray, iota: np.ndarray) -> np.ndarray:
+    """dsigma/dE = sec^2(theta) (1 + 4 theta tan(theta)), theta = pi E^2 / (2 iota^2)."""
+    theta = 0.5 * np.pi * (np.asarray(E, float) / iota) ** 2
+    return (1.0 + 4.0 * theta * np.tan(theta)) / np.cos(theta) ** 2
+
+
+def barrier_knee(iota: np.ndarray, max_slope: np.ndarray, clip: float) -> np.ndarray:
+    """Per joint, the |E| where the barrier's slope reaches ``max_slope`` (at most
+    ``clip * iota``; at least 0: a slope cap below 1 leaves no barrier)."""
+    iota = np.asarray(iota, float)
+    max_slope = np.broadcast_to(np.asarray(max_slope, float), iota.shape)
+    lo, hi = np.zeros_like(iota), clip * iota
+    for _ in range(60):                       # bisection: the slope grows monotonically
+        mid = 0.5 * (lo + hi)
+        steep = barrier_slope(mid, iota) > max_slope
+        hi = np.where(steep, mid, hi)
+        lo = np.where(steep, lo, mid)
+    return np.where(barrier_slope(clip * iota, iota) <= max_slope, clip * iota, lo)
 
 
 class RBFNetwork:
@@ -512,7 +551,12 @@ class _RBFNNControllerBase(LeafSystem):
         self._r = np.zeros(n)
         self._e = np.zeros(n)
         self._c = np.zeros(n)
-        self._bound = cfg.barrier_clip * self._iota
+        capped = cfg.barrier_max_slope is not None
+        self._bound = (barrier_knee(self._iota, per_joint("barrier_max_slope"),
+                                    cfg.barrier_clip) if capped
+                       else cfg.barrier_clip * self._iota)
+        self._knee_slope = barrier_slope(self._bound, self._iota) if capped else None
+        self._e_raw = np.zeros(n)
         self._barrier_k = 0.5 * np.pi / self._iota ** 2
         self._w_bar_sq = self._w_bar ** 2
         self._w_new = np.zeros((n, m))
@@ -536,7 +580,8 @@ class _RBFNNControllerBase(LeafSystem):
 
     def transformed_error(self, E: np.ndarray) -> np.ndarray:
         if self._barrier:
-            return barrier_transform(E, self._iota, self.config.barrier_clip)
+            return barrier_transform(E, self._iota, self.config.barrier_clip,
+                                     None if self._knee_slope is None else self._bound)
         return E
 
     def _signals(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
@@ -552,6 +597,8 @@ class _RBFNNControllerBase(LeafSystem):
         e = self._e
         np.subtract(d[:n], x[:n], out=e)                       # E = Q_d - q
         if self._barrier:                                      # sigma(E), in place
+            if self._knee_slope is not None:
+                self._e_raw[:] = e
             np.minimum(e, self._bound, out=e)
             np.maximum(e, -self._bound, out=e)
             c = self._c
@@ -559,7 +606,14 @@ class _RBFNNControllerBase(LeafSystem):
             c *= self._barrier_k                               # pi / (2 iota^2)
             np.cos(c, out=c)
             c *= c
-            e /= c
+            if self._knee_slope is not None:                   # + slope (E - E_knee)
+                c2 = self._e_raw
+                c2 -= e
+                e /= c
+                c2 *= self._knee_slope
+                e += c2
+            else:
+                e /= c
         r = self._r
         np.multiply(self._p1, e, out=r)
         r += d[n:2 * n]
