@@ -231,15 +231,13 @@ def test_continuous_wiping_in_circles_with_a_rhythm(tmp_path):
     from fmil_drake.io.typed_yaml import to_dict
     from fmil_drake.run.pipeline import run
     d = to_dict(_short(board_offset_m=-0.008, board_tilt_deg=4.0))
-    # Point contact here (the coverage from the sphere's overlap): hydroelastic contact costs
-    # the run about 2.4 times as much; the wipe from contact surfaces is tested above.
-    d["simulation"]["contact_model"] = "point"
-    d["cleaning"]["pattern"] = "circular"
+    d["cleaning"].update(pattern="circular", edge_inset_fraction=0.3)
     d["skill"]["rhythm"] = {"enabled": True}
     d["reproduction"].update(duration_s=30.0, rhythm={"changes": [
         {"at_s": 15.0, "amplitude": 1.25, "frequency_scale": 0.8}]})
     m = run(scenario_from_dict(d), tmp_path / "run")
     assert m["status"] == "ok", m["failures"]
+    assert m["coverage_footprint"] == "contact_surface"
     assert m["coverage_fraction"] >= 0.95
     assert m["rhythm_loop_radius_m"] == pytest.approx(0.02, abs=0.002)
     period = m["rhythm_period_s"]
