@@ -38,9 +38,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 from fmil_drake.diagrams.reproduction import generation_kwargs  # noqa: E402
+from fmil_drake.io.scenario import load_scenario  # noqa: E402
 from fmil_drake.learning import ForceMotionSkill  # noqa: E402
 from fmil_drake.run.pipeline import shape_preservation  # noqa: E402
-from fmil_drake.io.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAIN_KEYS = ("obstacles", "d_min", "plane_normal", "clearance_model")
@@ -84,7 +84,7 @@ def compare_generation(a) -> None:
         trees = {"before (" + a.before + ")": str(Path(a.before).resolve()), **trees}
     runs: dict = {name: [] for name in trees}
     tmp = Path(tempfile.mkdtemp(prefix="bench_generation_"))
-    for r in range(max(1, a.rounds)):
+    for _ in range(max(1, a.rounds)):
         for i, (name, tree) in enumerate(trees.items()):
             env = {**os.environ, "PYTHONPATH": tree}
             cmd = [sys.executable, str(Path(__file__).resolve()), a.scenario, a.skill, "--child",

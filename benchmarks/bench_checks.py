@@ -13,8 +13,8 @@ import time
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-from fmil_drake.run.preflight import check_scenario, teacher_plans  # noqa: E402
 from fmil_drake.io.scenario import default_scenario  # noqa: E402
+from fmil_drake.run.preflight import check_scenario, teacher_plans  # noqa: E402
 from fmil_drake.world.scene import make_plant_model  # noqa: E402
 from fmil_drake.world.scene_checks import SceneProbe, contact_events, sweep_path  # noqa: E402
 from fmil_drake.world.trajectory import tip_path_to_joint_trajectory  # noqa: E402

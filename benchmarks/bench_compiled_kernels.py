@@ -37,9 +37,9 @@ def _kernels():
             for j in range(n):
                 s += (M[i, j] - old[3 * n + i * n + j]) * 0.5 * (v[j] + old[2 * n + j])
                 p += M[i, j] * v[j]
-            I = old[i] + dt * tau[i] + 0.5 * dt * (u[i] + old[n + i] + rprev[i]) + s
-            ri = gain[i] * (p - I)
-            internal[i] = I + 0.5 * dt * ri
+            I_k = old[i] + dt * tau[i] + 0.5 * dt * (u[i] + old[n + i] + rprev[i]) + s
+            ri = gain[i] * (p - I_k)
+            internal[i] = I_k + 0.5 * dt * ri
             r[i] = ri
             internal[n + i] = u[i]
             internal[2 * n + i] = v[i]
@@ -48,15 +48,20 @@ def _kernels():
 
     @njit(cache=True)
     def tip_force_kernel(J, r, out):
-        a = np.zeros((3, 3)); b = np.zeros(3)
+        a = np.zeros((3, 3))
+        b = np.zeros(3)
         for i in range(3):
             for k in range(J.shape[1]):
                 b[i] += J[i, k] * r[k]
                 for j in range(3):
                     a[i, j] += J[i, k] * J[j, k]
-        c00 = a[1,1]*a[2,2]-a[1,2]*a[1,2]; c01 = a[0,2]*a[1,2]-a[0,1]*a[2,2]; c02 = a[0,1]*a[1,2]-a[0,2]*a[1,1]
+        c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[1, 2]
+        c01 = a[0, 2] * a[1, 2] - a[0, 1] * a[2, 2]
+        c02 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
         det = a[0,0]*c00 + a[0,1]*c01 + a[0,2]*c02
-        c11 = a[0,0]*a[2,2]-a[0,2]*a[0,2]; c12 = a[0,1]*a[0,2]-a[0,0]*a[1,2]; c22 = a[0,0]*a[1,1]-a[0,1]*a[0,1]
+        c11 = a[0, 0] * a[2, 2] - a[0, 2] * a[0, 2]
+        c12 = a[0, 1] * a[0, 2] - a[0, 0] * a[1, 2]
+        c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[0, 1]
         out[0] = (c00*b[0]+c01*b[1]+c02*b[2])/det
         out[1] = (c01*b[0]+c11*b[1]+c12*b[2])/det
         out[2] = (c02*b[0]+c12*b[1]+c22*b[2])/det
@@ -110,7 +115,9 @@ def _kernels():
 def patch() -> None:
     obs_kernel, tip_force_kernel, ctrl_torque_kernel, ctrl_update_kernel = _kernels()
     from pydrake.multibody.tree import JacobianWrtVariable
-    from fmil_drake.systems import momentum_observer as mo, rbfnn_controller as rc
+
+    from fmil_drake.systems import momentum_observer as mo
+    from fmil_drake.systems import rbfnn_controller as rc
     def _update(self, context, xd):
         n = self._n
         r_prev = context.get_discrete_state(self._r_group).value()
@@ -130,7 +137,8 @@ def patch() -> None:
     mo.MomentumObserver._update = _update
     B = rc._RBFNNControllerBase
     def _calc_torque(self, context, out):
-        x = self.state_input.Eval(context); d = self.desired_input.Eval(context)
+        x = self.state_input.Eval(context)
+        d = self.desired_input.Eval(context)
         ff = self.feedforward_input.Eval(context)
         W = self._weights(context)
         net = self.network
@@ -157,8 +165,8 @@ def one_run(variant: str, seconds: float) -> None:
     if variant == "compiled":
         patch()
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram, simulate_reproduction
-    from fmil_drake.learning.skill import ForceMotionSkill
     from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.learning.skill import ForceMotionSkill
     s = default_scenario()
     skill = ForceMotionSkill.load(ROOT / "runs" / "demo" / "skill.npz")
     s.reproduction.duration_s = seconds

@@ -23,13 +23,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
 
-from fmil_drake.io.scenario import default_scenario  # noqa: E402
-from fmil_drake.world.scene import make_plant_model  # noqa: E402
-from fmil_drake.systems.rbfnn_controller import (AdaptiveRBFNNController,  # noqa: E402
-                                                 ConventionalRBFNNController)
 from fmil_drake.diagrams.tracking import free_space_circle, simulate_tracking  # noqa: E402
-from fmil_drake.world.trajectory import (ChainKinematics, circle_path,  # noqa: E402
-                                         tip_path_to_joint_trajectory)
+from fmil_drake.io.scenario import default_scenario  # noqa: E402
+from fmil_drake.systems.rbfnn_controller import (  # noqa: E402
+    AdaptiveRBFNNController,
+    ConventionalRBFNNController,
+)
+from fmil_drake.world.scene import make_plant_model  # noqa: E402
+from fmil_drake.world.trajectory import ChainKinematics, circle_path, tip_path_to_joint_trajectory  # noqa: E402
 
 
 def timed(cls):

@@ -53,6 +53,7 @@ def main() -> None:
     logging.disable(logging.WARNING)
     warnings.filterwarnings("ignore")
     import numpy as np
+
     from fmil_drake.run import pipeline
     from fmil_drake.trials.sweep_file import load_sweep
 

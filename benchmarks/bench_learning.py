@@ -167,6 +167,7 @@ def bench_bls(repeat: int, n_samples: int = 2000, nodes: int = 15) -> dict[str, 
 
 
 def markdown(r: dict[str, float], command: str) -> str:
+    bls = f" + BLS to {int(r['fmil_nodes'])} nodes" if r["fmil_nodes"] else ""
     lines = [
         "## Learning core benchmark",
         "",
@@ -179,7 +180,7 @@ def markdown(r: dict[str, float], command: str) -> str:
         "",
         "| | fmil-drake | movement_primitives 0.9.1 | speed-up |",
         "| --- | --- | --- | --- |",
-        f"| learning (motion + force{' + BLS to %d nodes' % r['fmil_nodes'] if r['fmil_nodes'] else ''}) | "
+        f"| learning (motion + force{bls}) | "
         f"{1e3 * r['fmil_learn_s']:.1f} ms | {1e3 * r['mp_learn_s']:.1f} ms | {r['mp_learn_s'] / r['fmil_learn_s']:.0f}x |",
         f"| generation (30 s at 1 kHz, motion + force) | {1e3 * r['fmil_generate_s']:.2f} ms | "
         f"{1e3 * r['mp_generate_rk4_s']:.0f} ms (rk4-cython), {1e3 * r['mp_generate_euler_s']:.0f} ms (euler-cython) | "

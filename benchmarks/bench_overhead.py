@@ -32,6 +32,7 @@ from pydrake.systems.primitives import ZeroOrderHold  # noqa: E402
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 
 from fmil_drake.scenario import default_scenario  # noqa: E402
+
 try:                                # a tree before the package regroup (first: the editable
     from fmil_drake.kinematics import solve_tip_ik  # noqa: E402   install lends every tree
     from fmil_drake.scene import add_scene, make_plant_model  # noqa: E402   the new modules)

@@ -52,9 +52,9 @@ def main() -> None:
             wrap(cls, n)
     from pydrake.systems.analysis import Simulator
 
-    from fmil_drake.run import pipeline
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram
     from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.run import pipeline
     s = default_scenario()
     s.demonstration.n_demos, s.demonstration.duration_s = 2, args.duration
     demos = pipeline.demonstrate(s)
@@ -80,7 +80,7 @@ def main() -> None:
 
 def tight_loop(rd, root, repeats: int = 3000) -> None:
     """The same callbacks again and again on the paused simulation's context (warm caches)."""
-    from bench_systems import best_us       # (this folder is on the path of its scripts)
+    from bench_systems import best_us  # (this folder is on the path of its scripts)
     law = rd.layer.admittance
     calls = {
         "MomentumObserver._update": (rd.observer._update, rd.observer),
@@ -91,7 +91,7 @@ def tight_loop(rd, root, repeats: int = 3000) -> None:
     for name, (fn, system) in calls.items():
         ctx = system.GetMyContextFromRoot(root)
         xd = system.AllocateDiscreteVariables()
-        print(f"  {name:40s} {best_us(lambda: fn(ctx, xd), repeats):6.1f} us per call")
+        print(f"  {name:40s} {best_us(lambda fn=fn, ctx=ctx, xd=xd: fn(ctx, xd), repeats):6.1f} us per call")
 
 
 if __name__ == "__main__":

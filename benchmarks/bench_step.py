@@ -32,14 +32,15 @@ def main() -> None:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
+
     import fmil_drake
     if not Path(fmil_drake.__file__).resolve().is_relative_to(source):
         raise SystemExit(f"fmil_drake came from {fmil_drake.__file__}, not {source}")
     from pydrake.systems.analysis import Simulator
 
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram
-    from fmil_drake.learning.skill import ForceMotionSkill
     from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.learning.skill import ForceMotionSkill
 
     s = default_scenario()
     rd = build_reproduction_diagram(s, ForceMotionSkill.load(ROOT / "runs" / "demo" / "skill.npz"))

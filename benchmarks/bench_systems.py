@@ -21,8 +21,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
 
-from fmil_drake.diagrams.demonstration import (build_demonstration_diagram,  # noqa: E402
-                                               simulate, to_demonstration)
+from fmil_drake.diagrams.demonstration import (  # noqa: E402
+    build_demonstration_diagram,
+    simulate,
+    to_demonstration,
+)
 from fmil_drake.io.scenario import default_scenario  # noqa: E402
 from fmil_drake.systems.force_kalman_filter import ForceKalmanFilter  # noqa: E402
 

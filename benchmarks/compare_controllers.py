@@ -68,13 +68,18 @@ def run_conditions(args) -> None:
     import numpy as np
     from pydrake.systems.controllers import InverseDynamicsController
 
-    from fmil_drake.diagrams.tracking import (free_space_circle, simulate_tracking,
-                                              stress_conditions)
+    from fmil_drake.diagrams.tracking import (
+        free_space_circle,
+        simulate_tracking,
+        stress_conditions,
+    )
     from fmil_drake.io.scenario import default_scenario
-    from fmil_drake.systems.rbfnn_controller import (AdaptiveRBFNNController,
-                                                     AdaptiveRBFNNWithoutBarrier,
-                                                     AdaptiveRBFNNWithoutSwitching,
-                                                     ConventionalRBFNNController)
+    from fmil_drake.systems.rbfnn_controller import (
+        AdaptiveRBFNNController,
+        AdaptiveRBFNNWithoutBarrier,
+        AdaptiveRBFNNWithoutSwitching,
+        ConventionalRBFNNController,
+    )
     s = default_scenario()
     leaks = args.leaks or CONDITION_LEAKS
     conditions = stress_conditions(args.duration, EVENT_S)
@@ -88,7 +93,7 @@ def run_conditions(args) -> None:
         traj = free_space_circle(s, **circle)
         runs, ref = {}, {}
 
-        def run(label, cls, cfg=None):
+        def run(label, cls, cfg=None, *, name=name, traj=traj, cond=cond, ref=ref, runs=runs):
             r = simulate_tracking(s, traj, cls, cfg, cond)
             ref.setdefault("w_bar", r.w_bar)        # the adaptive run's, the first
             runs[label] = _measures(r, ref["w_bar"])
@@ -167,8 +172,8 @@ def main() -> None:
         run_conditions(args)
         return
     args.leaks = args.leaks or [1.0, 3.0, 10.0, 30.0, 100.0]
-    from fmil_drake.run import pipeline
     from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.run import pipeline
 
     for profile in args.profiles:
         s = default_scenario()

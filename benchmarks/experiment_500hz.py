@@ -22,8 +22,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
 
-from fmil_drake.run import pipeline  # noqa: E402
 from fmil_drake.io.scenario import load_scenario  # noqa: E402
+from fmil_drake.run import pipeline  # noqa: E402
 
 
 def run(path, goal: float, duration: float) -> None:

@@ -14,8 +14,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import conftest  # noqa: E402,F401
-from test_momentum_observer import free_pose, held_arm_diagram, run  # noqa: E402
+
 from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
+from test_momentum_observer import free_pose, held_arm_diagram, run  # noqa: E402
 
 from fmil_drake.io.scenario import default_scenario  # noqa: E402
 

@@ -34,7 +34,7 @@ def test_equal_times_become_equal_shares_of_the_path():
     before = np.ptp([progress(p) for _, p, _ in demos], axis=0).max()
     after = np.ptp(grids, axis=0).max()
     assert before > 0.15 and after < 0.1 * before
-    for (t0, p0, f0), (t1, p1, f1) in zip(demos, aligned):
+    for (t0, _, _), (t1, p1, f1) in zip(demos, aligned):
         assert np.array_equal(t0, t1)
         assert np.abs(np.linalg.norm(p1[:, :2] - [0, 0.1], axis=1) - 0.1).max() < 1e-6
         assert np.abs(f1 - (5.0 + 5.0 * np.arccos(1 - p1[:, 1] / 0.1) / np.pi)).max() < 1e-2

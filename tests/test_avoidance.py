@@ -14,9 +14,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fmil_drake.io.scenario import (
+    BoxObstacleConfig,
+    CylinderObstacleConfig,
+    ObstacleConfig,
+    load_scenario,
+)
 from fmil_drake.run import pipeline
 from fmil_drake.world.arm_clearance import arm_clearance_for
-from fmil_drake.io.scenario import BoxObstacleConfig, CylinderObstacleConfig, ObstacleConfig, load_scenario
 from fmil_drake.world.scene_checks import SceneCheckError, SceneProbe
 
 CASES = Path(__file__).parent / "scenarios"
@@ -145,9 +150,9 @@ def test_a_box_and_a_cylinder_are_cleared(near_wrist):
     """Other shapes: the refinement plans around their spherical envelopes; the exact
     distances to the true shapes keep d_min along the planned path."""
     s, _, out = near_wrist
+    from fmil_drake.diagrams.reproduction import build_reproduction_diagram
     from fmil_drake.learning import ForceMotionSkill
     from fmil_drake.run.preflight import check_reproduction_plan
-    from fmil_drake.diagrams.reproduction import build_reproduction_diagram
     skill = ForceMotionSkill.load(out / "skill.npz")
     shapes = copy.deepcopy(s)
     # Each within 31 mm of the learned path's arm (on its spherical envelope), off its ends.
@@ -168,10 +173,10 @@ def test_random_layouts_keep_d_min_or_say_why(near_wrist):
     along its joint path (every 10 ms), or is refused with a reason naming an obstacle."""
     from fmil_drake.diagrams.reproduction import _on_surface, assumed_board, generation_kwargs
     from fmil_drake.learning import ForceMotionSkill, ObstacleAvoidanceError
+    from fmil_drake.trials.layouts import LayoutSite, random_layout
     from fmil_drake.world.scene import make_plant_model
     from fmil_drake.world.scene_checks import check_path
     from fmil_drake.world.trajectory import tip_path_to_joint_trajectory
-    from fmil_drake.trials.layouts import LayoutSite, random_layout
     s, _, out = near_wrist
     skill = ForceMotionSkill.load(out / "skill.npz")
     model = make_plant_model(s)

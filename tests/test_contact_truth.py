@@ -1,4 +1,6 @@
 """Ground truth of the pen contact: the after-the-fact form equals the per-step ContactResults one."""
+from conftest import hold_arm
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -6,12 +8,14 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
-from conftest import hold_arm
-from fmil_drake.world.kinematics import solve_tip_ik
 from fmil_drake.io.scenario import default_scenario
+from fmil_drake.systems.contact_truth import (
+    PenContactTruth,
+    PenTipSphere,
+    pen_contact_truth_from_log,
+)
+from fmil_drake.world.kinematics import solve_tip_ik
 from fmil_drake.world.scene import add_scene, make_plant_model
-from fmil_drake.systems.contact_truth import (PenContactTruth, PenTipSphere,
-                                              pen_contact_truth_from_log)
 from fmil_drake.world.trajectory import ChainKinematics
 
 

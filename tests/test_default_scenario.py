@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from fmil_drake.run import pipeline
 from fmil_drake.io.scenario import default_scenario
+from fmil_drake.run import pipeline
 
 
 @pytest.fixture(scope="module")

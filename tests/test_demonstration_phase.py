@@ -4,10 +4,10 @@ import pytest
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from fmil_drake.diagrams.demonstration import build_demonstration_diagram, record_demonstration
-from fmil_drake.run.evaluation import contact_phase, observer_force_rmse
 from fmil_drake.io.scenario import default_scenario
-from fmil_drake.world.scene import make_plant_model
+from fmil_drake.run.evaluation import contact_phase, observer_force_rmse
 from fmil_drake.systems.momentum_observer import tip_force_error_bound
+from fmil_drake.world.scene import make_plant_model
 
 DURATION = 6.0
 

@@ -5,9 +5,8 @@ import re
 import numpy as np
 import pytest
 
-from fmil_drake.io.demonstrations import (Demonstration, load_demonstration,
-                                          save_demonstration)
 from fmil_drake.errors import InputError
+from fmil_drake.io.demonstrations import Demonstration, load_demonstration, save_demonstration
 
 
 def fake(T=200, **over):

@@ -4,8 +4,8 @@ import dataclasses
 
 import numpy as np
 
-from fmil_drake.run import pipeline
 from fmil_drake.io.scenario import default_scenario
+from fmil_drake.run import pipeline
 
 
 def test_parallel_demonstrations_equal_the_serial_ones():

@@ -6,7 +6,6 @@ mass p_ci published in DH frame i.
 """
 import numpy as np
 import pytest
-
 from test_kinematics import dh_frames, ur5_alone
 
 MASSES = {"shoulder_link": 3.7, "upper_arm_link": 8.393, "forearm_link": 2.275,

@@ -3,9 +3,13 @@ import numpy as np
 import pytest
 from pydrake.systems.estimators import DiscreteTimeSteadyStateKalmanFilter
 
-from fmil_drake.systems.force_kalman_filter import (ForceKalmanFilter, KalmanConfig,
-                                                    constant_rate_model, filter_lag_s,
-                                                    steady_state_gain)
+from fmil_drake.systems.force_kalman_filter import (
+    ForceKalmanFilter,
+    KalmanConfig,
+    constant_rate_model,
+    filter_lag_s,
+    steady_state_gain,
+)
 
 DT = 1e-3
 

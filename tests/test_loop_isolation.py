@@ -47,7 +47,7 @@ def test_no_ground_truth_port_feeds_the_loop(diagram):
         """Output ports reachable upstream of every input of ``system_name`` (the plant's
         outputs are where the walk stops: they are what the robot measures)."""
         reached = set()
-        for (sys_in, k), src in edges.items():
+        for (sys_in, _), src in edges.items():
             if sys_in != system_name or src in seen:
                 continue
             seen.add(src)
@@ -66,7 +66,7 @@ def test_no_ground_truth_port_feeds_the_loop(diagram):
            and k == int(plant.get_actuation_input_port(diagram.scene.ur5).get_index())]
     assert [a[0] for a in act] == [diagram.controller.get_name()]
     # Every consumer of a ground-truth port is a logger.
-    for (sys_in, k), src in edges.items():
+    for (sys_in, _), src in edges.items():
         if src in truth:
             assert isinstance(by_name[sys_in], VectorLogSink), sys_in
 

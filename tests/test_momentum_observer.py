@@ -1,4 +1,6 @@
 """Momentum observer: unit checks and system-level checks against the simulator's truth."""
+from conftest import hold_arm
+
 import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd, InitializeAutoDiff
@@ -10,12 +12,15 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 from pydrake.trajectories import PiecewisePolynomial
 
-from conftest import hold_arm
+from fmil_drake.systems.momentum_observer import (
+    MomentumObserver,
+    ObserverConfig,
+    coriolis_transpose_v,
+    damped_tip_force,
+    smallest_eigenvalue_sym3,
+)
 from fmil_drake.world.kinematics import solve_tip_ik
 from fmil_drake.world.scene import add_scene, make_plant_model
-from fmil_drake.systems.momentum_observer import (MomentumObserver, ObserverConfig,
-                                                  coriolis_transpose_v, damped_tip_force,
-                                                  smallest_eigenvalue_sym3)
 
 
 def test_ctv_matches_autodiff_kinetic_energy_gradient(scenario):

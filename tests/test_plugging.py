@@ -8,10 +8,15 @@ import re
 import numpy as np
 import pytest
 
-from fmil_drake.paths import models_dir
 from fmil_drake.io.scenario import load_scenario, scenario_from_dict
-from fmil_drake.tasks.plugging import (PluggingConfig, insertion_progress, longest_stall,
-                                       socket_boxes, teaching_socket)
+from fmil_drake.paths import models_dir
+from fmil_drake.tasks.plugging import (
+    PluggingConfig,
+    insertion_progress,
+    longest_stall,
+    socket_boxes,
+    teaching_socket,
+)
 
 
 def _box_distance(boxes, p):
@@ -134,6 +139,7 @@ def test_the_refinement_bends_the_approach_around_the_obstacle():
     reproductions (the refusal plans only): 17 s on this shared 2-core machine when quiet, 45 s
     under a load of 5 -- about one other plugging test and a half, so not marked slow."""
     import copy
+
     from fmil_drake import pipeline
     from fmil_drake.world.scene_checks import SceneCheckError
     s = _short()
@@ -161,6 +167,7 @@ def test_a_socket_moved_out_of_reach_is_refused_naming_the_field(tmp_path, capsy
     workspace.  The seat's reach is checked before any demonstration; the skill's path, known
     only once learned, is refused with exit 2 naming the field (it exited 1 naming none)."""
     import yaml
+
     from fmil_drake.app.cli import main
     from fmil_drake.io.typed_yaml import to_dict
     from fmil_drake.run.preflight import check_scenario

@@ -54,8 +54,9 @@ def test_touches_after_the_approach(press):
 def test_press_verdict(press):
     """Ok as simulated; a press that did not reach the commanded force fails force_tracking."""
     import dataclasses
-    from fmil_drake.run.baseline import press_failures
+
     from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.run.baseline import press_failures
     s = default_scenario()
     m = press_metrics(press)
     assert press_failures(s, press, m) == [] and m["unintended_contacts"] == []

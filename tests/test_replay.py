@@ -20,11 +20,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmil_drake.run import replay
 from fmil_drake.diagrams.reproduction import real_board_scenario
-from fmil_drake.run.replay import (INK_PATH, ReplayError, frame_times, ink_segments, ribbon_mesh,
-                                   write_replay)
 from fmil_drake.io.scenario import ObstacleConfig
+from fmil_drake.run import replay
+from fmil_drake.run.replay import (
+    INK_PATH,
+    ReplayError,
+    frame_times,
+    ink_segments,
+    ribbon_mesh,
+    write_replay,
+)
 from fmil_drake.world.scene import board_pose
 
 FPS = 30.0

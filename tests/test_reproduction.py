@@ -8,8 +8,8 @@ import copy
 import numpy as np
 import pytest
 
-from fmil_drake.run import pipeline
 from fmil_drake.io.scenario import default_scenario
+from fmil_drake.run import pipeline
 
 SHORT_S = 10.0
 

@@ -52,6 +52,7 @@ def test_the_generator_changes_amplitude_while_it_runs(dmp):
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
     from fmil_drake.systems.rhythmic_generator import RhythmicGenerator
     builder = DiagramBuilder()
     gen = builder.AddSystem(RhythmicGenerator(dmp, DT))
@@ -151,6 +152,7 @@ def test_the_skill_learns_the_loop_and_wipes_on(rhythm_skill):
     long = sk.generate(2 * DEMO_S, dt=1e-3)
     assert _turns(long) == pytest.approx(2 * demo_turns, abs=1.5)
     from dataclasses import replace
+
     from fmil_drake.learning import ForceMotionSkill
     from fmil_drake.learning.rhythmic import RhythmicConfig
     off = ForceMotionSkill.learn([_carried_loops(k)[:3] for k in range(2)],
@@ -201,6 +203,7 @@ def test_the_generator_system_runs_the_skills_loop(rhythm_skill):
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
+
     from fmil_drake.systems.rhythmic_generator import RhythmicGenerator
     dmp = rhythm_skill.rhythm
     dt = 0.002

@@ -11,8 +11,14 @@ import pytest
 import yaml
 
 from fmil_drake.errors import InputError
-from fmil_drake.io.scenario import (EMPTY_SCENARIO, Scenario, default_scenario, load_scenario,
-                                    scenario_from_dict, scenario_label)
+from fmil_drake.io.scenario import (
+    EMPTY_SCENARIO,
+    Scenario,
+    default_scenario,
+    load_scenario,
+    scenario_from_dict,
+    scenario_label,
+)
 from fmil_drake.io.typed_yaml import load_yaml, to_dict
 
 

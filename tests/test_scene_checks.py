@@ -10,11 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmil_drake.run.preflight import check_scenario, teacher_plans
 from fmil_drake.io.scenario import load_scenario
+from fmil_drake.run.preflight import check_scenario, teacher_plans
 from fmil_drake.world.scene import make_plant_model
-from fmil_drake.world.scene_checks import (SceneCheckError, SceneProbe, contact_events, sweep_path,
-                                           torque_check)
+from fmil_drake.world.scene_checks import (
+    SceneCheckError,
+    SceneProbe,
+    contact_events,
+    sweep_path,
+    torque_check,
+)
 from fmil_drake.world.trajectory import tip_path_to_joint_trajectory
 
 CASES = Path(__file__).parent / "scenarios"
@@ -163,7 +168,7 @@ def test_sweep_misses_nothing_between_coarse_samples(wrist_case):
     coarse = sweep_path(probe, t, q, {"surface": 0.0, "obstacles": 0.06}, stride_s=0.5)
     brute = {}
     for k in range(len(t)):
-        for gid, robot, target, d in probe.pairs(q[k], 0.06):
+        for _gid, robot, target, d in probe.pairs(q[k], 0.06):
             if target != "surface" and d < brute.get((robot, target), np.inf):
                 brute[(robot, target)] = d
     assert set(coarse) == set(brute)
@@ -188,6 +193,7 @@ def test_contact_watch_finds_the_arm_in_the_obstacle(wrist_case):
 def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_case):
     """tau_c = J_tip^T F_tip + J_c^T n f with known forces: the watch recovers f."""
     from pydrake.multibody.tree import JacobianWrtVariable
+
     from fmil_drake.world.scene_checks import _peak_contact_force
     from fmil_drake.world.trajectory import ChainKinematics
     s, probe, traj = wrist_case
@@ -230,8 +236,8 @@ def test_contact_watch_sees_the_pen_hit_an_obstacle_in_a_simulated_demonstration
     off the pen runs into the obstacle on the teacher's path.  The watch names the bodies and
     the span, recovers a large force, and the demonstration's verdict fails with
     unintended_contact."""
-    from fmil_drake.run import pipeline
     import fmil_drake.world.teacher_plan as teacher_plan
+    from fmil_drake.run import pipeline
     monkeypatch.setattr(teacher_plan, "steer_around_obstacles", lambda path, scenario: path)
     s = load_scenario(CASES / "obstacle_on_path.yaml")
     s.demonstration.duration_s = 3.0

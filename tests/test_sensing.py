@@ -10,11 +10,16 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from fmil_drake.errors import InputError
 from fmil_drake.io.scenario import default_scenario, scenario_from_dict
-from fmil_drake.world.scene import add_scene, make_plant_model
-from fmil_drake.world.identification import identified_model, observer_model
-from fmil_drake.world.sensing import (FrictionModel, add_robot_sensing, joint_damping,
-                                      simulated_friction, start_mass_diagonal)
 from fmil_drake.systems.rbfnn_controller import latency_gain_factor, resolve_gains
+from fmil_drake.world.identification import identified_model, observer_model
+from fmil_drake.world.scene import add_scene, make_plant_model
+from fmil_drake.world.sensing import (
+    FrictionModel,
+    add_robot_sensing,
+    joint_damping,
+    simulated_friction,
+    start_mass_diagonal,
+)
 
 
 def test_profiles_set_the_rate_and_can_be_overridden():
@@ -282,6 +287,7 @@ def test_press_test_skips_the_first_samples_and_refuses_a_fit_that_is_no_contact
     below holds that.)"""
     from dataclasses import replace
     from pathlib import Path
+
     from fmil_drake.io.scenario import load_scenario
     from fmil_drake.world.identification import press_stiffness
     s = load_scenario(Path(__file__).parent / "scenarios" / "table_ball.yaml")
@@ -356,8 +362,12 @@ def test_the_loop_reads_the_state_of_two_periods_ago(profile):
 
     from fmil_drake.diagrams.demonstration import start_at_rest
     from fmil_drake.world.scene import add_scene
-    from fmil_drake.world.sensing import (add_robot_sensing, holding_torque, joint_damping,
-                                          measurement_age_s)
+    from fmil_drake.world.sensing import (
+        add_robot_sensing,
+        holding_torque,
+        joint_damping,
+        measurement_age_s,
+    )
     s = default_scenario()
     s.sensing.profile = profile
     s.obstacles = []

@@ -10,8 +10,8 @@ import pytest
 
 from fmil_drake.errors import InputError
 from fmil_drake.io.scenario import scenario_from_dict, task_of
-from fmil_drake.tasks import Task, get_task, register_task, task_names
 from fmil_drake.io.typed_yaml import to_dict
+from fmil_drake.tasks import Task, get_task, register_task, task_names
 
 
 def test_built_in_tasks_and_their_sections():

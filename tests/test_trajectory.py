@@ -5,8 +5,14 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 from fmil_drake.errors import UnreachableError
 from fmil_drake.world.scene import make_plant_model
-from fmil_drake.world.trajectory import (ChainKinematics, JointTrajectory, PathIKConfig, _check_limits,
-                                         circle_path, tip_path_to_joint_trajectory)
+from fmil_drake.world.trajectory import (
+    ChainKinematics,
+    JointTrajectory,
+    PathIKConfig,
+    _check_limits,
+    circle_path,
+    tip_path_to_joint_trajectory,
+)
 
 
 @pytest.fixture(scope="module")

@@ -21,10 +21,9 @@ import yaml
 
 from fmil_drake.app import cli
 from fmil_drake.errors import InputError
-from fmil_drake.run.preflight import check_scenario, planned_start_goal
 from fmil_drake.io.scenario import scenario_from_dict
-from fmil_drake.trials import load_sweep, random_layout, run_sweep
-from fmil_drake.trials import runner
+from fmil_drake.run.preflight import check_scenario, planned_start_goal
+from fmil_drake.trials import load_sweep, random_layout, run_sweep, runner
 from fmil_drake.trials.layouts import LayoutSite
 from fmil_drake.trials.results import TIMING, columns
 from fmil_drake.trials.sampling import learn_key, plan_trials

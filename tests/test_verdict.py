@@ -6,8 +6,8 @@ import pytest
 
 from fmil_drake.io.demonstrations import Demonstration
 from fmil_drake.io.settings import ChecksConfig
-from fmil_drake.world.scene_checks import ContactEvent
 from fmil_drake.run.verdict import demonstration_failures, reproduction_failures
+from fmil_drake.world.scene_checks import ContactEvent
 
 T = 2001
 EFFORT = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])

@@ -9,8 +9,8 @@ line; ``--verbose`` adds the traceback).
 from __future__ import annotations
 
 import argparse
-import logging
 import json
+import logging
 import sys
 import traceback
 from pathlib import Path

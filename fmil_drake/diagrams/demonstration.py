@@ -12,21 +12,27 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common import RandomGenerator, RandomDistribution
+from pydrake.common import RandomDistribution, RandomGenerator
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import (Adder, Gain, LogVectorOutput, MatrixGain, RandomSource,
-                                        VectorLogSink)
+from pydrake.systems.primitives import (
+    Adder,
+    Gain,
+    LogVectorOutput,
+    MatrixGain,
+    RandomSource,
+    VectorLogSink,
+)
 
 from ..io.demonstrations import Demonstration
-from ..world.kinematics import solve_tip_ik
 from ..io.scenario import Scenario, teaching_scenario
-from ..world.scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
 from ..systems.contact_truth import TRUTH_FIELDS, PenContactTruth
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.teacher import CartesianImpedanceTeacher
+from ..world.kinematics import solve_tip_ik
+from ..world.scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
 from ..world.teacher_plan import teacher_path
 from ..world.teaching import TeachingPath
 
@@ -68,10 +74,10 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     that differs from the simulated plant.  ``scenario.sensor_noise`` adds Gaussian noise to the
     q, v the observer sees.
     """
+    from ..io.scenario import task_of
     from ..world.identification import observer_friction
     from ..world.identification import observer_model as sensed_observer_model
     from ..world.sensing import add_robot_sensing, joint_damping, kalman_config
-    from ..io.scenario import task_of
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
     scene = add_scene(builder, teaching_scenario(scenario), joint_damping=joint_damping(sensing))

@@ -15,7 +15,6 @@ import shutil
 import subprocess
 from pathlib import Path
 
-
 log = logging.getLogger("fmil_drake")
 
 _ID = re.compile(r"\b(_|clusters|cluster|s)(\d+)(?=diagram\b|subsystems\b|inputs\b|outputs\b|in\b|out\b"
@@ -50,8 +49,8 @@ def normalize_ids(dot: str) -> str:
 def _example_skill(scenario):
     """A skill learned straight from the task's teacher reference (no simulation): enough to
     build the reproduction diagram, whose structure does not depend on the skill's values."""
-    from ..learning import ForceMotionSkill
     from ..io.scenario import task_of
+    from ..learning import ForceMotionSkill
     p = task_of(scenario).teaching_path(scenario, 0)
     return ForceMotionSkill.learn([(p.t, p.position, p.force)], scenario.skill)
 
@@ -61,9 +60,9 @@ def diagrams(scenario=None) -> dict:
     the default (drawing) and, per other task, its demonstration and reproduction
     (``cleaning_demonstration``, ...; the same stages, the task's tool and fixture in the
     plant)."""
-    from .press import build_press_diagram
     from ..io.scenario import default_scenario, load_scenario
     from .demonstration import build_demonstration_diagram
+    from .press import build_press_diagram
     from .reproduction import build_reproduction_diagram
     s = scenario or default_scenario()
     s.demonstration.duration_s = 2.0

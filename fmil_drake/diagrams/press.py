@@ -18,16 +18,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.controllers import JointStiffnessController
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, LogVectorOutput, TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from ..world.kinematics import solve_tip_ik
 from ..io.scenario import Scenario
-from ..world.scene import SceneHandles, add_scene, make_plant_model
 from ..systems.contact_truth import PenContactTruth
 from ..systems.tip_force_feedforward import TipForceFeedforward
+from ..world.kinematics import solve_tip_ik
+from ..world.scene import SceneHandles, add_scene, make_plant_model
 
 
 @dataclass

@@ -22,21 +22,30 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource, VectorLogSink
 
+from ..io.scenario import Scenario
 from ..learning import ForceMotionSkill
 from ..learning.obstacles import Sphere
-from ..io.scenario import Scenario
-from ..world.scene import SceneHandles, add_scene, make_plant_model
-from .demonstration import advance, start_at_rest
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter, filtered_noise_std
-from ..systems.force_layer import (ForceTrackingLayer, contact_threshold, drag_tables,
-                                   normal_offset_maps, resolve_layer_config, search_stop,
-                                   surface_tables)
+from ..systems.force_layer import (
+    ForceTrackingLayer,
+    contact_threshold,
+    drag_tables,
+    normal_offset_maps,
+    resolve_layer_config,
+    search_stop,
+    surface_tables,
+)
 from ..systems.momentum_observer import MomentumObserver
-from ..systems.rbfnn_controller import (AdaptiveRBFNNController, ConventionalRBFNNController,
-                                        resolve_gains)
+from ..systems.rbfnn_controller import (
+    AdaptiveRBFNNController,
+    ConventionalRBFNNController,
+    resolve_gains,
+)
 from ..systems.skill_generator import SkillGenerator, Timeline
+from ..world.scene import SceneHandles, add_scene, make_plant_model
 from ..world.trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
+from .demonstration import advance, start_at_rest
 
 CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
 def start_pose_mass_matrix(model, q: np.ndarray) -> np.ndarray:
@@ -110,8 +119,8 @@ def initial_weights(model, q: np.ndarray, gains, samples: np.ndarray, sensing):
     UR controller's own gravity compensation would (None: zeros)."""
     if not sensing.has_sensor_model or not gains.bias_node:
         return None
-    from ..world.sensing import holding_torque
     from ..systems.rbfnn_controller import RBFNetwork
+    from ..world.sensing import holding_torque
     n = len(q)
     floors = np.repeat(np.asarray(gains.min_half_range, float), n)
     m = RBFNetwork.from_samples(samples, gains.n_centres, gains.width_factor, gains.min_width,
@@ -216,8 +225,8 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill,
     task = task_of(scenario)
     kwargs.update(task.generation_targets(scenario, skill))
     if scenario.obstacles and rep.obstacle_refinement:
-        from ..world.arm_clearance import arm_clearance_for
         from ..io.scenario import obstacle_covers
+        from ..world.arm_clearance import arm_clearance_for
         kwargs["obstacles"] = [Sphere(np.asarray(c, float), r)
                                for c, r in obstacle_covers(scenario.obstacles)[0]]
         kwargs["d_min"] = scenario.d_min_m + rep.clearance_margin_m
@@ -328,8 +337,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                  else rep.duration_s)
 
     from ..world.identification import observer_friction, observer_model
-    from ..world.sensing import (add_robot_sensing, joint_damping, kalman_config,
-                                 measurement_age_s)
+    from ..world.sensing import add_robot_sensing, joint_damping, kalman_config, measurement_age_s
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
     real = real_board_scenario(scenario)
@@ -372,6 +380,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                                     TrajectorySource(traj.as_piecewise_polynomial()))
     if layer_cfg.max_offset_m is None:
         from dataclasses import replace
+
         from ..systems.force_loop import standoff
         lever = float(np.linalg.norm((p - c) - np.outer((p - c) @ n, n), axis=1).max())
         layer_cfg = replace(layer_cfg, max_offset_m=standoff(
@@ -414,6 +423,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     gains = resolve_gains(rbfnn, inertia, period, sensing.loop_delay_cycles)
     if gains.w_bar is None:
         from dataclasses import replace
+
         from ..systems.rbfnn_controller import ideal_weight_bound
         gains = replace(gains, w_bar=ideal_weight_bound(obs_model, traj.samples(), gains))
     controller = builder.AddNamedSystem(f"{rep.controller}_rbfnn", CONTROLLERS[rep.controller](

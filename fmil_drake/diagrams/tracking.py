@@ -24,8 +24,8 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 
 from ..errors import InputError
 from ..io.scenario import Scenario
-from ..world.scene import add_scene, make_plant_model
 from ..systems.rbfnn_controller import AdaptiveRBFNNController, RBFNNConfig
+from ..world.scene import add_scene, make_plant_model
 from ..world.trajectory import JointTrajectory, circle_path, tip_path_to_joint_trajectory
 
 
@@ -214,10 +214,12 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     RBFNN's feedback bandwidth (``kd = P2 / M_kk``, ``kp = P1 kd``: the same loop per joint)
     and its command held over the control period."""
     from dataclasses import replace
+
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.primitives import ZeroOrderHold
-    from .reproduction import start_pose_gains, start_pose_inertia
+
     from ..systems.rbfnn_controller import ideal_weight_bound
+    from .reproduction import start_pose_gains, start_pose_inertia
     cond = conditions or TrackingConditions()
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)

@@ -17,17 +17,25 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..learning import SkillConfig
 from ..paths import scenarios_dir
-from .settings import (MAX_CONTROL_PERIOD_S, PROFILE_CONTROLLER, PROFILE_PERIOD_S, ChecksConfig,
-                       ForceProfileConfig, IdentificationConfig, SensingConfig,
-                       SensingParameters, resolve)
 from ..systems.force_kalman_filter import KalmanConfig
 from ..systems.force_layer import ForceLayerConfig
 from ..systems.momentum_observer import ObserverConfig
 from ..systems.rbfnn_controller import RBFNNConfig
 from ..systems.teacher import TeacherConfig
-from ..learning import SkillConfig
 from ..tasks.registry import get_task, reserve_names, task_config_type, task_names
+from .settings import (
+    MAX_CONTROL_PERIOD_S,
+    PROFILE_CONTROLLER,
+    PROFILE_PERIOD_S,
+    ChecksConfig,
+    ForceProfileConfig,
+    IdentificationConfig,
+    SensingConfig,
+    SensingParameters,
+    resolve,
+)
 from .typed_yaml import NAMED_BY, SECTION_TYPE, from_dict, load_yaml, read_user_file
 
 #: The paper's start configuration q(0) (Sec. 5.1), as printed.  Its joint sign convention and
@@ -412,7 +420,7 @@ def _positive(where: str, value: float) -> None:
         raise InputError(f"{where}: must be positive, got {value!r}")
 
 
-def teaching_scenario(s: "Scenario") -> "Scenario":
+def teaching_scenario(s: Scenario) -> Scenario:
     """The scene the demonstrations are taught in: without the obstacles when
     ``demonstration.obstacles`` is "absent" (they appear only for the reproduction)."""
     if s.demonstration.obstacles != "absent" or not s.obstacles:

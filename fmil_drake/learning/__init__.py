@@ -28,6 +28,7 @@ from .obstacles import (
     surface_distances,
 )
 from .phase import CanonicalSystem, GaussianBasis
+from .rhythmic import RhythmicConfig, RhythmicDMP, RhythmicState
 from .skill import (
     SKILL_FILE_VERSION,
     Demonstration,
@@ -36,7 +37,6 @@ from .skill import (
     SkillConfig,
     SkillFileError,
 )
-from .rhythmic import RhythmicConfig, RhythmicDMP, RhythmicState
 from .style import StyleConfig, StyleModel
 
 __all__ = [

@@ -95,7 +95,7 @@ class AugmentedForcing:
         """Number of enhancement nodes."""
         return self.bls.n_enhancement_nodes
 
-    def fit(self, x: np.ndarray, target: np.ndarray, sample_weight: np.ndarray | None = None) -> "AugmentedForcing":
+    def fit(self, x: np.ndarray, target: np.ndarray, sample_weight: np.ndarray | None = None) -> AugmentedForcing:
         """Fit the compensation to ``target`` ``Delta C_D`` (M, D) at normalized times ``x`` (M,)."""
         x = np.asarray(x, dtype=float).reshape(-1)
         target = np.asarray(target, dtype=float).reshape(x.shape[0], self.n_dims)
@@ -105,7 +105,7 @@ class AugmentedForcing:
         return self
 
     def fit_response(self, x: np.ndarray, response: Callable[[np.ndarray], np.ndarray],
-                     target: np.ndarray) -> "AugmentedForcing":
+                     target: np.ndarray) -> AugmentedForcing:
         """Fit the compensation so that the *motion* it produces matches ``target``.
 
         ``x`` (T,) are the normalized times of the whole rollout; ``response(F)`` maps
@@ -146,7 +146,7 @@ class AugmentedForcing:
             out = out - np.outer(out @ self.plane_normal, self.plane_normal)
         return out
 
-    def add_nodes(self, k: int | None = None) -> "AugmentedForcing":
+    def add_nodes(self, k: int | None = None) -> AugmentedForcing:
         """Add enhancement nodes (Greville increment, Eq. 17); default ``config.nodes_per_step``."""
         self.bls.add_enhancement_nodes(self.config.nodes_per_step if k is None else k)
         return self
@@ -192,7 +192,7 @@ class AugmentedForcing:
     @classmethod
     def from_state(
         cls, state: dict[str, np.ndarray], canonical: CanonicalSystem, n_dims: int, config: AugmentationConfig
-    ) -> "AugmentedForcing":
+    ) -> AugmentedForcing:
         aug = cls(canonical, n_dims, config, state.get("plane_normal"))
         bls_state = {k[4:]: v for k, v in state.items() if k.startswith("bls_")}
         aug.bls = BroadLearningSystem.from_state(bls_state, aug.bls.config, aug._feature_map, config.seed)

@@ -183,7 +183,7 @@ class BroadLearningSystem:
 
     def fit(self, X: np.ndarray, Y: np.ndarray, sample_weight: np.ndarray | None = None,
             column_map: Callable[[np.ndarray], np.ndarray] | None = None,
-            ridge_samples: int | None = None) -> "BroadLearningSystem":
+            ridge_samples: int | None = None) -> BroadLearningSystem:
         """Fit the output weights for ``n_enhancement_nodes`` nodes (Eq. 16); scalers are frozen here.
 
         ``sample_weight`` (n,) weights the squared error of each sample.  ``column_map``, a
@@ -244,7 +244,7 @@ class BroadLearningSystem:
             return cho_solve(cho_factor(gram), A.T)
         return np.linalg.pinv(A)
 
-    def add_enhancement_nodes(self, k: int = 1) -> "BroadLearningSystem":
+    def add_enhancement_nodes(self, k: int = 1) -> BroadLearningSystem:
         """Add ``k`` enhancement nodes and update the output weights incrementally (Eq. 17)."""
         self._check_fitted()
         if getattr(self, "_A", None) is None:
@@ -318,7 +318,7 @@ class BroadLearningSystem:
         config: BLSConfig,
         feature_map: Callable[[np.ndarray], np.ndarray] | None = None,
         seed: int = 0,
-    ) -> "BroadLearningSystem":
+    ) -> BroadLearningSystem:
         """Rebuild a predictor from :meth:`state` (it predicts; it cannot grow further)."""
         bls = cls(config, feature_map=feature_map, seed=seed)
         for key, value in state.items():

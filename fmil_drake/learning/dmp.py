@@ -25,7 +25,6 @@ it is tabulated finely once after learning and linearly interpolated at rollout.
 from __future__ import annotations
 
 import functools
-
 from dataclasses import dataclass
 from typing import Literal
 
@@ -445,7 +444,7 @@ class DMP:
         if self.weights is None:
             raise RuntimeError("DMP is not fitted: call fit(t, y) first")
 
-    def fit(self, t: np.ndarray, y: np.ndarray, yd: np.ndarray | None = None, ydd: np.ndarray | None = None) -> "DMP":
+    def fit(self, t: np.ndarray, y: np.ndarray, yd: np.ndarray | None = None, ydd: np.ndarray | None = None) -> DMP:
         """Learn the forcing weights from one demonstration ``y`` (T, n_dims) sampled at ``t`` (T,).
 
         The demonstration's start velocity is kept (``rollout`` starts with it by default); a
@@ -571,7 +570,7 @@ class ForceDMP:
     def is_fitted(self) -> bool:
         return self.dmp.is_fitted
 
-    def fit(self, t: np.ndarray, force: np.ndarray) -> "ForceDMP":
+    def fit(self, t: np.ndarray, force: np.ndarray) -> ForceDMP:
         """Learn from a force profile ``force`` (T,) at ``t`` (T,).  Returns ``self``."""
         force = np.asarray(force, dtype=float).reshape(-1)
         self.dmp.fit(t, force[:, None])

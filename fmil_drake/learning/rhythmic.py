@@ -90,7 +90,7 @@ class RhythmicDMP:
         """``f(phi)`` (..., n_dims), amplitude 1."""
         return self._basis(phi) @ self.weights
 
-    def fit(self, t: np.ndarray, y: np.ndarray) -> "RhythmicDMP":
+    def fit(self, t: np.ndarray, y: np.ndarray) -> RhythmicDMP:
         """Learn from one period: ``t`` (T,) uniformly sampled over exactly one period
         (``y`` at ``t[-1] + dt`` would equal ``y[0]``), ``y`` (T, n_dims).  Sets the frequency,
         the centre and the weights; returns self."""
@@ -116,7 +116,7 @@ class RhythmicDMP:
         return self
 
     def fit_cycles(self, phases: list[np.ndarray], loops: list[np.ndarray], period_s: float,
-                   bins: int | None = None) -> "RhythmicDMP":
+                   bins: int | None = None) -> RhythmicDMP:
         """Learn from many cycles: ``loops[k]`` (T_k, n_dims) at the phases ``phases[k]``
         (T_k,) rad (any number of turns, any speed): averaged per phase bin into one period
         of ``period_s``, then :meth:`fit`.  Returns self."""
@@ -237,7 +237,7 @@ class RhythmicDMP:
                 "start_z": z}
 
     @classmethod
-    def from_state_arrays(cls, data: dict, config: RhythmicConfig) -> "RhythmicDMP":
+    def from_state_arrays(cls, data: dict, config: RhythmicConfig) -> RhythmicDMP:
         w = np.asarray(data["weights"], float)
         dmp = cls(w.shape[1], config)
         if w.shape[0] != config.n_basis:
@@ -340,7 +340,7 @@ def loop_turns(loop: np.ndarray, period_s: float, dt: float) -> float:
     return float(abs(phase[-1] - phase[0]) / (2.0 * np.pi))
 
 
-def shared_phases(parts: list["PeriodicPart"], times: list[np.ndarray]) -> list[np.ndarray]:
+def shared_phases(parts: list[PeriodicPart], times: list[np.ndarray]) -> list[np.ndarray]:
     """The phases of several demonstrations' loops in one frame (their common principal
     plane), so that the same phase is the same place on the loop in each: what averaging
     them needs (each :class:`PeriodicPart`'s own phase has its own origin)."""

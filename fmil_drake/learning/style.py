@@ -55,7 +55,7 @@ class StyleModel:
     def n_components(self) -> int:
         return 0 if self.styles is None else int(self.styles.shape[1])
 
-    def fit(self, x: np.ndarray, deltas: np.ndarray, extras: np.ndarray | None = None) -> "StyleModel":
+    def fit(self, x: np.ndarray, deltas: np.ndarray, extras: np.ndarray | None = None) -> StyleModel:
         """Fit from compensations ``deltas`` (K, M, D) at normalized times ``x`` (M,).
 
         ``extras`` (K, E): per-demonstration quantities (start, goal, ...) minus their mean, mapped

@@ -13,7 +13,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 from ..errors import InputError
 
@@ -38,6 +38,7 @@ def local_cluster(workers: int | None = None):
     is lost; the next one is taken."""
     import signal
     import threading
+
     from distributed import LocalCluster
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None

@@ -15,10 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from ..io.demonstrations import Demonstration, load_demonstration, save_demonstration
-from .evaluation import (drawing_mask, observer_force_rmse, reproduction_metrics,
-                         trajectory_similarity)
 from ..io.scenario import Scenario
 from ..world.scene_checks import ContactEvent
+from .evaluation import (
+    drawing_mask,
+    observer_force_rmse,
+    reproduction_metrics,
+    trajectory_similarity,
+)
 
 log = logging.getLogger("fmil_drake")
 
@@ -150,9 +154,9 @@ def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None,
                     workers: int | None = None) -> dict:
     """``fmil-drake demonstrate``: check, record, verdict, and write the demonstrations,
     Fig. 3 and ``demonstration_metrics.json`` into a :class:`RunFolder`."""
-    from .preflight import check_scenario
     from ..io.run_folder import RunFolder
     from ..io.typed_yaml import to_dict
+    from .preflight import check_scenario
     folder = RunFolder(out_dir)
     check_scenario(scenario)
     with folder as work:
@@ -239,17 +243,18 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     ``progress(t, total)``, if given, is called as the simulation advances; ``meshcat`` (a
     ``pydrake.geometry.Meshcat``) shows the simulation live.  ``metrics`` holds ``status``
     and ``failures`` (:func:`~fmil_drake.run.verdict.reproduction_failures`)."""
-    from ..diagrams.reproduction import (build_reproduction_diagram, real_board_scenario,
-                                         simulate_reproduction)
-    from ..learning import ObstacleAvoidanceError
-    from .preflight import check_reproduction_plan
-    from ..io.scenario import scenario_label, task_of
-    from ..world.scene_checks import SceneCheckError, SceneProbe, contact_events
-    from ..tasks import TaskRun
-    from .verdict import reproduction_failures
-
+    from ..diagrams.reproduction import (
+        build_reproduction_diagram,
+        real_board_scenario,
+        simulate_reproduction,
+    )
     from ..errors import UnreachableError
-    from ..world.scene_checks import Finding
+    from ..io.scenario import scenario_label, task_of
+    from ..learning import ObstacleAvoidanceError
+    from ..tasks import TaskRun
+    from ..world.scene_checks import Finding, SceneCheckError, SceneProbe, contact_events
+    from .preflight import check_reproduction_plan
+    from .verdict import reproduction_failures
     try:
         rd = build_reproduction_diagram(scenario, skill, meshcat)
     except ObstacleAvoidanceError as e:
@@ -368,8 +373,8 @@ def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scen
     """The force layer's own measures into ``metrics`` (``max_contact_force_N``,
     ``surface_estimate``, ``drag_estimate``, ``protective_stops``), and its failures: a protective stop, and a
     tare taken while the tool touched the surface (the truth, evaluation only)."""
-    from .verdict import failure
     from ..world.scene import board_pose
+    from .verdict import failure
     force = truth[:, 3]
     metrics["max_contact_force_N"] = float(force.max()) if len(force) else 0.0
     out = []
@@ -461,8 +466,8 @@ def shape_preservation(g, scenario: Scenario) -> float | None:
     (None without obstacles or refinement)."""
     if g.unrefined_position is None or not scenario.obstacles:
         return None
-    from ..learning.obstacles import Sphere, surface_distances
     from ..io.scenario import obstacle_covers
+    from ..learning.obstacles import Sphere, surface_distances
     spheres = [Sphere(np.asarray(c, float), r) for c, r in obstacle_covers(scenario.obstacles)[0]]
     limit = scenario.d_min_m + SHAPE_BAND_M
     far = ((surface_distances(g.unrefined_position, spheres) > limit).all(axis=1)
@@ -537,9 +542,9 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None,
     ``progress(phase, t, total)``, if given, reports the simulations' progress; ``workers``:
     processes for the demonstrations (:func:`record_demonstrations`).
     """
-    from .preflight import check_scenario
     from ..io.run_folder import RunFolder
     from ..io.typed_yaml import to_dict
+    from .preflight import check_scenario
     folder = RunFolder(out_dir)
     check_scenario(scenario)
     with folder as work:
@@ -554,6 +559,7 @@ def with_identified_model(scenario: Scenario, out_dir: Path) -> Scenario:
     ``out_dir/friction_model.json`` and return a copy of the scenario that reads it (so that
     parallel demonstrations need not identify again).  Otherwise ``scenario`` itself."""
     import copy
+
     from ..world.identification import identified_model
     p = scenario.sensing_parameters
     if p.friction_compensation != "identified" or not p.has_friction or p.friction_model_file:
@@ -569,10 +575,10 @@ def with_identified_model(scenario: Scenario, out_dir: Path) -> Scenario:
 
 
 def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict:
+    from ..io.scenario import task_of
     from .plots import plot_reproduction
     from .replay import ReplayError, write_replay
     from .report import write_report
-    from ..io.scenario import task_of
     title = (f"fmil-drake run: {scenario.task}, "
              f"{task_of(scenario).demonstration_label(scenario)}")
     scenario = with_identified_model(scenario, out_dir)

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import UnreachableError
 from ..io.scenario import Scenario, scenario_label
-from ..world.scene_checks import (Finding, SceneCheckError, SceneProbe, check_path, torque_check)
+from ..world.scene_checks import Finding, SceneCheckError, SceneProbe, check_path, torque_check
 
 #: Sample interval (s) of the planned demonstration paths checked before simulating.
 PLAN_SAMPLE_S = 0.01
@@ -136,9 +136,9 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
 
 def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     """Every check that needs no simulation; raises :class:`SceneCheckError` listing all."""
-    from ..world.scene import make_plant_model
-    from ..learning import ObstacleAvoidanceError
     from ..io.scenario import teaching_scenario
+    from ..learning import ObstacleAvoidanceError
+    from ..world.scene import make_plant_model
     label = scenario_label(scenario)
     cfg = scenario.checks
     taught = teaching_scenario(scenario)

@@ -106,7 +106,7 @@ class PenTipSphere:
     radius: float
 
     @classmethod
-    def from_scene(cls, plant: MultibodyPlant, scene_graph, tip_frame) -> "PenTipSphere":
+    def from_scene(cls, plant: MultibodyPlant, scene_graph, tip_frame) -> PenTipSphere:
         """The sphere collision geometry of the tip frame's body nearest to the frame."""
         inspector = scene_graph.model_inspector()
         X_BT = tip_frame.GetFixedPoseInBodyFrame()

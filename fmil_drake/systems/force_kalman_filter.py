@@ -115,8 +115,8 @@ def filter_matrices(dt: float, config: KalmanConfig, size: int = 3
     A1, _, H1 = axis_model(dt, config)
     L1 = steady_state_gain(dt, config).reshape(-1, 1)
     Af1 = (np.eye(len(A1)) - L1 @ H1) @ A1
-    I = np.eye(size)
-    return np.kron(Af1, I), np.kron(L1, I)
+    eye = np.eye(size)
+    return np.kron(Af1, eye), np.kron(L1, eye)
 
 
 class ForceKalmanFilter(Diagram):

@@ -43,8 +43,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import (Context, Diagram, DiagramBuilder, DiscreteValues,
-                                       LeafSystem)
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, DiscreteValues, LeafSystem
 from pydrake.systems.primitives import Adder
 
 
@@ -727,6 +726,7 @@ def resolve_layer_config(config: ForceLayerConfig, loop, stiffness: float, thres
     ``max_lever_m``: the path's start point's and farthest point's distance from the assumed
     surface's centre (m)."""
     from dataclasses import replace
+
     from . import force_loop
     c = config
     changes = {}

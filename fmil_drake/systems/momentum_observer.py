@@ -243,33 +243,33 @@ class MomentumObserver(LeafSystem):
             tau = compensated
         M, u = self._dynamics(x)
         internal, r = self._internal, self._r
-        I = internal[:n]
+        I_k = internal[:n]
         dt = self._dt
         dM = M - M_prev                    # integral of Mdot over the step
         if self._trapezoid:
-            # I = I_prev + dt tau + dt/2 (u + u_prev + r_prev) + dM (v + v_prev)/2
-            np.add(u, u_prev, out=I)
-            I += r_prev
-            I *= 0.5 * dt
-            I += I_prev
-            I += dt * tau
+            # I_k = I_prev + dt tau + dt/2 (u + u_prev + r_prev) + dM (v + v_prev)/2
+            np.add(u, u_prev, out=I_k)
+            I_k += r_prev
+            I_k *= 0.5 * dt
+            I_k += I_prev
+            I_k += dt * tau
             vsum = self._vsum
             np.add(v, v_prev, out=vsum)
             vsum *= 0.5
-            I += dM @ vsum
+            I_k += dM @ vsum
             np.dot(M, v, out=r)            # p
-            r -= I
-            r *= self._gain                # r = gain (p - I), then I gets its dt/2 r
-            I += (0.5 * dt) * r
+            r -= I_k
+            r *= self._gain                # r = gain (p - I_k), then I_k gets its dt/2 r
+            I_k += (0.5 * dt) * r
         else:
-            # Drake's semi-implicit Euler step: I = I_prev + dt (tau + u_prev + r_prev) + dM v
-            np.add(u_prev, r_prev, out=I)
-            I += tau
-            I *= dt
-            I += I_prev
-            I += dM @ v
+            # Drake's semi-implicit Euler step: I_k = I_prev + dt (tau + u_prev + r_prev) + dM v
+            np.add(u_prev, r_prev, out=I_k)
+            I_k += tau
+            I_k *= dt
+            I_k += I_prev
+            I_k += dM @ v
             np.dot(M, v, out=r)
-            r -= I
+            r -= I_k
             r *= self._K
         internal[n:2 * n] = u
         internal[2 * n:3 * n] = v

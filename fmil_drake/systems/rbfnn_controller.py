@@ -172,8 +172,8 @@ def latency_gain_factor(latency_cycles: float) -> float:
     return 1.0 / (2 * float(latency_cycles) + 1)
 
 
-def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
-                  latency_cycles: int = 0) -> "RBFNNConfig":
+def resolve_gains(config: RBFNNConfig, mass_matrix_diagonal, period: float,
+                  latency_cycles: int = 0) -> RBFNNConfig:
     """A copy of ``config`` with ``p1``/``p2`` derived where null, for the control ``period``,
     the measurement latency (``latency_cycles`` periods: the derived ``p2`` and the limit on a
     given one shrink by :func:`latency_gain_factor`, and so does the adaptation bandwidth) and
@@ -216,7 +216,7 @@ def resolve_gains(config: "RBFNNConfig", mass_matrix_diagonal, period: float,
                    barrier_max_slope=max_slope)
 
 
-def ideal_weight_bound(model, desired_samples: np.ndarray, config: "RBFNNConfig",
+def ideal_weight_bound(model, desired_samples: np.ndarray, config: RBFNNConfig,
                        max_samples: int = 1000) -> list[float]:
     """Switching thresholds W_bar_k: ``config.w_bar_ratio`` times the norm of the least-squares
     weights with which this controller's network reproduces the nominal ``model``'s
@@ -311,7 +311,7 @@ class RBFNetwork:
     @classmethod
     def from_samples(cls, samples: np.ndarray, n_centres: int, width_factor: float,
                      min_width: float, min_half: np.ndarray, bias: bool,
-                     max_samples: int = 4000) -> "RBFNetwork":
+                     max_samples: int = 4000) -> RBFNetwork:
         X = np.asarray(samples, float)
         if len(X) > max_samples:
             X = X[np.linspace(0, len(X) - 1, max_samples).astype(int)]

@@ -95,7 +95,7 @@ class SpongeContact:
     modulus_Pa: float
 
     @classmethod
-    def from_tool(cls, url: str) -> "SpongeContact":
+    def from_tool(cls, url: str) -> SpongeContact:
         """The tool model's compliant hydroelastic sphere (its ``hydroelastic_modulus``)."""
         return _sponge_contact(url)
 
@@ -141,6 +141,7 @@ class SpongeContact:
 def _sponge_contact(url: str) -> SpongeContact:
     from pydrake.geometry import SceneGraph, Sphere
     from pydrake.multibody.plant import MultibodyPlant
+
     from ..world.scene import make_parser
     plant = MultibodyPlant(0.0)
     scene_graph = SceneGraph()
@@ -323,7 +324,7 @@ def triangle_coverage(cfg: CleaningConfig, centre: np.ndarray, axes: np.ndarray,
         q = (ij + 0.5) * c - [0.5 * w, 0.5 * h]
         a, b, d = T[:, None, 0], T[:, None, 1], T[:, None, 2]
 
-        def side(u, v):
+        def side(u, v, q=q):
             return (v[..., 0] - u[..., 0]) * (q[..., 1] - u[..., 1]) \
                 - (v[..., 1] - u[..., 1]) * (q[..., 0] - u[..., 0])
         s1, s2, s3 = side(a, b), side(b, d), side(d, a)

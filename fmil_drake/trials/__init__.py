@@ -13,8 +13,8 @@
 >>> summary = run_sweep(load_sweep("fig7"), "runs/fig7")      # doctest: +SKIP
 """
 from .layouts import LayoutError, LayoutSite, random_layout
-from .sweep_file import Sweep, load_sweep, packaged_sweeps, sweep_from_dict
 from .runner import run_sweep
+from .sweep_file import Sweep, load_sweep, packaged_sweeps, sweep_from_dict
 
 __all__ = ["LayoutError", "LayoutSite", "Sweep", "load_sweep", "packaged_sweeps",
            "random_layout", "run_sweep", "sweep_from_dict"]

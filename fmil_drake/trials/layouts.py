@@ -62,8 +62,8 @@ class LayoutSite:
     trials that move or scale the drawing share it."""
 
     def __init__(self, scenario: Scenario):
-        from ..world.kinematics import solve_tip_ik
         from ..run.preflight import PLAN_SAMPLE_S, teacher_plans
+        from ..world.kinematics import solve_tip_ik
         from ..world.scene import make_plant_model
         from ..world.scene_checks import REACH_BOUND_M, SceneProbe
         from ..world.trajectory import tip_path_to_joint_trajectory
@@ -192,7 +192,7 @@ def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
     recomputing the teacher's paths between calls.  Deterministic for a given ``rng`` state;
     raises :class:`LayoutError` after ``max_tries`` rejected draws.
     """
-    from ..run.preflight import start_goal_findings, planned_start_goal
+    from ..run.preflight import planned_start_goal, start_goal_findings
     site = site or LayoutSite(scenario)
     start, goal = planned_start_goal(scenario, site.plans)
     margin = scenario.reproduction.clearance_margin_m

@@ -31,7 +31,6 @@ from matplotlib.figure import Figure
 
 from .sweep_file import Sweep
 
-
 #: Metric columns of ``results.csv`` (a trial's reproduction metrics, its skill's learning
 #: figures), in order; ``status`` and ``failures`` have columns of their own.
 METRICS = ("force_tracking_rmse_N", "contact_fraction", "tip_path_error_m",

@@ -37,8 +37,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, UnreachableError
-from ..run.executor import (connect_scheduler, default_workers, drake_env,  # noqa: F401
-                            local_cluster, worker_setup)
+from ..run.executor import (  # noqa: F401
+    connect_scheduler,
+    default_workers,
+    drake_env,
+    local_cluster,
+    worker_setup,
+)
 from .results import METRICS, STATUSES, _json, write_atomic
 from .sampling import TrialPlan, plan_trials
 from .sweep_file import Sweep, load_sweep
@@ -65,10 +70,10 @@ def learn_skill(scenario_data: dict, env: dict) -> dict:
     Returns ``{"status": "ok", "skill": <skill.npz bytes>, "demos": [(t, tip_position)],
     "observer_force_rmse_N", "learning_time_s", ...}``; ``status`` ``failed`` (the
     demonstrations' verdict, in ``failures``), ``infeasible`` or ``error`` with ``reason``."""
+    from ..io.scenario import scenario_from_dict
     from ..run import pipeline
     from ..run.evaluation import observer_force_rmse
     from ..run.preflight import check_scenario
-    from ..io.scenario import scenario_from_dict
     worker_setup(env)
     start = time.perf_counter()
     out: dict = {"status": "ok", "failures": [], "reason": ""}
@@ -130,10 +135,10 @@ def _row(task: dict) -> dict:
 
 
 def _reproduce(task: dict, learned: dict) -> dict:
+    from ..io.scenario import scenario_from_dict
     from ..run import pipeline
     from ..run.evaluation import trajectory_similarity
-    from ..run.preflight import start_goal_findings, planned_start_goal, teacher_plans
-    from ..io.scenario import scenario_from_dict
+    from ..run.preflight import planned_start_goal, start_goal_findings, teacher_plans
     from ..world.scene_checks import SceneCheckError
     scenario = scenario_from_dict(task["scenario"])
     scenario.source_file = f"trial {task['trial']}"
@@ -468,6 +473,7 @@ def _run_into(sweep, folder: SweepFolder, workers, scheduler, progress) -> dict:
 
 def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -> int:
     from distributed import Client, as_completed
+
     from ..io.typed_yaml import to_dict
     from .sampling import learn_key
     env = drake_env()

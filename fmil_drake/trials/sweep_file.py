@@ -30,7 +30,6 @@ number, got 'ten'``.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import json
 import typing
 import zlib
@@ -39,8 +38,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..io.dotted import apply_value, field_type  # noqa: F401
+from ..io.dotted import convert_value as _convert_value
 from ..io.scenario import Scenario, load_scenario, scenario_from_dict
-from ..io.dotted import apply_value, convert_value as _convert_value, field_type  # noqa: F401
 from ..io.typed_yaml import convert, from_dict, load_yaml, read_user_file, to_dict
 
 #: Top-level keys of a sweep file.

@@ -25,11 +25,16 @@ from __future__ import annotations
 import numpy as np
 from pydrake.geometry import Box, Capsule, Cylinder, Sphere
 
-from ..learning.detour import Worst
 from ..errors import UnreachableError
+from ..learning.detour import Worst
 from .kinematics import solve_tip_ik
-from .trajectory import (ChainKinematics, PathIKConfig, _rotation_error, pen_rotation,
-                         tip_path_to_joint_trajectory)
+from .trajectory import (
+    ChainKinematics,
+    PathIKConfig,
+    _rotation_error,
+    pen_rotation,
+    tip_path_to_joint_trajectory,
+)
 
 
 def _cover(shape) -> tuple[np.ndarray, np.ndarray]:
@@ -127,7 +132,7 @@ class ArmClearance:
 
     # -- the cached per-sample kinematics --------------------------------------------------------
     def _evaluate(self, path: np.ndarray, warm_rows: np.ndarray | None = None,
-                  below: float | None = None) -> "_Rows":
+                  below: float | None = None) -> _Rows:
         """Joint path, closest sphere and clearance of every sample of ``path``.
 
         The last full path's results are kept (:class:`_Rows`): a path of the same length
@@ -169,7 +174,7 @@ class ArmClearance:
         self._cache = rows
         return rows
 
-    def _update(self, ref: "_Rows", p: np.ndarray) -> "_Rows | None":
+    def _update(self, ref: _Rows, p: np.ndarray) -> _Rows | None:
         moved = np.flatnonzero((p != ref.p).any(axis=1))
         if not moved.size:
             return ref
@@ -188,7 +193,7 @@ class ArmClearance:
         out.put(moved, new)
         return out
 
-    def _rows(self, p: np.ndarray, q_guess: np.ndarray, R_d) -> "_Rows | None":
+    def _rows(self, p: np.ndarray, q_guess: np.ndarray, R_d) -> _Rows | None:
         """Newton (:func:`~fmil_drake.world.trajectory._newton`'s iteration, on the unconverged
         samples only) and the sphere distances from its last forward kinematics."""
         kin, cfg = self.kin, self.ik
@@ -222,7 +227,7 @@ class ArmClearance:
         dist, u, s, ob = self._escape(C, d)
         return _Rows(p, q, dist, u, s, ob, C[np.arange(N), s], p_tip, z, o)
 
-    def _from_scratch(self, p: np.ndarray) -> "_Rows":
+    def _from_scratch(self, p: np.ndarray) -> _Rows:
         """A new path: the start by Drake's IK (posture branch and the pen's rotation about
         its axis, as :func:`~fmil_drake.world.trajectory.tip_path_to_joint_trajectory` chooses
         them), then every 16th sample at once by Newton from the start posture, then every
@@ -283,12 +288,13 @@ class ArmClearance:
         for k, rows in self._groups:          # spheres moved by the same joints: one GEMM
             rotated = (R[:, k].reshape(N * 3, 3) @ self.centres0[rows].T).reshape(N, 3, len(rows))
             C[:, rows] = np.swapaxes(rotated, 1, 2) + p[:, k, None]
-        O = self.obstacle_centres
+        B = self.obstacle_centres
         S = self.n_spheres
         sq = (np.einsum("nsi,nsi->ns", C, C)[:, :, None]
-              - 2.0 * (C.reshape(N * S, 3) @ O.T).reshape(N, S, len(O))
-              + np.einsum("oi,oi->o", O, O)[None, None, :])
-        d = np.sqrt(np.maximum(sq, 0.0)) - self.radii[None, :, None] - self.obstacle_radii[None, None, :]
+              - 2.0 * (C.reshape(N * S, 3) @ B.T).reshape(N, S, len(B))
+              + np.einsum("oi,oi->o", B, B)[None, None, :])
+        d = (np.sqrt(np.maximum(sq, 0.0)) - self.radii[None, :, None]
+             - self.obstacle_radii[None, None, :])
         return C, d
 
     def _distances(self, path: np.ndarray, warm_rows=None):
@@ -372,7 +378,7 @@ class ArmClearance:
             done[sel] = True
         return best
 
-    def _speed_gain(self, r: "_Rows") -> float:
+    def _speed_gain(self, r: _Rows) -> float:
         k = slice(None, None, self.GAIN_STRIDE)
         z, o, q = r.z[k], r.oa[k], r.q[k]
         N, n = q.shape
@@ -403,13 +409,13 @@ class _Rows:
         self.p, self.q, self.d, self.u, self.s, self.o = p, q, d, u, s, o
         self.Cs, self.p_tip, self.z, self.oa = Cs, p_tip, z, oa
 
-    def take(self, rows: np.ndarray) -> "_Rows":
+    def take(self, rows: np.ndarray) -> _Rows:
         return _Rows(*(getattr(self, f)[rows] for f in self.FIELDS))
 
-    def copy(self) -> "_Rows":
+    def copy(self) -> _Rows:
         return _Rows(*(getattr(self, f).copy() for f in self.FIELDS))
 
-    def put(self, rows: np.ndarray, other: "_Rows") -> None:
+    def put(self, rows: np.ndarray, other: _Rows) -> None:
         for f in self.FIELDS:
             getattr(self, f)[rows] = getattr(other, f)
 

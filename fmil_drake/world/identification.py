@@ -40,8 +40,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.settings import IdentificationConfig, SensingParameters  # noqa: F401 (re-exported)
-from .sensing import (FrictionModel, compensation_model, perturbed_urdf, stable_zone,
-                      start_mass_diagonal)
+from .sensing import (
+    FrictionModel,
+    compensation_model,
+    perturbed_urdf,
+    stable_zone,
+    start_mass_diagonal,
+)
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 log = logging.getLogger("fmil_drake")
@@ -87,7 +92,7 @@ def _first_guess(scenario, model, tip, centre) -> np.ndarray:
         return solve_tip_ik(model, tip, start, scenario.board_normal, q0)
 
 
-def work_poses(scenario, config: "IdentificationConfig", t: np.ndarray) -> np.ndarray:
+def work_poses(scenario, config: IdentificationConfig, t: np.ndarray) -> np.ndarray:
     """The excitation's centre (T, n): the joint configuration with the pen tip on the board
     (at its real position: it is moved away while identifying), perpendicular to it, tracing
     a slow Lissajous figure over the drawing area (``board.drawing_width_m`` square), so that
@@ -189,9 +194,9 @@ def record_excitation(scenario, config: IdentificationConfig):
     from pydrake.systems.primitives import LogVectorOutput
     from pydrake.trajectories import PiecewisePolynomial
 
+    from ..systems.momentum_observer import MomentumObserver
     from .scene import add_scene, make_plant_model
     from .sensing import add_robot_sensing, joint_damping
-    from ..systems.momentum_observer import MomentumObserver
 
     s = free_space_scenario(scenario, config)
     p = s.sensing_parameters
@@ -465,9 +470,9 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     from pydrake.systems.primitives import LogVectorOutput
     from pydrake.trajectories import PiecewisePolynomial
 
+    from ..systems.momentum_observer import MomentumObserver
     from .scene import add_scene, make_plant_model
     from .sensing import add_robot_sensing, joint_damping
-    from ..systems.momentum_observer import MomentumObserver
     from .trajectory import ChainKinematics
 
     s = copy.deepcopy(scenario)
@@ -707,8 +712,8 @@ def _disk_cache(key: str) -> Path | None:
 def _identification_key(scenario) -> str:
     """What the identified model depends on (the robot and its tool, its sensing, the
     board's place, the identification settings, the seed and the rate)."""
-    from .scene import tool_url
     from ..io.typed_yaml import to_dict
+    from .scene import tool_url
     return json.dumps([to_dict(scenario.sensing), to_dict(scenario.identification),
                        to_dict(scenario.robot), to_dict(scenario.board),
                        to_dict(scenario.simulation), to_dict(scenario.observer),

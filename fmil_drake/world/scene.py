@@ -16,13 +16,13 @@ import numpy as np
 from pydrake.geometry import GeometryId, ProximityProperties, SceneGraph, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import (AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig)
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import Frame, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
 from ..errors import DrakeSetupError
-from ..paths import MODELS_PACKAGE, model_url, models_dir
 from ..io.scenario import Scenario
+from ..paths import MODELS_PACKAGE, model_url, models_dir
 
 UR5_URL = model_url("ur5/ur5.urdf")
 BOARD_URL = model_url("whiteboard/whiteboard.sdf")

@@ -67,6 +67,7 @@ import numpy as np
 
 from ..io.settings import SensingParameters
 
+
 # ---------------------------------------------------------------------------- friction model
 @dataclass
 class FrictionModel:
@@ -84,7 +85,7 @@ class FrictionModel:
 
     @classmethod
     def from_terms(cls, viscous, coulomb, offset, zone, ratio=1.0, stribeck_velocity=None,
-                   min_zone=None) -> "FrictionModel":
+                   min_zone=None) -> FrictionModel:
         Fc = np.asarray(coulomb, float)
         va = np.full(len(Fc), float(zone))
         if min_zone is not None:
@@ -123,7 +124,7 @@ class FrictionModel:
                 ("viscous", "a", "b", "va", "vb", "offset")}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "FrictionModel":
+    def from_dict(cls, d: dict) -> FrictionModel:
         return cls(**{k: np.asarray(d[k], float) for k in
                       ("viscous", "a", "b", "va", "vb", "offset")})
 
@@ -174,8 +175,7 @@ def add_joint_friction(builder, plant, model: FrictionModel, name: str = "joint_
     """Coulomb/Stribeck + offset through Drake primitives into the plant's applied generalized
     force input (the viscous part is joint damping, set in the scene before ``Finalize``).
     Returns the Adder whose output is the friction torque (for logging)."""
-    from pydrake.systems.primitives import (Adder, ConstantVectorSource, MatrixGain,
-                                            Saturation)
+    from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Saturation
     n = plant.num_velocities()
     nq = plant.num_positions()
     S = np.zeros((2 * n, nq + n))
@@ -241,8 +241,15 @@ def add_sensor_model(builder, state_port, torque_port, p: SensingParameters, per
     if not p.has_sensor_model:
         return state_port, torque_port, None
     from pydrake.common import RandomDistribution
-    from pydrake.systems.primitives import (Adder, DiscreteTimeDelay, Demultiplexer, Gain,
-                                            MatrixGain, Multiplexer, RandomSource)
+    from pydrake.systems.primitives import (
+        Adder,
+        Demultiplexer,
+        DiscreteTimeDelay,
+        Gain,
+        MatrixGain,
+        Multiplexer,
+        RandomSource,
+    )
     n = torque_port.size()
     kt = np.asarray(p.torque_constant, float)
     mux = builder.AddNamedSystem(f"{name}_signals", Multiplexer([2 * n, n]))

@@ -38,9 +38,10 @@ def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPa
     :class:`~fmil_drake.world.arm_clearance.ArmClearance`).  Raises ``ObstacleAvoidanceError`` when no
     detour clears them."""
     from scipy.interpolate import CubicSpline
-    from .arm_clearance import arm_clearance_for
-    from ..learning.detour import detour_target
+
     from ..errors import UnreachableError
+    from ..learning.detour import detour_target
+    from .arm_clearance import arm_clearance_for
     model = arm_clearance_for(scenario)
     k = np.unique(np.append(np.arange(0, len(path.t), STEER_STRIDE), len(path.t) - 1))
     rows = path.position[k]

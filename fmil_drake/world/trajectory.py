@@ -116,7 +116,7 @@ class ChainKinematics:
 
     @classmethod
     def from_plant(cls, plant: MultibodyPlant, tip_frame: Frame,
-                   check_tolerance: float = 1e-9) -> "ChainKinematics":
+                   check_tolerance: float = 1e-9) -> ChainKinematics:
         """Screws of ``plant``'s joints (all its positions must be revolute joints)."""
         n = plant.num_positions()
         ctx = plant.CreateDefaultContext()
