@@ -45,10 +45,10 @@ from .detour import DetourConfig, PointClearance, detour_target, detour_windows,
 from .dmp import (
     DMP,
     DMPConfig,
-    bin_average,
     ForceDMP,
     ForcingTable,
     _validate_time,
+    bin_average,
     contact_level,
     fit_forcing_weights,
     forcing_target,
@@ -97,7 +97,10 @@ class SkillConfig:
     s_end: float = 0.01
     basis_width: float = 1.0
     regularization: float = 1e-9
-    samples_per_basis: int = 10
+    #: forcing-regression bins per basis function: fewer bins average the noisy force
+    #: estimate's second derivative over wider stretches, and the force DMP then misses
+    #: the demonstrations' mean force (docs/RESULTS.md, "Table 1, side by side")
+    samples_per_basis: int = 50
     table_per_basis: int = 32
     spatial_scaling: str = "none"
     reproduction_nodes: int = 15  #: at most this many BLS enhancement nodes refining the reproduction (0: none)
@@ -135,7 +138,7 @@ class SkillConfig:
         return json.dumps(asdict(self), sort_keys=True)
 
     @classmethod
-    def from_json(cls, text: str) -> "SkillConfig":
+    def from_json(cls, text: str) -> SkillConfig:
         raw = json.loads(text)
         return cls(
             **{
@@ -237,7 +240,7 @@ class ForceMotionSkill:
     # learning
     # ------------------------------------------------------------------------------------------
     @classmethod
-    def learn(cls, demos: Sequence[object], config: SkillConfig | None = None) -> "ForceMotionSkill":
+    def learn(cls, demos: Sequence[object], config: SkillConfig | None = None) -> ForceMotionSkill:
         """Learn from one or more demonstrations, each ``(t (T,), position (T, D), force (T,))``."""
         cfg = config or SkillConfig()
         if isinstance(demos, (Demonstration, dict)) or (
@@ -694,7 +697,7 @@ class ForceMotionSkill:
         return path
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> "ForceMotionSkill":
+    def load(cls, path: str | os.PathLike[str]) -> ForceMotionSkill:
         """Read a skill file; :class:`SkillFileError` names the file and the problem."""
         path = Path(path)
         try:
@@ -712,7 +715,7 @@ class ForceMotionSkill:
             raise SkillFileError(f"{path}: inconsistent skill file ({type(exc).__name__}: {exc})") from None
 
     @classmethod
-    def _from_arrays(cls, data: dict[str, np.ndarray]) -> "ForceMotionSkill":
+    def _from_arrays(cls, data: dict[str, np.ndarray]) -> ForceMotionSkill:
         fmt = str(data.get("format", ""))
         if fmt != SKILL_FILE_FORMAT:
             raise SkillFileError(f"not a skill file (format {fmt!r}, expected {SKILL_FILE_FORMAT!r})")
