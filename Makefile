@@ -6,13 +6,12 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast setup clean
+.PHONY: demo test test-fast lint setup clean
 
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml
-	@command -v dot >/dev/null 2>&1 || { (apt-get update -qq && apt-get install -y -qq graphviz) \
-	  >/dev/null 2>&1 || echo "note: could not install Graphviz (dot); fmil-drake export-diagrams will write .dot files only"; }
+	@command -v dot >/dev/null 2>&1 || echo "note: no Graphviz (dot): diagram pictures are written as .dot files only (README.md, Quick start)"
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
@@ -24,8 +23,12 @@ demo: $(STAMP)
 # Two pytest workers, each test file on one (module fixtures such as the default run are
 # built once) but the notebooks, one by one; the heaviest files start first, in this order
 # (tests/conftest.py).
-test: $(STAMP)
+# `ruff check` first (pyproject.toml, [tool.ruff]): a lint error stops before the tests.
+test: lint
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup --no-loadscope-reorder
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
 
 # The edit-test loop: the tests not marked slow (tests/conftest.py, SLOW_FILES).
 test-fast: $(STAMP)

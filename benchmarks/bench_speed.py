@@ -1,28 +1,31 @@
-"""The speed figures of issue 13 in one run, for one or more versions side by side.
+"""The speed figures of issue 28 in one run, for one or more versions side by side.
 
-    .venv/bin/python benchmarks/bench_speed.py [--source DIR ...] [--skip-demo]
+    .venv/bin/python benchmarks/bench_speed.py [--source DIR ...] [--skip-demo] [--json]
 
 For each ``--source`` (a checkout of this repository; default: this one), in a fresh process
 that imports ``fmil_drake`` from it, on the packaged default scenario:
 
-* the per-step floors: the plant alone, the arm moved by Drake's C++
-  ``JointStiffnessController`` (no Python in the loop): held pressing the board still
-  (``floor_static``), and drawing the reproduction's own joint path pressed 0.5 mm into the
-  board (``floor_drawing``: the same contact work as the reproduction), microseconds per
-  1 ms step;
+* the floor: the plant alone, the arm moved by Drake's C++ ``JointStiffnessController`` (no
+  Python in the loop) along the reproduction's own joint path pressed 0.5 mm into the board
+  (the same contact work as the reproduction), over 8 s of the drawing;
 * the reproduction: the default skill (learned from the default demonstrations, or
-  ``runs/demo/skill.npz`` when it exists) reproduced end to end; its real-time factor and
-  microseconds per step, and their ratio to the floor (goal: at most 2);
-* generation: the skill's drawing with and without the obstacle refinement (best of 3);
+  ``runs/demo/skill.npz`` when it exists) reproduced end to end;
+* their ratio (goal: at most 1.5);
+* generation: the skill's drawing with and without the whole-arm obstacle refinement (best
+  of 3; goal: at most 36 ms refined, the paper's Table 1);
 * the demo: ``fmil-drake demo`` wall time in a subprocess (unless ``--skip-demo``).
 
-Every per-step figure is wall time; the drawing floor and the reproduction are also given
-as the simulating thread's CPU time (``*_cpu_*``), which other processes on a loaded
-machine disturb less.
+The per-step figures are microseconds per 1 ms step of the simulating thread's CPU time
+(``time.thread_time``), which other processes on a loaded machine disturb less than wall
+time; the wall-time figures are given too (``*_wall_*``, ``realtime_factor``), and
+``floor_static_wall_us_per_step`` is the plant held pressing the board still.
 
-To compare with an earlier commit: ``git worktree add /tmp/fmil-before REV`` and pass
-``--source /tmp/fmil-before --source .``.  This machine is shared and noisy: compare the
-columns of one run, not numbers from different runs.
+The table goes to stdout; with ``--json`` its last line is one JSON object with the figures
+of the last ``--source`` (``floor_us_per_step``, ``reproduction_us_per_step``,
+``ratio_to_floor``, ``generation_refined_s``, ...; the earlier sources' objects on the lines
+before it).  To compare with an earlier commit: ``git worktree add /tmp/fmil-before REV``
+and pass ``--source /tmp/fmil-before --source .``.  This machine is shared and noisy: compare
+the columns of one run, not numbers from different runs.
 """
 from __future__ import annotations
 
@@ -42,12 +45,13 @@ def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
     """Microseconds per step of the plant alone drawing ``rd``'s joint path (pushed 0.5 mm
     into the board along the normal), held by Drake's ``JointStiffnessController``."""
     import conftest
+
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.trajectories import PiecewisePolynomial
 
     try:                            # a tree before the package regroup (the editable
-        from fmil_drake.scene import add_scene, make_plant_model      # install would lend
+        from fmil_drake.scene import add_scene, make_plant_model  # install would lend
     except ImportError:                                                # it the new modules)
         from fmil_drake.world.scene import add_scene, make_plant_model
     from fmil_drake.systems.force_layer import normal_offset_maps
@@ -76,9 +80,10 @@ def measure(skip_demo: bool) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
+
     import numpy as np
 
-    from fmil_drake import pipeline             # the contract's names: every tree has them
+    from fmil_drake import pipeline  # the contract's names: every tree has them
     from fmil_drake.diagrams.reproduction import generation_kwargs
     from fmil_drake.learning import ForceMotionSkill
     from fmil_drake.scenario import default_scenario
@@ -87,8 +92,7 @@ def measure(skip_demo: bool) -> dict:
     from bench_overhead import us_per_step
 
     out: dict = {}
-    floor = us_per_step("python", 0, 0.0005, 1.0, 3)
-    out["floor_static_us_per_step"] = floor
+    out["floor_static_wall_us_per_step"] = us_per_step("python", 0, 0.0005, 1.0, 3)
     s = default_scenario()
     skill_file = Path("runs/demo/skill.npz")
     if skill_file.is_file():
@@ -108,14 +112,13 @@ def measure(skip_demo: bool) -> dict:
     _reproduction.advance = _advance
     rtf = rep.metrics["realtime_factor"]
     out["realtime_factor"] = rtf
-    out["reproduction_us_per_step"] = 1e3 / rtf
-    out["floor_drawing_us_per_step"], out["floor_drawing_cpu_us_per_step"] = \
-        drawing_floor(s, rep.diagram)
-    out["ratio_to_floor"] = out["reproduction_us_per_step"] / out["floor_drawing_us_per_step"]
+    out["reproduction_wall_us_per_step"] = 1e3 / rtf
+    out["floor_wall_us_per_step"], out["floor_us_per_step"] = drawing_floor(s, rep.diagram)
+    out["wall_ratio_to_floor"] = (out["reproduction_wall_us_per_step"]
+                                  / out["floor_wall_us_per_step"])
     steps = rep.logs.sim_time_s / s.simulation.time_step
-    out["reproduction_cpu_us_per_step"] = sum(spans) / steps * 1e6
-    out["cpu_ratio_to_floor"] = (out["reproduction_cpu_us_per_step"]
-                                 / out["floor_drawing_cpu_us_per_step"])
+    out["reproduction_us_per_step"] = sum(spans) / steps * 1e6
+    out["ratio_to_floor"] = out["reproduction_us_per_step"] / out["floor_us_per_step"]
     out["status"] = rep.metrics.get("status")
     t = np.arange(int(round(s.demonstration.duration_s / s.simulation.time_step)) + 1) \
         * s.simulation.time_step
@@ -142,6 +145,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--source", action="append", default=None)
     ap.add_argument("--skip-demo", action="store_true")
+    ap.add_argument("--json", action="store_true",
+                    help="end with one JSON line per source, the last source's last")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
@@ -158,20 +163,25 @@ def main() -> None:
             print(f"{src}: failed\n{proc.stderr[-2000:]}")
             continue
         results[str(src)] = json.loads(lines[-1])
-    keys = ["floor_static_us_per_step", "floor_drawing_us_per_step",
-            "reproduction_us_per_step", "ratio_to_floor",
-            "floor_drawing_cpu_us_per_step", "reproduction_cpu_us_per_step",
-            "cpu_ratio_to_floor",
-            "realtime_factor", "status", "generation_refined_s", "generation_plain_s",
-            "demo_wall_s"]
+    keys = ["floor_us_per_step", "reproduction_us_per_step", "ratio_to_floor",
+            "floor_wall_us_per_step", "reproduction_wall_us_per_step", "wall_ratio_to_floor",
+            "floor_static_wall_us_per_step", "realtime_factor", "status",
+            "generation_refined_s", "generation_plain_s", "demo_wall_s"]
     print("| measure | " + " | ".join(results) + " |")
     print("| --- |" + " --- |" * len(results))
     for k in keys:
+        if all(k not in r for r in results.values()):
+            continue
         cells = []
         for r in results.values():
             v = r.get(k)
             cells.append(f"{v:.4g}" if isinstance(v, float) else str(v))
         print(f"| {k} | " + " | ".join(cells) + " |")
+    if args.json:
+        for src, r in results.items():
+            print(json.dumps({"source": src, **r}))
+    if not results:
+        raise SystemExit(1)
 
 
 if __name__ == "__main__":
