@@ -53,7 +53,11 @@ def time_generation(scenario: str, skill_path: str, repeat: int, save: str | Non
     s = load_scenario(scenario)
     skill = ForceMotionSkill.load(skill_path)
     step = s.simulation.time_step
-    duration = s.demonstration.duration_s if s.reproduction.duration_s is None else s.reproduction.duration_s
+    duration = (
+        s.demonstration.duration_s
+        if s.reproduction.duration_s is None
+        else s.reproduction.duration_s
+    )
     t = np.arange(int(round(duration / step)) + 1) * step      # SkillGenerator's samples
     refined, plain, cpu, g, refused = [], [], [], None, None
     for _ in range(max(1, repeat)):
@@ -96,8 +100,10 @@ def compare_generation(a) -> None:
     print(f"scenario {a.scenario}, skill {a.skill}: {a.rounds} round(s) x {a.repeat} generations "
           f"per tree, trees alternating; wall times in ms (best / median; the process's CPU "
           f"time beside, less sensitive to a shared machine's load)")
-    print("| tree | with refinement | (its CPU time) | without | nodes | clearance by nodes (mm) | "
-          "shape_preservation_m (mm) |")
+    print(
+        "| tree | with refinement | (its CPU time) | without | nodes | clearance by nodes (mm) | "
+        "shape_preservation_m (mm) |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for name, rs in runs.items():
         ref = np.concatenate([r["refined_s"] for r in rs]) * 1e3
@@ -119,9 +125,12 @@ def compare_generation(a) -> None:
         ha = np.array(after[-1].get("clearance_by_nodes_m", []))
         pos = [np.load(tmp / f"{i}.npy") for i in range(2)] if all(
             (tmp / f"{i}.npy").is_file() for i in range(2)) else None
-        print(f"\nsame node counts: {same and hb.shape == ha.shape}; largest difference of the "
-              f"clearance history {np.abs(hb - ha).max() if hb.shape == ha.shape and hb.size else '-'} m; "
-              f"of the refined path {np.abs(pos[0] - pos[1]).max() if pos else '-'} m")
+        print(
+            f"\nsame node counts: {same and hb.shape == ha.shape}; largest difference of the "
+            f"clearance history "
+            f"{np.abs(hb - ha).max() if hb.shape == ha.shape and hb.size else '-'} m; "
+            f"of the refined path {np.abs(pos[0] - pos[1]).max() if pos else '-'} m"
+        )
 
 
 def main() -> None:
@@ -145,8 +154,10 @@ def main() -> None:
     s = load_scenario(a.scenario)
     base = ForceMotionSkill.load(a.skill)
     need = s.d_min_m + s.reproduction.clearance_margin_m
-    print(f"scenario {a.scenario}: d_min_m {s.d_min_m} + margin {s.reproduction.clearance_margin_m}"
-          f" = {need:.3f} m required; {len(s.obstacles)} obstacle(s)")
+    print(
+        f"scenario {a.scenario}: d_min_m {s.d_min_m} + margin {s.reproduction.clearance_margin_m}"
+        f" = {need:.3f} m required; {len(s.obstacles)} obstacle(s)"
+    )
     variants = {
         "detour (nodes, whole arm)": {},
         "steering coupling (nodes, tip only)": {"target": "steering"},

@@ -45,7 +45,10 @@ def main() -> None:
     print(f"sweep of a {traj.t[-1]:.0f} s path at 1 kHz ({n} samples): refined "
           f"{refined:.3f} s; one query per sample would take {every:.2f} s "
           f"({every / refined:.0f}x)")
-    print(f"contact watch on the same path: {best(lambda: contact_events(probe, traj.t, traj.q)):.3f} s")
+    print(
+        f"contact watch on the same path: "
+        f"{best(lambda: contact_events(probe, traj.t, traj.q)):.3f} s"
+    )
     per = best(lambda: [probe.pairs(q, 0.06) for q in traj.q[:2000]]) / 2000 * 1e6
     print(f"one signed-distance query: {per:.0f} us")
 

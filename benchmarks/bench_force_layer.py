@@ -9,8 +9,8 @@ them off, and, with ``--boards``, with the defaults on boards off and tilted (of
 about x, tilt about y).
 Per row: the verdict, the force RMSE, the contact fraction, the largest joint error after
 the first second, the tip's mean in-plane error, the largest true contact force, the
-approach time and what the surface estimate found.  ``--goal`` reproduces the skill at another force goal
-(``reproduction.force_goal_N``).
+approach time and what the surface estimate found.  ``--goal`` reproduces the skill at another
+force goal (``reproduction.force_goal_N``).
 """
 from __future__ import annotations
 

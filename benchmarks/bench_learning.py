@@ -73,7 +73,12 @@ def mp_dmp(n_dims: int, t: np.ndarray):
     from movement_primitives.dmp import DMP as MPDMP
 
     return MPDMP(
-        n_dims=n_dims, execution_time=float(t[-1] - t[0]), dt=float(t[1] - t[0]), n_weights_per_dim=N_BASIS, alpha_y=ALPHA, beta_y=BETA
+        n_dims=n_dims,
+        execution_time=float(t[-1] - t[0]),
+        dt=float(t[1] - t[0]),
+        n_weights_per_dim=N_BASIS,
+        alpha_y=ALPHA,
+        beta_y=BETA,
     )
 
 
@@ -91,7 +96,9 @@ def bench_drawing(repeat: int) -> dict[str, float]:
     t, pos, force = board_demo()
     res: dict[str, float] = {}
     cfg = SkillConfig(reproduction_nodes=15)
-    res["fmil_learn_s"], skill = best_of(lambda: ForceMotionSkill.learn([(t, pos, force)], cfg), repeat)
+    res["fmil_learn_s"], skill = best_of(
+        lambda: ForceMotionSkill.learn([(t, pos, force)], cfg), repeat
+    )
     res["fmil_generate_s"], gen = best_of(lambda: skill.generate(t), repeat)
     res["fmil_motion_err_m"] = mean_dist(gen.position, pos)
     res["fmil_force_err_N"] = float(np.abs(gen.force - force).mean())
@@ -109,8 +116,12 @@ def bench_drawing(repeat: int) -> dict[str, float]:
     def mp_generate(step: str):
         return lambda: (mp_rollout(m, t, step), mp_rollout(f, t, step))
 
-    res["mp_generate_rk4_s"], (mp_pos, mp_force) = best_of(mp_generate("rk4-cython"), max(1, min(repeat, 3)))
-    res["mp_generate_euler_s"], (e_pos, _) = best_of(mp_generate("euler-cython"), max(1, min(repeat, 3)))
+    res["mp_generate_rk4_s"], (mp_pos, mp_force) = best_of(
+        mp_generate("rk4-cython"), max(1, min(repeat, 3))
+    )
+    res["mp_generate_euler_s"], (e_pos, _) = best_of(
+        mp_generate("euler-cython"), max(1, min(repeat, 3))
+    )
     res["mp_generate_s"] = min(res["mp_generate_rk4_s"], res["mp_generate_euler_s"])
     res["mp_motion_err_euler_m"] = mean_dist(e_pos, pos)
     res["mp_motion_err_m"] = mean_dist(mp_pos, pos)
@@ -142,7 +153,9 @@ def bench_bls(repeat: int, n_samples: int = 2000, nodes: int = 15) -> dict[str, 
     rng = np.random.default_rng(0)
     X = rng.uniform(-1, 1, (n_samples, 3))
     Y = np.column_stack([np.sin(3 * X[:, 0]) * X[:, 1], np.cos(2 * X[:, 2])])
-    cfg = BLSConfig(n_feature_groups=10, nodes_per_group=10, n_enhancement_nodes=1, regularization=1e-8)
+    cfg = BLSConfig(
+        n_feature_groups=10, nodes_per_group=10, n_enhancement_nodes=1, regularization=1e-8
+    )
 
     def incremental():
         b = BroadLearningSystem(cfg, seed=1).fit(X, Y)
@@ -153,7 +166,9 @@ def bench_bls(repeat: int, n_samples: int = 2000, nodes: int = 15) -> dict[str, 
     def retrain_each_step():
         b = None
         for k in range(1, nodes + 1):
-            b = BroadLearningSystem(BLSConfig(**{**cfg.__dict__, "n_enhancement_nodes": k}), seed=1).fit(X, Y)
+            b = BroadLearningSystem(
+                BLSConfig(**{**cfg.__dict__, "n_enhancement_nodes": k}), seed=1
+            ).fit(X, Y)
         return b
 
     t_inc, b_inc = best_of(incremental, repeat)
@@ -172,24 +187,31 @@ def markdown(r: dict[str, float], command: str) -> str:
         "## Learning core benchmark",
         "",
         f"Command: `{command}` (Python {platform.python_version()}, numpy {np.__version__}, "
-        f"{platform.machine()}, {os.cpu_count()} CPUs, BLAS pinned to 1 thread, same process for both libraries; "
+        f"{platform.machine()}, {os.cpu_count()} CPUs, BLAS pinned to 1 thread, same process for "
+        f"both libraries; "
         "best-of-N wall times).",
         "",
-        "30 s, 1 kHz, 3-D drawing demonstration (LASA GShape scaled to 0.2 m on a board plane, ramp-hold-ramp",
+        "30 s, 1 kHz, 3-D drawing demonstration (LASA GShape scaled to 0.2 m on a board plane, "
+        "ramp-hold-ramp",
         "force of 10 N), 200 basis functions, alpha = 60, beta = 15 in both libraries:",
         "",
         "| | fmil-drake | movement_primitives 0.9.1 | speed-up |",
         "| --- | --- | --- | --- |",
         f"| learning (motion + force{bls}) | "
-        f"{1e3 * r['fmil_learn_s']:.1f} ms | {1e3 * r['mp_learn_s']:.1f} ms | {r['mp_learn_s'] / r['fmil_learn_s']:.0f}x |",
+        f"{1e3 * r['fmil_learn_s']:.1f} ms | {1e3 * r['mp_learn_s']:.1f} ms | "
+        f"{r['mp_learn_s'] / r['fmil_learn_s']:.0f}x |",
         f"| generation (30 s at 1 kHz, motion + force) | {1e3 * r['fmil_generate_s']:.2f} ms | "
-        f"{1e3 * r['mp_generate_rk4_s']:.0f} ms (rk4-cython), {1e3 * r['mp_generate_euler_s']:.0f} ms (euler-cython) | "
+        f"{1e3 * r['mp_generate_rk4_s']:.0f} ms (rk4-cython), "
+        f"{1e3 * r['mp_generate_euler_s']:.0f} ms (euler-cython) | "
         f"{r['mp_generate_s'] / r['fmil_generate_s']:.0f}x (vs the faster) |",
         f"| motion reproduction error (mean distance) | {1e3 * r['fmil_motion_err_m']:.2g} mm | "
-        f"{1e3 * r['mp_motion_err_m']:.2g} mm (rk4), {1e3 * r['mp_motion_err_euler_m']:.2g} mm (euler) | |",
-        f"| force reproduction error (mean abs) | {r['fmil_force_err_N']:.2g} N | {r['mp_force_err_N']:.2g} N | |",
+        f"{1e3 * r['mp_motion_err_m']:.2g} mm (rk4), {1e3 * r['mp_motion_err_euler_m']:.2g} mm "
+        f"(euler) | |",
+        f"| force reproduction error (mean abs) | {r['fmil_force_err_N']:.2g} N | "
+        f"{r['mp_force_err_N']:.2g} N | |",
         "",
-        f"LASA handwriting, {int(r['lasa_n'])} recordings of all 30 shapes, 200 basis functions, mean distance to the",
+        f"LASA handwriting, {int(r['lasa_n'])} recordings of all 30 shapes, 200 basis functions, "
+        f"mean distance to the",
         "recording as a percentage of the shape's bounding-box diagonal:",
         "",
         "| | fmil-drake | movement_primitives |",
@@ -198,7 +220,8 @@ def markdown(r: dict[str, float], command: str) -> str:
         f"| worst recording | {r['lasa_fmil_max_pct']:.4f} % | {r['lasa_mp_max_pct']:.4f} % |",
         "",
         f"BLS, 2000 samples, 100 feature nodes, 1 -> 15 enhancement nodes: incremental (Greville) "
-        f"{1e3 * r['bls_incremental_s']:.1f} ms vs retraining at every step {1e3 * r['bls_retrain_s']:.1f} ms; "
+        f"{1e3 * r['bls_incremental_s']:.1f} ms vs retraining at every step "
+        f"{1e3 * r['bls_retrain_s']:.1f} ms; "
         f"predictions differ by {r['bls_rel_diff']:.1e} (relative).",
         "",
         "Paper (Table 1, their MATLAB setup): learning 5.56 s, generation 0.036 s.",
@@ -208,14 +231,21 @@ def markdown(r: dict[str, float], command: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=15, help="repetitions per timing (best is kept)")
-    parser.add_argument("--quick", action="store_true", help="3 repetitions, first LASA recording of each shape")
+    parser.add_argument(
+        "--repeat", type=int, default=15, help="repetitions per timing (best is kept)"
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="3 repetitions, first LASA recording of each shape"
+    )
     args = parser.parse_args(argv)
     repeat = 3 if args.quick else args.repeat
     try:
         import movement_primitives  # noqa: F401
     except ImportError:
-        print("movement-primitives is not installed: pip install movement-primitives", file=sys.stderr)
+        print(
+            "movement-primitives is not installed: pip install movement-primitives",
+            file=sys.stderr,
+        )
         return 1
     results: dict[str, float] = {}
     results.update(bench_drawing(repeat))
@@ -228,10 +258,13 @@ def main(argv: list[str] | None = None) -> int:
         "generation < 0.005 s": results["fmil_generate_s"] < 0.005,
         "learning >= 10x faster": results["mp_learn_s"] >= 10 * results["fmil_learn_s"],
         "generation >= 10x faster": results["mp_generate_s"] >= 10 * results["fmil_generate_s"],
-        "error <= movement_primitives": results["fmil_motion_err_m"] <= min(results["mp_motion_err_m"], results["mp_motion_err_euler_m"])
+        "error <= movement_primitives": results["fmil_motion_err_m"]
+        <= min(results["mp_motion_err_m"], results["mp_motion_err_euler_m"])
         and results["lasa_fmil_mean_pct"] <= results["lasa_mp_mean_pct"],
     }
-    print("\nTargets: " + ", ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in targets.items()))
+    print(
+        "\nTargets: " + ", ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in targets.items())
+    )
     return 0
 
 

@@ -104,7 +104,9 @@ def main() -> None:
         print(f"{label:36s} {us:6.0f} us per step ({1e3 / us:4.1f}x real time)")
     if args.tamsi:
         us = us_per_step("cpp", 0, 5e-4, args.seconds, args.repeats, "tamsi")
-        print(f"{'same, TAMSI (deprecated)':36s} {us:6.0f} us per step ({1e3 / us:4.1f}x real time)")
+        print(
+            f"{'same, TAMSI (deprecated)':36s} {us:6.0f} us per step ({1e3 / us:4.1f}x real time)"
+        )
 
 
 if __name__ == "__main__":

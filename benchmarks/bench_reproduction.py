@@ -91,7 +91,10 @@ def tight_loop(rd, root, repeats: int = 3000) -> None:
     for name, (fn, system) in calls.items():
         ctx = system.GetMyContextFromRoot(root)
         xd = system.AllocateDiscreteVariables()
-        print(f"  {name:40s} {best_us(lambda fn=fn, ctx=ctx, xd=xd: fn(ctx, xd), repeats):6.1f} us per call")
+        print(
+            f"  {name:40s} {best_us(lambda fn=fn, ctx=ctx, xd=xd: fn(ctx, xd), repeats):6.1f} us "
+            f"per call"
+        )
 
 
 if __name__ == "__main__":

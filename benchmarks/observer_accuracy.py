@@ -23,8 +23,15 @@ from fmil_drake.io.scenario import default_scenario  # noqa: E402
 s = default_scenario()
 q0 = free_pose(s)
 F = np.array([10.0, 0.0, 0.0])
-out = run(*held_arm_diagram(s, PiecewisePolynomial.ZeroOrderHold([0, 5], np.column_stack([q0, q0])),
-                            tip_force=F, t_on=0.2), 1.5)
+out = run(
+    *held_arm_diagram(
+        s,
+        PiecewisePolynomial.ZeroOrderHold([0, 5], np.column_stack([q0, q0])),
+        tip_force=F,
+        t_on=0.2,
+    ),
+    1.5,
+)
 t, est = out["t"], out["F"]
 err = np.linalg.norm(est[t > 1.2] - F, axis=1)
 proj = est @ F / (F @ F)

@@ -3,10 +3,10 @@ demonstrations.
 
 Run from the repository root (movement-primitives and gmr come with the ``bench`` extra)::
 
-    python -m benchmarks.table1            # the default scenario's demonstrations, simulated (3 x 30 s, ~1.5 min)
-    python -m benchmarks.table1 --short    # the teacher's paths of the same recordings, 10 s, no simulation
-    python -m benchmarks.table1 --demos d0.npz d1.npz d2.npz   # recorded demonstrations
-    python -m benchmarks.table1 --json     # ... and a last line of JSON
+    python -m benchmarks.table1            # the default scenario's demonstrations, simulated (3 x
+    30 s, ~1.5 min) python -m benchmarks.table1 --short    # the teacher's paths of the same
+    recordings, 10 s, no simulation python -m benchmarks.table1 --demos d0.npz d1.npz d2.npz   #
+    recorded demonstrations python -m benchmarks.table1 --json     # ... and a last line of JSON
 
 Every method learns the tip path (3-D) and the pressing force (1-D) from the same arrays that
 ``fmil_drake.run.pipeline.learn`` gives the skill (measured tip path, first-order hold of the
@@ -216,13 +216,27 @@ def skill_methods(scenario: Scenario, whole_arm: bool) -> list[Method]:
         g = skill.generate(t, dt=dt, **kwargs)
         return g.position, g.force
 
-    out = [Method("fmil-drake skill (DMP + BLS)", learn, generate, plain,
-                  f"{scenario.skill.n_basis} basis, BLS up to {scenario.skill.reproduction_nodes} nodes")]
+    out = [
+        Method(
+            "fmil-drake skill (DMP + BLS)",
+            learn,
+            generate,
+            plain,
+            f"{scenario.skill.n_basis} basis, BLS up to {scenario.skill.reproduction_nodes} nodes",
+        )
+    ]
     if scenario.obstacles and scenario.reproduction.obstacle_refinement:
-        out.append(Method("fmil-drake skill + obstacle refinement", learn, generate,
-                          with_obstacles, f"as the reproduction: {len(scenario.obstacles)} obstacles, "
-                          + ("whole-arm clearance" if whole_arm else "tip clearance")
-                          + f", force goal {scenario.reproduction_force_goal_N:g} N"))
+        out.append(
+            Method(
+                "fmil-drake skill + obstacle refinement",
+                learn,
+                generate,
+                with_obstacles,
+                f"as the reproduction: {len(scenario.obstacles)} obstacles, "
+                + ("whole-arm clearance" if whole_arm else "tip clearance")
+                + f", force goal {scenario.reproduction_force_goal_N:g} N",
+            )
+        )
     return out
 
 
@@ -446,9 +460,12 @@ def markdown(rows: list[Row], command: str, source: str, repeat: int) -> str:
         if r.error:
             lines.append(f"| {r.name} | failed: {r.error} | | | | | | {r.note} |")
             continue
-        lines.append(f"| {r.name} | {r.trajectory_similarity_m:.5f} | {r.mean_demo_distance_m:.2e} | "
-                     f"{r.force_error_N:.3f} | {r.mean_demo_force_distance_N:.3f} | {_ms(r.learning_time_s)} | {_ms(r.generation_time_s)} "
-                     f"| {r.note} |")
+        lines.append(
+            f"| {r.name} | {r.trajectory_similarity_m:.5f} | {r.mean_demo_distance_m:.2e} | "
+            f"{r.force_error_N:.3f} | {r.mean_demo_force_distance_N:.3f} | "
+            f"{_ms(r.learning_time_s)} | {_ms(r.generation_time_s)} "
+            f"| {r.note} |"
+        )
     lines += [
         f"| paper, proposed method (their setup) | {PAPER['trajectory_similarity_m']:.3f} | | | | "
         f"{PAPER['learning_time_s']:.2f} s | {PAPER['generation_time_s']:.3f} s | Table 1; DMP, "
@@ -470,9 +487,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--short", action="store_true",
                         help="the teacher's paths (no simulation), 10 s, 3 repeats, tip clearance")
     parser.add_argument("--demos", nargs="+", metavar="NPZ", help="recorded demonstrations")
-    parser.add_argument("--save-demos", metavar="DIR", help="write the simulated demonstrations here")
-    parser.add_argument("--repeat", type=int, default=None, help="timing runs (median kept; 5, --short 3)")
-    parser.add_argument("--workers", type=int, default=1, help="processes simulating the demonstrations")
+    parser.add_argument(
+        "--save-demos", metavar="DIR", help="write the simulated demonstrations here"
+    )
+    parser.add_argument(
+        "--repeat", type=int, default=None, help="timing runs (median kept; 5, --short 3)"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes simulating the demonstrations"
+    )
     parser.add_argument("--duration", type=float, default=None,
                         help="seconds per demonstration (default: the scenario's 30, --short 10)")
     parser.add_argument("--n-demos", type=int, default=None,
@@ -516,9 +539,11 @@ def main(argv: list[str] | None = None) -> int:
             for d in recorded:
                 save_demonstration(d, Path(args.save_demos) / f"demo_{d.shape}_{d.recording}.npz")
         demos = demos_from_recordings(recorded)
-        source = (f"the default scenario's {len(demos)} x {scenario.demonstration.duration_s:g} s "
-                  f"{scenario.demonstration.shape} demonstrations, simulated "
-                  f"({scenario.sensing.profile} sensing: measured tip path, filtered force estimate)")
+        source = (
+            f"the default scenario's {len(demos)} x {scenario.demonstration.duration_s:g} s "
+            f"{scenario.demonstration.shape} demonstrations, simulated "
+            f"({scenario.sensing.profile} sensing: measured tip path, filtered force estimate)"
+        )
     rows = compare(demos, scenario, repeat, whole_arm=not args.short,
                    baselines=baseline_methods(args.promp_rate_hz, args.gmm_components,
                                               args.gmm_stride, args.basis))

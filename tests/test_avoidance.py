@@ -38,8 +38,10 @@ def test_sphere_sets_hold_the_collision_geometry(scenario):
     and the obstacles' envelopes hold the true shapes), and for a sphere it is within a few
     mm of it (under 12 mm: the cylinders' sphere cover bulges at their ends)."""
     s = copy.deepcopy(scenario)
-    s.obstacles = [ObstacleConfig(center=[0.35, 0.05, 0.40], radius=0.05),
-                   ObstacleConfig(box=BoxObstacleConfig(center=[0.33, 0.2, 0.5], size=[0.04, 0.04, 0.04]))]
+    s.obstacles = [
+        ObstacleConfig(center=[0.35, 0.05, 0.40], radius=0.05),
+        ObstacleConfig(box=BoxObstacleConfig(center=[0.33, 0.2, 0.5], size=[0.04, 0.04, 0.04])),
+    ]
     probe = SceneProbe(s)
     arm = arm_clearance_for(s, probe)
     path = tip_line(s)
@@ -48,8 +50,12 @@ def test_sphere_sets_hold_the_collision_geometry(scenario):
     exact = np.array([min(dd for *_, target, dd in probe.pairs(qk, 1.0) if target != "surface")
                       for qk in q])
     assert np.all(d <= exact + 1e-9)
-    sphere_only = np.array([min(dd for *_, target, dd in probe.pairs(qk, 1.0) if target == "obstacles[0]")
-                            for qk in q])
+    sphere_only = np.array(
+        [
+            min(dd for *_, target, dd in probe.pairs(qk, 1.0) if target == "obstacles[0]")
+            for qk in q
+        ]
+    )
     d0 = arm._distances(path)[1][:, :, 0].min(axis=1)
     assert np.all(d0 <= sphere_only + 1e-9)
     apart = sphere_only > 0.0      # (Drake reports penetration depth inside: not comparable)
@@ -68,12 +74,19 @@ def test_the_pens_own_rotation_moves_no_other_link(scenario):
     poses = {}
     for dq in (0.0, 1.0):
         model.SetPositions(ctx, q + dq * np.eye(6)[5])
-        poses[dq] = {b.name(): model.EvalBodyPoseInWorld(ctx, b) for b in
-                     (model.get_body(i) for i in model.GetBodyIndices(model.GetModelInstanceByName("ur5")))}
+        poses[dq] = {
+            b.name(): model.EvalBodyPoseInWorld(ctx, b)
+            for b in (
+                model.get_body(i)
+                for i in model.GetBodyIndices(model.GetModelInstanceByName("ur5"))
+            )
+        }
         tip = model.GetFrameByName("tool_tip").CalcPoseInWorld(ctx)
         poses[dq]["tip"] = tip
     for name in poses[0.0]:
-        moved = not np.allclose(poses[0.0][name].translation(), poses[1.0][name].translation(), atol=1e-12)
+        moved = not np.allclose(
+            poses[0.0][name].translation(), poses[1.0][name].translation(), atol=1e-12
+        )
         turned = not np.allclose(poses[0.0][name].rotation().matrix()[:, 2],
                                  poses[1.0][name].rotation().matrix()[:, 2], atol=1e-12)
         assert not moved, name
@@ -102,7 +115,9 @@ def test_an_obstacle_beside_the_wrist_is_cleared_by_the_arm(near_wrist):
 
 def test_an_obstacle_the_arm_cannot_clear_is_refused_naming_the_link():
     s = load_scenario(CASES / "obstacle_beside_wrist.yaml")
-    with pytest.raises(SceneCheckError, match=r"goal .* the ur5 forearm_link is 55\.6 mm from obstacles\[0\]"):
+    with pytest.raises(
+        SceneCheckError, match=r"goal .* the ur5 forearm_link is 55\.6 mm from obstacles\[0\]"
+    ):
         from fmil_drake.run.preflight import check_scenario
         check_scenario(s)
 
@@ -116,8 +131,11 @@ def test_a_detour_that_redraws_the_shape_is_refused_naming_the_link(near_wrist, 
     skill = ForceMotionSkill.load(out / "skill.npz")
     deeper = copy.deepcopy(s)
     deeper.obstacles = [ObstacleConfig(center=[0.28, 0.24, 0.24], radius=0.04)]
-    with pytest.raises(SceneCheckError, match=r"obstacles\[0\]: keeping the ur5 wrist_1_link .* needs "
-                                              r"the drawing moved by .* mm on average"):
+    with pytest.raises(
+        SceneCheckError,
+        match=r"obstacles\[0\]: keeping the ur5 wrist_1_link .* needs "
+        r"the drawing moved by .* mm on average",
+    ):
         pipeline.reproduce(deeper, skill)
 
 
@@ -198,8 +216,15 @@ def test_random_layouts_keep_d_min_or_say_why(near_wrist):
         p, v, a = _on_surface({"position": g.position[k], "velocity": g.velocity[k],
                                "acceleration": g.acceleration[k]}, c, n)
         traj = tip_path_to_joint_trajectory(model, tip, g.t[k], p, v, a, n, s.robot.q0)
-        found = check_path(SceneProbe(trial), traj.t, traj.q, what="along the plan", d_min=s.d_min_m,
-                           surface_clearance=0.0, stride_s=0.05)
+        found = check_path(
+            SceneProbe(trial),
+            traj.t,
+            traj.q,
+            what="along the plan",
+            d_min=s.d_min_m,
+            surface_clearance=0.0,
+            stride_s=0.05,
+        )
         assert [f for f in found if f.check == "obstacle_clearance"] == [], found
         ok += 1
     assert ok >= 12, refused
@@ -215,8 +240,16 @@ def test_the_clearance_gradient_is_the_derivative(scenario):
     path = tip_line(s, 40)
     d, u, g = arm.clearance_gradient(path)
     h, rows = 1e-6, np.arange(len(path))
-    fd = np.column_stack([(arm.clearance(path + h * e, warm_rows=rows)[0]
-                           - arm.clearance(path - h * e, warm_rows=rows)[0]) / (2 * h) for e in np.eye(3)])
+    fd = np.column_stack(
+        [
+            (
+                arm.clearance(path + h * e, warm_rows=rows)[0]
+                - arm.clearance(path - h * e, warm_rows=rows)[0]
+            )
+            / (2 * h)
+            for e in np.eye(3)
+        ]
+    )
     P = np.eye(3) - np.outer(s.board_normal, s.board_normal)
     np.testing.assert_allclose(g @ P, fd @ P, atol=1e-6)
     assert np.abs(fd @ P).max() > 0.3
@@ -243,7 +276,9 @@ def test_cached_and_bounded_clearance_match_the_plain_evaluation(scenario):
     fresh = arm_clearance_for(s).clearance(moved)[0]
     rows = np.flatnonzero(np.abs(moved - path).max(axis=1) > 0)
     assert 0 < len(rows) < len(path)
-    assert arm.min_clearance(moved[rows], warm_rows=rows) == pytest.approx(fresh[rows].min(), abs=1e-9)
+    assert arm.min_clearance(moved[rows], warm_rows=rows) == pytest.approx(
+        fresh[rows].min(), abs=1e-9
+    )
     need = float(np.percentile(d0, 30))
     d_b, _, g_b = arm.clearance_gradient(moved, below=need)
     d_full, _, g_full = arm_clearance_for(s).clearance_gradient(moved)

@@ -1,4 +1,6 @@
-"""Ground truth of the pen contact: the after-the-fact form equals the per-step ContactResults one."""
+"""Ground truth of the pen contact: the after-the-fact form equals the per-step ContactResults
+one."""
+
 from conftest import hold_arm
 
 import numpy as np

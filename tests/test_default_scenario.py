@@ -84,10 +84,15 @@ def test_default_obstacles_are_cleared_by_the_enhancement_nodes(default_run):
     assert g.clearance_met is False and g.min_obstacle_distance < s.d_min_m
     assert g.enhancement_nodes == 0
     skill.config = _no_nodes(skill.config, require=True)
-    with pytest.raises(SceneCheckError, match=r"obstacles\[0\]: the skill's path cannot be refined"):
+    with pytest.raises(
+        SceneCheckError, match=r"obstacles\[0\]: the skill's path cannot be refined"
+    ):
         pipeline.reproduce(off, skill)
 
 
 def _no_nodes(config, require=False):
     from dataclasses import replace
-    return replace(config, require_clearance=require, avoidance=replace(config.avoidance, max_nodes=0))
+
+    return replace(
+        config, require_clearance=require, avoidance=replace(config.avoidance, max_nodes=0)
+    )

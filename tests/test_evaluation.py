@@ -1,4 +1,6 @@
-"""Metrics from recorded data (fmil_drake.run.evaluation): the paper's Table 1 trajectory similarity."""
+"""Metrics from recorded data (fmil_drake.run.evaluation): the paper's Table 1 trajectory
+similarity."""
+
 import numpy as np
 import pytest
 

@@ -1,4 +1,6 @@
-"""Unit checks of the skill generator and the force-tracking layer (default contexts, one update)."""
+"""Unit checks of the skill generator and the force-tracking layer (default contexts, one
+update)."""
+
 import numpy as np
 import pytest
 

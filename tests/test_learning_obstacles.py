@@ -11,7 +11,10 @@ from fmil_drake.learning import ForceMotionSkill, ObstacleAvoidanceError, SkillC
 from fmil_drake.learning.detour import DetourConfig
 from fmil_drake.learning.obstacles import SteeringConfig, steering_coupling
 
-PAPER_SPHERES = [Sphere(np.array([0.45, 0.175, 0.6]), 0.05), Sphere(np.array([0.425, 0.275, 0.275]), 0.05)]
+PAPER_SPHERES = [
+    Sphere(np.array([0.45, 0.175, 0.6]), 0.05),
+    Sphere(np.array([0.425, 0.275, 0.275]), 0.05),
+]
 D_MIN = 0.06
 NORMAL = np.array([-1.0, 0.0, 0.0])  # board plane x = 0.45
 
@@ -29,7 +32,9 @@ def crossing_demo(duration: float = 30.0, n: int = 3001):
 
 
 def clearance(points: np.ndarray) -> float:
-    return min(float(np.min(np.linalg.norm(points - s.center, axis=1) - s.radius)) for s in PAPER_SPHERES)
+    return min(
+        float(np.min(np.linalg.norm(points - s.center, axis=1) - s.radius)) for s in PAPER_SPHERES
+    )
 
 
 def cfg(**detour) -> SkillConfig:
@@ -65,7 +70,9 @@ def test_enough_nodes_clear_d_min_everywhere(skill_and_result) -> None:
     assert res.min_obstacle_distance == pytest.approx(clearance(res.position), abs=5e-4)
     nodes = [h.nodes for h in res.avoidance_history]
     assert nodes == list(range(len(nodes)))
-    assert res.avoidance_history[0].metric == pytest.approx(clearance(skill.generate(t).position), abs=5e-4)
+    assert res.avoidance_history[0].metric == pytest.approx(
+        clearance(skill.generate(t).position), abs=5e-4
+    )
     assert res.avoidance_history[0].metric < 0.0
     assert 1 <= res.enhancement_nodes <= nodes[-1]
 
@@ -83,7 +90,9 @@ def test_the_nodes_do_the_avoidance(skill_and_result) -> None:
         assert short.clearance_met is False
         assert clearance(short.position) < D_MIN
         assert [h.nodes for h in short.avoidance_history] == list(range(cap + 1))
-    none = replace(cfg(), require_clearance=False, avoidance=replace(SkillConfig().avoidance, max_nodes=0))
+    none = replace(
+        cfg(), require_clearance=False, avoidance=replace(SkillConfig().avoidance, max_nodes=0)
+    )
     plain = ForceMotionSkill.learn([crossing_demo()], none).generate(
         t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL)
     np.testing.assert_array_equal(plain.position, skill.generate(t).position)
@@ -138,7 +147,10 @@ def test_too_few_nodes_is_a_clear_error() -> None:
     t, path, force = crossing_demo()
     c = replace(cfg(), avoidance=replace(SkillConfig().avoidance, max_nodes=2))
     skill = ForceMotionSkill.learn([(t, path, force)], c)
-    with pytest.raises(ObstacleAvoidanceError, match=r"2 enhancement nodes kept the tool tip only .* from obstacles\[\d\] at t = "):
+    with pytest.raises(
+        ObstacleAvoidanceError,
+        match=r"2 enhancement nodes kept the tool tip only .* from obstacles\[\d\] at t = ",
+    ):
         skill.generate(t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL)
 
 
@@ -146,7 +158,9 @@ def test_goal_inside_obstacle_is_a_clear_error() -> None:
     t, path, force = crossing_demo()
     skill = ForceMotionSkill.learn([(t, path, force)], SkillConfig(reproduction_nodes=0))
     with pytest.raises(ObstacleAvoidanceError, match="at the goal .* no refinement can clear it"):
-        skill.generate(t, goal=PAPER_SPHERES[1].center, obstacles=PAPER_SPHERES, plane_normal=NORMAL)
+        skill.generate(
+            t, goal=PAPER_SPHERES[1].center, obstacles=PAPER_SPHERES, plane_normal=NORMAL
+        )
 
 
 def test_steering_guards() -> None:
@@ -163,7 +177,9 @@ def test_steering_guards() -> None:
     # phi = 0 -> phi_min; no r: a fixed side, r = v x e_y = e_z, so the push is along e_z x v = +y
     np.testing.assert_allclose(p, [0.0, expected(0.9, 0.0), 0.0], rtol=1e-12, atol=0)
     # steering turns away from the obstacle: obstacle slightly left (+y) -> push to -y
-    p = steering_coupling(np.zeros(3), np.array([1.0, 0.0, 0.0]), [Sphere(np.array([1.0, 0.05, 0.0]), 0.1)], cfg)
+    p = steering_coupling(
+        np.zeros(3), np.array([1.0, 0.0, 0.0]), [Sphere(np.array([1.0, 0.05, 0.0]), 0.1)], cfg
+    )
     d, phi = np.hypot(1.0, 0.05) - 0.1, np.arctan2(0.05, 1.0)
     np.testing.assert_allclose(p, [0.0, -expected(d, phi), 0.0], rtol=1e-12, atol=0)
     assert p[1] < 0.0

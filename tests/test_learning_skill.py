@@ -25,7 +25,9 @@ def board_demos(name: str, idx: list[int]):
     demos = []
     for i in idx:
         r = load_shape(name)[i]
-        pos = np.column_stack([np.full(len(r.t), 0.45), 0.1 + 1e-3 * r.pos[:, 0], 0.45 + 1e-3 * r.pos[:, 1]])
+        pos = np.column_stack(
+            [np.full(len(r.t), 0.45), 0.1 + 1e-3 * r.pos[:, 0], 0.45 + 1e-3 * r.pos[:, 1]]
+        )
         demos.append((r.t, pos, 10.0 * np.sin(np.pi * r.t / r.t[-1]) ** 2))
     return demos, None
 
@@ -33,7 +35,13 @@ def board_demos(name: str, idx: list[int]):
 def drawing(duration: float = 30.0, n: int = 3001):
     t = np.linspace(0.0, duration, n)
     u = t / duration
-    pos = np.column_stack([np.full(n, 0.45), 0.05 + 0.1 * u + 0.03 * np.sin(4 * np.pi * u), 0.4 + 0.08 * np.sin(2 * np.pi * u)])
+    pos = np.column_stack(
+        [
+            np.full(n, 0.45),
+            0.05 + 0.1 * u + 0.03 * np.sin(4 * np.pi * u),
+            0.4 + 0.08 * np.sin(2 * np.pi * u),
+        ]
+    )
     force = 10.0 * np.clip(t / 2.0, 0, 1) * np.clip((duration - t) / 2.0, 0, 1)
     return t, pos, force
 
@@ -159,10 +167,19 @@ def test_corrupted_and_inconsistent_files(tmp_path: Path, skill) -> None:
     with pytest.raises(SkillFileError, match="no such skill file"):
         ForceMotionSkill.load(tmp_path / "missing.npz")
     cases = {
-        "version": (dict(version=np.array(SKILL_FILE_VERSION + 98)), "version 99 is not supported"),
+        "version": (
+            dict(version=np.array(SKILL_FILE_VERSION + 98)),
+            "version 99 is not supported",
+        ),
         "format": (dict(format=np.array("something else")), "not a skill file"),
-        "shape": (dict(motion_weights=np.zeros((199, 3))), r"'motion_weights' has shape \(199, 3\), expected \(200, 3\)"),
-        "nan": (dict(force_weights=np.full((200, 1), np.nan)), "'force_weights' contains non-finite"),
+        "shape": (
+            dict(motion_weights=np.zeros((199, 3))),
+            r"'motion_weights' has shape \(199, 3\), expected \(200, 3\)",
+        ),
+        "nan": (
+            dict(force_weights=np.full((200, 1), np.nan)),
+            "'force_weights' contains non-finite",
+        ),
         "missing": (dict(motion_goal=None), "missing field 'motion_goal'"),
         "config": (dict(config_json=np.array("{not json")), "inconsistent skill file"),
     }
@@ -180,7 +197,9 @@ def test_corrupted_and_inconsistent_files(tmp_path: Path, skill) -> None:
 
 
 def test_learning_never_imports_pydrake() -> None:
-    code = "import sys, fmil_drake.learning, fmil_drake.io.datasets; print('pydrake' in sys.modules)"
+    code = (
+        "import sys, fmil_drake.learning, fmil_drake.io.datasets; print('pydrake' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
     root = Path(__file__).resolve().parents[1] / "fmil_drake" / "learning"

@@ -12,7 +12,9 @@ def board_demos(name: str, idx: list[int]):
     demos, recs = [], []
     for i in idx:
         r = load_shape(name)[i]
-        pos = np.column_stack([np.full(len(r.t), 0.45), 0.1 + 1e-3 * r.pos[:, 0], 0.45 + 1e-3 * r.pos[:, 1]])
+        pos = np.column_stack(
+            [np.full(len(r.t), 0.45), 0.1 + 1e-3 * r.pos[:, 0], 0.45 + 1e-3 * r.pos[:, 1]]
+        )
         force = 10.0 * np.sin(np.pi * r.t / r.t[-1]) ** 2
         demos.append((r.t, pos, force))
         recs.append(r)
@@ -22,7 +24,9 @@ def board_demos(name: str, idx: list[int]):
 @pytest.fixture(scope="module")
 def style_skill():
     demos, recs = board_demos("Sshape", [0, 3, 5])
-    skill = ForceMotionSkill.learn(demos, SkillConfig(style=StyleConfig(energy=1.0), reproduction_nodes=0))
+    skill = ForceMotionSkill.learn(
+        demos, SkillConfig(style=StyleConfig(energy=1.0), reproduction_nodes=0)
+    )
     return demos, recs, skill
 
 
@@ -71,7 +75,9 @@ def test_styles_interpolate_the_demonstrations(style_skill) -> None:
 
 def test_truncated_style_keeps_most_energy() -> None:
     demos, _ = board_demos("GShape", [0, 1, 2, 4, 6])
-    skill = ForceMotionSkill.learn(demos, SkillConfig(style=StyleConfig(energy=0.9), reproduction_nodes=0))
+    skill = ForceMotionSkill.learn(
+        demos, SkillConfig(style=StyleConfig(energy=0.9), reproduction_nodes=0)
+    )
     sv = skill.style_model.singular_values
     r = skill.styles.shape[1]
     energy = np.cumsum(sv**2) / np.sum(sv**2)

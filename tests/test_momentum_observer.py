@@ -186,7 +186,9 @@ def test_no_false_force_in_free_motion(scenario):
     amp = np.array([0.25, 0.2, 0.25, 0.4, 0.4, 0.6])
     knots = q0[:, None] + amp[:, None] * np.sin(2 * np.pi * times / 1.5)[None, :] \
         * np.sin(np.pi * times / 3.0)[None, :]
-    q_traj = PiecewisePolynomial.CubicShapePreserving(times, knots, zero_end_point_derivatives=True)
+    q_traj = PiecewisePolynomial.CubicShapePreserving(
+        times, knots, zero_end_point_derivatives=True
+    )
     out = run(*held_arm_diagram(scenario, q_traj), 3.0)
     assert np.abs(out["x"][:, 6:]).max() > 0.5           # it really moves
     assert np.abs(out["r"]).max(axis=0).max() < 0.05, np.abs(out["r"]).max(axis=0)

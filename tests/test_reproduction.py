@@ -68,7 +68,9 @@ def hold(rep, lo=0.2, hi=0.8):
     """The middle of the drawing (away from the ramps)."""
     tl = rep.diagram.timeline
     t = rep.logs.t
-    return (t >= tl.drawing_start + lo * tl.drawing_s) & (t <= tl.drawing_start + hi * tl.drawing_s)
+    return (t >= tl.drawing_start + lo * tl.drawing_s) & (
+        t <= tl.drawing_start + hi * tl.drawing_s
+    )
 
 
 @pytest.mark.parametrize("goal", [2.0, 5.0, 15.0, 40.0])

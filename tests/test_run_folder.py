@@ -230,7 +230,9 @@ def test_a_failed_verdict_exits_3_and_the_report_opens_with_it(tmp_path, capsys)
     assert report[2].startswith("**Verdict: FAILED**") and "`contact_lost`" in report[4]
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "failed"
-    assert {"metrics.json", "reproduction_log.npz", "skill.npz", "force.png"} <= set(record["files"])
+    assert {"metrics.json", "reproduction_log.npz", "skill.npz", "force.png"} <= set(
+        record["files"]
+    )
 
 
 def test_sigint_mid_reproduction_leaves_the_earlier_run_intact(tmp_path):

@@ -104,8 +104,11 @@ def test_a_reproduction_moved_out_of_reach_is_refused_before_demonstrating(scena
     from the reproduction's IK naming no field."""
     s = copy.deepcopy(scenario)
     s.reproduction.shift_m = [0.8, 0.0]
-    with pytest.raises(SceneCheckError, match=r"reproduction\.shift_m: the reproduced drawing "
-                                              r"\(moved \[0\.8, 0\.0\] m .* out of the UR5's reach"):
+    with pytest.raises(
+        SceneCheckError,
+        match=r"reproduction\.shift_m: the reproduced drawing "
+        r"\(moved \[0\.8, 0\.0\] m .* out of the UR5's reach",
+    ):
         check_scenario(s)
     s.reproduction.shift_m = [0.0, 0.0]
     s.reproduction.scale = 6.0

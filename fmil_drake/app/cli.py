@@ -192,11 +192,15 @@ def make_parser() -> argparse.ArgumentParser:
         sp.set_defaults(func=func)
 
     scenario_command(
-        "run", _cmd_run, "demonstrate, learn and reproduce one scenario",
+        "run",
+        _cmd_run,
+        "demonstrate, learn and reproduce one scenario",
         "Demonstrate (the simulated teacher does the scenario's task: draws, wipes or plugs; "
-        "the sensorless force is recorded), learn the force-motion skill, reproduce it with the adaptive RBFNN "
+        "the sensorless force is recorded), learn the force-motion skill, reproduce it with the "
+        "adaptive RBFNN "
         "controller and force tracking, and write metrics.json, report.md, the plots, the "
-        "skill and the logs to --out.")
+        "skill and the logs to --out.",
+    )
     scenario_command(
         "demonstrate", _cmd_demonstrate, "record the scenario's demonstrations",
         "The simulated teacher does the scenario's task (draws LASA recordings, wipes, "

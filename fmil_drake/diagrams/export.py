@@ -2,10 +2,11 @@
 
 For each diagram, ``<name>.dot`` shows its top level (every leaf system and the nested
 diagrams as boxes, with their port names) and ``<name>_expanded.dot`` one level in (the nested
-diagrams opened, e.g. the Kalman filter's LinearSystem; only where the diagram has any).  Drake numbers its systems by creation
-order in the process; the ids are renumbered in order of appearance so that the files depend
-only on the diagram's structure.  ``.svg`` files are rendered with Graphviz's ``dot`` when it is
-installed (Debian package ``graphviz``); without it only the ``.dot`` files are written.
+diagrams opened, e.g. the Kalman filter's LinearSystem; only where the diagram has any).  Drake
+numbers its systems by creation order in the process; the ids are renumbered in order of appearance
+so that the files depend only on the diagram's structure.  ``.svg`` files are rendered with
+Graphviz's ``dot`` when it is installed (Debian package ``graphviz``); without it only the ``.dot``
+files are written.
 """
 from __future__ import annotations
 
@@ -17,8 +18,10 @@ from pathlib import Path
 
 log = logging.getLogger("fmil_drake")
 
-_ID = re.compile(r"\b(_|clusters|cluster|s)(\d+)(?=diagram\b|subsystems\b|inputs\b|outputs\b|in\b|out\b"
-                 r"|[\s:\[;{}]|$)")
+_ID = re.compile(
+    r"\b(_|clusters|cluster|s)(\d+)(?=diagram\b|subsystems\b|inputs\b|outputs\b|in\b|out\b"
+    r"|[\s:\[;{}]|$)"
+)
 
 
 def normalize_ids(dot: str) -> str:

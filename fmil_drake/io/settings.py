@@ -267,7 +267,8 @@ class IdentificationConfig:
     press_bins: int = 40
 
 
-# ---------------------------------------------------------- checks (world.scene_checks, run.verdict)
+# ---------------------------------------------------------- checks (world.scene_checks,
+# run.verdict)
 @dataclass
 class ChecksConfig:
     """The limits every run is held to: scene checks before simulating, the verdict after.

@@ -1,8 +1,8 @@
 """BLS-augmented forcing term (paper Eq. 18-25), refined by incremental enhancement nodes.
 
-The paper extends the DMP forcing term with enhancement features ``chi_j(s) = zeta(Phi(s) W_j + gamma_j)``
-computed from a retained subset of the Gaussian basis, so that the new forcing term is the old one
-plus a learned compensation (Eq. 23)::
+The paper extends the DMP forcing term with enhancement features ``chi_j(s) = zeta(Phi(s) W_j +
+gamma_j)`` computed from a retained subset of the Gaussian basis, so that the new forcing term is
+the old one plus a learned compensation (Eq. 23)::
 
     f_new(s) = f(s) + Delta C(s),        Delta C(s) = Omega_new^T Xi_E(s)
 
@@ -45,7 +45,8 @@ class AugmentationConfig:
     max_nodes: int = 60  #: give up refining beyond this many enhancement nodes [60]
     nodes_per_step: int = 1  #: nodes added per refinement step [1]
     regularization: float = 1e-6  #: ridge lambda per sample [1e-6]
-    enhancement_scale: float = 4.0  #: std of the enhancement pre-activation (sharpness of the nodes) [4]
+    #: std of the enhancement pre-activation (sharpness of the nodes) [4]
+    enhancement_scale: float = 4.0
     activation: str = "tanh"  #: enhancement activation zeta [tanh]
     seed: int = 0  #: seed of the random enhancement weights [0]
     #: the feature nodes take part in the output (False: the enhancement nodes alone) [True]
@@ -95,8 +96,11 @@ class AugmentedForcing:
         """Number of enhancement nodes."""
         return self.bls.n_enhancement_nodes
 
-    def fit(self, x: np.ndarray, target: np.ndarray, sample_weight: np.ndarray | None = None) -> AugmentedForcing:
-        """Fit the compensation to ``target`` ``Delta C_D`` (M, D) at normalized times ``x`` (M,)."""
+    def fit(
+        self, x: np.ndarray, target: np.ndarray, sample_weight: np.ndarray | None = None
+    ) -> AugmentedForcing:
+        """Fit the compensation to ``target`` ``Delta C_D`` (M, D) at normalized times ``x``
+        (M,)."""
         x = np.asarray(x, dtype=float).reshape(-1)
         target = np.asarray(target, dtype=float).reshape(x.shape[0], self.n_dims)
         s = self.canonical.phase(x)
@@ -130,7 +134,9 @@ class AugmentedForcing:
             self.bls.fit(x[rows, None], np.asarray(target, dtype=float), column_map=column_map,
                          ridge_samples=x.shape[0])
             return self
-        self.bls.fit(x[:, None], np.asarray(target, dtype=float), column_map=lambda A: response(s * A))
+        self.bls.fit(
+            x[:, None], np.asarray(target, dtype=float), column_map=lambda A: response(s * A)
+        )
         return self
 
     def _local(self) -> bool:
@@ -147,7 +153,8 @@ class AugmentedForcing:
         return out
 
     def add_nodes(self, k: int | None = None) -> AugmentedForcing:
-        """Add enhancement nodes (Greville increment, Eq. 17); default ``config.nodes_per_step``."""
+        """Add enhancement nodes (Greville increment, Eq. 17); default
+        ``config.nodes_per_step``."""
         self.bls.add_enhancement_nodes(self.config.nodes_per_step if k is None else k)
         return self
 
@@ -191,11 +198,17 @@ class AugmentedForcing:
 
     @classmethod
     def from_state(
-        cls, state: dict[str, np.ndarray], canonical: CanonicalSystem, n_dims: int, config: AugmentationConfig
+        cls,
+        state: dict[str, np.ndarray],
+        canonical: CanonicalSystem,
+        n_dims: int,
+        config: AugmentationConfig,
     ) -> AugmentedForcing:
         aug = cls(canonical, n_dims, config, state.get("plane_normal"))
         bls_state = {k[4:]: v for k, v in state.items() if k.startswith("bls_")}
-        aug.bls = BroadLearningSystem.from_state(bls_state, aug.bls.config, aug._feature_map, config.seed)
+        aug.bls = BroadLearningSystem.from_state(
+            bls_state, aug.bls.config, aug._feature_map, config.seed
+        )
         return aug
 
 

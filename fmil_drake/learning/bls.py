@@ -14,10 +14,10 @@ Adding enhancement nodes ``H_new`` never refits from scratch (Eq. 17, Greville's
 (The second branch has a *plus* ``D^T D``; public reference codes get this sign wrong and test
 ``C == 0`` exactly; here the test is relative to the column norm and done column by column.)
 
-With a ridge term ``lambda > 0`` the estimator is ``A^+_lambda = (A^T A + lambda I)^-1 A^T``; the same
-block update stays exact if ``B^T = (H_new^T C + lambda I)^-1 C^T`` (the block inverse of the
-regularized normal matrix, which reduces to ``C^+`` for ``lambda = 0``).  Either way the predictions
-after incremental additions equal a retrain with all nodes up to round-off.
+With a ridge term ``lambda > 0`` the estimator is ``A^+_lambda = (A^T A + lambda I)^-1 A^T``; the
+same block update stays exact if ``B^T = (H_new^T C + lambda I)^-1 C^T`` (the block inverse of the
+regularized normal matrix, which reduces to ``C^+`` for ``lambda = 0``).  Either way the
+predictions after incremental additions equal a retrain with all nodes up to round-off.
 
 Node weights are drawn from per-node random streams (``SeedSequence(seed, spawn_key=(1, j))`` for
 enhancement node ``j``), so node ``j`` is the same whether it was added at fit time or later; the
@@ -56,7 +56,8 @@ class BLSConfig:
     n_feature_groups: int = 10  #: random feature-node groups [10] (ignored with a feature_map)
     nodes_per_group: int = 10  #: feature nodes per group [10]
     n_enhancement_nodes: int = 1  #: enhancement nodes at fit time [1, the paper's start]
-    regularization: float = 1e-8  #: ridge lambda per sample (lambda = regularization * n_samples); 0: pseudo-inverse
+    #: ridge lambda per sample (lambda = regularization * n_samples); 0: pseudo-inverse
+    regularization: float = 1e-8
     feature_activation: str = "linear"  #: phi [linear, as in Chen & Liu's BLS]
     enhancement_activation: str = "tanh"  #: xi [tanh]
     enhancement_scale: float = 1.0  #: std of the enhancement pre-activation on the training data
@@ -97,7 +98,9 @@ class BroadLearningSystem:
             base = BLSConfig(**{**{k: getattr(base, k) for k in fields}, **overrides})  # type: ignore[arg-type]
         for name in ("feature_activation", "enhancement_activation"):
             if getattr(base, name) not in ACTIVATIONS:
-                raise ValueError(f"{name} must be one of {sorted(ACTIVATIONS)}, got {getattr(base, name)!r}")
+                raise ValueError(
+                    f"{name} must be one of {sorted(ACTIVATIONS)}, got {getattr(base, name)!r}"
+                )
         if base.regularization < 0.0:
             raise ValueError("regularization must be >= 0")
         if base.n_enhancement_nodes < 0:
@@ -184,7 +187,8 @@ class BroadLearningSystem:
     def fit(self, X: np.ndarray, Y: np.ndarray, sample_weight: np.ndarray | None = None,
             column_map: Callable[[np.ndarray], np.ndarray] | None = None,
             ridge_samples: int | None = None) -> BroadLearningSystem:
-        """Fit the output weights for ``n_enhancement_nodes`` nodes (Eq. 16); scalers are frozen here.
+        """Fit the output weights for ``n_enhancement_nodes`` nodes (Eq. 16); scalers are frozen
+        here.
 
         ``sample_weight`` (n,) weights the squared error of each sample.  ``column_map``, a
         linear map applied to every column of ``A = [Z | H]`` (rows of X in, rows of Y out),
@@ -206,7 +210,9 @@ class BroadLearningSystem:
             self.x_scale = np.where(span > 0.0, span, 1.0)
             rng = self._stream(0)
             n_f = cfg.n_feature_groups * cfg.nodes_per_group
-            self.feature_weights = rng.standard_normal((X.shape[1] + 1, n_f)) / np.sqrt(X.shape[1] + 1.0)
+            self.feature_weights = rng.standard_normal((X.shape[1] + 1, n_f)) / np.sqrt(
+                X.shape[1] + 1.0
+            )
         Z = self._features(X)
         if cfg.standardize_features:
             self.z_center = Z.mean(axis=0)
@@ -221,12 +227,18 @@ class BroadLearningSystem:
         H = self._enhancement(Z, 0, self.n_enhancement_nodes)
         A = np.hstack([Z, H]) if cfg.include_features else H
         if A.shape[1] == 0:
-            raise ValueError("the BLS has no nodes: give features or at least one enhancement node")
+            raise ValueError(
+                "the BLS has no nodes: give features or at least one enhancement node"
+            )
         if column_map is not None:
             A = np.asarray(column_map(A), dtype=float)
             if A.shape[0] != Y.shape[0]:
                 raise ValueError(f"column_map gives {A.shape[0]} rows but Y has {Y.shape[0]}")
-        self._sqrt_w = None if sample_weight is None else np.sqrt(np.asarray(sample_weight, dtype=float)).reshape(-1, 1)
+        self._sqrt_w = (
+            None
+            if sample_weight is None
+            else np.sqrt(np.asarray(sample_weight, dtype=float)).reshape(-1, 1)
+        )
         self._Z = Z
         self._Zs = None
         self._A = A if self._sqrt_w is None else A * self._sqrt_w
@@ -308,7 +320,9 @@ class BroadLearningSystem:
             "weights": self.weights,
         }
         if self.feature_map is None:
-            out.update(x_center=self.x_center, x_scale=self.x_scale, feature_weights=self.feature_weights)
+            out.update(
+                x_center=self.x_center, x_scale=self.x_scale, feature_weights=self.feature_weights
+            )
         return out
 
     @classmethod

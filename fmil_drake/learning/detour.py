@@ -104,7 +104,9 @@ class DetourConfig:
 
     def __post_init__(self) -> None:
         if self.target not in ("detour", "steering"):
-            raise ValueError(f"DetourConfig.target must be 'detour' or 'steering', got {self.target!r}")
+            raise ValueError(
+                f"DetourConfig.target must be 'detour' or 'steering', got {self.target!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -259,11 +261,15 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
         hot = np.flatnonzero(deficit > 0.0)
         lo, hi = max(0, hot[0] - reach), min(len(y), hot[-1] + reach + 1)
         part = step[lo:hi]
-        mag = maximum_filter1d(np.linalg.norm(part, axis=1), size=int(2 * sigma) + 1, mode="nearest")
+        mag = maximum_filter1d(
+            np.linalg.norm(part, axis=1), size=int(2 * sigma) + 1, mode="nearest"
+        )
         mag = cfg.step_fraction * _smooth(mag, sigma)
         direction = _smooth(part, 2.0 * sigma)
         norm = np.linalg.norm(direction, axis=1, keepdims=True)
-        y[lo:hi] += np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
+        y[lo:hi] += (
+            np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
+        )
     w = model.worst(y)
     err = ObstacleAvoidanceError(
         f"no detour of the path keeps {need:.3f} m from the obstacles: after "
@@ -305,7 +311,10 @@ class LocalFeatures:
         # The shortest window sets the spacing (at least min_per_window centres in each).
         shortest = min(hi - lo for lo, hi in windows)
         density = max(float(density), (min_per_window - 1) / max(shortest, 1e-9))
-        centres = [np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) * density)) + 1)) for lo, hi in windows]
+        centres = [
+            np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) * density)) + 1))
+            for lo, hi in windows
+        ]
         self.centres = np.concatenate(centres)
         self.sigma = width / float(density)
         self.windows = [tuple(map(float, w)) for w in windows]
@@ -362,7 +371,9 @@ def refine_with_nodes(canonical: CanonicalSystem, x: np.ndarray,
                           config.min_features_per_window)
     acfg = AugmentationConfig(**{**augmentation.__dict__, "initial_nodes": 1, "nodes_per_step": 1,
                                  "include_features": False, "anchored": True})
-    aug = AugmentedForcing(canonical, base_rows.shape[1], acfg, plane_normal=plane_normal, features=feats)
+    aug = AugmentedForcing(
+        canonical, base_rows.shape[1], acfg, plane_normal=plane_normal, features=feats
+    )
     aug.fit_response(x, response, target_rows - base_rows)
     unmoved = np.linalg.norm(target_rows - base_rows, axis=1) <= config.window_threshold_m
     best_clear = None                      # (shape deviation, nodes, compensation)

@@ -80,7 +80,9 @@ class DMPConfig:
 def _validate_time(t: np.ndarray, name: str = "t") -> np.ndarray:
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.shape[0] < 2:
-        raise ValueError(f"{name} must be a 1-D array with at least 2 samples, got shape {t.shape}")
+        raise ValueError(
+            f"{name} must be a 1-D array with at least 2 samples, got shape {t.shape}"
+        )
     dt = t[1:] - t[:-1]
     if not (np.isfinite(t[0]) and np.isfinite(t[-1])) or np.isnan(dt).any():
         raise ValueError(f"{name} contains non-finite values")
@@ -103,11 +105,13 @@ def _foh_cached(tau: float, alpha: float, beta: float, h: float) -> tuple[np.nda
     return out
 
 
-def _foh_matrices_uncached(tau: float, alpha: float, beta: float, h: float) -> tuple[np.ndarray, ...]:
+def _foh_matrices_uncached(
+    tau: float, alpha: float, beta: float, h: float
+) -> tuple[np.ndarray, ...]:
     """Exact FOH discretization of ``[y, v]' = A [y, v] + B u`` over a step ``h``.
 
-    ``A = [[0, 1/tau], [-alpha beta / tau, -alpha / tau]]``, ``B = [0, 1/tau]``, ``u = alpha beta g + f``.
-    Returns ``Phi, G0, G1`` with ``x[k+1] = Phi x[k] + G0 u[k] + G1 u[k+1]``.
+    ``A = [[0, 1/tau], [-alpha beta / tau, -alpha / tau]]``, ``B = [0, 1/tau]``, ``u = alpha beta g
+    + f``. Returns ``Phi, G0, G1`` with ``x[k+1] = Phi x[k] + G0 u[k] + G1 u[k+1]``.
     """
     a = np.array([[0.0, 1.0 / tau], [-alpha * beta / tau, -alpha / tau]])
     b = np.array([0.0, 1.0 / tau])
@@ -159,7 +163,11 @@ def linear_rollout(
             den = np.array([1.0, a1, a2])
             # numerators of the transfer functions u -> y and u -> v (from adj(zI - Phi))
             num_y = np.array(
-                [g1[0], g0[0] - p[1, 1] * g1[0] + p[0, 1] * g1[1], -p[1, 1] * g0[0] + p[0, 1] * g0[1]]
+                [
+                    g1[0],
+                    g0[0] - p[1, 1] * g1[0] + p[0, 1] * g1[1],
+                    -p[1, 1] * g0[0] + p[0, 1] * g0[1],
+                ]
             )
             zi = np.stack(
                 [
@@ -247,7 +255,8 @@ def forcing_target(
     ydd: np.ndarray | None = None,
     goal: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Forcing-term target of paper Eq. 14 (without the ``(g - y0)`` division, correct ``tau`` powers).
+    """Forcing-term target of paper Eq. 14 (without the ``(g - y0)`` division, correct ``tau``
+    powers).
 
     ``f* = tau^2 y'' + alpha tau y' - alpha beta (g - y)``.  Derivatives default to second-order
     finite differences.  Returns ``(f_target (T, D), yd (T, D))``.
@@ -264,7 +273,9 @@ def forcing_target(
     return tau**2 * ydd + alpha * tau * yd - alpha * beta * (g[None, :] - y), yd
 
 
-def bin_average(x: np.ndarray, values: np.ndarray, n_bins: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def bin_average(
+    x: np.ndarray, values: np.ndarray, n_bins: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Average ``values`` (T, D) over ``n_bins`` equal bins of normalized time ``x`` in [0, 1].
 
     Returns ``(x_bin, mean (n_bins, D), count (n_bins,))``: the mean normalized time, mean value
@@ -277,7 +288,10 @@ def bin_average(x: np.ndarray, values: np.ndarray, n_bins: int) -> tuple[np.ndar
     b = np.maximum(b, 0)
     count = np.bincount(b, minlength=n_bins).astype(float)
     xs = np.bincount(b, weights=x, minlength=n_bins)
-    sums = np.stack([np.bincount(b, weights=values[:, j], minlength=n_bins) for j in range(values.shape[1])], axis=1)
+    sums = np.stack(
+        [np.bincount(b, weights=values[:, j], minlength=n_bins) for j in range(values.shape[1])],
+        axis=1,
+    )
     keep = count > 0
     return xs[keep] / count[keep], sums[keep] / count[keep, None], count[keep]
 
@@ -300,8 +314,8 @@ def fit_forcing_weights(
     """Least squares weights ``W`` (N, D) with ``s(x) Psi(x) W ~ targets`` (Eq. 13-14).
 
     One design matrix serves every column of ``targets``, so motion and force targets that share
-    the phase (Eq. 14) are fitted in one solve.  A small ridge (relative to the mean diagonal of the
-    normal matrix) keeps the late, phase-attenuated columns well conditioned.
+    the phase (Eq. 14) are fitted in one solve.  A small ridge (relative to the mean diagonal of
+    the normal matrix) keeps the late, phase-attenuated columns well conditioned.
     """
     x = np.asarray(x, dtype=float).reshape(-1)
     targets = np.asarray(targets, dtype=float)
@@ -316,13 +330,20 @@ def fit_forcing_weights(
     ab = np.zeros((bands, n_basis))
     for d in range(bands):
         prod = rows_w[:, : width - d] * rows[:, d:]
-        diag = np.bincount(idx[:, : width - d].reshape(-1), weights=prod.reshape(-1), minlength=n_basis)
+        diag = np.bincount(
+            idx[:, : width - d].reshape(-1), weights=prod.reshape(-1), minlength=n_basis
+        )
         ab[bands - 1 - d, d:] = diag[: n_basis - d]
     lam = regularization * float(np.mean(ab[bands - 1]))
     ab[bands - 1] += lam
     flat_idx = idx.reshape(-1)
     rhs = np.stack(
-        [np.bincount(flat_idx, weights=(rows_w * targets[:, j : j + 1]).reshape(-1), minlength=n_basis) for j in range(targets.shape[1])],
+        [
+            np.bincount(
+                flat_idx, weights=(rows_w * targets[:, j : j + 1]).reshape(-1), minlength=n_basis
+            )
+            for j in range(targets.shape[1])
+        ],
         axis=1,
     )
     return solveh_banded(ab, rhs)
@@ -444,8 +465,15 @@ class DMP:
         if self.weights is None:
             raise RuntimeError("DMP is not fitted: call fit(t, y) first")
 
-    def fit(self, t: np.ndarray, y: np.ndarray, yd: np.ndarray | None = None, ydd: np.ndarray | None = None) -> DMP:
-        """Learn the forcing weights from one demonstration ``y`` (T, n_dims) sampled at ``t`` (T,).
+    def fit(
+        self,
+        t: np.ndarray,
+        y: np.ndarray,
+        yd: np.ndarray | None = None,
+        ydd: np.ndarray | None = None,
+    ) -> DMP:
+        """Learn the forcing weights from one demonstration ``y`` (T, n_dims) sampled at ``t``
+        (T,).
 
         The demonstration's start velocity is kept (``rollout`` starts with it by default); a
         non-zero end velocity is reproduced by the forcing term.  Returns ``self``.
@@ -478,7 +506,9 @@ class DMP:
         """Install learned parameters (used by ``fit``, by shared fits and by skill loading)."""
         weights = np.asarray(weights, dtype=float)
         if weights.shape != (self.n_basis, self.n_dims):
-            raise ValueError(f"weights must have shape ({self.n_basis}, {self.n_dims}), got {weights.shape}")
+            raise ValueError(
+                f"weights must have shape ({self.n_basis}, {self.n_dims}), got {weights.shape}"
+            )
         self.weights = weights
         self.y0 = np.asarray(y0, dtype=float).reshape(self.n_dims)
         self.goal = np.asarray(goal, dtype=float).reshape(self.n_dims)
@@ -494,7 +524,8 @@ class DMP:
         return self.canonical.phase(x)[:, None] * self.basis.combine(x, self.weights)
 
     def forcing(self, x: np.ndarray) -> np.ndarray:
-        """Learned forcing term at normalized times ``x`` (tabulated; see :class:`ForcingTable`)."""
+        """Learned forcing term at normalized times ``x`` (tabulated; see
+        :class:`ForcingTable`)."""
         self._check_fitted()
         if self._table is None:
             n_knots = self.config.table_per_basis * (self.n_basis - 1) + 1
@@ -503,14 +534,21 @@ class DMP:
         return self._table(np.asarray(x, dtype=float).reshape(-1))
 
     def scaling(
-        self, y0: np.ndarray, goal: np.ndarray, ref_y0: np.ndarray | None = None, ref_goal: np.ndarray | None = None
+        self,
+        y0: np.ndarray,
+        goal: np.ndarray,
+        ref_y0: np.ndarray | None = None,
+        ref_goal: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Per-coordinate factor applied to the forcing term for a new start/goal (see ``spatial_scaling``).
+        """Per-coordinate factor applied to the forcing term for a new start/goal (see
+        ``spatial_scaling``).
 
         The reference start/goal default to the demonstration's.
         """
         self._check_fitted()
-        old = (self.goal if ref_goal is None else ref_goal) - (self.y0 if ref_y0 is None else ref_y0)
+        old = (self.goal if ref_goal is None else ref_goal) - (
+            self.y0 if ref_y0 is None else ref_y0
+        )
         new = goal - y0
         if self.spatial_scaling == "none":
             return np.ones(self.n_dims)
@@ -546,14 +584,19 @@ class DMP:
         start = self.y0 if y0 is None else np.asarray(y0, dtype=float).reshape(self.n_dims)
         end = self.goal if goal is None else np.asarray(goal, dtype=float).reshape(self.n_dims)
         k = self.scaling(start, end)
-        v0 = k * self.phase_velocity0 / tau if yd0 is None else np.asarray(yd0, dtype=float).reshape(self.n_dims)
+        v0 = (
+            k * self.phase_velocity0 / tau
+            if yd0 is None
+            else np.asarray(yd0, dtype=float).reshape(self.n_dims)
+        )
         x = normalized_time(t, t[0], tau)
         f = self.forcing(x) * k[None, :]
         return linear_rollout(t, f, start, v0, end, tau, self.alpha, self.beta)
 
 
 class ForceDMP:
-    """Force DMP (paper Eq. 15): the transformation system on the scalar force, sharing phase and tau.
+    """Force DMP (paper Eq. 15): the transformation system on the scalar force, sharing phase and
+    tau.
 
     ``F`` is attracted to the demonstration's end force and shaped by a forcing term learned in
     absolute units (no ``(F_g - F_0)`` division: pressing profiles start and end near zero).  A new
@@ -562,7 +605,14 @@ class ForceDMP:
     ``reference_level`` is the demonstration's :func:`contact_level` (the hold force).
     """
 
-    def __init__(self, n_basis: int = 200, alpha: float = 60.0, beta: float = 15.0, *, config: DMPConfig | None = None) -> None:
+    def __init__(
+        self,
+        n_basis: int = 200,
+        alpha: float = 60.0,
+        beta: float = 15.0,
+        *,
+        config: DMPConfig | None = None,
+    ) -> None:
         self.dmp = DMP(1, n_basis, alpha, beta, spatial_scaling="none", config=config)
         self.reference_level: float | None = None
 
@@ -584,13 +634,16 @@ class ForceDMP:
         if self.reference_level is None:
             raise RuntimeError("ForceDMP is not fitted")
         if abs(self.reference_level) < 1e-9:
-            raise ValueError("the demonstrated force profile is zero; it cannot be scaled to a force goal")
+            raise ValueError(
+                "the demonstrated force profile is zero; it cannot be scaled to a force goal"
+            )
         return float(force_goal) / self.reference_level
 
     def rollout(
         self, t: np.ndarray, force_goal: float | None = None, duration: float | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Generate ``(F, F_rate, F_acc)``, each (T,), at times ``t`` (same tau rule as :meth:`DMP.rollout`)."""
+        """Generate ``(F, F_rate, F_acc)``, each (T,), at times ``t`` (same tau rule as
+        :meth:`DMP.rollout`)."""
         if not self.dmp.is_fitted:
             raise RuntimeError("ForceDMP is not fitted: call fit(t, force) first")
         k = self.scale_for(force_goal)
@@ -599,5 +652,7 @@ class ForceDMP:
         tau = float(t[-1] - t[0]) if duration is None else float(duration)
         x = normalized_time(t, t[0], tau)
         f = d.forcing(x) * k
-        y, yd, ydd = linear_rollout(t, f, k * d.y0, k * d.phase_velocity0 / tau, k * d.goal, tau, d.alpha, d.beta)
+        y, yd, ydd = linear_rollout(
+            t, f, k * d.y0, k * d.phase_velocity0 / tau, k * d.goal, tau, d.alpha, d.beta
+        )
         return y[:, 0], yd[:, 0], ydd[:, 0]

@@ -16,8 +16,9 @@ head-on approach (``o - y`` parallel to ``v``) steers to a fixed side, with ``ph
 
 For a pen on a board a ``plane_normal`` keeps the target in the board plane: obstacle centres are
 projected into the plane through the current point, and the coupling acceleration is projected into
-the plane.  Distances that matter are always the 3-D distances from the path to the sphere surfaces.
-The coupling gain is doubled until the target clears ``d_min + margin`` (or a clear error).
+the plane.  Distances that matter are always the 3-D distances from the path to the sphere
+surfaces. The coupling gain is doubled until the target clears ``d_min + margin`` (or a clear
+error).
 """
 
 from __future__ import annotations
@@ -65,7 +66,8 @@ class Sphere:
 
 
 def as_spheres(obstacles: Iterable[object] | None) -> list[Sphere]:
-    """Accept :class:`Sphere`, mappings ``{"center": ..., "radius": ...}`` or ``(center, radius)`` pairs."""
+    """Accept :class:`Sphere`, mappings ``{"center": ..., "radius": ...}`` or ``(center, radius)``
+    pairs."""
     out: list[Sphere] = []
     for ob in obstacles or []:
         if isinstance(ob, Sphere):
@@ -77,12 +79,15 @@ def as_spheres(obstacles: Iterable[object] | None) -> list[Sphere]:
         elif isinstance(ob, Sequence) and len(ob) == 2:
             out.append(Sphere(np.asarray(ob[0], dtype=float), float(ob[1])))
         else:
-            raise ValueError(f"cannot read an obstacle from {ob!r}: give a center (3,) and a radius")
+            raise ValueError(
+                f"cannot read an obstacle from {ob!r}: give a center (3,) and a radius"
+            )
     return out
 
 
 def surface_distances(points: np.ndarray, spheres: Sequence[Sphere]) -> np.ndarray:
-    """Signed distances (n, n_spheres) from points (n, 3) to each sphere surface (negative inside)."""
+    """Signed distances (n, n_spheres) from points (n, 3) to each sphere surface (negative
+    inside)."""
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     if not spheres:
         return np.zeros((points.shape[0], 0))
@@ -107,7 +112,8 @@ class SteeringConfig:
     phi_min: float = 1e-3  #: floor on the steering angle (head-on guard) [1e-3 rad]
     margin_m: float = 0.01  #: the target must clear d_min by this much [0.01 m]
     repulsion: float = 1.0  #: gain eta of the barrier repulsion (m^2) [1]; 0 disables it
-    repulsion_range_m: float = 0.05  #: the barrier acts within this distance of d_min + margin/2 [0.05 m]
+    #: the barrier acts within this distance of d_min + margin/2 [0.05 m]
+    repulsion_range_m: float = 0.05
     max_gain_doublings: int = 8  #: gamma is doubled at most this many times [8]
     n_steps: int = 3000  #: steps of the target rollout [3000]
 
@@ -125,10 +131,10 @@ def steering_coupling(
 
     The barrier pushes along the outward sphere normal with magnitude
     ``eta * (1 / (d - d_b) - 1 / d_r)`` for surface distances ``d_b < d < d_b + d_r`` (``d_b`` =
-    ``barrier_m``, ``d_r`` = ``repulsion_range_m``); it is what holds the target off an obstacle that
-    the learned forcing term drives straight into, where the steering angle alone gives up (the
-    obstacle comes alongside, ``phi -> 90 deg``, and the steering decays as ``exp(-beta phi)``).
-    Both terms scale with ``gamma / config.gamma``.
+    ``barrier_m``, ``d_r`` = ``repulsion_range_m``); it is what holds the target off an obstacle
+    that the learned forcing term drives straight into, where the steering angle alone gives up
+    (the obstacle comes alongside, ``phi -> 90 deg``, and the steering decays as ``exp(-beta
+    phi)``). Both terms scale with ``gamma / config.gamma``.
     """
     gain = config.gamma if gamma is None else gamma
     scale = gain / config.gamma
@@ -159,7 +165,11 @@ def steering_coupling(
         weight = math.exp(-max(dist, 0.0) / config.influence_m)
         phi_e = max(phi, config.phi_min)
         p += gain * weight * phi_e * math.exp(-config.beta * phi_e) * direction
-        if barrier_m is not None and config.repulsion > 0.0 and dist < barrier_m + config.repulsion_range_m:
+        if (
+            barrier_m is not None
+            and config.repulsion > 0.0
+            and dist < barrier_m + config.repulsion_range_m
+        ):
             outward = y - sph.center
             if plane_normal is not None:
                 outward = outward - plane_normal * float(np.dot(outward, plane_normal))
@@ -175,7 +185,8 @@ def steering_coupling(
 
 @dataclass(frozen=True)
 class AvoidanceTarget:
-    """The avoiding target: normalized times ``x`` (n,), path ``y`` (n, 3), coupling ``p`` (n, 3)."""
+    """The avoiding target: normalized times ``x`` (n,), path ``y`` (n, 3), coupling ``p`` (n,
+    3)."""
 
     x: np.ndarray
     y: np.ndarray
@@ -235,7 +246,8 @@ def avoidance_target(
     """Roll the DMP out once with the steering coupling; double ``gamma`` until the path clears
     ``d_min + margin`` from every sphere surface.  ``forcing_fn(x)`` gives the forcing (n, 3).
 
-    Raises :class:`ObstacleAvoidanceError` when no gain does it (e.g. the goal is inside an obstacle).
+    Raises :class:`ObstacleAvoidanceError` when no gain does it (e.g. the goal is inside an
+    obstacle).
     """
     cfg = config or SteeringConfig()
     x = np.linspace(0.0, 1.0, cfg.n_steps + 1)
@@ -246,14 +258,27 @@ def avoidance_target(
         for point, name in ((y0, "start"), (goal, "goal")):
             if np.linalg.norm(point - sph.center) - sph.radius < d_min:
                 raise ObstacleAvoidanceError(
-                    f"the {name} {point.tolist()} is closer than d_min={d_min} m to the obstacle at "
+                    f"the {name} {point.tolist()} is closer than d_min={d_min} m to the obstacle "
+                    f"at "
                     f"{sph.center.tolist()} (radius {sph.radius} m)"
                 )
     gamma = cfg.gamma
     best: AvoidanceTarget | None = None
     for _ in range(cfg.max_gain_doublings + 1):
         y, p = _coupled_rollout(
-            x, forcing, y0, yd0, goal, tau, alpha, beta, spheres, cfg, gamma, plane_normal, d_min + 0.5 * cfg.margin_m
+            x,
+            forcing,
+            y0,
+            yd0,
+            goal,
+            tau,
+            alpha,
+            beta,
+            spheres,
+            cfg,
+            gamma,
+            plane_normal,
+            d_min + 0.5 * cfg.margin_m,
         )
         dist = min_surface_distance(y, spheres)
         candidate = AvoidanceTarget(x, y, p, gamma, dist)

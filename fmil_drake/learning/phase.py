@@ -2,19 +2,20 @@
 
 The canonical system ``tau * ds/dt = -phi * s`` with ``s(0) = 1`` (paper Eq. 12) has the closed
 form ``s(t) = exp(-phi * (t - t0) / tau)``.  Everything here works on the *normalized time*
-``x = (t - t0) / tau`` in [0, 1], so the phase is ``s(x) = exp(-phi * x)`` and is the same for every
-duration: that is what makes temporal scaling (a new ``tau``) and the sharing of phase between the
-motion and the force DMP (paper Eq. 14) exact.
+``x = (t - t0) / tau`` in [0, 1], so the phase is ``s(x) = exp(-phi * x)`` and is the same for
+every duration: that is what makes temporal scaling (a new ``tau``) and the sharing of phase
+between the motion and the force DMP (paper Eq. 14) exact.
 
 The basis functions are the paper's normalized Gaussians *in the phase* (Eq. 13)::
 
     psi_j(s) = exp(-(s - b_j)^2 / (2 c_j)) / sum_i exp(-(s - b_i)^2 / (2 c_i))
 
 with centres ``b_j = s(x_j)`` equally spaced in normalized time and variances
-``c_j = (phi * b_j * sigma_x)^2``, i.e. every Gaussian is about ``sigma_x`` wide in normalized time.
-Because each Gaussian is negligible more than a few widths from its centre, the basis is evaluated
-on a band of ``2 K + 1`` neighbouring centres only (exact to about 1e-10 of the normalized value);
-this keeps evaluation linear in the number of samples instead of samples x basis.
+``c_j = (phi * b_j * sigma_x)^2``, i.e. every Gaussian is about ``sigma_x`` wide in normalized
+time. Because each Gaussian is negligible more than a few widths from its centre, the basis is
+evaluated on a band of ``2 K + 1`` neighbouring centres only (exact to about 1e-10 of the
+normalized value); this keeps evaluation linear in the number of samples instead of samples x
+basis.
 """
 
 from __future__ import annotations
@@ -30,8 +31,11 @@ __all__ = ["CanonicalSystem", "GaussianBasis", "normalized_time"]
 BAND_EXPONENT: float = 27.0
 
 
-def normalized_time(t: np.ndarray, t0: float | None = None, tau: float | None = None) -> np.ndarray:
-    """Map times ``t`` to normalized time ``x = (t - t0) / tau`` (default: t's own start and span)."""
+def normalized_time(
+    t: np.ndarray, t0: float | None = None, tau: float | None = None
+) -> np.ndarray:
+    """Map times ``t`` to normalized time ``x = (t - t0) / tau`` (default: t's own start and
+    span)."""
     t = np.asarray(t, dtype=float)
     start = float(t[0]) if t0 is None else float(t0)
     span = float(t[-1] - t[0]) if tau is None else float(tau)
@@ -96,8 +100,8 @@ class GaussianBasis:
     def _half_band(self, phi: float, sigma_x: float) -> int:
         """Smallest K such that a Gaussian K+1 centres away is below exp(-BAND_EXPONENT).
 
-        In normalized time the Gaussians decay more slowly on their late side (``s`` saturates at 0),
-        so the band is sized for that side: ``((1 - exp(-phi k dx)) / (phi sigma_x))^2 / 2``.
+        In normalized time the Gaussians decay more slowly on their late side (``s`` saturates at
+        0), so the band is sized for that side: ``((1 - exp(-phi k dx)) / (phi sigma_x))^2 / 2``.
         """
         for k in range(1, self.n_basis):
             gap = (1.0 - math.exp(-phi * k * self.spacing)) / (phi * sigma_x)
@@ -109,8 +113,8 @@ class GaussianBasis:
         """Normalized basis values on the band of centres nearest to each ``x``.
 
         Returns ``(idx, values)``, both of shape ``(n, 2K+1)``: ``values[i, k]`` is
-        ``psi_{idx[i, k]}(s(x_i))``; entries whose centre index falls outside the basis have value 0
-        (and a clipped, valid index).  Each row sums to 1.
+        ``psi_{idx[i, k]}(s(x_i))``; entries whose centre index falls outside the basis have value
+        0 (and a clipped, valid index).  Each row sums to 1.
         """
         x = np.asarray(x, dtype=float).reshape(-1)
         s = self.canonical.phase(x)

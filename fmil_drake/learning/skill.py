@@ -4,9 +4,10 @@ Learning (paper Sec. 2.2 and 3.1):
 
 1. every demonstration is time-normalized (``x = (t - t0) / tau_k``) and turned into forcing-term
    targets for the motion (Eq. 14) and for the pressing force (Eq. 15);
-2. the mean targets are fitted with one shared design matrix (motion and force share phase and tau);
-3. the fit residual is refined by a BLS compensation (Eq. 18-25) with enhancement nodes added one at
-   a time (Greville) up to ``reproduction_nodes``;
+2. the mean targets are fitted with one shared design matrix (motion and force share phase and
+   tau);
+3. the fit residual is refined by a BLS compensation (Eq. 18-25) with enhancement nodes added one
+   at a time (Greville) up to ``reproduction_nodes``;
 4. with two or more demonstrations an SVD style model (Eq. 26-31) captures their variations.
 
 With ``config.rhythm.enabled`` (beyond the paper, for wiping in circles) each demonstration is
@@ -21,8 +22,8 @@ Generation is an open-loop evaluation: the forcing term is tabulated in normaliz
 exact linear rollout runs in ``lfilter``.  With obstacles, the path is refined by BLS
 enhancement nodes alone (:mod:`.detour`): a local detour target, its forcing compensation (Eq. 25),
 nodes added one at a time until the path keeps ``d_min`` (the whole arm's clearance with a
-clearance model from :mod:`fmil_drake.world.arm_clearance`; the tip's otherwise); the history after 0,
-1, 2, ... nodes is returned (paper Fig. 4d).
+clearance model from :mod:`fmil_drake.world.arm_clearance`; the tip's otherwise); the history after
+0, 1, 2, ... nodes is returned (paper Fig. 4d).
 
 The skill file is a versioned ``.npz`` (no pickles) written atomically.
 """
@@ -103,13 +104,21 @@ class SkillConfig:
     samples_per_basis: int = 50
     table_per_basis: int = 32
     spatial_scaling: str = "none"
-    reproduction_nodes: int = 15  #: at most this many BLS enhancement nodes refining the reproduction (0: none)
+    #: at most this many BLS enhancement nodes refining the reproduction (0: none)
+    reproduction_nodes: int = 15
     #: a refinement step (the first fit, then each node) is kept only if it lowers the forcing
     #: residual's RMS by at least this fraction: nodes that change nothing are not counted
     reproduction_min_gain: float = 1e-3
-    reproduction: AugmentationConfig = field(default_factory=lambda: AugmentationConfig(n_features=20, max_nodes=15))
-    #: the enhancement nodes that learn the avoidance (features: :class:`DetourConfig`'s local ones)
-    avoidance: AugmentationConfig = field(default_factory=lambda: AugmentationConfig(enhancement_scale=2.0, regularization=1e-12, max_nodes=60))
+    reproduction: AugmentationConfig = field(
+        default_factory=lambda: AugmentationConfig(n_features=20, max_nodes=15)
+    )
+    #: the enhancement nodes that learn the avoidance (features: :class:`DetourConfig`'s local
+    #: ones)
+    avoidance: AugmentationConfig = field(
+        default_factory=lambda: AugmentationConfig(
+            enhancement_scale=2.0, regularization=1e-12, max_nodes=60
+        )
+    )
     detour: DetourConfig = field(default_factory=DetourConfig)
     steering: SteeringConfig = field(default_factory=SteeringConfig)
     style: StyleConfig = field(default_factory=StyleConfig)
@@ -159,7 +168,8 @@ class SkillConfig:
 
 @dataclass(frozen=True)
 class Demonstration:
-    """One demonstration: ``t`` (T,) s, ``position`` (T, D) m, ``force`` (T,) N (positive = pressing)."""
+    """One demonstration: ``t`` (T,) s, ``position`` (T, D) m, ``force`` (T,) N (positive =
+    pressing)."""
 
     t: np.ndarray
     position: np.ndarray
@@ -207,26 +217,44 @@ def _as_demo(demo: object, index: int) -> Demonstration:
     except ValueError as exc:
         raise ValueError(str(exc)) from None
     pos = np.asarray(pos, dtype=float)
-    force = np.asarray(force, dtype=float).reshape(-1) if np.ndim(force) else np.asarray(force, dtype=float)
+    force = (
+        np.asarray(force, dtype=float).reshape(-1)
+        if np.ndim(force)
+        else np.asarray(force, dtype=float)
+    )
     if t.shape[0] < 3:
         raise ValueError(f"demonstration {index}: needs at least 3 samples")
     if pos.ndim != 2 or pos.shape[0] != t.shape[0]:
-        raise ValueError(f"demonstration {index}: position must have shape ({t.shape[0]}, D), got {pos.shape}")
+        raise ValueError(
+            f"demonstration {index}: position must have shape ({t.shape[0]}, D), got {pos.shape}"
+        )
     if force.shape != (t.shape[0],):
-        raise ValueError(f"demonstration {index}: force must have shape ({t.shape[0]},), got {force.shape}")
+        raise ValueError(
+            f"demonstration {index}: force must have shape ({t.shape[0]},), got {force.shape}"
+        )
     if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(force))):
         raise ValueError(f"demonstration {index}: position or force contains non-finite values")
     return Demonstration(t, pos, force)
 
 
 class ForceMotionSkill:
-    """A learned force-motion skill (see module docstring).  Build it with :meth:`learn` or :meth:`load`."""
+    """A learned force-motion skill (see module docstring).  Build it with :meth:`learn` or
+    :meth:`load`."""
 
     def __init__(self, config: SkillConfig, n_dims: int) -> None:
         self.config = config
         self.n_dims = int(n_dims)
-        self.motion = DMP(self.n_dims, config.n_basis, config.alpha, config.beta, spatial_scaling=config.spatial_scaling, config=config.dmp_config())  # type: ignore[arg-type]
-        self.force = ForceDMP(config.n_basis, config.force_alpha, config.force_beta, config=config.dmp_config())
+        self.motion = DMP(
+            self.n_dims,
+            config.n_basis,
+            config.alpha,
+            config.beta,
+            spatial_scaling=config.spatial_scaling,
+            config=config.dmp_config(),
+        )  # type: ignore[arg-type]
+        self.force = ForceDMP(
+            config.n_basis, config.force_alpha, config.force_beta, config=config.dmp_config()
+        )
         self.reproduction: AugmentedForcing | None = None
         self.reproduction_history: list[RefinementStep] = []
         self.style_model: StyleModel | None = None
@@ -241,10 +269,14 @@ class ForceMotionSkill:
     # ------------------------------------------------------------------------------------------
     @classmethod
     def learn(cls, demos: Sequence[object], config: SkillConfig | None = None) -> ForceMotionSkill:
-        """Learn from one or more demonstrations, each ``(t (T,), position (T, D), force (T,))``."""
+        """Learn from one or more demonstrations, each ``(t (T,), position (T, D), force
+        (T,))``."""
         cfg = config or SkillConfig()
         if isinstance(demos, (Demonstration, dict)) or (
-            isinstance(demos, tuple) and len(demos) == 3 and np.ndim(demos[0]) == 1 and np.ndim(demos[1]) == 2
+            isinstance(demos, tuple)
+            and len(demos) == 3
+            and np.ndim(demos[0]) == 1
+            and np.ndim(demos[1]) == 2
         ):
             demos = [demos]  # a single demonstration
         items = [_as_demo(d, i) for i, d in enumerate(demos)]
@@ -253,14 +285,22 @@ class ForceMotionSkill:
         n_dims = items[0].position.shape[1]
         for i, d in enumerate(items):
             if d.position.shape[1] != n_dims:
-                raise ValueError(f"demonstration {i}: position has {d.position.shape[1]} columns, expected {n_dims}")
+                raise ValueError(
+                    f"demonstration {i}: position has {d.position.shape[1]} columns, expected "
+                    f"{n_dims}"
+                )
         skill = cls(cfg, n_dims)
         if cfg.rhythm.enabled:
             items = skill._learn_rhythm(items)
         if cfg.time_alignment == "progress":
-            items = [Demonstration(*d) for d in align_by_progress([(d.t, d.position, d.force) for d in items])]
+            items = [
+                Demonstration(*d)
+                for d in align_by_progress([(d.t, d.position, d.force) for d in items])
+            ]
         elif cfg.time_alignment != "none":
-            raise ValueError(f"time_alignment: expected 'none' or 'progress', got {cfg.time_alignment!r}")
+            raise ValueError(
+                f"time_alignment: expected 'none' or 'progress', got {cfg.time_alignment!r}"
+            )
         skill._learn(items)
         return skill
 
@@ -277,7 +317,10 @@ class ForceMotionSkill:
         period = float(np.mean([p.period_s for p in parts]))
         phases = shared_phases(parts, [d.t for d in demos])
         self.rhythm = RhythmicDMP(self.n_dims, rc).fit_cycles(
-            [ph[p.steady] for ph, p in zip(phases, parts)], [p.loop[p.steady] for p in parts], period)
+            [ph[p.steady] for ph, p in zip(phases, parts)],
+            [p.loop[p.steady] for p in parts],
+            period,
+        )
         return [Demonstration(d.t, p.carrier, d.force) for d, p in zip(demos, parts)]
 
     def _learn(self, demos: list[Demonstration]) -> None:
@@ -308,7 +351,12 @@ class ForceMotionSkill:
             else:
                 m = min(n_bins, min(d.t.shape[0] for d in demos))
                 xb, wb = np.linspace(0.0, 1.0, m), None
-                all_targets = np.stack([np.column_stack([np.interp(xb, xk, tk[:, j]) for j in range(tk.shape[1])]) for xk, tk, _, _, _ in per_demo])
+                all_targets = np.stack(
+                    [
+                        np.column_stack([np.interp(xb, xk, tk[:, j]) for j in range(tk.shape[1])])
+                        for xk, tk, _, _, _ in per_demo
+                    ]
+                )
             tb = all_targets.mean(axis=0)
         weights = fit_forcing_weights(self.motion.basis, xb, tb, wb, cfg.regularization)
         taus = np.array([p[2] for p in per_demo])
@@ -316,11 +364,20 @@ class ForceMotionSkill:
         gs = np.stack([d.position[-1] for d in demos])
         v0s = np.stack([p[2] * p[3][0] for p in per_demo])
         extent = np.ptp(np.concatenate([d.position for d in demos]), axis=0)
-        self.motion.set_parameters(weights[:, :n], y0s.mean(0), gs.mean(0), v0s.mean(0), taus.mean(), extent)
+        self.motion.set_parameters(
+            weights[:, :n], y0s.mean(0), gs.mean(0), v0s.mean(0), taus.mean(), extent
+        )
         f0 = np.mean([d.force[0] for d in demos])
         fg = np.mean([d.force[-1] for d in demos])
         fv0 = np.mean([p[2] * p[4][0, 0] for p in per_demo])
-        self.force.dmp.set_parameters(weights[:, n:], [f0], [fg], [fv0], taus.mean(), [np.ptp(np.concatenate([d.force for d in demos]))])
+        self.force.dmp.set_parameters(
+            weights[:, n:],
+            [f0],
+            [fg],
+            [fv0],
+            taus.mean(),
+            [np.ptp(np.concatenate([d.force for d in demos]))],
+        )
         self.force.reference_level = float(np.mean([contact_level(d.force) for d in demos]))
         self.n_demos = len(demos)
         # BLS refinement of the reproduction (Eq. 18-25) on the motion residual
@@ -328,7 +385,13 @@ class ForceMotionSkill:
         if cfg.reproduction_nodes > 0:
             s = self.motion.canonical.phase(xb)
             residual = tb[:, :n] - s[:, None] * self.motion.basis.combine(xb, weights[:, :n])
-            rcfg = AugmentationConfig(**{**asdict(cfg.reproduction), "seed": cfg.seed, "max_nodes": cfg.reproduction_nodes})
+            rcfg = AugmentationConfig(
+                **{
+                    **asdict(cfg.reproduction),
+                    "seed": cfg.seed,
+                    "max_nodes": cfg.reproduction_nodes,
+                }
+            )
             aug = AugmentedForcing(self.motion.canonical, n, rcfg).fit(xb, residual, wb)
             def rms(r: np.ndarray) -> float:
                 return float(np.sqrt(np.average((r**2).sum(1), weights=wb)))
@@ -367,7 +430,8 @@ class ForceMotionSkill:
         n_knots = self.config.table_per_basis * (self.config.n_basis - 1) + 1
         knots = np.linspace(0.0, 1.0, n_knots)
         self._table = ForcingTable(n_knots, self._nominal_exact(knots), self._nominal_exact)
-        self.force.dmp.forcing(knots[:1])  # builds the force table now, not on the first generate()
+        # builds the force table now, not on the first generate()
+        self.force.dmp.forcing(knots[:1])
         if self.style_model is not None:
             self._style_tables = self.style_model.components(knots)
         else:
@@ -402,7 +466,12 @@ class ForceMotionSkill:
         if style is not None and self._style_tables is not None:
             for i, c in enumerate(style):
                 if c != 0.0:
-                    f += c * np.column_stack([np.interp(x, self._table.x, self._style_tables[i, :, j]) for j in range(self.n_dims)])
+                    f += c * np.column_stack(
+                        [
+                            np.interp(x, self._table.x, self._style_tables[i, :, j])
+                            for j in range(self.n_dims)
+                        ]
+                    )
         return f * k[None, :]
 
     def generate(
@@ -423,10 +492,10 @@ class ForceMotionSkill:
         """Generate motion and force over ``t`` (array) or a duration (float, sampled at ``dt``).
 
         ``start``/``goal`` default to the (style's) demonstrated ones; a start alone translates the
-        whole drawing.  ``force_goal`` scales the pressing profile to that hold force.  ``obstacles``
-        (spheres: the envelopes of the obstacles) trigger the avoidance refinement, measured by
-        ``clearance_model`` (a :class:`~fmil_drake.learning.detour.ClearanceModel`; default: the
-        tip as a point); ``plane_normal`` keeps the avoidance in the
+        whole drawing.  ``force_goal`` scales the pressing profile to that hold force.
+        ``obstacles`` (spheres: the envelopes of the obstacles) trigger the avoidance refinement,
+        measured by ``clearance_model`` (a :class:`~fmil_drake.learning.detour.ClearanceModel`;
+        default: the tip as a point); ``plane_normal`` keeps the avoidance in the
         plane through the start with that normal.  ``style`` (r,) picks a style coefficient vector.
         With a rhythm, ``rhythm_amplitude`` and ``rhythm_frequency_scale`` (scalars, or one value
         per sample of ``t``: changes while it runs) scale the learned loop's size and frequency.
@@ -462,7 +531,8 @@ class ForceMotionSkill:
         fd = self.force.dmp
         kf = self.force.scale_for(force_goal)
         if (fd.alpha, fd.beta) == (m.alpha, m.beta):
-            # same linear system: one filter pass for motion and force (shared phase and tau, Eq. 14)
+            # same linear system: one filter pass for motion and force (shared phase and tau, Eq.
+            # 14)
             n = self.n_dims
             both = linear_rollout(
                 t,
@@ -479,15 +549,30 @@ class ForceMotionSkill:
         else:
             pos, vel, acc = linear_rollout(t, f, y_start, yd0, y_goal, tau, m.alpha, m.beta)
             force, force_rate, _ = self.force.rollout(t, force_goal=force_goal)
-        out = GeneratedTrajectory(t, pos, vel, acc, force, force_rate, m.canonical.phase(x), self.enhancement_nodes)
+        out = GeneratedTrajectory(
+            t, pos, vel, acc, force, force_rate, m.canonical.phase(x), self.enhancement_nodes
+        )
         amplitude, omega = self._rhythm_modulation(t, rhythm_amplitude, rhythm_frequency_scale)
         spheres = as_spheres(obstacles)
         if spheres:
             if self.rhythm is not None and d_min is not None:
                 # The loop swings the tool this far around the carrier being refined.
                 d_min = d_min + float(np.max(amplitude)) * self.rhythm.loop_radius
-            self._avoid(out, spheres, d_min, plane_normal, x, f, y_start, yd0, y_goal, tau, style, k,
-                        clearance_model)
+            self._avoid(
+                out,
+                spheres,
+                d_min,
+                plane_normal,
+                x,
+                f,
+                y_start,
+                yd0,
+                y_goal,
+                tau,
+                style,
+                k,
+                clearance_model,
+            )
         if self.rhythm is not None:
             self._add_loop(out, amplitude, omega)
         return out
@@ -512,7 +597,9 @@ class ForceMotionSkill:
         fade = fade_envelope(t, self.config.rhythm.fade_periods * 2.0 * np.pi / self.rhythm.omega)
         return amp * fade, scale * self.rhythm.omega
 
-    def _add_loop(self, out: GeneratedTrajectory, amplitude: np.ndarray, omega: np.ndarray) -> None:
+    def _add_loop(
+        self, out: GeneratedTrajectory, amplitude: np.ndarray, omega: np.ndarray
+    ) -> None:
         """The loop around ``out``'s carrier, from rest at its centre (amplitude faded in)."""
         assert self.rhythm is not None
         r = self.rhythm
@@ -549,11 +636,15 @@ class ForceMotionSkill:
             normal = normal / norm
         model = clearance_model if clearance_model is not None else PointClearance(spheres)
         m, dcfg = self.motion, cfg.detour
-        idx = np.unique(np.append(np.arange(0, len(out.t), max(1, dcfg.check_stride)), len(out.t) - 1))
+        idx = np.unique(
+            np.append(np.arange(0, len(out.t), max(1, dcfg.check_stride)), len(out.t) - 1)
+        )
         base = out.position.copy()
 
         def rollout(comp):
-            return linear_rollout(out.t, f if comp is None else f + comp(x), y0, yd0, goal, tau, m.alpha, m.beta)
+            return linear_rollout(
+                out.t, f if comp is None else f + comp(x), y0, yd0, goal, tau, m.alpha, m.beta
+            )
 
         # The unrefined path's clearance, once (a model may keep its work for the moves).
         d_base = model.clearance(base[idx])[0]
@@ -564,8 +655,10 @@ class ForceMotionSkill:
                 w = model.worst(base[idx][[row]])
                 err = ObstacleAvoidanceError(
                     f"at the {name} {np.round(base[idx][row], 4).tolist()} the {w.body} is only "
-                    f"{d_end:.4f} m from obstacles[{w.obstacle}] (required {clearance} m): the path "
-                    f"starts and ends there, no refinement can clear it")
+                    f"{d_end:.4f} m from obstacles[{w.obstacle}] (required {clearance} m): the "
+                    f"path "
+                    f"starts and ends there, no refinement can clear it"
+                )
                 err.distance, err.body, err.obstacle = d_end, w.body, w.obstacle  # type: ignore[attr-defined]
                 err.t, err.end = float(out.t[idx][row]), name  # type: ignore[attr-defined]
                 raise err
@@ -635,8 +728,10 @@ class ForceMotionSkill:
             w = model.worst(out.position[idx])
             err = ObstacleAvoidanceError(
                 f"{result.history[-1].nodes} enhancement nodes kept the {w.body} only "
-                f"{w.distance:.4f} m from obstacles[{w.obstacle}] at t = {out.t[idx][w.index]:.2f} s; "
-                f"required {clearance} m")
+                f"{w.distance:.4f} m from obstacles[{w.obstacle}] at t = "
+                f"{out.t[idx][w.index]:.2f} s; "
+                f"required {clearance} m"
+            )
             err.distance = float(w.distance)  # type: ignore[attr-defined]
             err.body, err.obstacle = w.body, w.obstacle  # type: ignore[attr-defined]
             err.t = float(out.t[idx][w.index])  # type: ignore[attr-defined]
@@ -665,22 +760,31 @@ class ForceMotionSkill:
             "force_v0": fd.phase_velocity0,
             "force_extent": fd.extent,
             "force_reference": np.array(self.force.reference_level),
-            "reproduction_history": np.array([[s.nodes, s.metric] for s in self.reproduction_history]).reshape(-1, 2),
+            "reproduction_history": np.array(
+                [[s.nodes, s.metric] for s in self.reproduction_history]
+            ).reshape(-1, 2),
         }
         if self.reproduction is not None:
             arrays.update({f"repro_{k}": v for k, v in self.reproduction.state().items()})
         if self.style_model is not None:
             sm = self.style_model
-            arrays.update(style_weights=sm.component_weights, style_styles=sm.styles, style_extras=sm.extras_map)
+            arrays.update(
+                style_weights=sm.component_weights,
+                style_styles=sm.styles,
+                style_extras=sm.extras_map,
+            )
         if self.rhythm is not None:
             arrays.update({f"rhythm_{k}": v for k, v in self.rhythm.state_arrays().items()})
         return arrays
 
     def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the skill to ``path`` (a versioned .npz) atomically: temp file + ``os.replace``."""
+        """Write the skill to ``path`` (a versioned .npz) atomically: temp file +
+        ``os.replace``."""
         path = Path(path)
         arrays = self._arrays()
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent if str(path.parent) else ".")
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{path.name}.", suffix=".tmp", dir=path.parent if str(path.parent) else "."
+        )
         try:
             _ordinary_permissions(fd)
             with os.fdopen(fd, "wb") as fh:
@@ -706,25 +810,34 @@ class ForceMotionSkill:
         except FileNotFoundError:
             raise SkillFileError(f"{path}: no such skill file") from None
         except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
-            raise SkillFileError(f"{path}: not a readable skill file ({type(exc).__name__}: {exc})") from None
+            raise SkillFileError(
+                f"{path}: not a readable skill file ({type(exc).__name__}: {exc})"
+            ) from None
         try:
             return cls._from_arrays(data)
         except SkillFileError as exc:
             raise SkillFileError(f"{path}: {exc}") from None
         except (KeyError, ValueError, TypeError, json.JSONDecodeError) as exc:
-            raise SkillFileError(f"{path}: inconsistent skill file ({type(exc).__name__}: {exc})") from None
+            raise SkillFileError(
+                f"{path}: inconsistent skill file ({type(exc).__name__}: {exc})"
+            ) from None
 
     @classmethod
     def _from_arrays(cls, data: dict[str, np.ndarray]) -> ForceMotionSkill:
         fmt = str(data.get("format", ""))
         if fmt != SKILL_FILE_FORMAT:
-            raise SkillFileError(f"not a skill file (format {fmt!r}, expected {SKILL_FILE_FORMAT!r})")
+            raise SkillFileError(
+                f"not a skill file (format {fmt!r}, expected {SKILL_FILE_FORMAT!r})"
+            )
         for key in ("version", "config_json", "n_dims"):
             if key not in data:
                 raise SkillFileError(f"missing field {key!r}")
         version = int(data["version"])
         if version != SKILL_FILE_VERSION:
-            raise SkillFileError(f"skill file version {version} is not supported (this build reads version {SKILL_FILE_VERSION})")
+            raise SkillFileError(
+                f"skill file version {version} is not supported (this build reads version "
+                f"{SKILL_FILE_VERSION})"
+            )
         config = SkillConfig.from_json(str(data["config_json"]))
         n = int(data["n_dims"])
         nb = config.n_basis
@@ -741,20 +854,42 @@ class ForceMotionSkill:
 
         skill = cls(config, n)
         skill.motion.set_parameters(
-            get("motion_weights", (nb, n)), get("motion_y0", (n,)), get("motion_goal", (n,)), get("motion_v0", (n,)), float(get("duration", ())), get("motion_extent", (n,))
+            get("motion_weights", (nb, n)),
+            get("motion_y0", (n,)),
+            get("motion_goal", (n,)),
+            get("motion_v0", (n,)),
+            float(get("duration", ())),
+            get("motion_extent", (n,)),
         )
         if not skill.motion.duration > 0.0:  # type: ignore[operator]
             raise SkillFileError("field 'duration' must be positive")
         skill.force.dmp.set_parameters(
-            get("force_weights", (nb, 1)), get("force_y0", (1,)), get("force_goal", (1,)), get("force_v0", (1,)), skill.motion.duration, get("force_extent", (1,))
+            get("force_weights", (nb, 1)),
+            get("force_y0", (1,)),
+            get("force_goal", (1,)),
+            get("force_v0", (1,)),
+            skill.motion.duration,
+            get("force_extent", (1,)),
         )
         skill.force.reference_level = float(get("force_reference", ()))
         skill.n_demos = int(data.get("n_demos", 1))
-        hist = np.asarray(data.get("reproduction_history", np.zeros((0, 2))), dtype=float).reshape(-1, 2)
+        hist = np.asarray(data.get("reproduction_history", np.zeros((0, 2))), dtype=float).reshape(
+            -1, 2
+        )
         skill.reproduction_history = [RefinementStep(int(a), float(b)) for a, b in hist]
-        repro = {k[len("repro_"):]: np.asarray(v, dtype=float) for k, v in data.items() if k.startswith("repro_")}
+        repro = {
+            k[len("repro_") :]: np.asarray(v, dtype=float)
+            for k, v in data.items()
+            if k.startswith("repro_")
+        }
         if repro:
-            rcfg = AugmentationConfig(**{**asdict(config.reproduction), "seed": config.seed, "max_nodes": config.reproduction_nodes})
+            rcfg = AugmentationConfig(
+                **{
+                    **asdict(config.reproduction),
+                    "seed": config.seed,
+                    "max_nodes": config.reproduction_nodes,
+                }
+            )
             nz = rcfg.n_features
             nodes = repro.get("bls_enhancement_bias", np.zeros(0)).shape[0]
             expected = {
@@ -766,11 +901,15 @@ class ForceMotionSkill:
             }
             for key, shape in expected.items():
                 get("repro_" + key, shape)
-            skill.reproduction = AugmentedForcing.from_state(repro, skill.motion.canonical, n, rcfg)
+            skill.reproduction = AugmentedForcing.from_state(
+                repro, skill.motion.canonical, n, rcfg
+            )
         if "style_weights" in data:
             w = np.asarray(data["style_weights"], dtype=float)
             if w.ndim != 3 or w.shape[1:] != (nb, n):
-                raise SkillFileError(f"field 'style_weights' has shape {w.shape}, expected (r, {nb}, {n})")
+                raise SkillFileError(
+                    f"field 'style_weights' has shape {w.shape}, expected (r, {nb}, {n})"
+                )
             r = w.shape[0]
             sm = StyleModel(skill.motion.basis, config.style)
             sm.component_weights = get("style_weights", (r, nb, n))
@@ -779,9 +918,14 @@ class ForceMotionSkill:
             skill.style_model = sm
         if config.rhythm.enabled:
             rb = config.rhythm.n_basis
-            rhythm = {"weights": get("rhythm_weights", (rb, n)), "omega": get("rhythm_omega", ()),
-                      "centre": get("rhythm_centre", (n,)), "start_phase": get("rhythm_start_phase", ()),
-                      "start_y": get("rhythm_start_y", (n,)), "start_z": get("rhythm_start_z", (n,))}
+            rhythm = {
+                "weights": get("rhythm_weights", (rb, n)),
+                "omega": get("rhythm_omega", ()),
+                "centre": get("rhythm_centre", (n,)),
+                "start_phase": get("rhythm_start_phase", ()),
+                "start_y": get("rhythm_start_y", (n,)),
+                "start_z": get("rhythm_start_z", (n,)),
+            }
             if not float(rhythm["omega"]) > 0.0:
                 raise SkillFileError("field 'rhythm_omega' must be positive")
             skill.rhythm = RhythmicDMP.from_state_arrays(rhythm, config.rhythm)

@@ -4,7 +4,8 @@ Given the forcing-term targets ``f_k(x)`` of K time-normalized demonstrations an
 ``f_bar(x)`` (the shared baseline), the per-demonstration compensations
 ``Delta C_k = f_k - f_bar`` are stacked into ``Delta_D`` (K, M * D) and decomposed (Eq. 29)::
 
-    Delta_D = U Sigma V^T  ~  S  Delta_S,     S = U_r Sigma_r  (K, r),   Delta_S = V_r^T  (r, M * D)
+    Delta_D = U Sigma V^T  ~  S  Delta_S,     S = U_r Sigma_r  (K, r),   Delta_S = V_r^T  (r, M *
+    D)
 
 keeping the ``r`` components that carry ``energy`` of the squared singular values.  Each row of
 ``S`` is a demonstration's style coefficients; ``Delta_S`` is the style-invariant basis.  Each
@@ -12,11 +13,13 @@ basis component is represented on the extended state by least squares (Eq. 31), 
 phase-gated Gaussian features ``s psi(x)`` (the BLS feature layer; enhancement nodes are not needed
 because the 200 Gaussians already span the components).  The style coefficients are then refined
 by least squares against the *learned* components (the paper's "BLS refinement of S_k"), so that a
-demonstration's coefficients reproduce its own forcing term as closely as the representation allows.
+demonstration's coefficients reproduce its own forcing term as closely as the representation
+allows.
 
-A style ``sigma`` (r,) gives the forcing term ``f_bar + sum_i sigma_i Delta_S,i``; because the DMP is
-linear, a convex combination of demonstrated styles yields the same combination of the demonstrated
-trajectories.  Start, goal and start velocity follow the style through a least-squares linear map.
+A style ``sigma`` (r,) gives the forcing term ``f_bar + sum_i sigma_i Delta_S,i``; because the DMP
+is linear, a convex combination of demonstrated styles yields the same combination of the
+demonstrated trajectories.  Start, goal and start velocity follow the style through a least-squares
+linear map.
 """
 
 from __future__ import annotations
@@ -41,7 +44,8 @@ class StyleConfig:
 
 
 class StyleModel:
-    """SVD style model: coefficients ``styles`` (K, r), components as Gaussian weights (r, N, D)."""
+    """SVD style model: coefficients ``styles`` (K, r), components as Gaussian weights (r, N,
+    D)."""
 
     def __init__(self, basis: GaussianBasis, config: StyleConfig | None = None) -> None:
         self.basis = basis
@@ -55,7 +59,9 @@ class StyleModel:
     def n_components(self) -> int:
         return 0 if self.styles is None else int(self.styles.shape[1])
 
-    def fit(self, x: np.ndarray, deltas: np.ndarray, extras: np.ndarray | None = None) -> StyleModel:
+    def fit(
+        self, x: np.ndarray, deltas: np.ndarray, extras: np.ndarray | None = None
+    ) -> StyleModel:
         """Fit from compensations ``deltas`` (K, M, D) at normalized times ``x`` (M,).
 
         ``extras`` (K, E): per-demonstration quantities (start, goal, ...) minus their mean, mapped
@@ -79,7 +85,8 @@ class StyleModel:
         self.singular_values = sv
         comps = vt[:r].reshape(r, m, d)  # style-invariant basis Delta_S (Eq. 29)
         targets = np.transpose(comps, (1, 0, 2)).reshape(m, r * d)
-        w = fit_forcing_weights(self.basis, x, targets, None, self.config.regularization)  # (N, r*D), Eq. 31
+        # (N, r*D), Eq. 31
+        w = fit_forcing_weights(self.basis, x, targets, None, self.config.regularization)
         self.component_weights = np.transpose(w.reshape(self.basis.n_basis, r, d), (1, 0, 2))
         learned = self.components(x)  # (r, M, D)
         basis_mat = learned.reshape(r, m * d).T  # (M*D, r)
@@ -110,5 +117,7 @@ class StyleModel:
     def check_style(self, style: np.ndarray) -> np.ndarray:
         style = np.asarray(style, dtype=float).reshape(-1)
         if style.shape != (self.n_components,) or not np.all(np.isfinite(style)):
-            raise ValueError(f"style must be {self.n_components} finite coefficients, got shape {style.shape}")
+            raise ValueError(
+                f"style must be {self.n_components} finite coefficients, got shape {style.shape}"
+            )
         return style

@@ -371,8 +371,8 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
 def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scenario,
                          truth: np.ndarray, t: np.ndarray) -> list[dict]:
     """The force layer's own measures into ``metrics`` (``max_contact_force_N``,
-    ``surface_estimate``, ``drag_estimate``, ``protective_stops``), and its failures: a protective stop, and a
-    tare taken while the tool touched the surface (the truth, evaluation only)."""
+    ``surface_estimate``, ``drag_estimate``, ``protective_stops``), and its failures: a protective
+    stop, and a tare taken while the tool touched the surface (the truth, evaluation only)."""
     from ..world.scene import board_pose
     from .verdict import failure
     force = truth[:, 3]

@@ -117,7 +117,9 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
     fig, ax = _figure(figsize=(6, 6))
     for i, d in enumerate(demos):
         xy = _board_coords(d.tip_position, c, n)
-        ax.plot(xy[:, 0], xy[:, 1], color="0.6", lw=0.8, label="demonstrations" if i == 0 else None)
+        ax.plot(
+            xy[:, 0], xy[:, 1], color="0.6", lw=0.8, label="demonstrations" if i == 0 else None
+        )
     gen = _board_coords(rd.generator.generated.position, c, n)
     ax.plot(gen[:, 0], gen[:, 1], "k--", lw=1.2, label="generated (skill)")
     unrefined = rd.generator.generated.unrefined_position
@@ -133,9 +135,21 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
         oc = _board_coords(o[None], c, n)[0]
         if depth < radius:           # the sphere's (envelope's) cut with the board plane
             rc = np.sqrt(radius ** 2 - depth ** 2)
-            ax.add_patch(Circle(oc, rc, color="tab:orange", alpha=0.35,
-                                label=("obstacle (cut by the board)" if ob.kind == "sphere" else
-                                       f"{ob.kind}'s spherical envelope (cut)") if j == 0 else None))
+            ax.add_patch(
+                Circle(
+                    oc,
+                    rc,
+                    color="tab:orange",
+                    alpha=0.35,
+                    label=(
+                        "obstacle (cut by the board)"
+                        if ob.kind == "sphere"
+                        else f"{ob.kind}'s spherical envelope (cut)"
+                    )
+                    if j == 0
+                    else None,
+                )
+            )
         else:                        # off the board: its outline seen along the normal
             ax.add_patch(Circle(oc, radius, color="tab:orange", alpha=0.15, ls="--",
                                 label=f"obstacle {depth * 1e3:.0f} mm off the board (outline)"))

@@ -5,43 +5,68 @@ from pathlib import Path
 
 #: What each contract metric means, for the report's table.
 METRIC_DOC = {
-    "observer_force_rmse_N": ("N", "sensorless force estimate vs true contact force, RMS over "
-                              "the demonstrations' contact"),
-    "trajectory_similarity_m": ("m", "mean distance of the generated tip path to the "
-                                "demonstrated one (paper Table 1)"),
+    "observer_force_rmse_N": (
+        "N",
+        "sensorless force estimate vs true contact force, RMS over the demonstrations' contact",
+    ),
+    "trajectory_similarity_m": (
+        "m",
+        "mean distance of the generated tip path to the demonstrated one (paper Table 1)",
+    ),
     "learning_time_s": ("s", "learning the skill from the recorded demonstrations"),
-    "generation_time_s": ("s", "generating the reproduction (motion, force, obstacle "
-                          "refinement)"),
-    "enhancement_nodes": ("", "BLS enhancement nodes refining the reproduction, counted only "
-                          "where each lowered the forcing residual by skill.reproduction_min_gain"),
+    "generation_time_s": ("s", "generating the reproduction (motion, force, obstacle refinement)"),
+    "enhancement_nodes": (
+        "",
+        "BLS enhancement nodes refining the reproduction, counted only "
+        "where each lowered the forcing residual by skill.reproduction_min_gain",
+    ),
     "tip_path_error_m": ("m", "simulated tool tip vs generated path, mean over the skill"),
-    "force_tracking_rmse_N": ("N", "true contact force vs desired profile, RMS over the "
-                              "skill's contact phase"),
+    "force_tracking_rmse_N": (
+        "N",
+        "true contact force vs desired profile, RMS over the skill's contact phase",
+    ),
     "contact_fraction": ("", "share of the skill's contact phase with the tool on the surface"),
     "joint_tracking_error_max_rad": ("rad", "max joint tracking error after the first second"),
     "min_obstacle_distance_m": ("m", "smallest robot/tool distance to any obstacle"),
     "max_torque_ratio": ("", "max |torque| / effort limit"),
     "realtime_factor": ("", "simulated seconds per wall second, reproduction"),
-    "reproduction_force_estimate_rmse_N": ("N", "sensorless estimate vs true contact force "
-                                           "during the reproduction, where it closes the "
-                                           "loop (RMS over the skill's contact)"),
-    "shape_preservation_m": ("m", "refined vs unrefined tip path, mean over the samples "
-                             "farther than d_min + 20 mm from every obstacle (local detours)"),
-    "clearance_by_nodes_m": ("m", "whole-arm clearance after 0, 1, 2, ... BLS enhancement "
-                             "nodes (paper Fig. 4d)"),
-    "detour_deviation_mean_m": ("m", "refined vs unrefined tip path, mean over the whole drawing "
-                                "(the stricter shape measure: near the obstacles included)"),
+    "reproduction_force_estimate_rmse_N": (
+        "N",
+        "sensorless estimate vs true contact force "
+        "during the reproduction, where it closes the "
+        "loop (RMS over the skill's contact)",
+    ),
+    "shape_preservation_m": (
+        "m",
+        "refined vs unrefined tip path, mean over the samples "
+        "farther than d_min + 20 mm from every obstacle (local detours)",
+    ),
+    "clearance_by_nodes_m": (
+        "m",
+        "whole-arm clearance after 0, 1, 2, ... BLS enhancement nodes (paper Fig. 4d)",
+    ),
+    "detour_deviation_mean_m": (
+        "m",
+        "refined vs unrefined tip path, mean over the whole drawing "
+        "(the stricter shape measure: near the obstacles included)",
+    ),
     "detour_deviation_max_m": ("m", "refined vs unrefined tip path, largest distance"),
     "rhythm_period_s": ("s", "the learned loop's period (skill.rhythm; at frequency scale 1)"),
     "rhythm_loop_radius_m": ("m", "the learned loop's radius around the carrier (amplitude 1)"),
     "rhythm_turns": ("", "turns of the loop in the generated motion"),
     "max_contact_force_N": ("N", "largest true normal contact force on the tool over the run"),
-    "surface_estimate": ("m, deg", "the real surface as the force layer estimated it "
-                         "(offset, tilt) against the assumed and, for evaluation, the real one"),
+    "surface_estimate": (
+        "m, deg",
+        "the real surface as the force layer estimated it "
+        "(offset, tilt) against the assumed and, for evaluation, the real one",
+    ),
     "protective_stops": ("s, N", "where the force layer retracted past its force limit"),
-    "drag_estimate": ("", "the tool's friction coefficient on the surface as the force layer "
-                      "estimated it for the drag's feed-forward and, for evaluation, the "
-                      "materials'"),
+    "drag_estimate": (
+        "",
+        "the tool's friction coefficient on the surface as the force layer "
+        "estimated it for the drag's feed-forward and, for evaluation, the "
+        "materials'",
+    ),
 }
 
 FIGURES = [

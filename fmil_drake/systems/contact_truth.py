@@ -35,8 +35,9 @@ class PenContactTruth(LeafSystem):
 
     Input ``contact_results`` (the plant's ``get_contact_results_output_port()``).
     Output ``truth`` = [F_W (3, on the pen, from the board), pressing force
-    F_W . n (N, >= 0 when the pen presses: the board pushes the pen out along n), penetration depth (m), in-contact flag].
-    Contacts between other bodies are ignored.  Point pairs and hydroelastic patches alike.
+    F_W . n (N, >= 0 when the pen presses: the board pushes the pen out along n), penetration depth
+    (m), in-contact flag]. Contacts between other bodies are ignored.  Point pairs and hydroelastic
+    patches alike.
     """
 
     def __init__(self, plant: MultibodyPlant, pen_body: BodyIndex, board_body: BodyIndex,
@@ -128,8 +129,8 @@ def pen_contact_truth_from_log(kinematics, q: np.ndarray, tau_contact: np.ndarra
                                tip: PenTipSphere, board_center, board_normal) -> np.ndarray:
     """Pen-on-board ground truth (T, 6), fields :data:`TRUTH_FIELDS`, from logged samples.
 
-    ``kinematics``: a :class:`fmil_drake.world.trajectory.ChainKinematics` of the arm to the pen-tip
-    frame; ``q`` (T, n) joint positions and ``tau_contact`` (T, n) the plant's generalized
+    ``kinematics``: a :class:`fmil_drake.world.trajectory.ChainKinematics` of the arm to the
+    pen-tip frame; ``q`` (T, n) joint positions and ``tau_contact`` (T, n) the plant's generalized
     contact forces of the arm, logged at the same times t_k, every plant step;
     ``board_center``/``board_normal``: the real board's surface (outward normal).  See the
     module docstring for the method and its validity.

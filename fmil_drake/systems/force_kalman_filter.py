@@ -13,7 +13,8 @@ follows the ramps of a pressing force with zero steady-state lag, where a random
 by Fdot / (bandwidth).  The noise levels come from configuration; the gain is the steady-state
 Kalman gain (solved once at build time with scipy's discrete algebraic Riccati solver, and
 cross-checked against Drake's ``DiscreteTimeSteadyStateKalmanFilter`` in the tests); the filter
-itself is then a Drake discrete ``LinearSystem``, a few microseconds per step in C++.  The filter's lag on a sinusoid is reported by
+itself is then a Drake discrete ``LinearSystem``, a few microseconds per step in C++.  The filter's
+lag on a sinusoid is reported by
 :func:`filter_lag_s`.
 """
 from __future__ import annotations

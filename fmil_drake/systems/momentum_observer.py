@@ -162,8 +162,8 @@ class MomentumObserver(LeafSystem):
     def __init__(self, model: MultibodyPlant, tip_frame: Frame, config: ObserverConfig,
                  time_step: float, friction=None):
         super().__init__()
-        #: Joint friction compensation (a :class:`~fmil_drake.world.sensing.FrictionModel` or None):
-        #: its torque at the step's mean measured velocity is added to the measured motor
+        #: Joint friction compensation (a :class:`~fmil_drake.world.sensing.FrictionModel` or
+        #: None): its torque at the step's mean measured velocity is added to the measured motor
         #: torque, so friction does not show up as external torque.
         self.friction = friction
         if config.integration not in ("trapezoidal", "euler"):

@@ -2,9 +2,9 @@
 
 Generation (the DMP rollouts, the BLS refinement around obstacles) happens once, when the
 system is built or when :meth:`SkillGenerator.regenerate` is called for a new goal, never per
-step: per step Drake's ``TrajectorySource`` (C++) serves the sample of the current time.  The timeline has
-three parts: an approach (the pen held over the start point, no force), the drawing (the
-generated trajectory), and a retreat (the pen held at the end point, no force).
+step: per step Drake's ``TrajectorySource`` (C++) serves the sample of the current time.  The
+timeline has three parts: an approach (the pen held over the start point, no force), the drawing
+(the generated trajectory), and a retreat (the pen held at the end point, no force).
 """
 from __future__ import annotations
 

@@ -58,7 +58,8 @@ class CleaningConfig:
     #: radius (:class:`SpongeContact`, the tool model's).
     wiping_width_m: float | None = None
     #: A patch face wipes where it presses at least this (Pa).  Null: the patch's mean
-    #: pressure when the sponge presses with the coverage force (:meth:`CleaningTask.coverage_force`).
+    #: pressure when the sponge presses with the coverage force
+    #: (:meth:`CleaningTask.coverage_force`).
     wiping_pressure_Pa: float | None = None
     #: How often the contact surfaces are sampled for the coverage (s): the patch moves under
     #: 2 mm between samples at the teacher's speeds.

@@ -35,7 +35,8 @@ def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPa
 
     The same local detour the avoidance refinement uses as its target
     (:func:`~fmil_drake.learning.detour.detour_target`, whole arm:
-    :class:`~fmil_drake.world.arm_clearance.ArmClearance`).  Raises ``ObstacleAvoidanceError`` when no
+    :class:`~fmil_drake.world.arm_clearance.ArmClearance`).  Raises ``ObstacleAvoidanceError`` when
+      no
     detour clears them."""
     from scipy.interpolate import CubicSpline
 

@@ -7,9 +7,10 @@ that keep the pen perpendicular to the board.
 
 How (docs/DESIGN.md, "Path IK"):
 
-1. **Drake's InverseKinematics once, at the start** (:func:`~fmil_drake.world.kinematics.solve_tip_ik`,
-   regularized toward the caller's start guess): it picks the arm's posture (elbow/wrist branch)
-   and the pen's rotation about its own axis, the one free rotation of the 5-D task.
+1. **Drake's InverseKinematics once, at the start**
+   (:func:`~fmil_drake.world.kinematics.solve_tip_ik`, regularized toward the caller's start
+   guess): it picks the arm's posture (elbow/wrist branch) and the pen's rotation about its own
+   axis, the one free rotation of the 5-D task.
 2. **The pen's rotation about its axis is then held constant** along the path (the pen does not
    spin; projected so its axis is exactly ``-n``).  The task becomes a full 6-D pose per sample,
    so q(t) is a *function of p(t)*: a closed drawing gives a closed joint path (a damped
