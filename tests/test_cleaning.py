@@ -2,6 +2,8 @@
 uncertain surface where position control alone fails."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -53,6 +55,7 @@ def test_the_stroke_spacing_comes_from_the_predicted_patch():
     modulus) or a harder press wipes wider rows.  Would catch a spacing that ignores the
     sponge or the goal (a hand-set number)."""
     from dataclasses import replace
+
     from fmil_drake.tasks.cleaning import CleaningTask, SpongeContact
     task = CleaningTask()
     s = scenario_from_dict({"task": "cleaning"})
@@ -78,6 +81,7 @@ def pressed_sponge():
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
+
     from fmil_drake.tasks.cleaning import CleaningTask, contact_patch_probe
     from fmil_drake.world.scene import BOARD_URL, make_parser
     task = CleaningTask()
@@ -130,7 +134,7 @@ def test_coverage_counts_the_patch_faces_that_press(pressed_sponge):
     (the law's radius at the measured force, within a cell), not the whole patch and not the
     50 mm face.  Would catch faces counted regardless of their pressure, a broken
     triangulation or rasterization (holes), or the pad's face counted instead."""
-    from fmil_drake.tasks.cleaning import CleaningConfig, triangle_coverage
+    from fmil_drake.tasks.cleaning import triangle_coverage
     task, scenario, depth, r = pressed_sponge
     sponge = task.sponge(scenario)
     cfg = CleaningConfig(region_m=[0.06, 0.06], coverage_cell_m=0.001)
@@ -146,15 +150,45 @@ def test_coverage_counts_the_patch_faces_that_press(pressed_sponge):
 
 
 def test_the_force_layer_prior_is_the_sponges_secant_stiffness():
-    """The packaged cleaning scenarios' force_layer.nominal_stiffness_N_per_m is derived, not
-    tuned: the sponge's F / d(F) at the force goal (the layer's depth is f / k).  Would catch
-    a prior left at the point contact's value after the sponge's modulus changed."""
+    """The force layer's prior for the sponge is derived, not tuned: the sponge's F / d(F) at
+    the reproduction's force goal (the layer's depth is f / k), filled in where
+    force_layer.nominal_stiffness_N_per_m is null (the packaged scenarios leave it so); a
+    lighter goal presses the quadratic contact less deep, so its secant is softer.  Would
+    catch a prior left at the point contact's value after the sponge's modulus changed, or
+    one that does not follow the goal."""
     from fmil_drake.tasks.cleaning import CleaningTask
     for name in ("cleaning", "cleaning_circular"):
         s = load_scenario(name)
+        assert s.force_layer.nominal_stiffness_N_per_m is None
         k = CleaningTask().sponge(s).secant_stiffness(s.force.goal_N)
-        assert s.force_layer.nominal_stiffness_N_per_m == pytest.approx(k, rel=0.01)
+        assert s.force_layer_config.nominal_stiffness_N_per_m == pytest.approx(k, rel=1e-9)
         assert s.simulation.contact_model == "hydroelastic_with_fallback"
+        s.reproduction.force_goal_N = 4.0
+        assert s.force_layer_config.nominal_stiffness_N_per_m < 0.7 * k
+
+
+def test_a_cleaning_scenario_that_names_only_its_work_gets_the_tasks_settings():
+    """A user's cleaning scenario naming only the task, the region, the surface and the force
+    resolves to the settings the packaged one runs with (the task's defaults: contact model,
+    force layer, checks, controller, press test), and the packaged file holds none of them;
+    a field the user gives wins over the task's.  Would catch task defaults that are not
+    applied, or applied over the user's."""
+    from fmil_drake.io.scenario import scenario_from_dict
+    from fmil_drake.io.typed_yaml import to_dict
+    data = {"task": "cleaning", "cleaning": {"pattern": "zigzag", "region_m": [0.12, 0.08]},
+            "board": {"center": [0.5, -0.1, 0.0], "normal": [0.0, 0.0, 1.0]},
+            "force": {"goal_N": 6.0}}
+    s = scenario_from_dict(data)
+    packaged = load_scenario("cleaning")
+    for section in ("simulation", "checks", "rbfnn", "identification"):
+        assert to_dict(getattr(s, section)) == to_dict(getattr(packaged, section)), section
+    assert s.force_layer.admittance_gain == packaged.force_layer.admittance_gain == 0.004
+    assert s.simulation.contact_model == "hydroelastic_with_fallback"
+    text = (Path(__file__).parents[1] / "fmil_drake/scenarios/cleaning.yaml").read_text()
+    assert "force_layer:" not in text and "identification:" not in text
+    mine = scenario_from_dict({**data, "force_layer": {"admittance_gain": 0.003}})
+    assert mine.force_layer.admittance_gain == 0.003
+    assert mine.force_layer.standoff_m == packaged.force_layer.standoff_m
 
 
 def test_the_coverage_force_follows_the_goal_unless_given():

@@ -27,7 +27,7 @@ def test_the_set_point_uses_what_the_robot_knows():
     from fmil_drake.io.scenario import default_scenario
     s = default_scenario()
     s.force_layer.identified_stiffness = False
-    assert assumed_stiffness(s) == s.force_layer.nominal_stiffness_N_per_m
+    assert assumed_stiffness(s) == s.force_layer_config.nominal_stiffness_N_per_m == 2.0e4
     m = press_metrics(simulate_press(s))
     assert m["contact_force_error_pct"] > 10.0, m
 

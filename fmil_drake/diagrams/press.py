@@ -7,8 +7,9 @@ force.  The stiffness set-point on the board is placed at the expected equilibri
 ``F / k`` with the contact stiffness the robot knows (:func:`assumed_stiffness`: the press
 test's, else the force layer's prior; never the simulator's material), so in steady state the
 spring adds no force and the contact force equals the commanded one as far as ``k`` is right:
-a wrong ``k`` shows as a force error, as it would on a real robot.  The paper's pipeline (observer, skill, RBFNN controller) replaces this in the
-reproduction diagram; this stays as the position-control baseline.  Its job (checks, verdict,
+a wrong ``k`` shows as a force error, as it would on a real robot.  The paper's pipeline
+(observer, skill, RBFNN controller) replaces this in the reproduction diagram; this stays as
+the position-control baseline.  Its job (checks, verdict,
 run folder: ``fmil-drake press``) is :mod:`fmil_drake.run.baseline`.
 """
 from __future__ import annotations

@@ -390,8 +390,13 @@ class Scenario:
     @property
     def force_layer_config(self) -> ForceLayerConfig:
         """``force_layer`` with the fields it leaves null that follow the sensing profile
-        filled in (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`)."""
-        return _with_profile_defaults(self.force_layer, self.sensing.profile, "force_layer")
+        filled in (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`), and the contact
+        stiffness prior, where null, the task's tool's at the reproduction's force goal."""
+        out = _with_profile_defaults(self.force_layer, self.sensing.profile, "force_layer")
+        if out.nominal_stiffness_N_per_m is None:
+            out.nominal_stiffness_N_per_m = float(task_of(self).stiffness_prior(
+                self, self.reproduction_force_goal_N))
+        return out
 
     @property
     def sensing_parameters(self) -> SensingParameters:
@@ -642,7 +647,7 @@ def _parse_scenario_file(raw: bytes, folder: Path) -> Scenario:
         raise InputError("top level: expected a mapping of scenario fields (`name: value` "
                          f"lines), got {_describe(data)}")
     _check_task_sections(data)
-    scenario = from_dict(Scenario, data)
+    scenario = from_dict(Scenario, with_task_defaults(data))
     _check_recorded_demonstration(scenario, data, folder)
     _resolve_model_file(scenario, folder)
     return validate(scenario)
@@ -654,6 +659,26 @@ def _resolve_model_file(s: Scenario, folder: Path | None) -> None:
     name = s.sensing.friction_model_file
     if name and folder is not None and not Path(name).is_absolute():
         s.sensing.friction_model_file = str((folder / name).resolve())
+
+
+def with_task_defaults(data: dict) -> dict:
+    """``data`` (a scenario's plain data) on top of its task's
+    :meth:`~fmil_drake.tasks.base.Task.scenario_defaults`: mappings merged field by field,
+    anything else the scenario's.  An unknown task is left for the validation to name."""
+    name = data.get("task", "drawing")
+    if not isinstance(name, str) or name not in task_names():
+        return data
+    return _merged(get_task(name).scenario_defaults(data), data)
+
+
+def _merged(base: dict, top: dict) -> dict:
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merged(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def _check_task_sections(data: dict) -> None:
@@ -716,6 +741,6 @@ def scenario_from_dict(data: dict) -> Scenario:
     the working directory.  The scenario has no ``source_file`` attribute.
     """
     _check_task_sections(data or {})
-    scenario = from_dict(Scenario, data)
+    scenario = from_dict(Scenario, with_task_defaults(data or {}))
     _check_recorded_demonstration(scenario, data or {}, None)
     return validate(scenario)

@@ -254,7 +254,11 @@ class IdentificationConfig:
     #: estimate above ``press_min_force_N`` against the measured tip depth.
     press: bool = True
     press_standoff_m: float = 0.002
-    press_depth_m: float = 0.0015
+    #: Null: derived (:func:`~fmil_drake.world.identification.press_depth`): the depth that
+    #: presses the force goal, at least ``press_force_floor_N``, through the tool's stiffness
+    #: prior and the servo's compliance.
+    press_depth_m: float | None = None
+    press_force_floor_N: float = 8.0
     press_duration_s: float = 3.0
     press_min_force_N: float = 2.0
     #: The press test's first samples left out of the fit (s): the measured state's first

@@ -46,6 +46,10 @@ import numpy as np
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, DiscreteValues, LeafSystem
 from pydrake.systems.primitives import Adder
 
+#: The contact stiffness prior of a pen on a whiteboard (N/m): the order, not a measurement
+#: (the pen's on the packaged board is 4.8e4; ``fmil-drake identify``'s press test measures it).
+DEFAULT_STIFFNESS_PRIOR_N_PER_M = 2.0e4
+
 
 @dataclass
 class ForceLayerConfig:
@@ -131,9 +135,10 @@ class ForceLayerConfig:
     #: uncertainty over the whole path (the standoff's rule at the path's farthest point).
     max_offset_m: float | None = None
     #: Contact stiffness (N/m) of the feed-forward offset f_t / k where none was identified:
-    #: a prior guess, the order of a pen on a whiteboard, never read from the simulator's
-    #: material.
-    nominal_stiffness_N_per_m: float = 2.0e4
+    #: a prior guess, never read from the simulator's material.  Null: the task's tool's
+    #: (:meth:`~fmil_drake.tasks.base.Task.stiffness_prior`, filled in by
+    #: ``Scenario.force_layer_config``; :data:`DEFAULT_STIFFNESS_PRIOR_N_PER_M` for a pen).
+    nominal_stiffness_N_per_m: float | None = None
     #: Use the contact stiffness measured by the press test of ``fmil-drake identify``
     #: (the identified model's ``contact.stiffness_N_per_m``) instead of the prior, where the
     #: sensing profile identifies its model (``sensing.friction_compensation: identified``).
@@ -316,7 +321,8 @@ class NormalOffsetAdmittance(LeafSystem):
         self._normal = normal / np.linalg.norm(normal)
         #: The stiffness the feed-forward assumes (N/m): ``k_nominal`` if given, else the
         #: config's ``nominal_stiffness_N_per_m``.
-        self._k = float(config.nominal_stiffness_N_per_m if k_nominal is None else k_nominal)
+        k = config.nominal_stiffness_N_per_m if k_nominal is None else k_nominal
+        self._k = float(DEFAULT_STIFFNESS_PRIOR_N_PER_M if k is None else k)
         self._draw0, self._draw1 = drawing
         self._cfg = config
         self._hold_until = float(hold_until_s)

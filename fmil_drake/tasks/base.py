@@ -81,6 +81,10 @@ class Task:
     #: layer sets the depth) and the obstacle detours stay in its plane.  False: a path in
     #: space (an approach, an insertion), used as generated.
     path_on_surface: bool = True
+    #: The tool may take any roll about its own axis (a round pen, sponge or plug): the start
+    #: posture's search leaves it free (:mod:`fmil_drake.world.posture`).  False: the roll
+    #: of ``robot.q0``'s pose is kept.
+    tool_roll_free: bool = True
     #: Names of shared reproduction checks (``contact_lost``, ``force_tracking``, ...) that
     #: the task's own measures replace (e.g. a plug touches only once it is in).
     replaced_checks: tuple = ()
@@ -101,6 +105,23 @@ class Task:
         if rep.scale != 1.0:
             return "reproduction.scale"
         return "board.center"
+
+    def stiffness_prior(self, scenario, force_N: float) -> float:
+        """The contact stiffness (N/m) the force layer assumes for this task's tool pressing
+        ``force_N`` where none was measured (``force_layer.nominal_stiffness_N_per_m`` null):
+        a pen's order by default."""
+        from ..systems.force_layer import DEFAULT_STIFFNESS_PRIOR_N_PER_M
+        return DEFAULT_STIFFNESS_PRIOR_N_PER_M
+
+    def scenario_defaults(self, data: dict) -> dict:
+        """The task's own values for the shared sections (the force layer's for its tool,
+        its checks' limits, the contact model, the identification's press test, ...), as
+        plain data ``{section: {field: value}}``.  :func:`~fmil_drake.io.scenario.load_scenario`
+        puts them under what the scenario file gives (``data``, plain data: the file wins
+        field by field), so a scenario that names only the task, the surface, the force and
+        the shape gets working values, and the resolved scenario (``scenario.yaml`` in a run
+        folder) shows them.  None by default."""
+        return {}
 
     def settings(self, scenario):
         """The scenario's settings for this task (its section, defaults filled in)."""

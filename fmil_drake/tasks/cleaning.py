@@ -479,6 +479,39 @@ class CleaningTask(Task):
         """The tool's hydroelastic contact law (the model file's sphere and modulus)."""
         return SpongeContact.from_tool(self.tool_url)
 
+    def stiffness_prior(self, scenario, force_N: float) -> float:
+        """The sponge's secant stiffness F / d(F) at ``force_N`` (the layer's depth is f / k;
+        the law's force grows with the depth's square, so the prior follows the goal)."""
+        return self.sponge(scenario).secant_stiffness(max(float(force_N), 0.1))
+
+    def scenario_defaults(self, data: dict) -> dict:
+        """A sponge wiping a table: hydroelastic contact (the patches are what the coverage
+        counts); the force layer's settings for the soft pad; the verdict's cleaning limits;
+        the press test from further above (the pad's contact is deep)."""
+        return {
+            # The sponge meets the surface in a contact patch (the pen and the arm keep point
+            # contact: they have no hydroelastic properties).
+            "simulation": {"contact_model": "hydroelastic_with_fallback"},
+            # The admittance is set for the pad's tangent stiffness at 10 N (2.9e3 N/m: a
+            # contact loop of about 12 rad/s); the pen's 1e-3 would give it 3 rad/s, and
+            # 0.006 (18 rad/s) let the force and the sensorless estimate oscillate at 13-17 Hz
+            # under e-series.  The pad starts 15 mm above the assumed surface, searches at
+            # 20 mm/s (it touches down with about 0.4 N of overshoot) and its offset may reach
+            # 30 mm (docs/RESULTS.md, "Cleaning").
+            "force_layer": {"admittance_gain": 0.004, "standoff_m": 0.015,
+                            "search_speed": 0.02, "max_speed": 0.02, "max_offset_m": 0.03},
+            # The pad on the surface for at least 98 % of the wiping, the force within 1 N
+            # RMS at any pressing force (no share of the goal: 1 N is the floor).
+            "checks": {"min_contact_fraction": 0.98, "force_rmse_fraction": 0.0},
+            # Wiping drags the pad against the surface's friction (about 0.45 x the pressing
+            # force): the controller predicts the measured state forward and keeps its
+            # latency-free gains (with the gains cut to a third wrist 2 lagged 10-16 mrad).
+            "rbfnn": {"latency_compensation": True},
+            # identify's press test starts 5 mm above the surface; its depth is derived
+            # (identification.press_depth_m null: the goal through the pad and the servo).
+            "identification": {"press_standoff_m": 0.005},
+        }
+
     def wiping_pressure(self, scenario) -> float:
         """The pressure (Pa) a patch face needs to wipe: ``cleaning.wiping_pressure_Pa``, or
         the patch's mean pressure pressing with the coverage force."""

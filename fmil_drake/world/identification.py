@@ -439,6 +439,29 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
                       np.quantile(np.abs(v), config.stribeck_coverage, axis=0))
 
 
+def press_depth(scenario, config: IdentificationConfig, model, q_surface) -> float:
+    """How far past the assumed surface the press test's set-point goes (m), where
+    ``identification.press_depth_m`` is null: the depth that presses
+    F = max(``force.goal_N``, ``press_force_floor_N``) through the tool's contact (the task's
+    stiffness prior at F) in series with the joint servo's compliance along the normal,
+    ``n^T J_v K_p^-1 J_v^T n`` at the pose on the surface (``q_surface``; ``K_p`` the servo's
+    ``kp``).  The prior is a guess: a stiffer contact presses harder, a softer one less."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from ..io.scenario import task_of
+    force = max(float(scenario.force.goal_N), float(config.press_force_floor_N))
+    prior = float(task_of(scenario).stiffness_prior(scenario, force))
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, np.asarray(q_surface, float))
+    world = model.world_frame()
+    J = model.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV,
+                                                model.GetFrameByName("tool_tip"),
+                                                np.zeros(3), world, world)
+    g = J.T @ scenario.board_normal
+    servo = float(g @ (g / np.asarray(config.kp, float)))
+    return force * (1.0 / prior + servo)
+
+
 def press_trajectory(scenario, config: IdentificationConfig, model):
     """(t, q) of the press: the pen tip at the board's centre, perpendicular to it, moved along
     the normal from the standoff into the board and back (IK at 21 depths, interpolated
@@ -447,8 +470,11 @@ def press_trajectory(scenario, config: IdentificationConfig, model):
     tip = model.GetFrameByName("tool_tip")
     c = np.asarray(scenario.board.center, float)
     n = scenario.board_normal
-    depths = np.linspace(-config.press_standoff_m, config.press_depth_m, 21)
     q = _first_guess(scenario, model, tip, c + config.press_standoff_m * n)
+    depth = config.press_depth_m
+    if depth is None:
+        depth = press_depth(scenario, config, model, solve_tip_ik(model, tip, c, n, q))
+    depths = np.linspace(-config.press_standoff_m, depth, 21)
     knots = []
     for d in depths:
         q = solve_tip_ik(model, tip, c - d * n, n, q)
@@ -513,8 +539,9 @@ def _corrected_observer_model(scenario, p, links):
 def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,
                     friction) -> dict:
     """The press test's least-squares fit ``F = k (d - d0)`` of the force estimate averaged
-    per depth bin (``press_bins``), over the bins whose mean is above ``press_min_force_N``: the contact stiffness k (N/m, pen and board in
-    series) and where the surface is (d0, m beyond the assumed one), with the fit's RMS (N)."""
+    per depth bin (``press_bins``), over the bins whose mean is above ``press_min_force_N``:
+    the contact stiffness k (N/m, pen and board in series) and where the surface is (d0, m
+    beyond the assumed one), with the fit's RMS (N)."""
     t, d, F = record_press(scenario, config, links, friction)
     settled = t >= config.press_settle_s
     t, d, F = t[settled], d[settled], F[settled]
