@@ -1,13 +1,18 @@
-"""The UR5 model's kinematics agree with Universal Robots' published DH table.
+"""The UR5 model's kinematics agree with Universal Robots' published DH table; the start
+posture is found by inverse kinematics where ``robot.q0`` does not clear the scene.
 
 The reference forward kinematics below is computed independently of the URDF: straight from the
 DH table, T_i = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i).  The constant base transform between the
 model's world frame and DH frame 0 is the identity (base_link *is* DH frame 0).
 """
+from pathlib import Path
+
 import numpy as np
+import pytest
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
+from fmil_drake.io.scenario import load_scenario
 from fmil_drake.paths import MODELS_PACKAGE, models_dir
 
 DH_D = [0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823]
@@ -74,3 +79,102 @@ def test_pen_tip_is_on_tool_axis(scenario):
     X = h.plant.CalcRelativeTransform(ctx, h.tool0, h.pen_tip)
     np.testing.assert_allclose(X.translation(), [0, 0, 0.12], atol=1e-12)
     np.testing.assert_allclose(X.rotation().matrix(), np.eye(3), atol=1e-12)
+
+
+# -- the start posture (fmil_drake.world.posture, issue 24) ------------------------------------
+CASES = Path(__file__).parent / "scenarios"
+
+
+def _start_distances(s, q):
+    """Drake's exact signed distances (m) of the robot/tool to each obstacle at ``q``."""
+    from fmil_drake.world.scene_checks import SceneProbe
+    out: dict[str, float] = {}
+    for _, _, target, d in SceneProbe(s).pairs(q, 0.5):
+        if target != "surface":
+            out[target] = min(out.get(target, np.inf), d)
+    return out
+
+
+def test_the_start_posture_clears_an_obstacle_that_robot_q0s_does_not():
+    """A table drawing with a ball beside the forearm of robot.q0's start pose was refused
+    (issue 24: the forearm 8.5 mm from it, 65 mm needed); the other wrist branch clears it,
+    and the scenario passes the pre-flight.  Would catch: no search (the hint kept), a search
+    without the distance constraints or the sphere covers' check (a posture still inside the
+    band), or callers that still solve from ``robot.q0``."""
+    from fmil_drake.run.preflight import check_scenario
+    from fmil_drake.world.kinematics import solve_tip_ik
+    from fmil_drake.world.posture import find_start_posture
+    from fmil_drake.world.scene import make_plant_model
+    s = load_scenario(CASES / "table_obstacle_near_forearm.yaml")
+    p = find_start_posture(s)
+    assert p.found and p.clear and p.tried >= 2
+    assert p.hint_closest.body == "ur5 forearm_link" and p.hint_closest.distance < 0.02
+    need = s.d_min_m + s.reproduction.clearance_margin_m
+    model = make_plant_model(s)
+    tip = model.GetFrameByName("tool_tip")
+    q_hint = solve_tip_ik(model, tip, p.start, s.board_normal, s.robot.q0)
+    q = solve_tip_ik(model, tip, p.start, s.board_normal, p.q)
+    np.testing.assert_allclose(q, p.q, atol=1e-5)        # a start pose itself
+    assert _start_distances(s, q_hint)["obstacles[0]"] < need
+    assert _start_distances(s, q)["obstacles[0]"] >= need
+    check_scenario(s)
+
+
+def test_a_start_no_posture_clears_is_refused_naming_the_link(tmp_path, capsys):
+    """A ball beside the wrist, where every posture with the pen on the drawing's start puts
+    it: refused before simulating, exit 2, one line naming the link and the obstacle and that
+    no posture clears it.  Would catch: a search that reports a posture it did not measure,
+    or a refusal that exits 1 or names no link."""
+    import yaml
+
+    from fmil_drake.app.cli import main
+    data = yaml.safe_load((CASES / "table_obstacle_near_forearm.yaml").read_text())
+    data["obstacles"] = [{"center": [0.548, 0.10, 0.30], "radius": 0.03}]
+    data["demonstration"]["obstacles"] = "absent"
+    path = tmp_path / "wrist_ball.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0, err
+    for words in ("obstacles[0]:", "no posture of the arm clears it", "ur5 wrist_1_link",
+                  "from obstacles[0]", "postures the inverse kinematics finds"):
+        assert words in err, err
+    assert not out.exists()
+
+
+def test_a_surface_no_posture_clears_names_the_link():
+    """The table's edge through the shoulder (pan-invariant): every posture cuts it, and the
+    search says which link, by how much.  Would catch: a 'found' posture that is not clear."""
+    from fmil_drake.world.posture import find_start_posture
+    p = find_start_posture(load_scenario(CASES / "board_cuts_shoulder.yaml"))
+    assert not p.clear and not p.found and p.tried >= 2
+    assert (p.closest.body, p.closest.target) == ("ur5 shoulder_link", "the work surface")
+    assert p.closest.distance == pytest.approx(-0.007, abs=5e-4)
+
+
+@pytest.mark.parametrize("name", ["default", "cleaning", "plugging"])
+def test_a_packaged_scenarios_start_posture_is_its_robot_q0(name):
+    """Where robot.q0 clears everything it is the start posture, unchanged (the packaged
+    scenarios' figures stay).  Would catch: a search that replaces a working hint."""
+    from fmil_drake.world.posture import find_start_posture, start_posture
+    s = load_scenario(name)
+    p = find_start_posture(s)
+    assert p.clear and not p.found
+    assert start_posture(s).tolist() == list(s.robot.q0)
+
+
+def test_a_null_robot_q0_loads_and_the_posture_is_found(tmp_path):
+    """``robot: {q0: null}``: no hint; the posture is found clear of the ball and the table.
+    Would catch: a null q0 refused on load, or a caller that reads it unchecked."""
+    import yaml
+
+    from fmil_drake.world.posture import find_start_posture
+    data = yaml.safe_load((CASES / "table_obstacle_near_forearm.yaml").read_text())
+    data["robot"] = {"q0": None}
+    path = tmp_path / "no_hint.yaml"
+    path.write_text(yaml.safe_dump(data))
+    s = load_scenario(path)
+    assert s.robot.q0 is None
+    p = find_start_posture(s)
+    assert p.found and p.clear and p.closest.margin >= 0.0

@@ -32,6 +32,7 @@ from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.momentum_observer import MomentumObserver
 from ..systems.teacher import CartesianImpedanceTeacher
 from ..world.kinematics import solve_tip_ik
+from ..world.posture import start_posture
 from ..world.scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
 from ..world.teacher_plan import teacher_path
 from ..world.teaching import TeachingPath
@@ -90,7 +91,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     path = teacher_path(scenario, recording)
     n = scene.board_normal
     q_start = solve_tip_ik(model, model.GetFrameByName("tool_tip"), path.position[0], n,
-                           scenario.robot.q0)
+                           start_posture(scenario))
 
     teacher = builder.AddNamedSystem("teacher", CartesianImpedanceTeacher(
         model, model.GetFrameByName("tool_tip"), n, path.t,

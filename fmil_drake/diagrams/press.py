@@ -28,6 +28,7 @@ from ..io.scenario import Scenario
 from ..systems.contact_truth import PenContactTruth
 from ..systems.tip_force_feedforward import TipForceFeedforward
 from ..world.kinematics import solve_tip_ik
+from ..world.posture import find_start_posture, start_posture
 from ..world.scene import SceneHandles, add_scene, make_plant_model
 
 
@@ -43,6 +44,8 @@ class PressDiagram:
     end_time: float
     q_press: np.ndarray
     commanded_force: float
+    #: Where the arm rests before the press (the set-point's first knot).
+    q_rest: np.ndarray | None = None
 
 
 def assumed_stiffness(scenario: Scenario) -> float:
@@ -55,6 +58,15 @@ def assumed_stiffness(scenario: Scenario) -> float:
     return float(cfg.nominal_stiffness_N_per_m if k is None else k)
 
 
+def press_rest_posture(scenario: Scenario, q_approach: np.ndarray) -> np.ndarray:
+    """Where the press starts: ``robot.q0`` where that is the scenario's start posture (as
+    given), else the approach pose itself (the posture found for it,
+    :mod:`fmil_drake.world.posture`, is on the board: no rest pose to come from)."""
+    if scenario.robot.q0 is not None and not find_start_posture(scenario).found:
+        return np.asarray(scenario.robot.q0, float)
+    return np.asarray(q_approach, float)
+
+
 def press_plan(scenario: Scenario, scene: SceneHandles, model) -> tuple[PiecewisePolynomial,
                                                                         PiecewisePolynomial,
                                                                         np.ndarray]:
@@ -63,8 +75,9 @@ def press_plan(scenario: Scenario, scene: SceneHandles, model) -> tuple[Piecewis
     n = scene.board_normal
     c = np.asarray(scenario.board.center, float)
     tip = model.GetFrameByName("tool_tip")
-    q0 = np.asarray(scenario.robot.q0, float)
-    q_approach = solve_tip_ik(model, tip, c + cfg.approach_standoff_m * n, n, q0)
+    q_approach = solve_tip_ik(model, tip, c + cfg.approach_standoff_m * n, n,
+                              start_posture(scenario))
+    q0 = press_rest_posture(scenario, q_approach)
     depth = scenario.force.goal_N / assumed_stiffness(scenario)
     q_press = solve_tip_ik(model, tip, c - depth * n, n, q_approach)
     t_a = cfg.approach_time_s
@@ -125,7 +138,8 @@ def build_press_diagram(scenario: Scenario) -> PressDiagram:
     return PressDiagram(diagram, scene, state_log, truth_log, command_log,
                         touch_time=cfg.approach_time_s + cfg.touch_time_s,
                         end_time=q_traj.end_time(), q_press=q_press,
-                        commanded_force=scenario.force.goal_N)
+                        commanded_force=scenario.force.goal_N,
+                        q_rest=np.asarray(q_traj.value(0.0), float).ravel())
 
 
 @dataclass
@@ -149,7 +163,7 @@ def simulate_press(scenario: Scenario, end_time: float | None = None) -> PressRe
     d = build_press_diagram(scenario)
     sim = Simulator(d.diagram)
     plant_ctx = d.scene.plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
-    d.scene.plant.SetPositions(plant_ctx, d.scene.ur5, scenario.robot.q0)
+    d.scene.plant.SetPositions(plant_ctx, d.scene.ur5, d.q_rest)
     sim.Initialize()
     t_end = d.end_time if end_time is None else end_time
     start = time.perf_counter()

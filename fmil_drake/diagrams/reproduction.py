@@ -43,6 +43,7 @@ from ..systems.rbfnn_controller import (
     resolve_gains,
 )
 from ..systems.skill_generator import SkillGenerator, Timeline
+from ..world.posture import start_posture
 from ..world.scene import SceneHandles, add_scene, make_plant_model
 from ..world.trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
 from .demonstration import advance, start_at_rest
@@ -232,7 +233,7 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill,
         kwargs["d_min"] = scenario.d_min_m + rep.clearance_margin_m
         if task.path_on_surface:
             kwargs["plane_normal"] = n
-        kwargs["clearance_model"] = arm_clearance_for(scenario)
+        kwargs["clearance_model"] = arm_clearance_for(scenario, q_start=start_posture(scenario))
     return kwargs
 
 
@@ -286,7 +287,7 @@ def layer_settings(scenario: Scenario, obs_model, task, centre: np.ndarray,
     cfg = scenario.force_layer_config
     if cfg.derive_admittance:
         cfg.admittance_gain = scenario.force_layer.admittance_gain
-    q0 = np.asarray(scenario.robot.q0, float)
+    q0 = start_posture(scenario)
     kalman_cfg = kalman_config(scenario, obs_model, q0)
     noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
     threshold = contact_threshold(cfg, noise)
@@ -372,8 +373,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     else:       # a path in space (an approach, an insertion): as generated
         p, v, a = samples["position"], samples["velocity"], samples["acceleration"]
     kin = ChainKinematics.from_plant(model, tip)
-    traj = tip_path_to_joint_trajectory(model, tip, samples["t"], p, v, a, n, scenario.robot.q0,
-                                        kinematics=kin)
+    traj = tip_path_to_joint_trajectory(model, tip, samples["t"], p, v, a, n,
+                                        start_posture(scenario), kinematics=kin)
     jacobian = kin.jacobian(traj.q)           # (once: the normal maps and the drag's)
     g, h = normal_offset_maps(kin, traj.q, n, jacobian=jacobian)
     source = builder.AddNamedSystem("joint_trajectory",
@@ -389,8 +390,8 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     if not rep.force_control:
         layer_cfg.force_feedback = False
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
-    # The filter's noise model at the start pose (the derivation above took it at robot.q0,
-    # before the standoff was known).
+    # The filter's noise model at the start pose (the derivation above took it at the start
+    # posture, before the standoff was known).
     kalman_cfg = kalman_config(scenario, obs_model, q_initial)
     noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
     from ..world.scene import board_pose, contact_friction

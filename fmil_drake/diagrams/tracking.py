@@ -25,6 +25,7 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from ..errors import InputError
 from ..io.scenario import Scenario
 from ..systems.rbfnn_controller import AdaptiveRBFNNController, RBFNNConfig
+from ..world.posture import start_posture
 from ..world.scene import add_scene, make_plant_model
 from ..world.trajectory import JointTrajectory, circle_path, tip_path_to_joint_trajectory
 
@@ -39,7 +40,7 @@ def free_space_circle(scenario: Scenario, standoff_m: float = 0.02, radius_m: fl
     t, p, pd, pdd = circle_path(centre, n, radius_m, period_s, duration_s, dt, ramp_s)
     model = make_plant_model(scenario)
     return tip_path_to_joint_trajectory(model, model.GetFrameByName("tool_tip"), t, p, pd, pdd,
-                                        n, scenario.robot.q0)
+                                        n, start_posture(scenario))
 
 
 @dataclass

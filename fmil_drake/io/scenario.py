@@ -166,8 +166,10 @@ class ObstacleConfig:
 
 @dataclass
 class RobotConfig:
-    #: Start configuration of the UR5 (rad).
-    q0: list[float] = field(default_factory=lambda: list(READY_Q0))
+    #: The UR5's posture hint (rad): kept where the drawing's start pose it leads to clears
+    #: the surface and the obstacles, else (and when null) the start posture is found by
+    #: inverse kinematics (:mod:`fmil_drake.world.posture`).
+    q0: list[float] | None = field(default_factory=lambda: list(READY_Q0))
 
 
 @dataclass
@@ -488,7 +490,8 @@ def validate(s: Scenario) -> Scenario:
                          f"got {s.demonstration.obstacles!r}")
     if not s.d_min_m >= 0:
         raise InputError(f"d_min_m: must be >= 0, got {s.d_min_m!r}")
-    _vector("robot.q0", s.robot.q0, 6)
+    if s.robot.q0 is not None:
+        _vector("robot.q0", s.robot.q0, 6)
     resolve(s.sensing)
     _positive("simulation.time_step", s.simulation.time_step)
     if s.control.period_s is not None:

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..diagrams.press import PressResult, press_metrics, press_plan, simulate_press
 from ..io.scenario import Scenario
+from ..world.posture import start_posture
 from ..world.scene import make_plant_model
 from .plots import plot_press
 
@@ -32,7 +33,7 @@ def check_press(scenario: Scenario) -> None:
         from ..world.kinematics import tip_reachable
         field, why = "board.center", "the press is out of the UR5's reach"
         if tip_reachable(model, model.GetFrameByName("tool_tip"), scenario.board.center,
-                         scenario.board_normal, scenario.robot.q0):
+                         scenario.board_normal, start_posture(scenario)):
             field = "force.goal_N"
             why = (f"pressing {scenario.force.goal_N:g} N puts the press's set-point out of "
                    "the UR5's reach (it lies the force over the contact stiffness into the "

@@ -15,6 +15,10 @@ file, the field at fault, the body and the amount:
   or end clear of an obstacle that covers its ends);
 * the reproduction's planned joint path: the whole arm and the tool keep ``d_min_m`` from
   every obstacle, only the tip touches the surface, the torque is feasible.
+
+Every pose is solved from the start posture that Drake's IK finds clear of the surface and
+the obstacles (:mod:`fmil_drake.world.posture`; ``robot.q0`` a hint); where none clears the
+drawing's start, the start's refusal says so and names the best posture's closest geometry.
 """
 from __future__ import annotations
 
@@ -22,7 +26,15 @@ import numpy as np
 
 from ..errors import UnreachableError
 from ..io.scenario import Scenario, scenario_label
-from ..world.scene_checks import Finding, SceneCheckError, SceneProbe, check_path, torque_check
+from ..world.posture import find_start_posture, posture_note, start_posture
+from ..world.scene_checks import (
+    POSTURE_HINT,
+    Finding,
+    SceneCheckError,
+    SceneProbe,
+    check_path,
+    torque_check,
+)
 
 #: Sample interval (s) of the planned demonstration paths checked before simulating.
 PLAN_SAMPLE_S = 0.01
@@ -42,7 +54,7 @@ def _unreachable_field(message: str, scenario: Scenario, model, tip) -> str:
     if "velocity" in message:
         return "demonstration.duration_s"
     if not tip_reachable(model, tip, scenario.board.center, scenario.board_normal,
-                         scenario.robot.q0):
+                         start_posture(scenario)):
         return "board.center"
     return task_of(scenario).extent_field
 
@@ -82,12 +94,13 @@ def _moved(scenario: Scenario, points: np.ndarray) -> np.ndarray:
 
 def _path_joints(scenario: Scenario, model, tip, t, p, v, a):
     """The joint trajectory along tip path ``p`` (velocity ``v``, acceleration ``a``) with
-    the tool perpendicular to the board, from the IK pose nearest ``robot.q0`` at its start;
-    raises ``UnreachableError`` where it fails."""
+    the tool perpendicular to the board, from the IK pose nearest the start posture
+    (:func:`~fmil_drake.world.posture.start_posture`) at its start; raises
+    ``UnreachableError`` where it fails."""
     from ..world.kinematics import solve_tip_ik
     from ..world.trajectory import tip_path_to_joint_trajectory
     n = scenario.board_normal
-    q_start = solve_tip_ik(model, tip, p[0], n, scenario.robot.q0)
+    q_start = solve_tip_ik(model, tip, p[0], n, start_posture(scenario))
     return tip_path_to_joint_trajectory(model, tip, t, p, v, a, n, q_start)
 
 
@@ -118,7 +131,7 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
                     "points", d, need))
     if out:
         return out
-    arm = arm_clearance_for(scenario)
+    arm = arm_clearance_for(scenario, q_start=start_posture(scenario))
     for name, p in (("start", start), ("goal", goal)):
         try:
             w = arm.worst(np.asarray(p, float)[None])
@@ -204,8 +217,33 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     if not findings and scenario.obstacles and scenario.reproduction.obstacle_refinement:
         ends = planned_start_goal(scenario, plans)
         findings += start_goal_findings(scenario, *ends)
+    findings = _posture_findings(scenario, findings)
     if findings:
         raise SceneCheckError(label, _unique(findings))
+
+
+def _posture_findings(scenario: Scenario, findings: list[Finding]) -> list[Finding]:
+    """Where no posture clears the drawing's start (:mod:`fmil_drake.world.posture`), the
+    start's finding says so, naming the best posture's closest geometry; a finding of its own
+    if no other check caught it."""
+    from dataclasses import replace
+    posture = find_start_posture(scenario)
+    if posture.clear or posture.closest is None:
+        return findings
+    note = posture_note(scenario)
+    c = posture.closest
+    for i, f in enumerate(findings):
+        if f.field == c.field and f.check in ("surface_contact", "obstacle_clearance",
+                                              "start_goal_clearance"):
+            out = list(findings)
+            out[i] = replace(f, message=f.message.replace(POSTURE_HINT, "") + note)
+            return out
+    if findings:
+        return findings
+    return [Finding("start_posture", c.field,
+                    f"at the drawing's start {np.round(posture.start, 3).tolist()} m the arm "
+                    f"must keep {c.need * 1e3:.0f} mm from {c.target}" + note,
+                    c.distance, c.need)]
 
 
 def _moved_drawing_findings(scenario: Scenario, model, tip, plan) -> list[Finding]:
@@ -238,7 +276,7 @@ def _goal_findings(scenario: Scenario, model, tip) -> list[Finding]:
     for fld, p, n in task_of(scenario).reproduction_goals(scenario):
         try:
             solve_tip_ik(model, tip, np.asarray(p, float), np.asarray(n, float),
-                         scenario.robot.q0)
+                         start_posture(scenario))
         except UnreachableError as e:
             out.append(Finding("reachability", fld,
                                f"the reproduction's goal is out of the UR5's reach: {e}"))

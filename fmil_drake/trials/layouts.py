@@ -64,6 +64,7 @@ class LayoutSite:
     def __init__(self, scenario: Scenario):
         from ..run.preflight import PLAN_SAMPLE_S, teacher_plans
         from ..world.kinematics import solve_tip_ik
+        from ..world.posture import start_posture
         from ..world.scene import make_plant_model
         from ..world.scene_checks import REACH_BOUND_M, SceneProbe
         from ..world.trajectory import tip_path_to_joint_trajectory
@@ -87,7 +88,7 @@ class LayoutSite:
         for plan in plans:
             t = plan.t[::k]
             p = plan.position[::k] + np.outer(plan.lift[::k], n)
-            q0 = solve_tip_ik(model, tip, p[0], n, scenario.robot.q0)
+            q0 = solve_tip_ik(model, tip, p[0], n, start_posture(scenario))
             traj = tip_path_to_joint_trajectory(model, tip, t, p, plan.velocity[::k],
                                                 plan.acceleration[::k], n, q0)
             travel = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(traj.q, axis=0))

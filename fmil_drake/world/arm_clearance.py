@@ -60,7 +60,7 @@ class ArmClearance:
     (its plant's collision geometry), ``model`` the robot model the joint path is solved on
     (:func:`~fmil_drake.world.scene.make_plant_model`), ``envelopes`` [(centre, radius)] of the
     obstacles, ``board`` the work surface's (centre, unit normal), ``q_start`` the posture
-    guess of the start pose (``robot.q0``)."""
+    guess of the start pose (:func:`~fmil_drake.world.posture.start_posture`)."""
 
     def __init__(self, probe, model, envelopes, board, q_start, kinematics=None,
                  ik: PathIKConfig | None = None, owner=None, on_surface: bool = True) -> None:
@@ -392,6 +392,17 @@ class ArmClearance:
         M = np.einsum("nsia,nib->nsab", Jp, X)
         return self.GAIN_SAFETY * max(1.0, float(np.sqrt((M ** 2).sum(axis=(2, 3))).max()))
 
+    def posture_clearance(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At each of the joint positions ``q`` (N, 6): the smallest sphere-cover distance (m)
+        of the arm and tool to any obstacle, the robot sphere (index into :attr:`names`) and
+        the obstacle sphere (index into :attr:`owner`) that make it."""
+        q = np.atleast_2d(np.asarray(q, float))
+        d = self._sphere_distances(*self.kin.prefix_transforms(q))[1]
+        flat = d.reshape(len(q), -1)
+        j = np.argmin(flat, axis=1)
+        s, o = np.unravel_index(j, d.shape[1:])
+        return flat[np.arange(len(q)), j], s, o
+
     def worst(self, path: np.ndarray) -> Worst:
         r = self._evaluate(path)
         k = int(np.argmin(r.d))
@@ -420,10 +431,12 @@ class _Rows:
             getattr(self, f)[rows] = getattr(other, f)
 
 
-def arm_clearance_for(scenario, probe=None) -> ArmClearance:
+def arm_clearance_for(scenario, probe=None, q_start=None) -> ArmClearance:
     """The :class:`ArmClearance` of a scenario's robot, tool and obstacles (on the board the
-    skill assumes)."""
-    from ..io.scenario import obstacle_covers
+    skill assumes), its paths solved from ``q_start``: the scenario's start posture
+    (:func:`~fmil_drake.world.posture.start_posture`, which the callers pass), else
+    ``robot.q0`` (or the ready posture where it is null)."""
+    from ..io.scenario import READY_Q0, obstacle_covers
     from .scene import make_plant_model
     from .scene_checks import SceneProbe
     probe = probe or SceneProbe(scenario)
@@ -433,7 +446,9 @@ def arm_clearance_for(scenario, probe=None) -> ArmClearance:
     return ArmClearance(probe, make_plant_model(scenario), spheres,
                         (np.asarray(scenario.board.center, float),
                          np.asarray(task.contact_direction(scenario), float)),
-                        scenario.robot.q0, owner=owner, on_surface=task.path_on_surface)
+                        q_start if q_start is not None else
+                        scenario.robot.q0 if scenario.robot.q0 is not None else READY_Q0,
+                        owner=owner, on_surface=task.path_on_surface)
 
 
 __all__ = ["ArmClearance", "arm_clearance_for"]

@@ -40,6 +40,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.settings import IdentificationConfig, SensingParameters  # noqa: F401 (re-exported)
+from .posture import reference_posture, start_posture
 from .sensing import (
     FrictionModel,
     compensation_model,
@@ -75,12 +76,13 @@ class Identified:
 
 
 def _first_guess(scenario, model, tip, centre) -> np.ndarray:
-    """A posture guess for the board centre: ``robot.q0`` where the local IK solves from it,
+    """A posture guess for the board centre: the start posture
+    (:func:`~fmil_drake.world.posture.start_posture`) where the local IK solves from it,
     else the first demonstration's start pose (the posture branch the task uses; a table-top
     board's centre, for one, is not found from every ``q0`` that finds the drawing's start)."""
     from ..errors import UnreachableError
     from .kinematics import solve_tip_ik
-    q0 = np.asarray(scenario.robot.q0, float)
+    q0 = start_posture(scenario)
     try:
         solve_tip_ik(model, tip, centre, scenario.board_normal, q0)
         return q0
@@ -126,7 +128,7 @@ def excitation(scenario, config: IdentificationConfig, centre=None):
     dt = scenario.simulation.time_step
     t = np.arange(0.0, config.duration_s + dt / 2, dt)
     q0 = work_poses(scenario, config, t) if centre is None else np.asarray(centre, float)
-    q0 = np.broadcast_to(q0, (len(t), len(scenario.robot.q0)))
+    q0 = np.broadcast_to(q0, (len(t), np.shape(q0)[-1]))
     v0 = np.gradient(q0, dt, axis=0)
     A = np.asarray(config.amplitude_rad, float)
     f = np.asarray(config.frequencies_hz, float)
@@ -388,7 +390,7 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
     q = data["measured"][keep, :n]
     v = data["measured"][keep, n:]
     r = data["residual"][keep]
-    mass = start_mass_diagonal(obs_model, scenario.robot.q0)
+    mass = start_mass_diagonal(obs_model, reference_posture(scenario))
     period = scenario.control_period_s
     lags = [observer_lag_filter(k, period) for k in scenario.observer.gains]
     Y = gravity_regressor(obs_model, q) if config.payload else None
@@ -614,7 +616,7 @@ def _check_press_reach(scenario) -> None:
     from .scene_checks import Finding, SceneCheckError
     model = make_plant_model(scenario)
     if not tip_reachable(model, model.GetFrameByName("tool_tip"), scenario.board.center,
-                         scenario.board_normal, scenario.robot.q0):
+                         scenario.board_normal, start_posture(scenario)):
         c = np.round(scenario.board.center, 3).tolist()
         raise SceneCheckError(scenario_label(scenario), [Finding(
             "reachability", "board.center",
@@ -680,7 +682,8 @@ def observer_friction(scenario, obs_model) -> dict:
     if p.friction_compensation == "identified" and p.has_friction:
         return {"friction": FrictionModel.from_dict(identified_model(scenario)["friction"])}
     return {"friction": compensation_model(p, scenario.seed,
-                                           start_mass_diagonal(obs_model, scenario.robot.q0),
+                                           start_mass_diagonal(obs_model,
+                                                               reference_posture(scenario)),
                                            scenario.simulation.time_step)}
 
 

@@ -229,6 +229,12 @@ def sweep_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, watch: dict[str,
     return best
 
 
+#: What a refusal of the arm on the surface suggests (the pre-flight replaces it where no
+#: posture clears the start: :func:`fmil_drake.world.posture.posture_note`).
+POSTURE_HINT = ("; robot.q0 chooses the arm's posture: one that keeps the arm away from the "
+                "surface, e.g. elbow up, may clear it")
+
+
 def check_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, *, what: str,
                d_min: float, surface_clearance: float, stride_s: float,
                obstacle_field=lambda i: f"obstacles[{i}]", surface_field: str = "board.center",
@@ -249,9 +255,7 @@ def check_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, *, what: str,
             verb = (f"cuts {robot} by {-a.distance * 1e3:.1f} mm" if a.distance < 0 else
                     f"comes {a.distance * 1e3:.1f} mm from {robot} (surface_clearance_m "
                     f"{surface_clearance * 1e3:.0f} mm)")
-            hint = ("" if not robot.startswith("ur5 ") else
-                    "; robot.q0 chooses the arm's posture: one that keeps the arm away from the "
-                    "surface, e.g. elbow up, may clear it")
+            hint = "" if not robot.startswith("ur5 ") else POSTURE_HINT
             out.append(Finding("surface_contact", surface_field,
                                f"the work surface {verb} {what}{when} (only the tool tip may "
                                f"touch it{hint})", a.distance, surface_clearance, a.t))

@@ -342,13 +342,14 @@ def start_mass_diagonal(model, q) -> np.ndarray:
 def add_robot_sensing(builder, scene, scenario, model) -> RobotSensing:
     """Friction into the scene's plant (whose joint damping :func:`joint_damping` set) and the
     sensor model between the plant and the loop, for ``scenario``'s sensing profile.
-    ``model``: the exact robot model (its mass matrix at ``robot.q0`` sizes the Coulomb zone
-    the 1 ms step needs)."""
+    ``model``: the exact robot model (its mass matrix at ``robot.q0``, the reference posture,
+    sizes the Coulomb zone the 1 ms step needs)."""
     p = scenario.sensing_parameters
     plant = scene.plant
     friction = sim = None
     if p.has_friction:
-        sim = simulated_friction(p, start_mass_diagonal(model, scenario.robot.q0),
+        from .posture import reference_posture
+        sim = simulated_friction(p, start_mass_diagonal(model, reference_posture(scenario)),
                                  scenario.simulation.time_step)
         friction = add_joint_friction(builder, plant, sim)
     state, torque, sampler = add_sensor_model(

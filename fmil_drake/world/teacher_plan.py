@@ -43,7 +43,8 @@ def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPa
     from ..errors import UnreachableError
     from ..learning.detour import detour_target
     from .arm_clearance import arm_clearance_for
-    model = arm_clearance_for(scenario)
+    from .posture import start_posture
+    model = arm_clearance_for(scenario, q_start=start_posture(scenario))
     k = np.unique(np.append(np.arange(0, len(path.t), STEER_STRIDE), len(path.t) - 1))
     rows = path.position[k]
     need = scenario.teacher.obstacle_clearance_m
