@@ -1,8 +1,7 @@
 """Visual replay: a self-contained Meshcat recording of a reproduction, viewable offline.
 
 :func:`write_replay` rebuilds the scene with Drake (:func:`fmil_drake.world.scene.add_scene` with
-  the
-*real* board, :func:`~fmil_drake.diagrams.reproduction.real_board_scenario`), attaches Drake's
+the *real* board, :func:`~fmil_drake.diagrams.reproduction.real_board_scenario`), attaches Drake's
 ``MeshcatVisualizer``, and *replays* the logged joint positions (it does not re-simulate): the
 1 kHz log is resampled to ``fps`` frames, each frame is published into a Meshcat recording, and
 ``Meshcat.StaticHtml()`` writes one HTML file that carries the viewer's JavaScript, the scene

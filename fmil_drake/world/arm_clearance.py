@@ -9,8 +9,8 @@ The geometry is the scene's own collision geometry, covered by sphere sets (each
 spheres along its axis, spaced at most its radius apart, each of radius ``sqrt(r^2 + (s/2)^2)``
 so the set holds the cylinder), and the obstacles by spheres too (paper rule 4).
 Both cover the true shapes (an obstacle by its sphere cover:
-:meth:`~fmil_drake.io.scenario.ObstacleConfig.cover`), so the distances are lower bounds of the true ones; the planned
-joint path is checked afterwards with Drake's exact signed distances
+:meth:`~fmil_drake.io.scenario.ObstacleConfig.cover`), so the distances are lower bounds of the
+true ones; the planned joint path is checked afterwards with Drake's exact signed distances
 (:func:`fmil_drake.run.preflight.check_reproduction_plan`).  Everything is vectorized over the
 samples (:meth:`~fmil_drake.world.trajectory.ChainKinematics.prefix_transforms`), so a 30 s path
 sampled every 10 ms is measured in milliseconds, once per enhancement node.
@@ -92,7 +92,9 @@ class ArmClearance:
         self.prefix = np.array(links, dtype=int)
         self.names = names
         self._groups = [(int(k), np.flatnonzero(self.prefix == k)) for k in np.unique(self.prefix)]
-        self.obstacle_centres = np.array([np.asarray(c, float) for c, _ in envelopes]).reshape(-1, 3)
+        self.obstacle_centres = np.array([np.asarray(c, float) for c, _ in envelopes]).reshape(
+            -1, 3
+        )
         self.obstacle_radii = np.array([float(r) for _, r in envelopes])
         #: the obstacle (scenario index) each sphere of ``envelopes`` belongs to
         self.owner = (np.arange(len(envelopes)) if owner is None
@@ -256,10 +258,15 @@ class ArmClearance:
                 lower = self.model.GetPositionLowerLimits()
                 upper = self.model.GetPositionUpperLimits()
                 stride = max(1, cfg.singularity_check_stride)
-                J = self.kin._jacobian_from(rows.p_tip[::stride], rows.z[::stride], rows.oa[::stride])
-                if (np.abs(np.diff(rows.q, axis=0)).max(initial=0.0) > self.MAX_JOINT_STEP_RAD
-                        or np.any(rows.q < lower) or np.any(rows.q > upper)
-                        or np.linalg.svd(J, compute_uv=False)[:, -1].min() < cfg.min_singular_value):
+                J = self.kin._jacobian_from(
+                    rows.p_tip[::stride], rows.z[::stride], rows.oa[::stride]
+                )
+                if (
+                    np.abs(np.diff(rows.q, axis=0)).max(initial=0.0) > self.MAX_JOINT_STEP_RAD
+                    or np.any(rows.q < lower)
+                    or np.any(rows.q > upper)
+                    or np.linalg.svd(J, compute_uv=False)[:, -1].min() < cfg.min_singular_value
+                ):
                     rows = None
         if rows is None:
             zeros = np.zeros_like(p)
@@ -333,7 +340,8 @@ class ArmClearance:
             N, n = len(rows), z.shape[1]
             E = np.zeros((6, 3))
             E[3:] = np.eye(3)
-            X = np.linalg.solve(J, np.broadcast_to(E, (N, 6, 3)))      # joint motion per tip motion
+            # joint motion per tip motion
+            X = np.linalg.solve(J, np.broadcast_to(E, (N, 6, 3)))
             Jp = np.cross(z, r.Cs[rows][:, None, :] - o)               # (N, n, 3) point Jacobian
             Jp *= (np.arange(n)[None, :] < self.prefix[r.s[rows]][:, None])[:, :, None]
             grad[rows] = np.einsum("na,nia,nib->nb", r.u[rows], Jp, X)
@@ -367,7 +375,11 @@ class ArmClearance:
         done = np.zeros(len(rows), bool)
         first = np.argsort(bound)[:max(16, len(rows) // 20)]
         for pick in (first, None):
-            sel = np.flatnonzero(~done & (bound < best)) if pick is None else pick[bound[pick] < best]
+            sel = (
+                np.flatnonzero(~done & (bound < best))
+                if pick is None
+                else pick[bound[pick] < best]
+            )
             if not sel.size:
                 continue
             new = self._update(c.take(rows[sel]), p[sel])

@@ -36,8 +36,7 @@ def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPa
     The same local detour the avoidance refinement uses as its target
     (:func:`~fmil_drake.learning.detour.detour_target`, whole arm:
     :class:`~fmil_drake.world.arm_clearance.ArmClearance`).  Raises ``ObstacleAvoidanceError`` when
-      no
-    detour clears them."""
+    no detour clears them."""
     from scipy.interpolate import CubicSpline
 
     from ..errors import UnreachableError
