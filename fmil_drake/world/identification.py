@@ -156,21 +156,21 @@ def free_space_scenario(scenario, config: IdentificationConfig):
     return s
 
 
-def _add_joint_servo(builder, scene, model, traj, q0, config: IdentificationConfig,
+def _add_joint_servo(builder, station, model, traj, q0, config: IdentificationConfig,
                      name: str) -> None:
     """The arm moved along ``traj`` (joint positions and velocities) by Drake's
-    ``JointStiffnessController``: ``config.kp`` and ``kd = 2 zeta sqrt(kp M_kk)`` at ``q0``."""
+    ``JointStiffnessController``: ``config.kp`` and ``kd = 2 zeta sqrt(kp M_kk)`` at ``q0``.
+    It stands for the drives' own servo loop, on their encoders at the plant's rate: it reads
+    the ``station``'s ``truth.state``."""
     from pydrake.systems.controllers import JointStiffnessController
     from pydrake.systems.primitives import TrajectorySource
     kp = np.asarray(config.kp, float)
     kd = 2.0 * config.damping_ratio * np.sqrt(kp * start_mass_diagonal(model, q0))
     servo = builder.AddNamedSystem("joint_servo", JointStiffnessController(model, kp, kd))
     source = builder.AddNamedSystem(name, TrajectorySource(traj, 1))
-    builder.Connect(scene.plant.get_state_output_port(scene.ur5),
-                    servo.get_input_port_estimated_state())
+    builder.Connect(station.port("truth.state"), servo.get_input_port_estimated_state())
     builder.Connect(source.get_output_port(), servo.get_input_port_desired_state())
-    builder.Connect(servo.get_output_port_actuation(),
-                    scene.plant.get_actuation_input_port(scene.ur5))
+    builder.Connect(servo.get_output_port_actuation(), station.actuation_input)
 
 
 def _simulate_from(diagram, scene, q0, seed: int, t_end: float):
@@ -191,37 +191,33 @@ def _simulate_from(diagram, scene, q0, seed: int, t_end: float):
 
 def record_excitation(scenario, config: IdentificationConfig):
     """Simulate the excitation; returns (t, measured state, observer residual, exact state,
-    observer model), all at the control period."""
+    observer model), all at the control period.  The station's board is moved away, and its
+    observer runs on the uncorrected model (what is being calibrated) compensating no
+    friction."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
     from pydrake.trajectories import PiecewisePolynomial
 
-    from ..systems.momentum_observer import MomentumObserver
-    from .scene import add_scene, make_plant_model
-    from .sensing import add_robot_sensing, joint_damping
+    from .scene import make_plant_model
+    from .station import Station, StationOptions
 
     s = free_space_scenario(scenario, config)
     p = s.sensing_parameters
     period = s.control_period_s
     builder = DiagramBuilder()
-    scene = add_scene(builder, s, joint_damping=joint_damping(p))
     model = make_plant_model(s)
     t, q, v = excitation(s, config, work_poses(scenario, config, np.arange(
         0.0, config.duration_s + s.simulation.time_step / 2, s.simulation.time_step)))
     traj = PiecewisePolynomial.CubicHermite(t, q.T, v.T)
-    _add_joint_servo(builder, scene, model, traj, q[0], config, "excitation")
-    robot = add_robot_sensing(builder, scene, s, model)
     obs_model = observer_model(s, p, corrected=False)    # what is being calibrated
-    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("tool_tip"), s.observer, period))
-    builder.Connect(robot.measured_state, observer.state_input)
-    builder.Connect(robot.measured_torque, observer.applied_torque_input)
-    logs = {"measured": LogVectorOutput(robot.measured_state, builder, period),
-            "residual": LogVectorOutput(observer.external_torque_output, builder, period),
-            "contact": LogVectorOutput(
-                scene.plant.get_generalized_contact_forces_output_port(scene.ur5), builder,
-                period)}
-    ctx = _simulate_from(builder.Build(), scene, q[0], s.seed, float(t[-1]))
+    station = builder.AddSystem(Station(s, StationOptions(
+        model=model, observer_model=obs_model, observer_friction=None, kalman_pose=q[0])))
+    _add_joint_servo(builder, station, model, traj, q[0], config, "excitation")
+    logs = {"measured": LogVectorOutput(station.port("ur5.state_measured"), builder, period),
+            "residual": LogVectorOutput(station.port("ur5.external_torque_estimated"), builder,
+                                        period),
+            "contact": LogVectorOutput(station.port("truth.contact_forces"), builder, period)}
+    ctx = _simulate_from(builder.Build(), station.scene, q[0], s.seed, float(t[-1]))
     out = {k: sink.FindLog(ctx).data().T.copy() for k, sink in logs.items()}
     ts = logs["measured"].FindLog(ctx).sample_times()
     if np.abs(out["contact"]).max() > 1e-9:
@@ -493,14 +489,14 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     """Simulate the press against the board where it stands; returns (t, measured tip depth
     beyond the assumed surface (m, from the measured joints), the observer's normal force
     estimate (N)), at the control period.  The observer runs on the model with the identified
-    link corrections ``links`` and compensates the identified ``friction``, as in the task."""
+    link corrections ``links`` and compensates the identified ``friction``, as in the task
+    (the station's observer options)."""
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
     from pydrake.trajectories import PiecewisePolynomial
 
-    from ..systems.momentum_observer import MomentumObserver
-    from .scene import add_scene, make_plant_model
-    from .sensing import add_robot_sensing, joint_damping
+    from .scene import make_plant_model
+    from .station import Station, StationOptions
     from .trajectory import ChainKinematics
 
     s = copy.deepcopy(scenario)
@@ -508,20 +504,16 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     p = s.sensing_parameters
     period = s.control_period_s
     builder = DiagramBuilder()
-    scene = add_scene(builder, s, joint_damping=joint_damping(p))
     model = make_plant_model(s)
     t, q = press_trajectory(s, config, model)
     traj = PiecewisePolynomial.FirstOrderHold(t, q.T)
-    _add_joint_servo(builder, scene, model, traj, q[0], config, "press")
-    robot = add_robot_sensing(builder, scene, s, model)
     obs_model = _corrected_observer_model(s, p, links)
-    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("tool_tip"), s.observer, period, friction=friction))
-    builder.Connect(robot.measured_state, observer.state_input)
-    builder.Connect(robot.measured_torque, observer.applied_torque_input)
-    logs = {"measured": LogVectorOutput(robot.measured_state, builder, period),
-            "force": LogVectorOutput(observer.tip_force_output, builder, period)}
-    ctx = _simulate_from(builder.Build(), scene, q[0], s.seed, float(t[-1]))
+    station = builder.AddSystem(Station(s, StationOptions(
+        model=model, observer_model=obs_model, observer_friction=friction, kalman_pose=q[0])))
+    _add_joint_servo(builder, station, model, traj, q[0], config, "press")
+    logs = {"measured": LogVectorOutput(station.port("ur5.state_measured"), builder, period),
+            "force": LogVectorOutput(station.port("tool.force_estimated"), builder, period)}
+    ctx = _simulate_from(builder.Build(), station.scene, q[0], s.seed, float(t[-1]))
     x = logs["measured"].FindLog(ctx).data().T
     F = logs["force"].FindLog(ctx).data().T
     ts = logs["measured"].FindLog(ctx).sample_times()
@@ -733,7 +725,8 @@ def _disk_cache(key: str) -> Path | None:
     package = Path(__file__).parent.parent
     code = b"".join((package / name).read_bytes()
                     for name in ("world/sensing.py", "world/identification.py",
-                                 "systems/momentum_observer.py", "io/settings.py"))
+                                 "world/station.py", "systems/momentum_observer.py",
+                                 "io/settings.py"))
     digest = hashlib.sha256(key.encode() + code).hexdigest()[:32]
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return root / "fmil-drake" / "identified" / f"{digest}.json"
@@ -747,7 +740,8 @@ def _identification_key(scenario) -> str:
     return json.dumps([to_dict(scenario.sensing), to_dict(scenario.identification),
                        to_dict(scenario.robot), to_dict(scenario.board),
                        to_dict(scenario.simulation), to_dict(scenario.observer),
-                       scenario.seed, scenario.control_period_s, tool_url(scenario)],
+                       to_dict(scenario.sensor_noise), scenario.seed,
+                       scenario.control_period_s, tool_url(scenario)],
                       sort_keys=True)
 
 
