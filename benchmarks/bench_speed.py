@@ -110,6 +110,9 @@ def measure(skip_demo: bool) -> dict:
     _reproduction.advance = timed_advance
     rep = pipeline.reproduce(s, skill)
     _reproduction.advance = _advance
+    if not spans:
+        raise SystemExit("the reproduction no longer runs through "
+                         "fmil_drake.diagrams.reproduction.advance: update timed_advance")
     rtf = rep.metrics["realtime_factor"]
     out["realtime_factor"] = rtf
     out["reproduction_wall_us_per_step"] = 1e3 / rtf
