@@ -89,5 +89,8 @@ def test_robust_to_mass_error_and_measurement_noise(short_scenario):
 def test_diagram_exports_to_graphviz(short_scenario):
     dd = build_demonstration_diagram(short_scenario, 0)
     dot = dd.diagram.GetGraphvizString(max_depth=1)
-    for name in ("teacher", "momentum_observer", "force_kalman_filter", "contact_truth"):
+    for name in ("teacher", "station", "contact_truth"):
+        assert name in dot
+    dot = dd.diagram.GetGraphvizString(max_depth=2)        # the station opened
+    for name in ("momentum_observer", "force_kalman_filter"):
         assert name in dot

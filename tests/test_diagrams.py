@@ -38,10 +38,17 @@ def test_committed_dot_files_are_current(regenerated):
 
 
 def test_readable_names_in_the_graphs():
+    """The loop's systems and the station's named ports at the top level, where the station
+    (plant, sensing, observer, filter) is one block; its systems one level in."""
     text = (COMMITTED / "reproduction.dot").read_text()
-    for name in ("skill_generator", "force_layer", "adaptive_rbfnn", "momentum_observer",
-                 "force_kalman_filter", "joint_trajectory", "desired_force", "tip_force"):
+    for name in ("skill_generator", "force_layer", "adaptive_rbfnn", "joint_trajectory",
+                 "desired_force", "station", "ur5.actuation", "ur5.state_measured",
+                 "tool.force_filtered", "truth.contact_forces"):
         assert name in text
+    expanded = (COMMITTED / "reproduction_expanded.dot").read_text()
+    for name in ("momentum_observer", "force_kalman_filter", "sensor_model_latency",
+                 "joint_friction", "tip_force"):
+        assert name not in text and name in expanded, name
 
 
 @pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz's dot is not installed")

@@ -1,15 +1,24 @@
 """Nothing in the control loop reads what a real robot could not know.
 
-Walks the built reproduction diagram's connections: every input of the loop's systems
-(observer, Kalman filter, force layer, controller) and the plant's actuation input is traced
-upstream; no path may reach a ground-truth port (the plant's contact results, its generalized
-contact forces, its reaction forces).  And every consumer of a ground-truth port is a logger.
+The reproduction is the station (plant, friction, sensor model, observer, Kalman filter as
+one Diagram: fmil_drake.world.station) and the loop around it.  Two walks over the built
+diagram's connections:
+
+* outside the station: everything upstream of the station's ``ur5.actuation`` input (the
+  controller, the force layer, what feeds them) stops at the station's outputs, and none of
+  those is a ``truth.`` port; the actuation comes from the controller only; every consumer
+  of a ``truth.`` port is a logger or the task's contact probe (evaluation);
+* inside the station: every measured port (``ur5.*``, ``tool.*``) traced upstream reaches no
+  ground-truth port of the plant (its contact results, generalized contact forces, reaction
+  forces) and the plant only behind the sensor model's latency.
 """
 import pytest
+from pydrake.systems.framework import OutputPortIndex
 from pydrake.systems.primitives import VectorLogSink
 
 from fmil_drake.diagrams.reproduction import build_reproduction_diagram
 from fmil_drake.learning import ForceMotionSkill
+from fmil_drake.world.station import MEASURED_PORTS, TRUTH
 
 
 def _ground_truth_ports(plant):
@@ -20,6 +29,29 @@ def _ground_truth_ports(plant):
         if plant.num_velocities(mi) > 0:
             ports.append(plant.get_generalized_contact_forces_output_port(mi))
     return {(p.get_system().get_name(), int(p.get_index())) for p in ports}
+
+
+def _edges(diagram) -> dict:
+    """(input system, input index) -> (output system, output index), by name."""
+    return {(i[0].get_name(), int(i[1])): (o[0].get_name(), int(o[1]))
+            for i, o in diagram.connection_map().items()}
+
+
+def _upstream(edges: dict, start: set, stop: set) -> set:
+    """Every output port ``(system, index)`` reachable upstream of the inputs of the systems
+    in ``start``; the walk does not go through the systems in ``stop``."""
+    reached, todo = set(), list(start)
+    seen = set(start)
+    while todo:
+        name = todo.pop()
+        for (sys_in, _), src in edges.items():
+            if sys_in != name or src in reached:
+                continue
+            reached.add(src)
+            if src[0] not in stop and src[0] not in seen:
+                seen.add(src[0])
+                todo.append(src[0])
+    return reached
 
 
 @pytest.fixture(scope="module")
@@ -34,82 +66,90 @@ def diagram():
     return build_reproduction_diagram(s, skill)
 
 
-def test_no_ground_truth_port_feeds_the_loop(diagram):
-    d = diagram.diagram
-    plant = diagram.scene.plant
-    truth = _ground_truth_ports(plant)
-    # (input system, input index) -> (output system, output index)
-    edges = {(i[0].get_name(), int(i[1])): (o[0].get_name(), int(o[1]))
-             for i, o in d.connection_map().items()}
+def test_no_truth_port_feeds_the_loop(diagram):
+    """Would catch: the force layer or the controller wired to ``truth.state`` or
+    ``truth.contact_forces`` (the simulator's exact state or contact force), directly or
+    through any system in between, or a second source of the robot's torque command."""
+    d, station = diagram.diagram, diagram.station
+    name = station.get_name()
+    edges = _edges(d)
+    actuation = int(station.actuation_input.get_index())
+    assert [src[0] for (s, k), src in edges.items() if (s, k) == (name, actuation)] == \
+        [diagram.controller.get_name()]
+    # The loop: what drives the station's actuation input, back to the station's outputs.
+    reached = _upstream(edges, {diagram.controller.get_name()}, stop={name})
+    used = {station.get_output_port(k).get_name() for s, k in reached if s == name}
+    assert used >= {"ur5.state_measured", "tool.force_filtered"}, used
+    assert not {p for p in used if p.startswith(TRUTH)}, used
+    assert used <= set(MEASURED_PORTS), used
+    loop = {s for s, _ in reached} - {name}
+    assert {diagram.layer.get_name(), "skill_generator", "joint_trajectory"} <= loop, loop
+    # Every consumer of a truth port is evaluation: a logger or the task's contact probe.
     by_name = {s.get_name(): s for s in d.GetSystems()}
+    for (sys_in, _), (src, k) in edges.items():
+        if src == name and station.get_output_port(k).get_name().startswith(TRUTH):
+            assert sys_in not in loop, sys_in
+            assert isinstance(by_name[sys_in], VectorLogSink) or sys_in == "contact_probe", \
+                sys_in
 
-    def upstream(system_name: str, seen: set) -> set:
-        """Output ports reachable upstream of every input of ``system_name`` (the plant's
-        outputs are where the walk stops: they are what the robot measures)."""
-        reached = set()
-        for (sys_in, _), src in edges.items():
-            if sys_in != system_name or src in seen:
-                continue
-            seen.add(src)
-            reached.add(src)
-            if src[0] != plant.get_name():
-                reached |= upstream(src[0], seen)
-        return reached
 
-    loop = [diagram.observer, diagram.kalman, diagram.layer, diagram.controller]
-    for system in loop:
-        reached = upstream(system.get_name(), set())
-        assert reached, system.get_name()
-        assert not (reached & truth), (system.get_name(), reached & truth)
-    # The plant's actuation: only from the controller (and nothing of the truth behind it).
-    act = [src for (s, k), src in edges.items() if s == plant.get_name()
-           and k == int(plant.get_actuation_input_port(diagram.scene.ur5).get_index())]
-    assert [a[0] for a in act] == [diagram.controller.get_name()]
-    # Every consumer of a ground-truth port is a logger.
-    for (sys_in, _), src in edges.items():
-        if src in truth:
-            assert isinstance(by_name[sys_in], VectorLogSink), sys_in
+def test_the_station_exports_ground_truth_only_under_truth(diagram):
+    """Would catch: a measured port (what the loop may read) fed, inside the station, from
+    the plant's contact results or contact forces, or the plant's exact state exported
+    under a name without ``truth.`` (under the default e-series profile)."""
+    station = diagram.station
+    plant = station.plant
+    truth = _ground_truth_ports(plant)
+    edges = _edges(station)
+    for k in range(station.num_output_ports()):
+        port_name = station.get_output_port(k).get_name()
+        system, index = station.get_output_port_locator(OutputPortIndex(k))
+        source = (system.get_name(), int(index))
+        if port_name.startswith(TRUTH):
+            continue
+        assert port_name in MEASURED_PORTS, port_name
+        assert source[0] != plant.get_name(), (port_name, source)
+        reached = _upstream(edges, {source[0]}, stop={plant.get_name()}) | {source}
+        assert not (reached & truth), (port_name, reached & truth)
 
 
 def test_the_walk_would_see_a_truth_port(diagram):
-    """The walk is not vacuous: the generalized contact forces do reach a system (the logger),
-    found by the same edge map."""
-    d = diagram.diagram
-    plant = diagram.scene.plant
-    truth = _ground_truth_ports(plant)
+    """The walks are not vacuous: the generalized contact forces reach a logger (outside)
+    and a truth port (inside), found by the same edge maps."""
+    d, station = diagram.diagram, diagram.station
     consumers = [i[0].get_name() for i, o in d.connection_map().items()
-                 if (o[0].get_name(), int(o[1])) in truth]
+                 if o[0] is station and station.get_output_port(o[1]).get_name()
+                 == "truth.contact_forces"]
     assert consumers == ["log_contact_forces"]
+    k = int(station.GetOutputPort("truth.contact_forces").get_index())
+    system, index = station.get_output_port_locator(OutputPortIndex(k))
+    assert (system.get_name(), int(index)) in _ground_truth_ports(station.plant)
 
 
 def test_the_loop_measures_through_the_sensor_model(diagram):
-    """Under a real sensing profile (the default: e-series) the observer and the controller
-    read the state and the torque only through the sensor model (current-based torque,
-    encoders, noise, latency): no edge runs from the plant's state or actuation outputs into
-    the loop, and the sensor model's latency system sits on every path from the plant."""
-    d = diagram.diagram
-    plant = diagram.scene.plant
-    edges = {(i[0].get_name(), int(i[1])): (o[0].get_name(), int(o[1]))
-             for i, o in d.connection_map().items()}
-    sensor = {name for name in (s.get_name() for s in d.GetSystems())
-              if name.startswith("sensor_model")}
+    """Under a real sensing profile (the default: e-series) the observer reads the state and
+    the torque only through the sensor model (current-based torque, encoders, noise,
+    latency): no edge runs from the plant's state or actuation outputs into it, and the
+    sensor model's latency system sits on every path from the plant."""
+    station = diagram.station
+    plant = station.plant
+    edges = _edges(station)
+    sensor = {s.get_name() for s in station.GetSystems()
+              if s.get_name().startswith("sensor_model")}
     assert "sensor_model_latency" in sensor
-    for system in (diagram.observer, diagram.controller):
-        for (sys_in, k), src in edges.items():
-            if sys_in == system.get_name():
-                assert src[0] != plant.get_name(), (sys_in, k, src)
+    observer = diagram.observer.get_name()
+    for (sys_in, k), src in edges.items():
+        if sys_in == observer:
+            assert src[0] != plant.get_name(), (sys_in, k, src)
     # Walking upstream from the observer's inputs, the plant is reached only behind the delay.
-    def sources(name, seen):
-        out = set()
-        for (sys_in, _), src in edges.items():
-            if sys_in == name and src[0] not in seen:
-                seen.add(src[0])
-                out.add(src[0])
-                if src[0] != "sensor_model_latency" and src[0] != plant.get_name():
-                    out |= sources(src[0], seen)
-        return out
-    reached = sources(diagram.observer.get_name(), set())
-    assert "sensor_model_latency" in reached
+    reached = {s for s, _ in _upstream(edges, {observer},
+                                       stop={"sensor_model_latency", plant.get_name()})}
+    assert "sensor_model_latency" in reached and plant.get_name() not in reached, reached
+    # The measured state the loop reads is the one the observer reads.
+    k = int(station.GetOutputPort("ur5.state_measured").get_index())
+    system, index = station.get_output_port_locator(OutputPortIndex(k))
+    state_in = int(diagram.observer.state_input.get_index())
+    assert edges[(observer, state_in)] == (system.get_name(), int(index))
     # The friction acts on the plant (its applied generalized force), from the primitives.
     applied = int(plant.get_applied_generalized_force_input_port().get_index())
     assert edges[(plant.get_name(), applied)][0] == "joint_friction"

@@ -1,9 +1,10 @@
 """The demonstration phase (paper Sec. 2.1, Sec. 4 "demonstration and encoding", Fig. 3).
 
-``build_demonstration_diagram`` wires the scene's plant, the teacher (a compliant Cartesian
-impedance drawing one LASA recording on the board with a human-like pressing force), the
-momentum observer (optionally fed noisy q, v), the Kalman filter on the tip force, the
-simulator's contact ground truth, and loggers.  ``record_demonstration`` simulates it and turns
+``build_demonstration_diagram`` wires the station (:mod:`fmil_drake.diagrams.station`: the
+plant, friction, sensor model, momentum observer and Kalman filter on the tip force), the
+teacher (a compliant Cartesian impedance drawing one LASA recording on the board with a
+human-like pressing force, guiding the arm by hand: it reads the station's ``truth.`` ports),
+the simulator's contact ground truth, and loggers.  ``record_demonstration`` simulates it and turns
 the logs into a :class:`~fmil_drake.io.demonstrations.Demonstration`.
 """
 from __future__ import annotations
@@ -12,18 +13,11 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common import RandomDistribution, RandomGenerator
+from pydrake.common import RandomGenerator
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import (
-    Adder,
-    Gain,
-    LogVectorOutput,
-    MatrixGain,
-    RandomSource,
-    VectorLogSink,
-)
+from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
 
 from ..io.demonstrations import Demonstration
 from ..io.scenario import Scenario, teaching_scenario
@@ -33,7 +27,7 @@ from ..systems.momentum_observer import MomentumObserver
 from ..systems.teacher import CartesianImpedanceTeacher
 from ..world.kinematics import solve_tip_ik
 from ..world.posture import start_posture
-from ..world.scene import SceneHandles, add_scene, contact_stiffness, make_plant_model
+from ..world.scene import SceneHandles, contact_stiffness, make_plant_model
 from ..world.teacher_plan import teacher_path
 from ..world.teaching import TeachingPath
 
@@ -56,6 +50,8 @@ class DemonstrationDiagram:
     #: The contact plane (centre, outward normal) the ground truth measures the tip against
     #: (:meth:`~fmil_drake.tasks.Task.contact_surface`; None: the scene's board).
     contact_surface: tuple = None
+    #: The station (fmil_drake.world.station.Station): plant, sensing, observer, filter.
+    station: object = None
 
 
 def teacher_period(scenario: Scenario) -> float:
@@ -73,88 +69,60 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
 
     ``observer_model`` (default: an exact model of the robot) lets the observer run on a model
     that differs from the simulated plant.  ``scenario.sensor_noise`` adds Gaussian noise to the
-    q, v the observer sees.
+    q, v the robot measures (the station's).
     """
     from ..io.scenario import task_of
-    from ..world.identification import observer_friction
-    from ..world.identification import observer_model as sensed_observer_model
-    from ..world.sensing import add_robot_sensing, joint_damping, kalman_config
+    from .station import FROM_SCENARIO, StationOptions, make_station
     builder = DiagramBuilder()
-    sensing = scenario.sensing_parameters
-    scene = add_scene(builder, teaching_scenario(scenario), joint_damping=joint_damping(sensing))
-    plant = scene.plant
+    teaching = teaching_scenario(scenario)
     model = make_plant_model(scenario)
-    obs_model = (observer_model if observer_model is not None
-                 else sensed_observer_model(scenario, sensing))
     dt = scenario.simulation.time_step
-    period = scenario.control_period_s
     path = teacher_path(scenario, recording)
-    n = scene.board_normal
+    n = teaching.board_normal
     q_start = solve_tip_ik(model, model.GetFrameByName("tool_tip"), path.position[0], n,
                            start_posture(scenario))
 
+    # The robot (the sensing profile: friction in the plant, current-based torque, encoders,
+    # noise, latency; the exact signals under "ideal"), its observer and filter.
+    station = make_station(scenario, builder, StationOptions(
+        world=teaching, model=model, kalman_pose=q_start,
+        observer_model=FROM_SCENARIO if observer_model is None else observer_model))
+    scene, plant = station.scene, station.plant
     teacher = builder.AddNamedSystem("teacher", CartesianImpedanceTeacher(
         model, model.GetFrameByName("tool_tip"), n, path.t,
         path.position + np.outer(path.lift, n), path.velocity, path.force, q_start,
         scenario.teacher, contact_stiffness(scene), teacher_period(scenario)))
-    state = plant.get_state_output_port(scene.ur5)
+    # The teacher guides the arm by hand: it feels its true motion (and, below, the pen's
+    # pressure) through the station's truth ports.
+    state = station.port("truth.state")
     builder.Connect(state, teacher.state_input)
-    builder.Connect(teacher.torque_output, plant.get_actuation_input_port(scene.ur5))
-
-    # What the robot measures (the sensing profile: friction in the plant, current-based
-    # torque, encoders, noise, latency; the exact signals under "ideal").
-    robot = add_robot_sensing(builder, scene, scenario, model)
-    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("tool_tip"), scenario.observer, period,
-        **observer_friction(scenario, obs_model)))
-    measured_state = robot.measured_state
-    noise = scenario.sensor_noise
-    if noise.q_std > 0 or noise.v_std > 0:
-        nq = model.num_positions()
-        source = builder.AddNamedSystem("sensor_noise", RandomSource(
-            RandomDistribution.kGaussian, 2 * nq, dt))
-        scale = builder.AddNamedSystem("noise_scale", Gain(
-            np.concatenate([np.full(nq, noise.q_std), np.full(nq, noise.v_std)])))
-        noisy = builder.AddNamedSystem("measured_state", Adder(2, 2 * nq))
-        builder.Connect(source.get_output_port(), scale.get_input_port())
-        builder.Connect(measured_state, noisy.get_input_port(0))
-        builder.Connect(scale.get_output_port(), noisy.get_input_port(1))
-        measured_state = noisy.get_output_port()
-    builder.Connect(measured_state, observer.state_input)
-    builder.Connect(robot.measured_torque, observer.applied_torque_input)
-    kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(
-        kalman_config(scenario, obs_model, q_start), period))
-    builder.Connect(observer.tip_force_output, kalman.measurement_input)
+    builder.Connect(teacher.torque_output, station.actuation_input)
 
     truth = builder.AddNamedSystem("contact_truth", PenContactTruth(
         plant, scene.pen_tip.body().index(), scene.board_surface.body().index(), n))
-    builder.Connect(plant.get_contact_results_output_port(), truth.contact_results_input)
+    builder.Connect(station.port("truth.contact_results"), truth.contact_results_input)
     # The teacher's hand feels the pen's pressure (not the robot: nothing records this path).
     felt = builder.AddNamedSystem("teacher_feel", MatrixGain(
         np.eye(len(TRUTH_FIELDS))[[TRUTH_FIELDS.index("normal_force")]]))
     builder.Connect(truth.truth_output, felt.get_input_port())
     builder.Connect(felt.get_output_port(), teacher.felt_force_input)
 
-    logs = {
-        "state": LogVectorOutput(state, builder, dt),
-        "tau_applied": LogVectorOutput(plant.get_net_actuation_output_port(scene.ur5),
-                                       builder, dt),
-        "tau_measured": LogVectorOutput(robot.measured_torque, builder, dt),
-        "tau_ext_estimate": LogVectorOutput(observer.external_torque_output, builder, dt),
-        "tau_ext_true": LogVectorOutput(
-            plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
-        "force_estimate": LogVectorOutput(observer.tip_force_output, builder, dt),
-        "force_filtered": LogVectorOutput(kalman.force_output, builder, dt),
-        "force_command": LogVectorOutput(teacher.force_command_output, builder, dt),
-    }
+    logs = {name: LogVectorOutput(station.port(port), builder, dt) for name, port in (
+        ("state", "truth.state"), ("tau_applied", "truth.torque_applied"),
+        ("tau_measured", "ur5.torque_measured"),
+        ("tau_ext_estimate", "ur5.external_torque_estimated"),
+        ("tau_ext_true", "truth.contact_forces"), ("force_estimate", "tool.force_estimated"),
+        ("force_filtered", "tool.force_filtered"))}
+    logs["force_command"] = LogVectorOutput(teacher.force_command_output, builder, dt)
     for name, log in logs.items():
         log.set_name(f"log_{name}")
     diagram = builder.Build()
     diagram.set_name("demonstration")
-    return DemonstrationDiagram(diagram, scene, model, path, q_start, teacher, observer, kalman,
-                                logs, task_of(scenario).demonstration_label(scenario), recording,
-                                robot, task_of(scenario).contact_surface(
-                                    teaching_scenario(scenario)))
+    return DemonstrationDiagram(diagram, scene, model, path, q_start, teacher, station.observer,
+                                station.kalman, logs,
+                                task_of(scenario).demonstration_label(scenario), recording,
+                                station.sensing, task_of(scenario).contact_surface(teaching),
+                                station)
 
 
 @dataclass

@@ -1,15 +1,17 @@
 """The reproduction phase (paper Sec. 3.2 and 4, Figs. 5, 6, 7, 10).
 
-``build_reproduction_diagram(scenario, skill)`` wires: the scene's plant (with the *real* board,
-which may sit ``reproduction.board_offset_m`` off the board the skill assumes), the
-:class:`SkillGenerator` (the skill's drawing generated once, with BLS refinement around the
-scenario's obstacles), the desired joint trajectory (pen-tip path -> joints, computed at build
-time, as a ``TrajectorySource``), the :class:`ForceTrackingLayer` (normal offset from the
-sensorless force estimate), the adaptive or conventional RBFNN controller, the momentum
-observer and Kalman filter, and loggers.  The contact ground truth (evaluation only) is
-computed after the simulation from the logged generalized contact forces
-(:func:`~fmil_drake.systems.contact_truth.pen_contact_truth_from_log`), so no Python runs
-for it per step.
+``build_reproduction_diagram(scenario, skill)`` wires: the station
+(:mod:`fmil_drake.diagrams.station`: the plant with the *real* board, which may sit
+``reproduction.board_offset_m`` off the board the skill assumes, friction, the sensor model,
+the momentum observer and Kalman filter), the :class:`SkillGenerator` (the skill's drawing
+generated once, with BLS refinement around the scenario's obstacles), the desired joint
+trajectory (pen-tip path -> joints, computed at build time, as a ``TrajectorySource``), the
+:class:`ForceTrackingLayer` (normal offset from the sensorless force estimate), the adaptive
+or conventional RBFNN controller, and loggers.  The loop reads only the station's measured
+ports; its ``truth.`` ports go to the loggers and the task's contact probe.  The contact
+ground truth (evaluation only) is computed after the simulation from the logged generalized
+contact forces (:func:`~fmil_drake.systems.contact_truth.pen_contact_truth_from_log`), so no
+Python runs for it per step.
 """
 from __future__ import annotations
 
@@ -44,7 +46,7 @@ from ..systems.rbfnn_controller import (
 )
 from ..systems.skill_generator import SkillGenerator, Timeline
 from ..world.posture import start_posture
-from ..world.scene import SceneHandles, add_scene, make_plant_model
+from ..world.scene import SceneHandles, make_plant_model
 from ..world.trajectory import ChainKinematics, JointTrajectory, tip_path_to_joint_trajectory
 from .demonstration import advance, start_at_rest
 
@@ -147,6 +149,8 @@ class ReproductionDiagram:
     generation_time_s: float
     #: The drawing on the assumed board surface (T, 3), what the pen should trace.
     path: np.ndarray = field(repr=False, default=None)
+    #: The station (fmil_drake.world.station.Station): plant, sensing, observer, filter.
+    station: object = field(repr=False, default=None)
     #: Arm kinematics to the pen tip and the tip's sphere: with the scene's (real) board, what
     #: the tip path and the ground truth are computed from after the simulation.
     kinematics: ChainKinematics = field(repr=False, default=None)
@@ -204,9 +208,10 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill,
 
     ``reproduction.shift_m`` moves the drawing on the board (in-plane x, y of the board frame)
     and ``reproduction.scale`` scales it about the board centre (paper Fig. 5).  With
-    obstacles the BLS refinement clears the whole arm and tool (:mod:`fmil_drake.world.arm_clearance`)
-    by ``d_min_m`` plus ``reproduction.clearance_margin_m`` (what tracking may lose of it),
-    planning around the obstacles' sphere covers.
+    obstacles the BLS refinement clears the whole arm and tool
+    (:mod:`fmil_drake.world.arm_clearance`) by ``d_min_m`` plus
+    ``reproduction.clearance_margin_m`` (what tracking may lose of it), planning around the
+    obstacles' sphere covers.
     """
     from ..world.scene import board_pose
     rep = scenario.reproduction
@@ -338,12 +343,11 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
                  else rep.duration_s)
 
     from ..world.identification import observer_friction, observer_model
-    from ..world.sensing import add_robot_sensing, joint_damping, kalman_config, measurement_age_s
+    from ..world.sensing import kalman_config, measurement_age_s
+    from .station import StationOptions, make_station
     builder = DiagramBuilder()
     sensing = scenario.sensing_parameters
     real = real_board_scenario(scenario)
-    scene = add_scene(builder, real, joint_damping=joint_damping(sensing))
-    plant = scene.plant
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("tool_tip")
 
@@ -432,31 +436,28 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         initial_weights=initial_weights(obs_model, q_initial, gains, traj.samples(), sensing),
         measurement_age_s=age, mass_matrix=mass_matrix, viscous_friction=viscous,
         mass_matrix_times=knot_times))
-    # What the robot measures (friction in the plant, current-based torque, encoders, noise,
-    # latency: the sensing profile; the exact signals under "ideal").
-    robot = add_robot_sensing(builder, scene, scenario, model)
-    observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-        obs_model, obs_model.GetFrameByName("tool_tip"), scenario.observer, period,
-        **observer_friction(scenario, obs_model)))
-    kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(
-        kalman_cfg, period, tare_s=sensing.tare_s))
-
-    state = plant.get_state_output_port(scene.ur5)
-    applied = plant.get_net_actuation_output_port(scene.ur5)
+    # The robot: friction in the plant, what it measures (current-based torque, encoders,
+    # noise, latency: the sensing profile; the exact signals under "ideal"), its observer
+    # and filter.  The loop reads the measured ports only; truth.* is for evaluation.
+    station = make_station(scenario, builder, StationOptions(
+        world=real, model=model, observer_model=obs_model, observer_friction=compensation,
+        kalman=kalman_cfg, kalman_tare_s=sensing.tare_s))
+    scene, plant = station.scene, station.plant
+    measured = station.port("ur5.state_measured")
+    filtered = station.port("tool.force_filtered")
+    state = station.port("truth.state")
+    applied = station.port("truth.torque_applied")
     builder.Connect(source.get_output_port(), layer.desired_state_input)
     builder.Connect(generator.desired_force_output, layer.desired_force_input)
-    builder.Connect(kalman.force_output, layer.force_estimate_input)
-    builder.Connect(robot.measured_state, layer.measured_state_input)
+    builder.Connect(filtered, layer.force_estimate_input)
+    builder.Connect(measured, layer.measured_state_input)
     builder.Connect(layer.reference_output, controller.desired_input)
     feedforward = layer.feedforward_output
     if sensing.friction_feedforward and compensation is not None:
         feedforward = _add_friction_feedforward(builder, feedforward, traj, compensation)
     builder.Connect(feedforward, controller.feedforward_input)
-    builder.Connect(robot.measured_state, controller.state_input)
-    builder.Connect(controller.torque_output, plant.get_actuation_input_port(scene.ur5))
-    builder.Connect(robot.measured_state, observer.state_input)
-    builder.Connect(robot.measured_torque, observer.applied_torque_input)
-    builder.Connect(observer.tip_force_output, kalman.measurement_input)
+    builder.Connect(measured, controller.state_input)
+    builder.Connect(controller.torque_output, station.actuation_input)
 
     logs = {
         "state": LogVectorOutput(state, builder, dt),
@@ -465,9 +466,10 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         # the layer's held correction, rebuilt after the run.
         "correction": LogVectorOutput(layer.correction_output, builder, period),
         "tau_applied": LogVectorOutput(applied, builder, period),
-        "force_filtered": LogVectorOutput(kalman.force_output, builder, period),
-        "tau_ext_estimate": LogVectorOutput(observer.external_torque_output, builder, period),
-        "state_measured": LogVectorOutput(robot.measured_state, builder, period),
+        "force_filtered": LogVectorOutput(filtered, builder, period),
+        "tau_ext_estimate": LogVectorOutput(station.port("ur5.external_torque_estimated"),
+                                            builder, period),
+        "state_measured": LogVectorOutput(measured, builder, period),
         "offset": LogVectorOutput(layer.offset_output, builder, period),
         # The plane and the protective stop: the last sample is what the metrics read (the
         # plane stops updating with the drawing, the stop is latched): 10 Hz.
@@ -476,8 +478,7 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
         "tare": LogVectorOutput(layer.tare_output, builder, 0.1),
         "drag": LogVectorOutput(layer.drag_output, builder, 0.1),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
-        "contact_forces": LogVectorOutput(
-            plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt),
+        "contact_forces": LogVectorOutput(station.port("truth.contact_forces"), builder, dt),
         # The network weights are large (n x nodes): logged at 10 Hz.
         "weights": LogVectorOutput(controller.weights_output, builder, 0.1),
         "leak": LogVectorOutput(controller.leak_output, builder, 0.1),
@@ -488,19 +489,19 @@ def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
     contact_probe = task.contact_probe(real, scene)
     if contact_probe is not None:
         builder.AddNamedSystem("contact_probe", contact_probe)
-        builder.Connect(plant.get_contact_results_output_port(),
+        builder.Connect(station.port("truth.contact_results"),
                         contact_probe.contact_results_input)
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer
-        MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat)
+        MeshcatVisualizer.AddToBuilder(builder, station.port("truth.query_object"), meshcat)
     diagram = builder.Build()
     diagram.set_name("reproduction")
-    return ReproductionDiagram(diagram, scene, generator, traj, layer, controller, observer,
-                               kalman, logs, timeline, q_initial, generation_time, path=p,
-                               kinematics=kin,
+    return ReproductionDiagram(diagram, scene, generator, traj, layer, controller,
+                               station.observer, station.kalman, logs, timeline, q_initial,
+                               generation_time, path=p, station=station, kinematics=kin,
                                tip_sphere=PenTipSphere.from_scene(plant, scene.scene_graph,
                                                                   scene.pen_tip),
-                               robot=robot, model=model, seed=scenario.seed,
+                               robot=station.sensing, model=model, seed=scenario.seed,
                                contact_surface=task.contact_surface(real),
                                layer_force_limit_N=force_limit, layer_config=layer_cfg,
                                tool_friction=contact_friction(scene),
