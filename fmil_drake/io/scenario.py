@@ -355,7 +355,8 @@ class Scenario:
     #: The limits every run is held to: scene checks before simulating, the verdict after.
     checks: ChecksConfig = field(default_factory=ChecksConfig)
     control: ControlConfig = field(default_factory=ControlConfig)
-    #: The UR5 with a real controller's sensing (fmil_drake/world/sensing.py): ideal | e-series | cb3.
+    #: The UR5 with a real controller's sensing (fmil_drake/world/sensing.py): ideal | e-series |
+    #: cb3.
     sensing: SensingConfig = field(default_factory=SensingConfig)
     #: ``fmil-drake identify``'s excitation and fit (fmil_drake/world/identification.py).
     identification: IdentificationConfig = field(default_factory=IdentificationConfig)
@@ -438,8 +439,15 @@ def teaching_scenario(s: Scenario) -> Scenario:
 
 
 def _check_obstacle(where: str, ob: ObstacleConfig) -> None:
-    given = [k for k, v in (("center/radius", ob.center is not None or ob.radius is not None),
-                            ("box", ob.box is not None), ("cylinder", ob.cylinder is not None)) if v]
+    given = [
+        k
+        for k, v in (
+            ("center/radius", ob.center is not None or ob.radius is not None),
+            ("box", ob.box is not None),
+            ("cylinder", ob.cylinder is not None),
+        )
+        if v
+    ]
     if len(given) != 1:
         raise InputError(f"{where}: give exactly one shape: a sphere {{center, radius}}, "
                          f"{{box: {{center, size, rpy_deg}}}} or {{cylinder: {{center, radius, "

@@ -173,19 +173,24 @@ def _rows(lo: float, hi: float, spacing: float, jitter: float, rng) -> np.ndarra
 
 
 def _boustrophedon(x_half: float, rows: np.ndarray, samples_per_m: float = 4000.0,
-                   end_extra: float = 0.0) -> np.ndarray:
+                   end_extra: float = 0.0, turns_beyond: bool = False) -> np.ndarray:
     """Points (N, 2) along rows ``rows`` (y values) from -x_half to +x_half and back,
     neighbouring rows joined by half-circles that bulge to +-x_half (the rows end a turn's
-    radius before); the first row starts, and the last ends, ``end_extra`` farther out."""
+    radius before; ``turns_beyond``: the rows run to +-x_half and the turns bulge a radius
+    past it); the first row starts, and the last ends, ``end_extra`` farther out."""
     pts = []
     direction = 1.0
     for k, y in enumerate(rows):
         r_next = 0.5 * (rows[k + 1] - y) if k + 1 < len(rows) else 0.0
         r_prev = 0.5 * (y - rows[k - 1]) if k > 0 else 0.0
+        if turns_beyond:
+            r_next_in = r_prev_in = 0.0
+        else:
+            r_next_in, r_prev_in = r_next, r_prev
         # (The radii are signed: negative where the rows run downwards.)
-        a = -direction * (x_half - abs(r_prev)) if k > 0 else \
+        a = -direction * (x_half - abs(r_prev_in)) if k > 0 else \
             -direction * (x_half + end_extra)
-        b = direction * (x_half - abs(r_next)) if k + 1 < len(rows) else \
+        b = direction * (x_half - abs(r_next_in)) if k + 1 < len(rows) else \
             direction * (x_half + end_extra)
         n = max(2, int(abs(b - a) * samples_per_m))
         pts.append(np.column_stack([np.linspace(a, b, n), np.full(n, y)]))
@@ -220,7 +225,11 @@ def stroke_pattern(cfg: CleaningConfig, rng: np.random.Generator) -> np.ndarray:
     if cfg.pattern == "zigzag":
         rows = _rows(-0.5 * h + inset, 0.5 * h - inset, cfg.stroke_spacing_m,
                      cfg.spacing_jitter, rng)
-        return _resample(_boustrophedon(0.5 * w - inset, rows[::-1]), 5e-4)
+        # A person wipes each row to its end and turns over the edge: the rows run to the
+        # inset and the turns bulge past it (turned inside, a row's end left the region's
+        # edge between two turns on one side unwiped: 5 % of a 12 x 8 cm region at 6 N).
+        return _resample(_boustrophedon(0.5 * w - inset, rows[::-1], turns_beyond=True),
+                         5e-4)
     # circular: loops of radius r whose centre runs along rows 2r + R apart (each row's
     # loops wipe a band r + R either side of it; R half the wiping width).
     r = cfg.circle_radius_m
