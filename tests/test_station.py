@@ -96,3 +96,28 @@ def test_sensor_noise_is_what_the_loop_and_the_observer_measure():
         "measured_state"
     clean = make_station(nominal_scenario(), DiagramBuilder())
     assert "sensor_noise" not in {x.get_name() for x in clean.GetSystems()}
+
+
+def test_the_station_is_the_only_place_the_chain_is_wired():
+    """Would catch: a diagram wiring the friction and sensor model, the observer or the
+    Kalman filter by hand again (the four copies had drifted: the sensor noise was in the
+    demonstration's only)."""
+    import ast
+    from pathlib import Path
+
+    import fmil_drake
+    chain = {"add_robot_sensing", "add_sensor_model", "add_joint_friction",
+             "MomentumObserver", "ForceKalmanFilter"}
+    root = Path(fmil_drake.__file__).parent
+    callers = set()
+    for path in root.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call):
+                f = node.func
+                name = f.id if isinstance(f, ast.Name) else getattr(f, "attr", None)
+                if name in chain:
+                    callers.add(f"{path.relative_to(root)}:{name}")
+    assert callers == {"world/station.py:add_robot_sensing", "world/station.py:MomentumObserver",
+                       "world/station.py:ForceKalmanFilter",
+                       "world/sensing.py:add_joint_friction",
+                       "world/sensing.py:add_sensor_model"}, callers
