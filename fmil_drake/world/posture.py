@@ -119,11 +119,11 @@ def find_start_posture(scenario) -> StartPosture:
         return _CACHE[key]
     out = _Search(scenario).run()
     if out.found:
-        why = f" ({out.hint_closest.describe()})" if out.hint_closest is not None else ""
-        log.info("start posture: %s, found by inverse kinematics among %d postures at the "
-                 "drawing's start (robot.q0's%s does not clear it); closest: %s",
-                 np.round(out.q, 3).tolist(), out.tried, why,
-                 out.closest.describe() if out.closest else "-")
+        why = (f"robot.q0's start pose puts {out.hint_closest.describe()}"
+               if out.hint_closest is not None else "robot.q0 is null")
+        log.info("start posture %s, found by inverse kinematics among %d postures at the "
+                 "drawing's start (%s); its closest: %s", np.round(out.q, 3).tolist(),
+                 out.tried, why, out.closest.describe() if out.closest else "-")
     _CACHE[key] = out
     while len(_CACHE) > CACHE_SIZE:
         _CACHE.popitem(last=False)
