@@ -85,10 +85,6 @@ class Task:
     #: posture's search leaves it free (:mod:`fmil_drake.world.posture`).  False: the roll
     #: of ``robot.q0``'s pose is kept.
     tool_roll_free: bool = True
-    #: The tool may take any roll about its own axis (a round pen, sponge or plug): the start
-    #: posture's search leaves it free (:mod:`fmil_drake.world.posture`).  False: the roll
-    #: of ``robot.q0``'s pose is kept.
-    tool_roll_free: bool = True
     #: Names of shared reproduction checks (``contact_lost``, ``force_tracking``, ...) that
     #: the task's own measures replace (e.g. a plug touches only once it is in).
     replaced_checks: tuple = ()
