@@ -293,11 +293,16 @@ def test_press_test_skips_the_first_samples_and_refuses_a_fit_that_is_no_contact
     s = load_scenario(Path(__file__).parent / "scenarios" / "table_ball.yaml")
     s.sensing.profile = "e-series"
     s.control.period_s = None
-    press = press_stiffness(s, s.identification, None, None)
+    # The shallow press the transient broke (1.5 mm; the derived depth has enough deep bins
+    # that the first samples no longer turn the fit's sign).
+    shallow = replace(s.identification, press_depth_m=0.0015)
+    press = press_stiffness(s, shallow, None, None)
     assert press["stiffness_N_per_m"] > 5e3, press
     assert abs(press["surface_offset_m"]) < 3e-4, press
     with pytest.raises(RuntimeError, match="press test's fit"):
-        press_stiffness(s, replace(s.identification, press_settle_s=0.0), None, None)
+        press_stiffness(s, replace(shallow, press_settle_s=0.0), None, None)
+    derived = press_stiffness(s, s.identification, None, None)
+    assert derived["stiffness_N_per_m"] > 5e3 and derived["max_force_N"] > 10.0, derived
 
 
 def test_press_test_measures_the_contact_stiffness(identified):
