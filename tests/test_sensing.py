@@ -226,10 +226,18 @@ def test_identification_recovers_the_friction(identified):
     fit = FrictionModel.from_dict(data["friction"])
     true = simulated_friction(s.sensing_parameters,
                               start_mass_diagonal(make_plant_model(s), s.robot.q0), 1e-3)
-    # Coulomb level (a + b) of the three big joints within 5 %, their viscous friction within
-    # 15 % (measured: 10 % on the base joint, which moves least).
+    # From the default excitation's data alone: the Coulomb level (a + b) of the three big
+    # joints within 5 %; the friction curve over the speeds the excitation covered within 10 %
+    # of the Coulomb level on every joint (measured: 1-6 %); the viscous coefficient within
+    # 15 % on the shoulder and the elbow and 30 % on the base joint (measured 24 %: its data
+    # pass the Stribeck speed least, so its viscous and Stribeck parts trade off).
     np.testing.assert_allclose((fit.a + fit.b)[:3], (true.a + true.b)[:3], rtol=0.05)
-    np.testing.assert_allclose(fit.viscous[:3], true.viscous[:3], rtol=0.15)
+    covered = np.asarray(data["covered_speed_rad_s"])
+    v = np.linspace(-1.0, 1.0, 401)[:, None] * covered
+    assert np.all(np.abs(fit.torque(v) - true.torque(v)).max(axis=0)
+                  <= 0.1 * (true.a + true.b))
+    np.testing.assert_allclose(fit.viscous[1:3], true.viscous[1:3], rtol=0.15)
+    assert fit.viscous[0] == pytest.approx(true.viscous[0], rel=0.3)
     assert max(data["rms_residual_Nm"]) < 0.25
     assert min(data["rms_before_Nm"][:3]) > 3.0
 
@@ -242,7 +250,8 @@ def test_identification_recovers_a_friction_no_catalogue_holds():
     within 10 % of the Coulomb level on every joint over the speeds it covered.  It would
     catch a fit that reads the catalogue's zone or Coulomb level (the former fit: viscous
     2.7x on the base joint), a Stribeck speed picked from a list, or an excitation too slow
-    to pass the Stribeck speed.  The fit reads nothing of the plant's friction: given the
+    to pass the Stribeck speed (with the default one the fit is right over the speeds it
+    covers, and says how far that is).  The fit reads nothing of the plant's friction: given the
     catalogue's scenario with the same data, it gives the same model."""
     from fmil_drake.world.identification import fit, record_excitation
     s = default_scenario()
@@ -252,6 +261,9 @@ def test_identification_recovers_a_friction_no_catalogue_holds():
     s.sensing.stribeck_velocity_rad_s = 0.3
     s.sensing.stribeck_ratio = 0.6
     s.identification.duration_s = 8.0
+    # Twice the default frequencies: the big joints then pass 0.35 rad/s, beyond this
+    # plant's Stribeck speed (a speed the data never covers cannot be fitted).
+    s.identification.frequencies_hz = [0.22, 0.46, 0.82]
     t, data, obs = record_excitation(s, s.identification)
     result = fit(s, s.identification, t, data, obs)
     f = result.friction
@@ -271,6 +283,7 @@ def test_identification_recovers_a_friction_no_catalogue_holds():
                   <= 0.1 * (true.a + true.b)), (f, true)
     catalogue = default_scenario()
     catalogue.identification.duration_s = 8.0
+    catalogue.identification.frequencies_hz = [0.22, 0.46, 0.82]
     same = fit(catalogue, catalogue.identification, t, data, obs).friction
     for k in ("viscous", "a", "b", "va", "vb"):
         np.testing.assert_array_equal(getattr(same, k), getattr(f, k))

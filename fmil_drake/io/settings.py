@@ -212,11 +212,14 @@ class IdentificationConfig:
     duration_s: float = 20.0
     settle_s: float = 1.0
     #: Sum-of-sines excitation about the work poses (:func:`work_poses`): amplitude per joint
-    #: (rad) and the frequencies (Hz, each joint gets them phase-shifted).  Fast enough for
-    #: the big joints to pass 0.35 rad/s a tenth of the time: the fit can only tell a
-    #: Stribeck speed from viscous friction below the speeds the data covers.
+    #: (rad) and the frequencies (Hz, each joint gets them phase-shifted).  The fit can only
+    #: tell a Stribeck speed from viscous friction below the speeds the data covers (the big
+    #: joints pass 0.2 rad/s a tenth of the time here; the model file says how far:
+    #: ``covered_speed_rad_s``): a robot whose Stribeck speed is higher needs a faster
+    #: excitation (twice these frequencies cover 0.35 rad/s), which under CB3's larger model
+    #: errors costs the inertial part of the fit (docs/RESULTS.md).
     amplitude_rad: list[float] = field(default_factory=lambda: [0.15, 0.15, 0.15, 0.2, 0.2, 0.3])
-    frequencies_hz: list[float] = field(default_factory=lambda: [0.22, 0.46, 0.82])
+    frequencies_hz: list[float] = field(default_factory=lambda: [0.11, 0.23, 0.41])
     #: The excitation's centre traces this fraction of the drawing area, through this many
     #: IK points (:func:`work_poses`).
     work_area_fraction: float = 1.0
