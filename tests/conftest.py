@@ -86,9 +86,9 @@ def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
 #: gives each file (or each test of :data:`UNGROUPED_FILES`) to one of two workers in
 #: collection order; starting with the heaviest keeps one worker from being left with a long
 #: file at the end while the other idles.  A file not listed runs after these, in the usual order.
-HEAVY_FILES = {"test_reproduction.py": 270, "test_notebooks.py": 235, "test_trials.py": 111,
-               "test_default_scenario.py": 90,
-               "test_cleaning.py": 74, "test_run_folder.py": 64, "test_avoidance.py": 57,
+HEAVY_FILES = {"test_reproduction.py": 270, "test_notebooks.py": 235,
+               "test_cleaning.py": 170, "test_trials.py": 111,
+               "test_default_scenario.py": 100, "test_run_folder.py": 64, "test_avoidance.py": 57,
                "test_plugging.py": 48, "test_scene_checks.py": 36, "test_sensing.py": 21,
                "test_diagrams.py": 20, "test_tasks.py": 11, "test_demonstration_phase.py": 10,
                "test_demonstrations_parallel.py": 10, "test_scenario.py": 8}
@@ -105,7 +105,7 @@ SLOW_FILES = {name for name, seconds in HEAVY_FILES.items() if seconds >= 10}
 #: ``make test`` (``--dist loadgroup``) their tests go to whichever worker is free, one by
 #: one; every other file's tests stay together on one worker (an ``xdist_group`` per file),
 #: its module fixtures built once.
-UNGROUPED_FILES = {"test_notebooks.py"}
+UNGROUPED_FILES = {"test_notebooks.py", "test_cleaning.py"}
 
 
 @pytest.hookimpl(tryfirst=True)

@@ -224,15 +224,16 @@ def _short(region_m=(0.16, 0.10), duration_s=24.0, **reproduction):
 
 
 def test_cleaning_wipes_an_uncertain_surface(tmp_path):
-    """The packaged region, one 24 s demonstration (the smaller region in 16 s tracks the
-    force to 1.3 N RMS: the touch-down weighs more in a short run).  10 mm lower than assumed
-    and tilted 5 deg, unknown to the skill: the region is wiped, counted from the
+    """A 12 x 8 cm region, one 16 s demonstration (measured: coverage 0.978, force 0.55 N
+    RMS).  10 mm lower than assumed and tilted 5 deg, unknown to the skill: the region is
+    wiped, counted from the
     hydroelastic contact surfaces the simulation computed (coverage >= 0.95, the patches'
     mean area the sponge's near the goal), the force within 1 N RMS and the pad in contact
     >= 98 %.  Would catch a coverage that counts an assumed face, a probe that samples no
     patch, or strokes too far apart for the real patch."""
     from fmil_drake.run.pipeline import run
-    m = run(_short(board_offset_m=-0.01, board_tilt_deg=5.0), tmp_path / "run")
+    m = run(_short((0.12, 0.08), 16.0, board_offset_m=-0.01, board_tilt_deg=5.0),
+            tmp_path / "run")
     assert m["status"] == "ok", m["failures"]
     assert m["coverage_footprint"] == "contact_surface"
     assert m["coverage_fraction"] >= 0.95
@@ -244,10 +245,14 @@ def test_cleaning_wipes_an_uncertain_surface(tmp_path):
 
 
 def test_position_control_alone_fails_on_the_lower_surface(tmp_path):
-    """Fig. 10a: the same skill without force control wipes air over most of the region."""
+    """Fig. 10a: the same skill without force control wipes air over most of the region.
+    (Under point contact, the sponge's overlap with the surface counted: the test is the
+    position control's, and a hydroelastic run costs twice as much.)"""
+    from fmil_drake.io.typed_yaml import to_dict
     from fmil_drake.run.pipeline import run
-    m = run(_short((0.10, 0.06), 10.0, board_offset_m=-0.01, force_control=False),
-            tmp_path / "run")
+    d = to_dict(_short((0.10, 0.06), 10.0, board_offset_m=-0.01, force_control=False))
+    d["simulation"]["contact_model"] = "point"
+    m = run(scenario_from_dict(d), tmp_path / "run")
     assert m["status"] == "failed"
     checks = {f["check"] for f in m["failures"]}
     assert "coverage" in checks
