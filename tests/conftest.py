@@ -110,10 +110,13 @@ UNGROUPED_FILES = {"test_notebooks.py", "test_cleaning.py"}
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Heaviest files first (a stable sort: the tests of a file keep their order; ``make
-    test`` keeps this order, ``--no-loadscope-reorder``); the heavy files' tests marked
-    ``slow``; each file's tests one ``xdist_group`` but :data:`UNGROUPED_FILES`'."""
-    items.sort(key=lambda item: -HEAVY_FILES.get(item.path.name, 0))
+    """Heaviest files first, the ungrouped files' tests after every grouped file (a stable
+    sort: the tests of a file keep their order; ``make test`` keeps this order,
+    ``--no-loadscope-reorder``): the large indivisible groups start early and the
+    one-by-one tests fill both workers' ends; the heavy files' tests marked ``slow``; each
+    file's tests one ``xdist_group`` but :data:`UNGROUPED_FILES`'."""
+    items.sort(key=lambda item: (item.path.name in UNGROUPED_FILES,
+                                 -HEAVY_FILES.get(item.path.name, 0)))
     for item in items:
         if item.path.name in SLOW_FILES:
             item.add_marker(pytest.mark.slow)

@@ -264,20 +264,20 @@ def test_continuous_wiping_in_circles_with_a_rhythm(tmp_path):
     teacher's 20 mm circles), and the reproduction wipes 1.25 times as long as the teacher at
     the learned pace (more turns, not slower ones), in loops a quarter larger at 0.8 of the
     pace from half-way (a change while it wipes), on the packaged uncertain surface (8 mm
-    lower, tilted 4 deg).  (A 12 s demonstration is too short for the force goal: the
-    touch-down weighs more; at 10 mm and 5 deg the force layer's 0.004 lags the tilt under
-    the loops, 1.08 N RMS: docs/RESULTS.md.)"""
+    lower, tilted 4 deg): a 12 x 8 cm region, a 16 s demonstration, 20 s of wiping (measured:
+    coverage 0.980, force 0.33 N RMS, 10.1 turns).  (At 10 mm and 5 deg the force layer's
+    0.004 lags the tilt under the loops, 1.08 N RMS: docs/RESULTS.md.)"""
     from fmil_drake.io.typed_yaml import to_dict
     from fmil_drake.run.pipeline import run
-    d = to_dict(_short(board_offset_m=-0.008, board_tilt_deg=4.0))
+    d = to_dict(_short((0.12, 0.08), 16.0, board_offset_m=-0.008, board_tilt_deg=4.0))
     d["cleaning"].update(pattern="circular", edge_inset_fraction=0.3)
     d["skill"]["rhythm"] = {"enabled": True}
-    d["reproduction"].update(duration_s=30.0, rhythm={"changes": [
-        {"at_s": 15.0, "amplitude": 1.25, "frequency_scale": 0.8}]})
+    d["reproduction"].update(duration_s=20.0, rhythm={"changes": [
+        {"at_s": 10.0, "amplitude": 1.25, "frequency_scale": 0.8}]})
     m = run(scenario_from_dict(d), tmp_path / "run")
     assert m["status"] == "ok", m["failures"]
     assert m["coverage_footprint"] == "contact_surface"
     assert m["coverage_fraction"] >= 0.95
     assert m["rhythm_loop_radius_m"] == pytest.approx(0.02, abs=0.002)
     period = m["rhythm_period_s"]
-    assert m["rhythm_turns"] == pytest.approx(15.0 / period + 0.8 * 15.0 / period, abs=1.5)
+    assert m["rhythm_turns"] == pytest.approx(10.0 / period + 0.8 * 10.0 / period, abs=1.5)
