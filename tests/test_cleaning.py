@@ -184,8 +184,10 @@ def test_a_cleaning_scenario_that_names_only_its_work_gets_the_tasks_settings():
         assert to_dict(getattr(s, section)) == to_dict(getattr(packaged, section)), section
     assert s.force_layer.admittance_gain == packaged.force_layer.admittance_gain == 0.004
     assert s.simulation.contact_model == "hydroelastic_with_fallback"
+    assert s.robot.q0 == packaged.robot.q0                 # the table's posture hint
     text = (Path(__file__).parents[1] / "fmil_drake/scenarios/cleaning.yaml").read_text()
     assert "force_layer:" not in text and "identification:" not in text
+    assert "robot:" not in text
     mine = scenario_from_dict({**data, "force_layer": {"admittance_gain": 0.003}})
     assert mine.force_layer.admittance_gain == 0.003
     assert mine.force_layer.standoff_m == packaged.force_layer.standoff_m

@@ -15,8 +15,6 @@ board:
   normal: [0.0, 0.0, 1.0]
 force:
   goal_N: 10.0
-robot:
-  q0: [0.458, -1.61, -2.071, -1.031, 1.571, 0.0]   # elbow up, the sponge pointing down
 seed: 0
 # The demonstrations are re-timed onto their mean pace before the skill averages them
 # (equal normalized times are equal shares of each one's stroke): averaged at equal times,

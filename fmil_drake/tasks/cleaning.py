@@ -422,6 +422,11 @@ def _probe_class():
     return ContactPatchProbe
 
 
+#: The start posture's hint for wiping a table in front of the UR5 (rad): elbow up, the
+#: sponge pointing down (:mod:`fmil_drake.world.posture` keeps it where it clears the scene).
+TABLE_POSTURE_HINT = (0.458, -1.61, -2.071, -1.031, 1.571, 0.0)
+
+
 class CleaningTask(Task):
     name = "cleaning"
     Config = CleaningConfig
@@ -496,8 +501,12 @@ class CleaningTask(Task):
     def scenario_defaults(self, data: dict) -> dict:
         """A sponge wiping a table: hydroelastic contact (the patches are what the coverage
         counts); the force layer's settings for the soft pad; the verdict's cleaning limits;
-        the press test from further above (the pad's contact is deep)."""
+        the press test from further above (the pad's contact is deep); on a table, a posture
+        hint with the elbow up and the sponge pointing down."""
+        normal = np.asarray((data.get("board") or {}).get("normal") or [0.0, 0.0, 0.0], float)
+        on_table = normal[2] > 0.7 * max(np.linalg.norm(normal), 1e-12)
         return {
+            **({"robot": {"q0": list(TABLE_POSTURE_HINT)}} if on_table else {}),
             # The sponge meets the surface in a contact patch (the pen and the arm keep point
             # contact: they have no hydroelastic properties).
             "simulation": {"contact_model": "hydroelastic_with_fallback"},
