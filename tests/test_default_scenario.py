@@ -44,7 +44,7 @@ def test_default_scenario_tracks_force_and_path(default_run):
     assert m["reproduction_force_estimate_rmse_N"] < 0.6, m
     assert 0.015 < m["trajectory_similarity_m"] < 0.046, m
     assert sum(m["rbfnn_leak_switches"]) > 0, m
-    for name in ("skill.npz", "reproduction_log.npz", "force.png", "tip_path.png",
+    for name in ("skill.npz", "plan.npz", "reproduction_log.npz", "force.png", "tip_path.png",
                  "joint_tracking.png", "obstacle_distance.png", "force_estimation.png",
                  "replay.html", "report.md", "run.json"):
         assert (out / name).is_file(), name

@@ -57,7 +57,6 @@ def test_a_corrupt_cache_is_identified_again(tmp_path, monkeypatch, caplog):
     from fmil_drake.world import identification as ident
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.delenv("FMIL_DRAKE_NO_CACHE", raising=False)
-    monkeypatch.setattr(ident, "_IDENTIFIED", {})
     calls = []
     monkeypatch.setattr(ident, "identify_model", lambda s: calls.append(s) or dict(MODEL))
     s = scenario_from_dict({"sensing": {"profile": "e-series"}})
@@ -69,5 +68,4 @@ def test_a_corrupt_cache_is_identified_again(tmp_path, monkeypatch, caplog):
     assert data == MODEL and len(calls) == 1
     assert json.loads(cache.read_text()) == MODEL                        # rewritten, whole
     assert [r.message for r in caplog.records if "identification cache" in r.message]
-    monkeypatch.setattr(ident, "_IDENTIFIED", {})
     assert ident.identified_model(s) == MODEL and len(calls) == 1       # read back

@@ -52,9 +52,9 @@ def assumed_stiffness(scenario: Scenario) -> float:
     """The contact stiffness (N/m) the baseline places its set-point with: the identified
     model's press test where the sensing profile identifies one (as the force layer uses),
     else the force layer's prior ``nominal_stiffness_N_per_m``."""
-    from .reproduction import contact_stiffness
+    from .plan import assumed_contact_stiffness
     cfg = scenario.force_layer_config
-    k = contact_stiffness(scenario, cfg)
+    k = assumed_contact_stiffness(scenario, cfg)
     return float(cfg.nominal_stiffness_N_per_m if k is None else k)
 
 

@@ -50,10 +50,7 @@ def _record_one(task: tuple) -> tuple[Demonstration, list[ContactEvent]]:
     from ..world.scene import make_plant_model
     from ..world.scene_checks import SceneProbe, contact_events
     from ..world.trajectory import ChainKinematics
-    scenario, i, progress, *identified = task
-    if identified and identified[0] is not None:       # computed once by the caller
-        from ..world.identification import prime_identified_model
-        prime_identified_model(scenario, identified[0])
+    scenario, i, progress = task
     model = make_plant_model(scenario)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     d, logs = record_demonstration(scenario, i, progress=progress)
@@ -104,13 +101,14 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
         out = [_record_one((scenario, i, _phase(progress, f"demonstration {i + 1}")))
                for i in range(n)]
     else:
-        from ..world.identification import identified_model
+        import tempfile
+
         from .executor import map_ordered
-        p = scenario.sensing_parameters
-        # The identified model (if the observer needs one) once here, not in every worker.
-        data = (identified_model(scenario) if p.friction_compensation == "identified"
-                and p.has_friction else None)
-        out = map_ordered(_record_one, [(scenario, i, None, data) for i in range(n)], workers)
+        with tempfile.TemporaryDirectory(prefix="fmil-drake-") as tmp:
+            # The identified model (if the observer needs one) once here, handed to the
+            # workers as a file, not identified in every worker.
+            scenario = with_identified_model(scenario, Path(tmp))
+            out = map_ordered(_record_one, [(scenario, i, None) for i in range(n)], workers)
     for i, (_, events) in enumerate(out):
         for e in events:
             log.warning("demonstration %d: %s", i + 1, e.describe())
@@ -243,9 +241,11 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     ``progress(t, total)``, if given, is called as the simulation advances; ``meshcat`` (a
     ``pydrake.geometry.Meshcat``) shows the simulation live.  ``metrics`` holds ``status``
     and ``failures`` (:func:`~fmil_drake.run.verdict.reproduction_failures`)."""
+    from ..diagrams.plan import plan_reproduction
     from ..diagrams.reproduction import (
-        build_reproduction_diagram,
+        build_reproduction,
         real_board_scenario,
+        reproduction_station,
         simulate_reproduction,
     )
     from ..errors import UnreachableError
@@ -256,7 +256,8 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     from .preflight import check_reproduction_plan
     from .verdict import reproduction_failures
     try:
-        rd = build_reproduction_diagram(scenario, skill, meshcat)
+        plan = plan_reproduction(scenario, skill)
+        rd = build_reproduction(reproduction_station(scenario, plan), plan, meshcat)
     except ObstacleAvoidanceError as e:
         raise SceneCheckError(scenario_label(scenario), [_avoidance_finding(scenario, e)]) \
             from None
@@ -635,7 +636,8 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
     }
     for f in metrics["failures"]:
         log.error("check failed: %s: %s", f["check"], f["detail"])
-    # The logs first: metrics.json never sits beside a missing or partial log.
+    # The plan and the logs first: metrics.json never sits beside a missing or partial log.
+    rep.diagram.plan.save(out_dir / "plan.npz")
     np.savez_compressed(out_dir / "reproduction_log.npz", t=rep.logs.t, **rep.logs.data,
                         weights_t=rep.logs.weights_t, tip=rep.tip,
                         desired_force=rep.diagram.generator.sample("force", rep.logs.t),

@@ -74,7 +74,8 @@ class SkillGenerator(Diagram):
 
     Outputs: ``tip_motion`` (9: position, velocity, acceleration, world frame) and
     ``desired_force`` (1: pressing force, N).  ``generate_kwargs`` go to
-    :meth:`ForceMotionSkill.generate` (start, goal, force_goal, obstacles, d_min, ...).
+    :meth:`ForceMotionSkill.generate` (start, goal, force_goal, obstacles, d_min, ...); or,
+    with ``generated`` in place of a skill, it serves a drawing generated before (a plan's).
 
     Generation happens in Python, once; the generated samples are then served by two Drake
     ``TrajectorySource``s (first-order holds through the samples, in C++), so no Python code
@@ -82,11 +83,21 @@ class SkillGenerator(Diagram):
     sample times (every step of the simulation) they are the samples exactly.
     """
 
-    def __init__(self, skill: ForceMotionSkill, timeline: Timeline, **generate_kwargs):
+    def __init__(self, skill: ForceMotionSkill | None = None, timeline: Timeline | None = None,
+                 *, generated: GeneratedTrajectory | None = None,
+                 generation_time_s: float = 0.0, **generate_kwargs):
         super().__init__()
+        if timeline is None or (skill is None) == (generated is None):
+            raise ValueError("SkillGenerator: give a timeline and either a skill to generate "
+                             "from or the generated trajectory to serve")
         self._skill = skill
         self._timeline = timeline
-        self._generate(**generate_kwargs)
+        if generated is None:
+            self._generate(**generate_kwargs)
+        else:           # a plan's drawing (fmil_drake.diagrams.plan), generated before
+            self.generated = generated
+            self.generation_time_s = float(generation_time_s)
+            self.samples = pad_trajectory(generated, timeline)
         builder = DiagramBuilder()
         motion, force = self._trajectories()
         self._motion_source = builder.AddNamedSystem("tip_motion_samples",
@@ -120,6 +131,9 @@ class SkillGenerator(Diagram):
         """Generate the drawing again (e.g. for a new goal); the sources then serve the new
         samples to contexts created afterwards (Drake keeps an existing context's cached
         outputs: regenerate before creating the simulator)."""
+        if self._skill is None:
+            raise ValueError("SkillGenerator.regenerate: this generator serves a plan's "
+                             "drawing and has no skill to generate from")
         self._generate(**generate_kwargs)
         motion, force = self._trajectories()
         self._motion_source.UpdateTrajectory(motion)

@@ -679,39 +679,33 @@ def observer_friction(scenario, obs_model) -> dict:
                                            scenario.simulation.time_step)}
 
 
-_IDENTIFIED: dict[str, dict] = {}
-
-
 def identified_model(scenario) -> dict:
     """The identified friction/payload model's data: ``sensing.friction_model_file``, or (no
-    file) :func:`fmil_drake.world.identification.identify_model` run for this scenario, once per
-    process for a given robot, sensing, board and identification setting."""
+    file) :func:`fmil_drake.world.identification.identify_model` run for this scenario, kept
+    in this machine's cache (:func:`_disk_cache`) for the same robot, sensing, board,
+    identification settings and code.  Nothing is kept in the process: a pipeline identifies
+    as its own stage and hands the file on
+    (:func:`fmil_drake.run.pipeline.with_identified_model`)."""
     from ..io.model_file import read_model_file
     p = scenario.sensing_parameters
     if p.friction_model_file:
         return read_model_file(p.friction_model_file, scenario.sensing.profile)
-    key = _identification_key(scenario)
-    if key not in _IDENTIFIED:
-        cached = _disk_cache(key)
-        data = None
-        if cached is not None and cached.is_file():
-            try:
-                data = read_model_file(cached, scenario.sensing.profile)
-            except InputError as e:         # truncated, another schema: identify again
-                log.warning("the identification cache is unreadable (%s): identifying again",
-                            e)
-        if data is None:
-            data = identify_model(scenario)
-            if cached is not None:
-                try:                       # shared by this machine's processes (workers,
-                    cached.parent.mkdir(parents=True, exist_ok=True)   # kernels, commands)
-                    tmp = cached.with_suffix(f".{os.getpid()}.tmp")
-                    tmp.write_text(json.dumps(data))
-                    os.replace(tmp, cached)
-                except OSError:
-                    pass
-        _IDENTIFIED[key] = data
-    return _IDENTIFIED[key]
+    cached = _disk_cache(_identification_key(scenario))
+    if cached is not None and cached.is_file():
+        try:
+            return read_model_file(cached, scenario.sensing.profile)
+        except InputError as e:         # truncated, another schema: identify again
+            log.warning("the identification cache is unreadable (%s): identifying again", e)
+    data = identify_model(scenario)
+    if cached is not None:
+        try:                       # shared by this machine's processes (workers, kernels,
+            cached.parent.mkdir(parents=True, exist_ok=True)        # commands)
+            tmp = cached.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(data))
+            os.replace(tmp, cached)
+        except OSError:
+            pass
+    return data
 
 
 def _disk_cache(key: str) -> Path | None:
@@ -743,10 +737,3 @@ def _identification_key(scenario) -> str:
                        to_dict(scenario.sensor_noise), scenario.seed,
                        scenario.control_period_s, tool_url(scenario)],
                       sort_keys=True)
-
-
-def prime_identified_model(scenario, data: dict) -> None:
-    """Give this process the identified model another computed for ``scenario`` (a worker
-    process of the parallel demonstrations), so that it does not identify again."""
-    if not scenario.sensing_parameters.friction_model_file:
-        _IDENTIFIED.setdefault(_identification_key(scenario), data)

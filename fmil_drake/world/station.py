@@ -93,6 +93,8 @@ class Station(Diagram):
         p = scenario.sensing_parameters
         period = scenario.control_period_s
         world = scenario if options.world is None else options.world
+        #: The simulated world's scenario (the real board, the fixture).
+        self.world = world
         self.scene = scene = add_scene(builder, world, joint_damping=joint_damping(p))
         plant = scene.plant
         self.model = model = (make_plant_model(scenario) if options.model is None
