@@ -17,7 +17,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "fmil_drake"
 
 #: Bottom to top.  A module belongs to the first entry whose prefix names it (longest first).
 LAYERS = [
-    ("foundation", ["fmil_drake", "fmil_drake.errors", "fmil_drake.paths"]),
+    ("foundation", ["fmil_drake", "fmil_drake.errors", "fmil_drake.paths", "fmil_drake.geometry"]),
     ("learning", ["fmil_drake.learning"]),
     ("systems", ["fmil_drake.systems"]),
     ("task interface", ["fmil_drake.tasks", "fmil_drake.tasks.base", "fmil_drake.tasks.registry"]),
@@ -181,6 +181,58 @@ def test_learning_imports_no_drake():
                      [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             assert not any(n == "pydrake" or n.startswith("pydrake.") for n in names), \
                 f"{path.name}:{node.lineno} imports pydrake"
+
+
+def test_learning_and_geometry_need_only_numpy_and_scipy():
+    """``fmil_drake/learning/`` and ``fmil_drake/geometry.py`` import the standard library,
+    numpy, scipy and (learning) each other only: would catch a pydrake, matplotlib or
+    ``fmil_drake.systems`` import creeping into the math (at the top or inside a function)."""
+    import sys
+    allowed = {"numpy", "scipy", "fmil_drake"} | set(sys.stdlib_module_names)
+    mods = modules()
+    known = set(mods)
+    for module, path in mods.items():
+        if not (module.startswith("fmil_drake.learning") or module == "fmil_drake.geometry"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                names = [node.module or ""]
+            else:
+                continue
+            for name in names:
+                assert name.split(".")[0] in allowed, f"{path.name}:{node.lineno} imports {name}"
+        for target, line in imports_of(module, path, known):   # the package's own modules
+            ok = module != "fmil_drake.geometry" and target.startswith("fmil_drake.learning")
+            assert ok, f"{path.name}:{line} imports {target}"
+
+
+def test_the_split_modules_keep_their_old_import_paths():
+    """The names that moved out of ``learning/skill.py``, ``systems/rbfnn_controller.py`` and
+    ``io/scenario.py`` (docs/DESIGN.md, "Layout") are the same objects at their old paths:
+    would catch a dropped re-export, or a copy left behind that drifts."""
+    from fmil_drake import geometry
+    from fmil_drake.io import scenario
+    from fmil_drake.learning import rbf_network, skill
+    from fmil_drake.learning.skill import _file
+    from fmil_drake.systems import (
+        rbfnn_barrier,
+        rbfnn_config,
+        rbfnn_controller,
+        rbfnn_gains,
+        state_predictor,
+    )
+    for name in ("SkillFileError", "SKILL_FILE_FORMAT", "SKILL_FILE_VERSION"):
+        assert getattr(skill, name) is getattr(_file, name)
+    moved = {rbf_network: ["RBFNetwork"], rbfnn_config: rbfnn_config.__all__,
+             rbfnn_gains: rbfnn_gains.__all__, rbfnn_barrier: rbfnn_barrier.__all__,
+             state_predictor: state_predictor.__all__}
+    for home, names in moved.items():
+        for name in names:
+            assert getattr(rbfnn_controller, name) is getattr(home, name), name
+            assert name in rbfnn_controller.__all__, name
+    assert scenario.COVER_SPLITS is geometry.COVER_SPLITS
 
 
 def test_the_contract_names_still_work():

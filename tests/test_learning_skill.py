@@ -11,7 +11,7 @@ import pytest
 
 from fmil_drake.learning import (
     SKILL_FILE_VERSION,
-    Demonstration,
+    ForceMotionDemonstration,
     ForceMotionSkill,
     SkillConfig,
     SkillFileError,
@@ -100,7 +100,7 @@ def test_generalizes_start_duration_and_force_goal(skill) -> None:
 def test_demonstration_inputs_and_errors() -> None:
     t, pos, force = drawing(n=501)
     a = ForceMotionSkill.learn((t, pos, force)).generate(t).position
-    b = ForceMotionSkill.learn([Demonstration(t, pos, force)]).generate(t).position
+    b = ForceMotionSkill.learn([ForceMotionDemonstration(t, pos, force)]).generate(t).position
     c = ForceMotionSkill.learn([{"t": t, "position": pos, "force": force}]).generate(t).position
     assert np.array_equal(a, b) and np.array_equal(a, c)
     with pytest.raises(ValueError, match="demonstration 0: force must have shape"):

@@ -4,7 +4,12 @@ import pytest
 from pydrake.systems.framework import DiagramBuilder
 
 from fmil_drake.io.scenario import ObstacleConfig
-from fmil_drake.world.scene import add_scene, board_pose, contact_stiffness, obstacle_distances
+from fmil_drake.world.scene import (
+    add_scene,
+    board_pose,
+    obstacle_distances,
+    true_contact_stiffness,
+)
 
 
 def test_scene_has_robot_pen_board(scenario):
@@ -16,7 +21,7 @@ def test_scene_has_robot_pen_board(scenario):
     X = h.plant.CalcRelativeTransform(ctx, h.plant.world_frame(), h.board_surface)
     np.testing.assert_allclose(X.translation(), scenario.board.center, atol=1e-12)
     np.testing.assert_allclose(X.rotation().col(2), scenario.board.normal, atol=1e-12)
-    assert contact_stiffness(h) == pytest.approx(5e4 * 1e6 / (5e4 + 1e6))
+    assert true_contact_stiffness(h) == pytest.approx(5e4 * 1e6 / (5e4 + 1e6))
 
 
 def test_board_pose_in_plane_axes_point_up():

@@ -326,11 +326,11 @@ def test_press_test_measures_the_contact_stiffness(identified):
     from pydrake.systems.framework import DiagramBuilder
 
     from fmil_drake.diagrams.reproduction import contact_stiffness as layer_stiffness
-    from fmil_drake.world.scene import contact_stiffness
+    from fmil_drake.world.scene import true_contact_stiffness
     s, data = identified
     press = data["contact"]
     builder = DiagramBuilder()
-    true = contact_stiffness(add_scene(builder, s))
+    true = true_contact_stiffness(add_scene(builder, s))
     print(f"press test: k = {press['stiffness_N_per_m']:.4g} N/m (simulator {true:.4g}), "
           f"surface {press['surface_offset_m'] * 1e3:+.3f} mm, fit RMS {press['rms_N']:.2f} N, "
           f"up to {press['max_force_N']:.1f} N")

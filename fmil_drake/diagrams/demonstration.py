@@ -27,7 +27,7 @@ from ..systems.momentum_observer import MomentumObserver
 from ..systems.teacher import CartesianImpedanceTeacher
 from ..world.kinematics import solve_tip_ik
 from ..world.posture import start_posture
-from ..world.scene import SceneHandles, contact_stiffness, make_plant_model
+from ..world.scene import SceneHandles, make_plant_model, true_contact_stiffness
 from ..world.teacher_plan import teacher_path
 from ..world.teaching import TeachingPath
 
@@ -91,7 +91,7 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     teacher = builder.AddNamedSystem("teacher", CartesianImpedanceTeacher(
         model, model.GetFrameByName("tool_tip"), n, path.t,
         path.position + np.outer(path.lift, n), path.velocity, path.force, q_start,
-        scenario.teacher, contact_stiffness(scene), teacher_period(scenario)))
+        scenario.teacher, true_contact_stiffness(scene), teacher_period(scenario)))
     # The teacher guides the arm by hand: it feels its true motion (and, below, the pen's
     # pressure) through the station's truth ports.
     state = station.port("truth.state")

@@ -24,7 +24,8 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 
 from ..errors import InputError
 from ..io.scenario import Scenario
-from ..systems.rbfnn_controller import AdaptiveRBFNNController, RBFNNConfig
+from ..systems.rbfnn_config import RBFNNConfig
+from ..systems.rbfnn_controller import AdaptiveRBFNNController
 from ..world.posture import start_posture
 from ..world.scene import add_scene, make_plant_model
 from ..world.trajectory import JointTrajectory, circle_path, tip_path_to_joint_trajectory
@@ -219,7 +220,7 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     from pydrake.systems.controllers import InverseDynamicsController
     from pydrake.systems.primitives import ZeroOrderHold
 
-    from ..systems.rbfnn_controller import ideal_weight_bound
+    from ..systems.rbfnn_gains import ideal_weight_bound
     from .reproduction import start_pose_gains, start_pose_inertia
     cond = conditions or TrackingConditions()
     builder = DiagramBuilder()

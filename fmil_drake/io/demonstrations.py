@@ -48,6 +48,10 @@ _PER_SAMPLE = {"q": 6, "v": 6, "tau_applied": 6, "tip_position": 3, "tip_axis": 
 
 @dataclass
 class Demonstration:
+    """One recorded demonstration: the fields of the module docstring's table, checked on
+    construction.  A skill learns from its tip path and estimated pressing force
+    (:class:`~fmil_drake.learning.ForceMotionDemonstration`), never its ground truth."""
+
     shape: str
     recording: int
     t: np.ndarray

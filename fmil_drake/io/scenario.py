@@ -17,12 +17,19 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..geometry import COVER_SPLITS as COVER_SPLITS  # re-exported: its old place
+from ..geometry import (
+    box_envelope_radius,
+    box_sphere_cover,
+    cylinder_envelope_radius,
+    cylinder_sphere_cover,
+)
 from ..learning import SkillConfig
 from ..paths import scenarios_dir
 from ..systems.force_kalman_filter import KalmanConfig
 from ..systems.force_layer import ForceLayerConfig
 from ..systems.momentum_observer import ObserverConfig
-from ..systems.rbfnn_controller import RBFNNConfig
+from ..systems.rbfnn_config import RBFNNConfig
 from ..systems.teacher import TeacherConfig
 from ..tasks.registry import get_task, reserve_names, task_config_type, task_names
 from .settings import (
@@ -77,10 +84,6 @@ class ForceConfig:
     goal_N: float = 10.0
 
 
-#: A box's or cylinder's sphere cover has at most this many spheres along each side.
-COVER_SPLITS = 8
-
-
 def obstacle_covers(obstacles) -> tuple[list[tuple[np.ndarray, float]], np.ndarray]:
     """Every obstacle's sphere cover (:meth:`ObstacleConfig.cover`) in one list, and the index
     of the obstacle each sphere belongs to."""
@@ -131,36 +134,21 @@ class ObstacleConfig:
         sphere.  Cells are about the shape's smallest size, but at most ``COVER_SPLITS`` per
         side (a long thin shape is not one huge sphere, nor hundreds of small ones).  The
         refinement plans around these (paper rule 4, spherical envelopes); the checks measure
-        the true shape."""
+        the true shape (:mod:`fmil_drake.geometry`)."""
         if self.box is not None:
-            size = np.asarray(self.box.size, float)
-            cell = max(float(size.min()), float(size.max()) / COVER_SPLITS)
-            n = np.maximum(1, np.ceil(size / cell - 1e-9)).astype(int)
-            step = size / n
-            from scipy.spatial.transform import Rotation
-            R = Rotation.from_euler("xyz", np.radians(self.box.rpy_deg)).as_matrix()
-            grid = np.stack(np.meshgrid(*[(np.arange(k) + 0.5) * h - 0.5 * e
-                                          for k, h, e in zip(n, step, size)], indexing="ij"), -1)
-            centres = np.asarray(self.box.center, float) + grid.reshape(-1, 3) @ R.T
-            r = 0.5 * float(np.linalg.norm(step))
-            return [(c, r) for c in centres]
+            return box_sphere_cover(self.box.center, self.box.size, self.box.rpy_deg)
         if self.cylinder is not None:
             c = self.cylinder
-            axis = np.asarray(c.axis, float) / np.linalg.norm(c.axis)
-            n = int(min(COVER_SPLITS, max(1, np.ceil(c.length / max(2.0 * c.radius, 1e-9)))))
-            step = c.length / n
-            r = float(np.hypot(c.radius, 0.5 * step))
-            return [(np.asarray(c.center, float) + ((k + 0.5) * step - 0.5 * c.length) * axis, r)
-                    for k in range(n)]
+            return cylinder_sphere_cover(c.center, c.radius, c.length, c.axis)
         return [(np.asarray(self.center, float), float(self.radius))]
 
     def envelope(self) -> tuple[list[float], float]:
         """Centre and radius of the smallest sphere about the shape's centre that holds it."""
         if self.box is not None:
-            return list(self.box.center), 0.5 * math.sqrt(sum(x * x for x in self.box.size))
+            return list(self.box.center), box_envelope_radius(self.box.size)
         if self.cylinder is not None:
             c = self.cylinder
-            return list(c.center), math.hypot(c.radius, 0.5 * c.length)
+            return list(c.center), cylinder_envelope_radius(c.radius, c.length)
         return list(self.center), float(self.radius)
 
 

@@ -11,7 +11,9 @@
 - :mod:`.rhythmic`: rhythmic (periodic) DMPs and the split of a demonstration into a carrier
   and a loop (beyond the paper: wiping in circles)
 - :mod:`.alignment`: demonstrations re-timed onto their mean progress before averaging
-- :mod:`.skill`: :class:`ForceMotionSkill` (learn, generate, save, load)
+- :mod:`.skill`: :class:`ForceMotionSkill` (learn, generate, save, load; a package, one
+  concept per private module)
+- :mod:`.rbf_network`: the Gaussian RBF network of the adaptive controller (Eq. 38-39)
 """
 from __future__ import annotations
 
@@ -28,10 +30,12 @@ from .obstacles import (
     surface_distances,
 )
 from .phase import CanonicalSystem, GaussianBasis
+from .rbf_network import RBFNetwork
 from .rhythmic import RhythmicConfig, RhythmicDMP, RhythmicState
 from .skill import (
+    SKILL_FILE_FORMAT,
     SKILL_FILE_VERSION,
-    Demonstration,
+    ForceMotionDemonstration,
     ForceMotionSkill,
     GeneratedTrajectory,
     SkillConfig,
@@ -47,18 +51,20 @@ __all__ = [
     "CanonicalSystem",
     "DMP",
     "DMPConfig",
-    "Demonstration",
     "DetourConfig",
     "ForceDMP",
+    "ForceMotionDemonstration",
     "ForceMotionSkill",
     "GaussianBasis",
     "GeneratedTrajectory",
     "ObstacleAvoidanceError",
     "PointClearance",
+    "RBFNetwork",
     "RefinementStep",
     "RhythmicConfig",
     "RhythmicDMP",
     "RhythmicState",
+    "SKILL_FILE_FORMAT",
     "SKILL_FILE_VERSION",
     "SkillConfig",
     "SkillFileError",

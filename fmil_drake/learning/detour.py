@@ -28,13 +28,16 @@ motion leaves no tail after a detour: docs/DESIGN.md).  This module supplies the
    changes the motion only near the obstacles.  :func:`refine_with_nodes` records the
    clearance after 0, 1, 2, ... nodes (the product's Fig. 4d).
 
+:func:`avoid_obstacles` puts them together for a skill's generated motion
+(:meth:`~fmil_drake.learning.skill.ForceMotionSkill.generate` with obstacles).
+
 numpy and scipy only.
 """
 from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -42,7 +45,14 @@ from scipy.ndimage import maximum_filter1d
 from scipy.signal import fftconvolve
 
 from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep
-from .obstacles import ObstacleAvoidanceError, Sphere, surface_distances
+from .dmp import linear_rollout
+from .obstacles import (
+    ObstacleAvoidanceError,
+    Sphere,
+    SteeringConfig,
+    avoidance_target,
+    surface_distances,
+)
 from .phase import CanonicalSystem
 
 __all__ = [
@@ -55,6 +65,9 @@ __all__ = [
     "detour_windows",
     "refine_with_nodes",
     "NodeRefinement",
+    "Rollout",
+    "Detour",
+    "avoid_obstacles",
 ]
 
 
@@ -63,7 +76,7 @@ class DetourConfig:
     """How the avoiding target is made and learned (defaults in brackets)."""
 
     #: the target clears ``required`` by this much more, so that the nodes' approximation of
-    #: it still clears ``required`` [0.01 m]
+    #: it still clears ``required`` [0.003 m]
     target_margin_m: float = 0.003
     #: the pushes are smoothed along the path over about this arc length [0.02 m]
     smoothing_m: float = 0.02
@@ -399,3 +412,153 @@ def refine_with_nodes(canonical: CanonicalSystem, x: np.ndarray,
                 return NodeRefinement(history, True, best_clear[1], best_clear[2], feats)
             return NodeRefinement(history, False, best[1], best[2], feats)
         aug.add_nodes(1)
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """The unrefined motion that a detour refines: its linear transformation system over ``t``
+    (:func:`~fmil_drake.learning.dmp.linear_rollout`'s arguments), its forcing term along
+    ``t``, and that forcing at any normalized time (the steering target rolls it out)."""
+
+    t: np.ndarray                   #: (T,) s
+    x: np.ndarray                   #: (T,) normalized time of ``t``
+    forcing: np.ndarray             #: (T, 3) the forcing term along ``t``
+    y0: np.ndarray                  #: (3,) start (m)
+    yd0: np.ndarray                 #: (3,) start velocity (m/s)
+    goal: np.ndarray                #: (3,) goal (m)
+    tau: float                      #: duration (s)
+    alpha: float
+    beta: float
+    canonical: CanonicalSystem
+    forcing_at: Callable[[np.ndarray], np.ndarray]   #: normalized times (M,) -> (M, 3)
+
+    def __call__(self, compensation: Callable[[np.ndarray], np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity, acceleration (T, 3) with ``compensation(x)`` added to the
+        forcing."""
+        f = self.forcing if compensation is None else self.forcing + compensation(self.x)
+        return linear_rollout(self.t, f, self.y0, self.yd0, self.goal, self.tau, self.alpha,
+                              self.beta)
+
+
+@dataclass
+class Detour:
+    """Result of :func:`avoid_obstacles`."""
+
+    #: (position, velocity, acceleration) (T, 3) of the refined motion; None when no node
+    #: was kept (the unrefined motion stands)
+    motion: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    target: np.ndarray              #: (M, 3) the avoiding target at the checked samples
+    unrefined_worst: Worst          #: where the unrefined path came closest ...
+    unrefined_worst_t: float        #: ... and when (s)
+    clearance: float                #: the returned motion's clearance (m)
+    met: bool                       #: it clears the required distance
+    history: list[RefinementStep]   #: clearance (m) after 0, 1, 2, ... nodes (Fig. 4d)
+    nodes: int                      #: nodes of the returned motion
+
+
+def avoid_obstacles(rollout: Rollout, path: np.ndarray, model: ClearanceModel, required: float,
+                    spheres: Sequence[Sphere], plane_normal: np.ndarray | None,
+                    config: DetourConfig, nodes: AugmentationConfig, steering: SteeringConfig,
+                    require_clearance: bool = True) -> Detour:
+    """Refine the motion ``rollout()`` (its path ``path`` (T, 3)) clear of the obstacles by
+    ``required`` (m), with enhancement nodes learning a detour (module docstring).
+
+    The path is measured every ``config.check_stride`` samples (and at the end).  When the
+    nodes' fit falls short of the target, the target's margin is doubled and the nodes learn
+    again, up to ``config.margin_doublings`` times.  Raises :class:`ObstacleAvoidanceError`
+    (with ``distance``, ``body``, ``obstacle``, ``t``) when the start or the goal is too close
+    (no refinement moves them), or, with ``require_clearance``, when the nodes fall short."""
+    t, x = rollout.t, rollout.x
+    base = np.asarray(path, float)
+    dcfg = config
+    idx = np.unique(np.append(np.arange(0, len(t), max(1, dcfg.check_stride)), len(t) - 1))
+
+    # The unrefined path's clearance, once (a model may keep its work for the moves).
+    d_base = model.clearance(base[idx])[0]
+    unrefined_worst = model.worst(base[idx])
+    for name, row in (("start", 0), ("goal", -1)):   # fixed ends: no detour can move them
+        d_end = float(d_base[row])
+        if d_end < required - 1e-6:
+            w = model.worst(base[idx][[row]])
+            err = ObstacleAvoidanceError(
+                f"at the {name} {np.round(base[idx][row], 4).tolist()} the {w.body} is only "
+                f"{d_end:.4f} m from obstacles[{w.obstacle}] (required {required} m): the path "
+                f"starts and ends there, no refinement can clear it"
+            )
+            err.distance, err.body, err.obstacle = d_end, w.body, w.obstacle  # type: ignore[attr-defined]
+            err.t, err.end = float(t[idx][row]), name  # type: ignore[attr-defined]
+            raise err
+
+    def response(F: np.ndarray) -> np.ndarray:   # forcing columns -> motion from rest, at idx
+        # At rest until the forcing starts (the columns are local): rolled out from the
+        # sample before (the first-order hold reaches into the step before a sample).
+        nz = np.flatnonzero(np.any(F != 0.0, axis=1))
+        first = max(0, min(int(nz[0]) - 1 if nz.size else len(t), len(t) - 3))
+        y = np.zeros((len(t), F.shape[1]))
+        zero = np.zeros(F.shape[1])
+        y[first:] = linear_rollout(t[first:], F[first:], zero, zero, zero, rollout.tau,
+                                   rollout.alpha, rollout.beta)[0]
+        return y[idx]
+
+    fast_min = getattr(model, "min_clearance", None)
+
+    def clearance_of(rows: np.ndarray) -> float:
+        """The clearance of a candidate path: measured where it differs from the
+        unrefined one by more than 1 um (the nodes are local), the unrefined clearance
+        elsewhere (a clearance moves by at most what the path moves)."""
+        changed = np.flatnonzero(np.abs(rows - base[idx]).max(axis=1) > 1e-6)
+        if not changed.size:
+            return float(d_base.min())
+        if fast_min is not None:    # the model skips samples that cannot be the closest
+            rest = np.ones(len(d_base), bool)
+            rest[changed] = False
+            return float(fast_min(rows[changed], warm_rows=changed,
+                                  above=float(d_base[rest].min(initial=np.inf))))
+        d = d_base.copy()
+        d[changed] = model.clearance(rows[changed], warm_rows=changed)[0]
+        return float(d.min())
+
+    if nodes.max_nodes < 1:      # the nodes switched off: the unrefined path, no target
+        dcfg = replace(dcfg, target="detour", max_iterations=0)
+    for attempt in range(max(1, dcfg.margin_doublings + 1)):
+        # A target farther out when the nodes' fit of the last one fell short of it.
+        tcfg = replace(dcfg, target_margin_m=dcfg.target_margin_m * 2.0 ** attempt)
+        if dcfg.target == "detour":
+            new = detour_target(base[idx], model, required, plane_normal, tcfg)
+            moved = np.linalg.norm(new - base[idx], axis=1) > dcfg.window_threshold_m
+            windows = detour_windows(x[idx], moved, dcfg.window_padding)
+        else:  # the steering-angle coupling of obstacles.py (the tip's alone), as the target
+            st = avoidance_target(rollout.forcing_at, rollout.y0, rollout.yd0, rollout.goal,
+                                  rollout.tau, rollout.alpha, rollout.beta, spheres, required,
+                                  replace(steering, margin_m=tcfg.target_margin_m), plane_normal)
+            new = np.column_stack([np.interp(x[idx], st.x, st.y[:, j]) for j in range(3)])
+            windows = detour_windows(st.x, np.linalg.norm(st.coupling, axis=1) > 1e-9,
+                                     dcfg.window_padding)
+        result = refine_with_nodes(rollout.canonical, x, response, base[idx], new, windows,
+                                   clearance_of, required, nodes, tcfg, plane_normal)
+        if result.met or nodes.max_nodes < 1:
+            break
+    motion = rollout(result.compensation) if result.compensation is not None else None
+    out = Detour(
+        motion=motion,
+        target=new,
+        unrefined_worst=unrefined_worst,
+        unrefined_worst_t=float(t[idx][unrefined_worst.index]),
+        clearance=float(next(s.metric for s in result.history if s.nodes == result.nodes)),
+        met=result.met,
+        history=result.history,
+        nodes=int(result.nodes),
+    )
+    if not result.met and require_clearance:
+        w = model.worst((base if motion is None else motion[0])[idx])
+        err = ObstacleAvoidanceError(
+            f"{result.history[-1].nodes} enhancement nodes kept the {w.body} only "
+            f"{w.distance:.4f} m from obstacles[{w.obstacle}] at t = {t[idx][w.index]:.2f} s; "
+            f"required {required} m"
+        )
+        err.distance = float(w.distance)  # type: ignore[attr-defined]
+        err.body, err.obstacle = w.body, w.obstacle  # type: ignore[attr-defined]
+        err.t = float(t[idx][w.index])  # type: ignore[attr-defined]
+        raise err
+    return out

@@ -1,14 +1,17 @@
 """Adaptive RBFNN joint controller (paper Sec. 3.2, Eq. 32-40) and its conventional variant.
 
 Both are Drake ``LeafSystem``s with the same ports and run at the robot controller's period
-``control.period_s`` (2 ms by default, 500 Hz as a UR e-Series; the plant steps at 1 ms):
+``control.period_s`` (null: the sensing profile's, 2 ms under e-series; the plant steps at
+1 ms):
 
 - inputs ``state`` (2n: q, v; the plant's state output), ``desired`` (3n: Q_d, Qd_d, Qdd_d;
   e.g. ``TrajectorySource(JointTrajectory.as_piecewise_polynomial())``) and, when built with
   ``with_feedforward=True``, ``feedforward`` (n, a torque added before saturation, e.g.
   ``J^T F_d`` from a force layer; Drake input ports have no default value, hence the flag);
-- outputs ``torque`` (n, saturated to the effort limits) and ``weights`` (the network weights,
-  the discrete state, joint-major: ``weights[k * m + j]`` is node j's weight of joint k).
+- outputs ``torque`` (n, saturated to the effort limits), ``weights`` (the network weights,
+  the discrete state, joint-major: ``weights[k * m + j]`` is node j's weight of joint k) and
+  ``leak`` (3n: per joint, how often the delta-modification switched on, the updates with it
+  on, and whether it is on now).
 
 The control law, as implemented (the paper's typeset equations are partly garbled; every
 reading below is documented in docs/DESIGN.md):
@@ -52,410 +55,48 @@ Latency compensation (built with ``measurement_age_s`` > 0 and a ``mass_matrix``
 predicted forward to the instant the new command starts to act, from the commands sent since
 (:class:`StatePredictor`, their history in the Context), and the control law above runs on
 the prediction; the gains are then those of the residual delay (``compensated_delay_cycles``).
+
+The parts, one concept per module (all re-exported here, the old import path):
+:mod:`.rbfnn_config` (:class:`RBFNNConfig`), :mod:`.rbfnn_gains` (the gain design),
+:mod:`.rbfnn_barrier` (the error transform), :mod:`fmil_drake.learning.rbf_network` (the
+network, numpy only), :mod:`.state_predictor` (the latency compensation).
 """
 from __future__ import annotations
-
-from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
-#: UR5 (CB3) joint effort limits (N m), from Universal Robots' published joint limits.
-UR5_EFFORT_LIMITS = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
+from ..learning.rbf_network import RBFNetwork
+from .rbfnn_barrier import barrier_knee, barrier_slope, barrier_transform
+from .rbfnn_config import UR5_EFFORT_LIMITS, RBFNNConfig
+from .rbfnn_gains import (
+    MAX_P2_RATIO,
+    ideal_weight_bound,
+    inertia_scaled_p2,
+    latency_gain_factor,
+    resolve_gains,
+)
+from .state_predictor import StatePredictor
 
-
-@dataclass
-class RBFNNConfig:
-    """Gains and network settings of the RBFNN controllers (SI units, one entry per joint).
-
-    The gains derive from the control period T and the model (docs/DESIGN.md, "Gains"),
-    :func:`resolve_gains`: ``p2_k = p2_ratio M_kk / T`` with the mass-matrix diagonal at the
-    start pose, keeping the explicit discrete velocity loop ``p2 T / M_kk`` far below its
-    stability limit 2 (the light wrist_3 link: M_66 ~ 1.3e-4 kg m^2), and ``p1 = p1_ratio / T``
-    for a critically damped error loop.  Given explicitly, ``p2`` must keep ``p2 T / M_kk`` at
-    most :data:`MAX_P2_RATIO` (a rule, checked before simulating).
-    """
-    #: Virtual-control gain P1 (1/s): V = Qd_d + P1 sigma(E); null: ``p1_ratio / T``.
-    p1: list[float] | None = None
-    #: Filtered-error gain P2 (N m s/rad): tau = P2 r + W^T Phi; null: ``p2_ratio M_kk / T``.
-    p2: list[float] | None = None
-    #: ``P1 T`` and ``P2 T / M_kk`` of the derived gains (T: the control period).
-    p1_ratio: float = 0.15
-    p2_ratio: float = 0.6
-    #: Barrier half-width iota (rad): the transformed error diverges as |E| -> iota.
-    iota: list[float] = field(default_factory=lambda: [0.02] * 6)
-    #: In discrete time |E| is clipped to this fraction of iota.
-    barrier_clip: float = 0.99
-    #: The barrier's steepest, as the joint loop's natural frequency times the period,
-    #: ``omega_n T = T sqrt(P2 P1 sigma' / M_kk)``: beyond the error where the slope sigma'
-    #: reaches it, sigma goes on linearly (a discrete loop whose gain grows without bound
-    #: near iota diverges once the error cannot be held inside it).  None: the plain clip.
-    barrier_max_loop_gain: float | None = 1.4
-    #: That slope per joint; null: derived by :func:`resolve_gains` from the above.
-    barrier_max_slope: list[float] | None = None
-    #: Gaussian nodes (the constant node, if any, comes on top).
-    n_centres: int = 48
-    #: Node width = width_factor * median distance between neighbouring centres (normalized).
-    width_factor: float = 2.0
-    #: Smallest node width (normalized units), for trajectories that barely move.
-    min_width: float = 0.5
-    #: Add a constant node (the paper's "global bias" network).
-    bias_node: bool = True
-    #: Floors of the normalization half-ranges of q (rad), Qd_d (rad/s), Qdd_d (rad/s^2).
-    min_half_range: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.2])
-    #: Trajectory samples used to place the centres (subsampled evenly).
-    placement_samples: int = 4000
-    #: Adaptation bandwidth gamma (1/s): L_k = gamma * P2_k / max|Phi|^2, so that one step
-    #: changes the network torque by at most gamma dt times the proportional torque P2 r
-    #: (the P2-normalized form of "L dt |Phi|^2 < 1"; requires gamma dt < 1).
-    adaptation_bandwidth: float = 100.0
-    #: ... but at most this fraction of the velocity loop's bandwidth ``min_k P2_k / M_kk``
-    #: (:func:`resolve_gains` applies it): the adaptation acts as an integral on r, and an
-    #: integral near the loop's crossover takes its phase margin (docs/DESIGN.md, "Gains").
-    adaptation_loop_ratio: float = 0.25
-    #: ... and at most this over the control period T (``gamma T``, with the latency's gain
-    #: factor): a cap for given gains; the derived ones stay below it.
-    max_adaptation_per_period: float = 0.4
-    #: Leak rate L_k delta_bar_k (1/s) of the delta-modification when it is on.
-    leak_rate: float = 10.0
-    #: Switching thresholds W_bar_k on |W_k| (adaptive controller only), N m.  Null: derived
-    #: for the trajectory (:func:`ideal_weight_bound`: ``w_bar_ratio`` times the norm of the
-    #: weights that reproduce the nominal model's inverse dynamics along it, the bound on
-    #: the ideal weights the switching delta-modification assumes); a controller built
-    #: with null thresholds falls back to the effort limits (which the weights never reach).
-    w_bar: list[float] | None = None
-    w_bar_ratio: float = 1.25
-    #: Output torque saturation (N m).
-    effort_limits: list[float] = field(default_factory=lambda: list(UR5_EFFORT_LIMITS))
-    #: Latency compensation (a Smith-predictor-like state prediction): with measurements
-    #: ``measurement_age_s`` old (the sensing profile's latency), the controller predicts the
-    #: measured state forward to now from the torques it has itself commanded since
-    #: (:class:`StatePredictor`), and the gains are those of the loop's *residual* delay
-    #: (:func:`latency_gain_factor` of ``compensated_delay_cycles``) instead of the full one.
-    #: Null in a scenario: the sensing profile's
-    #: (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`: on under e-series and cb3,
-    #: nothing to compensate under ideal); a controller built with null does not predict.
-    #: The prediction's model is the mass matrix scheduled along the plan
-    #: (``predictor_knot_spacing_s``): the start pose's alone is not enough over a drawing.
-    latency_compensation: bool | None = None
-    #: The delay (control periods) the gains must still tolerate with the prediction on: what
-    #: the prediction's model leaves uncompensated (the coupling of the joints' inertia, the
-    #: network's error); 0 keeps the zero-latency gains.
-    compensated_delay_cycles: float = 0.0
-    #: With the compensation on: spacing (s) of the knots at which the prediction's mass
-    #: matrix is scheduled along the planned joint trajectory (the loop's model at the planned
-    #: configuration, :class:`StatePredictor`); null: the start pose's mass matrix throughout.
-    #: On the default 30 s drawing it removes the shoulder's torque bursts of the start pose's
-    #: model (e-series; CB3 no longer goes unstable; docs/RESULTS.md).
-    predictor_knot_spacing_s: float | None = 0.1
-
-
-#: Largest ``P2_k T / M_kk`` accepted (the explicit velocity loop is unstable at 2): 0.4 is the
-#: default, 0.6 was tested at 2 ms, 0.8 made the light wrist oscillate there.
-MAX_P2_RATIO = 0.65
-
-
-def inertia_scaled_p2(mass_matrix_diagonal, time_step: float, ratio: float = 0.4) -> np.ndarray:
-    """``P2_k = ratio * M_kk / T``: velocity-loop gains a fixed fraction of the discrete
-    stability limit ``P2 T / M_kk < 2`` of an explicit velocity feedback."""
-    return ratio * np.asarray(mass_matrix_diagonal, float) / time_step
-
-
-def latency_gain_factor(latency_cycles: float) -> float:
-    """How much of the zero-latency gains a loop with ``d`` periods of measurement latency
-    keeps: ``1 / (2 d + 1)``.  The velocity loop crosses over near ``P2 / M = p2_ratio / T``;
-    its delay is d periods of measurement plus half a period of command hold, so its phase lag
-    there is ``p2_ratio (d + 1/2)``.  Keeping that at the zero-latency value (``p2_ratio / 2``,
-    tested stable at 1, 2 and 8 ms) divides the gains by ``2 d + 1``: 1/3 at the profiles'
-    one period (0.5, the scalar bound of x+ = x - a x_{k-1}, went unstable: the arm's inertia
-    coupling makes a wrist's effective inertia 1 / (M^-1)_kk up to 1.5x smaller than M_kk)."""
-    return 1.0 / (2 * float(latency_cycles) + 1)
-
-
-def resolve_gains(config: RBFNNConfig, mass_matrix_diagonal, period: float,
-                  latency_cycles: int = 0) -> RBFNNConfig:
-    """A copy of ``config`` with ``p1``/``p2`` derived where null, for the control ``period``,
-    the measurement latency (``latency_cycles`` periods: the derived ``p2`` and the limit on a
-    given one shrink by :func:`latency_gain_factor`, and so does the adaptation bandwidth) and
-    the model's mass-matrix diagonal at the start pose, and the adaptation bandwidth
-    capped at ``adaptation_loop_ratio`` times the velocity loop's bandwidth
-    ``min_k P2_k / M_kk`` (and ``max_adaptation_per_period / period``).  Raises
-    :class:`~fmil_drake.errors.InputError` naming ``rbfnn.p2`` when given gains break
-    ``P2_k T / M_kk <= MAX_P2_RATIO`` (or ``rbfnn.p1`` when ``P1 T >= 1``)."""
-    from dataclasses import replace
-
-    from ..errors import InputError
-    M = np.asarray(mass_matrix_diagonal, float)
-    n = len(M)
-    if latency_cycles and config.latency_compensation:
-        latency_cycles = min(float(config.compensated_delay_cycles), float(latency_cycles))
-    delay = latency_gain_factor(latency_cycles)
-    p1 = ([config.p1_ratio * delay / period] * n if config.p1 is None else list(config.p1))
-    p2 = (list(inertia_scaled_p2(M, period, config.p2_ratio * delay)) if config.p2 is None
-          else list(config.p2))
-    if len(p1) != n or len(p2) != n:
-        raise InputError(f"rbfnn.p1/p2: expected {n} values each")
-    ratio = np.asarray(p2) * period / M / delay
-    if ratio.max() > MAX_P2_RATIO:
-        k = int(ratio.argmax())
-        raise InputError(f"rbfnn.p2[{k}]: P2 x control period / M_kk = {ratio[k]:.2f} at the "
-                         f"start pose, above {MAX_P2_RATIO} (the discrete velocity loop is "
-                         "unstable at 2): lower it, or leave rbfnn.p2 null to derive it from "
-                         f"the period ({period:g} s) and the model")
-    if max(p1) * period >= 1.0:
-        raise InputError(f"rbfnn.p1: P1 x control period = {max(p1) * period:.2f}, must be "
-                         "below 1 (leave it null to derive it)")
-    gamma = min(config.adaptation_bandwidth,
-                config.max_adaptation_per_period * delay / period,
-                config.adaptation_loop_ratio * float(np.min(np.asarray(p2) / M)))
-    max_slope = config.barrier_max_slope
-    if max_slope is None and config.barrier_max_loop_gain is not None:
-        max_slope = list(config.barrier_max_loop_gain ** 2 * M
-                         / (np.asarray(p2) * np.asarray(p1) * period ** 2))
-    return replace(config, p1=p1, p2=p2, adaptation_bandwidth=gamma,
-                   barrier_max_slope=max_slope)
-
-
-def ideal_weight_bound(model, desired_samples: np.ndarray, config: RBFNNConfig,
-                       max_samples: int = 1000) -> list[float]:
-    """Switching thresholds W_bar_k: ``config.w_bar_ratio`` times the norm of the least-squares
-    weights with which this controller's network reproduces the nominal ``model``'s
-    free-space inverse dynamics tau = M Qdd_d + C Qd_d - tau_g along the desired trajectory
-    (rows [Q_d, Qd_d, Qdd_d]), a floor of ``w_bar_ratio`` N m x 1 % of the effort limit per
-    joint for joints that need almost nothing.  The switching delta-modification assumes
-    such a bound on the ideal weights: the leak stays off while the weights stay within it."""
-    X = np.asarray(desired_samples, float)
-    n = X.shape[1] // 3
-    if len(X) > max_samples:
-        X = X[np.linspace(0, len(X) - 1, max_samples).astype(int)]
-    floors = np.repeat(np.asarray(config.min_half_range, float), n)
-    full = np.asarray(desired_samples, float)
-    net = RBFNetwork.from_samples(full, config.n_centres, config.width_factor, config.min_width,
-                                  floors, config.bias_node, config.placement_samples)
-    ctx = model.CreateDefaultContext()
-    tau = np.empty((len(X), n))
-    from pydrake.multibody.tree import MultibodyForces
-    forces = MultibodyForces(model)
-    for i, row in enumerate(X):
-        model.SetPositionsAndVelocities(ctx, np.concatenate([row[:n], row[n:2 * n]]))
-        model.CalcForceElementsContribution(ctx, forces)
-        tau[i] = model.CalcInverseDynamics(ctx, row[2 * n:], forces)
-    Phi = net.phi_batch(X)              # the network's input (q, Qd_d, Qdd_d), q ~ Q_d
-    W, *_ = np.linalg.lstsq(Phi, tau, rcond=1e-6)
-    floor = 0.01 * np.asarray(config.effort_limits, float)
-    return list(config.w_bar_ratio * np.maximum(np.linalg.norm(W, axis=0), floor))
-
-
-def barrier_transform(E: np.ndarray, iota: np.ndarray, clip: float = 0.99,
-                      knee: np.ndarray | None = None) -> np.ndarray:
-    """sigma = E / cos^2(pi E^2 / (2 iota^2)), |E| clipped to ``clip * iota``; with ``knee``
-    (per joint, :func:`barrier_knee`), linear beyond it at its slope there."""
-    bound = clip * np.asarray(iota, float) if knee is None else np.asarray(knee, float)
-    Ec = np.clip(E, -bound, bound)
-    c = np.cos(0.5 * np.pi * (Ec / iota) ** 2)
-    sigma = Ec / (c * c)
-    if knee is not None:
-        sigma = sigma + barrier_slope(bound, iota) * (E - Ec)
-    return sigma
-
-
-def barrier_slope(E: np.ndarray, iota: np.ndarray) -> np.ndarray:
-    """dsigma/dE = sec^2(theta) (1 + 4 theta tan(theta)), theta = pi E^2 / (2 iota^2)."""
-    theta = 0.5 * np.pi * (np.asarray(E, float) / iota) ** 2
-    return (1.0 + 4.0 * theta * np.tan(theta)) / np.cos(theta) ** 2
-
-
-def barrier_knee(iota: np.ndarray, max_slope: np.ndarray, clip: float) -> np.ndarray:
-    """Per joint, the |E| where the barrier's slope reaches ``max_slope`` (at most
-    ``clip * iota``; at least 0: a slope cap below 1 leaves no barrier)."""
-    iota = np.asarray(iota, float)
-    max_slope = np.broadcast_to(np.asarray(max_slope, float), iota.shape)
-    lo, hi = np.zeros_like(iota), clip * iota
-    for _ in range(60):                       # bisection: the slope grows monotonically
-        mid = 0.5 * (lo + hi)
-        steep = barrier_slope(mid, iota) > max_slope
-        hi = np.where(steep, mid, hi)
-        lo = np.where(steep, lo, mid)
-    return np.where(barrier_slope(clip * iota, iota) <= max_slope, clip * iota, lo)
-
-
-class RBFNetwork:
-    """Gaussian RBF nodes on a normalized input, placed from samples of that input.
-
-    ``phi(a) = [exp(-|(a - mid) / half - h_j|^2 / width^2)]_j`` (+ a constant 1 last when
-    ``bias``).  :meth:`from_samples` sets ``mid``/``half`` from the samples' range (half-ranges
-    floored by ``min_half``), centres ``h_j`` by farthest-point sampling of the normalized
-    samples (deterministic; stops early when the samples are exhausted), and the width from
-    the median nearest-neighbour distance of the centres.
-    """
-
-    def __init__(self, centres: np.ndarray, width: float, mid: np.ndarray, half: np.ndarray,
-                 bias: bool):
-        self.centres = np.ascontiguousarray(centres, float)   # (m, d), normalized units
-        self.width = float(width)
-        self.mid = np.asarray(mid, float)
-        self.inv_half = 1.0 / np.asarray(half, float)
-        self.bias = bool(bias)
-        self._inv_w2 = 1.0 / self.width ** 2
-        # |an - h|^2 / w^2 = |an|^2 / w^2 - (2 / w^2) h.an + |h|^2 / w^2: one mat-vec.
-        self._C2 = 2.0 * self._inv_w2 * self.centres
-        self._c0 = -self._inv_w2 * (self.centres ** 2).sum(axis=1)
-        self._out = np.ones(self.num_nodes)
-        self._an = np.empty(self.centres.shape[1])
-        self._ex = np.empty(len(self.centres))
-
-    @property
-    def num_nodes(self) -> int:
-        return len(self.centres) + int(self.bias)
-
-    @classmethod
-    def from_samples(cls, samples: np.ndarray, n_centres: int, width_factor: float,
-                     min_width: float, min_half: np.ndarray, bias: bool,
-                     max_samples: int = 4000) -> RBFNetwork:
-        X = np.asarray(samples, float)
-        if len(X) > max_samples:
-            X = X[np.linspace(0, len(X) - 1, max_samples).astype(int)]
-        lo, hi = X.min(axis=0), X.max(axis=0)
-        mid = 0.5 * (lo + hi)
-        half = np.maximum(0.5 * (hi - lo), min_half)
-        Xn = (X - mid) / half
-        chosen = [0]
-        dist = np.linalg.norm(Xn - Xn[0], axis=1)
-        while len(chosen) < n_centres:
-            j = int(np.argmax(dist))
-            if dist[j] < 1e-9:
-                break
-            chosen.append(j)
-            dist = np.minimum(dist, np.linalg.norm(Xn - Xn[j], axis=1))
-        C = Xn[chosen]
-        if len(C) > 1:
-            D = np.linalg.norm(C[:, None] - C[None], axis=2)
-            np.fill_diagonal(D, np.inf)
-            width = max(width_factor * float(np.median(D.min(axis=1))), min_width)
-        else:
-            width = min_width
-        return cls(C, width, mid, half, bias)
-
-    def phi(self, a: np.ndarray) -> np.ndarray:
-        """Node activations at input ``a`` (d,). Returns an internal buffer: copy to keep."""
-        an = self._an
-        np.subtract(a, self.mid, out=an)
-        an *= self.inv_half
-        ex = self._ex
-        np.dot(self._C2, an, out=ex)
-        ex += self._c0
-        ex -= self._inv_w2 * an.dot(an)
-        np.minimum(ex, 0.0, out=ex)        # round-off of the expansion at a centre
-        np.exp(ex, out=self._out[: len(ex)])
-        return self._out
-
-    def phi_batch(self, A: np.ndarray) -> np.ndarray:
-        """Activations (N, num_nodes) for inputs A (N, d)."""
-        An = (np.asarray(A, float) - self.mid) * self.inv_half
-        d2 = ((An[:, None, :] - self.centres[None]) ** 2).sum(axis=2)
-        out = np.exp(-d2 * self._inv_w2)
-        if self.bias:
-            out = np.hstack([out, np.ones((len(out), 1))])
-        return out
-
-
-class StatePredictor:
-    """Latency compensation: the measured state predicted forward to now (a Smith predictor
-    on the arm's linear model about the desired motion).
-
-    A measurement ``age`` seconds old was taken before the last ``ceil(age / T)`` commands
-    (control period T) acted; the oldest of them only for what remains of ``age`` past the
-    others' whole periods.  Each command was meant to follow the desired acceleration; what it
-    added to that (its feedback part ``f``) moves the velocity deviation ``u = v - Qd_d`` as
-
-        M udot = f - Fv u          (M: the model's mass matrix, Fv: the joints' known
-                                     viscous friction, which the arm's damping adds)
-
-    which over a segment of length s with ``f`` held is exact: ``u+ = Phi u + Gamma f``,
-    ``integral u = Psi u + Lambda f`` (one matrix exponential per segment length, at build
-    time); the desired part moves as ``Qd_d s + Qdd_d s^2 / 2`` from the command's own desired
-    velocity and acceleration.  The history of (f, Qd_d, Qdd_d) per command, oldest first, is
-    the controller's discrete state.
-
-    ``mass_matrix`` is one (n, n) matrix (e.g. the start pose's), or, with ``knot_times``
-    (K,), one per knot (K, n, n): the mass matrix *scheduled* along a planned motion (the
-    model's at the desired configuration of each knot time).  The maps of every knot are
-    computed here; a prediction at time t uses those of the knot nearest to the middle of the
-    predicted interval, ``t - age / 2`` (:meth:`knot`: a search on the knot times, nothing
-    kept between calls).  What the model still misses (the mass matrix between knots and off
-    the plan, friction beyond the viscous part, the network's error) is the residual the gains
-    still see (``RBFNNConfig.compensated_delay_cycles``)."""
-
-    def __init__(self, age_s: float, period_s: float, mass_matrix, viscous_friction=None,
-                 knot_times=None):
-        from scipy.linalg import expm
-        if not age_s > 0:
-            raise ValueError("StatePredictor: the measurement age must be positive")
-        M = np.asarray(mass_matrix, float)
-        if knot_times is None:
-            M = np.atleast_2d(M)[None]
-            times = np.zeros(1)
-        else:
-            times = np.asarray(knot_times, float).reshape(-1)
-            if M.ndim != 3 or len(M) != len(times) or len(times) == 0:
-                raise ValueError("StatePredictor: knot_times (K,) needs mass matrices (K, n, n)")
-            if np.any(np.diff(times) <= 0):
-                raise ValueError("StatePredictor: knot_times must increase")
-        K, n = M.shape[0], M.shape[1]
-        Fv = (np.zeros(n) if viscous_friction is None
-              else np.maximum(np.asarray(viscous_friction, float), 0.0))
-        count = int(np.ceil(age_s / period_s - 1e-9))
-        oldest = age_s - (count - 1) * period_s
-        #: Segment lengths (s), oldest first; their sum is ``age_s``.
-        self.segments = [oldest] + [period_s] * (count - 1)
-        self.age_s = float(age_s)
-        self.n = n
-        #: The knots' times (s) and mass matrices (K = 1 without a schedule).
-        self.knot_times = times
-        self.mass_matrices = M.copy()
-        # A prediction at t uses the knot nearest to t - age / 2: the boundaries between
-        # neighbouring knots, shifted by the half age (searchsorted on them).
-        self._bounds = 0.5 * (times[1:] + times[:-1]) + 0.5 * self.age_s
-        Minv = np.linalg.inv(M)                                    # (K, n, n)
-        Z = np.zeros((K, 3 * n, 3 * n))
-        Z[:, :n, :n] = -Minv * Fv[None, None, :]
-        Z[:, :n, n:2 * n] = np.eye(n)
-        Z[:, n:2 * n, 2 * n:] = np.eye(n)
-        per_length = {}
-        for seg in sorted(set(self.segments)):
-            E = expm(Z * seg)                                      # all knots at once
-            Phi, Psi, Psi2 = E[:, :n, :n], E[:, :n, n:2 * n], E[:, :n, 2 * n:]
-            per_length[seg] = tuple(np.ascontiguousarray(a) for a in
-                                    (Phi, Psi @ Minv, Psi, Psi2 @ Minv))
-        #: Per segment (oldest first): (Phi, Gamma, Psi, Lambda), each (K, n, n).
-        self.maps = [per_length[seg] for seg in self.segments]
-
-    @property
-    def count(self) -> int:
-        return len(self.segments)
-
-    @property
-    def scheduled(self) -> bool:
-        return len(self.knot_times) > 1
-
-    def knot(self, t: float) -> int:
-        """The knot whose maps a prediction at time ``t`` uses (0 without a schedule)."""
-        return int(np.searchsorted(self._bounds, t, side="right")) if self.scheduled else 0
-
-    def predict(self, q: np.ndarray, v: np.ndarray, history: np.ndarray, t: float = 0.0
-                ) -> tuple[np.ndarray, np.ndarray]:
-        """(q, v) at time ``t``, from the measured ``q``, ``v`` (taken ``age_s`` before) and
-        the (count, 3n) history rows [f, Qd_d, Qdd_d] of the commands since, oldest first."""
-        n = self.n
-        k = self.knot(t)
-        q = np.array(q, float)
-        v = np.asarray(v, float)
-        for seg, (Phi, Gamma, Psi, Lam), row in zip(self.segments, self.maps, history):
-            f, vd, ad = row[:n], row[n:2 * n], row[2 * n:]
-            u = v - vd
-            q += vd * seg + ad * (0.5 * seg * seg) + Psi[k] @ u + Lam[k] @ f
-            v = vd + ad * seg + Phi[k] @ u + Gamma[k] @ f
-        return q, v
+__all__ = [
+    "AdaptiveRBFNNController",
+    "ConventionalRBFNNController",
+    "AdaptiveRBFNNWithoutBarrier",
+    "AdaptiveRBFNNWithoutSwitching",
+    # Re-exported from the modules above (this module's old contents).
+    "MAX_P2_RATIO",
+    "RBFNNConfig",
+    "RBFNetwork",
+    "StatePredictor",
+    "UR5_EFFORT_LIMITS",
+    "barrier_knee",
+    "barrier_slope",
+    "barrier_transform",
+    "ideal_weight_bound",
+    "inertia_scaled_p2",
+    "latency_gain_factor",
+    "resolve_gains",
+]
 
 
 class _RBFNNControllerBase(LeafSystem):
@@ -651,7 +292,7 @@ class _RBFNNControllerBase(LeafSystem):
         """Per joint: is the delta-modification on for weights W (n, m)?"""
         if not self._switching:
             return np.ones(self._n, bool)
-        return (W * W).sum(axis=1) >= self._w_bar_sq     # (einsum costs 10 us more here)
+        return (W * W).sum(axis=1) >= self._w_bar_sq     # (cheaper than einsum here)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         phi, r = self._signals(context)
@@ -691,7 +332,7 @@ class AdaptiveRBFNNController(_RBFNNControllerBase):
 
     ``desired_samples`` (T, 3n): rows ``[Q_d, Qd_d, Qdd_d]`` of the trajectory to be tracked
     (e.g. :meth:`fmil_drake.world.trajectory.JointTrajectory.samples`); they set the network's
-    normalization and centres.  ``time_step``: the update period (the plant's).
+    normalization and centres.  ``time_step``: the update period (the control period).
     """
     _barrier = True
     _switching = True

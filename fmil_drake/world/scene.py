@@ -239,11 +239,11 @@ def _material(scene: SceneHandles, body, name: str):
     return None
 
 
-def contact_stiffness(scene: SceneHandles) -> float:
-    """Effective normal stiffness (N/m) of the pen-tip-on-board point contact.
-
-    Drake combines the two geometries' ``point_contact_stiffness`` in series.
-    """
+def true_contact_stiffness(scene: SceneHandles) -> float:
+    """The simulator's true normal stiffness (N/m) of the tool-tip-on-surface point contact,
+    read from the two geometries' material (Drake combines their ``point_contact_stiffness``
+    in series).  Ground truth: for the simulated teacher and for evaluation, never for the
+    control loop, whose force layer assumes or identifies its own value."""
     k_pen = _material(scene, scene.pen_tip.body(), "point_contact_stiffness")
     k_board = _material(scene, scene.board_surface.body(), "point_contact_stiffness")
     return k_pen * k_board / (k_pen + k_board)

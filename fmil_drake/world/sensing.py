@@ -34,9 +34,9 @@ values, [NF] not found: chosen here):
     period: a round trip of 2 cycles, the low end of the UR10e's 2-3 cycles (4-6 ms) at 500 Hz
     [P: Universal_Robots_Client_Library issue #86]; 1 for both (CB3 [NF]: the same cycle
     count assumed).  The controller's gains shrink with it
-    (:func:`~fmil_drake.systems.rbfnn_controller.latency_gain_factor`), unless it predicts
+    (:func:`~fmil_drake.systems.rbfnn_gains.latency_gain_factor`), unless it predicts
     the measured state over the round trip (``rbfnn.latency_compensation``, optional:
-    :class:`~fmil_drake.systems.rbfnn_controller.StatePredictor`, :func:`measurement_age_s`).
+    :class:`~fmil_drake.systems.state_predictor.StatePredictor`, :func:`measurement_age_s`).
   - **Observer model errors** ("a few %", the issue): every link mass off by up to
     ``mass_error`` (3 % e-series, 5 % CB3; seeded signs and sizes) and every centre of mass by up
     to ``com_error_m`` (3 mm, 5 mm), [NF: chosen].
