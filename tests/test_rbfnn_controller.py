@@ -649,3 +649,53 @@ def test_tracking_conditions_are_strict():
                                   [0.0, 1.0, 1.0, 0.0])
     with pytest.raises(InputError, match="disturbance_torque needs 6"):
         TrackingConditions(disturbance_torque=[1.0]).disturbance(np.zeros(1), 6)
+
+
+def test_every_registered_controller_has_the_common_ports():
+    """The registry's controllers all take desired (3n), measured state (2n) and
+    feed-forward (n) and give torque (n); the computed-torque one computes
+    ``ID(q, v, Qdd_d + kp E + kd Ed) + feedforward`` with Drake's InverseDynamics (would catch a
+    port of another size, a sign error in the feedback or a dropped feed-forward)."""
+    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.systems.controllers import (
+        CONTROLLERS,
+        ControllerInputs,
+        make_controller,
+    )
+    from fmil_drake.world.scene import make_plant_model
+    s = default_scenario()
+    model = make_plant_model(s)
+    n = 6
+    q0 = np.asarray(s.robot.q0, float)
+    samples = np.hstack([np.tile(q0, (50, 1)), np.zeros((50, 2 * n))])
+    samples[:, 0] += np.linspace(0.0, 0.1, 50)
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, q0)
+    M = model.CalcMassMatrix(ctx)
+    gains = resolve_gains(s.rbfnn_config, np.diag(M), 0.002)
+    inputs = ControllerInputs(samples, gains, 0.002, model=model, mass_matrix=M)
+    assert {"adaptive", "conventional", "computed_torque"} <= set(CONTROLLERS)
+    for name in CONTROLLERS:
+        c = make_controller(name, inputs)
+        sizes = (c.desired_input.size(), c.state_input.size(), c.feedforward_input.size(),
+                 c.torque_output.size())
+        assert sizes == (3 * n, 2 * n, n, n), name
+    c = make_controller("computed_torque", inputs)
+    cc = c.CreateDefaultContext()
+    q, v = q0 + 0.01, np.full(n, 0.02)
+    desired = np.concatenate([q0, np.zeros(n), np.full(n, 0.3)])
+    ff = np.arange(n, dtype=float)
+    c.desired_input.FixValue(cc, desired)
+    c.state_input.FixValue(cc, np.concatenate([q, v]))
+    c.feedforward_input.FixValue(cc, ff)
+    tau = c.hold.get_input_port().Eval(c.hold.GetMyContextFromRoot(cc))
+    model.SetPositions(ctx, q)
+    model.SetVelocities(ctx, v)
+    vd = 0.3 + c.kp * (q0 - q) + c.kd * (0.0 - v)
+    from pydrake.multibody.tree import MultibodyForces
+    forces = MultibodyForces(model)
+    model.CalcForceElementsContribution(ctx, forces)         # gravity
+    expected = model.CalcInverseDynamics(ctx, vd, forces) + ff
+    np.testing.assert_allclose(tau, expected, atol=1e-9)
+    with pytest.raises(ValueError, match="unknown controller"):
+        make_controller("pid", inputs)

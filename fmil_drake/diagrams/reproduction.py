@@ -31,7 +31,7 @@ from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.force_layer import ForceTrackingLayer
 from ..systems.momentum_observer import MomentumObserver
-from ..systems.rbfnn_controller import AdaptiveRBFNNController, ConventionalRBFNNController
+from ..systems.rbfnn_controller import AdaptiveRBFNNController
 from ..systems.skill_generator import SkillGenerator, Timeline
 from ..world.scene import SceneHandles, make_plant_model
 from ..world.station import Station, StationOptions
@@ -55,8 +55,6 @@ from .plan import (  # noqa: F401  (re-exported: the planning's functions lived 
     start_pose_inertia,
     start_pose_mass_matrix,
 )
-
-CONTROLLERS = {"adaptive": AdaptiveRBFNNController, "conventional": ConventionalRBFNNController}
 
 
 @dataclass
@@ -155,12 +153,14 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
         plan.layer_noise_std_N, surface=plan.surface, hold_until_s=plan.hold_until_s,
         force_limit_N=plan.force_limit_N, retare_s=plan.retare_s, plan=traj.samples(),
         drag=plan.drag))
-    viscous = plan.viscous_friction
-    controller = builder.AddNamedSystem(f"{plan.controller}_rbfnn", CONTROLLERS[plan.controller](
-        traj.samples(), plan.gains, period, with_feedforward=True,
-        initial_weights=plan.initial_weights, measurement_age_s=plan.measurement_age_s,
-        mass_matrix=plan.mass_matrix, viscous_friction=viscous,
-        mass_matrix_times=plan.mass_matrix_times))
+    from ..systems.controllers import ControllerInputs, make_controller
+    controller = builder.AddNamedSystem(
+        plan.controller if plan.controller == "computed_torque" else f"{plan.controller}_rbfnn",
+        make_controller(plan.controller, ControllerInputs(
+            traj.samples(), plan.gains, period, model=station.observer_model,
+            initial_weights=plan.initial_weights, measurement_age_s=plan.measurement_age_s,
+            mass_matrix=plan.mass_matrix, mass_matrix_times=plan.mass_matrix_times,
+            viscous_friction=plan.viscous_friction)))
     # The robot: friction in the plant, what it measures (current-based torque, encoders,
     # noise, latency: the sensing profile; the exact signals under "ideal"), its observer
     # and filter.  The loop reads the measured ports only; truth.* is for evaluation.
@@ -201,10 +201,11 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
         "drag": LogVectorOutput(layer.drag_output, builder, 0.1),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
         "contact_forces": LogVectorOutput(station.port("truth.contact_forces"), builder, dt),
-        # The network weights are large (n x nodes): logged at 10 Hz.
-        "weights": LogVectorOutput(controller.weights_output, builder, 0.1),
-        "leak": LogVectorOutput(controller.leak_output, builder, 0.1),
     }
+    if controller.weights_output is not None:      # an RBFNN: its network and its leak
+        # The network weights are large (n x nodes): logged at 10 Hz.
+        logs["weights"] = LogVectorOutput(controller.weights_output, builder, 0.1)
+        logs["leak"] = LogVectorOutput(controller.leak_output, builder, 0.1)
     for name, sink in logs.items():
         sink.set_name(f"log_{name}")
     # The task's own evaluation of the contact (e.g. the cleaning's contact patches).
@@ -275,8 +276,9 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
         log = sink.FindLog(root)
         data[name] = log.data().T.copy()
         times[name] = log.sample_times()
-    t, wt = times["state"], times.pop("weights")
-    times.pop("leak")
+    t = times["state"]
+    wt = times.pop("weights", np.zeros(0))
+    times.pop("leak", None)
     for name, ts in times.items():      # signals logged at the control period: held values
         if len(ts) != len(t):           # on the plant's time grid
             k = np.clip(np.searchsorted(ts, t + 1e-9, side="right") - 1, 0, len(ts) - 1)

@@ -202,6 +202,32 @@ def _add_payload(plant, plant_ctx, tip_frame, mass: float, offset) -> None:
     body.SetSpatialInertiaInBodyFrame(plant_ctx, M)
 
 
+def controller_name(controller) -> str:
+    """The registry's name (:data:`fmil_drake.systems.controllers.CONTROLLERS`) of
+    ``controller``: a name, an RBFNN controller class, or Drake's
+    ``InverseDynamicsController`` (the computed-torque baseline)."""
+    if isinstance(controller, str):
+        return controller
+    from pydrake.systems.controllers import InverseDynamicsController
+
+    from ..systems import rbfnn_controller as r
+    names = {r.AdaptiveRBFNNController: "adaptive",
+             r.ConventionalRBFNNController: "conventional",
+             r.AdaptiveRBFNNWithoutBarrier: "adaptive_without_barrier",
+             r.AdaptiveRBFNNWithoutSwitching: "adaptive_without_switching",
+             InverseDynamicsController: "computed_torque"}
+    if controller not in names:
+        raise ValueError(f"{controller!r}: not a registered controller")
+    return names[controller]
+
+
+def zero_torque(builder, n: int):
+    """A constant zero torque (n) output port: the feed-forward a tracking test leaves off."""
+    from pydrake.systems.primitives import ConstantVectorSource
+    return builder.AddNamedSystem("no_feedforward",
+                                  ConstantVectorSource(np.zeros(n))).get_output_port()
+
+
 def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
                       controller_cls=AdaptiveRBFNNController,
                       config: RBFNNConfig | None = None,
@@ -211,17 +237,16 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     the switching thresholds W_bar too, as in a reproduction: ``ideal_weight_bound``), under
     ``conditions`` (default: none).
 
-    ``controller_cls`` may also be Drake's ``InverseDynamicsController``: the computed-torque
-    baseline on the nominal model, ``tau = M (Qdd_d + kp E + kd Ed) + C v - tau_g``, with the
-    RBFNN's feedback bandwidth (``kd = P2 / M_kk``, ``kp = P1 kd``: the same loop per joint)
-    and its command held over the control period."""
+    ``controller_cls``: a registered controller's name or class (:func:`controller_name`),
+    built through the registry as in a reproduction; Drake's ``InverseDynamicsController``
+    names the computed-torque baseline on the nominal model,
+    ``tau = M (Qdd_d + kp E + kd Ed) + C v - tau_g``, with the RBFNN's feedback bandwidth
+    (``kd = P2 / M_kk``, ``kp = P1 kd``: the same loop per joint) and its command held over the
+    control period."""
     from dataclasses import replace
 
-    from pydrake.systems.controllers import InverseDynamicsController
-    from pydrake.systems.primitives import ZeroOrderHold
-
     from ..systems.rbfnn_gains import ideal_weight_bound
-    from .reproduction import start_pose_gains, start_pose_inertia
+    from .plan import start_pose_gains, start_pose_mass_matrix
     cond = conditions or TrackingConditions()
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
@@ -234,28 +259,19 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     source = builder.AddNamedSystem("desired",
                                     TrajectorySource(trajectory.as_piecewise_polynomial()))
     state = plant.get_state_output_port(scene.ur5)
-    computed_torque = controller_cls is InverseDynamicsController
-    if computed_torque:
-        kd = np.asarray(gains.p2) / start_pose_inertia(model, trajectory.q[0], period)
-        ctrl = builder.AddNamedSystem("computed_torque", InverseDynamicsController(
-            model, kd * np.asarray(gains.p1), np.zeros(n), kd, True))
-        hold = builder.AddNamedSystem("hold", ZeroOrderHold(period, n))
-        builder.Connect(state, ctrl.get_input_port_estimated_state())
-        from pydrake.systems.primitives import Demultiplexer
-        split = builder.AddSystem(Demultiplexer([2 * n, n]))
-        builder.Connect(source.get_output_port(), split.get_input_port())
-        builder.Connect(split.get_output_port(0), ctrl.get_input_port_desired_state())
-        builder.Connect(split.get_output_port(1), ctrl.get_input_port_desired_acceleration())
-        builder.Connect(ctrl.get_output_port_generalized_force(), hold.get_input_port())
-        torque_port = hold.get_output_port()
-    else:
-        if gains.w_bar is None:
-            gains = replace(gains, w_bar=ideal_weight_bound(model, trajectory.samples(), gains))
-        ctrl = builder.AddNamedSystem("rbfnn",
-                                      controller_cls(trajectory.samples(), gains, period))
-        builder.Connect(state, ctrl.state_input)
-        builder.Connect(source.get_output_port(), ctrl.desired_input)
-        torque_port = ctrl.torque_output
+    from ..systems.controllers import CONTROLLERS, ControllerInputs, make_controller
+    name = controller_name(controller_cls)
+    computed_torque = not CONTROLLERS[name].adaptive_network
+    if not computed_torque and gains.w_bar is None:
+        gains = replace(gains, w_bar=ideal_weight_bound(model, trajectory.samples(), gains))
+    ctrl = builder.AddNamedSystem(name, make_controller(name, ControllerInputs(
+        trajectory.samples(), gains, period, model=model,
+        mass_matrix=start_pose_mass_matrix(model, trajectory.q[0]), with_feedforward=False)))
+    builder.Connect(state, ctrl.state_input)
+    builder.Connect(source.get_output_port(), ctrl.desired_input)
+    if ctrl.feedforward_input is not None:
+        builder.Connect(zero_torque(builder, n), ctrl.feedforward_input)
+    torque_port = ctrl.torque_output
     builder.Connect(torque_port, plant.get_actuation_input_port(scene.ur5))
     if cond.disturbance_torque is not None:
         from pydrake.trajectories import PiecewisePolynomial
@@ -279,9 +295,9 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     plant.SetPositions(plant_ctx, scene.ur5, trajectory.q[0])
     plant.SetVelocities(plant_ctx, scene.ur5, trajectory.qd[0])
     if computed_torque:       # the first command from the initial state, as the RBFNN's
+        hold = ctrl.hold
         hold.SetVectorState(hold.GetMyMutableContextFromRoot(root),
-                            ctrl.get_output_port_generalized_force().Eval(
-                                ctrl.GetMyContextFromRoot(root)))
+                            hold.get_input_port().Eval(hold.GetMyContextFromRoot(root)))
     sim.Initialize()
     start = time.perf_counter()
     if cond.payload_kg > 0 and cond.payload_time_s < trajectory.t[-1]:

@@ -276,7 +276,9 @@ class RhythmModulationConfig:
 @dataclass
 class ReproductionConfig:
     """How the learned skill is reproduced (defaults: the demonstrated drawing, same board)."""
-    #: "adaptive" (paper Sec. 3.2) or "conventional" RBFNN (Fig. 6d).
+    #: A registered controller (:data:`fmil_drake.systems.controllers.CONTROLLERS`): "adaptive"
+    #: (paper Sec. 3.2), "conventional" RBFNN (Fig. 6d), "computed_torque" (Drake's
+    #: InverseDynamicsController on the nominal model) or an ablation.
     controller: str = "adaptive"
     #: Force tracking from the sensorless estimate; false = plain position control (Fig. 10a).
     force_control: bool = True
@@ -514,9 +516,10 @@ def validate(s: Scenario) -> Scenario:
                          f"or 'similar', got {s.simulation.discrete_contact_approximation!r}")
     _vector("baseline.kp", s.baseline.kp, 6)
     rep = s.reproduction
-    if rep.controller not in ("adaptive", "conventional"):
-        raise InputError("reproduction.controller: expected 'adaptive' or 'conventional', got "
-                         f"{rep.controller!r}")
+    from ..systems.controllers import controller_names
+    if rep.controller not in controller_names():
+        raise InputError(f"reproduction.controller: expected one of "
+                         f"{', '.join(map(repr, controller_names()))}, got {rep.controller!r}")
     _vector("reproduction.shift_m", rep.shift_m, 2)
     for name in ("board_tilt_deg", "board_tilt_y_deg"):
         if not abs(getattr(rep, name)) <= 30.0:

@@ -301,12 +301,15 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["realtime_factor"] = logs.realtime_factor
     # The switching delta-modification: how often each joint's leak switched on, and for
     # what fraction of the controller's updates it was on.
-    leak = logs.data["leak"][-1]
-    # Updates counted by the last sample of the leak log (10 Hz, taken before that instant's
-    # own update): one per period.
-    updates = max(1, int(round(logs.weights_t[-1] / rd.controller.period_s)))
-    metrics["rbfnn_leak_switches"] = [int(x) for x in leak[:n]]
-    metrics["rbfnn_leak_on_fraction"] = [float(x) / updates for x in leak[n:2 * n]]
+    if "leak" in logs.data:         # (an RBFNN controller)
+        leak = logs.data["leak"][-1]
+        # Updates counted by the last sample of the leak log (10 Hz, taken before that
+        # instant's own update): one per period.
+        updates = max(1, int(round(logs.weights_t[-1] / rd.controller.period_s)))
+        metrics["rbfnn_leak_switches"] = [int(x) for x in leak[:n]]
+        metrics["rbfnn_leak_on_fraction"] = [float(x) / updates for x in leak[n:2 * n]]
+    else:
+        metrics["rbfnn_leak_switches"] = metrics["rbfnn_leak_on_fraction"] = None
     metrics["generation_time_s"] = rd.generation_time_s
     g = rd.generator.generated
     metrics["enhancement_nodes"] = int(skill.enhancement_nodes)
