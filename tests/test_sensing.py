@@ -325,7 +325,7 @@ def test_press_test_measures_the_contact_stiffness(identified):
     surface within 0.1 mm of where it is; the force layer then uses it."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from fmil_drake.diagrams.reproduction import contact_stiffness as layer_stiffness
+    from fmil_drake.diagrams.plan import assumed_contact_stiffness as layer_stiffness
     from fmil_drake.world.scene import true_contact_stiffness
     s, data = identified
     press = data["contact"]
