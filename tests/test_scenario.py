@@ -306,3 +306,24 @@ def test_scenarios_not_from_a_file_have_no_source(tmp_path):
     assert scenario_label(Scenario()) == scenario_label(scenario_from_dict({})) == "scenario"
     path = write(tmp_path, "source_file: x.yaml\n")
     assert "top level: unknown key 'source_file'" in error_of(path)
+
+
+@pytest.mark.parametrize("name", ["default", "cleaning", "plugging"])
+@pytest.mark.parametrize("profile", ["ideal", "e-series", "cb3"])
+def test_the_resolved_scenario_holds_what_the_run_uses(name, profile):
+    """``resolve_scenario`` writes the profile's and the task's values into the sections: on
+    the resolved scenario ``rbfnn`` is ``rbfnn_config`` (the trap of reading the section is
+    gone), and resolving again changes nothing (would catch a field left null that the
+    profile decides, or a resolution that depends on what was resolved)."""
+    from fmil_drake.io.scenario import load_scenario, resolve_scenario
+    from fmil_drake.io.typed_yaml import to_dict
+    s = load_scenario(name)
+    s.sensing.profile = profile
+    r = resolve_scenario(s)
+    assert to_dict(resolve_scenario(r)) == to_dict(r)
+    assert r.rbfnn == s.rbfnn_config and r.force_layer == s.force_layer_config
+    assert r.sensing_parameters == s.sensing_parameters
+    assert r.control.period_s == s.control_period_s
+    assert r.force_layer.nominal_stiffness_N_per_m is not None
+    assert all(v is not None for k, v in to_dict(r.sensing).items()
+               if k not in ("friction_model_file",))

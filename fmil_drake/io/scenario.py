@@ -730,6 +730,28 @@ def scenario_label(s: Scenario) -> str:
     return "scenario" if source is None else str(source)
 
 
+def resolve_scenario(scenario: Scenario) -> Scenario:
+    """A copy of ``scenario`` with what its sensing profile and its task decide written into
+    its own sections: ``control.period_s``, the ``rbfnn`` and ``force_layer`` fields the
+    profile fills (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`), the tool's stiffness
+    prior, and every ``sensing`` field the profile supplies.  What a run really used, read
+    in one place: its sections then equal ``control_period_s``, ``rbfnn_config``,
+    ``force_layer_config`` and ``sensing_parameters``.  Idempotent.  The pipeline resolves a
+    scenario once, when a run starts (``run.json`` records the resolved one); a scenario
+    changed after that is not resolved again."""
+    import copy
+    out = copy.deepcopy(scenario)
+    out.control.period_s = scenario.control_period_s
+    out.rbfnn = scenario.rbfnn_config
+    out.force_layer = scenario.force_layer_config
+    params = scenario.sensing_parameters
+    for f in fields(out.sensing):
+        if f.name != "profile" and getattr(out.sensing, f.name) is None \
+                and hasattr(params, f.name):
+            setattr(out.sensing, f.name, copy.deepcopy(getattr(params, f.name)))
+    return out
+
+
 def default_scenario() -> Scenario:
     """The packaged default scenario (``fmil_drake/scenarios/default.yaml``)."""
     return load_scenario(scenarios_dir() / "default.yaml")

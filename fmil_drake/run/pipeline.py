@@ -153,10 +153,12 @@ def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None,
     """``fmil-drake demonstrate``: check, record, verdict, and write the demonstrations,
     Fig. 3 and ``demonstration_metrics.json`` into a :class:`RunFolder`."""
     from ..io.run_folder import RunFolder
+    from ..io.scenario import resolve_scenario
     from ..io.typed_yaml import to_dict
     from .preflight import check_scenario
     folder = RunFolder(out_dir)
     check_scenario(scenario)
+    scenario = resolve_scenario(scenario)       # once: what the run uses, run.json records
     with folder as work:
         recorded = record_demonstrations(with_identified_model(scenario, work), progress,
                                          workers)
@@ -547,10 +549,12 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None,
     processes for the demonstrations (:func:`record_demonstrations`).
     """
     from ..io.run_folder import RunFolder
+    from ..io.scenario import resolve_scenario
     from ..io.typed_yaml import to_dict
     from .preflight import check_scenario
     folder = RunFolder(out_dir)
     check_scenario(scenario)
+    scenario = resolve_scenario(scenario)       # once: what the run uses, run.json records
     with folder as work:
         metrics = _run_into(scenario, work, progress, workers)
         folder.commit(metrics["status"], to_dict(scenario))

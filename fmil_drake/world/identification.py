@@ -731,7 +731,8 @@ def _identification_key(scenario) -> str:
     board's place, the identification settings, the seed and the rate)."""
     from ..io.typed_yaml import to_dict
     from .scene import tool_url
-    return json.dumps([to_dict(scenario.sensing), to_dict(scenario.identification),
+    return json.dumps([scenario.sensing.profile, to_dict(scenario.sensing_parameters),
+                       to_dict(scenario.identification),
                        to_dict(scenario.robot), to_dict(scenario.board),
                        to_dict(scenario.simulation), to_dict(scenario.observer),
                        to_dict(scenario.sensor_noise), scenario.seed,
