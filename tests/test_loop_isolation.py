@@ -56,11 +56,14 @@ def _upstream(edges: dict, start: set, stop: set) -> set:
 
 @pytest.fixture(scope="module")
 def diagram():
-    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.io.scenario import default_scenario, scenario_from_dict
     from fmil_drake.run.preflight import teacher_plans
     s = default_scenario()
     s.demonstration.duration_s = 4.0
     s.obstacles = []
+    # A person's push on the forearm: the world's, not the loop's (it must enter the plant).
+    s.events = scenario_from_dict({"events": [{"at_s": 1.0, "push": {
+        "link": "forearm_link", "force_N": [0, 0, -20], "duration_s": 0.3}}]}).events
     plans = teacher_plans(s)[:2]
     skill = ForceMotionSkill.learn([(p.t, p.position, p.force) for p in plans], s.skill)
     return build_reproduction_diagram(s, skill)
@@ -153,3 +156,12 @@ def test_the_loop_measures_through_the_sensor_model(diagram):
     # The friction acts on the plant (its applied generalized force), from the primitives.
     applied = int(plant.get_applied_generalized_force_input_port().get_index())
     assert edges[(plant.get_name(), applied)][0] == "joint_friction"
+
+
+def test_a_push_reaches_the_robot_through_the_plant_only(diagram):
+    """The scripted push feeds the station's world input and nothing else (would catch a
+    push wired to the observer, the layer or the controller, which no real robot is told)."""
+    edges = _edges(diagram.diagram)
+    consumers = [dst for dst, src in edges.items() if src[0] == "pushes"]
+    station = diagram.station
+    assert consumers == [("station", int(station.applied_spatial_force_input.get_index()))]

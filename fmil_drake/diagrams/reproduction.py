@@ -181,6 +181,18 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
     builder.Connect(feedforward, controller.feedforward_input)
     builder.Connect(measured, controller.state_input)
     builder.Connect(controller.torque_output, station.actuation_input)
+    # The world's events that act through the plant (a person's push): the robot does not
+    # know of them (they are not in the plan); the observer sees their torque.
+    pushes = [e for e in real.events if e.push is not None]
+    if pushes:
+        from ..systems.push import Push, PushSource
+        def push(e):
+            body = plant.GetBodyByName(e.push.link, scene.ur5)
+            point = (body.default_com() if e.push.point_m is None else e.push.point_m)
+            return Push(body.index(), tuple(e.push.force_N), float(e.at_s),
+                        float(e.push.duration_s), tuple(np.asarray(point, float)))
+        source = builder.AddNamedSystem("pushes", PushSource([push(e) for e in pushes]))
+        builder.Connect(source.spatial_force_output, station.applied_spatial_force_input)
     logs = {
         "state": LogVectorOutput(state, builder, dt),
         # The loop's own signals change once per control period: logged at it (held on the

@@ -32,6 +32,14 @@ from ..systems.momentum_observer import ObserverConfig
 from ..systems.rbfnn_config import RBFNNConfig
 from ..systems.teacher import TeacherConfig
 from ..tasks.registry import get_task, reserve_names, task_config_type, task_names
+from .events import (
+    GoalMoveEvent,
+    ObstacleMoveEvent,
+    PushEvent,
+    SurfaceMoveEvent,
+    event_kind,
+    validate_events,
+)
 from .settings import (
     MAX_CONTROL_PERIOD_S,
     PROFILE_CONTROLLER,
@@ -150,6 +158,22 @@ class ObstacleConfig:
             c = self.cylinder
             return list(c.center), cylinder_envelope_radius(c.radius, c.length)
         return list(self.center), float(self.radius)
+
+
+@dataclass
+class EventConfig:
+    """One entry of ``events:`` (:mod:`fmil_drake.io.events`): its time on the reproduction's
+    clock and exactly one kind."""
+    at_s: float = 0.0
+    push: PushEvent | None = None
+    obstacle_appears: ObstacleConfig | None = None
+    obstacle_moves: ObstacleMoveEvent | None = None
+    goal_moves: GoalMoveEvent | None = None
+    surface_moves: SurfaceMoveEvent | None = None
+
+    @property
+    def kind(self) -> str:
+        return event_kind(self)
 
 
 @dataclass
@@ -325,6 +349,8 @@ class Scenario:
     board: BoardConfig = field(default_factory=BoardConfig)
     force: ForceConfig = field(default_factory=ForceConfig)
     obstacles: list[ObstacleConfig] = field(default_factory=list)
+    #: What happens while the skill runs (a push on a link; :mod:`fmil_drake.io.events`).
+    events: list[EventConfig] = field(default_factory=list)
     #: Required clearance from every obstacle (m).
     d_min_m: float = 0.06
     seed: int = 0
@@ -515,6 +541,7 @@ def validate(s: Scenario) -> Scenario:
         raise InputError("simulation.discrete_contact_approximation: expected 'sap', 'lagged' "
                          f"or 'similar', got {s.simulation.discrete_contact_approximation!r}")
     _vector("baseline.kp", s.baseline.kp, 6)
+    validate_events(s.events)
     rep = s.reproduction
     from ..systems.controllers import controller_names
     if rep.controller not in controller_names():

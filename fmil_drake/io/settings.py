@@ -284,6 +284,9 @@ class ChecksConfig:
     #: Required gap (m) between the work surface and every robot or tool geometry other than
     #: the tool tip, along the planned paths (0: they may not touch).
     surface_clearance_m: float = 0.0
+    #: How long after an event ends (s) its force error is still counted (``events`` in
+    #: metrics.json): the loop's recovery.
+    event_recovery_s: float = 0.5
     #: Largest share of a joint's effort limit the planned motion may need (inverse dynamics
     #: with gravity and the pressing force); the rest is the controller's headroom.
     torque_fraction: float = 0.9

@@ -33,7 +33,7 @@ METRIC_KEYS = ("observer_force_rmse_N", "trajectory_similarity_m", "learning_tim
                "min_obstacle_distance_m", "max_torque_ratio", "realtime_factor",
                "reproduction_force_estimate_rmse_N", "shape_preservation_m",
                "clearance_by_nodes_m", "max_contact_force_N", "surface_estimate",
-               "drag_estimate", "protective_stops", "status", "failures")
+               "drag_estimate", "protective_stops", "events", "status", "failures")
 
 
 def _phase(progress, label: str):
@@ -353,6 +353,9 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
               "obstacle_t": ot, "obstacle_distance": od}
     failures = reproduction_failures(metrics, series, events, cfg, scenario.d_min_m,
                                      scenario.reproduction_force_goal_N)
+    from .evaluation import event_measures
+    metrics["events"] = event_measures(scenario.events, t, drawing, series["force_error"],
+                                       ot, od, cfg.event_recovery_s)
     failures += force_layer_measures(metrics, rd, logs, scenario, real, truth, t)
     # The task's own success measures and checks (fmil_drake.tasks); the shared checks they
     # replace are left out.
@@ -603,7 +606,8 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
         for f in demo_failures:
             log.error("demonstration check failed: %s", f["detail"])
         metrics = {k: None for k in METRIC_KEYS} | {
-            "observer_force_rmse_N": observer_force_rmse(demos), "status": "failed",
+            "observer_force_rmse_N": observer_force_rmse(demos), "events": [],
+            "status": "failed",
             "failures": demo_failures, "stage": "demonstration",
             "unintended_contacts": demo_contacts} | settings
         _write_json(out_dir / "metrics.json", metrics)

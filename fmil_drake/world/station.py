@@ -8,7 +8,9 @@ sensing profile (:func:`~fmil_drake.world.sensing.add_robot_sensing`; the scenar
 filter on its tip force.  The
 rest of a diagram sees it through named ports only:
 
-* input ``ur5.actuation`` (n, N m): the motor torque command;
+* input ``ur5.actuation`` (n, N m): the motor torque command; input
+  ``world.applied_spatial_force`` (optional): forces the world applies to the bodies (a
+  person's push), which reach the loop only through the plant;
 * what a real robot measures or estimates (the control loop reads only these):
   ``ur5.state_measured`` ([q; v], 2n), ``ur5.torque_measured`` (n, from the currents),
   ``ur5.external_torque_estimated`` (n, the observer's residual), ``tool.force_estimated``
@@ -116,6 +118,9 @@ class Station(Diagram):
 
         ur5 = scene.ur5
         builder.ExportInput(plant.get_actuation_input_port(ur5), "ur5.actuation")
+        # What the world does to the robot (a person's push): into the plant only.
+        builder.ExportInput(plant.get_applied_spatial_force_input_port(),
+                            "world.applied_spatial_force")
         for port, name in (
                 (measured_state, "ur5.state_measured"),
                 (robot.measured_torque, "ur5.torque_measured"),
@@ -155,6 +160,10 @@ class Station(Diagram):
     @property
     def actuation_input(self):
         return self.GetInputPort("ur5.actuation")
+
+    @property
+    def applied_spatial_force_input(self):
+        return self.GetInputPort("world.applied_spatial_force")
 
     def port(self, name: str):
         """The exported output port ``name`` (e.g. ``"ur5.state_measured"``)."""

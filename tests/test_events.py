@@ -1,0 +1,65 @@
+"""Events while the skill runs (``events:``; fmil_drake.io.events): strict, and a push acts
+through the plant.  The push's reach into the loop: test_loop_isolation.py."""
+import numpy as np
+import pytest
+
+from fmil_drake.errors import InputError
+from fmil_drake.io.scenario import default_scenario, scenario_from_dict
+
+
+def _events(*entries):
+    return {"events": list(entries)}
+
+
+@pytest.mark.parametrize("entry, says", [
+    ({"at_s": 1.0, "push": {"link": "elbow", "force_N": [0, 0, 1]}}, "events[0].push.link"),
+    ({"at_s": 1.0, "push": {"force_N": [0, 1]}}, "events[0].push.force_N"),
+    ({"at_s": 1.0, "push": {"force_N": [0, 0, 500]}}, "events[0].push.force_N"),
+    ({"at_s": 1.0, "push": {"force_N": [0, 0, 5], "duration_s": 0}}, "push.duration_s"),
+    ({"at_s": -1.0, "push": {"force_N": [0, 0, 5]}}, "events[0].at_s"),
+    ({"at_s": 1.0}, "expected exactly one"),
+    ({"at_s": 1.0, "goal_moves": {"shift_m": [0, 0.02, 0]}}, "events[0].goal_moves"),
+    ({"at_s": 1.0, "obstacle_appears": {"center": [0.4, 0.1, 0.5], "radius": 0.03}},
+     "events[0].obstacle_appears"),
+    ({"at_s": 1.0, "push": {"force_N": [0, 0, 5]}, "surface_moves": {"offset_m": 0.01}},
+     "expected exactly one"),
+])
+def test_events_are_checked(entry, says):
+    """A malformed event, or one the skill could not react to (no online re-planning), is
+    refused naming the field, never run as if it were handled."""
+    with pytest.raises(InputError, match=says.replace("[", r"\[").replace("]", r"\]")):
+        scenario_from_dict(_events(entry))
+
+
+def test_a_push_is_seen_by_the_observer_only_through_the_joints(tmp_path):
+    """A 20 N push on the forearm for 0.3 s: the plant moves and the observer's external
+    torque estimate grows while it acts and falls after (would catch a push that never
+    reaches the plant).  The run reports it under ``events``."""
+    from fmil_drake.diagrams.plan import plan_reproduction
+    from fmil_drake.diagrams.reproduction import (
+        build_reproduction,
+        reproduction_station,
+        simulate_reproduction,
+    )
+    from fmil_drake.run import pipeline
+    s = default_scenario()
+    s.sensing.profile = "ideal"
+    s.obstacles = []
+    s.demonstration.n_demos = 1
+    s.demonstration.duration_s = 2.0
+    s.force_layer.standoff_m = 0.005
+    s.force_layer.search_speed = 0.005
+    s.reproduction.approach_s = 1.0
+    s.reproduction.retreat_s = 0.2
+    s.events = scenario_from_dict(_events({"at_s": 2.0, "push": {
+        "link": "forearm_link", "force_N": [0, 0, -20], "duration_s": 0.3}})).events
+    skill, _ = pipeline.learn(s, pipeline.demonstrate(s))
+    plan = plan_reproduction(s, skill)
+    logs = simulate_reproduction(build_reproduction(reproduction_station(s, plan), plan))
+    t, tau = logs.t, logs.data["tau_ext_estimate"]
+    before = tau[(t > 1.6) & (t < 2.0)].mean(axis=0)
+    during = tau[(t > 2.1) & (t < 2.3)].mean(axis=0)
+    after = tau[(t > 2.5) & (t < 2.9)].mean(axis=0)
+    # 20 N at the forearm's centre of mass, ~0.2-0.6 m from the shoulder and elbow axes.
+    assert np.linalg.norm(during - before) > 3.0, (before, during)
+    assert np.linalg.norm(after - before) < np.linalg.norm(during - before) / 2
