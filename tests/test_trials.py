@@ -157,6 +157,17 @@ BAD = [
      "vary: the grid has 10201 points"),
     ({"trials": 2, "vary": {"obstacles": {"random": {"max_tries": 10 ** 9}}}},
      "vary.obstacles.random.max_tries: expected 1 to 100000"),
+    ({"trials": 2, "vary": {"board": {"surface": {"kinds": ["floor"]}}}},
+     "vary.board.surface.kinds[0]: expected one of wall, table, tilted, got 'floor'"),
+    ({"trials": 2, "vary": {"board": {"surface": {"colour": 1}}}},
+     "vary.board.surface: unknown key 'colour'"),
+    ({"trials": 2, "vary": {"board": {"surface": {"wall": {"tilt_deg": [80, 100]}}}}},
+     "vary.board.surface.wall.tilt_deg: expected [low, high] with 0 <= low <= high <= 90"),
+    ({"trials": 2, "vary": {"force.goal_N": {"surface": {}}}},
+     "vary.force.goal_N: surface draws the board's pose"),
+    ({"trials": 2, "vary": {"board": {"surface": {}},
+                            "board.center": {"choice": [[0.45, 0.1, 0.45]]}}},
+     "vary.board.center: the board's pose is drawn by vary.board.surface"),
 ]
 
 

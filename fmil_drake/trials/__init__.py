@@ -5,6 +5,8 @@
   skill it reproduces;
 * :mod:`~fmil_drake.trials.layouts`: random obstacle layouts under the paper's rules
   (:func:`random_layout`);
+* :mod:`~fmil_drake.trials.surfaces`: random work surfaces (a wall, a table, a tilted board)
+  within the arm's reach (``board: {surface: ...}``);
 * :mod:`~fmil_drake.trials.runner`: :func:`run_sweep` on a LocalCluster or an existing
   Dask cluster, resumable;
 * :mod:`~fmil_drake.trials.results`: ``results.csv``, ``summary.json``, plots, report.

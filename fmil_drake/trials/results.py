@@ -100,6 +100,8 @@ def value_columns(sweep: Sweep) -> list[str]:
         cols.append(v.field)
         if v.field == "obstacles":
             cols.append("obstacles.count")
+        if v.kind == "surface":
+            cols += ["board.center", "board.normal"]
     return cols
 
 
@@ -116,6 +118,9 @@ def flat(sweep: Sweep, row: dict) -> dict:
         out[v.field] = row["values"].get(v.field)
         if v.field == "obstacles":
             out["obstacles.count"] = len(row["values"].get("obstacles") or [])
+        if v.kind == "surface":
+            for k in ("board.center", "board.normal"):
+                out[k] = row["values"].get(k)
     for k in ("status", "failed_checks", "reason", "stage", "skill"):
         out[k] = row.get(k, "")
     metrics = row.get("metrics") or {}

@@ -455,7 +455,8 @@ def _run_into(sweep, folder: SweepFolder, workers, scheduler, progress) -> dict:
         bar.note(f"resuming: {len(rows)} of {len(plans)} trials already finished in "
                  f"{folder.out}")
     for p in [p for p in pending if p.problem]:        # no layout: nothing to run
-        row = _row(_task(sweep, p)) | {"status": "infeasible", "stage": "layout",
+        stage = "surface" if p.problem.startswith("vary.board.surface") else "layout"
+        row = _row(_task(sweep, p)) | {"status": "infeasible", "stage": stage,
                                        "reason": p.problem, "failed_checks": "",
                                        "wall_time_s": 0.0}
         folder.save_trial(p, row)

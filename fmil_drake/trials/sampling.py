@@ -6,8 +6,12 @@ do not depend on the number of workers, on the order trials run in, or on which 
 vary.  ``uniform: [low, high]`` draws uniformly (element-wise for a list field), ``choice``
 picks one value with equal probability, ``grid`` entries form a product: trial ``i`` takes
 grid point ``i mod G`` (``G`` the product's size, ``trials`` a multiple of it), and
-``obstacles: {random: ...}`` draws a layout (:func:`fmil_drake.trials.layouts.random_layout`)
-for the trial's scenario once its other values are set.
+``board: {surface: ...}`` draws the board's centre and normal together, redrawn until the
+trial's scenario passes the pre-flight checks (:mod:`fmil_drake.trials.surfaces`), once the
+plain fields are set, and ``obstacles: {random: ...}`` draws a layout
+(:func:`fmil_drake.trials.layouts.random_layout`) for the trial's scenario once its other values
+(the board among them) are set.  A surface drawn records ``board`` (the kind: wall, table,
+tilted), ``board.center`` and ``board.normal`` in the trial's values.
 
 **What is learned once.**  Trials reproduce a skill learned from demonstrations.  Fields under
 ``reproduction``, ``obstacles``, ``d_min_m``, ``force_layer`` and ``rbfnn`` change only the
@@ -82,6 +86,7 @@ def plan_trials(sweep: Sweep, progress=None) -> tuple[list[TrialPlan], dict[str,
     from (``{key: scenario data}``, the base's first when a trial uses it).
     ``progress(planned, total)``, if given, is called after each trial's plan."""
     from .layouts import LayoutError, LayoutSite, random_layout
+    from .surfaces import SurfaceError, reachable_pose
     base_data = to_dict(sweep.base_scenario)
     grid = sweep.grid
     points = list(itertools.product(*[v.values for v in grid]))
@@ -91,7 +96,7 @@ def plan_trials(sweep: Sweep, progress=None) -> tuple[list[TrialPlan], dict[str,
         point = dict(zip([v.field for v in grid], points[i % len(points)])) if grid else {}
         values, data = {}, base_data
         for v in sweep.vary:
-            if v.kind == "random":
+            if v.kind in ("random", "surface"):
                 continue
             rng = trial_rng(sweep.seed, i, v.field)
             if v.kind == "grid":
@@ -104,7 +109,18 @@ def plan_trials(sweep: Sweep, progress=None) -> tuple[list[TrialPlan], dict[str,
             data = apply_value(data, v.field, value)
         problem = None
         for v in sweep.vary:
-            if v.kind != "random":
+            if v.kind != "surface":
+                continue
+            _scenario(data, i)
+            try:
+                pose, data = reachable_pose(v.surface, data, trial_rng(sweep.seed, i, v.field))
+            except SurfaceError as e:
+                problem = str(e)
+                break
+            values[v.field] = pose["surface"]
+            values["board.center"], values["board.normal"] = pose["center"], pose["normal"]
+        for v in sweep.vary:
+            if v.kind != "random" or problem is not None:
                 continue
             scenario = _scenario(data, i)
             key = learn_key(data)

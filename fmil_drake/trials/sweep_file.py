@@ -17,8 +17,11 @@ documents it.  Keys:
     before anything is learned.
 ``vary``
     dotted scenario fields, each with one of ``{uniform: [low, high]}``, ``{choice: [...]}``,
-    ``{grid: [...]}`` or, for ``obstacles`` only, ``{random: {count, radius, ...}}``
-    (:class:`LayoutSpec`).
+    ``{grid: [...]}``; for ``obstacles`` only, ``{random: {count, radius, ...}}``
+    (:class:`LayoutSpec`); for ``board`` only, ``{surface: {kinds, wall, table, tilted,
+    max_tries}}`` (:class:`~fmil_drake.trials.surfaces.SurfaceSpec`): the board's centre and
+    normal drawn together, a wall, a table or a tilted surface within the arm's reach
+    (:mod:`fmil_drake.trials.surfaces`; not with ``board.center`` or ``board.normal``).
 ``description``, ``success_goal``
     a line for the report, and the success rate the sweep is meant to reach (reported, never
     an error).
@@ -42,6 +45,7 @@ from ..io.dotted import apply_value, field_type  # noqa: F401
 from ..io.dotted import convert_value as _convert_value
 from ..io.scenario import Scenario, load_scenario, scenario_from_dict
 from ..io.typed_yaml import convert, from_dict, load_yaml, read_user_file, to_dict
+from .surfaces import SurfaceSpec, check_spec
 
 #: Top-level keys of a sweep file.
 KEYS = ("base", "trials", "seed", "set", "vary", "description", "success_goal")
@@ -50,7 +54,7 @@ KEYS = ("base", "trials", "seed", "set", "vary", "description", "success_goal")
 MAX_TRIALS = 10000
 MAX_LAYOUT_TRIES = 100000
 #: The ways a field may vary.
-KINDS = ("uniform", "choice", "grid", "random")
+KINDS = ("uniform", "choice", "grid", "random", "surface")
 
 
 @dataclass
@@ -79,12 +83,15 @@ class Vary:
     low: Any = None                #: uniform bounds (a number, or a list for a vector field)
     high: Any = None
     layout: LayoutSpec | None = None
+    surface: SurfaceSpec | None = None
 
     def as_dict(self) -> dict:
         if self.kind == "uniform":
             return {"uniform": [self.low, self.high]}
         if self.kind == "random":
             return {"random": to_dict(self.layout)}
+        if self.kind == "surface":
+            return {"surface": to_dict(self.surface)}
         return {self.kind: self.values}
 
 
@@ -124,7 +131,8 @@ class Sweep:
 
 
 def sweeps_dir() -> Path:
-    """The packaged sweep files (``fig7.yaml``, ``surface.yaml``, ``forces.yaml``)."""
+    """The packaged sweep files (``fig7.yaml``, ``surface.yaml``, ``forces.yaml``, the
+    ``*_battery.yaml`` random scenarios of each task)."""
     return Path(__file__).resolve().parents[1] / "sweeps"
 
 
@@ -195,10 +203,17 @@ def sweep_from_dict(data: Any, folder: Path | None = None) -> Sweep:
     vary_data = data.get("vary") or {}
     if not isinstance(vary_data, dict):
         raise InputError("vary: expected a mapping of dotted scenario fields to {uniform: "
-                         "[low, high]}, {choice: [...]}, {grid: [...]} or {random: {...}}")
+                         "[low, high]}, {choice: [...]}, {grid: [...]}, {random: {...}} or "
+                         "{surface: {...}}")
     vary = [_vary_entry(name, spec, base_data) for name, spec in vary_data.items()]
     if not vary:
         raise InputError("vary: give at least one field to vary")
+    if any(v.kind == "surface" for v in vary):
+        for v in vary:
+            if v.field in ("board.center", "board.normal"):
+                raise InputError(f"vary.{v.field}: the board's pose is drawn by vary.board."
+                                 "surface (centre and normal together); vary one or the "
+                                 "other")
     sweep = Sweep(base=base, base_scenario=base_scenario, trials=0, seed=seed,
                   set=copy.deepcopy(to_dict(fixed)), vary=vary, description=description,
                   success_goal=goal)
@@ -259,12 +274,19 @@ def _optional(tp: Any) -> Any:
 
 def _vary_entry(name: str, spec: Any, base_data: dict) -> Vary:
     where = f"vary.{name}"
+    if isinstance(spec, dict) and list(spec) == ["surface"]:
+        if name != "board":
+            raise InputError(f"{where}: surface draws the board's pose (vary board: "
+                             "{surface: ...}); use uniform, choice or grid")
+        surface = from_dict(SurfaceSpec, spec["surface"], f"{where}.surface")
+        check_spec(surface, f"{where}.surface")
+        return Vary(name, "surface", surface=surface)
     tp = field_type(name, where, base_data.get("task", "drawing"))
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in KINDS:
         got = list(spec) if isinstance(spec, dict) else spec
         raise InputError(f"{where}: expected one of {{uniform: [low, high]}}, {{choice: "
                          f"[...]}}, {{grid: [...]}}, {{random: {{...}}}} (obstacles only), "
-                         f"got {got!r}")
+                         f"{{surface: {{...}}}} (board only), got {got!r}")
     kind, body = next(iter(spec.items()))
     if kind == "random":
         if name != "obstacles":
