@@ -9,6 +9,7 @@ line; ``--verbose`` adds the traceback).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import sys
@@ -87,12 +88,25 @@ class Progress:
 
 def _run(scenario, out: Path, args: argparse.Namespace) -> int:
     from ..run.pipeline import run
-    metrics = run(scenario, out, Progress(not args.quiet), _demo_workers(args))
+    with _reach_is_the_scenarios(scenario):
+        metrics = run(scenario, out, Progress(not args.quiet), _demo_workers(args))
     if not args.quiet:
         print(json.dumps(metrics, indent=2))
         print(f"wrote {out}/metrics.json, the plots, the skill and the logs "
               f"(status: {metrics['status']})")
     return _verdict_exit(metrics, out)
+
+
+@contextlib.contextmanager
+def _reach_is_the_scenarios(scenario):
+    """A pose out of the UR5's reach that the pre-flight checks did not name is still the
+    scenario's (exit 2, naming the file and the pose), not a failure of the program."""
+    from ..io.scenario import scenario_label
+    try:
+        yield
+    except UnreachableError as e:
+        raise InputError(f"{scenario_label(scenario)}: the scenario asks for a pose out of "
+                         f"the UR5's reach: {e}") from e
 
 
 def _cmd_press(args: argparse.Namespace) -> int:

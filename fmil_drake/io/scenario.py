@@ -514,6 +514,8 @@ def validate(s: Scenario) -> Scenario:
                          f"got {s.demonstration.obstacles!r}")
     if not s.d_min_m >= 0:
         raise InputError(f"d_min_m: must be >= 0, got {s.d_min_m!r}")
+    if not 0 <= s.seed < 2 ** 32:
+        raise InputError(f"seed: expected 0 to {2 ** 32 - 1}, got {s.seed!r}")
     if s.robot.q0 is not None:
         _vector("robot.q0", s.robot.q0, 6)
     resolve(s.sensing)

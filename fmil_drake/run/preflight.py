@@ -13,12 +13,15 @@ file, the field at fault, the body and the amount:
   torque it needs (motion, gravity, the pressing force) is within the effort limits;
 * the drawing's start and goal lie outside every obstacle's clearance band (no path can start
   or end clear of an obstacle that covers its ends);
+* a demonstration long enough to sample, and, with ``skill.rhythm.enabled``, a planned path
+  that holds the loop the rhythm learns;
 * the reproduction's planned joint path: the whole arm and the tool keep ``d_min_m`` from
   every obstacle, only the tip touches the surface, the torque is feasible.
 
 Every pose is solved from the start posture that Drake's IK finds clear of the surface and
 the obstacles (:mod:`fmil_drake.world.posture`; ``robot.q0`` a hint); where none clears the
-drawing's start, the start's refusal says so and names the best posture's closest geometry.
+drawing's start, the start's refusal says so, names the best posture's closest geometry and
+what to change instead (the board's pose, the obstacle: never ``robot.q0``).
 """
 from __future__ import annotations
 
@@ -26,7 +29,7 @@ import numpy as np
 
 from ..errors import UnreachableError
 from ..io.scenario import Scenario, scenario_label
-from ..world.posture import find_start_posture, posture_note, start_posture
+from ..world.posture import find_start_posture, path_note, posture_note, start_posture
 from ..world.scene_checks import (
     POSTURE_HINT,
     Finding,
@@ -38,6 +41,17 @@ from ..world.scene_checks import (
 
 #: Sample interval (s) of the planned demonstration paths checked before simulating.
 PLAN_SAMPLE_S = 0.01
+#: ... but at least this many samples along a path (a path of a few hundredths of a second
+#: is checked at the plant's period: its joint velocities are then seen).
+MIN_PLAN_SAMPLES = 20
+#: A demonstration shorter than this many plant periods has no path to check or learn.
+MIN_DEMONSTRATION_STEPS = 10
+
+
+def _stride(scenario: Scenario, samples: int) -> int:
+    """Every how many plant samples a planned path of ``samples`` is checked."""
+    k = max(1, int(round(PLAN_SAMPLE_S / scenario.simulation.time_step)))
+    return max(1, min(k, samples // MIN_PLAN_SAMPLES))
 
 
 def _joint_names(model) -> list[str]:
@@ -160,9 +174,22 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     tip = model.GetFrameByName("tool_tip")
     n = scenario.board_normal
     findings: list[Finding] = []
+    steps = MIN_DEMONSTRATION_STEPS
+    if scenario.demonstration.duration_s < steps * scenario.simulation.time_step:
+        raise SceneCheckError(label, [Finding(
+            "reachability", "demonstration.duration_s",
+            f"{scenario.demonstration.duration_s:g} s is too short to demonstrate: at least "
+            f"{steps} steps of simulation.time_step "
+            f"({steps * scenario.simulation.time_step:g} s)")])
     try:
         plans = teacher_plans(scenario)
-    except ObstacleAvoidanceError as e:
+    except (ObstacleAvoidanceError, UnreachableError) as e:
+        # The teacher's detour around the obstacles fails, or leaves the arm's reach (an
+        # obstacle over the drawing's start pushes it off the board).
+        if isinstance(e, UnreachableError) and not taught.obstacles:
+            raise SceneCheckError(label, [Finding(
+                "reachability", _unreachable_field(str(e), scenario, model, tip),
+                f"the teacher's path is out of the UR5's reach: {e}")]) from None
         ob = getattr(e, "obstacle", None)
         raise SceneCheckError(label, [Finding(
             "obstacle_clearance", f"obstacles[{ob}]" if ob is not None else "obstacles",
@@ -173,7 +200,7 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     names = _joint_names(model)
     effort = model.GetEffortUpperLimits()
     for i, plan in enumerate(plans):
-        k = max(1, int(round(PLAN_SAMPLE_S / scenario.simulation.time_step)))
+        k = _stride(scenario, len(plan.t))
         t = plan.t[::k]
         p = plan.position[::k] + np.outer(plan.lift[::k], n)
         which = f"demonstration {i + 1}" if len(plans) > 1 else "the demonstration"
@@ -204,14 +231,24 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
                           plan.force[::k] * scale if scenario.force.goal_N > 0 else
                           np.full(len(t), rep_goal)))
         for fld, goal, force in goals:
-            findings += torque_check(model, tip, t, traj.q, traj.qd, traj.qdd,
-                                     np.outer(force, n), effort, cfg.torque_fraction,
-                                     what=f"pressing {goal:g} N along {which}'s path",
-                                     field=fld, joint_names=names)
+            found = torque_check(model, tip, t, traj.q, traj.qd, traj.qdd,
+                                 np.outer(force, n), effort, cfg.torque_fraction,
+                                 what=f"pressing {goal:g} N along {which}'s path",
+                                 field=fld, joint_names=names)
+            if found:       # the motion alone, without pressing: too fast, not too hard
+                found = torque_check(
+                    model, tip, t, traj.q, traj.qd, traj.qdd, np.zeros((len(t), 3)), effort,
+                    cfg.torque_fraction, what=f"moving along {which}'s path in "
+                    f"{scenario.demonstration.duration_s:g} s, before any pressing,",
+                    field="demonstration.duration_s", joint_names=names) or found
+                findings += found
+                break
         if findings:
             break
     if not findings and plans:
         findings += _moved_drawing_findings(scenario, model, tip, plans[0])
+    if not findings and plans and scenario.skill.rhythm.enabled:
+        findings += _rhythm_findings(scenario, plans)
     if not findings:
         findings += _goal_findings(scenario, model, tip)
     if not findings and scenario.obstacles and scenario.reproduction.obstacle_refinement:
@@ -224,11 +261,24 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
 
 def _posture_findings(scenario: Scenario, findings: list[Finding]) -> list[Finding]:
     """Where no posture clears the drawing's start (:mod:`fmil_drake.world.posture`), the
-    start's finding says so, naming the best posture's closest geometry; a finding of its own
-    if no other check caught it."""
+    start's finding says so, naming the best posture's closest geometry and what to change
+    (the board's pose, or the obstacle); a finding of its own if no other check caught it.
+    Where the start clears but the arm cuts the surface along the path, its finding says
+    whether another start posture keeps it off (:func:`~fmil_drake.world.posture.path_note`):
+    ``robot.q0`` is suggested only then."""
     from dataclasses import replace
     posture = find_start_posture(scenario)
-    if posture.clear or posture.closest is None:
+    blocked = not posture.clear and posture.closest is not None
+    out, noted = [], False
+    for f in findings:
+        if f.check == "surface_contact" and POSTURE_HINT in f.message:
+            # The arm on the surface: robot.q0's suggestion only where another posture helps.
+            note = posture_note(scenario) if blocked else path_note(scenario)
+            f = replace(f, message=f.message.replace(POSTURE_HINT, "") + note)
+            noted = noted or blocked
+        out.append(f)
+    findings = out
+    if not blocked or noted:
         return findings
     note = posture_note(scenario)
     c = posture.closest
@@ -246,20 +296,52 @@ def _posture_findings(scenario: Scenario, findings: list[Finding]) -> list[Findi
                     c.distance, c.need)]
 
 
+def _rhythm_findings(scenario: Scenario, plans) -> list[Finding]:
+    """``skill.rhythm.enabled``: each planned demonstration holds the loop the rhythm learns
+    (:func:`~fmil_drake.learning.rhythmic.periodic_part`, as the learning splits it), before
+    any demonstration runs."""
+    from ..learning.rhythmic import periodic_part
+    for i, plan in enumerate(plans):
+        try:
+            periodic_part(plan.t, plan.position, scenario.skill.rhythm)
+        except ValueError as e:
+            which = f"demonstration {i + 1}" if len(plans) > 1 else "the demonstration"
+            return [Finding("rhythm", "skill.rhythm.enabled",
+                            f"{which}'s path has no loop to learn ({e}): teach a looping "
+                            "path (cleaning.pattern: circular) or set skill.rhythm.enabled: "
+                            "false")]
+    return []
+
+
 def _moved_drawing_findings(scenario: Scenario, model, tip, plan) -> list[Finding]:
-    """The reproduction moved (``reproduction.shift_m``) or scaled (``reproduction.scale``):
-    the first demonstration's path moved and scaled so must be within reach, before any
-    demonstration runs (the skill generalizes to that path; the exact plan is checked again
-    when it is built)."""
+    """The reproduction moved (``reproduction.shift_m``), scaled (``reproduction.scale``) or
+    faster (``reproduction.duration_s`` shorter than the demonstrations'): the first
+    demonstration's path moved, scaled and retimed so must be within reach and the joints'
+    speed, before any demonstration runs (the skill generalizes to that path; the exact plan
+    is checked again when it is built)."""
     rep = scenario.reproduction
-    if not any(rep.shift_m) and rep.scale == 1.0:
+    f = 1.0 if rep.duration_s is None else rep.duration_s / scenario.demonstration.duration_s
+    if not any(rep.shift_m) and rep.scale == 1.0 and f >= 1.0:
         return []
-    k = max(1, int(round(PLAN_SAMPLE_S / scenario.simulation.time_step)))
+    steps = MIN_DEMONSTRATION_STEPS
+    if rep.duration_s is not None and rep.duration_s < steps * scenario.simulation.time_step:
+        return [Finding("reachability", "reproduction.duration_s",
+                        f"{rep.duration_s:g} s is too short to reproduce: at least {steps} "
+                        f"steps of simulation.time_step "
+                        f"({steps * scenario.simulation.time_step:g} s)")]
+    f = min(f, 1.0)
+    k = _stride(scenario, len(plan.t))
     p = _moved(scenario, plan.position[::k]) + np.outer(plan.lift[::k], scenario.board_normal)
+    t = plan.t[0] + (plan.t[::k] - plan.t[0]) * f
     try:
-        _path_joints(scenario, model, tip, plan.t[::k], p, rep.scale * plan.velocity[::k],
-                     rep.scale * plan.acceleration[::k])
+        _path_joints(scenario, model, tip, t, p, rep.scale * plan.velocity[::k] / f,
+                     rep.scale * plan.acceleration[::k] / f ** 2)
     except UnreachableError as e:
+        moved = any(rep.shift_m) or rep.scale != 1.0
+        if f < 1.0 and ("velocity" in str(e) or not moved):
+            return [Finding("reachability", "reproduction.duration_s",
+                            f"the reproduction in {rep.duration_s:g} s is too fast for the "
+                            f"UR5's joints: {e}")]
         fld = "reproduction.shift_m" if any(rep.shift_m) else "reproduction.scale"
         return [Finding("reachability", fld,
                         f"the reproduced drawing (moved {list(rep.shift_m)} m on the board, "

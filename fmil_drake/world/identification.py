@@ -530,6 +530,11 @@ def _corrected_observer_model(scenario, p, links):
     return observer_model(scenario, p, corrected=bool(links), links=links or None)
 
 
+class NoContactMeasured(RuntimeError):
+    """The press test measured no contact it can fit (where the board's centre is not a
+    surface the tool presses on, e.g. a socket there): the model leaves its contact out."""
+
+
 def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,
                     friction) -> dict:
     """The press test's least-squares fit ``F = k (d - d0)`` of the force estimate averaged
@@ -552,15 +557,16 @@ def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,
     force = np.bincount(which, F, config.press_bins)[full] / count[full]
     on = force > config.press_min_force_N
     if on.sum() < 3:
-        raise RuntimeError("identification: the press test found no contact (the board is "
-                           "further than identification.press_depth_m)")
+        raise NoContactMeasured("identification: the press test found no contact (the board "
+                                "is further than identification.press_depth_m)")
     A = np.column_stack([depth[on], -np.ones(on.sum())])
     (k, kd0), *_ = np.linalg.lstsq(A, force[on], rcond=None)
     if not k > 0:
-        raise RuntimeError(f"identification: the press test's fit gives a contact stiffness of "
-                           f"{k:.4g} N/m (the force estimate does not grow with the depth): "
-                           "no contact was measured; check identification.press_depth_m "
-                           "and press_standoff_m against where the board is")
+        raise NoContactMeasured(f"identification: the press test's fit gives a contact "
+                                f"stiffness of {k:.4g} N/m (the force estimate does not grow "
+                                "with the depth): no contact was measured; check "
+                                "identification.press_depth_m and press_standoff_m against "
+                                "where the board is")
     res = A @ np.array([k, kd0]) - force[on]
     return {"stiffness_N_per_m": float(k), "surface_offset_m": float(kd0 / k),
             "rms_N": float(np.sqrt(np.mean(res ** 2))), "bins": int(on.sum()),
@@ -576,8 +582,11 @@ def identify_model(scenario, config: IdentificationConfig | None = None) -> dict
     result = fit(scenario, config, t, data, obs_model)
     out = _rounded(result.to_dict())
     if config.press:
-        out["contact"] = _rounded(press_stiffness(
-            scenario, config, out["links"], FrictionModel.from_dict(out["friction"])))
+        try:
+            out["contact"] = _rounded(press_stiffness(
+                scenario, config, out["links"], FrictionModel.from_dict(out["friction"])))
+        except NoContactMeasured as e:  # the model holds no contact: the layer's prior stands
+            log.warning("%s; the force layer keeps its contact stiffness prior", e)
     return {"sensing_profile": scenario.sensing.profile,
             "control_period_s": scenario.control_period_s, **out,
             "duration_s": config.duration_s, "wall_time_s": time.perf_counter() - start}

@@ -85,6 +85,9 @@ class StartPosture:
     tried: int                    #: distinct postures (branches) measured at the start
     #: The closest geometry at the hint's own start pose (None: not measured).
     hint_closest: Closest | None = None
+    #: The found posture's smallest margin (m, capped at 0) along the first demonstration's
+    #: path (:meth:`_Search.path_margin`; None: the path was not measured).
+    path_margin: float | None = None
 
 
 _CACHE: OrderedDict[str, StartPosture] = OrderedDict()
@@ -151,7 +154,46 @@ def posture_note(scenario) -> str:
     need = f" (it must keep {c.need * 1e3:.0f} mm)" if c.need > 0 else ""
     return (f"; no posture of the arm clears it: the best of the {p.tried} postures the "
             f"inverse kinematics finds at the drawing's start ({free}) puts {c.describe()}"
-            f"{need}")
+            f"{need}" + _what_to_change(scenario, c.field))
+
+
+def _what_to_change(scenario, field: str) -> str:
+    """The end of a refusal no posture can clear: the surface out of the arm's reach there
+    (move or turn the board), or the obstacle in the way (move it)."""
+    if field.startswith("obstacles"):
+        return (f"; {field} is in the arm's way there: move it (or lower d_min_m); "
+                "robot.q0 cannot help")
+    return ("; the surface is out of the arm's reach there: change the board's pose "
+            "(board.center, board.normal); robot.q0 cannot help")
+
+
+def path_note(scenario) -> str:
+    """What a refusal of the arm on the work surface along the first demonstration's path
+    adds where the start pose itself clears: another start posture that keeps the whole arm
+    off the surface along it (the search as if ``robot.q0`` were null), or that none does
+    (the surface out of the arm's reach there: the board's pose, or the task's extent, is
+    what to change)."""
+    import copy
+    from dataclasses import replace
+
+    from ..io.scenario import task_of
+    p = searched = find_start_posture(scenario)
+    if not p.found and scenario.robot.q0 is not None:    # the hint kept as given
+        s = copy.copy(scenario)
+        s.robot = replace(scenario.robot, q0=None)
+        searched = find_start_posture(s)
+    if (searched.found and searched.path_margin is not None and searched.path_margin >= 0.0
+            and not np.allclose(searched.q, p.q, atol=BRANCH_TOLERANCE_RAD)):
+        return (f"; another start posture keeps the arm off it: set robot.q0 to "
+                f"{np.round(searched.q, 3).tolist()} (or null: the inverse kinematics finds "
+                "it)")
+    free = ("shoulder, elbow, wrist and the tool's roll about its axis"
+            if _roll_free(scenario) else "shoulder, elbow and wrist")
+    return (f"; no start posture keeps the arm off it (none of the {searched.tried} postures "
+            f"the inverse kinematics finds at the drawing's start: {free}): the surface is "
+            "out of the arm's reach along this path; change the board's pose (board.center, "
+            f"board.normal) or the path's size ({task_of(scenario).extent_field}); robot.q0 "
+            "cannot help")
 
 
 def _roll_free(scenario) -> bool:
@@ -292,9 +334,9 @@ class _Search:
                                 hint_worst)
         scored = [(self.path_margin(q, path, t), -float(np.linalg.norm(q - self.hint)), i)
                   for i, (q, _) in enumerate(clear)]
-        i = max(scored)[2]
+        margin, _, i = max(scored)
         q, w = clear[i]
-        return StartPosture(q, start, True, w, True, len(branches), hint_worst)
+        return StartPosture(q, start, True, w, True, len(branches), hint_worst, margin)
 
     def _branches(self, start, q_h) -> list[np.ndarray]:
         """The distinct IK solutions at the start (the hint's first), each moved by whole
@@ -385,5 +427,5 @@ def clear_cache() -> None:
     _CACHE.clear()
 
 
-__all__ = ["Closest", "StartPosture", "find_start_posture", "posture_note",
+__all__ = ["Closest", "StartPosture", "find_start_posture", "path_note", "posture_note",
            "reference_posture", "start_posture"]
