@@ -483,9 +483,10 @@ class NormalOffsetAdmittance(LeafSystem):
         Pphi = P @ phi
         gain = Pphi / (phi @ Pphi + self._R)
         out = np.empty(13)
-        out[:3] = np.clip(theta + gain * (depth - phi @ theta), -self._theta_bound,
-                          self._theta_bound)
-        out[3:12] = (P - np.outer(gain, Pphi)).ravel()
+        est = theta + gain * (depth - phi @ theta)          # (np.clip and np.outer, cheaper)
+        np.maximum(est, -self._theta_bound, out=est)
+        np.minimum(est, self._theta_bound, out=out[:3])
+        np.subtract(P, gain[:, None] * Pphi, out=out[3:12].reshape(3, 3))
         out[12] = plane[12] + 1.0
         return out
 
@@ -524,13 +525,14 @@ class NormalOffsetAdmittance(LeafSystem):
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         c = self._cfg
         t = context.get_time()
-        x = context.get_discrete_state(self._offset_group).value()
-        plane = context.get_discrete_state(self._plane_group).value()
-        stop = context.get_discrete_state(self._stop_group).value()
-        in_contact_s = context.get_discrete_state(self._contact_group).value()[0]
+        state = context.get_discrete_state()            # (one read of the groups)
+        x = state.value(self._offset_group)
+        plane = state.value(self._plane_group)
+        stop = state.value(self._stop_group)
+        in_contact_s = state.value(self._contact_group)[0]
         delta_i = x[0]
         f_d = float(self.desired_force_input.Eval(context)[0])
-        tare = context.get_discrete_state(self._tare_group).value()
+        tare = state.value(self._tare_group)
         raw = self.force_estimate_input.Eval(context)
         force = raw - tare[1] * self._normal
         f_hat = float(force @ self._normal)
@@ -546,7 +548,7 @@ class NormalOffsetAdmittance(LeafSystem):
         in_contact_s = in_contact_s + self._dt if touching else 0.0
         stopped = stop[0] > 0.5
         if (not stopped and self._limit is not None
-                and float(np.linalg.norm(force)) > self._limit):
+                and float(np.sqrt(force.dot(force))) > self._limit):     # (|force|)
             stopped = True
             stop = np.array([1.0, t, float(np.linalg.norm(force))])
             xd.set_value(self._stop_group, stop)
@@ -567,7 +569,7 @@ class NormalOffsetAdmittance(LeafSystem):
         xd.set_value(self._contact_group, self._contact)
         mu = 0.0
         if self._drag is not None:
-            drag = context.get_discrete_state(self._drag_group).value()
+            drag = state.value(self._drag_group)
             mu = float(drag[0])
         if (self._drag is not None and not stopped and self._draw0 <= t <= self._draw1
                 and in_contact_s >= c.search_delay_s and f_hat >= self._drag_force):

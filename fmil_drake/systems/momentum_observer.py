@@ -237,8 +237,11 @@ class MomentumObserver(LeafSystem):
         x = self.state_input.Eval(context)
         tau = self.applied_torque_input.Eval(context)
         v = x[n:]
+        vsum = self._vsum                  # the step's mean velocity
+        np.add(v, v_prev, out=vsum)
+        vsum *= 0.5
         if self.friction is not None:
-            compensated = self.friction.torque(0.5 * (v + v_prev))
+            compensated = self.friction.torque(vsum)
             compensated += tau
             tau = compensated
         M, u = self._dynamics(x)
@@ -253,9 +256,6 @@ class MomentumObserver(LeafSystem):
             I_k *= 0.5 * dt
             I_k += I_prev
             I_k += dt * tau
-            vsum = self._vsum
-            np.add(v, v_prev, out=vsum)
-            vsum *= 0.5
             I_k += dM @ vsum
             np.dot(M, v, out=r)            # p
             r -= I_k

@@ -230,17 +230,20 @@ class _RBFNNControllerBase(LeafSystem):
         x = self.state_input.Eval(context)
         d = self.desired_input.Eval(context)
         n = self._n
+        self._d = d                 # (read again by the update: one evaluation per step)
         if self.predictor is not None:                         # the state now, predicted
-            hist = context.get_discrete_state(self._pred_index).get_value()
-            qp, vp = self.predictor.predict(x[:n], x[n:], hist.reshape(-1, 3 * n),
-                                            context.get_time())
-            x = np.concatenate([qp, vp])
+            x = self.predictor.predict_state(
+                x, context.get_discrete_state(self._pred_index).get_value(),
+                context.get_time())
         e = self._e
-        np.subtract(d[:n], x[:n], out=e)                       # E = Q_d - q
         if self._barrier:                                      # sigma(E), in place
             if self._knee_slope is not None:
-                self._e_raw[:] = e
-            np.minimum(e, self._bound, out=e)
+                raw = self._e_raw
+                np.subtract(d[:n], x[:n], out=raw)             # E = Q_d - q
+                np.minimum(raw, self._bound, out=e)
+            else:
+                np.subtract(d[:n], x[:n], out=e)
+                np.minimum(e, self._bound, out=e)
             np.maximum(e, -self._bound, out=e)
             c = self._c
             np.multiply(e, e, out=c)
@@ -255,6 +258,8 @@ class _RBFNNControllerBase(LeafSystem):
                 e += c2
             else:
                 e /= c
+        else:
+            np.subtract(d[:n], x[:n], out=e)
         r = self._r
         np.multiply(self._p1, e, out=r)
         r += d[n:2 * n]
@@ -275,14 +280,19 @@ class _RBFNNControllerBase(LeafSystem):
     def _torque(self, context: Context, W: np.ndarray, phi: np.ndarray,
                 r: np.ndarray) -> np.ndarray:
         tau = W @ phi
-        tau += self._p2 * r
+        p2r = self._p2 * r
+        tau += p2r
         if self.feedforward_input is not None:
             tau += self.feedforward_input.Eval(context)
-        if self.predictor is not None:      # the feedback part, as the saturation leaves it
-            self._fb = self._p2 * r + (np.clip(tau, -self._limit, self._limit) - tau)
-        np.minimum(tau, self._limit, out=tau)
-        np.maximum(tau, -self._limit, out=tau)
-        return tau
+        if self.predictor is None:
+            np.minimum(tau, self._limit, out=tau)
+            np.maximum(tau, -self._limit, out=tau)
+            return tau
+        sat = np.minimum(tau, self._limit)
+        np.maximum(sat, -self._limit, out=sat)
+        p2r += sat - tau                    # the feedback part, as the saturation leaves it
+        self._fb = p2r
+        return sat
 
     def _initialize(self, context: Context, discrete_state: DiscreteValues) -> None:
         phi, r = self._signals(context)
@@ -301,20 +311,16 @@ class _RBFNNControllerBase(LeafSystem):
         discrete_state.set_value(self._tau_index, self._torque(context, W, phi, r))
         on = self.leak_active(W)
         W_new = self._w_new
-        np.multiply((self._dtL * r)[:, None], phi[None, :], out=W_new)     # outer product
+        np.multiply((self._dtL * r)[:, None], phi, out=W_new)              # outer product
         W_new += W                     # W + dt L phi r, then the semi-implicit leak:
         if on.any():
             W_new[on] *= self._leak_div_on
         discrete_state.set_value(self._w_index, self._w_new_flat)
         if self.predictor is not None:      # this command joins the history
-            hist = context.get_discrete_state(self._pred_index).get_value()
-            d = self.desired_input.Eval(context)
+            hist = state.value(self._pred_index)
             n = self._n
-            new_hist = np.empty_like(hist)
-            new_hist[:-3 * n] = hist[3 * n:]
-            new_hist[-3 * n:-2 * n] = self._fb
-            new_hist[-2 * n:] = d[n:]
-            discrete_state.set_value(self._pred_index, new_hist)
+            discrete_state.set_value(self._pred_index, np.concatenate(
+                (hist[3 * n:], self._fb, self._d[n:])))
         leak = state.value(self._leak_index)
         n = self._n
         was = leak[2 * n:] > 0.5

@@ -2,6 +2,8 @@
 instant the new command acts, from the commands sent since."""
 from __future__ import annotations
 
+from bisect import bisect_right
+
 import numpy as np
 from scipy.linalg import expm
 
@@ -77,6 +79,30 @@ class StatePredictor:
                                     (Phi, Psi @ Minv, Psi, Psi2 @ Minv))
         #: Per segment (oldest first): (Phi, Gamma, Psi, Lambda), each (K, n, n).
         self.maps = [per_length[seg] for seg in self.segments]
+        # The segments composed (all linear in [q; v] and the history): per knot
+        # [q; v]_pred = A_k [q; v] + B_k history (flat), one product per prediction.
+        eye = np.broadcast_to(np.eye(n), (K, n, n))
+        A = np.broadcast_to(np.eye(2 * n), (K, 2 * n, 2 * n)).copy()
+        B = np.zeros((K, 2 * n, len(self.segments) * 3 * n))
+        for i, (seg, (Phi, Gamma, Psi, Lam)) in enumerate(zip(self.segments, self.maps)):
+            step = np.zeros((K, 2 * n, 2 * n))         # [q; v] -> [q; v] over the segment
+            step[:, :n, :n] = eye
+            step[:, :n, n:] = Psi
+            step[:, n:, n:] = Phi
+            row = np.zeros((K, 2 * n, 3 * n))          # its command [f, Qd_d, Qdd_d]
+            row[:, :n, :n] = Lam
+            row[:, :n, n:2 * n] = seg * eye - Psi
+            row[:, :n, 2 * n:] = 0.5 * seg * seg * eye
+            row[:, n:, :n] = Gamma
+            row[:, n:, n:2 * n] = eye - Phi
+            row[:, n:, 2 * n:] = seg * eye
+            A = step @ A
+            B = step @ B
+            B[:, :, 3 * n * i:3 * n * (i + 1)] += row
+        self._A = np.ascontiguousarray(A)
+        self._B = np.ascontiguousarray(B)
+        self._bounds_list = self._bounds.tolist()
+        self._out = np.empty(2 * n)
 
     @property
     def count(self) -> int:
@@ -88,7 +114,17 @@ class StatePredictor:
 
     def knot(self, t: float) -> int:
         """The knot whose maps a prediction at time ``t`` uses (0 without a schedule)."""
-        return int(np.searchsorted(self._bounds, t, side="right")) if self.scheduled else 0
+        return bisect_right(self._bounds_list, t)
+
+    def predict_state(self, x: np.ndarray, history: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """:meth:`predict` on the stacked state ``x`` = [q; v] (2n) and the flat history
+        (count * 3n), as [q; v]; an internal buffer (copy to keep).  The segments' maps are
+        composed at build time: the same prediction up to round-off."""
+        k = bisect_right(self._bounds_list, t)
+        out = self._out
+        np.dot(self._A[k], x, out=out)
+        out += self._B[k] @ history
+        return out
 
     def predict(self, q: np.ndarray, v: np.ndarray, history: np.ndarray, t: float = 0.0
                 ) -> tuple[np.ndarray, np.ndarray]:

@@ -83,6 +83,11 @@ class FrictionModel:
     vb: np.ndarray
     offset: np.ndarray
 
+    def __post_init__(self):
+        # (Both zones' half-widths and levels as (2, n) arrays for :meth:`torque`.)
+        self._zones = np.array([self.va, self.vb], float)
+        self._levels = np.array([self.a, self.b], float)
+
     @classmethod
     def from_terms(cls, viscous, coulomb, offset, zone, ratio=1.0, stribeck_velocity=None,
                    min_zone=None) -> FrictionModel:
@@ -102,19 +107,16 @@ class FrictionModel:
     def torque(self, v: np.ndarray) -> np.ndarray:
         """The friction torque acting on the joints at velocities ``v`` (opposing motion)."""
         v = np.asarray(v, float)
-        # np.clip costs several times np.minimum + np.maximum on small arrays (the observer
-        # calls this every control period): the same numbers, in place.
-        za = v / self.va
-        np.minimum(za, 1.0, out=za)
-        np.maximum(za, -1.0, out=za)
-        zb = v / self.vb
-        np.minimum(zb, 1.0, out=zb)
-        np.maximum(zb, -1.0, out=zb)
+        # Few numpy calls (the observer calls this every control period): both zones in one
+        # (2, n) array, np.minimum + np.maximum for np.clip (several times dearer on small
+        # arrays); the same numbers as term by term.
+        z = v[..., None, :] / self._zones                 # (..., 2, n)
+        np.minimum(z, 1.0, out=z)
+        np.maximum(z, -1.0, out=z)
+        z *= self._levels
         out = self.viscous * v
-        za *= self.a
-        out += za
-        zb *= self.b
-        out += zb
+        out += z[..., 0, :]
+        out += z[..., 1, :]
         out += self.offset
         np.negative(out, out=out)
         return out
