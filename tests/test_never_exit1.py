@@ -21,7 +21,6 @@ import yaml
 from fmil_drake.app.cli import main
 
 WALL = {"center": [0.45, 0.10, 0.45], "normal": [-1.0, 0.0, 0.0]}
-TABLE = {"center": [0.45, 0.10, 0.05], "normal": [0.0, 0.0, 1.0]}
 #: Short demonstrations: the pre-flight's IK along the path costs with its length.
 SHORT = {"n_demos": 1, "duration_s": 3.0}
 
