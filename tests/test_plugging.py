@@ -105,10 +105,11 @@ def test_plugging_into_a_socket_moved_and_rotated(tmp_path):
 
 
 def test_a_socket_not_where_the_skill_is_told_jams(tmp_path):
-    """The same skill, the socket really 3 mm off where it is told (beyond the chamfer): the
-    plug hits the socket's face, and the insertion measures fail."""
+    """The same skill, the socket really 6 mm off where it is told (beyond the chamfer and
+    the layer's search, ``plugging.camera_error_bound_m`` 3 mm): the plug meets the socket's
+    face, and the insertion measures fail."""
     from fmil_drake.run.pipeline import run
-    m = run(_short(socket_position_error_m=[0.003, 0.0]), tmp_path / "run")
+    m = run(_short(socket_position_error_m=[0.006, 0.0]), tmp_path / "run")
     assert m["status"] == "failed"
     checks = {f["check"] for f in m["failures"]}
     assert "insertion_depth" in checks
@@ -182,3 +183,77 @@ def test_a_socket_moved_out_of_reach_is_refused_naming_the_field(tmp_path, capsy
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "plugging.reproduction_socket_offset_m: the reproduced " \
         "skill's path is out of the UR5's reach" in err, err
+
+
+def _insertion_layer(**config):
+    """A force layer on made-up tables (6 joints, the axis +x, the seat 20 mm ahead all the
+    time), its estimate held at ``force`` by the test."""
+    from fmil_drake.systems.force_layer import (
+        ForceLayerConfig,
+        InsertionTables,
+        NormalOffsetAdmittance,
+    )
+    t = np.arange(0.0, 2.0, 0.001)
+    g = np.full((len(t), 6), 0.1)
+    axes = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    tables = InsertionTables(lateral=np.full((len(t), 6, 2), 0.1), axes=axes,
+                             to_seat=np.full(len(t), 0.02))
+    cfg = ForceLayerConfig(admittance_gain=5e-4, search_speed=0.008, standoff_m=0.001,
+                           max_offset_m=0.02, touch_force_N=0.0, contact_threshold_N=3.0,
+                           surface_estimate=False, drag_compensation=False,
+                           protective_stop=False, spiral_pitch_m=0.0015, jam_force_N=12.0)
+    for k, v in config.items():
+        setattr(cfg, k, v)
+    return NormalOffsetAdmittance(t, g, np.ones_like(g), [1.0, 0.0, 0.0], 2e4, (0.0, 2.0),
+                                  cfg, 0.002, insertion=tables)
+
+
+def _hold(layer, force, t_end):
+    from pydrake.systems.analysis import Simulator
+    sim = Simulator(layer)
+    ctx = sim.get_mutable_context()
+    layer.desired_force_input.FixValue(ctx, [0.0])
+    layer.force_estimate_input.FixValue(ctx, np.asarray(force, float))
+    layer.measured_state_input.FixValue(ctx, np.zeros(12))
+    sim.Initialize()
+    sim.AdvanceTo(t_end)
+    return layer.insertion_output.Eval(ctx), layer.offset_output.Eval(ctx)
+
+
+def test_the_layer_searches_on_the_socket_face_and_backs_out_of_a_jam():
+    """The insertion logic of the force layer, on its own (no plant): held in contact short
+    of the seat (5 N estimated along the axis, the seat 20 mm on), the reference spirals
+    across the axis (searches counted, a lateral offset within the bound); without the
+    search (``spiral_pitch_m`` 0) it stays on the axis.  At 20 N (over ``jam_force_N``) it
+    backs out ``jam_backoff_m`` and counts a jam; without the jam detection it counts none.
+    Fails if the search or the jam's back-out is switched off or broken."""
+    state, _ = _hold(_insertion_layer(), [5.0, 0.0, 0.0], 0.8)
+    lateral = np.linalg.norm(state[0:2])
+    assert state[10] >= 1 and 2e-4 < lateral <= 0.003 + 1e-9
+    state, _ = _hold(_insertion_layer(spiral_pitch_m=0.0), [5.0, 0.0, 0.0], 0.8)
+    assert state[10] == 0 and np.linalg.norm(state[0:2]) == 0.0
+    state, offset = _hold(_insertion_layer(), [20.0, 0.0, 0.0], 0.5)
+    assert state[11] >= 1 and offset[0] <= -0.001 - 0.002 + 1e-6
+    state, _ = _hold(_insertion_layer(jam_force_N=None, spiral_pitch_m=0.0),
+                     [20.0, 0.0, 0.0], 0.5)
+    assert state[11] == 0
+
+
+@pytest.mark.slow(reason="a demonstration and a reproduction under e-series: 50-70 s")
+def test_plugging_under_e_series_with_a_2_mm_camera_error_seats_the_plug(tmp_path):
+    """The default e-series sensing (the teacher stiffened against the joints' friction, the
+    task's layer defaults), one 8 s demonstration, the socket really 2 mm off where the skill
+    is told (beyond the 1.5 mm chamfer): the guarded entry, the lateral compliance and the
+    search seat the plug and the verdict is ok.  Fails without the teacher's friction match
+    (the demonstration's contact check) or without the layer's insertion logic (the nose
+    held on the face: insertion_depth)."""
+    from fmil_drake.io.typed_yaml import to_dict
+    from fmil_drake.run.pipeline import run
+    d = to_dict(load_scenario("plugging"))
+    assert d["sensing"]["profile"] == "e-series"
+    d["demonstration"]["n_demos"] = 1     # (the packaged 8 s: the late push is judged)
+    d["obstacles"] = []
+    d["plugging"]["socket_position_error_m"] = [0.002, 0.0]
+    m = run(scenario_from_dict(d), tmp_path / "run")
+    assert m["status"] == "ok", m["failures"]
+    assert m["insertion_depth_fraction"] >= 0.95

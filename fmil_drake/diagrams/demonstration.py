@@ -62,6 +62,24 @@ def teacher_period(scenario: Scenario) -> float:
     return max(dt, dt * int(round(period / dt)))
 
 
+def teacher_friction(scenario: Scenario, model, path: TeachingPath, normal, q_start,
+                     count: int = 5) -> dict:
+    """What the teacher matches its stiffness to (:func:`~fmil_drake.systems.teacher.
+    friction_matched`): the sensing profile's breakaway friction per joint (its Coulomb and
+    offset torques: what a hand guiding the arm feels) and ``count`` poses along its path.
+    Empty without friction or without the teacher's lag limits."""
+    p, c = scenario.sensing_parameters, scenario.teacher
+    if not p.has_friction or (c.friction_lag_m is None and c.friction_tilt_deg is None):
+        return {}
+    tip = model.GetFrameByName("tool_tip")
+    poses, q = [], q_start
+    for k in np.linspace(0, len(path.t) - 1, count + 1).astype(int)[1:]:
+        q = solve_tip_ik(model, tip, path.position[k], normal, q)
+        poses.append(q)
+    return {"breakaway": np.abs(p.coulomb_friction) + np.abs(p.friction_offset),
+            "poses": poses}
+
+
 def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
                                 observer_model: MultibodyPlant | None = None
                                 ) -> DemonstrationDiagram:
@@ -91,7 +109,8 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     teacher = builder.AddNamedSystem("teacher", CartesianImpedanceTeacher(
         model, model.GetFrameByName("tool_tip"), n, path.t,
         path.position + np.outer(path.lift, n), path.velocity, path.force, q_start,
-        scenario.teacher, true_contact_stiffness(scene), teacher_period(scenario)))
+        scenario.teacher, true_contact_stiffness(scene), teacher_period(scenario),
+        **teacher_friction(scenario, model, path, n, q_start)))
     # The teacher guides the arm by hand: it feels its true motion (and, below, the pen's
     # pressure) through the station's truth ports.
     state = station.port("truth.state")

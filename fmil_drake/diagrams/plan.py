@@ -31,6 +31,7 @@ from ..systems.force_layer import (
     SurfaceTables,
     contact_threshold,
     drag_tables,
+    insertion_tables,
     normal_offset_maps,
     resolve_layer_config,
     search_stop,
@@ -326,6 +327,8 @@ class ReproductionPlan:
     identified: dict | None = None
     #: Seed of the sensor noise.
     seed: int = 0
+    #: The insertion's tables (a path in space: a plug into a socket), or None.
+    insertion: object = None
 
     @property
     def samples(self) -> dict[str, np.ndarray]:
@@ -543,4 +546,5 @@ def plan_reproduction(scenario: Scenario, skill: ForceMotionSkill,
         measurement_age_s=float(age), control_period_s=float(period), kalman=kalman_cfg,
         kalman_tare_s=float(sensing.tare_s), observer_friction=compensation,
         friction_feedforward=bool(sensing.friction_feedforward and compensation is not None),
-        q_initial=q_initial, identified=copy.deepcopy(identified), seed=int(scenario.seed))
+        q_initial=q_initial, identified=copy.deepcopy(identified), seed=int(scenario.seed),
+        insertion=None if task.path_on_surface else insertion_tables(jacobian, p, n))

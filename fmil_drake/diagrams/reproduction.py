@@ -152,7 +152,7 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
         (tl.drawing_start, tl.drawing_end), copy.deepcopy(plan.layer), period,
         plan.layer_noise_std_N, surface=plan.surface, hold_until_s=plan.hold_until_s,
         force_limit_N=plan.force_limit_N, retare_s=plan.retare_s, plan=traj.samples(),
-        drag=plan.drag))
+        drag=plan.drag, insertion=plan.insertion))
     from ..systems.controllers import ControllerInputs, make_controller
     controller = builder.AddNamedSystem(
         plan.controller if plan.controller == "computed_torque" else f"{plan.controller}_rbfnn",

@@ -28,11 +28,7 @@ obstacles:
   - {center: [0.3035, -0.0368, 0.4836], radius: 0.01}
 d_min_m: 0.02
 seed: 0
-# The ideal sensing at 2 ms: under the e-series profile's joint friction this teacher's
-# impedance lags 4 cm behind its path and never seats the plug.  tests/scenarios/
-# plugging_e_series.yaml has a stiffer teacher that does, and plugs in under e-series, but
-# fails force_tracking (1.45 N RMS, limit 1 N): docs/RESULTS.md, "Plugging (issue 15)".
-sensing:
-  profile: ideal
-control:
-  period_s: 0.002
+# The default e-series sensing: the teacher's hand stiffens against the joints' friction,
+# and the force layer's insertion settings (contact threshold, guarded entry, lateral
+# compliance, spiral search, jam back-out) are the plugging task's defaults
+# (fmil_drake/tasks/plugging.py).

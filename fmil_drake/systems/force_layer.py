@@ -33,6 +33,14 @@ depth forward along the path, so the admittance only trims; its gain, search spe
 and bound are derived from the contact loop (:mod:`fmil_drake.systems.force_loop`,
 :func:`resolve_layer_config`); past a force limit it retracts (a protective stop).
 
+For an insertion (a plug into a socket, :class:`InsertionTables`; opt-in, the plugging task's
+defaults) the layer also moves the reference across the axis: near the socket's mouth it
+slows the reference to the search speed (a guarded entry); short of the seat in contact it
+follows the estimate's lateral force (the chamfer's push: lateral compliance); held on the
+socket's face it searches along a spiral; an estimated axial force past ``jam_force_N`` short
+of the seat is a jam, backed out of and searched again.  Held back from the plan, it catches
+up once free.
+
 ``force_feedback = False`` gives plain position control of the skill's path (the Fig. 10a
 baseline): the same scripted approach from the standoff to the assumed surface at
 ``search_speed``, then the path at the assumed surface plus the feed-forward compression, no
@@ -180,6 +188,43 @@ class ForceLayerConfig:
     #: Planned tip speed (m/s) from which the motion's direction is trusted: below it the
     #: drag's feed-forward fades out with the speed and mu is not updated.
     drag_min_speed_m_s: float = 2.0e-3
+    #: Insertion (a plug into a socket, :class:`InsertionTables`; all off by default).  In
+    #: contact short of the seat, or pressed across the axis by at least the contact
+    #: threshold (seated too), the reference moves across the axis along the estimate's
+    #: lateral force (a chamfer's or a wall's push) with this gain (m / (N s); 0: off), at most
+    #: ``max_lateral_offset_m`` from the plan.  Short of the seat: the reference more than
+    #: ``seat_tolerance_m`` from where the plan ends along the axis.
+    lateral_admittance_gain: float = 0.0
+    max_lateral_offset_m: float = 0.003
+    seat_tolerance_m: float = 0.002
+    #: Held short of the seat in contact for ``search_after_s`` (the nose on the socket's
+    #: face), the reference searches across the axis along an Archimedean spiral of this
+    #: pitch (m; 0: no search) at ``spiral_speed`` (m/s), pressing lightly (the contact
+    #: threshold), until the contact gives (the nose drops into the hole) or the reference
+    #: advances by ``seat_tolerance_m``.
+    spiral_pitch_m: float = 0.0
+    spiral_speed: float = 0.004
+    search_after_s: float = 0.3
+    #: A jam: the estimate's axial force at least this (N) short of the seat.  The reference
+    #: backs out ``jam_backoff_m`` at the search speed and searches again (never pushes
+    #: through).  Null: no jam detection.
+    jam_force_N: float | None = None
+    jam_backoff_m: float = 0.002
+    #: A guarded entry: where the reference is between ``guard_m`` (near, far) from the seat
+    #: along the axis (the socket's mouth) it moves toward the seat at most at the search
+    #: speed, and in contact there not at all (the admittance only backs off): the nose meets
+    #: a misplaced socket's chamfer or face gently.  Null: the plan's speed.
+    guard_m: list[float] | None = None
+    #: Toward the guard the reference slows at most this fast (m/s^2) down to the search
+    #: speed; held back from the plan (by the guard, a contact that gave, a jam backed out)
+    #: it catches up at most at ``catch_up_speed`` (m/s), slowing at this rate to its end.
+    guard_deceleration: float = 0.1
+    catch_up_speed: float = 0.03
+    #: An insertion's last approach to the seat (within the standoff of the plan's end, the
+    #: push asked): at most this speed (m/s).  Null: derived as the search speed is, for a
+    #: touch-down overshoot of ``seat_overshoot_N`` (the push is judged within 1 N).
+    seat_landing_speed: float | None = None
+    seat_overshoot_N: float = 1.0
 
 
 def contact_threshold(config: ForceLayerConfig, estimate_noise_std_N: float = 0.0) -> float:
@@ -243,6 +288,38 @@ def drag_tables(jacobian: np.ndarray, velocity: np.ndarray, min_speed_m_s: float
                       measurement_age_s=float(measurement_age_s))
 
 
+@dataclass
+class InsertionTables:
+    """What the insertion's lateral compliance and search need along the plan, per sample
+    of the layer's time grid: ``lateral`` (T, n, 2) the joint change per metre across the
+    axis along ``axes`` (3, 2) (J^-1 [0; axis_i]); ``to_seat`` (T,) how far the planned tip
+    is from where the plan ends along the axis (m, positive: short of it)."""
+    lateral: np.ndarray
+    axes: np.ndarray
+    to_seat: np.ndarray
+
+
+def insertion_tables(jacobian: np.ndarray, path: np.ndarray, normal) -> InsertionTables:
+    """:class:`InsertionTables` from the tip's Jacobians (T, 6, n; rows [w; v]) and planned
+    tip path (T, 3) along the plan, for the axis ``normal`` (outward)."""
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    axes = np.linalg.svd(np.eye(3) - np.outer(n, n))[0][:, :2]
+    J = np.asarray(jacobian, float)
+    rhs = np.zeros((6, 2))
+    rhs[3:] = axes
+    lateral = np.linalg.solve(J, np.broadcast_to(rhs, (len(J), 6, 2)))
+    path = np.asarray(path, float)
+    return InsertionTables(lateral=lateral, axes=axes, to_seat=(path - path[-1]) @ n)
+
+
+def spiral_step(phase: float, pitch: float, speed: float, dt: float) -> tuple[float, float]:
+    """One step of an Archimedean spiral r = pitch phase / 2 pi at path speed ``speed``:
+    the new phase (rad) and radius (m)."""
+    r = pitch * phase / (2.0 * np.pi)
+    phase += speed * dt / max(r, 0.25 * pitch)
+    return phase, pitch * phase / (2.0 * np.pi)
+
+
 def surface_prior_std(config: ForceLayerConfig) -> np.ndarray:
     """The plane's prior standard deviations: offset (m), slopes along u and v."""
     slope = np.tan(np.radians(config.surface_tilt_uncertainty_deg))
@@ -286,7 +363,8 @@ class NormalOffsetAdmittance(LeafSystem):
                  time_step: float, estimate_noise_std_N: float = 0.0,
                  surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
                  force_limit_N: float | None = None, retare_s: float = 0.0,
-                 plan: np.ndarray | None = None, drag: DragTables | None = None):
+                 plan: np.ndarray | None = None, drag: DragTables | None = None,
+                 insertion: InsertionTables | None = None):
         super().__init__()
         n = g.shape[1]
         #: The contact threshold in use (N, :func:`contact_threshold`).
@@ -372,6 +450,16 @@ class NormalOffsetAdmittance(LeafSystem):
         self._landing_speed = (config.search_speed if config.landing_speed is None
                                else min(config.landing_speed, config.search_speed))
         self._contact = np.zeros(1)
+        #: The insertion's lateral compliance and search (:class:`InsertionTables`).
+        self._ins = (insertion if insertion is not None and config.force_feedback and (
+            config.lateral_admittance_gain > 0 or config.spiral_pitch_m > 0
+            or config.jam_force_N is not None) else None)
+        self._lat = np.zeros(2)
+        self._lat_rate = np.zeros(2)
+        if self._ins is not None:
+            self._lat_maps = np.ascontiguousarray(self._ins.lateral, float)
+            self._lat_axes = np.ascontiguousarray(self._ins.axes, float)
+            self._to_seat = np.ascontiguousarray(self._ins.to_seat, float)
         self.desired_force_input = self.DeclareVectorInputPort("desired_force", 1)
         self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
         self.measured_state_input = self.DeclareVectorInputPort("measured_state", 2 * n)
@@ -395,6 +483,11 @@ class NormalOffsetAdmittance(LeafSystem):
         self._tare = np.zeros(7)
         # The drag's friction coefficient: [mu, updates].
         self._drag_group = self.DeclareDiscreteState(2)
+        # The insertion: [lateral offset (2, m), its rate (2), mode (0 comply, 1 search,
+        # 2 back out), spiral phase (rad), spiral centre (2, m), the depth the mode started
+        # at (m), time held short in contact (s), searches, jams].
+        self._insert_group = self.DeclareDiscreteState(12)
+        self._insert = np.zeros(12)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         self.correction_output = self.DeclareStateOutputPort("correction",
@@ -407,6 +500,8 @@ class NormalOffsetAdmittance(LeafSystem):
         self.tare_output = self.DeclareStateOutputPort("tare", self._tare_group)
         #: [mu (the drag's estimated friction coefficient), its updates].
         self.drag_output = self.DeclareStateOutputPort("drag", self._drag_group)
+        #: The insertion's state (see ``_insert_group``).
+        self.insertion_output = self.DeclareStateOutputPort("insertion", self._insert_group)
 
     def _index(self, t: float) -> int:
         return min(max(int(round((t - self._t0) / self._grid)), 0), self._last)
@@ -443,6 +538,9 @@ class NormalOffsetAdmittance(LeafSystem):
                 rate += self._uv_rate[k] @ theta
         np.multiply(g, delta_ff + delta_i, out=c[:n])
         np.multiply(g, rate, out=c[n:2 * n])
+        if self._ins is not None:
+            c[:n] += self._lat_maps[at] @ self._lat
+            c[n:2 * n] += self._lat_maps[k] @ self._lat_rate
         if halt:                # reference = plan[at] + g delta: undo the plan's progress
             plan = self._plan
             c[:n] += plan[at, :n] - plan[k, :n]
@@ -464,6 +562,8 @@ class NormalOffsetAdmittance(LeafSystem):
         xd.set_value(self._feedforward_group, feedforward)
 
     def _initialize(self, context: Context, xd: DiscreteValues) -> None:
+        st = context.get_discrete_state(self._insert_group).value()
+        self._lat[:], self._lat_rate[:] = st[0:2], st[2:4]
         x = context.get_discrete_state(self._offset_group).value()
         plane = context.get_discrete_state(self._plane_group).value()
         self._write(xd, context.get_time(), x.copy(),
@@ -521,6 +621,83 @@ class NormalOffsetAdmittance(LeafSystem):
                 out[0], out[1], out[6] = 3.0, out[1] + shift, shift
         xd.set_value(self._tare_group, out)
         return rate
+
+    def _insertion(self, context: Context, t: float, force: np.ndarray, f_hat: float,
+                   delta_i: float, touching: bool, no_contact_s: float, f_t, xd):
+        """The insertion's lateral compliance, search and jam (:class:`InsertionTables`):
+        updates the lateral offset and returns (the force target, the axial offset rate it
+        imposes or None).  Only the force estimate and the plan are read."""
+        c, dt = self._cfg, self._dt
+        st = self._insert
+        st[:] = context.get_discrete_state(self._insert_group).value()
+        k = self._index(t)
+        short = self._to_seat[k] - delta_i > c.seat_tolerance_m
+        active = f_t is not None and self._draw0 <= t <= self._draw1
+        held = st[9] + dt if (active and touching and short) else 0.0
+        st[9] = held
+        mode = int(st[4]) if active else 0
+        rate = None
+        lat_rate = np.zeros(2)
+        if (active and mode != 2 and c.jam_force_N is not None and short
+                and f_hat >= c.jam_force_N):
+            mode, st[8], st[11] = 2, delta_i, st[11] + 1          # a jam: back out
+        if mode == 2:
+            if delta_i > st[8] - c.jam_backoff_m:
+                rate = -c.search_speed
+            else:                               # backed out: search from there
+                mode = 1 if c.spiral_pitch_m > 0 else 0
+                st[5], st[6:8], st[8], st[9] = 0.0, st[0:2], delta_i, 0.0
+                st[10] += mode == 1
+        elif mode == 1:
+            if (no_contact_s >= c.search_delay_s or not short
+                    or delta_i >= st[8] + c.seat_tolerance_m):
+                mode = 0                        # the contact gave: in
+            else:
+                phase, r = spiral_step(st[5], c.spiral_pitch_m, c.spiral_speed, dt)
+                if r > c.max_lateral_offset_m:
+                    phase, r = 0.0, 0.0         # covered the bound: again from the centre
+                target = st[6:8] + r * np.array([np.cos(phase), np.sin(phase)])
+                lat_rate = (target - st[0:2]) / dt
+                st[5] = phase
+                f_t = self.contact_threshold_N   # press lightly while searching
+        elif active and c.spiral_pitch_m > 0 and held >= c.search_after_s:
+            mode = 1                            # held on the socket's face: search
+            st[5], st[6:8], st[8], st[9], st[10] = 0.0, st[0:2], delta_i, 0.0, st[10] + 1
+        elif active and c.lateral_admittance_gain > 0:
+            # (seated too: a wall pressing the plug sideways holds its push back)
+            lateral = self._lat_axes.T @ force  # the chamfer's (or wall's) push across
+            if ((touching and short)
+                    or float(np.linalg.norm(lateral)) >= self.contact_threshold_N):
+                lat_rate = np.clip(c.lateral_admittance_gain * lateral, -c.max_speed,
+                                   c.max_speed)
+        new = st[0:2] + dt * lat_rate
+        norm = float(np.linalg.norm(new))
+        if norm > c.max_lateral_offset_m:
+            new *= c.max_lateral_offset_m / norm
+        st[2:4] = (new - st[0:2]) / dt
+        st[0:2] = new
+        st[4] = mode
+        self._lat[:] = new
+        self._lat_rate[:] = st[2:4]
+        xd.set_value(self._insert_group, st)
+        return f_t, rate
+
+    def _guarded(self, t: float, delta_i: float, rate: float, touching: bool, f_t: float,
+                 f_hat: float) -> float:
+        """The offset rate with the reference's speed toward the seat capped in the guard
+        (``guard_m``): the search speed, and in contact the admittance's (backing off)."""
+        c = self._cfg
+        k = self._index(t)
+        left = self._to_seat[k] - delta_i
+        if left < c.guard_m[0]:
+            return rate
+        plan_speed = (self._to_seat[k] - self._to_seat[self._index(t + self._dt)]) / self._dt
+        if touching and left <= c.guard_m[1]:
+            cap = min(c.admittance_gain * (f_t - f_hat), 0.0)
+        else:
+            cap = np.sqrt(c.search_speed ** 2 + 2.0 * c.guard_deceleration
+                          * max(left - c.guard_m[1], 0.0))
+        return min(rate, cap - plan_speed)
 
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         c = self._cfg
@@ -589,6 +766,10 @@ class NormalOffsetAdmittance(LeafSystem):
             f_t = None              # after the drawing: lift off and retreat
         if stopped:
             f_t = None
+        insert_rate = None
+        if self._ins is not None:
+            f_t, insert_rate = self._insertion(context, t, force, f_hat, delta_i, touching,
+                                               no_contact_s, f_t, xd)
         retare = None
         # The plane's depth under the tool at the next sample (the bounds below hold for it
         # plus delta_i), and the reference's depth there now.
@@ -599,6 +780,8 @@ class NormalOffsetAdmittance(LeafSystem):
             phase = int(self._tare[0])
         if retare is not None:
             rate = retare
+        elif insert_rate is not None:
+            rate = insert_rate
         elif t < self._hold_until and f_t is not None:
             rate = 0.0              # hold the standoff in free space while the estimate tares
         elif f_t is None:       # lift off: the retreat's speed ramps up over lift_time_s
@@ -627,6 +810,10 @@ class NormalOffsetAdmittance(LeafSystem):
                 ramp = (c.search_speed if c.lift_time_s <= 0 else
                         max(x[1], 0.0) + self._search_accel * self._dt)
                 speed = c.search_speed
+                if (self._ins is not None and c.seat_landing_speed is not None
+                        and self._to_seat[self._index(t)] - delta_i
+                        <= c.standoff_m + c.seat_tolerance_m):
+                    speed = min(speed, c.seat_landing_speed)
                 if self._retare_s > 0 and phase == 3 and t < self._draw0:
                     # Landing again where the surface was found: down to the landing speed
                     # over the last of the gap (the touch-down at search speed once is enough).
@@ -634,6 +821,16 @@ class NormalOffsetAdmittance(LeafSystem):
                     speed = min(speed, self._landing_speed
                                 + np.sqrt(2.0 * self._search_accel * gap))
                 rate = max(rate, min(speed, ramp))
+        if (self._ins is not None and insert_rate is None and f_t is not None
+                and delta_i < -c.standoff_m and no_contact_s >= c.search_delay_s):
+            # Held back from the plan (the guard, a contact that gave, a jam backed out) and
+            # free: back to the standoff behind it, slowing to its end.
+            gap = -c.standoff_m - delta_i
+            rate = max(rate, min(c.catch_up_speed, np.sqrt(2.0 * c.guard_deceleration * gap),
+                                 max(x[1], 0.0) + c.guard_deceleration * self._dt,
+                                 gap / self._dt))
+        if self._ins is not None and c.guard_m is not None and f_t is not None:
+            rate = self._guarded(t, delta_i, rate, touching, f_t, f_hat)
         new = min(max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m - base),
                   c.max_offset_m - base)
         if t > self._draw1 or stopped:
@@ -668,13 +865,15 @@ class ForceTrackingLayer(Diagram):
                  time_step: float, estimate_noise_std_N: float = 0.0,
                  surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
                  force_limit_N: float | None = None, retare_s: float = 0.0,
-                 plan: np.ndarray | None = None, drag: DragTables | None = None):
+                 plan: np.ndarray | None = None, drag: DragTables | None = None,
+                 insertion: InsertionTables | None = None):
         super().__init__()
         n = g.shape[1]
         builder = DiagramBuilder()
         self.admittance = builder.AddNamedSystem("admittance", NormalOffsetAdmittance(
             times, g, h, board_normal, k_nominal, drawing, config, time_step,
-            estimate_noise_std_N, surface, hold_until_s, force_limit_N, retare_s, plan, drag))
+            estimate_noise_std_N, surface, hold_until_s, force_limit_N, retare_s, plan, drag,
+            insertion))
         total = builder.AddNamedSystem("reference_sum", Adder(2, 3 * n))
         builder.Connect(self.admittance.correction_output, total.get_input_port(1))
         builder.ExportInput(total.get_input_port(0), "desired_state")
@@ -689,6 +888,7 @@ class ForceTrackingLayer(Diagram):
         builder.ExportOutput(self.admittance.protective_output, "protective")
         builder.ExportOutput(self.admittance.tare_output, "tare")
         builder.ExportOutput(self.admittance.drag_output, "drag")
+        builder.ExportOutput(self.admittance.insertion_output, "insertion")
         builder.BuildInto(self)
         self.desired_state_input = self.GetInputPort("desired_state")
         self.desired_force_input = self.GetInputPort("desired_force")
@@ -700,6 +900,8 @@ class ForceTrackingLayer(Diagram):
         self.tare_output = self.GetOutputPort("tare")
         #: The drag's estimated friction coefficient and its updates (NormalOffsetAdmittance).
         self.drag_output = self.GetOutputPort("drag")
+        #: The insertion's state (NormalOffsetAdmittance): lateral offset, mode, searches, jams.
+        self.insertion_output = self.GetOutputPort("insertion")
         self.reference_output = self.GetOutputPort("reference")
         self.feedforward_output = self.GetOutputPort("feedforward")
         self.offset_output = self.GetOutputPort("offset")
@@ -749,6 +951,9 @@ def resolve_layer_config(config: ForceLayerConfig, loop, stiffness: float, thres
     if c.landing_speed is None:
         changes["landing_speed"] = force_loop.search_speed(
             loop, stiffness, threshold_N, max(c.touch_force_N, threshold_N), c.max_search_speed)
+    if c.seat_landing_speed is None and c.guard_m is not None:
+        changes["seat_landing_speed"] = force_loop.search_speed(
+            loop, stiffness, threshold_N, c.seat_overshoot_N, c.max_search_speed)
     if c.standoff_m is None:
         changes["standoff_m"] = force_loop.standoff(
             c.surface_offset_uncertainty_m, c.surface_tilt_uncertainty_deg, start_lever_m,

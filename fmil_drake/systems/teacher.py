@@ -18,6 +18,13 @@ human senses through the hand, not a robot sensor; the diagram feeds the simulat
 force) drives an integral correction of the pushing force with rate ``force_feel_rate``, so the
 pressure follows the intended profile despite the arm's inertia, friction and joint damping.
 Nothing of this reaches the demonstration record except through what the robot measures.
+
+A person also feels the arm's joint friction and holds the tool firmer against it: with
+``friction_lag_m`` / ``friction_tilt_deg`` set, the stiffnesses are raised
+(:func:`friction_matched`) until the joints' breakaway friction (the sensing profile's Coulomb
+and offset torques) holds the tool at most that far off its path and tilted at most that much,
+the damping raised with the stiffness's square root (the same damping ratio) as far as the
+explicit damping's stability allows.  Without friction (``ideal``) the gains stay as given.
 """
 from __future__ import annotations
 
@@ -56,6 +63,107 @@ class TeacherConfig:
     #: steers the tool's path so that the arm and tool keep at least this from them (m).
     obstacle_clearance_m: float = 0.005
     joint_damping: list[float] = field(default_factory=lambda: [1.0, 1.0, 0.5, 0.1, 0.1, 0.01])
+    #: The hand follows the friction it feels (:func:`friction_matched`): the joints'
+    #: breakaway friction may hold the tool at most this far off its path, along the normal
+    #: and across it (m), and tilt it at most this much (deg); the stiffnesses are raised
+    #: until it does not.  Null: the gains as given, whatever the friction (a pen or a sponge
+    #: drawn by feel).
+    friction_lag_m: float | None = None
+    friction_tilt_deg: float | None = None
+    #: The raised damping keeps the explicit damping's ratio d T / M_ii at most this.
+    max_damping_step_ratio: float = 0.8
+
+
+def _tip_jacobian(model, ctx, tip, q):
+    model.SetPositions(ctx, q)
+    J = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
+                                          model.world_frame(), model.world_frame())
+    axis = model.CalcRelativeTransform(ctx, model.world_frame(), tip).rotation().matrix()[:, 2]
+    return J, axis
+
+
+def friction_lags(config: TeacherConfig, J: np.ndarray, axis: np.ndarray, normal,
+                  breakaway) -> np.ndarray:
+    """How far the joints' breakaway friction ``breakaway`` (N m per joint, any signs) can
+    hold the tool off the teacher's reference at a pose (tip Jacobian ``J``, rows [w; v],
+    tool axis ``axis``): ``[along the normal (m), across it (m), tilt (rad)]``, the worst
+    case over the torques' signs (per direction the sum of each joint's share)."""
+    c = config
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    P_n = np.outer(n, n)
+    P_a = np.eye(3) - np.outer(axis, axis)
+    K = c.tangential_stiffness * (np.eye(3) - P_n) + c.normal_stiffness * P_n
+    K_q = (J[3:].T @ K @ J[3:] + c.orientation_stiffness * J[:3].T @ P_a @ J[:3]
+           + c.posture_stiffness * np.eye(J.shape[1]))
+    C = J @ np.linalg.inv(K_q)               # the tip's twist per joint torque
+    tau = np.abs(np.asarray(breakaway, float))
+    across = np.linalg.svd(np.eye(3) - P_n)[0][:, :2].T
+    tilted = np.linalg.svd(P_a)[0][:, :2].T
+    return np.array([np.abs(n @ C[3:]) @ tau,
+                     max(np.abs(d @ C[3:]) @ tau for d in across),
+                     max(np.abs(d @ C[:3]) @ tau for d in tilted)])
+
+
+def friction_matched(config: TeacherConfig, model: MultibodyPlant, tip_frame: Frame,
+                     poses, normal, breakaway, time_step: float) -> TeacherConfig:
+    """``config`` with its stiffnesses raised so that at every joint pose in ``poses`` the
+    breakaway friction holds the tool within ``friction_lag_m`` along and across the normal
+    and ``friction_tilt_deg`` of tilt (:func:`friction_lags`), the dampings raised with the
+    stiffnesses' square root, then lowered together where the explicit damping's ratio at
+    ``time_step`` would pass ``max_damping_step_ratio``.  Unchanged where the lags are null
+    or there is no friction."""
+    from dataclasses import replace
+    c = config
+    tau = np.abs(np.asarray(breakaway, float)) if breakaway is not None else None
+    if (c.friction_lag_m is None and c.friction_tilt_deg is None) or tau is None \
+            or not np.any(tau):
+        return c
+    inf = np.inf
+    limits = np.array([inf if c.friction_lag_m is None else c.friction_lag_m,
+                       inf if c.friction_lag_m is None else c.friction_lag_m,
+                       inf if c.friction_tilt_deg is None else np.radians(c.friction_tilt_deg)])
+    ctx = model.CreateDefaultContext()
+    frames = [_tip_jacobian(model, ctx, tip_frame, q) for q in poses]
+    names = ("normal", "tangential", "orientation")
+    out = replace(c)
+    for _ in range(8):              # the stiffnesses are coupled through the joints
+        lag = np.max([friction_lags(out, J, a, normal, tau) for J, a in frames], axis=0)
+        scale = np.maximum(lag / limits, 1.0)
+        if np.all(scale <= 1.0 + 1e-3):
+            break
+        for name, s in zip(names, scale):
+            setattr(out, f"{name}_stiffness", getattr(out, f"{name}_stiffness") * s)
+    for name in names:
+        ratio = getattr(out, f"{name}_stiffness") / getattr(c, f"{name}_stiffness")
+        setattr(out, f"{name}_damping", getattr(c, f"{name}_damping") * np.sqrt(ratio))
+    # Lower the raised Cartesian damping (the joints' own stays) where a joint's explicit
+    # damping ratio would pass the cap (or what the given gains had, if more), at least back
+    # to what was given.
+    given = np.max([_damping_step_ratio(model, ctx, tip_frame, c, q, normal, time_step)
+                    for q in poses], axis=0)
+    raised = np.max([_damping_step_ratio(model, ctx, tip_frame, out, q, normal, time_step)
+                     for q in poses], axis=0)
+    room = np.maximum(c.max_damping_step_ratio, given) - given
+    rise = raised - given
+    f = float(np.min(np.where(rise > 1e-12, room / np.maximum(rise, 1e-12), 1.0).clip(0, 1)))
+    for name in names:
+        d0, d1 = getattr(c, f"{name}_damping"), getattr(out, f"{name}_damping")
+        setattr(out, f"{name}_damping", float(d0 + f * (d1 - d0)))
+    for name in names:
+        setattr(out, f"{name}_stiffness", float(getattr(out, f"{name}_stiffness")))
+    return out
+
+
+def _damping_step_ratio(model, ctx, tip, c: TeacherConfig, q, normal, dt) -> np.ndarray:
+    """Per joint, d T / M_ii of the teacher's damping at pose ``q``."""
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    P_n = np.outer(n, n)
+    J, a = _tip_jacobian(model, ctx, tip, q)
+    D = c.tangential_damping * (np.eye(3) - P_n) + c.normal_damping * P_n
+    D_rot = c.orientation_damping * (np.eye(3) - np.outer(a, a)) \
+        + c.axial_damping * np.outer(a, a)
+    D_q = J[3:].T @ D @ J[3:] + J[:3].T @ D_rot @ J[:3] + np.diag(c.joint_damping)
+    return dt * np.diag(D_q) / np.diag(model.CalcMassMatrix(ctx))
 
 
 class CartesianImpedanceTeacher(LeafSystem):
@@ -64,12 +172,18 @@ class CartesianImpedanceTeacher(LeafSystem):
     ``times`` (T,) uniform with step ``time_step``; ``position``/``velocity`` (T, 3) the tip
     reference on the board (world frame); ``force`` (T,) the pressing force f_d >= 0 (N).  After
     the last sample the reference holds.  Input ``state`` ([q; v]); output ``torque``.
+    ``breakaway`` (N m per joint): the joints' friction the hand feels, to which it matches
+    its stiffness (:func:`friction_matched`, at ``q_ref`` and ``poses``); None: none.
     """
 
     def __init__(self, model: MultibodyPlant, tip_frame: Frame, board_normal, times, position,
                  velocity, force, q_ref, config: TeacherConfig, contact_stiffness: float,
-                 time_step: float):
+                 time_step: float, breakaway=None, poses=()):
         super().__init__()
+        config = friction_matched(config, model, tip_frame, [q_ref, *poses], board_normal,
+                                  breakaway, time_step)
+        #: The gains in use (raised against the friction: :func:`friction_matched`).
+        self.config = config
         n = np.asarray(board_normal, float)
         self._n = n / np.linalg.norm(n)
         self._neg_n = -self._n

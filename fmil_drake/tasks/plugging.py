@@ -58,6 +58,13 @@ class PluggingConfig:
     #: Where the reproduction's socket really is relative to what the skill is told (in-plane,
     #: m): a camera error.  Zero: the skill is told exactly.
     socket_position_error_m: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    #: The camera's angular errors (deg): the real socket rotated about its own axis from
+    #: where it is told (a round plug does not care), and its axis tilted about the socket's
+    #: in-plane x axis through the mouth's centre.
+    socket_rotation_error_deg: float = 0.0
+    socket_tilt_error_deg: float = 0.0
+    #: The socket's tilt about its in-plane x axis (deg): what the camera error tilts.
+    socket_tilt_deg: float = 0.0
 
     #: The plug's peg (models/plug/plug.sdf: must match it) and the socket's hole (m): the
     #: hole is a ``socket_sides``-sided prism whose faces are ``hole_radius_m`` from its axis.
@@ -94,6 +101,21 @@ class PluggingConfig:
     #: The push's variability between recordings (relative).
     push_jitter: float = 0.1
 
+    #: The insertion under a camera error (the force layer's, ``force_layer`` defaults):
+    #: the sensorless estimate's error in free space, below which nothing counts as contact
+    #: (N: e-series reads up to 2.9 N in the teaching approach, nothing touching); the
+    #: lateral compliance (m / (N s)); how far from where it is told the socket may be
+    #: (m, the search's bound); a jam is an estimated axial force over this times the push.
+    contact_threshold_N: float = 3.0
+    #: The axial admittance (m / (N s)): the plug on its seat is stiffer than the layer's
+    #: prior, and at the e-series' 5e-4 the push rang +-1.5 N at about 5 Hz.
+    admittance_gain: float = 2.5e-4
+    lateral_admittance_gain: float = 0.002
+    camera_error_bound_m: float = 0.003
+    jam_push_ratio: float = 1.5
+    #: The layer's guarded entry spans the chamfer and this much on either side of it (m).
+    guard_margin_m: float = 0.002
+
     #: The verdict: the nose at least this share of the hole's depth in at the end of the
     #: skill; the peak axial force at most this times the learned push; no stall longer than
     #: ``max_stall_s`` while pushing with at least ``jam_force_N`` short of seated (advancing
@@ -103,6 +125,11 @@ class PluggingConfig:
     jam_force_N: float = 2.0
     jam_progress_m: float = 0.001
     max_stall_s: float = 1.0
+    #: The push is judged (``push_tracking``: the axial force against the learned profile,
+    #: within the shared ``checks.force_rmse_floor_N`` / ``force_rmse_fraction``) from this
+    #: long after the nose first touches the seat (s): the layer's contact loop takes about
+    #: 0.2 s to bring a late touch-down up to the push (2.5e-4 m / (N s) on 2e4 N/m).
+    push_settle_s: float = 0.3
 
 
 def _rot_z(deg: float) -> np.ndarray:
@@ -111,15 +138,23 @@ def _rot_z(deg: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def socket_frame(scenario, offset, rotation_deg) -> tuple[np.ndarray, np.ndarray]:
+def _rot_x(deg: float) -> np.ndarray:
+    a = np.radians(deg)
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def socket_frame(scenario, offset, rotation_deg, tilt_deg: float = 0.0
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """The socket's mouth centre (3,) and axes (3, 3: columns in-plane x, y and the outward
     axis) for a socket at ``offset`` (in-plane, m) and ``rotation_deg`` on the scenario's
-    panel (its face ``socket_height_m`` proud of the panel)."""
+    panel (its face ``socket_height_m`` proud of the panel), its axis tilted ``tilt_deg``
+    about its x axis through the mouth."""
     from ..world.scene import board_pose
     cfg = PLUGGING.settings(scenario)
     X = board_pose(scenario.board.center, scenario.board_normal)
     R_panel = X.rotation().matrix()
-    R = R_panel @ _rot_z(rotation_deg)
+    R = R_panel @ _rot_z(rotation_deg) @ _rot_x(tilt_deg)
     mouth = (X.translation() + R_panel[:, 0] * offset[0] + R_panel[:, 1] * offset[1]
              + R_panel[:, 2] * cfg.socket_height_m)
     return mouth, R
@@ -127,14 +162,15 @@ def socket_frame(scenario, offset, rotation_deg) -> tuple[np.ndarray, np.ndarray
 
 def teaching_socket(scenario):
     cfg = PLUGGING.settings(scenario)
-    return socket_frame(scenario, cfg.socket_offset_m, cfg.socket_rotation_deg)
+    return socket_frame(scenario, cfg.socket_offset_m, cfg.socket_rotation_deg,
+                        cfg.socket_tilt_deg)
 
 
 def told_socket(scenario):
     """The reproduction's socket as the skill is told."""
     cfg = PLUGGING.settings(scenario)
     return socket_frame(scenario, cfg.reproduction_socket_offset_m,
-                        cfg.reproduction_socket_rotation_deg)
+                        cfg.reproduction_socket_rotation_deg, cfg.socket_tilt_deg)
 
 
 def socket_boxes(cfg: PluggingConfig) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -198,6 +234,16 @@ def insertion_progress(cfg: PluggingConfig, mouth, R, tip) -> tuple[np.ndarray, 
     return depth, radial
 
 
+def _config_from(data: dict) -> PluggingConfig:
+    """The plugging section of plain scenario data over the defaults (what the task's
+    defaults derive from; a field the section does not know is left to the loader to
+    refuse)."""
+    from dataclasses import fields
+    section = (data or {}).get("plugging") or {}
+    known = {f.name for f in fields(PluggingConfig)}
+    return PluggingConfig(**{k: v for k, v in section.items() if k in known})
+
+
 def longest_stall(t, depth, pushing, progress_m, step_s=0.01) -> float:
     """The longest time (s) during which ``pushing`` held throughout and the depth stayed
     within ``progress_m`` (the plug pushed and did not advance)."""
@@ -235,6 +281,8 @@ class PluggingTask(Task):
                                      "hole's depth"),
         "axial_force_ratio": ("-", "peak axial contact force over the learned push"),
         "longest_stall_s": ("s", "longest time pushing short of seated without progress (a jam)"),
+        "push_tracking_rmse_N": ("N", "the axial force against the learned push, once home "
+                                 "and settled"),
     }
     figures = [("insertion.png", "Did the plug go home, and how hard was it pushed?")]
 
@@ -242,6 +290,8 @@ class PluggingTask(Task):
         """A plug pushed into a socket: the teacher's hand, the force layer's axial push,
         the skill's local detours and short approach and retreat phases (docs/RESULTS.md,
         "Plugging")."""
+        cfg = _config_from(data)
+        goal = float(((data or {}).get("force") or {}).get("goal_N") or 10.0)
         return {
             # The teacher feels the board, not the socket (a fixture): its push is its
             # impedance's.  Its posture spring is weak: the approach moves the arm far from
@@ -249,13 +299,40 @@ class PluggingTask(Task):
             # against the hole's wall and hold it back.  Along the axis the hand is stiffer
             # and well damped (the drawing's 400 N/m, 15 N s/m ring at about 0.2 damping
             # ratio over the 15 cm approach, and the plug would hit the seat).
+            # Against the joints' friction (e-series, cb3) the hand holds the plug firmer
+            # (teacher.friction_lag_m, friction_tilt_deg: systems/teacher.py): at most the
+            # chamfer's width off its path (the chamfer still catches the nose) and tilted at
+            # most half the angle the hole's clearance admits over its depth.
             "teacher": {"force_feel_rate": 0.0, "posture_stiffness": 0.2,
-                        "normal_stiffness": 1000.0, "normal_damping": 60.0},
+                        "normal_stiffness": 1000.0, "normal_damping": 60.0,
+                        "friction_lag_m": cfg.chamfer_m,
+                        "friction_tilt_deg": 0.5 * np.degrees(np.arctan(
+                            2.0 * (cfg.hole_radius_m - cfg.peg_radius_m) / cfg.hole_depth_m))},
+            # identify's press test presses at the board's centre, where the socket stands:
+            # off (the layer keeps the plug's stiffness prior).
+            "identification": {"press": False},
             # No touch-down: the plug moves in free space (held 1 mm back along the socket's
             # axis) until the push; then the layer searches along the axis for the seat (at
             # most 10 mm beyond the learned one) and regulates the axial push; after the
             # skill it backs off the 1 mm (the push released, the plug stays in).
-            "force_layer": {"touch_force_N": 0.0, "standoff_m": 0.001, "max_offset_m": 0.01},
+            #
+            # Below ``plugging.contact_threshold_N`` (at most half the push) nothing counts
+            # as a contact or a push: the learned profile carries the sensorless estimate's
+            # error in free space into the approach.  Short of the seat the layer is
+            # compliant across the axis (the chamfer centres the nose), searches along a
+            # spiral of the chamfer's pitch where the nose is held on the socket's face,
+            # within the camera's error bound, and backs out of a jam (the estimate over
+            # ``jam_push_ratio`` times the push) instead of pushing through.
+            "force_layer": {"touch_force_N": 0.0, "standoff_m": 0.001,
+                            "max_offset_m": cfg.hole_depth_m,
+                            "contact_threshold_N": min(cfg.contact_threshold_N, 0.5 * goal),
+                            "admittance_gain": cfg.admittance_gain,
+                            "lateral_admittance_gain": cfg.lateral_admittance_gain,
+                            "max_lateral_offset_m": cfg.camera_error_bound_m,
+                            "spiral_pitch_m": cfg.chamfer_m,
+                            "jam_force_N": cfg.jam_push_ratio * goal,
+                            "guard_m": [cfg.hole_depth_m - cfg.chamfer_m - cfg.guard_margin_m,
+                                        cfg.hole_depth_m + cfg.guard_margin_m]},
             "reproduction": {"approach_s": 0.5, "retreat_s": 0.5},
             # The detour stays local: the nodes are added until the refined path moves by at
             # most 0.05 mm on average where the detour's target leaves it in place (the
@@ -264,7 +341,10 @@ class PluggingTask(Task):
             "skill": {"detour": {"shape_tolerance_m": 0.00005}},
         }
     path_on_surface = False
-    replaced_checks = ("contact_lost",)
+    #: A plug touches only once it is in (``contact_lost``), and with the socket not where
+    #: it was told it goes home later than the learned push starts: the force is judged
+    #: from the seat on (``push_tracking``, for ``force_tracking``).
+    replaced_checks = ("contact_lost", "force_tracking")
 
     def validate(self, scenario) -> None:
         cfg = self.settings(scenario)
@@ -273,6 +353,10 @@ class PluggingTask(Task):
             if len(getattr(cfg, name)) != 2:
                 raise InputError(f"plugging.{name}: expected [x, y] in the panel plane, got "
                                  f"{getattr(cfg, name)!r}")
+        for name in ("socket_tilt_deg", "socket_tilt_error_deg"):
+            if not abs(getattr(cfg, name)) <= 30.0:
+                raise InputError(f"plugging.{name}: {getattr(cfg, name)!r} deg; at most 30 "
+                                 "deg either way")
         if len(cfg.start_offset_m) != 3:
             raise InputError("plugging.start_offset_m: expected [x, y, out] (m), got "
                              f"{cfg.start_offset_m!r}")
@@ -306,7 +390,9 @@ class PluggingTask(Task):
         off = np.asarray(cfg.reproduction_socket_offset_m, float)
         err = np.asarray(cfg.socket_position_error_m, float)
         real.socket_offset_m = [float(v) for v in off + err]
-        real.socket_rotation_deg = cfg.reproduction_socket_rotation_deg
+        real.socket_rotation_deg = (cfg.reproduction_socket_rotation_deg
+                                    + cfg.socket_rotation_error_deg)
+        real.socket_tilt_deg = cfg.socket_tilt_deg + cfg.socket_tilt_error_deg
         out.task_config = real
         return out
 
@@ -418,7 +504,15 @@ class PluggingTask(Task):
         pushing = run.active & (run.normal_force >= cfg.jam_force_N) & ~seated
         stall = longest_stall(run.t, depth, pushing, cfg.jam_progress_m)
         t_seat = run.t[np.argmax(seated)] if seated.any() else None
-        return {"insertion_depth_fraction": float(frac),
+        # The push once home: the true axial force against the learned profile, from
+        # ``push_settle_s`` after the nose's first touch of the seat to the end of the skill
+        # (the touch-down itself is the axial_force check's).
+        on_seat = seated & run.in_contact
+        t_home = run.t[np.argmax(on_seat)] if on_seat.any() else np.inf
+        home = run.active & (run.t >= t_home + cfg.push_settle_s)
+        push = (float(np.sqrt(np.mean((run.normal_force[home] - run.desired_force[home])
+                                      ** 2))) if home.any() else None)
+        return {"push_tracking_rmse_N": push,"insertion_depth_fraction": float(frac),
                 "insertion_depth_m": d_end,
                 "insertion_radial_offset_m": float(np.median(radial[last])),
                 "peak_axial_force_N": peak,
@@ -446,6 +540,15 @@ class PluggingTask(Task):
                                   f"is {ratio:.1f} x the learned push "
                                   f"{measures['learned_push_N']:.1f} N (plugging."
                                   f"max_force_ratio {cfg.max_force_ratio:g})"})
+        checks = run.scenario.checks
+        limit = max(checks.force_rmse_floor_N,
+                    checks.force_rmse_fraction * run.scenario.reproduction_force_goal_N)
+        push = measures["push_tracking_rmse_N"]
+        if push is not None and push > limit:
+            out.append({"check": "push_tracking", "value": push, "limit": limit,
+                        "detail": f"seated, the axial force missed the learned push by "
+                                  f"{push:.2f} N RMS (limit max({checks.force_rmse_floor_N:g} "
+                                  f"N, {checks.force_rmse_fraction * 100:.0f} % of the goal))"})
         if measures["longest_stall_s"] > cfg.max_stall_s:
             out.append({"check": "jam", "value": measures["longest_stall_s"],
                         "limit": cfg.max_stall_s,

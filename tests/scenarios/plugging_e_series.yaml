@@ -1,25 +1,13 @@
-# The packaged plugging scenario (fmil_drake/scenarios/plugging.yaml) under the e-series
-# sensing (its joint friction, the observer's identified friction model, 2 ms control), with
-# what that needs (docs/RESULTS.md, "Plugging (issue 15)", e-series):
-#  - a stiffer, better damped teacher updated every 1 ms (a hand is not held back by the
-#    arm's joint friction: the packaged teacher lags 4 cm behind its path and never seats the
-#    plug; this one lags under 2 mm and seats it);
-#  - identify's press test off (it presses at the board's centre, where the socket is: it
-#    identified a 397 N/m "contact"); the force layer keeps its 2e4 N/m prior, as on ideal;
-#  - the force layer's contact threshold at 3 N: the learned profile carries up to 2.7 N of
-#    the observer's error in the approach (the arm moving in free space), which at the 0.3 N
-#    default starts the layer's seat search there and slams the plug into the seat (217 N).
-# Power-plugging (paper Sec. 5.5, Figs. 8-9): a round plug held at the flange goes into a socket
-# on the wall panel (0.8 mm diametral clearance, 45 deg chamfer).  The teacher approaches from
-# in front of the socket and pushes the plug home with about 8 N, twice, each time a little
-# differently; the robot learns the approach and the push and plugs into the socket moved 5 cm
-# along the panel and rotated 10 deg (told, as the paper's camera would), past an obstacle that
-# was not there while teaching.
+# The packaged plugging scenario (fmil_drake/scenarios/plugging.yaml: the default e-series
+# sensing) with the socket really 2 mm off where the skill is told (a camera error beyond the
+# chamfer's 1.5 mm): the force layer's guarded entry, lateral compliance and search seat the
+# plug (the task's defaults; nothing here is tuning).  docs/RESULTS.md, "Plugging".
 task: plugging
 plugging:
   socket_offset_m: [0.0, 0.0]
   reproduction_socket_offset_m: [0.05, 0.0]
   reproduction_socket_rotation_deg: 10.0
+  socket_position_error_m: [0.002, 0.0]
 demonstration:
   n_demos: 2
   duration_s: 8.0
@@ -29,54 +17,7 @@ board:
   normal: [-1.0, 0.0, 0.0]
 force:
   goal_N: 8.0
-# An obstacle that was not there while teaching (demonstration.obstacles: absent), a 10 mm ball
-# just outside the approach's sideways bow, 30 mm from the plug's nose path: unrefined, the plug
-# body passes within about 10 mm of it (under d_min_m) at t = 1.3 s; the seated pose keeps
-# 34 mm and the start 40 mm (both > d_min_m + reproduction.clearance_margin_m, which no detour
-# can change).  The BLS enhancement nodes bend the approach around it (docs/RESULTS.md,
-# "Plugging (issue 15)").
 obstacles:
   - {center: [0.3035, -0.0368, 0.4836], radius: 0.01}
 d_min_m: 0.02
-# The detour stays local: the nodes are added until the refined path moves by at most 0.05 mm
-# on average where the detour's target leaves it in place (the default 1 mm lets the fit's
-# ripple reach the insertion, where the hole's clearance is 0.4 mm: the plug then hits the
-# hole's wall).
-skill:
-  detour:
-    shape_tolerance_m: 0.00005
 seed: 0
-# The teacher feels the board, not the socket (a fixture): its push is its impedance's.  Its
-# posture spring is weak: the approach moves the arm far from its start pose, where the
-# drawing's 2 N m/rad would push the plug sideways against the hole's wall and hold it back.
-# Along the axis the hand is stiffer and well damped (the drawing's 400 N/m, 15 N s/m ring at
-# about 0.2 damping ratio over the 15 cm approach, and the plug would hit the seat).
-teacher:
-  force_feel_rate: 0.0
-  posture_stiffness: 0.2
-  normal_stiffness: 50000.0
-  normal_damping: 150.0
-  tangential_stiffness: 20000.0
-  tangential_damping: 80.0
-  orientation_stiffness: 400.0
-  orientation_damping: 1.0
-  max_period_s: 0.001
-# No touch-down: the plug moves in free space (held 1 mm back along the socket's axis) until
-# the push; then the layer searches along the axis for the seat (at most 10 mm beyond the
-# learned one) and regulates the axial push; after the skill it backs off the 1 mm (the push
-# released, the plug stays in).
-force_layer:
-  touch_force_N: 0.0
-  contact_threshold_N: 3.0
-  standoff_m: 0.001
-  max_offset_m: 0.01
-reproduction:
-  approach_s: 0.5
-  retreat_s: 0.5
-# The e-series sensing (its 2 ms control period: control.period_s null).
-sensing:
-  profile: e-series
-control:
-  period_s: null
-identification:
-  press: false
