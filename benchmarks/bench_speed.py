@@ -15,6 +15,9 @@ that imports ``fmil_drake`` from it, on the packaged default scenario:
   of 3; goal: at most 36 ms refined, the paper's Table 1);
 * the demo: ``fmil-drake demo`` wall time in a subprocess (unless ``--skip-demo``).
 
+``--generation-only`` measures the generation alone (seconds instead of minutes: for
+comparing versions of it, with ``--repeats N`` generations each and ``--skill FILE``).
+
 The per-step figures are microseconds per 1 ms step of the simulating thread's CPU time
 (``time.thread_time``), which other processes on a loaded machine disturb less than wall
 time; the wall-time figures are given too (``*_wall_*``, ``realtime_factor``), and
@@ -76,7 +79,8 @@ def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
             (time.thread_time() - cpu) / steps * 1e6)
 
 
-def measure(skip_demo: bool) -> dict:
+def measure(skip_demo: bool, generation_only: bool = False, skill_path: str | None = None,
+            repeats: int = 3) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
@@ -92,14 +96,41 @@ def measure(skip_demo: bool) -> dict:
     from bench_overhead import us_per_step
 
     out: dict = {}
-    out["floor_static_wall_us_per_step"] = us_per_step("python", 0, 0.0005, 1.0, 3)
+    if not generation_only:
+        out["floor_static_wall_us_per_step"] = us_per_step("python", 0, 0.0005, 1.0, 3)
     s = default_scenario()
-    skill_file = Path("runs/demo/skill.npz")
+    skill_file = Path(skill_path or "runs/demo/skill.npz")
     if skill_file.is_file():
         skill = ForceMotionSkill.load(skill_file)
     else:
         skill, _ = pipeline.learn(s, pipeline.demonstrate(s))
+    if not generation_only:
+        out.update(_reproduction_figures(s, skill, pipeline))
+    t = np.arange(int(round(s.demonstration.duration_s / s.simulation.time_step)) + 1) \
+        * s.simulation.time_step
+    kwargs = generation_kwargs(s, skill)
+    plain = {k: v for k, v in kwargs.items() if k not in ("obstacles", "d_min",
+                                                          "plane_normal")}
+    for name, kw in (("generation_refined_s", kwargs), ("generation_plain_s", plain)):
+        best = np.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            skill.generate(t, dt=s.simulation.time_step, **kw)
+            best = min(best, time.perf_counter() - t0)
+        out[name] = best
+    if not skip_demo and not generation_only:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "fmil_drake", "demo", "--out",
+                            str(Path(tmp) / "demo"), "--quiet"], check=False)
+            out["demo_wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def _reproduction_figures(s, skill, pipeline) -> dict:
+    """The floor, the reproduction and their ratio (module docstring)."""
     from fmil_drake.diagrams import reproduction as _reproduction
+    out: dict = {}
     spans: list[float] = []
     _advance = _reproduction.advance
 
@@ -123,24 +154,6 @@ def measure(skip_demo: bool) -> dict:
     out["reproduction_us_per_step"] = sum(spans) / steps * 1e6
     out["ratio_to_floor"] = out["reproduction_us_per_step"] / out["floor_us_per_step"]
     out["status"] = rep.metrics.get("status")
-    t = np.arange(int(round(s.demonstration.duration_s / s.simulation.time_step)) + 1) \
-        * s.simulation.time_step
-    kwargs = generation_kwargs(s, skill)
-    plain = {k: v for k, v in kwargs.items() if k not in ("obstacles", "d_min",
-                                                          "plane_normal")}
-    for name, kw in (("generation_refined_s", kwargs), ("generation_plain_s", plain)):
-        best = np.inf
-        for _ in range(3):
-            t0 = time.perf_counter()
-            skill.generate(t, dt=s.simulation.time_step, **kw)
-            best = min(best, time.perf_counter() - t0)
-        out[name] = best
-    if not skip_demo:
-        with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "fmil_drake", "demo", "--out",
-                            str(Path(tmp) / "demo"), "--quiet"], check=False)
-            out["demo_wall_s"] = time.perf_counter() - t0
     return out
 
 
@@ -150,16 +163,26 @@ def main() -> None:
     ap.add_argument("--skip-demo", action="store_true")
     ap.add_argument("--json", action="store_true",
                     help="end with one JSON line per source, the last source's last")
+    ap.add_argument("--generation-only", action="store_true",
+                    help="only the generation figures (no floor, no reproduction)")
+    ap.add_argument("--skill", default=None,
+                    help="the skill file to generate with (default: runs/demo/skill.npz of "
+                         "the source, else learned from the default demonstrations)")
+    ap.add_argument("--repeats", type=int, default=3, help="generations timed (best of)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        print(json.dumps(measure(args.skip_demo)))
+        print(json.dumps(measure(args.skip_demo, args.generation_only, args.skill,
+                                 args.repeats)))
         return
     sources = [Path(p).resolve() for p in (args.source or [str(ROOT)])]
     results = {}
     for src in sources:
         env = {**os.environ, "PYTHONPATH": str(src)}
-        cmd = [sys.executable, __file__, "--worker"] + (["--skip-demo"] if args.skip_demo else [])
+        cmd = ([sys.executable, __file__, "--worker", "--repeats", str(args.repeats)]
+               + (["--skip-demo"] if args.skip_demo else [])
+               + (["--generation-only"] if args.generation_only else [])
+               + (["--skill", str(Path(args.skill).resolve())] if args.skill else []))
         proc = subprocess.run(cmd, env=env, cwd=src, capture_output=True, text=True)
         lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
         if proc.returncode or not lines:

@@ -125,6 +125,7 @@ class AugmentedForcing:
             # ridge term stays that of all the rollout's samples.
             rows = np.flatnonzero(self.features.support(x))
             sr = s[rows]
+            self._fit_grid = (x, rows, sr)   # :meth:`frozen` at these times reuses them
 
             def column_map(A: np.ndarray) -> np.ndarray:
                 F = np.zeros((x.shape[0], A.shape[1]))
@@ -174,10 +175,21 @@ class AugmentedForcing:
 
         support = getattr(self.features, "support", None)
         local = self._local()
+        grid = getattr(self, "_fit_grid", None) if local else None
+        blocks = bls.training_enhancement() if grid is not None else None
 
         def compensation(x: np.ndarray) -> np.ndarray:
             x = np.asarray(x, dtype=float).reshape(-1)
             out = np.zeros((x.shape[0], self.n_dims))
+            if grid is not None and x.shape == grid[0].shape and np.array_equal(x, grid[0]):
+                # the fit's own times: its enhancement columns, not computed again
+                rows = grid[1]
+                H = np.hstack(blocks)[:, :n]
+                part = grid[2] * (H @ weights)
+                if normal is not None:       # 0 elsewhere: projected where it is not
+                    part -= np.outer(part @ normal, normal)
+                out[rows] = part
+                return out
             rows = support(x) if local else slice(None)   # anchored local nodes: 0 elsewhere
             xr = x[rows]
             Z = bls._features(xr[:, None])

@@ -26,6 +26,7 @@ input and feature scalers are fitted once in :meth:`BroadLearningSystem.fit` and
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -68,6 +69,16 @@ class BLSConfig:
     #: standardize the features on the training data before the enhancement layer [True];
     #: False for features already in [0, 1] that are 0 on most samples (local features)
     standardize_features: bool = True
+
+
+@functools.lru_cache(maxsize=1024)
+def _node_params(seed: int, j: int, n_z: int) -> tuple[np.ndarray, float]:
+    """Enhancement node ``j``'s weights (n_z,) and bias from its own stream (module
+    docstring), memoized: a refinement draws the same nodes every time it runs."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(1, j)))
+    w = rng.standard_normal(n_z)
+    w.setflags(write=False)
+    return w, float(rng.standard_normal())
 
 
 class BroadLearningSystem:
@@ -120,8 +131,7 @@ class BroadLearningSystem:
         return np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=key))
 
     def _enhancement_params(self, j: int, n_z: int) -> tuple[np.ndarray, float]:
-        rng = self._stream(1, j)
-        return rng.standard_normal(n_z), float(rng.standard_normal())
+        return _node_params(self.seed, int(j), int(n_z))
 
     # -- layers ---------------------------------------------------------------------------------
     def _features(self, X: np.ndarray) -> np.ndarray:
@@ -137,7 +147,7 @@ class BroadLearningSystem:
         if stop <= start:
             return np.zeros((Z.shape[0], 0))
         if Zs is None:
-            Zs = (Z - self.z_center) / self.z_scale
+            Zs = self._standardized(Z)
         W = self.enhancement_weights[:, start:stop]
         b = self.enhancement_bias[start:stop]
         gain = self.config.enhancement_scale / np.sqrt(Z.shape[1] + 1.0)
@@ -146,6 +156,13 @@ class BroadLearningSystem:
         if self.config.anchored_enhancement:
             H -= act(((-self.z_center / self.z_scale) @ W + b) * gain)[None, :]
         return H
+
+    def _standardized(self, Z: np.ndarray) -> np.ndarray:
+        """``(Z - z_center) / z_scale``; ``Z`` itself when the features are not standardized
+        (center 0, scale 1: the same numbers, without two passes over them)."""
+        if not self.config.standardize_features:
+            return Z
+        return (Z - self.z_center) / self.z_scale
 
     def _grow_node_params(self, n_total: int) -> None:
         have = self.enhancement_weights.shape[1]
@@ -225,6 +242,9 @@ class BroadLearningSystem:
         self._grow_node_params(cfg.n_enhancement_nodes)
         self.n_enhancement_nodes = cfg.n_enhancement_nodes
         H = self._enhancement(Z, 0, self.n_enhancement_nodes)
+        #: the enhancement columns on the training inputs, before any column_map (reused by
+        #: a caller that evaluates the model there again: :meth:`training_enhancement`)
+        self._H_blocks = [H]
         A = np.hstack([Z, H]) if cfg.include_features else H
         if A.shape[1] == 0:
             raise ValueError(
@@ -267,8 +287,9 @@ class BroadLearningSystem:
         start = self.n_enhancement_nodes
         self._grow_node_params(start + k)
         if getattr(self, "_Zs", None) is None:
-            self._Zs = (self._Z - self.z_center) / self.z_scale
+            self._Zs = self._standardized(self._Z)
         H = self._enhancement(self._Z, start, start + k, self._Zs)
+        self._H_blocks.append(H)
         if getattr(self, "_column_map", None) is not None:
             H = np.asarray(self._column_map(H), dtype=float)
         if self._sqrt_w is not None:
@@ -298,6 +319,13 @@ class BroadLearningSystem:
         self.weights = P @ Y
         self.n_enhancement_nodes = start + k
         return self
+
+    def training_enhancement(self) -> list[np.ndarray]:
+        """The enhancement columns ``H`` on the training inputs of :meth:`fit` (before any
+        ``column_map``), as blocks of the nodes in the order they were added: what
+        :meth:`transform` computes there again, without the features."""
+        self._check_fitted()
+        return list(getattr(self, "_H_blocks", None) or [])
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """Predictions ``[Z | H] W`` for inputs ``X`` (n, d_in); returns (n, d_out)."""

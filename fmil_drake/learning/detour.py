@@ -35,17 +35,18 @@ numpy and scipy only.
 """
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
+from scipy import fft as sp_fft
 from scipy.ndimage import maximum_filter1d
-from scipy.signal import fftconvolve
 
 from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep
-from .dmp import linear_rollout
+from .dmp import linear_rollout, rest_position_rollout, rest_response_coefficients
 from .obstacles import (
     ObstacleAvoidanceError,
     Sphere,
@@ -180,15 +181,11 @@ class PointClearance:
         return Worst(float(d[k, j]), int(k), "tool tip", int(j))
 
 
-def _in_plane(u: np.ndarray, plane_normal: np.ndarray | None, max_gain: float) -> np.ndarray:
-    """Escape directions moved into the plane, scaled by 1 / |in-plane part| (capped): a push
-    of ``a`` along the result gains about ``a`` along ``u``."""
-    if plane_normal is None:
-        return u
-    v = u - np.outer(u @ plane_normal, plane_normal)
-    norm = np.linalg.norm(v, axis=1, keepdims=True)
-    unit = v / np.maximum(norm, 1e-12)
-    return unit / np.maximum(norm, 1.0 / max_gain)
+def _kernels():
+    """The compiled loops (imported on first use: numba's import costs a few tenths of a
+    second, which a generation without obstacles need not pay)."""
+    from . import _kernels
+    return _kernels
 
 
 def _plane_axes(plane_normal: np.ndarray | None) -> np.ndarray:
@@ -205,14 +202,27 @@ def _plane_axes(plane_normal: np.ndarray | None) -> np.ndarray:
 def _smooth(a: np.ndarray, sigma: float) -> np.ndarray:
     """``gaussian_filter1d(a, sigma, axis=0, mode="nearest")`` (the same kernel, truncated at
     4 sigma) by FFT: the wide kernels of the pushes' spread cost O(n log n), not O(n r);
-    the sums differ from the direct ones by round-off (1e-16 relative)."""
+    the sums differ from the direct ones by round-off (1e-16 relative).  The arithmetic of
+    ``fftconvolve(padded, kernel, mode="valid")``, the kernel's spectrum kept between calls."""
+    r = int(4.0 * sigma + 0.5)
+    a2 = a.reshape(len(a), -1)
+    padded = np.concatenate([np.repeat(a2[:1], r, axis=0), a2, np.repeat(a2[-1:], r, axis=0)])
+    n1, n2 = len(padded), 2 * r + 1
+    nfft = sp_fft.next_fast_len(n1 + n2 - 1, True)
+    spectrum = sp_fft.rfftn(padded, [nfft], axes=[0]) * _kernel_spectrum(float(sigma), nfft)
+    out = sp_fft.irfftn(spectrum, [nfft], axes=[0])[n2 - 1:n1]
+    return out.reshape(a.shape)
+
+
+@functools.lru_cache(maxsize=16)
+def _kernel_spectrum(sigma: float, nfft: int) -> np.ndarray:
+    """The spectrum of :func:`_smooth`'s Gaussian kernel, ``nfft`` points (read-only)."""
     r = int(4.0 * sigma + 0.5)
     k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
     k /= k.sum()
-    a2 = a.reshape(len(a), -1)
-    padded = np.concatenate([np.repeat(a2[:1], r, axis=0), a2, np.repeat(a2[-1:], r, axis=0)])
-    out = fftconvolve(padded, k[:, None], mode="valid", axes=0)
-    return out.reshape(a.shape)
+    out = sp_fft.rfftn(k[:, None], [nfft], axes=[0])
+    out.setflags(write=False)
+    return out
 
 
 def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
@@ -237,6 +247,7 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
     if plane_normal is not None:
         plane_normal = np.asarray(plane_normal, float) / np.linalg.norm(plane_normal)
     axes = _plane_axes(plane_normal)
+    normal_or_zero = np.zeros(3) if plane_normal is None else np.ascontiguousarray(plane_normal)
     if cfg.max_iterations < 1:
         return y
     # how far (samples) the spread of a push reaches: the filters' radii (truncate 4)
@@ -263,26 +274,18 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
             for e in axes:
                 moved = model.clearance(y[rows] + cfg.gradient_step_m * e, warm_rows=rows)[0]
                 grad[rows] += np.outer((moved - d[rows]) / cfg.gradient_step_m, e)
-        if plane_normal is not None:
-            grad = grad - np.outer(grad @ plane_normal, plane_normal)
-        g2 = np.einsum("ij,ij->i", grad, grad)
-        weak = g2 < (1.0 / cfg.max_push_gain) ** 2
-        step = np.where(weak[:, None], _in_plane(u, plane_normal, cfg.max_push_gain),
-                        grad / np.maximum(g2, 1e-12)[:, None]) * deficit[:, None]
+        # the pushes (0 where the clearance is met), one loop (:mod:`._kernels`)
+        step, _, size, first, last = _kernels().push_steps(
+            np.ascontiguousarray(d, dtype=float), np.ascontiguousarray(u, dtype=float),
+            np.ascontiguousarray(grad, dtype=float), float(need),
+            normal_or_zero, plane_normal is not None, float(cfg.max_push_gain))
         # The pushes are 0 farther than the filters reach from the samples short of the need:
         # filtered over that span only (with the zeros around it: the same sums).
-        hot = np.flatnonzero(deficit > 0.0)
-        lo, hi = max(0, hot[0] - reach), min(len(y), hot[-1] + reach + 1)
-        part = step[lo:hi]
-        mag = maximum_filter1d(
-            np.linalg.norm(part, axis=1), size=int(2 * sigma) + 1, mode="nearest"
-        )
+        lo, hi = max(0, first - reach), min(len(y), last + reach + 1)
+        mag = maximum_filter1d(size[lo:hi], size=int(2 * sigma) + 1, mode="nearest")
         mag = cfg.step_fraction * _smooth(mag, sigma)
-        direction = _smooth(part, 2.0 * sigma)
-        norm = np.linalg.norm(direction, axis=1, keepdims=True)
-        y[lo:hi] += (
-            np.where(norm > 1e-12, direction / np.maximum(norm, 1e-300), 0.0) * mag[:, None]
-        )
+        direction = _smooth(step[lo:hi], 2.0 * sigma)
+        _kernels().apply_pushes(y, lo, np.ascontiguousarray(direction), mag)
     w = model.worst(y)
     err = ObstacleAvoidanceError(
         f"no detour of the path keeps {need:.3f} m from the obstacles: after "
@@ -341,7 +344,11 @@ class LocalFeatures:
 
     def dense(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float).reshape(-1)
-        return np.exp(-0.5 * ((x[:, None] - self.centres[None, :]) / self.sigma) ** 2)
+        a = x[:, None] - self.centres[None, :]     # in place: the same operations, fewer passes
+        a /= self.sigma
+        np.square(a, out=a)
+        a *= -0.5
+        return np.exp(a, out=a)
 
     def support(self, x: np.ndarray) -> np.ndarray:
         """Where any feature is above exp(-CUTOFF^2 / 2) (bool per sample of ``x``)."""
@@ -490,16 +497,25 @@ def avoid_obstacles(rollout: Rollout, path: np.ndarray, model: ClearanceModel, r
             err.t, err.end = float(t[idx][row]), name  # type: ignore[attr-defined]
             raise err
 
+    recursions: dict[int, tuple[float, ...] | None] = {}
+
     def response(F: np.ndarray) -> np.ndarray:   # forcing columns -> motion from rest, at idx
         # At rest until the forcing starts (the columns are local): rolled out from the
         # sample before (the first-order hold reaches into the step before a sample).
         nz = np.flatnonzero(np.any(F != 0.0, axis=1))
         first = max(0, min(int(nz[0]) - 1 if nz.size else len(t), len(t) - 3))
-        y = np.zeros((len(t), F.shape[1]))
-        zero = np.zeros(F.shape[1])
-        y[first:] = linear_rollout(t[first:], F[first:], zero, zero, zero, rollout.tau,
-                                   rollout.alpha, rollout.beta)[0]
-        return y[idx]
+        if first not in recursions:
+            recursions[first] = rest_response_coefficients(t[first:], rollout.tau,
+                                                           rollout.alpha, rollout.beta)
+        if recursions[first] is not None:           # the same recursion, compiled
+            return _kernels().rest_response(np.ascontiguousarray(F, dtype=float), idx, first,
+                                          *recursions[first])
+        y = rest_position_rollout(t[first:], F[first:], rollout.tau, rollout.alpha,
+                                  rollout.beta)
+        out = np.zeros((len(idx), F.shape[1]))
+        after = idx >= first
+        out[after] = y[idx[after] - first]
+        return out
 
     fast_min = getattr(model, "min_clearance", None)
 

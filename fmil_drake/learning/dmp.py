@@ -154,6 +154,17 @@ def linear_rollout(
     y = np.empty((n, d))
     v = np.empty((n, d))
     y[0], v[0] = y0, v0
+    if np.max(np.abs(dts - h)) <= UNIFORM_GRID_RTOL * h and n > 2:
+        # the recursion below in one compiled loop (:mod:`._kernels`): the same arithmetic
+        from ._kernels import rollout_uniform
+        p, g0, g1 = _foh_matrices(tau, alpha, beta, h)
+        a1, a2 = -(p[0, 0] + p[1, 1]), p[0, 0] * p[1, 1] - p[0, 1] * p[1, 0]
+        b = (g1[0], g0[0] - p[1, 1] * g1[0] + p[0, 1] * g1[1], -p[1, 1] * g0[0] + p[0, 1] * g0[1])
+        return rollout_uniform(np.ascontiguousarray(forcing), np.ascontiguousarray(y0),
+                               np.ascontiguousarray(v0), np.ascontiguousarray(goal),
+                               float(alpha), float(beta), float(tau), *map(float, p.ravel()),
+                               float(g0[0]), float(g0[1]), float(g1[0]), float(g1[1]),
+                               *map(float, b), float(a1), float(a2))
     if np.max(np.abs(dts - h)) <= UNIFORM_GRID_RTOL * h:
         p, g0, g1 = _foh_matrices(tau, alpha, beta, h)
         y[1] = p[0, 0] * y0 + p[0, 1] * v0 + g0[0] * u[0] + g1[0] * u[1]
@@ -178,7 +189,13 @@ def linear_rollout(
             y[2:] = lfilter(num_y, den, u[2:], axis=0, zi=zi)[0]
             # v from the position recursion y[k+1] = p00 y[k] + p01 v[k] + g0 u[k] + g1 u[k+1]
             # (one filter pass instead of two; round-off ~ eps |y| / p01, far below the FOH error)
-            v[1:-1] = (y[2:] - p[0, 0] * y[1:-1] - g0[0] * u[1:-1] - g1[0] * u[2:]) / p[0, 1]
+            # (in place: the same operations in the same order, fewer temporaries)
+            mid = np.multiply(y[1:-1], p[0, 0], out=v[1:-1])
+            np.subtract(y[2:], mid, out=mid)
+            tmp = np.multiply(u[1:-1], g0[0])
+            mid -= tmp
+            mid -= np.multiply(u[2:], g1[0], out=tmp)
+            mid /= p[0, 1]
             v[-1] = p[1, 0] * y[-2] + p[1, 1] * v[-2] + g0[1] * u[-2] + g1[1] * u[-1]
     else:
         for k in range(n - 1):
@@ -187,8 +204,53 @@ def linear_rollout(
             y[k + 1] = p[0, 0] * yk + p[0, 1] * vk + g0[0] * u[k] + g1[0] * u[k + 1]
             v[k + 1] = p[1, 0] * yk + p[1, 1] * vk + g0[1] * u[k] + g1[1] * u[k + 1]
     yd = v / tau
-    ydd = (alpha * (beta * (goal[None, :] - y) - v) + forcing) / tau**2
+    ydd = np.subtract(goal[None, :], y)       # (alpha (beta (g - y) - v) + f) / tau^2, in place
+    ydd *= beta
+    ydd -= v
+    ydd *= alpha
+    ydd += forcing
+    ydd /= tau**2
     return y, yd, ydd
+
+
+def rest_response_coefficients(t: np.ndarray, tau: float, alpha: float, beta: float
+                               ) -> tuple[float, ...] | None:
+    """The recursion of :func:`rest_position_rollout` on ``t`` (the filter's numerator, its
+    denominator's last two coefficients and the first step's two gains), or None where
+    that function takes the general path (a non-uniform grid, 2 samples or fewer)."""
+    n = t.shape[0]
+    h = (t[-1] - t[0]) / (n - 1)
+    if n <= 2 or np.max(np.abs(np.diff(t) - h)) > UNIFORM_GRID_RTOL * h:
+        return None
+    p, g0, g1 = _foh_matrices(tau, alpha, beta, h)
+    a1, a2 = -(p[0, 0] + p[1, 1]), p[0, 0] * p[1, 1] - p[0, 1] * p[1, 0]
+    b = (g1[0], g0[0] - p[1, 1] * g1[0] + p[0, 1] * g1[1], -p[1, 1] * g0[0] + p[0, 1] * g0[1])
+    return (*map(float, b), float(a1), float(a2), float(g0[0]), float(g1[0]))
+
+
+def rest_position_rollout(t: np.ndarray, forcing: np.ndarray, tau: float, alpha: float,
+                          beta: float) -> np.ndarray:
+    """``linear_rollout(t, forcing, 0, 0, 0, tau, alpha, beta)[0]``: the position alone, from
+    rest with the goal at 0 (a forcing term's response), the same arithmetic without the
+    velocity and acceleration.  ``t`` is taken as valid (increasing, finite)."""
+    forcing = np.asarray(forcing, dtype=float)
+    n, d = forcing.shape
+    h = (t[-1] - t[0]) / (n - 1)
+    if n <= 2 or np.max(np.abs(np.diff(t) - h)) > UNIFORM_GRID_RTOL * h:
+        z = np.zeros(d)
+        return linear_rollout(t, forcing, z, z, z, tau, alpha, beta)[0]
+    p, g0, g1 = _foh_matrices(tau, alpha, beta, h)
+    u = forcing
+    y = np.empty((n, d))
+    y[0] = 0.0
+    y[1] = g0[0] * u[0] + g1[0] * u[1]
+    a1, a2 = -(p[0, 0] + p[1, 1]), p[0, 0] * p[1, 1] - p[0, 1] * p[1, 0]
+    num_y = np.array([g1[0], g0[0] - p[1, 1] * g1[0] + p[0, 1] * g1[1],
+                      -p[1, 1] * g0[0] + p[0, 1] * g0[1]])
+    zi = np.stack([num_y[1] * u[1] - a1 * y[1] + num_y[2] * u[0] - a2 * y[0],
+                   num_y[2] * u[1] - a2 * y[1]])
+    y[2:] = lfilter(num_y, np.array([1.0, a1, a2]), u[2:], axis=0, zi=zi)[0]
+    return y
 
 
 # ----------------------------------------------------------------------------------------------

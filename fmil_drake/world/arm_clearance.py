@@ -11,9 +11,9 @@ so the set holds the cylinder), and the obstacles by spheres too (paper rule 4).
 Both cover the true shapes (an obstacle by its sphere cover:
 :meth:`~fmil_drake.io.scenario.ObstacleConfig.cover`), so the distances are lower bounds of the
 true ones; the planned joint path is checked afterwards with Drake's exact signed distances
-(:func:`fmil_drake.run.preflight.check_reproduction_plan`).  Everything is vectorized over the
-samples (:meth:`~fmil_drake.world.trajectory.ChainKinematics.prefix_transforms`), so a 30 s path
-sampled every 10 ms is measured in milliseconds, once per enhancement node.
+(:func:`fmil_drake.run.preflight.check_reproduction_plan`).  The per-sample Newton solves and
+sphere distances run as compiled loops (:mod:`._arm_kernels`, numba), only where the path
+moved since the last measurement (it is measured once per enhancement node).
 
 The arm's redundancy for this task is the tool's rotation about its own axis.  For a tool
 coaxial with the flange (the pen) that rotation turns only wrist 3, which moves no other link:
@@ -31,7 +31,6 @@ from .kinematics import solve_tip_ik
 from .trajectory import (
     ChainKinematics,
     PathIKConfig,
-    _rotation_error,
     pen_rotation,
     tip_path_to_joint_trajectory,
 )
@@ -109,6 +108,12 @@ class ArmClearance:
         #: False: a path in space, used as given (the task's ``path_on_surface``).
         self.on_surface = bool(on_surface)
         self.ik = ik or PathIKConfig()
+        k = self.kin
+        self._kin_arrays = tuple(np.ascontiguousarray(a, dtype=float) for a in
+                                 (k.axes, k.points, k._K, k._K2, k.R_tip0, k.p_tip0))
+        self.centres0 = np.ascontiguousarray(self.centres0)
+        self.prefix = np.ascontiguousarray(self.prefix, dtype=np.int64)
+        self.obstacle_centres = np.ascontiguousarray(self.obstacle_centres, dtype=float)
         self._R_d: np.ndarray | None = None
         self._cache: _Rows | None = None
         self._gain: float | None = None
@@ -121,9 +126,9 @@ class ArmClearance:
         """The tip path onto the surface (or as given for a path in space: the task's
         ``path_on_surface``)."""
         n = self.normal
+        if not self.on_surface:      # a copy: the stored results never alias a caller's path
+            return np.array(path, dtype=float).reshape(-1, 3)
         path = np.asarray(path, float).reshape(-1, 3)
-        if not self.on_surface:
-            return path
         return path - ((path - self.board_centre) @ n)[:, None] * n
 
     def joint_path(self, path: np.ndarray, warm_rows: np.ndarray | None = None) -> np.ndarray:
@@ -156,19 +161,20 @@ class ArmClearance:
             if skip.size:
                 q = p.copy()
                 q[skip] = c.p[skip]
-                rows = self._update(c, q)
+                rows = self._update(c, q, in_place=True)
                 if rows is not None:
                     self._cache = rows
-                    out = rows.copy()
-                    out.p = p
-                    out.d[skip] = bound[skip]
-                    return out
+                    d = rows.d.copy()
+                    d[skip] = bound[skip]
+                    # the stored results but p and d (read only: callers copy what they return)
+                    return _Rows(p, rows.q, d, rows.u, rows.s, rows.o, rows.Cs, rows.p_tip,
+                                 rows.z, rows.oa)
         if warm_rows is not None and c is not None:
-            rows = self._update(c.take(np.asarray(warm_rows)), p)
+            rows = self._update(c.take(np.asarray(warm_rows)), p, in_place=True)
             if rows is not None:
                 return rows
         if c is not None and len(c.p) == len(p):
-            rows = self._update(c, p)
+            rows = self._update(c, p, in_place=True)
             if rows is not None:
                 self._cache = rows
                 return rows
@@ -176,58 +182,49 @@ class ArmClearance:
         self._cache = rows
         return rows
 
-    def _update(self, ref: _Rows, p: np.ndarray) -> _Rows | None:
+    def _update(self, ref: _Rows, p: np.ndarray, in_place: bool = False) -> _Rows | None:
+        """``ref`` solved again where ``p`` moved it; ``in_place``: into ``ref`` itself (a
+        temporary, or the stored results being replaced; untouched when this fails)."""
         moved = np.flatnonzero((p != ref.p).any(axis=1))
         if not moved.size:
             return ref
         # Newton's start: the stored joints moved by the tip Jacobian's first-order step
         # (converges to the same solution in fewer iterations)
-        J = self.kin._jacobian_from(ref.p_tip[moved], ref.z[moved], ref.oa[moved])
-        dp = np.zeros((len(moved), 6))
-        dp[:, 3:] = p[moved] - ref.p[moved]
-        dq = np.linalg.solve(J, dp[..., None])[..., 0]
-        big = np.abs(dq).max(axis=1, initial=0.0)
-        dq *= np.minimum(1.0, self.ik.max_newton_step_rad / np.maximum(big, 1e-300))[:, None]
+        dq, ok = _kernels().first_order_step(ref.p_tip[moved], ref.z[moved], ref.oa[moved],
+                                             p[moved] - ref.p[moved],
+                                             float(self.ik.max_newton_step_rad))
+        if not ok:
+            return None
         new = self._rows(p[moved], ref.q[moved] + dq, self._R_d)
         if new is None:
             return None
-        out = ref.copy()
+        out = ref if in_place else ref.copy()
         out.put(moved, new)
         return out
 
+    def _kernel_args(self) -> tuple:
+        """The chain, Newton settings and spheres, as :mod:`._arm_kernels` takes them."""
+        cfg = self.ik
+        return (*self._kin_arrays, float(cfg.position_tolerance_m),
+                float(cfg.angle_tolerance_rad), int(cfg.max_newton_iterations),
+                float(cfg.max_newton_step_rad), self.centres0, self.radii, self.prefix,
+                self.obstacle_centres, self.obstacle_radii)
+
     def _rows(self, p: np.ndarray, q_guess: np.ndarray, R_d) -> _Rows | None:
-        """Newton (:func:`~fmil_drake.world.trajectory._newton`'s iteration, on the unconverged
-        samples only) and the sphere distances from its last forward kinematics."""
-        kin, cfg = self.kin, self.ik
-        q = np.array(q_guess, float)
-        N, n = q.shape
-        R_tip = np.empty((N, 3, 3))
-        p_tip = np.empty((N, 3))
-        z = np.empty((N, n, 3))
-        o = np.empty((N, n, 3))
-        Rs = np.empty((N, n + 1, 3, 3))
-        ps = np.empty((N, n + 1, 3))
-        active = np.arange(N)
-        for it in range(cfg.max_newton_iterations + 1):
-            g = kin.geometry(q[active], prefixes=True)
-            R_tip[active], p_tip[active], z[active], o[active], Rs[active], ps[active] = g
-            e = np.hstack([_rotation_error(R_d, g[0]), p[active] - g[1]])
-            converged = ((np.abs(e[:, 3:]).max(axis=1) < cfg.position_tolerance_m)
-                         & (np.abs(e[:, :3]).max(axis=1) < cfg.angle_tolerance_rad))
-            if converged.all():
-                break
-            if it == cfg.max_newton_iterations:
-                return None
-            left = ~converged
-            J = kin._jacobian_from(g[1][left], g[2][left], g[3][left])
-            dq = np.linalg.solve(J, e[left][..., None])[..., 0]
-            big = np.abs(dq).max(axis=1, initial=0.0)
-            dq *= np.minimum(1.0, cfg.max_newton_step_rad / np.maximum(big, 1e-300))[:, None]
-            active = active[left]
-            q[active] += dq
-        C, d = self._sphere_distances(Rs, ps)
-        dist, u, s, ob = self._escape(C, d)
-        return _Rows(p, q, dist, u, s, ob, C[np.arange(N), s], p_tip, z, o)
+        """Newton from ``q_guess`` (N, 6) to the tip positions ``p`` (N, 3) at the pen
+        rotation ``R_d``, sample by sample: the tip pose's error (rotation vector, position),
+        a step ``J^-1 e`` with its largest joint step limited to ``max_newton_step_rad``,
+        until within ``position_tolerance_m`` and ``angle_tolerance_rad`` (at most
+        ``max_newton_iterations``: None when a sample does not converge); then the closest
+        robot sphere - obstacle sphere pair from the last forward kinematics (a compiled
+        loop: :mod:`._arm_kernels`)."""
+        p = np.ascontiguousarray(p, dtype=float)
+        ok, q, d, u, s, ob, Cs, p_tip, z, o = _kernels().solve_rows(
+            p, np.ascontiguousarray(q_guess, dtype=float),
+            np.ascontiguousarray(np.reshape(R_d, (-1, 3, 3)), dtype=float), *self._kernel_args())
+        if not ok:
+            return None
+        return _Rows(p, q, d, u, s, ob, Cs, p_tip, z, o)
 
     def _from_scratch(self, p: np.ndarray) -> _Rows:
         """A new path: the start by Drake's IK (posture branch and the pen's rotation about
@@ -331,20 +328,29 @@ class ArmClearance:
         it, the tip Jacobian inverted for a pure translation of the tip).  ``below``: the
         gradient only where the clearance is below it (0 elsewhere), and a clearance at or
         above it may be a lower bound (not solved: :meth:`_evaluate`)."""
+        c = self._cache
+        if below is not None and c is not None and len(c.p) == len(path):
+            # the whole step in one compiled loop: the same as the lines below
+            if self._gain is None:
+                self._gain = self._speed_gain(c)
+            ok, d, u, grad = _kernels().refresh_below(
+                self._project(path), c.p, c.q, c.d, c.u, c.s, c.o, c.Cs, c.p_tip, c.z, c.oa,
+                float(self._gain), float(below),
+                np.ascontiguousarray(np.reshape(self._R_d, (-1, 3, 3)), dtype=float),
+                *self._kernel_args())
+            if ok:
+                if np.isnan(grad).any():
+                    raise np.linalg.LinAlgError("Singular matrix")
+                return d, u, grad
         r = self._evaluate(path, below=below)
         grad = np.zeros((len(r.d), 3))
         rows = np.arange(len(r.d)) if below is None else np.flatnonzero(r.d < below)
         if rows.size:
-            z, o = r.z[rows], r.oa[rows]
-            J = self.kin._jacobian_from(r.p_tip[rows], z, o)           # (N, 6, n), rows [w; v]
-            N, n = len(rows), z.shape[1]
-            E = np.zeros((6, 3))
-            E[3:] = np.eye(3)
-            # joint motion per tip motion
-            X = np.linalg.solve(J, np.broadcast_to(E, (N, 6, 3)))
-            Jp = np.cross(z, r.Cs[rows][:, None, :] - o)               # (N, n, 3) point Jacobian
-            Jp *= (np.arange(n)[None, :] < self.prefix[r.s[rows]][:, None])[:, :, None]
-            grad[rows] = np.einsum("na,nia,nib->nb", r.u[rows], Jp, X)
+            g = _kernels().clearance_gradient(r.p_tip[rows], r.z[rows], r.oa[rows], r.Cs[rows],
+                                              r.u[rows], self.prefix[r.s[rows]])
+            if np.isnan(g).any():
+                raise np.linalg.LinAlgError("Singular matrix")
+            grad[rows] = g
         return r.d.copy(), r.u.copy(), grad
 
     #: the bound on how fast a clearance changes with the tip (:meth:`min_clearance`) is this
@@ -363,7 +369,7 @@ class ArmClearance:
         The samples with the lowest bounds are solved first, then every sample whose bound
         is below the smallest clearance found."""
         c = self._cache
-        rows = np.asarray(warm_rows)
+        rows = np.ascontiguousarray(warm_rows, dtype=np.int64)
         if c is None or not rows.size:
             d = self.clearance(path, warm_rows)[0]
             return float(min(above, d.min(initial=np.inf)))
@@ -371,24 +377,17 @@ class ArmClearance:
         if self._gain is None:
             self._gain = self._speed_gain(c)
         bound = c.d[rows] - self._gain * np.linalg.norm(p - c.p[rows], axis=1)
-        best = float(above)
-        done = np.zeros(len(rows), bool)
         first = np.argsort(bound)[:max(16, len(rows) // 20)]
-        for pick in (first, None):
-            sel = (
-                np.flatnonzero(~done & (bound < best))
-                if pick is None
-                else pick[bound[pick] < best]
-            )
-            if not sel.size:
-                continue
-            new = self._update(c.take(rows[sel]), p[sel])
-            if new is None:                     # Newton failed there: the plain evaluation
-                d = self.clearance(path, warm_rows)[0]
-                return float(min(above, d.min()))
-            best = min(best, float(new.d.min()))
-            done[sel] = True
-        return best
+        # both passes in one compiled loop (Newton from the stored rows: one that did not
+        # move converges there at once, its stored clearance again)
+        ok, best = _kernels().bounded_min(
+            p, rows, bound, first, float(above), c.p, c.q, c.p_tip, c.z, c.oa,
+            np.ascontiguousarray(np.reshape(self._R_d, (-1, 3, 3)), dtype=float),
+            *self._kernel_args())
+        if not ok:                              # Newton failed there: the plain evaluation
+            d = self.clearance(path, warm_rows)[0]
+            return float(min(above, d.min()))
+        return float(best)
 
     def _speed_gain(self, r: _Rows) -> float:
         k = slice(None, None, self.GAIN_STRIDE)
@@ -419,6 +418,13 @@ class ArmClearance:
         r = self._evaluate(path)
         k = int(np.argmin(r.d))
         return Worst(float(r.d[k]), k, self.names[r.s[k]], int(self.owner[r.o[k]]))
+
+
+def _kernels():
+    """The compiled loops (imported on first use: numba's import and cache load cost a few
+    tenths of a second, which a run without obstacles need not pay)."""
+    from . import _arm_kernels
+    return _arm_kernels
 
 
 class _Rows:
