@@ -18,7 +18,7 @@ def _events(*entries):
     ({"at_s": 1.0, "push": {"force_N": [0, 0, 5], "duration_s": 0}}, "push.duration_s"),
     ({"at_s": -1.0, "push": {"force_N": [0, 0, 5]}}, "events[0].at_s"),
     ({"at_s": 1.0}, "expected exactly one"),
-    ({"at_s": 1.0, "goal_moves": {"shift_m": [0, 0.02, 0]}}, "events[0].goal_moves"),
+    ({"at_s": 1.0, "goal_moves": {"shift_m": [0, 0.02]}}, "events[0].goal_moves.shift_m"),
     ({"at_s": 1.0, "obstacle_appears": {"center": [0.4, 0.1, 0.5], "radius": 0.03}},
      "events[0].obstacle_appears"),
     ({"at_s": 1.0, "push": {"force_N": [0, 0, 5]}, "surface_moves": {"offset_m": 0.01}},
@@ -63,3 +63,40 @@ def test_a_push_is_seen_by_the_observer_only_through_the_joints(tmp_path):
     # 20 N at the forearm's centre of mass, ~0.2-0.6 m from the shoulder and elbow axes.
     assert np.linalg.norm(during - before) > 3.0, (before, during)
     assert np.linalg.norm(after - before) < np.linalg.norm(during - before) / 2
+
+
+def test_the_push_detector_tells_a_push_from_a_tip_force():
+    """The observer's residual ``tau - J_v^T F`` is zero for any tip force and not for a
+    force on the forearm (would catch a residual of the wrong Jacobian); the gate gives the
+    layer the desired force while a push lasts and the estimate otherwise."""
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from fmil_drake.systems.push_detector import EstimateGate, PushDetector
+    from fmil_drake.world.scene import make_plant_model
+    from fmil_drake.world.trajectory import ChainKinematics
+    s = default_scenario()
+    model = make_plant_model(s)
+    kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
+    q = np.asarray(s.robot.q0, float)
+    detector = PushDetector(6, lambda q_: kin.jacobian(q_[None])[0][3:6], 0.1)
+    J_tip = kin.jacobian(q[None])[0][3:6]
+    F = np.array([3.0, -2.0, 10.0])
+    assert np.abs(detector.residual(q, J_tip.T @ F, F)).max() < 1e-9
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, q)
+    forearm = model.GetBodyByName("forearm_link").body_frame()
+    J_arm = model.CalcJacobianTranslationalVelocity(
+        ctx, JacobianWrtVariable.kV, forearm, np.zeros(3), model.world_frame(),
+        model.world_frame())
+    tau = J_arm.T @ np.array([0.0, 0.0, -20.0])
+    F_fit = np.linalg.lstsq(J_tip.T, tau, rcond=None)[0]           # the observer's fit
+    assert np.abs(detector.residual(q, tau, F_fit)).max() > 1.0
+
+    gate = EstimateGate(0.002, release_s=0.1, max_hold_s=1.0, direction=[-1.0, 0, 0])
+    gc = gate.CreateDefaultContext()
+    gate.force_input.FixValue(gc, [-7.0, 0.5, 0.0])
+    gate.desired_force_input.FixValue(gc, [10.0])
+    gate.push_ratio_input.FixValue(gc, [0.5])
+    assert list(gate.force_output.Eval(gc)) == [-7.0, 0.5, 0.0]
+    gate.push_ratio_input.FixValue(gc, [3.0])
+    np.testing.assert_allclose(gate.force_output.Eval(gc), [-10.0, 0.0, 0.0])

@@ -61,7 +61,9 @@ def diagram():
     s = default_scenario()
     s.demonstration.duration_s = 4.0
     s.obstacles = []
-    # A person's push on the forearm: the world's, not the loop's (it must enter the plant).
+    # A person's push on the forearm: the world's, not the loop's (it must enter the plant);
+    # with an event the skill runs online (its generator, joint solver and phase coupling in
+    # the loop, all reading measured ports).
     s.events = scenario_from_dict({"events": [{"at_s": 1.0, "push": {
         "link": "forearm_link", "force_N": [0, 0, -20], "duration_s": 0.3}}]}).events
     plans = teacher_plans(s)[:2]
@@ -86,7 +88,9 @@ def test_no_truth_port_feeds_the_loop(diagram):
     assert not {p for p in used if p.startswith(TRUTH)}, used
     assert used <= set(MEASURED_PORTS), used
     loop = {s for s, _ in reached} - {name}
-    assert {diagram.layer.get_name(), "skill_generator", "joint_trajectory"} <= loop, loop
+    skill = ({"skill_generator", "joint_trajectory"} if diagram.online is None else
+             {"online_skill_generator", "online_joint_reference", "phase_coupling"})
+    assert {diagram.layer.get_name()} | skill <= loop, loop
     # Every consumer of a truth port is evaluation: a logger or the task's contact probe.
     by_name = {s.get_name(): s for s in d.GetSystems()}
     for (sys_in, _), (src, k) in edges.items():

@@ -35,14 +35,14 @@ def planned(tmp_path_factory):
     skill, _ = pipeline.learn(s, pipeline.demonstrate(s))
     plan = plan_reproduction(s, skill)
     path = plan.save(tmp_path_factory.mktemp("plan") / "plan.npz")
-    return s, plan, path
+    return s, plan, path, skill
 
 
 def test_a_saved_plan_rebuilds_the_same_run(planned):
     """Loaded back, the plan wires a diagram whose simulation is the original's to the bit
     (would catch a field the file drops or changes, e.g. the gains, the layer's derived
     settings, the mass-matrix schedule or the filter's noise model)."""
-    s, plan, path = planned
+    s, plan, path, _ = planned
     loaded = ReproductionPlan.load(path)
     assert loaded.identified == plan.identified and loaded.identified is not None
     assert loaded.gains == plan.gains and loaded.layer == plan.layer
@@ -65,7 +65,7 @@ def test_building_does_not_plan(planned, monkeypatch):
     monkeypatch.setattr(trajectory, "tip_path_to_joint_trajectory", forbidden)
     monkeypatch.setattr(identification, "identified_model", forbidden)
     monkeypatch.setattr(identification, "identify_model", forbidden)
-    s, _, path = planned
+    s, _, path, _ = planned
     plan = ReproductionPlan.load(path)
     rd = build_reproduction(reproduction_station(s, plan), plan)
     assert rd.plan is plan and rd.generator.generated is plan.generated
@@ -83,10 +83,34 @@ def test_the_plan_is_what_the_diagram_runs(planned):
     """The wired systems hold the plan's values, not values recomputed from the scenario:
     a changed force limit in the plan is the layer's (would catch the builder reading the
     scenario)."""
-    s, plan, _ = planned
+    s, plan, _, _ = planned
     changed = copy.deepcopy(plan)
     changed.force_limit_N = 123.0
     changed.gains.p1 = [2.0 * v for v in plan.gains.p1]
     rd = build_reproduction(reproduction_station(s, changed), changed)
     assert rd.layer.admittance._limit == 123.0
     assert rd.controller.config.p1 == changed.gains.p1
+
+
+def test_the_online_skill_runs_the_offline_drawing_when_nothing_happens(planned, tmp_path):
+    """``reproduction.online``: the DMPs stepped in the loop, the joints solved online, the
+    phase coupling on; with no event the arm moves as with the plan's samples (would catch
+    an online generator, joint solver or coupling that changes a run where nothing happens),
+    and the plan with its online part still saves and loads."""
+    from fmil_drake.diagrams.plan import online_plan
+    s, plan, _, skill = planned
+    s = copy.deepcopy(s)
+    s.reproduction.online = True
+    online = copy.deepcopy(plan)
+    online.online = online_plan(s, skill, plan)
+    online = ReproductionPlan.load(online.save(tmp_path / "online.npz"))
+    runs = [simulate_reproduction(build_reproduction(reproduction_station(s, p), p))
+            for p in (plan, online)]
+    n = plan.joints.num_joints
+    # Up to the drawing's end (after it the online DMP settles on, the samples hold still).
+    upto = runs[0].t <= plan.timeline.drawing_end
+    q0, q1 = (r.data["state"][upto, :n] for r in runs)
+    assert np.abs(q1 - q0).max() < 5e-4, np.abs(q1 - q0).max()       # (IK tolerances)
+    f0, f1 = (r.data["truth"][upto, 3] for r in runs)
+    assert np.abs(f1 - f0).max() < 0.5
+    assert runs[1].data["online_phase"][-1, 0] > 1.0               # the drawing ran through

@@ -327,6 +327,8 @@ class ReproductionPlan:
     identified: dict | None = None
     #: Seed of the sensor noise.
     seed: int = 0
+    #: The online skill (reproduction.online), or None: the drawing served from the samples.
+    online: object = None
     #: The insertion's tables (a path in space: a plug into a socket), or None.
     insertion: object = None
 
@@ -438,12 +440,109 @@ def reproduction_observer_model(scenario: Scenario, identified: dict | None):
                           links=links or None)
 
 
+@dataclass
+class OnlinePlan:
+    """What the online skill is built from (:mod:`fmil_drake.learning.online`): the forcing
+    term on the phase grid (N, 4: motion and force, the BLS refinement in it), the nominal
+    duration ``tau`` (s), the gains per dim, the goal dynamics' gain, the phase coupling's
+    gain (0: off) and joint-error bound (rad), the start state (``OnlineState.as_vector``),
+    the pen's rotation the joint solver keeps (3, 3), the surface the path is projected on
+    (centre, normal;
+    None: a path in space) and the first sample's joints."""
+    forcing: np.ndarray
+    tau: float
+    alpha: np.ndarray
+    beta: np.ndarray
+    goal_gain: float
+    coupling_gain: float
+    joint_bound_rad: float
+    #: The push detector's residual bounds per joint (N m), or None: no detection.
+    push_bounds_Nm: np.ndarray | None
+    push_release_s: float
+    push_max_hold_s: float
+    start: np.ndarray
+    pen_rotation: np.ndarray
+    surface: tuple | None
+    q0: np.ndarray
+
+
+def uses_online_skill(scenario: Scenario) -> bool:
+    """``reproduction.online``, or (null) whether the scenario has events."""
+    on = scenario.reproduction.online
+    return bool(scenario.events) if on is None else bool(on)
+
+
+def online_plan(scenario: Scenario, skill: ForceMotionSkill, plan: ReproductionPlan
+                ) -> OnlinePlan:
+    """The online skill of ``plan``'s drawing (the skill's goal as the generation took it)."""
+    from ..errors import InputError
+    from ..io.scenario import task_of
+    from ..learning.online import OnlineSkill
+    from ..learning.phase import normalized_time
+    from ..world.trajectory import pen_rotation
+    if getattr(skill, "rhythm", None) is not None:
+        raise InputError("reproduction.online: a rhythmic skill (a loop on a carrier) is not "
+                         "stepped online; set reproduction.online: false")
+    kwargs = generation_kwargs(scenario, skill, plan.timeline)
+    m = skill.motion
+    start = kwargs.get("start")
+    goal = kwargs.get("goal")
+    if goal is None:
+        goal = m.goal if start is None else np.asarray(start, float) + (m.goal - m.y0)
+    fd = skill.force.dmp
+    kf = skill.force.scale_for(kwargs.get("force_goal"))
+    g = plan.generated
+    rep = scenario.reproduction
+    online, state = OnlineSkill.from_generated(
+        g, np.asarray(goal, float), kf * fd.forcing(normalized_time(g.t)), kf * fd.goal,
+        (m.alpha, fd.alpha), (m.beta, fd.beta), goal_gain=m.alpha / 4.0,
+        coupling_gain=rep.phase_coupling_gain if rep.phase_coupling else 0.0)
+    model = make_plant_model(scenario)
+    kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
+    k0 = plan.timeline.index(plan.timeline.drawing_start)
+    q0 = plan.joints.q[k0]
+    R = pen_rotation(kin.fk(q0[None])[0][0], plan.normal)
+    task = task_of(scenario)
+    c, _ = assumed_board(scenario)
+    return OnlinePlan(
+        forcing=online.forcing, tau=online.tau, alpha=online.alpha, beta=online.beta,
+        goal_gain=online.goal_gain, coupling_gain=online.coupling_gain,
+        joint_bound_rad=float(scenario.checks.max_joint_error_rad),
+        push_bounds_Nm=push_bounds(rep, plan.identified, plan.joints.num_joints),
+        push_release_s=float(rep.push_release_s),
+        push_max_hold_s=float(rep.push_max_hold_s),
+        start=state.as_vector(), pen_rotation=R,
+        surface=(np.asarray(c, float), np.asarray(plan.normal, float))
+        if task.path_on_surface else None, q0=q0.copy())
+
+
+def push_bounds(rep, identified: dict | None, n: int) -> np.ndarray | None:
+    """The push detector's residual bounds (N m, per joint): ``push_residual_sigmas`` times
+    the identified model's residual RMS, at least ``push_residual_floor_Nm`` (the floor alone
+    where nothing was identified); None with ``push_detection`` off."""
+    if not rep.push_detection:
+        return None
+    rms = np.zeros(n)
+    if identified is not None and identified.get("rms_residual_Nm") is not None:
+        rms = np.asarray(identified["rms_residual_Nm"], float)
+    return np.maximum(rep.push_residual_sigmas * rms, rep.push_residual_floor_Nm)
+
+
 def plan_reproduction(scenario: Scenario, skill: ForceMotionSkill,
                       identified: dict | None = None) -> ReproductionPlan:
     """The plan of ``scenario``'s reproduction of ``skill``: generate the drawing, map it to
-    the joints, derive the force layer's settings and tables and the controller's gains.
-    ``identified``: the identified model's data (``friction_model.json``) where the sensing
-    profile compensates identified friction (None: :func:`identified_for` the scenario)."""
+    the joints, derive the force layer's settings and tables and the controller's gains
+    (and, for an online skill, :class:`OnlinePlan`).  ``identified``: the identified model's
+    data (``friction_model.json``) where the sensing profile compensates identified friction
+    (None: :func:`identified_for` the scenario)."""
+    plan = _offline_plan(scenario, skill, identified)
+    if uses_online_skill(scenario):
+        plan.online = online_plan(scenario, skill, plan)
+    return plan
+
+
+def _offline_plan(scenario: Scenario, skill: ForceMotionSkill,
+                  identified: dict | None = None) -> ReproductionPlan:
     from ..io.scenario import task_of
     from ..world.identification import observer_friction
     from ..world.sensing import FrictionModel, kalman_config, measurement_age_s

@@ -99,6 +99,9 @@ class ReproductionDiagram:
     contact_probe: object = field(repr=False, default=None)
     #: The plan the diagram was wired from (:class:`~fmil_drake.diagrams.plan.ReproductionPlan`).
     plan: ReproductionPlan = field(repr=False, default=None)
+    #: The online skill generator in the loop (reproduction.online), or None (``generator``
+    #: then serves the plan's drawing; online it is the plan's drawing, not in the diagram).
+    online: object = field(repr=False, default=None)
 
 
 def _add_friction_feedforward(builder, feedforward, traj, friction):
@@ -128,6 +131,91 @@ def reproduction_station(scenario: Scenario, plan: ReproductionPlan) -> Station:
         kalman_tare_s=plan.kalman_tare_s))
 
 
+def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
+    """The online skill generator and its joint reference (the tip path projected on the
+    assumed surface, where the task draws on one, as the plan's is)."""
+    from ..learning.online import OnlineSkill, OnlineState
+    from ..systems.online_generator import OnlineSkillGenerator
+    from ..systems.online_joint_reference import OnlineJointReference
+    from ..world.trajectory import OnlineTipIK
+    o = plan.online
+    skill = OnlineSkill(o.forcing, o.tau, o.alpha, o.beta, o.goal_gain, o.coupling_gain)
+    period = plan.control_period_s
+    generator = builder.AddNamedSystem("online_skill_generator", OnlineSkillGenerator(
+        skill, OnlineState.from_vector(o.start, skill.dims), period,
+        drawing_start_s=plan.timeline.drawing_start))
+    kin = ChainKinematics.from_plant(station.model, station.model.GetFrameByName("tool_tip"))
+    ik = OnlineTipIK(kin, o.pen_rotation)
+    if o.surface is not None:
+        c, n = (np.asarray(v, float) for v in o.surface)
+        P = np.eye(3) - np.outer(n, n)
+
+        def solve(q, p, pd, pdd):
+            return ik(q, p - ((p - c) @ n) * n, P @ pd, P @ pdd)
+    else:
+        solve = ik
+    reference = builder.AddNamedSystem("online_joint_reference",
+                                       OnlineJointReference(solve, o.q0, period))
+    builder.Connect(generator.tip_motion_output, reference.tip_motion_input)
+    moves = sorted((e for e in station.world.events if e.goal_moves is not None),
+                   key=lambda e: e.at_s)
+    if moves:                       # perception: the told goal, as a scripted source
+        from pydrake.trajectories import PiecewisePolynomial
+        goal = np.asarray(o.start[2:2 + skill.dims - 1], float)
+        times, goals = [0.0], [goal.copy()]
+        for e in moves:
+            shift = np.asarray(e.goal_moves.shift_m, float)
+            if o.surface is not None:           # the drawing's place moves on the surface
+                n = np.asarray(o.surface[1], float)
+                shift = shift - (shift @ n) * n
+            goal = goal + shift
+            times.append(float(e.at_s))
+            goals.append(goal.copy())
+        times.append(max(times[-1], plan.timeline.total_s) + 1.0)
+        goals.append(goal.copy())
+        told = builder.AddNamedSystem("told_goal", TrajectorySource(
+            PiecewisePolynomial.ZeroOrderHold(times, np.array(goals).T)))
+        builder.Connect(told.get_output_port(), generator.goal_input)
+    return generator, reference
+
+
+def _add_push_detection(builder, station: Station, plan: ReproductionPlan, filtered,
+                        desired_force):
+    """The push detector on the observer's outputs and the gate on the filtered estimate the
+    layer reads; returns the detector and the gated estimate's port."""
+    from ..systems.push_detector import EstimateGate, PushDetector
+    kin = ChainKinematics.from_plant(station.observer_model,
+                                     station.observer_model.GetFrameByName("tool_tip"))
+    n = plan.joints.num_joints
+    detector = builder.AddNamedSystem("push_detector", PushDetector(
+        n, lambda q: kin.jacobian(q[None])[0][3:6], plan.online.push_bounds_Nm))
+    builder.Connect(station.port("ur5.state_measured"), detector.measured_state_input)
+    builder.Connect(station.port("ur5.external_torque_estimated"),
+                    detector.external_torque_input)
+    builder.Connect(station.port("tool.force_estimated"), detector.tip_force_input)
+    gate = builder.AddNamedSystem("estimate_gate", EstimateGate(
+        plan.control_period_s, plan.online.push_release_s, plan.online.push_max_hold_s,
+        plan.normal))
+    builder.Connect(filtered, gate.force_input)
+    builder.Connect(desired_force, gate.desired_force_input)
+    builder.Connect(detector.ratio_output, gate.push_ratio_input)
+    return detector, gate.force_output
+
+
+def _add_phase_coupling(builder, generator, layer, station: Station,
+                        plan: ReproductionPlan, push=None) -> None:
+    """The phase waits on how far the arm is held back (measured joints against the layer's
+    reference) and while a push lasts."""
+    from ..systems.phase_coupling import PhaseCouplingError
+    coupling = builder.AddNamedSystem("phase_coupling", PhaseCouplingError(
+        plan.joints.num_joints, plan.online.joint_bound_rad))
+    builder.Connect(layer.reference_output, coupling.reference_input)
+    builder.Connect(station.port("ur5.state_measured"), coupling.measured_state_input)
+    if push is not None:
+        builder.Connect(push.ratio_output, coupling.push_ratio_input)
+    builder.Connect(coupling.error_output, generator.coupling_error_input)
+
+
 def build_reproduction(station: Station, plan: ReproductionPlan,
                        meshcat=None) -> ReproductionDiagram:
     """Wire ``station`` (:func:`reproduction_station`) and ``plan``: the generator serving the
@@ -141,11 +229,19 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
     task = task_of(real)
     dt, period = plan.timeline.time_step, plan.control_period_s
     traj = plan.joints
-    generator = builder.AddNamedSystem("skill_generator", SkillGenerator(
-        timeline=plan.timeline, generated=plan.generated,
-        generation_time_s=plan.generation_time_s))
-    source = builder.AddNamedSystem("joint_trajectory",
-                                    TrajectorySource(traj.as_piecewise_polynomial()))
+    generator = SkillGenerator(timeline=plan.timeline, generated=plan.generated,
+                               generation_time_s=plan.generation_time_s)
+    online = None
+    if plan.online is None:         # the plan's drawing, served from its samples
+        builder.AddNamedSystem("skill_generator", generator)
+        desired_force = generator.desired_force_output
+        source = builder.AddNamedSystem("joint_trajectory",
+                                        TrajectorySource(traj.as_piecewise_polynomial()))
+        desired_state = source.get_output_port()
+    else:                           # the skill stepped in the loop, its joints solved online
+        online, reference = _add_online_skill(builder, station, plan)
+        desired_force = online.desired_force_output
+        desired_state = reference.desired_state_output
     tl = plan.timeline
     layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
         traj.t, plan.normal_map, plan.depth_map, plan.normal, plan.stiffness_N_per_m,
@@ -169,8 +265,13 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
     filtered = station.port("tool.force_filtered")
     state = station.port("truth.state")
     applied = station.port("truth.torque_applied")
-    builder.Connect(source.get_output_port(), layer.desired_state_input)
-    builder.Connect(generator.desired_force_output, layer.desired_force_input)
+    builder.Connect(desired_state, layer.desired_state_input)
+    builder.Connect(desired_force, layer.desired_force_input)
+    push = None
+    if online is not None and plan.online.push_bounds_Nm is not None:
+        push, filtered = _add_push_detection(builder, station, plan, filtered, desired_force)
+    if online is not None and plan.online.coupling_gain > 0:
+        _add_phase_coupling(builder, online, layer, station, plan, push)
     builder.Connect(filtered, layer.force_estimate_input)
     builder.Connect(measured, layer.measured_state_input)
     builder.Connect(layer.reference_output, controller.desired_input)
@@ -186,12 +287,12 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
     pushes = [e for e in real.events if e.push is not None]
     if pushes:
         from ..systems.push import Push, PushSource
-        def push(e):
+        def push_of(e):
             body = plant.GetBodyByName(e.push.link, scene.ur5)
             point = (body.default_com() if e.push.point_m is None else e.push.point_m)
             return Push(body.index(), tuple(e.push.force_N), float(e.at_s),
                         float(e.push.duration_s), tuple(np.asarray(point, float)))
-        source = builder.AddNamedSystem("pushes", PushSource([push(e) for e in pushes]))
+        source = builder.AddNamedSystem("pushes", PushSource([push_of(e) for e in pushes]))
         builder.Connect(source.spatial_force_output, station.applied_spatial_force_input)
     logs = {
         "state": LogVectorOutput(state, builder, dt),
@@ -200,7 +301,8 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
         # the layer's held correction, rebuilt after the run.
         "correction": LogVectorOutput(layer.correction_output, builder, period),
         "tau_applied": LogVectorOutput(applied, builder, period),
-        "force_filtered": LogVectorOutput(filtered, builder, period),
+        "force_filtered": LogVectorOutput(station.port("tool.force_filtered"), builder,
+                                          period),
         "tau_ext_estimate": LogVectorOutput(station.port("ur5.external_torque_estimated"),
                                             builder, period),
         "state_measured": LogVectorOutput(measured, builder, period),
@@ -218,6 +320,13 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
         # The network weights are large (n x nodes): logged at 10 Hz.
         logs["weights"] = LogVectorOutput(controller.weights_output, builder, 0.1)
         logs["leak"] = LogVectorOutput(controller.leak_output, builder, 0.1)
+    if online is not None:          # what the online skill asked, for the evaluation
+        logs["online_desired_state"] = LogVectorOutput(desired_state, builder, period)
+        logs["online_desired_force"] = LogVectorOutput(desired_force, builder, period)
+        logs["online_tip_motion"] = LogVectorOutput(online.tip_motion_output, builder, period)
+        logs["online_phase"] = LogVectorOutput(online.phase_output, builder, period)
+    if push is not None:
+        logs["push_ratio"] = LogVectorOutput(push.ratio_output, builder, period)
     for name, sink in logs.items():
         sink.set_name(f"log_{name}")
     # The task's own evaluation of the contact (e.g. the cleaning's contact patches).
@@ -242,7 +351,7 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
                                contact_surface=task.contact_surface(real),
                                layer_force_limit_N=plan.force_limit_N, layer_config=plan.layer,
                                tool_friction=contact_friction(scene),
-                               contact_probe=contact_probe, plan=plan)
+                               contact_probe=contact_probe, plan=plan, online=online)
 
 
 def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
@@ -296,8 +405,9 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
             k = np.clip(np.searchsorted(ts, t + 1e-9, side="right") - 1, 0, len(ts) - 1)
             data[name] = data[name][k]
     n = len(rd.q_initial)
-    data["reference"] = (rd.joint_trajectory.samples()[rd.timeline.index(t)]
-                         + data.pop("correction"))
+    planned = (data.pop("online_desired_state") if "online_desired_state" in data
+               else rd.joint_trajectory.samples()[rd.timeline.index(t)])
+    data["reference"] = planned + data.pop("correction")
     centre, normal = (rd.contact_surface if rd.contact_surface is not None else
                       (rd.scene.X_W_board.translation(), rd.scene.board_normal))
     data["truth"] = pen_contact_truth_from_log(rd.kinematics, data["state"][:, :n],

@@ -9,9 +9,15 @@ and is one of:
     mass).  It
     reaches the robot only through the plant (an externally applied spatial force): the loop
     learns of it as a real one would, through the observer's residual.
-``obstacle_appears``, ``obstacle_moves``, ``goal_moves``, ``surface_moves``
-    what perception would report.  The skill's online re-planning is not built: a scenario
-    naming one is refused (exit 2, naming the event) rather than run as if the skill reacted.
+``goal_moves``
+    perception reports the told goal (the drawing's end, a socket) moved by ``shift_m`` (3,
+    world frame; in the surface's plane for a task that draws on one): the online skill
+    (``reproduction.online``) reads it on an input port at its next update and its goal
+    dynamics take the rest of the motion there.
+``obstacle_appears``, ``obstacle_moves``, ``surface_moves``
+    what perception would report.  Re-planning the remainder around them (the enhancement
+    nodes online) is not built: a scenario naming one is refused (exit 2, naming the event)
+    rather than run as if the skill reacted.
 
 The run's ``metrics.json`` reports each event (``events``: kind, time, the re-planning's
 latency where there is one, the clearance after it and the force error during it).
@@ -85,9 +91,16 @@ def validate_events(events: list, run_s: float | None = None) -> None:
             raise InputError(f"{where}.at_s: {e.at_s:g} s is after the reproduction's end "
                              f"({run_s:.3g} s with its approach and retreat)")
         kind = kinds[0]
+        if kind == "goal_moves":
+            shift = e.goal_moves.shift_m
+            if shift is None or len(shift) != 3:
+                raise InputError(f"{where}.goal_moves.shift_m: expected 3 numbers (m, world "
+                                 "frame)")
+            continue
         if kind != "push":
-            raise InputError(f"{where}.{kind}: the skill's online re-planning is not built, "
-                             "so nothing would react to it; only push events run")
+            raise InputError(f"{where}.{kind}: the skill's online re-planning around new "
+                             "obstacles or surfaces is not built, so nothing would react to "
+                             "it; push and goal_moves events run")
         p = e.push
         if p.link not in PUSHABLE_LINKS:
             raise InputError(f"{where}.push.link: expected one of {', '.join(PUSHABLE_LINKS)}, "

@@ -325,6 +325,26 @@ class ReproductionConfig:
     board_tilt_y_deg: float = 0.0
     #: BLS refinement around the scenario's obstacles (false: the plain skill, for comparison).
     obstacle_refinement: bool = True
+    #: The skill stepped in the loop (fmil_drake.systems.online_generator: the DMPs at the
+    #: control rate, the joint reference solved online) instead of served from the plan's
+    #: samples; null: online where the scenario has events.
+    online: bool | None = None
+    #: Online: the phase waits while the arm is held back (phase stopping); its rate is
+    #: 1 / (1 + gain e^2), e the excess of the joint error over the verdict's bound
+    #: (checks.max_joint_error_rad).
+    phase_coupling: bool = True
+    phase_coupling_gain: float = 9.0
+    #: Online: a push elsewhere on the arm told from a tip force by the observer's residual
+    #: (fmil_drake.systems.push_detector); while it lasts (and push_release_s after, at most
+    #: push_max_hold_s) the force layer holds its offset and the phase waits.  The bound per
+    #: joint: push_residual_sigmas x the identified model's residual RMS, at least
+    #: push_residual_floor_Nm.  Off by default: in contact the observer's own model error
+    #: leaves residuals several times that bound (docs/RESULTS.md, "Events").
+    push_detection: bool = False
+    push_residual_sigmas: float = 5.0
+    push_residual_floor_Nm: float = 0.3
+    push_release_s: float = 0.3
+    push_max_hold_s: float = 2.0
     #: The refinement clears the whole arm and tool by d_min_m plus this margin (what the
     #: controller's tracking error may take off it); the checks then hold d_min_m itself.
     clearance_margin_m: float = 0.005
@@ -544,6 +564,9 @@ def validate(s: Scenario) -> Scenario:
                          f"or 'similar', got {s.simulation.discrete_contact_approximation!r}")
     _vector("baseline.kp", s.baseline.kp, 6)
     validate_events(s.events)
+    if s.reproduction.online is False and any(e.goal_moves is not None for e in s.events):
+        raise InputError("reproduction.online: false, but events move the goal: only the "
+                         "online skill reads a goal while it runs (leave it null)")
     rep = s.reproduction
     from ..systems.controllers import controller_names
     if rep.controller not in controller_names():

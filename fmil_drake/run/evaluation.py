@@ -69,9 +69,10 @@ def reproduction_metrics(t: np.ndarray, drawing: np.ndarray, q: np.ndarray,
 
 def event_measures(events, t: np.ndarray, drawing: np.ndarray, force_error: np.ndarray,
                    obstacle_t: np.ndarray, obstacle_distance: np.ndarray,
-                   recovery_s: float) -> list[dict]:
+                   recovery_s: float, control_period_s: float | None = None) -> list[dict]:
     """Per scenario event (:class:`~fmil_drake.io.scenario.EventConfig`): its kind and time,
-    the re-planning's latency (None: nothing was re-planned, as for a push, which only the
+    the response's latency (a moved goal: the online skill reads it at its next update, one
+    ``control_period_s``; None where nothing is re-planned, as for a push, which only the
     controller answers), the smallest obstacle distance from it on (None without obstacles)
     and the largest |true - desired| force over the drawing from it until ``recovery_s``
     after it ends (None when that window misses the drawing)."""
@@ -80,8 +81,10 @@ def event_measures(events, t: np.ndarray, drawing: np.ndarray, force_error: np.n
         duration = e.push.duration_s if e.push is not None else 0.0
         window = drawing & (t >= e.at_s) & (t <= e.at_s + duration + recovery_s)
         after = obstacle_t >= e.at_s
+        latency = (control_period_s if e.goal_moves is not None and control_period_s
+                   else None)
         out.append({
-            "kind": e.kind, "at_s": float(e.at_s), "response_latency_s": None,
+            "kind": e.kind, "at_s": float(e.at_s), "response_latency_s": latency,
             "min_obstacle_distance_after_m": (float(obstacle_distance[after].min())
                                               if after.any() else None),
             "force_error_max_N": (float(np.abs(force_error[window]).max())

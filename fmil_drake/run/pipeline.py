@@ -210,6 +210,9 @@ class Reproduction:
     contaminated: np.ndarray | None = None
     #: What the task's success measures were computed from (fmil_drake.tasks.TaskRun).
     task_run: object = None
+    #: What the skill asked at the logs' times (:func:`desired_path_and_force`).
+    path: np.ndarray | None = None
+    desired_force: np.ndarray | None = None
 
 
 #: Distances beyond this (m) are not queried for the obstacle-distance plot (shown at it).
@@ -280,11 +283,10 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     n = rd.joint_trajectory.num_joints
     q = logs.data["state"][:, :n]
     _, tip = rd.kinematics.fk(q)
-    path = rd.path[rd.timeline.index(t)]
+    path, desired_force = desired_path_and_force(rd, logs)
     drawing = drawing_mask(t, rd.timeline.drawing_start, rd.timeline.drawing_end)
     truth = logs.data["truth"]
     in_contact = truth[:, 5] > 0.5
-    desired_force = rd.generator.sample("force", t)
     effort = np.asarray(scenario.rbfnn.effort_limits)
     q_ref = logs.data["reference"][:, :n]
     metrics = reproduction_metrics(
@@ -355,7 +357,7 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
                                      scenario.reproduction_force_goal_N)
     from .evaluation import event_measures
     metrics["events"] = event_measures(scenario.events, t, drawing, series["force_error"],
-                                       ot, od, cfg.event_recovery_s)
+                                       ot, od, cfg.event_recovery_s, rd.plan.control_period_s)
     failures += force_layer_measures(metrics, rd, logs, scenario, real, truth, t)
     # The task's own success measures and checks (fmil_drake.tasks); the shared checks they
     # replace are left out.
@@ -374,7 +376,22 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["failures"] = failures
     metrics["unintended_contacts"] = [{"phase": "reproduction", **e.as_dict()} for e in events]
     return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated,
-                        run)
+                        run, path=path, desired_force=desired_force)
+
+
+def desired_path_and_force(rd, logs) -> tuple[np.ndarray, np.ndarray]:
+    """What the skill asked at the logs' times: the tip path (T, 3; on the assumed surface
+    where the task draws on one) and the pressing force (T,): the plan's samples, or what the
+    online skill generated in the loop."""
+    t = logs.t
+    if "online_tip_motion" not in logs.data:
+        return rd.path[rd.timeline.index(t)], rd.generator.sample("force", t)
+    p = logs.data["online_tip_motion"][:, :3]
+    surface = rd.plan.online.surface
+    if surface is not None:
+        c, n = (np.asarray(v, float) for v in surface)
+        p = p - ((p - c) @ n)[:, None] * n
+    return p, logs.data["online_desired_force"][:, 0]
 
 
 def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scenario,
@@ -651,8 +668,8 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
     rep.diagram.plan.save(out_dir / "plan.npz")
     np.savez_compressed(out_dir / "reproduction_log.npz", t=rep.logs.t, **rep.logs.data,
                         weights_t=rep.logs.weights_t, tip=rep.tip,
-                        desired_force=rep.diagram.generator.sample("force", rep.logs.t),
-                        path=rep.diagram.path, obstacle_t=rep.obstacle_t,
+                        desired_force=rep.desired_force, path=rep.path,
+                        plan_path=rep.diagram.path, obstacle_t=rep.obstacle_t,
                         obstacle_distance=rep.obstacle_distance,
                         estimate_contaminated=rep.contaminated)
     _write_json(out_dir / "metrics.json", metrics)

@@ -96,7 +96,9 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
 
     # 1. Force: desired, true, estimated.
     fig, ax = _figure(figsize=(9, 3.8))
-    ax.plot(t, rd.generator.sample("force", t), "k--", lw=1.2, label="desired (skill)")
+    desired = rep.desired_force if rep.desired_force is not None else rd.generator.sample(
+        "force", t)
+    ax.plot(t, desired, "k--", lw=1.2, label="desired (skill)")
     ax.plot(t, logs.data["truth"][:, 3], color="tab:green", lw=1.0,
             label="true contact force (simulator)")
     ax.plot(t, logs.data["force_filtered"] @ n, color="tab:blue", lw=0.8, alpha=0.8,

@@ -485,3 +485,30 @@ def circle_path(center, normal, radius: float, period: float, duration: float,
     pd = radius * thd[:, None] * up
     pdd = radius * (thdd[:, None] * up - (thd ** 2)[:, None] * u)
     return t, p, pd, pdd
+
+
+class OnlineTipIK:
+    """The tip path's joint solution one sample at a time (the online skill's joint
+    reference): the same Newton on the 6-D tip pose as :func:`tip_path_to_joint_trajectory`,
+    warm-started at the previous solution, the pen's rotation ``R_d`` kept; joint velocity and
+    acceleration from the tip's exactly (``J qd = [0; pd]``, ``J qdd = [0; pdd] - Jd qd``).
+    Raises :class:`UnreachableError` where Newton does not converge (out of reach)."""
+
+    def __init__(self, kinematics: ChainKinematics, R_d: np.ndarray,
+                 config: PathIKConfig | None = None):
+        self.kin = kinematics
+        self.R_d = np.asarray(R_d, float)[None]
+        self.cfg = config or PathIKConfig()
+
+    def __call__(self, q_guess: np.ndarray, p: np.ndarray, pd: np.ndarray, pdd: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, ok, geometry, J = _newton(self.kin, np.asarray(q_guess, float)[None], self.R_d,
+                                     np.asarray(p, float)[None], self.cfg)
+        if not ok[0]:
+            raise UnreachableError(f"tip position {np.round(p, 4).tolist()}: no converged joint "
+                                   "solution (out of reach)")
+        zeros = np.zeros(3)
+        qd = np.linalg.solve(J[0], np.concatenate([zeros, pd]))
+        bias = self.kin.jacobian_dot_times_v(q, qd[None], geometry)[0]
+        qdd = np.linalg.solve(J[0], np.concatenate([zeros, pdd]) - bias)
+        return q[0], qd, qdd
