@@ -619,19 +619,25 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
                 "d_min_m": scenario.d_min_m,
                 "force_goal_N": scenario.reproduction_force_goal_N,
                 "controller": scenario.reproduction.controller}
-    if demo_failures:
-        for f in demo_failures:
-            log.error("demonstration check failed: %s", f["detail"])
+    def failed(failures, stage):
+        for f in failures:
+            log.error("%s check failed: %s", stage, f["detail"])
         metrics = {k: None for k in METRIC_KEYS} | {
             "observer_force_rmse_N": observer_force_rmse(demos), "events": [],
-            "status": "failed",
-            "failures": demo_failures, "stage": "demonstration",
+            "status": "failed", "failures": failures, "stage": stage,
             "unintended_contacts": demo_contacts} | settings
         _write_json(out_dir / "metrics.json", metrics)
         write_report(out_dir, metrics, title)
         return metrics
+    if demo_failures:
+        return failed(demo_failures, "demonstration")
     log.info("learning the skill from %d demonstration(s)", len(demos))
-    skill, learning_time = learn(scenario, demos)
+    try:
+        skill, learning_time = learn(scenario, demos)
+    except ValueError as e:         # what was demonstrated cannot be learned (e.g. no loop)
+        return failed([{"check": "learning", "value": None, "limit": None,
+                        "detail": f"the skill could not be learned from the demonstrations: "
+                                  f"{e}"}], "learning")
     skill.save(out_dir / "skill.npz")
     log.info("reproducing (%s RBFNN controller, force control %s)",
              scenario.reproduction.controller,
