@@ -107,6 +107,32 @@ def test_linear_rollout_matches_closed_form() -> None:
     assert np.max(np.abs(yn - exact_n)) < 1e-10
 
 
+def test_the_compiled_rollout_is_the_exact_step_recursion() -> None:
+    """With a forcing term, the uniform grid's compiled loop (learning/_kernels.py) gives the
+    FOH step ``x[k+1] = Phi x[k] + G0 u[k] + G1 u[k+1]`` run sample by sample, and the
+    acceleration of the transformation system; catches a wrong coefficient, column or
+    sample in the kernel."""
+    from fmil_drake.learning.dmp import _foh_matrices, rest_position_rollout
+    alpha, beta, tau = 60.0, 15.0, 3.0
+    t = np.linspace(0.0, 0.4, 401)
+    rng = np.random.default_rng(3)
+    f = rng.standard_normal((t.size, 3))
+    y0, yd0, g = rng.standard_normal(3), rng.standard_normal(3), rng.standard_normal(3)
+    y, yd, ydd = linear_rollout(t, f, y0, yd0, g, tau, alpha, beta)
+    phi, g0, g1 = _foh_matrices(tau, alpha, beta, t[1] - t[0])
+    u = f + alpha * beta * g
+    x = np.stack([y0, tau * yd0])                       # (2, 3): position, v = tau yd
+    for k in range(t.size - 1):
+        assert np.allclose(y[k], x[0], atol=1e-9) and np.allclose(yd[k], x[1] / tau, atol=1e-8)
+        x = phi @ x + np.outer(g0, u[k]) + np.outer(g1, u[k + 1])
+    assert np.allclose(y[-1], x[0], atol=1e-9) and np.allclose(yd[-1], x[1] / tau, atol=1e-8)
+    assert np.allclose(ydd, (alpha * (beta * (g - y) - tau * yd) + f) / tau**2, atol=1e-9)
+    # a forcing column's response from rest: the same recursion with zero start and goal
+    z = np.zeros(3)
+    np.testing.assert_allclose(rest_position_rollout(t, f, tau, alpha, beta),
+                               linear_rollout(t, f, z, z, z, tau, alpha, beta)[0], atol=1e-12)
+
+
 def test_tabulated_forcing_matches_direct_evaluation() -> None:
     rec = load_shape("Snake")[0]
     dmp = DMP(2).fit(rec.t, rec.pos)
