@@ -394,6 +394,27 @@ def test_state_predictor_integrates_the_linear_model():
     np.testing.assert_allclose(qp, qe, atol=1e-9)
 
 
+def test_composed_prediction_is_the_segment_by_segment_one():
+    """The controller's prediction (``predict_state``: the segments' maps composed at build
+    time, one product per knot) equals the segment-by-segment ``predict`` up to round-off,
+    scheduled or not, with a partial oldest segment; would catch a wrong composition (a
+    segment's map left out or applied in the wrong order, the wrong knot)."""
+    from fmil_drake.systems.rbfnn_controller import StatePredictor
+    rng = np.random.default_rng(3)
+    n = 3
+    X = rng.normal(size=(4, n, n))
+    M = X @ X.transpose(0, 2, 1) + n * np.eye(n)
+    for age, kw in ((0.005, dict(mass_matrix=M, knot_times=[0.0, 0.5, 1.0, 2.0])),
+                    (0.004, dict(mass_matrix=M[0]))):
+        p = StatePredictor(age, 0.002, viscous_friction=rng.uniform(0, 3, n), **kw)
+        for t in (0.1, 0.8, 1.4, 5.0):
+            q, v = rng.normal(size=n), rng.normal(size=n)
+            hist = rng.normal(size=(p.count, 3 * n)) * 20
+            expected = np.concatenate(p.predict(q, v, hist, t))
+            got = p.predict_state(np.concatenate([q, v]), hist.ravel(), t)
+            np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+
+
 def test_latency_compensation_keeps_the_zero_latency_gains():
     """With the prediction on, the gains are those of the residual delay (none by default);
     off, the full delay cuts them (:func:`latency_gain_factor`)."""
