@@ -313,7 +313,8 @@ class _RBFNNControllerBase(LeafSystem):
         W_new = self._w_new
         np.multiply((self._dtL * r)[:, None], phi, out=W_new)              # outer product
         W_new += W                     # W + dt L phi r, then the semi-implicit leak:
-        if on.any():
+        any_on = bool(on.any())
+        if any_on:
             W_new[on] *= self._leak_div_on
         discrete_state.set_value(self._w_index, self._w_new_flat)
         if self.predictor is not None:      # this command joins the history
@@ -324,7 +325,7 @@ class _RBFNNControllerBase(LeafSystem):
         leak = state.value(self._leak_index)
         n = self._n
         was = leak[2 * n:] > 0.5
-        if on.any() or was.any():       # (else the counters and flags stay as they are)
+        if any_on or was.any():         # (else the counters and flags stay as they are)
             new = leak.copy()
             new[:n] += on & ~was
             new[n:2 * n] += on
