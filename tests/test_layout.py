@@ -185,10 +185,11 @@ def test_learning_imports_no_drake():
 
 def test_learning_and_geometry_need_only_numpy_and_scipy():
     """``fmil_drake/learning/`` and ``fmil_drake/geometry.py`` import the standard library,
-    numpy, scipy and (learning) each other only: would catch a pydrake, matplotlib or
-    ``fmil_drake.systems`` import creeping into the math (at the top or inside a function)."""
+    numpy, scipy, numba (the generation's compiled loops, ``learning/_kernels.py``) and
+    (learning) each other only: would catch a pydrake, matplotlib or ``fmil_drake.systems``
+    import creeping into the math (at the top or inside a function)."""
     import sys
-    allowed = {"numpy", "scipy", "fmil_drake"} | set(sys.stdlib_module_names)
+    allowed = {"numpy", "scipy", "numba", "fmil_drake"} | set(sys.stdlib_module_names)
     mods = modules()
     known = set(mods)
     for module, path in mods.items():
