@@ -76,9 +76,10 @@ def test_a_drawn_trial_is_reachable_and_the_same_on_every_plan():
 
 
 def test_an_unreachable_surface_range_makes_the_trial_infeasible_not_an_error():
-    """A kind whose whole box is out of the UR5's reach: every draw is refused and the trial is
-    infeasible with the last refusal, naming the entry.  Would catch a refusal that escapes
-    the plan (an exit 2 for the whole sweep) or a pose kept without its check."""
+    """A kind whose whole box is out of the UR5's reach, or a wall no arm posture keeps 0.5 m
+    clear of: every draw is refused and the trial is infeasible with the last refusal, naming
+    the entry.  Would catch a refusal that escapes the plan (an exit 2 for the whole sweep),
+    a pose kept without its check, or arm_clearance_m not applied."""
     data = {"base": "default", "trials": 1, "set": {"obstacles": [],
                                                    "demonstration.n_demos": 1,
                                                    "demonstration.duration_s": 5.0},
@@ -90,3 +91,8 @@ def test_an_unreachable_surface_range_makes_the_trial_infeasible_not_an_error():
     spec = sweep_from_dict(data).vary[0].surface
     with pytest.raises(InputError, match="no reachable board"):
         reachable_pose(spec, plan.scenario, trial_rng(0, 0, "board"))
+    # A wall within reach, but no arm link 0.5 m clear of it: refused by arm_clearance_m.
+    del data["vary"]["board"]["surface"]["wall"]
+    data["vary"]["board"]["surface"]["arm_clearance_m"] = 0.5
+    (plan,), _ = plan_trials(sweep_from_dict(data))
+    assert "from the surface at the start (arm_clearance_m 500 mm)" in plan.problem

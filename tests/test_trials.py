@@ -163,6 +163,8 @@ BAD = [
      "vary.board.surface: unknown key 'colour'"),
     ({"trials": 2, "vary": {"board": {"surface": {"wall": {"tilt_deg": [80, 100]}}}}},
      "vary.board.surface.wall.tilt_deg: expected [low, high] with 0 <= low <= high <= 90"),
+    ({"trials": 2, "vary": {"board": {"surface": {"arm_clearance_m": -0.01}}}},
+     "vary.board.surface.arm_clearance_m: expected 0 to 0.5"),
     ({"trials": 2, "vary": {"force.goal_N": {"surface": {}}}},
      "vary.force.goal_N: surface draws the board's pose"),
     ({"trials": 2, "vary": {"board": {"surface": {}},

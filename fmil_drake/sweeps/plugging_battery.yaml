@@ -20,7 +20,7 @@ set:
   robot.q0: null
   demonstration.n_demos: 1
 vary:
-  board: {surface: {}}
+  board: {surface: {arm_clearance_m: 0.05}}   # the arm's links 5 cm clear at the start
   plugging.reproduction_socket_offset_m: {uniform: [[-0.04, -0.04], [0.04, 0.04]]}
   plugging.reproduction_socket_rotation_deg: {uniform: [-15.0, 15.0]}
   plugging.socket_position_error_m: {uniform: [[-0.002, -0.002], [0.002, 0.002]]}

@@ -14,8 +14,10 @@ among those listed in ``kinds``), then within that kind's ranges
 **Within reach, not refused.**  Each draw is kept only if the trial's scenario with that board
 passes every check that needs no simulation (:func:`fmil_drake.run.preflight.check_scenario`:
 the start posture found by inverse kinematics, the whole arm clear of the surface, every
-demonstration's path within reach and the joint limits, the torque for the trial's force);
-otherwise it is drawn again from the same stream, at most ``max_tries`` times.  A trial whose
+demonstration's path within reach and the joint limits, the torque for the trial's force) and,
+with ``arm_clearance_m`` > 0, every arm link (not the tool) keeps that far from the surface at
+the start posture (a margin for what the reproduction moves); otherwise it is drawn again from
+the same stream, at most ``max_tries`` times.  A trial whose
 draws all fail is ``infeasible`` with the last refusal (:class:`SurfaceError`).  So the trials
 a sweep runs are the ones the arm can do, whatever else the trial varies (force, shape,
 duration are applied first), and the same seed gives the same boards.
@@ -78,6 +80,10 @@ class SurfaceSpec:
     table: SurfaceRange = field(default_factory=_table)
     tilted: SurfaceRange = field(default_factory=_tilted)
     max_tries: int = 20
+    #: Keep a draw only where, at the start posture, every arm link (not the tool) is at
+    #: least this far from the surface (m; 0: the pre-flight's own rule only).  A margin for
+    #: what the reproduction moves (a socket told elsewhere takes the arm along).
+    arm_clearance_m: float = 0.0
 
 
 #: Each draw is a full pre-flight check (inverse kinematics along every planned path).
@@ -109,6 +115,9 @@ def check_spec(spec: SurfaceSpec, where: str) -> None:
             if len(v) != 2 or not lo_ok <= v[0] <= v[1] <= hi_ok:
                 raise InputError(f"{at}.{name}: expected [low, high] with {lo_ok:g} <= low "
                                  f"<= high <= {hi_ok:g} (deg), got {v!r}")
+    if not 0.0 <= spec.arm_clearance_m <= 0.5:
+        raise InputError(f"{where}.arm_clearance_m: expected 0 to 0.5 (m), got "
+                         f"{spec.arm_clearance_m!r}")
     if not 1 <= spec.max_tries <= MAX_SURFACE_TRIES:
         raise InputError(f"{where}.max_tries: expected 1 to {MAX_SURFACE_TRIES} (each draw "
                          f"is a pre-flight check), got {spec.max_tries}")
@@ -143,6 +152,22 @@ def with_pose(data: dict, pose: dict) -> dict:
     return out
 
 
+def _check_arm_clearance(scenario, clearance: float) -> None:
+    """Raise :class:`InputError` where an arm link comes within ``clearance`` (m) of the
+    surface at the scenario's start posture."""
+    if clearance <= 0.0:
+        return
+    from ..world.posture import find_start_posture
+    from ..world.scene_checks import SceneProbe
+    q = find_start_posture(scenario).q
+    near = [(d, name) for _, name, target, d in SceneProbe(scenario).pairs(q, clearance)
+            if target == "surface" and name.startswith("ur5 ")]
+    if near:
+        d, name = min(near)
+        raise InputError(f"board: the {name} is {d * 1e3:.1f} mm from the surface at the "
+                         f"start (arm_clearance_m {clearance * 1e3:.0f} mm)")
+
+
 def reachable_pose(spec: SurfaceSpec, data: dict, rng: np.random.Generator,
                    where: str = "vary.board.surface") -> tuple[dict, dict]:
     """A pose the trial's scenario (``data``, plain) passes the pre-flight checks with, and
@@ -163,6 +188,7 @@ def reachable_pose(spec: SurfaceSpec, data: dict, rng: np.random.Generator,
                 scenario = scenario_from_dict(out)
                 scenario.source_file = f"{pose['surface']} {pose['center']}"
                 check_scenario(scenario)
+                _check_arm_clearance(scenario, spec.arm_clearance_m)
             except (InputError, UnreachableError) as e:
                 text = str(e).strip().splitlines()
                 last = text[0] if text else type(e).__name__
