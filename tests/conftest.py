@@ -122,3 +122,29 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.slow)
         if item.path.name not in UNGROUPED_FILES:
             item.add_marker(pytest.mark.xdist_group(item.path.name))
+
+
+def pytest_configure(config):
+    """Compile the generation's numba loops once, in the controlling process, before the
+    workers start: they (and the subprocesses some tests start) then load them from the
+    cache (``__pycache__``) instead of each compiling them (~25 s of CPU), and a test that
+    interrupts a run never lands in a compilation, which defers the interrupt."""
+    if hasattr(config, "workerinput"):       # an xdist worker: the controller did it
+        return
+    warm_compiled_kernels()
+
+
+def warm_compiled_kernels() -> None:
+    """A refined generation around the default scenario's obstacles (whole-arm clearance,
+    enhancement nodes, rollouts): every compiled loop it uses is compiled and cached."""
+    from fmil_drake.diagrams.plan import generation_kwargs
+    from fmil_drake.learning import ForceMotionSkill
+    from fmil_drake.run.preflight import teacher_plans
+    from fmil_drake.systems.skill_generator import Timeline
+    s = default_scenario()
+    s.demonstration.duration_s = 4.0
+    plans = teacher_plans(s)[:1]
+    skill = ForceMotionSkill.learn([(p.t, p.position, p.force) for p in plans], s.skill)
+    timeline = Timeline(1.0, 4.0, 0.5, s.simulation.time_step)
+    skill.generate(timeline.drawing_times(), dt=timeline.time_step,
+                   **generation_kwargs(s, skill, timeline))

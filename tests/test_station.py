@@ -45,7 +45,8 @@ def test_one_diagram_with_named_ports(built):
     _, station, diagram = built
     assert station.get_name() == "station"
     assert [station.get_input_port(i).get_name()
-            for i in range(station.num_input_ports())] == ["ur5.actuation"]
+            for i in range(station.num_input_ports())] == ["ur5.actuation",
+                                                            "world.applied_spatial_force"]
     outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
     assert outputs == set(MEASURED_PORTS) | TRUTH_PORTS
     assert [s.get_name() for s in diagram.GetSystems()] == ["station"]
