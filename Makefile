@@ -23,12 +23,14 @@ demo: $(STAMP)
 # Two pytest workers, each test file on one (module fixtures such as the default run are
 # built once) but the notebooks, one by one; the heaviest files start first, in this order
 # (tests/conftest.py).
-# `ruff check` first (pyproject.toml, [tool.ruff]): a lint error stops before the tests.
+# `ruff check` and `ruff format --check` first (pyproject.toml, [tool.ruff]): a lint or
+# format error stops before the tests.
 test: lint
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup --no-loadscope-reorder
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 # The edit-test loop: the tests not marked slow (tests/conftest.py, SLOW_FILES).
 test-fast: $(STAMP)

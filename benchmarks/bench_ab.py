@@ -10,6 +10,7 @@ drawing; then ``--reps`` times each advances 0.25 s in turn.  Printed: the simul
 thread's CPU time per 1 ms step (min, lower quartile, median), which other processes on a
 shared machine disturb far less than the wall time, and both see the same disturbance.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,8 +26,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def load_as(name: str, checkout: Path):
     spec = importlib.util.spec_from_file_location(
-        name, checkout / "fmil_drake" / "__init__.py",
-        submodule_search_locations=[str(checkout / "fmil_drake")])
+        name,
+        checkout / "fmil_drake" / "__init__.py",
+        submodule_search_locations=[str(checkout / "fmil_drake")],
+    )
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
@@ -35,6 +38,7 @@ def load_as(name: str, checkout: Path):
 
 def setup(pkg: str, skill_file: Path):
     from pydrake.systems.analysis import Simulator
+
     rep = importlib.import_module(pkg + ".diagrams.reproduction")
     dem = importlib.import_module(pkg + ".diagrams.demonstration")
     skill = importlib.import_module(pkg + ".learning").ForceMotionSkill.load(skill_file)
@@ -57,9 +61,12 @@ def main() -> None:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
+
     load_as("fmil_before", Path(args.before).resolve())
-    sims = {"before": setup("fmil_before", Path(args.skill)),
-            "after": setup("fmil_drake", Path(args.skill))}
+    sims = {
+        "before": setup("fmil_before", Path(args.skill)),
+        "after": setup("fmil_drake", Path(args.skill)),
+    }
     res: dict[str, list[float]] = {k: [] for k in sims}
     for _ in range(args.reps):
         for k, (sim, root, dt) in sims.items():
@@ -68,8 +75,10 @@ def main() -> None:
             res[k].append((time.thread_time() - cpu) / (0.25 / dt) * 1e6)
     for k, v in res.items():
         v = sorted(v)
-        print(f"{k:7s} thread CPU per step: min {v[0]:6.1f}  q25 {v[len(v) // 4]:6.1f}  "
-              f"median {v[len(v) // 2]:6.1f} us")
+        print(
+            f"{k:7s} thread CPU per step: min {v[0]:6.1f}  q25 {v[len(v) // 4]:6.1f}  "
+            f"median {v[len(v) // 2]:6.1f} us"
+        )
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ load; it prints best and median and checks that the outcomes agree::
     .venv/bin/python benchmarks/bench_avoidance.py default runs/demo/skill.npz \
         --generation --before /tmp/gen-before --rounds 3 --repeat 3
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,7 +34,7 @@ from dataclasses import replace
 from pathlib import Path
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")   # small problems: one BLAS thread (as bench_learning)
+    os.environ.setdefault(_var, "1")  # small problems: one BLAS thread (as bench_learning)
 
 import numpy as np  # noqa: E402
 
@@ -58,14 +59,14 @@ def time_generation(scenario: str, skill_path: str, repeat: int, save: str | Non
         if s.reproduction.duration_s is None
         else s.reproduction.duration_s
     )
-    t = np.arange(int(round(duration / step)) + 1) * step      # SkillGenerator's samples
+    t = np.arange(int(round(duration / step)) + 1) * step  # SkillGenerator's samples
     refined, plain, cpu, g, refused = [], [], [], None, None
     for _ in range(max(1, repeat)):
-        kw = generation_kwargs(s, skill)                        # outside the timer, as there
+        kw = generation_kwargs(s, skill)  # outside the timer, as there
         start, c0 = time.perf_counter(), time.process_time()
         try:
             g = skill.generate(t, dt=step, **kw)
-        except Exception as exc:                                # a refusal is an outcome too
+        except Exception as exc:  # a refusal is an outcome too
             refused = f"{type(exc).__name__}: {exc}"
         refined.append(time.perf_counter() - start)
         cpu.append(time.process_time() - c0)
@@ -74,9 +75,12 @@ def time_generation(scenario: str, skill_path: str, repeat: int, save: str | Non
         plain.append(time.perf_counter() - start)
     out = {"refined_s": refined, "refined_cpu_s": cpu, "plain_s": plain, "refused": refused}
     if g is not None:
-        out.update(clearance_by_nodes_m=[h.metric for h in g.avoidance_history],
-                   nodes=g.enhancement_nodes, min_obstacle_distance=g.min_obstacle_distance,
-                   shape_preservation_m=shape_preservation(g, s))
+        out.update(
+            clearance_by_nodes_m=[h.metric for h in g.avoidance_history],
+            nodes=g.enhancement_nodes,
+            min_obstacle_distance=g.min_obstacle_distance,
+            shape_preservation_m=shape_preservation(g, s),
+        )
         if save:
             np.save(save, g.position)
     return out
@@ -91,15 +95,26 @@ def compare_generation(a) -> None:
     for _ in range(max(1, a.rounds)):
         for i, (name, tree) in enumerate(trees.items()):
             env = {**os.environ, "PYTHONPATH": tree}
-            cmd = [sys.executable, str(Path(__file__).resolve()), a.scenario, a.skill, "--child",
-                   "--repeat", str(a.repeat), "--save", str(tmp / f"{i}.npy")]
+            cmd = [
+                sys.executable,
+                str(Path(__file__).resolve()),
+                a.scenario,
+                a.skill,
+                "--child",
+                "--repeat",
+                str(a.repeat),
+                "--save",
+                str(tmp / f"{i}.npy"),
+            ]
             res = subprocess.run(cmd, env=env, capture_output=True, text=True, cwd=tree)
             if res.returncode != 0:
                 raise SystemExit(f"{name}: {res.stderr[-2000:]}")
             runs[name].append(json.loads(res.stdout.strip().splitlines()[-1]))
-    print(f"scenario {a.scenario}, skill {a.skill}: {a.rounds} round(s) x {a.repeat} generations "
-          f"per tree, trees alternating; wall times in ms (best / median; the process's CPU "
-          f"time beside, less sensitive to a shared machine's load)")
+    print(
+        f"scenario {a.scenario}, skill {a.skill}: {a.rounds} round(s) x {a.repeat} generations "
+        f"per tree, trees alternating; wall times in ms (best / median; the process's CPU "
+        f"time beside, less sensitive to a shared machine's load)"
+    )
     print(
         "| tree | with refinement | (its CPU time) | without | nodes | clearance by nodes (mm) | "
         "shape_preservation_m (mm) |"
@@ -112,19 +127,27 @@ def compare_generation(a) -> None:
         last = rs[-1]
         hist = [round(h * 1e3, 1) for h in last.get("clearance_by_nodes_m", [])]
         sp = last.get("shape_preservation_m")
-        print(f"| {name} | {ref.min():.1f} / {np.median(ref):.1f} | {cpu.min():.1f} / "
-              f"{np.median(cpu):.1f} | {pl.min():.2f} / "
-              f"{np.median(pl):.2f} | {last.get('nodes')} | {hist} | "
-              f"{'-' if sp is None else round(sp * 1e3, 3)} |" +
-              (f" refused: {last['refused']}" if last["refused"] else ""))
+        print(
+            f"| {name} | {ref.min():.1f} / {np.median(ref):.1f} | {cpu.min():.1f} / "
+            f"{np.median(cpu):.1f} | {pl.min():.2f} / "
+            f"{np.median(pl):.2f} | {last.get('nodes')} | {hist} | "
+            f"{'-' if sp is None else round(sp * 1e3, 3)} |"
+            + (f" refused: {last['refused']}" if last["refused"] else "")
+        )
     if len(trees) == 2:
         (b, after) = list(runs.values())
-        same = all(len(x["clearance_by_nodes_m"]) == len(y["clearance_by_nodes_m"]) for x, y in
-                   zip(b, after) if "clearance_by_nodes_m" in x and "clearance_by_nodes_m" in y)
+        same = all(
+            len(x["clearance_by_nodes_m"]) == len(y["clearance_by_nodes_m"])
+            for x, y in zip(b, after)
+            if "clearance_by_nodes_m" in x and "clearance_by_nodes_m" in y
+        )
         hb = np.array(b[-1].get("clearance_by_nodes_m", []))
         ha = np.array(after[-1].get("clearance_by_nodes_m", []))
-        pos = [np.load(tmp / f"{i}.npy") for i in range(2)] if all(
-            (tmp / f"{i}.npy").is_file() for i in range(2)) else None
+        pos = (
+            [np.load(tmp / f"{i}.npy") for i in range(2)]
+            if all((tmp / f"{i}.npy").is_file() for i in range(2))
+            else None
+        )
         print(
             f"\nsame node counts: {same and hb.shape == ha.shape}; largest difference of the "
             f"clearance history "
@@ -138,8 +161,11 @@ def main() -> None:
     ap.add_argument("scenario")
     ap.add_argument("skill")
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--generation", action="store_true",
-                    help="time the generation with and without the refinement (issue 13)")
+    ap.add_argument(
+        "--generation",
+        action="store_true",
+        help="time the generation with and without the refinement (issue 13)",
+    )
     ap.add_argument("--before", help="with --generation: an older checkout timed alongside")
     ap.add_argument("--rounds", type=int, default=3, help="with --generation: subprocess rounds")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -181,11 +207,13 @@ def main() -> None:
         arm = float(model.clearance(g.position[::20])[0].min())
         hist = [round(h.metric * 1e3, 1) for h in g.avoidance_history]
         sp = shape_preservation(g, s)
-        print(f"\n{name}:\n  clearance by nodes (mm, the target's own measure) {hist}\n"
-              f"  nodes kept {g.enhancement_nodes}; whole-arm clearance {arm * 1e3:.1f} mm "
-              f"({'meets' if arm >= need else 'misses'} {need * 1e3:.0f} mm); "
-              f"shape_preservation_m {sp if sp is None else round(sp * 1e3, 2)} mm; "
-              f"generation {np.median(times):.3f} s (median of {len(times)})")
+        print(
+            f"\n{name}:\n  clearance by nodes (mm, the target's own measure) {hist}\n"
+            f"  nodes kept {g.enhancement_nodes}; whole-arm clearance {arm * 1e3:.1f} mm "
+            f"({'meets' if arm >= need else 'misses'} {need * 1e3:.0f} mm); "
+            f"shape_preservation_m {sp if sp is None else round(sp * 1e3, 2)} mm; "
+            f"generation {np.median(times):.3f} s (median of {len(times)})"
+        )
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ Times, on the packaged default scenario: the checks before simulating (3 teacher
 30 s), one planned 32 s joint path swept against the surface and the obstacles (the refined
 sweep vs a query at every sample), and the contact watch on it.  Best of 3 each.
 """
+
 from __future__ import annotations
 
 import os
@@ -35,16 +36,26 @@ def main() -> None:
     plan = teacher_plans(s)[0]
     model = make_plant_model(s)
     tip = model.GetFrameByName("tool_tip")
-    traj = tip_path_to_joint_trajectory(model, tip, plan.t, plan.position, plan.velocity,
-                                        plan.acceleration, s.board_normal, s.robot.q0)
+    traj = tip_path_to_joint_trajectory(
+        model,
+        tip,
+        plan.t,
+        plan.position,
+        plan.velocity,
+        plan.acceleration,
+        s.board_normal,
+        s.robot.q0,
+    )
     probe = SceneProbe(s)
     watch = {"surface": 0.0, "obstacles": s.d_min_m}
     n = len(traj.t)
     refined = best(lambda: sweep_path(probe, traj.t, traj.q, watch))
     every = best(lambda: [probe.pairs(q, s.d_min_m) for q in traj.q[::10]], 1) * 10
-    print(f"sweep of a {traj.t[-1]:.0f} s path at 1 kHz ({n} samples): refined "
-          f"{refined:.3f} s; one query per sample would take {every:.2f} s "
-          f"({every / refined:.0f}x)")
+    print(
+        f"sweep of a {traj.t[-1]:.0f} s path at 1 kHz ({n} samples): refined "
+        f"{refined:.3f} s; one query per sample would take {every:.2f} s "
+        f"({every / refined:.0f}x)"
+    )
     print(
         f"contact watch on the same path: "
         f"{best(lambda: contact_events(probe, traj.t, traj.q)):.3f} s"

@@ -12,6 +12,7 @@ they are.  The default scenario's reproduction (a drawing of ``--seconds``, from
 plain and compiled, ``--pairs`` times; each line shows the real-time factor and a check that
 both give the same run.  See docs/DESIGN.md, "Performance".
 """
+
 from __future__ import annotations
 
 import argparse
@@ -58,17 +59,18 @@ def _kernels():
         c00 = a[1, 1] * a[2, 2] - a[1, 2] * a[1, 2]
         c01 = a[0, 2] * a[1, 2] - a[0, 1] * a[2, 2]
         c02 = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
-        det = a[0,0]*c00 + a[0,1]*c01 + a[0,2]*c02
+        det = a[0, 0] * c00 + a[0, 1] * c01 + a[0, 2] * c02
         c11 = a[0, 0] * a[2, 2] - a[0, 2] * a[0, 2]
         c12 = a[0, 1] * a[0, 2] - a[0, 0] * a[1, 2]
         c22 = a[0, 0] * a[1, 1] - a[0, 1] * a[0, 1]
-        out[0] = (c00*b[0]+c01*b[1]+c02*b[2])/det
-        out[1] = (c01*b[0]+c11*b[1]+c12*b[2])/det
-        out[2] = (c02*b[0]+c12*b[1]+c22*b[2])/det
+        out[0] = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det
+        out[1] = (c01 * b[0] + c11 * b[1] + c12 * b[2]) / det
+        out[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det
 
     @njit(cache=True)
-    def ctrl_torque_kernel(x, d, ff, W, mid, inv_half, C2, c0, inv_w2, p1, p2, bound, bk, limit,
-                           barrier, phi, r, tau):
+    def ctrl_torque_kernel(
+        x, d, ff, W, mid, inv_half, C2, c0, inv_w2, p1, p2, bound, bk, limit, barrier, phi, r, tau
+    ):
         n = x.shape[0] // 2
         m_g = C2.shape[0]
         dd = C2.shape[1]
@@ -109,6 +111,7 @@ def _kernels():
             for j in range(m):
                 w = W[i, j] + dtL[i] * r[i] * phi[j]
                 W_new[i, j] = w * leak_div if on else w
+
     return obs_kernel, tip_force_kernel, ctrl_torque_kernel, ctrl_update_kernel
 
 
@@ -118,6 +121,7 @@ def patch() -> None:
 
     from fmil_drake.systems import momentum_observer as mo
     from fmil_drake.systems import rbfnn_controller as rc
+
     def _update(self, context, xd):
         n = self._n
         r_prev = context.get_discrete_state(self._r_group).value()
@@ -127,15 +131,18 @@ def patch() -> None:
         M, u = self._dynamics(x)
         obs_kernel(M, old, x[n:], u, tau, r_prev, self._gain, self._dt, self._internal, self._r)
         J = self._model.CalcJacobianTranslationalVelocity(
-            self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world)
+            self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world
+        )
         F = self._F if hasattr(self, "_F") else np.zeros(3)
         self._F = F
         tip_force_kernel(J, self._r, F)
         xd.get_mutable_vector(self._r_group).SetFromVector(self._r)
         xd.get_mutable_vector(self._internal_group).SetFromVector(self._internal)
         xd.get_mutable_vector(self._force_group).SetFromVector(F)
+
     mo.MomentumObserver._update = _update
     B = rc._RBFNNControllerBase
+
     def _calc_torque(self, context, out):
         x = self.state_input.Eval(context)
         d = self.desired_input.Eval(context)
@@ -144,16 +151,43 @@ def patch() -> None:
         net = self.network
         tau = self._tau if hasattr(self, "_tau") else np.zeros(self._n)
         self._tau = tau
-        ctrl_torque_kernel(x, d, ff, W, net.mid, net.inv_half, net._C2, net._c0, net._inv_w2,
-                           self._p1, self._p2, self._bound, self._barrier_k, self._limit,
-                           self._barrier, self._step_phi, self._step_r, tau)
+        ctrl_torque_kernel(
+            x,
+            d,
+            ff,
+            W,
+            net.mid,
+            net.inv_half,
+            net._C2,
+            net._c0,
+            net._inv_w2,
+            self._p1,
+            self._p2,
+            self._bound,
+            self._barrier_k,
+            self._limit,
+            self._barrier,
+            self._step_phi,
+            self._step_r,
+            tau,
+        )
         self._step_t = context.get_time()
         out.SetFromVector(tau)
+
     def _update(self, context, xd):
         W = self._weights(context)
-        ctrl_update_kernel(W, self._step_phi, self._step_r, self._dtL, self._switching,
-                           self._w_bar_sq, self._leak_div_on, self._w_new)
+        ctrl_update_kernel(
+            W,
+            self._step_phi,
+            self._step_r,
+            self._dtL,
+            self._switching,
+            self._w_bar_sq,
+            self._leak_div_on,
+            self._w_new,
+        )
         xd.set_value(self._w_index, self._w_new_flat)
+
     B._calc_torque = _calc_torque
     B._update = _update
 
@@ -162,16 +196,19 @@ def one_run(variant: str, seconds: float) -> None:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
+
     if variant == "compiled":
         patch()
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram, simulate_reproduction
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.learning.skill import ForceMotionSkill
+
     s = default_scenario()
     skill = ForceMotionSkill.load(ROOT / "runs" / "demo" / "skill.npz")
     s.reproduction.duration_s = seconds
-    if variant == "compiled":                 # compile the kernels outside the timed run
+    if variant == "compiled":  # compile the kernels outside the timed run
         from pydrake.systems.analysis import Simulator
+
         warm = build_reproduction_diagram(s, skill)
         sim = Simulator(warm.diagram)
         sim.Initialize()
@@ -179,9 +216,11 @@ def one_run(variant: str, seconds: float) -> None:
     rd = build_reproduction_diagram(s, skill)
     logs = simulate_reproduction(rd)
     q_end = logs.data["state"][-1, :6]
-    print(f"{variant:8s} real-time factor {logs.realtime_factor:.2f} "
-          f"({logs.wall_time_s / logs.sim_time_s * 1e3:.0f} us per step); final q checksum "
-          f"{float(np.sum(q_end * np.arange(1, 7))):.12f}")
+    print(
+        f"{variant:8s} real-time factor {logs.realtime_factor:.2f} "
+        f"({logs.wall_time_s / logs.sim_time_s * 1e3:.0f} us per step); final q checksum "
+        f"{float(np.sum(q_end * np.arange(1, 7))):.12f}"
+    )
 
 
 def main() -> None:
@@ -195,8 +234,10 @@ def main() -> None:
         return
     for _ in range(args.pairs):
         for variant in ("plain", "compiled"):
-            subprocess.run([sys.executable, __file__, "--variant", variant, "--seconds",
-                            str(args.seconds)], check=True)
+            subprocess.run(
+                [sys.executable, __file__, "--variant", variant, "--seconds", str(args.seconds)],
+                check=True,
+            )
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@
    simulation's real-time factor.  "In the simulation" includes evaluating the input ports
    (the upstream TrajectorySource); "fixed inputs" is the controller alone.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,6 +36,7 @@ from fmil_drake.world.trajectory import ChainKinematics, circle_path, tip_path_t
 
 def timed(cls):
     """A subclass that accumulates the wall time of the torque output and the update."""
+
     class Timed(cls):
         def __init__(self, *a, **k):
             super().__init__(*a, **k)
@@ -52,6 +54,7 @@ def timed(cls):
             super()._update(context, state)
             self.t_update += time.perf_counter() - t0
             self.n_update += 1
+
     Timed.__name__ = cls.__name__
     return Timed
 
@@ -66,19 +69,23 @@ def bench_path_ik(scenario) -> float:
     best = np.inf
     for _ in range(3):
         t0 = time.perf_counter()
-        tip_path_to_joint_trajectory(model, tip, t, p, pd, pdd, n, scenario.robot.q0,
-                                     kinematics=kin)
+        tip_path_to_joint_trajectory(
+            model, tip, t, p, pd, pdd, n, scenario.robot.q0, kinematics=kin
+        )
         best = min(best, time.perf_counter() - t0)
     t0 = time.perf_counter()
     ChainKinematics.from_plant(model, tip)
-    print(f"path IK, 30 s at 1 kHz ({len(t)} samples): {best:.3f} s "
-          f"(+ {time.perf_counter() - t0:.3f} s to build the kinematic model once)")
+    print(
+        f"path IK, 30 s at 1 kHz ({len(t)} samples): {best:.3f} s "
+        f"(+ {time.perf_counter() - t0:.3f} s to build the kinematic model once)"
+    )
     return best
 
 
 def bench_fixed_inputs(traj, cls, n_steps: int = 20000) -> float:
     """The controller's own cost per step (torque + update), inputs fixed, no upstream."""
     from pydrake.systems.framework import BasicVector
+
     c = cls(traj.samples())
     ctx = c.CreateDefaultContext()
     k = len(traj.t) // 2
@@ -113,16 +120,19 @@ def main() -> None:
         def init(self, *a, _orig=orig_init, **k):
             _orig(self, *a, **k)
             captured["ctrl"] = self
+
         T.__init__ = init
         r = simulate_tracking(scenario, traj, T)
         c = captured["ctrl"]
         per_step = (c.t_calc + c.t_update) / max(c.n_update, 1) * 1e6
-        print(f"{cls.__name__}: max |E| after 1 s = {r.max_error_after(1.0):.3e} rad; "
-              f"controller {per_step:.1f} us per step (torque {c.t_calc / c.n_calc * 1e6:.1f} "
-              f"us x {c.n_calc / c.n_update:.2f} calls, update "
-              f"{c.t_update / c.n_update * 1e6:.1f} us); nodes {c.num_nodes}; "
-              f"simulation {traj.t[-1] / r.wall_time_s:.2f}x real time; max |tau|/limit "
-              f"{np.max(np.abs(r.torque) / c._limit):.3f}")
+        print(
+            f"{cls.__name__}: max |E| after 1 s = {r.max_error_after(1.0):.3e} rad; "
+            f"controller {per_step:.1f} us per step (torque {c.t_calc / c.n_calc * 1e6:.1f} "
+            f"us x {c.n_calc / c.n_update:.2f} calls, update "
+            f"{c.t_update / c.n_update * 1e6:.1f} us); nodes {c.num_nodes}; "
+            f"simulation {traj.t[-1] / r.wall_time_s:.2f}x real time; max |tau|/limit "
+            f"{np.max(np.abs(r.torque) / c._limit):.3f}"
+        )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ covered (over the Coulomb level).  The true friction is read for this comparison
 given skill with it (``sensing.friction_model_file``): the force and estimate errors
 docs/RESULTS.md ("Identification from the data alone") compares.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,11 +31,20 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--odd", action="store_true", help="a friction no catalogue holds")
-    ap.add_argument("--frequencies", type=float, nargs="+", default=None,
-                    help="the excitation's frequencies (Hz; default: the scenario's)")
+    ap.add_argument(
+        "--frequencies",
+        type=float,
+        nargs="+",
+        default=None,
+        help="the excitation's frequencies (Hz; default: the scenario's)",
+    )
     ap.add_argument("--duration", type=float, default=None, help="excitation time (s)")
-    ap.add_argument("--reproduce", default=None, metavar="SKILL.npz",
-                    help="reproduce this skill with the identified model")
+    ap.add_argument(
+        "--reproduce",
+        default=None,
+        metavar="SKILL.npz",
+        help="reproduce this skill with the identified model",
+    )
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
     sys.path.insert(0, str(ROOT / "tests"))
@@ -64,33 +74,48 @@ def main() -> None:
     result = ident.fit(s, s.identification, t, data, obs)
     t2 = time.perf_counter()
     f = result.friction
-    true = simulated_friction(s.sensing_parameters,
-                              start_mass_diagonal(make_plant_model(s), s.robot.q0),
-                              s.simulation.time_step)
+    true = simulated_friction(
+        s.sensing_parameters,
+        start_mass_diagonal(make_plant_model(s), s.robot.q0),
+        s.simulation.time_step,
+    )
     v = np.linspace(-1.0, 1.0, 401)[:, None] * result.covered_speed
-    out = {"excitation_s": t1 - t0, "fit_s": t2 - t1,
-           "viscous_ratio": (f.viscous / true.viscous).tolist(),
-           "coulomb_ratio": ((f.a + f.b) / (true.a + true.b)).tolist(),
-           "stribeck_speed_ratio": (f.vb / true.vb).tolist(),
-           "curve_error_over_coulomb": (np.abs(f.torque(v) - true.torque(v)).max(axis=0)
-                                        / (true.a + true.b)).tolist(),
-           "covered_speed_rad_s": result.covered_speed.tolist(),
-           "rms_residual_Nm": result.rms_residual.tolist()}
+    out = {
+        "excitation_s": t1 - t0,
+        "fit_s": t2 - t1,
+        "viscous_ratio": (f.viscous / true.viscous).tolist(),
+        "coulomb_ratio": ((f.a + f.b) / (true.a + true.b)).tolist(),
+        "stribeck_speed_ratio": (f.vb / true.vb).tolist(),
+        "curve_error_over_coulomb": (
+            np.abs(f.torque(v) - true.torque(v)).max(axis=0) / (true.a + true.b)
+        ).tolist(),
+        "covered_speed_rad_s": result.covered_speed.tolist(),
+        "rms_residual_Nm": result.rms_residual.tolist(),
+    }
     for key, values in out.items():
-        text = (f"{values:.2f}" if isinstance(values, float)
-                else " ".join(f"{x:7.3f}" for x in values))
+        text = (
+            f"{values:.2f}" if isinstance(values, float) else " ".join(f"{x:7.3f}" for x in values)
+        )
         print(f"{key:26s} {text}")
     if args.reproduce:
         from fmil_drake.learning import ForceMotionSkill
         from fmil_drake.run import pipeline
+
         with tempfile.TemporaryDirectory() as tmp:
             model = Path(tmp) / "friction_model.json"
             model.write_text(json.dumps(ident.identify_model(s)))
             s.sensing.friction_model_file = str(model)
             m = pipeline.reproduce(s, ForceMotionSkill.load(args.reproduce)).metrics
-        out["reproduction"] = {k: m[k] for k in (
-            "status", "force_tracking_rmse_N", "reproduction_force_estimate_rmse_N",
-            "joint_tracking_error_max_rad", "contact_fraction")}
+        out["reproduction"] = {
+            k: m[k]
+            for k in (
+                "status",
+                "force_tracking_rmse_N",
+                "reproduction_force_estimate_rmse_N",
+                "joint_tracking_error_max_rad",
+                "contact_fraction",
+            )
+        }
         print("reproduction", out["reproduction"])
     print(json.dumps(out))
 

@@ -12,6 +12,7 @@ row again with Drake's deprecated TAMSI solver (``--tamsi``; for comparison only
 does not use it).  Best of ``--repeats`` batches of ``--seconds`` simulated seconds,
 microseconds per step.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,7 +34,7 @@ from pydrake.trajectories import PiecewisePolynomial  # noqa: E402
 
 from fmil_drake.scenario import default_scenario  # noqa: E402
 
-try:                                # a tree before the package regroup (first: the editable
+try:  # a tree before the package regroup (first: the editable
     from fmil_drake.kinematics import solve_tip_ik  # noqa: E402   install lends every tree
     from fmil_drake.scene import add_scene, make_plant_model  # noqa: E402   the new modules)
 except ImportError:
@@ -56,8 +57,9 @@ class DoNothing(LeafSystem):
         xd.set_value(self.state_input.Eval(context)[: self._n])
 
 
-def us_per_step(kind: str, count: int, depth: float, seconds: float, repeats: int,
-                approximation: str = "sap") -> float:
+def us_per_step(
+    kind: str, count: int, depth: float, seconds: float, repeats: int, approximation: str = "sap"
+) -> float:
     s = default_scenario()
     s.simulation.discrete_contact_approximation = approximation
     dt = s.simulation.time_step
@@ -67,9 +69,14 @@ def us_per_step(kind: str, count: int, depth: float, seconds: float, repeats: in
     tip = model.GetFrameByName("tool_tip" if model.HasFrameNamed("tool_tip") else "pen_tip")
     c, n = np.asarray(s.board.center, float), s.board_normal
     q = solve_tip_ik(model, tip, c - depth * n, n, s.robot.q0)
-    conftest.hold_arm(builder, scene, model,
-                      PiecewisePolynomial.ZeroOrderHold([0.0, 1e3], np.column_stack([q, q])),
-                      s.baseline.kp, damping_ratio=0.7)
+    conftest.hold_arm(
+        builder,
+        scene,
+        model,
+        PiecewisePolynomial.ZeroOrderHold([0.0, 1e3], np.column_stack([q, q])),
+        s.baseline.kp,
+        damping_ratio=0.7,
+    )
     state = scene.plant.get_state_output_port(scene.ur5)
     for _ in range(count):
         extra = builder.AddSystem(DoNothing(6, dt) if kind == "python" else ZeroOrderHold(dt, 12))
@@ -93,12 +100,14 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--tamsi", action="store_true", help="also time Drake's deprecated TAMSI")
     args = ap.parse_args()
-    rows = [("C++ controller only, in contact", "cpp", 0, 5e-4),
-            ("+ 1 ZeroOrderHold (C++)", "cpp", 1, 5e-4),
-            ("+ 3 ZeroOrderHolds (C++)", "cpp", 3, 5e-4),
-            ("+ 1 do-nothing Python system", "python", 1, 5e-4),
-            ("+ 3 do-nothing Python systems", "python", 3, 5e-4),
-            ("C++ controller only, no contact", "cpp", 0, -0.01)]
+    rows = [
+        ("C++ controller only, in contact", "cpp", 0, 5e-4),
+        ("+ 1 ZeroOrderHold (C++)", "cpp", 1, 5e-4),
+        ("+ 3 ZeroOrderHolds (C++)", "cpp", 3, 5e-4),
+        ("+ 1 do-nothing Python system", "python", 1, 5e-4),
+        ("+ 3 do-nothing Python systems", "python", 3, 5e-4),
+        ("C++ controller only, no contact", "cpp", 0, -0.01),
+    ]
     for label, kind, count, depth in rows:
         us = us_per_step(kind, count, depth, args.seconds, args.repeats)
         print(f"{label:36s} {us:6.0f} us per step ({1e3 / us:4.1f}x real time)")

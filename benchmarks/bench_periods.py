@@ -7,6 +7,7 @@ For the control periods 1, 2 and 8 ms: two demonstrations of the default scenari
 from them, and reproduced at it; prints the demonstrations' observer RMSE and the
 reproduction's verdict, force RMSE, contact, max joint error and real-time factor.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,8 +27,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=10.0)
     args = ap.parse_args()
-    print("| control period | verdict | force RMSE | contact | max joint error "
-          "| observer RMSE (demos) | RTF |")
+    print(
+        "| control period | verdict | force RMSE | contact | max joint error "
+        "| observer RMSE (demos) | RTF |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for period in (0.001, 0.002, 0.008):
         s = default_scenario()
@@ -36,9 +39,11 @@ def main() -> None:
         demos = pipeline.demonstrate(s)
         skill, _ = pipeline.learn(s, demos)
         m = pipeline.reproduce(s, skill).metrics
-        print(f"| {period * 1e3:g} ms | {m['status']} | {m['force_tracking_rmse_N']:.3f} N | "
-              f"{m['contact_fraction']:.3f} | {m['joint_tracking_error_max_rad']:.1e} rad | "
-              f"{pipeline.observer_force_rmse(demos):.3f} N | {m['realtime_factor']:.1f} |")
+        print(
+            f"| {period * 1e3:g} ms | {m['status']} | {m['force_tracking_rmse_N']:.3f} N | "
+            f"{m['contact_fraction']:.3f} | {m['joint_tracking_error_max_rad']:.1e} rad | "
+            f"{pipeline.observer_force_rmse(demos):.3f} N | {m['realtime_factor']:.1f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ trajectory).  Everything else in the diagram is C++.  See docs/DESIGN.md,
 "Performance", and benchmarks/bench_overhead.py for the floor under these numbers.  Last,
 the same callbacks are timed in a tight loop on the paused simulation's context (warm caches).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,9 +28,11 @@ import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
 
 from fmil_drake.systems import force_layer, momentum_observer, rbfnn_controller  # noqa: E402
 
-TIMED = [(momentum_observer.MomentumObserver, ["_update"]),
-         (rbfnn_controller._RBFNNControllerBase, ["_update"]),
-         (force_layer.NormalOffsetAdmittance, ["_update"])]
+TIMED = [
+    (momentum_observer.MomentumObserver, ["_update"]),
+    (rbfnn_controller._RBFNNControllerBase, ["_update"]),
+    (force_layer.NormalOffsetAdmittance, ["_update"]),
+]
 acc: dict[str, float] = collections.defaultdict(float)
 
 
@@ -40,6 +43,7 @@ def wrap(cls, name):
         t0 = time.perf_counter()
         f(self, *args)
         acc[f"{cls.__name__}.{name}"] += time.perf_counter() - t0
+
     setattr(cls, name, timed)
 
 
@@ -55,6 +59,7 @@ def main() -> None:
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.run import pipeline
+
     s = default_scenario()
     s.demonstration.n_demos, s.demonstration.duration_s = 2, args.duration
     demos = pipeline.demonstrate(s)
@@ -62,8 +67,9 @@ def main() -> None:
     rd = build_reproduction_diagram(s, skill)
     sim = Simulator(rd.diagram)
     root = sim.get_mutable_context()
-    rd.scene.plant.SetPositions(rd.scene.plant.GetMyMutableContextFromRoot(root), rd.scene.ur5,
-                                rd.q_initial)
+    rd.scene.plant.SetPositions(
+        rd.scene.plant.GetMyMutableContextFromRoot(root), rd.scene.ur5, rd.q_initial
+    )
     sim.Initialize()
     t0 = rd.timeline.drawing_start + 1.0
     sim.AdvanceTo(t0)
@@ -81,6 +87,7 @@ def main() -> None:
 def tight_loop(rd, root, repeats: int = 3000) -> None:
     """The same callbacks again and again on the paused simulation's context (warm caches)."""
     from bench_systems import best_us  # (this folder is on the path of its scripts)
+
     law = rd.layer.admittance
     calls = {
         "MomentumObserver._update": (rd.observer._update, rd.observer),

@@ -10,6 +10,7 @@ space.  Variants: ``plain`` (no friction, no sensor model: the ideal profile's p
 ``friction + sensors`` (and the e-series sensor model: noise, quantization, latency).
 Prints microseconds per 1 ms step (the median of the repeats) and the real-time factor.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,12 +37,16 @@ def build(variant: str):
 
     s = default_scenario()
     s.sensing.profile = "ideal" if variant == "plain" else "e-series"
-    if variant == "friction":           # friction only: no sensor model
-        for name in ("current_noise_A", "current_resolution_A", "encoder_resolution_rad",
-                     "velocity_noise_rad_s"):
+    if variant == "friction":  # friction only: no sensor model
+        for name in (
+            "current_noise_A",
+            "current_resolution_A",
+            "encoder_resolution_rad",
+            "velocity_noise_rad_s",
+        ):
             setattr(s.sensing, name, 0.0)
         s.sensing.latency_cycles = 0
-    s.board.center = [1.5, 0.1, 0.45]      # out of reach: free space
+    s.board.center = [1.5, 0.1, 0.45]  # out of reach: free space
     s.obstacles = []
     builder = DiagramBuilder()
     scene = add_scene(builder, s, joint_damping=joint_damping(s.sensing_parameters))
@@ -56,19 +61,23 @@ def build(variant: str):
     kd = 2.0 * np.sqrt(kp * np.diag(model.CalcMassMatrix(ctx)))
     servo = builder.AddSystem(JointStiffnessController(model, kp, kd))
     src = builder.AddSystem(TrajectorySource(traj, 1))
-    builder.Connect(scene.plant.get_state_output_port(scene.ur5),
-                    servo.get_input_port_estimated_state())
+    builder.Connect(
+        scene.plant.get_state_output_port(scene.ur5), servo.get_input_port_estimated_state()
+    )
     builder.Connect(src.get_output_port(), servo.get_input_port_desired_state())
-    builder.Connect(servo.get_output_port_actuation(),
-                    scene.plant.get_actuation_input_port(scene.ur5))
+    builder.Connect(
+        servo.get_output_port_actuation(), scene.plant.get_actuation_input_port(scene.ur5)
+    )
     # The measured signals are evaluated as the loop would (a logger at the control period).
     from pydrake.systems.primitives import LogVectorOutput
+
     LogVectorOutput(robot.measured_state, builder, s.control_period_s)
     LogVectorOutput(robot.measured_torque, builder, s.control_period_s)
     diagram = builder.Build()
     sim = Simulator(diagram)
-    scene.plant.SetPositions(scene.plant.GetMyMutableContextFromRoot(sim.get_mutable_context()),
-                             scene.ur5, s.robot.q0)
+    scene.plant.SetPositions(
+        scene.plant.GetMyMutableContextFromRoot(sim.get_mutable_context()), scene.ur5, s.robot.q0
+    )
     sim.Initialize()
     return sim, s.simulation.time_step
 
@@ -82,6 +91,7 @@ def main() -> None:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
+
     results = {}
     for _ in range(args.repeats):
         for variant in ("plain", "friction", "friction + sensors"):
@@ -94,8 +104,10 @@ def main() -> None:
     base = float(np.median(results["plain"]))
     for variant, values in results.items():
         us = float(np.median(values))
-        print(f"{variant:>20}: {us:6.1f} us per 1 ms step ({1e3 / us:5.1f}x real time, "
-              f"{us - base:+5.1f} us vs plain)")
+        print(
+            f"{variant:>20}: {us:6.1f} us per 1 ms step ({1e3 / us:5.1f}x real time, "
+            f"{us - base:+5.1f} us vs plain)"
+        )
 
 
 if __name__ == "__main__":

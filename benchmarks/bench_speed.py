@@ -30,6 +30,7 @@ before it).  To compare with an earlier commit: ``git worktree add /tmp/fmil-bef
 and pass ``--source /tmp/fmil-before --source .``.  This machine is shared and noisy: compare
 the columns of one run, not numbers from different runs.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -53,19 +54,26 @@ def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.trajectories import PiecewisePolynomial
 
-    try:                            # a tree before the package regroup (the editable
+    try:  # a tree before the package regroup (the editable
         from fmil_drake.scene import add_scene, make_plant_model  # install would lend
-    except ImportError:                                                # it the new modules)
+    except ImportError:  # it the new modules)
         from fmil_drake.world.scene import add_scene, make_plant_model
     from fmil_drake.systems.force_layer import normal_offset_maps
+
     traj = rd.joint_trajectory
     g, _ = normal_offset_maps(rd.kinematics, traj.q, scenario.board_normal)
     q = traj.q + 0.0005 * g
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
     model = make_plant_model(scenario)
-    conftest.hold_arm(builder, scene, model, PiecewisePolynomial.FirstOrderHold(traj.t, q.T),
-                      scenario.baseline.kp, damping_ratio=0.7)
+    conftest.hold_arm(
+        builder,
+        scene,
+        model,
+        PiecewisePolynomial.FirstOrderHold(traj.t, q.T),
+        scenario.baseline.kp,
+        damping_ratio=0.7,
+    )
     sim = Simulator(builder.Build())
     root = sim.get_mutable_context()
     scene.plant.SetPositions(scene.plant.GetMyMutableContextFromRoot(root), scene.ur5, q[0])
@@ -75,12 +83,12 @@ def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
     start, cpu = time.perf_counter(), time.thread_time()
     sim.AdvanceTo(t0 + seconds)
     steps = seconds / scenario.simulation.time_step
-    return ((time.perf_counter() - start) / steps * 1e6,
-            (time.thread_time() - cpu) / steps * 1e6)
+    return ((time.perf_counter() - start) / steps * 1e6, (time.thread_time() - cpu) / steps * 1e6)
 
 
-def measure(skip_demo: bool, generation_only: bool = False, skill_path: str | None = None,
-            repeats: int = 3) -> dict:
+def measure(
+    skip_demo: bool, generation_only: bool = False, skill_path: str | None = None, repeats: int = 3
+) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
@@ -106,11 +114,12 @@ def measure(skip_demo: bool, generation_only: bool = False, skill_path: str | No
         skill, _ = pipeline.learn(s, pipeline.demonstrate(s))
     if not generation_only:
         out.update(_reproduction_figures(s, skill, pipeline))
-    t = np.arange(int(round(s.demonstration.duration_s / s.simulation.time_step)) + 1) \
+    t = (
+        np.arange(int(round(s.demonstration.duration_s / s.simulation.time_step)) + 1)
         * s.simulation.time_step
+    )
     kwargs = generation_kwargs(s, skill)
-    plain = {k: v for k, v in kwargs.items() if k not in ("obstacles", "d_min",
-                                                          "plane_normal")}
+    plain = {k: v for k, v in kwargs.items() if k not in ("obstacles", "d_min", "plane_normal")}
     for name, kw in (("generation_refined_s", kwargs), ("generation_plain_s", plain)):
         best = np.inf
         for _ in range(repeats):
@@ -121,8 +130,18 @@ def measure(skip_demo: bool, generation_only: bool = False, skill_path: str | No
     if not skip_demo and not generation_only:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "fmil_drake", "demo", "--out",
-                            str(Path(tmp) / "demo"), "--quiet"], check=False)
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "fmil_drake",
+                    "demo",
+                    "--out",
+                    str(Path(tmp) / "demo"),
+                    "--quiet",
+                ],
+                check=False,
+            )
             out["demo_wall_s"] = time.perf_counter() - t0
     return out
 
@@ -130,26 +149,31 @@ def measure(skip_demo: bool, generation_only: bool = False, skill_path: str | No
 def _reproduction_figures(s, skill, pipeline) -> dict:
     """The floor, the reproduction and their ratio (module docstring)."""
     from fmil_drake.diagrams import reproduction as _reproduction
+
     out: dict = {}
     spans: list[float] = []
     _advance = _reproduction.advance
 
-    def timed_advance(*args, **kwargs):         # the simulating thread's CPU time
+    def timed_advance(*args, **kwargs):  # the simulating thread's CPU time
         cpu = time.thread_time()
         _advance(*args, **kwargs)
         spans.append(time.thread_time() - cpu)
+
     _reproduction.advance = timed_advance
     rep = pipeline.reproduce(s, skill)
     _reproduction.advance = _advance
     if not spans:
-        raise SystemExit("the reproduction no longer runs through "
-                         "fmil_drake.diagrams.reproduction.advance: update timed_advance")
+        raise SystemExit(
+            "the reproduction no longer runs through "
+            "fmil_drake.diagrams.reproduction.advance: update timed_advance"
+        )
     rtf = rep.metrics["realtime_factor"]
     out["realtime_factor"] = rtf
     out["reproduction_wall_us_per_step"] = 1e3 / rtf
     out["floor_wall_us_per_step"], out["floor_us_per_step"] = drawing_floor(s, rep.diagram)
-    out["wall_ratio_to_floor"] = (out["reproduction_wall_us_per_step"]
-                                  / out["floor_wall_us_per_step"])
+    out["wall_ratio_to_floor"] = (
+        out["reproduction_wall_us_per_step"] / out["floor_wall_us_per_step"]
+    )
     steps = rep.logs.sim_time_s / s.simulation.time_step
     out["reproduction_us_per_step"] = sum(spans) / steps * 1e6
     out["ratio_to_floor"] = out["reproduction_us_per_step"] / out["floor_us_per_step"]
@@ -161,38 +185,58 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--source", action="append", default=None)
     ap.add_argument("--skip-demo", action="store_true")
-    ap.add_argument("--json", action="store_true",
-                    help="end with one JSON line per source, the last source's last")
-    ap.add_argument("--generation-only", action="store_true",
-                    help="only the generation figures (no floor, no reproduction)")
-    ap.add_argument("--skill", default=None,
-                    help="the skill file to generate with (default: runs/demo/skill.npz of "
-                         "the source, else learned from the default demonstrations)")
+    ap.add_argument(
+        "--json",
+        action="store_true",
+        help="end with one JSON line per source, the last source's last",
+    )
+    ap.add_argument(
+        "--generation-only",
+        action="store_true",
+        help="only the generation figures (no floor, no reproduction)",
+    )
+    ap.add_argument(
+        "--skill",
+        default=None,
+        help="the skill file to generate with (default: runs/demo/skill.npz of "
+        "the source, else learned from the default demonstrations)",
+    )
     ap.add_argument("--repeats", type=int, default=3, help="generations timed (best of)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        print(json.dumps(measure(args.skip_demo, args.generation_only, args.skill,
-                                 args.repeats)))
+        print(json.dumps(measure(args.skip_demo, args.generation_only, args.skill, args.repeats)))
         return
     sources = [Path(p).resolve() for p in (args.source or [str(ROOT)])]
     results = {}
     for src in sources:
         env = {**os.environ, "PYTHONPATH": str(src)}
-        cmd = ([sys.executable, __file__, "--worker", "--repeats", str(args.repeats)]
-               + (["--skip-demo"] if args.skip_demo else [])
-               + (["--generation-only"] if args.generation_only else [])
-               + (["--skill", str(Path(args.skill).resolve())] if args.skill else []))
+        cmd = (
+            [sys.executable, __file__, "--worker", "--repeats", str(args.repeats)]
+            + (["--skip-demo"] if args.skip_demo else [])
+            + (["--generation-only"] if args.generation_only else [])
+            + (["--skill", str(Path(args.skill).resolve())] if args.skill else [])
+        )
         proc = subprocess.run(cmd, env=env, cwd=src, capture_output=True, text=True)
         lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
         if proc.returncode or not lines:
             print(f"{src}: failed\n{proc.stderr[-2000:]}")
             continue
         results[str(src)] = json.loads(lines[-1])
-    keys = ["floor_us_per_step", "reproduction_us_per_step", "ratio_to_floor",
-            "floor_wall_us_per_step", "reproduction_wall_us_per_step", "wall_ratio_to_floor",
-            "floor_static_wall_us_per_step", "realtime_factor", "status",
-            "generation_refined_s", "generation_plain_s", "demo_wall_s"]
+    keys = [
+        "floor_us_per_step",
+        "reproduction_us_per_step",
+        "ratio_to_floor",
+        "floor_wall_us_per_step",
+        "reproduction_wall_us_per_step",
+        "wall_ratio_to_floor",
+        "floor_static_wall_us_per_step",
+        "realtime_factor",
+        "status",
+        "generation_refined_s",
+        "generation_plain_s",
+        "demo_wall_s",
+    ]
     print("| measure | " + " | ".join(results) + " |")
     print("| --- |" + " --- |" * len(results))
     for k in keys:

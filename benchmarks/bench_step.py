@@ -11,6 +11,7 @@ microseconds per 1 ms step over those drawing seconds.  To compare with an earli
     for i in 1 2 3; do for src in /tmp/fmil-old .; do
         .venv/bin/python benchmarks/bench_step.py --source $src; done; done
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,6 +35,7 @@ def main() -> None:
     import conftest  # noqa: F401  (offline Drake cache, as in the tests)
 
     import fmil_drake
+
     if not Path(fmil_drake.__file__).resolve().is_relative_to(source):
         raise SystemExit(f"fmil_drake came from {fmil_drake.__file__}, not {source}")
     from pydrake.systems.analysis import Simulator
@@ -46,8 +48,9 @@ def main() -> None:
     rd = build_reproduction_diagram(s, ForceMotionSkill.load(ROOT / "runs" / "demo" / "skill.npz"))
     sim = Simulator(rd.diagram)
     root = sim.get_mutable_context()
-    rd.scene.plant.SetPositions(rd.scene.plant.GetMyMutableContextFromRoot(root), rd.scene.ur5,
-                                rd.q_initial)
+    rd.scene.plant.SetPositions(
+        rd.scene.plant.GetMyMutableContextFromRoot(root), rd.scene.ur5, rd.q_initial
+    )
     sim.Initialize()
     sim.AdvanceTo(rd.timeline.drawing_start)
     start = time.perf_counter()

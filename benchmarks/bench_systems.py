@@ -7,6 +7,7 @@ pays once per 1 ms step) is timed with fixed, realistic inputs taken from a shor
 demonstration; best of 5 batches.  Then a 6 s demonstration is simulated end to end for the
 real-time factor.  Numbers go to docs/RESULTS.md.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -49,8 +50,10 @@ def main() -> None:
     dd = build_demonstration_diagram(s, 0)
     logs = simulate(dd, s)
     demo = to_demonstration(dd, logs)
-    print(f"demonstration, 6 s simulated: real-time factor {logs.realtime_factor:.2f} "
-          f"({logs.wall_time_s / 6.0 * 1e3:.0f} us per 1 ms step, whole diagram)")
+    print(
+        f"demonstration, 6 s simulated: real-time factor {logs.realtime_factor:.2f} "
+        f"({logs.wall_time_s / 6.0 * 1e3:.0f} us per 1 ms step, whole diagram)"
+    )
     k = len(demo.t) // 2
     x = np.concatenate([demo.q[k], demo.v[k]])
 
@@ -60,10 +63,10 @@ def main() -> None:
     obs.applied_torque_input.FixValue(ctx, demo.tau_applied[k])
     xd = obs.AllocateDiscreteVariables()
 
-    def observer_step():          # its outputs are state output ports (C++)
+    def observer_step():  # its outputs are state output ports (C++)
         obs._update(ctx, xd)
 
-    kf = ForceKalmanFilter(s.kalman, s.simulation.time_step)   # Drake LinearSystem (C++)
+    kf = ForceKalmanFilter(s.kalman, s.simulation.time_step)  # Drake LinearSystem (C++)
     kctx = kf.CreateDefaultContext()
     kf.measurement_input.FixValue(kctx, demo.force_estimate[k])
     ksub = kf.GetMutableSubsystemContext(kf.linear_system, kctx)
@@ -85,12 +88,16 @@ def main() -> None:
         te._calc(tctx, _BV6)
         te._calc_force_command(tctx, _BV1)
 
-    for name, fn in (("MomentumObserver", observer_step), ("ForceKalmanFilter", kalman_step),
-                     ("CartesianImpedanceTeacher", teacher_step)):
+    for name, fn in (
+        ("MomentumObserver", observer_step),
+        ("ForceKalmanFilter", kalman_step),
+        ("CartesianImpedanceTeacher", teacher_step),
+    ):
         print(f"{name:28s} {best_us(fn, args.repeats):7.1f} us per step")
 
 
 if __name__ == "__main__":
     from pydrake.systems.framework import BasicVector
+
     _BV1, _BV3, _BV6 = BasicVector(1), BasicVector(3), BasicVector(6)
     main()

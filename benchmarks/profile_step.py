@@ -25,6 +25,7 @@ The instrumentation costs time of its own (a few tenths of a microsecond per wra
 call); the instrumented total is printed beside the plain one.  This machine is shared:
 compare the rows of one run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -59,10 +60,22 @@ from fmil_drake.learning import ForceMotionSkill  # noqa: E402
 LOGGER_GROUPS = {
     "every 1 ms (state, contact_forces)": ("state", "contact_forces"),
     "every control period (correction, tau_applied, force_filtered, tau_ext_estimate, "
-    "state_measured, offset)": ("correction", "tau_applied", "force_filtered",
-                                "tau_ext_estimate", "state_measured", "offset"),
+    "state_measured, offset)": (
+        "correction",
+        "tau_applied",
+        "force_filtered",
+        "tau_ext_estimate",
+        "state_measured",
+        "offset",
+    ),
     "at 10 Hz (plane, protective, tare, drag, weights, leak)": (
-        "plane", "protective", "tare", "drag", "weights", "leak"),
+        "plane",
+        "protective",
+        "tare",
+        "drag",
+        "weights",
+        "leak",
+    ),
 }
 
 
@@ -71,6 +84,7 @@ def load_skill(path: str | None, scenario) -> ForceMotionSkill:
         if Path(p).is_file():
             return ForceMotionSkill.load(p)
     from fmil_drake.run import pipeline
+
     skill, _ = pipeline.learn(scenario, pipeline.demonstrate(scenario))
     return skill
 
@@ -92,14 +106,28 @@ def build(scenario, skill, removed: tuple[str, ...] = ()):
     names = [n for group in order for n in group]
     original = reproduction.LogVectorOutput
     made = {}
-    calls = iter(["state", "correction", "tau_applied", "force_filtered", "tau_ext_estimate",
-                  "state_measured", "offset", "plane", "protective", "tare", "drag",
-                  "contact_forces", "weights", "leak"])
+    calls = iter(
+        [
+            "state",
+            "correction",
+            "tau_applied",
+            "force_filtered",
+            "tau_ext_estimate",
+            "state_measured",
+            "offset",
+            "plane",
+            "protective",
+            "tare",
+            "drag",
+            "contact_forces",
+            "weights",
+            "leak",
+        ]
+    )
 
     def log_vector_output(port, builder, period, *args, **kwargs):
         name = next(calls, None)
-        sink = (_NoLogger() if name in removed else
-                original(port, builder, period, *args, **kwargs))
+        sink = _NoLogger() if name in removed else original(port, builder, period, *args, **kwargs)
         made[name] = sink
         return sink
 
@@ -109,9 +137,12 @@ def build(scenario, skill, removed: tuple[str, ...] = ()):
     finally:
         reproduction.LogVectorOutput = original
     if sorted(rd.logs) != sorted(names) or any(
-            sink.get_name() != f"log_{name}" for name, sink in made.items()):
-        raise SystemExit(f"the reproduction's loggers changed: {sorted(rd.logs)}; "
-                         "update LOGGER_GROUPS and build()")
+        sink.get_name() != f"log_{name}" for name, sink in made.items()
+    ):
+        raise SystemExit(
+            f"the reproduction's loggers changed: {sorted(rd.logs)}; "
+            "update LOGGER_GROUPS and build()"
+        )
     return rd
 
 
@@ -144,7 +175,7 @@ class Instrument:
     def _key(self, obj, make):
         hit = self._names.get(id(obj))
         if hit is None:
-            hit = self._names[id(obj)] = (obj, make(obj))     # obj kept: ids stay unique
+            hit = self._names[id(obj)] = (obj, make(obj))  # obj kept: ids stay unique
         return hit[1]
 
     def _timed(self, fn, label):
@@ -163,6 +194,7 @@ class Instrument:
                 self.calls[key] += 1
                 if stack:
                     stack[-1] += elapsed
+
         return wrapper
 
     def patch(self, cls, name, label):
@@ -185,8 +217,9 @@ class Instrument:
                 for name, fn in list(sub.__dict__.items()):
                     if inspect.isfunction(fn) and not name.startswith("__"):
                         self.patch(sub, name, lambda s: ("system", s.get_name()))
-        self.patch(InputPort, "Eval", lambda p: ("port", f"{p.get_system().get_name()}."
-                                                          f"{p.get_name()}"))
+        self.patch(
+            InputPort, "Eval", lambda p: ("port", f"{p.get_system().get_name()}.{p.get_name()}")
+        )
 
     def remove(self):
         for cls, name, fn in reversed(self._undo):
@@ -198,8 +231,12 @@ def main() -> None:
     ap.add_argument("--skill", default=None)
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--repeats", type=int, default=12, help="rounds of the logger comparison")
-    ap.add_argument("--logger-window", type=float, default=0.25,
-                    help="simulated seconds per diagram and round of the logger comparison")
+    ap.add_argument(
+        "--logger-window",
+        type=float,
+        default=0.25,
+        help="simulated seconds per diagram and round of the logger comparison",
+    )
     ap.add_argument("--top", type=int, default=15)
     ap.add_argument("--json", default=None, help="write the figures to this file")
     args = ap.parse_args()
@@ -221,26 +258,29 @@ def main() -> None:
         sim, t = start(rd)
         inst.time.clear()
         inst.calls.clear()
-        inst._names.clear()             # named now (the first calls came before set_name)
+        inst._names.clear()  # named now (the first calls came before set_name)
         c = time.thread_time()
         sim.AdvanceTo(t + args.seconds)
     finally:
         inst.remove()
     total = (time.thread_time() - c) / steps * 1e6
     out["instrumented_us_per_step"] = total
-    rows = sorted(((k, v / steps * 1e6, inst.calls[k] / steps) for k, v in inst.time.items()),
-                  key=lambda r: -r[1])
+    rows = sorted(
+        ((k, v / steps * 1e6, inst.calls[k] / steps) for k, v in inst.time.items()),
+        key=lambda r: -r[1],
+    )
     by_system = defaultdict(float)
     for (kind, name, _), us, _ in rows:
         if kind == "system":
             by_system[name] += us
     ports = sum(us for (kind, _, _), us, _ in rows if kind == "port")
     out["systems_us_per_step"] = dict(sorted(by_system.items(), key=lambda kv: -kv[1]))
-    out["ports_us_per_step"] = {f"{name}": us for (kind, name, _), us, _ in rows
-                                if kind == "port"}
-    out["methods"] = [{"system": name, "method": meth, "us_per_step": us,
-                       "calls_per_step": n} for (kind, name, meth), us, n in rows
-                      if kind == "system"]
+    out["ports_us_per_step"] = {f"{name}": us for (kind, name, _), us, _ in rows if kind == "port"}
+    out["methods"] = [
+        {"system": name, "method": meth, "us_per_step": us, "calls_per_step": n}
+        for (kind, name, meth), us, n in rows
+        if kind == "system"
+    ]
     out["framework_us_per_step"] = total - sum(by_system.values()) - ports
 
     # 3: loggers: a plain diagram and one without each group, measured in turns (windows of
@@ -255,16 +295,19 @@ def main() -> None:
         for label, (sm, t0) in sims.items():
             runs[label].append(cpu_us_per_step(sm, t0 + r * w, w, dt))
     plain_runs = np.array(runs["plain"])
-    out["loggers_us_per_step"] = {k: float(np.median(plain_runs - np.array(runs[k])))
-                                  for k in groups}
+    out["loggers_us_per_step"] = {
+        k: float(np.median(plain_runs - np.array(runs[k]))) for k in groups
+    }
     out["loggers_spread_us_per_step"] = {
         k: float(np.subtract(*np.percentile(plain_runs - np.array(runs[k]), [75, 25])))
-        for k in groups}
+        for k in groups
+    }
     out["plain_rounds_us_per_step"] = runs["plain"]
 
     # The plant alone on the same path (bench_speed.py's floor).
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from bench_speed import drawing_floor
+
     out["floor_us_per_step"] = drawing_floor(s, rd_plain, args.seconds)[1]
 
     # 4: cProfile over a plain diagram
@@ -275,29 +318,42 @@ def main() -> None:
     sim_p.AdvanceTo(tq + args.seconds)
     prof.disable()
     st = pstats.Stats(prof)
-    top = sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:args.top]
-    out["cprofile_top"] = [{"function": f"{Path(f).name}:{line}({fn})" if line else fn,
-                            "own_us_per_step": v[2] / steps * 1e6,
-                            "calls_per_step": v[1] / steps} for (f, line, fn), v in top]
+    top = sorted(st.stats.items(), key=lambda kv: -kv[1][2])[: args.top]
+    out["cprofile_top"] = [
+        {
+            "function": f"{Path(f).name}:{line}({fn})" if line else fn,
+            "own_us_per_step": v[2] / steps * 1e6,
+            "calls_per_step": v[1] / steps,
+        }
+        for (f, line, fn), v in top
+    ]
 
-    print(f"## Where a reproduction step's time goes ({args.seconds:g} s of the drawing, "
-          "thread CPU, us per 1 ms step)\n")
+    print(
+        f"## Where a reproduction step's time goes ({args.seconds:g} s of the drawing, "
+        "thread CPU, us per 1 ms step)\n"
+    )
     rounds = out["plain_rounds_us_per_step"]
-    print(f"plain step: {out['plain_us_per_step']:.0f} us (in the logger rounds "
-          f"{min(rounds):.0f} to {max(rounds):.0f}); instrumented: {total:.0f} us; "
-          "the plant alone on the same path (floor): "
-          f"{out['floor_us_per_step']:.0f} us\n")
+    print(
+        f"plain step: {out['plain_us_per_step']:.0f} us (in the logger rounds "
+        f"{min(rounds):.0f} to {max(rounds):.0f}); instrumented: {total:.0f} us; "
+        "the plant alone on the same path (floor): "
+        f"{out['floor_us_per_step']:.0f} us\n"
+    )
     print("| system | us/step | share |\n| --- | --- | --- |")
     for name, us in out["systems_us_per_step"].items():
         print(f"| {name} | {us:.1f} | {us / total:.0%} |")
     print(f"| port evaluations (C++ upstream) | {ports:.1f} | {ports / total:.0%} |")
-    print(f"| Drake framework (plant step, C++ systems, loggers, dispatch) | "
-          f"{out['framework_us_per_step']:.1f} | {out['framework_us_per_step'] / total:.0%} |")
+    print(
+        f"| Drake framework (plant step, C++ systems, loggers, dispatch) | "
+        f"{out['framework_us_per_step']:.1f} | {out['framework_us_per_step'] / total:.0%} |"
+    )
     print("\n| system.method | us/step | calls/step |\n| --- | --- | --- |")
     for r in out["methods"]:
         if r["us_per_step"] >= 0.5:
-            print(f"| {r['system']}.{r['method']} | {r['us_per_step']:.1f} | "
-                  f"{r['calls_per_step']:.2f} |")
+            print(
+                f"| {r['system']}.{r['method']} | {r['us_per_step']:.1f} | "
+                f"{r['calls_per_step']:.2f} |"
+            )
     print("\n| input port evaluated (C++ upstream of it) | us/step |\n| --- | --- |")
     for name, us in out["ports_us_per_step"].items():
         if us >= 0.5:

@@ -94,6 +94,7 @@ PAPER = {"trajectory_similarity_m": 0.020, "learning_time_s": 5.56, "generation_
 class Demo:
     """What every method learns from, and what the similarity is measured against: times,
     tip path (T, 3) and the pressing force (T,) as the skill learns it."""
+
     t: np.ndarray
     tip_position: np.ndarray
     force: np.ndarray
@@ -104,6 +105,7 @@ class Method:
     """``learn(demos) -> model`` and ``generate(model, ctx, t) -> (position (T, 3), force (T,))``
     are timed; ``prepare(model) -> ctx`` (what the reproduction computes before generating:
     obstacle covers, a clearance model) is not."""
+
     name: str
     learn: Callable[[list[Demo]], object]
     generate: Callable[[object, object, np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -130,10 +132,17 @@ class Row:
 
 # --- demonstrations -------------------------------------------------------------------------
 
+
 def demos_from_recordings(recorded: Sequence[object]) -> list[Demo]:
     """The arrays the pipeline's ``learn`` gives the skill, from recorded demonstrations."""
-    return [Demo(np.asarray(d.t, float), np.asarray(d.tip_position, float),
-                 first_order_hold(np.asarray(d.pressing_force, float))) for d in recorded]
+    return [
+        Demo(
+            np.asarray(d.t, float),
+            np.asarray(d.tip_position, float),
+            first_order_hold(np.asarray(d.pressing_force, float)),
+        )
+        for d in recorded
+    ]
 
 
 def teacher_demos(scenario: Scenario) -> list[Demo]:
@@ -143,8 +152,9 @@ def teacher_demos(scenario: Scenario) -> list[Demo]:
     out = []
     for i in range(scenario.demonstration.n_demos):
         p = task.teaching_path(scenario, i)
-        out.append(Demo(np.asarray(p.t, float), np.asarray(p.position, float),
-                        np.asarray(p.force, float)))
+        out.append(
+            Demo(np.asarray(p.t, float), np.asarray(p.position, float), np.asarray(p.force, float))
+        )
     return out
 
 
@@ -157,8 +167,14 @@ def force_error(force: np.ndarray, demos: Sequence[Demo]) -> float:
     """Mean over the demonstrations of the mean absolute force difference (N), each
     demonstration resampled to the generated samples in normalized time."""
     s = np.linspace(0.0, 1.0, len(force))
-    return float(np.mean([np.abs(force - np.interp(s, (d.t - d.t[0]) / (d.t[-1] - d.t[0]),
-                                                   d.force)).mean() for d in demos]))
+    return float(
+        np.mean(
+            [
+                np.abs(force - np.interp(s, (d.t - d.t[0]) / (d.t[-1] - d.t[0]), d.force)).mean()
+                for d in demos
+            ]
+        )
+    )
 
 
 def mean_demo_distance(position: np.ndarray, demos: Sequence[Demo]) -> float:
@@ -183,6 +199,7 @@ def mean_demo(demos: Sequence[Demo]) -> tuple[np.ndarray, np.ndarray]:
 
 # --- this project's skill -------------------------------------------------------------------
 
+
 def drawing_times(scenario: Scenario, duration_s: float) -> np.ndarray:
     """The reproduction's sample times of the drawing (``Timeline.drawing_times``)."""
     return Timeline(0.0, duration_s, 0.0, scenario.simulation.time_step).drawing_times()
@@ -194,23 +211,29 @@ def skill_methods(scenario: Scenario, whole_arm: bool) -> list[Method]:
     dt = scenario.simulation.time_step
 
     def learn(demos):
-        return ForceMotionSkill.learn([(d.t, d.tip_position, d.force) for d in demos],
-                                      scenario.skill)
+        return ForceMotionSkill.learn(
+            [(d.t, d.tip_position, d.force) for d in demos], scenario.skill
+        )
 
     def plain(skill):
-        return {}          # the demonstrated force level (the others reproduce theirs)
+        return {}  # the demonstrated force level (the others reproduce theirs)
 
     def with_obstacles(skill):
         from fmil_drake.diagrams.reproduction import generation_kwargs
+
         if whole_arm:
             return generation_kwargs(scenario, skill, None)
         from fmil_drake.io.scenario import obstacle_covers
         from fmil_drake.learning.obstacles import Sphere
-        return {"force_goal": scenario.reproduction_force_goal_N,
-                "obstacles": [Sphere(np.asarray(c, float), r)
-                              for c, r in obstacle_covers(scenario.obstacles)[0]],
-                "d_min": scenario.d_min_m + scenario.reproduction.clearance_margin_m,
-                "plane_normal": np.asarray(scenario.board_normal, float)}
+
+        return {
+            "force_goal": scenario.reproduction_force_goal_N,
+            "obstacles": [
+                Sphere(np.asarray(c, float), r) for c, r in obstacle_covers(scenario.obstacles)[0]
+            ],
+            "d_min": scenario.d_min_m + scenario.reproduction.clearance_margin_m,
+            "plane_normal": np.asarray(scenario.board_normal, float),
+        }
 
     def generate(skill, kwargs, t):
         g = skill.generate(t, dt=dt, **kwargs)
@@ -242,10 +265,18 @@ def skill_methods(scenario: Scenario, whole_arm: bool) -> list[Method]:
 
 # --- movement_primitives: DMP, ProMP; GMM-DMP from movement_primitives + gmr -----------------
 
+
 def _mp_dmp(n_dims: int, t: np.ndarray, n_basis: int = N_BASIS):
     from movement_primitives.dmp import DMP as MPDMP
-    return MPDMP(n_dims=n_dims, execution_time=float(t[-1] - t[0]), dt=float(t[1] - t[0]),
-                 n_weights_per_dim=n_basis, alpha_y=ALPHA, beta_y=BETA)
+
+    return MPDMP(
+        n_dims=n_dims,
+        execution_time=float(t[-1] - t[0]),
+        dt=float(t[1] - t[0]),
+        n_weights_per_dim=n_basis,
+        alpha_y=ALPHA,
+        beta_y=BETA,
+    )
 
 
 def _on_grid(tt: np.ndarray, y: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -266,8 +297,12 @@ def dmp_method(n_basis: int = N_BASIS) -> Method:
         tt, y = dmp.open_loop()
         return _on_grid(tt, y, t)
 
-    return Method("DMP (movement_primitives)", learn, generate,
-                  note=f"mean demo, {n_basis} basis, rk4-cython")
+    return Method(
+        "DMP (movement_primitives)",
+        learn,
+        generate,
+        note=f"mean demo, {n_basis} basis, rk4-cython",
+    )
 
 
 def promp_method(rate_hz: float = 100.0, n_basis: int = N_BASIS) -> Method:
@@ -276,6 +311,7 @@ def promp_method(rate_hz: float = 100.0, n_basis: int = N_BASIS) -> Method:
 
     def learn(demos):
         from movement_primitives.promp import ProMP
+
         promp = ProMP(n_dims=4, n_weights_per_dim=n_basis)
         weights = []
         for d in demos:
@@ -290,8 +326,12 @@ def promp_method(rate_hz: float = 100.0, n_basis: int = N_BASIS) -> Method:
         tk = grid(t[0], t[-1])
         return _on_grid(tk, promp.mean_trajectory(tk.copy()), t)
 
-    return Method("ProMP (movement_primitives)", learn, generate,
-                  note=f"{n_basis} basis, weights per demo, at {rate_hz:g} Hz")
+    return Method(
+        "ProMP (movement_primitives)",
+        learn,
+        generate,
+        note=f"{n_basis} basis, weights per demo, at {rate_hz:g} Hz",
+    )
 
 
 class _TabulatedForcing:
@@ -299,7 +339,7 @@ class _TabulatedForcing:
     functions call: ``phase(t)`` and ``forcing_term(z)`` -> (n_dims, len(z)))."""
 
     def __init__(self, base, z: np.ndarray, f: np.ndarray) -> None:
-        self._base = base                      # movement_primitives' ForcingTerm (its phase)
+        self._base = base  # movement_primitives' ForcingTerm (its phase)
         order = np.argsort(z)
         self._z, self._f = z[order], f[order]
         self._index = np.arange(len(z), dtype=float)
@@ -310,7 +350,7 @@ class _TabulatedForcing:
 
     def forcing_term(self, z):
         z = np.atleast_1d(z)
-        k = np.interp(z, self._z, self._index)        # fractional row of the table
+        k = np.interp(z, self._z, self._index)  # fractional row of the table
         i = np.minimum(k.astype(int), len(self._z) - 2)
         w = (k - i)[:, None]
         return ((1.0 - w) * self._f[i] + w * self._f[i + 1]).T
@@ -321,9 +361,9 @@ class _TabulatedForcing:
 
 @dataclass
 class GMMDMP:
-    dmp: object        # movement_primitives DMP: canonical system, transformation system
-    gmm: object        # gmr GMM over (phase, forcing (4)), each standardized
-    mean: np.ndarray   # (5,) the samples' mean and standard deviation (the standardization)
+    dmp: object  # movement_primitives DMP: canonical system, transformation system
+    gmm: object  # gmr GMM over (phase, forcing (4)), each standardized
+    mean: np.ndarray  # (5,) the samples' mean and standard deviation (the standardization)
     std: np.ndarray
 
     def forcing(self, z: np.ndarray) -> np.ndarray:
@@ -336,6 +376,7 @@ def gmm_dmp_method(n_components: int = 40, stride: int = 10, seed: int = 0) -> M
     def learn(demos):
         from gmr import GMM
         from movement_primitives.dmp._dmp import determine_forces
+
         t, y = mean_demo(demos)
         dmp = _mp_dmp(4, t)
         ft = dmp.forcing_term
@@ -358,8 +399,13 @@ def gmm_dmp_method(n_components: int = 40, stride: int = 10, seed: int = 0) -> M
         X = np.vstack(samples)
         mean, std = X.mean(axis=0), np.maximum(X.std(axis=0), 1e-12)
         gmm = GMM(n_components=n_components, random_state=seed)
-        gmm.from_samples((X - mean) / std, R_diff=1e-4, n_iter=200, init_params="kmeans++",
-                         oracle_approximating_shrinkage=True)
+        gmm.from_samples(
+            (X - mean) / std,
+            R_diff=1e-4,
+            n_iter=200,
+            init_params="kmeans++",
+            oracle_approximating_shrinkage=True,
+        )
         dmp.configure(start_y=np.mean(starts, axis=0), goal_y=np.mean(goals, axis=0))
         return GMMDMP(dmp, gmm, mean, std)
 
@@ -370,34 +416,63 @@ def gmm_dmp_method(n_components: int = 40, stride: int = 10, seed: int = 0) -> M
         f = model.forcing(z)
         tabulated = _TabulatedForcing(dmp.forcing_term, z, f)
         from movement_primitives.dmp._dmp import DMP_STEP_FUNCTIONS, dmp_open_loop
-        T, Y = dmp_open_loop(dmp.execution_time_, 0.0, dmp.dt_, dmp.start_y, dmp.goal_y,
-                             dmp.alpha_y, dmp.beta_y, tabulated, None, None, dmp.int_dt,
-                             DMP_STEP_FUNCTIONS["rk4-cython"])
+
+        T, Y = dmp_open_loop(
+            dmp.execution_time_,
+            0.0,
+            dmp.dt_,
+            dmp.start_y,
+            dmp.goal_y,
+            dmp.alpha_y,
+            dmp.beta_y,
+            tabulated,
+            None,
+            None,
+            dmp.int_dt,
+            DMP_STEP_FUNCTIONS["rk4-cython"],
+        )
         return _on_grid(T, Y, t)
 
-    return Method("GMM-DMP (gmr GMR forcing, composed)", learn, generate,
-                  note=f"{n_components} Gaussians; no maintained package ships a GMM-DMP")
+    return Method(
+        "GMM-DMP (gmr GMR forcing, composed)",
+        learn,
+        generate,
+        note=f"{n_components} Gaussians; no maintained package ships a GMM-DMP",
+    )
 
 
 def mean_reference() -> Method:
     """The demonstrations' mean itself (no model): what the similarity is for a path that
     follows the mean exactly (the spread between the demonstrations)."""
+
     def generate(mean, _, t):
         tm, y = mean
         return _on_grid(tm, y, t)
 
-    return Method("demonstrations' mean (reference, no model)", mean_demo, generate,
-                  note="the floor set by the demonstrations' spread")
+    return Method(
+        "demonstrations' mean (reference, no model)",
+        mean_demo,
+        generate,
+        note="the floor set by the demonstrations' spread",
+    )
 
 
-def baseline_methods(promp_rate_hz: float = 100.0, gmm_components: int = 40,
-                     gmm_stride: int = 10, n_basis: int = N_BASIS) -> list[Method]:
+def baseline_methods(
+    promp_rate_hz: float = 100.0,
+    gmm_components: int = 40,
+    gmm_stride: int = 10,
+    n_basis: int = N_BASIS,
+) -> list[Method]:
     """The packages' DMP and ProMP (``n_basis`` per dimension) and the composed GMM-DMP."""
-    return [dmp_method(n_basis), promp_method(promp_rate_hz, n_basis),
-            gmm_dmp_method(gmm_components, gmm_stride)]
+    return [
+        dmp_method(n_basis),
+        promp_method(promp_rate_hz, n_basis),
+        gmm_dmp_method(gmm_components, gmm_stride),
+    ]
 
 
 # --- the comparison ---------------------------------------------------------------------------
+
 
 def measure(method: Method, demos: list[Demo], t: np.ndarray, repeat: int) -> Row:
     """One method: learning and generation timed ``repeat`` times each (median kept), its
@@ -430,8 +505,13 @@ def measure(method: Method, demos: list[Demo], t: np.ndarray, repeat: int) -> Ro
     return row
 
 
-def compare(demos: list[Demo], scenario: Scenario, repeat: int, whole_arm: bool = True,
-            baselines: list[Method] | None = None) -> list[Row]:
+def compare(
+    demos: list[Demo],
+    scenario: Scenario,
+    repeat: int,
+    whole_arm: bool = True,
+    baselines: list[Method] | None = None,
+) -> list[Row]:
     """Every method on the same demonstrations, generated over the drawing's duration."""
     t = drawing_times(scenario, float(demos[0].t[-1] - demos[0].t[0]))
     methods = [mean_reference()] + skill_methods(scenario, whole_arm)
@@ -484,8 +564,11 @@ def markdown(rows: list[Row], command: str, source: str, repeat: int) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--short", action="store_true",
-                        help="the teacher's paths (no simulation), 10 s, 3 repeats, tip clearance")
+    parser.add_argument(
+        "--short",
+        action="store_true",
+        help="the teacher's paths (no simulation), 10 s, 3 repeats, tip clearance",
+    )
     parser.add_argument("--demos", nargs="+", metavar="NPZ", help="recorded demonstrations")
     parser.add_argument(
         "--save-demos", metavar="DIR", help="write the simulated demonstrations here"
@@ -496,12 +579,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--workers", type=int, default=1, help="processes simulating the demonstrations"
     )
-    parser.add_argument("--duration", type=float, default=None,
-                        help="seconds per demonstration (default: the scenario's 30, --short 10)")
-    parser.add_argument("--n-demos", type=int, default=None,
-                        help="demonstrations (default: the scenario's 3)")
-    parser.add_argument("--basis", type=int, default=N_BASIS,
-                        help="basis functions per dimension of the packages' DMP and ProMP")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="seconds per demonstration (default: the scenario's 30, --short 10)",
+    )
+    parser.add_argument(
+        "--n-demos", type=int, default=None, help="demonstrations (default: the scenario's 3)"
+    )
+    parser.add_argument(
+        "--basis",
+        type=int,
+        default=N_BASIS,
+        help="basis functions per dimension of the packages' DMP and ProMP",
+    )
     parser.add_argument("--promp-rate-hz", type=float, default=100.0)
     parser.add_argument("--gmm-components", type=int, default=40)
     parser.add_argument("--gmm-stride", type=int, default=10)
@@ -511,8 +603,10 @@ def main(argv: list[str] | None = None) -> int:
         import gmr  # noqa: F401
         import movement_primitives  # noqa: F401
     except ImportError:
-        print("needs the bench extra: pip install -e '.[bench]' (movement-primitives, gmr)",
-              file=sys.stderr)
+        print(
+            "needs the bench extra: pip install -e '.[bench]' (movement-primitives, gmr)",
+            file=sys.stderr,
+        )
         return 1
     scenario = default_scenario()
     repeat = args.repeat or (3 if args.short else 5)
@@ -522,19 +616,24 @@ def main(argv: list[str] | None = None) -> int:
         scenario.demonstration.n_demos = args.n_demos
     if args.demos:
         from fmil_drake.io.demonstrations import load_demonstration
+
         demos = demos_from_recordings([load_demonstration(p) for p in args.demos])
         source = f"{len(demos)} recorded ({', '.join(Path(p).name for p in args.demos)})"
     elif args.short:
         scenario.demonstration.duration_s = args.duration or 10.0
         demos = teacher_demos(scenario)
-        source = (f"the teacher's paths and forces of the default scenario's {len(demos)} "
-                  f"{scenario.demonstration.shape} recordings, "
-                  f"{scenario.demonstration.duration_s:g} s each, not simulated")
+        source = (
+            f"the teacher's paths and forces of the default scenario's {len(demos)} "
+            f"{scenario.demonstration.shape} recordings, "
+            f"{scenario.demonstration.duration_s:g} s each, not simulated"
+        )
     else:
         from fmil_drake.run.pipeline import demonstrate
+
         recorded = demonstrate(scenario, workers=args.workers)
         if args.save_demos:
             from fmil_drake.io.demonstrations import save_demonstration
+
             Path(args.save_demos).mkdir(parents=True, exist_ok=True)
             for d in recorded:
                 save_demonstration(d, Path(args.save_demos) / f"demo_{d.shape}_{d.recording}.npz")
@@ -544,15 +643,31 @@ def main(argv: list[str] | None = None) -> int:
             f"{scenario.demonstration.shape} demonstrations, simulated "
             f"({scenario.sensing.profile} sensing: measured tip path, filtered force estimate)"
         )
-    rows = compare(demos, scenario, repeat, whole_arm=not args.short,
-                   baselines=baseline_methods(args.promp_rate_hz, args.gmm_components,
-                                              args.gmm_stride, args.basis))
+    rows = compare(
+        demos,
+        scenario,
+        repeat,
+        whole_arm=not args.short,
+        baselines=baseline_methods(
+            args.promp_rate_hz, args.gmm_components, args.gmm_stride, args.basis
+        ),
+    )
     command = "python -m benchmarks.table1" + "".join(
-        f" {a}" for a in (argv if argv is not None else sys.argv[1:]))
+        f" {a}" for a in (argv if argv is not None else sys.argv[1:])
+    )
     print(markdown(rows, command, source, repeat))
     if args.json:
-        print(json.dumps({"command": command, "demonstrations": source, "repeat": repeat,
-                          "paper": PAPER, "rows": [r.__dict__ for r in rows]}))
+        print(
+            json.dumps(
+                {
+                    "command": command,
+                    "demonstrations": source,
+                    "repeat": repeat,
+                    "paper": PAPER,
+                    "rows": [r.__dict__ for r in rows],
+                }
+            )
+        )
     return 0 if not any(r.error for r in rows) else 2
 
 

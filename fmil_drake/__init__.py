@@ -8,4 +8,5 @@ YAML, files), ``world`` (scene, kinematics, sensing, checks), ``diagrams``, the 
 notebook helpers).  ``fmil_drake.scenario`` and ``fmil_drake.pipeline`` are the contract's
 names for ``io.scenario`` and ``run.pipeline``.  See README.md and docs/DESIGN.md.
 """
+
 __version__ = "0.1.0"

@@ -2,5 +2,5 @@ import sys
 
 from .app.cli import main
 
-if __name__ == "__main__":      # (Dask worker processes re-import the main module)
+if __name__ == "__main__":  # (Dask worker processes re-import the main module)
     sys.exit(main())

@@ -4,6 +4,7 @@
 file, an argument).  The command line maps it to exit status 2 with one line on stderr and no
 traceback; every other exception is a bug or a failure and exits 1.
 """
+
 from __future__ import annotations
 
 

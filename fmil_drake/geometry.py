@@ -3,6 +3,7 @@ roll-pitch-yaw, the sphere covers that the refinement plans around, and the enve
 
 All in the robot base frame, SI units (m), angles in degrees where the name says so.
 """
+
 from __future__ import annotations
 
 import math
@@ -28,6 +29,7 @@ def rotation_from_rpy_deg(rpy_deg) -> np.ndarray:
     """The (3, 3) rotation of roll-pitch-yaw angles (deg) about the fixed x, y, z axes
     (``Rz(yaw) Ry(pitch) Rx(roll)``, as Drake's ``RollPitchYaw``)."""
     from scipy.spatial.transform import Rotation
+
     return Rotation.from_euler("xyz", np.radians(rpy_deg)).as_matrix()
 
 
@@ -41,23 +43,29 @@ def box_sphere_cover(center, size, rpy_deg, splits: int = COVER_SPLITS) -> Spher
     n = np.maximum(1, np.ceil(size / cell - 1e-9)).astype(int)
     step = size / n
     R = rotation_from_rpy_deg(rpy_deg)
-    grid = np.stack(np.meshgrid(*[(np.arange(k) + 0.5) * h - 0.5 * e
-                                  for k, h, e in zip(n, step, size)], indexing="ij"), -1)
+    grid = np.stack(
+        np.meshgrid(
+            *[(np.arange(k) + 0.5) * h - 0.5 * e for k, h, e in zip(n, step, size)], indexing="ij"
+        ),
+        -1,
+    )
     centres = np.asarray(center, float) + grid.reshape(-1, 3) @ R.T
     r = 0.5 * float(np.linalg.norm(step))
     return [(c, r) for c in centres]
 
 
-def cylinder_sphere_cover(center, radius: float, length: float, axis,
-                          splits: int = COVER_SPLITS) -> Spheres:
+def cylinder_sphere_cover(
+    center, radius: float, length: float, axis, splits: int = COVER_SPLITS
+) -> Spheres:
     """Spheres (centre, radius) that together hold a cylinder (centre, radius, length, axis
     direction): equal spheres along the axis, about one per diameter, at most ``splits``."""
     axis = np.asarray(axis, float) / np.linalg.norm(axis)
     n = int(min(splits, max(1, np.ceil(length / max(2.0 * radius, 1e-9)))))
     step = length / n
     r = float(np.hypot(radius, 0.5 * step))
-    return [(np.asarray(center, float) + ((k + 0.5) * step - 0.5 * length) * axis, r)
-            for k in range(n)]
+    return [
+        (np.asarray(center, float) + ((k + 0.5) * step - 0.5 * length) * axis, r) for k in range(n)
+    ]
 
 
 def box_envelope_radius(size) -> float:

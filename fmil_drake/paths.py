@@ -4,6 +4,7 @@
 source checkout (including an editable install) it is the ``models/`` folder at the repository
 root; in a wheel it is installed as the data-only package ``fmil_drake_models``.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -26,7 +27,8 @@ def models_dir() -> Path:
                 return Path(location)
     raise FileNotFoundError(
         f"cannot find the {MODELS_PACKAGE} Drake package (models/package.xml); "
-        "reinstall fmil-drake")
+        "reinstall fmil-drake"
+    )
 
 
 def scenarios_dir() -> Path:

@@ -8,6 +8,7 @@ directory holding an *empty* ``drake_models`` entry: a ``Parser`` can be built, 
 ``package://drake_models/...`` URL fails immediately with "file not found".  The user's real
 cache is never touched.  This project's own models never use ``drake_models``.
 """
+
 from __future__ import annotations
 
 import atexit
@@ -28,6 +29,7 @@ def _offline_drake_cache() -> str:
     if inherited and Path(inherited).is_dir():
         return inherited
     import pydrake
+
     spec = Path(pydrake.__file__).parent / "share/drake/multibody/parsing/drake_models.json"
     params = json.loads(spec.read_text())
     strip = hashlib.sha256(params.get("strip_prefix", "").encode()).hexdigest()
@@ -76,8 +78,9 @@ def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
     state = scene.plant.get_state_output_port(scene.ur5)
     builder.Connect(state, ctrl.get_input_port_estimated_state())
     builder.Connect(src.get_output_port(), ctrl.get_input_port_desired_state())
-    builder.Connect(ctrl.get_output_port_actuation(),
-                    scene.plant.get_actuation_input_port(scene.ur5))
+    builder.Connect(
+        ctrl.get_output_port_actuation(), scene.plant.get_actuation_input_port(scene.ur5)
+    )
     return ctrl
 
 
@@ -86,12 +89,23 @@ def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
 #: gives each file (or each test of :data:`UNGROUPED_FILES`) to one of two workers in
 #: collection order; starting with the heaviest keeps one worker from being left with a long
 #: file at the end while the other idles.  A file not listed runs after these, in the usual order.
-HEAVY_FILES = {"test_reproduction.py": 270, "test_notebooks.py": 235,
-               "test_cleaning.py": 170, "test_trials.py": 111,
-               "test_default_scenario.py": 100, "test_run_folder.py": 64, "test_avoidance.py": 57,
-               "test_plugging.py": 48, "test_scene_checks.py": 36, "test_sensing.py": 21,
-               "test_diagrams.py": 20, "test_tasks.py": 11, "test_demonstration_phase.py": 10,
-               "test_demonstrations_parallel.py": 10, "test_scenario.py": 8}
+HEAVY_FILES = {
+    "test_reproduction.py": 270,
+    "test_notebooks.py": 235,
+    "test_cleaning.py": 170,
+    "test_trials.py": 111,
+    "test_default_scenario.py": 100,
+    "test_run_folder.py": 64,
+    "test_avoidance.py": 57,
+    "test_plugging.py": 48,
+    "test_scene_checks.py": 36,
+    "test_sensing.py": 21,
+    "test_diagrams.py": 20,
+    "test_tasks.py": 11,
+    "test_demonstration_phase.py": 10,
+    "test_demonstrations_parallel.py": 10,
+    "test_scenario.py": 8,
+}
 
 
 #: Files whose tests are marked ``slow`` (``make test-fast`` leaves them out): each builds
@@ -115,8 +129,9 @@ def pytest_collection_modifyitems(config, items):
     ``--no-loadscope-reorder``): the large indivisible groups start early and the
     one-by-one tests fill both workers' ends; the heavy files' tests marked ``slow``; each
     file's tests one ``xdist_group`` but :data:`UNGROUPED_FILES`'."""
-    items.sort(key=lambda item: (item.path.name in UNGROUPED_FILES,
-                                 -HEAVY_FILES.get(item.path.name, 0)))
+    items.sort(
+        key=lambda item: (item.path.name in UNGROUPED_FILES, -HEAVY_FILES.get(item.path.name, 0))
+    )
     for item in items:
         if item.path.name in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
@@ -129,7 +144,7 @@ def pytest_configure(config):
     workers start: they (and the subprocesses some tests start) then load them from the
     cache (``__pycache__``) instead of each compiling them (~25 s of CPU), and a test that
     interrupts a run never lands in a compilation, which defers the interrupt."""
-    if hasattr(config, "workerinput"):       # an xdist worker: the controller did it
+    if hasattr(config, "workerinput"):  # an xdist worker: the controller did it
         return
     warm_compiled_kernels()
 
@@ -141,10 +156,12 @@ def warm_compiled_kernels() -> None:
     from fmil_drake.learning import ForceMotionSkill
     from fmil_drake.run.preflight import teacher_plans
     from fmil_drake.systems.skill_generator import Timeline
+
     s = default_scenario()
     s.demonstration.duration_s = 4.0
     plans = teacher_plans(s)[:1]
     skill = ForceMotionSkill.learn([(p.t, p.position, p.force) for p in plans], s.skill)
     timeline = Timeline(1.0, 4.0, 0.5, s.simulation.time_step)
-    skill.generate(timeline.drawing_times(), dt=timeline.time_step,
-                   **generation_kwargs(s, skill, timeline))
+    skill.generate(
+        timeline.drawing_times(), dt=timeline.time_step, **generation_kwargs(s, skill, timeline)
+    )

@@ -1,5 +1,6 @@
 """Demonstrations re-timed onto their mean pace before they are averaged
 (``skill.time_alignment: progress``, :mod:`fmil_drake.learning.alignment`)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,7 +18,7 @@ def _square_turn(pace: float):
     or late (< 0) in the first half; a force that follows the path's progress."""
     t = np.arange(0.0, T + 1e-9, DT)
     x = t / T
-    u = x + pace / (2 * np.pi) * np.sin(2 * np.pi * x)      # same ends, another pace
+    u = x + pace / (2 * np.pi) * np.sin(2 * np.pi * x)  # same ends, another pace
     theta = np.pi * u
     pos = np.column_stack([0.1 * np.sin(theta), 0.1 * (1 - np.cos(theta)), 0 * t])
     force = 5.0 + 5.0 * u
@@ -51,7 +52,7 @@ def test_averaging_aligned_demonstrations_keeps_the_turn():
         g = skill.generate(T, dt=DT)
         r = np.linalg.norm(g.position[:, :2] - [0.0, 0.1], axis=1)
         radius[how] = np.abs(r - 0.1).max()
-    assert radius["none"] > 0.003            # millimetres off the circle (4.5)
-    assert radius["progress"] < 0.05 * radius["none"]          # (0.04 mm)
+    assert radius["none"] > 0.003  # millimetres off the circle (4.5)
+    assert radius["progress"] < 0.05 * radius["none"]  # (0.04 mm)
     with pytest.raises(ValueError, match="time_alignment"):
         ForceMotionSkill.learn(demos, SkillConfig(time_alignment="dtw"))

@@ -6,6 +6,7 @@ drawings (an obstacle beside the wrist, a ball on a table-top drawing, a box and
 the teacher steering around obstacles present while teaching, and random layouts (Fig. 7).
 The default scenario's Fig. 4d is checked on the default run in test_reproduction.py.
 """
+
 from __future__ import annotations
 
 import copy
@@ -47,8 +48,9 @@ def test_sphere_sets_hold_the_collision_geometry(scenario):
     path = tip_line(s)
     d, u = arm.clearance(path)
     q = arm.joint_path(path)
-    exact = np.array([min(dd for *_, target, dd in probe.pairs(qk, 1.0) if target != "surface")
-                      for qk in q])
+    exact = np.array(
+        [min(dd for *_, target, dd in probe.pairs(qk, 1.0) if target != "surface") for qk in q]
+    )
     assert np.all(d <= exact + 1e-9)
     sphere_only = np.array(
         [
@@ -58,7 +60,7 @@ def test_sphere_sets_hold_the_collision_geometry(scenario):
     )
     d0 = arm._distances(path)[1][:, :, 0].min(axis=1)
     assert np.all(d0 <= sphere_only + 1e-9)
-    apart = sphere_only > 0.0      # (Drake reports penetration depth inside: not comparable)
+    apart = sphere_only > 0.0  # (Drake reports penetration depth inside: not comparable)
     assert apart.sum() > 10 and np.max((sphere_only - d0)[apart]) < 0.012
     np.testing.assert_allclose(np.linalg.norm(u, axis=1), 1.0)
 
@@ -68,6 +70,7 @@ def test_the_pens_own_rotation_moves_no_other_link(scenario):
     redundant direction) is wrist 3 alone for a tool coaxial with the flange, so it changes
     no other link's pose (docs/DESIGN.md, "Whole-arm avoidance")."""
     from fmil_drake.world.scene import make_plant_model
+
     model = make_plant_model(scenario)
     ctx = model.CreateDefaultContext()
     q = np.asarray(scenario.robot.q0)
@@ -87,8 +90,11 @@ def test_the_pens_own_rotation_moves_no_other_link(scenario):
         moved = not np.allclose(
             poses[0.0][name].translation(), poses[1.0][name].translation(), atol=1e-12
         )
-        turned = not np.allclose(poses[0.0][name].rotation().matrix()[:, 2],
-                                 poses[1.0][name].rotation().matrix()[:, 2], atol=1e-12)
+        turned = not np.allclose(
+            poses[0.0][name].rotation().matrix()[:, 2],
+            poses[1.0][name].rotation().matrix()[:, 2],
+            atol=1e-12,
+        )
         assert not moved, name
         if name not in ("wrist_3_link", "tool0", "flange", "ee_link"):
             assert not turned or name == "tip", name
@@ -119,6 +125,7 @@ def test_an_obstacle_the_arm_cannot_clear_is_refused_naming_the_link():
         SceneCheckError, match=r"goal .* the ur5 forearm_link is 55\.6 mm from obstacles\[0\]"
     ):
         from fmil_drake.run.preflight import check_scenario
+
         check_scenario(s)
 
 
@@ -128,6 +135,7 @@ def test_a_detour_that_redraws_the_shape_is_refused_naming_the_link(near_wrist, 
     before simulating, naming the body."""
     s, _, out = near_wrist
     from fmil_drake.learning import ForceMotionSkill
+
     skill = ForceMotionSkill.load(out / "skill.npz")
     deeper = copy.deepcopy(s)
     deeper.obstacles = [ObstacleConfig(center=[0.28, 0.24, 0.24], radius=0.04)]
@@ -154,12 +162,13 @@ def test_obstacles_present_while_teaching_are_never_touched(tmp_path):
     contact with it in the demonstration, which passes its own checks."""
     s = load_scenario(CASES / "obstacle_on_path.yaml")
     s.demonstration.duration_s = 15.0
-    s.sensing.profile, s.control.period_s = "ideal", 0.002   # the teacher is tested, not sensing
+    s.sensing.profile, s.control.period_s = "ideal", 0.002  # the teacher is tested, not sensing
     ((demo, events),) = pipeline.record_demonstrations(s)
     assert [e for e in events if e.target.startswith("obstacles")] == []
     failures, _ = pipeline.check_demonstrations(s, [(demo, events)])
     assert failures == [], failures
     from fmil_drake.world.scene_checks import sweep_path
+
     close = sweep_path(SceneProbe(s), demo.t, demo.q, {"surface": -np.inf, "obstacles": 0.0})
     assert not close, close
 
@@ -171,18 +180,26 @@ def test_a_box_and_a_cylinder_are_cleared(near_wrist):
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram
     from fmil_drake.learning import ForceMotionSkill
     from fmil_drake.run.preflight import check_reproduction_plan
+
     skill = ForceMotionSkill.load(out / "skill.npz")
     shapes = copy.deepcopy(s)
     # Each within 31 mm of the learned path's arm (on its spherical envelope), off its ends.
     shapes.obstacles = [
-        ObstacleConfig(box=BoxObstacleConfig(center=[0.43, 0.217, 0.574], size=[0.04, 0.03, 0.03],
-                                             rpy_deg=[0.0, 0.0, 30.0])),
-        ObstacleConfig(cylinder=CylinderObstacleConfig(center=[0.43, 0.104, 0.278], radius=0.015,
-                                                       length=0.05, axis=[1.0, 0.0, 0.0]))]
+        ObstacleConfig(
+            box=BoxObstacleConfig(
+                center=[0.43, 0.217, 0.574], size=[0.04, 0.03, 0.03], rpy_deg=[0.0, 0.0, 30.0]
+            )
+        ),
+        ObstacleConfig(
+            cylinder=CylinderObstacleConfig(
+                center=[0.43, 0.104, 0.278], radius=0.015, length=0.05, axis=[1.0, 0.0, 0.0]
+            )
+        ),
+    ]
     rd = build_reproduction_diagram(shapes, skill)
     g = rd.generator.generated
     assert g.avoidance_history[0].metric < shapes.d_min_m <= g.avoidance_history[-1].metric
-    check_reproduction_plan(shapes, rd)          # exact distances: raises if d_min is not kept
+    check_reproduction_plan(shapes, rd)  # exact distances: raises if d_min is not kept
 
 
 def test_random_layouts_keep_d_min_or_say_why(near_wrist):
@@ -195,6 +212,7 @@ def test_random_layouts_keep_d_min_or_say_why(near_wrist):
     from fmil_drake.world.scene import make_plant_model
     from fmil_drake.world.scene_checks import check_path
     from fmil_drake.world.trajectory import tip_path_to_joint_trajectory
+
     s, _, out = near_wrist
     skill = ForceMotionSkill.load(out / "skill.npz")
     model = make_plant_model(s)
@@ -213,8 +231,15 @@ def test_random_layouts_keep_d_min_or_say_why(near_wrist):
             refused.append(str(e))
             continue
         k = slice(None, None, 10)
-        p, v, a = _on_surface({"position": g.position[k], "velocity": g.velocity[k],
-                               "acceleration": g.acceleration[k]}, c, n)
+        p, v, a = _on_surface(
+            {
+                "position": g.position[k],
+                "velocity": g.velocity[k],
+                "acceleration": g.acceleration[k],
+            },
+            c,
+            n,
+        )
         traj = tip_path_to_joint_trajectory(model, tip, g.t[k], p, v, a, n, s.robot.q0)
         found = check_path(
             SceneProbe(trial),
@@ -261,6 +286,7 @@ def test_cached_and_bounded_clearance_match_the_plain_evaluation(scenario):
     as on a fresh model; the bounded minimum (min_clearance) and the gradient below a need are
     those of the full evaluation."""
     from fmil_drake.world.trajectory import tip_path_to_joint_trajectory
+
     s = copy.deepcopy(scenario)
     s.obstacles = [ObstacleConfig(center=[0.35, 0.05, 0.40], radius=0.05)]
     arm = arm_clearance_for(s)
@@ -268,8 +294,17 @@ def test_cached_and_bounded_clearance_match_the_plain_evaluation(scenario):
     d0, _ = arm.clearance(path)
     p = arm._project(path)
     zeros = np.zeros_like(p)
-    seq = tip_path_to_joint_trajectory(arm.model, arm.tip, np.arange(len(p)) * 1e-9, p, zeros,
-                                       zeros, arm.normal, arm.q_start, kinematics=arm.kin)
+    seq = tip_path_to_joint_trajectory(
+        arm.model,
+        arm.tip,
+        np.arange(len(p)) * 1e-9,
+        p,
+        zeros,
+        zeros,
+        arm.normal,
+        arm.q_start,
+        kinematics=arm.kin,
+    )
     np.testing.assert_allclose(arm.joint_path(path), seq.q, atol=1e-8)
     bump = 0.01 * np.exp(-0.5 * ((np.arange(len(path)) - 60) / 8.0) ** 2)
     moved = path + np.outer(np.where(bump > 1e-9, bump, 0.0), [0.0, 1.0, 0.0])

@@ -2,6 +2,7 @@
 the ``board: {surface: ...}`` kind they draw their surfaces with: loaded strictly, drawn
 deterministically and within reach.  No battery is simulated here (docs/RESULTS.md has their
 runs); the reach check is the pre-flight's, run on one drawn trial."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -29,9 +30,11 @@ def test_a_battery_loads_strictly_and_draws_every_surface(name):
     assert surface.kind == "surface" and sorted(surface.surface.kinds) == sorted(SURFACE_KINDS)
     force = _entry(sweep, "force.goal_N")
     assert force.kind == "uniform" and 3.0 <= force.low < force.high <= 30.0
-    assert sweep.base_scenario.robot.q0 is None         # postures found, not given
-    kinds = {draw_pose(surface.surface, trial_rng(sweep.seed, i, "board"))["surface"]
-             for i in range(sweep.trials)}
+    assert sweep.base_scenario.robot.q0 is None  # postures found, not given
+    kinds = {
+        draw_pose(surface.surface, trial_rng(sweep.seed, i, "board"))["surface"]
+        for i in range(sweep.trials)
+    }
     assert kinds == set(SURFACE_KINDS), kinds
     if name == "plugging_battery":
         err = _entry(sweep, "plugging.socket_position_error_m")
@@ -48,7 +51,7 @@ def test_surface_draws_are_deterministic_and_within_their_ranges():
         r = getattr(spec, p["surface"])
         n = np.asarray(p["normal"])
         assert abs(np.linalg.norm(n) - 1.0) < 1e-3
-        assert n[0] <= 1e-9 and n[2] >= -1e-9        # faces the robot (at -x) or up
+        assert n[0] <= 1e-9 and n[2] >= -1e-9  # faces the robot (at -x) or up
         assert np.all(np.asarray(r.center_min) - 1e-9 <= p["center"])
         assert np.all(np.asarray(p["center"]) <= np.asarray(r.center_max) + 1e-9)
         assert r.tilt_deg[0] - 0.01 <= p["tilt_deg"] <= r.tilt_deg[1] + 0.01
@@ -72,7 +75,8 @@ def test_a_drawn_trial_is_reachable_and_the_same_on_every_plan():
     assert plan.scenario["board"]["center"] == plan.values["board.center"]
     from fmil_drake.io.scenario import scenario_from_dict
     from fmil_drake.run.preflight import check_scenario
-    check_scenario(scenario_from_dict(plan.scenario))          # raises if refused
+
+    check_scenario(scenario_from_dict(plan.scenario))  # raises if refused
 
 
 def test_an_unreachable_surface_range_makes_the_trial_infeasible_not_an_error():
@@ -80,12 +84,20 @@ def test_an_unreachable_surface_range_makes_the_trial_infeasible_not_an_error():
     clear of: every draw is refused and the trial is infeasible with the last refusal, naming
     the entry.  Would catch a refusal that escapes the plan (an exit 2 for the whole sweep),
     a pose kept without its check, or arm_clearance_m not applied."""
-    data = {"base": "default", "trials": 1, "set": {"obstacles": [],
-                                                   "demonstration.n_demos": 1,
-                                                   "demonstration.duration_s": 5.0},
-            "vary": {"board": {"surface": {"kinds": ["wall"], "max_tries": 1,
-                                           "wall": {"center_min": [2.0, 0.0, 0.4],
-                                                    "center_max": [2.1, 0.1, 0.5]}}}}}
+    data = {
+        "base": "default",
+        "trials": 1,
+        "set": {"obstacles": [], "demonstration.n_demos": 1, "demonstration.duration_s": 5.0},
+        "vary": {
+            "board": {
+                "surface": {
+                    "kinds": ["wall"],
+                    "max_tries": 1,
+                    "wall": {"center_min": [2.0, 0.0, 0.4], "center_max": [2.1, 0.1, 0.5]},
+                }
+            }
+        },
+    }
     (plan,), _ = plan_trials(sweep_from_dict(data))
     assert plan.problem.startswith("vary.board.surface: no reachable board in 1 draws")
     spec = sweep_from_dict(data).vary[0].surface

@@ -1,5 +1,6 @@
 """The cleaning task (paper Fig. 10): stroke patterns, coverage, and the skill wiping an
 uncertain surface where position control alone fails."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -14,8 +15,10 @@ from fmil_drake.tasks.cleaning import CleaningConfig, disk_coverage, stroke_reco
 def _resolved(pattern="zigzag"):
     """The packaged scenario's cleaning settings, derived values filled in."""
     from fmil_drake.tasks.cleaning import CleaningTask
-    return CleaningTask().resolved(load_scenario(
-        "cleaning" if pattern == "zigzag" else "cleaning_circular"))
+
+    return CleaningTask().resolved(
+        load_scenario("cleaning" if pattern == "zigzag" else "cleaning_circular")
+    )
 
 
 @pytest.mark.parametrize("pattern", ["zigzag", "circular"])
@@ -28,24 +31,31 @@ def test_the_strokes_cover_the_region_and_vary_like_a_person(pattern):
     t0, p0 = stroke_recording(cfg, np.random.default_rng([0, 0]))
     t0b, p0b = stroke_recording(cfg, np.random.default_rng([0, 0]))
     t1, p1 = stroke_recording(cfg, np.random.default_rng([0, 1]))
-    assert np.array_equal(p0, p0b) and np.array_equal(t0, t0b)       # seeded
-    assert not np.allclose(np.diff(t0), np.diff(np.interp(np.linspace(0, 1, len(t0)),
-                                                          np.linspace(0, 1, len(t1)), t1)))
+    assert np.array_equal(p0, p0b) and np.array_equal(t0, t0b)  # seeded
+    assert not np.allclose(
+        np.diff(t0), np.diff(np.interp(np.linspace(0, 1, len(t0)), np.linspace(0, 1, len(t1)), t1))
+    )
     w, h = cfg.region_m
-    over = (1 - cfg.edge_inset_fraction) * 0.5 * cfg.wiping_width_m     # the band's overhang
+    over = (1 - cfg.edge_inset_fraction) * 0.5 * cfg.wiping_width_m  # the band's overhang
     assert np.all(np.abs(p0[:, 0]) <= 0.5 * w + over + 1e-9)
     assert np.all(np.abs(p0[:, 1]) <= 0.5 * h + over + 1e-9)
-    frac, _, _ = disk_coverage(cfg, np.zeros(3), np.eye(3)[:, :2],
-                               np.column_stack([p0, np.zeros(len(p0))]),
-                               0.5 * cfg.wiping_width_m)
+    frac, _, _ = disk_coverage(
+        cfg,
+        np.zeros(3),
+        np.eye(3)[:, :2],
+        np.column_stack([p0, np.zeros(len(p0))]),
+        0.5 * cfg.wiping_width_m,
+    )
     assert frac >= 0.97
     speed = np.linalg.norm(np.diff(p0, axis=0), axis=1) / np.diff(t0)
     assert np.percentile(speed, 10) < 0.8 * np.percentile(speed, 90)
-    assert np.percentile(speed, 5) > 0.25 * np.median(speed)        # no crawl
-    if pattern == "zigzag":      # the rows' spacing differs between recordings
-        def rows(p):            # the most visited heights: the straight rows
+    assert np.percentile(speed, 5) > 0.25 * np.median(speed)  # no crawl
+    if pattern == "zigzag":  # the rows' spacing differs between recordings
+
+        def rows(p):  # the most visited heights: the straight rows
             y, count = np.unique(p[:, 1].round(4), return_counts=True)
             return np.sort(y[np.argsort(count)[-5:]])
+
         assert not np.allclose(rows(p0), rows(p1))
 
 
@@ -57,14 +67,14 @@ def test_the_stroke_spacing_comes_from_the_predicted_patch():
     from dataclasses import replace
 
     from fmil_drake.tasks.cleaning import CleaningTask, SpongeContact
+
     task = CleaningTask()
     s = scenario_from_dict({"task": "cleaning"})
     sponge = task.sponge(s)
     cfg = task.resolved(s)
     p_wipe = task.wiping_pressure(s)
     assert p_wipe == pytest.approx(sponge.mean_pressure(task.coverage_force(s)))
-    assert cfg.wiping_width_m == pytest.approx(
-        2 * sponge.pressing_radius(s.force.goal_N, p_wipe))
+    assert cfg.wiping_width_m == pytest.approx(2 * sponge.pressing_radius(s.force.goal_N, p_wipe))
     assert cfg.stroke_spacing_m == pytest.approx(cfg.wiping_width_m / (1 + cfg.spacing_jitter))
     soft = replace(sponge, modulus_Pa=0.5 * sponge.modulus_Pa)
     assert 2 * soft.pressing_radius(10.0, soft.mean_pressure(3.0)) > cfg.wiping_width_m
@@ -84,30 +94,36 @@ def pressed_sponge():
 
     from fmil_drake.tasks.cleaning import CleaningTask, contact_patch_probe
     from fmil_drake.world.scene import BOARD_URL, make_parser
+
     task = CleaningTask()
     scenario = scenario_from_dict({"task": "cleaning"})
     depth = 0.006
     builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlant(MultibodyPlantConfig(
-        time_step=0.0, contact_model="hydroelastic_with_fallback"), builder)
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(time_step=0.0, contact_model="hydroelastic_with_fallback"), builder
+    )
     parser = make_parser(plant)
     (tool,) = parser.AddModels(url=task.tool_url)
     (board,) = parser.AddModels(url=BOARD_URL)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("surface", board))
     tip = plant.GetFrameByName("tool_tip", tool).GetFixedPoseInBodyFrame()
     X_WT = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0.0, 0.0, -depth])
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("tool", tool),
-                     X_WT.multiply(tip.inverse()))
+    plant.WeldFrames(
+        plant.world_frame(), plant.GetFrameByName("tool", tool), X_WT.multiply(tip.inverse())
+    )
     plant.Finalize()
     tool_ids = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("tool", tool))
     board_ids = plant.GetCollisionGeometriesForBody(plant.GetBodyByName("board", board))
     # Both welded to the world: allow their contact, which Drake filters between anchored
     # bodies.
     from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
-    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().AllowBetween(
-        GeometrySet(tool_ids), GeometrySet(board_ids)))
-    probe = builder.AddSystem(contact_patch_probe(tool_ids, board_ids, 0.02,
-                                                  task.wiping_pressure(scenario)))
+
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().AllowBetween(GeometrySet(tool_ids), GeometrySet(board_ids))
+    )
+    probe = builder.AddSystem(
+        contact_patch_probe(tool_ids, board_ids, 0.02, task.wiping_pressure(scenario))
+    )
     builder.Connect(plant.get_contact_results_output_port(), probe.contact_results_input)
     sim = Simulator(builder.Build())
     sim.AdvanceTo(0.1)
@@ -135,6 +151,7 @@ def test_coverage_counts_the_patch_faces_that_press(pressed_sponge):
     50 mm face.  Would catch faces counted regardless of their pressure, a broken
     triangulation or rasterization (holes), or the pad's face counted instead."""
     from fmil_drake.tasks.cleaning import triangle_coverage
+
     task, scenario, depth, r = pressed_sponge
     sponge = task.sponge(scenario)
     cfg = CleaningConfig(region_m=[0.06, 0.06], coverage_cell_m=0.001)
@@ -142,10 +159,10 @@ def test_coverage_counts_the_patch_faces_that_press(pressed_sponge):
     rho = sponge.pressing_radius(r["force_N"][-1], task.wiping_pressure(scenario))
     patch = np.sqrt(r["area_m2"][-1] / np.pi)
     assert rho < 0.9 * patch
-    wiped_radius = np.sqrt(frac * 0.06 ** 2 / np.pi)
+    wiped_radius = np.sqrt(frac * 0.06**2 / np.pi)
     assert wiped_radius == pytest.approx(rho, abs=0.0015)
     inside = np.linalg.norm(cells, axis=1) < rho - 0.003
-    assert mask[inside].all()                         # no holes
+    assert mask[inside].all()  # no holes
     assert not mask[np.linalg.norm(cells, axis=1) > patch + 0.001].any()
 
 
@@ -157,6 +174,7 @@ def test_the_force_layer_prior_is_the_sponges_secant_stiffness():
     catch a prior left at the point contact's value after the sponge's modulus changed, or
     one that does not follow the goal."""
     from fmil_drake.tasks.cleaning import CleaningTask
+
     for name in ("cleaning", "cleaning_circular"):
         s = load_scenario(name)
         assert s.force_layer.nominal_stiffness_N_per_m is None
@@ -175,16 +193,20 @@ def test_a_cleaning_scenario_that_names_only_its_work_gets_the_tasks_settings():
     applied, or applied over the user's."""
     from fmil_drake.io.scenario import scenario_from_dict
     from fmil_drake.io.typed_yaml import to_dict
-    data = {"task": "cleaning", "cleaning": {"pattern": "zigzag", "region_m": [0.12, 0.08]},
-            "board": {"center": [0.5, -0.1, 0.0], "normal": [0.0, 0.0, 1.0]},
-            "force": {"goal_N": 6.0}}
+
+    data = {
+        "task": "cleaning",
+        "cleaning": {"pattern": "zigzag", "region_m": [0.12, 0.08]},
+        "board": {"center": [0.5, -0.1, 0.0], "normal": [0.0, 0.0, 1.0]},
+        "force": {"goal_N": 6.0},
+    }
     s = scenario_from_dict(data)
     packaged = load_scenario("cleaning")
     for section in ("simulation", "checks", "rbfnn", "identification"):
         assert to_dict(getattr(s, section)) == to_dict(getattr(packaged, section)), section
     assert s.force_layer.admittance_gain == packaged.force_layer.admittance_gain == 0.004
     assert s.simulation.contact_model == "hydroelastic_with_fallback"
-    assert s.robot.q0 == packaged.robot.q0                 # the table's posture hint
+    assert s.robot.q0 == packaged.robot.q0  # the table's posture hint
     text = (Path(__file__).parents[1] / "fmil_drake/scenarios/cleaning.yaml").read_text()
     assert "force_layer:" not in text and "identification:" not in text
     assert "robot:" not in text
@@ -200,12 +222,14 @@ def test_the_coverage_force_follows_the_goal_unless_given():
     at 2 N; docs/RESULTS.md)."""
     from fmil_drake.errors import InputError
     from fmil_drake.tasks.cleaning import CleaningTask
+
     task = CleaningTask()
     for goal, expected in ((4.0, 2.0), (10.0, 3.0), (25.0, 3.0)):
         s = scenario_from_dict({"task": "cleaning", "force": {"goal_N": goal}})
         assert task.coverage_force(s) == pytest.approx(expected)
-    s = scenario_from_dict({"task": "cleaning", "force": {"goal_N": 4.0},
-                            "cleaning": {"coverage_force_N": 3.5}})
+    s = scenario_from_dict(
+        {"task": "cleaning", "force": {"goal_N": 4.0}, "cleaning": {"coverage_force_N": 3.5}}
+    )
     assert task.coverage_force(s) == 3.5
     with pytest.raises(InputError, match="cleaning.coverage_force_fraction"):
         scenario_from_dict({"task": "cleaning", "cleaning": {"coverage_force_fraction": 0.0}})
@@ -216,6 +240,7 @@ def _short(region_m=(0.16, 0.10), duration_s=24.0, **reproduction):
     at 2 ms (the task is tested here, the sensing elsewhere)."""
     s = load_scenario("cleaning")
     from fmil_drake.io.typed_yaml import to_dict
+
     d = to_dict(s)
     d["cleaning"]["region_m"] = list(region_m)
     d["demonstration"].update(n_demos=1, duration_s=duration_s)
@@ -234,8 +259,8 @@ def test_cleaning_wipes_an_uncertain_surface(tmp_path):
     >= 98 %.  Would catch a coverage that counts an assumed face, a probe that samples no
     patch, or strokes too far apart for the real patch."""
     from fmil_drake.run.pipeline import run
-    m = run(_short((0.12, 0.08), 16.0, board_offset_m=-0.01, board_tilt_deg=5.0),
-            tmp_path / "run")
+
+    m = run(_short((0.12, 0.08), 16.0, board_offset_m=-0.01, board_tilt_deg=5.0), tmp_path / "run")
     assert m["status"] == "ok", m["failures"]
     assert m["coverage_footprint"] == "contact_surface"
     assert m["coverage_fraction"] >= 0.95
@@ -252,6 +277,7 @@ def test_position_control_alone_fails_on_the_lower_surface(tmp_path):
     position control's, and a hydroelastic run costs twice as much.)"""
     from fmil_drake.io.typed_yaml import to_dict
     from fmil_drake.run.pipeline import run
+
     d = to_dict(_short((0.10, 0.06), 10.0, board_offset_m=-0.01, force_control=False))
     d["simulation"]["contact_model"] = "point"
     m = run(scenario_from_dict(d), tmp_path / "run")
@@ -271,11 +297,14 @@ def test_continuous_wiping_in_circles_with_a_rhythm(tmp_path):
     0.004 lags the tilt under the loops, 1.08 N RMS: docs/RESULTS.md.)"""
     from fmil_drake.io.typed_yaml import to_dict
     from fmil_drake.run.pipeline import run
+
     d = to_dict(_short((0.12, 0.08), 16.0, board_offset_m=-0.008, board_tilt_deg=4.0))
     d["cleaning"].update(pattern="circular", edge_inset_fraction=0.3)
     d["skill"]["rhythm"] = {"enabled": True}
-    d["reproduction"].update(duration_s=20.0, rhythm={"changes": [
-        {"at_s": 10.0, "amplitude": 1.25, "frequency_scale": 0.8}]})
+    d["reproduction"].update(
+        duration_s=20.0,
+        rhythm={"changes": [{"at_s": 10.0, "amplitude": 1.25, "frequency_scale": 0.8}]},
+    )
     m = run(scenario_from_dict(d), tmp_path / "run")
     assert m["status"] == "ok", m["failures"]
     assert m["coverage_footprint"] == "contact_surface"

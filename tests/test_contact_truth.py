@@ -38,21 +38,27 @@ def sliding_press():
     q_slid = solve_tip_ik(model, tip, c - 0.0004 * n + 0.03 * side, n, q_in)
     q_off = solve_tip_ik(model, tip, c + 0.003 * n + 0.03 * side, n, q_slid)
     knots = np.column_stack([q_up, q_in, q_in, q_slid, q_off])
-    q_traj = PiecewisePolynomial.CubicShapePreserving([0.0, 0.3, 0.5, 1.1, 1.4], knots,
-                                                      zero_end_point_derivatives=True)
+    q_traj = PiecewisePolynomial.CubicShapePreserving(
+        [0.0, 0.3, 0.5, 1.1, 1.4], knots, zero_end_point_derivatives=True
+    )
     hold_arm(builder, scene, model, q_traj, scenario.baseline.kp, damping_ratio=0.7)
     state = plant.get_state_output_port(scene.ur5)
-    truth = builder.AddSystem(PenContactTruth(plant, scene.pen_tip.body().index(),
-                                              scene.board_surface.body().index(), n))
+    truth = builder.AddSystem(
+        PenContactTruth(plant, scene.pen_tip.body().index(), scene.board_surface.body().index(), n)
+    )
     builder.Connect(plant.get_contact_results_output_port(), truth.contact_results_input)
     dt = scenario.simulation.time_step
-    logs = {"state": LogVectorOutput(state, builder, dt),
-            "truth": LogVectorOutput(truth.truth_output, builder, dt),
-            "contact_forces": LogVectorOutput(
-                plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt)}
+    logs = {
+        "state": LogVectorOutput(state, builder, dt),
+        "truth": LogVectorOutput(truth.truth_output, builder, dt),
+        "contact_forces": LogVectorOutput(
+            plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt
+        ),
+    }
     sim = Simulator(builder.Build())
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(sim.get_mutable_context()), scene.ur5,
-                       q_up)
+    plant.SetPositions(
+        plant.GetMyMutableContextFromRoot(sim.get_mutable_context()), scene.ur5, q_up
+    )
     sim.Initialize()
     sim.AdvanceTo(1.5)
     data = {k: v.FindLog(sim.get_context()).data().T for k, v in logs.items()}
@@ -69,13 +75,14 @@ def test_tip_sphere_read_from_the_model(sliding_press):
 def test_offline_truth_equals_contact_results(sliding_press):
     data, kin, sphere, c, n = sliding_press
     per_step = data["truth"]
-    offline = pen_contact_truth_from_log(kin, data["state"][:, :6], data["contact_forces"],
-                                         sphere, c, n)
+    offline = pen_contact_truth_from_log(
+        kin, data["state"][:, :6], data["contact_forces"], sphere, c, n
+    )
     touching = per_step[:, 5] > 0.5
-    assert touching.mean() > 0.5 and (~touching).sum() > 100     # both phases present
-    assert per_step[touching, 3].max() > 2.0                      # a real press
+    assert touching.mean() > 0.5 and (~touching).sum() > 100  # both phases present
+    assert per_step[touching, 3].max() > 2.0  # a real press
     # Sampled contact outputs at t_k come from the step t_{k-1} -> t_k, whose contact problem
     # was posed at q_{k-1}: pen_contact_truth_from_log pairs them so.
-    np.testing.assert_allclose(offline[:, :4], per_step[:, :4], atol=1e-9)    # 4e-15 seen
+    np.testing.assert_allclose(offline[:, :4], per_step[:, :4], atol=1e-9)  # 4e-15 seen
     np.testing.assert_allclose(offline[:, 4], per_step[:, 4], atol=1e-12)
     np.testing.assert_array_equal(offline[:, 5], per_step[:, 5])

@@ -1,6 +1,7 @@
 """System level: the whole default scenario (``pipeline.run``: 3 x 30 s demonstrations, the
 paper's obstacles), its verdict and its figures (paper Figs. 4d, 5, 6, 7).  A file of its own
 so that the suite's two workers can share the reproduction tests (tests/conftest.py)."""
+
 import copy
 import json
 
@@ -44,9 +45,19 @@ def test_default_scenario_tracks_force_and_path(default_run):
     assert m["reproduction_force_estimate_rmse_N"] < 0.6, m
     assert 0.015 < m["trajectory_similarity_m"] < 0.046, m
     assert sum(m["rbfnn_leak_switches"]) > 0, m
-    for name in ("skill.npz", "plan.npz", "reproduction_log.npz", "force.png", "tip_path.png",
-                 "joint_tracking.png", "obstacle_distance.png", "force_estimation.png",
-                 "replay.html", "report.md", "run.json"):
+    for name in (
+        "skill.npz",
+        "plan.npz",
+        "reproduction_log.npz",
+        "force.png",
+        "tip_path.png",
+        "joint_tracking.png",
+        "obstacle_distance.png",
+        "force_estimation.png",
+        "replay.html",
+        "report.md",
+        "run.json",
+    ):
         assert (out / name).is_file(), name
     report = (out / "report.md").read_text()
     assert "force_tracking_rmse_N" in report and "replay.html" in report
@@ -63,6 +74,7 @@ def test_default_obstacles_are_cleared_by_the_enhancement_nodes(default_run):
     reproduction is refused."""
     from fmil_drake.learning import ForceMotionSkill
     from fmil_drake.world.scene_checks import SceneCheckError
+
     m, out = default_run
     s = default_scenario()
     hist = m["clearance_by_nodes_m"]
@@ -80,6 +92,7 @@ def test_default_obstacles_are_cleared_by_the_enhancement_nodes(default_run):
     off = copy.deepcopy(s)
     skill.config = _no_nodes(skill.config)
     from fmil_drake.diagrams.reproduction import generation_kwargs
+
     g = skill.generate(skill.duration, **generation_kwargs(off, skill))
     assert g.clearance_met is False and g.min_obstacle_distance < s.d_min_m
     assert g.enhancement_nodes == 0

@@ -1,4 +1,5 @@
 """System level: recorded demonstrations against the simulator's ground truth (paper Fig. 3)."""
+
 import numpy as np
 import pytest
 from pydrake.multibody.tree import JacobianWrtVariable
@@ -31,8 +32,8 @@ def test_filtered_force_tracks_true_contact_force(recorded):
     # torque, a model a few % off; issue 12's target 0.5 N): 0.46 N measured on these 6 s.
     assert rmse < 0.5, rmse
     for d in demos:
-        assert contact_phase(d).mean() > 0.9             # the pen really draws on the board
-        assert d.true_pressing_force.max() > 5.0         # ... and presses
+        assert contact_phase(d).mean() > 0.9  # the pen really draws on the board
+        assert d.true_pressing_force.max() > 5.0  # ... and presses
 
 
 def test_demonstrations_differ_and_follow_the_teacher(recorded, short_scenario):
@@ -73,12 +74,21 @@ def test_robust_to_mass_error_and_measurement_noise(short_scenario):
     bounds = []
     for i in idx:
         model.SetPositions(ctx, d.q[i])
-        J = model.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, tip,
-                                                    np.zeros(3), model.world_frame(),
-                                                    model.world_frame())
-        bounds.append(tip_force_error_bound(J, model.CalcMassMatrix(ctx), d.tau_applied[i],
-                                            tau_ext[i], rate[i], e, s.observer.gains[0],
-                                            1e-3))
+        J = model.CalcJacobianTranslationalVelocity(
+            ctx, JacobianWrtVariable.kV, tip, np.zeros(3), model.world_frame(), model.world_frame()
+        )
+        bounds.append(
+            tip_force_error_bound(
+                J,
+                model.CalcMassMatrix(ctx),
+                d.tau_applied[i],
+                tau_ext[i],
+                rate[i],
+                e,
+                s.observer.gains[0],
+                1e-3,
+            )
+        )
     bounds = np.asarray(bounds)
     assert np.all(raw[idx] <= bounds), (raw[idx] - bounds).max()
     assert np.all(filt[idx] <= bounds)
@@ -91,6 +101,6 @@ def test_diagram_exports_to_graphviz(short_scenario):
     dot = dd.diagram.GetGraphvizString(max_depth=1)
     for name in ("teacher", "station", "contact_truth"):
         assert name in dot
-    dot = dd.diagram.GetGraphvizString(max_depth=2)        # the station opened
+    dot = dd.diagram.GetGraphvizString(max_depth=2)  # the station opened
     for name in ("momentum_observer", "force_kalman_filter"):
         assert name in dot

@@ -1,4 +1,5 @@
 """Demonstration files: exact round trip, and clear errors for bad files."""
+
 import dataclasses
 import re
 
@@ -13,13 +14,22 @@ def fake(T=200, **over):
     rng = np.random.default_rng(0)
     t = np.arange(T) * 1e-3
     f = {n: rng.normal(size=(T, 6)) for n in ("q", "v", "tau_applied", "tau_ext_estimate")}
-    f |= {n: rng.normal(size=(T, 3)) for n in ("tip_position", "tip_axis", "force_estimate",
-                                                "force_filtered", "true_force")}
-    f |= {n: rng.normal(size=T) for n in ("pressing_force", "force_command",
-                                           "true_pressing_force")}
-    data = dict(shape="GShape", recording=2, t=t, in_contact=np.ones(T, bool),
-                board_center=np.array([0.45, 0.1, 0.45]), board_normal=np.array([-1.0, 0, 0]),
-                **f)
+    f |= {
+        n: rng.normal(size=(T, 3))
+        for n in ("tip_position", "tip_axis", "force_estimate", "force_filtered", "true_force")
+    }
+    f |= {
+        n: rng.normal(size=T) for n in ("pressing_force", "force_command", "true_pressing_force")
+    }
+    data = dict(
+        shape="GShape",
+        recording=2,
+        t=t,
+        in_contact=np.ones(T, bool),
+        board_center=np.array([0.45, 0.1, 0.45]),
+        board_normal=np.array([-1.0, 0, 0]),
+        **f,
+    )
     data.update(over)
     return data
 
@@ -37,17 +47,20 @@ def test_round_trip_is_exact(tmp_path):
     assert not list(tmp_path.glob("*.tmp"))
 
 
-@pytest.mark.parametrize("over, message", [
-    ({"q": np.full((200, 6), np.nan)}, "field 'q' contains NaN"),
-    ({"v": np.zeros((200, 5))}, "field 'v' has shape (200, 5), expected (200, 6)"),
-    ({"t": np.r_[np.arange(100) * 1e-3, np.arange(100) * 1e-3]}, "not strictly increasing"),
-    ({"t": np.arange(10) * 1e-3}, "too few samples"),
-    ({"board_normal": np.zeros(2)}, "board_normal"),
-])
+@pytest.mark.parametrize(
+    "over, message",
+    [
+        ({"q": np.full((200, 6), np.nan)}, "field 'q' contains NaN"),
+        ({"v": np.zeros((200, 5))}, "field 'v' has shape (200, 5), expected (200, 6)"),
+        ({"t": np.r_[np.arange(100) * 1e-3, np.arange(100) * 1e-3]}, "not strictly increasing"),
+        ({"t": np.arange(10) * 1e-3}, "too few samples"),
+        ({"board_normal": np.zeros(2)}, "board_normal"),
+    ],
+)
 def test_bad_contents_are_rejected(tmp_path, over, message):
     data = fake()
     data.update(over)
-    if len(data["t"]) != 200:                     # keep the other fields consistent
+    if len(data["t"]) != 200:  # keep the other fields consistent
         T = len(data["t"])
         data = fake(T, t=data["t"])
     with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")):
@@ -81,8 +94,9 @@ def test_text_file_renamed_npz_names_the_file(tmp_path):
     path.write_text("q: [1, 2, 3]\n")
     with pytest.raises(InputError) as e:
         load_demonstration(path)
-    assert str(e.value) == (f"{path}: not an .npz file (a demonstration is written by "
-                            "`fmil-drake demonstrate`)")
+    assert str(e.value) == (
+        f"{path}: not an .npz file (a demonstration is written by `fmil-drake demonstrate`)"
+    )
     assert "pickle" not in str(e.value)
 
 
@@ -98,8 +112,9 @@ def test_damaged_archive_names_the_file(tmp_path):
     good = save_demonstration(Demonstration(**fake()), tmp_path / "good.npz")
     path = tmp_path / "truncated.npz"
     path.write_bytes(good.read_bytes()[:300])
-    with pytest.raises(InputError,
-                       match=f"^{re.escape(str(path))}: not a readable .npz demonstration file"):
+    with pytest.raises(
+        InputError, match=f"^{re.escape(str(path))}: not a readable .npz demonstration file"
+    ):
         load_demonstration(path)
 
 
@@ -110,12 +125,15 @@ def test_folder_is_not_a_demonstration(tmp_path):
         load_demonstration(path)
 
 
-@pytest.mark.parametrize("over, message", [
-    ({"q": np.full((200, 6), "x")}, "field 'q' must hold numbers"),
-    ({"recording": np.arange(3)}, "field 'recording' must be one integer"),
-    ({"shape": np.array(["a", "b"])}, "field 'shape' must be one string"),
-    ({"format_version": np.array("one")}, "unsupported demonstration format version 'one'"),
-])
+@pytest.mark.parametrize(
+    "over, message",
+    [
+        ({"q": np.full((200, 6), "x")}, "field 'q' must hold numbers"),
+        ({"recording": np.arange(3)}, "field 'recording' must be one integer"),
+        ({"shape": np.array(["a", "b"])}, "field 'shape' must be one string"),
+        ({"format_version": np.array("one")}, "unsupported demonstration format version 'one'"),
+    ],
+)
 def test_malformed_fields_name_the_file_and_field(tmp_path, over, message):
     arrays = {"format_version": np.int64(1)} | {k: np.asarray(v) for k, v in fake().items()}
     arrays.update(over)

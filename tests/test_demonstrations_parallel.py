@@ -1,5 +1,6 @@
 """The demonstrations of one run, simulated in parallel (Dask workers), equal the serial ones
 exactly: each is deterministic in the scenario and its recording index."""
+
 import dataclasses
 
 import numpy as np
@@ -13,7 +14,7 @@ def test_parallel_demonstrations_equal_the_serial_ones():
     s.demonstration.n_demos = 2
     s.demonstration.duration_s = 3.0
     s.obstacles = []
-    serial = pipeline.record_demonstrations(s)              # the library's default: serial
+    serial = pipeline.record_demonstrations(s)  # the library's default: serial
     parallel = pipeline.record_demonstrations(s, workers=2)
     assert [d.recording for d, _ in parallel] == [0, 1]
     for (a, ea), (b, eb) in zip(serial, parallel):

@@ -4,18 +4,37 @@ Gravity torques are checked against an independent computation from the DH table
 test_kinematics.py: tau_j = -sum_i m_i g^T (z_{j-1} x (p_ci - o_{j-1})), with each centre of
 mass p_ci published in DH frame i.
 """
+
 import numpy as np
 import pytest
 from test_kinematics import dh_frames, ur5_alone
 
-MASSES = {"shoulder_link": 3.7, "upper_arm_link": 8.393, "forearm_link": 2.275,
-          "wrist_1_link": 1.219, "wrist_2_link": 1.219, "wrist_3_link": 0.1879,
-          "base_link": 4.0}
-COMS = [[0.0, -0.02561, 0.00193], [0.2125, 0.0, 0.11336], [0.15, 0.0, 0.0265],
-        [0.0, -0.0018, 0.01634], [0.0, 0.0018, 0.01634], [0.0, 0.0, -0.001159]]
+MASSES = {
+    "shoulder_link": 3.7,
+    "upper_arm_link": 8.393,
+    "forearm_link": 2.275,
+    "wrist_1_link": 1.219,
+    "wrist_2_link": 1.219,
+    "wrist_3_link": 0.1879,
+    "base_link": 4.0,
+}
+COMS = [
+    [0.0, -0.02561, 0.00193],
+    [0.2125, 0.0, 0.11336],
+    [0.15, 0.0, 0.0265],
+    [0.0, -0.0018, 0.01634],
+    [0.0, 0.0018, 0.01634],
+    [0.0, 0.0, -0.001159],
+]
 LINK_MASSES = [3.7, 8.393, 2.275, 1.219, 1.219, 0.1879]
-JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-          "wrist_2_joint", "wrist_3_joint"]
+JOINTS = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+]
 EFFORT = [150, 150, 150, 28, 28, 28]
 G = 9.81
 

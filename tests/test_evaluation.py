@@ -12,12 +12,26 @@ def demo(t, tip):
     """A demonstration whose only meaningful fields are its time and tip path."""
     T = len(t)
     z3, z6 = np.zeros((T, 3)), np.zeros((T, 6))
-    return Demonstration(shape="line", recording=0, t=np.asarray(t, float), q=z6, v=z6,
-                         tau_applied=z6, tip_position=np.asarray(tip, float), tip_axis=z3,
-                         tau_ext_estimate=z6, force_estimate=z3, force_filtered=z3,
-                         pressing_force=np.zeros(T), force_command=np.zeros(T), true_force=z3,
-                         true_pressing_force=np.zeros(T), in_contact=np.ones(T, bool),
-                         board_center=np.zeros(3), board_normal=np.array([-1.0, 0.0, 0.0]))
+    return Demonstration(
+        shape="line",
+        recording=0,
+        t=np.asarray(t, float),
+        q=z6,
+        v=z6,
+        tau_applied=z6,
+        tip_position=np.asarray(tip, float),
+        tip_axis=z3,
+        tau_ext_estimate=z6,
+        force_estimate=z3,
+        force_filtered=z3,
+        pressing_force=np.zeros(T),
+        force_command=np.zeros(T),
+        true_force=z3,
+        true_pressing_force=np.zeros(T),
+        in_contact=np.ones(T, bool),
+        board_center=np.zeros(3),
+        board_normal=np.array([-1.0, 0.0, 0.0]),
+    )
 
 
 def line(s):
@@ -29,8 +43,16 @@ def line(s):
 def distance_to_averaged_demo(generated, demos):
     """The former measure, written out independently: distance to the mean demonstration."""
     s = np.linspace(0.0, 1.0, len(generated))
-    mean = np.mean([[np.interp(s, (d.t - d.t[0]) / (d.t[-1] - d.t[0]), d.tip_position[:, j])
-                     for j in range(3)] for d in demos], axis=0).T
+    mean = np.mean(
+        [
+            [
+                np.interp(s, (d.t - d.t[0]) / (d.t[-1] - d.t[0]), d.tip_position[:, j])
+                for j in range(3)
+            ]
+            for d in demos
+        ],
+        axis=0,
+    ).T
     return float(np.linalg.norm(generated - mean, axis=1).mean())
 
 
@@ -72,8 +94,9 @@ def test_demonstrations_are_compared_in_normalized_time():
     s = np.linspace(0.0, 1.0, 250)
     growing = demo(2.0 + 4.0 * s, line(s) + np.outer(2.0 * d * s, [0.0, 1.0, 0.0]))
     assert trajectory_similarity(GENERATED, [growing]) == pytest.approx(d, rel=1e-9)
-    assert trajectory_similarity(GENERATED, [slow, growing, fast]) == pytest.approx(d / 3,
-                                                                                    rel=1e-9)
+    assert trajectory_similarity(GENERATED, [slow, growing, fast]) == pytest.approx(
+        d / 3, rel=1e-9
+    )
 
 
 def test_single_demonstration_equals_the_distance_to_it():
@@ -85,4 +108,4 @@ def test_single_demonstration_equals_the_distance_to_it():
     generated = line(np.linspace(0.0, 1.0, 77)) + 0.005 * rng.normal(size=(77, 3))
     value = trajectory_similarity(generated, [wiggly])
     assert value == pytest.approx(distance_to_averaged_demo(generated, [wiggly]), rel=1e-12)
-    assert value > 0.005      # a real distance, not a trivial zero
+    assert value > 0.005  # a real distance, not a trivial zero

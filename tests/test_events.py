@@ -1,5 +1,6 @@
 """Events while the skill runs (``events:``; fmil_drake.io.events): strict, and a push acts
 through the plant.  The push's reach into the loop: test_loop_isolation.py."""
+
 import numpy as np
 import pytest
 
@@ -11,19 +12,26 @@ def _events(*entries):
     return {"events": list(entries)}
 
 
-@pytest.mark.parametrize("entry, says", [
-    ({"at_s": 1.0, "push": {"link": "elbow", "force_N": [0, 0, 1]}}, "events[0].push.link"),
-    ({"at_s": 1.0, "push": {"force_N": [0, 1]}}, "events[0].push.force_N"),
-    ({"at_s": 1.0, "push": {"force_N": [0, 0, 500]}}, "events[0].push.force_N"),
-    ({"at_s": 1.0, "push": {"force_N": [0, 0, 5], "duration_s": 0}}, "push.duration_s"),
-    ({"at_s": -1.0, "push": {"force_N": [0, 0, 5]}}, "events[0].at_s"),
-    ({"at_s": 1.0}, "expected exactly one"),
-    ({"at_s": 1.0, "goal_moves": {"shift_m": [0, 0.02]}}, "events[0].goal_moves.shift_m"),
-    ({"at_s": 1.0, "obstacle_appears": {"center": [0.4, 0.1, 0.5], "radius": 0.03}},
-     "events[0].obstacle_appears"),
-    ({"at_s": 1.0, "push": {"force_N": [0, 0, 5]}, "surface_moves": {"offset_m": 0.01}},
-     "expected exactly one"),
-])
+@pytest.mark.parametrize(
+    "entry, says",
+    [
+        ({"at_s": 1.0, "push": {"link": "elbow", "force_N": [0, 0, 1]}}, "events[0].push.link"),
+        ({"at_s": 1.0, "push": {"force_N": [0, 1]}}, "events[0].push.force_N"),
+        ({"at_s": 1.0, "push": {"force_N": [0, 0, 500]}}, "events[0].push.force_N"),
+        ({"at_s": 1.0, "push": {"force_N": [0, 0, 5], "duration_s": 0}}, "push.duration_s"),
+        ({"at_s": -1.0, "push": {"force_N": [0, 0, 5]}}, "events[0].at_s"),
+        ({"at_s": 1.0}, "expected exactly one"),
+        ({"at_s": 1.0, "goal_moves": {"shift_m": [0, 0.02]}}, "events[0].goal_moves.shift_m"),
+        (
+            {"at_s": 1.0, "obstacle_appears": {"center": [0.4, 0.1, 0.5], "radius": 0.03}},
+            "events[0].obstacle_appears",
+        ),
+        (
+            {"at_s": 1.0, "push": {"force_N": [0, 0, 5]}, "surface_moves": {"offset_m": 0.01}},
+            "expected exactly one",
+        ),
+    ],
+)
 def test_events_are_checked(entry, says):
     """A malformed event, or one the skill could not react to (no online re-planning), is
     refused naming the field, never run as if it were handled."""
@@ -42,6 +50,7 @@ def test_a_push_is_seen_by_the_observer_only_through_the_joints(tmp_path):
         simulate_reproduction,
     )
     from fmil_drake.run import pipeline
+
     s = default_scenario()
     s.sensing.profile = "ideal"
     s.obstacles = []
@@ -51,8 +60,14 @@ def test_a_push_is_seen_by_the_observer_only_through_the_joints(tmp_path):
     s.force_layer.search_speed = 0.005
     s.reproduction.approach_s = 1.0
     s.reproduction.retreat_s = 0.2
-    s.events = scenario_from_dict(_events({"at_s": 2.0, "push": {
-        "link": "forearm_link", "force_N": [0, 0, -20], "duration_s": 0.3}})).events
+    s.events = scenario_from_dict(
+        _events(
+            {
+                "at_s": 2.0,
+                "push": {"link": "forearm_link", "force_N": [0, 0, -20], "duration_s": 0.3},
+            }
+        )
+    ).events
     skill, _ = pipeline.learn(s, pipeline.demonstrate(s))
     plan = plan_reproduction(s, skill)
     logs = simulate_reproduction(build_reproduction(reproduction_station(s, plan), plan))
@@ -74,6 +89,7 @@ def test_the_push_detector_tells_a_push_from_a_tip_force():
     from fmil_drake.systems.push_detector import EstimateGate, PushDetector
     from fmil_drake.world.scene import make_plant_model
     from fmil_drake.world.trajectory import ChainKinematics
+
     s = default_scenario()
     model = make_plant_model(s)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
@@ -86,10 +102,10 @@ def test_the_push_detector_tells_a_push_from_a_tip_force():
     model.SetPositions(ctx, q)
     forearm = model.GetBodyByName("forearm_link").body_frame()
     J_arm = model.CalcJacobianTranslationalVelocity(
-        ctx, JacobianWrtVariable.kV, forearm, np.zeros(3), model.world_frame(),
-        model.world_frame())
+        ctx, JacobianWrtVariable.kV, forearm, np.zeros(3), model.world_frame(), model.world_frame()
+    )
     tau = J_arm.T @ np.array([0.0, 0.0, -20.0])
-    F_fit = np.linalg.lstsq(J_tip.T, tau, rcond=None)[0]           # the observer's fit
+    F_fit = np.linalg.lstsq(J_tip.T, tau, rcond=None)[0]  # the observer's fit
     assert np.abs(detector.residual(q, tau, F_fit)).max() > 1.0
 
     gate = EstimateGate(0.002, release_s=0.1, max_hold_s=1.0, direction=[-1.0, 0, 0])

@@ -1,4 +1,5 @@
 """Kalman filter on the tip force: gain vs Drake's, one update, ramp tracking, noise."""
+
 import numpy as np
 import pytest
 from pydrake.systems.estimators import DiscreteTimeSteadyStateKalmanFilter
@@ -18,8 +19,9 @@ def test_gain_matches_drake_steady_state_kalman():
     """Drake returns the predictor gain L_p = A L of x+ = A x + L_p (z - H x)."""
     cfg = KalmanConfig(measurement_std_N=0.3, jerk_psd=500.0)
     A, Q = constant_rate_model(DT, cfg.jerk_psd)
-    L_drake = DiscreteTimeSteadyStateKalmanFilter(A, np.array([[1.0, 0.0]]), Q,
-                                                  np.array([[cfg.measurement_std_N ** 2]]))
+    L_drake = DiscreteTimeSteadyStateKalmanFilter(
+        A, np.array([[1.0, 0.0]]), Q, np.array([[cfg.measurement_std_N**2]])
+    )
     np.testing.assert_allclose(A @ steady_state_gain(DT, cfg), L_drake.ravel(), rtol=1e-9)
 
 
@@ -51,8 +53,9 @@ def simulate_filter(cfg, z):
     out = []
     for zk in z:
         kf.measurement_input.FixValue(ctx, [zk])
-        sub.SetDiscreteState(kf.linear_system.EvalUniquePeriodicDiscreteUpdate(sub)
-                             .get_vector().value())
+        sub.SetDiscreteState(
+            kf.linear_system.EvalUniquePeriodicDiscreteUpdate(sub).get_vector().value()
+        )
         out.append(kf.force_output.Eval(ctx)[0])
     return np.array(out)
 
@@ -60,7 +63,7 @@ def simulate_filter(cfg, z):
 def test_ramp_has_no_steady_state_lag_and_noise_is_reduced():
     cfg = KalmanConfig()
     t = np.arange(0, 3.0, DT)
-    ramp = 4.0 * t                                  # 4 N/s, a pressing ramp
+    ramp = 4.0 * t  # 4 N/s, a pressing ramp
     out = simulate_filter(cfg, ramp)
     assert np.abs(out[t > 1.0] - ramp[t > 1.0]).max() < 1e-6
     rng = np.random.default_rng(0)
@@ -79,9 +82,12 @@ def test_filtered_noise_std_is_the_filters_output_noise():
     matches a long simulation of the filter, with and without the observer-lag model (the
     CB3's 125 Hz and derived 1.29 N among them)."""
     from fmil_drake.systems.force_kalman_filter import filter_matrices, filtered_noise_std
+
     rng = np.random.default_rng(3)
-    for dt, cfg in [(DT, KalmanConfig()),
-                    (0.008, KalmanConfig(measurement_std_N=1.29, observer_lag_rate=150.0))]:
+    for dt, cfg in [
+        (DT, KalmanConfig()),
+        (0.008, KalmanConfig(measurement_std_N=1.29, observer_lag_rate=150.0)),
+    ]:
         Af, Bf = filter_matrices(dt, cfg, 1)
         z = rng.normal(0.0, cfg.measurement_std_N, 100_000)
         x, out = np.zeros(len(Af)), np.empty(len(z))

@@ -37,21 +37,21 @@ def expected_outputs(g, tl, k):
 
 
 def drawing_rollout(skill, tl, **kwargs):
-    return skill.generate(np.linspace(0.0, tl.drawing_s, int(round(tl.drawing_s / DT)) + 1),
-                          **kwargs)
+    return skill.generate(
+        np.linspace(0.0, tl.drawing_s, int(round(tl.drawing_s / DT)) + 1), **kwargs
+    )
 
 
 def test_generator_serves_the_skill_rollout_at_every_step(skill):
     tl = Timeline(0.2, 2.0, 0.1, DT)
     gen = SkillGenerator(skill, tl)
-    g = drawing_rollout(skill, tl)              # independent of the generator
+    g = drawing_rollout(skill, tl)  # independent of the generator
     assert len(gen.samples["t"]) == 2301
     ctx = gen.CreateDefaultContext()
     for k in (0, 150, 199, 200, 201, 1234, 2199, 2200, 2201, 2300):
         motion, force = expected_outputs(g, tl, k)
         ctx.SetTime(k * DT)
-        np.testing.assert_allclose(gen.desired_force_output.Eval(ctx), [force], rtol=0,
-                                   atol=1e-12)
+        np.testing.assert_allclose(gen.desired_force_output.Eval(ctx), [force], rtol=0, atol=1e-12)
         np.testing.assert_allclose(gen.tip_motion_output.Eval(ctx), motion, rtol=0, atol=1e-12)
     # The drawing really moves and presses (the comparison above is not of constants).
     assert np.linalg.norm(g.position[-1] - g.position[0]) > 0.05
@@ -87,7 +87,7 @@ def test_generator_regenerates_for_a_new_force_goal(skill):
     ctx = gen.CreateDefaultContext()
     ctx.SetTime(0.2 + 1.5)
     before = gen.desired_force_output.Eval(ctx)[0]
-    gen.regenerate(force_goal=4.0)          # before creating the simulation's context
+    gen.regenerate(force_goal=4.0)  # before creating the simulation's context
     fresh = gen.CreateDefaultContext()
     fresh.SetTime(0.2 + 1.5)
     after = gen.desired_force_output.Eval(fresh)[0]
@@ -99,16 +99,24 @@ def test_generator_regenerates_for_a_new_force_goal(skill):
     assert after == pytest.approx(g4.force[1500], abs=1e-12)
     np.testing.assert_allclose(gen.sample("force", [1.7]), [g4.force[1500]], rtol=0, atol=1e-15)
     # The motion is the one of the default goal: a new force goal leaves it unchanged.
-    np.testing.assert_allclose(gen.tip_motion_output.Eval(fresh),
-                               expected_outputs(drawing_rollout(skill, tl), tl, 1700)[0], rtol=0,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        gen.tip_motion_output.Eval(fresh),
+        expected_outputs(drawing_rollout(skill, tl), tl, 1700)[0],
+        rtol=0,
+        atol=1e-12,
+    )
 
 
 # --- force-tracking layer --------------------------------------------------------------------
 def resolved_config(**changes):
     """A layer config with the fields a scenario derives (resolve_layer_config) set by hand."""
-    values = dict(admittance_gain=ADMITTANCE, search_speed=0.005, standoff_m=0.005,
-                  max_offset_m=0.02, lift_time_s=0.1)
+    values = dict(
+        admittance_gain=ADMITTANCE,
+        search_speed=0.005,
+        standoff_m=0.005,
+        max_offset_m=0.02,
+        lift_time_s=0.1,
+    )
     values.update(changes)
     return ForceLayerConfig(**values)
 
@@ -130,7 +138,7 @@ def step(layer, t, offset, f_d, f_hat, desired=None):
     ctx.SetTime(t)
     n = layer.feedforward_output.size()
     layer.desired_force_input.FixValue(ctx, [f_d])
-    layer.force_estimate_input.FixValue(ctx, f_hat * NORMAL)      # the board pushes along n
+    layer.force_estimate_input.FixValue(ctx, f_hat * NORMAL)  # the board pushes along n
     layer.desired_state_input.FixValue(ctx, np.zeros(3 * n) if desired is None else desired)
     law = layer.admittance
     sub = law.GetMyMutableContextFromRoot(ctx)
@@ -138,8 +146,12 @@ def step(layer, t, offset, f_d, f_hat, desired=None):
     new = law.EvalUniquePeriodicDiscreteUpdate(sub)
     sub.SetDiscreteState(new)
     ctx.SetTime(t + DT)
-    return (new.get_vector(0).value().copy(), law.correction_output.Eval(sub),
-            layer.feedforward_output.Eval(ctx), layer.reference_output.Eval(ctx))
+    return (
+        new.get_vector(0).value().copy(),
+        law.correction_output.Eval(sub),
+        layer.feedforward_output.Eval(ctx),
+        layer.reference_output.Eval(ctx),
+    )
 
 
 def test_layer_admittance_step_while_drawing():
@@ -148,7 +160,7 @@ def test_layer_admittance_step_while_drawing():
     offset, corr, ff, ref = step(layer, t, [delta_i, 0.0, 0.0], f_d, f_hat)
     rate = cfg.admittance_gain * (f_d - f_hat)
     np.testing.assert_allclose(offset, [delta_i + DT * rate, rate, 0.0], rtol=1e-12)
-    k = 501                                       # the sample the outputs are ready for
+    k = 501  # the sample the outputs are ready for
     delta = f_d / 5.0e4 + offset[0]
     np.testing.assert_allclose(corr[:6], g[k] * delta, rtol=1e-12)
     np.testing.assert_allclose(corr[6:12], g[k] * rate, rtol=1e-12)
@@ -201,8 +213,7 @@ def test_layer_retreats_after_the_drawing():
     _, corr, _, _ = step(layer, t - DT, [1e-4, -cfg.search_speed, 0.0], 0.0, 10.0)
     k = int(round(t / DT))
     half = 0.5 * cfg.touch_force_N / 5.0e4
-    np.testing.assert_allclose(corr[:6], g[k] * (1e-4 - DT * cfg.search_speed + half),
-                               rtol=1e-9)
+    np.testing.assert_allclose(corr[:6], g[k] * (1e-4 - DT * cfg.search_speed + half), rtol=1e-9)
     # After it: the search speed, no feed-forward.
     offset, corr, ff, _ = step(layer, 0.9, [1e-4, -cfg.search_speed, 0.0], 0.0, 10.0)
     assert offset[1] == pytest.approx(-cfg.search_speed)
@@ -216,9 +227,9 @@ def test_layer_retreats_after_the_drawing():
 
 def test_layer_without_force_feedback_is_a_scripted_approach():
     layer, g, h, cfg = make_layer(resolved_config(force_feedback=False))
-    offset, *_ = step(layer, 0.1, [-0.003, 0.0, 0.0], 0.0, 50.0)   # ignores the estimate
+    offset, *_ = step(layer, 0.1, [-0.003, 0.0, 0.0], 0.0, 50.0)  # ignores the estimate
     assert offset[1] == pytest.approx(cfg.search_speed)
-    offset, *_ = step(layer, 0.5, [-1e-6, 0.0, 0.0], 10.0, 50.0)    # stops at the surface
+    offset, *_ = step(layer, 0.5, [-1e-6, 0.0, 0.0], 10.0, 50.0)  # stops at the surface
     assert offset[0] == pytest.approx(0.0, abs=1e-15)
 
 
@@ -245,20 +256,29 @@ def test_contact_threshold_is_derived_from_the_estimates_noise():
     """Null: three standard deviations of the free-space estimate, at least the floor (the
     former fixed 0.3 N) and at most the light touch; a given threshold is kept."""
     from fmil_drake.systems.force_layer import contact_threshold
+
     cfg = ForceLayerConfig()
     assert cfg.contact_threshold_N is None
-    assert contact_threshold(cfg, 0.0) == pytest.approx(cfg.min_contact_threshold_N)   # ideal
-    assert contact_threshold(cfg, 0.101) == pytest.approx(0.303)                        # e-series
+    assert contact_threshold(cfg, 0.0) == pytest.approx(cfg.min_contact_threshold_N)  # ideal
+    assert contact_threshold(cfg, 0.101) == pytest.approx(0.303)  # e-series
     assert contact_threshold(cfg, 0.2) == pytest.approx(0.6)
-    assert contact_threshold(cfg, 0.509) == pytest.approx(cfg.touch_force_N)            # cb3
-    plug = ForceLayerConfig(touch_force_N=0.0)       # no touch held: the floor still applies
+    assert contact_threshold(cfg, 0.509) == pytest.approx(cfg.touch_force_N)  # cb3
+    plug = ForceLayerConfig(touch_force_N=0.0)  # no touch held: the floor still applies
     assert contact_threshold(plug, 0.509) == pytest.approx(1.527)
     assert contact_threshold(ForceLayerConfig(contact_threshold_N=3.0), 0.509) == 3.0
     # The layer uses it: an estimate of 0.5 N counts as contact at 0.3 N, not at 1 N.
     quiet, *_ = make_layer()
-    noisy = ForceTrackingLayer(np.arange(1000) * DT, np.ones((1000, 6)), np.ones((1000, 6)),
-                               NORMAL, 5.0e4, (0.2, 0.8), resolved_config(),
-                               DT, 0.509)
+    noisy = ForceTrackingLayer(
+        np.arange(1000) * DT,
+        np.ones((1000, 6)),
+        np.ones((1000, 6)),
+        NORMAL,
+        5.0e4,
+        (0.2, 0.8),
+        resolved_config(),
+        DT,
+        0.509,
+    )
     assert quiet.admittance.contact_threshold_N == pytest.approx(0.3)
     assert noisy.admittance.contact_threshold_N == pytest.approx(1.0)
     assert step(quiet, 0.5, [0.0, 0.0, 0.04], 1.0, 0.5)[0][2] == 0.0
@@ -271,18 +291,24 @@ def test_surface_estimate_finds_a_tilted_plane_and_never_jumps_the_reference():
     over it; each update leaves the reference where it was (delta_i takes the change back),
     so the depth under the tool only changes as the tool moves."""
     from fmil_drake.systems.force_layer import SurfaceTables
+
     T, n, k = 1000, 6, 5.0e4
     times = np.arange(T) * DT
     g = np.zeros((T, n))
-    g[:, 0] = 1.0                                  # joint 0 moves the tip along -n, 1:1
+    g[:, 0] = 1.0  # joint 0 moves the tip along -n, 1:1
     h = g.copy()
     uv = np.c_[np.linspace(-0.05, 0.05, T), np.zeros(T)]
-    tables = SurfaceTables(q=np.zeros((T, n)), depth_row=g.copy(), uv=uv,
-                           uv_rate=np.c_[np.full(T, 0.1 / (T * DT)), np.zeros(T)])
+    tables = SurfaceTables(
+        q=np.zeros((T, n)),
+        depth_row=g.copy(),
+        uv=uv,
+        uv_rate=np.c_[np.full(T, 0.1 / (T * DT)), np.zeros(T)],
+    )
     cfg = resolved_config(surface_estimate=True)
-    law = ForceTrackingLayer(times, g, h, NORMAL, k, (0.0, 0.95), cfg, DT,
-                             surface=tables).admittance
-    true = np.array([0.004, 0.05, 0.0])            # depth (m) = 0.004 + 0.05 u
+    law = ForceTrackingLayer(
+        times, g, h, NORMAL, k, (0.0, 0.95), cfg, DT, surface=tables
+    ).admittance
+    true = np.array([0.004, 0.05, 0.0])  # depth (m) = 0.004 + 0.05 u
     ctx = law.CreateDefaultContext()
     law.desired_force_input.FixValue(ctx, [5.0])
     previous = None
@@ -302,15 +328,23 @@ def test_surface_estimate_finds_a_tilted_plane_and_never_jumps_the_reference():
         previous = before
     plane = law.plane_output.Eval(ctx)
     assert abs(plane[0] - true[0]) < 2e-4 and abs(plane[1] - true[1]) < 5e-3, plane[:3]
-    assert plane[12] > 800                         # samples fitted
+    assert plane[12] > 800  # samples fitted
 
 
 def test_protective_stop_retracts_past_the_limit():
     """Past the force limit the layer latches a stop, with its time and force, and retracts
     at the search speed to the standoff, whatever the force target."""
-    layer = ForceTrackingLayer(np.arange(1000) * DT, np.ones((1000, 6)), np.ones((1000, 6)),
-                               NORMAL, 5.0e4, (0.2, 0.8), resolved_config(protective_stop=True),
-                               DT, force_limit_N=25.0)
+    layer = ForceTrackingLayer(
+        np.arange(1000) * DT,
+        np.ones((1000, 6)),
+        np.ones((1000, 6)),
+        NORMAL,
+        5.0e4,
+        (0.2, 0.8),
+        resolved_config(protective_stop=True),
+        DT,
+        force_limit_N=25.0,
+    )
     law = layer.admittance
     ctx = law.CreateDefaultContext()
     ctx.SetTime(0.5)
@@ -318,11 +352,11 @@ def test_protective_stop_retracts_past_the_limit():
     law.force_estimate_input.FixValue(ctx, 20.0 * NORMAL)
     ctx.SetDiscreteState(0, [1e-3, 0.0, 0.0])
     new = law.EvalUniquePeriodicDiscreteUpdate(ctx)
-    assert new.get_vector(5).value()[0] == 0.0           # below the limit: no stop
+    assert new.get_vector(5).value()[0] == 0.0  # below the limit: no stop
     law.force_estimate_input.FixValue(ctx, 30.0 * NORMAL)
     new = law.EvalUniquePeriodicDiscreteUpdate(ctx)
     np.testing.assert_allclose(new.get_vector(5).value(), [1.0, 0.5, 30.0])
-    assert new.get_vector(0).value()[1] < 0.0             # retracting
+    assert new.get_vector(0).value()[1] < 0.0  # retracting
     ctx.SetDiscreteState(new)
     law.force_estimate_input.FixValue(ctx, 0.0 * NORMAL)  # retracted: no force, still stopped
     for i in range(2000):
@@ -339,11 +373,20 @@ def test_protective_stop_halts_the_plan_it_is_given():
     rng = np.random.default_rng(1)
     g = rng.normal(size=(T, n))
     t_grid = np.arange(T) * DT
-    q = np.outer(t_grid, np.arange(1.0, n + 1.0))          # the plan moves on, qd = const
+    q = np.outer(t_grid, np.arange(1.0, n + 1.0))  # the plan moves on, qd = const
     plan = np.hstack([q, np.tile(np.arange(1.0, n + 1.0), (T, 1)), np.zeros((T, n))])
-    layer = ForceTrackingLayer(t_grid, g, g, NORMAL, 5.0e4, (0.2, 0.8),
-                               resolved_config(protective_stop=True), DT, force_limit_N=25.0,
-                               plan=plan)
+    layer = ForceTrackingLayer(
+        t_grid,
+        g,
+        g,
+        NORMAL,
+        5.0e4,
+        (0.2, 0.8),
+        resolved_config(protective_stop=True),
+        DT,
+        force_limit_N=25.0,
+        plan=plan,
+    )
     law = layer.admittance
     ctx = law.CreateDefaultContext()
     law.desired_force_input.FixValue(ctx, [10.0])
@@ -352,25 +395,34 @@ def test_protective_stop_halts_the_plan_it_is_given():
     ctx.SetDiscreteState(0, [1e-3, 0.0, 0.0])
     ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
     law.force_estimate_input.FixValue(ctx, 0.0 * NORMAL)
-    for i in range(1, 1500):           # the retreat to the standoff at the search speed
+    for i in range(1, 1500):  # the retreat to the standoff at the search speed
         ctx.SetTime(0.5 + i * DT)
         ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
-    k = int(round(ctx.get_time() / DT)) + 1               # the sample the outputs are for
+    k = int(round(ctx.get_time() / DT)) + 1  # the sample the outputs are for
     ks = 500
     delta = ctx.get_discrete_state(0).value()[0]
     reference = plan[k] + law.correction_output.Eval(ctx)
     np.testing.assert_allclose(reference[:n], plan[ks, :n] + g[ks] * delta, atol=1e-12)
-    np.testing.assert_allclose(reference[n:], 0.0, atol=1e-12)   # at rest: the retreat is over
+    np.testing.assert_allclose(reference[n:], 0.0, atol=1e-12)  # at rest: the retreat is over
     assert delta == pytest.approx(-resolved_config().standoff_m)
     # Without the plan the stop only retracts: the reference follows the plan on.
-    free = ForceTrackingLayer(t_grid, g, g, NORMAL, 5.0e4, (0.2, 0.8),
-                              resolved_config(protective_stop=True), DT, force_limit_N=25.0)
+    free = ForceTrackingLayer(
+        t_grid,
+        g,
+        g,
+        NORMAL,
+        5.0e4,
+        (0.2, 0.8),
+        resolved_config(protective_stop=True),
+        DT,
+        force_limit_N=25.0,
+    )
     c = free.admittance.CreateDefaultContext()
     free.admittance.desired_force_input.FixValue(c, [10.0])
     free.admittance.force_estimate_input.FixValue(c, 30.0 * NORMAL)
     c.SetTime(0.5)
     c.SetDiscreteState(free.admittance.EvalUniquePeriodicDiscreteUpdate(c))
-    np.testing.assert_allclose(free.admittance.correction_output.Eval(c)[2 * n:], 0.0)
+    np.testing.assert_allclose(free.admittance.correction_output.Eval(c)[2 * n :], 0.0)
 
 
 def test_retare_lifts_zeroes_the_estimate_again_and_lands():
@@ -378,12 +430,21 @@ def test_retare_lifts_zeroes_the_estimate_again_and_lands():
     it found (no step in the reference's speed), averages the estimate there for the tare's
     time, takes that bias off from then on, and lands again."""
     cfg = resolved_config(landing_speed=0.002)
-    layer = ForceTrackingLayer(np.arange(3000) * DT, np.ones((3000, 6)), np.ones((3000, 6)),
-                               NORMAL, 5.0e4, (2.5, 2.9), cfg, DT, retare_s=0.2)
+    layer = ForceTrackingLayer(
+        np.arange(3000) * DT,
+        np.ones((3000, 6)),
+        np.ones((3000, 6)),
+        NORMAL,
+        5.0e4,
+        (2.5, 2.9),
+        cfg,
+        DT,
+        retare_s=0.2,
+    )
     law = layer.admittance
     ctx = law.CreateDefaultContext()
     law.desired_force_input.FixValue(ctx, [0.0])
-    surface = 0.0                                   # the real surface at delta = 0
+    surface = 0.0  # the real surface at delta = 0
     phases, rates, deltas = [], [], []
     for i in range(2400):
         t = i * DT
@@ -400,7 +461,7 @@ def test_retare_lifts_zeroes_the_estimate_again_and_lands():
     assert sorted(set(phases)) == [0.0, 1.0, 2.0, 3.0]
     assert tare[1] == pytest.approx(0.4, abs=1e-9) and tare[6] == pytest.approx(0.4, abs=1e-9)
     depth_found = tare[5]
-    assert depth_found > 0.0                        # the touch compresses the contact
+    assert depth_found > 0.0  # the touch compresses the contact
     # While lifting and taring the reference's speed changes per step by at most a few times
     # the search's acceleration (the discrete stop; a step to the search speed would be a
     # hundred), and it stops (taring) standoff_margin_m above the contact.
@@ -411,8 +472,9 @@ def test_retare_lifts_zeroes_the_estimate_again_and_lands():
     assert step_change.max() <= 3.0 * cfg.max_search_speed / cfg.lift_time_s * DT
     assert np.all(np.array(rates)[1:][phases[1:] == 2.0] == 0.0)
     held = np.array(deltas)[phases == 2.0]
-    np.testing.assert_allclose(held, depth_found - cfg.touch_force_N / 5.0e4
-                               - cfg.standoff_margin_m, atol=1e-6)
+    np.testing.assert_allclose(
+        held, depth_found - cfg.touch_force_N / 5.0e4 - cfg.standoff_margin_m, atol=1e-6
+    )
     # Back in contact at the end, holding the light touch on the corrected estimate.
     delta = ctx.get_discrete_state(0).value()[0]
     assert 5.0e4 * (delta - surface) == pytest.approx(cfg.touch_force_N, abs=0.2)
@@ -422,14 +484,24 @@ def _drag_layer(T=1000, **changes):
     """A layer drawing from 0.2 to 0.8 s along +y at full speed except over 0.2-0.3 s, where
     the plan is at half the speed below which mu is not updated."""
     from fmil_drake.systems.force_layer import DragTables
+
     times = np.arange(T) * DT
     rng = np.random.default_rng(1)
     direction = np.tile([0.0, 1.0, 0.0], (T, 1))
     direction[200:300] *= 0.5
     drag = DragTables(direction=direction, torque_map=rng.normal(size=(T, 6)))
     h = rng.normal(size=(T, 6))
-    layer = ForceTrackingLayer(times, np.ones((T, 6)), h, NORMAL, 5.0e4, (0.2, 0.8),
-                               resolved_config(**changes), DT, drag=drag)
+    layer = ForceTrackingLayer(
+        times,
+        np.ones((T, 6)),
+        h,
+        NORMAL,
+        5.0e4,
+        (0.2, 0.8),
+        resolved_config(**changes),
+        DT,
+        drag=drag,
+    )
     return layer, h, drag
 
 
@@ -439,7 +511,7 @@ def _run_drag(layer, t0, steps, force):
     law.desired_force_input.FixValue(ctx, [10.0])
     law.force_estimate_input.FixValue(ctx, force)
     ctx.SetDiscreteState(0, [1e-3, 0.0, 0.0])
-    ctx.SetDiscreteState(4, [1.0])                    # in contact for a second already
+    ctx.SetDiscreteState(4, [1.0])  # in contact for a second already
     for i in range(steps):
         ctx.SetTime(t0 + i * DT)
         ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
@@ -450,14 +522,15 @@ def test_drag_feedforward_learns_the_friction_coefficient():
     """While drawing in contact, mu is estimated from the force estimate's component against
     the planned motion over its normal part, and the feed-forward pushes mu f_d along the
     motion (J_v^T direction); not where the plan moves too slowly, not when switched off."""
-    force = 10.0 * NORMAL - 2.0 * np.array([0.0, 1.0, 0.0])          # mu = 0.2 on the pen
+    force = 10.0 * NORMAL - 2.0 * np.array([0.0, 1.0, 0.0])  # mu = 0.2 on the pen
     layer, h, drag = _drag_layer(drag_estimate_rate=50.0)
     ctx = _run_drag(layer, 0.3, 400, force)
     mu, updates = ctx.get_discrete_state(7).value()
     assert mu == pytest.approx(0.2, rel=1e-6) and updates == 400
     k = layer.admittance._index(ctx.get_time() + DT)
-    np.testing.assert_allclose(ctx.get_discrete_state(2).value(),
-                               h[k] * 10.0 + drag.torque_map[k] * 10.0 * mu, rtol=1e-9)
+    np.testing.assert_allclose(
+        ctx.get_discrete_state(2).value(), h[k] * 10.0 + drag.torque_map[k] * 10.0 * mu, rtol=1e-9
+    )
     np.testing.assert_allclose(layer.admittance.drag_output.Eval(ctx), [mu, 400])
     # The slow stretch: mu is not updated (the direction is not trusted there).
     ctx = _run_drag(layer, 0.2, 100, force)

@@ -1,5 +1,6 @@
 """The force layer's derived settings (fmil_drake.systems.force_loop): one rule for every
 contact stiffness, checked on the loop model it was derived from."""
+
 import numpy as np
 import pytest
 
@@ -9,10 +10,12 @@ from fmil_drake.systems.force_kalman_filter import KalmanConfig
 #: The e-series loop (2 ms, the state 4 ms old, the observer's lag modelled by the filter)
 #: and the CB3's (8 ms, 16 ms old), with their Kalman settings as derived for the default
 #: scenario (measurement noise 0.26 N and 1.29 N).
-E_SERIES = force_loop.ContactLoop(0.002, 0.004, KalmanConfig(measurement_std_N=0.262,
-                                                             observer_lag_rate=60.0), 60.0)
-CB3 = force_loop.ContactLoop(0.008, 0.016, KalmanConfig(measurement_std_N=1.289,
-                                                        observer_lag_rate=60.0), 60.0)
+E_SERIES = force_loop.ContactLoop(
+    0.002, 0.004, KalmanConfig(measurement_std_N=0.262, observer_lag_rate=60.0), 60.0
+)
+CB3 = force_loop.ContactLoop(
+    0.008, 0.016, KalmanConfig(measurement_std_N=1.289, observer_lag_rate=60.0), 60.0
+)
 STIFFNESSES = [1.0e3, 3.0e3, 1.0e4, 4.6e4, 2.0e5]
 
 
@@ -74,4 +77,5 @@ def test_search_speed_keeps_the_touch_down_overshoot(k):
 def test_standoff_covers_the_offset_and_the_tilt_at_the_start_point():
     assert force_loop.standoff(0.015, 0.0, 0.1, 0.002) == pytest.approx(0.017)
     assert force_loop.standoff(0.015, 5.0, 0.1, 0.002) == pytest.approx(
-        0.017 + 0.1 * np.tan(np.radians(5.0)))
+        0.017 + 0.1 * np.tan(np.radians(5.0))
+    )

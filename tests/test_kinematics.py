@@ -5,6 +5,7 @@ The reference forward kinematics below is computed independently of the URDF: st
 DH table, T_i = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i).  The constant base transform between the
 model's world frame and DH frame 0 is the identity (base_link *is* DH frame 0).
 """
+
 from pathlib import Path
 
 import numpy as np
@@ -22,10 +23,14 @@ DH_ALPHA = [np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0]
 
 def dh_transform(q, d, a, alpha):
     cq, sq, ca, sa = np.cos(q), np.sin(q), np.cos(alpha), np.sin(alpha)
-    return np.array([[cq, -sq * ca, sq * sa, a * cq],
-                     [sq, cq * ca, -cq * sa, a * sq],
-                     [0.0, sa, ca, d],
-                     [0.0, 0.0, 0.0, 1.0]])
+    return np.array(
+        [
+            [cq, -sq * ca, sq * sa, a * cq],
+            [sq, cq * ca, -cq * sa, a * sq],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def dh_frames(q):
@@ -74,6 +79,7 @@ def test_pen_tip_is_on_tool_axis(scenario):
     from pydrake.systems.framework import DiagramBuilder
 
     from fmil_drake.world.scene import add_scene
+
     h = add_scene(DiagramBuilder(), scenario)
     ctx = h.plant.CreateDefaultContext()
     X = h.plant.CalcRelativeTransform(ctx, h.tool0, h.pen_tip)
@@ -88,6 +94,7 @@ CASES = Path(__file__).parent / "scenarios"
 def _start_distances(s, q):
     """Drake's exact signed distances (m) of the robot/tool to each obstacle at ``q``."""
     from fmil_drake.world.scene_checks import SceneProbe
+
     out: dict[str, float] = {}
     for _, _, target, d in SceneProbe(s).pairs(q, 0.5):
         if target != "surface":
@@ -105,6 +112,7 @@ def test_the_start_posture_clears_an_obstacle_that_robot_q0s_does_not():
     from fmil_drake.world.kinematics import solve_tip_ik
     from fmil_drake.world.posture import find_start_posture
     from fmil_drake.world.scene import make_plant_model
+
     s = load_scenario(CASES / "table_obstacle_near_forearm.yaml")
     p = find_start_posture(s)
     assert p.found and p.clear and p.tried >= 2
@@ -114,7 +122,7 @@ def test_the_start_posture_clears_an_obstacle_that_robot_q0s_does_not():
     tip = model.GetFrameByName("tool_tip")
     q_hint = solve_tip_ik(model, tip, p.start, s.board_normal, s.robot.q0)
     q = solve_tip_ik(model, tip, p.start, s.board_normal, p.q)
-    np.testing.assert_allclose(q, p.q, atol=1e-5)        # a start pose itself
+    np.testing.assert_allclose(q, p.q, atol=1e-5)  # a start pose itself
     assert _start_distances(s, q_hint)["obstacles[0]"] < need
     assert _start_distances(s, q)["obstacles[0]"] >= need
     check_scenario(s)
@@ -128,6 +136,7 @@ def test_a_start_no_posture_clears_is_refused_naming_the_link(tmp_path, capsys):
     import yaml
 
     from fmil_drake.app.cli import main
+
     data = yaml.safe_load((CASES / "table_obstacle_near_forearm.yaml").read_text())
     data["obstacles"] = [{"center": [0.548, 0.10, 0.30], "radius": 0.03}]
     data["demonstration"]["obstacles"] = "absent"
@@ -137,8 +146,13 @@ def test_a_start_no_posture_clears_is_refused_naming_the_link(tmp_path, capsys):
     assert main(["run", str(path), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0, err
-    for words in ("obstacles[0]:", "no posture of the arm clears it", "ur5 wrist_1_link",
-                  "from obstacles[0]", "postures the inverse kinematics finds"):
+    for words in (
+        "obstacles[0]:",
+        "no posture of the arm clears it",
+        "ur5 wrist_1_link",
+        "from obstacles[0]",
+        "postures the inverse kinematics finds",
+    ):
         assert words in err, err
     assert not out.exists()
 
@@ -147,6 +161,7 @@ def test_a_surface_no_posture_clears_names_the_link():
     """The table's edge through the shoulder (pan-invariant): every posture cuts it, and the
     search says which link, by how much.  Would catch: a 'found' posture that is not clear."""
     from fmil_drake.world.posture import find_start_posture
+
     p = find_start_posture(load_scenario(CASES / "board_cuts_shoulder.yaml"))
     assert not p.clear and not p.found and p.tried >= 2
     assert (p.closest.body, p.closest.target) == ("ur5 shoulder_link", "the work surface")
@@ -158,6 +173,7 @@ def test_a_packaged_scenarios_start_posture_is_its_robot_q0(name):
     """Where robot.q0 clears everything it is the start posture, unchanged (the packaged
     scenarios' figures stay).  Would catch: a search that replaces a working hint."""
     from fmil_drake.world.posture import find_start_posture, start_posture
+
     s = load_scenario(name)
     p = find_start_posture(s)
     assert p.clear and not p.found
@@ -170,6 +186,7 @@ def test_a_null_robot_q0_loads_and_the_posture_is_found(tmp_path):
     import yaml
 
     from fmil_drake.world.posture import find_start_posture
+
     data = yaml.safe_load((CASES / "table_obstacle_near_forearm.yaml").read_text())
     data["robot"] = {"q0": None}
     path = tmp_path / "no_hint.yaml"

@@ -6,6 +6,7 @@ names.  Importing a module also runs its packages' ``__init__``, so those count 
 too.  The one way up the layers that this walk does not see, and that is allowed, is the task
 registry loading the built-in task modules by name (``importlib``, like a plug-in entry point).
 """
+
 from __future__ import annotations
 
 import ast
@@ -24,8 +25,10 @@ LAYERS = [
     ("io", ["fmil_drake.io"]),
     ("world", ["fmil_drake.world"]),
     ("diagrams", ["fmil_drake.diagrams"]),
-    ("tasks", ["fmil_drake.tasks.drawing", "fmil_drake.tasks.cleaning",
-               "fmil_drake.tasks.plugging"]),
+    (
+        "tasks",
+        ["fmil_drake.tasks.drawing", "fmil_drake.tasks.cleaning", "fmil_drake.tasks.plugging"],
+    ),
     ("run", ["fmil_drake.run"]),
     ("trials", ["fmil_drake.trials"]),
     ("app", ["fmil_drake.app", "fmil_drake.__main__"]),
@@ -70,13 +73,15 @@ def imports_of(module: str, path: Path, known: set[str]) -> list[tuple[str, int]
             targets = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
-                base = package.split(".")[:len(package.split(".")) - (node.level - 1)]
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
                 target = ".".join(base + ([node.module] if node.module else []))
             else:
                 target = node.module or ""
             # `from pkg import module` names a module; `from module import name` its module.
-            targets = [f"{target}.{a.name}" if f"{target}.{a.name}" in known else target
-                       for a in node.names]
+            targets = [
+                f"{target}.{a.name}" if f"{target}.{a.name}" in known else target
+                for a in node.names
+            ]
         else:
             continue
         for target in targets:
@@ -115,9 +120,11 @@ def back_arrows() -> list[str]:
                 if ancestor == module or module.startswith(ancestor + "."):
                     continue
                 if layer_of(ancestor) > mine:
-                    out.append(f"{path.relative_to(PACKAGE.parent)}:{line}: {module} "
-                               f"({LAYERS[mine][0]}) imports {ancestor} "
-                               f"({LAYERS[layer_of(ancestor)][0]})")
+                    out.append(
+                        f"{path.relative_to(PACKAGE.parent)}:{line}: {module} "
+                        f"({LAYERS[mine][0]}) imports {ancestor} "
+                        f"({LAYERS[layer_of(ancestor)][0]})"
+                    )
                     break
     return sorted(set(out))
 
@@ -177,10 +184,16 @@ def test_nothing_in_the_package_imports_the_contract_shims():
 def test_learning_imports_no_drake():
     for path in sorted((PACKAGE / "learning").rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
-            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
-                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
-            assert not any(n == "pydrake" or n.startswith("pydrake.") for n in names), \
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            assert not any(n == "pydrake" or n.startswith("pydrake.") for n in names), (
                 f"{path.name}:{node.lineno} imports pydrake"
+            )
 
 
 def test_learning_and_geometry_need_only_numpy_and_scipy():
@@ -189,6 +202,7 @@ def test_learning_and_geometry_need_only_numpy_and_scipy():
     (learning) each other only: would catch a pydrake, matplotlib or ``fmil_drake.systems``
     import creeping into the math (at the top or inside a function)."""
     import sys
+
     allowed = {"numpy", "scipy", "numba", "fmil_drake"} | set(sys.stdlib_module_names)
     mods = modules()
     known = set(mods)
@@ -204,7 +218,7 @@ def test_learning_and_geometry_need_only_numpy_and_scipy():
                 continue
             for name in names:
                 assert name.split(".")[0] in allowed, f"{path.name}:{node.lineno} imports {name}"
-        for target, line in imports_of(module, path, known):   # the package's own modules
+        for target, line in imports_of(module, path, known):  # the package's own modules
             ok = module != "fmil_drake.geometry" and target.startswith("fmil_drake.learning")
             assert ok, f"{path.name}:{line} imports {target}"
 
@@ -224,11 +238,16 @@ def test_the_split_modules_keep_their_old_import_paths():
         rbfnn_gains,
         state_predictor,
     )
+
     for name in ("SkillFileError", "SKILL_FILE_FORMAT", "SKILL_FILE_VERSION"):
         assert getattr(skill, name) is getattr(_file, name)
-    moved = {rbf_network: ["RBFNetwork"], rbfnn_config: rbfnn_config.__all__,
-             rbfnn_gains: rbfnn_gains.__all__, rbfnn_barrier: rbfnn_barrier.__all__,
-             state_predictor: state_predictor.__all__}
+    moved = {
+        rbf_network: ["RBFNetwork"],
+        rbfnn_config: rbfnn_config.__all__,
+        rbfnn_gains: rbfnn_gains.__all__,
+        rbfnn_barrier: rbfnn_barrier.__all__,
+        state_predictor: state_predictor.__all__,
+    }
     for home, names in moved.items():
         for name in names:
             assert getattr(rbfnn_controller, name) is getattr(home, name), name
@@ -240,18 +259,23 @@ def test_the_contract_names_still_work():
     from fmil_drake import learning, pipeline, scenario
     from fmil_drake.io.scenario import load_scenario
     from fmil_drake.run.pipeline import run
+
     assert scenario.load_scenario is load_scenario
     assert pipeline.run is run
     assert learning.DMP and learning.BroadLearningSystem
 
 
-@pytest.mark.parametrize("source, expected", [
-    ("from ..run.pipeline import run\n", "imports fmil_drake.run.pipeline (run)"),
-    ("def f():\n    from fmil_drake.app import cli\n", "imports fmil_drake.app.cli (app)"),
-])
+@pytest.mark.parametrize(
+    "source, expected",
+    [
+        ("from ..run.pipeline import run\n", "imports fmil_drake.run.pipeline (run)"),
+        ("def f():\n    from fmil_drake.app import cli\n", "imports fmil_drake.app.cli (app)"),
+    ],
+)
 def test_a_back_arrow_is_found(tmp_path, monkeypatch, source, expected):
     """The check itself: a world module that imports the run (at the top or in a function)."""
     import shutil
+
     copy = tmp_path / "fmil_drake"
     shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
     (copy / "world" / "scene.py").write_text((copy / "world" / "scene.py").read_text() + source)

@@ -1,4 +1,5 @@
 """Broad Learning System (paper Eq. 16-17): incremental Greville update = retraining."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,5 @@
 """DMP and force DMP (paper Eq. 11-15): reproduction, goal convergence, temporal scaling."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -113,6 +114,7 @@ def test_the_compiled_rollout_is_the_exact_step_recursion() -> None:
     acceleration of the transformation system; catches a wrong coefficient, column or
     sample in the kernel."""
     from fmil_drake.learning.dmp import _foh_matrices, rest_position_rollout
+
     alpha, beta, tau = 60.0, 15.0, 3.0
     t = np.linspace(0.0, 0.4, 401)
     rng = np.random.default_rng(3)
@@ -121,7 +123,7 @@ def test_the_compiled_rollout_is_the_exact_step_recursion() -> None:
     y, yd, ydd = linear_rollout(t, f, y0, yd0, g, tau, alpha, beta)
     phi, g0, g1 = _foh_matrices(tau, alpha, beta, t[1] - t[0])
     u = f + alpha * beta * g
-    x = np.stack([y0, tau * yd0])                       # (2, 3): position, v = tau yd
+    x = np.stack([y0, tau * yd0])  # (2, 3): position, v = tau yd
     for k in range(t.size - 1):
         assert np.allclose(y[k], x[0], atol=1e-9) and np.allclose(yd[k], x[1] / tau, atol=1e-8)
         x = phi @ x + np.outer(g0, u[k]) + np.outer(g1, u[k + 1])
@@ -129,8 +131,11 @@ def test_the_compiled_rollout_is_the_exact_step_recursion() -> None:
     assert np.allclose(ydd, (alpha * (beta * (g - y) - tau * yd) + f) / tau**2, atol=1e-9)
     # a forcing column's response from rest: the same recursion with zero start and goal
     z = np.zeros(3)
-    np.testing.assert_allclose(rest_position_rollout(t, f, tau, alpha, beta),
-                               linear_rollout(t, f, z, z, z, tau, alpha, beta)[0], atol=1e-12)
+    np.testing.assert_allclose(
+        rest_position_rollout(t, f, tau, alpha, beta),
+        linear_rollout(t, f, z, z, z, tau, alpha, beta)[0],
+        atol=1e-12,
+    )
 
 
 def test_tabulated_forcing_matches_direct_evaluation() -> None:
@@ -168,8 +173,8 @@ def test_force_dmp_ramp_hold_ramp_and_new_goal() -> None:
     # the same profile in half the time (shared tau): the force rate doubles
     th = np.linspace(0.0, 15.0, 15001)
     fh, fdh, _ = fdmp.rollout(th)
-    assert np.allclose(fh, f[::2], rtol=0, atol=1e-5)      # 3.9e-6 measured
-    assert np.allclose(fdh, 2.0 * fd[::2], rtol=0, atol=1e-4)   # 5.1e-5 measured
+    assert np.allclose(fh, f[::2], rtol=0, atol=1e-5)  # 3.9e-6 measured
+    assert np.allclose(fdh, 2.0 * fd[::2], rtol=0, atol=1e-4)  # 5.1e-5 measured
 
 
 def test_contact_level_and_zero_force_goal_error() -> None:
@@ -200,6 +205,7 @@ def test_first_order_hold_undoes_a_held_signal() -> None:
     grid) becomes the linear interpolation of its samples; a signal that changes at every
     sample, and one that barely changes, are left alone."""
     from fmil_drake.learning.dmp import first_order_hold, hold_stride
+
     t = np.arange(0.0, 2.0, 1e-3)
     smooth = 5.0 + np.sin(2 * np.pi * 0.7 * t)
     held = smooth[(np.arange(len(t)) // 8) * 8]
@@ -209,14 +215,15 @@ def test_first_order_hold_undoes_a_held_signal() -> None:
     knots = np.arange(4, len(t) - 8, 8)
     np.testing.assert_allclose(out[knots], smooth[knots - 4], atol=1e-9)
     linear = np.interp(np.arange(len(t)), knots, smooth[knots - 4])
-    np.testing.assert_allclose(out[knots[0]:knots[-1]], linear[knots[0]:knots[-1]], atol=1e-9)
-    assert np.all(out[:5] == held[0])                          # starts as flat as held
+    np.testing.assert_allclose(out[knots[0] : knots[-1]], linear[knots[0] : knots[-1]], atol=1e-9)
+    assert np.all(out[:5] == held[0])  # starts as flat as held
     assert np.abs(held - smooth).max() > 1e-2
     np.testing.assert_array_equal(first_order_hold(smooth), smooth)
-    step = np.r_[np.zeros(10), np.ones(10)]                   # one change: nothing to tell
+    step = np.r_[np.zeros(10), np.ones(10)]  # one change: nothing to tell
     np.testing.assert_array_equal(first_order_hold(step), step)
-    np.testing.assert_allclose(first_order_hold(np.column_stack([held, 2 * held])),
-                               np.column_stack([out, 2 * out]))
+    np.testing.assert_allclose(
+        first_order_hold(np.column_stack([held, 2 * held])), np.column_stack([out, 2 * out])
+    )
 
 
 def test_a_held_force_is_learned_as_its_samples_interpolated() -> None:
@@ -225,10 +232,12 @@ def test_a_held_force_is_learned_as_its_samples_interpolated() -> None:
     hold, as from the profile itself half a hold (4 ms) later."""
     from fmil_drake.learning import ForceMotionSkill, SkillConfig
     from fmil_drake.learning.dmp import first_order_hold
+
     T = 10.0
     t = np.arange(0.0, T + 1e-9, 1e-3)
-    pos = np.column_stack([0.1 * np.sin(2 * np.pi * t / T), 0.05 * (1 - np.cos(2 * np.pi * t / T)),
-                           np.zeros_like(t)])
+    pos = np.column_stack(
+        [0.1 * np.sin(2 * np.pi * t / T), 0.05 * (1 - np.cos(2 * np.pi * t / T)), np.zeros_like(t)]
+    )
     force = ramp_hold_ramp(t, 10.0, 1.0) * (1 + 0.1 * np.sin(2 * np.pi * 0.3 * t))
     held = force[(np.arange(len(t)) // 8) * 8]
     cfg = SkillConfig(reproduction_nodes=0)
@@ -236,9 +245,12 @@ def test_a_held_force_is_learned_as_its_samples_interpolated() -> None:
     def worst(f, delay=0.0):
         g = ForceMotionSkill.learn([(t, pos, f)], cfg).generate(T)
         return np.abs(g.force - np.interp(g.t - delay, t, force)).max()
+
     exact, staircase = worst(force), worst(held)
     interpolated = worst(first_order_hold(held), 0.004)
-    print(f"worst force error: exact {exact:.4f} N, staircase {staircase:.4f} N, "
-          f"interpolated {interpolated:.4f} N")
+    print(
+        f"worst force error: exact {exact:.4f} N, staircase {staircase:.4f} N, "
+        f"interpolated {interpolated:.4f} N"
+    )
     assert staircase > 0.05
     assert interpolated < 0.2 * staircase and interpolated < 1.5 * exact + 1e-3

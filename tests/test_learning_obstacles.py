@@ -1,5 +1,6 @@
 """Obstacle avoidance learned by BLS enhancement nodes (paper Fig. 4): the paper's two spheres
 across a path, the tool tip as a point (the whole arm: tests/test_avoidance.py)."""
+
 from __future__ import annotations
 
 from dataclasses import replace
@@ -83,10 +84,14 @@ def test_the_nodes_do_the_avoidance(skill_and_result) -> None:
     t, path, skill, res = skill_and_result
     first = next(h.nodes for h in res.avoidance_history if h.metric >= D_MIN)
     for cap in (0, first - 1):
-        c = replace(cfg(**ONE_TARGET), require_clearance=False,
-                    avoidance=replace(SkillConfig().avoidance, max_nodes=cap))
+        c = replace(
+            cfg(**ONE_TARGET),
+            require_clearance=False,
+            avoidance=replace(SkillConfig().avoidance, max_nodes=cap),
+        )
         short = ForceMotionSkill.learn([crossing_demo()], c).generate(
-            t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL)
+            t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL
+        )
         assert short.clearance_met is False
         assert clearance(short.position) < D_MIN
         assert [h.nodes for h in short.avoidance_history] == list(range(cap + 1))
@@ -94,7 +99,8 @@ def test_the_nodes_do_the_avoidance(skill_and_result) -> None:
         cfg(), require_clearance=False, avoidance=replace(SkillConfig().avoidance, max_nodes=0)
     )
     plain = ForceMotionSkill.learn([crossing_demo()], none).generate(
-        t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL)
+        t, obstacles=PAPER_SPHERES, d_min=D_MIN, plane_normal=NORMAL
+    )
     np.testing.assert_array_equal(plain.position, skill.generate(t).position)
 
 
@@ -167,6 +173,7 @@ def test_steering_guards() -> None:
     cfg = SteeringConfig()
     sph = [Sphere(np.array([1.0, 0.0, 0.0]), 0.1)]
     assert np.all(steering_coupling(np.zeros(3), np.zeros(3), sph, cfg) == 0.0)  # v = 0
+
     # Hoffmann's steering, written out: p = gamma exp(-d / d_inf) phi exp(-beta phi) (r x v)/|r|,
     # r = (o - y) x v, d the surface distance; phi floored at phi_min.
     def expected(d: float, phi: float) -> float:

@@ -1,4 +1,5 @@
 """ForceMotionSkill: learning, generation, the versioned skill file and its errors."""
+
 from __future__ import annotations
 
 import os
@@ -82,7 +83,7 @@ def test_reproduction_refinement_cuts_the_residual() -> None:
     assert before.metric / after.metric > 2.4
     e_plain = np.linalg.norm(plain.generate(t).position - pos, axis=1).mean()
     e_refined = np.linalg.norm(refined.generate(t).position - pos, axis=1).mean()
-    assert e_plain > 5e-4                 # the coarse DMP alone misses the drawing (7.9e-4 m)
+    assert e_plain > 5e-4  # the coarse DMP alone misses the drawing (7.9e-4 m)
     assert e_plain / e_refined > 2.5
 
 
@@ -190,7 +191,8 @@ def test_corrupted_and_inconsistent_files(tmp_path: Path, skill) -> None:
             ForceMotionSkill.load(bad)
     # A skill with a reproduction refinement (a coarse DMP keeps one node): its BLS arrays.
     refined = ForceMotionSkill.learn([drawing()], SkillConfig(n_basis=10)).save(
-        tmp_path / "refined.npz")
+        tmp_path / "refined.npz"
+    )
     _rewrite(refined, tmp_path / "bls.npz", repro_bls_weights=np.zeros((3, 3)))
     with pytest.raises(SkillFileError, match="repro_bls_weights"):
         ForceMotionSkill.load(tmp_path / "bls.npz")

@@ -1,4 +1,5 @@
 """Style modulation (paper Eq. 26-31) on LASA recordings embedded in the board plane."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -12,6 +12,7 @@ diagram's connections:
   ground-truth port of the plant (its contact results, generalized contact forces, reaction
   forces) and the plant only behind the sensor model's latency.
 """
+
 import pytest
 from pydrake.systems.framework import OutputPortIndex
 from pydrake.systems.primitives import VectorLogSink
@@ -25,6 +26,7 @@ def _ground_truth_ports(plant):
     ports = [plant.get_contact_results_output_port(), plant.get_reaction_forces_output_port()]
     for i in range(plant.num_model_instances()):
         from pydrake.multibody.tree import ModelInstanceIndex
+
         mi = ModelInstanceIndex(i)
         if plant.num_velocities(mi) > 0:
             ports.append(plant.get_generalized_contact_forces_output_port(mi))
@@ -33,8 +35,10 @@ def _ground_truth_ports(plant):
 
 def _edges(diagram) -> dict:
     """(input system, input index) -> (output system, output index), by name."""
-    return {(i[0].get_name(), int(i[1])): (o[0].get_name(), int(o[1]))
-            for i, o in diagram.connection_map().items()}
+    return {
+        (i[0].get_name(), int(i[1])): (o[0].get_name(), int(o[1]))
+        for i, o in diagram.connection_map().items()
+    }
 
 
 def _upstream(edges: dict, start: set, stop: set) -> set:
@@ -58,14 +62,23 @@ def _upstream(edges: dict, start: set, stop: set) -> set:
 def diagram():
     from fmil_drake.io.scenario import default_scenario, scenario_from_dict
     from fmil_drake.run.preflight import teacher_plans
+
     s = default_scenario()
     s.demonstration.duration_s = 4.0
     s.obstacles = []
     # A person's push on the forearm: the world's, not the loop's (it must enter the plant);
     # with an event the skill runs online (its generator, joint solver and phase coupling in
     # the loop, all reading measured ports).
-    s.events = scenario_from_dict({"events": [{"at_s": 1.0, "push": {
-        "link": "forearm_link", "force_N": [0, 0, -20], "duration_s": 0.3}}]}).events
+    s.events = scenario_from_dict(
+        {
+            "events": [
+                {
+                    "at_s": 1.0,
+                    "push": {"link": "forearm_link", "force_N": [0, 0, -20], "duration_s": 0.3},
+                }
+            ]
+        }
+    ).events
     plans = teacher_plans(s)[:2]
     skill = ForceMotionSkill.learn([(p.t, p.position, p.force) for p in plans], s.skill)
     return build_reproduction_diagram(s, skill)
@@ -79,8 +92,9 @@ def test_no_truth_port_feeds_the_loop(diagram):
     name = station.get_name()
     edges = _edges(d)
     actuation = int(station.actuation_input.get_index())
-    assert [src[0] for (s, k), src in edges.items() if (s, k) == (name, actuation)] == \
-        [diagram.controller.get_name()]
+    assert [src[0] for (s, k), src in edges.items() if (s, k) == (name, actuation)] == [
+        diagram.controller.get_name()
+    ]
     # The loop: what drives the station's actuation input, back to the station's outputs.
     reached = _upstream(edges, {diagram.controller.get_name()}, stop={name})
     used = {station.get_output_port(k).get_name() for s, k in reached if s == name}
@@ -88,16 +102,18 @@ def test_no_truth_port_feeds_the_loop(diagram):
     assert not {p for p in used if p.startswith(TRUTH)}, used
     assert used <= set(MEASURED_PORTS), used
     loop = {s for s, _ in reached} - {name}
-    skill = ({"skill_generator", "joint_trajectory"} if diagram.online is None else
-             {"online_skill_generator", "online_joint_reference", "phase_coupling"})
+    skill = (
+        {"skill_generator", "joint_trajectory"}
+        if diagram.online is None
+        else {"online_skill_generator", "online_joint_reference", "phase_coupling"}
+    )
     assert {diagram.layer.get_name()} | skill <= loop, loop
     # Every consumer of a truth port is evaluation: a logger or the task's contact probe.
     by_name = {s.get_name(): s for s in d.GetSystems()}
     for (sys_in, _), (src, k) in edges.items():
         if src == name and station.get_output_port(k).get_name().startswith(TRUTH):
             assert sys_in not in loop, sys_in
-            assert isinstance(by_name[sys_in], VectorLogSink) or sys_in == "contact_probe", \
-                sys_in
+            assert isinstance(by_name[sys_in], VectorLogSink) or sys_in == "contact_probe", sys_in
 
 
 def test_the_station_exports_ground_truth_only_under_truth(diagram):
@@ -124,9 +140,11 @@ def test_the_walk_would_see_a_truth_port(diagram):
     """The walks are not vacuous: the generalized contact forces reach a logger (outside)
     and a truth port (inside), found by the same edge maps."""
     d, station = diagram.diagram, diagram.station
-    consumers = [i[0].get_name() for i, o in d.connection_map().items()
-                 if o[0] is station and station.get_output_port(o[1]).get_name()
-                 == "truth.contact_forces"]
+    consumers = [
+        i[0].get_name()
+        for i, o in d.connection_map().items()
+        if o[0] is station and station.get_output_port(o[1]).get_name() == "truth.contact_forces"
+    ]
     assert consumers == ["log_contact_forces"]
     k = int(station.GetOutputPort("truth.contact_forces").get_index())
     system, index = station.get_output_port_locator(OutputPortIndex(k))
@@ -141,16 +159,18 @@ def test_the_loop_measures_through_the_sensor_model(diagram):
     station = diagram.station
     plant = station.plant
     edges = _edges(station)
-    sensor = {s.get_name() for s in station.GetSystems()
-              if s.get_name().startswith("sensor_model")}
+    sensor = {
+        s.get_name() for s in station.GetSystems() if s.get_name().startswith("sensor_model")
+    }
     assert "sensor_model_latency" in sensor
     observer = diagram.observer.get_name()
     for (sys_in, k), src in edges.items():
         if sys_in == observer:
             assert src[0] != plant.get_name(), (sys_in, k, src)
     # Walking upstream from the observer's inputs, the plant is reached only behind the delay.
-    reached = {s for s, _ in _upstream(edges, {observer},
-                                       stop={"sensor_model_latency", plant.get_name()})}
+    reached = {
+        s for s, _ in _upstream(edges, {observer}, stop={"sensor_model_latency", plant.get_name()})
+    }
     assert "sensor_model_latency" in reached and plant.get_name() not in reached, reached
     # The measured state the loop reads is the one the observer reads.
     k = int(station.GetOutputPort("ur5.state_measured").get_index())

@@ -1,4 +1,5 @@
 """Momentum observer: unit checks and system-level checks against the simulator's truth."""
+
 from conftest import hold_arm
 
 import numpy as np
@@ -36,7 +37,7 @@ def test_ctv_matches_autodiff_kinetic_energy_gradient(scenario):
         exact = ad.CalcKineticEnergy(ad_ctx).derivatives()
         ctv = coriolis_transpose_v(model, model.CreateDefaultContext(), q, v)
         np.testing.assert_allclose(ctv, exact, atol=1e-8)
-        assert np.abs(exact).max() > 0.01      # non-trivial velocity terms
+        assert np.abs(exact).max() > 0.01  # non-trivial velocity terms
 
 
 def test_mass_matrix_difference_integrates_ctv(scenario):
@@ -56,12 +57,16 @@ def test_mass_matrix_difference_integrates_ctv(scenario):
 
     for dt in (1e-3, 5e-4):
         q0, v0 = rng.uniform(-2, 2, 6), rng.uniform(-1.5, 1.5, 6)
-        a = rng.uniform(-5, 5, 6)                       # constant acceleration over the step
+        a = rng.uniform(-5, 5, 6)  # constant acceleration over the step
         q1, v1 = q0 + dt * v0 + 0.5 * dt * dt * a, v0 + dt * a
         approx = (M(q1) - M(q0)) @ (0.5 * (v0 + v1)) - 0.5 * dt * (Cv(q0, v0) + Cv(q1, v1))
-        s = np.linspace(0.0, dt, 41)                    # Simpson on the exact integrand
-        vals = np.array([coriolis_transpose_v(model, ctx, q0 + t * v0 + 0.5 * t * t * a,
-                                              v0 + t * a) for t in s])
+        s = np.linspace(0.0, dt, 41)  # Simpson on the exact integrand
+        vals = np.array(
+            [
+                coriolis_transpose_v(model, ctx, q0 + t * v0 + 0.5 * t * t * a, v0 + t * a)
+                for t in s
+            ]
+        )
         w = np.ones(41)
         w[1:-1:2], w[2:-1:2] = 4.0, 2.0
         exact = (w[:, None] * vals).sum(axis=0) * (s[1] - s[0]) / 3.0
@@ -102,14 +107,22 @@ def test_one_update_of_a_blocked_robot(scenario):
     obs.state_input.FixValue(ctx, np.concatenate([q, np.zeros(6)]))
     obs.applied_torque_input.FixValue(ctx, tau)
     # r = 0; internal = [I = p(0) = 0 (at rest), u_prev = tau_g (v = 0), v_prev = 0, M_prev]
-    ctx.SetDiscreteState(1, np.concatenate([np.zeros(6),
-                                            model.CalcGravityGeneralizedForces(mctx),
-                                            np.zeros(6), model.CalcMassMatrix(mctx).ravel()]))
+    ctx.SetDiscreteState(
+        1,
+        np.concatenate(
+            [
+                np.zeros(6),
+                model.CalcGravityGeneralizedForces(mctx),
+                np.zeros(6),
+                model.CalcMassMatrix(mctx).ravel(),
+            ]
+        ),
+    )
     new = obs.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector(0).value()
     K = np.asarray(cfg.gains)
     expected = -K * dt * tau_x / (1 + K * dt / 2)
     np.testing.assert_allclose(new[:6], expected, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(obs.external_torque_output.Eval(ctx), 0.0)   # not yet updated
+    np.testing.assert_allclose(obs.external_torque_output.Eval(ctx), 0.0)  # not yet updated
 
 
 class StepTipForce(LeafSystem):
@@ -124,7 +137,8 @@ class StepTipForce(LeafSystem):
             f.F_Bq_W = SpatialForce(np.zeros(3), value)
         self._t_on = t_on
         self.DeclareAbstractOutputPort(
-            "forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc)
+            "forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc
+        )
 
     def _calc(self, context, out):
         out.set_value([self._on if context.get_time() >= self._t_on else self._off])
@@ -139,26 +153,36 @@ def held_arm_diagram(scenario, q_traj, tip_force=None, t_on=0.0, observer_model=
     hold_arm(builder, scene, model, q_traj, [800.0, 800.0, 400.0, 60.0, 40.0, 10.0])
     state = plant.get_state_output_port(scene.ur5)
     om = observer_model or model
-    obs = builder.AddSystem(MomentumObserver(om, om.GetFrameByName("tool_tip"),
-                                             scenario.observer, scenario.simulation.time_step))
+    obs = builder.AddSystem(
+        MomentumObserver(
+            om, om.GetFrameByName("tool_tip"), scenario.observer, scenario.simulation.time_step
+        )
+    )
     builder.Connect(state, obs.state_input)
     builder.Connect(plant.get_net_actuation_output_port(scene.ur5), obs.applied_torque_input)
     if tip_force is not None:
         X_BT = scene.pen_tip.GetFixedPoseInBodyFrame()
-        f = builder.AddSystem(StepTipForce(scene.pen_tip.body().index(), X_BT.translation(),
-                                           tip_force, t_on))
+        f = builder.AddSystem(
+            StepTipForce(scene.pen_tip.body().index(), X_BT.translation(), tip_force, t_on)
+        )
         builder.Connect(f.get_output_port(), plant.get_applied_spatial_force_input_port())
     dt = scenario.simulation.time_step
-    logs = {"r": LogVectorOutput(obs.external_torque_output, builder, dt),
-            "F": LogVectorOutput(obs.tip_force_output, builder, dt),
-            "tau": LogVectorOutput(plant.get_net_actuation_output_port(scene.ur5), builder, dt),
-            "x": LogVectorOutput(state, builder, dt),
-            "tau_contact": LogVectorOutput(
-                plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt)}
+    logs = {
+        "r": LogVectorOutput(obs.external_torque_output, builder, dt),
+        "F": LogVectorOutput(obs.tip_force_output, builder, dt),
+        "tau": LogVectorOutput(plant.get_net_actuation_output_port(scene.ur5), builder, dt),
+        "x": LogVectorOutput(state, builder, dt),
+        "tau_contact": LogVectorOutput(
+            plant.get_generalized_contact_forces_output_port(scene.ur5), builder, dt
+        ),
+    }
     diagram = builder.Build()
     sim = Simulator(diagram)
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(sim.get_mutable_context()),
-                       scene.ur5, q_traj.value(0).ravel())
+    plant.SetPositions(
+        plant.GetMyMutableContextFromRoot(sim.get_mutable_context()),
+        scene.ur5,
+        q_traj.value(0).ravel(),
+    )
     return sim, logs
 
 
@@ -174,8 +198,9 @@ def run(sim, logs, t_end):
 def free_pose(scenario):
     model = make_plant_model(scenario)
     c, n = np.asarray(scenario.board.center), np.asarray(scenario.board.normal)
-    return solve_tip_ik(model, model.GetFrameByName("tool_tip"), c + 0.12 * n, n,
-                        scenario.robot.q0)
+    return solve_tip_ik(
+        model, model.GetFrameByName("tool_tip"), c + 0.12 * n, n, scenario.robot.q0
+    )
 
 
 def test_no_false_force_in_free_motion(scenario):
@@ -184,13 +209,17 @@ def test_no_false_force_in_free_motion(scenario):
     q0 = free_pose(scenario)
     times = np.linspace(0.0, 3.0, 61)
     amp = np.array([0.25, 0.2, 0.25, 0.4, 0.4, 0.6])
-    knots = q0[:, None] + amp[:, None] * np.sin(2 * np.pi * times / 1.5)[None, :] \
+    knots = (
+        q0[:, None]
+        + amp[:, None]
+        * np.sin(2 * np.pi * times / 1.5)[None, :]
         * np.sin(np.pi * times / 3.0)[None, :]
+    )
     q_traj = PiecewisePolynomial.CubicShapePreserving(
         times, knots, zero_end_point_derivatives=True
     )
     out = run(*held_arm_diagram(scenario, q_traj), 3.0)
-    assert np.abs(out["x"][:, 6:]).max() > 0.5           # it really moves
+    assert np.abs(out["x"][:, 6:]).max() > 0.5  # it really moves
     assert np.abs(out["r"]).max(axis=0).max() < 0.05, np.abs(out["r"]).max(axis=0)
 
 

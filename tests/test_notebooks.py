@@ -8,6 +8,7 @@ kernel's interpreter and environment.  The kernel inherits this process's enviro
 ``conftest.py`` has made offline for Drake (``DRAKE_ALLOW_NETWORK=none`` and the private
 ``XDG_CACHE_HOME``).  Any cell error fails the test.
 """
+
 from __future__ import annotations
 
 import json
@@ -23,9 +24,15 @@ from jupyter_client.manager import KernelManager
 from nbclient import NotebookClient
 
 NOTEBOOKS_DIR = Path(__file__).resolve().parents[1] / "notebooks"
-EXPECTED = ["01_scene_and_observer.ipynb", "02_learning_force_motion_skills.ipynb",
-            "03_reproduction_and_force_tracking.ipynb", "04_generalization.ipynb",
-            "05_trials.ipynb", "06_cleaning.ipynb", "07_plugging.ipynb"]
+EXPECTED = [
+    "01_scene_and_observer.ipynb",
+    "02_learning_force_motion_skills.ipynb",
+    "03_reproduction_and_force_tracking.ipynb",
+    "04_generalization.ipynb",
+    "05_trials.ipynb",
+    "06_cleaning.ipynb",
+    "07_plugging.ipynb",
+]
 NOTEBOOKS = sorted(p.name for p in NOTEBOOKS_DIR.glob("*.ipynb"))
 
 CHECK_KERNEL = """\
@@ -59,9 +66,15 @@ def kernel_dir(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("kernels")
     spec = root / "python3"
     spec.mkdir()
-    (spec / "kernel.json").write_text(json.dumps({
-        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
-        "display_name": "fmil-drake test kernel", "language": "python"}))
+    (spec / "kernel.json").write_text(
+        json.dumps(
+            {
+                "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+                "display_name": "fmil-drake test kernel",
+                "language": "python",
+            }
+        )
+    )
     return root
 
 
@@ -71,20 +84,31 @@ def test_notebook_runs_in_short_mode(name, kernel_dir, monkeypatch):
     monkeypatch.setenv("FMIL_NOTEBOOK_SHORT", "1")
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("PYDEVD_DISABLE_FILE_VALIDATION", "1")
-    assert os.environ["DRAKE_ALLOW_NETWORK"] == "none"      # conftest.py: Drake offline
+    assert os.environ["DRAKE_ALLOW_NETWORK"] == "none"  # conftest.py: Drake offline
     nb = nbformat.read(NOTEBOOKS_DIR / name, as_version=4)
-    nb.cells.insert(0, nbformat.v4.new_code_cell(CHECK_KERNEL.format(
-        executable=sys.executable, cache=os.environ["XDG_CACHE_HOME"])))
-    km = KernelManager(kernel_name="python3",
-                       kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(kernel_dir)]))
-    client = NotebookClient(nb, km=km, kernel_name="python3", timeout=600,
-                            allow_errors=False,
-                            resources={"metadata": {"path": str(NOTEBOOKS_DIR)}})
+    nb.cells.insert(
+        0,
+        nbformat.v4.new_code_cell(
+            CHECK_KERNEL.format(executable=sys.executable, cache=os.environ["XDG_CACHE_HOME"])
+        ),
+    )
+    km = KernelManager(
+        kernel_name="python3", kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(kernel_dir)])
+    )
+    client = NotebookClient(
+        nb,
+        km=km,
+        kernel_name="python3",
+        timeout=600,
+        allow_errors=False,
+        resources={"metadata": {"path": str(NOTEBOOKS_DIR)}},
+    )
     start = time.perf_counter()
     client.execute()
     print(f"{name}: {time.perf_counter() - start:.1f} s")
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
-              if o.output_type == "error"]
+    errors = [
+        o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.output_type == "error"
+    ]
     assert not errors, errors
 
 

@@ -1,6 +1,7 @@
 """The skill stepped online (fmil_drake.learning.online, fmil_drake.systems.online_generator):
 the offline drawing to round-off when nothing happens; a moved goal taken smoothly; the phase
 held while the tool is held back."""
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -21,6 +22,7 @@ START = 0.5
 def skill_and_drawing():
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.run.preflight import teacher_plans
+
     s = default_scenario()
     s.demonstration.duration_s = DURATION
     s.obstacles = []
@@ -34,9 +36,15 @@ def _online(skill, g, coupling_gain=0.0):
     m, fd = skill.motion, skill.force.dmp
     kf = skill.force.scale_for(10.0)
     return OnlineSkill.from_generated(
-        g, m.goal, kf * fd.forcing(normalized_time(g.t)), kf * fd.goal,
-        (m.alpha, fd.alpha), (m.beta, fd.beta), goal_gain=m.alpha / 4,
-        coupling_gain=coupling_gain)
+        g,
+        m.goal,
+        kf * fd.forcing(normalized_time(g.t)),
+        kf * fd.goal,
+        (m.alpha, fd.alpha),
+        (m.beta, fd.beta),
+        goal_gain=m.alpha / 4,
+        coupling_gain=coupling_gain,
+    )
 
 
 def _simulate(skill, g, goal=None, error=None, coupling_gain=0.0, t_end=START + DURATION):
@@ -47,8 +55,10 @@ def _simulate(skill, g, goal=None, error=None, coupling_gain=0.0, t_end=START + 
         b.Connect(b.AddSystem(goal).get_output_port(), gen.goal_input)
     if error is not None:
         b.Connect(b.AddSystem(error).get_output_port(), gen.coupling_error_input)
-    logs = [LogVectorOutput(p, b, DT) for p in
-            (gen.tip_motion_output, gen.desired_force_output, gen.phase_output)]
+    logs = [
+        LogVectorOutput(p, b, DT)
+        for p in (gen.tip_motion_output, gen.desired_force_output, gen.phase_output)
+    ]
     d = b.Build()
     sim = Simulator(d)
     sim.AdvanceTo(t_end)
@@ -67,11 +77,13 @@ def test_stepped_online_it_is_the_offline_drawing(skill_and_drawing):
     on = (k >= 0) & (k < len(g.t))
     np.testing.assert_allclose(motion.data()[:3, on].T, g.position[k[on]], atol=1e-9)
     np.testing.assert_allclose(motion.data()[3:6, on].T, g.velocity[k[on]], atol=1e-7)
-    np.testing.assert_allclose(force.data()[0, on & (k < len(g.t) - 1)],
-                               g.force[k[on & (k < len(g.t) - 1)]], atol=1e-9)
+    np.testing.assert_allclose(
+        force.data()[0, on & (k < len(g.t) - 1)], g.force[k[on & (k < len(g.t) - 1)]], atol=1e-9
+    )
     before = t < START - 1e-9
-    np.testing.assert_allclose(motion.data()[:3, before].T, g.position[0][None, :].repeat(
-        before.sum(), 0), atol=1e-12)
+    np.testing.assert_allclose(
+        motion.data()[:3, before].T, g.position[0][None, :].repeat(before.sum(), 0), atol=1e-12
+    )
     assert np.all(force.data()[0, before] == 0.0)
 
 
@@ -80,8 +92,9 @@ def test_a_moved_goal_is_reached_smoothly(skill_and_drawing):
     (would catch a goal that teleports or is ignored)."""
     skill, g = skill_and_drawing
     shift = np.array([0.0, 0.02, 0.0])
-    motion, _, _ = _simulate(skill, g, goal=ConstantVectorSource(skill.motion.goal + shift),
-                             t_end=START + 2 * DURATION)
+    motion, _, _ = _simulate(
+        skill, g, goal=ConstantVectorSource(skill.motion.goal + shift), t_end=START + 2 * DURATION
+    )
     still, _, _ = _simulate(skill, g, t_end=START + 2 * DURATION)
     y = motion.data()[:3].T
     np.testing.assert_allclose(y[-1], still.data()[:3, -1] + shift, atol=1e-3)
@@ -94,22 +107,26 @@ def test_the_phase_stops_while_the_tool_is_held_and_resumes(skill_and_drawing):
     without coupling gain the same error changes nothing (would catch coupling that is not
     what slows the phase)."""
     skill, g = skill_and_drawing
-    held = _simulate(skill, g, error=ConstantVectorSource([0.05]), coupling_gain=4e6,
-                     t_end=START + 1.0)[2]
-    free = _simulate(skill, g, error=ConstantVectorSource([0.05]), coupling_gain=0.0,
-                     t_end=START + 1.0)[2]
+    held = _simulate(
+        skill, g, error=ConstantVectorSource([0.05]), coupling_gain=4e6, t_end=START + 1.0
+    )[2]
+    free = _simulate(
+        skill, g, error=ConstantVectorSource([0.05]), coupling_gain=0.0, t_end=START + 1.0
+    )[2]
     assert free.data()[0, -1] == pytest.approx(1.0 / DURATION, rel=1e-6)
     assert held.data()[0, -1] < 0.01 * free.data()[0, -1]
-    assert np.all(np.diff(held.data()[0]) >= 0.0)       # held, never run backwards
+    assert np.all(np.diff(held.data()[0]) >= 0.0)  # held, never run backwards
     # Released at START + 0.5 s: the phase then runs at its nominal rate again.
     from pydrake.systems.primitives import TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
+
     release = START + 0.5
-    step = TrajectorySource(PiecewisePolynomial.ZeroOrderHold(
-        [0.0, release, 10.0], np.array([[0.05, 0.0, 0.0]])))
+    step = TrajectorySource(
+        PiecewisePolynomial.ZeroOrderHold([0.0, release, 10.0], np.array([[0.05, 0.0, 0.0]]))
+    )
     resumed = _simulate(skill, g, error=step, coupling_gain=4e6, t_end=START + 1.0)[2]
     t, s_ = resumed.sample_times(), resumed.data()[0]
     late = t > release + 0.1
     rates = np.diff(s_[late]) / np.diff(t[late])
     np.testing.assert_allclose(rates, 1.0 / DURATION, rtol=1e-6)
-    assert s_[-1] < 0.5 / DURATION + 0.01            # the half second held is not made up
+    assert s_[-1] < 0.5 / DURATION + 0.01  # the half second held is not made up

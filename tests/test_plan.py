@@ -4,6 +4,7 @@
 only wires a station and a plan (docs/DESIGN.md, "The plan").  The run folder keeps the plan
 (``plan.npz``): test_default_scenario.py checks it is there.
 """
+
 import copy
 
 import numpy as np
@@ -46,9 +47,11 @@ def test_a_saved_plan_rebuilds_the_same_run(planned):
     loaded = ReproductionPlan.load(path)
     assert loaded.identified == plan.identified and loaded.identified is not None
     assert loaded.gains == plan.gains and loaded.layer == plan.layer
-    assert loaded.mass_matrix_times is not None          # e-series: scheduled
-    runs = [simulate_reproduction(build_reproduction(reproduction_station(s, p), p))
-            for p in (plan, loaded)]
+    assert loaded.mass_matrix_times is not None  # e-series: scheduled
+    runs = [
+        simulate_reproduction(build_reproduction(reproduction_station(s, p), p))
+        for p in (plan, loaded)
+    ]
     np.testing.assert_array_equal(runs[0].data["state"], runs[1].data["state"])
     np.testing.assert_array_equal(runs[0].data["force_filtered"], runs[1].data["force_filtered"])
 
@@ -61,6 +64,7 @@ def test_building_does_not_plan(planned, monkeypatch):
 
     def forbidden(*args, **kwargs):
         raise AssertionError("planning while building")
+
     monkeypatch.setattr(ForceMotionSkill, "generate", forbidden)
     monkeypatch.setattr(trajectory, "tip_path_to_joint_trajectory", forbidden)
     monkeypatch.setattr(identification, "identified_model", forbidden)
@@ -98,19 +102,22 @@ def test_the_online_skill_runs_the_offline_drawing_when_nothing_happens(planned,
     an online generator, joint solver or coupling that changes a run where nothing happens),
     and the plan with its online part still saves and loads."""
     from fmil_drake.diagrams.plan import online_plan
+
     s, plan, _, skill = planned
     s = copy.deepcopy(s)
     s.reproduction.online = True
     online = copy.deepcopy(plan)
     online.online = online_plan(s, skill, plan)
     online = ReproductionPlan.load(online.save(tmp_path / "online.npz"))
-    runs = [simulate_reproduction(build_reproduction(reproduction_station(s, p), p))
-            for p in (plan, online)]
+    runs = [
+        simulate_reproduction(build_reproduction(reproduction_station(s, p), p))
+        for p in (plan, online)
+    ]
     n = plan.joints.num_joints
     # Up to the drawing's end (after it the online DMP settles on, the samples hold still).
     upto = runs[0].t <= plan.timeline.drawing_end
     q0, q1 = (r.data["state"][upto, :n] for r in runs)
-    assert np.abs(q1 - q0).max() < 5e-4, np.abs(q1 - q0).max()       # (IK tolerances)
+    assert np.abs(q1 - q0).max() < 5e-4, np.abs(q1 - q0).max()  # (IK tolerances)
     f0, f1 = (r.data["truth"][upto, 3] for r in runs)
     assert np.abs(f1 - f0).max() < 0.5
-    assert runs[1].data["online_phase"][-1, 0] > 1.0               # the drawing ran through
+    assert runs[1].data["online_phase"][-1, 0] > 1.0  # the drawing ran through

@@ -1,6 +1,7 @@
 """The power-plugging task (paper Figs. 8-9): the socket's geometry, the teacher's approach
 and push, the stall measure, and the skill plugging into a moved socket (and jamming when the
 socket is not where it is told)."""
+
 from __future__ import annotations
 
 import re
@@ -32,20 +33,22 @@ def test_the_socket_has_a_chamfered_hole_with_under_1_mm_clearance():
     cfg = PluggingConfig()
     sdf = (models_dir() / "plug" / "plug.sdf").read_text()
     peg = re.search(r'<collision name="peg">.*?<radius>([0-9.]+)</radius>', sdf, re.S)
-    assert float(peg.group(1)) == cfg.peg_radius_m            # the config matches the model
+    assert float(peg.group(1)) == cfg.peg_radius_m  # the config matches the model
     assert 0 < 2 * (cfg.hole_radius_m - cfg.peg_radius_m) <= 0.001
     boxes = socket_boxes(cfg)
     # Inside the hole (below the chamfer) the axis is hole_radius_m from the walls, in any
     # direction; at the mouth the chamfer widens it by chamfer_m.
     for z in (-cfg.chamfer_m - 1e-4, -0.5 * cfg.hole_depth_m):
         assert _box_distance(boxes, np.array([0.0, 0.0, z])) == pytest.approx(
-            cfg.hole_radius_m, abs=1e-6)
+            cfg.hole_radius_m, abs=1e-6
+        )
     r = cfg.hole_radius_m + 0.5 * cfg.chamfer_m
-    assert _box_distance(boxes, np.array([r, 0.0, -1e-4])) > 0                 # the chamfer
+    assert _box_distance(boxes, np.array([r, 0.0, -1e-4])) > 0  # the chamfer
     assert _box_distance(boxes, np.array([r, 0.0, -cfg.chamfer_m - 1e-4])) < 0  # the wall
     # The seat: the hole's bottom.
-    assert _box_distance(boxes, np.array([0.0, 0.0, -cfg.hole_depth_m + 1e-4])) == \
-        pytest.approx(1e-4, abs=1e-9)
+    assert _box_distance(boxes, np.array([0.0, 0.0, -cfg.hole_depth_m + 1e-4])) == pytest.approx(
+        1e-4, abs=1e-9
+    )
     # Beside the hole the face is solid.
     assert _box_distance(boxes, np.array([0.012, 0.0, -1e-4])) < 0
 
@@ -54,6 +57,7 @@ def _short(**plugging):
     """The packaged plugging scenario on short settings: one 6 s demonstration, the ideal
     sensing at 2 ms (the task is tested here, the sensing elsewhere), no obstacle."""
     from fmil_drake.io.typed_yaml import to_dict
+
     d = to_dict(load_scenario("plugging"))
     d["demonstration"].update(n_demos=1, duration_s=6.0)
     d["sensing"] = {"profile": "ideal"}
@@ -65,25 +69,26 @@ def _short(**plugging):
 
 def test_the_teacher_approaches_without_force_and_pushes_at_the_seat():
     from fmil_drake.tasks import get_task
+
     s = _short()
     task = get_task("plugging")
     cfg = task.settings(s)
     p0, p1 = task.teaching_path(s, 0), task.teaching_path(s, 1)
-    assert not np.allclose(p0.position[0], p1.position[0])          # a person varies
-    assert np.array_equal(p0.position, task.teaching_path(s, 0).position)   # seeded
+    assert not np.allclose(p0.position[0], p1.position[0])  # a person varies
+    assert np.array_equal(p0.position, task.teaching_path(s, 0).position)  # seeded
     mouth, R = teaching_socket(s)
     depth, radial = insertion_progress(cfg, mouth, R, p0.position)
     pushing = p0.force > 0.1
-    assert np.all(p0.force[depth < cfg.hole_depth_m - 1e-4] < 1e-9)   # none before the seat
+    assert np.all(p0.force[depth < cfg.hole_depth_m - 1e-4] < 1e-9)  # none before the seat
     assert depth[pushing].min() == pytest.approx(cfg.hole_depth_m)
     assert p0.force.max() == pytest.approx(s.force.goal_N, rel=cfg.push_jitter)
-    inside = depth > -cfg.pre_insertion_m + 1e-4                       # straight in
+    inside = depth > -cfg.pre_insertion_m + 1e-4  # straight in
     assert radial[inside].max() < 1e-6
 
 
 def test_longest_stall_counts_pushing_without_progress():
     t = np.arange(0, 3.0, 0.001)
-    depth = np.where(t < 1.0, 0.01 * t, 0.01)               # advances, then stops
+    depth = np.where(t < 1.0, 0.01 * t, 0.01)  # advances, then stops
     pushing = t > 0.5
     # (from 0.9 s: the last millimetre of progress counts as none)
     assert longest_stall(t, depth, pushing, 0.001) == pytest.approx(2.1, abs=0.02)
@@ -95,8 +100,13 @@ def test_plugging_into_a_socket_moved_and_rotated(tmp_path):
     home (>= 95 % of the depth) with a peak axial force within twice the learned push and no
     jam."""
     from fmil_drake.run.pipeline import run
-    m = run(_short(reproduction_socket_offset_m=[-0.05, -0.03],
-                   reproduction_socket_rotation_deg=-10.0), tmp_path / "run")
+
+    m = run(
+        _short(
+            reproduction_socket_offset_m=[-0.05, -0.03], reproduction_socket_rotation_deg=-10.0
+        ),
+        tmp_path / "run",
+    )
     assert m["status"] == "ok", m["failures"]
     assert m["insertion_depth_fraction"] >= 0.95
     assert m["axial_force_ratio"] <= 2.0
@@ -109,6 +119,7 @@ def test_a_socket_not_where_the_skill_is_told_jams(tmp_path):
     the layer's search, ``plugging.camera_error_bound_m`` 3 mm): the plug meets the socket's
     face, and the insertion measures fail."""
     from fmil_drake.run.pipeline import run
+
     m = run(_short(socket_position_error_m=[0.006, 0.0]), tmp_path / "run")
     assert m["status"] == "failed"
     checks = {f["check"] for f in m["failures"]}
@@ -122,6 +133,7 @@ def test_position_control_seats_the_plug_but_pushes_too_hard(tmp_path):
     home, but nothing regulates the push: the peak axial force is over twice the learned push
     (3.2 x on these settings, docs/RESULTS.md) and the verdict fails ``axial_force``."""
     from fmil_drake.pipeline import run
+
     s = _short()
     s.reproduction.force_control = False
     m = run(s, tmp_path / "run")
@@ -143,20 +155,24 @@ def test_the_refinement_bends_the_approach_around_the_obstacle():
 
     from fmil_drake import pipeline
     from fmil_drake.world.scene_checks import SceneCheckError
+
     s = _short()
     s.obstacles = load_scenario("plugging").obstacles
     skill, _ = pipeline.learn(s, pipeline.demonstrate(s))
     m = pipeline.reproduce(s, skill).metrics
     assert m["status"] == "ok", m["failures"]
     assert m["avoidance_enhancement_nodes"] > 0
-    assert m["clearance_by_nodes_m"][0] < s.d_min_m          # what the nodes started from
+    assert m["clearance_by_nodes_m"][0] < s.d_min_m  # what the nodes started from
     assert m["min_obstacle_distance_m"] >= s.d_min_m
     assert m["insertion_depth_fraction"] >= 0.95
     off = copy.deepcopy(s)
     off.reproduction.obstacle_refinement = False
-    with pytest.raises(SceneCheckError, match=r"obstacles\[0\]: plug body comes within "
-                                              r"\d+\.\d mm of obstacles\[0\] along the planned "
-                                              r"reproduction at t = \d+\.\d\d s \(required 20 mm"):
+    with pytest.raises(
+        SceneCheckError,
+        match=r"obstacles\[0\]: plug body comes within "
+        r"\d+\.\d mm of obstacles\[0\] along the planned "
+        r"reproduction at t = \d+\.\d\d s \(required 20 mm",
+    ):
         pipeline.reproduce(off, skill)
     plain = pipeline.reproduce(off, skill, check=False).metrics
     assert plain["min_obstacle_distance_m"] < s.d_min_m
@@ -173,16 +189,24 @@ def test_a_socket_moved_out_of_reach_is_refused_naming_the_field(tmp_path, capsy
     from fmil_drake.io.typed_yaml import to_dict
     from fmil_drake.run.preflight import check_scenario
     from fmil_drake.world.scene_checks import SceneCheckError
+
     far = _short(reproduction_socket_offset_m=[1.5, 0.0])
-    with pytest.raises(SceneCheckError, match=r"plugging\.reproduction_socket_offset_m: the "
-                                              r"reproduction's goal is out of the UR5's reach"):
+    with pytest.raises(
+        SceneCheckError,
+        match=r"plugging\.reproduction_socket_offset_m: the "
+        r"reproduction's goal is out of the UR5's reach",
+    ):
         check_scenario(far)
     file = tmp_path / "p.yaml"
     file.write_text(yaml.safe_dump(to_dict(_short(reproduction_socket_offset_m=[0.8, 0.0]))))
     assert main(["run", str(file), "--out", str(tmp_path / "run"), "--quiet"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "plugging.reproduction_socket_offset_m: the reproduced " \
-        "skill's path is out of the UR5's reach" in err, err
+    assert (
+        err.count("\n") == 1
+        and "plugging.reproduction_socket_offset_m: the reproduced "
+        "skill's path is out of the UR5's reach"
+        in err
+    ), err
 
 
 def _insertion_layer(**config):
@@ -193,23 +217,36 @@ def _insertion_layer(**config):
         InsertionTables,
         NormalOffsetAdmittance,
     )
+
     t = np.arange(0.0, 2.0, 0.001)
     g = np.full((len(t), 6), 0.1)
     axes = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
-    tables = InsertionTables(lateral=np.full((len(t), 6, 2), 0.1), axes=axes,
-                             to_seat=np.full(len(t), 0.02))
-    cfg = ForceLayerConfig(admittance_gain=5e-4, search_speed=0.008, standoff_m=0.001,
-                           max_offset_m=0.02, touch_force_N=0.0, contact_threshold_N=3.0,
-                           surface_estimate=False, drag_compensation=False,
-                           protective_stop=False, spiral_pitch_m=0.0015, jam_force_N=12.0)
+    tables = InsertionTables(
+        lateral=np.full((len(t), 6, 2), 0.1), axes=axes, to_seat=np.full(len(t), 0.02)
+    )
+    cfg = ForceLayerConfig(
+        admittance_gain=5e-4,
+        search_speed=0.008,
+        standoff_m=0.001,
+        max_offset_m=0.02,
+        touch_force_N=0.0,
+        contact_threshold_N=3.0,
+        surface_estimate=False,
+        drag_compensation=False,
+        protective_stop=False,
+        spiral_pitch_m=0.0015,
+        jam_force_N=12.0,
+    )
     for k, v in config.items():
         setattr(cfg, k, v)
-    return NormalOffsetAdmittance(t, g, np.ones_like(g), [1.0, 0.0, 0.0], 2e4, (0.0, 2.0),
-                                  cfg, 0.002, insertion=tables)
+    return NormalOffsetAdmittance(
+        t, g, np.ones_like(g), [1.0, 0.0, 0.0], 2e4, (0.0, 2.0), cfg, 0.002, insertion=tables
+    )
 
 
 def _hold(layer, force, t_end):
     from pydrake.systems.analysis import Simulator
+
     sim = Simulator(layer)
     ctx = sim.get_mutable_context()
     layer.desired_force_input.FixValue(ctx, [0.0])
@@ -234,8 +271,7 @@ def test_the_layer_searches_on_the_socket_face_and_backs_out_of_a_jam():
     assert state[10] == 0 and np.linalg.norm(state[0:2]) == 0.0
     state, offset = _hold(_insertion_layer(), [20.0, 0.0, 0.0], 0.5)
     assert state[11] >= 1 and offset[0] <= -0.001 - 0.002 + 1e-6
-    state, _ = _hold(_insertion_layer(jam_force_N=None, spiral_pitch_m=0.0),
-                     [20.0, 0.0, 0.0], 0.5)
+    state, _ = _hold(_insertion_layer(jam_force_N=None, spiral_pitch_m=0.0), [20.0, 0.0, 0.0], 0.5)
     assert state[11] == 0
 
 
@@ -249,9 +285,10 @@ def test_plugging_under_e_series_with_a_2_mm_camera_error_seats_the_plug(tmp_pat
     held on the face: insertion_depth)."""
     from fmil_drake.io.typed_yaml import to_dict
     from fmil_drake.run.pipeline import run
+
     d = to_dict(load_scenario("plugging"))
     assert d["sensing"]["profile"] == "e-series"
-    d["demonstration"]["n_demos"] = 1     # (the packaged 8 s: the late push is judged)
+    d["demonstration"]["n_demos"] = 1  # (the packaged 8 s: the late push is judged)
     d["obstacles"] = []
     d["plugging"]["socket_position_error_m"] = [0.002, 0.0]
     m = run(scenario_from_dict(d), tmp_path / "run")

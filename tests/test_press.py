@@ -1,4 +1,5 @@
 """System level: the baseline static press against the simulator's contact ground truth."""
+
 import numpy as np
 import pytest
 
@@ -8,6 +9,7 @@ from fmil_drake.diagrams.press import press_metrics, simulate_press
 @pytest.fixture(scope="module")
 def press():
     from fmil_drake.io.scenario import default_scenario
+
     return simulate_press(default_scenario())
 
 
@@ -25,6 +27,7 @@ def test_the_set_point_uses_what_the_robot_knows():
     that one is right whatever the robot knows."""
     from fmil_drake.diagrams.press import assumed_stiffness
     from fmil_drake.io.scenario import default_scenario
+
     s = default_scenario()
     s.force_layer.identified_stiffness = False
     assert assumed_stiffness(s) == s.force_layer_config.nominal_stiffness_N_per_m == 2.0e4
@@ -35,7 +38,7 @@ def test_the_set_point_uses_what_the_robot_knows():
 def test_press_is_stable_for_five_seconds(press):
     """Over the 5 s hold: never loses contact, no chatter, force ripple tiny."""
     hold = press.t >= press.t[-1] - 5.0
-    assert press.truth[hold, 5].min() == 1.0          # in contact at every step
+    assert press.truth[hold, 5].min() == 1.0  # in contact at every step
     f = press.truth[hold, 3]
     assert f.std() < 0.01 * press.commanded_force
     # No chatter: step-to-step force changes stay small once the ramp is over.
@@ -57,6 +60,7 @@ def test_press_verdict(press):
 
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.run.baseline import press_failures
+
     s = default_scenario()
     m = press_metrics(press)
     assert press_failures(s, press, m) == [] and m["unintended_contacts"] == []
@@ -68,6 +72,7 @@ def test_press_verdict(press):
 def test_a_press_beyond_any_force_names_the_force(tmp_path, capsys):
     """Issue 27: a 1e6 N press was refused as "board.center: ... out of reach"."""
     from fmil_drake.app.cli import main
+
     file = tmp_path / "s.yaml"
     file.write_text("force:\n  goal_N: 1000000.0\n")
     assert main(["press", str(file), "--out", str(tmp_path / "out")]) == 2

@@ -1,4 +1,5 @@
 """Adaptive and conventional RBFNN controllers (paper Sec. 3.2, Eq. 32-40)."""
+
 import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
@@ -36,7 +37,7 @@ def samples():
     w = 2 * np.pi / 2.0
     q = q0 + amp * np.sin(w * t)[:, None]
     qd = amp * w * np.cos(w * t)[:, None]
-    qdd = -amp * w ** 2 * np.sin(w * t)[:, None]
+    qdd = -amp * w**2 * np.sin(w * t)[:, None]
     return np.hstack([q, qd, qdd])
 
 
@@ -62,24 +63,24 @@ def test_barrier_transform():
     iota = np.full(6, 0.02)
     E = np.array([1e-5, -1e-4, 0.005, -0.01, 0.015, 0.019])
     sigma = barrier_transform(E, iota)
-    np.testing.assert_allclose(sigma, E / np.cos(np.pi * E ** 2 / (2 * iota ** 2)) ** 2)
+    np.testing.assert_allclose(sigma, E / np.cos(np.pi * E**2 / (2 * iota**2)) ** 2)
     # It is the gradient of the barrier V = (iota^2 / pi) tan(pi E^2 / (2 iota^2)).
-    V = lambda e: iota ** 2 / np.pi * np.tan(np.pi * e ** 2 / (2 * iota ** 2))  # noqa: E731
+    V = lambda e: iota**2 / np.pi * np.tan(np.pi * e**2 / (2 * iota**2))  # noqa: E731
     h = 1e-9
     np.testing.assert_allclose(sigma, (V(E + h) - V(E - h)) / (2 * h), rtol=1e-5)
-    assert abs(sigma[0] / E[0] - 1) < 1e-9                # ~E for small errors
-    assert np.all(np.sign(sigma) == np.sign(E))           # never changes sign (unlike sin form)
+    assert abs(sigma[0] / E[0] - 1) < 1e-9  # ~E for small errors
+    assert np.all(np.sign(sigma) == np.sign(E))  # never changes sign (unlike sin form)
     assert np.all(np.diff(barrier_transform(np.linspace(0, 0.0197, 200), iota[:1])) > 0)
     # Clipped at 0.99 iota: finite, large, odd.
     big = barrier_transform(np.array([0.05, -1.0]), iota[:2])
-    edge = 0.99 * 0.02 / np.cos(np.pi * 0.99 ** 2 / 2) ** 2
+    edge = 0.99 * 0.02 / np.cos(np.pi * 0.99**2 / 2) ** 2
     np.testing.assert_allclose(big, [edge, -edge])
 
 
 def test_network_placement(samples):
     net = RBFNetwork.from_samples(samples, 32, 2.0, 0.5, np.full(18, 0.05), True)
     assert net.num_nodes == 33 and net.centres.shape == (32, 18)
-    assert np.abs(net.centres).max() <= 1.0 + 1e-12        # normalized to [-1, 1]
+    assert np.abs(net.centres).max() <= 1.0 + 1e-12  # normalized to [-1, 1]
     # A centre's own input activates it fully; the bias node is always 1.
     a = net.mid + net.centres[5] / net.inv_half
     phi = net.phi(a).copy()
@@ -89,8 +90,9 @@ def test_network_placement(samples):
     again = RBFNetwork.from_samples(samples, 32, 2.0, 0.5, np.full(18, 0.05), True)
     np.testing.assert_array_equal(net.centres, again.centres)
     # A constant trajectory: one centre, the minimum width, no division by zero.
-    still = RBFNetwork.from_samples(np.repeat(samples[:1], 10, 0), 32, 2.0, 0.5,
-                                    np.full(18, 0.05), False)
+    still = RBFNetwork.from_samples(
+        np.repeat(samples[:1], 10, 0), 32, 2.0, 0.5, np.full(18, 0.05), False
+    )
     assert still.num_nodes == 1 and still.width == 0.5
 
 
@@ -122,7 +124,7 @@ def test_gains_derive_from_the_period_and_the_model():
     g = resolve_gains(RBFNNConfig(p2=p2), M_DIAG, 2e-3)
     assert g.adaptation_bandwidth == pytest.approx(0.25 * 0.3 / 2e-3)
     # Given gains are kept, and the P2 T / M_kk bound is a rule, not a warning.
-    given = [170.0, 430.0, 230.0, 7.0, 1.75, 0.053]             # the old 1 ms gains
+    given = [170.0, 430.0, 230.0, 7.0, 1.75, 0.053]  # the old 1 ms gains
     assert resolve_gains(RBFNNConfig(p2=given), M_DIAG, 1e-3).p2 == given
     with pytest.raises(InputError, match=r"rbfnn\.p2\[5\]: P2 x control period / M_kk = 0\.82"):
         resolve_gains(RBFNNConfig(p2=given), M_DIAG, 2e-3)
@@ -179,29 +181,32 @@ def test_weight_law_step(samples):
     W = np.random.default_rng(4).normal(0, 0.2, (6, c.num_nodes))
     ctx.SetDiscreteState(0, W.ravel())
     cf = c.config
-    r = (d[6:12] + np.asarray(cf.p1) * barrier_transform(d[:6] - x[:6], np.asarray(cf.iota))
-         - x[6:])
+    r = d[6:12] + np.asarray(cf.p1) * barrier_transform(d[:6] - x[:6], np.asarray(cf.iota)) - x[6:]
     phi = c.network.phi_batch(np.hstack([x[:6], d[6:]])[None])[0]
     phi_sq_max = (c.network.phi_batch(samples[::2]) ** 2).sum(axis=1).max()
     L = cf.adaptation_bandwidth * np.asarray(cf.p2) / phi_sq_max
     np.testing.assert_allclose(c.learning_rate, L, rtol=1e-3)
     W_next = _one_update(c, ctx)
-    np.testing.assert_allclose(W_next, W + DT * c.learning_rate[:, None] * np.outer(r, phi),
-                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        W_next, W + DT * c.learning_rate[:, None] * np.outer(r, phi), rtol=1e-12, atol=1e-15
+    )
     # The torque of the same update is computed from the same signals, with the old weights.
-    np.testing.assert_allclose(torque_of(c, ctx), np.asarray(cf.p2) * r + W @ phi,
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        torque_of(c, ctx), np.asarray(cf.p2) * r + W @ phi, rtol=1e-12, atol=1e-12
+    )
     # The P2-normalized step bound: one step changes the network torque by at most
     # gamma dt times the proportional torque.
-    assert np.all(np.abs(DT * c.learning_rate * (phi @ phi) * r)
-                  <= cf.adaptation_bandwidth * DT * np.abs(np.asarray(cf.p2) * r) + 1e-15)
+    assert np.all(
+        np.abs(DT * c.learning_rate * (phi @ phi) * r)
+        <= cf.adaptation_bandwidth * DT * np.abs(np.asarray(cf.p2) * r) + 1e-15
+    )
 
 
 def test_switching_delta_modification(samples):
     c, ctx = make(AdaptiveRBFNNController, samples, n_centres=16)
     conv, conv_ctx = make(ConventionalRBFNNController, samples, n_centres=16)
     d = samples[100]
-    x = np.hstack([d[:6], d[6:12]])        # zero error: r = 0, only the leak acts
+    x = np.hstack([d[:6], d[6:12]])  # zero error: r = 0, only the leak acts
     fix(c, ctx, x, d)
     fix(conv, conv_ctx, x, d)
     w_bar = c.w_bar
@@ -227,10 +232,11 @@ def test_switching_delta_modification(samples):
 def test_conventional_uses_the_linear_error(samples):
     c, ctx = make(ConventionalRBFNNController, samples, n_centres=8, effort_limits=[1e4] * 6)
     d = samples[10]
-    E = np.full(6, 0.015)                       # 0.75 iota: the barrier would amplify it
+    E = np.full(6, 0.015)  # 0.75 iota: the barrier would amplify it
     fix(c, ctx, np.hstack([d[:6] - E, d[6:12]]), d)
-    np.testing.assert_allclose(torque_of(c, ctx),
-                               np.asarray(c.config.p2) * np.asarray(c.config.p1) * E)
+    np.testing.assert_allclose(
+        torque_of(c, ctx), np.asarray(c.config.p2) * np.asarray(c.config.p1) * E
+    )
     a, actx = make(AdaptiveRBFNNController, samples, n_centres=8, effort_limits=[1e4] * 6)
     fix(a, actx, np.hstack([d[:6] - E, d[6:12]]), d)
     assert np.all(np.abs(torque_of(a, actx)) > 1.5 * np.abs(torque_of(c, ctx)))
@@ -238,8 +244,9 @@ def test_conventional_uses_the_linear_error(samples):
 
 def test_config_validation(samples):
     with pytest.raises(ValueError, match="gamma \\* dt < 1"):
-        AdaptiveRBFNNController(samples, RBFNNConfig(adaptation_bandwidth=2000.0, p1=[1.0] * 6,
-                                                     p2=[1.0] * 6), DT)
+        AdaptiveRBFNNController(
+            samples, RBFNNConfig(adaptation_bandwidth=2000.0, p1=[1.0] * 6, p2=[1.0] * 6), DT
+        )
     with pytest.raises(ValueError, match="RBFNNConfig.p1: expected 6 values"):
         AdaptiveRBFNNController(samples, RBFNNConfig(p1=[1.0, 2.0], p2=[1.0] * 6), DT)
     with pytest.raises(ValueError, match="desired_samples"):
@@ -251,10 +258,13 @@ def test_config_validation(samples):
 def tracking(request):
     """Both controllers on the real scene, a 3 cm circle 2 cm in front of the board, 6 s."""
     from fmil_drake.io.scenario import default_scenario
+
     s = default_scenario()
     traj = free_space_circle(s, standoff_m=0.02, radius_m=0.03, period_s=2.5, duration_s=6.0)
-    return {cls: simulate_tracking(s, traj, cls)
-            for cls in (AdaptiveRBFNNController, ConventionalRBFNNController)}
+    return {
+        cls: simulate_tracking(s, traj, cls)
+        for cls in (AdaptiveRBFNNController, ConventionalRBFNNController)
+    }
 
 
 def test_free_space_tracking_adaptive_beats_conventional_at_the_default_leak(tracking):
@@ -264,9 +274,11 @@ def test_free_space_tracking_adaptive_beats_conventional_at_the_default_leak(tra
     only that the switching beats a leak that is always on at that rate."""
     adaptive = tracking[AdaptiveRBFNNController].max_error_after(1.0)
     conventional = tracking[ConventionalRBFNNController].max_error_after(1.0)
-    print(f"max joint tracking error after 1 s: adaptive {adaptive:.3e} rad, "
-          f"conventional {conventional:.3e} rad")
-    assert adaptive < 5e-4                      # paper Fig. 6
+    print(
+        f"max joint tracking error after 1 s: adaptive {adaptive:.3e} rad, "
+        f"conventional {conventional:.3e} rad"
+    )
+    assert adaptive < 5e-4  # paper Fig. 6
     assert adaptive < conventional
 
 
@@ -274,6 +286,7 @@ def test_free_space_tracking_respects_effort_limits(tracking):
     for r in tracking.values():
         assert np.all(np.abs(r.torque) <= np.asarray(UR5_EFFORT_LIMITS) + 1e-9)
         assert np.all(np.isfinite(r.weights))
+
 
 def test_free_space_tracking_the_network_carries_the_load(tracking):
     """Gravity is not in the controller: over the last 2 s the adaptive network's own torque
@@ -285,6 +298,7 @@ def test_free_space_tracking_the_network_carries_the_load(tracking):
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.world.scene import make_plant_model
     from fmil_drake.world.sensing import holding_torque
+
     model = make_plant_model(default_scenario())
     shares = {}
     for cls, r in tracking.items():
@@ -306,6 +320,7 @@ def test_free_space_tracking_the_network_carries_the_load(tracking):
 
 def test_free_space_tracking_is_deterministic(tracking):
     from fmil_drake.io.scenario import default_scenario
+
     s = default_scenario()
     traj = free_space_circle(s, standoff_m=0.02, radius_m=0.03, period_s=2.5, duration_s=1.0)
     a = simulate_tracking(s, traj)
@@ -320,12 +335,14 @@ def test_builds_without_algebraic_loop():
 
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.world.scene import add_scene
+
     s = default_scenario()
     b = DiagramBuilder()
     scene = add_scene(b, s)
     samples = np.tile(np.hstack([s.robot.q0, np.zeros(12)]), (10, 1))
-    c = b.AddSystem(AdaptiveRBFNNController(samples, config(n_centres=4), DT,
-                                            with_feedforward=True))
+    c = b.AddSystem(
+        AdaptiveRBFNNController(samples, config(n_centres=4), DT, with_feedforward=True)
+    )
     src = b.AddSystem(ConstantVectorSource(samples[0]))
     ff = b.AddSystem(ConstantVectorSource(np.zeros(6)))
     b.Connect(scene.plant.get_state_output_port(scene.ur5), c.state_input)
@@ -363,17 +380,18 @@ def test_state_predictor_integrates_the_linear_model():
     desired acceleration plus the feedback torque over the inertia; with viscous friction the
     exact solution of M udot = f - Fv u (checked against a fine Euler integration)."""
     from fmil_drake.systems.rbfnn_controller import StatePredictor
+
     M = np.diag([2.0, 0.5])
     p = StatePredictor(0.004, 0.002, M)
     assert p.segments == pytest.approx([0.002, 0.002])
     q, v = np.array([0.1, -0.2]), np.array([0.3, 0.0])
     f, vd, ad = np.array([1.0, -0.5]), np.array([0.3, 0.1]), np.array([2.0, 0.0])
     hist = np.tile(np.concatenate([f, vd, ad]), (2, 1))
-    hist[1, 2:4] = vd + ad * 0.002                 # the next command's desired velocity
+    hist[1, 2:4] = vd + ad * 0.002  # the next command's desired velocity
     qp, vp = p.predict(q, v, hist)
     acc = ad + f / np.diag(M)
     np.testing.assert_allclose(vp, v + acc * 0.004, atol=1e-12)
-    np.testing.assert_allclose(qp, q + v * 0.004 + 0.5 * acc * 0.004 ** 2, atol=1e-12)
+    np.testing.assert_allclose(qp, q + v * 0.004 + 0.5 * acc * 0.004**2, atol=1e-12)
     # Viscous friction, an age that is not a whole number of periods (the oldest segment).
     Fv = np.array([4.0, 1.5])
     p = StatePredictor(0.005, 0.002, M, Fv)
@@ -400,12 +418,15 @@ def test_composed_prediction_is_the_segment_by_segment_one():
     scheduled or not, with a partial oldest segment; would catch a wrong composition (a
     segment's map left out or applied in the wrong order, the wrong knot)."""
     from fmil_drake.systems.rbfnn_controller import StatePredictor
+
     rng = np.random.default_rng(3)
     n = 3
     X = rng.normal(size=(4, n, n))
     M = X @ X.transpose(0, 2, 1) + n * np.eye(n)
-    for age, kw in ((0.005, dict(mass_matrix=M, knot_times=[0.0, 0.5, 1.0, 2.0])),
-                    (0.004, dict(mass_matrix=M[0]))):
+    for age, kw in (
+        (0.005, dict(mass_matrix=M, knot_times=[0.0, 0.5, 1.0, 2.0])),
+        (0.004, dict(mass_matrix=M[0])),
+    ):
         p = StatePredictor(age, 0.002, viscous_friction=rng.uniform(0, 3, n), **kw)
         for t in (0.1, 0.8, 1.4, 5.0):
             q, v = rng.normal(size=n), rng.normal(size=n)
@@ -432,7 +453,7 @@ def _euler_prediction(q, v, hist, segments, M, Fv=None, h=1e-7):
     Fv = np.zeros(n) if Fv is None else Fv
     qe, ve, Minv = np.array(q, float), np.array(v, float), np.linalg.inv(M)
     for seg, row in zip(segments, hist):
-        fk, vdk, adk = row[:n], row[n:2 * n], row[2 * n:]
+        fk, vdk, adk = row[:n], row[n : 2 * n], row[2 * n :]
         vd_t = vdk.copy()
         for _ in range(int(round(seg / h))):
             a = adk + Minv @ (fk - Fv * (ve - vd_t))
@@ -448,16 +469,26 @@ def test_scheduled_predictor_follows_the_mass_matrix_along_the_plan():
     moved away from the start pose's, it predicts the state the commands really produce,
     which the start pose's fixed matrix misses (by the ratio of the inertias)."""
     from fmil_drake.systems.rbfnn_controller import StatePredictor
-    Ma = np.array([[2.0, 0.3], [0.3, 0.5]])      # the start pose
-    Mb = np.array([[1.3, -0.2], [-0.2, 0.45]])   # the plan's pose from t = 1 s on
+
+    Ma = np.array([[2.0, 0.3], [0.3, 0.5]])  # the start pose
+    Mb = np.array([[1.3, -0.2], [-0.2, 0.45]])  # the plan's pose from t = 1 s on
     Fv = np.array([4.0, 1.5])
     fixed = StatePredictor(0.004, 0.002, Ma, Fv)
-    sched = StatePredictor(0.004, 0.002, np.array([Ma, Ma, Mb, Mb]), Fv,
-                           knot_times=[0.0, 0.5, 1.0, 2.0])
+    sched = StatePredictor(
+        0.004, 0.002, np.array([Ma, Ma, Mb, Mb]), Fv, knot_times=[0.0, 0.5, 1.0, 2.0]
+    )
     assert sched.scheduled and not fixed.scheduled
     # The knot nearest to t - age / 2.
-    assert ([sched.knot(t) for t in (0.0, 0.2, 0.6, 0.751, 0.753, 1.501, 1.503, 9.0)]
-            == [0, 0, 1, 1, 2, 2, 3, 3])
+    assert [sched.knot(t) for t in (0.0, 0.2, 0.6, 0.751, 0.753, 1.501, 1.503, 9.0)] == [
+        0,
+        0,
+        1,
+        1,
+        2,
+        2,
+        3,
+        3,
+    ]
     q, v = np.array([0.1, -0.2]), np.array([0.3, 0.0])
     f, vd, ad = np.array([20.0, -5.0]), np.array([0.3, 0.1]), np.array([2.0, 0.0])
     hist = np.array([np.concatenate([f * k, vd, ad]) for k in (1.0, -0.5)])
@@ -467,9 +498,9 @@ def test_scheduled_predictor_follows_the_mass_matrix_along_the_plan():
         qf, vf = fixed.predict(q, v, hist, t)
         np.testing.assert_allclose(vs, ve, atol=1e-6)
         np.testing.assert_allclose(qs, qe, atol=1e-9)
-        if M is Ma:     # at the start pose both are the same model
+        if M is Ma:  # at the start pose both are the same model
             np.testing.assert_allclose(vf, vs, atol=1e-12)
-        else:           # away from it the fixed matrix is off by far more than the tolerance
+        else:  # away from it the fixed matrix is off by far more than the tolerance
             assert np.abs(vf - ve).max() > 100 * np.abs(vs - ve).max() > 0
             assert np.abs(vf - ve).max() > 1e-3
     with pytest.raises(ValueError):
@@ -491,12 +522,13 @@ def test_controller_schedules_the_prediction_by_its_context_time(samples):
     kw = dict(measurement_age_s=2 * DT, viscous_friction=np.full(n, 0.5))
 
     def build(M, times=None):
-        return AdaptiveRBFNNController(samples, cfg, DT, mass_matrix=M, mass_matrix_times=times,
-                                       **kw)
+        return AdaptiveRBFNNController(
+            samples, cfg, DT, mass_matrix=M, mass_matrix_times=times, **kw
+        )
 
     sched = build(np.array([Ma, Ma, Mb]), [0.0, 0.9, 1.1])
     fixed = {"a": build(Ma), "b": build(Mb)}
-    x = np.concatenate([samples[100, :n] + 1e-3, samples[100, n:2 * n] - 2e-3])
+    x = np.concatenate([samples[100, :n] + 1e-3, samples[100, n : 2 * n] - 2e-3])
     d = samples[101]
     hist = np.tile(np.concatenate([np.array([3.0, -4.0, 2.0, 0.2, 0.1, 0.01]), d[n:]]), 2)
 
@@ -504,7 +536,7 @@ def test_controller_schedules_the_prediction_by_its_context_time(samples):
         ctx = c.CreateDefaultContext()
         ctx.SetTime(t)
         fix(c, ctx, x, d)
-        ctx.SetDiscreteState(3, hist)      # the predictor's history of commands
+        ctx.SetDiscreteState(3, hist)  # the predictor's history of commands
         return torque_of(c, ctx)
 
     for t, which in ((0.2, "a"), (1.5, "b")):
@@ -519,6 +551,7 @@ def test_planned_mass_matrices_follow_the_plan():
     from fmil_drake.diagrams.reproduction import planned_mass_matrices, start_pose_mass_matrix
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.world.scene import make_plant_model
+
     s = default_scenario()
     model = make_plant_model(s)
     t = np.linspace(0.0, 2.0, 2001)
@@ -528,7 +561,7 @@ def test_planned_mass_matrices_follow_the_plan():
     np.testing.assert_allclose(np.diff(times), 0.25, atol=1e-3)
     for tk, Mk in zip(times, M):
         np.testing.assert_allclose(Mk, start_pose_mass_matrix(model, q[np.searchsorted(t, tk)]))
-    assert np.abs(M[4] - M[0]).max() > 1e-2          # the motion changes the arm's inertia
+    assert np.abs(M[4] - M[0]).max() > 1e-2  # the motion changes the arm's inertia
     none, M0 = planned_mass_matrices(model, t, q, None)
     assert none is None
     np.testing.assert_allclose(M0, M[0])
@@ -541,16 +574,23 @@ def test_compensated_gains_hold_at_the_lightest_knot():
     alone the shoulder's ratio rises where the arm gets lighter (the tilted board's 1.87 ->
     1.15)."""
     from fmil_drake.diagrams.reproduction import plan_inertia, start_pose_inertia
-    M = np.stack([np.diag([2.0, 1.9, 0.5, 0.1, 0.1, 0.01]),
-                  np.diag([1.0, 1.2, 0.6, 0.1, 0.2, 0.01]),
-                  np.diag([1.5, 1.1, 0.4, 0.2, 0.1, 0.02])])
+
+    M = np.stack(
+        [
+            np.diag([2.0, 1.9, 0.5, 0.1, 0.1, 0.01]),
+            np.diag([1.0, 1.2, 0.6, 0.1, 0.2, 0.01]),
+            np.diag([1.5, 1.1, 0.4, 0.2, 0.1, 0.02]),
+        ]
+    )
     fv = np.array([4.0, 10.0, 4.0, 3.0, 1.0, 2.0])
-    np.testing.assert_allclose(plan_inertia(M, 0.002, fv),
-                               [1.0, 1.1, 0.4, 0.1, 0.1, 0.01] + 0.002 * fv)
+    np.testing.assert_allclose(
+        plan_inertia(M, 0.002, fv), [1.0, 1.1, 0.4, 0.1, 0.1, 0.01] + 0.002 * fv
+    )
     np.testing.assert_allclose(plan_inertia(M, 0.002), [1.0, 1.1, 0.4, 0.1, 0.1, 0.01])
     from fmil_drake.diagrams.reproduction import planned_mass_matrices
     from fmil_drake.io.scenario import default_scenario
     from fmil_drake.world.scene import make_plant_model
+
     s = default_scenario()
     model = make_plant_model(s)
     t = np.linspace(0.0, 2.0, 2001)
@@ -569,6 +609,7 @@ def _stress(name, duration_s):
     """A condition of ``benchmarks/compare_controllers.py --conditions``, its event at 1 s."""
     from fmil_drake.diagrams.tracking import stress_conditions
     from fmil_drake.io.scenario import default_scenario
+
     s = default_scenario()
     _, circle, cond = stress_conditions(duration_s=duration_s, start_s=1.0)[name]
     return s, free_space_circle(s, **circle), cond
@@ -581,11 +622,14 @@ def test_barrier_keeps_the_error_inside_iota_when_a_payload_is_picked_up():
     leaves the bound (1.72 iota).  Catches a barrier that is not applied, one that no longer
     grows toward iota, or a payload that does not reach the plant."""
     from fmil_drake.systems.rbfnn_controller import AdaptiveRBFNNWithoutBarrier
+
     s, traj, cond = _stress("payload", 1.4)
     on = simulate_tracking(s, traj, AdaptiveRBFNNController, conditions=cond)
     off = simulate_tracking(s, traj, AdaptiveRBFNNWithoutBarrier, conditions=cond)
-    print(f"max |E| / iota: barrier {on.max_error_over_iota():.3f}, "
-          f"none {off.max_error_over_iota():.3f}; barrier share {on.barrier_share_after(1.0):.3f}")
+    print(
+        f"max |E| / iota: barrier {on.max_error_over_iota():.3f}, "
+        f"none {off.max_error_over_iota():.3f}; barrier share {on.barrier_share_after(1.0):.3f}"
+    )
     assert on.max_error_over_iota() < 0.95
     assert off.max_error_over_iota() > 1.3
     assert on.barrier_share_after(1.0) > 0.05
@@ -603,13 +647,20 @@ def test_barrier_slope_cap_keeps_a_payload_it_cannot_hold_stable():
     error stays bounded (1.2 iota measured; without the barrier 3.9 iota in the benchmark).
     Catches a cap that is not applied, or one derived so high that it is no cap."""
     from dataclasses import replace
+
     s, traj, cond = _stress("payload-heavy", 1.6)
     capped = simulate_tracking(s, traj, AdaptiveRBFNNController, conditions=cond)
-    clipped = simulate_tracking(s, traj, AdaptiveRBFNNController,
-                                replace(s.rbfnn_config, barrier_max_loop_gain=None),
-                                conditions=cond)
-    print(f"max |E| / iota: capped {capped.max_error_over_iota():.2f}, "
-          f"plain clip {clipped.max_error_over_iota():.2f}")
+    clipped = simulate_tracking(
+        s,
+        traj,
+        AdaptiveRBFNNController,
+        replace(s.rbfnn_config, barrier_max_loop_gain=None),
+        conditions=cond,
+    )
+    print(
+        f"max |E| / iota: capped {capped.max_error_over_iota():.2f}, "
+        f"plain clip {clipped.max_error_over_iota():.2f}"
+    )
     assert capped.max_error_over_iota() < 2.0
     assert clipped.max_error_over_iota() > 10.0
 
@@ -622,15 +673,23 @@ def test_switching_bounds_the_weights_under_a_disturbance_the_network_cannot_rep
     2: 2.7 W_bar in 3 s) for the same error.  Catches a leak that never switches on, or one
     that does not act when on."""
     from dataclasses import replace
+
     s, traj, cond = _stress("sine-torque", 4.0)
     sw = simulate_tracking(s, traj, AdaptiveRBFNNController, conditions=cond)
-    never = simulate_tracking(s, traj, AdaptiveRBFNNController,
-                              replace(s.rbfnn_config, w_bar=[np.inf] * 6), conditions=cond)
+    never = simulate_tracking(
+        s,
+        traj,
+        AdaptiveRBFNNController,
+        replace(s.rbfnn_config, w_bar=[np.inf] * 6),
+        conditions=cond,
+    )
     w_sw = (sw.weight_norms.max(axis=0) / sw.w_bar).max()
     w_never = (never.weight_norms.max(axis=0) / sw.w_bar).max()
     mean, worst = sw.leak_on_fraction_after(1.0)
-    print(f"max |W| / W_bar: switching {w_sw:.2f}, leak never {w_never:.2f}; "
-          f"leak on {mean:.3f} (worst joint {worst:.3f})")
+    print(
+        f"max |W| / W_bar: switching {w_sw:.2f}, leak never {w_never:.2f}; "
+        f"leak on {mean:.3f} (worst joint {worst:.3f})"
+    )
     assert mean > 0.005 and worst > 0.05
     assert never.leak_on_fraction_after(1.0) == (0.0, 0.0)
     assert w_sw < 1.1
@@ -645,6 +704,7 @@ def test_computed_torque_baseline_tracks_on_the_exact_model():
     measured, as the adaptive RBFNN).  Catches wrong gains or a wrong wiring of the desired
     acceleration (the error then grows with the circle's acceleration)."""
     from pydrake.systems.controllers import InverseDynamicsController
+
     s, traj, _ = _stress("nominal", 2.2)
     r = simulate_tracking(s, traj, InverseDynamicsController)
     assert r.max_error_after(1.0) < 5e-4
@@ -653,6 +713,7 @@ def test_computed_torque_baseline_tracks_on_the_exact_model():
 
 def test_tracking_conditions_are_strict():
     from fmil_drake.diagrams.tracking import TrackingConditions
+
     with pytest.raises(InputError, match="payload_kg"):
         TrackingConditions(payload_kg=-1.0)
     with pytest.raises(InputError, match="payload_offset_m"):
@@ -660,14 +721,17 @@ def test_tracking_conditions_are_strict():
     with pytest.raises(InputError, match="model_mass_scale"):
         TrackingConditions(model_mass_scale=0.0)
     with pytest.raises(InputError, match="disturbance_end_s"):
-        TrackingConditions(disturbance_torque=[1.0] * 6, disturbance_start_s=2.0,
-                           disturbance_end_s=1.0)
+        TrackingConditions(
+            disturbance_torque=[1.0] * 6, disturbance_start_s=2.0, disturbance_end_s=1.0
+        )
     with pytest.raises(TypeError):
-        TrackingConditions(payload=1.0)                  # an unknown field
-    c = TrackingConditions(disturbance_torque=[1.0] * 6, disturbance_start_s=1.0,
-                           disturbance_end_s=2.0)
-    np.testing.assert_array_equal(c.disturbance(np.array([0.5, 1.0, 1.5, 2.0]), 6)[:, 0],
-                                  [0.0, 1.0, 1.0, 0.0])
+        TrackingConditions(payload=1.0)  # an unknown field
+    c = TrackingConditions(
+        disturbance_torque=[1.0] * 6, disturbance_start_s=1.0, disturbance_end_s=2.0
+    )
+    np.testing.assert_array_equal(
+        c.disturbance(np.array([0.5, 1.0, 1.5, 2.0]), 6)[:, 0], [0.0, 1.0, 1.0, 0.0]
+    )
     with pytest.raises(InputError, match="disturbance_torque needs 6"):
         TrackingConditions(disturbance_torque=[1.0]).disturbance(np.zeros(1), 6)
 
@@ -684,6 +748,7 @@ def test_every_registered_controller_has_the_common_ports():
         make_controller,
     )
     from fmil_drake.world.scene import make_plant_model
+
     s = default_scenario()
     model = make_plant_model(s)
     n = 6
@@ -698,8 +763,12 @@ def test_every_registered_controller_has_the_common_ports():
     assert {"adaptive", "conventional", "computed_torque"} <= set(CONTROLLERS)
     for name in CONTROLLERS:
         c = make_controller(name, inputs)
-        sizes = (c.desired_input.size(), c.state_input.size(), c.feedforward_input.size(),
-                 c.torque_output.size())
+        sizes = (
+            c.desired_input.size(),
+            c.state_input.size(),
+            c.feedforward_input.size(),
+            c.torque_output.size(),
+        )
         assert sizes == (3 * n, 2 * n, n, n), name
     c = make_controller("computed_torque", inputs)
     cc = c.CreateDefaultContext()
@@ -714,8 +783,9 @@ def test_every_registered_controller_has_the_common_ports():
     model.SetVelocities(ctx, v)
     vd = 0.3 + c.kp * (q0 - q) + c.kd * (0.0 - v)
     from pydrake.multibody.tree import MultibodyForces
+
     forces = MultibodyForces(model)
-    model.CalcForceElementsContribution(ctx, forces)         # gravity
+    model.CalcForceElementsContribution(ctx, forces)  # gravity
     expected = model.CalcInverseDynamics(ctx, vd, forces) + ff
     np.testing.assert_allclose(tau, expected, atol=1e-9)
     with pytest.raises(ValueError, match="unknown controller"):

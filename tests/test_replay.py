@@ -10,6 +10,7 @@ the network (``lcm``, ``meshcat``, ``package_map``); these tests set it to ``mes
 (``monkeypatch``, restored after each test), so Meshcat may serve on localhost while
 ``package_map`` downloads stay disabled.
 """
+
 from __future__ import annotations
 
 import base64
@@ -51,15 +52,14 @@ def fake_run(scenario, duration=1.5, rate=1000.0):
     R, c = X.rotation().matrix(), X.translation()
     phi = 2 * np.pi * t / duration
     tip = c + 0.03 * (np.cos(phi)[:, None] * R[:, 0] + np.sin(phi)[:, None] * R[:, 1])
-    tip -= 0.0002 * R[:, 2]                       # pressed 0.2 mm into the surface
+    tip -= 0.0002 * R[:, 2]  # pressed 0.2 mm into the surface
     ink = ((t > 0.2) & (t < 0.7)) | ((t > 0.9) & (t < 1.4))
     return t, q, tip, ink
 
 
 def commands(html: str) -> list[bytes]:
     """The viewer commands StaticHtml embeds (msgpack, base64 data URLs)."""
-    blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)',
-                       html)
+    blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)', html)
     return [base64.b64decode(b) for b in blobs]
 
 
@@ -84,16 +84,19 @@ def listening_addresses(port: int) -> set[str]:
         for line in table.read_text().splitlines()[1:]:
             local, state = line.split()[1], line.split()[3]
             addr, hexport = local.split(":")
-            if state == "0A" and int(hexport, 16) == port:   # 0A = LISTEN
+            if state == "0A" and int(hexport, 16) == port:  # 0A = LISTEN
                 out.add(addr)
     return out
 
 
 def test_replay_html_is_self_contained_with_robot_obstacles_ink_and_animation(
-        scenario, allow_meshcat, tmp_path, monkeypatch):
-    scenario.obstacles = [ObstacleConfig(center=[0.45, 0.17, 0.60], radius=0.05),
-                          ObstacleConfig(center=[0.45, 0.05, 0.35], radius=0.04)]
-    scenario.reproduction.board_offset_m = 0.01     # replay shows the real board
+    scenario, allow_meshcat, tmp_path, monkeypatch
+):
+    scenario.obstacles = [
+        ObstacleConfig(center=[0.45, 0.17, 0.60], radius=0.05),
+        ObstacleConfig(center=[0.45, 0.05, 0.35], radius=0.04),
+    ]
+    scenario.reproduction.board_offset_m = 0.01  # replay shows the real board
     seen = {}
     start = replay.start_local_meshcat
 
@@ -111,7 +114,7 @@ def test_replay_html_is_self_contained_with_robot_obstacles_ink_and_animation(
     # Meshcat served on localhost only.
     assert re.fullmatch(r"http://localhost:\d+", seen["url"]), seen["url"]
     if Path("/proc/net/tcp").exists():
-        loopback = {"0100007F", "00000000000000000000000001000000"}   # 127.0.0.1, ::1
+        loopback = {"0100007F", "00000000000000000000000001000000"}  # 127.0.0.1, ::1
         assert seen["listening"] and seen["listening"] <= loopback, seen["listening"]
 
     html = out.read_text()
@@ -124,16 +127,21 @@ def test_replay_html_is_self_contained_with_robot_obstacles_ink_and_animation(
     cmds = commands(html)
     assert cmds, "no embedded scene"
     objects = b"".join(c for c in cmds if command_type(c) == b"set_object")
-    for name in (b"ur5/wrist_3_link", b"pen/tool/pen/tip", b"whiteboard/writing_surface",
-                 b"obstacle_0_visual", b"obstacle_1_visual"):
+    for name in (
+        b"ur5/wrist_3_link",
+        b"pen/tool/pen/tip",
+        b"whiteboard/writing_surface",
+        b"obstacle_0_visual",
+        b"obstacle_1_visual",
+    ):
         assert name in objects, name
     n_ink = objects.count(INK_PATH.encode() + b"/")
-    assert n_ink >= 8                                  # 2 strokes x 0.5 s / 0.1 s segments
+    assert n_ink >= 8  # 2 strokes x 0.5 s / 0.1 s segments
 
     (animation,) = [c for c in cmds if command_type(c) == b"set_animation"]
     assert b"/drake/visualizer/ur5/wrist_3_link" in animation
     assert b".quaternion" in animation and b".position" in animation
-    assert animation.count(b".visible") == n_ink      # each ink segment appears in time
+    assert animation.count(b".visible") == n_ink  # each ink segment appears in time
     # The camera was set (looking at the scene, not the default view).
     assert any(command_type(c) == b"set_target" for c in cmds)
 
@@ -141,11 +149,11 @@ def test_replay_html_is_self_contained_with_robot_obstacles_ink_and_animation(
 def test_replay_twice_on_one_port_releases_the_server(scenario, allow_meshcat, tmp_path):
     t, q, tip, ink = fake_run(scenario, duration=0.5)
     port = free_port()
-    for i in range(2):     # a leaked server would make the second start fail
+    for i in range(2):  # a leaked server would make the second start fail
         write_replay(scenario, t, q, tip, ink, tmp_path / f"r{i}.html", fps=10, port=port)
     assert not listening_addresses(port)
     with socket.socket() as s:
-        s.bind(("127.0.0.1", port))                  # the port is free again
+        s.bind(("127.0.0.1", port))  # the port is free again
 
 
 def test_replay_errors_are_clear(scenario, tmp_path, monkeypatch):
@@ -154,16 +162,15 @@ def test_replay_errors_are_clear(scenario, tmp_path, monkeypatch):
     with pytest.raises(ReplayError, match="DRAKE_ALLOW_NETWORK"):
         write_replay(scenario, t, q, tip, ink, tmp_path / "r.html")
     monkeypatch.setenv("DRAKE_ALLOW_NETWORK", "meshcat")
-    with socket.socket() as s:                        # the port is taken
+    with socket.socket() as s:  # the port is taken
         s.bind(("127.0.0.1", 0))
         s.listen()
         with pytest.raises(ReplayError, match="could not start"):
-            write_replay(scenario, t, q, tip, ink, tmp_path / "r.html",
-                         port=s.getsockname()[1])
+            write_replay(scenario, t, q, tip, ink, tmp_path / "r.html", port=s.getsockname()[1])
     with pytest.raises(ValueError, match="same number of rows"):
         write_replay(scenario, t, q[:-1], tip, ink, tmp_path / "r.html")
     port = free_port()
-    with pytest.raises(ValueError, match="joints") as error:   # raised with Meshcat running
+    with pytest.raises(ValueError, match="joints") as error:  # raised with Meshcat running
         write_replay(scenario, t, q[:, :5], tip, ink, tmp_path / "r.html", port=port)
     assert not listening_addresses(port), "the server outlived the failed call"
     del error
@@ -186,7 +193,8 @@ def test_ink_segments_lie_just_in_front_of_the_board_and_cover_the_strokes(scena
     # The ribbon is flat in the board plane, ink_width wide, two triangles per step.
     vertices, faces = ribbon_mesh(segs[0][1], n, 0.004)
     assert vertices.shape == (3, 2 * len(segs[0][1])) and faces.shape[1] == 2 * (
-        len(segs[0][1]) - 1)
+        len(segs[0][1]) - 1
+    )
     np.testing.assert_allclose((vertices.T - c) @ n, 0.001, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(vertices[:, 0] - vertices[:, 1]), 0.004)
     # A single ink sample becomes a small dot.
@@ -208,8 +216,9 @@ def test_ink_segments_survive_a_last_edge_rounded_past_the_run():
     t = np.arange(1001) * 1e-3
     tip = np.column_stack([np.zeros_like(t), t * 0.1, np.zeros_like(t)])
     ink = (t >= 0.077 - 1e-9) & (t <= 0.227 + 1e-9)
-    segs = ink_segments(t, tip, ink, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], offset=0.0,
-                        segment_s=0.05, min_step=0.0)
+    segs = ink_segments(
+        t, tip, ink, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], offset=0.0, segment_s=0.05, min_step=0.0
+    )
     assert segs[-1][0] == pytest.approx(0.227)
     assert np.allclose(segs[-1][1][-1], tip[227])
-    assert sum(len(p) - 1 for _, p in segs) == 150          # every step drawn, once
+    assert sum(len(p) - 1 for _, p in segs) == 150  # every step drawn, once

@@ -3,6 +3,7 @@
 The variants reuse one skill learned from two shorter demonstrations (the properties they
 check do not need 30 s drawings); the whole default scenario: test_default_scenario.py.
 """
+
 import copy
 
 import numpy as np
@@ -78,7 +79,7 @@ def test_force_follows_a_new_force_goal(short, goal):
     """Issue 23: light (2 N) to heavy (40 N) goals on the skill taught at 10 N."""
     rep = variant(short, force_goal_N=goal)
     m = rep.metrics
-    assert m["force_tracking_rmse_N"] < max(0.5, 0.03 * goal), m      # 3 %: the touch-down
+    assert m["force_tracking_rmse_N"] < max(0.5, 0.03 * goal), m  # 3 %: the touch-down
     # (0.989 at 2 and 5 N: the light touch lifts off for ~70 ms as the stroke starts, where
     # the surface estimate's first slopes come from a few mm of travel; docs/RESULTS.md)
     assert m["contact_fraction"] >= 0.98, m
@@ -98,7 +99,7 @@ def test_a_light_force_keeps_contact_only_without_the_solvers_gliding(measured):
     rep = pipeline.reproduce(s, skill)
     assert "contact_lost" in failed_checks(rep), rep.metrics
     on = rep.logs.data["truth"][hold(rep)]
-    assert np.mean(on[:, 3] <= 0.0) > 0.05       # whole steps with no contact force at all
+    assert np.mean(on[:, 3] <= 0.0) > 0.05  # whole steps with no contact force at all
 
 
 def test_generalization_moved_and_scaled_drawing_keeps_shape_and_force(measured):
@@ -109,18 +110,21 @@ def test_generalization_moved_and_scaled_drawing_keeps_shape_and_force(measured)
     shift, k = np.array([0.04, -0.03]), 0.8
     moved = variant(measured, obstacles=False, shift_m=list(shift), scale=k)
     from fmil_drake.world.scene import board_pose
+
     c = np.asarray(s.board.center)
     R = board_pose(c, s.board_normal).rotation().matrix()
     offset = R[:, 0] * shift[0] + R[:, 1] * shift[1]
     # The shape: the moved path, mapped back, is the original one.
     back = (moved.tip[moved.drawing] - c - offset) / k + c
     assert np.linalg.norm(back - base.tip[base.drawing], axis=1).mean() < 2e-3
-    assert np.linalg.norm(moved.tip[moved.drawing].mean(0)
-                          - base.tip[base.drawing].mean(0)) > 0.04     # and it really moved
+    assert (
+        np.linalg.norm(moved.tip[moved.drawing].mean(0) - base.tip[base.drawing].mean(0)) > 0.04
+    )  # and it really moved
     # The force profile: the same desired profile, tracked as well (the drawing's: the
     # approaches differ, the standoff follows the start point's distance from the centre).
-    np.testing.assert_allclose(moved.diagram.generator.generated.force,
-                               base.diagram.generator.generated.force, atol=1e-9)
+    np.testing.assert_allclose(
+        moved.diagram.generator.generated.force, base.diagram.generator.generated.force, atol=1e-9
+    )
     assert moved.metrics["force_tracking_rmse_N"] < 0.5
     assert moved.metrics["tip_path_error_m"] < 2e-3
 
@@ -130,6 +134,7 @@ def test_obstacle_refinement_is_what_clears_the_obstacles(measured):
     that met the clearance.  Plain: the planned reproduction is refused before simulating
     (exit 2, naming the body and the obstacle); simulated anyway, its verdict fails d_min."""
     from fmil_drake.world.scene_checks import SceneCheckError
+
     s, _ = measured
     refined = variant(measured)
     assert refined.metrics["min_obstacle_distance_m"] >= s.d_min_m, refined.metrics
@@ -137,10 +142,13 @@ def test_obstacle_refinement_is_what_clears_the_obstacles(measured):
     required = s.d_min_m + s.reproduction.clearance_margin_m
     met = [h.nodes for h in g.avoidance_history if h.metric >= required]
     assert refined.metrics["avoidance_enhancement_nodes"] == met[0]
-    assert refined.metrics["enhancement_nodes"] == measured[1].enhancement_nodes   # the skill's
-    with pytest.raises(SceneCheckError, match=r"obstacles\[0\]: pen holder comes within "
-                                              r"\d+\.\d mm of obstacles\[0\] along the planned "
-                                              r"reproduction at t = \d+\.\d\d s \(required 60 mm"):
+    assert refined.metrics["enhancement_nodes"] == measured[1].enhancement_nodes  # the skill's
+    with pytest.raises(
+        SceneCheckError,
+        match=r"obstacles\[0\]: pen holder comes within "
+        r"\d+\.\d mm of obstacles\[0\] along the planned "
+        r"reproduction at t = \d+\.\d\d s \(required 60 mm",
+    ):
         variant(measured, obstacle_refinement=False)
     plain = variant(measured, obstacle_refinement=False, check=False, ok=False)
     assert plain.metrics["min_obstacle_distance_m"] < s.d_min_m, plain.metrics
@@ -164,13 +172,15 @@ def test_adaptive_vs_conventional_rbfnn(measured):
     conventional = variant((s, skill), obstacles=False, controller="conventional")
     a = adaptive.metrics["joint_tracking_error_max_rad"]
     c = conventional.metrics["joint_tracking_error_max_rad"]
-    print(f"max joint tracking error after 1 s: adaptive {a:.2e} rad, conventional {c:.2e} rad; "
-          f"adaptive leak switches {adaptive.metrics['rbfnn_leak_switches']}")
-    assert sum(adaptive.metrics["rbfnn_leak_switches"]) > 0          # the thresholds switch
+    print(
+        f"max joint tracking error after 1 s: adaptive {a:.2e} rad, conventional {c:.2e} rad; "
+        f"adaptive leak switches {adaptive.metrics['rbfnn_leak_switches']}"
+    )
+    assert sum(adaptive.metrics["rbfnn_leak_switches"]) > 0  # the thresholds switch
     assert max(adaptive.metrics["rbfnn_leak_on_fraction"]) < 0.5
     assert conventional.metrics["rbfnn_leak_on_fraction"] == [1.0] * 6
     assert a < 1.05 * c
-    assert a < 1e-3           # in contact, at the 2 ms control period
+    assert a < 1e-3  # in contact, at the 2 ms control period
 
 
 @pytest.mark.parametrize("offset", [+0.005, -0.005])
@@ -192,11 +202,11 @@ def test_uncertain_surface(short, offset):
     # It draws the shape on the real board: in-plane on the path, the offset along the normal.
     assert ours.metrics["tip_path_in_plane_error_m"] < 1e-3
     assert ours.metrics["tip_path_error_m"] == pytest.approx(abs(offset), rel=0.1)
-    if offset > 0:      # nearer: the position-controlled pen is pushed into the board until
+    if offset > 0:  # nearer: the position-controlled pen is pushed into the board until
         # the layer's protective stop halts it
         assert "protective_stop" in failed_checks(plain)
         assert plain.metrics["max_contact_force_N"] > 2 * ours.logs.data["truth"][h, 3].max()
-    else:               # further: it never reaches the board
+    else:  # further: it never reaches the board
         assert plain.metrics["contact_fraction"] < 0.1
 
 
@@ -215,7 +225,7 @@ def test_control_periods(measured, period):
     # The controller's torque is held over the period: it changes at most once per period.
     tau = rep.logs.data["tau_applied"]
     steps = round(period / s.simulation.time_step)
-    changed = np.flatnonzero(np.abs(np.diff(tau, axis=0)).max(axis=1) > 0)[1:]   # after t = 0
+    changed = np.flatnonzero(np.abs(np.diff(tau, axis=0)).max(axis=1) > 0)[1:]  # after t = 0
     assert len(changed) > 0.9 * len(tau) / steps and np.all(np.diff(changed) % steps == 0)
 
 
@@ -231,27 +241,29 @@ def test_real_sensing_profiles(measured, profile):
     s, skill = measured
     s = copy.deepcopy(s)
     s.sensing.profile = profile
-    s.control.period_s = None                      # the profile's rate
+    s.control.period_s = None  # the profile's rate
     rep = pipeline.reproduce(s, skill)
     m = rep.metrics
-    print(f"{profile}: force {m['force_tracking_rmse_N']:.2f} N, contact "
-          f"{m['contact_fraction']:.4f}, tip {m['tip_path_error_m'] * 1e3:.2f} mm, joint "
-          f"{m['joint_tracking_error_max_rad'] * 1e3:.2f} mrad, estimate "
-          f"{m['reproduction_force_estimate_rmse_N']:.2f} N, leak switches "
-          f"{m['rbfnn_leak_switches']}")
+    print(
+        f"{profile}: force {m['force_tracking_rmse_N']:.2f} N, contact "
+        f"{m['contact_fraction']:.4f}, tip {m['tip_path_error_m'] * 1e3:.2f} mm, joint "
+        f"{m['joint_tracking_error_max_rad'] * 1e3:.2f} mrad, estimate "
+        f"{m['reproduction_force_estimate_rmse_N']:.2f} N, leak switches "
+        f"{m['rbfnn_leak_switches']}"
+    )
     assert m["max_torque_ratio"] < 0.5, m
     if profile == "e-series":
         assert m["status"] == "ok", m["failures"]
         assert m["force_tracking_rmse_N"] <= 0.5, m
-        assert m["contact_fraction"] >= 0.98, m      # 0.985 here (this skill), 0.998 default
+        assert m["contact_fraction"] >= 0.98, m  # 0.985 here (this skill), 0.998 default
         assert m["tip_path_error_m"] <= 2e-3, m
-        assert m["joint_tracking_error_max_rad"] <= 1e-3, m   # issue 12's target
+        assert m["joint_tracking_error_max_rad"] <= 1e-3, m  # issue 12's target
         assert m["reproduction_force_estimate_rmse_N"] <= 0.6, m
     else:
         assert m["tip_path_error_m"] <= 3e-3, m
-        assert m["contact_fraction"] >= 0.99, m      # 0.996 here: the search is not stalled
+        assert m["contact_fraction"] >= 0.99, m  # 0.996 here: the search is not stalled
         assert m["force_tracking_rmse_N"] < 1.3, m
-        assert m["joint_tracking_error_max_rad"] <= 10e-3, m   # 17 mrad with the cut gains
+        assert m["joint_tracking_error_max_rad"] <= 10e-3, m  # 17 mrad with the cut gains
         # The drag's feed-forward: mu found near the materials' 0.2 (the loop never reads
         # them), and without it the tip's in-plane error grows (the drag is the soft CB3
         # joints' largest disturbance while drawing).
@@ -260,8 +272,10 @@ def test_real_sensing_profiles(measured, profile):
         assert drag["friction_coefficient"] == pytest.approx(0.2, abs=0.05), drag
         s.force_layer.drag_compensation = False
         off = pipeline.reproduce(s, skill).metrics
-        print(f"cb3 without the drag's feed-forward: tip {off['tip_path_in_plane_error_m']:.2e}"
-              f" m (with it {m['tip_path_in_plane_error_m']:.2e} m)")
+        print(
+            f"cb3 without the drag's feed-forward: tip {off['tip_path_in_plane_error_m']:.2e}"
+            f" m (with it {m['tip_path_in_plane_error_m']:.2e} m)"
+        )
         assert off["drag_estimate"]["friction_coefficient"] is None
         assert m["tip_path_in_plane_error_m"] < 0.7 * off["tip_path_in_plane_error_m"]
 
@@ -275,14 +289,16 @@ def test_latency_compensation_is_what_brings_the_joint_error_down(measured):
     s = copy.deepcopy(s)
     s.sensing.profile = "e-series"
     s.control.period_s = None
-    assert s.rbfnn_config.latency_compensation       # the profile's default
+    assert s.rbfnn_config.latency_compensation  # the profile's default
     s.rbfnn.latency_compensation = False
     off = pipeline.reproduce(s, skill).metrics
     s.rbfnn.latency_compensation = True
     on = pipeline.reproduce(s, skill).metrics
-    print(f"joint error: {on['joint_tracking_error_max_rad'] * 1e3:.2f} mrad compensated, "
-          f"{off['joint_tracking_error_max_rad'] * 1e3:.2f} mrad without; force "
-          f"{on['force_tracking_rmse_N']:.2f} / {off['force_tracking_rmse_N']:.2f} N")
+    print(
+        f"joint error: {on['joint_tracking_error_max_rad'] * 1e3:.2f} mrad compensated, "
+        f"{off['joint_tracking_error_max_rad'] * 1e3:.2f} mrad without; force "
+        f"{on['force_tracking_rmse_N']:.2f} / {off['force_tracking_rmse_N']:.2f} N"
+    )
     assert on["status"] == "ok", on["failures"]
     assert on["joint_tracking_error_max_rad"] < 0.7 * off["joint_tracking_error_max_rad"]
     assert on["tip_path_error_m"] < off["tip_path_error_m"]
@@ -294,7 +310,7 @@ def test_tilted_surface(short):
     1 mm, its tilt within 0.5 deg) and feeds the depth forward along the path: verdict ok.
     With the estimate switched off, the admittance alone lags the depth that changes along
     the path and the force check fails; position control fails too."""
-    s, skill = short               # the defaults: the touch-down derived, the estimate on
+    s, skill = short  # the defaults: the touch-down derived, the estimate on
     board = dict(obstacles=False, board_tilt_deg=5.0, board_offset_m=0.008)
     ours = variant(short, **board)
     se = ours.metrics["surface_estimate"]
@@ -308,5 +324,4 @@ def test_tilted_surface(short):
     assert "force_tracking" in failed_checks(plain), plain.metrics["failures"]
     assert plain.metrics["force_tracking_rmse_N"] > 2 * ours.metrics["force_tracking_rmse_N"]
     position = variant(short, ok=False, force_control=False, **board)
-    assert "force_tracking" in failed_checks(position) or "contact_lost" in failed_checks(
-        position)
+    assert "force_tracking" in failed_checks(position) or "contact_lost" in failed_checks(position)

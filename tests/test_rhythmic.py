@@ -1,5 +1,6 @@
 """Rhythmic DMPs (continuous wiping): one learned period, then amplitude, frequency and
 centre changed at run time, in numpy and inside a Drake diagram."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,8 +15,9 @@ DT = 0.002
 def _wipe(t):
     """A circular wipe with a second harmonic (not a pure sinusoid)."""
     w = 2 * np.pi / PERIOD
-    return np.column_stack([0.02 * np.cos(w * t) + 0.005 * np.cos(2 * w * t),
-                            0.02 * np.sin(w * t)]) + [0.5, 0.1]
+    return np.column_stack(
+        [0.02 * np.cos(w * t) + 0.005 * np.cos(2 * w * t), 0.02 * np.sin(w * t)]
+    ) + [0.5, 0.1]
 
 
 @pytest.fixture(scope="module")
@@ -27,19 +29,19 @@ def dmp():
 def test_one_period_learned_repeats(dmp):
     t = np.arange(0.0, 3 * PERIOD, DT)
     assert dmp.omega == pytest.approx(2 * np.pi / PERIOD)
-    assert np.abs(dmp.rollout(t) - _wipe(t)).max() < 1e-3          # 1 mm on a 40 mm cycle
+    assert np.abs(dmp.rollout(t) - _wipe(t)).max() < 1e-3  # 1 mm on a 40 mm cycle
 
 
 def test_amplitude_frequency_and_centre_modulate(dmp):
     t = np.arange(0.0, 4 * PERIOD, DT)
-    last = t >= 2 * PERIOD                                            # after the transient
+    last = t >= 2 * PERIOD  # after the transient
     base = dmp.rollout(t)
     big = dmp.rollout(t, amplitude=1.5)
     assert np.ptp(big[last, 1]) / np.ptp(base[last, 1]) == pytest.approx(1.5, rel=0.02)
     fast = dmp.rollout(t, omega=2 * dmp.omega)
     half = int(round(PERIOD / 2 / DT))
     k = np.flatnonzero(last)[0]
-    assert np.abs(fast[k:k + 200] - fast[k + half:k + half + 200]).max() < 1e-6
+    assert np.abs(fast[k : k + 200] - fast[k + half : k + half + 200]).max() < 1e-6
     moved = dmp.rollout(t, centre=[0.55, 0.12])
     assert moved[last].mean(axis=0) == pytest.approx([0.55, 0.12], abs=1e-3)
     # Without the forcing term there is no cycle: the learned weights make it.
@@ -54,6 +56,7 @@ def test_the_generator_changes_amplitude_while_it_runs(dmp):
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
     from fmil_drake.systems.rhythmic_generator import RhythmicGenerator
+
     builder = DiagramBuilder()
     gen = builder.AddSystem(RhythmicGenerator(dmp, DT))
     amp = builder.AddSystem(ConstantVectorSource([1.0]))
@@ -64,7 +67,7 @@ def test_the_generator_changes_amplitude_while_it_runs(dmp):
     ctx = sim.get_mutable_context()
     sim.AdvanceTo(3 * PERIOD)
     src_ctx = amp.GetMyMutableContextFromRoot(ctx)
-    amp.get_mutable_source_value(src_ctx).SetFromVector([0.5])     # halve it at run time
+    amp.get_mutable_source_value(src_ctx).SetFromVector([0.5])  # halve it at run time
     sim.AdvanceTo(7 * PERIOD)
     data = log.FindLog(ctx).data().T
     t = log.FindLog(ctx).sample_times()
@@ -90,8 +93,9 @@ def _carried_loops(seed: int = 0, dt: float = 1e-3):
     t = np.arange(0.0, DEMO_S, dt)
     speed = 1.0 + 0.15 * np.sin(2 * np.pi * 1.3 * t / DEMO_S + rng.uniform(0, 2 * np.pi))
     theta = np.cumsum(speed) * dt * 2 * np.pi / LOOP_PERIOD
-    carrier = np.column_stack([0.5 + 0.1 * t / DEMO_S, 0.1 + 0.02 * np.sin(np.pi * t / DEMO_S),
-                               np.zeros_like(t)])
+    carrier = np.column_stack(
+        [0.5 + 0.1 * t / DEMO_S, 0.1 + 0.02 * np.sin(np.pi * t / DEMO_S), np.zeros_like(t)]
+    )
     fade = np.clip(np.minimum(t, DEMO_S - t) / LOOP_PERIOD, 0, 1)[:, None]
     y = carrier + LOOP_R * fade * np.column_stack([np.cos(theta), np.sin(theta), 0 * t])
     force = 10.0 * np.clip(np.minimum(t, DEMO_S - t), 0, 1)
@@ -108,13 +112,16 @@ def _turns(g) -> float:
 def rhythm_skill():
     from fmil_drake.learning import ForceMotionSkill, SkillConfig
     from fmil_drake.learning.rhythmic import RhythmicConfig
+
     demos = [_carried_loops(k)[:3] for k in range(2)]
-    return ForceMotionSkill.learn(demos, SkillConfig(rhythm=RhythmicConfig(enabled=True),
-                                                     spatial_scaling="uniform"))
+    return ForceMotionSkill.learn(
+        demos, SkillConfig(rhythm=RhythmicConfig(enabled=True), spatial_scaling="uniform")
+    )
 
 
 def test_a_demonstration_splits_into_carrier_and_loop():
     from fmil_drake.learning.rhythmic import periodic_part
+
     t, y, _, carrier, theta = _carried_loops()
     part = periodic_part(t, y)
     # The person's mean pace where the loop is in full swing.
@@ -124,14 +131,14 @@ def test_a_demonstration_splits_into_carrier_and_loop():
     r = np.linalg.norm(part.loop[part.steady], axis=1)
     assert np.median(r) == pytest.approx(LOOP_R, abs=0.001)
     with pytest.raises(ValueError, match="turns|period"):
-        periodic_part(t, carrier)                                 # no loop in it
+        periodic_part(t, carrier)  # no loop in it
 
 
 def test_the_skill_learns_the_loop_and_wipes_on(rhythm_skill):
     sk = rhythm_skill
     assert sk.rhythm.loop_radius == pytest.approx(LOOP_R, abs=0.0015)
     paces = []
-    for k in range(2):                       # the demonstrations' own mean pace
+    for k in range(2):  # the demonstrations' own mean pace
         t, _, _, _, theta = _carried_loops(k)
         mid = (t > 2 * LOOP_PERIOD) & (t < DEMO_S - 2 * LOOP_PERIOD)
         paces.append(2 * np.pi / np.polyfit(t[mid], theta[mid], 1)[0])
@@ -155,13 +162,23 @@ def test_the_skill_learns_the_loop_and_wipes_on(rhythm_skill):
 
     from fmil_drake.learning import ForceMotionSkill
     from fmil_drake.learning.rhythmic import RhythmicConfig
-    off = ForceMotionSkill.learn([_carried_loops(k)[:3] for k in range(2)],
-                                 replace(sk.config, rhythm=RhythmicConfig(enabled=False)))
+
+    off = ForceMotionSkill.learn(
+        [_carried_loops(k)[:3] for k in range(2)],
+        replace(sk.config, rhythm=RhythmicConfig(enabled=False)),
+    )
     assert off.rhythm is None
     g_off = off.generate(2 * DEMO_S, dt=1e-3)
     carrier = _carried_loops()[3]
-    d = g_off.position[:, :2] - np.array([np.interp(g_off.t / 2, np.arange(len(carrier)) * 1e-3,
-                                                     carrier[:, j]) for j in range(2)]).T
+    d = (
+        g_off.position[:, :2]
+        - np.array(
+            [
+                np.interp(g_off.t / 2, np.arange(len(carrier)) * 1e-3, carrier[:, j])
+                for j in range(2)
+            ]
+        ).T
+    )
     turns_off = np.ptp(np.unwrap(np.arctan2(d[:, 1], d[:, 0]))) / (2 * np.pi)
     assert turns_off == pytest.approx(demo_turns, abs=1.0)
 
@@ -186,6 +203,7 @@ def test_amplitude_and_frequency_change_while_it_wipes(rhythm_skill):
 
 def test_a_skill_file_keeps_the_rhythm(rhythm_skill, tmp_path):
     from fmil_drake.learning import ForceMotionSkill, SkillFileError
+
     path = rhythm_skill.save(tmp_path / "skill.npz")
     back = ForceMotionSkill.load(path)
     a, b = rhythm_skill.generate(6.0), back.generate(6.0)
@@ -205,6 +223,7 @@ def test_the_generator_system_runs_the_skills_loop(rhythm_skill):
     from pydrake.systems.primitives import LogVectorOutput
 
     from fmil_drake.systems.rhythmic_generator import RhythmicGenerator
+
     dmp = rhythm_skill.rhythm
     dt = 0.002
     builder = DiagramBuilder()
@@ -223,6 +242,7 @@ def test_a_modulation_needs_a_skill_with_a_rhythm():
     from fmil_drake.errors import InputError
     from fmil_drake.io.scenario import load_scenario, scenario_from_dict
     from fmil_drake.io.typed_yaml import to_dict
+
     d = to_dict(load_scenario("cleaning"))
     d["reproduction"]["rhythm"] = {"amplitude": 1.2}
     with pytest.raises(InputError, match="skill.rhythm.enabled"):
@@ -238,6 +258,7 @@ def test_the_refinement_clears_the_loop_not_just_its_carrier(rhythm_skill):
     swing, so that the tool, looping around it, keeps d_min."""
     from fmil_drake.learning import Sphere
     from fmil_drake.learning.obstacles import surface_distances
+
     sk = rhythm_skill
     plain = sk.generate(DEMO_S)
     ball = [Sphere(plain.carrier[len(plain.t) // 2] + [0.0, 0.04, 0.0], 0.01)]
@@ -254,6 +275,7 @@ def test_a_change_is_blended_in_so_the_tool_does_not_jerk(rhythm_skill):
     acceleration stays that of the loop (a step would be a step in the forcing: metres per
     second squared)."""
     from fmil_drake.io.scenario import RhythmChange, RhythmModulationConfig
+
     t = np.arange(0.0, DEMO_S, 1e-3)
     change = [RhythmChange(at_s=6.0, amplitude=1.25, frequency_scale=0.8)]
     peaks = {}
@@ -262,5 +284,5 @@ def test_a_change_is_blended_in_so_the_tool_does_not_jerk(rhythm_skill):
         assert (amp[0], amp[-1], freq[-1]) == (1.0, 1.25, 0.8)
         g = rhythm_skill.generate(t, rhythm_amplitude=amp, rhythm_frequency_scale=freq)
         peaks[change_s] = np.abs(g.acceleration).max()
-    assert peaks[1.0] < 0.6                      # the loop's own: r w^2 about 0.35 m/s^2
+    assert peaks[1.0] < 0.6  # the loop's own: r w^2 about 0.35 m/s^2
     assert peaks[0.0] > 3 * peaks[1.0]

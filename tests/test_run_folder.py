@@ -7,6 +7,7 @@
 * Reruns into a used folder never mix two runs; OS errors exit 1 with one line; a failed
   verdict exits 3 (demonstrations: before learning).
 """
+
 import errno
 import json
 import os
@@ -25,8 +26,7 @@ from fmil_drake.io.run_folder import RunFolder, _sha256
 
 #: Short but not too fast for the simulated teacher (a 4 s GShape is at the edge: its
 #: estimate error reaches the 1 N limit).
-SHORT = {"demonstration": {"shape": "GShape", "n_demos": 1, "duration_s": 6.0},
-         "obstacles": []}
+SHORT = {"demonstration": {"shape": "GShape", "n_demos": 1, "duration_s": 6.0}, "obstacles": []}
 
 
 def scenario_file(tmp_path, name="s.yaml", **sections):
@@ -37,8 +37,9 @@ def scenario_file(tmp_path, name="s.yaml", **sections):
 
 
 def tree(folder: Path) -> dict:
-    return {str(p.relative_to(folder)): _sha256(p) for p in sorted(folder.rglob("*"))
-            if p.is_file()}
+    return {
+        str(p.relative_to(folder)): _sha256(p) for p in sorted(folder.rglob("*")) if p.is_file()
+    }
 
 
 def earlier_run(out: Path, files: dict) -> Path:
@@ -63,7 +64,7 @@ def test_commit_lands_the_run_with_run_json_last(tmp_path):
     assert record["files"]["metrics.json"] == {"bytes": 2, "sha256": _sha256(out / "metrics.json")}
     assert record["versions"]["drake"] and record["versions"]["fmil-drake"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
-    assert oct(out.stat().st_mode & 0o777) != oct(0o700)       # an ordinary folder
+    assert oct(out.stat().st_mode & 0o777) != oct(0o700)  # an ordinary folder
 
 
 def test_a_failed_attempt_keeps_the_earlier_run_and_parks_its_files(tmp_path):
@@ -75,7 +76,7 @@ def test_a_failed_attempt_keeps_the_earlier_run_and_parks_its_files(tmp_path):
             raise RuntimeError("boom")
     assert tree(out) == before
     assert (tmp_path / "run.incomplete" / "demo_0.npz").read_text() == "half"
-    with pytest.raises(KeyboardInterrupt):       # an attempt that wrote nothing leaves nothing
+    with pytest.raises(KeyboardInterrupt):  # an attempt that wrote nothing leaves nothing
         with RunFolder(out):
             raise KeyboardInterrupt
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "run.incomplete"]
@@ -92,26 +93,34 @@ def test_out_is_validated_before_any_work(tmp_path, monkeypatch):
     (tmp_path / "file").write_text("x")
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "thesis.tex").write_text("x")
-    for bad, words in ((tmp_path / "file", "is a file, not a folder"),
-                       (tmp_path / "file" / "run", "is a file, not a folder"),
-                       (tmp_path / "mine", "not an fmil-drake run folder")):
+    for bad, words in (
+        (tmp_path / "file", "is a file, not a folder"),
+        (tmp_path / "file" / "run", "is a file, not a folder"),
+        (tmp_path / "mine", "not an fmil-drake run folder"),
+    ):
         with pytest.raises(InputError, match=words):
             RunFolder(bad)
     import tempfile
 
     def refuse(**_):
         raise PermissionError(errno.EACCES, "Permission denied")
+
     monkeypatch.setattr(tempfile, "mkdtemp", refuse)
     with pytest.raises(InputError, match=r"cannot write in .* \(Permission denied\)"):
         RunFolder(tmp_path / "new")
 
 
 @pytest.mark.parametrize("command", ["run", "demonstrate"])
-def test_cli_out_problems_exit_2_with_one_line_before_simulating(tmp_path, capsys, command,
-                                                                  monkeypatch):
+def test_cli_out_problems_exit_2_with_one_line_before_simulating(
+    tmp_path, capsys, command, monkeypatch
+):
     from fmil_drake.run import pipeline
-    monkeypatch.setattr(pipeline, "record_demonstrations",
-                        lambda *a, **k: pytest.fail("simulated before checking --out"))
+
+    monkeypatch.setattr(
+        pipeline,
+        "record_demonstrations",
+        lambda *a, **k: pytest.fail("simulated before checking --out"),
+    )
     s = scenario_file(tmp_path)
     (tmp_path / "file").write_text("x")
     for out in (tmp_path / "file", tmp_path / "file" / "sub"):
@@ -127,30 +136,39 @@ def test_identify_follows_the_run_folder_rules(tmp_path, capsys, monkeypatch):
     excitation (exit 2, one line); a new folder, or an earlier identify's, gets the model
     with its own run.json."""
     from fmil_drake.world import identification
+
     calls = []
-    model = {"sensing_profile": "e-series", "rms_residual_Nm": [0.1] * 6, "duration_s": 1.0,
-             "friction": {k: [0.1] * 6 for k in ("viscous", "a", "b", "va", "vb", "offset")}}
-    monkeypatch.setattr(identification, "identify_model",
-                        lambda s, c=None: calls.append(1) or dict(model))
+    model = {
+        "sensing_profile": "e-series",
+        "rms_residual_Nm": [0.1] * 6,
+        "duration_s": 1.0,
+        "friction": {k: [0.1] * 6 for k in ("viscous", "a", "b", "va", "vb", "offset")},
+    }
+    monkeypatch.setattr(
+        identification, "identify_model", lambda s, c=None: calls.append(1) or dict(model)
+    )
     run = earlier_run(tmp_path / "run", {"friction_model.json": "{}"})
     before = tree(run)
     (tmp_path / "file").write_text("x")
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "a.txt").write_text("mine")
-    for out, words in ((run, "holds the output of `fmil-drake run`"),
-                       (tmp_path / "notes", "not an fmil-drake run folder"),
-                       (tmp_path / "file", "is a file, not a folder")):
+    for out, words in (
+        (run, "holds the output of `fmil-drake run`"),
+        (tmp_path / "notes", "not an fmil-drake run folder"),
+        (tmp_path / "file", "is a file, not a folder"),
+    ):
         assert main(["identify", "--out", str(out)]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and words in err, err
-    far = scenario_file(tmp_path, "far.yaml", board={"center": [1.5, 0.1, 0.45],
-                                                      "normal": [-1.0, 0.0, 0.0]})
+    far = scenario_file(
+        tmp_path, "far.yaml", board={"center": [1.5, 0.1, 0.45], "normal": [-1.0, 0.0, 0.0]}
+    )
     assert main(["identify", str(far), "--out", str(tmp_path / "far")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "board.center: identify's press test is out of" in err, err
     assert calls == [] and tree(run) == before and not (tmp_path / "far").exists()
     out = tmp_path / "model"
-    for _ in range(2):                                  # new, then its own: replaced
+    for _ in range(2):  # new, then its own: replaced
         assert main(["identify", "--out", str(out), "--quiet"]) == 0
         record = json.loads((out / "run.json").read_text())
         assert record["command"] == "identify" and "friction_model.json" in record["files"]
@@ -160,11 +178,13 @@ def test_identify_follows_the_run_folder_rules(tmp_path, capsys, monkeypatch):
 
 def test_os_errors_exit_1_with_one_line_and_keep_the_earlier_run(tmp_path, capsys, monkeypatch):
     from fmil_drake.run import pipeline
+
     out = earlier_run(tmp_path / "run", {"metrics.json": '{"status": "ok"}'})
     before = tree(out)
 
     def disk_full(*_, **__):
         raise OSError(errno.ENOSPC, "No space left on device", str(out / "demo_0.npz"))
+
     monkeypatch.setattr(pipeline, "record_demonstrations", disk_full)
     assert main(["run", str(scenario_file(tmp_path)), "--out", str(out)]) == 1
     err = capsys.readouterr().err
@@ -174,8 +194,12 @@ def test_os_errors_exit_1_with_one_line_and_keep_the_earlier_run(tmp_path, capsy
 
 def test_unexpected_errors_exit_1_with_one_line(tmp_path, capsys, monkeypatch):
     from fmil_drake.run import pipeline
-    monkeypatch.setattr(pipeline, "record_demonstrations",
-                        lambda *a, **k: (_ for _ in ()).throw(ValueError("bad thing")))
+
+    monkeypatch.setattr(
+        pipeline,
+        "record_demonstrations",
+        lambda *a, **k: (_ for _ in ()).throw(ValueError("bad thing")),
+    )
     assert main(["run", str(scenario_file(tmp_path)), "--out", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "ValueError: bad thing" in err and "Traceback" not in err
@@ -185,12 +209,18 @@ def test_unexpected_errors_exit_1_with_one_line(tmp_path, capsys, monkeypatch):
 def test_rerun_with_fewer_demos_leaves_no_stale_files(tmp_path):
     out = tmp_path / "demos"
     for n in (2, 1):
-        s = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": n,
-                                                   "duration_s": 6.0})
+        s = scenario_file(
+            tmp_path, demonstration={"shape": "GShape", "n_demos": n, "duration_s": 6.0}
+        )
         assert main(["demonstrate", str(s), "--out", str(out), "--quiet"]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["demo_GShape_0.npz", "demonstration_metrics.json", "force_estimation.png",
-                     "friction_model.json", "run.json"]      # (the identified model: e-series)
+    assert names == [
+        "demo_GShape_0.npz",
+        "demonstration_metrics.json",
+        "force_estimation.png",
+        "friction_model.json",
+        "run.json",
+    ]  # (the identified model: e-series)
     record = json.loads((out / "run.json").read_text())
     assert sorted(record["files"]) == names[:-1]
     assert record["scenario"]["demonstration"]["n_demos"] == 1
@@ -216,8 +246,7 @@ def test_demonstrations_that_fail_their_checks_stop_before_learning(tmp_path, ca
 def test_a_failed_verdict_exits_3_and_the_report_opens_with_it(tmp_path, capsys):
     """Position control alone on a board 5 mm further than the skill assumes (paper Fig. 10a)
     never reaches it: contact lost, exit 3."""
-    s = scenario_file(tmp_path, reproduction={"force_control": False,
-                                              "board_offset_m": -0.005})
+    s = scenario_file(tmp_path, reproduction={"force_control": False, "board_offset_m": -0.005})
     out = tmp_path / "out"
     assert main(["run", str(s), "--out", str(out), "--quiet"]) == 3
     err = capsys.readouterr().err
@@ -236,15 +265,18 @@ def test_a_failed_verdict_exits_3_and_the_report_opens_with_it(tmp_path, capsys)
 
 
 def test_sigint_mid_reproduction_leaves_the_earlier_run_intact(tmp_path):
-    s = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": 1,
-                                               "duration_s": 8.0})
+    s = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": 1, "duration_s": 8.0})
     out = tmp_path / "out"
     # The earlier run: a finished folder (run.json) of the same scenario's demonstrations.
     assert main(["demonstrate", str(s), "--out", str(out), "--quiet"]) == 0
     before = tree(out)
-    proc = subprocess.Popen([sys.executable, "-m", "fmil_drake", "run", str(s), "--out",
-                             str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fmil_drake", "run", str(s), "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     seen = []
     deadline = time.monotonic() + 240
     for line in proc.stderr:
@@ -252,7 +284,7 @@ def test_sigint_mid_reproduction_leaves_the_earlier_run_intact(tmp_path):
         if line.startswith("reproducing"):
             break
         assert time.monotonic() < deadline, seen
-    time.sleep(2.0)                                 # building is ~0.5 s: now it simulates
+    time.sleep(2.0)  # building is ~0.5 s: now it simulates
     proc.send_signal(signal.SIGINT)
     rest = proc.stderr.read()
     assert proc.wait(timeout=60) == 130, seen + [rest]
@@ -261,7 +293,7 @@ def test_sigint_mid_reproduction_leaves_the_earlier_run_intact(tmp_path):
     assert tree(out) == before
     parked = tmp_path / "out.incomplete"
     assert (parked / "skill.npz").exists() and not (parked / "metrics.json").exists()
-    assert not list(tmp_path.glob(".out.*"))         # no partial folder left behind
+    assert not list(tmp_path.glob(".out.*"))  # no partial folder left behind
 
 
 @pytest.mark.parametrize("command", ["sweep", "run"])
@@ -271,22 +303,38 @@ def test_ctrl_c_on_the_local_cluster_is_one_line(tmp_path, command):
     exit 130 and the command's one line (after its progress lines), no traceback."""
     if command == "sweep":
         file = tmp_path / "s.yaml"
-        file.write_text(yaml.safe_dump({
-            "base": "default", "set": {"demonstration.n_demos": 1,
-                                       "demonstration.duration_s": 5.0, "obstacles": [],
-                                       "sensing.profile": "ideal", "control.period_s": 0.002},
-            "vary": {"reproduction.board_offset_m": {"grid": [0.0, 0.001, 0.002, 0.003]}}}))
+        file.write_text(
+            yaml.safe_dump(
+                {
+                    "base": "default",
+                    "set": {
+                        "demonstration.n_demos": 1,
+                        "demonstration.duration_s": 5.0,
+                        "obstacles": [],
+                        "sensing.profile": "ideal",
+                        "control.period_s": 0.002,
+                    },
+                    "vary": {"reproduction.board_offset_m": {"grid": [0.0, 0.001, 0.002, 0.003]}},
+                }
+            )
+        )
         args, ready = ["sweep", str(file), "--workers", "2"], "Dask worker(s)"
     else:
-        file = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": 2,
-                                                      "duration_s": 10.0},
-                             sensing={"profile": "ideal"})
+        file = scenario_file(
+            tmp_path,
+            demonstration={"shape": "GShape", "n_demos": 2, "duration_s": 10.0},
+            sensing={"profile": "ideal"},
+        )
         args, ready = ["run", str(file), "--workers", "2"], "demonstration(s) of the"
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "fmil_drake", *args, "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True,           # a terminal's foreground job
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fmil_drake", *args, "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # a terminal's foreground job
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     seen = []
     deadline = time.monotonic() + 240
     for line in proc.stderr:
@@ -294,9 +342,9 @@ def test_ctrl_c_on_the_local_cluster_is_one_line(tmp_path, command):
         if ready in line:
             break
         assert time.monotonic() < deadline, seen
-    time.sleep(4.0)                                 # the workers are up and simulating
-    for _ in range(6):          # Ctrl-C: the whole group; again if it came while the cluster
-        os.killpg(proc.pid, signal.SIGINT)          # started (ignored then, as a user sees)
+    time.sleep(4.0)  # the workers are up and simulating
+    for _ in range(6):  # Ctrl-C: the whole group; again if it came while the cluster
+        os.killpg(proc.pid, signal.SIGINT)  # started (ignored then, as a user sees)
         try:
             proc.wait(timeout=10)
             break

@@ -1,4 +1,5 @@
 """Scenario loading: clear errors naming the field; the command line exits 2 on bad input."""
+
 import copy
 import dataclasses
 import datetime
@@ -36,7 +37,10 @@ def test_default_scenario_loads(scenario):
 
 
 def test_contract_example_loads(tmp_path):
-    s = load_scenario(write(tmp_path, """
+    s = load_scenario(
+        write(
+            tmp_path,
+            """
 demonstration: {shape: GShape, n_demos: 3, duration_s: 30.0}
 board: {center: [0.45, 0.10, 0.45], normal: [-2.0, 0.0, 0.0], drawing_width_m: 0.20}
 force: {goal_N: 10.0}
@@ -44,23 +48,28 @@ obstacles:
   - {center: [0.45, 0.175, 0.6], radius: 0.05}
 d_min_m: 0.06
 seed: 0
-"""))
-    assert s.board.normal == [-1.0, 0.0, 0.0]        # normalized
+""",
+        )
+    )
+    assert s.board.normal == [-1.0, 0.0, 0.0]  # normalized
     assert s.obstacles[0].center == [0.45, 0.175, 0.6]
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("board: {centre: [1, 2, 3]}", "board: unknown key 'centre'"),
-    ("forces: {goal_N: 3}", "top level: unknown key 'forces'"),
-    ("board: {center: [0.4, abc, 0.4]}", "board.center[1]: expected a number, got 'abc'"),
-    ("force: {goal_N: ten}", "force.goal_N: expected a number, got 'ten'"),
-    ("demonstration: {n_demos: 2.5}", "demonstration.n_demos: expected an integer"),
-    ("demonstration: {n_demos: 9}", "demonstration.n_demos"),
-    ("board: {normal: [0, 0, 0]}", "board.normal: must be a nonzero vector"),
-    ("obstacles: [{center: [1, 2], radius: 0.1}]", "obstacles[0].center: expected 3 numbers"),
-    ("board: [1, 2]", "board: expected a mapping"),
-    ("board: {center: [1, 2", "not valid YAML"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("board: {centre: [1, 2, 3]}", "board: unknown key 'centre'"),
+        ("forces: {goal_N: 3}", "top level: unknown key 'forces'"),
+        ("board: {center: [0.4, abc, 0.4]}", "board.center[1]: expected a number, got 'abc'"),
+        ("force: {goal_N: ten}", "force.goal_N: expected a number, got 'ten'"),
+        ("demonstration: {n_demos: 2.5}", "demonstration.n_demos: expected an integer"),
+        ("demonstration: {n_demos: 9}", "demonstration.n_demos"),
+        ("board: {normal: [0, 0, 0]}", "board.normal: must be a nonzero vector"),
+        ("obstacles: [{center: [1, 2], radius: 0.1}]", "obstacles[0].center: expected 3 numbers"),
+        ("board: [1, 2]", "board: expected a mapping"),
+        ("board: {center: [1, 2", "not valid YAML"),
+    ],
+)
 def test_bad_values_name_the_field(tmp_path, text, expected):
     path = write(tmp_path, text)
     with pytest.raises(InputError) as e:
@@ -74,12 +83,17 @@ def test_missing_file(tmp_path):
         load_scenario(tmp_path / "nope.yaml")
 
 
-@pytest.mark.parametrize("text", ["board: {centre: [1, 2, 3]}", "force: {goal_N: ten}", "",
-                                  "seed: 0\nseed: 1\n"])
+@pytest.mark.parametrize(
+    "text", ["board: {centre: [1, 2, 3]}", "force: {goal_N: ten}", "", "seed: 0\nseed: 1\n"]
+)
 def test_cli_run_bad_file_exits_2_with_one_line(tmp_path, text):
     path = write(tmp_path, text)
-    r = subprocess.run([sys.executable, "-m", "fmil_drake", "run", str(path), "--out",
-                        str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "fmil_drake", "run", str(path), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1, r.stderr
@@ -88,9 +102,20 @@ def test_cli_run_bad_file_exits_2_with_one_line(tmp_path, text):
 
 
 def test_cli_run_missing_file_exits_2(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "fmil_drake", "run", str(tmp_path / "x.yaml"),
-                        "--out", str(tmp_path / "out")], capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fmil_drake",
+            "run",
+            str(tmp_path / "x.yaml"),
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
 
 
@@ -106,13 +131,15 @@ def test_partial_section_keeps_the_scenario_defaults(tmp_path):
 
 def test_packaged_scenario_by_name(tmp_path, monkeypatch):
     from dataclasses import asdict
-    monkeypatch.chdir(tmp_path)                # no file called "default" here
+
+    monkeypatch.chdir(tmp_path)  # no file called "default" here
     assert asdict(load_scenario("default")) == asdict(default_scenario())
     with pytest.raises(InputError, match=r"not found \(packaged scenarios: .*default"):
         load_scenario("no_such_scenario")
 
 
 # --- the file itself: encoding, YAML syntax, empty, top level ------------------------------
+
 
 def error_of(path):
     """The message of the InputError ``load_scenario(path)`` raises; it starts with the file."""
@@ -136,20 +163,27 @@ def test_utf8_byte_order_mark_is_accepted(tmp_path):
     assert load_scenario(path).seed == 4
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("", EMPTY_SCENARIO),
-    ("# only a comment\n\n   # another\n", EMPTY_SCENARIO),
-    ("---\n", EMPTY_SCENARIO),
-    ("{}\n", EMPTY_SCENARIO),
-    ("- seed: 0\n- force: {goal_N: 3}\n",
-     "top level: expected a mapping of scenario fields (`name: value` lines), "
-     "got a list of 2 items"),
-    ("GShape\n", "top level: expected a mapping of scenario fields (`name: value` lines), "
-                 "got 'GShape'"),
-    ("42\n", "top level: expected a mapping of scenario fields"),
-    ("seed: 0\n---\nseed: 1\n", "not valid YAML at line 2: "),
-    ("seed: \x01\n", "not valid YAML at line 1: unacceptable character #x0001"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("", EMPTY_SCENARIO),
+        ("# only a comment\n\n   # another\n", EMPTY_SCENARIO),
+        ("---\n", EMPTY_SCENARIO),
+        ("{}\n", EMPTY_SCENARIO),
+        (
+            "- seed: 0\n- force: {goal_N: 3}\n",
+            "top level: expected a mapping of scenario fields (`name: value` lines), "
+            "got a list of 2 items",
+        ),
+        (
+            "GShape\n",
+            "top level: expected a mapping of scenario fields (`name: value` lines), got 'GShape'",
+        ),
+        ("42\n", "top level: expected a mapping of scenario fields"),
+        ("seed: 0\n---\nseed: 1\n", "not valid YAML at line 2: "),
+        ("seed: \x01\n", "not valid YAML at line 1: unacceptable character #x0001"),
+    ],
+)
 def test_empty_or_non_mapping_file(tmp_path, text, expected):
     path = write(tmp_path, text)
     assert expected in error_of(path)
@@ -158,7 +192,8 @@ def test_empty_or_non_mapping_file(tmp_path, text, expected):
 def test_empty_file_message_points_at_the_packaged_default(tmp_path):
     assert error_of(write(tmp_path, "")) == (
         f"{tmp_path / 's.yaml'}: the scenario file is empty (give at least one field; "
-        "`fmil-drake run default` runs the packaged default scenario)")
+        "`fmil-drake run default` runs the packaged default scenario)"
+    )
 
 
 def test_empty_section_keeps_the_scenario_defaults(tmp_path):
@@ -170,10 +205,22 @@ def test_empty_section_keeps_the_scenario_defaults(tmp_path):
 
 # --- numbers -------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("text, value", [
-    ("6e-2", 0.06), ("1E3", 1000.0), (".5", 0.5), ("-1e-3", -0.001), ("-.5", -0.5),
-    ("+2.5e+1", 25.0), ("1.5e3", 1500.0), ("1.", 1.0), ("1_000.5", 1000.5), ("10", 10.0),
-])
+
+@pytest.mark.parametrize(
+    "text, value",
+    [
+        ("6e-2", 0.06),
+        ("1E3", 1000.0),
+        (".5", 0.5),
+        ("-1e-3", -0.001),
+        ("-.5", -0.5),
+        ("+2.5e+1", 25.0),
+        ("1.5e3", 1500.0),
+        ("1.", 1.0),
+        ("1_000.5", 1000.5),
+        ("10", 10.0),
+    ],
+)
 def test_yaml_1_2_floats_are_numbers(tmp_path, text, value):
     s = load_scenario(write(tmp_path, f"reproduction: {{board_offset_m: {text}}}\n"))
     assert s.reproduction.board_offset_m == value
@@ -181,13 +228,14 @@ def test_yaml_1_2_floats_are_numbers(tmp_path, text, value):
 
 
 def test_float_resolver_leaves_other_scalars_alone():
-    data = load_yaml("a: 3\nb: 0x10\nc: 2001-12-14\nd: 1.2.3\ne: e3\nf: 1e\ng: '6e-2'\n"
-                     "h: .inf\ni: yes\n")
+    data = load_yaml(
+        "a: 3\nb: 0x10\nc: 2001-12-14\nd: 1.2.3\ne: e3\nf: 1e\ng: '6e-2'\nh: .inf\ni: yes\n"
+    )
     assert data["a"] == 3 and isinstance(data["a"], int)
     assert data["b"] == 16
     assert isinstance(data["c"], datetime.date)
     assert data["d"] == "1.2.3" and data["e"] == "e3" and data["f"] == "1e"
-    assert data["g"] == "6e-2"                                # quoted: a string
+    assert data["g"] == "6e-2"  # quoted: a string
     assert data["h"] == math.inf and data["i"] is True
 
 
@@ -195,14 +243,17 @@ def test_the_plain_safe_loader_is_unchanged():
     assert yaml.safe_load("x: 6e-2") == {"x": "6e-2"}
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("force: {goal_N: yes}", "force.goal_N: expected a number, got True"),
-    ("force: {goal_N: true}", "force.goal_N: expected a number, got True"),
-    ("force: {goal_N: '10'}", "force.goal_N: expected a number, got '10'"),
-    ("force: {goal_N: \"6e-2\"}", "force.goal_N: expected a number, got '6e-2'"),
-    ("demonstration: {n_demos: 1e0}", "demonstration.n_demos: expected an integer, got 1.0"),
-    ("force: {goal_N: .inf}", "force.goal_N: expected a finite number, got inf"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("force: {goal_N: yes}", "force.goal_N: expected a number, got True"),
+        ("force: {goal_N: true}", "force.goal_N: expected a number, got True"),
+        ("force: {goal_N: '10'}", "force.goal_N: expected a number, got '10'"),
+        ('force: {goal_N: "6e-2"}', "force.goal_N: expected a number, got '6e-2'"),
+        ("demonstration: {n_demos: 1e0}", "demonstration.n_demos: expected an integer, got 1.0"),
+        ("force: {goal_N: .inf}", "force.goal_N: expected a finite number, got inf"),
+    ],
+)
 def test_bools_and_strings_are_not_numbers(tmp_path, text, expected):
     path = write(tmp_path, text)
     assert error_of(path) == f"{path}: {expected}"
@@ -210,29 +261,43 @@ def test_bools_and_strings_are_not_numbers(tmp_path, text, expected):
 
 # --- duplicate keys ------------------------------------------------------------------------
 
-@pytest.mark.parametrize("text, expected", [
-    ("board:\n  center: [0.45, 0.1, 0.45]\n  center: [0.5, 0.1, 0.45]\n",
-     "line 3: duplicate key 'center' in board (first at line 2)"),
-    ("seed: 0\nforce: {goal_N: 3}\nseed: 1\n",
-     "line 3: duplicate key 'seed' at the top level (first at line 1)"),
-    ("obstacles:\n  - {center: [0.4, 0.2, 0.5], radius: 0.05}\n"
-     "  - {center: [0.4, 0.2, 0.3], radius: 0.05, radius: 0.1}\n",
-     "line 3: duplicate key 'radius' in obstacles[1] (first at line 3)"),
-    ("skill:\n  avoidance: {max_nodes: 20, 'max_nodes': 30}\n",
-     "line 2: duplicate key 'max_nodes' in skill.avoidance (first at line 2)"),
-])
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        (
+            "board:\n  center: [0.45, 0.1, 0.45]\n  center: [0.5, 0.1, 0.45]\n",
+            "line 3: duplicate key 'center' in board (first at line 2)",
+        ),
+        (
+            "seed: 0\nforce: {goal_N: 3}\nseed: 1\n",
+            "line 3: duplicate key 'seed' at the top level (first at line 1)",
+        ),
+        (
+            "obstacles:\n  - {center: [0.4, 0.2, 0.5], radius: 0.05}\n"
+            "  - {center: [0.4, 0.2, 0.3], radius: 0.05, radius: 0.1}\n",
+            "line 3: duplicate key 'radius' in obstacles[1] (first at line 3)",
+        ),
+        (
+            "skill:\n  avoidance: {max_nodes: 20, 'max_nodes': 30}\n",
+            "line 2: duplicate key 'max_nodes' in skill.avoidance (first at line 2)",
+        ),
+    ],
+)
 def test_duplicate_keys_are_rejected(tmp_path, text, expected):
     path = write(tmp_path, text)
     assert error_of(path) == f"{path}: {expected}"
 
 
 def test_merge_keys_may_be_overridden():
-    data = load_yaml("base: &b {radius: 0.05, center: [0, 0, 0]}\n"
-                     "ob: {<<: *b, radius: 0.1}\nsame: *b\n")
+    data = load_yaml(
+        "base: &b {radius: 0.05, center: [0, 0, 0]}\nob: {<<: *b, radius: 0.1}\nsame: *b\n"
+    )
     assert data["ob"] == {"radius": 0.1, "center": [0, 0, 0]}
 
 
 # --- a recorded demonstration file as demonstration.shape ----------------------------------
+
 
 def test_relative_npz_shape_resolves_from_the_scenario_folder(tmp_path, monkeypatch):
     folder = tmp_path / "scenarios"
@@ -240,7 +305,7 @@ def test_relative_npz_shape_resolves_from_the_scenario_folder(tmp_path, monkeypa
     (folder / "demos" / "d.npz").write_bytes(b"")
     scenario = folder / "s.yaml"
     scenario.write_text("demonstration: {shape: demos/d.npz}\n")
-    monkeypatch.chdir(tmp_path)                         # not the scenario's folder
+    monkeypatch.chdir(tmp_path)  # not the scenario's folder
     s = load_scenario("scenarios/s.yaml")
     assert s.demonstration.shape == str((folder / "demos" / "d.npz").resolve())
     assert Path(s.demonstration.shape).is_absolute()
@@ -260,7 +325,8 @@ def test_missing_npz_shape_names_scenario_field_and_resolved_path(tmp_path, monk
     monkeypatch.chdir(tmp_path / "sub")
     assert error_of(Path("s.yaml")) == (
         "s.yaml: demonstration.shape: demonstration file not found: "
-        f"{(tmp_path / 'demos' / 'nope.npz').resolve()}")
+        f"{(tmp_path / 'demos' / 'nope.npz').resolve()}"
+    )
 
 
 @pytest.mark.parametrize("n_demos", [3, 9])
@@ -269,22 +335,22 @@ def test_n_demos_with_npz_shape_is_rejected(tmp_path, n_demos):
     path = write(tmp_path, f"demonstration: {{shape: d.npz, n_demos: {n_demos}}}\n")
     assert error_of(path) == (
         f"{path}: demonstration.n_demos: a recorded demonstration file holds one "
-        "demonstration; remove n_demos (or set it to 1)")
+        "demonstration; remove n_demos (or set it to 1)"
+    )
 
 
-def test_scenario_from_dict_npz_shape_is_relative_to_the_working_directory(tmp_path,
-                                                                           monkeypatch):
+def test_scenario_from_dict_npz_shape_is_relative_to_the_working_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(InputError, match="demonstration.shape: demonstration file not found"):
         scenario_from_dict({"demonstration": {"shape": "d.npz"}})
     (tmp_path / "d.npz").write_bytes(b"")
-    assert scenario_from_dict({"demonstration": {"shape": "d.npz"}}).demonstration.shape == \
-        "d.npz"
+    assert scenario_from_dict({"demonstration": {"shape": "d.npz"}}).demonstration.shape == "d.npz"
     with pytest.raises(InputError, match="^demonstration.n_demos: a recorded demonstration"):
         scenario_from_dict({"demonstration": {"shape": "d.npz", "n_demos": 2}})
 
 
 # --- where a scenario came from ------------------------------------------------------------
+
 
 def test_source_file_is_recorded_but_not_a_field(tmp_path):
     path = write(tmp_path, "seed: 3\n")
@@ -317,6 +383,7 @@ def test_the_resolved_scenario_holds_what_the_run_uses(name, profile):
     profile decides, or a resolution that depends on what was resolved)."""
     from fmil_drake.io.scenario import load_scenario, resolve_scenario
     from fmil_drake.io.typed_yaml import to_dict
+
     s = load_scenario(name)
     s.sensing.profile = profile
     r = resolve_scenario(s)
@@ -325,5 +392,6 @@ def test_the_resolved_scenario_holds_what_the_run_uses(name, profile):
     assert r.sensing_parameters == s.sensing_parameters
     assert r.control.period_s == s.control_period_s
     assert r.force_layer.nominal_stiffness_N_per_m is not None
-    assert all(v is not None for k, v in to_dict(r.sensing).items()
-               if k not in ("friction_model_file",))
+    assert all(
+        v is not None for k, v in to_dict(r.sensing).items() if k not in ("friction_model_file",)
+    )

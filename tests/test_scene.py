@@ -1,4 +1,5 @@
 """Scene builder: models resolve through the package map, the board and obstacles are placed."""
+
 import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
@@ -27,7 +28,7 @@ def test_scene_has_robot_pen_board(scenario):
 def test_board_pose_in_plane_axes_point_up():
     X = board_pose([0.5, 0, 0.4], [-1, 0, 0])
     R = X.rotation().matrix()
-    np.testing.assert_allclose(R[:, 1], [0, 0, 1], atol=1e-12)    # surface y is world up
+    np.testing.assert_allclose(R[:, 1], [0, 0, 1], atol=1e-12)  # surface y is world up
     np.testing.assert_allclose(R[:, 2], [-1, 0, 0], atol=1e-12)
     assert np.linalg.det(R) == pytest.approx(1.0)
     # A horizontal board still gets a proper frame.
@@ -60,10 +61,15 @@ def test_parser_blocked_by_drake_network_setting_gives_clear_error(tmp_path):
     import os
     import subprocess
     import sys
+
     env = dict(os.environ, DRAKE_ALLOW_NETWORK="none", XDG_CACHE_HOME=str(tmp_path / "cache"))
-    r = subprocess.run([sys.executable, "-m", "fmil_drake", "export-diagrams", "--out",
-                        str(tmp_path / "out")], env=env, capture_output=True, text=True,
-                       timeout=300)
+    r = subprocess.run(
+        [sys.executable, "-m", "fmil_drake", "export-diagrams", "--out", str(tmp_path / "out")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.startswith("fmil-drake: error:")]

@@ -4,6 +4,7 @@ Each case file in tests/scenarios/ reproduces a reported failure (the file's com
 measured geometry); each must be refused with one line naming the file, the field, the body and
 the amount, before anything is simulated.  The passing scenarios must pass.
 """
+
 import copy
 from pathlib import Path
 
@@ -35,16 +36,34 @@ def refusal(name: str) -> SceneCheckError:
     return e.value
 
 
-@pytest.mark.parametrize("name, check, field, words", [
-    ("board_cuts_shoulder", "surface_contact", "board.center",
-     ["cuts ur5 shoulder_link by 7.0 mm", "at the start pose"]),
-    ("obstacle_beside_wrist", "start_goal_clearance", "obstacles[0]",
-     ["at the drawing's goal", "ur5 forearm_link is 55.6 mm from obstacles[0]",
-      "d_min_m 60 mm + reproduction.clearance_margin_m 5 mm"]),
-    ("force_300N", "torque", "force.goal_N", ["wrist_1_joint", "95 % of its 28 N m"]),
-    ("start_in_obstacle_band", "start_goal_clearance", "obstacles[0]",
-     ["start", "36 mm from", "d_min_m 60 mm", "reproduction.clearance_margin_m 5 mm"]),
-])
+@pytest.mark.parametrize(
+    "name, check, field, words",
+    [
+        (
+            "board_cuts_shoulder",
+            "surface_contact",
+            "board.center",
+            ["cuts ur5 shoulder_link by 7.0 mm", "at the start pose"],
+        ),
+        (
+            "obstacle_beside_wrist",
+            "start_goal_clearance",
+            "obstacles[0]",
+            [
+                "at the drawing's goal",
+                "ur5 forearm_link is 55.6 mm from obstacles[0]",
+                "d_min_m 60 mm + reproduction.clearance_margin_m 5 mm",
+            ],
+        ),
+        ("force_300N", "torque", "force.goal_N", ["wrist_1_joint", "95 % of its 28 N m"]),
+        (
+            "start_in_obstacle_band",
+            "start_goal_clearance",
+            "obstacles[0]",
+            ["start", "36 mm from", "d_min_m 60 mm", "reproduction.clearance_margin_m 5 mm"],
+        ),
+    ],
+)
 def test_impossible_scenarios_are_refused_before_simulating(name, check, field, words):
     e = refusal(name)
     first = e.findings[0]
@@ -57,17 +76,22 @@ def test_the_teachers_path_may_not_touch_an_obstacle(monkeypatch):
     """The teacher's planned path is checked too: a teacher that did not steer around the
     obstacle on its path (the steering switched off) is refused before simulating."""
     import fmil_drake.world.teacher_plan as teacher_plan
+
     monkeypatch.setattr(teacher_plan, "steer_around_obstacles", lambda path, scenario: path)
     e = refusal("obstacle_on_path")
     first = e.findings[0]
     assert (first.check, first.field) == ("obstacle_clearance", "obstacles[0]")
-    for w in ("pen holder goes 25.0 mm into obstacles[0]", "t = 1.56 s",
-              "the teacher's path may not touch an obstacle"):
+    for w in (
+        "pen holder goes 25.0 mm into obstacles[0]",
+        "t = 1.56 s",
+        "the teacher's path may not touch an obstacle",
+    ):
         assert w in str(e), str(e)
 
 
-@pytest.mark.parametrize("name", ["short_ok", "obstacle_on_path", "obstacle_near_wrist",
-                                  "table_ball"])
+@pytest.mark.parametrize(
+    "name", ["short_ok", "obstacle_on_path", "obstacle_near_wrist", "table_ball"]
+)
 def test_possible_scenarios_pass(name):
     check_scenario(load_scenario(CASES / f"{name}.yaml"))
 
@@ -78,7 +102,7 @@ def test_the_default_scenario_passes(scenario):
 
 def test_the_board_moved_clear_of_the_shoulder_passes():
     s = load_scenario(CASES / "board_cuts_shoulder.yaml")
-    s.board.center = [0.42, 0.0, 0.02]          # the same table, its edge clear of the shoulder
+    s.board.center = [0.42, 0.0, 0.02]  # the same table, its edge clear of the shoulder
     check_scenario(s)
 
 
@@ -86,7 +110,7 @@ def test_force_goal_within_the_limits_passes_and_a_raised_goal_is_named():
     s = load_scenario(CASES / "force_300N.yaml")
     s.force.goal_N = 150.0
     check_scenario(s)
-    s.reproduction.force_goal_N = 400.0         # only the reproduction asks for more
+    s.reproduction.force_goal_N = 400.0  # only the reproduction asks for more
     with pytest.raises(SceneCheckError, match=r"reproduction\.force_goal_N: pressing 400 N"):
         check_scenario(s)
 
@@ -94,8 +118,11 @@ def test_force_goal_within_the_limits_passes_and_a_raised_goal_is_named():
 def test_unreachable_board_names_the_field(scenario):
     s = copy.deepcopy(scenario)
     s.board.center = [1.5, 0.1, 0.45]
-    with pytest.raises(SceneCheckError, match=r"board\.center: demonstration 1's drawing is out "
-                                              r"of the UR5's reach"):
+    with pytest.raises(
+        SceneCheckError,
+        match=r"board\.center: demonstration 1's drawing is out "
+        r"of the UR5's reach",
+    ):
         check_scenario(s)
 
 
@@ -121,8 +148,11 @@ def test_a_cleaning_region_beyond_reach_names_the_region():
     centre is within reach."""
     s = load_scenario("cleaning")
     s.task_config.region_m = [2.0, 2.0]
-    with pytest.raises(SceneCheckError, match=r"cleaning\.region_m: demonstration 1's .* out of "
-                                              r"the UR5's reach"):
+    with pytest.raises(
+        SceneCheckError,
+        match=r"cleaning\.region_m: demonstration 1's .* out of "
+        r"the UR5's reach",
+    ):
         check_scenario(s)
 
 
@@ -135,6 +165,7 @@ def test_a_drawing_too_fast_for_the_joints_names_the_duration(scenario):
 
 def test_refusal_through_the_cli_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys):
     from fmil_drake.app.cli import main
+
     out = tmp_path / "out"
     assert main(["run", str(CASES / "board_cuts_shoulder.yaml"), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
@@ -147,12 +178,20 @@ def test_refusal_through_the_cli_is_one_line_exit_2_and_writes_nothing(tmp_path,
 def wrist_case():
     """The obstacle-beside-the-wrist scenario and its demonstration's planned joint path."""
     s = load_scenario(CASES / "obstacle_beside_wrist.yaml")
-    s.demonstration.obstacles = "absent"   # the teacher's path straight through (no steering)
+    s.demonstration.obstacles = "absent"  # the teacher's path straight through (no steering)
     (plan,) = teacher_plans(s)
     model = make_plant_model(s)
     tip = model.GetFrameByName("tool_tip")
-    traj = tip_path_to_joint_trajectory(model, tip, plan.t, plan.position, plan.velocity,
-                                        plan.acceleration, s.board_normal, s.robot.q0)
+    traj = tip_path_to_joint_trajectory(
+        model,
+        tip,
+        plan.t,
+        plan.position,
+        plan.velocity,
+        plan.acceleration,
+        s.board_normal,
+        s.robot.q0,
+    )
     return s, SceneProbe(s), traj
 
 
@@ -199,22 +238,28 @@ def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_ca
 
     from fmil_drake.world.scene_checks import _peak_contact_force
     from fmil_drake.world.trajectory import ChainKinematics
+
     s, probe, traj = wrist_case
     events = contact_events(probe, traj.t, traj.q)
     e = next(e for e in events if e.robot == "ur5 forearm_link")
-    e.samples = e.samples[len(e.samples) // 2:][:1]
+    e.samples = e.samples[len(e.samples) // 2 :][:1]
     k = e.samples[0]
     model = make_plant_model(s)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     plant, ctx = probe.scene.plant, probe._plant_context
-    (gid, _, p_W, n_W), = [c for c in probe.penetrations(traj.q[k - 1])
-                           if "forearm" in probe.names[c[0]]]
+    ((gid, _, p_W, n_W),) = [
+        c for c in probe.penetrations(traj.q[k - 1]) if "forearm" in probe.names[c[0]]
+    ]
     body = plant.GetBodyFromFrameId(probe.scene.scene_graph.model_inspector().GetFrameId(gid))
     plant.SetPositions(ctx, probe.scene.ur5, traj.q[k - 1])
     Jc = plant.CalcJacobianTranslationalVelocity(
-        ctx, JacobianWrtVariable.kV, body.body_frame(),
-        body.EvalPoseInWorld(ctx).inverse().multiply(p_W), plant.world_frame(),
-        plant.world_frame())
+        ctx,
+        JacobianWrtVariable.kV,
+        body.body_frame(),
+        body.EvalPoseInWorld(ctx).inverse().multiply(p_W),
+        plant.world_frame(),
+        plant.world_frame(),
+    )
     F_tip, f = np.array([10.0, 0.5, -0.3]), 42.0
     tau = np.zeros((len(traj.t), 6))
     tau[k] = kin.jacobian(traj.q[k - 1][None])[0][3:].T @ F_tip + Jc.T @ (f * n_W)
@@ -241,6 +286,7 @@ def test_contact_watch_sees_the_pen_hit_an_obstacle_in_a_simulated_demonstration
     unintended_contact."""
     import fmil_drake.world.teacher_plan as teacher_plan
     from fmil_drake.run import pipeline
+
     monkeypatch.setattr(teacher_plan, "steer_around_obstacles", lambda path, scenario: path)
     s = load_scenario(CASES / "obstacle_on_path.yaml")
     s.demonstration.duration_s = 3.0

@@ -1,5 +1,6 @@
 """Sensing as a real UR5 has it (issue 12): profiles, joint friction from Drake primitives, the
 sensor model, the observer's inexact model and friction compensation, identification."""
+
 import copy
 
 import numpy as np
@@ -27,10 +28,11 @@ def test_profiles_set_the_rate_and_can_be_overridden():
     for profile, period in (("ideal", 0.001), ("e-series", 0.002), ("cb3", 0.008)):
         s = scenario_from_dict({"sensing": {"profile": profile}})
         assert s.control_period_s == period
-    s = scenario_from_dict({"sensing": {"profile": "cb3", "latency_cycles": 2},
-                            "control": {"period_s": 0.004}})
+    s = scenario_from_dict(
+        {"sensing": {"profile": "cb3", "latency_cycles": 2}, "control": {"period_s": 0.004}}
+    )
     assert s.control_period_s == 0.004 and s.sensing_parameters.latency_cycles == 2
-    assert s.sensing_parameters.current_noise_A == 0.03          # the profile's, kept
+    assert s.sensing_parameters.current_noise_A == 0.03  # the profile's, kept
     ideal = scenario_from_dict({"sensing": {"profile": "ideal"}}).sensing_parameters
     assert not ideal.has_friction and not ideal.has_sensor_model
 
@@ -45,24 +47,31 @@ def test_controller_settings_follow_the_profile_unless_the_scenario_sets_them():
         assert s.rbfnn_config.latency_compensation is compensation
         assert s.force_layer_config.admittance_gain == admittance
         assert s.rbfnn.latency_compensation is None and s.force_layer.admittance_gain is None
-    s = scenario_from_dict({"sensing": {"profile": "e-series"},
-                            "rbfnn": {"latency_compensation": False},
-                            "force_layer": {"admittance_gain": 0.004}})
+    s = scenario_from_dict(
+        {
+            "sensing": {"profile": "e-series"},
+            "rbfnn": {"latency_compensation": False},
+            "force_layer": {"admittance_gain": 0.004},
+        }
+    )
     assert s.rbfnn_config.latency_compensation is False
     assert s.force_layer_config.admittance_gain == 0.004
     s = scenario_from_dict({"sensing": {"profile": "e-series"}})
-    s.sensing.profile = "ideal"                 # resolved when read, not when loaded
+    s.sensing.profile = "ideal"  # resolved when read, not when loaded
     assert s.rbfnn_config.latency_compensation is False
 
 
-@pytest.mark.parametrize("data, field", [
-    ({"profile": "cb4"}, "sensing.profile"),
-    ({"coulomb_friction": [1.0] * 5}, "sensing.coulomb_friction"),
-    ({"current_noise_A": -0.1}, "sensing.current_noise_A"),
-    ({"friction_compensation": "exact"}, "sensing.friction_compensation"),
-    ({"colomb_friction": [1.0] * 6}, "colomb_friction"),
-    ({"latency_cycles": 1000}, "sensing.latency_cycles: at most 2 control periods"),
-])
+@pytest.mark.parametrize(
+    "data, field",
+    [
+        ({"profile": "cb4"}, "sensing.profile"),
+        ({"coulomb_friction": [1.0] * 5}, "sensing.coulomb_friction"),
+        ({"current_noise_A": -0.1}, "sensing.current_noise_A"),
+        ({"friction_compensation": "exact"}, "sensing.friction_compensation"),
+        ({"colomb_friction": [1.0] * 6}, "colomb_friction"),
+        ({"latency_cycles": 1000}, "sensing.latency_cycles: at most 2 control periods"),
+    ],
+)
 def test_bad_sensing_values_name_the_field(data, field):
     with pytest.raises(InputError, match=field):
         scenario_from_dict({"sensing": data})
@@ -92,22 +101,31 @@ def test_friction_is_drake_primitives_equal_to_the_model():
     ctx = diagram.CreateDefaultContext()
     plant_ctx = scene.plant.GetMyMutableContextFromRoot(ctx)
     model = robot.simulated_friction
-    joints = [scene.plant.get_joint(j) for j in scene.plant.GetJointIndices(scene.ur5)
-              if scene.plant.get_joint(j).num_velocities()]
+    joints = [
+        scene.plant.get_joint(j)
+        for j in scene.plant.GetJointIndices(scene.ur5)
+        if scene.plant.get_joint(j).num_velocities()
+    ]
     assert [j.default_damping() for j in joints] == s.sensing_parameters.viscous_friction
     for v in (np.zeros(6), np.full(6, 0.01), np.array([0.3, -0.05, 0.1, -1.0, 0.002, 2.0])):
         scene.plant.SetVelocities(plant_ctx, scene.ur5, v)
-        out = robot.friction.get_output_port().Eval(
-            robot.friction.GetMyContextFromRoot(ctx))
+        out = robot.friction.get_output_port().Eval(robot.friction.GetMyContextFromRoot(ctx))
         np.testing.assert_allclose(out, model.torque(v) + model.viscous * v, atol=1e-12)
     # Stribeck: friction at the zone's end is 0.73 of Coulomb, reaching it at 0.12 rad/s.
     Fc = np.asarray(s.sensing_parameters.coulomb_friction)
-    k = 1                                           # the shoulder: a narrow stable zone
-    np.testing.assert_allclose(-model.torque(np.eye(6)[k] * model.va[k])[k]
-                               - model.viscous[k] * model.va[k] - model.offset[k],
-                               0.73 * Fc[k], rtol=1e-9)
-    np.testing.assert_allclose(-model.torque(np.eye(6)[k] * 0.2)[k] - model.viscous[k] * 0.2
-                               - model.offset[k], Fc[k], rtol=1e-9)
+    k = 1  # the shoulder: a narrow stable zone
+    np.testing.assert_allclose(
+        -model.torque(np.eye(6)[k] * model.va[k])[k]
+        - model.viscous[k] * model.va[k]
+        - model.offset[k],
+        0.73 * Fc[k],
+        rtol=1e-9,
+    )
+    np.testing.assert_allclose(
+        -model.torque(np.eye(6)[k] * 0.2)[k] - model.viscous[k] * 0.2 - model.offset[k],
+        Fc[k],
+        rtol=1e-9,
+    )
     # The zone is wide enough for the explicit 1 ms step on every joint.
     M = start_mass_diagonal(make_plant_model(s), s.robot.q0)
     assert np.all((model.a + model.b) / model.va * 1e-3 / M <= 0.5 + 1e-9)
@@ -117,6 +135,7 @@ def test_sensor_model_quantizes_delays_and_is_seeded():
     """Encoder steps, one control period of latency, currents quantized; the noise repeats
     with the seed."""
     from pydrake.common import RandomGenerator
+
     s, scene, robot, _ = friction_diagram()
     runs = []
     for seed in (0, 0, 1):
@@ -126,21 +145,23 @@ def test_sensor_model_quantizes_delays_and_is_seeded():
         model = make_plant_model(s2)
         robot = add_robot_sensing(builder, scene, s2, model)
         from pydrake.systems.primitives import ConstantVectorSource
+
         tau = builder.AddSystem(ConstantVectorSource(np.array([0.0, 20.0, 10.0, 1.0, 0.0, 0.0])))
         builder.Connect(tau.get_output_port(), scene.plant.get_actuation_input_port(scene.ur5))
         period = s2.control_period_s
-        true = LogVectorOutput(scene.plant.get_state_output_port(scene.ur5), builder,
-                               s2.simulation.time_step)
+        true = LogVectorOutput(
+            scene.plant.get_state_output_port(scene.ur5), builder, s2.simulation.time_step
+        )
         meas = LogVectorOutput(robot.measured_state, builder, period)
         torque = LogVectorOutput(robot.measured_torque, builder, period)
         diagram = builder.Build()
         sim = Simulator(diagram)
         ctx = sim.get_mutable_context()
         diagram.SetRandomContext(ctx, RandomGenerator(seed))
-        scene.plant.SetPositions(scene.plant.GetMyMutableContextFromRoot(ctx), scene.ur5,
-                                 s2.robot.q0)
-        robot.set_initial_measurements(diagram, ctx, np.r_[s2.robot.q0, np.zeros(6)],
-                                       np.zeros(6))
+        scene.plant.SetPositions(
+            scene.plant.GetMyMutableContextFromRoot(ctx), scene.ur5, s2.robot.q0
+        )
+        robot.set_initial_measurements(diagram, ctx, np.r_[s2.robot.q0, np.zeros(6)], np.zeros(6))
         sim.AdvanceTo(0.05)
         runs.append([log.FindLog(ctx).data().T for log in (true, meas, torque)])
     x, m, tq = runs[0]
@@ -155,16 +176,18 @@ def test_sensor_model_quantizes_delays_and_is_seeded():
     current = tq[2:] / kt
     step = s.sensing_parameters.current_resolution_A
     np.testing.assert_allclose(current / step, np.round(current / step), atol=1e-6)
-    np.testing.assert_array_equal(runs[0][1], runs[1][1])          # seeded
-    assert np.abs(runs[0][1] - runs[2][1]).max() > 0                # another seed differs
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])  # seeded
+    assert np.abs(runs[0][1] - runs[2][1]).max() > 0  # another seed differs
 
 
 def test_observer_model_is_not_the_simulated_robot():
     s = default_scenario()
     s.sensing.friction_compensation = "nominal"
     exact, obs = make_plant_model(s), observer_model(s, s.sensing_parameters)
-    masses = [(exact.GetBodyByName(b).default_mass(), obs.GetBodyByName(b).default_mass())
-              for b in ("upper_arm_link", "forearm_link", "wrist_1_link")]
+    masses = [
+        (exact.GetBodyByName(b).default_mass(), obs.GetBodyByName(b).default_mass())
+        for b in ("upper_arm_link", "forearm_link", "wrist_1_link")
+    ]
     errors = [abs(o / e - 1.0) for e, o in masses]
     assert all(0 < err <= 0.03 for err in errors), errors
     s.sensing.profile = "ideal"
@@ -177,23 +200,31 @@ def test_the_corrected_observer_model_holds_the_scenarios_tool(task):
     """With identified link corrections the observer's model still carries the task's tool
     (the press test reads its tip: with the pen's on the sponge it was 40 mm off)."""
     from fmil_drake.io.scenario import load_scenario
+
     s = default_scenario() if task == "drawing" else load_scenario("cleaning")
     links = {"forearm_link": [0.1, 0.0, 0.0, 0.01]}
     exact = make_plant_model(s)
     from fmil_drake.world.identification import _corrected_observer_model
+
     obs = _corrected_observer_model(s, s.sensing_parameters, links)
     assert obs.GetBodyByName("forearm_link").default_mass() == pytest.approx(
         observer_model(s, s.sensing_parameters, corrected=False)
-        .GetBodyByName("forearm_link").default_mass() + 0.1)
+        .GetBodyByName("forearm_link")
+        .default_mass()
+        + 0.1
+    )
     ce, co = exact.CreateDefaultContext(), obs.CreateDefaultContext()
-    tip = [m.CalcRelativeTransform(c, m.world_frame(), m.GetFrameByName("tool_tip"))
-           .translation() for m, c in ((exact, ce), (obs, co))]
+    tip = [
+        m.CalcRelativeTransform(c, m.world_frame(), m.GetFrameByName("tool_tip")).translation()
+        for m, c in ((exact, ce), (obs, co))
+    ]
     np.testing.assert_allclose(tip[0], tip[1], atol=1e-12)
 
 
 def test_latency_shrinks_the_gains():
     M = [0.4, 1.0, 0.5, 0.02, 0.005, 1e-4]
     from fmil_drake.systems.rbfnn_controller import RBFNNConfig
+
     g0, g1 = (resolve_gains(RBFNNConfig(), M, 0.002, d) for d in (0, 1))
     assert latency_gain_factor(0) == 1.0 and latency_gain_factor(1) == pytest.approx(1 / 3)
     np.testing.assert_allclose(np.asarray(g1.p2) / g0.p2, 1 / 3)
@@ -207,11 +238,14 @@ def test_kalman_lag_model_undoes_the_observers_lag():
     from dataclasses import replace
 
     from fmil_drake.systems.force_kalman_filter import KalmanConfig, filter_lag_s
+
     cfg = KalmanConfig(measurement_std_N=0.26)
     lagged = replace(cfg, observer_lag_rate=150.0)
     plain, lead = filter_lag_s(0.002, cfg, 2.0), filter_lag_s(0.002, lagged, 2.0)
-    print(f"filter delay at 2 Hz: {plain * 1e3:.1f} ms without the lag model, "
-          f"{lead * 1e3:.1f} ms with it")
+    print(
+        f"filter delay at 2 Hz: {plain * 1e3:.1f} ms without the lag model, "
+        f"{lead * 1e3:.1f} ms with it"
+    )
     assert plain > 2e-3 and lead < -1e-3, (plain, lead)
 
 
@@ -224,8 +258,9 @@ def identified():
 def test_identification_recovers_the_friction(identified):
     s, data = identified
     fit = FrictionModel.from_dict(data["friction"])
-    true = simulated_friction(s.sensing_parameters,
-                              start_mass_diagonal(make_plant_model(s), s.robot.q0), 1e-3)
+    true = simulated_friction(
+        s.sensing_parameters, start_mass_diagonal(make_plant_model(s), s.robot.q0), 1e-3
+    )
     # From the default excitation's data alone: the Coulomb level (a + b) of the three big
     # joints within 5 %; the friction curve over the speeds the excitation covered within 10 %
     # of the Coulomb level on every joint (measured: 1-6 %); the viscous coefficient within
@@ -234,8 +269,7 @@ def test_identification_recovers_the_friction(identified):
     np.testing.assert_allclose((fit.a + fit.b)[:3], (true.a + true.b)[:3], rtol=0.05)
     covered = np.asarray(data["covered_speed_rad_s"])
     v = np.linspace(-1.0, 1.0, 401)[:, None] * covered
-    assert np.all(np.abs(fit.torque(v) - true.torque(v)).max(axis=0)
-                  <= 0.1 * (true.a + true.b))
+    assert np.all(np.abs(fit.torque(v) - true.torque(v)).max(axis=0) <= 0.1 * (true.a + true.b))
     np.testing.assert_allclose(fit.viscous[1:3], true.viscous[1:3], rtol=0.15)
     assert fit.viscous[0] == pytest.approx(true.viscous[0], rel=0.3)
     assert max(data["rms_residual_Nm"]) < 0.25
@@ -254,6 +288,7 @@ def test_identification_recovers_a_friction_no_catalogue_holds():
     covers, and says how far that is).  The fit reads nothing of the plant's friction: given the
     catalogue's scenario with the same data, it gives the same model."""
     from fmil_drake.world.identification import fit, record_excitation
+
     s = default_scenario()
     base = s.sensing_parameters
     s.sensing.viscous_friction = [1.4 * x for x in base.viscous_friction]
@@ -267,20 +302,30 @@ def test_identification_recovers_a_friction_no_catalogue_holds():
     t, data, obs = record_excitation(s, s.identification)
     result = fit(s, s.identification, t, data, obs)
     f = result.friction
-    true = simulated_friction(s.sensing_parameters,
-                              start_mass_diagonal(make_plant_model(s), s.robot.q0),
-                              s.simulation.time_step)
-    edge = lambda m: m.a + m.b * m.va / m.vb                       # noqa: E731
-    print("viscous", f.viscous / true.viscous, "coulomb", (f.a + f.b) / (true.a + true.b),
-          "stribeck", f.vb / true.vb)
+    true = simulated_friction(
+        s.sensing_parameters,
+        start_mass_diagonal(make_plant_model(s), s.robot.q0),
+        s.simulation.time_step,
+    )
+    edge = lambda m: m.a + m.b * m.va / m.vb  # noqa: E731
+    print(
+        "viscous",
+        f.viscous / true.viscous,
+        "coulomb",
+        (f.a + f.b) / (true.a + true.b),
+        "stribeck",
+        f.vb / true.vb,
+    )
     big = slice(0, 4)
     np.testing.assert_allclose(f.viscous[big], true.viscous[big], rtol=0.2)
     np.testing.assert_allclose((f.a + f.b)[big], (true.a + true.b)[big], rtol=0.2)
     np.testing.assert_allclose(f.vb[big], true.vb[big], rtol=0.2)
     np.testing.assert_allclose(edge(f)[big], edge(true)[big], rtol=0.2)
     v = np.linspace(-1.0, 1.0, 401)[:, None] * result.covered_speed
-    assert np.all(np.abs(f.torque(v) - true.torque(v)).max(axis=0)
-                  <= 0.1 * (true.a + true.b)), (f, true)
+    assert np.all(np.abs(f.torque(v) - true.torque(v)).max(axis=0) <= 0.1 * (true.a + true.b)), (
+        f,
+        true,
+    )
     catalogue = default_scenario()
     catalogue.identification.duration_s = 8.0
     catalogue.identification.frequencies_hz = [0.22, 0.46, 0.82]
@@ -303,6 +348,7 @@ def test_press_test_skips_the_first_samples_and_refuses_a_fit_that_is_no_contact
 
     from fmil_drake.io.scenario import load_scenario
     from fmil_drake.world.identification import press_stiffness
+
     s = load_scenario(Path(__file__).parent / "scenarios" / "table_ball.yaml")
     s.sensing.profile = "e-series"
     s.control.period_s = None
@@ -327,13 +373,16 @@ def test_press_test_measures_the_contact_stiffness(identified):
 
     from fmil_drake.diagrams.plan import assumed_contact_stiffness as layer_stiffness
     from fmil_drake.world.scene import true_contact_stiffness
+
     s, data = identified
     press = data["contact"]
     builder = DiagramBuilder()
     true = true_contact_stiffness(add_scene(builder, s))
-    print(f"press test: k = {press['stiffness_N_per_m']:.4g} N/m (simulator {true:.4g}), "
-          f"surface {press['surface_offset_m'] * 1e3:+.3f} mm, fit RMS {press['rms_N']:.2f} N, "
-          f"up to {press['max_force_N']:.1f} N")
+    print(
+        f"press test: k = {press['stiffness_N_per_m']:.4g} N/m (simulator {true:.4g}), "
+        f"surface {press['surface_offset_m'] * 1e3:+.3f} mm, fit RMS {press['rms_N']:.2f} N, "
+        f"up to {press['max_force_N']:.1f} N"
+    )
     assert press["stiffness_N_per_m"] == pytest.approx(true, rel=0.15)
     assert abs(press["surface_offset_m"]) < 1e-4
     assert layer_stiffness(s, s.force_layer) == press["stiffness_N_per_m"]
@@ -345,6 +394,7 @@ def test_press_test_measures_the_contact_stiffness(identified):
 def record(profile, duration=8.0, **sensing):
     from fmil_drake.diagrams.demonstration import record_demonstration
     from fmil_drake.run.evaluation import observer_force_rmse
+
     s = default_scenario()
     s.sensing.profile = profile
     s.demonstration.duration_s = duration
@@ -386,6 +436,7 @@ def test_the_loop_reads_the_state_of_two_periods_ago(profile):
         joint_damping,
         measurement_age_s,
     )
+
     s = default_scenario()
     s.sensing.profile = profile
     s.obstacles = []
@@ -398,7 +449,7 @@ def test_the_loop_reads_the_state_of_two_periods_ago(profile):
     q0 = np.asarray(s.robot.q0)
     tau0 = holding_torque(model, q0)
 
-    class Push(LeafSystem):          # holds the arm, then pushes the base joint from t_10
+    class Push(LeafSystem):  # holds the arm, then pushes the base joint from t_10
         def __init__(self):
             super().__init__()
             self.x = self.DeclareVectorInputPort("x", 12)
@@ -428,6 +479,6 @@ def test_the_loop_reads_the_state_of_two_periods_ago(profile):
         shown.append(scene.plant.GetVelocities(plant_ctx, scene.ur5)[0])
     shown = np.asarray(shown)
     lag = round((2 * T - dt) / dt)
-    for k in range(13, 17):          # while the push is visible
+    for k in range(13, 17):  # while the push is visible
         assert push.read[k] == pytest.approx(shown[round(k * T / dt) - lag], abs=1e-12), k
         assert abs(push.read[k] - shown[round(k * T / dt) - lag + 1]) > 1e-6, k

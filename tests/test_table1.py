@@ -6,6 +6,7 @@ process of its own with BLAS on one thread (in this process, with the suite's mu
 BLAS on a loaded 2-core machine, its 800 x 800 ProMP regression alone took 10 s); the packages'
 DMP and ProMP get 50 basis functions and the GMM-DMP 10 Gaussians, the skill keeps its own.
 """
+
 from __future__ import annotations
 
 import json
@@ -21,8 +22,20 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from benchmarks import table1  # noqa: E402
 
-SHORT = ["--short", "--duration", "4", "--n-demos", "2", "--basis", "50",
-         "--gmm-components", "10", "--repeat", "1", "--json"]
+SHORT = [
+    "--short",
+    "--duration",
+    "4",
+    "--n-demos",
+    "2",
+    "--basis",
+    "50",
+    "--gmm-components",
+    "10",
+    "--repeat",
+    "1",
+    "--json",
+]
 
 
 @pytest.fixture(scope="module")
@@ -35,10 +48,15 @@ def demos():
 
 @pytest.fixture(scope="module")
 def rows():
-    out = subprocess.run([sys.executable, "-m", "benchmarks.table1", *SHORT], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "benchmarks.table1", *SHORT],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
-    assert "| fmil-drake skill (DMP + BLS) |" in out.stdout     # the markdown table
+    assert "| fmil-drake skill (DMP + BLS) |" in out.stdout  # the markdown table
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert result["paper"]["trajectory_similarity_m"] == 0.020
     return {r["name"].split(" (")[0]: r for r in result["rows"]}
@@ -50,12 +68,16 @@ def test_similarity_is_zero_for_the_demonstration_and_the_shift_for_a_shifted_on
     d = demos[0]
     one = [d]
     assert table1.similarity(d.tip_position, one) < 1e-12
-    shift = np.array([0.0, 0.003, -0.004])              # 5 mm
+    shift = np.array([0.0, 0.003, -0.004])  # 5 mm
     assert table1.similarity(d.tip_position + shift, one) == pytest.approx(0.005, rel=1e-9)
     # Resampled to another number of samples (normalized time): still the demonstration.
     T = len(d.t)
-    half = np.column_stack([np.interp(np.linspace(0, 1, T // 2 + 1), np.linspace(0, 1, T),
-                                      d.tip_position[:, j]) for j in range(3)])
+    half = np.column_stack(
+        [
+            np.interp(np.linspace(0, 1, T // 2 + 1), np.linspace(0, 1, T), d.tip_position[:, j])
+            for j in range(3)
+        ]
+    )
     assert table1.similarity(half, one) < 1e-6
     # Against two different demonstrations: the average of the two distances, never zero.
     both = table1.similarity(d.tip_position, demos)
@@ -69,7 +91,7 @@ def test_every_method_reproduces_the_demonstrations(rows):
     generated path must be finite, close to the demonstrations' mean, and score about the
     spread between the demonstrations; the times are measured."""
     floor = rows["demonstrations' mean"]["trajectory_similarity_m"]
-    assert floor > 1e-3                                   # two different human recordings
+    assert floor > 1e-3  # two different human recordings
     # Distance to the demonstrations' mean (m): the skill (200 basis, BLS) reproduces it to well
     # under 0.1 mm; the packages' 50-basis DMP and ProMP to 2 mm; the coarse GMM-DMP to 1 cm.
     bounds = {"fmil-drake skill": 1e-4, "DMP": 2e-3, "ProMP": 2e-3, "GMM-DMP": 1e-2}

@@ -1,4 +1,5 @@
 """Pen-tip path -> joint trajectory (fmil_drake.world.trajectory)."""
+
 import numpy as np
 import pytest
 from pydrake.multibody.tree import JacobianWrtVariable
@@ -18,6 +19,7 @@ from fmil_drake.world.trajectory import (
 @pytest.fixture(scope="module")
 def model():
     from fmil_drake.io.scenario import default_scenario
+
     return make_plant_model(default_scenario())
 
 
@@ -29,6 +31,7 @@ def tip(model):
 @pytest.fixture(scope="module")
 def setup(model, tip):
     from fmil_drake.io.scenario import default_scenario
+
     s = default_scenario()
     n = s.board_normal
     centre = np.asarray(s.board.center) + 0.02 * n
@@ -51,11 +54,13 @@ def test_chain_kinematics_matches_drake(model, tip):
         X = tip.CalcPoseInWorld(ctx)
         np.testing.assert_allclose(p[k], X.translation(), atol=1e-12)
         np.testing.assert_allclose(R[k], X.rotation().matrix(), atol=1e-12)
-        J_drake = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tip,
-                                                    np.zeros(3), world, world)
+        J_drake = model.CalcJacobianSpatialVelocity(
+            ctx, JacobianWrtVariable.kV, tip, np.zeros(3), world, world
+        )
         np.testing.assert_allclose(J[k], J_drake, atol=1e-12)
-        a_bias = model.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, tip,
-                                                   np.zeros(3), world, world)
+        a_bias = model.CalcBiasSpatialAcceleration(
+            ctx, JacobianWrtVariable.kV, tip, np.zeros(3), world, world
+        )
         np.testing.assert_allclose(bias[k, :3], a_bias.rotational(), atol=1e-10)
         np.testing.assert_allclose(bias[k, 3:], a_bias.translational(), atol=1e-10)
 
@@ -85,11 +90,13 @@ def test_path_ik_reproduces_the_tip_path(model, tip, setup):
         assert axis_angle < 1e-4
         V = tip.CalcSpatialVelocity(ctx, world, world)
         np.testing.assert_allclose(V.translational(), pd[k], atol=1e-9)
-        np.testing.assert_allclose(V.rotational(), 0.0, atol=1e-9)   # the pen does not spin
-        a = model.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
-                                              world, world)
-        J = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
-                                              world, world)
+        np.testing.assert_allclose(V.rotational(), 0.0, atol=1e-9)  # the pen does not spin
+        a = model.CalcBiasSpatialAcceleration(
+            ctx, JacobianWrtVariable.kV, tip, np.zeros(3), world, world
+        )
+        J = model.CalcJacobianSpatialVelocity(
+            ctx, JacobianWrtVariable.kV, tip, np.zeros(3), world, world
+        )
         np.testing.assert_allclose(J[3:] @ traj.qdd[k] + a.translational(), pdd[k], atol=1e-8)
     # Every sample, by the vectorized model (checked against the plant above).
     R, pk = ChainKinematics.from_plant(model, tip).fk(traj.q)
@@ -98,8 +105,7 @@ def test_path_ik_reproduces_the_tip_path(model, tip, setup):
     # Derivatives consistent with each other (central differences, O(dt^2)).
     dt = t[1] - t[0]
     np.testing.assert_allclose(np.gradient(traj.q, dt, axis=0)[1:-1], traj.qd[1:-1], atol=1e-6)
-    np.testing.assert_allclose(np.gradient(traj.qd, dt, axis=0)[1:-1], traj.qdd[1:-1],
-                               atol=1e-5)
+    np.testing.assert_allclose(np.gradient(traj.qd, dt, axis=0)[1:-1], traj.qdd[1:-1], atol=1e-5)
     # The 3n-vector source layout.
     assert traj.samples().shape == (len(t), 18)
     pp = traj.as_piecewise_polynomial()
@@ -123,8 +129,7 @@ def test_long_path_is_exact_smooth_and_periodic(model, tip, setup):
     period, ramp = 6.0, 1.0
     t, p, pd, pdd = circle_path(centre, n, 0.05, period, 30.0, ramp_s=ramp)
     kin = ChainKinematics.from_plant(model, tip)
-    traj = tip_path_to_joint_trajectory(model, tip, t, p, pd, pdd, n, s.robot.q0,
-                                        kinematics=kin)
+    traj = tip_path_to_joint_trajectory(model, tip, t, p, pd, pdd, n, s.robot.q0, kinematics=kin)
     assert len(traj.t) == 30001 and traj.q.shape == traj.qd.shape == traj.qdd.shape == (30001, 6)
     np.testing.assert_array_equal(traj.t, t)
     # Forward kinematics of the Drake plant itself, on a spread of samples over all 30 s.
@@ -135,34 +140,39 @@ def test_long_path_is_exact_smooth_and_periodic(model, tip, setup):
         model.SetVelocities(ctx, traj.qd[k])
         X = tip.CalcPoseInWorld(ctx)
         np.testing.assert_allclose(X.translation(), p[k], rtol=0, atol=1e-8)
-        assert np.linalg.norm(np.cross(X.rotation().col(2), -n)) < 1e-8    # pen along -n
-        assert X.rotation().col(2) @ -n > 0.0                             # not reversed
+        assert np.linalg.norm(np.cross(X.rotation().col(2), -n)) < 1e-8  # pen along -n
+        assert X.rotation().col(2) @ -n > 0.0  # not reversed
         V = tip.CalcSpatialVelocity(ctx, world, world)
         np.testing.assert_allclose(V.translational(), pd[k], rtol=0, atol=1e-9)
         np.testing.assert_allclose(V.rotational(), 0.0, atol=1e-9)
-        a = model.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
-                                              world, world)
-        J = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
-                                              world, world)
-        np.testing.assert_allclose(J[3:] @ traj.qdd[k] + a.translational(), pdd[k], rtol=0,
-                                   atol=1e-8)
+        a = model.CalcBiasSpatialAcceleration(
+            ctx, JacobianWrtVariable.kV, tip, np.zeros(3), world, world
+        )
+        J = model.CalcJacobianSpatialVelocity(
+            ctx, JacobianWrtVariable.kV, tip, np.zeros(3), world, world
+        )
+        np.testing.assert_allclose(
+            J[3:] @ traj.qdd[k] + a.translational(), pdd[k], rtol=0, atol=1e-8
+        )
     # Every sample, by the vectorized model (checked against the plant in another test).
     R, pk = kin.fk(traj.q)
     assert np.abs(pk - p).max() < 1e-8
     assert np.linalg.norm(np.cross(R[:, :, 2], -n), axis=1).max() < 1e-8
     # qd and qdd are the time derivatives of q and qd (central differences, O(dt^2)).
     dt = t[1] - t[0]
-    np.testing.assert_allclose(np.gradient(traj.q, dt, axis=0)[1:-1], traj.qd[1:-1], rtol=0,
-                               atol=1e-6)
-    np.testing.assert_allclose(np.gradient(traj.qd, dt, axis=0)[1:-1], traj.qdd[1:-1],
-                               rtol=0, atol=1e-5)
+    np.testing.assert_allclose(
+        np.gradient(traj.q, dt, axis=0)[1:-1], traj.qd[1:-1], rtol=0, atol=1e-6
+    )
+    np.testing.assert_allclose(
+        np.gradient(traj.qd, dt, axis=0)[1:-1], traj.qdd[1:-1], rtol=0, atol=1e-5
+    )
     # After the ramp the circle repeats every period: so do the joints, turn after turn.
     k0, kp = int(round(ramp / dt)), int(round(period / dt))
     for m in range(1, 5):
         np.testing.assert_allclose(traj.q[k0 + m * kp], traj.q[k0], rtol=0, atol=1e-9)
         np.testing.assert_allclose(traj.qd[k0 + m * kp], traj.qd[k0], rtol=0, atol=1e-9)
     # ... and the joints really move over a turn (the repeat above is not a standstill).
-    assert np.ptp(traj.q[k0:k0 + kp], axis=0).max() > 0.1
+    assert np.ptp(traj.q[k0 : k0 + kp], axis=0).max() > 0.1
 
 
 def test_unreachable_path_names_time_and_position(model, tip, setup):
@@ -170,7 +180,7 @@ def test_unreachable_path_names_time_and_position(model, tip, setup):
     t = np.arange(3001) * 1e-3
     x = t / t[-1]
     up = np.array([0.0, 0.0, 1.0])
-    p = centre + np.outer(x ** 2 * (3 - 2 * x), up)          # rises 1 m, out of reach
+    p = centre + np.outer(x**2 * (3 - 2 * x), up)  # rises 1 m, out of reach
     pd = np.gradient(p, t, axis=0)
     pdd = np.gradient(pd, t, axis=0)
     with pytest.raises(UnreachableError, match=r"unreachable at t = \d+\.\d+ s, tip position"):
@@ -193,8 +203,9 @@ def test_velocity_limit_is_an_error(model, tip, setup):
     t, p, pd, pdd = circle_path(centre, n, 0.08, 4.0, 2.0, ramp_s=0.5)
     tip_path_to_joint_trajectory(model, tip, t, p, pd, pdd, n, s.robot.q0)
     with pytest.raises(UnreachableError, match="velocity beyond its limit"):
-        tip_path_to_joint_trajectory(model, tip, t, p, pd, pdd, n, s.robot.q0,
-                                     PathIKConfig(velocity_limit_fraction=0.01))
+        tip_path_to_joint_trajectory(
+            model, tip, t, p, pd, pdd, n, s.robot.q0, PathIKConfig(velocity_limit_fraction=0.01)
+        )
 
 
 def test_position_limit_message():
@@ -202,7 +213,18 @@ def test_position_limit_message():
     p = np.zeros((5, 3))
     q = np.zeros((5, 6))
     q[3, 2] = 3.2
-    with pytest.raises(UnreachableError, match=r"joint elbow position above its upper limit at "
-                                               r"t = 0.003 s"):
-        _check_limits(t, p, q, np.zeros((5, 6)), -np.pi * np.ones(6), np.pi * np.ones(6),
-                      np.pi * np.ones(6), ["a", "b", "elbow", "d", "e", "f"])
+    with pytest.raises(
+        UnreachableError,
+        match=r"joint elbow position above its upper limit at "
+        r"t = 0.003 s",
+    ):
+        _check_limits(
+            t,
+            p,
+            q,
+            np.zeros((5, 6)),
+            -np.pi * np.ones(6),
+            np.pi * np.ones(6),
+            np.pi * np.ones(6),
+            ["a", "b", "elbow", "d", "e", "f"],
+        )

@@ -1,6 +1,7 @@
 """The verdict (fmil_drake.run.verdict): each check trips on a run that breaks it and passes on one
 that does not.  Synthetic, time-aligned series here; the system tests in test_reproduction.py
 and test_run_folder.py check the verdict of real runs."""
+
 import numpy as np
 import pytest
 
@@ -16,14 +17,26 @@ EFFORT = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
 def good_run():
     t = np.arange(T) * 1e-3
     drawing = (t >= 0.2) & (t <= 1.8)
-    m = {"contact_fraction": 1.0, "force_tracking_rmse_N": 0.2,
-         "joint_tracking_error_max_rad": 1e-3, "tip_path_error_m": 1e-3,
-         "tip_path_in_plane_error_m": 1e-3,
-         "min_obstacle_distance_m": 0.08}
-    series = {"t": t, "drawing": drawing, "in_contact": np.ones(T, bool),
-              "force_error": np.full(T, 0.2), "torque": np.full((T, 6), 5.0), "effort": EFFORT,
-              "joint_error": np.full((T, 6), 1e-3), "tip_error": np.full(T, 1e-3),
-              "obstacle_t": t[::10], "obstacle_distance": np.full(len(t[::10]), 0.08)}
+    m = {
+        "contact_fraction": 1.0,
+        "force_tracking_rmse_N": 0.2,
+        "joint_tracking_error_max_rad": 1e-3,
+        "tip_path_error_m": 1e-3,
+        "tip_path_in_plane_error_m": 1e-3,
+        "min_obstacle_distance_m": 0.08,
+    }
+    series = {
+        "t": t,
+        "drawing": drawing,
+        "in_contact": np.ones(T, bool),
+        "force_error": np.full(T, 0.2),
+        "torque": np.full((T, 6), 5.0),
+        "effort": EFFORT,
+        "joint_error": np.full((T, 6), 1e-3),
+        "tip_error": np.full(T, 1e-3),
+        "obstacle_t": t[::10],
+        "obstacle_distance": np.full(len(t[::10]), 0.08),
+    }
     return m, series
 
 
@@ -42,7 +55,7 @@ def test_a_good_run_passes():
 def test_contact_lost_trips_below_95_percent_and_says_when():
     m, s = good_run()
     s["in_contact"][1000:1200] = False
-    m["contact_fraction"] = float(s["in_contact"][s["drawing"]].mean())      # 0.875
+    m["contact_fraction"] = float(s["in_contact"][s["drawing"]].mean())  # 0.875
     (f,) = verdict(m, s)
     assert f["check"] == "contact_lost" and f["limit"] == 0.95
     assert f["t_s"] == pytest.approx(1.0)
@@ -57,16 +70,16 @@ def test_force_limit_is_max_of_1N_and_10_percent(goal, limit):
     m["force_tracking_rmse_N"] = limit * 1.01
     (f,) = verdict(m, s, goal=goal)
     assert (f["check"], f["limit"]) == ("force_tracking", limit)
-    assert f["t_s"] == pytest.approx(1.5)              # the worst moment
+    assert f["t_s"] == pytest.approx(1.5)  # the worst moment
     m["force_tracking_rmse_N"] = limit * 0.99
     assert verdict(m, s, goal=goal) == []
 
 
 def test_torque_at_the_limit_for_more_than_1_percent_of_steps():
     m, s = good_run()
-    s["torque"][500:515, 3] = 28.0                      # 15 steps of 2001: 0.75 %
+    s["torque"][500:515, 3] = 28.0  # 15 steps of 2001: 0.75 %
     assert verdict(m, s) == []
-    s["torque"][500:530, 3] = -28.0                     # 30 steps: 1.5 %
+    s["torque"][500:530, 3] = -28.0  # 30 steps: 1.5 %
     (f,) = verdict(m, s)
     assert f["check"] == "torque_saturation" and f["t_s"] == pytest.approx(0.5)
 
@@ -103,13 +116,26 @@ def test_unintended_contact_is_a_failure_with_bodies_and_span():
 def demo(**changes):
     t = np.arange(T) * 1e-3
     force = np.where((t > 0.2) & (t < 1.8), 10.0, 0.0)
-    fields = dict(shape="GShape", recording=0, t=t, q=np.zeros((T, 6)), v=np.zeros((T, 6)),
-                  tau_applied=np.full((T, 6), 3.0), tip_position=np.zeros((T, 3)),
-                  tip_axis=np.tile([0.0, 0.0, 1.0], (T, 1)), tau_ext_estimate=np.zeros((T, 6)),
-                  force_estimate=np.zeros((T, 3)), force_filtered=np.zeros((T, 3)),
-                  pressing_force=force + 0.05, force_command=force, true_force=np.zeros((T, 3)),
-                  true_pressing_force=force, in_contact=force > 0,
-                  board_center=np.zeros(3), board_normal=np.array([-1.0, 0.0, 0.0]))
+    fields = dict(
+        shape="GShape",
+        recording=0,
+        t=t,
+        q=np.zeros((T, 6)),
+        v=np.zeros((T, 6)),
+        tau_applied=np.full((T, 6), 3.0),
+        tip_position=np.zeros((T, 3)),
+        tip_axis=np.tile([0.0, 0.0, 1.0], (T, 1)),
+        tau_ext_estimate=np.zeros((T, 6)),
+        force_estimate=np.zeros((T, 3)),
+        force_filtered=np.zeros((T, 3)),
+        pressing_force=force + 0.05,
+        force_command=force,
+        true_force=np.zeros((T, 3)),
+        true_pressing_force=force,
+        in_contact=force > 0,
+        board_center=np.zeros(3),
+        board_normal=np.array([-1.0, 0.0, 0.0]),
+    )
     fields.update(changes)
     return Demonstration(**fields)
 

@@ -19,6 +19,7 @@ Joint i's origin in body i-1 is therefore D_{i-1} (identity for joint 1, whose p
 ``base_link`` = DH frame 0).  Centres of mass, inertias and geometry are published / designed in
 DH frame i and mapped through D_i here.  ``tool0`` is DH frame 6 (the flange).
 """
+
 from __future__ import annotations
 
 import math
@@ -30,17 +31,41 @@ import numpy as np
 D = [0.089159, 0.0, 0.0, 0.10915, 0.09465, 0.0823]
 A = [0.0, -0.425, -0.39225, 0.0, 0.0, 0.0]
 ALPHA = [math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0]
-BODY = ["shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link",
-        "wrist_3_link"]
-JOINT = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-         "wrist_2_joint", "wrist_3_joint"]
+BODY = [
+    "shoulder_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+]
+JOINT = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+]
 BASE_MASS = 4.0
 MASS = [3.7, 8.393, 2.275, 1.219, 1.219, 0.1879]
-COM = [[0.0, -0.02561, 0.00193], [0.2125, 0.0, 0.11336], [0.15, 0.0, 0.0265],
-       [0.0, -0.0018, 0.01634], [0.0, 0.0018, 0.01634], [0.0, 0.0, -0.001159]]
+COM = [
+    [0.0, -0.02561, 0.00193],
+    [0.2125, 0.0, 0.11336],
+    [0.15, 0.0, 0.0265],
+    [0.0, -0.0018, 0.01634],
+    [0.0, 0.0018, 0.01634],
+    [0.0, 0.0, -0.001159],
+]
 # Cylinder approximation about the CoM: (i_perpendicular, i_axial).
-INERTIA = [(0.014972, 0.010406), (0.133886, 0.015107), (0.031217, 0.004095),
-           (0.0020139, 0.0021942), (0.0018310, 0.0021942), (8.0625e-5, 1.3212e-4)]
+INERTIA = [
+    (0.014972, 0.010406),
+    (0.133886, 0.015107),
+    (0.031217, 0.004095),
+    (0.0020139, 0.0021942),
+    (0.0018310, 0.0021942),
+    (8.0625e-5, 1.3212e-4),
+]
 # Our choice (documented): the cylinder axis of each inertia, in DH frame i.  The two long links
 # extend along DH x (a2, a3 are along x); the other links are housings around the next joint
 # axis, DH z.
@@ -56,17 +81,27 @@ TUBE = "0.75 0.76 0.78 1"
 DARK = "0.25 0.27 0.3 1"
 GEOMETRY = {
     "base_link": [("cyl", (0, 0, 0.043), "z", 0.075, 0.086, DARK)],
-    "shoulder_link": [("cyl", (0, -0.045, 0), "y", 0.06, 0.10, HOUSING),
-                      ("cyl", (0, 0, 0.065), "z", 0.06, 0.13, HOUSING)],
-    "upper_arm_link": [("cyl", (0.2125, 0, 0.136), "x", 0.045, 0.33, TUBE),
-                       ("cyl", (0.425, 0, 0.15), "z", 0.06, 0.04, HOUSING),
-                       ("cyl", (0, 0, 0.08), "z", 0.05, 0.13, HOUSING)],
-    "forearm_link": [("cyl", (0.196, 0, 0.016), "x", 0.038, 0.30, TUBE),
-                     ("cyl", (0, 0, 0.06), "z", 0.045, 0.11, HOUSING)],
-    "wrist_1_link": [("cyl", (0, -0.03, 0), "y", 0.045, 0.07, HOUSING),
-                     ("cyl", (0, 0, 0.045), "z", 0.045, 0.09, HOUSING)],
-    "wrist_2_link": [("cyl", (0, 0.03, 0), "y", 0.045, 0.07, HOUSING),
-                     ("cyl", (0, 0, 0.04), "z", 0.045, 0.08, HOUSING)],
+    "shoulder_link": [
+        ("cyl", (0, -0.045, 0), "y", 0.06, 0.10, HOUSING),
+        ("cyl", (0, 0, 0.065), "z", 0.06, 0.13, HOUSING),
+    ],
+    "upper_arm_link": [
+        ("cyl", (0.2125, 0, 0.136), "x", 0.045, 0.33, TUBE),
+        ("cyl", (0.425, 0, 0.15), "z", 0.06, 0.04, HOUSING),
+        ("cyl", (0, 0, 0.08), "z", 0.05, 0.13, HOUSING),
+    ],
+    "forearm_link": [
+        ("cyl", (0.196, 0, 0.016), "x", 0.038, 0.30, TUBE),
+        ("cyl", (0, 0, 0.06), "z", 0.045, 0.11, HOUSING),
+    ],
+    "wrist_1_link": [
+        ("cyl", (0, -0.03, 0), "y", 0.045, 0.07, HOUSING),
+        ("cyl", (0, 0, 0.045), "z", 0.045, 0.09, HOUSING),
+    ],
+    "wrist_2_link": [
+        ("cyl", (0, 0.03, 0), "y", 0.045, 0.07, HOUSING),
+        ("cyl", (0, 0, 0.04), "z", 0.045, 0.08, HOUSING),
+    ],
     "wrist_3_link": [("cyl", (0, 0, -0.01), "z", 0.04, 0.02, DARK)],
 }
 
@@ -96,9 +131,11 @@ def rpy_of(R: np.ndarray) -> tuple[float, float, float]:
     return r, p, y
 
 
-AXIS_TO_Z = {"x": np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0]], float),  # Ry(+pi/2): z -> x
-             "y": rot_x(-math.pi / 2),  # z -> y
-             "z": np.eye(3)}
+AXIS_TO_Z = {
+    "x": np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0]], float),  # Ry(+pi/2): z -> x
+    "y": rot_x(-math.pi / 2),  # z -> y
+    "z": np.eye(3),
+}
 
 
 def fmt(v) -> str:
@@ -122,13 +159,16 @@ def geometry_xml(link: str, X_J_DH: np.ndarray) -> list[str]:
         T = X_J_DH @ T
         shape = f'<cylinder radius="{r}" length="{length}"/>'
         lines += [
-            f'    <visual name="{link}_visual_{k}">', f"      {origin(T)}",
+            f'    <visual name="{link}_visual_{k}">',
+            f"      {origin(T)}",
             f"      <geometry>{shape}</geometry>",
             f'      <material name="{link}_mat_{k}"><color rgba="{rgba}"/></material>',
             "    </visual>",
-            f'    <collision name="{link}_collision_{k}">', f"      {origin(T)}",
+            f'    <collision name="{link}_collision_{k}">',
+            f"      {origin(T)}",
             f"      <geometry>{shape}</geometry>",
-            "    </collision>"]
+            "    </collision>",
+        ]
     return lines
 
 
@@ -138,21 +178,28 @@ def inertial_xml(i: int, X_J_DH: np.ndarray) -> list[str]:
     T[:3, 3] = COM[i]
     T = X_J_DH @ T
     perp, ax = INERTIA[i]
-    return ["    <inertial>", f"      {origin(T)}", f'      <mass value="{MASS[i]}"/>',
-            f'      <inertia ixx="{perp}" ixy="0" ixz="0" iyy="{perp}" iyz="0" izz="{ax}"/>',
-            "    </inertial>"]
+    return [
+        "    <inertial>",
+        f"      {origin(T)}",
+        f'      <mass value="{MASS[i]}"/>',
+        f'      <inertia ixx="{perp}" ixy="0" ixz="0" iyy="{perp}" iyz="0" izz="{ax}"/>',
+        "    </inertial>",
+    ]
 
 
 def make_urdf() -> str:
-    out = ['<?xml version="1.0"?>',
-           "<!-- GENERATED by tools/make_ur5_urdf.py from the published UR5 (CB3) parameters;"
-           " do not edit by hand. -->",
-           '<robot name="ur5" xmlns:drake="http://drake.mit.edu">',
-           '  <link name="base_link">',
-           "    <inertial>", '      <origin xyz="0 0 0.03" rpy="0 0 0"/>',
-           f'      <mass value="{BASE_MASS}"/>',
-           '      <inertia ixx="0.00443" ixy="0" ixz="0" iyy="0.00443" iyz="0" izz="0.0072"/>',
-           "    </inertial>"]
+    out = [
+        '<?xml version="1.0"?>',
+        "<!-- GENERATED by tools/make_ur5_urdf.py from the published UR5 (CB3) parameters;"
+        " do not edit by hand. -->",
+        '<robot name="ur5" xmlns:drake="http://drake.mit.edu">',
+        '  <link name="base_link">',
+        "    <inertial>",
+        '      <origin xyz="0 0 0.03" rpy="0 0 0"/>',
+        f'      <mass value="{BASE_MASS}"/>',
+        '      <inertia ixx="0.00443" ixy="0" ixz="0" iyy="0.00443" iyz="0" izz="0.0072"/>',
+        "    </inertial>",
+    ]
     out += geometry_xml("base_link", np.eye(4))
     out.append("  </link>")
     for i in range(6):
@@ -164,27 +211,37 @@ def make_urdf() -> str:
     for i in range(6):
         parent = "base_link" if i == 0 else BODY[i - 1]
         X = np.eye(4) if i == 0 else dh_offset(i - 1)
-        out += [f'  <joint name="{JOINT[i]}" type="revolute">',
-                f'    <parent link="{parent}"/>', f'    <child link="{BODY[i]}"/>',
-                f"    {origin(X)}", '    <axis xyz="0 0 1"/>',
-                f'    <limit lower="{-POSITION[i]!r}" upper="{POSITION[i]!r}" '
-                f'effort="{EFFORT[i]}" velocity="{VELOCITY[i]!r}"/>',
-                '    <dynamics damping="0" friction="0"/>',
-                "  </joint>",
-                f'  <transmission name="{JOINT[i]}_trans">',
-                "    <type>transmission_interface/SimpleTransmission</type>",
-                f'    <joint name="{JOINT[i]}">'
-                "<hardwareInterface>EffortJointInterface</hardwareInterface></joint>",
-                f'    <actuator name="{JOINT[i]}_motor"><mechanicalReduction>1'
-                "</mechanicalReduction></actuator>",
-                "  </transmission>"]
-    out += [f'  <frame name="tool0" link="wrist_3_link" xyz="{fmt(dh_offset(5)[:3, 3])}" '
-            'rpy="0 0 0"/>',
-            # The arm's links overlap at every joint by design: no self-collision among them.
-            '  <drake:collision_filter_group name="ur5_arm">']
+        out += [
+            f'  <joint name="{JOINT[i]}" type="revolute">',
+            f'    <parent link="{parent}"/>',
+            f'    <child link="{BODY[i]}"/>',
+            f"    {origin(X)}",
+            '    <axis xyz="0 0 1"/>',
+            f'    <limit lower="{-POSITION[i]!r}" upper="{POSITION[i]!r}" '
+            f'effort="{EFFORT[i]}" velocity="{VELOCITY[i]!r}"/>',
+            '    <dynamics damping="0" friction="0"/>',
+            "  </joint>",
+            f'  <transmission name="{JOINT[i]}_trans">',
+            "    <type>transmission_interface/SimpleTransmission</type>",
+            f'    <joint name="{JOINT[i]}">'
+            "<hardwareInterface>EffortJointInterface</hardwareInterface></joint>",
+            f'    <actuator name="{JOINT[i]}_motor"><mechanicalReduction>1'
+            "</mechanicalReduction></actuator>",
+            "  </transmission>",
+        ]
+    out += [
+        f'  <frame name="tool0" link="wrist_3_link" xyz="{fmt(dh_offset(5)[:3, 3])}" '
+        'rpy="0 0 0"/>',
+        # The arm's links overlap at every joint by design: no self-collision among them.
+        '  <drake:collision_filter_group name="ur5_arm">',
+    ]
     out += [f'    <drake:member link="{b}"/>' for b in ["base_link"] + BODY]
-    out += ['    <drake:ignored_collision_filter_group name="ur5_arm"/>',
-            "  </drake:collision_filter_group>", "</robot>", ""]
+    out += [
+        '    <drake:ignored_collision_filter_group name="ur5_arm"/>',
+        "  </drake:collision_filter_group>",
+        "</robot>",
+        "",
+    ]
     return "\n".join(out)
 
 

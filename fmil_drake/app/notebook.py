@@ -7,6 +7,7 @@ scenario's real settings (30 s drawings, 3 demonstrations).
 >>> from fmil_drake.app.notebook import short_mode, sized_scenario
 >>> s = sized_scenario()          # the default scenario, shortened in short mode
 """
+
 from __future__ import annotations
 
 import os
@@ -47,8 +48,10 @@ def connections(diagram) -> list[str]:
     """The diagram's wiring, one ``source.output -> destination.input`` line per connection."""
     lines = []
     for (dst, i), (src, o) in diagram.connection_map().items():
-        lines.append(f"{src.get_name()}.{src.get_output_port(o).get_name()} -> "
-                     f"{dst.get_name()}.{dst.get_input_port(i).get_name()}")
+        lines.append(
+            f"{src.get_name()}.{src.get_output_port(o).get_name()} -> "
+            f"{dst.get_name()}.{dst.get_input_port(i).get_name()}"
+        )
     return sorted(lines)
 
 
@@ -58,8 +61,9 @@ def render_svg(diagram, max_depth: int = 1) -> str | None:
     if dot is None:
         return None
     graph = diagram.GetGraphvizString(max_depth=max_depth)
-    result = subprocess.run([dot, "-Tsvg"], input=graph.encode(), capture_output=True,
-                            check=True, timeout=60)
+    result = subprocess.run(
+        [dot, "-Tsvg"], input=graph.encode(), capture_output=True, check=True, timeout=60
+    )
     return result.stdout.decode()
 
 
@@ -69,10 +73,13 @@ def show_diagram(diagram, max_depth: int = 1) -> None:
     svg = render_svg(diagram, max_depth)
     if svg is not None:
         from IPython.display import SVG, display
+
         display(SVG(svg))
         return
-    print("(Graphviz 'dot' is not installed, so the diagram is listed as text; install the "
-          "Debian package 'graphviz' to see it drawn.)")
+    print(
+        "(Graphviz 'dot' is not installed, so the diagram is listed as text; install the "
+        "Debian package 'graphviz' to see it drawn.)"
+    )
     print(f"diagram {diagram.get_name()!r}, subsystems:")
     for system in diagram.GetSystems():
         print(f"  {system.get_name()}  [{type(system).__name__}]")
@@ -87,6 +94,7 @@ def start_meshcat():
         return None
     try:
         from pydrake.geometry import Meshcat, MeshcatParams
+
         meshcat = Meshcat(MeshcatParams(host="localhost"))
     except Exception as e:  # noqa: BLE001 (a viewer is optional)
         print(f"Meshcat not available ({e}); continuing without the 3-D view.")

@@ -7,6 +7,7 @@ human-like pressing force, guiding the arm by hand: it reads the station's ``tru
 the simulator's contact ground truth, and loggers.  ``record_demonstration`` simulates it and turns
 the logs into a :class:`~fmil_drake.io.demonstrations.Demonstration`.
 """
+
 from __future__ import annotations
 
 import time
@@ -62,8 +63,9 @@ def teacher_period(scenario: Scenario) -> float:
     return max(dt, dt * int(round(period / dt)))
 
 
-def teacher_friction(scenario: Scenario, model, path: TeachingPath, normal, q_start,
-                     count: int = 5) -> dict:
+def teacher_friction(
+    scenario: Scenario, model, path: TeachingPath, normal, q_start, count: int = 5
+) -> dict:
     """What the teacher matches its stiffness to (:func:`~fmil_drake.systems.teacher.
     friction_matched`): the sensing profile's breakaway friction per joint (its Coulomb and
     offset torques: what a hand guiding the arm feels) and ``count`` poses along its path.
@@ -76,13 +78,12 @@ def teacher_friction(scenario: Scenario, model, path: TeachingPath, normal, q_st
     for k in np.linspace(0, len(path.t) - 1, count + 1).astype(int)[1:]:
         q = solve_tip_ik(model, tip, path.position[k], normal, q)
         poses.append(q)
-    return {"breakaway": np.abs(p.coulomb_friction) + np.abs(p.friction_offset),
-            "poses": poses}
+    return {"breakaway": np.abs(p.coulomb_friction) + np.abs(p.friction_offset), "poses": poses}
 
 
-def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
-                                observer_model: MultibodyPlant | None = None
-                                ) -> DemonstrationDiagram:
+def build_demonstration_diagram(
+    scenario: Scenario, recording: int = 0, observer_model: MultibodyPlant | None = None
+) -> DemonstrationDiagram:
     """Plant + teacher + observer + Kalman filter + ground truth + loggers for one recording.
 
     ``observer_model`` (default: an exact model of the robot) lets the observer run on a model
@@ -91,62 +92,106 @@ def build_demonstration_diagram(scenario: Scenario, recording: int = 0,
     """
     from ..io.scenario import task_of
     from .station import FROM_SCENARIO, StationOptions, make_station
+
     builder = DiagramBuilder()
     teaching = teaching_scenario(scenario)
     model = make_plant_model(scenario)
     dt = scenario.simulation.time_step
     path = teacher_path(scenario, recording)
     n = teaching.board_normal
-    q_start = solve_tip_ik(model, model.GetFrameByName("tool_tip"), path.position[0], n,
-                           start_posture(scenario))
+    q_start = solve_tip_ik(
+        model, model.GetFrameByName("tool_tip"), path.position[0], n, start_posture(scenario)
+    )
 
     # The robot (the sensing profile: friction in the plant, current-based torque, encoders,
     # noise, latency; the exact signals under "ideal"), its observer and filter.
-    station = make_station(scenario, builder, StationOptions(
-        world=teaching, model=model, kalman_pose=q_start,
-        observer_model=FROM_SCENARIO if observer_model is None else observer_model))
+    station = make_station(
+        scenario,
+        builder,
+        StationOptions(
+            world=teaching,
+            model=model,
+            kalman_pose=q_start,
+            observer_model=FROM_SCENARIO if observer_model is None else observer_model,
+        ),
+    )
     scene, plant = station.scene, station.plant
-    teacher = builder.AddNamedSystem("teacher", CartesianImpedanceTeacher(
-        model, model.GetFrameByName("tool_tip"), n, path.t,
-        path.position + np.outer(path.lift, n), path.velocity, path.force, q_start,
-        scenario.teacher, true_contact_stiffness(scene), teacher_period(scenario),
-        **teacher_friction(scenario, model, path, n, q_start)))
+    teacher = builder.AddNamedSystem(
+        "teacher",
+        CartesianImpedanceTeacher(
+            model,
+            model.GetFrameByName("tool_tip"),
+            n,
+            path.t,
+            path.position + np.outer(path.lift, n),
+            path.velocity,
+            path.force,
+            q_start,
+            scenario.teacher,
+            true_contact_stiffness(scene),
+            teacher_period(scenario),
+            **teacher_friction(scenario, model, path, n, q_start),
+        ),
+    )
     # The teacher guides the arm by hand: it feels its true motion (and, below, the pen's
     # pressure) through the station's truth ports.
     state = station.port("truth.state")
     builder.Connect(state, teacher.state_input)
     builder.Connect(teacher.torque_output, station.actuation_input)
 
-    truth = builder.AddNamedSystem("contact_truth", PenContactTruth(
-        plant, scene.pen_tip.body().index(), scene.board_surface.body().index(), n))
+    truth = builder.AddNamedSystem(
+        "contact_truth",
+        PenContactTruth(
+            plant, scene.pen_tip.body().index(), scene.board_surface.body().index(), n
+        ),
+    )
     builder.Connect(station.port("truth.contact_results"), truth.contact_results_input)
     # The teacher's hand feels the pen's pressure (not the robot: nothing records this path).
-    felt = builder.AddNamedSystem("teacher_feel", MatrixGain(
-        np.eye(len(TRUTH_FIELDS))[[TRUTH_FIELDS.index("normal_force")]]))
+    felt = builder.AddNamedSystem(
+        "teacher_feel", MatrixGain(np.eye(len(TRUTH_FIELDS))[[TRUTH_FIELDS.index("normal_force")]])
+    )
     builder.Connect(truth.truth_output, felt.get_input_port())
     builder.Connect(felt.get_output_port(), teacher.felt_force_input)
 
-    logs = {name: LogVectorOutput(station.port(port), builder, dt) for name, port in (
-        ("state", "truth.state"), ("tau_applied", "truth.torque_applied"),
-        ("tau_measured", "ur5.torque_measured"),
-        ("tau_ext_estimate", "ur5.external_torque_estimated"),
-        ("tau_ext_true", "truth.contact_forces"), ("force_estimate", "tool.force_estimated"),
-        ("force_filtered", "tool.force_filtered"))}
+    logs = {
+        name: LogVectorOutput(station.port(port), builder, dt)
+        for name, port in (
+            ("state", "truth.state"),
+            ("tau_applied", "truth.torque_applied"),
+            ("tau_measured", "ur5.torque_measured"),
+            ("tau_ext_estimate", "ur5.external_torque_estimated"),
+            ("tau_ext_true", "truth.contact_forces"),
+            ("force_estimate", "tool.force_estimated"),
+            ("force_filtered", "tool.force_filtered"),
+        )
+    }
     logs["force_command"] = LogVectorOutput(teacher.force_command_output, builder, dt)
     for name, log in logs.items():
         log.set_name(f"log_{name}")
     diagram = builder.Build()
     diagram.set_name("demonstration")
-    return DemonstrationDiagram(diagram, scene, model, path, q_start, teacher, station.observer,
-                                station.kalman, logs,
-                                task_of(scenario).demonstration_label(scenario), recording,
-                                station.sensing, task_of(scenario).contact_surface(teaching),
-                                station)
+    return DemonstrationDiagram(
+        diagram,
+        scene,
+        model,
+        path,
+        q_start,
+        teacher,
+        station.observer,
+        station.kalman,
+        logs,
+        task_of(scenario).demonstration_label(scenario),
+        recording,
+        station.sensing,
+        task_of(scenario).contact_surface(teaching),
+        station,
+    )
 
 
 @dataclass
 class SimulationLogs:
     """Logged signals (each (T, width)) on a common time grid, plus the timing."""
+
     t: np.ndarray
     data: dict[str, np.ndarray]
     wall_time_s: float
@@ -178,12 +223,15 @@ def start_at_rest(diagram, context, scene, q, robot=None, model=None, seed: int 
     scene.plant.SetVelocities(plant_ctx, scene.ur5, np.zeros(len(q)))
     if robot is not None:
         from ..world.sensing import holding_torque
-        robot.set_initial_measurements(diagram, context, np.concatenate([q, np.zeros(len(q))]),
-                                       holding_torque(model, q))
+
+        robot.set_initial_measurements(
+            diagram, context, np.concatenate([q, np.zeros(len(q))]), holding_torque(model, q)
+        )
 
 
-def simulate(dd: DemonstrationDiagram, scenario: Scenario,
-             end_time: float | None = None, progress=None) -> SimulationLogs:
+def simulate(
+    dd: DemonstrationDiagram, scenario: Scenario, end_time: float | None = None, progress=None
+) -> SimulationLogs:
     """Run the demonstration diagram from the start pose (at rest) to ``end_time``."""
     sim = Simulator(dd.diagram)
     context = sim.get_mutable_context()
@@ -219,28 +267,45 @@ def to_demonstration(dd: DemonstrationDiagram, logs: SimulationLogs) -> Demonstr
     # equal to the per-step ContactResults reading, tests/test_contact_truth.py).
     from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
     from ..world.trajectory import ChainKinematics
+
     kin = ChainKinematics.from_plant(model, tip)
     sphere = PenTipSphere.from_scene(dd.scene.plant, dd.scene.scene_graph, dd.scene.pen_tip)
-    centre, normal = (dd.contact_surface if dd.contact_surface is not None else
-                      (dd.scene.X_W_board.translation(), dd.scene.board_normal))
-    truth = pen_contact_truth_from_log(kin, q, logs.data["tau_ext_true"], sphere,
-                                       centre, normal)
+    centre, normal = (
+        dd.contact_surface
+        if dd.contact_surface is not None
+        else (dd.scene.X_W_board.translation(), dd.scene.board_normal)
+    )
+    truth = pen_contact_truth_from_log(kin, q, logs.data["tau_ext_true"], sphere, centre, normal)
     logs.data["truth"] = truth
     filtered = logs.data["force_filtered"]
     return Demonstration(
-        shape=dd.shape, recording=dd.recording, t=logs.t, q=q,
-        v=logs.data["state"][:, nq:], tau_applied=logs.data["tau_applied"],
-        tip_position=positions, tip_axis=axes, tau_ext_estimate=logs.data["tau_ext_estimate"],
-        force_estimate=logs.data["force_estimate"], force_filtered=filtered,
-        pressing_force=filtered @ n, force_command=logs.data["force_command"][:, 0],
-        true_force=truth[:, :3], true_pressing_force=truth[:, 3],
-        in_contact=truth[:, 5] > 0.5, board_center=np.asarray(dd.scene.X_W_board.translation()),
-        board_normal=np.asarray(n))
+        shape=dd.shape,
+        recording=dd.recording,
+        t=logs.t,
+        q=q,
+        v=logs.data["state"][:, nq:],
+        tau_applied=logs.data["tau_applied"],
+        tip_position=positions,
+        tip_axis=axes,
+        tau_ext_estimate=logs.data["tau_ext_estimate"],
+        force_estimate=logs.data["force_estimate"],
+        force_filtered=filtered,
+        pressing_force=filtered @ n,
+        force_command=logs.data["force_command"][:, 0],
+        true_force=truth[:, :3],
+        true_pressing_force=truth[:, 3],
+        in_contact=truth[:, 5] > 0.5,
+        board_center=np.asarray(dd.scene.X_W_board.translation()),
+        board_normal=np.asarray(n),
+    )
 
 
-def record_demonstration(scenario: Scenario, recording: int = 0,
-                         observer_model: MultibodyPlant | None = None, progress=None
-                         ) -> tuple[Demonstration, SimulationLogs]:
+def record_demonstration(
+    scenario: Scenario,
+    recording: int = 0,
+    observer_model: MultibodyPlant | None = None,
+    progress=None,
+) -> tuple[Demonstration, SimulationLogs]:
     """Build, simulate and record one demonstration (and return the raw logs too)."""
     dd = build_demonstration_diagram(scenario, recording, observer_model)
     logs = simulate(dd, scenario, progress=progress)

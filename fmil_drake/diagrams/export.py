@@ -8,6 +8,7 @@ so that the files depend only on the diagram's structure.  ``.svg`` files are re
 Graphviz's ``dot`` when it is installed (Debian package ``graphviz``); without it only the ``.dot``
 files are written.
 """
+
 from __future__ import annotations
 
 import logging
@@ -54,6 +55,7 @@ def _example_skill(scenario):
     build the reproduction diagram, whose structure does not depend on the skill's values."""
     from ..io.scenario import task_of
     from ..learning import ForceMotionSkill
+
     p = task_of(scenario).teaching_path(scenario, 0)
     return ForceMotionSkill.learn([(p.t, p.position, p.force)], scenario.skill)
 
@@ -67,6 +69,7 @@ def diagrams(scenario=None) -> dict:
     from .demonstration import build_demonstration_diagram
     from .press import build_press_diagram
     from .reproduction import build_reproduction_diagram
+
     s = scenario or default_scenario()
     s.demonstration.duration_s = 2.0
     out = {
@@ -79,8 +82,7 @@ def diagrams(scenario=None) -> dict:
             t = load_scenario(task)
             t.demonstration.duration_s = 2.0
             out[f"{task}_demonstration"] = build_demonstration_diagram(t, 0).diagram
-            out[f"{task}_reproduction"] = build_reproduction_diagram(
-                t, _example_skill(t)).diagram
+            out[f"{task}_reproduction"] = build_reproduction_diagram(t, _example_skill(t)).diagram
     return out
 
 
@@ -94,21 +96,26 @@ def export_diagrams(out_dir: str | Path = "diagrams") -> list[Path]:
     that is a file or under one, and a run or sweep folder (its ``run.json`` or
     ``sweep.json`` would no longer describe it)."""
     from ..errors import InputError
+
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: is a file, not a folder")
     for marker in ("run.json", "sweep.json"):
         if (out / marker).is_file():
-            raise InputError(f"--out {out}: is an fmil-drake run or sweep folder ({marker}); "
-                             "give the diagrams a folder of their own")
+            raise InputError(
+                f"--out {out}: is an fmil-drake run or sweep folder ({marker}); "
+                "give the diagrams a folder of their own"
+            )
     try:
         out.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
         raise InputError(f"--out {out}: a parent is a file, not a folder") from None
     dot_binary = shutil.which("dot")
     if dot_binary is None:
-        log.warning("Graphviz's `dot` is not installed (Debian: apt-get install graphviz): "
-                    "writing .dot files only, no .svg")
+        log.warning(
+            "Graphviz's `dot` is not installed (Debian: apt-get install graphviz): "
+            "writing .dot files only, no .svg"
+        )
     written = []
     for name, diagram in diagrams().items():
         top = normalize_ids(diagram.GetGraphvizString(max_depth=1))

@@ -10,6 +10,7 @@ run folder (``plan.npz``) and :meth:`ReproductionPlan.load` reads it back, so a 
 rebuilt, inspected or compared without planning again.
 :func:`fmil_drake.diagrams.reproduction.build_reproduction` only wires a station and a plan.
 """
+
 from __future__ import annotations
 
 import copy
@@ -47,6 +48,7 @@ from ..world.trajectory import ChainKinematics, JointTrajectory, tip_path_to_joi
 PLAN_FILE_FORMAT = "fmil_drake.ReproductionPlan"
 PLAN_FILE_VERSION = 1
 
+
 def start_pose_mass_matrix(model, q: np.ndarray) -> np.ndarray:
     """The model's mass matrix at ``q``."""
     ctx = model.CreateDefaultContext()
@@ -54,8 +56,9 @@ def start_pose_mass_matrix(model, q: np.ndarray) -> np.ndarray:
     return model.CalcMassMatrix(ctx)
 
 
-def planned_mass_matrices(model, t: np.ndarray, q: np.ndarray, spacing_s: float | None
-                          ) -> tuple[np.ndarray | None, np.ndarray]:
+def planned_mass_matrices(
+    model, t: np.ndarray, q: np.ndarray, spacing_s: float | None
+) -> tuple[np.ndarray | None, np.ndarray]:
     """The model's mass matrix scheduled along a planned joint trajectory (times ``t``,
     configurations ``q`` (T, n)): knots about ``spacing_s`` apart (the first and the last
     sample included), ``(knot_times (K,), mass_matrices (K, n, n))``.  ``spacing_s`` null or
@@ -102,12 +105,14 @@ def plan_inertia(mass_matrices: np.ndarray, period: float, viscous_friction=None
     return _period_inertia(diagonals.min(axis=0), period, viscous_friction)
 
 
-def start_pose_gains(model, q: np.ndarray, config, period: float, latency_cycles: int = 0,
-                     viscous_friction=None):
+def start_pose_gains(
+    model, q: np.ndarray, config, period: float, latency_cycles: int = 0, viscous_friction=None
+):
     """The RBFNN gains for ``period`` and the measurement latency (:func:`resolve_gains`)
     from :func:`start_pose_inertia`."""
-    return resolve_gains(config, start_pose_inertia(model, q, period, viscous_friction),
-                         period, latency_cycles)
+    return resolve_gains(
+        config, start_pose_inertia(model, q, period, viscous_friction), period, latency_cycles
+    )
 
 
 def initial_weights(model, q: np.ndarray, gains, samples: np.ndarray, sensing):
@@ -120,10 +125,18 @@ def initial_weights(model, q: np.ndarray, gains, samples: np.ndarray, sensing):
         return None
     from ..systems.rbfnn_controller import RBFNetwork
     from ..world.sensing import holding_torque
+
     n = len(q)
     floors = np.repeat(np.asarray(gains.min_half_range, float), n)
-    m = RBFNetwork.from_samples(samples, gains.n_centres, gains.width_factor, gains.min_width,
-                                floors, True, gains.placement_samples).num_nodes
+    m = RBFNetwork.from_samples(
+        samples,
+        gains.n_centres,
+        gains.width_factor,
+        gains.min_width,
+        floors,
+        True,
+        gains.placement_samples,
+    ).num_nodes
     W = np.zeros((n, m))
     W[:, -1] = holding_torque(model, q)
     return W.reshape(-1)
@@ -140,24 +153,30 @@ def real_board_scenario(scenario: Scenario) -> Scenario:
     ``reproduction.board_tilt_deg`` about its in-plane x axis through the centre, then by
     ``reproduction.board_tilt_y_deg`` about its in-plane y axis)."""
     from ..world.scene import board_pose
+
     real = copy.deepcopy(scenario)
     off = scenario.reproduction.board_offset_m
-    real.board.center = [float(v) for v in np.asarray(scenario.board.center)
-                         + off * scenario.board_normal]
+    real.board.center = [
+        float(v) for v in np.asarray(scenario.board.center) + off * scenario.board_normal
+    ]
     n = scenario.board_normal
     R = board_pose(scenario.board.center, n).rotation().matrix()
-    for axis, deg in ((R[:, 0], scenario.reproduction.board_tilt_deg),
-                      (R[:, 1], scenario.reproduction.board_tilt_y_deg)):
+    for axis, deg in (
+        (R[:, 0], scenario.reproduction.board_tilt_deg),
+        (R[:, 1], scenario.reproduction.board_tilt_y_deg),
+    ):
         tilt = np.radians(deg)
-        if tilt:        # Rodrigues about the in-plane axis (perpendicular to n)
+        if tilt:  # Rodrigues about the in-plane axis (perpendicular to n)
             n = np.cos(tilt) * n + np.sin(tilt) * np.cross(axis, n)
     real.board.normal = [float(v) for v in n / np.linalg.norm(n)]
     from ..io.scenario import task_of
+
     return task_of(scenario).reproduction_world(real)
 
 
-def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill,
-                      timeline: Timeline | None = None) -> dict:
+def generation_kwargs(
+    scenario: Scenario, skill: ForceMotionSkill, timeline: Timeline | None = None
+) -> dict:
     """Start, goal, force goal and obstacles of the drawing, from the scenario.
 
     ``reproduction.shift_m`` moves the drawing on the board (in-plane x, y of the board frame)
@@ -168,6 +187,7 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill,
     obstacles' sphere covers.
     """
     from ..world.scene import board_pose
+
     rep = scenario.reproduction
     c, n = assumed_board(scenario)
     R = board_pose(c, n).rotation().matrix()
@@ -182,13 +202,16 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill,
         amp, freq = rep.rhythm.values(timeline.drawing_times())
         kwargs["rhythm_amplitude"], kwargs["rhythm_frequency_scale"] = amp, freq
     from ..io.scenario import task_of
+
     task = task_of(scenario)
     kwargs.update(task.generation_targets(scenario, skill))
     if scenario.obstacles and rep.obstacle_refinement:
         from ..io.scenario import obstacle_covers
         from ..world.arm_clearance import arm_clearance_for
-        kwargs["obstacles"] = [Sphere(np.asarray(c, float), r)
-                               for c, r in obstacle_covers(scenario.obstacles)[0]]
+
+        kwargs["obstacles"] = [
+            Sphere(np.asarray(c, float), r) for c, r in obstacle_covers(scenario.obstacles)[0]
+        ]
         kwargs["d_min"] = scenario.d_min_m + rep.clearance_margin_m
         if task.path_on_surface:
             kwargs["plane_normal"] = n
@@ -196,19 +219,24 @@ def generation_kwargs(scenario: Scenario, skill: ForceMotionSkill,
     return kwargs
 
 
-def assumed_contact_stiffness(scenario: Scenario, layer_cfg,
-                              identified: dict | None = None) -> float | None:
+def assumed_contact_stiffness(
+    scenario: Scenario, layer_cfg, identified: dict | None = None
+) -> float | None:
     """The contact stiffness (N/m) the force layer's feed-forward assumes: the press test's
     (``fmil-drake identify``; ``identified``: the identified model's data, else the
     scenario's) where the sensing profile identifies its model and
     ``force_layer.identified_stiffness`` is on, else None (the layer's prior,
     ``force_layer.nominal_stiffness_N_per_m``).  Never the simulator's material."""
     p = scenario.sensing_parameters
-    if not (layer_cfg.identified_stiffness and p.friction_compensation == "identified"
-            and p.has_friction):
+    if not (
+        layer_cfg.identified_stiffness
+        and p.friction_compensation == "identified"
+        and p.has_friction
+    ):
         return None
     if identified is None:
         from ..world.identification import identified_model
+
         identified = identified_model(scenario)
     contact = identified.get("contact")
     return None if not contact else float(contact["stiffness_N_per_m"])
@@ -222,13 +250,21 @@ def _on_surface(samples: dict, c: np.ndarray, n: np.ndarray) -> tuple[np.ndarray
     return p, samples["velocity"] @ P, samples["acceleration"] @ P
 
 
-def layer_settings(scenario: Scenario, obs_model, task, centre: np.ndarray,
-                   normal: np.ndarray, start: np.ndarray, identified: dict | None = None):
+def layer_settings(
+    scenario: Scenario,
+    obs_model,
+    task,
+    centre: np.ndarray,
+    normal: np.ndarray,
+    start: np.ndarray,
+    identified: dict | None = None,
+):
     """The force layer's settings with what it derives filled in (all but the offset's
     bound, which needs the path), and what they were derived from:
     ``(config, loop, contact threshold (N), Kalman config, stiffness (N/m))``."""
     from ..systems.force_loop import ContactLoop
     from ..world.sensing import kalman_config, measurement_age_s
+
     sensing = scenario.sensing_parameters
     period = scenario.control_period_s
     cfg = scenario.force_layer_config
@@ -236,18 +272,23 @@ def layer_settings(scenario: Scenario, obs_model, task, centre: np.ndarray,
         cfg.admittance_gain = scenario.force_layer.admittance_gain
     q0 = start_posture(scenario)
     kalman_cfg = kalman_config(scenario, obs_model, q0)
-    noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
+    noise = filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0
     threshold = contact_threshold(cfg, noise)
     stiffness = assumed_contact_stiffness(scenario, cfg, identified)
     k = float(cfg.nominal_stiffness_N_per_m if stiffness is None else stiffness)
-    loop = ContactLoop(period, measurement_age_s(sensing, period), kalman_cfg,
-                       float(np.mean(scenario.observer.gains)))
+    loop = ContactLoop(
+        period,
+        measurement_age_s(sensing, period),
+        kalman_cfg,
+        float(np.mean(scenario.observer.gains)),
+    )
     d = np.asarray(start, float) - centre
     lever = float(np.linalg.norm(d - (d @ normal) * normal)) if task.path_on_surface else 0.0
     max_offset = cfg.max_offset_m
-    resolved = resolve_layer_config(cfg, loop, k, search_stop(cfg, threshold),
-                                    scenario.reproduction_force_goal_N, lever, lever)
-    resolved.max_offset_m = max_offset         # (from the path: plan_reproduction)
+    resolved = resolve_layer_config(
+        cfg, loop, k, search_stop(cfg, threshold), scenario.reproduction_force_goal_N, lever, lever
+    )
+    resolved.max_offset_m = max_offset  # (from the path: plan_reproduction)
     return resolved, loop, threshold, kalman_cfg, k
 
 
@@ -263,15 +304,23 @@ def approach_time(cfg, loop, stiffness: float, tare_s: float, retare_s: float = 
     if retare_s > 0:
         ramp = cfg.search_speed / max(cfg.search_speed, cfg.max_search_speed) * cfg.lift_time_s
         land = cfg.landing_speed or cfg.search_speed
-        total += (retare_s + cfg.standoff_margin_m / cfg.search_speed + 2.0 * ramp
-                  + cfg.standoff_margin_m / land + settle + cfg.search_delay_s)
+        total += (
+            retare_s
+            + cfg.standoff_margin_m / cfg.search_speed
+            + 2.0 * ramp
+            + cfg.standoff_margin_m / land
+            + settle
+            + cfg.search_delay_s
+        )
     return float(total)
+
 
 @dataclass
 class ReproductionPlan:
     """What a reproduction's diagram is built from, computed before it is built (paper Sec.
     4: the skill generated for the scene, mapped to the joints, the force layer and the
     controller set for it).  Arrays: T samples on the plant's time grid, n joints."""
+
     #: Approach, drawing, retreat (s) and the plant's time step.
     timeline: Timeline
     #: The generated drawing (DMP rollouts with the BLS refinement), from t = 0 of the drawing.
@@ -355,8 +404,10 @@ class ReproductionPlan:
                 raise ValueError(f"{path}: not a reproduction plan (no __plan__ entry)")
             meta = json.loads(str(f["__plan__"]))
             if meta.get("format") != PLAN_FILE_FORMAT or meta.get("version") != PLAN_FILE_VERSION:
-                raise ValueError(f"{path}: a {meta.get('format')} v{meta.get('version')} file, "
-                                 f"not a {PLAN_FILE_FORMAT} v{PLAN_FILE_VERSION}")
+                raise ValueError(
+                    f"{path}: a {meta.get('format')} v{meta.get('version')} file, "
+                    f"not a {PLAN_FILE_FORMAT} v{PLAN_FILE_VERSION}"
+                )
             plan = _decode(meta["plan"], {k: f[k] for k in f.files if k != "__plan__"})
         if not isinstance(plan, cls):
             raise ValueError(f"{path}: holds a {type(plan).__name__}, not a plan")
@@ -376,9 +427,13 @@ def _encode(value, arrays: dict, key: str):
         cls = type(value)
         if not cls.__module__.startswith("fmil_drake."):
             raise TypeError(f"{key}: a {cls.__module__}.{cls.__qualname__} cannot be saved")
-        return {"__dataclass__": f"{cls.__module__}:{cls.__qualname__}",
-                "fields": {f.name: _encode(getattr(value, f.name), arrays, f"{key}.{f.name}")
-                           for f in dataclasses.fields(value)}}
+        return {
+            "__dataclass__": f"{cls.__module__}:{cls.__qualname__}",
+            "fields": {
+                f.name: _encode(getattr(value, f.name), arrays, f"{key}.{f.name}")
+                for f in dataclasses.fields(value)
+            },
+        }
     if isinstance(value, tuple):
         return {"__tuple__": [_encode(v, arrays, f"{key}.{i}") for i, v in enumerate(value)]}
     if isinstance(value, list):
@@ -428,6 +483,7 @@ def identified_for(scenario: Scenario) -> dict | None:
     if p.friction_compensation != "identified" or not p.has_friction:
         return None
     from ..world.identification import identified_model
+
     return identified_model(scenario)
 
 
@@ -435,9 +491,11 @@ def reproduction_observer_model(scenario: Scenario, identified: dict | None):
     """The observer's robot model for ``scenario`` with the identified corrections in
     ``identified`` (not read again)."""
     from ..world.identification import observer_model
+
     links = (identified or {}).get("links")
-    return observer_model(scenario, scenario.sensing_parameters, corrected=bool(links),
-                          links=links or None)
+    return observer_model(
+        scenario, scenario.sensing_parameters, corrected=bool(links), links=links or None
+    )
 
 
 @dataclass
@@ -449,6 +507,7 @@ class OnlinePlan:
     the pen's rotation the joint solver keeps (3, 3), the surface the path is projected on
     (centre, normal;
     None: a path in space) and the first sample's joints."""
+
     forcing: np.ndarray
     tau: float
     alpha: np.ndarray
@@ -472,17 +531,19 @@ def uses_online_skill(scenario: Scenario) -> bool:
     return bool(scenario.events) if on is None else bool(on)
 
 
-def online_plan(scenario: Scenario, skill: ForceMotionSkill, plan: ReproductionPlan
-                ) -> OnlinePlan:
+def online_plan(scenario: Scenario, skill: ForceMotionSkill, plan: ReproductionPlan) -> OnlinePlan:
     """The online skill of ``plan``'s drawing (the skill's goal as the generation took it)."""
     from ..errors import InputError
     from ..io.scenario import task_of
     from ..learning.online import OnlineSkill
     from ..learning.phase import normalized_time
     from ..world.trajectory import pen_rotation
+
     if getattr(skill, "rhythm", None) is not None:
-        raise InputError("reproduction.online: a rhythmic skill (a loop on a carrier) is not "
-                         "stepped online; set reproduction.online: false")
+        raise InputError(
+            "reproduction.online: a rhythmic skill (a loop on a carrier) is not "
+            "stepped online; set reproduction.online: false"
+        )
     kwargs = generation_kwargs(scenario, skill, plan.timeline)
     m = skill.motion
     start = kwargs.get("start")
@@ -494,9 +555,15 @@ def online_plan(scenario: Scenario, skill: ForceMotionSkill, plan: ReproductionP
     g = plan.generated
     rep = scenario.reproduction
     online, state = OnlineSkill.from_generated(
-        g, np.asarray(goal, float), kf * fd.forcing(normalized_time(g.t)), kf * fd.goal,
-        (m.alpha, fd.alpha), (m.beta, fd.beta), goal_gain=m.alpha / 4.0,
-        coupling_gain=rep.phase_coupling_gain if rep.phase_coupling else 0.0)
+        g,
+        np.asarray(goal, float),
+        kf * fd.forcing(normalized_time(g.t)),
+        kf * fd.goal,
+        (m.alpha, fd.alpha),
+        (m.beta, fd.beta),
+        goal_gain=m.alpha / 4.0,
+        coupling_gain=rep.phase_coupling_gain if rep.phase_coupling else 0.0,
+    )
     model = make_plant_model(scenario)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     k0 = plan.timeline.index(plan.timeline.drawing_start)
@@ -505,15 +572,23 @@ def online_plan(scenario: Scenario, skill: ForceMotionSkill, plan: ReproductionP
     task = task_of(scenario)
     c, _ = assumed_board(scenario)
     return OnlinePlan(
-        forcing=online.forcing, tau=online.tau, alpha=online.alpha, beta=online.beta,
-        goal_gain=online.goal_gain, coupling_gain=online.coupling_gain,
+        forcing=online.forcing,
+        tau=online.tau,
+        alpha=online.alpha,
+        beta=online.beta,
+        goal_gain=online.goal_gain,
+        coupling_gain=online.coupling_gain,
         joint_bound_rad=float(scenario.checks.max_joint_error_rad),
         push_bounds_Nm=push_bounds(rep, plan.identified, plan.joints.num_joints),
         push_release_s=float(rep.push_release_s),
         push_max_hold_s=float(rep.push_max_hold_s),
-        start=state.as_vector(), pen_rotation=R,
+        start=state.as_vector(),
+        pen_rotation=R,
         surface=(np.asarray(c, float), np.asarray(plan.normal, float))
-        if task.path_on_surface else None, q0=q0.copy())
+        if task.path_on_surface
+        else None,
+        q0=q0.copy(),
+    )
 
 
 def push_bounds(rep, identified: dict | None, n: int) -> np.ndarray | None:
@@ -528,8 +603,9 @@ def push_bounds(rep, identified: dict | None, n: int) -> np.ndarray | None:
     return np.maximum(rep.push_residual_sigmas * rms, rep.push_residual_floor_Nm)
 
 
-def plan_reproduction(scenario: Scenario, skill: ForceMotionSkill,
-                      identified: dict | None = None) -> ReproductionPlan:
+def plan_reproduction(
+    scenario: Scenario, skill: ForceMotionSkill, identified: dict | None = None
+) -> ReproductionPlan:
     """The plan of ``scenario``'s reproduction of ``skill``: generate the drawing, map it to
     the joints, derive the force layer's settings and tables and the controller's gains
     (and, for an online skill, :class:`OnlinePlan`).  ``identified``: the identified model's
@@ -541,11 +617,13 @@ def plan_reproduction(scenario: Scenario, skill: ForceMotionSkill,
     return plan
 
 
-def _offline_plan(scenario: Scenario, skill: ForceMotionSkill,
-                  identified: dict | None = None) -> ReproductionPlan:
+def _offline_plan(
+    scenario: Scenario, skill: ForceMotionSkill, identified: dict | None = None
+) -> ReproductionPlan:
     from ..io.scenario import task_of
     from ..world.identification import observer_friction
     from ..world.sensing import FrictionModel, kalman_config, measurement_age_s
+
     rep = scenario.reproduction
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
@@ -557,8 +635,7 @@ def _offline_plan(scenario: Scenario, skill: ForceMotionSkill,
     #: The direction the force layer regulates (the assumed surface's normal by default); the
     #: tool's axis is kept along -n.
     n = np.asarray(task.contact_direction(scenario), float)
-    drawing_s = (scenario.demonstration.duration_s if rep.duration_s is None
-                 else rep.duration_s)
+    drawing_s = scenario.demonstration.duration_s if rep.duration_s is None else rep.duration_s
     model = make_plant_model(scenario)
     obs_model = reproduction_observer_model(scenario, identified)
     tip = model.GetFrameByName("tool_tip")
@@ -568,55 +645,85 @@ def _offline_plan(scenario: Scenario, skill: ForceMotionSkill,
     provisional = Timeline(1.0, drawing_s, rep.retreat_s, dt)
     kwargs = generation_kwargs(scenario, skill, provisional)
     start = np.asarray(kwargs.get("start", skill.motion.y0), float)
-    layer_cfg, loop, _, _, k_layer = layer_settings(scenario, obs_model, task, c, n, start,
-                                                    identified)
+    layer_cfg, loop, _, _, k_layer = layer_settings(
+        scenario, obs_model, task, c, n, start, identified
+    )
     # A derived approach holds the standoff for the tare and re-tares near the surface; a
     # fixed one searches at once.
     derived = rep.approach_s is None
-    retare = (sensing.tare_s if derived and layer_cfg.retare_near_surface
-              and layer_cfg.force_feedback and rep.force_control else 0.0)
-    approach = (approach_time(layer_cfg, loop, k_layer, sensing.tare_s, retare)
-                if derived else rep.approach_s)
+    retare = (
+        sensing.tare_s
+        if derived
+        and layer_cfg.retare_near_surface
+        and layer_cfg.force_feedback
+        and rep.force_control
+        else 0.0
+    )
+    approach = (
+        approach_time(layer_cfg, loop, k_layer, sensing.tare_s, retare)
+        if derived
+        else rep.approach_s
+    )
     timeline = Timeline(approach, drawing_s, rep.retreat_s, dt)
     clock = time.perf_counter()
-    generated = skill.generate(timeline.drawing_times(), dt=dt,
-                               **generation_kwargs(scenario, skill, timeline))
+    generated = skill.generate(
+        timeline.drawing_times(), dt=dt, **generation_kwargs(scenario, skill, timeline)
+    )
     generation_time = time.perf_counter() - clock
 
     samples = pad_trajectory(generated, timeline)
     if task.path_on_surface:
         p, v, a = _on_surface(samples, c, n)
-    else:       # a path in space (an approach, an insertion): as generated
+    else:  # a path in space (an approach, an insertion): as generated
         p, v, a = samples["position"], samples["velocity"], samples["acceleration"]
     kin = ChainKinematics.from_plant(model, tip)
-    traj = tip_path_to_joint_trajectory(model, tip, samples["t"], p, v, a, n,
-                                        start_posture(scenario), kinematics=kin)
-    jacobian = kin.jacobian(traj.q)           # (once: the normal maps and the drag's)
+    traj = tip_path_to_joint_trajectory(
+        model, tip, samples["t"], p, v, a, n, start_posture(scenario), kinematics=kin
+    )
+    jacobian = kin.jacobian(traj.q)  # (once: the normal maps and the drag's)
     g, h = normal_offset_maps(kin, traj.q, n, jacobian=jacobian)
     if layer_cfg.max_offset_m is None:
         from ..systems.force_loop import standoff
+
         lever = float(np.linalg.norm((p - c) - np.outer((p - c) @ n, n), axis=1).max())
-        layer_cfg = dataclasses.replace(layer_cfg, max_offset_m=standoff(
-            layer_cfg.surface_offset_uncertainty_m, layer_cfg.surface_tilt_uncertainty_deg,
-            lever, layer_cfg.standoff_margin_m))
+        layer_cfg = dataclasses.replace(
+            layer_cfg,
+            max_offset_m=standoff(
+                layer_cfg.surface_offset_uncertainty_m,
+                layer_cfg.surface_tilt_uncertainty_deg,
+                lever,
+                layer_cfg.standoff_margin_m,
+            ),
+        )
     if not rep.force_control:
         layer_cfg.force_feedback = False
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
     # The filter's noise model at the start pose (the derivation above took it at the start
     # posture, before the standoff was known).
     kalman_cfg = kalman_config(scenario, obs_model, q_initial)
-    noise = (filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0)
+    noise = filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0
     from ..world.scene import board_pose
+
     age = measurement_age_s(sensing, period)
-    surface = (surface_tables(h, traj.q, p, v, c, board_pose(c, n).rotation().matrix()[:, :2],
-                              age)
-               if task.path_on_surface else None)
-    drag = (drag_tables(jacobian, v, layer_cfg.drag_min_speed_m_s, age)
-            if task.path_on_surface and layer_cfg.drag_compensation else None)
-    force_limit = (layer_cfg.protective_force_factor * float(np.max(samples["force"]))
-                   + layer_cfg.protective_force_margin_N)
-    compensation = (FrictionModel.from_dict(identified["friction"]) if identified is not None
-                    else observer_friction(scenario, obs_model)["friction"])
+    surface = (
+        surface_tables(h, traj.q, p, v, c, board_pose(c, n).rotation().matrix()[:, :2], age)
+        if task.path_on_surface
+        else None
+    )
+    drag = (
+        drag_tables(jacobian, v, layer_cfg.drag_min_speed_m_s, age)
+        if task.path_on_surface and layer_cfg.drag_compensation
+        else None
+    )
+    force_limit = (
+        layer_cfg.protective_force_factor * float(np.max(samples["force"]))
+        + layer_cfg.protective_force_margin_N
+    )
+    compensation = (
+        FrictionModel.from_dict(identified["friction"])
+        if identified is not None
+        else observer_friction(scenario, obs_model)["friction"]
+    )
     viscous = None if compensation is None else np.asarray(compensation.viscous, float)
     # The latency compensation's model: the mass matrix at the start pose, or scheduled
     # along the planned joint trajectory (known before the run; the loop's model).  Scheduled,
@@ -624,7 +731,8 @@ def _offline_plan(scenario: Scenario, skill: ForceMotionSkill,
     rbfnn = scenario.rbfnn_config
     if rbfnn.latency_compensation and age > 0 and rbfnn.predictor_knot_spacing_s:
         knot_times, mass_matrix = planned_mass_matrices(
-            obs_model, traj.t, traj.q, rbfnn.predictor_knot_spacing_s)
+            obs_model, traj.t, traj.q, rbfnn.predictor_knot_spacing_s
+        )
         inertia = plan_inertia(mass_matrix, period, viscous)
     else:
         knot_times, mass_matrix = None, start_pose_mass_matrix(obs_model, q_initial)
@@ -632,18 +740,41 @@ def _offline_plan(scenario: Scenario, skill: ForceMotionSkill,
     gains = resolve_gains(rbfnn, inertia, period, sensing.loop_delay_cycles)
     if gains.w_bar is None:
         from ..systems.rbfnn_controller import ideal_weight_bound
-        gains = dataclasses.replace(gains, w_bar=ideal_weight_bound(obs_model, traj.samples(),
-                                                                    gains))
+
+        gains = dataclasses.replace(
+            gains, w_bar=ideal_weight_bound(obs_model, traj.samples(), gains)
+        )
     return ReproductionPlan(
-        timeline=timeline, generated=generated, generation_time_s=generation_time, path=p,
-        joints=traj, normal=n, normal_map=g, depth_map=h, stiffness_N_per_m=float(k_layer),
-        layer=layer_cfg, layer_noise_std_N=float(noise), surface=surface, drag=drag,
-        force_limit_N=float(force_limit), hold_until_s=sensing.tare_s if derived else 0.0,
-        retare_s=float(retare), controller=rep.controller, gains=gains,
+        timeline=timeline,
+        generated=generated,
+        generation_time_s=generation_time,
+        path=p,
+        joints=traj,
+        normal=n,
+        normal_map=g,
+        depth_map=h,
+        stiffness_N_per_m=float(k_layer),
+        layer=layer_cfg,
+        layer_noise_std_N=float(noise),
+        surface=surface,
+        drag=drag,
+        force_limit_N=float(force_limit),
+        hold_until_s=sensing.tare_s if derived else 0.0,
+        retare_s=float(retare),
+        controller=rep.controller,
+        gains=gains,
         initial_weights=initial_weights(obs_model, q_initial, gains, traj.samples(), sensing),
-        mass_matrix=mass_matrix, mass_matrix_times=knot_times, viscous_friction=viscous,
-        measurement_age_s=float(age), control_period_s=float(period), kalman=kalman_cfg,
-        kalman_tare_s=float(sensing.tare_s), observer_friction=compensation,
+        mass_matrix=mass_matrix,
+        mass_matrix_times=knot_times,
+        viscous_friction=viscous,
+        measurement_age_s=float(age),
+        control_period_s=float(period),
+        kalman=kalman_cfg,
+        kalman_tare_s=float(sensing.tare_s),
+        observer_friction=compensation,
         friction_feedforward=bool(sensing.friction_feedforward and compensation is not None),
-        q_initial=q_initial, identified=copy.deepcopy(identified), seed=int(scenario.seed),
-        insertion=None if task.path_on_surface else insertion_tables(jacobian, p, n))
+        q_initial=q_initial,
+        identified=copy.deepcopy(identified),
+        seed=int(scenario.seed),
+        insertion=None if task.path_on_surface else insertion_tables(jacobian, p, n),
+    )

@@ -12,6 +12,7 @@ a wrong ``k`` shows as a force error, as it would on a real robot.  The paper's 
 the position-control baseline.  Its job (checks, verdict,
 run folder: ``fmil-drake press``) is :mod:`fmil_drake.run.baseline`.
 """
+
 from __future__ import annotations
 
 import time
@@ -53,6 +54,7 @@ def assumed_stiffness(scenario: Scenario) -> float:
     model's press test where the sensing profile identifies one (as the force layer uses),
     else the force layer's prior ``nominal_stiffness_N_per_m``."""
     from .plan import assumed_contact_stiffness
+
     cfg = scenario.force_layer_config
     k = assumed_contact_stiffness(scenario, cfg)
     return float(cfg.nominal_stiffness_N_per_m if k is None else k)
@@ -67,16 +69,17 @@ def press_rest_posture(scenario: Scenario, q_approach: np.ndarray) -> np.ndarray
     return np.asarray(q_approach, float)
 
 
-def press_plan(scenario: Scenario, scene: SceneHandles, model) -> tuple[PiecewisePolynomial,
-                                                                        PiecewisePolynomial,
-                                                                        np.ndarray]:
+def press_plan(
+    scenario: Scenario, scene: SceneHandles, model
+) -> tuple[PiecewisePolynomial, PiecewisePolynomial, np.ndarray]:
     """Joint set-point trajectory q(t), pressing-force profile f(t), and the press pose."""
     cfg = scenario.baseline
     n = scene.board_normal
     c = np.asarray(scenario.board.center, float)
     tip = model.GetFrameByName("tool_tip")
-    q_approach = solve_tip_ik(model, tip, c + cfg.approach_standoff_m * n, n,
-                              start_posture(scenario))
+    q_approach = solve_tip_ik(
+        model, tip, c + cfg.approach_standoff_m * n, n, start_posture(scenario)
+    )
     q0 = press_rest_posture(scenario, q_approach)
     depth = scenario.force.goal_N / assumed_stiffness(scenario)
     q_press = solve_tip_ik(model, tip, c - depth * n, n, q_approach)
@@ -86,11 +89,11 @@ def press_plan(scenario: Scenario, scene: SceneHandles, model) -> tuple[Piecewis
     t_end = t_r + cfg.hold_time_s
     knots = np.column_stack([q0, q_approach, q_press, q_press])
     # Rest-to-rest cubic segments: zero velocity at every knot.
-    q_traj = PiecewisePolynomial.CubicHermite([0.0, t_a, t_t, t_end], knots,
-                                              np.zeros_like(knots))
+    q_traj = PiecewisePolynomial.CubicHermite([0.0, t_a, t_t, t_end], knots, np.zeros_like(knots))
     F = scenario.force.goal_N
-    force = PiecewisePolynomial.FirstOrderHold([0.0, t_t, t_r, t_end],
-                                               np.array([[0.0, 0.0, F, F]]))
+    force = PiecewisePolynomial.FirstOrderHold(
+        [0.0, t_t, t_r, t_end], np.array([[0.0, 0.0, F, F]])
+    )
     return q_traj, force, q_press
 
 
@@ -109,12 +112,14 @@ def build_press_diagram(scenario: Scenario) -> PressDiagram:
 
     stiffness = builder.AddNamedSystem("joint_stiffness", JointStiffnessController(model, kp, kd))
     # Output [q; qdot] of the cubic set-point: the controller's desired state.
-    setpoint = builder.AddNamedSystem("setpoint",
-                                      TrajectorySource(q_traj, output_derivative_order=1))
+    setpoint = builder.AddNamedSystem(
+        "setpoint", TrajectorySource(q_traj, output_derivative_order=1)
+    )
     force_cmd = builder.AddNamedSystem("pressing_force", TrajectorySource(force_traj))
-    ff = builder.AddNamedSystem("force_feedforward",
-                                TipForceFeedforward(model, model.GetFrameByName("tool_tip"),
-                                                    scene.board_normal))
+    ff = builder.AddNamedSystem(
+        "force_feedforward",
+        TipForceFeedforward(model, model.GetFrameByName("tool_tip"), scene.board_normal),
+    )
     total = builder.AddNamedSystem("torque_sum", Adder(2, model.num_actuators()))
     state = plant.get_state_output_port(scene.ur5)
     builder.Connect(state, stiffness.get_input_port_estimated_state())
@@ -125,9 +130,15 @@ def build_press_diagram(scenario: Scenario) -> PressDiagram:
     builder.Connect(ff.torque_output, total.get_input_port(1))
     builder.Connect(total.get_output_port(), plant.get_actuation_input_port(scene.ur5))
 
-    truth = builder.AddNamedSystem("contact_truth", PenContactTruth(
-        plant, scene.pen_tip.body().index(), scene.board_surface.body().index(),
-        scene.board_normal))
+    truth = builder.AddNamedSystem(
+        "contact_truth",
+        PenContactTruth(
+            plant,
+            scene.pen_tip.body().index(),
+            scene.board_surface.body().index(),
+            scene.board_normal,
+        ),
+    )
     builder.Connect(plant.get_contact_results_output_port(), truth.contact_results_input)
     dt = scenario.simulation.time_step
     state_log = LogVectorOutput(state, builder, dt)
@@ -135,19 +146,26 @@ def build_press_diagram(scenario: Scenario) -> PressDiagram:
     command_log = LogVectorOutput(force_cmd.get_output_port(), builder, dt)
     diagram = builder.Build()
     diagram.set_name("press")
-    return PressDiagram(diagram, scene, state_log, truth_log, command_log,
-                        touch_time=cfg.approach_time_s + cfg.touch_time_s,
-                        end_time=q_traj.end_time(), q_press=q_press,
-                        commanded_force=scenario.force.goal_N,
-                        q_rest=np.asarray(q_traj.value(0.0), float).ravel())
+    return PressDiagram(
+        diagram,
+        scene,
+        state_log,
+        truth_log,
+        command_log,
+        touch_time=cfg.approach_time_s + cfg.touch_time_s,
+        end_time=q_traj.end_time(),
+        q_press=q_press,
+        commanded_force=scenario.force.goal_N,
+        q_rest=np.asarray(q_traj.value(0.0), float).ravel(),
+    )
 
 
 @dataclass
 class PressResult:
     t: np.ndarray
-    state: np.ndarray        # (T, 12)
-    truth: np.ndarray        # (T, 6), fields of PenContactTruth
-    commanded: np.ndarray    # (T,)
+    state: np.ndarray  # (T, 12)
+    truth: np.ndarray  # (T, 6), fields of PenContactTruth
+    commanded: np.ndarray  # (T,)
     wall_time_s: float
     sim_time_s: float
     touch_time: float
@@ -171,9 +189,16 @@ def simulate_press(scenario: Scenario, end_time: float | None = None) -> PressRe
     wall = time.perf_counter() - start
     root = sim.get_context()
     logs = [x.FindLog(root) for x in (d.state_log, d.truth_log, d.command_log)]
-    return PressResult(t=logs[0].sample_times(), state=logs[0].data().T, truth=logs[1].data().T,
-                       commanded=logs[2].data()[0], wall_time_s=wall, sim_time_s=t_end,
-                       touch_time=d.touch_time, commanded_force=d.commanded_force)
+    return PressResult(
+        t=logs[0].sample_times(),
+        state=logs[0].data().T,
+        truth=logs[1].data().T,
+        commanded=logs[2].data()[0],
+        wall_time_s=wall,
+        sim_time_s=t_end,
+        touch_time=d.touch_time,
+        commanded_force=d.commanded_force,
+    )
 
 
 def press_metrics(r: PressResult, settle_s: float = 1.0) -> dict:
@@ -186,8 +211,9 @@ def press_metrics(r: PressResult, settle_s: float = 1.0) -> dict:
     return {
         "commanded_force_N": r.commanded_force,
         "contact_force_N": float(f.mean()),
-        "contact_force_error_pct": float(100 * abs(f.mean() - r.commanded_force)
-                                         / max(r.commanded_force, 1e-12)),
+        "contact_force_error_pct": float(
+            100 * abs(f.mean() - r.commanded_force) / max(r.commanded_force, 1e-12)
+        ),
         "contact_force_std_N": float(f.std()),
         "time_to_contact_s": float(r.t[first]) if first is not None else None,
         "contact_fraction_after_touch": float(in_contact[after].mean()),

@@ -14,6 +14,7 @@ generalized contact forces (:func:`~fmil_drake.systems.contact_truth.pen_contact
 so no Python runs for it per step.  ``build_reproduction_diagram(scenario, skill)`` plans and
 builds in one call.
 """
+
 from __future__ import annotations
 
 import copy
@@ -109,11 +110,14 @@ def _add_friction_feedforward(builder, feedforward, traj, friction):
     velocities (known along the whole trajectory: a ``TrajectorySource``, C++ per step)."""
     from pydrake.systems.primitives import Adder
     from pydrake.trajectories import PiecewisePolynomial
+
     n = traj.num_joints
-    qd = traj.samples()[:, n:2 * n]
+    qd = traj.samples()[:, n : 2 * n]
     table = -np.array([friction.torque(v) for v in qd])
-    source = builder.AddNamedSystem("friction_feedforward", TrajectorySource(
-        PiecewisePolynomial.FirstOrderHold(traj.t, table.T)))
+    source = builder.AddNamedSystem(
+        "friction_feedforward",
+        TrajectorySource(PiecewisePolynomial.FirstOrderHold(traj.t, table.T)),
+    )
     total = builder.AddNamedSystem("feedforward_sum", Adder(2, n))
     builder.Connect(feedforward, total.get_input_port(0))
     builder.Connect(source.get_output_port(), total.get_input_port(1))
@@ -124,11 +128,16 @@ def reproduction_station(scenario: Scenario, plan: ReproductionPlan) -> Station:
     """The station of ``scenario``'s reproduction (not yet in a diagram): the real board, the
     observer's model with the plan's identified corrections, its friction compensation and
     the filter's settings the plan derived."""
-    return Station(real_board_scenario(scenario), StationOptions(
-        model=make_plant_model(scenario),
-        observer_model=reproduction_observer_model(scenario, plan.identified),
-        observer_friction=plan.observer_friction, kalman=plan.kalman,
-        kalman_tare_s=plan.kalman_tare_s))
+    return Station(
+        real_board_scenario(scenario),
+        StationOptions(
+            model=make_plant_model(scenario),
+            observer_model=reproduction_observer_model(scenario, plan.identified),
+            observer_friction=plan.observer_friction,
+            kalman=plan.kalman,
+            kalman_tare_s=plan.kalman_tare_s,
+        ),
+    )
 
 
 def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
@@ -138,12 +147,19 @@ def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
     from ..systems.online_generator import OnlineSkillGenerator
     from ..systems.online_joint_reference import OnlineJointReference
     from ..world.trajectory import OnlineTipIK
+
     o = plan.online
     skill = OnlineSkill(o.forcing, o.tau, o.alpha, o.beta, o.goal_gain, o.coupling_gain)
     period = plan.control_period_s
-    generator = builder.AddNamedSystem("online_skill_generator", OnlineSkillGenerator(
-        skill, OnlineState.from_vector(o.start, skill.dims), period,
-        drawing_start_s=plan.timeline.drawing_start))
+    generator = builder.AddNamedSystem(
+        "online_skill_generator",
+        OnlineSkillGenerator(
+            skill,
+            OnlineState.from_vector(o.start, skill.dims),
+            period,
+            drawing_start_s=plan.timeline.drawing_start,
+        ),
+    )
     kin = ChainKinematics.from_plant(station.model, station.model.GetFrameByName("tool_tip"))
     ik = OnlineTipIK(kin, o.pen_rotation)
     if o.surface is not None:
@@ -154,18 +170,21 @@ def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
             return ik(q, p - ((p - c) @ n) * n, P @ pd, P @ pdd)
     else:
         solve = ik
-    reference = builder.AddNamedSystem("online_joint_reference",
-                                       OnlineJointReference(solve, o.q0, period))
+    reference = builder.AddNamedSystem(
+        "online_joint_reference", OnlineJointReference(solve, o.q0, period)
+    )
     builder.Connect(generator.tip_motion_output, reference.tip_motion_input)
-    moves = sorted((e for e in station.world.events if e.goal_moves is not None),
-                   key=lambda e: e.at_s)
-    if moves:                       # perception: the told goal, as a scripted source
+    moves = sorted(
+        (e for e in station.world.events if e.goal_moves is not None), key=lambda e: e.at_s
+    )
+    if moves:  # perception: the told goal, as a scripted source
         from pydrake.trajectories import PiecewisePolynomial
-        goal = np.asarray(o.start[2:2 + skill.dims - 1], float)
+
+        goal = np.asarray(o.start[2 : 2 + skill.dims - 1], float)
         times, goals = [0.0], [goal.copy()]
         for e in moves:
             shift = np.asarray(e.goal_moves.shift_m, float)
-            if o.surface is not None:           # the drawing's place moves on the surface
+            if o.surface is not None:  # the drawing's place moves on the surface
                 n = np.asarray(o.surface[1], float)
                 shift = shift - (shift @ n) * n
             goal = goal + shift
@@ -173,42 +192,57 @@ def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
             goals.append(goal.copy())
         times.append(max(times[-1], plan.timeline.total_s) + 1.0)
         goals.append(goal.copy())
-        told = builder.AddNamedSystem("told_goal", TrajectorySource(
-            PiecewisePolynomial.ZeroOrderHold(times, np.array(goals).T)))
+        told = builder.AddNamedSystem(
+            "told_goal",
+            TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, np.array(goals).T)),
+        )
         builder.Connect(told.get_output_port(), generator.goal_input)
     return generator, reference
 
 
-def _add_push_detection(builder, station: Station, plan: ReproductionPlan, filtered,
-                        desired_force):
+def _add_push_detection(
+    builder, station: Station, plan: ReproductionPlan, filtered, desired_force
+):
     """The push detector on the observer's outputs and the gate on the filtered estimate the
     layer reads; returns the detector and the gated estimate's port."""
     from ..systems.push_detector import EstimateGate, PushDetector
-    kin = ChainKinematics.from_plant(station.observer_model,
-                                     station.observer_model.GetFrameByName("tool_tip"))
+
+    kin = ChainKinematics.from_plant(
+        station.observer_model, station.observer_model.GetFrameByName("tool_tip")
+    )
     n = plan.joints.num_joints
-    detector = builder.AddNamedSystem("push_detector", PushDetector(
-        n, lambda q: kin.jacobian(q[None])[0][3:6], plan.online.push_bounds_Nm))
+    detector = builder.AddNamedSystem(
+        "push_detector",
+        PushDetector(n, lambda q: kin.jacobian(q[None])[0][3:6], plan.online.push_bounds_Nm),
+    )
     builder.Connect(station.port("ur5.state_measured"), detector.measured_state_input)
-    builder.Connect(station.port("ur5.external_torque_estimated"),
-                    detector.external_torque_input)
+    builder.Connect(station.port("ur5.external_torque_estimated"), detector.external_torque_input)
     builder.Connect(station.port("tool.force_estimated"), detector.tip_force_input)
-    gate = builder.AddNamedSystem("estimate_gate", EstimateGate(
-        plan.control_period_s, plan.online.push_release_s, plan.online.push_max_hold_s,
-        plan.normal))
+    gate = builder.AddNamedSystem(
+        "estimate_gate",
+        EstimateGate(
+            plan.control_period_s,
+            plan.online.push_release_s,
+            plan.online.push_max_hold_s,
+            plan.normal,
+        ),
+    )
     builder.Connect(filtered, gate.force_input)
     builder.Connect(desired_force, gate.desired_force_input)
     builder.Connect(detector.ratio_output, gate.push_ratio_input)
     return detector, gate.force_output
 
 
-def _add_phase_coupling(builder, generator, layer, station: Station,
-                        plan: ReproductionPlan, push=None) -> None:
+def _add_phase_coupling(
+    builder, generator, layer, station: Station, plan: ReproductionPlan, push=None
+) -> None:
     """The phase waits on how far the arm is held back (measured joints against the layer's
     reference) and while a push lasts."""
     from ..systems.phase_coupling import PhaseCouplingError
-    coupling = builder.AddNamedSystem("phase_coupling", PhaseCouplingError(
-        plan.joints.num_joints, plan.online.joint_bound_rad))
+
+    coupling = builder.AddNamedSystem(
+        "phase_coupling", PhaseCouplingError(plan.joints.num_joints, plan.online.joint_bound_rad)
+    )
     builder.Connect(layer.reference_output, coupling.reference_input)
     builder.Connect(station.port("ur5.state_measured"), coupling.measured_state_input)
     if push is not None:
@@ -216,47 +250,77 @@ def _add_phase_coupling(builder, generator, layer, station: Station,
     builder.Connect(coupling.error_output, generator.coupling_error_input)
 
 
-def build_reproduction(station: Station, plan: ReproductionPlan,
-                       meshcat=None) -> ReproductionDiagram:
+def build_reproduction(
+    station: Station, plan: ReproductionPlan, meshcat=None
+) -> ReproductionDiagram:
     """Wire ``station`` (:func:`reproduction_station`) and ``plan``: the generator serving the
     plan's drawing, the joint trajectory, force layer, controller and loggers.  Nothing is
     planned here."""
     from ..io.scenario import task_of
     from ..world.scene import contact_friction
+
     builder = DiagramBuilder()
     builder.AddSystem(station)
     real = station.world
     task = task_of(real)
     dt, period = plan.timeline.time_step, plan.control_period_s
     traj = plan.joints
-    generator = SkillGenerator(timeline=plan.timeline, generated=plan.generated,
-                               generation_time_s=plan.generation_time_s)
+    generator = SkillGenerator(
+        timeline=plan.timeline, generated=plan.generated, generation_time_s=plan.generation_time_s
+    )
     online = None
-    if plan.online is None:         # the plan's drawing, served from its samples
+    if plan.online is None:  # the plan's drawing, served from its samples
         builder.AddNamedSystem("skill_generator", generator)
         desired_force = generator.desired_force_output
-        source = builder.AddNamedSystem("joint_trajectory",
-                                        TrajectorySource(traj.as_piecewise_polynomial()))
+        source = builder.AddNamedSystem(
+            "joint_trajectory", TrajectorySource(traj.as_piecewise_polynomial())
+        )
         desired_state = source.get_output_port()
-    else:                           # the skill stepped in the loop, its joints solved online
+    else:  # the skill stepped in the loop, its joints solved online
         online, reference = _add_online_skill(builder, station, plan)
         desired_force = online.desired_force_output
         desired_state = reference.desired_state_output
     tl = plan.timeline
-    layer = builder.AddNamedSystem("force_layer", ForceTrackingLayer(
-        traj.t, plan.normal_map, plan.depth_map, plan.normal, plan.stiffness_N_per_m,
-        (tl.drawing_start, tl.drawing_end), copy.deepcopy(plan.layer), period,
-        plan.layer_noise_std_N, surface=plan.surface, hold_until_s=plan.hold_until_s,
-        force_limit_N=plan.force_limit_N, retare_s=plan.retare_s, plan=traj.samples(),
-        drag=plan.drag, insertion=plan.insertion))
+    layer = builder.AddNamedSystem(
+        "force_layer",
+        ForceTrackingLayer(
+            traj.t,
+            plan.normal_map,
+            plan.depth_map,
+            plan.normal,
+            plan.stiffness_N_per_m,
+            (tl.drawing_start, tl.drawing_end),
+            copy.deepcopy(plan.layer),
+            period,
+            plan.layer_noise_std_N,
+            surface=plan.surface,
+            hold_until_s=plan.hold_until_s,
+            force_limit_N=plan.force_limit_N,
+            retare_s=plan.retare_s,
+            plan=traj.samples(),
+            drag=plan.drag,
+            insertion=plan.insertion,
+        ),
+    )
     from ..systems.controllers import ControllerInputs, make_controller
+
     controller = builder.AddNamedSystem(
         plan.controller if plan.controller == "computed_torque" else f"{plan.controller}_rbfnn",
-        make_controller(plan.controller, ControllerInputs(
-            traj.samples(), plan.gains, period, model=station.observer_model,
-            initial_weights=plan.initial_weights, measurement_age_s=plan.measurement_age_s,
-            mass_matrix=plan.mass_matrix, mass_matrix_times=plan.mass_matrix_times,
-            viscous_friction=plan.viscous_friction)))
+        make_controller(
+            plan.controller,
+            ControllerInputs(
+                traj.samples(),
+                plan.gains,
+                period,
+                model=station.observer_model,
+                initial_weights=plan.initial_weights,
+                measurement_age_s=plan.measurement_age_s,
+                mass_matrix=plan.mass_matrix,
+                mass_matrix_times=plan.mass_matrix_times,
+                viscous_friction=plan.viscous_friction,
+            ),
+        ),
+    )
     # The robot: friction in the plant, what it measures (current-based torque, encoders,
     # noise, latency: the sensing profile; the exact signals under "ideal"), its observer
     # and filter.  The loop reads the measured ports only; truth.* is for evaluation.
@@ -277,8 +341,7 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
     builder.Connect(layer.reference_output, controller.desired_input)
     feedforward = layer.feedforward_output
     if plan.friction_feedforward:
-        feedforward = _add_friction_feedforward(builder, feedforward, traj,
-                                                plan.observer_friction)
+        feedforward = _add_friction_feedforward(builder, feedforward, traj, plan.observer_friction)
     builder.Connect(feedforward, controller.feedforward_input)
     builder.Connect(measured, controller.state_input)
     builder.Connect(controller.torque_output, station.actuation_input)
@@ -287,11 +350,18 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
     pushes = [e for e in real.events if e.push is not None]
     if pushes:
         from ..systems.push import Push, PushSource
+
         def push_of(e):
             body = plant.GetBodyByName(e.push.link, scene.ur5)
-            point = (body.default_com() if e.push.point_m is None else e.push.point_m)
-            return Push(body.index(), tuple(e.push.force_N), float(e.at_s),
-                        float(e.push.duration_s), tuple(np.asarray(point, float)))
+            point = body.default_com() if e.push.point_m is None else e.push.point_m
+            return Push(
+                body.index(),
+                tuple(e.push.force_N),
+                float(e.at_s),
+                float(e.push.duration_s),
+                tuple(np.asarray(point, float)),
+            )
+
         source = builder.AddNamedSystem("pushes", PushSource([push_of(e) for e in pushes]))
         builder.Connect(source.spatial_force_output, station.applied_spatial_force_input)
     logs = {
@@ -301,10 +371,10 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
         # the layer's held correction, rebuilt after the run.
         "correction": LogVectorOutput(layer.correction_output, builder, period),
         "tau_applied": LogVectorOutput(applied, builder, period),
-        "force_filtered": LogVectorOutput(station.port("tool.force_filtered"), builder,
-                                          period),
-        "tau_ext_estimate": LogVectorOutput(station.port("ur5.external_torque_estimated"),
-                                            builder, period),
+        "force_filtered": LogVectorOutput(station.port("tool.force_filtered"), builder, period),
+        "tau_ext_estimate": LogVectorOutput(
+            station.port("ur5.external_torque_estimated"), builder, period
+        ),
         "state_measured": LogVectorOutput(measured, builder, period),
         "offset": LogVectorOutput(layer.offset_output, builder, period),
         # The plane and the protective stop: the last sample is what the metrics read (the
@@ -316,11 +386,11 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
         "contact_forces": LogVectorOutput(station.port("truth.contact_forces"), builder, dt),
     }
-    if controller.weights_output is not None:      # an RBFNN: its network and its leak
+    if controller.weights_output is not None:  # an RBFNN: its network and its leak
         # The network weights are large (n x nodes): logged at 10 Hz.
         logs["weights"] = LogVectorOutput(controller.weights_output, builder, 0.1)
         logs["leak"] = LogVectorOutput(controller.leak_output, builder, 0.1)
-    if online is not None:          # what the online skill asked, for the evaluation
+    if online is not None:  # what the online skill asked, for the evaluation
         logs["online_desired_state"] = LogVectorOutput(desired_state, builder, period)
         logs["online_desired_force"] = LogVectorOutput(desired_force, builder, period)
         logs["online_tip_motion"] = LogVectorOutput(online.tip_motion_output, builder, period)
@@ -333,29 +403,47 @@ def build_reproduction(station: Station, plan: ReproductionPlan,
     contact_probe = task.contact_probe(real, scene)
     if contact_probe is not None:
         builder.AddNamedSystem("contact_probe", contact_probe)
-        builder.Connect(station.port("truth.contact_results"),
-                        contact_probe.contact_results_input)
+        builder.Connect(station.port("truth.contact_results"), contact_probe.contact_results_input)
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer
+
         MeshcatVisualizer.AddToBuilder(builder, station.port("truth.query_object"), meshcat)
     diagram = builder.Build()
     diagram.set_name("reproduction")
     kin = ChainKinematics.from_plant(station.model, station.model.GetFrameByName("tool_tip"))
-    return ReproductionDiagram(diagram, scene, generator, traj, layer, controller,
-                               station.observer, station.kalman, logs, plan.timeline,
-                               plan.q_initial, plan.generation_time_s, path=plan.path,
-                               station=station, kinematics=kin,
-                               tip_sphere=PenTipSphere.from_scene(plant, scene.scene_graph,
-                                                                  scene.pen_tip),
-                               robot=station.sensing, model=station.model, seed=plan.seed,
-                               contact_surface=task.contact_surface(real),
-                               layer_force_limit_N=plan.force_limit_N, layer_config=plan.layer,
-                               tool_friction=contact_friction(scene),
-                               contact_probe=contact_probe, plan=plan, online=online)
+    return ReproductionDiagram(
+        diagram,
+        scene,
+        generator,
+        traj,
+        layer,
+        controller,
+        station.observer,
+        station.kalman,
+        logs,
+        plan.timeline,
+        plan.q_initial,
+        plan.generation_time_s,
+        path=plan.path,
+        station=station,
+        kinematics=kin,
+        tip_sphere=PenTipSphere.from_scene(plant, scene.scene_graph, scene.pen_tip),
+        robot=station.sensing,
+        model=station.model,
+        seed=plan.seed,
+        contact_surface=task.contact_surface(real),
+        layer_force_limit_N=plan.force_limit_N,
+        layer_config=plan.layer,
+        tool_friction=contact_friction(scene),
+        contact_probe=contact_probe,
+        plan=plan,
+        online=online,
+    )
 
 
-def build_reproduction_diagram(scenario: Scenario, skill: ForceMotionSkill,
-                               meshcat=None) -> ReproductionDiagram:
+def build_reproduction_diagram(
+    scenario: Scenario, skill: ForceMotionSkill, meshcat=None
+) -> ReproductionDiagram:
     """Plan ``scenario``'s reproduction of ``skill`` (:func:`plan_reproduction`) and wire it
     with its station (:func:`build_reproduction`)."""
     plan = plan_reproduction(scenario, skill)
@@ -383,7 +471,7 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     root = sim.get_mutable_context()
     if rd.robot is not None:
         start_at_rest(rd.diagram, root, rd.scene, rd.q_initial, rd.robot, rd.model, rd.seed)
-    else:       # the ideal sensing: no random sources to seed
+    else:  # the ideal sensing: no random sources to seed
         plant_ctx = rd.scene.plant.GetMyMutableContextFromRoot(root)
         rd.scene.plant.SetPositions(plant_ctx, rd.scene.ur5, rd.q_initial)
         rd.scene.plant.SetVelocities(plant_ctx, rd.scene.ur5, np.zeros(len(rd.q_initial)))
@@ -400,19 +488,26 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     t = times["state"]
     wt = times.pop("weights", np.zeros(0))
     times.pop("leak", None)
-    for name, ts in times.items():      # signals logged at the control period: held values
-        if len(ts) != len(t):           # on the plant's time grid
+    for name, ts in times.items():  # signals logged at the control period: held values
+        if len(ts) != len(t):  # on the plant's time grid
             k = np.clip(np.searchsorted(ts, t + 1e-9, side="right") - 1, 0, len(ts) - 1)
             data[name] = data[name][k]
     n = len(rd.q_initial)
-    planned = (data.pop("online_desired_state") if "online_desired_state" in data
-               else rd.joint_trajectory.samples()[rd.timeline.index(t)])
+    planned = (
+        data.pop("online_desired_state")
+        if "online_desired_state" in data
+        else rd.joint_trajectory.samples()[rd.timeline.index(t)]
+    )
     data["reference"] = planned + data.pop("correction")
-    centre, normal = (rd.contact_surface if rd.contact_surface is not None else
-                      (rd.scene.X_W_board.translation(), rd.scene.board_normal))
-    data["truth"] = pen_contact_truth_from_log(rd.kinematics, data["state"][:, :n],
-                                               data["contact_forces"], rd.tip_sphere,
-                                               centre, normal)
+    centre, normal = (
+        rd.contact_surface
+        if rd.contact_surface is not None
+        else (rd.scene.X_W_board.translation(), rd.scene.board_normal)
+    )
+    data["truth"] = pen_contact_truth_from_log(
+        rd.kinematics, data["state"][:, :n], data["contact_forces"], rd.tip_sphere, centre, normal
+    )
     contact = None if rd.contact_probe is None else rd.contact_probe.result()
-    return ReproductionLogs(t=t, data=data, weights_t=wt, wall_time_s=wall, sim_time_s=t_end,
-                            contact=contact)
+    return ReproductionLogs(
+        t=t, data=data, weights_t=wt, wall_time_s=wall, sim_time_s=t_end, contact=contact
+    )

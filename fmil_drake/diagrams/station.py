@@ -7,6 +7,7 @@ can use it; this module fills what a scenario's sensing profile decides, which n
 identified model (itself found by running stations): the observer's model and its friction
 compensation.  Demonstration, reproduction and identification all build on it.
 """
+
 from __future__ import annotations
 
 from dataclasses import replace
@@ -20,8 +21,15 @@ from ..world.station import (
     unresolved,
 )
 
-__all__ = ["FROM_SCENARIO", "MEASURED_PORTS", "TRUTH", "Station", "StationOptions",
-           "make_station", "resolve_options"]
+__all__ = [
+    "FROM_SCENARIO",
+    "MEASURED_PORTS",
+    "TRUTH",
+    "Station",
+    "StationOptions",
+    "make_station",
+    "resolve_options",
+]
 
 
 def resolve_options(scenario, options: StationOptions | None = None) -> StationOptions:
@@ -29,6 +37,7 @@ def resolve_options(scenario, options: StationOptions | None = None) -> StationO
     model (:func:`~fmil_drake.world.identification.observer_model`) and the friction it
     compensates (:func:`~fmil_drake.world.identification.observer_friction`, on that model)."""
     from ..world.identification import observer_friction, observer_model
+
     options = StationOptions() if options is None else options
     model = options.observer_model
     if unresolved(model):

@@ -12,6 +12,7 @@ are off, a joint disturbance torque (``benchmarks/compare_controllers.py --condi
 The computed-torque baseline (Drake's ``InverseDynamicsController`` on the nominal model)
 runs in the same harness.
 """
+
 from __future__ import annotations
 
 import time
@@ -31,17 +32,23 @@ from ..world.scene import add_scene, make_plant_model
 from ..world.trajectory import JointTrajectory, circle_path, tip_path_to_joint_trajectory
 
 
-def free_space_circle(scenario: Scenario, standoff_m: float = 0.02, radius_m: float = 0.03,
-                      period_s: float = 2.5, duration_s: float = 6.0, ramp_s: float = 1.0
-                      ) -> JointTrajectory:
+def free_space_circle(
+    scenario: Scenario,
+    standoff_m: float = 0.02,
+    radius_m: float = 0.03,
+    period_s: float = 2.5,
+    duration_s: float = 6.0,
+    ramp_s: float = 1.0,
+) -> JointTrajectory:
     """Joint trajectory drawing a circle ``standoff_m`` in front of the board centre."""
     n = scenario.board_normal
     centre = np.asarray(scenario.board.center, float) + standoff_m * n
     dt = scenario.simulation.time_step
     t, p, pd, pdd = circle_path(centre, n, radius_m, period_s, duration_s, dt, ramp_s)
     model = make_plant_model(scenario)
-    return tip_path_to_joint_trajectory(model, model.GetFrameByName("tool_tip"), t, p, pd, pdd,
-                                        n, start_posture(scenario))
+    return tip_path_to_joint_trajectory(
+        model, model.GetFrameByName("tool_tip"), t, p, pd, pdd, n, start_posture(scenario)
+    )
 
 
 @dataclass
@@ -49,6 +56,7 @@ class TrackingConditions:
     """What a free-space run adds to the nominal one (all off by default).  Strict: a field
     of the wrong kind or out of range raises :class:`~fmil_drake.errors.InputError` naming it.
     Nothing here reaches the controller: it is the world's, not the controller's knowledge."""
+
     #: A payload (kg) the tool picks up at ``payload_time_s``, a point mass at
     #: ``payload_offset_m`` from the tool tip (in the tip's frame, m).
     payload_kg: float = 0.0
@@ -69,8 +77,14 @@ class TrackingConditions:
     def __post_init__(self):
         def bad(name, why):
             raise InputError(f"tracking conditions: {name} {why}")
-        for name in ("payload_kg", "payload_time_s", "model_mass_scale", "disturbance_start_s",
-                     "disturbance_frequency_hz"):
+
+        for name in (
+            "payload_kg",
+            "payload_time_s",
+            "model_mass_scale",
+            "disturbance_start_s",
+            "disturbance_frequency_hz",
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
                 bad(name, f"must be a finite number, got {v!r}")
@@ -80,8 +94,9 @@ class TrackingConditions:
             bad("model_mass_scale", "must be positive")
         if len(self.payload_offset_m) != 3:
             bad("payload_offset_m", "needs 3 values (x, y, z in the tool tip's frame)")
-        if self.disturbance_end_s is not None and not (self.disturbance_end_s
-                                                       > self.disturbance_start_s):
+        if self.disturbance_end_s is not None and not (
+            self.disturbance_end_s > self.disturbance_start_s
+        ):
             bad("disturbance_end_s", "must be after disturbance_start_s")
 
     def disturbance(self, t: np.ndarray, n: int) -> np.ndarray:
@@ -95,13 +110,17 @@ class TrackingConditions:
         on = t >= self.disturbance_start_s
         if self.disturbance_end_s is not None:
             on &= t < self.disturbance_end_s
-        wave = (np.sin(2 * np.pi * self.disturbance_frequency_hz * (t - self.disturbance_start_s))
-                if self.disturbance_frequency_hz > 0 else np.ones_like(t))
+        wave = (
+            np.sin(2 * np.pi * self.disturbance_frequency_hz * (t - self.disturbance_start_s))
+            if self.disturbance_frequency_hz > 0
+            else np.ones_like(t)
+        )
         return (on * wave)[:, None] * amp[None, :]
 
 
-def stress_conditions(duration_s: float = 10.0, start_s: float = 3.0
-                      ) -> dict[str, tuple[str, dict, TrackingConditions]]:
+def stress_conditions(
+    duration_s: float = 10.0, start_s: float = 3.0
+) -> dict[str, tuple[str, dict, TrackingConditions]]:
     """The conditions of ``benchmarks/compare_controllers.py --conditions``: name ->
     (what it is, :func:`free_space_circle` keyword arguments, :class:`TrackingConditions`),
     every event at ``start_s`` into a run of ``duration_s``."""
@@ -112,33 +131,54 @@ def stress_conditions(duration_s: float = 10.0, start_s: float = 3.0
     sine = [3.0, 3.0, 3.0, 0.5, 0.5, 0.02]
     return {
         "nominal": ("3 cm circle, 2.5 s, the model exact", circle, TrackingConditions()),
-        "payload": ("0.25 kg picked up 5 cm off the tool axis", circle, TrackingConditions(
-            payload_kg=0.25, payload_time_s=start_s, payload_offset_m=off_axis)),
-        "payload-heavy": ("0.5 kg picked up 5 cm off the tool axis", circle,
-                          TrackingConditions(payload_kg=0.5, payload_time_s=start_s,
-                                             payload_offset_m=off_axis)),
-        "model-30%": ("nominal model's link masses x 0.7", circle,
-                      TrackingConditions(model_mass_scale=0.7)),
-        "model+30%": ("nominal model's link masses x 1.3", circle,
-                      TrackingConditions(model_mass_scale=1.3)),
-        "step-torque": (f"joint torque step {step} N m", circle, TrackingConditions(
-            disturbance_torque=step, disturbance_start_s=start_s)),
-        "sine-torque": (f"joint torque sine {sine} N m, 0.7 Hz", circle, TrackingConditions(
-            disturbance_torque=sine, disturbance_start_s=start_s,
-            disturbance_frequency_hz=0.7)),
-        "fast": ("13 cm circle in 1 s: joints at up to 0.98 of the velocity limit", fast,
-                 TrackingConditions()),
+        "payload": (
+            "0.25 kg picked up 5 cm off the tool axis",
+            circle,
+            TrackingConditions(payload_kg=0.25, payload_time_s=start_s, payload_offset_m=off_axis),
+        ),
+        "payload-heavy": (
+            "0.5 kg picked up 5 cm off the tool axis",
+            circle,
+            TrackingConditions(payload_kg=0.5, payload_time_s=start_s, payload_offset_m=off_axis),
+        ),
+        "model-30%": (
+            "nominal model's link masses x 0.7",
+            circle,
+            TrackingConditions(model_mass_scale=0.7),
+        ),
+        "model+30%": (
+            "nominal model's link masses x 1.3",
+            circle,
+            TrackingConditions(model_mass_scale=1.3),
+        ),
+        "step-torque": (
+            f"joint torque step {step} N m",
+            circle,
+            TrackingConditions(disturbance_torque=step, disturbance_start_s=start_s),
+        ),
+        "sine-torque": (
+            f"joint torque sine {sine} N m, 0.7 Hz",
+            circle,
+            TrackingConditions(
+                disturbance_torque=sine, disturbance_start_s=start_s, disturbance_frequency_hz=0.7
+            ),
+        ),
+        "fast": (
+            "13 cm circle in 1 s: joints at up to 0.98 of the velocity limit",
+            fast,
+            TrackingConditions(),
+        ),
     }
 
 
 @dataclass
 class TrackingResult:
     t: np.ndarray
-    q: np.ndarray           # (T, n) measured
+    q: np.ndarray  # (T, n) measured
     v: np.ndarray
-    q_desired: np.ndarray   # (T, n)
-    torque: np.ndarray      # (T, n) torque the plant applied
-    weights: np.ndarray     # (T, n * m)
+    q_desired: np.ndarray  # (T, n)
+    torque: np.ndarray  # (T, n) torque the plant applied
+    weights: np.ndarray  # (T, n * m)
     wall_time_s: float
     #: (T, n): what the network itself commanded, W_k^T phi(A) with the weights then.
     network_torque: np.ndarray | None = None
@@ -186,7 +226,7 @@ class TrackingResult:
         """Fraction of the weight updates after ``t_skip`` with the leak on: all joints
         together, and the joint with the most."""
         k = np.flatnonzero(self.t >= t_skip)
-        updates = int((self.control_sample[k[0]:]).sum())
+        updates = int((self.control_sample[k[0] :]).sum())
         on = self.leak_updates[-1] - self.leak_updates[k[0]]
         frac = on / max(updates, 1)
         return float(frac.mean()), float(frac.max())
@@ -195,6 +235,7 @@ class TrackingResult:
 def _add_payload(plant, plant_ctx, tip_frame, mass: float, offset) -> None:
     """The tool's body takes on a point mass ``mass`` at ``offset`` from ``tip_frame``."""
     from pydrake.multibody.tree import SpatialInertia, UnitInertia
+
     body = tip_frame.body()
     p = tip_frame.GetFixedPoseInBodyFrame() @ np.asarray(offset, float)
     M = body.CalcSpatialInertiaInBodyFrame(plant_ctx)
@@ -211,11 +252,14 @@ def controller_name(controller) -> str:
     from pydrake.systems.controllers import InverseDynamicsController
 
     from ..systems import rbfnn_controller as r
-    names = {r.AdaptiveRBFNNController: "adaptive",
-             r.ConventionalRBFNNController: "conventional",
-             r.AdaptiveRBFNNWithoutBarrier: "adaptive_without_barrier",
-             r.AdaptiveRBFNNWithoutSwitching: "adaptive_without_switching",
-             InverseDynamicsController: "computed_torque"}
+
+    names = {
+        r.AdaptiveRBFNNController: "adaptive",
+        r.ConventionalRBFNNController: "conventional",
+        r.AdaptiveRBFNNWithoutBarrier: "adaptive_without_barrier",
+        r.AdaptiveRBFNNWithoutSwitching: "adaptive_without_switching",
+        InverseDynamicsController: "computed_torque",
+    }
     if controller not in names:
         raise ValueError(f"{controller!r}: not a registered controller")
     return names[controller]
@@ -224,14 +268,19 @@ def controller_name(controller) -> str:
 def zero_torque(builder, n: int):
     """A constant zero torque (n) output port: the feed-forward a tracking test leaves off."""
     from pydrake.systems.primitives import ConstantVectorSource
-    return builder.AddNamedSystem("no_feedforward",
-                                  ConstantVectorSource(np.zeros(n))).get_output_port()
+
+    return builder.AddNamedSystem(
+        "no_feedforward", ConstantVectorSource(np.zeros(n))
+    ).get_output_port()
 
 
-def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
-                      controller_cls=AdaptiveRBFNNController,
-                      config: RBFNNConfig | None = None,
-                      conditions: TrackingConditions | None = None) -> TrackingResult:
+def simulate_tracking(
+    scenario: Scenario,
+    trajectory: JointTrajectory,
+    controller_cls=AdaptiveRBFNNController,
+    config: RBFNNConfig | None = None,
+    conditions: TrackingConditions | None = None,
+) -> TrackingResult:
     """Simulate ``controller_cls`` tracking ``trajectory`` on the scene, from rest on it, at
     the scenario's control period (gains derived from it where ``config`` leaves them null,
     the switching thresholds W_bar too, as in a reproduction: ``ideal_weight_bound``), under
@@ -247,6 +296,7 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
 
     from ..systems.rbfnn_gains import ideal_weight_bound
     from .plan import start_pose_gains, start_pose_mass_matrix
+
     cond = conditions or TrackingConditions()
     builder = DiagramBuilder()
     scene = add_scene(builder, scenario)
@@ -256,17 +306,30 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     n = trajectory.num_joints
     model = make_plant_model(scenario, cond.model_mass_scale)
     gains = start_pose_gains(model, trajectory.q[0], config or scenario.rbfnn_config, period)
-    source = builder.AddNamedSystem("desired",
-                                    TrajectorySource(trajectory.as_piecewise_polynomial()))
+    source = builder.AddNamedSystem(
+        "desired", TrajectorySource(trajectory.as_piecewise_polynomial())
+    )
     state = plant.get_state_output_port(scene.ur5)
     from ..systems.controllers import CONTROLLERS, ControllerInputs, make_controller
+
     name = controller_name(controller_cls)
     computed_torque = not CONTROLLERS[name].adaptive_network
     if not computed_torque and gains.w_bar is None:
         gains = replace(gains, w_bar=ideal_weight_bound(model, trajectory.samples(), gains))
-    ctrl = builder.AddNamedSystem(name, make_controller(name, ControllerInputs(
-        trajectory.samples(), gains, period, model=model,
-        mass_matrix=start_pose_mass_matrix(model, trajectory.q[0]), with_feedforward=False)))
+    ctrl = builder.AddNamedSystem(
+        name,
+        make_controller(
+            name,
+            ControllerInputs(
+                trajectory.samples(),
+                gains,
+                period,
+                model=model,
+                mass_matrix=start_pose_mass_matrix(model, trajectory.q[0]),
+                with_feedforward=False,
+            ),
+        ),
+    )
     builder.Connect(state, ctrl.state_input)
     builder.Connect(source.get_output_port(), ctrl.desired_input)
     if ctrl.feedforward_input is not None:
@@ -275,13 +338,16 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     builder.Connect(torque_port, plant.get_actuation_input_port(scene.ur5))
     if cond.disturbance_torque is not None:
         from pydrake.trajectories import PiecewisePolynomial
+
         t = np.arange(0.0, trajectory.t[-1] + 2 * dt, dt)
         full = np.zeros((len(t), plant.num_velocities()))
         joints = [plant.get_joint(j) for j in plant.GetJointIndices(scene.ur5)]
-        full[:, [j.velocity_start() for j in joints if j.num_velocities()]] = \
-            cond.disturbance(t, n)
-        dist = builder.AddNamedSystem("disturbance", TrajectorySource(
-            PiecewisePolynomial.FirstOrderHold(t, full.T)))
+        full[:, [j.velocity_start() for j in joints if j.num_velocities()]] = cond.disturbance(
+            t, n
+        )
+        dist = builder.AddNamedSystem(
+            "disturbance", TrajectorySource(PiecewisePolynomial.FirstOrderHold(t, full.T))
+        )
         builder.Connect(dist.get_output_port(), plant.get_applied_generalized_force_input_port())
     # The torque the plant applied (its net actuation), not a re-evaluation of the command.
     ports = [state, source.get_output_port(), plant.get_net_actuation_output_port(scene.ur5)]
@@ -294,10 +360,12 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     plant_ctx = plant.GetMyMutableContextFromRoot(root)
     plant.SetPositions(plant_ctx, scene.ur5, trajectory.q[0])
     plant.SetVelocities(plant_ctx, scene.ur5, trajectory.qd[0])
-    if computed_torque:       # the first command from the initial state, as the RBFNN's
+    if computed_torque:  # the first command from the initial state, as the RBFNN's
         hold = ctrl.hold
-        hold.SetVectorState(hold.GetMyMutableContextFromRoot(root),
-                            hold.get_input_port().Eval(hold.GetMyContextFromRoot(root)))
+        hold.SetVectorState(
+            hold.GetMyMutableContextFromRoot(root),
+            hold.get_input_port().Eval(hold.GetMyContextFromRoot(root)),
+        )
     sim.Initialize()
     start = time.perf_counter()
     if cond.payload_kg > 0 and cond.payload_time_s < trajectory.t[-1]:
@@ -308,9 +376,16 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     x, d, tau, *rest = (log.FindLog(root) for log in logs)
     q, desired = x.data()[:n].T, d.data().T
     ts = x.sample_times()
-    result = TrackingResult(t=ts, q=q, v=x.data()[n:].T, q_desired=desired[:, :n],
-                            torque=tau.data().T, weights=np.zeros((len(ts), 0)),
-                            wall_time_s=wall, iota=np.asarray(gains.iota, float))
+    result = TrackingResult(
+        t=ts,
+        q=q,
+        v=x.data()[n:].T,
+        q_desired=desired[:, :n],
+        torque=tau.data().T,
+        weights=np.zeros((len(ts), 0)),
+        wall_time_s=wall,
+        iota=np.asarray(gains.iota, float),
+    )
     cycles = ts / period
     result.control_sample = np.abs(cycles - np.round(cycles)) < 0.5 * dt / period
     if computed_torque:
@@ -321,12 +396,12 @@ def simulate_tracking(scenario: Scenario, trajectory: JointTrajectory,
     E = desired[:, :n] - q
     sigma = ctrl.transformed_error(E)
     p1 = np.asarray(gains.p1)
-    r = desired[:, n:2 * n] + p1 * sigma - result.v
+    r = desired[:, n : 2 * n] + p1 * sigma - result.v
     phi_norm = np.linalg.norm(phi, axis=1)[:, None]
     result.weights = weights
     result.network_torque = np.einsum("tkm,tm->tk", weights.reshape(len(q), n, -1), phi)
     result.w_bar = ctrl.w_bar
     result.adaptation = np.abs(r) * phi_norm
     result.barrier_adaptation = p1 * np.abs(sigma - E) * phi_norm
-    result.leak_updates = leak.data()[n:2 * n].T
+    result.leak_updates = leak.data()[n : 2 * n].T
     return result

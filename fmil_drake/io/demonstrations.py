@@ -26,6 +26,7 @@ File format (``FORMAT_VERSION`` 1), one ``.npz`` holding, for T samples at the p
 | ``in_contact`` | (T,) bool | ground truth: pen touching the board |
 | ``board_center``, ``board_normal`` | (3,) | the board of the recording |
 """
+
 from __future__ import annotations
 
 import os
@@ -40,10 +41,21 @@ from ..errors import InputError
 FORMAT_VERSION = 1
 MIN_SAMPLES = 50
 
-_PER_SAMPLE = {"q": 6, "v": 6, "tau_applied": 6, "tip_position": 3, "tip_axis": 3,
-               "tau_ext_estimate": 6, "force_estimate": 3, "force_filtered": 3,
-               "pressing_force": None, "force_command": None, "true_force": 3,
-               "true_pressing_force": None, "in_contact": None}
+_PER_SAMPLE = {
+    "q": 6,
+    "v": 6,
+    "tau_applied": 6,
+    "tip_position": 3,
+    "tip_axis": 3,
+    "tau_ext_estimate": 6,
+    "force_estimate": 3,
+    "force_filtered": 3,
+    "pressing_force": None,
+    "force_command": None,
+    "true_force": 3,
+    "true_pressing_force": None,
+    "in_contact": None,
+}
 
 
 @dataclass
@@ -101,8 +113,7 @@ def validate(d: Demonstration, source: str = "demonstration") -> None:
         a = np.asarray(getattr(d, name))
         expected = (T,) if width is None else (T, width)
         if a.shape != expected:
-            raise InputError(f"{source}: field {name!r} has shape {a.shape}, expected "
-                             f"{expected}")
+            raise InputError(f"{source}: field {name!r} has shape {a.shape}, expected {expected}")
         if a.dtype != bool and not np.all(np.isfinite(a)):
             raise InputError(f"{source}: field {name!r} contains NaN or infinity")
     for name in ("board_center", "board_normal"):
@@ -152,22 +163,25 @@ def load_demonstration(path: str | Path) -> Demonstration:
     except OSError as e:
         raise InputError(f"{path}: cannot read demonstration file ({e.strerror})") from None
     if magic not in _ZIP_MAGIC:
-        raise InputError(f"{path}: not an .npz file (a demonstration is written by "
-                         "`fmil-drake demonstrate`)")
+        raise InputError(
+            f"{path}: not an .npz file (a demonstration is written by `fmil-drake demonstrate`)"
+        )
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
     except Exception as e:  # zipfile / zlib / .npy format errors, pickled object arrays
         raise InputError(f"{path}: not a readable .npz demonstration file ({e})") from None
     for name, value in data.items():
-        if not isinstance(value, np.ndarray):       # a zip member that is not a .npy array
+        if not isinstance(value, np.ndarray):  # a zip member that is not a .npy array
             raise InputError(f"{path}: field {name!r} is not a NumPy array")
     version = data.pop("format_version", None)
     if version is None:
         raise InputError(f"{path}: not a demonstration file (no format_version field)")
     if version.shape != () or version.dtype.kind not in "iu" or int(version) != FORMAT_VERSION:
-        raise InputError(f"{path}: unsupported demonstration format version {version.tolist()!r} "
-                         f"(this fmil-drake reads version {FORMAT_VERSION})")
+        raise InputError(
+            f"{path}: unsupported demonstration format version {version.tolist()!r} "
+            f"(this fmil-drake reads version {FORMAT_VERSION})"
+        )
     names = [f.name for f in fields(Demonstration)]
     missing = [n for n in names if n not in data]
     if missing:

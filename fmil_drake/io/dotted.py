@@ -1,6 +1,7 @@
 """Dotted scenario fields (``reproduction.board_offset_m``, ``cleaning.region_m``): their
 types, checked values, and a scenario's data with some set.  What a sweep's ``set`` and
 ``vary`` and the command line's ``--set FIELD=VALUE`` share."""
+
 from __future__ import annotations
 
 import copy
@@ -17,28 +18,34 @@ def field_type(name: str, where: str, task: str = "drawing") -> Any:
     """The type of dotted scenario field ``name`` (``reproduction.board_offset_m``), or of
     a field of the base's ``task`` section (``cleaning.region_m``)."""
     from ..tasks import get_task, task_names
+
     cls: Any = Scenario
     parts = name.split(".")
     start = 0
     if parts[0] in task_names() and len(parts) > 1:
         if parts[0] != task:
-            raise InputError(f"{where}: a field of the {parts[0]!r} task, but the scenario's task "
-                             f"is {task!r}")
+            raise InputError(
+                f"{where}: a field of the {parts[0]!r} task, but the scenario's task is {task!r}"
+            )
         cls, start = get_task(task).Config, 1
     for k, part in enumerate(parts[start:], start):
         if not dataclasses.is_dataclass(cls):
-            raise InputError(f"{where}: {'.'.join(parts[:k])} is not a section (it has no "
-                             f"field {part!r})")
+            raise InputError(
+                f"{where}: {'.'.join(parts[:k])} is not a section (it has no field {part!r})"
+            )
         hints = typing.get_type_hints(cls)
         known = [f.name for f in dataclasses.fields(cls)]
         if part not in known:
             at = f" in {'.'.join(parts[:k])}" if k else ""
-            raise InputError(f"{where}: unknown scenario field {part!r}{at} (known: "
-                             f"{', '.join(known)})")
+            raise InputError(
+                f"{where}: unknown scenario field {part!r}{at} (known: {', '.join(known)})"
+            )
         cls = hints[part]
     if dataclasses.is_dataclass(cls):
-        raise InputError(f"{where}: {name} is a section; vary one of its fields "
-                         f"({', '.join(f.name for f in dataclasses.fields(cls))})")
+        raise InputError(
+            f"{where}: {name} is a section; vary one of its fields "
+            f"({', '.join(f.name for f in dataclasses.fields(cls))})"
+        )
     return cls
 
 
@@ -65,8 +72,10 @@ def parse_overrides(pairs: list[str] | None) -> dict:
         name, eq, text = pair.partition("=")
         name = name.strip()
         if not eq or not name:
-            raise InputError(f"--set {pair}: expected FIELD=VALUE (a dotted scenario field, "
-                             "a YAML value), e.g. --set force.goal_N=5")
+            raise InputError(
+                f"--set {pair}: expected FIELD=VALUE (a dotted scenario field, "
+                "a YAML value), e.g. --set force.goal_N=5"
+            )
         try:
             out[name] = load_yaml(text)
         except InputError as e:
@@ -83,8 +92,7 @@ def override_scenario(scenario: Scenario, overrides: dict) -> Scenario:
     task = data.get("task", "drawing")
     for name, value in overrides.items():
         where = f"--set {name}"
-        data = apply_value(data, name, convert_value(field_type(name, where, task), value,
-                                                     where))
+        data = apply_value(data, name, convert_value(field_type(name, where, task), value, where))
     try:
         out = scenario_from_dict(data)
     except InputError as e:

@@ -22,6 +22,7 @@ and is one of:
 The run's ``metrics.json`` reports each event (``events``: kind, time, the re-planning's
 latency where there is one, the clearance after it and the force error during it).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -29,8 +30,14 @@ from dataclasses import dataclass
 from ..errors import InputError
 
 #: The UR5 links a push may act on (models/ur5/ur5.urdf).
-PUSHABLE_LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link",
-                  "wrist_2_link", "wrist_3_link")
+PUSHABLE_LINKS = (
+    "shoulder_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+)
 #: The largest push force (N) and duration (s) accepted: a person's push, not a collision.
 MAX_PUSH_N = 200.0
 MAX_PUSH_S = 5.0
@@ -41,6 +48,7 @@ PLANNED_KINDS = ("obstacle_appears", "obstacle_moves", "goal_moves", "surface_mo
 @dataclass
 class PushEvent:
     """``push:``: a force on a link for a while, through the plant only."""
+
     link: str = "forearm_link"
     force_N: list[float] | None = None
     duration_s: float = 0.3
@@ -51,6 +59,7 @@ class PushEvent:
 class ObstacleMoveEvent:
     """``obstacle_moves:``: a known obstacle (``index`` into ``obstacles``) moves to
     ``center``."""
+
     index: int = 0
     center: list[float] | None = None
 
@@ -59,12 +68,14 @@ class ObstacleMoveEvent:
 class GoalMoveEvent:
     """``goal_moves:``: the told goal (the socket, the drawing's place) moves by ``shift_m``
     (3, world frame)."""
+
     shift_m: list[float] | None = None
 
 
 @dataclass
 class SurfaceMoveEvent:
     """``surface_moves:``: the real surface moves along its normal and tilts."""
+
     offset_m: float = 0.0
     tilt_deg: float = 0.0
 
@@ -79,40 +90,52 @@ def validate_events(events: list, run_s: float | None = None) -> None:
     malformed, unsupported, or (``run_s``: the reproduction's length, when known) after the
     run."""
     import math
+
     for i, e in enumerate(events):
         where = f"events[{i}]"
         kinds = [k for k in ("push",) + PLANNED_KINDS if getattr(e, k) is not None]
         if len(kinds) != 1:
-            raise InputError(f"{where}: expected exactly one of push, "
-                             f"{', '.join(PLANNED_KINDS)}; got {kinds or 'none'}")
+            raise InputError(
+                f"{where}: expected exactly one of push, "
+                f"{', '.join(PLANNED_KINDS)}; got {kinds or 'none'}"
+            )
         if not (isinstance(e.at_s, (int, float)) and math.isfinite(e.at_s) and e.at_s >= 0):
             raise InputError(f"{where}.at_s: expected a time >= 0 s, got {e.at_s!r}")
         if run_s is not None and e.at_s >= run_s:
-            raise InputError(f"{where}.at_s: {e.at_s:g} s is after the reproduction's end "
-                             f"({run_s:.3g} s with its approach and retreat)")
+            raise InputError(
+                f"{where}.at_s: {e.at_s:g} s is after the reproduction's end "
+                f"({run_s:.3g} s with its approach and retreat)"
+            )
         kind = kinds[0]
         if kind == "goal_moves":
             shift = e.goal_moves.shift_m
             if shift is None or len(shift) != 3:
-                raise InputError(f"{where}.goal_moves.shift_m: expected 3 numbers (m, world "
-                                 "frame)")
+                raise InputError(
+                    f"{where}.goal_moves.shift_m: expected 3 numbers (m, world frame)"
+                )
             continue
         if kind != "push":
-            raise InputError(f"{where}.{kind}: the skill's online re-planning around new "
-                             "obstacles or surfaces is not built, so nothing would react to "
-                             "it; push and goal_moves events run")
+            raise InputError(
+                f"{where}.{kind}: the skill's online re-planning around new "
+                "obstacles or surfaces is not built, so nothing would react to "
+                "it; push and goal_moves events run"
+            )
         p = e.push
         if p.link not in PUSHABLE_LINKS:
-            raise InputError(f"{where}.push.link: expected one of {', '.join(PUSHABLE_LINKS)}, "
-                             f"got {p.link!r}")
+            raise InputError(
+                f"{where}.push.link: expected one of {', '.join(PUSHABLE_LINKS)}, got {p.link!r}"
+            )
         if p.force_N is None or len(p.force_N) != 3:
             raise InputError(f"{where}.push.force_N: expected 3 numbers (N, world frame)")
         size = math.sqrt(sum(float(v) ** 2 for v in p.force_N))
         if not size <= MAX_PUSH_N:
-            raise InputError(f"{where}.push.force_N: |F| = {size:.4g} N, above the "
-                             f"{MAX_PUSH_N:g} N a push may have")
+            raise InputError(
+                f"{where}.push.force_N: |F| = {size:.4g} N, above the "
+                f"{MAX_PUSH_N:g} N a push may have"
+            )
         if not 0 < p.duration_s <= MAX_PUSH_S:
-            raise InputError(f"{where}.push.duration_s: expected (0, {MAX_PUSH_S:g}] s, got "
-                             f"{p.duration_s!r}")
+            raise InputError(
+                f"{where}.push.duration_s: expected (0, {MAX_PUSH_S:g}] s, got {p.duration_s!r}"
+            )
         if p.point_m is not None and len(p.point_m) != 3:
             raise InputError(f"{where}.push.point_m: expected 3 numbers (m, the link's frame)")

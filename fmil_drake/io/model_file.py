@@ -7,6 +7,7 @@ its name and the reason, not fail later inside the observer.  The same reader ch
 identification cache (:func:`fmil_drake.world.identification.identified_model`), which is
 rebuilt when it does not pass.
 """
+
 from __future__ import annotations
 
 import json
@@ -20,9 +21,14 @@ FRICTION_TERMS = ("viscous", "a", "b", "va", "vb", "offset")
 
 
 def _numbers(where: str, value, n: int) -> list[float]:
-    if (not isinstance(value, list) or len(value) != n
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                       and math.isfinite(v) for v in value)):
+    if (
+        not isinstance(value, list)
+        or len(value) != n
+        or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in value
+        )
+    ):
         raise InputError(f"{where}: expected {n} finite numbers")
     return value
 
@@ -44,7 +50,7 @@ def check_model_data(data, joints: int = 6) -> dict:
     links = data.get("links", {})
     if not isinstance(links, dict):
         raise InputError("links: expected a mapping of link corrections")
-    for name, corr in links.items():     # [dm, d(m c) x, y, z] per link
+    for name, corr in links.items():  # [dm, d(m c) x, y, z] per link
         _numbers(f"links.{name}", corr, 4)
     contact = data.get("contact")
     if contact is not None:
@@ -67,14 +73,18 @@ def read_model_file(path, profile: str | None = None) -> dict:
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(f"{path}: unreadable ({e})") from None
     except json.JSONDecodeError as e:
-        raise InputError(f"{path}: not JSON (line {e.lineno}: {e.msg}); identify again "
-                         "with `fmil-drake identify`") from None
+        raise InputError(
+            f"{path}: not JSON (line {e.lineno}: {e.msg}); identify again "
+            "with `fmil-drake identify`"
+        ) from None
     try:
         check_model_data(data)
     except InputError as e:
         raise InputError(f"{path}: {e}") from None
     found = data.get("sensing_profile")
     if profile is not None and found is not None and found != profile:
-        raise InputError(f"{path}: identified under sensing.profile {found!r}, the scenario's "
-                         f"is {profile!r} (identify under it)")
+        raise InputError(
+            f"{path}: identified under sensing.profile {found!r}, the scenario's "
+            f"is {profile!r} (identify under it)"
+        )
     return data

@@ -11,6 +11,7 @@ untouched and complete, and the failed attempt's files (if it wrote any) are mov
 attempt that wrote nothing leaves nothing.  A run whose verdict failed is complete: it lands
 like any other, with ``status: failed`` in ``metrics.json`` and ``run.json``.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -92,19 +93,24 @@ class RunFolder:
         if out.is_dir():
             entries = [p for p in out.iterdir()]
             if entries and not any((out / m).is_file() for m in MARKERS):
-                raise InputError(f"{opt} {out}: the folder exists and is not an fmil-drake run "
-                                 "folder (no run.json); give a new or empty folder")
+                raise InputError(
+                    f"{opt} {out}: the folder exists and is not an fmil-drake run "
+                    "folder (no run.json); give a new or empty folder"
+                )
             if entries:
                 try:
                     stored = json.loads((out / "run.json").read_text()).get("command", "run")
                 except (OSError, ValueError, AttributeError):
-                    raise InputError(f"{opt} {out}: run.json is unreadable; give a new "
-                                     "folder") from None
+                    raise InputError(
+                        f"{opt} {out}: run.json is unreadable; give a new folder"
+                    ) from None
                 if (stored == "identify") != (self.command == "identify"):
-                    raise InputError(f"{opt} {out}: holds the output of `fmil-drake {stored}`, "
-                                     f"which `{self.command}` does not replace; give a new "
-                                     "or empty folder")
-        try:                                    # can we write beside it?
+                    raise InputError(
+                        f"{opt} {out}: holds the output of `fmil-drake {stored}`, "
+                        f"which `{self.command}` does not replace; give a new "
+                        "or empty folder"
+                    )
+        try:  # can we write beside it?
             probe = tempfile.mkdtemp(prefix=f".{out.name}.probe-", dir=anc)
             os.rmdir(probe)
         except OSError as e:
@@ -112,26 +118,34 @@ class RunFolder:
 
     def __enter__(self) -> Path:
         self.out.parent.mkdir(parents=True, exist_ok=True)
-        self.work = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.partial-",
-                                          dir=self.out.parent))
+        self.work = Path(
+            tempfile.mkdtemp(prefix=f".{self.out.name}.partial-", dir=self.out.parent)
+        )
         umask = os.umask(0)
         os.umask(umask)
-        os.chmod(self.work, 0o777 & ~umask)     # mkdtemp's 0700 -> an ordinary folder
+        os.chmod(self.work, 0o777 & ~umask)  # mkdtemp's 0700 -> an ordinary folder
         return self.work
 
-    def commit(self, status: str, scenario: dict | None = None, extra: dict | None = None
-               ) -> Path:
+    def commit(self, status: str, scenario: dict | None = None, extra: dict | None = None) -> Path:
         """Write ``run.json`` (last) and move the run into place; returns ``out``."""
         assert self.work is not None, "commit() inside the with block"
         files = {}
         for p in sorted(self.work.rglob("*")):
             if p.is_file():
-                files[str(p.relative_to(self.work))] = {"bytes": p.stat().st_size,
-                                                        "sha256": _sha256(p)}
-        record = {"status": status, "started": time.strftime(
-            "%Y-%m-%dT%H:%M:%S%z", time.localtime(self.started)),
-            "wall_time_s": time.time() - self.started, "command": self.command,
-            "files": files, "scenario": scenario, "versions": _versions(), **(extra or {})}
+                files[str(p.relative_to(self.work))] = {
+                    "bytes": p.stat().st_size,
+                    "sha256": _sha256(p),
+                }
+        record = {
+            "status": status,
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(self.started)),
+            "wall_time_s": time.time() - self.started,
+            "command": self.command,
+            "files": files,
+            "scenario": scenario,
+            "versions": _versions(),
+            **(extra or {}),
+        }
         tmp = self.work / "run.json.tmp"
         with tmp.open("w") as f:
             json.dump(record, f, indent=2)

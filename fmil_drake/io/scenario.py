@@ -7,6 +7,7 @@ controllers and all have working defaults.  Units are SI everywhere.
 >>> from fmil_drake.io.scenario import load_scenario
 >>> s = load_scenario("my_scenario.yaml")          # doctest: +SKIP
 """
+
 from __future__ import annotations
 
 import copy
@@ -106,6 +107,7 @@ def obstacle_covers(obstacles) -> tuple[list[tuple[np.ndarray, float]], np.ndarr
 @dataclass
 class BoxObstacleConfig:
     """A box: centre (m), edge lengths (m) and roll-pitch-yaw (deg) in the robot base frame."""
+
     center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     size: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1])
     rpy_deg: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
@@ -114,6 +116,7 @@ class BoxObstacleConfig:
 @dataclass
 class CylinderObstacleConfig:
     """A cylinder: centre (m), radius and length (m), axis direction (normalized on load)."""
+
     center: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     radius: float = 0.03
     length: float = 0.2
@@ -126,6 +129,7 @@ class ObstacleConfig:
 
     Clearance is checked against the true shape (Drake's signed distances); the refinement
     plans around its spherical envelope (:meth:`envelope`; paper Sec. 5.1, rule 4)."""
+
     center: list[float] | None = None
     radius: float | None = None
     box: BoxObstacleConfig | None = None
@@ -133,8 +137,13 @@ class ObstacleConfig:
 
     @property
     def kind(self) -> str:
-        return "box" if self.box is not None else "cylinder" if self.cylinder is not None \
+        return (
+            "box"
+            if self.box is not None
+            else "cylinder"
+            if self.cylinder is not None
             else "sphere"
+        )
 
     def cover(self) -> list[tuple[np.ndarray, float]]:
         """Spheres (centre, radius) that together hold the shape: the sphere itself; a
@@ -164,6 +173,7 @@ class ObstacleConfig:
 class EventConfig:
     """One entry of ``events:`` (:mod:`fmil_drake.io.events`): its time on the reproduction's
     clock and exactly one kind."""
+
     at_s: float = 0.0
     push: PushEvent | None = None
     obstacle_appears: ObstacleConfig | None = None
@@ -208,6 +218,7 @@ def _with_profile_defaults(config, profile: str, section: str):
     :data:`PROFILE_CONTROLLER` names for the profile set to the profile's values (an unknown
     profile: the default one's; ``sensing.profile`` itself is checked by the validation)."""
     import copy
+
     table = PROFILE_CONTROLLER.get(profile, PROFILE_CONTROLLER[SensingConfig.profile])[section]
     out = copy.deepcopy(config)
     for name, value in table.items():
@@ -219,6 +230,7 @@ def _with_profile_defaults(config, profile: str, section: str):
 @dataclass
 class ControlConfig:
     """The robot controller's rate (the plant's physics step is ``simulation.time_step``)."""
+
     #: Period (s) of the observer, Kalman filter, force layer, controller and teacher: they
     #: update once per period and their outputs are held in between.  A whole multiple of
     #: ``simulation.time_step``; null: the sensing profile's (ideal 0.001, e-series 0.002,
@@ -229,6 +241,7 @@ class ControlConfig:
 @dataclass
 class BaselinePressConfig:
     """The baseline press of the foundation demo (Drake's JointStiffnessController)."""
+
     #: Joint stiffness (N m / rad) of the six joints.
     kp: list[float] = field(default_factory=lambda: [400.0, 400.0, 300.0, 60.0, 60.0, 10.0])
     #: Damping ratio of each joint's stiffness with respect to its diagonal inertia.
@@ -246,6 +259,7 @@ class BaselinePressConfig:
 @dataclass
 class SensorNoiseConfig:
     """Gaussian noise on the joint measurements the observer sees (robustness studies)."""
+
     q_std: float = 0.0
     v_std: float = 0.0
 
@@ -254,6 +268,7 @@ class SensorNoiseConfig:
 class RhythmChange:
     """From ``at_s`` into the skill's working phase on, the loop's new amplitude and/or
     frequency (null: unchanged)."""
+
     at_s: float = 0.0
     amplitude: float | None = None
     frequency_scale: float | None = None
@@ -266,6 +281,7 @@ class RhythmModulationConfig:
     ``changes``, each blended in over ``change_s`` (a raised cosine: a step in the loop's
     forcing would be a step in the tool's acceleration, some 4 m/s^2 for a quarter more
     amplitude on the packaged loop)."""
+
     amplitude: float = 1.0
     frequency_scale: float = 1.0
     changes: list[RhythmChange] = field(default_factory=list)
@@ -285,10 +301,14 @@ class RhythmModulationConfig:
             # From the value just before the change to the new one, over change_s.
             k = int(np.searchsorted(t, at))
             before = values[max(k - 1, 0)]
-            u = (np.clip((t - at) / self.change_s, 0.0, 1.0) if self.change_s > 0
-                 else np.ones_like(t))
+            u = (
+                np.clip((t - at) / self.change_s, 0.0, 1.0)
+                if self.change_s > 0
+                else np.ones_like(t)
+            )
             w = 0.5 - 0.5 * np.cos(np.pi * u)
             return np.where(t >= at, before + w * (new - before), values)
+
         for c in sorted(self.changes, key=lambda c: c.at_s):
             if c.amplitude is not None:
                 amp = blended(amp, c.at_s, float(c.amplitude))
@@ -300,6 +320,7 @@ class RhythmModulationConfig:
 @dataclass
 class ReproductionConfig:
     """How the learned skill is reproduced (defaults: the demonstrated drawing, same board)."""
+
     #: A registered controller (:data:`fmil_drake.systems.controllers.CONTROLLERS`): "adaptive"
     #: (paper Sec. 3.2), "conventional" RBFNN (Fig. 6d), "computed_torque" (Drake's
     #: InverseDynamicsController on the nominal model) or an ablation.
@@ -401,8 +422,13 @@ class Scenario:
     task: str = "drawing"
     #: That section (the task's ``Config``; None: its defaults).  Not a YAML key of its own:
     #: it is read from and written to the section the ``task`` field names.
-    task_config: object = field(default=None, init=False, repr=False, compare=False,
-                                metadata={NAMED_BY: "task", SECTION_TYPE: _task_config_type})
+    task_config: object = field(
+        default=None,
+        init=False,
+        repr=False,
+        compare=False,
+        metadata={NAMED_BY: "task", SECTION_TYPE: _task_config_type},
+    )
 
     @property
     def reproduction_force_goal_N(self) -> float:
@@ -433,8 +459,9 @@ class Scenario:
         stiffness prior, where null, the task's tool's at the reproduction's force goal."""
         out = _with_profile_defaults(self.force_layer, self.sensing.profile, "force_layer")
         if out.nominal_stiffness_N_per_m is None:
-            out.nominal_stiffness_N_per_m = float(task_of(self).stiffness_prior(
-                self, self.reproduction_force_goal_N))
+            out.nominal_stiffness_N_per_m = float(
+                task_of(self).stiffness_prior(self, self.reproduction_force_goal_N)
+            )
         return out
 
     @property
@@ -485,9 +512,11 @@ def _check_obstacle(where: str, ob: ObstacleConfig) -> None:
         if v
     ]
     if len(given) != 1:
-        raise InputError(f"{where}: give exactly one shape: a sphere {{center, radius}}, "
-                         f"{{box: {{center, size, rpy_deg}}}} or {{cylinder: {{center, radius, "
-                         f"length, axis}}}}; got {' and '.join(given) or 'none'}")
+        raise InputError(
+            f"{where}: give exactly one shape: a sphere {{center, radius}}, "
+            f"{{box: {{center, size, rpy_deg}}}} or {{cylinder: {{center, radius, "
+            f"length, axis}}}}; got {' and '.join(given) or 'none'}"
+        )
     if ob.box is not None:
         _vector(f"{where}.box.center", ob.box.center, 3)
         _vector(f"{where}.box.size", ob.box.size, 3)
@@ -522,20 +551,23 @@ def validate(s: Scenario) -> Scenario:
     _positive("board.drawing_width_m", s.board.drawing_width_m)
     _positive("demonstration.duration_s", s.demonstration.duration_s)
     if not s.demonstration.n_demos >= 1:
-        raise InputError("demonstration.n_demos: expected at least 1, got "
-                         f"{s.demonstration.n_demos}")
+        raise InputError(
+            f"demonstration.n_demos: expected at least 1, got {s.demonstration.n_demos}"
+        )
     if not s.force.goal_N >= 0:
         raise InputError(f"force.goal_N: must be >= 0, got {s.force.goal_N!r}")
     for i, ob in enumerate(s.obstacles):
         _check_obstacle(f"obstacles[{i}]", ob)
     if s.demonstration.obstacles not in ("avoid", "absent"):
-        raise InputError("demonstration.obstacles: expected 'avoid' (the teacher steers around "
-                         "the obstacles) or 'absent' (they appear only for the reproduction), "
-                         f"got {s.demonstration.obstacles!r}")
+        raise InputError(
+            "demonstration.obstacles: expected 'avoid' (the teacher steers around "
+            "the obstacles) or 'absent' (they appear only for the reproduction), "
+            f"got {s.demonstration.obstacles!r}"
+        )
     if not s.d_min_m >= 0:
         raise InputError(f"d_min_m: must be >= 0, got {s.d_min_m!r}")
-    if not 0 <= s.seed < 2 ** 32:
-        raise InputError(f"seed: expected 0 to {2 ** 32 - 1}, got {s.seed!r}")
+    if not 0 <= s.seed < 2**32:
+        raise InputError(f"seed: expected 0 to {2**32 - 1}, got {s.seed!r}")
     if s.robot.q0 is not None:
         _vector("robot.q0", s.robot.q0, 6)
     resolve(s.sensing)
@@ -543,56 +575,82 @@ def validate(s: Scenario) -> Scenario:
     if s.control.period_s is not None:
         _positive("control.period_s", s.control.period_s)
         if s.control.period_s > MAX_CONTROL_PERIOD_S + 1e-12:
-            raise InputError(f"control.period_s: at most {MAX_CONTROL_PERIOD_S:g} s (CB3's "
-                             f"125 Hz, the slowest rate the derived gains are tested at), got "
-                             f"{s.control.period_s:g} s")
+            raise InputError(
+                f"control.period_s: at most {MAX_CONTROL_PERIOD_S:g} s (CB3's "
+                f"125 Hz, the slowest rate the derived gains are tested at), got "
+                f"{s.control.period_s:g} s"
+            )
     ratio = s.control_period_s / s.simulation.time_step
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise InputError(f"control.period_s: must be a whole multiple of simulation.time_step "
-                         f"({s.simulation.time_step:g} s), got {s.control_period_s:g} s")
-    if s.sensing.friction_model_file:       # its schema, profile and rate, before simulating
+        raise InputError(
+            f"control.period_s: must be a whole multiple of simulation.time_step "
+            f"({s.simulation.time_step:g} s), got {s.control_period_s:g} s"
+        )
+    if s.sensing.friction_model_file:  # its schema, profile and rate, before simulating
         from .model_file import read_model_file
+
         try:
             read_model_file(s.sensing.friction_model_file, s.sensing.profile)
         except InputError as e:
             raise InputError(f"sensing.friction_model_file: {e}") from None
     if s.simulation.contact_model not in ("point", "hydroelastic_with_fallback"):
-        raise InputError("simulation.contact_model: expected 'point' or "
-                         f"'hydroelastic_with_fallback', got {s.simulation.contact_model!r}")
+        raise InputError(
+            "simulation.contact_model: expected 'point' or "
+            f"'hydroelastic_with_fallback', got {s.simulation.contact_model!r}"
+        )
     if s.simulation.discrete_contact_approximation not in ("sap", "lagged", "similar"):
-        raise InputError("simulation.discrete_contact_approximation: expected 'sap', 'lagged' "
-                         f"or 'similar', got {s.simulation.discrete_contact_approximation!r}")
+        raise InputError(
+            "simulation.discrete_contact_approximation: expected 'sap', 'lagged' "
+            f"or 'similar', got {s.simulation.discrete_contact_approximation!r}"
+        )
     _vector("baseline.kp", s.baseline.kp, 6)
     validate_events(s.events)
     if s.reproduction.online is False and any(e.goal_moves is not None for e in s.events):
-        raise InputError("reproduction.online: false, but events move the goal: only the "
-                         "online skill reads a goal while it runs (leave it null)")
+        raise InputError(
+            "reproduction.online: false, but events move the goal: only the "
+            "online skill reads a goal while it runs (leave it null)"
+        )
     rep = s.reproduction
     from ..systems.controllers import controller_names
+
     if rep.controller not in controller_names():
-        raise InputError(f"reproduction.controller: expected one of "
-                         f"{', '.join(map(repr, controller_names()))}, got {rep.controller!r}")
+        raise InputError(
+            f"reproduction.controller: expected one of "
+            f"{', '.join(map(repr, controller_names()))}, got {rep.controller!r}"
+        )
     _vector("reproduction.shift_m", rep.shift_m, 2)
     for name in ("board_tilt_deg", "board_tilt_y_deg"):
         if not abs(getattr(rep, name)) <= 30.0:
-            raise InputError(f"reproduction.{name}: expected at most 30 deg either way, got "
-                             f"{getattr(rep, name)!r}")
+            raise InputError(
+                f"reproduction.{name}: expected at most 30 deg either way, got "
+                f"{getattr(rep, name)!r}"
+            )
     if rep.approach_s is not None:
         _positive("reproduction.approach_s", rep.approach_s)
     fl = s.force_layer
-    for name in ("admittance_gain", "search_speed", "standoff_m", "max_offset_m",
-                 "touchdown_overshoot_N"):
+    for name in (
+        "admittance_gain",
+        "search_speed",
+        "standoff_m",
+        "max_offset_m",
+        "touchdown_overshoot_N",
+    ):
         value = getattr(fl, name)
         if value is not None and not value >= 0:
-            raise InputError(f"force_layer.{name}: must be >= 0 (or null: derived), got "
-                             f"{value!r}")
-    for name in ("surface_offset_uncertainty_m", "surface_tilt_uncertainty_deg",
-                 "standoff_margin_m", "max_search_speed", "surface_noise_m",
-                 "protective_force_factor"):
+            raise InputError(f"force_layer.{name}: must be >= 0 (or null: derived), got {value!r}")
+    for name in (
+        "surface_offset_uncertainty_m",
+        "surface_tilt_uncertainty_deg",
+        "standoff_margin_m",
+        "max_search_speed",
+        "surface_noise_m",
+        "protective_force_factor",
+    ):
         _positive(f"force_layer.{name}", getattr(fl, name))
     if not 0.0 < fl.phase_margin_deg < 90.0:
-        raise InputError(f"force_layer.phase_margin_deg: expected between 0 and 90, got "
-                         f"{fl.phase_margin_deg!r}")
+        raise InputError(
+            f"force_layer.phase_margin_deg: expected between 0 and 90, got {fl.phase_margin_deg!r}"
+        )
     _positive("reproduction.scale", rep.scale)
     if rep.duration_s is not None:
         _positive("reproduction.duration_s", rep.duration_s)
@@ -609,8 +667,10 @@ def _check_skill(s: Scenario) -> None:
     """``skill.rhythm``, ``skill.time_alignment`` and ``reproduction.rhythm``."""
     r, rc = s.reproduction.rhythm, s.skill.rhythm
     if not r.is_default and not rc.enabled:
-        raise InputError("reproduction.rhythm: the skill has no loop to modulate (set "
-                         "skill.rhythm.enabled: true to learn one)")
+        raise InputError(
+            "reproduction.rhythm: the skill has no loop to modulate (set "
+            "skill.rhythm.enabled: true to learn one)"
+        )
     if not r.amplitude >= 0:
         raise InputError(f"reproduction.rhythm.amplitude: must be >= 0, got {r.amplitude!r}")
     _positive("reproduction.rhythm.frequency_scale", r.frequency_scale)
@@ -619,30 +679,34 @@ def _check_skill(s: Scenario) -> None:
     for i, c in enumerate(r.changes):
         where = f"reproduction.rhythm.changes[{i}]"
         if not c.at_s >= 0:
-            raise InputError(f"{where}.at_s: must be >= 0 (s into the working phase), got "
-                             f"{c.at_s!r}")
+            raise InputError(
+                f"{where}.at_s: must be >= 0 (s into the working phase), got {c.at_s!r}"
+            )
         if c.amplitude is None and c.frequency_scale is None:
-            raise InputError(f"{where}: changes nothing (give amplitude and/or "
-                             "frequency_scale)")
+            raise InputError(f"{where}: changes nothing (give amplitude and/or frequency_scale)")
         if c.amplitude is not None and not c.amplitude >= 0:
             raise InputError(f"{where}.amplitude: must be >= 0, got {c.amplitude!r}")
         if c.frequency_scale is not None:
             _positive(f"{where}.frequency_scale", c.frequency_scale)
     if s.skill.time_alignment not in ("none", "progress"):
-        raise InputError("skill.time_alignment: expected 'none' (equal normalized time, the "
-                         "paper) or 'progress' (equal shares of each demonstration's path), "
-                         f"got {s.skill.time_alignment!r}")
+        raise InputError(
+            "skill.time_alignment: expected 'none' (equal normalized time, the "
+            "paper) or 'progress' (equal shares of each demonstration's path), "
+            f"got {s.skill.time_alignment!r}"
+        )
     if rc.enabled:
         for name in ("n_basis", "phase_bins"):
             if not getattr(rc, name) >= 4:
-                raise InputError(f"skill.rhythm.{name}: expected at least 4, got "
-                                 f"{getattr(rc, name)!r}")
+                raise InputError(
+                    f"skill.rhythm.{name}: expected at least 4, got {getattr(rc, name)!r}"
+                )
         if not 0 < rc.min_period_s < rc.max_period_s:
-            raise InputError("skill.rhythm.min_period_s, max_period_s: expected "
-                             f"0 < min < max, got {rc.min_period_s!r}, {rc.max_period_s!r}")
+            raise InputError(
+                "skill.rhythm.min_period_s, max_period_s: expected "
+                f"0 < min < max, got {rc.min_period_s!r}, {rc.max_period_s!r}"
+            )
         if not rc.fade_periods >= 0:
-            raise InputError(f"skill.rhythm.fade_periods: must be >= 0, got "
-                             f"{rc.fade_periods!r}")
+            raise InputError(f"skill.rhythm.fade_periods: must be >= 0, got {rc.fade_periods!r}")
 
 
 def task_of(s: Scenario):
@@ -652,8 +716,10 @@ def task_of(s: Scenario):
 
 #: The message for a scenario file without fields (``fmil-drake run`` would otherwise run the
 #: bare dataclass defaults, which are not the packaged default scenario: no obstacles).
-EMPTY_SCENARIO = ("the scenario file is empty (give at least one field; `fmil-drake run default` "
-                  "runs the packaged default scenario)")
+EMPTY_SCENARIO = (
+    "the scenario file is empty (give at least one field; `fmil-drake run default` "
+    "runs the packaged default scenario)"
+)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -698,8 +764,10 @@ def _parse_scenario_file(raw: bytes, folder: Path) -> Scenario:
     if data is None or data == {}:
         raise InputError(EMPTY_SCENARIO)
     if not isinstance(data, dict):
-        raise InputError("top level: expected a mapping of scenario fields (`name: value` "
-                         f"lines), got {_describe(data)}")
+        raise InputError(
+            "top level: expected a mapping of scenario fields (`name: value` "
+            f"lines), got {_describe(data)}"
+        )
     _check_task_sections(data)
     scenario = from_dict(Scenario, with_task_defaults(data))
     _check_recorded_demonstration(scenario, data, folder)
@@ -740,8 +808,10 @@ def _check_task_sections(data: dict) -> None:
     task = data.get("task", "drawing")
     for name in task_names():
         if name in data and name != task:
-            raise InputError(f"{name}: settings of the {name!r} task, but the scenario's task "
-                             f"is {task!r} (add `task: {name}`, or remove the section)")
+            raise InputError(
+                f"{name}: settings of the {name!r} task, but the scenario's task "
+                f"is {task!r} (add `task: {name}`, or remove the section)"
+            )
 
 
 def _describe(value: object) -> str:
@@ -762,16 +832,17 @@ def _check_recorded_demonstration(s: Scenario, data: dict, folder: Path | None) 
         return
     section = data.get("demonstration") or {}
     if section.get("n_demos", 1) != 1:
-        raise InputError("demonstration.n_demos: a recorded demonstration file holds one "
-                         "demonstration; remove n_demos (or set it to 1)")
+        raise InputError(
+            "demonstration.n_demos: a recorded demonstration file holds one "
+            "demonstration; remove n_demos (or set it to 1)"
+        )
     file = Path(shape)
     if folder is not None and not file.is_absolute():
         file = (folder / file).resolve()
         s.demonstration.shape = str(file)
     if not file.is_file():
         problem = "is a folder, not a file" if file.exists() else "not found"
-        raise InputError(f"demonstration.shape: demonstration file {problem}: "
-                         f"{file.absolute()}")
+        raise InputError(f"demonstration.shape: demonstration file {problem}: {file.absolute()}")
 
 
 def scenario_label(s: Scenario) -> str:
@@ -792,14 +863,18 @@ def resolve_scenario(scenario: Scenario) -> Scenario:
     scenario once, when a run starts (``run.json`` records the resolved one); a scenario
     changed after that is not resolved again."""
     import copy
+
     out = copy.deepcopy(scenario)
     out.control.period_s = scenario.control_period_s
     out.rbfnn = scenario.rbfnn_config
     out.force_layer = scenario.force_layer_config
     params = scenario.sensing_parameters
     for f in fields(out.sensing):
-        if f.name != "profile" and getattr(out.sensing, f.name) is None \
-                and hasattr(params, f.name):
+        if (
+            f.name != "profile"
+            and getattr(out.sensing, f.name) is None
+            and hasattr(params, f.name)
+        ):
             setattr(out.sensing, f.name, copy.deepcopy(getattr(params, f.name)))
     return out
 

@@ -8,6 +8,7 @@ importing the world that uses them (:mod:`fmil_drake.world.sensing`,
 :mod:`~fmil_drake.world.teaching` re-export them under their old names).  The sensing
 profiles' values and their sources: :mod:`fmil_drake.world.sensing`'s docstring.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
@@ -33,12 +34,15 @@ COMPENSATIONS = ("nominal", "identified", "none")
 #: admittance: 1e-3, e-series 5e-4, unless ``force_layer.derive_admittance`` derives it from
 #: the contact loop (:mod:`fmil_drake.systems.force_loop`).
 PROFILE_CONTROLLER = {
-    "ideal": {"rbfnn": {"latency_compensation": False},
-              "force_layer": {"admittance_gain": 1.0e-3}},
-    "e-series": {"rbfnn": {"latency_compensation": True},
-                 "force_layer": {"admittance_gain": 5.0e-4}},
-    "cb3": {"rbfnn": {"latency_compensation": True},
-            "force_layer": {"admittance_gain": 1.0e-3}},
+    "ideal": {
+        "rbfnn": {"latency_compensation": False},
+        "force_layer": {"admittance_gain": 1.0e-3},
+    },
+    "e-series": {
+        "rbfnn": {"latency_compensation": True},
+        "force_layer": {"admittance_gain": 5.0e-4},
+    },
+    "cb3": {"rbfnn": {"latency_compensation": True}, "force_layer": {"admittance_gain": 1.0e-3}},
 }
 
 _UR5_UR10_RATIO = np.array([150 / 330, 150 / 330, 1.0, 0.5, 0.5, 0.5])
@@ -57,6 +61,7 @@ def _r(x) -> list[float]:
 class SensingConfig:
     """``sensing:`` section: a profile (``ideal``, ``e-series``, ``cb3``) and overrides; a field
     left null takes the profile's value (module docstring for each value and its source)."""
+
     profile: str = "e-series"
     #: Joint friction, N m s/rad, N m, N m (6 each); Coulomb linear-zone half-width (rad/s).
     viscous_friction: list[float] | None = None
@@ -96,6 +101,7 @@ class SensingConfig:
 @dataclass
 class SensingParameters:
     """A profile with every value resolved (what the diagrams build from)."""
+
     profile: str
     viscous_friction: list[float]
     coulomb_friction: list[float]
@@ -119,8 +125,11 @@ class SensingParameters:
 
     @property
     def has_friction(self) -> bool:
-        return bool(np.any(self.viscous_friction) or np.any(self.coulomb_friction)
-                    or np.any(self.friction_offset))
+        return bool(
+            np.any(self.viscous_friction)
+            or np.any(self.coulomb_friction)
+            or np.any(self.friction_offset)
+        )
 
     @property
     def loop_delay_cycles(self) -> int:
@@ -132,9 +141,13 @@ class SensingParameters:
     @property
     def has_sensor_model(self) -> bool:
         """Whether measurements differ from the simulator's exact signals."""
-        return bool(self.current_noise_A or self.current_resolution_A
-                    or self.encoder_resolution_rad or self.velocity_noise_rad_s
-                    or self.latency_cycles)
+        return bool(
+            self.current_noise_A
+            or self.current_resolution_A
+            or self.encoder_resolution_rad
+            or self.velocity_noise_rad_s
+            or self.latency_cycles
+        )
 
 
 #: The largest measurement latency (control periods) and control period (s) accepted: the
@@ -145,23 +158,55 @@ MAX_CONTROL_PERIOD_S = 0.008
 
 _ZERO6 = [0.0] * 6
 _IDEAL = SensingParameters(
-    profile="ideal", viscous_friction=_ZERO6, coulomb_friction=_ZERO6, friction_offset=_ZERO6,
-    coulomb_zone_rad_s=0.02, stribeck_ratio=1.0, stribeck_velocity_rad_s=0.12,
-    torque_constant=list(_UR5_KT), current_noise_A=0.0, current_resolution_A=0.0,
-    encoder_resolution_rad=0.0, velocity_noise_rad_s=0.0, latency_cycles=0, mass_error=0.0,
-    com_error_m=0.0, friction_compensation="none", friction_model_error=0.0,
-    friction_model_file=None, tare_s=0.0, friction_feedforward=False)
+    profile="ideal",
+    viscous_friction=_ZERO6,
+    coulomb_friction=_ZERO6,
+    friction_offset=_ZERO6,
+    coulomb_zone_rad_s=0.02,
+    stribeck_ratio=1.0,
+    stribeck_velocity_rad_s=0.12,
+    torque_constant=list(_UR5_KT),
+    current_noise_A=0.0,
+    current_resolution_A=0.0,
+    encoder_resolution_rad=0.0,
+    velocity_noise_rad_s=0.0,
+    latency_cycles=0,
+    mass_error=0.0,
+    com_error_m=0.0,
+    friction_compensation="none",
+    friction_model_error=0.0,
+    friction_model_file=None,
+    tare_s=0.0,
+    friction_feedforward=False,
+)
 _E_SERIES = replace(
-    _IDEAL, profile="e-series", viscous_friction=list(_UR5E_FV),
+    _IDEAL,
+    profile="e-series",
+    viscous_friction=list(_UR5E_FV),
     coulomb_friction=_r(_UR10E_FC * _UR5_UR10_RATIO),
-    friction_offset=_r(_UR10E_F0 * _UR5_UR10_RATIO), stribeck_ratio=0.73,
-    current_noise_A=0.01, current_resolution_A=0.001, encoder_resolution_rad=1e-5,
-    velocity_noise_rad_s=5e-4, latency_cycles=1, mass_error=0.03, com_error_m=0.003,
-    friction_compensation="identified", friction_model_error=0.15, tare_s=0.5,
-    friction_feedforward=True)
+    friction_offset=_r(_UR10E_F0 * _UR5_UR10_RATIO),
+    stribeck_ratio=0.73,
+    current_noise_A=0.01,
+    current_resolution_A=0.001,
+    encoder_resolution_rad=1e-5,
+    velocity_noise_rad_s=5e-4,
+    latency_cycles=1,
+    mass_error=0.03,
+    com_error_m=0.003,
+    friction_compensation="identified",
+    friction_model_error=0.15,
+    tare_s=0.5,
+    friction_feedforward=True,
+)
 _CB3 = replace(
-    _E_SERIES, profile="cb3", viscous_friction=_r(_UR10E_FV * _UR5_UR10_RATIO),
-    current_noise_A=0.03, velocity_noise_rad_s=1e-3, mass_error=0.05, com_error_m=0.005)
+    _E_SERIES,
+    profile="cb3",
+    viscous_friction=_r(_UR10E_FV * _UR5_UR10_RATIO),
+    current_noise_A=0.03,
+    velocity_noise_rad_s=1e-3,
+    mass_error=0.05,
+    com_error_m=0.005,
+)
 _BASE = {"ideal": _IDEAL, "e-series": _E_SERIES, "cb3": _CB3}
 
 
@@ -169,11 +214,15 @@ def resolve(config: SensingConfig) -> SensingParameters:
     """The profile's parameters with the config's non-null fields on top.  Raises
     :class:`InputError` naming ``sensing.<field>`` for a bad value."""
     if config.profile not in PROFILES:
-        raise InputError(f"sensing.profile: expected one of {', '.join(PROFILES)}, got "
-                         f"{config.profile!r}")
+        raise InputError(
+            f"sensing.profile: expected one of {', '.join(PROFILES)}, got {config.profile!r}"
+        )
     base = _BASE[config.profile]
-    changes = {f.name: getattr(config, f.name) for f in fields(config)
-               if f.name != "profile" and getattr(config, f.name) is not None}
+    changes = {
+        f.name: getattr(config, f.name)
+        for f in fields(config)
+        if f.name != "profile" and getattr(config, f.name) is not None
+    }
     p = replace(base, **changes)
     for name in ("viscous_friction", "coulomb_friction", "friction_offset", "torque_constant"):
         if len(getattr(p, name)) != 6:
@@ -183,22 +232,34 @@ def resolve(config: SensingConfig) -> SensingParameters:
             raise InputError(f"sensing.{name}: must be >= 0")
     if min(p.torque_constant) <= 0:
         raise InputError("sensing.torque_constant: must be positive")
-    for name in ("current_noise_A", "current_resolution_A", "encoder_resolution_rad",
-                 "velocity_noise_rad_s", "mass_error", "com_error_m", "friction_model_error",
-                 "latency_cycles", "tare_s"):
+    for name in (
+        "current_noise_A",
+        "current_resolution_A",
+        "encoder_resolution_rad",
+        "velocity_noise_rad_s",
+        "mass_error",
+        "com_error_m",
+        "friction_model_error",
+        "latency_cycles",
+        "tare_s",
+    ):
         if getattr(p, name) < 0:
             raise InputError(f"sensing.{name}: must be >= 0, got {getattr(p, name)!r}")
     if p.latency_cycles > MAX_LATENCY_CYCLES:
-        raise InputError(f"sensing.latency_cycles: at most {MAX_LATENCY_CYCLES} control periods "
-                         f"(the controller's gains are derived for the delay and tested up to "
-                         f"it; the UR controllers have 1), got {p.latency_cycles}")
+        raise InputError(
+            f"sensing.latency_cycles: at most {MAX_LATENCY_CYCLES} control periods "
+            f"(the controller's gains are derived for the delay and tested up to "
+            f"it; the UR controllers have 1), got {p.latency_cycles}"
+        )
     if not p.coulomb_zone_rad_s > 0:
         raise InputError("sensing.coulomb_zone_rad_s: must be positive")
     if not p.stribeck_velocity_rad_s > 0 or not p.stribeck_ratio > 0:
         raise InputError("sensing.stribeck_ratio/stribeck_velocity_rad_s: must be positive")
     if p.friction_compensation not in COMPENSATIONS:
-        raise InputError(f"sensing.friction_compensation: expected one of "
-                         f"{', '.join(COMPENSATIONS)}, got {p.friction_compensation!r}")
+        raise InputError(
+            f"sensing.friction_compensation: expected one of "
+            f"{', '.join(COMPENSATIONS)}, got {p.friction_compensation!r}"
+        )
     if p.friction_model_file and not Path(p.friction_model_file).is_file():
         raise InputError(f"sensing.friction_model_file: not found: {p.friction_model_file}")
     return p
@@ -208,6 +269,7 @@ def resolve(config: SensingConfig) -> SensingParameters:
 @dataclass
 class IdentificationConfig:
     """``identification:`` section (``fmil-drake identify``)."""
+
     #: Excitation time (s); the first ``settle_s`` are not fitted.
     duration_s: float = 20.0
     settle_s: float = 1.0
@@ -281,6 +343,7 @@ class ChecksConfig:
     """The limits every run is held to: scene checks before simulating, the verdict after.
 
     Documented in README ("Checks and verdict").  Units are SI."""
+
     #: Required gap (m) between the work surface and every robot or tool geometry other than
     #: the tool tip, along the planned paths (0: they may not touch).
     surface_clearance_m: float = 0.0

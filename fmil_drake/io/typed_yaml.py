@@ -10,6 +10,7 @@ Supported field types: dataclasses, float, int, bool, str, list[T], and ``T | No
 in exponent form without a dot (``6e-2``, ``1E3``) are floats as in YAML 1.2, and a key given
 twice in one mapping is an error rather than silently the last value.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -30,14 +31,17 @@ _MERGE_TAG = "tag:yaml.org,2002:merge"
 #: ``1:30.5``, ``.inf``, ``.nan``) plus YAML 1.2's optional exponent sign, exponents without
 #: a dot (``6e-2``, ``1E3``) and a sign before a leading dot (``-.5``).  A plain integer
 #: (``3``) is never matched, so it stays an int.
-_FLOAT = re.compile(r"""^(?:
+_FLOAT = re.compile(
+    r"""^(?:
      [-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
     |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
     |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
     |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
     |[-+]?\.(?:inf|Inf|INF)
     |\.(?:nan|NaN|NAN)
-    )$""", re.X)
+    )$""",
+    re.X,
+)
 
 
 class StrictLoader(yaml.SafeLoader):
@@ -50,7 +54,8 @@ class StrictLoader(yaml.SafeLoader):
 
 StrictLoader.yaml_implicit_resolvers = {
     first: [(tag, regexp) for tag, regexp in resolvers if tag != _FLOAT_TAG]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
 StrictLoader.add_implicit_resolver(_FLOAT_TAG, _FLOAT, list("-+0123456789."))
 
 
@@ -63,7 +68,7 @@ def load_yaml(text: str) -> Any:
     """
     loader = None
     try:
-        loader = StrictLoader(text)            # checks the characters already
+        loader = StrictLoader(text)  # checks the characters already
         node = loader.get_single_node()
         if node is None:
             return None
@@ -71,14 +76,14 @@ def load_yaml(text: str) -> Any:
         return loader.construct_document(node)
     except yaml.reader.ReaderError as e:
         line = text.count("\n", 0, e.position) + 1
-        raise InputError(f"not valid YAML at line {line}: unacceptable character "
-                         f"#x{e.character:04x}") from None
+        raise InputError(
+            f"not valid YAML at line {line}: unacceptable character #x{e.character:04x}"
+        ) from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
         problem = getattr(e, "problem", None)
-        raise InputError(f"not valid YAML{at}" + (f": {problem}" if problem else "")) \
-            from None
+        raise InputError(f"not valid YAML{at}" + (f": {problem}" if problem else "")) from None
     finally:
         if loader is not None:
             loader.dispose()
@@ -91,7 +96,7 @@ def _check_duplicate_keys(node: yaml.Node, where: str, seen: set[int]) -> None:
     Keys are compared by resolved tag and text, so ``center`` and ``"center"`` are the same
     key.  The keys a merge (``<<: *base``) brings in may be overridden, as YAML intends.
     """
-    if id(node) in seen:           # an alias: already checked (and recursion stops here)
+    if id(node) in seen:  # an alias: already checked (and recursion stops here)
         return
     seen.add(id(node))
     if isinstance(node, yaml.MappingNode):
@@ -102,9 +107,11 @@ def _check_duplicate_keys(node: yaml.Node, where: str, seen: set[int]) -> None:
                 earlier = first.setdefault((key.tag, key.value), key)
                 if earlier is not key:
                     parent = f"in {where}" if where else "at the top level"
-                    raise InputError(f"line {key.start_mark.line + 1}: duplicate key "
-                                     f"{key.value!r} {parent} (first at line "
-                                     f"{earlier.start_mark.line + 1})")
+                    raise InputError(
+                        f"line {key.start_mark.line + 1}: duplicate key "
+                        f"{key.value!r} {parent} (first at line "
+                        f"{earlier.start_mark.line + 1})"
+                    )
                 sub = f"{where}.{key.value}" if where else key.value
             _check_duplicate_keys(value, sub, seen)
     elif isinstance(node, yaml.SequenceNode):
@@ -114,7 +121,8 @@ def _check_duplicate_keys(node: yaml.Node, where: str, seen: set[int]) -> None:
 
 def _type_name(tp: Any) -> str:
     return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(
-        tp, getattr(tp, "__name__", str(tp)))
+        tp, getattr(tp, "__name__", str(tp))
+    )
 
 
 def convert(tp: Any, value: Any, where: str) -> Any:
@@ -180,9 +188,13 @@ def from_dict(cls: type, data: Any, where: str = "", base: Any = None) -> Any:
         if name in data:
             tp = hints[name]
             if dataclasses.is_dataclass(tp):
-                default = (getattr(base, name) if base is not None else
-                           f.default_factory() if f.default_factory is not dataclasses.MISSING
-                           else None)
+                default = (
+                    getattr(base, name)
+                    if base is not None
+                    else f.default_factory()
+                    if f.default_factory is not dataclasses.MISSING
+                    else None
+                )
                 kwargs[name] = from_dict(tp, data[name], sub, default)
             else:
                 kwargs[name] = convert(tp, data[name], sub)
@@ -220,8 +232,9 @@ def _named_sections(cls, data: dict, fields: dict, base, where: str) -> dict:
         else:
             key = fields[by].default
         tp = f.metadata[SECTION_TYPE](key)
-        section_base = getattr(base, f.name, None) if base is not None and \
-            getattr(base, by) == key else None
+        section_base = (
+            getattr(base, f.name, None) if base is not None and getattr(base, by) == key else None
+        )
         out[key] = (f, tp, section_base)
     return out
 
@@ -251,6 +264,7 @@ def read_user_file(path, packaged_dir, kind: str):
     packaged names; an unreadable one says why; both as :class:`InputError` naming the file.
     """
     from pathlib import Path
+
     path, packaged_dir = Path(path), Path(packaged_dir)
     packaged = packaged_dir / f"{path.name}.yaml"
     if not path.exists() and path.parent == Path(".") and not path.suffix and packaged.is_file():
@@ -259,7 +273,6 @@ def read_user_file(path, packaged_dir, kind: str):
         return path, path.read_bytes()
     except FileNotFoundError:
         names = ", ".join(sorted(p.stem for p in packaged_dir.glob("*.yaml")))
-        raise InputError(f"{path}: {kind} file not found (packaged {kind}s: {names})") \
-            from None
+        raise InputError(f"{path}: {kind} file not found (packaged {kind}s: {names})") from None
     except OSError as e:
         raise InputError(f"{path}: cannot read {kind} file ({e.strerror})") from None

@@ -15,6 +15,7 @@
   concept per private module)
 - :mod:`.rbf_network`: the Gaussian RBF network of the adaptive controller (Eq. 38-39)
 """
+
 from __future__ import annotations
 
 from .augmented import AugmentationConfig, AugmentedForcing, RefinementStep, refine_until

@@ -5,6 +5,7 @@ column's response once per enhancement node; in numpy these are tens of small ar
 operations each.  Here they are single loops doing the same arithmetic.  Compiled on first
 use and cached on disk (``cache=True``): later processes load them.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -100,8 +101,28 @@ def rest_response(F, idx, first, b0, b1, b2, a1, a2, g0, g1):
 
 
 @njit(cache=True)
-def rollout_uniform(forcing, y0, v0, goal, alpha, beta, tau, p00, p01, p10, p11, g00, g01,
-                    g10, g11, b0, b1, b2, a1, a2):
+def rollout_uniform(
+    forcing,
+    y0,
+    v0,
+    goal,
+    alpha,
+    beta,
+    tau,
+    p00,
+    p01,
+    p10,
+    p11,
+    g00,
+    g01,
+    g10,
+    g11,
+    b0,
+    b1,
+    b2,
+    a1,
+    a2,
+):
     """:func:`~fmil_drake.learning.dmp.linear_rollout` on a uniform grid (the FOH step
     ``Phi = [[p00, p01], [p10, p11]]``, ``G0 = [g00, g01]``, ``G1 = [g10, g11]``; the position
     filter ``b / [1, a1, a2]``), the same arithmetic in one loop per column: ``y``, ``yd``,
@@ -110,11 +131,11 @@ def rollout_uniform(forcing, y0, v0, goal, alpha, beta, tau, p00, p01, p10, p11,
     y = np.empty((n, d))
     v = np.empty((n, d))
     ab = alpha * beta
-    tau2 = tau ** 2
+    tau2 = tau**2
     ag = np.empty(d)
     z0 = np.empty(d)
     z1 = np.empty(d)
-    for j in range(d):                 # the columns side by side: independent recursions
+    for j in range(d):  # the columns side by side: independent recursions
         ag[j] = ab * goal[j]
         u0 = forcing[0, j] + ag[j]
         u1 = forcing[1, j] + ag[j]

@@ -12,6 +12,7 @@ change; the durations are kept.  Progress is blended with normalized time (``tim
 so that where a demonstration stands still (pressing in place) the re-timing stays defined
 and its slope bounded.  Pure numpy.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -27,9 +28,9 @@ def progress(position: np.ndarray) -> np.ndarray:
     return s / s[-1]
 
 
-def align_by_progress(demos: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
-                      time_weight: float = 0.1
-                      ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def align_by_progress(
+    demos: list[tuple[np.ndarray, np.ndarray, np.ndarray]], time_weight: float = 0.1
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Demonstrations ``(t, position, force)`` re-timed onto their mean progress.
 
     On a common normalized-time grid the mean progress ``p(x)`` is the mean over the
@@ -45,6 +46,7 @@ def align_by_progress(demos: list[tuple[np.ndarray, np.ndarray, np.ndarray]],
     def blended(t, pos):
         x = (t - t[0]) / (t[-1] - t[0])
         return x, (1.0 - time_weight) * progress(pos) + time_weight * x
+
     curves = []
     for t, pos, _ in demos:
         x, p = blended(t, pos)

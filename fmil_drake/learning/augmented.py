@@ -72,8 +72,11 @@ class AugmentedForcing:
         self.canonical = canonical
         self.n_dims = int(n_dims)
         self.plane_normal = None if plane_normal is None else _unit(plane_normal)
-        self.features = features if features is not None else GaussianBasis(
-            self.config.n_features, canonical, self.config.feature_width)
+        self.features = (
+            features
+            if features is not None
+            else GaussianBasis(self.config.n_features, canonical, self.config.feature_width)
+        )
         self.bls = BroadLearningSystem(
             BLSConfig(
                 n_enhancement_nodes=self.config.initial_nodes,
@@ -108,8 +111,9 @@ class AugmentedForcing:
         self.bls.fit(x[:, None], target / s[:, None], sample_weight=w)
         return self
 
-    def fit_response(self, x: np.ndarray, response: Callable[[np.ndarray], np.ndarray],
-                     target: np.ndarray) -> AugmentedForcing:
+    def fit_response(
+        self, x: np.ndarray, response: Callable[[np.ndarray], np.ndarray], target: np.ndarray
+    ) -> AugmentedForcing:
         """Fit the compensation so that the *motion* it produces matches ``target``.
 
         ``x`` (T,) are the normalized times of the whole rollout; ``response(F)`` maps
@@ -125,15 +129,19 @@ class AugmentedForcing:
             # ridge term stays that of all the rollout's samples.
             rows = np.flatnonzero(self.features.support(x))
             sr = s[rows]
-            self._fit_grid = (x, rows, sr)   # :meth:`frozen` at these times reuses them
+            self._fit_grid = (x, rows, sr)  # :meth:`frozen` at these times reuses them
 
             def column_map(A: np.ndarray) -> np.ndarray:
                 F = np.zeros((x.shape[0], A.shape[1]))
                 F[rows] = sr * A
                 return response(F)
 
-            self.bls.fit(x[rows, None], np.asarray(target, dtype=float), column_map=column_map,
-                         ridge_samples=x.shape[0])
+            self.bls.fit(
+                x[rows, None],
+                np.asarray(target, dtype=float),
+                column_map=column_map,
+                ridge_samples=x.shape[0],
+            )
             return self
         self.bls.fit(
             x[:, None], np.asarray(target, dtype=float), column_map=lambda A: response(s * A)
@@ -142,8 +150,11 @@ class AugmentedForcing:
 
     def _local(self) -> bool:
         """Anchored enhancement nodes alone on features with a support: 0 away from it."""
-        return (getattr(self.features, "support", None) is not None and self.config.anchored
-                and not self.config.include_features)
+        return (
+            getattr(self.features, "support", None) is not None
+            and self.config.anchored
+            and not self.config.include_features
+        )
 
     def fitted_response(self) -> np.ndarray:
         """After :meth:`fit_response`: the motion change (M, D) the compensation produces at
@@ -186,11 +197,11 @@ class AugmentedForcing:
                 rows = grid[1]
                 H = np.hstack(blocks)[:, :n]
                 part = grid[2] * (H @ weights)
-                if normal is not None:       # 0 elsewhere: projected where it is not
+                if normal is not None:  # 0 elsewhere: projected where it is not
                     part -= np.outer(part @ normal, normal)
                 out[rows] = part
                 return out
-            rows = support(x) if local else slice(None)   # anchored local nodes: 0 elsewhere
+            rows = support(x) if local else slice(None)  # anchored local nodes: 0 elsewhere
             xr = x[rows]
             Z = bls._features(xr[:, None])
             H = bls._enhancement(Z, 0, n)

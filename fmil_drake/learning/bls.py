@@ -141,8 +141,9 @@ class BroadLearningSystem:
         Xa = np.hstack([Xs, np.ones((Xs.shape[0], 1))])
         return ACTIVATIONS[self.config.feature_activation](Xa @ self.feature_weights)
 
-    def _enhancement(self, Z: np.ndarray, start: int, stop: int, Zs: np.ndarray | None = None
-                     ) -> np.ndarray:
+    def _enhancement(
+        self, Z: np.ndarray, start: int, stop: int, Zs: np.ndarray | None = None
+    ) -> np.ndarray:
         """``Zs``: ``Z`` standardized already (the training features', kept by :meth:`fit`)."""
         if stop <= start:
             return np.zeros((Z.shape[0], 0))
@@ -201,9 +202,14 @@ class BroadLearningSystem:
         if not self._fitted:
             raise RuntimeError("BroadLearningSystem is not fitted: call fit(X, Y) first")
 
-    def fit(self, X: np.ndarray, Y: np.ndarray, sample_weight: np.ndarray | None = None,
-            column_map: Callable[[np.ndarray], np.ndarray] | None = None,
-            ridge_samples: int | None = None) -> BroadLearningSystem:
+    def fit(
+        self,
+        X: np.ndarray,
+        Y: np.ndarray,
+        sample_weight: np.ndarray | None = None,
+        column_map: Callable[[np.ndarray], np.ndarray] | None = None,
+        ridge_samples: int | None = None,
+    ) -> BroadLearningSystem:
         """Fit the output weights for ``n_enhancement_nodes`` nodes (Eq. 16); scalers are frozen
         here.
 

@@ -33,6 +33,7 @@ motion leaves no tail after a detour: docs/DESIGN.md).  This module supplies the
 
 numpy and scipy only.
 """
+
 from __future__ import annotations
 
 import functools
@@ -136,8 +137,9 @@ class Worst:
 class ClearanceModel(Protocol):
     """The clearance of a tool-tip path from the obstacles, sample by sample."""
 
-    def clearance(self, path: np.ndarray, warm_rows: np.ndarray | None = None
-                  ) -> tuple[np.ndarray, np.ndarray]:
+    def clearance(
+        self, path: np.ndarray, warm_rows: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """``d`` (T,): smallest distance (m) of anything the model covers to any obstacle at
         each sample of the tip path (T, 3); ``u`` (T, 3): the unit direction in which moving
         the tip increases it most (away from that obstacle).  ``warm_rows``: ``path`` is
@@ -185,6 +187,7 @@ def _kernels():
     """The compiled loops (imported on first use: numba's import costs a few tenths of a
     second, which a generation without obstacles need not pay)."""
     from . import _kernels
+
     return _kernels
 
 
@@ -210,7 +213,7 @@ def _smooth(a: np.ndarray, sigma: float) -> np.ndarray:
     n1, n2 = len(padded), 2 * r + 1
     nfft = sp_fft.next_fast_len(n1 + n2 - 1, True)
     spectrum = sp_fft.rfftn(padded, [nfft], axes=[0]) * _kernel_spectrum(float(sigma), nfft)
-    out = sp_fft.irfftn(spectrum, [nfft], axes=[0])[n2 - 1:n1]
+    out = sp_fft.irfftn(spectrum, [nfft], axes=[0])[n2 - 1 : n1]
     return out.reshape(a.shape)
 
 
@@ -225,9 +228,13 @@ def _kernel_spectrum(sigma: float, nfft: int) -> np.ndarray:
     return out
 
 
-def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
-                  plane_normal: np.ndarray | None = None,
-                  config: DetourConfig | None = None) -> np.ndarray:
+def detour_target(
+    path: np.ndarray,
+    model: ClearanceModel,
+    required: float,
+    plane_normal: np.ndarray | None = None,
+    config: DetourConfig | None = None,
+) -> np.ndarray:
     """The desired new path ``x_new`` (T, 3): ``path`` pushed clear of the obstacles.
 
     Each iteration measures the clearance of every sample, pushes the samples closer than
@@ -268,17 +275,26 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
         # position, in the plane (for the arm's links the tip's motion that clears them is not
         # their own escape direction): the model's own (analytic) or finite differences.
         if analytic is None:
-            rows = np.flatnonzero(maximum_filter1d((deficit > 0).astype(np.int8),
-                                                   size=int(8 * sigma) + 1, mode="nearest") > 0)
+            rows = np.flatnonzero(
+                maximum_filter1d(
+                    (deficit > 0).astype(np.int8), size=int(8 * sigma) + 1, mode="nearest"
+                )
+                > 0
+            )
             grad = np.zeros_like(y)
             for e in axes:
                 moved = model.clearance(y[rows] + cfg.gradient_step_m * e, warm_rows=rows)[0]
                 grad[rows] += np.outer((moved - d[rows]) / cfg.gradient_step_m, e)
         # the pushes (0 where the clearance is met), one loop (:mod:`._kernels`)
         step, _, size, first, last = _kernels().push_steps(
-            np.ascontiguousarray(d, dtype=float), np.ascontiguousarray(u, dtype=float),
-            np.ascontiguousarray(grad, dtype=float), float(need),
-            normal_or_zero, plane_normal is not None, float(cfg.max_push_gain))
+            np.ascontiguousarray(d, dtype=float),
+            np.ascontiguousarray(u, dtype=float),
+            np.ascontiguousarray(grad, dtype=float),
+            float(need),
+            normal_or_zero,
+            plane_normal is not None,
+            float(cfg.max_push_gain),
+        )
         # The pushes are 0 farther than the filters reach from the samples short of the need:
         # filtered over that span only (with the zeros around it: the same sums).
         lo, hi = max(0, first - reach), min(len(y), last + reach + 1)
@@ -290,7 +306,8 @@ def detour_target(path: np.ndarray, model: ClearanceModel, required: float,
     err = ObstacleAvoidanceError(
         f"no detour of the path keeps {need:.3f} m from the obstacles: after "
         f"{cfg.max_iterations} pushes the {w.body} still comes {w.distance:.4f} m from "
-        f"obstacles[{w.obstacle}] (sample {w.index})")
+        f"obstacles[{w.obstacle}] (sample {w.index})"
+    )
     err.distance, err.body, err.obstacle = w.distance, w.body, w.obstacle  # type: ignore[attr-defined]
     raise err
 
@@ -320,8 +337,13 @@ class LocalFeatures:
     ``density`` centres per unit of normalized time, each of standard deviation ``width``
     spacings."""
 
-    def __init__(self, windows: Sequence[tuple[float, float]], density: float, width: float,
-                 min_per_window: int = 2) -> None:
+    def __init__(
+        self,
+        windows: Sequence[tuple[float, float]],
+        density: float,
+        width: float,
+        min_per_window: int = 2,
+    ) -> None:
         if not windows:
             raise ValueError("LocalFeatures needs at least one window")
         # The shortest window sets the spacing (at least min_per_window centres in each).
@@ -344,7 +366,7 @@ class LocalFeatures:
 
     def dense(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, dtype=float).reshape(-1)
-        a = x[:, None] - self.centres[None, :]     # in place: the same operations, fewer passes
+        a = x[:, None] - self.centres[None, :]  # in place: the same operations, fewer passes
         a /= self.sigma
         np.square(a, out=a)
         a *= -0.5
@@ -363,19 +385,26 @@ class LocalFeatures:
 class NodeRefinement:
     """Result of :func:`refine_with_nodes`."""
 
-    history: list[RefinementStep]   #: clearance (m) after 0, 1, 2, ... nodes (Fig. 4d)
+    history: list[RefinementStep]  #: clearance (m) after 0, 1, 2, ... nodes (Fig. 4d)
     met: bool
-    nodes: int                      #: nodes of the returned compensation (best or first clear)
+    nodes: int  #: nodes of the returned compensation (best or first clear)
     compensation: Callable[[np.ndarray], np.ndarray] | None
     features: LocalFeatures | None
 
 
-def refine_with_nodes(canonical: CanonicalSystem, x: np.ndarray,
-                      response: Callable[[np.ndarray], np.ndarray], base_rows: np.ndarray,
-                      target_rows: np.ndarray, windows: Sequence[tuple[float, float]],
-                      clearance_of: Callable[[np.ndarray], float], required: float,
-                      augmentation: AugmentationConfig, config: DetourConfig,
-                      plane_normal: np.ndarray | None = None) -> NodeRefinement:
+def refine_with_nodes(
+    canonical: CanonicalSystem,
+    x: np.ndarray,
+    response: Callable[[np.ndarray], np.ndarray],
+    base_rows: np.ndarray,
+    target_rows: np.ndarray,
+    windows: Sequence[tuple[float, float]],
+    clearance_of: Callable[[np.ndarray], float],
+    required: float,
+    augmentation: AugmentationConfig,
+    config: DetourConfig,
+    plane_normal: np.ndarray | None = None,
+) -> NodeRefinement:
     """Learn the detour with enhancement nodes on :class:`LocalFeatures` over ``windows``.
 
     The compensation ``s(x) H(x) Omega`` is fitted so that the motion it produces
@@ -387,18 +416,26 @@ def refine_with_nodes(canonical: CanonicalSystem, x: np.ndarray,
     history = [RefinementStep(0, float(clearance_of(base_rows)))]
     if history[0].metric >= required or augmentation.max_nodes < 1 or not windows:
         return NodeRefinement(history, history[0].metric >= required, 0, None, None)
-    feats = LocalFeatures(windows, config.feature_density, config.feature_width,
-                          config.min_features_per_window)
-    acfg = AugmentationConfig(**{**augmentation.__dict__, "initial_nodes": 1, "nodes_per_step": 1,
-                                 "include_features": False, "anchored": True})
+    feats = LocalFeatures(
+        windows, config.feature_density, config.feature_width, config.min_features_per_window
+    )
+    acfg = AugmentationConfig(
+        **{
+            **augmentation.__dict__,
+            "initial_nodes": 1,
+            "nodes_per_step": 1,
+            "include_features": False,
+            "anchored": True,
+        }
+    )
     aug = AugmentedForcing(
         canonical, base_rows.shape[1], acfg, plane_normal=plane_normal, features=feats
     )
     aug.fit_response(x, response, target_rows - base_rows)
     unmoved = np.linalg.norm(target_rows - base_rows, axis=1) <= config.window_threshold_m
-    best_clear = None                      # (shape deviation, nodes, compensation)
-    best = (history[0].metric, 0, None)    # (clearance, nodes, compensation)
-    last_gain = 0                          # nodes at the last real gain of the best clearance
+    best_clear = None  # (shape deviation, nodes, compensation)
+    best = (history[0].metric, 0, None)  # (clearance, nodes, compensation)
+    last_gain = 0  # nodes at the last real gain of the best clearance
     while True:
         change = aug.fitted_response()
         value = float(clearance_of(base_rows + change))
@@ -427,25 +464,27 @@ class Rollout:
     (:func:`~fmil_drake.learning.dmp.linear_rollout`'s arguments), its forcing term along
     ``t``, and that forcing at any normalized time (the steering target rolls it out)."""
 
-    t: np.ndarray                   #: (T,) s
-    x: np.ndarray                   #: (T,) normalized time of ``t``
-    forcing: np.ndarray             #: (T, 3) the forcing term along ``t``
-    y0: np.ndarray                  #: (3,) start (m)
-    yd0: np.ndarray                 #: (3,) start velocity (m/s)
-    goal: np.ndarray                #: (3,) goal (m)
-    tau: float                      #: duration (s)
+    t: np.ndarray  #: (T,) s
+    x: np.ndarray  #: (T,) normalized time of ``t``
+    forcing: np.ndarray  #: (T, 3) the forcing term along ``t``
+    y0: np.ndarray  #: (3,) start (m)
+    yd0: np.ndarray  #: (3,) start velocity (m/s)
+    goal: np.ndarray  #: (3,) goal (m)
+    tau: float  #: duration (s)
     alpha: float
     beta: float
     canonical: CanonicalSystem
-    forcing_at: Callable[[np.ndarray], np.ndarray]   #: normalized times (M,) -> (M, 3)
+    forcing_at: Callable[[np.ndarray], np.ndarray]  #: normalized times (M,) -> (M, 3)
 
-    def __call__(self, compensation: Callable[[np.ndarray], np.ndarray] | None = None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def __call__(
+        self, compensation: Callable[[np.ndarray], np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration (T, 3) with ``compensation(x)`` added to the
         forcing."""
         f = self.forcing if compensation is None else self.forcing + compensation(self.x)
-        return linear_rollout(self.t, f, self.y0, self.yd0, self.goal, self.tau, self.alpha,
-                              self.beta)
+        return linear_rollout(
+            self.t, f, self.y0, self.yd0, self.goal, self.tau, self.alpha, self.beta
+        )
 
 
 @dataclass
@@ -455,19 +494,27 @@ class Detour:
     #: (position, velocity, acceleration) (T, 3) of the refined motion; None when no node
     #: was kept (the unrefined motion stands)
     motion: tuple[np.ndarray, np.ndarray, np.ndarray] | None
-    target: np.ndarray              #: (M, 3) the avoiding target at the checked samples
-    unrefined_worst: Worst          #: where the unrefined path came closest ...
-    unrefined_worst_t: float        #: ... and when (s)
-    clearance: float                #: the returned motion's clearance (m)
-    met: bool                       #: it clears the required distance
-    history: list[RefinementStep]   #: clearance (m) after 0, 1, 2, ... nodes (Fig. 4d)
-    nodes: int                      #: nodes of the returned motion
+    target: np.ndarray  #: (M, 3) the avoiding target at the checked samples
+    unrefined_worst: Worst  #: where the unrefined path came closest ...
+    unrefined_worst_t: float  #: ... and when (s)
+    clearance: float  #: the returned motion's clearance (m)
+    met: bool  #: it clears the required distance
+    history: list[RefinementStep]  #: clearance (m) after 0, 1, 2, ... nodes (Fig. 4d)
+    nodes: int  #: nodes of the returned motion
 
 
-def avoid_obstacles(rollout: Rollout, path: np.ndarray, model: ClearanceModel, required: float,
-                    spheres: Sequence[Sphere], plane_normal: np.ndarray | None,
-                    config: DetourConfig, nodes: AugmentationConfig, steering: SteeringConfig,
-                    require_clearance: bool = True) -> Detour:
+def avoid_obstacles(
+    rollout: Rollout,
+    path: np.ndarray,
+    model: ClearanceModel,
+    required: float,
+    spheres: Sequence[Sphere],
+    plane_normal: np.ndarray | None,
+    config: DetourConfig,
+    nodes: AugmentationConfig,
+    steering: SteeringConfig,
+    require_clearance: bool = True,
+) -> Detour:
     """Refine the motion ``rollout()`` (its path ``path`` (T, 3)) clear of the obstacles by
     ``required`` (m), with enhancement nodes learning a detour (module docstring).
 
@@ -484,7 +531,7 @@ def avoid_obstacles(rollout: Rollout, path: np.ndarray, model: ClearanceModel, r
     # The unrefined path's clearance, once (a model may keep its work for the moves).
     d_base = model.clearance(base[idx])[0]
     unrefined_worst = model.worst(base[idx])
-    for name, row in (("start", 0), ("goal", -1)):   # fixed ends: no detour can move them
+    for name, row in (("start", 0), ("goal", -1)):  # fixed ends: no detour can move them
         d_end = float(d_base[row])
         if d_end < required - 1e-6:
             w = model.worst(base[idx][[row]])
@@ -499,19 +546,20 @@ def avoid_obstacles(rollout: Rollout, path: np.ndarray, model: ClearanceModel, r
 
     recursions: dict[int, tuple[float, ...] | None] = {}
 
-    def response(F: np.ndarray) -> np.ndarray:   # forcing columns -> motion from rest, at idx
+    def response(F: np.ndarray) -> np.ndarray:  # forcing columns -> motion from rest, at idx
         # At rest until the forcing starts (the columns are local): rolled out from the
         # sample before (the first-order hold reaches into the step before a sample).
         nz = np.flatnonzero(np.any(F != 0.0, axis=1))
         first = max(0, min(int(nz[0]) - 1 if nz.size else len(t), len(t) - 3))
         if first not in recursions:
-            recursions[first] = rest_response_coefficients(t[first:], rollout.tau,
-                                                           rollout.alpha, rollout.beta)
-        if recursions[first] is not None:           # the same recursion, compiled
-            return _kernels().rest_response(np.ascontiguousarray(F, dtype=float), idx, first,
-                                          *recursions[first])
-        y = rest_position_rollout(t[first:], F[first:], rollout.tau, rollout.alpha,
-                                  rollout.beta)
+            recursions[first] = rest_response_coefficients(
+                t[first:], rollout.tau, rollout.alpha, rollout.beta
+            )
+        if recursions[first] is not None:  # the same recursion, compiled
+            return _kernels().rest_response(
+                np.ascontiguousarray(F, dtype=float), idx, first, *recursions[first]
+            )
+        y = rest_position_rollout(t[first:], F[first:], rollout.tau, rollout.alpha, rollout.beta)
         out = np.zeros((len(idx), F.shape[1]))
         after = idx >= first
         out[after] = y[idx[after] - first]
@@ -526,33 +574,58 @@ def avoid_obstacles(rollout: Rollout, path: np.ndarray, model: ClearanceModel, r
         changed = np.flatnonzero(np.abs(rows - base[idx]).max(axis=1) > 1e-6)
         if not changed.size:
             return float(d_base.min())
-        if fast_min is not None:    # the model skips samples that cannot be the closest
+        if fast_min is not None:  # the model skips samples that cannot be the closest
             rest = np.ones(len(d_base), bool)
             rest[changed] = False
-            return float(fast_min(rows[changed], warm_rows=changed,
-                                  above=float(d_base[rest].min(initial=np.inf))))
+            return float(
+                fast_min(
+                    rows[changed], warm_rows=changed, above=float(d_base[rest].min(initial=np.inf))
+                )
+            )
         d = d_base.copy()
         d[changed] = model.clearance(rows[changed], warm_rows=changed)[0]
         return float(d.min())
 
-    if nodes.max_nodes < 1:      # the nodes switched off: the unrefined path, no target
+    if nodes.max_nodes < 1:  # the nodes switched off: the unrefined path, no target
         dcfg = replace(dcfg, target="detour", max_iterations=0)
     for attempt in range(max(1, dcfg.margin_doublings + 1)):
         # A target farther out when the nodes' fit of the last one fell short of it.
-        tcfg = replace(dcfg, target_margin_m=dcfg.target_margin_m * 2.0 ** attempt)
+        tcfg = replace(dcfg, target_margin_m=dcfg.target_margin_m * 2.0**attempt)
         if dcfg.target == "detour":
             new = detour_target(base[idx], model, required, plane_normal, tcfg)
             moved = np.linalg.norm(new - base[idx], axis=1) > dcfg.window_threshold_m
             windows = detour_windows(x[idx], moved, dcfg.window_padding)
         else:  # the steering-angle coupling of obstacles.py (the tip's alone), as the target
-            st = avoidance_target(rollout.forcing_at, rollout.y0, rollout.yd0, rollout.goal,
-                                  rollout.tau, rollout.alpha, rollout.beta, spheres, required,
-                                  replace(steering, margin_m=tcfg.target_margin_m), plane_normal)
+            st = avoidance_target(
+                rollout.forcing_at,
+                rollout.y0,
+                rollout.yd0,
+                rollout.goal,
+                rollout.tau,
+                rollout.alpha,
+                rollout.beta,
+                spheres,
+                required,
+                replace(steering, margin_m=tcfg.target_margin_m),
+                plane_normal,
+            )
             new = np.column_stack([np.interp(x[idx], st.x, st.y[:, j]) for j in range(3)])
-            windows = detour_windows(st.x, np.linalg.norm(st.coupling, axis=1) > 1e-9,
-                                     dcfg.window_padding)
-        result = refine_with_nodes(rollout.canonical, x, response, base[idx], new, windows,
-                                   clearance_of, required, nodes, tcfg, plane_normal)
+            windows = detour_windows(
+                st.x, np.linalg.norm(st.coupling, axis=1) > 1e-9, dcfg.window_padding
+            )
+        result = refine_with_nodes(
+            rollout.canonical,
+            x,
+            response,
+            base[idx],
+            new,
+            windows,
+            clearance_of,
+            required,
+            nodes,
+            tcfg,
+            plane_normal,
+        )
         if result.met or nodes.max_nodes < 1:
             break
     motion = rollout(result.compensation) if result.compensation is not None else None

@@ -157,14 +157,27 @@ def linear_rollout(
     if np.max(np.abs(dts - h)) <= UNIFORM_GRID_RTOL * h and n > 2:
         # the recursion below in one compiled loop (:mod:`._kernels`): the same arithmetic
         from ._kernels import rollout_uniform
+
         p, g0, g1 = _foh_matrices(tau, alpha, beta, h)
         a1, a2 = -(p[0, 0] + p[1, 1]), p[0, 0] * p[1, 1] - p[0, 1] * p[1, 0]
         b = (g1[0], g0[0] - p[1, 1] * g1[0] + p[0, 1] * g1[1], -p[1, 1] * g0[0] + p[0, 1] * g0[1])
-        return rollout_uniform(np.ascontiguousarray(forcing), np.ascontiguousarray(y0),
-                               np.ascontiguousarray(v0), np.ascontiguousarray(goal),
-                               float(alpha), float(beta), float(tau), *map(float, p.ravel()),
-                               float(g0[0]), float(g0[1]), float(g1[0]), float(g1[1]),
-                               *map(float, b), float(a1), float(a2))
+        return rollout_uniform(
+            np.ascontiguousarray(forcing),
+            np.ascontiguousarray(y0),
+            np.ascontiguousarray(v0),
+            np.ascontiguousarray(goal),
+            float(alpha),
+            float(beta),
+            float(tau),
+            *map(float, p.ravel()),
+            float(g0[0]),
+            float(g0[1]),
+            float(g1[0]),
+            float(g1[1]),
+            *map(float, b),
+            float(a1),
+            float(a2),
+        )
     if np.max(np.abs(dts - h)) <= UNIFORM_GRID_RTOL * h:
         p, g0, g1 = _foh_matrices(tau, alpha, beta, h)
         y[1] = p[0, 0] * y0 + p[0, 1] * v0 + g0[0] * u[0] + g1[0] * u[1]
@@ -204,7 +217,7 @@ def linear_rollout(
             y[k + 1] = p[0, 0] * yk + p[0, 1] * vk + g0[0] * u[k] + g1[0] * u[k + 1]
             v[k + 1] = p[1, 0] * yk + p[1, 1] * vk + g0[1] * u[k] + g1[1] * u[k + 1]
     yd = v / tau
-    ydd = np.subtract(goal[None, :], y)       # (alpha (beta (g - y) - v) + f) / tau^2, in place
+    ydd = np.subtract(goal[None, :], y)  # (alpha (beta (g - y) - v) + f) / tau^2, in place
     ydd *= beta
     ydd -= v
     ydd *= alpha
@@ -213,8 +226,9 @@ def linear_rollout(
     return y, yd, ydd
 
 
-def rest_response_coefficients(t: np.ndarray, tau: float, alpha: float, beta: float
-                               ) -> tuple[float, ...] | None:
+def rest_response_coefficients(
+    t: np.ndarray, tau: float, alpha: float, beta: float
+) -> tuple[float, ...] | None:
     """The recursion of :func:`rest_position_rollout` on ``t`` (the filter's numerator, its
     denominator's last two coefficients and the first step's two gains), or None where
     that function takes the general path (a non-uniform grid, 2 samples or fewer)."""
@@ -228,8 +242,9 @@ def rest_response_coefficients(t: np.ndarray, tau: float, alpha: float, beta: fl
     return (*map(float, b), float(a1), float(a2), float(g0[0]), float(g1[0]))
 
 
-def rest_position_rollout(t: np.ndarray, forcing: np.ndarray, tau: float, alpha: float,
-                          beta: float) -> np.ndarray:
+def rest_position_rollout(
+    t: np.ndarray, forcing: np.ndarray, tau: float, alpha: float, beta: float
+) -> np.ndarray:
     """``linear_rollout(t, forcing, 0, 0, 0, tau, alpha, beta)[0]``: the position alone, from
     rest with the goal at 0 (a forcing term's response), the same arithmetic without the
     velocity and acceleration.  ``t`` is taken as valid (increasing, finite)."""
@@ -245,10 +260,12 @@ def rest_position_rollout(t: np.ndarray, forcing: np.ndarray, tau: float, alpha:
     y[0] = 0.0
     y[1] = g0[0] * u[0] + g1[0] * u[1]
     a1, a2 = -(p[0, 0] + p[1, 1]), p[0, 0] * p[1, 1] - p[0, 1] * p[1, 0]
-    num_y = np.array([g1[0], g0[0] - p[1, 1] * g1[0] + p[0, 1] * g1[1],
-                      -p[1, 1] * g0[0] + p[0, 1] * g0[1]])
-    zi = np.stack([num_y[1] * u[1] - a1 * y[1] + num_y[2] * u[0] - a2 * y[0],
-                   num_y[2] * u[1] - a2 * y[1]])
+    num_y = np.array(
+        [g1[0], g0[0] - p[1, 1] * g1[0] + p[0, 1] * g1[1], -p[1, 1] * g0[0] + p[0, 1] * g0[1]]
+    )
+    zi = np.stack(
+        [num_y[1] * u[1] - a1 * y[1] + num_y[2] * u[0] - a2 * y[0], num_y[2] * u[1] - a2 * y[1]]
+    )
     y[2:] = lfilter(num_y, np.array([1.0, a1, a2]), u[2:], axis=0, zi=zi)[0]
     return y
 
@@ -289,8 +306,9 @@ def first_order_hold(y: np.ndarray) -> np.ndarray:
         return y.copy()
     flat = y.reshape(y.shape[0], -1)
     before, after = P // 2, P - 1 - P // 2
-    padded = np.concatenate([np.repeat(flat[:1], before, axis=0), flat,
-                             np.repeat(flat[-1:], after, axis=0)])
+    padded = np.concatenate(
+        [np.repeat(flat[:1], before, axis=0), flat, np.repeat(flat[-1:], after, axis=0)]
+    )
     c = np.concatenate([np.zeros((1, flat.shape[1])), np.cumsum(padded, axis=0)])
     return ((c[P:] - c[:-P]) / P).reshape(y.shape)
 

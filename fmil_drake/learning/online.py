@@ -17,6 +17,7 @@ refinement, recovered exactly from the generated motion), linear between samples
 rollout takes it: stepped at the drawing's own step with no goal change and no coupling, the
 online skill reproduces the offline drawing to round-off.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -44,6 +45,7 @@ class OnlineState:
     ``s`` (0 at the start, 1 at the nominal end), the goal ``g`` (D), the told goal it moves to
     (D), position ``y`` (D) and scaled velocity ``z`` (D, ``tau y'``), and the phase rate of the
     last step."""
+
     s: float
     g: np.ndarray
     target: np.ndarray
@@ -58,9 +60,14 @@ class OnlineState:
     def from_vector(cls, v: np.ndarray, dims: int) -> OnlineState:
         v = np.asarray(v, float)
         d = dims
-        return cls(s=float(v[0]), rate=float(v[1]), g=v[2:2 + d].copy(),
-                   target=v[2 + d:2 + 2 * d].copy(), y=v[2 + 2 * d:2 + 3 * d].copy(),
-                   z=v[2 + 3 * d:2 + 4 * d].copy())
+        return cls(
+            s=float(v[0]),
+            rate=float(v[1]),
+            g=v[2 : 2 + d].copy(),
+            target=v[2 + d : 2 + 2 * d].copy(),
+            y=v[2 + 2 * d : 2 + 3 * d].copy(),
+            z=v[2 + 3 * d : 2 + 4 * d].copy(),
+        )
 
 
 class OnlineSkill:
@@ -71,8 +78,15 @@ class OnlineSkill:
     gains per dim; ``goal_gain``: ``alpha_g`` of the goal dynamics (1/s scaled by ``tau``);
     ``coupling_gain``: of the phase coupling (per squared unit of the coupling error)."""
 
-    def __init__(self, forcing: np.ndarray, tau: float, alpha, beta, goal_gain: float,
-                 coupling_gain: float = 0.0):
+    def __init__(
+        self,
+        forcing: np.ndarray,
+        tau: float,
+        alpha,
+        beta,
+        goal_gain: float,
+        coupling_gain: float = 0.0,
+    ):
         f = np.asarray(forcing, float)
         if f.ndim != 2 or f.shape[0] < 2:
             raise ValueError("forcing: expected (N >= 2, D) samples on the phase grid")
@@ -90,10 +104,17 @@ class OnlineSkill:
 
     # --- construction from a generated drawing ----------------------------------------------
     @classmethod
-    def from_generated(cls, generated, goal: np.ndarray, force_forcing: np.ndarray,
-                       force_goal: float, alpha: tuple[float, float],
-                       beta: tuple[float, float], goal_gain: float,
-                       coupling_gain: float = 0.0) -> tuple[OnlineSkill, OnlineState]:
+    def from_generated(
+        cls,
+        generated,
+        goal: np.ndarray,
+        force_forcing: np.ndarray,
+        force_goal: float,
+        alpha: tuple[float, float],
+        beta: tuple[float, float],
+        goal_gain: float,
+        coupling_gain: float = 0.0,
+    ) -> tuple[OnlineSkill, OnlineState]:
         """The online skill of a generated drawing (``GeneratedTrajectory`` on a uniform grid
         from t = 0) and its start state.  The motion's forcing (with any BLS refinement) is
         recovered from the generated motion, ``f = tau^2 y'' - alpha (beta (g - y) - tau y')``
@@ -106,11 +127,12 @@ class OnlineSkill:
         am, af = alpha
         bm, bf = beta
         y, yd, ydd = generated.position, generated.velocity, generated.acceleration
-        f_motion = tau ** 2 * ydd - am * (bm * (g[None, :] - y) - tau * yd)
+        f_motion = tau**2 * ydd - am * (bm * (g[None, :] - y) - tau * yd)
         forcing = np.column_stack([f_motion, np.asarray(force_forcing, float)])
         D = forcing.shape[1]
-        skill = cls(forcing, tau, [am] * (D - 1) + [af], [bm] * (D - 1) + [bf], goal_gain,
-                    coupling_gain)
+        skill = cls(
+            forcing, tau, [am] * (D - 1) + [af], [bm] * (D - 1) + [bf], goal_gain, coupling_gain
+        )
         g_all = np.concatenate([g, np.ravel(force_goal)[:1]])
         y0 = np.concatenate([y[0], [generated.force[0]]])
         z0 = tau * np.concatenate([yd[0], [generated.force_rate[0]]])
@@ -172,5 +194,5 @@ class OnlineSkill:
         tau_e = self.tau / state.rate
         f = self.forcing_at(state.s)
         vel = state.z / tau_e
-        acc = (self.alpha * (self.beta * (state.g - state.y) - state.z) + f) / tau_e ** 2
+        acc = (self.alpha * (self.beta * (state.g - state.y) - state.z) + f) / tau_e**2
         return state.y.copy(), vel, acc

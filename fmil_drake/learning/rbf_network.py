@@ -3,6 +3,7 @@
 The adaptive controller (:mod:`fmil_drake.systems.rbfnn_controller`) learns its weights online;
 this module only places the nodes and evaluates them.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -20,17 +21,18 @@ class RBFNetwork:
     the median nearest-neighbour distance of the centres.
     """
 
-    def __init__(self, centres: np.ndarray, width: float, mid: np.ndarray, half: np.ndarray,
-                 bias: bool):
-        self.centres = np.ascontiguousarray(centres, float)   # (m, d), normalized units
+    def __init__(
+        self, centres: np.ndarray, width: float, mid: np.ndarray, half: np.ndarray, bias: bool
+    ):
+        self.centres = np.ascontiguousarray(centres, float)  # (m, d), normalized units
         self.width = float(width)
         self.mid = np.asarray(mid, float)
         self.inv_half = 1.0 / np.asarray(half, float)
         self.bias = bool(bias)
-        self._inv_w2 = 1.0 / self.width ** 2
+        self._inv_w2 = 1.0 / self.width**2
         # |an - h|^2 / w^2 = |an|^2 / w^2 - (2 / w^2) h.an + |h|^2 / w^2: one mat-vec.
         self._C2 = 2.0 * self._inv_w2 * self.centres
-        self._c0 = -self._inv_w2 * (self.centres ** 2).sum(axis=1)
+        self._c0 = -self._inv_w2 * (self.centres**2).sum(axis=1)
         self._out = np.ones(self.num_nodes)
         self._an = np.empty(self.centres.shape[1])
         self._ex = np.empty(len(self.centres))
@@ -40,9 +42,16 @@ class RBFNetwork:
         return len(self.centres) + int(self.bias)
 
     @classmethod
-    def from_samples(cls, samples: np.ndarray, n_centres: int, width_factor: float,
-                     min_width: float, min_half: np.ndarray, bias: bool,
-                     max_samples: int = 4000) -> RBFNetwork:
+    def from_samples(
+        cls,
+        samples: np.ndarray,
+        n_centres: int,
+        width_factor: float,
+        min_width: float,
+        min_half: np.ndarray,
+        bias: bool,
+        max_samples: int = 4000,
+    ) -> RBFNetwork:
         X = np.asarray(samples, float)
         if len(X) > max_samples:
             X = X[np.linspace(0, len(X) - 1, max_samples).astype(int)]
@@ -76,7 +85,7 @@ class RBFNetwork:
         np.dot(self._C2, an, out=ex)
         ex += self._c0
         ex -= self._inv_w2 * an.dot(an)
-        np.minimum(ex, 0.0, out=ex)        # round-off of the expansion at a centre
+        np.minimum(ex, 0.0, out=ex)  # round-off of the expansion at a centre
         np.exp(ex, out=self._out[: len(ex)])
         return self._out
 

@@ -24,6 +24,7 @@ three modulation parameters change the motion without relearning:
 the modulation given per step: what ``fmil_drake.systems.rhythmic_generator`` does inside the
 diagram) or :meth:`~RhythmicDMP.rollout` (arrays).  Pure numpy.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -32,8 +33,16 @@ import numpy as np
 
 from .dmp import linear_rollout
 
-__all__ = ["PeriodicPart", "RhythmicConfig", "RhythmicDMP", "RhythmicState",
-           "fade_envelope", "loop_turns", "periodic_part", "shared_phases"]
+__all__ = [
+    "PeriodicPart",
+    "RhythmicConfig",
+    "RhythmicDMP",
+    "RhythmicState",
+    "fade_envelope",
+    "loop_turns",
+    "periodic_part",
+    "shared_phases",
+]
 
 
 @dataclass(frozen=True)
@@ -41,6 +50,7 @@ class RhythmicConfig:
     """A rhythmic DMP's settings; as ``skill.rhythm`` of a scenario, also whether the skill
     has one (:class:`~fmil_drake.learning.skill.ForceMotionSkill`: a discrete carrier plus a
     learned loop)."""
+
     #: The skill splits each demonstration into a slow carrier (the discrete DMPs, motion and
     #: force) and a periodic loop around it (this rhythmic DMP): for wiping in circles.
     enabled: bool = False
@@ -64,6 +74,7 @@ class RhythmicConfig:
 @dataclass
 class RhythmicState:
     """Phase (rad), position and scaled velocity ``z`` (n,) of a rhythmic DMP."""
+
     phase: float
     y: np.ndarray
     z: np.ndarray
@@ -97,41 +108,47 @@ class RhythmicDMP:
         t = np.asarray(t, float)
         y = np.asarray(y, float).reshape(len(t), -1)
         if y.shape[1] != self.n_dims:
-            raise ValueError(f"RhythmicDMP.fit: expected {self.n_dims} columns, got "
-                             f"{y.shape[1]}")
+            raise ValueError(f"RhythmicDMP.fit: expected {self.n_dims} columns, got {y.shape[1]}")
         dt = float(np.mean(np.diff(t)))
         period = dt * len(t)
         self.omega = 2.0 * np.pi / period
         self.centre = y.mean(axis=0)
         # Periodic central differences: the period wraps around.
         yd = (np.roll(y, -1, 0) - np.roll(y, 1, 0)) / (2.0 * dt)
-        ydd = (np.roll(y, -1, 0) - 2.0 * y + np.roll(y, 1, 0)) / dt ** 2
+        ydd = (np.roll(y, -1, 0) - 2.0 * y + np.roll(y, 1, 0)) / dt**2
         c = self.config
-        target = ydd / self.omega ** 2 - c.alpha * (c.beta * (self.centre - y) - yd / self.omega)
+        target = ydd / self.omega**2 - c.alpha * (c.beta * (self.centre - y) - yd / self.omega)
         phi = self.omega * (t - t[0])
-        psi = np.exp(self.h * (np.cos(phi[:, None] - self.centres) - 1.0))     # (T, n)
+        psi = np.exp(self.h * (np.cos(phi[:, None] - self.centres) - 1.0))  # (T, n)
         # Locally weighted regression on a constant per basis (f is a normalized mixture).
         self.weights = (psi.T @ target) / psi.sum(axis=0)[:, None]
         self._start = (float(phi[0]), y[0].copy(), yd[0] / self.omega)
         return self
 
-    def fit_cycles(self, phases: list[np.ndarray], loops: list[np.ndarray], period_s: float,
-                   bins: int | None = None) -> RhythmicDMP:
+    def fit_cycles(
+        self,
+        phases: list[np.ndarray],
+        loops: list[np.ndarray],
+        period_s: float,
+        bins: int | None = None,
+    ) -> RhythmicDMP:
         """Learn from many cycles: ``loops[k]`` (T_k, n_dims) at the phases ``phases[k]``
         (T_k,) rad (any number of turns, any speed): averaged per phase bin into one period
         of ``period_s``, then :meth:`fit`.  Returns self."""
         bins = int(bins or self.config.phase_bins)
-        k = np.concatenate([np.floor(np.mod(p, 2 * np.pi) / (2 * np.pi) * bins).astype(int)
-                            for p in phases]).clip(0, bins - 1)
-        y = np.concatenate([np.asarray(v, float).reshape(len(p), -1)
-                            for p, v in zip(phases, loops)])
+        k = np.concatenate(
+            [np.floor(np.mod(p, 2 * np.pi) / (2 * np.pi) * bins).astype(int) for p in phases]
+        ).clip(0, bins - 1)
+        y = np.concatenate(
+            [np.asarray(v, float).reshape(len(p), -1) for p, v in zip(phases, loops)]
+        )
         count = np.bincount(k, minlength=bins).astype(float)
         mean = np.column_stack([np.bincount(k, y[:, j], bins) for j in range(y.shape[1])])
         have = count > 0
         if have.sum() < 4:
             raise ValueError("RhythmicDMP.fit_cycles: fewer than 4 phase bins hold samples")
         mean[have] /= count[have, None]
-        if not have.all():      # a bin no sample fell in: periodic interpolation
+        if not have.all():  # a bin no sample fell in: periodic interpolation
             c = np.arange(bins)
             for j in range(y.shape[1]):
                 mean[~have, j] = np.interp(c[~have], c[have], mean[have, j], period=bins)
@@ -147,9 +164,14 @@ class RhythmicDMP:
         phi, y, z = self._start
         return RhythmicState(phi, y.copy(), z.copy())
 
-    def step(self, s: RhythmicState, dt: float, omega: float | None = None,
-             amplitude: float = 1.0, centre: np.ndarray | None = None
-             ) -> tuple[RhythmicState, np.ndarray, np.ndarray]:
+    def step(
+        self,
+        s: RhythmicState,
+        dt: float,
+        omega: float | None = None,
+        amplitude: float = 1.0,
+        centre: np.ndarray | None = None,
+    ) -> tuple[RhythmicState, np.ndarray, np.ndarray]:
         """Advance ``s`` by ``dt`` with the given modulation (defaults: as learned), held over
         the step; returns the new state, the velocity ``y'`` and the acceleration ``y''`` at
         its end (the same exact step as :meth:`rollout_full`)."""
@@ -157,13 +179,23 @@ class RhythmicDMP:
         g = self.centre if centre is None else np.asarray(centre, float)
         c = self.config
         phi = np.array([s.phase, s.phase + om * dt])
-        y, yp, ypp = linear_rollout(phi, amplitude * self.forcing(phi), s.y, s.z, g, 1.0,
-                                    c.alpha, c.beta)
-        return (RhythmicState(float(np.mod(phi[1], 2.0 * np.pi)), y[1], yp[1]),
-                om * yp[1], om * om * ypp[1])
+        y, yp, ypp = linear_rollout(
+            phi, amplitude * self.forcing(phi), s.y, s.z, g, 1.0, c.alpha, c.beta
+        )
+        return (
+            RhythmicState(float(np.mod(phi[1], 2.0 * np.pi)), y[1], yp[1]),
+            om * yp[1],
+            om * om * ypp[1],
+        )
 
-    def rollout(self, t: np.ndarray, omega=None, amplitude=1.0, centre=None,
-                state: RhythmicState | None = None) -> np.ndarray:
+    def rollout(
+        self,
+        t: np.ndarray,
+        omega=None,
+        amplitude=1.0,
+        centre=None,
+        state: RhythmicState | None = None,
+    ) -> np.ndarray:
         """Positions (T, n_dims) at ``t`` (uniform) from ``state`` (default: the learned
         start); ``omega``, ``amplitude``, ``centre`` may be scalars/vectors or per-sample
         arrays (a run-time change)."""
@@ -172,13 +204,19 @@ class RhythmicDMP:
         T = len(t)
         om = np.broadcast_to(self.omega if omega is None else np.asarray(omega, float), (T,))
         r = np.broadcast_to(np.asarray(amplitude, float), (T,))
-        g = np.broadcast_to(self.centre if centre is None else np.asarray(centre, float),
-                            (T, self.n_dims))
+        g = np.broadcast_to(
+            self.centre if centre is None else np.asarray(centre, float), (T, self.n_dims)
+        )
         return self.rollout_full(t, om, r, g, s)[0]
 
-    def rollout_full(self, t: np.ndarray, omega: np.ndarray, amplitude: np.ndarray,
-                     centre: np.ndarray, state: RhythmicState
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def rollout_full(
+        self,
+        t: np.ndarray,
+        omega: np.ndarray,
+        amplitude: np.ndarray,
+        centre: np.ndarray,
+        state: RhythmicState,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions, velocities and accelerations (T, n_dims) at ``t`` from ``state`` with
         per-sample modulation (frequency in rad/s, amplitude, centre (T, n_dims)).
 
@@ -195,32 +233,41 @@ class RhythmicDMP:
         g = np.asarray(centre, float)
         if not np.all(om > 0.0):
             raise ValueError("RhythmicDMP: the frequency must be positive")
-        phi = state.phase + np.concatenate([[0.0], np.cumsum(0.5 * (om[1:] + om[:-1])
-                                                             * np.diff(t))])
+        phi = state.phase + np.concatenate(
+            [[0.0], np.cumsum(0.5 * (om[1:] + om[:-1]) * np.diff(t))]
+        )
         constant = bool(np.all(om == om[0]))
         if constant:
             grid = phi
         else:
             step = float(np.min(np.diff(phi)))
-            grid = np.linspace(phi[0], phi[-1], max(len(t), int(np.ceil((phi[-1] - phi[0])
-                                                                       / step)) + 1))
+            grid = np.linspace(
+                phi[0], phi[-1], max(len(t), int(np.ceil((phi[-1] - phi[0]) / step)) + 1)
+            )
 
         def on_grid(v):
             v = np.asarray(v, float)
             if constant:
                 return v
-            return (np.interp(grid, phi, v) if v.ndim == 1 else
-                    np.column_stack([np.interp(grid, phi, v[:, j]) for j in range(v.shape[1])]))
+            return (
+                np.interp(grid, phi, v)
+                if v.ndim == 1
+                else np.column_stack([np.interp(grid, phi, v[:, j]) for j in range(v.shape[1])])
+            )
+
         # A moving centre is the constant one plus its offset through alpha * beta.
         F = on_grid(amp)[:, None] * self.forcing(grid) + c.alpha * c.beta * on_grid(g - g[0])
-        y, yp, ypp = linear_rollout(grid, F, state.y.astype(float), state.z.astype(float),
-                                    g[0], 1.0, c.alpha, c.beta)
+        y, yp, ypp = linear_rollout(
+            grid, F, state.y.astype(float), state.z.astype(float), g[0], 1.0, c.alpha, c.beta
+        )
         if not constant:
-            y, yp, ypp = (np.column_stack([np.interp(phi, grid, a[:, j])
-                                           for j in range(a.shape[1])]) for a in (y, yp, ypp))
+            y, yp, ypp = (
+                np.column_stack([np.interp(phi, grid, a[:, j]) for j in range(a.shape[1])])
+                for a in (y, yp, ypp)
+            )
         # Back to time: y' = Omega dy/dphi, y'' = Omega^2 d2y/dphi2 + Omega' dy/dphi.
         om_dot = np.gradient(om, t) if len(t) > 1 else np.zeros_like(om)
-        return y, om[:, None] * yp, (om ** 2)[:, None] * ypp + om_dot[:, None] * yp
+        return y, om[:, None] * yp, (om**2)[:, None] * ypp + om_dot[:, None] * yp
 
     @property
     def loop_radius(self) -> float:
@@ -232,22 +279,31 @@ class RhythmicDMP:
     def state_arrays(self) -> dict[str, np.ndarray]:
         """What a skill file keeps of the learned loop."""
         phi, y, z = self._start
-        return {"weights": self.weights, "omega": np.array(self.omega),
-                "centre": self.centre, "start_phase": np.array(phi), "start_y": y,
-                "start_z": z}
+        return {
+            "weights": self.weights,
+            "omega": np.array(self.omega),
+            "centre": self.centre,
+            "start_phase": np.array(phi),
+            "start_y": y,
+            "start_z": z,
+        }
 
     @classmethod
     def from_state_arrays(cls, data: dict, config: RhythmicConfig) -> RhythmicDMP:
         w = np.asarray(data["weights"], float)
         dmp = cls(w.shape[1], config)
         if w.shape[0] != config.n_basis:
-            raise ValueError(f"rhythm weights have {w.shape[0]} rows, the config "
-                             f"{config.n_basis} bases")
+            raise ValueError(
+                f"rhythm weights have {w.shape[0]} rows, the config {config.n_basis} bases"
+            )
         dmp.weights = w
         dmp.omega = float(data["omega"])
         dmp.centre = np.asarray(data["centre"], float)
-        dmp._start = (float(data["start_phase"]), np.asarray(data["start_y"], float),
-                      np.asarray(data["start_z"], float))
+        dmp._start = (
+            float(data["start_phase"]),
+            np.asarray(data["start_y"], float),
+            np.asarray(data["start_z"], float),
+        )
         return dmp
 
 
@@ -267,11 +323,12 @@ def fade_envelope(t: np.ndarray, fade_s: float) -> np.ndarray:
 class PeriodicPart:
     """A demonstration split into a slow carrier and a loop around it
     (:func:`periodic_part`)."""
+
     period_s: float
-    carrier: np.ndarray      # (T, D)
-    loop: np.ndarray         # (T, D) position - carrier
-    phase: np.ndarray        # (T,) rad, unwrapped, increasing
-    steady: np.ndarray       # (T,) bool: in full swing (not fading in or out)
+    carrier: np.ndarray  # (T, D)
+    loop: np.ndarray  # (T, D) position - carrier
+    phase: np.ndarray  # (T,) rad, unwrapped, increasing
+    steady: np.ndarray  # (T,) bool: in full swing (not fading in or out)
 
 
 def _period_by_autocorrelation(v: np.ndarray, dt: float, lo: float, hi: float) -> float:
@@ -282,11 +339,13 @@ def _period_by_autocorrelation(v: np.ndarray, dt: float, lo: float, hi: float) -
     n = 1 << int(np.ceil(np.log2(2 * T)))
     F = np.fft.rfft(v, n, axis=0)
     ac = np.fft.irfft((F * F.conj()).real, n, axis=0)[:T].sum(axis=1)
-    ac /= np.arange(T, 0, -1)                                        # unbiased
+    ac /= np.arange(T, 0, -1)  # unbiased
     k0, k1 = max(1, int(lo / dt)), min(T - 1, int(hi / dt))
     if k1 <= k0 + 2:
-        raise ValueError(f"a demonstration of {T * dt:.2f} s is too short to find a period "
-                         f"between {lo} and {hi} s")
+        raise ValueError(
+            f"a demonstration of {T * dt:.2f} s is too short to find a period "
+            f"between {lo} and {hi} s"
+        )
     # The first zero crossing of the autocorrelation, then its highest peak after it.
     neg = np.flatnonzero(ac[k0:k1] < 0.0)
     start = k0 + (int(neg[0]) if neg.size else 0)
@@ -315,8 +374,9 @@ def _loop_frame(loops: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, bool]:
     return mean, axes, round_
 
 
-def _loop_phase(loop: np.ndarray, period_s: float, dt: float, frame=None
-                ) -> tuple[np.ndarray, np.ndarray]:
+def _loop_phase(
+    loop: np.ndarray, period_s: float, dt: float, frame=None
+) -> tuple[np.ndarray, np.ndarray]:
     """The loop's phase (T,) rad, unwrapped, and its normalized radius (T,): the angle in the
     loop's principal plane (``frame``, :func:`_loop_frame`; default its own) where the loop
     is round; on the position-velocity portrait of its main axis where it is flat (a stroke
@@ -353,8 +413,9 @@ def shared_phases(parts: list[PeriodicPart], times: list[np.ndarray]) -> list[np
     return [ph if turning >= 0 else -ph for ph in out]
 
 
-def periodic_part(t: np.ndarray, y: np.ndarray, config: RhythmicConfig | None = None
-                  ) -> PeriodicPart:
+def periodic_part(
+    t: np.ndarray, y: np.ndarray, config: RhythmicConfig | None = None
+) -> PeriodicPart:
     """Split a demonstration ``y`` (T, D) at uniform times ``t`` into a carrier (its mean
     over one loop around each sample) and the loop.
 
@@ -367,8 +428,9 @@ def periodic_part(t: np.ndarray, y: np.ndarray, config: RhythmicConfig | None = 
     t = np.asarray(t, float)
     y = np.asarray(y, float).reshape(len(t), -1)
     dt = float(np.mean(np.diff(t)))
-    period = _period_by_autocorrelation(np.gradient(y, dt, axis=0), dt, c.min_period_s,
-                                        min(c.max_period_s, 0.5 * (t[-1] - t[0])))
+    period = _period_by_autocorrelation(
+        np.gradient(y, dt, axis=0), dt, c.min_period_s, min(c.max_period_s, 0.5 * (t[-1] - t[0]))
+    )
     half = np.full(len(t), max(1, int(round(0.5 * period / dt))))
     for _ in range(2):
         carrier = _moving_average(y, half)
@@ -382,12 +444,17 @@ def periodic_part(t: np.ndarray, y: np.ndarray, config: RhythmicConfig | None = 
     phase, radius = _loop_phase(loop, period, dt)
     turns = (phase[-1] - phase[0]) / (2.0 * np.pi)
     if turns < 3:
-        raise ValueError(f"the demonstration holds {turns:.1f} turns of a loop; the rhythm "
-                         "needs at least 3 to learn one")
+        raise ValueError(
+            f"the demonstration holds {turns:.1f} turns of a loop; the rhythm "
+            "needs at least 3 to learn one"
+        )
     # Full swing: the carrier's average over a turn is biased where the loop grows or
     # shrinks (a fade over a turn, half a turn either side of the sample).
-    steady = ((phase - phase[0] > 3 * np.pi) & (phase[-1] - phase > 3 * np.pi)
-              & (radius > 0.5 * np.median(radius)))
+    steady = (
+        (phase - phase[0] > 3 * np.pi)
+        & (phase[-1] - phase > 3 * np.pi)
+        & (radius > 0.5 * np.median(radius))
+    )
     if steady.sum() < 4:
         raise ValueError("the demonstration's loop is never in full swing")
     # The period: the mean rate of the phase where the loop is in full swing (near its

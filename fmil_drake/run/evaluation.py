@@ -1,4 +1,5 @@
 """Metrics computed from logs and recorded data (never builds a diagram)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,10 +15,11 @@ def contact_phase(d: Demonstration) -> np.ndarray:
 def observer_force_rmse(demos: list[Demonstration]) -> float:
     """RMS of the Kalman-filtered pressing-force estimate minus the true contact normal force,
     over the contact phase of all demonstrations (the contract's ``observer_force_rmse_N``)."""
-    errors = [d.pressing_force[contact_phase(d)] - d.true_pressing_force[contact_phase(d)]
-              for d in demos]
+    errors = [
+        d.pressing_force[contact_phase(d)] - d.true_pressing_force[contact_phase(d)] for d in demos
+    ]
     e = np.concatenate(errors)
-    return float(np.sqrt(np.mean(e ** 2))) if e.size else float("nan")
+    return float(np.sqrt(np.mean(e**2))) if e.size else float("nan")
 
 
 def drawing_mask(t: np.ndarray, start: float, end: float) -> np.ndarray:
@@ -41,16 +43,26 @@ def trajectory_similarity(generated: np.ndarray, demos: list[Demonstration]) -> 
     demonstrations; for a single demonstration the two coincide.)
     """
     T = len(generated)
-    per_demo = [np.linalg.norm(generated - _resampled_tip_path(d, T), axis=1).mean()
-                for d in demos]
+    per_demo = [
+        np.linalg.norm(generated - _resampled_tip_path(d, T), axis=1).mean() for d in demos
+    ]
     return float(np.mean(per_demo))
 
 
-def reproduction_metrics(t: np.ndarray, drawing: np.ndarray, q: np.ndarray,
-                         q_reference: np.ndarray, tip: np.ndarray, path: np.ndarray,
-                         true_force: np.ndarray, in_contact: np.ndarray,
-                         desired_force: np.ndarray, torque: np.ndarray,
-                         effort_limits: np.ndarray, settle_s: float = 1.0) -> dict:
+def reproduction_metrics(
+    t: np.ndarray,
+    drawing: np.ndarray,
+    q: np.ndarray,
+    q_reference: np.ndarray,
+    tip: np.ndarray,
+    path: np.ndarray,
+    true_force: np.ndarray,
+    in_contact: np.ndarray,
+    desired_force: np.ndarray,
+    torque: np.ndarray,
+    effort_limits: np.ndarray,
+    settle_s: float = 1.0,
+) -> dict:
     """The contract's reproduction metrics from logged, time-aligned arrays.
 
     ``drawing`` masks the drawing phase; ``tip`` (T, 3) is the simulated pen tip (FK of q) and
@@ -60,16 +72,23 @@ def reproduction_metrics(t: np.ndarray, drawing: np.ndarray, q: np.ndarray,
     after = t >= t[0] + settle_s
     return {
         "tip_path_error_m": float(np.linalg.norm(tip[drawing] - path[drawing], axis=1).mean()),
-        "force_tracking_rmse_N": float(np.sqrt(np.mean(e ** 2))),
+        "force_tracking_rmse_N": float(np.sqrt(np.mean(e**2))),
         "contact_fraction": float(np.mean(in_contact[drawing])),
         "joint_tracking_error_max_rad": float(np.abs(q_reference[after] - q[after]).max()),
         "max_torque_ratio": float((np.abs(torque) / effort_limits).max()),
     }
 
 
-def event_measures(events, t: np.ndarray, drawing: np.ndarray, force_error: np.ndarray,
-                   obstacle_t: np.ndarray, obstacle_distance: np.ndarray,
-                   recovery_s: float, control_period_s: float | None = None) -> list[dict]:
+def event_measures(
+    events,
+    t: np.ndarray,
+    drawing: np.ndarray,
+    force_error: np.ndarray,
+    obstacle_t: np.ndarray,
+    obstacle_distance: np.ndarray,
+    recovery_s: float,
+    control_period_s: float | None = None,
+) -> list[dict]:
     """Per scenario event (:class:`~fmil_drake.io.scenario.EventConfig`): its kind and time,
     the response's latency (a moved goal: the online skill reads it at its next update, one
     ``control_period_s``; None where nothing is re-planned, as for a push, which only the
@@ -81,13 +100,18 @@ def event_measures(events, t: np.ndarray, drawing: np.ndarray, force_error: np.n
         duration = e.push.duration_s if e.push is not None else 0.0
         window = drawing & (t >= e.at_s) & (t <= e.at_s + duration + recovery_s)
         after = obstacle_t >= e.at_s
-        latency = (control_period_s if e.goal_moves is not None and control_period_s
-                   else None)
-        out.append({
-            "kind": e.kind, "at_s": float(e.at_s), "response_latency_s": latency,
-            "min_obstacle_distance_after_m": (float(obstacle_distance[after].min())
-                                              if after.any() else None),
-            "force_error_max_N": (float(np.abs(force_error[window]).max())
-                                  if window.any() else None),
-        })
+        latency = control_period_s if e.goal_moves is not None and control_period_s else None
+        out.append(
+            {
+                "kind": e.kind,
+                "at_s": float(e.at_s),
+                "response_latency_s": latency,
+                "min_obstacle_distance_after_m": (
+                    float(obstacle_distance[after].min()) if after.any() else None
+                ),
+                "force_error_max_N": (
+                    float(np.abs(force_error[window]).max()) if window.any() else None
+                ),
+            }
+        )
     return out

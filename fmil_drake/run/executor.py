@@ -8,6 +8,7 @@ ran them.  Used for the demonstrations of one run (issue 13); the sweeps have th
 runner (resumable, one row per trial) on the same engine.  It sits below the pipeline and the
 trials, both of which use it.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -22,7 +23,7 @@ def default_workers() -> int:
     """Worker processes of the default LocalCluster: the cores this process may use."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:          # not Linux
+    except AttributeError:  # not Linux
         return max(1, os.cpu_count() or 1)
 
 
@@ -40,15 +41,21 @@ def local_cluster(workers: int | None = None):
     import threading
 
     from distributed import LocalCluster
+
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         # The workers' own log: critical only.  Its errors are the cluster's shutdown races
         # (a heartbeat to a scheduler already closed, with a traceback); a task's failure
         # reaches the caller as the task's exception, a dead worker as KilledWorker.
-        return LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                            processes=True, host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                            silence_logs=logging.CRITICAL)
+        return LocalCluster(
+            n_workers=workers or default_workers(),
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.CRITICAL,
+        )
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
@@ -73,14 +80,18 @@ CONNECT_TIMEOUT_S = 30.0
 def connect_scheduler(scheduler: str):
     """A client of the Dask scheduler at ``scheduler``; one clear line when it is not there."""
     from distributed import Client
+
     try:
         return Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
     except ValueError as e:
-        raise InputError(f"--scheduler {scheduler}: not a Dask scheduler address ({e}); give "
-                         "e.g. tcp://host:8786") from None
-    except (OSError, TimeoutError) as e:       # a wrong address: the user's to fix (exit 2)
-        raise InputError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") \
-            from None
+        raise InputError(
+            f"--scheduler {scheduler}: not a Dask scheduler address ({e}); give "
+            "e.g. tcp://host:8786"
+        ) from None
+    except (OSError, TimeoutError) as e:  # a wrong address: the user's to fix (exit 2)
+        raise InputError(
+            f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})"
+        ) from None
 
 
 def _call(func: Callable, item, env: dict):
@@ -88,8 +99,9 @@ def _call(func: Callable, item, env: dict):
     return func(item)
 
 
-def map_ordered(func: Callable, items: Iterable, workers: int | None = None,
-                scheduler: str | None = None) -> list:
+def map_ordered(
+    func: Callable, items: Iterable, workers: int | None = None, scheduler: str | None = None
+) -> list:
     """``[func(item) for item in items]``, one Dask task each.
 
     ``workers``: processes of the LocalCluster started for it (default: one per core, at
@@ -124,6 +136,7 @@ def map_ordered(func: Callable, items: Iterable, workers: int | None = None,
                 client.cancel(futures)
                 stack.close()
                 import gc
+
                 gc.collect()
             finally:
                 noisy.setLevel(level)

@@ -3,6 +3,7 @@
 ``run(scenario, out_dir)`` is what ``fmil-drake run`` calls; each stage can also be called on its
 own (notebooks, tests).  Stages write into ``out_dir`` and return plain data.
 """
+
 from __future__ import annotations
 
 import json
@@ -27,13 +28,30 @@ from .evaluation import (
 log = logging.getLogger("fmil_drake")
 
 #: The contract's metric keys (shared/CONTRACT.md), in report order.
-METRIC_KEYS = ("observer_force_rmse_N", "trajectory_similarity_m", "learning_time_s",
-               "generation_time_s", "enhancement_nodes", "tip_path_error_m",
-               "force_tracking_rmse_N", "contact_fraction", "joint_tracking_error_max_rad",
-               "min_obstacle_distance_m", "max_torque_ratio", "realtime_factor",
-               "reproduction_force_estimate_rmse_N", "shape_preservation_m",
-               "clearance_by_nodes_m", "max_contact_force_N", "surface_estimate",
-               "drag_estimate", "protective_stops", "events", "status", "failures")
+METRIC_KEYS = (
+    "observer_force_rmse_N",
+    "trajectory_similarity_m",
+    "learning_time_s",
+    "generation_time_s",
+    "enhancement_nodes",
+    "tip_path_error_m",
+    "force_tracking_rmse_N",
+    "contact_fraction",
+    "joint_tracking_error_max_rad",
+    "min_obstacle_distance_m",
+    "max_torque_ratio",
+    "realtime_factor",
+    "reproduction_force_estimate_rmse_N",
+    "shape_preservation_m",
+    "clearance_by_nodes_m",
+    "max_contact_force_N",
+    "surface_estimate",
+    "drag_estimate",
+    "protective_stops",
+    "events",
+    "status",
+    "failures",
+)
 
 
 def _phase(progress, label: str):
@@ -50,14 +68,22 @@ def _record_one(task: tuple) -> tuple[Demonstration, list[ContactEvent]]:
     from ..world.scene import make_plant_model
     from ..world.scene_checks import SceneProbe, contact_events
     from ..world.trajectory import ChainKinematics
+
     scenario, i, progress = task
     model = make_plant_model(scenario)
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     d, logs = record_demonstration(scenario, i, progress=progress)
     log.info("demonstration %d: done, %.1fx real time", i + 1, logs.realtime_factor)
     from ..io.scenario import teaching_scenario
-    events = contact_events(SceneProbe(teaching_scenario(scenario)), d.t, d.q,
-                            logs.data["tau_ext_true"], kin, scenario.checks.path_stride_s)
+
+    events = contact_events(
+        SceneProbe(teaching_scenario(scenario)),
+        d.t,
+        d.q,
+        logs.data["tau_ext_true"],
+        kin,
+        scenario.checks.path_stride_s,
+    )
     return d, events
 
 
@@ -65,14 +91,16 @@ def _inside_dask_worker() -> bool:
     """Whether this runs in a Dask worker (a sweep's task): no cluster of its own there."""
     try:
         from distributed import get_worker
+
         get_worker()
         return True
     except (ImportError, ValueError):
         return False
 
 
-def record_demonstrations(scenario: Scenario, progress=None, workers: int | None = None
-                          ) -> list[tuple[Demonstration, list[ContactEvent]]]:
+def record_demonstrations(
+    scenario: Scenario, progress=None, workers: int | None = None
+) -> list[tuple[Demonstration, list[ContactEvent]]]:
     """Record the scenario's demonstrations (or load the given ``.npz``) and watch their
     contacts: each demonstration with the contacts other than tool tip - surface seen while it
     was recorded (:func:`~fmil_drake.world.scene_checks.contact_events`).
@@ -90,20 +118,35 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
     shape = scenario.demonstration.shape
     if shape.endswith(".npz"):
         d = load_demonstration(shape)
-        return [(d, contact_events(SceneProbe(scenario), d.t, d.q,
-                                   stride_s=scenario.checks.path_stride_s))]
+        return [
+            (
+                d,
+                contact_events(
+                    SceneProbe(scenario), d.t, d.q, stride_s=scenario.checks.path_stride_s
+                ),
+            )
+        ]
     from ..io.scenario import task_of
+
     n = scenario.demonstration.n_demos
-    log.info("%d demonstration(s) of the %s task: %s, recordings 0-%d (%.0f s each)",
-             n, scenario.task, task_of(scenario).demonstration_label(scenario), n - 1,
-             scenario.demonstration.duration_s)
+    log.info(
+        "%d demonstration(s) of the %s task: %s, recordings 0-%d (%.0f s each)",
+        n,
+        scenario.task,
+        task_of(scenario).demonstration_label(scenario),
+        n - 1,
+        scenario.demonstration.duration_s,
+    )
     if n == 1 or workers is None or workers <= 1 or _inside_dask_worker():
-        out = [_record_one((scenario, i, _phase(progress, f"demonstration {i + 1}")))
-               for i in range(n)]
+        out = [
+            _record_one((scenario, i, _phase(progress, f"demonstration {i + 1}")))
+            for i in range(n)
+        ]
     else:
         import tempfile
 
         from .executor import map_ordered
+
         with tempfile.TemporaryDirectory(prefix="fmil-drake-") as tmp:
             # The identified model (if the observer needs one) once here, handed to the
             # workers as a file, not identified in every worker.
@@ -115,8 +158,9 @@ def record_demonstrations(scenario: Scenario, progress=None, workers: int | None
     return out
 
 
-def demonstrate(scenario: Scenario, out_dir: Path | None = None,
-                progress=None, workers: int | None = None) -> list[Demonstration]:
+def demonstrate(
+    scenario: Scenario, out_dir: Path | None = None, progress=None, workers: int | None = None
+) -> list[Demonstration]:
     """Record the scenario's demonstrations (or load the given ``.npz``); write them and Fig. 3.
 
     ``demonstration.shape`` is a LASA shape name (the teacher draws its first ``n_demos`` human
@@ -130,6 +174,7 @@ def demonstrate(scenario: Scenario, out_dir: Path | None = None,
 
 def _write_demonstrations(demos: list[Demonstration], out_dir: Path, failures=None) -> None:
     from .plots import plot_force_estimation
+
     out_dir.mkdir(parents=True, exist_ok=True)
     for d in demos:
         save_demonstration(d, out_dir / f"demo_{d.shape}_{d.recording}.npz")
@@ -140,6 +185,7 @@ def check_demonstrations(scenario: Scenario, recorded) -> tuple[list[dict], list
     """The demonstrations' verdict: ``(failures, contacts)`` over all of them."""
     from ..world.scene import make_plant_model
     from .verdict import demonstration_failures
+
     effort = make_plant_model(scenario).GetEffortUpperLimits()
     failures, contacts = [], []
     for i, (d, events) in enumerate(recorded):
@@ -148,28 +194,33 @@ def check_demonstrations(scenario: Scenario, recorded) -> tuple[list[dict], list
     return failures, contacts
 
 
-def demonstrate_job(scenario: Scenario, out_dir: Path, progress=None,
-                    workers: int | None = None) -> dict:
+def demonstrate_job(
+    scenario: Scenario, out_dir: Path, progress=None, workers: int | None = None
+) -> dict:
     """``fmil-drake demonstrate``: check, record, verdict, and write the demonstrations,
     Fig. 3 and ``demonstration_metrics.json`` into a :class:`RunFolder`."""
     from ..io.run_folder import RunFolder
     from ..io.scenario import resolve_scenario
     from ..io.typed_yaml import to_dict
     from .preflight import check_scenario
+
     folder = RunFolder(out_dir)
     check_scenario(scenario)
-    scenario = resolve_scenario(scenario)       # once: what the run uses, run.json records
+    scenario = resolve_scenario(scenario)  # once: what the run uses, run.json records
     with folder as work:
-        recorded = record_demonstrations(with_identified_model(scenario, work), progress,
-                                         workers)
+        recorded = record_demonstrations(with_identified_model(scenario, work), progress, workers)
         demos = [d for d, _ in recorded]
         failures, contacts = check_demonstrations(scenario, recorded)
         _write_demonstrations(demos, work, failures)
-        metrics = {"observer_force_rmse_N": observer_force_rmse(demos),
-                   "sensing_profile": scenario.sensing.profile,
-                   "control_period_s": scenario.control_period_s,
-                   "n_demos": len(demos), "unintended_contacts": contacts,
-                   "status": "failed" if failures else "ok", "failures": failures}
+        metrics = {
+            "observer_force_rmse_N": observer_force_rmse(demos),
+            "sensing_profile": scenario.sensing.profile,
+            "control_period_s": scenario.control_period_s,
+            "n_demos": len(demos),
+            "unintended_contacts": contacts,
+            "status": "failed" if failures else "ok",
+            "failures": failures,
+        }
         _write_json(work / "demonstration_metrics.json", metrics)
         folder.commit(metrics["status"], to_dict(scenario))
     return metrics
@@ -187,6 +238,7 @@ def learn(scenario: Scenario, demos: list[Demonstration]):
     Under ``ideal`` (1 kHz, the plant's own rate) it is the estimate itself."""
     from ..learning import ForceMotionSkill
     from ..learning.dmp import first_order_hold
+
     arrays = [(d.t, d.tip_position, first_order_hold(d.pressing_force)) for d in demos]
     start = time.perf_counter()
     skill = ForceMotionSkill.learn(arrays, scenario.skill)
@@ -196,13 +248,14 @@ def learn(scenario: Scenario, demos: list[Demonstration]):
 @dataclass
 class Reproduction:
     """A simulated reproduction and what the metrics are computed from."""
-    diagram: object          # ReproductionDiagram
-    logs: object             # ReproductionLogs
-    tip: np.ndarray          # (T, 3) simulated pen tip (FK of q)
+
+    diagram: object  # ReproductionDiagram
+    logs: object  # ReproductionLogs
+    tip: np.ndarray  # (T, 3) simulated pen tip (FK of q)
     reference_q: np.ndarray  # (T, n) the controller's joint reference
-    drawing: np.ndarray      # (T,) drawing-phase mask
+    drawing: np.ndarray  # (T,) drawing-phase mask
     obstacle_t: np.ndarray
-    obstacle_distance: np.ndarray   # (K,) min signed distance robot/pen - obstacles over time
+    obstacle_distance: np.ndarray  # (K,) min signed distance robot/pen - obstacles over time
     metrics: dict
     #: Contacts other than tool tip - surface during the run (the contact watch).
     contacts: list = field(default_factory=list)
@@ -224,21 +277,34 @@ def _obstacle_distances(probe, t: np.ndarray, q: np.ndarray, d_min: float, strid
     every ``stride_s`` (for the plot), and the exact smallest value wherever it falls below
     ``d_min`` (every sample checked there, :func:`~fmil_drake.world.scene_checks.sweep_path`)."""
     from ..world.scene_checks import sweep_path
+
     if not probe.scene.obstacles:
         return np.zeros(0), np.zeros(0), None
     every = max(1, int(round(stride_s / max(np.median(np.diff(t)), 1e-9))))
     idx = np.arange(0, len(t), every)
-    out = np.array([min((d for _, _, target, d in probe.pairs(q[i], OBSTACLE_PLOT_RANGE_M)
-                         if target != "surface"), default=OBSTACLE_PLOT_RANGE_M)
-                    for i in idx])
+    out = np.array(
+        [
+            min(
+                (
+                    d
+                    for _, _, target, d in probe.pairs(q[i], OBSTACLE_PLOT_RANGE_M)
+                    if target != "surface"
+                ),
+                default=OBSTACLE_PLOT_RANGE_M,
+            )
+            for i in idx
+        ]
+    )
     close = sweep_path(probe, t, q, {"surface": -np.inf, "obstacles": d_min}, stride_s)
-    exact = min([a.distance for (_, target), a in close.items() if target != "surface"],
-                default=None)
+    exact = min(
+        [a.distance for (_, target), a in close.items() if target != "surface"], default=None
+    )
     return t[idx], out, exact
 
 
-def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
-              check: bool = True) -> Reproduction:
+def reproduce(
+    scenario: Scenario, skill, progress=None, meshcat=None, check: bool = True
+) -> Reproduction:
     """Build and simulate the reproduction diagram; compute its metrics and verdict.
 
     With ``check`` (the default) the planned joint path is checked before simulating
@@ -260,16 +326,25 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     from ..world.scene_checks import Finding, SceneCheckError, SceneProbe, contact_events
     from .preflight import check_reproduction_plan
     from .verdict import reproduction_failures
+
     try:
         plan = plan_reproduction(scenario, skill)
         rd = build_reproduction(reproduction_station(scenario, plan), plan, meshcat)
     except ObstacleAvoidanceError as e:
-        raise SceneCheckError(scenario_label(scenario), [_avoidance_finding(scenario, e)]) \
-            from None
-    except UnreachableError as e:       # the generalized path leaves the workspace
-        raise SceneCheckError(scenario_label(scenario), [Finding(
-            "reachability", task_of(scenario).reproduction_field(scenario),
-            f"the reproduced skill's path is out of the UR5's reach: {e}")]) from None
+        raise SceneCheckError(
+            scenario_label(scenario), [_avoidance_finding(scenario, e)]
+        ) from None
+    except UnreachableError as e:  # the generalized path leaves the workspace
+        raise SceneCheckError(
+            scenario_label(scenario),
+            [
+                Finding(
+                    "reachability",
+                    task_of(scenario).reproduction_field(scenario),
+                    f"the reproduced skill's path is out of the UR5's reach: {e}",
+                )
+            ],
+        ) from None
     real = real_board_scenario(scenario)
     probe = SceneProbe(real)
     g = rd.generator.generated
@@ -290,8 +365,18 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     effort = np.asarray(scenario.rbfnn.effort_limits)
     q_ref = logs.data["reference"][:, :n]
     metrics = reproduction_metrics(
-        t, drawing, q, q_ref, tip, path, truth[:, 3], in_contact,
-        desired_force, logs.data["tau_applied"], effort)
+        t,
+        drawing,
+        q,
+        q_ref,
+        tip,
+        path,
+        truth[:, 3],
+        in_contact,
+        desired_force,
+        logs.data["tau_applied"],
+        effort,
+    )
     # In the board's plane: what was drawn (the offset along the normal is the force layer's
     # doing on an uncertain surface; tip_path_error_m includes it).
     P = np.eye(3) - np.outer(scenario.board_normal, scenario.board_normal)
@@ -299,75 +384,110 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["tip_path_in_plane_error_m"] = float(in_plane[drawing].mean())
     cfg = scenario.checks
     ot, od, exact = _obstacle_distances(probe, t, q, scenario.d_min_m, cfg.path_stride_s)
-    metrics["min_obstacle_distance_m"] = (None if not od.size else
-                                          float(min(od.min(), exact if exact is not None
-                                                    else np.inf)))
+    metrics["min_obstacle_distance_m"] = (
+        None if not od.size else float(min(od.min(), exact if exact is not None else np.inf))
+    )
     metrics["realtime_factor"] = logs.realtime_factor
     # The switching delta-modification: how often each joint's leak switched on, and for
     # what fraction of the controller's updates it was on.
-    if "leak" in logs.data:         # (an RBFNN controller)
+    if "leak" in logs.data:  # (an RBFNN controller)
         leak = logs.data["leak"][-1]
         # Updates counted by the last sample of the leak log (10 Hz, taken before that
         # instant's own update): one per period.
         updates = max(1, int(round(logs.weights_t[-1] / rd.controller.period_s)))
         metrics["rbfnn_leak_switches"] = [int(x) for x in leak[:n]]
-        metrics["rbfnn_leak_on_fraction"] = [float(x) / updates for x in leak[n:2 * n]]
+        metrics["rbfnn_leak_on_fraction"] = [float(x) / updates for x in leak[n : 2 * n]]
     else:
         metrics["rbfnn_leak_switches"] = metrics["rbfnn_leak_on_fraction"] = None
     metrics["generation_time_s"] = rd.generation_time_s
     g = rd.generator.generated
     metrics["enhancement_nodes"] = int(skill.enhancement_nodes)
     metrics["avoidance_enhancement_nodes"] = int(g.enhancement_nodes)
-    metrics["path_min_obstacle_distance_m"] = (None if g.min_obstacle_distance is None
-                                               else float(g.min_obstacle_distance))
-    metrics["clearance_by_nodes_m"] = ([float(h.metric) for h in g.avoidance_history]
-                                       if g.avoidance_history else None)
+    metrics["path_min_obstacle_distance_m"] = (
+        None if g.min_obstacle_distance is None else float(g.min_obstacle_distance)
+    )
+    metrics["clearance_by_nodes_m"] = (
+        [float(h.metric) for h in g.avoidance_history] if g.avoidance_history else None
+    )
     metrics["shape_preservation_m"] = shape_preservation(g, scenario)
     metrics.update(rhythm_measures(skill, g))
     # The stricter measures: over the whole drawing, the obstacles' neighbourhood included
     # (shape_preservation_m leaves out what lies near them: a detour that deletes a loop
     # there reads small on it).
-    dev = (None if g.unrefined_position is None
-           else np.linalg.norm(g.position - g.unrefined_position, axis=1))
+    dev = (
+        None
+        if g.unrefined_position is None
+        else np.linalg.norm(g.position - g.unrefined_position, axis=1)
+    )
     metrics["detour_deviation_mean_m"] = None if dev is None else float(dev.mean())
     metrics["detour_deviation_max_m"] = None if dev is None else float(dev.max())
     # The sensorless estimate where it closes the loop (the assumed normal, as the layer uses).
-    estimate = (logs.data["force_filtered"] @ task_of(scenario).contact_direction(scenario)
-                - logs.data["tare"][:, 1])      # less the layer's re-tare (0 without one)
+    estimate = (
+        logs.data["force_filtered"] @ task_of(scenario).contact_direction(scenario)
+        - logs.data["tare"][:, 1]
+    )  # less the layer's re-tare (0 without one)
     on = drawing & in_contact
     err = (estimate - truth[:, 3])[on]
-    metrics["reproduction_force_estimate_rmse_N"] = (float(np.sqrt(np.mean(err ** 2)))
-                                                     if err.size else None)
-    metrics["reproduction_force_estimate_max_error_N"] = (float(np.abs(err).max())
-                                                          if err.size else None)
-    events = contact_events(probe, t, q, logs.data["contact_forces"], rd.kinematics,
-                            cfg.path_stride_s)
+    metrics["reproduction_force_estimate_rmse_N"] = (
+        float(np.sqrt(np.mean(err**2))) if err.size else None
+    )
+    metrics["reproduction_force_estimate_max_error_N"] = (
+        float(np.abs(err).max()) if err.size else None
+    )
+    events = contact_events(
+        probe, t, q, logs.data["contact_forces"], rd.kinematics, cfg.path_stride_s
+    )
     contaminated = np.zeros(len(t), bool)
     for e in events:
         log.warning("reproduction: %s", e.describe())
         contaminated[(t >= e.t_start) & (t <= e.t_end)] = True
     after = t >= t[0] + 1.0
-    series = {"t": t, "drawing": drawing, "in_contact": in_contact,
-              "force_error": truth[:, 3] - desired_force, "torque": logs.data["tau_applied"],
-              "effort": effort,
-              "joint_error": np.where(after[:, None], q_ref - q, np.nan),
-              "tip_error": np.where(drawing, in_plane, np.nan),
-              "obstacle_t": ot, "obstacle_distance": od}
-    failures = reproduction_failures(metrics, series, events, cfg, scenario.d_min_m,
-                                     scenario.reproduction_force_goal_N)
+    series = {
+        "t": t,
+        "drawing": drawing,
+        "in_contact": in_contact,
+        "force_error": truth[:, 3] - desired_force,
+        "torque": logs.data["tau_applied"],
+        "effort": effort,
+        "joint_error": np.where(after[:, None], q_ref - q, np.nan),
+        "tip_error": np.where(drawing, in_plane, np.nan),
+        "obstacle_t": ot,
+        "obstacle_distance": od,
+    }
+    failures = reproduction_failures(
+        metrics, series, events, cfg, scenario.d_min_m, scenario.reproduction_force_goal_N
+    )
     from .evaluation import event_measures
-    metrics["events"] = event_measures(scenario.events, t, drawing, series["force_error"],
-                                       ot, od, cfg.event_recovery_s, rd.plan.control_period_s)
+
+    metrics["events"] = event_measures(
+        scenario.events,
+        t,
+        drawing,
+        series["force_error"],
+        ot,
+        od,
+        cfg.event_recovery_s,
+        rd.plan.control_period_s,
+    )
     failures += force_layer_measures(metrics, rd, logs, scenario, real, truth, t)
     # The task's own success measures and checks (fmil_drake.tasks); the shared checks they
     # replace are left out.
     task = task_of(scenario)
     failures = [f for f in failures if f["check"] not in task.replaced_checks]
     surface_center, surface_normal = task.contact_surface(real)
-    run = TaskRun(scenario=scenario, t=t, active=drawing, tip=tip, path=path,
-                  normal_force=truth[:, 3], in_contact=in_contact, desired_force=desired_force,
-                  surface_center=np.asarray(surface_center, float),
-                  surface_normal=np.asarray(surface_normal, float), contact=logs.contact)
+    run = TaskRun(
+        scenario=scenario,
+        t=t,
+        active=drawing,
+        tip=tip,
+        path=path,
+        normal_force=truth[:, 3],
+        in_contact=in_contact,
+        desired_force=desired_force,
+        surface_center=np.asarray(surface_center, float),
+        surface_normal=np.asarray(surface_normal, float),
+        contact=logs.contact,
+    )
     task_measures = task.measures(run)
     metrics.update(task_measures)
     metrics["task_measures"] = sorted(task_measures)
@@ -375,8 +495,21 @@ def reproduce(scenario: Scenario, skill, progress=None, meshcat=None,
     metrics["status"] = "failed" if failures else "ok"
     metrics["failures"] = failures
     metrics["unintended_contacts"] = [{"phase": "reproduction", **e.as_dict()} for e in events]
-    return Reproduction(rd, logs, tip, q_ref, drawing, ot, od, metrics, events, contaminated,
-                        run, path=path, desired_force=desired_force)
+    return Reproduction(
+        rd,
+        logs,
+        tip,
+        q_ref,
+        drawing,
+        ot,
+        od,
+        metrics,
+        events,
+        contaminated,
+        run,
+        path=path,
+        desired_force=desired_force,
+    )
 
 
 def desired_path_and_force(rd, logs) -> tuple[np.ndarray, np.ndarray]:
@@ -394,13 +527,15 @@ def desired_path_and_force(rd, logs) -> tuple[np.ndarray, np.ndarray]:
     return p, logs.data["online_desired_force"][:, 0]
 
 
-def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scenario,
-                         truth: np.ndarray, t: np.ndarray) -> list[dict]:
+def force_layer_measures(
+    metrics: dict, rd, logs, scenario: Scenario, real: Scenario, truth: np.ndarray, t: np.ndarray
+) -> list[dict]:
     """The force layer's own measures into ``metrics`` (``max_contact_force_N``,
     ``surface_estimate``, ``drag_estimate``, ``protective_stops``), and its failures: a protective
     stop, and a tare taken while the tool touched the surface (the truth, evaluation only)."""
     from ..world.scene import board_pose
     from .verdict import failure
+
     force = truth[:, 3]
     metrics["max_contact_force_N"] = float(force.max()) if len(force) else 0.0
     out = []
@@ -408,9 +543,16 @@ def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scen
     stops = []
     if stop[0] > 0.5:
         stops.append({"t_s": float(stop[1]), "force_N": float(stop[2])})
-        out.append(failure("protective_stop", float(stop[2]), rd.layer_force_limit_N,
-                           f"the force estimate reached {stop[2]:.1f} N, past the layer's "
-                           f"limit of {rd.layer_force_limit_N:.1f} N: it retracted", stop[1]))
+        out.append(
+            failure(
+                "protective_stop",
+                float(stop[2]),
+                rd.layer_force_limit_N,
+                f"the force estimate reached {stop[2]:.1f} N, past the layer's "
+                f"limit of {rd.layer_force_limit_N:.1f} N: it retracted",
+                stop[1],
+            )
+        )
     metrics["protective_stops"] = stops
     metrics["protective_stop_s"] = stops[0]["t_s"] if stops else None
     # The surface the layer estimated, against the assumed and the real one (depth along the
@@ -423,28 +565,32 @@ def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scen
     n_real = np.asarray(real.board.normal, float)
     n_real = n_real / np.linalg.norm(n_real)
     off_real = float((np.asarray(real.board.center, float) - c) @ n_real / (n @ n_real))
-    true = np.array([-off_real, (R[:, 0] @ n_real) / (n @ n_real),
-                     (R[:, 1] @ n_real) / (n @ n_real)])
+    true = np.array(
+        [-off_real, (R[:, 0] @ n_real) / (n @ n_real), (R[:, 1] @ n_real) / (n @ n_real)]
+    )
     used = rd.layer.admittance.estimates_surface
     err = None
     if used:
         uv = (rd.path - c) @ R[:, :2]
         err = float(np.abs(np.c_[np.ones(len(uv)), uv] @ (theta - true)).max())
     metrics["surface_estimate"] = {
-        "used": bool(used), "samples": int(plane[12]),
+        "used": bool(used),
+        "samples": int(plane[12]),
         "offset_m": float(-theta[0]) if used else None,
-        "tilt_deg": float(np.degrees(np.arctan(np.hypot(theta[1], theta[2])))) if used
-        else None,
+        "tilt_deg": float(np.degrees(np.arctan(np.hypot(theta[1], theta[2])))) if used else None,
         "slope_u": float(theta[1]) if used else None,
         "slope_v": float(theta[2]) if used else None,
-        "assumed_offset_m": 0.0, "assumed_tilt_deg": 0.0,
+        "assumed_offset_m": 0.0,
+        "assumed_tilt_deg": 0.0,
         "true_offset_m": off_real,
         "true_tilt_deg": float(np.degrees(np.arccos(min(1.0, abs(n @ n_real))))),
         "max_depth_error_m": err,
         # The re-tare near the surface: how much the first tare's bias was off (N; a first
         # tare taken in contact shows here), None where none was taken.
-        "retare_shift_N": (float(logs.data["tare"][-1, 6]) if logs.data["tare"][-1, 0] >= 3
-                           else None)}
+        "retare_shift_N": (
+            float(logs.data["tare"][-1, 6]) if logs.data["tare"][-1, 0] >= 3 else None
+        ),
+    }
     # The drag's friction coefficient the layer estimated (against the materials', for
     # evaluation only: the loop never reads it).
     drag = logs.data["drag"][-1]
@@ -452,7 +598,8 @@ def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scen
         "used": rd.layer.admittance.estimates_drag,
         "friction_coefficient": float(drag[0]) if drag[1] > 0 else None,
         "updates": int(drag[1]),
-        "true_friction_coefficient": rd.tool_friction}
+        "true_friction_coefficient": rd.tool_friction,
+    }
     metrics["surface_offset_m"] = metrics["surface_estimate"]["offset_m"]
     metrics["surface_tilt_deg"] = metrics["surface_estimate"]["tilt_deg"]
     metrics["surface_estimate_error_m"] = err
@@ -461,10 +608,17 @@ def force_layer_measures(metrics: dict, rd, logs, scenario: Scenario, real: Scen
         before = (t <= tare) & (force > rd.layer.admittance.contact_threshold_N)
         if before.any():
             k = int(np.argmax(before))
-            out.append(failure("tare_in_contact", float(force[before].max()), 0.0,
-                               f"the tool touched the surface at {t[k]:.2f} s, before the "
-                               f"force estimate was tared at {tare:.2f} s: the tare took "
-                               "part of the contact force for its bias", t[k]))
+            out.append(
+                failure(
+                    "tare_in_contact",
+                    float(force[before].max()),
+                    0.0,
+                    f"the tool touched the surface at {t[k]:.2f} s, before the "
+                    f"force estimate was tared at {tare:.2f} s: the tare took "
+                    "part of the contact force for its bias",
+                    t[k],
+                )
+            )
     return out
 
 
@@ -475,11 +629,13 @@ def rhythm_measures(skill, g) -> dict:
     if r is None or g.carrier is None:
         return {k: None for k in RHYTHM_KEYS}
     from ..learning.rhythmic import loop_turns
+
     period = 2.0 * np.pi / r.omega
-    return {"rhythm_period_s": float(period),
-            "rhythm_loop_radius_m": float(r.loop_radius),
-            "rhythm_turns": loop_turns(g.position - g.carrier, period,
-                                       float(g.t[1] - g.t[0]))}
+    return {
+        "rhythm_period_s": float(period),
+        "rhythm_loop_radius_m": float(r.loop_radius),
+        "rhythm_turns": loop_turns(g.position - g.carrier, period, float(g.t[1] - g.t[0])),
+    }
 
 
 #: The rhythm's measures in metrics.json (:func:`rhythm_measures`).
@@ -494,10 +650,12 @@ def shape_preservation(g, scenario: Scenario) -> float | None:
         return None
     from ..io.scenario import obstacle_covers
     from ..learning.obstacles import Sphere, surface_distances
+
     spheres = [Sphere(np.asarray(c, float), r) for c, r in obstacle_covers(scenario.obstacles)[0]]
     limit = scenario.d_min_m + SHAPE_BAND_M
-    far = ((surface_distances(g.unrefined_position, spheres) > limit).all(axis=1)
-           & (surface_distances(g.position, spheres) > limit).all(axis=1))
+    far = (surface_distances(g.unrefined_position, spheres) > limit).all(axis=1) & (
+        surface_distances(g.position, spheres) > limit
+    ).all(axis=1)
     if not far.any():
         return None
     return float(np.linalg.norm(g.position - g.unrefined_position, axis=1)[far].mean())
@@ -510,48 +668,64 @@ SHAPE_BAND_M = 0.02
 def _detour_finding(scenario: Scenario, g, shape: float):
     """The detour that keeps d_min redraws the shape: which body needs it, and how much."""
     from ..world.scene_checks import Finding
+
     w = g.unrefined_worst
     return Finding(
-        "obstacle_clearance", f"obstacles[{w.obstacle}]",
+        "obstacle_clearance",
+        f"obstacles[{w.obstacle}]",
         f"keeping the {w.body} d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
         f"reproduction.clearance_margin_m {scenario.reproduction.clearance_margin_m * 1e3:.0f} mm "
         f"from obstacles[{w.obstacle}] (the learned path brings it to {w.distance * 1e3:.1f} mm "
         f"at t = {g.unrefined_worst_t:.2f} s of the drawing) needs the drawing moved by "
         f"{shape * 1e3:.1f} mm on average away from the obstacles (shape_preservation_m; "
         f"checks.max_shape_deviation_m {scenario.checks.max_shape_deviation_m * 1e3:.0f} mm): "
-        "the shape would not be kept", shape, scenario.checks.max_shape_deviation_m,
-        g.unrefined_worst_t)
+        "the shape would not be kept",
+        shape,
+        scenario.checks.max_shape_deviation_m,
+        g.unrefined_worst_t,
+    )
 
 
 def _avoidance_finding(scenario: Scenario, e: Exception):
     """The refinement could not clear the obstacles: which d_min, which margin."""
     from ..world.scene_checks import Finding
+
     margin = scenario.reproduction.clearance_margin_m
     dist = getattr(e, "distance", None)
     body, ob, t = (getattr(e, k, None) for k in ("body", "obstacle", "t"))
     end = getattr(e, "end", None)
     if dist is not None and body is not None and end is not None:
-        kept = (f"at the drawing's {end} (where every path starts or ends) the {body} is "
-                f"{dist * 1e3:.1f} mm from obstacles[{ob}]")
+        kept = (
+            f"at the drawing's {end} (where every path starts or ends) the {body} is "
+            f"{dist * 1e3:.1f} mm from obstacles[{ob}]"
+        )
     elif dist is not None and body is not None:
-        kept = (f"with the BLS refinement the {body} still comes {dist * 1e3:.1f} mm from "
-                f"obstacles[{ob}] at t = {t:.2f} s of the drawing")
+        kept = (
+            f"with the BLS refinement the {body} still comes {dist * 1e3:.1f} mm from "
+            f"obstacles[{ob}] at t = {t:.2f} s of the drawing"
+        )
     else:
         kept = str(e)
     fld = f"obstacles[{ob}]" if ob is not None else "obstacles"
-    return Finding("obstacle_clearance", fld,
-                   f"the skill's path cannot be refined clear of the obstacles: {kept}; the "
-                   f"whole arm and tool must keep d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
-                   f"reproduction.clearance_margin_m {margin * 1e3:.0f} mm (measured on "
-                   "the obstacles' sphere covers)", dist, scenario.d_min_m + margin)
+    return Finding(
+        "obstacle_clearance",
+        fld,
+        f"the skill's path cannot be refined clear of the obstacles: {kept}; the "
+        f"whole arm and tool must keep d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
+        f"reproduction.clearance_margin_m {margin * 1e3:.0f} mm (measured on "
+        "the obstacles' sphere covers)",
+        dist,
+        scenario.d_min_m + margin,
+    )
 
 
 def _write_json(path: Path, data: dict) -> None:
     path.write_text(json.dumps(jsonable(data), indent=2) + "\n")
 
 
-def run(scenario: Scenario, out_dir: str | Path, progress=None,
-        workers: int | None = None) -> dict:
+def run(
+    scenario: Scenario, out_dir: str | Path, progress=None, workers: int | None = None
+) -> dict:
     """Check, demonstrate, learn, reproduce and evaluate one scenario; write it to ``out_dir``.
 
     Order of work: ``out_dir`` is validated and the scenario checked before any simulation
@@ -572,9 +746,10 @@ def run(scenario: Scenario, out_dir: str | Path, progress=None,
     from ..io.scenario import resolve_scenario
     from ..io.typed_yaml import to_dict
     from .preflight import check_scenario
+
     folder = RunFolder(out_dir)
     check_scenario(scenario)
-    scenario = resolve_scenario(scenario)       # once: what the run uses, run.json records
+    scenario = resolve_scenario(scenario)  # once: what the run uses, run.json records
     with folder as work:
         metrics = _run_into(scenario, work, progress, workers)
         folder.commit(metrics["status"], to_dict(scenario))
@@ -589,11 +764,14 @@ def with_identified_model(scenario: Scenario, out_dir: Path) -> Scenario:
     import copy
 
     from ..world.identification import identified_model
+
     p = scenario.sensing_parameters
     if p.friction_compensation != "identified" or not p.has_friction or p.friction_model_file:
         return scenario
-    log.info("identifying the friction and payload model (free-space excitation, %.0f s)",
-             scenario.identification.duration_s)
+    log.info(
+        "identifying the friction and payload model (free-space excitation, %.0f s)",
+        scenario.identification.duration_s,
+    )
     data = identified_model(scenario)
     path = Path(out_dir) / "friction_model.json"
     _write_json(path, data)
@@ -607,41 +785,63 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
     from .plots import plot_reproduction
     from .replay import ReplayError, write_replay
     from .report import write_report
-    title = (f"fmil-drake run: {scenario.task}, "
-             f"{task_of(scenario).demonstration_label(scenario)}")
+
+    title = f"fmil-drake run: {scenario.task}, {task_of(scenario).demonstration_label(scenario)}"
     scenario = with_identified_model(scenario, out_dir)
     recorded = record_demonstrations(scenario, progress, workers)
     demos = [d for d, _ in recorded]
     demo_failures, demo_contacts = check_demonstrations(scenario, recorded)
     _write_demonstrations(demos, out_dir, demo_failures)
-    settings = {"sensing_profile": scenario.sensing.profile,
-                "control_period_s": scenario.control_period_s,
-                "d_min_m": scenario.d_min_m,
-                "force_goal_N": scenario.reproduction_force_goal_N,
-                "controller": scenario.reproduction.controller}
+    settings = {
+        "sensing_profile": scenario.sensing.profile,
+        "control_period_s": scenario.control_period_s,
+        "d_min_m": scenario.d_min_m,
+        "force_goal_N": scenario.reproduction_force_goal_N,
+        "controller": scenario.reproduction.controller,
+    }
+
     def failed(failures, stage):
         for f in failures:
             log.error("%s check failed: %s", stage, f["detail"])
-        metrics = {k: None for k in METRIC_KEYS} | {
-            "observer_force_rmse_N": observer_force_rmse(demos), "events": [],
-            "status": "failed", "failures": failures, "stage": stage,
-            "unintended_contacts": demo_contacts} | settings
+        metrics = (
+            {k: None for k in METRIC_KEYS}
+            | {
+                "observer_force_rmse_N": observer_force_rmse(demos),
+                "events": [],
+                "status": "failed",
+                "failures": failures,
+                "stage": stage,
+                "unintended_contacts": demo_contacts,
+            }
+            | settings
+        )
         _write_json(out_dir / "metrics.json", metrics)
         write_report(out_dir, metrics, title)
         return metrics
+
     if demo_failures:
         return failed(demo_failures, "demonstration")
     log.info("learning the skill from %d demonstration(s)", len(demos))
     try:
         skill, learning_time = learn(scenario, demos)
-    except ValueError as e:         # what was demonstrated cannot be learned (e.g. no loop)
-        return failed([{"check": "learning", "value": None, "limit": None,
-                        "detail": f"the skill could not be learned from the demonstrations: "
-                                  f"{e}"}], "learning")
+    except ValueError as e:  # what was demonstrated cannot be learned (e.g. no loop)
+        return failed(
+            [
+                {
+                    "check": "learning",
+                    "value": None,
+                    "limit": None,
+                    "detail": f"the skill could not be learned from the demonstrations: {e}",
+                }
+            ],
+            "learning",
+        )
     skill.save(out_dir / "skill.npz")
-    log.info("reproducing (%s RBFNN controller, force control %s)",
-             scenario.reproduction.controller,
-             "on" if scenario.reproduction.force_control else "off")
+    log.info(
+        "reproducing (%s RBFNN controller, force control %s)",
+        scenario.reproduction.controller,
+        "on" if scenario.reproduction.force_control else "off",
+    )
     rep = reproduce(scenario, skill, _phase(progress, "reproduction"))
     m = rep.metrics
     g = rep.diagram.generator.generated
@@ -672,12 +872,19 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
         log.error("check failed: %s: %s", f["check"], f["detail"])
     # The plan and the logs first: metrics.json never sits beside a missing or partial log.
     rep.diagram.plan.save(out_dir / "plan.npz")
-    np.savez_compressed(out_dir / "reproduction_log.npz", t=rep.logs.t, **rep.logs.data,
-                        weights_t=rep.logs.weights_t, tip=rep.tip,
-                        desired_force=rep.desired_force, path=rep.path,
-                        plan_path=rep.diagram.path, obstacle_t=rep.obstacle_t,
-                        obstacle_distance=rep.obstacle_distance,
-                        estimate_contaminated=rep.contaminated)
+    np.savez_compressed(
+        out_dir / "reproduction_log.npz",
+        t=rep.logs.t,
+        **rep.logs.data,
+        weights_t=rep.logs.weights_t,
+        tip=rep.tip,
+        desired_force=rep.desired_force,
+        path=rep.path,
+        plan_path=rep.diagram.path,
+        obstacle_t=rep.obstacle_t,
+        obstacle_distance=rep.obstacle_distance,
+        estimate_contaminated=rep.contaminated,
+    )
     _write_json(out_dir / "metrics.json", metrics)
     plot_reproduction(scenario, demos, rep, out_dir)
     task_of(scenario).plots(rep.task_run, {k: m[k] for k in m["task_measures"]}, out_dir)
@@ -686,9 +893,16 @@ def _run_into(scenario: Scenario, out_dir: Path, progress, workers=None) -> dict
         # The task's trace: ink where the pen draws and really touches the board; the
         # wiped area for cleaning.
         mask, width = task_of(scenario).replay_trace(rep.task_run)
-        write_replay(scenario, rep.logs.t, rep.logs.data["state"][:, :n], rep.tip, mask,
-                     out_dir / "replay.html", ink_width_m=width)
-    except ReplayError as e:        # e.g. DRAKE_ALLOW_NETWORK without "meshcat"
+        write_replay(
+            scenario,
+            rep.logs.t,
+            rep.logs.data["state"][:, :n],
+            rep.tip,
+            mask,
+            out_dir / "replay.html",
+            ink_width_m=width,
+        )
+    except ReplayError as e:  # e.g. DRAKE_ALLOW_NETWORK without "meshcat"
         log.warning("no replay.html: %s", e)
     write_report(out_dir, metrics, title)
     return metrics

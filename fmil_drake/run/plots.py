@@ -3,6 +3,7 @@
 Built with matplotlib's object API (``Figure``, no pyplot): writing files never touches the
 process's backend or pyplot's state, so notebooks keep their inline figures.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -33,8 +34,15 @@ def mark_failures(ax, failures, checks=None) -> None:
         if t1 is not None and t1 > t0:
             ax.axvspan(t0, t1, color="tab:red", alpha=0.15, zorder=0)
         ax.axvline(t0, color="tab:red", lw=1.0, ls="--")
-        ax.annotate(f"failed: {f['check']}", (t0, 1.0), xycoords=("data", "axes fraction"),
-                    xytext=(3, -12), textcoords="offset points", color="tab:red", fontsize=8)
+        ax.annotate(
+            f"failed: {f['check']}",
+            (t0, 1.0),
+            xycoords=("data", "axes fraction"),
+            xytext=(3, -12),
+            textcoords="offset points",
+            color="tab:red",
+            fontsize=8,
+        )
 
 
 def plot_press(t, commanded, true_force, path: Path) -> Path:
@@ -54,8 +62,14 @@ def plot_force_estimation(demos, path: Path, failures=None) -> Path:
     """Paper Fig. 3: true (simulator), observer estimate and Kalman-filtered pressing force,
     one panel per demonstration, with the estimate's error below; each demonstration's failed
     checks (``failures`` entries with ``demonstration`` = its 1-based index) marked."""
-    fig, axes = _figure(2, len(demos), figsize=(5 * len(demos), 5.5), squeeze=False,
-                        sharex="col", gridspec_kw={"height_ratios": [3, 1]})
+    fig, axes = _figure(
+        2,
+        len(demos),
+        figsize=(5 * len(demos), 5.5),
+        squeeze=False,
+        sharex="col",
+        gridspec_kw={"height_ratios": [3, 1]},
+    )
     for k, d in enumerate(demos):
         ax, err = axes[0, k], axes[1, k]
         raw = d.force_estimate @ d.board_normal
@@ -69,7 +83,7 @@ def plot_force_estimation(demos, path: Path, failures=None) -> Path:
         c = np.asarray(d.in_contact, bool)
         e = np.where(c, d.pressing_force - d.true_pressing_force, np.nan)
         err.plot(d.t, e, color="tab:blue", lw=0.8)
-        rms = np.sqrt(np.nanmean(e ** 2)) if c.any() else float("nan")
+        rms = np.sqrt(np.nanmean(e**2)) if c.any() else float("nan")
         err.set_ylabel("error [N]")
         err.set_xlabel("time [s]")
         err.set_title(f"filtered - true, RMS {rms:.3f} N over contact", fontsize=9)
@@ -81,6 +95,7 @@ def plot_force_estimation(demos, path: Path, failures=None) -> Path:
 def _board_coords(points: np.ndarray, center, normal) -> np.ndarray:
     """(N, 3) world points -> (N, 2) in-plane coordinates of the board frame (m)."""
     from ..world.scene import board_pose
+
     R = board_pose(center, normal).rotation().matrix()
     return (np.asarray(points) - np.asarray(center)) @ R[:, :2]
 
@@ -96,21 +111,36 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
 
     # 1. Force: desired, true, estimated.
     fig, ax = _figure(figsize=(9, 3.8))
-    desired = rep.desired_force if rep.desired_force is not None else rd.generator.sample(
-        "force", t)
+    desired = (
+        rep.desired_force if rep.desired_force is not None else rd.generator.sample("force", t)
+    )
     ax.plot(t, desired, "k--", lw=1.2, label="desired (skill)")
-    ax.plot(t, logs.data["truth"][:, 3], color="tab:green", lw=1.0,
-            label="true contact force (simulator)")
-    ax.plot(t, logs.data["force_filtered"] @ n, color="tab:blue", lw=0.8, alpha=0.8,
-            label="sensorless estimate (observer + Kalman)")
+    ax.plot(
+        t,
+        logs.data["truth"][:, 3],
+        color="tab:green",
+        lw=1.0,
+        label="true contact force (simulator)",
+    )
+    ax.plot(
+        t,
+        logs.data["force_filtered"] @ n,
+        color="tab:blue",
+        lw=0.8,
+        alpha=0.8,
+        label="sensorless estimate (observer + Kalman)",
+    )
     ax.axvspan(rd.timeline.drawing_start, rd.timeline.drawing_end, color="0.93", zorder=0)
     failures = rep.metrics.get("failures")
-    mark_failures(ax, failures, ("force_tracking", "contact_lost", "unintended_contact",
-                                 "torque_saturation"))
+    mark_failures(
+        ax, failures, ("force_tracking", "contact_lost", "unintended_contact", "torque_saturation")
+    )
     ax.set_xlabel("time [s]")
     ax.set_ylabel("pen pressing force [N]")
-    ax.set_title(f"Force tracking: RMSE {rep.metrics['force_tracking_rmse_N']:.3f} N over the "
-                 "drawing (shaded)")
+    ax.set_title(
+        f"Force tracking: RMSE {rep.metrics['force_tracking_rmse_N']:.3f} N over the "
+        "drawing (shaded)"
+    )
     ax.grid(alpha=0.3)
     ax.legend(loc="lower center", fontsize=8)
     paths.append(_save(fig, out_dir / "force.png"))
@@ -135,8 +165,8 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
         o = np.asarray(centre, float)
         depth = abs((o - c) @ n)
         oc = _board_coords(o[None], c, n)[0]
-        if depth < radius:           # the sphere's (envelope's) cut with the board plane
-            rc = np.sqrt(radius ** 2 - depth ** 2)
+        if depth < radius:  # the sphere's (envelope's) cut with the board plane
+            rc = np.sqrt(radius**2 - depth**2)
             ax.add_patch(
                 Circle(
                     oc,
@@ -152,13 +182,29 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
                     else None,
                 )
             )
-        else:                        # off the board: its outline seen along the normal
-            ax.add_patch(Circle(oc, radius, color="tab:orange", alpha=0.15, ls="--",
-                                label=f"obstacle {depth * 1e3:.0f} mm off the board (outline)"))
-        reach = np.sqrt(max((radius + scenario.d_min_m) ** 2 - depth ** 2, 0.0))
-        if reach > 0:                # where the tip would come within d_min of the envelope
-            ax.add_patch(Circle(oc, reach, fill=False, ls=":", color="tab:orange",
-                                label="d_min (tip)" if j == 0 else None))
+        else:  # off the board: its outline seen along the normal
+            ax.add_patch(
+                Circle(
+                    oc,
+                    radius,
+                    color="tab:orange",
+                    alpha=0.15,
+                    ls="--",
+                    label=f"obstacle {depth * 1e3:.0f} mm off the board (outline)",
+                )
+            )
+        reach = np.sqrt(max((radius + scenario.d_min_m) ** 2 - depth**2, 0.0))
+        if reach > 0:  # where the tip would come within d_min of the envelope
+            ax.add_patch(
+                Circle(
+                    oc,
+                    reach,
+                    fill=False,
+                    ls=":",
+                    color="tab:orange",
+                    label="d_min (tip)" if j == 0 else None,
+                )
+            )
     ax.set_aspect("equal")
     ax.set_xlabel("board x [m]")
     ax.set_ylabel("board y [m]")
@@ -169,15 +215,18 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
 
     # 3. Joint tracking errors.
     fig, ax = _figure(figsize=(9, 3.8))
-    err = rep.reference_q - logs.data["state"][:, :rep.reference_q.shape[1]]
+    err = rep.reference_q - logs.data["state"][:, : rep.reference_q.shape[1]]
     for j in range(err.shape[1]):
         ax.plot(t, err[:, j] * 1e3, lw=0.8, label=f"joint {j + 1}")
-    mark_failures(ax, failures, ("joint_tracking", "tip_path", "torque_saturation",
-                                 "unintended_contact"))
+    mark_failures(
+        ax, failures, ("joint_tracking", "tip_path", "torque_saturation", "unintended_contact")
+    )
     ax.set_xlabel("time [s]")
     ax.set_ylabel("tracking error [mrad]")
-    ax.set_title(f"Joint tracking ({scenario.reproduction.controller} RBFNN): max "
-                 f"{rep.metrics['joint_tracking_error_max_rad'] * 1e3:.3f} mrad after 1 s")
+    ax.set_title(
+        f"Joint tracking ({scenario.reproduction.controller} RBFNN): max "
+        f"{rep.metrics['joint_tracking_error_max_rad'] * 1e3:.3f} mrad after 1 s"
+    )
     ax.grid(alpha=0.3)
     ax.legend(ncol=6, fontsize=7, loc="upper right")
     paths.append(_save(fig, out_dir / "joint_tracking.png"))
@@ -196,8 +245,12 @@ def plot_reproduction(scenario, demos, rep, out_dir: Path) -> list[Path]:
         hist = rd.generator.generated.avoidance_history
         if hist:
             a2.plot([h.nodes for h in hist], [h.metric * 1e3 for h in hist], "o-")
-        a2.axhline((scenario.d_min_m + scenario.reproduction.clearance_margin_m) * 1e3,
-                   color="k", ls=":", label="d_min_m + clearance_margin_m")
+        a2.axhline(
+            (scenario.d_min_m + scenario.reproduction.clearance_margin_m) * 1e3,
+            color="k",
+            ls=":",
+            label="d_min_m + clearance_margin_m",
+        )
         a2.axhline(scenario.d_min_m * 1e3, color="tab:red", ls=":", label="d_min_m")
         a2.set_xlabel("BLS enhancement nodes")
         a2.set_ylabel("whole arm and tool to obstacles [mm]")

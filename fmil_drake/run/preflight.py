@@ -23,6 +23,7 @@ the obstacles (:mod:`fmil_drake.world.posture`; ``robot.q0`` a hint); where none
 drawing's start, the start's refusal says so, names the best posture's closest geometry and
 what to change instead (the board's pose, the obstacle: never ``robot.q0``).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -55,8 +56,11 @@ def _stride(scenario: Scenario, samples: int) -> int:
 
 
 def _joint_names(model) -> list[str]:
-    return [model.get_joint(j).name() for j in model.GetJointIndices()
-            if model.get_joint(j).num_positions() == 1]
+    return [
+        model.get_joint(j).name()
+        for j in model.GetJointIndices()
+        if model.get_joint(j).num_positions() == 1
+    ]
 
 
 def _unreachable_field(message: str, scenario: Scenario, model, tip) -> str:
@@ -65,10 +69,12 @@ def _unreachable_field(message: str, scenario: Scenario, model, tip) -> str:
     around it not: a 2 x 2 m cleaning region)."""
     from ..io.scenario import task_of
     from ..world.kinematics import tip_reachable
+
     if "velocity" in message:
         return "demonstration.duration_s"
-    if not tip_reachable(model, tip, scenario.board.center, scenario.board_normal,
-                         start_posture(scenario)):
+    if not tip_reachable(
+        model, tip, scenario.board.center, scenario.board_normal, start_posture(scenario)
+    ):
         return "board.center"
     return task_of(scenario).extent_field
 
@@ -77,6 +83,7 @@ def teacher_plans(scenario: Scenario):
     """The teacher's reference path of each demonstration (``TeachingPath``), as the
     demonstration diagram will draw it; an empty list for a recorded (.npz) demonstration."""
     from ..world.teacher_plan import teacher_path
+
     if scenario.demonstration.shape.endswith(".npz"):
         return []
     return [teacher_path(scenario, i) for i in range(scenario.demonstration.n_demos)]
@@ -90,6 +97,7 @@ def planned_start_goal(scenario: Scenario, plans) -> tuple[np.ndarray, np.ndarra
         g = np.mean([p.position[-1] for p in plans], axis=0)
     else:
         from ..io.demonstrations import load_demonstration
+
         d = load_demonstration(scenario.demonstration.shape)
         y0, g = d.tip_position[0], d.tip_position[-1]
     return tuple(_moved(scenario, np.array([y0, g])))
@@ -99,6 +107,7 @@ def _moved(scenario: Scenario, points: np.ndarray) -> np.ndarray:
     """Points (N, 3) on the board moved and scaled as ``reproduction`` asks (shift in the
     board's plane, scale about its centre)."""
     from ..world.scene import board_pose
+
     rep = scenario.reproduction
     c = np.asarray(scenario.board.center, float)
     R = board_pose(c, scenario.board_normal).rotation().matrix()
@@ -113,36 +122,48 @@ def _path_joints(scenario: Scenario, model, tip, t, p, v, a):
     ``UnreachableError`` where it fails."""
     from ..world.kinematics import solve_tip_ik
     from ..world.trajectory import tip_path_to_joint_trajectory
+
     n = scenario.board_normal
     q_start = solve_tip_ik(model, tip, p[0], n, start_posture(scenario))
     return tip_path_to_joint_trajectory(model, tip, t, p, v, a, n, q_start)
 
 
-def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
-                        ) -> list[Finding]:
+def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray) -> list[Finding]:
     """The start/goal rule: the drawing's start and goal poses keep ``d_min_m +
     reproduction.clearance_margin_m`` from every obstacle, with the tool tip and with the
     whole arm (no detour can move the ends of the path).  Measured against the obstacles'
     sphere covers, as the refinement plans (:mod:`fmil_drake.world.arm_clearance`)."""
     from ..world.arm_clearance import arm_clearance_for
+
     margin = scenario.reproduction.clearance_margin_m
     need = scenario.d_min_m + margin
-    rule = (f"d_min_m {scenario.d_min_m * 1e3:.0f} mm + reproduction.clearance_margin_m "
-            f"{margin * 1e3:.0f} mm = {need * 1e3:.0f} mm")
+    rule = (
+        f"d_min_m {scenario.d_min_m * 1e3:.0f} mm + reproduction.clearance_margin_m "
+        f"{margin * 1e3:.0f} mm = {need * 1e3:.0f} mm"
+    )
     out = []
     for i, ob in enumerate(scenario.obstacles):
         cover = ob.cover()
-        what = "the obstacle's surface" if ob.kind == "sphere" else \
-            f"the {ob.kind}'s sphere cover (what the refinement plans around)"
+        what = (
+            "the obstacle's surface"
+            if ob.kind == "sphere"
+            else f"the {ob.kind}'s sphere cover (what the refinement plans around)"
+        )
         for name, p in (("start", start), ("goal", goal)):
             d = min(float(np.linalg.norm(p - c) - r) for c, r in cover)
             if d < need:
                 where = "inside" if d < 0 else f"{d * 1e3:.0f} mm from"
-                out.append(Finding(
-                    "start_goal_clearance", f"obstacles[{i}]",
-                    f"the drawing's {name} {np.round(p, 3).tolist()} m is {where} {what}; the "
-                    f"tool tip must keep {rule} there, and the skill starts and ends on these "
-                    "points", d, need))
+                out.append(
+                    Finding(
+                        "start_goal_clearance",
+                        f"obstacles[{i}]",
+                        f"the drawing's {name} {np.round(p, 3).tolist()} m is {where} {what}; the "
+                        f"tool tip must keep {rule} there, and the skill starts and ends on these "
+                        "points",
+                        d,
+                        need,
+                    )
+                )
     if out:
         return out
     arm = arm_clearance_for(scenario, q_start=start_posture(scenario))
@@ -150,14 +171,20 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray
         try:
             w = arm.worst(np.asarray(p, float)[None])
         except UnreachableError:
-            continue                 # reachability is the path checks' finding
+            continue  # reachability is the path checks' finding
         if w.distance < need:
-            out.append(Finding(
-                "start_goal_clearance", f"obstacles[{w.obstacle}]",
-                f"at the drawing's {name} {np.round(p, 3).tolist()} m the {w.body} is "
-                f"{w.distance * 1e3:.1f} mm from obstacles[{w.obstacle}] (its sphere "
-                f"cover); the whole arm and tool must keep {rule} there, and the skill "
-                "starts and ends on this pose", w.distance, need))
+            out.append(
+                Finding(
+                    "start_goal_clearance",
+                    f"obstacles[{w.obstacle}]",
+                    f"at the drawing's {name} {np.round(p, 3).tolist()} m the {w.body} is "
+                    f"{w.distance * 1e3:.1f} mm from obstacles[{w.obstacle}] (its sphere "
+                    f"cover); the whole arm and tool must keep {rule} there, and the skill "
+                    "starts and ends on this pose",
+                    w.distance,
+                    need,
+                )
+            )
     return out
 
 
@@ -166,6 +193,7 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     from ..io.scenario import teaching_scenario
     from ..learning import ObstacleAvoidanceError
     from ..world.scene import make_plant_model
+
     label = scenario_label(scenario)
     cfg = scenario.checks
     taught = teaching_scenario(scenario)
@@ -176,27 +204,48 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     findings: list[Finding] = []
     steps = MIN_DEMONSTRATION_STEPS
     if scenario.demonstration.duration_s < steps * scenario.simulation.time_step:
-        raise SceneCheckError(label, [Finding(
-            "reachability", "demonstration.duration_s",
-            f"{scenario.demonstration.duration_s:g} s is too short to demonstrate: at least "
-            f"{steps} steps of simulation.time_step "
-            f"({steps * scenario.simulation.time_step:g} s)")])
+        raise SceneCheckError(
+            label,
+            [
+                Finding(
+                    "reachability",
+                    "demonstration.duration_s",
+                    f"{scenario.demonstration.duration_s:g} s is too short to demonstrate: at "
+                    f"least {steps} steps of simulation.time_step "
+                    f"({steps * scenario.simulation.time_step:g} s)",
+                )
+            ],
+        )
     try:
         plans = teacher_plans(scenario)
     except (ObstacleAvoidanceError, UnreachableError) as e:
         # The teacher's detour around the obstacles fails, or leaves the arm's reach (an
         # obstacle over the drawing's start pushes it off the board).
         if isinstance(e, UnreachableError) and not taught.obstacles:
-            raise SceneCheckError(label, [Finding(
-                "reachability", _unreachable_field(str(e), scenario, model, tip),
-                f"the teacher's path is out of the UR5's reach: {e}")]) from None
+            raise SceneCheckError(
+                label,
+                [
+                    Finding(
+                        "reachability",
+                        _unreachable_field(str(e), scenario, model, tip),
+                        f"the teacher's path is out of the UR5's reach: {e}",
+                    )
+                ],
+            ) from None
         ob = getattr(e, "obstacle", None)
-        raise SceneCheckError(label, [Finding(
-            "obstacle_clearance", f"obstacles[{ob}]" if ob is not None else "obstacles",
-            f"the teacher cannot steer the drawing around the obstacles "
-            f"(demonstration.obstacles: avoid; teacher.obstacle_clearance_m "
-            f"{scenario.teacher.obstacle_clearance_m * 1e3:.0f} mm): {e}; move the obstacles, or "
-            "set demonstration.obstacles: absent to teach without them")]) from None
+        raise SceneCheckError(
+            label,
+            [
+                Finding(
+                    "obstacle_clearance",
+                    f"obstacles[{ob}]" if ob is not None else "obstacles",
+                    f"the teacher cannot steer the drawing around the obstacles "
+                    f"(demonstration.obstacles: avoid; teacher.obstacle_clearance_m "
+                    f"{scenario.teacher.obstacle_clearance_m * 1e3:.0f} mm): {e}; move the "
+                    "obstacles, or set demonstration.obstacles: absent to teach without them",
+                )
+            ],
+        ) from None
     names = _joint_names(model)
     effort = model.GetEffortUpperLimits()
     for i, plan in enumerate(plans):
@@ -205,42 +254,87 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
         p = plan.position[::k] + np.outer(plan.lift[::k], n)
         which = f"demonstration {i + 1}" if len(plans) > 1 else "the demonstration"
         try:
-            traj = _path_joints(scenario, model, tip, t, p, plan.velocity[::k],
-                                plan.acceleration[::k])
+            traj = _path_joints(
+                scenario, model, tip, t, p, plan.velocity[::k], plan.acceleration[::k]
+            )
         except UnreachableError as e:
             fld = _unreachable_field(str(e), scenario, model, tip)
-            what = (f"is too fast for the UR5's joints in {scenario.demonstration.duration_s:g} s"
-                    if fld == "demonstration.duration_s" else "is out of the UR5's reach")
+            what = (
+                f"is too fast for the UR5's joints in {scenario.demonstration.duration_s:g} s"
+                if fld == "demonstration.duration_s"
+                else "is out of the UR5's reach"
+            )
             findings.append(Finding("reachability", fld, f"{which}'s drawing {what}: {e}"))
             continue
         if i == 0:
-            findings += check_path(probe, t[:1], traj.q[:1], what="at the start pose",
-                                   d_min=0.0, surface_clearance=cfg.surface_clearance_m,
-                                   stride_s=cfg.path_stride_s)
+            findings += check_path(
+                probe,
+                t[:1],
+                traj.q[:1],
+                what="at the start pose",
+                d_min=0.0,
+                surface_clearance=cfg.surface_clearance_m,
+                stride_s=cfg.path_stride_s,
+            )
             if findings:
                 break
-        findings += check_path(probe, t, traj.q, what=f"along {which}'s path", d_min=0.0,
-                               surface_clearance=cfg.surface_clearance_m,
-                               stride_s=cfg.path_stride_s,
-                               contact_rule="the teacher's path may not touch an obstacle")
+        findings += check_path(
+            probe,
+            t,
+            traj.q,
+            what=f"along {which}'s path",
+            d_min=0.0,
+            surface_clearance=cfg.surface_clearance_m,
+            stride_s=cfg.path_stride_s,
+            contact_rule="the teacher's path may not touch an obstacle",
+        )
         goals = [("force.goal_N", scenario.force.goal_N, plan.force[::k])]
         rep_goal = scenario.reproduction.force_goal_N
         if rep_goal is not None and rep_goal > scenario.force.goal_N:
             scale = rep_goal / max(scenario.force.goal_N, 1e-9)
-            goals.append(("reproduction.force_goal_N", rep_goal,
-                          plan.force[::k] * scale if scenario.force.goal_N > 0 else
-                          np.full(len(t), rep_goal)))
+            goals.append(
+                (
+                    "reproduction.force_goal_N",
+                    rep_goal,
+                    plan.force[::k] * scale
+                    if scenario.force.goal_N > 0
+                    else np.full(len(t), rep_goal),
+                )
+            )
         for fld, goal, force in goals:
-            found = torque_check(model, tip, t, traj.q, traj.qd, traj.qdd,
-                                 np.outer(force, n), effort, cfg.torque_fraction,
-                                 what=f"pressing {goal:g} N along {which}'s path",
-                                 field=fld, joint_names=names)
-            if found:       # the motion alone, without pressing: too fast, not too hard
-                found = torque_check(
-                    model, tip, t, traj.q, traj.qd, traj.qdd, np.zeros((len(t), 3)), effort,
-                    cfg.torque_fraction, what=f"moving along {which}'s path in "
-                    f"{scenario.demonstration.duration_s:g} s, before any pressing,",
-                    field="demonstration.duration_s", joint_names=names) or found
+            found = torque_check(
+                model,
+                tip,
+                t,
+                traj.q,
+                traj.qd,
+                traj.qdd,
+                np.outer(force, n),
+                effort,
+                cfg.torque_fraction,
+                what=f"pressing {goal:g} N along {which}'s path",
+                field=fld,
+                joint_names=names,
+            )
+            if found:  # the motion alone, without pressing: too fast, not too hard
+                found = (
+                    torque_check(
+                        model,
+                        tip,
+                        t,
+                        traj.q,
+                        traj.qd,
+                        traj.qdd,
+                        np.zeros((len(t), 3)),
+                        effort,
+                        cfg.torque_fraction,
+                        what=f"moving along {which}'s path in "
+                        f"{scenario.demonstration.duration_s:g} s, before any pressing,",
+                        field="demonstration.duration_s",
+                        joint_names=names,
+                    )
+                    or found
+                )
                 findings += found
                 break
         if findings:
@@ -267,6 +361,7 @@ def _posture_findings(scenario: Scenario, findings: list[Finding]) -> list[Findi
     whether another start posture keeps it off (:func:`~fmil_drake.world.posture.path_note`):
     ``robot.q0`` is suggested only then."""
     from dataclasses import replace
+
     posture = find_start_posture(scenario)
     blocked = not posture.clear and posture.closest is not None
     out, noted = [], False
@@ -283,17 +378,26 @@ def _posture_findings(scenario: Scenario, findings: list[Finding]) -> list[Findi
     note = posture_note(scenario)
     c = posture.closest
     for i, f in enumerate(findings):
-        if f.field == c.field and f.check in ("surface_contact", "obstacle_clearance",
-                                              "start_goal_clearance"):
+        if f.field == c.field and f.check in (
+            "surface_contact",
+            "obstacle_clearance",
+            "start_goal_clearance",
+        ):
             out = list(findings)
             out[i] = replace(f, message=f.message.replace(POSTURE_HINT, "") + note)
             return out
     if findings:
         return findings
-    return [Finding("start_posture", c.field,
-                    f"at the drawing's start {np.round(posture.start, 3).tolist()} m the arm "
-                    f"must keep {c.need * 1e3:.0f} mm from {c.target}" + note,
-                    c.distance, c.need)]
+    return [
+        Finding(
+            "start_posture",
+            c.field,
+            f"at the drawing's start {np.round(posture.start, 3).tolist()} m the arm "
+            f"must keep {c.need * 1e3:.0f} mm from {c.target}" + note,
+            c.distance,
+            c.need,
+        )
+    ]
 
 
 def _rhythm_findings(scenario: Scenario, plans) -> list[Finding]:
@@ -301,15 +405,21 @@ def _rhythm_findings(scenario: Scenario, plans) -> list[Finding]:
     (:func:`~fmil_drake.learning.rhythmic.periodic_part`, as the learning splits it), before
     any demonstration runs."""
     from ..learning.rhythmic import periodic_part
+
     for i, plan in enumerate(plans):
         try:
             periodic_part(plan.t, plan.position, scenario.skill.rhythm)
         except ValueError as e:
             which = f"demonstration {i + 1}" if len(plans) > 1 else "the demonstration"
-            return [Finding("rhythm", "skill.rhythm.enabled",
-                            f"{which}'s path has no loop to learn ({e}): teach a looping "
-                            "path (cleaning.pattern: circular) or set skill.rhythm.enabled: "
-                            "false")]
+            return [
+                Finding(
+                    "rhythm",
+                    "skill.rhythm.enabled",
+                    f"{which}'s path has no loop to learn ({e}): teach a looping "
+                    "path (cleaning.pattern: circular) or set skill.rhythm.enabled: "
+                    "false",
+                )
+            ]
     return []
 
 
@@ -325,27 +435,49 @@ def _moved_drawing_findings(scenario: Scenario, model, tip, plan) -> list[Findin
         return []
     steps = MIN_DEMONSTRATION_STEPS
     if rep.duration_s is not None and rep.duration_s < steps * scenario.simulation.time_step:
-        return [Finding("reachability", "reproduction.duration_s",
-                        f"{rep.duration_s:g} s is too short to reproduce: at least {steps} "
-                        f"steps of simulation.time_step "
-                        f"({steps * scenario.simulation.time_step:g} s)")]
+        return [
+            Finding(
+                "reachability",
+                "reproduction.duration_s",
+                f"{rep.duration_s:g} s is too short to reproduce: at least {steps} "
+                f"steps of simulation.time_step "
+                f"({steps * scenario.simulation.time_step:g} s)",
+            )
+        ]
     f = min(f, 1.0)
     k = _stride(scenario, len(plan.t))
     p = _moved(scenario, plan.position[::k]) + np.outer(plan.lift[::k], scenario.board_normal)
     t = plan.t[0] + (plan.t[::k] - plan.t[0]) * f
     try:
-        _path_joints(scenario, model, tip, t, p, rep.scale * plan.velocity[::k] / f,
-                     rep.scale * plan.acceleration[::k] / f ** 2)
+        _path_joints(
+            scenario,
+            model,
+            tip,
+            t,
+            p,
+            rep.scale * plan.velocity[::k] / f,
+            rep.scale * plan.acceleration[::k] / f**2,
+        )
     except UnreachableError as e:
         moved = any(rep.shift_m) or rep.scale != 1.0
         if f < 1.0 and ("velocity" in str(e) or not moved):
-            return [Finding("reachability", "reproduction.duration_s",
-                            f"the reproduction in {rep.duration_s:g} s is too fast for the "
-                            f"UR5's joints: {e}")]
+            return [
+                Finding(
+                    "reachability",
+                    "reproduction.duration_s",
+                    f"the reproduction in {rep.duration_s:g} s is too fast for the "
+                    f"UR5's joints: {e}",
+                )
+            ]
         fld = "reproduction.shift_m" if any(rep.shift_m) else "reproduction.scale"
-        return [Finding("reachability", fld,
-                        f"the reproduced drawing (moved {list(rep.shift_m)} m on the board, "
-                        f"scaled {rep.scale:g}) is out of the UR5's reach: {e}")]
+        return [
+            Finding(
+                "reachability",
+                fld,
+                f"the reproduced drawing (moved {list(rep.shift_m)} m on the board, "
+                f"scaled {rep.scale:g}) is out of the UR5's reach: {e}",
+            )
+        ]
     return []
 
 
@@ -354,14 +486,19 @@ def _goal_findings(scenario: Scenario, model, tip) -> list[Finding]:
     a moved socket) within reach, before any demonstration."""
     from ..io.scenario import task_of
     from ..world.kinematics import solve_tip_ik
+
     out = []
     for fld, p, n in task_of(scenario).reproduction_goals(scenario):
         try:
-            solve_tip_ik(model, tip, np.asarray(p, float), np.asarray(n, float),
-                         start_posture(scenario))
+            solve_tip_ik(
+                model, tip, np.asarray(p, float), np.asarray(n, float), start_posture(scenario)
+            )
         except UnreachableError as e:
-            out.append(Finding("reachability", fld,
-                               f"the reproduction's goal is out of the UR5's reach: {e}"))
+            out.append(
+                Finding(
+                    "reachability", fld, f"the reproduction's goal is out of the UR5's reach: {e}"
+                )
+            )
     return out
 
 
@@ -382,35 +519,54 @@ def check_reproduction_plan(scenario: Scenario, rd, probe: SceneProbe | None = N
     within the limits.  Raises :class:`SceneCheckError`."""
     cfg = scenario.checks
     from ..diagrams.reproduction import real_board_scenario
+
     real = real_board_scenario(scenario)
     probe = probe or SceneProbe(real)
     traj = rd.joint_trajectory
     q = traj.q
     from ..io.scenario import task_of
+
     if task_of(scenario).path_on_surface and rd.path is not None:
         # The force layer puts the tool on the real surface, wherever that is: the plan is
         # checked there (the assumed surface's path moved along its normal onto the real one).
         from ..systems.force_layer import normal_offset_maps
+
         n = scenario.board_normal
         n_real = np.asarray(real.board.normal, float)
         n_real = n_real / np.linalg.norm(n_real)
         depth = (rd.path - np.asarray(real.board.center, float)) @ n_real / (n @ n_real)
         g, _ = normal_offset_maps(rd.kinematics, q, n)
         q = q + g * depth[:, None]
-    findings = check_path(probe, traj.t, q, what="along the planned reproduction",
-                          d_min=scenario.d_min_m, surface_clearance=cfg.surface_clearance_m,
-                          stride_s=cfg.path_stride_s)
+    findings = check_path(
+        probe,
+        traj.t,
+        q,
+        what="along the planned reproduction",
+        d_min=scenario.d_min_m,
+        surface_clearance=cfg.surface_clearance_m,
+        stride_s=cfg.path_stride_s,
+    )
     from ..world.scene import make_plant_model
+
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("tool_tip")
     force = rd.generator.samples["force"]
     goal = float(np.max(force)) if len(force) else 0.0
-    findings += torque_check(model, tip, traj.t[::10], traj.q[::10], traj.qd[::10],
-                             traj.qdd[::10], np.outer(force[::10], scenario.board_normal),
-                             model.GetEffortUpperLimits(), cfg.torque_fraction,
-                             what=f"pressing up to {goal:.1f} N along the planned reproduction",
-                             field="reproduction.force_goal_N"
-                             if scenario.reproduction.force_goal_N is not None
-                             else "force.goal_N", joint_names=_joint_names(model))
+    findings += torque_check(
+        model,
+        tip,
+        traj.t[::10],
+        traj.q[::10],
+        traj.qd[::10],
+        traj.qdd[::10],
+        np.outer(force[::10], scenario.board_normal),
+        model.GetEffortUpperLimits(),
+        cfg.torque_fraction,
+        what=f"pressing up to {goal:.1f} N along the planned reproduction",
+        field="reproduction.force_goal_N"
+        if scenario.reproduction.force_goal_N is not None
+        else "force.goal_N",
+        joint_names=_joint_names(model),
+    )
     if findings:
         raise SceneCheckError(scenario_label(scenario), _unique(findings))

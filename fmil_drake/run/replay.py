@@ -19,6 +19,7 @@ Meshcat is a web server: it is bound to ``localhost`` only, and it is shut down 
 ``DRAKE_ALLOW_NETWORK`` environment variable is set and does not list ``meshcat`` (e.g.
 ``none``); :func:`write_replay` then raises :class:`ReplayError` saying so.
 """
+
 from __future__ import annotations
 
 import gc
@@ -57,11 +58,13 @@ def start_local_meshcat(port: int | None = None):
     :class:`ReplayError` when Meshcat cannot start.
     """
     from pydrake.geometry import Meshcat, MeshcatParams
+
     if not meshcat_allowed():
         raise ReplayError(
             "cannot write the replay: Meshcat is disabled by DRAKE_ALLOW_NETWORK="
             f"{os.environ['DRAKE_ALLOW_NETWORK']!r} (add 'meshcat' to its ':'-separated list; "
-            "the server binds to localhost only)")
+            "the server binds to localhost only)"
+        )
     params = MeshcatParams(host="localhost")
     if port is not None:
         params.port = int(port)
@@ -69,8 +72,9 @@ def start_local_meshcat(port: int | None = None):
         return Meshcat(params)
     except RuntimeError as e:
         where = f"port {port}" if port is not None else "any port in 7000-7099"
-        raise ReplayError(f"cannot write the replay: Meshcat could not start on localhost "
-                          f"({where}): {e}") from e
+        raise ReplayError(
+            f"cannot write the replay: Meshcat could not start on localhost ({where}): {e}"
+        ) from e
 
 
 def frame_times(t: np.ndarray, fps: float) -> np.ndarray:
@@ -105,8 +109,9 @@ def _decimate(points: np.ndarray, min_step: float) -> np.ndarray:
     return np.asarray(keep)
 
 
-def ribbon_mesh(points: np.ndarray, normal: np.ndarray, width: float
-                ) -> tuple[np.ndarray, np.ndarray]:
+def ribbon_mesh(
+    points: np.ndarray, normal: np.ndarray, width: float
+) -> tuple[np.ndarray, np.ndarray]:
     """A flat strip ``width`` wide along the polyline ``points`` (K, 3), in the plane whose
     normal is ``normal``: vertices (3, 2K) and triangles (3, 2K - 2), Meshcat's layout.
 
@@ -136,14 +141,23 @@ def ribbon_mesh(points: np.ndarray, normal: np.ndarray, width: float
     vertices[0::2] = p - side
     vertices[1::2] = p + side
     k = np.arange(len(p) - 1)
-    faces = np.concatenate([np.stack([2 * k, 2 * k + 1, 2 * k + 2]),
-                            np.stack([2 * k + 1, 2 * k + 3, 2 * k + 2])], axis=1)
+    faces = np.concatenate(
+        [np.stack([2 * k, 2 * k + 1, 2 * k + 2]), np.stack([2 * k + 1, 2 * k + 3, 2 * k + 2])],
+        axis=1,
+    )
     return np.asfortranarray(vertices.T), np.asfortranarray(faces.astype(np.int32))
 
 
-def ink_segments(t: np.ndarray, tip: np.ndarray, ink_mask: np.ndarray, board_center,
-                 board_normal, offset: float, segment_s: float, min_step: float
-                 ) -> list[tuple[float, np.ndarray]]:
+def ink_segments(
+    t: np.ndarray,
+    tip: np.ndarray,
+    ink_mask: np.ndarray,
+    board_center,
+    board_normal,
+    offset: float,
+    segment_s: float,
+    min_step: float,
+) -> list[tuple[float, np.ndarray]]:
     """The ink trace as ``[(time drawn, points (K, 3)), ...]``: the tip where ``ink_mask``
     is true, projected onto the board plane and lifted ``offset`` along its normal, cut into
     pieces of ``segment_s`` (consecutive pieces share their end point, no gaps)."""
@@ -159,11 +173,11 @@ def ink_segments(t: np.ndarray, tip: np.ndarray, ink_mask: np.ndarray, board_cen
         # (arange's last edge may round past rt[-1]: a cut past the end is the end)
         inner = np.minimum(np.searchsorted(rt, edges), len(rt) - 1)
         cuts = np.unique(np.concatenate([[0], inner, [len(rt) - 1]]))
-        if len(cuts) == 1:                       # a single point: a dot
+        if len(cuts) == 1:  # a single point: a dot
             out.append((float(rt[0]), rp[:1]))
             continue
         for a, b in zip(cuts[:-1], cuts[1:]):
-            out.append((float(rt[b]), rp[a:b + 1]))
+            out.append((float(rt[b]), rp[a : b + 1]))
     return out
 
 
@@ -171,18 +185,30 @@ def _default_camera(X_W_board) -> tuple[np.ndarray, np.ndarray]:
     """Camera position and target: in front of the board, beside the arm (whose base is the
     world origin), looking at the board and the arm."""
     c = X_W_board.translation()
-    n = X_W_board.rotation().col(2)           # outward normal, towards the robot
-    lateral = X_W_board.rotation().col(0)     # in-plane; -x is the robot's left for the default
+    n = X_W_board.rotation().col(2)  # outward normal, towards the robot
+    lateral = X_W_board.rotation().col(0)  # in-plane; -x is the robot's left for the default
     up = np.array([0.0, 0.0, 1.0])
     target = 0.7 * c + 0.05 * up
     camera = target + 0.7 * (c - target + 1.2 * n - 1.0 * lateral + 0.3 * up)
     return camera, target
 
 
-def write_replay(scenario: Scenario, t, q, tip, ink_mask, path_html, fps: float = 30.0, *,
-                 ink_segment_s: float = 0.1, ink_width_m: float = 0.004,
-                 ink_offset_m: float = 0.001, ink_min_step_m: float = 0.0005,
-                 camera=None, port: int | None = None) -> Path:
+def write_replay(
+    scenario: Scenario,
+    t,
+    q,
+    tip,
+    ink_mask,
+    path_html,
+    fps: float = 30.0,
+    *,
+    ink_segment_s: float = 0.1,
+    ink_width_m: float = 0.004,
+    ink_offset_m: float = 0.001,
+    ink_min_step_m: float = 0.0005,
+    camera=None,
+    port: int | None = None,
+) -> Path:
     """Write ``path_html``: a self-contained Meshcat recording of a reproduction.
 
     Parameters
@@ -208,11 +234,12 @@ def write_replay(scenario: Scenario, t, q, tip, ink_mask, path_html, fps: float 
     q = np.atleast_2d(np.asarray(q, float))
     tip = np.atleast_2d(np.asarray(tip, float))
     ink_mask = np.asarray(ink_mask, bool).ravel()
-    if len(t) < 1 or q.shape[0] != len(t) or tip.shape != (len(t), 3) \
-            or ink_mask.shape != t.shape:
-        raise ValueError(f"write_replay: t {t.shape}, q {q.shape}, tip {tip.shape} and "
-                         f"ink_mask {ink_mask.shape} must have the same number of rows "
-                         "(tip: 3 columns)")
+    if len(t) < 1 or q.shape[0] != len(t) or tip.shape != (len(t), 3) or ink_mask.shape != t.shape:
+        raise ValueError(
+            f"write_replay: t {t.shape}, q {q.shape}, tip {tip.shape} and "
+            f"ink_mask {ink_mask.shape} must have the same number of rows "
+            "(tip: 3 columns)"
+        )
     if np.any(np.diff(t) <= 0):
         raise ValueError("write_replay: t must be strictly increasing")
     if fps <= 0:
@@ -220,8 +247,20 @@ def write_replay(scenario: Scenario, t, q, tip, ink_mask, path_html, fps: float 
     path_html = Path(path_html)
     meshcat = start_local_meshcat(port)
     try:
-        html = _record(meshcat, scenario, t, q, tip, ink_mask, fps, ink_segment_s,
-                       ink_width_m, ink_offset_m, ink_min_step_m, camera)
+        html = _record(
+            meshcat,
+            scenario,
+            t,
+            q,
+            tip,
+            ink_mask,
+            fps,
+            ink_segment_s,
+            ink_width_m,
+            ink_offset_m,
+            ink_min_step_m,
+            camera,
+        )
     finally:
         # The server stops when the last reference to the C++ Meshcat goes (_record drops
         # the visualizer's).
@@ -233,8 +272,20 @@ def write_replay(scenario: Scenario, t, q, tip, ink_mask, path_html, fps: float 
     return path_html
 
 
-def _record(meshcat, scenario, t, q, tip, ink_mask, fps, ink_segment_s, ink_width_m,
-            ink_offset_m, ink_min_step_m, camera) -> str:
+def _record(
+    meshcat,
+    scenario,
+    t,
+    q,
+    tip,
+    ink_mask,
+    fps,
+    ink_segment_s,
+    ink_width_m,
+    ink_offset_m,
+    ink_min_step_m,
+    camera,
+) -> str:
     from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, Rgba
     from pydrake.systems.framework import DiagramBuilder
 
@@ -250,8 +301,7 @@ def _record(meshcat, scenario, t, q, tip, ink_mask, fps, ink_segment_s, ink_widt
         scene = add_scene(builder, real_board_scenario(scenario))
         n = scene.plant.num_positions(scene.ur5)
         if q.shape[1] != n:
-            raise ValueError(f"write_replay: q has {q.shape[1]} columns, the UR5 has {n} "
-                             "joints")
+            raise ValueError(f"write_replay: q has {q.shape[1]} columns, the UR5 has {n} joints")
         params = MeshcatVisualizerParams()
         params.publish_period = 1.0 / fps
         params.delete_on_initialization_event = False
@@ -276,8 +326,16 @@ def _record(meshcat, scenario, t, q, tip, ink_mask, fps, ink_segment_s, ink_widt
             scene.plant.SetPositions(plant_context, scene.ur5, qk)
             visualizer.ForcedPublish(vis_context)
 
-        segments = ink_segments(t, tip, ink_mask, X_W_board.translation(), normal,
-                                ink_offset_m, ink_segment_s, ink_min_step_m)
+        segments = ink_segments(
+            t,
+            tip,
+            ink_mask,
+            X_W_board.translation(),
+            normal,
+            ink_offset_m,
+            ink_segment_s,
+            ink_min_step_m,
+        )
         rgba = Rgba(*INK_RGBA)
         for i, (_, pts) in enumerate(segments):
             vertices, faces = ribbon_mesh(pts, normal, ink_width_m)

@@ -1,4 +1,5 @@
 """The run folder's one-page report (``report.md``): the metrics table and the figures."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -73,10 +74,15 @@ FIGURES = [
     ("force.png", "Does the tool press as the skill says?  Desired, true and estimated force."),
     ("tip_path.png", "Does the tool tip follow the demonstrated path, around the obstacles?"),
     ("joint_tracking.png", "How closely does the RBFNN controller track the joint reference?"),
-    ("obstacle_distance.png", "Do the robot and tool keep d_min from the obstacles, and how did "
-                              "the BLS refinement get there (paper Fig. 4d)?"),
-    ("force_estimation.png", "How good is the sensorless force during the demonstrations "
-                             "(paper Fig. 3)?"),
+    (
+        "obstacle_distance.png",
+        "Do the robot and tool keep d_min from the obstacles, and how did "
+        "the BLS refinement get there (paper Fig. 4d)?",
+    ),
+    (
+        "force_estimation.png",
+        "How good is the sensorless force during the demonstrations (paper Fig. 3)?",
+    ),
 ]
 
 
@@ -99,24 +105,35 @@ def verdict_lines(metrics: dict) -> list[str]:
     status = metrics.get("status")
     failures = metrics.get("failures") or []
     if status == "ok":
-        lines = ["**Verdict: ok.** Every check passed (README, \"Checks and verdict\")."]
+        lines = ['**Verdict: ok.** Every check passed (README, "Checks and verdict").']
     else:
         stage = metrics.get("stage")
-        lines = [f"**Verdict: FAILED** ({len(failures)} check(s)"
-                 + (f", stopped at the {stage}" if stage == "demonstration" else "") + "):", ""]
+        lines = [
+            f"**Verdict: FAILED** ({len(failures)} check(s)"
+            + (f", stopped at the {stage}" if stage == "demonstration" else "")
+            + "):",
+            "",
+        ]
         for f in failures:
             when = "" if f.get("t_s") is None else f" (t = {f['t_s']:.2f} s)"
-            lines.append(f"- `{f['check']}`{when}: {f['detail']} "
-                         f"[value {_fmt(f.get('value'))}, limit {_fmt(f.get('limit'))}]")
+            lines.append(
+                f"- `{f['check']}`{when}: {f['detail']} "
+                f"[value {_fmt(f.get('value'))}, limit {_fmt(f.get('limit'))}]"
+            )
     contacts = metrics.get("unintended_contacts") or []
     if contacts:
-        lines += ["", "Unintended contacts (the force estimate is contaminated while they "
-                  "last):", ""]
+        lines += [
+            "",
+            "Unintended contacts (the force estimate is contaminated while they last):",
+            "",
+        ]
         for c in contacts:
             force = "" if c.get("peak_force_N") is None else f", peak {c['peak_force_N']:.1f} N"
-            lines.append(f"- {c['phase']}: {c['robot']} - {c['target']}, t = "
-                         f"{c['t_start_s']:.3f}-{c['t_end_s']:.3f} s, "
-                         f"{c['max_depth_m'] * 1e3:.1f} mm deep{force}")
+            lines.append(
+                f"- {c['phase']}: {c['robot']} - {c['target']}, t = "
+                f"{c['t_start_s']:.3f}-{c['t_end_s']:.3f} s, "
+                f"{c['max_depth_m'] * 1e3:.1f} mm deep{force}"
+            )
     return lines + [""]
 
 
@@ -125,24 +142,38 @@ def write_report(out_dir: str | Path, metrics: dict, title: str = "fmil-drake ru
     out = Path(out_dir)
     lines = [f"# {title}", ""] + verdict_lines(metrics)
     if (out / "replay.html").is_file():
-        lines += ["3-D replay of the reproduction (robot, pen, board, obstacles, ink trace): "
-                  "[replay.html](replay.html), open it in a browser.", ""]
+        lines += [
+            "3-D replay of the reproduction (robot, pen, board, obstacles, ink trace): "
+            "[replay.html](replay.html), open it in a browser.",
+            "",
+        ]
     lines += ["| metric | value | unit | meaning |", "| --- | --- | --- | --- |"]
     task = _task(metrics)
     docs = METRIC_DOC | getattr(task, "measure_docs", {})
     for key, (unit, meaning) in docs.items():
         if key in metrics:
             lines.append(f"| `{key}` | {_fmt(metrics[key])} | {unit} | {meaning} |")
-    extra = [k for k in metrics if k not in docs
-             and k not in ("status", "failures", "unintended_contacts")]
+    extra = [
+        k
+        for k in metrics
+        if k not in docs and k not in ("status", "failures", "unintended_contacts")
+    ]
     if extra:
-        lines += ["", "Run settings and extra measures: " + ", ".join(
-            f"`{k}` = {_fmt(metrics[k])}" for k in extra), ""]
+        lines += [
+            "",
+            "Run settings and extra measures: "
+            + ", ".join(f"`{k}` = {_fmt(metrics[k])}" for k in extra),
+            "",
+        ]
     for name, question in FIGURES + list(getattr(task, "figures", [])):
         if (out / name).is_file():
             lines += ["", f"## {question}", "", f"![{name}]({name})"]
-    lines += ["", "Files: `metrics.json`, `skill.npz` (the learned skill), `demo_*.npz` (the "
-              "recorded demonstrations), `reproduction_log.npz` (the reproduction's logs).", ""]
+    lines += [
+        "",
+        "Files: `metrics.json`, `skill.npz` (the learned skill), `demo_*.npz` (the "
+        "recorded demonstrations), `reproduction_log.npz` (the reproduction's logs).",
+        "",
+    ]
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
@@ -152,6 +183,7 @@ def _task(metrics: dict):
     """The run's task (its own measures and figures), or None when it is not registered."""
     from ..errors import InputError
     from ..tasks import get_task
+
     try:
         return get_task(metrics.get("task") or "drawing")
     except InputError:

@@ -15,6 +15,7 @@ with the same output layout (:data:`TRUTH_FIELDS`):
   obstacle clearance tells).  The penetration depth is the tip sphere's overlap with the board
   plane.  The reproduction diagram uses this form.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -40,20 +41,28 @@ class PenContactTruth(LeafSystem):
     patches alike.
     """
 
-    def __init__(self, plant: MultibodyPlant, pen_body: BodyIndex, board_body: BodyIndex,
-                 board_normal: np.ndarray):
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        pen_body: BodyIndex,
+        board_body: BodyIndex,
+        board_normal: np.ndarray,
+    ):
         super().__init__()
         self._pen = pen_body
         self._board = board_body
         self._normal = np.asarray(board_normal, float).copy()
         self._out = np.zeros(len(TRUTH_FIELDS))
         self._pen_geometries = set(plant.GetCollisionGeometriesForBody(plant.get_body(pen_body)))
-        self._board_geometries = set(plant.GetCollisionGeometriesForBody(
-            plant.get_body(board_body)))
+        self._board_geometries = set(
+            plant.GetCollisionGeometriesForBody(plant.get_body(board_body))
+        )
         self.contact_results_input = self.DeclareAbstractInputPort(
-            "contact_results", AbstractValue.Make(ContactResults()))
+            "contact_results", AbstractValue.Make(ContactResults())
+        )
         self.truth_output = self.DeclareVectorOutputPort(
-            "truth", BasicVector(len(TRUTH_FIELDS)), self._calc)
+            "truth", BasicVector(len(TRUTH_FIELDS)), self._calc
+        )
 
     def _calc(self, context: Context, out: BasicVector) -> None:
         results = self.contact_results_input.Eval(context)
@@ -103,6 +112,7 @@ class PenContactTruth(LeafSystem):
 @dataclass(frozen=True)
 class PenTipSphere:
     """The pen's rounded tip: its sphere's centre in the pen-tip frame (m) and radius (m)."""
+
     centre_in_tip: np.ndarray
     radius: float
 
@@ -120,13 +130,20 @@ class PenTipSphere:
             if best is None or np.linalg.norm(p_T) < np.linalg.norm(best[0]):
                 best = (p_T, shape.radius())
         if best is None:
-            raise ValueError(f"PenTipSphere: body {tip_frame.body().name()!r} has no sphere "
-                             "collision geometry")
+            raise ValueError(
+                f"PenTipSphere: body {tip_frame.body().name()!r} has no sphere collision geometry"
+            )
         return cls(np.asarray(best[0], float), float(best[1]))
 
 
-def pen_contact_truth_from_log(kinematics, q: np.ndarray, tau_contact: np.ndarray,
-                               tip: PenTipSphere, board_center, board_normal) -> np.ndarray:
+def pen_contact_truth_from_log(
+    kinematics,
+    q: np.ndarray,
+    tau_contact: np.ndarray,
+    tip: PenTipSphere,
+    board_center,
+    board_normal,
+) -> np.ndarray:
     """Pen-on-board ground truth (T, 6), fields :data:`TRUTH_FIELDS`, from logged samples.
 
     ``kinematics``: a :class:`fmil_drake.world.trajectory.ChainKinematics` of the arm to the
@@ -144,15 +161,17 @@ def pen_contact_truth_from_log(kinematics, q: np.ndarray, tau_contact: np.ndarra
     q = np.atleast_2d(np.asarray(q, float))
     tau_c = np.atleast_2d(np.asarray(tau_contact, float))
     if len(q) != len(tau_c):
-        raise ValueError(f"pen_contact_truth_from_log: {len(q)} configurations but "
-                         f"{len(tau_c)} contact-force samples")
+        raise ValueError(
+            f"pen_contact_truth_from_log: {len(q)} configurations but "
+            f"{len(tau_c)} contact-force samples"
+        )
     n = np.asarray(board_normal, float)
     n = n / np.linalg.norm(n)
     q_posed = np.concatenate([q[:1], q[:-1]])
     R, p, J = kinematics.fk_and_jacobian(q_posed)
     if J.shape[1] != J.shape[2]:
         raise ValueError("pen_contact_truth_from_log: needs a 6-joint arm (square Jacobian)")
-    wrench = np.linalg.solve(np.swapaxes(J, 1, 2), tau_c[..., None])[..., 0]   # [m; F]
+    wrench = np.linalg.solve(np.swapaxes(J, 1, 2), tau_c[..., None])[..., 0]  # [m; F]
     centre = p + R @ tip.centre_in_tip
     depth = tip.radius - (centre - np.asarray(board_center, float)) @ n
     touching = depth > 0.0

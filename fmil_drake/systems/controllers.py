@@ -8,6 +8,7 @@ with are registered, and Drake's ``InverseDynamicsController`` on the nominal mo
 computed-torque baseline.  Another controller joins with :func:`register_controller`; the
 builders then wire it like the others (:func:`make_controller`).
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -23,8 +24,15 @@ from .rbfnn_controller import (
     ConventionalRBFNNController,
 )
 
-__all__ = ["CONTROLLERS", "ComputedTorqueController", "ControllerInputs", "ControllerSpec",
-           "controller_names", "make_controller", "register_controller"]
+__all__ = [
+    "CONTROLLERS",
+    "ComputedTorqueController",
+    "ControllerInputs",
+    "ControllerSpec",
+    "controller_names",
+    "make_controller",
+    "register_controller",
+]
 
 
 @dataclass
@@ -38,6 +46,7 @@ class ControllerInputs:
     observer's, never the simulated plant); ``mass_matrix`` (n, n) or (K, n, n) at
     ``mass_matrix_times`` (K,), ``viscous_friction`` (n,), ``measurement_age_s`` (s): the
     latency compensation's model; ``initial_weights`` the network's start (None: zeros)."""
+
     desired_samples: np.ndarray
     gains: object
     period_s: float
@@ -53,6 +62,7 @@ class ControllerInputs:
 @dataclass(frozen=True)
 class ControllerSpec:
     """A registered controller: its ``build(inputs) -> system`` and a line for the docs."""
+
     name: str
     build: Callable[[ControllerInputs], object]
     description: str
@@ -62,10 +72,18 @@ class ControllerSpec:
 
 def _rbfnn(cls):
     def build(i: ControllerInputs):
-        return cls(i.desired_samples, i.gains, i.period_s, with_feedforward=i.with_feedforward,
-                   initial_weights=i.initial_weights, measurement_age_s=i.measurement_age_s,
-                   mass_matrix=i.mass_matrix, viscous_friction=i.viscous_friction,
-                   mass_matrix_times=i.mass_matrix_times)
+        return cls(
+            i.desired_samples,
+            i.gains,
+            i.period_s,
+            with_feedforward=i.with_feedforward,
+            initial_weights=i.initial_weights,
+            measurement_age_s=i.measurement_age_s,
+            mass_matrix=i.mass_matrix,
+            viscous_friction=i.viscous_friction,
+            mass_matrix_times=i.mass_matrix_times,
+        )
+
     return build
 
 
@@ -81,9 +99,12 @@ class ComputedTorqueController(Diagram):
         super().__init__()
         from pydrake.systems.controllers import InverseDynamics
         from pydrake.systems.primitives import Adder, MatrixGain, Multiplexer, ZeroOrderHold
+
         if inputs.model is None or inputs.mass_matrix is None:
-            raise ValueError("ComputedTorqueController: needs the nominal model and its mass "
-                             "matrix at the start")
+            raise ValueError(
+                "ComputedTorqueController: needs the nominal model and its mass "
+                "matrix at the start"
+            )
         n = inputs.desired_samples.shape[1] // 3
         M = np.asarray(inputs.mass_matrix, float)
         M0 = M[0] if M.ndim == 3 else M
@@ -137,21 +158,39 @@ def controller_names() -> tuple[str, ...]:
 def make_controller(name: str, inputs: ControllerInputs):
     """The registered controller ``name`` built from ``inputs``."""
     if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}: expected one of "
-                         f"{', '.join(CONTROLLERS)}")
+        raise ValueError(f"unknown controller {name!r}: expected one of {', '.join(CONTROLLERS)}")
     return CONTROLLERS[name].build(inputs)
 
 
 for _spec in (
-    ControllerSpec("adaptive", _rbfnn(AdaptiveRBFNNController),
-                   "the paper's adaptive RBFNN (barrier, switching delta-modification)", True),
-    ControllerSpec("conventional", _rbfnn(ConventionalRBFNNController),
-                   "an RBFNN with a fixed leak and no barrier (the paper's comparison)", True),
-    ControllerSpec("adaptive_without_barrier", _rbfnn(AdaptiveRBFNNWithoutBarrier),
-                   "ablation: the adaptive RBFNN with the barrier off", True),
-    ControllerSpec("adaptive_without_switching", _rbfnn(AdaptiveRBFNNWithoutSwitching),
-                   "ablation: the adaptive RBFNN with the switching leak off", True),
-    ControllerSpec("computed_torque", ComputedTorqueController,
-                   "baseline: Drake's InverseDynamicsController on the nominal model"),
+    ControllerSpec(
+        "adaptive",
+        _rbfnn(AdaptiveRBFNNController),
+        "the paper's adaptive RBFNN (barrier, switching delta-modification)",
+        True,
+    ),
+    ControllerSpec(
+        "conventional",
+        _rbfnn(ConventionalRBFNNController),
+        "an RBFNN with a fixed leak and no barrier (the paper's comparison)",
+        True,
+    ),
+    ControllerSpec(
+        "adaptive_without_barrier",
+        _rbfnn(AdaptiveRBFNNWithoutBarrier),
+        "ablation: the adaptive RBFNN with the barrier off",
+        True,
+    ),
+    ControllerSpec(
+        "adaptive_without_switching",
+        _rbfnn(AdaptiveRBFNNWithoutSwitching),
+        "ablation: the adaptive RBFNN with the switching leak off",
+        True,
+    ),
+    ControllerSpec(
+        "computed_torque",
+        ComputedTorqueController,
+        "baseline: Drake's InverseDynamicsController on the nominal model",
+    ),
 ):
     register_controller(_spec)

@@ -17,6 +17,7 @@ itself is then a Drake discrete ``LinearSystem``, a few microseconds per step in
 lag on a sinusoid is reported by
 :func:`filter_lag_s`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -49,7 +50,7 @@ class KalmanConfig:
 def constant_rate_model(dt: float, jerk_psd: float) -> tuple[np.ndarray, np.ndarray]:
     """(A, Q) of one axis of the white-jerk constant-rate model."""
     A = np.array([[1.0, dt], [0.0, 1.0]])
-    Q = jerk_psd * np.array([[dt ** 3 / 3.0, dt ** 2 / 2.0], [dt ** 2 / 2.0, dt]])
+    Q = jerk_psd * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
     return A, Q
 
 
@@ -65,14 +66,14 @@ def axis_model(dt: float, config: KalmanConfig) -> tuple[np.ndarray, np.ndarray,
     A3[2, 0], A3[2, 2] = 1.0 - a, a
     Q3 = np.zeros((3, 3))
     Q3[:2, :2] = Q
-    Q3[2, 2] = 1e-9 * Q[0, 0]           # (the lag is exact; a floor for the Riccati solver)
+    Q3[2, 2] = 1e-9 * Q[0, 0]  # (the lag is exact; a floor for the Riccati solver)
     return A3, Q3, np.array([[0.0, 0.0, 1.0]])
 
 
 def steady_state_gain(dt: float, config: KalmanConfig) -> np.ndarray:
     """Steady-state Kalman gain L of the predict-then-correct filter of one axis."""
     A, Q, H = axis_model(dt, config)
-    R = np.array([[config.measurement_std_N ** 2]])
+    R = np.array([[config.measurement_std_N**2]])
     # Prior covariance P solves the filtering Riccati equation (dual of control).
     P = scipy.linalg.solve_discrete_are(A.T, H.T, Q, R)
     return (P @ H.T @ np.linalg.inv(H @ P @ H.T + R)).ravel()
@@ -83,7 +84,7 @@ def filtered_noise_std(dt: float, config: KalmanConfig) -> float:
     noise of ``config.measurement_std_N`` (the force itself constant): the steady state of
     x+ = A_f x + B_f z, the discrete Lyapunov equation X = A_f X A_f^T + B_f R B_f^T."""
     Af, Bf = filter_matrices(dt, config, 1)
-    X = scipy.linalg.solve_discrete_lyapunov(Af, config.measurement_std_N ** 2 * (Bf @ Bf.T))
+    X = scipy.linalg.solve_discrete_lyapunov(Af, config.measurement_std_N**2 * (Bf @ Bf.T))
     return float(np.sqrt(X[0, 0]))
 
 
@@ -106,8 +107,9 @@ def filter_lag_s(dt: float, config: KalmanConfig, frequency_hz: float) -> float:
     return -(phase(w + dw) - phase(w - dw)) / (2 * dw)
 
 
-def filter_matrices(dt: float, config: KalmanConfig, size: int = 3
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def filter_matrices(
+    dt: float, config: KalmanConfig, size: int = 3
+) -> tuple[np.ndarray, np.ndarray]:
     """(A_f, B_f) of the steady-state filter x+ = A_f x + B_f z for ``size`` axes.
 
     State layout [F (size), Fdot (size)] (and [z (size)] with the lag model); predict with A,
@@ -129,14 +131,17 @@ class ForceKalmanFilter(Diagram):
     The state starts at zero (no force), as the pen does in every diagram of this project.
     """
 
-    def __init__(self, config: KalmanConfig, time_step: float, size: int = 3,
-                 tare_s: float = 0.0):
+    def __init__(self, config: KalmanConfig, time_step: float, size: int = 3, tare_s: float = 0.0):
         super().__init__()
         Af, Bf = filter_matrices(time_step, config, size)
         builder = DiagramBuilder()
         states = len(Af)
-        self.linear_system = builder.AddNamedSystem("kalman_linear_system", LinearSystem(
-            Af, Bf, np.eye(states)[:2 * size], np.zeros((2 * size, size)), time_step))
+        self.linear_system = builder.AddNamedSystem(
+            "kalman_linear_system",
+            LinearSystem(
+                Af, Bf, np.eye(states)[: 2 * size], np.zeros((2 * size, size)), time_step
+            ),
+        )
         split = builder.AddNamedSystem("split", Demultiplexer([size, size]))
         builder.Connect(self.linear_system.get_output_port(), split.get_input_port())
         builder.ExportInput(self.linear_system.get_input_port(), "measurement")
@@ -161,9 +166,17 @@ def _add_tare(builder, force, size: int, time_step: float, tare_s: float):
     under CB3 (0.5 N of estimate noise) it read +0.80 and +0.74 N (seeds 0 and 1)
     where the untared estimate averaged 0.3 N over the search's first second."""
     from pydrake.systems.primitives import Adder, Gain, ZeroOrderHold
-    mean = builder.AddNamedSystem("tare_mean", LinearSystem(
-        np.eye(size), (time_step / tare_s) * np.eye(size), np.eye(size),
-        np.zeros((size, size)), time_step))
+
+    mean = builder.AddNamedSystem(
+        "tare_mean",
+        LinearSystem(
+            np.eye(size),
+            (time_step / tare_s) * np.eye(size),
+            np.eye(size),
+            np.zeros((size, size)),
+            time_step,
+        ),
+    )
     hold = builder.AddNamedSystem("tare_sample", ZeroOrderHold(1.0e9, size, offset_sec=tare_s))
     negate = builder.AddNamedSystem("tare_negate", Gain(-1.0, size))
     total = builder.AddNamedSystem("tared_force", Adder(2, size))

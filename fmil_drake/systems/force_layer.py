@@ -46,6 +46,7 @@ baseline): the same scripted approach from the standoff to the assumed surface a
 ``search_speed``, then the path at the assumed surface plus the feed-forward compression, no
 reaction to the force.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -253,6 +254,7 @@ class SurfaceTables:
     ``g delta`` of the reference reads as ``delta``); ``uv`` (T, 2) and ``uv_rate`` (T, 2):
     the tip's in-plane position (m, from the assumed surface's centre) and velocity.
     ``measurement_age_s``: how old the measured state is when the layer reads it."""
+
     q: np.ndarray
     depth_row: np.ndarray
     uv: np.ndarray
@@ -268,13 +270,18 @@ class DragTables:
     the joint torque per newton pushed along it, ``J_v^T direction``.
     ``measurement_age_s``: how old the force estimate's measurements are (the direction is
     taken then when mu is updated)."""
+
     direction: np.ndarray
     torque_map: np.ndarray
     measurement_age_s: float = 0.0
 
 
-def drag_tables(jacobian: np.ndarray, velocity: np.ndarray, min_speed_m_s: float,
-                measurement_age_s: float = 0.0) -> DragTables:
+def drag_tables(
+    jacobian: np.ndarray,
+    velocity: np.ndarray,
+    min_speed_m_s: float,
+    measurement_age_s: float = 0.0,
+) -> DragTables:
     """:class:`DragTables` from the tip's Jacobians ``jacobian`` (T, 6, n; rows [w; v], as
     :meth:`fmil_drake.world.trajectory.ChainKinematics.jacobian` gives them along the plan,
     the ones :func:`normal_offset_maps` takes too) and tip velocities ``velocity`` (T, 3)."""
@@ -284,8 +291,9 @@ def drag_tables(jacobian: np.ndarray, velocity: np.ndarray, min_speed_m_s: float
     direction = v * scale[:, None]
     J = np.asarray(jacobian, float)
     torque_map = np.einsum("tji,tj->ti", J[:, 3:, :], direction)
-    return DragTables(direction=direction, torque_map=torque_map,
-                      measurement_age_s=float(measurement_age_s))
+    return DragTables(
+        direction=direction, torque_map=torque_map, measurement_age_s=float(measurement_age_s)
+    )
 
 
 @dataclass
@@ -294,6 +302,7 @@ class InsertionTables:
     of the layer's time grid: ``lateral`` (T, n, 2) the joint change per metre across the
     axis along ``axes`` (3, 2) (J^-1 [0; axis_i]); ``to_seat`` (T,) how far the planned tip
     is from where the plan ends along the axis (m, positive: short of it)."""
+
     lateral: np.ndarray
     axes: np.ndarray
     to_seat: np.ndarray
@@ -358,13 +367,25 @@ class NormalOffsetAdmittance(LeafSystem):
     estimate's tare) the tool holds its standoff, in free space.
     """
 
-    def __init__(self, times: np.ndarray, g: np.ndarray, h: np.ndarray, board_normal,
-                 k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
-                 time_step: float, estimate_noise_std_N: float = 0.0,
-                 surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
-                 force_limit_N: float | None = None, retare_s: float = 0.0,
-                 plan: np.ndarray | None = None, drag: DragTables | None = None,
-                 insertion: InsertionTables | None = None):
+    def __init__(
+        self,
+        times: np.ndarray,
+        g: np.ndarray,
+        h: np.ndarray,
+        board_normal,
+        k_nominal: float,
+        drawing: tuple[float, float],
+        config: ForceLayerConfig,
+        time_step: float,
+        estimate_noise_std_N: float = 0.0,
+        surface: SurfaceTables | None = None,
+        hold_until_s: float = 0.0,
+        force_limit_N: float | None = None,
+        retare_s: float = 0.0,
+        plan: np.ndarray | None = None,
+        drag: DragTables | None = None,
+        insertion: InsertionTables | None = None,
+    ):
         super().__init__()
         n = g.shape[1]
         #: The contact threshold in use (N, :func:`contact_threshold`).
@@ -372,15 +393,18 @@ class NormalOffsetAdmittance(LeafSystem):
         #: The estimate that ends a search (N): the light touch, at least the threshold.
         self.search_stop_N = search_stop(config, self.contact_threshold_N)
         if g.shape != h.shape or len(times) != len(g):
-            raise ValueError("NormalOffsetAdmittance: times (T,), g (T, n) and h (T, n) must "
-                             "have matching lengths")
+            raise ValueError(
+                "NormalOffsetAdmittance: times (T,), g (T, n) and h (T, n) must "
+                "have matching lengths"
+            )
         for name in ("admittance_gain", "search_speed", "standoff_m", "max_offset_m"):
             value = getattr(config, name)
-            if value is None or not value >= 0 or (name == "admittance_gain"
-                                                    and not value > 0):
-                raise ValueError(f"NormalOffsetAdmittance: config.{name} must be a positive "
-                                 f"number, got {value!r} (a scenario's null is derived: "
-                                 "resolve_layer_config resolves it)")
+            if value is None or not value >= 0 or (name == "admittance_gain" and not value > 0):
+                raise ValueError(
+                    f"NormalOffsetAdmittance: config.{name} must be a positive "
+                    f"number, got {value!r} (a scenario's null is derived: "
+                    "resolve_layer_config resolves it)"
+                )
         self._n = n
         self._g = np.ascontiguousarray(g, float)
         if plan is not None and np.shape(plan) != (len(times), 3 * n):
@@ -405,8 +429,9 @@ class NormalOffsetAdmittance(LeafSystem):
         self._cfg = config
         self._hold_until = float(hold_until_s)
         self._retare_s = float(retare_s) if config.force_feedback else 0.0
-        self._limit = (None if force_limit_N is None or not config.protective_stop
-                       else float(force_limit_N))
+        self._limit = (
+            None if force_limit_N is None or not config.protective_stop else float(force_limit_N)
+        )
         self._surface = surface if (surface is not None and config.surface_estimate) else None
         #: Whether the layer fits and feeds forward the surface estimate.
         self.estimates_surface = self._surface is not None and config.force_feedback
@@ -415,20 +440,30 @@ class NormalOffsetAdmittance(LeafSystem):
             self._sq = np.ascontiguousarray(su.q, float)
             self._srow = np.ascontiguousarray(su.depth_row, float)
             self._uv = np.ascontiguousarray(np.c_[np.ones(len(su.uv)), su.uv], float)
-            self._uv_rate = np.ascontiguousarray(np.c_[np.zeros(len(su.uv)), su.uv_rate],
-                                                 float)
+            self._uv_rate = np.ascontiguousarray(np.c_[np.zeros(len(su.uv)), su.uv_rate], float)
             self._age = float(su.measurement_age_s)
             # The plane stays within the stated uncertainty (twice the tilt's), and is fitted
             # only where the contact is held (half the light touch at least).
-            self._theta_bound = np.array([config.max_offset_m, *(2.0 * surface_prior_std(
-                config)[1:])])
+            self._theta_bound = np.array(
+                [config.max_offset_m, *(2.0 * surface_prior_std(config)[1:])]
+            )
             self._fit_force = max(self.contact_threshold_N, 0.5 * config.touch_force_N)
-            self._R = config.surface_noise_m ** 2
-            self._Q = np.diag(self._dt * np.array([config.surface_offset_drift ** 2,
-                                                   config.surface_slope_drift ** 2,
-                                                   config.surface_slope_drift ** 2]))
-        self._drag = (drag if drag is not None and config.drag_compensation
-                      and config.force_feedback else None)
+            self._R = config.surface_noise_m**2
+            self._Q = np.diag(
+                self._dt
+                * np.array(
+                    [
+                        config.surface_offset_drift**2,
+                        config.surface_slope_drift**2,
+                        config.surface_slope_drift**2,
+                    ]
+                )
+            )
+        self._drag = (
+            drag
+            if drag is not None and config.drag_compensation and config.force_feedback
+            else None
+        )
         #: Whether the layer estimates the tool's drag and feeds it forward.
         self.estimates_drag = self._drag is not None
         if self._drag is not None:
@@ -445,15 +480,29 @@ class NormalOffsetAdmittance(LeafSystem):
         self._mu = np.zeros(2)
         self._correction = np.zeros(3 * n)
         self._offset = np.zeros(3)
-        self._search_accel = (max(config.search_speed, config.max_search_speed)
-                              / config.lift_time_s if config.lift_time_s > 0 else np.inf)
-        self._landing_speed = (config.search_speed if config.landing_speed is None
-                               else min(config.landing_speed, config.search_speed))
+        self._search_accel = (
+            max(config.search_speed, config.max_search_speed) / config.lift_time_s
+            if config.lift_time_s > 0
+            else np.inf
+        )
+        self._landing_speed = (
+            config.search_speed
+            if config.landing_speed is None
+            else min(config.landing_speed, config.search_speed)
+        )
         self._contact = np.zeros(1)
         #: The insertion's lateral compliance and search (:class:`InsertionTables`).
-        self._ins = (insertion if insertion is not None and config.force_feedback and (
-            config.lateral_admittance_gain > 0 or config.spiral_pitch_m > 0
-            or config.jam_force_N is not None) else None)
+        self._ins = (
+            insertion
+            if insertion is not None
+            and config.force_feedback
+            and (
+                config.lateral_admittance_gain > 0
+                or config.spiral_pitch_m > 0
+                or config.jam_force_N is not None
+            )
+            else None
+        )
         self._lat = np.zeros(2)
         self._lat_rate = np.zeros(2)
         if self._ins is not None:
@@ -467,11 +516,13 @@ class NormalOffsetAdmittance(LeafSystem):
         # the correction and feed-forward for the current step, the plane [theta (3),
         # covariance (9), samples], the time in contact, and the protective stop.
         x0 = np.array([-config.standoff_m, 0.0, np.inf])
-        plane0 = np.concatenate([np.zeros(3), np.diag(surface_prior_std(config) ** 2).ravel(),
-                                 [0.0]])
+        plane0 = np.concatenate(
+            [np.zeros(3), np.diag(surface_prior_std(config) ** 2).ravel(), [0.0]]
+        )
         self._offset_group = self.DeclareDiscreteState(x0)
         self._correction_group = self.DeclareDiscreteState(
-            self._outputs_for(0, self._t0, x0[0], 0.0, 0.0, plane0[:3])[0])
+            self._outputs_for(0, self._t0, x0[0], 0.0, 0.0, plane0[:3])[0]
+        )
         self._feedforward_group = self.DeclareDiscreteState(n)
         self._plane_group = self.DeclareDiscreteState(plane0)
         self._contact_group = self.DeclareDiscreteState(1)
@@ -490,10 +541,10 @@ class NormalOffsetAdmittance(LeafSystem):
         self._insert = np.zeros(12)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
-        self.correction_output = self.DeclareStateOutputPort("correction",
-                                                             self._correction_group)
-        self.feedforward_output = self.DeclareStateOutputPort("feedforward",
-                                                              self._feedforward_group)
+        self.correction_output = self.DeclareStateOutputPort("correction", self._correction_group)
+        self.feedforward_output = self.DeclareStateOutputPort(
+            "feedforward", self._feedforward_group
+        )
         self.offset_output = self.DeclareStateOutputPort("offset", self._offset_group)
         self.plane_output = self.DeclareStateOutputPort("plane", self._plane_group)
         self.protective_output = self.DeclareStateOutputPort("protective", self._stop_group)
@@ -512,14 +563,23 @@ class NormalOffsetAdmittance(LeafSystem):
         if self._draw0 <= t <= self._draw1:
             return f_d, max(f_d, self._cfg.touch_force_N) / k
         if t < self._draw0:
-            return 0.0, self._cfg.touch_force_N / k      # the approach's light touch
-        lift = self._cfg.lift_time_s                      # lifting off: the depth fades
+            return 0.0, self._cfg.touch_force_N / k  # the approach's light touch
+        lift = self._cfg.lift_time_s  # lifting off: the depth fades
         fade = max(0.0, 1.0 - (t - self._draw1) / lift) if lift > 0 else 0.0
         return 0.0, fade * self._cfg.touch_force_N / k
 
-    def _outputs_for(self, k: int, t: float, delta_i: float, rate: float,
-                     f_d: float, theta=None, stopped: bool = False,
-                     stop_t: float = 0.0, mu: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    def _outputs_for(
+        self,
+        k: int,
+        t: float,
+        delta_i: float,
+        rate: float,
+        f_d: float,
+        theta=None,
+        stopped: bool = False,
+        stop_t: float = 0.0,
+        mu: float = 0.0,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(correction, feed-forward torque) for sample ``k`` at time ``t``; stopped (at
         ``stop_t``) with a plan, the correction also holds the plan where it was then.  With
         the drag's coefficient ``mu`` the feed-forward also pushes ``mu`` times the pressing
@@ -537,15 +597,15 @@ class NormalOffsetAdmittance(LeafSystem):
             if not halt:
                 rate += self._uv_rate[k] @ theta
         np.multiply(g, delta_ff + delta_i, out=c[:n])
-        np.multiply(g, rate, out=c[n:2 * n])
+        np.multiply(g, rate, out=c[n : 2 * n])
         if self._ins is not None:
             c[:n] += self._lat_maps[at] @ self._lat
-            c[n:2 * n] += self._lat_maps[k] @ self._lat_rate
-        if halt:                # reference = plan[at] + g delta: undo the plan's progress
+            c[n : 2 * n] += self._lat_maps[k] @ self._lat_rate
+        if halt:  # reference = plan[at] + g delta: undo the plan's progress
             plan = self._plan
             c[:n] += plan[at, :n] - plan[k, :n]
-            c[n:2 * n] -= plan[k, n:2 * n]
-            c[2 * n:] = -plan[k, 2 * n:]
+            c[n : 2 * n] -= plan[k, n : 2 * n]
+            c[2 * n :] = -plan[k, 2 * n :]
         if self._drag is not None and pressing and mu:
             ff = self._ff
             np.multiply(self._drag_map[at], pressing * mu, out=ff)
@@ -553,11 +613,21 @@ class NormalOffsetAdmittance(LeafSystem):
             return c, ff
         return c, self._h[at] * pressing
 
-    def _write(self, xd: DiscreteValues, t: float, offset, f_d: float, theta=None,
-               stopped: bool = False, stop_t: float = 0.0, mu: float = 0.0) -> None:
-        correction, feedforward = self._outputs_for(self._index(t), t, offset[0], offset[1],
-                                                    f_d, theta, stopped, stop_t, mu)
-        xd.set_value(self._offset_group, offset)      # (one binding call per group)
+    def _write(
+        self,
+        xd: DiscreteValues,
+        t: float,
+        offset,
+        f_d: float,
+        theta=None,
+        stopped: bool = False,
+        stop_t: float = 0.0,
+        mu: float = 0.0,
+    ) -> None:
+        correction, feedforward = self._outputs_for(
+            self._index(t), t, offset[0], offset[1], f_d, theta, stopped, stop_t, mu
+        )
+        xd.set_value(self._offset_group, offset)  # (one binding call per group)
         xd.set_value(self._correction_group, correction)
         xd.set_value(self._feedforward_group, feedforward)
 
@@ -566,16 +636,22 @@ class NormalOffsetAdmittance(LeafSystem):
         self._lat[:], self._lat_rate[:] = st[0:2], st[2:4]
         x = context.get_discrete_state(self._offset_group).value()
         plane = context.get_discrete_state(self._plane_group).value()
-        self._write(xd, context.get_time(), x.copy(),
-                    float(self.desired_force_input.Eval(context)[0]), plane[:3])
+        self._write(
+            xd,
+            context.get_time(),
+            x.copy(),
+            float(self.desired_force_input.Eval(context)[0]),
+            plane[:3],
+        )
 
-    def _fit_plane(self, context: Context, t: float, f_hat: float,
-                   plane: np.ndarray) -> np.ndarray:
+    def _fit_plane(
+        self, context: Context, t: float, f_hat: float, plane: np.ndarray
+    ) -> np.ndarray:
         """One Kalman update of the plane from where the tool is now: the measured depth
         (the planned joints' depth row times the measured joints' change, at the time the
         measurement was taken) less the force's compression f_hat / k."""
         k = self._index(t - self._age)
-        q = self.measured_state_input.Eval(context)[:self._n]
+        q = self.measured_state_input.Eval(context)[: self._n]
         depth = self._srow[k] @ (q - self._sq[k]) - f_hat / self._k
         phi = self._uv[k]
         theta = plane[:3]
@@ -583,15 +659,23 @@ class NormalOffsetAdmittance(LeafSystem):
         Pphi = P @ phi
         gain = Pphi / (phi @ Pphi + self._R)
         out = np.empty(13)
-        est = theta + gain * (depth - phi @ theta)          # (np.clip and np.outer, cheaper)
+        est = theta + gain * (depth - phi @ theta)  # (np.clip and np.outer, cheaper)
         np.maximum(est, -self._theta_bound, out=est)
         np.minimum(est, self._theta_bound, out=out[:3])
         np.subtract(P, gain[:, None] * Pphi, out=out[3:12].reshape(3, 3))
         out[12] = plane[12] + 1.0
         return out
 
-    def _retare(self, t: float, tare: np.ndarray, depth: float, in_contact_s: float,
-                f_hat: float, prev_rate: float, xd: DiscreteValues) -> float | None:
+    def _retare(
+        self,
+        t: float,
+        tare: np.ndarray,
+        depth: float,
+        in_contact_s: float,
+        f_hat: float,
+        prev_rate: float,
+        xd: DiscreteValues,
+    ) -> float | None:
         """The re-tare's phases: the offset rate it imposes, or None (the layer's own law).
         ``depth``: the reference's depth under the tool now (m); ``prev_rate``: the offset's
         rate over the last step (m/s)."""
@@ -600,18 +684,20 @@ class NormalOffsetAdmittance(LeafSystem):
         out[:] = tare
         rate = None
         if tare[0] == 0:
-            if in_contact_s >= c.search_delay_s:      # found: lift off
+            if in_contact_s >= c.search_delay_s:  # found: lift off
                 out[0], out[4], out[5] = 1.0, t, depth
         if out[0] == 1:
             # Lift to standoff_margin_m above the surface found, speeding up and slowing down
             # at the search's acceleration (no step in the joints' reference velocity).
             left = depth - (out[5] - c.touch_force_N / self._k - c.standoff_margin_m)
-            if left <= 2.0 * self._search_accel * self._dt ** 2:
+            if left <= 2.0 * self._search_accel * self._dt**2:
                 out[0], out[2], out[3], out[4] = 2.0, 0.0, 0.0, t
                 rate = 0.0
             else:
-                rate = max(prev_rate - self._search_accel * self._dt,
-                           -min(c.search_speed, np.sqrt(2.0 * self._search_accel * left)))
+                rate = max(
+                    prev_rate - self._search_accel * self._dt,
+                    -min(c.search_speed, np.sqrt(2.0 * self._search_accel * left)),
+                )
         if out[0] == 2:
             rate = 0.0
             out[2] += f_hat
@@ -622,8 +708,18 @@ class NormalOffsetAdmittance(LeafSystem):
         xd.set_value(self._tare_group, out)
         return rate
 
-    def _insertion(self, context: Context, t: float, force: np.ndarray, f_hat: float,
-                   delta_i: float, touching: bool, no_contact_s: float, f_t, xd):
+    def _insertion(
+        self,
+        context: Context,
+        t: float,
+        force: np.ndarray,
+        f_hat: float,
+        delta_i: float,
+        touching: bool,
+        no_contact_s: float,
+        f_t,
+        xd,
+    ):
         """The insertion's lateral compliance, search and jam (:class:`InsertionTables`):
         updates the lateral offset and returns (the force target, the axial offset rate it
         imposes or None).  Only the force estimate and the plan are read."""
@@ -638,38 +734,38 @@ class NormalOffsetAdmittance(LeafSystem):
         mode = int(st[4]) if active else 0
         rate = None
         lat_rate = np.zeros(2)
-        if (active and mode != 2 and c.jam_force_N is not None and short
-                and f_hat >= c.jam_force_N):
-            mode, st[8], st[11] = 2, delta_i, st[11] + 1          # a jam: back out
+        if active and mode != 2 and c.jam_force_N is not None and short and f_hat >= c.jam_force_N:
+            mode, st[8], st[11] = 2, delta_i, st[11] + 1  # a jam: back out
         if mode == 2:
             if delta_i > st[8] - c.jam_backoff_m:
                 rate = -c.search_speed
-            else:                               # backed out: search from there
+            else:  # backed out: search from there
                 mode = 1 if c.spiral_pitch_m > 0 else 0
                 st[5], st[6:8], st[8], st[9] = 0.0, st[0:2], delta_i, 0.0
                 st[10] += mode == 1
         elif mode == 1:
-            if (no_contact_s >= c.search_delay_s or not short
-                    or delta_i >= st[8] + c.seat_tolerance_m):
-                mode = 0                        # the contact gave: in
+            if (
+                no_contact_s >= c.search_delay_s
+                or not short
+                or delta_i >= st[8] + c.seat_tolerance_m
+            ):
+                mode = 0  # the contact gave: in
             else:
                 phase, r = spiral_step(st[5], c.spiral_pitch_m, c.spiral_speed, dt)
                 if r > c.max_lateral_offset_m:
-                    phase, r = 0.0, 0.0         # covered the bound: again from the centre
+                    phase, r = 0.0, 0.0  # covered the bound: again from the centre
                 target = st[6:8] + r * np.array([np.cos(phase), np.sin(phase)])
                 lat_rate = (target - st[0:2]) / dt
                 st[5] = phase
-                f_t = self.contact_threshold_N   # press lightly while searching
+                f_t = self.contact_threshold_N  # press lightly while searching
         elif active and c.spiral_pitch_m > 0 and held >= c.search_after_s:
-            mode = 1                            # held on the socket's face: search
+            mode = 1  # held on the socket's face: search
             st[5], st[6:8], st[8], st[9], st[10] = 0.0, st[0:2], delta_i, 0.0, st[10] + 1
         elif active and c.lateral_admittance_gain > 0:
             # (seated too: a wall pressing the plug sideways holds its push back)
             lateral = self._lat_axes.T @ force  # the chamfer's (or wall's) push across
-            if ((touching and short)
-                    or float(np.linalg.norm(lateral)) >= self.contact_threshold_N):
-                lat_rate = np.clip(c.lateral_admittance_gain * lateral, -c.max_speed,
-                                   c.max_speed)
+            if (touching and short) or float(np.linalg.norm(lateral)) >= self.contact_threshold_N:
+                lat_rate = np.clip(c.lateral_admittance_gain * lateral, -c.max_speed, c.max_speed)
         new = st[0:2] + dt * lat_rate
         norm = float(np.linalg.norm(new))
         if norm > c.max_lateral_offset_m:
@@ -682,8 +778,9 @@ class NormalOffsetAdmittance(LeafSystem):
         xd.set_value(self._insert_group, st)
         return f_t, rate
 
-    def _guarded(self, t: float, delta_i: float, rate: float, touching: bool, f_t: float,
-                 f_hat: float) -> float:
+    def _guarded(
+        self, t: float, delta_i: float, rate: float, touching: bool, f_t: float, f_hat: float
+    ) -> float:
         """The offset rate with the reference's speed toward the seat capped in the guard
         (``guard_m``): the search speed, and in contact the admittance's (backing off)."""
         c = self._cfg
@@ -695,14 +792,15 @@ class NormalOffsetAdmittance(LeafSystem):
         if touching and left <= c.guard_m[1]:
             cap = min(c.admittance_gain * (f_t - f_hat), 0.0)
         else:
-            cap = np.sqrt(c.search_speed ** 2 + 2.0 * c.guard_deceleration
-                          * max(left - c.guard_m[1], 0.0))
+            cap = np.sqrt(
+                c.search_speed**2 + 2.0 * c.guard_deceleration * max(left - c.guard_m[1], 0.0)
+            )
         return min(rate, cap - plan_speed)
 
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         c = self._cfg
         t = context.get_time()
-        state = context.get_discrete_state()            # (one read of the groups)
+        state = context.get_discrete_state()  # (one read of the groups)
         x = state.value(self._offset_group)
         plane = state.value(self._plane_group)
         stop = state.value(self._stop_group)
@@ -724,18 +822,27 @@ class NormalOffsetAdmittance(LeafSystem):
         no_contact_s = 0.0 if touching else x[2] + self._dt
         in_contact_s = in_contact_s + self._dt if touching else 0.0
         stopped = stop[0] > 0.5
-        if (not stopped and self._limit is not None
-                and float(np.sqrt(force.dot(force))) > self._limit):     # (|force|)
+        if (
+            not stopped
+            and self._limit is not None
+            and float(np.sqrt(force.dot(force))) > self._limit
+        ):  # (|force|)
             stopped = True
             stop = np.array([1.0, t, float(np.linalg.norm(force))])
             xd.set_value(self._stop_group, stop)
         theta = plane[:3]
         k_next = self._index(t + self._dt)
         phase = int(tare[0]) if self._retare_s > 0 else 3
-        if (self._surface is not None and not stopped and c.force_feedback
-                and phase in (0, 3)
-                and t >= self._hold_until and in_contact_s >= c.search_delay_s
-                and f_hat >= self._fit_force and t <= self._draw1):
+        if (
+            self._surface is not None
+            and not stopped
+            and c.force_feedback
+            and phase in (0, 3)
+            and t >= self._hold_until
+            and in_contact_s >= c.search_delay_s
+            and f_hat >= self._fit_force
+            and t <= self._draw1
+        ):
             new_plane = self._fit_plane(context, t, f_hat, plane)
             # The reference stays where it is at the next sample: delta_i takes back the
             # estimate's change there.
@@ -748,28 +855,35 @@ class NormalOffsetAdmittance(LeafSystem):
         if self._drag is not None:
             drag = state.value(self._drag_group)
             mu = float(drag[0])
-        if (self._drag is not None and not stopped and self._draw0 <= t <= self._draw1
-                and in_contact_s >= c.search_delay_s and f_hat >= self._drag_force):
+        if (
+            self._drag is not None
+            and not stopped
+            and self._draw0 <= t <= self._draw1
+            and in_contact_s >= c.search_delay_s
+            and f_hat >= self._drag_force
+        ):
             k_then = self._index(t - self._drag_age)
             if self._drag_full[k_then]:
                 # The drag on the tool opposes its motion: -mu f_n along the direction.
                 sample = -float(force @ self._drag_dir[k_then]) / f_hat
-                mu = min(max(mu + self._drag_gain * (sample - mu), 0.0),
-                         c.max_friction_coefficient)
+                mu = min(
+                    max(mu + self._drag_gain * (sample - mu), 0.0), c.max_friction_coefficient
+                )
                 self._mu[0], self._mu[1] = mu, drag[1] + 1.0
                 xd.set_value(self._drag_group, self._mu)
         if self._draw0 <= t <= self._draw1:
             f_t = max(f_d, c.touch_force_N)
         elif t < self._draw0:
-            f_t = c.touch_force_N   # approach: find the board, then hold a light touch
+            f_t = c.touch_force_N  # approach: find the board, then hold a light touch
         else:
-            f_t = None              # after the drawing: lift off and retreat
+            f_t = None  # after the drawing: lift off and retreat
         if stopped:
             f_t = None
         insert_rate = None
         if self._ins is not None:
-            f_t, insert_rate = self._insertion(context, t, force, f_hat, delta_i, touching,
-                                               no_contact_s, f_t, xd)
+            f_t, insert_rate = self._insertion(
+                context, t, force, f_hat, delta_i, touching, no_contact_s, f_t, xd
+            )
         retare = None
         # The plane's depth under the tool at the next sample (the bounds below hold for it
         # plus delta_i), and the reference's depth there now.
@@ -783,17 +897,21 @@ class NormalOffsetAdmittance(LeafSystem):
         elif insert_rate is not None:
             rate = insert_rate
         elif t < self._hold_until and f_t is not None:
-            rate = 0.0              # hold the standoff in free space while the estimate tares
-        elif f_t is None:       # lift off: the retreat's speed ramps up over lift_time_s
-            rate = (-c.search_speed if c.lift_time_s <= 0 else
-                    max(-c.search_speed, min(x[1], 0.0) - c.search_speed * self._dt
-                        / c.lift_time_s))
+            rate = 0.0  # hold the standoff in free space while the estimate tares
+        elif f_t is None:  # lift off: the retreat's speed ramps up over lift_time_s
+            rate = (
+                -c.search_speed
+                if c.lift_time_s <= 0
+                else max(
+                    -c.search_speed, min(x[1], 0.0) - c.search_speed * self._dt / c.lift_time_s
+                )
+            )
         elif not c.force_feedback:
-            rate = c.search_speed if delta_i < 0.0 else 0.0     # scripted approach, then hold
+            rate = c.search_speed if delta_i < 0.0 else 0.0  # scripted approach, then hold
             if delta_i + self._dt * rate > 0.0:
                 rate = -delta_i / self._dt
         elif f_t < threshold and f_hat < threshold:
-            rate = 0.0      # no force wanted and none felt (motion in free space): hold
+            rate = 0.0  # no force wanted and none felt (motion in free space): hold
         else:
             rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
             if touching and phase == 0 and self._retare_s > 0 and t < self._draw0:
@@ -807,32 +925,52 @@ class NormalOffsetAdmittance(LeafSystem):
                 # search reaches its speed over lift_time_s (as the lift-off ramps down): a
                 # step to the search speed each time a false contact had stopped it was a
                 # step in the joints' reference velocity.
-                ramp = (c.search_speed if c.lift_time_s <= 0 else
-                        max(x[1], 0.0) + self._search_accel * self._dt)
+                ramp = (
+                    c.search_speed
+                    if c.lift_time_s <= 0
+                    else max(x[1], 0.0) + self._search_accel * self._dt
+                )
                 speed = c.search_speed
-                if (self._ins is not None and c.seat_landing_speed is not None
-                        and self._to_seat[self._index(t)] - delta_i
-                        <= c.standoff_m + c.seat_tolerance_m):
+                if (
+                    self._ins is not None
+                    and c.seat_landing_speed is not None
+                    and self._to_seat[self._index(t)] - delta_i
+                    <= c.standoff_m + c.seat_tolerance_m
+                ):
                     speed = min(speed, c.seat_landing_speed)
                 if self._retare_s > 0 and phase == 3 and t < self._draw0:
                     # Landing again where the surface was found: down to the landing speed
                     # over the last of the gap (the touch-down at search speed once is enough).
                     gap = max(tare[5] - c.touch_force_N / self._k - depth_now, 0.0)
-                    speed = min(speed, self._landing_speed
-                                + np.sqrt(2.0 * self._search_accel * gap))
+                    speed = min(
+                        speed, self._landing_speed + np.sqrt(2.0 * self._search_accel * gap)
+                    )
                 rate = max(rate, min(speed, ramp))
-        if (self._ins is not None and insert_rate is None and f_t is not None
-                and delta_i < -c.standoff_m and no_contact_s >= c.search_delay_s):
+        if (
+            self._ins is not None
+            and insert_rate is None
+            and f_t is not None
+            and delta_i < -c.standoff_m
+            and no_contact_s >= c.search_delay_s
+        ):
             # Held back from the plan (the guard, a contact that gave, a jam backed out) and
             # free: back to the standoff behind it, slowing to its end.
             gap = -c.standoff_m - delta_i
-            rate = max(rate, min(c.catch_up_speed, np.sqrt(2.0 * c.guard_deceleration * gap),
-                                 max(x[1], 0.0) + c.guard_deceleration * self._dt,
-                                 gap / self._dt))
+            rate = max(
+                rate,
+                min(
+                    c.catch_up_speed,
+                    np.sqrt(2.0 * c.guard_deceleration * gap),
+                    max(x[1], 0.0) + c.guard_deceleration * self._dt,
+                    gap / self._dt,
+                ),
+            )
         if self._ins is not None and c.guard_m is not None and f_t is not None:
             rate = self._guarded(t, delta_i, rate, touching, f_t, f_hat)
-        new = min(max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m - base),
-                  c.max_offset_m - base)
+        new = min(
+            max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m - base),
+            c.max_offset_m - base,
+        )
         if t > self._draw1 or stopped:
             new = max(new, -c.standoff_m)
         # Arrays, not tuples, into the bindings: a tuple is converted element by element in
@@ -860,20 +998,49 @@ class ForceTrackingLayer(Diagram):
     ``force_estimate``, so the estimate -> layer -> controller -> plant loop is not algebraic.
     """
 
-    def __init__(self, times: np.ndarray, g: np.ndarray, h: np.ndarray, board_normal,
-                 k_nominal: float, drawing: tuple[float, float], config: ForceLayerConfig,
-                 time_step: float, estimate_noise_std_N: float = 0.0,
-                 surface: SurfaceTables | None = None, hold_until_s: float = 0.0,
-                 force_limit_N: float | None = None, retare_s: float = 0.0,
-                 plan: np.ndarray | None = None, drag: DragTables | None = None,
-                 insertion: InsertionTables | None = None):
+    def __init__(
+        self,
+        times: np.ndarray,
+        g: np.ndarray,
+        h: np.ndarray,
+        board_normal,
+        k_nominal: float,
+        drawing: tuple[float, float],
+        config: ForceLayerConfig,
+        time_step: float,
+        estimate_noise_std_N: float = 0.0,
+        surface: SurfaceTables | None = None,
+        hold_until_s: float = 0.0,
+        force_limit_N: float | None = None,
+        retare_s: float = 0.0,
+        plan: np.ndarray | None = None,
+        drag: DragTables | None = None,
+        insertion: InsertionTables | None = None,
+    ):
         super().__init__()
         n = g.shape[1]
         builder = DiagramBuilder()
-        self.admittance = builder.AddNamedSystem("admittance", NormalOffsetAdmittance(
-            times, g, h, board_normal, k_nominal, drawing, config, time_step,
-            estimate_noise_std_N, surface, hold_until_s, force_limit_N, retare_s, plan, drag,
-            insertion))
+        self.admittance = builder.AddNamedSystem(
+            "admittance",
+            NormalOffsetAdmittance(
+                times,
+                g,
+                h,
+                board_normal,
+                k_nominal,
+                drawing,
+                config,
+                time_step,
+                estimate_noise_std_N,
+                surface,
+                hold_until_s,
+                force_limit_N,
+                retare_s,
+                plan,
+                drag,
+                insertion,
+            ),
+        )
         total = builder.AddNamedSystem("reference_sum", Adder(2, 3 * n))
         builder.Connect(self.admittance.correction_output, total.get_input_port(1))
         builder.ExportInput(total.get_input_port(0), "desired_state")
@@ -909,8 +1076,9 @@ class ForceTrackingLayer(Diagram):
         self.correction_output = self.GetOutputPort("correction")
 
 
-def normal_offset_maps(kinematics, q: np.ndarray, board_normal,
-                       jacobian: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def normal_offset_maps(
+    kinematics, q: np.ndarray, board_normal, jacobian: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-sample g = J^-1 [0; -n] and h = J_v^T (-n) along joint samples ``q`` (T, n).
 
     ``kinematics`` is a :class:`fmil_drake.world.trajectory.ChainKinematics` (vectorized Jacobian,
@@ -918,16 +1086,22 @@ def normal_offset_maps(kinematics, q: np.ndarray, board_normal,
     """
     n = np.asarray(board_normal, float)
     n = n / np.linalg.norm(n)
-    J = kinematics.jacobian(q) if jacobian is None else jacobian      # (T, 6, nq)
+    J = kinematics.jacobian(q) if jacobian is None else jacobian  # (T, 6, nq)
     rhs = np.concatenate([np.zeros(3), -n])
     g = np.linalg.solve(J, np.broadcast_to(rhs, (len(q), 6))[..., None])[..., 0]
     h = J[:, 3:, :].transpose(0, 2, 1) @ (-n)
     return g, h
 
 
-def resolve_layer_config(config: ForceLayerConfig, loop, stiffness: float, threshold_N: float,
-                         force_goal_N: float, start_lever_m: float, max_lever_m: float
-                         ) -> ForceLayerConfig:
+def resolve_layer_config(
+    config: ForceLayerConfig,
+    loop,
+    stiffness: float,
+    threshold_N: float,
+    force_goal_N: float,
+    start_lever_m: float,
+    max_lever_m: float,
+) -> ForceLayerConfig:
     """``config`` with its derived fields filled in (those it leaves null): the admittance
     gain, the search speed, the standoff and the offset's bound
     (:mod:`fmil_drake.systems.force_loop`).  ``loop``: the
@@ -938,40 +1112,65 @@ def resolve_layer_config(config: ForceLayerConfig, loop, stiffness: float, thres
     from dataclasses import replace
 
     from . import force_loop
+
     c = config
     changes = {}
     if c.admittance_gain is None:
-        changes["admittance_gain"] = force_loop.admittance_gain(loop, stiffness,
-                                                                c.phase_margin_deg)
+        changes["admittance_gain"] = force_loop.admittance_gain(
+            loop, stiffness, c.phase_margin_deg
+        )
     if c.search_speed is None:
-        overshoot = (c.touchdown_overshoot_N if c.touchdown_overshoot_N is not None
-                     else max(float(force_goal_N), c.min_touchdown_overshoot_N))
-        changes["search_speed"] = force_loop.search_speed(loop, stiffness, threshold_N,
-                                                          overshoot, c.max_search_speed)
+        overshoot = (
+            c.touchdown_overshoot_N
+            if c.touchdown_overshoot_N is not None
+            else max(float(force_goal_N), c.min_touchdown_overshoot_N)
+        )
+        changes["search_speed"] = force_loop.search_speed(
+            loop, stiffness, threshold_N, overshoot, c.max_search_speed
+        )
     if c.landing_speed is None:
         changes["landing_speed"] = force_loop.search_speed(
-            loop, stiffness, threshold_N, max(c.touch_force_N, threshold_N), c.max_search_speed)
+            loop, stiffness, threshold_N, max(c.touch_force_N, threshold_N), c.max_search_speed
+        )
     if c.seat_landing_speed is None and c.guard_m is not None:
         changes["seat_landing_speed"] = force_loop.search_speed(
-            loop, stiffness, threshold_N, c.seat_overshoot_N, c.max_search_speed)
+            loop, stiffness, threshold_N, c.seat_overshoot_N, c.max_search_speed
+        )
     if c.standoff_m is None:
         changes["standoff_m"] = force_loop.standoff(
-            c.surface_offset_uncertainty_m, c.surface_tilt_uncertainty_deg, start_lever_m,
-            c.standoff_margin_m)
+            c.surface_offset_uncertainty_m,
+            c.surface_tilt_uncertainty_deg,
+            start_lever_m,
+            c.standoff_margin_m,
+        )
     if c.max_offset_m is None:
         changes["max_offset_m"] = force_loop.standoff(
-            c.surface_offset_uncertainty_m, c.surface_tilt_uncertainty_deg, max_lever_m,
-            c.standoff_margin_m)
+            c.surface_offset_uncertainty_m,
+            c.surface_tilt_uncertainty_deg,
+            max_lever_m,
+            c.standoff_margin_m,
+        )
     return replace(c, **changes)
 
 
-def surface_tables(h: np.ndarray, q: np.ndarray, path: np.ndarray, velocity: np.ndarray,
-                   centre, axes, measurement_age_s: float) -> SurfaceTables:
+def surface_tables(
+    h: np.ndarray,
+    q: np.ndarray,
+    path: np.ndarray,
+    velocity: np.ndarray,
+    centre,
+    axes,
+    measurement_age_s: float,
+) -> SurfaceTables:
     """:class:`SurfaceTables` along the planned joints ``q`` (T, n) and tip path ``path``,
     ``velocity`` (T, 3) on the assumed surface (``centre``, in-plane ``axes`` (3, 2)).
     ``h`` (T, n) is :func:`normal_offset_maps`' J_v^T (-n), which is the depth row."""
     axes = np.asarray(axes, float)
     uv = (np.asarray(path, float) - np.asarray(centre, float)) @ axes
-    return SurfaceTables(q=np.asarray(q, float), depth_row=np.asarray(h, float), uv=uv,
-                         uv_rate=np.asarray(velocity, float) @ axes,
-                         measurement_age_s=measurement_age_s)
+    return SurfaceTables(
+        q=np.asarray(q, float),
+        depth_row=np.asarray(h, float),
+        uv=uv,
+        uv_rate=np.asarray(velocity, float) @ axes,
+        measurement_age_s=measurement_age_s,
+    )

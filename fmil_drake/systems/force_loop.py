@@ -22,6 +22,7 @@ From that model, nothing tuned per scenario:
 - the standoff covers the stated uncertainty of the surface at the start point
   (:func:`standoff`).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -35,6 +36,7 @@ from .force_kalman_filter import KalmanConfig, filter_matrices
 class ContactLoop:
     """What the force loop is made of (all known to the robot: its rate, its latency, its
     own filter; the stiffness from the press test)."""
+
     #: Control period T (s).
     period_s: float
     #: Measurement age (s): how old the state and torque are when the layer reads them.
@@ -67,6 +69,7 @@ class ContactLoop:
             state["z"] = a * state["z"] + (1.0 - a) * delayed
             state["x"] = Af @ state["x"] + b * state["z"]
             return float(state["x"][0])
+
         return step
 
     def estimate_response(self, force: np.ndarray) -> np.ndarray:
@@ -87,8 +90,9 @@ class ContactLoop:
         Af, Bf = filter_matrices(T, self.kalman, 1)
         m = len(Af)
         z = np.exp(1j * w * T)
-        filt = np.linalg.solve(z[:, None, None] * np.eye(m) - Af,
-                               (Bf[:, 0][None, :] * z[:, None])[..., None])[:, 0, 0]
+        filt = np.linalg.solve(
+            z[:, None, None] * np.eye(m) - Af, (Bf[:, 0][None, :] * z[:, None])[..., None]
+        )[:, 0, 0]
         return T / (z - 1.0) * z ** (-self.delay_periods) * (1.0 - a) / (z - a) * filt
 
 
@@ -111,8 +115,9 @@ def admittance_gain(loop: ContactLoop, stiffness: float, margin_deg: float) -> f
     phase margin with contact stiffness ``stiffness`` (N/m): bisection on log K_f (the
     margin falls as the gain rises)."""
     if not stiffness > 0:
-        raise ValueError(f"admittance_gain: the contact stiffness must be positive, got "
-                         f"{stiffness!r}")
+        raise ValueError(
+            f"admittance_gain: the contact stiffness must be positive, got {stiffness!r}"
+        )
     lo, hi = 1e-9, 1.0
     for _ in range(60):
         mid = np.sqrt(lo * hi)
@@ -139,8 +144,9 @@ def detection_delay_s(loop: ContactLoop, threshold_N: float, force_rate_N_s: flo
     return float(max(t[seen[0]] - cross, 0.0) + T)
 
 
-def search_speed(loop: ContactLoop, stiffness: float, threshold_N: float,
-                 overshoot_N: float, max_speed: float) -> float:
+def search_speed(
+    loop: ContactLoop, stiffness: float, threshold_N: float, overshoot_N: float, max_speed: float
+) -> float:
     """The fastest approach (m/s, at most ``max_speed``) whose touch-down overshoots the
     contact threshold by at most ``overshoot_N``: k v t_detect = overshoot, solved by fixed
     point (the detection delay depends a little on the ramp's slope)."""
@@ -151,10 +157,12 @@ def search_speed(loop: ContactLoop, stiffness: float, threshold_N: float,
     return float(v)
 
 
-def standoff(offset_uncertainty_m: float, tilt_uncertainty_deg: float, lever_m: float,
-             margin_m: float) -> float:
+def standoff(
+    offset_uncertainty_m: float, tilt_uncertainty_deg: float, lever_m: float, margin_m: float
+) -> float:
     """The start's height above the assumed surface (m) that clears every surface within
     the stated uncertainty at the start point: the offset's, the tilt's over the start
     point's distance ``lever_m`` from the surface's pivot (its centre), and a margin."""
-    return float(offset_uncertainty_m + lever_m * np.tan(np.radians(tilt_uncertainty_deg))
-                 + margin_m)
+    return float(
+        offset_uncertainty_m + lever_m * np.tan(np.radians(tilt_uncertainty_deg)) + margin_m
+    )

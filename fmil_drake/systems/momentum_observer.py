@@ -53,6 +53,7 @@ Computation choices (docs/DESIGN.md, "Momentum observer"):
 Outputs are discrete state (no direct feedthrough): an observer -> controller -> plant loop
 has no algebraic loop.  The output at t_k is the estimate for the plant state at t_k.
 """
+
 from __future__ import annotations
 
 import math
@@ -77,8 +78,9 @@ class ObserverConfig:
     singular_threshold: float = 0.05
 
 
-def coriolis_transpose_v(model: MultibodyPlant, context: Context, q: np.ndarray,
-                         v: np.ndarray, step: float = 1e-6) -> np.ndarray:
+def coriolis_transpose_v(
+    model: MultibodyPlant, context: Context, q: np.ndarray, v: np.ndarray, step: float = 1e-6
+) -> np.ndarray:
     """C(q, v)^T v of ``model`` at (q, v): Mdot v - C v, with Mdot a central difference of
     ``CalcMassMatrix`` along v (``step`` rad).  ``context`` is scratch, left at (q, v).
 
@@ -109,14 +111,18 @@ def smallest_eigenvalue_sym3(A: np.ndarray) -> float:
     p = math.sqrt(((a - m) ** 2 + (b - m) ** 2 + (c - m) ** 2 + 2.0 * p1) / 6.0)
     # det((A - m I) / p) / 2, clipped to [-1, 1] against round-off.
     B00, B11, B22 = (a - m) / p, (b - m) / p, (c - m) / p
-    r = 0.5 * (B00 * (B11 * B22 - (e / p) ** 2) - (d / p) * ((d / p) * B22 - (e / p) * (f / p))
-               + (f / p) * ((d / p) * (e / p) - B11 * (f / p)))
+    r = 0.5 * (
+        B00 * (B11 * B22 - (e / p) ** 2)
+        - (d / p) * ((d / p) * B22 - (e / p) * (f / p))
+        + (f / p) * ((d / p) * (e / p) - B11 * (f / p))
+    )
     phi = math.acos(min(1.0, max(-1.0, r))) / 3.0
     return m + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
 
 
-def damped_tip_force(J: np.ndarray, tau: np.ndarray, max_damping: float,
-                     singular_threshold: float) -> np.ndarray:
+def damped_tip_force(
+    J: np.ndarray, tau: np.ndarray, max_damping: float, singular_threshold: float
+) -> np.ndarray:
     """F with J^T F ~= tau: (J J^T + mu^2 I)^-1 J tau, mu > 0 only near singularities.
 
     ``J`` is the 3 x n translational Jacobian; mu^2 = mu_max^2 (1 - (s_min / s_thr)^2) when the
@@ -126,7 +132,7 @@ def damped_tip_force(J: np.ndarray, tau: np.ndarray, max_damping: float,
     this size).
     """
     A = J @ J.T
-    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A.tolist()    # plain floats, one call
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A.tolist()  # plain floats, one call
     b0, b1, b2 = (J @ tau).tolist()
     thr2 = singular_threshold * singular_threshold
     for attempt in range(2):
@@ -145,9 +151,13 @@ def damped_tip_force(J: np.ndarray, tau: np.ndarray, max_damping: float,
     c11 = a00 * a22 - a02 * a02
     c12 = a01 * a02 - a00 * a12
     c22 = a00 * a11 - a01 * a01
-    return np.array([(c00 * b0 + c01 * b1 + c02 * b2) / det,
-                     (c01 * b0 + c11 * b1 + c12 * b2) / det,
-                     (c02 * b0 + c12 * b1 + c22 * b2) / det])
+    return np.array(
+        [
+            (c00 * b0 + c01 * b1 + c02 * b2) / det,
+            (c01 * b0 + c11 * b1 + c12 * b2) / det,
+            (c02 * b0 + c12 * b1 + c22 * b2) / det,
+        ]
+    )
 
 
 class MomentumObserver(LeafSystem):
@@ -159,20 +169,27 @@ class MomentumObserver(LeafSystem):
     ``model`` is a finalized robot-only plant (same joints as the simulated robot).
     """
 
-    def __init__(self, model: MultibodyPlant, tip_frame: Frame, config: ObserverConfig,
-                 time_step: float, friction=None):
+    def __init__(
+        self,
+        model: MultibodyPlant,
+        tip_frame: Frame,
+        config: ObserverConfig,
+        time_step: float,
+        friction=None,
+    ):
         super().__init__()
         #: Joint friction compensation (a :class:`~fmil_drake.world.sensing.FrictionModel` or
         #: None): its torque at the step's mean measured velocity is added to the measured motor
         #: torque, so friction does not show up as external torque.
         self.friction = friction
         if config.integration not in ("trapezoidal", "euler"):
-            raise ValueError(f"ObserverConfig.integration: expected 'trapezoidal' or 'euler', "
-                             f"got {config.integration!r}")
+            raise ValueError(
+                f"ObserverConfig.integration: expected 'trapezoidal' or 'euler', "
+                f"got {config.integration!r}"
+            )
         n = model.num_velocities()
         if len(config.gains) != n:
-            raise ValueError(f"ObserverConfig.gains: expected {n} gains, got "
-                             f"{len(config.gains)}")
+            raise ValueError(f"ObserverConfig.gains: expected {n} gains, got {len(config.gains)}")
         self._model = model
         self._ctx = model.CreateDefaultContext()
         self._tip = tip_frame
@@ -186,7 +203,7 @@ class MomentumObserver(LeafSystem):
         self._trapezoid = config.integration == "trapezoidal"
         # Trapezoid: r_k = gain (p_k - rest), gain = K / (1 + K dt / 2) (the implicit r_k).
         self._gain = self._K / (1.0 + self._K * self._dt / 2.0)
-        self._internal = np.zeros(3 * n + n * n)   # update buffers (no allocation per step)
+        self._internal = np.zeros(3 * n + n * n)  # update buffers (no allocation per step)
         self._r = np.zeros(n)
         self._vsum = np.zeros(n)
         self._zero3 = np.zeros(3)
@@ -202,8 +219,7 @@ class MomentumObserver(LeafSystem):
         self._force_group = self.DeclareDiscreteState(3)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
-        self.external_torque_output = self.DeclareStateOutputPort("external_torque",
-                                                                  self._r_group)
+        self.external_torque_output = self.DeclareStateOutputPort("external_torque", self._r_group)
         self.tip_force_output = self.DeclareStateOutputPort("tip_force", self._force_group)
 
     # --- events -------------------------------------------------------------------------
@@ -223,7 +239,8 @@ class MomentumObserver(LeafSystem):
         v = x[n:]
         xd.get_mutable_vector(self._r_group).SetZero()
         xd.get_mutable_vector(self._internal_group).SetFromVector(
-            np.concatenate([M @ v, u, v, M.ravel()]))
+            np.concatenate([M @ v, u, v, M.ravel()])
+        )
         xd.get_mutable_vector(self._force_group).SetZero()
 
     def _update(self, context: Context, xd: DiscreteValues) -> None:
@@ -231,13 +248,13 @@ class MomentumObserver(LeafSystem):
         state = context.get_discrete_state()
         r_prev = state.value(self._r_group)
         old = state.value(self._internal_group)
-        I_prev, u_prev, v_prev = old[:n], old[n:2 * n], old[2 * n:3 * n]
-        M_prev = old[3 * n:].reshape(n, n)
+        I_prev, u_prev, v_prev = old[:n], old[n : 2 * n], old[2 * n : 3 * n]
+        M_prev = old[3 * n :].reshape(n, n)
         # The state at the end of the step, and the torque applied over it (sampled ports).
         x = self.state_input.Eval(context)
         tau = self.applied_torque_input.Eval(context)
         v = x[n:]
-        vsum = self._vsum                  # the step's mean velocity
+        vsum = self._vsum  # the step's mean velocity
         np.add(v, v_prev, out=vsum)
         vsum *= 0.5
         if self.friction is not None:
@@ -248,7 +265,7 @@ class MomentumObserver(LeafSystem):
         internal, r = self._internal, self._r
         I_k = internal[:n]
         dt = self._dt
-        dM = M - M_prev                    # integral of Mdot over the step
+        dM = M - M_prev  # integral of Mdot over the step
         if self._trapezoid:
             # I_k = I_prev + dt tau + dt/2 (u + u_prev + r_prev) + dM (v + v_prev)/2
             np.add(u, u_prev, out=I_k)
@@ -257,9 +274,9 @@ class MomentumObserver(LeafSystem):
             I_k += I_prev
             I_k += dt * tau
             I_k += dM @ vsum
-            np.dot(M, v, out=r)            # p
+            np.dot(M, v, out=r)  # p
             r -= I_k
-            r *= self._gain                # r = gain (p - I_k), then I_k gets its dt/2 r
+            r *= self._gain  # r = gain (p - I_k), then I_k gets its dt/2 r
             I_k += (0.5 * dt) * r
         else:
             # Drake's semi-implicit Euler step: I_k = I_prev + dt (tau + u_prev + r_prev) + dM v
@@ -271,21 +288,31 @@ class MomentumObserver(LeafSystem):
             np.dot(M, v, out=r)
             r -= I_k
             r *= self._K
-        internal[n:2 * n] = u
-        internal[2 * n:3 * n] = v
-        internal[3 * n:] = M.ravel()
+        internal[n : 2 * n] = u
+        internal[2 * n : 3 * n] = v
+        internal[3 * n :] = M.ravel()
         J = self._model.CalcJacobianTranslationalVelocity(
-            self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world)
+            self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world
+        )
         # (set_value(group, vector): one binding call per group, the cheapest write.)
         xd.set_value(self._r_group, r)
         xd.set_value(self._internal_group, internal)
-        xd.set_value(self._force_group, damped_tip_force(J, r, self._max_damping,
-                                                         self._singular_threshold))
+        xd.set_value(
+            self._force_group, damped_tip_force(J, r, self._max_damping, self._singular_threshold)
+        )
 
 
-def tip_force_error_bound(J: np.ndarray, M: np.ndarray, tau_applied: np.ndarray,
-                          tau_ext: np.ndarray, tau_ext_rate: np.ndarray, mass_error: float,
-                          gain: float, v_std: float, n_sigma: float = 5.0) -> float:
+def tip_force_error_bound(
+    J: np.ndarray,
+    M: np.ndarray,
+    tau_applied: np.ndarray,
+    tau_ext: np.ndarray,
+    tau_ext_rate: np.ndarray,
+    mass_error: float,
+    gain: float,
+    v_std: float,
+    n_sigma: float = 5.0,
+) -> float:
     """Bound (N) on the raw tip-force error of an observer whose model masses are off.
 
     Derivation (docs/DESIGN.md, "Observer error bound"): if every mass and inertia of the
@@ -304,6 +331,8 @@ def tip_force_error_bound(J: np.ndarray, M: np.ndarray, tau_applied: np.ndarray,
     smaller at encoder-level noise; it is not included.)
     """
     Jp = np.linalg.solve(J @ J.T, J)
-    return float(np.linalg.norm(Jp @ (mass_error * (tau_applied + tau_ext)))
-                 + np.linalg.norm(Jp, 2) * np.linalg.norm(tau_ext_rate) / gain
-                 + n_sigma * gain * v_std * np.linalg.norm(Jp @ M, 2) * np.sqrt(3.0))
+    return float(
+        np.linalg.norm(Jp @ (mass_error * (tau_applied + tau_ext)))
+        + np.linalg.norm(Jp, 2) * np.linalg.norm(tau_ext_rate) / gain
+        + n_sigma * gain * v_std * np.linalg.norm(Jp @ M, 2) * np.sqrt(3.0)
+    )

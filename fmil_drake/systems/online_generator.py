@@ -15,6 +15,7 @@ position, velocity, acceleration) and ``desired_force`` (1), plus ``phase`` (1).
 drawing starts the tool is held at the start, without force; after the phase passes 1 the
 motion settles at the goal, without force, as the offline timeline pads it.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -28,8 +29,9 @@ class OnlineSkillGenerator(LeafSystem):
     :class:`~fmil_drake.learning.online.OnlineState`), its drawing starting at
     ``drawing_start_s``."""
 
-    def __init__(self, skill: OnlineSkill, start: OnlineState, period: float,
-                 drawing_start_s: float = 0.0):
+    def __init__(
+        self, skill: OnlineSkill, start: OnlineState, period: float, drawing_start_s: float = 0.0
+    ):
         super().__init__()
         self._skill = skill
         self._d = skill.dims
@@ -43,16 +45,17 @@ class OnlineSkillGenerator(LeafSystem):
         # and the loggers read at t_k is the state of t_k, as the offline samples are.
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self.tip_motion_output = self.DeclareVectorOutputPort(
-            "tip_motion", BasicVector(3 * (self._d - 1)), self._calc_motion,
-            {self.xd_ticket()})
+            "tip_motion", BasicVector(3 * (self._d - 1)), self._calc_motion, {self.xd_ticket()}
+        )
         self.desired_force_output = self.DeclareVectorOutputPort(
-            "desired_force", BasicVector(1), self._calc_force, {self.xd_ticket()})
+            "desired_force", BasicVector(1), self._calc_force, {self.xd_ticket()}
+        )
         self.phase_output = self.DeclareVectorOutputPort(
-            "phase", BasicVector(1), self._calc_phase, {self.xd_ticket()})
+            "phase", BasicVector(1), self._calc_phase, {self.xd_ticket()}
+        )
 
     def _read(self, context) -> OnlineState:
-        return OnlineState.from_vector(context.get_discrete_state(self._state).value(),
-                                       self._d)
+        return OnlineState.from_vector(context.get_discrete_state(self._state).value(), self._d)
 
     def _update(self, context, xd) -> None:
         state = self._read(context)
@@ -60,8 +63,11 @@ class OnlineSkillGenerator(LeafSystem):
             target = np.asarray(self.goal_input.Eval(context), float)
             state.target[:-1] = target
         if context.get_time() + 1e-12 >= self._t0:
-            error = (float(self.coupling_error_input.Eval(context)[0])
-                     if self.coupling_error_input.HasValue(context) else 0.0)
+            error = (
+                float(self.coupling_error_input.Eval(context)[0])
+                if self.coupling_error_input.HasValue(context)
+                else 0.0
+            )
             state = self._skill.step(state, self._period, error)
         xd.get_mutable_vector(self._state).SetFromVector(state.as_vector())
 
@@ -69,7 +75,7 @@ class OnlineSkillGenerator(LeafSystem):
         state = self._read(context)
         y, v, a = self._skill.outputs(state)
         n = self._d - 1
-        if context.get_time() + 1e-12 < self._t0:      # held at the start
+        if context.get_time() + 1e-12 < self._t0:  # held at the start
             v, a = np.zeros_like(v), np.zeros_like(a)
         output.SetFromVector(np.concatenate([y[:n], v[:n], a[:n]]))
 

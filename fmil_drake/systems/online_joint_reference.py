@@ -6,6 +6,7 @@ acceleration) and solves the joints for it with a given solver (e.g.
 which the discrete state keeps): ``[q, qd, qdd]`` (3n), the desired joint state the force
 layer and the controller take, as the offline joint trajectory would give.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -27,13 +28,15 @@ class OnlineJointReference(LeafSystem):
         self._state = self.DeclareDiscreteState(q0)
         self.DeclarePeriodicDiscreteUpdateEvent(float(period), 0.0, self._update)
         self.desired_state_output = self.DeclareVectorOutputPort(
-            "desired_state", 3 * self._n, self._calc,
-            {self.all_input_ports_ticket(), self.xd_ticket()})
+            "desired_state",
+            3 * self._n,
+            self._calc,
+            {self.all_input_ports_ticket(), self.xd_ticket()},
+        )
 
     def _solve(self, context):
         m = self.tip_motion_input.Eval(context)
-        return self._solver(context.get_discrete_state(self._state).value(), m[:3], m[3:6],
-                            m[6:9])
+        return self._solver(context.get_discrete_state(self._state).value(), m[:3], m[3:6], m[6:9])
 
     def _calc(self, context, output) -> None:
         q, qd, qdd = self._solve(context)

@@ -9,6 +9,7 @@ the arm instead of running away from it; a detected push (the observer's residua
 too.  The force error is not coupled: the layer's own
 touch-down and ramps make it large in normal operation.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -34,8 +35,9 @@ class PhaseCouplingError(LeafSystem):
 
     def _calc(self, context, output) -> None:
         n = self._n
-        e = np.abs(self.reference_input.Eval(context)[:n]
-                   - self.measured_state_input.Eval(context)[:n]).max()
+        e = np.abs(
+            self.reference_input.Eval(context)[:n] - self.measured_state_input.Eval(context)[:n]
+        ).max()
         excess = float(e) / self._bq - 1.0
         if self.push_ratio_input.HasValue(context):
             excess = max(excess, float(self.push_ratio_input.Eval(context)[0]) - 1.0)

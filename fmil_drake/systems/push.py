@@ -5,6 +5,7 @@
 (world frame) at a point of a body, from its start for its duration.  It feeds the plant only;
 the robot learns of a push as a real one does, through its joints (the observer's residual).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -20,6 +21,7 @@ from pydrake.systems.framework import LeafSystem
 class Push:
     """A force ``force_N`` (3, world frame) on ``body`` (a plant BodyIndex) at ``point_m`` (3,
     the body's frame) from ``start_s`` for ``duration_s``."""
+
     body: object
     force_N: tuple
     start_s: float
@@ -41,12 +43,14 @@ class PushSource(LeafSystem):
             f.p_BoBq_B = np.asarray(p.point_m, float)
             f.F_Bq_W = SpatialForce(np.zeros(3), np.asarray(p.force_N, float))
             self._forces.append(f)
-        self._windows = np.array([[p.start_s, p.start_s + p.duration_s] for p in self._pushes],
-                                 float).reshape(-1, 2)
+        self._windows = np.array(
+            [[p.start_s, p.start_s + p.duration_s] for p in self._pushes], float
+        ).reshape(-1, 2)
         self.spatial_force_output = self.DeclareAbstractOutputPort(
             "spatial_forces",
             lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc)
+            self._calc,
+        )
 
     def _calc(self, context, output):
         t = context.get_time()

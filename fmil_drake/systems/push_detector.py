@@ -13,6 +13,7 @@ acting on a phantom tip force; otherwise it passes the estimate through unchange
 residual of the observer's own model errors in contact bounds what can be told apart
 (docs/RESULTS.md, "Events").
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -42,9 +43,10 @@ class PushDetector(LeafSystem):
         return np.asarray(tau_ext, float) - self._jacobian(q).T @ np.asarray(force, float)
 
     def _calc(self, context, output) -> None:
-        q = self.measured_state_input.Eval(context)[:self._n]
-        r = self.residual(q, self.external_torque_input.Eval(context),
-                          self.tip_force_input.Eval(context))
+        q = self.measured_state_input.Eval(context)[: self._n]
+        r = self.residual(
+            q, self.external_torque_input.Eval(context), self.tip_force_input.Eval(context)
+        )
         output.SetAtIndex(0, float(np.max(np.abs(r) * self._inv_bounds)))
 
 
@@ -68,8 +70,7 @@ class EstimateGate(LeafSystem):
         self._state = self.DeclareDiscreteState(np.array([-np.inf, -np.inf]))
         self.DeclarePeriodicDiscreteUpdateEvent(float(period), 0.0, self._update)
         self.force_output = self.DeclareVectorOutputPort("force", BasicVector(3), self._calc)
-        self.held_output = self.DeclareVectorOutputPort("held", BasicVector(1),
-                                                        self._calc_held)
+        self.held_output = self.DeclareVectorOutputPort("held", BasicVector(1), self._calc_held)
 
     def _holding(self, context) -> bool:
         first, last = context.get_discrete_state(self._state).value()

@@ -1,5 +1,6 @@
 """The tan-type barrier error transform of the adaptive controller (paper Eq. 34, as read in
 :mod:`.rbfnn_controller`'s docstring), its slope, and the knee where a slope cap takes over."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -7,8 +8,9 @@ import numpy as np
 __all__ = ["barrier_transform", "barrier_slope", "barrier_knee"]
 
 
-def barrier_transform(E: np.ndarray, iota: np.ndarray, clip: float = 0.99,
-                      knee: np.ndarray | None = None) -> np.ndarray:
+def barrier_transform(
+    E: np.ndarray, iota: np.ndarray, clip: float = 0.99, knee: np.ndarray | None = None
+) -> np.ndarray:
     """sigma = E / cos^2(pi E^2 / (2 iota^2)), |E| clipped to ``clip * iota``; with ``knee``
     (per joint, :func:`barrier_knee`), linear beyond it at its slope there."""
     bound = clip * np.asarray(iota, float) if knee is None else np.asarray(knee, float)
@@ -32,7 +34,7 @@ def barrier_knee(iota: np.ndarray, max_slope: np.ndarray, clip: float) -> np.nda
     iota = np.asarray(iota, float)
     max_slope = np.broadcast_to(np.asarray(max_slope, float), iota.shape)
     lo, hi = np.zeros_like(iota), clip * iota
-    for _ in range(60):                       # bisection: the slope grows monotonically
+    for _ in range(60):  # bisection: the slope grows monotonically
         mid = 0.5 * (lo + hi)
         steep = barrier_slope(mid, iota) > max_slope
         hi = np.where(steep, mid, hi)

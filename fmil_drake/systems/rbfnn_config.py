@@ -1,5 +1,6 @@
 """Settings of the RBFNN controllers (:mod:`.rbfnn_controller`): gains, barrier, network,
 adaptation, saturation and latency compensation, one entry per joint where per joint."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ class RBFNNConfig:
     checked before simulating).  The predictor: :class:`StatePredictor` in
     :mod:`.state_predictor`.
     """
+
     #: Virtual-control gain P1 (1/s): V = Qd_d + P1 sigma(E); null: ``p1_ratio / T``.
     p1: list[float] | None = None
     #: Filtered-error gain P2 (N m s/rad): tau = P2 r + W^T Phi; null: ``p2_ratio M_kk / T``.

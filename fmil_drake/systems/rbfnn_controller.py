@@ -61,6 +61,7 @@ The parts, one concept per module (all re-exported here, the old import path):
 :mod:`.rbfnn_barrier` (the error transform), :mod:`fmil_drake.learning.rbf_network` (the
 network, numpy only), :mod:`.state_predictor` (the latency compensation).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -106,10 +107,18 @@ class _RBFNNControllerBase(LeafSystem):
     _barrier = True
     _switching = True
 
-    def __init__(self, desired_samples: np.ndarray, config: RBFNNConfig | None = None,
-                 time_step: float = 1e-3, with_feedforward: bool = False,
-                 initial_weights: np.ndarray | None = None, measurement_age_s: float = 0.0,
-                 mass_matrix=None, viscous_friction=None, mass_matrix_times=None):
+    def __init__(
+        self,
+        desired_samples: np.ndarray,
+        config: RBFNNConfig | None = None,
+        time_step: float = 1e-3,
+        with_feedforward: bool = False,
+        initial_weights: np.ndarray | None = None,
+        measurement_age_s: float = 0.0,
+        mass_matrix=None,
+        viscous_friction=None,
+        mass_matrix_times=None,
+    ):
         super().__init__()
         cfg = config or RBFNNConfig()
         samples = np.asarray(desired_samples, float)
@@ -121,8 +130,10 @@ class _RBFNNControllerBase(LeafSystem):
         self.config = cfg
 
         if cfg.p1 is None or cfg.p2 is None:
-            raise ValueError("RBFNNConfig: p1/p2 are null; derive them first with "
-                             "resolve_gains(config, mass_matrix_diagonal, period)")
+            raise ValueError(
+                "RBFNNConfig: p1/p2 are null; derive them first with "
+                "resolve_gains(config, mass_matrix_diagonal, period)"
+            )
 
         def per_joint(name):
             v = np.asarray(getattr(cfg, name), float)
@@ -134,23 +145,35 @@ class _RBFNNControllerBase(LeafSystem):
         self._p2 = per_joint("p2")
         self._iota = per_joint("iota")
         self._limit = per_joint("effort_limits")
-        self._w_bar = (np.asarray(cfg.effort_limits, float) if cfg.w_bar is None
-                       else per_joint("w_bar"))
+        self._w_bar = (
+            np.asarray(cfg.effort_limits, float) if cfg.w_bar is None else per_joint("w_bar")
+        )
         if not 0.0 < cfg.adaptation_bandwidth * self._dt < 1.0:
-            raise ValueError("RBFNNConfig.adaptation_bandwidth: need 0 < gamma * dt < 1, got "
-                             f"{cfg.adaptation_bandwidth * self._dt:g}")
+            raise ValueError(
+                "RBFNNConfig.adaptation_bandwidth: need 0 < gamma * dt < 1, got "
+                f"{cfg.adaptation_bandwidth * self._dt:g}"
+            )
         if not 0.0 < cfg.barrier_clip < 1.0:
             raise ValueError("RBFNNConfig.barrier_clip: must be in (0, 1)")
 
         # Network on A = (q, Qd_d, Qdd_d), placed from the desired trajectory (q ~ Q_d).
         floors = np.repeat(np.asarray(cfg.min_half_range, float), n)
         self.network = RBFNetwork.from_samples(
-            samples, cfg.n_centres, cfg.width_factor, cfg.min_width, floors, cfg.bias_node,
-            cfg.placement_samples)
+            samples,
+            cfg.n_centres,
+            cfg.width_factor,
+            cfg.min_width,
+            floors,
+            cfg.bias_node,
+            cfg.placement_samples,
+        )
         m = self.network.num_nodes
         self._m = m
-        phi_sq_max = float((self.network.phi_batch(samples[:: max(1, len(samples) // 2000)])
-                            ** 2).sum(axis=1).max())
+        phi_sq_max = float(
+            (self.network.phi_batch(samples[:: max(1, len(samples) // 2000)]) ** 2)
+            .sum(axis=1)
+            .max()
+        )
         #: Learning rates L_k and leak gains delta_bar_k of the paper's Eq. 40.
         self.learning_rate = cfg.adaptation_bandwidth * self._p2 / phi_sq_max
         self.delta_bar = cfg.leak_rate / self.learning_rate
@@ -159,8 +182,9 @@ class _RBFNNControllerBase(LeafSystem):
 
         self.state_input = self.DeclareVectorInputPort("state", 2 * n)
         self.desired_input = self.DeclareVectorInputPort("desired", 3 * n)
-        self.feedforward_input = (self.DeclareVectorInputPort("feedforward", n)
-                                  if with_feedforward else None)
+        self.feedforward_input = (
+            self.DeclareVectorInputPort("feedforward", n) if with_feedforward else None
+        )
         w0 = np.zeros(n * m) if initial_weights is None else np.asarray(initial_weights, float)
         if w0.shape != (n * m,):
             raise ValueError(f"initial_weights: expected {n * m} values")
@@ -172,10 +196,13 @@ class _RBFNNControllerBase(LeafSystem):
         #: config's ``latency_compensation``); its history of commands is discrete state.
         #: ``mass_matrix``: one (n, n), or with ``mass_matrix_times`` (K,) a schedule (K, n, n)
         #: along the planned motion (:class:`StatePredictor`).
-        self.predictor = (StatePredictor(measurement_age_s, self._dt, mass_matrix,
-                                         viscous_friction, mass_matrix_times)
-                          if cfg.latency_compensation and measurement_age_s > 0
-                          and mass_matrix is not None else None)
+        self.predictor = (
+            StatePredictor(
+                measurement_age_s, self._dt, mass_matrix, viscous_friction, mass_matrix_times
+            )
+            if cfg.latency_compensation and measurement_age_s > 0 and mass_matrix is not None
+            else None
+        )
         if self.predictor is not None:
             self._pred_index = self.DeclareDiscreteState(self.predictor.count * 3 * n)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
@@ -193,15 +220,17 @@ class _RBFNNControllerBase(LeafSystem):
         self._e = np.zeros(n)
         self._c = np.zeros(n)
         capped = cfg.barrier_max_slope is not None
-        self._bound = (barrier_knee(self._iota, per_joint("barrier_max_slope"),
-                                    cfg.barrier_clip) if capped
-                       else cfg.barrier_clip * self._iota)
+        self._bound = (
+            barrier_knee(self._iota, per_joint("barrier_max_slope"), cfg.barrier_clip)
+            if capped
+            else cfg.barrier_clip * self._iota
+        )
         self._knee_slope = barrier_slope(self._bound, self._iota) if capped else None
         self._e_raw = np.zeros(n)
-        self._barrier_k = 0.5 * np.pi / self._iota ** 2
-        self._w_bar_sq = self._w_bar ** 2
+        self._barrier_k = 0.5 * np.pi / self._iota**2
+        self._w_bar_sq = self._w_bar**2
         self._w_new = np.zeros((n, m))
-        self._w_new_flat = self._w_new.reshape(-1)      # a view
+        self._w_new_flat = self._w_new.reshape(-1)  # a view
 
     # ------------------------------------------------------------------ law
     @property
@@ -221,8 +250,12 @@ class _RBFNNControllerBase(LeafSystem):
 
     def transformed_error(self, E: np.ndarray) -> np.ndarray:
         if self._barrier:
-            return barrier_transform(E, self._iota, self.config.barrier_clip,
-                                     None if self._knee_slope is None else self._bound)
+            return barrier_transform(
+                E,
+                self._iota,
+                self.config.barrier_clip,
+                None if self._knee_slope is None else self._bound,
+            )
         return E
 
     def _signals(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
@@ -230,16 +263,16 @@ class _RBFNNControllerBase(LeafSystem):
         x = self.state_input.Eval(context)
         d = self.desired_input.Eval(context)
         n = self._n
-        self._d = d                 # (read again by the update: one evaluation per step)
-        if self.predictor is not None:                         # the state now, predicted
+        self._d = d  # (read again by the update: one evaluation per step)
+        if self.predictor is not None:  # the state now, predicted
             x = self.predictor.predict_state(
-                x, context.get_discrete_state(self._pred_index).get_value(),
-                context.get_time())
+                x, context.get_discrete_state(self._pred_index).get_value(), context.get_time()
+            )
         e = self._e
-        if self._barrier:                                      # sigma(E), in place
+        if self._barrier:  # sigma(E), in place
             if self._knee_slope is not None:
                 raw = self._e_raw
-                np.subtract(d[:n], x[:n], out=raw)             # E = Q_d - q
+                np.subtract(d[:n], x[:n], out=raw)  # E = Q_d - q
                 np.minimum(raw, self._bound, out=e)
             else:
                 np.subtract(d[:n], x[:n], out=e)
@@ -247,10 +280,10 @@ class _RBFNNControllerBase(LeafSystem):
             np.maximum(e, -self._bound, out=e)
             c = self._c
             np.multiply(e, e, out=c)
-            c *= self._barrier_k                               # pi / (2 iota^2)
+            c *= self._barrier_k  # pi / (2 iota^2)
             np.cos(c, out=c)
             c *= c
-            if self._knee_slope is not None:                   # + slope (E - E_knee)
+            if self._knee_slope is not None:  # + slope (E - E_knee)
                 c2 = self._e_raw
                 c2 -= e
                 e /= c
@@ -262,8 +295,8 @@ class _RBFNNControllerBase(LeafSystem):
             np.subtract(d[:n], x[:n], out=e)
         r = self._r
         np.multiply(self._p1, e, out=r)
-        r += d[n:2 * n]
-        r -= x[n:]                                             # r = Qd_d + P1 sigma - v
+        r += d[n : 2 * n]
+        r -= x[n:]  # r = Qd_d + P1 sigma - v
         a = self._a
         a[:n] = x[:n]
         a[n:] = d[n:]
@@ -277,8 +310,9 @@ class _RBFNNControllerBase(LeafSystem):
         """``P2 r + W^T phi (+ feedforward)`` with this context's weights, saturated."""
         return self._torque(context, self._weights(context), phi, r)
 
-    def _torque(self, context: Context, W: np.ndarray, phi: np.ndarray,
-                r: np.ndarray) -> np.ndarray:
+    def _torque(
+        self, context: Context, W: np.ndarray, phi: np.ndarray, r: np.ndarray
+    ) -> np.ndarray:
         tau = W @ phi
         p2r = self._p2 * r
         tau += p2r
@@ -290,7 +324,7 @@ class _RBFNNControllerBase(LeafSystem):
             return tau
         sat = np.minimum(tau, self._limit)
         np.maximum(sat, -self._limit, out=sat)
-        p2r += sat - tau                    # the feedback part, as the saturation leaves it
+        p2r += sat - tau  # the feedback part, as the saturation leaves it
         self._fb = p2r
         return sat
 
@@ -302,34 +336,35 @@ class _RBFNNControllerBase(LeafSystem):
         """Per joint: is the delta-modification on for weights W (n, m)?"""
         if not self._switching:
             return np.ones(self._n, bool)
-        return (W * W).sum(axis=1) >= self._w_bar_sq     # (cheaper than einsum here)
+        return (W * W).sum(axis=1) >= self._w_bar_sq  # (cheaper than einsum here)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         phi, r = self._signals(context)
-        state = context.get_discrete_state()            # (one read of each group)
+        state = context.get_discrete_state()  # (one read of each group)
         W = state.value(self._w_index).reshape(self._n, self._m)
         discrete_state.set_value(self._tau_index, self._torque(context, W, phi, r))
         on = self.leak_active(W)
         W_new = self._w_new
-        np.multiply((self._dtL * r)[:, None], phi, out=W_new)              # outer product
-        W_new += W                     # W + dt L phi r, then the semi-implicit leak:
+        np.multiply((self._dtL * r)[:, None], phi, out=W_new)  # outer product
+        W_new += W  # W + dt L phi r, then the semi-implicit leak:
         any_on = bool(on.any())
         if any_on:
             W_new[on] *= self._leak_div_on
         discrete_state.set_value(self._w_index, self._w_new_flat)
-        if self.predictor is not None:      # this command joins the history
+        if self.predictor is not None:  # this command joins the history
             hist = state.value(self._pred_index)
             n = self._n
-            discrete_state.set_value(self._pred_index, np.concatenate(
-                (hist[3 * n:], self._fb, self._d[n:])))
+            discrete_state.set_value(
+                self._pred_index, np.concatenate((hist[3 * n :], self._fb, self._d[n:]))
+            )
         leak = state.value(self._leak_index)
         n = self._n
-        was = leak[2 * n:] > 0.5
-        if any_on or was.any():         # (else the counters and flags stay as they are)
+        was = leak[2 * n :] > 0.5
+        if any_on or was.any():  # (else the counters and flags stay as they are)
             new = leak.copy()
             new[:n] += on & ~was
-            new[n:2 * n] += on
-            new[2 * n:] = on
+            new[n : 2 * n] += on
+            new[2 * n :] = on
             discrete_state.set_value(self._leak_index, new)
 
 
@@ -341,6 +376,7 @@ class AdaptiveRBFNNController(_RBFNNControllerBase):
     (e.g. :meth:`fmil_drake.world.trajectory.JointTrajectory.samples`); they set the network's
     normalization and centres.  ``time_step``: the update period (the control period).
     """
+
     _barrier = True
     _switching = True
 
@@ -348,6 +384,7 @@ class AdaptiveRBFNNController(_RBFNNControllerBase):
 class ConventionalRBFNNController(_RBFNNControllerBase):
     """Conventional RBFNN controller (paper Fig. 6d): linear error (``sigma = E``) and a fixed
     delta-modification (leak always on).  Same ports, gains and network as the adaptive one."""
+
     _barrier = False
     _switching = False
 
@@ -355,6 +392,7 @@ class ConventionalRBFNNController(_RBFNNControllerBase):
 class AdaptiveRBFNNWithoutBarrier(AdaptiveRBFNNController):
     """Ablation (benchmarks, tests): the adaptive controller with the linear error
     (``sigma = E``), the switching delta-modification kept."""
+
     _barrier = False
 
 
@@ -362,4 +400,5 @@ class AdaptiveRBFNNWithoutSwitching(AdaptiveRBFNNController):
     """Ablation (benchmarks, tests): the adaptive controller with its leak always on (a fixed
     delta-modification), the barrier kept.  (The other way off, a leak never on, is the
     adaptive controller with infinite thresholds ``w_bar``.)"""
+
     _switching = False

@@ -10,6 +10,7 @@ Inputs (all optional: unconnected, the learned value is used), read at each upda
 Output ``desired`` (3n): position, velocity and acceleration, a state output (held between
 updates).  All state (phase, position, scaled velocity and the output) is in the Context.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -45,7 +46,7 @@ class RhythmicGenerator(LeafSystem):
         scale = float(self._input(self.frequency_input, context, [1.0])[0])
         amp = float(self._input(self.amplitude_input, context, [1.0])[0])
         centre = self._input(self.centre_input, context, self._dmp.centre)
-        s = RhythmicState(float(x[0]), x[1:1 + n], x[1 + n:])
+        s = RhythmicState(float(x[0]), x[1 : 1 + n], x[1 + n :])
         s, yd, ydd = self._dmp.step(s, self._dt, self._dmp.omega * scale, amp, centre)
         discrete_state.set_value(self._state, np.concatenate([[s.phase], s.y, s.z]))
         discrete_state.set_value(self._out, np.concatenate([s.y, yd, ydd]))

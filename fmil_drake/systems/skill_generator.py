@@ -6,6 +6,7 @@ step: per step Drake's ``TrajectorySource`` (C++) serves the sample of the curre
 timeline has three parts: an approach (the pen held over the start point, no force), the drawing
 (the generated trajectory), and a retreat (the pen held at the end point, no force).
 """
+
 from __future__ import annotations
 
 import time
@@ -22,6 +23,7 @@ from ..learning import ForceMotionSkill, GeneratedTrajectory
 @dataclass
 class Timeline:
     """Sample times of a reproduction: approach, drawing, retreat (s)."""
+
     approach_s: float
     drawing_s: float
     retreat_s: float
@@ -55,8 +57,9 @@ class Timeline:
 def pad_trajectory(g: GeneratedTrajectory, timeline: Timeline) -> dict[str, np.ndarray]:
     """The generated drawing placed on the full timeline (held still before and after)."""
     t = timeline.times()
-    k = np.clip(np.round((t - timeline.drawing_start) / timeline.time_step).astype(int), 0,
-                len(g.t) - 1)
+    k = np.clip(
+        np.round((t - timeline.drawing_start) / timeline.time_step).astype(int), 0, len(g.t) - 1
+    )
     drawing = (t >= timeline.drawing_start - 1e-12) & (t <= timeline.drawing_end + 1e-12)
     still = ~drawing[:, None]
     return {
@@ -83,25 +86,34 @@ class SkillGenerator(Diagram):
     sample times (every step of the simulation) they are the samples exactly.
     """
 
-    def __init__(self, skill: ForceMotionSkill | None = None, timeline: Timeline | None = None,
-                 *, generated: GeneratedTrajectory | None = None,
-                 generation_time_s: float = 0.0, **generate_kwargs):
+    def __init__(
+        self,
+        skill: ForceMotionSkill | None = None,
+        timeline: Timeline | None = None,
+        *,
+        generated: GeneratedTrajectory | None = None,
+        generation_time_s: float = 0.0,
+        **generate_kwargs,
+    ):
         super().__init__()
         if timeline is None or (skill is None) == (generated is None):
-            raise ValueError("SkillGenerator: give a timeline and either a skill to generate "
-                             "from or the generated trajectory to serve")
+            raise ValueError(
+                "SkillGenerator: give a timeline and either a skill to generate "
+                "from or the generated trajectory to serve"
+            )
         self._skill = skill
         self._timeline = timeline
         if generated is None:
             self._generate(**generate_kwargs)
-        else:           # a plan's drawing (fmil_drake.diagrams.plan), generated before
+        else:  # a plan's drawing (fmil_drake.diagrams.plan), generated before
             self.generated = generated
             self.generation_time_s = float(generation_time_s)
             self.samples = pad_trajectory(generated, timeline)
         builder = DiagramBuilder()
         motion, force = self._trajectories()
-        self._motion_source = builder.AddNamedSystem("tip_motion_samples",
-                                                     TrajectorySource(motion))
+        self._motion_source = builder.AddNamedSystem(
+            "tip_motion_samples", TrajectorySource(motion)
+        )
         self._force_source = builder.AddNamedSystem("force_samples", TrajectorySource(force))
         builder.ExportOutput(self._motion_source.get_output_port(), "tip_motion")
         builder.ExportOutput(self._force_source.get_output_port(), "desired_force")
@@ -111,10 +123,13 @@ class SkillGenerator(Diagram):
 
     def _trajectories(self) -> tuple[PiecewisePolynomial, PiecewisePolynomial]:
         t = self.samples["t"]
-        motion = np.hstack([self.samples["position"], self.samples["velocity"],
-                            self.samples["acceleration"]])
-        return (PiecewisePolynomial.FirstOrderHold(t, motion.T),
-                PiecewisePolynomial.FirstOrderHold(t, self.samples["force"][None, :]))
+        motion = np.hstack(
+            [self.samples["position"], self.samples["velocity"], self.samples["acceleration"]]
+        )
+        return (
+            PiecewisePolynomial.FirstOrderHold(t, motion.T),
+            PiecewisePolynomial.FirstOrderHold(t, self.samples["force"][None, :]),
+        )
 
     def _generate(self, **generate_kwargs) -> GeneratedTrajectory:
         tl = self._timeline
@@ -132,8 +147,10 @@ class SkillGenerator(Diagram):
         samples to contexts created afterwards (Drake keeps an existing context's cached
         outputs: regenerate before creating the simulator)."""
         if self._skill is None:
-            raise ValueError("SkillGenerator.regenerate: this generator serves a plan's "
-                             "drawing and has no skill to generate from")
+            raise ValueError(
+                "SkillGenerator.regenerate: this generator serves a plan's "
+                "drawing and has no skill to generate from"
+            )
         self._generate(**generate_kwargs)
         motion, force = self._trajectories()
         self._motion_source.UpdateTrajectory(motion)

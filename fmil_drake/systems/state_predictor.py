@@ -1,5 +1,6 @@
 """Latency compensation of the RBFNN controllers: the measured state predicted forward to the
 instant the new command acts, from the commands sent since."""
+
 from __future__ import annotations
 
 from bisect import bisect_right
@@ -37,8 +38,9 @@ class StatePredictor:
     the plan, friction beyond the viscous part, the network's error) is the residual the gains
     still see (``RBFNNConfig.compensated_delay_cycles``)."""
 
-    def __init__(self, age_s: float, period_s: float, mass_matrix, viscous_friction=None,
-                 knot_times=None):
+    def __init__(
+        self, age_s: float, period_s: float, mass_matrix, viscous_friction=None, knot_times=None
+    ):
         if not age_s > 0:
             raise ValueError("StatePredictor: the measurement age must be positive")
         M = np.asarray(mass_matrix, float)
@@ -52,8 +54,11 @@ class StatePredictor:
             if np.any(np.diff(times) <= 0):
                 raise ValueError("StatePredictor: knot_times must increase")
         K, n = M.shape[0], M.shape[1]
-        Fv = (np.zeros(n) if viscous_friction is None
-              else np.maximum(np.asarray(viscous_friction, float), 0.0))
+        Fv = (
+            np.zeros(n)
+            if viscous_friction is None
+            else np.maximum(np.asarray(viscous_friction, float), 0.0)
+        )
         count = int(np.ceil(age_s / period_s - 1e-9))
         oldest = age_s - (count - 1) * period_s
         #: Segment lengths (s), oldest first; their sum is ``age_s``.
@@ -66,17 +71,18 @@ class StatePredictor:
         # A prediction at t uses the knot nearest to t - age / 2: the boundaries between
         # neighbouring knots, shifted by the half age (searchsorted on them).
         self._bounds = 0.5 * (times[1:] + times[:-1]) + 0.5 * self.age_s
-        Minv = np.linalg.inv(M)                                    # (K, n, n)
+        Minv = np.linalg.inv(M)  # (K, n, n)
         Z = np.zeros((K, 3 * n, 3 * n))
         Z[:, :n, :n] = -Minv * Fv[None, None, :]
-        Z[:, :n, n:2 * n] = np.eye(n)
-        Z[:, n:2 * n, 2 * n:] = np.eye(n)
+        Z[:, :n, n : 2 * n] = np.eye(n)
+        Z[:, n : 2 * n, 2 * n :] = np.eye(n)
         per_length = {}
         for seg in sorted(set(self.segments)):
-            E = expm(Z * seg)                                      # all knots at once
-            Phi, Psi, Psi2 = E[:, :n, :n], E[:, :n, n:2 * n], E[:, :n, 2 * n:]
-            per_length[seg] = tuple(np.ascontiguousarray(a) for a in
-                                    (Phi, Psi @ Minv, Psi, Psi2 @ Minv))
+            E = expm(Z * seg)  # all knots at once
+            Phi, Psi, Psi2 = E[:, :n, :n], E[:, :n, n : 2 * n], E[:, :n, 2 * n :]
+            per_length[seg] = tuple(
+                np.ascontiguousarray(a) for a in (Phi, Psi @ Minv, Psi, Psi2 @ Minv)
+            )
         #: Per segment (oldest first): (Phi, Gamma, Psi, Lambda), each (K, n, n).
         self.maps = [per_length[seg] for seg in self.segments]
         # The segments composed (all linear in [q; v] and the history): per knot
@@ -85,20 +91,20 @@ class StatePredictor:
         A = np.broadcast_to(np.eye(2 * n), (K, 2 * n, 2 * n)).copy()
         B = np.zeros((K, 2 * n, len(self.segments) * 3 * n))
         for i, (seg, (Phi, Gamma, Psi, Lam)) in enumerate(zip(self.segments, self.maps)):
-            step = np.zeros((K, 2 * n, 2 * n))         # [q; v] -> [q; v] over the segment
+            step = np.zeros((K, 2 * n, 2 * n))  # [q; v] -> [q; v] over the segment
             step[:, :n, :n] = eye
             step[:, :n, n:] = Psi
             step[:, n:, n:] = Phi
-            row = np.zeros((K, 2 * n, 3 * n))          # its command [f, Qd_d, Qdd_d]
+            row = np.zeros((K, 2 * n, 3 * n))  # its command [f, Qd_d, Qdd_d]
             row[:, :n, :n] = Lam
-            row[:, :n, n:2 * n] = seg * eye - Psi
-            row[:, :n, 2 * n:] = 0.5 * seg * seg * eye
+            row[:, :n, n : 2 * n] = seg * eye - Psi
+            row[:, :n, 2 * n :] = 0.5 * seg * seg * eye
             row[:, n:, :n] = Gamma
-            row[:, n:, n:2 * n] = eye - Phi
-            row[:, n:, 2 * n:] = seg * eye
+            row[:, n:, n : 2 * n] = eye - Phi
+            row[:, n:, 2 * n :] = seg * eye
             A = step @ A
             B = step @ B
-            B[:, :, 3 * n * i:3 * n * (i + 1)] += row
+            B[:, :, 3 * n * i : 3 * n * (i + 1)] += row
         self._A = np.ascontiguousarray(A)
         self._B = np.ascontiguousarray(B)
         self._bounds_list = self._bounds.tolist()
@@ -126,8 +132,9 @@ class StatePredictor:
         out += self._B[k] @ history
         return out
 
-    def predict(self, q: np.ndarray, v: np.ndarray, history: np.ndarray, t: float = 0.0
-                ) -> tuple[np.ndarray, np.ndarray]:
+    def predict(
+        self, q: np.ndarray, v: np.ndarray, history: np.ndarray, t: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(q, v) at time ``t``, from the measured ``q``, ``v`` (taken ``age_s`` before) and
         the (count, 3n) history rows [f, Qd_d, Qdd_d] of the commands since, oldest first."""
         n = self.n
@@ -135,7 +142,7 @@ class StatePredictor:
         q = np.array(q, float)
         v = np.asarray(v, float)
         for seg, (Phi, Gamma, Psi, Lam), row in zip(self.segments, self.maps, history):
-            f, vd, ad = row[:n], row[n:2 * n], row[2 * n:]
+            f, vd, ad = row[:n], row[n : 2 * n], row[2 * n :]
             u = v - vd
             q += vd * seg + ad * (0.5 * seg * seg) + Psi[k] @ u + Lam[k] @ f
             v = vd + ad * seg + Phi[k] @ u + Gamma[k] @ f

@@ -26,6 +26,7 @@ and offset torques) holds the tool at most that far off its path and tilted at m
 the damping raised with the stiffness's square root (the same damping ratio) as far as the
 explicit damping's stability allows.  Without friction (``ideal``) the gains stay as given.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -76,14 +77,16 @@ class TeacherConfig:
 
 def _tip_jacobian(model, ctx, tip, q):
     model.SetPositions(ctx, q)
-    J = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
-                                          model.world_frame(), model.world_frame())
+    J = model.CalcJacobianSpatialVelocity(
+        ctx, JacobianWrtVariable.kV, tip, np.zeros(3), model.world_frame(), model.world_frame()
+    )
     axis = model.CalcRelativeTransform(ctx, model.world_frame(), tip).rotation().matrix()[:, 2]
     return J, axis
 
 
-def friction_lags(config: TeacherConfig, J: np.ndarray, axis: np.ndarray, normal,
-                  breakaway) -> np.ndarray:
+def friction_lags(
+    config: TeacherConfig, J: np.ndarray, axis: np.ndarray, normal, breakaway
+) -> np.ndarray:
     """How far the joints' breakaway friction ``breakaway`` (N m per joint, any signs) can
     hold the tool off the teacher's reference at a pose (tip Jacobian ``J``, rows [w; v],
     tool axis ``axis``): ``[along the normal (m), across it (m), tilt (rad)]``, the worst
@@ -93,19 +96,33 @@ def friction_lags(config: TeacherConfig, J: np.ndarray, axis: np.ndarray, normal
     P_n = np.outer(n, n)
     P_a = np.eye(3) - np.outer(axis, axis)
     K = c.tangential_stiffness * (np.eye(3) - P_n) + c.normal_stiffness * P_n
-    K_q = (J[3:].T @ K @ J[3:] + c.orientation_stiffness * J[:3].T @ P_a @ J[:3]
-           + c.posture_stiffness * np.eye(J.shape[1]))
-    C = J @ np.linalg.inv(K_q)               # the tip's twist per joint torque
+    K_q = (
+        J[3:].T @ K @ J[3:]
+        + c.orientation_stiffness * J[:3].T @ P_a @ J[:3]
+        + c.posture_stiffness * np.eye(J.shape[1])
+    )
+    C = J @ np.linalg.inv(K_q)  # the tip's twist per joint torque
     tau = np.abs(np.asarray(breakaway, float))
     across = np.linalg.svd(np.eye(3) - P_n)[0][:, :2].T
     tilted = np.linalg.svd(P_a)[0][:, :2].T
-    return np.array([np.abs(n @ C[3:]) @ tau,
-                     max(np.abs(d @ C[3:]) @ tau for d in across),
-                     max(np.abs(d @ C[:3]) @ tau for d in tilted)])
+    return np.array(
+        [
+            np.abs(n @ C[3:]) @ tau,
+            max(np.abs(d @ C[3:]) @ tau for d in across),
+            max(np.abs(d @ C[:3]) @ tau for d in tilted),
+        ]
+    )
 
 
-def friction_matched(config: TeacherConfig, model: MultibodyPlant, tip_frame: Frame,
-                     poses, normal, breakaway, time_step: float) -> TeacherConfig:
+def friction_matched(
+    config: TeacherConfig,
+    model: MultibodyPlant,
+    tip_frame: Frame,
+    poses,
+    normal,
+    breakaway,
+    time_step: float,
+) -> TeacherConfig:
     """``config`` with its stiffnesses raised so that at every joint pose in ``poses`` the
     breakaway friction holds the tool within ``friction_lag_m`` along and across the normal
     and ``friction_tilt_deg`` of tilt (:func:`friction_lags`), the dampings raised with the
@@ -113,20 +130,28 @@ def friction_matched(config: TeacherConfig, model: MultibodyPlant, tip_frame: Fr
     ``time_step`` would pass ``max_damping_step_ratio``.  Unchanged where the lags are null
     or there is no friction."""
     from dataclasses import replace
+
     c = config
     tau = np.abs(np.asarray(breakaway, float)) if breakaway is not None else None
-    if (c.friction_lag_m is None and c.friction_tilt_deg is None) or tau is None \
-            or not np.any(tau):
+    if (
+        (c.friction_lag_m is None and c.friction_tilt_deg is None)
+        or tau is None
+        or not np.any(tau)
+    ):
         return c
     inf = np.inf
-    limits = np.array([inf if c.friction_lag_m is None else c.friction_lag_m,
-                       inf if c.friction_lag_m is None else c.friction_lag_m,
-                       inf if c.friction_tilt_deg is None else np.radians(c.friction_tilt_deg)])
+    limits = np.array(
+        [
+            inf if c.friction_lag_m is None else c.friction_lag_m,
+            inf if c.friction_lag_m is None else c.friction_lag_m,
+            inf if c.friction_tilt_deg is None else np.radians(c.friction_tilt_deg),
+        ]
+    )
     ctx = model.CreateDefaultContext()
     frames = [_tip_jacobian(model, ctx, tip_frame, q) for q in poses]
     names = ("normal", "tangential", "orientation")
     out = replace(c)
-    for _ in range(8):              # the stiffnesses are coupled through the joints
+    for _ in range(8):  # the stiffnesses are coupled through the joints
         lag = np.max([friction_lags(out, J, a, normal, tau) for J, a in frames], axis=0)
         scale = np.maximum(lag / limits, 1.0)
         if np.all(scale <= 1.0 + 1e-3):
@@ -139,10 +164,14 @@ def friction_matched(config: TeacherConfig, model: MultibodyPlant, tip_frame: Fr
     # Lower the raised Cartesian damping (the joints' own stays) where a joint's explicit
     # damping ratio would pass the cap (or what the given gains had, if more), at least back
     # to what was given.
-    given = np.max([_damping_step_ratio(model, ctx, tip_frame, c, q, normal, time_step)
-                    for q in poses], axis=0)
-    raised = np.max([_damping_step_ratio(model, ctx, tip_frame, out, q, normal, time_step)
-                     for q in poses], axis=0)
+    given = np.max(
+        [_damping_step_ratio(model, ctx, tip_frame, c, q, normal, time_step) for q in poses],
+        axis=0,
+    )
+    raised = np.max(
+        [_damping_step_ratio(model, ctx, tip_frame, out, q, normal, time_step) for q in poses],
+        axis=0,
+    )
     room = np.maximum(c.max_damping_step_ratio, given) - given
     rise = raised - given
     f = float(np.min(np.where(rise > 1e-12, room / np.maximum(rise, 1e-12), 1.0).clip(0, 1)))
@@ -160,8 +189,7 @@ def _damping_step_ratio(model, ctx, tip, c: TeacherConfig, q, normal, dt) -> np.
     P_n = np.outer(n, n)
     J, a = _tip_jacobian(model, ctx, tip, q)
     D = c.tangential_damping * (np.eye(3) - P_n) + c.normal_damping * P_n
-    D_rot = c.orientation_damping * (np.eye(3) - np.outer(a, a)) \
-        + c.axial_damping * np.outer(a, a)
+    D_rot = c.orientation_damping * (np.eye(3) - np.outer(a, a)) + c.axial_damping * np.outer(a, a)
     D_q = J[3:].T @ D @ J[3:] + J[:3].T @ D_rot @ J[:3] + np.diag(c.joint_damping)
     return dt * np.diag(D_q) / np.diag(model.CalcMassMatrix(ctx))
 
@@ -176,12 +204,26 @@ class CartesianImpedanceTeacher(LeafSystem):
     its stiffness (:func:`friction_matched`, at ``q_ref`` and ``poses``); None: none.
     """
 
-    def __init__(self, model: MultibodyPlant, tip_frame: Frame, board_normal, times, position,
-                 velocity, force, q_ref, config: TeacherConfig, contact_stiffness: float,
-                 time_step: float, breakaway=None, poses=()):
+    def __init__(
+        self,
+        model: MultibodyPlant,
+        tip_frame: Frame,
+        board_normal,
+        times,
+        position,
+        velocity,
+        force,
+        q_ref,
+        config: TeacherConfig,
+        contact_stiffness: float,
+        time_step: float,
+        breakaway=None,
+        poses=(),
+    ):
         super().__init__()
-        config = friction_matched(config, model, tip_frame, [q_ref, *poses], board_normal,
-                                  breakaway, time_step)
+        config = friction_matched(
+            config, model, tip_frame, [q_ref, *poses], board_normal, breakaway, time_step
+        )
         #: The gains in use (raised against the friction: :func:`friction_matched`).
         self.config = config
         n = np.asarray(board_normal, float)
@@ -194,8 +236,9 @@ class CartesianImpedanceTeacher(LeafSystem):
         self._D = c.tangential_damping * P_t + c.normal_damping * P_n
         self._force = np.asarray(force, float)
         # Reference moved into the board by the expected penetration f_d / k_contact.
-        self._pos = np.asarray(position, float) - np.outer(self._force / contact_stiffness,
-                                                           self._n)
+        self._pos = np.asarray(position, float) - np.outer(
+            self._force / contact_stiffness, self._n
+        )
         self._vel = np.asarray(velocity, float)
         self._t0 = float(times[0])
         #: Update period (the controller's) and the reference's sample spacing.
@@ -222,23 +265,28 @@ class CartesianImpedanceTeacher(LeafSystem):
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         self.torque_output = self.DeclareStateOutputPort("torque", self._torque_group)
-        self.force_command_output = self.DeclareStateOutputPort("force_command",
-                                                                self._command_group)
+        self.force_command_output = self.DeclareStateOutputPort(
+            "force_command", self._command_group
+        )
 
     def _check_damping(self, q: np.ndarray, dt: float) -> None:
         """Refuse gains whose explicit discrete damping would be unstable at ``dt``."""
         m, ctx, c = self._model, self._ctx, self._cfg
         m.SetPositions(ctx, q)
-        J = m.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, self._tip, self._zero3,
-                                          self._world, self._world)
+        J = m.CalcJacobianSpatialVelocity(
+            ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world
+        )
         a = m.CalcRelativeTransform(ctx, self._world, self._tip).rotation().matrix()[:, 2]
-        D_rot = c.orientation_damping * (np.eye(3) - np.outer(a, a)) \
-            + c.axial_damping * np.outer(a, a)
+        D_rot = c.orientation_damping * (np.eye(3) - np.outer(a, a)) + c.axial_damping * np.outer(
+            a, a
+        )
         D = J[3:].T @ self._D @ J[3:] + J[:3].T @ D_rot @ J[:3] + np.diag(self._joint_damping)
         ratio = dt * np.diag(D) / np.diag(m.CalcMassMatrix(ctx))
         if ratio.max() >= 1.0:
-            raise ValueError(f"TeacherConfig: damping too high for a {dt} s step on joint "
-                             f"{int(ratio.argmax()) + 1} (d dt / M_ii = {ratio.max():.2f} >= 1)")
+            raise ValueError(
+                f"TeacherConfig: damping too high for a {dt} s step on joint "
+                f"{int(ratio.argmax()) + 1} (d dt / M_ii = {ratio.max():.2f} >= 1)"
+            )
 
     def _index(self, t: float) -> int:
         return min(max(int(round((t - self._t0) / self._grid)), 0), self._last)
@@ -257,30 +305,47 @@ class CartesianImpedanceTeacher(LeafSystem):
         xd.set_value(self._command_group, [self._force[k]])
         error = self._force[k] - self.felt_force_input.Eval(context)[0]
         if self._force[k] <= 0.0:
-            error = 0.0            # not pressing: nothing to correct (and no wind-up)
+            error = 0.0  # not pressing: nothing to correct (and no wind-up)
         xd.set_value(self._feel_group, [integral + self._dt * self._cfg.force_feel_rate * error])
 
     def _torque(self, context: Context, k: int, integral: float) -> np.ndarray:
         x = self.state_input.Eval(context)
-        q, v = x[: self._nq], x[self._nq:]
+        q, v = x[: self._nq], x[self._nq :]
         m, ctx, c = self._model, self._ctx, self._cfg
         m.SetPositions(ctx, q)
         X = m.CalcRelativeTransform(ctx, self._world, self._tip)
-        J = m.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, self._tip, self._zero3,
-                                          self._world, self._world)
+        J = m.CalcJacobianSpatialVelocity(
+            ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world
+        )
         Jw, Jv = J[:3], J[3:]
         pdot = Jv @ v
         omega = Jw @ v
         push = self._force[k] + integral
-        F = self._K @ (self._pos[k] - X.translation()) + self._D @ (self._vel[k] - pdot) \
+        F = (
+            self._K @ (self._pos[k] - X.translation())
+            + self._D @ (self._vel[k] - pdot)
             - self._n * push
+        )
         axis = X.rotation().matrix()[:, 2]
         w_axial = (omega @ axis) * axis
         # axis x (-n), written out (np.cross costs more than the rest of this method).
         m_ = self._neg_n
-        align = np.array([axis[1] * m_[2] - axis[2] * m_[1], axis[2] * m_[0] - axis[0] * m_[2],
-                          axis[0] * m_[1] - axis[1] * m_[0]])
-        T = c.orientation_stiffness * align \
-            - c.orientation_damping * (omega - w_axial) - c.axial_damping * w_axial
-        return -m.CalcGravityGeneralizedForces(ctx) + Jv.T @ F + Jw.T @ T \
-            + c.posture_stiffness * (self._q_ref - q) - self._joint_damping * v
+        align = np.array(
+            [
+                axis[1] * m_[2] - axis[2] * m_[1],
+                axis[2] * m_[0] - axis[0] * m_[2],
+                axis[0] * m_[1] - axis[1] * m_[0],
+            ]
+        )
+        T = (
+            c.orientation_stiffness * align
+            - c.orientation_damping * (omega - w_axial)
+            - c.axial_damping * w_axial
+        )
+        return (
+            -m.CalcGravityGeneralizedForces(ctx)
+            + Jv.T @ F
+            + Jw.T @ T
+            + c.posture_stiffness * (self._q_ref - q)
+            - self._joint_damping * v
+        )

@@ -3,6 +3,7 @@
 Part of the *baseline* press (foundation demo), built around Drake's
 ``JointStiffnessController``; the paper's controllers replace it in the reproduction diagram.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -35,6 +36,6 @@ class TipForceFeedforward(LeafSystem):
         x = self.state_input.Eval(context)
         self._model.SetPositions(self._context, x[: self._nq])
         J = self._model.CalcJacobianTranslationalVelocity(
-            self._context, JacobianWrtVariable.kV, self._tip, np.zeros(3), self._world,
-            self._world)
+            self._context, JacobianWrtVariable.kV, self._tip, np.zeros(3), self._world, self._world
+        )
         out.SetFromVector(J.T @ (self._push * self.force_input.Eval(context)[0]))

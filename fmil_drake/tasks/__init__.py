@@ -7,6 +7,7 @@ regulates, its success measures and plots, and its packaged scenario.  Everythin
 (observer, Kalman filter, learning, controller, pipeline, verdict, trials) is shared and never
 asks which task runs.  ``docs/TASKS.md`` shows how to add one.
 """
+
 from .base import Task, TaskRun
 from .registry import get_task, register_task, task_names
 

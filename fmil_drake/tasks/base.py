@@ -24,6 +24,7 @@ A task is an instance of a :class:`Task` subclass, registered by name
 
 Nothing else in the package asks which task runs.  ``docs/TASKS.md`` walks through a task.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -43,14 +44,15 @@ class NoSettings:
 class TaskRun:
     """A finished reproduction, as a task's success measures see it (ground truth allowed:
     these are evaluations, never in the control loop)."""
+
     scenario: object
-    t: np.ndarray              # (T,) s
+    t: np.ndarray  # (T,) s
     #: (T,) the skill's working phase (between the approach and the retreat).
     active: np.ndarray
-    tip: np.ndarray            # (T, 3) simulated tool tip (FK of the joint positions)
-    path: np.ndarray           # (T, 3) the generated path the tip was to follow
-    normal_force: np.ndarray   # (T,) true contact force along the real surface's normal (N)
-    in_contact: np.ndarray     # (T,) the tool touches the surface
+    tip: np.ndarray  # (T, 3) simulated tool tip (FK of the joint positions)
+    path: np.ndarray  # (T, 3) the generated path the tip was to follow
+    normal_force: np.ndarray  # (T,) true contact force along the real surface's normal (N)
+    in_contact: np.ndarray  # (T,) the tool touches the surface
     desired_force: np.ndarray  # (T,) the generated force profile (N)
     #: The real surface (after reproduction.board_offset_m / board_tilt_deg): centre, normal.
     surface_center: np.ndarray
@@ -62,6 +64,7 @@ class TaskRun:
 
 class Task:
     """Base class of a task; subclasses override what differs (see the module docstring)."""
+
     #: The name scenarios give (``task: NAME``) and the name of its settings section.
     name: str = ""
     #: The task section's dataclass.
@@ -111,6 +114,7 @@ class Task:
         ``force_N`` where none was measured (``force_layer.nominal_stiffness_N_per_m`` null):
         a pen's order by default."""
         from ..systems.force_layer import DEFAULT_STIFFNESS_PRIOR_N_PER_M
+
         return DEFAULT_STIFFNESS_PRIOR_N_PER_M
 
     def scenario_defaults(self, data: dict) -> dict:

@@ -22,6 +22,7 @@ The teacher's stroke spacing comes from the same contact: :class:`SpongeContact`
 patch from the sponge's hydroelastic modulus and radius, and the band it wipes at the force
 goal (:meth:`CleaningTask.resolved`).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
@@ -92,6 +93,7 @@ class SpongeContact:
     to its centre; pressed d deep (h = R - d the centre's height) the patch is a disk of
     radius sqrt(R^2 - h^2), the pressure at rho from its centre E (1 - sqrt(h^2 + rho^2)/R),
     and the force F(d) = 2 pi E (R^2/6 - h^2/2 + h^3/(3R)) (about pi E d^2 when shallow)."""
+
     radius_m: float
     modulus_Pa: float
 
@@ -102,17 +104,17 @@ class SpongeContact:
 
     def force(self, depth: float) -> float:
         R, h = self.radius_m, self.radius_m - float(np.clip(depth, 0.0, self.radius_m))
-        return 2.0 * np.pi * self.modulus_Pa * (R * R / 6 - h * h / 2 + h ** 3 / (3 * R))
+        return 2.0 * np.pi * self.modulus_Pa * (R * R / 6 - h * h / 2 + h**3 / (3 * R))
 
     def depth(self, force: float) -> float:
         """The compression (m) that presses ``force`` (N)."""
         from scipy.optimize import brentq
+
         if force <= 0:
             return 0.0
         if force >= self.force(self.radius_m):
             raise ValueError(f"SpongeContact: {force} N is past the sphere's whole depth")
-        return float(brentq(lambda d: self.force(d) - force, 0.0, self.radius_m,
-                            xtol=1e-12))
+        return float(brentq(lambda d: self.force(d) - force, 0.0, self.radius_m, xtol=1e-12))
 
     def patch_area(self, force: float) -> float:
         d = self.depth(force)
@@ -144,6 +146,7 @@ def _sponge_contact(url: str) -> SpongeContact:
     from pydrake.multibody.plant import MultibodyPlant
 
     from ..world.scene import make_parser
+
     plant = MultibodyPlant(0.0)
     scene_graph = SceneGraph()
     plant.RegisterAsSourceForSceneGraph(scene_graph)
@@ -153,12 +156,19 @@ def _sponge_contact(url: str) -> SpongeContact:
     for gid in inspector.GetAllGeometryIds():
         props = inspector.GetProximityProperties(gid)
         shape = inspector.GetShape(gid)
-        if (props is not None and isinstance(shape, Sphere)
-                and props.HasProperty("hydroelastic", "hydroelastic_modulus")):
-            return SpongeContact(float(shape.radius()),
-                                 float(props.GetProperty("hydroelastic", "hydroelastic_modulus")))
-    raise InputError(f"{url}: no compliant hydroelastic sphere (drake:hydroelastic_modulus) "
-                     "to predict the sponge's contact patch from")
+        if (
+            props is not None
+            and isinstance(shape, Sphere)
+            and props.HasProperty("hydroelastic", "hydroelastic_modulus")
+        ):
+            return SpongeContact(
+                float(shape.radius()),
+                float(props.GetProperty("hydroelastic", "hydroelastic_modulus")),
+            )
+    raise InputError(
+        f"{url}: no compliant hydroelastic sphere (drake:hydroelastic_modulus) "
+        "to predict the sponge's contact patch from"
+    )
 
 
 def _rows(lo: float, hi: float, spacing: float, jitter: float, rng) -> np.ndarray:
@@ -172,8 +182,13 @@ def _rows(lo: float, hi: float, spacing: float, jitter: float, rng) -> np.ndarra
     return y
 
 
-def _boustrophedon(x_half: float, rows: np.ndarray, samples_per_m: float = 4000.0,
-                   end_extra: float = 0.0, turns_beyond: bool = False) -> np.ndarray:
+def _boustrophedon(
+    x_half: float,
+    rows: np.ndarray,
+    samples_per_m: float = 4000.0,
+    end_extra: float = 0.0,
+    turns_beyond: bool = False,
+) -> np.ndarray:
     """Points (N, 2) along rows ``rows`` (y values) from -x_half to +x_half and back,
     neighbouring rows joined by half-circles that bulge to +-x_half (the rows end a turn's
     radius before; ``turns_beyond``: the rows run to +-x_half and the turns bulge a radius
@@ -188,18 +203,23 @@ def _boustrophedon(x_half: float, rows: np.ndarray, samples_per_m: float = 4000.
         else:
             r_next_in, r_prev_in = r_next, r_prev
         # (The radii are signed: negative where the rows run downwards.)
-        a = -direction * (x_half - abs(r_prev_in)) if k > 0 else \
-            -direction * (x_half + end_extra)
-        b = direction * (x_half - abs(r_next_in)) if k + 1 < len(rows) else \
-            direction * (x_half + end_extra)
+        a = -direction * (x_half - abs(r_prev_in)) if k > 0 else -direction * (x_half + end_extra)
+        b = (
+            direction * (x_half - abs(r_next_in))
+            if k + 1 < len(rows)
+            else direction * (x_half + end_extra)
+        )
         n = max(2, int(abs(b - a) * samples_per_m))
         pts.append(np.column_stack([np.linspace(a, b, n), np.full(n, y)]))
         if k + 1 < len(rows):
             m = max(8, int(np.pi * r_next * samples_per_m))
             phi = np.linspace(-0.5 * np.pi, 0.5 * np.pi, m)[1:-1]
             cx, cy = b, y + r_next
-            pts.append(np.column_stack([cx + direction * abs(r_next) * np.cos(phi),
-                                        cy + r_next * np.sin(phi)]))
+            pts.append(
+                np.column_stack(
+                    [cx + direction * abs(r_next) * np.cos(phi), cy + r_next * np.sin(phi)]
+                )
+            )
         direction = -direction
     return np.concatenate(pts)
 
@@ -218,28 +238,32 @@ def stroke_pattern(cfg: CleaningConfig, rng: np.random.Generator) -> np.ndarray:
     """The stroke (N, 2) in the region's frame (centred, metres), evenly sampled along it."""
     w, h = cfg.region_m
     if cfg.wiping_width_m is None or cfg.stroke_spacing_m is None:
-        raise ValueError("stroke_pattern: resolve the wiping width and the stroke spacing "
-                         "first (CleaningTask.resolved)")
+        raise ValueError(
+            "stroke_pattern: resolve the wiping width and the stroke spacing "
+            "first (CleaningTask.resolved)"
+        )
     R = 0.5 * cfg.wiping_width_m
     inset = cfg.edge_inset_fraction * R
     if cfg.pattern == "zigzag":
-        rows = _rows(-0.5 * h + inset, 0.5 * h - inset, cfg.stroke_spacing_m,
-                     cfg.spacing_jitter, rng)
+        rows = _rows(
+            -0.5 * h + inset, 0.5 * h - inset, cfg.stroke_spacing_m, cfg.spacing_jitter, rng
+        )
         # A person wipes each row to its end and turns over the edge: the rows run to the
         # inset and the turns bulge past it (turned inside, a row's end left the region's
         # edge between two turns on one side unwiped: 5 % of a 12 x 8 cm region at 6 N).
-        return _resample(_boustrophedon(0.5 * w - inset, rows[::-1], turns_beyond=True),
-                         5e-4)
+        return _resample(_boustrophedon(0.5 * w - inset, rows[::-1], turns_beyond=True), 5e-4)
     # circular: loops of radius r whose centre runs along rows 2r + R apart (each row's
     # loops wipe a band r + R either side of it; R half the wiping width).
     r = cfg.circle_radius_m
     reach = r + inset
-    rows = _rows(-0.5 * h + reach, 0.5 * h - reach, 2.0 * r + R, cfg.spacing_jitter, rng) \
-        if h > 2 * reach else np.array([0.0])
+    rows = (
+        _rows(-0.5 * h + reach, 0.5 * h - reach, 2.0 * r + R, cfg.spacing_jitter, rng)
+        if h > 2 * reach
+        else np.array([0.0])
+    )
     # The loops' radius is blended in over the first loop and out over the last: the rows
     # run a radius farther there.
-    centre = _resample(_boustrophedon(max(0.5 * w - reach, 1e-3), rows[::-1],
-                                      end_extra=r), 2e-4)
+    centre = _resample(_boustrophedon(max(0.5 * w - reach, 1e-3), rows[::-1], end_extra=r), 2e-4)
     s = _arc_length(centre)
     theta = 2.0 * np.pi * s / cfg.stroke_spacing_m
     loops = centre + r * np.column_stack([np.cos(theta), np.sin(theta)])
@@ -248,8 +272,9 @@ def stroke_pattern(cfg: CleaningConfig, rng: np.random.Generator) -> np.ndarray:
     return _resample(centre + blend * (loops - centre), 5e-4)
 
 
-def stroke_recording(cfg: CleaningConfig, rng: np.random.Generator
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def stroke_recording(
+    cfg: CleaningConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """A person's wiping stroke as a recording: times (N,) in 0..1 and positions (N, 2).
 
     The speed along the stroke is slower in the turns (``turn_slowdown_m``) and modulated by a
@@ -279,6 +304,7 @@ def stroke_recording(cfg: CleaningConfig, rng: np.random.Generator
 def region_frame(scenario) -> tuple[np.ndarray, np.ndarray]:
     """Centre and in-plane axes (3, 2) of the region on the assumed surface."""
     from ..world.scene import board_pose
+
     X = board_pose(scenario.board.center, scenario.board_normal)
     return X.translation(), X.rotation().matrix()[:, :2]
 
@@ -292,11 +318,13 @@ def region_cells(cfg: CleaningConfig) -> tuple[np.ndarray, int]:
     return np.stack(np.meshgrid(xs, ys, indexing="xy"), -1).reshape(-1, 2), len(xs)
 
 
-def disk_coverage(cfg: CleaningConfig, centre: np.ndarray, axes: np.ndarray,
-                  points: np.ndarray, radii) -> tuple[float, np.ndarray, np.ndarray]:
+def disk_coverage(
+    cfg: CleaningConfig, centre: np.ndarray, axes: np.ndarray, points: np.ndarray, radii
+) -> tuple[float, np.ndarray, np.ndarray]:
     """Share of the region's cells within ``radii`` (one, or one per point) of a point
     (N, 3), projected into the region's plane; also the cells (M, 2) and the wiped mask."""
     from scipy.spatial import cKDTree
+
     cells, _ = region_cells(cfg)
     wiped = np.zeros(len(cells), bool)
     pts = (np.atleast_2d(np.asarray(points, float)) - centre) @ axes
@@ -310,43 +338,47 @@ def disk_coverage(cfg: CleaningConfig, centre: np.ndarray, axes: np.ndarray,
     return float(wiped.mean()), cells, wiped
 
 
-def triangle_coverage(cfg: CleaningConfig, centre: np.ndarray, axes: np.ndarray,
-                      triangles: np.ndarray, chunk: int = 20000
-                      ) -> tuple[float, np.ndarray, np.ndarray]:
+def triangle_coverage(
+    cfg: CleaningConfig,
+    centre: np.ndarray,
+    axes: np.ndarray,
+    triangles: np.ndarray,
+    chunk: int = 20000,
+) -> tuple[float, np.ndarray, np.ndarray]:
     """Share of the region's cells whose centre lies inside one of ``triangles`` (K, 3, 3),
     projected into the region's plane (a patch's pressing faces: they tile it, so every cell
     under the pressing part of a patch is counted once); also the cells and the mask."""
     cells, nx = region_cells(cfg)
     ny = len(cells) // nx
     wiped = np.zeros((ny, nx), bool)
-    tri = (np.asarray(triangles, float).reshape(-1, 3, 3) - centre) @ axes     # (K, 3, 2)
+    tri = (np.asarray(triangles, float).reshape(-1, 3, 3) - centre) @ axes  # (K, 3, 2)
     if not len(tri):
         return 0.0, cells, wiped.ravel()
     c = cfg.coverage_cell_m
     w, h = cfg.region_m
     lo = np.floor((tri.min(axis=1) + [0.5 * w, 0.5 * h]) / c - 0.5).astype(int)
     span = int((np.ceil((tri.max(axis=1) - tri.min(axis=1)) / c) + 2).max())
-    off = np.stack(np.meshgrid(np.arange(span), np.arange(span), indexing="xy"), -1
-                   ).reshape(-1, 2)
+    off = np.stack(np.meshgrid(np.arange(span), np.arange(span), indexing="xy"), -1).reshape(-1, 2)
     for s in range(0, len(tri), chunk):
-        T, L = tri[s:s + chunk], lo[s:s + chunk]
-        ij = L[:, None, :] + off[None]                                    # (k, S, 2)
+        T, L = tri[s : s + chunk], lo[s : s + chunk]
+        ij = L[:, None, :] + off[None]  # (k, S, 2)
         q = (ij + 0.5) * c - [0.5 * w, 0.5 * h]
         a, b, d = T[:, None, 0], T[:, None, 1], T[:, None, 2]
 
         def side(u, v, q=q):
-            return (v[..., 0] - u[..., 0]) * (q[..., 1] - u[..., 1]) \
-                - (v[..., 1] - u[..., 1]) * (q[..., 0] - u[..., 0])
+            return (v[..., 0] - u[..., 0]) * (q[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (
+                q[..., 0] - u[..., 0]
+            )
+
         s1, s2, s3 = side(a, b), side(b, d), side(d, a)
-        inside = (((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0)))
+        inside = ((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0))
         inside &= (ij[..., 0] >= 0) & (ij[..., 0] < nx) & (ij[..., 1] >= 0) & (ij[..., 1] < ny)
         wiped[ij[..., 1][inside], ij[..., 0][inside]] = True
     wiped = wiped.ravel()
     return float(wiped.mean()), cells, wiped
 
 
-def contact_patch_probe(tool_geometries, surface_geometries, period: float,
-                        pressure: float):
+def contact_patch_probe(tool_geometries, surface_geometries, period: float, pressure: float):
     """A Drake system sampling the plant's hydroelastic contact surfaces between the tool and
     the surface (geometry ids) every ``period`` s; evaluation only, nothing in the loop reads
     it.  Input ``contact_results_input``; ``result()`` after the run, per sample: the time,
@@ -370,14 +402,21 @@ def _probe_class():
             self._surface = set(surface_geometries)
             self._pressure = float(pressure)
             self.contact_results_input = self.DeclareAbstractInputPort(
-                "contact_results", AbstractValue.Make(ContactResults()))
+                "contact_results", AbstractValue.Make(ContactResults())
+            )
             self.DeclareInitializationPublishEvent(self._reset)
             self.DeclarePeriodicPublishEvent(float(period), 0.0, self._sample)
             self._reset(None)
 
         def _reset(self, context):
-            self._t, self._n, self._area, self._force, self._tri, self._tri_t = \
-                [], [], [], [], [], []
+            self._t, self._n, self._area, self._force, self._tri, self._tri_t = (
+                [],
+                [],
+                [],
+                [],
+                [],
+                [],
+            )
 
         def _sample(self, context):
             results = self.contact_results_input.Eval(context)
@@ -391,15 +430,17 @@ def _probe_class():
                 n += 1
                 area += s.total_area()
                 force += float(np.linalg.norm(info.F_Ac_W().translational()))
-                mesh, field = ((s.tri_mesh_W(), s.tri_e_MN()) if s.is_triangle()
-                               else (s.poly_mesh_W(), s.poly_e_MN()))
+                mesh, field = (
+                    (s.tri_mesh_W(), s.tri_e_MN())
+                    if s.is_triangle()
+                    else (s.poly_mesh_W(), s.poly_e_MN())
+                )
                 verts = None
                 for f in range(s.num_faces()):
                     if field.EvaluateCartesian(f, s.centroid(f)) < self._pressure:
                         continue
                     if verts is None:
-                        verts = np.array([mesh.vertex(v) for v in
-                                          range(mesh.num_vertices())])
+                        verts = np.array([mesh.vertex(v) for v in range(mesh.num_vertices())])
                     e = mesh.element(f)
                     k = [e.vertex(j) for j in range(e.num_vertices())]
                     for j in range(1, len(k) - 1):
@@ -411,13 +452,15 @@ def _probe_class():
             self._force.append(force)
 
         def result(self) -> dict:
-            return {"t": np.asarray(self._t), "patches": np.asarray(self._n),
-                    "area_m2": np.asarray(self._area),
-                    "force_N": np.asarray(self._force),
-                    "triangles": (np.asarray(self._tri) if self._tri
-                                  else np.zeros((0, 3, 3))),
-                    "triangle_sample": np.asarray(self._tri_t, int),
-                    "pressure_Pa": self._pressure}
+            return {
+                "t": np.asarray(self._t),
+                "patches": np.asarray(self._n),
+                "area_m2": np.asarray(self._area),
+                "force_N": np.asarray(self._force),
+                "triangles": (np.asarray(self._tri) if self._tri else np.zeros((0, 3, 3))),
+                "triangle_sample": np.asarray(self._tri_t, int),
+                "pressure_Pa": self._pressure,
+            }
 
     return ContactPatchProbe
 
@@ -434,51 +477,74 @@ class CleaningTask(Task):
     tool_url = model_url("sponge/sponge.sdf")
     extent_field = "cleaning.region_m"
     measure_docs = {
-        "coverage_fraction": ("-", "share of the region the simulated contact wiped (see "
-                              "coverage_footprint)"),
-        "coverage_footprint": ("-", "contact_surface: the hydroelastic patches' faces pressing "
-                               "at least wiping_pressure_Pa; sphere_overlap: the contact "
-                               "sphere's overlap with the surface (point contact)"),
+        "coverage_fraction": (
+            "-",
+            "share of the region the simulated contact wiped (see coverage_footprint)",
+        ),
+        "coverage_footprint": (
+            "-",
+            "contact_surface: the hydroelastic patches' faces pressing "
+            "at least wiping_pressure_Pa; sphere_overlap: the contact "
+            "sphere's overlap with the surface (point contact)",
+        ),
         "contact_patch_area_mean_m2": ("m^2", "the contact patch's mean area while wiping"),
-        "stroke_spacing_m": ("m", "the teacher's stroke spacing (derived from the patch)")}
+        "stroke_spacing_m": ("m", "the teacher's stroke spacing (derived from the patch)"),
+    }
     figures = [("coverage.png", "Which part of the region did the pad wipe, pressing?")]
 
     def validate(self, scenario) -> None:
         cfg = self.settings(scenario)
         if cfg.pattern not in ("zigzag", "circular"):
-            raise InputError(f"cleaning.pattern: expected 'zigzag' or 'circular', got "
-                             f"{cfg.pattern!r}")
+            raise InputError(
+                f"cleaning.pattern: expected 'zigzag' or 'circular', got {cfg.pattern!r}"
+            )
         if len(cfg.region_m) != 2 or not all(v > 0 for v in cfg.region_m):
-            raise InputError(f"cleaning.region_m: expected [width, height], both positive, "
-                             f"got {cfg.region_m!r}")
-        for name in ("pad_diameter_m", "stroke_spacing_m", "circle_radius_m",
-                     "coverage_cell_m", "wiping_width_m", "wiping_pressure_Pa",
-                     "contact_sample_period_s"):
+            raise InputError(
+                f"cleaning.region_m: expected [width, height], both positive, got {cfg.region_m!r}"
+            )
+        for name in (
+            "pad_diameter_m",
+            "stroke_spacing_m",
+            "circle_radius_m",
+            "coverage_cell_m",
+            "wiping_width_m",
+            "wiping_pressure_Pa",
+            "contact_sample_period_s",
+        ):
             value = getattr(cfg, name)
             if value is not None and not value > 0:
                 raise InputError(f"cleaning.{name}: must be positive, got {value!r}")
         if min(cfg.region_m) <= cfg.pad_diameter_m:
-            raise InputError(f"cleaning.region_m: {cfg.region_m} is not larger than the pad "
-                             f"({cfg.pad_diameter_m} m across); wipe it in one press")
+            raise InputError(
+                f"cleaning.region_m: {cfg.region_m} is not larger than the pad "
+                f"({cfg.pad_diameter_m} m across); wipe it in one press"
+            )
         if cfg.coverage_force_N is not None and not cfg.coverage_force_N >= 0:
-            raise InputError(f"cleaning.coverage_force_N: must be >= 0 (or null), got "
-                             f"{cfg.coverage_force_N!r}")
+            raise InputError(
+                f"cleaning.coverage_force_N: must be >= 0 (or null), got {cfg.coverage_force_N!r}"
+            )
         if not 0 < cfg.coverage_force_fraction <= 1:
-            raise InputError("cleaning.coverage_force_fraction: expected 0 < x <= 1, got "
-                             f"{cfg.coverage_force_fraction!r}")
+            raise InputError(
+                "cleaning.coverage_force_fraction: expected 0 < x <= 1, got "
+                f"{cfg.coverage_force_fraction!r}"
+            )
         if not cfg.max_coverage_force_N >= 0:
-            raise InputError("cleaning.max_coverage_force_N: must be >= 0, got "
-                             f"{cfg.max_coverage_force_N!r}")
+            raise InputError(
+                f"cleaning.max_coverage_force_N: must be >= 0, got {cfg.max_coverage_force_N!r}"
+            )
         if not 0 <= cfg.min_coverage_fraction <= 1:
-            raise InputError("cleaning.min_coverage_fraction: expected 0..1, got "
-                             f"{cfg.min_coverage_fraction!r}")
+            raise InputError(
+                f"cleaning.min_coverage_fraction: expected 0..1, got {cfg.min_coverage_fraction!r}"
+            )
         if not 0.0 <= cfg.spacing_jitter < 1.0 or not 0.0 <= cfg.speed_jitter < 1.0:
             raise InputError("cleaning.spacing_jitter, speed_jitter: expected 0 <= x < 1")
         r = self.resolved(scenario)
         if cfg.pattern == "zigzag" and r.stroke_spacing_m > r.wiping_width_m:
-            raise InputError(f"cleaning.stroke_spacing_m: {r.stroke_spacing_m} m leaves "
-                             f"stripes between the rows (the sponge wipes "
-                             f"{r.wiping_width_m:.4f} m across at the force goal)")
+            raise InputError(
+                f"cleaning.stroke_spacing_m: {r.stroke_spacing_m} m leaves "
+                f"stripes between the rows (the sponge wipes "
+                f"{r.wiping_width_m:.4f} m across at the force goal)"
+            )
 
     def coverage_force(self, scenario) -> float:
         """The pressing force (N) a wiped cell needs: ``cleaning.coverage_force_N``, or where
@@ -486,8 +552,9 @@ class CleaningTask(Task):
         cfg = self.settings(scenario)
         if cfg.coverage_force_N is not None:
             return float(cfg.coverage_force_N)
-        return float(min(cfg.max_coverage_force_N,
-                         cfg.coverage_force_fraction * scenario.force.goal_N))
+        return float(
+            min(cfg.max_coverage_force_N, cfg.coverage_force_fraction * scenario.force.goal_N)
+        )
 
     def sponge(self, scenario=None) -> SpongeContact:
         """The tool's hydroelastic contact law (the model file's sphere and modulus)."""
@@ -516,8 +583,13 @@ class CleaningTask(Task):
             # under e-series.  The pad starts 15 mm above the assumed surface, searches at
             # 20 mm/s (it touches down with about 0.4 N of overshoot) and its offset may reach
             # 30 mm (docs/RESULTS.md, "Cleaning").
-            "force_layer": {"admittance_gain": 0.004, "standoff_m": 0.015,
-                            "search_speed": 0.02, "max_speed": 0.02, "max_offset_m": 0.03},
+            "force_layer": {
+                "admittance_gain": 0.004,
+                "standoff_m": 0.015,
+                "search_speed": 0.02,
+                "max_speed": 0.02,
+                "max_offset_m": 0.03,
+            },
             # The pad on the surface for at least 98 % of the wiping, the force within 1 N
             # RMS at any pressing force (no share of the goal: 1 N is the floor).
             "checks": {"min_contact_fraction": 0.98, "force_rmse_fraction": 0.0},
@@ -546,14 +618,20 @@ class CleaningTask(Task):
         width = cfg.wiping_width_m
         if width is None:
             width = 2.0 * self.sponge(scenario).pressing_radius(
-                scenario.force.goal_N, self.wiping_pressure(scenario))
+                scenario.force.goal_N, self.wiping_pressure(scenario)
+            )
             if not width > 0:
-                raise InputError(f"cleaning: at force.goal_N {scenario.force.goal_N} N the "
-                                 "sponge's patch presses nowhere at the wiping pressure "
-                                 f"({self.wiping_pressure(scenario):.0f} Pa); raise the goal "
-                                 "or lower cleaning.coverage_force_N")
-        spacing = (width / (1.0 + cfg.spacing_jitter) if cfg.stroke_spacing_m is None
-                   else cfg.stroke_spacing_m)
+                raise InputError(
+                    f"cleaning: at force.goal_N {scenario.force.goal_N} N the "
+                    "sponge's patch presses nowhere at the wiping pressure "
+                    f"({self.wiping_pressure(scenario):.0f} Pa); raise the goal "
+                    "or lower cleaning.coverage_force_N"
+                )
+        spacing = (
+            width / (1.0 + cfg.spacing_jitter)
+            if cfg.stroke_spacing_m is None
+            else cfg.stroke_spacing_m
+        )
         return replace(cfg, wiping_width_m=float(width), stroke_spacing_m=float(spacing))
 
     def demonstration_label(self, scenario) -> str:
@@ -562,14 +640,23 @@ class CleaningTask(Task):
     def teaching_path(self, scenario, recording: int):
         from ..world.scene import board_pose
         from ..world.teaching import teaching_path
+
         cfg = self.resolved(scenario)
         rng = np.random.default_rng([scenario.seed, recording, 17])
         t, p = stroke_recording(cfg, rng)
         X = board_pose(scenario.board.center, scenario.board_normal).GetAsMatrix4()
         width = float(p[:, 0].max() - p[:, 0].min())
-        path = teaching_path(t, p, X, width, scenario.demonstration.duration_s,
-                             scenario.simulation.time_step, scenario.force.goal_N,
-                             scenario.force_profile, rng)
+        path = teaching_path(
+            t,
+            p,
+            X,
+            width,
+            scenario.demonstration.duration_s,
+            scenario.simulation.time_step,
+            scenario.force.goal_N,
+            scenario.force_profile,
+            rng,
+        )
         # teaching_path centres the stroke's bounding box on the board centre; put it back
         # where the pattern has it (the region's centre is its origin).
         shift = 0.5 * (p.min(axis=0) + p.max(axis=0))
@@ -585,7 +672,9 @@ class CleaningTask(Task):
         return contact_patch_probe(
             plant.GetCollisionGeometriesForBody(scene.pen_tip.body()),
             plant.GetCollisionGeometriesForBody(scene.board_surface.body()),
-            self.settings(scenario).contact_sample_period_s, self.wiping_pressure(scenario))
+            self.settings(scenario).contact_sample_period_s,
+            self.wiping_pressure(scenario),
+        )
 
     def wiped(self, run: TaskRun) -> dict:
         """What the run wiped: ``{fraction, cells, mask, footprint, patch_area}``.
@@ -603,58 +692,86 @@ class CleaningTask(Task):
             frac, cells, mask = triangle_coverage(cfg, centre, axes, tri)
             on = working & (probe["patches"] > 0)
             area = float(probe["area_m2"][on].mean()) if on.any() else 0.0
-            return {"fraction": frac, "cells": cells, "mask": mask,
-                    "footprint": "contact_surface", "patch_area": area}
+            return {
+                "fraction": frac,
+                "cells": cells,
+                "mask": mask,
+                "footprint": "contact_surface",
+                "patch_area": area,
+            }
         R = self.sponge(run.scenario).radius_m
         n_assumed = np.asarray(run.scenario.board_normal, float)
-        sphere = run.tip + R * n_assumed            # the tool's axis is kept along -n
+        sphere = run.tip + R * n_assumed  # the tool's axis is kept along -n
         depth = R - (sphere - run.surface_center) @ run.surface_normal
-        pressing = (run.active & run.in_contact & (depth > 0)
-                    & (run.normal_force >= self.coverage_force(run.scenario)))
+        pressing = (
+            run.active
+            & run.in_contact
+            & (depth > 0)
+            & (run.normal_force >= self.coverage_force(run.scenario))
+        )
         d = np.clip(depth[pressing], 0.0, R)
         radii = np.sqrt(2 * R * d - d * d)
         frac, cells, mask = disk_coverage(cfg, centre, axes, run.tip[pressing], radii)
-        area = float(np.mean(np.pi * radii ** 2)) if len(radii) else 0.0
-        return {"fraction": frac, "cells": cells, "mask": mask,
-                "footprint": "sphere_overlap", "patch_area": area}
+        area = float(np.mean(np.pi * radii**2)) if len(radii) else 0.0
+        return {
+            "fraction": frac,
+            "cells": cells,
+            "mask": mask,
+            "footprint": "sphere_overlap",
+            "patch_area": area,
+        }
 
     def measures(self, run: TaskRun) -> dict:
         cfg = self.resolved(run.scenario)
         w = self.wiped(run)
-        return {"coverage_fraction": w["fraction"],
-                "coverage_force_N": self.coverage_force(run.scenario),
-                "coverage_footprint": w["footprint"],
-                "contact_patch_area_mean_m2": w["patch_area"],
-                "wiping_pressure_Pa": self.wiping_pressure(run.scenario),
-                "wiping_width_m": cfg.wiping_width_m,
-                "stroke_spacing_m": cfg.stroke_spacing_m,
-                "region_m": list(cfg.region_m), "pattern": cfg.pattern}
+        return {
+            "coverage_fraction": w["fraction"],
+            "coverage_force_N": self.coverage_force(run.scenario),
+            "coverage_footprint": w["footprint"],
+            "contact_patch_area_mean_m2": w["patch_area"],
+            "wiping_pressure_Pa": self.wiping_pressure(run.scenario),
+            "wiping_width_m": cfg.wiping_width_m,
+            "stroke_spacing_m": cfg.stroke_spacing_m,
+            "region_m": list(cfg.region_m),
+            "pattern": cfg.pattern,
+        }
 
     def failures(self, run: TaskRun, measures: dict) -> list[dict]:
         cfg = self.settings(run.scenario)
         frac = measures["coverage_fraction"]
         if frac >= cfg.min_coverage_fraction:
             return []
-        how = (f"its contact patches pressing at least {measures['wiping_pressure_Pa']:.0f} Pa"
-               if measures["coverage_footprint"] == "contact_surface" else
-               f"pressing at least {measures['coverage_force_N']:g} N")
-        return [{"check": "coverage", "value": frac, "limit": cfg.min_coverage_fraction,
-                 "detail": f"the sponge wiped {100 * frac:.1f} % of the {cfg.region_m[0]:g} x "
-                           f"{cfg.region_m[1]:g} m region with {how} "
-                           f"(cleaning.min_coverage_fraction "
-                           f"{100 * cfg.min_coverage_fraction:.0f} %)"}]
+        how = (
+            f"its contact patches pressing at least {measures['wiping_pressure_Pa']:.0f} Pa"
+            if measures["coverage_footprint"] == "contact_surface"
+            else f"pressing at least {measures['coverage_force_N']:g} N"
+        )
+        return [
+            {
+                "check": "coverage",
+                "value": frac,
+                "limit": cfg.min_coverage_fraction,
+                "detail": f"the sponge wiped {100 * frac:.1f} % of the {cfg.region_m[0]:g} x "
+                f"{cfg.region_m[1]:g} m region with {how} "
+                f"(cleaning.min_coverage_fraction "
+                f"{100 * cfg.min_coverage_fraction:.0f} %)",
+            }
+        ]
 
     def replay_trace(self, run: TaskRun) -> tuple[np.ndarray, float]:
         """The wiped band: where the sponge presses at least coverage_force_N, as wide as
         the band it wipes at the force goal."""
-        return (run.active & run.in_contact
-                & (run.normal_force >= self.coverage_force(run.scenario)),
-                self.resolved(run.scenario).wiping_width_m)
+        return (
+            run.active & run.in_contact & (run.normal_force >= self.coverage_force(run.scenario)),
+            self.resolved(run.scenario).wiping_width_m,
+        )
 
     def plots(self, run: TaskRun, measures: dict, out_dir: Path) -> list[str]:
         import matplotlib
+
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+
         cfg = self.settings(run.scenario)
         centre, axes = region_frame(run.scenario)
         wipe = self.wiped(run)
@@ -664,15 +781,24 @@ class CleaningTask(Task):
         img = wiped.reshape(-1, nx)
         w, h = cfg.region_m
         fig, ax = plt.subplots(figsize=(6, 4.5))
-        ax.imshow(img, origin="lower", extent=[-w / 2, w / 2, -h / 2, h / 2], cmap="Greens",
-                  vmin=-0.3, vmax=1.2, interpolation="nearest")
+        ax.imshow(
+            img,
+            origin="lower",
+            extent=[-w / 2, w / 2, -h / 2, h / 2],
+            cmap="Greens",
+            vmin=-0.3,
+            vmax=1.2,
+            interpolation="nearest",
+        )
         uv = (run.tip[run.active] - centre) @ axes
         ax.plot(uv[:, 0], uv[:, 1], lw=0.6, color="k", label="tool tip (reproduction)")
         ax.set_xlabel("surface x (m)")
         ax.set_ylabel("surface y (m)")
-        how = (f"patches >= {measures['wiping_pressure_Pa'] / 1e3:.1f} kPa"
-               if wipe["footprint"] == "contact_surface"
-               else f"sphere overlap, >= {measures['coverage_force_N']:g} N")
+        how = (
+            f"patches >= {measures['wiping_pressure_Pa'] / 1e3:.1f} kPa"
+            if wipe["footprint"] == "contact_surface"
+            else f"sphere overlap, >= {measures['coverage_force_N']:g} N"
+        )
         ax.set_title(f"Wiped ({how}): {100 * frac:.1f} % of the region")
         ax.legend(loc="upper right", fontsize=8)
         ax.set_aspect("equal")

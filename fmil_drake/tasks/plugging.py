@@ -31,6 +31,7 @@ demonstrations (the generated profile's peak); no jam (the plug pushing with at 
 ``jam_force_N`` short of seated without advancing ``jam_progress_m`` for longer than
 ``max_stall_s``); ``d_min`` is the shared check.
 """
+
 from __future__ import annotations
 
 import copy
@@ -144,33 +145,44 @@ def _rot_x(deg: float) -> np.ndarray:
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def socket_frame(scenario, offset, rotation_deg, tilt_deg: float = 0.0
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def socket_frame(
+    scenario, offset, rotation_deg, tilt_deg: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """The socket's mouth centre (3,) and axes (3, 3: columns in-plane x, y and the outward
     axis) for a socket at ``offset`` (in-plane, m) and ``rotation_deg`` on the scenario's
     panel (its face ``socket_height_m`` proud of the panel), its axis tilted ``tilt_deg``
     about its x axis through the mouth."""
     from ..world.scene import board_pose
+
     cfg = PLUGGING.settings(scenario)
     X = board_pose(scenario.board.center, scenario.board_normal)
     R_panel = X.rotation().matrix()
     R = R_panel @ _rot_z(rotation_deg) @ _rot_x(tilt_deg)
-    mouth = (X.translation() + R_panel[:, 0] * offset[0] + R_panel[:, 1] * offset[1]
-             + R_panel[:, 2] * cfg.socket_height_m)
+    mouth = (
+        X.translation()
+        + R_panel[:, 0] * offset[0]
+        + R_panel[:, 1] * offset[1]
+        + R_panel[:, 2] * cfg.socket_height_m
+    )
     return mouth, R
 
 
 def teaching_socket(scenario):
     cfg = PLUGGING.settings(scenario)
-    return socket_frame(scenario, cfg.socket_offset_m, cfg.socket_rotation_deg,
-                        cfg.socket_tilt_deg)
+    return socket_frame(
+        scenario, cfg.socket_offset_m, cfg.socket_rotation_deg, cfg.socket_tilt_deg
+    )
 
 
 def told_socket(scenario):
     """The reproduction's socket as the skill is told."""
     cfg = PLUGGING.settings(scenario)
-    return socket_frame(scenario, cfg.reproduction_socket_offset_m,
-                        cfg.reproduction_socket_rotation_deg, cfg.socket_tilt_deg)
+    return socket_frame(
+        scenario,
+        cfg.reproduction_socket_offset_m,
+        cfg.reproduction_socket_rotation_deg,
+        cfg.socket_tilt_deg,
+    )
 
 
 def socket_boxes(cfg: PluggingConfig) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -180,31 +192,47 @@ def socket_boxes(cfg: PluggingConfig) -> list[tuple[np.ndarray, np.ndarray, np.n
     a, c, d = cfg.hole_radius_m, cfg.chamfer_m, cfg.hole_depth_m
     outer = 0.5 * cfg.socket_width_m
     h = cfg.socket_height_m
-    boxes = [(np.eye(3), np.array([0.0, 0.0, -0.5 * (h + d)]),
-              np.array([2 * outer, 2 * outer, h - d]))]
+    boxes = [
+        (np.eye(3), np.array([0.0, 0.0, -0.5 * (h + d)]), np.array([2 * outer, 2 * outer, h - d]))
+    ]
     N = cfg.socket_sides
     tan = np.tan(np.pi / N)
-    reach = outer                        # the prism's sides reach the block's sides
+    reach = outer  # the prism's sides reach the block's sides
     for k in range(N):
         phi = 2.0 * np.pi * k / N
-        R = _rot_z(np.degrees(phi))      # local x: radial, y: tangential
+        R = _rot_z(np.degrees(phi))  # local x: radial, y: tangential
         r_hat = R[:, 0]
         # The wall: radially a .. reach, z from the seat to the chamfer's foot.
         wall_len = d - c
-        boxes.append((R, r_hat * 0.5 * (a + reach) + np.array([0, 0, -c - 0.5 * wall_len]),
-                      np.array([reach - a, 2 * reach * tan, wall_len])))
+        boxes.append(
+            (
+                R,
+                r_hat * 0.5 * (a + reach) + np.array([0, 0, -c - 0.5 * wall_len]),
+                np.array([reach - a, 2 * reach * tan, wall_len]),
+            )
+        )
         # The face piece: radially a + c .. reach, z from -c to 0.
-        boxes.append((R, r_hat * 0.5 * (a + c + reach) + np.array([0, 0, -0.5 * c]),
-                      np.array([reach - a - c, 2 * reach * tan, c])))
+        boxes.append(
+            (
+                R,
+                r_hat * 0.5 * (a + c + reach) + np.array([0, 0, -0.5 * c]),
+                np.array([reach - a - c, 2 * reach * tan, c]),
+            )
+        )
         # The chamfer: a box whose inner face runs from (a, -c) to (a + c, 0), 45 deg,
         # thickness c behind it (down and out: inside the wall and the face piece).
-        k = np.sqrt(0.5)       # -45 deg about local y: local z -> (-1, 0, 1)/sqrt(2)
+        k = np.sqrt(0.5)  # -45 deg about local y: local z -> (-1, 0, 1)/sqrt(2)
         tilt = np.array([[k, 0.0, -k], [0.0, 1.0, 0.0], [k, 0.0, k]])
-        Rc = R @ tilt        # its local z: the chamfer face's normal into the hole
+        Rc = R @ tilt  # its local z: the chamfer face's normal into the hole
         mid = r_hat * (a + 0.5 * c) + np.array([0, 0, -0.5 * c])
         n_in = Rc[:, 2]
-        boxes.append((Rc, mid - n_in * 0.5 * c,
-                      np.array([c * np.sqrt(2.0), 2 * (a + 2 * c) * tan + 1e-4, c])))
+        boxes.append(
+            (
+                Rc,
+                mid - n_in * 0.5 * c,
+                np.array([c * np.sqrt(2.0), 2 * (a + 2 * c) * tan + 1e-4, c]),
+            )
+        )
     return boxes
 
 
@@ -216,13 +244,12 @@ def _approach_curve(A, P, axis, side, bow, s):
     b1 = A + 0.3 * (P - A) + bow * side
     b2 = P + 0.4 * L * axis
     s = s[:, None]
-    return ((1 - s) ** 3 * b0 + 3 * (1 - s) ** 2 * s * b1 + 3 * (1 - s) * s ** 2 * b2
-            + s ** 3 * b3)
+    return (1 - s) ** 3 * b0 + 3 * (1 - s) ** 2 * s * b1 + 3 * (1 - s) * s**2 * b2 + s**3 * b3
 
 
 def _min_jerk(x):
     x = np.clip(x, 0.0, 1.0)
-    return x ** 3 * (10 - 15 * x + 6 * x ** 2)
+    return x**3 * (10 - 15 * x + 6 * x**2)
 
 
 def insertion_progress(cfg: PluggingConfig, mouth, R, tip) -> tuple[np.ndarray, np.ndarray]:
@@ -239,6 +266,7 @@ def _config_from(data: dict) -> PluggingConfig:
     defaults derive from; a field the section does not know is left to the loader to
     refuse)."""
     from dataclasses import fields
+
     section = (data or {}).get("plugging") or {}
     known = {f.name for f in fields(PluggingConfig)}
     return PluggingConfig(**{k: v for k, v in section.items() if k in known})
@@ -260,10 +288,10 @@ def longest_stall(t, depth, pushing, progress_m, step_s=0.01) -> float:
         j = i
         while j + 1 < n and pp[j + 1]:
             j += 1
-        seg_t, seg_d = tt[i:j + 1], dd[i:j + 1]
+        seg_t, seg_d = tt[i : j + 1], dd[i : j + 1]
         lo = 0
         for k in range(len(seg_t)):
-            while np.ptp(seg_d[lo:k + 1]) > progress_m:
+            while np.ptp(seg_d[lo : k + 1]) > progress_m:
                 lo += 1
             best = max(best, float(seg_t[k] - seg_t[lo]))
         i = j + 1
@@ -277,12 +305,16 @@ class PluggingTask(Task):
     tool_url = model_url("plug/plug.sdf")
     extent_field = "plugging.socket_offset_m"
     measure_docs = {
-        "insertion_depth_fraction": ("-", "how far the plug went in at the end, over the "
-                                     "hole's depth"),
+        "insertion_depth_fraction": (
+            "-",
+            "how far the plug went in at the end, over the hole's depth",
+        ),
         "axial_force_ratio": ("-", "peak axial contact force over the learned push"),
         "longest_stall_s": ("s", "longest time pushing short of seated without progress (a jam)"),
-        "push_tracking_rmse_N": ("N", "the axial force against the learned push, once home "
-                                 "and settled"),
+        "push_tracking_rmse_N": (
+            "N",
+            "the axial force against the learned push, once home and settled",
+        ),
     }
     figures = [("insertion.png", "Did the plug go home, and how hard was it pushed?")]
 
@@ -303,11 +335,17 @@ class PluggingTask(Task):
             # (teacher.friction_lag_m, friction_tilt_deg: systems/teacher.py): at most the
             # chamfer's width off its path (the chamfer still catches the nose) and tilted at
             # most half the angle the hole's clearance admits over its depth.
-            "teacher": {"force_feel_rate": 0.0, "posture_stiffness": 0.2,
-                        "normal_stiffness": 1000.0, "normal_damping": 60.0,
-                        "friction_lag_m": cfg.chamfer_m,
-                        "friction_tilt_deg": 0.5 * np.degrees(np.arctan(
-                            2.0 * (cfg.hole_radius_m - cfg.peg_radius_m) / cfg.hole_depth_m))},
+            "teacher": {
+                "force_feel_rate": 0.0,
+                "posture_stiffness": 0.2,
+                "normal_stiffness": 1000.0,
+                "normal_damping": 60.0,
+                "friction_lag_m": cfg.chamfer_m,
+                "friction_tilt_deg": 0.5
+                * np.degrees(
+                    np.arctan(2.0 * (cfg.hole_radius_m - cfg.peg_radius_m) / cfg.hole_depth_m)
+                ),
+            },
             # identify's press test presses at the board's centre, where the socket stands:
             # off (the layer keeps the plug's stiffness prior).
             "identification": {"press": False},
@@ -323,16 +361,21 @@ class PluggingTask(Task):
             # spiral of the chamfer's pitch where the nose is held on the socket's face,
             # within the camera's error bound, and backs out of a jam (the estimate over
             # ``jam_push_ratio`` times the push) instead of pushing through.
-            "force_layer": {"touch_force_N": 0.0, "standoff_m": 0.001,
-                            "max_offset_m": cfg.hole_depth_m,
-                            "contact_threshold_N": min(cfg.contact_threshold_N, 0.5 * goal),
-                            "admittance_gain": cfg.admittance_gain,
-                            "lateral_admittance_gain": cfg.lateral_admittance_gain,
-                            "max_lateral_offset_m": cfg.camera_error_bound_m,
-                            "spiral_pitch_m": cfg.chamfer_m,
-                            "jam_force_N": cfg.jam_push_ratio * goal,
-                            "guard_m": [cfg.hole_depth_m - cfg.chamfer_m - cfg.guard_margin_m,
-                                        cfg.hole_depth_m + cfg.guard_margin_m]},
+            "force_layer": {
+                "touch_force_N": 0.0,
+                "standoff_m": 0.001,
+                "max_offset_m": cfg.hole_depth_m,
+                "contact_threshold_N": min(cfg.contact_threshold_N, 0.5 * goal),
+                "admittance_gain": cfg.admittance_gain,
+                "lateral_admittance_gain": cfg.lateral_admittance_gain,
+                "max_lateral_offset_m": cfg.camera_error_bound_m,
+                "spiral_pitch_m": cfg.chamfer_m,
+                "jam_force_N": cfg.jam_push_ratio * goal,
+                "guard_m": [
+                    cfg.hole_depth_m - cfg.chamfer_m - cfg.guard_margin_m,
+                    cfg.hole_depth_m + cfg.guard_margin_m,
+                ],
+            },
             "reproduction": {"approach_s": 0.5, "retreat_s": 0.5},
             # The detour stays local: the nodes are added until the refined path moves by at
             # most 0.05 mm on average where the detour's target leaves it in place (the
@@ -340,6 +383,7 @@ class PluggingTask(Task):
             # clearance is 0.4 mm: the plug then hits the hole's wall).
             "skill": {"detour": {"shape_tolerance_m": 0.00005}},
         }
+
     path_on_surface = False
     #: A plug touches only once it is in (``contact_lost``), and with the socket not where
     #: it was told it goes home later than the learned push starts: the force is judged
@@ -348,38 +392,51 @@ class PluggingTask(Task):
 
     def validate(self, scenario) -> None:
         cfg = self.settings(scenario)
-        for name in ("socket_offset_m", "reproduction_socket_offset_m",
-                     "socket_position_error_m"):
+        for name in ("socket_offset_m", "reproduction_socket_offset_m", "socket_position_error_m"):
             if len(getattr(cfg, name)) != 2:
-                raise InputError(f"plugging.{name}: expected [x, y] in the panel plane, got "
-                                 f"{getattr(cfg, name)!r}")
+                raise InputError(
+                    f"plugging.{name}: expected [x, y] in the panel plane, got "
+                    f"{getattr(cfg, name)!r}"
+                )
         for name in ("socket_tilt_deg", "socket_tilt_error_deg"):
             if not abs(getattr(cfg, name)) <= 30.0:
-                raise InputError(f"plugging.{name}: {getattr(cfg, name)!r} deg; at most 30 "
-                                 "deg either way")
+                raise InputError(
+                    f"plugging.{name}: {getattr(cfg, name)!r} deg; at most 30 deg either way"
+                )
         if len(cfg.start_offset_m) != 3:
-            raise InputError("plugging.start_offset_m: expected [x, y, out] (m), got "
-                             f"{cfg.start_offset_m!r}")
+            raise InputError(
+                f"plugging.start_offset_m: expected [x, y, out] (m), got {cfg.start_offset_m!r}"
+            )
         if not 0 < cfg.peg_radius_m < cfg.hole_radius_m:
-            raise InputError(f"plugging.hole_radius_m: {cfg.hole_radius_m} m must be larger "
-                             f"than peg_radius_m {cfg.peg_radius_m} m")
+            raise InputError(
+                f"plugging.hole_radius_m: {cfg.hole_radius_m} m must be larger "
+                f"than peg_radius_m {cfg.peg_radius_m} m"
+            )
         if 2 * (cfg.hole_radius_m - cfg.peg_radius_m) > 0.001 + 1e-12:
-            raise InputError("plugging.hole_radius_m: the diametral clearance "
-                             f"{2e3 * (cfg.hole_radius_m - cfg.peg_radius_m):.2f} mm exceeds "
-                             "1 mm (a realistic socket)")
+            raise InputError(
+                "plugging.hole_radius_m: the diametral clearance "
+                f"{2e3 * (cfg.hole_radius_m - cfg.peg_radius_m):.2f} mm exceeds "
+                "1 mm (a realistic socket)"
+            )
         if not 0 < cfg.chamfer_m < cfg.hole_depth_m < cfg.socket_height_m:
-            raise InputError("plugging: expected 0 < chamfer_m < hole_depth_m < "
-                             "socket_height_m")
+            raise InputError("plugging: expected 0 < chamfer_m < hole_depth_m < socket_height_m")
         if cfg.socket_sides < 6:
             raise InputError("plugging.socket_sides: at least 6")
-        if not (0 < cfg.approach_fraction and 0 < cfg.insertion_fraction
-                and cfg.approach_fraction + cfg.insertion_fraction < 1):
-            raise InputError("plugging.approach_fraction + insertion_fraction must be in "
-                             "(0, 1): the rest is the push")
+        if not (
+            0 < cfg.approach_fraction
+            and 0 < cfg.insertion_fraction
+            and cfg.approach_fraction + cfg.insertion_fraction < 1
+        ):
+            raise InputError(
+                "plugging.approach_fraction + insertion_fraction must be in "
+                "(0, 1): the rest is the push"
+            )
         if scenario.teacher.force_feel_rate != 0.0:
-            raise InputError("teacher.force_feel_rate: the simulated teacher feels the board "
-                             "only, not the socket (a fixture): set 0 for plugging (the push "
-                             "is its impedance's)")
+            raise InputError(
+                "teacher.force_feel_rate: the simulated teacher feels the board "
+                "only, not the socket (a fixture): set 0 for plugging (the push "
+                "is its impedance's)"
+            )
 
     # -- the world ----------------------------------------------------------------------------
     def reproduction_world(self, scenario):
@@ -390,8 +447,9 @@ class PluggingTask(Task):
         off = np.asarray(cfg.reproduction_socket_offset_m, float)
         err = np.asarray(cfg.socket_position_error_m, float)
         real.socket_offset_m = [float(v) for v in off + err]
-        real.socket_rotation_deg = (cfg.reproduction_socket_rotation_deg
-                                    + cfg.socket_rotation_error_deg)
+        real.socket_rotation_deg = (
+            cfg.reproduction_socket_rotation_deg + cfg.socket_rotation_error_deg
+        )
         real.socket_tilt_deg = cfg.socket_tilt_deg + cfg.socket_tilt_error_deg
         out.task_config = real
         return out
@@ -400,22 +458,23 @@ class PluggingTask(Task):
         from pydrake.geometry import Box, ProximityProperties
         from pydrake.math import RigidTransform, RotationMatrix
         from pydrake.multibody.plant import CoulombFriction
+
         cfg = self.settings(scenario)
         mouth, R = teaching_socket(scenario)
         X_WS = RigidTransform(RotationMatrix(R), mouth)
         props = ProximityProperties()
         props.AddProperty("material", "point_contact_stiffness", cfg.socket_stiffness_N_per_m)
         props.AddProperty("material", "relaxation_time", cfg.socket_relaxation_time_s)
-        props.AddProperty("material", "hunt_crossley_dissipation",
-                         cfg.socket_dissipation_s_per_m)
+        props.AddProperty("material", "hunt_crossley_dissipation", cfg.socket_dissipation_s_per_m)
         mu = cfg.socket_friction
         props.AddProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
         world = plant.world_body()
         for i, (Rb, c, size) in enumerate(socket_boxes(cfg)):
             X = X_WS.multiply(RigidTransform(RotationMatrix(Rb), c))
             plant.RegisterCollisionGeometry(world, X, Box(*size), f"socket_{i}", props)
-            plant.RegisterVisualGeometry(world, X, Box(*size), f"socket_{i}_visual",
-                                         np.array([0.92, 0.92, 0.88, 1.0]))
+            plant.RegisterVisualGeometry(
+                world, X, Box(*size), f"socket_{i}_visual", np.array([0.92, 0.92, 0.88, 1.0])
+            )
 
     def contact_surface(self, scenario) -> tuple[np.ndarray, np.ndarray]:
         """The seat (the hole's bottom) and the socket's outward axis: the nose touches it
@@ -434,8 +493,9 @@ class PluggingTask(Task):
         """The told socket's seat, the plug along its axis."""
         cfg = self.settings(scenario)
         mouth, R = told_socket(scenario)
-        return [("plugging.reproduction_socket_offset_m", mouth - cfg.hole_depth_m * R[:, 2],
-                 R[:, 2])]
+        return [
+            ("plugging.reproduction_socket_offset_m", mouth - cfg.hole_depth_m * R[:, 2], R[:, 2])
+        ]
 
     def contact_direction(self, scenario) -> np.ndarray:
         """The insertion axis (outward): the reproduction's socket, as the skill is told."""
@@ -452,6 +512,7 @@ class PluggingTask(Task):
     # -- the teacher --------------------------------------------------------------------------
     def teaching_path(self, scenario, recording: int):
         from ..world.teaching import TeachingPath
+
         cfg = self.settings(scenario)
         rng = np.random.default_rng([scenario.seed, recording, 23])
         mouth, R = teaching_socket(scenario)
@@ -462,8 +523,11 @@ class PluggingTask(Task):
         j = cfg.timing_jitter
         t1 = T * cfg.approach_fraction * (1 + j * rng.uniform(-1, 1))
         t2 = t1 + T * cfg.insertion_fraction * (1 + j * rng.uniform(-1, 1))
-        A = mouth + R @ np.asarray(cfg.start_offset_m, float) \
+        A = (
+            mouth
+            + R @ np.asarray(cfg.start_offset_m, float)
             + cfg.start_jitter_m * rng.uniform(-1, 1, 3)
+        )
         P = mouth + cfg.pre_insertion_m * axis
         seat = mouth - cfg.hole_depth_m * axis
         toward = (P - A) - ((P - A) @ axis) * axis
@@ -479,8 +543,9 @@ class PluggingTask(Task):
         push = scenario.force.goal_N * (1 + cfg.push_jitter * rng.uniform(-1, 1))
         ramp = np.clip((t - t2) / cfg.push_ramp_s, 0.0, 1.0)
         force = push * ramp * ramp * (3 - 2 * ramp)
-        return TeachingPath(t=t, position=pos, velocity=vel, acceleration=acc, force=force,
-                            lift=np.zeros_like(t))
+        return TeachingPath(
+            t=t, position=pos, velocity=vel, acceleration=acc, force=force, lift=np.zeros_like(t)
+        )
 
     # -- the measures -------------------------------------------------------------------------
     def _progress(self, run: TaskRun):
@@ -510,53 +575,83 @@ class PluggingTask(Task):
         on_seat = seated & run.in_contact
         t_home = run.t[np.argmax(on_seat)] if on_seat.any() else np.inf
         home = run.active & (run.t >= t_home + cfg.push_settle_s)
-        push = (float(np.sqrt(np.mean((run.normal_force[home] - run.desired_force[home])
-                                      ** 2))) if home.any() else None)
-        return {"push_tracking_rmse_N": push,"insertion_depth_fraction": float(frac),
-                "insertion_depth_m": d_end,
-                "insertion_radial_offset_m": float(np.median(radial[last])),
-                "peak_axial_force_N": peak,
-                "learned_push_N": learned,
-                "axial_force_ratio": peak / learned if learned > 0 else None,
-                "longest_stall_s": stall,
-                "seated_at_s": None if t_seat is None else float(t_seat)}
+        push = (
+            float(np.sqrt(np.mean((run.normal_force[home] - run.desired_force[home]) ** 2)))
+            if home.any()
+            else None
+        )
+        return {
+            "push_tracking_rmse_N": push,
+            "insertion_depth_fraction": float(frac),
+            "insertion_depth_m": d_end,
+            "insertion_radial_offset_m": float(np.median(radial[last])),
+            "peak_axial_force_N": peak,
+            "learned_push_N": learned,
+            "axial_force_ratio": peak / learned if learned > 0 else None,
+            "longest_stall_s": stall,
+            "seated_at_s": None if t_seat is None else float(t_seat),
+        }
 
     def failures(self, run: TaskRun, measures: dict) -> list[dict]:
         cfg = self.settings(run.scenario)
         out = []
         frac = measures["insertion_depth_fraction"]
         if frac < cfg.min_depth_fraction:
-            out.append({"check": "insertion_depth", "value": frac,
-                        "limit": cfg.min_depth_fraction,
-                        "detail": f"the plug ended {measures['insertion_depth_m'] * 1e3:.1f} "
-                                  f"mm into the {cfg.hole_depth_m * 1e3:.0f} mm hole, "
-                                  f"{measures['insertion_radial_offset_m'] * 1e3:.1f} mm off "
-                                  f"its axis (insertion_depth_fraction {frac:.2f}; "
-                                  f"plugging.min_depth_fraction {cfg.min_depth_fraction:g})"})
+            out.append(
+                {
+                    "check": "insertion_depth",
+                    "value": frac,
+                    "limit": cfg.min_depth_fraction,
+                    "detail": f"the plug ended {measures['insertion_depth_m'] * 1e3:.1f} "
+                    f"mm into the {cfg.hole_depth_m * 1e3:.0f} mm hole, "
+                    f"{measures['insertion_radial_offset_m'] * 1e3:.1f} mm off "
+                    f"its axis (insertion_depth_fraction {frac:.2f}; "
+                    f"plugging.min_depth_fraction {cfg.min_depth_fraction:g})",
+                }
+            )
         ratio = measures["axial_force_ratio"]
         if ratio is not None and ratio > cfg.max_force_ratio:
-            out.append({"check": "axial_force", "value": ratio, "limit": cfg.max_force_ratio,
-                        "detail": f"the peak axial force {measures['peak_axial_force_N']:.1f} N "
-                                  f"is {ratio:.1f} x the learned push "
-                                  f"{measures['learned_push_N']:.1f} N (plugging."
-                                  f"max_force_ratio {cfg.max_force_ratio:g})"})
+            out.append(
+                {
+                    "check": "axial_force",
+                    "value": ratio,
+                    "limit": cfg.max_force_ratio,
+                    "detail": f"the peak axial force {measures['peak_axial_force_N']:.1f} N "
+                    f"is {ratio:.1f} x the learned push "
+                    f"{measures['learned_push_N']:.1f} N (plugging."
+                    f"max_force_ratio {cfg.max_force_ratio:g})",
+                }
+            )
         checks = run.scenario.checks
-        limit = max(checks.force_rmse_floor_N,
-                    checks.force_rmse_fraction * run.scenario.reproduction_force_goal_N)
+        limit = max(
+            checks.force_rmse_floor_N,
+            checks.force_rmse_fraction * run.scenario.reproduction_force_goal_N,
+        )
         push = measures["push_tracking_rmse_N"]
         if push is not None and push > limit:
-            out.append({"check": "push_tracking", "value": push, "limit": limit,
-                        "detail": f"seated, the axial force missed the learned push by "
-                                  f"{push:.2f} N RMS (limit max({checks.force_rmse_floor_N:g} "
-                                  f"N, {checks.force_rmse_fraction * 100:.0f} % of the goal))"})
+            out.append(
+                {
+                    "check": "push_tracking",
+                    "value": push,
+                    "limit": limit,
+                    "detail": f"seated, the axial force missed the learned push by "
+                    f"{push:.2f} N RMS (limit max({checks.force_rmse_floor_N:g} "
+                    f"N, {checks.force_rmse_fraction * 100:.0f} % of the goal))",
+                }
+            )
         if measures["longest_stall_s"] > cfg.max_stall_s:
-            out.append({"check": "jam", "value": measures["longest_stall_s"],
-                        "limit": cfg.max_stall_s,
-                        "detail": f"the plug pushed with at least {cfg.jam_force_N:g} N short "
-                                  f"of seated without advancing "
-                                  f"{cfg.jam_progress_m * 1e3:g} mm for "
-                                  f"{measures['longest_stall_s']:.2f} s (plugging.max_stall_s "
-                                  f"{cfg.max_stall_s:g} s)"})
+            out.append(
+                {
+                    "check": "jam",
+                    "value": measures["longest_stall_s"],
+                    "limit": cfg.max_stall_s,
+                    "detail": f"the plug pushed with at least {cfg.jam_force_N:g} N short "
+                    f"of seated without advancing "
+                    f"{cfg.jam_progress_m * 1e3:g} mm for "
+                    f"{measures['longest_stall_s']:.2f} s (plugging.max_stall_s "
+                    f"{cfg.max_stall_s:g} s)",
+                }
+            )
         return out
 
     def replay_trace(self, run: TaskRun) -> tuple[np.ndarray, float]:
@@ -566,24 +661,38 @@ class PluggingTask(Task):
 
     def plots(self, run: TaskRun, measures: dict, out_dir: Path) -> list[str]:
         import matplotlib
+
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+
         cfg, depth, radial, inside = self._progress(run)
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
         a1.plot(run.t, 1e3 * depth, label="nose depth below the mouth")
         a1.axhline(1e3 * cfg.hole_depth_m, color="k", lw=0.8, ls="--", label="seat")
-        a1.axhline(1e3 * cfg.min_depth_fraction * cfg.hole_depth_m, color="g", lw=0.8,
-                   ls=":", label=f"{cfg.min_depth_fraction:g} of the depth")
+        a1.axhline(
+            1e3 * cfg.min_depth_fraction * cfg.hole_depth_m,
+            color="g",
+            lw=0.8,
+            ls=":",
+            label=f"{cfg.min_depth_fraction:g} of the depth",
+        )
         a1.set_ylim(-10, 1e3 * cfg.hole_depth_m + 5)
         a1.set_ylabel("depth (mm)")
         a1.legend(fontsize=8, loc="upper left")
-        a1.set_title(f"Insertion: {100 * measures['insertion_depth_fraction']:.0f} % of the "
-                     f"depth, peak {measures['peak_axial_force_N']:.1f} N, longest stall "
-                     f"{measures['longest_stall_s']:.2f} s")
+        a1.set_title(
+            f"Insertion: {100 * measures['insertion_depth_fraction']:.0f} % of the "
+            f"depth, peak {measures['peak_axial_force_N']:.1f} N, longest stall "
+            f"{measures['longest_stall_s']:.2f} s"
+        )
         a2.plot(run.t, run.normal_force, label="axial force (true)")
         a2.plot(run.t, run.desired_force, label="learned push", ls="--")
-        a2.axhline(cfg.max_force_ratio * measures["learned_push_N"], color="r", lw=0.8,
-                   ls=":", label=f"{cfg.max_force_ratio:g} x the learned push")
+        a2.axhline(
+            cfg.max_force_ratio * measures["learned_push_N"],
+            color="r",
+            lw=0.8,
+            ls=":",
+            label=f"{cfg.max_force_ratio:g} x the learned push",
+        )
         a2.set_xlabel("t (s)")
         a2.set_ylabel("N")
         a2.legend(fontsize=8, loc="upper left")

@@ -10,6 +10,7 @@ It loads the built-in task modules by name (``importlib``), as an entry point wo
 way up the layers (docs/DESIGN.md, "Layout").  The scenario's own section names, which a task
 may not take, are given to it by the scenario module (:func:`reserve_names`).
 """
+
 from __future__ import annotations
 
 from ..errors import InputError
@@ -23,6 +24,7 @@ _BUILT_IN = ("drawing", "cleaning", "plugging")
 
 def _load_built_in() -> None:
     import importlib
+
     for name in _BUILT_IN:
         if name not in _TASKS:
             importlib.import_module(f"{__package__}.{name}")
@@ -34,8 +36,7 @@ def reserve_names(names) -> None:
     names = set(names)
     taken = sorted(names & set(_TASKS))
     if taken:
-        raise ValueError(f"register_task: {taken[0]!r} is a scenario section; choose another "
-                         "name")
+        raise ValueError(f"register_task: {taken[0]!r} is a scenario section; choose another name")
     _RESERVED.update(names)
 
 
@@ -43,10 +44,12 @@ def register_task(task) -> object:
     """Register ``task`` (a :class:`~fmil_drake.tasks.base.Task` instance) under
     ``task.name``; returns it.  A name may not be one of the scenario's own sections."""
     import dataclasses
+
     name = getattr(task, "name", "")
     if not name or not name.replace("_", "").isalnum():
-        raise ValueError(f"register_task: a task needs a name of letters, digits and _, got "
-                         f"{name!r}")
+        raise ValueError(
+            f"register_task: a task needs a name of letters, digits and _, got {name!r}"
+        )
     if name in _RESERVED:
         raise ValueError(f"register_task: {name!r} is a scenario section; choose another name")
     if not dataclasses.is_dataclass(task.Config):
@@ -62,8 +65,9 @@ def get_task(name: str):
     try:
         return _TASKS[name]
     except KeyError:
-        raise InputError(f"task: unknown task {name!r} (known: {', '.join(task_names())})") \
-            from None
+        raise InputError(
+            f"task: unknown task {name!r} (known: {', '.join(task_names())})"
+        ) from None
 
 
 def task_names() -> list[str]:

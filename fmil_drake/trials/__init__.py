@@ -14,9 +14,18 @@
 >>> from fmil_drake.trials import load_sweep, run_sweep
 >>> summary = run_sweep(load_sweep("fig7"), "runs/fig7")      # doctest: +SKIP
 """
+
 from .layouts import LayoutError, LayoutSite, random_layout
 from .runner import run_sweep
 from .sweep_file import Sweep, load_sweep, packaged_sweeps, sweep_from_dict
 
-__all__ = ["LayoutError", "LayoutSite", "Sweep", "load_sweep", "packaged_sweeps",
-           "random_layout", "run_sweep", "sweep_from_dict"]
+__all__ = [
+    "LayoutError",
+    "LayoutSite",
+    "Sweep",
+    "load_sweep",
+    "packaged_sweeps",
+    "random_layout",
+    "run_sweep",
+    "sweep_from_dict",
+]

@@ -21,6 +21,7 @@ layout; a candidate that breaks a rule is redrawn, the whole layout is redrawn w
 finds no room in :data:`PER_SPHERE_TRIES` draws, and after ``max_tries`` draws in all
 :class:`LayoutError` says which rules rejected them.
 """
+
 from __future__ import annotations
 
 import copy
@@ -49,10 +50,10 @@ class LayoutError(InputError):
 
 @dataclass
 class _Geometry:
-    kind: str                 # "sphere" | "cylinder" | "box"
-    dims: np.ndarray          # sphere (r,), cylinder (r, half length), box (half sizes)
-    R: np.ndarray             # (S, 3, 3) world rotation at each sample
-    p: np.ndarray             # (S, 3) world position at each sample
+    kind: str  # "sphere" | "cylinder" | "box"
+    dims: np.ndarray  # sphere (r,), cylinder (r, half length), box (half sizes)
+    R: np.ndarray  # (S, 3, 3) world rotation at each sample
+    p: np.ndarray  # (S, 3) world position at each sample
 
 
 class LayoutSite:
@@ -68,18 +69,23 @@ class LayoutSite:
         from ..world.scene import make_plant_model
         from ..world.scene_checks import REACH_BOUND_M, SceneProbe
         from ..world.trajectory import tip_path_to_joint_trajectory
+
         plans = teacher_plans(scenario)
         if not plans:
-            raise InputError("vary.obstacles.random: needs a LASA shape's demonstrations (the "
-                             "teacher's paths); a recorded .npz demonstration has none")
+            raise InputError(
+                "vary.obstacles.random: needs a LASA shape's demonstrations (the "
+                "teacher's paths); a recorded .npz demonstration has none"
+            )
         self.scenario = scenario
         n = scenario.board_normal
         self.normal = n
         from ..world.scene import board_pose
+
         self.R_board = board_pose(scenario.board.center, n).rotation().matrix()
         dt = scenario.simulation.time_step
-        self.tip_path = np.concatenate([p.position[::max(1, int(round(0.01 / dt)))]
-                                        for p in plans])
+        self.tip_path = np.concatenate(
+            [p.position[:: max(1, int(round(0.01 / dt)))] for p in plans]
+        )
         self.plans = plans
         model = make_plant_model(scenario)
         tip = model.GetFrameByName("tool_tip")
@@ -89,13 +95,17 @@ class LayoutSite:
             t = plan.t[::k]
             p = plan.position[::k] + np.outer(plan.lift[::k], n)
             q0 = solve_tip_ik(model, tip, p[0], n, start_posture(scenario))
-            traj = tip_path_to_joint_trajectory(model, tip, t, p, plan.velocity[::k],
-                                                plan.acceleration[::k], n, q0)
-            travel = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(traj.q, axis=0))
-                                                      .sum(axis=1))]) * REACH_BOUND_M
+            traj = tip_path_to_joint_trajectory(
+                model, tip, t, p, plan.velocity[::k], plan.acceleration[::k], n, q0
+            )
+            travel = (
+                np.concatenate([[0.0], np.cumsum(np.abs(np.diff(traj.q, axis=0)).sum(axis=1))])
+                * REACH_BOUND_M
+            )
             # A sample every SAMPLE_M of (bounded) arm travel, and the last one.
-            idx = np.unique(np.r_[np.searchsorted(travel, np.arange(0.0, travel[-1], SAMPLE_M)),
-                                  len(t) - 1])
+            idx = np.unique(
+                np.r_[np.searchsorted(travel, np.arange(0.0, travel[-1], SAMPLE_M)), len(t) - 1]
+            )
             gap = np.diff(travel[idx])
             slack = np.maximum(np.r_[0.0, gap], np.r_[gap, 0.0])
             qs.append((traj.q[idx], slack))
@@ -106,11 +116,15 @@ class LayoutSite:
         clear.obstacles = []
         self._geometries, self._probe = self._pose_geometries(SceneProbe(clear))
         ctx = model.CreateDefaultContext()
-        self.shoulder = (model.GetBodyByName("base_link").EvalPoseInWorld(ctx).translation()
-                         + [0.0, 0.0, SHOULDER_HEIGHT_M])
+        self.shoulder = model.GetBodyByName("base_link").EvalPoseInWorld(ctx).translation() + [
+            0.0,
+            0.0,
+            SHOULDER_HEIGHT_M,
+        ]
 
     def _pose_geometries(self, probe):
         from pydrake.geometry import Box, Cylinder, Sphere
+
         plant, sg = probe.scene.plant, probe.scene.scene_graph
         pctx = plant.GetMyMutableContextFromRoot(probe.context)
         sctx = sg.GetMyContextFromRoot(probe.context)
@@ -118,7 +132,7 @@ class LayoutSite:
         gids = list(probe.names)
         shapes = [inspector.GetShape(g) for g in gids]
         if not all(isinstance(s, (Sphere, Cylinder, Box)) for s in shapes):
-            return None, probe          # other shapes: Drake's point queries (slower)
+            return None, probe  # other shapes: Drake's point queries (slower)
         S = len(self.q)
         R = np.empty((len(gids), S, 3, 3))
         p = np.empty((len(gids), S, 3))
@@ -133,11 +147,13 @@ class LayoutSite:
             if isinstance(s, Sphere):
                 out.append(_Geometry("sphere", np.array([s.radius()]), R[j], p[j]))
             elif isinstance(s, Cylinder):
-                out.append(_Geometry("cylinder", np.array([s.radius(), s.length() / 2]),
-                                     R[j], p[j]))
+                out.append(
+                    _Geometry("cylinder", np.array([s.radius(), s.length() / 2]), R[j], p[j])
+                )
             else:
-                out.append(_Geometry("box", np.array([s.width(), s.depth(), s.height()]) / 2,
-                                     R[j], p[j]))
+                out.append(
+                    _Geometry("box", np.array([s.width(), s.depth(), s.height()]) / 2, R[j], p[j])
+                )
         return out, probe
 
     def arm_distance(self, c: np.ndarray) -> np.ndarray:
@@ -146,14 +162,17 @@ class LayoutSite:
             return self._query_distance(c)
         best = np.full(len(self.q), np.inf)
         for g in self._geometries:
-            x = np.einsum("sji,sj->si", g.R, c - g.p)        # c in the geometry's frame
+            x = np.einsum("sji,sj->si", g.R, c - g.p)  # c in the geometry's frame
             if g.kind == "sphere":
                 d = np.linalg.norm(x, axis=1) - g.dims[0]
             elif g.kind == "cylinder":
                 dr = np.hypot(x[:, 0], x[:, 1]) - g.dims[0]
                 dz = np.abs(x[:, 2]) - g.dims[1]
-                d = np.where((dr <= 0) & (dz <= 0), np.maximum(dr, dz),
-                             np.hypot(np.maximum(dr, 0), np.maximum(dz, 0)))
+                d = np.where(
+                    (dr <= 0) & (dz <= 0),
+                    np.maximum(dr, dz),
+                    np.hypot(np.maximum(dr, 0), np.maximum(dz, 0)),
+                )
             else:
                 e = np.abs(x) - g.dims
                 outside = np.linalg.norm(np.maximum(e, 0), axis=1)
@@ -170,8 +189,14 @@ class LayoutSite:
         for k, q in enumerate(self.q):
             plant.SetPositions(pctx, probe.scene.ur5, q)
             query = sg.get_query_output_port().Eval(sctx)
-            out[k] = min((r.distance for r in query.ComputeSignedDistanceToPoint(c, 2.0)
-                          if r.id_G in probe.names), default=np.inf)
+            out[k] = min(
+                (
+                    r.distance
+                    for r in query.ComputeSignedDistanceToPoint(c, 2.0)
+                    if r.id_G in probe.names
+                ),
+                default=np.inf,
+            )
         return out
 
 
@@ -181,10 +206,17 @@ PER_SPHERE_TRIES = 50
 RULES = ("reach", "start/goal", "spacing", "near the path", "arm/pen along the teacher's path")
 
 
-def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
-                  radius=(0.03, 0.06), *, near_m: float | None = None,
-                  spacing_m: float | None = None, max_tries: int = 500,
-                  site: LayoutSite | None = None) -> list[ObstacleConfig]:
+def random_layout(
+    scenario: Scenario,
+    rng: np.random.Generator,
+    count=(1, 3),
+    radius=(0.03, 0.06),
+    *,
+    near_m: float | None = None,
+    spacing_m: float | None = None,
+    max_tries: int = 500,
+    site: LayoutSite | None = None,
+) -> list[ObstacleConfig]:
     """A random sphere layout for ``scenario`` under the paper's rules (module docstring).
 
     ``count`` (integers) and ``radius`` (m) are [low, high] ranges drawn uniformly;
@@ -194,6 +226,7 @@ def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
     raises :class:`LayoutError` after ``max_tries`` rejected draws.
     """
     from ..run.preflight import planned_start_goal, start_goal_findings
+
     site = site or LayoutSite(scenario)
     start, goal = planned_start_goal(scenario, site.plans)
     margin = scenario.reproduction.clearance_margin_m
@@ -205,9 +238,11 @@ def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
     far = np.min([np.linalg.norm(site.tip_path - e, axis=1) for e in (start, goal)], axis=0)
     anchors = site.tip_path[far > need]
     if not len(anchors):
-        raise LayoutError("vary.obstacles.random: the whole demonstrated path lies within "
-                          f"{need * 1e3:.0f} mm of its start or goal; no obstacle can be near "
-                          "it and off both")
+        raise LayoutError(
+            "vary.obstacles.random: the whole demonstrated path lies within "
+            f"{need * 1e3:.0f} mm of its start or goal; no obstacle can be near "
+            "it and off both"
+        )
     placed: list[tuple[np.ndarray, float]] = []
     rejected = dict.fromkeys(RULES, 0)
     tries = since = 0
@@ -215,10 +250,12 @@ def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
         while len(placed) < n:
             if tries >= max_tries:
                 why = ", ".join(f"{k} {v}" for k, v in rejected.items() if v)
-                raise LayoutError(f"vary.obstacles.random: no layout of {n} sphere(s) found in "
-                                  f"{max_tries} draws (rejected by: {why}); widen radius or "
-                                  "near_m, lower count or spacing_m, or raise max_tries")
-            if since >= PER_SPHERE_TRIES:       # the spheres placed so far leave no room: redraw
+                raise LayoutError(
+                    f"vary.obstacles.random: no layout of {n} sphere(s) found in "
+                    f"{max_tries} draws (rejected by: {why}); widen radius or "
+                    "near_m, lower count or spacing_m, or raise max_tries"
+                )
+            if since >= PER_SPHERE_TRIES:  # the spheres placed so far leave no room: redraw
                 placed, since = [], 0
             tries += 1
             since += 1
@@ -239,14 +276,13 @@ def random_layout(scenario: Scenario, rng: np.random.Generator, count=(1, 3),
         placed, since = [], 0
 
 
-def _candidate(anchors, site: LayoutSite, rng, radius, near: float
-               ) -> tuple[np.ndarray, float]:
+def _candidate(anchors, site: LayoutSite, rng, radius, near: float) -> tuple[np.ndarray, float]:
     """A sphere near a random point of the demonstrated path: its centre on the board plane
     or up to one radius in front of it, its surface 0 to ``near`` from that point."""
     r = float(rng.uniform(radius[0], radius[1]))
     p = anchors[int(rng.integers(len(anchors)))]
     h = float(rng.uniform(0.0, r))
-    cut = np.sqrt(max(r * r - h * h, 0.0))            # the sphere's circle on the board
+    cut = np.sqrt(max(r * r - h * h, 0.0))  # the sphere's circle on the board
     rho = cut + float(rng.uniform(0.0, near))
     phi = float(rng.uniform(0.0, 2 * np.pi))
     u = site.R_board[:, 0] * np.cos(phi) + site.R_board[:, 1] * np.sin(phi)

@@ -15,6 +15,7 @@ every metric of :data:`METRICS`, the task's own measures (:func:`task_measures`)
 (per metric: ``n``, ``mean``, ``min``, ``q05``, ``q25``, ``median``, ``q75``, ``q95``, ``max``
 over the trials that produced it), and the run's ``wall_time_s`` and ``workers``.
 """
+
 from __future__ import annotations
 
 import csv
@@ -33,20 +34,40 @@ from .sweep_file import Sweep
 
 #: Metric columns of ``results.csv`` (a trial's reproduction metrics, its skill's learning
 #: figures), in order; ``status`` and ``failures`` have columns of their own.
-METRICS = ("force_tracking_rmse_N", "contact_fraction", "tip_path_error_m",
-           "tip_path_in_plane_error_m", "joint_tracking_error_max_rad",
-           "min_obstacle_distance_m", "path_min_obstacle_distance_m", "max_torque_ratio",
-           "reproduction_force_estimate_rmse_N", "reproduction_force_estimate_max_error_N",
-           "trajectory_similarity_m", "observer_force_rmse_N", "enhancement_nodes",
-           "avoidance_enhancement_nodes", "shape_preservation_m", "detour_deviation_mean_m",
-           "detour_deviation_max_m", "max_contact_force_N", "surface_offset_m",
-           "surface_tilt_deg", "surface_estimate_error_m", "protective_stop_s",
-           "learning_time_s",
-           "generation_time_s", "realtime_factor")
+METRICS = (
+    "force_tracking_rmse_N",
+    "contact_fraction",
+    "tip_path_error_m",
+    "tip_path_in_plane_error_m",
+    "joint_tracking_error_max_rad",
+    "min_obstacle_distance_m",
+    "path_min_obstacle_distance_m",
+    "max_torque_ratio",
+    "reproduction_force_estimate_rmse_N",
+    "reproduction_force_estimate_max_error_N",
+    "trajectory_similarity_m",
+    "observer_force_rmse_N",
+    "enhancement_nodes",
+    "avoidance_enhancement_nodes",
+    "shape_preservation_m",
+    "detour_deviation_mean_m",
+    "detour_deviation_max_m",
+    "max_contact_force_N",
+    "surface_offset_m",
+    "surface_tilt_deg",
+    "surface_estimate_error_m",
+    "protective_stop_s",
+    "learning_time_s",
+    "generation_time_s",
+    "realtime_factor",
+)
+
+
 def task_measures(sweep: Sweep) -> tuple[str, ...]:
     """The sweep's task's own success measures (cleaning's ``coverage_fraction``, plugging's
     insertion depth, ...): columns after :data:`METRICS`."""
     from ..io.scenario import task_of
+
     return tuple(getattr(task_of(sweep.base_scenario), "measure_docs", {}))
 
 
@@ -86,6 +107,7 @@ def write_atomic(path: Path, data: bytes | str) -> Path:
 
 def _json(data) -> str:
     from ..run.pipeline import jsonable
+
     return json.dumps(jsonable(data), indent=2) + "\n"
 
 
@@ -106,9 +128,13 @@ def value_columns(sweep: Sweep) -> list[str]:
 
 
 def columns(sweep: Sweep) -> list[str]:
-    return (["trial", "seed"] + value_columns(sweep)
-            + ["status", "failed_checks", "reason", "stage", "skill"] + metric_columns(sweep)
-            + ["wall_time_s"])
+    return (
+        ["trial", "seed"]
+        + value_columns(sweep)
+        + ["status", "failed_checks", "reason", "stage", "skill"]
+        + metric_columns(sweep)
+        + ["wall_time_s"]
+    )
 
 
 def flat(sweep: Sweep, row: dict) -> dict:
@@ -182,15 +208,19 @@ def groups(sweep: Sweep, table: list[dict]) -> dict[str, list[tuple[str, float |
             items = []
             for k in range(BINS):
                 lo, hi = edges[k], edges[k + 1]
-                members = [r for r in table if lo <= r[col] < hi or (k == BINS - 1
-                                                                     and r[col] == hi)]
+                members = [
+                    r for r in table if lo <= r[col] < hi or (k == BINS - 1 and r[col] == hi)
+                ]
                 items.append((f"{lo:.4g}..{hi:.4g}", float((lo + hi) / 2), members))
             out[col] = items
             continue
-        distinct = sorted({_label(x): x for x in values}.items(),
-                          key=lambda kv: (_sort_key(kv[1]), kv[0]))
-        out[col] = [(lab, float(x) if _number(x) else None,
-                     [r for r in table if _label(r[col]) == lab]) for lab, x in distinct]
+        distinct = sorted(
+            {_label(x): x for x in values}.items(), key=lambda kv: (_sort_key(kv[1]), kv[0])
+        )
+        out[col] = [
+            (lab, float(x) if _number(x) else None, [r for r in table if _label(r[col]) == lab])
+            for lab, x in distinct
+        ]
     return out
 
 
@@ -212,27 +242,48 @@ def summarize(sweep: Sweep, table: list[dict], run: dict) -> dict:
     checks = Counter(c for r in table for c in (r["failed_checks"] or "").split("; ") if c)
     metrics = {}
     for k in metric_columns(sweep) + ["wall_time_s"]:
-        x = np.array([r.get(k) for r in table if isinstance(r.get(k), (int, float))
-                      and np.isfinite(r.get(k))], float)
+        x = np.array(
+            [
+                r.get(k)
+                for r in table
+                if isinstance(r.get(k), (int, float)) and np.isfinite(r.get(k))
+            ],
+            float,
+        )
         if not x.size:
             metrics[k] = {"n": 0}
             continue
-        metrics[k] = {"n": int(x.size), "mean": float(x.mean()), "min": float(x.min()),
-                      **{q: float(np.quantile(x, p)) for q, p in QUANTILES.items()},
-                      "max": float(x.max())}
+        metrics[k] = {
+            "n": int(x.size),
+            "mean": float(x.mean()),
+            "min": float(x.min()),
+            **{q: float(np.quantile(x, p)) for q, p in QUANTILES.items()},
+            "max": float(x.max()),
+        }
     rate = ok / n if n else None
     return {
-        "sweep": sweep.name, "description": sweep.description, "trials": n, "succeeded": ok,
+        "sweep": sweep.name,
+        "description": sweep.description,
+        "trials": n,
+        "succeeded": ok,
         "success_rate": rate,
         "by_status": {s: sum(r["status"] == s for r in table) for s in STATUSES},
         "failed_checks": dict(checks.most_common()),
         "success_goal": sweep.success_goal,
-        "goal_met": None if sweep.success_goal is None or rate is None
+        "goal_met": None
+        if sweep.success_goal is None or rate is None
         else bool(rate >= sweep.success_goal),
-        "success_by": {col: {lab: {"trials": len(rs), "succeeded":
-                                   sum(r["status"] == "ok" for r in rs), "success_rate": _rate(rs)}
-                             for lab, _, rs in items}
-                       for col, items in groups(sweep, table).items()},
+        "success_by": {
+            col: {
+                lab: {
+                    "trials": len(rs),
+                    "succeeded": sum(r["status"] == "ok" for r in rs),
+                    "success_rate": _rate(rs),
+                }
+                for lab, _, rs in items
+            }
+            for col, items in groups(sweep, table).items()
+        },
         "metrics": metrics,
         **run,
     }
@@ -267,8 +318,12 @@ def write_plots(sweep: Sweep, table: list[dict], out: Path) -> list[str]:
         rates = [(_rate(rs) if rs else np.nan) for _, _, rs in items]
         a1.bar(xs, [np.nan if r is None else r for r in rates], color="tab:green", alpha=0.7)
         for k, (_, _, rs) in enumerate(items):
-            a1.annotate(f"{sum(r['status'] == 'ok' for r in rs)}/{len(rs)}", (k, 1.02),
-                        ha="center", fontsize=8)
+            a1.annotate(
+                f"{sum(r['status'] == 'ok' for r in rs)}/{len(rs)}",
+                (k, 1.02),
+                ha="center",
+                fontsize=8,
+            )
         a1.set_ylim(0, 1.12)
         a1.set_ylabel("success rate")
         a1.set_title(f"Success against {col}")
@@ -285,8 +340,13 @@ def write_plots(sweep: Sweep, table: list[dict], out: Path) -> list[str]:
         a2.set_title(f"Force RMSE against {col}")
         a2.legend(fontsize=7, loc="best")
         for ax in (a1, a2):
-            ax.set_xticks(xs, [lab for lab, _, _ in items], rotation=30 if len(items) > 4
-                          else 0, fontsize=8, ha="right" if len(items) > 4 else "center")
+            ax.set_xticks(
+                xs,
+                [lab for lab, _, _ in items],
+                rotation=30 if len(items) > 4 else 0,
+                fontsize=8,
+                ha="right" if len(items) > 4 else "center",
+            )
             ax.set_xlabel(col)
             ax.grid(alpha=0.3)
         names.append(_save(fig, out / f"by_{_slug(col)}.png"))
@@ -302,8 +362,7 @@ def _heatmap(table: list[dict], fields: list, path: Path) -> str:
     panels = [("success rate", None, None)]
     if len(fields) >= 3 and len(fields[2][1]) <= 4:
         c3, i3 = fields[2]
-        panels = [("success rate", f"{c3} = {lab}", {r["trial"] for r in rs})
-                  for lab, _, rs in i3]
+        panels = [("success rate", f"{c3} = {lab}", {r["trial"] for r in rs}) for lab, _, rs in i3]
     elif len(fields) == 2:
         panels.append(("mean force RMSE [N]", None, None))
     fig = Figure(figsize=(5 * len(panels), 4.2))
@@ -321,12 +380,21 @@ def _heatmap(table: list[dict], fields: list, path: Path) -> str:
                 if what == "success rate":
                     grid[b, a] = _rate(rs)
                 else:
-                    y = [r["force_tracking_rmse_N"] for r in rs
-                         if r["force_tracking_rmse_N"] is not None]
+                    y = [
+                        r["force_tracking_rmse_N"]
+                        for r in rs
+                        if r["force_tracking_rmse_N"] is not None
+                    ]
                     grid[b, a] = np.mean(y) if y else np.nan
         rate = what == "success rate"
-        im = ax.imshow(grid, origin="lower", aspect="auto", cmap="RdYlGn" if rate else "viridis",
-                       vmin=0 if rate else None, vmax=1 if rate else None)
+        im = ax.imshow(
+            grid,
+            origin="lower",
+            aspect="auto",
+            cmap="RdYlGn" if rate else "viridis",
+            vmin=0 if rate else None,
+            vmax=1 if rate else None,
+        )
         for (b, a), val in np.ndenumerate(grid):
             if np.isfinite(val):
                 ax.text(a, b, f"{val:.2f}", ha="center", va="center", fontsize=8)
@@ -356,50 +424,84 @@ def report(sweep: Sweep, table: list[dict], summary: dict, plots: list[str]) -> 
     lines = [f"# fmil-drake sweep: {sweep.name}", ""]
     if sweep.description:
         lines += [sweep.description, ""]
-    verdict = (f"**{summary['succeeded']} of {summary['trials']} trials succeeded "
-               f"(success rate {rate:.2f})**" if rate is not None else "**no trials**")
+    verdict = (
+        f"**{summary['succeeded']} of {summary['trials']} trials succeeded "
+        f"(success rate {rate:.2f})**"
+        if rate is not None
+        else "**no trials**"
+    )
     if goal is not None and rate is not None:
         verdict += f"; goal {goal:.2f} {'met' if summary['goal_met'] else 'not met'}"
     lines += [verdict + ".", ""]
-    lines += ["| | |", "| --- | --- |", f"| base | `{sweep.base}` |",
-              f"| trials, seed | {sweep.trials}, {sweep.seed} |"]
+    lines += [
+        "| | |",
+        "| --- | --- |",
+        f"| base | `{sweep.base}` |",
+        f"| trials, seed | {sweep.trials}, {sweep.seed} |",
+    ]
     for k, v in sweep.set.items():
         lines.append(f"| set `{k}` | `{_label(v)}` |")
     for v in sweep.vary:
         lines.append(f"| vary `{v.field}` | `{json.dumps(v.as_dict())}` |")
-    lines.append("| statuses | " + ", ".join(f"{n} {s}" for s, n in
-                                            summary["by_status"].items() if n) + " |")
+    lines.append(
+        "| statuses | "
+        + ", ".join(f"{n} {s}" for s, n in summary["by_status"].items() if n)
+        + " |"
+    )
     if summary["failed_checks"]:
-        lines.append("| failed checks (trials) | " + ", ".join(
-            f"{c} {n}" for c, n in summary["failed_checks"].items()) + " |")
+        lines.append(
+            "| failed checks (trials) | "
+            + ", ".join(f"{c} {n}" for c, n in summary["failed_checks"].items())
+            + " |"
+        )
     wall = summary.get("wall_time_s")
     if wall is not None:
-        lines.append(f"| this run's wall time | {wall:.1f} s on {summary.get('workers')} "
-                     "worker(s) |")
-    lines += ["", "## Metrics over the trials", "",
-              "| metric | n | min | q25 | median | q75 | max |",
-              "| --- | --- | --- | --- | --- | --- | --- |"]
+        lines.append(
+            f"| this run's wall time | {wall:.1f} s on {summary.get('workers')} worker(s) |"
+        )
+    lines += [
+        "",
+        "## Metrics over the trials",
+        "",
+        "| metric | n | min | q25 | median | q75 | max |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for k, q in summary["metrics"].items():
         if q.get("n"):
-            lines.append(f"| `{k}` | {q['n']} | " + " | ".join(
-                _fmt(q[s]) for s in ("min", "q25", "median", "q75", "max")) + " |")
+            lines.append(
+                f"| `{k}` | {q['n']} | "
+                + " | ".join(_fmt(q[s]) for s in ("min", "q25", "median", "q75", "max"))
+                + " |"
+            )
     lines += ["", "## Plots", ""]
     lines += [f"![{p}]({p})" for p in plots]
     value_cols = value_columns(sweep)
     shown = [c for c in value_cols if c != "obstacles"]
-    lines += ["", "## Trials", "",
-              "| trial | " + " | ".join(f"`{c}`" for c in shown) +
-              " | status | force RMSE [N] | contact | min obstacle dist [m] | wall [s] | "
-              "reason |",
-              "| --- " * (len(shown) + 7) + "|"]
+    lines += [
+        "",
+        "## Trials",
+        "",
+        "| trial | "
+        + " | ".join(f"`{c}`" for c in shown)
+        + " | status | force RMSE [N] | contact | min obstacle dist [m] | wall [s] | "
+        "reason |",
+        "| --- " * (len(shown) + 7) + "|",
+    ]
     for r in table:
         reason = (r["reason"] or "").replace("|", "/")
         if len(reason) > 160:
             reason = reason[:157] + "..."
-        lines.append(f"| {r['trial']} | " + " | ".join(_fmt(r[c]) for c in shown) +
-                     f" | {r['status']} | {_fmt(r['force_tracking_rmse_N'])} | "
-                     f"{_fmt(r['contact_fraction'])} | {_fmt(r['min_obstacle_distance_m'])} | "
-                     f"{_fmt(r['wall_time_s'])} | {reason} |")
-    lines += ["", "Every trial's full record (failures with values and limits, unintended "
-              "contacts) is in `trials/trial_NNNN.json`; the table is `results.csv`.", ""]
+        lines.append(
+            f"| {r['trial']} | "
+            + " | ".join(_fmt(r[c]) for c in shown)
+            + f" | {r['status']} | {_fmt(r['force_tracking_rmse_N'])} | "
+            f"{_fmt(r['contact_fraction'])} | {_fmt(r['min_obstacle_distance_m'])} | "
+            f"{_fmt(r['wall_time_s'])} | {reason} |"
+        )
+    lines += [
+        "",
+        "Every trial's full record (failures with values and limits, unintended "
+        "contacts) is in `trials/trial_NNNN.json`; the table is `results.csv`.",
+        "",
+    ]
     return "\n".join(lines)

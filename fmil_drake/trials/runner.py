@@ -21,6 +21,7 @@ the rules) or ``error`` (anything else it raised, a worker that died).  None sto
 Rerunning into the same folder skips finished trials (``error`` ones are tried again) and
 reuses learned skills.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -55,7 +56,6 @@ PLANNING_LINE_S = 2.0
 WORKER_WAIT_S = 60.0
 
 
-
 # ---------------------------------------------------------------------------------------------
 # the tasks (run on the workers: top level, plain data in and out)
 # ---------------------------------------------------------------------------------------------
@@ -74,6 +74,7 @@ def learn_skill(scenario_data: dict, env: dict) -> dict:
     from ..run import pipeline
     from ..run.evaluation import observer_force_rmse
     from ..run.preflight import check_scenario
+
     worker_setup(env)
     start = time.perf_counter()
     out: dict = {"status": "ok", "failures": [], "reason": ""}
@@ -87,18 +88,24 @@ def learn_skill(scenario_data: dict, env: dict) -> dict:
         out["observer_force_rmse_N"] = observer_force_rmse(demos)
         out["demos"] = [(np.asarray(d.t), np.asarray(d.tip_position)) for d in demos]
         if failures:
-            out.update(status="failed", failures=pipeline.jsonable(failures),
-                       reason="demonstrations failed: " + "; ".join(
-                           f"{f['check']}: {f['detail']}" for f in failures))
+            out.update(
+                status="failed",
+                failures=pipeline.jsonable(failures),
+                reason="demonstrations failed: "
+                + "; ".join(f"{f['check']}: {f['detail']}" for f in failures),
+            )
         else:
             skill, learning_time = pipeline.learn(scenario, demos)
             out["skill"] = skill_bytes(skill)
             out["learning_time_s"] = learning_time
     except (InputError, UnreachableError) as e:
         out.update(status="infeasible", reason=_one_line(e))
-    except Exception as e:              # noqa: BLE001 (a row, never a stopped sweep)
-        out.update(status="error", reason=f"{type(e).__name__}: {_one_line(e)}",
-                   traceback=traceback.format_exc())
+    except Exception as e:  # noqa: BLE001 (a row, never a stopped sweep)
+        out.update(
+            status="error",
+            reason=f"{type(e).__name__}: {_one_line(e)}",
+            traceback=traceback.format_exc(),
+        )
     out["wall_time_s"] = time.perf_counter() - start
     return out
 
@@ -112,15 +119,22 @@ def run_trial(task: dict, learned: dict, env: dict) -> dict:
     row = _row(task)
     try:
         if learned["status"] != "ok":
-            row.update(status=learned["status"], stage="demonstration",
-                       reason=learned["reason"], failures=learned.get("failures", []))
+            row.update(
+                status=learned["status"],
+                stage="demonstration",
+                reason=learned["reason"],
+                failures=learned.get("failures", []),
+            )
         else:
             row.update(_reproduce(task, learned))
     except (InputError, UnreachableError) as e:
         row.update(status="infeasible", reason=_one_line(e))
-    except Exception as e:              # noqa: BLE001
-        row.update(status="error", reason=f"{type(e).__name__}: {_one_line(e)}",
-                   traceback=traceback.format_exc())
+    except Exception as e:  # noqa: BLE001
+        row.update(
+            status="error",
+            reason=f"{type(e).__name__}: {_one_line(e)}",
+            traceback=traceback.format_exc(),
+        )
     row["metrics"]["observer_force_rmse_N"] = learned.get("observer_force_rmse_N")
     row["metrics"]["learning_time_s"] = learned.get("learning_time_s")
     row["failed_checks"] = "; ".join(dict.fromkeys(f["check"] for f in row["failures"]))
@@ -129,9 +143,17 @@ def run_trial(task: dict, learned: dict, env: dict) -> dict:
 
 
 def _row(task: dict) -> dict:
-    return {"trial": task["trial"], "seed": task["seed"], "values": task["values"],
-            "skill": task["key"], "status": "error", "stage": "reproduction",
-            "reason": "", "failures": [], "metrics": {}}
+    return {
+        "trial": task["trial"],
+        "seed": task["seed"],
+        "values": task["values"],
+        "skill": task["key"],
+        "status": "error",
+        "stage": "reproduction",
+        "reason": "",
+        "failures": [],
+        "metrics": {},
+    }
 
 
 def _reproduce(task: dict, learned: dict) -> dict:
@@ -140,26 +162,34 @@ def _reproduce(task: dict, learned: dict) -> dict:
     from ..run.evaluation import trajectory_similarity
     from ..run.preflight import planned_start_goal, start_goal_findings, teacher_plans
     from ..world.scene_checks import SceneCheckError
+
     scenario = scenario_from_dict(task["scenario"])
     scenario.source_file = f"trial {task['trial']}"
     if scenario.obstacles and scenario.reproduction.obstacle_refinement:
-        findings = start_goal_findings(scenario, *planned_start_goal(
-            scenario, teacher_plans(scenario)))
+        findings = start_goal_findings(
+            scenario, *planned_start_goal(scenario, teacher_plans(scenario))
+        )
         if findings:
             raise SceneCheckError(f"trial {task['trial']}", findings)
     rep = pipeline.reproduce(scenario, skill_from_bytes(learned["skill"]))
     m = rep.metrics
     demos = [_Path(t, p) for t, p in learned["demos"]]
     from ..io.scenario import task_of
+
     measures = tuple(METRICS) + tuple(getattr(task_of(scenario), "measure_docs", {}))
     metrics = {k: m.get(k) for k in measures if k in m}
     metrics["trajectory_similarity_m"] = trajectory_similarity(
-        rep.diagram.generator.generated.position, demos)
+        rep.diagram.generator.generated.position, demos
+    )
     failures = pipeline.jsonable(m["failures"])
     reason = "; ".join(f"{f['check']}: {f['detail']}" for f in failures)
-    return {"status": m["status"], "failures": failures, "reason": reason,
-            "metrics": pipeline.jsonable(metrics),
-            "unintended_contacts": pipeline.jsonable(m["unintended_contacts"])}
+    return {
+        "status": m["status"],
+        "failures": failures,
+        "reason": reason,
+        "metrics": pipeline.jsonable(metrics),
+        "unintended_contacts": pipeline.jsonable(m["unintended_contacts"]),
+    }
 
 
 class _Path:
@@ -179,6 +209,7 @@ def skill_bytes(skill) -> bytes:
 
 def skill_from_bytes(data: bytes):
     from ..learning import ForceMotionSkill
+
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "skill.npz"
         path.write_bytes(data)
@@ -207,21 +238,29 @@ class SweepFolder:
         marker = out_ / "sweep.json"
         if out_.is_dir() and any(out_.iterdir()):
             if not marker.is_file():
-                raise InputError(f"{opt} {out_}: the folder exists and is not a sweep folder "
-                                 "(no sweep.json); give a new or empty folder")
+                raise InputError(
+                    f"{opt} {out_}: the folder exists and is not a sweep folder "
+                    "(no sweep.json); give a new or empty folder"
+                )
             try:
                 stored = json.loads(marker.read_text())["sweep"]
             except (ValueError, KeyError, OSError):
-                raise InputError(f"{opt} {out_}: sweep.json is unreadable; give a new "
-                                 "folder") from None
+                raise InputError(
+                    f"{opt} {out_}: sweep.json is unreadable; give a new folder"
+                ) from None
             # What the trials are: not how the base was named, the sweep described or its
             # success judged (success_goal is only reported).
-            what = sorted(k for k in set(stored) | set(resolved)
-                          if k not in ("base", "description", "success_goal")
-                          and stored.get(k) != resolved.get(k))
+            what = sorted(
+                k
+                for k in set(stored) | set(resolved)
+                if k not in ("base", "description", "success_goal")
+                and stored.get(k) != resolved.get(k)
+            )
             if what:
-                raise InputError(f"{opt} {out_}: holds a different sweep ({', '.join(what)} "
-                                 "differ); give a new folder, or the same sweep to resume it")
+                raise InputError(
+                    f"{opt} {out_}: holds a different sweep ({', '.join(what)} "
+                    "differ); give a new folder, or the same sweep to resume it"
+                )
         try:
             for sub in ("trials", "skills"):
                 (out_ / sub).mkdir(parents=True, exist_ok=True)
@@ -229,18 +268,31 @@ class SweepFolder:
             raise InputError(f"{opt} {out_}: cannot create the folder ({e.strerror})") from None
         if not marker.is_file():
             from ..io.run_folder import _versions
-            write_atomic(marker, _json({
-                "name": sweep.name, "source": str(sweep.source) if sweep.source else None,
-                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "versions": _versions(),
-                "sweep": resolved}))
+
+            write_atomic(
+                marker,
+                _json(
+                    {
+                        "name": sweep.name,
+                        "source": str(sweep.source) if sweep.source else None,
+                        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                        "versions": _versions(),
+                        "sweep": resolved,
+                    }
+                ),
+            )
 
     def remove_if_unused(self, keep_folder: bool = False) -> None:
         """Remove what this sweep created in a folder that was new or empty, when nothing
         was kept in it yet (no trial, no skill): a refused or failed start (a bad base, a
         scheduler that cannot be reached) leaves no folder that blocks the corrected sweep."""
         out = self.out
-        kept = [f for sub in ("trials", "skills") if (out / sub).is_dir()
-                for f in (out / sub).iterdir()]
+        kept = [
+            f
+            for sub in ("trials", "skills")
+            if (out / sub).is_dir()
+            for f in (out / sub).iterdir()
+        ]
         if kept:
             return
         for sub in ("trials", "skills"):
@@ -267,14 +319,15 @@ class SweepFolder:
                     record = json.loads(f.read_text())
                 except ValueError:
                     continue
-                if (record.get("plan") == json.loads(_json(_plan_record(p)))
-                        and record["row"].get("status") != "error"):
+                if (
+                    record.get("plan") == json.loads(_json(_plan_record(p)))
+                    and record["row"].get("status") != "error"
+                ):
                     out[p.trial] = record["row"]
         return out
 
     def save_trial(self, plan: TrialPlan, row: dict) -> None:
-        write_atomic(self.trial_file(plan.trial), _json({"plan": _plan_record(plan),
-                                                         "row": row}))
+        write_atomic(self.trial_file(plan.trial), _json({"plan": _plan_record(plan), "row": row}))
 
     def learned(self, key: str) -> dict | None:
         """A skill learned by an earlier run into this folder, as :func:`learn_skill` returns."""
@@ -284,7 +337,7 @@ class SweepFolder:
             return None
         try:
             out = json.loads(record.read_text())
-            if out["status"] == "error":            # learn it again
+            if out["status"] == "error":  # learn it again
                 return None
             if out["status"] == "ok":
                 out["skill"] = Path(f"{base}.skill.npz").read_bytes()
@@ -316,8 +369,13 @@ def _plan_record(p: TrialPlan) -> dict:
 
 
 def _task(sweep: Sweep, p: TrialPlan) -> dict:
-    return {"trial": p.trial, "seed": sweep.seed, "values": p.values, "scenario": p.scenario,
-            "key": p.key}
+    return {
+        "trial": p.trial,
+        "seed": sweep.seed,
+        "values": p.values,
+        "scenario": p.scenario,
+        "key": p.key,
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -341,7 +399,7 @@ class SweepProgress:
         for status in statuses:
             self.counts[status] = self.counts.get(status, 0) + 1
         self.next_tenth = 1
-        self.planned_line = self.t0         # when planning last printed a line
+        self.planned_line = self.t0  # when planning last printed a line
 
     def __call__(self, row: dict) -> None:
         self.done += 1
@@ -357,11 +415,16 @@ class SweepProgress:
         if ran == 1:
             self.t_first = now
         # The pace since the first trial finished (before it: learning, the cluster's start).
-        eta = ((now - self.t_first) / (ran - 1) * (self.total - self.done) if ran > 1
-               else float("nan"))
+        eta = (
+            (now - self.t_first) / (ran - 1) * (self.total - self.done)
+            if ran > 1
+            else float("nan")
+        )
         counts = ", ".join(f"{v} {k}" for k, v in self.counts.items() if v)
-        line = (f"  sweep: {self.done}/{self.total} trials ({counts}), "
-                f"{_clock(elapsed)} elapsed, ETA {_clock(eta)}")
+        line = (
+            f"  sweep: {self.done}/{self.total} trials ({counts}), "
+            f"{_clock(elapsed)} elapsed, ETA {_clock(eta)}"
+        )
         if self.tty:
             end = "\n" if self.done >= self.total else ""
             self.stream.write(f"\r{line}\033[K{end}")
@@ -380,28 +443,40 @@ class SweepProgress:
         last = self.planned_line
         if now - last >= PLANNING_LINE_S or (planned == total and last != self.t0):
             self.planned_line = now
-            print(f"  planning: {planned}/{total} trials, {_clock(now - self.t0)} elapsed",
-                  file=self.stream, flush=True)
+            print(
+                f"  planning: {planned}/{total} trials, {_clock(now - self.t0)} elapsed",
+                file=self.stream,
+                flush=True,
+            )
 
     def note(self, text: str) -> None:
         if self.enabled:
-            print(("\n" if self.tty and self.done > self.start_done else "") + f"  {text}",
-                  file=self.stream, flush=True)
+            print(
+                ("\n" if self.tty and self.done > self.start_done else "") + f"  {text}",
+                file=self.stream,
+                flush=True,
+            )
 
 
 def _clock(s: float) -> str:
     if not np.isfinite(s):
         return "--:--"
     s = int(round(s))
-    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else \
-        f"{s // 60}:{s % 60:02d}"
+    return (
+        f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60}:{s % 60:02d}"
+    )
 
 
 # ---------------------------------------------------------------------------------------------
 # the sweep
 # ---------------------------------------------------------------------------------------------
-def run_sweep(sweep: Sweep | str | Path, out_dir: str | Path, workers: int | None = None,
-              scheduler: str | None = None, progress=True) -> dict:
+def run_sweep(
+    sweep: Sweep | str | Path,
+    out_dir: str | Path,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress=True,
+) -> dict:
     """Run (or resume) ``sweep`` into ``out_dir``; returns the summary (``summary.json``).
 
     ``workers``: worker processes of the LocalCluster started for it (default: one per core);
@@ -415,13 +490,19 @@ def run_sweep(sweep: Sweep | str | Path, out_dir: str | Path, workers: int | Non
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep)
     if scheduler and workers:
-        raise InputError("--workers: sizes the local cluster; with --scheduler the cluster's "
-                         "own workers run the trials")
+        raise InputError(
+            "--workers: sizes the local cluster; with --scheduler the cluster's "
+            "own workers run the trials"
+        )
     if workers is not None and workers < 1:
         raise InputError(f"--workers: expected at least 1, got {workers}")
     if workers is not None and workers > default_workers():
-        log.warning("--workers %d: this machine has %d cores; using %d", workers,
-                    default_workers(), default_workers())
+        log.warning(
+            "--workers %d: this machine has %d cores; using %d",
+            workers,
+            default_workers(),
+            default_workers(),
+        )
         workers = default_workers()
     existed = Path(out_dir).exists()
     fresh = not existed or (Path(out_dir).is_dir() and not any(Path(out_dir).iterdir()))
@@ -438,27 +519,35 @@ def _run_into(sweep, folder: SweepFolder, workers, scheduler, progress) -> dict:
     """:func:`run_sweep` once its folder is accepted: check the base, plan, run, write."""
     from ..run.preflight import check_scenario
     from .results import write_results
+
     started = time.perf_counter()
     base = sweep.base_scenario
     # Refusals name the sweep file and its base (with the sweep's `set` on it), not the
     # base's own file, which does not hold what is refused.
-    base.source_file = (f"{sweep.source}: base {sweep.base}" if sweep.source
-                        else getattr(base, "source_file", None) or "base")
+    base.source_file = (
+        f"{sweep.source}: base {sweep.base}"
+        if sweep.source
+        else getattr(base, "source_file", None) or "base"
+    )
     check_scenario(base)
     bar = SweepProgress(sweep.trials, 0, progress)
     plans, learn = plan_trials(sweep, bar.planning)
     rows = folder.finished(plans)
     pending = [p for p in plans if p.trial not in rows]
-    bar = SweepProgress(len(plans), len(rows), progress,
-                        statuses=[r["status"] for r in rows.values()])
+    bar = SweepProgress(
+        len(plans), len(rows), progress, statuses=[r["status"] for r in rows.values()]
+    )
     if rows:
-        bar.note(f"resuming: {len(rows)} of {len(plans)} trials already finished in "
-                 f"{folder.out}")
-    for p in [p for p in pending if p.problem]:        # no layout: nothing to run
+        bar.note(f"resuming: {len(rows)} of {len(plans)} trials already finished in {folder.out}")
+    for p in [p for p in pending if p.problem]:  # no layout: nothing to run
         stage = "surface" if p.problem.startswith("vary.board.surface") else "layout"
-        row = _row(_task(sweep, p)) | {"status": "infeasible", "stage": stage,
-                                       "reason": p.problem, "failed_checks": "",
-                                       "wall_time_s": 0.0}
+        row = _row(_task(sweep, p)) | {
+            "status": "infeasible",
+            "stage": stage,
+            "reason": p.problem,
+            "failed_checks": "",
+            "wall_time_s": 0.0,
+        }
         folder.save_trial(p, row)
         rows[p.trial] = row
         bar(row)
@@ -466,9 +555,16 @@ def _run_into(sweep, folder: SweepFolder, workers, scheduler, progress) -> dict:
     n_workers = None
     if pending:
         n_workers = _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar)
-    summary = write_results(sweep, folder.out, [rows[i] for i in sorted(rows)],
-                            {"wall_time_s": time.perf_counter() - started,
-                             "workers": n_workers, "scheduler": scheduler})
+    summary = write_results(
+        sweep,
+        folder.out,
+        [rows[i] for i in sorted(rows)],
+        {
+            "wall_time_s": time.perf_counter() - started,
+            "workers": n_workers,
+            "scheduler": scheduler,
+        },
+    )
     return summary
 
 
@@ -477,6 +573,7 @@ def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -
 
     from ..io.typed_yaml import to_dict
     from .sampling import learn_key
+
     env = drake_env()
     base_key = learn_key(to_dict(sweep.base_scenario))
     with contextlib.ExitStack() as stack:
@@ -488,12 +585,14 @@ def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -
             quiet.setLevel(logging.ERROR)
         if scheduler:
             client = stack.enter_context(connect_scheduler(scheduler))
-            try:                    # a cluster without workers would wait forever, silently
+            try:  # a cluster without workers would wait forever, silently
                 client.wait_for_workers(1, timeout=WORKER_WAIT_S)
             except TimeoutError:
-                raise InputError(f"--scheduler {scheduler}: no Dask worker joined in "
-                                 f"{WORKER_WAIT_S:g} s (start some with `dask worker "
-                                 f"{scheduler}`)") from None
+                raise InputError(
+                    f"--scheduler {scheduler}: no Dask worker joined in "
+                    f"{WORKER_WAIT_S:g} s (start some with `dask worker "
+                    f"{scheduler}`)"
+                ) from None
             n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
             address = scheduler
         else:
@@ -502,8 +601,21 @@ def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -
             n_workers, address = workers or default_workers(), cluster.scheduler_address
         futures: dict = {}
         try:
-            _submit_and_collect(client, sweep, folder, pending, learn, rows, bar, env,
-                                base_key, futures, n_workers, address, as_completed)
+            _submit_and_collect(
+                client,
+                sweep,
+                folder,
+                pending,
+                learn,
+                rows,
+                bar,
+                env,
+                base_key,
+                futures,
+                n_workers,
+                address,
+                as_completed,
+            )
         finally:
             unfinished = [f for f in futures if not f.done()]
             if unfinished:
@@ -511,8 +623,21 @@ def _run_pending(sweep, folder, pending, learn, rows, workers, scheduler, bar) -
         return n_workers
 
 
-def _submit_and_collect(client, sweep, folder, pending, learn, rows, bar, env, base_key,
-                        futures, n_workers, address, as_completed) -> None:
+def _submit_and_collect(
+    client,
+    sweep,
+    folder,
+    pending,
+    learn,
+    rows,
+    bar,
+    env,
+    base_key,
+    futures,
+    n_workers,
+    address,
+    as_completed,
+) -> None:
     """Submit a learning task per skill not learned yet and a task per trial (each depending
     on its skill); save each result as it arrives."""
     bar.note(f"{len(pending)} trial(s) on {n_workers} Dask worker(s) at {address}")
@@ -523,28 +648,36 @@ def _submit_and_collect(client, sweep, folder, pending, learn, rows, bar, env, b
         if cached is not None:
             learned[key] = client.scatter([cached], broadcast=False)[0]
         else:
-            f = client.submit(learn_skill, learn[key], env, key=f"learn-{key}-{tag}",
-                              pure=False)
+            f = client.submit(learn_skill, learn[key], env, key=f"learn-{key}-{tag}", pure=False)
             futures[f] = ("learn", key)
             learned[key] = f
     for p in pending:
-        f = client.submit(run_trial, _task(sweep, p), learned[p.key], env,
-                          key=f"trial-{p.trial:04d}-{tag}", pure=False)
+        f = client.submit(
+            run_trial,
+            _task(sweep, p),
+            learned[p.key],
+            env,
+            key=f"trial-{p.trial:04d}-{tag}",
+            pure=False,
+        )
         futures[f] = ("trial", p)
     for f in as_completed(list(futures)):
         what, item = futures[f]
         if what == "learn":
             try:
                 folder.save_learned(item, f.result(), item == base_key)
-            except Exception as e:          # noqa: BLE001 (its trials say why)
+            except Exception as e:  # noqa: BLE001 (its trials say why)
                 log.debug("learning %s failed: %s", item, e)
             continue
         try:
             row = f.result()
-        except Exception as e:              # noqa: BLE001 (a worker died, a lost task)
+        except Exception as e:  # noqa: BLE001 (a worker died, a lost task)
             row = _row(_task(sweep, item)) | {
-                "status": "error", "reason": f"{type(e).__name__}: {_one_line(e)}",
-                "failed_checks": "", "wall_time_s": None}
+                "status": "error",
+                "reason": f"{type(e).__name__}: {_one_line(e)}",
+                "failed_checks": "",
+                "wall_time_s": None,
+            }
         folder.save_trial(item, row)
         rows[item.trial] = row
         bar(row)

@@ -23,6 +23,7 @@ skill is relearned once per distinct combination of their values (:func:`learn_k
 ``force.goal_N`` is the teacher's force, so it relearns; vary ``reproduction.force_goal_N``
 to press differently with one skill.
 """
+
 from __future__ import annotations
 
 import copy
@@ -66,6 +67,7 @@ def learn_scenario(data: dict, base_data: dict) -> dict:
 @dataclass
 class TrialPlan:
     """One trial, fixed before anything runs."""
+
     trial: int
     #: Each varied field's value, as applied (plain data: numbers, lists, obstacle dicts).
     values: dict
@@ -87,6 +89,7 @@ def plan_trials(sweep: Sweep, progress=None) -> tuple[list[TrialPlan], dict[str,
     ``progress(planned, total)``, if given, is called after each trial's plan."""
     from .layouts import LayoutError, LayoutSite, random_layout
     from .surfaces import SurfaceError, reachable_pose
+
     base_data = to_dict(sweep.base_scenario)
     grid = sweep.grid
     points = list(itertools.product(*[v.values for v in grid]))
@@ -128,10 +131,16 @@ def plan_trials(sweep: Sweep, progress=None) -> tuple[list[TrialPlan], dict[str,
                 sites[key] = LayoutSite(scenario_from_dict(learn_scenario(data, base_data)))
             spec = v.layout
             try:
-                layout = random_layout(scenario, trial_rng(sweep.seed, i, v.field), spec.count,
-                                       spec.radius, near_m=spec.near_m,
-                                       spacing_m=spec.spacing_m, max_tries=spec.max_tries,
-                                       site=sites[key])
+                layout = random_layout(
+                    scenario,
+                    trial_rng(sweep.seed, i, v.field),
+                    spec.count,
+                    spec.radius,
+                    near_m=spec.near_m,
+                    spacing_m=spec.spacing_m,
+                    max_tries=spec.max_tries,
+                    site=sites[key],
+                )
             except LayoutError as e:
                 layout, problem = [], str(e)
             values[v.field] = to_dict(layout)
@@ -157,6 +166,5 @@ def _uniform(rng: np.random.Generator, low, high):
 def _scenario(data: dict, trial: int):
     try:
         return scenario_from_dict(data)
-    except InputError as e:                 # the bounds were checked; a mix may still fail
-        raise InputError(f"vary: trial {trial}'s values make an invalid scenario: {e}") \
-            from None
+    except InputError as e:  # the bounds were checked; a mix may still fail
+        raise InputError(f"vary: trial {trial}'s values make an invalid scenario: {e}") from None

@@ -26,6 +26,7 @@ The board's other fields (``drawing_width_m``) stay the base's (or their own ``v
 Coordinates are rounded to 0.1 mm and 1e-4 of the normal: what the results table shows is what
 ran.
 """
+
 from __future__ import annotations
 
 import copy
@@ -50,6 +51,7 @@ class SurfaceError(InputError):
 @dataclass
 class SurfaceRange:
     """One kind of surface: where its centre may be and which way it may face."""
+
     #: The centre's box in the robot base frame (m): each coordinate uniform in [min, max].
     center_min: list[float] = field(default_factory=lambda: [0.42, 0.0, 0.38])
     center_max: list[float] = field(default_factory=lambda: [0.48, 0.12, 0.48])
@@ -75,6 +77,7 @@ def _tilted() -> SurfaceRange:
 class SurfaceSpec:
     """``board: {surface: ...}``: which kinds are drawn, each kind's ranges, and the draws a
     trial may take before it is given up."""
+
     kinds: list[str] = field(default_factory=lambda: list(SURFACE_KINDS))
     wall: SurfaceRange = field(default_factory=_wall)
     table: SurfaceRange = field(default_factory=_table)
@@ -96,8 +99,9 @@ def check_spec(spec: SurfaceSpec, where: str) -> None:
         raise InputError(f"{where}.kinds: give at least one of {', '.join(SURFACE_KINDS)}")
     for k, kind in enumerate(spec.kinds):
         if kind not in SURFACE_KINDS:
-            raise InputError(f"{where}.kinds[{k}]: expected one of "
-                             f"{', '.join(SURFACE_KINDS)}, got {kind!r}")
+            raise InputError(
+                f"{where}.kinds[{k}]: expected one of {', '.join(SURFACE_KINDS)}, got {kind!r}"
+            )
     if len(set(spec.kinds)) != len(spec.kinds):
         raise InputError(f"{where}.kinds: a kind is listed twice")
     for kind in SURFACE_KINDS:
@@ -108,19 +112,26 @@ def check_spec(spec: SurfaceSpec, where: str) -> None:
             if len(v) != 3 or not all(np.isfinite(v)):
                 raise InputError(f"{at}.{name}: expected [x, y, z] (m), got {v!r}")
         if any(lo > hi for lo, hi in zip(r.center_min, r.center_max)):
-            raise InputError(f"{at}.center_min: {r.center_min!r} is above center_max "
-                             f"{r.center_max!r} in some coordinate")
+            raise InputError(
+                f"{at}.center_min: {r.center_min!r} is above center_max "
+                f"{r.center_max!r} in some coordinate"
+            )
         for name, lo_ok, hi_ok in (("tilt_deg", 0.0, 90.0), ("yaw_deg", -90.0, 90.0)):
             v = getattr(r, name)
             if len(v) != 2 or not lo_ok <= v[0] <= v[1] <= hi_ok:
-                raise InputError(f"{at}.{name}: expected [low, high] with {lo_ok:g} <= low "
-                                 f"<= high <= {hi_ok:g} (deg), got {v!r}")
+                raise InputError(
+                    f"{at}.{name}: expected [low, high] with {lo_ok:g} <= low "
+                    f"<= high <= {hi_ok:g} (deg), got {v!r}"
+                )
     if not 0.0 <= spec.arm_clearance_m <= 0.5:
-        raise InputError(f"{where}.arm_clearance_m: expected 0 to 0.5 (m), got "
-                         f"{spec.arm_clearance_m!r}")
+        raise InputError(
+            f"{where}.arm_clearance_m: expected 0 to 0.5 (m), got {spec.arm_clearance_m!r}"
+        )
     if not 1 <= spec.max_tries <= MAX_SURFACE_TRIES:
-        raise InputError(f"{where}.max_tries: expected 1 to {MAX_SURFACE_TRIES} (each draw "
-                         f"is a pre-flight check), got {spec.max_tries}")
+        raise InputError(
+            f"{where}.max_tries: expected 1 to {MAX_SURFACE_TRIES} (each draw "
+            f"is a pre-flight check), got {spec.max_tries}"
+        )
 
 
 def surface_normal(tilt_deg: float, yaw_deg: float) -> list[float]:
@@ -128,7 +139,7 @@ def surface_normal(tilt_deg: float, yaw_deg: float) -> list[float]:
     ``yaw_deg`` about the vertical from -x."""
     t, y = np.radians(tilt_deg), np.radians(yaw_deg)
     n = np.array([-np.sin(t) * np.cos(y), -np.sin(t) * np.sin(y), np.cos(t)])
-    return [float(v) + 0.0 for v in np.round(n / np.linalg.norm(n), DECIMALS)]   # no -0.0
+    return [float(v) + 0.0 for v in np.round(n / np.linalg.norm(n), DECIMALS)]  # no -0.0
 
 
 def draw_pose(spec: SurfaceSpec, rng: np.random.Generator) -> dict:
@@ -138,9 +149,13 @@ def draw_pose(spec: SurfaceSpec, rng: np.random.Generator) -> dict:
     center = rng.uniform(np.asarray(r.center_min, float), np.asarray(r.center_max, float))
     tilt = float(rng.uniform(*r.tilt_deg))
     yaw = float(rng.uniform(*r.yaw_deg))
-    return {"surface": kind, "center": [float(v) for v in np.round(center, DECIMALS)],
-            "normal": surface_normal(tilt, yaw), "tilt_deg": round(tilt, 2),
-            "yaw_deg": round(yaw, 2)}
+    return {
+        "surface": kind,
+        "center": [float(v) for v in np.round(center, DECIMALS)],
+        "normal": surface_normal(tilt, yaw),
+        "tilt_deg": round(tilt, 2),
+        "yaw_deg": round(yaw, 2),
+    }
 
 
 def with_pose(data: dict, pose: dict) -> dict:
@@ -159,21 +174,29 @@ def _check_arm_clearance(scenario, clearance: float) -> None:
         return
     from ..world.posture import find_start_posture
     from ..world.scene_checks import SceneProbe
+
     q = find_start_posture(scenario).q
-    near = [(d, name) for _, name, target, d in SceneProbe(scenario).pairs(q, clearance)
-            if target == "surface" and name.startswith("ur5 ")]
+    near = [
+        (d, name)
+        for _, name, target, d in SceneProbe(scenario).pairs(q, clearance)
+        if target == "surface" and name.startswith("ur5 ")
+    ]
     if near:
         d, name = min(near)
-        raise InputError(f"board: the {name} is {d * 1e3:.1f} mm from the surface at the "
-                         f"start (arm_clearance_m {clearance * 1e3:.0f} mm)")
+        raise InputError(
+            f"board: the {name} is {d * 1e3:.1f} mm from the surface at the "
+            f"start (arm_clearance_m {clearance * 1e3:.0f} mm)"
+        )
 
 
-def reachable_pose(spec: SurfaceSpec, data: dict, rng: np.random.Generator,
-                   where: str = "vary.board.surface") -> tuple[dict, dict]:
+def reachable_pose(
+    spec: SurfaceSpec, data: dict, rng: np.random.Generator, where: str = "vary.board.surface"
+) -> tuple[dict, dict]:
     """A pose the trial's scenario (``data``, plain) passes the pre-flight checks with, and
     that scenario's data; raises :class:`SurfaceError` after ``max_tries`` draws."""
     from ..io.scenario import scenario_from_dict
     from ..run.preflight import check_scenario
+
     last = ""
     # The checks' own lines (each start posture found) are the trial's, not the plan's: kept
     # for --verbose.
@@ -199,5 +222,4 @@ def reachable_pose(spec: SurfaceSpec, data: dict, rng: np.random.Generator,
     finally:
         if quiet is not None:
             log.setLevel(quiet)
-    raise SurfaceError(f"{where}: no reachable board in {spec.max_tries} draws; the last: "
-                       f"{last}")
+    raise SurfaceError(f"{where}: no reachable board in {spec.max_tries} draws; the last: {last}")

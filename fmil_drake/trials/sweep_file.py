@@ -30,6 +30,7 @@ Every problem is an :class:`~fmil_drake.errors.InputError` (exit status 2) whose
 with the file and names the field: ``sweep.yaml: vary.force.goal_N: choice[1]: expected a
 number, got 'ten'``.
 """
+
 from __future__ import annotations
 
 import copy
@@ -61,6 +62,7 @@ KINDS = ("uniform", "choice", "grid", "random", "surface")
 class LayoutSpec:
     """``obstacles: {random: ...}``: random sphere layouts under the paper's rules (1)-(4)
     (:func:`fmil_drake.trials.layouts.random_layout`)."""
+
     #: Spheres per layout, drawn uniformly from [low, high] (integers).
     count: list[int] = field(default_factory=lambda: [1, 3])
     #: Sphere radius (m), uniform in [low, high].
@@ -77,10 +79,11 @@ class LayoutSpec:
 @dataclass
 class Vary:
     """One ``vary`` entry."""
+
     field: str
-    kind: str                      #: one of :data:`KINDS`
-    values: list = field(default_factory=list)      #: choice / grid values (converted)
-    low: Any = None                #: uniform bounds (a number, or a list for a vector field)
+    kind: str  #: one of :data:`KINDS`
+    values: list = field(default_factory=list)  #: choice / grid values (converted)
+    low: Any = None  #: uniform bounds (a number, or a list for a vector field)
     high: Any = None
     layout: LayoutSpec | None = None
     surface: SurfaceSpec | None = None
@@ -98,6 +101,7 @@ class Vary:
 @dataclass
 class Sweep:
     """A loaded sweep file: the base scenario (with ``set`` applied) and what varies."""
+
     base: str
     base_scenario: Scenario
     trials: int
@@ -124,10 +128,16 @@ class Sweep:
     def resolved(self) -> dict:
         """Plain data that fixes every trial (``sweep.json``): the base scenario itself, not
         its file name, so an edited base is a different sweep."""
-        return {"base": self.base, "trials": self.trials, "seed": self.seed,
-                "set": self.set, "vary": {v.field: v.as_dict() for v in self.vary},
-                "description": self.description, "success_goal": self.success_goal,
-                "base_scenario": to_dict(self.base_scenario)}
+        return {
+            "base": self.base,
+            "trials": self.trials,
+            "seed": self.seed,
+            "set": self.set,
+            "vary": {v.field: v.as_dict() for v in self.vary},
+            "description": self.description,
+            "success_goal": self.success_goal,
+            "base_scenario": to_dict(self.base_scenario),
+        }
 
 
 def sweeps_dir() -> Path:
@@ -166,18 +176,20 @@ def sweep_from_dict(data: Any, folder: Path | None = None) -> Sweep:
     if data is None or data == {}:
         raise InputError("the sweep file is empty (give at least base and vary)")
     if not isinstance(data, dict):
-        raise InputError("top level: expected a mapping of sweep fields (base, trials, seed, "
-                         "set, vary)")
+        raise InputError(
+            "top level: expected a mapping of sweep fields (base, trials, seed, set, vary)"
+        )
     unknown = [k for k in data if k not in KEYS]
     if unknown:
         raise InputError(f"top level: unknown key {unknown[0]!r} (known: {', '.join(KEYS)})")
     base = data.get("base", "default")
     if not isinstance(base, str) or not base:
-        raise InputError(f"base: expected a scenario file or a packaged scenario's name, got "
-                         f"{base!r}")
+        raise InputError(
+            f"base: expected a scenario file or a packaged scenario's name, got {base!r}"
+        )
     base_scenario = _load_base(base, folder)
     seed = _integer("seed", data.get("seed", 0))
-    if seed < 0:        # numpy's generators take non-negative seeds only
+    if seed < 0:  # numpy's generators take non-negative seeds only
         raise InputError(f"seed: expected a whole number >= 0, got {seed}")
     description = data.get("description") or ""
     if not isinstance(description, str):
@@ -202,21 +214,32 @@ def sweep_from_dict(data: Any, folder: Path | None = None) -> Sweep:
 
     vary_data = data.get("vary") or {}
     if not isinstance(vary_data, dict):
-        raise InputError("vary: expected a mapping of dotted scenario fields to {uniform: "
-                         "[low, high]}, {choice: [...]}, {grid: [...]}, {random: {...}} or "
-                         "{surface: {...}}")
+        raise InputError(
+            "vary: expected a mapping of dotted scenario fields to {uniform: "
+            "[low, high]}, {choice: [...]}, {grid: [...]}, {random: {...}} or "
+            "{surface: {...}}"
+        )
     vary = [_vary_entry(name, spec, base_data) for name, spec in vary_data.items()]
     if not vary:
         raise InputError("vary: give at least one field to vary")
     if any(v.kind == "surface" for v in vary):
         for v in vary:
             if v.field in ("board.center", "board.normal"):
-                raise InputError(f"vary.{v.field}: the board's pose is drawn by vary.board."
-                                 "surface (centre and normal together); vary one or the "
-                                 "other")
-    sweep = Sweep(base=base, base_scenario=base_scenario, trials=0, seed=seed,
-                  set=copy.deepcopy(to_dict(fixed)), vary=vary, description=description,
-                  success_goal=goal)
+                raise InputError(
+                    f"vary.{v.field}: the board's pose is drawn by vary.board."
+                    "surface (centre and normal together); vary one or the "
+                    "other"
+                )
+    sweep = Sweep(
+        base=base,
+        base_scenario=base_scenario,
+        trials=0,
+        seed=seed,
+        set=copy.deepcopy(to_dict(fixed)),
+        vary=vary,
+        description=description,
+        success_goal=goal,
+    )
     sweep.trials = _trials(data.get("trials"), sweep)
     return sweep
 
@@ -239,23 +262,31 @@ def _trials(value: Any, sweep: Sweep) -> int:
     g = sweep.grid_size
     if g > MAX_TRIALS:
         names = " x ".join(f"vary.{v.field} ({len(v.values)})" for v in sweep.grid)
-        raise InputError(f"vary: the grid has {g} points ({names}), more than the {MAX_TRIALS} "
-                         "trials one sweep may run; split it into sweeps")
+        raise InputError(
+            f"vary: the grid has {g} points ({names}), more than the {MAX_TRIALS} "
+            "trials one sweep may run; split it into sweeps"
+        )
     if value is None:
         if not sweep.grid:
-            raise InputError("trials: required (how many trials; with grid entries it "
-                             "defaults to the grid's size)")
+            raise InputError(
+                "trials: required (how many trials; with grid entries it "
+                "defaults to the grid's size)"
+            )
         return g
     n = _integer("trials", value)
     if n < 1:
         raise InputError(f"trials: expected at least 1, got {n}")
     if n > MAX_TRIALS:
-        raise InputError(f"trials: at most {MAX_TRIALS} in one sweep (each is a simulated "
-                         f"reproduction), got {n}; split it into sweeps")
+        raise InputError(
+            f"trials: at most {MAX_TRIALS} in one sweep (each is a simulated "
+            f"reproduction), got {n}; split it into sweeps"
+        )
     if sweep.grid and n % g:
         names = " x ".join(f"vary.{v.field} ({len(v.values)})" for v in sweep.grid)
-        raise InputError(f"trials: {n} is not a multiple of the grid's {g} points ({names}); "
-                         "each grid point gets the same number of trials")
+        raise InputError(
+            f"trials: {n} is not a multiple of the grid's {g} points ({names}); "
+            "each grid point gets the same number of trials"
+        )
     return n
 
 
@@ -268,39 +299,49 @@ def _rebuild(data: dict, where: str) -> Scenario:
 
 def _optional(tp: Any) -> Any:
     args = [a for a in typing.get_args(tp) if a is not type(None)]
-    return args[0] if typing.get_origin(tp) is not None and type(None) in typing.get_args(tp) \
-        else tp
+    return (
+        args[0] if typing.get_origin(tp) is not None and type(None) in typing.get_args(tp) else tp
+    )
 
 
 def _vary_entry(name: str, spec: Any, base_data: dict) -> Vary:
     where = f"vary.{name}"
     if isinstance(spec, dict) and list(spec) == ["surface"]:
         if name != "board":
-            raise InputError(f"{where}: surface draws the board's pose (vary board: "
-                             "{surface: ...}); use uniform, choice or grid")
+            raise InputError(
+                f"{where}: surface draws the board's pose (vary board: "
+                "{surface: ...}); use uniform, choice or grid"
+            )
         surface = from_dict(SurfaceSpec, spec["surface"], f"{where}.surface")
         check_spec(surface, f"{where}.surface")
         return Vary(name, "surface", surface=surface)
     tp = field_type(name, where, base_data.get("task", "drawing"))
     if not isinstance(spec, dict) or len(spec) != 1 or next(iter(spec)) not in KINDS:
         got = list(spec) if isinstance(spec, dict) else spec
-        raise InputError(f"{where}: expected one of {{uniform: [low, high]}}, {{choice: "
-                         f"[...]}}, {{grid: [...]}}, {{random: {{...}}}} (obstacles only), "
-                         f"{{surface: {{...}}}} (board only), got {got!r}")
+        raise InputError(
+            f"{where}: expected one of {{uniform: [low, high]}}, {{choice: "
+            f"[...]}}, {{grid: [...]}}, {{random: {{...}}}} (obstacles only), "
+            f"{{surface: {{...}}}} (board only), got {got!r}"
+        )
     kind, body = next(iter(spec.items()))
     if kind == "random":
         if name != "obstacles":
-            raise InputError(f"{where}: random layouts are for obstacles only; use uniform, "
-                             "choice or grid")
+            raise InputError(
+                f"{where}: random layouts are for obstacles only; use uniform, choice or grid"
+            )
         layout = from_dict(LayoutSpec, body, f"{where}.random")
         _check_layout(layout, f"{where}.random")
         return Vary(name, kind, layout=layout)
     if kind == "uniform":
         inner = _optional(tp)
-        if not (inner is float or (typing.get_origin(inner) is list
-                                   and typing.get_args(inner) == (float,))):
-            raise InputError(f"{where}: uniform needs a number field (or a list of numbers); "
-                             f"{name} is not one (use choice or grid)")
+        if not (
+            inner is float
+            or (typing.get_origin(inner) is list and typing.get_args(inner) == (float,))
+        ):
+            raise InputError(
+                f"{where}: uniform needs a number field (or a list of numbers); "
+                f"{name} is not one (use choice or grid)"
+            )
         if not isinstance(body, list) or len(body) != 2:
             raise InputError(f"{where}.uniform: expected [low, high], got {body!r}")
         low = _convert_value(inner, body[0], f"{where}.uniform[0]")
@@ -336,18 +377,22 @@ def _check_applied(base_data: dict, name: str, value: Any, where: str) -> None:
 
 def _check_layout(layout: LayoutSpec, where: str) -> None:
     if len(layout.count) != 2 or not 1 <= layout.count[0] <= layout.count[1]:
-        raise InputError(f"{where}.count: expected [low, high] with 1 <= low <= high, got "
-                         f"{layout.count!r}")
+        raise InputError(
+            f"{where}.count: expected [low, high] with 1 <= low <= high, got {layout.count!r}"
+        )
     if len(layout.radius) != 2 or not 0 < layout.radius[0] <= layout.radius[1]:
-        raise InputError(f"{where}.radius: expected [low, high] with 0 < low <= high (m), got "
-                         f"{layout.radius!r}")
+        raise InputError(
+            f"{where}.radius: expected [low, high] with 0 < low <= high (m), got {layout.radius!r}"
+        )
     for name in ("near_m", "spacing_m"):
         v = getattr(layout, name)
         if v is not None and v < 0:
             raise InputError(f"{where}.{name}: must be >= 0, got {v!r}")
     if not 1 <= layout.max_tries <= MAX_LAYOUT_TRIES:
-        raise InputError(f"{where}.max_tries: expected 1 to {MAX_LAYOUT_TRIES} (each draw is "
-                         f"a whole-arm clearance check), got {layout.max_tries}")
+        raise InputError(
+            f"{where}.max_tries: expected 1 to {MAX_LAYOUT_TRIES} (each draw is "
+            f"a whole-arm clearance check), got {layout.max_tries}"
+        )
 
 
 def field_seed(name: str) -> int:

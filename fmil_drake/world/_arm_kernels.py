@@ -7,6 +7,7 @@ loop per sample does the same arithmetic (the same iteration, step limit and tol
 :meth:`ArmClearance._rows`, which documents it) without them.  Compiled on first use and cached
 on disk (``cache=True``): later processes load it.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -162,9 +163,37 @@ def _first_order_row(p_tip, z, o, dp, max_step, J, rhs, dq):
 
 
 @njit(cache=True)
-def _solve_row(p, q, Rd, axes, points, K, K2, R_tip0, p_tip0, pos_tol, ang_tol, max_iter,
-               max_step, centres0, radii, prefix, obs_c, obs_r, Rs, ps, R_tip, J, e, C,
-               z, o, p_tip, Cs, u):
+def _solve_row(
+    p,
+    q,
+    Rd,
+    axes,
+    points,
+    K,
+    K2,
+    R_tip0,
+    p_tip0,
+    pos_tol,
+    ang_tol,
+    max_iter,
+    max_step,
+    centres0,
+    radii,
+    prefix,
+    obs_c,
+    obs_r,
+    Rs,
+    ps,
+    R_tip,
+    J,
+    e,
+    C,
+    z,
+    o,
+    p_tip,
+    Cs,
+    u,
+):
     """One sample of :func:`solve_rows`: Newton from ``q`` (n,, updated in place) to the tip
     position ``p`` (3,), then the closest sphere pair; the kinematics into ``z``, ``o``,
     ``p_tip``, that sphere's centre into ``Cs``, the escape direction into ``u``.  Returns
@@ -210,7 +239,7 @@ def _solve_row(p, q, Rd, axes, points, K, K2, R_tip0, p_tip0, pos_tol, ang_tol, 
             sq = dx * dx + dy * dy + dz * dz
             reach = best + radii[j] + obs_r[b]
             if reach > 0.0 and sq > reach * reach * (1.0 + 1e-9):
-                continue          # farther than the closest pair so far: no square root
+                continue  # farther than the closest pair so far: no square root
             dist = np.sqrt(sq) - radii[j] - obs_r[b]
             if dist < best:
                 best = dist
@@ -265,8 +294,26 @@ def first_order_step(p_tip, z, o, dp, max_step):
 
 
 @njit(cache=True)
-def solve_rows(p, q_guess, R_d, axes, points, K, K2, R_tip0, p_tip0, pos_tol, ang_tol,
-               max_iter, max_step, centres0, radii, prefix, obs_c, obs_r):
+def solve_rows(
+    p,
+    q_guess,
+    R_d,
+    axes,
+    points,
+    K,
+    K2,
+    R_tip0,
+    p_tip0,
+    pos_tol,
+    ang_tol,
+    max_iter,
+    max_step,
+    centres0,
+    radii,
+    prefix,
+    obs_c,
+    obs_r,
+):
     """:meth:`ArmClearance._rows`: Newton on the tip pose from ``q_guess`` (N, n) to the tip
     positions ``p`` (N, 3) at the pen rotation ``R_d`` (1 or N, 3, 3), then the closest
     robot sphere - obstacle sphere pair.  Returns ``ok`` (all converged), q, clearance d,
@@ -290,10 +337,37 @@ def solve_rows(p, q_guess, R_d, axes, points, K, K2, R_tip0, p_tip0, pos_tol, an
     C = np.empty(3)
     for k in range(N):
         Rd = R_d[0] if R_d.shape[0] == 1 else R_d[k]
-        ok, dk, sk, ok_o = _solve_row(p[k], q[k], Rd, axes, points, K, K2, R_tip0, p_tip0,
-                                      pos_tol, ang_tol, max_iter, max_step, centres0, radii,
-                                      prefix, obs_c, obs_r, Rs, ps, R_tip, J, e, C, z[k], o[k],
-                                      p_tip[k], Cs[k], u[k])
+        ok, dk, sk, ok_o = _solve_row(
+            p[k],
+            q[k],
+            Rd,
+            axes,
+            points,
+            K,
+            K2,
+            R_tip0,
+            p_tip0,
+            pos_tol,
+            ang_tol,
+            max_iter,
+            max_step,
+            centres0,
+            radii,
+            prefix,
+            obs_c,
+            obs_r,
+            Rs,
+            ps,
+            R_tip,
+            J,
+            e,
+            C,
+            z[k],
+            o[k],
+            p_tip[k],
+            Cs[k],
+            u[k],
+        )
         if not ok:
             return (False, q, d, u, s_idx, o_idx, Cs, p_tip, z, o)
         d[k], s_idx[k], o_idx[k] = dk, sk, ok_o
@@ -316,9 +390,37 @@ def clearance_gradient(p_tip, z, o, Cs, u, moved_by):
 
 
 @njit(cache=True)
-def refresh_below(p, cp, cq, cd, cu, cs, co, cCs, cpt, cz, coa, gain, below, R_d, axes, points,
-                  K, K2, R_tip0, p_tip0, pos_tol, ang_tol, max_iter, max_step, centres0, radii,
-                  prefix, obs_c, obs_r):
+def refresh_below(
+    p,
+    cp,
+    cq,
+    cd,
+    cu,
+    cs,
+    co,
+    cCs,
+    cpt,
+    cz,
+    coa,
+    gain,
+    below,
+    R_d,
+    axes,
+    points,
+    K,
+    K2,
+    R_tip0,
+    p_tip0,
+    pos_tol,
+    ang_tol,
+    max_iter,
+    max_step,
+    centres0,
+    radii,
+    prefix,
+    obs_c,
+    obs_r,
+):
     """:meth:`ArmClearance.clearance_gradient` with ``below`` on a path of the stored length:
     the stored rows (``c*``) that ``p`` moved are solved again from where they were
     (:func:`first_order_step`, :func:`solve_rows`) and stored, except those whose clearance is
@@ -333,7 +435,7 @@ def refresh_below(p, cp, cq, cd, cu, cs, co, cCs, cpt, cz, coa, gain, below, R_d
     n_solve = 0
     for k in range(N):
         if p[k, 0] == cp[k, 0] and p[k, 1] == cp[k, 1] and p[k, 2] == cp[k, 2]:
-            continue                                    # not moved
+            continue  # not moved
         dx, dy, dz = p[k, 0] - cp[k, 0], p[k, 1] - cp[k, 1], p[k, 2] - cp[k, 2]
         b = cd[k] - gain * np.sqrt(dx * dx + dy * dy + dz * dz)
         if b >= below:
@@ -369,9 +471,36 @@ def refresh_below(p, cp, cq, cd, cu, cs, co, cCs, cpt, cz, coa, gain, below, R_d
         for j in range(n):
             tq[i, j] = cq[k, j] + dq[j]
         ok, td[i], ts[i], to_[i] = _solve_row(
-            p[k], tq[i], Rd, axes, points, K, K2, R_tip0, p_tip0, pos_tol, ang_tol, max_iter,
-            max_step, centres0, radii, prefix, obs_c, obs_r, Rs, ps, R_tip, J, e, C, tz[i],
-            toa[i], tpt[i], tCs[i], tu[i])
+            p[k],
+            tq[i],
+            Rd,
+            axes,
+            points,
+            K,
+            K2,
+            R_tip0,
+            p_tip0,
+            pos_tol,
+            ang_tol,
+            max_iter,
+            max_step,
+            centres0,
+            radii,
+            prefix,
+            obs_c,
+            obs_r,
+            Rs,
+            ps,
+            R_tip,
+            J,
+            e,
+            C,
+            tz[i],
+            toa[i],
+            tpt[i],
+            tCs[i],
+            tu[i],
+        )
         if not ok:
             return False, d, cu, grad
     for i in range(n_solve):
@@ -390,16 +519,42 @@ def refresh_below(p, cp, cq, cd, cu, cs, co, cCs, cpt, cz, coa, gain, below, R_d
     X = np.empty((6, 3))
     for k in range(N):
         if d[k] < below:
-            if not _gradient_row(cpt[k], cz[k], coa[k], cCs[k], cu[k], prefix[cs[k]], J, X,
-                                 grad[k]):
+            if not _gradient_row(
+                cpt[k], cz[k], coa[k], cCs[k], cu[k], prefix[cs[k]], J, X, grad[k]
+            ):
                 grad[k, :] = np.nan
     return True, d, cu.copy(), grad
 
 
 @njit(cache=True)
-def bounded_min(p, rows, bound, first, best, cp, cq, cpt, cz, coa, R_d, axes, points, K, K2,
-                R_tip0, p_tip0, pos_tol, ang_tol, max_iter, max_step, centres0, radii, prefix,
-                obs_c, obs_r):
+def bounded_min(
+    p,
+    rows,
+    bound,
+    first,
+    best,
+    cp,
+    cq,
+    cpt,
+    cz,
+    coa,
+    R_d,
+    axes,
+    points,
+    K,
+    K2,
+    R_tip0,
+    p_tip0,
+    pos_tol,
+    ang_tol,
+    max_iter,
+    max_step,
+    centres0,
+    radii,
+    prefix,
+    obs_c,
+    obs_r,
+):
     """:meth:`ArmClearance.min_clearance`'s two passes: the stored rows ``rows`` moved to
     ``p`` are solved (from where they were stored), first those of ``first`` whose ``bound``
     is below ``best``, then every other one whose bound is below the smallest clearance
@@ -445,10 +600,37 @@ def bounded_min(p, rows, bound, first, best, cp, cq, cpt, cz, coa, R_d, axes, po
                 return False, best
             for j in range(n):
                 q[j] = cq[k, j] + dq[j]
-            ok, dk, _, _ = _solve_row(p[i], q, Rd, axes, points, K, K2, R_tip0, p_tip0,
-                                      pos_tol, ang_tol, max_iter, max_step, centres0, radii,
-                                      prefix, obs_c, obs_r, Rs, ps, R_tip, J, e, C, z, o,
-                                      p_tip, Cs, u)
+            ok, dk, _, _ = _solve_row(
+                p[i],
+                q,
+                Rd,
+                axes,
+                points,
+                K,
+                K2,
+                R_tip0,
+                p_tip0,
+                pos_tol,
+                ang_tol,
+                max_iter,
+                max_step,
+                centres0,
+                radii,
+                prefix,
+                obs_c,
+                obs_r,
+                Rs,
+                ps,
+                R_tip,
+                J,
+                e,
+                C,
+                z,
+                o,
+                p_tip,
+                Cs,
+                u,
+            )
             if not ok:
                 return False, best
             found = min(found, dk)

@@ -20,6 +20,7 @@ coaxial with the flange (the pen) that rotation turns only wrist 3, which moves 
 it cannot clear anything (docs/DESIGN.md, "Whole-arm avoidance"), so the refinement moves the
 tip path itself, measured on the whole arm.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -61,8 +62,18 @@ class ArmClearance:
     obstacles, ``board`` the work surface's (centre, unit normal), ``q_start`` the posture
     guess of the start pose (:func:`~fmil_drake.world.posture.start_posture`)."""
 
-    def __init__(self, probe, model, envelopes, board, q_start, kinematics=None,
-                 ik: PathIKConfig | None = None, owner=None, on_surface: bool = True) -> None:
+    def __init__(
+        self,
+        probe,
+        model,
+        envelopes,
+        board,
+        q_start,
+        kinematics=None,
+        ik: PathIKConfig | None = None,
+        owner=None,
+        on_surface: bool = True,
+    ) -> None:
         plant = probe.scene.plant
         inspector = probe.scene.scene_graph.model_inspector()
         ctx = plant.CreateDefaultContext()
@@ -96,8 +107,7 @@ class ArmClearance:
         )
         self.obstacle_radii = np.array([float(r) for _, r in envelopes])
         #: the obstacle (scenario index) each sphere of ``envelopes`` belongs to
-        self.owner = (np.arange(len(envelopes)) if owner is None
-                      else np.asarray(owner, dtype=int))
+        self.owner = np.arange(len(envelopes)) if owner is None else np.asarray(owner, dtype=int)
         self.model = model
         self.tip = model.GetFrameByName("tool_tip")
         self.kin = kinematics or ChainKinematics.from_plant(model, self.tip)
@@ -109,8 +119,10 @@ class ArmClearance:
         self.on_surface = bool(on_surface)
         self.ik = ik or PathIKConfig()
         k = self.kin
-        self._kin_arrays = tuple(np.ascontiguousarray(a, dtype=float) for a in
-                                 (k.axes, k.points, k._K, k._K2, k.R_tip0, k.p_tip0))
+        self._kin_arrays = tuple(
+            np.ascontiguousarray(a, dtype=float)
+            for a in (k.axes, k.points, k._K, k._K2, k.R_tip0, k.p_tip0)
+        )
         self.centres0 = np.ascontiguousarray(self.centres0)
         self.prefix = np.ascontiguousarray(self.prefix, dtype=np.int64)
         self.obstacle_centres = np.ascontiguousarray(self.obstacle_centres, dtype=float)
@@ -126,7 +138,7 @@ class ArmClearance:
         """The tip path onto the surface (or as given for a path in space: the task's
         ``path_on_surface``)."""
         n = self.normal
-        if not self.on_surface:      # a copy: the stored results never alias a caller's path
+        if not self.on_surface:  # a copy: the stored results never alias a caller's path
             return np.array(path, dtype=float).reshape(-1, 3)
         path = np.asarray(path, float).reshape(-1, 3)
         return path - ((path - self.board_centre) @ n)[:, None] * n
@@ -138,8 +150,9 @@ class ArmClearance:
         return self._evaluate(path, warm_rows).q.copy()
 
     # -- the cached per-sample kinematics --------------------------------------------------------
-    def _evaluate(self, path: np.ndarray, warm_rows: np.ndarray | None = None,
-                  below: float | None = None) -> _Rows:
+    def _evaluate(
+        self, path: np.ndarray, warm_rows: np.ndarray | None = None, below: float | None = None
+    ) -> _Rows:
         """Joint path, closest sphere and clearance of every sample of ``path``.
 
         The last full path's results are kept (:class:`_Rows`): a path of the same length
@@ -167,8 +180,9 @@ class ArmClearance:
                     d = rows.d.copy()
                     d[skip] = bound[skip]
                     # the stored results but p and d (read only: callers copy what they return)
-                    return _Rows(p, rows.q, d, rows.u, rows.s, rows.o, rows.Cs, rows.p_tip,
-                                 rows.z, rows.oa)
+                    return _Rows(
+                        p, rows.q, d, rows.u, rows.s, rows.o, rows.Cs, rows.p_tip, rows.z, rows.oa
+                    )
         if warm_rows is not None and c is not None:
             rows = self._update(c.take(np.asarray(warm_rows)), p, in_place=True)
             if rows is not None:
@@ -190,9 +204,13 @@ class ArmClearance:
             return ref
         # Newton's start: the stored joints moved by the tip Jacobian's first-order step
         # (converges to the same solution in fewer iterations)
-        dq, ok = _kernels().first_order_step(ref.p_tip[moved], ref.z[moved], ref.oa[moved],
-                                             p[moved] - ref.p[moved],
-                                             float(self.ik.max_newton_step_rad))
+        dq, ok = _kernels().first_order_step(
+            ref.p_tip[moved],
+            ref.z[moved],
+            ref.oa[moved],
+            p[moved] - ref.p[moved],
+            float(self.ik.max_newton_step_rad),
+        )
         if not ok:
             return None
         new = self._rows(p[moved], ref.q[moved] + dq, self._R_d)
@@ -205,10 +223,18 @@ class ArmClearance:
     def _kernel_args(self) -> tuple:
         """The chain, Newton settings and spheres, as :mod:`._arm_kernels` takes them."""
         cfg = self.ik
-        return (*self._kin_arrays, float(cfg.position_tolerance_m),
-                float(cfg.angle_tolerance_rad), int(cfg.max_newton_iterations),
-                float(cfg.max_newton_step_rad), self.centres0, self.radii, self.prefix,
-                self.obstacle_centres, self.obstacle_radii)
+        return (
+            *self._kin_arrays,
+            float(cfg.position_tolerance_m),
+            float(cfg.angle_tolerance_rad),
+            int(cfg.max_newton_iterations),
+            float(cfg.max_newton_step_rad),
+            self.centres0,
+            self.radii,
+            self.prefix,
+            self.obstacle_centres,
+            self.obstacle_radii,
+        )
 
     def _rows(self, p: np.ndarray, q_guess: np.ndarray, R_d) -> _Rows | None:
         """Newton from ``q_guess`` (N, 6) to the tip positions ``p`` (N, 3) at the pen
@@ -220,8 +246,11 @@ class ArmClearance:
         loop: :mod:`._arm_kernels`)."""
         p = np.ascontiguousarray(p, dtype=float)
         ok, q, d, u, s, ob, Cs, p_tip, z, o = _kernels().solve_rows(
-            p, np.ascontiguousarray(q_guess, dtype=float),
-            np.ascontiguousarray(np.reshape(R_d, (-1, 3, 3)), dtype=float), *self._kernel_args())
+            p,
+            np.ascontiguousarray(q_guess, dtype=float),
+            np.ascontiguousarray(np.reshape(R_d, (-1, 3, 3)), dtype=float),
+            *self._kernel_args(),
+        )
         if not ok:
             return None
         return _Rows(p, q, d, u, s, ob, Cs, p_tip, z, o)
@@ -248,8 +277,12 @@ class ArmClearance:
                 k = np.unique(np.append(np.arange(0, len(p), 16), len(p) - 1))
                 coarse = self._rows(p[k], np.repeat(q0[None], len(k), axis=0), R_d)
                 if coarse is not None:
-                    guess = np.column_stack([np.interp(np.arange(len(p)), k, coarse.q[:, j])
-                                             for j in range(coarse.q.shape[1])])
+                    guess = np.column_stack(
+                        [
+                            np.interp(np.arange(len(p)), k, coarse.q[:, j])
+                            for j in range(coarse.q.shape[1])
+                        ]
+                    )
                     rows = self._rows(p, guess, R_d)
             if rows is not None:
                 lower = self.model.GetPositionLowerLimits()
@@ -269,11 +302,20 @@ class ArmClearance:
             zeros = np.zeros_like(p)
             # Knots by tip travel only (the times are nominal: no velocities are needed here).
             times = np.arange(len(p), dtype=float) * 1e-9
-            traj = tip_path_to_joint_trajectory(self.model, self.tip, times, p, zeros, zeros,
-                                                self.normal, self.q_start, kinematics=self.kin)
+            traj = tip_path_to_joint_trajectory(
+                self.model,
+                self.tip,
+                times,
+                p,
+                zeros,
+                zeros,
+                self.normal,
+                self.q_start,
+                kinematics=self.kin,
+            )
             R_d = self.kin.fk(traj.q[:1])[0]
             rows = self._rows(p, traj.q, R_d)
-            if rows is None:   # converged there already; for safety
+            if rows is None:  # converged there already; for safety
                 raise UnreachableError("tip path: no converged joint solution")
         if self._R_d is None:
             self._R_d = self.kin.fk(rows.q[:1])[0]
@@ -289,16 +331,21 @@ class ArmClearance:
         prefix transforms (N, n+1, 3, 3), (N, n+1, 3)."""
         N = len(R)
         C = np.empty((N, self.n_spheres, 3))
-        for k, rows in self._groups:          # spheres moved by the same joints: one GEMM
+        for k, rows in self._groups:  # spheres moved by the same joints: one GEMM
             rotated = (R[:, k].reshape(N * 3, 3) @ self.centres0[rows].T).reshape(N, 3, len(rows))
             C[:, rows] = np.swapaxes(rotated, 1, 2) + p[:, k, None]
         B = self.obstacle_centres
         S = self.n_spheres
-        sq = (np.einsum("nsi,nsi->ns", C, C)[:, :, None]
-              - 2.0 * (C.reshape(N * S, 3) @ B.T).reshape(N, S, len(B))
-              + np.einsum("oi,oi->o", B, B)[None, None, :])
-        d = (np.sqrt(np.maximum(sq, 0.0)) - self.radii[None, :, None]
-             - self.obstacle_radii[None, None, :])
+        sq = (
+            np.einsum("nsi,nsi->ns", C, C)[:, :, None]
+            - 2.0 * (C.reshape(N * S, 3) @ B.T).reshape(N, S, len(B))
+            + np.einsum("oi,oi->o", B, B)[None, None, :]
+        )
+        d = (
+            np.sqrt(np.maximum(sq, 0.0))
+            - self.radii[None, :, None]
+            - self.obstacle_radii[None, None, :]
+        )
         return C, d
 
     def _distances(self, path: np.ndarray, warm_rows=None):
@@ -320,8 +367,9 @@ class ArmClearance:
         r = self._evaluate(path, warm_rows)
         return r.d.copy(), r.u.copy()
 
-    def clearance_gradient(self, path: np.ndarray, below: float | None = None
-                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def clearance_gradient(
+        self, path: np.ndarray, below: float | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``clearance`` and, per sample, the gradient (T, 3) of the clearance with respect to
         the tip's position (the pen's orientation held), analytic: the closest sphere's
         centre moves with ``J_s J^-1 [0; dp]`` (its point Jacobian through the joints that move
@@ -334,10 +382,22 @@ class ArmClearance:
             if self._gain is None:
                 self._gain = self._speed_gain(c)
             ok, d, u, grad = _kernels().refresh_below(
-                self._project(path), c.p, c.q, c.d, c.u, c.s, c.o, c.Cs, c.p_tip, c.z, c.oa,
-                float(self._gain), float(below),
+                self._project(path),
+                c.p,
+                c.q,
+                c.d,
+                c.u,
+                c.s,
+                c.o,
+                c.Cs,
+                c.p_tip,
+                c.z,
+                c.oa,
+                float(self._gain),
+                float(below),
                 np.ascontiguousarray(np.reshape(self._R_d, (-1, 3, 3)), dtype=float),
-                *self._kernel_args())
+                *self._kernel_args(),
+            )
             if ok:
                 if np.isnan(grad).any():
                     raise np.linalg.LinAlgError("Singular matrix")
@@ -346,8 +406,9 @@ class ArmClearance:
         grad = np.zeros((len(r.d), 3))
         rows = np.arange(len(r.d)) if below is None else np.flatnonzero(r.d < below)
         if rows.size:
-            g = _kernels().clearance_gradient(r.p_tip[rows], r.z[rows], r.oa[rows], r.Cs[rows],
-                                              r.u[rows], self.prefix[r.s[rows]])
+            g = _kernels().clearance_gradient(
+                r.p_tip[rows], r.z[rows], r.oa[rows], r.Cs[rows], r.u[rows], self.prefix[r.s[rows]]
+            )
             if np.isnan(g).any():
                 raise np.linalg.LinAlgError("Singular matrix")
             grad[rows] = g
@@ -359,8 +420,9 @@ class ArmClearance:
     #: ... measured on every this many samples of it
     GAIN_STRIDE = 20
 
-    def min_clearance(self, path: np.ndarray, warm_rows: np.ndarray, above: float = np.inf
-                      ) -> float:
+    def min_clearance(
+        self, path: np.ndarray, warm_rows: np.ndarray, above: float = np.inf
+    ) -> float:
         """``min(clearance(path, warm_rows)[0])``, or ``above`` when that is smaller, without
         solving the samples that cannot be the closest: a sample of the stored path with
         clearance ``d`` moved by ``dp`` has a clearance of at least ``d - L |dp|``, ``L`` the
@@ -377,14 +439,24 @@ class ArmClearance:
         if self._gain is None:
             self._gain = self._speed_gain(c)
         bound = c.d[rows] - self._gain * np.linalg.norm(p - c.p[rows], axis=1)
-        first = np.argsort(bound)[:max(16, len(rows) // 20)]
+        first = np.argsort(bound)[: max(16, len(rows) // 20)]
         # both passes in one compiled loop (Newton from the stored rows: one that did not
         # move converges there at once, its stored clearance again)
         ok, best = _kernels().bounded_min(
-            p, rows, bound, first, float(above), c.p, c.q, c.p_tip, c.z, c.oa,
+            p,
+            rows,
+            bound,
+            first,
+            float(above),
+            c.p,
+            c.q,
+            c.p_tip,
+            c.z,
+            c.oa,
             np.ascontiguousarray(np.reshape(self._R_d, (-1, 3, 3)), dtype=float),
-            *self._kernel_args())
-        if not ok:                              # Newton failed there: the plain evaluation
+            *self._kernel_args(),
+        )
+        if not ok:  # Newton failed there: the plain evaluation
             d = self.clearance(path, warm_rows)[0]
             return float(min(above, d.min()))
         return float(best)
@@ -396,12 +468,12 @@ class ArmClearance:
         J = self.kin._jacobian_from(r.p_tip[k], z, o)
         E = np.zeros((6, 3))
         E[3:] = np.eye(3)
-        X = np.linalg.solve(J, np.broadcast_to(E, (N, 6, 3)))           # (N, n, 3)
-        C = self._sphere_distances(*self.kin.prefix_transforms(q))[0]    # (N, S, 3)
-        Jp = np.cross(z[:, None], C[:, :, None, :] - o[:, None])         # (N, S, n, 3)
+        X = np.linalg.solve(J, np.broadcast_to(E, (N, 6, 3)))  # (N, n, 3)
+        C = self._sphere_distances(*self.kin.prefix_transforms(q))[0]  # (N, S, 3)
+        Jp = np.cross(z[:, None], C[:, :, None, :] - o[:, None])  # (N, S, n, 3)
         Jp *= (np.arange(n)[None, :] < self.prefix[:, None])[None, :, :, None]
         M = np.einsum("nsia,nib->nsab", Jp, X)
-        return self.GAIN_SAFETY * max(1.0, float(np.sqrt((M ** 2).sum(axis=(2, 3))).max()))
+        return self.GAIN_SAFETY * max(1.0, float(np.sqrt((M**2).sum(axis=(2, 3))).max()))
 
     def posture_clearance(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """At each of the joint positions ``q`` (N, 6): the smallest sphere-cover distance (m)
@@ -424,6 +496,7 @@ def _kernels():
     """The compiled loops (imported on first use: numba's import and cache load cost a few
     tenths of a second, which a run without obstacles need not pay)."""
     from . import _arm_kernels
+
     return _arm_kernels
 
 
@@ -457,16 +530,28 @@ def arm_clearance_for(scenario, probe=None, q_start=None) -> ArmClearance:
     from ..io.scenario import READY_Q0, obstacle_covers
     from .scene import make_plant_model
     from .scene_checks import SceneProbe
+
     probe = probe or SceneProbe(scenario)
     spheres, owner = obstacle_covers(scenario.obstacles)
     from ..io.scenario import task_of
+
     task = task_of(scenario)
-    return ArmClearance(probe, make_plant_model(scenario), spheres,
-                        (np.asarray(scenario.board.center, float),
-                         np.asarray(task.contact_direction(scenario), float)),
-                        q_start if q_start is not None else
-                        scenario.robot.q0 if scenario.robot.q0 is not None else READY_Q0,
-                        owner=owner, on_surface=task.path_on_surface)
+    return ArmClearance(
+        probe,
+        make_plant_model(scenario),
+        spheres,
+        (
+            np.asarray(scenario.board.center, float),
+            np.asarray(task.contact_direction(scenario), float),
+        ),
+        q_start
+        if q_start is not None
+        else scenario.robot.q0
+        if scenario.robot.q0 is not None
+        else READY_Q0,
+        owner=owner,
+        on_surface=task.path_on_surface,
+    )
 
 
 __all__ = ["ArmClearance", "arm_clearance_for"]

@@ -26,6 +26,7 @@ touches (checked).  The fit is written as JSON (``friction_model.json``) for
 ``sensing.friction_model_file``; the observer then compensates the friction and runs on the
 corrected model (:func:`observer_model`, below).
 """
+
 from __future__ import annotations
 
 import copy
@@ -56,9 +57,9 @@ log = logging.getLogger("fmil_drake")
 @dataclass
 class Identified:
     friction: FrictionModel
-    links: dict | None                # link name -> (dm, d(m c) in the link frame), or None
-    rms_residual: np.ndarray          # per joint, N m, after the fit
-    rms_before: np.ndarray            # per joint, N m, the residual's RMS before
+    links: dict | None  # link name -> (dm, d(m c) in the link frame), or None
+    rms_residual: np.ndarray  # per joint, N m, after the fit
+    rms_before: np.ndarray  # per joint, N m, the residual's RMS before
     t: np.ndarray = field(repr=False, default=None)
     data: dict = field(repr=False, default=None)
     #: Per joint, the speed the excitation covered (rad/s, the fit's ``stribeck_coverage``
@@ -66,10 +67,12 @@ class Identified:
     covered_speed: np.ndarray | None = None
 
     def to_dict(self) -> dict:
-        out = {"friction": self.friction.to_dict(),
-               "links": self.links,
-               "rms_residual_Nm": self.rms_residual.tolist(),
-               "rms_before_Nm": self.rms_before.tolist()}
+        out = {
+            "friction": self.friction.to_dict(),
+            "links": self.links,
+            "rms_residual_Nm": self.rms_residual.tolist(),
+            "rms_before_Nm": self.rms_before.tolist(),
+        }
         if self.covered_speed is not None:
             out["covered_speed_rad_s"] = self.covered_speed.tolist()
         return out
@@ -82,6 +85,7 @@ def _first_guess(scenario, model, tip, centre) -> np.ndarray:
     board's centre, for one, is not found from every ``q0`` that finds the drawing's start)."""
     from ..errors import UnreachableError
     from .kinematics import solve_tip_ik
+
     q0 = start_posture(scenario)
     try:
         solve_tip_ik(model, tip, centre, scenario.board_normal, q0)
@@ -90,6 +94,7 @@ def _first_guess(scenario, model, tip, centre) -> np.ndarray:
         if scenario.demonstration.shape.endswith(".npz"):
             raise
         from .teacher_plan import teacher_path
+
         start = teacher_path(scenario, 0).position[0]
         return solve_tip_ik(model, tip, start, scenario.board_normal, q0)
 
@@ -104,6 +109,7 @@ def work_poses(scenario, config: IdentificationConfig, t: np.ndarray) -> np.ndar
 
     from .kinematics import solve_tip_ik
     from .scene import board_pose, make_plant_model
+
     model = make_plant_model(scenario)
     tip = model.GetFrameByName("tool_tip")
     c = np.asarray(scenario.board.center, float)
@@ -141,8 +147,9 @@ def excitation(scenario, config: IdentificationConfig, centre=None):
     for k in range(n):
         phase = 2 * np.pi * (k + 1) / (n + 1) * np.arange(1, len(f) + 1)
         s = sum(np.sin(2 * np.pi * fi * t + ph) - np.sin(ph) for fi, ph in zip(f, phase)) / len(f)
-        ds = sum(2 * np.pi * fi * np.cos(2 * np.pi * fi * t + ph) for fi, ph in zip(f, phase)) \
-            / len(f)
+        ds = sum(
+            2 * np.pi * fi * np.cos(2 * np.pi * fi * t + ph) for fi, ph in zip(f, phase)
+        ) / len(f)
         q[:, k] += A[k] * ramp * s
         v[:, k] += A[k] * (ramp * ds + dramp * s)
     return t, q, v
@@ -150,20 +157,25 @@ def excitation(scenario, config: IdentificationConfig, centre=None):
 
 def free_space_scenario(scenario, config: IdentificationConfig):
     s = copy.deepcopy(scenario)
-    s.board.center = [float(c) for c in np.asarray(scenario.board.center)
-                      - config.board_clearance_m * scenario.board_normal]
+    s.board.center = [
+        float(c)
+        for c in np.asarray(scenario.board.center)
+        - config.board_clearance_m * scenario.board_normal
+    ]
     s.obstacles = []
     return s
 
 
-def _add_joint_servo(builder, station, model, traj, q0, config: IdentificationConfig,
-                     name: str) -> None:
+def _add_joint_servo(
+    builder, station, model, traj, q0, config: IdentificationConfig, name: str
+) -> None:
     """The arm moved along ``traj`` (joint positions and velocities) by Drake's
     ``JointStiffnessController``: ``config.kp`` and ``kd = 2 zeta sqrt(kp M_kk)`` at ``q0``.
     It stands for the drives' own servo loop, on their encoders at the plant's rate: it reads
     the ``station``'s ``truth.state``."""
     from pydrake.systems.controllers import JointStiffnessController
     from pydrake.systems.primitives import TrajectorySource
+
     kp = np.asarray(config.kp, float)
     kd = 2.0 * config.damping_ratio * np.sqrt(kp * start_mass_diagonal(model, q0))
     servo = builder.AddNamedSystem("joint_servo", JointStiffnessController(model, kp, kd))
@@ -178,6 +190,7 @@ def _simulate_from(diagram, scene, q0, seed: int, t_end: float):
     ``t_end``; returns the root context."""
     from pydrake.common import RandomGenerator
     from pydrake.systems.analysis import Simulator
+
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
     diagram.SetRandomContext(ctx, RandomGenerator(seed))
@@ -206,17 +219,33 @@ def record_excitation(scenario, config: IdentificationConfig):
     period = s.control_period_s
     builder = DiagramBuilder()
     model = make_plant_model(s)
-    t, q, v = excitation(s, config, work_poses(scenario, config, np.arange(
-        0.0, config.duration_s + s.simulation.time_step / 2, s.simulation.time_step)))
+    t, q, v = excitation(
+        s,
+        config,
+        work_poses(
+            scenario,
+            config,
+            np.arange(0.0, config.duration_s + s.simulation.time_step / 2, s.simulation.time_step),
+        ),
+    )
     traj = PiecewisePolynomial.CubicHermite(t, q.T, v.T)
-    obs_model = observer_model(s, p, corrected=False)    # what is being calibrated
-    station = builder.AddSystem(Station(s, StationOptions(
-        model=model, observer_model=obs_model, observer_friction=None, kalman_pose=q[0])))
+    obs_model = observer_model(s, p, corrected=False)  # what is being calibrated
+    station = builder.AddSystem(
+        Station(
+            s,
+            StationOptions(
+                model=model, observer_model=obs_model, observer_friction=None, kalman_pose=q[0]
+            ),
+        )
+    )
     _add_joint_servo(builder, station, model, traj, q[0], config, "excitation")
-    logs = {"measured": LogVectorOutput(station.port("ur5.state_measured"), builder, period),
-            "residual": LogVectorOutput(station.port("ur5.external_torque_estimated"), builder,
-                                        period),
-            "contact": LogVectorOutput(station.port("truth.contact_forces"), builder, period)}
+    logs = {
+        "measured": LogVectorOutput(station.port("ur5.state_measured"), builder, period),
+        "residual": LogVectorOutput(
+            station.port("ur5.external_torque_estimated"), builder, period
+        ),
+        "contact": LogVectorOutput(station.port("truth.contact_forces"), builder, period),
+    }
     ctx = _simulate_from(builder.Build(), station.scene, q[0], s.seed, float(t[-1]))
     out = {k: sink.FindLog(ctx).data().T.copy() for k, sink in logs.items()}
     ts = logs["measured"].FindLog(ctx).sample_times()
@@ -227,8 +256,14 @@ def record_excitation(scenario, config: IdentificationConfig):
 
 #: The arm's moving links, whose mass and centre of mass the fit corrects (wrist_3_link
 #: carries the pen and any payload).
-LINKS = ("shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link",
-         "wrist_3_link")
+LINKS = (
+    "shoulder_link",
+    "upper_arm_link",
+    "forearm_link",
+    "wrist_1_link",
+    "wrist_2_link",
+    "wrist_3_link",
+)
 
 
 def gravity_regressor(model, q: np.ndarray) -> np.ndarray:
@@ -236,6 +271,7 @@ def gravity_regressor(model, q: np.ndarray) -> np.ndarray:
     change d(m c) (link frame) of each link of :data:`LINKS`:
     Y_b theta_b = J_v,b^T dm g + J_w,b^T ((R_WB d(m c)) x g), linear in theta_b."""
     from pydrake.multibody.tree import JacobianWrtVariable
+
     ctx = model.CreateDefaultContext()
     world = model.world_frame()
     frames = [model.GetBodyByName(b).body_frame() for b in LINKS]
@@ -245,13 +281,14 @@ def gravity_regressor(model, q: np.ndarray) -> np.ndarray:
     for i, qi in enumerate(q):
         model.SetPositions(ctx, qi)
         for b, frame in enumerate(frames):
-            J[i, b] = model.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame,
-                                                        np.zeros(3), world, world)
+            J[i, b] = model.CalcJacobianSpatialVelocity(
+                ctx, JacobianWrtVariable.kV, frame, np.zeros(3), world, world
+            )
             R[i, b] = model.CalcRelativeRotationMatrix(ctx, world, frame).matrix()
     out = np.empty((len(q), n, L, 4))
     out[..., 0] = np.einsum("tbkn,k->tnb", J[:, :, 3:], GRAVITY)
     # (R_WB e_j) x g for each link axis j, then through the angular Jacobian.
-    torque_dir = np.cross(np.swapaxes(R, 2, 3), GRAVITY)          # (T, L, j, 3)
+    torque_dir = np.cross(np.swapaxes(R, 2, 3), GRAVITY)  # (T, L, j, 3)
     out[..., 1:] = np.einsum("tbkn,tbjk->tnbj", J[:, :, :3], torque_dir)
     return out.reshape(len(q), n, 4 * L)
 
@@ -268,22 +305,27 @@ def corrected_urdf(urdf: str, links: dict) -> str:
             return block
         dm, *dmc = links[name]
         mass = float(re.search(r'<mass value="([^"]+)"/>', block).group(1))
-        xyz = np.array([float(x) for x in re.search(
-            r'<inertial>\s*<origin xyz="([^"]+)"', block).group(1).split()])
+        xyz = np.array(
+            [
+                float(x)
+                for x in re.search(r'<inertial>\s*<origin xyz="([^"]+)"', block).group(1).split()
+            ]
+        )
         new_mass = mass + dm
-        if new_mass <= 0.1 * mass:          # not identifiable this way: keep the link
+        if new_mass <= 0.1 * mass:  # not identifiable this way: keep the link
             return block
         com = (mass * xyz + np.asarray(dmc)) / new_mass
         block = re.sub(r'<mass value="[^"]+"/>', f'<mass value="{new_mass!r}"/>', block)
-        return re.sub(r'(<inertial>\s*<origin xyz=")[^"]+"',
-                      lambda o: o.group(1) + " ".join(repr(float(c)) for c in com) + '"',
-                      block)
+        return re.sub(
+            r'(<inertial>\s*<origin xyz=")[^"]+"',
+            lambda o: o.group(1) + " ".join(repr(float(c)) for c in com) + '"',
+            block,
+        )
 
     return re.sub(r'<link name="([^"]+)">.*?</link>', link, urdf, flags=re.S)
 
 
-def _friction_columns(v: np.ndarray, va: float, vb: float | None,
-                      offset: bool) -> np.ndarray:
+def _friction_columns(v: np.ndarray, va: float, vb: float | None, offset: bool) -> np.ndarray:
     cols = [-v, -np.clip(v / va, -1, 1)]
     if vb is not None:
         cols.append(-np.clip(v / vb, -1, 1))
@@ -303,6 +345,7 @@ def observer_lag_filter(gain: float, period: float) -> tuple[np.ndarray, np.ndar
 
 def _lagged(columns: np.ndarray, lag) -> np.ndarray:
     from scipy.signal import lfilter
+
     return columns if lag is None else lfilter(lag[0], lag[1], columns, axis=0)
 
 
@@ -312,7 +355,7 @@ class _ShapeCost:
 
     def __init__(self, v: np.ndarray, r: np.ndarray, lag):
         self.v, self.r, self.lag = v, r, lag
-        self.viscous = _lagged(-v, lag)          # the one column that has no shape
+        self.viscous = _lagged(-v, lag)  # the one column that has no shape
         self.rr = float(r @ r)
 
     def _sat(self, speed: float) -> np.ndarray:
@@ -332,8 +375,14 @@ class _ShapeCost:
         return self.rr - float(x @ Ar)
 
 
-def _joint_shape(v: np.ndarray, r: np.ndarray, floor: float, config: IdentificationConfig,
-                 lag=None, start: tuple | None = None) -> tuple[float, float | None]:
+def _joint_shape(
+    v: np.ndarray,
+    r: np.ndarray,
+    floor: float,
+    config: IdentificationConfig,
+    lag=None,
+    start: tuple | None = None,
+) -> tuple[float, float | None]:
     """One joint's Coulomb zone half-width ``va`` and Stribeck speed ``vb`` (None: no
     Stribeck term) fitted to its residual ``r`` (the links' part removed): a log grid (or,
     given the previous round's ``start``, from there), then a bounded Nelder-Mead on
@@ -342,34 +391,50 @@ def _joint_shape(v: np.ndarray, r: np.ndarray, floor: float, config: Identificat
     (``identification.stribeck_coverage`` quantile of |v|): a Stribeck speed the excitation
     never passed cannot be told from viscous friction."""
     from scipy.optimize import minimize
+
     hi = float(config.zone_max_rad_s)
     lo = min(max(floor, 1e-4), hi)
     vb_hi = float(np.quantile(np.abs(v), config.stribeck_coverage))
     if lo >= hi or vb_hi <= 1.5 * lo * 1.01:
         return lo, None
     shape_cost = _ShapeCost(v, r, lag)
-    cost = lambda z: shape_cost(float(np.exp(z[0])),                          # noqa: E731
-                                float(np.exp(z[0])) * (1.5 + float(np.exp(z[1]))))
+
+    def cost(z):
+        return shape_cost(
+            float(np.exp(z[0])),
+            float(np.exp(z[0])) * (1.5 + float(np.exp(z[1]))),
+        )
+
     bounds = [(np.log(lo), np.log(hi)), (np.log(1e-2), np.log(max(vb_hi / lo - 1.5, 2e-2)))]
     clip = lambda z: tuple(float(np.clip(x, *b)) for x, b in zip(z, bounds))  # noqa: E731
     if start is not None:
         va0, vb0 = start
         starts = [clip((np.log(va0), np.log(max((vb0 or 2 * va0) / va0 - 1.5, 1e-2))))]
     else:
-        grid = [(a, b) for a in np.linspace(*bounds[0], config.shape_grid)
-                for b in np.linspace(*bounds[1], config.shape_grid)
-                if np.exp(a) * (1.5 + np.exp(b)) <= vb_hi] or [(bounds[0][0], bounds[1][0])]
+        grid = [
+            (a, b)
+            for a in np.linspace(*bounds[0], config.shape_grid)
+            for b in np.linspace(*bounds[1], config.shape_grid)
+            if np.exp(a) * (1.5 + np.exp(b)) <= vb_hi
+        ] or [(bounds[0][0], bounds[1][0])]
         costs = np.array([cost(z) for z in grid])
         # The cost has a kink wherever a sample's speed crosses va or vb: the best few grid
         # points each start a Nelder-Mead, and the best end wins.
-        starts = [grid[i] for i in np.argsort(costs)[:config.shape_starts]]
+        starts = [grid[i] for i in np.argsort(costs)[: config.shape_starts]]
     options = {"xatol": config.shape_tolerance, "fatol": 0.0, "maxiter": 400}
-    out = min((minimize(cost, z, method="Nelder-Mead", bounds=bounds, options=options)
-               for z in starts), key=lambda o: o.fun)
+    out = min(
+        (minimize(cost, z, method="Nelder-Mead", bounds=bounds, options=options) for z in starts),
+        key=lambda o: o.fun,
+    )
     va = float(np.exp(out.x[0]))
     vb = va * (1.5 + float(np.exp(out.x[1])))
-    plain = minimize(lambda z: shape_cost(float(np.exp(z[0])), None), [out.x[0]],
-                     method="Nelder-Mead", bounds=bounds[:1], options=options)
+    plain = minimize(
+        lambda z: shape_cost(float(np.exp(z[0])), None),
+        [out.x[0]],
+        method="Nelder-Mead",
+        bounds=bounds[:1],
+        options=options,
+    )
     if plain.fun <= out.fun * (1.0 + config.stribeck_min_gain) or vb > vb_hi:
         return float(np.exp(plain.x[0])), None
     return va, vb
@@ -395,30 +460,45 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
     T = len(q)
 
     def solve(shapes):
-        blocks = [_lagged(_friction_columns(v[:, k], va, vb, config.fit_offset), lags[k])
-                  for k, (va, vb) in enumerate(shapes)]
+        blocks = [
+            _lagged(_friction_columns(v[:, k], va, vb, config.fit_offset), lags[k])
+            for k, (va, vb) in enumerate(shapes)
+        ]
         widths = [b.shape[1] for b in blocks]
         A = np.zeros((T * n, sum(widths) + (Y.shape[2] if Y is not None else 0)))
         col = 0
         for k, b in enumerate(blocks):
-            A[k::n, col:col + b.shape[1]] = b
+            A[k::n, col : col + b.shape[1]] = b
             col += b.shape[1]
         if Y is not None:
             A[:, col:] = Y.reshape(T * n, Y.shape[2])
         x, *_ = np.linalg.lstsq(A, r.reshape(-1), rcond=1e-6)
         res = (A @ x - r.reshape(-1)).reshape(T, n)
         per_joint = np.split(x[:col], np.cumsum(widths)[:-1])
-        return per_joint, x[col:], np.sqrt((res ** 2).mean(axis=0))
+        return per_joint, x[col:], np.sqrt((res**2).mean(axis=0))
 
     shapes = [(float(config.zone_guess_rad_s), None)] * n
     for round_ in range(config.fit_rounds):
         per_joint, theta, _ = solve(shapes)
-        coulomb = np.array([abs(w[1] + (w[2] if vb is not None else 0.0))
-                            for w, (_, vb) in zip(per_joint, shapes)])
+        coulomb = np.array(
+            [
+                abs(w[1] + (w[2] if vb is not None else 0.0))
+                for w, (_, vb) in zip(per_joint, shapes)
+            ]
+        )
         floor = stable_zone(coulomb, mass, scenario.simulation.time_step)
         friction_part = r - (Y @ theta if Y is not None else 0.0)
-        shapes = [_joint_shape(v[:, k], friction_part[:, k], floor[k], config, lags[k],
-                               shapes[k] if round_ else None) for k in range(n)]
+        shapes = [
+            _joint_shape(
+                v[:, k],
+                friction_part[:, k],
+                floor[k],
+                config,
+                lags[k],
+                shapes[k] if round_ else None,
+            )
+            for k in range(n)
+        ]
     per_joint, theta, rms = solve(shapes)
     Fv, a, b, F0, va, vb = (np.zeros(n) for _ in range(6))
     for k, (w, (zone, stribeck)) in enumerate(zip(per_joint, shapes)):
@@ -431,10 +511,16 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
             vb[k] = 2 * zone
     links = None
     if Y is not None:
-        links = {name: theta[4 * i: 4 * i + 4].tolist() for i, name in enumerate(LINKS)}
-    return Identified(FrictionModel(Fv, a, b, va, vb, F0), links, rms,
-                      np.sqrt((r ** 2).mean(axis=0)), t, data,
-                      np.quantile(np.abs(v), config.stribeck_coverage, axis=0))
+        links = {name: theta[4 * i : 4 * i + 4].tolist() for i, name in enumerate(LINKS)}
+    return Identified(
+        FrictionModel(Fv, a, b, va, vb, F0),
+        links,
+        rms,
+        np.sqrt((r**2).mean(axis=0)),
+        t,
+        data,
+        np.quantile(np.abs(v), config.stribeck_coverage, axis=0),
+    )
 
 
 def press_depth(scenario, config: IdentificationConfig, model, q_surface) -> float:
@@ -447,14 +533,15 @@ def press_depth(scenario, config: IdentificationConfig, model, q_surface) -> flo
     from pydrake.multibody.tree import JacobianWrtVariable
 
     from ..io.scenario import task_of
+
     force = max(float(scenario.force.goal_N), float(config.press_force_floor_N))
     prior = float(task_of(scenario).stiffness_prior(scenario, force))
     ctx = model.CreateDefaultContext()
     model.SetPositions(ctx, np.asarray(q_surface, float))
     world = model.world_frame()
-    J = model.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV,
-                                                model.GetFrameByName("tool_tip"),
-                                                np.zeros(3), world, world)
+    J = model.CalcJacobianTranslationalVelocity(
+        ctx, JacobianWrtVariable.kV, model.GetFrameByName("tool_tip"), np.zeros(3), world, world
+    )
     g = J.T @ scenario.board_normal
     servo = float(g @ (g / np.asarray(config.kp, float)))
     return force * (1.0 / prior + servo)
@@ -465,6 +552,7 @@ def press_trajectory(scenario, config: IdentificationConfig, model):
     the normal from the standoff into the board and back (IK at 21 depths, interpolated
     linearly in time), held for a quarter of the time at the deepest."""
     from .kinematics import solve_tip_ik
+
     tip = model.GetFrameByName("tool_tip")
     c = np.asarray(scenario.board.center, float)
     n = scenario.board_normal
@@ -508,18 +596,26 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     t, q = press_trajectory(s, config, model)
     traj = PiecewisePolynomial.FirstOrderHold(t, q.T)
     obs_model = _corrected_observer_model(s, p, links)
-    station = builder.AddSystem(Station(s, StationOptions(
-        model=model, observer_model=obs_model, observer_friction=friction, kalman_pose=q[0])))
+    station = builder.AddSystem(
+        Station(
+            s,
+            StationOptions(
+                model=model, observer_model=obs_model, observer_friction=friction, kalman_pose=q[0]
+            ),
+        )
+    )
     _add_joint_servo(builder, station, model, traj, q[0], config, "press")
-    logs = {"measured": LogVectorOutput(station.port("ur5.state_measured"), builder, period),
-            "force": LogVectorOutput(station.port("tool.force_estimated"), builder, period)}
+    logs = {
+        "measured": LogVectorOutput(station.port("ur5.state_measured"), builder, period),
+        "force": LogVectorOutput(station.port("tool.force_estimated"), builder, period),
+    }
     ctx = _simulate_from(builder.Build(), station.scene, q[0], s.seed, float(t[-1]))
     x = logs["measured"].FindLog(ctx).data().T
     F = logs["force"].FindLog(ctx).data().T
     ts = logs["measured"].FindLog(ctx).sample_times()
     n = scenario.board_normal
     kin = ChainKinematics.from_plant(obs_model, obs_model.GetFrameByName("tool_tip"))
-    _, tip = kin.fk(x[:, :model.num_positions()])
+    _, tip = kin.fk(x[:, : model.num_positions()])
     depth = -(tip - np.asarray(s.board.center, float)) @ n
     return ts, depth, F @ n
 
@@ -535,8 +631,7 @@ class NoContactMeasured(RuntimeError):
     surface the tool presses on, e.g. a socket there): the model leaves its contact out."""
 
 
-def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,
-                    friction) -> dict:
+def press_stiffness(scenario, config: IdentificationConfig, links: dict | None, friction) -> dict:
     """The press test's least-squares fit ``F = k (d - d0)`` of the force estimate averaged
     per depth bin (``press_bins``), over the bins whose mean is above ``press_min_force_N``:
     the contact stiffness k (N/m, pen and board in series) and where the surface is (d0, m
@@ -557,20 +652,28 @@ def press_stiffness(scenario, config: IdentificationConfig, links: dict | None,
     force = np.bincount(which, F, config.press_bins)[full] / count[full]
     on = force > config.press_min_force_N
     if on.sum() < 3:
-        raise NoContactMeasured("identification: the press test found no contact (the board "
-                                "is further than identification.press_depth_m)")
+        raise NoContactMeasured(
+            "identification: the press test found no contact (the board "
+            "is further than identification.press_depth_m)"
+        )
     A = np.column_stack([depth[on], -np.ones(on.sum())])
     (k, kd0), *_ = np.linalg.lstsq(A, force[on], rcond=None)
     if not k > 0:
-        raise NoContactMeasured(f"identification: the press test's fit gives a contact "
-                                f"stiffness of {k:.4g} N/m (the force estimate does not grow "
-                                "with the depth): no contact was measured; check "
-                                "identification.press_depth_m and press_standoff_m against "
-                                "where the board is")
+        raise NoContactMeasured(
+            f"identification: the press test's fit gives a contact "
+            f"stiffness of {k:.4g} N/m (the force estimate does not grow "
+            "with the depth): no contact was measured; check "
+            "identification.press_depth_m and press_standoff_m against "
+            "where the board is"
+        )
     res = A @ np.array([k, kd0]) - force[on]
-    return {"stiffness_N_per_m": float(k), "surface_offset_m": float(kd0 / k),
-            "rms_N": float(np.sqrt(np.mean(res ** 2))), "bins": int(on.sum()),
-            "max_force_N": float(force.max())}
+    return {
+        "stiffness_N_per_m": float(k),
+        "surface_offset_m": float(kd0 / k),
+        "rms_N": float(np.sqrt(np.mean(res**2))),
+        "bins": int(on.sum()),
+        "max_force_N": float(force.max()),
+    }
 
 
 def identify_model(scenario, config: IdentificationConfig | None = None) -> dict:
@@ -583,13 +686,20 @@ def identify_model(scenario, config: IdentificationConfig | None = None) -> dict
     out = _rounded(result.to_dict())
     if config.press:
         try:
-            out["contact"] = _rounded(press_stiffness(
-                scenario, config, out["links"], FrictionModel.from_dict(out["friction"])))
+            out["contact"] = _rounded(
+                press_stiffness(
+                    scenario, config, out["links"], FrictionModel.from_dict(out["friction"])
+                )
+            )
         except NoContactMeasured as e:  # the model holds no contact: the layer's prior stands
             log.warning("%s; the force layer keeps its contact stiffness prior", e)
-    return {"sensing_profile": scenario.sensing.profile,
-            "control_period_s": scenario.control_period_s, **out,
-            "duration_s": config.duration_s, "wall_time_s": time.perf_counter() - start}
+    return {
+        "sensing_profile": scenario.sensing.profile,
+        "control_period_s": scenario.control_period_s,
+        **out,
+        "duration_s": config.duration_s,
+        "wall_time_s": time.perf_counter() - start,
+    }
 
 
 def _rounded(data, digits: int = 8):
@@ -602,7 +712,7 @@ def _rounded(data, digits: int = 8):
     if isinstance(data, (list, tuple)):
         return [_rounded(v, digits) for v in data]
     if isinstance(data, float):
-        if abs(data) < 1e-9:            # an unidentifiable parameter's round-off: zero
+        if abs(data) < 1e-9:  # an unidentifiable parameter's round-off: zero
             return 0.0
         return float(f"{data:.{digits - 1}e}")
     return data
@@ -615,14 +725,27 @@ def _check_press_reach(scenario) -> None:
     from .kinematics import tip_reachable
     from .scene import make_plant_model
     from .scene_checks import Finding, SceneCheckError
+
     model = make_plant_model(scenario)
-    if not tip_reachable(model, model.GetFrameByName("tool_tip"), scenario.board.center,
-                         scenario.board_normal, start_posture(scenario)):
+    if not tip_reachable(
+        model,
+        model.GetFrameByName("tool_tip"),
+        scenario.board.center,
+        scenario.board_normal,
+        start_posture(scenario),
+    ):
         c = np.round(scenario.board.center, 3).tolist()
-        raise SceneCheckError(scenario_label(scenario), [Finding(
-            "reachability", "board.center",
-            f"identify's press test is out of the UR5's reach: no pose puts the tool tip at "
-            f"{c} m perpendicular to the board")])
+        raise SceneCheckError(
+            scenario_label(scenario),
+            [
+                Finding(
+                    "reachability",
+                    "board.center",
+                    "identify's press test is out of the UR5's reach: no pose puts the tool "
+                    f"tip at {c} m perpendicular to the board",
+                )
+            ],
+        )
 
 
 def identify(scenario, out_dir: str | Path, config: IdentificationConfig | None = None) -> dict:
@@ -633,6 +756,7 @@ def identify(scenario, out_dir: str | Path, config: IdentificationConfig | None 
     empty, or an earlier ``identify``'s, replaced whole when complete."""
     from ..io.run_folder import RunFolder
     from ..io.typed_yaml import to_dict
+
     folder = RunFolder(out_dir, command="identify")
     if (config or scenario.identification).press:
         _check_press_reach(scenario)
@@ -646,8 +770,9 @@ def identify(scenario, out_dir: str | Path, config: IdentificationConfig | None 
 # ---------------------------------------------------------------------------------------------
 # the identified model, as the observer uses it (the diagrams' observer model and friction)
 # ---------------------------------------------------------------------------------------------
-def observer_model(scenario, p: SensingParameters, corrected: bool = True,
-                   links: dict | None = None):
+def observer_model(
+    scenario, p: SensingParameters, corrected: bool = True, links: dict | None = None
+):
     """The robot model the observer runs on: the exact one under ``ideal``, else a model with
     the profile's mass and centre-of-mass errors (a second plant, never the simulated one),
     and, with ``friction_compensation: identified`` (and ``corrected``), the identified link
@@ -656,15 +781,17 @@ def observer_model(scenario, p: SensingParameters, corrected: bool = True,
     welded to the flange, as in the scene."""
     from ..paths import models_dir
     from .scene import _add_robot, make_parser, make_plant_model, tool_url
-    if links is None and corrected and p.friction_compensation == "identified" \
-            and p.has_friction:
+
+    if links is None and corrected and p.friction_compensation == "identified" and p.has_friction:
         links = identified_model(scenario).get("links")
     if not (p.mass_error or p.com_error_m or links):
         return make_plant_model(scenario)
     from pydrake.multibody.plant import MultibodyPlant
+
     plant = MultibodyPlant(time_step=scenario.simulation.time_step)
-    urdf = perturbed_urdf((models_dir() / "ur5" / "ur5.urdf").read_text(), scenario.seed,
-                          p.mass_error, p.com_error_m)
+    urdf = perturbed_urdf(
+        (models_dir() / "ur5" / "ur5.urdf").read_text(), scenario.seed, p.mass_error, p.com_error_m
+    )
     if links:
         urdf = corrected_urdf(urdf, links)
     _add_robot(plant, make_parser(plant), urdf, tool=tool_url(scenario))
@@ -682,10 +809,14 @@ def observer_friction(scenario, obs_model) -> dict:
     p = scenario.sensing_parameters
     if p.friction_compensation == "identified" and p.has_friction:
         return {"friction": FrictionModel.from_dict(identified_model(scenario)["friction"])}
-    return {"friction": compensation_model(p, scenario.seed,
-                                           start_mass_diagonal(obs_model,
-                                                               reference_posture(scenario)),
-                                           scenario.simulation.time_step)}
+    return {
+        "friction": compensation_model(
+            p,
+            scenario.seed,
+            start_mass_diagonal(obs_model, reference_posture(scenario)),
+            scenario.simulation.time_step,
+        )
+    }
 
 
 def identified_model(scenario) -> dict:
@@ -696,6 +827,7 @@ def identified_model(scenario) -> dict:
     as its own stage and hands the file on
     (:func:`fmil_drake.run.pipeline.with_identified_model`)."""
     from ..io.model_file import read_model_file
+
     p = scenario.sensing_parameters
     if p.friction_model_file:
         return read_model_file(p.friction_model_file, scenario.sensing.profile)
@@ -703,12 +835,12 @@ def identified_model(scenario) -> dict:
     if cached is not None and cached.is_file():
         try:
             return read_model_file(cached, scenario.sensing.profile)
-        except InputError as e:         # truncated, another schema: identify again
+        except InputError as e:  # truncated, another schema: identify again
             log.warning("the identification cache is unreadable (%s): identifying again", e)
     data = identify_model(scenario)
     if cached is not None:
-        try:                       # shared by this machine's processes (workers, kernels,
-            cached.parent.mkdir(parents=True, exist_ok=True)        # commands)
+        try:  # shared by this machine's processes (workers, kernels,
+            cached.parent.mkdir(parents=True, exist_ok=True)  # commands)
             tmp = cached.with_suffix(f".{os.getpid()}.tmp")
             tmp.write_text(json.dumps(data))
             os.replace(tmp, cached)
@@ -725,11 +857,18 @@ def _disk_cache(key: str) -> Path | None:
     if os.environ.get("FMIL_DRAKE_NO_CACHE"):
         return None
     import hashlib
+
     package = Path(__file__).parent.parent
-    code = b"".join((package / name).read_bytes()
-                    for name in ("world/sensing.py", "world/identification.py",
-                                 "world/station.py", "systems/momentum_observer.py",
-                                 "io/settings.py"))
+    code = b"".join(
+        (package / name).read_bytes()
+        for name in (
+            "world/sensing.py",
+            "world/identification.py",
+            "world/station.py",
+            "systems/momentum_observer.py",
+            "io/settings.py",
+        )
+    )
     digest = hashlib.sha256(key.encode() + code).hexdigest()[:32]
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return root / "fmil-drake" / "identified" / f"{digest}.json"
@@ -740,10 +879,20 @@ def _identification_key(scenario) -> str:
     board's place, the identification settings, the seed and the rate)."""
     from ..io.typed_yaml import to_dict
     from .scene import tool_url
-    return json.dumps([scenario.sensing.profile, to_dict(scenario.sensing_parameters),
-                       to_dict(scenario.identification),
-                       to_dict(scenario.robot), to_dict(scenario.board),
-                       to_dict(scenario.simulation), to_dict(scenario.observer),
-                       to_dict(scenario.sensor_noise), scenario.seed,
-                       scenario.control_period_s, tool_url(scenario)],
-                      sort_keys=True)
+
+    return json.dumps(
+        [
+            scenario.sensing.profile,
+            to_dict(scenario.sensing_parameters),
+            to_dict(scenario.identification),
+            to_dict(scenario.robot),
+            to_dict(scenario.board),
+            to_dict(scenario.simulation),
+            to_dict(scenario.observer),
+            to_dict(scenario.sensor_noise),
+            scenario.seed,
+            scenario.control_period_s,
+            tool_url(scenario),
+        ],
+        sort_keys=True,
+    )

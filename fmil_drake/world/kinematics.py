@@ -3,6 +3,7 @@
 The pen is kept perpendicular to the board: its axis (``pen_tip`` +z) points *into* the board,
 i.e. along minus the board's outward normal.  Rotation about the pen axis is free.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -18,9 +19,15 @@ POSITION_TOLERANCE_M = 1e-6
 ANGLE_TOLERANCE_RAD = 1e-4
 
 
-def solve_tip_ik(plant: MultibodyPlant, tip_frame: Frame, position, normal, q_guess,
-                 position_tolerance: float = POSITION_TOLERANCE_M,
-                 angle_tolerance: float = ANGLE_TOLERANCE_RAD) -> np.ndarray:
+def solve_tip_ik(
+    plant: MultibodyPlant,
+    tip_frame: Frame,
+    position,
+    normal,
+    q_guess,
+    position_tolerance: float = POSITION_TOLERANCE_M,
+    angle_tolerance: float = ANGLE_TOLERANCE_RAD,
+) -> np.ndarray:
     """Joint positions placing ``tip_frame`` at ``position`` with its +z along ``-normal``.
 
     ``plant`` is a finalized plant whose only positions are the robot's joints (e.g.
@@ -33,10 +40,12 @@ def solve_tip_ik(plant: MultibodyPlant, tip_frame: Frame, position, normal, q_gu
     q_guess = np.asarray(q_guess, float)
     ik = InverseKinematics(plant)
     world = plant.world_frame()
-    ik.AddPositionConstraint(tip_frame, np.zeros(3), world, position - position_tolerance,
-                             position + position_tolerance)
-    ik.AddAngleBetweenVectorsConstraint(tip_frame, [0.0, 0.0, 1.0], world, -normal, 0.0,
-                                        angle_tolerance)
+    ik.AddPositionConstraint(
+        tip_frame, np.zeros(3), world, position - position_tolerance, position + position_tolerance
+    )
+    ik.AddAngleBetweenVectorsConstraint(
+        tip_frame, [0.0, 0.0, 1.0], world, -normal, 0.0, angle_tolerance
+    )
     prog = ik.get_mutable_prog()
     q = ik.q()
     prog.AddQuadraticErrorCost(np.eye(len(q_guess)), q_guess, q)
@@ -46,7 +55,8 @@ def solve_tip_ik(plant: MultibodyPlant, tip_frame: Frame, position, normal, q_gu
         raise UnreachableError(
             f"no joint configuration puts the pen tip at {np.round(position, 4).tolist()} m "
             f"perpendicular to a board with normal {np.round(normal, 3).tolist()} "
-            f"({result.get_solver_id().name()}: {result.get_solution_result()})")
+            f"({result.get_solver_id().name()}: {result.get_solution_result()})"
+        )
     return result.GetSolution(q)
 
 

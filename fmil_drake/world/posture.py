@@ -21,6 +21,7 @@ the postures that clear the start, the one whose first demonstration's path clea
 clears, the hint stays and :func:`posture_note` says so in the pre-flight's refusal
 (:func:`fmil_drake.run.preflight.check_scenario`).
 """
+
 from __future__ import annotations
 
 import json
@@ -51,18 +52,18 @@ CACHE_SIZE = 32
 
 #: The postures the search starts from when ``robot.q0`` is null (and after the hint):
 #: the wall board's ready posture and an elbow-up, tool-down posture over a table.
-DEFAULT_HINTS = ([1.254, -0.964, -2.391, 0.213, 0.317, 0.0],
-                 [0.2, -1.0, 1.5, -2.07, -1.57, 0.0])
+DEFAULT_HINTS = ([1.254, -0.964, -2.391, 0.213, 0.317, 0.0], [0.2, -1.0, 1.5, -2.07, -1.57, 0.0])
 
 
 @dataclass(frozen=True)
 class Closest:
     """The robot/tool geometry that comes closest to what it must clear, at one posture."""
-    body: str           #: e.g. "ur5 forearm_link", "pen holder"
-    target: str         #: "obstacles[i]" or "the work surface"
-    field: str          #: the scenario field at fault: "obstacles[i]" or "board.center"
-    distance: float     #: m (signed; the obstacles' on their sphere covers)
-    need: float         #: m, what the checks require
+
+    body: str  #: e.g. "ur5 forearm_link", "pen holder"
+    target: str  #: "obstacles[i]" or "the work surface"
+    field: str  #: the scenario field at fault: "obstacles[i]" or "board.center"
+    distance: float  #: m (signed; the obstacles' on their sphere covers)
+    need: float  #: m, what the checks require
 
     @property
     def margin(self) -> float:
@@ -77,12 +78,13 @@ class Closest:
 @dataclass
 class StartPosture:
     """What :func:`find_start_posture` found."""
-    q: np.ndarray                 #: the IK seed (6,)
-    start: np.ndarray | None      #: the drawing's start (tool tip, m); None: not planned
-    clear: bool                   #: the start pose from ``q`` clears everything
-    closest: Closest | None       #: the closest geometry there (the best posture's if none clears)
-    found: bool                   #: ``q`` is a posture found by the search, not the hint
-    tried: int                    #: distinct postures (branches) measured at the start
+
+    q: np.ndarray  #: the IK seed (6,)
+    start: np.ndarray | None  #: the drawing's start (tool tip, m); None: not planned
+    clear: bool  #: the start pose from ``q`` clears everything
+    closest: Closest | None  #: the closest geometry there (the best posture's if none clears)
+    found: bool  #: ``q`` is a posture found by the search, not the hint
+    tried: int  #: distinct postures (branches) measured at the start
     #: The closest geometry at the hint's own start pose (None: not measured).
     hint_closest: Closest | None = None
     #: The found posture's smallest margin (m, capped at 0) along the first demonstration's
@@ -98,9 +100,18 @@ def _key(scenario) -> str:
     reproduction's real-world fields (a board moved or tilted that the robot does not know
     must not move the posture)."""
     from ..io.typed_yaml import to_dict
+
     d = to_dict(scenario)
-    for k in ("sensing", "identification", "sensor_noise", "simulation", "control",
-              "observer", "rbfnn", "baseline"):
+    for k in (
+        "sensing",
+        "identification",
+        "sensor_noise",
+        "simulation",
+        "control",
+        "observer",
+        "rbfnn",
+        "baseline",
+    ):
         d.pop(k, None)
     rep = d.get("reproduction")
     if isinstance(rep, dict):
@@ -122,11 +133,19 @@ def find_start_posture(scenario) -> StartPosture:
         return _CACHE[key]
     out = _Search(scenario).run()
     if out.found:
-        why = (f"robot.q0's start pose puts {out.hint_closest.describe()}"
-               if out.hint_closest is not None else "robot.q0 is null")
-        log.info("start posture %s, found by inverse kinematics among %d postures at the "
-                 "drawing's start (%s); its closest: %s", np.round(out.q, 3).tolist(),
-                 out.tried, why, out.closest.describe() if out.closest else "-")
+        why = (
+            f"robot.q0's start pose puts {out.hint_closest.describe()}"
+            if out.hint_closest is not None
+            else "robot.q0 is null"
+        )
+        log.info(
+            "start posture %s, found by inverse kinematics among %d postures at the "
+            "drawing's start (%s); its closest: %s",
+            np.round(out.q, 3).tolist(),
+            out.tried,
+            why,
+            out.closest.describe() if out.closest else "-",
+        )
     _CACHE[key] = out
     while len(_CACHE) > CACHE_SIZE:
         _CACHE.popitem(last=False)
@@ -149,22 +168,31 @@ def posture_note(scenario) -> str:
     if p.clear or p.closest is None:
         return ""
     c = p.closest
-    free = ("shoulder, elbow, wrist and the tool's roll about its axis"
-            if _roll_free(scenario) else "shoulder, elbow and wrist")
+    free = (
+        "shoulder, elbow, wrist and the tool's roll about its axis"
+        if _roll_free(scenario)
+        else "shoulder, elbow and wrist"
+    )
     need = f" (it must keep {c.need * 1e3:.0f} mm)" if c.need > 0 else ""
-    return (f"; no posture of the arm clears it: the best of the {p.tried} postures the "
-            f"inverse kinematics finds at the drawing's start ({free}) puts {c.describe()}"
-            f"{need}" + _what_to_change(scenario, c.field))
+    return (
+        f"; no posture of the arm clears it: the best of the {p.tried} postures the "
+        f"inverse kinematics finds at the drawing's start ({free}) puts {c.describe()}"
+        f"{need}" + _what_to_change(scenario, c.field)
+    )
 
 
 def _what_to_change(scenario, field: str) -> str:
     """The end of a refusal no posture can clear: the surface out of the arm's reach there
     (move or turn the board), or the obstacle in the way (move it)."""
     if field.startswith("obstacles"):
-        return (f"; {field} is in the arm's way there: move it (or lower d_min_m); "
-                "robot.q0 cannot help")
-    return ("; the surface is out of the arm's reach there: change the board's pose "
-            "(board.center, board.normal); robot.q0 cannot help")
+        return (
+            f"; {field} is in the arm's way there: move it (or lower d_min_m); "
+            "robot.q0 cannot help"
+        )
+    return (
+        "; the surface is out of the arm's reach there: change the board's pose "
+        "(board.center, board.normal); robot.q0 cannot help"
+    )
 
 
 def path_note(scenario) -> str:
@@ -177,27 +205,40 @@ def path_note(scenario) -> str:
     from dataclasses import replace
 
     from ..io.scenario import task_of
+
     p = searched = find_start_posture(scenario)
-    if not p.found and scenario.robot.q0 is not None:    # the hint kept as given
+    if not p.found and scenario.robot.q0 is not None:  # the hint kept as given
         s = copy.copy(scenario)
         s.robot = replace(scenario.robot, q0=None)
         searched = find_start_posture(s)
-    if (searched.found and searched.path_margin is not None and searched.path_margin >= 0.0
-            and not np.allclose(searched.q, p.q, atol=BRANCH_TOLERANCE_RAD)):
-        return (f"; another start posture keeps the arm off it: set robot.q0 to "
-                f"{np.round(searched.q, 3).tolist()} (or null: the inverse kinematics finds "
-                "it)")
-    free = ("shoulder, elbow, wrist and the tool's roll about its axis"
-            if _roll_free(scenario) else "shoulder, elbow and wrist")
-    return (f"; no start posture keeps the arm off it (none of the {searched.tried} postures "
-            f"the inverse kinematics finds at the drawing's start: {free}): the surface is "
-            "out of the arm's reach along this path; change the board's pose (board.center, "
-            f"board.normal) or the path's size ({task_of(scenario).extent_field}); robot.q0 "
-            "cannot help")
+    if (
+        searched.found
+        and searched.path_margin is not None
+        and searched.path_margin >= 0.0
+        and not np.allclose(searched.q, p.q, atol=BRANCH_TOLERANCE_RAD)
+    ):
+        return (
+            f"; another start posture keeps the arm off it: set robot.q0 to "
+            f"{np.round(searched.q, 3).tolist()} (or null: the inverse kinematics finds "
+            "it)"
+        )
+    free = (
+        "shoulder, elbow, wrist and the tool's roll about its axis"
+        if _roll_free(scenario)
+        else "shoulder, elbow and wrist"
+    )
+    return (
+        f"; no start posture keeps the arm off it (none of the {searched.tried} postures "
+        f"the inverse kinematics finds at the drawing's start: {free}): the surface is "
+        "out of the arm's reach along this path; change the board's pose (board.center, "
+        f"board.normal) or the path's size ({task_of(scenario).extent_field}); robot.q0 "
+        "cannot help"
+    )
 
 
 def _roll_free(scenario) -> bool:
     from ..io.scenario import task_of
+
     return bool(getattr(task_of(scenario), "tool_roll_free", True))
 
 
@@ -213,6 +254,7 @@ class _Search:
     def __init__(self, scenario) -> None:
         from ..io.scenario import task_of
         from .scene import make_plant_model
+
         self.s = scenario
         self.task = task_of(scenario)
         self.model = make_plant_model(scenario)
@@ -221,11 +263,17 @@ class _Search:
         self.lower = self.model.GetPositionLowerLimits()
         self.upper = self.model.GetPositionUpperLimits()
         q0 = scenario.robot.q0
-        self.hints = [np.asarray(q0, float)] if q0 is not None else \
-            [np.asarray(h, float) for h in DEFAULT_HINTS]
+        self.hints = (
+            [np.asarray(q0, float)]
+            if q0 is not None
+            else [np.asarray(h, float) for h in DEFAULT_HINTS]
+        )
         self.hint = self.hints[0]
-        self.need_ob = scenario.d_min_m + (scenario.reproduction.clearance_margin_m
-                                           if scenario.reproduction.obstacle_refinement else 0.0)
+        self.need_ob = scenario.d_min_m + (
+            scenario.reproduction.clearance_margin_m
+            if scenario.reproduction.obstacle_refinement
+            else 0.0
+        )
         self.need_surface = scenario.checks.surface_clearance_m
         self._probe = self._arm = None
 
@@ -234,6 +282,7 @@ class _Search:
     def probe(self):
         if self._probe is None:
             from .scene_checks import SceneProbe
+
             self._probe = SceneProbe(self.s)
         return self._probe
 
@@ -241,6 +290,7 @@ class _Search:
     def arm(self):
         if self._arm is None and self.s.obstacles:
             from .arm_clearance import arm_clearance_for
+
             self._arm = arm_clearance_for(self.s, self.probe, q_start=self.hint)
         return self._arm
 
@@ -249,11 +299,12 @@ class _Search:
         steering around the obstacles), or None."""
         if self.s.demonstration.shape.endswith(".npz"):
             from ..io.demonstrations import load_demonstration
+
             d = load_demonstration(self.s.demonstration.shape)
             return np.asarray(d.tip_position, float), np.asarray(d.t, float)
         try:
             plan = self.task.teaching_path(self.s, 0)
-        except Exception:           # noqa: BLE001 (the pre-flight names what is wrong)
+        except Exception:  # noqa: BLE001 (the pre-flight names what is wrong)
             return None
         return plan.position + np.outer(plan.lift, self.n), plan.t
 
@@ -272,8 +323,15 @@ class _Search:
         if self.arm is not None:
             d, s, o = self.arm.posture_clearance(q[None])
             i = int(self.arm.owner[o[0]])
-            out.append(Closest(self.arm.names[s[0]], f"obstacles[{i}]", f"obstacles[{i}]",
-                               float(d[0]), self.need_ob))
+            out.append(
+                Closest(
+                    self.arm.names[s[0]],
+                    f"obstacles[{i}]",
+                    f"obstacles[{i}]",
+                    float(d[0]),
+                    self.need_ob,
+                )
+            )
         return out
 
     def path_margin(self, q: np.ndarray, path, t) -> float:
@@ -281,6 +339,7 @@ class _Search:
         the sphere covers, the surface on the exact geometry; -inf where it is unreachable."""
         from .scene_checks import sweep_path
         from .trajectory import tip_path_to_joint_trajectory
+
         k = max(1, int(round(PATH_SAMPLE_S / max(float(np.median(np.diff(t))), 1e-9))))
         p = path[::k]
         try:
@@ -292,8 +351,13 @@ class _Search:
         if self.arm is not None:
             d = self.arm.posture_clearance(traj.q)[0]
             worst = min(worst, float(d.min()) - self.need_ob)
-        found = sweep_path(self.probe, t[::k], traj.q, {"surface": self.need_surface + 1e-9,
-                                                         "obstacles": 0.0}, PATH_SAMPLE_S)
+        found = sweep_path(
+            self.probe,
+            t[::k],
+            traj.q,
+            {"surface": self.need_surface + 1e-9, "obstacles": 0.0},
+            PATH_SAMPLE_S,
+        )
         for (_, target), a in found.items():
             if target == "surface":
                 worst = min(worst, a.distance - self.need_surface)
@@ -302,6 +366,7 @@ class _Search:
     # -- the search ------------------------------------------------------------------------------
     def run(self) -> StartPosture:
         from .kinematics import solve_tip_ik
+
         got = self._path()
         if got is None:
             return StartPosture(self.hint, None, True, None, False, 0)
@@ -328,12 +393,14 @@ class _Search:
             results.append((q, worst))
         clear = [(q, w) for q, w in results if w is None or w.margin >= 0.0]
         if not clear:
-            best = max((w for _, w in results if w is not None), key=lambda w: w.margin,
-                       default=None)
-            return StartPosture(self.hint, start, False, best, False, len(branches),
-                                hint_worst)
-        scored = [(self.path_margin(q, path, t), -float(np.linalg.norm(q - self.hint)), i)
-                  for i, (q, _) in enumerate(clear)]
+            best = max(
+                (w for _, w in results if w is not None), key=lambda w: w.margin, default=None
+            )
+            return StartPosture(self.hint, start, False, best, False, len(branches), hint_worst)
+        scored = [
+            (self.path_margin(q, path, t), -float(np.linalg.norm(q - self.hint)), i)
+            for i, (q, _) in enumerate(clear)
+        ]
         margin, _, i = max(scored)
         q, w = clear[i]
         return StartPosture(q, start, True, w, True, len(branches), hint_worst, margin)
@@ -342,9 +409,11 @@ class _Search:
         """The distinct IK solutions at the start (the hint's first), each moved by whole
         turns to lie nearest the hint."""
         from .kinematics import solve_tip_ik
+
         rng = np.random.default_rng(0)
-        seeds = list(self.hints) + list(rng.uniform(self.lower, self.upper,
-                                                    (BRANCH_SEEDS, len(self.hint))))
+        seeds = list(self.hints) + list(
+            rng.uniform(self.lower, self.upper, (BRANCH_SEEDS, len(self.hint)))
+        )
         found = [] if q_h is None else [q_h]
         for g in seeds:
             try:
@@ -354,8 +423,11 @@ class _Search:
         out: list[np.ndarray] = []
         for q in found:
             q = _wrap_near(q, self.hint, self.lower, self.upper)
-            if not any(np.abs((q[:5] - o[:5] + np.pi) % (2.0 * np.pi) - np.pi).max()
-                       < BRANCH_TOLERANCE_RAD for o in out):
+            if not any(
+                np.abs((q[:5] - o[:5] + np.pi) % (2.0 * np.pi) - np.pi).max()
+                < BRANCH_TOLERANCE_RAD
+                for o in out
+            ):
                 out.append(q)
         return out
 
@@ -371,16 +443,21 @@ class _Search:
         from pydrake.solvers import Solve
 
         from .kinematics import ANGLE_TOLERANCE_RAD, POSITION_TOLERANCE_M
+
         probe = self.probe
         plant = probe.scene.plant
         ctx = plant.GetMyMutableContextFromRoot(probe.context)
         tip = probe.scene.pen_tip
         world = plant.world_frame()
         anchored = {plant.world_body().index()} | {
-            b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())}
+            b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())
+        }
         inspector = probe.scene.scene_graph.model_inspector()
-        robot = [g for g in probe.names
-                 if plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index() not in anchored]
+        robot = [
+            g
+            for g in probe.names
+            if plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index() not in anchored
+        ]
         R_seed = None
         if not _roll_free(self.s):
             m_ctx = self.model.CreateDefaultContext()
@@ -390,22 +467,27 @@ class _Search:
         extra = 0.0
         for _ in range(COVER_ROUNDS):
             ik = InverseKinematics(plant, ctx)
-            ik.AddPositionConstraint(tip, np.zeros(3), world, start - POSITION_TOLERANCE_M,
-                                     start + POSITION_TOLERANCE_M)
+            ik.AddPositionConstraint(
+                tip, np.zeros(3), world, start - POSITION_TOLERANCE_M, start + POSITION_TOLERANCE_M
+            )
             if R_seed is None:
-                ik.AddAngleBetweenVectorsConstraint(tip, [0.0, 0.0, 1.0], world, -self.n, 0.0,
-                                                    ANGLE_TOLERANCE_RAD)
+                ik.AddAngleBetweenVectorsConstraint(
+                    tip, [0.0, 0.0, 1.0], world, -self.n, 0.0, ANGLE_TOLERANCE_RAD
+                )
             else:
-                ik.AddOrientationConstraint(world, R_seed, tip, RotationMatrix(),
-                                            ANGLE_TOLERANCE_RAD)
+                ik.AddOrientationConstraint(
+                    world, R_seed, tip, RotationMatrix(), ANGLE_TOLERANCE_RAD
+                )
             for g in robot:
                 for o in probe.scene.obstacles:
-                    ik.AddDistanceConstraint((g, o), self.need_ob + extra + CONSTRAINT_SLACK_M,
-                                             np.inf)
+                    ik.AddDistanceConstraint(
+                        (g, o), self.need_ob + extra + CONSTRAINT_SLACK_M, np.inf
+                    )
                 if g != probe.tip:
                     for sgid in probe.surface:
-                        ik.AddDistanceConstraint((g, sgid), self.need_surface
-                                                 + CONSTRAINT_SLACK_M, np.inf)
+                        ik.AddDistanceConstraint(
+                            (g, sgid), self.need_surface + CONSTRAINT_SLACK_M, np.inf
+                        )
             prog = ik.get_mutable_prog()
             prog.AddQuadraticErrorCost(np.eye(len(q)), self.hint, ik.q())
             prog.SetInitialGuess(ik.q(), q)
@@ -427,5 +509,12 @@ def clear_cache() -> None:
     _CACHE.clear()
 
 
-__all__ = ["Closest", "StartPosture", "find_start_posture", "path_note", "posture_note",
-           "reference_posture", "start_posture"]
+__all__ = [
+    "Closest",
+    "StartPosture",
+    "find_start_posture",
+    "path_note",
+    "posture_note",
+    "reference_posture",
+    "start_posture",
+]

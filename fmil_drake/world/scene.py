@@ -6,6 +6,7 @@
 same robot alone (no board, no obstacles) as a *model* for controllers and observers, optionally
 with a mass error (robustness tests).
 """
+
 from __future__ import annotations
 
 import os
@@ -33,6 +34,7 @@ OBSTACLE_RGBA = np.array([0.9, 0.45, 0.1, 0.6])
 @dataclass
 class SceneHandles:
     """What :func:`add_scene` created. Frames are plant frames; ``obstacles`` are geometry ids."""
+
     plant: MultibodyPlant
     scene_graph: SceneGraph
     ur5: ModelInstanceIndex
@@ -68,7 +70,7 @@ def board_pose(center, normal) -> RigidTransform:
     z = np.asarray(normal, float)
     z = z / np.linalg.norm(z)
     up = np.array([0.0, 0.0, 1.0])
-    if abs(z @ up) > 0.99:          # a horizontal board: use world +x as "up" on it
+    if abs(z @ up) > 0.99:  # a horizontal board: use world +x as "up" on it
         up = np.array([1.0, 0.0, 0.0])
     y = up - (up @ z) * z
     y /= np.linalg.norm(y)
@@ -94,7 +96,8 @@ def make_parser(plant: MultibodyPlant) -> Parser:
             f"{os.environ.get('DRAKE_ALLOW_NETWORK', '')!r} forbids its package downloads and "
             "Drake 1.51 registers its remote 'drake_models' package in every parser.  "
             "fmil-drake downloads nothing: unset DRAKE_ALLOW_NETWORK, or allow 'package_map' "
-            "in it (e.g. DRAKE_ALLOW_NETWORK=package_map:meshcat)") from e
+            "in it (e.g. DRAKE_ALLOW_NETWORK=package_map:meshcat)"
+        ) from e
     parser.package_map().Add(MODELS_PACKAGE, str(models_dir()))
     return parser
 
@@ -103,19 +106,24 @@ def _plant_config(scenario: Scenario) -> MultibodyPlantConfig:
     sim = scenario.simulation
     # Sampled output ports (Drake's default, made explicit): the plant's net actuation and
     # contact outputs report the step that just ended, which the momentum observer relies on.
-    return MultibodyPlantConfig(time_step=sim.time_step, contact_model=sim.contact_model,
-                                discrete_contact_approximation=sim.discrete_contact_approximation,
-                                use_sampled_output_ports=True)
+    return MultibodyPlantConfig(
+        time_step=sim.time_step,
+        contact_model=sim.contact_model,
+        discrete_contact_approximation=sim.discrete_contact_approximation,
+        use_sampled_output_ports=True,
+    )
 
 
 def tool_url(scenario: Scenario) -> str:
     """The scenario's tool model (its task's: the pen for drawing)."""
     from ..io.scenario import task_of
+
     return task_of(scenario).tool_url
 
 
-def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = None, *,
-               tool: str) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
+def _add_robot(
+    plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = None, *, tool: str
+) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
     """UR5 welded to the world at its base, the tool (model URL ``tool``: its link ``tool``)
     welded to its flange (tool0)."""
     if ur5_urdf is None:
@@ -128,8 +136,7 @@ def _add_robot(plant: MultibodyPlant, parser: Parser, ur5_urdf: str | None = Non
     return ur5, pen
 
 
-def add_scene(builder: DiagramBuilder, scenario: Scenario,
-              joint_damping=None) -> SceneHandles:
+def add_scene(builder: DiagramBuilder, scenario: Scenario, joint_damping=None) -> SceneHandles:
     """Add plant + scene graph with UR5, pen, board and obstacles; finalize the plant.
 
     ``joint_damping`` (6 values, N m s/rad; default none): the joints' viscous friction, which
@@ -150,21 +157,30 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario,
         X, sphere = obstacle_shape(ob)
         # Anchored like the board, so the board and the obstacles never collide with each
         # other (Drake filters anchored-anchored pairs); the arm does collide with them.
-        gid = plant.RegisterCollisionGeometry(plant.world_body(), X, sphere, f"obstacle_{i}",
-                                              ProximityProperties())
-        plant.RegisterVisualGeometry(plant.world_body(), X, sphere, f"obstacle_{i}_visual",
-                                     OBSTACLE_RGBA)
+        gid = plant.RegisterCollisionGeometry(
+            plant.world_body(), X, sphere, f"obstacle_{i}", ProximityProperties()
+        )
+        plant.RegisterVisualGeometry(
+            plant.world_body(), X, sphere, f"obstacle_{i}_visual", OBSTACLE_RGBA
+        )
         obstacles.append(gid)
     from ..io.scenario import task_of
+
     task_of(scenario).add_fixture(plant, parser, scenario)
     plant.Finalize()
     handles = SceneHandles(
-        plant=plant, scene_graph=scene_graph, ur5=ur5, pen=pen, board=board,
+        plant=plant,
+        scene_graph=scene_graph,
+        ur5=ur5,
+        pen=pen,
+        board=board,
         base_frame=plant.GetFrameByName("base_link", ur5),
         tool0=plant.GetFrameByName("tool0", ur5),
         pen_tip=plant.GetFrameByName("tool_tip", pen),
         board_surface=plant.GetFrameByName("surface", board),
-        X_W_board=X_W_board, obstacles=obstacles)
+        X_W_board=X_W_board,
+        obstacles=obstacles,
+    )
     exclude_robot_self_collisions(handles)
     return handles
 
@@ -176,9 +192,11 @@ def exclude_robot_self_collisions(scene: SceneHandles) -> None:
     links; the rest of the chain never reaches itself in these scenes, and the scene checks
     treat it as one rigid chain, :mod:`fmil_drake.world.scene_checks`.)"""
     from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+
     robot = GeometrySet(scene.robot_geometries())
     scene.scene_graph.collision_filter_manager().Apply(
-        CollisionFilterDeclaration().ExcludeWithin(robot))
+        CollisionFilterDeclaration().ExcludeWithin(robot)
+    )
 
 
 def obstacle_shape(ob) -> tuple[RigidTransform, object]:
@@ -186,6 +204,7 @@ def obstacle_shape(ob) -> tuple[RigidTransform, object]:
     cylinder)."""
     from pydrake.geometry import Box, Cylinder
     from pydrake.math import RollPitchYaw, RotationMatrix
+
     if ob.box is not None:
         rpy = RollPitchYaw(np.radians(np.asarray(ob.box.rpy_deg, float)))
         return RigidTransform(rpy, np.asarray(ob.box.center, float)), Box(*ob.box.size)
@@ -214,6 +233,7 @@ def make_plant_model(scenario: Scenario, mass_scale: float = 1.0) -> MultibodyPl
 
 def _scale_urdf_masses(urdf: str, scale: float) -> str:
     """Multiply every ``<mass>`` and ``<inertia>`` value of a URDF text by ``scale``."""
+
     def mass(m: re.Match) -> str:
         return f'<mass value="{float(m.group(1)) * scale!r}"/>'
 
@@ -229,8 +249,10 @@ def _material(scene: SceneHandles, body, name: str):
     geometry is the first collision geometry with a ``point_contact_stiffness`` (the pen's
     tip, not its holder, which has Drake's default friction), else the first one."""
     inspector = scene.scene_graph.model_inspector()
-    props = [inspector.GetProximityProperties(gid)
-             for gid in scene.plant.GetCollisionGeometriesForBody(body)]
+    props = [
+        inspector.GetProximityProperties(gid)
+        for gid in scene.plant.GetCollisionGeometriesForBody(body)
+    ]
     props = [p for p in props if p is not None]
     contact = [p for p in props if p.HasProperty("material", "point_contact_stiffness")]
     for p in contact or props[:1]:
@@ -254,6 +276,7 @@ def contact_friction(scene: SceneHandles) -> float | None:
     geometries' (Drake's ``CalcContactFrictionFromSurfaceProperties``); None where either
     has none.  For evaluation: the loop estimates it (the force layer's drag)."""
     from pydrake.multibody.plant import CalcContactFrictionFromSurfaceProperties
+
     a = _material(scene, scene.pen_tip.body(), "coulomb_friction")
     b = _material(scene, scene.board_surface.body(), "coulomb_friction")
     if a is None or b is None:
@@ -272,5 +295,9 @@ def obstacle_distances(scene: SceneHandles, root_context) -> np.ndarray:
     sg_context = scene.scene_graph.GetMyContextFromRoot(root_context)
     query = scene.scene_graph.get_query_output_port().Eval(sg_context)
     robot = scene.robot_geometries()
-    return np.array([min(query.ComputeSignedDistancePairClosestPoints(ob, g).distance
-                         for g in robot) for ob in scene.obstacles])
+    return np.array(
+        [
+            min(query.ComputeSignedDistancePairClosestPoints(ob, g).distance for g in robot)
+            for ob in scene.obstacles
+        ]
+    )

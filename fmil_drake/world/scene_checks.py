@@ -22,6 +22,7 @@ Failures found before simulating are raised as :class:`SceneCheckError` (an
 :class:`~fmil_drake.errors.InputError`: exit status 2), one line naming the scenario file, the
 field at fault, the body and the amount.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -36,17 +37,23 @@ from ..errors import InputError
 @dataclass(frozen=True)
 class Finding:
     """One failed check: machine-readable, and one line for people."""
-    check: str          #: e.g. ``surface_contact``, ``obstacle_clearance``, ``torque``
-    field: str          #: the scenario field at fault, e.g. ``board.center``
-    message: str        #: what and how much, e.g. "the board cuts ur5 shoulder_link by 8.7 mm"
+
+    check: str  #: e.g. ``surface_contact``, ``obstacle_clearance``, ``torque``
+    field: str  #: the scenario field at fault, e.g. ``board.center``
+    message: str  #: what and how much, e.g. "the board cuts ur5 shoulder_link by 8.7 mm"
     value: float | None = None
     limit: float | None = None
     t: float | None = None
 
     def as_failure(self) -> dict:
         """The ``failures`` entry of ``metrics.json``."""
-        return {"check": self.check, "value": self.value, "limit": self.limit,
-                "detail": f"{self.field}: {self.message}", "t_s": self.t}
+        return {
+            "check": self.check,
+            "value": self.value,
+            "limit": self.limit,
+            "detail": f"{self.field}: {self.message}",
+            "t_s": self.t,
+        }
 
 
 class SceneCheckError(InputError):
@@ -60,8 +67,11 @@ class SceneCheckError(InputError):
         self.findings = list(findings)
         first = self.findings[0]
         more = len(self.findings) - 1
-        tail = f" (and {more} more: {', '.join(sorted({f.check for f in self.findings[1:]}))})" \
-            if more else ""
+        tail = (
+            f" (and {more} more: {', '.join(sorted({f.check for f in self.findings[1:]}))})"
+            if more
+            else ""
+        )
         super().__init__(f"{label}: {first.field}: {first.message}{tail}")
 
 
@@ -71,11 +81,12 @@ class SceneCheckError(InputError):
 @dataclass
 class Approach:
     """The closest approach of one robot/tool geometry to one target along a path."""
-    robot: str              #: e.g. "ur5 shoulder_link", "pen holder"
-    target: str             #: "surface" or "obstacles[i]"
-    distance: float         #: smallest signed distance (m); negative: penetration
-    t: float                #: when
-    index: int              #: sample index
+
+    robot: str  #: e.g. "ur5 shoulder_link", "pen holder"
+    target: str  #: "surface" or "obstacles[i]"
+    distance: float  #: smallest signed distance (m); negative: penetration
+    t: float  #: when
+    index: int  #: sample index
 
 
 class SceneProbe:
@@ -88,6 +99,7 @@ class SceneProbe:
 
     def __init__(self, scenario):
         from .scene import add_scene
+
         builder = DiagramBuilder()
         self.scene = add_scene(builder, scenario)
         self.diagram = builder.Build()
@@ -102,8 +114,11 @@ class SceneProbe:
             model = plant.GetModelInstanceName(body.model_instance())
             geometry = inspector.GetName(gid).split("::")[-1]
             # The tool's parts by geometry name ("pen holder"), the arm's by link.
-            self.names[gid] = (f"{model} {geometry}" if body.model_instance() == self.scene.pen
-                               else f"{model} {body.name()}")
+            self.names[gid] = (
+                f"{model} {geometry}"
+                if body.model_instance() == self.scene.pen
+                else f"{model} {body.name()}"
+            )
         self.tip = self._tip_geometry()
         self.surface = set(plant.GetCollisionGeometriesForBody(self.scene.board_surface.body()))
         self.obstacle_index = {gid: i for i, gid in enumerate(self.scene.obstacles)}
@@ -116,8 +131,9 @@ class SceneProbe:
         best, best_d = None, np.inf
         for gid in self.scene.plant.GetCollisionGeometriesForBody(tip.body()):
             if isinstance(inspector.GetShape(gid), Sphere):
-                d = np.linalg.norm(X_BT.inverse().multiply(
-                    inspector.GetPoseInFrame(gid).translation()))
+                d = np.linalg.norm(
+                    X_BT.inverse().multiply(inspector.GetPoseInFrame(gid).translation())
+                )
                 if d < best_d:
                     best, best_d = gid, d
         if best is None:
@@ -144,15 +160,17 @@ class SceneProbe:
             if a not in self.names:
                 continue
             target = self.target_name(b)
-            if target is None:          # robot - tool: one rigid chain
+            if target is None:  # robot - tool: one rigid chain
                 continue
             yield query, a, target, r, flipped
 
     def pairs(self, q: np.ndarray, max_distance: float):
         """``[(robot geometry, robot name, target name, signed distance)]`` of the pairs
         within ``max_distance`` at joint positions ``q``."""
-        return [(a, self.names[a], target, float(r.distance))
-                for _, a, target, r, _ in self._oriented(q, max_distance)]
+        return [
+            (a, self.names[a], target, float(r.distance))
+            for _, a, target, r, _ in self._oriented(q, max_distance)
+        ]
 
     def penetrations(self, q: np.ndarray):
         """``[(robot geometry, target name, witness point on the robot geometry, normal)]``
@@ -163,8 +181,11 @@ class SceneProbe:
         for query, a, target, r, flipped in self._oriented(q, 0.0):
             if a == self.tip and target == "surface":
                 continue
-            p_A, nrm = (r.p_BCb, -np.asarray(r.nhat_BA_W)) if flipped else \
-                (r.p_ACa, np.asarray(r.nhat_BA_W))
+            p_A, nrm = (
+                (r.p_BCb, -np.asarray(r.nhat_BA_W))
+                if flipped
+                else (r.p_ACa, np.asarray(r.nhat_BA_W))
+            )
             out.append((a, target, query.GetPoseInWorld(a).multiply(p_A), nrm))
         return out
 
@@ -202,8 +223,13 @@ def _scan(t: np.ndarray, q: np.ndarray, stride_s: float, visit) -> None:
                     visit(i, 0.0)
 
 
-def sweep_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, watch: dict[str, float],
-               stride_s: float = 0.01) -> dict[tuple[str, str], Approach]:
+def sweep_path(
+    probe: SceneProbe,
+    t: np.ndarray,
+    q: np.ndarray,
+    watch: dict[str, float],
+    stride_s: float = 0.01,
+) -> dict[tuple[str, str], Approach]:
     """Closest approach of every robot/tool geometry to the surface and each obstacle along
     the sampled joint path ``(t, q)``, for the pairs that come within their watch distance:
     ``watch["surface"]`` and ``watch["obstacles"]`` (m).  The tool tip - surface pair is left
@@ -231,55 +257,88 @@ def sweep_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, watch: dict[str,
 
 #: What a refusal of the arm on the surface suggests (the pre-flight replaces it where no
 #: posture clears the start: :func:`fmil_drake.world.posture.posture_note`).
-POSTURE_HINT = ("; robot.q0 chooses the arm's posture: one that keeps the arm away from the "
-                "surface, e.g. elbow up, may clear it")
+POSTURE_HINT = (
+    "; robot.q0 chooses the arm's posture: one that keeps the arm away from the "
+    "surface, e.g. elbow up, may clear it"
+)
 
 
-def check_path(probe: SceneProbe, t: np.ndarray, q: np.ndarray, *, what: str,
-               d_min: float, surface_clearance: float, stride_s: float,
-               obstacle_field=lambda i: f"obstacles[{i}]", surface_field: str = "board.center",
-               margin_note: str = "",
-               contact_rule: str = "nothing may touch an obstacle") -> list[Finding]:
+def check_path(
+    probe: SceneProbe,
+    t: np.ndarray,
+    q: np.ndarray,
+    *,
+    what: str,
+    d_min: float,
+    surface_clearance: float,
+    stride_s: float,
+    obstacle_field=lambda i: f"obstacles[{i}]",
+    surface_field: str = "board.center",
+    margin_note: str = "",
+    contact_rule: str = "nothing may touch an obstacle",
+) -> list[Finding]:
     """The planned joint path ``(t, q)`` against the surface and the obstacles.
 
     ``what`` names the path in messages ("at the start pose", "along demonstration 1's
     path", ...); ``d_min`` is the clearance every robot/tool geometry must keep from the
     obstacles (``margin_note`` explains any margin included in it; with ``d_min`` 0 the
     message gives ``contact_rule`` instead)."""
-    found = sweep_path(probe, t, q, {"surface": surface_clearance + 1e-9,
-                                     "obstacles": d_min + 1e-9}, stride_s)
+    found = sweep_path(
+        probe, t, q, {"surface": surface_clearance + 1e-9, "obstacles": d_min + 1e-9}, stride_s
+    )
     out = []
     for (robot, target), a in sorted(found.items(), key=lambda kv: kv[1].distance):
         when = "" if len(t) == 1 else f" at t = {a.t:.2f} s"
         if target == "surface" and a.distance < surface_clearance:
-            verb = (f"cuts {robot} by {-a.distance * 1e3:.1f} mm" if a.distance < 0 else
-                    f"comes {a.distance * 1e3:.1f} mm from {robot} (surface_clearance_m "
-                    f"{surface_clearance * 1e3:.0f} mm)")
+            verb = (
+                f"cuts {robot} by {-a.distance * 1e3:.1f} mm"
+                if a.distance < 0
+                else f"comes {a.distance * 1e3:.1f} mm from {robot} (surface_clearance_m "
+                f"{surface_clearance * 1e3:.0f} mm)"
+            )
             hint = "" if not robot.startswith("ur5 ") else POSTURE_HINT
-            out.append(Finding("surface_contact", surface_field,
-                               f"the work surface {verb} {what}{when} (only the tool tip may "
-                               f"touch it{hint})", a.distance, surface_clearance, a.t))
+            out.append(
+                Finding(
+                    "surface_contact",
+                    surface_field,
+                    f"the work surface {verb} {what}{when} (only the tool tip may touch it{hint})",
+                    a.distance,
+                    surface_clearance,
+                    a.t,
+                )
+            )
         elif target != "surface" and a.distance < d_min:
-            i = int(target[len("obstacles["):-1])
-            amount = (f"goes {-a.distance * 1e3:.1f} mm into" if a.distance < 0 else
-                      f"comes within {a.distance * 1e3:.1f} mm of")
-            rule = (f"required {d_min * 1e3:.0f} mm{margin_note}" if d_min > 0 else
-                    contact_rule)
-            out.append(Finding("obstacle_clearance", obstacle_field(i),
-                               f"{robot} {amount} {target} {what}{when} ({rule})",
-                               a.distance, d_min, a.t))
+            i = int(target[len("obstacles[") : -1])
+            amount = (
+                f"goes {-a.distance * 1e3:.1f} mm into"
+                if a.distance < 0
+                else f"comes within {a.distance * 1e3:.1f} mm of"
+            )
+            rule = f"required {d_min * 1e3:.0f} mm{margin_note}" if d_min > 0 else contact_rule
+            out.append(
+                Finding(
+                    "obstacle_clearance",
+                    obstacle_field(i),
+                    f"{robot} {amount} {target} {what}{when} ({rule})",
+                    a.distance,
+                    d_min,
+                    a.t,
+                )
+            )
     return out
 
 
 # ---------------------------------------------------------------------------------------------
 # torque feasibility
 # ---------------------------------------------------------------------------------------------
-def required_torque(model, tip_frame, q: np.ndarray, v: np.ndarray, vdot: np.ndarray,
-                    force_on_tip: np.ndarray) -> np.ndarray:
+def required_torque(
+    model, tip_frame, q: np.ndarray, v: np.ndarray, vdot: np.ndarray, force_on_tip: np.ndarray
+) -> np.ndarray:
     """Joint torque (T, n) that moves ``model`` along ``(q, v, vdot)`` while the surface
     pushes the tool tip with ``force_on_tip`` (T, 3, world frame): inverse dynamics with
     gravity, minus ``J_tip^T F``."""
     from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
+
     ctx = model.CreateDefaultContext()
     forces = MultibodyForces(model)
     world = model.world_frame()
@@ -288,16 +347,30 @@ def required_torque(model, tip_frame, q: np.ndarray, v: np.ndarray, vdot: np.nda
         model.SetPositions(ctx, q[k])
         model.SetVelocities(ctx, v[k])
         forces.SetZero()
-        model.CalcForceElementsContribution(ctx, forces)     # gravity (and any elements)
+        model.CalcForceElementsContribution(ctx, forces)  # gravity (and any elements)
         tau = model.CalcInverseDynamics(ctx, vdot[k], forces)
-        J = model.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, tip_frame,
-                                                    np.zeros(3), world, world)
+        J = model.CalcJacobianTranslationalVelocity(
+            ctx, JacobianWrtVariable.kV, tip_frame, np.zeros(3), world, world
+        )
         out[k] = tau - J.T @ force_on_tip[k]
     return out
 
 
-def torque_check(model, tip_frame, t, q, v, vdot, force_on_tip, effort_limits, fraction: float,
-                 *, what: str, field: str, joint_names: list[str]) -> list[Finding]:
+def torque_check(
+    model,
+    tip_frame,
+    t,
+    q,
+    v,
+    vdot,
+    force_on_tip,
+    effort_limits,
+    fraction: float,
+    *,
+    what: str,
+    field: str,
+    joint_names: list[str],
+) -> list[Finding]:
     """Finding when the torque a path needs exceeds ``fraction`` of a joint's effort limit."""
     tau = required_torque(model, tip_frame, q, v, vdot, force_on_tip)
     ratio = np.abs(tau) / np.asarray(effort_limits, float)
@@ -305,11 +378,19 @@ def torque_check(model, tip_frame, t, q, v, vdot, force_on_tip, effort_limits, f
     if ratio[k, j] <= fraction:
         return []
     limit = effort_limits[j]
-    return [Finding("torque", field,
-                    f"{what} needs {abs(tau[k, j]):.0f} N m at {joint_names[j]} at t = "
-                    f"{t[k]:.2f} s ({ratio[k, j] * 100:.0f} % of its {limit:.0f} N m effort "
-                    f"limit; at most {fraction * 100:.0f} % is allowed, the rest is the "
-                    "controller's headroom)", float(ratio[k, j]), fraction, float(t[k]))]
+    return [
+        Finding(
+            "torque",
+            field,
+            f"{what} needs {abs(tau[k, j]):.0f} N m at {joint_names[j]} at t = "
+            f"{t[k]:.2f} s ({ratio[k, j] * 100:.0f} % of its {limit:.0f} N m effort "
+            f"limit; at most {fraction * 100:.0f} % is allowed, the rest is the "
+            "controller's headroom)",
+            float(ratio[k, j]),
+            fraction,
+            float(t[k]),
+        )
+    ]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -318,6 +399,7 @@ def torque_check(model, tip_frame, t, q, v, vdot, force_on_tip, effort_limits, f
 @dataclass
 class ContactEvent:
     """A contact other than tool tip - surface, seen during a simulation."""
+
     robot: str
     target: str
     t_start: float
@@ -329,19 +411,31 @@ class ContactEvent:
     samples: list[int] = field(default_factory=list, repr=False)
 
     def as_dict(self) -> dict:
-        return {"robot": self.robot, "target": self.target, "t_start_s": self.t_start,
-                "t_end_s": self.t_end, "max_depth_m": self.max_depth_m,
-                "peak_force_N": self.peak_force_N}
+        return {
+            "robot": self.robot,
+            "target": self.target,
+            "t_start_s": self.t_start,
+            "t_end_s": self.t_end,
+            "max_depth_m": self.max_depth_m,
+            "peak_force_N": self.peak_force_N,
+        }
 
     def describe(self) -> str:
         force = "" if self.peak_force_N is None else f", peak force {self.peak_force_N:.1f} N"
-        return (f"{self.robot} touched {self.target} from t = {self.t_start:.3f} s to "
-                f"{self.t_end:.3f} s ({self.max_depth_m * 1e3:.1f} mm deep{force})")
+        return (
+            f"{self.robot} touched {self.target} from t = {self.t_start:.3f} s to "
+            f"{self.t_end:.3f} s ({self.max_depth_m * 1e3:.1f} mm deep{force})"
+        )
 
 
-def contact_events(probe: SceneProbe, t: np.ndarray, q: np.ndarray,
-                   tau_contact: np.ndarray | None = None, kinematics=None,
-                   stride_s: float = 0.01) -> list[ContactEvent]:
+def contact_events(
+    probe: SceneProbe,
+    t: np.ndarray,
+    q: np.ndarray,
+    tau_contact: np.ndarray | None = None,
+    kinematics=None,
+    stride_s: float = 0.01,
+) -> list[ContactEvent]:
     """Every contact other than tool tip - surface along a simulated run.
 
     ``t`` (T,), ``q`` (T, n): the logged joint positions; ``tau_contact`` (T, n): the plant's
@@ -370,9 +464,16 @@ def contact_events(probe: SceneProbe, t: np.ndarray, q: np.ndarray,
         ks = np.array(sorted(by_k))
         splits = np.flatnonzero(np.diff(ks) > 1) + 1
         for run in np.split(ks, splits):
-            events.append(ContactEvent(robot, target, float(t[run[0]]), float(t[run[-1]]),
-                                       float(-min(by_k[k] for k in run)),
-                                       samples=run.tolist()))
+            events.append(
+                ContactEvent(
+                    robot,
+                    target,
+                    float(t[run[0]]),
+                    float(t[run[-1]]),
+                    float(-min(by_k[k] for k in run)),
+                    samples=run.tolist(),
+                )
+            )
     if tau_contact is not None and kinematics is not None:
         for e in events:
             e.peak_force_N = _peak_contact_force(probe, kinematics, q, tau_contact, e)
@@ -388,6 +489,7 @@ def _peak_contact_force(probe: SceneProbe, kinematics, q, tau_contact, event) ->
     normal part is observable in general (a contact on the forearm moves three joints), so
     friction at the contact is left out: the result is the normal force."""
     from pydrake.multibody.tree import JacobianWrtVariable
+
     plant = probe.scene.plant
     ctx = probe._plant_context
     world = plant.world_frame()
@@ -397,17 +499,25 @@ def _peak_contact_force(probe: SceneProbe, kinematics, q, tau_contact, event) ->
     n = q.shape[1]
     peak = 0.0
     for k in event.samples:
-        kk = max(k - 1, 0)        # the contact sample at t_k was posed at q_{k-1}
-        closest = [(p, nrm) for g, target, p, nrm in probe.penetrations(q[kk])
-                   if g in gids and target == event.target]
+        kk = max(k - 1, 0)  # the contact sample at t_k was posed at q_{k-1}
+        closest = [
+            (p, nrm)
+            for g, target, p, nrm in probe.penetrations(q[kk])
+            if g in gids and target == event.target
+        ]
         if not closest:
             continue
         p_W, n_W = closest[0]
         plant.SetPositions(ctx, probe.scene.ur5, q[kk])
         X_WB = body.EvalPoseInWorld(ctx)
         Jc = plant.CalcJacobianTranslationalVelocity(
-            ctx, JacobianWrtVariable.kV, body.body_frame(), X_WB.inverse().multiply(p_W),
-            world, world)[:, :n]
+            ctx,
+            JacobianWrtVariable.kV,
+            body.body_frame(),
+            X_WB.inverse().multiply(p_W),
+            world,
+            world,
+        )[:, :n]
         Jtip = kinematics.jacobian(q[kk][None])[0][3:]
         A = np.column_stack([Jtip.T, Jc.T @ n_W])
         F = np.linalg.lstsq(A, tau_contact[k], rcond=None)[0]

@@ -56,6 +56,7 @@ gets a wide zone, i.e. almost viscous).  The sensor model (:func:`add_sensor_mod
 ``RandomSource``, ``Gain``, ``Adder``, a quantizing ``SymbolicVectorSystem`` and a
 ``DiscreteTimeDelay``, all sampled at the control period.
 """
+
 from __future__ import annotations
 
 import json
@@ -76,6 +77,7 @@ class FrictionModel:
     ``a``, ``b``, ``va``, ``vb`` encode a Coulomb term with a linear zone of half-width ``va``
     and a piecewise-linear Stribeck bump: |friction| rises linearly to ``ratio`` Fc at ``va``,
     then linearly to Fc at ``vb`` (b = 0 without a Stribeck part)."""
+
     viscous: np.ndarray
     a: np.ndarray
     b: np.ndarray
@@ -89,8 +91,9 @@ class FrictionModel:
         self._levels = np.array([self.a, self.b], float)
 
     @classmethod
-    def from_terms(cls, viscous, coulomb, offset, zone, ratio=1.0, stribeck_velocity=None,
-                   min_zone=None) -> FrictionModel:
+    def from_terms(
+        cls, viscous, coulomb, offset, zone, ratio=1.0, stribeck_velocity=None, min_zone=None
+    ) -> FrictionModel:
         Fc = np.asarray(coulomb, float)
         va = np.full(len(Fc), float(zone))
         if min_zone is not None:
@@ -101,8 +104,14 @@ class FrictionModel:
         # f(v >= vb) = a + b = Fc;  f(va) = a + b va / vb = Fs.
         b = np.where(stribeck, (Fc - Fs) / np.maximum(1.0 - va / vb, 1e-9), 0.0)
         a = Fc - b
-        return cls(np.asarray(viscous, float), a, b, va, np.where(stribeck, vb, 2 * va),
-                   np.asarray(offset, float))
+        return cls(
+            np.asarray(viscous, float),
+            a,
+            b,
+            va,
+            np.where(stribeck, vb, 2 * va),
+            np.asarray(offset, float),
+        )
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         """The friction torque acting on the joints at velocities ``v`` (opposing motion)."""
@@ -110,7 +119,7 @@ class FrictionModel:
         # Few numpy calls (the observer calls this every control period): both zones in one
         # (2, n) array, np.minimum + np.maximum for np.clip (several times dearer on small
         # arrays); the same numbers as term by term.
-        z = v[..., None, :] / self._zones                 # (..., 2, n)
+        z = v[..., None, :] / self._zones  # (..., 2, n)
         np.minimum(z, 1.0, out=z)
         np.maximum(z, -1.0, out=z)
         z *= self._levels
@@ -122,13 +131,16 @@ class FrictionModel:
         return out
 
     def to_dict(self) -> dict:
-        return {k: np.asarray(getattr(self, k)).tolist() for k in
-                ("viscous", "a", "b", "va", "vb", "offset")}
+        return {
+            k: np.asarray(getattr(self, k)).tolist()
+            for k in ("viscous", "a", "b", "va", "vb", "offset")
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> FrictionModel:
-        return cls(**{k: np.asarray(d[k], float) for k in
-                      ("viscous", "a", "b", "va", "vb", "offset")})
+        return cls(
+            **{k: np.asarray(d[k], float) for k in ("viscous", "a", "b", "va", "vb", "offset")}
+        )
 
 
 def stable_zone(coulomb, mass_matrix_diagonal, time_step: float) -> np.ndarray:
@@ -137,35 +149,51 @@ def stable_zone(coulomb, mass_matrix_diagonal, time_step: float) -> np.ndarray:
     return 2.0 * np.asarray(coulomb, float) * time_step / np.asarray(mass_matrix_diagonal)
 
 
-def simulated_friction(p: SensingParameters, mass_matrix_diagonal, time_step: float
-                       ) -> FrictionModel:
+def simulated_friction(
+    p: SensingParameters, mass_matrix_diagonal, time_step: float
+) -> FrictionModel:
     """The plant's true friction for profile ``p``."""
     return FrictionModel.from_terms(
-        p.viscous_friction, p.coulomb_friction, p.friction_offset, p.coulomb_zone_rad_s,
-        p.stribeck_ratio, p.stribeck_velocity_rad_s,
-        stable_zone(p.coulomb_friction, mass_matrix_diagonal, time_step))
+        p.viscous_friction,
+        p.coulomb_friction,
+        p.friction_offset,
+        p.coulomb_zone_rad_s,
+        p.stribeck_ratio,
+        p.stribeck_velocity_rad_s,
+        stable_zone(p.coulomb_friction, mass_matrix_diagonal, time_step),
+    )
 
 
-def compensation_model(p: SensingParameters, seed: int, mass_matrix_diagonal,
-                       time_step: float) -> FrictionModel | None:
+def compensation_model(
+    p: SensingParameters, seed: int, mass_matrix_diagonal, time_step: float
+) -> FrictionModel | None:
     """The friction model the observer compensates with (never the simulated one exactly)."""
     if p.friction_compensation == "none" or not p.has_friction:
         return None
     if p.friction_compensation == "identified":
-        raise ValueError("compensation_model: the identified model comes from "
-                         "observer_friction (a file or an identification run)")
+        raise ValueError(
+            "compensation_model: the identified model comes from "
+            "observer_friction (a file or an identification run)"
+        )
     rng = np.random.default_rng([seed, 12, 1])
     e = p.friction_model_error
-    scale = lambda x: np.asarray(x) * (1.0 + rng.uniform(-e, e, len(x)))   # noqa: E731
+    scale = lambda x: np.asarray(x) * (1.0 + rng.uniform(-e, e, len(x)))  # noqa: E731
     zone = stable_zone(p.coulomb_friction, mass_matrix_diagonal, time_step)
-    return FrictionModel.from_terms(scale(p.viscous_friction), scale(p.coulomb_friction),
-                                    scale(p.friction_offset), p.coulomb_zone_rad_s, 1.0, None,
-                                    zone)
+    return FrictionModel.from_terms(
+        scale(p.viscous_friction),
+        scale(p.coulomb_friction),
+        scale(p.friction_offset),
+        p.coulomb_zone_rad_s,
+        1.0,
+        None,
+        zone,
+    )
 
 
 def save_friction_model(model: FrictionModel, path: Path, extra: dict | None = None) -> None:
-    Path(path).write_text(json.dumps({"friction": model.to_dict(), **(extra or {})}, indent=2)
-                          + "\n")
+    Path(path).write_text(
+        json.dumps({"friction": model.to_dict(), **(extra or {})}, indent=2) + "\n"
+    )
 
 
 def load_friction_model(path) -> FrictionModel:
@@ -178,16 +206,17 @@ def add_joint_friction(builder, plant, model: FrictionModel, name: str = "joint_
     force input (the viscous part is joint damping, set in the scene before ``Finalize``).
     Returns the Adder whose output is the friction torque (for logging)."""
     from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Saturation
+
     n = plant.num_velocities()
     nq = plant.num_positions()
     S = np.zeros((2 * n, nq + n))
     S[:n, nq:] = np.diag(1.0 / model.va)
     S[n:, nq:] = np.diag(1.0 / model.vb)
     scale = builder.AddNamedSystem(f"{name}_zone", MatrixGain(S))
-    sat = builder.AddNamedSystem(f"{name}_saturation",
-                                 Saturation(-np.ones(2 * n), np.ones(2 * n)))
-    mix = builder.AddNamedSystem(f"{name}_coulomb",
-                                 MatrixGain(-np.hstack([np.diag(model.a), np.diag(model.b)])))
+    sat = builder.AddNamedSystem(f"{name}_saturation", Saturation(-np.ones(2 * n), np.ones(2 * n)))
+    mix = builder.AddNamedSystem(
+        f"{name}_coulomb", MatrixGain(-np.hstack([np.diag(model.a), np.diag(model.b)]))
+    )
     offset = builder.AddNamedSystem(f"{name}_offset", ConstantVectorSource(-model.offset))
     total = builder.AddNamedSystem(name, Adder(2, n))
     builder.Connect(plant.get_state_output_port(), scale.get_input_port())
@@ -209,14 +238,21 @@ def perturbed_urdf(urdf: str, seed: int, mass_error: float, com_error_m: float) 
         block = m.group(0)
         s = 1.0 + rng.uniform(-mass_error, mass_error)
         d = rng.uniform(-com_error_m, com_error_m, 3)
-        block = re.sub(r'<mass value="([^"]+)"/>',
-                       lambda v: f'<mass value="{float(v.group(1)) * s!r}"/>', block)
-        block = re.sub(r"<inertia [^>]*/>", lambda v: re.sub(
-            r'="([^"]+)"', lambda w: f'="{float(w.group(1)) * s!r}"', v.group(0)), block)
+        block = re.sub(
+            r'<mass value="([^"]+)"/>',
+            lambda v: f'<mass value="{float(v.group(1)) * s!r}"/>',
+            block,
+        )
+        block = re.sub(
+            r"<inertia [^>]*/>",
+            lambda v: re.sub(r'="([^"]+)"', lambda w: f'="{float(w.group(1)) * s!r}"', v.group(0)),
+            block,
+        )
 
         def origin(o: re.Match) -> str:
             xyz = np.array([float(x) for x in o.group(1).split()]) + d
             return o.group(0).replace(o.group(1), " ".join(repr(float(x)) for x in xyz))
+
         return re.sub(r'<origin xyz="([^"]+)"', origin, block, count=1)
 
     return re.sub(r"<inertial>.*?</inertial>", inertial, urdf, flags=re.S)
@@ -226,13 +262,20 @@ def _quantizer(size: int, steps: np.ndarray):
     """A feedthrough ``SymbolicVectorSystem``: y_i = step_i round(u_i / step_i) (C++)."""
     from pydrake.symbolic import Expression, Variable, floor
     from pydrake.systems.primitives import SymbolicVectorSystem
+
     u = [Variable(f"u{i}") for i in range(size)]
     y = [s * floor(ui / s + 0.5) if s > 0 else Expression(ui) for ui, s in zip(u, steps)]
     return SymbolicVectorSystem(input=u, output=y)
 
 
-def add_sensor_model(builder, state_port, torque_port, p: SensingParameters, period: float,
-                     name: str = "sensor_model"):
+def add_sensor_model(
+    builder,
+    state_port,
+    torque_port,
+    p: SensingParameters,
+    period: float,
+    name: str = "sensor_model",
+):
     """What the robot measures: returns ``(measured_state_port, measured_torque_port)``.
 
     Torque: the motor torque (the plant's net actuation: friction acts on the joint side, so
@@ -252,40 +295,47 @@ def add_sensor_model(builder, state_port, torque_port, p: SensingParameters, per
         Multiplexer,
         RandomSource,
     )
+
     n = torque_port.size()
     kt = np.asarray(p.torque_constant, float)
     mux = builder.AddNamedSystem(f"{name}_signals", Multiplexer([2 * n, n]))
     builder.Connect(state_port, mux.get_input_port(0))
     builder.Connect(torque_port, mux.get_input_port(1))
     # Torque -> current (A): the signal vector [q; v; i].
-    to_current = builder.AddNamedSystem(f"{name}_to_current", MatrixGain(
-        np.diag(np.concatenate([np.ones(2 * n), 1.0 / kt]))))
+    to_current = builder.AddNamedSystem(
+        f"{name}_to_current", MatrixGain(np.diag(np.concatenate([np.ones(2 * n), 1.0 / kt])))
+    )
     builder.Connect(mux.get_output_port(), to_current.get_input_port())
     signal = to_current.get_output_port()
-    std = np.concatenate([np.zeros(n), np.full(n, p.velocity_noise_rad_s),
-                          np.full(n, p.current_noise_A)])
+    std = np.concatenate(
+        [np.zeros(n), np.full(n, p.velocity_noise_rad_s), np.full(n, p.current_noise_A)]
+    )
     if std.any():
-        noise = builder.AddNamedSystem(f"{name}_noise", RandomSource(
-            RandomDistribution.kGaussian, 3 * n, period))
+        noise = builder.AddNamedSystem(
+            f"{name}_noise", RandomSource(RandomDistribution.kGaussian, 3 * n, period)
+        )
         scale = builder.AddNamedSystem(f"{name}_noise_std", Gain(std))
         noisy = builder.AddNamedSystem(f"{name}_noisy", Adder(2, 3 * n))
         builder.Connect(noise.get_output_port(), scale.get_input_port())
         builder.Connect(signal, noisy.get_input_port(0))
         builder.Connect(scale.get_output_port(), noisy.get_input_port(1))
         signal = noisy.get_output_port()
-    steps = np.concatenate([np.full(n, p.encoder_resolution_rad), np.zeros(n),
-                            np.full(n, p.current_resolution_A)])
+    steps = np.concatenate(
+        [np.full(n, p.encoder_resolution_rad), np.zeros(n), np.full(n, p.current_resolution_A)]
+    )
     if steps.any():
         quant = builder.AddNamedSystem(f"{name}_quantizer", _quantizer(3 * n, steps))
         builder.Connect(signal, quant.get_input_port())
         signal = quant.get_output_port()
     # Sampled at the control period and delivered latency_cycles periods later (at least
     # one: the controller's update at t_k reads the sample taken at t_{k-1}).
-    delay = builder.AddNamedSystem(f"{name}_latency", DiscreteTimeDelay(
-        period, max(int(p.latency_cycles), 1), 3 * n))
+    delay = builder.AddNamedSystem(
+        f"{name}_latency", DiscreteTimeDelay(period, max(int(p.latency_cycles), 1), 3 * n)
+    )
     builder.Connect(signal, delay.get_input_port())
-    to_torque = builder.AddNamedSystem(f"{name}_to_torque", MatrixGain(
-        np.diag(np.concatenate([np.ones(2 * n), kt]))))
+    to_torque = builder.AddNamedSystem(
+        f"{name}_to_torque", MatrixGain(np.diag(np.concatenate([np.ones(2 * n), kt])))
+    )
     builder.Connect(delay.get_output_port(), to_torque.get_input_port())
     split = builder.AddNamedSystem(f"{name}_measured", Demultiplexer([2 * n, n]))
     builder.Connect(to_torque.get_output_port(), split.get_input_port())
@@ -309,6 +359,7 @@ def measurement_age_s(p: SensingParameters, period: float) -> float:
 @dataclass
 class RobotSensing:
     """What :func:`add_robot_sensing` added: the measured signals and the friction system."""
+
     params: SensingParameters
     measured_state: object
     measured_torque: object
@@ -351,12 +402,20 @@ def add_robot_sensing(builder, scene, scenario, model) -> RobotSensing:
     friction = sim = None
     if p.has_friction:
         from .posture import reference_posture
-        sim = simulated_friction(p, start_mass_diagonal(model, reference_posture(scenario)),
-                                 scenario.simulation.time_step)
+
+        sim = simulated_friction(
+            p,
+            start_mass_diagonal(model, reference_posture(scenario)),
+            scenario.simulation.time_step,
+        )
         friction = add_joint_friction(builder, plant, sim)
     state, torque, sampler = add_sensor_model(
-        builder, plant.get_state_output_port(scene.ur5),
-        plant.get_net_actuation_output_port(scene.ur5), p, scenario.control_period_s)
+        builder,
+        plant.get_state_output_port(scene.ur5),
+        plant.get_net_actuation_output_port(scene.ur5),
+        p,
+        scenario.control_period_s,
+    )
     return RobotSensing(p, state, torque, friction, sim, sampler)
 
 
@@ -377,19 +436,23 @@ def observer_noise_std_N(model, q, p: SensingParameters, observer_gains, period:
     k / (1 + k T / 2); both mapped to the tip by J^+ = (J J^T)^-1 J (encoder quantization
     enters through gravity's gradient, orders of magnitude smaller: left out)."""
     from pydrake.multibody.tree import JacobianWrtVariable
+
     ctx = model.CreateDefaultContext()
     model.SetPositions(ctx, np.asarray(q, float))
     k = np.asarray(observer_gains, float)
     gain = k / (1.0 + k * period / 2.0)
     a = (1.0 - k * period / 2.0) / (1.0 + k * period / 2.0)
     kt = np.asarray(p.torque_constant, float)
-    tau_var = kt ** 2 * (p.current_noise_A ** 2 + p.current_resolution_A ** 2 / 12.0)
+    tau_var = kt**2 * (p.current_noise_A**2 + p.current_resolution_A**2 / 12.0)
     M = model.CalcMassMatrix(ctx)
-    cov = np.diag(tau_var * (1 - a) / (1 + a)) + (gain[:, None] * M) @ (
-        gain[:, None] * M).T * p.velocity_noise_rad_s ** 2
+    cov = (
+        np.diag(tau_var * (1 - a) / (1 + a))
+        + (gain[:, None] * M) @ (gain[:, None] * M).T * p.velocity_noise_rad_s**2
+    )
     tip = model.GetFrameByName("tool_tip")
-    J = model.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, tip, np.zeros(3),
-                                                model.world_frame(), model.world_frame())
+    J = model.CalcJacobianTranslationalVelocity(
+        ctx, JacobianWrtVariable.kV, tip, np.zeros(3), model.world_frame(), model.world_frame()
+    )
     Jp = np.linalg.solve(J @ J.T, J)
     return float(np.sqrt(np.trace(Jp @ cov @ Jp.T) / 3.0))
 
@@ -400,11 +463,15 @@ def kalman_config(scenario, model, q):
     from the profile (:func:`observer_noise_std_N` at ``q``) and the observer's lag modelled
     (the mean of its gains)."""
     from dataclasses import replace as _replace
+
     cfg = scenario.kalman
     p = scenario.sensing_parameters
     if not (cfg.derive_from_sensing and p.has_sensor_model):
         return cfg
     period = scenario.control_period_s
     std = observer_noise_std_N(model, q, p, scenario.observer.gains, period)
-    return _replace(cfg, measurement_std_N=max(std, 1e-3),
-                    observer_lag_rate=float(np.mean(scenario.observer.gains)))
+    return _replace(
+        cfg,
+        measurement_std_N=max(std, 1e-3),
+        observer_lag_rate=float(np.mean(scenario.observer.gains)),
+    )

@@ -27,6 +27,7 @@ the extra Diagram level costs no Python per step.  The options that differ betwe
 :class:`StationOptions`; :func:`fmil_drake.diagrams.station.make_station` fills the scenario's
 defaults (the identified observer model and friction) and adds the station to a builder.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -35,8 +36,13 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
 #: The exported ports a real robot's controller may read (and the actuation it drives).
-MEASURED_PORTS = ("ur5.state_measured", "ur5.torque_measured", "ur5.external_torque_estimated",
-                  "tool.force_estimated", "tool.force_filtered")
+MEASURED_PORTS = (
+    "ur5.state_measured",
+    "ur5.torque_measured",
+    "ur5.external_torque_estimated",
+    "tool.force_estimated",
+    "tool.force_filtered",
+)
 #: The prefix of every ground-truth port.
 TRUTH = "truth."
 
@@ -53,6 +59,7 @@ def unresolved(value) -> bool:
 class StationOptions:
     """What differs between the station's users.  ``None`` and :data:`FROM_SCENARIO` say
     where a default comes from."""
+
     #: The simulated world (surface, obstacles, fixture) when it differs from the scenario's
     #: (the teaching world, the real board, the board moved away); None: the scenario's.
     world: object = None
@@ -87,9 +94,12 @@ class Station(Diagram):
         from ..systems.momentum_observer import MomentumObserver
         from .scene import add_scene, make_plant_model
         from .sensing import add_robot_sensing, joint_damping, kalman_config
+
         if unresolved(options.observer_model) or unresolved(options.observer_friction):
-            raise ValueError("Station: resolve the observer's model and friction first "
-                             "(fmil_drake.diagrams.station.make_station)")
+            raise ValueError(
+                "Station: resolve the observer's model and friction first "
+                "(fmil_drake.diagrams.station.make_station)"
+            )
         self.options = options
         builder = DiagramBuilder()
         p = scenario.sensing_parameters
@@ -99,39 +109,52 @@ class Station(Diagram):
         self.world = world
         self.scene = scene = add_scene(builder, world, joint_damping=joint_damping(p))
         plant = scene.plant
-        self.model = model = (make_plant_model(scenario) if options.model is None
-                              else options.model)
+        self.model = model = make_plant_model(scenario) if options.model is None else options.model
         self.sensing = robot = add_robot_sensing(builder, scene, scenario, model)
         measured_state = self._add_sensor_noise(builder, scenario, robot.measured_state)
         self.observer_model = obs = options.observer_model
-        self.observer = builder.AddNamedSystem("momentum_observer", MomentumObserver(
-            obs, obs.GetFrameByName("tool_tip"), scenario.observer, period,
-            friction=options.observer_friction))
+        self.observer = builder.AddNamedSystem(
+            "momentum_observer",
+            MomentumObserver(
+                obs,
+                obs.GetFrameByName("tool_tip"),
+                scenario.observer,
+                period,
+                friction=options.observer_friction,
+            ),
+        )
         builder.Connect(measured_state, self.observer.state_input)
         builder.Connect(robot.measured_torque, self.observer.applied_torque_input)
         pose = scenario.robot.q0 if options.kalman_pose is None else options.kalman_pose
-        self.kalman_config = (kalman_config(scenario, obs, np.asarray(pose, float))
-                              if options.kalman is None else options.kalman)
-        self.kalman = builder.AddNamedSystem("force_kalman_filter", ForceKalmanFilter(
-            self.kalman_config, period, tare_s=options.kalman_tare_s))
+        self.kalman_config = (
+            kalman_config(scenario, obs, np.asarray(pose, float))
+            if options.kalman is None
+            else options.kalman
+        )
+        self.kalman = builder.AddNamedSystem(
+            "force_kalman_filter",
+            ForceKalmanFilter(self.kalman_config, period, tare_s=options.kalman_tare_s),
+        )
         builder.Connect(self.observer.tip_force_output, self.kalman.measurement_input)
 
         ur5 = scene.ur5
         builder.ExportInput(plant.get_actuation_input_port(ur5), "ur5.actuation")
         # What the world does to the robot (a person's push): into the plant only.
-        builder.ExportInput(plant.get_applied_spatial_force_input_port(),
-                            "world.applied_spatial_force")
+        builder.ExportInput(
+            plant.get_applied_spatial_force_input_port(), "world.applied_spatial_force"
+        )
         for port, name in (
-                (measured_state, "ur5.state_measured"),
-                (robot.measured_torque, "ur5.torque_measured"),
-                (self.observer.external_torque_output, "ur5.external_torque_estimated"),
-                (self.observer.tip_force_output, "tool.force_estimated"),
-                (self.kalman.force_output, "tool.force_filtered"),
-                (plant.get_state_output_port(ur5), "truth.state"),
-                (plant.get_net_actuation_output_port(ur5), "truth.torque_applied"),
-                (plant.get_generalized_contact_forces_output_port(ur5), "truth.contact_forces"),
-                (plant.get_contact_results_output_port(), "truth.contact_results"),
-                (scene.scene_graph.get_query_output_port(), "truth.query_object")):
+            (measured_state, "ur5.state_measured"),
+            (robot.measured_torque, "ur5.torque_measured"),
+            (self.observer.external_torque_output, "ur5.external_torque_estimated"),
+            (self.observer.tip_force_output, "tool.force_estimated"),
+            (self.kalman.force_output, "tool.force_filtered"),
+            (plant.get_state_output_port(ur5), "truth.state"),
+            (plant.get_net_actuation_output_port(ur5), "truth.torque_applied"),
+            (plant.get_generalized_contact_forces_output_port(ur5), "truth.contact_forces"),
+            (plant.get_contact_results_output_port(), "truth.contact_results"),
+            (scene.scene_graph.get_query_output_port(), "truth.query_object"),
+        ):
             builder.ExportOutput(port, name)
         builder.BuildInto(self)
         self.set_name("station")
@@ -145,11 +168,15 @@ class Station(Diagram):
             return state
         from pydrake.common import RandomDistribution
         from pydrake.systems.primitives import Adder, Gain, RandomSource
+
         n = state.size() // 2
-        source = builder.AddNamedSystem("sensor_noise", RandomSource(
-            RandomDistribution.kGaussian, 2 * n, scenario.simulation.time_step))
-        scale = builder.AddNamedSystem("noise_scale", Gain(
-            np.concatenate([np.full(n, noise.q_std), np.full(n, noise.v_std)])))
+        source = builder.AddNamedSystem(
+            "sensor_noise",
+            RandomSource(RandomDistribution.kGaussian, 2 * n, scenario.simulation.time_step),
+        )
+        scale = builder.AddNamedSystem(
+            "noise_scale", Gain(np.concatenate([np.full(n, noise.q_std), np.full(n, noise.v_std)]))
+        )
         noisy = builder.AddNamedSystem("measured_state", Adder(2, 2 * n))
         builder.Connect(source.get_output_port(), scale.get_input_port())
         builder.Connect(state, noisy.get_input_port(0))

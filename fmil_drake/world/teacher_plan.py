@@ -3,6 +3,7 @@ present while teaching (paper Fig. 8b).  What the demonstration diagram
 (:mod:`fmil_drake.diagrams.demonstration`) has its teacher follow, and what the scene checks and
 the identification plan with, before anything is simulated.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,6 +18,7 @@ def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
     scenario's shape on the board), bent around the obstacles present while teaching (what
     the demonstration does; the scene checks plan it too)."""
     from ..io.scenario import task_of
+
     path = task_of(scenario).teaching_path(scenario, recording)
     taught = teaching_scenario(scenario)
     if taught.obstacles:
@@ -43,6 +45,7 @@ def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPa
     from ..learning.detour import detour_target
     from .arm_clearance import arm_clearance_for
     from .posture import start_posture
+
     model = arm_clearance_for(scenario, q_start=start_posture(scenario))
     k = np.unique(np.append(np.arange(0, len(path.t), STEER_STRIDE), len(path.t) - 1))
     rows = path.position[k]
@@ -51,11 +54,15 @@ def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPa
         if model.clearance(rows)[0].min() >= need:
             return path
     except UnreachableError:
-        return path          # out of reach: the scene checks say so (reachability)
+        return path  # out of reach: the scene checks say so (reachability)
     n = scenario.board_normal
     moved = detour_target(rows, model, need, n)
     disp = CubicSpline(path.t[k], moved - rows, axis=0)
-    return TeachingPath(t=path.t, position=path.position + disp(path.t),
-                        velocity=path.velocity + disp(path.t, 1),
-                        acceleration=path.acceleration + disp(path.t, 2),
-                        force=path.force, lift=path.lift)
+    return TeachingPath(
+        t=path.t,
+        position=path.position + disp(path.t),
+        velocity=path.velocity + disp(path.t, 1),
+        acceleration=path.acceleration + disp(path.t, 2),
+        force=path.force,
+        lift=path.lift,
+    )

@@ -11,6 +11,7 @@ accelerations consistent).
 Force: ramp in, a hold that varies slowly around ``force.goal_N``, ramp out - different for each
 recording (seeded by the scenario seed and the recording index).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -23,12 +24,12 @@ from ..io.settings import ForceProfileConfig  # noqa: F401 (re-exported)
 
 @dataclass
 class TeachingPath:
-    t: np.ndarray          # (T,)
-    position: np.ndarray   # (T, 3) on the board surface, world frame
-    velocity: np.ndarray   # (T, 3)
+    t: np.ndarray  # (T,)
+    position: np.ndarray  # (T, 3) on the board surface, world frame
+    velocity: np.ndarray  # (T, 3)
     acceleration: np.ndarray  # (T, 3)
-    force: np.ndarray      # (T,) pressing force (N)
-    lift: np.ndarray       # (T,) height of the reference above the board (m)
+    force: np.ndarray  # (T,) pressing force (N)
+    lift: np.ndarray  # (T,) height of the reference above the board (m)
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:
@@ -37,13 +38,15 @@ def smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def force_profile(t: np.ndarray, goal: float, config: ForceProfileConfig,
-                  rng: np.random.Generator) -> np.ndarray:
+def force_profile(
+    t: np.ndarray, goal: float, config: ForceProfileConfig, rng: np.random.Generator
+) -> np.ndarray:
     """Human-like pressing force over ``t`` (starts and ends at zero)."""
     T = t[-1] - t[0]
     tau = (t - t[0]) / T
-    ramp = smoothstep(tau / config.ramp_in_fraction) \
-        * smoothstep((1.0 - tau) / config.ramp_out_fraction)
+    ramp = smoothstep(tau / config.ramp_in_fraction) * smoothstep(
+        (1.0 - tau) / config.ramp_out_fraction
+    )
     level = 1.0 + config.level_spread * rng.uniform(-1.0, 1.0)
     wobble = np.zeros_like(tau)
     for h in range(1, config.harmonics + 1):
@@ -64,8 +67,9 @@ def layout_on_board(pos2d: np.ndarray, X_W_board: np.ndarray, width: float) -> n
     return c + local[:, :1] * R[:, 0] + local[:, 1:2] * R[:, 1]
 
 
-def ease_time(t: np.ndarray, duration: float, ramp: float
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def ease_time(
+    t: np.ndarray, duration: float, ramp: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A time warp ``w(t)`` of [0, duration] onto itself that starts and ends at rest.
 
     ``w' = c e(t)`` with ``e`` a smoothstep ramp from 0 to 1 over the first ``ramp`` fraction,
@@ -76,25 +80,37 @@ def ease_time(t: np.ndarray, duration: float, ramp: float
     r = ramp * duration
     c = 1.0 / (1.0 - ramp)
 
-    def rising(x):          # integral, value and slope of the smoothstep ramp, x in [0, 1]
-        return r * (x ** 3 - 0.5 * x ** 4), x * x * (3 - 2 * x), 6 * x * (1 - x) / r
+    def rising(x):  # integral, value and slope of the smoothstep ramp, x in [0, 1]
+        return r * (x**3 - 0.5 * x**4), x * x * (3 - 2 * x), 6 * x * (1 - x) / r
 
     x_in = np.clip(t / r, 0.0, 1.0)
     x_out = np.clip((duration - t) / r, 0.0, 1.0)
     i_in, e_in, de_in = rising(x_in)
     i_out, e_out, de_out = rising(x_out)
-    w = np.where(t < r, i_in, np.where(t > duration - r,
-                                       (duration - r) / 1.0 - 0.5 * r + (r * 0.5 - i_out),
-                                       0.5 * r + (t - r)))
+    w = np.where(
+        t < r,
+        i_in,
+        np.where(
+            t > duration - r, (duration - r) / 1.0 - 0.5 * r + (r * 0.5 - i_out), 0.5 * r + (t - r)
+        ),
+    )
     w = c * w
     e = np.where(t < r, e_in, np.where(t > duration - r, e_out, 1.0))
     de = np.where(t < r, de_in, np.where(t > duration - r, -de_out, 0.0))
     return w, c * e, c * de
 
 
-def teaching_path(rec_t: np.ndarray, rec_pos: np.ndarray, X_W_board: np.ndarray, width: float,
-                  duration: float, time_step: float, goal_force: float,
-                  config: ForceProfileConfig, rng: np.random.Generator) -> TeachingPath:
+def teaching_path(
+    rec_t: np.ndarray,
+    rec_pos: np.ndarray,
+    X_W_board: np.ndarray,
+    width: float,
+    duration: float,
+    time_step: float,
+    goal_force: float,
+    config: ForceProfileConfig,
+    rng: np.random.Generator,
+) -> TeachingPath:
     """The teacher's reference for one recording, sampled at ``time_step``."""
     s = (rec_t - rec_t[0]) / (rec_t[-1] - rec_t[0]) * duration
     keep = np.concatenate([[True], np.diff(s) > 0])
@@ -106,6 +122,11 @@ def teaching_path(rec_t: np.ndarray, rec_pos: np.ndarray, X_W_board: np.ndarray,
     d1 = spline(w, 1)
     half = 0.5 * config.ramp_out_fraction
     lift = config.lift_off_m * smoothstep((t / duration - (1.0 - half)) / half)
-    return TeachingPath(t=t, position=spline(w), velocity=d1 * wd[:, None],
-                        acceleration=spline(w, 2) * (wd ** 2)[:, None] + d1 * wdd[:, None],
-                        force=force_profile(t, goal_force, config, rng), lift=lift)
+    return TeachingPath(
+        t=t,
+        position=spline(w),
+        velocity=d1 * wd[:, None],
+        acceleration=spline(w, 2) * (wd**2)[:, None] + d1 * wdd[:, None],
+        force=force_profile(t, goal_force, config, rng),
+        lift=lift,
+    )

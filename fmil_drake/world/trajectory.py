@@ -26,6 +26,7 @@ How (docs/DESIGN.md, "Path IK"):
    the result's forward kinematics against the Drake plant on a few samples.  Failures raise
    :class:`~fmil_drake.errors.UnreachableError` naming the time, the tip position and the cause.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -42,6 +43,7 @@ from .kinematics import solve_tip_ik
 @dataclass
 class PathIKConfig:
     """Settings of :func:`tip_path_to_joint_trajectory` (SI units)."""
+
     #: Tip travel between two knots solved in sequence (the dense samples start from their
     #: interpolation).
     knot_spacing_m: float = 0.01
@@ -68,6 +70,7 @@ class PathIKConfig:
 @dataclass
 class JointTrajectory:
     """Desired joint motion sampled at times ``t``: ``q``, ``qd``, ``qdd`` of shape (T, n)."""
+
     t: np.ndarray
     q: np.ndarray
     qd: np.ndarray
@@ -98,10 +101,11 @@ class ChainKinematics:
     :meth:`from_plant` checks the model against ``plant``'s own kinematics.
     """
 
-    def __init__(self, axes: np.ndarray, points: np.ndarray, R_tip0: np.ndarray,
-                 p_tip0: np.ndarray):
-        self.axes = np.asarray(axes, float)          # (n, 3) unit axes at q = 0
-        self.points = np.asarray(points, float)      # (n, 3) a point on each axis at q = 0
+    def __init__(
+        self, axes: np.ndarray, points: np.ndarray, R_tip0: np.ndarray, p_tip0: np.ndarray
+    ):
+        self.axes = np.asarray(axes, float)  # (n, 3) unit axes at q = 0
+        self.points = np.asarray(points, float)  # (n, 3) a point on each axis at q = 0
         self.R_tip0 = np.asarray(R_tip0, float)
         self.p_tip0 = np.asarray(p_tip0, float)
         n = len(self.axes)
@@ -116,8 +120,9 @@ class ChainKinematics:
         return len(self.axes)
 
     @classmethod
-    def from_plant(cls, plant: MultibodyPlant, tip_frame: Frame,
-                   check_tolerance: float = 1e-9) -> ChainKinematics:
+    def from_plant(
+        cls, plant: MultibodyPlant, tip_frame: Frame, check_tolerance: float = 1e-9
+    ) -> ChainKinematics:
         """Screws of ``plant``'s joints (all its positions must be revolute joints)."""
         n = plant.num_positions()
         ctx = plant.CreateDefaultContext()
@@ -146,11 +151,15 @@ class ChainKinematics:
         for k, q in enumerate(Q):
             plant.SetPositions(ctx, q)
             Xq = tip_frame.CalcPoseInWorld(ctx)
-            if (np.abs(Xq.translation() - p[k]).max() > check_tolerance
-                    or np.abs(Xq.rotation().matrix() - R[k]).max() > check_tolerance):
-                raise ValueError("ChainKinematics: the product-of-exponentials model does not "
-                                 "reproduce the plant's forward kinematics (not a serial chain "
-                                 "ending at the tip frame?)")
+            if (
+                np.abs(Xq.translation() - p[k]).max() > check_tolerance
+                or np.abs(Xq.rotation().matrix() - R[k]).max() > check_tolerance
+            ):
+                raise ValueError(
+                    "ChainKinematics: the product-of-exponentials model does not "
+                    "reproduce the plant's forward kinematics (not a serial chain "
+                    "ending at the tip frame?)"
+                )
         return kin
 
     def geometry(self, q: np.ndarray, prefixes: bool = False):
@@ -178,8 +187,11 @@ class ChainKinematics:
             z[:, i] = R2.dot(self.axes[i]).reshape(N, 3)
             Ra = R2.dot(self.points[i]).reshape(N, 3)
             o[:, i] = Ra + p
-            R = (R + s[:, i, None, None] * (R2 @ self._K[i]).reshape(N, 3, 3)
-                 + c1[:, i, None, None] * (R2 @ self._K2[i]).reshape(N, 3, 3))
+            R = (
+                R
+                + s[:, i, None, None] * (R2 @ self._K[i]).reshape(N, 3, 3)
+                + c1[:, i, None, None] * (R2 @ self._K2[i]).reshape(N, 3, 3)
+            )
             p = o[:, i] - R.reshape(-1, 3).dot(self.points[i]).reshape(N, 3)
             if prefixes:
                 Rs[:, i + 1], ps[:, i + 1] = R, p
@@ -204,8 +216,11 @@ class ChainKinematics:
         for i in range(n):
             R2 = R.reshape(-1, 3)
             o = R2.dot(self.points[i]).reshape(N, 3) + p
-            R = (R + s[:, i, None, None] * (R2 @ self._K[i]).reshape(N, 3, 3)
-                 + c1[:, i, None, None] * (R2 @ self._K2[i]).reshape(N, 3, 3))
+            R = (
+                R
+                + s[:, i, None, None] * (R2 @ self._K[i]).reshape(N, 3, 3)
+                + c1[:, i, None, None] * (R2 @ self._K2[i]).reshape(N, 3, 3)
+            )
             p = o - R.reshape(-1, 3).dot(self.points[i]).reshape(N, 3)
             Rs[:, i + 1], ps[:, i + 1] = R, p
         return Rs, ps
@@ -214,7 +229,7 @@ class ChainKinematics:
     def _jacobian_from(p_tip, z, o) -> np.ndarray:
         N, n, _ = z.shape
         J = np.empty((N, 6, n))
-        w = np.swapaxes(z, 1, 2)                       # (N, 3, n)
+        w = np.swapaxes(z, 1, 2)  # (N, 3, n)
         d = np.swapaxes(p_tip[:, None, :] - o, 1, 2)
         J[:, :3] = w
         J[:, 3] = w[:, 1] * d[:, 2] - w[:, 2] * d[:, 1]
@@ -250,14 +265,14 @@ class ChainKinematics:
         v = np.atleast_2d(v)
         _, p, z, o = geometry if geometry is not None else self.geometry(q)
         zv = z * v[:, :, None]
-        W = np.cumsum(zv, axis=1) - zv                       # exclusive sums: joints < i
+        W = np.cumsum(zv, axis=1) - zv  # exclusive sums: joints < i
         ozv = np.cross(o, zv)
         v0 = np.cumsum(ozv, axis=1) - ozv
         zdot = np.cross(W, z)
         odot = v0 + np.cross(W, o)
         pdot = ozv.sum(axis=1) + np.cross(zv.sum(axis=1), p)
         ang = (zdot * v[:, :, None]).sum(axis=1)
-        lin = (np.cross(zdot, p[:, None, :] - o) + np.cross(z, pdot[:, None, :] - odot))
+        lin = np.cross(zdot, p[:, None, :] - o) + np.cross(z, pdot[:, None, :] - odot)
         lin = (lin * v[:, :, None]).sum(axis=1)
         return np.hstack([ang, lin])
 
@@ -265,8 +280,9 @@ class ChainKinematics:
 def _rotation_error(R_d: np.ndarray, R: np.ndarray) -> np.ndarray:
     """World-frame rotation vector taking R to R_d (N, 3) (exact log map, angles < pi)."""
     E = R_d @ np.swapaxes(R, 1, 2)
-    vee = 0.5 * np.stack([E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0],
-                          E[:, 1, 0] - E[:, 0, 1]], axis=1)
+    vee = 0.5 * np.stack(
+        [E[:, 2, 1] - E[:, 1, 2], E[:, 0, 2] - E[:, 2, 0], E[:, 1, 0] - E[:, 0, 1]], axis=1
+    )
     s = np.linalg.norm(vee, axis=1)
     c = 0.5 * (np.trace(E, axis1=1, axis2=2) - 1.0)
     angle = np.arctan2(s, c)
@@ -274,8 +290,9 @@ def _rotation_error(R_d: np.ndarray, R: np.ndarray) -> np.ndarray:
     return vee * scale[:, None]
 
 
-def _newton(kin: ChainKinematics, q: np.ndarray, R_d: np.ndarray, p_d: np.ndarray,
-            cfg: PathIKConfig):
+def _newton(
+    kin: ChainKinematics, q: np.ndarray, R_d: np.ndarray, p_d: np.ndarray, cfg: PathIKConfig
+):
     """Vectorized Newton on the 6-D tip pose.
 
     Returns q, a per-sample converged flag, and the geometry and Jacobian at the returned q.
@@ -286,8 +303,9 @@ def _newton(kin: ChainKinematics, q: np.ndarray, R_d: np.ndarray, p_d: np.ndarra
         R, p, z, o = geometry
         J = kin._jacobian_from(p, z, o)
         e = np.hstack([_rotation_error(R_d, R), p_d - p])
-        converged = ((np.abs(e[:, 3:]).max(axis=1) < cfg.position_tolerance_m)
-                     & (np.abs(e[:, :3]).max(axis=1) < cfg.angle_tolerance_rad))
+        converged = (np.abs(e[:, 3:]).max(axis=1) < cfg.position_tolerance_m) & (
+            np.abs(e[:, :3]).max(axis=1) < cfg.angle_tolerance_rad
+        )
         if converged.all():
             break
         active = ~converged
@@ -305,8 +323,8 @@ def _hermite(t: np.ndarray, tk: np.ndarray, qk: np.ndarray, vk: np.ndarray) -> n
     x = (t - tk[j])[:, None] / h
     h00 = (1 + 2 * x) * (1 - x) ** 2
     h10 = x * (1 - x) ** 2
-    h01 = x ** 2 * (3 - 2 * x)
-    h11 = x ** 2 * (x - 1)
+    h01 = x**2 * (3 - 2 * x)
+    h11 = x**2 * (x - 1)
     return h00 * qk[j] + h10 * h * vk[j] + h01 * qk[j + 1] + h11 * h * vk[j + 1]
 
 
@@ -325,8 +343,7 @@ def _where(t: np.ndarray, p: np.ndarray, k: int) -> str:
     return f"t = {t[k]:.3f} s, tip position {np.round(p[k], 4).tolist()} m"
 
 
-def _knot_indices(t: np.ndarray, p: np.ndarray, spacing: float, max_interval: float
-                  ) -> np.ndarray:
+def _knot_indices(t: np.ndarray, p: np.ndarray, spacing: float, max_interval: float) -> np.ndarray:
     """Sample indices about every ``spacing`` of tip travel and at least every
     ``max_interval`` seconds (first and last included)."""
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
@@ -335,9 +352,18 @@ def _knot_indices(t: np.ndarray, p: np.ndarray, spacing: float, max_interval: fl
     return np.unique(np.concatenate([by_travel, by_time, [len(p) - 1]]))
 
 
-def tip_path_to_joint_trajectory(plant: MultibodyPlant, tip_frame: Frame, t, p, pd, pdd,
-                                 normal, q_start, config: PathIKConfig | None = None,
-                                 kinematics: ChainKinematics | None = None) -> JointTrajectory:
+def tip_path_to_joint_trajectory(
+    plant: MultibodyPlant,
+    tip_frame: Frame,
+    t,
+    p,
+    pd,
+    pdd,
+    normal,
+    q_start,
+    config: PathIKConfig | None = None,
+    kinematics: ChainKinematics | None = None,
+) -> JointTrajectory:
     """Joint trajectory that moves ``tip_frame`` along ``p(t)`` with its +z along ``-normal``.
 
     ``t`` (T,), ``p``, ``pd``, ``pdd`` (T, 3): the tip path and its first two time derivatives
@@ -361,15 +387,19 @@ def tip_path_to_joint_trajectory(plant: MultibodyPlant, tip_frame: Frame, t, p, 
         raise ValueError(f"tip_path_to_joint_trajectory needs a 6-joint arm, got {n}")
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     v_max = cfg.velocity_limit_fraction * plant.GetVelocityUpperLimits()
-    names = [plant.get_joint(j).name() for j in plant.GetJointIndices()
-             if plant.get_joint(j).num_positions() == 1]
+    names = [
+        plant.get_joint(j).name()
+        for j in plant.GetJointIndices()
+        if plant.get_joint(j).num_positions() == 1
+    ]
 
     # 1. Drake IK at the first sample: posture branch and the pen's rotation about its axis.
     try:
         q0 = solve_tip_ik(plant, tip_frame, p[0], normal, q_start)
     except UnreachableError as e:
-        raise UnreachableError(f"tip path unreachable at its start ({_where(t, p, 0)}): {e}"
-                               ) from None
+        raise UnreachableError(
+            f"tip path unreachable at its start ({_where(t, p, 0)}): {e}"
+        ) from None
     R_d = pen_rotation(kin.fk(q0[None])[0][0], normal)[None]
 
     # 2. Knots in sequence, warm-started from the previous knot (with its velocity).
@@ -403,9 +433,11 @@ def tip_path_to_joint_trajectory(plant: MultibodyPlant, tip_frame: Frame, t, p, 
     sigma_min = np.linalg.svd(J[::stride], compute_uv=False)[:, -1]
     if sigma_min.min() < cfg.min_singular_value:
         k = int(np.argmin(sigma_min)) * stride
-        raise UnreachableError(f"tip path passes too close to a kinematic singularity at "
-                               f"{_where(t, p, k)} (smallest Jacobian singular value "
-                               f"{sigma_min[k // stride]:.2e})")
+        raise UnreachableError(
+            f"tip path passes too close to a kinematic singularity at "
+            f"{_where(t, p, k)} (smallest Jacobian singular value "
+            f"{sigma_min[k // stride]:.2e})"
+        )
     qd = np.linalg.solve(J, twist[..., None])[..., 0]
     bias = kin.jacobian_dot_times_v(q, qd, geometry)
     qdd = np.linalg.solve(J, (np.hstack([zeros, pdd]) - bias)[..., None])[..., 0]
@@ -419,26 +451,32 @@ def _raise_knot_failure(plant, tip_frame, t, p, k, normal, q_guess) -> None:
     try:
         solve_tip_ik(plant, tip_frame, p[k], normal, q_guess)
     except UnreachableError:
-        raise UnreachableError(f"tip path unreachable at {_where(t, p, k)} with the pen "
-                               f"perpendicular to the board (normal "
-                               f"{np.round(normal, 3).tolist()})") from None
-    raise UnreachableError(f"tip path unreachable at {_where(t, p, k)} without changing the "
-                           "posture branch or the pen's rotation about its axis (only "
-                           "continuous paths from the start posture are supported)")
+        raise UnreachableError(
+            f"tip path unreachable at {_where(t, p, k)} with the pen "
+            f"perpendicular to the board (normal "
+            f"{np.round(normal, 3).tolist()})"
+        ) from None
+    raise UnreachableError(
+        f"tip path unreachable at {_where(t, p, k)} without changing the "
+        "posture branch or the pen's rotation about its axis (only "
+        "continuous paths from the start posture are supported)"
+    )
 
 
 def _check_limits(t, p, q, qd, lower, upper, v_max, names) -> None:
     for what, bad, value in (
-            ("position below its lower limit", q < lower, q),
-            ("position above its upper limit", q > upper, q),
-            ("velocity beyond its limit", np.abs(qd) > v_max, qd)):
+        ("position below its lower limit", q < lower, q),
+        ("position above its upper limit", q > upper, q),
+        ("velocity beyond its limit", np.abs(qd) > v_max, qd),
+    ):
         if bad.any():
             k = int(np.argmax(bad.any(axis=1)))
             i = int(np.argmax(bad[k]))
             raise UnreachableError(
                 f"tip path needs joint {names[i]} {what} at {_where(t, p, k)}: "
                 f"{value[k, i]:.4f} (limits [{lower[i]:.4f}, {upper[i]:.4f}] rad, "
-                f"+-{v_max[i]:.4f} rad/s)")
+                f"+-{v_max[i]:.4f} rad/s)"
+            )
 
 
 def _verify_with_plant(plant, tip_frame, kin, t, p, q, R_d, cfg) -> None:
@@ -447,15 +485,23 @@ def _verify_with_plant(plant, tip_frame, kin, t, p, q, R_d, cfg) -> None:
     for k in np.unique(np.linspace(0, len(t) - 1, cfg.verify_samples).astype(int)):
         plant.SetPositions(ctx, q[k])
         X = tip_frame.CalcPoseInWorld(ctx)
-        err = max(np.abs(X.translation() - p[k]).max(),
-                  np.abs(X.rotation().matrix() - R_d).max())
+        err = max(np.abs(X.translation() - p[k]).max(), np.abs(X.rotation().matrix() - R_d).max())
         if err > cfg.verify_tolerance_m:
-            raise RuntimeError(f"path IK: the plant's forward kinematics differs from the "
-                               f"vectorized model by {err:.2e} at t = {t[k]:.3f} s")
+            raise RuntimeError(
+                f"path IK: the plant's forward kinematics differs from the "
+                f"vectorized model by {err:.2e} at t = {t[k]:.3f} s"
+            )
 
 
-def circle_path(center, normal, radius: float, period: float, duration: float,
-                dt: float = 1e-3, ramp_s: float = 1.0):
+def circle_path(
+    center,
+    normal,
+    radius: float,
+    period: float,
+    duration: float,
+    dt: float = 1e-3,
+    ramp_s: float = 1.0,
+):
     """A circle in the plane through ``center`` perpendicular to ``normal``, drawn from rest.
 
     The angular speed ramps up smoothly (quintic smoothstep, C2) from 0 to ``2 pi / period``
@@ -472,18 +518,18 @@ def circle_path(center, normal, radius: float, period: float, duration: float,
     t = np.arange(int(round(duration / dt)) + 1) * dt
     w = 2.0 * np.pi / period
     x = np.clip(t / ramp_s, 0.0, 1.0)
-    g = x ** 3 * (10 - 15 * x + 6 * x ** 2)                  # speed profile 0 -> 1
-    gd = 30 * x ** 2 * (1 - x) ** 2 / ramp_s
-    ramp_area = ramp_s * (x ** 4 * (2.5 - 3 * x + x ** 2))   # integral of g over [0, t]
+    g = x**3 * (10 - 15 * x + 6 * x**2)  # speed profile 0 -> 1
+    gd = 30 * x**2 * (1 - x) ** 2 / ramp_s
+    ramp_area = ramp_s * (x**4 * (2.5 - 3 * x + x**2))  # integral of g over [0, t]
     theta = w * np.where(t < ramp_s, ramp_area, 0.5 * ramp_s + (t - ramp_s))
     thd = w * g
     thdd = w * gd
     c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
-    u = c * e1 + s * e2                  # radial
-    up = -s * e1 + c * e2                # tangential
+    u = c * e1 + s * e2  # radial
+    up = -s * e1 + c * e2  # tangential
     p = center + radius * u
     pd = radius * thd[:, None] * up
-    pdd = radius * (thdd[:, None] * up - (thd ** 2)[:, None] * u)
+    pdd = radius * (thdd[:, None] * up - (thd**2)[:, None] * u)
     return t, p, pd, pdd
 
 
@@ -494,19 +540,28 @@ class OnlineTipIK:
     acceleration from the tip's exactly (``J qd = [0; pd]``, ``J qdd = [0; pdd] - Jd qd``).
     Raises :class:`UnreachableError` where Newton does not converge (out of reach)."""
 
-    def __init__(self, kinematics: ChainKinematics, R_d: np.ndarray,
-                 config: PathIKConfig | None = None):
+    def __init__(
+        self, kinematics: ChainKinematics, R_d: np.ndarray, config: PathIKConfig | None = None
+    ):
         self.kin = kinematics
         self.R_d = np.asarray(R_d, float)[None]
         self.cfg = config or PathIKConfig()
 
-    def __call__(self, q_guess: np.ndarray, p: np.ndarray, pd: np.ndarray, pdd: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        q, ok, geometry, J = _newton(self.kin, np.asarray(q_guess, float)[None], self.R_d,
-                                     np.asarray(p, float)[None], self.cfg)
+    def __call__(
+        self, q_guess: np.ndarray, p: np.ndarray, pd: np.ndarray, pdd: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, ok, geometry, J = _newton(
+            self.kin,
+            np.asarray(q_guess, float)[None],
+            self.R_d,
+            np.asarray(p, float)[None],
+            self.cfg,
+        )
         if not ok[0]:
-            raise UnreachableError(f"tip position {np.round(p, 4).tolist()}: no converged joint "
-                                   "solution (out of reach)")
+            raise UnreachableError(
+                f"tip position {np.round(p, 4).tolist()}: no converged joint "
+                "solution (out of reach)"
+            )
         zeros = np.zeros(3)
         qd = np.linalg.solve(J[0], np.concatenate([zeros, pd]))
         bias = self.kin.jacobian_dot_times_v(q, qd[None], geometry)[0]

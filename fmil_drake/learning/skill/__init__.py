@@ -11,6 +11,7 @@ One concept per private module:
 
 The obstacle detour is :mod:`fmil_drake.learning.detour`.
 """
+
 from __future__ import annotations
 
 from ._config import DEFAULT_DT, SkillConfig

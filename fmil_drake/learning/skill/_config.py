@@ -87,8 +87,11 @@ class SkillConfig:
                 "reproduction": AugmentationConfig(**raw["reproduction"]),
                 # Files written before the nodes learned the detours (no "detour" entry) hold
                 # the old avoidance features: generation uses today's defaults for both.
-                "avoidance": (AugmentationConfig(**raw["avoidance"]) if "detour" in raw
-                              else cls.__dataclass_fields__["avoidance"].default_factory()),
+                "avoidance": (
+                    AugmentationConfig(**raw["avoidance"])
+                    if "detour" in raw
+                    else cls.__dataclass_fields__["avoidance"].default_factory()
+                ),
                 "steering": SteeringConfig(**raw["steering"]),
                 "detour": DetourConfig(**raw.get("detour", {})),
                 "style": StyleConfig(**raw["style"]),

@@ -82,6 +82,7 @@ def skill_arrays(skill) -> dict[str, np.ndarray]:
         arrays.update({f"rhythm_{k}": v for k, v in skill.rhythm.state_arrays().items()})
     return arrays
 
+
 def write_skill_file(skill, path: str | os.PathLike[str]) -> Path:
     """Write ``skill`` to ``path`` (a versioned .npz) atomically: temp file + ``os.replace``."""
     path = Path(path)
@@ -103,6 +104,7 @@ def write_skill_file(skill, path: str | os.PathLike[str]) -> Path:
             pass
         raise
     return path
+
 
 def read_skill_file(path: str | os.PathLike[str], skill_type: type[S]) -> S:
     """Read a skill file into a ``skill_type`` (:class:`ForceMotionSkill`);
@@ -126,13 +128,12 @@ def read_skill_file(path: str | os.PathLike[str], skill_type: type[S]) -> S:
             f"{path}: inconsistent skill file ({type(exc).__name__}: {exc})"
         ) from None
 
+
 def skill_from_arrays(data: dict[str, np.ndarray], skill_type: type[S]) -> S:
     """A ``skill_type`` from a skill file's arrays, every field's presence and shape checked."""
     fmt = str(data.get("format", ""))
     if fmt != SKILL_FILE_FORMAT:
-        raise SkillFileError(
-            f"not a skill file (format {fmt!r}, expected {SKILL_FILE_FORMAT!r})"
-        )
+        raise SkillFileError(f"not a skill file (format {fmt!r}, expected {SKILL_FILE_FORMAT!r})")
     for key in ("version", "config_json", "n_dims"):
         if key not in data:
             raise SkillFileError(f"missing field {key!r}")
@@ -205,9 +206,7 @@ def skill_from_arrays(data: dict[str, np.ndarray], skill_type: type[S]) -> S:
         }
         for key, shape in expected.items():
             get("repro_" + key, shape)
-        skill.reproduction = AugmentedForcing.from_state(
-            repro, skill.motion.canonical, n, rcfg
-        )
+        skill.reproduction = AugmentedForcing.from_state(repro, skill.motion.canonical, n, rcfg)
     if "style_weights" in data:
         w = np.asarray(data["style_weights"], dtype=float)
         if w.ndim != 3 or w.shape[1:] != (nb, n):
@@ -235,6 +234,7 @@ def skill_from_arrays(data: dict[str, np.ndarray], skill_type: type[S]) -> S:
         skill.rhythm = RhythmicDMP.from_state_arrays(rhythm, config.rhythm)
     skill._build_tables()
     return skill
+
 
 def _ordinary_permissions(fd: int) -> None:
     """mkstemp creates 0600 files; give the written file the permissions of an ordinary one

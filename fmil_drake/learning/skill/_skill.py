@@ -132,8 +132,9 @@ class ForceMotionSkill:
         skill._learn(items)
         return skill
 
-    def _learn_rhythm(self, demos: list[ForceMotionDemonstration]
-                      ) -> list[ForceMotionDemonstration]:
+    def _learn_rhythm(
+        self, demos: list[ForceMotionDemonstration]
+    ) -> list[ForceMotionDemonstration]:
         """Learn the loop from every demonstration's steady turns; return the carriers (with
         the demonstrations' forces) for the discrete learning."""
         rc = self.config.rhythm
@@ -168,8 +169,11 @@ class ForceMotionSkill:
             all_targets = tb[None]
         else:
             n_bins = cfg.samples_per_basis * cfg.n_basis
-            binned = [bin_average(xk, tk, n_bins) for xk, tk, _, _, _ in per_demo] \
-                if all(d.t.shape[0] > n_bins for d in demos) else []
+            binned = (
+                [bin_average(xk, tk, n_bins) for xk, tk, _, _, _ in per_demo]
+                if all(d.t.shape[0] > n_bins for d in demos)
+                else []
+            )
             if binned and all(b[0].shape[0] == n_bins for b in binned):
                 # Long recordings: average each over the same bins (a quadrature of the normal
                 # equations that also low-passes the targets' second derivatives; point
@@ -222,6 +226,7 @@ class ForceMotionSkill:
                 }
             )
             aug = AugmentedForcing(self.motion.canonical, n, rcfg).fit(xb, residual, wb)
+
             def rms(r: np.ndarray) -> float:
                 return float(np.sqrt(np.average((r**2).sum(1), weights=wb)))
 
@@ -241,7 +246,7 @@ class ForceMotionSkill:
                 if aug.n_nodes == cfg.reproduction_nodes:
                     break
                 aug.add_nodes(min(rcfg.nodes_per_step, cfg.reproduction_nodes - aug.n_nodes))
-            if kept and kept < aug.n_nodes:       # refit without the step that did nothing
+            if kept and kept < aug.n_nodes:  # refit without the step that did nothing
                 aug = AugmentedForcing(self.motion.canonical, n, rcfg).fit(xb, residual, wb)
                 while aug.n_nodes < kept:
                     aug.add_nodes(min(rcfg.nodes_per_step, kept - aug.n_nodes))
@@ -406,8 +411,9 @@ class ForceMotionSkill:
             self._add_loop(out, amplitude, omega)
         return out
 
-    def _rhythm_modulation(self, t: np.ndarray, amplitude, frequency_scale
-                           ) -> tuple[np.ndarray, np.ndarray]:
+    def _rhythm_modulation(
+        self, t: np.ndarray, amplitude, frequency_scale
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Per-sample loop amplitude and frequency (rad/s), faded in and out."""
         T = t.shape[0]
 
@@ -416,12 +422,15 @@ class ForceMotionSkill:
             if not (np.all(np.isfinite(a)) and np.all(a >= 0.0)):
                 raise ValueError(f"{name} must be finite and non-negative")
             return a
+
         amp = per_sample(amplitude, "rhythm_amplitude")
         scale = per_sample(frequency_scale, "rhythm_frequency_scale")
         if self.rhythm is None:
             if np.any(amp != 1.0) or np.any(scale != 1.0):
-                raise ValueError("rhythm_amplitude and rhythm_frequency_scale need a skill "
-                                 "learned with a rhythm (config.rhythm.enabled)")
+                raise ValueError(
+                    "rhythm_amplitude and rhythm_frequency_scale need a skill "
+                    "learned with a rhythm (config.rhythm.enabled)"
+                )
             return amp, scale
         fade = fade_envelope(t, self.config.rhythm.fade_periods * 2.0 * np.pi / self.rhythm.omega)
         return amp * fade, scale * self.rhythm.omega
@@ -447,9 +456,22 @@ class ForceMotionSkill:
             raise ValueError(f"{name} must be {self.n_dims} finite numbers, got {v!r}")
         return arr
 
-
-    def _avoid(self, out: GeneratedTrajectory, spheres, d_min, plane_normal, x, f, y0, yd0,
-               goal, tau, style, k, clearance_model=None) -> None:
+    def _avoid(
+        self,
+        out: GeneratedTrajectory,
+        spheres,
+        d_min,
+        plane_normal,
+        x,
+        f,
+        y0,
+        yd0,
+        goal,
+        tau,
+        style,
+        k,
+        clearance_model=None,
+    ) -> None:
         """Refine ``out`` clear of the obstacles with BLS enhancement nodes
         (:func:`~fmil_drake.learning.detour.avoid_obstacles`)."""
         cfg = self.config
@@ -467,12 +489,33 @@ class ForceMotionSkill:
             normal = normal / norm
         model = clearance_model if clearance_model is not None else PointClearance(spheres)
         m = self.motion
-        rollout = Rollout(out.t, x, f, y0, yd0, goal, tau, m.alpha, m.beta, m.canonical,
-                          lambda xx: self._forcing(xx, style, k))
+        rollout = Rollout(
+            out.t,
+            x,
+            f,
+            y0,
+            yd0,
+            goal,
+            tau,
+            m.alpha,
+            m.beta,
+            m.canonical,
+            lambda xx: self._forcing(xx, style, k),
+        )
         base = out.position.copy()
         nodes = AugmentationConfig(**{**asdict(cfg.avoidance), "seed": cfg.seed})
-        det = avoid_obstacles(rollout, base, model, clearance, spheres, normal, cfg.detour,
-                              nodes, cfg.steering, cfg.require_clearance)
+        det = avoid_obstacles(
+            rollout,
+            base,
+            model,
+            clearance,
+            spheres,
+            normal,
+            cfg.detour,
+            nodes,
+            cfg.steering,
+            cfg.require_clearance,
+        )
         if det.motion is not None:
             out.position, out.velocity, out.acceleration = det.motion
         out.detour_target = det.target
