@@ -264,6 +264,13 @@ def test_a_failed_verdict_exits_3_and_the_report_opens_with_it(tmp_path, capsys)
     )
 
 
+def _terminal_sigint():
+    """In the child, before it runs: Ctrl-C's default action, as a shell gives a command.  An
+    ignored SIGINT is inherited across exec, and the test runner's process may have it
+    ignored (seen in the full suite: the child then ran to its end and exited 0)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigint_mid_reproduction_leaves_the_earlier_run_intact(tmp_path):
     s = scenario_file(tmp_path, demonstration={"shape": "GShape", "n_demos": 1, "duration_s": 8.0})
     out = tmp_path / "out"
@@ -276,6 +283,7 @@ def test_sigint_mid_reproduction_leaves_the_earlier_run_intact(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        preexec_fn=_terminal_sigint,
     )
     seen = []
     deadline = time.monotonic() + 240
@@ -334,6 +342,7 @@ def test_ctrl_c_on_the_local_cluster_is_one_line(tmp_path, command):
         text=True,
         start_new_session=True,  # a terminal's foreground job
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        preexec_fn=_terminal_sigint,
     )
     seen = []
     deadline = time.monotonic() + 240
