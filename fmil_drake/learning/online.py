@@ -23,20 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
+
+from .dmp import _foh_matrices
 
 __all__ = ["OnlineSkill", "OnlineState"]
-
-
-def _foh(tau: float, alpha: float, beta: float, h: float) -> tuple[np.ndarray, ...]:
-    """Exact first-order-hold step of ``[y, z]' = A [y, z] + B u`` (as the offline rollout)."""
-    a = np.array([[0.0, 1.0 / tau], [-alpha * beta / tau, -alpha / tau]])
-    m = np.zeros((4, 4))
-    m[:2, :2] = a * h
-    m[:2, 2] = np.array([0.0, 1.0 / tau]) * h
-    m[2, 3] = 1.0
-    e = expm(m)
-    return e[:2, :2], e[:2, 2] - e[:2, 3], e[:2, 3]
 
 
 @dataclass
@@ -159,7 +149,7 @@ class OnlineSkill:
         if m is None:
             rows = []
             for a, b in zip(self.alpha, self.beta):
-                p, g0, g1 = _foh(tau_e, a, b, h)
+                p, g0, g1 = _foh_matrices(tau_e, a, b, h)
                 rows.append([p[0, 0], p[0, 1], p[1, 0], p[1, 1], g0[0], g1[0], g0[1], g1[1]])
             m = np.array(rows).T.copy()
             if len(self._cache) > 64:

@@ -43,4 +43,6 @@ class OnlineJointReference(LeafSystem):
         output.SetFromVector(np.concatenate([q, qd, qdd]))
 
     def _update(self, context, xd) -> None:
-        xd.get_mutable_vector(self._state).SetFromVector(self._solve(context)[0])
+        # The output's solution (cached for this input and state), not a second solve.
+        q = self.desired_state_output.Eval(context)[: self._n]
+        xd.get_mutable_vector(self._state).SetFromVector(q)
