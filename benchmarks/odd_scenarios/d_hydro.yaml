@@ -1,0 +1,4 @@
+demonstration: {shape: GShape}
+board: {center: [0.45, 0.10, 0.45], normal: [-1, 0, 0]}
+force: {goal_N: 10}
+simulation: {contact_model: hydroelastic_with_fallback}

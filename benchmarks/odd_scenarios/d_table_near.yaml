@@ -1,0 +1,3 @@
+demonstration: {shape: Angle}
+board: {center: [0.25, 0.0, 0.05], normal: [0, 0, 1]}
+force: {goal_N: 10}

@@ -1,0 +1,1 @@
+d_min_m: .nan

@@ -1,0 +1,1 @@
+demonstration: {duration_s: .inf}

@@ -1,0 +1,1 @@
+force: {goal_N: .inf}

@@ -1,0 +1,4 @@
+demonstration: {shape: GShape}
+board: {center: [0.45, 0.10, 0.45], normal: [-1, 0, 0]}
+force: {goal_N: 10}
+obstacles: [{center: [0.2, 0.25, 0.6], radius: 0.04}]

@@ -1,0 +1,5 @@
+demonstration: {shape: GShape}
+board: {center: [0.45, 0.10, 0.45], normal: [-1, 0, 0]}
+force: {goal_N: 10}
+obstacles: [{center: [0.40, 0.10, 0.45], radius: 0.02}]
+d_min_m: 0.02

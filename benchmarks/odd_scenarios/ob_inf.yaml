@@ -1,0 +1,1 @@
+obstacles: [{center: [0.4, 0.1, 0.5], radius: .inf}]

@@ -1,0 +1,1 @@
+control: {period_s: 0.0015}

@@ -1,0 +1,5 @@
+demonstration: {shape: GShape}
+board: {center: [0.45, 0.10, 0.45], normal: [-1, 0, 0]}
+force: {goal_N: 10}
+sensing: {profile: ideal}
+control: {period_s: 0.008}

@@ -1,0 +1,2 @@
+seed: -1
+demonstration: {n_demos: 1, duration_s: 3}

@@ -1,0 +1,1 @@
+reproduction: {shift_m: [.nan, 0]}

@@ -1,0 +1,1 @@
+simulation: {time_step: 0.1}

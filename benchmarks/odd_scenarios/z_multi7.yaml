@@ -1,0 +1,4 @@
+demonstration: {shape: Multi_Models_4, n_demos: 7, duration_s: 3}
+board: {center: [0.45, 0.10, 0.45], normal: [-1, 0, 0]}
+force: {goal_N: 10}
+sensing: {profile: ideal}
