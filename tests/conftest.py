@@ -121,17 +121,37 @@ SLOW_FILES = {name for name, seconds in HEAVY_FILES.items() if seconds >= 10}
 #: its module fixtures built once.
 UNGROUPED_FILES = {"test_notebooks.py", "test_cleaning.py"}
 
+#: The heaviest tests of :data:`UNGROUPED_FILES` (seconds, as :data:`HEAVY_FILES`): they run
+#: after the grouped files, heaviest first, the light ones last, so that the two workers'
+#: last tests are short and the two end together (each worker is sent its next test while
+#: it runs the current one).
+HEAVY_TESTS = {
+    "test_notebook_runs_in_short_mode[05_trials.ipynb]": 59,
+    "test_continuous_wiping_in_circles_with_a_rhythm": 58,
+    "test_cleaning_wipes_an_uncertain_surface": 54,
+    "test_notebook_runs_in_short_mode[04_generalization.ipynb]": 51,
+    "test_notebook_runs_in_short_mode[06_cleaning.ipynb]": 35,
+    "test_notebook_runs_in_short_mode[03_reproduction_and_force_tracking.ipynb]": 30,
+    "test_notebook_runs_in_short_mode[07_plugging.ipynb]": 22,
+    "test_position_control_alone_fails_on_the_lower_surface": 14,
+}
+
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Heaviest files first, the ungrouped files' tests after every grouped file (a stable
-    sort: the tests of a file keep their order; ``make test`` keeps this order,
-    ``--no-loadscope-reorder``): the large indivisible groups start early and the
-    one-by-one tests fill both workers' ends; the heavy files' tests marked ``slow``; each
-    file's tests one ``xdist_group`` but :data:`UNGROUPED_FILES`'."""
-    items.sort(
-        key=lambda item: (item.path.name in UNGROUPED_FILES, -HEAVY_FILES.get(item.path.name, 0))
-    )
+    """Heaviest files first, the ungrouped files' tests after every grouped file, heaviest
+    first (:data:`HEAVY_TESTS`; a stable sort: the tests of a file keep their order;
+    ``make test`` keeps this order, ``--no-loadscope-reorder``): the large indivisible
+    groups start early and the one-by-one tests fill both workers' ends; the heavy files'
+    tests marked ``slow``; each file's tests one ``xdist_group`` but
+    :data:`UNGROUPED_FILES`'."""
+
+    def weight(item):
+        if item.path.name in UNGROUPED_FILES:
+            return (True, -HEAVY_TESTS.get(item.name, 0))
+        return (False, -HEAVY_FILES.get(item.path.name, 0))
+
+    items.sort(key=weight)
     for item in items:
         if item.path.name in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
