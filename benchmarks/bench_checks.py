@@ -34,7 +34,7 @@ def main() -> None:
     s = default_scenario()
     print(f"check_scenario (3 x 30 s teacher paths): {best(lambda: check_scenario(s)):.2f} s")
     plan = teacher_plans(s)[0]
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     tip = model.GetFrameByName("tool_tip")
     traj = tip_path_to_joint_trajectory(
         model,
@@ -46,7 +46,7 @@ def main() -> None:
         s.board_normal,
         s.robot.q0,
     )
-    probe = SceneProbe(s)
+    probe = SceneProbe(s.cell())
     watch = {"surface": 0.0, "obstacles": s.d_min_m}
     n = len(traj.t)
     refined = best(lambda: sweep_path(probe, traj.t, traj.q, watch))

@@ -60,7 +60,7 @@ def timed(cls):
 
 
 def bench_path_ik(scenario) -> float:
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     tip = model.GetFrameByName("tool_tip")
     n = scenario.board_normal
     centre = np.asarray(scenario.board.center) + 0.02 * n

@@ -69,14 +69,14 @@ def main() -> None:
     if args.duration:
         s.identification.duration_s = args.duration
     t0 = time.perf_counter()
-    t, data, obs = ident.record_excitation(s, s.identification)
+    t, data, obs = ident.record_excitation(s.identification_slice(), s.identification)
     t1 = time.perf_counter()
-    result = ident.fit(s, s.identification, t, data, obs)
+    result = ident.fit(s.identification_slice(), s.identification, t, data, obs)
     t2 = time.perf_counter()
     f = result.friction
     true = simulated_friction(
         s.sensing_parameters,
-        start_mass_diagonal(make_plant_model(s), s.robot.q0),
+        start_mass_diagonal(make_plant_model(s.cell()), s.robot.q0),
         s.simulation.time_step,
     )
     v = np.linspace(-1.0, 1.0, 401)[:, None] * result.covered_speed
@@ -103,7 +103,7 @@ def main() -> None:
 
         with tempfile.TemporaryDirectory() as tmp:
             model = Path(tmp) / "friction_model.json"
-            model.write_text(json.dumps(ident.identify_model(s)))
+            model.write_text(json.dumps(ident.identify_model(s.identification_slice())))
             s.sensing.friction_model_file = str(model)
             m = pipeline.reproduce(s, ForceMotionSkill.load(args.reproduce)).metrics
         out["reproduction"] = {

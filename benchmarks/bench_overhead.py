@@ -64,8 +64,8 @@ def us_per_step(
     s.simulation.discrete_contact_approximation = approximation
     dt = s.simulation.time_step
     builder = DiagramBuilder()
-    scene = add_scene(builder, s)
-    model = make_plant_model(s)
+    scene = add_scene(builder, s.cell())
+    model = make_plant_model(s.cell())
     tip = model.GetFrameByName("tool_tip" if model.HasFrameNamed("tool_tip") else "pen_tip")
     c, n = np.asarray(s.board.center, float), s.board_normal
     q = solve_tip_ik(model, tip, c - depth * n, n, s.robot.q0)

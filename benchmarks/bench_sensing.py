@@ -49,9 +49,9 @@ def build(variant: str):
     s.board.center = [1.5, 0.1, 0.45]  # out of reach: free space
     s.obstacles = []
     builder = DiagramBuilder()
-    scene = add_scene(builder, s, joint_damping=joint_damping(s.sensing_parameters))
-    model = make_plant_model(s)
-    robot = add_robot_sensing(builder, scene, s, model)
+    scene = add_scene(builder, s.cell(), joint_damping=joint_damping(s.sensing_parameters))
+    model = make_plant_model(s.cell())
+    robot = add_robot_sensing(builder, scene, s.sensing_slice(), model)
     t = np.linspace(0.0, 20.0, 401)
     q = np.asarray(s.robot.q0)[:, None] + 0.1 * np.sin(2 * np.pi * 0.3 * t)[None, :]
     traj = PiecewisePolynomial.CubicShapePreserving(t, q, True)

@@ -64,8 +64,8 @@ def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
     g, _ = normal_offset_maps(rd.kinematics, traj.q, scenario.board_normal)
     q = traj.q + 0.0005 * g
     builder = DiagramBuilder()
-    scene = add_scene(builder, scenario)
-    model = make_plant_model(scenario)
+    scene = add_scene(builder, scenario.cell())
+    model = make_plant_model(scenario.cell())
     conftest.hold_arm(
         builder,
         scene,

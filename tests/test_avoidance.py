@@ -43,8 +43,8 @@ def test_sphere_sets_hold_the_collision_geometry(scenario):
         ObstacleConfig(center=[0.35, 0.05, 0.40], radius=0.05),
         ObstacleConfig(box=BoxObstacleConfig(center=[0.33, 0.2, 0.5], size=[0.04, 0.04, 0.04])),
     ]
-    probe = SceneProbe(s)
-    arm = arm_clearance_for(s, probe)
+    probe = SceneProbe(s.cell())
+    arm = arm_clearance_for(s.cell(), probe)
     path = tip_line(s)
     d, u = arm.clearance(path)
     q = arm.joint_path(path)
@@ -71,7 +71,7 @@ def test_the_pens_own_rotation_moves_no_other_link(scenario):
     no other link's pose (docs/DESIGN.md, "Whole-arm avoidance")."""
     from fmil_drake.world.scene import make_plant_model
 
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     ctx = model.CreateDefaultContext()
     q = np.asarray(scenario.robot.q0)
     poses = {}
@@ -169,7 +169,9 @@ def test_obstacles_present_while_teaching_are_never_touched(tmp_path):
     assert failures == [], failures
     from fmil_drake.world.scene_checks import sweep_path
 
-    close = sweep_path(SceneProbe(s), demo.t, demo.q, {"surface": -np.inf, "obstacles": 0.0})
+    close = sweep_path(
+        SceneProbe(s.cell()), demo.t, demo.q, {"surface": -np.inf, "obstacles": 0.0}
+    )
     assert not close, close
 
 
@@ -215,7 +217,7 @@ def test_random_layouts_keep_d_min_or_say_why(near_wrist):
 
     s, _, out = near_wrist
     skill = ForceMotionSkill.load(out / "skill.npz")
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     tip = model.GetFrameByName("tool_tip")
     c, n = assumed_board(s)
     site = LayoutSite(s)
@@ -242,7 +244,7 @@ def test_random_layouts_keep_d_min_or_say_why(near_wrist):
         )
         traj = tip_path_to_joint_trajectory(model, tip, g.t[k], p, v, a, n, s.robot.q0)
         found = check_path(
-            SceneProbe(trial),
+            SceneProbe(trial.cell()),
             traj.t,
             traj.q,
             what="along the plan",
@@ -261,7 +263,7 @@ def test_the_clearance_gradient_is_the_derivative(scenario):
     differences through the model's own joint-path solve."""
     s = copy.deepcopy(scenario)
     s.obstacles = [ObstacleConfig(center=[0.35, 0.05, 0.40], radius=0.05)]
-    arm = arm_clearance_for(s)
+    arm = arm_clearance_for(s.cell())
     path = tip_line(s, 40)
     d, u, g = arm.clearance_gradient(path)
     h, rows = 1e-6, np.arange(len(path))
@@ -289,7 +291,7 @@ def test_cached_and_bounded_clearance_match_the_plain_evaluation(scenario):
 
     s = copy.deepcopy(scenario)
     s.obstacles = [ObstacleConfig(center=[0.35, 0.05, 0.40], radius=0.05)]
-    arm = arm_clearance_for(s)
+    arm = arm_clearance_for(s.cell())
     path = tip_line(s, 120)
     d0, _ = arm.clearance(path)
     p = arm._project(path)
@@ -308,7 +310,7 @@ def test_cached_and_bounded_clearance_match_the_plain_evaluation(scenario):
     np.testing.assert_allclose(arm.joint_path(path), seq.q, atol=1e-8)
     bump = 0.01 * np.exp(-0.5 * ((np.arange(len(path)) - 60) / 8.0) ** 2)
     moved = path + np.outer(np.where(bump > 1e-9, bump, 0.0), [0.0, 1.0, 0.0])
-    fresh = arm_clearance_for(s).clearance(moved)[0]
+    fresh = arm_clearance_for(s.cell()).clearance(moved)[0]
     rows = np.flatnonzero(np.abs(moved - path).max(axis=1) > 0)
     assert 0 < len(rows) < len(path)
     assert arm.min_clearance(moved[rows], warm_rows=rows) == pytest.approx(
@@ -316,7 +318,7 @@ def test_cached_and_bounded_clearance_match_the_plain_evaluation(scenario):
     )
     need = float(np.percentile(d0, 30))
     d_b, _, g_b = arm.clearance_gradient(moved, below=need)
-    d_full, _, g_full = arm_clearance_for(s).clearance_gradient(moved)
+    d_full, _, g_full = arm_clearance_for(s.cell()).clearance_gradient(moved)
     low = d_full < need
     assert low.any() and np.all(d_b[~low] >= need - 1e-12)
     np.testing.assert_allclose(d_b[low], d_full[low], atol=1e-9)

@@ -26,9 +26,9 @@ def sliding_press():
     """The pen comes down onto the board, presses and slides 3 cm, then lifts off."""
     scenario = default_scenario()
     builder = DiagramBuilder()
-    scene = add_scene(builder, scenario)
+    scene = add_scene(builder, scenario.cell())
     plant = scene.plant
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     tip = model.GetFrameByName("tool_tip")
     c, n = np.asarray(scenario.board.center, float), scenario.board_normal
     side = np.cross(n, [0.0, 0.0, 1.0])

@@ -60,10 +60,10 @@ def test_robust_to_mass_error_and_measurement_noise(short_scenario):
     s.sensor_noise.q_std, s.sensor_noise.v_std = 1e-5, 1e-3
     e = 0.05
     try:
-        d, logs = record_demonstration(s, 2, observer_model=make_plant_model(s, 1.0 + e))
+        d, logs = record_demonstration(s, 2, observer_model=make_plant_model(s.cell(), 1.0 + e))
     finally:
         s.sensor_noise.q_std = s.sensor_noise.v_std = 0.0
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     ctx = model.CreateDefaultContext()
     tip = model.GetFrameByName("tool_tip")
     tau_ext = logs.data["tau_ext_true"]

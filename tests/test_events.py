@@ -91,7 +91,7 @@ def test_the_push_detector_tells_a_push_from_a_tip_force():
     from fmil_drake.world.trajectory import ChainKinematics
 
     s = default_scenario()
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     q = np.asarray(s.robot.q0, float)
     detector = PushDetector(6, lambda q_: kin.jacobian(q_[None])[0][3:6], 0.1)

@@ -80,7 +80,7 @@ def test_pen_tip_is_on_tool_axis(scenario):
 
     from fmil_drake.world.scene import add_scene
 
-    h = add_scene(DiagramBuilder(), scenario)
+    h = add_scene(DiagramBuilder(), scenario.cell())
     ctx = h.plant.CreateDefaultContext()
     X = h.plant.CalcRelativeTransform(ctx, h.tool0, h.pen_tip)
     np.testing.assert_allclose(X.translation(), [0, 0, 0.12], atol=1e-12)
@@ -96,7 +96,7 @@ def _start_distances(s, q):
     from fmil_drake.world.scene_checks import SceneProbe
 
     out: dict[str, float] = {}
-    for _, _, target, d in SceneProbe(s).pairs(q, 0.5):
+    for _, _, target, d in SceneProbe(s.cell()).pairs(q, 0.5):
         if target != "surface":
             out[target] = min(out.get(target, np.inf), d)
     return out
@@ -114,11 +114,11 @@ def test_the_start_posture_clears_an_obstacle_that_robot_q0s_does_not():
     from fmil_drake.world.scene import make_plant_model
 
     s = load_scenario(CASES / "table_obstacle_near_forearm.yaml")
-    p = find_start_posture(s)
+    p = find_start_posture(s.teaching_slice())
     assert p.found and p.clear and p.tried >= 2
     assert p.hint_closest.body == "ur5 forearm_link" and p.hint_closest.distance < 0.02
     need = s.d_min_m + s.reproduction.clearance_margin_m
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     tip = model.GetFrameByName("tool_tip")
     q_hint = solve_tip_ik(model, tip, p.start, s.board_normal, s.robot.q0)
     q = solve_tip_ik(model, tip, p.start, s.board_normal, p.q)
@@ -162,7 +162,7 @@ def test_a_surface_no_posture_clears_names_the_link():
     search says which link, by how much.  Would catch: a 'found' posture that is not clear."""
     from fmil_drake.world.posture import find_start_posture
 
-    p = find_start_posture(load_scenario(CASES / "board_cuts_shoulder.yaml"))
+    p = find_start_posture(load_scenario(CASES / "board_cuts_shoulder.yaml").teaching_slice())
     assert not p.clear and not p.found and p.tried >= 2
     assert (p.closest.body, p.closest.target) == ("ur5 shoulder_link", "the work surface")
     assert p.closest.distance == pytest.approx(-0.007, abs=5e-4)
@@ -175,9 +175,9 @@ def test_a_packaged_scenarios_start_posture_is_its_robot_q0(name):
     from fmil_drake.world.posture import find_start_posture, start_posture
 
     s = load_scenario(name)
-    p = find_start_posture(s)
+    p = find_start_posture(s.teaching_slice())
     assert p.clear and not p.found
-    assert start_posture(s).tolist() == list(s.robot.q0)
+    assert start_posture(s.teaching_slice()).tolist() == list(s.robot.q0)
 
 
 def test_a_null_robot_q0_loads_and_the_posture_is_found(tmp_path):
@@ -193,5 +193,5 @@ def test_a_null_robot_q0_loads_and_the_posture_is_found(tmp_path):
     path.write_text(yaml.safe_dump(data))
     s = load_scenario(path)
     assert s.robot.q0 is None
-    p = find_start_posture(s)
+    p = find_start_posture(s.teaching_slice())
     assert p.found and p.clear and p.closest.margin >= 0.0

@@ -10,6 +10,7 @@ registry loading the built-in task modules by name (``importlib``, like a plug-i
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -283,3 +284,59 @@ def test_a_back_arrow_is_found(tmp_path, monkeypatch, source, expected):
     arrows = back_arrows()
     assert any("fmil_drake.world.scene (world) " + expected in a for a in arrows), arrows
     assert cycles(import_graph())
+
+
+#: The layers whose functions get their own config or the resolved sections they use, never
+#: the whole scenario (docs/DESIGN.md, "Layout").
+SLICED = ("fmil_drake.learning", "fmil_drake.systems", "fmil_drake.world")
+
+
+def whole_scenario_uses(source: str, where: str) -> list[str]:
+    """``where:line`` for each function or method (or lambda) in ``source`` with a parameter
+    named ``scenario`` or annotated ``Scenario``, and each import of the name ``Scenario``."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            a = node.args
+            for arg in a.posonlyargs + a.args + a.kwonlyargs + [a.vararg, a.kwarg]:
+                if arg is None:
+                    continue
+                note = ast.unparse(arg.annotation) if arg.annotation is not None else ""
+                note = note.replace("'", "").replace('"', "")
+                if arg.arg == "scenario" or re.search(r"\bScenario\b", note):
+                    found.append(f"{where}:{arg.lineno} parameter {arg.arg}: {note or '-'}")
+        elif isinstance(node, ast.ImportFrom):
+            if any(alias.name == "Scenario" for alias in node.names):
+                found.append(f"{where}:{node.lineno} imports Scenario")
+    return found
+
+
+def test_no_function_below_the_diagrams_takes_the_whole_scenario():
+    """Below ``diagrams/`` (the learning, the systems and the world) nothing takes the whole
+    :class:`~fmil_drake.io.scenario.Scenario`: a parameter named ``scenario`` or annotated
+    ``Scenario``, or an import of the name ``Scenario``, in any of their modules fails, named
+    by module and line.  They get their own config or the resolved slices and sections they
+    read (:class:`~fmil_drake.io.scenario.Cell` and its kin), so none can read a scenario
+    property the load did not resolve, nor a section it was not given."""
+    found = []
+    for module, path in modules().items():
+        if module.startswith(SLICED):
+            found += whole_scenario_uses(path.read_text(), module)
+    assert not found, "the whole scenario below the diagrams:\n" + "\n".join(found)
+
+
+@pytest.mark.parametrize(
+    "source, expected",
+    [
+        ("def f(scenario):\n    pass\n", "x:1 parameter scenario"),
+        ("def f(s: 'Scenario'):\n    pass\n", "x:1 parameter s: Scenario"),
+        ("def f(x, s: Scenario | None = None): ...\n", "x:1 parameter s: Scenario | None"),
+        ("class A:\n    def m(self, *, s: io.Scenario = None): ...\n", "x:2 parameter s"),
+        ("def f():\n    from ..io.scenario import Cell, Scenario\n", "x:2 imports Scenario"),
+    ],
+)
+def test_a_whole_scenario_parameter_is_found(source, expected):
+    """The check itself: each way a function can take the scenario is named with its line."""
+    found = whole_scenario_uses(source, "x")
+    assert any(f.startswith(expected) for f in found), found
+    assert not whole_scenario_uses("def f(cell: Cell, scenarios=None): ...\n", "x")

@@ -75,12 +75,14 @@ def test_a_corrupt_cache_is_identified_again(tmp_path, monkeypatch, caplog):
     calls = []
     monkeypatch.setattr(ident, "identify_model", lambda s: calls.append(s) or dict(MODEL))
     s = scenario_from_dict({"sensing": {"profile": "e-series"}})
-    cache = ident._disk_cache(ident._identification_key(s))
+    cache = ident._disk_cache(ident._identification_key(s.identification_slice()))
     cache.parent.mkdir(parents=True)
     cache.write_text(json.dumps(MODEL)[:50])
     with caplog.at_level(logging.WARNING, logger="fmil_drake"):
-        data = ident.identified_model(s)
+        data = ident.identified_model(s.identification_slice())
     assert data == MODEL and len(calls) == 1
     assert json.loads(cache.read_text()) == MODEL  # rewritten, whole
     assert [r.message for r in caplog.records if "identification cache" in r.message]
-    assert ident.identified_model(s) == MODEL and len(calls) == 1  # read back
+    assert (
+        ident.identified_model(s.identification_slice()) == MODEL and len(calls) == 1
+    )  # read back

@@ -26,7 +26,7 @@ from fmil_drake.world.scene import add_scene, make_plant_model
 
 def test_ctv_matches_autodiff_kinetic_energy_gradient(scenario):
     """(C^T v)_i = dT/dq_i at fixed v, T = v^T M(q) v / 2: exact by autodiff."""
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     ad = model.ToAutoDiffXd()
     ad_ctx = ad.CreateDefaultContext()
     rng = np.random.default_rng(1)
@@ -43,7 +43,7 @@ def test_ctv_matches_autodiff_kinetic_energy_gradient(scenario):
 def test_mass_matrix_difference_integrates_ctv(scenario):
     """The observer's step integral of C^T v: (M_k - M_{k-1}) (v_k + v_{k-1}) / 2 minus the
     trapezoid of C v equals the integral of the exact C^T v along the step to O(dt^3)."""
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     ctx = model.CreateDefaultContext()
     rng = np.random.default_rng(3)
 
@@ -94,7 +94,7 @@ def test_one_update_of_a_blocked_robot(scenario):
     sampled net-actuation port reports inside an update), the trapezoidal update gives
     r_1 = -K dt tau_x / (1 + K dt / 2) exactly.
     """
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     dt = 1e-3
     cfg = ObserverConfig(gains=[50, 60, 70, 80, 90, 100])
     obs = MomentumObserver(model, model.GetFrameByName("tool_tip"), cfg, dt)
@@ -147,9 +147,9 @@ class StepTipForce(LeafSystem):
 def held_arm_diagram(scenario, q_traj, tip_force=None, t_on=0.0, observer_model=None):
     """Arm held by a JointStiffnessController on ``q_traj``, observer attached, loggers."""
     builder = DiagramBuilder()
-    scene = add_scene(builder, scenario)
+    scene = add_scene(builder, scenario.cell())
     plant = scene.plant
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     hold_arm(builder, scene, model, q_traj, [800.0, 800.0, 400.0, 60.0, 40.0, 10.0])
     state = plant.get_state_output_port(scene.ur5)
     om = observer_model or model
@@ -196,7 +196,7 @@ def run(sim, logs, t_end):
 
 
 def free_pose(scenario):
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     c, n = np.asarray(scenario.board.center), np.asarray(scenario.board.normal)
     return solve_tip_ik(
         model, model.GetFrameByName("tool_tip"), c + 0.12 * n, n, scenario.robot.q0

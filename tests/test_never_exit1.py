@@ -247,6 +247,6 @@ def test_a_press_test_that_measures_no_contact_leaves_the_model_without_one(capl
         }
     )
     with caplog.at_level(logging.WARNING, logger="fmil_drake"):
-        data = identify_model(s)
+        data = identify_model(s.identification_slice())
     assert "contact" not in data and "friction" in data
     assert "press test found no contact" in caplog.text

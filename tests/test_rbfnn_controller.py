@@ -299,7 +299,7 @@ def test_free_space_tracking_the_network_carries_the_load(tracking):
     from fmil_drake.world.scene import make_plant_model
     from fmil_drake.world.sensing import holding_torque
 
-    model = make_plant_model(default_scenario())
+    model = make_plant_model(default_scenario().cell())
     shares = {}
     for cls, r in tracking.items():
         late = r.t >= r.t[-1] - 2.0
@@ -338,7 +338,7 @@ def test_builds_without_algebraic_loop():
 
     s = default_scenario()
     b = DiagramBuilder()
-    scene = add_scene(b, s)
+    scene = add_scene(b, s.cell())
     samples = np.tile(np.hstack([s.robot.q0, np.zeros(12)]), (10, 1))
     c = b.AddSystem(
         AdaptiveRBFNNController(samples, config(n_centres=4), DT, with_feedforward=True)
@@ -553,7 +553,7 @@ def test_planned_mass_matrices_follow_the_plan():
     from fmil_drake.world.scene import make_plant_model
 
     s = default_scenario()
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     t = np.linspace(0.0, 2.0, 2001)
     q = np.asarray(s.robot.q0) + np.outer(np.sin(np.pi * t / 2.0), [0.3, -0.4, 0.5, 0.2, 0.3, 0.1])
     times, M = planned_mass_matrices(model, t, q, 0.25)
@@ -592,7 +592,7 @@ def test_compensated_gains_hold_at_the_lightest_knot():
     from fmil_drake.world.scene import make_plant_model
 
     s = default_scenario()
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     t = np.linspace(0.0, 2.0, 2001)
     q = np.asarray(s.robot.q0) + np.outer(np.sin(np.pi * t / 2.0), [0.3, -0.4, 0.5, 0.2, 0.3, 0.1])
     _, Ms = planned_mass_matrices(model, t, q, 0.25)
@@ -750,7 +750,7 @@ def test_every_registered_controller_has_the_common_ports():
     from fmil_drake.world.scene import make_plant_model
 
     s = default_scenario()
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     n = 6
     q0 = np.asarray(s.robot.q0, float)
     samples = np.hstack([np.tile(q0, (50, 1)), np.zeros((50, 2 * n))])

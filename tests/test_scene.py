@@ -14,7 +14,7 @@ from fmil_drake.world.scene import (
 
 
 def test_scene_has_robot_pen_board(scenario):
-    h = add_scene(DiagramBuilder(), scenario)
+    h = add_scene(DiagramBuilder(), scenario.cell())
     assert h.plant.num_positions() == 6 and h.plant.num_actuators() == 6
     assert h.plant.time_step() == scenario.simulation.time_step
     assert h.plant.get_discrete_contact_approximation().name == "kLagged"
@@ -39,7 +39,7 @@ def test_board_pose_in_plane_axes_point_up():
 def test_obstacle_distance_to_robot_is_queryable(scenario):
     """A sphere placed at a known offset from the pen tip gives the expected distance."""
     builder = DiagramBuilder()
-    h0 = add_scene(DiagramBuilder(), scenario)
+    h0 = add_scene(DiagramBuilder(), scenario.cell())
     ctx0 = h0.plant.CreateDefaultContext()
     h0.plant.SetPositions(ctx0, scenario.robot.q0)
     tip = h0.plant.CalcRelativeTransform(ctx0, h0.plant.world_frame(), h0.pen_tip)
@@ -47,7 +47,7 @@ def test_obstacle_distance_to_robot_is_queryable(scenario):
     # centre is 2 mm behind the tip apex.
     center = tip.translation() + 0.10 * tip.rotation().col(2)
     scenario.obstacles = [ObstacleConfig(center=list(center), radius=0.05)]
-    h = add_scene(builder, scenario)
+    h = add_scene(builder, scenario.cell())
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
     h.plant.SetPositions(h.plant.GetMyMutableContextFromRoot(ctx), scenario.robot.q0)

@@ -77,7 +77,7 @@ def test_the_teachers_path_may_not_touch_an_obstacle(monkeypatch):
     obstacle on its path (the steering switched off) is refused before simulating."""
     import fmil_drake.world.teacher_plan as teacher_plan
 
-    monkeypatch.setattr(teacher_plan, "steer_around_obstacles", lambda path, scenario: path)
+    monkeypatch.setattr(teacher_plan, "steer_around_obstacles", lambda path, teaching: path)
     e = refusal("obstacle_on_path")
     first = e.findings[0]
     assert (first.check, first.field) == ("obstacle_clearance", "obstacles[0]")
@@ -180,7 +180,7 @@ def wrist_case():
     s = load_scenario(CASES / "obstacle_beside_wrist.yaml")
     s.demonstration.obstacles = "absent"  # the teacher's path straight through (no steering)
     (plan,) = teacher_plans(s)
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     tip = model.GetFrameByName("tool_tip")
     traj = tip_path_to_joint_trajectory(
         model,
@@ -192,7 +192,7 @@ def wrist_case():
         s.board_normal,
         s.robot.q0,
     )
-    return s, SceneProbe(s), traj
+    return s, SceneProbe(s.cell()), traj
 
 
 def test_probe_names_robot_bodies_and_the_tool_tip(wrist_case):
@@ -229,7 +229,7 @@ def test_contact_watch_finds_the_arm_in_the_obstacle(wrist_case):
     # Without the obstacle nothing but the tip touches anything.
     clear = copy.deepcopy(s)
     clear.obstacles = []
-    assert contact_events(SceneProbe(clear), traj.t, traj.q) == []
+    assert contact_events(SceneProbe(clear.cell()), traj.t, traj.q) == []
 
 
 def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_case):
@@ -244,7 +244,7 @@ def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_ca
     e = next(e for e in events if e.robot == "ur5 forearm_link")
     e.samples = e.samples[len(e.samples) // 2 :][:1]
     k = e.samples[0]
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     plant, ctx = probe.scene.plant, probe._plant_context
     ((gid, _, p_W, n_W),) = [
@@ -267,7 +267,7 @@ def test_contact_force_is_recovered_from_the_generalized_contact_forces(wrist_ca
 
 
 def test_torque_check_passes_at_the_limit_and_fails_above(scenario):
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     tip = model.GetFrameByName("tool_tip")
     q = np.asarray(scenario.robot.q0)[None]
     zero = np.zeros((1, 6))
@@ -287,7 +287,7 @@ def test_contact_watch_sees_the_pen_hit_an_obstacle_in_a_simulated_demonstration
     import fmil_drake.world.teacher_plan as teacher_plan
     from fmil_drake.run import pipeline
 
-    monkeypatch.setattr(teacher_plan, "steer_around_obstacles", lambda path, scenario: path)
+    monkeypatch.setattr(teacher_plan, "steer_around_obstacles", lambda path, teaching: path)
     s = load_scenario(CASES / "obstacle_on_path.yaml")
     s.demonstration.duration_s = 3.0
     ((demo, events),) = pipeline.record_demonstrations(s)

@@ -88,9 +88,9 @@ def friction_diagram(profile="e-series"):
     s = default_scenario()
     s.sensing.profile = profile
     builder = DiagramBuilder()
-    scene = add_scene(builder, s, joint_damping=joint_damping(s.sensing_parameters))
-    model = make_plant_model(s)
-    robot = add_robot_sensing(builder, scene, s, model)
+    scene = add_scene(builder, s.cell(), joint_damping=joint_damping(s.sensing_parameters))
+    model = make_plant_model(s.cell())
+    robot = add_robot_sensing(builder, scene, s.sensing_slice(), model)
     return s, scene, robot, builder.Build()
 
 
@@ -127,7 +127,7 @@ def test_friction_is_drake_primitives_equal_to_the_model():
         rtol=1e-9,
     )
     # The zone is wide enough for the explicit 1 ms step on every joint.
-    M = start_mass_diagonal(make_plant_model(s), s.robot.q0)
+    M = start_mass_diagonal(make_plant_model(s.cell()), s.robot.q0)
     assert np.all((model.a + model.b) / model.va * 1e-3 / M <= 0.5 + 1e-9)
 
 
@@ -141,9 +141,9 @@ def test_sensor_model_quantizes_delays_and_is_seeded():
     for seed in (0, 0, 1):
         s2 = copy.deepcopy(s)
         builder = DiagramBuilder()
-        scene = add_scene(builder, s2, joint_damping=joint_damping(s2.sensing_parameters))
-        model = make_plant_model(s2)
-        robot = add_robot_sensing(builder, scene, s2, model)
+        scene = add_scene(builder, s2.cell(), joint_damping=joint_damping(s2.sensing_parameters))
+        model = make_plant_model(s2.cell())
+        robot = add_robot_sensing(builder, scene, s2.sensing_slice(), model)
         from pydrake.systems.primitives import ConstantVectorSource
 
         tau = builder.AddSystem(ConstantVectorSource(np.array([0.0, 20.0, 10.0, 1.0, 0.0, 0.0])))
@@ -183,7 +183,10 @@ def test_sensor_model_quantizes_delays_and_is_seeded():
 def test_observer_model_is_not_the_simulated_robot():
     s = default_scenario()
     s.sensing.friction_compensation = "nominal"
-    exact, obs = make_plant_model(s), observer_model(s, s.sensing_parameters)
+    exact, obs = (
+        make_plant_model(s.cell()),
+        observer_model(s.identification_slice(), s.sensing_parameters),
+    )
     masses = [
         (exact.GetBodyByName(b).default_mass(), obs.GetBodyByName(b).default_mass())
         for b in ("upper_arm_link", "forearm_link", "wrist_1_link")
@@ -191,7 +194,7 @@ def test_observer_model_is_not_the_simulated_robot():
     errors = [abs(o / e - 1.0) for e, o in masses]
     assert all(0 < err <= 0.03 for err in errors), errors
     s.sensing.profile = "ideal"
-    ideal = observer_model(s, s.sensing_parameters)
+    ideal = observer_model(s.identification_slice(), s.sensing_parameters)
     assert ideal.GetBodyByName("forearm_link").default_mass() == masses[1][0]
 
 
@@ -203,12 +206,12 @@ def test_the_corrected_observer_model_holds_the_scenarios_tool(task):
 
     s = default_scenario() if task == "drawing" else load_scenario("cleaning")
     links = {"forearm_link": [0.1, 0.0, 0.0, 0.01]}
-    exact = make_plant_model(s)
+    exact = make_plant_model(s.cell())
     from fmil_drake.world.identification import _corrected_observer_model
 
-    obs = _corrected_observer_model(s, s.sensing_parameters, links)
+    obs = _corrected_observer_model(s.identification_slice(), s.sensing_parameters, links)
     assert obs.GetBodyByName("forearm_link").default_mass() == pytest.approx(
-        observer_model(s, s.sensing_parameters, corrected=False)
+        observer_model(s.identification_slice(), s.sensing_parameters, corrected=False)
         .GetBodyByName("forearm_link")
         .default_mass()
         + 0.1
@@ -252,14 +255,14 @@ def test_kalman_lag_model_undoes_the_observers_lag():
 @pytest.fixture(scope="module")
 def identified():
     s = default_scenario()
-    return s, identified_model(s)
+    return s, identified_model(s.identification_slice())
 
 
 def test_identification_recovers_the_friction(identified):
     s, data = identified
     fit = FrictionModel.from_dict(data["friction"])
     true = simulated_friction(
-        s.sensing_parameters, start_mass_diagonal(make_plant_model(s), s.robot.q0), 1e-3
+        s.sensing_parameters, start_mass_diagonal(make_plant_model(s.cell()), s.robot.q0), 1e-3
     )
     # From the default excitation's data alone: the Coulomb level (a + b) of the three big
     # joints within 5 %; the friction curve over the speeds the excitation covered within 10 %
@@ -299,12 +302,12 @@ def test_identification_recovers_a_friction_no_catalogue_holds():
     # Twice the default frequencies: the big joints then pass 0.35 rad/s, beyond this
     # plant's Stribeck speed (a speed the data never covers cannot be fitted).
     s.identification.frequencies_hz = [0.22, 0.46, 0.82]
-    t, data, obs = record_excitation(s, s.identification)
-    result = fit(s, s.identification, t, data, obs)
+    t, data, obs = record_excitation(s.identification_slice(), s.identification)
+    result = fit(s.identification_slice(), s.identification, t, data, obs)
     f = result.friction
     true = simulated_friction(
         s.sensing_parameters,
-        start_mass_diagonal(make_plant_model(s), s.robot.q0),
+        start_mass_diagonal(make_plant_model(s.cell()), s.robot.q0),
         s.simulation.time_step,
     )
     edge = lambda m: m.a + m.b * m.va / m.vb  # noqa: E731
@@ -329,7 +332,7 @@ def test_identification_recovers_a_friction_no_catalogue_holds():
     catalogue = default_scenario()
     catalogue.identification.duration_s = 8.0
     catalogue.identification.frequencies_hz = [0.22, 0.46, 0.82]
-    same = fit(catalogue, catalogue.identification, t, data, obs).friction
+    same = fit(catalogue.identification_slice(), catalogue.identification, t, data, obs).friction
     for k in ("viscous", "a", "b", "va", "vb"):
         np.testing.assert_array_equal(getattr(same, k), getattr(f, k))
 
@@ -355,12 +358,12 @@ def test_press_test_skips_the_first_samples_and_refuses_a_fit_that_is_no_contact
     # The shallow press the transient broke (1.5 mm; the derived depth has enough deep bins
     # that the first samples no longer turn the fit's sign).
     shallow = replace(s.identification, press_depth_m=0.0015)
-    press = press_stiffness(s, shallow, None, None)
+    press = press_stiffness(s.identification_slice(), shallow, None, None)
     assert press["stiffness_N_per_m"] > 5e3, press
     assert abs(press["surface_offset_m"]) < 3e-4, press
     with pytest.raises(RuntimeError, match="press test's fit"):
-        press_stiffness(s, replace(shallow, press_settle_s=0.0), None, None)
-    derived = press_stiffness(s, s.identification, None, None)
+        press_stiffness(s.identification_slice(), replace(shallow, press_settle_s=0.0), None, None)
+    derived = press_stiffness(s.identification_slice(), s.identification, None, None)
     assert derived["stiffness_N_per_m"] > 5e3 and derived["max_force_N"] > 10.0, derived
 
 
@@ -377,7 +380,7 @@ def test_press_test_measures_the_contact_stiffness(identified):
     s, data = identified
     press = data["contact"]
     builder = DiagramBuilder()
-    true = true_contact_stiffness(add_scene(builder, s))
+    true = true_contact_stiffness(add_scene(builder, s.cell()))
     print(
         f"press test: k = {press['stiffness_N_per_m']:.4g} N/m (simulator {true:.4g}), "
         f"surface {press['surface_offset_m'] * 1e3:+.3f} mm, fit RMS {press['rms_N']:.2f} N, "
@@ -444,8 +447,8 @@ def test_the_loop_reads_the_state_of_two_periods_ago(profile):
     p, T, dt = s.sensing_parameters, s.control_period_s, s.simulation.time_step
     assert measurement_age_s(p, T) == pytest.approx(2 * T)
     builder = DiagramBuilder()
-    scene = add_scene(builder, s, joint_damping=joint_damping(p))
-    model = make_plant_model(s)
+    scene = add_scene(builder, s.cell(), joint_damping=joint_damping(p))
+    model = make_plant_model(s.cell())
     q0 = np.asarray(s.robot.q0)
     tau0 = holding_torque(model, q0)
 
@@ -464,7 +467,7 @@ def test_the_loop_reads_the_state_of_two_periods_ago(profile):
             xd.set_value(self.tau, tau0 + (10.0 if k >= 10 else 0.0) * np.eye(6)[0])
 
     push = builder.AddSystem(Push())
-    robot = add_robot_sensing(builder, scene, s, model)
+    robot = add_robot_sensing(builder, scene, s.sensing_slice(), model)
     builder.Connect(robot.measured_state, push.get_input_port(0))
     builder.Connect(push.get_output_port(0), scene.plant.get_actuation_input_port(scene.ur5))
     diagram = builder.Build()

@@ -80,7 +80,7 @@ def test_options_reach_the_systems():
     from fmil_drake.world.scene import make_plant_model
 
     s = nominal_scenario()
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell())
     world = default_scenario()
     world.board.center = [c - 0.05 * n for c, n in zip(world.board.center, world.board_normal)]
     station = make_station(
@@ -100,7 +100,7 @@ def test_options_reach_the_systems():
         resolved.observer_friction is not None and resolved.observer_friction is not FROM_SCENARIO
     )
     with pytest.raises(ValueError, match="resolve"):
-        Station(s, StationOptions())
+        Station(s.cell(), s.sensing_slice(), StationOptions())
 
 
 def test_sensor_noise_is_what_the_loop_and_the_observer_measure():

@@ -20,7 +20,7 @@ from fmil_drake.world.trajectory import (
 def model():
     from fmil_drake.io.scenario import default_scenario
 
-    return make_plant_model(default_scenario())
+    return make_plant_model(default_scenario().cell())
 
 
 @pytest.fixture(scope="module")

@@ -145,7 +145,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             f"sensing.profile: {scenario.sensing.profile!r} simulates no joint "
             "friction: nothing to identify (use e-series or cb3)"
         )
-    data = identify(scenario, Path(args.out))
+    from ..io.typed_yaml import to_dict
+
+    data = identify(scenario.identification_slice(), Path(args.out), record=to_dict(scenario))
     if not args.quiet:
         rms = ", ".join(f"{x:.3f}" for x in data["rms_residual_Nm"])
         print(

@@ -95,12 +95,16 @@ def build_demonstration_diagram(
 
     builder = DiagramBuilder()
     teaching = teaching_scenario(scenario)
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     dt = scenario.simulation.time_step
-    path = teacher_path(scenario, recording)
+    path = teacher_path(scenario.teaching_slice(), recording)
     n = teaching.board_normal
     q_start = solve_tip_ik(
-        model, model.GetFrameByName("tool_tip"), path.position[0], n, start_posture(scenario)
+        model,
+        model.GetFrameByName("tool_tip"),
+        path.position[0],
+        n,
+        start_posture(scenario.teaching_slice()),
     )
 
     # The robot (the sensing profile: friction in the plant, current-based torque, encoders,

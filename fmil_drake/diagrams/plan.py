@@ -215,7 +215,9 @@ def generation_kwargs(
         kwargs["d_min"] = scenario.d_min_m + rep.clearance_margin_m
         if task.path_on_surface:
             kwargs["plane_normal"] = n
-        kwargs["clearance_model"] = arm_clearance_for(scenario, q_start=start_posture(scenario))
+        kwargs["clearance_model"] = arm_clearance_for(
+            scenario.cell(), q_start=start_posture(scenario.teaching_slice())
+        )
     return kwargs
 
 
@@ -237,7 +239,7 @@ def assumed_contact_stiffness(
     if identified is None:
         from ..world.identification import identified_model
 
-        identified = identified_model(scenario)
+        identified = identified_model(scenario.identification_slice())
     contact = identified.get("contact")
     return None if not contact else float(contact["stiffness_N_per_m"])
 
@@ -270,8 +272,8 @@ def layer_settings(
     cfg = scenario.force_layer_config
     if cfg.derive_admittance:
         cfg.admittance_gain = scenario.force_layer.admittance_gain
-    q0 = start_posture(scenario)
-    kalman_cfg = kalman_config(scenario, obs_model, q0)
+    q0 = start_posture(scenario.teaching_slice())
+    kalman_cfg = kalman_config(scenario.sensing_slice(), obs_model, q0)
     noise = filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0
     threshold = contact_threshold(cfg, noise)
     stiffness = assumed_contact_stiffness(scenario, cfg, identified)
@@ -484,7 +486,7 @@ def identified_for(scenario: Scenario) -> dict | None:
         return None
     from ..world.identification import identified_model
 
-    return identified_model(scenario)
+    return identified_model(scenario.identification_slice())
 
 
 def reproduction_observer_model(scenario: Scenario, identified: dict | None):
@@ -494,7 +496,10 @@ def reproduction_observer_model(scenario: Scenario, identified: dict | None):
 
     links = (identified or {}).get("links")
     return observer_model(
-        scenario, scenario.sensing_parameters, corrected=bool(links), links=links or None
+        scenario.identification_slice(),
+        scenario.sensing_parameters,
+        corrected=bool(links),
+        links=links or None,
     )
 
 
@@ -564,7 +569,7 @@ def online_plan(scenario: Scenario, skill: ForceMotionSkill, plan: ReproductionP
         goal_gain=m.alpha / 4.0,
         coupling_gain=rep.phase_coupling_gain if rep.phase_coupling else 0.0,
     )
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     k0 = plan.timeline.index(plan.timeline.drawing_start)
     q0 = plan.joints.q[k0]
@@ -636,7 +641,7 @@ def _offline_plan(
     #: tool's axis is kept along -n.
     n = np.asarray(task.contact_direction(scenario), float)
     drawing_s = scenario.demonstration.duration_s if rep.duration_s is None else rep.duration_s
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     obs_model = reproduction_observer_model(scenario, identified)
     tip = model.GetFrameByName("tool_tip")
 
@@ -678,7 +683,15 @@ def _offline_plan(
         p, v, a = samples["position"], samples["velocity"], samples["acceleration"]
     kin = ChainKinematics.from_plant(model, tip)
     traj = tip_path_to_joint_trajectory(
-        model, tip, samples["t"], p, v, a, n, start_posture(scenario), kinematics=kin
+        model,
+        tip,
+        samples["t"],
+        p,
+        v,
+        a,
+        n,
+        start_posture(scenario.teaching_slice()),
+        kinematics=kin,
     )
     jacobian = kin.jacobian(traj.q)  # (once: the normal maps and the drag's)
     g, h = normal_offset_maps(kin, traj.q, n, jacobian=jacobian)
@@ -700,7 +713,7 @@ def _offline_plan(
     q_initial = traj.q[0] + g[0] * (-layer_cfg.standoff_m)
     # The filter's noise model at the start pose (the derivation above took it at the start
     # posture, before the standoff was known).
-    kalman_cfg = kalman_config(scenario, obs_model, q_initial)
+    kalman_cfg = kalman_config(scenario.sensing_slice(), obs_model, q_initial)
     noise = filtered_noise_std(period, kalman_cfg) if sensing.has_sensor_model else 0.0
     from ..world.scene import board_pose
 
@@ -722,7 +735,7 @@ def _offline_plan(
     compensation = (
         FrictionModel.from_dict(identified["friction"])
         if identified is not None
-        else observer_friction(scenario, obs_model)["friction"]
+        else observer_friction(scenario.identification_slice(), obs_model)["friction"]
     )
     viscous = None if compensation is None else np.asarray(compensation.viscous, float)
     # The latency compensation's model: the mass matrix at the start pose, or scheduled

@@ -64,7 +64,7 @@ def press_rest_posture(scenario: Scenario, q_approach: np.ndarray) -> np.ndarray
     """Where the press starts: ``robot.q0`` where that is the scenario's start posture (as
     given), else the approach pose itself (the posture found for it,
     :mod:`fmil_drake.world.posture`, is on the board: no rest pose to come from)."""
-    if scenario.robot.q0 is not None and not find_start_posture(scenario).found:
+    if scenario.robot.q0 is not None and not find_start_posture(scenario.teaching_slice()).found:
         return np.asarray(scenario.robot.q0, float)
     return np.asarray(q_approach, float)
 
@@ -78,7 +78,7 @@ def press_plan(
     c = np.asarray(scenario.board.center, float)
     tip = model.GetFrameByName("tool_tip")
     q_approach = solve_tip_ik(
-        model, tip, c + cfg.approach_standoff_m * n, n, start_posture(scenario)
+        model, tip, c + cfg.approach_standoff_m * n, n, start_posture(scenario.teaching_slice())
     )
     q0 = press_rest_posture(scenario, q_approach)
     depth = scenario.force.goal_N / assumed_stiffness(scenario)
@@ -100,9 +100,9 @@ def press_plan(
 def build_press_diagram(scenario: Scenario) -> PressDiagram:
     """Plant + scene, JointStiffnessController, tip-force feed-forward, truth and loggers."""
     builder = DiagramBuilder()
-    scene = add_scene(builder, scenario)
+    scene = add_scene(builder, scenario.cell())
     plant = scene.plant
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     q_traj, force_traj, q_press = press_plan(scenario, scene, model)
     cfg = scenario.baseline
     kp = np.asarray(cfg.kp, float)

@@ -127,11 +127,15 @@ def _add_friction_feedforward(builder, feedforward, traj, friction):
 def reproduction_station(scenario: Scenario, plan: ReproductionPlan) -> Station:
     """The station of ``scenario``'s reproduction (not yet in a diagram): the real board, the
     observer's model with the plan's identified corrections, its friction compensation and
-    the filter's settings the plan derived."""
-    return Station(
-        real_board_scenario(scenario),
+    the filter's settings the plan derived (its ``world_scenario``: the real world's
+    scenario, :func:`~fmil_drake.diagrams.station.station_for`)."""
+    from .station import station_for
+
+    return station_for(
+        scenario,
         StationOptions(
-            model=make_plant_model(scenario),
+            world=real_board_scenario(scenario),
+            model=make_plant_model(scenario.cell()),
             observer_model=reproduction_observer_model(scenario, plan.identified),
             observer_friction=plan.observer_friction,
             kalman=plan.kalman,
@@ -175,7 +179,8 @@ def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
     )
     builder.Connect(generator.tip_motion_output, reference.tip_motion_input)
     moves = sorted(
-        (e for e in station.world.events if e.goal_moves is not None), key=lambda e: e.at_s
+        (e for e in station.world_scenario.events if e.goal_moves is not None),
+        key=lambda e: e.at_s,
     )
     if moves:  # perception: the told goal, as a scripted source
         from pydrake.trajectories import PiecewisePolynomial
@@ -261,7 +266,7 @@ def build_reproduction(
 
     builder = DiagramBuilder()
     builder.AddSystem(station)
-    real = station.world
+    real = station.world_scenario
     task = task_of(real)
     dt, period = plan.timeline.time_step, plan.control_period_s
     traj = plan.joints

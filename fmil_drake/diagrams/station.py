@@ -29,6 +29,7 @@ __all__ = [
     "StationOptions",
     "make_station",
     "resolve_options",
+    "station_for",
 ]
 
 
@@ -41,15 +42,31 @@ def resolve_options(scenario, options: StationOptions | None = None) -> StationO
     options = StationOptions() if options is None else options
     model = options.observer_model
     if unresolved(model):
-        model = observer_model(scenario, scenario.sensing_parameters)
+        model = observer_model(scenario.identification_slice(), scenario.sensing_parameters)
     friction = options.observer_friction
     if unresolved(friction):
-        friction = observer_friction(scenario, model)["friction"]
+        friction = observer_friction(scenario.identification_slice(), model)["friction"]
     return replace(options, observer_model=model, observer_friction=friction)
 
 
 def make_station(scenario, builder, options: StationOptions | None = None) -> Station:
-    """Add the station for ``scenario`` (``options``: :class:`StationOptions`, defaults
-    resolved by :func:`resolve_options`) to ``builder``; returns it (its ports and
-    handles)."""
-    return builder.AddSystem(Station(scenario, resolve_options(scenario, options)))
+    """Add the station for ``scenario`` (:func:`station_for`) to ``builder``; returns it (its
+    ports and handles)."""
+    return builder.AddSystem(station_for(scenario, options))
+
+
+def station_for(scenario, options: StationOptions | None = None) -> Station:
+    """The station for ``scenario``, not yet in a diagram: ``options``
+    (:class:`StationOptions`) resolved by :func:`resolve_options`, its ``world`` a scenario
+    (the world layer's station gets its :class:`~fmil_drake.io.scenario.Cell`) or a cell.
+    Its ``world_scenario``: the simulated world's scenario (``scenario`` where ``world`` is
+    None; None where ``world`` is a cell), for the diagrams' wiring (events, the task's
+    contact probe)."""
+    options = resolve_options(scenario, options)
+    world = options.world
+    world_scenario = scenario if world is None else None
+    if world is not None and callable(getattr(world, "cell", None)):
+        world_scenario, options = world, replace(options, world=world.cell())
+    station = Station(scenario.cell(), scenario.sensing_slice(), options)
+    station.world_scenario = world_scenario
+    return station

@@ -45,9 +45,16 @@ def free_space_circle(
     centre = np.asarray(scenario.board.center, float) + standoff_m * n
     dt = scenario.simulation.time_step
     t, p, pd, pdd = circle_path(centre, n, radius_m, period_s, duration_s, dt, ramp_s)
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     return tip_path_to_joint_trajectory(
-        model, model.GetFrameByName("tool_tip"), t, p, pd, pdd, n, start_posture(scenario)
+        model,
+        model.GetFrameByName("tool_tip"),
+        t,
+        p,
+        pd,
+        pdd,
+        n,
+        start_posture(scenario.teaching_slice()),
     )
 
 
@@ -299,12 +306,12 @@ def simulate_tracking(
 
     cond = conditions or TrackingConditions()
     builder = DiagramBuilder()
-    scene = add_scene(builder, scenario)
+    scene = add_scene(builder, scenario.cell())
     plant = scene.plant
     dt = scenario.simulation.time_step
     period = scenario.control_period_s
     n = trajectory.num_joints
-    model = make_plant_model(scenario, cond.model_mass_scale)
+    model = make_plant_model(scenario.cell(), cond.model_mass_scale)
     gains = start_pose_gains(model, trajectory.q[0], config or scenario.rbfnn_config, period)
     source = builder.AddNamedSystem(
         "desired", TrajectorySource(trajectory.as_piecewise_polynomial())

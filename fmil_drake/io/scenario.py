@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -476,9 +476,278 @@ class Scenario:
         n = np.asarray(self.board.normal, float)
         return n / np.linalg.norm(n)
 
+    # The slices the world layer is given (below): built from this scenario as it stands (a
+    # resolved one: :func:`resolve_scenario`).
+    def cell(self) -> Cell:
+        """The physical work cell (:class:`Cell`)."""
+        return scenario_cell(self)
+
+    def sensing_slice(self) -> Sensing:
+        """The sensing, observer and filter settings (:class:`Sensing`)."""
+        return scenario_sensing(self)
+
+    def teaching_slice(self) -> Teaching:
+        """The taught task in its cell (:class:`Teaching`)."""
+        return scenario_teaching(self)
+
+    def identification_slice(self) -> Identification:
+        """What the identification needs (:class:`Identification`)."""
+        return scenario_identification(self)
+
 
 #: A task may not take the name of one of the scenario's own sections.
 reserve_names(f.name for f in fields(Scenario))
+
+
+# ---------------------------------------------------------------------------------------------
+# Slices: what the world layer is given instead of the whole scenario
+# ---------------------------------------------------------------------------------------------
+# A world function (fmil_drake/world/) reads only the sections it is handed, taken from a
+# resolved scenario (:func:`resolve_scenario`): it cannot read a property the load did not
+# resolve, nor a section it does not use (tests/test_layout.py).  The slices are frozen; a
+# variant world (the board moved away, no obstacles) is ``dataclasses.replace`` on a slice.
+# What only the task knows (its fixture, its taught paths) comes bound to the scenario it was
+# sliced from, as a callable; the ``*_key`` fields hold the plain data it depends on.
+
+
+def _json(data) -> str:
+    import json
+
+    from .typed_yaml import to_dict
+
+    return json.dumps(to_dict(data), sort_keys=True, default=str)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """The physical work cell: the robot, the work surface, the obstacles and the clearance
+    they need, the task's tool and fixture, and the plant's simulation settings."""
+
+    robot: RobotConfig
+    board: BoardConfig
+    obstacles: tuple[ObstacleConfig, ...]
+    d_min_m: float
+    simulation: SimulationConfig
+    #: The task's name, its tool model (URL) and its section as plain data (JSON).
+    task: str
+    tool_url: str
+    task_key: str
+    #: Along which the tool presses (the task's ``contact_direction``: unit vector).
+    contact_direction: tuple[float, float, float]
+    #: The tool's roll about its own axis is free (``Task.tool_roll_free``); the task's path
+    #: lies on the surface (``Task.path_on_surface``).
+    tool_roll_free: bool
+    path_on_surface: bool
+    #: ``fixture(plant, parser, board)``: the task's fixture added to the plant about
+    #: ``board`` (a :class:`BoardConfig`: the cell's, or a moved one).
+    fixture: object = field(default=None, compare=False, repr=False)
+    #: How error messages name the scenario (:func:`scenario_label`).
+    label: str = field(default="scenario", compare=False)
+
+    @property
+    def board_normal(self) -> np.ndarray:
+        """Unit outward normal of the work surface."""
+        n = np.asarray(self.board.normal, float)
+        return n / np.linalg.norm(n)
+
+    def key(self) -> str:
+        """The cell's content as JSON (cache keys)."""
+        return _json(
+            [
+                self.robot,
+                self.board,
+                list(self.obstacles),
+                self.d_min_m,
+                self.simulation,
+                self.task,
+                self.tool_url,
+                self.task_key,
+                list(self.contact_direction),
+                self.tool_roll_free,
+                self.path_on_surface,
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """What the robot's sensing and the observer and filter on it are built from: the
+    resolved sensing profile (:class:`~fmil_drake.io.settings.SensingParameters`), the control
+    period, the plant step, the observer, Kalman and extra-noise sections, and the seed."""
+
+    profile: str
+    parameters: SensingParameters
+    control_period_s: float
+    time_step: float
+    observer: ObserverConfig
+    kalman: KalmanConfig
+    sensor_noise: SensorNoiseConfig
+    seed: int
+    #: The one posture model quantities are sized at (``robot.q0``, or the ready posture
+    #: where it is null): the same in every world the scenario builds.
+    reference_posture: tuple[float, ...]
+
+    def key(self) -> str:
+        """The content as JSON (cache keys)."""
+        return _json(
+            [
+                self.profile,
+                self.parameters,
+                self.control_period_s,
+                self.time_step,
+                self.observer,
+                self.kalman,
+                self.sensor_noise,
+                self.seed,
+                list(self.reference_posture),
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class Teaching:
+    """The taught task in its cell: what the start posture is solved for
+    (:mod:`fmil_drake.world.posture`) and what the teacher draws
+    (:mod:`fmil_drake.world.teacher_plan`)."""
+
+    #: The scenario's cell, and the one the demonstrations are taught in (without the
+    #: obstacles when ``demonstration.obstacles`` is "absent").
+    cell: Cell
+    taught: Cell
+    demonstration: DemonstrationConfig
+    teacher: TeacherConfig
+    #: The whole arm and tool keep this from every obstacle at the start (m):
+    #: ``d_min_m`` plus the refinement's clearance margin where it refines.
+    obstacle_need_m: float
+    #: ``checks.surface_clearance_m``.
+    surface_clearance_m: float
+    #: The scenario field that sizes the task's path (``Task.extent_field``).
+    extent_field: str
+    #: ``path(recording)``: the task's taught path (``Task.teaching_path``), before any
+    #: steering around the obstacles.
+    path: object = field(compare=False, repr=False)
+    #: What ``path`` depends on besides the cell (JSON).
+    path_key: str = ""
+
+    def as_taught(self) -> Teaching:
+        """This taught task in the cell it is taught in (``self`` where that is its cell)."""
+        if self.taught == self.cell:
+            return self
+        return replace(self, cell=self.taught)
+
+    def with_hint(self, q0) -> Teaching:
+        """The same with ``robot.q0`` set to ``q0`` (in both cells)."""
+        return replace(
+            self,
+            cell=replace(self.cell, robot=replace(self.cell.robot, q0=q0)),
+            taught=replace(self.taught, robot=replace(self.taught.robot, q0=q0)),
+        )
+
+    def key(self) -> str:
+        """The content as JSON (cache keys)."""
+        return _json(
+            [
+                self.cell.key(),
+                self.taught.key(),
+                self.demonstration,
+                self.teacher,
+                self.obstacle_need_m,
+                self.surface_clearance_m,
+                self.path_key,
+            ]
+        )
+
+
+@dataclass(frozen=True)
+class Identification:
+    """What ``fmil-drake identify`` and the observer's identified model need: the cell, the
+    sensing, the taught task (the start posture), the identification section, and the press
+    test's force and the task's stiffness prior."""
+
+    cell: Cell
+    sensing: Sensing
+    teaching: Teaching
+    config: IdentificationConfig
+    #: ``force.goal_N``: the press test presses at least this.
+    force_goal_N: float
+    #: ``stiffness_prior(force_N)``: the task's contact stiffness prior (N/m).
+    stiffness_prior: object = field(compare=False, repr=False)
+
+
+def scenario_cell(s: Scenario) -> Cell:
+    """``s``'s :class:`Cell`."""
+    task = task_of(s)
+
+    def fixture(plant, parser, board, _s=s, _task=task):
+        world = _s
+        if board is not _s.board:
+            world = copy.copy(_s)
+            world.board = board
+        _task.add_fixture(plant, parser, world)
+
+    return Cell(
+        robot=copy.deepcopy(s.robot),
+        board=copy.deepcopy(s.board),
+        obstacles=tuple(copy.deepcopy(s.obstacles)),
+        d_min_m=float(s.d_min_m),
+        simulation=copy.deepcopy(s.simulation),
+        task=s.task,
+        tool_url=task.tool_url,
+        task_key=_json(task.settings(s)),
+        contact_direction=tuple(float(x) for x in task.contact_direction(s)),
+        tool_roll_free=bool(getattr(task, "tool_roll_free", True)),
+        path_on_surface=bool(task.path_on_surface),
+        fixture=fixture,
+        label=scenario_label(s),
+    )
+
+
+def scenario_sensing(s: Scenario) -> Sensing:
+    """``s``'s :class:`Sensing`."""
+    q0 = s.robot.q0
+    return Sensing(
+        profile=s.sensing.profile,
+        parameters=s.sensing_parameters,
+        control_period_s=s.control_period_s,
+        time_step=float(s.simulation.time_step),
+        observer=copy.deepcopy(s.observer),
+        kalman=copy.deepcopy(s.kalman),
+        sensor_noise=copy.deepcopy(s.sensor_noise),
+        seed=int(s.seed),
+        reference_posture=tuple(float(x) for x in (READY_Q0 if q0 is None else q0)),
+    )
+
+
+def scenario_teaching(s: Scenario) -> Teaching:
+    """``s``'s :class:`Teaching`."""
+    task = task_of(s)
+    rep = s.reproduction
+    return Teaching(
+        cell=s.cell(),
+        taught=teaching_scenario(s).cell(),
+        demonstration=copy.deepcopy(s.demonstration),
+        teacher=copy.deepcopy(s.teacher),
+        obstacle_need_m=float(
+            s.d_min_m + (rep.clearance_margin_m if rep.obstacle_refinement else 0.0)
+        ),
+        surface_clearance_m=float(s.checks.surface_clearance_m),
+        extent_field=task.extent_field,
+        path=lambda recording, _s=s, _task=task: _task.teaching_path(_s, recording),
+        path_key=_json([s.demonstration, s.force, s.force_profile, s.seed, s.board, s.simulation]),
+    )
+
+
+def scenario_identification(s: Scenario) -> Identification:
+    """``s``'s :class:`Identification`."""
+    task = task_of(s)
+    return Identification(
+        cell=s.cell(),
+        sensing=s.sensing_slice(),
+        teaching=s.teaching_slice(),
+        config=copy.deepcopy(s.identification),
+        force_goal_N=float(s.force.goal_N),
+        stiffness_prior=lambda force_N, _s=s, _task=task: _task.stiffness_prior(_s, force_N),
+    )
 
 
 def _vector(where: str, value: list[float], size: int) -> None:

@@ -24,8 +24,8 @@ def check_press(scenario: Scenario) -> None:
     from ..io.scenario import scenario_label
     from ..world.scene_checks import Finding, SceneCheckError, SceneProbe, check_path, torque_check
 
-    probe = SceneProbe(scenario)
-    model = make_plant_model(scenario)
+    probe = SceneProbe(scenario.cell())
+    model = make_plant_model(scenario.cell())
     label = scenario_label(scenario)
     try:
         q_traj, _, q_press = press_plan(scenario, probe.scene, model)
@@ -40,7 +40,7 @@ def check_press(scenario: Scenario) -> None:
             model.GetFrameByName("tool_tip"),
             scenario.board.center,
             scenario.board_normal,
-            start_posture(scenario),
+            start_posture(scenario.teaching_slice()),
         ):
             field = "force.goal_N"
             why = (
@@ -102,7 +102,9 @@ def press_failures(scenario: Scenario, r: PressResult, metrics: dict) -> list[di
 
     cfg = scenario.checks
     n = r.state.shape[1] // 2
-    events = contact_events(SceneProbe(scenario), r.t, r.state[:, :n], stride_s=cfg.path_stride_s)
+    events = contact_events(
+        SceneProbe(scenario.cell()), r.t, r.state[:, :n], stride_s=cfg.path_stride_s
+    )
     metrics["unintended_contacts"] = [{"phase": "press", **e.as_dict()} for e in events]
     out = contact_failures(events, "press")
     limit = max(cfg.force_rmse_floor_N, cfg.force_rmse_fraction * r.commanded_force)

@@ -70,14 +70,14 @@ def _record_one(task: tuple) -> tuple[Demonstration, list[ContactEvent]]:
     from ..world.trajectory import ChainKinematics
 
     scenario, i, progress = task
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     kin = ChainKinematics.from_plant(model, model.GetFrameByName("tool_tip"))
     d, logs = record_demonstration(scenario, i, progress=progress)
     log.info("demonstration %d: done, %.1fx real time", i + 1, logs.realtime_factor)
     from ..io.scenario import teaching_scenario
 
     events = contact_events(
-        SceneProbe(teaching_scenario(scenario)),
+        SceneProbe(teaching_scenario(scenario).cell()),
         d.t,
         d.q,
         logs.data["tau_ext_true"],
@@ -122,7 +122,7 @@ def record_demonstrations(
             (
                 d,
                 contact_events(
-                    SceneProbe(scenario), d.t, d.q, stride_s=scenario.checks.path_stride_s
+                    SceneProbe(scenario.cell()), d.t, d.q, stride_s=scenario.checks.path_stride_s
                 ),
             )
         ]
@@ -186,7 +186,7 @@ def check_demonstrations(scenario: Scenario, recorded) -> tuple[list[dict], list
     from ..world.scene import make_plant_model
     from .verdict import demonstration_failures
 
-    effort = make_plant_model(scenario).GetEffortUpperLimits()
+    effort = make_plant_model(scenario.cell()).GetEffortUpperLimits()
     failures, contacts = [], []
     for i, (d, events) in enumerate(recorded):
         failures += demonstration_failures(d, events, effort, scenario.checks, i)
@@ -346,7 +346,7 @@ def reproduce(
             ],
         ) from None
     real = real_board_scenario(scenario)
-    probe = SceneProbe(real)
+    probe = SceneProbe(real.cell())
     g = rd.generator.generated
     shape = shape_preservation(g, scenario)
     if check and shape is not None and shape > scenario.checks.max_shape_deviation_m:
@@ -772,7 +772,7 @@ def with_identified_model(scenario: Scenario, out_dir: Path) -> Scenario:
         "identifying the friction and payload model (free-space excitation, %.0f s)",
         scenario.identification.duration_s,
     )
-    data = identified_model(scenario)
+    data = identified_model(scenario.identification_slice())
     path = Path(out_dir) / "friction_model.json"
     _write_json(path, data)
     s = copy.deepcopy(scenario)

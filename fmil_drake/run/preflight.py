@@ -73,7 +73,11 @@ def _unreachable_field(message: str, scenario: Scenario, model, tip) -> str:
     if "velocity" in message:
         return "demonstration.duration_s"
     if not tip_reachable(
-        model, tip, scenario.board.center, scenario.board_normal, start_posture(scenario)
+        model,
+        tip,
+        scenario.board.center,
+        scenario.board_normal,
+        start_posture(scenario.teaching_slice()),
     ):
         return "board.center"
     return task_of(scenario).extent_field
@@ -86,7 +90,9 @@ def teacher_plans(scenario: Scenario):
 
     if scenario.demonstration.shape.endswith(".npz"):
         return []
-    return [teacher_path(scenario, i) for i in range(scenario.demonstration.n_demos)]
+    return [
+        teacher_path(scenario.teaching_slice(), i) for i in range(scenario.demonstration.n_demos)
+    ]
 
 
 def planned_start_goal(scenario: Scenario, plans) -> tuple[np.ndarray, np.ndarray] | None:
@@ -124,7 +130,7 @@ def _path_joints(scenario: Scenario, model, tip, t, p, v, a):
     from ..world.trajectory import tip_path_to_joint_trajectory
 
     n = scenario.board_normal
-    q_start = solve_tip_ik(model, tip, p[0], n, start_posture(scenario))
+    q_start = solve_tip_ik(model, tip, p[0], n, start_posture(scenario.teaching_slice()))
     return tip_path_to_joint_trajectory(model, tip, t, p, v, a, n, q_start)
 
 
@@ -166,7 +172,7 @@ def start_goal_findings(scenario: Scenario, start: np.ndarray, goal: np.ndarray)
                 )
     if out:
         return out
-    arm = arm_clearance_for(scenario, q_start=start_posture(scenario))
+    arm = arm_clearance_for(scenario.cell(), q_start=start_posture(scenario.teaching_slice()))
     for name, p in (("start", start), ("goal", goal)):
         try:
             w = arm.worst(np.asarray(p, float)[None])
@@ -197,8 +203,8 @@ def check_scenario(scenario: Scenario, probe: SceneProbe | None = None) -> None:
     label = scenario_label(scenario)
     cfg = scenario.checks
     taught = teaching_scenario(scenario)
-    probe = probe if probe is not None and taught is scenario else SceneProbe(taught)
-    model = make_plant_model(scenario)
+    probe = probe if probe is not None and taught is scenario else SceneProbe(taught.cell())
+    model = make_plant_model(scenario.cell())
     tip = model.GetFrameByName("tool_tip")
     n = scenario.board_normal
     findings: list[Finding] = []
@@ -362,20 +368,24 @@ def _posture_findings(scenario: Scenario, findings: list[Finding]) -> list[Findi
     ``robot.q0`` is suggested only then."""
     from dataclasses import replace
 
-    posture = find_start_posture(scenario)
+    posture = find_start_posture(scenario.teaching_slice())
     blocked = not posture.clear and posture.closest is not None
     out, noted = [], False
     for f in findings:
         if f.check == "surface_contact" and POSTURE_HINT in f.message:
             # The arm on the surface: robot.q0's suggestion only where another posture helps.
-            note = posture_note(scenario) if blocked else path_note(scenario)
+            note = (
+                posture_note(scenario.teaching_slice())
+                if blocked
+                else path_note(scenario.teaching_slice())
+            )
             f = replace(f, message=f.message.replace(POSTURE_HINT, "") + note)
             noted = noted or blocked
         out.append(f)
     findings = out
     if not blocked or noted:
         return findings
-    note = posture_note(scenario)
+    note = posture_note(scenario.teaching_slice())
     c = posture.closest
     for i, f in enumerate(findings):
         if f.field == c.field and f.check in (
@@ -491,7 +501,11 @@ def _goal_findings(scenario: Scenario, model, tip) -> list[Finding]:
     for fld, p, n in task_of(scenario).reproduction_goals(scenario):
         try:
             solve_tip_ik(
-                model, tip, np.asarray(p, float), np.asarray(n, float), start_posture(scenario)
+                model,
+                tip,
+                np.asarray(p, float),
+                np.asarray(n, float),
+                start_posture(scenario.teaching_slice()),
             )
         except UnreachableError as e:
             out.append(
@@ -521,7 +535,7 @@ def check_reproduction_plan(scenario: Scenario, rd, probe: SceneProbe | None = N
     from ..diagrams.reproduction import real_board_scenario
 
     real = real_board_scenario(scenario)
-    probe = probe or SceneProbe(real)
+    probe = probe or SceneProbe(real.cell())
     traj = rd.joint_trajectory
     q = traj.q
     from ..io.scenario import task_of
@@ -548,7 +562,7 @@ def check_reproduction_plan(scenario: Scenario, rd, probe: SceneProbe | None = N
     )
     from ..world.scene import make_plant_model
 
-    model = make_plant_model(scenario)
+    model = make_plant_model(scenario.cell())
     tip = model.GetFrameByName("tool_tip")
     force = rd.generator.samples["force"]
     goal = float(np.max(force)) if len(force) else 0.0

@@ -298,7 +298,7 @@ def _record(
     builder = scene = visualizer = diagram = context = None
     try:
         builder = DiagramBuilder()
-        scene = add_scene(builder, real_board_scenario(scenario))
+        scene = add_scene(builder, real_board_scenario(scenario).cell())
         n = scene.plant.num_positions(scene.ur5)
         if q.shape[1] != n:
             raise ValueError(f"write_replay: q has {q.shape[1]} columns, the UR5 has {n} joints")

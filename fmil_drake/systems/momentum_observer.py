@@ -44,7 +44,7 @@ Computation choices (docs/DESIGN.md, "Momentum observer"):
   observer runs at the plant's own period and offset (a shifted offset drifts apart in floating
   point and breaks the lock-step).
 * **Model.**  Any robot-only plant with the same joints: pass a model with mass errors
-  (``scene.make_plant_model(scenario, mass_scale)``) for robustness studies.
+  (``scene.make_plant_model(cell, mass_scale)``) for robustness studies.
 * **Tip force.**  F = (J J^T + mu^2 I)^-1 J tau_ext with J the pen-tip translational Jacobian
   (the force the environment applies at the tip, world frame), damped least squares with
   mu^2 = mu_max^2 (1 - (s_min / s_thr)^2) only where the smallest singular value s_min of J

@@ -87,14 +87,14 @@ class LayoutSite:
             [p.position[:: max(1, int(round(0.01 / dt)))] for p in plans]
         )
         self.plans = plans
-        model = make_plant_model(scenario)
+        model = make_plant_model(scenario.cell())
         tip = model.GetFrameByName("tool_tip")
         k = max(1, int(round(PLAN_SAMPLE_S / dt)))
         qs = []
         for plan in plans:
             t = plan.t[::k]
             p = plan.position[::k] + np.outer(plan.lift[::k], n)
-            q0 = solve_tip_ik(model, tip, p[0], n, start_posture(scenario))
+            q0 = solve_tip_ik(model, tip, p[0], n, start_posture(scenario.teaching_slice()))
             traj = tip_path_to_joint_trajectory(
                 model, tip, t, p, plan.velocity[::k], plan.acceleration[::k], n, q0
             )
@@ -114,7 +114,7 @@ class LayoutSite:
         self.slack = np.concatenate([s for _, s in qs])
         clear = copy.deepcopy(scenario)
         clear.obstacles = []
-        self._geometries, self._probe = self._pose_geometries(SceneProbe(clear))
+        self._geometries, self._probe = self._pose_geometries(SceneProbe(clear.cell()))
         ctx = model.CreateDefaultContext()
         self.shoulder = model.GetBodyByName("base_link").EvalPoseInWorld(ctx).translation() + [
             0.0,

@@ -175,10 +175,10 @@ def _check_arm_clearance(scenario, clearance: float) -> None:
     from ..world.posture import find_start_posture
     from ..world.scene_checks import SceneProbe
 
-    q = find_start_posture(scenario).q
+    q = find_start_posture(scenario.teaching_slice()).q
     near = [
         (d, name)
-        for _, name, target, d in SceneProbe(scenario).pairs(q, clearance)
+        for _, name, target, d in SceneProbe(scenario.cell()).pairs(q, clearance)
         if target == "surface" and name.startswith("ur5 ")
     ]
     if near:

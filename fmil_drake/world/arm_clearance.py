@@ -522,35 +522,33 @@ class _Rows:
             getattr(self, f)[rows] = getattr(other, f)
 
 
-def arm_clearance_for(scenario, probe=None, q_start=None) -> ArmClearance:
-    """The :class:`ArmClearance` of a scenario's robot, tool and obstacles (on the board the
-    skill assumes), its paths solved from ``q_start``: the scenario's start posture
+def arm_clearance_for(cell, probe=None, q_start=None) -> ArmClearance:
+    """The :class:`ArmClearance` of a cell's robot, tool and obstacles (on the board the
+    skill assumes; ``cell``: a :class:`~fmil_drake.io.scenario.Cell`), its paths solved from
+    ``q_start``: the scenario's start posture
     (:func:`~fmil_drake.world.posture.start_posture`, which the callers pass), else
     ``robot.q0`` (or the ready posture where it is null)."""
     from ..io.scenario import READY_Q0, obstacle_covers
     from .scene import make_plant_model
     from .scene_checks import SceneProbe
 
-    probe = probe or SceneProbe(scenario)
-    spheres, owner = obstacle_covers(scenario.obstacles)
-    from ..io.scenario import task_of
-
-    task = task_of(scenario)
+    probe = probe or SceneProbe(cell)
+    spheres, owner = obstacle_covers(cell.obstacles)
     return ArmClearance(
         probe,
-        make_plant_model(scenario),
+        make_plant_model(cell),
         spheres,
         (
-            np.asarray(scenario.board.center, float),
-            np.asarray(task.contact_direction(scenario), float),
+            np.asarray(cell.board.center, float),
+            np.asarray(cell.contact_direction, float),
         ),
         q_start
         if q_start is not None
-        else scenario.robot.q0
-        if scenario.robot.q0 is not None
+        else cell.robot.q0
+        if cell.robot.q0 is not None
         else READY_Q0,
         owner=owner,
-        on_surface=task.path_on_surface,
+        on_surface=cell.path_on_surface,
     )
 
 

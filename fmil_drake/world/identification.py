@@ -29,19 +29,18 @@ corrected model (:func:`observer_model`, below).
 
 from __future__ import annotations
 
-import copy
 import json
 import logging
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..io.settings import IdentificationConfig, SensingParameters  # noqa: F401 (re-exported)
-from .posture import reference_posture, start_posture
+from .posture import start_posture
 from .sensing import (
     FrictionModel,
     compensation_model,
@@ -78,7 +77,7 @@ class Identified:
         return out
 
 
-def _first_guess(scenario, model, tip, centre) -> np.ndarray:
+def _first_guess(ident, model, tip, centre) -> np.ndarray:
     """A posture guess for the board centre: the start posture
     (:func:`~fmil_drake.world.posture.start_posture`) where the local IK solves from it,
     else the first demonstration's start pose (the posture branch the task uses; a table-top
@@ -86,20 +85,21 @@ def _first_guess(scenario, model, tip, centre) -> np.ndarray:
     from ..errors import UnreachableError
     from .kinematics import solve_tip_ik
 
-    q0 = start_posture(scenario)
+    n = ident.cell.board_normal
+    q0 = start_posture(ident.teaching)
     try:
-        solve_tip_ik(model, tip, centre, scenario.board_normal, q0)
+        solve_tip_ik(model, tip, centre, n, q0)
         return q0
     except UnreachableError:
-        if scenario.demonstration.shape.endswith(".npz"):
+        if ident.teaching.demonstration.shape.endswith(".npz"):
             raise
         from .teacher_plan import teacher_path
 
-        start = teacher_path(scenario, 0).position[0]
-        return solve_tip_ik(model, tip, start, scenario.board_normal, q0)
+        start = teacher_path(ident.teaching, 0).position[0]
+        return solve_tip_ik(model, tip, start, n, q0)
 
 
-def work_poses(scenario, config: IdentificationConfig, t: np.ndarray) -> np.ndarray:
+def work_poses(ident, config: IdentificationConfig, t: np.ndarray) -> np.ndarray:
     """The excitation's centre (T, n): the joint configuration with the pen tip on the board
     (at its real position: it is moved away while identifying), perpendicular to it, tracing
     a slow Lissajous figure over the drawing area (``board.drawing_width_m`` square), so that
@@ -110,30 +110,32 @@ def work_poses(scenario, config: IdentificationConfig, t: np.ndarray) -> np.ndar
     from .kinematics import solve_tip_ik
     from .scene import board_pose, make_plant_model
 
-    model = make_plant_model(scenario)
+    cell = ident.cell
+    model = make_plant_model(cell)
     tip = model.GetFrameByName("tool_tip")
-    c = np.asarray(scenario.board.center, float)
-    R = board_pose(c, scenario.board_normal).rotation().matrix()
-    half = 0.5 * scenario.board.drawing_width_m * config.work_area_fraction
+    c = np.asarray(cell.board.center, float)
+    R = board_pose(c, cell.board_normal).rotation().matrix()
+    half = 0.5 * cell.board.drawing_width_m * config.work_area_fraction
     D = float(t[-1]) if len(t) > 1 else 1.0
     ts = np.linspace(0.0, D, config.work_points)
-    q = _first_guess(scenario, model, tip, c)
+    q = _first_guess(ident, model, tip, c)
     knots = []
     for tk in ts:
         x = half * np.sin(2 * np.pi * tk / D)
         y = half * np.sin(4 * np.pi * tk / D)
-        q = solve_tip_ik(model, tip, c + R[:, 0] * x + R[:, 1] * y, scenario.board_normal, q)
+        q = solve_tip_ik(model, tip, c + R[:, 0] * x + R[:, 1] * y, cell.board_normal, q)
         knots.append(q)
     spline = PiecewisePolynomial.CubicShapePreserving(ts, np.array(knots).T, True)
     return np.array([spline.value(tk).ravel() for tk in t])
 
 
-def excitation(scenario, config: IdentificationConfig, centre=None):
+def excitation(ident, config: IdentificationConfig, centre=None):
     """(t, q, v) of the excitation sampled at the plant step: sum-of-sines about ``centre``
-    ((T, n) or (n,); default :func:`work_poses`)."""
-    dt = scenario.simulation.time_step
+    ((T, n) or (n,); default :func:`work_poses`).  ``ident``: the scenario's
+    :class:`~fmil_drake.io.scenario.Identification`, as every function here takes."""
+    dt = ident.cell.simulation.time_step
     t = np.arange(0.0, config.duration_s + dt / 2, dt)
-    q0 = work_poses(scenario, config, t) if centre is None else np.asarray(centre, float)
+    q0 = work_poses(ident, config, t) if centre is None else np.asarray(centre, float)
     q0 = np.broadcast_to(q0, (len(t), np.shape(q0)[-1]))
     v0 = np.gradient(q0, dt, axis=0)
     A = np.asarray(config.amplitude_rad, float)
@@ -155,15 +157,21 @@ def excitation(scenario, config: IdentificationConfig, centre=None):
     return t, q, v
 
 
-def free_space_scenario(scenario, config: IdentificationConfig):
-    s = copy.deepcopy(scenario)
-    s.board.center = [
-        float(c)
-        for c in np.asarray(scenario.board.center)
-        - config.board_clearance_m * scenario.board_normal
-    ]
-    s.obstacles = []
-    return s
+def free_space_cell(cell, config: IdentificationConfig):
+    """``cell`` (a :class:`~fmil_drake.io.scenario.Cell`) with its board moved
+    ``config.board_clearance_m`` away along its normal and no obstacles: nothing to touch."""
+    center = np.asarray(cell.board.center, float) - config.board_clearance_m * cell.board_normal
+    board = replace(cell.board, center=[float(c) for c in center])
+    return replace(cell, board=board, obstacles=())
+
+
+def _without_obstacles(ident):
+    """``ident`` in its cell without the obstacles (the press test's world)."""
+    t = ident.teaching
+    teaching = replace(
+        t, cell=replace(t.cell, obstacles=()), taught=replace(t.taught, obstacles=())
+    )
+    return replace(ident, cell=replace(ident.cell, obstacles=()), teaching=teaching)
 
 
 def _add_joint_servo(
@@ -202,7 +210,7 @@ def _simulate_from(diagram, scene, q0, seed: int, t_end: float):
     return ctx
 
 
-def record_excitation(scenario, config: IdentificationConfig):
+def record_excitation(ident, config: IdentificationConfig):
     """Simulate the excitation; returns (t, measured state, observer residual, exact state,
     observer model), all at the control period.  The station's board is moved away, and its
     observer runs on the uncorrected model (what is being calibrated) compensating no
@@ -214,25 +222,21 @@ def record_excitation(scenario, config: IdentificationConfig):
     from .scene import make_plant_model
     from .station import Station, StationOptions
 
-    s = free_space_scenario(scenario, config)
-    p = s.sensing_parameters
-    period = s.control_period_s
+    free = free_space_cell(ident.cell, config)
+    p = ident.sensing.parameters
+    period = ident.sensing.control_period_s
+    dt = free.simulation.time_step
     builder = DiagramBuilder()
-    model = make_plant_model(s)
+    model = make_plant_model(free)
     t, q, v = excitation(
-        s,
-        config,
-        work_poses(
-            scenario,
-            config,
-            np.arange(0.0, config.duration_s + s.simulation.time_step / 2, s.simulation.time_step),
-        ),
+        ident, config, work_poses(ident, config, np.arange(0.0, config.duration_s + dt / 2, dt))
     )
     traj = PiecewisePolynomial.CubicHermite(t, q.T, v.T)
-    obs_model = observer_model(s, p, corrected=False)  # what is being calibrated
+    obs_model = observer_model(ident, p, corrected=False)  # what is being calibrated
     station = builder.AddSystem(
         Station(
-            s,
+            free,
+            ident.sensing,
             StationOptions(
                 model=model, observer_model=obs_model, observer_friction=None, kalman_pose=q[0]
             ),
@@ -246,7 +250,7 @@ def record_excitation(scenario, config: IdentificationConfig):
         ),
         "contact": LogVectorOutput(station.port("truth.contact_forces"), builder, period),
     }
-    ctx = _simulate_from(builder.Build(), station.scene, q[0], s.seed, float(t[-1]))
+    ctx = _simulate_from(builder.Build(), station.scene, q[0], ident.sensing.seed, float(t[-1]))
     out = {k: sink.FindLog(ctx).data().T.copy() for k, sink in logs.items()}
     ts = logs["measured"].FindLog(ctx).sample_times()
     if np.abs(out["contact"]).max() > 1e-9:
@@ -440,7 +444,7 @@ def _joint_shape(
     return va, vb
 
 
-def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identified:
+def fit(ident, config: IdentificationConfig, t, data, obs_model) -> Identified:
     """The friction (per joint) and link-correction (shared) fit of the residual, from the
     data alone: the linear levels by least squares, each joint's zone and Stribeck speed by
     variable projection (:func:`_joint_shape`), alternated ``config.fit_rounds`` times with
@@ -451,9 +455,10 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
     q = data["measured"][keep, :n]
     v = data["measured"][keep, n:]
     r = data["residual"][keep]
-    mass = start_mass_diagonal(obs_model, reference_posture(scenario))
-    period = scenario.control_period_s
-    lags = [observer_lag_filter(k, period) for k in scenario.observer.gains]
+    sensing = ident.sensing
+    mass = start_mass_diagonal(obs_model, sensing.reference_posture)
+    period = sensing.control_period_s
+    lags = [observer_lag_filter(k, period) for k in sensing.observer.gains]
     Y = gravity_regressor(obs_model, q) if config.payload else None
     if Y is not None:
         Y = np.stack([_lagged(Y[:, k], lags[k]) for k in range(n)], axis=1)
@@ -486,7 +491,7 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
                 for w, (_, vb) in zip(per_joint, shapes)
             ]
         )
-        floor = stable_zone(coulomb, mass, scenario.simulation.time_step)
+        floor = stable_zone(coulomb, mass, sensing.time_step)
         friction_part = r - (Y @ theta if Y is not None else 0.0)
         shapes = [
             _joint_shape(
@@ -523,7 +528,7 @@ def fit(scenario, config: IdentificationConfig, t, data, obs_model) -> Identifie
     )
 
 
-def press_depth(scenario, config: IdentificationConfig, model, q_surface) -> float:
+def press_depth(ident, config: IdentificationConfig, model, q_surface) -> float:
     """How far past the assumed surface the press test's set-point goes (m), where
     ``identification.press_depth_m`` is null: the depth that presses
     F = max(``force.goal_N``, ``press_force_floor_N``) through the tool's contact (the task's
@@ -532,34 +537,32 @@ def press_depth(scenario, config: IdentificationConfig, model, q_surface) -> flo
     ``kp``).  The prior is a guess: a stiffer contact presses harder, a softer one less."""
     from pydrake.multibody.tree import JacobianWrtVariable
 
-    from ..io.scenario import task_of
-
-    force = max(float(scenario.force.goal_N), float(config.press_force_floor_N))
-    prior = float(task_of(scenario).stiffness_prior(scenario, force))
+    force = max(float(ident.force_goal_N), float(config.press_force_floor_N))
+    prior = float(ident.stiffness_prior(force))
     ctx = model.CreateDefaultContext()
     model.SetPositions(ctx, np.asarray(q_surface, float))
     world = model.world_frame()
     J = model.CalcJacobianTranslationalVelocity(
         ctx, JacobianWrtVariable.kV, model.GetFrameByName("tool_tip"), np.zeros(3), world, world
     )
-    g = J.T @ scenario.board_normal
+    g = J.T @ ident.cell.board_normal
     servo = float(g @ (g / np.asarray(config.kp, float)))
     return force * (1.0 / prior + servo)
 
 
-def press_trajectory(scenario, config: IdentificationConfig, model):
+def press_trajectory(ident, config: IdentificationConfig, model):
     """(t, q) of the press: the pen tip at the board's centre, perpendicular to it, moved along
     the normal from the standoff into the board and back (IK at 21 depths, interpolated
     linearly in time), held for a quarter of the time at the deepest."""
     from .kinematics import solve_tip_ik
 
     tip = model.GetFrameByName("tool_tip")
-    c = np.asarray(scenario.board.center, float)
-    n = scenario.board_normal
-    q = _first_guess(scenario, model, tip, c + config.press_standoff_m * n)
+    c = np.asarray(ident.cell.board.center, float)
+    n = ident.cell.board_normal
+    q = _first_guess(ident, model, tip, c + config.press_standoff_m * n)
     depth = config.press_depth_m
     if depth is None:
-        depth = press_depth(scenario, config, model, solve_tip_ik(model, tip, c, n, q))
+        depth = press_depth(ident, config, model, solve_tip_ik(model, tip, c, n, q))
     depths = np.linspace(-config.press_standoff_m, depth, 21)
     knots = []
     for d in depths:
@@ -573,7 +576,7 @@ def press_trajectory(scenario, config: IdentificationConfig, model):
     return t, q
 
 
-def record_press(scenario, config: IdentificationConfig, links: dict | None, friction):
+def record_press(ident, config: IdentificationConfig, links: dict | None, friction):
     """Simulate the press against the board where it stands; returns (t, measured tip depth
     beyond the assumed surface (m, from the measured joints), the observer's normal force
     estimate (N)), at the control period.  The observer runs on the model with the identified
@@ -587,18 +590,18 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
     from .station import Station, StationOptions
     from .trajectory import ChainKinematics
 
-    s = copy.deepcopy(scenario)
-    s.obstacles = []
-    p = s.sensing_parameters
-    period = s.control_period_s
+    s = _without_obstacles(ident)
+    p = s.sensing.parameters
+    period = s.sensing.control_period_s
     builder = DiagramBuilder()
-    model = make_plant_model(s)
+    model = make_plant_model(s.cell)
     t, q = press_trajectory(s, config, model)
     traj = PiecewisePolynomial.FirstOrderHold(t, q.T)
     obs_model = _corrected_observer_model(s, p, links)
     station = builder.AddSystem(
         Station(
-            s,
+            s.cell,
+            s.sensing,
             StationOptions(
                 model=model, observer_model=obs_model, observer_friction=friction, kalman_pose=q[0]
             ),
@@ -609,21 +612,21 @@ def record_press(scenario, config: IdentificationConfig, links: dict | None, fri
         "measured": LogVectorOutput(station.port("ur5.state_measured"), builder, period),
         "force": LogVectorOutput(station.port("tool.force_estimated"), builder, period),
     }
-    ctx = _simulate_from(builder.Build(), station.scene, q[0], s.seed, float(t[-1]))
+    ctx = _simulate_from(builder.Build(), station.scene, q[0], s.sensing.seed, float(t[-1]))
     x = logs["measured"].FindLog(ctx).data().T
     F = logs["force"].FindLog(ctx).data().T
     ts = logs["measured"].FindLog(ctx).sample_times()
-    n = scenario.board_normal
+    n = s.cell.board_normal
     kin = ChainKinematics.from_plant(obs_model, obs_model.GetFrameByName("tool_tip"))
     _, tip = kin.fk(x[:, : model.num_positions()])
-    depth = -(tip - np.asarray(s.board.center, float)) @ n
+    depth = -(tip - np.asarray(s.cell.board.center, float)) @ n
     return ts, depth, F @ n
 
 
-def _corrected_observer_model(scenario, p, links):
-    """The observer's model with the link corrections just identified (the scenario's tool on
+def _corrected_observer_model(ident, p, links):
+    """The observer's model with the link corrections just identified (the cell's tool on
     the flange: the press test reads its tip)."""
-    return observer_model(scenario, p, corrected=bool(links), links=links or None)
+    return observer_model(ident, p, corrected=bool(links), links=links or None)
 
 
 class NoContactMeasured(RuntimeError):
@@ -631,12 +634,12 @@ class NoContactMeasured(RuntimeError):
     surface the tool presses on, e.g. a socket there): the model leaves its contact out."""
 
 
-def press_stiffness(scenario, config: IdentificationConfig, links: dict | None, friction) -> dict:
+def press_stiffness(ident, config: IdentificationConfig, links: dict | None, friction) -> dict:
     """The press test's least-squares fit ``F = k (d - d0)`` of the force estimate averaged
     per depth bin (``press_bins``), over the bins whose mean is above ``press_min_force_N``:
     the contact stiffness k (N/m, pen and board in series) and where the surface is (d0, m
     beyond the assumed one), with the fit's RMS (N)."""
-    t, d, F = record_press(scenario, config, links, friction)
+    t, d, F = record_press(ident, config, links, friction)
     settled = t >= config.press_settle_s
     t, d, F = t[settled], d[settled], F[settled]
     # The estimate's noise (about 1.3 N per sample under CB3) and its lag (the in-stroke
@@ -676,26 +679,26 @@ def press_stiffness(scenario, config: IdentificationConfig, links: dict | None, 
     }
 
 
-def identify_model(scenario, config: IdentificationConfig | None = None) -> dict:
+def identify_model(ident, config: IdentificationConfig | None = None) -> dict:
     """Run the excitation and the fit, then the press test (``config.press``); returns the
-    model file's data (plain JSON types)."""
-    config = config or scenario.identification
+    model file's data (plain JSON types).  ``config``: ``ident.config`` where None."""
+    config = config or ident.config
     start = time.perf_counter()
-    t, data, obs_model = record_excitation(scenario, config)
-    result = fit(scenario, config, t, data, obs_model)
+    t, data, obs_model = record_excitation(ident, config)
+    result = fit(ident, config, t, data, obs_model)
     out = _rounded(result.to_dict())
     if config.press:
         try:
             out["contact"] = _rounded(
                 press_stiffness(
-                    scenario, config, out["links"], FrictionModel.from_dict(out["friction"])
+                    ident, config, out["links"], FrictionModel.from_dict(out["friction"])
                 )
             )
         except NoContactMeasured as e:  # the model holds no contact: the layer's prior stands
             log.warning("%s; the force layer keeps its contact stiffness prior", e)
     return {
-        "sensing_profile": scenario.sensing.profile,
-        "control_period_s": scenario.control_period_s,
+        "sensing_profile": ident.sensing.profile,
+        "control_period_s": ident.sensing.control_period_s,
         **out,
         "duration_s": config.duration_s,
         "wall_time_s": time.perf_counter() - start,
@@ -718,25 +721,25 @@ def _rounded(data, digits: int = 8):
     return data
 
 
-def _check_press_reach(scenario) -> None:
+def _check_press_reach(ident) -> None:
     """The press test presses at the board's centre: refuse (exit 2, naming
     ``board.center``) before the excitation when the tool cannot reach it there."""
-    from ..io.scenario import scenario_label
     from .kinematics import tip_reachable
     from .scene import make_plant_model
     from .scene_checks import Finding, SceneCheckError
 
-    model = make_plant_model(scenario)
+    cell = ident.cell
+    model = make_plant_model(cell)
     if not tip_reachable(
         model,
         model.GetFrameByName("tool_tip"),
-        scenario.board.center,
-        scenario.board_normal,
-        start_posture(scenario),
+        cell.board.center,
+        cell.board_normal,
+        start_posture(ident.teaching),
     ):
-        c = np.round(scenario.board.center, 3).tolist()
+        c = np.round(cell.board.center, 3).tolist()
         raise SceneCheckError(
-            scenario_label(scenario),
+            cell.label,
             [
                 Finding(
                     "reachability",
@@ -748,53 +751,60 @@ def _check_press_reach(scenario) -> None:
         )
 
 
-def identify(scenario, out_dir: str | Path, config: IdentificationConfig | None = None) -> dict:
+def identify(
+    ident,
+    out_dir: str | Path,
+    config: IdentificationConfig | None = None,
+    *,
+    record: dict | None = None,
+) -> dict:
     """``fmil-drake identify``: :func:`identify_model`, written to ``out_dir``'s
-    ``friction_model.json`` (for ``sensing.friction_model_file``) with its ``run.json``;
-    returns its data.  ``out_dir`` follows the run folders' rules
-    (:class:`~fmil_drake.io.run_folder.RunFolder`, checked before the excitation): new,
-    empty, or an earlier ``identify``'s, replaced whole when complete."""
+    ``friction_model.json`` (for ``sensing.friction_model_file``) with its ``run.json``
+    (``record``: the scenario's plain data it holds); returns its data.  ``out_dir`` follows
+    the run folders' rules (:class:`~fmil_drake.io.run_folder.RunFolder`, checked before the
+    excitation): new, empty, or an earlier ``identify``'s, replaced whole when complete."""
     from ..io.run_folder import RunFolder
-    from ..io.typed_yaml import to_dict
 
     folder = RunFolder(out_dir, command="identify")
-    if (config or scenario.identification).press:
-        _check_press_reach(scenario)
+    if (config or ident.config).press:
+        _check_press_reach(ident)
     with folder as work:
-        summary = identify_model(scenario, config)
+        summary = identify_model(ident, config)
         (work / "friction_model.json").write_text(json.dumps(summary, indent=2) + "\n")
-        folder.commit("ok", to_dict(scenario))
+        folder.commit("ok", record or {})
     return summary
 
 
 # ---------------------------------------------------------------------------------------------
 # the identified model, as the observer uses it (the diagrams' observer model and friction)
 # ---------------------------------------------------------------------------------------------
-def observer_model(
-    scenario, p: SensingParameters, corrected: bool = True, links: dict | None = None
-):
+def observer_model(ident, p: SensingParameters, corrected: bool = True, links: dict | None = None):
     """The robot model the observer runs on: the exact one under ``ideal``, else a model with
     the profile's mass and centre-of-mass errors (a second plant, never the simulated one),
     and, with ``friction_compensation: identified`` (and ``corrected``), the identified link
     mass and centre-of-mass corrections applied to it (``links``: those corrections given
     instead, as identification has them before it saves them).  The scenario's tool is
-    welded to the flange, as in the scene."""
+    welded to the flange, as in the scene.  ``ident``: the scenario's
+    :class:`~fmil_drake.io.scenario.Identification`."""
     from ..paths import models_dir
-    from .scene import _add_robot, make_parser, make_plant_model, tool_url
+    from .scene import _add_robot, make_parser, make_plant_model
 
     if links is None and corrected and p.friction_compensation == "identified" and p.has_friction:
-        links = identified_model(scenario).get("links")
+        links = identified_model(ident).get("links")
     if not (p.mass_error or p.com_error_m or links):
-        return make_plant_model(scenario)
+        return make_plant_model(ident.cell)
     from pydrake.multibody.plant import MultibodyPlant
 
-    plant = MultibodyPlant(time_step=scenario.simulation.time_step)
+    plant = MultibodyPlant(time_step=ident.cell.simulation.time_step)
     urdf = perturbed_urdf(
-        (models_dir() / "ur5" / "ur5.urdf").read_text(), scenario.seed, p.mass_error, p.com_error_m
+        (models_dir() / "ur5" / "ur5.urdf").read_text(),
+        ident.sensing.seed,
+        p.mass_error,
+        p.com_error_m,
     )
     if links:
         urdf = corrected_urdf(urdf, links)
-    _add_robot(plant, make_parser(plant), urdf, tool=tool_url(scenario))
+    _add_robot(plant, make_parser(plant), urdf, tool=ident.cell.tool_url)
     plant.Finalize()
     return plant
 
@@ -802,24 +812,26 @@ def observer_model(
 # ---------------------------------------------------------------------------- sensor model
 
 
-def observer_friction(scenario, obs_model) -> dict:
-    """The observer's friction compensation for ``scenario``: keyword argument ``friction``
+def observer_friction(ident, obs_model) -> dict:
+    """The observer's friction compensation for ``ident``'s sensing: keyword argument
+    ``friction``
     (a :class:`FrictionModel` or None; the nominal one's zone sized by the observer's own
     model) of :class:`~fmil_drake.systems.momentum_observer.MomentumObserver`."""
-    p = scenario.sensing_parameters
+    sensing = ident.sensing
+    p = sensing.parameters
     if p.friction_compensation == "identified" and p.has_friction:
-        return {"friction": FrictionModel.from_dict(identified_model(scenario)["friction"])}
+        return {"friction": FrictionModel.from_dict(identified_model(ident)["friction"])}
     return {
         "friction": compensation_model(
             p,
-            scenario.seed,
-            start_mass_diagonal(obs_model, reference_posture(scenario)),
-            scenario.simulation.time_step,
+            sensing.seed,
+            start_mass_diagonal(obs_model, sensing.reference_posture),
+            sensing.time_step,
         )
     }
 
 
-def identified_model(scenario) -> dict:
+def identified_model(ident) -> dict:
     """The identified friction/payload model's data: ``sensing.friction_model_file``, or (no
     file) :func:`fmil_drake.world.identification.identify_model` run for this scenario, kept
     in this machine's cache (:func:`_disk_cache`) for the same robot, sensing, board,
@@ -828,16 +840,17 @@ def identified_model(scenario) -> dict:
     (:func:`fmil_drake.run.pipeline.with_identified_model`)."""
     from ..io.model_file import read_model_file
 
-    p = scenario.sensing_parameters
+    p = ident.sensing.parameters
+    profile = ident.sensing.profile
     if p.friction_model_file:
-        return read_model_file(p.friction_model_file, scenario.sensing.profile)
-    cached = _disk_cache(_identification_key(scenario))
+        return read_model_file(p.friction_model_file, profile)
+    cached = _disk_cache(_identification_key(ident))
     if cached is not None and cached.is_file():
         try:
-            return read_model_file(cached, scenario.sensing.profile)
+            return read_model_file(cached, profile)
         except InputError as e:  # truncated, another schema: identify again
             log.warning("the identification cache is unreadable (%s): identifying again", e)
-    data = identify_model(scenario)
+    data = identify_model(ident)
     if cached is not None:
         try:  # shared by this machine's processes (workers, kernels,
             cached.parent.mkdir(parents=True, exist_ok=True)  # commands)
@@ -874,25 +887,26 @@ def _disk_cache(key: str) -> Path | None:
     return root / "fmil-drake" / "identified" / f"{digest}.json"
 
 
-def _identification_key(scenario) -> str:
-    """What the identified model depends on (the robot and its tool, its sensing, the
-    board's place, the identification settings, the seed and the rate)."""
+def _identification_key(ident) -> str:
+    """What the identified model depends on (the robot and its tool, its resolved sensing,
+    the board's place, the identification settings, the seed and the rate): the slice's
+    content, never a scenario's text."""
     from ..io.typed_yaml import to_dict
-    from .scene import tool_url
 
+    sensing, cell = ident.sensing, ident.cell
     return json.dumps(
         [
-            scenario.sensing.profile,
-            to_dict(scenario.sensing_parameters),
-            to_dict(scenario.identification),
-            to_dict(scenario.robot),
-            to_dict(scenario.board),
-            to_dict(scenario.simulation),
-            to_dict(scenario.observer),
-            to_dict(scenario.sensor_noise),
-            scenario.seed,
-            scenario.control_period_s,
-            tool_url(scenario),
+            sensing.profile,
+            to_dict(sensing.parameters),
+            to_dict(ident.config),
+            to_dict(cell.robot),
+            to_dict(cell.board),
+            to_dict(cell.simulation),
+            to_dict(sensing.observer),
+            to_dict(sensing.sensor_noise),
+            sensing.seed,
+            sensing.control_period_s,
+            cell.tool_url,
         ],
         sort_keys=True,
     )

@@ -24,7 +24,6 @@ clears, the hint stays and :func:`posture_note` says so in the pre-flight's refu
 
 from __future__ import annotations
 
-import json
 import logging
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -95,43 +94,27 @@ class StartPosture:
 _CACHE: OrderedDict[str, StartPosture] = OrderedDict()
 
 
-def _key(scenario) -> str:
-    """What the start posture depends on: the scenario without its sensing and the
-    reproduction's real-world fields (a board moved or tilted that the robot does not know
-    must not move the posture)."""
-    from ..io.typed_yaml import to_dict
-
-    d = to_dict(scenario)
-    for k in (
-        "sensing",
-        "identification",
-        "sensor_noise",
-        "simulation",
-        "control",
-        "observer",
-        "rbfnn",
-        "baseline",
-    ):
-        d.pop(k, None)
-    rep = d.get("reproduction")
-    if isinstance(rep, dict):
-        rep = {k: v for k, v in rep.items() if not k.startswith("board_")}
-        d["reproduction"] = rep
-    return json.dumps(d, sort_keys=True, default=str)
+def _key(teaching) -> str:
+    """What the start posture depends on: the taught task's content
+    (:meth:`~fmil_drake.io.scenario.Teaching.key`: its cell, its paths and the clearances it
+    needs; never the sensing, nor the reproduction's real world, which the robot does not
+    know)."""
+    return teaching.key()
 
 
-def start_posture(scenario) -> np.ndarray:
-    """The joint positions (6,) the scenario's poses are solved from (module docstring)."""
-    return find_start_posture(scenario).q.copy()
+def start_posture(teaching) -> np.ndarray:
+    """The joint positions (6,) the scenario's poses are solved from (module docstring);
+    ``teaching``: the scenario's :class:`~fmil_drake.io.scenario.Teaching`."""
+    return find_start_posture(teaching).q.copy()
 
 
-def find_start_posture(scenario) -> StartPosture:
-    """The scenario's :class:`StartPosture` (kept per scenario content)."""
-    key = _key(scenario)
+def find_start_posture(teaching) -> StartPosture:
+    """The taught task's :class:`StartPosture` (kept per content: :func:`_key`)."""
+    key = _key(teaching)
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
-    out = _Search(scenario).run()
+    out = _Search(teaching).run()
     if out.found:
         why = (
             f"robot.q0's start pose puts {out.hint_closest.describe()}"
@@ -152,36 +135,36 @@ def find_start_posture(scenario) -> StartPosture:
     return out
 
 
-def reference_posture(scenario) -> np.ndarray:
+def reference_posture(robot) -> np.ndarray:
     """``robot.q0``, or where it is null the first default hint: the one posture a model
     quantity is sized at (the friction zones' mass diagonal), the same in every world the
     scenario builds (identification, demonstrations, reproduction) whatever posture each
     starts from."""
-    q0 = scenario.robot.q0
+    q0 = robot.q0  # a RobotConfig
     return np.asarray(DEFAULT_HINTS[0] if q0 is None else q0, float)
 
 
-def posture_note(scenario) -> str:
+def posture_note(teaching) -> str:
     """What a refusal of the start pose adds: that no posture clears it, and the best one's
     closest geometry; empty when the start posture clears everything."""
-    p = find_start_posture(scenario)
+    p = find_start_posture(teaching)
     if p.clear or p.closest is None:
         return ""
     c = p.closest
     free = (
         "shoulder, elbow, wrist and the tool's roll about its axis"
-        if _roll_free(scenario)
+        if _roll_free(teaching.cell)
         else "shoulder, elbow and wrist"
     )
     need = f" (it must keep {c.need * 1e3:.0f} mm)" if c.need > 0 else ""
     return (
         f"; no posture of the arm clears it: the best of the {p.tried} postures the "
         f"inverse kinematics finds at the drawing's start ({free}) puts {c.describe()}"
-        f"{need}" + _what_to_change(scenario, c.field)
+        f"{need}" + _what_to_change(c.field)
     )
 
 
-def _what_to_change(scenario, field: str) -> str:
+def _what_to_change(field: str) -> str:
     """The end of a refusal no posture can clear: the surface out of the arm's reach there
     (move or turn the board), or the obstacle in the way (move it)."""
     if field.startswith("obstacles"):
@@ -195,22 +178,15 @@ def _what_to_change(scenario, field: str) -> str:
     )
 
 
-def path_note(scenario) -> str:
+def path_note(teaching) -> str:
     """What a refusal of the arm on the work surface along the first demonstration's path
     adds where the start pose itself clears: another start posture that keeps the whole arm
     off the surface along it (the search as if ``robot.q0`` were null), or that none does
     (the surface out of the arm's reach there: the board's pose, or the task's extent, is
     what to change)."""
-    import copy
-    from dataclasses import replace
-
-    from ..io.scenario import task_of
-
-    p = searched = find_start_posture(scenario)
-    if not p.found and scenario.robot.q0 is not None:  # the hint kept as given
-        s = copy.copy(scenario)
-        s.robot = replace(scenario.robot, q0=None)
-        searched = find_start_posture(s)
+    p = searched = find_start_posture(teaching)
+    if not p.found and teaching.cell.robot.q0 is not None:  # the hint kept as given
+        searched = find_start_posture(teaching.with_hint(None))
     if (
         searched.found
         and searched.path_margin is not None
@@ -224,22 +200,20 @@ def path_note(scenario) -> str:
         )
     free = (
         "shoulder, elbow, wrist and the tool's roll about its axis"
-        if _roll_free(scenario)
+        if _roll_free(teaching.cell)
         else "shoulder, elbow and wrist"
     )
     return (
         f"; no start posture keeps the arm off it (none of the {searched.tried} postures "
         f"the inverse kinematics finds at the drawing's start: {free}): the surface is "
         "out of the arm's reach along this path; change the board's pose (board.center, "
-        f"board.normal) or the path's size ({task_of(scenario).extent_field}); robot.q0 "
+        f"board.normal) or the path's size ({teaching.extent_field}); robot.q0 "
         "cannot help"
     )
 
 
-def _roll_free(scenario) -> bool:
-    from ..io.scenario import task_of
-
-    return bool(getattr(task_of(scenario), "tool_roll_free", True))
+def _roll_free(cell) -> bool:
+    return cell.tool_roll_free
 
 
 def _wrap_near(q: np.ndarray, ref: np.ndarray, lower, upper) -> np.ndarray:
@@ -251,30 +225,25 @@ def _wrap_near(q: np.ndarray, ref: np.ndarray, lower, upper) -> np.ndarray:
 class _Search:
     """One scenario's posture search (module docstring)."""
 
-    def __init__(self, scenario) -> None:
-        from ..io.scenario import task_of
+    def __init__(self, teaching) -> None:
         from .scene import make_plant_model
 
-        self.s = scenario
-        self.task = task_of(scenario)
-        self.model = make_plant_model(scenario)
+        self.s = teaching
+        self.cell = cell = teaching.cell
+        self.model = make_plant_model(cell)
         self.tip = self.model.GetFrameByName("tool_tip")
-        self.n = np.asarray(scenario.board_normal, float)
+        self.n = np.asarray(cell.board_normal, float)
         self.lower = self.model.GetPositionLowerLimits()
         self.upper = self.model.GetPositionUpperLimits()
-        q0 = scenario.robot.q0
+        q0 = cell.robot.q0
         self.hints = (
             [np.asarray(q0, float)]
             if q0 is not None
             else [np.asarray(h, float) for h in DEFAULT_HINTS]
         )
         self.hint = self.hints[0]
-        self.need_ob = scenario.d_min_m + (
-            scenario.reproduction.clearance_margin_m
-            if scenario.reproduction.obstacle_refinement
-            else 0.0
-        )
-        self.need_surface = scenario.checks.surface_clearance_m
+        self.need_ob = teaching.obstacle_need_m
+        self.need_surface = teaching.surface_clearance_m
         self._probe = self._arm = None
 
     # -- what is measured ------------------------------------------------------------------------
@@ -283,15 +252,15 @@ class _Search:
         if self._probe is None:
             from .scene_checks import SceneProbe
 
-            self._probe = SceneProbe(self.s)
+            self._probe = SceneProbe(self.cell)
         return self._probe
 
     @property
     def arm(self):
-        if self._arm is None and self.s.obstacles:
+        if self._arm is None and self.cell.obstacles:
             from .arm_clearance import arm_clearance_for
 
-            self._arm = arm_clearance_for(self.s, self.probe, q_start=self.hint)
+            self._arm = arm_clearance_for(self.cell, self.probe, q_start=self.hint)
         return self._arm
 
     def _path(self):
@@ -303,7 +272,7 @@ class _Search:
             d = load_demonstration(self.s.demonstration.shape)
             return np.asarray(d.tip_position, float), np.asarray(d.t, float)
         try:
-            plan = self.task.teaching_path(self.s, 0)
+            plan = self.s.path(0)
         except Exception:  # noqa: BLE001 (the pre-flight names what is wrong)
             return None
         return plan.position + np.outer(plan.lift, self.n), plan.t
@@ -377,7 +346,7 @@ class _Search:
         except UnreachableError:
             q_h = None
         hint_worst = None
-        if q_h is not None and self.s.robot.q0 is not None:
+        if q_h is not None and self.cell.robot.q0 is not None:
             near = self.closest(q_h)
             hint_worst = min(near, key=lambda c: c.margin) if near else None
             if hint_worst is None or hint_worst.margin >= 0.0:
@@ -459,7 +428,7 @@ class _Search:
             if plant.GetBodyFromFrameId(inspector.GetFrameId(g)).index() not in anchored
         ]
         R_seed = None
-        if not _roll_free(self.s):
+        if not _roll_free(self.cell):
             m_ctx = self.model.CreateDefaultContext()
             self.model.SetPositions(m_ctx, seed)
             R_seed = self.tip.CalcPoseInWorld(m_ctx).rotation()

@@ -1,7 +1,7 @@
 """The physical world: a UR5 with its task's tool on its flange, a surface, optional obstacles.
 
 :func:`add_scene` adds a discrete (SAP) ``MultibodyPlant`` and its ``SceneGraph`` to a
-``DiagramBuilder`` from a :class:`~fmil_drake.io.scenario.Scenario` and returns a
+``DiagramBuilder`` from a :class:`~fmil_drake.io.scenario.Cell` and returns a
 :class:`SceneHandles` with everything later stages need.  :func:`make_plant_model` builds the
 same robot alone (no board, no obstacles) as a *model* for controllers and observers, optionally
 with a mass error (robustness tests).
@@ -22,7 +22,7 @@ from pydrake.multibody.tree import Frame, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
 from ..errors import DrakeSetupError
-from ..io.scenario import Scenario
+from ..io.scenario import Cell, SimulationConfig
 from ..paths import MODELS_PACKAGE, model_url, models_dir
 
 UR5_URL = model_url("ur5/ur5.urdf")
@@ -102,8 +102,7 @@ def make_parser(plant: MultibodyPlant) -> Parser:
     return parser
 
 
-def _plant_config(scenario: Scenario) -> MultibodyPlantConfig:
-    sim = scenario.simulation
+def _plant_config(sim: SimulationConfig) -> MultibodyPlantConfig:
     # Sampled output ports (Drake's default, made explicit): the plant's net actuation and
     # contact outputs report the step that just ended, which the momentum observer relies on.
     return MultibodyPlantConfig(
@@ -114,11 +113,9 @@ def _plant_config(scenario: Scenario) -> MultibodyPlantConfig:
     )
 
 
-def tool_url(scenario: Scenario) -> str:
-    """The scenario's tool model (its task's: the pen for drawing)."""
-    from ..io.scenario import task_of
-
-    return task_of(scenario).tool_url
+def tool_url(cell: Cell) -> str:
+    """The cell's tool model (its task's: the pen for drawing)."""
+    return cell.tool_url
 
 
 def _add_robot(
@@ -136,24 +133,24 @@ def _add_robot(
     return ur5, pen
 
 
-def add_scene(builder: DiagramBuilder, scenario: Scenario, joint_damping=None) -> SceneHandles:
+def add_scene(builder: DiagramBuilder, cell: Cell, joint_damping=None) -> SceneHandles:
     """Add plant + scene graph with UR5, pen, board and obstacles; finalize the plant.
 
     ``joint_damping`` (6 values, N m s/rad; default none): the joints' viscous friction, which
     the discrete solver treats implicitly (``fmil_drake.world.sensing``)."""
-    plant, scene_graph = AddMultibodyPlant(_plant_config(scenario), builder)
+    plant, scene_graph = AddMultibodyPlant(_plant_config(cell.simulation), builder)
     parser = make_parser(plant)
-    ur5, pen = _add_robot(plant, parser, tool=tool_url(scenario))
+    ur5, pen = _add_robot(plant, parser, tool=cell.tool_url)
     if joint_damping is not None:
         joints = [j for j in plant.GetJointIndices(ur5) if plant.get_joint(j).num_velocities()]
         for j, d in zip(joints, joint_damping, strict=True):
             plant.get_mutable_joint(j).set_default_damping(float(d))
     (board,) = parser.AddModels(url=BOARD_URL)
-    X_W_board = board_pose(scenario.board.center, scenario.board.normal)
+    X_W_board = board_pose(cell.board.center, cell.board.normal)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("surface", board), X_W_board)
 
     obstacles = []
-    for i, ob in enumerate(scenario.obstacles):
+    for i, ob in enumerate(cell.obstacles):
         X, sphere = obstacle_shape(ob)
         # Anchored like the board, so the board and the obstacles never collide with each
         # other (Drake filters anchored-anchored pairs); the arm does collide with them.
@@ -164,9 +161,8 @@ def add_scene(builder: DiagramBuilder, scenario: Scenario, joint_damping=None) -
             plant.world_body(), X, sphere, f"obstacle_{i}_visual", OBSTACLE_RGBA
         )
         obstacles.append(gid)
-    from ..io.scenario import task_of
-
-    task_of(scenario).add_fixture(plant, parser, scenario)
+    if cell.fixture is not None:
+        cell.fixture(plant, parser, cell.board)
     plant.Finalize()
     handles = SceneHandles(
         plant=plant,
@@ -215,18 +211,18 @@ def obstacle_shape(ob) -> tuple[RigidTransform, object]:
     return RigidTransform(np.asarray(ob.center, float)), Sphere(ob.radius)
 
 
-def make_plant_model(scenario: Scenario, mass_scale: float = 1.0) -> MultibodyPlant:
+def make_plant_model(cell: Cell, mass_scale: float = 1.0) -> MultibodyPlant:
     """The robot (UR5 + pen) alone, as a finalized model for controllers and observers.
 
     Its generalized coordinates are the UR5's six joints, in the same order as in the scene's
     plant.  ``mass_scale`` multiplies every arm link's mass and rotational inertia (centres of
     mass kept), giving a model that differs from the simulated plant, for robustness tests.
     """
-    plant = MultibodyPlant(time_step=scenario.simulation.time_step)
+    plant = MultibodyPlant(time_step=cell.simulation.time_step)
     urdf = None
     if mass_scale != 1.0:
         urdf = _scale_urdf_masses((models_dir() / "ur5" / "ur5.urdf").read_text(), mass_scale)
-    _add_robot(plant, make_parser(plant), urdf, tool=tool_url(scenario))
+    _add_robot(plant, make_parser(plant), urdf, tool=cell.tool_url)
     plant.Finalize()
     return plant
 
@@ -288,7 +284,7 @@ def obstacle_distances(scene: SceneHandles, root_context) -> np.ndarray:
     """Signed distance (m) from each obstacle to the nearest robot or pen geometry.
 
     ``root_context`` is the diagram's context (or the scene graph's own).  Negative values mean
-    penetration.  Returns an empty array when the scenario has no obstacles.
+    penetration.  Returns an empty array when the cell has no obstacles.
     """
     if not scene.obstacles:
         return np.zeros(0)

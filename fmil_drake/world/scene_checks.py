@@ -90,18 +90,18 @@ class Approach:
 
 
 class SceneProbe:
-    """The scenario's scene (plant, scene graph: robot, tool, work surface, obstacles) posed at
+    """A cell's scene (plant, scene graph: robot, tool, work surface, obstacles) posed at
     joint positions, for signed-distance queries.
 
     Only pairs between a robot/tool geometry and the surface or an obstacle are reported (the
     arm's own links and the tool are one rigid chain here; the surface and the obstacles are
     anchored and never collide with each other)."""
 
-    def __init__(self, scenario):
+    def __init__(self, cell):
         from .scene import add_scene
 
         builder = DiagramBuilder()
-        self.scene = add_scene(builder, scenario)
+        self.scene = add_scene(builder, cell)
         self.diagram = builder.Build()
         self.context = self.diagram.CreateDefaultContext()
         plant, sg = self.scene.plant, self.scene.scene_graph

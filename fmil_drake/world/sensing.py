@@ -392,21 +392,19 @@ def start_mass_diagonal(model, q) -> np.ndarray:
     return np.diag(model.CalcMassMatrix(ctx)).copy()
 
 
-def add_robot_sensing(builder, scene, scenario, model) -> RobotSensing:
+def add_robot_sensing(builder, scene, sensing, model) -> RobotSensing:
     """Friction into the scene's plant (whose joint damping :func:`joint_damping` set) and the
-    sensor model between the plant and the loop, for ``scenario``'s sensing profile.
-    ``model``: the exact robot model (its mass matrix at ``robot.q0``, the reference posture,
-    sizes the Coulomb zone the 1 ms step needs)."""
-    p = scenario.sensing_parameters
+    sensor model between the plant and the loop, for ``sensing``'s profile (a
+    :class:`~fmil_drake.io.scenario.Sensing`).  ``model``: the exact robot model (its mass
+    matrix at the reference posture sizes the Coulomb zone the 1 ms step needs)."""
+    p = sensing.parameters
     plant = scene.plant
     friction = sim = None
     if p.has_friction:
-        from .posture import reference_posture
-
         sim = simulated_friction(
             p,
-            start_mass_diagonal(model, reference_posture(scenario)),
-            scenario.simulation.time_step,
+            start_mass_diagonal(model, sensing.reference_posture),
+            sensing.time_step,
         )
         friction = add_joint_friction(builder, plant, sim)
     state, torque, sampler = add_sensor_model(
@@ -414,7 +412,7 @@ def add_robot_sensing(builder, scene, scenario, model) -> RobotSensing:
         plant.get_state_output_port(scene.ur5),
         plant.get_net_actuation_output_port(scene.ur5),
         p,
-        scenario.control_period_s,
+        sensing.control_period_s,
     )
     return RobotSensing(p, state, torque, friction, sim, sampler)
 
@@ -457,21 +455,21 @@ def observer_noise_std_N(model, q, p: SensingParameters, observer_gains, period:
     return float(np.sqrt(np.trace(Jp @ cov @ Jp.T) / 3.0))
 
 
-def kalman_config(scenario, model, q):
-    """The Kalman filter's settings for ``scenario``: ``scenario.kalman`` as given under
-    ``ideal`` (or with ``derive_from_sensing`` false), else with the measurement noise derived
-    from the profile (:func:`observer_noise_std_N` at ``q``) and the observer's lag modelled
-    (the mean of its gains)."""
+def kalman_config(sensing, model, q):
+    """The Kalman filter's settings for ``sensing`` (a :class:`~fmil_drake.io.scenario.Sensing`):
+    its ``kalman`` as given under ``ideal`` (or with ``derive_from_sensing`` false), else with
+    the measurement noise derived from the profile (:func:`observer_noise_std_N` at ``q``) and
+    the observer's lag modelled (the mean of its gains)."""
     from dataclasses import replace as _replace
 
-    cfg = scenario.kalman
-    p = scenario.sensing_parameters
+    cfg = sensing.kalman
+    p = sensing.parameters
     if not (cfg.derive_from_sensing and p.has_sensor_model):
         return cfg
-    period = scenario.control_period_s
-    std = observer_noise_std_N(model, q, p, scenario.observer.gains, period)
+    period = sensing.control_period_s
+    std = observer_noise_std_N(model, q, p, sensing.observer.gains, period)
     return _replace(
         cfg,
         measurement_std_N=max(std, 1e-3),
-        observer_lag_rate=float(np.mean(scenario.observer.gains)),
+        observer_lag_rate=float(np.mean(sensing.observer.gains)),
     )

@@ -60,8 +60,9 @@ class StationOptions:
     """What differs between the station's users.  ``None`` and :data:`FROM_SCENARIO` say
     where a default comes from."""
 
-    #: The simulated world (surface, obstacles, fixture) when it differs from the scenario's
-    #: (the teaching world, the real board, the board moved away); None: the scenario's.
+    #: The simulated world's :class:`~fmil_drake.io.scenario.Cell` (surface, obstacles,
+    #: fixture) when it differs from the station's (the teaching world, the real board, the
+    #: board moved away); None: the station's.
     world: object = None
     #: The exact robot model (sizes the friction's linear zone); None: built here.
     model: object = None
@@ -73,7 +74,8 @@ class StationOptions:
     observer_friction: object = FROM_SCENARIO
     #: The Kalman filter's settings; None: ``kalman_config`` derived at ``kalman_pose``.
     kalman: object = None
-    #: The joint configuration the filter's noise model is derived at; None: ``robot.q0``.
+    #: The joint configuration the filter's noise model is derived at; None: ``robot.q0``
+    #: (the reference posture where it is null).
     kalman_pose: object = None
     #: Zero the filtered force over its first ``kalman_tare_s`` seconds (0: never).
     kalman_tare_s: float = 0.0
@@ -86,9 +88,13 @@ class Station(Diagram):
 
     Handles: ``scene`` (:class:`~fmil_drake.world.scene.SceneHandles`; its plant lives in
     this Diagram), ``model``, ``observer_model``, ``observer``, ``kalman``,
-    ``kalman_config``, ``sensing`` (:class:`~fmil_drake.world.sensing.RobotSensing`)."""
+    ``kalman_config``, ``sensing`` (:class:`~fmil_drake.world.sensing.RobotSensing`).
 
-    def __init__(self, scenario, options: StationOptions):
+    ``cell`` and ``sensing``: the scenario's :class:`~fmil_drake.io.scenario.Cell` (the robot
+    and its model; the simulated world unless ``options.world``) and
+    :class:`~fmil_drake.io.scenario.Sensing`."""
+
+    def __init__(self, cell, sensing, options: StationOptions):
         super().__init__()
         from ..systems.force_kalman_filter import ForceKalmanFilter
         from ..systems.momentum_observer import MomentumObserver
@@ -102,32 +108,36 @@ class Station(Diagram):
             )
         self.options = options
         builder = DiagramBuilder()
-        p = scenario.sensing_parameters
-        period = scenario.control_period_s
-        world = scenario if options.world is None else options.world
-        #: The simulated world's scenario (the real board, the fixture).
+        p = sensing.parameters
+        period = sensing.control_period_s
+        world = cell if options.world is None else options.world
+        #: The simulated world's cell (the real board, the fixture).
         self.world = world
         self.scene = scene = add_scene(builder, world, joint_damping=joint_damping(p))
         plant = scene.plant
-        self.model = model = make_plant_model(scenario) if options.model is None else options.model
-        self.sensing = robot = add_robot_sensing(builder, scene, scenario, model)
-        measured_state = self._add_sensor_noise(builder, scenario, robot.measured_state)
+        self.model = model = make_plant_model(cell) if options.model is None else options.model
+        self.sensing = robot = add_robot_sensing(builder, scene, sensing, model)
+        measured_state = self._add_sensor_noise(builder, sensing, robot.measured_state)
         self.observer_model = obs = options.observer_model
         self.observer = builder.AddNamedSystem(
             "momentum_observer",
             MomentumObserver(
                 obs,
                 obs.GetFrameByName("tool_tip"),
-                scenario.observer,
+                sensing.observer,
                 period,
                 friction=options.observer_friction,
             ),
         )
         builder.Connect(measured_state, self.observer.state_input)
         builder.Connect(robot.measured_torque, self.observer.applied_torque_input)
-        pose = scenario.robot.q0 if options.kalman_pose is None else options.kalman_pose
+        pose = (
+            (cell.robot.q0 if cell.robot.q0 is not None else sensing.reference_posture)
+            if options.kalman_pose is None
+            else options.kalman_pose
+        )
         self.kalman_config = (
-            kalman_config(scenario, obs, np.asarray(pose, float))
+            kalman_config(sensing, obs, np.asarray(pose, float))
             if options.kalman is None
             else options.kalman
         )
@@ -160,10 +170,10 @@ class Station(Diagram):
         self.set_name("station")
 
     @staticmethod
-    def _add_sensor_noise(builder, scenario, state):
-        """``scenario.sensor_noise``: Gaussian noise (sampled at the plant step) on the
+    def _add_sensor_noise(builder, sensing, state):
+        """``sensing.sensor_noise``: Gaussian noise (sampled at the plant step) on the
         measured q, v, after the sensor model; ``state`` unchanged without it."""
-        noise = scenario.sensor_noise
+        noise = sensing.sensor_noise
         if not (noise.q_std > 0 or noise.v_std > 0):
             return state
         from pydrake.common import RandomDistribution
@@ -172,7 +182,7 @@ class Station(Diagram):
         n = state.size() // 2
         source = builder.AddNamedSystem(
             "sensor_noise",
-            RandomSource(RandomDistribution.kGaussian, 2 * n, scenario.simulation.time_step),
+            RandomSource(RandomDistribution.kGaussian, 2 * n, sensing.time_step),
         )
         scale = builder.AddNamedSystem(
             "noise_scale", Gain(np.concatenate([np.full(n, noise.q_std), np.full(n, noise.v_std)]))

@@ -8,21 +8,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..io.scenario import Scenario, teaching_scenario
+from ..io.scenario import Teaching
 from .teaching import TeachingPath
 
 
-def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
-    """The teacher's reference for recording ``recording`` of the scenario's task
+def teacher_path(teaching: Teaching, recording: int) -> TeachingPath:
+    """The teacher's reference for recording ``recording`` of the taught task
     (:meth:`fmil_drake.tasks.Task.teaching_path`: for drawing, a LASA recording of the
     scenario's shape on the board), bent around the obstacles present while teaching (what
     the demonstration does; the scene checks plan it too)."""
-    from ..io.scenario import task_of
-
-    path = task_of(scenario).teaching_path(scenario, recording)
-    taught = teaching_scenario(scenario)
-    if taught.obstacles:
-        path = steer_around_obstacles(path, taught)
+    path = teaching.path(recording)
+    if teaching.taught.obstacles:
+        path = steer_around_obstacles(path, teaching)
     return path
 
 
@@ -30,8 +27,9 @@ def teacher_path(scenario: Scenario, recording: int) -> TeachingPath:
 STEER_STRIDE = 10
 
 
-def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPath:
-    """The teacher's path, bent around the obstacles where the arm or tool would come closer
+def steer_around_obstacles(path: TeachingPath, teaching: Teaching) -> TeachingPath:
+    """The teacher's path, bent around the obstacles present while teaching
+    (``teaching.taught``'s) where the arm or tool would come closer
     than ``teacher.obstacle_clearance_m`` to one (paper Fig. 8b: the human steers around what
     is there), in the board's plane; unchanged where it is clear.
 
@@ -46,16 +44,16 @@ def steer_around_obstacles(path: TeachingPath, scenario: Scenario) -> TeachingPa
     from .arm_clearance import arm_clearance_for
     from .posture import start_posture
 
-    model = arm_clearance_for(scenario, q_start=start_posture(scenario))
+    model = arm_clearance_for(teaching.taught, q_start=start_posture(teaching))
     k = np.unique(np.append(np.arange(0, len(path.t), STEER_STRIDE), len(path.t) - 1))
     rows = path.position[k]
-    need = scenario.teacher.obstacle_clearance_m
+    need = teaching.teacher.obstacle_clearance_m
     try:
         if model.clearance(rows)[0].min() >= need:
             return path
     except UnreachableError:
         return path  # out of reach: the scene checks say so (reachability)
-    n = scenario.board_normal
+    n = teaching.taught.board_normal
     moved = detour_target(rows, model, need, n)
     disp = CubicSpline(path.t[k], moved - rows, axis=0)
     return TeachingPath(
