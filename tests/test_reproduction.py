@@ -44,6 +44,27 @@ def measured(short):
     return s, skill
 
 
+@pytest.fixture(scope="module")
+def refined(measured):
+    """The measured-surface skill reproduced as it is (the paper's obstacles, the 2 ms
+    period): one run for the tests that check different things of it (the obstacles'
+    clearance, the 2 ms control period)."""
+    return variant(measured)
+
+
+@pytest.fixture(scope="module")
+def e_series(measured):
+    """The measured-surface skill under the e-series sensing at its own rate (latency
+    compensation on, its default): one run for the profile's targets and the
+    compensation's comparison."""
+    s, skill = measured
+    s = copy.deepcopy(s)
+    s.sensing.profile = "e-series"
+    s.control.period_s = None
+    assert s.rbfnn_config.latency_compensation  # the profile's default
+    return s, pipeline.reproduce(s, skill)
+
+
 def variant(short, obstacles=True, check=True, ok=True, **changes):
     """The short skill reproduced with ``reproduction`` fields changed; its verdict must be
     ``ok`` unless ``ok=False``."""
@@ -129,14 +150,13 @@ def test_generalization_moved_and_scaled_drawing_keeps_shape_and_force(measured)
     assert moved.metrics["tip_path_error_m"] < 2e-3
 
 
-def test_obstacle_refinement_is_what_clears_the_obstacles(measured):
+def test_obstacle_refinement_is_what_clears_the_obstacles(measured, refined):
     """Refined: d_min kept, verdict ok, and the avoidance stopped at the first node count
     that met the clearance.  Plain: the planned reproduction is refused before simulating
     (exit 2, naming the body and the obstacle); simulated anyway, its verdict fails d_min."""
     from fmil_drake.world.scene_checks import SceneCheckError
 
     s, _ = measured
-    refined = variant(measured)
     assert refined.metrics["min_obstacle_distance_m"] >= s.d_min_m, refined.metrics
     g = refined.diagram.generator.generated
     required = s.d_min_m + s.reproduction.clearance_margin_m
@@ -211,14 +231,16 @@ def test_uncertain_surface(short, offset):
 
 
 @pytest.mark.parametrize("period", [0.001, 0.002, 0.008])
-def test_control_periods(measured, period):
+def test_control_periods(measured, request, period):
     """The controller's rate is its own setting (the plant stays at 1 ms): at 1 kHz, at
     500 Hz (UR e-Series, the default) and at 125 Hz (CB3) the gains derive from the period
-    and the reproduction's verdict is ok; the stages update once per period."""
+    and the reproduction's verdict is ok; the stages update once per period.  (At 2 ms,
+    the measured fixture's own period: the ``refined`` run.)"""
     s, skill = measured
     s = copy.deepcopy(s)
+    assert measured[0].control.period_s == 0.002
     s.control.period_s = period
-    rep = pipeline.reproduce(s, skill)
+    rep = request.getfixturevalue("refined") if period == 0.002 else pipeline.reproduce(s, skill)
     assert rep.metrics["status"] == "ok", rep.metrics["failures"]
     # 0.5 N at 1-2 ms; 1 N at 125 Hz (issue 12's CB3 target; 0.74 N measured)
     assert rep.metrics["force_tracking_rmse_N"] < (0.5 if period <= 0.002 else 1.0), rep.metrics
@@ -230,7 +252,7 @@ def test_control_periods(measured, period):
 
 
 @pytest.mark.parametrize("profile", ["e-series", "cb3"])
-def test_real_sensing_profiles(measured, profile):
+def test_real_sensing_profiles(measured, request, profile):
     """The short skill on a measured surface, reproduced with a real UR controller's sensing
     (joint friction, current-based torque, encoders, noise, one period of latency, an
     observer model a few % off with identified friction): issue 12's targets where they are
@@ -242,8 +264,10 @@ def test_real_sensing_profiles(measured, profile):
     s = copy.deepcopy(s)
     s.sensing.profile = profile
     s.control.period_s = None  # the profile's rate
-    rep = pipeline.reproduce(s, skill)
-    m = rep.metrics
+    if profile == "e-series":
+        m = request.getfixturevalue("e_series")[1].metrics
+    else:
+        m = pipeline.reproduce(s, skill).metrics
     print(
         f"{profile}: force {m['force_tracking_rmse_N']:.2f} N, contact "
         f"{m['contact_fraction']:.4f}, tip {m['tip_path_error_m'] * 1e3:.2f} mm, joint "
@@ -280,20 +304,16 @@ def test_real_sensing_profiles(measured, profile):
         assert m["tip_path_in_plane_error_m"] < 0.7 * off["tip_path_in_plane_error_m"]
 
 
-def test_latency_compensation_is_what_brings_the_joint_error_down(measured):
+def test_latency_compensation_is_what_brings_the_joint_error_down(measured, e_series):
     """Under e-series sensing (2-period round trip) the controller's state prediction
     (``rbfnn.latency_compensation``, the e-series default) lets it keep the zero-latency
     gains; switched off, the gains are cut to a third and the wrists' error comes back
     (docs/RESULTS.md, "Sensing profiles")."""
-    s, skill = measured
-    s = copy.deepcopy(s)
-    s.sensing.profile = "e-series"
-    s.control.period_s = None
-    assert s.rbfnn_config.latency_compensation  # the profile's default
+    _, skill = measured
+    s = copy.deepcopy(e_series[0])
     s.rbfnn.latency_compensation = False
     off = pipeline.reproduce(s, skill).metrics
-    s.rbfnn.latency_compensation = True
-    on = pipeline.reproduce(s, skill).metrics
+    on = e_series[1].metrics
     print(
         f"joint error: {on['joint_tracking_error_max_rad'] * 1e3:.2f} mrad compensated, "
         f"{off['joint_tracking_error_max_rad'] * 1e3:.2f} mrad without; force "
