@@ -658,24 +658,27 @@ def test_resume_on_a_dask_scheduler_skips_finished_trials(swept, scheduler, tmp_
 
 
 def test_interrupted_sweep_resumes(swept, scheduler, tmp_path):
-    """Ctrl-C after two trials: their files stay, no results are written; the rerun does the
-    other four only."""
+    """Ctrl-C after one more trial (three of the six are left to run, the other three's
+    files kept as a resumed sweep would find them): its file stays with theirs, no results
+    are written; the rerun does the last two only."""
     file, out = swept
     copy_ = tmp_path / "interrupted"
     shutil.copytree(
         out,
         copy_,
-        ignore=shutil.ignore_patterns("trial_*.json", "results.csv", "summary.json", "report.md"),
+        ignore=shutil.ignore_patterns("results.csv", "summary.json", "report.md"),
     )
+    for i in (0, 1, 3):
+        (copy_ / "trials" / f"trial_{i:04d}.json").unlink()
 
     def interrupt(done, total, row):
-        if done == 2:
+        if done == 4:
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
         run_sweep(load_sweep(file), copy_, scheduler=scheduler, progress=interrupt)
     finished = sorted(int(p.stem[-4:]) for p in (copy_ / "trials").glob("trial_*.json"))
-    assert len(finished) == 2 and not (copy_ / "results.csv").exists()
+    assert len(finished) == 4 and not (copy_ / "results.csv").exists()
     ran = []
     run_sweep(
         load_sweep(file),
