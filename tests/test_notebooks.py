@@ -23,7 +23,8 @@ from jupyter_client.kernelspec import KernelSpecManager
 from jupyter_client.manager import KernelManager
 from nbclient import NotebookClient
 
-NOTEBOOKS_DIR = Path(__file__).resolve().parents[1] / "notebooks"
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOKS_DIR = ROOT / "notebooks"
 EXPECTED = [
     "01_scene_and_observer.ipynb",
     "02_learning_force_motion_skills.ipynb",
@@ -41,6 +42,8 @@ assert os.path.realpath(sys.executable) == os.path.realpath({executable!r}), sys
 assert os.environ.get("FMIL_NOTEBOOK_SHORT") == "1"
 assert os.environ.get("DRAKE_ALLOW_NETWORK") == "none"
 assert os.environ.get("XDG_CACHE_HOME") == {cache!r}
+import fmil_drake
+assert os.path.realpath(fmil_drake.__file__).startswith({root!r}), fmil_drake.__file__
 """
 
 
@@ -84,12 +87,20 @@ def test_notebook_runs_in_short_mode(name, kernel_dir, monkeypatch):
     monkeypatch.setenv("FMIL_NOTEBOOK_SHORT", "1")
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("PYDEVD_DISABLE_FILE_VALIDATION", "1")
+    # The kernel starts in notebooks/: without this checkout first on its path it would
+    # import the package the interpreter has installed (another checkout's, for a clone).
+    path = os.environ.get("PYTHONPATH")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT)] + ([path] if path else [])))
     assert os.environ["DRAKE_ALLOW_NETWORK"] == "none"  # conftest.py: Drake offline
     nb = nbformat.read(NOTEBOOKS_DIR / name, as_version=4)
     nb.cells.insert(
         0,
         nbformat.v4.new_code_cell(
-            CHECK_KERNEL.format(executable=sys.executable, cache=os.environ["XDG_CACHE_HOME"])
+            CHECK_KERNEL.format(
+                executable=sys.executable,
+                cache=os.environ["XDG_CACHE_HOME"],
+                root=os.path.realpath(ROOT) + os.sep,
+            )
         ),
     )
     km = KernelManager(
