@@ -528,6 +528,12 @@ class OnlinePlan:
     pen_rotation: np.ndarray
     surface: tuple | None
     q0: np.ndarray
+    #: The phase coupling's tool and force bounds (m, N; :func:`coupling_force_bound`), and
+    #: whether a detected push gates the force estimate (``reproduction.phase_coupling`` or
+    #: ``push_detection``).
+    tip_bound_m: float | None = None
+    force_bound_N: float | None = None
+    push_gate: bool = False
 
 
 def uses_online_skill(scenario: Scenario) -> bool:
@@ -593,14 +599,27 @@ def online_plan(scenario: Scenario, skill: ForceMotionSkill, plan: ReproductionP
         if task.path_on_surface
         else None,
         q0=q0.copy(),
+        tip_bound_m=float(scenario.checks.max_tip_path_error_m),
+        force_bound_N=coupling_force_bound(scenario),
+        push_gate=bool(rep.push_detection or rep.phase_coupling),
     )
+
+
+def coupling_force_bound(scenario: Scenario) -> float:
+    """The phase coupling's force-error bound (N): ``reproduction.phase_coupling_sigmas``
+    times the verdict's force-tracking RMSE bound (``max(floor, fraction x goal)``), the
+    error normal tracking stays within."""
+    c = scenario.checks
+    rmse = max(c.force_rmse_floor_N, c.force_rmse_fraction * scenario.reproduction_force_goal_N)
+    return float(scenario.reproduction.phase_coupling_sigmas * rmse)
 
 
 def push_bounds(rep, identified: dict | None, n: int) -> np.ndarray | None:
     """The push detector's residual bounds (N m, per joint): ``push_residual_sigmas`` times
     the identified model's residual RMS, at least ``push_residual_floor_Nm`` (the floor alone
-    where nothing was identified); None with ``push_detection`` off."""
-    if not rep.push_detection:
+    where nothing was identified); None with ``push_detection`` and ``phase_coupling`` off
+    (the phase waits on a detected push)."""
+    if not (rep.push_detection or rep.phase_coupling):
         return None
     rms = np.zeros(n)
     if identified is not None and identified.get("rms_residual_Nm") is not None:

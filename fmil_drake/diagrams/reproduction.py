@@ -208,8 +208,8 @@ def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
 def _add_push_detection(
     builder, station: Station, plan: ReproductionPlan, filtered, desired_force
 ):
-    """The push detector on the observer's outputs and the gate on the filtered estimate the
-    layer reads; returns the detector and the gated estimate's port."""
+    """The push detector on the observer's outputs and (``push_gate``) the gate on the
+    filtered estimate the layer reads; returns the detector and the estimate's port."""
     from ..systems.push_detector import EstimateGate, PushDetector
 
     kin = ChainKinematics.from_plant(
@@ -223,6 +223,8 @@ def _add_push_detection(
     builder.Connect(station.port("ur5.state_measured"), detector.measured_state_input)
     builder.Connect(station.port("ur5.external_torque_estimated"), detector.external_torque_input)
     builder.Connect(station.port("tool.force_estimated"), detector.tip_force_input)
+    if not plan.online.push_gate:  # the detector for the phase coupling alone
+        return detector, filtered
     gate = builder.AddNamedSystem(
         "estimate_gate",
         EstimateGate(
@@ -239,20 +241,36 @@ def _add_push_detection(
 
 
 def _add_phase_coupling(
-    builder, generator, layer, station: Station, plan: ReproductionPlan, push=None
-) -> None:
-    """The phase waits on how far the arm is held back (measured joints against the layer's
-    reference) and while a push lasts."""
+    builder, generator, layer, station: Station, plan: ReproductionPlan, push, filtered
+):
+    """The phase waits on how far the tool is held back (measured joints and tip against the
+    layer's reference, the filtered estimate against the desired force) and while a push
+    lasts; returns the coupling system."""
+    from ..systems.force_layer import contact_threshold
     from ..systems.phase_coupling import PhaseCouplingError
 
+    o = plan.online
+    kin = ChainKinematics.from_plant(station.model, station.model.GetFrameByName("tool_tip"))
     coupling = builder.AddNamedSystem(
-        "phase_coupling", PhaseCouplingError(plan.joints.num_joints, plan.online.joint_bound_rad)
+        "phase_coupling",
+        PhaseCouplingError(
+            plan.joints.num_joints,
+            o.joint_bound_rad,
+            tip=None if o.tip_bound_m is None else (lambda q: kin.fk(q[None])[1][0]),
+            tip_bound_m=o.tip_bound_m,
+            direction=None if o.force_bound_N is None else plan.normal,
+            force_bound_N=o.force_bound_N,
+            contact_N=contact_threshold(plan.layer, plan.layer_noise_std_N),
+        ),
     )
     builder.Connect(layer.reference_output, coupling.reference_input)
     builder.Connect(station.port("ur5.state_measured"), coupling.measured_state_input)
+    builder.Connect(filtered, coupling.force_estimate_input)
+    builder.Connect(generator.desired_force_output, coupling.desired_force_input)
     if push is not None:
         builder.Connect(push.ratio_output, coupling.push_ratio_input)
     builder.Connect(coupling.error_output, generator.coupling_error_input)
+    return coupling
 
 
 def build_reproduction(
@@ -336,11 +354,19 @@ def build_reproduction(
     applied = station.port("truth.torque_applied")
     builder.Connect(desired_state, layer.desired_state_input)
     builder.Connect(desired_force, layer.desired_force_input)
-    push = None
+    push = coupling = None
+    if online is not None:  # the layer reads its tables where the phase is
+        from ..systems.phase_coupling import PlanClock
+
+        clock = builder.AddNamedSystem(
+            "plan_clock", PlanClock(plan.timeline.drawing_start, plan.online.tau)
+        )
+        builder.Connect(online.phase_output, clock.phase_input)
+        builder.Connect(clock.plan_time_output, layer.plan_time_input)
     if online is not None and plan.online.push_bounds_Nm is not None:
         push, filtered = _add_push_detection(builder, station, plan, filtered, desired_force)
     if online is not None and plan.online.coupling_gain > 0:
-        _add_phase_coupling(builder, online, layer, station, plan, push)
+        coupling = _add_phase_coupling(builder, online, layer, station, plan, push, filtered)
     builder.Connect(filtered, layer.force_estimate_input)
     builder.Connect(measured, layer.measured_state_input)
     builder.Connect(layer.reference_output, controller.desired_input)
@@ -402,6 +428,8 @@ def build_reproduction(
         logs["online_phase"] = LogVectorOutput(online.phase_output, builder, period)
     if push is not None:
         logs["push_ratio"] = LogVectorOutput(push.ratio_output, builder, period)
+    if coupling is not None:
+        logs["coupling_error"] = LogVectorOutput(coupling.error_output, builder, period)
     for name, sink in logs.items():
         sink.set_name(f"log_{name}")
     # The task's own evaluation of the contact (e.g. the cleaning's contact patches).

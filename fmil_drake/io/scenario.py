@@ -350,17 +350,21 @@ class ReproductionConfig:
     #: control rate, the joint reference solved online) instead of served from the plan's
     #: samples; null: online where the scenario has events.
     online: bool | None = None
-    #: Online: the phase waits while the arm is held back (phase stopping); its rate is
-    #: 1 / (1 + gain e^2), e the excess of the joint error over the verdict's bound
-    #: (checks.max_joint_error_rad).
+    #: Online: the skill waits while the tool is held back or pushed (phase stopping); the
+    #: phase's rate is 1 / (1 + gain e^2), e the largest excess of the loop's errors over
+    #: their bounds (fmil_drake.systems.phase_coupling): the joints' and the tip's over the
+    #: verdict's (checks.max_joint_error_rad, max_tip_path_error_m), the force estimate's
+    #: over phase_coupling_sigmas x the verdict's force RMSE bound, a detected push (see
+    #: push_detection: while it lasts the force layer holds its offset too).
     phase_coupling: bool = True
     phase_coupling_gain: float = 9.0
+    phase_coupling_sigmas: float = 3.0
     #: Online: a push elsewhere on the arm told from a tip force by the observer's residual
     #: (fmil_drake.systems.push_detector); while it lasts (and push_release_s after, at most
-    #: push_max_hold_s) the force layer holds its offset and the phase waits.  The bound per
-    #: joint: push_residual_sigmas x the identified model's residual RMS, at least
-    #: push_residual_floor_Nm.  Off by default: in contact the observer's own model error
-    #: leaves residuals several times that bound (docs/RESULTS.md, "Events").
+    #: push_max_hold_s) the force layer holds its offset instead of following the estimate
+    #: the push corrupts.  The bound per joint: push_residual_sigmas x the identified model's
+    #: residual RMS, at least push_residual_floor_Nm.  The phase coupling detects pushes
+    #: too; this switch holds the layer without it.
     push_detection: bool = False
     push_residual_sigmas: float = 5.0
     push_residual_floor_Nm: float = 0.3

@@ -512,6 +512,10 @@ class NormalOffsetAdmittance(LeafSystem):
         self.desired_force_input = self.DeclareVectorInputPort("desired_force", 1)
         self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
         self.measured_state_input = self.DeclareVectorInputPort("measured_state", 2 * n)
+        #: Optional: where along the plan the reference is (s, the plan's clock; an online
+        #: skill whose phase waited is behind the clock): the tables are read there.
+        self.plan_time_input = self.DeclareVectorInputPort("plan_time", 1)
+        self._lag = 0.0
         # Discrete state: [delta_i, deltadot_i, time since the estimate last showed contact],
         # the correction and feed-forward for the current step, the plane [theta (3),
         # covariance (9), samples], the time in contact, and the protective stop.
@@ -555,7 +559,7 @@ class NormalOffsetAdmittance(LeafSystem):
         self.insertion_output = self.DeclareStateOutputPort("insertion", self._insert_group)
 
     def _index(self, t: float) -> int:
-        return min(max(int(round((t - self._t0) / self._grid)), 0), self._last)
+        return min(max(int(round((t - self._lag - self._t0) / self._grid)), 0), self._last)
 
     def _feedforward(self, t: float, f_d: float, k: float) -> tuple[float, float]:
         """(the pressing force fed forward at ``t``: f_d while drawing else 0, the offset
@@ -800,6 +804,8 @@ class NormalOffsetAdmittance(LeafSystem):
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         c = self._cfg
         t = context.get_time()
+        if self.plan_time_input.HasValue(context):  # the reference behind the clock
+            self._lag = t - float(self.plan_time_input.Eval(context)[0])
         state = context.get_discrete_state()  # (one read of the groups)
         x = state.value(self._offset_group)
         plane = state.value(self._plane_group)
@@ -1047,6 +1053,7 @@ class ForceTrackingLayer(Diagram):
         builder.ExportInput(self.admittance.desired_force_input, "desired_force")
         builder.ExportInput(self.admittance.force_estimate_input, "force_estimate")
         builder.ExportInput(self.admittance.measured_state_input, "measured_state")
+        builder.ExportInput(self.admittance.plan_time_input, "plan_time")
         builder.ExportOutput(total.get_output_port(), "reference")
         builder.ExportOutput(self.admittance.feedforward_output, "feedforward")
         builder.ExportOutput(self.admittance.offset_output, "offset")
@@ -1061,6 +1068,7 @@ class ForceTrackingLayer(Diagram):
         self.desired_force_input = self.GetInputPort("desired_force")
         self.force_estimate_input = self.GetInputPort("force_estimate")
         self.measured_state_input = self.GetInputPort("measured_state")
+        self.plan_time_input = self.GetInputPort("plan_time")
         self.plane_output = self.GetOutputPort("plane")
         self.protective_output = self.GetOutputPort("protective")
         #: The re-tare's state (NormalOffsetAdmittance): [phase, bias (N), ..., shift (N)].

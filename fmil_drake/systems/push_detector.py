@@ -1,10 +1,13 @@
 """A push elsewhere on the arm, told from a tip force by what the robot measures.
 
-The momentum observer's external torque ``tau_ext`` (n) and its tip force ``F`` (3, the fit
-of ``J_v^T F`` to ``tau_ext``) leave a residual ``r = tau_ext - J_v(q)^T F``: near zero while
-every external force acts at the tool tip (up to the observer's own model error), large when
+The momentum observer's external torque ``tau_ext`` (n) leaves a residual
+``r = tau_ext - J_v(q)^T F`` with ``F`` its least-squares tip force (the part of ``tau_ext``
+no tip force explains: its projection off the range of ``J_v^T``): near zero while every
+external force acts at the tool tip (up to the observer's own model error), large when
 something pushes the arm elsewhere (a person's hand on the forearm), because a 6-joint arm's
-torques have more directions than a tip force can explain.
+torques have more directions than a tip force can explain.  The fit is the detector's own,
+from the same sample of ``tau_ext``: the observer's tip force (damped, a step older) would
+leave the contact force's changes in the residual.
 
 :class:`PushDetector` outputs ``max_i |r_i| / bound_i`` (over 1: a push).  :class:`EstimateGate`
 gives the force layer the desired force in place of the estimate while a push lasts (and
@@ -21,9 +24,10 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 
 class PushDetector(LeafSystem):
-    """Inputs ``measured_state`` (2n), ``external_torque`` (n), ``tip_force`` (3); output
-    ``ratio`` (1).  ``jacobian(q) -> (3, n)``: the tip's translational Jacobian (the robot's
-    model); ``bounds_Nm`` (n): the residual normal operation stays within per joint."""
+    """Inputs ``measured_state`` (2n), ``external_torque`` (n), ``tip_force`` (3, optional:
+    not read, the fit is the detector's own); output ``ratio`` (1).  ``jacobian(q) -> (3, n)``:
+    the tip's translational Jacobian (the robot's model); ``bounds_Nm`` (n): the residual
+    normal operation stays within per joint."""
 
     def __init__(self, n: int, jacobian, bounds_Nm):
         super().__init__()
@@ -38,15 +42,17 @@ class PushDetector(LeafSystem):
         self.tip_force_input = self.DeclareVectorInputPort("tip_force", 3)
         self.ratio_output = self.DeclareVectorOutputPort("ratio", BasicVector(1), self._calc)
 
-    def residual(self, q: np.ndarray, tau_ext: np.ndarray, force: np.ndarray) -> np.ndarray:
-        """``tau_ext - J_v(q)^T F`` (n)."""
-        return np.asarray(tau_ext, float) - self._jacobian(q).T @ np.asarray(force, float)
+    def residual(self, q: np.ndarray, tau_ext: np.ndarray, force=None) -> np.ndarray:
+        """``tau_ext - J_v(q)^T F`` (n); ``force`` None: ``F`` the least-squares fit."""
+        tau = np.asarray(tau_ext, float)
+        Jt = self._jacobian(q).T
+        if force is None:
+            force = np.linalg.lstsq(Jt, tau, rcond=None)[0]
+        return tau - Jt @ np.asarray(force, float)
 
     def _calc(self, context, output) -> None:
         q = self.measured_state_input.Eval(context)[: self._n]
-        r = self.residual(
-            q, self.external_torque_input.Eval(context), self.tip_force_input.Eval(context)
-        )
+        r = self.residual(q, self.external_torque_input.Eval(context))
         output.SetAtIndex(0, float(np.max(np.abs(r) * self._inv_bounds)))
 
 

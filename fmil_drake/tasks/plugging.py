@@ -398,6 +398,13 @@ class PluggingTask(Task):
                     f"plugging.{name}: expected [x, y] in the panel plane, got "
                     f"{getattr(cfg, name)!r}"
                 )
+        n_panel = socket_frame(scenario, [0.0, 0.0], 0.0)[1][:, 2]
+        for i, e in enumerate(scenario.events):
+            if e.goal_moves is not None and abs(np.asarray(e.goal_moves.shift_m) @ n_panel) > 1e-9:
+                raise InputError(
+                    f"events[{i}].goal_moves.shift_m: the socket moves on the panel; expected "
+                    f"a shift in its plane (normal {np.round(n_panel, 3).tolist()})"
+                )
         for name in ("socket_tilt_deg", "socket_tilt_error_deg"):
             if not abs(getattr(cfg, name)) <= 30.0:
                 raise InputError(
@@ -440,12 +447,19 @@ class PluggingTask(Task):
 
     # -- the world ----------------------------------------------------------------------------
     def reproduction_world(self, scenario):
-        """The reproduction's world: its socket where it really is (told + the error)."""
+        """The reproduction's world: its socket where it really is (told + the error), moved
+        by the ``goal_moves`` events' shifts (in the panel's plane).  The socket is a fixture
+        that nothing touches before the insertion, so it stands at its moved place from the
+        start; the skill learns of the move only at the event (its told goal)."""
         cfg = self.settings(scenario)
         out = copy.deepcopy(scenario)
         real = copy.deepcopy(cfg)
         off = np.asarray(cfg.reproduction_socket_offset_m, float)
         err = np.asarray(cfg.socket_position_error_m, float)
+        R_panel = socket_frame(scenario, [0.0, 0.0], 0.0)[1]
+        for e in scenario.events:
+            if e.goal_moves is not None:
+                off = off + R_panel[:, :2].T @ np.asarray(e.goal_moves.shift_m, float)
         real.socket_offset_m = [float(v) for v in off + err]
         real.socket_rotation_deg = (
             cfg.reproduction_socket_rotation_deg + cfg.socket_rotation_error_deg
