@@ -33,6 +33,7 @@ EXPECTED = [
     "05_trials.ipynb",
     "06_cleaning.ipynb",
     "07_plugging.ipynb",
+    "08_events.ipynb",
 ]
 NOTEBOOKS = sorted(p.name for p in NOTEBOOKS_DIR.glob("*.ipynb"))
 
