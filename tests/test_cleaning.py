@@ -185,6 +185,43 @@ def test_the_force_layer_prior_is_the_sponges_secant_stiffness():
         assert s.force_layer_config.nominal_stiffness_N_per_m < 0.7 * k
 
 
+def test_the_force_layer_loop_follows_the_sponge_to_the_goal():
+    """The admittance's loop sees the sponge's law at the goal: its tangent stiffness and
+    its damping (Hunt and Crossley's, read from the tool model with its modulus) both grow
+    with the force, so the gain derived for a 25 N wipe is under half the 5 N one and keeps
+    the same gain margin, which the 5 N gain at 25 N does not have.  The feed-forward's and
+    the surface estimate's compression is the law's depth, not f / k.  Would catch a gain
+    fixed for one force (the chatter at 20-27 N) or a prior that drops the damping."""
+    from fmil_drake.systems import force_loop
+    from fmil_drake.systems.force_kalman_filter import KalmanConfig
+    from fmil_drake.systems.force_layer import resolve_layer_config
+    from fmil_drake.tasks.cleaning import CleaningTask
+
+    task = CleaningTask()
+    s = load_scenario("cleaning")
+    sponge = task.sponge(s)
+    assert sponge.dissipation_s_per_m == pytest.approx(15.0)
+    assert task.dissipation_prior(s) == sponge.dissipation_s_per_m
+    forces, depths = task.compression_prior(s)
+    assert np.interp(10.0, forces, depths) == pytest.approx(sponge.depth(10.0), rel=1e-3)
+    loop = force_loop.ContactLoop(
+        0.002, 0.004, KalmanConfig(measurement_std_N=0.2, observer_lag_rate=150.0), 150.0
+    )
+    cfg = s.force_layer_config
+    gains = {}
+    for goal in (5.0, 25.0):
+        k, c = task.contact_loop_prior(s, goal)
+        assert k == pytest.approx(sponge.tangent_stiffness(goal))
+        assert c == pytest.approx(15.0 * goal)
+        out = resolve_layer_config(cfg, loop, 2.0e3, 0.3, goal, 0.0, 0.0, k, c)
+        gains[goal] = out.admittance_gain
+        assert force_loop.gain_margin(loop, gains[goal], k, c) == pytest.approx(
+            cfg.min_gain_margin, rel=1e-3
+        )
+    assert gains[25.0] < 0.5 * gains[5.0]
+    assert force_loop.gain_margin(loop, gains[5.0], *task.contact_loop_prior(s, 25.0)) < 1.0
+
+
 def test_a_cleaning_scenario_that_names_only_its_work_gets_the_tasks_settings():
     """A user's cleaning scenario naming only the task, the region, the surface and the force
     resolves to the settings the packaged one runs with (the task's defaults: contact model,
@@ -204,7 +241,9 @@ def test_a_cleaning_scenario_that_names_only_its_work_gets_the_tasks_settings():
     packaged = load_scenario("cleaning")
     for section in ("simulation", "checks", "rbfnn", "identification"):
         assert to_dict(getattr(s, section)) == to_dict(getattr(packaged, section)), section
-    assert s.force_layer.admittance_gain == packaged.force_layer.admittance_gain == 0.004
+    assert s.force_layer.admittance_gain is None and packaged.force_layer.admittance_gain is None
+    assert s.force_layer.derive_admittance and packaged.force_layer.derive_admittance
+    assert s.force_layer_config.admittance_gain is None  # (derived by the plan, not the profile)
     assert s.simulation.contact_model == "hydroelastic_with_fallback"
     assert s.robot.q0 == packaged.robot.q0  # the table's posture hint
     text = (Path(__file__).parents[1] / "fmil_drake/scenarios/cleaning.yaml").read_text()

@@ -331,6 +331,50 @@ def test_surface_estimate_finds_a_tilted_plane_and_never_jumps_the_reference():
     assert plane[12] > 800  # samples fitted
 
 
+def test_surface_estimate_reads_a_lossy_pads_law():
+    """On a sponge (its compression curve, its force F (1 + d v) while pressed in at v) the
+    plane is the surface: the fit takes the curve's depth of the force's static part, and the
+    feed-forward presses to the curve's depth.  Would catch f / k on a nonlinear pad, or the
+    damping's share of the force taken for compression (0.36 mm here, at 10 mm/s)."""
+    from fmil_drake.systems.force_layer import SurfaceTables
+    from fmil_drake.tasks.cleaning import SpongeContact
+
+    pad = SpongeContact(radius_m=0.025, modulus_Pa=1.0e5, dissipation_s_per_m=15.0)
+    depths = np.linspace(0.0, 0.02, 81)
+    curve = [[pad.force(d) for d in depths], depths.tolist()]
+    T, n, f_static, speed = 1000, 6, 5.0, 0.01
+    times = np.arange(T) * DT
+    g = np.zeros((T, n))
+    g[:, 0] = 1.0
+    uv = np.c_[np.linspace(-0.05, 0.05, T), np.zeros(T)]
+    tables = SurfaceTables(
+        q=np.zeros((T, n)),
+        depth_row=g.copy(),
+        uv=uv,
+        uv_rate=np.c_[np.full(T, 0.1 / (T * DT)), np.zeros(T)],
+    )
+    cfg = resolved_config(
+        surface_estimate=True, compression_curve=curve, contact_dissipation_s_per_m=15.0
+    )
+    law = ForceTrackingLayer(
+        times, g, g.copy(), NORMAL, 2.0e3, (0.0, 0.95), cfg, DT, surface=tables
+    ).admittance
+    true = np.array([0.004, 0.05, 0.0])
+    ctx = law.CreateDefaultContext()
+    law.desired_force_input.FixValue(ctx, [f_static])
+    for i in range(900):
+        ctx.SetTime(i * DT)
+        surface = np.r_[1.0, uv[i]] @ true
+        state = np.zeros(2 * n)
+        state[0], state[n] = surface + pad.depth(f_static), speed
+        law.measured_state_input.FixValue(ctx, state)
+        law.force_estimate_input.FixValue(ctx, f_static * (1.0 + 15.0 * speed) * NORMAL)
+        ctx.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(ctx))
+    plane = law.plane_output.Eval(ctx)
+    assert abs(plane[0] - true[0]) < 2e-4 and abs(plane[1] - true[1]) < 5e-3, plane[:3]
+    assert law._feedforward(0.5, 10.0)[1] == pytest.approx(pad.depth(10.0), rel=2e-3)
+
+
 def test_protective_stop_retracts_past_the_limit():
     """Past the force limit the layer latches a stop, with its time and force, and retracts
     at the search speed to the standoff, whatever the force target."""

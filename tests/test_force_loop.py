@@ -59,6 +59,47 @@ def test_derived_gain_settles_and_three_times_it_does_not(k):
     assert hot.max() > 1.5 * 5.0 or np.abs(hot[-100:] - 5.0).max() > 0.5
 
 
+def damped_closed_loop_force(loop, gain, stiffness, damping, target_N=1.0, seconds=3.0):
+    """As :func:`closed_loop_force`, the contact a spring and a damper (f = k delta + c
+    delta_dot): a sponge about its operating force."""
+    T = loop.period_s
+    estimate = loop.estimator()
+    delta = previous = 0.0
+    force = np.zeros(int(seconds / T))
+    for i in range(len(force)):
+        force[i] = stiffness * delta + damping * (delta - previous) / T
+        previous = delta
+        delta += T * gain * (target_N - estimate(force[i]))
+    return force
+
+
+def test_the_gain_follows_a_stiffening_damped_pad_to_its_goal():
+    """On the sponge's law (stiffer and, by Hunt and Crossley, more damped as it is
+    pressed harder) the gain derived at each goal keeps the margins asked there, and the
+    loop settles; the 5 N gain pressed to 25 N has no margin left and rings (what a gain
+    fixed for one force, or derived without the damping, would do: the chatter at 20-27 N).
+    Fails if the derivation ignored the goal's stiffness or damping."""
+    from fmil_drake.tasks.cleaning import SpongeContact
+
+    pad = SpongeContact(radius_m=0.025, modulus_Pa=1.0e5, dissipation_s_per_m=15.0)
+    gains = {}
+    for force in (5.0, 25.0):
+        k, c = pad.tangent_stiffness(force), pad.damping(force)
+        gains[force] = force_loop.admittance_gain(E_SERIES, k, 60.0, c, min_gain_margin=3.0)
+        assert force_loop.gain_margin(E_SERIES, gains[force], k, c) == pytest.approx(3.0, rel=1e-3)
+        assert force_loop.phase_margin_deg(E_SERIES, gains[force], k, c) >= 60.0
+        f = damped_closed_loop_force(E_SERIES, gains[force], k, c)
+        assert np.abs(f[-200:] - 1.0).max() < 0.01
+    assert gains[25.0] < 0.5 * gains[5.0]
+    k, c = pad.tangent_stiffness(25.0), pad.damping(25.0)
+    assert force_loop.gain_margin(E_SERIES, gains[5.0], k, c) < 1.0
+    hot = damped_closed_loop_force(E_SERIES, gains[5.0], k, c)
+    assert np.abs(hot[-200:] - 1.0).max() > 1.0
+    # Without the damping the rule would give the 25 N contact a gain past its stability.
+    undamped = force_loop.admittance_gain(E_SERIES, k, 60.0)
+    assert force_loop.gain_margin(E_SERIES, undamped, k, c) < 1.5
+
+
 @pytest.mark.parametrize("k", [3.0e3, 4.6e4])
 def test_search_speed_keeps_the_touch_down_overshoot(k):
     """At the derived search speed, the force the tool reaches before the layer's reaction

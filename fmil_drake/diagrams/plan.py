@@ -287,8 +287,14 @@ def layer_settings(
     d = np.asarray(start, float) - centre
     lever = float(np.linalg.norm(d - (d @ normal) * normal)) if task.path_on_surface else 0.0
     max_offset = cfg.max_offset_m
+    goal = scenario.reproduction_force_goal_N
+    loop_k, damping = task.contact_loop_prior(scenario, goal)
+    if cfg.compression_curve is None:
+        cfg.compression_curve = task.compression_prior(scenario)
+    if cfg.contact_dissipation_s_per_m is None:
+        cfg.contact_dissipation_s_per_m = task.dissipation_prior(scenario)
     resolved = resolve_layer_config(
-        cfg, loop, k, search_stop(cfg, threshold), scenario.reproduction_force_goal_N, lever, lever
+        cfg, loop, k, search_stop(cfg, threshold), goal, lever, lever, loop_k, damping
     )
     resolved.max_offset_m = max_offset  # (from the path: plan_reproduction)
     return resolved, loop, threshold, kalman_cfg, k

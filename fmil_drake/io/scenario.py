@@ -462,6 +462,8 @@ class Scenario:
         filled in (:data:`~fmil_drake.io.settings.PROFILE_CONTROLLER`), and the contact
         stiffness prior, where null, the task's tool's at the reproduction's force goal."""
         out = _with_profile_defaults(self.force_layer, self.sensing.profile, "force_layer")
+        if self.force_layer.derive_admittance:  # (null: derived from the contact loop)
+            out.admittance_gain = self.force_layer.admittance_gain
         if out.nominal_stiffness_N_per_m is None:
             out.nominal_stiffness_N_per_m = float(
                 task_of(self).stiffness_prior(self, self.reproduction_force_goal_N)

@@ -77,8 +77,12 @@ class ForceLayerConfig:
     #: against contact 1.0 and 0.97 N; docs/RESULTS.md).  Under e-series the rule gives the
     #: profile's value (4.9e-4 against 5e-4).
     derive_admittance: bool = False
-    #: The derived admittance gain's phase margin (deg).
+    #: The derived admittance gain's phase margin (deg), and its least gain margin (a ratio):
+    #: with a lossy tool the loop's gain stays near K_f c over a wide band
+    #: (:mod:`~fmil_drake.systems.force_loop`), where the phase margin alone does not keep it
+    #: from ringing.
     phase_margin_deg: float = 60.0
+    min_gain_margin: float = 2.0
     #: Fastest offset change of the admittance (m/s).
     max_speed: float = 0.01
     #: Offset speed while searching for the surface (no contact estimated), and while
@@ -148,6 +152,17 @@ class ForceLayerConfig:
     #: (:meth:`~fmil_drake.tasks.base.Task.stiffness_prior`, filled in by
     #: ``Scenario.force_layer_config``; :data:`DEFAULT_STIFFNESS_PRIOR_N_PER_M` for a pen).
     nominal_stiffness_N_per_m: float | None = None
+    #: The tool's compression where it is not a linear spring: ``[forces (N), depths (m)]``,
+    #: increasing, interpolated (extrapolated along the last segment).  The feed-forward depth
+    #: and the surface estimate's compression read it instead of f / k.  Null: the task's
+    #: tool's where it has one (:meth:`~fmil_drake.tasks.base.Task.compression_prior`, filled
+    #: in by the plan), else f / k.
+    compression_curve: list[list[float]] | None = None
+    #: The tool's loss (Hunt and Crossley's d, s/m): pressed at a speed v it pushes
+    #: F (1 + d v), so the surface estimate takes the compression of F / (1 + d v) (a sponge
+    #: landing at 40 mm/s pushes 60 % above its static law).  Null: the task's tool's
+    #: (:meth:`~fmil_drake.tasks.base.Task.dissipation_prior`, filled in by the plan).
+    contact_dissipation_s_per_m: float | None = None
     #: Use the contact stiffness measured by the press test of ``fmil-drake identify``
     #: (the identified model's ``contact.stiffness_N_per_m``) instead of the prior, where the
     #: sensing profile identifies its model (``sensing.friction_compensation: identified``).
@@ -425,7 +440,11 @@ class NormalOffsetAdmittance(LeafSystem):
         #: config's ``nominal_stiffness_N_per_m``.
         k = config.nominal_stiffness_N_per_m if k_nominal is None else k_nominal
         self._k = float(DEFAULT_STIFFNESS_PRIOR_N_PER_M if k is None else k)
+        curve = config.compression_curve
+        self._curve = None if curve is None else tuple(np.asarray(v, float) for v in curve)
+        self._loss = float(config.contact_dissipation_s_per_m or 0.0)
         self._draw0, self._draw1 = drawing
+        self._draw1_plan = self._draw1  # (the end moves with the plan_time input's lag)
         self._cfg = config
         self._hold_until = float(hold_until_s)
         self._retare_s = float(retare_s) if config.force_feedback else 0.0
@@ -558,19 +577,43 @@ class NormalOffsetAdmittance(LeafSystem):
         #: The insertion's state (see ``_insert_group``).
         self.insertion_output = self.DeclareStateOutputPort("insertion", self._insert_group)
 
+    def follow_path(self, first: int, tables: dict) -> None:
+        """The tables from grid row ``first`` on replaced (the online skill's re-planned
+        remainder: the path the tool now follows).  ``tables``: rows from ``first`` on of
+        ``g``, ``h``, ``plan`` and, where the layer keeps them, the surface estimate's
+        ``sq``, ``srow``, ``uv`` (with its leading 1), ``uv_rate`` (leading 0) and the drag's
+        ``drag_map``, ``drag_dir``, ``drag_full``; a table the layer does not keep is skipped."""
+        for name, rows in tables.items():
+            table = getattr(self, f"_{name}", None)
+            if isinstance(table, np.ndarray):
+                m = min(len(rows), len(table) - first)
+                table[first : first + m] = rows[:m]
+
     def _index(self, t: float) -> int:
         return min(max(int(round((t - self._lag - self._t0) / self._grid)), 0), self._last)
 
-    def _feedforward(self, t: float, f_d: float, k: float) -> tuple[float, float]:
-        """(the pressing force fed forward at ``t``: f_d while drawing else 0, the offset
-        f_t / k of the force target at ``t`` with stiffness ``k``)."""
+    def _compression(self, force: float) -> float:
+        """The tool's compression (m) pressing ``force`` (N): the compression curve where
+        given (linear past its ends), else f / k."""
+        if self._curve is None:
+            return force / self._k
+        F, D = self._curve
+        if force >= F[-1]:
+            return float(D[-1] + (force - F[-1]) * (D[-1] - D[-2]) / (F[-1] - F[-2]))
+        if force <= F[0]:
+            return float(D[0] + (force - F[0]) * (D[1] - D[0]) / (F[1] - F[0]))
+        return float(np.interp(force, F, D))
+
+    def _feedforward(self, t: float, f_d: float) -> tuple[float, float]:
+        """(the pressing force fed forward at ``t``: f_d while drawing else 0, the
+        compression of the force target at ``t``)."""
         if self._draw0 <= t <= self._draw1:
-            return f_d, max(f_d, self._cfg.touch_force_N) / k
+            return f_d, self._compression(max(f_d, self._cfg.touch_force_N))
         if t < self._draw0:
-            return 0.0, self._cfg.touch_force_N / k  # the approach's light touch
+            return 0.0, self._compression(self._cfg.touch_force_N)  # the light touch
         lift = self._cfg.lift_time_s  # lifting off: the depth fades
         fade = max(0.0, 1.0 - (t - self._draw1) / lift) if lift > 0 else 0.0
-        return 0.0, fade * self._cfg.touch_force_N / k
+        return 0.0, fade * self._compression(self._cfg.touch_force_N)
 
     def _outputs_for(
         self,
@@ -590,7 +633,7 @@ class NormalOffsetAdmittance(LeafSystem):
         force along the planned motion."""
         n = self._n
         c = self._correction
-        pressing, delta_ff = self._feedforward(t, f_d, self._k)
+        pressing, delta_ff = self._feedforward(t, f_d)
         if stopped:
             pressing, delta_ff = 0.0, 0.0
         halt = stopped and self._plan is not None
@@ -653,10 +696,13 @@ class NormalOffsetAdmittance(LeafSystem):
     ) -> np.ndarray:
         """One Kalman update of the plane from where the tool is now: the measured depth
         (the planned joints' depth row times the measured joints' change, at the time the
-        measurement was taken) less the force's compression f_hat / k."""
+        measurement was taken) less the force's compression (f_hat / k, or the curve's)."""
         k = self._index(t - self._age)
-        q = self.measured_state_input.Eval(context)[: self._n]
-        depth = self._srow[k] @ (q - self._sq[k]) - f_hat / self._k
+        x = self.measured_state_input.Eval(context)
+        q = x[: self._n]
+        if self._loss > 0:  # the static part of a lossy contact's force
+            f_hat = f_hat / max(1.0 + self._loss * (self._srow[k] @ x[self._n :]), 0.5)
+        depth = self._srow[k] @ (q - self._sq[k]) - self._compression(f_hat)
         phi = self._uv[k]
         theta = plane[:3]
         P = plane[3:12].reshape(3, 3) + self._Q
@@ -693,7 +739,7 @@ class NormalOffsetAdmittance(LeafSystem):
         if out[0] == 1:
             # Lift to standoff_margin_m above the surface found, speeding up and slowing down
             # at the search's acceleration (no step in the joints' reference velocity).
-            left = depth - (out[5] - c.touch_force_N / self._k - c.standoff_margin_m)
+            left = depth - (out[5] - self._compression(c.touch_force_N) - c.standoff_margin_m)
             if left <= 2.0 * self._search_accel * self._dt**2:
                 out[0], out[2], out[3], out[4] = 2.0, 0.0, 0.0, t
                 rate = 0.0
@@ -806,6 +852,7 @@ class NormalOffsetAdmittance(LeafSystem):
         t = context.get_time()
         if self.plan_time_input.HasValue(context):  # the reference behind the clock
             self._lag = t - float(self.plan_time_input.Eval(context)[0])
+            self._draw1 = self._draw1_plan + self._lag
         state = context.get_discrete_state()  # (one read of the groups)
         x = state.value(self._offset_group)
         plane = state.value(self._plane_group)
@@ -947,7 +994,7 @@ class NormalOffsetAdmittance(LeafSystem):
                 if self._retare_s > 0 and phase == 3 and t < self._draw0:
                     # Landing again where the surface was found: down to the landing speed
                     # over the last of the gap (the touch-down at search speed once is enough).
-                    gap = max(tare[5] - c.touch_force_N / self._k - depth_now, 0.0)
+                    gap = max(tare[5] - self._compression(c.touch_force_N) - depth_now, 0.0)
                     speed = min(
                         speed, self._landing_speed + np.sqrt(2.0 * self._search_accel * gap)
                     )
@@ -1109,6 +1156,8 @@ def resolve_layer_config(
     force_goal_N: float,
     start_lever_m: float,
     max_lever_m: float,
+    loop_stiffness: float | None = None,
+    damping: float = 0.0,
 ) -> ForceLayerConfig:
     """``config`` with its derived fields filled in (those it leaves null): the admittance
     gain, the search speed, the standoff and the offset's bound
@@ -1116,7 +1165,10 @@ def resolve_layer_config(
     :class:`~fmil_drake.systems.force_loop.ContactLoop`; ``stiffness``: the contact stiffness
     the layer assumes (N/m); ``threshold_N``: the contact threshold; ``start_lever_m`` and
     ``max_lever_m``: the path's start point's and farthest point's distance from the assumed
-    surface's centre (m)."""
+    surface's centre (m).  The admittance's loop sees the contact's tangent stiffness and
+    damping at the force goal (``loop_stiffness``, N/m, null: ``stiffness``; ``damping``,
+    N s/m): a pad that stiffens and damps with the force gets the gain that keeps its
+    margins there."""
     from dataclasses import replace
 
     from . import force_loop
@@ -1125,7 +1177,11 @@ def resolve_layer_config(
     changes = {}
     if c.admittance_gain is None:
         changes["admittance_gain"] = force_loop.admittance_gain(
-            loop, stiffness, c.phase_margin_deg
+            loop,
+            stiffness if loop_stiffness is None else loop_stiffness,
+            c.phase_margin_deg,
+            damping,
+            c.min_gain_margin,
         )
     if c.search_speed is None:
         overshoot = (

@@ -5,17 +5,23 @@ The force layer closes a loop through the world: its offset moves the tool into 
 the force after the measurement's age, and the layer integrates the error.  Per control
 period T, with the layer's output one period ahead and the measurement ``d`` periods old:
 
-    L(z) = K_f k T / (z - 1) * z^-(d + 1) * O(z) * F(z)
+    L(z) = K_f T / (z - 1) * (k + c (1 - z^-1) / T) * z^-(d + 1) * O(z) * F(z)
 
 where O is the observer's first-order pole (its trapezoidal rate, as the Kalman filter
 models it) and F the steady-state Kalman filter from the observer's output to the estimate.
+The contact is a spring k with a damper c: a lossy tool's force grows with the speed it is
+pressed at (Hunt and Crossley's law, c = d F: proportional to the force), so past k / c the
+loop's gain stops falling with the frequency (K_f c), and only the estimate's filters bring it
+under 1: a soft pad pressed hard (c large) chatters where a pen (c K_f small) does not.
 The joint controller is taken as exact (its tracking error is well under the contact's
 compression); the margin covers it.
 
 From that model, nothing tuned per scenario:
 
 - the admittance gain K_f is the largest that keeps ``phase_margin_deg`` of phase margin
-  (:func:`admittance_gain`): one rule for a pen (5e4 N/m) and a sponge (3e3 N/m);
+  at every gain crossover (:func:`admittance_gain`), with the contact's stiffness and damping
+  at the force goal: one rule for a pen (5e4 N/m) and a sponge (3e3 N/m, stiffening and
+  damped in proportion to the force);
 - the search speed is the fastest whose touch-down overshoots the contact threshold by at
   most the allowed force, given how long the estimate takes to show a contact
   (:func:`detection_delay_s`, :func:`search_speed`);
@@ -78,9 +84,15 @@ class ContactLoop:
         step = self.estimator()
         return np.array([step(f) for f in np.asarray(force, float)])
 
-    def open_loop(self, w: np.ndarray, gain: float, stiffness: float) -> np.ndarray:
-        """L(e^{jwT}) for the admittance ``gain`` (m/(N s)) and contact ``stiffness``."""
-        return gain * stiffness * self._shape(np.asarray(w, float))
+    def open_loop(
+        self, w: np.ndarray, gain: float, stiffness: float, damping: float = 0.0
+    ) -> np.ndarray:
+        """L(e^{jwT}) for the admittance ``gain`` (m/(N s)), the contact ``stiffness`` (N/m)
+        and its ``damping`` (N s/m)."""
+        w = np.asarray(w, float)
+        z = np.exp(1j * w * self.period_s)
+        contact = stiffness + damping * (1.0 - 1.0 / z) / self.period_s
+        return gain * contact * self._shape(w)
 
     def _shape(self, w: np.ndarray) -> np.ndarray:
         """L / (K_f k) on the frequencies ``w`` (rad/s), vectorized over them."""
@@ -96,32 +108,75 @@ class ContactLoop:
         return T / (z - 1.0) * z ** (-self.delay_periods) * (1.0 - a) / (z - a) * filt
 
 
-def phase_margin_deg(loop: ContactLoop, gain: float, stiffness: float) -> float:
-    """Phase margin (deg) of the contact loop at its first gain crossover, the phase
-    unwrapped from the integrator's -90 deg at low frequency (-180: no crossover below the
-    Nyquist frequency, the gain is too high for any margin)."""
-    T = loop.period_s
-    w = np.geomspace(1e-2, np.pi / T * 0.999, 1500)
-    L = loop.open_loop(w, gain, stiffness)
-    below = np.flatnonzero(np.abs(L) < 1.0)
-    if not below.size:
-        return -180.0
+def _frequencies(loop: ContactLoop) -> np.ndarray:
+    return np.geomspace(1e-2, np.pi / loop.period_s * 0.999, 1500)
+
+
+def _margins(L: np.ndarray) -> tuple[float, float]:
+    """(phase margin (deg), gain margin) of the open loop ``L`` on :func:`_frequencies`."""
+    under = np.abs(L) < 1.0
     phase = np.degrees(np.unwrap(np.angle(L)))
-    return float(phase[below[0]] + 180.0)
+    if not under[-1]:
+        pm = -180.0
+    else:
+        cross = np.flatnonzero(under & ~np.concatenate([[False], under[:-1]]))
+        pm = float(np.min(phase[cross]) + 180.0)
+    turns = np.floor((phase + 180.0) / 360.0)
+    at = np.flatnonzero(np.diff(turns) != 0) + 1
+    gm = float(1.0 / np.abs(L[at]).max()) if at.size else float("inf")
+    return pm, gm
 
 
-def admittance_gain(loop: ContactLoop, stiffness: float, margin_deg: float) -> float:
+def phase_margin_deg(
+    loop: ContactLoop, gain: float, stiffness: float, damping: float = 0.0
+) -> float:
+    """Phase margin (deg) of the contact loop: the least over its gain crossovers (where
+    |L| falls through 1; with damping it may rise again), the phase unwrapped from the
+    integrator's -90 deg at low frequency (-180: |L| is not under 1 at the Nyquist
+    frequency, the gain is too high for any margin)."""
+    return _margins(loop.open_loop(_frequencies(loop), gain, stiffness, damping))[0]
+
+
+def gain_margin(loop: ContactLoop, gain: float, stiffness: float, damping: float = 0.0) -> float:
+    """Gain margin of the contact loop: the least 1 / |L| where its phase passes through
+    -180 deg (modulo 360; inf where it never does below the Nyquist frequency)."""
+    return _margins(loop.open_loop(_frequencies(loop), gain, stiffness, damping))[1]
+
+
+def crossover_rad_s(
+    loop: ContactLoop, gain: float, stiffness: float, damping: float = 0.0
+) -> float:
+    """The contact loop's first gain crossover (rad/s): its bandwidth."""
+    w = _frequencies(loop)
+    under = np.flatnonzero(np.abs(loop.open_loop(w, gain, stiffness, damping)) < 1.0)
+    return float(w[under[0]]) if under.size else float(w[-1])
+
+
+def admittance_gain(
+    loop: ContactLoop,
+    stiffness: float,
+    margin_deg: float,
+    damping: float = 0.0,
+    min_gain_margin: float = 1.0,
+) -> float:
     """The admittance gain K_f (m/(N s)) that leaves the contact loop ``margin_deg`` of
-    phase margin with contact stiffness ``stiffness`` (N/m): bisection on log K_f (the
-    margin falls as the gain rises)."""
+    phase margin and at least ``min_gain_margin`` of gain margin with contact stiffness
+    ``stiffness`` (N/m) and damping ``damping`` (N s/m): bisection on log K_f (the margins
+    fall as the gain rises).  The gain margin matters with damping: there |L| stays near
+    K_f c over a wide band, and a loop with 60 deg at its crossover may still ring where its
+    phase passes -180 deg with |L| just under 1."""
     if not stiffness > 0:
         raise ValueError(
             f"admittance_gain: the contact stiffness must be positive, got {stiffness!r}"
         )
+    if not damping >= 0:
+        raise ValueError(f"admittance_gain: the damping must be >= 0, got {damping!r}")
+    unit = loop.open_loop(_frequencies(loop), 1.0, stiffness, damping)  # (L is K_f times it)
     lo, hi = 1e-9, 1.0
     for _ in range(60):
         mid = np.sqrt(lo * hi)
-        if phase_margin_deg(loop, mid, stiffness) > margin_deg:
+        pm, gm = _margins(mid * unit)
+        if pm > margin_deg and gm > min_gain_margin:
             lo = mid
         else:
             hi = mid

@@ -117,6 +117,23 @@ class Task:
 
         return DEFAULT_STIFFNESS_PRIOR_N_PER_M
 
+    def contact_loop_prior(self, scenario, force_N: float) -> tuple[float | None, float]:
+        """The contact as the force layer's loop sees it pressing ``force_N``: its tangent
+        stiffness (N/m; None: the stiffness the layer assumes) and its damping (N s/m), a
+        prior of the tool's, never the simulator's material.  A pen: a linear spring whose
+        damping does not limit the loop."""
+        return None, 0.0
+
+    def dissipation_prior(self, scenario) -> float:
+        """The tool's contact loss (Hunt and Crossley's d, s/m; the force layer's
+        ``contact_dissipation_s_per_m``), a prior of the tool's: 0 (a pen's does not matter)."""
+        return 0.0
+
+    def compression_prior(self, scenario) -> list[list[float]] | None:
+        """The tool's compression curve ``[forces (N), depths (m)]`` where it is not a linear
+        spring (the force layer's ``compression_curve``), a prior of the tool's; None: f / k."""
+        return None
+
     def scenario_defaults(self, data: dict) -> dict:
         """The task's own values for the shared sections (the force layer's for its tool,
         its checks' limits, the contact model, the identification's press test, ...), as

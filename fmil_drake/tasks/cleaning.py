@@ -96,10 +96,14 @@ class SpongeContact:
 
     radius_m: float
     modulus_Pa: float
+    #: Hunt and Crossley's dissipation d (s/m): the force pressed at a speed v is F (1 + d v),
+    #: a damper of d F (N s/m) in the force layer's loop.
+    dissipation_s_per_m: float = 0.0
 
     @classmethod
     def from_tool(cls, url: str) -> SpongeContact:
-        """The tool model's compliant hydroelastic sphere (its ``hydroelastic_modulus``)."""
+        """The tool model's compliant hydroelastic sphere (its ``hydroelastic_modulus`` and
+        ``hunt_crossley_dissipation``)."""
         return _sponge_contact(url)
 
     def force(self, depth: float) -> float:
@@ -133,6 +137,10 @@ class SpongeContact:
         d = self.depth(force)
         return float(2 * np.pi * self.modulus_Pa * (self.radius_m - d) * d / self.radius_m)
 
+    def damping(self, force: float) -> float:
+        """dF/dv at ``force`` (N s/m): d F."""
+        return float(self.dissipation_s_per_m * max(float(force), 0.0))
+
     def pressing_radius(self, force: float, pressure: float) -> float:
         """Radius (m) of the part of the patch pressing at least ``pressure`` (Pa)."""
         h = self.radius_m - self.depth(force)
@@ -161,9 +169,15 @@ def _sponge_contact(url: str) -> SpongeContact:
             and isinstance(shape, Sphere)
             and props.HasProperty("hydroelastic", "hydroelastic_modulus")
         ):
+            d = (
+                props.GetProperty("material", "hunt_crossley_dissipation")
+                if props.HasProperty("material", "hunt_crossley_dissipation")
+                else 0.0
+            )
             return SpongeContact(
                 float(shape.radius()),
                 float(props.GetProperty("hydroelastic", "hydroelastic_modulus")),
+                float(d),
             )
     raise InputError(
         f"{url}: no compliant hydroelastic sphere (drake:hydroelastic_modulus) "
@@ -565,6 +579,27 @@ class CleaningTask(Task):
         the law's force grows with the depth's square, so the prior follows the goal)."""
         return self.sponge(scenario).secant_stiffness(max(float(force_N), 0.1))
 
+    def contact_loop_prior(self, scenario, force_N: float) -> tuple[float | None, float]:
+        """The sponge's law at ``force_N``: its tangent stiffness and its damping, both
+        growing with the force (at 27 N 1.3 and 2.7 times those at 10 N): the admittance
+        derived from them keeps the loop's margins at any goal."""
+        sponge = self.sponge(scenario)
+        force = max(float(force_N), 0.1)
+        return sponge.tangent_stiffness(force), sponge.damping(force)
+
+    def dissipation_prior(self, scenario) -> float:
+        """The sponge's Hunt and Crossley dissipation (the tool model's)."""
+        return self.sponge(scenario).dissipation_s_per_m
+
+    def compression_prior(self, scenario) -> list[list[float]]:
+        """The sponge's law, depth against force, to 80 % of its radius: the force grows
+        with the depth's square at first, so f / k at one stiffness is too deep at light
+        forces and too shallow past the goal, and the surface estimate took the difference
+        for the surface's tilt."""
+        sponge = self.sponge(scenario)
+        depths = np.linspace(0.0, 0.8 * sponge.radius_m, 161)
+        return [[sponge.force(d) for d in depths], depths.tolist()]
+
     def scenario_defaults(self, data: dict) -> dict:
         """A sponge wiping a table: hydroelastic contact (the patches are what the coverage
         counts); the force layer's settings for the soft pad; the verdict's cleaning limits;
@@ -577,14 +612,23 @@ class CleaningTask(Task):
             # The sponge meets the surface in a contact patch (the pen and the arm keep point
             # contact: they have no hydroelastic properties).
             "simulation": {"contact_model": "hydroelastic_with_fallback"},
-            # The admittance is set for the pad's tangent stiffness at 10 N (2.9e3 N/m: a
-            # contact loop of about 12 rad/s); the pen's 1e-3 would give it 3 rad/s, and
-            # 0.006 (18 rad/s) let the force and the sensorless estimate oscillate at 13-17 Hz
-            # under e-series.  The pad starts 15 mm above the assumed surface, searches at
-            # 20 mm/s (it touches down with about 0.4 N of overshoot) and its offset may reach
-            # 30 mm (docs/RESULTS.md, "Cleaning").
+            # The admittance is derived from the contact loop with the pad's tangent
+            # stiffness and damping at the force goal (contact_loop_prior): the foam's force
+            # grows with its speed in proportion to the force (Hunt and Crossley), so a fixed
+            # gain that suits 10 N rings at 13 Hz at 20-27 N.  A gain margin of 3: at 10 N
+            # 0.004 (margin 2.7) tracks, 0.006 (1.8) let the force and the sensorless
+            # estimate oscillate at 13-17 Hz under e-series.  The pad starts 15 mm above the
+            # assumed surface, searches at 20 mm/s (it touches down with about 0.4 N of
+            # overshoot) and its offset may reach 30 mm (docs/RESULTS.md, "Cleaning").  The
+            # surface estimate's per-sample noise: the pad's compression is read through the
+            # estimate (1-2 N off against 3.6 kN/m: 0.3-0.5 mm), an error that holds for about
+            # 0.1 s, 50 updates: 0.3 mm x sqrt(50), 2 mm a sample.  At the pen's 0.2 mm the
+            # fit took it for the surface's tilt over the first millimetres of each wipe (its
+            # slopes at their 10 deg bound, a tilted 20 N wipe 1.5 N RMS off).
             "force_layer": {
-                "admittance_gain": 0.004,
+                "derive_admittance": True,
+                "min_gain_margin": 3.0,
+                "surface_noise_m": 0.002,
                 "standoff_m": 0.015,
                 "search_speed": 0.02,
                 "max_speed": 0.02,
