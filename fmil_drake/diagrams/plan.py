@@ -174,6 +174,16 @@ def real_board_scenario(scenario: Scenario) -> Scenario:
     return task_of(scenario).reproduction_world(real)
 
 
+def reproduction_world(scenario: Scenario) -> Scenario:
+    """The reproduction's real world: :func:`real_board_scenario`, with any obstacle that
+    appears while the skill runs (``obstacle_appears`` events) an object in it from the
+    start (the plan does not know of it; perception reports it at its time)."""
+    from ..io.events import with_appeared
+
+    real = real_board_scenario(scenario)
+    return with_appeared(real) or real
+
+
 def generation_kwargs(
     scenario: Scenario, skill: ForceMotionSkill, timeline: Timeline | None = None
 ) -> dict:
@@ -534,12 +544,71 @@ class OnlinePlan:
     pen_rotation: np.ndarray
     surface: tuple | None
     q0: np.ndarray
+    #: How the remainder is re-planned when perception reports an obstacle (scenario events
+    #: ``obstacle_appears``), or None: nothing to re-plan.
+    replan: OnlineReplan | None = None
     #: The phase coupling's tool and force bounds (m, N; :func:`coupling_force_bound`), and
     #: whether a detected push gates the force estimate (``reproduction.phase_coupling`` or
     #: ``push_detection``).
     tip_bound_m: float | None = None
     force_bound_N: float | None = None
     push_gate: bool = False
+
+
+@dataclass
+class OnlineReplan:
+    """What the online re-planning around a reported obstacle is built from (as the offline
+    refinement's, :func:`generation_kwargs`): the obstacles known before the run, the
+    clearance the whole arm must keep (m: ``d_min_m`` plus the margin), the plane the detour
+    keeps to (None: in space), the start posture the arm's joint path is solved from, the
+    skill's detour, enhancement-node and steering settings and canonical system, and the
+    latency budget (s): the new plan takes over that long after the report."""
+
+    known: list
+    required_m: float
+    plane_normal: np.ndarray | None
+    q_start: np.ndarray
+    detour: object
+    nodes: object
+    steering: object
+    canonical: object
+    latency_s: float
+    #: The scripted perception's reports [(at_s, ObstacleConfig)]: the scenario's events,
+    #: played on the loop's input port at their times (the planning does not read them).
+    reports: list = dataclasses.field(default_factory=list)
+
+
+def online_replan(scenario: Scenario, skill: ForceMotionSkill) -> OnlineReplan | None:
+    """:class:`OnlineReplan` of a scenario where an obstacle appears (None elsewhere, or with
+    ``reproduction.obstacle_refinement`` off)."""
+    from dataclasses import asdict
+
+    from ..errors import InputError
+    from ..io.events import appearing_obstacles
+    from ..io.scenario import task_of
+    from ..learning.augmented import AugmentationConfig
+
+    rep = scenario.reproduction
+    if not appearing_obstacles(scenario.events) or not rep.obstacle_refinement:
+        return None
+    if not (rep.replan_latency_s >= 0.0):
+        raise InputError(
+            f"reproduction.replan_latency_s: expected >= 0 s, got {rep.replan_latency_s!r}"
+        )
+    cfg = skill.config
+    _, n = assumed_board(scenario)
+    return OnlineReplan(
+        known=copy.deepcopy(list(scenario.obstacles)),
+        required_m=float(scenario.d_min_m + rep.clearance_margin_m),
+        plane_normal=np.asarray(n, float) if task_of(scenario).path_on_surface else None,
+        q_start=np.asarray(start_posture(scenario.teaching_slice()), float),
+        detour=cfg.detour,
+        nodes=AugmentationConfig(**{**asdict(cfg.avoidance), "seed": cfg.seed}),
+        steering=cfg.steering,
+        canonical=skill.motion.canonical,
+        latency_s=float(rep.replan_latency_s),
+        reports=[(t, copy.deepcopy(o)) for t, o in appearing_obstacles(scenario.events)],
+    )
 
 
 def uses_online_skill(scenario: Scenario) -> bool:
@@ -605,6 +674,7 @@ def online_plan(scenario: Scenario, skill: ForceMotionSkill, plan: ReproductionP
         if task.path_on_surface
         else None,
         q0=q0.copy(),
+        replan=online_replan(scenario, skill),
         tip_bound_m=float(scenario.checks.max_tip_path_error_m),
         force_bound_N=coupling_force_bound(scenario),
         push_gate=bool(rep.push_detection or rep.phase_coupling),

@@ -28,6 +28,7 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource, Vector
 
 from ..io.scenario import Scenario
 from ..learning import ForceMotionSkill
+from ..learning.obstacles import Sphere
 from ..systems.contact_truth import PenTipSphere, pen_contact_truth_from_log
 from ..systems.force_kalman_filter import ForceKalmanFilter
 from ..systems.force_layer import ForceTrackingLayer
@@ -52,6 +53,7 @@ from .plan import (  # noqa: F401  (re-exported: the planning's functions lived 
     planned_mass_matrices,
     real_board_scenario,
     reproduction_observer_model,
+    reproduction_world,
     start_pose_gains,
     start_pose_inertia,
     start_pose_mass_matrix,
@@ -134,7 +136,7 @@ def reproduction_station(scenario: Scenario, plan: ReproductionPlan) -> Station:
     return station_for(
         scenario,
         StationOptions(
-            world=real_board_scenario(scenario),
+            world=reproduction_world(scenario),
             model=make_plant_model(scenario.cell()),
             observer_model=reproduction_observer_model(scenario, plan.identified),
             observer_friction=plan.observer_friction,
@@ -155,6 +157,7 @@ def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
     o = plan.online
     skill = OnlineSkill(o.forcing, o.tau, o.alpha, o.beta, o.goal_gain, o.coupling_gain)
     period = plan.control_period_s
+    replan = getattr(o, "replan", None)
     generator = builder.AddNamedSystem(
         "online_skill_generator",
         OnlineSkillGenerator(
@@ -162,8 +165,17 @@ def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
             OnlineState.from_vector(o.start, skill.dims),
             period,
             drawing_start_s=plan.timeline.drawing_start,
+            replanner=None if replan is None else _remainder_replanner(station, plan),
+            replan_latency_s=0.0 if replan is None else replan.latency_s,
         ),
     )
+    if replan is not None:  # perception: the obstacle set, from a scripted source
+        from ..systems.perception import ScriptedObstacleSource
+
+        seen = builder.AddNamedSystem(
+            "perception", ScriptedObstacleSource(replan.known, replan.reports)
+        )
+        builder.Connect(seen.obstacles_output, generator.obstacles_input)
     kin = ChainKinematics.from_plant(station.model, station.model.GetFrameByName("tool_tip"))
     ik = OnlineTipIK(kin, o.pen_rotation)
     if o.surface is not None:
@@ -203,6 +215,157 @@ def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
         )
         builder.Connect(told.get_output_port(), generator.goal_input)
     return generator, reference
+
+
+def _remainder_replanner(station: Station, plan: ReproductionPlan):
+    """``replan(skill, state, obstacles) -> (skill or None, info)``: the remainder refined
+    around the reported obstacles (:func:`~fmil_drake.learning.online.refine_remainder`),
+    measured on the whole arm (:class:`~fmil_drake.world.arm_clearance.ArmClearance`, built
+    here once: the robot's sphere sets; the obstacles set per report) on the assumed surface.
+    At the first report its joint path starts from the plan's joints along the remainder
+    (the skill still the plan's), later ones from scratch.  It also computes the force
+    layer's tables along the new path (the generator hands them over at the switch)."""
+    from ..io.scenario import obstacle_covers
+    from ..learning.obstacles import ObstacleAvoidanceError
+    from ..learning.online import refine_remainder
+    from ..world.arm_clearance import arm_clearance_for
+
+    o, r = plan.online, plan.online.replan
+    clearance = arm_clearance_for(_cell_of(station.world), q_start=r.q_start)
+    if o.surface is not None:
+        clearance.board_centre = np.asarray(o.surface[0], float)
+        clearance.normal = np.asarray(o.surface[1], float)
+
+    # The force layer's tables along the re-planned remainder (as _offline_plan makes them
+    # along the plan): the joints at the detour's check rows (warm Newton, the clearance
+    # model's), interpolated onto the layer's grid.
+    from ..systems.force_layer import drag_tables, normal_offset_maps
+    from ..world.scene import board_pose
+
+    k_start = plan.timeline.index(plan.timeline.drawing_start)
+    n = np.asarray(plan.normal, float)
+    stride = max(1, r.detour.check_stride)
+    axes = None
+    if o.surface is not None:
+        axes = board_pose(o.surface[0], n).rotation().matrix()[:, :2]
+    cfg = plan.layer
+
+    def layer_tables(res):
+        p, v = res.refined, res.velocity
+        if o.surface is not None:
+            c = np.asarray(o.surface[0], float)
+            p = p - ((p - c) @ n)[:, None] * n
+            v = v - (v @ n)[:, None] * n
+        M = len(p)
+        idx = np.unique(np.append(np.arange(0, M, stride), M - 1))
+        q_idx = clearance.joint_path(p[idx])
+        J_idx = clearance.kin.jacobian(q_idx)
+        g_idx, h_idx = normal_offset_maps(clearance.kin, q_idx, n, jacobian=J_idx)
+        rows = np.arange(M)
+        j = np.clip(np.searchsorted(idx, rows, side="right") - 1, 0, len(idx) - 2)
+        w = (rows - idx[j]) / (idx[j + 1] - idx[j])
+
+        def lerp(a):
+            wb = w.reshape((-1,) + (1,) * (a.ndim - 1))
+            return (1.0 - wb) * a[j] + wb * a[j + 1]
+
+        q, g, h = lerp(q_idx), lerp(g_idx), lerp(h_idx)
+        dt = plan.timeline.time_step
+        qd = np.gradient(q, dt, axis=0)
+        out = {"g": g, "h": h, "plan": np.hstack([q, qd, np.gradient(qd, dt, axis=0)])}
+        if axes is not None:
+            uv = (p - np.asarray(o.surface[0], float)) @ axes
+            out.update(
+                sq=q,
+                srow=h,
+                uv=np.c_[np.ones(M), uv],
+                uv_rate=np.c_[np.zeros(M), v @ axes],
+            )
+            if cfg.drag_min_speed_m_s:
+                drag = drag_tables(J_idx, v[idx], cfg.drag_min_speed_m_s)
+                speed = np.linalg.norm(v, axis=1)  # drag_tables' direction, every row
+                scale = np.minimum(speed / cfg.drag_min_speed_m_s, 1.0) / np.maximum(speed, 1e-12)
+                full = v * scale[:, None]
+                out.update(
+                    drag_map=lerp(drag.torque_map),
+                    drag_dir=full,
+                    drag_full=np.linalg.norm(full, axis=1) >= 1.0 - 1e-9,
+                )
+        return k_start + res.first, out
+
+    first_report = [True]
+
+    def replan(skill, state, obstacles):
+        covers, owner = obstacle_covers(obstacles)
+        clearance.set_obstacles(covers, owner)
+        if first_report[0]:  # the skill is still the plan's: its joints are known
+            first_report[0] = False
+            n_grid = len(o.forcing) - 1
+            k0 = min(int(np.ceil(state.s * n_grid - 1e-9)), n_grid - 2)
+            M = n_grid - k0 + 1
+            idx = k0 + np.unique(np.append(np.arange(0, M, stride), M - 1))
+            clearance.prime(
+                plan.generated.position[idx], plan.joints.q[k_start + idx], o.pen_rotation
+            )
+        spheres = [Sphere(np.asarray(c, float), float(rad)) for c, rad in covers]
+        try:
+            res = refine_remainder(
+                skill,
+                state,
+                clearance,
+                r.required_m,
+                spheres,
+                r.plane_normal,
+                r.canonical,
+                r.detour,
+                r.nodes,
+                r.steering,
+            )
+        except ObstacleAvoidanceError as e:  # the remainder's start too close: no detour
+            return None, {"nodes": 0, "met": False, "clearance_m": None, "error": str(e)}
+        tables = None if res.forcing is None else layer_tables(res)
+        info = {
+            "layer_tables": tables,
+            "nodes": int(res.nodes),
+            "met": bool(res.met),
+            "clearance_m": float(next(h.metric for h in res.history if h.nodes == res.nodes)),
+            "clearance_by_nodes_m": [float(h.metric) for h in res.history],
+            "first_sample": int(res.first),
+            "refined": res.refined,
+            "unrefined": res.unrefined,
+        }
+        return (None if res.forcing is None else skill.with_forcing(res.forcing)), info
+
+    _warm_up(replan, plan)
+    first_report[0] = True  # (the warm-up's does not count)
+    return replan
+
+
+def _warm_up(replan, plan: ReproductionPlan) -> None:
+    """One re-planning before the run, around a made-up sphere on the path's middle (its
+    result dropped): what loads on a first call (compiled kernels, caches) loads here, so
+    that the timed re-planning in the loop measures the planning itself, as on a robot whose
+    planner is up before the task starts."""
+    from ..io.scenario import ObstacleConfig
+    from ..learning.online import OnlineSkill, OnlineState
+
+    o = plan.online
+    skill = OnlineSkill(o.forcing, o.tau, o.alpha, o.beta, o.goal_gain, o.coupling_gain)
+    start = OnlineState.from_vector(o.start, skill.dims)
+    k = len(plan.generated.t) // 2
+    radius = 0.03
+    centre = plan.generated.position[k] - radius * np.asarray(plan.normal, float)
+    ball = ObstacleConfig(center=[float(v) for v in centre], radius=radius)
+    try:
+        replan(skill, start, tuple(o.replan.known) + (ball,))
+    except Exception:  # noqa: BLE001  (a warm-up: whatever it meets, the run decides)
+        pass
+
+
+def _cell_of(world):
+    """The world's cell (a :class:`~fmil_drake.io.scenario.Cell`), from a scenario or a cell."""
+    cell = getattr(world, "cell", None)
+    return cell() if callable(cell) else world
 
 
 def _add_push_detection(
@@ -367,6 +530,13 @@ def build_reproduction(
         push, filtered = _add_push_detection(builder, station, plan, filtered, desired_force)
     if online is not None and plan.online.coupling_gain > 0:
         coupling = _add_phase_coupling(builder, online, layer, station, plan, push, filtered)
+    if online is not None and getattr(plan.online, "replan", None) is not None:
+
+        def follow(entry, layer=layer):  # the layer's tables follow the new plan's path
+            if entry.get("layer_tables") is not None:
+                layer.admittance.follow_path(*entry["layer_tables"])
+
+        online.on_switch = follow
     builder.Connect(filtered, layer.force_estimate_input)
     builder.Connect(measured, layer.measured_state_input)
     builder.Connect(layer.reference_output, controller.desired_input)

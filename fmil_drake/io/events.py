@@ -14,10 +14,20 @@ and is one of:
     world frame; in the surface's plane for a task that draws on one): the online skill
     (``reproduction.online``) reads it on an input port at its next update and its goal
     dynamics take the rest of the motion there.
-``obstacle_appears``, ``obstacle_moves``, ``surface_moves``
-    what perception would report.  Re-planning the remainder around them (the enhancement
-    nodes online) is not built: a scenario naming one is refused (exit 2, naming the event)
-    rather than run as if the skill reacted.
+``obstacle_appears``
+    an obstacle (a sphere, ``box`` or ``cylinder``, as in ``obstacles``) is there from
+    ``at_s`` on: a real object in the plant from the start (nothing touches it before: the
+    clearance and contact checks count it from ``at_s``), unknown to the plan.  Perception
+    reports it at ``at_s`` on an input port (a scripted source, not the simulator): the online
+    skill re-plans the remainder around it from its state of the moment, the detour learned by
+    enhancement nodes and measured on the whole arm as offline, and switches to the new plan
+    ``reproduction.replan_latency_s`` later (the old plan in force until then); the measured
+    re-planning time is reported and held to that budget.  With ``reproduction.online: false``
+    nothing reacts to it (the comparison run).
+``obstacle_moves``, ``surface_moves``
+    what perception would report.  Re-planning around a moved obstacle or surface is not
+    built: a scenario naming one is refused (exit 2, naming the event) rather than run as if
+    the skill reacted.
 
 The run's ``metrics.json`` reports each event (``events``: kind, time, the re-planning's
 latency where there is one, the clearance after it and the force error during it).
@@ -41,7 +51,7 @@ PUSHABLE_LINKS = (
 #: The largest push force (N) and duration (s) accepted: a person's push, not a collision.
 MAX_PUSH_N = 200.0
 MAX_PUSH_S = 5.0
-#: The perception events the online re-planning would take (refused until it exists).
+#: The perception events (obstacle_moves and surface_moves refused: nothing re-plans them).
 PLANNED_KINDS = ("obstacle_appears", "obstacle_moves", "goal_moves", "surface_moves")
 
 
@@ -114,11 +124,16 @@ def validate_events(events: list, run_s: float | None = None) -> None:
                     f"{where}.goal_moves.shift_m: expected 3 numbers (m, world frame)"
                 )
             continue
+        if kind == "obstacle_appears":
+            from .scenario import _check_obstacle
+
+            _check_obstacle(f"{where}.obstacle_appears", e.obstacle_appears)
+            continue
         if kind != "push":
             raise InputError(
-                f"{where}.{kind}: the skill's online re-planning around new "
+                f"{where}.{kind}: the skill's online re-planning around moved "
                 "obstacles or surfaces is not built, so nothing would react to "
-                "it; push and goal_moves events run"
+                "it; push, goal_moves and obstacle_appears events run"
             )
         p = e.push
         if p.link not in PUSHABLE_LINKS:
@@ -139,3 +154,22 @@ def validate_events(events: list, run_s: float | None = None) -> None:
             )
         if p.point_m is not None and len(p.point_m) != 3:
             raise InputError(f"{where}.push.point_m: expected 3 numbers (m, the link's frame)")
+
+
+def appearing_obstacles(events: list) -> list[tuple[float, object]]:
+    """``[(at_s, ObstacleConfig)]`` of the ``obstacle_appears`` events, by time."""
+    out = [(float(e.at_s), e.obstacle_appears) for e in events if e.obstacle_appears is not None]
+    return sorted(out, key=lambda a: a[0])
+
+
+def with_appeared(scenario):
+    """A copy of ``scenario`` whose ``obstacles`` hold the appearing ones too (the real
+    world's objects), or None when no obstacle appears."""
+    import copy
+
+    appearing = appearing_obstacles(scenario.events)
+    if not appearing:
+        return None
+    out = copy.copy(scenario)
+    out.obstacles = list(scenario.obstacles) + [copy.deepcopy(o) for _, o in appearing]
+    return out

@@ -12,6 +12,10 @@ time from a state the caller keeps (in a Drake Context:
   rate ``1 / (1 + coupling_gain e^2)`` of a coupling error ``e`` (the tool held back: a tracking
   or force error), so the skill waits while the tool is held and resumes after.
 
+* **re-planning the remainder** (:func:`refine_remainder`): an obstacle reported while it
+  runs gets the offline refinement's detour by enhancement nodes on the rest of the motion,
+  rolled out from the state of the moment; the refined forcing replaces the table from there.
+
 The forcing term ``f(s)`` is tabulated on the phase grid of a generated drawing (with its BLS
 refinement, recovered exactly from the generated motion), linear between samples as the offline
 rollout takes it: stepped at the drawing's own step with no goal change and no coupling, the
@@ -20,13 +24,14 @@ online skill reproduces the offline drawing to round-off.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
 
-from .dmp import _foh_matrices
+from .dmp import _foh_matrices, linear_rollout
 
-__all__ = ["OnlineSkill", "OnlineState"]
+__all__ = ["OnlineSkill", "OnlineState", "RemainderRefinement", "refine_remainder"]
 
 
 @dataclass
@@ -128,6 +133,15 @@ class OnlineSkill:
         z0 = tau * np.concatenate([yd[0], [generated.force_rate[0]]])
         return skill, OnlineState(0.0, g_all.copy(), g_all.copy(), y0, z0)
 
+    def with_forcing(self, forcing: np.ndarray) -> OnlineSkill:
+        """The same skill with another forcing table (a re-planned remainder's; same grid)."""
+        f = np.asarray(forcing, float)
+        if f.shape != self.forcing.shape:
+            raise ValueError(f"forcing: expected {self.forcing.shape}, got {f.shape}")
+        out = copy.copy(self)
+        out.forcing = f
+        return out
+
     # --- stepping ---------------------------------------------------------------------------
     def phase_rate(self, coupling_error: float) -> float:
         """``1 / (1 + coupling_gain e^2)``: 1 without error, towards 0 while the tool is held."""
@@ -186,3 +200,92 @@ class OnlineSkill:
         vel = state.z / tau_e
         acc = (self.alpha * (self.beta * (state.g - state.y) - state.z) + f) / tau_e**2
         return state.y.copy(), vel, acc
+
+
+@dataclass
+class RemainderRefinement:
+    """Result of :func:`refine_remainder`: the forcing table (N, D) with the remainder's
+    detour in it (None: the remainder already clears, the table stands), the first grid
+    sample it changes from, the remainder's path before and after (M, 3, from that sample)
+    and the refined one's velocity (M, 3), its clearance after 0, 1, 2, ... nodes and the
+    nodes kept."""
+
+    forcing: np.ndarray | None
+    first: int
+    unrefined: np.ndarray
+    refined: np.ndarray
+    history: list
+    nodes: int
+    met: bool
+    velocity: np.ndarray | None = None
+
+
+def refine_remainder(
+    skill: OnlineSkill,
+    state: OnlineState,
+    model,
+    required: float,
+    spheres,
+    plane_normal,
+    canonical,
+    detour,
+    nodes,
+    steering,
+) -> RemainderRefinement:
+    """The rest of ``skill``'s motion from ``state`` refined clear of obstacles (paper Sec.
+    3.1), as the offline generation refines the whole drawing: the remainder is rolled out
+    from the state (on the forcing table's grid, from its next sample), and
+    :func:`~fmil_drake.learning.detour.avoid_obstacles` learns a detour with enhancement
+    nodes, measured by ``model`` (a clearance model: the whole arm's) against ``required``
+    (m).  The refined remainder's forcing is recovered from its motion (exactly, as
+    :meth:`OnlineSkill.from_generated` does) and written into a copy of the table from that
+    sample on: stepped from there, the skill follows the refined remainder.  Motion only
+    (the first ``D - 1`` dims; the force's column stands); the goal is the state's."""
+    from .detour import Rollout, avoid_obstacles
+
+    n = skill._n
+    d = skill.dims - 1
+    k0 = min(int(np.ceil(state.s * n - 1e-9)), n - 2)
+    # the state at the grid's sample k0 (the nominal rate: the remainder as planned)
+    h = (k0 / n - state.s) * skill.tau
+    st = skill.step(state, h) if h > 1e-12 else state
+    s = np.arange(k0, n + 1) / n
+    t = s * skill.tau
+    f = skill.forcing[k0:, :d]
+    a, b = float(skill.alpha[0]), float(skill.beta[0])
+    y0, yd0, g = st.y[:d], st.z[:d] / skill.tau, st.g[:d]
+    rollout = Rollout(
+        t,
+        s,
+        f,
+        y0,
+        yd0,
+        g,
+        skill.tau,
+        a,
+        b,
+        canonical,
+        lambda x: np.column_stack(
+            [np.interp(x, np.arange(n + 1) / n, skill.forcing[:, j]) for j in range(d)]
+        ),
+    )
+    base = linear_rollout(t, f, y0, yd0, g, skill.tau, a, b)[0]
+    det = avoid_obstacles(
+        rollout,
+        base,
+        model,
+        required,
+        spheres,
+        plane_normal,
+        detour,
+        nodes,
+        steering,
+        require_clearance=False,
+    )
+    if det.motion is None:
+        return RemainderRefinement(None, k0, base, base, det.history, 0, det.met)
+    y, yd, ydd = det.motion
+    tau = skill.tau
+    table = skill.forcing.copy()
+    table[k0:, :d] = tau**2 * ydd - a * (b * (g[None, :] - y) - tau * yd)
+    return RemainderRefinement(table, k0, base, y, det.history, det.nodes, det.met, yd)

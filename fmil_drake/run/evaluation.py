@@ -88,30 +88,69 @@ def event_measures(
     obstacle_distance: np.ndarray,
     recovery_s: float,
     control_period_s: float | None = None,
+    replans: list[dict] | None = None,
 ) -> list[dict]:
     """Per scenario event (:class:`~fmil_drake.io.scenario.EventConfig`): its kind and time,
     the response's latency (a moved goal: the online skill reads it at its next update, one
-    ``control_period_s``; None where nothing is re-planned, as for a push, which only the
-    controller answers), the smallest obstacle distance from it on (None without obstacles)
-    and the largest |true - desired| force over the drawing from it until ``recovery_s``
-    after it ends (None when that window misses the drawing)."""
+    ``control_period_s``; an appearing obstacle: the measured wall time of the re-planning
+    it started, from ``replans``, the online generator's records; None where nothing is
+    re-planned, as for a push, which only the controller answers, or for an obstacle nothing
+    reacted to), the smallest obstacle distance from it on (None without obstacles) and the
+    largest |true - desired| force over the drawing from it until ``recovery_s`` after it
+    ends (None when that window misses the drawing).  A re-planned event also reports its
+    nodes, the planned clearance and when the new plan took over (``replan_*``)."""
     out = []
+    pending = sorted(replans or [], key=lambda r: r["at_s"])
     for e in events:
         duration = e.push.duration_s if e.push is not None else 0.0
         window = drawing & (t >= e.at_s) & (t <= e.at_s + duration + recovery_s)
         after = obstacle_t >= e.at_s
         latency = control_period_s if e.goal_moves is not None and control_period_s else None
-        out.append(
-            {
-                "kind": e.kind,
-                "at_s": float(e.at_s),
-                "response_latency_s": latency,
-                "min_obstacle_distance_after_m": (
-                    float(obstacle_distance[after].min()) if after.any() else None
-                ),
-                "force_error_max_N": (
-                    float(np.abs(force_error[window]).max()) if window.any() else None
-                ),
-            }
-        )
+        replan = None
+        if e.obstacle_appears is not None:
+            # the first re-planning at or after the report (the generator's next update)
+            replan = next((r for r in pending if r["at_s"] >= e.at_s - 1e-9), None)
+            if replan is not None:
+                pending.remove(replan)
+                latency = float(replan["wall_s"])
+        entry = {
+            "kind": e.kind,
+            "at_s": float(e.at_s),
+            "response_latency_s": latency,
+            "min_obstacle_distance_after_m": (
+                float(obstacle_distance[after].min()) if after.any() else None
+            ),
+            "force_error_max_N": (
+                float(np.abs(force_error[window]).max()) if window.any() else None
+            ),
+        }
+        if replan is not None:
+            entry["replan_cpu_s"] = replan.get("cpu_s")
+            entry["replan_switch_s"] = replan.get("switch_s")
+            entry["replan_nodes"] = replan.get("nodes")
+            entry["replan_clearance_m"] = replan.get("clearance_m")
+        out.append(entry)
     return out
+
+
+def replan_latency_failures(measures: list[dict], budget_s: float | None) -> list[dict]:
+    """The verdict's ``replan_latency`` check: a re-planning whose measured wall time passed
+    the budget the simulation switched after (``reproduction.replan_latency_s``): the run
+    assumed a faster response than this machine gave."""
+    from .verdict import failure
+
+    if budget_s is None:
+        return []
+    return [
+        failure(
+            "replan_latency",
+            m["response_latency_s"],
+            budget_s,
+            f"the re-planning for the {m['kind']} at {m['at_s']:g} s took "
+            f"{1e3 * m['response_latency_s']:.1f} ms of wall time, past the "
+            f"{1e3 * budget_s:.1f} ms after which the new plan took over",
+            t=m["at_s"],
+        )
+        for m in measures
+        if m.get("replan_switch_s") is not None and m["response_latency_s"] > budget_s
+    ]

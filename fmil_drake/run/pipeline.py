@@ -347,6 +347,12 @@ def reproduce(
         ) from None
     real = real_board_scenario(scenario)
     probe = SceneProbe(real.cell())
+    # Obstacles that appear while the skill runs: in the plant from the start, not in the
+    # plan (nor its checks); the clearance counts them from their time on.
+    from ..io.events import appearing_obstacles, with_appeared
+
+    seen = with_appeared(real)
+    world_probe = probe if seen is None else SceneProbe(seen.cell())
     g = rd.generator.generated
     shape = shape_preservation(g, scenario)
     if check and shape is not None and shape > scenario.checks.max_shape_deviation_m:
@@ -384,6 +390,14 @@ def reproduce(
     metrics["tip_path_in_plane_error_m"] = float(in_plane[drawing].mean())
     cfg = scenario.checks
     ot, od, exact = _obstacle_distances(probe, t, q, scenario.d_min_m, cfg.path_stride_s)
+    if seen is not None:  # from the first appearance on, against the world's obstacles
+        after = t >= appearing_obstacles(scenario.events)[0][0] - 1e-9
+        ot2, od2, exact2 = _obstacle_distances(
+            world_probe, t[after], q[after], scenario.d_min_m, cfg.path_stride_s
+        )
+        keep = ot < t[after][0] if after.any() else np.ones(len(ot), bool)
+        ot, od = np.concatenate([ot[keep], ot2]), np.concatenate([od[keep], od2])
+        exact = min((v for v in (exact, exact2) if v is not None), default=None)
     metrics["min_obstacle_distance_m"] = (
         None if not od.size else float(min(od.min(), exact if exact is not None else np.inf))
     )
@@ -435,7 +449,7 @@ def reproduce(
         float(np.abs(err).max()) if err.size else None
     )
     events = contact_events(
-        probe, t, q, logs.data["contact_forces"], rd.kinematics, cfg.path_stride_s
+        world_probe, t, q, logs.data["contact_forces"], rd.kinematics, cfg.path_stride_s
     )
     contaminated = np.zeros(len(t), bool)
     for e in events:
@@ -468,6 +482,13 @@ def reproduce(
         od,
         cfg.event_recovery_s,
         rd.plan.control_period_s,
+        replans=getattr(rd.online, "replans", None),
+    )
+    from .evaluation import replan_latency_failures
+
+    replan = getattr(rd.plan.online, "replan", None)
+    failures += replan_latency_failures(
+        metrics["events"], None if replan is None else replan.latency_s
     )
     failures += force_layer_measures(metrics, rd, logs, scenario, real, truth, t)
     # The task's own success measures and checks (fmil_drake.tasks); the shared checks they

@@ -130,6 +130,30 @@ class ArmClearance:
         self._cache: _Rows | None = None
         self._gain: float | None = None
 
+    def set_obstacles(self, envelopes, owner=None) -> None:
+        """Measure against other obstacles from now on (``envelopes`` and ``owner`` as the
+        constructor's): a re-planning's, when perception reports a new one.  The stored
+        joint paths are dropped (their clearances were the old obstacles')."""
+        self.obstacle_centres = np.ascontiguousarray(
+            np.array([np.asarray(c, float) for c, _ in envelopes]).reshape(-1, 3), dtype=float
+        )
+        self.obstacle_radii = np.array([float(r) for _, r in envelopes])
+        self.owner = np.arange(len(envelopes)) if owner is None else np.asarray(owner, dtype=int)
+        self._cache = None
+        self._gain = None
+
+    def prime(self, path: np.ndarray, q: np.ndarray, R_d: np.ndarray) -> bool:
+        """Keep ``q`` (T, 6: a known solution, e.g. the plan's joints) as the joint path of
+        ``path`` (T, 3) at the pen rotation ``R_d`` (3, 3), so that the next measurement of a
+        path of that length starts by Newton from it instead of from scratch (Drake's IK at
+        its start).  False, nothing kept, where Newton does not converge from ``q``."""
+        R = np.asarray(R_d, float).reshape(1, 3, 3)
+        rows = self._rows(self._project(path), np.asarray(q, float), R)
+        if rows is None:
+            return False
+        self._R_d, self._cache, self._gain = R, rows, None
+        return True
+
     @property
     def n_spheres(self) -> int:
         return len(self.radii)
