@@ -445,6 +445,7 @@ class NormalOffsetAdmittance(LeafSystem):
         self._loss = float(config.contact_dissipation_s_per_m or 0.0)
         self._draw0, self._draw1 = drawing
         self._draw1_plan = self._draw1  # (the end moves with the plan_time input's lag)
+        self._draw1_plan = self._draw1  # (the end moves with the plan_time input's lag)
         self._cfg = config
         self._hold_until = float(hold_until_s)
         self._retare_s = float(retare_s) if config.force_feedback else 0.0
@@ -532,7 +533,8 @@ class NormalOffsetAdmittance(LeafSystem):
         self.force_estimate_input = self.DeclareVectorInputPort("force_estimate", 3)
         self.measured_state_input = self.DeclareVectorInputPort("measured_state", 2 * n)
         #: Optional: where along the plan the reference is (s, the plan's clock; an online
-        #: skill whose phase waited is behind the clock): the tables are read there.
+        #: skill whose phase waited is behind the clock): the tables are read there, and the
+        #: drawing ends that much later (the timeline's retreat is the slack).
         self.plan_time_input = self.DeclareVectorInputPort("plan_time", 1)
         self._lag = 0.0
         # Discrete state: [delta_i, deltadot_i, time since the estimate last showed contact],
@@ -852,6 +854,7 @@ class NormalOffsetAdmittance(LeafSystem):
         t = context.get_time()
         if self.plan_time_input.HasValue(context):  # the reference behind the clock
             self._lag = t - float(self.plan_time_input.Eval(context)[0])
+            self._draw1 = self._draw1_plan + self._lag
             self._draw1 = self._draw1_plan + self._lag
         state = context.get_discrete_state()  # (one read of the groups)
         x = state.value(self._offset_group)

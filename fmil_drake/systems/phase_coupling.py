@@ -106,7 +106,7 @@ class PlanClock(LeafSystem):
     """Where along the plan the online skill is: input ``phase`` (1), output ``plan_time``
     (1) = ``min(t, drawing_start_s + s tau)``: the clock until the drawing starts, then the
     plan's time of the phase (behind the clock by what the phase waited), so that the force
-    layer reads its tables where the reference is."""
+    layer reads its tables where the reference is and ends the drawing when the skill does."""
 
     def __init__(self, drawing_start_s: float, tau: float):
         super().__init__()
