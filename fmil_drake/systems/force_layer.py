@@ -445,7 +445,6 @@ class NormalOffsetAdmittance(LeafSystem):
         self._loss = float(config.contact_dissipation_s_per_m or 0.0)
         self._draw0, self._draw1 = drawing
         self._draw1_plan = self._draw1  # (the end moves with the plan_time input's lag)
-        self._draw1_plan = self._draw1  # (the end moves with the plan_time input's lag)
         self._cfg = config
         self._hold_until = float(hold_until_s)
         self._retare_s = float(retare_s) if config.force_feedback else 0.0
@@ -854,7 +853,6 @@ class NormalOffsetAdmittance(LeafSystem):
         t = context.get_time()
         if self.plan_time_input.HasValue(context):  # the reference behind the clock
             self._lag = t - float(self.plan_time_input.Eval(context)[0])
-            self._draw1 = self._draw1_plan + self._lag
             self._draw1 = self._draw1_plan + self._lag
         state = context.get_discrete_state()  # (one read of the groups)
         x = state.value(self._offset_group)
