@@ -39,7 +39,14 @@ def planned(tmp_path_factory):
     return s, plan, path, skill
 
 
-def test_a_saved_plan_rebuilds_the_same_run(planned):
+@pytest.fixture(scope="module")
+def planned_run(planned):
+    """The plan simulated: the reference run of the tests that rebuild or change it."""
+    s, plan, _, _ = planned
+    return simulate_reproduction(build_reproduction(reproduction_station(s, plan), plan))
+
+
+def test_a_saved_plan_rebuilds_the_same_run(planned, planned_run):
     """Loaded back, the plan wires a diagram whose simulation is the original's to the bit
     (would catch a field the file drops or changes, e.g. the gains, the layer's derived
     settings, the mass-matrix schedule or the filter's noise model)."""
@@ -49,8 +56,8 @@ def test_a_saved_plan_rebuilds_the_same_run(planned):
     assert loaded.gains == plan.gains and loaded.layer == plan.layer
     assert loaded.mass_matrix_times is not None  # e-series: scheduled
     runs = [
-        simulate_reproduction(build_reproduction(reproduction_station(s, p), p))
-        for p in (plan, loaded)
+        planned_run,
+        simulate_reproduction(build_reproduction(reproduction_station(s, loaded), loaded)),
     ]
     np.testing.assert_array_equal(runs[0].data["state"], runs[1].data["state"])
     np.testing.assert_array_equal(runs[0].data["force_filtered"], runs[1].data["force_filtered"])
@@ -96,7 +103,9 @@ def test_the_plan_is_what_the_diagram_runs(planned):
     assert rd.controller.config.p1 == changed.gains.p1
 
 
-def test_the_online_skill_runs_the_offline_drawing_when_nothing_happens(planned, tmp_path):
+def test_the_online_skill_runs_the_offline_drawing_when_nothing_happens(
+    planned, planned_run, tmp_path
+):
     """``reproduction.online``: the DMPs stepped in the loop, the joints solved online, the
     phase coupling on; with no event the arm moves as with the plan's samples (would catch
     an online generator, joint solver or coupling that changes a run where nothing happens),
@@ -110,8 +119,8 @@ def test_the_online_skill_runs_the_offline_drawing_when_nothing_happens(planned,
     online.online = online_plan(s, skill, plan)
     online = ReproductionPlan.load(online.save(tmp_path / "online.npz"))
     runs = [
-        simulate_reproduction(build_reproduction(reproduction_station(s, p), p))
-        for p in (plan, online)
+        planned_run,
+        simulate_reproduction(build_reproduction(reproduction_station(s, online), online)),
     ]
     n = plan.joints.num_joints
     # Up to the drawing's end (after it the online DMP settles on, the samples hold still).
