@@ -106,15 +106,18 @@ def test_the_plan_is_what_the_diagram_runs(planned):
 def test_the_online_skill_runs_the_offline_drawing_when_nothing_happens(
     planned, planned_run, tmp_path
 ):
-    """``reproduction.online``: the DMPs stepped in the loop, the joints solved online, the
-    phase coupling on; with no event the arm moves as with the plan's samples (would catch
-    an online generator, joint solver or coupling that changes a run where nothing happens),
-    and the plan with its online part still saves and loads."""
+    """``reproduction.online``: the DMPs stepped in the loop and the joints solved online;
+    with no event the arm moves as with the plan's samples (would catch an online generator
+    or joint solver that changes a run where nothing happens), and the plan with its online
+    part still saves and loads.  The phase coupling is off here: this short drawing's first
+    contact bounces beyond the coupling's force bound, and slowing the phase there is the
+    coupling's job (tests/test_events.py tests its channels)."""
     from fmil_drake.diagrams.plan import online_plan
 
     s, plan, _, skill = planned
     s = copy.deepcopy(s)
     s.reproduction.online = True
+    s.reproduction.phase_coupling = False
     online = copy.deepcopy(plan)
     online.online = online_plan(s, skill, plan)
     online = ReproductionPlan.load(online.save(tmp_path / "online.npz"))
