@@ -195,3 +195,90 @@ def test_a_null_robot_q0_loads_and_the_posture_is_found(tmp_path):
     assert s.robot.q0 is None
     p = find_start_posture(s.teaching_slice())
     assert p.found and p.clear and p.closest.margin >= 0.0
+
+
+def _wall_trapezoid_with_a_sphere(obstacles: str):
+    """drawing_battery's trial 4 (issue 24): a Trapezoid on a wall turned 8 deg, a sphere
+    beside the path that appears only for the reproduction, the posture found by IK."""
+    from fmil_drake.io.scenario import scenario_from_dict
+    from fmil_drake.io.typed_yaml import to_dict
+
+    data = to_dict(load_scenario("default"))
+    data["robot"]["q0"] = None
+    data["board"]["center"] = [0.4678, 0.02, 0.4569]
+    data["board"]["normal"] = [-0.9907, 0.1357, 0.0]
+    data["demonstration"].update(
+        shape="Trapezoid", duration_s=5.443824715757826, n_demos=1, obstacles=obstacles
+    )
+    data["force"]["goal_N"] = 4.14041100844458
+    data["obstacles"] = [{"center": [0.4484, -0.0435, 0.5657], "radius": 0.0366}]
+    return scenario_from_dict(data)
+
+
+def test_the_reproduction_keeps_the_taught_posture_where_it_clears_the_new_obstacle():
+    """A sphere that appears only for the reproduction: the skill was taught from the posture
+    found without it, which clears the sphere too, so the reproduction starts from it.  The
+    search with the sphere took another branch (the upper arm 7.7 mm from the wall at the
+    start, 24 mm into it along the planned reproduction: trial 4 refused).  Would catch: a
+    reproduction posture searched again with the obstacles, or the taught path measured
+    against obstacles the reproduction steers around."""
+    from fmil_drake.io.scenario import teaching_scenario
+    from fmil_drake.world.posture import find_start_posture
+
+    s = _wall_trapezoid_with_a_sphere("absent")
+    taught = find_start_posture(teaching_scenario(s).teaching_slice())
+    p = find_start_posture(s.teaching_slice())
+    assert p.clear and taught.clear
+    np.testing.assert_allclose(p.q, taught.q)
+    assert p.closest.body == "pen holder"  # no arm link nearest the wall at the start
+    assert p.closest.distance > 0.012
+
+
+def test_a_robot_q0_whose_path_cuts_the_surface_is_searched_past():
+    """The default robot.q0 on a low table clears the start, but along a 6 s GShape the upper
+    arm cut the table by 21 mm (refused, "robot.q0 chooses the arm's posture"); the search
+    finds a posture whose path clears.  Would catch: the hint kept on its start alone."""
+    from fmil_drake.io.scenario import scenario_from_dict
+    from fmil_drake.io.typed_yaml import to_dict
+    from fmil_drake.world.posture import find_start_posture
+
+    data = to_dict(load_scenario("default"))
+    data["board"]["center"] = [0.45, 0.1, 0.05]
+    data["board"]["normal"] = [0.0, 0.0, 1.0]
+    data["demonstration"].update(shape="GShape", duration_s=6.0, n_demos=1)
+    data["obstacles"] = []
+    s = scenario_from_dict(data)
+    p = find_start_posture(s.teaching_slice())
+    assert p.found and p.clear and p.path_margin == 0.0
+    assert p.hint_closest is not None  # the hint's start itself cleared
+
+
+def test_a_posture_whose_joints_couple_into_a_light_mode_loses_to_an_equally_clear_one():
+    """plugging_battery's trial 9 (a 54 deg panel): the posture nearest the hint couples the
+    elbow and wrist 1 so that one mode of the arm has 31 % of the inertia the controller's
+    per-joint gains are sized on; the wrist rang at its torque limits for 26 % of the steps
+    and pushed 88 N at an 18.7 N push.  An equally clear posture (the arm 5 cm off the panel
+    along the path) keeps 37 % and seats the plug at 20 N.  Would catch: the ranking by
+    clearance and nearness to the hint alone."""
+    from fmil_drake.io.scenario import scenario_from_dict
+    from fmil_drake.io.typed_yaml import to_dict
+    from fmil_drake.world.posture import MIN_MODE_SHARE, _Search, find_start_posture
+
+    data = to_dict(load_scenario("plugging"))
+    data["robot"]["q0"] = None
+    data["obstacles"] = []
+    data["board"]["center"] = [0.4391, 0.1148, 0.2982]
+    data["board"]["normal"] = [-0.806, 0.0995, 0.5835]
+    data["demonstration"].update(duration_s=7.572689197811017, n_demos=1)
+    data["force"]["goal_N"] = 18.69306227419939
+    data["plugging"].update(
+        reproduction_socket_offset_m=[-0.010774564070967774, 0.023748692860987443],
+        reproduction_socket_rotation_deg=-6.775902016446748,
+        socket_position_error_m=[-0.0006317338264030723, 0.0014480801430610088],
+        socket_rotation_error_deg=-2.8500005603480814,
+        socket_tilt_error_deg=-2.4996646117420074,
+    )
+    teaching = scenario_from_dict(data).teaching_slice()
+    p = find_start_posture(teaching)
+    assert p.found and p.clear and p.path_margin == 0.0
+    assert _Search(teaching)._mode_share(p.q) >= MIN_MODE_SHARE

@@ -12,6 +12,7 @@ seed: 24
 success_goal: 0.9
 set:
   obstacles: []          # learned on a clear surface; the obstacles appear for the reproduction
+  demonstration.obstacles: absent   # (so the reproduction starts from the taught posture)
   robot.q0: null
   demonstration.n_demos: 1
 vary:

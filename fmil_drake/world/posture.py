@@ -10,15 +10,22 @@ test, the identification): the IK seed.
 ``robot.q0`` is a hint.  When the pose it leads to at the drawing's start clears everything
 (the whole arm and tool keep ``d_min_m + reproduction.clearance_margin_m`` from every
 obstacle, measured on the sphere covers as the start/goal rule does, and nothing but the tool
-tip comes within ``checks.surface_clearance_m`` of the work surface), it is kept as given, so
-a scenario whose ``robot.q0`` works runs as before.  Otherwise (or with ``robot.q0: null``)
+tip comes within ``checks.surface_clearance_m`` of the work surface, at the start and along the
+first demonstration's path), it is kept as given, so a scenario whose ``robot.q0`` works runs
+as before.  Otherwise (or with ``robot.q0: null``)
 the posture is searched: the IK branches at the start (Drake's IK from a fixed set of seeds),
 each then solved again by ``InverseKinematics`` with per-pair ``AddDistanceConstraint`` s
 between every robot/tool collision geometry and every obstacle and the surface (the scene's
 own collision geometry), the tip's position, the tool's axis and the joint limits.  Among
 the postures that clear the start, the one whose first demonstration's path clears best
-(measured the same way along it) is taken, the nearest to the hint among equals.  When none
-clears, the hint stays and :func:`posture_note` says so in the pre-flight's refusal
+(measured the same way along it; the arm links' clearance from the surface counted up to
+:data:`WELL_CLEAR_M`, so an arm well clear beats one grazing it) is taken, the nearest to the
+hint among equals, unless the joints' inertial coupling leaves a mode of the arm far lighter
+than the controller's per-joint gains assume (:data:`MIN_MODE_SHARE`).  Obstacles that
+appear only for the reproduction count at the start, not along the taught path (the
+reproduction steers around them), and where the posture the demonstrations were taught from
+(the scene without them) clears them at the start, it is kept: the skill was taught from it.
+When none clears, the hint stays and :func:`posture_note` says so in the pre-flight's refusal
 (:func:`fmil_drake.run.preflight.check_scenario`).
 """
 
@@ -48,6 +55,16 @@ COVER_ROUNDS = 4
 PATH_SAMPLE_S = 0.05
 #: Start postures kept (scenario key -> result).
 CACHE_SIZE = 32
+#: Along the path, an arm link's clearance from the surface counts toward a posture's rank up
+#: to this much (m) above ``checks.surface_clearance_m``: an arm well clear of the surface
+#: beats one grazing it; beyond it the posture nearest the hint wins.
+WELL_CLEAR_M = 0.05
+#: Among postures equally clear, one whose joints' inertial coupling leaves a mode of the arm
+#: below this share of the inertia the controller's per-joint gains are sized on (the smallest
+#: eigenvalue of the mass matrix normalized by its diagonal) loses to one that does not: that
+#: mode's loop gain is the inverse share times the design's, and under the sensing's latency
+#: the wrist rang at the torque limits (plugging on a 54 deg panel: 0.31).
+MIN_MODE_SHARE = 0.35
 
 #: The postures the search starts from when ``robot.q0`` is null (and after the hint):
 #: the wall board's ready posture and an elbow-up, tool-down posture over a table.
@@ -114,7 +131,8 @@ def find_start_posture(teaching) -> StartPosture:
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
-    out = _Search(teaching).run()
+    search = _Search(teaching)
+    out = _taught_posture(search) or search.run()
     if out.found:
         why = (
             f"robot.q0's start pose puts {out.hint_closest.describe()}"
@@ -133,6 +151,39 @@ def find_start_posture(teaching) -> StartPosture:
     while len(_CACHE) > CACHE_SIZE:
         _CACHE.popitem(last=False)
     return out
+
+
+def _taught_posture(search: _Search) -> StartPosture | None:
+    """Where obstacles appear only for the reproduction: the posture the demonstrations were
+    taught from, if it clears them at the start too (the skill was taught from it; a search
+    with them could pick another branch whose arm meets the surface along the path).  None:
+    no such obstacles, or the taught posture does not clear them."""
+    from .kinematics import solve_tip_ik
+
+    taught_s = search.s.as_taught()
+    if taught_s is search.s:
+        return None
+    taught = find_start_posture(taught_s)
+    if taught.start is None or not taught.clear:
+        return None
+    try:
+        q = solve_tip_ik(search.model, search.tip, taught.start, search.n, taught.q)
+    except UnreachableError:
+        return None
+    near = search.closest(q)
+    if any(c.margin < 0.0 for c in near):
+        return None
+    worst = min(near, key=lambda c: c.margin) if near else None
+    return StartPosture(
+        taught.q,
+        taught.start,
+        True,
+        worst,
+        taught.found,
+        taught.tried,
+        taught.hint_closest,
+        taught.path_margin,
+    )
 
 
 def reference_posture(robot) -> np.ndarray:
@@ -214,6 +265,12 @@ def path_note(teaching) -> str:
 
 def _roll_free(cell) -> bool:
     return cell.tool_roll_free
+
+
+def _rank(surface: float, obstacles: float) -> float:
+    """A posture's rank from its path's margins (:meth:`_Search._path_margins`): the surface's
+    (up to :data:`WELL_CLEAR_M`), or the obstacles' where they are not kept."""
+    return surface if obstacles >= 0.0 else min(surface, obstacles)
 
 
 def _wrap_near(q: np.ndarray, ref: np.ndarray, lower, upper) -> np.ndarray:
@@ -306,6 +363,13 @@ class _Search:
     def path_margin(self, q: np.ndarray, path, t) -> float:
         """The smallest margin (m, capped at 0) along the path solved from ``q``: obstacles on
         the sphere covers, the surface on the exact geometry; -inf where it is unreachable."""
+        return min(0.0, *self._path_margins(q, path, t))
+
+    def _path_margins(self, q: np.ndarray, path, t) -> tuple[float, float]:
+        """Along the path solved from ``q``: the surface's margin (m; the tool's counted where
+        below 0, the arm links' capped at :data:`WELL_CLEAR_M`: the rank) and the obstacles'
+        (capped at 0; 0 where they appear only for the reproduction: its path steers around
+        them, the taught one does not); both -inf where the path is unreachable."""
         from .scene_checks import sweep_path
         from .trajectory import tip_path_to_joint_trajectory
 
@@ -315,22 +379,33 @@ class _Search:
             z = np.zeros_like(p)
             traj = tip_path_to_joint_trajectory(self.model, self.tip, t[::k], p, z, z, self.n, q)
         except UnreachableError:
-            return -np.inf
-        worst = 0.0
-        if self.arm is not None:
+            return -np.inf, -np.inf
+        obstacles = 0.0
+        if self.arm is not None and self.s.demonstration.obstacles != "absent":
             d = self.arm.posture_clearance(traj.q)[0]
-            worst = min(worst, float(d.min()) - self.need_ob)
+            obstacles = min(obstacles, float(d.min()) - self.need_ob)
         found = sweep_path(
             self.probe,
             t[::k],
             traj.q,
-            {"surface": self.need_surface + 1e-9, "obstacles": 0.0},
+            {"surface": self.need_surface + WELL_CLEAR_M, "obstacles": 0.0},
             PATH_SAMPLE_S,
         )
-        for (_, target), a in found.items():
+        surface = WELL_CLEAR_M
+        for (name, target), a in found.items():
             if target == "surface":
-                worst = min(worst, a.distance - self.need_surface)
-        return worst
+                m = a.distance - self.need_surface
+                surface = min(surface, m if name.startswith("ur5 ") or m < 0.0 else WELL_CLEAR_M)
+        return surface, obstacles
+
+    def _mode_share(self, q: np.ndarray) -> float:
+        """The smallest eigenvalue of the mass matrix at ``q`` normalized by its diagonal
+        (:data:`MIN_MODE_SHARE`)."""
+        ctx = self.model.CreateDefaultContext()
+        self.model.SetPositions(ctx, q)
+        M = self.model.CalcMassMatrix(ctx)
+        d = np.sqrt(np.diag(M))
+        return float(np.linalg.eigvalsh(M / np.outer(d, d)).min())
 
     # -- the search ------------------------------------------------------------------------------
     def run(self) -> StartPosture:
@@ -349,7 +424,9 @@ class _Search:
         if q_h is not None and self.cell.robot.q0 is not None:
             near = self.closest(q_h)
             hint_worst = min(near, key=lambda c: c.margin) if near else None
-            if hint_worst is None or hint_worst.margin >= 0.0:
+            if (hint_worst is None or hint_worst.margin >= 0.0) and self._path_margins(
+                q_h, path, t
+            )[0] >= 0.0:
                 return StartPosture(self.hint, start, True, hint_worst, False, 1)
         branches = self._branches(start, q_h)
         if not branches:
@@ -367,12 +444,17 @@ class _Search:
             )
             return StartPosture(self.hint, start, False, best, False, len(branches), hint_worst)
         scored = [
-            (self.path_margin(q, path, t), -float(np.linalg.norm(q - self.hint)), i)
+            (
+                _rank(*self._path_margins(q, path, t)),
+                min(self._mode_share(q), MIN_MODE_SHARE),
+                -float(np.linalg.norm(q - self.hint)),
+                i,
+            )
             for i, (q, _) in enumerate(clear)
         ]
-        margin, _, i = max(scored)
+        margin, _, _, i = max(scored)
         q, w = clear[i]
-        return StartPosture(q, start, True, w, True, len(branches), hint_worst, margin)
+        return StartPosture(q, start, True, w, True, len(branches), hint_worst, min(margin, 0.0))
 
     def _branches(self, start, q_h) -> list[np.ndarray]:
         """The distinct IK solutions at the start (the hint's first), each moved by whole
