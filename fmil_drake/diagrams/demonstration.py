@@ -135,6 +135,8 @@ def build_demonstration_diagram(
             true_contact_stiffness(scene),
             teacher_period(scenario),
             **teacher_friction(scenario, model, path, n, q_start),
+            # The hand feels the joints' friction as it moves the arm (the plant's own).
+            friction=station.sensing.simulated_friction,
         ),
     )
     # The teacher guides the arm by hand: it feels its true motion (and, below, the pen's

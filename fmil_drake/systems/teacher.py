@@ -25,6 +25,13 @@ A person also feels the arm's joint friction and holds the tool firmer against i
 and offset torques) holds the tool at most that far off its path and tilted at most that much,
 the damping raised with the stiffness's square root (the same damping ratio) as far as the
 explicit damping's stability allows.  Without friction (``ideal``) the gains stay as given.
+
+The hand also pushes through the friction it feels along the surface's normal: with a
+``friction`` model (the plant's own joint friction, read at the arm's true joint velocity:
+the resistance a hand guiding the arm feels), the joints' friction torque is mapped
+to the tip (the wrench it amounts to) and ``normal_friction_feel`` of its force along the
+normal is cancelled, so the friction of a moving arm neither lifts the tool off a tilted
+surface nor presses it in; across the normal the friction still drags the tool as before.
 """
 
 from __future__ import annotations
@@ -73,6 +80,9 @@ class TeacherConfig:
     friction_tilt_deg: float | None = None
     #: The raised damping keeps the explicit damping's ratio d T / M_ii at most this.
     max_damping_step_ratio: float = 0.8
+    #: Share (0-1) of the joints' friction's force along the surface's normal at the tip that
+    #: the hand pushes through (module docstring); 0: none, the friction may lift the tool.
+    normal_friction_feel: float = 1.0
 
 
 def _tip_jacobian(model, ctx, tip, q):
@@ -202,6 +212,8 @@ class CartesianImpedanceTeacher(LeafSystem):
     the last sample the reference holds.  Input ``state`` ([q; v]); output ``torque``.
     ``breakaway`` (N m per joint): the joints' friction the hand feels, to which it matches
     its stiffness (:func:`friction_matched`, at ``q_ref`` and ``poses``); None: none.
+    ``friction`` (:class:`~fmil_drake.world.sensing.FrictionModel`): the joints' friction the
+    hand pushes through along the normal (``normal_friction_feel``); None: none.
     """
 
     def __init__(
@@ -219,6 +231,7 @@ class CartesianImpedanceTeacher(LeafSystem):
         time_step: float,
         breakaway=None,
         poses=(),
+        friction=None,
     ):
         super().__init__()
         config = friction_matched(
@@ -254,6 +267,7 @@ class CartesianImpedanceTeacher(LeafSystem):
         self._cfg = c
         self._zero3 = np.zeros(3)
         self._joint_damping = np.asarray(c.joint_damping, float)
+        self._friction = friction if c.normal_friction_feel > 0.0 else None
         self._check_damping(q_ref, time_step)
         self.state_input = self.DeclareVectorInputPort("state", 2 * self._nq)
         self.felt_force_input = self.DeclareVectorInputPort("felt_force", 1)
@@ -342,6 +356,11 @@ class CartesianImpedanceTeacher(LeafSystem):
             - c.orientation_damping * (omega - w_axial)
             - c.axial_damping * w_axial
         )
+        if self._friction is not None:
+            # The tip force the joints' friction amounts to (tau_f = J^T W_f), its normal part
+            # pushed through.
+            W = np.linalg.lstsq(J.T, self._friction.torque(v), rcond=1e-6)[0]
+            F = F - (c.normal_friction_feel * (W[3:] @ self._n)) * self._n
         return (
             -m.CalcGravityGeneralizedForces(ctx)
             + Jv.T @ F
