@@ -22,6 +22,21 @@ def test_a_malformed_appearing_obstacle_is_refused():
         scenario_from_dict({"events": [entry]})
 
 
+def test_the_latency_check_judges_the_planner_s_compute_not_the_machine_s_load():
+    """The verdict's ``replan_latency`` holds the re-planning's CPU time to the budget the
+    simulation switched after; a long wall time alone (a loaded machine) is reported, not
+    failed (would catch the check reading the wall time, or passing a planner too slow)."""
+    from fmil_drake.run.evaluation import replan_latency_failures
+
+    m = {"kind": "obstacle_appears", "at_s": 13.5, "replan_switch_s": 13.6}
+    loaded = dict(m, response_latency_s=0.25, replan_cpu_s=0.04)
+    slow = dict(m, response_latency_s=0.25, replan_cpu_s=0.12)
+    assert replan_latency_failures([loaded], 0.1) == []
+    (failure,) = replan_latency_failures([loaded, slow], 0.1)
+    assert failure["check"] == "replan_latency" and "CPU time" in failure["detail"]
+    assert replan_latency_failures([slow], None) == []
+
+
 def test_the_perception_source_reports_from_the_event_on():
     """The scripted source's report: the known obstacles, the appearing one from its time on
     and a version that counts the reports (would catch a report early, or one the re-planning

@@ -22,8 +22,8 @@ and is one of:
     skill re-plans the remainder around it from its state of the moment, the detour learned by
     enhancement nodes and measured on the whole arm as offline, and switches to the new plan
     ``reproduction.replan_latency_s`` later (the old plan in force until then); the measured
-    re-planning time is reported and held to that budget.  With ``reproduction.online: false``
-    nothing reacts to it (the comparison run).
+    re-planning time is reported (wall, CPU) and its CPU time held to that budget.  With
+    ``reproduction.online: false`` nothing reacts to it (the comparison run).
 ``obstacle_moves``, ``surface_moves``
     what perception would report.  Re-planning around a moved obstacle or surface is not
     built: a scenario naming one is refused (exit 2, naming the event) rather than run as if

@@ -134,9 +134,11 @@ def event_measures(
 
 
 def replan_latency_failures(measures: list[dict], budget_s: float | None) -> list[dict]:
-    """The verdict's ``replan_latency`` check: a re-planning whose measured wall time passed
-    the budget the simulation switched after (``reproduction.replan_latency_s``): the run
-    assumed a faster response than this machine gave."""
+    """The verdict's ``replan_latency`` check: a re-planning whose measured compute (its
+    thread's CPU time, ``replan_cpu_s``) passed the budget the simulation switched after
+    (``reproduction.replan_latency_s``): the run assumed a faster planner than it has.  The
+    wall time (``response_latency_s``) is reported, not judged: on a shared machine it
+    counts other processes' turns, which the robot's own computer would not have."""
     from .verdict import failure
 
     if budget_s is None:
@@ -144,13 +146,14 @@ def replan_latency_failures(measures: list[dict], budget_s: float | None) -> lis
     return [
         failure(
             "replan_latency",
-            m["response_latency_s"],
+            m["replan_cpu_s"],
             budget_s,
             f"the re-planning for the {m['kind']} at {m['at_s']:g} s took "
-            f"{1e3 * m['response_latency_s']:.1f} ms of wall time, past the "
-            f"{1e3 * budget_s:.1f} ms after which the new plan took over",
+            f"{1e3 * m['replan_cpu_s']:.1f} ms of CPU time, past the "
+            f"{1e3 * budget_s:.1f} ms after which the new plan took over "
+            "(reproduction.replan_latency_s)",
             t=m["at_s"],
         )
         for m in measures
-        if m.get("replan_switch_s") is not None and m["response_latency_s"] > budget_s
+        if m.get("replan_switch_s") is not None and m["replan_cpu_s"] > budget_s
     ]

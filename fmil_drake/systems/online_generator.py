@@ -111,10 +111,10 @@ class OnlineSkillGenerator(LeafSystem):
             report = self.obstacles_input.Eval(context)
             if report.version > seen:
                 seen = float(report.version)
-                clock, cpu = time.perf_counter(), time.process_time()
+                clock, cpu = time.perf_counter(), time.thread_time()
                 latest = int(pending if pending >= 0 else active)  # the newest plan's
                 skill, info = self._replanner(self._skills[latest], state, report.obstacles)
-                wall, cpu = time.perf_counter() - clock, time.process_time() - cpu
+                wall, cpu = time.perf_counter() - clock, time.thread_time() - cpu
                 entry = {
                     "at_s": float(t),
                     "wall_s": float(wall),
