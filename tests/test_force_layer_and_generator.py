@@ -239,8 +239,9 @@ def test_layer_initialization_sets_the_first_outputs():
     layer.desired_force_input.FixValue(ctx, [0.0])
     layer.force_estimate_input.FixValue(ctx, np.zeros(3))
     layer.desired_state_input.FixValue(ctx, np.zeros(18))
-    # Before any event the default state already holds the t = 0 correction.
-    expected = g[0] * (cfg.touch_force_N / 5.0e4 - cfg.standoff_m)
+    # Before any event the default state already holds the t = 0 correction: the standoff,
+    # where the plan starts the arm (no step of the light touch's compression).
+    expected = g[0] * (-cfg.standoff_m)
     np.testing.assert_allclose(layer.reference_output.Eval(ctx)[:6], expected, rtol=1e-12)
     np.testing.assert_allclose(layer.feedforward_output.Eval(ctx), 0.0)
 

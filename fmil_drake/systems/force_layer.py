@@ -539,7 +539,10 @@ class NormalOffsetAdmittance(LeafSystem):
         # Discrete state: [delta_i, deltadot_i, time since the estimate last showed contact],
         # the correction and feed-forward for the current step, the plane [theta (3),
         # covariance (9), samples], the time in contact, and the protective stop.
-        x0 = np.array([-config.standoff_m, 0.0, np.inf])
+        # The reference starts at the standoff, where the plan starts the arm: delta_i takes
+        # the light touch's compression back (a step of it at t = 0, 1.8 mm on the sponge,
+        # spiked the untared estimate past the protective stop's limit).
+        x0 = np.array([-config.standoff_m - self._feedforward(self._t0, 0.0)[1], 0.0, np.inf])
         plane0 = np.concatenate(
             [np.zeros(3), np.diag(surface_prior_std(config) ** 2).ravel(), [0.0]]
         )
