@@ -98,6 +98,8 @@ HEAVY_FILES = {
     "test_run_folder.py": 64,
     "test_avoidance.py": 57,
     "test_plugging.py": 48,
+    "test_obstacle_appears.py": 36,
+    "test_events.py": 33,
     "test_scene_checks.py": 36,
     "test_sensing.py": 21,
     "test_diagrams.py": 20,
