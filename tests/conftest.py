@@ -133,6 +133,7 @@ HEAVY_TESTS = {
     "test_cleaning_wipes_an_uncertain_surface": 54,
     "test_notebook_runs_in_short_mode[04_generalization.ipynb]": 51,
     "test_notebook_runs_in_short_mode[06_cleaning.ipynb]": 35,
+    "test_notebook_runs_in_short_mode[08_events.ipynb]": 34,
     "test_notebook_runs_in_short_mode[03_reproduction_and_force_tracking.ipynb]": 30,
     "test_notebook_runs_in_short_mode[07_plugging.ipynb]": 22,
     "test_position_control_alone_fails_on_the_lower_surface": 14,
