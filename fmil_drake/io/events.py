@@ -95,10 +95,11 @@ def event_kind(event) -> str:
     return next(k for k in ("push",) + PLANNED_KINDS if getattr(event, k) is not None)
 
 
-def validate_events(events: list, run_s: float | None = None) -> None:
+def validate_events(events: list, run_s: float | None = None, check_obstacle=None) -> None:
     """Raise :class:`InputError` naming ``events[i].<field>`` for an event that is
     malformed, unsupported, or (``run_s``: the reproduction's length, when known) after the
-    run."""
+    run.  ``check_obstacle(where, obstacle)``: the scenario's own check of an obstacle, for
+    an appearing one (the scenario module passes it: this module sits below it)."""
     import math
 
     for i, e in enumerate(events):
@@ -125,9 +126,8 @@ def validate_events(events: list, run_s: float | None = None) -> None:
                 )
             continue
         if kind == "obstacle_appears":
-            from .scenario import _check_obstacle
-
-            _check_obstacle(f"{where}.obstacle_appears", e.obstacle_appears)
+            if check_obstacle is not None:
+                check_obstacle(f"{where}.obstacle_appears", e.obstacle_appears)
             continue
         if kind != "push":
             raise InputError(

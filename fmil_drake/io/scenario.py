@@ -886,7 +886,7 @@ def validate(s: Scenario) -> Scenario:
             f"or 'similar', got {s.simulation.discrete_contact_approximation!r}"
         )
     _vector("baseline.kp", s.baseline.kp, 6)
-    validate_events(s.events)
+    validate_events(s.events, check_obstacle=_check_obstacle)
     if s.reproduction.online is False and any(e.goal_moves is not None for e in s.events):
         raise InputError(
             "reproduction.online: false, but events move the goal: only the "
