@@ -12,6 +12,7 @@ import numpy as np
 
 __all__ = [
     "COVER_SPLITS",
+    "onto_plane",
     "box_envelope_radius",
     "box_sphere_cover",
     "cylinder_envelope_radius",
@@ -76,3 +77,9 @@ def box_envelope_radius(size) -> float:
 def cylinder_envelope_radius(radius: float, length: float) -> float:
     """Radius of the smallest sphere about a cylinder's centre that holds it."""
     return math.hypot(radius, 0.5 * length)
+
+
+def onto_plane(points, centre, normal) -> np.ndarray:
+    """``points`` (..., 3) projected along the unit ``normal`` onto the plane through
+    ``centre``: where the planned path lies on the assumed surface."""
+    return points - ((points - centre) @ normal)[..., None] * normal

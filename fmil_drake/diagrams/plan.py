@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry import onto_plane
 from ..io.scenario import Scenario
 from ..learning import ForceMotionSkill, GeneratedTrajectory
 from ..learning.obstacles import Sphere
@@ -258,7 +259,7 @@ def _on_surface(samples: dict, c: np.ndarray, n: np.ndarray) -> tuple[np.ndarray
     """Project the generated path onto the assumed board surface (the learned path lies at the
     demonstrations' contact compression; the force layer sets the depth)."""
     P = np.eye(3) - np.outer(n, n)
-    p = samples["position"] - ((samples["position"] - c) @ n)[:, None] * n
+    p = onto_plane(samples["position"], c, n)
     return p, samples["velocity"] @ P, samples["acceleration"] @ P
 
 

@@ -26,6 +26,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, TrajectorySource, VectorLogSink
 
+from ..geometry import onto_plane
 from ..io.scenario import Scenario
 from ..learning import ForceMotionSkill
 from ..learning.obstacles import Sphere
@@ -183,7 +184,7 @@ def _add_online_skill(builder, station: Station, plan: ReproductionPlan):
         P = np.eye(3) - np.outer(n, n)
 
         def solve(q, p, pd, pdd):
-            return ik(q, p - ((p - c) @ n) * n, P @ pd, P @ pdd)
+            return ik(q, onto_plane(p, c, n), P @ pd, P @ pdd)
     else:
         solve = ik
     reference = builder.AddNamedSystem(
@@ -254,7 +255,7 @@ def _remainder_replanner(station: Station, plan: ReproductionPlan):
         p, v = res.refined, res.velocity
         if o.surface is not None:
             c = np.asarray(o.surface[0], float)
-            p = p - ((p - c) @ n)[:, None] * n
+            p = onto_plane(p, c, n)
             v = v - (v @ n)[:, None] * n
         M = len(p)
         idx = np.unique(np.append(np.arange(0, M, stride), M - 1))

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry import onto_plane
 from ..io.demonstrations import Demonstration, load_demonstration, save_demonstration
 from ..io.scenario import Scenario
 from ..world.scene_checks import ContactEvent
@@ -544,7 +545,7 @@ def desired_path_and_force(rd, logs) -> tuple[np.ndarray, np.ndarray]:
     surface = rd.plan.online.surface
     if surface is not None:
         c, n = (np.asarray(v, float) for v in surface)
-        p = p - ((p - c) @ n)[:, None] * n
+        p = onto_plane(p, c, n)
     return p, logs.data["online_desired_force"][:, 0]
 
 
