@@ -614,17 +614,13 @@ class CleaningTask(Task):
             "simulation": {"contact_model": "hydroelastic_with_fallback"},
             # The admittance is derived from the contact loop with the pad's tangent
             # stiffness and damping at the force goal (contact_loop_prior): the foam's force
-            # grows with its speed in proportion to the force (Hunt and Crossley), so a fixed
-            # gain that suits 10 N rings at 13 Hz at 20-27 N.  A gain margin of 3: at 10 N
-            # 0.004 (margin 2.7) tracks, 0.006 (1.8) let the force and the sensorless
-            # estimate oscillate at 13-17 Hz under e-series.  The pad starts 15 mm above the
-            # assumed surface, searches at 20 mm/s (it touches down with about 0.4 N of
-            # overshoot) and its offset may reach 30 mm (docs/RESULTS.md, "Cleaning").  The
-            # surface estimate's per-sample noise: the pad's compression is read through the
-            # estimate (1-2 N off against 3.6 kN/m: 0.3-0.5 mm), an error that holds for about
-            # 0.1 s, 50 updates: 0.3 mm x sqrt(50), 2 mm a sample.  At the pen's 0.2 mm the
-            # fit took it for the surface's tilt over the first millimetres of each wipe (its
-            # slopes at their 10 deg bound, a tilted 20 N wipe 1.5 N RMS off).
+            # grows with its speed in proportion to the force (Hunt and Crossley), so a gain
+            # fixed for one force loses its margin at a harder press; a gain margin of 3
+            # (docs/RESULTS.md, "Cleaning").  The pad starts 15 mm above the assumed surface,
+            # searches at 20 mm/s and its offset may reach 30 mm.  The surface estimate's
+            # per-sample noise: the pad's compression is read through the estimate, an error
+            # of 0.3-0.5 mm that holds for about 50 updates, so 0.3 mm x sqrt(50), 2 mm a
+            # sample; taken as white, the fit reads it as the surface's tilt.
             "force_layer": {
                 "derive_admittance": True,
                 "min_gain_margin": 3.0,
