@@ -169,3 +169,47 @@ def rollout_uniform(
             yd[k, j] = v[k, j] / tau
             ydd[k, j] = (((goal[j] - y[k, j]) * beta - v[k, j]) * alpha + forcing[k, j]) / tau2
     return y, yd, ydd
+
+
+@njit(cache=True)
+def gaussians(x, centres, sigma, h, block, tol):
+    """``exp(-0.5 ((x[i] - centres[k]) / sigma)^2)`` (M, K), with few exponentials where
+    ``x`` is a uniform grid of spacing ``h``: in each block of ``block`` samples that lie
+    within ``tol`` of ``x[i0] + j h``, ``g(i0 + j) = g(i0) r^j E_j`` with
+    ``r = exp(-z0 h / sigma)`` and ``E_j = exp(-(j h / sigma)^2 / 2)`` (the same exponent
+    split in three; relative error ~ ``block`` round-offs); elsewhere the exponential
+    itself."""
+    M, K = x.shape[0], centres.shape[0]
+    out = np.empty((M, K))
+    dl = h / sigma
+    E = np.empty(block)
+    for j in range(block):
+        E[j] = np.exp(-0.5 * (j * dl) ** 2)
+    g0 = np.empty(K)
+    r = np.empty(K)
+    rj = np.empty(K)
+    i0 = 0
+    while i0 < M:
+        i1 = min(i0 + block, M)
+        uniform = h > 0.0
+        for i in range(i0 + 1, i1):
+            if abs(x[i] - (x[i0] + (i - i0) * h)) > tol:
+                uniform = False
+                break
+        if uniform:
+            for k in range(K):
+                z0 = (x[i0] - centres[k]) / sigma
+                g0[k] = np.exp(-0.5 * z0 * z0)
+                r[k] = np.exp(-z0 * dl)
+                rj[k] = 1.0
+            for j in range(i1 - i0):
+                for k in range(K):
+                    out[i0 + j, k] = g0[k] * rj[k] * E[j]
+                    rj[k] *= r[k]
+        else:
+            for i in range(i0, i1):
+                for k in range(K):
+                    z = (x[i] - centres[k]) / sigma
+                    out[i, k] = np.exp(-0.5 * z * z)
+        i0 = i1
+    return out

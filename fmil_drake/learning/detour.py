@@ -364,13 +364,22 @@ class LocalFeatures:
     #: beyond this many standard deviations from every centre a feature counts as 0
     CUTOFF = 6.0
 
+    #: :meth:`dense` on a uniform grid: one exponential per this many samples and feature
+    BLOCK = 32
+
     def dense(self, x: np.ndarray) -> np.ndarray:
-        x = np.asarray(x, dtype=float).reshape(-1)
-        a = x[:, None] - self.centres[None, :]  # in place: the same operations, fewer passes
-        a /= self.sigma
-        np.square(a, out=a)
-        a *= -0.5
-        return np.exp(a, out=a)
+        """The features (M, K) at ``x`` (M,).  On a uniform grid (the rollout's samples)
+        most exponentials are products of a few (:func:`._kernels.gaussians`: relative
+        differences ~1e-14 from ``exp`` itself)."""
+        x = np.ascontiguousarray(x, dtype=float).reshape(-1)
+        return _kernels().gaussians(
+            x,
+            np.ascontiguousarray(self.centres),
+            float(self.sigma),
+            _spacing(x),
+            self.BLOCK,
+            1e-15,
+        )
 
     def support(self, x: np.ndarray) -> np.ndarray:
         """Where any feature is above exp(-CUTOFF^2 / 2) (bool per sample of ``x``)."""
@@ -379,6 +388,21 @@ class LocalFeatures:
         for lo, hi in self.windows:
             near |= (x >= lo - self.CUTOFF * self.sigma) & (x <= hi + self.CUTOFF * self.sigma)
         return near
+
+
+def _spacing(x: np.ndarray) -> float:
+    """The spacing of the longest uniform run of ``x`` (increasing; 0 when there is none):
+    :meth:`LocalFeatures.dense`'s grid (the support's rows, in one run or a few)."""
+    if x.shape[0] < 3:
+        return 0.0
+    d = np.diff(x)
+    low = float(d.min())
+    if not low > 0.0:
+        return 0.0
+    ends = np.concatenate([[-1], np.flatnonzero(d > 1.5 * low), [len(d)]])
+    k = int(np.argmax(np.diff(ends)))
+    a, b = int(ends[k]) + 1, int(ends[k + 1])  # samples a..b: one run
+    return float((x[b] - x[a]) / (b - a)) if b > a else 0.0
 
 
 @dataclass
