@@ -101,6 +101,50 @@ def rest_response(F, idx, first, b0, b1, b2, a1, a2, g0, g1):
 
 
 @njit(cache=True)
+def rest_response_rows(V, rows, T, idx, first, b0, b1, b2, a1, a2, g0, g1):
+    """:func:`rest_response` of the forcing ``F`` (T, m) that is ``V`` (R, m) at the sorted
+    samples ``rows`` (R,) and 0 elsewhere, without ``F``: the same recursion, the same
+    numbers."""
+    R, m = V.shape
+    out = np.zeros((idx.shape[0], m))
+    start = 0
+    while start < R and rows[start] < first:
+        start += 1
+    for j in range(m):
+        ptr = start
+        u0 = 0.0
+        if ptr < R and rows[ptr] == first:
+            u0 = V[ptr, j]
+            ptr += 1
+        u1 = 0.0
+        if ptr < R and rows[ptr] == first + 1:
+            u1 = V[ptr, j]
+            ptr += 1
+        y0 = 0.0
+        y1 = g0 * u0 + g1 * u1
+        z0 = b1 * u1 - a1 * y1 + b2 * u0 - a2 * y0
+        z1 = b2 * u1 - a2 * y1
+        i = 0
+        while i < idx.shape[0] and idx[i] < first:
+            i += 1
+        while i < idx.shape[0] and idx[i] <= first + 1:
+            out[i, j] = y0 if idx[i] == first else y1
+            i += 1
+        for n in range(first + 2, T):
+            x = 0.0
+            if ptr < R and rows[ptr] == n:
+                x = V[ptr, j]
+                ptr += 1
+            yn = z0 + b0 * x
+            z0 = z1 + x * b1 - yn * a1
+            z1 = x * b2 - yn * a2
+            while i < idx.shape[0] and idx[i] == n:
+                out[i, j] = yn
+                i += 1
+    return out
+
+
+@njit(cache=True)
 def rollout_uniform(
     forcing,
     y0,
@@ -162,13 +206,12 @@ def rollout_uniform(
             um = forcing[n - 2, j] + ag[j]
             ul = forcing[n - 1, j] + ag[j]
             v[n - 1, j] = p10 * y[n - 2, j] + p11 * v[n - 2, j] + g01 * um + g11 * ul
-    yd = np.empty((n, d))
     ydd = np.empty((n, d))
     for k in range(n):
         for j in range(d):
-            yd[k, j] = v[k, j] / tau
             ydd[k, j] = (((goal[j] - y[k, j]) * beta - v[k, j]) * alpha + forcing[k, j]) / tau2
-    return y, yd, ydd
+            v[k, j] = v[k, j] / tau  # the velocity, in place
+    return y, v, ydd
 
 
 @njit(cache=True)

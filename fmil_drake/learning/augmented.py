@@ -131,7 +131,11 @@ class AugmentedForcing:
             sr = s[rows]
             self._fit_grid = (x, rows, sr)  # :meth:`frozen` at these times reuses them
 
+            at_rows = getattr(response, "at_rows", None)  # the same map, without F
+
             def column_map(A: np.ndarray) -> np.ndarray:
+                if at_rows is not None:
+                    return at_rows(rows, sr * A)
                 F = np.zeros((x.shape[0], A.shape[1]))
                 F[rows] = sr * A
                 return response(F)

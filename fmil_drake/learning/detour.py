@@ -589,6 +589,30 @@ def avoid_obstacles(
         out[after] = y[idx[after] - first]
         return out
 
+    def response_at_rows(rows: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """``response(F)`` of the ``F`` that is ``V`` at the sorted samples ``rows`` and 0
+        elsewhere (a local column), without making ``F``."""
+        nz = np.flatnonzero(np.any(V != 0.0, axis=1))
+        first = max(0, min(int(rows[nz[0]]) - 1 if nz.size else len(t), len(t) - 3))
+        if first not in recursions:
+            recursions[first] = rest_response_coefficients(
+                t[first:], rollout.tau, rollout.alpha, rollout.beta
+            )
+        if recursions[first] is None:
+            F = np.zeros((len(t), V.shape[1]))
+            F[rows] = V
+            return response(F)
+        return _kernels().rest_response_rows(
+            np.ascontiguousarray(V, dtype=float),
+            np.ascontiguousarray(rows, dtype=np.int64),
+            len(t),
+            idx,
+            first,
+            *recursions[first],
+        )
+
+    response.at_rows = response_at_rows  # type: ignore[attr-defined]
+
     fast_min = getattr(model, "min_clearance", None)
 
     def clearance_of(rows: np.ndarray) -> float:

@@ -148,13 +148,10 @@ def linear_rollout(
     y0 = np.broadcast_to(np.asarray(y0, dtype=float), (d,))
     goal = np.broadcast_to(np.asarray(goal, dtype=float), (d,))
     v0 = tau * np.broadcast_to(np.asarray(yd0, dtype=float), (d,))
-    u = forcing + alpha * beta * goal[None, :]
     dts = np.diff(t)
     h = (t[-1] - t[0]) / (n - 1)
-    y = np.empty((n, d))
-    v = np.empty((n, d))
-    y[0], v[0] = y0, v0
-    if np.max(np.abs(dts - h)) <= UNIFORM_GRID_RTOL * h and n > 2:
+    uniform = bool(np.max(np.abs(dts - h)) <= UNIFORM_GRID_RTOL * h)
+    if uniform and n > 2:
         # the recursion below in one compiled loop (:mod:`._kernels`): the same arithmetic
         from ._kernels import rollout_uniform
 
@@ -178,7 +175,11 @@ def linear_rollout(
             float(a1),
             float(a2),
         )
-    if np.max(np.abs(dts - h)) <= UNIFORM_GRID_RTOL * h:
+    u = forcing + alpha * beta * goal[None, :]
+    y = np.empty((n, d))
+    v = np.empty((n, d))
+    y[0], v[0] = y0, v0
+    if uniform:
         p, g0, g1 = _foh_matrices(tau, alpha, beta, h)
         y[1] = p[0, 0] * y0 + p[0, 1] * v0 + g0[0] * u[0] + g1[0] * u[1]
         v[1] = p[1, 0] * y0 + p[1, 1] * v0 + g0[1] * u[0] + g1[1] * u[1]
