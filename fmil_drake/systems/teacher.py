@@ -42,6 +42,11 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
 from pydrake.systems.framework import Context, LeafSystem
+from scipy.linalg.lapack import dgesv as _dgesv
+
+#: rcond of the least squares that maps the joints' friction to the tip wrench (singular
+#: values of the tip Jacobian below this times the largest are cut).
+FRICTION_RCOND = 1e-6
 
 
 @dataclass
@@ -269,6 +274,35 @@ class CartesianImpedanceTeacher(LeafSystem):
         self._joint_damping = np.asarray(c.joint_damping, float)
         self._friction = friction if c.normal_friction_feel > 0.0 else None
         self._check_damping(q_ref, time_step)
+        # Per step (few numpy calls: each costs more than its arithmetic at this size), the
+        # tip wrench [T; F] is  L [axis; p; omega; pdot] + reference + the axial and normal
+        # terms, with the reference part K p_d + D pdot_d - n f_d per sample; the joint part
+        # kp q_ref - [kp I, diag(d_q)] [q; v].
+        nq = self._nq
+        m_ = self._neg_n
+        cross = np.array([[0.0, m_[2], -m_[1]], [-m_[2], 0.0, m_[0]], [m_[1], -m_[0], 0.0]])
+        self._wrench_gain = np.zeros((6, 12))
+        self._wrench_gain[:3, :3] = c.orientation_stiffness * cross  # axis x (-n)
+        self._wrench_gain[:3, 6:9] = -c.orientation_damping * np.eye(3)
+        self._wrench_gain[3:, 3:6] = -self._K
+        self._wrench_gain[3:, 9:] = -self._D
+        self._wrench_ref = np.zeros((len(self._force), 6))
+        self._wrench_ref[:, 3:] = (
+            self._pos @ self._K.T + self._vel @ self._D.T - np.outer(self._force, self._n)
+        )
+        self._joint_gain = -np.hstack(
+            [c.posture_stiffness * np.eye(nq), np.diag(self._joint_damping)]
+        )
+        self._joint_ref = c.posture_stiffness * self._q_ref
+        self._axial_gain = c.orientation_damping - c.axial_damping
+        self._command = self._force[:, None].copy()  # the held force command, per sample
+        self._feel = np.zeros(1)
+        self._kinematics = np.zeros(12)  # [axis; p; omega; pdot]
+        # The friction's wrench (J^T W = tau_f) by LU with the inverse, the SVD (lstsq, its
+        # rcond) only where the condition number could pass 1 / rcond.
+        self._rhs = np.hstack([np.zeros((nq, 1)), np.eye(nq)])
+        self._max_cond2 = 1.0 / FRICTION_RCOND**2
+        self._kV = JacobianWrtVariable.kV
         self.state_input = self.DeclareVectorInputPort("state", 2 * self._nq)
         self.felt_force_input = self.DeclareVectorInputPort("felt_force", 1)
         # Discrete state: the integral correction of the pushing force (N), the torque and the
@@ -308,63 +342,65 @@ class CartesianImpedanceTeacher(LeafSystem):
     def _initialize(self, context: Context, xd) -> None:
         k = self._index(context.get_time())
         xd.set_value(self._torque_group, self._torque(context, k, 0.0))
-        xd.set_value(self._command_group, [self._force[k]])
+        xd.set_value(self._command_group, self._command[k])
 
     def _update(self, context: Context, xd) -> None:
         """At each period: the torque from the measured state (held until the next), then
         the feel's integral correction of the pushing force."""
-        k = self._index(context.get_time())
-        integral = context.get_discrete_state(self._feel_group).GetAtIndex(0)
+        k = min(max(int(round((context.get_time() - self._t0) / self._grid)), 0), self._last)
+        integral = context.get_discrete_state(self._feel_group)[0]
         xd.set_value(self._torque_group, self._torque(context, k, integral))
-        xd.set_value(self._command_group, [self._force[k]])
-        error = self._force[k] - self.felt_force_input.Eval(context)[0]
-        if self._force[k] <= 0.0:
-            error = 0.0  # not pressing: nothing to correct (and no wind-up)
-        xd.set_value(self._feel_group, [integral + self._dt * self._cfg.force_feel_rate * error])
+        xd.set_value(self._command_group, self._command[k])
+        f = self._force[k]
+        if f > 0.0:
+            error = f - self.felt_force_input.Eval(context)[0]
+            self._feel[0] = integral + self._dt * self._cfg.force_feel_rate * error
+        else:
+            self._feel[0] = integral  # not pressing: nothing to correct (and no wind-up)
+        xd.set_value(self._feel_group, self._feel)
 
     def _torque(self, context: Context, k: int, integral: float) -> np.ndarray:
         x = self.state_input.Eval(context)
-        q, v = x[: self._nq], x[self._nq :]
-        m, ctx, c = self._model, self._ctx, self._cfg
-        m.SetPositions(ctx, q)
-        X = m.CalcRelativeTransform(ctx, self._world, self._tip)
+        m, ctx = self._model, self._ctx
+        m.SetPositions(ctx, x[: self._nq])
+        X = m.CalcRelativeTransform(ctx, self._world, self._tip).GetAsMatrix4()
         J = m.CalcJacobianSpatialVelocity(
-            ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world
+            ctx, self._kV, self._tip, self._zero3, self._world, self._world
         )
-        Jw, Jv = J[:3], J[3:]
-        pdot = Jv @ v
-        omega = Jw @ v
-        push = self._force[k] + integral
-        F = (
-            self._K @ (self._pos[k] - X.translation())
-            + self._D @ (self._vel[k] - pdot)
-            - self._n * push
-        )
-        axis = X.rotation().matrix()[:, 2]
-        w_axial = (omega @ axis) * axis
-        # axis x (-n), written out (np.cross costs more than the rest of this method).
-        m_ = self._neg_n
-        align = np.array(
-            [
-                axis[1] * m_[2] - axis[2] * m_[1],
-                axis[2] * m_[0] - axis[0] * m_[2],
-                axis[0] * m_[1] - axis[1] * m_[0],
-            ]
-        )
-        T = (
-            c.orientation_stiffness * align
-            - c.orientation_damping * (omega - w_axial)
-            - c.axial_damping * w_axial
-        )
+        v = x[self._nq :]
+        z = self._kinematics  # [axis; p; omega; pdot]
+        z[:3] = X[:3, 2]
+        z[3:6] = X[:3, 3]
+        np.dot(J, v, out=z[6:])
+        # W = [T; F]: the alignment k_r (axis x -n) and the damping across the pen axis and
+        # about it (T), the tip's impedance and the pushing force (F).
+        W = self._wrench_gain @ z
+        W += self._wrench_ref[k]
+        axis = z[:3]
+        W[:3] += (self._axial_gain * float(z[6:9] @ axis)) * axis
+        push = integral
         if self._friction is not None:
             # The tip force the joints' friction amounts to (tau_f = J^T W_f), its normal part
             # pushed through.
-            W = np.linalg.lstsq(J.T, self._friction.torque(v), rcond=1e-6)[0]
-            F = F - (c.normal_friction_feel * (W[3:] @ self._n)) * self._n
-        return (
-            -m.CalcGravityGeneralizedForces(ctx)
-            + Jv.T @ F
-            + Jw.T @ T
-            + c.posture_stiffness * (self._q_ref - q)
-            - self._joint_damping * v
-        )
+            push += self._cfg.normal_friction_feel * float(
+                self._n @ self._friction_wrench(J, self._friction.torque(v))[3:]
+            )
+        W[3:] -= push * self._n
+        tau = J.T @ W
+        tau -= m.CalcGravityGeneralizedForces(ctx)
+        tau += self._joint_ref
+        tau += self._joint_gain @ x
+        return tau
+
+    def _friction_wrench(self, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """W with J^T W = tau: ``lstsq(J.T, tau, rcond=FRICTION_RCOND)``, by LU where the
+        condition number of J is surely below 1 / rcond (||J||_F ||J^-1||_F bounds it), so
+        that no singular value is cut and both give the same W to round-off."""
+        rhs = self._rhs
+        rhs[:, 0] = tau
+        _, _, sol, info = _dgesv(J.T, rhs)
+        if info == 0:
+            a, b = J.ravel(), sol[:, 1:].T.ravel()  # (views: J is C-, sol Fortran-ordered)
+            if float(a @ a) * float(b @ b) < self._max_cond2:
+                return sol[:, 0]
+        return np.linalg.lstsq(J.T, tau, rcond=FRICTION_RCOND)[0]
