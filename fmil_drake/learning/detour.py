@@ -551,6 +551,7 @@ def avoid_obstacles(
     base = np.asarray(path, float)
     dcfg = config
     idx = np.unique(np.append(np.arange(0, len(t), max(1, dcfg.check_stride)), len(t) - 1))
+    base_rows = base[idx]
 
     # The unrefined path's clearance, once (a model may keep its work for the moves).
     d_base = model.clearance(base[idx])[0]
@@ -619,7 +620,7 @@ def avoid_obstacles(
         """The clearance of a candidate path: measured where it differs from the
         unrefined one by more than 1 um (the nodes are local), the unrefined clearance
         elsewhere (a clearance moves by at most what the path moves)."""
-        changed = np.flatnonzero(np.abs(rows - base[idx]).max(axis=1) > 1e-6)
+        changed = np.flatnonzero(np.abs(rows - base_rows).max(axis=1) > 1e-6)
         if not changed.size:
             return float(d_base.min())
         if fast_min is not None:  # the model skips samples that cannot be the closest

@@ -15,6 +15,23 @@ from numba import njit
 
 
 @njit(cache=True)
+def project(path, centre, normal):
+    """``path - ((path - centre) . normal) normal`` per row (N, 3): the tip path onto the
+    surface (:meth:`ArmClearance._project`) in one pass."""
+    N = path.shape[0]
+    out = np.empty((N, 3))
+    for k in range(N):
+        h = (
+            (path[k, 0] - centre[0]) * normal[0]
+            + (path[k, 1] - centre[1]) * normal[1]
+            + (path[k, 2] - centre[2]) * normal[2]
+        )
+        for a in range(3):
+            out[k, a] = path[k, a] - h * normal[a]
+    return out
+
+
+@njit(cache=True)
 def _solve6(A, b, m):
     """Solve ``A x = b`` in place (A (n, n), b (n, m)) by Gaussian elimination with partial
     pivoting; False when a pivot is exactly 0."""

@@ -128,6 +128,8 @@ class ArmClearance:
         self.obstacle_centres = np.ascontiguousarray(self.obstacle_centres, dtype=float)
         self._R_d: np.ndarray | None = None
         self._cache: _Rows | None = None
+        #: the last path measured in full (:meth:`_evaluate`) and its rows, unchanged
+        self._memo: _Rows | None = None
         self._gain: float | None = None
 
     def set_obstacles(self, envelopes, owner=None) -> None:
@@ -139,7 +141,7 @@ class ArmClearance:
         )
         self.obstacle_radii = np.array([float(r) for _, r in envelopes])
         self.owner = np.arange(len(envelopes)) if owner is None else np.asarray(owner, dtype=int)
-        self._cache = None
+        self._cache = self._memo = None
         self._gain = None
 
     def prime(self, path: np.ndarray, q: np.ndarray, R_d: np.ndarray) -> bool:
@@ -151,7 +153,7 @@ class ArmClearance:
         rows = self._rows(self._project(path), np.asarray(q, float), R)
         if rows is None:
             return False
-        self._R_d, self._cache, self._gain = R, rows, None
+        self._R_d, self._cache, self._memo, self._gain = R, rows, None, None
         return True
 
     @property
@@ -164,8 +166,11 @@ class ArmClearance:
         n = self.normal
         if not self.on_surface:  # a copy: the stored results never alias a caller's path
             return np.array(path, dtype=float).reshape(-1, 3)
-        path = np.asarray(path, float).reshape(-1, 3)
-        return path - ((path - self.board_centre) @ n)[:, None] * n
+        return _kernels().project(
+            np.ascontiguousarray(path, dtype=float).reshape(-1, 3),
+            np.ascontiguousarray(self.board_centre, dtype=float),
+            np.ascontiguousarray(n, dtype=float),
+        )
 
     def joint_path(self, path: np.ndarray, warm_rows: np.ndarray | None = None) -> np.ndarray:
         """Joint positions (T, 6) putting the tip on ``path`` (T, 3) projected onto the
@@ -211,13 +216,21 @@ class ArmClearance:
             rows = self._update(c.take(np.asarray(warm_rows)), p, in_place=True)
             if rows is not None:
                 return rows
+        if c is not None and c.p.shape == p.shape and np.array_equal(c.p, p):
+            return c  # nothing moved
+        m = self._memo
+        if m is not None and m.p.shape == p.shape and np.array_equal(m.p, p):
+            # the path measured last in full again (a skill's unrefined path, generated
+            # again): its rows as they were, not solved again from the refined ones
+            self._cache = m.copy()
+            return self._cache
         if c is not None and len(c.p) == len(p):
             rows = self._update(c, p, in_place=True)
             if rows is not None:
-                self._cache = rows
+                self._cache, self._memo = rows, rows.copy()
                 return rows
         rows = self._from_scratch(p)
-        self._cache = rows
+        self._cache, self._memo = rows, rows.copy()
         return rows
 
     def _update(self, ref: _Rows, p: np.ndarray, in_place: bool = False) -> _Rows | None:
