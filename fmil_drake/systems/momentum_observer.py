@@ -204,6 +204,14 @@ class MomentumObserver(LeafSystem):
         # Trapezoid: r_k = gain (p_k - rest), gain = K / (1 + K dt / 2) (the implicit r_k).
         self._gain = self._K / (1.0 + self._K * self._dt / 2.0)
         self._internal = np.zeros(3 * n + n * n)  # update buffers (no allocation per step)
+        # Trapezoid: I_k = B [I_prev; u_prev; u; r_prev; tau] + (M - M_prev) vbar, one product
+        # for the five sums (numpy's calls cost more than their arithmetic at this size).
+        eye = np.eye(n)
+        self._integral_gain = np.hstack(
+            [eye, 0.5 * self._dt * eye, 0.5 * self._dt * eye, 0.5 * self._dt * eye, self._dt * eye]
+        )
+        self._half_dt = 0.5 * self._dt
+        self._kV = JacobianWrtVariable.kV
         self._r = np.zeros(n)
         self._vsum = np.zeros(n)
         self._zero3 = np.zeros(3)
@@ -248,42 +256,39 @@ class MomentumObserver(LeafSystem):
         state = context.get_discrete_state()
         r_prev = state.value(self._r_group)
         old = state.value(self._internal_group)
-        I_prev, u_prev, v_prev = old[:n], old[n : 2 * n], old[2 * n : 3 * n]
-        M_prev = old[3 * n :].reshape(n, n)
         # The state at the end of the step, and the torque applied over it (sampled ports).
         x = self.state_input.Eval(context)
         tau = self.applied_torque_input.Eval(context)
         v = x[n:]
         vsum = self._vsum  # the step's mean velocity
-        np.add(v, v_prev, out=vsum)
+        np.add(v, old[2 * n : 3 * n], out=vsum)
         vsum *= 0.5
         if self.friction is not None:
             compensated = self.friction.torque(vsum)
             compensated += tau
             tau = compensated
-        M, u = self._dynamics(x)
+        model, ctx = self._model, self._ctx
+        model.SetPositionsAndVelocities(ctx, x)
+        M = model.CalcMassMatrix(ctx)
+        u = model.CalcGravityGeneralizedForces(ctx)
+        u -= model.CalcBiasTerm(ctx)  # u = tau_g - C v (as _dynamics)
         internal, r = self._internal, self._r
         I_k = internal[:n]
-        dt = self._dt
-        dM = M - M_prev  # integral of Mdot over the step
+        dM = M - old[3 * n :].reshape(n, n)  # integral of Mdot over the step
         if self._trapezoid:
             # I_k = I_prev + dt tau + dt/2 (u + u_prev + r_prev) + dM (v + v_prev)/2
-            np.add(u, u_prev, out=I_k)
-            I_k += r_prev
-            I_k *= 0.5 * dt
-            I_k += I_prev
-            I_k += dt * tau
+            np.dot(self._integral_gain, np.concatenate((old[: 2 * n], u, r_prev, tau)), out=I_k)
             I_k += dM @ vsum
             np.dot(M, v, out=r)  # p
             r -= I_k
             r *= self._gain  # r = gain (p - I_k), then I_k gets its dt/2 r
-            I_k += (0.5 * dt) * r
+            I_k += self._half_dt * r
         else:
             # Drake's semi-implicit Euler step: I_k = I_prev + dt (tau + u_prev + r_prev) + dM v
-            np.add(u_prev, r_prev, out=I_k)
+            np.add(old[n : 2 * n], r_prev, out=I_k)
             I_k += tau
-            I_k *= dt
-            I_k += I_prev
+            I_k *= self._dt
+            I_k += old[:n]
             I_k += dM @ v
             np.dot(M, v, out=r)
             r -= I_k
@@ -291,8 +296,8 @@ class MomentumObserver(LeafSystem):
         internal[n : 2 * n] = u
         internal[2 * n : 3 * n] = v
         internal[3 * n :] = M.ravel()
-        J = self._model.CalcJacobianTranslationalVelocity(
-            self._ctx, JacobianWrtVariable.kV, self._tip, self._zero3, self._world, self._world
+        J = model.CalcJacobianTranslationalVelocity(
+            ctx, self._kV, self._tip, self._zero3, self._world, self._world
         )
         # (set_value(group, vector): one binding call per group, the cheapest write.)
         xd.set_value(self._r_group, r)
