@@ -1,7 +1,7 @@
 """Time the online re-planning of the remainder (``obstacle_appears``) without a simulation.
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_replan.py SCENARIO RUN_DIR [--calls 5]
-        [--profile]
+        [--fresh] [--profile] [--json]
 
 ``RUN_DIR`` is a run folder of ``SCENARIO`` (``fmil-drake run SCENARIO --out RUN_DIR``; its
 ``skill.npz`` and ``friction_model.json`` are read, so nothing is learned again).  The plan is
@@ -10,6 +10,11 @@ report's time at the control period, and the replanner is called there as the ge
 it (the remainder rolled out, the detour and its enhancement nodes measured on the whole arm,
 the force layer's tables along the new path).  Prints per call the wall time, the thread's CPU
 time, the nodes and the clearance reached; ``--profile`` adds a cProfile of three calls.
+Only the first call is the run's (its joint path starts from the plan's joints; later calls
+are later reports, from scratch): ``--fresh`` builds the replanner again before each call
+(outside the timing), so that every call is a first report.  ``--json`` ends with one line:
+``replan_cpu_s`` (median thread CPU time of the calls), ``replan_first_cpu_s``,
+``replan_wall_s`` (the shortest wall time), ``calls``.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -32,6 +38,8 @@ def main(argv=None) -> int:
     ap.add_argument("run_dir")
     ap.add_argument("--calls", type=int, default=5)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--fresh", action="store_true", help="every call a first report")
+    ap.add_argument("--json", action="store_true", help="end with one JSON line")
     args = ap.parse_args(argv)
 
     sys.path.insert(0, str(ROOT / "tests"))
@@ -60,10 +68,15 @@ def main(argv=None) -> int:
     replan = _remainder_replanner(reproduction_station(s, plan), plan)
     obstacles = tuple(o.replan.known) + tuple(ob for _, ob in o.replan.reports)
     print(f"report at {at:g} s, phase {state.s:.3f}")
-    for _ in range(args.calls):
+    walls, cpus = [], []
+    for i in range(args.calls):
+        if args.fresh and i:
+            replan = _remainder_replanner(reproduction_station(s, plan), plan)
         wall, cpu = time.perf_counter(), time.thread_time()
         _, info = replan(online, state, obstacles)
         wall, cpu = time.perf_counter() - wall, time.thread_time() - cpu
+        walls.append(wall)
+        cpus.append(cpu)
         print(
             f"wall {1e3 * wall:.1f} ms  cpu {1e3 * cpu:.1f} ms  nodes {info['nodes']}  "
             f"clearance {1e3 * info['clearance_m']:.1f} mm  met {info['met']}"
@@ -78,6 +91,15 @@ def main(argv=None) -> int:
             replan(online, state, obstacles)
         prof.disable()
         pstats.Stats(prof).sort_stats("cumulative").print_stats(25)
+    if args.json and cpus:
+        out = {
+            "replan_cpu_s": statistics.median(cpus),
+            "replan_first_cpu_s": cpus[0],
+            "replan_wall_s": min(walls),
+            "calls": len(cpus),
+            "fresh": bool(args.fresh),
+        }
+        print(json.dumps(out))
     return 0
 
 

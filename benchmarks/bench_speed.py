@@ -12,7 +12,8 @@ that imports ``fmil_drake`` from it, on the packaged default scenario:
   ``runs/demo/skill.npz`` when it exists) reproduced end to end;
 * their ratio (goal: at most 1.5);
 * generation: the skill's drawing with and without the whole-arm obstacle refinement (best
-  of 3; goal: at most 36 ms refined, the paper's Table 1);
+  wall time of 3, and the median of their thread CPU times, ``*_cpu_s``: the steadier figure
+  on a shared machine; goal: at most 36 ms refined, the paper's Table 1);
 * the demo: ``fmil-drake demo`` wall time in a subprocess (unless ``--skip-demo``).
 
 ``--generation-only`` measures the generation alone (seconds instead of minutes: for
@@ -120,13 +121,15 @@ def measure(
     )
     kwargs = generation_kwargs(s, skill)
     plain = {k: v for k, v in kwargs.items() if k not in ("obstacles", "d_min", "plane_normal")}
-    for name, kw in (("generation_refined_s", kwargs), ("generation_plain_s", plain)):
-        best = np.inf
+    for name, kw in (("generation_refined", kwargs), ("generation_plain", plain)):
+        best, cpu = np.inf, []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             skill.generate(t, dt=s.simulation.time_step, **kw)
+            cpu.append(time.thread_time() - c0)
             best = min(best, time.perf_counter() - t0)
-        out[name] = best
+        out[f"{name}_s"] = best
+        out[f"{name}_cpu_s"] = float(np.median(cpu))
     if not skip_demo and not generation_only:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
@@ -234,7 +237,9 @@ def main() -> None:
         "realtime_factor",
         "status",
         "generation_refined_s",
+        "generation_refined_cpu_s",
         "generation_plain_s",
+        "generation_plain_cpu_s",
         "demo_wall_s",
     ]
     print("| measure | " + " | ".join(results) + " |")
