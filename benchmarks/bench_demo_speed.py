@@ -4,11 +4,11 @@
         [--profile ideal] [--seconds 6] [--breakdown] [--dump FILE.npz] [--compare FILE.npz]
 
 Loads ``fmil_drake`` from ``--source`` (a checkout of this repository; default: this one),
-builds the default scenario's demonstration diagram (recording 0, ``--seconds`` of drawing,
-each ``--profile``; the observer's friction compensation ``nominal`` unless
-``--identified``, so that no identification run comes first) and simulates it from rest to
-the end of the teacher's path, in the simulating thread's CPU time (``time.thread_time``)
-per plant step:
+builds the demonstration diagram of a packaged scenario (``--scenario``, default ``default``;
+recording 0, ``--seconds`` of drawing, each ``--profile``; the observer's friction
+compensation ``nominal`` unless ``--identified``, so that no identification run comes
+first) and simulates it from rest to the end of the teacher's path, in the simulating
+thread's CPU time (``time.thread_time``) per plant step:
 
 1. **plain**: nothing instrumented;
 2. **by system** (``--breakdown``): every method of every ``fmil_drake`` LeafSystem
@@ -100,10 +100,10 @@ class Instrument:
             setattr(cls, name, fn)
 
 
-def scenario(profile: str, seconds: float, identified: bool):
-    from fmil_drake.io.scenario import default_scenario
+def scenario(profile: str, seconds: float, identified: bool, name: str = "default"):
+    from fmil_drake.io.scenario import load_scenario
 
-    s = default_scenario()
+    s = load_scenario(name)
     s.demonstration.duration_s = seconds
     s.sensing.profile = profile
     if not identified and profile != "ideal":
@@ -136,6 +136,7 @@ def run(s, instrument=None):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--source", default=str(ROOT))
+    ap.add_argument("--scenario", default="default", help="a packaged scenario's name")
     ap.add_argument("--profile", action="append", help="sensing profile(s); default both")
     ap.add_argument("--seconds", type=float, default=6.0, help="the demonstration's duration")
     ap.add_argument("--identified", action="store_true", help="identified friction model")
@@ -157,7 +158,7 @@ def main() -> None:
 
     profiles = args.profile or ["e-series", "ideal"]
     for i, profile in enumerate(profiles):
-        s = scenario(profile, args.seconds, args.identified)
+        s = scenario(profile, args.seconds, args.identified, args.scenario)
         cpu, steps, logs = run(s)
         print(
             f"{source.name} {profile}: {cpu / steps * 1e6:.0f} us CPU per plant step "

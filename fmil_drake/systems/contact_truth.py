@@ -52,6 +52,7 @@ class PenContactTruth(LeafSystem):
         self._pen = pen_body
         self._board = board_body
         self._normal = np.asarray(board_normal, float).copy()
+        self._normal_floats = tuple(self._normal.tolist())
         self._out = np.zeros(len(TRUTH_FIELDS))
         self._pen_geometries = set(plant.GetCollisionGeometriesForBody(plant.get_body(pen_body)))
         self._board_geometries = set(
@@ -71,9 +72,8 @@ class PenContactTruth(LeafSystem):
         if count == 0 and patches == 0:
             out.SetZero()
             return
-        force = np.zeros(3)
+        force = None  # (summed as the pairs come: no array until one is the pen's)
         depth = 0.0
-        touching = False
         # Hydroelastic patches (a compliant tool, simulation.contact_model
         # hydroelastic_with_fallback): F_Ac_W is the force on the body of the surface's
         # geometry M.  They report no depth (the penetration field stays the point pairs').
@@ -81,31 +81,42 @@ class PenContactTruth(LeafSystem):
             info = results.hydroelastic_contact_info(i)
             s = info.contact_surface()
             m, n = s.id_M(), s.id_N()
-            F = info.F_Ac_W().translational()
             if m in self._pen_geometries and n in self._board_geometries:
-                force += F
+                F = info.F_Ac_W().translational()
             elif m in self._board_geometries and n in self._pen_geometries:
-                force -= F
+                F = -info.F_Ac_W().translational()
             else:
                 continue
-            touching = True
+            force = F if force is None else force + F
+        board, pen = self._board, self._pen
         for i in range(count):
             info = results.point_pair_contact_info(i)
-            a, b = info.bodyA_index(), info.bodyB_index()
+            a = info.bodyA_index()
             # contact_force() is the force on body B, applied at the contact point.
-            if a == self._board and b == self._pen:
-                force += info.contact_force()
-            elif a == self._pen and b == self._board:
-                force -= info.contact_force()
+            if a == board:
+                if info.bodyB_index() != pen:
+                    continue
+                F = info.contact_force()
+            elif a == pen:
+                if info.bodyB_index() != board:
+                    continue
+                F = -info.contact_force()
             else:
                 continue
-            depth = max(depth, info.point_pair().depth)
-            touching = True
+            force = F if force is None else force + F
+            d = info.point_pair().depth
+            if d > depth:
+                depth = d
+        if force is None:  # no contact between the pen and the board
+            out.SetZero()
+            return
         v = self._out
         v[:3] = force
-        v[3] = force @ self._normal
+        fx, fy, fz = v[:3].tolist()
+        n0, n1, n2 = self._normal_floats
+        v[3] = fx * n0 + fy * n1 + fz * n2
         v[4] = depth
-        v[5] = 1.0 if touching else 0.0
+        v[5] = 1.0
         out.SetFromVector(v)
 
 
