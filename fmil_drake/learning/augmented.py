@@ -193,17 +193,32 @@ class AugmentedForcing:
         grid = getattr(self, "_fit_grid", None) if local else None
         blocks = bls.training_enhancement() if grid is not None else None
 
+        def on_grid(x: np.ndarray) -> np.ndarray | None:
+            """At the fit's own times: the compensation on its support rows, from the
+            fit's enhancement columns (not computed again); None at other times."""
+            if grid is None or x.shape != grid[0].shape or not np.array_equal(x, grid[0]):
+                return None
+            H = np.hstack(blocks)[:, :n]
+            part = grid[2] * (H @ weights)
+            if normal is not None:  # 0 elsewhere: projected where it is not
+                part -= np.outer(part @ normal, normal)
+            return part
+
+        def add_into(x: np.ndarray, f: np.ndarray) -> None:
+            """``f += compensation(x)`` (0 off the support: only the support rows)."""
+            x = np.asarray(x, dtype=float).reshape(-1)
+            part = on_grid(x)
+            if part is None:
+                f += compensation(x)
+            else:
+                f[grid[1]] += part
+
         def compensation(x: np.ndarray) -> np.ndarray:
             x = np.asarray(x, dtype=float).reshape(-1)
             out = np.zeros((x.shape[0], self.n_dims))
-            if grid is not None and x.shape == grid[0].shape and np.array_equal(x, grid[0]):
-                # the fit's own times: its enhancement columns, not computed again
-                rows = grid[1]
-                H = np.hstack(blocks)[:, :n]
-                part = grid[2] * (H @ weights)
-                if normal is not None:  # 0 elsewhere: projected where it is not
-                    part -= np.outer(part @ normal, normal)
-                out[rows] = part
+            part = on_grid(x)
+            if part is not None:
+                out[grid[1]] = part
                 return out
             rows = support(x) if local else slice(None)  # anchored local nodes: 0 elsewhere
             xr = x[rows]
@@ -215,6 +230,7 @@ class AugmentedForcing:
                 out -= np.outer(out @ normal, normal)
             return out
 
+        compensation.add_into = add_into  # type: ignore[attr-defined]
         return compensation
 
     def state(self) -> dict[str, np.ndarray]:

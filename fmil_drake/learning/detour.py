@@ -211,7 +211,8 @@ def _smooth(a: np.ndarray, sigma: float) -> np.ndarray:
     a2 = a.reshape(len(a), -1)
     padded = np.concatenate([np.repeat(a2[:1], r, axis=0), a2, np.repeat(a2[-1:], r, axis=0)])
     n1, n2 = len(padded), 2 * r + 1
-    nfft = sp_fft.next_fast_len(n1 + n2 - 1, True)
+    # circular convolution: the outputs kept (n2 - 1 .. n1) do not wrap once nfft >= n1
+    nfft = sp_fft.next_fast_len(n1, True)
     spectrum = sp_fft.rfftn(padded, [nfft], axes=[0]) * _kernel_spectrum(float(sigma), nfft)
     out = sp_fft.irfftn(spectrum, [nfft], axes=[0])[n2 - 1 : n1]
     return out.reshape(a.shape)
@@ -505,7 +506,13 @@ class Rollout:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration (T, 3) with ``compensation(x)`` added to the
         forcing."""
-        f = self.forcing if compensation is None else self.forcing + compensation(self.x)
+        if compensation is None:
+            f = self.forcing
+        elif getattr(compensation, "add_into", None) is not None:  # a local one: its rows
+            f = self.forcing.copy()
+            compensation.add_into(self.x, f)  # type: ignore[attr-defined]
+        else:
+            f = self.forcing + compensation(self.x)
         return linear_rollout(
             self.t, f, self.y0, self.yd0, self.goal, self.tau, self.alpha, self.beta
         )
