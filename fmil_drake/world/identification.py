@@ -359,8 +359,16 @@ class _ShapeCost:
 
     def __init__(self, v: np.ndarray, r: np.ndarray, lag):
         self.v, self.r, self.lag = v, r, lag
-        self.viscous = _lagged(-v, lag)  # the one column that has no shape
+        self.viscous = None  # the one column that has no shape (numpy path only)
         self.rr = float(r @ r)
+        self._kernel = None
+        if lag is not None:
+            from ._ident_kernels import shape_cost
+
+            self.v = np.ascontiguousarray(v, dtype=float)
+            self.r = np.ascontiguousarray(r, dtype=float)
+            (b0, b1), (_, a1) = lag
+            self._kernel = (shape_cost, float(b0), float(b1), float(a1))
 
     def _sat(self, speed: float) -> np.ndarray:
         z = self.v / speed
@@ -369,6 +377,18 @@ class _ShapeCost:
         return _lagged(-z, self.lag)
 
     def __call__(self, va: float, vb: float | None) -> float:
+        """The compiled pass (:mod:`._ident_kernels`: the same lagged columns, the normal
+        equations summed in one loop); numpy where there is no lag or they are singular."""
+        if self._kernel is not None:
+            kernel, b0, b1, a1 = self._kernel
+            out = kernel(self.v, self.r, b0, b1, a1, va, 0.0 if vb is None else vb, self.rr)
+            if out == out:  # not NaN
+                return out
+        return self._numpy(va, vb)
+
+    def _numpy(self, va: float, vb: float | None) -> float:
+        if self.viscous is None:
+            self.viscous = _lagged(-self.v, self.lag)
         cols = [self.viscous, self._sat(va)] + ([self._sat(vb)] if vb is not None else [])
         A = np.column_stack(cols)
         Ar = A.T @ self.r
@@ -877,6 +897,7 @@ def _disk_cache(key: str) -> Path | None:
         for name in (
             "world/sensing.py",
             "world/identification.py",
+            "world/_ident_kernels.py",
             "world/station.py",
             "systems/momentum_observer.py",
             "io/settings.py",
