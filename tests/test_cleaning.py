@@ -351,3 +351,64 @@ def test_continuous_wiping_in_circles_with_a_rhythm(tmp_path):
     assert m["rhythm_loop_radius_m"] == pytest.approx(0.02, abs=0.002)
     period = m["rhythm_period_s"]
     assert m["rhythm_turns"] == pytest.approx(10.0 / period + 0.8 * 10.0 / period, abs=1.5)
+
+
+def _pressed_depth(lossy: bool):
+    """The force layer alone (no plant), its desired force ramped from the light touch to
+    25 N over 0.2 s while drawing: the feed-forward depth it commands, per control step."""
+    from pydrake.systems.analysis import Simulator
+
+    from fmil_drake.systems.force_layer import ForceLayerConfig, NormalOffsetAdmittance
+    from fmil_drake.tasks.cleaning import CleaningTask
+
+    s = load_scenario("cleaning")
+    task = CleaningTask()
+    dt, t = 0.002, np.arange(0.0, 0.6, 0.002)
+    cfg = ForceLayerConfig(
+        admittance_gain=1e-12,  # (the admittance holds: the feed-forward alone)
+        search_speed=0.008,
+        standoff_m=0.0,
+        max_offset_m=0.03,
+        surface_estimate=False,
+        drag_compensation=False,
+        protective_stop=False,
+        compression_curve=task.compression_prior(s),
+        contact_dissipation_s_per_m=task.dissipation_prior(s),
+        lossy_feedforward=lossy,
+    )
+    g = np.zeros((len(t), 6))
+    g[:, 0] = 1.0
+    layer = NormalOffsetAdmittance(t, g, g, [1.0, 0.0, 0.0], 5e3, (0.0, 0.6), cfg, dt)
+    sim = Simulator(layer)
+    ctx = sim.get_mutable_context()
+    layer.force_estimate_input.FixValue(ctx, [5.0, 0.0, 0.0])  # (in contact)
+    layer.measured_state_input.FixValue(ctx, np.zeros(12))
+    goal = np.interp(t, [0.1, 0.3], [1.0, 25.0])
+    depth = []
+    for k, tk in enumerate(t):
+        layer.desired_force_input.FixValue(ctx, [goal[k]])
+        sim.AdvanceTo(tk)
+        out = layer.correction_output.Eval(ctx)[0] - layer.offset_output.Eval(ctx)[0]
+        depth.append(out)
+    return t, goal, np.array(depth), task.sponge(s)
+
+
+def test_the_feedforward_presses_a_lossy_pad_with_the_target_not_more():
+    """A sponge pressed at a rate v pushes F_s(d) (1 + D v) (Hunt and Crossley, D = 15 s/m):
+    the layer's feed-forward depth follows that law, so the force it presses along a fast
+    rise (1 to 25 N in 0.2 s) is the target within 1 N; the static depth of the target
+    (``lossy_feedforward`` off) overshoots it by the loss's share, over 5 N at the rise's
+    end (the touch-down error of the 20-27 N wipes).  Would catch a feed-forward that
+    leaves out the pad's loss."""
+    peaks = {}
+    for lossy in (True, False):
+        t, goal, depth, sponge = _pressed_depth(lossy)
+        rate = np.gradient(depth, t)
+        force = np.array([sponge.force(d) for d in depth]) * (
+            1 + sponge.dissipation_s_per_m * rate
+        )
+        # (the output at t_k is the depth for the target read at t_k - dt)
+        err = force[1:] - goal[:-1]
+        peaks[lossy] = np.abs(err[t[1:] > 0.05]).max()
+    assert peaks[True] < 1.0
+    assert peaks[False] > 5.0

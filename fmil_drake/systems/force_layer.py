@@ -163,6 +163,12 @@ class ForceLayerConfig:
     #: landing at 40 mm/s pushes 60 % above its static law).  Null: the task's tool's
     #: (:meth:`~fmil_drake.tasks.base.Task.dissipation_prior`, filled in by the plan).
     contact_dissipation_s_per_m: float | None = None
+    #: The feed-forward depth of a lossy tool (``contact_dissipation_s_per_m`` > 0) moves at
+    #: the rate that presses the target: pressed at a rate v the tool pushes F_s(d) (1 + D v)
+    #: (F_s its static law, D the loss), so the depth follows F_s(d) (1 + D d') = f_t, a lag
+    #: of D F / k (k the law's tangent stiffness: 60 ms at 20 N on the sponge).  Off: the
+    #: depth of f_t itself, which a profile rising fast overshoots by the loss's share.
+    lossy_feedforward: bool = True
     #: Use the contact stiffness measured by the press test of ``fmil-drake identify``
     #: (the identified model's ``contact.stiffness_N_per_m``) instead of the prior, where the
     #: sensing profile identifies its model (``sensing.friction_compensation: identified``).
@@ -443,6 +449,10 @@ class NormalOffsetAdmittance(LeafSystem):
         curve = config.compression_curve
         self._curve = None if curve is None else tuple(np.asarray(v, float) for v in curve)
         self._loss = float(config.contact_dissipation_s_per_m or 0.0)
+        #: The static force whose compression the feed-forward depth applies (N): the force
+        #: target through the lossy law (``lossy_feedforward``), else None (the target's own).
+        self._lossy = self._loss > 0 and config.lossy_feedforward and config.force_feedback
+        self._fs = float(config.touch_force_N)
         self._draw0, self._draw1 = drawing
         self._draw1_plan = self._draw1  # (the end moves with the plan_time input's lag)
         self._cfg = config
@@ -566,6 +576,9 @@ class NormalOffsetAdmittance(LeafSystem):
         # at (m), time held short in contact (s), searches, jams].
         self._insert_group = self.DeclareDiscreteState(12)
         self._insert = np.zeros(12)
+        #: The lossy feed-forward's static force (N, ``lossy_feedforward``).
+        self._fs_group = self.DeclareDiscreteState(np.array([float(config.touch_force_N)]))
+        self._fs_value = np.zeros(1)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         self.correction_output = self.DeclareStateOutputPort("correction", self._correction_group)
@@ -608,11 +621,25 @@ class NormalOffsetAdmittance(LeafSystem):
             return float(D[0] + (force - F[0]) * (D[1] - D[0]) / (F[1] - F[0]))
         return float(np.interp(force, F, D))
 
-    def _feedforward(self, t: float, f_d: float) -> tuple[float, float]:
+    def _lossy_static_force(self, f_s: float, f_t: float) -> float:
+        """One step of the lossy law's static force toward the target ``f_t`` (N): d' =
+        (f_t / F_s - 1) / D, so F_s moves at k (f_t - F_s) / (D F_s), k the law's tangent
+        stiffness at F_s (a first-order step, exact where k is constant over it)."""
+        f = max(f_s, 1e-3)
+        h = 1e-3 * max(f, 1.0)  # (the law's slope by a difference)
+        k = 2.0 * h / max(self._compression(f + h) - self._compression(max(f - h, 0.0)), 1e-12)
+        tau = self._loss * f / k
+        return f_s + (f_t - f_s) * (1.0 - np.exp(-self._dt / max(tau, 1e-9)))
+
+    def _feedforward(
+        self, t: float, f_d: float, f_static: float | None = None
+    ) -> tuple[float, float]:
         """(the pressing force fed forward at ``t``: f_d while drawing else 0, the
-        compression of the force target at ``t``)."""
+        compression of the force target at ``t``, or while drawing of ``f_static`` where
+        given: the lossy law's static force, :meth:`_lossy_static_force`)."""
         if self._draw0 <= t <= self._draw1:
-            return f_d, self._compression(max(f_d, self._cfg.touch_force_N))
+            target = max(f_d if f_static is None else f_static, self._cfg.touch_force_N)
+            return f_d, self._compression(target)
         if t < self._draw0:
             return 0.0, self._compression(self._cfg.touch_force_N)  # the light touch
         lift = self._cfg.lift_time_s  # lifting off: the depth fades
@@ -637,7 +664,7 @@ class NormalOffsetAdmittance(LeafSystem):
         force along the planned motion."""
         n = self._n
         c = self._correction
-        pressing, delta_ff = self._feedforward(t, f_d)
+        pressing, delta_ff = self._feedforward(t, f_d, self._fs if self._lossy else None)
         if stopped:
             pressing, delta_ff = 0.0, 0.0
         halt = stopped and self._plan is not None
@@ -687,6 +714,7 @@ class NormalOffsetAdmittance(LeafSystem):
         self._lat[:], self._lat_rate[:] = st[0:2], st[2:4]
         x = context.get_discrete_state(self._offset_group).value()
         plane = context.get_discrete_state(self._plane_group).value()
+        self._fs = float(context.get_discrete_state(self._fs_group).value()[0])
         self._write(
             xd,
             context.get_time(),
@@ -1024,6 +1052,12 @@ class NormalOffsetAdmittance(LeafSystem):
             )
         if self._ins is not None and c.guard_m is not None and f_t is not None:
             rate = self._guarded(t, delta_i, rate, touching, f_t, f_hat)
+        if self._lossy:
+            self._fs = self._lossy_static_force(
+                float(state.value(self._fs_group)[0]), max(f_d, c.touch_force_N)
+            )
+            self._fs_value[0] = self._fs
+            xd.set_value(self._fs_group, self._fs_value)
         new = min(
             max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m - base),
             c.max_offset_m - base,
