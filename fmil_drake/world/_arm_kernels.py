@@ -199,6 +199,9 @@ def _solve_row(
     prefix,
     obs_c,
     obs_r,
+    runs,
+    run_c,
+    run_r,
     Rs,
     ps,
     R_tip,
@@ -216,7 +219,7 @@ def _solve_row(
     ``p_tip``, that sphere's centre into ``Cs``, the escape direction into ``u``.  Returns
     ``ok``, the clearance, the sphere and the obstacle."""
     n = q.shape[0]
-    S, n_obs = centres0.shape[0], obs_c.shape[0]
+    n_obs = obs_c.shape[0]
     for it in range(max_iter + 1):
         _geometry(q, axes, points, K, K2, R_tip0, p_tip0, Rs, ps, z, o, R_tip, p_tip)
         _rotation_error(Rd, R_tip, e[:, 0])
@@ -239,30 +242,60 @@ def _solve_row(
         f = min(1.0, max_step / max(big, 1e-300))
         for i in range(n):
             q[i] += e[i, 0] * f
-    best = np.inf
-    s_best = 0
-    o_best = 0
-    for j in range(S):
-        kk = prefix[j]
+    # Each run of spheres moved by the same joints has a bounding sphere: its distance to
+    # the nearest obstacle bounds theirs from below.  The runs are visited nearest first;
+    # those bound to be farther than the closest pair so far are skipped (the same pair,
+    # but for exact ties between runs).
+    n_runs = runs.shape[0] - 1
+    lb = np.empty(n_runs)
+    order = np.empty(n_runs, np.int64)
+    for r in range(n_runs):
+        kk = prefix[runs[r]]
         for a in range(3):
             acc = ps[kk, a]
             for b in range(3):
-                acc += Rs[kk, a, b] * centres0[j, b]
+                acc += Rs[kk, a, b] * run_c[r, b]
             C[a] = acc
+        low = np.inf
         for b in range(n_obs):
             dx = C[0] - obs_c[b, 0]
             dy = C[1] - obs_c[b, 1]
             dz = C[2] - obs_c[b, 2]
-            sq = dx * dx + dy * dy + dz * dz
-            reach = best + radii[j] + obs_r[b]
-            if reach > 0.0 and sq > reach * reach * (1.0 + 1e-9):
-                continue  # farther than the closest pair so far: no square root
-            dist = np.sqrt(sq) - radii[j] - obs_r[b]
-            if dist < best:
-                best = dist
-                s_best = j
-                o_best = b
-                Cs[0], Cs[1], Cs[2] = C[0], C[1], C[2]
+            low = min(low, np.sqrt(dx * dx + dy * dy + dz * dz) - run_r[r] - obs_r[b])
+        lb[r] = low
+        t = r  # insertion sort by bound (a handful of runs)
+        while t > 0 and lb[order[t - 1]] > low:
+            order[t] = order[t - 1]
+            t -= 1
+        order[t] = r
+    best = np.inf
+    s_best = 0
+    o_best = 0
+    for t in range(n_runs):
+        r = order[t]
+        if lb[r] > best + 1e-9:
+            break  # this run and the later ones: farther than the closest pair
+        for j in range(runs[r], runs[r + 1]):
+            kk = prefix[j]
+            for a in range(3):
+                acc = ps[kk, a]
+                for b in range(3):
+                    acc += Rs[kk, a, b] * centres0[j, b]
+                C[a] = acc
+            for b in range(n_obs):
+                dx = C[0] - obs_c[b, 0]
+                dy = C[1] - obs_c[b, 1]
+                dz = C[2] - obs_c[b, 2]
+                sq = dx * dx + dy * dy + dz * dz
+                reach = best + radii[j] + obs_r[b]
+                if reach > 0.0 and sq > reach * reach * (1.0 + 1e-9):
+                    continue  # farther than the closest pair so far: no square root
+                dist = np.sqrt(sq) - radii[j] - obs_r[b]
+                if dist < best:
+                    best = dist
+                    s_best = j
+                    o_best = b
+                    Cs[0], Cs[1], Cs[2] = C[0], C[1], C[2]
     dx = Cs[0] - obs_c[o_best, 0]
     dy = Cs[1] - obs_c[o_best, 1]
     dz = Cs[2] - obs_c[o_best, 2]
@@ -330,6 +363,9 @@ def solve_rows(
     prefix,
     obs_c,
     obs_r,
+    runs,
+    run_c,
+    run_r,
 ):
     """:meth:`ArmClearance._rows`: Newton on the tip pose from ``q_guess`` (N, n) to the tip
     positions ``p`` (N, 3) at the pen rotation ``R_d`` (1 or N, 3, 3), then the closest
@@ -373,6 +409,9 @@ def solve_rows(
             prefix,
             obs_c,
             obs_r,
+            runs,
+            run_c,
+            run_r,
             Rs,
             ps,
             R_tip,
@@ -437,6 +476,9 @@ def refresh_below(
     prefix,
     obs_c,
     obs_r,
+    runs,
+    run_c,
+    run_r,
 ):
     """:meth:`ArmClearance.clearance_gradient` with ``below`` on a path of the stored length:
     the stored rows (``c*``) that ``p`` moved are solved again from where they were
@@ -506,6 +548,9 @@ def refresh_below(
             prefix,
             obs_c,
             obs_r,
+            runs,
+            run_c,
+            run_r,
             Rs,
             ps,
             R_tip,
@@ -571,6 +616,9 @@ def bounded_min(
     prefix,
     obs_c,
     obs_r,
+    runs,
+    run_c,
+    run_r,
 ):
     """:meth:`ArmClearance.min_clearance`'s two passes: the stored rows ``rows`` moved to
     ``p`` are solved (from where they were stored), first those of ``first`` whose ``bound``
@@ -636,6 +684,9 @@ def bounded_min(
                 prefix,
                 obs_c,
                 obs_r,
+                runs,
+                run_c,
+                run_r,
                 Rs,
                 ps,
                 R_tip,

@@ -126,6 +126,18 @@ class ArmClearance:
         self.centres0 = np.ascontiguousarray(self.centres0)
         self.prefix = np.ascontiguousarray(self.prefix, dtype=np.int64)
         self.obstacle_centres = np.ascontiguousarray(self.obstacle_centres, dtype=float)
+        # runs of spheres moved by the same joints and a sphere bounding each (the kernels
+        # skip a run bound to be farther than the closest pair found)
+        cuts = np.flatnonzero(np.diff(self.prefix)) + 1
+        self._runs = np.concatenate([[0], cuts, [len(self.prefix)]]).astype(np.int64)
+        run_c, run_r = [], []
+        for a, b in zip(self._runs[:-1], self._runs[1:]):
+            c = self.centres0[a:b]
+            mid = 0.5 * (c.min(axis=0) + c.max(axis=0))
+            run_c.append(mid)
+            run_r.append(float(np.max(np.linalg.norm(c - mid, axis=1) + self.radii[a:b])))
+        self._run_c = np.ascontiguousarray(run_c, dtype=float).reshape(-1, 3)
+        self._run_r = np.asarray(run_r, dtype=float) * (1.0 + 1e-12) + 1e-12
         self._R_d: np.ndarray | None = None
         self._cache: _Rows | None = None
         #: the last path measured in full (:meth:`_evaluate`) and its rows, unchanged
@@ -271,6 +283,9 @@ class ArmClearance:
             self.prefix,
             self.obstacle_centres,
             self.obstacle_radii,
+            self._runs,
+            self._run_c,
+            self._run_r,
         )
 
     def _rows(self, p: np.ndarray, q_guess: np.ndarray, R_d) -> _Rows | None:
