@@ -50,6 +50,10 @@ Computation choices (docs/DESIGN.md, "Momentum observer"):
   mu^2 = mu_max^2 (1 - (s_min / s_thr)^2) only where the smallest singular value s_min of J
   falls below s_thr.
 
+Per update the arithmetic (the integration, the friction compensation, the tip-force solve)
+is one compiled loop (:mod:`._observer_kernels`, numba): as numpy calls on 6-vectors it costs
+more than the multibody calls.
+
 Outputs are discrete state (no direct feedthrough): an observer -> controller -> plant loop
 has no algebraic loop.  The output at t_k is the estimate for the plant state at t_k.
 """
@@ -101,23 +105,12 @@ def coriolis_transpose_v(
 
 
 def smallest_eigenvalue_sym3(A: np.ndarray) -> float:
-    """Smallest eigenvalue of a symmetric 3x3 matrix (closed form, no LAPACK call)."""
-    a, b, c = A[0, 0], A[1, 1], A[2, 2]
-    d, e, f = A[0, 1], A[1, 2], A[0, 2]
-    p1 = d * d + e * e + f * f
-    m = (a + b + c) / 3.0
-    if p1 == 0.0:
-        return min(a, b, c)
-    p = math.sqrt(((a - m) ** 2 + (b - m) ** 2 + (c - m) ** 2 + 2.0 * p1) / 6.0)
-    # det((A - m I) / p) / 2, clipped to [-1, 1] against round-off.
-    B00, B11, B22 = (a - m) / p, (b - m) / p, (c - m) / p
-    r = 0.5 * (
-        B00 * (B11 * B22 - (e / p) ** 2)
-        - (d / p) * ((d / p) * B22 - (e / p) * (f / p))
-        + (f / p) * ((d / p) * (e / p) - B11 * (f / p))
-    )
-    phi = math.acos(min(1.0, max(-1.0, r))) / 3.0
-    return m + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    """Smallest eigenvalue of a symmetric 3x3 matrix (closed form, no LAPACK call; compiled:
+    :func:`._observer_kernels.smallest_eigenvalue_sym3`)."""
+    from ._observer_kernels import smallest_eigenvalue_sym3 as kernel
+
+    A = np.asarray(A, float)
+    return float(kernel(A[0, 0], A[1, 1], A[2, 2], A[0, 1], A[1, 2], A[0, 2]))
 
 
 def damped_tip_force(
@@ -128,36 +121,20 @@ def damped_tip_force(
     ``J`` is the 3 x n translational Jacobian; mu^2 = mu_max^2 (1 - (s_min / s_thr)^2) when the
     smallest singular value s_min of J is below s_thr, else 0.  The eigenvalue is computed only
     when a cheap bound (lambda_min >= det / (trace / 2)^2) cannot rule the damping out, and the
-    3x3 solve uses the adjugate in plain floats (LAPACK calls cost more than the arithmetic at
-    this size).
+    3x3 solve uses the adjugate (compiled: :func:`._observer_kernels.tip_force`, which the
+    observer's step calls).
     """
-    A = J @ J.T
-    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A.tolist()  # plain floats, one call
-    b0, b1, b2 = (J @ tau).tolist()
-    thr2 = singular_threshold * singular_threshold
-    for attempt in range(2):
-        c00 = a11 * a22 - a12 * a12
-        c01 = a02 * a12 - a01 * a22
-        c02 = a01 * a12 - a02 * a11
-        det = a00 * c00 + a01 * c01 + a02 * c02
-        trace = a00 + a11 + a22
-        if attempt == 1 or det >= thr2 * 0.25 * trace * trace:
-            break
-        s_min2 = max(smallest_eigenvalue_sym3(A), 0.0)
-        if s_min2 >= thr2:
-            break
-        mu2 = max_damping * max_damping * (1.0 - s_min2 / thr2)
-        a00, a11, a22 = a00 + mu2, a11 + mu2, a22 + mu2
-    c11 = a00 * a22 - a02 * a02
-    c12 = a01 * a02 - a00 * a12
-    c22 = a00 * a11 - a01 * a01
-    return np.array(
-        [
-            (c00 * b0 + c01 * b1 + c02 * b2) / det,
-            (c01 * b0 + c11 * b1 + c12 * b2) / det,
-            (c02 * b0 + c12 * b1 + c22 * b2) / det,
-        ]
+    from ._observer_kernels import tip_force
+
+    out = np.empty(3)
+    tip_force(
+        np.asarray(J, float),
+        np.asarray(tau, float),
+        float(max_damping),
+        float(singular_threshold),
+        out,
     )
+    return out
 
 
 class MomentumObserver(LeafSystem):
@@ -204,16 +181,14 @@ class MomentumObserver(LeafSystem):
         # Trapezoid: r_k = gain (p_k - rest), gain = K / (1 + K dt / 2) (the implicit r_k).
         self._gain = self._K / (1.0 + self._K * self._dt / 2.0)
         self._internal = np.zeros(3 * n + n * n)  # update buffers (no allocation per step)
-        # Trapezoid: I_k = B [I_prev; u_prev; u; r_prev; tau] + (M - M_prev) vbar, one product
-        # for the five sums (numpy's calls cost more than their arithmetic at this size).
-        eye = np.eye(n)
-        self._integral_gain = np.hstack(
-            [eye, 0.5 * self._dt * eye, 0.5 * self._dt * eye, 0.5 * self._dt * eye, self._dt * eye]
-        )
-        self._half_dt = 0.5 * self._dt
+        self._force = np.zeros(3)
         self._kV = JacobianWrtVariable.kV
+        from ._observer_kernels import observer_step
+
+        self._step = observer_step
+        self._friction_seen = self.friction
+        self._friction_args = self._friction_terms()
         self._r = np.zeros(n)
-        self._vsum = np.zeros(n)
         self._zero3 = np.zeros(3)
         self.state_input = self.DeclareVectorInputPort("state", 2 * n)
         self.applied_torque_input = self.DeclareVectorInputPort("applied_torque", n)
@@ -251,60 +226,63 @@ class MomentumObserver(LeafSystem):
         )
         xd.get_mutable_vector(self._force_group).SetZero()
 
+    def _friction_terms(self) -> tuple:
+        """The friction model's arrays for the compiled step (:mod:`._observer_kernels`)."""
+        f = self.friction
+        if f is None:
+            z = np.ones((2, self._n))
+            return (False, np.zeros(self._n), z, z, np.zeros(self._n))
+        return (
+            True,
+            np.asarray(f.viscous, float),
+            np.array([f.va, f.vb], float),
+            np.array([f.a, f.b], float),
+            np.asarray(f.offset, float),
+        )
+
     def _update(self, context: Context, xd: DiscreteValues) -> None:
-        n = self._n
+        if self.friction is not self._friction_seen:  # (an attribute: set after building)
+            self._friction_seen = self.friction
+            self._friction_args = self._friction_terms()
         state = context.get_discrete_state()
         r_prev = state.value(self._r_group)
         old = state.value(self._internal_group)
         # The state at the end of the step, and the torque applied over it (sampled ports).
         x = self.state_input.Eval(context)
         tau = self.applied_torque_input.Eval(context)
-        v = x[n:]
-        vsum = self._vsum  # the step's mean velocity
-        np.add(v, old[2 * n : 3 * n], out=vsum)
-        vsum *= 0.5
-        if self.friction is not None:
-            compensated = self.friction.torque(vsum)
-            compensated += tau
-            tau = compensated
         model, ctx = self._model, self._ctx
         model.SetPositionsAndVelocities(ctx, x)
         M = model.CalcMassMatrix(ctx)
         u = model.CalcGravityGeneralizedForces(ctx)
         u -= model.CalcBiasTerm(ctx)  # u = tau_g - C v (as _dynamics)
-        internal, r = self._internal, self._r
-        I_k = internal[:n]
-        dM = M - old[3 * n :].reshape(n, n)  # integral of Mdot over the step
-        if self._trapezoid:
-            # I_k = I_prev + dt tau + dt/2 (u + u_prev + r_prev) + dM (v + v_prev)/2
-            np.dot(self._integral_gain, np.concatenate((old[: 2 * n], u, r_prev, tau)), out=I_k)
-            I_k += dM @ vsum
-            np.dot(M, v, out=r)  # p
-            r -= I_k
-            r *= self._gain  # r = gain (p - I_k), then I_k gets its dt/2 r
-            I_k += self._half_dt * r
-        else:
-            # Drake's semi-implicit Euler step: I_k = I_prev + dt (tau + u_prev + r_prev) + dM v
-            np.add(old[n : 2 * n], r_prev, out=I_k)
-            I_k += tau
-            I_k *= self._dt
-            I_k += old[:n]
-            I_k += dM @ v
-            np.dot(M, v, out=r)
-            r -= I_k
-            r *= self._K
-        internal[n : 2 * n] = u
-        internal[2 * n : 3 * n] = v
-        internal[3 * n :] = M.ravel()
         J = model.CalcJacobianTranslationalVelocity(
             ctx, self._kV, self._tip, self._zero3, self._world, self._world
+        )
+        # The integration (module docstring), the friction compensation at the step's mean
+        # velocity and the damped tip-force solve, in one compiled loop.
+        internal, r, force = self._internal, self._r, self._force
+        self._step(
+            M,
+            u,
+            x,
+            tau,
+            r_prev,
+            old,
+            self._gain if self._trapezoid else self._K,
+            self._dt,
+            self._trapezoid,
+            *self._friction_args,
+            J,
+            self._max_damping,
+            self._singular_threshold,
+            internal,
+            r,
+            force,
         )
         # (set_value(group, vector): one binding call per group, the cheapest write.)
         xd.set_value(self._r_group, r)
         xd.set_value(self._internal_group, internal)
-        xd.set_value(
-            self._force_group, damped_tip_force(J, r, self._max_damping, self._singular_threshold)
-        )
+        xd.set_value(self._force_group, force)
 
 
 def tip_force_error_bound(

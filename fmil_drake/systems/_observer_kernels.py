@@ -1,0 +1,147 @@
+"""Compiled per-step arithmetic of the momentum observer (numba; :mod:`.momentum_observer`).
+
+Per control period the observer's integration, its friction compensation and the tip-force
+solve are a few dozen operations on 6-vectors, each of which costs more as a numpy call than
+its arithmetic; here they are one loop doing the same arithmetic.  Drake's multibody calls,
+the port evaluations and the state reads and writes stay in the system.  Compiled on first
+use and cached on disk (``cache=True``): later processes load them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def smallest_eigenvalue_sym3(a, b, c, d, e, f):
+    """Smallest eigenvalue of the symmetric 3x3 matrix [[a, d, f], [d, b, e], [f, e, c]]."""
+    p1 = d * d + e * e + f * f
+    m = (a + b + c) / 3.0
+    if p1 == 0.0:
+        return min(a, min(b, c))
+    p = math.sqrt(((a - m) ** 2 + (b - m) ** 2 + (c - m) ** 2 + 2.0 * p1) / 6.0)
+    # det((A - m I) / p) / 2, clipped to [-1, 1] against round-off.
+    B00, B11, B22 = (a - m) / p, (b - m) / p, (c - m) / p
+    r = 0.5 * (
+        B00 * (B11 * B22 - (e / p) ** 2)
+        - (d / p) * ((d / p) * B22 - (e / p) * (f / p))
+        + (f / p) * ((d / p) * (e / p) - B11 * (f / p))
+    )
+    phi = math.acos(min(1.0, max(-1.0, r))) / 3.0
+    return m + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+
+
+@njit(cache=True)
+def tip_force(J, tau, max_damping, singular_threshold, out):
+    """``out`` = (J J^T + mu^2 I)^-1 J tau (:func:`~.momentum_observer.damped_tip_force`)."""
+    n = J.shape[1]
+    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+    b0 = b1 = b2 = 0.0
+    for k in range(n):
+        j0, j1, j2 = J[0, k], J[1, k], J[2, k]
+        a00 += j0 * j0
+        a01 += j0 * j1
+        a02 += j0 * j2
+        a11 += j1 * j1
+        a12 += j1 * j2
+        a22 += j2 * j2
+        t = tau[k]
+        b0 += j0 * t
+        b1 += j1 * t
+        b2 += j2 * t
+    thr2 = singular_threshold * singular_threshold
+    c00 = c01 = c02 = det = 0.0
+    for attempt in range(2):
+        c00 = a11 * a22 - a12 * a12
+        c01 = a02 * a12 - a01 * a22
+        c02 = a01 * a12 - a02 * a11
+        det = a00 * c00 + a01 * c01 + a02 * c02
+        trace = a00 + a11 + a22
+        if attempt == 1 or det >= thr2 * 0.25 * trace * trace:
+            break
+        s_min2 = max(smallest_eigenvalue_sym3(a00, a11, a22, a01, a12, a02), 0.0)
+        if s_min2 >= thr2:
+            break
+        mu2 = max_damping * max_damping * (1.0 - s_min2 / thr2)
+        a00, a11, a22 = a00 + mu2, a11 + mu2, a22 + mu2
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    out[0] = (c00 * b0 + c01 * b1 + c02 * b2) / det
+    out[1] = (c01 * b0 + c11 * b1 + c12 * b2) / det
+    out[2] = (c02 * b0 + c12 * b1 + c22 * b2) / det
+
+
+@njit(cache=True)
+def observer_step(
+    M,
+    u,
+    x,
+    tau,
+    r_prev,
+    old,
+    gain,
+    dt,
+    trapezoid,
+    friction,
+    viscous,
+    zones,
+    levels,
+    offset,
+    J,
+    max_damping,
+    singular_threshold,
+    internal,
+    r,
+    force,
+):
+    """One update of :class:`~.momentum_observer.MomentumObserver` (its ``_update``): from the
+    mass matrix ``M`` and ``u = tau_g - C v`` at the step's end state ``x = [q; v]``, the
+    applied torque ``tau``, the last estimate ``r_prev`` and the integrator's memory ``old``
+    ([I; u; v; M row-major] of the step's start), writes the new memory into ``internal``,
+    the estimate into ``r`` and the tip force (tip Jacobian ``J``) into ``force``.  With
+    ``friction``, the friction model's torque (:class:`~fmil_drake.world.sensing.
+    FrictionModel`: ``viscous``, its zones' half-widths ``zones`` and levels ``levels``,
+    ``offset``) at the step's mean velocity is added to ``tau``."""
+    n = r.shape[0]
+    vsum = np.empty(n)
+    for i in range(n):
+        vsum[i] = (x[n + i] + old[2 * n + i]) * 0.5
+    tau_c = np.empty(n)
+    for i in range(n):
+        t = tau[i]
+        if friction:
+            w = vsum[i]
+            z0 = max(min(w / zones[0, i], 1.0), -1.0) * levels[0, i]
+            z1 = max(min(w / zones[1, i], 1.0), -1.0) * levels[1, i]
+            t = -(viscous[i] * w + z0 + z1 + offset[i]) + t
+        tau_c[i] = t
+    half_dt = 0.5 * dt
+    for i in range(n):
+        s = 0.0
+        p = 0.0
+        for j in range(n):
+            vj = x[n + j]
+            s += (M[i, j] - old[3 * n + i * n + j]) * (vsum[j] if trapezoid else vj)
+            p += M[i, j] * vj
+        if trapezoid:
+            # I_k = I_prev + dt tau + dt/2 (u + u_prev + r_prev) + dM (v + v_prev)/2
+            I_k = old[i] + half_dt * old[n + i] + half_dt * u[i] + half_dt * r_prev[i]
+            I_k += dt * tau_c[i]
+            I_k += s
+            ri = gain[i] * (p - I_k)
+            I_k += half_dt * ri
+        else:
+            # Drake's semi-implicit Euler step: I_k = I_prev + dt (tau + u_prev + r_prev) + dM v
+            I_k = (old[n + i] + r_prev[i] + tau_c[i]) * dt + old[i] + s
+            ri = gain[i] * (p - I_k)
+        internal[i] = I_k
+        r[i] = ri
+        internal[n + i] = u[i]
+        internal[2 * n + i] = x[n + i]
+        for j in range(n):
+            internal[3 * n + i * n + j] = M[i, j]
+    tip_force(J, r, max_damping, singular_threshold, force)
