@@ -51,7 +51,7 @@ Computation choices (docs/DESIGN.md, "Momentum observer"):
   falls below s_thr.
 
 Per update the arithmetic (the integration, the friction compensation, the tip-force solve)
-is one compiled loop (:mod:`._observer_kernels`, numba): as numpy calls on 6-vectors it costs
+is one compiled loop (:mod:`._step_kernels`, numba): as numpy calls on 6-vectors it costs
 more than the multibody calls.
 
 Outputs are discrete state (no direct feedthrough): an observer -> controller -> plant loop
@@ -106,8 +106,8 @@ def coriolis_transpose_v(
 
 def smallest_eigenvalue_sym3(A: np.ndarray) -> float:
     """Smallest eigenvalue of a symmetric 3x3 matrix (closed form, no LAPACK call; compiled:
-    :func:`._observer_kernels.smallest_eigenvalue_sym3`)."""
-    from ._observer_kernels import smallest_eigenvalue_sym3 as kernel
+    :func:`._step_kernels.smallest_eigenvalue_sym3`)."""
+    from ._step_kernels import smallest_eigenvalue_sym3 as kernel
 
     A = np.asarray(A, float)
     return float(kernel(A[0, 0], A[1, 1], A[2, 2], A[0, 1], A[1, 2], A[0, 2]))
@@ -121,10 +121,10 @@ def damped_tip_force(
     ``J`` is the 3 x n translational Jacobian; mu^2 = mu_max^2 (1 - (s_min / s_thr)^2) when the
     smallest singular value s_min of J is below s_thr, else 0.  The eigenvalue is computed only
     when a cheap bound (lambda_min >= det / (trace / 2)^2) cannot rule the damping out, and the
-    3x3 solve uses the adjugate (compiled: :func:`._observer_kernels.tip_force`, which the
+    3x3 solve uses the adjugate (compiled: :func:`._step_kernels.tip_force`, which the
     observer's step calls).
     """
-    from ._observer_kernels import tip_force
+    from ._step_kernels import tip_force
 
     out = np.empty(3)
     tip_force(
@@ -183,7 +183,7 @@ class MomentumObserver(LeafSystem):
         self._internal = np.zeros(3 * n + n * n)  # update buffers (no allocation per step)
         self._force = np.zeros(3)
         self._kV = JacobianWrtVariable.kV
-        from ._observer_kernels import observer_step
+        from ._step_kernels import observer_step
 
         self._step = observer_step
         self._friction_seen = self.friction
@@ -227,18 +227,11 @@ class MomentumObserver(LeafSystem):
         xd.get_mutable_vector(self._force_group).SetZero()
 
     def _friction_terms(self) -> tuple:
-        """The friction model's arrays for the compiled step (:mod:`._observer_kernels`)."""
-        f = self.friction
-        if f is None:
+        """The friction model's arrays for the compiled step (:mod:`._step_kernels`)."""
+        if self.friction is None:
             z = np.ones((2, self._n))
             return (False, np.zeros(self._n), z, z, np.zeros(self._n))
-        return (
-            True,
-            np.asarray(f.viscous, float),
-            np.array([f.va, f.vb], float),
-            np.array([f.a, f.b], float),
-            np.asarray(f.offset, float),
-        )
+        return (True, *self.friction.terms())
 
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         if self.friction is not self._friction_seen:  # (an attribute: set after building)

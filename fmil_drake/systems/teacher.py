@@ -42,7 +42,6 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
 from pydrake.systems.framework import Context, LeafSystem
-from scipy.linalg.lapack import dgesv as _dgesv
 
 #: rcond of the least squares that maps the joints' friction to the tip wrench (singular
 #: values of the tip Jacobian below this times the largest are cut).
@@ -274,10 +273,10 @@ class CartesianImpedanceTeacher(LeafSystem):
         self._joint_damping = np.asarray(c.joint_damping, float)
         self._friction = friction if c.normal_friction_feel > 0.0 else None
         self._check_damping(q_ref, time_step)
-        # Per step (few numpy calls: each costs more than its arithmetic at this size), the
-        # tip wrench [T; F] is  L [axis; p; omega; pdot] + reference + the axial and normal
-        # terms, with the reference part K p_d + D pdot_d - n f_d per sample; the joint part
-        # kp q_ref - [kp I, diag(d_q)] [q; v].
+        # Per step (compiled: _step_kernels.teacher_torque) the tip wrench [T; F] is
+        # L [axis; p; omega; pdot] + reference + the axial and normal terms, with the reference
+        # part K p_d + D pdot_d - n f_d per sample; the joint part kp q_ref - [kp I, diag(d_q)]
+        # [q; v].
         nq = self._nq
         m_ = self._neg_n
         cross = np.array([[0.0, m_[2], -m_[1]], [-m_[2], 0.0, m_[0]], [m_[1], -m_[0], 0.0]])
@@ -297,12 +296,14 @@ class CartesianImpedanceTeacher(LeafSystem):
         self._axial_gain = c.orientation_damping - c.axial_damping
         self._command = self._force[:, None].copy()  # the held force command, per sample
         self._feel = np.zeros(1)
-        self._kinematics = np.zeros(12)  # [axis; p; omega; pdot]
-        # The friction's wrench (J^T W = tau_f) by LU with the inverse, the SVD (lstsq, its
-        # rcond) only where the condition number could pass 1 / rcond.
-        self._rhs = np.hstack([np.zeros((nq, 1)), np.eye(nq)])
+        # The friction's wrench (J^T W = tau_f) by LU, the SVD (lstsq, its rcond) where the
+        # condition number could pass 1 / rcond.
         self._max_cond2 = 1.0 / FRICTION_RCOND**2
+        self._friction_terms = None if self._friction is None else self._friction.terms()
         self._kV = JacobianWrtVariable.kV
+        from . import _step_kernels
+
+        self._kernels = _step_kernels
         self.state_input = self.DeclareVectorInputPort("state", 2 * self._nq)
         self.felt_force_input = self.DeclareVectorInputPort("felt_force", 1)
         # Discrete state: the integral correction of the pushing force (N), the torque and the
@@ -367,40 +368,37 @@ class CartesianImpedanceTeacher(LeafSystem):
         J = m.CalcJacobianSpatialVelocity(
             ctx, self._kV, self._tip, self._zero3, self._world, self._world
         )
-        v = x[self._nq :]
-        z = self._kinematics  # [axis; p; omega; pdot]
-        z[:3] = X[:3, 2]
-        z[3:6] = X[:3, 3]
-        np.dot(J, v, out=z[6:])
-        # W = [T; F]: the alignment k_r (axis x -n) and the damping across the pen axis and
-        # about it (T), the tip's impedance and the pushing force (F).
-        W = self._wrench_gain @ z
-        W += self._wrench_ref[k]
-        axis = z[:3]
-        W[:3] += (self._axial_gain * float(z[6:9] @ axis)) * axis
         push = integral
         if self._friction is not None:
             # The tip force the joints' friction amounts to (tau_f = J^T W_f), its normal part
             # pushed through.
-            push += self._cfg.normal_friction_feel * float(
-                self._n @ self._friction_wrench(J, self._friction.torque(v))[3:]
-            )
-        W[3:] -= push * self._n
-        tau = J.T @ W
-        tau -= m.CalcGravityGeneralizedForces(ctx)
-        tau += self._joint_ref
-        tau += self._joint_gain @ x
+            push += self._cfg.normal_friction_feel * self._friction_push(J, x[self._nq :])
+        tau = np.empty(self._nq)
+        self._kernels.teacher_torque(
+            X,
+            J,
+            x,
+            m.CalcGravityGeneralizedForces(ctx),
+            self._wrench_gain,
+            self._wrench_ref[k],
+            self._axial_gain,
+            self._n,
+            push,
+            self._joint_ref,
+            self._joint_gain,
+            tau,
+        )
         return tau
 
-    def _friction_wrench(self, J: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """W with J^T W = tau: ``lstsq(J.T, tau, rcond=FRICTION_RCOND)``, by LU where the
-        condition number of J is surely below 1 / rcond (||J||_F ||J^-1||_F bounds it), so
-        that no singular value is cut and both give the same W to round-off."""
-        rhs = self._rhs
-        rhs[:, 0] = tau
-        _, _, sol, info = _dgesv(J.T, rhs)
-        if info == 0:
-            a, b = J.ravel(), sol[:, 1:].T.ravel()  # (views: J is C-, sol Fortran-ordered)
-            if float(a @ a) * float(b @ b) < self._max_cond2:
-                return sol[:, 0]
-        return np.linalg.lstsq(J.T, tau, rcond=FRICTION_RCOND)[0]
+    def _friction_push(self, J: np.ndarray, v: np.ndarray) -> float:
+        """n . F_f of the tip wrench W_f = [m; F_f] with J^T W_f = tau_f(v):
+        ``lstsq(J.T, tau_f, rcond=FRICTION_RCOND)``, by LU where the condition number of J is
+        surely below 1 / rcond (||J||_F ||J^-1||_F bounds it), so that no singular value is
+        cut and both give the same W_f to round-off."""
+        s, ok = self._kernels.friction_normal_push(
+            J, v, *self._friction_terms, self._n, self._max_cond2
+        )
+        if ok:
+            return s
+        W = np.linalg.lstsq(J.T, self._friction.torque(v), rcond=FRICTION_RCOND)[0]
+        return float(W[3:] @ self._n)

@@ -130,6 +130,16 @@ class FrictionModel:
         np.negative(out, out=out)
         return out
 
+    def terms(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(viscous, zones, levels, offset)``: the arrays of :meth:`torque` (``zones`` and
+        ``levels`` (2, n): both saturations' half-widths and levels), for compiled loops."""
+        return (
+            np.asarray(self.viscous, float),
+            np.array([self.va, self.vb], float),
+            np.array([self.a, self.b], float),
+            np.asarray(self.offset, float),
+        )
+
     def to_dict(self) -> dict:
         return {
             k: np.asarray(getattr(self, k)).tolist()

@@ -1,10 +1,13 @@
-"""Compiled per-step arithmetic of the momentum observer (numba; :mod:`.momentum_observer`).
+"""Compiled per-step arithmetic of the momentum observer and the simulated teacher (numba;
+:mod:`.momentum_observer`, :mod:`.teacher`).
 
-Per control period the observer's integration, its friction compensation and the tip-force
-solve are a few dozen operations on 6-vectors, each of which costs more as a numpy call than
-its arithmetic; here they are one loop doing the same arithmetic.  Drake's multibody calls,
-the port evaluations and the state reads and writes stay in the system.  Compiled on first
-use and cached on disk (``cache=True``): later processes load them.
+Per update the observer's integration, its friction compensation and the tip-force solve,
+and the teacher's impedance torque, are a few dozen operations on 3- and 6-vectors, each of
+which costs more as a numpy call than its arithmetic; here they are loops doing the same
+arithmetic.  Drake's multibody calls, the port evaluations and the state reads and writes
+stay in the systems.  Compiled on first use and cached on disk (``cache=True``): later
+processes load them.  (One module: numba's disk cache does not see changes to a compiled
+function that another file's function calls.)
 """
 
 from __future__ import annotations
@@ -13,6 +16,16 @@ import math
 
 import numpy as np
 from numba import njit
+
+
+@njit(cache=True)
+def joint_friction(w, i, viscous, zones, levels, offset):
+    """Joint ``i``'s friction torque at velocity ``w``, as
+    :meth:`~fmil_drake.world.sensing.FrictionModel.torque` (its terms as arrays: ``zones``
+    and ``levels`` (2, n) the half-widths and levels of its two saturations)."""
+    z0 = max(min(w / zones[0, i], 1.0), -1.0) * levels[0, i]
+    z1 = max(min(w / zones[1, i], 1.0), -1.0) * levels[1, i]
+    return -(viscous[i] * w + z0 + z1 + offset[i])
 
 
 @njit(cache=True)
@@ -114,10 +127,7 @@ def observer_step(
     for i in range(n):
         t = tau[i]
         if friction:
-            w = vsum[i]
-            z0 = max(min(w / zones[0, i], 1.0), -1.0) * levels[0, i]
-            z1 = max(min(w / zones[1, i], 1.0), -1.0) * levels[1, i]
-            t = -(viscous[i] * w + z0 + z1 + offset[i]) + t
+            t = joint_friction(vsum[i], i, viscous, zones, levels, offset) + t
         tau_c[i] = t
     half_dt = 0.5 * dt
     for i in range(n):
@@ -145,3 +155,92 @@ def observer_step(
         for j in range(n):
             internal[3 * n + i * n + j] = M[i, j]
     tip_force(J, r, max_damping, singular_threshold, force)
+
+
+@njit(cache=True)
+def friction_normal_push(J, v, viscous, zones, levels, offset, normal, max_cond2):
+    """``normal . F_f`` of the tip wrench [m; F_f] that the friction torque at ``v``
+    (:class:`~fmil_drake.world.sensing.FrictionModel`'s terms) amounts to, J^T [m; F_f] =
+    tau_f, by LU with partial pivoting; and whether it is valid: False where a pivot is zero
+    or ||J||_F^2 ||J^-1||_F^2 reaches ``max_cond2`` (the caller then solves by least
+    squares, whose cut-off it keeps)."""
+    n = J.shape[1]
+    # [J^T | tau_f | I], eliminated in place.
+    A = np.empty((n, 2 * n + 1))
+    for i in range(n):
+        A[i, n] = joint_friction(v[i], i, viscous, zones, levels, offset)
+        for j in range(n):
+            A[i, j] = J[j, i]
+            A[i, n + 1 + j] = 1.0 if i == j else 0.0
+    norm2 = 0.0
+    for i in range(6):
+        for j in range(n):
+            norm2 += J[i, j] * J[i, j]
+    for c in range(n):
+        p = c
+        for i in range(c + 1, n):
+            if abs(A[i, c]) > abs(A[p, c]):
+                p = i
+        if A[p, c] == 0.0:
+            return 0.0, False
+        if p != c:
+            for j in range(2 * n + 1):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+        for i in range(c + 1, n):
+            f = A[i, c] / A[c, c]
+            if f != 0.0:
+                for j in range(c, 2 * n + 1):
+                    A[i, j] -= f * A[c, j]
+    for c in range(n - 1, -1, -1):
+        for j in range(n, 2 * n + 1):
+            s = A[c, j]
+            for k in range(c + 1, n):
+                s -= A[c, k] * A[k, j]
+            A[c, j] = s / A[c, c]
+    inv2 = 0.0
+    for i in range(n):
+        for j in range(n + 1, 2 * n + 1):
+            inv2 += A[i, j] * A[i, j]
+    if not norm2 * inv2 < max_cond2:
+        return 0.0, False
+    return normal[0] * A[3, n] + normal[1] * A[4, n] + normal[2] * A[5, n], True
+
+
+@njit(cache=True)
+def teacher_torque(
+    X, J, x, g, wrench_gain, wrench_ref, axial_gain, normal, push, joint_ref, joint_gain, out
+):
+    """The teacher's joint torque (:meth:`~.teacher.CartesianImpedanceTeacher._torque`) into
+    ``out``: from the tip pose ``X`` (4x4), its spatial Jacobian ``J`` (rows [w; v]), the
+    state ``x = [q; v]``, the generalized gravity forces ``g`` and the pushing force's part
+    ``push`` beyond the reference (N, along -normal), with the system's gains."""
+    n = out.shape[0]
+    z = np.empty(12)  # [axis; p; omega; pdot]
+    for i in range(3):
+        z[i] = X[i, 2]
+        z[3 + i] = X[i, 3]
+    for i in range(6):
+        s = 0.0
+        for j in range(n):
+            s += J[i, j] * x[n + j]
+        z[6 + i] = s
+    W = np.empty(6)
+    for i in range(6):
+        s = 0.0
+        for j in range(12):
+            s += wrench_gain[i, j] * z[j]
+        W[i] = s + wrench_ref[i]
+    w_axial = axial_gain * (z[6] * z[0] + z[7] * z[1] + z[8] * z[2])
+    for i in range(3):
+        W[i] += w_axial * z[i]
+        W[3 + i] -= push * normal[i]
+    for j in range(n):
+        s = 0.0
+        for i in range(6):
+            s += J[i, j] * W[i]
+        s -= g[j]
+        s += joint_ref[j]
+        t = 0.0
+        for k in range(2 * n):
+            t += joint_gain[j, k] * x[k]
+        out[j] = s + t
