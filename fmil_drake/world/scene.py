@@ -9,6 +9,7 @@ with a mass error (robustness tests).
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 from dataclasses import dataclass, field
@@ -217,12 +218,21 @@ def make_plant_model(cell: Cell, mass_scale: float = 1.0) -> MultibodyPlant:
     Its generalized coordinates are the UR5's six joints, in the same order as in the scene's
     plant.  ``mass_scale`` multiplies every arm link's mass and rotational inertia (centres of
     mass kept), giving a model that differs from the simulated plant, for robustness tests.
+
+    A finalized plant cannot change and each user makes its own Context, so the same tool,
+    time step and scale give the same object: parsing the model costs tens of milliseconds,
+    and a run asks for it about ten times.
     """
-    plant = MultibodyPlant(time_step=cell.simulation.time_step)
+    return _plant_model(cell.tool_url, float(cell.simulation.time_step), float(mass_scale))
+
+
+@functools.lru_cache(maxsize=16)
+def _plant_model(tool: str, time_step: float, mass_scale: float) -> MultibodyPlant:
+    plant = MultibodyPlant(time_step=time_step)
     urdf = None
     if mass_scale != 1.0:
         urdf = _scale_urdf_masses((models_dir() / "ur5" / "ur5.urdf").read_text(), mass_scale)
-    _add_robot(plant, make_parser(plant), urdf, tool=cell.tool_url)
+    _add_robot(plant, make_parser(plant), urdf, tool=tool)
     plant.Finalize()
     return plant
 
