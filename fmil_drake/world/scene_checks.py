@@ -122,6 +122,28 @@ class SceneProbe:
         self.tip = self._tip_geometry()
         self.surface = set(plant.GetCollisionGeometriesForBody(self.scene.board_surface.body()))
         self.obstacle_index = {gid: i for i, gid in enumerate(self.scene.obstacles)}
+        #: Every target geometry's name (:meth:`target_name`), looked up once per pair.
+        self._targets = {gid: "surface" for gid in self.surface}
+        self._targets.update({gid: f"obstacles[{i}]" for gid, i in self.obstacle_index.items()})
+        self._filter_unreported_pairs(inspector)
+        self._query_port = sg.get_query_output_port()
+
+    def _filter_unreported_pairs(self, inspector) -> None:
+        """Filter, in this probe's own scene graph (never a simulated one), the pairs it never
+        reports: the robot/tool against anything but the surface and the obstacles (a task's
+        fixture) and the rest among themselves, so that Drake does not compute them."""
+        from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Role
+
+        robot = set(self.names)
+        rest = [g for g in inspector.GetAllGeometryIds(Role.kProximity) if g not in robot]
+        others = [g for g in rest if g not in self._targets]
+        declaration = CollisionFilterDeclaration().ExcludeWithin(GeometrySet(rest))
+        if others:
+            declaration.ExcludeBetween(GeometrySet(list(robot)), GeometrySet(others))
+        sg = self.scene.scene_graph
+        sg.collision_filter_manager(sg.GetMyMutableContextFromRoot(self.context)).Apply(
+            declaration
+        )
 
     def _tip_geometry(self) -> GeometryId:
         """The tool's tip: the sphere collision geometry of the tip frame's body."""
@@ -141,25 +163,22 @@ class SceneProbe:
         return best
 
     def target_name(self, gid: GeometryId) -> str | None:
-        if gid in self.surface:
-            return "surface"
-        if gid in self.obstacle_index:
-            return f"obstacles[{self.obstacle_index[gid]}]"
-        return None
+        return self._targets.get(gid)
 
     def _oriented(self, q: np.ndarray, max_distance: float):
         """``(query, robot geometry, target name, SignedDistancePair, flipped)`` of the
         robot/tool - surface and robot/tool - obstacle pairs within ``max_distance`` at joint
         positions ``q``; ``flipped``: the robot geometry is the pair's B side."""
         self.scene.plant.SetPositions(self._plant_context, self.scene.ur5, q)
-        query = self.scene.scene_graph.get_query_output_port().Eval(self._sg_context)
+        query = self._query_port.Eval(self._sg_context)
+        names, targets = self.names, self._targets
         for r in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
             a, b, flipped = r.id_A, r.id_B, False
-            if a not in self.names:
+            if a not in names:
                 a, b, flipped = b, a, True
-            if a not in self.names:
-                continue
-            target = self.target_name(b)
+                if a not in names:
+                    continue
+            target = targets.get(b)
             if target is None:  # robot - tool: one rigid chain
                 continue
             yield query, a, target, r, flipped
@@ -167,10 +186,22 @@ class SceneProbe:
     def pairs(self, q: np.ndarray, max_distance: float):
         """``[(robot geometry, robot name, target name, signed distance)]`` of the pairs
         within ``max_distance`` at joint positions ``q``."""
-        return [
-            (a, self.names[a], target, float(r.distance))
-            for _, a, target, r, _ in self._oriented(q, max_distance)
-        ]
+        self.scene.plant.SetPositions(self._plant_context, self.scene.ur5, q)
+        query = self._query_port.Eval(self._sg_context)
+        names, targets = self.names, self._targets
+        out = []
+        for r in query.ComputeSignedDistancePairwiseClosestPoints(max_distance):
+            a, b = r.id_A, r.id_B
+            name = names.get(a)
+            if name is None:
+                a, b = b, a
+                name = names.get(a)
+                if name is None:
+                    continue
+            target = targets.get(b)
+            if target is not None:  # else robot - tool: one rigid chain
+                out.append((a, name, target, float(r.distance)))
+        return out
 
     def penetrations(self, q: np.ndarray):
         """``[(robot geometry, target name, witness point on the robot geometry, normal)]``
@@ -195,15 +226,27 @@ class SceneProbe:
 REACH_BOUND_M = 1.2
 
 
-def _scan(t: np.ndarray, q: np.ndarray, stride_s: float, visit) -> None:
-    """Visit the samples of ``(t, q)`` every ``stride_s`` and, around any visited sample that
-    ``visit`` finds near, every sample in between.
+#: Safety (m) taken off every margin bound :func:`_scan` rules samples out with (the
+#: travel sums' round-off).
+_BOUND_SAFETY_M = 1e-9
 
-    ``visit(k, slack)`` queries sample ``k`` and returns the smallest margin of any pair to its
-    watch distance (negative: inside it).  ``slack`` bounds how far any point of the arm moves
-    between the neighbouring visited samples (from the joint path's own variation), so a
-    pair farther than that at a visited sample cannot come within its watch distance in
-    between: no approach is missed.
+
+def _scan(t: np.ndarray, q: np.ndarray, stride_s: float, look, record) -> None:
+    """Measure the samples of ``(t, q)`` every ``stride_s`` and, around any measured sample
+    found near, every sample in between that could come within a watch distance.
+
+    ``look(k, reach)`` queries sample ``k`` for the pairs within ``reach`` beyond their watch
+    distance and returns (the smallest margin of any returned pair to its watch distance,
+    negative: inside it; what ``record`` needs); a pair it does not return is more than
+    ``reach`` outside.  ``record(k, found)`` keeps sample ``k``'s findings.  No point of the
+    arm moves more than ``REACH_BOUND_M`` times the joint travel, so a pair's margin changes
+    no faster: a coarse sample's ``reach`` (its slack) covers the travel to its neighbours,
+    and a sample farther than that leaves the samples between them out (nothing missed).
+    Around a near one each sample in between is a candidate, measured (by bisection) unless
+    a measured sample's margin bound rules it out.  ``record`` runs in the order of a sweep
+    that measures every candidate (each coarse sample, then the samples around it), over the
+    samples measured: the ruled-out ones hold nothing inside a watch distance, so the
+    findings, their ties and their order are that sweep's.
     """
     T = len(t)
     dt = float(np.median(np.diff(t))) if T > 1 else 1.0
@@ -213,14 +256,42 @@ def _scan(t: np.ndarray, q: np.ndarray, stride_s: float, visit) -> None:
         coarse.append(T - 1)
     travel = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(q, axis=0)).sum(axis=1))])
     travel *= REACH_BOUND_M
+    found: dict[int, object] = {}
+    bound: dict[int, float] = {}
+
+    def measure(k: int, reach: float) -> float:
+        margin, found[k] = look(k, reach)
+        bound[k] = min(margin, reach) - _BOUND_SAFETY_M
+        return margin
+
+    near = []
     for j, k in enumerate(coarse):
         lo = coarse[j - 1] if j > 0 else k
         hi = coarse[j + 1] if j + 1 < len(coarse) else k
         slack = float(max(travel[k] - travel[lo], travel[hi] - travel[k]))
-        if visit(k, slack) < slack:
+        near.append(measure(k, slack) < slack)
+    for j in range(len(coarse) - 1):
+        if near[j] or near[j + 1]:  # the samples between coarse j and j + 1 are candidates
+            todo = [(coarse[j], coarse[j + 1])]
+            while todo:
+                a, b = todo.pop()
+                first = max(a + 1, int(np.searchsorted(travel, travel[a] + bound[a], "right")))
+                last = min(b - 1, int(np.searchsorted(travel, travel[b] - bound[b], "left")) - 1)
+                if first > last:
+                    continue
+                m = (first + last) // 2
+                measure(m, float(max(travel[m] - travel[a], travel[b] - travel[m])))
+                todo += [(a, m), (m, b)]
+    recorded = set()
+    for j, k in enumerate(coarse):
+        record(k, found[k])
+        if near[j]:
+            lo = coarse[j - 1] if j > 0 else k
+            hi = coarse[j + 1] if j + 1 < len(coarse) else k
             for i in range(lo + 1 if j > 0 else k, hi):
-                if i != k:
-                    visit(i, 0.0)
+                if i != k and i in found and i not in recorded:
+                    recorded.add(i)
+                    record(i, found[i])
 
 
 def sweep_path(
@@ -238,20 +309,29 @@ def sweep_path(
     q = np.atleast_2d(np.asarray(q, float))
     best: dict[tuple[str, str], Approach] = {}
     widest = max(watch.values())
+    w_surface, w_obstacles = watch["surface"], watch["obstacles"]
 
-    def visit(k: int, slack: float) -> float:
-        gap = np.inf
-        for gid, robot, target, d in probe.pairs(q[k], widest + slack):
-            if gid == probe.tip and target == "surface":
-                continue
-            w = watch["surface" if target == "surface" else "obstacles"]
+    def look(k: int, reach: float):
+        gap, inside = np.inf, []
+        for gid, robot, target, d in probe.pairs(q[k], widest + reach):
+            if target == "surface":
+                if gid == probe.tip:
+                    continue
+                w = w_surface
+            else:
+                w = w_obstacles
             gap = min(gap, d - w)
-            key = (robot, target)
-            if d < w and (key not in best or d < best[key].distance):
-                best[key] = Approach(robot, target, d, float(t[k]), int(k))
-        return gap
+            if d < w:
+                inside.append((robot, target, d))
+        return gap, inside
 
-    _scan(t, q, stride_s, visit)
+    def record(k: int, inside) -> None:
+        for robot, target, d in inside:
+            key = (robot, target)
+            if key not in best or d < best[key].distance:
+                best[key] = Approach(robot, target, d, float(t[k]), int(k))
+
+    _scan(t, q, stride_s, look, record)
     return best
 
 
@@ -448,17 +528,21 @@ def contact_events(
     q = np.atleast_2d(np.asarray(q, float))
     hits: dict[tuple[str, str], dict[int, float]] = {}
 
-    def visit(k: int, slack: float) -> float:
-        gap = np.inf
-        for gid, robot, target, d in probe.pairs(q[k], slack + 1e-9):
+    def look(k: int, reach: float):
+        gap, inside = np.inf, []
+        for gid, robot, target, d in probe.pairs(q[k], reach + 1e-9):
             if gid == probe.tip and target == "surface":
                 continue
             gap = min(gap, d)
             if d < 0.0:
-                hits.setdefault((robot, target), {})[k] = d
-        return gap
+                inside.append((robot, target, d))
+        return gap, inside
 
-    _scan(t, q, stride_s, visit)
+    def record(k: int, inside) -> None:
+        for robot, target, d in inside:
+            hits.setdefault((robot, target), {})[k] = d
+
+    _scan(t, q, stride_s, look, record)
     events = []
     for (robot, target), by_k in hits.items():
         ks = np.array(sorted(by_k))
