@@ -707,3 +707,78 @@ def bounded_min(
         for t in range(m):
             done[sel[t]] = True
     return True, best
+
+
+@njit(cache=True)
+def bounded_min_of(
+    p,
+    rows,
+    cd,
+    gain,
+    n_first,
+    best,
+    cp,
+    cq,
+    cpt,
+    cz,
+    coa,
+    R_d,
+    axes,
+    points,
+    K,
+    K2,
+    R_tip0,
+    p_tip0,
+    pos_tol,
+    ang_tol,
+    max_iter,
+    max_step,
+    centres0,
+    radii,
+    prefix,
+    obs_c,
+    obs_r,
+    runs,
+    run_c,
+    run_r,
+):
+    """:func:`bounded_min` with its bounds made here: ``cd[rows] - gain |p - cp[rows]|`` per
+    row, the ``n_first`` lowest first (:meth:`ArmClearance.min_clearance`)."""
+    M = rows.shape[0]
+    bound = np.empty(M)
+    for i in range(M):
+        k = rows[i]
+        dx, dy, dz = p[i, 0] - cp[k, 0], p[i, 1] - cp[k, 1], p[i, 2] - cp[k, 2]
+        bound[i] = cd[k] - gain * np.sqrt(dx * dx + dy * dy + dz * dz)
+    first = np.argsort(bound)[: min(n_first, M)]
+    return bounded_min(
+        p,
+        rows,
+        bound,
+        first,
+        best,
+        cp,
+        cq,
+        cpt,
+        cz,
+        coa,
+        R_d,
+        axes,
+        points,
+        K,
+        K2,
+        R_tip0,
+        p_tip0,
+        pos_tol,
+        ang_tol,
+        max_iter,
+        max_step,
+        centres0,
+        radii,
+        prefix,
+        obs_c,
+        obs_r,
+        runs,
+        run_c,
+        run_r,
+    )

@@ -490,15 +490,14 @@ class ArmClearance:
         p = self._project(path)
         if self._gain is None:
             self._gain = self._speed_gain(c)
-        bound = c.d[rows] - self._gain * np.linalg.norm(p - c.p[rows], axis=1)
-        first = np.argsort(bound)[: max(16, len(rows) // 20)]
-        # both passes in one compiled loop (Newton from the stored rows: one that did not
-        # move converges there at once, its stored clearance again)
-        ok, best = _kernels().bounded_min(
+        # the bounds and both passes in one compiled loop (Newton from the stored rows: one
+        # that did not move converges there at once, its stored clearance again)
+        ok, best = _kernels().bounded_min_of(
             p,
             rows,
-            bound,
-            first,
+            c.d,
+            float(self._gain),
+            max(16, len(rows) // 20),
             float(above),
             c.p,
             c.q,
