@@ -127,7 +127,10 @@ class AugmentedForcing:
             # Anchored nodes on local features: the columns are computed where the features
             # are (support) and 0 elsewhere, as the compensation (:meth:`frozen`) is; the
             # ridge term stays that of all the rollout's samples.
-            rows = np.flatnonzero(self.features.support(x))
+            where = np.flatnonzero(self.features.support(x))
+            rows = where  # one window: a slice, not a gather (the same numbers)
+            if where.size and where[-1] - where[0] + 1 == where.size:
+                rows = slice(int(where[0]), int(where[-1]) + 1)
             sr = s[rows]
             self._fit_grid = (x, rows, sr)  # :meth:`frozen` at these times reuses them
 
@@ -135,7 +138,7 @@ class AugmentedForcing:
 
             def column_map(A: np.ndarray) -> np.ndarray:
                 if at_rows is not None:
-                    return at_rows(rows, sr * A)
+                    return at_rows(where, sr * A)
                 F = np.zeros((x.shape[0], A.shape[1]))
                 F[rows] = sr * A
                 return response(F)
