@@ -203,7 +203,10 @@ class ForceLayerConfig:
     #: motion over its normal component (nothing assumed of the materials).  Off: the joint
     #: controller meets the drag as a disturbance (its network learns it, late).
     drag_compensation: bool = True
-    #: Bandwidth (1/s) of mu's estimate (a first-order filter of the per-update ratio).
+    #: Bandwidth (1/s) of mu's estimate (a first-order filter of the per-update ratio).  Its
+    #: first updates average the ratios seen so far (the filter's gain at least 1 / updates):
+    #: from 0 at the filter's rate the drag's feed-forward took 2 s to come in, and the drag
+    #: (mu f_d, 7 N at 27 N) met wrist 2 unfed at each touch-down.
     drag_estimate_rate: float = 0.5
     #: Bounds of mu's estimate.
     max_friction_coefficient: float = 1.0
@@ -951,9 +954,8 @@ class NormalOffsetAdmittance(LeafSystem):
             if self._drag_full[k_then]:
                 # The drag on the tool opposes its motion: -mu f_n along the direction.
                 sample = -float(force @ self._drag_dir[k_then]) / f_hat
-                mu = min(
-                    max(mu + self._drag_gain * (sample - mu), 0.0), c.max_friction_coefficient
-                )
+                gain = max(self._drag_gain, 1.0 / (drag[1] + 1.0))
+                mu = min(max(mu + gain * (sample - mu), 0.0), c.max_friction_coefficient)
                 self._mu[0], self._mu[1] = mu, drag[1] + 1.0
                 xd.set_value(self._drag_group, self._mu)
         if self._draw0 <= t <= self._draw1:
