@@ -636,7 +636,12 @@ class CleaningTask(Task):
             # Wiping drags the pad against the surface's friction (about 0.45 x the pressing
             # force): the controller predicts the measured state forward and keeps its
             # latency-free gains (with the gains cut to a third wrist 2 lagged 10-16 mrad).
-            "rbfnn": {"latency_compensation": True},
+            # The prediction's free-arm model leaves out the pad: with the latency-free gains
+            # wrist 2 (the lightest joint that moves the pad across the surface) rang at the
+            # control period's Nyquist frequency (250 Hz) after its reversals, and at 20-27 N
+            # the ringing pad threw the force off by 4-5 N RMS for a second; the gains keep
+            # the margin of half a period of residual delay (docs/RESULTS.md, "Cleaning").
+            "rbfnn": {"latency_compensation": True, "compensated_delay_cycles": 0.5},
             # identify's press test starts 5 mm above the surface; its depth is derived
             # (identification.press_depth_m null: the goal through the pad and the servo).
             "identification": {"press_standoff_m": 0.005},
