@@ -153,7 +153,13 @@ class BroadLearningSystem:
         b = self.enhancement_bias[start:stop]
         gain = self.config.enhancement_scale / np.sqrt(Z.shape[1] + 1.0)
         act = ACTIVATIONS[self.config.enhancement_activation]
-        H = act((Zs @ W + b) * gain)
+        H = Zs @ W  # (Zs W + b) gain in place: the same operations, one temporary
+        H += b
+        H *= gain
+        if act is np.tanh:
+            np.tanh(H, out=H)
+        else:
+            H = act(H)
         if self.config.anchored_enhancement:
             H -= act(((-self.z_center / self.z_scale) @ W + b) * gain)[None, :]
         return H
