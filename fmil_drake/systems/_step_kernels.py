@@ -244,3 +244,30 @@ def teacher_torque(
         for k in range(2 * n):
             t += joint_gain[j, k] * x[k]
         out[j] = s + t
+
+
+def warm() -> None:
+    """Compile (or load from the disk cache) every kernel for the argument types the systems
+    pass (Drake's matrices are column-major, the discrete state's values read-only), so that
+    a process that simulates later finds them ready (a test session's controller, before its
+    workers start)."""
+    n = 6
+    F = np.asfortranarray
+    M, J6, X = F(np.eye(n)), F(np.eye(n)), F(np.eye(4))
+    J3 = F(np.eye(3, n))
+    vec = lambda size: np.ones(size)  # noqa: E731
+    frozen = np.ones(3 * n + n * n)
+    frozen.flags.writeable = False
+    r_prev = np.zeros(n)
+    r_prev.flags.writeable = False
+    zones, levels = np.ones((2, n)), np.ones((2, n))
+    x = vec(2 * n)
+    observer_step(
+        M, vec(n), x, vec(n), r_prev, frozen, vec(n), 1e-3, True, True, vec(n), zones, levels,
+        vec(n), J3, 0.02, 0.05, np.zeros(3 * n + n * n), np.zeros(n), np.zeros(3),
+    )  # fmt: skip
+    friction_normal_push(J6, x[n:], vec(n), zones, levels, vec(n), vec(3), 1e12)
+    teacher_torque(
+        X, J6, x, vec(n), np.zeros((6, 12)), vec(6), 0.0, vec(3), 0.0, vec(n),
+        np.zeros((n, 2 * n)), np.empty(n),
+    )  # fmt: skip
