@@ -359,16 +359,18 @@ class _ShapeCost:
 
     def __init__(self, v: np.ndarray, r: np.ndarray, lag):
         self.v, self.r, self.lag = v, r, lag
-        self.viscous = None  # the one column that has no shape (numpy path only)
+        self.viscous = _lagged(-v, lag)  # the one column that has no shape
         self.rr = float(r @ r)
-        self._kernel = None
-        if lag is not None:
-            from ._ident_kernels import shape_cost
+        self._columns = None
+        if lag is not None:  # the shaped columns computed in place (:mod:`._ident_kernels`)
+            from ._ident_kernels import lagged_saturations
 
-            self.v = np.ascontiguousarray(v, dtype=float)
-            self.r = np.ascontiguousarray(r, dtype=float)
             (b0, b1), (_, a1) = lag
-            self._kernel = (shape_cost, float(b0), float(b1), float(a1))
+            self._columns = {m: np.empty((len(v), m)) for m in (2, 3)}
+            for A in self._columns.values():
+                A[:, 0] = self.viscous
+            self._kernel = (lagged_saturations, np.ascontiguousarray(v, dtype=float))
+            self._kernel += (float(b0), float(b1), float(a1))
 
     def _sat(self, speed: float) -> np.ndarray:
         z = self.v / speed
@@ -376,21 +378,19 @@ class _ShapeCost:
         np.maximum(z, -1.0, out=z)
         return _lagged(-z, self.lag)
 
-    def __call__(self, va: float, vb: float | None) -> float:
-        """The compiled pass (:mod:`._ident_kernels`: the same lagged columns, the normal
-        equations summed in one loop); numpy where there is no lag or they are singular."""
-        if self._kernel is not None:
-            kernel, b0, b1, a1 = self._kernel
-            out = kernel(self.v, self.r, b0, b1, a1, va, 0.0 if vb is None else vb, self.rr)
-            if out == out:  # not NaN
-                return out
-        return self._numpy(va, vb)
+    def _stacked(self, va: float, vb: float | None) -> np.ndarray:
+        """The columns ``[viscous, sat(va), sat(vb)]`` (the last where ``vb``), C order."""
+        if self._columns is None:
+            return np.column_stack(
+                [self.viscous, self._sat(va)] + ([self._sat(vb)] if vb is not None else [])
+            )
+        A = self._columns[2 if vb is None else 3]
+        kernel, v, b0, b1, a1 = self._kernel
+        kernel(v, b0, b1, a1, va, 0.0 if vb is None else vb, A)
+        return A
 
-    def _numpy(self, va: float, vb: float | None) -> float:
-        if self.viscous is None:
-            self.viscous = _lagged(-self.v, self.lag)
-        cols = [self.viscous, self._sat(va)] + ([self._sat(vb)] if vb is not None else [])
-        A = np.column_stack(cols)
+    def __call__(self, va: float, vb: float | None) -> float:
+        A = self._stacked(va, vb)
         Ar = A.T @ self.r
         try:
             x = np.linalg.solve(A.T @ A, Ar)
