@@ -595,6 +595,7 @@ def bounded_min(
     bound,
     first,
     best,
+    solved,
     cp,
     cq,
     cpt,
@@ -624,7 +625,7 @@ def bounded_min(
     ``p`` are solved (from where they were stored), first those of ``first`` whose ``bound``
     is below ``best``, then every other one whose bound is below the smallest clearance
     found.  Returns ``ok`` (False when Newton fails) and that smallest clearance (or
-    ``best``)."""
+    ``best``); ``solved`` (M,) gets the clearance of each row solved (the others untouched)."""
     M, n = rows.shape[0], cq.shape[1]
     done = np.zeros(M, np.bool_)
     sel = np.empty(M, np.int64)
@@ -701,6 +702,7 @@ def bounded_min(
             )
             if not ok:
                 return False, best
+            solved[i] = dk
             found = min(found, dk)
         if m:
             best = min(best, found)
@@ -717,6 +719,8 @@ def bounded_min_of(
     gain,
     n_first,
     best,
+    known_d,
+    known_p,
     cp,
     cq,
     cpt,
@@ -743,20 +747,28 @@ def bounded_min_of(
     run_r,
 ):
     """:func:`bounded_min` with its bounds made here: ``cd[rows] - gain |p - cp[rows]|`` per
-    row, the ``n_first`` lowest first (:meth:`ArmClearance.min_clearance`)."""
+    row, or, where higher, ``known_d - gain |p - known_p|`` (a lower bound of the clearance
+    at ``known_p``, per stored row: -inf where none is known), the ``n_first`` lowest first
+    (:meth:`ArmClearance.min_clearance`).  Then ``known_d``, ``known_p`` of the rows become
+    their clearance where solved, their bound elsewhere, at ``p``."""
     M = rows.shape[0]
     bound = np.empty(M)
     for i in range(M):
         k = rows[i]
         dx, dy, dz = p[i, 0] - cp[k, 0], p[i, 1] - cp[k, 1], p[i, 2] - cp[k, 2]
         bound[i] = cd[k] - gain * np.sqrt(dx * dx + dy * dy + dz * dz)
+        if known_d[k] > -np.inf:
+            dx, dy, dz = p[i, 0] - known_p[k, 0], p[i, 1] - known_p[k, 1], p[i, 2] - known_p[k, 2]
+            bound[i] = max(bound[i], known_d[k] - gain * np.sqrt(dx * dx + dy * dy + dz * dz))
     first = np.argsort(bound)[: min(n_first, M)]
-    return bounded_min(
+    solved = np.full(M, np.nan)
+    ok, out = bounded_min(
         p,
         rows,
         bound,
         first,
         best,
+        solved,
         cp,
         cq,
         cpt,
@@ -782,3 +794,10 @@ def bounded_min_of(
         run_c,
         run_r,
     )
+    if ok:
+        for i in range(M):
+            k = rows[i]
+            known_d[k] = bound[i] if np.isnan(solved[i]) else solved[i]
+            for a in range(3):
+                known_p[k, a] = p[i, a]
+    return ok, out

@@ -142,6 +142,10 @@ class ArmClearance:
         self._cache: _Rows | None = None
         #: the last path measured in full (:meth:`_evaluate`) and its rows, unchanged
         self._memo: _Rows | None = None
+        #: per stored row, a lower bound of the clearance at a tip position that
+        #: :meth:`min_clearance` met (its clearance where it solved it), and that position;
+        #: forgotten whenever the stored rows change
+        self._known: tuple[np.ndarray, np.ndarray] | None = None
         self._gain: float | None = None
 
     def set_obstacles(self, envelopes, owner=None) -> None:
@@ -153,7 +157,7 @@ class ArmClearance:
         )
         self.obstacle_radii = np.array([float(r) for _, r in envelopes])
         self.owner = np.arange(len(envelopes)) if owner is None else np.asarray(owner, dtype=int)
-        self._cache = self._memo = None
+        self._cache = self._memo = self._known = None
         self._gain = None
 
     def prime(self, path: np.ndarray, q: np.ndarray, R_d: np.ndarray) -> bool:
@@ -166,6 +170,7 @@ class ArmClearance:
         if rows is None:
             return False
         self._R_d, self._cache, self._memo, self._gain = R, rows, None, None
+        self._known = None
         return True
 
     @property
@@ -207,6 +212,7 @@ class ArmClearance:
         solved)."""
         p = self._project(path)
         c = self._cache
+        self._known = None
         if below is not None and c is not None and len(c.p) == len(p):
             if self._gain is None:
                 self._gain = self._speed_gain(c)
@@ -429,6 +435,7 @@ class ArmClearance:
         gradient only where the clearance is below it (0 elsewhere), and a clearance at or
         above it may be a lower bound (not solved: :meth:`_evaluate`)."""
         c = self._cache
+        self._known = None
         if below is not None and c is not None and len(c.p) == len(path):
             # the whole step in one compiled loop: the same as the lines below
             if self._gain is None:
@@ -490,8 +497,12 @@ class ArmClearance:
         p = self._project(path)
         if self._gain is None:
             self._gain = self._speed_gain(c)
+        if self._known is None or len(self._known[0]) != len(c.p):
+            self._known = (np.full(len(c.p), -np.inf), np.zeros((len(c.p), 3)))
         # the bounds and both passes in one compiled loop (Newton from the stored rows: one
-        # that did not move converges there at once, its stored clearance again)
+        # that did not move converges there at once, its stored clearance again); a row
+        # whose clearance at a position met before bounds it higher is bound by that
+        # (the nodes' candidate paths: each near the one before)
         ok, best = _kernels().bounded_min_of(
             p,
             rows,
@@ -499,6 +510,7 @@ class ArmClearance:
             float(self._gain),
             max(16, len(rows) // 20),
             float(above),
+            *self._known,
             c.p,
             c.q,
             c.p_tip,
@@ -508,6 +520,7 @@ class ArmClearance:
             *self._kernel_args(),
         )
         if not ok:  # Newton failed there: the plain evaluation
+            self._known = None
             d = self.clearance(path, warm_rows)[0]
             return float(min(above, d.min()))
         return float(best)
