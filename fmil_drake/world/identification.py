@@ -126,7 +126,8 @@ def work_poses(ident, config: IdentificationConfig, t: np.ndarray) -> np.ndarray
         q = solve_tip_ik(model, tip, c + R[:, 0] * x + R[:, 1] * y, cell.board_normal, q)
         knots.append(q)
     spline = PiecewisePolynomial.CubicShapePreserving(ts, np.array(knots).T, True)
-    return np.array([spline.value(tk).ravel() for tk in t])
+    # The same values as value(t) at each t, in one call.
+    return np.ascontiguousarray(spline.vector_values(np.asarray(t, float)).T)
 
 
 def excitation(ident, config: IdentificationConfig, centre=None):
