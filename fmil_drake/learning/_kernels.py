@@ -101,6 +101,16 @@ def rest_response(F, idx, first, b0, b1, b2, a1, a2, g0, g1):
 
 
 @njit(cache=True)
+def first_nonzero_row(V):
+    """The first row of ``V`` (R, m) with a non-zero entry (R when there is none)."""
+    for i in range(V.shape[0]):
+        for j in range(V.shape[1]):
+            if V[i, j] != 0.0:
+                return i
+    return V.shape[0]
+
+
+@njit(cache=True)
 def rest_response_rows(V, rows, T, idx, first, b0, b1, b2, a1, a2, g0, g1):
     """:func:`rest_response` of the forcing ``F`` (T, m) that is ``V`` (R, m) at the sorted
     samples ``rows`` (R,) and 0 elsewhere, without ``F``: the same recursion, the same

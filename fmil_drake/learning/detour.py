@@ -600,8 +600,9 @@ def avoid_obstacles(
     def response_at_rows(rows: np.ndarray, V: np.ndarray) -> np.ndarray:
         """``response(F)`` of the ``F`` that is ``V`` at the sorted samples ``rows`` and 0
         elsewhere (a local column), without making ``F``."""
-        nz = np.flatnonzero(np.any(V != 0.0, axis=1))
-        first = max(0, min(int(rows[nz[0]]) - 1 if nz.size else len(t), len(t) - 3))
+        V = np.ascontiguousarray(V, dtype=float)
+        j = int(_kernels().first_nonzero_row(V))
+        first = max(0, min(int(rows[j]) - 1 if j < len(V) else len(t), len(t) - 3))
         if first not in recursions:
             recursions[first] = rest_response_coefficients(
                 t[first:], rollout.tau, rollout.alpha, rollout.beta
@@ -611,7 +612,7 @@ def avoid_obstacles(
             F[rows] = V
             return response(F)
         return _kernels().rest_response_rows(
-            np.ascontiguousarray(V, dtype=float),
+            V,
             np.ascontiguousarray(rows, dtype=np.int64),
             len(t),
             idx,
