@@ -135,7 +135,7 @@ def _time_compile() -> dict:
     imported = time.perf_counter() - t0
     v = np.linspace(-1.0, 1.0, 100)
     t0 = time.perf_counter()
-    k.shape_cost(v, v, 0.1, 0.1, -0.8, 0.1, 0.3, 1.0)
+    k.lagged_saturations(v, 0.1, 0.1, -0.8, 0.1, 0.3, np.zeros((100, 3)))
     return {"import_s": imported, "first_call_s": time.perf_counter() - t0}
 
 

@@ -19,12 +19,22 @@ from numba import njit
 def lagged_saturations(v, b0, b1, a1, va, vb, A):
     """Into ``A``'s columns 1 (and 2, where ``vb > 0``):
     ``lfilter([b0, b1], [1, a1], -clip(v / speed, -1, 1))`` for the speeds ``va`` (and
-    ``vb``)."""
-    for c in range(2 if vb > 0.0 else 1):
-        speed = va if c == 0 else vb
-        z = 0.0
+    ``vb``), both in one loop (two independent recurrences overlap)."""
+    za = 0.0
+    zb = 0.0
+    if vb > 0.0:
         for i in range(v.shape[0]):
-            x = -max(min(v[i] / speed, 1.0), -1.0)
-            y = z + b0 * x
-            A[i, c + 1] = y
-            z = x * b1 - y * a1
+            xa = -max(min(v[i] / va, 1.0), -1.0)
+            xb = -max(min(v[i] / vb, 1.0), -1.0)
+            ya = za + b0 * xa
+            yb = zb + b0 * xb
+            A[i, 1] = ya
+            A[i, 2] = yb
+            za = xa * b1 - ya * a1
+            zb = xb * b1 - yb * a1
+    else:
+        for i in range(v.shape[0]):
+            xa = -max(min(v[i] / va, 1.0), -1.0)
+            ya = za + b0 * xa
+            A[i, 1] = ya
+            za = xa * b1 - ya * a1
