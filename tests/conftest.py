@@ -163,16 +163,41 @@ def pytest_collection_modifyitems(config, items):
 
 
 def pytest_configure(config):
-    """Compile the generation's numba loops once, in the controlling process, before the
-    workers start: they (and the subprocesses some tests start) then load them from the
-    cache (``__pycache__``) instead of each compiling them (~25 s of CPU), and a test that
-    interrupts a run never lands in a compilation, which defers the interrupt."""
+    """Compile the numba loops once, in the controlling process, before the workers start:
+    they (and the subprocesses some tests start) then load them from the cache
+    (``__pycache__``) instead of each compiling them (~35 s of CPU on a fresh checkout), and
+    a test that interrupts a run never lands in a compilation, which defers the interrupt.
+    The per-step and identification kernels compile in a second process meanwhile (the
+    machine's second core)."""
     if hasattr(config, "workerinput"):  # an xdist worker: the controller did it
         return
-    warm_compiled_kernels()
+    import subprocess
+    import sys
+
+    side = subprocess.Popen(
+        [sys.executable, "-c", f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+         "import conftest; conftest.warm_step_kernels()"]
+    )  # fmt: skip
+    try:
+        warm_generation_kernels()
+    finally:
+        if side.wait() != 0:
+            raise RuntimeError("compiling the per-step kernels failed")
 
 
-def warm_compiled_kernels() -> None:
+def warm_step_kernels() -> None:
+    """The systems' per-step kernels (:func:`fmil_drake.systems._step_kernels.warm`) and the
+    identification's, compiled and cached."""
+    import numpy as np
+
+    from fmil_drake.systems import _step_kernels
+    from fmil_drake.world._ident_kernels import lagged_saturations
+
+    _step_kernels.warm()
+    lagged_saturations(np.zeros(2), 0.1, 0.1, -0.8, 0.1, 0.3, np.zeros((2, 3)))
+
+
+def warm_generation_kernels() -> None:
     """A refined generation around the default scenario's obstacles (whole-arm clearance,
     enhancement nodes, rollouts): every compiled loop it uses is compiled and cached."""
     from fmil_drake.diagrams.plan import generation_kwargs
