@@ -640,8 +640,9 @@ class CleaningTask(Task):
             # wrist 2 (the lightest joint that moves the pad across the surface) rang at the
             # control period's Nyquist frequency (250 Hz) after its reversals, and at 20-27 N
             # the ringing pad threw the force off by 4-5 N RMS for a second; the gains keep
-            # the margin of half a period of residual delay (docs/RESULTS.md, "Cleaning").
-            "rbfnn": {"latency_compensation": True, "compensated_delay_cycles": 0.5},
+            # the margin of a quarter period of residual delay, two thirds of the latency-free
+            # ones (half of them lagged 9.8 mrad at a touch-down; docs/RESULTS.md, "Cleaning").
+            "rbfnn": {"latency_compensation": True, "compensated_delay_cycles": 0.25},
             # identify's press test starts 5 mm above the surface; its depth is derived
             # (identification.press_depth_m null: the goal through the pad and the servo).
             "identification": {"press_standoff_m": 0.005},
