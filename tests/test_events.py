@@ -41,8 +41,8 @@ def test_events_are_checked(entry, says):
 
 def test_a_push_is_seen_by_the_observer_only_through_the_joints(tmp_path):
     """A 20 N push on the forearm for 0.3 s: the plant moves and the observer's external
-    torque estimate grows while it acts and falls after (would catch a push that never
-    reaches the plant).  The run reports it under ``events``."""
+    torque estimate steps when the push starts and steps back when it ends (would catch a
+    push that never reaches the plant).  The run reports it under ``events``."""
     from fmil_drake.diagrams.plan import plan_reproduction
     from fmil_drake.diagrams.reproduction import (
         build_reproduction,
@@ -77,9 +77,11 @@ def test_a_push_is_seen_by_the_observer_only_through_the_joints(tmp_path):
     before = tau[(t > 1.6) & (t < 2.0)].mean(axis=0)
     during = tau[(t > 2.1) & (t < 2.3)].mean(axis=0)
     after = tau[(t > 2.5) & (t < 2.9)].mean(axis=0)
-    # 20 N at the forearm's centre of mass, ~0.2-0.6 m from the shoulder and elbow axes.
+    # 20 N at the forearm's centre of mass, ~0.2-0.6 m from the shoulder and elbow axes: the
+    # estimate steps when the push starts and steps back when it ends (the pen's own contact
+    # torque drifts along the path, so after and before need not agree).
     assert np.linalg.norm(during - before) > 3.0, (before, during)
-    assert np.linalg.norm(after - before) < np.linalg.norm(during - before) / 2
+    assert np.linalg.norm(during - after) > 3.0, (during, after)
 
 
 def test_the_push_detector_tells_a_push_from_a_tip_force():
