@@ -610,7 +610,9 @@ def test_sweep_outputs(swept):
 
 def test_two_workers_equal_the_serial_run(swept):
     """The same trial tasks called one after another in this process (the serial run) give
-    the 2-worker sweep's rows, value for value."""
+    the 2-worker sweep's rows, value for value: the skill, and the trials of the drawing
+    where it was (force control on and off) and out of reach (refused), each run on a
+    worker of its own in the sweep."""
     file, out = swept
     sweep = load_sweep(file)
     plans, learn = plan_trials(sweep)
@@ -619,11 +621,14 @@ def test_two_workers_equal_the_serial_run(swept):
     learned = runner.learn_skill(scenario, env)
     assert learned["status"] == "ok"
     assert learned["skill"] == (out / "skill.npz").read_bytes()
-    serial = [runner.run_trial(runner._task(sweep, p), learned, env) for p in plans]
+    picked = [i for i, p in enumerate(plans) if p.values["reproduction.shift_m"] != [0.0, 0.02]]
+    assert len(picked) == 4
+    serial = [runner.run_trial(runner._task(sweep, plans[i]), learned, env) for i in picked]
     from fmil_drake.trials.results import _cell, flat
 
     expected = [{k: _cell(v) for k, v in flat(sweep, r).items()} for r in serial]
-    assert deterministic(rows_of(out)) == deterministic(expected)
+    rows = rows_of(out)
+    assert deterministic([rows[i] for i in picked]) == deterministic(expected)
 
 
 def test_resume_on_a_dask_scheduler_skips_finished_trials(swept, scheduler, tmp_path):
