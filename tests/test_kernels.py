@@ -17,7 +17,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from fmil_drake.learning import _kernels as K
 from fmil_drake.learning.detour import LocalFeatures, _smooth
-from fmil_drake.learning.dmp import rest_response_coefficients
+from fmil_drake.learning.dmp import rest_position_rollout, rest_response_coefficients
 
 
 def test_gaussian_features_on_a_uniform_grid_are_the_exponentials():
@@ -59,6 +59,11 @@ def test_a_local_columns_response_is_the_full_forcings():
         K.rest_response_rows(V, rows, len(t), idx, first, *coeffs),
         K.rest_response(F, idx, first, *coeffs),
     )
+    # ... and both the numpy rollout's (the recursion itself, not only its two forms).
+    y = rest_position_rollout(t[first:], F[first:], 4.0, 25.0, 6.25)
+    ref = np.zeros((len(idx), 2))
+    ref[idx >= first] = y[idx[idx >= first] - first]
+    np.testing.assert_allclose(K.rest_response(F, idx, first, *coeffs), ref, rtol=0, atol=1e-12)
 
 
 def test_the_pushes_smoothing_is_the_gaussian_filter():

@@ -74,30 +74,9 @@ def rest_response(F, idx, first, b0, b1, b2, a1, a2, g0, g1):
     """The position from rest of ``F`` (T, m) from sample ``first`` on (the FOH recursion of
     :func:`~fmil_drake.learning.dmp.rest_position_rollout`: its first step, then the
     second-order filter ``lfilter`` runs, in its transposed direct form), at the samples
-    ``idx`` (0 before ``first``)."""
-    T, m = F.shape
-    out = np.zeros((idx.shape[0], m))
-    for j in range(m):
-        y0 = 0.0
-        y1 = g0 * F[first, j] + g1 * F[first + 1, j]
-        u0, u1 = F[first, j], F[first + 1, j]
-        z0 = b1 * u1 - a1 * y1 + b2 * u0 - a2 * y0
-        z1 = b2 * u1 - a2 * y1
-        i = 0
-        while i < idx.shape[0] and idx[i] < first:
-            i += 1
-        while i < idx.shape[0] and idx[i] <= first + 1:
-            out[i, j] = y0 if idx[i] == first else y1
-            i += 1
-        for n in range(first + 2, T):
-            x = F[n, j]
-            yn = z0 + b0 * x
-            z0 = z1 + x * b1 - yn * a1
-            z1 = x * b2 - yn * a2
-            while i < idx.shape[0] and idx[i] == n:
-                out[i, j] = yn
-                i += 1
-    return out
+    ``idx`` (0 before ``first``): :func:`rest_response_rows` with every sample a row."""
+    T = F.shape[0]
+    return rest_response_rows(F, np.arange(T), T, idx, first, b0, b1, b2, a1, a2, g0, g1)
 
 
 @njit(cache=True)
@@ -112,9 +91,8 @@ def first_nonzero_row(V):
 
 @njit(cache=True)
 def rest_response_rows(V, rows, T, idx, first, b0, b1, b2, a1, a2, g0, g1):
-    """:func:`rest_response` of the forcing ``F`` (T, m) that is ``V`` (R, m) at the sorted
-    samples ``rows`` (R,) and 0 elsewhere, without ``F``: the same recursion, the same
-    numbers."""
+    """The position from rest (:func:`rest_response`) of the forcing ``F`` (T, m) that is
+    ``V`` (R, m) at the sorted samples ``rows`` (R,) and 0 elsewhere, without making ``F``."""
     R, m = V.shape
     out = np.zeros((idx.shape[0], m))
     start = 0
