@@ -29,75 +29,12 @@ computes the same.  To compare with an earlier commit (the machine is shared: al
 from __future__ import annotations
 
 import argparse
-import functools
-import inspect
-import os
-import pkgutil
-import sys
 import time
-from collections import defaultdict
 from pathlib import Path
 
+from instrument import Instrument, use_source  # benchmarks/instrument.py
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-class Instrument:
-    """Exclusive thread-CPU time of wrapped methods and port evaluations (a timing stack)."""
-
-    def __init__(self):
-        self.time = defaultdict(float)
-        self.calls = defaultdict(int)
-        self._stack: list[float] = []
-        self._undo: list[tuple[type, str, object]] = []
-
-    def _timed(self, fn, label):
-        stack, clock = self._stack, time.thread_time
-
-        @functools.wraps(fn)
-        def wrapper(obj, *args, **kwargs):
-            t0 = clock()
-            stack.append(0.0)
-            try:
-                return fn(obj, *args, **kwargs)
-            finally:
-                elapsed = clock() - t0
-                key = (*label(obj), fn.__name__)
-                self.time[key] += elapsed - stack.pop()
-                self.calls[key] += 1
-                if stack:
-                    stack[-1] += elapsed
-
-        return wrapper
-
-    def patch(self, cls, name, label):
-        fn = cls.__dict__[name]
-        self._undo.append((cls, name, fn))
-        setattr(cls, name, self._timed(fn, label))
-
-    def install(self, package, LeafSystem, InputPort, FrictionModel):
-        for m in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
-            if ".notebooks" not in m.name:
-                __import__(m.name)
-        todo, seen = [LeafSystem], set()
-        while todo:
-            for sub in todo.pop().__subclasses__():
-                if sub in seen:
-                    continue
-                seen.add(sub)
-                todo.append(sub)
-                if not sub.__module__.startswith(package.__name__):
-                    continue
-                for name, fn in list(sub.__dict__.items()):
-                    if inspect.isfunction(fn) and not name.startswith("__"):
-                        self.patch(sub, name, lambda s: ("system", s.get_name()))
-        self.patch(FrictionModel, "torque", lambda f: ("helper", "FrictionModel"))
-        self.patch(
-            InputPort, "Eval", lambda p: ("port", f"{p.get_system().get_name()}.{p.get_name()}")
-        )
-
-    def remove(self):
-        for cls, name, fn in reversed(self._undo):
-            setattr(cls, name, fn)
 
 
 def scenario(profile: str, seconds: float, identified: bool, name: str = "default"):
@@ -123,8 +60,7 @@ def run(s, instrument=None):
     start_at_rest(dd.diagram, context, dd.scene, dd.q_start, dd.robot, dd.model, s.seed)
     sim.Initialize()
     if instrument is not None:
-        instrument.time.clear()
-        instrument.calls.clear()
+        instrument.clear()
     t_end = float(dd.path.t[-1])
     c = time.thread_time()
     sim.AdvanceTo(t_end)
@@ -145,15 +81,7 @@ def main() -> None:
     ap.add_argument("--compare", default=None, help="largest differences from saved logs")
     args = ap.parse_args()
     source = Path(args.source).resolve()
-    sys.path.insert(0, str(source))
-    sys.path.insert(0, str(ROOT / "tests"))
-    os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-    import conftest  # noqa: F401  (offline Drake cache, as in the tests)
-
-    import fmil_drake
-
-    if not Path(fmil_drake.__file__).resolve().is_relative_to(source):
-        raise SystemExit(f"fmil_drake came from {fmil_drake.__file__}, not {source}")
+    fmil_drake = use_source(source)
     import numpy as np
 
     profiles = args.profile or ["e-series", "ideal"]
@@ -180,7 +108,8 @@ def main() -> None:
             from fmil_drake.world.sensing import FrictionModel
 
             inst = Instrument()
-            inst.install(fmil_drake, LeafSystem, InputPort, FrictionModel)
+            extra = [(FrictionModel, "torque", lambda f: ("helper", "FrictionModel"))]
+            inst.install(fmil_drake, LeafSystem, InputPort, extra)
             try:
                 total, steps, _ = run(s, inst)
             finally:

@@ -15,10 +15,10 @@ microseconds per 1 ms step over those drawing seconds.  To compare with an earli
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 import time
 from pathlib import Path
+
+from instrument import use_source  # benchmarks/instrument.py
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,15 +29,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=3.0)
     args = ap.parse_args()
     source = Path(args.source).resolve()
-    sys.path.insert(0, str(source))
-    sys.path.insert(0, str(ROOT / "tests"))
-    os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-    import conftest  # noqa: F401  (offline Drake cache, as in the tests)
-
-    import fmil_drake
-
-    if not Path(fmil_drake.__file__).resolve().is_relative_to(source):
-        raise SystemExit(f"fmil_drake came from {fmil_drake.__file__}, not {source}")
+    use_source(source)
     from pydrake.systems.analysis import Simulator
 
     from fmil_drake.diagrams.reproduction import build_reproduction_diagram

@@ -30,11 +30,8 @@ from __future__ import annotations
 
 import argparse
 import cProfile
-import functools
-import inspect
 import json
 import os
-import pkgutil
 import pstats
 import sys
 import time
@@ -47,6 +44,7 @@ os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
 import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
 
 import numpy as np  # noqa: E402
+from instrument import Instrument  # noqa: E402  (benchmarks/instrument.py)
 from pydrake.systems.analysis import Simulator  # noqa: E402
 from pydrake.systems.framework import InputPort, LeafSystem  # noqa: E402
 
@@ -162,70 +160,6 @@ def cpu_us_per_step(sim, t0: float, seconds: float, dt: float) -> float:
     return (time.thread_time() - c) / (seconds / dt) * 1e6
 
 
-class Instrument:
-    """Exclusive thread-CPU time of wrapped methods and port evaluations (a timing stack)."""
-
-    def __init__(self):
-        self.time = defaultdict(float)
-        self.calls = defaultdict(int)
-        self._stack: list[float] = []
-        self._names: dict[int, tuple[object, str]] = {}
-        self._undo: list[tuple[type, str, object]] = []
-
-    def _key(self, obj, make):
-        hit = self._names.get(id(obj))
-        if hit is None:
-            hit = self._names[id(obj)] = (obj, make(obj))  # obj kept: ids stay unique
-        return hit[1]
-
-    def _timed(self, fn, label):
-        stack, clock = self._stack, time.thread_time
-
-        @functools.wraps(fn)
-        def wrapper(obj, *args, **kwargs):
-            t0 = clock()
-            stack.append(0.0)
-            try:
-                return fn(obj, *args, **kwargs)
-            finally:
-                elapsed = clock() - t0
-                key = self._key(obj, label) + (fn.__name__,)
-                self.time[key] += elapsed - stack.pop()
-                self.calls[key] += 1
-                if stack:
-                    stack[-1] += elapsed
-
-        return wrapper
-
-    def patch(self, cls, name, label):
-        fn = cls.__dict__[name]
-        self._undo.append((cls, name, fn))
-        setattr(cls, name, self._timed(fn, label))
-
-    def install(self):
-        for m in pkgutil.walk_packages(fmil_drake.__path__, "fmil_drake."):
-            __import__(m.name)
-        todo, seen = [LeafSystem], set()
-        while todo:
-            for sub in todo.pop().__subclasses__():
-                if sub in seen:
-                    continue
-                seen.add(sub)
-                todo.append(sub)
-                if not sub.__module__.startswith("fmil_drake"):
-                    continue
-                for name, fn in list(sub.__dict__.items()):
-                    if inspect.isfunction(fn) and not name.startswith("__"):
-                        self.patch(sub, name, lambda s: ("system", s.get_name()))
-        self.patch(
-            InputPort, "Eval", lambda p: ("port", f"{p.get_system().get_name()}.{p.get_name()}")
-        )
-
-    def remove(self):
-        for cls, name, fn in reversed(self._undo):
-            setattr(cls, name, fn)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--skill", default=None)
@@ -252,13 +186,11 @@ def main() -> None:
     sim_plain, tp = start(rd_plain)
     out["plain_us_per_step"] = cpu_us_per_step(sim_plain, tp, args.seconds, dt)
     inst = Instrument()
-    inst.install()
+    inst.install(fmil_drake, LeafSystem, InputPort)
     try:
         rd = build(s, skill)
         sim, t = start(rd)
-        inst.time.clear()
-        inst.calls.clear()
-        inst._names.clear()  # named now (the first calls came before set_name)
+        inst.clear()  # named now (the first calls came before set_name)
         c = time.thread_time()
         sim.AdvanceTo(t + args.seconds)
     finally:
