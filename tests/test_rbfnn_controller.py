@@ -352,6 +352,85 @@ def test_builds_without_algebraic_loop():
     b.Build()
 
 
+def test_the_compiled_step_is_the_law_in_every_variant(samples):
+    """The update is one compiled loop (``_step_kernels.rbfnn_step``); against the law written
+    in numpy (barrier clipped, slope-capped or off, switching or a fixed leak, latency
+    prediction, feed-forward, saturation, the bias node), the torque, the weights, the
+    predictor's history and the leak counters agree to round-off.  A wrong index, a branch
+    on the wrong variant or the old weights in the step would fail it."""
+    from fmil_drake.systems.rbfnn_controller import (
+        AdaptiveRBFNNWithoutBarrier,
+        AdaptiveRBFNNWithoutSwitching,
+        barrier_knee,
+    )
+
+    rng = np.random.default_rng(11)
+    n = 6
+    variants = [
+        (AdaptiveRBFNNController, {}),
+        (AdaptiveRBFNNController, dict(barrier_max_slope=[3.0] * n, bias_node=False)),
+        (ConventionalRBFNNController, {}),
+        (AdaptiveRBFNNWithoutBarrier, {}),
+        (AdaptiveRBFNNWithoutSwitching, dict(effort_limits=[2.0] * n)),
+        (AdaptiveRBFNNController, dict(latency_compensation=True)),
+    ]
+    for cls, extra in variants:
+        cfg = config(n_centres=12, **extra)
+        kw = {}
+        if cfg.latency_compensation:
+            kw = dict(measurement_age_s=2 * DT, mass_matrix=np.diag(M_DIAG))
+            kw["viscous_friction"] = np.full(n, 0.3)
+        c = cls(samples, cfg, DT, with_feedforward=True, **kw)
+        ctx = c.CreateDefaultContext()
+        ctx.SetTime(0.37)
+        d = samples[900]
+        x = np.hstack([d[:n] + rng.normal(0, 0.01, n), d[n : 2 * n] + rng.normal(0, 0.05, n)])
+        ff = rng.normal(0, 1.0, n)
+        fix(c, ctx, x, d)
+        c.feedforward_input.FixValue(ctx, ff)
+        m = c.num_nodes
+        W = rng.normal(0, 1.0, (n, m))  # joints 1, 3, 5 above their threshold
+        W *= (c.w_bar * np.tile([0.5, 2.0], n // 2) / np.linalg.norm(W, axis=1))[:, None]
+        ctx.SetDiscreteState(0, W.ravel())
+        leak0 = np.r_[np.arange(n), 2 * np.arange(n), np.tile([1.0, 0.0], n // 2)]
+        ctx.SetDiscreteState(2, leak0)
+        xs = x
+        if c.predictor is not None:
+            hist = rng.normal(0, 0.5, c.predictor.count * 3 * n)
+            ctx.SetDiscreteState(3, hist)
+            xs = c.predictor.predict_state(x, hist, 0.37).copy()
+        # The law in numpy.
+        E = d[:n] - xs[:n]
+        if cls._barrier:
+            knee = None
+            if cfg.barrier_max_slope is not None:
+                knee = barrier_knee(np.asarray(cfg.iota), cfg.barrier_max_slope, cfg.barrier_clip)
+            E = barrier_transform(E, np.asarray(cfg.iota), cfg.barrier_clip, knee)
+        r = d[n : 2 * n] + np.asarray(cfg.p1) * E - xs[n:]
+        phi = c.network.phi_batch(np.hstack([xs[:n], d[n:]])[None])[0]
+        raw = W @ phi + np.asarray(cfg.p2) * r + ff
+        limit = np.asarray(cfg.effort_limits)
+        tau = np.clip(raw, -limit, limit)
+        on = c.leak_active(W)
+        W_next = W + DT * c.learning_rate[:, None] * np.outer(r, phi)
+        W_next[on] /= 1.0 + DT * cfg.leak_rate
+        state = c.AllocateDiscreteVariables()
+        c.CalcForcedDiscreteVariableUpdate(ctx, state)
+        got = [state.get_vector(i).get_value() for i in range(state.num_groups())]
+        np.testing.assert_allclose(got[1], tau, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got[0], W_next.ravel(), rtol=1e-12, atol=1e-14)
+        was = leak0[2 * n :] > 0.5
+        np.testing.assert_array_equal(
+            got[2], np.r_[leak0[:n] + (on & ~was), leak0[n : 2 * n] + on, on]
+        )
+        if c.predictor is not None:
+            fb = np.asarray(cfg.p2) * r + (tau - raw)
+            np.testing.assert_allclose(
+                got[3], np.r_[hist[3 * n :], fb, d[n:]], rtol=1e-12, atol=1e-12
+            )
+        assert on.any() and (~on).any() or not cls._switching, (cls, on)
+
+
 def test_two_contexts_of_one_controller_do_not_mix(samples):
     """Everything a step needs lives in the Context: interleaving two contexts gives each the
     same result as running it alone."""

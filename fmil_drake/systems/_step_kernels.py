@@ -246,6 +246,116 @@ def teacher_torque(
         out[j] = s + t
 
 
+@njit(cache=True)
+def rbfnn_step(
+    x, d, ff, W, gains, C2, c0, mid, inv_half, inv_w2, modes, A, B, hist, tau, W_new, hist_new,
+    leak, leak_new,
+):  # fmt: skip
+    """One update of the RBFNN controllers (:mod:`.rbfnn_controller`'s ``_update``): the torque
+    ``P2 r + W^T phi (+ ff)``, saturated, into ``tau``; with ``modes[4]`` also the weight step
+    into ``W_new`` (n m, joint-major), the predictor's shifted history into ``hist_new`` and
+    the leak counters into ``leak_new``.  Returns whether the leak counters changed.
+
+    ``x`` = [q; v] as measured (predicted as ``A x + B hist`` with ``modes[2]``), ``d`` =
+    [Q_d; Qd_d; Qdd_d], ``ff`` the feed-forward torque (with ``modes[3]``), ``W`` the weights
+    (n m).  ``gains`` (9, n), rows: P1, P2, the error's bound, the slope past the knee, pi /
+    (2 iota^2), the effort limits, dt L, W_bar^2, the leak's divisor 1 / (1 + dt delta L).
+    The network: ``C2`` (m0, 3n), ``c0`` (m0), ``mid``, ``inv_half`` (3n), ``inv_w2``
+    (:class:`~fmil_drake.learning.rbf_network.RBFNetwork`'s expansion).  ``modes``: barrier
+    (0 none, 1 clipped, 2 slope-capped), switching, predict, feed-forward, update, a constant
+    node last."""
+    n = tau.shape[0]
+    m0 = c0.shape[0]
+    m = W.shape[0] // n
+    barrier, switching, predict, has_ff, update, bias = (
+        modes[0], modes[1], modes[2], modes[3], modes[4], modes[5],
+    )  # fmt: skip
+    xs = np.empty(2 * n)
+    if predict:
+        H = hist.shape[0]
+        for i in range(2 * n):
+            s = 0.0
+            for j in range(2 * n):
+                s += A[i, j] * x[j]
+            t = 0.0
+            for j in range(H):
+                t += B[i, j] * hist[j]
+            xs[i] = s + t
+    else:
+        for i in range(2 * n):
+            xs[i] = x[i]
+    r = np.empty(n)
+    for i in range(n):
+        raw = d[i] - xs[i]
+        if barrier:
+            bound = gains[2, i]
+            e = min(raw, bound)
+            e = max(e, -bound)
+            c = math.cos(e * e * gains[4, i])
+            c *= c
+            if barrier == 2:
+                e = e / c + (raw - e) * gains[3, i]
+            else:
+                e = e / c
+        else:
+            e = raw
+        r[i] = gains[0, i] * e + d[n + i] - xs[n + i]
+    an = np.empty(3 * n)
+    sq = 0.0
+    for i in range(3 * n):
+        a = xs[i] if i < n else d[i]
+        v = (a - mid[i]) * inv_half[i]
+        an[i] = v
+        sq += v * v
+    phi = np.empty(m)
+    for j in range(m0):
+        s = 0.0
+        for i in range(3 * n):
+            s += C2[j, i] * an[i]
+        s = s + c0[j] - inv_w2 * sq
+        phi[j] = math.exp(min(s, 0.0))
+    if bias:
+        phi[m - 1] = 1.0
+    changed = False
+    for k in range(n):
+        s = 0.0
+        wsq = 0.0
+        for j in range(m):
+            w = W[k * m + j]
+            s += w * phi[j]
+            wsq += w * w
+        p2r = gains[1, k] * r[k]
+        t = s + p2r
+        if has_ff:
+            t += ff[k]
+        lim = gains[5, k]
+        sat = max(min(t, lim), -lim)
+        tau[k] = sat
+        if not update:
+            continue
+        if predict:  # the feedback part, as the saturation leaves it; this command's row
+            hist_new[hist.shape[0] - 3 * n + k] = p2r + (sat - t)
+        on = (wsq >= gains[7, k]) if switching else True
+        step = gains[6, k] * r[k]
+        div = gains[8, k]
+        for j in range(m):
+            w = step * phi[j] + W[k * m + j]
+            W_new[k * m + j] = w * div if on else w
+        was = leak[2 * n + k] > 0.5
+        leak_new[k] = leak[k] + (1.0 if (on and not was) else 0.0)
+        leak_new[n + k] = leak[n + k] + (1.0 if on else 0.0)
+        leak_new[2 * n + k] = 1.0 if on else 0.0
+        if on or was:
+            changed = True
+    if update and predict:
+        H = hist.shape[0]
+        for i in range(H - 3 * n):
+            hist_new[i] = hist[3 * n + i]
+        for i in range(2 * n):
+            hist_new[H - 2 * n + i] = d[n + i]
+    return changed
+
+
 def warm() -> None:
     """Compile (or load from the disk cache) every kernel for the argument types the systems
     pass (Drake's matrices are column-major, the discrete state's values read-only), so that
@@ -270,4 +380,14 @@ def warm() -> None:
     teacher_torque(
         X, J6, x, vec(n), np.zeros((6, 12)), vec(6), 0.0, vec(3), 0.0, vec(n),
         np.zeros((n, 2 * n)), np.empty(n),
+    )  # fmt: skip
+    m = 4
+    frozen_w, frozen_h, frozen_leak = np.zeros(n * m), np.zeros(2 * 3 * n), np.zeros(3 * n)
+    for a in (frozen_w, frozen_h, frozen_leak):
+        a.flags.writeable = False
+    rbfnn_step(
+        x, vec(3 * n), vec(n), frozen_w, np.ones((9, n)), np.zeros((m, 3 * n)), np.zeros(m),
+        vec(3 * n), vec(3 * n), 1.0, np.ones(6, np.int64), np.eye(2 * n),
+        np.zeros((2 * n, 6 * n)), frozen_h, np.empty(n), np.empty(n * m), np.empty(6 * n),
+        frozen_leak, np.empty(3 * n),
     )  # fmt: skip

@@ -68,6 +68,7 @@ import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from ..learning.rbf_network import RBFNetwork
+from ._step_kernels import rbfnn_step
 from .rbfnn_barrier import barrier_knee, barrier_slope, barrier_transform
 from .rbfnn_config import UR5_EFFORT_LIMITS, RBFNNConfig
 from .rbfnn_gains import (
@@ -214,11 +215,8 @@ class _RBFNNControllerBase(LeafSystem):
         #: [switches on (n), updates with the leak on (n), leak on now (n)].
         self.leak_output = self.DeclareStateOutputPort("leak", self._leak_index)
 
-        # Hot-path buffers (scratch only: nothing here outlives one callback).
-        self._a = np.empty(3 * n)
-        self._r = np.zeros(n)
-        self._e = np.zeros(n)
-        self._c = np.zeros(n)
+        # The per-step law is one compiled loop (:func:`._step_kernels.rbfnn_step`); its
+        # constants packed once, its outputs in scratch buffers (nothing outlives a callback).
         capped = cfg.barrier_max_slope is not None
         self._bound = (
             barrier_knee(self._iota, per_joint("barrier_max_slope"), cfg.barrier_clip)
@@ -226,11 +224,45 @@ class _RBFNNControllerBase(LeafSystem):
             else cfg.barrier_clip * self._iota
         )
         self._knee_slope = barrier_slope(self._bound, self._iota) if capped else None
-        self._e_raw = np.zeros(n)
-        self._barrier_k = 0.5 * np.pi / self._iota**2
-        self._w_bar_sq = self._w_bar**2
-        self._w_new = np.zeros((n, m))
-        self._w_new_flat = self._w_new.reshape(-1)  # a view
+        net = self.network
+        self._gains = np.ascontiguousarray(
+            [
+                self._p1,
+                self._p2,
+                self._bound,
+                self._knee_slope if capped else np.zeros(n),
+                0.5 * np.pi / self._iota**2,
+                self._limit,
+                self._dtL,
+                self._w_bar**2,
+                np.full(n, self._leak_div_on),
+            ]
+        )
+        self._modes = np.array(
+            [
+                (2 if capped else 1) if self._barrier else 0,
+                int(self._switching),
+                int(self.predictor is not None),
+                int(with_feedforward),
+                1,
+                int(net.bias),
+            ],
+            np.int64,
+        )
+        self._modes_init = self._modes.copy()
+        self._modes_init[4] = 0
+        self._net_args = (net._C2, net._c0, net.mid, net.inv_half, net._inv_w2)
+        self._tau = np.zeros(n)
+        self._w_new = np.zeros(n * m)
+        self._leak_new = np.zeros(3 * n)
+        self._no_ff = np.zeros(n)
+        if self.predictor is not None:
+            self._hist_new = np.zeros(self.predictor.count * 3 * n)
+        else:  # (unused placeholders of the kernel's types: the history is read-only)
+            self._hist_new = np.zeros(0)
+            self._no_A = np.zeros((0, 0))
+            self._no_hist = np.zeros(0)
+            self._no_hist.flags.writeable = False
 
     # ------------------------------------------------------------------ law
     @property
@@ -258,114 +290,49 @@ class _RBFNNControllerBase(LeafSystem):
             )
         return E
 
-    def _signals(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
-        """phi(A) and r for this context's inputs (internal buffers: copy to keep)."""
-        x = self.state_input.Eval(context)
-        d = self.desired_input.Eval(context)
-        n = self._n
-        self._d = d  # (read again by the update: one evaluation per step)
-        if self.predictor is not None:  # the state now, predicted
-            x = self.predictor.predict_state(
-                x, context.get_discrete_state(self._pred_index).get_value(), context.get_time()
-            )
-        e = self._e
-        if self._barrier:  # sigma(E), in place
-            if self._knee_slope is not None:
-                raw = self._e_raw
-                np.subtract(d[:n], x[:n], out=raw)  # E = Q_d - q
-                np.minimum(raw, self._bound, out=e)
-            else:
-                np.subtract(d[:n], x[:n], out=e)
-                np.minimum(e, self._bound, out=e)
-            np.maximum(e, -self._bound, out=e)
-            c = self._c
-            np.multiply(e, e, out=c)
-            c *= self._barrier_k  # pi / (2 iota^2)
-            np.cos(c, out=c)
-            c *= c
-            if self._knee_slope is not None:  # + slope (E - E_knee)
-                c2 = self._e_raw
-                c2 -= e
-                e /= c
-                c2 *= self._knee_slope
-                e += c2
-            else:
-                e /= c
-        else:
-            np.subtract(d[:n], x[:n], out=e)
-        r = self._r
-        np.multiply(self._p1, e, out=r)
-        r += d[n : 2 * n]
-        r -= x[n:]  # r = Qd_d + P1 sigma - v
-        a = self._a
-        a[:n] = x[:n]
-        a[n:] = d[n:]
-        return self.network.phi(a), r
-
     def _weights(self, context: Context) -> np.ndarray:
         """(n, m) view: row k is W_k."""
         return context.get_discrete_state(self._w_index).get_value().reshape(self._n, self._m)
 
-    def torque(self, context: Context, phi: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """``P2 r + W^T phi (+ feedforward)`` with this context's weights, saturated."""
-        return self._torque(context, self._weights(context), phi, r)
-
-    def _torque(
-        self, context: Context, W: np.ndarray, phi: np.ndarray, r: np.ndarray
-    ) -> np.ndarray:
-        tau = W @ phi
-        p2r = self._p2 * r
-        tau += p2r
-        if self.feedforward_input is not None:
-            tau += self.feedforward_input.Eval(context)
-        if self.predictor is None:
-            np.minimum(tau, self._limit, out=tau)
-            np.maximum(tau, -self._limit, out=tau)
-            return tau
-        sat = np.minimum(tau, self._limit)
-        np.maximum(sat, -self._limit, out=sat)
-        p2r += sat - tau  # the feedback part, as the saturation leaves it
-        self._fb = p2r
-        return sat
+    def _step(self, context: Context, state, modes: np.ndarray) -> bool:
+        """The law on this context's inputs and ``state`` (its discrete values), into the
+        scratch buffers; True when the leak counters changed (``modes``: the kernel's)."""
+        x = self.state_input.Eval(context)
+        d = self.desired_input.Eval(context)
+        ff = (
+            self._no_ff if self.feedforward_input is None else self.feedforward_input.Eval(context)
+        )
+        if self.predictor is not None:
+            A, B = self.predictor.composed_maps(context.get_time())
+            hist = state.value(self._pred_index)
+        else:
+            A = B = self._no_A
+            hist = self._no_hist
+        C2, c0, mid, inv_half, inv_w2 = self._net_args
+        return rbfnn_step(
+            x, d, ff, state.value(self._w_index), self._gains, C2, c0, mid, inv_half, inv_w2,
+            modes, A, B, hist, self._tau, self._w_new, self._hist_new,
+            state.value(self._leak_index), self._leak_new,
+        )  # fmt: skip
 
     def _initialize(self, context: Context, discrete_state: DiscreteValues) -> None:
-        phi, r = self._signals(context)
-        discrete_state.set_value(self._tau_index, self.torque(context, phi, r))
+        self._step(context, context.get_discrete_state(), self._modes_init)
+        discrete_state.set_value(self._tau_index, self._tau)
 
     def leak_active(self, W: np.ndarray) -> np.ndarray:
         """Per joint: is the delta-modification on for weights W (n, m)?"""
         if not self._switching:
             return np.ones(self._n, bool)
-        return (W * W).sum(axis=1) >= self._w_bar_sq  # (cheaper than einsum here)
+        return (W * W).sum(axis=1) >= self._w_bar**2
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        phi, r = self._signals(context)
-        state = context.get_discrete_state()  # (one read of each group)
-        W = state.value(self._w_index).reshape(self._n, self._m)
-        discrete_state.set_value(self._tau_index, self._torque(context, W, phi, r))
-        on = self.leak_active(W)
-        W_new = self._w_new
-        np.multiply((self._dtL * r)[:, None], phi, out=W_new)  # outer product
-        W_new += W  # W + dt L phi r, then the semi-implicit leak:
-        any_on = bool(on.any())
-        if any_on:
-            W_new[on] *= self._leak_div_on
-        discrete_state.set_value(self._w_index, self._w_new_flat)
+        changed = self._step(context, context.get_discrete_state(), self._modes)
+        discrete_state.set_value(self._tau_index, self._tau)
+        discrete_state.set_value(self._w_index, self._w_new)
         if self.predictor is not None:  # this command joins the history
-            hist = state.value(self._pred_index)
-            n = self._n
-            discrete_state.set_value(
-                self._pred_index, np.concatenate((hist[3 * n :], self._fb, self._d[n:]))
-            )
-        leak = state.value(self._leak_index)
-        n = self._n
-        was = leak[2 * n :] > 0.5
-        if any_on or was.any():  # (else the counters and flags stay as they are)
-            new = leak.copy()
-            new[:n] += on & ~was
-            new[n : 2 * n] += on
-            new[2 * n :] = on
-            discrete_state.set_value(self._leak_index, new)
+            discrete_state.set_value(self._pred_index, self._hist_new)
+        if changed:  # (else the counters and flags stay as they are)
+            discrete_state.set_value(self._leak_index, self._leak_new)
 
 
 class AdaptiveRBFNNController(_RBFNNControllerBase):

@@ -122,6 +122,12 @@ class StatePredictor:
         """The knot whose maps a prediction at time ``t`` uses (0 without a schedule)."""
         return bisect_right(self._bounds_list, t)
 
+    def composed_maps(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(A, B) of the prediction at time ``t``: [q; v]_pred = A [q; v] + B history, the
+        segments composed for the knot :meth:`knot` picks (views, not copies)."""
+        k = bisect_right(self._bounds_list, t)
+        return self._A[k], self._B[k]
+
     def predict_state(self, x: np.ndarray, history: np.ndarray, t: float = 0.0) -> np.ndarray:
         """:meth:`predict` on the stacked state ``x`` = [q; v] (2n) and the flat history
         (count * 3n), as [q; v]; an internal buffer (copy to keep).  The segments' maps are
