@@ -186,14 +186,15 @@ def pytest_configure(config):
 
 
 def warm_step_kernels() -> None:
-    """The systems' per-step kernels (:func:`fmil_drake.systems._step_kernels.warm`) and the
-    identification's, compiled and cached."""
+    """The systems' per-step kernels (:func:`fmil_drake.systems._step_kernels.warm`, the
+    force layer's) and the identification's, compiled and cached."""
     import numpy as np
 
-    from fmil_drake.systems import _step_kernels
+    from fmil_drake.systems import _layer_kernels, _step_kernels
     from fmil_drake.world._ident_kernels import lagged_saturations
 
     _step_kernels.warm()
+    _layer_kernels.warm()
     lagged_saturations(np.zeros(2), 0.1, 0.1, -0.8, 0.1, 0.3, np.zeros((2, 3)))
 
 

@@ -55,6 +55,8 @@ import numpy as np
 from pydrake.systems.framework import Context, Diagram, DiagramBuilder, DiscreteValues, LeafSystem
 from pydrake.systems.primitives import Adder
 
+from . import _layer_kernels
+
 #: The contact stiffness prior of a pen on a whiteboard (N/m): the order, not a measurement
 #: (the pen's on the packaged board is 4.8e4; ``fmil-drake identify``'s press test measures it).
 DEFAULT_STIFFNESS_PRIOR_N_PER_M = 2.0e4
@@ -508,7 +510,6 @@ class NormalOffsetAdmittance(LeafSystem):
             self._drag_age = float(self._drag.measurement_age_s)
             self._drag_force = max(self.contact_threshold_N, 0.5 * config.touch_force_N)
             self._drag_gain = float(time_step) * config.drag_estimate_rate
-            self._ff = np.zeros(n)
         self._mu = np.zeros(2)
         self._correction = np.zeros(3 * n)
         self._offset = np.zeros(3)
@@ -549,6 +550,7 @@ class NormalOffsetAdmittance(LeafSystem):
         #: drawing ends that much later (the timeline's retreat is the slack).
         self.plan_time_input = self.DeclareVectorInputPort("plan_time", 1)
         self._lag = 0.0
+        self._kernel_arrays()
         # Discrete state: [delta_i, deltadot_i, time since the estimate last showed contact],
         # the correction and feed-forward for the current step, the plane [theta (3),
         # covariance (9), samples], the time in contact, and the protective stop.
@@ -581,7 +583,6 @@ class NormalOffsetAdmittance(LeafSystem):
         self._insert = np.zeros(12)
         #: The lossy feed-forward's static force (N, ``lossy_feedforward``).
         self._fs_group = self.DeclareDiscreteState(np.array([float(config.touch_force_N)]))
-        self._fs_value = np.zeros(1)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self.DeclarePeriodicDiscreteUpdateEvent(self._dt, 0.0, self._update)
         self.correction_output = self.DeclareStateOutputPort("correction", self._correction_group)
@@ -596,6 +597,88 @@ class NormalOffsetAdmittance(LeafSystem):
         self.drag_output = self.DeclareStateOutputPort("drag", self._drag_group)
         #: The insertion's state (see ``_insert_group``).
         self.insertion_output = self.DeclareStateOutputPort("insertion", self._insert_group)
+
+    def _kernel_arrays(self) -> None:
+        """The compiled update's constants (:mod:`._layer_kernels`' ``p``), its scratch
+        arrays, and its tables: the ones :meth:`follow_path` writes into (the same arrays),
+        a one-row stand-in where the layer keeps none."""
+        c, K = self._cfg, _layer_kernels
+        n = self._n
+        surface = self._surface is not None
+        drag = self._drag is not None
+        ins = self._ins is not None
+        values = {
+            K.DT: self._dt, K.T0: self._t0, K.GRID: self._grid, K.LAST: self._last,
+            K.DRAW0: self._draw0, K.TOUCH: c.touch_force_N, K.LIFT: c.lift_time_s, K.K: self._k,
+            K.LOSS: self._loss, K.LOSSY: self._lossy, K.FEEDBACK: c.force_feedback,
+            K.HOLD: self._hold_until, K.RETARE_S: self._retare_s,
+            K.HAS_LIMIT: self._limit is not None, K.LIMIT: self._limit or 0.0,
+            K.SURFACE: surface, K.DRAG: drag, K.INSERTION: ins, K.PLAN: self._plan is not None,
+            K.THRESHOLD: self.contact_threshold_N, K.SEARCH_STOP: self.search_stop_N,
+            K.SEARCH_DELAY: c.search_delay_s, K.GAIN: c.admittance_gain,
+            K.MAX_SPEED: c.max_speed, K.SEARCH_SPEED: c.search_speed,
+            K.SEARCH_ACCEL: self._search_accel, K.LANDING: self._landing_speed,
+            K.STANDOFF: c.standoff_m, K.MAX_OFFSET: c.max_offset_m,
+            K.HAS_SEAT_LANDING: c.seat_landing_speed is not None,
+            K.SEAT_LANDING: c.seat_landing_speed or 0.0, K.SEAT_TOL: c.seat_tolerance_m,
+            K.CATCH_UP: c.catch_up_speed, K.GUARD_DECEL: c.guard_deceleration,
+            K.GUARD: c.guard_m is not None,
+        }  # fmt: skip
+        if surface:
+            values.update({K.AGE: self._age, K.FIT_FORCE: self._fit_force, K.R: self._R})
+            for i in range(3):
+                values[K.Q0 + i], values[K.B0 + i] = self._Q[i, i], self._theta_bound[i]
+        if drag:
+            values.update(
+                {
+                    K.DRAG_AGE: self._drag_age,
+                    K.DRAG_FORCE: self._drag_force,
+                    K.DRAG_GAIN: self._drag_gain,
+                    K.MAX_MU: c.max_friction_coefficient,
+                }
+            )
+        if c.guard_m is not None:
+            values[K.GUARD0], values[K.GUARD1] = c.guard_m
+        p = np.zeros(K.N_PARAMS)
+        for i, value in values.items():
+            p[i] = value
+        self._p = p
+        F, D = self._curve if self._curve is not None else (np.zeros(0), np.zeros(0))
+        self._curve_F, self._curve_D = np.ascontiguousarray(F), np.ascontiguousarray(D)
+        one = lambda *shape: np.zeros((1, *shape))  # noqa: E731
+        self._k_uv = self._uv if surface else one(3)
+        self._k_uv_rate = self._uv_rate if surface else one(3)
+        self._k_sq = self._sq if surface else one(n)
+        self._k_srow = self._srow if surface else one(n)
+        self._k_drag_map = self._drag_map if drag else one(n)
+        self._k_drag_dir = self._drag_dir if drag else one(3)
+        self._k_drag_full = self._drag_full if drag else np.zeros(1, bool)
+        self._k_plan = self._plan if self._plan is not None else one(3 * n)
+        self._k_lat_maps = self._lat_maps if ins else one(n, 2)
+        self._k_to_seat = self._to_seat if ins else np.zeros(1)
+        self._none = np.zeros(2 * n)  # (the measured state, unread: no surface estimate)
+        self._none.flags.writeable = False
+        self._w = np.zeros(K.N_W)
+        self._plane_out = np.zeros(13)
+        self._stop_out = np.zeros(3)
+        self._ff_out = np.zeros(n)
+        self._theta = np.zeros(3)
+        self._fs_value = np.zeros(1)
+        # The kernels' arguments that stay the same arrays from call to call.
+        self._sense_args = (
+            self._normal, p, self._k_uv, self._k_drag_dir, self._k_drag_full, self._w,
+            self._stop_out, self._mu,
+        )  # fmt: skip
+        self._fit_args = (
+            p, self._k_uv, self._k_sq, self._k_srow, self._curve_F, self._curve_D, self._w,
+            self._plane_out,
+        )  # fmt: skip
+        self._advance_args = (
+            self._w, p, self._curve_F, self._curve_D, self._g, self._h, self._k_uv,
+            self._k_uv_rate, self._k_lat_maps, self._lat, self._lat_rate, self._k_plan,
+            self._k_drag_map, self._k_to_seat, self._offset, self._correction, self._ff_out,
+            self._fs_value,
+        )  # fmt: skip
 
     def follow_path(self, first: int, tables: dict) -> None:
         """The tables from grid row ``first`` on replaced (the online skill's re-planned
@@ -615,24 +698,13 @@ class NormalOffsetAdmittance(LeafSystem):
     def _compression(self, force: float) -> float:
         """The tool's compression (m) pressing ``force`` (N): the compression curve where
         given (linear past its ends), else f / k."""
-        if self._curve is None:
-            return force / self._k
-        F, D = self._curve
-        if force >= F[-1]:
-            return float(D[-1] + (force - F[-1]) * (D[-1] - D[-2]) / (F[-1] - F[-2]))
-        if force <= F[0]:
-            return float(D[0] + (force - F[0]) * (D[1] - D[0]) / (F[1] - F[0]))
-        return float(np.interp(force, F, D))
+        return _layer_kernels.compression(force, self._curve_F, self._curve_D, self._k)
 
     def _lossy_static_force(self, f_s: float, f_t: float) -> float:
         """One step of the lossy law's static force toward the target ``f_t`` (N): d' =
         (f_t / F_s - 1) / D, so F_s moves at k (f_t - F_s) / (D F_s), k the law's tangent
         stiffness at F_s (a first-order step, exact where k is constant over it)."""
-        f = max(f_s, 1e-3)
-        h = 1e-3 * max(f, 1.0)  # (the law's slope by a difference)
-        k = 2.0 * h / max(self._compression(f + h) - self._compression(max(f - h, 0.0)), 1e-12)
-        tau = self._loss * f / k
-        return f_s + (f_t - f_s) * (1.0 - np.exp(-self._dt / max(tau, 1e-9)))
+        return _layer_kernels.lossy_static_force(f_s, f_t, self._p, self._curve_F, self._curve_D)
 
     def _feedforward(
         self, t: float, f_d: float, f_static: float | None = None
@@ -640,14 +712,16 @@ class NormalOffsetAdmittance(LeafSystem):
         """(the pressing force fed forward at ``t``: f_d while drawing else 0, the
         compression of the force target at ``t``, or while drawing of ``f_static`` where
         given: the lossy law's static force, :meth:`_lossy_static_force`)."""
-        if self._draw0 <= t <= self._draw1:
-            target = max(f_d if f_static is None else f_static, self._cfg.touch_force_N)
-            return f_d, self._compression(target)
-        if t < self._draw0:
-            return 0.0, self._compression(self._cfg.touch_force_N)  # the light touch
-        lift = self._cfg.lift_time_s  # lifting off: the depth fades
-        fade = max(0.0, 1.0 - (t - self._draw1) / lift) if lift > 0 else 0.0
-        return 0.0, fade * self._compression(self._cfg.touch_force_N)
+        return _layer_kernels.feedforward(
+            t,
+            f_d,
+            0.0 if f_static is None else f_static,
+            f_static is not None,
+            self._draw1,
+            self._p,
+            self._curve_F,
+            self._curve_D,
+        )
 
     def _outputs_for(
         self,
@@ -656,7 +730,7 @@ class NormalOffsetAdmittance(LeafSystem):
         delta_i: float,
         rate: float,
         f_d: float,
-        theta=None,
+        theta,
         stopped: bool = False,
         stop_t: float = 0.0,
         mu: float = 0.0,
@@ -664,35 +738,15 @@ class NormalOffsetAdmittance(LeafSystem):
         """(correction, feed-forward torque) for sample ``k`` at time ``t``; stopped (at
         ``stop_t``) with a plan, the correction also holds the plan where it was then.  With
         the drag's coefficient ``mu`` the feed-forward also pushes ``mu`` times the pressing
-        force along the planned motion."""
-        n = self._n
-        c = self._correction
-        pressing, delta_ff = self._feedforward(t, f_d, self._fs if self._lossy else None)
-        if stopped:
-            pressing, delta_ff = 0.0, 0.0
-        halt = stopped and self._plan is not None
-        at = self._index(stop_t) if halt else k
-        g = self._g[at]
-        if self._surface is not None and theta is not None:
-            delta_ff += self._uv[at] @ theta
-            if not halt:
-                rate += self._uv_rate[k] @ theta
-        np.multiply(g, delta_ff + delta_i, out=c[:n])
-        np.multiply(g, rate, out=c[n : 2 * n])
-        if self._ins is not None:
-            c[:n] += self._lat_maps[at] @ self._lat
-            c[n : 2 * n] += self._lat_maps[k] @ self._lat_rate
-        if halt:  # reference = plan[at] + g delta: undo the plan's progress
-            plan = self._plan
-            c[:n] += plan[at, :n] - plan[k, :n]
-            c[n : 2 * n] -= plan[k, n : 2 * n]
-            c[2 * n :] = -plan[k, 2 * n :]
-        if self._drag is not None and pressing and mu:
-            ff = self._ff
-            np.multiply(self._drag_map[at], pressing * mu, out=ff)
-            ff += self._h[at] * pressing
-            return c, ff
-        return c, self._h[at] * pressing
+        force along the planned motion.  (The compiled update's own, for the first step.)"""
+        self._theta[:] = theta
+        _layer_kernels.outputs_for(
+            k, t, delta_i, rate, f_d, self._theta, stopped, stop_t, mu, self._fs, self._lag,
+            self._draw1, self._p, self._curve_F, self._curve_D, self._g, self._h, self._k_uv,
+            self._k_uv_rate, self._k_lat_maps, self._lat, self._lat_rate, self._k_plan,
+            self._k_drag_map, self._correction, self._ff_out,
+        )  # fmt: skip
+        return self._correction, self._ff_out
 
     def _write(
         self,
@@ -725,31 +779,6 @@ class NormalOffsetAdmittance(LeafSystem):
             float(self.desired_force_input.Eval(context)[0]),
             plane[:3],
         )
-
-    def _fit_plane(
-        self, context: Context, t: float, f_hat: float, plane: np.ndarray
-    ) -> np.ndarray:
-        """One Kalman update of the plane from where the tool is now: the measured depth
-        (the planned joints' depth row times the measured joints' change, at the time the
-        measurement was taken) less the force's compression (f_hat / k, or the curve's)."""
-        k = self._index(t - self._age)
-        x = self.measured_state_input.Eval(context)
-        q = x[: self._n]
-        if self._loss > 0:  # the static part of a lossy contact's force
-            f_hat = f_hat / max(1.0 + self._loss * (self._srow[k] @ x[self._n :]), 0.5)
-        depth = self._srow[k] @ (q - self._sq[k]) - self._compression(f_hat)
-        phi = self._uv[k]
-        theta = plane[:3]
-        P = plane[3:12].reshape(3, 3) + self._Q
-        Pphi = P @ phi
-        gain = Pphi / (phi @ Pphi + self._R)
-        out = np.empty(13)
-        est = theta + gain * (depth - phi @ theta)  # (np.clip and np.outer, cheaper)
-        np.maximum(est, -self._theta_bound, out=est)
-        np.minimum(est, self._theta_bound, out=out[:3])
-        np.subtract(P, gain[:, None] * Pphi, out=out[3:12].reshape(3, 3))
-        out[12] = plane[12] + 1.0
-        return out
 
     def _retare(
         self,
@@ -863,215 +892,83 @@ class NormalOffsetAdmittance(LeafSystem):
         xd.set_value(self._insert_group, st)
         return f_t, rate
 
-    def _guarded(
-        self, t: float, delta_i: float, rate: float, touching: bool, f_t: float, f_hat: float
-    ) -> float:
-        """The offset rate with the reference's speed toward the seat capped in the guard
-        (``guard_m``): the search speed, and in contact the admittance's (backing off)."""
-        c = self._cfg
-        k = self._index(t)
-        left = self._to_seat[k] - delta_i
-        if left < c.guard_m[0]:
-            return rate
-        plan_speed = (self._to_seat[k] - self._to_seat[self._index(t + self._dt)]) / self._dt
-        if touching and left <= c.guard_m[1]:
-            cap = min(c.admittance_gain * (f_t - f_hat), 0.0)
-        else:
-            cap = np.sqrt(
-                c.search_speed**2 + 2.0 * c.guard_deceleration * max(left - c.guard_m[1], 0.0)
-            )
-        return min(rate, cap - plan_speed)
-
     def _update(self, context: Context, xd: DiscreteValues) -> None:
-        c = self._cfg
+        """The law's update (compiled: :mod:`._layer_kernels`' ``sense``, ``fit`` and
+        ``advance``; the re-tare's and the insertion's phases here, between them).  A
+        search in progress stops at the light touch, not at the threshold: while the tool
+        moves in free space the estimate's model errors double its spread (e-series: 0.21 N
+        against 0.10 N at rest, up to 0.65 N), and each false contact stopped the search
+        dead (a step in the joints' reference velocity); on a real touch the force passes
+        from the threshold to the touch in about a millisecond.  The first touch only stops
+        the search (the re-tare's lift follows at the search's acceleration: the
+        admittance's reversal on the estimate's touch-down overshoot stepped the joints'
+        reference velocity by 14 mm/s); a search's speed ramps up at most as fast as the
+        fastest search reaches its speed over ``lift_time_s``."""
+        K = _layer_kernels
         t = context.get_time()
         if self.plan_time_input.HasValue(context):  # the reference behind the clock
             self._lag = t - float(self.plan_time_input.Eval(context)[0])
             self._draw1 = self._draw1_plan + self._lag
+        lag, draw1, w = self._lag, self._draw1, self._w
         state = context.get_discrete_state()  # (one read of the groups)
-        x = state.value(self._offset_group)
-        plane = state.value(self._plane_group)
-        stop = state.value(self._stop_group)
-        in_contact_s = state.value(self._contact_group)[0]
-        delta_i = x[0]
-        f_d = float(self.desired_force_input.Eval(context)[0])
-        tare = state.value(self._tare_group)
-        raw = self.force_estimate_input.Eval(context)
-        force = raw - tare[1] * self._normal
-        f_hat = float(force @ self._normal)
-        threshold = self.contact_threshold_N
-        # A search in progress stops at the light touch, not at the threshold: while the tool
-        # moves in free space the estimate's model errors double its spread (e-series: 0.21 N
-        # against 0.10 N at rest, up to 0.65 N), and each false contact stopped the search
-        # dead (a step in the joints' reference velocity).  On a real touch the force passes
-        # from the threshold to the touch in about a millisecond.
-        searching = x[2] >= c.search_delay_s
-        touching = f_hat >= (self.search_stop_N if searching else threshold)
-        no_contact_s = 0.0 if touching else x[2] + self._dt
-        in_contact_s = in_contact_s + self._dt if touching else 0.0
-        stopped = stop[0] > 0.5
-        if (
-            not stopped
-            and self._limit is not None
-            and float(np.sqrt(force.dot(force))) > self._limit
-        ):  # (|force|)
-            stopped = True
-            stop = np.array([1.0, t, float(np.linalg.norm(force))])
-            xd.set_value(self._stop_group, stop)
-        theta = plane[:3]
-        k_next = self._index(t + self._dt)
-        phase = int(tare[0]) if self._retare_s > 0 else 3
-        if (
-            self._surface is not None
-            and not stopped
-            and c.force_feedback
-            and phase in (0, 3)
-            and t >= self._hold_until
-            and in_contact_s >= c.search_delay_s
-            and f_hat >= self._fit_force
-            and t <= self._draw1
-        ):
-            new_plane = self._fit_plane(context, t, f_hat, plane)
-            # The reference stays where it is at the next sample: delta_i takes back the
-            # estimate's change there.
-            delta_i -= self._uv[k_next] @ (new_plane[:3] - theta)
-            theta = new_plane[:3]
-            xd.set_value(self._plane_group, new_plane)
-        self._contact[0] = in_contact_s
-        xd.set_value(self._contact_group, self._contact)
-        mu = 0.0
-        if self._drag is not None:
-            drag = state.value(self._drag_group)
-            mu = float(drag[0])
-        if (
-            self._drag is not None
-            and not stopped
-            and self._draw0 <= t <= self._draw1
-            and in_contact_s >= c.search_delay_s
-            and f_hat >= self._drag_force
-        ):
-            k_then = self._index(t - self._drag_age)
-            if self._drag_full[k_then]:
-                # The drag on the tool opposes its motion: -mu f_n along the direction.
-                sample = -float(force @ self._drag_dir[k_then]) / f_hat
-                gain = max(self._drag_gain, 1.0 / (drag[1] + 1.0))
-                mu = min(max(mu + gain * (sample - mu), 0.0), c.max_friction_coefficient)
-                self._mu[0], self._mu[1] = mu, drag[1] + 1.0
-                xd.set_value(self._drag_group, self._mu)
-        if self._draw0 <= t <= self._draw1:
-            f_t = max(f_d, c.touch_force_N)
-        elif t < self._draw0:
-            f_t = c.touch_force_N  # approach: find the board, then hold a light touch
-        else:
-            f_t = None  # after the drawing: lift off and retreat
-        if stopped:
-            f_t = None
-        insert_rate = None
-        if self._ins is not None:
-            f_t, insert_rate = self._insertion(
-                context, t, force, f_hat, delta_i, touching, no_contact_s, f_t, xd
-            )
-        retare = None
-        # The plane's depth under the tool at the next sample (the bounds below hold for it
-        # plus delta_i), and the reference's depth there now.
-        base = self._uv[k_next] @ theta if self._surface is not None else 0.0
-        depth_now = delta_i + base
-        if phase < 3 and not stopped and t < self._draw0:
-            retare = self._retare(t, tare, depth_now, in_contact_s, f_hat, x[1], xd)
-            phase = int(self._tare[0])
-        if retare is not None:
-            rate = retare
-        elif insert_rate is not None:
-            rate = insert_rate
-        elif t < self._hold_until and f_t is not None:
-            rate = 0.0  # hold the standoff in free space while the estimate tares
-        elif f_t is None:  # lift off: the retreat's speed ramps up over lift_time_s
-            rate = (
-                -c.search_speed
-                if c.lift_time_s <= 0
-                else max(
-                    -c.search_speed, min(x[1], 0.0) - c.search_speed * self._dt / c.lift_time_s
-                )
-            )
-        elif not c.force_feedback:
-            rate = c.search_speed if delta_i < 0.0 else 0.0  # scripted approach, then hold
-            if delta_i + self._dt * rate > 0.0:
-                rate = -delta_i / self._dt
-        elif f_t < threshold and f_hat < threshold:
-            rate = 0.0  # no force wanted and none felt (motion in free space): hold
-        else:
-            rate = min(max(c.admittance_gain * (f_t - f_hat), -c.max_speed), c.max_speed)
-            if touching and phase == 0 and self._retare_s > 0 and t < self._draw0:
-                # The first touch only stops the search; the re-tare's lift follows at the
-                # search's acceleration.  The admittance's reversal on the estimate's
-                # touch-down overshoot (9 N estimated against 2.5 N true on the default
-                # board) stepped the joints' reference velocity by 14 mm/s.
-                rate = max(rate, 0.0)
-            if no_contact_s >= c.search_delay_s:
-                # No contact: search, the speed ramped up at most as fast as the fastest
-                # search reaches its speed over lift_time_s (as the lift-off ramps down): a
-                # step to the search speed each time a false contact had stopped it was a
-                # step in the joints' reference velocity.
-                ramp = (
-                    c.search_speed
-                    if c.lift_time_s <= 0
-                    else max(x[1], 0.0) + self._search_accel * self._dt
-                )
-                speed = c.search_speed
-                if (
-                    self._ins is not None
-                    and c.seat_landing_speed is not None
-                    and self._to_seat[self._index(t)] - delta_i
-                    <= c.standoff_m + c.seat_tolerance_m
-                ):
-                    speed = min(speed, c.seat_landing_speed)
-                if self._retare_s > 0 and phase == 3 and t < self._draw0:
-                    # Landing again where the surface was found: down to the landing speed
-                    # over the last of the gap (the touch-down at search speed once is enough).
-                    gap = max(tare[5] - self._compression(c.touch_force_N) - depth_now, 0.0)
-                    speed = min(
-                        speed, self._landing_speed + np.sqrt(2.0 * self._search_accel * gap)
-                    )
-                rate = max(rate, min(speed, ramp))
-        if (
-            self._ins is not None
-            and insert_rate is None
-            and f_t is not None
-            and delta_i < -c.standoff_m
-            and no_contact_s >= c.search_delay_s
-        ):
-            # Held back from the plan (the guard, a contact that gave, a jam backed out) and
-            # free: back to the standoff behind it, slowing to its end.
-            gap = -c.standoff_m - delta_i
-            rate = max(
-                rate,
-                min(
-                    c.catch_up_speed,
-                    np.sqrt(2.0 * c.guard_deceleration * gap),
-                    max(x[1], 0.0) + c.guard_deceleration * self._dt,
-                    gap / self._dt,
-                ),
-            )
-        if self._ins is not None and c.guard_m is not None and f_t is not None:
-            rate = self._guarded(t, delta_i, rate, touching, f_t, f_hat)
-        if self._lossy:
-            self._fs = self._lossy_static_force(
-                float(state.value(self._fs_group)[0]), max(f_d, c.touch_force_N)
-            )
-            self._fs_value[0] = self._fs
+        value = state.value
+        plane, tare = value(self._plane_group), value(self._tare_group)
+        f_d = self.desired_force_input.Eval(context)[0]
+        flags = K.sense(
+            t, lag, draw1, f_d, self.force_estimate_input.Eval(context),
+            value(self._offset_group), plane, value(self._stop_group),
+            value(self._contact_group), tare,
+            value(self._drag_group) if self._drag is not None else self._none,
+            *self._sense_args,
+        )  # fmt: skip
+        # (Groups not written keep their value: Drake's update starts from the state.)
+        if flags & K.F_STOP:
+            xd.set_value(self._stop_group, self._stop_out)
+        if flags & K.F_FIT:
+            K.fit(t, lag, self.measured_state_input.Eval(context), plane, *self._fit_args)
+            xd.set_value(self._plane_group, self._plane_out)
+        if flags & K.F_CONTACT:
+            self._contact[0] = w[K.W_IN_CONTACT]
+            xd.set_value(self._contact_group, self._contact)
+        if flags & K.F_DRAG:
+            xd.set_value(self._drag_group, self._mu)
+        if flags & K.F_PHASES:
+            self._phases(context, t, tare, xd)
+        lossy = self._lossy
+        K.advance(
+            t, lag, draw1, f_d, value(self._fs_group) if lossy else self._none,
+            *self._advance_args,
+        )  # fmt: skip
+        if lossy:
+            self._fs = self._fs_value[0]
             xd.set_value(self._fs_group, self._fs_value)
-        new = min(
-            max(delta_i + self._dt * rate, -c.standoff_m - c.max_offset_m - base),
-            c.max_offset_m - base,
-        )
-        if t > self._draw1 or stopped:
-            new = max(new, -c.standoff_m)
         # Arrays, not tuples, into the bindings: a tuple is converted element by element in
         # Python, where a pending SIGINT turned into a TypeError instead of the
         # KeyboardInterrupt the command line answers with exit 130.
-        offset = self._offset
-        offset[0], offset[1], offset[2] = new, (new - delta_i) / self._dt, no_contact_s
-        self._write(xd, t + self._dt, offset, f_d, theta, stopped, float(stop[1]), mu)
+        xd.set_value(self._offset_group, self._offset)  # (one binding call per group)
+        xd.set_value(self._correction_group, self._correction)
+        xd.set_value(self._feedforward_group, self._ff_out)
+
+    def _phases(self, context: Context, t: float, tare: np.ndarray, xd: DiscreteValues) -> None:
+        """The insertion's and the re-tare's parts of the update (Python: they run in some
+        phases of some tasks only), between the compiled ``sense`` and ``advance``: they
+        read and change the update's values ``self._w``."""
+        K, w = _layer_kernels, self._w
+        f_t = w[K.W_FT] if w[K.W_HAS_FT] > 0.0 else None
+        touching, stopped = w[K.W_TOUCH] > 0.0, w[K.W_STOPPED] > 0.0
+        if self._ins is not None:
+            f_t, rate = self._insertion(
+                context, t, w[K.W_FORCE : K.W_FORCE + 3], w[K.W_FHAT], w[K.W_DELTA], touching,
+                w[K.W_NO_CONTACT], f_t, xd,
+            )  # fmt: skip
+            w[K.W_FT], w[K.W_HAS_FT] = (0.0, 0.0) if f_t is None else (f_t, 1.0)
+            w[K.W_INSERT], w[K.W_HAS_INSERT] = (0.0, 0.0) if rate is None else (rate, 1.0)
+        if w[K.W_PHASE] < 3 and not stopped and t < self._draw0:
+            rate = self._retare(
+                t, tare, w[K.W_DEPTH], w[K.W_IN_CONTACT], w[K.W_FHAT], w[K.W_PREV_RATE], xd
+            )
+            w[K.W_PHASE] = int(self._tare[0])
+            w[K.W_RETARE], w[K.W_HAS_RETARE] = (0.0, 0.0) if rate is None else (rate, 1.0)
 
 
 class ForceTrackingLayer(Diagram):
