@@ -1,11 +1,12 @@
 """Whole-step cost of the reproduction while drawing, for comparing two versions side by side.
 
-    .venv/bin/python benchmarks/bench_step.py [--source DIR] [--seconds 3]
+    .venv/bin/python benchmarks/bench_step.py [--source DIR] [--skill FILE] [--seconds 3]
 
 Loads ``fmil_drake`` from ``--source`` (a checkout of this repository; default: this one), the
-skill of ``make demo`` (``runs/demo/skill.npz``), builds the default scenario's reproduction
-diagram and simulates from the start to ``--seconds`` into the drawing; prints the
-microseconds per 1 ms step over those drawing seconds.  To compare with an earlier commit:
+skill ``--skill`` (default: the one of ``make demo``, ``runs/demo/skill.npz``), builds the
+default scenario's reproduction diagram and simulates from the start to ``--seconds`` into
+the drawing; prints the microseconds per 1 ms step over those drawing seconds.  To compare
+with an earlier commit:
 
     git worktree add /tmp/fmil-old 6fab6f7
     for i in 1 2 3; do for src in /tmp/fmil-old .; do
@@ -26,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--source", default=str(ROOT))
+    ap.add_argument("--skill", default=str(ROOT / "runs" / "demo" / "skill.npz"))
     ap.add_argument("--seconds", type=float, default=3.0)
     args = ap.parse_args()
     source = Path(args.source).resolve()
@@ -37,7 +39,7 @@ def main() -> None:
     from fmil_drake.learning.skill import ForceMotionSkill
 
     s = default_scenario()
-    rd = build_reproduction_diagram(s, ForceMotionSkill.load(ROOT / "runs" / "demo" / "skill.npz"))
+    rd = build_reproduction_diagram(s, ForceMotionSkill.load(args.skill))
     sim = Simulator(rd.diagram)
     root = sim.get_mutable_context()
     rd.scene.plant.SetPositions(
