@@ -5,8 +5,8 @@
 Loads ``fmil_drake`` from ``--source`` (a checkout of this repository; default: this one), the
 skill ``--skill`` (default: the one of ``make demo``, ``runs/demo/skill.npz``), builds the
 default scenario's reproduction diagram and simulates from the start to ``--seconds`` into
-the drawing; prints the microseconds per 1 ms step over those drawing seconds.  To compare
-with an earlier commit:
+the drawing (at rest at the start, as a run); prints the microseconds per 1 ms step over
+those drawing seconds (wall, and the thread's CPU).  To compare with an earlier commit:
 
     git worktree add /tmp/fmil-old 6fab6f7
     for i in 1 2 3; do for src in /tmp/fmil-old .; do
@@ -42,15 +42,25 @@ def main() -> None:
     rd = build_reproduction_diagram(s, ForceMotionSkill.load(args.skill))
     sim = Simulator(rd.diagram)
     root = sim.get_mutable_context()
-    rd.scene.plant.SetPositions(
-        rd.scene.plant.GetMyMutableContextFromRoot(root), rd.scene.ur5, rd.q_initial
-    )
+    if rd.robot is not None:  # at rest at the start, its measurements seeded (as a run)
+        from fmil_drake.diagrams.demonstration import start_at_rest
+
+        start_at_rest(rd.diagram, root, rd.scene, rd.q_initial, rd.robot, rd.model, rd.seed)
+    else:  # the ideal sensing
+        rd.scene.plant.SetPositions(
+            rd.scene.plant.GetMyMutableContextFromRoot(root), rd.scene.ur5, rd.q_initial
+        )
     sim.Initialize()
     sim.AdvanceTo(rd.timeline.drawing_start)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.thread_time()
     sim.AdvanceTo(rd.timeline.drawing_start + args.seconds)
-    us = (time.perf_counter() - start) / (args.seconds / s.simulation.time_step) * 1e6
-    print(f"{source.name}: {us:.0f} us per step while drawing ({1e3 / us:.2f}x real time)")
+    steps = args.seconds / s.simulation.time_step
+    us = (time.perf_counter() - start) / steps * 1e6
+    cpu_us = (time.thread_time() - cpu) / steps * 1e6
+    print(
+        f"{source.name}: {us:.0f} us per step while drawing ({1e3 / us:.2f}x real time), "
+        f"{cpu_us:.0f} us of thread CPU"
+    )
 
 
 if __name__ == "__main__":
