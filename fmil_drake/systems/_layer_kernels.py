@@ -456,7 +456,7 @@ def warm() -> None:
         np.zeros(3 * n), np.zeros(n), np.zeros(1),
     )  # fmt: skip
     outputs_for(
-        0, 0.0, 0.0, 0.0, 0.0, plane[:3], False, 0.0, 0.0, 0.0, 0.0, 1.0, p, *curve, tab2,
+        0, 0.0, 0.0, 0.0, 0.0, np.zeros(3), False, 0.0, 0.0, 0.0, 0.0, 1.0, p, *curve, tab2,
         tab2, tab3, tab3, lat_maps, np.zeros(2), np.zeros(2), np.zeros((T, 3 * n)), tab2,
         np.zeros(3 * n), np.zeros(n),
     )  # fmt: skip

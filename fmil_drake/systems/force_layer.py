@@ -748,19 +748,10 @@ class NormalOffsetAdmittance(LeafSystem):
         )  # fmt: skip
         return self._correction, self._ff_out
 
-    def _write(
-        self,
-        xd: DiscreteValues,
-        t: float,
-        offset,
-        f_d: float,
-        theta=None,
-        stopped: bool = False,
-        stop_t: float = 0.0,
-        mu: float = 0.0,
-    ) -> None:
+    def _write(self, xd: DiscreteValues, t: float, offset, f_d: float, theta) -> None:
+        """The offset, and the correction and the feed-forward for it, into ``xd``."""
         correction, feedforward = self._outputs_for(
-            self._index(t), t, offset[0], offset[1], f_d, theta, stopped, stop_t, mu
+            self._index(t), t, offset[0], offset[1], f_d, theta
         )
         xd.set_value(self._offset_group, offset)  # (one binding call per group)
         xd.set_value(self._correction_group, correction)
