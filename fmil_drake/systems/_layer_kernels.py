@@ -426,6 +426,30 @@ def advance(
     )  # fmt: skip
 
 
+@njit(cache=True)
+def update(
+    t, lag, draw1, f_d, raw, x, plane, stop, contact, tare, drag, measured, fs_state, normal,
+    p, F, D, g, h, uv, uv_rate, sq, srow, drag_dir, drag_full, lat_maps, lat, lat_rate, plan,
+    drag_map, to_seat, w, stop_out, drag_out, plane_out, offset, c, ff, fs_out,
+):  # fmt: skip
+    """The whole update in one call: :func:`sense`, :func:`fit` where it is due (``measured``
+    is read only then), and :func:`advance` unless the re-tare's or the insertion's phases
+    are due (``F_PHASES``: the system runs them, then :func:`advance`).  Returns
+    :func:`sense`'s flags."""
+    flags = sense(
+        t, lag, draw1, f_d, raw, x, plane, stop, contact, tare, drag, normal, p, uv, drag_dir,
+        drag_full, w, stop_out, drag_out,
+    )  # fmt: skip
+    if flags & F_FIT:
+        fit(t, lag, measured, plane, p, uv, sq, srow, F, D, w, plane_out)
+    if not flags & F_PHASES:
+        advance(
+            t, lag, draw1, f_d, fs_state, w, p, F, D, g, h, uv, uv_rate, lat_maps, lat,
+            lat_rate, plan, drag_map, to_seat, offset, c, ff, fs_out,
+        )  # fmt: skip
+    return flags
+
+
 def warm() -> None:
     """Compile (or load from the disk cache) every kernel for the argument types the system
     passes (the discrete state's values read-only), so that a process that simulates later
@@ -449,6 +473,14 @@ def warm() -> None:
         np.ones(3), p, tab3, tab3, full, w, np.zeros(3), np.zeros(2),
     )  # fmt: skip
     plane = frozen(np.zeros(13))
+    update(
+        0.0, 0.0, 1.0, 1.0, np.zeros(3), frozen(np.zeros(3)), plane, frozen(np.zeros(3)),
+        frozen(np.zeros(1)), frozen(np.zeros(7)), frozen(np.zeros(2)), np.zeros(2 * n),
+        frozen(np.zeros(1)), np.ones(3), p, *curve, tab2, tab2, tab3, tab3, tab2, tab2, tab3,
+        full, lat_maps, np.zeros(2), np.zeros(2), np.zeros((T, 3 * n)), tab2, to_seat, w,
+        np.zeros(3), np.zeros(2), np.zeros(13), np.zeros(3), np.zeros(3 * n), np.zeros(n),
+        np.zeros(1),
+    )  # fmt: skip
     fit(0.0, 0.0, np.zeros(2 * n), plane, p, tab3, tab2, tab2, *curve, w, np.zeros(13))
     advance(
         0.0, 0.0, 1.0, 1.0, frozen(np.zeros(1)), w, p, *curve, tab2, tab2, tab3, tab3,

@@ -664,14 +664,15 @@ class NormalOffsetAdmittance(LeafSystem):
         self._ff_out = np.zeros(n)
         self._theta = np.zeros(3)
         self._fs_value = np.zeros(1)
+        #: Whether an update may fit the plane (it reads the measured state then).
+        self._fits = surface and c.force_feedback
         # The kernels' arguments that stay the same arrays from call to call.
-        self._sense_args = (
-            self._normal, p, self._k_uv, self._k_drag_dir, self._k_drag_full, self._w,
-            self._stop_out, self._mu,
-        )  # fmt: skip
-        self._fit_args = (
-            p, self._k_uv, self._k_sq, self._k_srow, self._curve_F, self._curve_D, self._w,
-            self._plane_out,
+        self._update_args = (
+            self._normal, p, self._curve_F, self._curve_D, self._g, self._h, self._k_uv,
+            self._k_uv_rate, self._k_sq, self._k_srow, self._k_drag_dir, self._k_drag_full,
+            self._k_lat_maps, self._lat, self._lat_rate, self._k_plan, self._k_drag_map,
+            self._k_to_seat, self._w, self._stop_out, self._mu, self._plane_out, self._offset,
+            self._correction, self._ff_out, self._fs_value,
         )  # fmt: skip
         self._advance_args = (
             self._w, p, self._curve_F, self._curve_D, self._g, self._h, self._k_uv,
@@ -884,13 +885,13 @@ class NormalOffsetAdmittance(LeafSystem):
         return f_t, rate
 
     def _update(self, context: Context, xd: DiscreteValues) -> None:
-        """The law's update (compiled: :mod:`._layer_kernels`' ``sense``, ``fit`` and
-        ``advance``; the re-tare's and the insertion's phases here, between them).  A
-        search in progress stops at the light touch, not at the threshold: while the tool
-        moves in free space the estimate's model errors double its spread (e-series: 0.21 N
-        against 0.10 N at rest, up to 0.65 N), and each false contact stopped the search
-        dead (a step in the joints' reference velocity); on a real touch the force passes
-        from the threshold to the touch in about a millisecond.  The first touch only stops
+        """The law's update (compiled: :func:`._layer_kernels.update`; the re-tare's and the
+        insertion's phases here, between its ``sense`` and ``advance``).  A search in
+        progress stops at the light touch, not at the threshold: while the tool moves in free
+        space the estimate's model errors double its spread (e-series: 0.21 N against 0.10 N
+        at rest, up to 0.65 N), and each false contact stopped the search dead (a step in
+        the joints' reference velocity); on a real touch the force passes from the threshold
+        to the touch in about a millisecond.  The first touch only stops
         the search (the re-tare's lift follows at the search's acceleration: the
         admittance's reversal on the estimate's touch-down overshoot stepped the joints'
         reference velocity by 14 mm/s); a search's speed ramps up at most as fast as the
@@ -905,31 +906,29 @@ class NormalOffsetAdmittance(LeafSystem):
         value = state.value
         plane, tare = value(self._plane_group), value(self._tare_group)
         f_d = self.desired_force_input.Eval(context)[0]
-        flags = K.sense(
+        lossy = self._lossy
+        fs = value(self._fs_group) if lossy else self._none
+        flags = K.update(
             t, lag, draw1, f_d, self.force_estimate_input.Eval(context),
             value(self._offset_group), plane, value(self._stop_group),
             value(self._contact_group), tare,
             value(self._drag_group) if self._drag is not None else self._none,
-            *self._sense_args,
+            self.measured_state_input.Eval(context) if self._fits else self._none, fs,
+            *self._update_args,
         )  # fmt: skip
         # (Groups not written keep their value: Drake's update starts from the state.)
         if flags & K.F_STOP:
             xd.set_value(self._stop_group, self._stop_out)
         if flags & K.F_FIT:
-            K.fit(t, lag, self.measured_state_input.Eval(context), plane, *self._fit_args)
             xd.set_value(self._plane_group, self._plane_out)
         if flags & K.F_CONTACT:
             self._contact[0] = w[K.W_IN_CONTACT]
             xd.set_value(self._contact_group, self._contact)
         if flags & K.F_DRAG:
             xd.set_value(self._drag_group, self._mu)
-        if flags & K.F_PHASES:
+        if flags & K.F_PHASES:  # (then the kernel stopped before advance)
             self._phases(context, t, tare, xd)
-        lossy = self._lossy
-        K.advance(
-            t, lag, draw1, f_d, value(self._fs_group) if lossy else self._none,
-            *self._advance_args,
-        )  # fmt: skip
+            K.advance(t, lag, draw1, f_d, fs, *self._advance_args)
         if lossy:
             self._fs = self._fs_value[0]
             xd.set_value(self._fs_group, self._fs_value)
