@@ -16,7 +16,7 @@ contact), in microseconds of the simulating thread's CPU time (``time.thread_tim
    caches, pybind's crossing) without the Python calcs it triggers, which count to their own
    systems.  What is left of the step is Drake's framework share: the plant's discrete step
    (contact solver), the C++ systems no Python port pulls, the loggers, event dispatch;
-3. **loggers**: the same diagram rebuilt without groups of its ``VectorLogSink``s, measured
+3. **loggers**: the same diagram rebuilt without groups of its logged signals, measured
    in turns with a plain one (``--repeats`` rounds of ``--logger-window`` s each): the median
    of the rounds' differences per group, and their interquartile range;
 4. **cProfile**: the functions with the most own time (``--top``).
@@ -54,7 +54,8 @@ from fmil_drake.diagrams.demonstration import start_at_rest  # noqa: E402
 from fmil_drake.io.scenario import default_scenario  # noqa: E402
 from fmil_drake.learning import ForceMotionSkill  # noqa: E402
 
-#: Logger groups left out together (names as in ReproductionDiagram.logs).
+#: Logged signals left out together (names as in ReproductionDiagram.logs; one logger per
+#: period, :mod:`fmil_drake.diagrams.signal_logs`).
 LOGGER_GROUPS = {
     "every 1 ms (state, contact_forces)": ("state", "contact_forces"),
     "every control period (correction, tau_applied, force_filtered, tau_ext_estimate, "
@@ -87,59 +88,26 @@ def load_skill(path: str | None, scenario) -> ForceMotionSkill:
     return skill
 
 
-class _NoLogger:
-    """Stands in for a VectorLogSink left out of the diagram."""
-
-    def set_name(self, name):
-        self._name = name
-
-    def get_name(self):
-        return self._name
-
-
 def build(scenario, skill, removed: tuple[str, ...] = ()):
-    """The reproduction diagram without the loggers named in ``removed`` (the ports only
-    they read are then not evaluated at all: part of what those loggers cost)."""
-    order = list(LOGGER_GROUPS.values())
-    names = [n for group in order for n in group]
-    original = reproduction.LogVectorOutput
-    made = {}
-    calls = iter(
-        [
-            "state",
-            "correction",
-            "tau_applied",
-            "force_filtered",
-            "tau_ext_estimate",
-            "state_measured",
-            "offset",
-            "plane",
-            "protective",
-            "tare",
-            "drag",
-            "contact_forces",
-            "weights",
-            "leak",
-        ]
-    )
+    """The reproduction diagram without the logged signals named in ``removed`` (a period
+    whose signals are all removed has no logger; the ports only they read are then not
+    evaluated at all: part of what the logging costs)."""
+    names = [n for group in LOGGER_GROUPS.values() for n in group]
+    original = reproduction.log_signals
+    seen = []
 
-    def log_vector_output(port, builder, period, *args, **kwargs):
-        name = next(calls, None)
-        sink = _NoLogger() if name in removed else original(port, builder, period, *args, **kwargs)
-        made[name] = sink
-        return sink
+    def log_signals(builder, signals):
+        seen.extend(signals)
+        return original(builder, {k: v for k, v in signals.items() if k not in removed})
 
-    reproduction.LogVectorOutput = log_vector_output
+    reproduction.log_signals = log_signals
     try:
         rd = reproduction.build_reproduction_diagram(scenario, skill)
     finally:
-        reproduction.LogVectorOutput = original
-    if sorted(rd.logs) != sorted(names) or any(
-        sink.get_name() != f"log_{name}" for name, sink in made.items()
-    ):
+        reproduction.log_signals = original
+    if sorted(seen) != sorted(names):
         raise SystemExit(
-            f"the reproduction's loggers changed: {sorted(rd.logs)}; "
-            "update LOGGER_GROUPS and build()"
+            f"the reproduction's logged signals changed: {sorted(seen)}; update LOGGER_GROUPS"
         )
     return rd
 

@@ -15,7 +15,7 @@ diagram's connections:
 
 import pytest
 from pydrake.systems.framework import OutputPortIndex
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from fmil_drake.diagrams.reproduction import build_reproduction_diagram
 from fmil_drake.learning import ForceMotionSkill
@@ -108,12 +108,24 @@ def test_no_truth_port_feeds_the_loop(diagram):
         else {"online_skill_generator", "online_joint_reference", "phase_coupling"}
     )
     assert {diagram.layer.get_name()} | skill <= loop, loop
-    # Every consumer of a truth port is evaluation: a logger or the task's contact probe.
+    # Every consumer of a truth port is evaluation: a logger (or a multiplexer feeding only
+    # loggers, signal_logs) or the task's contact probe.
     by_name = {s.get_name(): s for s in d.GetSystems()}
+
+    def evaluation_only(system: str) -> bool:
+        if isinstance(by_name[system], VectorLogSink) or system == "contact_probe":
+            return True
+        fed = [sys_in for (sys_in, _), (src, _) in edges.items() if src == system]
+        return (
+            isinstance(by_name[system], Multiplexer)
+            and bool(fed)
+            and all(evaluation_only(f) for f in fed)
+        )
+
     for (sys_in, _), (src, k) in edges.items():
         if src == name and station.get_output_port(k).get_name().startswith(TRUTH):
             assert sys_in not in loop, sys_in
-            assert isinstance(by_name[sys_in], VectorLogSink) or sys_in == "contact_probe", sys_in
+            assert evaluation_only(sys_in), sys_in
 
 
 def test_the_station_exports_ground_truth_only_under_truth(diagram):
@@ -145,7 +157,7 @@ def test_the_walk_would_see_a_truth_port(diagram):
         for i, o in d.connection_map().items()
         if o[0] is station and station.get_output_port(o[1]).get_name() == "truth.contact_forces"
     ]
-    assert consumers == ["log_contact_forces"]
+    assert consumers == ["log_every_1ms_signals"]  # the plant step's logger (signal_logs)
     k = int(station.GetOutputPort("truth.contact_forces").get_index())
     system, index = station.get_output_port_locator(OutputPortIndex(k))
     assert (system.get_name(), int(index)) in _ground_truth_ports(station.plant)

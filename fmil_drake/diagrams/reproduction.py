@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource, VectorLogSink
+from pydrake.systems.primitives import TrajectorySource
 
 from ..geometry import onto_plane
 from ..io.scenario import Scenario
@@ -59,6 +59,7 @@ from .plan import (  # noqa: F401  (re-exported: the planning's functions lived 
     start_pose_inertia,
     start_pose_mass_matrix,
 )
+from .signal_logs import LoggedSignal, log_signals, read_logs
 
 
 @dataclass
@@ -71,7 +72,8 @@ class ReproductionDiagram:
     controller: AdaptiveRBFNNController
     observer: MomentumObserver
     kalman: ForceKalmanFilter
-    logs: dict[str, VectorLogSink]
+    #: Each logged signal's logger and rows (:mod:`.signal_logs`: one logger per period).
+    logs: dict[str, LoggedSignal]
     timeline: Timeline
     q_initial: np.ndarray
     generation_time_s: float
@@ -566,43 +568,41 @@ def build_reproduction(
 
         source = builder.AddNamedSystem("pushes", PushSource([push_of(e) for e in pushes]))
         builder.Connect(source.spatial_force_output, station.applied_spatial_force_input)
-    logs = {
-        "state": LogVectorOutput(state, builder, dt),
+    signals = {
+        "state": (state, dt),
         # The loop's own signals change once per control period: logged at it (held on the
         # plant's grid after the run).  The reference is the joint trajectory (known) plus
         # the layer's held correction, rebuilt after the run.
-        "correction": LogVectorOutput(layer.correction_output, builder, period),
-        "tau_applied": LogVectorOutput(applied, builder, period),
-        "force_filtered": LogVectorOutput(station.port("tool.force_filtered"), builder, period),
-        "tau_ext_estimate": LogVectorOutput(
-            station.port("ur5.external_torque_estimated"), builder, period
-        ),
-        "state_measured": LogVectorOutput(measured, builder, period),
-        "offset": LogVectorOutput(layer.offset_output, builder, period),
+        "correction": (layer.correction_output, period),
+        "tau_applied": (applied, period),
+        "force_filtered": (station.port("tool.force_filtered"), period),
+        "tau_ext_estimate": (station.port("ur5.external_torque_estimated"), period),
+        "state_measured": (measured, period),
+        "offset": (layer.offset_output, period),
         # The plane and the protective stop: the last sample is what the metrics read (the
         # plane stops updating with the drawing, the stop is latched): 10 Hz.
-        "plane": LogVectorOutput(layer.plane_output, builder, 0.1),
-        "protective": LogVectorOutput(layer.protective_output, builder, 0.1),
-        "tare": LogVectorOutput(layer.tare_output, builder, 0.1),
-        "drag": LogVectorOutput(layer.drag_output, builder, 0.1),
+        "plane": (layer.plane_output, 0.1),
+        "protective": (layer.protective_output, 0.1),
+        "tare": (layer.tare_output, 0.1),
+        "drag": (layer.drag_output, 0.1),
         # Ground truth, evaluated after the simulation (pen_contact_truth_from_log).
-        "contact_forces": LogVectorOutput(station.port("truth.contact_forces"), builder, dt),
+        "contact_forces": (station.port("truth.contact_forces"), dt),
     }
     if controller.weights_output is not None:  # an RBFNN: its network and its leak
         # The network weights are large (n x nodes): logged at 10 Hz.
-        logs["weights"] = LogVectorOutput(controller.weights_output, builder, 0.1)
-        logs["leak"] = LogVectorOutput(controller.leak_output, builder, 0.1)
+        signals["weights"] = (controller.weights_output, 0.1)
+        signals["leak"] = (controller.leak_output, 0.1)
     if online is not None:  # what the online skill asked, for the evaluation
-        logs["online_desired_state"] = LogVectorOutput(desired_state, builder, period)
-        logs["online_desired_force"] = LogVectorOutput(desired_force, builder, period)
-        logs["online_tip_motion"] = LogVectorOutput(online.tip_motion_output, builder, period)
-        logs["online_phase"] = LogVectorOutput(online.phase_output, builder, period)
+        signals["online_desired_state"] = (desired_state, period)
+        signals["online_desired_force"] = (desired_force, period)
+        signals["online_tip_motion"] = (online.tip_motion_output, period)
+        signals["online_phase"] = (online.phase_output, period)
     if push is not None:
-        logs["push_ratio"] = LogVectorOutput(push.ratio_output, builder, period)
+        signals["push_ratio"] = (push.ratio_output, period)
     if coupling is not None:
-        logs["coupling_error"] = LogVectorOutput(coupling.error_output, builder, period)
-    for name, sink in logs.items():
-        sink.set_name(f"log_{name}")
+        signals["coupling_error"] = (coupling.error_output, period)
+    # One logger per period (signal_logs): the same samples for a fraction of the events.
+    logs = log_signals(builder, signals)
     # The task's own evaluation of the contact (e.g. the cleaning's contact patches).
     contact_probe = task.contact_probe(real, scene)
     if contact_probe is not None:
@@ -684,11 +684,7 @@ def simulate_reproduction(rd: ReproductionDiagram, progress=None) -> Reproductio
     start = time.perf_counter()
     advance(sim, t_end, progress)
     wall = time.perf_counter() - start
-    data, times = {}, {}
-    for name, sink in rd.logs.items():
-        log = sink.FindLog(root)
-        data[name] = log.data().T.copy()
-        times[name] = log.sample_times()
+    data, times = read_logs(rd.logs, root)
     t = times["state"]
     wt = times.pop("weights", np.zeros(0))
     times.pop("leak", None)

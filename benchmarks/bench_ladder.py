@@ -1,0 +1,140 @@
+"""What each layer of the reproduction adds to the plant's own step, in one process.
+
+    .venv/bin/python benchmarks/bench_ladder.py --skill SKILL.npz [--seconds 4] [--rounds 3]
+
+The default scenario's plan (its joint path pressed 0.5 mm into the board), simulated over
+``--seconds`` of the drawing by four diagrams, each ``--rounds`` times, alternating:
+
+* ``floor``: the plant alone, held on the path by Drake's C++ ``JointStiffnessController``
+  (``bench_speed.py``'s floor);
+* ``station``: the whole station (friction, sensor model, observer, Kalman filter), the same
+  C++ controller reading the plant's state: what the sensing chain costs;
+* ``reproduction, no loggers``: the reproduction diagram with its loggers left out;
+* ``reproduction``: the reproduction diagram as built.
+
+Thread CPU, microseconds per 1 ms plant step (medians of the rounds); with ``--json FILE``
+the figures as JSON too.  The differences between neighbouring rows are the layers' costs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from instrument import ROOT, use_source  # benchmarks/instrument.py
+
+
+def _held(scenario, plan, station: bool):
+    """A diagram holding the arm on the plan's path (0.5 mm into the board): the bare plant's
+    scene, or the reproduction's station; returns (diagram, plant, ur5, q0)."""
+    import conftest
+
+    from pydrake.systems.controllers import JointStiffnessController
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from fmil_drake.diagrams.reproduction import reproduction_station
+    from fmil_drake.world.scene import add_scene, make_plant_model
+
+    traj = plan.joints
+    q = traj.q + 0.0005 * plan.normal_map  # 0.5 mm along -normal: into the board
+    path = PiecewisePolynomial.FirstOrderHold(traj.t, q.T)
+    builder = DiagramBuilder()
+    model = make_plant_model(scenario.cell())
+    if not station:
+        scene = add_scene(builder, scenario.cell())
+        conftest.hold_arm(builder, scene, model, path, scenario.baseline.kp, damping_ratio=0.7)
+        return builder.Build(), scene.plant, scene.ur5, q[0]
+    st = builder.AddSystem(reproduction_station(scenario, plan))
+    ctx = model.CreateDefaultContext()
+    model.SetPositions(ctx, q[0])
+    kp = scenario.baseline.kp
+    kd = 2.0 * 0.7 * (kp * model.CalcMassMatrix(ctx).diagonal()) ** 0.5
+    ctrl = builder.AddSystem(JointStiffnessController(model, kp, kd))
+    src = builder.AddSystem(TrajectorySource(path, output_derivative_order=1))
+    builder.Connect(st.port("truth.state"), ctrl.get_input_port_estimated_state())
+    builder.Connect(src.get_output_port(), ctrl.get_input_port_desired_state())
+    builder.Connect(ctrl.get_output_port_actuation(), st.GetInputPort("ur5.actuation"))
+    return builder.Build(), st.plant, st.scene.ur5, q[0]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--skill", required=True)
+    ap.add_argument("--source", default=str(ROOT))
+    ap.add_argument("--seconds", type=float, default=4.0)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    use_source(args.source)
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+
+    from fmil_drake.diagrams import reproduction
+    from fmil_drake.diagrams.plan import plan_reproduction
+    from fmil_drake.diagrams.reproduction import build_reproduction, start_at_rest
+    from fmil_drake.io.scenario import default_scenario
+    from fmil_drake.learning.skill import ForceMotionSkill
+
+    s = default_scenario()
+    plan = plan_reproduction(s, ForceMotionSkill.load(args.skill))
+    t0, dt = plan.timeline.drawing_start + 0.5, plan.timeline.time_step
+
+    def reproduction_sim(loggers: bool):
+        original = reproduction.log_signals
+        if not loggers:
+            reproduction.log_signals = lambda builder, signals: {}
+        try:
+            rd = build_reproduction(reproduction.reproduction_station(s, plan), plan)
+        finally:
+            reproduction.log_signals = original
+        sim = Simulator(rd.diagram)
+        root = sim.get_mutable_context()
+        start_at_rest(rd.diagram, root, rd.scene, rd.q_initial, rd.robot, rd.model, rd.seed)
+        return sim
+
+    def held_sim(station: bool):
+        diagram, plant, ur5, q0 = _held(s, plan, station)
+        sim = Simulator(diagram)
+        ctx = plant.GetMyMutableContextFromRoot(sim.get_mutable_context())
+        plant.SetPositions(ctx, ur5, q0)
+        return sim
+
+    rows = {
+        "floor": lambda: held_sim(False),
+        "station": lambda: held_sim(True),
+        "reproduction, no loggers": lambda: reproduction_sim(False),
+        "reproduction": lambda: reproduction_sim(True),
+    }
+    times = {name: [] for name in rows}
+    for _ in range(args.rounds):
+        for name, make in rows.items():
+            sim = make()
+            sim.Initialize()
+            sim.AdvanceTo(t0)
+            c = time.thread_time()
+            sim.AdvanceTo(t0 + args.seconds)
+            times[name].append((time.thread_time() - c) / (args.seconds / dt) * 1e6)
+            del sim
+    out = {name: statistics.median(v) for name, v in times.items()}
+    floor = out["floor"]
+    print("| diagram | us/step | x floor |\n| --- | --- | --- |")
+    for name, us in out.items():
+        print(f"| {name} | {us:.1f} | {us / floor:.2f} |")
+    print(
+        json.dumps(
+            {"us_per_step": out, "rounds": {k: np.round(v, 1).tolist() for k, v in times.items()}}
+        )
+    )
+    if args.json:
+        Path(args.json).write_text(json.dumps({"us_per_step": out, "rounds": times}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
