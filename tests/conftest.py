@@ -90,23 +90,23 @@ def hold_arm(builder, scene, model, q_traj, kp, damping_ratio=1.0):
 #: collection order; starting with the heaviest keeps one worker from being left with a long
 #: file at the end while the other idles.  A file not listed runs after these, in the usual order.
 HEAVY_FILES = {
-    "test_reproduction.py": 270,
-    "test_notebooks.py": 235,
-    "test_cleaning.py": 170,
-    "test_trials.py": 111,
-    "test_default_scenario.py": 100,
-    "test_run_folder.py": 64,
-    "test_avoidance.py": 57,
-    "test_plugging.py": 48,
-    "test_obstacle_appears.py": 36,
-    "test_events.py": 33,
-    "test_scene_checks.py": 36,
-    "test_sensing.py": 21,
-    "test_diagrams.py": 20,
-    "test_tasks.py": 11,
-    "test_demonstration_phase.py": 10,
-    "test_demonstrations_parallel.py": 10,
-    "test_scenario.py": 8,
+    "test_reproduction.py": 190,
+    "test_notebooks.py": 170,
+    "test_cleaning.py": 100,
+    "test_default_scenario.py": 81,
+    "test_trials.py": 80,
+    "test_run_folder.py": 72,
+    "test_plugging.py": 49,
+    "test_avoidance.py": 46,
+    "test_obstacle_appears.py": 33,
+    "test_events.py": 23,
+    "test_scene_checks.py": 18,
+    "test_sensing.py": 18,
+    "test_demonstration_phase.py": 17,
+    "test_diagrams.py": 16,
+    "test_demonstrations_parallel.py": 11,
+    "test_scenario.py": 11,
+    "test_tasks.py": 9,
 }
 
 
@@ -114,7 +114,7 @@ HEAVY_FILES = {
 #: simulated demonstrations, reproductions, sweeps or notebook kernels (at least 8 s of the
 #: suite per file above); their few fast checks go with them, the edit-test loop keeps the
 #: unit tests of the systems, the learning and the files.
-SLOW_FILES = {name for name, seconds in HEAVY_FILES.items() if seconds >= 10}
+SLOW_FILES = {name for name, seconds in HEAVY_FILES.items() if seconds >= 8}
 
 
 #: Files whose tests share nothing costly (no module fixture worth building twice): under
@@ -128,15 +128,15 @@ UNGROUPED_FILES = {"test_notebooks.py", "test_cleaning.py"}
 #: last tests are short and the two end together (each worker is sent its next test while
 #: it runs the current one).
 HEAVY_TESTS = {
-    "test_notebook_runs_in_short_mode[05_trials.ipynb]": 59,
-    "test_continuous_wiping_in_circles_with_a_rhythm": 58,
-    "test_cleaning_wipes_an_uncertain_surface": 54,
-    "test_notebook_runs_in_short_mode[04_generalization.ipynb]": 51,
-    "test_notebook_runs_in_short_mode[06_cleaning.ipynb]": 35,
-    "test_notebook_runs_in_short_mode[08_events.ipynb]": 34,
-    "test_notebook_runs_in_short_mode[03_reproduction_and_force_tracking.ipynb]": 30,
-    "test_notebook_runs_in_short_mode[07_plugging.ipynb]": 22,
-    "test_position_control_alone_fails_on_the_lower_surface": 14,
+    "test_continuous_wiping_in_circles_with_a_rhythm": 49,
+    "test_cleaning_wipes_an_uncertain_surface": 41,
+    "test_notebook_runs_in_short_mode[04_generalization.ipynb]": 39,
+    "test_notebook_runs_in_short_mode[05_trials.ipynb]": 38,
+    "test_notebook_runs_in_short_mode[06_cleaning.ipynb]": 29,
+    "test_notebook_runs_in_short_mode[03_reproduction_and_force_tracking.ipynb]": 20,
+    "test_notebook_runs_in_short_mode[08_events.ipynb]": 17,
+    "test_notebook_runs_in_short_mode[07_plugging.ipynb]": 13,
+    "test_position_control_alone_fails_on_the_lower_surface": 10,
 }
 
 
