@@ -887,14 +887,12 @@ class NormalOffsetAdmittance(LeafSystem):
     def _update(self, context: Context, xd: DiscreteValues) -> None:
         """The law's update (compiled: :func:`._layer_kernels.update`; the re-tare's and the
         insertion's phases here, between its ``sense`` and ``advance``).  A search in
-        progress stops at the light touch, not at the threshold: while the tool moves in free
-        space the estimate's model errors double its spread (e-series: 0.21 N against 0.10 N
-        at rest, up to 0.65 N), and each false contact stopped the search dead (a step in
-        the joints' reference velocity); on a real touch the force passes from the threshold
-        to the touch in about a millisecond.  The first touch only stops
-        the search (the re-tare's lift follows at the search's acceleration: the
-        admittance's reversal on the estimate's touch-down overshoot stepped the joints'
-        reference velocity by 14 mm/s); a search's speed ramps up at most as fast as the
+        progress stops at the light touch, not at the threshold: in free space the estimate's
+        model errors widen its spread, and a false contact would stop the search dead (a step
+        in the joints' reference velocity), where a real touch passes from the threshold to
+        the touch within a few steps.  The first touch only stops the search (the re-tare's
+        lift follows at the search's acceleration, not the admittance's reversal on the
+        estimate's touch-down overshoot); a search's speed ramps up at most as fast as the
         fastest search reaches its speed over ``lift_time_s``."""
         K = _layer_kernels
         t = context.get_time()
