@@ -48,7 +48,8 @@ desired inputs, computes the torque from the current weights, and stores it as d
 plant step); the weights then take their step with the same signals (phi, r) the torque was
 computed from.  All of it lives in the Context: two contexts of one controller, or an
 off-loop evaluation, never mix.  An initialization event computes the first torque from the
-initial state, so the arm is not dropped for one period at t = 0.
+initial state, so the arm is not dropped for one period at t = 0.  The update's arithmetic is one
+compiled loop (:func:`._step_kernels.rbfnn_step`); the ports and the state stay here.
 
 Latency compensation (built with ``measurement_age_s`` > 0 and a ``mass_matrix``, and
 ``latency_compensation`` on): a measured state that is ``measurement_age_s`` old is first
