@@ -168,6 +168,24 @@ def test_layer_admittance_step_while_drawing():
     np.testing.assert_allclose(ff, h[k] * f_d, rtol=1e-12)
 
 
+def test_follow_path_reaches_the_compiled_update():
+    """The online re-plan swaps the layer's tables from a row on (``follow_path``); the
+    compiled update reads those same arrays, so the next update's correction and
+    feed-forward come from the new rows, the rows before it untouched.  A kernel working on
+    a copy of the tables would keep serving the old path."""
+    layer, g, h, cfg = make_layer()
+    law = layer.admittance
+    g_new, h_new = -2.0 * g[400:], 3.0 * h[400:]
+    law.follow_path(400, {"g": g_new, "h": h_new, "not_a_table": np.zeros(5)})
+    t, f_d, f_hat = 0.5, 10.0, 8.0
+    offset, corr, ff, _ = step(layer, t, [1e-4, 0.0, 0.0], f_d, f_hat)
+    delta = f_d / 5.0e4 + offset[0]
+    np.testing.assert_allclose(corr[:6], g_new[101] * delta, rtol=1e-12)
+    np.testing.assert_allclose(ff, h_new[101] * f_d, rtol=1e-12)
+    before = step(layer, 0.3, [1e-4, 0.0, 0.0], f_d, f_hat)
+    np.testing.assert_allclose(before[1][:6], g[301] * (f_d / 5.0e4 + before[0][0]), rtol=1e-12)
+
+
 def test_layer_reference_is_desired_plus_correction():
     layer, g, h, cfg = make_layer()
     desired = np.arange(18.0)
