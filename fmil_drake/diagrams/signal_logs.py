@@ -1,9 +1,9 @@
 """Signals logged at the same period through one logger: a ``Multiplexer`` in front of one
 ``VectorLogSink`` per period, and the signals taken apart again after the simulation.
 
-Every logger is a periodic event the simulator schedules and dispatches at each of its
-periods, and asks for its next time at every step; fourteen loggers at three periods cost
-several times what three do, for the same samples.
+Every logger is a periodic event the simulator schedules, dispatches at each of its periods
+and asks for its next time at every step: one logger per period keeps that work to the
+number of periods, for the same samples.
 """
 
 from __future__ import annotations
