@@ -113,8 +113,9 @@ HEAVY_FILES = {
 #: Files whose tests are marked ``slow`` (``make test-fast`` leaves them out): each builds
 #: simulated demonstrations, reproductions, sweeps or notebook kernels (at least 8 s of the
 #: suite per file above); their few fast checks go with them, the edit-test loop keeps the
-#: unit tests of the systems, the learning and the files.
-SLOW_FILES = {name for name, seconds in HEAVY_FILES.items() if seconds >= 8}
+#: unit tests of the systems, the learning and the files (the scenario files' tests among
+#: them: their time is a few refusing command-line runs, no simulation).
+SLOW_FILES = {name for name, seconds in HEAVY_FILES.items() if seconds >= 8} - {"test_scenario.py"}
 
 
 #: Files whose tests share nothing costly (no module fixture worth building twice): under
