@@ -41,6 +41,13 @@ class RBFNetwork:
     def num_nodes(self) -> int:
         return len(self.centres) + int(self.bias)
 
+    @property
+    def expansion(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+        """(C2, c0, mid, inv_half, inv_w2): the exponent of node j at input a is
+        ``C2[j] . an + c0[j] - inv_w2 |an|^2`` with ``an = (a - mid) inv_half`` (what
+        :meth:`phi` evaluates; a compiled law evaluates the same)."""
+        return self._C2, self._c0, self.mid, self.inv_half, self._inv_w2
+
     @classmethod
     def from_samples(
         cls,

@@ -252,7 +252,7 @@ class _RBFNNControllerBase(LeafSystem):
         )
         self._modes_init = self._modes.copy()
         self._modes_init[4] = 0
-        self._net_args = (net._C2, net._c0, net.mid, net.inv_half, net._inv_w2)
+        self._net_args = net.expansion
         self._tau = np.zeros(n)
         self._w_new = np.zeros(n * m)
         self._leak_new = np.zeros(3 * n)
@@ -290,10 +290,6 @@ class _RBFNNControllerBase(LeafSystem):
                 None if self._knee_slope is None else self._bound,
             )
         return E
-
-    def _weights(self, context: Context) -> np.ndarray:
-        """(n, m) view: row k is W_k."""
-        return context.get_discrete_state(self._w_index).get_value().reshape(self._n, self._m)
 
     def _step(self, context: Context, state, modes: np.ndarray) -> bool:
         """The law on this context's inputs and ``state`` (its discrete values), into the

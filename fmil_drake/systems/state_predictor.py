@@ -125,7 +125,7 @@ class StatePredictor:
     def composed_maps(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(A, B) of the prediction at time ``t``: [q; v]_pred = A [q; v] + B history, the
         segments composed for the knot :meth:`knot` picks (views, not copies)."""
-        k = bisect_right(self._bounds_list, t)
+        k = self.knot(t)
         return self._A[k], self._B[k]
 
     def predict_state(self, x: np.ndarray, history: np.ndarray, t: float = 0.0) -> np.ndarray:
