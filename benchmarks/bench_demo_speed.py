@@ -65,7 +65,12 @@ def run(s, instrument=None):
     c = time.thread_time()
     sim.AdvanceTo(t_end)
     cpu = time.thread_time() - c
-    logs = {name: sink.FindLog(context).data().T.copy() for name, sink in dd.logs.items()}
+    try:  # a logger per period (fmil_drake.diagrams.signal_logs)
+        from fmil_drake.diagrams.signal_logs import read_logs
+
+        logs = read_logs(dd.logs, context)[0]
+    except ImportError:  # a tree with a logger per signal
+        logs = {name: sink.FindLog(context).data().T.copy() for name, sink in dd.logs.items()}
     return cpu, t_end / s.simulation.time_step, logs
 
 

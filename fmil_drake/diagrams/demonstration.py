@@ -18,7 +18,7 @@ from pydrake.common import RandomGenerator
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, MatrixGain, VectorLogSink
+from pydrake.systems.primitives import MatrixGain
 
 from ..io.demonstrations import Demonstration
 from ..io.scenario import Scenario, teaching_scenario
@@ -31,6 +31,7 @@ from ..world.posture import start_posture
 from ..world.scene import SceneHandles, make_plant_model, true_contact_stiffness
 from ..world.teacher_plan import teacher_path
 from ..world.teaching import TeachingPath
+from .signal_logs import LoggedSignal, log_signals, read_logs
 
 
 @dataclass
@@ -43,7 +44,8 @@ class DemonstrationDiagram:
     teacher: CartesianImpedanceTeacher
     observer: MomentumObserver
     kalman: ForceKalmanFilter
-    logs: dict[str, VectorLogSink]
+    #: Each logged signal's logger and rows (:mod:`.signal_logs`).
+    logs: dict[str, LoggedSignal]
     shape: str
     recording: int
     #: The sensing profile's friction and sensor model (fmil_drake.world.sensing.RobotSensing).
@@ -159,8 +161,8 @@ def build_demonstration_diagram(
     builder.Connect(truth.truth_output, felt.get_input_port())
     builder.Connect(felt.get_output_port(), teacher.felt_force_input)
 
-    logs = {
-        name: LogVectorOutput(station.port(port), builder, dt)
+    signals = {
+        name: (station.port(port), dt)
         for name, port in (
             ("state", "truth.state"),
             ("tau_applied", "truth.torque_applied"),
@@ -171,9 +173,8 @@ def build_demonstration_diagram(
             ("force_filtered", "tool.force_filtered"),
         )
     }
-    logs["force_command"] = LogVectorOutput(teacher.force_command_output, builder, dt)
-    for name, log in logs.items():
-        log.set_name(f"log_{name}")
+    signals["force_command"] = (teacher.force_command_output, dt)
+    logs = log_signals(builder, signals)  # one logger for the plant step's signals
     diagram = builder.Build()
     diagram.set_name("demonstration")
     return DemonstrationDiagram(
@@ -247,12 +248,8 @@ def simulate(
     start = time.perf_counter()
     advance(sim, t_end, progress)
     wall = time.perf_counter() - start
-    data, t = {}, None
-    for name, sink in dd.logs.items():
-        log = sink.FindLog(context)
-        t = log.sample_times()
-        data[name] = log.data().T.copy()
-    return SimulationLogs(t=t, data=data, wall_time_s=wall)
+    data, times = read_logs(dd.logs, context)
+    return SimulationLogs(t=times["state"], data=data, wall_time_s=wall)
 
 
 def to_demonstration(dd: DemonstrationDiagram, logs: SimulationLogs) -> Demonstration:
