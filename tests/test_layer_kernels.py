@@ -1,6 +1,6 @@
-"""The force layer's compiled kernels (fmil_drake/systems/_layer_kernels.py) against the
-arithmetic they replace, written here in numpy (the layer's Python of before), on seeded
-random inputs and their edge cases."""
+"""The force layer's compiled kernels (fmil_drake/systems/_layer_kernels.py) against a
+reference of the same law written here in numpy and plain Python, on seeded random inputs
+and their edge cases."""
 
 import numpy as np
 import pytest
@@ -127,7 +127,7 @@ def test_fit_is_the_plane_kalman_update_and_takes_the_change_back(loss):
 
 
 def outputs_ref(k, t, delta_i, rate, f_d, theta, stopped, stop_t, mu, fs, tabs, p, c0):
-    """The layer's _outputs_for of before (numpy)."""
+    """Reference of the correction and feed-forward for a sample (numpy)."""
     g, h, uv, uv_rate, lat_maps, lat, lat_rate, plan, drag_map = tabs
     n = g.shape[1]
     c = c0.copy()
@@ -186,7 +186,7 @@ def test_outputs_for_matches_the_numpy_law():
 
 
 def sense_ref(t, draw1, f_d, raw, normal, x, stop, contact, tare, drag, c, tables):
-    """The first part of the layer's _update of before (Python), with its constants ``c``."""
+    """Reference of the update's first part (Python), with its constants ``c``."""
     drag_dir, drag_full, index = tables
     force = raw - tare[1] * normal
     f_hat = float(force @ normal)
@@ -298,7 +298,7 @@ def test_sense_matches_the_python_law_over_its_branches():
 
 
 def rate_ref(t, s, c, to_seat, index):
-    """The offset's rate of the layer's _update of before (Python): the law's branches, the
+    """Reference of the offset's rate (Python): the law's branches, the
     insertion's catch-up and its guard (``s``: the update's values, ``c``: the constants)."""
     dt, delta_i, f_t, f_hat, prev = c["dt"], s["delta_i"], s["f_t"], s["f_hat"], s["prev"]
     touching, no_contact_s, phase = s["touching"], s["no_contact_s"], s["phase"]

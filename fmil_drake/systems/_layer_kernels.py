@@ -76,7 +76,7 @@ def compression(force, F, D, k):
 @njit(cache=True)
 def lossy_static_force(f_s, f_t, p, F, D):
     """One step of the lossy law's static force toward ``f_t``
-    (:meth:`~.force_layer.NormalOffsetAdmittance._lossy_static_force`)."""
+    (the layer's lossy feed-forward)."""
     f = max(f_s, 1e-3)
     h = 1e-3 * max(f, 1.0)
     k_s = p[K]

@@ -656,8 +656,9 @@ class NormalOffsetAdmittance(LeafSystem):
         self._k_plan = self._plan if self._plan is not None else one(3 * n)
         self._k_lat_maps = self._lat_maps if ins else one(n, 2)
         self._k_to_seat = self._to_seat if ins else np.zeros(1)
-        self._none = np.zeros(2 * n)  # (the measured state, unread: no surface estimate)
+        self._none = np.zeros(2 * n)  # (a read-only state group the layer does not keep)
         self._none.flags.writeable = False
+        self._no_state = np.zeros(2 * n)  # (the measured state, unread: no surface estimate)
         self._w = np.zeros(K.N_W)
         self._plane_out = np.zeros(13)
         self._stop_out = np.zeros(3)
@@ -665,7 +666,6 @@ class NormalOffsetAdmittance(LeafSystem):
         self._theta = np.zeros(3)
         self._fs_value = np.zeros(1)
         #: Whether an update may fit the plane (it reads the measured state then).
-        self._fits = surface and c.force_feedback
         # The kernels' arguments that stay the same arrays from call to call.
         self._update_args = (
             self._normal, p, self._curve_F, self._curve_D, self._g, self._h, self._k_uv,
@@ -694,25 +694,20 @@ class NormalOffsetAdmittance(LeafSystem):
                 table[first : first + m] = rows[:m]
 
     def _index(self, t: float) -> int:
-        return min(max(int(round((t - self._lag - self._t0) / self._grid)), 0), self._last)
+        """The tables' row at time ``t`` (the plan's clock, the lag taken off)."""
+        return _layer_kernels.index(t, self._lag, self._p)
 
     def _compression(self, force: float) -> float:
         """The tool's compression (m) pressing ``force`` (N): the compression curve where
         given (linear past its ends), else f / k."""
         return _layer_kernels.compression(force, self._curve_F, self._curve_D, self._k)
 
-    def _lossy_static_force(self, f_s: float, f_t: float) -> float:
-        """One step of the lossy law's static force toward the target ``f_t`` (N): d' =
-        (f_t / F_s - 1) / D, so F_s moves at k (f_t - F_s) / (D F_s), k the law's tangent
-        stiffness at F_s (a first-order step, exact where k is constant over it)."""
-        return _layer_kernels.lossy_static_force(f_s, f_t, self._p, self._curve_F, self._curve_D)
-
     def _feedforward(
         self, t: float, f_d: float, f_static: float | None = None
     ) -> tuple[float, float]:
         """(the pressing force fed forward at ``t``: f_d while drawing else 0, the
         compression of the force target at ``t``, or while drawing of ``f_static`` where
-        given: the lossy law's static force, :meth:`_lossy_static_force`)."""
+        given: the lossy law's static force, :func:`._layer_kernels.lossy_static_force`)."""
         return _layer_kernels.feedforward(
             t,
             f_d,
@@ -911,7 +906,8 @@ class NormalOffsetAdmittance(LeafSystem):
             value(self._offset_group), plane, value(self._stop_group),
             value(self._contact_group), tare,
             value(self._drag_group) if self._drag is not None else self._none,
-            self.measured_state_input.Eval(context) if self._fits else self._none, fs,
+            self.measured_state_input.Eval(context) if self.estimates_surface else self._no_state,
+            fs,
             *self._update_args,
         )  # fmt: skip
         # (Groups not written keep their value: Drake's update starts from the state.)
@@ -928,7 +924,6 @@ class NormalOffsetAdmittance(LeafSystem):
             self._phases(context, t, tare, xd)
             K.advance(t, lag, draw1, f_d, fs, *self._advance_args)
         if lossy:
-            self._fs = self._fs_value[0]
             xd.set_value(self._fs_group, self._fs_value)
         # Arrays, not tuples, into the bindings: a tuple is converted element by element in
         # Python, where a pending SIGINT turned into a TypeError instead of the
