@@ -633,15 +633,13 @@ class CleaningTask(Task):
             # The pad on the surface for at least 98 % of the wiping, the force within 1 N
             # RMS at any pressing force (no share of the goal: 1 N is the floor).
             "checks": {"min_contact_fraction": 0.98, "force_rmse_fraction": 0.0},
-            # Wiping drags the pad against the surface's friction (about 0.45 x the pressing
-            # force): the controller predicts the measured state forward and keeps its
-            # latency-free gains (with the gains cut to a third wrist 2 lagged 10-16 mrad).
-            # The prediction's free-arm model leaves out the pad: with the latency-free gains
-            # wrist 2 (the lightest joint that moves the pad across the surface) rang at the
-            # control period's Nyquist frequency (250 Hz) after its reversals, and at 20-27 N
-            # the ringing pad threw the force off by 4-5 N RMS for a second; the gains keep
-            # the margin of a quarter period of residual delay, two thirds of the latency-free
-            # ones (half of them lagged 9.8 mrad at a touch-down; docs/RESULTS.md, "Cleaning").
+            # Wiping drags the pad against the surface's friction: the controller predicts the
+            # measured state forward (cut gains let the wrists lag).  The prediction's free-arm
+            # model leaves out the pad, and with the latency-free gains wrist 2 (the lightest
+            # joint that moves the pad across the surface) rings at the control period's
+            # Nyquist frequency after its reversals; the gains keep the margin of a quarter
+            # period of residual delay (a margin for this task, not derived from the models;
+            # figures in docs/RESULTS.md, "Cleaning").
             "rbfnn": {"latency_compensation": True, "compensated_delay_cycles": 0.25},
             # identify's press test starts 5 mm above the surface; its depth is derived
             # (identification.press_depth_m null: the goal through the pad and the servo).
