@@ -65,11 +65,11 @@ def run(s, instrument=None):
     c = time.thread_time()
     sim.AdvanceTo(t_end)
     cpu = time.thread_time() - c
-    try:  # a logger per period (fmil_drake.diagrams.signal_logs)
+    if all(hasattr(v, "sink") for v in dd.logs.values()):  # a logger per period
         from fmil_drake.diagrams.signal_logs import read_logs
 
         logs = read_logs(dd.logs, context)[0]
-    except ImportError:  # a tree with a logger per signal
+    else:  # a tree with a logger per signal
         logs = {name: sink.FindLog(context).data().T.copy() for name, sink in dd.logs.items()}
     return cpu, t_end / s.simulation.time_step, logs
 
