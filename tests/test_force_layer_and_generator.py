@@ -392,6 +392,11 @@ def test_surface_estimate_reads_a_lossy_pads_law():
     plane = law.plane_output.Eval(ctx)
     assert abs(plane[0] - true[0]) < 2e-4 and abs(plane[1] - true[1]) < 5e-3, plane[:3]
     assert law._feedforward(0.5, 10.0)[1] == pytest.approx(pad.depth(10.0), rel=2e-3)
+    # A curve with a repeated point (the interpolation would divide by zero) is refused.
+    curve[0][40] = curve[0][39]
+    bad = resolved_config(surface_estimate=True, compression_curve=curve)
+    with pytest.raises(ValueError, match="compression_curve: the forces must increase"):
+        ForceTrackingLayer(times, g, g.copy(), NORMAL, 2.0e3, (0.0, 0.95), bad, DT)
 
 
 def test_protective_stop_retracts_past_the_limit():

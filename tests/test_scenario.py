@@ -259,6 +259,30 @@ def test_bools_and_strings_are_not_numbers(tmp_path, text, expected):
     assert error_of(path) == f"{path}: {expected}"
 
 
+@pytest.mark.parametrize(
+    "curve, expected",
+    [
+        ("[[0, 5, 5], [0, 0.001, 0.002]]", "the forces must increase strictly, got 5 then 5"),
+        ("[[0, 5], [0.002, 0.001]]", "the depths must increase strictly, got 0.002 then 0.001"),
+        ("[[0, 5], [0.001]]", "expected two rows of equal length, at least 2 points, got 2 "
+         "forces and 1 depths"),
+        ("[[0, 5]]", "expected two rows, [forces (N), depths (m)], of numbers"),
+    ],
+)  # fmt: skip
+def test_a_compression_curve_the_layer_cannot_interpolate_is_refused(tmp_path, curve, expected):
+    """The layer interpolates the curve between its points and divides by their steps: a
+    repeated or decreasing point, or rows of unequal length, are refused when the scenario
+    is read (exit 2, the field named), not met by the running layer."""
+    from fmil_drake.systems.force_layer import compression_curve_arrays
+
+    path = write(tmp_path, f"force_layer: {{compression_curve: {curve}}}")
+    assert error_of(path) == f"{path}: force_layer.compression_curve: {expected}"
+    with pytest.raises(ValueError, match="must increase strictly"):
+        compression_curve_arrays([[1.0, 1.0], [0.0, 1e-3]])
+    ok = "[[0, 5, 10], [0, 0.001, 0.0015]]"
+    assert load_scenario(write(tmp_path, f"force_layer: {{compression_curve: {ok}}}"))
+
+
 # --- duplicate keys ------------------------------------------------------------------------
 
 

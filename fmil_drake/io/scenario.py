@@ -28,7 +28,7 @@ from ..geometry import (
 from ..learning import SkillConfig
 from ..paths import scenarios_dir
 from ..systems.force_kalman_filter import KalmanConfig
-from ..systems.force_layer import ForceLayerConfig
+from ..systems.force_layer import ForceLayerConfig, compression_curve_arrays
 from ..systems.momentum_observer import ObserverConfig
 from ..systems.rbfnn_config import RBFNNConfig
 from ..systems.teacher import TeacherConfig
@@ -929,6 +929,11 @@ def validate(s: Scenario) -> Scenario:
         "protective_force_factor",
     ):
         _positive(f"force_layer.{name}", getattr(fl, name))
+    if fl.compression_curve is not None:
+        try:
+            compression_curve_arrays(fl.compression_curve)
+        except ValueError as e:
+            raise InputError(f"force_layer.compression_curve: {e}") from None
     if not 0.0 < fl.phase_margin_deg < 90.0:
         raise InputError(
             f"force_layer.phase_margin_deg: expected between 0 and 90, got {fl.phase_margin_deg!r}"

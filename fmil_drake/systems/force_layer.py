@@ -254,6 +254,31 @@ class ForceLayerConfig:
     seat_overshoot_N: float = 1.0
 
 
+def compression_curve_arrays(curve) -> tuple[np.ndarray, np.ndarray]:
+    """``ForceLayerConfig.compression_curve`` as (forces (N), depths (m)) arrays, checked:
+    two rows of equal length, at least two finite points, both rows strictly
+    increasing (a tool that presses deeper the harder it is pushed; the interpolation divides
+    by the steps).  Raises ValueError saying which rule fails."""
+    try:
+        forces, depths = (np.asarray(row, float) for row in curve)
+    except (TypeError, ValueError):
+        raise ValueError("expected two rows, [forces (N), depths (m)], of numbers") from None
+    if forces.ndim != 1 or forces.shape != depths.shape or forces.size < 2:
+        raise ValueError(
+            f"expected two rows of equal length, at least 2 points, got {forces.size} "
+            f"forces and {depths.size} depths"
+        )
+    if not (np.isfinite(forces).all() and np.isfinite(depths).all()):
+        raise ValueError("the forces and depths must be finite numbers")
+    for name, row in (("forces", forces), ("depths", depths)):
+        steps = np.diff(row)
+        if not (steps > 0).all():
+            i = int(np.argmax(steps <= 0))
+            a, b = float(row[i]), float(row[i + 1])
+            raise ValueError(f"the {name} must increase strictly, got {a:g} then {b:g}")
+    return forces, depths
+
+
 def contact_threshold(config: ForceLayerConfig, estimate_noise_std_N: float = 0.0) -> float:
     """The force (N) above which the layer takes the estimate for contact:
     ``config.contact_threshold_N`` where given, else ``contact_noise_sigmas`` times the
@@ -452,7 +477,12 @@ class NormalOffsetAdmittance(LeafSystem):
         k = config.nominal_stiffness_N_per_m if k_nominal is None else k_nominal
         self._k = float(DEFAULT_STIFFNESS_PRIOR_N_PER_M if k is None else k)
         curve = config.compression_curve
-        self._curve = None if curve is None else tuple(np.asarray(v, float) for v in curve)
+        if curve is not None:
+            try:
+                curve = compression_curve_arrays(curve)
+            except ValueError as e:
+                raise ValueError(f"ForceLayerConfig.compression_curve: {e}") from None
+        self._curve = curve
         self._loss = float(config.contact_dissipation_s_per_m or 0.0)
         #: The static force whose compression the feed-forward depth applies (N): the force
         #: target through the lossy law (``lossy_feedforward``), else None (the target's own).
