@@ -491,6 +491,22 @@ def test_protective_stop_halts_the_plan_it_is_given():
     c.SetTime(0.5)
     c.SetDiscreteState(free.admittance.EvalUniquePeriodicDiscreteUpdate(c))
     np.testing.assert_allclose(free.admittance.correction_output.Eval(c)[2 * n :], 0.0)
+    # A new run of the halted layer starts from its own context: no acceleration of the
+    # earlier run's halt is left in its correction (state in the Context, not the object).
+    assert np.abs(law.correction_output.Eval(ctx)[2 * n :]).max() == 0.0  # (plan qdd = 0)
+    plan[:, 2 * n :] = 1.0  # a plan that accelerates: the halt undoes it
+    fresh = law.CreateDefaultContext()
+    law.desired_force_input.FixValue(fresh, [10.0])
+    law.force_estimate_input.FixValue(fresh, 30.0 * NORMAL)
+    fresh.SetTime(0.5)
+    fresh.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(fresh))
+    np.testing.assert_allclose(law.correction_output.Eval(fresh)[2 * n :], -1.0)  # halted
+    again = law.CreateDefaultContext()
+    law.desired_force_input.FixValue(again, [10.0])
+    law.force_estimate_input.FixValue(again, 5.0 * NORMAL)  # under the limit: no stop
+    again.SetTime(0.5)
+    again.SetDiscreteState(law.EvalUniquePeriodicDiscreteUpdate(again))
+    np.testing.assert_allclose(law.correction_output.Eval(again)[2 * n :], 0.0)
 
 
 def test_retare_lifts_zeroes_the_estimate_again_and_lands():

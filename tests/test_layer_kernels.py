@@ -155,6 +155,8 @@ def outputs_ref(k, t, delta_i, rate, f_d, theta, stopped, stop_t, mu, fs, tabs, 
         c[:n] += plan[at, :n] - plan[k, :n]
         c[n : 2 * n] -= plan[k, n : 2 * n]
         c[2 * n :] = -plan[k, 2 * n :]
+    else:  # the acceleration rows: zero but where a halt undoes the plan's
+        c[2 * n :] = 0.0
     if pressing and mu:
         return c, drag_map[at] * (pressing * mu) + h[at] * pressing
     return c, h[at] * pressing

@@ -110,7 +110,7 @@ def outputs_for(
 ):  # fmt: skip
     """The correction into ``c`` (3n) and the feed-forward torque into ``ff`` (n) for row
     ``k`` at ``t`` (:meth:`~.force_layer.NormalOffsetAdmittance._outputs_for`); ``c``'s
-    last n keep their value unless the plan is halted."""
+    last n (the acceleration rows) are zero unless the plan is halted."""
     n = g.shape[1]
     pressing, delta_ff = feedforward(t, f_d, fs, p[LOSSY] > 0.0, draw1, p, F, D)
     if stopped:
@@ -134,6 +134,9 @@ def outputs_for(
             c[j] += plan[at, j] - plan[k, j]
             c[n + j] -= plan[k, n + j]
             c[2 * n + j] = -plan[k, 2 * n + j]
+    else:  # (``c`` is a scratch buffer: nothing of an earlier run's halt stays in it)
+        for j in range(n):
+            c[2 * n + j] = 0.0
     if p[DRAG] > 0.0 and pressing != 0.0 and mu != 0.0:
         s = pressing * mu
         for j in range(n):
