@@ -12,7 +12,7 @@ that imports ``fmil_drake`` from it, on the packaged default scenario:
   ``runs/demo/skill.npz`` when it exists) reproduced end to end;
 * their ratio (goal: at most 1.5);
 * generation: the skill's drawing with and without the whole-arm obstacle refinement (best
-  wall time of 3, and the median of their thread CPU times, ``*_cpu_s``: the steadier figure
+  wall time of 7, and the median of their thread CPU times, ``*_cpu_s``: the steadier figure
   on a shared machine; goal: at most 36 ms refined, the paper's Table 1);
 * the demo: ``fmil-drake demo`` wall time in a subprocess (unless ``--skip-demo``).
 
@@ -88,7 +88,7 @@ def drawing_floor(scenario, rd, seconds: float = 8.0) -> float:
 
 
 def measure(
-    skip_demo: bool, generation_only: bool = False, skill_path: str | None = None, repeats: int = 3
+    skip_demo: bool, generation_only: bool = False, skill_path: str | None = None, repeats: int = 7
 ) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
@@ -204,7 +204,7 @@ def main() -> None:
         help="the skill file to generate with (default: runs/demo/skill.npz of "
         "the source, else learned from the default demonstrations)",
     )
-    ap.add_argument("--repeats", type=int, default=3, help="generations timed (best of)")
+    ap.add_argument("--repeats", type=int, default=7, help="generations timed (best of)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:

@@ -31,20 +31,18 @@ from __future__ import annotations
 import argparse
 import cProfile
 import json
-import os
 import pstats
 import sys
 import time
 from collections import defaultdict
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
-os.environ.setdefault("DRAKE_ALLOW_NETWORK", "none")
-import conftest  # noqa: E402,F401  (offline Drake cache, as in the tests)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from instrument import ROOT, Instrument, use_source  # noqa: E402  (benchmarks/instrument.py)
 
+# This checkout's package (not an installed one) with the tests' offline Drake cache.
+use_source(ROOT)
 import numpy as np  # noqa: E402
-from instrument import Instrument  # noqa: E402  (benchmarks/instrument.py)
 from pydrake.systems.analysis import Simulator  # noqa: E402
 from pydrake.systems.framework import InputPort, LeafSystem  # noqa: E402
 
