@@ -75,6 +75,18 @@ def test_force_limit_is_max_of_1N_and_10_percent(goal, limit):
     assert verdict(m, s, goal=goal) == []
 
 
+def test_force_limit_says_its_rule():
+    """The failure's words give the rule the limit came from: max(floor, share of the goal),
+    or the floor alone where the share is off (cleaning's checks), never "0 % of"."""
+    m, s = good_run()
+    m["force_tracking_rmse_N"] = 2.5
+    (f,) = verdict(m, s, goal=20.0)
+    assert f["detail"].endswith("(limit max(1 N, 10 % of 20 N))"), f["detail"]
+    floor_only = ChecksConfig(force_rmse_fraction=0.0)
+    (f,) = reproduction_failures(m, s, [], floor_only, 0.06, 20.0)
+    assert (f["limit"], f["detail"].endswith("(limit 1 N)")) == (1.0, True), f["detail"]
+
+
 def test_torque_at_the_limit_for_more_than_1_percent_of_steps():
     m, s = good_run()
     s["torque"][500:515, 3] = 28.0  # 15 steps of 2001: 0.75 %

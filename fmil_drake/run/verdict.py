@@ -165,14 +165,18 @@ def reproduction_failures(
     rmse = m["force_tracking_rmse_N"]
     if not rmse <= limit:
         err = np.where(series["drawing"], np.abs(series["force_error"]), 0.0)
+        rule = (
+            f"max({cfg.force_rmse_floor_N:g} N, "
+            f"{cfg.force_rmse_fraction * 100:.0f} % of {force_goal:g} N)"
+            if cfg.force_rmse_fraction > 0
+            else f"{cfg.force_rmse_floor_N:g} N"
+        )
         out.append(
             failure(
                 "force_tracking",
                 rmse,
                 limit,
-                f"the contact force missed the desired profile by {rmse:.2f} N RMS "
-                f"(limit max({cfg.force_rmse_floor_N:g} N, "
-                f"{cfg.force_rmse_fraction * 100:.0f} % of {force_goal:g} N))",
+                f"the contact force missed the desired profile by {rmse:.2f} N RMS (limit {rule})",
                 t[int(np.argmax(err))],
             )
         )
