@@ -283,6 +283,32 @@ def test_a_compression_curve_the_layer_cannot_interpolate_is_refused(tmp_path, c
     assert load_scenario(write(tmp_path, f"force_layer: {{compression_curve: {ok}}}"))
 
 
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("simulation: {time_step: 1.0e-9}", "simulation.time_step: at least 0.0001 s"),
+        ("force_profile: {ramp_out_fraction: 0}", "force_profile.ramp_out_fraction: must be "
+         "positive, got 0.0"),
+        ("force_profile: {ramp_in_fraction: 0.6, ramp_out_fraction: 0.6}",
+         "force_profile.ramp_in_fraction + ramp_out_fraction: at most 1"),
+        ("force_profile: {lift_off_m: 1.0e9}", "force_profile.lift_off_m: expected 0 to 0.1"),
+        ("force_profile: {level_spread: -1}", "force_profile.level_spread: expected 0 to 0.99"),
+        ("force_profile: {harmonics: -1}", "force_profile.harmonics: expected 0 to 100"),
+        ("sensor_noise: {v_std: -1}", "sensor_noise.v_std: expected >= 0, got -1.0"),
+        ("kalman: {jerk_psd: -1}", "kalman.jerk_psd: must be positive, got -1.0"),
+        ("observer: {gains: [150, 150, 150, 150, 150, 0]}",
+         "observer.gains[5]: must be positive, got 0.0"),
+    ],
+)  # fmt: skip
+def test_values_the_simulation_cannot_use_are_refused_naming_the_field(tmp_path, text, expected):
+    """Found by setting every numeric field to 0, -1, 1e-9 and 1e9 through the command line:
+    a zero ramp divided by zero in the teacher's profile and a 1e-9 s step or a 1e9 m lift-off
+    asked for hundreds of GiB (exit 1), a zero ramp-in was refused naming force.goal_N ("needs
+    nan N m"), negative noise or gains reached the filters.  Each is refused when read."""
+    path = write(tmp_path, text)
+    assert error_of(path).startswith(f"{path}: {expected}"), error_of(path)
+
+
 # --- duplicate keys ------------------------------------------------------------------------
 
 

@@ -763,6 +763,15 @@ def scenario_identification(s: Scenario) -> Identification:
     )
 
 
+#: The smallest plant step accepted (s): below it a run's steps and logs grow by orders of
+#: magnitude for no change of the contact's physics at these stiffnesses.
+MIN_TIME_STEP_S = 1.0e-4
+#: The teacher's force profile: the most slow harmonics of its variation, and the highest
+#: lift-off of the pen at the end of a stroke (m; a person lifts it a few millimetres).
+MAX_PROFILE_HARMONICS = 100
+MAX_LIFT_OFF_M = 0.1
+
+
 def _vector(where: str, value: list[float], size: int) -> None:
     if len(value) != size:
         raise InputError(f"{where}: expected {size} numbers, got {len(value)}")
@@ -854,6 +863,12 @@ def validate(s: Scenario) -> Scenario:
         _vector("robot.q0", s.robot.q0, 6)
     resolve(s.sensing)
     _positive("simulation.time_step", s.simulation.time_step)
+    if s.simulation.time_step < MIN_TIME_STEP_S:
+        raise InputError(
+            f"simulation.time_step: at least {MIN_TIME_STEP_S:g} s (a tenth of the 1 ms the "
+            f"derived settings are tested at), got {s.simulation.time_step:g} s"
+        )
+    _check_teaching_noise(s)
     if s.control.period_s is not None:
         _positive("control.period_s", s.control.period_s)
         if s.control.period_s > MAX_CONTROL_PERIOD_S + 1e-12:
@@ -948,6 +963,44 @@ def validate(s: Scenario) -> Scenario:
         _positive(f"baseline.{name}", getattr(s.baseline, name))
     task_of(s).validate(s)
     return s
+
+
+def _within(where: str, value: float, low: float, high: float, why: str = "") -> None:
+    if not low <= value <= high:
+        bound = f">= {low:g}" if high == math.inf else f"{low:g} to {high:g}"
+        raise InputError(f"{where}: expected {bound}{why}, got {value!r}")
+
+
+def _check_teaching_noise(s: Scenario) -> None:
+    """The teacher's force profile, the observer's and the filter's settings and the added
+    measurement noise: values the simulation would divide by, or that make no force (a
+    negative level or spread), are refused here, naming the field."""
+    fp = s.force_profile
+    for name in ("ramp_in_fraction", "ramp_out_fraction"):
+        _positive(f"force_profile.{name}", getattr(fp, name))
+    if not fp.ramp_in_fraction + fp.ramp_out_fraction <= 1.0:
+        raise InputError(
+            "force_profile.ramp_in_fraction + ramp_out_fraction: at most 1 (the ramps share "
+            f"the drawing), got {fp.ramp_in_fraction + fp.ramp_out_fraction:g}"
+        )
+    _within("force_profile.variation", fp.variation, 0.0, 1.0, " (of the level)")
+    _within("force_profile.level_spread", fp.level_spread, 0.0, 0.99, " (of the level)")
+    _within("force_profile.harmonics", fp.harmonics, 0, MAX_PROFILE_HARMONICS)
+    _within("force_profile.lift_off_m", fp.lift_off_m, 0.0, MAX_LIFT_OFF_M)
+    _within("force_profile.speed_ramp_fraction", fp.speed_ramp_fraction, 0.0, 0.49)
+    for name in ("q_std", "v_std"):
+        _within(f"sensor_noise.{name}", getattr(s.sensor_noise, name), 0.0, math.inf)
+    k = s.kalman
+    _positive("kalman.measurement_std_N", k.measurement_std_N)
+    _positive("kalman.jerk_psd", k.jerk_psd)
+    if k.observer_lag_rate is not None:
+        _positive("kalman.observer_lag_rate", k.observer_lag_rate)
+    ob = s.observer
+    _vector("observer.gains", ob.gains, 6)
+    for i, g in enumerate(ob.gains):
+        _positive(f"observer.gains[{i}]", g)
+    _within("observer.max_damping", ob.max_damping, 0.0, math.inf)
+    _positive("observer.singular_threshold", ob.singular_threshold)
 
 
 def _check_skill(s: Scenario) -> None:
