@@ -180,7 +180,7 @@ CASES = [
             "demonstration": {"shape": "GShape", **SHORT},
             "board": WALL,
             "force": {"goal_N": 3.0},
-            "sensing": {"profile": "cb3"},
+            "sensing": {"profile": "e-series"},
             "control": {"period_s": 0.004},
             "reproduction": {
                 "controller": "conventional",
@@ -190,7 +190,7 @@ CASES = [
         },
         {0},
         [],
-        "odd settings together: CB3 at 4 ms, the conventional controller, position "
+        "odd settings together: e-series at 4 ms, the conventional controller, position "
         "control, a reproduction longer than the demonstration",
     ),
 ]

@@ -29,10 +29,18 @@ def test_profiles_set_the_rate_and_can_be_overridden():
         s = scenario_from_dict({"sensing": {"profile": profile}})
         assert s.control_period_s == period
     s = scenario_from_dict(
-        {"sensing": {"profile": "cb3", "latency_cycles": 2}, "control": {"period_s": 0.004}}
+        {"sensing": {"profile": "cb3", "latency_cycles": 2}, "control": {"period_s": 0.008}}
     )
-    assert s.control_period_s == 0.004 and s.sensing_parameters.latency_cycles == 2
+    assert s.control_period_s == 0.008 and s.sensing_parameters.latency_cycles == 2
     assert s.sensing_parameters.current_noise_A == 0.03  # the profile's, kept
+    s = scenario_from_dict({"sensing": {"profile": "e-series"}, "control": {"period_s": 0.004}})
+    assert s.control_period_s == 0.004  # every other cycle of the robot's 500 Hz loop
+    # Faster than the robot's real-time loop, or off its cycle: no UR controller runs it (under
+    # e-series at 1 ms the latency compensation's gains rang: contact 79 %, 5.5 N RMS).
+    for profile, period in (("e-series", 0.001), ("e-series", 0.005), ("cb3", 0.004)):
+        with pytest.raises(InputError, match=r"control\.period_s: the .* real-time loop runs"):
+            scenario_from_dict({"sensing": {"profile": profile}, "control": {"period_s": period}})
+    assert scenario_from_dict({"sensing": {"profile": "ideal"}, "control": {"period_s": 0.003}})
     ideal = scenario_from_dict({"sensing": {"profile": "ideal"}}).sensing_parameters
     assert not ideal.has_friction and not ideal.has_sensor_model
 

@@ -763,6 +763,10 @@ def scenario_identification(s: Scenario) -> Identification:
     )
 
 
+#: The real robots' real-time loop (s): UR e-Series 500 Hz, CB3 125 Hz (../shared/NOTES.md,
+#: the RTDE guide).  Their controllers read the joints and send a command once per cycle, so a
+#: control period is a whole number of cycles; a faster one is no robot's.
+ROBOT_CYCLE_S = {"e-series": PROFILE_PERIOD_S["e-series"], "cb3": PROFILE_PERIOD_S["cb3"]}
 #: The smallest plant step accepted (s): below it a run's steps and logs grow by orders of
 #: magnitude for no change of the contact's physics at these stiffnesses.
 MIN_TIME_STEP_S = 1.0e-4
@@ -876,6 +880,15 @@ def validate(s: Scenario) -> Scenario:
                 f"control.period_s: at most {MAX_CONTROL_PERIOD_S:g} s (CB3's "
                 f"125 Hz, the slowest rate the derived gains are tested at), got "
                 f"{s.control.period_s:g} s"
+            )
+        robot_cycle = ROBOT_CYCLE_S.get(s.sensing.profile)
+        cycles = s.control.period_s / robot_cycle if robot_cycle else 1.0
+        if abs(cycles - round(cycles)) > 1e-9 or round(cycles) < 1:
+            raise InputError(
+                f"control.period_s: the {s.sensing.profile} controller's real-time loop runs "
+                f"every {robot_cycle:g} s: a control period must be a whole multiple of it, got "
+                f"{s.control.period_s:g} s (sensing.profile: ideal runs any multiple of "
+                "simulation.time_step)"
             )
     ratio = s.control_period_s / s.simulation.time_step
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
