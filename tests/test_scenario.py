@@ -298,6 +298,13 @@ def test_a_compression_curve_the_layer_cannot_interpolate_is_refused(tmp_path, c
         ("kalman: {jerk_psd: -1}", "kalman.jerk_psd: must be positive, got -1.0"),
         ("observer: {gains: [150, 150, 150, 150, 150, 0]}",
          "observer.gains[5]: must be positive, got 0.0"),
+        # The learning's own rules, before any demonstration is recorded (they failed the
+        # run's "learning" check after the demonstrations, exit 3).
+        ("skill: {alpha: 0}", "skill.alpha: must be positive, got 0.0"),
+        ("skill: {n_basis: 1}", "skill.n_basis: expected at least 2, got 1"),
+        ("skill: {s_end: 1.5}", "skill.s_end: expected between 0 and 1, got 1.5"),
+        ("skill: {reproduction: {nodes_per_step: 0}}",
+         "skill.reproduction.nodes_per_step: expected at least 1, got 0"),
     ],
 )  # fmt: skip
 def test_values_the_simulation_cannot_use_are_refused_naming_the_field(tmp_path, text, expected):

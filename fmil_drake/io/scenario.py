@@ -26,6 +26,7 @@ from ..geometry import (
     cylinder_sphere_cover,
 )
 from ..learning import SkillConfig
+from ..learning.skill import check_skill_config
 from ..paths import scenarios_dir
 from ..systems.force_kalman_filter import KalmanConfig
 from ..systems.force_layer import ForceLayerConfig, compression_curve_arrays
@@ -1041,6 +1042,10 @@ def _check_skill(s: Scenario) -> None:
             raise InputError(f"{where}.amplitude: must be >= 0, got {c.amplitude!r}")
         if c.frequency_scale is not None:
             _positive(f"{where}.frequency_scale", c.frequency_scale)
+    try:
+        check_skill_config(s.skill)
+    except ValueError as e:
+        raise InputError(f"skill.{e}") from None
     if s.skill.time_alignment not in ("none", "progress"):
         raise InputError(
             "skill.time_alignment: expected 'none' (equal normalized time, the "

@@ -14,7 +14,7 @@ The obstacle detour is :mod:`fmil_drake.learning.detour`.
 
 from __future__ import annotations
 
-from ._config import DEFAULT_DT, SkillConfig
+from ._config import DEFAULT_DT, SkillConfig, check_skill_config
 from ._demonstration import ForceMotionDemonstration
 from ._file import SKILL_FILE_FORMAT, SKILL_FILE_VERSION, SkillFileError
 from ._skill import ForceMotionSkill
@@ -29,4 +29,5 @@ __all__ = [
     "SKILL_FILE_VERSION",
     "SkillConfig",
     "SkillFileError",
+    "check_skill_config",
 ]

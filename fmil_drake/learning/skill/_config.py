@@ -12,7 +12,7 @@ from ..obstacles import SteeringConfig
 from ..rhythmic import RhythmicConfig
 from ..style import StyleConfig
 
-__all__ = ["SkillConfig", "DEFAULT_DT"]
+__all__ = ["SkillConfig", "DEFAULT_DT", "check_skill_config"]
 
 #: default sample period of ``generate(duration)`` (s).
 DEFAULT_DT: float = 1e-3
@@ -99,3 +99,63 @@ class SkillConfig:
                 "rhythm": RhythmicConfig(**raw.get("rhythm", {})),
             }
         )
+
+
+def _rule(name: str, ok: bool, rule: str, value) -> None:
+    if not ok:
+        raise ValueError(f"{name}: {rule}, got {value!r}")
+
+
+def _check_augmentation(prefix: str, c: AugmentationConfig) -> None:
+    _rule(f"{prefix}.n_features", c.n_features >= 1, "expected at least 1", c.n_features)
+    _rule(f"{prefix}.feature_width", c.feature_width > 0, "must be positive", c.feature_width)
+    _rule(f"{prefix}.initial_nodes", c.initial_nodes >= 0, "must be >= 0", c.initial_nodes)
+    # (max_nodes 0 switches the refinement off, whatever initial_nodes)
+    _rule(f"{prefix}.max_nodes", c.max_nodes >= 0, "must be >= 0", c.max_nodes)
+    _rule(
+        f"{prefix}.nodes_per_step", c.nodes_per_step >= 1, "expected at least 1", c.nodes_per_step
+    )
+    _rule(f"{prefix}.regularization", c.regularization >= 0, "must be >= 0", c.regularization)
+    _rule(
+        f"{prefix}.enhancement_scale",
+        c.enhancement_scale > 0,
+        "must be positive",
+        c.enhancement_scale,
+    )
+
+
+def check_skill_config(c: SkillConfig) -> None:
+    """Refuse settings the learning cannot use, before any demonstration is recorded: raises
+    ValueError naming the field (relative to the skill section, e.g. ``alpha``) and its rule,
+    the same rules the DMPs, the phase's basis and the BLS apply when they are built."""
+    _rule("n_basis", c.n_basis >= 2, "expected at least 2", c.n_basis)
+    for name in ("alpha", "beta", "force_alpha", "force_beta", "basis_width"):
+        _rule(name, getattr(c, name) > 0, "must be positive", getattr(c, name))
+    _rule("s_end", 0 < c.s_end < 1, "expected between 0 and 1", c.s_end)
+    _rule("regularization", c.regularization >= 0, "must be >= 0", c.regularization)
+    for name in ("samples_per_basis", "table_per_basis"):
+        _rule(name, getattr(c, name) >= 1, "expected at least 1", getattr(c, name))
+    _rule("reproduction_nodes", c.reproduction_nodes >= 0, "must be >= 0", c.reproduction_nodes)
+    _rule(
+        "reproduction_min_gain",
+        c.reproduction_min_gain >= 0,
+        "must be >= 0",
+        c.reproduction_min_gain,
+    )
+    _check_augmentation("reproduction", c.reproduction)
+    _check_augmentation("avoidance", c.avoidance)
+    _rule("style.energy", 0 < c.style.energy <= 1, "expected in (0, 1]", c.style.energy)
+    if c.style.max_components is not None:
+        _rule(
+            "style.max_components",
+            c.style.max_components >= 1,
+            "expected at least 1",
+            c.style.max_components,
+        )
+    _rule(
+        "style.regularization", c.style.regularization >= 0, "must be >= 0", c.style.regularization
+    )
+    if c.rhythm.enabled:  # (its basis count, bins and periods: the scenario's own checks)
+        for name in ("width", "alpha", "beta"):
+            value = getattr(c.rhythm, name)
+            _rule(f"rhythm.{name}", value > 0, "must be positive", value)

@@ -57,7 +57,7 @@ from ..obstacles import as_spheres
 from ..phase import normalized_time
 from ..rhythmic import RhythmicDMP, fade_envelope, periodic_part, shared_phases
 from ..style import StyleModel
-from ._config import DEFAULT_DT, SkillConfig
+from ._config import DEFAULT_DT, SkillConfig, check_skill_config
 from ._demonstration import ForceMotionDemonstration, as_demonstration
 from ._file import read_skill_file, write_skill_file
 from ._trajectory import GeneratedTrajectory
@@ -100,6 +100,7 @@ class ForceMotionSkill:
         """Learn from one or more demonstrations, each ``(t (T,), position (T, D), force
         (T,))``."""
         cfg = config or SkillConfig()
+        check_skill_config(cfg)
         if isinstance(demos, (ForceMotionDemonstration, dict)) or (
             isinstance(demos, tuple)
             and len(demos) == 3
