@@ -101,17 +101,31 @@ class SkillConfig:
         )
 
 
+#: The largest sizes accepted: beyond them a fit's matrices or a generation's tables take
+#: minutes and gigabytes for no gain (defaults: 200 basis functions, 50 and 32 samples per
+#: basis, 20 features, at most 60 nodes).
+MAX_BASIS = 5000
+MAX_SAMPLES_PER_BASIS = 1000
+MAX_NODES = 1000
+
+
 def _rule(name: str, ok: bool, rule: str, value) -> None:
     if not ok:
         raise ValueError(f"{name}: {rule}, got {value!r}")
 
 
 def _check_augmentation(prefix: str, c: AugmentationConfig) -> None:
-    _rule(f"{prefix}.n_features", c.n_features >= 1, "expected at least 1", c.n_features)
+    _rule(
+        f"{prefix}.n_features",
+        1 <= c.n_features <= MAX_NODES,
+        f"expected 1 to {MAX_NODES}",
+        c.n_features,
+    )
     _rule(f"{prefix}.feature_width", c.feature_width > 0, "must be positive", c.feature_width)
-    _rule(f"{prefix}.initial_nodes", c.initial_nodes >= 0, "must be >= 0", c.initial_nodes)
+    for name in ("initial_nodes", "max_nodes"):
+        value = getattr(c, name)
+        _rule(f"{prefix}.{name}", 0 <= value <= MAX_NODES, f"expected 0 to {MAX_NODES}", value)
     # (max_nodes 0 switches the refinement off, whatever initial_nodes)
-    _rule(f"{prefix}.max_nodes", c.max_nodes >= 0, "must be >= 0", c.max_nodes)
     _rule(
         f"{prefix}.nodes_per_step", c.nodes_per_step >= 1, "expected at least 1", c.nodes_per_step
     )
@@ -128,14 +142,20 @@ def check_skill_config(c: SkillConfig) -> None:
     """Refuse settings the learning cannot use, before any demonstration is recorded: raises
     ValueError naming the field (relative to the skill section, e.g. ``alpha``) and its rule,
     the same rules the DMPs, the phase's basis and the BLS apply when they are built."""
-    _rule("n_basis", c.n_basis >= 2, "expected at least 2", c.n_basis)
+    _rule("n_basis", 2 <= c.n_basis <= MAX_BASIS, f"expected 2 to {MAX_BASIS}", c.n_basis)
     for name in ("alpha", "beta", "force_alpha", "force_beta", "basis_width"):
         _rule(name, getattr(c, name) > 0, "must be positive", getattr(c, name))
     _rule("s_end", 0 < c.s_end < 1, "expected between 0 and 1", c.s_end)
     _rule("regularization", c.regularization >= 0, "must be >= 0", c.regularization)
     for name in ("samples_per_basis", "table_per_basis"):
-        _rule(name, getattr(c, name) >= 1, "expected at least 1", getattr(c, name))
-    _rule("reproduction_nodes", c.reproduction_nodes >= 0, "must be >= 0", c.reproduction_nodes)
+        value, top = getattr(c, name), MAX_SAMPLES_PER_BASIS
+        _rule(name, 1 <= value <= top, f"expected 1 to {top}", value)
+    _rule(
+        "reproduction_nodes",
+        0 <= c.reproduction_nodes <= MAX_NODES,
+        f"expected 0 to {MAX_NODES}",
+        c.reproduction_nodes,
+    )
     _rule(
         "reproduction_min_gain",
         c.reproduction_min_gain >= 0,
