@@ -19,6 +19,7 @@ from fmil_drake.io.scenario import (
     BoxObstacleConfig,
     CylinderObstacleConfig,
     ObstacleConfig,
+    default_scenario,
     load_scenario,
 )
 from fmil_drake.run import pipeline
@@ -127,6 +128,24 @@ def test_an_obstacle_the_arm_cannot_clear_is_refused_naming_the_link():
         from fmil_drake.run.preflight import check_scenario
 
         check_scenario(s)
+
+
+def test_an_uncleared_detour_is_refused_naming_the_obstacle_with_or_without_its_time():
+    """The refusal's words for a refinement that cannot clear an obstacle: the body, its
+    distance, the obstacle's field, the time where it is known, and the detour's aim where it
+    keeps more than d_min + the margin.  (A detour's error without a time made the command
+    line exit 1 formatting it: a ball just above the elbow of a wall drawing.)"""
+    from fmil_drake.learning import ObstacleAvoidanceError
+
+    s = default_scenario()
+    e = ObstacleAvoidanceError("no detour")
+    e.distance, e.body, e.obstacle, e.required = 0.048, "ur5 upper_arm_link", 0, 0.0685
+    f = pipeline._avoidance_finding(s, e)
+    assert f.field == "obstacles[0]" and "at t =" not in f.message, f.message
+    assert "the best detour of the path leaves the ur5 upper_arm_link 48.0 mm" in f.message
+    assert "(the detour aims at 68.5 mm, skill.detour.target_margin_m more)" in f.message
+    e.t = 4.0
+    assert "obstacles[0] at t = 4.00 s of the drawing" in pipeline._avoidance_finding(s, e).message
 
 
 def test_a_detour_that_redraws_the_shape_is_refused_naming_the_link(near_wrist, monkeypatch):

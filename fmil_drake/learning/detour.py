@@ -242,9 +242,11 @@ def detour_target(
     ``required + target_margin_m`` along the clearance's gradient with respect to the tip (in
     the plane of ``plane_normal``) by the step that makes up the deficit (Gauss-Newton),
     spreads the pushes along the path over ``smoothing_m`` (the largest push within the
-    spread is kept, so short violations are not averaged away) and repeats.  Raises
-    :class:`ObstacleAvoidanceError` when ``max_iterations`` do not clear it (e.g. an obstacle
-    on each side of a gap narrower than the clearance).
+    spread is kept, so short violations are not averaged away) and repeats.  A path that
+    ends clear of ``required`` but short of the target's margin is returned as it is; one
+    that is not clear of ``required`` after ``max_iterations`` raises
+    :class:`ObstacleAvoidanceError` (e.g. an obstacle on each side of a gap narrower than the
+    clearance), with the worst sample's ``index``.
     """
     cfg = config or DetourConfig()
     y = np.array(path, dtype=float).reshape(-1, 3)
@@ -304,12 +306,16 @@ def detour_target(
         direction = _smooth(step[lo:hi], 2.0 * sigma)
         _kernels().apply_pushes(y, lo, np.ascontiguousarray(direction), mag)
     w = model.worst(y)
+    if w.distance >= required:  # clear of what is required, short only of the target's margin
+        return y
     err = ObstacleAvoidanceError(
         f"no detour of the path keeps {need:.3f} m from the obstacles: after "
         f"{cfg.max_iterations} pushes the {w.body} still comes {w.distance:.4f} m from "
         f"obstacles[{w.obstacle}] (sample {w.index})"
     )
     err.distance, err.body, err.obstacle = w.distance, w.body, w.obstacle  # type: ignore[attr-defined]
+    err.index = w.index  # type: ignore[attr-defined]  (the caller names its time)
+    err.required = need  # type: ignore[attr-defined]  (with the target's margin)
     raise err
 
 
@@ -649,7 +655,11 @@ def avoid_obstacles(
         # A target farther out when the nodes' fit of the last one fell short of it.
         tcfg = replace(dcfg, target_margin_m=dcfg.target_margin_m * 2.0**attempt)
         if dcfg.target == "detour":
-            new = detour_target(base[idx], model, required, plane_normal, tcfg)
+            try:
+                new = detour_target(base[idx], model, required, plane_normal, tcfg)
+            except ObstacleAvoidanceError as e:
+                e.t = float(t[idx][e.index])  # type: ignore[attr-defined]
+                raise
             moved = np.linalg.norm(new - base[idx], axis=1) > dcfg.window_threshold_m
             windows = detour_windows(x[idx], moved, dcfg.window_padding)
         else:  # the steering-angle coupling of obstacles.py (the tip's alone), as the target

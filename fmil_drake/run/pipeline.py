@@ -722,22 +722,33 @@ def _avoidance_finding(scenario: Scenario, e: Exception):
             f"{dist * 1e3:.1f} mm from obstacles[{ob}]"
         )
     elif dist is not None and body is not None:
-        kept = (
-            f"with the BLS refinement the {body} still comes {dist * 1e3:.1f} mm from "
-            f"obstacles[{ob}] at t = {t:.2f} s of the drawing"
+        when = "" if t is None else f" at t = {t:.2f} s of the drawing"
+        how = (
+            "the best detour of the path"
+            if getattr(e, "required", None) is not None
+            else "the BLS refinement"
         )
+        kept = f"{how} leaves the {body} {dist * 1e3:.1f} mm from obstacles[{ob}]{when}"
     else:
         kept = str(e)
     fld = f"obstacles[{ob}]" if ob is not None else "obstacles"
+    need = scenario.d_min_m + margin
+    target = getattr(e, "required", None)
+    # (the detour's target keeps skill.detour.target_margin_m more, for the nodes' fit)
+    aim = (
+        f" (the detour aims at {target * 1e3:.1f} mm, skill.detour.target_margin_m more)"
+        if target is not None and target > need + 1e-9
+        else ""
+    )
     return Finding(
         "obstacle_clearance",
         fld,
         f"the skill's path cannot be refined clear of the obstacles: {kept}; the "
         f"whole arm and tool must keep d_min_m {scenario.d_min_m * 1e3:.0f} mm + "
         f"reproduction.clearance_margin_m {margin * 1e3:.0f} mm (measured on "
-        "the obstacles' sphere covers)",
+        f"the obstacles' sphere covers){aim}",
         dist,
-        scenario.d_min_m + margin,
+        need,
     )
 
 
