@@ -287,6 +287,8 @@ def test_a_compression_curve_the_layer_cannot_interpolate_is_refused(tmp_path, c
     "text, expected",
     [
         ("simulation: {time_step: 1.0e-9}", "simulation.time_step: at least 0.0001 s"),
+        ("simulation: {time_step: 0.1}", "simulation.time_step: at most the control period "
+         "(0.002 s), got 0.1 s"),
         ("force_profile: {ramp_out_fraction: 0}", "force_profile.ramp_out_fraction: must be "
          "positive, got 0.0"),
         ("force_profile: {ramp_in_fraction: 0.6, ramp_out_fraction: 0.6}",

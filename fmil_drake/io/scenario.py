@@ -892,6 +892,11 @@ def validate(s: Scenario) -> Scenario:
                 "simulation.time_step)"
             )
     ratio = s.control_period_s / s.simulation.time_step
+    if ratio < 1.0 - 1e-9:  # a plant step longer than a control period
+        raise InputError(
+            f"simulation.time_step: at most the control period ({s.control_period_s:g} s), "
+            f"got {s.simulation.time_step:g} s"
+        )
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise InputError(
             f"control.period_s: must be a whole multiple of simulation.time_step "
