@@ -509,6 +509,29 @@ def test_protective_stop_halts_the_plan_it_is_given():
     np.testing.assert_allclose(law.correction_output.Eval(again)[2 * n :], 0.0)
 
 
+def test_after_the_drawing_an_offset_held_back_does_not_jump_to_the_standoff():
+    """The retreat after the drawing (or a stop) ends at the standoff; an offset held back
+    farther (a plug short of its seat, 17 mm behind the plan) stays there instead of jumping
+    to the standoff in one update: that step drove the arm 16 mm into a jammed socket (joint
+    reference speeds of 14-23 rad/s).  One near the surface still retreats at its rate."""
+    layer = ForceTrackingLayer(
+        np.arange(1000) * DT, np.ones((1000, 6)), np.ones((1000, 6)), NORMAL, 5.0e4,
+        (0.2, 0.8), resolved_config(), DT,
+    )  # fmt: skip
+    law, standoff = layer.admittance, resolved_config().standoff_m
+    for start in (-0.017, -0.5 * standoff):
+        ctx = law.CreateDefaultContext()
+        ctx.SetTime(0.9)  # after the drawing
+        law.desired_force_input.FixValue(ctx, [0.0])
+        law.force_estimate_input.FixValue(ctx, 0.0 * NORMAL)
+        ctx.SetDiscreteState(0, [start, 0.0, 1.0])
+        new = law.EvalUniquePeriodicDiscreteUpdate(ctx).get_vector(0).value()[0]
+        if start < -standoff:
+            assert new == pytest.approx(start), new  # held where it was
+        else:
+            assert -standoff <= new < start  # retreating, not past the standoff
+
+
 def test_retare_lifts_zeroes_the_estimate_again_and_lands():
     """With a re-tare: once the tool holds contact it lifts standoff_margin_m off the surface
     it found (no step in the reference's speed), averages the estimate there for the tare's

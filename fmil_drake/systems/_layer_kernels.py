@@ -418,8 +418,8 @@ def advance(
     base = w[W_BASE]
     stopped = w[W_STOPPED] > 0.0
     new = min(max(delta_i + dt * rate, -p[STANDOFF] - p[MAX_OFFSET] - base), p[MAX_OFFSET] - base)
-    if t > draw1 or stopped:
-        new = max(new, -p[STANDOFF])
+    if t > draw1 or stopped:  # the retreat ends at the standoff; held back farther, it stays
+        new = max(new, min(delta_i, -p[STANDOFF]))
     offset[0], offset[1], offset[2] = new, (new - delta_i) / dt, w[W_NO_CONTACT]
     t1 = t + dt
     outputs_for(
