@@ -303,6 +303,9 @@ def test_a_compression_curve_the_layer_cannot_interpolate_is_refused(tmp_path, c
         # The learning's own rules, before any demonstration is recorded (they failed the
         # run's "learning" check after the demonstrations, exit 3).
         ("skill: {alpha: 0}", "skill.alpha: must be positive, got 0.0"),
+        # (divided by in the derivations: a zero exited 1 with a ZeroDivisionError)
+        ("force_layer: {search_speed: 0}", "force_layer.search_speed: must be positive"),
+        ("force_layer: {admittance_gain: 0}", "force_layer.admittance_gain: must be positive"),
         ("skill: {n_basis: 1}", "skill.n_basis: expected 2 to 5000, got 1"),
         ("skill: {s_end: 1.5}", "skill.s_end: expected between 0 and 1, got 1.5"),
         ("skill: {reproduction: {nodes_per_step: 0}}",

@@ -944,16 +944,16 @@ def validate(s: Scenario) -> Scenario:
     if rep.approach_s is not None:
         _positive("reproduction.approach_s", rep.approach_s)
     fl = s.force_layer
-    for name in (
-        "admittance_gain",
-        "search_speed",
-        "standoff_m",
-        "max_offset_m",
-        "touchdown_overshoot_N",
-    ):
+    for name in ("standoff_m", "max_offset_m"):
         value = getattr(fl, name)
         if value is not None and not value >= 0:
             raise InputError(f"force_layer.{name}: must be >= 0 (or null: derived), got {value!r}")
+    for name in ("admittance_gain", "search_speed", "touchdown_overshoot_N"):  # (divided by)
+        value = getattr(fl, name)
+        if value is not None and not value > 0:
+            raise InputError(
+                f"force_layer.{name}: must be positive (or null: derived), got {value!r}"
+            )
     for name in (
         "surface_offset_uncertainty_m",
         "surface_tilt_uncertainty_deg",
