@@ -32,6 +32,7 @@ from ..systems.force_kalman_filter import KalmanConfig
 from ..systems.force_layer import ForceLayerConfig, compression_curve_arrays
 from ..systems.momentum_observer import ObserverConfig
 from ..systems.rbfnn_config import RBFNNConfig
+from ..systems.rbfnn_gains import MAX_P2_RATIO
 from ..systems.teacher import TeacherConfig
 from ..tasks.registry import get_task, reserve_names, task_config_type, task_names
 from .events import (
@@ -775,6 +776,10 @@ MIN_TIME_STEP_S = 1.0e-4
 #: lift-off of the pen at the end of a stroke (m; a person lifts it a few millimetres).
 MAX_PROFILE_HARMONICS = 100
 MAX_LIFT_OFF_M = 0.1
+#: The adaptive controller's network: the most Gaussian centres (48 by default; its update
+#: per period grows with them) and placement samples.
+MAX_RBF_CENTRES = 2000
+MAX_RBF_PLACEMENT_SAMPLES = 1_000_000
 
 
 def _vector(where: str, value: list[float], size: int) -> None:
@@ -874,6 +879,7 @@ def validate(s: Scenario) -> Scenario:
             f"derived settings are tested at), got {s.simulation.time_step:g} s"
         )
     _check_teaching_noise(s)
+    _check_rbfnn(s)
     if s.control.period_s is not None:
         _positive("control.period_s", s.control.period_s)
         if s.control.period_s > MAX_CONTROL_PERIOD_S + 1e-12:
@@ -1020,6 +1026,40 @@ def _check_teaching_noise(s: Scenario) -> None:
         _positive(f"observer.gains[{i}]", g)
     _within("observer.max_damping", ob.max_damping, 0.0, math.inf)
     _positive("observer.singular_threshold", ob.singular_threshold)
+
+
+def _above_zero(where: str, value: float, high: float, closed: bool, why: str = "") -> None:
+    """``0 < value < high`` (``<= high`` where ``closed``)."""
+    if not (value > 0 and (value <= high if closed else value < high)):
+        bound = f"at most {high:g}" if closed else f"below {high:g}"
+        raise InputError(f"{where}: expected above 0 and {bound}{why}, got {value!r}")
+
+
+def _check_rbfnn(s: Scenario) -> None:
+    """The adaptive controller's settings its construction would refuse mid-run (exit 1) or
+    divide by: the gains' ratios, the barrier's clip, the network's size and the
+    adaptation's rates.  (A zero ``leak_rate`` switches the leak off; an infinite ``w_bar``
+    the switching.)"""
+    r = s.rbfnn
+    _above_zero("rbfnn.p1_ratio", r.p1_ratio, 1.0, False, " (P1 T below 1)")
+    _above_zero("rbfnn.p2_ratio", r.p2_ratio, MAX_P2_RATIO, True, " (the velocity loop's limit)")
+    _above_zero("rbfnn.barrier_clip", r.barrier_clip, 1.0, False)
+    if r.barrier_max_loop_gain is not None:
+        _positive("rbfnn.barrier_max_loop_gain", r.barrier_max_loop_gain)
+    _within("rbfnn.n_centres", r.n_centres, 1, MAX_RBF_CENTRES)
+    _within("rbfnn.placement_samples", r.placement_samples, 1, MAX_RBF_PLACEMENT_SAMPLES)
+    for name in ("width_factor", "min_width", "adaptation_bandwidth", "adaptation_loop_ratio"):
+        _positive(f"rbfnn.{name}", getattr(r, name))
+    _above_zero("rbfnn.max_adaptation_per_period", r.max_adaptation_per_period, 1.0, False)
+    _within("rbfnn.leak_rate", r.leak_rate, 0.0, math.inf)
+    _positive("rbfnn.w_bar_ratio", r.w_bar_ratio)
+    _within("rbfnn.compensated_delay_cycles", r.compensated_delay_cycles, 0.0, math.inf)
+    if r.predictor_knot_spacing_s is not None:
+        _positive("rbfnn.predictor_knot_spacing_s", r.predictor_knot_spacing_s)
+    for i, v in enumerate(r.iota):
+        _positive(f"rbfnn.iota[{i}]", v)
+    for i, v in enumerate(r.effort_limits):
+        _positive(f"rbfnn.effort_limits[{i}]", v)
 
 
 def _check_skill(s: Scenario) -> None:
