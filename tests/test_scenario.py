@@ -308,6 +308,7 @@ def test_a_compression_curve_the_layer_cannot_interpolate_is_refused(tmp_path, c
         ("force_layer: {admittance_gain: 0}", "force_layer.admittance_gain: must be positive"),
         ("rbfnn: {barrier_clip: 1.0}", "rbfnn.barrier_clip: expected above 0 and below 1"),
         ("rbfnn: {p2_ratio: 0}", "rbfnn.p2_ratio: expected above 0 and at most 0.65"),
+        ("teacher: {friction_tilt_deg: 0}", "teacher.friction_tilt_deg: must be positive"),
         ("skill: {n_basis: 1}", "skill.n_basis: expected 2 to 5000, got 1"),
         ("skill: {s_end: 1.5}", "skill.s_end: expected between 0 and 1, got 1.5"),
         ("skill: {reproduction: {nodes_per_step: 0}}",

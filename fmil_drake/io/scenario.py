@@ -1020,6 +1020,10 @@ def _check_teaching_noise(s: Scenario) -> None:
     _positive("kalman.jerk_psd", k.jerk_psd)
     if k.observer_lag_rate is not None:
         _positive("kalman.observer_lag_rate", k.observer_lag_rate)
+    for name in ("friction_lag_m", "friction_tilt_deg"):  # (limits the stiffnesses divide by)
+        value = getattr(s.teacher, name)
+        if value is not None:
+            _positive(f"teacher.{name}", value)
     ob = s.observer
     _vector("observer.gains", ob.gains, 6)
     for i, g in enumerate(ob.gains):
