@@ -309,6 +309,8 @@ def test_a_compression_curve_the_layer_cannot_interpolate_is_refused(tmp_path, c
         ("rbfnn: {barrier_clip: 1.0}", "rbfnn.barrier_clip: expected above 0 and below 1"),
         ("rbfnn: {p2_ratio: 0}", "rbfnn.p2_ratio: expected above 0 and at most 0.65"),
         ("teacher: {friction_tilt_deg: 0}", "teacher.friction_tilt_deg: must be positive"),
+        ("identification: {settle_s: 0}", "identification.settle_s: must be positive"),
+        ("identification: {work_points: 0}", "identification.work_points: expected 2 to 10000"),
         ("skill: {n_basis: 1}", "skill.n_basis: expected 2 to 5000, got 1"),
         ("skill: {s_end: 1.5}", "skill.s_end: expected between 0 and 1, got 1.5"),
         ("skill: {reproduction: {nodes_per_step: 0}}",

@@ -880,6 +880,7 @@ def validate(s: Scenario) -> Scenario:
         )
     _check_teaching_noise(s)
     _check_rbfnn(s)
+    _check_identification(s)
     if s.control.period_s is not None:
         _positive("control.period_s", s.control.period_s)
         if s.control.period_s > MAX_CONTROL_PERIOD_S + 1e-12:
@@ -1064,6 +1065,56 @@ def _check_rbfnn(s: Scenario) -> None:
         _positive(f"rbfnn.iota[{i}]", v)
     for i, v in enumerate(r.effort_limits):
         _positive(f"rbfnn.effort_limits[{i}]", v)
+
+
+def _check_identification(s: Scenario) -> None:
+    """``identify``'s excitation, fit and press test: the values its runs and fits divide
+    by, sample with or loop over (a zero excitation time, settling time or number of work
+    points exited 1 mid-identification)."""
+    c = s.identification
+    _positive("identification.settle_s", c.settle_s)
+    if not c.duration_s > c.settle_s:
+        raise InputError(
+            f"identification.duration_s: expected more than settle_s ({c.settle_s:g} s), got "
+            f"{c.duration_s!r}"
+        )
+    _vector("identification.amplitude_rad", c.amplitude_rad, 6)
+    for i, a in enumerate(c.amplitude_rad):
+        _within(f"identification.amplitude_rad[{i}]", a, 0.0, math.inf)
+    if not c.frequencies_hz:
+        raise InputError("identification.frequencies_hz: expected at least one frequency")
+    for i, f in enumerate(c.frequencies_hz):
+        _positive(f"identification.frequencies_hz[{i}]", f)
+    _above_zero("identification.work_area_fraction", c.work_area_fraction, 1.0, True)
+    _within("identification.work_points", c.work_points, 2, 10_000)
+    _vector("identification.kp", c.kp, 6)
+    for i, k in enumerate(c.kp):
+        _positive(f"identification.kp[{i}]", k)
+    for name in ("damping_ratio", "zone_guess_rad_s", "shape_tolerance", "press_duration_s"):
+        _positive(f"identification.{name}", getattr(c, name))
+    if not c.zone_max_rad_s >= c.zone_guess_rad_s:
+        raise InputError(
+            f"identification.zone_max_rad_s: expected at least zone_guess_rad_s "
+            f"({c.zone_guess_rad_s:g}), got {c.zone_max_rad_s!r}"
+        )
+    _above_zero("identification.stribeck_coverage", c.stribeck_coverage, 1.0, True)
+    _within("identification.shape_grid", c.shape_grid, 2, 1000)
+    _within("identification.shape_starts", c.shape_starts, 1, 1000)
+    _within("identification.fit_rounds", c.fit_rounds, 1, 100)
+    _within("identification.press_bins", c.press_bins, 2, 100_000)
+    for name in (
+        "board_clearance_m",
+        "stribeck_min_gain",
+        "press_standoff_m",
+        "press_force_floor_N",
+        "press_min_force_N",
+    ):
+        _within(f"identification.{name}", getattr(c, name), 0.0, math.inf)
+    if not 0 <= c.press_settle_s < c.press_duration_s:
+        raise InputError(
+            f"identification.press_settle_s: expected 0 to press_duration_s "
+            f"({c.press_duration_s:g} s), got {c.press_settle_s!r}"
+        )
 
 
 def _check_skill(s: Scenario) -> None:
