@@ -255,7 +255,11 @@ def record_excitation(ident, config: IdentificationConfig):
     out = {k: sink.FindLog(ctx).data().T.copy() for k, sink in logs.items()}
     ts = logs["measured"].FindLog(ctx).sample_times()
     if np.abs(out["contact"]).max() > 1e-9:
-        raise RuntimeError("identification: the arm touched something during the excitation")
+        raise InputError(
+            "identification.board_clearance_m: the arm touched something during the "
+            f"free-space excitation with the board moved {config.board_clearance_m:g} m "
+            "away: move it farther, or the excitation's amplitude_rad down"
+        )
     return ts, out, obs_model
 
 
