@@ -950,6 +950,7 @@ def validate(s: Scenario) -> Scenario:
             )
     if rep.approach_s is not None:
         _positive("reproduction.approach_s", rep.approach_s)
+    _within("reproduction.clearance_margin_m", rep.clearance_margin_m, 0.0, math.inf)
     fl = s.force_layer
     for name in ("standoff_m", "max_offset_m"):
         value = getattr(fl, name)
@@ -965,6 +966,7 @@ def validate(s: Scenario) -> Scenario:
         "surface_offset_uncertainty_m",
         "surface_tilt_uncertainty_deg",
         "standoff_margin_m",
+        "max_speed",
         "max_search_speed",
         "surface_noise_m",
         "protective_force_factor",
