@@ -18,26 +18,15 @@ raised exception is a bug; a refusal (2) should name the field it was given.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
-import io
 import json
-import signal
 import sys
-import time
-import traceback
 from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-class _Timeout(BaseException):
-    """Raised by the alarm when one case runs past ``--limit-s``."""
-
-
-def _alarm(*_args):
-    raise _Timeout()
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from probe_exit_codes import run_cli  # noqa: E402  (benchmarks/probe_exit_codes.py)
 
 
 def cases(scenario, prefixes: list[str], values: list[str]) -> list[tuple[str, str]]:
@@ -87,35 +76,21 @@ def main() -> int:
         if args.cases
         else cases(default_scenario(), args.prefix, args.values.split(","))
     )
-    signal.signal(signal.SIGALRM, _alarm)
     rows = []
     for field, value in todo:
         cmd = ["run", args.base, "--out", f"{args.out}/{field}={value}", "--quiet"]
         cmd += ["--workers", "1", "--set", f"{field}={value}"]
         for s in args.sets:
             cmd += ["--set", s]
-        err, tb = io.StringIO(), ""
-        t0 = time.perf_counter()
-        signal.alarm(args.limit_s)
-        try:
-            with contextlib.redirect_stderr(err):
-                rc = cli(cmd)
-        except _Timeout:
-            rc = "timeout"
-        except SystemExit as e:  # argparse refusals
-            rc = e.code
-        except Exception:  # a bug: the command line must not let one escape
-            rc, tb = "raised", traceback.format_exc()[-1500:]
-        finally:
-            signal.alarm(0)
-        lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
+        rc, err, seconds, tb = run_cli(cli, cmd, args.limit_s)
+        lines = [ln for ln in err.splitlines() if ln.strip()]
         last = "\n".join(lines[-12:] if rc in (1, "raised") else lines[-1:]) + tb
         rows.append(
             {
                 "field": field,
                 "value": value,
                 "exit": rc,
-                "seconds": round(time.perf_counter() - t0, 1),
+                "seconds": seconds,
                 "last": last[:3000],
             }
         )

@@ -21,6 +21,7 @@ import json
 import signal
 import sys
 import time
+import traceback
 from collections import Counter
 from pathlib import Path
 
@@ -42,6 +43,27 @@ def _files(paths: list[str]) -> list[Path]:
     return found
 
 
+def run_cli(cli, cmd: list[str], limit_s: int) -> tuple[object, str, float, str]:
+    """``cli(cmd)`` in this process, stopped after ``limit_s``: (its exit code, or "timeout",
+    or "raised" for an exception that escaped it; its stderr; the seconds; the traceback)."""
+    err, tb = io.StringIO(), ""
+    t0 = time.perf_counter()
+    signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(limit_s)
+    try:
+        with contextlib.redirect_stderr(err):
+            rc = cli(cmd)
+    except _Timeout:
+        rc = "timeout"
+    except SystemExit as e:  # argparse refusals
+        rc = e.code
+    except Exception:  # a bug: the command line must not let one escape
+        rc, tb = "raised", traceback.format_exc()[-1500:]
+    finally:
+        signal.alarm(0)
+    return rc, err.getvalue(), round(time.perf_counter() - t0, 1), tb
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("paths", nargs="*", default=[str(ROOT / "benchmarks/odd_scenarios")])
@@ -56,34 +78,22 @@ def main(argv=None) -> int:
 
     from fmil_drake.app.cli import main as cli
 
-    signal.signal(signal.SIGALRM, _alarm)
     rows = []
     for f in _files(args.paths):
         cmd = ["run", str(f), "--out", str(Path(args.out) / f.stem), "--quiet", "--workers", "1"]
         for s in args.sets:
             cmd += ["--set", s]
-        err = io.StringIO()
-        t0 = time.perf_counter()
-        signal.alarm(args.limit_s)
-        try:
-            with contextlib.redirect_stderr(err):
-                rc = cli(cmd)
-        except _Timeout:
-            rc = "timeout"
-        except SystemExit as e:  # argparse refusals
-            rc = e.code
-        finally:
-            signal.alarm(0)
-        lines = [ln for ln in err.getvalue().splitlines() if ln.strip()]
-        row = {"file": f.name, "exit": rc, "seconds": round(time.perf_counter() - t0, 1)}
-        row["last_line"] = lines[-1][:400] if lines else ""
+        rc, err, seconds, tb = run_cli(cli, cmd, args.limit_s)
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        row = {"file": f.name, "exit": rc, "seconds": seconds}
+        row["last_line"] = (lines[-1][:400] if lines else "") + tb
         rows.append(row)
         print(f"{f.stem}: exit {rc} ({row['seconds']:.0f} s) {row['last_line']}", flush=True)
     counts = Counter(str(r["exit"]) for r in rows)
     print("exits: " + ", ".join(f"{k}: {v}" for k, v in sorted(counts.items())))
     if args.json:
         Path(args.json).write_text(json.dumps({"counts": counts, "runs": rows}, indent=1))
-    return 1 if counts.get("1") else 0
+    return 1 if counts.get("1") or counts.get("raised") else 0
 
 
 if __name__ == "__main__":
