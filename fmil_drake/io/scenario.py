@@ -1045,8 +1045,7 @@ def _above_zero(where: str, value: float, high: float, closed: bool, why: str = 
 def _check_rbfnn(s: Scenario) -> None:
     """The adaptive controller's settings its construction would refuse mid-run (exit 1) or
     divide by: the gains' ratios, the barrier's clip, the network's size and the
-    adaptation's rates.  (A zero ``leak_rate`` switches the leak off; an infinite ``w_bar``
-    the switching.)"""
+    adaptation's rates.  (A zero ``leak_rate`` switches the leak off.)"""
     r = s.rbfnn
     _above_zero("rbfnn.p1_ratio", r.p1_ratio, 1.0, False, " (P1 T below 1)")
     _above_zero("rbfnn.p2_ratio", r.p2_ratio, MAX_P2_RATIO, True, " (the velocity loop's limit)")
@@ -1088,6 +1087,7 @@ def _check_identification(s: Scenario) -> None:
     for i, f in enumerate(c.frequencies_hz):
         _positive(f"identification.frequencies_hz[{i}]", f)
     _above_zero("identification.work_area_fraction", c.work_area_fraction, 1.0, True)
+    # (the counts' tops: orders of magnitude past the defaults, where a fit would take hours)
     _within("identification.work_points", c.work_points, 2, 10_000)
     _vector("identification.kp", c.kp, 6)
     for i, k in enumerate(c.kp):
@@ -1154,19 +1154,6 @@ def _check_skill(s: Scenario) -> None:
             "paper) or 'progress' (equal shares of each demonstration's path), "
             f"got {s.skill.time_alignment!r}"
         )
-    if rc.enabled:
-        for name in ("n_basis", "phase_bins"):
-            if not getattr(rc, name) >= 4:
-                raise InputError(
-                    f"skill.rhythm.{name}: expected at least 4, got {getattr(rc, name)!r}"
-                )
-        if not 0 < rc.min_period_s < rc.max_period_s:
-            raise InputError(
-                "skill.rhythm.min_period_s, max_period_s: expected "
-                f"0 < min < max, got {rc.min_period_s!r}, {rc.max_period_s!r}"
-            )
-        if not rc.fade_periods >= 0:
-            raise InputError(f"skill.rhythm.fade_periods: must be >= 0, got {rc.fade_periods!r}")
 
 
 def task_of(s: Scenario):

@@ -175,7 +175,17 @@ def check_skill_config(c: SkillConfig) -> None:
     _rule(
         "style.regularization", c.style.regularization >= 0, "must be >= 0", c.style.regularization
     )
-    if c.rhythm.enabled:  # (its basis count, bins and periods: the scenario's own checks)
+    r = c.rhythm
+    if r.enabled:
+        for name in ("n_basis", "phase_bins"):
+            value = getattr(r, name)
+            _rule(f"rhythm.{name}", value >= 4, "expected at least 4", value)
+        if not 0 < r.min_period_s < r.max_period_s:
+            raise ValueError(
+                "rhythm.min_period_s, max_period_s: expected 0 < min < max, got "
+                f"{r.min_period_s!r}, {r.max_period_s!r}"
+            )
+        _rule("rhythm.fade_periods", r.fade_periods >= 0, "must be >= 0", r.fade_periods)
         for name in ("width", "alpha", "beta"):
-            value = getattr(c.rhythm, name)
+            value = getattr(r, name)
             _rule(f"rhythm.{name}", value > 0, "must be positive", value)
